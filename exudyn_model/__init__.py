@@ -1,0 +1,1 @@
+"""exudyn_model."""

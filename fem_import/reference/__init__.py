@@ -1,0 +1,1 @@
+"""The reference LIDAR telescope satellite deck (study §2)."""
