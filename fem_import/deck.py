@@ -1,0 +1,179 @@
+"""MYSTRAN-safe Nastran decks written from a pyNastran ``BDF`` built with its card API.
+
+MYSTRAN 18 silently skips cards it does not know and mis-handles a few it does (see ``shared/notes/mystran.md``),
+so :func:`deck_text` refuses anything outside :data:`SUPPORTED_CARDS` before the solver ever runs, and applies
+the MYSTRAN spelling of what it accepts:
+
+* SPOINT components are written as ``1`` (Nastran's ``0``/blank are fatal in MYSTRAN);
+* one SPOINT per entry (an entry with a continuation fails, MYSTRAN issue #193);
+* PBUSH continuation keywords (``B``, ``GE``, ``RCV``) stand in field 3;
+* no ``PARAM,POST`` (it writes a huge Femap file), no grounded CELAS, no CONM2 offset in two or more axes
+  (its rotational coupling has the wrong sign), no MITC4+ quads (they ignore ``12I/T**3``).
+
+Grid coordinates are written in large-field format so that no precision is lost in 8-character fields.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+from collections.abc import Sequence
+
+from activemirror.errors import UnsupportedCardError
+
+__all__ = ["SUPPORTED_CARDS", "UNSUPPORTED_ALTERNATIVES", "deck_text", "check_supported"]
+
+logger = logging.getLogger(__name__)
+
+#: Bulk-data cards verified to work in MYSTRAN 18.0 (shared/notes/mystran.md §1).
+SUPPORTED_CARDS = frozenset(
+    """GRID CORD2R CORD2C CORD2S CQUAD4 CTRIA3 PSHELL PCOMP MAT1 MAT2 MAT8 CBAR PBAR PBARL CROD PROD CONROD
+    CBUSH PBUSH CELAS1 CELAS2 CELAS3 CELAS4 PELAS CONM2 CMASS1 CMASS2 PMASS RBE2 RBE3 MPC MPCADD SPOINT SPC SPC1
+    SPCADD SUPORT SLOAD FORCE MOMENT GRAV LOAD EIGRL EIGR PARAM""".split()
+)
+
+#: What to use instead of cards MYSTRAN skips or gets wrong.
+UNSUPPORTED_ALTERNATIVES = {
+    "CBEAM": "CBAR with PBAR/PBARL",
+    "PBEAM": "PBAR",
+    "PBEAML": "PBARL",
+    "CDAMP1": "modal damping (activemirror applies it after the solve)",
+    "CDAMP2": "modal damping (activemirror applies it after the solve)",
+    "CVISC": "modal damping",
+    "PDAMP": "modal damping",
+    "CONM1": "CONM2 on a grid at the centre of mass",
+    "RBAR": "RBE2",
+    "RBE1": "RBE2 or RBE3",
+    "GENEL": "CBUSH or CELAS springs",
+    "DMIG": "explicit elements (DMIG is skipped by MYSTRAN)",
+    "BSET": "SUPORT in SOL 31",
+    "QSET": "SOL 31 Craig-Bampton",
+    "FORCE1": "FORCE with an explicit direction",
+    "FORCE2": "FORCE with an explicit direction",
+    "PLOAD1": "FORCE/MOMENT at grids",
+}
+
+_SPOINT_COMPONENT = "1"
+
+
+def check_supported(bulk) -> None:
+    """Raise :class:`UnsupportedCardError` for the first card or option MYSTRAN cannot handle.
+
+    Parameters
+    ----------
+    bulk : pyNastran.bdf.bdf.BDF
+    """
+    for name in sorted(_card_names(bulk)):
+        if name not in SUPPORTED_CARDS:
+            hint = UNSUPPORTED_ALTERNATIVES.get(name, "one of the cards listed in activemirror.fem_import.deck.SUPPORTED_CARDS")
+            raise UnsupportedCardError(f"card {name} is not supported by MYSTRAN 18 (it would be skipped); use {hint}")
+    if "POST" in bulk.params:
+        raise UnsupportedCardError("PARAM,POST makes MYSTRAN write a huge Femap .NEU file; remove it (the OP2 comes from (PLOT) requests)")
+    quad = bulk.params.get("QUAD4TYP")
+    if quad is not None and str(quad.values[0]).upper().startswith("MITC"):
+        raise UnsupportedCardError("PARAM,QUAD4TYP,MITC4+ ignores PSHELL 12I/T**3 and MID3-blank bending in MYSTRAN 18; use the default MIN4")
+    for eid, elem in bulk.elements.items():
+        if elem.type == "CELAS2" and (elem.nodes[0] in (None, 0) or elem.nodes[1] in (None, 0)):
+            raise UnsupportedCardError(f"CELAS2 {eid} is grounded (a blank grid); MYSTRAN needs both ends: connect it to an SPC'd grid")
+        if elem.type == "CELAS1" and (elem.nodes[0] in (None, 0) or elem.nodes[1] in (None, 0)):
+            raise UnsupportedCardError(f"CELAS1 {eid} is grounded (a blank grid); MYSTRAN needs both ends: connect it to an SPC'd grid")
+    for eid, mass in bulk.masses.items():
+        if mass.type == "CONM2":
+            if mass.cid not in (0, None) and mass.cid < 0:
+                raise UnsupportedCardError(f"CONM2 {eid} has CID={mass.cid}; MYSTRAN needs CID >= 0")
+            offsets = sum(abs(float(x)) > 0.0 for x in mass.X)
+            if offsets >= 2:
+                raise UnsupportedCardError(
+                    f"CONM2 {eid} has an offset in {offsets} axes {list(mass.X)}; MYSTRAN 18 gets the rotational coupling "
+                    "wrong: put the mass on a grid at its centre of mass and tie it with an RBE2"
+                )
+
+
+def _card_names(bulk) -> set[str]:
+    """Names of all cards in ``bulk`` (pyNastran's card-type index, plus SPOINT which it does not list)."""
+    names = {name for name, ids in bulk._type_to_id_map.items() if len(ids)}
+    if bulk.spoints:
+        names.add("SPOINT")
+    return names
+
+
+def deck_text(bulk, *, sol: int, case_control: Sequence[str], executive: Sequence[str] = (), title: str = "") -> str:
+    """Return a complete MYSTRAN input deck for ``bulk``.
+
+    Parameters
+    ----------
+    bulk : pyNastran.bdf.bdf.BDF
+        Model built with pyNastran's card API (``add_grid``, ``add_cquad4``, …). It is not modified.
+    sol : int
+        Solution sequence, e.g. 101 (statics), 103 (modes), 31 (Craig-Bampton).
+    case_control : sequence of str
+        Case Control lines, e.g. ``["METHOD = 1", "DISP(PLOT) = ALL"]`` (``ECHO = NONE`` is added).
+    executive : sequence of str
+        Extra Executive Control lines placed before ``CEND`` (e.g. ``OUTPUT4 KGG,MGG,,,//-1/21 $``).
+    title : str
+        Written as a leading comment.
+
+    Raises
+    ------
+    UnsupportedCardError
+        If the model holds a card or option MYSTRAN does not support, naming it and the alternative.
+    """
+    check_supported(bulk)
+    lines = [f"$ {title}" if title else "$ written by activemirror", f"SOL {int(sol)}", *executive, "CEND"]
+    if not any(line.strip().upper().startswith("ECHO") for line in case_control):
+        lines.append("ECHO = NONE")
+    lines += [*case_control, "BEGIN BULK"]
+    lines.append(_bulk_text(bulk))
+    lines += [f"SPOINT  {sid:8d}" for sid in sorted(bulk.spoints)]
+    lines.append("ENDDATA")
+    return "\n".join(lines) + "\n"
+
+
+def _bulk_text(bulk) -> str:
+    """Bulk data as pyNastran writes it, with SPOINT components set to 1 and SPOINT entries removed."""
+    spoints = set(bulk.spoints)
+    restore = _set_spoint_components(bulk, spoints, _SPOINT_COMPONENT)
+    saved_spoints = bulk.spoints
+    try:
+        bulk.spoints = {}
+        stream = io.StringIO()
+        bulk.write_bdf(stream, size=16, is_double=False, interspersed=False, enddata=False, close=False)
+    finally:
+        bulk.spoints = saved_spoints
+        restore()
+    text = stream.getvalue()
+    body = [line for line in text.splitlines() if not line.startswith("$pyNastran")]
+    return "\n".join(body)
+
+
+def _set_spoint_components(bulk, spoints: set[int], value: str):
+    """Set every SPOINT component on MPC, CELAS and SPC1 cards to ``value``; return a function undoing it."""
+    undo = []
+
+    def set_attr(obj, name, new):
+        undo.append((obj, name, getattr(obj, name)))
+        setattr(obj, name, new)
+
+    for cards in bulk.mpcs.values():
+        for mpc in cards:
+            comps = [value if nid in spoints else c for nid, c in zip(mpc.nodes, mpc.components, strict=True)]
+            set_attr(mpc, "components", comps)
+    for elem in bulk.elements.values():
+        if elem.type == "CELAS2":
+            for attr, node in (("c1", elem.nodes[0]), ("c2", elem.nodes[1])):
+                if node in spoints:
+                    set_attr(elem, attr, int(value))
+        elif elem.type == "CELAS1":
+            for attr, node in (("c1", elem.nodes[0]), ("c2", elem.nodes[1])):
+                if node in spoints:
+                    set_attr(elem, attr, value)
+    for cards in bulk.spcs.values():
+        for spc in cards:
+            if spc.type == "SPC1" and set(spc.nodes) <= spoints:
+                set_attr(spc, "components", value)
+
+    def restore():
+        for obj, name, old in reversed(undo):
+            setattr(obj, name, old)
+
+    return restore
