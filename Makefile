@@ -22,7 +22,7 @@ demo: $(STAMP)
 	$(VENV)/bin/activemirror demo --out results/demo
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(VENV)/bin/pytest -q
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check activemirror fem_import exudyn_model control identification studies tests benchmarks

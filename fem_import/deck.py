@@ -10,7 +10,8 @@ the MYSTRAN spelling of what it accepts:
 * no ``PARAM,POST`` (it writes a huge Femap file), no grounded CELAS, no CONM2 offset in two or more axes
   (its rotational coupling has the wrong sign), no MITC4+ quads (they ignore ``12I/T**3``).
 
-Grid coordinates are written in large-field format so that no precision is lost in 8-character fields.
+Grid coordinates are written in large-field format so that no precision is lost in 8-character fields; all other
+cards use 8-character fields (MYSTRAN misreads some large-field continuations, e.g. MPC).
 """
 
 from __future__ import annotations
@@ -97,7 +98,8 @@ def _card_names(bulk) -> set[str]:
     return names
 
 
-def deck_text(bulk, *, sol: int, case_control: Sequence[str], executive: Sequence[str] = (), title: str = "") -> str:
+def deck_text(bulk, *, sol: int, case_control: Sequence[str], executive: Sequence[str] = (),
+              extra_bulk: Sequence[str] = (), title: str = "") -> str:
     """Return a complete MYSTRAN input deck for ``bulk``.
 
     Parameters
@@ -110,6 +112,8 @@ def deck_text(bulk, *, sol: int, case_control: Sequence[str], executive: Sequenc
         Case Control lines, e.g. ``["METHOD = 1", "DISP(PLOT) = ALL"]`` (``ECHO = NONE`` is added).
     executive : sequence of str
         Extra Executive Control lines placed before ``CEND`` (e.g. ``OUTPUT4 KGG,MGG,,,//-1/21 $``).
+    extra_bulk : sequence of str
+        Bulk-data lines (free field) added without touching ``bulk``, e.g. the unit ``SLOAD`` of each subcase.
     title : str
         Written as a leading comment.
 
@@ -125,25 +129,26 @@ def deck_text(bulk, *, sol: int, case_control: Sequence[str], executive: Sequenc
     lines += [*case_control, "BEGIN BULK"]
     lines.append(_bulk_text(bulk))
     lines += [f"SPOINT  {sid:8d}" for sid in sorted(bulk.spoints)]
-    lines.append("ENDDATA")
+    lines += [*extra_bulk, "ENDDATA"]
     return "\n".join(lines) + "\n"
 
 
 def _bulk_text(bulk) -> str:
-    """Bulk data as pyNastran writes it, with SPOINT components set to 1 and SPOINT entries removed."""
+    """Bulk data as pyNastran writes it (8-character fields), GRIDs in large field (16 characters, no lost
+    precision), SPOINT components set to 1 and SPOINT entries left out (written one per entry by the caller)."""
     spoints = set(bulk.spoints)
     restore = _set_spoint_components(bulk, spoints, _SPOINT_COMPONENT)
-    saved_spoints = bulk.spoints
+    saved = bulk.spoints, bulk.nodes
     try:
-        bulk.spoints = {}
+        grids = [node.write_card(size=16, is_double=False) for _, node in sorted(bulk.nodes.items())]
+        bulk.spoints, bulk.nodes = {}, {}
         stream = io.StringIO()
-        bulk.write_bdf(stream, size=16, is_double=False, interspersed=False, enddata=False, close=False)
+        bulk.write_bulk_data(stream, size=8, is_double=False, interspersed=False, enddata=False, close=False)
     finally:
-        bulk.spoints = saved_spoints
+        bulk.spoints, bulk.nodes = saved
         restore()
-    text = stream.getvalue()
-    body = [line for line in text.splitlines() if not line.startswith("$pyNastran")]
-    return "\n".join(body)
+    body = [line for line in stream.getvalue().splitlines() if not line.startswith("$pyNastran")]
+    return "".join(grids) + "\n".join(body)
 
 
 def _set_spoint_components(bulk, spoints: set[int], value: str):

@@ -1,0 +1,108 @@
+"""Subcommands ``modes`` and ``solve`` (and the reference model's ``model``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from activemirror.errors import NastranImportError
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["register", "frequencies_of"]
+
+FEMODEL_FILE = "femodel.h5"
+
+
+def register(subparsers) -> None:
+    """Add ``modes`` and ``solve`` to the top-level parser."""
+    p = subparsers.add_parser(
+        "modes", help="print the natural frequencies [Hz] of a Nastran OP2 or F06 file",
+        description="Print the natural frequencies [Hz] stored in a Nastran/MYSTRAN OP2 (eigenvector header or "
+        "LAMA) or F06 (REAL EIGENVALUES table), with the mode normalization when it can be told.")
+    p.add_argument("path", type=Path, help="an .op2 or .f06 file")
+    p.add_argument("--n", type=int, default=None, metavar="N", help="only the first N modes")
+    p.add_argument("--json", action="store_true",
+                   help='print {"frequencies_hz": [...], "source": ..., "normalization": "mass|max|unknown"}')
+    p.set_defaults(func=_modes_command)
+
+    s = subparsers.add_parser(
+        "solve", help="solve a Nastran deck with MYSTRAN and write the FEModel (HDF5)",
+        description="Read a Nastran deck, run MYSTRAN (SOL 103: modes and mass properties; SOL 101: a unit load on "
+        "every SPOINT, i.e. the actuator influence functions K̄⁻¹ [m/N]) and write DIR/femodel.h5. Results are "
+        "cached by deck hash.")
+    s.add_argument("deck", type=Path, help="Nastran deck (.bdf/.dat); its Case Control SPC/MPC requests are kept")
+    s.add_argument("--sol", type=int, choices=(101, 103), required=True, help="103 = normal modes, 101 = influence functions")
+    s.add_argument("--n", type=int, default=20, metavar="N", help="number of modes for SOL 103 (default 20)")
+    s.add_argument("--components", type=Path, default=None, metavar="YAML",
+                   help="component map: {components: {name: {pids: [...], grids: [...], connector: bool}}}")
+    s.add_argument("--timeout", type=float, default=1800.0, metavar="S", help="MYSTRAN time limit [s] (default 1800)")
+    s.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder for femodel.h5")
+    s.set_defaults(func=_solve_command)
+
+    try:
+        from activemirror.fem_import.reference import cli as reference_cli  # noqa: PLC0415
+    except ImportError:
+        return
+    if hasattr(reference_cli, "register"):
+        reference_cli.register(subparsers)
+
+
+def frequencies_of(path: Path) -> dict:
+    """Frequencies [Hz], source and normalization of an OP2 or F06 file."""
+    suffix = path.suffix.lower()
+    if suffix == ".op2":
+        from .op2 import read_op2_modes  # noqa: PLC0415
+
+        modes = read_op2_modes(path)
+        return {"frequencies_hz": modes.frequencies_hz.tolist(), "source": str(path),
+                "normalization": modes.normalization}
+    if suffix == ".f06":
+        from .f06 import read_f06_eigenvalues  # noqa: PLC0415
+
+        table = read_f06_eigenvalues(path)
+        genmass = table.generalized_mass
+        mass = bool(np.all(np.isfinite(genmass)) and np.allclose(genmass, 1.0, atol=1e-3))
+        return {"frequencies_hz": table.cycles.tolist(), "source": str(path),
+                "normalization": "mass" if mass else "unknown"}
+    raise NastranImportError(f"{path}: expected an .op2 or .f06 file (got '{path.suffix or 'no suffix'}')")
+
+
+def _modes_command(args: argparse.Namespace) -> int:
+    info = frequencies_of(args.path)
+    if args.n is not None:
+        info["frequencies_hz"] = info["frequencies_hz"][: max(args.n, 0)]
+    if args.json:
+        sys.stdout.write(json.dumps(info) + "\n")
+        return 0
+    sys.stdout.write(f"{info['source']}  (normalization: {info['normalization']})\n")
+    sys.stdout.write(f"{'mode':>5}  {'frequency [Hz]':>16}\n")
+    for k, f in enumerate(info["frequencies_hz"], start=1):
+        sys.stdout.write(f"{k:5d}  {f:16.6g}\n")
+    return 0
+
+
+def _solve_command(args: argparse.Namespace) -> int:
+    from .actuators import read_component_map  # noqa: PLC0415
+    from .model import save_femodel  # noqa: PLC0415
+    from .solve import solve_deck  # noqa: PLC0415
+
+    components = read_component_map(args.components) if args.components else None
+    model = solve_deck(args.deck, sol=args.sol, n_modes=args.n, components=components, timeout_s=args.timeout)
+    path = save_femodel(model, args.out / FEMODEL_FILE)
+    lines = [f"{model.name}: {model.grid_ids.size} grids, {model.spoint_ids.size} SPOINTs -> {path}"]
+    if model.modes is not None:
+        freqs = ", ".join(f"{f:.4g}" for f in model.modes.frequencies_hz[:12])
+        lines.append(f"  {model.modes.count} modes [Hz]: {freqs}{' …' if model.modes.count > 12 else ''}")
+    if model.mass is not None:
+        lines.append(f"  mass {model.mass.mass:.6g} kg, centre of mass {np.round(model.mass.center_of_mass, 6).tolist()} m")
+    if model.influence is not None:
+        flex = model.influence.spoint_displacements
+        lines.append(f"  influence functions: {flex.shape[0]} unit loads, max |flexibility| {np.abs(flex).max():.4g} m/N")
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0
