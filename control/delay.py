@@ -1,0 +1,105 @@
+"""A/D/A plus computation delay (Fig. 4a) and its parabolic-extrapolation compensation, eq. (63).
+
+Timing
+------
+The controller samples at ``t_k = k dt``.  The force computed from the sample at ``t_k`` reaches the actuator
+at ``t_k + τ`` with ``τ = s dt`` (``0 <= s < 1``); meanwhile the previous force is held.  So the force ``F_k``
+acts on ``[t_k + τ, t_{k+1} + τ)``: one full sample, shifted by ``τ``.
+
+Derivation of δ, ε, ζ, η (eq. (63))
+----------------------------------
+``F^app_k = δ F^app_{k-1} + ε F^C_k + ζ F^C_{k-1} + η F^C_{k-2}``.  The undelayed controller would hold
+``F^C_k`` on ``[t_k, t_{k+1})``.  Asking that the delayed force on ``[t_k + τ, t_{k+1} + τ)`` be the value the
+computed-force history will have at ``t_k + τ`` makes the applied force the undelayed zero-order hold of that
+history on a grid shifted by ``τ``: the delay disappears.  Extrapolating with the parabola through
+``(t_{k-2}, F^C_{k-2}), (t_{k-1}, F^C_{k-1}), (t_k, F^C_k)`` to ``t_k + s dt`` gives the Lagrange weights
+
+``ε = (1 + s)(2 + s)/2``,  ``ζ = -s (2 + s)``,  ``η = s (1 + s)/2``,  ``δ = 0``,
+
+with ``ε + ζ + η = 1`` (constants pass unchanged) and exactness for any quadratic history.  For ``s = 1/2``:
+``ε = 15/8, ζ = -5/4, η = 3/8``.  The recursive weight ``δ`` of eq. (63) is zero here: it would appear if one
+matched instead the *mean* force over each sample, ``s F^app_{k-1} + (1 - s) F^app_k``, which gives
+``δ = -s/(1 - s)``, a pole at ``-1`` for the study's ``s = 1/2`` (an undamped alternation at the Nyquist
+frequency) — so we do not use that matching.  The general form with any ``δ`` is still implemented.
+The price of the extrapolation is a high-frequency gain ``|ε| + |ζ| + |η| = 3.5`` at Nyquist for ``s = 1/2``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ExtrapolationCoefficients", "ParabolicExtrapolator"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class ExtrapolationCoefficients:
+    """The four weights of eq. (63) (dimensionless)."""
+
+    delta: float = 0.0
+    epsilon: float = 1.0
+    zeta: float = 0.0
+    eta: float = 0.0
+
+    @classmethod
+    def from_delay(cls, fraction: float) -> ExtrapolationCoefficients:
+        """Parabolic extrapolation over ``fraction`` of a sample (module docstring).
+
+        Examples
+        --------
+        >>> ExtrapolationCoefficients.from_delay(0.5)
+        ExtrapolationCoefficients(delta=0.0, epsilon=1.875, zeta=-1.25, eta=0.375)
+        """
+        s = float(fraction)
+        return cls(0.0, (1.0 + s) * (2.0 + s) / 2.0, -s * (2.0 + s), s * (1.0 + s) / 2.0)
+
+    @classmethod
+    def identity(cls) -> ExtrapolationCoefficients:
+        """No compensation: ``F^app_k = F^C_k``."""
+        return cls()
+
+
+class ParabolicExtrapolator:
+    """Stateful eq. (63) over ``n`` channels; the first sample primes the history with itself.
+
+    The last three computed forces live in a ring buffer (3, n); one product with the suitably rotated weights
+    ``(ε, ζ, η)`` gives the extrapolated force.
+    """
+
+    def __init__(self, coefficients: ExtrapolationCoefficients, n: int):
+        self.coefficients = coefficients
+        self.n = int(n)
+        self._identity = coefficients == ExtrapolationCoefficients.identity()
+        c = coefficients
+        w = np.array([c.epsilon, c.zeta, c.eta])
+        # newest force in ring row i: the weights seen by rows (i, i-1, i-2) are (ε, ζ, η)
+        self._weights = [np.roll(w[::-1], i + 1) for i in range(3)]
+        self._hist = np.zeros((3, self.n))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the force history."""
+        self._primed = False
+        self._i = 0
+        self._app = None  # F^app_{k-1}, only for delta != 0
+
+    def step(self, force: np.ndarray) -> np.ndarray:
+        """Applied force ``F^app_k`` (n,) for the computed force ``F^C_k`` (n,)."""
+        if self._identity:
+            return force
+        if not self._primed:  # steady history: a constant passes unchanged (when δ + ε + ζ + η = 1)
+            self._hist[:] = force
+            self._app = force
+            self._primed = True
+        i = (self._i + 1) % 3
+        self._hist[i] = force
+        self._i = i
+        out = self._weights[i] @ self._hist
+        if self.coefficients.delta != 0.0:
+            out += self.coefficients.delta * self._app
+            self._app = out
+        return out

@@ -1,0 +1,142 @@
+"""Pre-shaping of command steps and feedforward forces (reference study §7, Fig. 5), with analytic derivatives.
+
+A shaped signal is the superposition of normalized profiles started at each command time,
+
+``r(t) = r₀ + Σ_j Δ_j φ(t - t_j)``,  ``ṙ(t) = Σ_j Δ_j φ'(t - t_j)``,  ``r̈(t) = Σ_j Δ_j φ''(t - t_j)``,
+
+where ``Δ_j`` is the jump of the target at ``t_j`` and ``φ`` rises from 0 to 1.  For the second-order filter
+the superposition is exactly the filter's response to the staircase of targets; for the algebraic profiles it
+keeps position, velocity and acceleration continuous when a new step starts before the previous one ended.
+
+Profiles (``f`` = shaping frequency, ``τ = f t``):
+
+* ``polynomial``: ``φ = 10τ³ - 15τ⁴ + 6τ⁵`` on ``[0, 1]`` — the polynomial fixed by the six end conditions
+  ``φ = 0, 1`` and ``φ' = φ'' = 0`` at both ends (our reading of the study's "sixth-order polynomial");
+* ``one_minus_cos``: ``φ = (1 - cos πτ)/2`` on ``[0, 1]`` (velocity continuous, acceleration jumps at the ends);
+* ``second_order``: unit-step response of ``ω²/(s² + 2ζωs + ω²)``, ``ω = 2πf`` (never ends exactly);
+* ``step``: ``φ = 1`` for ``t >= 0`` (no shaping; derivatives zero).
+"""
+
+from __future__ import annotations
+
+import cmath
+import logging
+import math
+
+import numpy as np
+
+from .config import ShapingConfig
+
+__all__ = ["profile", "Shaper"]
+
+logger = logging.getLogger(__name__)
+
+_FOLD_RESIDUAL = 1e-17  # a second-order step whose remaining motion is below this fraction is folded in
+
+
+def _polynomial(tau: float, f: float) -> tuple[float, float, float]:
+    t2 = tau * tau
+    phi = t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2)
+    d1 = 30.0 * t2 * (1.0 - tau) ** 2 * f
+    d2 = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2) * f * f
+    return phi, d1, d2
+
+
+def _one_minus_cos(tau: float, f: float) -> tuple[float, float, float]:
+    w = math.pi * f
+    return 0.5 * (1.0 - math.cos(math.pi * tau)), 0.5 * w * math.sin(math.pi * tau), 0.5 * w * w * math.cos(
+        math.pi * tau)
+
+
+def _second_order(t: float, f: float, zeta: float) -> tuple[float, float, float]:
+    w = 2.0 * math.pi * f
+    if abs(zeta - 1.0) < 1e-9:  # repeated pole -w
+        e = math.exp(-w * t)
+        return 1.0 - (1.0 + w * t) * e, w * w * t * e, w * w * (1.0 - w * t) * e
+    r = cmath.sqrt(zeta * zeta - 1.0)
+    p1, p2 = w * (-zeta + r), w * (-zeta - r)
+    e1, e2 = cmath.exp(p1 * t), cmath.exp(p2 * t)
+    k = 1.0 / (p1 - p2)
+    phi = 1.0 + (p2 * e1 - p1 * e2) * k
+    d1 = p1 * p2 * (e1 - e2) * k
+    d2 = p1 * p2 * (p1 * e1 - p2 * e2) * k
+    return phi.real, d1.real, d2.real
+
+
+def profile(config: ShapingConfig, t: float) -> tuple[float, float, float, bool]:
+    """Normalized profile ``(φ, φ' [1/s], φ'' [1/s²], finished)`` at time ``t`` [s] after the step.
+
+    ``finished`` is True once ``φ ≡ 1`` from then on (to within 1e-17 of the step for the second-order filter).
+
+    Examples
+    --------
+    >>> profile(ShapingConfig("polynomial", 4.0), 0.125)[:2]   # half way: φ = 1/2, φ' = 30/16 * f
+    (0.5, 7.5)
+    """
+    if t < 0.0:
+        return 0.0, 0.0, 0.0, False
+    kind, f = config.kind, config.frequency_hz
+    if kind == "step":
+        return 1.0, 0.0, 0.0, True
+    if kind == "second_order":
+        phi, d1, d2 = _second_order(t, f, config.damping_ratio)
+        w = 2.0 * math.pi * f
+        done = max(abs(1.0 - phi), abs(d1) / w, abs(d2) / (w * w)) < _FOLD_RESIDUAL
+        return (1.0, 0.0, 0.0, True) if done else (phi, d1, d2, False)
+    tau = t * f
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0, True
+    phi, d1, d2 = _polynomial(tau, f) if kind == "polynomial" else _one_minus_cos(tau, f)
+    return phi, d1, d2, False
+
+
+class Shaper:
+    """Shaped version of a piecewise-constant target vector (n,), see the module docstring.
+
+    Parameters
+    ----------
+    config : ShapingConfig
+    initial : ndarray
+        Target (and shaped value) before the first step.
+    """
+
+    def __init__(self, config: ShapingConfig, initial: np.ndarray):
+        self.config = config
+        self._initial = np.array(initial, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the initial target with no step in progress."""
+        self.base = self._initial.copy()  # sum of the finished steps
+        self.target = self._initial.copy()
+        self._times: list[float] = []
+        self._jumps = np.empty((0, self._initial.size))
+
+    def restart(self, t: float, target: np.ndarray) -> None:
+        """Start shaping towards ``target`` (n,) from time ``t`` [s]."""
+        target = np.asarray(target, dtype=float)
+        jump = target - self.target
+        self.target = target.copy()
+        self._times.append(float(t))
+        self._jumps = np.vstack([self._jumps, jump[None, :]])
+
+    def evaluate(self, t: float) -> np.ndarray:
+        """Shaped value, rate and second derivative at ``t`` [s], shape (3, n)."""
+        if not self._times:
+            out = np.zeros((3, self.base.size))
+            out[0] = self.base
+            return out
+        coef = np.empty((3, len(self._times)))
+        keep = []
+        for j, tj in enumerate(self._times):
+            phi, d1, d2, done = profile(self.config, t - tj)
+            coef[:, j] = phi, d1, d2
+            keep.append(not done)
+        out = coef @ self._jumps
+        out[0] += self.base
+        if not all(keep):  # fold finished steps into the base (their φ is exactly 1 from now on)
+            done = ~np.array(keep)
+            self.base = self.base + self._jumps[done].sum(axis=0)
+            self._jumps = self._jumps[~done]
+            self._times = [tj for tj, k in zip(self._times, keep, strict=True) if k]
+        return out
