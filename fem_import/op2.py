@@ -29,11 +29,11 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+
+from activemirror.errors import NastranImportError
 from activemirror.fem_import._pynastran import pynastran_log
 from activemirror.fem_import.f06 import EigenvalueTable, read_f06_eigenvalues
 from activemirror.fem_import.results import POINT_GRID, POINT_SPOINT, ModalResult, StaticResult
-
-from activemirror.errors import NastranImportError
 
 logger = logging.getLogger(__name__)
 
@@ -66,7 +66,8 @@ class GridPointWeight:
     reference_point : int
         Grid id (0 = basic origin) about which ``mo`` is taken.
     mo : (6, 6) float64
-        Rigid-body mass matrix about the reference point, basic frame.
+        Rigid-body mass matrix about the reference point, basic frame; symmetric (MYSTRAN writes its lower-left
+        3 × 3 block as zeros, mystran.md §1 PARAM GRDPNT; it is filled from the upper-right block).
     mass : (3,) float64
         Mass seen in the x, y, z directions of the mass axis system S [kg].
     cg : (3,) float64
@@ -207,12 +208,21 @@ def read_op2_gpwg(path: str | Path) -> GridPointWeight:
     cg = np.asarray(gpwg.cg, dtype=np.float64)
     return GridPointWeight(
         reference_point=int(gpwg.reference_point),
-        mo=np.asarray(gpwg.MO, dtype=np.float64),
+        mo=_symmetric_mo(np.asarray(gpwg.MO, dtype=np.float64), path),
         mass=np.asarray(gpwg.mass, dtype=np.float64),
         cg=np.array([cg[1, 0], cg[2, 1], cg[0, 2]]),
         inertia=np.asarray(gpwg.IS, dtype=np.float64),
         source=str(path),
     )
+
+
+def _symmetric_mo(mo: np.ndarray, path: Path) -> np.ndarray:
+    """Fill a zero lower-left 3 x 3 block (MYSTRAN) from the upper-right one; MO is symmetric."""
+    if not np.any(mo[3:, :3]) and np.any(mo[:3, 3:]):
+        logger.debug("%s: OGPWG MO lower-left block is zero; filled from the upper-right block", path)
+        mo = mo.copy()
+        mo[3:, :3] = mo[:3, 3:].T
+    return mo
 
 
 def mass_normalized(modes: ModalResult) -> ModalResult:

@@ -16,3 +16,15 @@ def validation_dir() -> Path:
             f"Nastran validation data not found at {VALIDATION_DIR} (clone the shared folder beside the repo)"
         )
     return VALIDATION_DIR
+
+
+@pytest.fixture(scope="session")
+def mystran_exe():
+    """Path of the MYSTRAN executable (activemirror.fem_import.mystran.find_mystran); skip if there is none."""
+    from activemirror.errors import SolverNotFoundError
+    from activemirror.fem_import.mystran import find_mystran
+
+    try:
+        return find_mystran()
+    except SolverNotFoundError as err:
+        pytest.skip(f"MYSTRAN not available: {err}")
