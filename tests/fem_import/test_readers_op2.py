@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 import pytest
-from activemirror.fem_import.op2 import MAX_NORM_TOL, mass_normalized, read_op2_eigenvalues, read_op2_modes
-from activemirror.fem_import.results import POINT_GRID, POINT_SPOINT
 
 from activemirror.errors import NastranImportError
+from activemirror.fem_import.op2 import MAX_NORM_TOL, mass_normalized, read_op2_eigenvalues, read_op2_modes
+from activemirror.fem_import.results import POINT_GRID, POINT_SPOINT
 
 # GRID 10, SPOINT 5, GRID 3, EPOINT 7 (type 3): unsorted on purpose.
 NODE_GRIDTYPE = np.array([[10, 1], [5, 2], [3, 1], [7, 3]], dtype=np.int32)
@@ -26,9 +26,10 @@ def shapes_known(rng=None) -> np.ndarray:
 
 
 def write_modes_op2(path, data: np.ndarray, table: str = "OUGV1") -> None:
-    from activemirror.fem_import._pynastran import pynastran_log
     from pyNastran.op2.op2 import OP2
     from pyNastran.op2.tables.oug.oug_eigenvectors import RealEigenvectorArray
+
+    from activemirror.fem_import._pynastran import pynastran_log
 
     ev = RealEigenvectorArray.add_modal_case(
         table, NODE_GRIDTYPE, data, isubcase=1, modes=np.arange(1, 3), eigenvalues=OMEGA**2,
@@ -129,3 +130,19 @@ def test_unknown_subcase_is_a_clear_error(tmp_path):
     write_modes_op2(path, shapes_known())
     with pytest.raises(NastranImportError, match=r"no modes for subcase 7; it has subcases \[1\]"):
         read_op2_modes(path, subcase=7)
+
+
+def test_nx_tuple_keys_select_by_subcase(tmp_path):
+    """NX OP2s key eigenvectors by tuples such as (1, 2, 1, 0, 0, '', '') (nastran-io.md §3): selection uses
+    the object's subcase, not the key."""
+    from pyNastran.op2.op2 import read_op2
+
+    from activemirror.fem_import._pynastran import pynastran_log
+    from activemirror.fem_import.op2 import _select_eigenvectors
+
+    path = tmp_path / "known.op2"
+    write_modes_op2(path, shapes_known())
+    op2 = read_op2(str(path), log=pynastran_log(), build_dataframe=False)
+    op2.eigenvectors = {(1, 2, 1, 0, 0, "", ""): op2.eigenvectors[1]}
+    assert _select_eigenvectors(op2, path, None).isubcase == 1
+    assert _select_eigenvectors(op2, path, 1).isubcase == 1
