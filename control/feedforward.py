@@ -29,7 +29,7 @@ def static_feedforward(mode: str, stiffness_n_per_m: np.ndarray, p_req_m: np.nda
     >>> k = np.array([[2.0, -1.0], [-1.0, 2.0]])
     >>> static_feedforward("incremental", k, np.array([1.0, 0.0]), np.array([0.5, 0.5]),
     ...                    np.array([0.5, 0.5])).tolist()
-    [1.5, -0.5]
+    [2.0, -1.0]
     """
     if mode == "off":
         return np.zeros_like(p_req_m)

@@ -69,7 +69,7 @@ def pd2_force(kp, kda, kd2a, error_m, velocity_m_s, acceleration_m_s2, alpha: fl
 
     Examples
     --------
-    >>> float(pd2_force(1000.0, 12.0, 0.0, np.array([1e-6]), np.array([1e-4]), np.array([0.0]))[0])
+    >>> round(float(pd2_force(1000.0, 12.0, 0.0, np.array([1e-6]), np.array([1e-4]), np.array([0.0]))[0]), 12)
     -0.0002
     """
     return kp * signed_power(error_m, alpha) - kda * signed_power(velocity_m_s, beta) - kd2a * acceleration_m_s2

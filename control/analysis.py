@@ -1,0 +1,316 @@
+"""Linear analysis of the mirror loop: closed-loop eigenvalues, stability margin, lowest stable control frequency,
+and the convergence of the sub-stepping iteration (reference study §7, §8 eq. (68)–(84)).
+
+The closed loop is the linear part of :class:`~activemirror.control.mirror.MirrorController` (no noise,
+quantization, saturation or friction; ``α = β = 1``; feedforward terms are exogenous and do not change the
+poles) around a linear modal plant
+
+``q̈_i + 2 ξ_i ω_i q̇_i + ω_i² q_i = X[:, i]ᵀ F``,  ``S_k = X q(t_k) + D F_{k-1}``,
+
+driven by the controller's two piecewise-constant forces per sample (``F_held`` on ``[t_k, t_k + τ)``,
+``F_new`` on ``[t_k + τ, t_{k+1})``), where ``F_{k-1}`` in the residual-flexibility term eq. (26) is the force
+acting just before ``t_k`` (``F_new`` of the previous sample).  The plant is discretized exactly per mode; the
+controller matrices are built from the same discretizations the controller uses, so a simulation of the
+controller on that plant reproduces the iteration of :attr:`ClosedLoop.a` to rounding.
+
+Cost: the closed-loop matrix is dense with ``2 n_m + n_c n_a (+ n_a with D)`` states, ``n_c <= 7`` controller
+states per actuator (states nothing reads are dropped; each adds an eigenvalue 0).  Its eigenvalues cost
+``O(N³)``: about 2 s for 186 actuators and 300 modes (N ≈ 1900) on one core of the development machine,
+milliseconds for the test plants; a frequency search repeats it once per trial frequency.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from activemirror.errors import ConfigError, UnstableLoopError
+
+from .actuator import lag_matrix
+from .config import MirrorConfig
+from .delay import ExtrapolationCoefficients
+from .filters import derivative_cascade, discretize, lowpass
+from .pd2 import scaled_gains
+
+__all__ = [
+    "ModalPlant",
+    "ClosedLoop",
+    "modal_discretization",
+    "controller_matrices",
+    "closed_loop",
+    "closed_loop_eigenvalues",
+    "stability_margin",
+    "lowest_stable_control_frequency",
+    "substep_iteration_matrix",
+    "substep_spectral_radius",
+]
+
+logger = logging.getLogger(__name__)
+
+_N_CONTROLLER_STATES = 7  # sensor, 2 derivative, F^C_{k-1}, F^C_{k-2}, u_{k-1} (= F^app_{k-1}), actuator y
+
+
+@dataclass(frozen=True)
+class ModalPlant:
+    """A linear modal plant seen at the actuators, as plain arrays.
+
+    Parameters
+    ----------
+    omega_rad_s : ndarray (n_m,)
+        Modal angular frequencies [rad/s] (0 allowed for rigid modes).
+    damping_ratio : ndarray (n_m,)
+        Modal damping ratios [-].
+    mode_shapes : ndarray (n_a, n_m)
+        Actuator rows ``X`` of the mass-normalised mode shapes [1/sqrt(kg)].
+    residual_flexibility_m_per_n : ndarray (n_a, n_a), optional
+        Static residual flexibility ``D = K̄⁻¹ - X ω⁻² Xᵀ`` of eq. (26) [m/N].
+    """
+
+    omega_rad_s: np.ndarray
+    damping_ratio: np.ndarray
+    mode_shapes: np.ndarray
+    residual_flexibility_m_per_n: np.ndarray | None = None
+
+    def __post_init__(self):
+        w = np.asarray(self.omega_rad_s, float)
+        x = np.atleast_2d(np.asarray(self.mode_shapes, float))
+        xi = np.broadcast_to(np.asarray(self.damping_ratio, float), w.shape)
+        if w.ndim != 1 or x.shape[1] != w.size or np.any(w < 0) or np.any(xi < 0):
+            raise ConfigError(f"ModalPlant: omega_rad_s (n_m,) >= 0 [rad/s], damping_ratio >= 0 and mode_shapes "
+                              f"(n_a, n_m) needed; got {w.shape}, {x.shape}")
+        object.__setattr__(self, "omega_rad_s", w)
+        object.__setattr__(self, "damping_ratio", np.array(xi))
+        object.__setattr__(self, "mode_shapes", x)
+        d = self.residual_flexibility_m_per_n
+        if d is not None:
+            d = np.asarray(d, float)
+            if d.shape != (x.shape[0], x.shape[0]):
+                raise ConfigError(f"ModalPlant.residual_flexibility_m_per_n must be {(x.shape[0],) * 2} [m/N]")
+            object.__setattr__(self, "residual_flexibility_m_per_n", d)
+
+    @property
+    def n_actuators(self) -> int:
+        return self.mode_shapes.shape[0]
+
+    @property
+    def n_modes(self) -> int:
+        return self.mode_shapes.shape[1]
+
+
+def _modal_expm(plant: ModalPlant, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-mode ``(Φ(T) (n_m,2,2), Γ(T) (n_m,2))`` for a unit modal force held for ``T`` [s]."""
+    w, xi = plant.omega_rad_s, plant.damping_ratio
+    m = np.zeros((w.size, 3, 3))
+    m[:, 0, 1] = 1.0
+    m[:, 1, 0] = -w * w
+    m[:, 1, 1] = -2.0 * xi * w
+    m[:, 1, 2] = 1.0
+    e = scipy.linalg.expm(m * duration)
+    return e[:, :2, :2], e[:, :2, 2]
+
+
+def modal_discretization(plant: ModalPlant, dt: float, delay_fraction: float):
+    """Exact per-mode update ``x_{k+1} = Φ x_k + g_held f_held + g_new f_new`` for modal states ``(q, q̇)``.
+
+    Returns ``(Φ (n_m,2,2), g_held (n_m,2), g_new (n_m,2))`` for unit modal forces.
+    """
+    tau, rest = delay_fraction * dt, (1.0 - delay_fraction) * dt
+    phi, _ = _modal_expm(plant, dt)
+    phi_rest, g_rest = _modal_expm(plant, rest)
+    _, g_tau = _modal_expm(plant, tau)
+    return phi, np.einsum("mij,mj->mi", phi_rest, g_tau), g_rest
+
+
+def controller_matrices(config: MirrorConfig, dt: float, kp: np.ndarray, kda: np.ndarray, kd2a: np.ndarray):
+    """Linear per-actuator controller ``z_{k+1} = A z_k + B S_k``, ``F_held = C_h z + D_h S``, ``F_new = …``.
+
+    States per actuator (in this order): sensor filter, two derivative-cascade states, ``F^C_{k-1}``,
+    ``F^C_{k-2}``, ``u_{k-1}``, actuator output ``y``.  Returns ``A (n,7,7), B (n,7), held (n,8), new (n,8)``
+    where the last two hold ``[C | D]`` rows.
+    """
+    n = kp.size
+    basis = np.eye(_N_CONTROLLER_STATES + 1)
+
+    def e(i):
+        return np.broadcast_to(basis[i], (n, basis.shape[0]))
+
+    s_in = e(_N_CONTROLLER_STATES)
+    if config.sensor.filter_hz is None:
+        pf, xs_next = s_in, 0.0 * s_in
+    else:
+        ss = discretize(*lowpass(2 * math.pi * config.sensor.filter_hz), dt, "foh")
+        pf = ss.c[0, 0] * e(0) + ss.d[0] * s_in
+        xs_next = ss.a[0, 0] * e(0) + ss.b[0] * s_in
+    dd = discretize(*derivative_cascade(2 * math.pi * config.pd2.derivative_filter_hz), dt, "foh")
+    v = dd.c[0, 0] * e(1) + dd.c[0, 1] * e(2) + dd.d[0] * pf
+    acc = dd.c[1, 0] * e(1) + dd.c[1, 1] * e(2) + dd.d[1] * pf
+    xd1 = dd.a[0, 0] * e(1) + dd.a[0, 1] * e(2) + dd.b[0] * pf
+    xd2 = dd.a[1, 0] * e(1) + dd.a[1, 1] * e(2) + dd.b[1] * pf
+    fc = -kp[:, None] * pf - kda[:, None] * v - kd2a[:, None] * acc
+    c = (ExtrapolationCoefficients.from_delay(config.delay.fraction) if config.delay.extrapolation
+         else ExtrapolationCoefficients.identity())
+    fapp = c.epsilon * fc + c.zeta * e(3) + c.eta * e(4) + c.delta * e(5)
+    lag = lag_matrix(config.actuator.filter_hz, dt, config.delay.fraction)
+    held, new, y_next = (lag[r, 0] * e(5) + lag[r, 1] * e(6) + lag[r, 2] * fapp for r in range(3))
+    nxt = np.stack([xs_next, xd1, xd2, fc, e(3), fapp, y_next], axis=1)
+    return nxt[:, :, :-1], nxt[:, :, -1], held, new
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """Discrete closed loop ``x_{k+1} = a x_k`` with actuator displacements ``S_k = c_s x_k``.
+
+    State order: modal ``(q_i, q̇_i)`` pairs, then the kept controller states actuator by actuator
+    (``controller_states`` names them), then the previous forces when a residual flexibility is present.
+    """
+
+    a: np.ndarray
+    c_s: np.ndarray
+    n_modal: int
+    controller_states: tuple[int, ...]
+    dt: float
+
+
+def closed_loop(plant: ModalPlant, config: MirrorConfig, dt: float, *,
+                stiffness_n_per_m: np.ndarray | None = None) -> ClosedLoop:
+    """Assemble the dense closed-loop matrix of the mirror loop (module docstring).
+
+    ``stiffness_n_per_m`` (its diagonal) is needed only for gains scaled with ``γ != 0``.
+    """
+    x = plant.mode_shapes
+    n_a, n_m = x.shape
+    nmod = 2 * n_m
+    kdiag = None if stiffness_n_per_m is None else np.diag(stiffness_n_per_m)
+    kp, kda, kd2a = scaled_gains(config.pd2, kdiag, n_a)
+    ac, bc, held, new = controller_matrices(config, dt, kp, kda, kd2a)
+    nc = _N_CONTROLLER_STATES
+    used = np.any(ac != 0, axis=(0, 1)) | np.any(held[:, :nc] != 0, axis=0) | np.any(new[:, :nc] != 0, axis=0)
+    keep = np.flatnonzero(used)
+    ac, bc = ac[:, keep][:, :, keep], bc[:, keep]
+    ch, dh, cn, dn = held[:, keep], held[:, nc], new[:, keep], new[:, nc]
+    k = keep.size
+    phi, g_h, g_n = modal_discretization(plant, dt, config.delay.fraction)
+    xo = np.zeros((n_a, nmod))
+    xo[:, 0::2] = x
+    gh = (g_h[:, :, None] * x.T[:, None, :]).reshape(nmod, n_a)
+    gn = (g_n[:, :, None] * x.T[:, None, :]).reshape(nmod, n_a)
+    d = plant.residual_flexibility_m_per_n
+    nw = 0 if d is None else n_a
+    dim = nmod + k * n_a + nw
+    a = np.zeros((dim, dim))
+    zs = slice(nmod, nmod + k * n_a)
+    idx = np.arange(n_m)
+    for r in range(2):
+        for col in range(2):
+            a[2 * idx + r, 2 * idx + col] = phi[:, r, col]
+    gd = gh * dh[None, :] + gn * dn[None, :]
+    a[:nmod, :nmod] += gd @ xo
+    a[:nmod, zs] = (gh[:, :, None] * ch[None] + gn[:, :, None] * cn[None]).reshape(nmod, k * n_a)
+    a[zs, :nmod] = (bc[:, :, None] * xo[:, None, :]).reshape(k * n_a, nmod)
+    blocks = nmod + (np.arange(n_a)[:, None, None] * k + np.arange(k)[None, :, None])
+    a[blocks, np.swapaxes(blocks, 1, 2)] = ac
+    c_s = np.zeros((n_a, dim))
+    c_s[:, :nmod] = xo
+    if d is not None:
+        ws = slice(nmod + k * n_a, dim)
+        a[:nmod, ws] = gd @ d
+        a[zs, ws] = (bc[:, :, None] * d[:, None, :]).reshape(k * n_a, n_a)
+        a[ws, :nmod] = dn[:, None] * xo
+        rows = nmod + k * n_a + np.arange(n_a)
+        a[rows[:, None], nmod + np.arange(n_a)[:, None] * k + np.arange(k)[None, :]] = cn
+        a[ws, ws] = dn[:, None] * d
+        c_s[:, ws] = d
+    return ClosedLoop(a, c_s, nmod, tuple(int(i) for i in keep), float(dt))
+
+
+def closed_loop_eigenvalues(plant: ModalPlant, config: MirrorConfig, dt: float, *,
+                            stiffness_n_per_m: np.ndarray | None = None) -> np.ndarray:
+    """Eigenvalues (complex, ``z``-plane) of the closed mirror loop; stable iff all ``|z| < 1``.
+
+    Examples
+    --------
+    >>> from activemirror.control.config import MirrorConfig, PD2Gains
+    >>> plant = ModalPlant(np.array([2 * np.pi * 20.0]), np.array([0.005]), np.array([[1.0]]))
+    >>> cfg = MirrorConfig(pd2=PD2Gains(0.0, 0.0, 0.0))        # no feedback: the open-loop plant poles
+    >>> z = closed_loop_eigenvalues(plant, cfg, 1e-3)
+    >>> bool(np.isclose(np.abs(z).max(), np.exp(-0.005 * 2 * np.pi * 20.0 * 1e-3)))
+    True
+    """
+    cl = closed_loop(plant, config, dt, stiffness_n_per_m=stiffness_n_per_m)
+    return scipy.linalg.eigvals(cl.a, overwrite_a=True, check_finite=False)
+
+
+def stability_margin(eigenvalues: np.ndarray) -> float:
+    """``1 - max |z|``: positive for a stable discrete loop (the distance of the slowest pole to the unit circle)."""
+    return 1.0 - float(np.max(np.abs(eigenvalues)))
+
+
+def lowest_stable_control_frequency(plant: ModalPlant, config: MirrorConfig, f_min_hz: float, f_max_hz: float,
+                                    *, tol_hz: float = 1.0, n_grid: int = 12,
+                                    stiffness_n_per_m: np.ndarray | None = None) -> float:
+    """Lowest control frequency [Hz] in ``[f_min_hz, f_max_hz]`` above which the loop stays stable.
+
+    The gains and filter frequencies of ``config`` are kept; only ``dt = 1/f`` changes.  A logarithmic grid of
+    ``n_grid`` frequencies locates the highest unstable one below ``f_max_hz`` (the loop must be stable at
+    ``f_max_hz``), and bisection refines that crossing to ``tol_hz``.  Returns ``f_min_hz`` when the grid is
+    stable everywhere.  The study's 2800 Hz / 1600 Hz limits (§7) were also set by the 200 nm accuracy, so
+    they sit at or above this stability limit.
+
+    Raises
+    ------
+    UnstableLoopError
+        If the loop is unstable at ``f_max_hz``.
+    """
+    if not (0 < f_min_hz < f_max_hz):
+        raise ConfigError(f"need 0 < f_min_hz < f_max_hz [Hz], got {f_min_hz}, {f_max_hz}")
+
+    def stable(f):
+        z = closed_loop_eigenvalues(plant, config, 1.0 / f, stiffness_n_per_m=stiffness_n_per_m)
+        return stability_margin(z) > 0.0
+
+    grid = np.geomspace(f_min_hz, f_max_hz, n_grid)
+    if not stable(grid[-1]):
+        raise UnstableLoopError(f"the mirror loop is unstable at the highest frequency tried, {f_max_hz} Hz")
+    hi = grid[-1]
+    for f in grid[-2::-1]:
+        if not stable(f):
+            lo = f
+            break
+        hi = f
+    else:
+        logger.info("mirror loop stable on the whole grid down to %g Hz", f_min_hz)
+        return float(f_min_hz)
+    while hi - lo > tol_hz:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if stable(mid) else (mid, hi)
+    return float(hi)
+
+
+def substep_iteration_matrix(stiffness_n_per_m: np.ndarray, identified_n_per_m: np.ndarray,
+                             kp_n_per_m) -> np.ndarray:
+    """``A⁻¹ ΔK = (K̄ + [K_P])⁻¹ (K̄ - K̄_I)``, the map of the settled-position error between sub-steps, eq. (68).
+
+    By eq. (81) the settled positions obey ``p̄_k - p_req = (A⁻¹ΔK)^k (p̄_0 - p_req)``.
+    """
+    k = np.asarray(stiffness_n_per_m, float)
+    kp = np.broadcast_to(np.asarray(kp_n_per_m, float), (k.shape[0],))
+    return np.linalg.solve(k + np.diag(kp), k - np.asarray(identified_n_per_m, float))
+
+
+def substep_spectral_radius(stiffness_n_per_m: np.ndarray, identified_n_per_m: np.ndarray, kp_n_per_m) -> float:
+    """Spectral radius of eq. (68)'s iteration matrix: sub-stepping converges iff it is below 1 (eq. (82)–(83)).
+
+    Examples
+    --------
+    >>> k = np.array([[2.0, -1.0], [-1.0, 2.0]])
+    >>> substep_spectral_radius(k, k, 1.0)                  # exact identification: one step (eq. (83))
+    0.0
+    >>> round(substep_spectral_radius(k, np.zeros((2, 2)), 1.0), 6)   # no K̄_I, eq. (84): max λ/(λ+1) = 3/4
+    0.75
+    """
+    return float(np.max(np.abs(np.linalg.eigvals(substep_iteration_matrix(stiffness_n_per_m, identified_n_per_m,
+                                                                          kp_n_per_m)))))
