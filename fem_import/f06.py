@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +25,7 @@ logger = logging.getLogger(__name__)
 __all__ = ["EigenvalueTable", "read_f06_eigenvalues", "read_f06_eigenvalue_tables", "TABLE_HEADING"]
 
 TABLE_HEADING = "R E A L   E I G E N V A L U E S"
+_ARRAY_FIELDS = ("modes", "eigenvalues", "radians", "cycles", "generalized_mass", "generalized_stiffness")
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,14 @@ class EigenvalueTable:
     def frequencies_hz(self) -> np.ndarray:
         """Natural frequencies √|ω²| / 2π [Hz], computed from the eigenvalue column."""
         return np.sqrt(np.abs(self.eigenvalues)) / (2.0 * math.pi)
+
+    def take(self, rows) -> EigenvalueTable:
+        """A copy holding only the given row indices, in that order."""
+        rows = np.asarray(rows, dtype=np.int64)
+        return replace(
+            self,
+            **{name: getattr(self, name)[rows] for name in _ARRAY_FIELDS},
+        )
 
 
 def read_f06_eigenvalues(path: str | Path) -> EigenvalueTable:

@@ -354,21 +354,7 @@ def _matching_lama(op2, ev, modes: np.ndarray, path: Path) -> EigenvalueTable | 
         )
         return None
     rows = np.array([index[int(m)] for m in modes])
-    full = _lama_table(lama, f"{path} (LAMA)")
-    return EigenvalueTable(
-        *(
-            getattr(full, f)[rows]
-            for f in (
-                "modes",
-                "eigenvalues",
-                "radians",
-                "cycles",
-                "generalized_mass",
-                "generalized_stiffness",
-            )
-        ),
-        source=full.source,
-    )
+    return _lama_table(lama, f"{path} (LAMA)").take(rows)
 
 
 def _lama_table(lama, source: str) -> EigenvalueTable:
