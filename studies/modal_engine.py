@@ -1,0 +1,142 @@
+r"""The fast linear modal engine (study §3, eq. (14)–(16)): exact zero-order-hold transition of uncoupled modes.
+
+Each mode of a :class:`~activemirror.fem_import.reduction.ModalModel` obeys
+
+.. math:: \ddot q_i + 2\xi_i\omega_i \dot q_i + \omega_i^2 q_i = f_i, \qquad f = B u,
+
+and with u held over an interval h its exact solution is a 2×2 transition plus a forced term,
+
+.. math:: \begin{Bmatrix} q \\ \dot q \end{Bmatrix}_{k+1} = \Phi_i(h) \begin{Bmatrix} q \\ \dot q \end{Bmatrix}_k
+          + \Gamma_i(h) f_{i,k},
+
+with :math:`[\Phi_i\; \Gamma_i]` the top rows of :math:`\exp\left(h\begin{bmatrix} A_i & b \\ 0 & 0\end{bmatrix}\right)`,
+:math:`A_i = \begin{bmatrix} 0 & 1 \\ -\omega_i^2 & -2\xi_i\omega_i \end{bmatrix}`, :math:`b = (0, 1)^T`: valid for
+rigid (ω = 0), under- and over-damped modes alike. All modes advance together as vectors. Outputs are
+:math:`y = C_q q + D u` with the residual flexibility D of eq. (26) on the actuator block.
+
+The actuator and sensor first-order dynamics (eq. (16)–(17)) are *not* in this state: they live in the
+controller chain (``activemirror.control``), as the study does for the sensor, so the plant stays uncoupled
+and any plant (modal, Guyan, FFRF) sees the same actuator model.
+
+Coefficients are cached per interval length, so the runner's split of a sample into delay and remainder
+(Fig. 4a) costs two cached sets.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.linalg
+
+from .plant import Measurement
+
+__all__ = ["ModalEngine", "transition_coefficients", "dense_discrete_state_space"]
+
+logger = logging.getLogger(__name__)
+
+
+def transition_coefficients(omega: np.ndarray, zeta: np.ndarray, h: float) -> np.ndarray:
+    """Exact ZOH coefficients of every mode for an interval ``h`` [s].
+
+    Returns
+    -------
+    (6, n_m) ndarray
+        Rows a11, a12, a21, a22, g1, g2 with q' = a11 q + a12 q̇ + g1 f and q̇' = a21 q + a22 q̇ + g2 f.
+    """
+    coef = np.empty((6, omega.size))
+    block = np.zeros((3, 3))
+    block[0, 1] = 1.0
+    block[1, 2] = 1.0
+    for i, (w, z) in enumerate(zip(omega, zeta, strict=True)):
+        block[1, 0] = -(w**2)
+        block[1, 1] = -2.0 * z * w
+        e = scipy.linalg.expm(block * h)
+        coef[:, i] = e[0, 0], e[0, 1], e[1, 0], e[1, 1], e[0, 2], e[1, 2]
+    return coef
+
+
+class ModalEngine:
+    """A :class:`~activemirror.studies.plant.Plant` on a modal model, advanced by exact transition matrices.
+
+    Parameters
+    ----------
+    model : ModalModel
+        With input groups ``actuator_force`` and ``attitude_torque`` and output groups
+        ``actuator_displacement``, ``attitude`` and ``los_points``.
+    """
+
+    def __init__(self, model):
+        self.model = model
+        self.n_actuators = model.inputs.sizes[model.inputs.names.index("actuator_force")]
+        self._u = np.zeros(model.inputs.total)
+        self._force = model.inputs.slice("actuator_force")
+        self._torque = model.inputs.slice("attitude_torque")
+        rows_a = model.outputs.slice("actuator_displacement")
+        rows_t = model.outputs.slice("attitude")
+        rows_l = model.outputs.slice("los_points")
+        self._B = np.ascontiguousarray(model.B)
+        self._C_act = np.ascontiguousarray(model.C_q[rows_a])
+        self._C_att = np.ascontiguousarray(model.C_q[rows_t])
+        self._C_los = np.ascontiguousarray(model.C_q[rows_l])
+        self._D_act = np.ascontiguousarray(model.D[rows_a, self._force])
+        self._n_los = (rows_l.stop - rows_l.start) // 6
+        self._coefficients: dict[float, np.ndarray] = {}
+        self.q = np.zeros(model.omega.size)
+        self.v = np.zeros(model.omega.size)
+
+    def reset(self) -> None:
+        """Undeformed and at rest."""
+        self.q[:] = 0.0
+        self.v[:] = 0.0
+        self._u[:] = 0.0
+
+    def coefficients(self, dt: float) -> np.ndarray:
+        """Cached :func:`transition_coefficients` for ``dt``."""
+        key = float(dt)
+        coef = self._coefficients.get(key)
+        if coef is None:
+            coef = transition_coefficients(self.model.omega, self.model.zeta, key)
+            self._coefficients[key] = coef
+        return coef
+
+    def advance(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> Measurement:
+        """Advance ``dt`` [s] with forces [N] and torques [N·m] held; return the measurement at the end."""
+        self.step(actuator_force, attitude_torque, dt)
+        return self.measure()
+
+    def step(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> None:
+        """Advance the state only (no output evaluation)."""
+        a11, a12, a21, a22, g1, g2 = self.coefficients(dt)
+        u = self._u
+        u[self._force] = actuator_force
+        u[self._torque] = attitude_torque
+        f = self._B @ u
+        q, v = self.q, self.v
+        q_new = a11 * q + a12 * v + g1 * f
+        v *= a22
+        v += a21 * q + g2 * f
+        self.q = q_new
+
+    def measure(self) -> Measurement:
+        """Outputs of the current state, with the last held input in the residual term."""
+        displacement = self._C_act @ self.q + self._D_act @ self._u[self._force]
+        return Measurement(actuator_displacement=displacement, attitude=self._C_att @ self.q,
+                           attitude_rate=self._C_att @ self.v,
+                           los_points=(self._C_los @ self.q).reshape(self._n_los, 6))
+
+
+def dense_discrete_state_space(model, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The same plant as full matrices x ← A_d x + B_d u (x = [q, q̇]): the naive reference of the benchmark."""
+    n = model.omega.size
+    a = np.zeros((2 * n, 2 * n))
+    a[:n, n:] = np.eye(n)
+    a[n:, :n] = -np.diag(model.omega**2)
+    a[n:, n:] = -np.diag(2 * model.zeta * model.omega)
+    b = np.zeros((2 * n, model.inputs.total))
+    b[n:] = model.B
+    big = np.zeros((2 * n + b.shape[1],) * 2)
+    big[: 2 * n, : 2 * n] = a
+    big[: 2 * n, 2 * n:] = b
+    e = scipy.linalg.expm(big * dt)
+    return e[: 2 * n, : 2 * n], e[: 2 * n, 2 * n:]
