@@ -25,10 +25,10 @@ import struct
 from pathlib import Path
 
 import numpy as np
-from activemirror.fem_import._pynastran import pynastran_log
-from activemirror.fem_import.results import LabeledMatrix
 
 from activemirror.errors import NastranImportError
+from activemirror.fem_import._pynastran import pynastran_log
+from activemirror.fem_import.results import LabeledMatrix
 
 logger = logging.getLogger(__name__)
 

@@ -18,6 +18,7 @@ import logging
 from collections.abc import Sequence
 
 import numpy as np
+
 from activemirror.fem_import._pynastran import new_bdf
 
 logger = logging.getLogger(__name__)

@@ -6,12 +6,12 @@ import shutil
 import struct
 
 import pytest
+
+from activemirror.errors import NastranImportError
 from activemirror.fem_import.dmig import read_dmig
 from activemirror.fem_import.f06 import read_f06_eigenvalues
 from activemirror.fem_import.op2 import mass_normalized, read_op2_gpwg, read_op2_modes, read_op2_static
 from activemirror.fem_import.op4 import read_mystran_output4, read_op4
-
-from activemirror.errors import NastranImportError
 
 
 @pytest.mark.parametrize(

@@ -14,6 +14,7 @@ import struct
 import numpy as np
 import pytest
 import scipy.sparse as sp
+
 from activemirror.fem_import.dmig import read_dmig
 from activemirror.fem_import.op4 import read_mystran_output4, read_op4
 

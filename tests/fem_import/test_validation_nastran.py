@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from activemirror.fem_import.f06 import read_f06_eigenvalues
 from activemirror.fem_import.op2 import mass_normalized, read_op2_eigenvalues, read_op2_modes
 from activemirror.fem_import.results import POINT_GRID
