@@ -28,7 +28,8 @@ def read_dmig(path: str | Path) -> dict[str, LabeledMatrix]:
     Parameters
     ----------
     path : str or Path
-        File holding DMIG cards only (a ``.pch`` from ``PARAM,EXTOUT,DMIGPCH`` or similar).
+        Punch file of bulk data (a ``.pch`` from ``PARAM,EXTOUT,DMIGPCH`` or similar), or a complete deck
+        with ``BEGIN BULK``; only its DMIG cards are returned.
 
     Returns
     -------
@@ -55,14 +56,21 @@ def read_dmig(path: str | Path) -> dict[str, LabeledMatrix]:
 def _read_punch(path: Path):
     from pyNastran.bdf.bdf import read_bdf
 
+    punch = not _has_bulk_section(path)
     try:
         with contextlib.redirect_stdout(io.StringIO()):
-            return read_bdf(str(path), punch=True, xref=False, log=pynastran_log())
+            return read_bdf(str(path), punch=punch, xref=False, log=pynastran_log())
     except Exception as err:  # pyNastran raises SyntaxError, RuntimeError, ValueError, ...
         raise NastranImportError(
-            f"cannot read DMIG file {path}: {type(err).__name__}: {err}. Check that it holds bulk data only "
-            "(no Executive/Case Control) and that every DMIG card is complete."
+            f"cannot read DMIG file {path}: {type(err).__name__}: {err}. Check that it is a punch file of bulk "
+            "data or a complete deck with BEGIN BULK, and that every DMIG card is complete."
         ) from err
+
+
+def _has_bulk_section(path: Path) -> bool:
+    """True for a complete deck (with BEGIN BULK), False for a bulk-only punch file."""
+    with open(path, encoding="latin-1") as fh:
+        return any(line.lstrip().upper().startswith("BEGIN BULK") for line in fh)
 
 
 def _labeled(name: str, dmig, path: Path) -> LabeledMatrix:

@@ -170,6 +170,12 @@ def read_op2_static(path: str | Path) -> StaticResult:
     if not static:
         raise NastranImportError(_no_static_message(op2, path))
     static.sort(key=lambda d: d.isubcase)
+    for d in static:
+        if d.data.shape[0] != 1:
+            raise NastranImportError(
+                f"{path}: static subcase {d.isubcase} holds {d.data.shape[0]} load steps; read_op2_static expects "
+                "one displacement field per subcase (linear SOL 101)."
+            )
     ids, types, first = _points(static[0].node_gridtype, static[0].data, path, static[0].table_name_str)
     disps = [first[0]]
     for d in static[1:]:
@@ -293,6 +299,11 @@ def _select_eigenvectors(op2, path: Path, subcase: int | None):
 
 def _points(node_gridtype: np.ndarray, data: np.ndarray, path: Path, table: str):
     """G-set ordered (ids, types, values[n_cases, n_points, 6] float64) of GRIDs and SPOINTs."""
+    if np.iscomplexobj(data):
+        raise NastranImportError(
+            f"{path} table {table} holds complex values (complex modes or frequency response); only real "
+            "normal modes (SOL 103) and real statics (SOL 101) are read."
+        )
     ids = np.asarray(node_gridtype[:, 0], dtype=np.int64)
     types = np.asarray(node_gridtype[:, 1], dtype=np.int64)
     keep = (types == POINT_GRID) | (types == POINT_SPOINT)

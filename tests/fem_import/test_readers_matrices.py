@@ -151,3 +151,14 @@ def test_dmig_sparse_punch(validation_dir):
     assert kaax.matrix.shape == (36, 36)
     assert kaax.matrix.dtype == np.float64
     np.testing.assert_array_equal(kaax.matrix, kaax.matrix.T)
+
+
+def test_dmig_inside_a_complete_deck_equals_the_punch(validation_dir, tmp_path):
+    punch = validation_dir / "matrices/dmig.pch"
+    deck = tmp_path / "deck.bdf"
+    deck.write_text("SOL 103\nCEND\nBEGIN BULK\n" + punch.read_text() + "ENDDATA\n")
+    ref, mats = read_dmig(punch), read_dmig(deck)
+    assert list(mats) == list(ref)
+    for name, m in mats.items():
+        np.testing.assert_array_equal(m.matrix, ref[name].matrix)
+        np.testing.assert_array_equal(m.row_labels, ref[name].row_labels)
