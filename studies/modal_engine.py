@@ -76,10 +76,13 @@ class ModalEngine:
         rows_t = model.outputs.slice("attitude")
         rows_l = model.outputs.slice("los_points")
         self._B = np.ascontiguousarray(model.B)
-        self._C_act = np.ascontiguousarray(model.C_q[rows_a])
+        # one matrix-vector product for all position outputs; rows: actuators, attitude, LOS grids
+        order = np.r_[np.arange(rows_a.start, rows_a.stop), np.arange(rows_t.start, rows_t.stop),
+                      np.arange(rows_l.start, rows_l.stop)]
+        self._C = np.ascontiguousarray(model.C_q[order])
         self._C_att = np.ascontiguousarray(model.C_q[rows_t])
-        self._C_los = np.ascontiguousarray(model.C_q[rows_l])
         self._D_act = np.ascontiguousarray(model.D[rows_a, self._force])
+        self._n_act_out = rows_a.stop - rows_a.start
         self._n_los = (rows_l.stop - rows_l.start) // 6
         self._coefficients: dict[float, np.ndarray] = {}
         self.q = np.zeros(model.omega.size)
@@ -120,10 +123,11 @@ class ModalEngine:
 
     def measure(self) -> Measurement:
         """Outputs of the current state, with the last held input in the residual term."""
-        displacement = self._C_act @ self.q + self._D_act @ self._u[self._force]
-        return Measurement(actuator_displacement=displacement, attitude=self._C_att @ self.q,
-                           attitude_rate=self._C_att @ self.v,
-                           los_points=(self._C_los @ self.q).reshape(self._n_los, 6))
+        y = self._C @ self.q
+        na = self._n_act_out
+        displacement = y[:na] + self._D_act @ self._u[self._force]
+        return Measurement(actuator_displacement=displacement, attitude=y[na:na + 3],
+                           attitude_rate=self._C_att @ self.v, los_points=y[na + 3:].reshape(self._n_los, 6))
 
 
 def dense_discrete_state_space(model, dt: float) -> tuple[np.ndarray, np.ndarray]:
