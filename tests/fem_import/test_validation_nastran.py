@@ -152,3 +152,17 @@ def test_beam_modes_f06_generalized_mass(validation_dir):
     table = read_f06_eigenvalues(validation_dir / "beam_modes/beam_modes.f06")
     np.testing.assert_allclose(table.generalized_mass[:2], 8.801022e-03, rtol=1e-7)
     np.testing.assert_allclose(table.generalized_stiffness[:2], 7.245685e04, rtol=1e-7)
+
+
+def test_gpwg_of_beam_modes_equals_the_f06_printout(validation_dir):
+    """beam_modes.f06 (Simcenter run of the same deck) prints the GPWG: mass 2.610514E-02, X-C.G. 5.496071,
+    I(S) diagonal 3.765757E-03, 2.607945E-01, 2.607945E-01, MO(2,6) = 1.434757E-01."""
+    from activemirror.fem_import.op2 import read_op2_gpwg
+
+    gpwg = read_op2_gpwg(validation_dir / "beam_modes/beam_modes_m1.op2")
+    assert gpwg.reference_point == 0
+    np.testing.assert_allclose(gpwg.mass, 2.610514e-02, rtol=5e-7)
+    np.testing.assert_allclose(gpwg.cg, [5.496071, 0.0, 0.0], rtol=5e-7, atol=1e-12)
+    np.testing.assert_allclose(np.diag(gpwg.inertia), [3.765757e-03, 2.607945e-01, 2.607945e-01], rtol=5e-7)
+    np.testing.assert_allclose(gpwg.mo[1, 5], 1.434757e-01, rtol=5e-7)
+    np.testing.assert_array_equal(gpwg.mo, gpwg.mo.T)
