@@ -1,0 +1,55 @@
+"""Reduced structural models built from an :class:`~activemirror.fem_import.model.FEModel` (issue 4).
+
+Three reductions, each checked against the full finite-element solution:
+
+* :func:`modal_model` — global normal modes up to a cutoff, three rigid rotations kept, translations removed,
+  high-frequency residualization of the actuator outputs (study §3–4, eq. (18)–(40));
+* :func:`guyan_model` — Irons–Guyan static condensation on actuator, bus-rotation and line-of-sight DOFs
+  (study §5, eq. (41)–(47));
+* :func:`craig_bampton` / :func:`component_models` — fixed-interface component models for Exudyn's
+  ``ObjectFFRFreducedOrder`` (shared/notes/exudyn.md §2.1), with :func:`assemble_components` to check them.
+"""
+
+from activemirror.fem_import.reduction.craig_bampton import (
+    AssembledModel,
+    ComponentModel,
+    assemble_components,
+    component_models,
+    craig_bampton,
+    load_components,
+    save_components,
+    split_components,
+)
+from activemirror.fem_import.reduction.guyan import GuyanModel, MasterSelection, guyan_model, guyan_reduce
+from activemirror.fem_import.reduction.matrices import (
+    FEMatrices,
+    actuator_output_map,
+    load_matrices,
+    rigid_body_modes,
+    save_matrices,
+)
+from activemirror.fem_import.reduction.modal import ModalModel, ModeSelection, modal_model, select_modes
+
+__all__ = [
+    "FEMatrices",
+    "save_matrices",
+    "load_matrices",
+    "rigid_body_modes",
+    "actuator_output_map",
+    "ModalModel",
+    "ModeSelection",
+    "select_modes",
+    "modal_model",
+    "GuyanModel",
+    "MasterSelection",
+    "guyan_reduce",
+    "guyan_model",
+    "ComponentModel",
+    "AssembledModel",
+    "split_components",
+    "craig_bampton",
+    "component_models",
+    "assemble_components",
+    "save_components",
+    "load_components",
+]

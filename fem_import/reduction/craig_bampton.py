@@ -1,0 +1,478 @@
+r"""Craig–Bampton component models for the Exudyn FFRF bodies, and their assembly.
+
+Splitting the global matrices (:func:`split_components`). Every grid belongs to one component
+(:attr:`FEModel.grid_component`); stiffness between grids of different components comes from two-node
+connectors (actuator springs, hinges, interface bushes). For each such pair of grids i, j the coupling block
+K_ij is in the global K, and the connector's own diagonal block follows from rigid-body equilibrium of the
+element, :math:`K^e_{ii}G_i + K_{ij}G_j = 0` with :math:`G = [[I, -S(x)], [0, I]]`:
+
+.. math:: K^e_{ii} = -K_{ij}\,G_jG_i^{-1} = -K_{ij}\begin{bmatrix}I & S(x_i - x_j)\\0 & I\end{bmatrix}.
+
+This holds for every rigid-body-invariant two-node element (CBUSH, CBAR, CROD, coincident CELAS) and is
+checked: each component stiffness K_cc − K^conn_cc must annihilate the six rigid-body fields, else
+:class:`NastranImportError`. Mass may not couple components (springs are massless).
+
+Reduction (:func:`craig_bampton`). Boundary DOFs b = all six DOFs of every grid touched by a connector;
+interior i. With constraint modes :math:`\Psi_{ib} = -K_{ii}^{-1}K_{ib}` and fixed-interface modes
+:math:`K_{ii}\Phi = M_{ii}\Phi\Lambda` up to a cutoff, the basis is
+:math:`\Psi = \begin{bmatrix}I & 0\\ \Psi_{ib} & \Phi\end{bmatrix}`, and the reduced matrices ΨᵀKΨ, ΨᵀMΨ are
+computed with the full 6-DOF K and M.
+
+Exudyn data (shared/notes/exudyn.md §2.1). ``ObjectFFRFreducedOrder`` carries the rigid motion in its frame,
+so its mode basis must not contain rigid-body motion: the six constraint modes of one boundary grid (the
+*frame grid*) are left out, which attaches the frame to that grid (Exudyn's ``excludeRigidBodyMotion``). The
+remaining columns plus the frame's rigid motion span exactly the Craig–Bampton space. For that basis Ψ₆:
+``mass_matrix_reduced`` = Ψ₆ᵀM₆Ψ₆, ``stiffness_matrix_reduced`` = Ψ₆ᵀK₆Ψ₆, ``Mtt`` = Φ₆ᵀM₆Φ₆,
+``chiU`` = Φ₆ᵀM₆x₆/m, ``inertia_local`` = X₆ᵀM₆X₆, ``mPhitTPsi`` = Φ₆ᵀM₆Ψ₆, ``mXRefTildePsi`` = X₆ᵀM₆Ψ₆,
+with Φ₆ the identity on translation rows, X₆ = [S(x_i); −I] and x₆ the node coordinates (body frame).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import h5py
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from activemirror.errors import ConfigError, ModelFileError, NastranImportError
+from activemirror.fem_import.reduction.linalg import constrained_static, generalized_eigh
+from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, rigid_body_modes, skew
+
+__all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "split_components", "craig_bampton",
+           "component_models", "assemble_components", "save_components", "load_components"]
+
+logger = logging.getLogger(__name__)
+
+_DENSE_LIMIT = 800
+_FORMAT = "activemirror.ComponentModels"
+
+
+@dataclass(frozen=True)
+class ComponentSplit:
+    """The global matrices split into components and connectors.
+
+    Attributes
+    ----------
+    matrices : FEMatrices
+        The global set the split refers to.
+    names : tuple of str
+    rows : tuple of (n_c,) int64
+        Global DOF rows of each component.
+    stiffness, mass : tuple of scipy.sparse.csr_matrix
+        Component K (connector contributions removed) and M, in ``rows`` order.
+    boundary : tuple of (n_b,) int64
+        Local indices (into ``rows``) of each component's boundary DOFs.
+    connector : scipy.sparse.csr_matrix
+        Global K of the connectors alone.
+    """
+
+    matrices: FEMatrices
+    names: tuple[str, ...]
+    rows: tuple[np.ndarray, ...]
+    stiffness: tuple[sp.csr_matrix, ...]
+    mass: tuple[sp.csr_matrix, ...]
+    boundary: tuple[np.ndarray, ...]
+    connector: sp.csr_matrix
+
+
+@dataclass(frozen=True)
+class ComponentModel:
+    """One Craig–Bampton body with the data Exudyn's ``ObjectFFRFreducedOrder`` needs.
+
+    Attributes
+    ----------
+    name : str
+    grid_ids : (N,) int64
+    positions : (N, 3) float64
+        Node coordinates in the body frame [m] (basic minus ``origin``).
+    origin : (3,) float64
+        Body-frame origin in basic [m].
+    boundary_dofs : (n_b, 2) int64
+        ``(grid, component)`` of the boundary coordinates (the first n_b of q).
+    fixed_interface_hz : (n_f,) float64
+        Frequencies of the fixed-interface modes kept [Hz].
+    basis : (6N, n_b + n_f) float64
+        Ψ₆: every node's T1 T2 T3 R1 R2 R3 per unit q (rows node by node).
+    stiffness : (n_q, n_q) float64
+        ΨᵀKΨ [N/m …].
+    mass : (n_q, n_q) float64
+        ΨᵀMΨ [kg …].
+    frame_grid : int
+        Boundary grid the FFRF frame is attached to.
+    ffrf_columns : (n_q − 6,) int64
+        Columns of q forming the FFRF mode basis (all but the frame grid's six).
+    total_mass : float
+        [kg]
+    chi_u : (3,) float64
+        Centre of mass in the body frame [m].
+    inertia_local : (3, 3) float64
+        Inertia about the body-frame origin incl. rotary inertia [kg·m²].
+    m_phit_psi, m_xref_tilde_psi : (3, n_q − 6) float64
+        Φ₆ᵀM₆Ψ₆ and X₆ᵀM₆Ψ₆ on the FFRF basis.
+    lumped_mass : (3N,) float64
+        Lumped translational masses (exudyn.md §2.1 step 1) [kg].
+    """
+
+    name: str
+    grid_ids: np.ndarray
+    positions: np.ndarray
+    origin: np.ndarray
+    boundary_dofs: np.ndarray
+    fixed_interface_hz: np.ndarray
+    basis: np.ndarray
+    stiffness: np.ndarray
+    mass: np.ndarray
+    frame_grid: int
+    ffrf_columns: np.ndarray
+    total_mass: float
+    chi_u: np.ndarray
+    inertia_local: np.ndarray
+    m_phit_psi: np.ndarray
+    m_xref_tilde_psi: np.ndarray
+    lumped_mass: np.ndarray
+
+    @property
+    def n_coordinates(self) -> int:
+        """Craig–Bampton coordinates (boundary DOFs + fixed-interface modes)."""
+        return int(self.stiffness.shape[0])
+
+    @property
+    def mode_basis_translational(self) -> np.ndarray:
+        """(3N, n_q − 6): translation rows of the FFRF basis, Exudyn's ``modeBasis`` ([ux0, uy0, uz0, ux1 …])."""
+        t = (np.arange(self.grid_ids.size)[:, None] * 6 + np.arange(3)).ravel()
+        return self.basis[np.ix_(t, self.ffrf_columns)]
+
+    @property
+    def mode_basis_rotational(self) -> np.ndarray:
+        """(3N, n_q − 6): rotation rows of the FFRF basis (for Exudyn virtual nodes, exudyn.md §2.3)."""
+        r = (np.arange(self.grid_ids.size)[:, None] * 6 + np.arange(3, 6)).ravel()
+        return self.basis[np.ix_(r, self.ffrf_columns)]
+
+    @property
+    def mass_matrix_reduced(self) -> np.ndarray:
+        """Ψ₆ᵀM₆Ψ₆ on the FFRF basis."""
+        return self.mass[np.ix_(self.ffrf_columns, self.ffrf_columns)]
+
+    @property
+    def stiffness_matrix_reduced(self) -> np.ndarray:
+        """Ψ₆ᵀK₆Ψ₆ on the FFRF basis."""
+        return self.stiffness[np.ix_(self.ffrf_columns, self.ffrf_columns)]
+
+
+@dataclass(frozen=True)
+class AssembledModel:
+    """Components and connectors assembled on the Craig–Bampton coordinates.
+
+    Attributes
+    ----------
+    K, M : (n, n) float64
+    actuator_map : (n_a, n) float64
+        Actuator displacements per coordinate.
+    rigid_modes : (n, k) float64
+    n_per_component : tuple of int
+    """
+
+    K: np.ndarray
+    M: np.ndarray
+    actuator_map: np.ndarray
+    rigid_modes: np.ndarray
+    n_per_component: tuple[int, ...]
+
+    def eigenvalues(self) -> np.ndarray:
+        """ω² [rad²/s²], ascending."""
+        return generalized_eigh(self.K, self.M)[0]
+
+    def static_response(self) -> np.ndarray:
+        """Actuator flexibility [m/N] of the assembly (mean axes; rigid modes held)."""
+        U = self.actuator_map
+        return U @ constrained_static(self.K, self.M, self.rigid_modes, U.T)
+
+    def frequency_response(self, frequencies_hz, damping: float = 0.005, actuators=None) -> np.ndarray:
+        """Actuator FRF (n_f, n_a', n_a') with modal damping ξ on every mode of the assembly [m/N]."""
+        w2, phi = generalized_eigh(self.K, self.M)
+        finite = np.isfinite(w2)
+        w2, phi = np.maximum(w2[finite], 0.0), phi[:, finite]
+        U = self.actuator_map if actuators is None else self.actuator_map[actuators]
+        x = U @ phi
+        w = 2.0 * np.pi * np.atleast_1d(frequencies_hz)[:, None]
+        om = np.sqrt(w2)
+        return np.einsum("am,fm,bm->fab", x, 1.0 / (w2 - w**2 + 2j * damping * om * w), x)
+
+
+def _component_rows(fe, matrices: FEMatrices) -> tuple[np.ndarray, tuple[str, ...]]:
+    if np.any(matrices.dofs[:, 1] == 0):
+        raise NastranImportError("Craig-Bampton split: the matrix set holds actuator SPOINTs with stiffness; "
+                                 "export the G-set (the SPOINT MPCs not applied) or the set with the SPOINTs "
+                                 "dependent, so that every DOF belongs to a grid")
+    gi = fe.grid_index(matrices.dofs[:, 0])
+    comp = fe.grid_component[gi]
+    if np.any(comp < 0):
+        bad = np.unique(matrices.dofs[comp < 0, 0])[:8].tolist()
+        raise NastranImportError(f"Craig-Bampton split: grids {bad} belong to no component; assign every grid")
+    return comp, fe.component_names
+
+
+def _grid_block_rows(dofs: np.ndarray, grid: int, lookup: dict) -> np.ndarray:
+    try:
+        return np.array([lookup[(grid, c)] for c in range(1, 7)])
+    except KeyError as err:
+        raise NastranImportError(f"connector grid {grid} lacks DOF {err.args[0][1]} in the matrix set; "
+                                 "connector grids need all six DOFs (export before AUTOSPC)") from err
+
+
+def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8) -> ComponentSplit:
+    """Split global K and M into component matrices and two-node connectors (see the module notes).
+
+    Raises
+    ------
+    NastranImportError
+        If mass couples components, a connector grid lacks DOFs, or a component stiffness does not
+        annihilate the rigid-body fields (a connector that is not a rigid-body-invariant two-node element).
+    """
+    mats = matrices.without_null_spoints()
+    comp, names = _component_rows(fe, mats)
+    K, M = mats.stiffness.tocoo(), mats.mass.tocoo()
+    if np.any((comp[M.row] != comp[M.col]) & (M.data != 0.0)):
+        raise NastranImportError("Craig-Bampton split: the mass matrix couples components (connectors must be "
+                                 "massless springs); move the mass onto a grid of one component")
+    cross = (comp[K.row] != comp[K.col]) & (K.data != 0.0)
+    lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(mats.dofs)}
+    pairs = {tuple(sorted((int(mats.dofs[r, 0]), int(mats.dofs[c, 0])))) for r, c in zip(K.row[cross], K.col[cross],
+                                                                                          strict=True)}
+    k_csr = mats.stiffness.tocsr()
+    conn_r, conn_c, conn_v = [], [], []
+    xyz = {int(g): x for g, x in zip(fe.grid_ids, fe.grid_xyz, strict=True)}
+    for gi, gj in sorted(pairs):
+        ri, rj = _grid_block_rows(mats.dofs, gi, lookup), _grid_block_rows(mats.dofs, gj, lookup)
+        kij = k_csr[ri][:, rj].toarray()
+        gamma_ji, gamma_ij = np.eye(6), np.eye(6)
+        gamma_ji[:3, 3:] = skew(xyz[gi] - xyz[gj])
+        gamma_ij[:3, 3:] = skew(xyz[gj] - xyz[gi])
+        element = np.block([[-kij @ gamma_ji, kij], [kij.T, -kij.T @ gamma_ij]])
+        idx = np.r_[ri, rj]
+        conn_r.append(np.repeat(idx, 12))
+        conn_c.append(np.tile(idx, 12))
+        conn_v.append(element.ravel())
+    n = mats.size
+    connector = sp.csr_matrix((np.concatenate(conn_v or [np.zeros(0)]), (np.concatenate(conn_r or [np.zeros(0, int)]),
+                               np.concatenate(conn_c or [np.zeros(0, int)]))), shape=(n, n))
+    k_comp = (k_csr - connector).tocsr()
+    rigid = rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0))
+    conn_dofs = np.unique(connector.tocoo().row)
+    rows, ks, ms, bnd = [], [], [], []
+    for c, name in enumerate(names):
+        r = np.flatnonzero(comp == c)
+        if not r.size:
+            continue
+        kc = k_comp[r][:, r].tocsr()
+        resid = np.abs(kc @ rigid[r]).max() / max(abs(k_csr[r][:, r]).max() * np.abs(rigid[r]).max(), 1e-300)
+        if resid > check_tol:
+            raise NastranImportError(f"component {name!r}: stiffness without its connectors does not annihilate the "
+                                     f"rigid-body fields (relative residual {resid:.1e}); a connector is not a "
+                                     "rigid-body-invariant two-node element (e.g. CELAS between non-coincident grids)")
+        rows.append(r)
+        ks.append(kc)
+        ms.append(mats.mass.tocsr()[r][:, r].tocsr())
+        bnd.append(np.flatnonzero(np.isin(r, conn_dofs)))
+    used = tuple(names[c] for c in range(len(names)) if np.any(comp == c))
+    logger.info("split %r into %d components and %d connector grid pairs", fe.name, len(used), len(pairs))
+    return ComponentSplit(matrices=mats, names=used, rows=tuple(rows), stiffness=tuple(ks), mass=tuple(ms),
+                          boundary=tuple(bnd), connector=connector)
+
+
+def _fixed_interface_modes(kii, mii, cutoff_hz: float | None, n_modes: int | None):
+    """Fixed-interface ω² and mass-normalised modes, up to ``cutoff_hz`` and/or ``n_modes``."""
+    n = kii.shape[0]
+    if n == 0:
+        return np.zeros(0), np.zeros((0, 0))
+    limit = np.inf if cutoff_hz is None else (2 * np.pi * cutoff_hz) ** 2
+    want = n if n_modes is None else min(n_modes, n)
+    if n <= _DENSE_LIMIT:
+        w2, phi = generalized_eigh(kii.toarray(), mii.toarray())
+    else:
+        k = min(max(want if n_modes is not None else 20, 1), n - 2)
+        while True:
+            w2, phi = spla.eigsh(kii.tocsc(), k=k, M=mii.tocsc(), sigma=0.0, which="LM")
+            if np.max(w2) > limit or k >= n - 2 or n_modes is not None:
+                break
+            k = min(2 * k, n - 2)
+        order = np.argsort(w2)
+        w2, phi = w2[order], phi[:, order]
+    keep = np.isfinite(w2) & (w2 <= limit)
+    keep &= np.arange(w2.size) < want
+    return w2[keep], phi[:, keep]
+
+
+def craig_bampton(K, M, dofs: np.ndarray, boundary: np.ndarray, *, grid_ids, grid_xyz,
+                  cutoff_hz: float | None = None, n_modes: int | None = None, name: str = "component",
+                  origin=(0.0, 0.0, 0.0), frame_grid: int | None = None) -> ComponentModel:
+    """Craig–Bampton model of one component from its own 6-DOF K and M.
+
+    Parameters
+    ----------
+    K, M : (n, n) sparse
+        Component matrices (free-floating: no connectors, no supports).
+    dofs : (n, 2) int64
+        ``(grid, component)`` labels.
+    boundary : (n_b,) int
+        Local indices of the boundary DOFs (all six of each boundary grid).
+    grid_ids, grid_xyz : model geometry (ascending ids, basic coordinates [m])
+    cutoff_hz, n_modes : optional
+        Keep fixed-interface modes up to this frequency [Hz] and/or this many.
+    origin : (3,) [m]
+        Body-frame origin in basic.
+    frame_grid : int, optional
+        Boundary grid carrying the FFRF frame; default the first boundary grid.
+    """
+    if cutoff_hz is None and n_modes is None:
+        raise ConfigError(f"component {name!r}: give cutoff_hz or n_modes for the fixed-interface modes")
+    K, M = sp.csr_matrix(K), sp.csr_matrix(M)
+    boundary = np.asarray(boundary, dtype=np.int64)
+    interior = np.setdiff1d(np.arange(K.shape[0]), boundary)
+    if not boundary.size:
+        raise ConfigError(f"component {name!r} has no boundary DOFs; a Craig-Bampton body needs an interface")
+    kii, kib = K[interior][:, interior].tocsc(), K[interior][:, boundary].toarray()
+    psi_ib = -spla.splu(kii).solve(kib) if interior.size else np.zeros((0, boundary.size))
+    w2, phi = _fixed_interface_modes(kii, M[interior][:, interior], cutoff_hz, n_modes)
+    basis = np.zeros((K.shape[0], boundary.size + w2.size))
+    basis[boundary, :boundary.size] = np.eye(boundary.size)
+    basis[np.ix_(interior, np.arange(boundary.size))] = psi_ib
+    basis[np.ix_(interior, boundary.size + np.arange(w2.size))] = phi
+    k_red, m_red = basis.T @ (K @ basis), basis.T @ (M @ basis)
+    return _component(name, K, M, dofs, boundary, basis, 0.5 * (k_red + k_red.T), 0.5 * (m_red + m_red.T),
+                      np.sqrt(w2) / (2 * np.pi), grid_ids, grid_xyz, np.asarray(origin, float), frame_grid)
+
+
+def _six_dof_rows(dofs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Node ids and, per local DOF, its row in the 6N node-by-node layout."""
+    nodes = np.unique(dofs[:, 0])
+    return nodes, np.searchsorted(nodes, dofs[:, 0]) * 6 + dofs[:, 1] - 1
+
+
+def _component(name, K, M, dofs, boundary, basis, k_red, m_red, hz, grid_ids, grid_xyz, origin, frame_grid):
+    nodes, row6 = _six_dof_rows(dofs)
+    n6 = 6 * nodes.size
+    expand = sp.csr_matrix((np.ones(row6.size), (row6, np.arange(row6.size))), shape=(n6, row6.size))
+    m6 = expand @ M @ expand.T
+    psi6 = expand @ basis
+    x = grid_xyz[np.searchsorted(grid_ids, nodes)] - origin
+    bdofs = dofs[boundary]
+    frame_grid = int(bdofs[0, 0]) if frame_grid is None else int(frame_grid)
+    frame_cols = np.flatnonzero(bdofs[:, 0] == frame_grid)
+    if frame_cols.size != 6:
+        raise ConfigError(f"component {name!r}: frame grid {frame_grid} is not a boundary grid with six DOFs")
+    ffrf = np.setdiff1d(np.arange(basis.shape[1]), frame_cols)
+    phi6 = np.zeros((n6, 3))
+    t_rows = (np.arange(nodes.size)[:, None] * 6 + np.arange(3)).ravel()
+    phi6[t_rows] = np.tile(np.eye(3), (nodes.size, 1))
+    big_x = np.zeros((n6, 3))
+    big_x[t_rows] = skew(x).reshape(-1, 3)
+    r_rows = t_rows + 3
+    big_x[r_rows] = np.tile(-np.eye(3), (nodes.size, 1))
+    x_vec = np.zeros(n6)
+    x_vec[t_rows] = x.ravel()
+    mphi = m6 @ phi6
+    mtt = phi6.T @ mphi
+    total = float(mtt[0, 0])
+    lumped = mphi[t_rows, np.tile(np.arange(3), nodes.size)]
+    psi_f = psi6[:, ffrf]
+    return ComponentModel(
+        name=name, grid_ids=nodes, positions=x, origin=origin, boundary_dofs=bdofs, fixed_interface_hz=hz,
+        basis=psi6, stiffness=k_red, mass=m_red, frame_grid=frame_grid, ffrf_columns=ffrf, total_mass=total,
+        chi_u=(phi6.T @ (m6 @ x_vec)) / total, inertia_local=big_x.T @ (m6 @ big_x),
+        m_phit_psi=mphi.T @ psi_f, m_xref_tilde_psi=big_x.T @ (m6 @ psi_f), lumped_mass=np.asarray(lumped).ravel(),
+    )
+
+
+def component_models(fe, matrices: FEMatrices, *, cutoff_hz: float | None = 2000.0, n_modes: int | None = None,
+                     split: ComponentSplit | None = None) -> tuple[ComponentModel, ...]:
+    """Craig–Bampton models of every component of ``fe`` (boundary = every connector grid)."""
+    split = split or split_components(fe, matrices)
+    out = []
+    for name, rows, kc, mc, bnd in zip(split.names, split.rows, split.stiffness, split.mass, split.boundary,
+                                       strict=True):
+        out.append(craig_bampton(kc, mc, split.matrices.dofs[rows], bnd, grid_ids=fe.grid_ids,
+                                 grid_xyz=fe.grid_xyz, cutoff_hz=cutoff_hz, n_modes=n_modes, name=name))
+        logger.info("component %r: %d boundary DOFs, %d fixed-interface modes", name, bnd.size,
+                    out[-1].fixed_interface_hz.size)
+    return tuple(out)
+
+
+def assemble_components(fe, split: ComponentSplit, components: Sequence[ComponentModel]) -> AssembledModel:
+    """Assemble the components and the connectors on the Craig–Bampton coordinates.
+
+    Connectors act on boundary DOFs, which are physical coordinates of the components, so they enter
+    unchanged: K = blockdiag(ΨᵀKΨ) + PᵀK_conn P.
+    """
+    if len(components) != len(split.rows):
+        raise ConfigError(f"{len(components)} component models for {len(split.rows)} components")
+    n_red = sum(c.n_coordinates for c in components)
+    P_rows, P_cols, start = [], [], 0
+    recover = []
+    U = actuator_output_map(split.matrices.dofs, fe.actuators).tocsc()
+    u_red = np.zeros((U.shape[0], n_red))
+    for comp, rows, bnd in zip(components, split.rows, split.boundary, strict=True):
+        P_rows.append(rows[bnd])
+        P_cols.append(start + np.arange(bnd.size))
+        _, row6 = _six_dof_rows(split.matrices.dofs[rows])
+        local = comp.basis[row6]
+        u_red[:, start:start + comp.n_coordinates] = U[:, rows] @ local
+        recover.append(local)
+        start += comp.n_coordinates
+    P = sp.csr_matrix((np.ones(sum(r.size for r in P_rows)), (np.concatenate(P_rows), np.concatenate(P_cols))),
+                      shape=(split.matrices.size, n_red))
+    K = sla.block_diag(*[c.stiffness for c in components]) + (P.T @ split.connector @ P).toarray()
+    M = sla.block_diag(*[c.mass for c in components])
+    rigid = rigid_body_modes(split.matrices.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0))
+    rigid_red = P.T @ rigid  # rigid motion = boundary DOFs at their rigid values, modal coordinates zero
+    return AssembledModel(K=0.5 * (K + K.T), M=M, actuator_map=u_red, rigid_modes=np.asarray(rigid_red),
+                          n_per_component=tuple(c.n_coordinates for c in components))
+
+
+def save_components(components: Sequence[ComponentModel], path: str | os.PathLike) -> Path:
+    """Write component models to one HDF5 file (a group per component)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with h5py.File(path, "w") as h5:
+        h5.attrs["format"] = _FORMAT
+        for i, comp in enumerate(components):
+            g = h5.create_group(f"{i:03d}")
+            for f in fields(comp):
+                value = getattr(comp, f.name)
+                if isinstance(value, np.ndarray):
+                    g.create_dataset(f.name, data=value, compression="gzip" if value.size > 4096 else None)
+                else:
+                    g.attrs[f.name] = value
+    return path
+
+
+def load_components(path: str | os.PathLike) -> tuple[ComponentModel, ...]:
+    """Read the file written by :func:`save_components`.
+
+    Raises
+    ------
+    ModelFileError
+        If the file is missing or not a component-model file.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ModelFileError(f"{path}: no such component-model file")
+    with h5py.File(path, "r") as h5:
+        if h5.attrs.get("format") != _FORMAT:
+            raise ModelFileError(f"{path}: not an activemirror component-model file (format {_FORMAT!r})")
+        out = []
+        for key in sorted(h5):
+            g = h5[key]
+            values = {f.name: (g[f.name][()] if f.name in g else g.attrs[f.name]) for f in fields(ComponentModel)}
+            values["name"] = str(values["name"])
+            values["frame_grid"] = int(values["frame_grid"])
+            values["total_mass"] = float(values["total_mass"])
+            out.append(ComponentModel(**values))
+    return tuple(out)

@@ -1,0 +1,93 @@
+"""Small linear-algebra helpers shared by the reductions: generalized eigenvalues, constrained statics, FRFs."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["generalized_eigh", "frequencies_hz", "elastic_frequencies_hz", "constrained_static", "dense_frf",
+           "free_rigid_modes"]
+
+logger = logging.getLogger(__name__)
+
+
+def generalized_eigh(K: np.ndarray, M: np.ndarray, *, shift: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """All eigenpairs of K φ = ω² M φ for dense symmetric K, M (M may be singular).
+
+    With M positive definite this is ``scipy.linalg.eigh(K, M)``. Otherwise the pencil is inverted,
+    M φ = μ (K + s M) φ with μ = 1/(ω² + s), which needs only K + sM positive definite; massless DOFs
+    get ω² = ∞. Eigenvectors are mass-normalised (ΦᵀMΦ = I) for finite ω².
+
+    Returns
+    -------
+    eigenvalues : (n,) ascending ω² [rad²/s²]
+    vectors : (n, n)
+    """
+    K, M = 0.5 * (K + K.T), 0.5 * (M + M.T)
+    try:
+        return sla.eigh(K, M)
+    except np.linalg.LinAlgError:
+        logger.debug("mass matrix not positive definite; inverting the pencil with shift %g", shift)
+    scale = shift * np.abs(np.diag(K)).max() / max(np.abs(np.diag(M)).max(), np.finfo(float).tiny) * 1e-6
+    mu, vec = sla.eigh(M, K + scale * M)
+    with np.errstate(divide="ignore"):
+        w2 = np.where(mu > 0.0, 1.0 / np.maximum(mu, np.finfo(float).tiny) - scale, np.inf)
+    order = np.argsort(w2)
+    vec = vec[:, order]
+    gm = np.einsum("ij,ik,kj->j", vec, M, vec)
+    vec = vec / np.sqrt(np.where(gm > 0.0, gm, 1.0))
+    return w2[order], vec
+
+
+def frequencies_hz(eigenvalues: np.ndarray) -> np.ndarray:
+    """√|ω²| / 2π [Hz]."""
+    return np.sqrt(np.abs(eigenvalues)) / (2.0 * np.pi)
+
+
+def elastic_frequencies_hz(eigenvalues: np.ndarray, n_rigid: int) -> np.ndarray:
+    """Frequencies [Hz] of the ascending ω² after dropping the ``n_rigid`` lowest (rigid-body) ones."""
+    return frequencies_hz(np.sort(eigenvalues)[n_rigid:])
+
+
+def free_rigid_modes(K, R: np.ndarray, tol: float = 1e-8) -> np.ndarray:
+    """The combinations of the geometric rigid fields R (n, 6) that K annihilates: (n, k) with k ≤ 6.
+
+    A support (SPC) shows up as fewer than six free combinations.
+    """
+    if R.shape[1] == 0:
+        return R
+    kr = K @ R
+    _, s, vt = np.linalg.svd(kr, full_matrices=True)
+    scale = max(abs(K).max() * np.linalg.norm(R, axis=0).max(), np.finfo(float).tiny)
+    s_full = np.r_[s, np.zeros(R.shape[1] - s.size)]
+    free = s_full < tol * scale
+    return R @ vt[free].T
+
+
+def constrained_static(K: np.ndarray, M: np.ndarray, R: np.ndarray, F: np.ndarray) -> np.ndarray:
+    r"""Static response of a possibly free-floating model to self-equilibrated loads.
+
+    Solves :math:`\begin{bmatrix}K & MR\\ R^TM & 0\end{bmatrix}\begin{Bmatrix}x\\ \lambda\end{Bmatrix} =
+    \begin{Bmatrix}F\\ 0\end{Bmatrix}`: the response in mean axes (Rᵀ M x = 0). Relative displacements,
+    such as the actuator SPOINTs, do not depend on that choice (study end of §4).
+    """
+    n, k = K.shape[0], R.shape[1]
+    if k == 0:
+        return np.linalg.solve(K, F)
+    mr = M @ R
+    big = np.block([[K, mr], [mr.T, np.zeros((k, k))]])
+    rhs = np.vstack([F, np.zeros((k, F.shape[1]))])
+    return np.linalg.solve(big, rhs)[:n]
+
+
+def dense_frf(K, C, M, B, Cq, frequencies_hz_, D=None) -> np.ndarray:
+    """H(jΩ) = C_q (K − Ω²M + jΩC)⁻¹ B (+ D) for dense matrices; (n_f, n_out, n_in) complex."""
+    out = np.empty((len(frequencies_hz_), Cq.shape[0], B.shape[1]), dtype=complex)
+    for i, f in enumerate(frequencies_hz_):
+        w = 2.0 * np.pi * f
+        out[i] = Cq @ np.linalg.solve(K - w * w * M + 1j * w * C, B)
+    if D is not None:
+        out += D
+    return out

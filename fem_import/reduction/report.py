@@ -1,0 +1,250 @@
+"""Accuracy report of the reduced models against the full finite-element solution.
+
+Per method (modal truncated, modal residualized, Guyan, Craig–Bampton assembly):
+
+* the number of coordinates (modes or DOFs);
+* the static flexibility error at the actuators against K̄⁻¹ of the FE influence functions,
+  ``max_j ‖F_red[:, j] − F[:, j]‖_∞ / ‖F[:, j]‖_∞`` (the worst load case, relative to its largest response);
+* the first 50 elastic frequencies against the FE modes, and the first one whose error exceeds 5 % (§5);
+* driving-point FRFs (force → SPOINT displacement) at three actuators up to 1 kHz against the full model,
+  summarised as the median and largest relative error ``|H_red − H|/|H|`` over the frequency grid.
+
+The full-model FRF uses every mode of the full K, M with modal damping ξ when the model is small enough for a
+dense eigensolution (:data:`DENSE_FULL_LIMIT` DOFs); larger models get a direct sparse solve of
+``(K(1 + 2jξ) − Ω²M) u = Uᵀ`` (structural damping, equal to modal damping ξ at every resonance); without K
+and M it is the superposition of every FE mode with modal damping ξ plus the static residual of K̄⁻¹.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from activemirror.fem_import.reduction.craig_bampton import (
+    assemble_components,
+    component_models,
+    split_components,
+)
+from activemirror.fem_import.reduction.guyan import DEFAULT_REFERENCE_HZ, MasterSelection, guyan_model
+from activemirror.fem_import.reduction.linalg import elastic_frequencies_hz, generalized_eigh
+from activemirror.fem_import.reduction.matrices import actuator_output_map
+from activemirror.fem_import.reduction.modal import (
+    DEFAULT_CUTOFF_HZ,
+    DEFAULT_DAMPING,
+    find_rigid_modes,
+    modal_model,
+)
+
+__all__ = ["MethodAccuracy", "ReductionReport", "reduction_report", "write_report", "flexibility_error"]
+
+logger = logging.getLogger(__name__)
+
+N_FREQUENCIES = 50
+#: Largest full model whose FRF reference is computed from all its modes (dense eigensolution).
+DENSE_FULL_LIMIT = 3000
+FREQUENCY_TOLERANCE = 0.05
+
+
+@dataclass(frozen=True)
+class MethodAccuracy:
+    """Accuracy numbers of one reduced model (see the module docstring for the definitions)."""
+
+    method: str
+    coordinates: int
+    coordinate_kind: str
+    static_flexibility_error: float
+    frequencies_hz: list
+    frequency_errors: list
+    first_frequency_over_5pct: dict | None
+    frf_median_error: list
+    frf_max_error: list
+    notes: str = ""
+
+
+@dataclass(frozen=True)
+class ReductionReport:
+    """All numbers of the report plus the FRF curves for the figures (not written to JSON)."""
+
+    model: str
+    full_dofs: int | None
+    full_frequencies_hz: list
+    frf_actuators: list
+    frf_frequencies_hz: list
+    frf_reference: str
+    methods: list
+    frf_full: np.ndarray = field(repr=False, default=None)
+    frf_methods: dict = field(repr=False, default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """The JSON-serialisable numbers."""
+        return {"model": self.model, "full_dofs": self.full_dofs, "full_frequencies_hz": self.full_frequencies_hz,
+                "frf_actuators": self.frf_actuators, "frf_reference": self.frf_reference,
+                "frf_frequencies_hz": self.frf_frequencies_hz,
+                "methods": [asdict(m) for m in self.methods]}
+
+
+def flexibility_error(reduced: np.ndarray, reference: np.ndarray) -> float:
+    """max over load cases j of ‖ΔF[:, j]‖_∞ / ‖F[:, j]‖_∞."""
+    return float(np.max(np.abs(reduced - reference).max(axis=0) / np.abs(reference).max(axis=0)))
+
+
+def _frequency_table(reduced_hz: np.ndarray, full_hz: np.ndarray) -> tuple[list, list, dict | None]:
+    n = min(N_FREQUENCIES, reduced_hz.size, full_hz.size)
+    err = reduced_hz[:n] / full_hz[:n] - 1.0
+    over = np.flatnonzero(np.abs(err) > FREQUENCY_TOLERANCE)
+    first = None if not over.size else {"mode": int(over[0] + 1), "full_hz": float(full_hz[over[0]]),
+                                        "reduced_hz": float(reduced_hz[over[0]]), "error": float(err[over[0]])}
+    return reduced_hz[:n].tolist(), err.tolist(), first
+
+
+def _frf_errors(h: np.ndarray, h_full: np.ndarray) -> tuple[list, list]:
+    rel = np.abs(h - h_full) / np.abs(h_full)
+    return np.median(rel, axis=0).tolist(), rel.max(axis=0).tolist()
+
+
+def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: float) -> tuple[np.ndarray, str]:
+    """Driving-point FRFs of the full model and a sentence saying how they were computed."""
+    if matrices is None:
+        full = modal_model(fe, cutoff_hz=np.inf, damping=damping)
+        return full.frequency_response(freqs)[:, actuators, actuators], \
+            f"all {fe.modes.count} FE modes with modal damping {damping:g} plus the static residual of K̄⁻¹"
+    mats = matrices.without_null_spoints()
+    ut = actuator_output_map(mats.dofs, fe.actuators)[actuators].T.toarray()
+    if mats.size <= DENSE_FULL_LIMIT:
+        w2, phi = generalized_eigh(mats.stiffness.toarray(), mats.mass.toarray())
+        finite = np.isfinite(w2)
+        x = ut.T @ phi[:, finite]
+        w2 = np.maximum(w2[finite], 0.0)
+        w = 2 * np.pi * freqs[:, None]
+        h = np.einsum("am,fm->fa", x**2, 1.0 / (w2 - w**2 + 2j * damping * np.sqrt(w2) * w))
+        return h, f"all {int(finite.sum())} modes of the full K, M with modal damping {damping:g}"
+    K, M = mats.stiffness.tocsc(), mats.mass.tocsc()
+    out = np.empty((freqs.size, actuators.size), dtype=complex)
+    for i, f in enumerate(freqs):
+        x = spla.splu(sp.csc_matrix(K * (1 + 2j * damping) - (2 * np.pi * f) ** 2 * M)).solve(ut.astype(complex))
+        out[i] = np.einsum("na,na->a", ut, x)
+    return out, (f"direct solve of the full {mats.size}-DOF K, M with structural damping 2ξ = {2 * damping:g} "
+                 "(equal to modal ξ at resonance; off resonance the two damping models differ by up to ~2ξ)")
+
+
+def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, cb_cutoff_hz: float = 2000.0,
+                     damping: float = DEFAULT_DAMPING, reference_hz: float = DEFAULT_REFERENCE_HZ,
+                     masters: MasterSelection | None = None, bus_grid=None, los_grids=None,
+                     frf_actuators=None, n_frf: int = 300, frf_max_hz: float = 1000.0) -> ReductionReport:
+    """Build every reduced model of ``fe`` and measure it against the full FE solution.
+
+    Guyan and Craig–Bampton need ``matrices`` (K, M); without them only the modal models are reported.
+    ``frf_actuators`` are actuator indices (default: first, middle, last).
+    """
+    flex = fe.actuator_flexibility()
+    n_a = fe.actuators.count
+    acts = np.asarray(frf_actuators if frf_actuators is not None else sorted({0, n_a // 2, n_a - 1}), dtype=np.int64)
+    freqs = np.geomspace(1.0, frf_max_hz, n_frf)
+    n_rigid = find_rigid_modes(fe, 1e-4).size
+    full_hz = elastic_frequencies_hz(fe.modes.eigenvalues, n_rigid)
+    h_full, frf_reference = _full_frf(fe, matrices, acts, freqs, damping)
+    methods, curves = [], {}
+    for residualize in (False, True):
+        mm = modal_model(fe, cutoff_hz=cutoff_hz, damping=damping, residualize=residualize, bus_grid=bus_grid,
+                         los_grids=los_grids)
+        name = "modal, residualized" if residualize else "modal, truncated"
+        h = mm.frequency_response(freqs)[:, acts, acts]
+        curves[name] = h
+        table = _frequency_table(np.sort(mm.frequencies_hz[~mm.rigid]), full_hz)
+        methods.append(MethodAccuracy(name, mm.n_modes, f"modes ({int(mm.rigid.sum())} rigid rotations)",
+                                      flexibility_error(mm.static_response(), flex), *table, *_frf_errors(h, h_full),
+                                      notes=f"elastic modes up to {cutoff_hz:g} Hz (exact FE frequencies)"))
+    if matrices is not None:
+        gm = guyan_model(fe, matrices, masters=masters, bus_grid=bus_grid, los_grids=los_grids, damping=damping,
+                         reference_hz=reference_hz)
+        h = gm.frequency_response(freqs)[:, acts, acts]
+        curves["Guyan"] = h
+        table = _frequency_table(elastic_frequencies_hz(gm.eigenvalues(), gm.rigid_modes.shape[1]), full_hz)
+        methods.append(MethodAccuracy("Guyan", gm.n_dofs, "master DOFs", flexibility_error(gm.static_response(), flex),
+                                      *table, *_frf_errors(h, h_full),
+                                      notes=f"C = beta K, xi = {damping:g} at {reference_hz:g} Hz"))
+        split = split_components(fe, matrices)
+        comps = component_models(fe, matrices, cutoff_hz=cb_cutoff_hz, split=split)
+        asm = assemble_components(fe, split, comps)
+        h = asm.frequency_response(freqs, damping=damping, actuators=acts)[:, np.arange(acts.size), np.arange(acts.size)]
+        curves["Craig-Bampton"] = h
+        table = _frequency_table(elastic_frequencies_hz(asm.eigenvalues(), asm.rigid_modes.shape[1]), full_hz)
+        n_modes = sum(c.fixed_interface_hz.size for c in comps)
+        methods.append(MethodAccuracy("Craig-Bampton", asm.K.shape[0], f"coordinates ({n_modes} fixed-interface modes)",
+                                      flexibility_error(asm.static_response(), flex), *table, *_frf_errors(h, h_full),
+                                      notes=f"{len(comps)} components, fixed-interface modes up to {cb_cutoff_hz:g} Hz"))
+    return ReductionReport(model=fe.name, full_dofs=None if matrices is None else int(matrices.size),
+                           full_frequencies_hz=full_hz[:N_FREQUENCIES].tolist(), frf_actuators=acts.tolist(),
+                           frf_reference=frf_reference,
+                           frf_frequencies_hz=freqs.tolist(), methods=methods, frf_full=h_full, frf_methods=curves)
+
+
+def _markdown(report: ReductionReport) -> str:
+    lines = [f"# Reduced models of {report.model}", "",
+             f"Full model: {report.full_dofs or 'n/a'} DOFs; {len(report.full_frequencies_hz)} elastic FE frequencies "
+             "compared.", "", f"FRF reference: {report.frf_reference}; FRFs at actuators {report.frf_actuators}.", "",
+             "| method | coordinates | static flexibility error | max freq. error (first n) | "
+             "first > 5 % | FRF median / max rel. error |", "|---|---|---|---|---|---|"]
+    for m in report.methods:
+        first = "none" if m.first_frequency_over_5pct is None else \
+            f"mode {m.first_frequency_over_5pct['mode']} ({m.first_frequency_over_5pct['full_hz']:.2f} Hz)"
+        ferr = f"{np.max(np.abs(m.frequency_errors)):.2e} (n={len(m.frequency_errors)})" if m.frequency_errors else "n/a"
+        frf = ", ".join(f"{a:.1e}/{b:.1e}" for a, b in zip(m.frf_median_error, m.frf_max_error, strict=True))
+        lines.append(f"| {m.method} | {m.coordinates} {m.coordinate_kind} | {m.static_flexibility_error:.2e} | {ferr} "
+                     f"| {first} | {frf} |")
+    lines += ["", "## First frequencies [Hz]", "", "| mode | full | " + " | ".join(m.method for m in report.methods) + " |",
+              "|---" * (2 + len(report.methods)) + "|"]
+    for i, f in enumerate(report.full_frequencies_hz):
+        cells = [f"{m.frequencies_hz[i]:.3f} ({100 * m.frequency_errors[i]:+.2f} %)" if i < len(m.frequencies_hz)
+                 else "–" for m in report.methods]
+        lines.append(f"| {i + 1} | {f:.3f} | " + " | ".join(cells) + " |")
+    lines += ["", "Figures: `frequency_errors.png`, `frf.png`.", ""]
+    return "\n".join(lines)
+
+
+def _figures(report: ReductionReport, out: Path) -> None:
+    import matplotlib  # noqa: PLC0415 (heavy, only for figures)
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for m in report.methods:
+        if m.frequency_errors:
+            ax.semilogy(np.arange(1, len(m.frequency_errors) + 1), np.maximum(np.abs(m.frequency_errors), 1e-16),
+                        ".-", label=m.method)
+    ax.axhline(FREQUENCY_TOLERANCE, color="k", lw=0.8, ls="--")
+    ax.set(xlabel="elastic mode", ylabel="|relative frequency error|", title=report.model)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "frequency_errors.png", dpi=120)
+    plt.close(fig)
+    freqs = np.asarray(report.frf_frequencies_hz)
+    fig, axes = plt.subplots(len(report.frf_actuators), 1, figsize=(7, 2.6 * len(report.frf_actuators)), squeeze=False)
+    for k, (ax, act) in enumerate(zip(axes[:, 0], report.frf_actuators, strict=True)):
+        ax.loglog(freqs, np.abs(report.frf_full[:, k]), "k", lw=2, label="full")
+        for name, h in report.frf_methods.items():
+            ax.loglog(freqs, np.abs(h[:, k]), lw=1, label=name)
+        ax.set(ylabel=f"|S/F| act. {act} [m/N]")
+    axes[-1, 0].set_xlabel("frequency [Hz]")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "frf.png", dpi=120)
+    plt.close(fig)
+
+
+def write_report(report: ReductionReport, out_dir) -> Path:
+    """Write ``report.md``, ``report.json`` and the figures to ``out_dir``; returns the folder."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.md").write_text(_markdown(report))
+    (out / "report.json").write_text(json.dumps(report.to_dict(), indent=1))
+    _figures(report, out)
+    logger.info("reduction report written to %s", out)
+    return out
