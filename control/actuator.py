@@ -66,6 +66,8 @@ class ActuatorChain:
         self.lag = lag_matrix(config.filter_hz, dt, delay_fraction)
         self.noise = NoiseSource(rng, config.noise_std_n, n)
         self._z = np.zeros((3, self.n))  # rows: u_{k-1}, y_k, u_k
+        limits = [v for v in (config.saturation_n, config.range_n if config.bits else None) if v is not None]
+        self._limit = min(limits) if limits else np.inf
         self.reset()
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
@@ -77,7 +79,9 @@ class ActuatorChain:
 
     def step(self, f_app: np.ndarray, s_true: np.ndarray):
         """Return ``(held, new, u, saturated)`` for the applied command ``F^app_k`` and true displacements."""
-        u, saturated = saturate(self.quantizer(f_app + self.noise.sample()), self.config.saturation_n)
+        x = f_app + self.noise.sample()
+        saturated = np.abs(x) > self._limit  # beyond the saturation or the D/A range
+        u, _ = saturate(self.quantizer(x), self.config.saturation_n)
         z = self._z
         if not self._primed:  # steady start
             z[:] = u
