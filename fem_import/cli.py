@@ -57,20 +57,31 @@ def frequencies_of(path: Path) -> dict:
     """Frequencies [Hz], source and normalization of an OP2 or F06 file."""
     suffix = path.suffix.lower()
     if suffix == ".op2":
-        from .op2 import read_op2_modes  # noqa: PLC0415
+        from .op2 import read_op2_eigenvalues, read_op2_modes  # noqa: PLC0415
 
-        modes = read_op2_modes(path)
+        try:
+            modes = read_op2_modes(path)
+        except NastranImportError as err:  # LAMA without eigenvectors (e.g. SOL 111 runs): eigenvalues only
+            try:
+                table = read_op2_eigenvalues(path)
+            except NastranImportError:
+                raise err from None
+            return _table_info(table, path)
         return {"frequencies_hz": modes.frequencies_hz.tolist(), "source": str(path),
                 "normalization": modes.normalization}
     if suffix == ".f06":
         from .f06 import read_f06_eigenvalues  # noqa: PLC0415
 
-        table = read_f06_eigenvalues(path)
-        genmass = table.generalized_mass
-        mass = bool(np.all(np.isfinite(genmass)) and np.allclose(genmass, 1.0, atol=1e-3))
-        return {"frequencies_hz": table.cycles.tolist(), "source": str(path),
-                "normalization": "mass" if mass else "unknown"}
+        return _table_info(read_f06_eigenvalues(path), path)
     raise NastranImportError(f"{path}: expected an .op2 or .f06 file (got '{path.suffix or 'no suffix'}')")
+
+
+def _table_info(table, path: Path) -> dict:
+    """Frequencies of an eigenvalue table; "mass" normalization only when every generalized mass is 1."""
+    genmass = table.generalized_mass
+    mass = bool(np.all(np.isfinite(genmass)) and np.allclose(genmass, 1.0, atol=1e-3))
+    return {"frequencies_hz": table.frequencies_hz.tolist(), "source": str(path),
+            "normalization": "mass" if mass else "unknown"}
 
 
 def _modes_command(args: argparse.Namespace) -> int:

@@ -8,7 +8,7 @@ the MYSTRAN spelling of what it accepts:
 * one SPOINT per entry (an entry with a continuation fails, MYSTRAN issue #193);
 * PBUSH continuation keywords (``B``, ``GE``, ``RCV``) stand in field 3;
 * no ``PARAM,POST`` (it writes a huge Femap file), no grounded CELAS, no CONM2 offset in two or more axes
-  (its rotational coupling has the wrong sign), no MITC4+ quads (they ignore ``12I/T**3``).
+  (its rotational coupling has the wrong sign), MITC4+ quads only on homogeneous PSHELLs (they ignore ``12I/T**3``).
 
 Grid coordinates are written in large-field format so that no precision is lost in 8-character fields; all other
 cards use 8-character fields (MYSTRAN misreads some large-field continuations, e.g. MPC).
@@ -64,6 +64,10 @@ def check_supported(bulk) -> None:
     ----------
     bulk : pyNastran.bdf.bdf.BDF
     """
+    rejected = sorted({_first_field(card) for card in getattr(bulk, "reject_lines", []) if card})
+    if rejected:
+        raise UnsupportedCardError(f"cards {rejected} are unknown to pyNastran and would reach MYSTRAN unchecked; "
+                                   f"remove them or use one of {sorted(SUPPORTED_CARDS)}")
     for name in sorted(_card_names(bulk)):
         if name not in SUPPORTED_CARDS:
             hint = UNSUPPORTED_ALTERNATIVES.get(name, "one of the cards listed in activemirror.fem_import.deck.SUPPORTED_CARDS")
@@ -72,7 +76,7 @@ def check_supported(bulk) -> None:
         raise UnsupportedCardError("PARAM,POST makes MYSTRAN write a huge Femap .NEU file; remove it (the OP2 comes from (PLOT) requests)")
     quad = bulk.params.get("QUAD4TYP")
     if quad is not None and str(quad.values[0]).upper().startswith("MITC"):
-        raise UnsupportedCardError("PARAM,QUAD4TYP,MITC4+ ignores PSHELL 12I/T**3 and MID3-blank bending in MYSTRAN 18; use the default MIN4")
+        _check_mitc4_pshells(bulk)
     for eid, elem in bulk.elements.items():
         if elem.type == "CELAS2" and (elem.nodes[0] in (None, 0) or elem.nodes[1] in (None, 0)):
             raise UnsupportedCardError(f"CELAS2 {eid} is grounded (a blank grid); MYSTRAN needs both ends: connect it to an SPC'd grid")
@@ -88,6 +92,24 @@ def check_supported(bulk) -> None:
                     f"CONM2 {eid} has an offset in {offsets} axes {list(mass.X)}; MYSTRAN 18 gets the rotational coupling "
                     "wrong: put the mass on a grid at its centre of mass and tie it with an RBE2"
                 )
+
+
+def _first_field(card) -> str:
+    line = card[0] if isinstance(card, list | tuple) else str(card)
+    return line.split(",")[0].split()[0].rstrip("*").upper() if line.strip() else "?"
+
+
+def _check_mitc4_pshells(bulk) -> None:
+    """MITC4+ in MYSTRAN 18 ignores PSHELL 12I/T**3 and has no bending without MID3 (mystran.md §0.7):
+    allow it only for homogeneous plates (12I/T**3 = 1, MID2 and MID3 given)."""
+    for pid, prop in sorted(bulk.properties.items()):
+        if prop.type != "PSHELL":
+            continue
+        ratio = 1.0 if prop.twelveIt3 is None else float(prop.twelveIt3)
+        if abs(ratio - 1.0) > 1e-12 or not prop.mid2 or not prop.mid3:
+            raise UnsupportedCardError(
+                f"PARAM,QUAD4TYP,MITC4+ with PSHELL {pid} (12I/T**3 = {ratio:g}, MID2 = {prop.mid2}, MID3 = {prop.mid3}): "
+                "MYSTRAN's MITC4+ ignores 12I/T**3 and has no bending without MID3; use the default MIN4 element")
 
 
 def _card_names(bulk) -> set[str]:

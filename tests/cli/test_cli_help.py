@@ -36,3 +36,25 @@ def test_console_script_reports_a_missing_file_in_one_line(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert "none.op2" in proc.stderr and "not found" in proc.stderr
+
+
+def test_modes_json_of_plate_py_gives_the_nx_frequencies(validation_dir, capsys):
+    import json
+
+    assert main(["modes", str(validation_dir / "plate_py" / "plate_py.op2"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    f = info["frequencies_hz"]
+    assert all(x < 0.005 for x in f[:6])  # six rigid-body modes
+    # NX Nastran values, validation README: 6333.01, 7495.46, 16238.46, 17161.51 Hz
+    assert [round(x, 1) for x in f[6:10]] == [6333.0, 7495.5, 16238.5, 17161.5]
+    assert info["normalization"] in ("mass", "max", "unknown") and info["source"].endswith("plate_py.op2")
+
+
+def test_modes_of_an_op2_with_eigenvalues_only_uses_lama(validation_dir, capsys):
+    import json
+
+    assert main(["modes", str(validation_dir / "good_sine" / "good_sine.op2"), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    # NX SOL 111 LAMA, validation README: 0 (x6), 10.4189, 20.8357, 63.2536, 126.4067, 176.3268 Hz
+    assert [float(f"{x:.6g}") for x in info["frequencies_hz"][6:11]] == [10.4189, 20.8357, 63.2536, 126.407, 176.327]
+    assert info["normalization"] == "mass"

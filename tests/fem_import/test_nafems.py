@@ -8,7 +8,7 @@ References
 * Converged thin-plate (Kirchhoff) values, nastran-io.md §10 (Leissa 1973 coefficients re-checked by a
   converged Rayleigh–Ritz solution, f = 0.120406 λ Hz): the NAFEMS targets are 0.5–1 % above them.
 
-Measured with MYSTRAN 18.0.0 (the reason for the expected failure below): the default CQUAD4 (MIN4, lumped
+Measured with MYSTRAN 18.0.0 (why the NAFEMS 1.5 % check uses MITC4+): the default CQUAD4 (MIN4, lumped
 mass, mystran.md §1) converges from below to the thin-plate values, and at 20 × 20 it is 2.3 % under NAFEMS for
 FV12 modes 7–8 (4.137 vs 4.233 Hz) and 1.8 % under for FV16 modes 4 and 6. MITC4+ (consistent mass in SOL 103)
 converges from above and is within 0.7 % of NAFEMS at 20 × 20.
@@ -44,17 +44,15 @@ MESHES = (
     10,
     20,
 )  # refinement study; 20 x 20 is shared with the tolerance tests (total MYSTRAN time ~1.5 s)
-#: MITC4+ is refused by deck_text because it ignores 12I/T**3 and MID3-blank bending (mystran.md §0.7);
-#: neither applies to this homogeneous plate with MID3 = MID1, so the test adds the PARAM to the deck text.
-MITC4 = "PARAM   QUAD4TYP  MITC4+"
 
 
 @cache
 def frequencies(case: str, n: int, element: str = "MIN4") -> np.ndarray:
     """All frequencies [Hz] of the ``case`` plate on an n x n mesh, read from MYSTRAN's OP2."""
-    text = deck_text(BUILDERS[case](n), sol=103, case_control=modes_case_control(title=f"NAFEMS {case}"))
-    if element == "MITC4+":
-        text = text.replace("BEGIN BULK\n", f"BEGIN BULK\n{MITC4}\n", 1)
+    bulk = BUILDERS[case](n)
+    if element == "MITC4+":  # deck_text allows it on homogeneous PSHELLs (12I/T**3 = 1, MID3 set) like this one
+        bulk.add_param("QUAD4TYP", ["MITC4+"])
+    text = deck_text(bulk, sol=103, case_control=modes_case_control(title=f"NAFEMS {case}"))
     run = run_mystran(text, name=f"nafems_{case.lower()}_{n}_{element.replace('+', 'p')}")
     modes = read_op2_modes(run.op2)
     assert modes.normalization == "mass"
@@ -71,17 +69,6 @@ def elastic(case: str, n: int, element: str = "MIN4") -> np.ndarray:
 def test_20x20_mitc4_within_tolerance_of_nafems(mystran_exe, case):
     rel = elastic(case, 20, "MITC4+") / NAFEMS[case] - 1.0
     assert np.all(np.abs(rel) <= TOLERANCE), f"{case} MITC4+ 20x20 relative errors {np.round(rel, 4)}"
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="MYSTRAN MIN4 (lumped mass) at 20x20 is 2.3 % below NAFEMS FV12 modes 7-8 and 1.8 % below FV16 "
-    "modes 4 and 6 (it converges from below to the thin-plate values, which are 0.5-1 % under NAFEMS)",
-)
-@pytest.mark.parametrize("case", ["FV12", "FV16"])
-def test_20x20_min4_within_tolerance_of_nafems(mystran_exe, case):
-    rel = elastic(case, 20) / NAFEMS[case] - 1.0
-    assert np.all(np.abs(rel) <= TOLERANCE), f"{case} MIN4 20x20 relative errors {np.round(rel, 4)}"
 
 
 @pytest.mark.parametrize("element", ["MIN4", "MITC4+"])
