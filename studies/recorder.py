@@ -1,0 +1,231 @@
+"""Closed-loop results: decimated time histories, per-command-step metrics, and their HDF5 file.
+
+Per command step (study §11): the largest actuator error |S − p_cmd| over the final settled window of the
+step, the fraction of the step after which every actuator stays within the tolerance (±200 nm), and the
+largest force magnitude (against the 0.2 N saturation).
+
+The file is written as the run goes: each completed command step is appended and flushed to
+``<name>.partial.h5``, which is renamed to ``<name>.h5`` when the run ends, normally or not (attribute
+``complete`` tells which), so an interrupted run keeps the steps it finished.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+__all__ = ["Recorder", "HISTORY_FIELDS", "STEP_FIELDS", "read_results"]
+
+logger = logging.getLogger(__name__)
+
+#: Decimated histories: name → (per-sample shape suffix, unit).
+HISTORY_FIELDS = {
+    "time_s": ((), "s"),
+    "requested_m": (("a",), "m"),
+    "measured_m": (("a",), "m"),
+    "displacement_m": (("a",), "m"),
+    "force_n": (("a",), "N"),
+    "pd2_n": (("a",), "N"),
+    "static_n": (("a",), "N"),
+    "dynamic_n": (("a",), "N"),
+    "saturated": (("a",), "-"),
+    "attitude_rad": ((3,), "rad"),
+    "torque_nm": ((3,), "N m"),
+    "los_points": ((4, 6), "m, rad"),
+}
+#: Per command step metrics: name → unit.
+STEP_FIELDS = {
+    "step_start_s": "s",
+    "max_error_settled_m": "m",
+    "settle_fraction": "-",
+    "max_force_n": "N",
+    "any_saturated": "-",
+    "los_points_end": "m, rad",
+    "target_m": "m",
+}
+
+
+class Recorder:
+    """Collects one closed-loop run; optionally streams it to an HDF5 file.
+
+    Parameters
+    ----------
+    n_actuators : int
+    dt : float
+        Control sample period [s].
+    step_s : float
+        Command step length [s].
+    decimate : int
+        Keep every ``decimate``-th sample of the histories (metrics use every sample).
+    path : Path, optional
+        Results file; None keeps everything in memory only.
+    attrs : dict, optional
+        Run description stored as file attributes (configuration, model identity, versions, seeds).
+    tolerance_m : float
+        Precision requirement [m] (study §11: 200 nm).
+    settled_fraction : float
+        Final fraction of each step over which ``max_error_settled_m`` is taken.
+    n_los : int
+        Number of line-of-sight grids.
+    """
+
+    def __init__(self, n_actuators: int, dt: float, step_s: float, *, decimate: int = 1, path: Path | None = None,
+                 attrs: dict | None = None, tolerance_m: float = 200e-9, settled_fraction: float = 0.2,
+                 n_los: int = 4):
+        self.n_actuators, self.dt, self.step_s = n_actuators, dt, step_s
+        self.decimate = max(int(decimate), 1)
+        self.tolerance_m, self.settled_fraction = tolerance_m, settled_fraction
+        self.n_los = n_los
+        self.per_step = round(step_s / dt)
+        self.path = Path(path) if path is not None else None
+        self.attrs = dict(attrs or {})
+        self.histories = {name: [] for name in HISTORY_FIELDS}
+        self.steps = {name: [] for name in STEP_FIELDS}
+        self._h5 = None
+        self._written_steps = 0
+        self._written_rows = 0
+        self._k_total = 0
+        if self.path is not None:
+            self._open()
+
+    # -------------------------------------------------------------------------------------------- stream
+    def begin_step(self, index: int, t0: float, target_m: np.ndarray) -> None:
+        """Start command step ``index`` at ``t0`` [s] towards ``target_m``."""
+        self._target = np.asarray(target_m, dtype=float)
+        self._t0 = t0
+        self._i = 0
+        self._last_out = -1
+        self._max_settled = 0.0
+        self._max_force = 0.0
+        self._any_sat = False
+        self._settle_start = self.per_step - max(1, round(self.settled_fraction * self.per_step))
+        self._rows = {name: [] for name in HISTORY_FIELDS}
+        self._los_end = None
+
+    def sample(self, t: float, cmd, torque: np.ndarray, meas) -> None:
+        """One control sample: the command applied and the measurement at its end (time ``t``)."""
+        error = float(np.max(np.abs(meas.actuator_displacement - self._target)))
+        if error > self.tolerance_m:
+            self._last_out = self._i
+        if self._i >= self._settle_start:
+            self._max_settled = max(self._max_settled, error)
+        self._max_force = max(self._max_force, float(np.max(np.abs(cmd.force_n))))
+        self._any_sat = self._any_sat or bool(cmd.saturated.any())
+        if self._k_total % self.decimate == 0:
+            rows = self._rows
+            rows["time_s"].append(t)
+            rows["requested_m"].append(cmd.requested_m)
+            rows["measured_m"].append(cmd.measured_m)
+            rows["displacement_m"].append(meas.actuator_displacement)
+            rows["force_n"].append(cmd.force_n)
+            rows["pd2_n"].append(cmd.pd2_n)
+            rows["static_n"].append(cmd.static_n)
+            rows["dynamic_n"].append(cmd.dynamic_n)
+            rows["saturated"].append(cmd.saturated)
+            rows["attitude_rad"].append(meas.attitude)
+            rows["torque_nm"].append(np.array(torque, dtype=float))
+            rows["los_points"].append(meas.los_points)
+        self._los_end = meas.los_points
+        self._i += 1
+        self._k_total += 1
+
+    def end_step(self) -> None:
+        """Close the command step: metrics, and append it to the file."""
+        metrics = {
+            "step_start_s": self._t0,
+            "max_error_settled_m": self._max_settled,
+            "settle_fraction": (self._last_out + 1) / self.per_step,
+            "max_force_n": self._max_force,
+            "any_saturated": self._any_sat,
+            "los_points_end": self._los_end,
+            "target_m": self._target,
+        }
+        for name, value in metrics.items():
+            self.steps[name].append(value)
+        for name, rows in self._rows.items():
+            self.histories[name].extend(rows)
+        if self._h5 is not None:
+            self._append_file(metrics)
+
+    def close(self, complete: bool = True) -> None:
+        """Finish the file: flag ``complete`` and rename it into place."""
+        if self._h5 is None:
+            return
+        self._h5.attrs["complete"] = bool(complete)
+        self._h5.attrs["completed_steps"] = self._written_steps
+        self._h5.close()
+        self._h5 = None
+        os.replace(self._partial, self.path)
+        logger.info("results written to %s (%d command steps%s)", self.path, self._written_steps,
+                    "" if complete else ", incomplete run")
+
+    # ------------------------------------------------------------------------------------------- results
+    def history(self, name: str) -> np.ndarray:
+        """A decimated history as an array (samples first)."""
+        return np.asarray(self.histories[name])
+
+    def step_metric(self, name: str) -> np.ndarray:
+        """A per-command-step metric as an array."""
+        return np.asarray(self.steps[name])
+
+    # --------------------------------------------------------------------------------------------- file
+    def _shape(self, suffix) -> tuple:
+        return tuple(self.n_actuators if s == "a" else (self.n_los if s == 4 else s) for s in suffix)
+
+    def _open(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._partial = self.path.with_name(self.path.stem + ".partial.h5")
+        h5 = self._h5 = h5py.File(self._partial, "w")
+        h5.attrs["format"] = "activemirror.run"
+        h5.attrs["schema_version"] = 1
+        h5.attrs["complete"] = False
+        h5.attrs["dt_s"] = self.dt
+        h5.attrs["command_step_s"] = self.step_s
+        h5.attrs["decimate"] = self.decimate
+        h5.attrs["tolerance_m"] = self.tolerance_m
+        h5.attrs["settled_fraction"] = self.settled_fraction
+        for key, value in self.attrs.items():
+            h5.attrs[key] = value
+        hist = h5.create_group("history")
+        for name, (suffix, unit) in HISTORY_FIELDS.items():
+            shape = self._shape(suffix)
+            dtype = bool if name == "saturated" else float
+            ds = hist.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype,
+                                     chunks=(256, *shape) if shape else (4096,), compression="gzip")
+            ds.attrs["unit"] = unit
+        steps = h5.create_group("steps")
+        for name, unit in STEP_FIELDS.items():
+            shape = {"los_points_end": (self.n_los, 6), "target_m": (self.n_actuators,)}.get(name, ())
+            dtype = bool if name == "any_saturated" else float
+            ds = steps.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype)
+            ds.attrs["unit"] = unit
+        h5.flush()
+
+    def _append_file(self, metrics: dict) -> None:
+        h5 = self._h5
+        n_rows = len(self._rows["time_s"])
+        for name, rows in self._rows.items():
+            ds = h5["history"][name]
+            ds.resize(self._written_rows + n_rows, axis=0)
+            if n_rows:
+                ds[self._written_rows:] = np.asarray(rows)
+        for name, value in metrics.items():
+            ds = h5["steps"][name]
+            ds.resize(self._written_steps + 1, axis=0)
+            ds[self._written_steps] = value
+        self._written_rows += n_rows
+        self._written_steps += 1
+        h5.attrs["completed_steps"] = self._written_steps
+        h5.flush()
+
+
+def read_results(path: str | Path) -> dict:
+    """Read a results file: ``{"attrs": {...}, "history": {name: array}, "steps": {name: array}}``."""
+    path = Path(path)
+    with h5py.File(path, "r") as h5:
+        return {"attrs": dict(h5.attrs), "history": {k: v[()] for k, v in h5["history"].items()},
+                "steps": {k: v[()] for k, v in h5["steps"].items()}}

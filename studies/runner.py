@@ -1,0 +1,170 @@
+"""One closed-loop runner for every plant (study §7, Fig. 4).
+
+Per mirror-control sample t_k (period dt of the mirror controller):
+
+1. at a command-step boundary the mirror controller (and the attitude controller) get the new request;
+2. the mirror controller maps the measured actuator displacements to a :class:`MirrorCommand`;
+3. every ``ratio`` samples the attitude controller (Table 1: 4 Hz) maps the measured rotations to torques,
+   held in between;
+4. the plant advances ``τ`` with the previous force still held, then ``dt − τ`` with the new one (Fig. 4a),
+   τ = the controller's A/D/A plus computation delay;
+5. a :class:`~.recorder.Recorder` keeps decimated histories and per-step metrics.
+
+A response that leaves the physical range raises :class:`UnstableLoopError` after the recorder has written
+what was completed.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from activemirror.errors import ConfigError, UnstableLoopError
+
+from .recorder import Recorder
+
+__all__ = ["CommandHistory", "run_closed_loop", "DIVERGENCE_M"]
+
+logger = logging.getLogger(__name__)
+
+#: Actuator displacement [m] beyond which the loop counts as unstable (20× the ±0.5 mm sensor range).
+DIVERGENCE_M = 1.0e-2
+
+
+@dataclass(frozen=True)
+class CommandHistory:
+    """Commanded positions, one row per command step.
+
+    Attributes
+    ----------
+    step_s : float
+        Command step length [s] (study: 0.5 s, 2 Hz).
+    positions_m : (n_steps, n_a) float64
+        Requested actuator positions [m] from the start of each step.
+    attitude_rad : (n_steps, 3) float64
+        Requested attitude angles [rad] (zeros: hold the null attitude).
+    name : str
+    """
+
+    step_s: float
+    positions_m: np.ndarray
+    attitude_rad: np.ndarray
+    name: str = "history"
+
+    def __post_init__(self):
+        if not (self.step_s > 0 and math.isfinite(self.step_s)):
+            raise ConfigError(f"command step = {self.step_s!r} s must be > 0")
+        if self.positions_m.ndim != 2 or self.attitude_rad.shape != (self.positions_m.shape[0], 3):
+            raise ConfigError("positions_m must be (n_steps, n_a) and attitude_rad (n_steps, 3)")
+
+    @property
+    def n_steps(self) -> int:
+        """Number of command steps."""
+        return int(self.positions_m.shape[0])
+
+    @property
+    def duration_s(self) -> float:
+        """Total simulated time [s]."""
+        return self.n_steps * self.step_s
+
+
+def _samples_per(period_s: float, dt: float, what: str) -> int:
+    n = round(period_s / dt)
+    if n < 1 or abs(n * dt - period_s) > 1e-9 * period_s:
+        raise ConfigError(f"{what} = {period_s} s is not a whole number of control samples of {dt} s")
+    return n
+
+
+def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, recorder: Recorder | None = None,
+                    progress: bool = True) -> Recorder:
+    """Run ``history`` in closed loop and return the recorder holding the results.
+
+    Parameters
+    ----------
+    plant : Plant
+        Any plant of :mod:`.plant` (``step``/``measure`` or ``advance``).
+    mirror : activemirror.control.MirrorController
+    history : CommandHistory
+    attitude : activemirror.control.AttitudeController, optional
+        Attitude loop at its own rate (its ``dt`` a whole multiple of the mirror's); None = attitude loop off.
+    recorder : Recorder, optional
+        Where results go (default: in memory, every sample).
+    progress : bool
+        Show a progress bar over command steps.
+
+    Raises
+    ------
+    UnstableLoopError
+        If an actuator displacement leaves ±:data:`DIVERGENCE_M` or becomes non-finite.
+    """
+    dt = mirror.dt
+    per_step = _samples_per(history.step_s, dt, "command step")
+    ratio = _samples_per(attitude.dt, dt, "attitude sample period") if attitude is not None else 0
+    if history.positions_m.shape[1] != plant.n_actuators:
+        raise ConfigError(f"history has {history.positions_m.shape[1]} actuators, the plant {plant.n_actuators}")
+    recorder = recorder or Recorder(plant.n_actuators, dt, history.step_s)
+    plant.reset()
+    mirror.reset()
+    if attitude is not None:
+        attitude.reset()
+    advance = _advance_function(plant)
+    meas = plant.measure() if hasattr(plant, "measure") else plant.advance(np.zeros(plant.n_actuators), np.zeros(3), 0.0)
+    torque = np.zeros(3)
+    bar = tqdm(total=history.n_steps, desc=f"{history.name}", unit="step", disable=not progress, leave=False)
+    completed = False
+    try:
+        for j in range(history.n_steps):
+            t0 = j * history.step_s
+            mirror.command(t0, history.positions_m[j])
+            if attitude is not None:
+                attitude.command(t0, history.attitude_rad[j])
+            recorder.begin_step(j, t0, history.positions_m[j])
+            for i in range(per_step):
+                k = j * per_step + i
+                t = k * dt
+                cmd = mirror.step(t, meas.actuator_displacement)
+                if attitude is not None and k % ratio == 0:
+                    torque = attitude.step(t, meas.attitude).torque_nm
+                meas = advance(cmd, torque, dt)
+                recorder.sample(t + dt, cmd, torque, meas)
+                _check_stable(meas.actuator_displacement, t + dt, mirror)
+            recorder.end_step()
+            bar.update()
+        completed = True
+    finally:
+        bar.close()
+        recorder.close(complete=completed)
+    return recorder
+
+
+def _advance_function(plant):
+    """Advance over one sample with the delayed force split (Fig. 4a)."""
+    if hasattr(plant, "step") and hasattr(plant, "measure"):
+        def advance(cmd, torque, dt):
+            tau = cmd.delay_s
+            if tau > 0.0:
+                plant.step(cmd.force_held_n, torque, tau)
+            plant.step(cmd.force_n, torque, dt - tau)
+            return plant.measure()
+    else:
+        def advance(cmd, torque, dt):
+            tau = cmd.delay_s
+            if tau > 0.0:
+                plant.advance(cmd.force_held_n, torque, tau)
+            return plant.advance(cmd.force_n, torque, dt - tau)
+    return advance
+
+
+def _check_stable(displacement: np.ndarray, t: float, mirror) -> None:
+    worst = float(np.max(np.abs(displacement)))
+    if not math.isfinite(worst) or worst > DIVERGENCE_M:
+        pd2 = mirror.config.pd2
+        raise UnstableLoopError(
+            f"the closed loop diverged at t = {t:.4f} s (|actuator displacement| = {worst:.3g} m > {DIVERGENCE_M} m). "
+            f"Likely cause: PD² gains K_P = {pd2.kp_n_per_m} N/m, K_Da = {pd2.kda_n_s_per_m} N·s/m too high for the "
+            f"control rate {1 / mirror.dt:.0f} Hz and delay {mirror.delay_s * 1e6:.0f} µs (check the stability "
+            "margin with activemirror.control.analysis), or a wrong sign convention of the gains")
