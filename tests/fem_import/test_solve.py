@@ -245,3 +245,14 @@ def test_grid_coordinates_keep_their_precision():
     length = 12345.678901 - 12345.6
     w2 = (2.0e11 * 1e-4 / length) / (1.0 + 7800.0 * 1e-4 * length / 2)
     assert read_op2_modes(run.op2).eigenvalues[0] == pytest.approx(w2, rel=1e-6)
+
+
+@pytest.mark.mystran
+def test_solve_command_writes_the_model_file(spring_deck, tmp_path, capsys):
+    from activemirror.cli import main
+
+    out = tmp_path / "out"
+    assert main(["solve", str(spring_deck), "--sol", "101", "--out", str(out)]) == 0
+    model = load_femodel(out / "femodel.h5")
+    np.testing.assert_allclose(model.actuator_flexibility(), hand_flexibility(), rtol=1e-6)
+    assert "2 SPOINTs" in capsys.readouterr().out
