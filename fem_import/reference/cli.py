@@ -1,0 +1,75 @@
+"""``activemirror model build`` and ``activemirror model info``: the reference LIDAR satellite (study §2)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+__all__ = ["register"]
+
+logger = logging.getLogger(__name__)
+
+
+def register(subparsers) -> None:
+    """Add ``model`` with its ``build`` and ``info`` subcommands to the top-level parser."""
+    model = subparsers.add_parser(
+        "model", help="the reference LIDAR telescope satellite model (build, info)",
+        description="Build and inspect activemirror's reference LIDAR telescope satellite: a parametric stand-in "
+        "for the study's Nastran model (4 m primary of seven 1 mm Zerodur mirrors, 186 actuators, sandwich "
+        "back-planes, petal hinges, bus, solar panels, baffle, spike). SI units throughout.")
+    sub = model.add_subparsers(dest="model_command", metavar="SUBCOMMAND")
+    b = sub.add_parser(
+        "build", help="write the deck, solve it with MYSTRAN (SOL 103 + SOL 101) and save the FEModel",
+        description="Write the reference deck (pyNastran), solve the modes (SOL 103, free-free, up to 1000 Hz or "
+        "as many as the preset requests) and the actuator influence functions (SOL 101, a unit SLOAD [N] on each "
+        "of the 186 SPOINTs, i.e. K̄⁻¹ [m/N]) with MYSTRAN, and write DIR/femodel.h5, DIR/components.h5, "
+        "DIR/info.json, figures and VTU files. Re-running with the same inputs reuses the results.")
+    b.add_argument("--preset", choices=("coarse", "standard", "fine"), default="coarse",
+                   help="mesh preset: coarse (tests, < 30 s), standard (≥ 4 elements between actuators), fine "
+                   "(mesh-convergence reference)")
+    hinge = b.add_mutually_exclusive_group()
+    hinge.add_argument("--hinge", choices=("baseline", "stiffened"), default="baseline",
+                       help="petal hinges: baseline (first petal mode 6 Hz, study §2) or stiffened (22 Hz, ≥ 20 Hz "
+                       "as study §11 requires)")
+    hinge.add_argument("--petal-hinge-hz", type=float, default=None, metavar="F",
+                       help="target first petal-hinge frequency F [Hz] (0.5 < F ≤ 200) instead of --hinge")
+    hinge.add_argument("--hinge-stiffness", type=float, default=None, metavar="K",
+                       help="rotational stiffness K [N·m/rad] of each petal's hinge line instead of a frequency")
+    b.add_argument("--no-figures", action="store_true", help="skip the PNG figures and VTU files")
+    b.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    b.set_defaults(func=_build)
+    i = sub.add_parser(
+        "info", help="mass budget, frequencies and K̄⁻¹ checks of a built model",
+        description="Print the mass budget (components, total from MYSTRAN's grid-point weight generator, "
+        "inertias [kg·m²]), DOF count, number of modes ≤ 1000 Hz, the first 30 frequencies [Hz] with their "
+        "dominant component, petal_hinge_hz and spike_bending_hz, and the symmetry error and smallest "
+        "eigenvalue [m/N] of the actuator flexibility K̄⁻¹.")
+    i.add_argument("dir", type=Path, metavar="DIR", help="folder written by `activemirror model build`")
+    i.add_argument("--json", action="store_true", help="print the facts as JSON")
+    i.set_defaults(func=_info)
+    model.set_defaults(func=lambda args: (model.print_help(), 2)[1])
+
+
+def _build(args: argparse.Namespace) -> int:
+    from activemirror.fem_import.reference.build import build_reference_model  # noqa: PLC0415
+
+    hinge = args.hinge if args.petal_hinge_hz is None and args.hinge_stiffness is None else "baseline"
+    path = build_reference_model(args.preset, hinge=hinge, petal_hinge_hz=args.petal_hinge_hz,
+                                 hinge_stiffness=args.hinge_stiffness, out_dir=args.out,
+                                 figures=not args.no_figures)
+    sys.stdout.write(f"{path}\n")
+    return 0
+
+
+def _info(args: argparse.Namespace) -> int:
+    from activemirror.fem_import.reference.info import format_info, model_info  # noqa: PLC0415
+
+    info = model_info(args.dir)
+    if args.json:
+        sys.stdout.write(json.dumps(info, indent=1) + "\n")
+    else:
+        sys.stdout.write(format_info(info) + "\n")
+    return 0
