@@ -160,6 +160,19 @@ def controller_matrices(config: MirrorConfig, dt: float, kp: np.ndarray, kda: np
     return nxt[:, :, :-1], nxt[:, :, -1], held, new
 
 
+def _read_states(ac: np.ndarray, ch: np.ndarray, cn: np.ndarray) -> np.ndarray:
+    """Indices of the controller states that the forces depend on, directly or through other such states.
+
+    A state nothing reads adds only an eigenvalue 0 (its column of the closed-loop matrix is zero).
+    """
+    used = np.any(ch != 0, axis=0) | np.any(cn != 0, axis=0)
+    while True:
+        more = used | np.any(ac[:, used, :] != 0, axis=(0, 1))
+        if np.array_equal(more, used):
+            return np.flatnonzero(used)
+        used = more
+
+
 @dataclass(frozen=True)
 class ClosedLoop:
     """Discrete closed loop ``x_{k+1} = a x_k`` with actuator displacements ``S_k = c_s x_k``.
@@ -188,8 +201,7 @@ def closed_loop(plant: ModalPlant, config: MirrorConfig, dt: float, *,
     kp, kda, kd2a = scaled_gains(config.pd2, kdiag, n_a)
     ac, bc, held, new = controller_matrices(config, dt, kp, kda, kd2a)
     nc = _N_CONTROLLER_STATES
-    used = np.any(ac != 0, axis=(0, 1)) | np.any(held[:, :nc] != 0, axis=0) | np.any(new[:, :nc] != 0, axis=0)
-    keep = np.flatnonzero(used)
+    keep = _read_states(ac, held[:, :nc], new[:, :nc])
     ac, bc = ac[:, keep][:, :, keep], bc[:, keep]
     ch, dh, cn, dn = held[:, keep], held[:, nc], new[:, keep], new[:, nc]
     k = keep.size
