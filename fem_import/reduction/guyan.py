@@ -59,6 +59,8 @@ logger = logging.getLogger(__name__)
 AXIAL_COMPONENT = 7
 #: Default reference frequency of the stiffness-proportional damping [Hz]: the 500 Hz controller band (§3).
 DEFAULT_REFERENCE_HZ = 500.0
+#: Smallest accepted ratio of LU pivots of K_ss: a rigid-body motion or mechanism leaves a pivot at round-off.
+_PIVOT_RATIO = 1e-13
 
 
 @dataclass(frozen=True)
@@ -185,10 +187,15 @@ def guyan_reduce(K, M, masters: np.ndarray, *, check_tol: float = 1e-8) -> tuple
         ksd = K[slaves][:, masters].toarray()
         try:
             lu = spla.splu(kss)
-            ts = -lu.solve(ksd)
         except RuntimeError as err:
             raise ConfigError(f"K_ss is singular with {masters.size} masters ({err}); add masters that hold "
                               "every rigid-body motion, e.g. all six DOFs of one grid") from err
+        pivots = np.abs(lu.U.diagonal())
+        if pivots.min() < _PIVOT_RATIO * pivots.max():
+            raise ConfigError(f"K_ss is singular with {masters.size} masters (smallest LU pivot "
+                              f"{pivots.min():.1e} of {pivots.max():.1e}); add masters that hold every rigid-body "
+                              "motion and mechanism, e.g. all six DOFs of one grid")
+        ts = -lu.solve(ksd)
         resid = np.abs(kss @ ts + ksd).max() / max(np.abs(ksd).max(), np.finfo(float).tiny)
         if not np.isfinite(resid) or resid > check_tol or not np.all(np.isfinite(ts)):
             raise ConfigError(f"K_ss is singular with {masters.size} masters (solve residual {resid:.1e}); add "
@@ -293,6 +300,8 @@ def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = N
     A, labels = _axis_frames(mats.dofs, fe.actuators)
     K, M = (A.T @ mats.stiffness @ A).tocsc(), (A.T @ mats.mass @ A).tocsc()
     u_local = (actuator_output_map(mats.dofs, fe.actuators) @ A).tocsr()
+    u_local.data[np.abs(u_local.data) < 1e-12] = 0.0  # axisᵀR = [1, 0, 0] up to round-off
+    u_local.eliminate_zeros()
     m_rows = _master_rows(labels, u_local, masters, bus_grid, los_grids)
     k_red, m_red, T = guyan_reduce(K, M, m_rows)
     alpha, beta = damping_coefficients(damping, reference_hz, rayleigh_hz)
