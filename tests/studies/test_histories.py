@@ -1,0 +1,60 @@
+"""The §11 command histories have the shapes and bounds the study describes."""
+
+import numpy as np
+import pytest
+
+from activemirror.errors import ConfigError
+from activemirror.studies import histories
+
+GROUPS = np.repeat([0, 1, 2], 4)
+XYZ = np.c_[np.tile([0.0, 0.1, 0.0, 0.1], 3) + np.repeat([0, 1, 2], 4), np.tile([0.0, 0.0, 0.1, 0.1], 3), np.zeros(12)]
+
+
+def test_random_shapes_stay_within_the_amplitude_and_are_seeded():
+    a = histories.random_shapes(np.random.default_rng(4), 12, 2e-6, 50)
+    b = histories.random_shapes(np.random.default_rng(4), 12, 2e-6, 50)
+    np.testing.assert_array_equal(a.positions_m, b.positions_m)
+    assert np.abs(a.positions_m).max() <= 2e-6 and a.positions_m.std() > 0.5e-6  # uniform: σ = A/√3
+    assert a.duration_s == pytest.approx(25.0)
+
+
+def test_rigid_motions_are_one_piston_per_mirror():
+    h = histories.rigid_motions(np.random.default_rng(0), GROUPS, XYZ, 5e-4, 6)
+    for g in range(3):
+        block = h.positions_m[:, GROUPS == g]
+        assert np.all(block == block[:, :1])
+    assert np.abs(h.positions_m).max() <= 5e-4
+
+
+def test_tip_tilt_is_planar_over_each_mirror_and_within_range():
+    h = histories.rigid_motions(np.random.default_rng(1), GROUPS, XYZ, 1e-4, 5, tip_tilt=True)
+    for g in range(3):
+        sel = GROUPS == g
+        design = np.c_[np.ones(sel.sum()), XYZ[sel, :2]]
+        coef, res, *_ = np.linalg.lstsq(design, h.positions_m[:, sel].T, rcond=None)
+        np.testing.assert_allclose(design @ coef, h.positions_m[:, sel].T, atol=1e-15)
+    assert np.abs(h.positions_m).max() <= 1e-4
+
+
+def test_chess_square_alternates_on_one_mirror_only():
+    h = histories.chess_square(GROUPS, XYZ, 1, 2.5e-6, cell_m=0.1)
+    row = h.positions_m[0]
+    assert np.all(row[GROUPS != 1] == 0)
+    # on a 2×2 block of cells the diagonal neighbours agree and the side neighbours alternate
+    np.testing.assert_allclose(row[GROUPS == 1], 2.5e-6 * np.array([1, -1, -1, 1]))
+    np.testing.assert_allclose(h.positions_m[1], -row)
+
+
+def test_mode_shapes_are_scaled_to_the_amplitude_and_bad_input_is_named():
+    shapes = np.random.default_rng(2).normal(size=(3, 12))
+    h = histories.mode_shapes(shapes, 5e-5)
+    np.testing.assert_allclose(np.abs(h.positions_m).max(axis=1), 5e-5)
+    with pytest.raises(ConfigError, match="amplitude = 0.001 m must be in"):
+        histories.single_step(12, 1e-3)
+    with pytest.raises(ConfigError, match="group 7 has no actuators"):
+        histories.chess_square(GROUPS, XYZ, 7, 1e-6, cell_m=0.1)
+
+
+def test_with_attitude_broadcasts_the_angles():
+    h = histories.with_attitude(histories.single_step(12, 1e-6, n_steps=3), [1e-3, 0.0, -2e-3])
+    assert h.attitude_rad.shape == (3, 3) and np.all(h.attitude_rad[:, 2] == -2e-3)
