@@ -68,6 +68,8 @@ class ActuatorChain:
         self._z = np.zeros((3, self.n))  # rows: u_{k-1}, y_k, u_k
         limits = [v for v in (config.saturation_n, config.range_n if config.bits else None) if v is not None]
         self._limit = min(limits) if limits else np.inf
+        # the D/A output already lies within ±range_n: a saturation at or above it clips nothing more
+        self._saturate = config.saturation_n is not None and not (config.bits and config.saturation_n >= config.range_n)
         self.reset()
 
     def reset(self, rng: np.random.Generator | None = None) -> None:
@@ -81,7 +83,9 @@ class ActuatorChain:
         """Return ``(held, new, u, saturated)`` for the applied command ``F^app_k`` and true displacements."""
         x = f_app + self.noise.sample()
         saturated = np.abs(x) > self._limit  # beyond the saturation or the D/A range
-        u, _ = saturate(self.quantizer(x), self.config.saturation_n)
+        u = self.quantizer(x)
+        if self._saturate:
+            u, _ = saturate(u, self.config.saturation_n)
         z = self._z
         if not self._primed:  # steady start
             z[:] = u

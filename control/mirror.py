@@ -24,7 +24,7 @@ from __future__ import annotations
 import copy
 import logging
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -44,9 +44,10 @@ __all__ = ["MirrorCommand", "MirrorController"]
 logger = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True, slots=True)
-class MirrorCommand:
-    """Output of one mirror-controller sample (all arrays (n_a,), fresh each sample).
+class MirrorCommand(NamedTuple):
+    """Output of one mirror-controller sample (an immutable record; arrays (n_a,), not to be modified).
+
+    A named tuple rather than a frozen dataclass because it is built 4000 times per simulated second.
 
     Attributes
     ----------
@@ -62,7 +63,7 @@ class MirrorCommand:
         Components ``F1`` (PD²), shaped ``F2`` (static feedforward) and ``F3`` (dynamic feedforward) of the
         computed force ``F^C`` before delay compensation and the actuator chain [N].
     saturated : ndarray of bool
-        Actuators whose command was clipped at the saturation this sample.
+        Actuators whose command (noise included) exceeded the saturation or the D/A range this sample.
     measured_m, requested_m : ndarray
         Measured position ``p_mes`` and shaped requested position ``p_req`` [m].
     """

@@ -107,10 +107,17 @@ class Shaper:
 
     def reset(self) -> None:
         """Back to the initial target with no step in progress."""
-        self.base = self._initial.copy()  # sum of the finished steps
         self.target = self._initial.copy()
         self._times: list[float] = []
         self._jumps = np.empty((0, self._initial.size))
+        self._set_base(self._initial.copy())
+
+    def _set_base(self, base: np.ndarray) -> None:
+        self.base = base  # sum of the finished steps
+        rest = np.zeros((3, base.size))
+        rest[0] = base
+        rest.flags.writeable = False
+        self._rest = rest  # the output while no step is in progress
 
     def restart(self, t: float, target: np.ndarray) -> None:
         """Start shaping towards ``target`` (n,) from time ``t`` [s]."""
@@ -121,22 +128,27 @@ class Shaper:
         self._jumps = np.vstack([self._jumps, jump[None, :]])
 
     def evaluate(self, t: float) -> np.ndarray:
-        """Shaped value, rate and second derivative at ``t`` [s], shape (3, n)."""
+        """Shaped value, rate and second derivative at ``t`` [s], shape (3, n) (read-only when at rest).
+
+        Times must not decrease between calls: finished steps are folded into the base.
+        """
         if not self._times:
-            out = np.zeros((3, self.base.size))
-            out[0] = self.base
-            return out
+            return self._rest
         coef = np.empty((3, len(self._times)))
-        keep = []
+        finished = False
         for j, tj in enumerate(self._times):
             phi, d1, d2, done = profile(self.config, t - tj)
-            coef[:, j] = phi, d1, d2
-            keep.append(not done)
+            coef[0, j], coef[1, j], coef[2, j] = phi, d1, d2
+            finished |= done
         out = coef @ self._jumps
         out[0] += self.base
-        if not all(keep):  # fold finished steps into the base (their φ is exactly 1 from now on)
-            done = ~np.array(keep)
-            self.base = self.base + self._jumps[done].sum(axis=0)
-            self._jumps = self._jumps[~done]
-            self._times = [tj for tj, k in zip(self._times, keep, strict=True) if k]
+        if finished:
+            self._fold(t)
         return out
+
+    def _fold(self, t: float) -> None:
+        """Move the steps whose profile has ended (φ ≡ 1 from ``t`` on) into the base."""
+        done = np.array([profile(self.config, t - tj)[3] for tj in self._times])
+        self._set_base(self.base + self._jumps[done].sum(axis=0))
+        self._jumps = self._jumps[~done]
+        self._times = [tj for tj, d in zip(self._times, done, strict=True) if not d]
