@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 from pathlib import Path
@@ -16,30 +15,24 @@ __all__ = ["register"]
 def register(subparsers) -> None:
     """Add ``demo`` to the top-level parser."""
     p = subparsers.add_parser(
-        "demo", help="the main job: build (or reuse) the reference LIDAR model and summarise it",
-        description="The main job. At this stage of the project it builds (or reuses from the cache) the reference "
-        "LIDAR telescope satellite model with MYSTRAN and writes its summary (mass budget, frequencies [Hz], "
-        "actuator flexibility checks) under OUT; closed-loop studies join it as they land.")
-    p.add_argument("--preset", choices=("coarse", "standard", "fine"), default="coarse",
-                   help="mesh preset of the reference model (default coarse)")
+        "demo", help="the main job: reference model, closed-loop step and ±2 µm random runs, figures, summary",
+        description="The main job: builds (or reuses from the cache) the reference LIDAR satellite model with "
+        "MYSTRAN, reduces it to modes up to 1000 Hz with static residualization, and runs in closed loop (Table 2 "
+        "mirror controller at 4000 Hz, Table 1 attitude loop) a step response and a random ±2 µm history on the "
+        "modal engine. Writes results (HDF5), figures (PNG) and summary.md under OUT and prints the summary "
+        "(precision per command step vs ±200 nm, max force vs 0.2 N, line-of-sight range).")
+    p.add_argument("--preset", choices=("coarse", "standard", "fine"), default="standard",
+                   help="mesh preset of the reference model (default standard)")
     p.add_argument("--out", type=Path, default=Path("results/demo"), metavar="DIR", help="output folder")
+    p.add_argument("--seed", type=int, default=2007, help="seed of the random history and the noise (default 2007)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_demo_command)
 
 
 def _demo_command(args: argparse.Namespace) -> int:
-    from activemirror.fem_import import reference  # noqa: PLC0415
+    from .demo import run_demo  # noqa: PLC0415
 
-    build = getattr(reference, "build_reference_model", None)
-    info = getattr(reference, "model_info", None)
-    if build is None or info is None:
-        from activemirror.errors import ActiveMirrorError  # noqa: PLC0415
-
-        raise ActiveMirrorError("the reference model generator is not installed in this version")
-    model_dir = build(args.preset, out_dir=args.out / f"model-{args.preset}")
-    summary = info(model_dir)
-    path = args.out / "summary.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(summary, indent=2))
-    sys.stdout.write(json.dumps(summary, indent=2) + "\n")
-    logger.info("summary written to %s", path)
+    table = run_demo(args.out, preset=args.preset, seed=args.seed, progress=not args.no_progress)
+    sys.stdout.write(table + "\n")
+    sys.stdout.write(f"results, figures and summary.md in {args.out}\n")
     return 0
