@@ -1,4 +1,9 @@
-"""The decentralized PD² feedback, eq. (49)–(52) (signs: :mod:`activemirror.control.config`)."""
+"""The decentralized PD² feedback, eq. (49)–(52) (signs: :mod:`activemirror.control.config`).
+
+Eq. (49) also holds the terms ``K_Db ṗ_req^β + K_D2b p̈_req`` on the *requested* velocity and acceleration;
+they are the dynamic feedforward eq. (58)–(59) and live in :class:`~activemirror.control.feedforward.DynamicFeedforward`
+(so they are counted once, and can take the forms (60)–(61)).  ``F1`` here is the feedback on measurements only.
+"""
 
 from __future__ import annotations
 
