@@ -30,7 +30,7 @@ import numpy as np
 from activemirror.errors import SolverRunError
 from activemirror.fem_import.model import ActuatorMap, ElementBlock, FEModel, Modes, save_femodel
 from activemirror.fem_import.mystran import run_mystran
-from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_modes, read_op2_static
+from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_static
 from activemirror.fem_import.reference import components
 from activemirror.fem_import.reference.builder import COMPONENTS
 from activemirror.fem_import.reference.deck import (
@@ -39,6 +39,7 @@ from activemirror.fem_import.reference.deck import (
     modal_deck_text,
     static_deck_text,
 )
+from activemirror.fem_import.reference.eigen import sliced_modes
 from activemirror.fem_import.reference.params import ReferenceParams, reference_params
 from activemirror.fem_import.solve import influence_from_result, mass_properties_from_gpwg, modes_from_result
 
@@ -114,12 +115,12 @@ def _check_eigenvalues(eigenvalues: np.ndarray, source: str) -> None:
                              "spurious modes from singular DOFs; check drilling/AUTOSPC (mystran.md §0.5)")
 
 
-def assemble_femodel(rd: ReferenceDeck, modal_op2: Path, static_op2: Path, *, deck_hash: str,
+def assemble_femodel(rd: ReferenceDeck, modal, static_op2: Path, gpwg_op2: Path, *, deck_hash: str,
                      metadata: dict) -> tuple[FEModel, dict]:
-    """Read both OP2 files and assemble the FEModel; returns it and solve facts for ``build.json``."""
+    """Assemble the FEModel from the joined modes (a ModalResult), the static OP2 and the GPWG of the first
+    modal OP2; returns it and solve facts for ``build.json``."""
     geometry = geometry_of(rd)
-    modal = read_op2_modes(modal_op2)
-    _check_eigenvalues(np.asarray(modal.eigenvalues), str(modal_op2))
+    _check_eigenvalues(np.asarray(modal.eigenvalues), modal.source)
     modes = modes_from_result(modal, geometry)
     order = np.argsort(modes.eigenvalues, kind="stable")
     modes = Modes(modes.eigenvalues[order], modes.grid_shapes[order], modes.spoint_shapes[order],
@@ -129,7 +130,7 @@ def assemble_femodel(rd: ReferenceDeck, modal_op2: Path, static_op2: Path, *, de
     modes, reached = _keep_modes(modes, rd.params.solve.cutoff_hz)
     static = read_op2_static(static_op2)
     influence = influence_from_result(static, geometry, rd.spoint_ids)
-    mass = mass_properties_from_gpwg(read_op2_gpwg(modal_op2))
+    mass = mass_properties_from_gpwg(read_op2_gpwg(gpwg_op2))
     facts = {"modes_computed": n_computed, "highest_computed_hz": highest_computed,
              "cutoff_hz": rd.params.solve.cutoff_hz, "cutoff_reached": reached,
              "modes_kept": modes.count, "highest_kept_hz": float(modes.frequencies_hz[-1])}
@@ -138,14 +139,15 @@ def assemble_femodel(rd: ReferenceDeck, modal_op2: Path, static_op2: Path, *, de
                        "is kept and the cut-off is %.1f Hz", n_computed, highest_computed,
                        rd.params.solve.cutoff_hz, highest_computed)
     meta = {**metadata, **{k: str(v) for k, v in facts.items()}}
-    model = FEModel(name=f"reference_{rd.params.preset}", source=str(modal_op2), deck_hash=deck_hash,
+    model = FEModel(name=f"reference_{rd.params.preset}", source=str(gpwg_op2), deck_hash=deck_hash,
                     modes=modes, influence=influence, mass=mass, metadata=meta, **geometry)
     return model, facts
 
 
 def _inputs(p: ReferenceParams) -> dict:
     return {"preset": p.preset, "hinge_target_hz": p.hinge.target_hz, "hinge_stiffness": p.hinge.stiffness,
-            "n_modes": p.solve.n_modes, "cutoff_hz": p.solve.cutoff_hz, "build_version": BUILD_VERSION}
+            "n_modes": p.solve.n_modes, "cutoff_hz": p.solve.cutoff_hz, "max_slices": p.solve.max_slices,
+            "budget_s": p.solve.budget_s, "build_version": BUILD_VERSION}
 
 
 def _copy_results(run, dest: Path) -> None:
@@ -197,16 +199,24 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     (out_dir / "deck" / "reference_modes.bdf").write_text(modal_text)
     (out_dir / "deck" / "reference_static.bdf").write_text(static_text)
     t0 = time.perf_counter()
-    modal_run = run_mystran(modal_text, name=f"reference_{preset}_modes", timeout_s=p.solve.timeout_s)
-    static_run = run_mystran(static_text, name=f"reference_{preset}_static", timeout_s=p.solve.timeout_s)
-    _copy_results(modal_run, out_dir / "mystran")
+    s = p.solve
+    modal, slices = sliced_modes(lambda n, sigma: modal_deck_text(rd, n, sigma), cutoff_hz=s.cutoff_hz,
+                                 n_per_slice=s.n_modes, max_slices=s.max_slices, name=f"reference_{preset}_modes",
+                                 timeout_s=s.timeout_s, budget_s=s.budget_s)
+    modal_wall = time.perf_counter() - t0
+    static_run = run_mystran(static_text, name=f"reference_{preset}_static", timeout_s=s.timeout_s)
+    for sl in slices:
+        _copy_results(sl.run, out_dir / "mystran")
     _copy_results(static_run, out_dir / "mystran")
+    modal_solver_s = float(sum(sl.run.wall_s for sl in slices))
     meta = {"preset": preset, "hinge_stiffness_Nm_per_rad": rd.hinge_stiffness,
             "hinge_inertia_kgm2": rd.hinge_inertia, "hinge_target_hz": p.hinge.target_hz,
-            "modal_damping": p.modal_damping, "modal_wall_s": modal_run.wall_s, "static_wall_s": static_run.wall_s,
-            "n_modes_requested": p.solve.n_modes, "mystran_stinger_grid": "SPOINT = T3(stinger lower grid) - "
-            "T3(body lower grid)", "deck_notes": " | ".join(rd.notes)}
-    model, facts = assemble_femodel(rd, modal_run.op2, static_run.op2, deck_hash=deck_hash, metadata=meta)
+            "modal_damping": p.modal_damping, "modal_wall_s": modal_solver_s, "static_wall_s": static_run.wall_s,
+            "n_modes_requested": p.solve.n_modes, "eigen_slices": len(slices),
+            "slice_shifts_rad2_s2": " ".join(f"{sl.sigma:.6g}" for sl in slices),
+            "actuator_spoint": "SPOINT = T3(stinger lower grid) - T3(body lower grid)",
+            "deck_notes": " | ".join(rd.notes)}
+    model, facts = assemble_femodel(rd, modal, static_run.op2, slices[0].run.op2, deck_hash=deck_hash, metadata=meta)
     save_femodel(model, out_dir / FEMODEL_FILE)
     components.save_components(rd, model, out_dir / components.COMPONENTS_FILE)
     info = model_info(out_dir, model=model, deck=rd)
@@ -214,7 +224,10 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     if figures:
         figs.write_all(rd, model, info, out_dir)
     record.write_text(json.dumps({"inputs": _inputs(p), "deck_hash": deck_hash, **facts,
-                                  "modal_wall_s": modal_run.wall_s, "static_wall_s": static_run.wall_s,
+                                  "modal_wall_s": modal_solver_s, "modal_elapsed_s": modal_wall,
+                                  "static_wall_s": static_run.wall_s,
+                                  "slices": [{"sigma_rad2_s2": sl.sigma, "lowest_hz": sl.lowest_hz,
+                                              "highest_hz": sl.highest_hz, "wall_s": sl.run.wall_s} for sl in slices],
                                   "build_s": time.perf_counter() - t0}, indent=1))
     logger.info("reference model %s written to %s", preset, out_dir)
     return out_dir / FEMODEL_FILE

@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 
 import numpy as np
+from pyNastran.bdf.field_writer_8 import print_float_8
 
 from activemirror.fem_import._pynastran import new_bdf
 from activemirror.fem_import.reference.params import Material
 
-__all__ = ["COMPONENTS", "component_index", "DeckBuilder", "tube", "rod"]
+__all__ = ["COMPONENTS", "component_index", "DeckBuilder", "tube", "rod", "as_written"]
 
 logger = logging.getLogger(__name__)
 
@@ -33,6 +35,13 @@ COMPONENTS = (
 def component_index(name: str) -> int:
     """Index of component ``name`` in :data:`COMPONENTS`."""
     return COMPONENTS.index(name)
+
+
+def as_written(value: float) -> float:
+    """``value`` as it reads back from an 8-character Nastran field (the deck writer uses small fields for
+    everything but GRID), so that the booked masses are those of the deck as written."""
+    text = print_float_8(float(value)).strip()
+    return float(re.sub(r"(?<=[0-9.])([+-])", r"e\1", text))
 
 
 def tube(radius: float, wall: float) -> dict:
@@ -105,11 +114,11 @@ class DeckBuilder:
         if key not in self.materials:
             mid = len(self.materials) + 1
             if G is None:
-                self.bulk.add_mat1(mid, mat.E, None, mat.nu, rho=mat.rho)
+                self.bulk.add_mat1(mid, as_written(mat.E), None, as_written(mat.nu), rho=as_written(mat.rho))
             else:
-                self.bulk.add_mat1(mid, 2.5 * G, G, None, rho=0.0)
+                self.bulk.add_mat1(mid, as_written(2.5 * G), as_written(G), None, rho=0.0)
             self.materials[key] = mid
-            self.rho[mid] = mat.rho if G is None else 0.0
+            self.rho[mid] = as_written(mat.rho) if G is None else 0.0
         return self.materials[key]
 
     def _pid(self) -> int:
@@ -121,16 +130,19 @@ class DeckBuilder:
         """PBAR of ``section`` (:func:`tube`, :func:`rod`) in ``mat`` with non-structural mass [kg/m]."""
         pid = self._pid()
         mid = self.material(mat)
-        self.bulk.add_pbar(pid, mid, A=section["A"], i1=section["i1"], i2=section["i2"], j=section["j"], nsm=nsm)
-        self.pbar[pid] = (mat.rho * section["A"] + nsm, section["A"])
+        sec = {k: as_written(v) for k, v in section.items()}
+        nsm = as_written(nsm)
+        self.bulk.add_pbar(pid, mid, A=sec["A"], i1=sec["i1"], i2=sec["i2"], j=sec["j"], nsm=nsm)
+        self.pbar[pid] = (self.rho[mid] * sec["A"] + nsm, sec["A"])
         return pid
 
     def pshell_plate(self, mat: Material, thickness: float, nsm: float = 0.0) -> int:
         """Homogeneous Kirchhoff PSHELL (MID1 = MID2, 12I/T³ = 1, MID3 blank)."""
         pid = self._pid()
         mid = self.material(mat)
+        thickness, nsm = as_written(thickness), as_written(nsm)
         self.bulk.add_pshell(pid, mid1=mid, t=thickness, mid2=mid, twelveIt3=1.0, nsm=nsm)
-        self.pshell[pid] = mat.rho * thickness + nsm
+        self.pshell[pid] = self.rho[mid] * thickness + nsm
         return pid
 
     def pshell_sandwich(self, skin: Material, skin_thickness: float, core_thickness: float,
@@ -141,16 +153,17 @@ class DeckBuilder:
         mid = self.material(skin)
         mid3 = self.material(skin, G=core_shear)
         d = core_thickness + skin_thickness
-        ratio = (3.0 * d * d + skin_thickness**2) / (4.0 * skin_thickness**2)
-        t = 2.0 * skin_thickness
-        self.bulk.add_pshell(pid, mid1=mid, t=t, mid2=mid, twelveIt3=ratio, mid3=mid3, tst=d / t, nsm=nsm)
-        self.pshell[pid] = skin.rho * t + nsm
+        ratio = as_written((3.0 * d * d + skin_thickness**2) / (4.0 * skin_thickness**2))
+        t = as_written(2.0 * skin_thickness)
+        nsm = as_written(nsm)
+        self.bulk.add_pshell(pid, mid1=mid, t=t, mid2=mid, twelveIt3=ratio, mid3=mid3, tst=as_written(d / t), nsm=nsm)
+        self.pshell[pid] = self.rho[mid] * t + nsm
         return pid
 
     def pbush(self, k6) -> int:
         """PBUSH with the six stiffnesses ``k6`` [N/m, N·m/rad]."""
         pid = self._pid()
-        self.bulk.add_pbush(pid, [float(k) for k in k6], [], [])
+        self.bulk.add_pbush(pid, [as_written(k) for k in k6], [], [])
         return pid
 
     # ------------------------------------------------------------------ elements
@@ -192,7 +205,8 @@ class DeckBuilder:
         """CONM2 without offset on ``gid`` (mystran.md §0.6): ``mass`` [kg], principal ``inertia``
         (I11, I22, I33) about the grid in basic axes [kg·m²]."""
         eid = self.eid(component)
-        i11, i22, i33 = (float(v) for v in inertia)
+        i11, i22, i33 = (as_written(v) for v in inertia)
+        mass = as_written(mass)
         self.bulk.add_conm2(eid, gid, mass, cid=0, I=[i11, 0.0, i22, 0.0, 0.0, i33])
         self.add_mass(gid, mass)
         self.conm2_inertia[component_index(component)] += np.diag([i11, i22, i33])

@@ -32,7 +32,15 @@ import numpy as np
 from activemirror.errors import ConfigError
 from activemirror.fem_import.deck import deck_text
 from activemirror.fem_import.reference import structure
-from activemirror.fem_import.reference.builder import COMPONENTS, DeckBuilder, component_index, rod, tube
+from activemirror.fem_import.reference.builder import (
+    COMPONENTS,
+    DeckBuilder,
+    as_written,
+    component_index,
+    rod,
+    tube,
+)
+from activemirror.fem_import.reference.eigen import SKIP_OFFDIAG_GENMASS
 from activemirror.fem_import.reference.layout import central_layout, petal_azimuth, petal_layout
 from activemirror.fem_import.reference.mesh import SurfaceMesh, ring_mesh
 from activemirror.fem_import.reference.params import ALUMINIUM, STEEL, Material, ReferenceParams
@@ -233,7 +241,9 @@ def _hinges(b: DeckBuilder, p: ReferenceParams, optics: dict, central: list[int]
     if not stiffness > 0.0:
         raise ConfigError(f"petal hinge stiffness {stiffness} N·m/rad must be > 0")
     kt = h.translational_stiffness
-    hinge_pid = b.pbush([kt, kt, kt, 0.0, 0.5 * stiffness, 0.0])
+    half = as_written(0.5 * stiffness)
+    stiffness = 2.0 * half
+    hinge_pid = b.pbush([kt, kt, kt, 0.0, half, 0.0])
     pairs = []
     for i, (point, g_c) in enumerate(zip(points, central, strict=True)):
         k = i // 2 + 1
@@ -329,13 +339,17 @@ def _extra_cards(bulk, calls):
             setattr(bulk, name, value)
 
 
-def modal_deck_text(rd: ReferenceDeck, n_modes: int) -> str:
-    """SOL 103 deck: free-free, ``n_modes`` Lanczos roots (EIGRL N form, σ = −1), shapes of every grid."""
-    calls = _support_cards(rd, static=False) + [("add_eigrl", (_EIGRL_SID, None, None, int(n_modes)))]
+def modal_deck_text(rd: ReferenceDeck, n_modes: int, sigma: float | None = None) -> str:
+    """SOL 103 deck: free-free, ``n_modes`` Lanczos roots nearest the shift ``sigma`` [rad²/s²] (EIGRL N form,
+    SIGMA in field 8; default σ = −1 for the rigid-body modes), shapes of every grid, and ``DEBUG,48,1``
+    (skip MYSTRAN's O(N²) off-diagonal generalized-mass check, :mod:`.eigen`)."""
+    shift = None if sigma is None else as_written(sigma)
+    calls = _support_cards(rd, static=False) + [("add_eigrl", (_EIGRL_SID, None, None, int(n_modes), 0, None, shift))]
     case = [f"TITLE = activemirror reference satellite {rd.params.preset} modes", f"METHOD = {_EIGRL_SID}",
             f"SPC = {_SPC_SID}", "DISP(PLOT) = ALL"]
     with _extra_cards(rd.bulk, calls) as bulk:
-        return _header(rd) + deck_text(bulk, sol=103, case_control=case, title="modal deck (SOL 103)")
+        text = _header(rd) + deck_text(bulk, sol=103, case_control=case, title="modal deck (SOL 103)")
+    return text.replace("\nBEGIN BULK\n", f"\nBEGIN BULK\n{SKIP_OFFDIAG_GENMASS}\n", 1)
 
 
 def static_deck_text(rd: ReferenceDeck) -> str:

@@ -331,16 +331,22 @@ class SolveParams:
     Attributes
     ----------
     n_modes : int
-        Roots requested from MYSTRAN (EIGRL N; no band form, mystran.md §4).
+        Roots requested per MYSTRAN run (EIGRL N; no band form, mystran.md §4).
     cutoff_hz : float
         Modes kept up to this frequency [Hz] (study §3: 1000 Hz).
     timeout_s : float
         Wall-clock limit per MYSTRAN run [s].
+    max_slices : int
+        Shifted Lanczos runs at most (:mod:`.eigen`); 1 = a single run from σ = −1.
+    budget_s : float
+        No new slice is started once the eigen-solution has taken this long [s].
     """
 
     n_modes: int = 120
     cutoff_hz: float = 1000.0
     timeout_s: float = 1200.0
+    max_slices: int = 1
+    budget_s: float = 600.0
 
 
 @dataclass(frozen=True)
@@ -363,9 +369,9 @@ class ReferenceParams:
 
 
 PRESETS = {
-    "coarse": (MeshParams(2, 1, 4), SolveParams(n_modes=150, cutoff_hz=1000.0, timeout_s=300.0)),
-    "standard": (MeshParams(4, 2, 6), SolveParams(n_modes=1500, cutoff_hz=1000.0, timeout_s=1500.0)),
-    "fine": (MeshParams(6, 3, 8), SolveParams(n_modes=400, cutoff_hz=1000.0, timeout_s=3000.0)),
+    "coarse": (MeshParams(2, 1, 4), SolveParams(n_modes=150, timeout_s=300.0)),
+    "standard": (MeshParams(4, 2, 6), SolveParams(n_modes=300, timeout_s=600.0, max_slices=14, budget_s=660.0)),
+    "fine": (MeshParams(6, 3, 8), SolveParams(n_modes=100, timeout_s=1200.0)),
 }
 
 #: Hinge options: study §2 first design (6 Hz) and the stiffened design of §11 (≥ 20 Hz; 22 Hz leaves margin).

@@ -1,0 +1,142 @@
+"""Normal modes by spectrum slicing: several MYSTRAN SOL 103 runs with shifted Lanczos, stitched together.
+
+MYSTRAN's Lanczos (ARPACK shift-invert) costs about n·NCV² per restart, so one run for all the modes up to
+1000 Hz of the standard mesh (thousands) does not finish in time, and its band form fails on wide bands
+(mystran.md §4). Runs of a few hundred roots each, shifted along the spectrum (EIGRL N with SIGMA in field 8,
+an eigenvalue in rad²/s²), are cheap; each returns the roots nearest its shift. The slices are placed so that
+neighbouring windows overlap; they are joined at the widest eigenvalue gap inside the overlap, and the modes
+found twice there are checked to agree.
+
+The off-diagonal generalized-mass check of MYSTRAN's eigen-solution takes N²/2 sparse products (most of a
+600-root run at 31 k DOF); ``DEBUG,48,1`` skips it (the diagonal, used for the mass normalisation, is kept).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from activemirror.errors import SolverRunError
+from activemirror.fem_import.mystran import MystranRun, run_mystran
+from activemirror.fem_import.op2 import read_op2_modes
+from activemirror.fem_import.results import ModalResult
+
+__all__ = ["SliceRun", "sliced_modes", "SKIP_OFFDIAG_GENMASS"]
+
+logger = logging.getLogger(__name__)
+
+#: MYSTRAN bulk-data line that skips the O(N²) off-diagonal generalized-mass check (subr CALC_GEN_MASS).
+SKIP_OFFDIAG_GENMASS = "DEBUG         48       1"
+
+
+@dataclass(frozen=True)
+class SliceRun:
+    """One shifted Lanczos run.
+
+    Attributes
+    ----------
+    sigma : float
+        Shift [rad²/s²].
+    n_roots : int
+    lowest_hz, highest_hz : float
+        Frequency window found [Hz].
+    run : MystranRun
+    """
+
+    sigma: float
+    n_roots: int
+    lowest_hz: float
+    highest_hz: float
+    run: MystranRun
+
+
+def _hz(lam):
+    return np.sqrt(np.abs(lam)) / (2.0 * math.pi)
+
+
+def _join(kept: ModalResult | None, new: ModalResult, source: str) -> ModalResult:
+    """Append the modes of ``new`` above the widest gap of the overlap with ``kept``."""
+    if kept is None:
+        return new
+    lo_new = float(new.eigenvalues.min())
+    hi_old = float(kept.eigenvalues.max())
+    if lo_new >= hi_old:
+        raise SolverRunError(f"{source}: slice windows do not overlap ({_hz(hi_old):.2f} Hz < {_hz(lo_new):.2f} Hz); "
+                             "modes may be missing between them")
+    both = np.sort(np.concatenate([kept.eigenvalues[kept.eigenvalues >= lo_new], new.eigenvalues[new.eigenvalues <= hi_old]]))
+    gaps = np.diff(both)
+    cut = float(0.5 * (both[np.argmax(gaps)] + both[np.argmax(gaps) + 1])) if gaps.size else 0.5 * (lo_new + hi_old)
+    old_in = np.sort(kept.eigenvalues[(kept.eigenvalues >= lo_new) & (kept.eigenvalues <= cut)])
+    new_in = np.sort(new.eigenvalues[(new.eigenvalues >= lo_new) & (new.eigenvalues <= cut)])
+    if old_in.size != new_in.size or not np.allclose(old_in, new_in, rtol=1e-4, atol=1e-6):
+        raise SolverRunError(f"{source}: the overlapping slices disagree below the join at {_hz(cut):.2f} Hz "
+                             f"({old_in.size} vs {new_in.size} roots)")
+    keep_old = kept.eigenvalues <= cut
+    take_new = new.eigenvalues > cut
+    return ModalResult(
+        eigenvalues=np.concatenate([kept.eigenvalues[keep_old], new.eigenvalues[take_new]]),
+        point_ids=kept.point_ids, point_types=kept.point_types,
+        shapes=np.concatenate([kept.shapes[keep_old], new.shapes[take_new]]),
+        normalization=kept.normalization, generalized_mass=None, frame=kept.frame, source=kept.source)
+
+
+def sliced_modes(deck_for, *, cutoff_hz: float, n_per_slice: int, max_slices: int, name: str,
+                 timeout_s: float, budget_s: float) -> tuple[ModalResult, list[SliceRun]]:
+    """All modes up to ``cutoff_hz`` (or as far as ``max_slices``/``budget_s`` allow) from shifted runs.
+
+    Parameters
+    ----------
+    deck_for : callable (n_roots: int, sigma: float | None) -> str
+        SOL 103 deck text for one slice.
+    cutoff_hz : float
+        Stop once a slice reaches this frequency [Hz].
+    n_per_slice : int
+        Roots per run.
+    max_slices : int
+    name : str
+        Base name of the run folders.
+    timeout_s : float
+        Limit of each run [s].
+    budget_s : float
+        Start no new slice once the (uncached) solve time exceeds this [s].
+
+    Returns
+    -------
+    ModalResult
+        Sorted, mass-normalised modes of all slices joined.
+    list of SliceRun
+    """
+    kept: ModalResult | None = None
+    runs: list[SliceRun] = []
+    sigma: float | None = None
+    spent = 0.0
+    lam_cut = (2.0 * math.pi * cutoff_hz) ** 2
+    for k in range(max_slices):
+        t0 = time.perf_counter()
+        run = run_mystran(deck_for(n_per_slice, sigma), name=f"{name}_s{k}", timeout_s=timeout_s)
+        spent += 0.0 if run.from_cache else time.perf_counter() - t0
+        result = read_op2_modes(run.op2)
+        order = np.argsort(result.eigenvalues, kind="stable")
+        result = ModalResult(eigenvalues=np.asarray(result.eigenvalues, dtype=float)[order], point_ids=result.point_ids,
+                             point_types=result.point_types, shapes=result.shapes[order],
+                             normalization=result.normalization, generalized_mass=None, frame=result.frame,
+                             source=result.source)
+        lam = result.eigenvalues
+        runs.append(SliceRun(sigma if sigma is not None else -1.0, n_per_slice, float(_hz(lam[0])),
+                             float(_hz(lam[-1])), run))
+        logger.info("slice %d (sigma %.4g rad²/s²): %d roots, %.2f … %.2f Hz", k, runs[-1].sigma, lam.size,
+                    runs[-1].lowest_hz, runs[-1].highest_hz)
+        kept = _join(kept, result, str(run.op2))
+        top = float(kept.eigenvalues.max())
+        if top >= lam_cut or spent > budget_s:
+            break
+        upper = lam[lam > 0.5 * (lam[0] + lam[-1])] if sigma is not None else lam[int(0.7 * lam.size):]
+        density = (upper.size - 1) / max(float(upper[-1] - upper[0]), 1e-12)  # roots per rad²/s² near the top
+        sigma = top + 0.8 * 0.5 * n_per_slice / density
+    if kept is None:
+        raise SolverRunError(f"{name}: no eigen-solution was run (max_slices = {max_slices})")
+    return kept, runs
