@@ -131,7 +131,19 @@ def test_dynamic_feedforward_uses_the_analytic_shaped_derivatives_per_group():
         np.testing.assert_allclose(r.dynamic_n, expected, rtol=1e-12, atol=1e-20)
 
 
-def test_closed_loop_matrix_reproduces_a_simulation_of_the_controller():
+VARIANTS = {
+    "table2-like": dict(),
+    "gamma-scaled, ideal sensor and actuator, no extrapolation, 30 % delay": dict(
+        pd2=PD2Gains(800.0, 9.0, 0.0, 300.0, gamma=0.7),
+        sensor=SensorConfig(None, 0.0, None),
+        actuator=ActuatorConfig(None, 0.0, None, saturation_n=None),
+        delay=DelayConfig(0.3, False)),
+    "parabolic extrapolation with 80 % delay": dict(delay=DelayConfig(0.8, True)),
+}
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_closed_loop_matrix_reproduces_a_simulation_of_the_controller(variant):
     """The analysis' closed loop against MirrorController.step on an exactly integrated modal plant.
 
     The plant is integrated with one matrix exponential of the full modal system per force piece (not the
@@ -144,8 +156,10 @@ def test_closed_loop_matrix_reproduces_a_simulation_of_the_controller():
     x_shapes = rng.standard_normal((n_a, n_m)) * 0.5
     d = 1e-4 * np.eye(n_a) + 2e-5
     plant = ModalPlant(w, xi, x_shapes, d)
-    cfg = _linear_config(static_feedforward=StaticFeedforwardConfig("off"))
-    cl = closed_loop(plant, cfg, DT)
+    cfg = _linear_config(static_feedforward=StaticFeedforwardConfig("off"), **VARIANTS[variant])
+    stiff = np.linalg.inv(x_shapes @ np.diag(w**-2) @ x_shapes.T + d)  # K̄ of eq. (22) + residual, for γ
+    cl = closed_loop(plant, cfg, DT, stiffness_n_per_m=stiff)
+    tau = cfg.delay.fraction * DT
     a = np.zeros((2 * n_m, 2 * n_m))
     b = np.zeros((2 * n_m, n_a))
     for i in range(n_m):
@@ -155,11 +169,12 @@ def test_closed_loop_matrix_reproduces_a_simulation_of_the_controller():
         b[2 * i + 1] = x_shapes[:, i]
     big = np.zeros((2 * n_m + n_a,) * 2)
     big[: 2 * n_m, : 2 * n_m], big[: 2 * n_m, 2 * n_m:] = a, b
-    e = scipy.linalg.expm(big * 0.5 * DT)  # τ = dt/2: both pieces last half a sample
-    phi, gam = e[: 2 * n_m, : 2 * n_m], e[: 2 * n_m, 2 * n_m:]
+    e1, e2 = scipy.linalg.expm(big * tau), scipy.linalg.expm(big * (DT - tau))  # the two force pieces
+    phi1, gam1 = e1[: 2 * n_m, : 2 * n_m], e1[: 2 * n_m, 2 * n_m:]
+    phi2, gam2 = e2[: 2 * n_m, : 2 * n_m], e2[: 2 * n_m, 2 * n_m:]
     state = np.zeros(2 * n_m)
     state[1::2] = rng.standard_normal(n_m) * 1e-4  # initial modal velocities, S_0 = 0
-    c = MirrorController(cfg, DT, np.random.default_rng(0), np.zeros(n_a, int))
+    c = MirrorController(cfg, DT, np.random.default_rng(0), np.zeros(n_a, int), stiffness_n_per_m=stiff)
     z = np.zeros(cl.a.shape[0])
     z[: 2 * n_m] = state
     f_last = np.zeros(n_a)
@@ -169,7 +184,7 @@ def test_closed_loop_matrix_reproduces_a_simulation_of_the_controller():
         np.testing.assert_allclose(cl.c_s @ z, s, rtol=0, atol=1e-10 * max(np.abs(s).max(), 1e-12))
         worst = max(worst, np.abs(s).max())
         r = c.step(k * DT, s)
-        state = phi @ (phi @ state + gam @ r.force_held_n) + gam @ r.force_n
+        state = phi2 @ (phi1 @ state + gam1 @ r.force_held_n) + gam2 @ r.force_n
         f_last = r.force_n
         z = cl.a @ z
     assert worst > 1e-7  # the comparison saw a real response
