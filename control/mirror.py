@@ -115,6 +115,23 @@ class MirrorController:
         Mass of each mirror [kg], for the lumped masses of eq. (60)–(61).
     initial_request_m : ndarray (n_a,), optional
         Requested positions before the first command [m] (default zeros).
+
+    Notes
+    -----
+    The first :meth:`step` primes the sensor and derivative filters (and the delay and actuator memories)
+    to the steady state of its own values, so a controller started on a plant at rest shows no start-up
+    transient; priming is linear in the first measurement.  Before any sample the settled-end averages are
+    zero, so the first incremental static feedforward equals eq. (56): the plant is assumed to start unloaded.
+
+    Examples
+    --------
+    >>> from activemirror.control import reference_groups, table2
+    >>> p, g = table2(4000), reference_groups()
+    >>> c = MirrorController(p.config, p.dt_s, np.random.default_rng(0), g, stiffness_n_per_m=1e3 * np.eye(g.size))
+    >>> c.command(0.0, np.full(g.size, 1e-6))
+    >>> out = c.step(0.0, np.zeros(g.size))
+    >>> out.force_n.shape, bool(np.abs(out.force_n).max() <= 0.2), out.delay_s == p.dt_s / 2
+    ((186,), True, True)
     """
 
     def __init__(self, config: MirrorConfig, dt: float, rng: np.random.Generator, groups, *,

@@ -66,8 +66,10 @@ def test_reference_groups():
 
 
 def test_docstring_examples():
-    failures = 0
+    failures = attempted = 0
     for info in pkgutil.iter_modules(control.__path__):
         mod = importlib.import_module(f"activemirror.control.{info.name}")
-        failures += doctest.testmod(mod, optionflags=doctest.ELLIPSIS).failed
+        r = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
+        failures, attempted = failures + r.failed, attempted + r.attempted
     assert failures == 0
+    assert attempted >= 30  # the documented examples did run
