@@ -86,6 +86,16 @@ class MirrorCommand(NamedTuple):
         return self.force_n if s == 0.0 else s * self.force_held_n + (1.0 - s) * self.force_n
 
 
+def _warn_if_unsettled(config: MirrorConfig, substep_s: float) -> None:
+    """Log a warning when a shaping profile outlasts the settled part of a (sub-)step (averages would be biased)."""
+    settled = substep_s * (1.0 - config.static_feedforward.averaging_fraction)
+    for name in ("command_shaping", "force_shaping"):
+        sh = getattr(config, name)
+        if sh.kind in ("polynomial", "one_minus_cos") and 1.0 / sh.frequency_hz > settled:
+            logger.warning("%s lasts %.3g s, longer than the %.3g s before the averaging window of a sub-step",
+                           name, 1.0 / sh.frequency_hz, settled)
+
+
 def _sample_count(duration_s: float, dt: float, name: str) -> int:
     n = round(duration_s / dt)
     if n < 1:
@@ -160,6 +170,7 @@ class MirrorController:
         self.samples_per_substep = _sample_count(sff.command_period_s / sff.substeps, self.dt,
                                                  "command_period_s / substeps")
         window = max(1, round(sff.averaging_fraction * self.samples_per_substep))
+        _warn_if_unsettled(config, self.samples_per_substep * self.dt)
         self.averager = SteadyAverager(window, n)
         self._build_chain(rng.spawn(1)[0])
         self._initial = np.zeros(n) if initial_request_m is None else np.asarray(initial_request_m, float).copy()
