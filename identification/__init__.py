@@ -1,1 +1,64 @@
-"""identification."""
+"""activemirror.identification: the stiffness matrix K̄_I and offset F₀ of the static feedforward (§9).
+
+Plain numpy/scipy.  Data flow: commands → steady data (static response here, or a closed-loop run) → least
+squares → errors against a reference.  Module map (one concept each):
+
+``least_squares``    eq. (85)–(93): batch LDLᵀ and QR solutions, recursive LDLᵀ started from εI
+``static_response``  eq. (94)–(103): steady state of many commands with one LU, averaging errors, §11 noise levels
+``commands``         random commands and the optimized commands of eq. (104)–(107) with the rigid shift
+``metrics``          eq. (108)/(109) references, Fig. 8 percentage errors, one-step position error eq. (68)
+"""
+
+from .commands import OptimizedCommands, optimized_commands, random_commands
+from .least_squares import (
+    PositionScaling,
+    RecursiveLDL,
+    StiffnessEstimate,
+    design_matrix,
+    identify_ldl,
+    identify_qr,
+)
+from .metrics import (
+    StiffnessErrors,
+    format_error_table,
+    one_step_position_error,
+    reference_from_flexibility,
+    stiffness_errors,
+)
+from .static_response import (
+    NOISE_LEVELS,
+    NoiseModel,
+    StaticPlant,
+    SteadyData,
+    add_averaging_errors,
+    n_averaged,
+    noise_level,
+    sigma_from_run,
+    steady_response,
+)
+
+__all__ = [
+    "StiffnessEstimate",
+    "PositionScaling",
+    "design_matrix",
+    "identify_ldl",
+    "identify_qr",
+    "RecursiveLDL",
+    "StaticPlant",
+    "SteadyData",
+    "NoiseModel",
+    "NOISE_LEVELS",
+    "noise_level",
+    "n_averaged",
+    "steady_response",
+    "add_averaging_errors",
+    "sigma_from_run",
+    "random_commands",
+    "optimized_commands",
+    "OptimizedCommands",
+    "reference_from_flexibility",
+    "StiffnessErrors",
+    "stiffness_errors",
+    "format_error_table",
+    "one_step_position_error",
+]

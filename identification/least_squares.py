@@ -1,0 +1,425 @@
+"""Least-squares identification of ``K̄_I`` and ``F₀`` from averaged positions and forces (eq. (85)–(93)).
+
+Every settled command step ``k`` gives one row of the regression eq. (87)
+
+.. math:: [\\bar p_k^T \\; 1] \\, [\\bar K_I \\; F_0]^T = \\bar F_k^T ,
+
+stacked into ``A K̃_I = B`` (eq. (88)–(89)).  Three solvers share one scaling and one rank test:
+
+``identify_ldl``   batch normal equations ``AᵀA K̃ = AᵀB`` through ``scipy.linalg.ldl`` (eq. (90)–(91))
+``identify_qr``    column-pivoted QR of ``A`` (``scipy.linalg.qr``), the cross-check that never forms ``AᵀA``
+``RecursiveLDL``   rank-1 updates of ``LDLᵀ`` started from ``εI`` (eq. (92)–(93)), usable on line
+
+Scaling (a reparametrization, not a change of the estimate)
+-----------------------------------------------------------
+Positions are a few µm while the constant column is 1, so ``AᵀA`` of the raw eq. (88) mixes entries of order
+``n·1e-10 m²`` with ``n``.  All solvers use the columns ``[(p̄ - o)/s, 1]`` with an origin ``o`` [m] and a scale
+``s`` [m] per actuator; ``F̄ = K̄_I p̄ + F₀ = (K̄_I diag(s)) (p̄ - o)/s + (F₀ + K̄_I o)`` is the same model, so
+the least-squares estimate is the same in exact arithmetic and :meth:`PositionScaling.unscale` maps it back.
+The batch solvers take ``o`` = mean and ``s`` = standard deviation of the data; the recursive one needs them
+before the data arrive and takes a user scale (default 10 µm) and origin (default 0).
+
+Rank test
+---------
+``n < n_act + 1`` commands, or a scaled design matrix whose singular values fall below ``rcond`` times the
+largest (default ``1e-6``, i.e. condition number above 1e6, where the normal equations would lose all but
+about four digits), raise :class:`~activemirror.errors.IdentificationError` naming ``n``, ``n_act`` and the rank.
+
+Symmetry
+--------
+Least squares estimates each row of ``K̄_I`` on its own, so ``K̄_I`` comes out slightly non-symmetric even
+though the structural ``K̄`` is symmetric (Maxwell–Betti).  The estimate is returned as computed;
+:meth:`StiffnessEstimate.symmetrized` is an explicit, documented option that returns a copy with
+``(K̄_I + K̄_Iᵀ)/2`` and the intercept re-fitted at the data centroid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from activemirror.errors import IdentificationError
+
+__all__ = [
+    "StiffnessEstimate",
+    "PositionScaling",
+    "design_matrix",
+    "identify_ldl",
+    "identify_qr",
+    "RecursiveLDL",
+    "DEFAULT_RCOND",
+    "DEFAULT_EPSILON",
+]
+
+logger = logging.getLogger(__name__)
+
+#: Smallest accepted ratio of singular values of the scaled design matrix ``[(p̄ - o)/s, 1]``.
+DEFAULT_RCOND = 1e-6
+#: Prior weight of :class:`RecursiveLDL`: ``R₀ = ε I`` in scaled units (see its Notes).
+DEFAULT_EPSILON = 1e-12
+
+
+@dataclass(frozen=True)
+class StiffnessEstimate:
+    """An identified ``K̄_I`` and ``F₀`` with the facts needed to judge it.
+
+    Attributes
+    ----------
+    stiffness_n_per_m : ndarray (n_act, n_act)
+        ``K̄_I`` [N/m], row ``i`` the force of actuator ``i`` per metre at actuator ``j`` (eq. (85)).
+    f0_n : ndarray (n_act,)
+        ``F₀`` [N] of eq. (85).
+    n_commands : int
+        Number of averaged command steps (rows of eq. (88)) used.
+    rank : int
+        Numerical rank of the scaled design matrix (``n_act + 1`` when accepted).
+    condition : float
+        Condition number of the scaled design matrix ``[(p̄ - o)/s, 1]`` (2-norm).
+    residual_rms_n : float
+        RMS of ``F̄ - K̄_I p̄ - F₀`` over all rows and actuators [N]; NaN where the solver did not keep the data.
+    p_centroid_m : ndarray (n_act,)
+        Mean of the positions used [m]; :meth:`symmetrized` re-fits ``F₀`` there.
+    method : str
+        ``"ldl"``, ``"qr"`` or ``"recursive_ldl"``; ``"+sym"`` appended by :meth:`symmetrized`.
+    """
+
+    stiffness_n_per_m: np.ndarray
+    f0_n: np.ndarray
+    n_commands: int
+    rank: int
+    condition: float
+    residual_rms_n: float
+    p_centroid_m: np.ndarray
+    method: str
+
+    @property
+    def asymmetry(self) -> float:
+        """``‖K̄_I - K̄_Iᵀ‖_F / ‖K̄_I‖_F`` (0 for a symmetric estimate)."""
+        k = self.stiffness_n_per_m
+        return float(np.linalg.norm(k - k.T) / np.linalg.norm(k))
+
+    def symmetrized(self) -> StiffnessEstimate:
+        """A copy with ``K̄_s = (K̄_I + K̄_Iᵀ)/2`` and ``F₀`` re-fitted at the data centroid.
+
+        For a fixed matrix the least-squares intercept is ``mean(F̄) - K p̄_c``; since
+        ``mean(F̄) = K̄_I p̄_c + F₀`` this gives ``F₀_s = F₀ + (K̄_I - K̄_s) p̄_c``.  Averaging halves the variance of
+        the off-diagonal estimates when the row errors are independent; it is an option, never applied silently.
+        """
+        k = self.stiffness_n_per_m
+        k_s = 0.5 * (k + k.T)
+        f0_s = self.f0_n + (k - k_s) @ self.p_centroid_m
+        return dataclasses.replace(self, stiffness_n_per_m=k_s, f0_n=f0_s, method=self.method + "+sym")
+
+
+@dataclass(frozen=True)
+class PositionScaling:
+    """Origin ``o`` [m] and scale ``s`` [m] per actuator of the scaled columns ``(p̄ - o)/s`` (module Notes).
+
+    Examples
+    --------
+    >>> sc = PositionScaling(np.zeros(2), np.full(2, 1e-5))
+    >>> sc.columns(np.array([[1e-5, -2e-5]])).tolist()
+    [[1.0, -2.0, 1.0]]
+    """
+
+    origin_m: np.ndarray
+    scale_m: np.ndarray
+
+    @classmethod
+    def from_data(cls, p_bar_m: np.ndarray) -> PositionScaling:
+        """Centroid and standard deviation of the columns (a constant column keeps scale 1 m: rank test fails)."""
+        std = p_bar_m.std(axis=0)
+        return cls(p_bar_m.mean(axis=0), np.where(std > 0.0, std, 1.0))
+
+    def columns(self, p_bar_m: np.ndarray) -> np.ndarray:
+        """Scaled design matrix ``[(p̄ - o)/s, 1]`` (n, n_act + 1) of rows ``p̄`` (n, n_act)."""
+        p = np.atleast_2d(p_bar_m)
+        return np.hstack([(p - self.origin_m) / self.scale_m, np.ones((p.shape[0], 1))])
+
+    def scale_unknowns(self, stiffness_n_per_m: np.ndarray, f0_n: np.ndarray) -> np.ndarray:
+        """Scaled unknowns ``K̃ = [K̄ diag(s); (F₀ + K̄ o)ᵀ]`` (n_act + 1, n_act) of a given ``K̄``, ``F₀``."""
+        return np.vstack([(stiffness_n_per_m * self.scale_m).T, (f0_n + stiffness_n_per_m @ self.origin_m)])
+
+    def unscale(self, x_scaled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(K̄_I [N/m], F₀ [N])`` from the scaled solution (inverse of :meth:`scale_unknowns`)."""
+        k = x_scaled[:-1].T / self.scale_m
+        return k, x_scaled[-1] - k @ self.origin_m
+
+
+def design_matrix(p_bar_m: np.ndarray) -> np.ndarray:
+    """The unscaled ``A`` of eq. (88)–(89): rows ``[p̄_kᵀ 1]`` of positions ``p̄`` (n, n_act) [m].
+
+    Examples
+    --------
+    >>> design_matrix(np.array([[1.0, 2.0], [3.0, 4.0]])).tolist()
+    [[1.0, 2.0, 1.0], [3.0, 4.0, 1.0]]
+    """
+    p = np.atleast_2d(np.asarray(p_bar_m, dtype=float))
+    return np.hstack([p, np.ones((p.shape[0], 1))])
+
+
+def _check_data(p_bar_m, f_bar_n) -> tuple[np.ndarray, np.ndarray]:
+    p = np.atleast_2d(np.asarray(p_bar_m, dtype=float))
+    f = np.atleast_2d(np.asarray(f_bar_n, dtype=float))
+    if p.shape != f.shape:
+        raise IdentificationError(f"positions {p.shape} and forces {f.shape} must both be (n_commands, n_act)")
+    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(f))):
+        raise IdentificationError("positions or forces contain NaN or inf")
+    n, n_act = p.shape
+    if n < n_act + 1:
+        raise IdentificationError(
+            f"{n} commands for n_act = {n_act} actuators: eq. (88) has n_act + 1 = {n_act + 1} unknowns per "
+            f"row of [K̄_I F₀], so at least {n_act + 1} independent commands are needed")
+    return p, f
+
+
+def _rank_from_singular(sv: np.ndarray, rcond: float, n: int, n_act: int) -> tuple[int, float]:
+    """Numerical rank and condition from descending-sorted singular values; raise if below ``n_act + 1``."""
+    rank = int(np.sum(sv > rcond * sv[0]))
+    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
+    if rank < n_act + 1:
+        raise IdentificationError(
+            f"rank-deficient identification data: the scaled design matrix [p̄ᵀ 1] of n = {n} commands has "
+            f"numerical rank {rank} < n_act + 1 = {n_act + 1} (singular values below {rcond:g} × the largest; "
+            f"condition {cond:.3g}); the commands leave {n_act + 1 - rank} direction(s) unexcited, e.g. an "
+            f"actuator never moved independently or a position pattern shared by every command")
+    return rank, cond
+
+
+def _ldl_solve(a: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve ``a x = rhs`` for symmetric ``a`` with ``scipy.linalg.ldl`` (Bunch–Kaufman ``LDLᵀ``, eq. (91))."""
+    lu, d, perm = sla.ldl(a, lower=True)
+    lt = lu[perm]  # lower triangular with unit diagonal after the row permutation
+    y = sla.solve_triangular(lt, rhs[perm], lower=True, unit_diagonal=True)
+    # d is block diagonal with 1x1 and 2x2 blocks: a tridiagonal solve
+    n = d.shape[0]
+    ab = np.zeros((3, n))
+    ab[0, 1:] = np.diag(d, 1)
+    ab[1] = np.diag(d)
+    ab[2, :-1] = np.diag(d, -1)
+    z = sla.solve_banded((1, 1), ab, y)
+    x = np.empty_like(z)
+    x[perm] = sla.solve_triangular(lt.T, z, lower=False, unit_diagonal=True)
+    return x
+
+
+def _estimate(x_scaled, scaling, p, f, rank, cond, method) -> StiffnessEstimate:
+    k, f0 = scaling.unscale(x_scaled)
+    resid = f - p @ k.T - f0
+    est = StiffnessEstimate(k, f0, p.shape[0], rank, cond, float(np.sqrt(np.mean(resid**2))),
+                            p.mean(axis=0), method)
+    logger.info("%s: n = %d, n_act = %d, condition %.3g, residual RMS %.3g N", method, p.shape[0],
+                p.shape[1], cond, est.residual_rms_n)
+    return est
+
+
+def identify_ldl(p_bar_m: np.ndarray, f_bar_n: np.ndarray, *, rcond: float = DEFAULT_RCOND) -> StiffnessEstimate:
+    """Batch least squares of eq. (88) through the ``LDLᵀ`` factorization of the normal matrix (eq. (90)–(91)).
+
+    Parameters
+    ----------
+    p_bar_m : ndarray (n, n_act)
+        Averaged steady positions ``p̄_k`` [m], one row per command step.
+    f_bar_n : ndarray (n, n_act)
+        Averaged steady actuator forces ``F̄_k`` [N].
+    rcond : float
+        Smallest accepted singular-value ratio of the scaled design matrix (module Notes).
+
+    Returns
+    -------
+    StiffnessEstimate
+
+    Raises
+    ------
+    IdentificationError
+        ``n < n_act + 1``, or numerical rank below ``n_act + 1``.
+
+    Notes
+    -----
+    ``R = ÃᵀÃ = L D Lᵀ`` and ``Z = ÃᵀB`` (eq. (91)) on the scaled columns; the rank is read from the
+    eigenvalues of ``R`` (squares of the singular values of ``Ã``).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> k = np.array([[3e3, -1e3], [-1e3, 2e3]]); f0 = np.array([1e-3, -2e-3])
+    >>> p = rng.uniform(-1e-5, 1e-5, (10, 2))
+    >>> est = identify_ldl(p, p @ k.T + f0)
+    >>> bool(np.allclose(est.stiffness_n_per_m, k, rtol=1e-10)), bool(np.allclose(est.f0_n, f0, atol=1e-14))
+    (True, True)
+    """
+    p, f = _check_data(p_bar_m, f_bar_n)
+    scaling = PositionScaling.from_data(p)
+    a = scaling.columns(p)
+    r = a.T @ a
+    lam = np.linalg.eigvalsh(r)[::-1]
+    rank, cond = _rank_from_singular(np.sqrt(np.clip(lam, 0.0, None)), rcond, *p.shape)
+    x = _ldl_solve(r, a.T @ f)
+    return _estimate(x, scaling, p, f, rank, cond, "ldl")
+
+
+def identify_qr(p_bar_m: np.ndarray, f_bar_n: np.ndarray, *, rcond: float = DEFAULT_RCOND) -> StiffnessEstimate:
+    """Least squares of eq. (88) by column-pivoted QR of the scaled design matrix (cross-check of the LDL route).
+
+    Same parameters, returns and errors as :func:`identify_ldl`; the rank and the condition number are read
+    from the singular values of the triangular factor ``R`` (those of ``Ã``), never from ``ÃᵀÃ``.
+    """
+    p, f = _check_data(p_bar_m, f_bar_n)
+    scaling = PositionScaling.from_data(p)
+    a = scaling.columns(p)
+    q, rr, piv = sla.qr(a, mode="economic", pivoting=True)
+    rank, cond = _rank_from_singular(sla.svdvals(rr), rcond, *p.shape)  # R has the singular values of Ã
+    x = np.empty((a.shape[1], f.shape[1]))
+    x[piv] = sla.solve_triangular(rr, q.T @ f, lower=False)
+    return _estimate(x, scaling, p, f, rank, cond, "qr")
+
+
+def _ldl_rank1_update(lower: np.ndarray, d: np.ndarray, z: np.ndarray) -> None:
+    """In place ``L D Lᵀ ← L D Lᵀ + z zᵀ`` for unit lower ``L`` and ``d > 0`` (Gill et al. 1974, method C1).
+
+    Method C1 runs, for ``j = 0 … m-1`` with ``α₀ = 1`` and ``w = z``::
+
+        p_j = w_j;  d̃_j = d_j + α_j p_j²;  β_j = p_j α_j / d̃_j;  α_{j+1} = α_j d_j / d̃_j
+        w ← w - p_j L[:, j];  L̃[:, j] = L[:, j] + β_j w        (rows below j)
+
+    Its recurrences have closed forms that this function evaluates with whole-array operations:
+    ``p = L⁻¹ z``; ``t_j = 1 + Σ_{i<j} p_i²/d_i`` gives ``α_j = 1/t_j``, ``d̃_j = d_j t_{j+1}/t_j`` and
+    ``β_j = p_j / (d_j t_{j+1})``; the ``w`` after step ``j`` is ``z - Σ_{i≤j} p_i L[:, i]`` (a cumulative sum).
+    Every term of ``t`` is positive, so no cancellation enters the pivots: ``d̃_j ≥ d_j`` as in C1.
+    """
+    p = sla.solve_triangular(lower, z, lower=True, unit_diagonal=True, check_finite=False)
+    t = np.empty(d.size + 1)
+    t[0] = 1.0
+    np.cumsum(p * p / d, out=t[1:])
+    t[1:] += 1.0
+    beta = p / (d * t[1:])
+    d *= t[1:] / t[:-1]
+    w = z[:, None] - np.cumsum(lower * p, axis=1)
+    lower += np.tril(w, -1) * beta
+
+
+class RecursiveLDL:
+    """On-line least squares of eq. (85): rank-1 updates of ``R = LDLᵀ`` and of ``Z`` (eq. (92)–(93)).
+
+    Parameters
+    ----------
+    n_act : int
+        Number of actuators.
+    position_scale_m : float or ndarray (n_act,)
+        Scale ``s`` [m] of the positions (about their expected spread; default 10 µm, the command amplitudes
+        of §11).  It only conditions the arithmetic; the estimate with ``ε → 0`` does not depend on it.
+    origin_m : ndarray (n_act,), optional
+        Origin ``o`` [m] of the positions (default 0): put it near the centre of the commands when they share a
+        large offset (e.g. a rigid shift), which keeps the constant column far from collinear.
+    epsilon : float
+        Prior weight ``ε`` (dimensionless): the factorization starts from ``R₀ = ε I`` in scaled units.
+    prior_stiffness_n_per_m, prior_f0_n : ndarray, optional
+        Prior estimate ``K̄₀`` [N/m], ``F₀,₀`` [N] (default zero) the ``ε`` term pulls towards.
+
+    Notes
+    -----
+    After ``k`` updates the estimate minimizes ``‖Ã K̃ - B‖² + ε ‖K̃ - K̃₀‖²`` in scaled unknowns, i.e.
+    ``(εI + ÃᵀÃ) K̃ = ÃᵀB + ε K̃₀``.  The study starts from "``K̃ = εI`` with ε of the order of 1e4" without
+    stating units or whether ``ε`` weights the information ``R`` or its inverse.  In SI units one row adds
+    ``|p̄|² ≈ 1e-10 m²`` to the position block of ``R``, so ``R₀ = 1e4 I`` would outweigh any realistic data set
+    and ``R₀ = 1e-4 I`` (a covariance ``1e4 I``) would still outweigh ``1e6`` steps.  Here ``ε`` is measured in
+    the scaled columns ``(p̄ - o)/s``, where one row adds ``O(1)``: ``ε`` is the weight of ``ε`` virtual rows
+    at unit scaled amplitude per direction.  The default ``ε = 1e-12`` keeps ``R`` positive definite from the
+    first update (the factorization exists before ``n_act + 1`` rows) and biases the estimate by a relative
+    ``ε / (ε + λ_min(ÃᵀÃ))`` at most (``λ_min`` is ``O(n)`` for well-spread commands: about 1e-13 for
+    ``n = 2 n_act``).  Larger ``ε`` (e.g. 1e-6) is a deliberate shrinkage towards the prior.
+
+    Each update costs ``O(n_act²)`` (a triangular solve and a few whole-matrix operations);
+    :meth:`estimate` costs two triangular solves with ``n_act`` right-hand sides plus an eigenvalue rank check.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(1)
+    >>> k = np.array([[3e3, -1e3], [-1e3, 2e3]]); f0 = np.array([1e-3, -2e-3])
+    >>> rls = RecursiveLDL(2)
+    >>> for p in rng.uniform(-1e-5, 1e-5, (8, 2)):
+    ...     rls.update(p, k @ p + f0)
+    >>> bool(np.allclose(rls.estimate().stiffness_n_per_m, k, rtol=1e-8))
+    True
+    """
+
+    def __init__(self, n_act: int, *, position_scale_m: float | np.ndarray = 1e-5,
+                 origin_m: np.ndarray | None = None, epsilon: float = DEFAULT_EPSILON,
+                 prior_stiffness_n_per_m: np.ndarray | None = None, prior_f0_n: np.ndarray | None = None,
+                 rcond: float = DEFAULT_RCOND):
+        if not (epsilon > 0.0 and np.isfinite(epsilon)):
+            raise IdentificationError(f"epsilon = {epsilon!r} must be positive and finite (R₀ = ε I)")
+        self.n_act = int(n_act)
+        scale = np.broadcast_to(np.asarray(position_scale_m, dtype=float), (self.n_act,)).copy()
+        if np.any(scale <= 0.0):
+            raise IdentificationError("position_scale_m must be positive [m]")
+        origin = np.zeros(self.n_act) if origin_m is None else np.asarray(origin_m, dtype=float)
+        self.scaling = PositionScaling(origin, scale)
+        self.epsilon = float(epsilon)
+        self.rcond = float(rcond)
+        k0 = np.zeros((self.n_act, self.n_act)) if prior_stiffness_n_per_m is None else prior_stiffness_n_per_m
+        f00 = np.zeros(self.n_act) if prior_f0_n is None else prior_f0_n
+        m = self.n_act + 1
+        self._lower = np.eye(m)
+        self._d = np.full(m, self.epsilon)
+        self._z = self.epsilon * self.scaling.scale_unknowns(np.asarray(k0, float), np.asarray(f00, float))
+        self._gram = np.zeros((m, m))  # data part ÃᵀÃ, kept only for the rank diagnosis
+        self._psum = np.zeros(self.n_act)
+        self._n = 0
+
+    @property
+    def n_updates(self) -> int:
+        """Number of rows (command steps) added."""
+        return self._n
+
+    def factors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of ``(L, d)`` with ``εI + ÃᵀÃ = L diag(d) Lᵀ`` in scaled units."""
+        return self._lower.copy(), self._d.copy()
+
+    def update(self, p_bar_m: np.ndarray, f_bar_n: np.ndarray) -> None:
+        """Add one settled step (``p̄`` (n_act,) [m], ``F̄`` (n_act,) [N]) or a block of rows (k, n_act).
+
+        Eq. (92) ``Z ← Z + ã F̄ᵀ`` and eq. (93) ``R ← R + ã ãᵀ`` with ``ã = [(p̄ - o)/s, 1]``, the latter as a
+        rank-1 update of the ``LDLᵀ`` factors.
+        """
+        p = np.atleast_2d(np.asarray(p_bar_m, dtype=float))
+        f = np.atleast_2d(np.asarray(f_bar_n, dtype=float))
+        if p.shape != f.shape or p.shape[1] != self.n_act:
+            raise IdentificationError(f"update expects positions and forces of n_act = {self.n_act} "
+                                      f"entries (or (k, {self.n_act}) blocks); got {p.shape} and {f.shape}")
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(f))):
+            raise IdentificationError("positions or forces contain NaN or inf")
+        a = self.scaling.columns(p)
+        for row in a:
+            _ldl_rank1_update(self._lower, self._d, row)
+        self._z += a.T @ f
+        self._gram += a.T @ a
+        self._psum += p.sum(axis=0)
+        self._n += p.shape[0]
+
+    def estimate(self) -> StiffnessEstimate:
+        """The current ``K̄_I``, ``F₀`` by forward/backward substitution on the factors (eq. (91)).
+
+        Raises
+        ------
+        IdentificationError
+            Fewer than ``n_act + 1`` rows so far, or rank-deficient data (the prior alone would fix the
+            unexcited directions: that is not an identification).
+        """
+        n, n_act = self._n, self.n_act
+        if n < n_act + 1:
+            raise IdentificationError(
+                f"{n} commands for n_act = {n_act} actuators: at least n_act + 1 = {n_act + 1} independent "
+                f"commands are needed before the recursive estimate means anything")
+        lam = np.linalg.eigvalsh(self._gram)[::-1]
+        rank, cond = _rank_from_singular(np.sqrt(np.clip(lam, 0.0, None)), self.rcond, n, n_act)
+        y = sla.solve_triangular(self._lower, self._z, lower=True, unit_diagonal=True)
+        x = sla.solve_triangular(self._lower, y / self._d[:, None], trans="T", lower=True, unit_diagonal=True)
+        k, f0 = self.scaling.unscale(x)
+        est = StiffnessEstimate(k, f0, n, rank, cond, float("nan"), self._psum / n, "recursive_ldl")
+        logger.info("recursive_ldl: n = %d, n_act = %d, condition %.3g", n, n_act, cond)
+        return est
