@@ -237,3 +237,15 @@ def test_first_step_has_no_startup_transient():
         r = c.step(k * DT, s0)
         np.testing.assert_allclose(r.force_n, 0.0, atol=1e-12 * 1000 * 2e-5)
     assert math.isclose(r.measured_m[0], s0[0], rel_tol=1e-13)
+
+
+def test_nonlinear_exponents_use_sign_preserving_powers():
+    # eq. (49) with α = 0.5: at the first sample the filtered derivatives are zero (priming), so
+    # F1 = K_P sign(e) |e|^α exactly
+    cfg = _linear_config(static_feedforward=StaticFeedforwardConfig("off"),
+                         command_shaping=ShapingConfig("step"),
+                         pd2=PD2Gains(1000.0, 12.0, 0.0, 500.0, alpha=0.5, beta=0.7))
+    c = MirrorController(cfg, DT, np.random.default_rng(0), np.zeros(2, int))
+    c.command(0.0, np.array([4e-6, -9e-6]))
+    r = c.step(0.0, np.zeros(2))
+    np.testing.assert_allclose(r.pd2_n, 1000.0 * np.array([2e-3, -3e-3]), rtol=1e-12)
