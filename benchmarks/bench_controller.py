@@ -4,10 +4,12 @@ The full chain is the Table 2 (4000 Hz) preset: sensor filter, position noise an
 cascade, PD², shaped static and dynamic feedforward (central/petal gains), parabolic delay compensation, force
 noise, 16-bit D/A, saturation and actuator dynamics, with a new command every 0.5 s so shaping is active.
 The reference runs the same arithmetic as a plain Python loop over the actuators (scalars only), in the same
-run, so the printed ratio does not depend on the machine's load at another time.  Both timings are the best
-block of the run (best-of-N, as ``timeit`` reports), to discount other jobs on a shared machine.
+run, so the printed ratio does not depend on the machine's load at another time.  The two are timed in
+interleaved rounds (400 controller samples, then 10 loop samples), so both see the same machine load, and
+the best round of each is reported (best-of-N, as ``timeit`` does), to discount other jobs on a shared
+machine.
 
-Usage: ``python benchmarks/bench_controller.py [--steps N] [--check]``; ``--check`` verifies that the loop
+Usage: ``python benchmarks/bench_controller.py [--rounds N] [--check]``; ``--check`` verifies that the loop
 reference and the vectorized controller agree (noise and quantization off) before timing.
 """
 
@@ -142,21 +144,13 @@ def _setup(noise_free: bool):
     return preset.dt_s, ctrl, ref
 
 
-def _drive(obj, ctrl, steps, dt, seed, blocks=1, keep=False):
-    """Run ``obj`` (controller or reference) on random measurements, a new command every 0.5 s.
-
-    Returns the best (smallest) seconds per step over ``blocks`` equal blocks of the run (the usual
-    best-of-N timing, which discounts other jobs on a shared machine) and the outputs.
-    """
-    n = ctrl.n_actuators
+def _drive(obj, ctrl, steps, dt, seed):
+    """Run ``obj`` (controller or reference) on random measurements, a new command every 0.5 s; the forces."""
     rng = np.random.default_rng(seed)
-    meas = rng.uniform(-2e-6, 2e-6, (steps, n))
-    cmds = rng.uniform(-2e-6, 2e-6, (steps // 2000 + 1, n))
+    meas = rng.uniform(-2e-6, 2e-6, (steps, ctrl.n_actuators))
+    cmds = rng.uniform(-2e-6, 2e-6, (steps // 2000 + 1, ctrl.n_actuators))
     is_ref = isinstance(obj, PerActuatorLoop)
     out = []
-    per = max(1, steps // blocks)
-    best = np.inf
-    t0 = time.perf_counter()
     for i in range(steps):
         t = i * dt
         if i % 2000 == 0:
@@ -166,39 +160,67 @@ def _drive(obj, ctrl, steps, dt, seed, blocks=1, keep=False):
             else:
                 obj.command(t, p)
         r = obj.step(t, meas[i])
-        if keep:
-            out.append(r if is_ref else (r.force_held_n, r.force_n))
-        if (i + 1) % per == 0:
-            t1 = time.perf_counter()
-            best = min(best, (t1 - t0) / per)
-            t0 = t1
-    return best, out
+        out.append(r if is_ref else (r.force_held_n, r.force_n))
+    return out
 
 
 def check(steps: int = 300) -> float:
     """Max relative difference of the forces of the loop reference and the vectorized controller (noise-free)."""
     dt, ctrl, ref = _setup(noise_free=True)
-    _, a = _drive(ctrl, ctrl, steps, dt, 5, keep=True)
-    _, b = _drive(ref, ctrl, steps, dt, 5, keep=True)
+    a = _drive(ctrl, ctrl, steps, dt, 5)
+    b = _drive(ref, ctrl, steps, dt, 5)
     va = np.array([np.concatenate(x) for x in a])
     vb = np.array([np.concatenate(x) for x in b])
     return float(np.abs(va - vb).max() / np.abs(va).max())
 
 
+class _Runner:
+    """Steps a controller or the loop reference through a fixed random run, a block of samples at a time."""
+
+    def __init__(self, obj, ctrl, dt, seed, steps):
+        rng = np.random.default_rng(seed)
+        self.obj, self.ctrl, self.dt = obj, ctrl, dt
+        self.meas = rng.uniform(-2e-6, 2e-6, (steps, ctrl.n_actuators))
+        self.cmds = rng.uniform(-2e-6, 2e-6, (steps // 2000 + 1, ctrl.n_actuators))
+        self.is_ref = isinstance(obj, PerActuatorLoop)
+        self.i = 0
+
+    def block(self, n) -> float:
+        """Run ``n`` samples; seconds per sample."""
+        obj, dt = self.obj, self.dt
+        t0 = time.perf_counter()
+        for i in range(self.i, self.i + n):
+            t = i * dt
+            if i % 2000 == 0:
+                p = self.cmds[i // 2000]
+                if self.is_ref:
+                    obj.command(t, p, self.ctrl.stiffness @ p)
+                else:
+                    obj.command(t, p)
+            obj.step(t, self.meas[i])
+        self.i += n
+        return (time.perf_counter() - t0) / n
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=8000)
+    ap.add_argument("--rounds", type=int, default=20, help="interleaved timing rounds")
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args(argv)
     if args.check:
         print(f"loop reference vs vectorized controller: max relative difference {check():.2e}")
     dt, ctrl, ref = _setup(noise_free=False)
-    _drive(ctrl, ctrl, 500, dt, 2)  # warm-up
-    ctrl.reset()
-    s_vec, _ = _drive(ctrl, ctrl, args.steps, dt, 3, blocks=20)
-    ref_steps = max(200, args.steps // 20)
-    s_ref, _ = _drive(ref, ctrl, ref_steps, dt, 3, blocks=10)
-    us_vec, us_ref = s_vec * 1e6, s_ref * 1e6
+    vec_block, ref_block = 400, 10
+    vec = _Runner(ctrl, ctrl, dt, 3, vec_block * (args.rounds + 1))
+    loop = _Runner(ref, ctrl, dt, 3, ref_block * (args.rounds + 1))
+    vec.block(vec_block)  # warm-up
+    loop.block(ref_block)
+    # interleaved rounds see the same load; the best round of each is reported (best-of-N, as timeit does)
+    t_vec, t_ref = [], []
+    for _ in range(args.rounds):
+        t_vec.append(vec.block(vec_block))
+        t_ref.append(loop.block(ref_block))
+    us_vec, us_ref = min(t_vec) * 1e6, min(t_ref) * 1e6
     print(f"MirrorController.step, {ctrl.n_actuators} actuators, full chain (Table 2, 4000 Hz): {us_vec:8.1f} us/step")
     print(f"plain per-actuator Python loop, same arithmetic:                {us_ref:8.1f} us/step")
     print(f"ratio loop / vectorized: {us_ref / us_vec:.1f}x; target < 50 us/step: "
