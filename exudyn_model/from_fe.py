@@ -1,0 +1,148 @@
+r"""A :class:`~.structure.Structure` from Craig–Bampton components and the connectors of the FE model.
+
+The reductions package splits the global K into components and two-node connectors
+(:func:`~activemirror.fem_import.reduction.split_components`). Every rigid-body-invariant connector between
+grid i (component a) and grid j (component b) is a six-component spring at grid j,
+
+.. math:: U = \tfrac12 (u_j - T_{ji}u_i)^T K^e_{jj} (u_j - T_{ji}u_i), \qquad
+          T_{ji} = \begin{bmatrix} I & -S(x_j - x_i) \\ 0 & I \end{bmatrix},
+          \qquad K^e_{jj} = -K_{ij}^T\begin{bmatrix} I & S(x_j - x_i) \\ 0 & I \end{bmatrix},
+
+i.e. exactly a :class:`~.structure.Joint` at x_j with the full 6 × 6 stiffness :math:`K^e_{jj}` (basic axes)
+between node i transported to x_j and node j. Connectors between an actuator's mirror and body grids become
+the actuator path instead (their translational K^e must be diagonal in basic: transverse, axial; their
+rotational part zero: spherical stinger ends, study §2).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from activemirror.errors import ConfigError
+
+from .bodies import RigidBodyData, body_from_component, skew
+from .structure import Actuators, Joint, Structure
+
+__all__ = ["structure_from_components", "connector_elements"]
+
+logger = logging.getLogger(__name__)
+
+
+def connector_elements(fe, split) -> list[tuple[int, int, np.ndarray]]:
+    """(grid i, grid j, K^e_jj (6, 6)) of every connector grid pair, i < j (module docstring)."""
+    mats = split.matrices
+    k = split.connector.tocsr()
+    lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(mats.dofs)}
+    coo = k.tocoo()
+    gr, gc = mats.dofs[coo.row, 0], mats.dofs[coo.col, 0]
+    pairs = sorted({(int(a), int(b)) for a, b in zip(gr, gc, strict=True) if a < b})
+    xyz = {int(g): x for g, x in zip(fe.grid_ids, fe.grid_xyz, strict=True)}
+    out = []
+    for gi, gj in pairs:
+        ri = np.array([lookup[(gi, c)] for c in range(1, 7)])
+        rj = np.array([lookup[(gj, c)] for c in range(1, 7)])
+        kij = k[ri][:, rj].toarray()
+        gamma = np.eye(6)
+        gamma[:3, 3:] = skew(xyz[gj] - xyz[gi])
+        kjj = -kij.T @ gamma
+        out.append((gi, gj, 0.5 * (kjj + kjj.T)))
+    return out
+
+
+def _rigid(component) -> RigidBodyData:
+    return RigidBodyData(name=component.name, total_mass=float(component.total_mass),
+                         chi_u=np.asarray(component.chi_u, float), inertia_local=np.asarray(component.inertia_local, float),
+                         origin=np.asarray(component.origin, float), rotation=np.eye(3),
+                         positions=np.asarray(component.positions, float), grid_ids=np.asarray(component.grid_ids))
+
+
+def structure_from_components(fe, split, components, *, rigid=(), zeta: float = 0.0, bus: str | None = None,
+                              los_grids=(), actuator_damping: tuple[float, float] = (0.0, 0.0),
+                              name: str | None = None) -> Structure:
+    """Assemble bodies, joints and actuators from Craig–Bampton ``components`` and the ``split`` connectors.
+
+    Parameters
+    ----------
+    fe : FEModel
+        With ``actuators`` (mirror grid, body grid, axis per actuator).
+    split : ComponentSplit
+    components : sequence of ComponentModel
+        In ``split.names`` order.
+    rigid : sequence of str
+        Components modelled as rigid bodies (e.g. the bus) with their exact FE mass properties.
+    zeta : float
+        Modal damping ratio of the flexible bodies [-].
+    bus : str, optional
+        Component carrying the attitude sensors and torque (default: the first rigid one, else the first).
+    los_grids : sequence of int
+        Line-of-sight grids (secondary mirror ×3, image sensor).
+    actuator_damping : (float, float)
+        Transverse and axial damping of each actuator path [N·s/m].
+
+    Raises
+    ------
+    ConfigError
+        If an actuator connector is not a diagonal translational spring along a basic axis, or the actuators
+        do not share one transverse and one axial stiffness.
+    """
+    names = list(split.names)
+    bodies = [(_rigid(c) if c.name in rigid else body_from_component(c, zeta=zeta)) for c in components]
+    where = {}
+    for b, c in enumerate(components):
+        for n, g in enumerate(c.grid_ids):
+            where[int(g)] = (b, n)
+    acts = fe.actuators
+    act_pair = {}
+    for i in range(acts.count):
+        act_pair[tuple(sorted((int(acts.mirror_grid_ids[i]), int(acts.body_grid_ids[i]))))] = i
+    k_act = np.full((acts.count, 2), np.nan)
+    joints = []
+    for gi, gj, kjj in connector_elements(fe, split):
+        i = act_pair.get((gi, gj))
+        if i is None:
+            (ba, na), (bb, nb) = where[gi], where[gj]
+            joints.append(Joint(name=f"{names[ba]}:{gi}-{names[bb]}:{gj}", body_a=ba, node_a=na, body_b=bb, node_b=nb,
+                                point=fe.grid_xyz[fe.grid_index([gj])[0]], frame=np.eye(3), stiffness=kjj,
+                                damping=np.zeros((6, 6)), kind="interface"))
+            continue
+        if gj != int(acts.mirror_grid_ids[i]):
+            gamma = np.eye(6)  # re-express the element at the mirror grid
+            xi, xj = (fe.grid_xyz[fe.grid_index([g])[0]] for g in (gi, gj))
+            gamma[:3, 3:] = -skew(xj - xi)  # T_ji: the spring seen from x_i
+            kjj = gamma.T @ kjj @ gamma
+        kt = kjj[:3, :3]
+        axis = np.asarray(acts.axes[i], float)
+        ax = int(np.argmax(np.abs(axis)))
+        scale = np.abs(kt).max()
+        off = kt - np.diag(np.diag(kt))
+        if np.abs(off).max() > 1e-9 * scale or np.abs(kjj[3:, :]).max() > 1e-9 * scale or abs(abs(axis[ax]) - 1) > 1e-9:
+            raise ConfigError(f"actuator {i} (SPOINT {int(acts.spoint_ids[i])}): its connector is not a diagonal "
+                              "translational spring along a basic axis at the mirror grid; the Exudyn actuator "
+                              "path needs transverse/axial stiffness along a basic axis and spherical ends")
+        k_act[i] = [np.delete(np.diag(kt), ax).mean(), kt[ax, ax]]
+    if np.isnan(k_act).any():
+        missing = np.flatnonzero(np.isnan(k_act[:, 0]))[:8].tolist()
+        raise ConfigError(f"actuators {missing} have no connector between their mirror and body grids")
+    if np.ptp(k_act[:, 0]) > 1e-9 * k_act[:, 0].max() or np.ptp(k_act[:, 1]) > 1e-9 * k_act[:, 1].max():
+        raise ConfigError("the actuators differ in transverse or axial stiffness; one value of each is supported")
+    mirror = np.array([where[int(g)] for g in acts.mirror_grid_ids])
+    base = np.array([where[int(g)] for g in acts.body_grid_ids])
+    actuators = Actuators(mirror_body=mirror[:, 0], mirror_node=mirror[:, 1], base_body=base[:, 0],
+                          base_node=base[:, 1], axis=np.asarray(acts.axes, float), k_transverse=float(k_act[0, 0]),
+                          k_axial=float(k_act[0, 1]), c_transverse=actuator_damping[0], c_axial=actuator_damping[1],
+                          group=np.asarray(acts.group, dtype=np.int64))
+    if bus is None:
+        bus_index = next((b for b, c in enumerate(components) if c.name in rigid), 0)
+    else:
+        bus_index = names.index(bus)
+    axes = np.eye(3)
+    if fe.mass is not None:
+        w, v = np.linalg.eigh(fe.mass.inertia)
+        axes = v * np.sign(np.diag(v))  # principal axes, as close to basic as their order allows
+    los = tuple(where[int(g)] for g in los_grids)
+    logger.info("structure: %d bodies (%d rigid), %d joints, %d actuators (k_t = %.3g, k_a = %.3g N/m)",
+                len(bodies), len(rigid), len(joints), acts.count, k_act[0, 0], k_act[0, 1])
+    return Structure(bodies=tuple(bodies), joints=tuple(joints), actuators=actuators, bus=bus_index,
+                     principal_axes=axes, los=los, name=name or fe.name)

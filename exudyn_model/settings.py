@@ -1,0 +1,124 @@
+"""Solver settings of the Exudyn plants, chosen for speed as measured in shared/notes/exudyn.md §6.
+
+One frozen :class:`SolverSettings` holds every choice; :func:`apply_settings` writes it into an
+``exudyn.SimulationSettings``. The defaults are the fast configuration of the notes: generalized-α with
+spectral radius 0.8, modified Newton with an absolute tolerance of 1e-5 (the default 1e-10 never converges on
+the stiff actuator model and recomputes the Jacobian every iteration: 7 s per step instead of 5 ms), the
+sparse Eigen solver, one thread (two are slower), the fast Exudyn module, no solution file, no console output.
+
+The fast module (``exudynCPPfast``) can only be chosen before Exudyn's first import in the process
+(:mod:`._exudyn`); a setting that asks for it later is logged and the loaded module is used.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, replace
+
+from activemirror.errors import ConfigError
+
+__all__ = ["SolverSettings", "apply_settings", "steps_per"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Time-integration settings of an Exudyn plant.
+
+    Attributes
+    ----------
+    step_s : float
+        Integrator step h [s]; the control period and every delay must be whole multiples of it
+        (default 1/8000 s: two steps per 4 kHz control sample).
+    newton_tolerance : float or None
+        Absolute Newton tolerance (1e-6 … 1e-4 recommended); None = linear mode (``newton.active = False``:
+        one iteration per step, no convergence check — exact for linear models such as the Guyan path).
+    spectral_radius : float
+        Generalized-α spectral radius ρ∞ in [0, 1]; 1 = no numerical dissipation (energy-conserving
+        trapezoidal rule for linear systems), < 1 damps the unresolved high-frequency modes.
+    sparse : bool
+        Sparse Eigen LU (True) or Exudyn's dense LU.
+    threads : int
+        Solver threads (1 is fastest on small models, §6).
+    fast_module : bool
+        Load ``exudynCPPfast`` (no range checks) if Exudyn is not yet imported.
+    """
+
+    step_s: float = 1.0 / 8000.0
+    newton_tolerance: float | None = 1.0e-5
+    spectral_radius: float = 0.8
+    sparse: bool = True
+    threads: int = 1
+    fast_module: bool = True
+
+    def __post_init__(self):
+        if not (math.isfinite(self.step_s) and self.step_s > 0):
+            raise ConfigError(f"step_s = {self.step_s!r} s must be a positive time step (e.g. 1/8000)")
+        if self.newton_tolerance is not None and not (0 < self.newton_tolerance < 1):
+            raise ConfigError(f"newton_tolerance = {self.newton_tolerance!r} must be in (0, 1) "
+                              "(1e-6 … 1e-4 recommended) or None for the linear mode")
+        if not 0.0 <= self.spectral_radius <= 1.0:
+            raise ConfigError(f"spectral_radius = {self.spectral_radius!r} must be in [0, 1]")
+        if int(self.threads) != self.threads or self.threads < 1:
+            raise ConfigError(f"threads = {self.threads!r} must be a positive integer")
+
+    def with_(self, **changes) -> SolverSettings:
+        """Return a copy with the given fields replaced."""
+        return replace(self, **changes)
+
+
+def steps_per(duration_s: float, step_s: float, what: str = "interval") -> int:
+    """Number of integrator steps in ``duration_s``, which must be a whole multiple of ``step_s``.
+
+    Raises
+    ------
+    ConfigError
+        If ``duration_s / step_s`` is not an integer (to 1e-9 relative).
+
+    Examples
+    --------
+    >>> steps_per(2.5e-4, 1.25e-4)
+    2
+    """
+    n = round(duration_s / step_s)
+    if duration_s < 0 or abs(n * step_s - duration_s) > 1e-9 * max(duration_s, step_s):
+        raise ConfigError(f"{what} = {duration_s!r} s is not a whole number of integrator steps h = {step_s!r} s; "
+                          f"choose h = {duration_s!r}/k for an integer k (e.g. h = {duration_s / max(n, 1)!r} s)")
+    return int(n)
+
+
+def apply_settings(exu, settings: SolverSettings, simulation_settings=None):
+    """Write ``settings`` into an ``exu.SimulationSettings`` (a new one if None) and return it.
+
+    Parameters
+    ----------
+    exu : module
+        The loaded Exudyn module.
+    settings : SolverSettings
+    simulation_settings : exudyn.SimulationSettings, optional
+    """
+    s = simulation_settings if simulation_settings is not None else exu.SimulationSettings()
+    ti = s.timeIntegration
+    ti.verboseMode = 0
+    ti.generalizedAlpha.spectralRadius = float(settings.spectral_radius)
+    ti.generalizedAlpha.computeInitialAccelerations = True
+    ti.newton.useModifiedNewton = True
+    if settings.newton_tolerance is None:
+        ti.newton.active = False
+    else:
+        ti.newton.active = True
+        ti.newton.absoluteTolerance = float(settings.newton_tolerance)
+        ti.newton.relativeTolerance = 1e-8
+    ti.adaptiveStep = False
+    ti.automaticStepSize = False
+    ti.reuseConstantMassMatrix = True
+    s.linearSolver.solverType = exu.LinearSolverType.EigenSparse if settings.sparse else exu.LinearSolverType.EXUdense
+    s.parallel.numberOfThreads = int(settings.threads)
+    s.solution.file.write = False
+    s.solution.sensors.active = False
+    s.show.statistics = False
+    s.show.computationTime = False
+    s.staticSolver.verboseMode = 0
+    return s

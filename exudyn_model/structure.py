@@ -1,0 +1,214 @@
+"""The satellite as plain data: bodies, joints, actuators, attitude and line-of-sight points.
+
+A :class:`Structure` is everything :class:`~.plant.ExudynPlant` needs, independent of Exudyn: the bodies
+(:mod:`.bodies`), the rigid-body spring-damper joints between them (hinges, interfaces: a full 6 × 6
+stiffness in a joint frame at a point), the actuators (stinger/bearing path between a mirror node and the
+back-plane point coincident with it, study §2) and which body carries the attitude sensors and torques (§6).
+A structural what-if (stiffer hinge, hinge damper, bearing stiffness) is a copy with other connector
+parameters (:meth:`Structure.with_joint`, :meth:`Actuators.with_`), not a new finite-element run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from activemirror.errors import ConfigError
+
+from .bodies import FlexibleBody, RigidBodyData
+
+__all__ = ["Joint", "Actuators", "Structure", "K_TRANSVERSE_N_PER_M", "K_AXIAL_N_PER_M"]
+
+#: Bearing transverse stiffness of each stinger, study §2: 6000 kN/m.
+K_TRANSVERSE_N_PER_M = 6.0e6
+#: Fictitious axial stiffness of each actuator, study §2: 1 N/m.
+K_AXIAL_N_PER_M = 1.0
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A rigid-body spring-damper between a point of body ``a`` and the same point of body ``b``.
+
+    The point moves with node ``node_a`` of a (and ``node_b`` of b) rigidly (6-DOF node motion transported
+    to the point), and the relative displacement and rotation at the point, in the joint frame, meet
+    ``stiffness`` and ``damping``. This is exactly the linear behaviour of a CBUSH-like two-node element.
+
+    Attributes
+    ----------
+    name : str
+    body_a, node_a, body_b, node_b : int
+        Body indices into :attr:`Structure.bodies` and local node indices.
+    point : (3,) float64
+        Joint point in the global frame (reference configuration) [m].
+    frame : (3, 3) float64
+        Joint-frame axes in the global frame (columns); for a hinge, column 3 = hinge axis.
+    stiffness : (6, 6) float64
+        [N/m, N·m/rad] on (dx, dy, dz, rx, ry, rz) in the joint frame.
+    damping : (6, 6) float64
+        [N·s/m, N·m·s/rad].
+    kind : str
+        "hinge", "interface", … (names modes and what-ifs).
+    """
+
+    name: str
+    body_a: int
+    node_a: int
+    body_b: int
+    node_b: int
+    point: np.ndarray
+    frame: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+    kind: str = "interface"
+
+    def __post_init__(self):
+        if np.shape(self.stiffness) != (6, 6) or np.shape(self.damping) != (6, 6):
+            raise ConfigError(f"joint {self.name!r}: stiffness and damping must be 6 x 6 matrices")
+        f = np.asarray(self.frame, float)
+        if f.shape != (3, 3) or not np.allclose(f.T @ f, np.eye(3), atol=1e-9):
+            raise ConfigError(f"joint {self.name!r}: frame must be a 3 x 3 rotation matrix (orthonormal columns)")
+
+    def with_(self, **changes) -> Joint:
+        """Copy with fields replaced."""
+        return replace(self, **changes)
+
+    def with_rotational_stiffness(self, k_nm_per_rad: float, damping_nms_per_rad: float | None = None,
+                                  axis: int = 5) -> Joint:
+        """Copy with the stiffness (and damping) about joint-frame rotation ``axis`` (5 = rz) replaced."""
+        k = np.array(self.stiffness, float)
+        k[axis, :] = 0.0
+        k[:, axis] = 0.0
+        k[axis, axis] = k_nm_per_rad
+        d = np.array(self.damping, float)
+        if damping_nms_per_rad is not None:
+            d[axis, :] = 0.0
+            d[:, axis] = 0.0
+            d[axis, axis] = damping_nms_per_rad
+        return replace(self, stiffness=k, damping=d)
+
+
+@dataclass(frozen=True)
+class Actuators:
+    """The actuators: stinger/bearing path plus the controlled axial force pair (study §2).
+
+    Each actuator connects mirror node ``mirror_node`` of body ``mirror_body`` to the point of base body
+    ``base_body`` (the back-plane) that coincides with it, rigidly attached to base node ``base_node``. The
+    path is stiff across the actuator axis (``k_transverse``) and soft along it (``k_axial``); the
+    controlled force acts along the axis, +u on the mirror and −u on the base. The measured quantity is the
+    relative axial displacement (mirror − base) along the base's body-fixed axis (the SPOINT).
+
+    Attributes
+    ----------
+    mirror_body, mirror_node, base_body, base_node : (n_a,) int64
+    axis : (n_a, 3) float64
+        Unit actuator axis in the global frame at the reference configuration.
+    k_transverse, k_axial : float
+        [N/m] (study: 6000 kN/m, 1 N/m).
+    c_transverse, c_axial : float
+        Path damping [N·s/m].
+    group : (n_a,) int64
+        Mirror index of each actuator (0 central, 1.. petals).
+    """
+
+    mirror_body: np.ndarray
+    mirror_node: np.ndarray
+    base_body: np.ndarray
+    base_node: np.ndarray
+    axis: np.ndarray
+    k_transverse: float = K_TRANSVERSE_N_PER_M
+    k_axial: float = K_AXIAL_N_PER_M
+    c_transverse: float = 0.0
+    c_axial: float = 0.0
+    group: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def __post_init__(self):
+        n = np.size(self.mirror_node)
+        for name in ("mirror_body", "base_body", "base_node"):
+            if np.size(getattr(self, name)) != n:
+                raise ConfigError(f"actuators: {name} has {np.size(getattr(self, name))} entries, mirror_node {n}")
+        if np.shape(self.axis) != (n, 3):
+            raise ConfigError(f"actuators: axis must be ({n}, 3), got {np.shape(self.axis)}")
+        if not (self.k_axial > 0 and self.k_transverse > 0):
+            raise ConfigError(f"actuators: k_axial = {self.k_axial} and k_transverse = {self.k_transverse} N/m "
+                              "must be > 0 (the axial force enters through the axial spring's offset)")
+        if self.group.size == 0:
+            object.__setattr__(self, "group", np.zeros(n, dtype=np.int64))
+
+    @property
+    def n(self) -> int:
+        """Number of actuators n_a."""
+        return int(np.size(self.mirror_node))
+
+    def with_(self, **changes) -> Actuators:
+        """Copy with fields replaced (e.g. another bearing stiffness)."""
+        return replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class Structure:
+    """The whole free-floating satellite.
+
+    Attributes
+    ----------
+    bodies : tuple of FlexibleBody or RigidBodyData
+    joints : tuple of Joint
+    actuators : Actuators
+    bus : int
+        Body carrying the attitude sensors and the attitude torque (study §6).
+    principal_axes : (3, 3) float64
+        Principal inertia axes of the satellite (columns, global frame): attitude angles, rates and torques
+        are about these axes.
+    los : tuple of (int, int)
+        (body, node) of the line-of-sight points: three secondary-mirror grids, then the image sensor.
+    name : str
+    """
+
+    bodies: tuple
+    joints: tuple
+    actuators: Actuators
+    bus: int = 0
+    principal_axes: np.ndarray = field(default_factory=lambda: np.eye(3))
+    los: tuple = ()
+    name: str = "structure"
+
+    def __post_init__(self):
+        nb = len(self.bodies)
+        for b in self.bodies:
+            if not isinstance(b, (FlexibleBody, RigidBodyData)):
+                raise ConfigError(f"bodies must be FlexibleBody or RigidBodyData, got {type(b).__name__}")
+        for j in self.joints:
+            for b, n in ((j.body_a, j.node_a), (j.body_b, j.node_b)):
+                if not (0 <= b < nb and 0 <= n < self.bodies[b].n_nodes):
+                    raise ConfigError(f"joint {j.name!r}: body {b} / node {n} does not exist")
+        a = self.actuators
+        for b, n in ((a.mirror_body, a.mirror_node), (a.base_body, a.base_node)):
+            for bi, ni in zip(np.atleast_1d(b), np.atleast_1d(n), strict=True):
+                if not (0 <= bi < nb and 0 <= ni < self.bodies[bi].n_nodes):
+                    raise ConfigError(f"actuator on body {bi} / node {ni}: no such body or node")
+        if not 0 <= self.bus < nb:
+            raise ConfigError(f"bus = {self.bus} is not a body index (0 … {nb - 1})")
+
+    def with_joint(self, name: str, **changes) -> Structure:
+        """Copy with the joint ``name`` changed (e.g. ``stiffness=...``)."""
+        names = [j.name for j in self.joints]
+        if name not in names:
+            raise ConfigError(f"no joint {name!r}; joints are {names}")
+        joints = tuple(j.with_(**changes) if j.name == name else j for j in self.joints)
+        return replace(self, joints=joints)
+
+    def with_(self, **changes) -> Structure:
+        """Copy with fields replaced."""
+        return replace(self, **changes)
+
+    def body_index(self, name: str) -> int:
+        """Index of the body called ``name``."""
+        for i, b in enumerate(self.bodies):
+            if b.name == name:
+                return i
+        raise ConfigError(f"no body {name!r}; bodies are {[b.name for b in self.bodies]}")
+
+    def global_position(self, body: int, node: int) -> np.ndarray:
+        """Reference global position of a body node [m]."""
+        b = self.bodies[body]
+        return b.origin + b.rotation @ b.positions[node]

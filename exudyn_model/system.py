@@ -1,0 +1,359 @@
+r"""Build the Exudyn system of a :class:`~.structure.Structure` and evaluate its outputs exactly.
+
+Bodies become ``ObjectFFRFreducedOrder`` objects (flexible, notes §2.1) or ``ObjectRigidBody`` (the bus),
+joints and actuators the connectors of :mod:`.connectors`. No ground: the satellite floats freely.
+
+Outputs are computed in numpy from the generalized coordinates, exactly for any attitude (no linearization):
+with body frame (R, A) and modal coordinates ζ a body point moves to :math:`p = R + A(x + \Psi\zeta)`, so
+
+* actuator displacement (the SPOINT): :math:`s = a_b^T A_b^T (p_{mirror} - p_{base})` with :math:`a_b` the
+  actuator axis in the base (back-plane) frame and :math:`p_{base}` the base point coincident with the
+  mirror node — a rigid motion of the pair gives exactly zero;
+* attitude: the rotation vector of :math:`A_{bus}A_{bus,0}^T` about the principal axes, rates from the bus
+  angular velocity (study §6: rotations about the principal axes);
+* line-of-sight points: translation :math:`p - p_0` and rotation (body rotation vector plus the elastic
+  rotation :math:`A\Psi_r\zeta` of the node, first order in ζ) in the global frame.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from activemirror.errors import ConfigError
+
+from . import _exudyn
+from .bodies import FlexibleBody, RigidBodyData, triad_offsets, virtual_rows
+from .connectors import add_actuator, add_joint, add_torque
+from .structure import Structure
+
+__all__ = ["ExudynSystem", "build_system", "rotation_from_euler_parameters", "rotation_vector"]
+
+logger = logging.getLogger(__name__)
+
+
+def rotation_from_euler_parameters(ep: np.ndarray) -> np.ndarray:
+    """Rotation matrix of unit Euler parameters (e0, e1, e2, e3) (normalised here)."""
+    e0, e1, e2, e3 = np.asarray(ep, float) / np.linalg.norm(ep)
+    return np.array([
+        [e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3, 2 * (e1 * e2 - e0 * e3), 2 * (e1 * e3 + e0 * e2)],
+        [2 * (e1 * e2 + e0 * e3), e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3, 2 * (e2 * e3 - e0 * e1)],
+        [2 * (e1 * e3 - e0 * e2), 2 * (e2 * e3 + e0 * e1), e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3],
+    ])
+
+
+def rotation_vector(a: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis × angle) [rad] of a rotation matrix (angle < π)."""
+    c = np.clip((np.trace(a) - 1.0) / 2.0, -1.0, 1.0)
+    w = np.array([a[2, 1] - a[1, 2], a[0, 2] - a[2, 0], a[1, 0] - a[0, 1]]) / 2.0
+    s = np.linalg.norm(w)
+    if s < 1e-12:
+        return w
+    return w * (np.arctan2(s, c) / s)
+
+
+@dataclass
+class _Body:
+    """Exudyn handles and coordinate indices of one body."""
+
+    flexible: bool
+    obj: int
+    node_rigid: int
+    node_modal: int
+    n_mesh: int
+    virtual: list = field(default_factory=list)  # requested (node, offset) per virtual node, in order
+    rigid_coords: np.ndarray | None = None
+    modal_coords: np.ndarray | None = None
+
+
+@dataclass
+class ExudynSystem:
+    """An assembled Exudyn system and the data to evaluate its outputs (module docstring).
+
+    Attributes
+    ----------
+    exu : module
+    SC, mbs : Exudyn system container and main system
+    structure : Structure
+    bodies : list of _Body
+    actuator_objects : list of int
+        One ``CartesianSpringDamper`` per actuator.
+    joint_objects : list of int
+    torque_load : int
+    """
+
+    exu: object
+    SC: object
+    mbs: object
+    structure: Structure
+    bodies: list
+    actuator_objects: list
+    joint_objects: list
+    torque_load: int
+    _out: dict = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ state access
+    def frames(self, q_total: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Body frame positions (n_b, 3) [m] and rotations (n_b, 3, 3) from the total coordinates."""
+        nb = len(self.bodies)
+        r = np.empty((nb, 3))
+        a = np.empty((nb, 3, 3))
+        for i, b in enumerate(self.bodies):
+            c = q_total[b.rigid_coords]
+            r[i] = c[:3]
+            a[i] = rotation_from_euler_parameters(c[3:7])
+        return r, a
+
+    def _points(self, key: str, q_total, r, a) -> np.ndarray:
+        """Global positions of a precomputed point set."""
+        body, x, psi = self._out[key]
+        b = self.bodies[body]
+        local = x if psi is None else x + (psi @ q_total[b.modal_coords]).reshape(-1, 3)
+        return r[body] + local @ a[body].T
+
+    def actuator_displacement(self, q_total: np.ndarray) -> np.ndarray:
+        """Relative axial displacement of every actuator along the base's body-fixed axis [m]."""
+        r, a = self.frames(q_total)
+        out = np.empty(self.structure.actuators.n)
+        for (mb, bb), (idx, axis_local) in self._out["act_groups"].items():
+            dp = self._points(f"act_m{mb}_{bb}", q_total, r, a) - self._points(f"act_b{mb}_{bb}", q_total, r, a)
+            out[idx] = np.einsum("ij,ij->i", dp @ a[bb], axis_local)
+        return out
+
+    def attitude(self, q_total: np.ndarray) -> np.ndarray:
+        """Bus rotation vector about the principal axes [rad]."""
+        b = self.bodies[self.structure.bus]
+        a = rotation_from_euler_parameters(q_total[b.rigid_coords][3:7])
+        return self.structure.principal_axes.T @ rotation_vector(a @ self._out["bus_a0"].T)
+
+    def attitude_rate(self) -> np.ndarray:
+        """Bus angular velocity about the principal axes [rad/s]."""
+        w = self.mbs.GetNodeOutput(self.bodies[self.structure.bus].node_rigid, self.exu.OutputVariableType.AngularVelocity)
+        return self.structure.principal_axes.T @ np.asarray(w)
+
+    def los_points(self, q_total: np.ndarray) -> np.ndarray:
+        """(n_los, 6): T1 T2 T3 [m], R1 R2 R3 [rad] of the line-of-sight points, global frame."""
+        los = self.structure.los
+        out = np.zeros((len(los), 6))
+        if not los:
+            return out
+        r, a = self.frames(q_total)
+        for k, (body, node) in enumerate(los):
+            bd = self.bodies[body]
+            data = self.structure.bodies[body]
+            x0, a0 = self._out["los_ref"][k]
+            x = data.positions[node]
+            rot = rotation_vector(a[body] @ a0.T)
+            if bd.flexible:
+                zeta = q_total[bd.modal_coords]
+                x = x + data.translation_rows([node]) @ zeta
+                rot = rot + a[body] @ (data.rotation_rows([node]) @ zeta)
+            out[k, :3] = r[body] + a[body] @ x - x0
+            out[k, 3:] = rot
+        return out
+
+    def q_total(self) -> np.ndarray:
+        """Current total ODE2 coordinates (reference + displacement)."""
+        return self._out["q_ref"] + self.mbs.systemData.GetODE2Coordinates()
+
+
+# ---------------------------------------------------------------------- building
+def _virtual_requests(structure: Structure) -> list[list]:
+    """Per body, the (node, body-frame offset) of every virtual node, in creation order."""
+    req = [[] for _ in structure.bodies]
+    acts = structure.actuators
+    for i in range(acts.n):
+        bb, bn = int(acts.base_body[i]), int(acts.base_node[i])
+        body = structure.bodies[bb]
+        if isinstance(body, FlexibleBody):
+            p = structure.global_position(int(acts.mirror_body[i]), int(acts.mirror_node[i]))
+            req[bb].append(("act", i, bn, body.rotation.T @ (p - structure.global_position(bb, bn))))
+    for k, j in enumerate(structure.joints):
+        for side, (bi, ni) in enumerate(((j.body_a, j.node_a), (j.body_b, j.node_b))):
+            body = structure.bodies[bi]
+            if isinstance(body, FlexibleBody):
+                d = body.rotation.T @ (np.asarray(j.point, float) - structure.global_position(bi, ni))
+                for e in triad_offsets():
+                    req[bi].append(("joint", (k, side), ni, d + body.rotation.T @ e))
+    return req
+
+
+def _add_flexible(exu, mbs, body: FlexibleBody, requests, velocity, omega) -> _Body:
+    from exudyn.FEM import FEMinterface, ObjectFFRFreducedOrderInterface
+
+    n = body.n_nodes
+    t_rows = (np.arange(n)[:, None] * 6 + np.arange(3)).ravel()
+    fem = FEMinterface()
+    fem.nodes = {"Position": body.positions.copy()}
+    fem.massMatrix = sp.diags(body.lumped_mass).tocsr()
+    fem.stiffnessMatrix = sp.csr_matrix((3 * n, 3 * n))
+    fem.modeBasis = {"matrix": body.basis[t_rows], "type": "NormalModes"}
+    cms = ObjectFFRFreducedOrderInterface(fem)
+    cms.massMatrixReduced = body.mass_reduced.copy()
+    cms.stiffnessMatrixReduced = body.stiffness_reduced.copy()
+    cms.totalMass = float(body.total_mass)
+    cms.chiU = body.chi_u.copy()
+    cms.inertiaLocal = body.inertia_local.copy()
+    cms.mPhitTPsi = body.m_phit_psi.copy()
+    cms.mXRefTildePsi = body.m_xref_tilde_psi.copy()
+    n7 = cms.nODE2rigid
+    cms.massMatrixFFRFreduced[0:3, 0:3] = body.total_mass * np.eye(3)
+    cms.massMatrixFFRFreduced[n7:, n7:] = body.mass_reduced
+    if requests:
+        rows = np.concatenate([virtual_rows(body, node, off) for _, _, node, off in requests])
+        pos = np.array([body.positions[node] + off for _, _, node, off in requests])
+        cms.modeBasis = np.vstack([cms.modeBasis, rows])
+        cms.xRef = np.concatenate([cms.xRef, pos.ravel()])
+        cms.nNodes = n + len(requests)
+    d = cms.AddObjectFFRFreducedOrder(mbs, positionRef=body.origin.tolist(), rotationMatrixRef=body.rotation.tolist(),
+                                      initialVelocity=list(velocity), initialAngularVelocity=list(omega),
+                                      name=body.name)
+    obj = d["oFFRFreducedOrder"]
+    if np.any(body.damping_reduced):
+        mc = exu.MatrixContainer()
+        mc.SetWithDenseMatrix(body.damping_reduced, useDenseMatrix=False)
+        mbs.SetObjectParameter(obj, "dampingMatrixReduced", mc)
+    return _Body(True, obj, d["nRigidBody"], d["nGenericODE2"], n, list(requests))
+
+
+def _add_rigid(exu, mbs, body: RigidBodyData, velocity, omega) -> _Body:
+    from exudyn.utilities import RigidBodyInertia
+
+    inertia = RigidBodyInertia(mass=body.total_mass, inertiaTensor=body.inertia_local, com=body.chi_u)
+    d = mbs.CreateRigidBody(name=body.name, referencePosition=body.origin.tolist(),
+                            referenceRotationMatrix=body.rotation.tolist(), initialVelocity=list(velocity),
+                            initialAngularVelocity=list(omega), inertia=inertia, gravity=[0.0, 0.0, 0.0],
+                            show=False, returnDict=True)
+    return _Body(False, d["bodyNumber"], d["nodeNumber"], -1, body.n_nodes)
+
+
+def _virtual_node(handle: _Body, tag, key) -> list[int]:
+    return [handle.n_mesh + k for k, (t, kk, _, _) in enumerate(handle.virtual) if t == tag and kk == key]
+
+
+def _position_marker(mbs, structure, bodies, body: int, node: int | None, mesh_nodes=None, local=None):
+    from exudyn.itemInterface import MarkerBodyPosition, MarkerSuperElementPosition
+
+    h = bodies[body]
+    if h.flexible:
+        nodes = mesh_nodes if mesh_nodes is not None else [node]
+        return mbs.AddMarker(MarkerSuperElementPosition(bodyNumber=h.obj, meshNodeNumbers=list(nodes),
+                                                        weightingFactors=[1.0 / len(nodes)] * len(nodes)))
+    data = structure.bodies[body]
+    p = data.positions[node] if local is None else local
+    return mbs.AddMarker(MarkerBodyPosition(bodyNumber=h.obj, localPosition=list(map(float, p))))
+
+
+def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame):
+    from exudyn.itemInterface import MarkerBodyRigid, MarkerSuperElementRigid
+
+    h = bodies[body]
+    data = structure.bodies[body]
+    rot = data.rotation.T @ frame
+    if h.flexible:
+        triad = _virtual_node(h, "joint", key)
+        return mbs.AddMarker(MarkerSuperElementRigid(bodyNumber=h.obj, meshNodeNumbers=triad,
+                                                     weightingFactors=[1.0 / len(triad)] * len(triad),
+                                                     localHT=exu.HT(rotation=rot.tolist(), translation=[0.0, 0.0, 0.0])))
+    local = data.rotation.T @ (np.asarray(point, float) - data.origin)
+    return mbs.AddMarker(MarkerBodyRigid(bodyNumber=h.obj, localHT=exu.HT(rotation=rot.tolist(), translation=local.tolist())))
+
+
+def build_system(structure: Structure, *, fast_module: bool = True, angular_velocity=(0.0, 0.0, 0.0),
+                 about=None) -> ExudynSystem:
+    """Create and assemble the Exudyn system of ``structure``.
+
+    Parameters
+    ----------
+    structure : Structure
+    fast_module : bool
+        Load the fast Exudyn module if Exudyn is not imported yet (:mod:`._exudyn`).
+    angular_velocity : (3,) [rad/s]
+        Initial rigid rotation rate of the whole satellite (global frame), e.g. for invariance checks.
+    about : (3,) [m], optional
+        Point the initial rotation is about (default: the first body's origin).
+    """
+    exu = _exudyn.load(fast_module)
+    SC = exu.SystemContainer()
+    mbs = SC.AddSystem()
+    omega = np.asarray(angular_velocity, float)
+    c = structure.bodies[0].origin if about is None else np.asarray(about, float)
+    requests = _virtual_requests(structure)
+    bodies = []
+    for i, body in enumerate(structure.bodies):
+        v = np.cross(omega, body.origin - c)
+        if isinstance(body, FlexibleBody):
+            bodies.append(_add_flexible(exu, mbs, body, requests[i], v, omega))
+        else:
+            if requests[i]:
+                raise ConfigError(f"rigid body {body.name!r} got virtual-node requests")
+            bodies.append(_add_rigid(exu, mbs, body, v, omega))
+    acts = structure.actuators
+    act_objects = []
+    for i in range(acts.n):
+        bb, bn = int(acts.base_body[i]), int(acts.base_node[i])
+        mb, mn = int(acts.mirror_body[i]), int(acts.mirror_node[i])
+        p = structure.global_position(mb, mn)
+        if bodies[bb].flexible:
+            m_base = _position_marker(mbs, structure, bodies, bb, None, mesh_nodes=_virtual_node(bodies[bb], "act", i))
+        else:
+            data = structure.bodies[bb]
+            m_base = _position_marker(mbs, structure, bodies, bb, bn, local=data.rotation.T @ (p - data.origin))
+        m_mirror = _position_marker(mbs, structure, bodies, mb, mn)
+        act_objects.append(add_actuator(exu, mbs, m_base, m_mirror, acts.axis[i], acts.k_transverse, acts.k_axial,
+                                        acts.c_transverse, acts.c_axial))
+    joint_objects = []
+    for k, j in enumerate(structure.joints):
+        frame = np.asarray(j.frame, float)
+        ma = _rigid_marker(exu, mbs, structure, bodies, j.body_a, (k, 0), j.point, frame)
+        mb_ = _rigid_marker(exu, mbs, structure, bodies, j.body_b, (k, 1), j.point, frame)
+        joint_objects.append(add_joint(exu, mbs, ma, mb_, j.stiffness, j.damping))
+    torque = add_torque(exu, mbs, bodies[structure.bus].node_rigid)
+    mbs.Assemble()
+    sd = mbs.systemData
+    for b in bodies:
+        b.rigid_coords = np.asarray(sd.GetNodeLTGODE2(b.node_rigid), dtype=np.int64)
+        b.modal_coords = np.asarray(sd.GetNodeLTGODE2(b.node_modal), dtype=np.int64) if b.flexible else np.zeros(0, np.int64)
+    system = ExudynSystem(exu, SC, mbs, structure, bodies, act_objects, joint_objects, torque)
+    _prepare_outputs(system)
+    logger.info("Exudyn system %r: %d bodies, %d actuators, %d joints, %d ODE2 coordinates", structure.name,
+                len(bodies), acts.n, len(joint_objects), sd.ODE2Size())
+    return system
+
+
+def _point_set(system: ExudynSystem, body: int, x: np.ndarray, psi: np.ndarray | None):
+    return body, np.asarray(x, float).reshape(-1, 3), psi
+
+
+def _prepare_outputs(system: ExudynSystem) -> None:
+    s = system.structure
+    acts = s.actuators
+    out = system._out
+    out["q_ref"] = np.asarray(system.mbs.systemData.GetODE2Coordinates(configuration=system.exu.ConfigurationType.Reference))
+    groups: dict = {}
+    for i in range(acts.n):
+        groups.setdefault((int(acts.mirror_body[i]), int(acts.base_body[i])), []).append(i)
+    out["act_groups"] = {}
+    for (mb, bb), idx in groups.items():
+        idx = np.asarray(idx, dtype=np.int64)
+        mdata, bdata = s.bodies[mb], s.bodies[bb]
+        mnodes = acts.mirror_node[idx]
+        if isinstance(mdata, FlexibleBody):
+            out[f"act_m{mb}_{bb}"] = _point_set(system, mb, mdata.positions[mnodes], mdata.translation_rows(mnodes))
+        else:
+            out[f"act_m{mb}_{bb}"] = _point_set(system, mb, mdata.positions[mnodes], None)
+        xb, pb = [], []
+        for i in idx:
+            p = s.global_position(mb, int(acts.mirror_node[i]))
+            xb.append(bdata.rotation.T @ (p - bdata.origin))
+            if isinstance(bdata, FlexibleBody):
+                node = int(acts.base_node[i])
+                d = bdata.rotation.T @ (p - s.global_position(bb, node))
+                pb.append(virtual_rows(bdata, node, d))
+        out[f"act_b{mb}_{bb}"] = _point_set(system, bb, np.array(xb), np.vstack(pb) if pb else None)
+        out["act_groups"][(mb, bb)] = (idx, acts.axis[idx] @ bdata.rotation)
+    out["bus_a0"] = s.bodies[s.bus].rotation
+    out["los_ref"] = [(s.global_position(b, n), s.bodies[b].rotation) for b, n in s.los]
