@@ -1,0 +1,67 @@
+"""``activemirror reduce MODEL_DIR --report OUT --json`` on the toy satellite, numbers checked independently."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from activemirror.errors import ModelFileError
+from activemirror.fem_import.model import save_femodel
+from activemirror.fem_import.reduction import cli
+from activemirror.fem_import.reduction.matrices import save_matrices
+
+
+def run(argv):
+    parser = argparse.ArgumentParser()
+    cli.register(parser.add_subparsers())
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+@pytest.fixture(scope="module")
+def report(toy, tmp_path_factory):
+    model_dir = tmp_path_factory.mktemp("toy")
+    save_femodel(toy.fe, model_dir / cli.MODEL_FILE)
+    save_matrices(toy.matrices, model_dir / cli.MATRICES_FILE)
+    out = model_dir / "report"
+    assert run(["reduce", str(model_dir), "--report", str(out), "--cb-cutoff-hz", "1000"]) == 0
+    return out
+
+
+def test_report_files(report):
+    assert {p.name for p in report.iterdir()} >= {"report.md", "report.json", "frf.png", "frequency_errors.png"}
+
+
+def test_report_numbers(report, toy, round_off):
+    data = json.loads((report / "report.json").read_text())
+    methods = {m["method"]: m for m in data["methods"]}
+    assert set(methods) == {"modal, truncated", "modal, residualized", "Guyan", "Craig-Bampton"}
+    # static flexibility: exact for residualized modal, Guyan and Craig-Bampton (K̄⁻¹ by a direct solve)
+    for name in ("modal, residualized", "Guyan", "Craig-Bampton"):
+        assert methods[name]["static_flexibility_error"] < round_off
+    assert methods["modal, truncated"]["static_flexibility_error"] > 1e3 * round_off
+    # frequencies recomputed: the toy's full modes (scipy dense eigh)
+    full = toy.fe.modes.frequencies_hz[6:56]
+    assert np.allclose(data["full_frequencies_hz"], full, rtol=1e-14)
+    cb = np.asarray(methods["Craig-Bampton"]["frequencies_hz"])
+    assert np.abs(cb[:30] / full[:30] - 1).max() < 0.01
+    guyan = methods["Guyan"]
+    errors = np.asarray(guyan["frequency_errors"])
+    first = guyan["first_frequency_over_5pct"]
+    assert first is not None and np.all(np.abs(errors[: first["mode"] - 1]) <= 0.05)
+    assert abs(errors[first["mode"] - 1]) > 0.05
+    assert guyan["coordinates"] == 2 * toy.fe.actuators.count + 3 + 24
+    assert len(data["frf_actuators"]) == 3
+
+
+def test_missing_model_is_an_error(tmp_path):
+    with pytest.raises(ModelFileError, match="model.h5"):
+        run(["reduce", str(tmp_path), "--report", str(tmp_path / "out")])
+
+
+def test_modal_only_without_matrices(toy, tmp_path, capsys):
+    save_femodel(toy.fe, tmp_path / cli.MODEL_FILE)
+    assert run(["reduce", str(tmp_path), "--report", str(tmp_path / "out"), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert [m["method"] for m in data["methods"]] == ["modal, truncated", "modal, residualized"]
