@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.linalg.blas import dtrsv as _trsv
 
 from activemirror.errors import IdentificationError
 
@@ -291,15 +292,17 @@ def _ldl_rank1_update(lower: np.ndarray, d: np.ndarray, z: np.ndarray) -> None:
     ``β_j = p_j / (d_j t_{j+1})``; the ``w`` after step ``j`` is ``z - Σ_{i≤j} p_i L[:, i]`` (a cumulative sum).
     Every term of ``t`` is positive, so no cancellation enters the pivots: ``d̃_j ≥ d_j`` as in C1.
     """
-    p = sla.solve_triangular(lower, z, lower=True, unit_diagonal=True, check_finite=False)
+    p = _trsv(lower, z, lower=1, diag=1)  # BLAS forward substitution with the unit lower L
     t = np.empty(d.size + 1)
     t[0] = 1.0
     np.cumsum(p * p / d, out=t[1:])
     t[1:] += 1.0
     beta = p / (d * t[1:])
     d *= t[1:] / t[:-1]
-    w = z[:, None] - np.cumsum(lower * p, axis=1)
-    lower += np.tril(w, -1) * beta
+    w = np.cumsum(lower * p, axis=1)
+    np.subtract(z[:, None], w, out=w)
+    w *= beta
+    lower += np.tril(w, -1)
 
 
 class RecursiveLDL:
