@@ -62,10 +62,10 @@ def test_derivative_cascade_equals_lsim_of_eq53_54():
 
 
 def test_zoh_lowpass_equals_dlsim_of_cont2discrete():
-    # reference: cont2discrete('zoh') + dlsim
+    # reference: cont2discrete('zoh') of the state space ẋ = -ω x + ω u, y = x, simulated by dlsim
     u = _piecewise_linear_input(200, seed=2)
-    sysd = scipy.signal.cont2discrete(([W], [1.0, W]), DT, method="zoh")
-    _, y_ref = scipy.signal.dlsim((sysd[0].ravel(), sysd[1], sysd[2]), u)
+    sysd = scipy.signal.cont2discrete(([[-W]], [[W]], [[1.0]], [[0.0]]), DT, method="zoh")
+    _, y_ref, _ = scipy.signal.dlsim(sysd, u)
     f = VectorFilter(discretize(*lowpass(W), DT, "zoh"), 1)
     y = np.array([f.step(np.array([uk]))[0, 0] for uk in u])
     np.testing.assert_allclose(y, y_ref[:, 0], rtol=0, atol=1e-12 * np.abs(y_ref).max())
