@@ -6,7 +6,7 @@ Three reductions, each checked against the full finite-element solution:
   high-frequency residualization of the actuator outputs (study §3–4, eq. (18)–(40));
 * :func:`guyan_model` — Irons–Guyan static condensation on actuator, bus-rotation and line-of-sight DOFs
   (study §5, eq. (41)–(47));
-* :func:`craig_bampton` / :func:`component_models` — fixed-interface component models for Exudyn's
+* :func:`craig_bampton_reduce` / :func:`component_models` — fixed-interface component models for Exudyn's
   ``ObjectFFRFreducedOrder`` (shared/notes/exudyn.md §2.1), with :func:`assemble_components` to check them.
 """
 
@@ -15,7 +15,7 @@ from activemirror.fem_import.reduction.craig_bampton import (
     ComponentModel,
     assemble_components,
     component_models,
-    craig_bampton,
+    craig_bampton_reduce,
     load_components,
     save_components,
     split_components,
@@ -47,7 +47,7 @@ __all__ = [
     "ComponentModel",
     "AssembledModel",
     "split_components",
-    "craig_bampton",
+    "craig_bampton_reduce",
     "component_models",
     "assemble_components",
     "save_components",

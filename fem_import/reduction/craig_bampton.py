@@ -12,7 +12,7 @@ This holds for every rigid-body-invariant two-node element (CBUSH, CBAR, CROD, c
 checked: each component stiffness K_cc − K^conn_cc must annihilate the six rigid-body fields, else
 :class:`NastranImportError`. Mass may not couple components (springs are massless).
 
-Reduction (:func:`craig_bampton`). Boundary DOFs b = all six DOFs of every grid touched by a connector;
+Reduction (:func:`craig_bampton_reduce`). Boundary DOFs b = all six DOFs of every grid touched by a connector;
 interior i. With constraint modes :math:`\Psi_{ib} = -K_{ii}^{-1}K_{ib}` and fixed-interface modes
 :math:`K_{ii}\Phi = M_{ii}\Phi\Lambda` up to a cutoff, the basis is
 :math:`\Psi = \begin{bmatrix}I & 0\\ \Psi_{ib} & \Phi\end{bmatrix}`, and the reduced matrices ΨᵀKΨ, ΨᵀMΨ are
@@ -37,20 +37,21 @@ from pathlib import Path
 
 import h5py
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError, ModelFileError, NastranImportError
-from activemirror.fem_import.reduction.linalg import constrained_static, generalized_eigh
+from activemirror.fem_import.reduction.linalg import generalized_eigh
 from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, rigid_body_modes, skew
 
-__all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "split_components", "craig_bampton",
+__all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "split_components", "craig_bampton_reduce",
            "component_models", "assemble_components", "save_components", "load_components"]
 
 logger = logging.getLogger(__name__)
 
 _DENSE_LIMIT = 800
+#: Largest assembly whose modes are computed densely (all of them).
+_DENSE_ASSEMBLY = 3000
 _FORMAT = "activemirror.ComponentModels"
 
 
@@ -172,38 +173,70 @@ class AssembledModel:
 
     Attributes
     ----------
-    K, M : (n, n) float64
+    K, M : (n, n) scipy.sparse.csr_matrix
+        Block-diagonal component matrices plus the connector stiffness.
     actuator_map : (n_a, n) float64
         Actuator displacements per coordinate.
     rigid_modes : (n, k) float64
     n_per_component : tuple of int
     """
 
-    K: np.ndarray
-    M: np.ndarray
+    K: sp.csr_matrix
+    M: sp.csr_matrix
     actuator_map: np.ndarray
     rigid_modes: np.ndarray
     n_per_component: tuple[int, ...]
 
-    def eigenvalues(self) -> np.ndarray:
-        """ω² [rad²/s²], ascending."""
-        return generalized_eigh(self.K, self.M)[0]
+    @property
+    def size(self) -> int:
+        """Number of coordinates."""
+        return int(self.K.shape[0])
+
+    def modes(self, max_hz: float | None = None, n_modes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """ω² (ascending) and mass-normalised modes: all of them (dense) up to :data:`_DENSE_ASSEMBLY` coordinates,
+        else the lowest ones by shift-invert Lanczos until ``max_hz`` is passed or ``n_modes`` are found."""
+        if self.size <= _DENSE_ASSEMBLY:
+            w2, phi = generalized_eigh(self.K.toarray(), self.M.toarray())
+            finite = np.isfinite(w2)
+            return w2[finite], phi[:, finite]
+        limit = np.inf if max_hz is None else (2 * np.pi * max_hz) ** 2
+        k = min(n_modes or 60, self.size - 2)
+        while True:
+            w2, phi = spla.eigsh(self.K.tocsc(), k=k, M=self.M.tocsc(), sigma=-1.0, which="LM")
+            if n_modes is not None or w2.max() > limit or k >= self.size - 2:
+                break
+            k = min(2 * k, self.size - 2)
+        order = np.argsort(w2)
+        return w2[order], phi[:, order]
+
+    def eigenvalues(self, n_modes: int = 70) -> np.ndarray:
+        """ω² [rad²/s²], ascending: all of them, or the lowest ``n_modes`` of a large assembly."""
+        return self.modes(n_modes=n_modes)[0]
 
     def static_response(self) -> np.ndarray:
-        """Actuator flexibility [m/N] of the assembly (mean axes; rigid modes held)."""
+        """Actuator flexibility [m/N] of the assembly (mean axes; rigid modes held by RᵀMx = 0)."""
         U = self.actuator_map
-        return U @ constrained_static(self.K, self.M, self.rigid_modes, U.T)
+        k = self.rigid_modes.shape[1]
+        mr = sp.csr_matrix(self.M @ self.rigid_modes)
+        big = sp.bmat([[self.K, mr], [mr.T, None]], format="csc") if k else self.K.tocsc()
+        rhs = np.vstack([U.T, np.zeros((k, U.shape[0]))])
+        return U @ spla.splu(big).solve(rhs)[: self.size]
 
     def frequency_response(self, frequencies_hz, damping: float = 0.005, actuators=None) -> np.ndarray:
-        """Actuator FRF (n_f, n_a', n_a') with modal damping ξ on every mode of the assembly [m/N]."""
-        w2, phi = generalized_eigh(self.K, self.M)
-        finite = np.isfinite(w2)
-        w2, phi = np.maximum(w2[finite], 0.0), phi[:, finite]
-        U = self.actuator_map if actuators is None else self.actuator_map[actuators]
-        x = U @ phi
-        w = 2.0 * np.pi * np.atleast_1d(frequencies_hz)[:, None]
-        om = np.sqrt(w2)
-        return np.einsum("am,fm,bm->fab", x, 1.0 / (w2 - w**2 + 2j * damping * om * w), x)
+        """Actuator FRF (n_f, n_a', n_a') [m/N]: modes up to twice the highest frequency with modal damping ξ, plus
+        the static residual of the others (exact static limit, as eq. (26))."""
+        f = np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
+        w2, phi = self.modes(max_hz=2.0 * f.max())
+        sel = slice(None) if actuators is None else np.asarray(actuators)
+        x = self.actuator_map[sel] @ phi
+        w2 = np.maximum(w2, 0.0)
+        elastic = w2 > 1e-8 * w2.max()
+        residual = self.static_response()[np.ix_(np.arange(self.actuator_map.shape[0])[sel],
+                                                 np.arange(self.actuator_map.shape[0])[sel])]
+        residual = residual - (x[:, elastic] / w2[elastic]) @ x[:, elastic].T
+        w = 2.0 * np.pi * f[:, None]
+        h = np.einsum("am,fm,bm->fab", x, 1.0 / (w2 - w**2 + 2j * damping * np.sqrt(w2) * w), x)
+        return h + residual
 
 
 def _component_rows(fe, matrices: FEMatrices) -> tuple[np.ndarray, tuple[str, ...]]:
@@ -310,7 +343,7 @@ def _fixed_interface_modes(kii, mii, cutoff_hz: float | None, n_modes: int | Non
     return w2[keep], phi[:, keep]
 
 
-def craig_bampton(K, M, dofs: np.ndarray, boundary: np.ndarray, *, grid_ids, grid_xyz,
+def craig_bampton_reduce(K, M, dofs: np.ndarray, boundary: np.ndarray, *, grid_ids, grid_xyz,
                   cutoff_hz: float | None = None, n_modes: int | None = None, name: str = "component",
                   origin=(0.0, 0.0, 0.0), frame_grid: int | None = None) -> ComponentModel:
     """Craig–Bampton model of one component from its own 6-DOF K and M.
@@ -398,7 +431,7 @@ def component_models(fe, matrices: FEMatrices, *, cutoff_hz: float | None = 2000
     out = []
     for name, rows, kc, mc, bnd in zip(split.names, split.rows, split.stiffness, split.mass, split.boundary,
                                        strict=True):
-        out.append(craig_bampton(kc, mc, split.matrices.dofs[rows], bnd, grid_ids=fe.grid_ids,
+        out.append(craig_bampton_reduce(kc, mc, split.matrices.dofs[rows], bnd, grid_ids=fe.grid_ids,
                                  grid_xyz=fe.grid_xyz, cutoff_hz=cutoff_hz, n_modes=n_modes, name=name))
         logger.info("component %r: %d boundary DOFs, %d fixed-interface modes", name, bnd.size,
                     out[-1].fixed_interface_hz.size)
@@ -428,11 +461,11 @@ def assemble_components(fe, split: ComponentSplit, components: Sequence[Componen
         start += comp.n_coordinates
     P = sp.csr_matrix((np.ones(sum(r.size for r in P_rows)), (np.concatenate(P_rows), np.concatenate(P_cols))),
                       shape=(split.matrices.size, n_red))
-    K = sla.block_diag(*[c.stiffness for c in components]) + (P.T @ split.connector @ P).toarray()
-    M = sla.block_diag(*[c.mass for c in components])
+    K = (sp.block_diag([c.stiffness for c in components], format="csr") + P.T @ split.connector @ P).tocsr()
+    M = sp.block_diag([c.mass for c in components], format="csr")
     rigid = rigid_body_modes(split.matrices.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0))
     rigid_red = P.T @ rigid  # rigid motion = boundary DOFs at their rigid values, modal coordinates zero
-    return AssembledModel(K=0.5 * (K + K.T), M=M, actuator_map=u_red, rigid_modes=np.asarray(rigid_red),
+    return AssembledModel(K=(0.5 * (K + K.T)).tocsr(), M=M, actuator_map=u_red, rigid_modes=np.asarray(rigid_red),
                           n_per_component=tuple(c.n_coordinates for c in components))
 
 

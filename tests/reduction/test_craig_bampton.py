@@ -130,3 +130,14 @@ def test_non_invariant_connector_is_refused(toy):
     bad = toy.matrices.with_(stiffness=(toy.matrices.stiffness + sp.csr_matrix(1e4 * np.outer(e, e))).tocsr())
     with pytest.raises(NastranImportError, match="rigid-body"):
         split_components(toy.fe, bad)
+
+
+def test_large_assembly_path_agrees_with_the_dense_one(toy, split, components, monkeypatch, round_off):
+    # shift-invert Lanczos (used above 3000 coordinates) against the dense eigensolution of the same assembly;
+    # 10 × round_off for eigenvalue perturbation as in test_modal.test_mass_properties_from_the_fe_rigid_modes
+    asm = assemble_components(toy.fe, split, components)
+    dense_w2, dense_static = asm.eigenvalues(), asm.static_response()
+    monkeypatch.setattr("activemirror.fem_import.reduction.craig_bampton._DENSE_ASSEMBLY", 10)
+    sparse_w2 = asm.eigenvalues(n_modes=40)
+    assert np.abs(sparse_w2[6:40] / dense_w2[6:40] - 1).max() < 10 * round_off
+    assert np.abs(asm.static_response() - dense_static).max() < round_off * np.abs(dense_static).max()
