@@ -64,7 +64,7 @@ def test_derivative_cascade_equals_lsim_of_eq53_54():
 def test_zoh_lowpass_equals_dlsim_of_cont2discrete():
     # reference: cont2discrete('zoh') of the state space ẋ = -ω x + ω u, y = x, simulated by dlsim
     u = _piecewise_linear_input(200, seed=2)
-    sysd = scipy.signal.cont2discrete(([[-W]], [[W]], [[1.0]], [[0.0]]), DT, method="zoh")
+    sysd = scipy.signal.cont2discrete(tuple(np.array(m) for m in ([[-W]], [[W]], [[1.0]], [[0.0]])), DT, method="zoh")
     _, y_ref, _ = scipy.signal.dlsim(sysd, u)
     f = VectorFilter(discretize(*lowpass(W), DT, "zoh"), 1)
     y = np.array([f.step(np.array([uk]))[0, 0] for uk in u])
