@@ -57,7 +57,10 @@ def actuator_offset(axis: np.ndarray, force: np.ndarray, k_axial: float) -> np.n
 def add_actuator(exu, mbs, marker_base: int, marker_mirror: int, axis, k_transverse: float, k_axial: float,
                  c_transverse: float = 0.0, c_axial: float = 0.0) -> int:
     """Add one actuator path between a base (back-plane) and a mirror position marker; return the object."""
-    from exudyn.itemInterface import ObjectConnectorCartesianSpringDamper, VObjectConnectorCartesianSpringDamper
+    from exudyn.itemInterface import (
+        ObjectConnectorCartesianSpringDamper,
+        VObjectConnectorCartesianSpringDamper,
+    )
 
     return mbs.AddObject(ObjectConnectorCartesianSpringDamper(
         markerNumbers=[marker_base, marker_mirror],
@@ -68,7 +71,10 @@ def add_actuator(exu, mbs, marker_base: int, marker_mirror: int, axis, k_transve
 
 def add_joint(exu, mbs, marker_a: int, marker_b: int, stiffness, damping) -> int:
     """Add a rigid-body spring-damper between two rigid markers with coinciding frames; return the object."""
-    from exudyn.itemInterface import ObjectConnectorRigidBodySpringDamper, VObjectConnectorRigidBodySpringDamper
+    from exudyn.itemInterface import (
+        ObjectConnectorRigidBodySpringDamper,
+        VObjectConnectorRigidBodySpringDamper,
+    )
 
     return mbs.AddObject(ObjectConnectorRigidBodySpringDamper(
         markerNumbers=[marker_a, marker_b], stiffness=np.asarray(stiffness, float).tolist(),

@@ -75,7 +75,8 @@ def structure_from_components(fe, split, components, *, rigid=(), zeta: float = 
     zeta : float
         Modal damping ratio of the flexible bodies [-].
     bus : str, optional
-        Component carrying the attitude sensors and torque (default: the first rigid one, else the first).
+        Component carrying the attitude sensors and torque (default: "bus" if there is one, else the first
+        rigid component, else the first).
     los_grids : sequence of int
         Line-of-sight grids (secondary mirror ×3, image sensor).
     actuator_damping : (float, float)
@@ -134,7 +135,8 @@ def structure_from_components(fe, split, components, *, rigid=(), zeta: float = 
                           k_axial=float(k_act[0, 1]), c_transverse=actuator_damping[0], c_axial=actuator_damping[1],
                           group=np.asarray(acts.group, dtype=np.int64))
     if bus is None:
-        bus_index = next((b for b, c in enumerate(components) if c.name in rigid), 0)
+        bus_index = names.index("bus") if "bus" in names else next(
+            (b for b, c in enumerate(components) if c.name in rigid), 0)
     else:
         bus_index = names.index(bus)
     axes = np.eye(3)

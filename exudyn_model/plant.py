@@ -1,0 +1,206 @@
+r"""The Exudyn FFRF plant: the :class:`~activemirror.studies.plant.Plant` protocol on a multibody system.
+
+Two ways to run it:
+
+* **runner-driven** (``activemirror.studies.runner``): :meth:`ExudynPlant.step` advances ``dt`` with the
+  actuator forces [N] and attitude torques [N·m] held, in ``dt / h`` integrator steps (``dt`` must be a
+  whole multiple of h: the runner's delay split τ and dt − τ included), and :meth:`ExudynPlant.measure`
+  returns the :class:`~activemirror.studies.plant.Measurement` at the current time;
+* **PreStep controller hook** (:meth:`ExudynPlant.run_controlled`, study §7, Fig. 4a): Exudyn integrates
+  the whole run in one ``SolveSteps`` call and calls the discrete mirror controller once per control sample
+  from ``mbs.SetPreStepUserFunction``; the previous force is held for the computational delay
+  τ = fraction · dt (a whole number of integrator steps), then the new one until the next sample
+  (sample and hold); the attitude controller runs every ``attitude.dt``.
+
+Actuator forces act equal and opposite on mirror (+) and back-plane (−) along the actuator axis through the
+spring offset of each actuator path (:mod:`.connectors`); the attitude torque acts on the bus, body-fixed,
+about the principal axes (§6). All outputs are exact functions of the state (:mod:`.system`).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from activemirror.errors import ConfigError
+from activemirror.studies.plant import Measurement
+
+from .connectors import actuator_offset
+from .settings import SolverSettings, steps_per
+from .stepper import Stepper
+from .structure import Structure
+from .system import build_system
+
+__all__ = ["ExudynPlant"]
+
+logger = logging.getLogger(__name__)
+
+
+class ExudynPlant:
+    """Free-floating Exudyn multibody plant of a :class:`~.structure.Structure` (module docstring).
+
+    Parameters
+    ----------
+    structure : Structure
+    settings : SolverSettings
+    angular_velocity : (3,) [rad/s]
+        Initial rigid rotation rate of the whole satellite (e.g. for the invariance check).
+    about : (3,) [m], optional
+        Centre of that initial rotation.
+    """
+
+    def __init__(self, structure: Structure, settings: SolverSettings | None = None, *,
+                 angular_velocity=(0.0, 0.0, 0.0), about=None):
+        self.settings = settings or SolverSettings()
+        self.structure = structure
+        self.system = build_system(structure, fast_module=self.settings.fast_module,
+                                   angular_velocity=angular_velocity, about=about)
+        self.exu, self.mbs = self.system.exu, self.system.mbs
+        self.stepper = Stepper(self.exu, self.mbs, self.settings)
+        self.n_actuators = structure.actuators.n
+        self._axis = np.asarray(structure.actuators.axis, float)
+        self._k_axial = float(structure.actuators.k_axial)
+        self._torque_map = structure.bodies[structure.bus].rotation.T @ structure.principal_axes
+        self._force = np.zeros(self.n_actuators)
+        self._torque = np.zeros(3)
+        self.reset()
+
+    # ---------------------------------------------------------------- inputs
+    def _set_force(self, force: np.ndarray) -> None:
+        force = np.asarray(force, dtype=float)
+        if force.shape != (self.n_actuators,):
+            raise ConfigError(f"actuator_force must have shape ({self.n_actuators},), got {force.shape}")
+        changed = np.flatnonzero(force != self._force)
+        if changed.size:
+            offsets = actuator_offset(self._axis[changed], force[changed], self._k_axial)
+            set_param = self.mbs.SetObjectParameter
+            objects = self.system.actuator_objects
+            for i, off in zip(changed.tolist(), offsets.tolist(), strict=True):
+                set_param(objects[i], "offset", off)
+            self._force = force.copy()
+
+    def _set_torque(self, torque: np.ndarray) -> None:
+        torque = np.asarray(torque, dtype=float)
+        if torque.shape != (3,):
+            raise ConfigError(f"attitude_torque must have shape (3,), got {torque.shape}")
+        if np.any(torque != self._torque):
+            self.mbs.SetLoadParameter(self.system.torque_load, "loadVector", (self._torque_map @ torque).tolist())
+            self._torque = torque.copy()
+
+    # ---------------------------------------------------------------- protocol
+    def reset(self) -> None:
+        """Back to the initial state (undeformed, at rest unless an initial rotation rate was given)."""
+        self._set_force(np.zeros(self.n_actuators))
+        self._set_torque(np.zeros(3))
+        self.stepper.initialize()
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self.stepper.time
+
+    def step(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> None:
+        """Advance ``dt`` [s] (a whole multiple of h) with forces [N] and torques [N·m] held.
+
+        Raises
+        ------
+        ConfigError
+            If ``dt`` is not a whole number of integrator steps h.
+        """
+        n = steps_per(dt, self.stepper.h, "plant step dt")
+        if n == 0:
+            return
+        self._set_force(actuator_force)
+        self._set_torque(attitude_torque)
+        self.stepper.advance(n)
+
+    def measure(self) -> Measurement:
+        """Outputs at the current time."""
+        sy = self.system
+        q = sy.q_total()
+        return Measurement(actuator_displacement=sy.actuator_displacement(q), attitude=sy.attitude(q),
+                           attitude_rate=sy.attitude_rate(), los_points=sy.los_points(q))
+
+    def advance(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> Measurement:
+        """:meth:`step` then :meth:`measure`."""
+        self.step(actuator_force, attitude_torque, dt)
+        return self.measure()
+
+    # ---------------------------------------------------------------- PreStep controller hook
+    def run_controlled(self, mirror, duration_s: float, *, attitude=None, on_sample=None) -> int:
+        """Run ``duration_s`` [s] with ``mirror`` called from Exudyn's PreStep function (module docstring).
+
+        Parameters
+        ----------
+        mirror : activemirror.control.MirrorController
+            Any object with ``dt``, ``delay_s`` and ``step(t, measured) -> command`` where the command has
+            ``force_held_n`` and ``force_n`` (requests set beforehand with ``mirror.command``).
+        duration_s : float
+            A whole number of control periods.
+        attitude : activemirror.control.AttitudeController, optional
+            ``step(t, angles) -> command.torque_nm`` every ``attitude.dt`` (a whole multiple of ``mirror.dt``).
+        on_sample : callable(t, measured, command), optional
+            Called after each mirror sample (logging).
+
+        Returns
+        -------
+        int
+            Number of control samples taken.
+
+        Raises
+        ------
+        ConfigError
+            If the control period or the delay is not a whole number of integrator steps h, or the attitude
+            period not a whole number of control periods.
+        """
+        h = self.stepper.h
+        n_sub = steps_per(mirror.dt, h, "control period")
+        n_delay = steps_per(float(mirror.delay_s), h, "computational delay")
+        if n_sub < 1 or n_delay >= n_sub:
+            raise ConfigError(f"control period {mirror.dt} s must be >= h = {h} s and the delay {mirror.delay_s} s "
+                              "shorter than the period")
+        ratio = 0 if attitude is None else steps_per(attitude.dt, mirror.dt, "attitude period")
+        n_samples = steps_per(duration_s, mirror.dt, "run duration")
+        k0 = self.stepper.steps
+        sy = self
+        state = {"cmd": None, "samples": 0}
+
+        def pre_step(mbs, t):
+            k = int(round(t / h)) - 1 - k0  # index of the step [t - h, t] about to be computed
+            i, r = divmod(k, n_sub)
+            if r == 0:
+                ts = (k0 + k) * h
+                q = sy.system.q_total()
+                y = sy.system.actuator_displacement(q)
+                cmd = mirror.step(ts, y)
+                state["cmd"] = cmd
+                state["samples"] += 1
+                sy._set_force(cmd.force_held_n if n_delay else cmd.force_n)
+                if attitude is not None and i % ratio == 0:
+                    sy._set_torque(attitude.step(ts, sy.system.attitude(q)).torque_nm)
+                if on_sample is not None:
+                    on_sample(ts, y, cmd)
+            elif r == n_delay:
+                sy._set_force(state["cmd"].force_n)
+            return True
+
+        self.mbs.SetPreStepUserFunction(pre_step)
+        try:
+            self.stepper.solve_steps(n_samples * n_sub)
+        finally:
+            self.mbs.SetPreStepUserFunction(0)
+        return state["samples"]
+
+    # ---------------------------------------------------------------- linear analysis
+    def eigenfrequencies_hz(self, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Free-free eigenfrequencies [Hz] of the system linearized at the initial state, and the mode shapes.
+
+        Uses ``mbs.ComputeODE2Eigenvalues`` (Euler-parameter constraints projected out, dense).
+        """
+        ev, vec = self.mbs.ComputeODE2Eigenvalues(self.stepper.simulation_settings, useSparseSolver=False)
+        f = np.sqrt(np.abs(np.asarray(ev))) / (2 * np.pi)
+        vec = np.asarray(vec)
+        if n is not None:
+            f, vec = f[:n], vec[:, :n]
+        return f, vec

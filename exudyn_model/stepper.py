@@ -1,0 +1,104 @@
+"""Advance an Exudyn system step by step with one persistent implicit solver.
+
+``SolveSteps`` requests a new Jacobian at every call (0.35 s for a 40-mode body set, notes §6), so a plant
+advanced sample by sample cannot call it per sample. :class:`Stepper` initializes the generalized-α solver
+once and then runs Exudyn's own step sequence (``InitializeStep`` → ``DiscontinuousIteration`` →
+``FinishStep``) for as many steps of the fixed size h as asked; the modified-Newton Jacobian is kept
+across calls. A PreStep user function registered on the system is called by ``InitializeStep`` as usual.
+"""
+
+from __future__ import annotations
+
+import logging
+
+from activemirror.errors import UnstableLoopError
+
+from .settings import SolverSettings, apply_settings
+
+__all__ = ["Stepper"]
+
+logger = logging.getLogger(__name__)
+
+_HORIZON_STEPS = 10**12
+
+
+class Stepper:
+    """Fixed-step implicit integration of ``mbs`` (module docstring).
+
+    Parameters
+    ----------
+    exu : module
+    mbs : exudyn.MainSystem
+        Assembled.
+    settings : SolverSettings
+    """
+
+    def __init__(self, exu, mbs, settings: SolverSettings):
+        self.exu, self.mbs, self.settings = exu, mbs, settings
+        self.h = settings.step_s
+        self.simulation_settings = apply_settings(exu, settings)
+        ti = self.simulation_settings.timeIntegration
+        ti.numberOfSteps = _HORIZON_STEPS
+        ti.endTime = _HORIZON_STEPS * self.h
+        self.solver = exu.MainSolverImplicitSecondOrder()
+        self.steps = 0
+        self._initialized = False
+
+    def initialize(self) -> None:
+        """(Re)start from the system's initial state at t = 0 (computes the first Jacobian on the next step)."""
+        s = self.simulation_settings
+        if not self.solver.InitializeSolver(self.mbs, s):
+            raise UnstableLoopError("Exudyn could not initialize the solver: " + self.solver.GetErrorString())
+        it = self.solver.it
+        it.currentStepSize = self.h
+        it.maxStepSize = self.h
+        it.currentStepIndex = 1
+        self.solver.conv.jacobianUpdateRequested = True
+        self.steps = 0
+        self._initialized = True
+
+    @property
+    def time(self) -> float:
+        """Current time k·h [s]."""
+        return self.steps * self.h
+
+    def advance(self, n_steps: int) -> None:
+        """Integrate ``n_steps`` steps of h.
+
+        Raises
+        ------
+        UnstableLoopError
+            If Newton fails to converge (the state diverged or the step is far too large).
+        """
+        if not self._initialized:
+            self.initialize()
+        solver, mbs, s = self.solver, self.mbs, self.simulation_settings
+        it = solver.it
+        for _ in range(n_steps):
+            solver.InitializeStep(mbs, s)
+            if not solver.DiscontinuousIteration(mbs, s):
+                raise UnstableLoopError(f"Exudyn Newton iteration failed at t = {self.time + self.h:.6g} s "
+                                        f"(h = {self.h} s): {solver.GetErrorString() or 'no convergence'}; the response "
+                                        "diverged or h is too large for the Newton tolerance")
+            solver.FinishStep(mbs, s)
+            it.currentStepIndex += 1
+            self.steps += 1
+
+    def jacobian_count(self) -> int:
+        """Jacobians computed since :meth:`initialize`."""
+        return int(self.solver.it.newtonJacobiCount)
+
+    def solve_steps(self, n_steps: int) -> None:
+        """Integrate ``n_steps`` steps in one ``SolveSteps`` call (one new Jacobian; PreStep-driven runs)."""
+        if not self._initialized:
+            self.initialize()
+        s = self.simulation_settings
+        t_end = (self.steps + n_steps) * self.h
+        s.timeIntegration.endTime = t_end
+        self.solver.it.endTime = t_end
+        ok = self.solver.SolveSteps(self.mbs, s)
+        s.timeIntegration.endTime = _HORIZON_STEPS * self.h
+        self.steps = int(round(self.solver.it.currentTime / self.h))
+        self.solver.it.currentStepSize = self.h
+        if not ok:
+            raise UnstableLoopError(f"Exudyn SolveSteps failed before t = {t_end:.6g} s: {self.solver.GetErrorString()}")

@@ -1,0 +1,64 @@
+"""The FFRF plant of the toy satellite against the exact finite-element and Craig–Bampton solutions."""
+
+import numpy as np
+import pytest
+
+from activemirror.exudyn_model.from_fe import structure_from_components
+from activemirror.exudyn_model.plant import ExudynPlant
+from activemirror.exudyn_model.settings import SolverSettings
+
+
+def _plant(toy, toy_parts, settings=None, **kw):
+    split, comps, _ = toy_parts
+    return ExudynPlant(structure_from_components(toy.fe, split, comps, los_grids=toy.los_grids,
+                                                 **{k: v for k, v in kw.items() if k in ("zeta", "actuator_damping")}),
+                       settings or SolverSettings(step_s=1e-3),
+                       **{k: v for k, v in kw.items() if k in ("angular_velocity", "about")})
+
+
+def test_linearized_frequencies_match_craig_bampton_and_full_fe(toy, toy_parts_fine):
+    _, comps, asm = toy_parts_fine
+    f_ex, _ = _plant(toy, toy_parts_fine).eigenfrequencies_hz()
+    # reference 1: eigenvalues of the same Craig-Bampton bodies assembled with the FE connectors (scipy eigh)
+    f_cb = np.sqrt(np.abs(asm.eigenvalues())) / (2 * np.pi)
+    # reference 2: the full 6-DOF FE model (scipy eigh of K, M of the toy)
+    f_fe = np.sqrt(np.abs(toy.fe.modes.eigenvalues)) / (2 * np.pi)
+    assert np.all(f_ex[:6] < 0.1)            # six rigid-body modes (free floating)
+    assert f_ex[6] > 10.0                    # first elastic mode 13.86 Hz
+    n = 6 + 30
+    assert np.max(np.abs(f_ex[6:n] / f_cb[6:n] - 1)) < 1e-4   # measured 1.6e-5 (triad markers, FFRF terms)
+    assert np.max(np.abs(f_ex[6:n] / f_fe[6:n] - 1)) < 1e-2   # issue: first 30 elastic within 1 %
+
+
+def test_unit_actuator_force_settles_to_flexibility_column(toy, toy_parts, mirror_mass):
+    # damping for a fast settle: modal 0.5 on the bodies, axial path damping near critical for the piston mode
+    c_axial = 2.0 * np.sqrt(1.0e3 * mirror_mass / 9.0)
+    plant = _plant(toy, toy_parts, zeta=0.5, actuator_damping=(0.0, c_axial))
+    j = 4
+    u = np.zeros(plant.n_actuators)
+    u[j] = 1.0
+    plant.step(u, np.zeros(3), 0.6)
+    s = plant.measure().actuator_displacement
+    ref = toy.flexibility[:, j]  # K̄⁻¹ column of the full FE model (examples.toy_satellite, bus clamped)
+    assert np.linalg.norm(s - ref) / np.linalg.norm(ref) < 1e-2
+    assert plant.stepper.jacobian_count() == 1
+
+
+def test_rigid_rotation_leaves_no_actuator_displacement(toy, toy_parts):
+    # 1e-3 rad/s for 1 s: a 1e-3 rad rigid rotation about the centre of mass, slow enough that the physical
+    # centrifugal deflection (m ω² r / k ≈ 1e-10 m on the 1000 N/m axial springs) stays below the 1 nm bound
+    omega = np.array([0.0, 1.0e-3, 0.0])
+    plant = _plant(toy, toy_parts, SolverSettings(step_s=2e-3), angular_velocity=omega,
+                   about=toy.fe.mass.center_of_mass)
+    plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.0)
+    m = plant.measure()
+    assert abs(np.linalg.norm(m.attitude) - 1.0e-3) < 1e-5
+    assert np.max(np.abs(m.actuator_displacement)) < 1e-9   # issue: < 1 nm spurious displacement
+
+
+def test_wrong_plant_step_is_refused(toy, toy_parts):
+    from activemirror.errors import ConfigError
+
+    plant = _plant(toy, toy_parts, SolverSettings(step_s=1e-3))
+    with pytest.raises(ConfigError, match="h = 0.001"):
+        plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.5e-3)
