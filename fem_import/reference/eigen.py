@@ -4,8 +4,9 @@ MYSTRAN's Lanczos (ARPACK shift-invert) costs about n·NCV² per restart, so one
 1000 Hz of the standard mesh (thousands) does not finish in time, and its band form fails on wide bands
 (mystran.md §4). Runs of a few hundred roots each, shifted along the spectrum (EIGRL N with SIGMA in field 8,
 an eigenvalue in rad²/s²), are cheap; each returns the roots nearest its shift. The slices are placed so that
-neighbouring windows overlap; they are joined at the widest eigenvalue gap inside the overlap, and the modes
-found twice there are checked to agree.
+neighbouring windows overlap; the outer 10 % of each window is dropped (the least certain roots), the rest
+are joined at the widest eigenvalue gap inside the overlap, and the modes found twice there are checked to
+agree in number and value.
 
 The off-diagonal generalized-mass check of MYSTRAN's eigen-solution takes N²/2 sparse products (most of a
 600-root run at 31 k DOF); ``DEBUG,48,1`` skips it (the diagonal, used for the mass normalisation, is kept).
@@ -84,6 +85,28 @@ def _join(kept: ModalResult | None, new: ModalResult, source: str) -> ModalResul
         normalization=kept.normalization, generalized_mass=None, frame=kept.frame, source=kept.source)
 
 
+def _sorted(result: ModalResult) -> ModalResult:
+    order = np.argsort(result.eigenvalues, kind="stable")
+    return ModalResult(eigenvalues=np.asarray(result.eigenvalues, dtype=float)[order], point_ids=result.point_ids,
+                       point_types=result.point_types, shapes=result.shapes[order],
+                       normalization=result.normalization, generalized_mass=None, frame=result.frame,
+                       source=result.source)
+
+
+def _trusted(result: ModalResult, sigma: float | None, edge: float = 0.1) -> ModalResult:
+    """Drop the roots in the outer ``edge`` fraction of a slice's window |λ − σ| ≤ d: ARPACK's outermost
+    Ritz values are the least certain to be complete (a near pair can straddle the window edge)."""
+    lam = result.eigenvalues
+    if sigma is None:
+        keep = lam <= lam[-1] - edge * (lam[-1] - lam[0])
+    else:
+        d = float(np.max(np.abs(lam - sigma)))
+        keep = np.abs(lam - sigma) <= (1.0 - edge) * d
+    return ModalResult(eigenvalues=lam[keep], point_ids=result.point_ids, point_types=result.point_types,
+                       shapes=result.shapes[keep], normalization=result.normalization, generalized_mass=None,
+                       frame=result.frame, source=result.source)
+
+
 def sliced_modes(deck_for, *, cutoff_hz: float, n_per_slice: int, max_slices: int, name: str,
                  timeout_s: float, budget_s: float) -> tuple[ModalResult, list[SliceRun]]:
     """All modes up to ``cutoff_hz`` (or as far as ``max_slices``/``budget_s`` allow) from shifted runs.
@@ -112,31 +135,38 @@ def sliced_modes(deck_for, *, cutoff_hz: float, n_per_slice: int, max_slices: in
     """
     kept: ModalResult | None = None
     runs: list[SliceRun] = []
-    sigma: float | None = None
     spent = 0.0
     lam_cut = (2.0 * math.pi * cutoff_hz) ** 2
-    for k in range(max_slices):
+    pending: list[float | None] = [None]
+    parked: ModalResult | None = None
+    while pending and len(runs) < max_slices:
+        sigma = pending.pop(0)
         t0 = time.perf_counter()
-        run = run_mystran(deck_for(n_per_slice, sigma), name=f"{name}_s{k}", timeout_s=timeout_s)
+        run = run_mystran(deck_for(n_per_slice, sigma), name=f"{name}_s{len(runs)}", timeout_s=timeout_s)
         spent += 0.0 if run.from_cache else time.perf_counter() - t0
-        result = read_op2_modes(run.op2)
-        order = np.argsort(result.eigenvalues, kind="stable")
-        result = ModalResult(eigenvalues=np.asarray(result.eigenvalues, dtype=float)[order], point_ids=result.point_ids,
-                             point_types=result.point_types, shapes=result.shapes[order],
-                             normalization=result.normalization, generalized_mass=None, frame=result.frame,
-                             source=result.source)
+        result = _trusted(_sorted(read_op2_modes(run.op2)), sigma)
         lam = result.eigenvalues
         runs.append(SliceRun(sigma if sigma is not None else -1.0, n_per_slice, float(_hz(lam[0])),
                              float(_hz(lam[-1])), run))
-        logger.info("slice %d (sigma %.4g rad²/s²): %d roots, %.2f … %.2f Hz", k, runs[-1].sigma, lam.size,
-                    runs[-1].lowest_hz, runs[-1].highest_hz)
+        logger.info("slice %d (sigma %.4g rad²/s²): %d roots, %.2f … %.2f Hz (%.0f s)", len(runs) - 1,
+                    runs[-1].sigma, lam.size, runs[-1].lowest_hz, runs[-1].highest_hz, run.wall_s)
+        if kept is not None and lam[0] >= kept.eigenvalues.max():
+            # the window fell short of the previous one: fill the gap first, then retry this slice's range
+            pending = [0.5 * (float(kept.eigenvalues.max()) + float(lam[0]))]
+            parked = result
+            continue
         kept = _join(kept, result, str(run.op2))
+        if parked is not None:
+            if parked.eigenvalues[0] >= kept.eigenvalues.max():
+                pending = [0.5 * (float(kept.eigenvalues.max()) + float(parked.eigenvalues[0]))]
+                continue
+            kept, parked = _join(kept, parked, parked.source), None
         top = float(kept.eigenvalues.max())
         if top >= lam_cut or spent > budget_s:
             break
-        upper = lam[lam > 0.5 * (lam[0] + lam[-1])] if sigma is not None else lam[int(0.7 * lam.size):]
-        density = (upper.size - 1) / max(float(upper[-1] - upper[0]), 1e-12)  # roots per rad²/s² near the top
-        sigma = top + 0.8 * 0.5 * n_per_slice / density
+        window = lam[lam > 0.0] if sigma is None else lam
+        density = (window.size - 1) / max(float(window[-1] - window[0]), 1e-12)  # roots per rad²/s²
+        pending = [top + 0.6 * 0.5 * n_per_slice / density]
     if kept is None:
         raise SolverRunError(f"{name}: no eigen-solution was run (max_slices = {max_slices})")
     return kept, runs
