@@ -1,0 +1,123 @@
+"""Static-response identification speed (issue 8 target: 3000 commands under 10 s) and accuracy per phase.
+
+A synthetic stiffness of the reference layout (n_act = 186: a central mirror of 36 actuators and six petals
+of 25, ``activemirror.control.reference_groups``): per mirror an elastic block with eigenvalues in
+[2e3, 1e4] N/m whose null space is the piston, 1 N/m bearings on every actuator, and a weak SPD coupling
+between mirrors.  Table 3 settings: K_P = 1000 N/m, 3000 steps of 0.5 s at 4 kHz with the second half of
+each step averaged (eq. (103): n = 1000), §11 noise level 1 with 16-bit quantization.
+
+Usage: python benchmarks/bench_identification.py [--commands N] [--levels 0 1 2 3] [--seed S]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from activemirror.control import reference_groups
+from activemirror.identification import (
+    RecursiveLDL,
+    StaticPlant,
+    add_averaging_errors,
+    identify_ldl,
+    identify_qr,
+    n_averaged,
+    noise_level,
+    one_step_position_error,
+    optimized_commands,
+    random_commands,
+    steady_response,
+    stiffness_errors,
+)
+
+KP, STROKE = 1000.0, 5e-4
+
+
+def synthetic_stiffness(groups: np.ndarray, rng: np.random.Generator, k_bearing: float = 1.0) -> np.ndarray:
+    """Block stiffness with nearly free pistons (K̄ r_g ≈ k_b r_g) and a weak inter-mirror coupling [N/m]."""
+    n = groups.size
+    k = np.zeros((n, n))
+    for g in np.unique(groups):
+        idx = np.flatnonzero(groups == g)
+        m = idx.size
+        q, _ = np.linalg.qr(np.c_[np.ones(m), rng.standard_normal((m, m - 1))])
+        k[np.ix_(idx, idx)] = (q * np.r_[0.0, rng.uniform(2e3, 1e4, m - 1)]) @ q.T
+    w = rng.standard_normal((n, 12)) * 3.0  # petal–centre couplings of a few N/m
+    centred = w - (groups[:, None] == np.unique(groups)) @ (
+        ((groups[:, None] == np.unique(groups)).T @ w) / np.bincount(groups)[:, None])
+    return k + centred @ centred.T + k_bearing * np.eye(n)
+
+
+def timed(label: str, times: dict, fn, *args, **kwargs):
+    start = time.perf_counter()
+    out = fn(*args, **kwargs)
+    times[label] = time.perf_counter() - start
+    return out
+
+
+def run(n_commands: int, seed: int, level: int, optimized: bool) -> dict:
+    rng = np.random.default_rng(seed)
+    groups = reference_groups()
+    times: dict[str, float] = {}
+    k = synthetic_stiffness(groups, rng)
+    f0 = rng.uniform(-2e-2, 0.0, groups.size)
+    plant = timed("flexibility K̄⁻¹", times, lambda: StaticPlant(np.full(groups.size, KP), np.linalg.inv(k), f0))
+    if optimized:
+        oc = timed("optimized commands", times, optimized_commands, rng, plant, n_commands, 0.1, 0.18, groups,
+                   STROKE)
+        clean = oc.steady
+    else:
+        p_req = timed("random commands", times, random_commands, rng, n_commands, groups.size, 1e-5)
+        clean = timed("steady state (1 LU)", times, steady_response, plant, p_req)
+    n_avg = n_averaged(0.5, 4000.0, 0.5)
+    data = timed("eq. (102) errors", times, add_averaging_errors, clean, noise_level(level), n_avg, rng)
+    est = timed("LDL solve", times, identify_ldl, data.p_bar_m, data.f_bar_n)
+    static_total = sum(times.values())
+    qr = timed("QR solve", times, identify_qr, data.p_bar_m, data.f_bar_n)
+    # on line the scale must be known before the data: the command amplitude (±10 µm, or half the stroke)
+    rls = RecursiveLDL(groups.size, position_scale_m=STROKE / 2 if optimized else 1e-5)
+    start = time.perf_counter()
+    for row_p, row_f in zip(data.p_bar_m, data.f_bar_n, strict=True):
+        rls.update(row_p, row_f)
+    rec = rls.estimate()
+    times["recursive LDL"] = time.perf_counter() - start
+    p_test = rng.uniform(-1e-4, 1e-4, (20, groups.size))  # §11 Fig. 39: ±100 µm random commands
+    floor = one_step_position_error(k, est.stiffness_n_per_m, plant.kp_n_per_m, p_test, np.zeros_like(p_test))
+    return {"times": times, "static_total": static_total, "ldl": est, "qr": qr, "rec": rec, "k": k,
+            "f_rms": float(np.sqrt(np.mean(clean.f_bar_n**2))), "n_avg": n_avg, "floor": floor}
+
+
+def report(res: dict, n_commands: int, level: int, optimized: bool) -> None:
+    print(f"\nn_act = 186, {n_commands} commands ({'optimized' if optimized else 'random ±10 µm'}), "
+          f"noise level {level}, n = {res['n_avg']} averaged samples, RMS force {res['f_rms']:.3g} N")
+    for label, t in res["times"].items():
+        print(f"  {label:<22s} {t:8.3f} s")
+    ok = "meets" if res["static_total"] < 10.0 else "MISSES"
+    print(f"  static-response identification total {res['static_total']:.3f} s ({ok} the 10 s target)")
+    print(f"  batch LDL {res['times']['LDL solve']:.3f} s | QR {res['times']['QR solve']:.3f} s | "
+          f"recursive LDL, {n_commands} rank-1 updates + estimate {res['times']['recursive LDL']:.3f} s")
+    for name in ("ldl", "qr", "rec"):
+        e = stiffness_errors(res[name].stiffness_n_per_m, res["k"])
+        print(f"  {name:<4s} diag max |e| {e.max_abs_diagonal_pct:9.3g} %  RMS {e.rms_diagonal_pct:9.3g} %  "
+              f"off-diag max {e.max_abs_off_diagonal_pct:9.3g} %  Frobenius {100 * e.frobenius_rel:9.3g} %")
+    gap = np.linalg.norm(res["rec"].stiffness_n_per_m - res["ldl"].stiffness_n_per_m) / np.linalg.norm(res["k"])
+    print(f"  recursive vs batch: relative difference {gap:.2e}")
+    print(f"  one-step position error on ±100 µm commands (eq. (68)): RMS {np.sqrt(np.mean(res['floor']**2)):.3g} m,"
+          f" max {np.abs(res['floor']).max():.3g} m")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--commands", type=int, default=3000)
+    parser.add_argument("--levels", type=int, nargs="*", default=[1])
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    for optimized in (False, True):
+        for level in args.levels:
+            report(run(args.commands, args.seed, level, optimized), args.commands, level, optimized)
+
+
+if __name__ == "__main__":
+    main()
