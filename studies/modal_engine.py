@@ -18,8 +18,8 @@ The actuator and sensor first-order dynamics (eq. (16)–(17)) are *not* in this
 controller chain (``activemirror.control``), as the study does for the sensor, so the plant stays uncoupled
 and any plant (modal, Guyan, FFRF) sees the same actuator model.
 
-Coefficients are cached per interval length, so the runner's split of a sample into delay and remainder
-(Fig. 4a) costs two cached sets.
+Coefficients are cached per interval length; :meth:`ModalEngine.step_split` advances a whole sample split
+into the delay and the remainder (Fig. 4a) with one matrix product for both held inputs.
 """
 
 from __future__ import annotations
@@ -84,7 +84,8 @@ class ModalEngine:
         self._D_act = np.ascontiguousarray(model.D[rows_a, self._force])
         self._n_act_out = rows_a.stop - rows_a.start
         self._n_los = (rows_l.stop - rows_l.start) // 6
-        self._coefficients: dict[float, np.ndarray] = {}
+        self._coefficients: dict = {}
+        self._u2 = np.zeros((model.inputs.total, 2))
         self.q = np.zeros(model.omega.size)
         self.v = np.zeros(model.omega.size)
 
@@ -120,6 +121,43 @@ class ModalEngine:
         v *= a22
         v += a21 * q + g2 * f
         self.q = q_new
+
+    def split_coefficients(self, tau: float, dt: float) -> np.ndarray:
+        """Coefficients of one sample split at ``tau`` (Fig. 4a): input u1 on [0, τ), u2 on [τ, dt).
+
+        Returns (8, n_m): rows a11, a12, a21, a22 of Φ(dt), then h1q, h1v = Φ(dt − τ) Γ(τ) and
+        h2q, h2v = Γ(dt − τ), so that x(dt) = Φ(dt) x + h1 f1 + h2 f2 exactly.
+        """
+        key = (float(tau), float(dt))
+        coef = self._coefficients.get(key)
+        if coef is None:
+            full, first, second = self.coefficients(dt), self.coefficients(tau), self.coefficients(dt - tau)
+            b11, b12, b21, b22 = second[:4]
+            g1, g2 = first[4], first[5]
+            coef = np.vstack([full[:4], b11 * g1 + b12 * g2, b21 * g1 + b22 * g2, second[4], second[5]])
+            self._coefficients[key] = coef
+        return coef
+
+    def step_split(self, held_force: np.ndarray, force: np.ndarray, attitude_torque: np.ndarray, tau: float,
+                   dt: float) -> None:
+        """Advance one sample of ``dt`` [s]: ``held_force`` [N] for the delay ``tau`` [s], then ``force`` (Fig. 4a).
+
+        Equal to ``step(held_force, τ)`` followed by ``step(force, dt − τ)`` (semigroup property), with one
+        matrix product for both inputs.
+        """
+        a11, a12, a21, a22, h1q, h1v, h2q, h2v = self.split_coefficients(tau, dt)
+        u2 = self._u2
+        u2[self._force, 0] = held_force
+        u2[self._force, 1] = force
+        u2[self._torque, 0] = attitude_torque
+        u2[self._torque, 1] = attitude_torque
+        f = self._B @ u2
+        q, v = self.q, self.v
+        q_new = a11 * q + a12 * v + h1q * f[:, 0] + h2q * f[:, 1]
+        v *= a22
+        v += a21 * q + h1v * f[:, 0] + h2v * f[:, 1]
+        self.q = q_new
+        self._u[:] = u2[:, 1]
 
     def measure(self) -> Measurement:
         """Outputs of the current state, with the last held input in the residual term."""

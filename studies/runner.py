@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from activemirror.errors import ConfigError, UnstableLoopError
@@ -116,6 +117,8 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
     torque = np.zeros(3)
     bar = tqdm(total=history.n_steps, desc=f"{history.name}", unit="step", disable=not progress, leave=False)
     completed = False
+    # one BLAS thread: the per-sample products are small, threads only add overhead (and sweeps run in parallel)
+    limits = threadpool_limits(limits=1, user_api="blas")
     try:
         for j in range(history.n_steps):
             t0 = j * history.step_s
@@ -136,6 +139,7 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
             bar.update()
         completed = True
     finally:
+        limits.restore_original_limits()
         bar.close()
         recorder.close(complete=completed)
     return recorder
@@ -143,7 +147,15 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
 
 def _advance_function(plant):
     """Advance over one sample with the delayed force split (Fig. 4a)."""
-    if hasattr(plant, "step") and hasattr(plant, "measure"):
+    if hasattr(plant, "step_split") and hasattr(plant, "measure"):
+        def advance(cmd, torque, dt):
+            tau = cmd.delay_s
+            if tau > 0.0:
+                plant.step_split(cmd.force_held_n, cmd.force_n, torque, tau, dt)
+            else:
+                plant.step(cmd.force_n, torque, dt)
+            return plant.measure()
+    elif hasattr(plant, "step") and hasattr(plant, "measure"):
         def advance(cmd, torque, dt):
             tau = cmd.delay_s
             if tau > 0.0:

@@ -116,3 +116,20 @@ def test_attitude_rotation_under_constant_torque_is_parabolic(seed):
     t = n * h
     # rigid rotation mode 0: q̈ = 0.03·T → q = 0.03·T·t²/2; attitude = 0.03·q
     assert m.attitude[0] == pytest.approx(0.03 * 0.03 * 0.1 * t**2 / 2, rel=1e-12)
+
+
+def test_split_sample_with_two_inputs_equals_two_steps():
+    """step_split(u1 for τ, u2 for dt − τ) = step(u1, τ) then step(u2, dt − τ) (Fig. 4a delay model)."""
+    model = random_modal_model(seed=9)
+    fused, plain = ModalEngine(model), ModalEngine(model)
+    rng = np.random.default_rng(2)
+    dt, tau = 1 / 4000, 0.5 / 4000
+    for _ in range(30):
+        u1, u2, tq = rng.normal(size=5) * 0.01, rng.normal(size=5) * 0.01, rng.normal(size=3) * 0.01
+        fused.step_split(u1, u2, tq, tau, dt)
+        plain.step(u1, tq, tau)
+        plain.step(u2, tq, dt - tau)
+    np.testing.assert_allclose(fused.q, plain.q, rtol=1e-10, atol=1e-16)
+    np.testing.assert_allclose(fused.v, plain.v, rtol=1e-10, atol=1e-16)
+    np.testing.assert_allclose(fused.measure().actuator_displacement, plain.measure().actuator_displacement,
+                               rtol=1e-10, atol=1e-18)
