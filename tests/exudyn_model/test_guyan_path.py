@@ -1,0 +1,91 @@
+"""The Guyan path (one dense ObjectGenericODE2) against the dense matrices it is built from."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from activemirror.errors import ConfigError
+from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
+
+N, K_SPRING, M_NODE = 6, 2.0e4, 0.5   # fixed–free spring–mass chain: 6 masses of 0.5 kg, springs 2e4 N/m
+
+
+def _chain(alpha=0.0, beta=0.0):
+    k = np.zeros((N, N))
+    for i in range(N):
+        k[i, i] += K_SPRING
+        if i + 1 < N:
+            k[np.ix_([i, i + 1], [i, i + 1])] += K_SPRING * np.array([[1, -1], [-1, 1]])
+    m = M_NODE * np.eye(N)
+    return m, alpha * m + beta * k, k
+
+
+def _plant(alpha=0.0, beta=0.0, settings=GUYAN_SETTINGS):
+    m, c, k = _chain(alpha, beta)
+    b = np.eye(N)[:, [2, 5]]              # two "actuators": forces on masses 3 and 6
+    bt = np.zeros((N, 3))
+    bt[0, 0] = 1.0                        # a "torque" input on mass 1
+    c_act = b.T.copy()
+    c_att = np.zeros((3, N))
+    c_att[0, 0] = 1.0
+    return GuyanPlant(m, c, k, b, bt, c_act, c_att, None, settings)
+
+
+def test_frequencies_equal_the_dense_eigen_solution():
+    m, _, k = _chain()
+    ref = np.sqrt(sla.eigh(k, m, eigvals_only=True)) / (2 * np.pi)   # scipy on the same M, K
+    f = _plant().eigenfrequencies_hz()
+    assert np.max(np.abs(f / ref - 1)) < 1e-10
+
+
+def test_static_flexibility_equals_k_inverse():
+    # strong Rayleigh damping (ξ ≥ 0.5 on every mode) so that 0.5 s reach the steady state
+    plant = _plant(alpha=60.0, beta=2e-4, settings=GUYAN_SETTINGS.with_(step_s=1e-3))
+    m, _, k = _chain()
+    flex = np.linalg.inv(k)[np.ix_([2, 5], [2, 5])]   # closed-form reference: K⁻¹ at the actuated DOFs
+    for j in range(2):
+        plant.reset()
+        u = np.zeros(2)
+        u[j] = 1.0
+        meas = plant.advance(u, np.zeros(3), 0.5)
+        assert np.max(np.abs(meas.actuator_displacement - flex[:, j])) < 1e-6 * flex[j, j]
+    assert plant.stepper.jacobian_count() == 1
+
+
+def test_torque_input_and_attitude_output():
+    plant = _plant(alpha=60.0, beta=2e-4, settings=GUYAN_SETTINGS.with_(step_s=1e-3))
+    meas = plant.advance(np.zeros(2), np.array([1.0, 0.0, 0.0]), 0.5)
+    assert meas.attitude[0] == pytest.approx(np.linalg.inv(_chain()[2])[0, 0], rel=1e-6)
+    assert abs(meas.attitude_rate[0]) < 1e-9
+
+
+def test_step_response_matches_exact_modal_solution_with_half_step_lag():
+    # undamped, trapezoidal (ρ∞ = 1), h = T_min/200. A force switched on at a step start is seen by the
+    # generalized-α equilibrium only at the step end (the start acceleration keeps the old force), i.e. it
+    # acts as a ramp over that step: the exact reference is the step response delayed by h/2.
+    m, _, k = _chain()
+    w2, phi = sla.eigh(k, m)
+    h = 2 * np.pi / np.sqrt(w2[-1]) / 200
+    plant = _plant(settings=GUYAN_SETTINGS.with_(step_s=h, spectral_radius=1.0))
+    f = np.array([0.0, 1.0])
+    plant.step(f, np.zeros(3), 50 * h)          # force held for 50 steps from rest
+    q_exact = phi @ ((phi.T @ (np.eye(N)[:, 5] * 1.0)) / w2 * (1 - np.cos(np.sqrt(w2) * 49.5 * h)))
+    q = plant.mbs.systemData.GetODE2Coordinates()
+    assert np.max(np.abs(q - q_exact)) < 1e-3 * np.max(np.abs(q_exact))
+
+
+def test_integrator_step_must_divide_the_interval():
+    plant = _plant(settings=GUYAN_SETTINGS.with_(step_s=1e-4))
+    with pytest.raises(ConfigError, match="1.5e-05"):
+        plant.step(np.zeros(2), np.zeros(3), 1.5e-5)
+
+
+def test_guyan_model_of_the_toy(toy):
+    from activemirror.fem_import.reduction import guyan_model
+
+    gm = guyan_model(toy.fe, toy.matrices)
+    plant = GuyanPlant.from_model(gm)
+    f = plant.eigenfrequencies_hz()
+    ref = np.sqrt(np.abs(gm.eigenvalues())) / (2 * np.pi)   # scipy on the GuyanModel's own M̃, K̃
+    assert np.max(np.abs(f[6:] / ref[6:] - 1)) < 1e-8
+    assert np.all(f[:6] < 0.05)

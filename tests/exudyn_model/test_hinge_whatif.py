@@ -1,0 +1,65 @@
+"""Hinge what-if: the hinge stiffness is a connector parameter; the petal mode follows the single-DOF estimate."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from activemirror.exudyn_model.bodies import RigidBodyData, free_free_body
+from activemirror.exudyn_model.plant import ExudynPlant
+from activemirror.exudyn_model.structure import Actuators, Joint, Structure
+from activemirror.fem_import.reduction.examples import frame_element
+
+SECTION = dict(E=7.0e10, G=2.7e10, A=3.0e-4, Iy=1.0e-7, Iz=1.0e-7, J=2.0e-7, rho=2.0e3)  # stiff sandwich strip
+N, SIDE, X0 = 5, 0.6, 0.6   # petal: 5 × 5 beam grillage, 0.6 m square, hinge edge at x = 0.6 m
+
+
+def _petal():
+    xs = np.linspace(X0, X0 + SIDE, N)
+    ys = np.linspace(-SIDE / 2, SIDE / 2, N)
+    pos = np.array([[x, y, 0.0] for x in xs for y in ys])
+    K = sp.lil_matrix((6 * N * N, 6 * N * N))
+    M = sp.lil_matrix((6 * N * N, 6 * N * N))
+    for i in range(N):
+        for j in range(N):
+            a = i * N + j
+            for b in ([a + N] if i + 1 < N else []) + ([a + 1] if j + 1 < N else []):
+                k, m = frame_element(pos[a], pos[b], **SECTION)
+                idx = np.r_[6 * a:6 * a + 6, 6 * b:6 * b + 6]
+                K[np.ix_(idx, idx)] += k
+                M[np.ix_(idx, idx)] += m
+    hinge_node = N // 2                     # middle node of the edge x = X0
+    return free_free_body("petal", K.tocsr(), M.tocsr(), pos, 6), hinge_node
+
+
+def _structure(k_hinge):
+    petal, node = _petal()
+    point = petal.positions[node]
+    central = RigidBodyData(name="central", total_mass=1.0e4, chi_u=np.zeros(3), inertia_local=1.0e4 * np.eye(3),
+                            origin=np.zeros(3), rotation=np.eye(3), positions=point[None, :], grid_ids=np.array([1]))
+    frame = np.column_stack([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0]])   # joint z = hinge axis = global y
+    stiff = np.diag([1e9, 1e9, 1e9, 1e8, 1e8, k_hinge])
+    hinge = Joint("hinge", 0, 0, 1, node, point, frame, stiff, np.zeros((6, 6)), kind="hinge")
+    acts = Actuators(mirror_body=np.array([1]), mirror_node=np.array([N * N - 1]), base_body=np.array([0]),
+                     base_node=np.array([0]), axis=np.array([[0, 0, 1.0]]))
+    return Structure(bodies=(central, petal), joints=(hinge,), actuators=acts, bus=0), petal, point
+
+
+def _inertia_about_hinge(petal, point):
+    # parallel-axis theorem on the exact 6-DOF inertia of the petal about its frame origin
+    m, c = petal.total_mass, petal.chi_u
+    i_c = petal.inertia_local - m * (c @ c * np.eye(3) - np.outer(c, c))
+    r = c - point
+    i_p = i_c + m * (r @ r * np.eye(3) - np.outer(r, r))
+    return i_p[1, 1]
+
+
+@pytest.mark.parametrize("f_target", [6.0, 20.0])
+def test_hinge_stiffness_moves_petal_mode_to_single_dof_estimate(f_target):
+    structure, petal, point = _structure(1.0)
+    j_hinge = _inertia_about_hinge(petal, point)
+    k = j_hinge * (2 * np.pi * f_target) ** 2            # single-DOF estimate f = √(k/J) / 2π
+    stiffened = structure.with_joint("hinge", stiffness=structure.joints[0].with_rotational_stiffness(k).stiffness)
+    f, _ = ExudynPlant(stiffened).eigenfrequencies_hz()
+    assert np.all(f[:6] < 0.1)
+    assert f[6] == pytest.approx(f_target, rel=0.05)    # issue: within 5 %
+    assert f[7] > 2 * f_target                           # the hinge mode is the isolated petal mode
