@@ -39,7 +39,7 @@ from activemirror.fem_import.reference.deck import (
     modal_deck_text,
     static_deck_text,
 )
-from activemirror.fem_import.reference.eigen import sliced_modes
+from activemirror.fem_import.reference.eigen import mystran_slicer, sliced_modes
 from activemirror.fem_import.reference.params import ReferenceParams, reference_params
 from activemirror.fem_import.solve import influence_from_result, mass_properties_from_gpwg, modes_from_result
 
@@ -200,9 +200,10 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     (out_dir / "deck" / "reference_static.bdf").write_text(static_text)
     t0 = time.perf_counter()
     s = p.solve
-    modal, slices = sliced_modes(lambda n, sigma: modal_deck_text(rd, n, sigma), cutoff_hz=s.cutoff_hz,
-                                 n_per_slice=s.n_modes, max_slices=s.max_slices, name=f"reference_{preset}_modes",
-                                 timeout_s=s.timeout_s, budget_s=s.budget_s)
+    solve = mystran_slicer(lambda n, sigma: modal_deck_text(rd, n, sigma), name=f"reference_{preset}_modes",
+                           timeout_s=s.timeout_s)
+    modal, slices = sliced_modes(solve, cutoff_hz=s.cutoff_hz, n_per_slice=s.n_modes, max_slices=s.max_slices,
+                                 budget_s=s.budget_s)
     modal_wall = time.perf_counter() - t0
     static_run = run_mystran(static_text, name=f"reference_{preset}_static", timeout_s=s.timeout_s)
     for sl in slices:

@@ -26,7 +26,7 @@ from activemirror.fem_import.mystran import MystranRun, run_mystran
 from activemirror.fem_import.op2 import read_op2_modes
 from activemirror.fem_import.results import ModalResult
 
-__all__ = ["SliceRun", "sliced_modes", "SKIP_OFFDIAG_GENMASS"]
+__all__ = ["SliceRun", "sliced_modes", "mystran_slicer", "SKIP_OFFDIAG_GENMASS"]
 
 logger = logging.getLogger(__name__)
 
@@ -45,14 +45,14 @@ class SliceRun:
     n_roots : int
     lowest_hz, highest_hz : float
         Frequency window found [Hz].
-    run : MystranRun
+    run : MystranRun or None
     """
 
     sigma: float
     n_roots: int
     lowest_hz: float
     highest_hz: float
-    run: MystranRun
+    run: MystranRun | None
 
 
 def _hz(lam):
@@ -107,23 +107,32 @@ def _trusted(result: ModalResult, sigma: float | None, edge: float = 0.1) -> Mod
                        frame=result.frame, source=result.source)
 
 
-def sliced_modes(deck_for, *, cutoff_hz: float, n_per_slice: int, max_slices: int, name: str,
-                 timeout_s: float, budget_s: float) -> tuple[ModalResult, list[SliceRun]]:
+def mystran_slicer(deck_for, *, name: str, timeout_s: float):
+    """A slice solver for :func:`sliced_modes` that runs MYSTRAN on ``deck_for(n_roots, sigma)``.
+
+    Returns a callable ``(n_roots, sigma, index) -> (ModalResult, MystranRun)``.
+    """
+    def solve(n_roots: int, sigma: float | None, index: int):
+        run = run_mystran(deck_for(n_roots, sigma), name=f"{name}_s{index}", timeout_s=timeout_s)
+        return read_op2_modes(run.op2), run
+
+    return solve
+
+
+def sliced_modes(solve, *, cutoff_hz: float, n_per_slice: int, max_slices: int,
+                 budget_s: float) -> tuple[ModalResult, list[SliceRun]]:
     """All modes up to ``cutoff_hz`` (or as far as ``max_slices``/``budget_s`` allow) from shifted runs.
 
     Parameters
     ----------
-    deck_for : callable (n_roots: int, sigma: float | None) -> str
-        SOL 103 deck text for one slice.
+    solve : callable (n_roots, sigma, index) -> (ModalResult, run)
+        Solves one slice: the ``n_roots`` eigenpairs nearest ``sigma`` [rad²/s²] (None: σ = −1, the lowest),
+        e.g. :func:`mystran_slicer`; ``run`` may carry ``wall_s`` and ``from_cache``.
     cutoff_hz : float
-        Stop once a slice reaches this frequency [Hz].
+        Stop once the joined modes reach this frequency [Hz].
     n_per_slice : int
         Roots per run.
     max_slices : int
-    name : str
-        Base name of the run folders.
-    timeout_s : float
-        Limit of each run [s].
     budget_s : float
         Start no new slice once the (uncached) solve time exceeds this [s].
 
@@ -142,20 +151,20 @@ def sliced_modes(deck_for, *, cutoff_hz: float, n_per_slice: int, max_slices: in
     while pending and len(runs) < max_slices:
         sigma = pending.pop(0)
         t0 = time.perf_counter()
-        run = run_mystran(deck_for(n_per_slice, sigma), name=f"{name}_s{len(runs)}", timeout_s=timeout_s)
-        spent += 0.0 if run.from_cache else time.perf_counter() - t0
-        result = _trusted(_sorted(read_op2_modes(run.op2)), sigma)
+        raw, run = solve(n_per_slice, sigma, len(runs))
+        spent += 0.0 if getattr(run, "from_cache", False) else time.perf_counter() - t0
+        result = _trusted(_sorted(raw), sigma)
         lam = result.eigenvalues
         runs.append(SliceRun(sigma if sigma is not None else -1.0, n_per_slice, float(_hz(lam[0])),
                              float(_hz(lam[-1])), run))
-        logger.info("slice %d (sigma %.4g rad²/s²): %d roots, %.2f … %.2f Hz (%.0f s)", len(runs) - 1,
-                    runs[-1].sigma, lam.size, runs[-1].lowest_hz, runs[-1].highest_hz, run.wall_s)
+        logger.info("slice %d (sigma %.4g rad²/s²): %d roots kept, %.2f … %.2f Hz (%.0f s)", len(runs) - 1,
+                    runs[-1].sigma, lam.size, runs[-1].lowest_hz, runs[-1].highest_hz, getattr(run, "wall_s", 0.0))
         if kept is not None and lam[0] >= kept.eigenvalues.max():
             # the window fell short of the previous one: fill the gap first, then retry this slice's range
             pending = [0.5 * (float(kept.eigenvalues.max()) + float(lam[0]))]
             parked = result
             continue
-        kept = _join(kept, result, str(run.op2))
+        kept = _join(kept, result, result.source)
         if parked is not None:
             if parked.eigenvalues[0] >= kept.eigenvalues.max():
                 pending = [0.5 * (float(kept.eigenvalues.max()) + float(parked.eigenvalues[0]))]
@@ -168,5 +177,5 @@ def sliced_modes(deck_for, *, cutoff_hz: float, n_per_slice: int, max_slices: in
         density = (window.size - 1) / max(float(window[-1] - window[0]), 1e-12)  # roots per rad²/s²
         pending = [top + 0.6 * 0.5 * n_per_slice / density]
     if kept is None:
-        raise SolverRunError(f"{name}: no eigen-solution was run (max_slices = {max_slices})")
+        raise SolverRunError(f"no eigen-solution was run (max_slices = {max_slices})")
     return kept, runs
