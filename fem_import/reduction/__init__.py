@@ -20,7 +20,13 @@ from activemirror.fem_import.reduction.craig_bampton import (
     save_components,
     split_components,
 )
-from activemirror.fem_import.reduction.guyan import GuyanModel, MasterSelection, guyan_model, guyan_reduce
+from activemirror.fem_import.reduction.guyan import (
+    GuyanModel,
+    MasterSelection,
+    guyan_model,
+    guyan_model_from_reduced,
+    guyan_reduce,
+)
 from activemirror.fem_import.reduction.matrices import (
     FEMatrices,
     actuator_output_map,
@@ -44,6 +50,7 @@ __all__ = [
     "MasterSelection",
     "guyan_reduce",
     "guyan_model",
+    "guyan_model_from_reduced",
     "ComponentModel",
     "AssembledModel",
     "split_components",

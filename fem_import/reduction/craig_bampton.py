@@ -269,7 +269,7 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8) -> Co
         If mass couples components, a connector grid lacks DOFs, or a component stiffness does not
         annihilate the rigid-body fields (a connector that is not a rigid-body-invariant two-node element).
     """
-    mats = matrices.without_null_spoints()
+    mats = matrices.without_null_dofs()
     comp, names = _component_rows(fe, mats)
     K, M = mats.stiffness.tocoo(), mats.mass.tocoo()
     if np.any((comp[M.row] != comp[M.col]) & (M.data != 0.0)):

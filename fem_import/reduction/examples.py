@@ -26,7 +26,7 @@ import scipy.sparse as sp
 from activemirror.fem_import.model import ActuatorMap, FEModel, Influence, MassProperties, Modes
 from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, rigid_body_modes, skew
 
-__all__ = ["ToySatellite", "toy_satellite", "frame_element", "spring_element"]
+__all__ = ["ToySatellite", "toy_satellite", "frame_element", "spring_element", "NastranSatellite", "nastran_satellite"]
 
 logger = logging.getLogger(__name__)
 
@@ -232,3 +232,68 @@ def _fe_model(ids, xyz, comp, actuators, matrices, n) -> FEModel:
         mass=MassProperties(mass=float(mass), center_of_mass=cg, inertia=inertia, source="toy K/M"),
         metadata={"bus_grid": str(_BUS), "los_grids": "3101,3102,3103,2"},
     )
+
+
+@dataclass(frozen=True)
+class NastranSatellite:
+    """A small free-floating Nastran deck for the MYSTRAN route (built with pyNastran's card API).
+
+    Attributes
+    ----------
+    bulk : pyNastran BDF
+    case_control : tuple of str
+        ``SPC = 1`` (a dummy SPC'd grid 999, see :func:`nastran_satellite`) and ``MPC = 2`` (actuator SPOINTs).
+    components : dict
+        Component map for :func:`activemirror.fem_import.actuators.component_map_from_dict`.
+    bus_grid : int
+    los_grids : tuple of int
+    """
+
+    bulk: object
+    case_control: tuple[str, ...]
+    components: dict
+    bus_grid: int
+    los_grids: tuple[int, ...]
+
+
+def nastran_satellite() -> NastranSatellite:
+    """CBAR mirror chain (PBAR 1) on three CBUSH actuators (PBUSH 10, SPOINT 901–903 = u_z mirror − u_z body by
+    MPC 2) over a CBAR back-plane chain (PBAR 2); a bus grid 300 with a 50 kg CONM2 and a sensor grid 400 on
+    stiff CBUSHes (PBUSH 11); CONM2 with rotary inertia on every grid, so every DOF has mass. Free-floating.
+
+    Grid 999 is unconnected and SPC'd only so that the Case Control may carry ``SPC = 1``: the deck writer of
+    :mod:`activemirror.fem_import.solve` (18.0) needs both an SPC and an MPC request when it keeps either.
+    """
+    from activemirror.fem_import._pynastran import new_bdf  # noqa: PLC0415 (pyNastran only for this example)
+
+    b = new_bdf()
+    n = 5
+    for i in range(n):
+        b.add_grid(100 + i, [0.25 * i, 0.0, 0.1])
+        b.add_grid(200 + i, [0.25 * i, 0.0, 0.0])
+        b.add_conm2(1100 + i, 100 + i, 0.3, I=[1e-4, 0.0, 1e-4, 0.0, 0.0, 1e-4])
+        b.add_conm2(1200 + i, 200 + i, 1.0, I=[5e-4, 0.0, 5e-4, 0.0, 0.0, 5e-4])
+    for i in range(n - 1):
+        b.add_cbar(10 + i, 1, [100 + i, 101 + i], x=[0.0, 1.0, 0.0], g0=None)
+        b.add_cbar(20 + i, 2, [200 + i, 201 + i], x=[0.0, 1.0, 0.0], g0=None)
+    b.add_pbar(1, 1, A=2e-5, i1=2e-11, i2=5e-11, j=4e-11)
+    b.add_pbar(2, 1, A=4e-4, i1=2e-8, i2=3e-8, j=4e-8)
+    b.add_mat1(1, 7.0e10, None, 0.3, rho=2500.0)
+    b.add_grid(300, [0.5, 0.0, -0.3])
+    b.add_conm2(1300, 300, 50.0, I=[5.0, 0.0, 6.0, 0.0, 0.0, 7.0])
+    b.add_grid(400, [0.5, 0.1, -0.2])
+    b.add_conm2(1400, 400, 2.0, I=[1e-2, 0.0, 1e-2, 0.0, 0.0, 1e-2])
+    b.add_pbush(10, k=[6e6, 6e6, 1e3, 10.0, 10.0, 10.0], b=[], ge=[])
+    b.add_pbush(11, k=[1e8, 1e8, 1e8, 1e7, 1e7, 1e7], b=[], ge=[])
+    for k, i in enumerate((0, 2, 4)):
+        b.add_cbush(500 + k, 10, [200 + i, 100 + i], x=[1.0, 0.0, 0.0], g0=None, cid=0)
+        b.add_spoint([901 + k])
+        b.add_mpc(2, [901 + k, 100 + i, 200 + i], [1, 3, 3], [-1.0, 1.0, -1.0])
+    b.add_cbush(510, 11, [300, 202], x=[1.0, 0.0, 0.0], g0=None, cid=0)
+    b.add_cbush(511, 11, [400, 300], x=[1.0, 0.0, 0.0], g0=None, cid=0)
+    b.add_grid(999, [2.0, 0.0, 0.0])
+    b.add_spc1(1, "123456", [999])
+    components = {"components": {"mirror": {"pids": [1]}, "backplane": {"pids": [2]}, "bus": {"grids": [300, 400, 999]},
+                                 "springs": {"pids": [10, 11], "connector": True}}}
+    return NastranSatellite(bulk=b, case_control=("SPC = 1", "MPC = 2"), components=components, bus_grid=300,
+                            los_grids=(400,))

@@ -50,7 +50,7 @@ from activemirror.fem_import.reduction.matrices import (
 from activemirror.fem_import.reduction.modal import DEFAULT_DAMPING, model_grids
 from activemirror.fem_import.reduction.signals import Signals
 
-__all__ = ["MasterSelection", "GuyanModel", "guyan_reduce", "guyan_model", "AXIAL_COMPONENT",
+__all__ = ["MasterSelection", "GuyanModel", "guyan_reduce", "guyan_model", "guyan_model_from_reduced", "AXIAL_COMPONENT",
            "DEFAULT_REFERENCE_HZ"]
 
 logger = logging.getLogger(__name__)
@@ -296,7 +296,7 @@ def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = N
     """
     masters = MasterSelection() if masters is None else masters
     bus_grid, los_grids = model_grids(fe, bus_grid, los_grids)
-    mats = matrices.without_null_spoints()
+    mats = matrices.without_null_dofs()
     A, labels = _axis_frames(mats.dofs, fe.actuators)
     K, M = (A.T @ mats.stiffness @ A).tocsc(), (A.T @ mats.mass @ A).tocsc()
     u_local = (actuator_output_map(mats.dofs, fe.actuators) @ A).tocsr()
@@ -304,7 +304,6 @@ def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = N
     u_local.eliminate_zeros()
     m_rows = _master_rows(labels, u_local, masters, bus_grid, los_grids)
     k_red, m_red, T = guyan_reduce(K, M, m_rows)
-    alpha, beta = damping_coefficients(damping, reference_hz, rayleigh_hz)
     c_act = np.asarray(u_local @ T)
     bus = np.asarray(T[dof_index(labels, [bus_grid] * 3, [4, 5, 6])]) if bus_grid is not None else \
         np.zeros((0, m_rows.size))
@@ -312,14 +311,46 @@ def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = N
         if los_grids else np.zeros(0, np.int64)
     los = np.asarray(A[los_rows] @ T)
     rigid = free_rigid_modes(K, A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz))
+    logger.info("Guyan model of %r: %d masters of %d DOFs, %d rigid-body modes", fe.name, m_rows.size, mats.size,
+                rigid.shape[1])
+    return _model(k_red, m_red, c_act, bus, los, labels[m_rows], rigid[m_rows],
+                  damping_coefficients(damping, reference_hz, rayleigh_hz))
+
+
+def guyan_model_from_reduced(fe, stiffness: np.ndarray, mass: np.ndarray, master_dofs: np.ndarray, *,
+                             bus_grid: int | None = None, los_grids: Sequence[int] | None = None,
+                             damping: float = DEFAULT_DAMPING, reference_hz: float = DEFAULT_REFERENCE_HZ,
+                             rayleigh_hz: tuple[float, float] | None = None) -> GuyanModel:
+    """A :class:`GuyanModel` from reduced K̃, M̃ computed elsewhere (e.g. :func:`~.nastran.sol31_guyan`).
+
+    Every output must be a master: both attachment DOFs of each actuator (basic-axis actuators), the bus
+    rotations and the six DOFs of each line-of-sight grid.
+
+    Raises
+    ------
+    NastranImportError
+        If an output DOF is not among ``master_dofs``.
+    """
+    bus_grid, los_grids = model_grids(fe, bus_grid, los_grids)
+    master_dofs = np.asarray(master_dofs, dtype=np.int64)
+    c_act = actuator_output_map(master_dofs, fe.actuators).toarray()
+    eye = np.eye(master_dofs.shape[0])
+    bus = eye[dof_index(master_dofs, [bus_grid] * 3, [4, 5, 6])] if bus_grid is not None else eye[:0]
+    los = eye[dof_index(master_dofs, np.repeat(los_grids, 6), np.tile(np.arange(1, 7), len(los_grids)))] \
+        if los_grids else eye[:0]
+    k_red, m_red = 0.5 * (stiffness + stiffness.T), 0.5 * (mass + mass.T)
+    rigid = free_rigid_modes(k_red, rigid_body_modes(master_dofs, fe.grid_ids, fe.grid_xyz))
+    return _model(k_red, m_red, c_act, bus, los, master_dofs, rigid,
+                  damping_coefficients(damping, reference_hz, rayleigh_hz))
+
+
+def _model(k_red, m_red, c_act, bus, los, master_dofs, rigid, coefficients) -> GuyanModel:
+    alpha, beta = coefficients
     inputs = Signals(("actuator_force", "attitude_torque"), (c_act.shape[0], bus.shape[0]))
     outputs = Signals(("actuator_displacement", "attitude", "los_points"),
                       (c_act.shape[0], bus.shape[0], los.shape[0]))
-    logger.info("Guyan model of %r: %d masters of %d DOFs, %d rigid-body modes, C = %.3g M + %.3g K",
-                fe.name, m_rows.size, mats.size, rigid.shape[1], alpha, beta)
-    c_q = np.vstack([c_act, bus, los])
     return GuyanModel(
-        M=m_red, C=alpha * m_red + beta * k_red, K=k_red, B=np.hstack([c_act.T, bus.T]), C_q=c_q,
-        D=np.zeros((outputs.total, inputs.total)), inputs=inputs, outputs=outputs, master_dofs=labels[m_rows],
-        rigid_modes=rigid[m_rows], alpha=float(alpha), beta=float(beta),
+        M=m_red, C=alpha * m_red + beta * k_red, K=k_red, B=np.hstack([c_act.T, bus.T]),
+        C_q=np.vstack([c_act, bus, los]), D=np.zeros((outputs.total, inputs.total)), inputs=inputs,
+        outputs=outputs, master_dofs=master_dofs, rigid_modes=rigid, alpha=float(alpha), beta=float(beta),
     )

@@ -75,14 +75,19 @@ class FEMatrices:
         """Return a copy with the given fields replaced."""
         return dataclasses.replace(self, **changes)
 
-    def without_null_spoints(self) -> FEMatrices:
-        """Drop SPOINT DOFs that carry no stiffness and no mass (G-set SPOINTs defined only by an MPC)."""
+    def without_null_dofs(self) -> FEMatrices:
+        """Drop DOFs whose rows of K and M are both zero: they are decoupled from everything.
+
+        G-set SPOINTs defined only by an MPC, grids without elements (e.g. an SPC'd dummy grid), drilling
+        rotations of flat shells without K6ROT or rotary inertia; MYSTRAN's AUTOSPC removes the same DOFs.
+        """
         k_abs = abs(self.stiffness).sum(axis=1).A1
         m_abs = abs(self.mass).sum(axis=1).A1
-        keep = ~((self.dofs[:, 1] == 0) & (k_abs == 0.0) & (m_abs == 0.0))
+        keep = ~((k_abs == 0.0) & (m_abs == 0.0))
         if keep.all():
             return self
-        logger.info("dropping %d SPOINT DOFs without stiffness or mass", int((~keep).sum()))
+        logger.info("dropping %d DOFs without stiffness or mass (%d of them SPOINTs)", int((~keep).sum()),
+                    int(((~keep) & (self.dofs[:, 1] == 0)).sum()))
         idx = np.flatnonzero(keep)
         return self.with_(stiffness=self.stiffness[idx][:, idx].tocsr(), mass=self.mass[idx][:, idx].tocsr(),
                           dofs=self.dofs[idx])

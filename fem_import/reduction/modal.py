@@ -195,7 +195,10 @@ def model_grids(fe, bus_grid: int | None, los_grids: Sequence[int] | None) -> tu
 
 
 def _rigid_fields(fe, about) -> np.ndarray:
-    """(6, n_g, 6) geometric rigid fields: translations along x, y, z then rotations about ``about``."""
+    """(6, n_g, 6) geometric rigid fields: translations along x, y, z then rotations about ``about``.
+
+    Grids that no FE mode moves (SPC'd grids outside the structure) stay at rest.
+    """
     r = fe.grid_xyz - np.asarray(about, float)
     fields = np.zeros((6, fe.grid_ids.size, 6))
     for k in range(3):
@@ -203,6 +206,8 @@ def _rigid_fields(fe, about) -> np.ndarray:
         e = np.eye(3)[k]
         fields[3 + k, :, :3] = np.cross(e, r)
         fields[3 + k, :, 3 + k] = 1.0
+    if fe.modes is not None:
+        fields[:, ~np.any(fe.modes.grid_shapes != 0.0, axis=(0, 2))] = 0.0
     return fields
 
 

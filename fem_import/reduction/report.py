@@ -114,7 +114,7 @@ def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: f
         full = modal_model(fe, cutoff_hz=np.inf, damping=damping)
         return full.frequency_response(freqs)[:, actuators, actuators], \
             f"all {fe.modes.count} FE modes with modal damping {damping:g} plus the static residual of K̄⁻¹"
-    mats = matrices.without_null_spoints()
+    mats = matrices.without_null_dofs()
     ut = actuator_output_map(mats.dofs, fe.actuators)[actuators].T.toarray()
     if mats.size <= DENSE_FULL_LIMIT:
         w2, phi = generalized_eigh(mats.stiffness.toarray(), mats.mass.toarray())
