@@ -162,15 +162,16 @@ class ExudynPlant:
                               "shorter than the period")
         ratio = 0 if attitude is None else steps_per(attitude.dt, mirror.dt, "attitude period")
         n_samples = steps_per(duration_s, mirror.dt, "run duration")
-        k0 = self.stepper.steps
         sy = self
-        state = {"cmd": None, "samples": 0}
+        state = {"cmd": None, "samples": 0, "first": None}
 
         def pre_step(mbs, t):
-            k = int(round(t / h)) - 1 - k0  # index of the step [t - h, t] about to be computed
-            i, r = divmod(k, n_sub)
+            step = int(round(t / h)) - 1  # index of the step [t - h, t] about to be computed
+            if state["first"] is None:
+                state["first"] = step     # the run starts with a sample
+            i, r = divmod(step - state["first"], n_sub)
             if r == 0:
-                ts = (k0 + k) * h
+                ts = step * h
                 q = sy.system.q_total()
                 y = sy.system.actuator_displacement(q)
                 cmd = mirror.step(ts, y)
