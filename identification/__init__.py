@@ -7,6 +7,7 @@ squares → errors against a reference.  Module map (one concept each):
 ``static_response``  eq. (94)–(103): steady state of many commands with one LU, averaging errors, §11 noise levels
 ``commands``         random commands and the optimized commands of eq. (104)–(107) with the rigid shift
 ``metrics``          eq. (108)/(109) references, Fig. 8 percentage errors, one-step position error eq. (68)
+``simulated``        recorder of settled-end averages for a closed-loop run without feedforward (§9)
 """
 
 from .commands import OptimizedCommands, optimized_commands, random_commands
@@ -25,6 +26,7 @@ from .metrics import (
     reference_from_flexibility,
     stiffness_errors,
 )
+from .simulated import SettledAverages
 from .static_response import (
     NOISE_LEVELS,
     NoiseModel,
@@ -53,6 +55,7 @@ __all__ = [
     "steady_response",
     "add_averaging_errors",
     "sigma_from_run",
+    "SettledAverages",
     "random_commands",
     "optimized_commands",
     "OptimizedCommands",

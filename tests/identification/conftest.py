@@ -2,6 +2,15 @@
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
+
+
+@pytest.fixture(autouse=True)
+def _one_blas_thread():
+    """One BLAS thread: the problems here are small, and OpenBLAS threads on a loaded 2-core machine turn
+    microsecond triangular solves into milliseconds (measured: 20 µs vs 8 ms per call)."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 def _random_spd(rng: np.random.Generator, n: int, lo: float = 1e3, hi: float = 1e4) -> np.ndarray:
