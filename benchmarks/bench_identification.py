@@ -6,7 +6,10 @@ of 25, ``activemirror.control.reference_groups``): per mirror an elastic block w
 between mirrors.  Table 3 settings: K_P = 1000 N/m, 3000 steps of 0.5 s at 4 kHz with the second half of
 each step averaged (eq. (103): n = 1000), §11 noise level 1 with 16-bit quantization.
 
-Usage: python benchmarks/bench_identification.py [--commands N] [--levels 0 1 2 3] [--seed S]
+``--model femodel.h5`` uses instead the residualized flexibility K̄⁻¹ (eq. (99)) and the groups of a saved
+FEModel, e.g. the coarse reference model (``activemirror.fem_import.reference``).
+
+Usage: python benchmarks/bench_identification.py [--commands N] [--levels 0 1 2 3] [--seed S] [--model H5]
 """
 
 from __future__ import annotations
@@ -57,11 +60,23 @@ def timed(label: str, times: dict, fn, *args, **kwargs):
     return out
 
 
-def run(n_commands: int, seed: int, level: int, optimized: bool) -> dict:
+def load_model(path: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(K̄ [N/m], groups)`` of a saved FEModel: the inverse of its symmetrized actuator flexibility."""
+    from activemirror.fem_import.model import load_femodel
+
+    fe = load_femodel(path)
+    flex = fe.actuator_flexibility()
+    return np.linalg.inv(0.5 * (flex + flex.T)), np.asarray(fe.actuators.group)
+
+
+def run(n_commands: int, seed: int, level: int, optimized: bool, model: tuple | None = None) -> dict:
     rng = np.random.default_rng(seed)
-    groups = reference_groups()
     times: dict[str, float] = {}
-    k = synthetic_stiffness(groups, rng)
+    if model is None:
+        groups = reference_groups()
+        k = synthetic_stiffness(groups, rng)
+    else:
+        k, groups = model
     f0 = rng.uniform(-2e-2, 0.0, groups.size)
     plant = timed("flexibility K̄⁻¹", times, lambda: StaticPlant(np.full(groups.size, KP), np.linalg.inv(k), f0))
     if optimized:
@@ -90,7 +105,7 @@ def run(n_commands: int, seed: int, level: int, optimized: bool) -> dict:
 
 
 def report(res: dict, n_commands: int, level: int, optimized: bool) -> None:
-    print(f"\nn_act = 186, {n_commands} commands ({'optimized' if optimized else 'random ±10 µm'}), "
+    print(f"\nn_act = {res['k'].shape[0]}, {n_commands} commands ({'optimized' if optimized else 'random ±10 µm'}), "
           f"noise level {level}, n = {res['n_avg']} averaged samples, RMS force {res['f_rms']:.3g} N")
     for label, t in res["times"].items():
         print(f"  {label:<22s} {t:8.3f} s")
@@ -113,10 +128,13 @@ def main() -> None:
     parser.add_argument("--commands", type=int, default=3000)
     parser.add_argument("--levels", type=int, nargs="*", default=[1])
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--model", default=None, help="FEModel HDF5 (default: the synthetic stiffness)")
     args = parser.parse_args()
+    model = None if args.model is None else load_model(args.model)
+    print(f"stiffness: {'synthetic' if model is None else args.model}")
     for optimized in (False, True):
         for level in args.levels:
-            report(run(args.commands, args.seed, level, optimized), args.commands, level, optimized)
+            report(run(args.commands, args.seed, level, optimized, model), args.commands, level, optimized)
 
 
 if __name__ == "__main__":

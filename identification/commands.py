@@ -35,6 +35,11 @@ is the sum of the actuator forces, i.e. parallel actuators) and rescales the gro
 uniform over the feasible interval, which also excites the piston directions; ``"center"``: its middle),
 re-solves the steady state of the shifted commands and returns the forces they produce.  The data remain
 exact equilibria, consistent with eq. (85) whatever the shift.
+
+A piston shift cannot absorb other soft directions: on the coarse reference model the central mirror has two
+tilt-like directions of about 135 N/m (flexibility 7.4e-3 m/N), so 0.1–0.18 N targets span up to 2 mm there.
+``fit="scale"`` (default) then shrinks that command's forces about their group means until each group spans
+at most 97 % of the stroke; every direction stays excited, only less.
 """
 
 from __future__ import annotations
@@ -48,11 +53,12 @@ from activemirror.errors import ConfigError
 
 from .static_response import StaticPlant, SteadyData, steady_response
 
-__all__ = ["random_commands", "OptimizedCommands", "optimized_commands", "SHIFT_KINDS"]
+__all__ = ["random_commands", "OptimizedCommands", "optimized_commands", "SHIFT_KINDS", "FIT_KINDS"]
 
 logger = logging.getLogger(__name__)
 
 SHIFT_KINDS = ("random", "center", "none")
+FIT_KINDS = ("scale", "raise")
 
 
 def random_commands(rng: np.random.Generator, n: int, n_act: int, half_range_m: float) -> np.ndarray:
@@ -149,9 +155,45 @@ def _choose_shift(p_req, p_bar, member, ds, stroke_m, kind, rng) -> np.ndarray:
     return c
 
 
+def _eq_105_107(f_target: np.ndarray, plant: StaticPlant) -> tuple[np.ndarray, np.ndarray]:
+    """Steady positions ``p̄ = G (F - F₀)`` (eq. (105)) and commands ``p_req = K_P⁻¹ F + p̄`` (eq. (107))."""
+    p_bar = (f_target - plant.f0_n) @ plant.flexibility_m_per_n.T
+    return p_bar, f_target / plant.kp_n_per_m + p_bar
+
+
+def _group_span(p_req: np.ndarray, p_bar: np.ndarray, member: np.ndarray) -> np.ndarray:
+    """Largest spread (n,) over groups of the commands and steady positions of one group [m]."""
+    spans = []
+    for g in range(member.shape[1]):
+        sel = member[:, g] > 0
+        both = np.concatenate([p_req[:, sel], p_bar[:, sel]], axis=1)
+        spans.append(both.max(axis=1) - both.min(axis=1))
+    return np.max(spans, axis=0)
+
+
+def _scale_to_stroke(f_target, plant, member, stroke_m, safety=0.97, iterations=20) -> np.ndarray:
+    """Scale each command's deviation from its group means down until every group spans at most
+    ``safety × 2 stroke`` (what a rigid shift can then centre); the group means carry ``F₀`` and stay."""
+    counts = member.sum(axis=0)
+    base = ((f_target @ member) / counts) @ member.T
+    dev = f_target - base
+    scale = np.ones(f_target.shape[0])
+    for _ in range(iterations):
+        f = base + dev * scale[:, None]
+        span = _group_span(*_eq_105_107(f, plant)[::-1], member)
+        over = span > safety * 2.0 * stroke_m
+        if not over.any():
+            break
+        scale[over] *= safety * 2.0 * stroke_m / span[over]
+    if np.any(scale < 1.0):
+        logger.info("optimized commands: %d of %d force vectors scaled down to fit the stroke (smallest "
+                    "factor %.3g)", int(np.sum(scale < 1.0)), scale.size, float(scale.min()))
+    return base + dev * scale[:, None]
+
+
 def optimized_commands(rng: np.random.Generator, plant: StaticPlant, n: int, f_min_n: float, f_max_n: float,
                        groups: np.ndarray, stroke_m: float, shift: str = "random",
-                       equilibrate: bool = True) -> OptimizedCommands:
+                       equilibrate: bool = True, fit: str = "scale") -> OptimizedCommands:
     """Commands that impose forces in ``[F_min, F_max]`` (eq. (104)–(107)) plus a rigid shift per group.
 
     Parameters
@@ -172,6 +214,10 @@ def optimized_commands(rng: np.random.Generator, plant: StaticPlant, n: int, f_m
     equilibrate : bool
         Zero-resultant projection of the targets per group (module Notes); needed where pistons are nearly
         free.
+    fit : {"scale", "raise"}
+        When a command spans more than the stroke within a group even after the best shift (soft elastic
+        or tilt modes of a mirror): ``"scale"`` shrinks that command's forces about their group means until
+        it fits (logged; ``target_force_n`` holds the scaled targets), ``"raise"`` raises ConfigError.
 
     Returns
     -------
@@ -193,11 +239,14 @@ def optimized_commands(rng: np.random.Generator, plant: StaticPlant, n: int, f_m
         raise ConfigError(f"stroke_m = {stroke_m!r} [m] must be positive")
     labels = np.unique(groups)
     member = (groups[:, None] == labels[None, :]).astype(float)
+    if fit not in FIT_KINDS:
+        raise ConfigError(f"fit = {fit!r}; allowed: {FIT_KINDS}")
     f_target = _target_forces(rng, n, plant.n_act, f_min_n, f_max_n)
     if equilibrate:
         f_target = _equilibrate(f_target, plant, member, f_max_n)
-    p_bar = (f_target - plant.f0_n) @ plant.flexibility_m_per_n.T  # eq. (105): X_l q̄_l = G (F - F₀)
-    p_req = f_target / plant.kp_n_per_m + p_bar  # eq. (107)
+    if fit == "scale" and shift != "none":
+        f_target = _scale_to_stroke(f_target, plant, member, stroke_m)
+    p_bar, p_req = _eq_105_107(f_target, plant)
     shifts = np.zeros((n, labels.size))
     if shift != "none":
         _, ds = _shift_response(plant, member)

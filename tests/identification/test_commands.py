@@ -102,10 +102,27 @@ def test_noise_free_identification_from_optimized_commands(piston_model):
     assert r @ est.stiffness_n_per_m @ r / r.sum() == pytest.approx(KB, rel=1e-5)
 
 
+def test_commands_too_wide_for_the_stroke_are_scaled_down(piston_model):
+    """Stroke ±0.1 mm: 0.18 N / K_P alone spans 0.36 mm; each command's forces shrink about their group means
+    until the group spans at most 0.97 × 0.2 mm, and then every position is within the stroke."""
+    k, groups = piston_model
+    stroke = 1e-4
+    oc = optimized_commands(np.random.default_rng(9), _plant(k), 50, 0.1, 0.18, groups, stroke)
+    s = oc.steady
+    assert np.abs(s.p_req_m).max() <= stroke and np.abs(s.p_bar_m).max() <= stroke
+    assert np.abs(oc.target_force_n).max() < 0.97 * 0.18  # scaled: the 0.18 N targets did not fit
+    for g in range(3):
+        sel = groups == g
+        both = np.c_[s.p_req_m[:, sel], s.p_bar_m[:, sel]]
+        assert np.all(both.max(axis=1) - both.min(axis=1) <= 0.97 * 2 * stroke * (1 + 1e-6))
+
+
 def test_impossible_stroke_is_a_clear_error(piston_model):
     k, groups = piston_model
     with pytest.raises(ConfigError, match="no rigid shift of group"):
-        optimized_commands(np.random.default_rng(8), _plant(k), 10, 0.1, 0.18, groups, 1e-5)
+        optimized_commands(np.random.default_rng(8), _plant(k), 10, 0.1, 0.18, groups, 1e-5, fit="raise")
+    with pytest.raises(ConfigError, match="fit"):
+        optimized_commands(np.random.default_rng(8), _plant(k), 10, 0.1, 0.18, groups, STROKE, fit="clip")
     with pytest.raises(ConfigError, match="shift"):
         optimized_commands(np.random.default_rng(8), _plant(k), 10, 0.1, 0.18, groups, STROKE, "sideways")
     with pytest.raises(ConfigError, match="force range"):
