@@ -1,34 +1,47 @@
 """``activemirror reduce MODEL_DIR --report OUT [--json]``: build the reduced models and report their accuracy.
 
-MODEL_DIR holds ``model.h5`` (an :class:`~activemirror.fem_import.model.FEModel`) and, for the Guyan and
-Craig–Bampton models, ``matrices.npz`` (:func:`~activemirror.fem_import.reduction.matrices.save_matrices`).
+MODEL_DIR holds the FE model as ``femodel.h5`` (written by ``activemirror solve`` and by the reference-model
+builder) or ``model.h5``. The Guyan and Craig–Bampton models also need K and M, taken from
+
+1. ``MODEL_DIR/matrices.npz`` (:func:`~activemirror.fem_import.reduction.matrices.save_matrices`), else
+2. MYSTRAN's sparse A-set printout of the model's deck (:func:`~.nastran.a_set_matrices`): the deck given with
+   ``--deck``, else ``MODEL_DIR/deck/reference_modes.bdf`` (reference model), else the FE model's ``source`` when
+   it is a deck; the matrices are saved as ``OUT/matrices.npz``. ``--no-mystran`` skips this step.
+
+Without matrices only the modal models are reported. The bus grid and the line-of-sight grids come from the
+options, else the FE model's metadata (``bus_grid``, ``los_grids``), else the reference model's
+``components.h5`` (LOS: the secondary-mirror triangle and the image-sensor grid; bus: its heaviest grid).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from activemirror.errors import ModelFileError
 from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reduction.matrices import load_matrices
+from activemirror.fem_import.reduction.matrices import load_matrices, save_matrices
 from activemirror.fem_import.reduction.report import reduction_report, write_report
 
-__all__ = ["register", "MODEL_FILE", "MATRICES_FILE"]
+__all__ = ["register", "MODEL_FILES", "MATRICES_FILE", "find_deck", "reference_grids", "deck_matrices"]
 
 logger = logging.getLogger(__name__)
 
-MODEL_FILE = "model.h5"
+MODEL_FILES = ("femodel.h5", "model.h5")
 MATRICES_FILE = "matrices.npz"
+_DECK_SUFFIXES = (".bdf", ".dat", ".nas", ".blk")
 
 
 def register(subparsers) -> None:
     """Add the ``reduce`` subcommand."""
     p = subparsers.add_parser("reduce", help="build modal, Guyan and Craig-Bampton models and report their accuracy",
-                              description=__doc__)
-    p.add_argument("model_dir", metavar="MODEL_DIR", type=Path, help=f"folder with {MODEL_FILE} [and {MATRICES_FILE}]")
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("model_dir", metavar="MODEL_DIR", type=Path, help="folder with femodel.h5 (or model.h5)")
     p.add_argument("--report", metavar="OUT", type=Path, required=True, help="folder for report.md/json and figures")
     p.add_argument("--json", action="store_true", help="also print the report numbers as JSON on stdout")
     p.add_argument("--cutoff-hz", type=float, default=1000.0, help="modal cutoff [Hz] (default 1000)")
@@ -36,25 +49,84 @@ def register(subparsers) -> None:
                    help="fixed-interface mode cutoff of the Craig-Bampton components [Hz] (default 2000)")
     p.add_argument("--reference-hz", type=float, default=500.0,
                    help="frequency where the Guyan stiffness-proportional damping is 0.005 [Hz] (default 500)")
-    p.add_argument("--bus-grid", type=int, default=None, help="bus grid (default: the model's metadata)")
-    p.add_argument("--los-grids", type=int, nargs="*", default=None, help="line-of-sight grids (default: metadata)")
+    p.add_argument("--bus-grid", type=int, default=None, help="bus grid (attitude outputs and torques)")
+    p.add_argument("--los-grids", type=int, nargs="*", default=None, help="line-of-sight grids")
     p.add_argument("--frf-actuators", type=int, nargs=3, default=None, help="actuator indices of the FRFs")
+    p.add_argument("--frf-points", type=int, default=200, help="frequencies of the FRF grid, 1 Hz to 1 kHz")
+    p.add_argument("--deck", type=Path, default=None, help="Nastran deck for MYSTRAN's K and M (see above)")
+    p.add_argument("--no-mystran", action="store_true", help="do not run MYSTRAN for K and M")
     p.set_defaults(func=_run)
 
 
+def _model_path(model_dir: Path) -> Path:
+    for name in MODEL_FILES:
+        if (model_dir / name).is_file():
+            return model_dir / name
+    raise ModelFileError(f"{model_dir}: no {' or '.join(MODEL_FILES)} (write the FE model with "
+                         "`activemirror solve` or save_femodel)")
+
+
+def find_deck(model_dir: Path, fe, deck: Path | None) -> Path | None:
+    """The deck to take K and M from: ``deck``, the reference modal deck, or the FE model's source deck."""
+    if deck is not None:
+        if not deck.is_file():
+            raise ModelFileError(f"--deck {deck}: no such file")
+        return deck
+    candidates = [model_dir / "deck" / "reference_modes.bdf", Path(fe.source)]
+    return next((c for c in candidates if c.suffix.lower() in _DECK_SUFFIXES and c.is_file()), None)
+
+
+def reference_grids(model_dir: Path) -> tuple[int | None, tuple[int, ...] | None]:
+    """Bus grid (heaviest grid of the ``bus`` component) and LOS grids from a reference ``components.h5``."""
+    path = model_dir / "components.h5"
+    if not path.is_file():
+        return None, None
+    import h5py  # noqa: PLC0415
+
+    with h5py.File(path, "r") as h5:
+        los = tuple(int(g) for g in h5["los/triangle_grids"][()]) + (int(h5.attrs["sensor_grid"]),)
+        bus = None
+        if "components/bus/grid_ids" in h5:
+            ids, mass = h5["grids/ids"][()], h5["grids/mass"][()]
+            bus_ids = h5["components/bus/grid_ids"][()]
+            sel = np.isin(ids, bus_ids)
+            bus = int(ids[sel][np.argmax(mass[sel])]) if sel.any() else None
+    return bus, los
+
+
+def deck_matrices(deck: Path, out_dir: Path):
+    """A-set K, M of ``deck`` from MYSTRAN, with the RBE2 links of the deck; saved as ``out_dir/matrices.npz``."""
+    from activemirror.fem_import.reduction.nastran import a_set_matrices, case_requests, rbe2_links  # noqa: PLC0415
+    from activemirror.fem_import.solve import read_bulk  # noqa: PLC0415
+
+    bulk = read_bulk(deck)
+    links = rbe2_links(bulk)
+    mats = a_set_matrices(bulk, case_control=case_requests(bulk), name=deck.stem + "_kaa")
+    mats = mats.with_(rigid_links=links if links.size else None)
+    save_matrices(mats, out_dir / MATRICES_FILE)
+    return mats
+
+
 def _run(args) -> int:
-    model_path = args.model_dir / MODEL_FILE
-    if not model_path.is_file():
-        raise ModelFileError(f"{args.model_dir}: no {MODEL_FILE} (write the FEModel with save_femodel)")
-    fe = load_femodel(model_path)
-    matrices_path = args.model_dir / MATRICES_FILE
-    matrices = load_matrices(matrices_path) if matrices_path.is_file() else None
+    fe = load_femodel(_model_path(args.model_dir))
+    bus, los = args.bus_grid, args.los_grids
+    if bus is None and not fe.metadata.get("bus_grid") or los is None and not fe.metadata.get("los_grids"):
+        ref_bus, ref_los = reference_grids(args.model_dir)
+        bus = bus if bus is not None or fe.metadata.get("bus_grid") else ref_bus
+        los = los if los is not None or fe.metadata.get("los_grids") else ref_los
+    matrices = None
+    if (args.model_dir / MATRICES_FILE).is_file():
+        matrices = load_matrices(args.model_dir / MATRICES_FILE)
+    elif not args.no_mystran:
+        deck = find_deck(args.model_dir, fe, args.deck)
+        if deck is not None:
+            args.report.mkdir(parents=True, exist_ok=True)
+            matrices = deck_matrices(deck, args.report)
     if matrices is None:
-        logger.warning("%s not found: reporting the modal models only (Guyan and Craig-Bampton need K and M)",
-                       matrices_path)
+        logger.warning("no K and M for %s: reporting the modal models only", args.model_dir)
     report = reduction_report(fe, matrices, cutoff_hz=args.cutoff_hz, cb_cutoff_hz=args.cb_cutoff_hz,
-                              reference_hz=args.reference_hz, bus_grid=args.bus_grid, los_grids=args.los_grids,
-                              frf_actuators=args.frf_actuators)
+                              reference_hz=args.reference_hz, bus_grid=bus, los_grids=los,
+                              frf_actuators=args.frf_actuators, n_frf=args.frf_points)
     write_report(report, args.report)
     if args.json:
         sys.stdout.write(json.dumps(report.to_dict(), indent=1) + "\n")

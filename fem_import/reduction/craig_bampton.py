@@ -449,7 +449,8 @@ def assemble_components(fe, split: ComponentSplit, components: Sequence[Componen
     n_red = sum(c.n_coordinates for c in components)
     P_rows, P_cols, start = [], [], 0
     recover = []
-    U = actuator_output_map(split.matrices.dofs, fe.actuators).tocsc()
+    U = actuator_output_map(split.matrices.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
+                            rigid_links=split.matrices.rigid_links).tocsc()
     u_red = np.zeros((U.shape[0], n_red))
     for comp, rows, bnd in zip(components, split.rows, split.boundary, strict=True):
         P_rows.append(rows[bnd])

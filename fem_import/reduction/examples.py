@@ -256,12 +256,13 @@ class NastranSatellite:
     los_grids: tuple[int, ...]
 
 
-def nastran_satellite() -> NastranSatellite:
+def nastran_satellite(*, sensor_rbe2: bool = False) -> NastranSatellite:
     """CBAR mirror chain (PBAR 1) on three CBUSH actuators (PBUSH 10, SPOINT 901–903 = u_z mirror − u_z body by
     MPC 2) over a CBAR back-plane chain (PBAR 2); a bus grid 300 with a 50 kg CONM2 and a sensor grid 400 on
     stiff CBUSHes (PBUSH 11); CONM2 with rotary inertia on every grid, so every DOF has mass. Free-floating.
 
-    Grid 999 is unconnected and SPC'd only so that the Case Control may carry ``SPC = 1``: the deck writer of
+    With ``sensor_rbe2`` the sensor grid 400 hangs on the bus grid by an RBE2 (123456) instead of its CBUSH, so
+    that it is eliminated from the A-set. Grid 999 is unconnected and SPC'd only so that the Case Control may carry ``SPC = 1``: the deck writer of
     :mod:`activemirror.fem_import.solve` (18.0) needs both an SPC and an MPC request when it keeps either.
     """
     from activemirror.fem_import._pynastran import new_bdf  # noqa: PLC0415 (pyNastran only for this example)
@@ -290,7 +291,10 @@ def nastran_satellite() -> NastranSatellite:
         b.add_spoint([901 + k])
         b.add_mpc(2, [901 + k, 100 + i, 200 + i], [1, 3, 3], [-1.0, 1.0, -1.0])
     b.add_cbush(510, 11, [300, 202], x=[1.0, 0.0, 0.0], g0=None, cid=0)
-    b.add_cbush(511, 11, [400, 300], x=[1.0, 0.0, 0.0], g0=None, cid=0)
+    if sensor_rbe2:
+        b.add_rbe2(600, 300, "123456", [400])
+    else:
+        b.add_cbush(511, 11, [400, 300], x=[1.0, 0.0, 0.0], g0=None, cid=0)
     b.add_grid(999, [2.0, 0.0, 0.0])
     b.add_spc1(1, "123456", [999])
     components = {"components": {"mirror": {"pids": [1]}, "backplane": {"pids": [2]}, "bus": {"grids": [300, 400, 999]},

@@ -45,6 +45,7 @@ from activemirror.fem_import.reduction.matrices import (
     FEMatrices,
     actuator_output_map,
     dof_index,
+    motion_map,
     rigid_body_modes,
 )
 from activemirror.fem_import.reduction.modal import DEFAULT_DAMPING, model_grids
@@ -241,15 +242,21 @@ def _frame_from_axis(axis: np.ndarray) -> np.ndarray:
     return np.column_stack([axis, e2, np.cross(axis, e2)])
 
 
-def _master_rows(labels, u_local, selection: MasterSelection, bus_grid, los_grids) -> np.ndarray:
+def _used_columns(matrix) -> list[int]:
+    coo = sp.coo_matrix(matrix)
+    return np.unique(coo.col[np.abs(coo.data) > 1e-12 * max(np.abs(coo.data).max(initial=0.0), 1e-300)]).tolist()
+
+
+def _master_rows(labels, u_local, selection: MasterSelection, bus_map, los_map) -> np.ndarray:
+    """Master rows: the DOFs the actuator, bus-rotation and line-of-sight outputs read (RBE2-dependent
+    output grids contribute their independent grid's DOFs), then the extra ones."""
     rows: list[int] = []
     if selection.actuators:
-        rows += np.unique(u_local.tocoo().col).tolist()
-    if selection.bus_rotations and bus_grid is not None:
-        rows += dof_index(labels, [bus_grid] * 3, [4, 5, 6]).tolist()
+        rows += _used_columns(u_local)
+    if selection.bus_rotations:
+        rows += _used_columns(bus_map)
     if selection.los_points:
-        for g in los_grids:
-            rows += np.flatnonzero((labels[:, 0] == g) & (labels[:, 1] > 0)).tolist()
+        rows += _used_columns(los_map)
     for ident, comp in selection.extra:
         rows += dof_index(labels, ident, comp).tolist()
     _, first = np.unique(np.asarray(rows, dtype=np.int64), return_index=True)
@@ -299,17 +306,18 @@ def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = N
     mats = matrices.without_null_dofs()
     A, labels = _axis_frames(mats.dofs, fe.actuators)
     K, M = (A.T @ mats.stiffness @ A).tocsc(), (A.T @ mats.mass @ A).tocsc()
-    u_local = (actuator_output_map(mats.dofs, fe.actuators) @ A).tocsr()
+    u_local = (actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
+                                   rigid_links=mats.rigid_links) @ A).tocsr()
     u_local.data[np.abs(u_local.data) < 1e-12] = 0.0  # axisᵀR = [1, 0, 0] up to round-off
     u_local.eliminate_zeros()
-    m_rows = _master_rows(labels, u_local, masters, bus_grid, los_grids)
+    bus_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, [bus_grid], mats.rigid_links)[3:6] @ A \
+        if bus_grid is not None else sp.csr_matrix((0, mats.size))
+    los_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, los_grids, mats.rigid_links) @ A if los_grids else \
+        sp.csr_matrix((0, mats.size))
+    m_rows = _master_rows(labels, u_local, masters, bus_map, los_map)
     k_red, m_red, T = guyan_reduce(K, M, m_rows)
     c_act = np.asarray(u_local @ T)
-    bus = np.asarray(T[dof_index(labels, [bus_grid] * 3, [4, 5, 6])]) if bus_grid is not None else \
-        np.zeros((0, m_rows.size))
-    los_rows = dof_index(mats.dofs, np.repeat(los_grids, 6), np.tile(np.arange(1, 7), len(los_grids))) \
-        if los_grids else np.zeros(0, np.int64)
-    los = np.asarray(A[los_rows] @ T)
+    bus, los = np.asarray(bus_map @ T), np.asarray(los_map @ T)
     rigid = free_rigid_modes(K, A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz))
     logger.info("Guyan model of %r: %d masters of %d DOFs, %d rigid-body modes", fe.name, m_rows.size, mats.size,
                 rigid.shape[1])
@@ -320,7 +328,7 @@ def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = N
 def guyan_model_from_reduced(fe, stiffness: np.ndarray, mass: np.ndarray, master_dofs: np.ndarray, *,
                              bus_grid: int | None = None, los_grids: Sequence[int] | None = None,
                              damping: float = DEFAULT_DAMPING, reference_hz: float = DEFAULT_REFERENCE_HZ,
-                             rayleigh_hz: tuple[float, float] | None = None) -> GuyanModel:
+                             rayleigh_hz: tuple[float, float] | None = None, rigid_links=None) -> GuyanModel:
     """A :class:`GuyanModel` from reduced K̃, M̃ computed elsewhere (e.g. :func:`~.nastran.sol31_guyan`).
 
     Every output must be a master: both attachment DOFs of each actuator (basic-axis actuators), the bus
@@ -333,11 +341,13 @@ def guyan_model_from_reduced(fe, stiffness: np.ndarray, mass: np.ndarray, master
     """
     bus_grid, los_grids = model_grids(fe, bus_grid, los_grids)
     master_dofs = np.asarray(master_dofs, dtype=np.int64)
-    c_act = actuator_output_map(master_dofs, fe.actuators).toarray()
-    eye = np.eye(master_dofs.shape[0])
-    bus = eye[dof_index(master_dofs, [bus_grid] * 3, [4, 5, 6])] if bus_grid is not None else eye[:0]
-    los = eye[dof_index(master_dofs, np.repeat(los_grids, 6), np.tile(np.arange(1, 7), len(los_grids)))] \
-        if los_grids else eye[:0]
+    geo = {"grid_ids": fe.grid_ids, "grid_xyz": fe.grid_xyz}
+    c_act = actuator_output_map(master_dofs, fe.actuators, rigid_links=rigid_links, **geo).toarray()
+    n = master_dofs.shape[0]
+    bus = motion_map(master_dofs, fe.grid_ids, fe.grid_xyz, [bus_grid], rigid_links)[3:6].toarray() \
+        if bus_grid is not None else np.zeros((0, n))
+    los = motion_map(master_dofs, fe.grid_ids, fe.grid_xyz, los_grids, rigid_links).toarray() if los_grids else \
+        np.zeros((0, n))
     k_red, m_red = 0.5 * (stiffness + stiffness.T), 0.5 * (mass + mass.T)
     rigid = free_rigid_modes(k_red, rigid_body_modes(master_dofs, fe.grid_ids, fe.grid_xyz))
     return _model(k_red, m_red, c_act, bus, los, master_dofs, rigid,

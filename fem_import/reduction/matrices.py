@@ -31,6 +31,7 @@ __all__ = [
     "rigid_body_modes",
     "actuator_output_map",
     "dof_index",
+    "motion_map",
 ]
 
 logger = logging.getLogger(__name__)
@@ -52,12 +53,16 @@ class FEMatrices:
         ``(point id, component)`` per row; component 0 for SPOINTs, 1…6 for grid T1…R3 in basic.
     set_name : str
         Nastran set the matrices belong to (``"G"``, ``"A"``, …), for messages and reports.
+    rigid_links : (k, 2) int64 or None
+        ``(dependent grid, independent grid)`` of RBE2 elements with all six components, for grids the set
+        has eliminated (A-set): their motion is recovered rigidly from the independent grid.
     """
 
     stiffness: sp.csr_matrix
     mass: sp.csr_matrix
     dofs: np.ndarray
     set_name: str = "G"
+    rigid_links: np.ndarray | None = None
 
     def __post_init__(self):
         n = self.dofs.shape[0]
@@ -162,13 +167,56 @@ def rigid_body_modes(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarra
     return out
 
 
-def actuator_output_map(dofs: np.ndarray, actuators) -> sp.csr_matrix:
+def motion_map(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, grids, rigid_links=None) -> sp.csr_matrix:
+    """Rows giving the six basic motions (T1 T2 T3 R1 R2 R3) of each of ``grids`` from the DOF set.
+
+    A grid with DOFs in the set reads them (DOFs it lacks, e.g. AUTOSPC'd drilling rotations, are zero); a grid
+    eliminated by an RBE2 (``rigid_links``) follows its independent grid rigidly,
+    u_dep = [[I, −S(x_dep − x_ind)], [0, I]] u_ind.
+
+    Returns
+    -------
+    (6·len(grids), n) scipy.sparse.csr_matrix
+
+    Raises
+    ------
+    NastranImportError
+        If a grid is neither in the set nor rigidly linked to a grid that is.
+    """
+    grids = np.atleast_1d(np.asarray(grids, dtype=np.int64))
+    present = {int(g) for g in dofs[dofs[:, 1] > 0, 0]}
+    links = {} if rigid_links is None else {int(d): int(i) for d, i in np.asarray(rigid_links)}
+    lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(dofs)}
+    xyz = dict(zip(grid_ids.tolist(), grid_xyz, strict=True))
+    rows, cols, vals = [], [], []
+    for k, grid in enumerate(grids.tolist()):
+        source, transfer = grid, np.eye(6)
+        if grid not in present:
+            if grid not in links or links[grid] not in present:
+                raise NastranImportError(f"grid {grid} has no DOFs in the {dofs.shape[0]}-DOF matrix set and no RBE2 "
+                                         "link to a grid that has; export a set that keeps it")
+            source = links[grid]
+            transfer[:3, 3:] = -skew(np.asarray(xyz[grid]) - np.asarray(xyz[source]))
+        for c_src in range(6):
+            r = lookup.get((source, c_src + 1))
+            if r is None:
+                continue
+            for c_out in np.flatnonzero(transfer[:, c_src]):
+                rows.append(6 * k + c_out)
+                cols.append(r)
+                vals.append(transfer[c_out, c_src])
+    return sp.csr_matrix((vals, (rows, cols)), shape=(6 * grids.size, dofs.shape[0]))
+
+
+def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=None, rigid_links=None) -> sp.csr_matrix:
     """The extraction matrix U (study eq. (34)–(39)): actuator displacements ``S = U u`` [m].
 
     Parameters
     ----------
     dofs : (n, 2) int64
     actuators : activemirror.fem_import.model.ActuatorMap
+    grid_ids, grid_xyz, rigid_links : optional
+        Needed only when an attachment grid is RBE2-dependent (see :func:`motion_map`).
 
     Returns
     -------
@@ -176,22 +224,27 @@ def actuator_output_map(dofs: np.ndarray, actuators) -> sp.csr_matrix:
         The SPOINT row where the SPOINT is a DOF of the set, else ``nᵀ(u_mirror − u_body)``.
     """
     n_a = actuators.count
-    rows, cols, vals = [], [], []
     spoint_rows = {int(i): r for r, i in enumerate(dofs[:, 0]) if dofs[r, 1] == 0}
-    for a in range(n_a):
-        sid = int(actuators.spoint_ids[a])
-        if sid in spoint_rows:
-            rows.append(a)
-            cols.append(spoint_rows[sid])
-            vals.append(1.0)
-            continue
-        axis = np.asarray(actuators.axes[a], dtype=float)
-        for grid, sign in ((actuators.mirror_grid_ids[a], 1.0), (actuators.body_grid_ids[a], -1.0)):
-            for k in np.flatnonzero(axis != 0.0):
-                rows.append(a)
-                cols.append(int(dof_index(dofs, grid, k + 1)[0]))
-                vals.append(sign * axis[k])
-    return sp.csr_matrix((vals, (rows, cols)), shape=(n_a, dofs.shape[0]))
+    if grid_ids is None:
+        grid_ids = np.unique(dofs[dofs[:, 1] > 0, 0])
+        grid_xyz = np.zeros((grid_ids.size, 3))
+    via_spoint = np.array([int(s) in spoint_rows for s in actuators.spoint_ids], dtype=bool)
+    pick = np.zeros((n_a, dofs.shape[0]))
+    for a in np.flatnonzero(via_spoint):
+        pick[a, spoint_rows[int(actuators.spoint_ids[a])]] = 1.0
+    out = sp.csr_matrix(pick)
+    grid_acts = np.flatnonzero(~via_spoint)
+    if grid_acts.size:
+        both = np.r_[actuators.mirror_grid_ids[grid_acts], actuators.body_grid_ids[grid_acts]]
+        motion = motion_map(dofs, grid_ids, grid_xyz, both, rigid_links)
+        m = grid_acts.size
+        cols_m = (np.arange(m)[:, None] * 6 + np.arange(3)).ravel()
+        axis = np.asarray(actuators.axes, dtype=float)[grid_acts]
+        select = sp.csr_matrix((np.r_[axis.ravel(), -axis.ravel()],
+                                (np.r_[np.repeat(grid_acts, 3), np.repeat(grid_acts, 3)],
+                                 np.r_[cols_m, cols_m + 6 * m])), shape=(n_a, 12 * m))
+        out = out + select @ motion
+    return out.tocsr()
 
 
 def save_matrices(matrices: FEMatrices, path: str | os.PathLike) -> Path:
@@ -199,6 +252,8 @@ def save_matrices(matrices: FEMatrices, path: str | os.PathLike) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {"format": np.array(_FORMAT), "set_name": np.array(matrices.set_name), "dofs": matrices.dofs}
+    if matrices.rigid_links is not None:
+        data["rigid_links"] = np.asarray(matrices.rigid_links, dtype=np.int64)
     for name in ("stiffness", "mass"):
         mat = getattr(matrices, name).tocsr()
         data |= {f"{name}_data": mat.data, f"{name}_indices": mat.indices, f"{name}_indptr": mat.indptr}
@@ -226,4 +281,5 @@ def load_matrices(path: str | os.PathLike) -> FEMatrices:
             name: sp.csr_matrix((data[f"{name}_data"], data[f"{name}_indices"], data[f"{name}_indptr"]), shape=(n, n))
             for name in ("stiffness", "mass")
         }
-        return FEMatrices(dofs=data["dofs"].astype(np.int64), set_name=str(data["set_name"]), **mats)
+        links = data["rigid_links"] if "rigid_links" in data else None
+        return FEMatrices(dofs=data["dofs"].astype(np.int64), set_name=str(data["set_name"]), rigid_links=links, **mats)

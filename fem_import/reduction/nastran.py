@@ -3,6 +3,12 @@
 * :func:`g_set_matrices` runs the deck with ``OUTPUT4 KGG,MGG`` and ``PARAM,GRIDSEQ,GRID`` (rows in ascending
   grid/SPOINT id, six per grid, one per SPOINT; shared/notes/mystran.md §2). OUTPUT4 writes every column
   densely (N²·8 bytes), so this route is for small models (≲ 10 000 DOFs) and for checking the others.
+* :func:`a_set_matrices` asks MYSTRAN to print KAA and MAA as sparse text (``PARAM,PRTSTIFF`` /
+  ``PARAM,PRTMASS``, A-set field; mystran.md §2) and reads them back (:func:`read_f06_sparse`): every
+  nonzero with its ``grid-component`` row and column labels, in full double precision. This scales to the
+  reference model: the A-set is the set after MPC, rigid-element, SPC and AUTOSPC elimination, i.e. the
+  independent DOFs the reductions need (actuator SPOINTs that are MPC-dependent are not in it; the actuator
+  output is then formed from the grids).
 * :func:`sol31_guyan` puts the master DOFs in the SOL 31 boundary set (``SUPORT``, which is the R-set in
   SOL 31 and an SPC in SOL 101/103) and reads MYSTRAN's Craig–Bampton boundary matrices ``KRRcb``/``MRRcb``
   (requested as ``KBB``/``MR``: mystran.md §2), which are the Guyan K̃ and M̃ of eq. (44)–(45): a
@@ -15,8 +21,10 @@ Both were checked on a free-floating CBAR/CBUSH model against the dense route (t
 from __future__ import annotations
 
 import logging
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
@@ -27,7 +35,8 @@ from activemirror.fem_import.mystran import run_mystran
 from activemirror.fem_import.op4 import read_op4
 from activemirror.fem_import.reduction.matrices import FEMatrices
 
-__all__ = ["g_set_dofs", "g_set_matrices", "Sol31Result", "sol31_guyan"]
+__all__ = ["g_set_dofs", "g_set_matrices", "read_f06_sparse", "a_set_matrices", "Sol31Result", "sol31_guyan",
+           "case_requests", "rbe2_links"]
 
 logger = logging.getLogger(__name__)
 
@@ -39,6 +48,42 @@ def g_set_dofs(grid_ids: Sequence[int], spoint_ids: Sequence[int]) -> np.ndarray
     for i in sorted({int(g) for g in grid_ids} | spoints):
         rows += [(i, 0)] if i in spoints else [(i, c) for c in range(1, 7)]
     return np.array(rows, dtype=np.int64)
+
+
+def case_requests(bulk) -> list[str]:
+    """``SPC = n`` / ``MPC = n`` of the deck's Case Control (global or first subcase)."""
+    ccd = getattr(bulk, "case_control_deck", None)
+    lines = []
+    if ccd is None:
+        return lines
+    for key in ("SPC", "MPC"):
+        for sub_id in (0, 1):
+            sub = ccd.subcases.get(sub_id)
+            if sub is not None and key in sub.params:
+                lines.append(f"{key} = {sub.get_parameter(key)[0]}")
+                break
+    return lines
+
+
+def rbe2_links(bulk) -> np.ndarray:
+    """``(dependent grid, independent grid)`` of every RBE2 with components 123456, chains followed to the root.
+
+    Returns
+    -------
+    (k, 2) int64
+    """
+    links: dict[int, int] = {}
+    for elem in bulk.rigid_elements.values():
+        if elem.type == "RBE2" and "".join(sorted(str(elem.cm))) == "123456":
+            for dep in elem.Gmi_node_ids:
+                links[int(dep)] = int(elem.Gn())
+    for dep in list(links):
+        root, seen = links[dep], {dep}
+        while root in links and root not in seen:
+            seen.add(root)
+            root = links[root]
+        links[dep] = root
+    return np.array(sorted(links.items()), dtype=np.int64).reshape(-1, 2)
 
 
 def _dense(matrix) -> np.ndarray:
@@ -72,6 +117,84 @@ def g_set_matrices(bulk, *, case_control: Sequence[str] = (), name: str = "kgg",
     if k.shape != (dofs.shape[0],) * 2:
         raise NastranImportError(f"{run.folder}: KGG is {k.shape}, the model has {dofs.shape[0]} G-set DOFs")
     return FEMatrices(stiffness=sp.csr_matrix(k), mass=sp.csr_matrix(m), dofs=dofs, set_name="G")
+
+
+_HEADER = re.compile(r"MATRIX\s+(\w+)\s+\(with PARAM SPARSTOR")
+_COUNT = re.compile(r"Matrix has\s+(\d+)\s+rows and\s+(\d+)\s+nonzeros")
+_TERM = re.compile(r"^\s*\d+\s+(\d+)(?:-(\d))?\s+(\d+)(?:-(\d))?\s+([-+]?\d\.\d+E[-+]\d+)(?:\s+\d+)?\s*$")
+
+
+def read_f06_sparse(path: str | Path, names: Sequence[str] = ("KAA", "MAA")) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Sparse matrices MYSTRAN printed to an F06 (``NONZERO TERMS OF SPARSE CRS ... MATRIX <name>``).
+
+    Returns
+    -------
+    dict of name to (row_labels (nnz, 2), col_labels (nnz, 2), values (nnz,))
+        Labels ``(id, component)``, component 0 for a label without ``-c`` (SPOINT).
+
+    Raises
+    ------
+    NastranImportError
+        If a requested matrix is missing or its term count differs from the header's.
+    """
+    wanted = {n.upper() for n in names}
+    terms: dict[str, list] = {}
+    expected: dict[str, int] = {}
+    current = None
+    with open(path, errors="replace") as fh:
+        for line in fh:
+            head = _HEADER.search(line)
+            if head:
+                current = head.group(1).upper() if head.group(1).upper() in wanted else None
+                if current is not None:
+                    terms[current] = []
+                continue
+            if current is None:
+                continue
+            count = _COUNT.search(line)
+            if count:
+                expected[current] = int(count.group(2))
+                continue
+            term = _TERM.match(line)
+            if term:
+                terms[current].append(term.groups())
+    out = {}
+    for name in names:
+        rows = terms.get(name.upper())
+        if rows is None:
+            raise NastranImportError(f"{path}: no printed matrix {name} (PARAM,PRTSTIFF/PRTMASS with the A-set field)")
+        if len(rows) != expected.get(name.upper(), -1):
+            raise NastranImportError(f"{path}: matrix {name} has {len(rows)} printed terms, the header says "
+                                     f"{expected.get(name.upper())}")
+        arr = np.array([(int(a), int(b or 0), int(c), int(d or 0)) for a, b, c, d, _ in rows], dtype=np.int64)
+        out[name] = (arr[:, :2].reshape(-1, 2), arr[:, 2:].reshape(-1, 2),
+                     np.array([float(r[4]) for r in rows]))
+    return out
+
+
+def a_set_matrices(bulk, *, case_control: Sequence[str] = (), name: str = "kaa", timeout_s: float = 1800.0) -> FEMatrices:
+    """KAA and MAA of ``bulk`` from MYSTRAN's sparse F06 printout, labelled from the printout, rows sorted by
+    (id, component). A DOF that appears in neither matrix (a null row of both) is not in the result.
+
+    Parameters
+    ----------
+    bulk : pyNastran BDF (``PARAM,PRTSTIFF``/``PRTMASS`` are set; the object is modified)
+    case_control : ``SPC = …`` / ``MPC = …`` requests of the model
+    """
+    bulk.add_param("PRTSTIFF", [0, 0, 0, 1, 0])
+    bulk.add_param("PRTMASS", [0, 0, 0, 1, 0])
+    text = deck_text(bulk, sol=101, case_control=list(case_control), title="A-set stiffness and mass (printed)")
+    run = run_mystran(text, name=name, timeout_s=timeout_s)
+    printed = read_f06_sparse(run.f06, ("KAA", "MAA"))
+    labels = np.unique(np.vstack([lab for r, c, _ in printed.values() for lab in (r, c)]), axis=0)
+    keys = labels[:, 0] * 8 + labels[:, 1]
+    mats = {}
+    for key, (r, c, v) in printed.items():
+        ri, ci = np.searchsorted(keys, r[:, 0] * 8 + r[:, 1]), np.searchsorted(keys, c[:, 0] * 8 + c[:, 1])
+        mats[key] = sp.csr_matrix((v, (ri, ci)), shape=(labels.shape[0],) * 2)
+    logger.info("A-set matrices of %d DOFs (%d + %d nonzeros) from %s", labels.shape[0], mats["KAA"].nnz,
+                mats["MAA"].nnz, run.f06)
+    return FEMatrices(stiffness=mats["KAA"], mass=mats["MAA"], dofs=labels, set_name="A")
 
 
 @dataclass(frozen=True)

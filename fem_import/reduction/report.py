@@ -26,6 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from activemirror.errors import ConfigError, NastranImportError
 from activemirror.fem_import.reduction.craig_bampton import (
     assemble_components,
     component_models,
@@ -78,6 +79,7 @@ class ReductionReport:
     frf_frequencies_hz: list
     frf_reference: str
     methods: list
+    skipped: list = field(default_factory=list)
     frf_full: np.ndarray = field(repr=False, default=None)
     frf_methods: dict = field(repr=False, default_factory=dict)
 
@@ -86,7 +88,7 @@ class ReductionReport:
         return {"model": self.model, "full_dofs": self.full_dofs, "full_frequencies_hz": self.full_frequencies_hz,
                 "frf_actuators": self.frf_actuators, "frf_reference": self.frf_reference,
                 "frf_frequencies_hz": self.frf_frequencies_hz,
-                "methods": [asdict(m) for m in self.methods]}
+                "methods": [asdict(m) for m in self.methods], "skipped": self.skipped}
 
 
 def flexibility_error(reduced: np.ndarray, reference: np.ndarray) -> float:
@@ -115,7 +117,8 @@ def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: f
         return full.frequency_response(freqs)[:, actuators, actuators], \
             f"all {fe.modes.count} FE modes with modal damping {damping:g} plus the static residual of K̄⁻¹"
     mats = matrices.without_null_dofs()
-    ut = actuator_output_map(mats.dofs, fe.actuators)[actuators].T.toarray()
+    ut = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
+                             rigid_links=mats.rigid_links)[actuators].T.toarray()
     if mats.size <= DENSE_FULL_LIMIT:
         w2, phi = generalized_eigh(mats.stiffness.toarray(), mats.mass.toarray())
         finite = np.isfinite(w2)
@@ -160,29 +163,50 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         methods.append(MethodAccuracy(name, mm.n_modes, f"modes ({int(mm.rigid.sum())} rigid rotations)",
                                       flexibility_error(mm.static_response(), flex), *table, *_frf_errors(h, h_full),
                                       notes=f"elastic modes up to {cutoff_hz:g} Hz (exact FE frequencies)"))
-    if matrices is not None:
-        gm = guyan_model(fe, matrices, masters=masters, bus_grid=bus_grid, los_grids=los_grids, damping=damping,
-                         reference_hz=reference_hz)
-        h = gm.frequency_response(freqs)[:, acts, acts]
-        curves["Guyan"] = h
-        table = _frequency_table(elastic_frequencies_hz(gm.eigenvalues(), gm.rigid_modes.shape[1]), full_hz)
-        methods.append(MethodAccuracy("Guyan", gm.n_dofs, "master DOFs", flexibility_error(gm.static_response(), flex),
-                                      *table, *_frf_errors(h, h_full),
-                                      notes=f"C = beta K, xi = {damping:g} at {reference_hz:g} Hz"))
-        split = split_components(fe, matrices)
-        comps = component_models(fe, matrices, cutoff_hz=cb_cutoff_hz, split=split)
-        asm = assemble_components(fe, split, comps)
-        h = asm.frequency_response(freqs, damping=damping, actuators=acts)[:, np.arange(acts.size), np.arange(acts.size)]
-        curves["Craig-Bampton"] = h
-        table = _frequency_table(elastic_frequencies_hz(asm.eigenvalues(), asm.rigid_modes.shape[1]), full_hz)
-        n_modes = sum(c.fixed_interface_hz.size for c in comps)
-        methods.append(MethodAccuracy("Craig-Bampton", asm.K.shape[0], f"coordinates ({n_modes} fixed-interface modes)",
-                                      flexibility_error(asm.static_response(), flex), *table, *_frf_errors(h, h_full),
-                                      notes=f"{len(comps)} components, fixed-interface modes up to {cb_cutoff_hz:g} Hz"))
+    skipped = []
+    if matrices is None:
+        skipped += [{"method": m, "reason": "no K and M (matrices.npz or a deck for MYSTRAN)"} for m in
+                    ("Guyan", "Craig-Bampton")]
+    else:
+        common = dict(flex=flex, full_hz=full_hz, freqs=freqs, acts=acts, h_full=h_full, damping=damping)
+        for name, build in (("Guyan", lambda: _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz,
+                                                      **common)),
+                            ("Craig-Bampton", lambda: _craig_bampton(fe, matrices, cb_cutoff_hz, **common))):
+            try:
+                accuracy, h = build()
+            except (NastranImportError, ConfigError) as err:
+                logger.warning("%s model not built: %s", name, err)
+                skipped.append({"method": name, "reason": str(err)})
+                continue
+            methods.append(accuracy)
+            curves[name] = h
     return ReductionReport(model=fe.name, full_dofs=None if matrices is None else int(matrices.size),
                            full_frequencies_hz=full_hz[:N_FREQUENCIES].tolist(), frf_actuators=acts.tolist(),
                            frf_reference=frf_reference,
-                           frf_frequencies_hz=freqs.tolist(), methods=methods, frf_full=h_full, frf_methods=curves)
+                           frf_frequencies_hz=freqs.tolist(), methods=methods, skipped=skipped, frf_full=h_full,
+                           frf_methods=curves)
+
+
+def _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz, *, flex, full_hz, freqs, acts, h_full, damping):
+    gm = guyan_model(fe, matrices, masters=masters, bus_grid=bus_grid, los_grids=los_grids, damping=damping,
+                     reference_hz=reference_hz)
+    h = gm.frequency_response(freqs)[:, acts, acts]
+    table = _frequency_table(elastic_frequencies_hz(gm.eigenvalues(), gm.rigid_modes.shape[1]), full_hz)
+    return MethodAccuracy("Guyan", gm.n_dofs, "master DOFs", flexibility_error(gm.static_response(), flex),
+                          *table, *_frf_errors(h, h_full),
+                          notes=f"C = beta K, xi = {damping:g} at {reference_hz:g} Hz"), h
+
+
+def _craig_bampton(fe, matrices, cb_cutoff_hz, *, flex, full_hz, freqs, acts, h_full, damping):
+    split = split_components(fe, matrices)
+    comps = component_models(fe, matrices, cutoff_hz=cb_cutoff_hz, split=split)
+    asm = assemble_components(fe, split, comps)
+    h = asm.frequency_response(freqs, damping=damping, actuators=acts)[:, np.arange(acts.size), np.arange(acts.size)]
+    table = _frequency_table(elastic_frequencies_hz(asm.eigenvalues(), asm.rigid_modes.shape[1]), full_hz)
+    n_modes = sum(c.fixed_interface_hz.size for c in comps)
+    return MethodAccuracy("Craig-Bampton", asm.size, f"coordinates ({n_modes} fixed-interface modes)",
+                          flexibility_error(asm.static_response(), flex), *table, *_frf_errors(h, h_full),
+                          notes=f"{len(comps)} components, fixed-interface modes up to {cb_cutoff_hz:g} Hz"), h
 
 
 def _markdown(report: ReductionReport) -> str:
@@ -198,6 +222,8 @@ def _markdown(report: ReductionReport) -> str:
         frf = ", ".join(f"{a:.1e}/{b:.1e}" for a, b in zip(m.frf_median_error, m.frf_max_error, strict=True))
         lines.append(f"| {m.method} | {m.coordinates} {m.coordinate_kind} | {m.static_flexibility_error:.2e} | {ferr} "
                      f"| {first} | {frf} |")
+    for skip in report.skipped:
+        lines.append(f"| {skip['method']} | not computed: {skip['reason']} | | | | |")
     lines += ["", "## First frequencies [Hz]", "", "| mode | full | " + " | ".join(m.method for m in report.methods) + " |",
               "|---" * (2 + len(report.methods)) + "|"]
     for i, f in enumerate(report.full_frequencies_hz):

@@ -22,7 +22,7 @@ def run(argv):
 @pytest.fixture(scope="module")
 def report(toy, tmp_path_factory):
     model_dir = tmp_path_factory.mktemp("toy")
-    save_femodel(toy.fe, model_dir / cli.MODEL_FILE)
+    save_femodel(toy.fe, model_dir / cli.MODEL_FILES[0])
     save_matrices(toy.matrices, model_dir / cli.MATRICES_FILE)
     out = model_dir / "report"
     assert run(["reduce", str(model_dir), "--report", str(out), "--cb-cutoff-hz", "1000"]) == 0
@@ -56,12 +56,13 @@ def test_report_numbers(report, toy, round_off):
 
 
 def test_missing_model_is_an_error(tmp_path):
-    with pytest.raises(ModelFileError, match="model.h5"):
+    with pytest.raises(ModelFileError, match="femodel.h5 or model.h5"):
         run(["reduce", str(tmp_path), "--report", str(tmp_path / "out")])
 
 
 def test_modal_only_without_matrices(toy, tmp_path, capsys):
-    save_femodel(toy.fe, tmp_path / cli.MODEL_FILE)
+    save_femodel(toy.fe, tmp_path / cli.MODEL_FILES[1])
     assert run(["reduce", str(tmp_path), "--report", str(tmp_path / "out"), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert [m["method"] for m in data["methods"]] == ["modal, truncated", "modal, residualized"]
+    assert [s["method"] for s in data["skipped"]] == ["Guyan", "Craig-Bampton"]

@@ -5,13 +5,18 @@ free-floating). References: MYSTRAN's own SOL 103 modes (GIV, all 72), SOL 101 i
 its OUTPUT4 KGG/MGG. OP2 results are single precision (2⁻²⁴ ≈ 6e-8 relative), OUTPUT4 double.
 """
 
+import argparse
+import json
+
 import numpy as np
 import pytest
 
 from activemirror.fem_import.actuators import component_map_from_dict
 from activemirror.fem_import.deck import deck_text
+from activemirror.fem_import.model import save_femodel
 from activemirror.fem_import.reduction import (
     assemble_components,
+    cli,
     component_models,
     guyan_model,
     guyan_model_from_reduced,
@@ -22,9 +27,15 @@ from activemirror.fem_import.reduction.craig_bampton import craig_bampton_reduce
 from activemirror.fem_import.reduction.examples import nastran_satellite
 from activemirror.fem_import.reduction.guyan import guyan_reduce
 from activemirror.fem_import.reduction.linalg import constrained_static, elastic_frequencies_hz
-from activemirror.fem_import.reduction.matrices import actuator_output_map, dof_index, rigid_body_modes
-from activemirror.fem_import.reduction.nastran import g_set_matrices, sol31_guyan
-from activemirror.fem_import.solve import solve_deck
+from activemirror.fem_import.reduction.matrices import (
+    actuator_output_map,
+    dof_index,
+    load_matrices,
+    motion_map,
+    rigid_body_modes,
+)
+from activemirror.fem_import.reduction.nastran import a_set_matrices, g_set_matrices, rbe2_links, sol31_guyan
+from activemirror.fem_import.solve import read_bulk, solve_deck
 
 pytestmark = pytest.mark.mystran
 
@@ -117,3 +128,64 @@ def test_components_of_the_mystran_model_reproduce_its_modes(solved):
     full = fe.modes.frequencies_hz[6:36]
     assert np.all(np.abs(elastic_frequencies_hz(asm.eigenvalues(), 6)[:30] / full - 1) < 0.01)
     assert rel(asm.static_response(), fe.actuator_flexibility()) < SINGLE_TOL
+
+
+def test_a_set_printout_equals_the_g_set_export(solved):
+    # the same matrices by two MYSTRAN routes: sparse F06 print (A-set) and dense OUTPUT4 (G-set, null DOFs
+    # dropped: the MPC-dependent SPOINTs and the SPC'd dummy grid)
+    _, mats = solved
+    sat = nastran_satellite()
+    a_set = a_set_matrices(sat.bulk, case_control=sat.case_control, name="sat_kaa")
+    g_set = mats.without_null_dofs()
+    assert np.array_equal(a_set.dofs, g_set.dofs)
+    assert abs(a_set.stiffness - g_set.stiffness).max() < 1e-15 * abs(g_set.stiffness).max()
+    assert abs(a_set.mass - g_set.mass).max() < 1e-15 * abs(g_set.mass).max()
+
+
+@pytest.fixture(scope="module")
+def rbe2_model(tmp_path_factory):
+    sat = nastran_satellite(sensor_rbe2=True)
+    folder = tmp_path_factory.mktemp("sat_rbe2")
+    path = folder / "sat_rbe2.bdf"
+    path.write_text(deck_text(sat.bulk, sol=101, case_control=list(sat.case_control)))
+    cmap = component_map_from_dict(sat.components)
+    modes = solve_deck(path, sol=103, n_modes=60, eig_method="giv", components=cmap)
+    static = solve_deck(path, sol=101, components=cmap)
+    fe = modes.with_(influence=static.influence)
+    save_femodel(fe, folder / "femodel.h5")
+    return fe, path, folder
+
+
+def test_rbe2_dependent_grid_follows_its_independent_grid(rbe2_model):
+    # MYSTRAN's mode shapes at the RBE2-dependent grid 400 against motion_map's rigid transfer from grid 300
+    fe, path, _ = rbe2_model
+    links = rbe2_links(read_bulk(path))
+    assert links.tolist() == [[400, 300]]
+    dofs = np.column_stack([np.full(6, 300), np.arange(1, 7)])
+    transfer = motion_map(dofs, fe.grid_ids, fe.grid_xyz, [400], links).toarray()
+    shapes = fe.modes.grid_shapes
+    recovered = np.einsum("ij,mj->mi", transfer, shapes[:, fe.grid_index(300)[0]])
+    assert np.abs(recovered - shapes[:, fe.grid_index(400)[0]]).max() < SINGLE_TOL * np.abs(shapes).max()
+
+
+def test_reduce_command_on_a_deck(rbe2_model, capsys):
+    # the whole command: MYSTRAN A-set matrices from the deck, RBE2-eliminated LOS grid, all four methods
+    fe, path, folder = rbe2_model
+    out = folder / "report"
+    parser = argparse.ArgumentParser()
+    cli.register(parser.add_subparsers())
+    args = parser.parse_args(["reduce", str(folder), "--report", str(out), "--deck", str(path), "--bus-grid", "300",
+                              "--los-grids", "400", "--json", "--cb-cutoff-hz", "5000"])
+    assert args.func(args) == 0
+    data = json.loads(capsys.readouterr().out)
+    methods = {m["method"]: m for m in data["methods"]}
+    assert set(methods) == {"modal, truncated", "modal, residualized", "Guyan", "Craig-Bampton"}
+    for name in ("modal, residualized", "Guyan", "Craig-Bampton"):
+        assert methods[name]["static_flexibility_error"] < SINGLE_TOL  # K̄⁻¹ from the OP2 (single precision)
+    cb = np.abs(methods["Craig-Bampton"]["frequency_errors"][:30])
+    assert cb.max() < 0.01
+    assert (out / "matrices.npz").is_file()
+    mats = load_matrices(out / "matrices.npz")
+    assert mats.set_name == "A" and 400 not in mats.dofs[:, 0] and mats.rigid_links.tolist() == [[400, 300]]
+    # the Guyan masters hold the bus grid's six DOFs, through which grid 400 is seen
+    assert methods["Guyan"]["coordinates"] == 6 + 6
