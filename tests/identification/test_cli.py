@@ -1,0 +1,82 @@
+"""The ``identify`` subcommand on the toy satellite (9 actuators, every mode kept, K̄⁻¹ known exactly).
+
+References: the toy's own flexibility (``ToySatellite.flexibility``, computed with the bus clamped) for
+eq. (109); the files the command writes, read back.
+"""
+
+import argparse
+
+import numpy as np
+import pytest
+
+from activemirror.errors import ConfigError, ModelFileError
+from activemirror.fem_import.model import save_femodel
+from activemirror.fem_import.reduction.examples import toy_satellite
+from activemirror.identification.cli import IdentifyOptions, load_identified, register, run_identify
+
+
+@pytest.fixture(scope="module")
+def toy_dir(tmp_path_factory):
+    toy = toy_satellite(5)
+    folder = tmp_path_factory.mktemp("toy")
+    save_femodel(toy.fe, folder / "femodel.h5")
+    return folder, np.linalg.inv(toy.flexibility)
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers(dest="command"))
+    return parser.parse_args(argv)
+
+
+def test_static_noise_free_through_the_command_line(toy_dir, tmp_path, capsys):
+    """Noise level 0, 40 random commands: the stored K̄_I is the toy's K̄ to 1e-9 (exact data, eq. (109))."""
+    folder, k = toy_dir
+    args = _parse(["identify", str(folder), "--commands", "40", "--noise", "0", "--out", str(tmp_path),
+                   "--no-progress"])
+    assert args.func(args) == 0
+    out = capsys.readouterr().out
+    assert "diagonal" in out and "stiffness.h5" in out
+    stored = load_identified(tmp_path / "stiffness.h5")
+    assert np.linalg.norm(stored.stiffness_n_per_m - k) / np.linalg.norm(k) < 1e-9
+    assert stored.attrs["method"] == "ldl" and stored.attrs["n_commands"] == 40
+    assert stored.spoint_ids.shape == (9,)
+    for name in ("diagonal_elements", "diagonal_error", "off_diagonal_error"):
+        assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 1000
+    assert "diagonal" in (tmp_path / "errors.txt").read_text()
+
+
+def test_static_optimized_with_noise_and_truncation(toy_dir, tmp_path):
+    """Level 1, optimized commands, eq. (100) (all 200 elastic modes kept, so eq. (108) ≈ eq. (109))."""
+    folder, k = toy_dir
+    opts = IdentifyOptions(commands=200, noise=1, optimized=True, residualized=False, progress=False)
+    est, errors, table = run_identify(folder, tmp_path, opts)
+    assert errors.max_abs_diagonal_pct < 0.1  # level-1 errors on 200 commands are ~1e-3 %
+    assert "reference eq. (108)" in table
+
+
+def test_simulated_route_agrees_with_the_reference(toy_dir, tmp_path):
+    """Closed loop on the modal engine, noise level 0, 10 steps of 1 s: diagonals within 1 % of K̄.
+
+    Without noise the error left is the residual motion of the lightly damped modes at the averaged end of
+    each step: the toy's first elastic modes (13.9–21 Hz) carry 0.5 % structural damping, a decay time
+    1/(ζω) ≈ 2.3 s where the actuators barely damp them.  Measured: 0.34 % (this seed), 0.87 % with 0.5 s
+    steps; 1 % is the stated bound.
+    """
+    folder, k = toy_dir
+    opts = IdentifyOptions(method="simulated", commands=10, step_s=1.0, noise=0, progress=False)
+    _, errors, _ = run_identify(folder, tmp_path, opts)
+    assert errors.max_abs_diagonal_pct < 1.0
+
+
+def test_options_and_files_are_checked(toy_dir, tmp_path):
+    with pytest.raises(ConfigError, match="static method only"):
+        IdentifyOptions(method="simulated", residualized=False)
+    with pytest.raises(ConfigError, match="noise level"):
+        IdentifyOptions(noise=5)
+    with pytest.raises(ModelFileError, match="femodel.h5"):
+        run_identify(tmp_path, tmp_path / "out", IdentifyOptions(progress=False))
+    with pytest.raises(ModelFileError, match="does not exist"):
+        load_identified(tmp_path / "missing.h5")
+    with pytest.raises(ModelFileError, match="is not an activemirror.identification v1 file"):
+        load_identified(toy_dir[0] / "femodel.h5")
