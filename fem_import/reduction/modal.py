@@ -197,7 +197,8 @@ def model_grids(fe, bus_grid: int | None, los_grids: Sequence[int] | None) -> tu
 def _rigid_fields(fe, about) -> np.ndarray:
     """(6, n_g, 6) geometric rigid fields: translations along x, y, z then rotations about ``about``.
 
-    Grids that no FE mode moves (SPC'd grids outside the structure) stay at rest.
+    Components that no FE mode moves (SPC'd or AUTOSPC'd DOFs, e.g. shell drilling rotations, and grids
+    outside the structure) stay at rest.
     """
     r = fe.grid_xyz - np.asarray(about, float)
     fields = np.zeros((6, fe.grid_ids.size, 6))
@@ -207,14 +208,15 @@ def _rigid_fields(fe, about) -> np.ndarray:
         fields[3 + k, :, :3] = np.cross(e, r)
         fields[3 + k, :, 3 + k] = 1.0
     if fe.modes is not None:
-        fields[:, ~np.any(fe.modes.grid_shapes != 0.0, axis=(0, 2))] = 0.0
+        fields[:, ~np.any(fe.modes.grid_shapes != 0.0, axis=0)] = 0.0
     return fields
 
 
 def find_rigid_modes(fe, tol: float) -> np.ndarray:
-    """Indices of FE modes whose shapes are rigid-body fields (to relative residual ``tol``)."""
-    shapes = fe.modes.grid_shapes
-    basis = _rigid_fields(fe, fe.grid_xyz.mean(axis=0)).reshape(6, -1).T
+    """Indices of FE modes whose shapes are rigid-body fields, to relative residual ``tol`` on the grid
+    translations (rotations of shell grids without drilling stiffness are not reliable in the solver's output)."""
+    shapes = fe.modes.grid_shapes[:, :, :3]
+    basis = _rigid_fields(fe, fe.grid_xyz.mean(axis=0))[:, :, :3].reshape(6, -1).T
     q, _ = np.linalg.qr(basis)
     flat = shapes.reshape(shapes.shape[0], -1).T
     resid = np.linalg.norm(flat - q @ (q.T @ flat), axis=0) / np.maximum(np.linalg.norm(flat, axis=0), 1e-300)
@@ -224,11 +226,11 @@ def find_rigid_modes(fe, tol: float) -> np.ndarray:
 def rigid_mass_properties(fe, rigid_idx: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     """Mass [kg], c.g. [m] and inertia about the c.g. [kg·m²] from six mass-normalised FE rigid modes.
 
-    Φ_r = R A (least squares on the geometric fields R about the origin) gives RᵀMR = (A Aᵀ)⁻¹, whose
-    translation–rotation block is −m S(c).
+    Φ_r = R A (least squares on the translations of the geometric fields R about the origin) gives
+    RᵀMR = (A Aᵀ)⁻¹, whose translation–rotation block is −m S(c).
     """
-    basis = _rigid_fields(fe, np.zeros(3)).reshape(6, -1).T
-    flat = fe.modes.grid_shapes[rigid_idx].reshape(rigid_idx.size, -1).T
+    basis = _rigid_fields(fe, np.zeros(3))[:, :, :3].reshape(6, -1).T
+    flat = fe.modes.grid_shapes[rigid_idx][:, :, :3].reshape(rigid_idx.size, -1).T
     a = np.linalg.lstsq(basis, flat, rcond=None)[0]
     mrr = np.linalg.inv(a @ a.T)
     mass = float(np.trace(mrr[:3, :3]) / 3.0)

@@ -115,7 +115,8 @@ def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: f
     if matrices is None:
         full = modal_model(fe, cutoff_hz=np.inf, damping=damping)
         return full.frequency_response(freqs)[:, actuators, actuators], \
-            f"all {fe.modes.count} FE modes with modal damping {damping:g} plus the static residual of K̄⁻¹"
+            (f"all {fe.modes.count} FE modes with modal damping {damping:g} plus the static residual of K̄⁻¹ (no K, M: "
+             "this is the residualized modal model with every FE mode, so it checks truncation, not the modes)")
     mats = matrices.without_null_dofs()
     ut = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
                              rigid_links=mats.rigid_links)[actuators].T.toarray()
