@@ -9,7 +9,12 @@ each step averaged (eq. (103): n = 1000), §11 noise level 1 with 16-bit quantiz
 ``--model femodel.h5`` uses instead the residualized flexibility K̄⁻¹ (eq. (99)) and the groups of a saved
 FEModel, e.g. the coarse reference model (``activemirror.fem_import.reference``).
 
+``--simulated-seconds S`` also times the simulated process (closed loop without feedforward on the modal
+engine, Table 2 controller with level-1 noise, settled-end averaging) for S simulated seconds on a random
+modal model of ``--modes`` modes and extrapolates to Table 3's 3000 × 0.5 s (target: under 15 minutes).
+
 Usage: python benchmarks/bench_identification.py [--commands N] [--levels 0 1 2 3] [--seed S] [--model H5]
+       [--simulated-seconds S] [--modes M]
 """
 
 from __future__ import annotations
@@ -123,18 +128,70 @@ def report(res: dict, n_commands: int, level: int, optimized: bool) -> None:
           f" max {np.abs(res['floor']).max():.3g} m")
 
 
+def synthetic_modal(n_modes: int, n_act: int = 186, seed: int = 0):
+    """Random mass-normalised modal model of the reference size: elastic modes 5–1000 Hz, 0.5 % damping."""
+    from activemirror.fem_import.reduction.modal import ModalModel
+    from activemirror.fem_import.reduction.signals import Signals
+
+    rng = np.random.default_rng(seed)
+    omega = np.sort(rng.uniform(2 * np.pi * 5, 2 * np.pi * 1000, n_modes))
+    x = rng.normal(size=(n_act, n_modes)) * 0.3
+    n_los = 4
+    b = np.hstack([x.T, np.zeros((n_modes, 3))])
+    c = np.vstack([x, np.zeros((3 + 6 * n_los, n_modes))])
+    return ModalModel(omega=omega, zeta=np.full(n_modes, 0.005), B=b, C_q=c, D=np.zeros((c.shape[0], b.shape[1])),
+                      inputs=Signals(("actuator_force", "attitude_torque"), (n_act, 3)),
+                      outputs=Signals(("actuator_displacement", "attitude", "los_points"), (n_act, 3, 6 * n_los)),
+                      mode_numbers=np.arange(1, n_modes + 1), rigid=np.zeros(n_modes, bool), cutoff_hz=1000.0,
+                      residualized=True)
+
+
+def time_simulated(seconds: float, n_modes: int, seed: int) -> None:
+    """Wall time of the simulated identification process, extrapolated to 3000 steps of 0.5 s."""
+    import dataclasses
+
+    from activemirror.control.config import DynamicFeedforwardConfig, StaticFeedforwardConfig
+    from activemirror.control.mirror import MirrorController
+    from activemirror.control.presets import table2
+    from activemirror.identification.simulated import SettledAverages
+    from activemirror.studies.modal_engine import ModalEngine
+    from activemirror.studies.runner import CommandHistory, run_closed_loop
+
+    preset = table2(4000)
+    cfg = dataclasses.replace(preset.config, static_feedforward=StaticFeedforwardConfig("off", command_period_s=0.5),
+                              dynamic_feedforward=DynamicFeedforwardConfig("constant", (0.0,), (0.0,)))
+    rng = np.random.default_rng(seed)
+    groups = reference_groups()
+    steps = max(1, int(round(seconds / 0.5)))
+    history = CommandHistory(0.5, random_commands(rng, steps, groups.size, 1e-5), np.zeros((steps, 3)))
+    engine = ModalEngine(synthetic_modal(n_modes, seed=seed))
+    rec = SettledAverages(groups.size, preset.dt_s, 0.5, 0.5)
+    start = time.perf_counter()
+    run_closed_loop(engine, MirrorController(cfg, preset.dt_s, rng, groups), history, recorder=rec, progress=False)
+    wall = time.perf_counter() - start
+    full = wall / history.duration_s * 1500.0
+    ok = "meets" if full < 900.0 else "MISSES"
+    print(f"\nsimulated process, {n_modes} modes, 186 actuators: {history.duration_s:g} s simulated in {wall:.2f} s "
+          f"({history.duration_s / wall:.2f} × real time); 3000 × 0.5 s = 25 min simulated would take "
+          f"{full / 60:.1f} min ({ok} the 15 min target)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--commands", type=int, default=3000)
     parser.add_argument("--levels", type=int, nargs="*", default=[1])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--model", default=None, help="FEModel HDF5 (default: the synthetic stiffness)")
+    parser.add_argument("--simulated-seconds", type=float, default=0.0, help="also time the simulated process")
+    parser.add_argument("--modes", type=int, default=500, help="modes of the simulated-process model")
     args = parser.parse_args()
     model = None if args.model is None else load_model(args.model)
     print(f"stiffness: {'synthetic' if model is None else args.model}")
     for optimized in (False, True):
         for level in args.levels:
             report(run(args.commands, args.seed, level, optimized, model), args.commands, level, optimized)
+    if args.simulated_seconds > 0:
+        time_simulated(args.simulated_seconds, args.modes, args.seed)
 
 
 if __name__ == "__main__":
