@@ -6,6 +6,7 @@ or an independent dense solve (``numpy.linalg.solve``) of the normal equations t
 
 import numpy as np
 import pytest
+import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -244,3 +245,14 @@ def test_mismatched_and_nonfinite_data():
         identify_qr(p, p)
     with pytest.raises(IdentificationError, match="epsilon"):
         RecursiveLDL(3, epsilon=0.0)
+
+
+def test_ldl_solve_handles_two_by_two_pivots():
+    """The Bunch–Kaufman path with 2×2 blocks (a symmetric indefinite matrix) against numpy.linalg.solve."""
+    from activemirror.identification.least_squares import _ldl_solve
+
+    a = np.array([[0.0, 1.0, 2.0], [1.0, 0.0, 3.0], [2.0, 3.0, 0.0]])  # zero diagonal forces 2×2 pivots
+    _, d, _ = scipy.linalg.ldl(a)
+    assert np.count_nonzero(np.diag(d, 1)) > 0
+    rhs = np.arange(6.0).reshape(3, 2)
+    np.testing.assert_allclose(_ldl_solve(a, rhs), np.linalg.solve(a, rhs), rtol=1e-13, atol=1e-13)
