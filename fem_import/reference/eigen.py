@@ -32,6 +32,8 @@ logger = logging.getLogger(__name__)
 
 #: MYSTRAN bulk-data line that skips the O(N²) off-diagonal generalized-mass check (subr CALC_GEN_MASS).
 SKIP_OFFDIAG_GENMASS = "DEBUG         48       1"
+#: The next shift lies this fraction of the expected half-window above the joined top (< 1: overlap).
+_ADVANCE = 0.7
 
 
 @dataclass(frozen=True)
@@ -173,9 +175,9 @@ def sliced_modes(solve, *, cutoff_hz: float, n_per_slice: int, max_slices: int,
         top = float(kept.eigenvalues.max())
         if top >= lam_cut or spent > budget_s:
             break
-        window = lam[lam > 0.0] if sigma is None else lam
-        density = (window.size - 1) / max(float(window[-1] - window[0]), 1e-12)  # roots per rad²/s²
-        pending = [top + 0.6 * 0.5 * n_per_slice / density]
+        upper = lam[lam >= 0.5 * (lam[0] + lam[-1])]  # the density grows with frequency: use the upper half
+        density = (upper.size - 1) / max(float(upper[-1] - upper[0]), 1e-12)  # roots per rad²/s²
+        pending = [top + _ADVANCE * 0.5 * n_per_slice / density]
     if kept is None:
         raise SolverRunError(f"no eigen-solution was run (max_slices = {max_slices})")
     return kept, runs

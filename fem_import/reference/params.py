@@ -370,7 +370,7 @@ class ReferenceParams:
 
 PRESETS = {
     "coarse": (MeshParams(2, 1, 4), SolveParams(n_modes=150, timeout_s=300.0)),
-    "standard": (MeshParams(4, 2, 6), SolveParams(n_modes=300, timeout_s=600.0, max_slices=14, budget_s=660.0)),
+    "standard": (MeshParams(4, 2, 6), SolveParams(n_modes=150, timeout_s=600.0, max_slices=40, budget_s=640.0)),
     "fine": (MeshParams(6, 3, 8), SolveParams(n_modes=100, timeout_s=1200.0)),
 }
 
