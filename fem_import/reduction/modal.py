@@ -61,6 +61,8 @@ class ModeSelection:
     rigid : (n_m,) bool
     truncated : (n_t,) float64
         ω² of the FE elastic modes above the cutoff (left to the residual).
+    rotation_map : (3, 3) float64
+        J_c^{-1/2}: mean-axis rotation [rad] per unit rigid-rotation coordinate (zeros without rigid modes).
     """
 
     eigenvalues: np.ndarray
@@ -69,6 +71,7 @@ class ModeSelection:
     mode_numbers: np.ndarray
     rigid: np.ndarray
     truncated: np.ndarray
+    rotation_map: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -250,8 +253,8 @@ def _actuator_rows(fe, grid_shapes: np.ndarray, spoint_shapes: np.ndarray | None
     return np.einsum("mak,ak->ma", rel, act.axes)
 
 
-def _rotation_modes(fe, rigid_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact mass-normalised rotation modes about the c.g.: grid shapes (3, n_g, 6) and actuator rows."""
+def _rotation_modes(fe, rigid_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact mass-normalised rotation modes about the c.g.: grid shapes (3, n_g, 6), actuator rows, J_c^{-1/2}."""
     if fe.mass is not None:
         cg, inertia = np.asarray(fe.mass.center_of_mass, float), np.asarray(fe.mass.inertia, float)
     else:
@@ -263,7 +266,7 @@ def _rotation_modes(fe, rigid_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     j_inv_half = vectors @ np.diag(values**-0.5) @ vectors.T
     fields = _rigid_fields(fe, cg)[3:]
     shapes = np.einsum("kgc,kj->jgc", fields, j_inv_half)
-    return shapes, _actuator_rows(fe, shapes, None)
+    return shapes, _actuator_rows(fe, shapes, None), j_inv_half
 
 
 def select_modes(fe, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, rigid_tol: float = 1e-4) -> ModeSelection:
@@ -306,9 +309,9 @@ def select_modes(fe, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, rigid_tol: float =
                        "modes (the residual then covers the rest statically)", fe.name, freq.max(), cutoff_hz)
     shapes = fe.modes.grid_shapes[kept]
     act = _actuator_rows(fe, shapes, fe.modes.spoint_shapes[kept])
-    n_rot = 0
+    n_rot, rot_map = 0, np.zeros((3, 3))
     if rigid_idx.size:
-        rot_shapes, rot_act = _rotation_modes(fe, rigid_idx)
+        rot_shapes, rot_act, rot_map = _rotation_modes(fe, rigid_idx)
         shapes, act, n_rot = np.concatenate([rot_shapes, shapes]), np.concatenate([rot_act, act]), 3
     logger.info("modal model of %r: %d rigid rotations + %d elastic modes up to %.1f Hz, %d truncated",
                 fe.name, n_rot, kept.size, cutoff_hz, truncated.size)
@@ -317,7 +320,7 @@ def select_modes(fe, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, rigid_tol: float =
         grid_shapes=shapes, actuator_shapes=act,
         mode_numbers=np.r_[np.zeros(n_rot, dtype=np.int64), kept + 1].astype(np.int64),
         rigid=np.r_[np.ones(n_rot, bool), np.zeros(kept.size, bool)],
-        truncated=fe.modes.eigenvalues[truncated],
+        truncated=fe.modes.eigenvalues[truncated], rotation_map=rot_map,
     )
 
 
@@ -355,7 +358,9 @@ def modal_model(fe, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, damping: float = DE
         Add the static contribution of the truncated modes to the actuator outputs, eq. (26)/(40).
     bus_grid : int, optional
         Grid whose rotations are the ``attitude`` outputs and where ``attitude_torque`` acts; default
-        ``fe.metadata['bus_grid']``. Without one the attitude groups have zero size.
+        ``fe.metadata['bus_grid']``. Without one, a free-floating model's attitude is the mean-axis rigid
+        rotation θ = J_c^{-1/2} q_rot and the torque drives the rigid rotations only (a rigid-body attitude
+        model); a supported model then has no attitude groups.
     los_grids : sequence of int, optional
         Grids of the ``los_points`` outputs (6 each); default ``fe.metadata['los_grids']``.
 
@@ -374,7 +379,14 @@ def modal_model(fe, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, damping: float = DE
     sel = select_modes(fe, cutoff_hz=cutoff_hz)
     bus_grid, los_grids = model_grids(fe, bus_grid, los_grids)
     x = sel.actuator_shapes.T  # (n_a, n_m)
-    bus = sel.grid_shapes[:, fe.grid_index(bus_grid)[0], 3:].T if bus_grid is not None else np.zeros((0, x.shape[1]))
+    if bus_grid is not None:
+        bus = sel.grid_shapes[:, fe.grid_index(bus_grid)[0], 3:].T
+    elif sel.rigid.any():
+        logger.info("model %r: no bus grid; attitude = mean-axis rigid rotation", fe.name)
+        bus = np.zeros((3, x.shape[1]))
+        bus[:, sel.rigid] = sel.rotation_map
+    else:
+        bus = np.zeros((0, x.shape[1]))
     los = sel.grid_shapes[:, fe.grid_index(los_grids), :].reshape(x.shape[1], -1).T if los_grids else \
         np.zeros((0, x.shape[1]))
     inputs = Signals(("actuator_force", "attitude_torque"), (x.shape[0], bus.shape[0]))

@@ -126,3 +126,14 @@ def test_damping_and_overrides(toy):
 def test_static_response_to_torque_is_refused(toy):
     with pytest.raises(ConfigError, match="rigid"):
         modal_model(toy.fe).static_response("attitude_torque", "attitude")
+
+
+def test_mean_axis_attitude_without_a_bus_grid(toy):
+    # rigid-body attitude model: θ̈ = J_c⁻¹ T exactly, no elastic participation
+    fe = toy.fe.with_(metadata={})
+    model = modal_model(fe)
+    att, torque = model.outputs.slice("attitude"), model.inputs.slice("attitude_torque")
+    assert model.outputs.sizes[1] == 3 and model.outputs.sizes[2] == 0
+    gain = model.C_q[att] @ model.B[:, torque]
+    assert rel(gain, np.linalg.inv(toy.fe.mass.inertia)) < 1e-12
+    assert np.all(model.B[~model.rigid][:, torque] == 0.0)
