@@ -52,7 +52,7 @@ def register(subparsers) -> None:
     p.add_argument("--bus-grid", type=int, default=None, help="bus grid (attitude outputs and torques)")
     p.add_argument("--los-grids", type=int, nargs="*", default=None, help="line-of-sight grids")
     p.add_argument("--frf-actuators", type=int, nargs=3, default=None, help="actuator indices of the FRFs")
-    p.add_argument("--frf-points", type=int, default=200, help="frequencies of the FRF grid, 1 Hz to 1 kHz")
+    p.add_argument("--frf-points", type=int, default=150, help="frequencies of the FRF grid, 1 Hz to 1 kHz")
     p.add_argument("--deck", type=Path, default=None, help="Nastran deck for MYSTRAN's K and M (see above)")
     p.add_argument("--no-mystran", action="store_true", help="do not run MYSTRAN for K and M")
     p.set_defaults(func=_run)
