@@ -55,7 +55,8 @@ class ExudynPlant:
         self.settings = settings or SolverSettings()
         self.structure = structure
         self.system = build_system(structure, fast_module=self.settings.fast_module,
-                                   angular_velocity=angular_velocity, about=about)
+                                   angular_velocity=angular_velocity, about=about,
+                                   rotation_parameters=self.settings.rotation_parameters)
         self.exu, self.mbs = self.system.exu, self.system.mbs
         self.stepper = Stepper(self.exu, self.mbs, self.settings)
         self.n_actuators = structure.actuators.n
@@ -192,6 +193,40 @@ class ExudynPlant:
         finally:
             self.mbs.SetPreStepUserFunction(0)
         return state["samples"]
+
+    # ---------------------------------------------------------------- energy
+    def mechanical_energy(self) -> tuple[float, float]:
+        r"""Kinetic and potential energy [J] of the current state.
+
+        :math:`T = \tfrac12\dot q^TM(q)\dot q` with the solver's FFRF mass matrix; :math:`V` = modal strain
+        energy :math:`\tfrac12\zeta^TK_{ff}\zeta` of every body + :math:`\tfrac12\sum k\,\delta^2` of the
+        actuator paths (offsets included, so with actuator forces V holds their spring part) +
+        :math:`\tfrac12 x^TKx` of every joint, x = (local displacement, rotation parameters) (small rotations).
+        Evaluating the mass matrix overwrites the solver's: the next step recomputes its Jacobian.
+        """
+        exu, mbs, sy = self.exu, self.mbs, self.system
+        solver = self.stepper.solver
+        solver.ComputeMassMatrix(mbs)
+        mass = np.array(solver.GetSystemMassMatrix())
+        solver.conv.jacobianUpdateRequested = True
+        v = np.asarray(mbs.systemData.GetODE2Coordinates_t())
+        q = np.asarray(mbs.systemData.GetODE2Coordinates())
+        kinetic = 0.5 * v @ mass @ v
+        potential = 0.0
+        for b, data in zip(sy.bodies, self.structure.bodies, strict=True):
+            if b.flexible:
+                z = q[b.modal_coords]
+                potential += 0.5 * z @ data.stiffness_reduced @ z
+        acts = self.structure.actuators
+        out = exu.OutputVariableType
+        for i, o in enumerate(sy.actuator_objects):
+            k = np.where(np.abs(acts.axis[i]) > 0.5, acts.k_axial, acts.k_transverse)
+            d = np.asarray(mbs.GetObjectOutput(o, out.Displacement))
+            potential += 0.5 * np.sum(k * d * d)
+        for o, j in zip(sy.joint_objects, self.structure.joints, strict=True):
+            x = np.r_[mbs.GetObjectOutput(o, out.DisplacementLocal), mbs.GetObjectOutput(o, out.Rotation)]
+            potential += 0.5 * x @ j.stiffness @ x
+        return float(kinetic), float(potential)
 
     # ---------------------------------------------------------------- linear analysis
     def eigenfrequencies_hz(self, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:

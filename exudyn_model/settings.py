@@ -18,7 +18,10 @@ from dataclasses import dataclass, replace
 
 from activemirror.errors import ConfigError
 
-__all__ = ["SolverSettings", "apply_settings", "steps_per"]
+__all__ = ["SolverSettings", "apply_settings", "steps_per", "ROTATION_PARAMETERS"]
+
+#: Allowed rigid-body rotation coordinates.
+ROTATION_PARAMETERS = ("EulerParameters", "Rxyz")
 
 logger = logging.getLogger(__name__)
 
@@ -44,6 +47,10 @@ class SolverSettings:
         Solver threads (1 is fastest on small models, §6).
     fast_module : bool
         Load ``exudynCPPfast`` (no range checks) if Exudyn is not yet imported.
+    rotation_parameters : str
+        Rigid-body node rotation coordinates of every body: "EulerParameters" (no singularity, one
+        algebraic constraint per body; generalized-α then needs ρ∞ < 1) or "Rxyz" (Tait–Bryan angles, no
+        constraint, singular at ±90° about the second axis; energy-conserving with ρ∞ = 1).
     """
 
     step_s: float = 1.0 / 8000.0
@@ -52,8 +59,11 @@ class SolverSettings:
     sparse: bool = True
     threads: int = 1
     fast_module: bool = True
+    rotation_parameters: str = "EulerParameters"
 
     def __post_init__(self):
+        if self.rotation_parameters not in ROTATION_PARAMETERS:
+            raise ConfigError(f"rotation_parameters = {self.rotation_parameters!r}; allowed: {ROTATION_PARAMETERS}")
         if not (math.isfinite(self.step_s) and self.step_s > 0):
             raise ConfigError(f"step_s = {self.step_s!r} s must be a positive time step (e.g. 1/8000)")
         if self.newton_tolerance is not None and not (0 < self.newton_tolerance < 1):

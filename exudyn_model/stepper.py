@@ -38,6 +38,13 @@ class Stepper:
         self.h = settings.step_s
         self.simulation_settings = apply_settings(exu, settings)
         ti = self.simulation_settings.timeIntegration
+        # Exudyn cannot set the start-of-step algorithmic accelerations from Python, so a modified-Newton
+        # *restart* (which rewinds to the start of the step) would use stale ones in the manual step loop:
+        # never restart, update the Jacobian in place instead (after maxModifiedNewtonIterations).
+        ti.newton.modifiedNewtonContractivity = 1.0e30
+        ti.newton.maxModifiedNewtonIterations = 6
+        ti.newton.maxModifiedNewtonRestartIterations = 100
+        ti.newton.maxIterations = 50
         ti.numberOfSteps = _HORIZON_STEPS
         ti.endTime = _HORIZON_STEPS * self.h
         self.solver = exu.MainSolverImplicitSecondOrder()
@@ -74,7 +81,11 @@ class Stepper:
             self.initialize()
         solver, mbs, s = self.solver, self.mbs, self.simulation_settings
         it = solver.it
+        sd = mbs.systemData
+        current, start = self.exu.ConfigurationType.Current, self.exu.ConfigurationType.StartOfStep
         for _ in range(n_steps):
+            # what SolveSteps does before each step: Newton restarts go back to the start-of-step state
+            sd.SetSystemState(sd.GetSystemState(current), configuration=start)
             solver.InitializeStep(mbs, s)
             if not solver.DiscontinuousIteration(mbs, s):
                 raise UnstableLoopError(f"Exudyn Newton iteration failed at t = {self.time + self.h:.6g} s "

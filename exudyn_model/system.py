@@ -45,6 +45,18 @@ def rotation_from_euler_parameters(ep: np.ndarray) -> np.ndarray:
     ])
 
 
+def _rotation(p: np.ndarray) -> np.ndarray:
+    """Rotation matrix of Euler parameters (4 values) or Tait–Bryan xyz angles (3 values, A = AxAyAz)."""
+    if p.size == 4:
+        return rotation_from_euler_parameters(p)
+    cx, cy, cz = np.cos(p)
+    sx, sy, sz = np.sin(p)
+    ax = np.array([[1.0, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ay = np.array([[cy, 0, sy], [0, 1.0, 0], [-sy, 0, cy]])
+    az = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1.0]])
+    return ax @ ay @ az
+
+
 def rotation_vector(a: np.ndarray) -> np.ndarray:
     """Rotation vector (axis × angle) [rad] of a rotation matrix (angle < π)."""
     c = np.clip((np.trace(a) - 1.0) / 2.0, -1.0, 1.0)
@@ -104,7 +116,7 @@ class ExudynSystem:
         for i, b in enumerate(self.bodies):
             c = q_total[b.rigid_coords]
             r[i] = c[:3]
-            a[i] = rotation_from_euler_parameters(c[3:7])
+            a[i] = _rotation(c[3:])
         return r, a
 
     def _points(self, key: str, q_total, r, a) -> np.ndarray:
@@ -126,7 +138,7 @@ class ExudynSystem:
     def attitude(self, q_total: np.ndarray) -> np.ndarray:
         """Bus rotation vector about the principal axes [rad]."""
         b = self.bodies[self.structure.bus]
-        a = rotation_from_euler_parameters(q_total[b.rigid_coords][3:7])
+        a = _rotation(q_total[b.rigid_coords][3:])
         return self.structure.principal_axes.T @ rotation_vector(a @ self._out["bus_a0"].T)
 
     def attitude_rate(self) -> np.ndarray:
@@ -181,7 +193,11 @@ def _virtual_requests(structure: Structure) -> list[list]:
     return req
 
 
-def _add_flexible(exu, mbs, body: FlexibleBody, requests, velocity, omega) -> _Body:
+def _node_type(exu, rotation_parameters: str):
+    return exu.NodeType.RotationRxyz if rotation_parameters == "Rxyz" else exu.NodeType.RotationEulerParameters
+
+
+def _add_flexible(exu, mbs, body: FlexibleBody, requests, velocity, omega, rotation_parameters) -> _Body:
     from exudyn.FEM import FEMinterface, ObjectFFRFreducedOrderInterface
 
     n = body.n_nodes
@@ -191,7 +207,7 @@ def _add_flexible(exu, mbs, body: FlexibleBody, requests, velocity, omega) -> _B
     fem.massMatrix = sp.diags(body.lumped_mass).tocsr()
     fem.stiffnessMatrix = sp.csr_matrix((3 * n, 3 * n))
     fem.modeBasis = {"matrix": body.basis[t_rows], "type": "NormalModes"}
-    cms = ObjectFFRFreducedOrderInterface(fem)
+    cms = ObjectFFRFreducedOrderInterface(fem, rigidBodyNodeType=_node_type(exu, rotation_parameters))
     cms.massMatrixReduced = body.mass_reduced.copy()
     cms.stiffnessMatrixReduced = body.stiffness_reduced.copy()
     cms.totalMass = float(body.total_mass)
@@ -219,14 +235,14 @@ def _add_flexible(exu, mbs, body: FlexibleBody, requests, velocity, omega) -> _B
     return _Body(True, obj, d["nRigidBody"], d["nGenericODE2"], n, list(requests))
 
 
-def _add_rigid(exu, mbs, body: RigidBodyData, velocity, omega) -> _Body:
+def _add_rigid(exu, mbs, body: RigidBodyData, velocity, omega, rotation_parameters) -> _Body:
     from exudyn.utilities import RigidBodyInertia
 
     inertia = RigidBodyInertia(mass=body.total_mass, inertiaTensor=body.inertia_local, com=body.chi_u)
     d = mbs.CreateRigidBody(name=body.name, referencePosition=body.origin.tolist(),
                             referenceRotationMatrix=body.rotation.tolist(), initialVelocity=list(velocity),
                             initialAngularVelocity=list(omega), inertia=inertia, gravity=[0.0, 0.0, 0.0],
-                            show=False, returnDict=True)
+                            nodeType=_node_type(exu, rotation_parameters), show=False, returnDict=True)
     return _Body(False, d["bodyNumber"], d["nodeNumber"], -1, body.n_nodes)
 
 
@@ -263,7 +279,7 @@ def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame):
 
 
 def build_system(structure: Structure, *, fast_module: bool = True, angular_velocity=(0.0, 0.0, 0.0),
-                 about=None) -> ExudynSystem:
+                 about=None, rotation_parameters: str = "EulerParameters") -> ExudynSystem:
     """Create and assemble the Exudyn system of ``structure``.
 
     Parameters
@@ -275,6 +291,8 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
         Initial rigid rotation rate of the whole satellite (global frame), e.g. for invariance checks.
     about : (3,) [m], optional
         Point the initial rotation is about (default: the first body's origin).
+    rotation_parameters : str
+        "EulerParameters" or "Rxyz" (:class:`~.settings.SolverSettings`).
     """
     exu = _exudyn.load(fast_module)
     SC = exu.SystemContainer()
@@ -286,11 +304,11 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     for i, body in enumerate(structure.bodies):
         v = np.cross(omega, body.origin - c)
         if isinstance(body, FlexibleBody):
-            bodies.append(_add_flexible(exu, mbs, body, requests[i], v, omega))
+            bodies.append(_add_flexible(exu, mbs, body, requests[i], v, omega, rotation_parameters))
         else:
             if requests[i]:
                 raise ConfigError(f"rigid body {body.name!r} got virtual-node requests")
-            bodies.append(_add_rigid(exu, mbs, body, v, omega))
+            bodies.append(_add_rigid(exu, mbs, body, v, omega, rotation_parameters))
     acts = structure.actuators
     act_objects = []
     for i in range(acts.n):

@@ -62,3 +62,30 @@ def test_wrong_plant_step_is_refused(toy, toy_parts):
     plant = _plant(toy, toy_parts, SolverSettings(step_s=1e-3))
     with pytest.raises(ConfigError, match="h = 0.001"):
         plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.5e-3)
+
+
+def test_energy_is_conserved_without_damping_and_control(toy, toy_parts):
+    # undamped bodies and paths, trapezoidal rule (ρ∞ = 1) which conserves the energy of a linear system
+    # exactly; a 1 mN pulse keeps the motion small (µm), so geometric nonlinearity stays far below 1e-6
+    settings = SolverSettings(step_s=1e-3, spectral_radius=1.0, newton_tolerance=1e-7)
+    plant = _plant(toy, toy_parts, settings)
+    plant.step(np.linspace(-1e-3, 1e-3, plant.n_actuators), np.zeros(3), 0.01)
+    plant.step(np.zeros(plant.n_actuators), np.zeros(3), 0.01)
+    e0 = sum(plant.mechanical_energy())
+    plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.0)
+    e1 = sum(plant.mechanical_energy())
+    assert e0 > 0
+    assert abs(e1 / e0 - 1) < 1e-6       # issue: drift < 1e-6 relative over 1 s (measured 3.5e-8)
+
+
+def test_step_loop_equals_exudyn_solve_steps(toy, toy_parts):
+    # h = 1e-3 with 1 N forces needs Jacobian updates inside steps: the persistent step loop must give
+    # what Exudyn's own SolveSteps gives (reference: SolveSteps from the same initial state)
+    plant = _plant(toy, toy_parts, SolverSettings(step_s=1e-3))
+    u = np.linspace(-1.0, 1.0, plant.n_actuators)
+    plant.step(u, np.zeros(3), 0.015)
+    looped = plant.measure().actuator_displacement
+    plant.reset()
+    plant._set_force(u)
+    plant.stepper.solve_steps(15)
+    assert np.allclose(plant.measure().actuator_displacement, looped, rtol=1e-10, atol=0.0)
