@@ -27,14 +27,19 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError, NastranImportError
+from activemirror.fem_import.model import Influence
 from activemirror.fem_import.reduction.craig_bampton import (
     assemble_components,
     component_models,
     split_components,
 )
 from activemirror.fem_import.reduction.guyan import DEFAULT_REFERENCE_HZ, MasterSelection, guyan_model
-from activemirror.fem_import.reduction.linalg import elastic_frequencies_hz, generalized_eigh
-from activemirror.fem_import.reduction.matrices import actuator_output_map
+from activemirror.fem_import.reduction.linalg import (
+    elastic_frequencies_hz,
+    free_rigid_modes,
+    generalized_eigh,
+)
+from activemirror.fem_import.reduction.matrices import actuator_output_map, rigid_body_modes
 from activemirror.fem_import.reduction.modal import (
     DEFAULT_CUTOFF_HZ,
     DEFAULT_DAMPING,
@@ -78,6 +83,7 @@ class ReductionReport:
     frf_actuators: list
     frf_frequencies_hz: list
     frf_reference: str
+    flexibility_reference: str
     methods: list
     skipped: list = field(default_factory=list)
     frf_full: np.ndarray = field(repr=False, default=None)
@@ -87,6 +93,7 @@ class ReductionReport:
         """The JSON-serialisable numbers."""
         return {"model": self.model, "full_dofs": self.full_dofs, "full_frequencies_hz": self.full_frequencies_hz,
                 "frf_actuators": self.frf_actuators, "frf_reference": self.frf_reference,
+                "flexibility_reference": self.flexibility_reference,
                 "frf_frequencies_hz": self.frf_frequencies_hz,
                 "methods": [asdict(m) for m in self.methods], "skipped": self.skipped}
 
@@ -137,6 +144,28 @@ def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: f
                  "(equal to modal ξ at resonance; off resonance the two damping models differ by up to ~2ξ)")
 
 
+def _with_influence(fe, matrices):
+    """``fe`` with influence functions: its own (SOL 101), else U K⁺ Uᵀ in mean axes from K, M."""
+    if fe.influence is not None:
+        return fe, "FE influence functions (unit SLOAD per SPOINT)"
+    if matrices is None or fe.actuators is None:
+        raise NastranImportError(f"model {fe.name!r} has no influence functions (SOL 101) and no K, M to compute "
+                                 "K̄⁻¹ from; run `activemirror solve DECK --sol 101` or give matrices")
+    mats = matrices.without_null_dofs()
+    U = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
+                            rigid_links=mats.rigid_links)
+    R = free_rigid_modes(mats.stiffness, rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz))
+    mr = sp.csr_matrix(mats.mass @ R)
+    big = sp.bmat([[mats.stiffness, mr], [mr.T, None]], format="csc") if R.shape[1] else mats.stiffness.tocsc()
+    rhs = np.vstack([U.T.toarray(), np.zeros((R.shape[1], U.shape[0]))])
+    flex = U @ spla.splu(big).solve(rhs)[: mats.size]
+    cols = fe.spoint_index(fe.actuators.spoint_ids)
+    disp = np.zeros((U.shape[0], fe.spoint_ids.size))
+    disp[:, cols] = 0.5 * (flex + flex.T)
+    influence = Influence(load_spoint_ids=fe.actuators.spoint_ids.copy(), spoint_displacements=disp)
+    return fe.with_(influence=influence), f"U K⁺ Uᵀ of the {mats.set_name}-set K, M (the model has no SOL 101)"
+
+
 def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, cb_cutoff_hz: float = 2000.0,
                      damping: float = DEFAULT_DAMPING, reference_hz: float = DEFAULT_REFERENCE_HZ,
                      masters: MasterSelection | None = None, bus_grid=None, los_grids=None,
@@ -146,6 +175,7 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     Guyan and Craig–Bampton need ``matrices`` (K, M); without them only the modal models are reported.
     ``frf_actuators`` are actuator indices (default: first, middle, last).
     """
+    fe, flex_source = _with_influence(fe, matrices)
     flex = fe.actuator_flexibility()
     n_a = fe.actuators.count
     acts = np.asarray(frf_actuators if frf_actuators is not None else sorted({0, n_a // 2, n_a - 1}), dtype=np.int64)
@@ -183,7 +213,7 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
             curves[name] = h
     return ReductionReport(model=fe.name, full_dofs=None if matrices is None else int(matrices.size),
                            full_frequencies_hz=full_hz[:N_FREQUENCIES].tolist(), frf_actuators=acts.tolist(),
-                           frf_reference=frf_reference,
+                           frf_reference=frf_reference, flexibility_reference=flex_source,
                            frf_frequencies_hz=freqs.tolist(), methods=methods, skipped=skipped, frf_full=h_full,
                            frf_methods=curves)
 
@@ -213,7 +243,8 @@ def _craig_bampton(fe, matrices, cb_cutoff_hz, *, flex, full_hz, freqs, acts, h_
 def _markdown(report: ReductionReport) -> str:
     lines = [f"# Reduced models of {report.model}", "",
              f"Full model: {report.full_dofs or 'n/a'} DOFs; {len(report.full_frequencies_hz)} elastic FE frequencies "
-             "compared.", "", f"FRF reference: {report.frf_reference}; FRFs at actuators {report.frf_actuators}.", "",
+             "compared.", "", f"K̄⁻¹ reference: {report.flexibility_reference}.", "",
+             f"FRF reference: {report.frf_reference}; FRFs at actuators {report.frf_actuators}.", "",
              "| method | coordinates | static flexibility error | max freq. error (first n) | "
              "first > 5 % | FRF median / max rel. error |", "|---|---|---|---|---|---|"]
     for m in report.methods:

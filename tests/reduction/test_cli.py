@@ -66,3 +66,17 @@ def test_modal_only_without_matrices(toy, tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert [m["method"] for m in data["methods"]] == ["modal, truncated", "modal, residualized"]
     assert [s["method"] for s in data["skipped"]] == ["Guyan", "Craig-Bampton"]
+
+
+def test_model_without_influence_functions_uses_k_and_m(toy, tmp_path, capsys, round_off):
+    # a SOL 103-only model: K̄⁻¹ is computed from K, M (mean axes) and equals the toy's clamped-bus solve
+    save_femodel(toy.fe.with_(influence=None), tmp_path / cli.MODEL_FILES[0])
+    save_matrices(toy.matrices, tmp_path / cli.MATRICES_FILE)
+    assert run(["reduce", str(tmp_path), "--report", str(tmp_path / "out"), "--json", "--frf-points", "20"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["flexibility_reference"].startswith("U K⁺ Uᵀ")
+    methods = {m["method"]: m for m in data["methods"]}
+    assert methods["Guyan"]["static_flexibility_error"] < round_off
+    from activemirror.fem_import.reduction.report import _with_influence
+    fe, _ = _with_influence(toy.fe.with_(influence=None), toy.matrices)
+    assert np.abs(fe.actuator_flexibility() - toy.flexibility).max() < round_off * np.abs(toy.flexibility).max()
