@@ -8,6 +8,12 @@ Three reductions, each checked against the full finite-element solution:
   (study §5, eq. (41)–(47));
 * :func:`craig_bampton_reduce` / :func:`component_models` — fixed-interface component models for Exudyn's
   ``ObjectFFRFreducedOrder`` (shared/notes/exudyn.md §2.1), with :func:`assemble_components` to check them.
+
+K and M come as :class:`FEMatrices` (sparse, labelled ``(id, component)``): from MYSTRAN through
+:mod:`activemirror.fem_import.reduction.nastran` (sparse A-set printout, G-set OUTPUT4, SOL 31 Guyan
+matrices), or from any other source. :mod:`~activemirror.fem_import.reduction.report` measures every model
+against the full FE solution; :mod:`~activemirror.fem_import.reduction.cli` is ``activemirror reduce``;
+:mod:`~activemirror.fem_import.reduction.examples` builds the toy models the tests use.
 """
 
 from activemirror.fem_import.reduction.craig_bampton import (
@@ -31,6 +37,7 @@ from activemirror.fem_import.reduction.matrices import (
     FEMatrices,
     actuator_output_map,
     load_matrices,
+    motion_map,
     rigid_body_modes,
     save_matrices,
 )
@@ -42,6 +49,7 @@ __all__ = [
     "load_matrices",
     "rigid_body_modes",
     "actuator_output_map",
+    "motion_map",
     "ModalModel",
     "ModeSelection",
     "select_modes",
