@@ -1,267 +1,22 @@
-"""The ``identify`` subcommand (issue 8): identify K̄_I and F₀ of a saved model and store them.
+"""The ``identify`` subcommand: argument parsing over :mod:`.workflow` (``register(subparsers)``).
 
 ``activemirror identify MODEL_DIR --method static|simulated [--commands N] [--step-s T] [--noise LEVEL]
-[--optimized] --out DIR`` writes ``DIR/stiffness.h5`` (read back with :func:`load_identified`, for a study's
-``feedforward.stiffness: path``), ``DIR/errors.txt`` and ``DIR/figures/*.png`` (Fig. 7a/8a/8b style), and prints
-the error table.  Unlike the numerical core this module reaches across the pipeline (FE model, modal engine,
-controllers, runner, HDF5, matplotlib); every such import is inside a function so that importing
-``activemirror.identification`` stays numpy/scipy only.
-
-Route ``static`` (§9, eq. (94)–(103)): Table 2 (4 kHz) proportional gains, the residualized flexibility K̄⁻¹ of
-the FE model (eq. (99), reference eq. (109)) or with ``--no-residualization`` the truncated modal one
-(eq. (100), reference eq. (108)), the eq. (102) errors of the §11 noise level with eq. (103)'s ``n``.
-Route ``simulated``: the closed loop on the modal engine with the Table 2 controller (feedforward off, the
-noise and 16-bit quantization of the level, level 0 without either) and the Table 1 attitude loop, averaging
-the settled end of every step.
+[--optimized] --out DIR`` writes ``DIR/stiffness.h5``, ``DIR/errors.txt`` and ``DIR/figures/*.png`` and prints
+the error table (and, with ``--precision-steps``, the closed-loop precision of Fig. 39).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+from .workflow import IdentifyOptions, run_identify
 
-from activemirror.errors import ConfigError, ModelFileError
-
-from .commands import optimized_commands, random_commands
-from .least_squares import StiffnessEstimate, identify_ldl
-from .metrics import StiffnessErrors, format_error_table, reference_from_flexibility, stiffness_errors
-from .static_response import (
-    StaticPlant,
-    SteadyData,
-    add_averaging_errors,
-    n_averaged,
-    noise_level,
-    steady_response,
-)
-
-__all__ = ["register", "IdentifyOptions", "run_identify", "save_identified", "load_identified", "Identified",
-           "SCHEMA", "SCHEMA_VERSION"]
+__all__ = ["register"]
 
 logger = logging.getLogger(__name__)
-
-SCHEMA, SCHEMA_VERSION = "activemirror.identification", 1
-STROKE_M = 5e-4  # Table 3 actuator stroke / sensor range
-FORCE_RANGE_N = (0.1, 0.18)  # optimized commands: high but below the 0.2 N saturation (Table 3)
-
-
-@dataclass(frozen=True)
-class IdentifyOptions:
-    """Options of one identification run (the CLI flags), SI units."""
-
-    method: str = "static"
-    commands: int = 3000
-    step_s: float = 0.5
-    noise: int = 1
-    optimized: bool = False
-    amplitude_m: float = 1e-5
-    settle_fraction: float = 0.5
-    residualized: bool = True
-    symmetrize: bool = False
-    seed: int = 2007
-    progress: bool = True
-
-    def __post_init__(self):
-        if self.method not in ("static", "simulated"):
-            raise ConfigError(f"method = {self.method!r}; allowed: static, simulated")
-        if self.method == "simulated" and not self.residualized:
-            raise ConfigError("--no-residualization applies to the static method only (the modal engine of the "
-                              "simulated route is the residualized model)")
-        noise_level(self.noise)
-        if self.commands < 1 or not self.step_s > 0 or not self.amplitude_m > 0:
-            raise ConfigError("commands >= 1, step_s > 0 [s] and amplitude_m > 0 [m] are required")
-
-
-@dataclass(frozen=True)
-class Identified:
-    """A stored identification: ``K̄_I`` [N/m], ``F₀`` [N], the actuator SPOINT ids and the run's attributes."""
-
-    stiffness_n_per_m: np.ndarray
-    f0_n: np.ndarray
-    spoint_ids: np.ndarray
-    attrs: dict
-
-
-def save_identified(path: Path, est: StiffnessEstimate, spoint_ids: np.ndarray, attrs: dict,
-                    extra: dict | None = None) -> Path:
-    """Write ``stiffness_n_per_m``, ``f0_n``, ``spoint_ids`` (and ``extra`` arrays) with schema attributes."""
-    import h5py  # noqa: PLC0415
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with h5py.File(path, "w") as h5:
-        h5.attrs.update({"schema": SCHEMA, "schema_version": SCHEMA_VERSION, "method": est.method,
-                         "n_commands": est.n_commands, "rank": est.rank, "condition": est.condition,
-                         **{k: v for k, v in attrs.items() if v is not None}})
-        h5["stiffness_n_per_m"] = est.stiffness_n_per_m
-        h5["f0_n"] = est.f0_n
-        h5["spoint_ids"] = np.asarray(spoint_ids)
-        for name, value in (extra or {}).items():
-            h5[name] = value
-    return path
-
-
-def load_identified(path: str | Path) -> Identified:
-    """Read a file of :func:`save_identified`; ModelFileError if missing or of another schema/version."""
-    import h5py  # noqa: PLC0415
-
-    path = Path(path)
-    if not path.is_file():
-        raise ModelFileError(f"identified stiffness file {path} does not exist")
-    with h5py.File(path, "r") as h5:
-        if h5.attrs.get("schema") != SCHEMA or int(h5.attrs.get("schema_version", -1)) != SCHEMA_VERSION:
-            raise ModelFileError(f"{path} is not an {SCHEMA} v{SCHEMA_VERSION} file "
-                                 f"(schema {h5.attrs.get('schema')!r}, version {h5.attrs.get('schema_version')!r})")
-        k, f0, ids = h5["stiffness_n_per_m"][()], h5["f0_n"][()], h5["spoint_ids"][()]
-        attrs = {key: (v.item() if hasattr(v, "item") else v) for key, v in h5.attrs.items()}
-    return Identified(k, f0, ids, attrs)
-
-
-def _model_path(model: Path) -> Path:
-    path = Path(model)
-    if path.is_dir():
-        path = path / "femodel.h5"
-    if not path.is_file():
-        raise ModelFileError(f"no FE model at {path} (MODEL_DIR must hold femodel.h5, or name the file)")
-    return path
-
-
-def _flexibilities(fe, modal) -> tuple[np.ndarray, np.ndarray]:
-    """Residualized K̄⁻¹ (eq. (99)) and truncated X_l [ω_l²]⁻¹ X_lᵀ (eq. (100), elastic modes) [m/N]."""
-    flex = fe.actuator_flexibility()
-    a_in, a_out = modal.inputs.slice("actuator_force"), modal.outputs.slice("actuator_displacement")
-    el = ~modal.rigid
-    trunc = (modal.C_q[a_out][:, el] / modal.omega[el] ** 2) @ modal.B[el][:, a_in]
-    return 0.5 * (flex + flex.T), 0.5 * (trunc + trunc.T)
-
-
-def _commands(opts: IdentifyOptions, plant: StaticPlant, groups, rng) -> tuple[np.ndarray, SteadyData | None]:
-    if opts.optimized:
-        oc = optimized_commands(rng, plant, opts.commands, *FORCE_RANGE_N, groups, STROKE_M)
-        return oc.steady.p_req_m, oc.steady
-    p_req = random_commands(rng, opts.commands, plant.n_act, opts.amplitude_m)
-    return p_req, None
-
-
-def _controller_config(config, level: int, step_s: float):
-    import dataclasses  # noqa: PLC0415
-
-    from activemirror.control.config import DynamicFeedforwardConfig, StaticFeedforwardConfig  # noqa: PLC0415
-
-    noise = noise_level(level)
-    bits = None if level == 0 else config.sensor.bits
-    sensor = dataclasses.replace(config.sensor, noise_std_m=noise.sigma_p_m, bits=bits)
-    actuator = dataclasses.replace(config.actuator, noise_std_n=noise.sigma_f_n,
-                                   bits=None if level == 0 else config.actuator.bits)
-    return dataclasses.replace(config, sensor=sensor, actuator=actuator,
-                               static_feedforward=StaticFeedforwardConfig("off", command_period_s=step_s),
-                               dynamic_feedforward=DynamicFeedforwardConfig("constant", (0.0,), (0.0,)))
-
-
-def _simulated_data(opts, fe, modal, preset, p_req, rng) -> tuple[SteadyData, int]:
-    from activemirror.control.attitude import AttitudeController  # noqa: PLC0415
-    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-    from activemirror.control.presets import table1  # noqa: PLC0415
-    from activemirror.studies.modal_engine import ModalEngine  # noqa: PLC0415
-    from activemirror.studies.runner import CommandHistory, run_closed_loop  # noqa: PLC0415
-
-    from .simulated import SettledAverages  # noqa: PLC0415
-
-    config = _controller_config(preset.config, opts.noise, opts.step_s)
-    mirror = MirrorController(config, preset.dt_s, rng, fe.actuators.group)
-    attitude = None
-    if modal.outputs.sizes[modal.outputs.names.index("attitude")] == 3:
-        att = table1()
-        attitude = AttitudeController(att.config, att.dt_s, rng)
-    rec = SettledAverages(fe.actuators.count, preset.dt_s, opts.step_s, opts.settle_fraction)
-    history = CommandHistory(opts.step_s, p_req, np.zeros((p_req.shape[0], 3)), "identification")
-    run_closed_loop(ModalEngine(modal), mirror, history, attitude=attitude, recorder=rec, progress=opts.progress)
-    return rec.steady_data(), rec.n_avg
-
-
-def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> tuple[StiffnessEstimate, StiffnessErrors, str]:
-    """Identify, compare with the reference, write ``stiffness.h5``, ``errors.txt`` and figures under ``out``.
-
-    Returns the estimate, its errors against the eq. (108)/(109) reference, and the printed table.
-    """
-    from tqdm import tqdm  # noqa: PLC0415
-
-    from activemirror.control.presets import table2  # noqa: PLC0415
-    from activemirror.fem_import.model import load_femodel  # noqa: PLC0415
-    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
-
-    bar = tqdm(total=5, desc="identify", unit="phase", disable=not opts.progress, leave=False)
-    fe = load_femodel(_model_path(model))
-    modal = modal_model(fe)
-    residual, truncated = _flexibilities(fe, modal)
-    flex = residual if opts.residualized else truncated
-    k_ref = np.linalg.inv(residual) if opts.residualized else reference_from_flexibility(truncated)
-    preset = table2(4000)
-    plant = StaticPlant(np.full(fe.actuators.count, preset.config.pd2.kp_n_per_m), flex,
-                        np.zeros(fe.actuators.count))
-    rng = np.random.default_rng(opts.seed)
-    bar.update()
-    p_req, steady = _commands(opts, plant, fe.actuators.group, rng)
-    bar.update()
-    if opts.method == "static":
-        n_avg = n_averaged(opts.step_s, preset.control_hz, opts.settle_fraction)
-        clean = steady if steady is not None else steady_response(plant, p_req)
-        data = add_averaging_errors(clean, noise_level(opts.noise), n_avg, rng)
-    else:
-        data, n_avg = _simulated_data(opts, fe, modal, preset, p_req, rng)
-    bar.update()
-    est = identify_ldl(data.p_bar_m, data.f_bar_n)
-    if opts.symmetrize:
-        est = est.symmetrized()
-    errors = stiffness_errors(est.stiffness_n_per_m, k_ref)
-    bar.update()
-    label = (f"K̄_I ({opts.method}, {opts.commands} commands of {opts.step_s:g} s, noise level {opts.noise}, "
-             f"{'optimized' if opts.optimized else 'random'} commands, reference eq. "
-             f"{'(109)' if opts.residualized else '(108)'})")
-    table = format_error_table(errors, label)
-    out = Path(out)
-    attrs = {"model": fe.name, "deck_hash": fe.deck_hash, "n_averaged": n_avg, "kp_n_per_m": plant.kp_n_per_m[0],
-             "options": json.dumps(opts.__dict__)}
-    save_identified(out / "stiffness.h5", est, fe.actuators.spoint_ids, attrs,
-                    {"reference_stiffness_n_per_m": k_ref, "diagonal_error_pct": errors.diagonal_pct})
-    (out / "errors.txt").write_text(table + "\n")
-    _figures(out / "figures", est, k_ref, errors, label)
-    bar.update()
-    bar.close()
-    return est, errors, table
-
-
-def _figures(folder: Path, est: StiffnessEstimate, k_ref: np.ndarray, errors: StiffnessErrors, label: str):
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    folder.mkdir(parents=True, exist_ok=True)
-    idx = np.arange(k_ref.shape[0])
-    fig, ax = plt.subplots(figsize=(8, 3.5))  # Fig. 7a style: identified vs reference diagonal
-    ax.plot(idx, np.diag(k_ref), "k-", lw=1, label="reference")
-    ax.plot(idx, np.diag(est.stiffness_n_per_m), "r.", ms=3, label="identified")
-    ax.set(xlabel="actuator", ylabel="diagonal stiffness [N/m]", title=label)
-    ax.legend()
-    fig.savefig(folder / "diagonal_elements.png", dpi=150, bbox_inches="tight")
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(8, 3.5))  # Fig. 8a
-    ax.bar(idx, errors.diagonal_pct, width=1.0)
-    ax.set(xlabel="actuator", ylabel="diagonal error [%]", title="Fig. 8a: percentage error of K̄_I,ii")
-    fig.savefig(folder / "diagonal_error.png", dpi=150, bbox_inches="tight")
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(5, 4.5))  # Fig. 8b, relative to sqrt(K_ii K_jj) (metrics Notes)
-    im = ax.imshow(np.abs(errors.off_diagonal_pct), cmap="viridis")
-    fig.colorbar(im, ax=ax, label="|error| [% of sqrt(K_ii K_jj)]")
-    ax.set(xlabel="actuator j", ylabel="actuator i", title="Fig. 8b: off-diagonal errors")
-    fig.savefig(folder / "off_diagonal_error.png", dpi=150, bbox_inches="tight")
-    plt.close(fig)
 
 
 def register(subparsers) -> None:
@@ -282,6 +37,10 @@ def register(subparsers) -> None:
     p.add_argument("--settle-fraction", type=float, default=0.5, help="y of eq. (103) (default 0.5)")
     p.add_argument("--no-residualization", action="store_true", help="static: eq. (100) instead of (99)")
     p.add_argument("--symmetrize", action="store_true", help="store (K̄_I + K̄_Iᵀ)/2")
+    p.add_argument("--precision-steps", type=int, default=0,
+                   help="then run this many closed-loop steps with K̄_I in the feedforward (Fig. 39)")
+    p.add_argument("--precision-amplitude-m", type=float, default=1e-4,
+                   help="half range of those random commands [m] (default 1e-4, §11)")
     p.add_argument("--seed", type=int, default=2007)
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -292,8 +51,9 @@ def _identify_command(args: argparse.Namespace) -> int:
     opts = IdentifyOptions(method=args.method, commands=args.commands, step_s=args.step_s, noise=args.noise,
                            optimized=args.optimized, amplitude_m=args.amplitude_m,
                            settle_fraction=args.settle_fraction, residualized=not args.no_residualization,
-                           symmetrize=args.symmetrize, seed=args.seed, progress=not args.no_progress)
-    _, _, table = run_identify(args.model, args.out, opts)
-    sys.stdout.write(table + "\n")
+                           symmetrize=args.symmetrize, seed=args.seed, progress=not args.no_progress,
+                           precision_steps=args.precision_steps, precision_amplitude_m=args.precision_amplitude_m)
+    result = run_identify(args.model, args.out, opts)
+    sys.stdout.write(result.table + "\n")
     sys.stdout.write(f"K̄_I and F₀ in {Path(args.out) / 'stiffness.h5'}, figures in {Path(args.out) / 'figures'}\n")
     return 0

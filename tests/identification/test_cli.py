@@ -6,13 +6,15 @@ eq. (109); the files the command writes, read back.
 
 import argparse
 
+import h5py
 import numpy as np
 import pytest
 
 from activemirror.errors import ConfigError, ModelFileError
 from activemirror.fem_import.model import save_femodel
 from activemirror.fem_import.reduction.examples import toy_satellite
-from activemirror.identification.cli import IdentifyOptions, load_identified, register, run_identify
+from activemirror.identification.cli import register
+from activemirror.identification.workflow import IdentifyOptions, load_identified, run_identify
 
 
 @pytest.fixture(scope="module")
@@ -30,10 +32,14 @@ def _parse(argv):
 
 
 def test_static_noise_free_through_the_command_line(toy_dir, tmp_path, capsys):
-    """Noise level 0, 40 random commands: the stored K̄_I is the toy's K̄ to 1e-9 (exact data, eq. (109))."""
+    """Noise level 0, 40 random commands: the stored K̄_I is the toy's K̄ to 1e-9 (exact data, eq. (109)).
+
+    Then 3 closed-loop steps of ±10 µm with it in the feedforward (Fig. 39 check): every step within the
+    study's ±200 nm (§11); measured 26–42 nm, the level-1 noise of the operating controller.
+    """
     folder, k = toy_dir
     args = _parse(["identify", str(folder), "--commands", "40", "--noise", "0", "--out", str(tmp_path),
-                   "--no-progress"])
+                   "--no-progress", "--precision-steps", "3", "--precision-amplitude-m", "1e-5"])
     assert args.func(args) == 0
     out = capsys.readouterr().out
     assert "diagonal" in out and "stiffness.h5" in out
@@ -41,7 +47,11 @@ def test_static_noise_free_through_the_command_line(toy_dir, tmp_path, capsys):
     assert np.linalg.norm(stored.stiffness_n_per_m - k) / np.linalg.norm(k) < 1e-9
     assert stored.attrs["method"] == "ldl" and stored.attrs["n_commands"] == 40
     assert stored.spoint_ids.shape == (9,)
-    for name in ("diagonal_elements", "diagonal_error", "off_diagonal_error"):
+    assert "largest settled error" in out
+    with h5py.File(tmp_path / "stiffness.h5") as h5:
+        precision = h5["precision_max_error_m"][()]
+    assert precision.shape == (3,) and np.all(precision < 200e-9)
+    for name in ("diagonal_elements", "diagonal_error", "off_diagonal_error", "precision"):
         assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 1000
     assert "diagonal" in (tmp_path / "errors.txt").read_text()
 
@@ -50,9 +60,9 @@ def test_static_optimized_with_noise_and_truncation(toy_dir, tmp_path):
     """Level 1, optimized commands, eq. (100) (all 200 elastic modes kept, so eq. (108) ≈ eq. (109))."""
     folder, k = toy_dir
     opts = IdentifyOptions(commands=200, noise=1, optimized=True, residualized=False, progress=False)
-    est, errors, table = run_identify(folder, tmp_path, opts)
-    assert errors.max_abs_diagonal_pct < 0.1  # level-1 errors on 200 commands are ~1e-3 %
-    assert "reference eq. (108)" in table
+    result = run_identify(folder, tmp_path, opts)
+    assert result.errors.max_abs_diagonal_pct < 0.1  # level-1 errors on 200 commands are ~1e-3 %
+    assert "reference eq. (108)" in result.table and result.precision_m is None
 
 
 def test_simulated_route_agrees_with_the_reference(toy_dir, tmp_path):
@@ -65,8 +75,7 @@ def test_simulated_route_agrees_with_the_reference(toy_dir, tmp_path):
     """
     folder, k = toy_dir
     opts = IdentifyOptions(method="simulated", commands=10, step_s=1.0, noise=0, progress=False)
-    _, errors, _ = run_identify(folder, tmp_path, opts)
-    assert errors.max_abs_diagonal_pct < 1.0
+    assert run_identify(folder, tmp_path, opts).errors.max_abs_diagonal_pct < 1.0
 
 
 def test_options_and_files_are_checked(toy_dir, tmp_path):
