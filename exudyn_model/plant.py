@@ -62,6 +62,7 @@ class ExudynPlant:
         self.n_actuators = structure.actuators.n
         self._axis = np.asarray(structure.actuators.axis, float)
         self._k_axial = float(structure.actuators.k_axial)
+        self._body_fixed = structure.actuators.formulation == "body"
         self._torque_map = structure.bodies[structure.bus].rotation.T @ structure.principal_axes
         self._force = np.zeros(self.n_actuators)
         self._torque = np.zeros(3)
@@ -74,11 +75,15 @@ class ExudynPlant:
             raise ConfigError(f"actuator_force must have shape ({self.n_actuators},), got {force.shape}")
         changed = np.flatnonzero(force != self._force)
         if changed.size:
-            offsets = actuator_offset(self._axis[changed], force[changed], self._k_axial)
             set_param = self.mbs.SetObjectParameter
             objects = self.system.actuator_objects
-            for i, off in zip(changed.tolist(), offsets.tolist(), strict=True):
-                set_param(objects[i], "offset", off)
+            if self._body_fixed:   # offset (0, 0, u/k_a, 0, 0, 0) in the actuator frame
+                for i, f in zip(changed.tolist(), (force[changed] / self._k_axial).tolist(), strict=True):
+                    set_param(objects[i], "offset", [0.0, 0.0, f, 0.0, 0.0, 0.0])
+            else:
+                offsets = actuator_offset(self._axis[changed], force[changed], self._k_axial)
+                for i, off in zip(changed.tolist(), offsets.tolist(), strict=True):
+                    set_param(objects[i], "offset", off)
             self._force = force.copy()
 
     def _set_torque(self, torque: np.ndarray) -> None:
@@ -220,8 +225,12 @@ class ExudynPlant:
         acts = self.structure.actuators
         out = exu.OutputVariableType
         for i, o in enumerate(sy.actuator_objects):
-            k = np.where(np.abs(acts.axis[i]) > 0.5, acts.k_axial, acts.k_transverse)
-            d = np.asarray(mbs.GetObjectOutput(o, out.Displacement))
+            if self._body_fixed:
+                d = np.asarray(mbs.GetObjectOutput(o, out.DisplacementLocal)) - [0.0, 0.0, self._force[i] / acts.k_axial]
+                k = np.array([acts.k_transverse, acts.k_transverse, acts.k_axial])
+            else:
+                d = np.asarray(mbs.GetObjectOutput(o, out.Displacement))
+                k = np.where(np.abs(acts.axis[i]) > 0.5, acts.k_axial, acts.k_transverse)
             potential += 0.5 * np.sum(k * d * d)
         for o, j in zip(sy.joint_objects, self.structure.joints, strict=True):
             x = np.r_[mbs.GetObjectOutput(o, out.DisplacementLocal), mbs.GetObjectOutput(o, out.Rotation)]

@@ -18,12 +18,24 @@ from activemirror.errors import ConfigError
 
 from .bodies import FlexibleBody, RigidBodyData
 
-__all__ = ["Joint", "Actuators", "Structure", "K_TRANSVERSE_N_PER_M", "K_AXIAL_N_PER_M"]
+__all__ = ["Joint", "Actuators", "Structure", "K_TRANSVERSE_N_PER_M", "K_AXIAL_N_PER_M", "ACTUATOR_FORMULATIONS",
+           "actuator_frame"]
+
+
+def actuator_frame(axis) -> np.ndarray:
+    """(3, 3) right-handed frame with third column ``axis`` (unit) and two transverse columns."""
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    t1 = np.cross(helper, a)
+    t1 /= np.linalg.norm(t1)
+    return np.column_stack([t1, np.cross(a, t1), a])
 
 #: Bearing transverse stiffness of each stinger, study §2: 6000 kN/m.
 K_TRANSVERSE_N_PER_M = 6.0e6
 #: Fictitious axial stiffness of each actuator, study §2: 1 N/m.
 K_AXIAL_N_PER_M = 1.0
+#: Actuator path formulations (:class:`Actuators`).
+ACTUATOR_FORMULATIONS = ("cartesian", "body")
 
 
 @dataclass(frozen=True)
@@ -109,6 +121,10 @@ class Actuators:
         Path damping [N·s/m].
     group : (n_a,) int64
         Mirror index of each actuator (0 central, 1.. petals).
+    formulation : str
+        "cartesian": global-axis Cartesian spring between coincident nodes (fast; axes fixed in the
+        reference configuration, valid for small attitude angles); "body": rigid-body spring-damper in the
+        back-plane's body-fixed actuator frame on six-node triad markers (exact for any attitude, slower).
     """
 
     mirror_body: np.ndarray
@@ -121,9 +137,12 @@ class Actuators:
     c_transverse: float = 0.0
     c_axial: float = 0.0
     group: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    formulation: str = "cartesian"
 
     def __post_init__(self):
         n = np.size(self.mirror_node)
+        if self.formulation not in ACTUATOR_FORMULATIONS:
+            raise ConfigError(f"actuator formulation {self.formulation!r}; allowed: {ACTUATOR_FORMULATIONS}")
         for name in ("mirror_body", "base_body", "base_node"):
             if np.size(getattr(self, name)) != n:
                 raise ConfigError(f"actuators: {name} has {np.size(getattr(self, name))} entries, mirror_node {n}")
@@ -207,6 +226,16 @@ class Structure:
             if b.name == name:
                 return i
         raise ConfigError(f"no body {name!r}; bodies are {[b.name for b in self.bodies]}")
+
+    def rotated(self, rotation, about=(0.0, 0.0, 0.0)) -> Structure:
+        """The same satellite rigidly rotated by ``rotation`` (3 × 3) about the point ``about`` [m]."""
+        r = np.asarray(rotation, float)
+        c = np.asarray(about, float)
+        bodies = tuple(replace(b, origin=c + r @ (b.origin - c), rotation=r @ b.rotation) for b in self.bodies)
+        joints = tuple(j.with_(point=c + r @ (np.asarray(j.point, float) - c), frame=r @ np.asarray(j.frame, float))
+                       for j in self.joints)
+        acts = self.actuators.with_(axis=self.actuators.axis @ r.T)
+        return replace(self, bodies=bodies, joints=joints, actuators=acts, principal_axes=r @ self.principal_axes)
 
     def global_position(self, body: int, node: int) -> np.ndarray:
         """Reference global position of a body node [m]."""

@@ -177,12 +177,19 @@ def _virtual_requests(structure: Structure) -> list[list]:
     """Per body, the (node, body-frame offset) of every virtual node, in creation order."""
     req = [[] for _ in structure.bodies]
     acts = structure.actuators
+    body_fixed = acts.formulation == "body"
     for i in range(acts.n):
         bb, bn = int(acts.base_body[i]), int(acts.base_node[i])
+        mb, mn = int(acts.mirror_body[i]), int(acts.mirror_node[i])
         body = structure.bodies[bb]
+        p = structure.global_position(mb, mn)
         if isinstance(body, FlexibleBody):
-            p = structure.global_position(int(acts.mirror_body[i]), int(acts.mirror_node[i]))
-            req[bb].append(("act", i, bn, body.rotation.T @ (p - structure.global_position(bb, bn))))
+            d = body.rotation.T @ (p - structure.global_position(bb, bn))
+            offsets = [d + body.rotation.T @ e for e in triad_offsets()] if body_fixed else [d]
+            req[bb].extend(("act", i, bn, off) for off in offsets)
+        mirror = structure.bodies[mb]
+        if body_fixed and isinstance(mirror, FlexibleBody):
+            req[mb].extend(("act_m", i, mn, mirror.rotation.T @ e) for e in triad_offsets())
     for k, j in enumerate(structure.joints):
         for side, (bi, ni) in enumerate(((j.body_a, j.node_a), (j.body_b, j.node_b))):
             body = structure.bodies[bi]
@@ -263,14 +270,32 @@ def _position_marker(mbs, structure, bodies, body: int, node: int | None, mesh_n
     return mbs.AddMarker(MarkerBodyPosition(bodyNumber=h.obj, localPosition=list(map(float, p))))
 
 
-def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame):
+def _body_fixed_actuators(exu, mbs, structure, bodies) -> list[int]:
+    """Actuator paths as rigid-body spring-dampers in the base's actuator frame (formulation "body")."""
+    from .structure import actuator_frame
+
+    acts = structure.actuators
+    k = np.diag([acts.k_transverse, acts.k_transverse, acts.k_axial, 0.0, 0.0, 0.0])
+    c = np.diag([acts.c_transverse, acts.c_transverse, acts.c_axial, 0.0, 0.0, 0.0])
+    out = []
+    for i in range(acts.n):
+        mb, mn = int(acts.mirror_body[i]), int(acts.mirror_node[i])
+        p = structure.global_position(mb, mn)
+        frame = actuator_frame(acts.axis[i])
+        m_base = _rigid_marker(exu, mbs, structure, bodies, int(acts.base_body[i]), i, p, frame, tag="act")
+        m_mirror = _rigid_marker(exu, mbs, structure, bodies, mb, i, p, frame, tag="act_m")
+        out.append(add_joint(exu, mbs, m_base, m_mirror, k, c))
+    return out
+
+
+def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame, tag="joint"):
     from exudyn.itemInterface import MarkerBodyRigid, MarkerSuperElementRigid
 
     h = bodies[body]
     data = structure.bodies[body]
     rot = data.rotation.T @ frame
     if h.flexible:
-        triad = _virtual_node(h, "joint", key)
+        triad = _virtual_node(h, tag, key)
         return mbs.AddMarker(MarkerSuperElementRigid(bodyNumber=h.obj, meshNodeNumbers=triad,
                                                      weightingFactors=[1.0 / len(triad)] * len(triad),
                                                      localHT=exu.HT(rotation=rot.tolist(), translation=[0.0, 0.0, 0.0])))
@@ -311,7 +336,7 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
             bodies.append(_add_rigid(exu, mbs, body, v, omega, rotation_parameters))
     acts = structure.actuators
     act_objects = []
-    for i in range(acts.n):
+    for i in range(acts.n if acts.formulation == "cartesian" else 0):
         bb, bn = int(acts.base_body[i]), int(acts.base_node[i])
         mb, mn = int(acts.mirror_body[i]), int(acts.mirror_node[i])
         p = structure.global_position(mb, mn)
@@ -323,6 +348,8 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
         m_mirror = _position_marker(mbs, structure, bodies, mb, mn)
         act_objects.append(add_actuator(exu, mbs, m_base, m_mirror, acts.axis[i], acts.k_transverse, acts.k_axial,
                                         acts.c_transverse, acts.c_axial))
+    if acts.formulation == "body":
+        act_objects = _body_fixed_actuators(exu, mbs, structure, bodies)
     joint_objects = []
     for k, j in enumerate(structure.joints):
         frame = np.asarray(j.frame, float)

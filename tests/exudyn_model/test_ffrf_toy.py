@@ -89,3 +89,25 @@ def test_step_loop_equals_exudyn_solve_steps(toy, toy_parts):
     plant._set_force(u)
     plant.stepper.solve_steps(15)
     assert np.allclose(plant.measure().actuator_displacement, looped, rtol=1e-10, atol=0.0)
+
+
+def test_body_fixed_actuators_hold_at_large_attitude(toy, toy_parts, mirror_mass):
+    from scipy.spatial.transform import Rotation
+
+    split, comps, asm = toy_parts
+    c_axial = 2.0 * np.sqrt(1.0e3 * mirror_mass / 9.0)
+    base = structure_from_components(toy.fe, split, comps, zeta=0.5, actuator_damping=(0.0, c_axial))
+    body = base.with_(actuators=base.actuators.with_(formulation="body"))
+    # the whole satellite turned by 0.37 rad: body-fixed paths must not see it (global-axis ones would mix
+    # k_transverse into the axial direction: 6e6 · sin²φ ≈ 8e5 N/m instead of 1000 N/m)
+    turned = body.rotated(Rotation.from_rotvec([0.3, 0.2, 0.1]).as_matrix(), toy.fe.mass.center_of_mass)
+    f_cb = np.sqrt(np.abs(asm.eigenvalues())) / (2 * np.pi)     # scipy on the Craig-Bampton assembly
+    f_turned, _ = ExudynPlant(turned).eigenfrequencies_hz()
+    assert np.max(np.abs(f_turned[6:36] / f_cb[6:36] - 1)) < 1e-3   # measured 5e-4
+    plant = ExudynPlant(turned, SolverSettings(step_s=1e-3))
+    u = np.zeros(plant.n_actuators)
+    u[4] = 1.0
+    plant.step(u, np.zeros(3), 0.6)
+    s = plant.measure().actuator_displacement
+    ref = toy.flexibility[:, 4]   # K̄⁻¹ column of the full FE model
+    assert np.linalg.norm(s - ref) / np.linalg.norm(ref) < 1e-2
