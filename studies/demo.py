@@ -69,7 +69,7 @@ def run_case(case: DemoCase, engine, mirror, attitude, out_dir: Path, attrs: dic
     """Run one case and write ``out_dir/<name>.h5``; return its path."""
     path = out_dir / f"{case.name}.h5"
     recorder = Recorder(engine.n_actuators, mirror.dt, case.history.step_s, decimate=decimate, path=path,
-                        attrs={**attrs, "history": case.history.name}, tolerance_m=TOLERANCE_M)
+                        attrs={**attrs, "history": case.history.name}, tolerance_m=TOLERANCE_M, n_los=engine.n_los)
     start = time.perf_counter()
     run_closed_loop(engine, mirror, case.history, attitude=attitude, recorder=recorder, progress=progress)
     wall = time.perf_counter() - start
@@ -93,7 +93,7 @@ def _row(name: str, results: dict, los: LineOfSight | None) -> dict:
         "max end-of-step error [nm]": float(np.max(steps["max_error_settled_m"]) * 1e9),
         "meets ±200 nm": bool(np.all(steps["max_error_settled_m"] <= TOLERANCE_M)),
         "worst settle fraction": float(np.max(steps["settle_fraction"])),
-        "max |force| [N]": float(np.max(steps["max_force_n"])),
+        "max force [N]": float(np.max(steps["max_force_n"])),
         "saturated": bool(np.any(steps["any_saturated"])),
     }
     if los is not None:

@@ -40,15 +40,15 @@ def response_figure(results: dict, actuators=(0,), title: str = "") -> plt.Figur
     step_s = float(results["attrs"]["command_step_s"])
     tol = float(results["attrs"]["tolerance_m"])
     fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [2, 1]})
-    for a in actuators:
-        ax.plot(t, req[:, a] * 1e6, "--", lw=0.8, label=f"requested {a}")
-        ax.plot(t, disp[:, a] * 1e6, lw=0.8, label=f"actuator {a}")
+    for i, a in enumerate(actuators):
+        ax.plot(t, disp[:, a] * 1e6, lw=0.8, color=f"C{i}", label=f"actuator {a}")
+        ax.plot(t, req[:, a] * 1e6, "--", lw=0.8, color="k", label="requested (shaped)" if i == 0 else None)
     ax.set(xlabel="time [s]", ylabel="displacement [µm]", title=title or "response")
     ax.legend(fontsize=7, ncol=2)
     last = len(targets) - 1
     window = (t >= (last + 0.8) * step_s) & (t <= (last + 1) * step_s + 1e-12)
-    for a in actuators:
-        zoom.plot(t[window], (disp[window, a] - targets[last, a]) * 1e9, lw=0.8)
+    for i, a in enumerate(actuators):
+        zoom.plot(t[window], (disp[window, a] - targets[last, a]) * 1e9, lw=0.8, color=f"C{i}")
     zoom.axhspan(-tol * 1e9, tol * 1e9, color="g", alpha=0.15, label="±200 nm")
     zoom.set(xlabel="time [s]", ylabel="error [nm]", title="end of last command step")
     zoom.legend(fontsize=7)

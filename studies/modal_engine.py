@@ -83,7 +83,7 @@ class ModalEngine:
         self._C_att = np.ascontiguousarray(model.C_q[rows_t])
         self._D_act = np.ascontiguousarray(model.D[rows_a, self._force])
         self._n_act_out = rows_a.stop - rows_a.start
-        self._n_los = (rows_l.stop - rows_l.start) // 6
+        self._n_los = self.n_los = (rows_l.stop - rows_l.start) // 6
         self._coefficients: dict = {}
         self._u2 = np.zeros((model.inputs.total, 2))
         self.q = np.zeros(model.omega.size)

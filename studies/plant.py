@@ -46,6 +46,7 @@ class Plant(Protocol):
     """A structure advanced one zero-order-hold interval at a time."""
 
     n_actuators: int
+    n_los: int
 
     def advance(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> Measurement:
         """Advance by ``dt`` [s] with forces [N] and torques [N·m] held; return the measurement at the end."""

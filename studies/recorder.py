@@ -194,8 +194,9 @@ class Recorder:
         for name, (suffix, unit) in HISTORY_FIELDS.items():
             shape = self._shape(suffix)
             dtype = bool if name == "saturated" else float
+            chunks = (256, *shape) if all(shape) else None  # no chunking for empty groups (no LOS grids)
             ds = hist.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype,
-                                     chunks=(256, *shape) if shape else (4096,), compression="gzip")
+                                     chunks=chunks if shape else (4096,), compression="gzip" if chunks or not shape else None)
             ds.attrs["unit"] = unit
         steps = h5.create_group("steps")
         for name, unit in STEP_FIELDS.items():

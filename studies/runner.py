@@ -107,7 +107,7 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
     ratio = _samples_per(attitude.dt, dt, "attitude sample period") if attitude is not None else 0
     if history.positions_m.shape[1] != plant.n_actuators:
         raise ConfigError(f"history has {history.positions_m.shape[1]} actuators, the plant {plant.n_actuators}")
-    recorder = recorder or Recorder(plant.n_actuators, dt, history.step_s)
+    recorder = recorder or Recorder(plant.n_actuators, dt, history.step_s, n_los=getattr(plant, "n_los", 4))
     plant.reset()
     mirror.reset()
     if attitude is not None:
