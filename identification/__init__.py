@@ -3,7 +3,8 @@
 Plain numpy/scipy.  Data flow: commands → steady data (static response here, or a closed-loop run) → least
 squares → errors against a reference.  Module map (one concept each):
 
-``least_squares``    eq. (85)–(93): batch LDLᵀ and QR solutions, recursive LDLᵀ started from εI
+``least_squares``    eq. (85)–(91): batch LDLᵀ and QR solutions, scaling, rank test
+``recursive``        eq. (92)–(93): recursive LDLᵀ started from εI, usable on line
 ``static_response``  eq. (94)–(103): steady state of many commands with one LU, averaging errors, §11 noise levels
 ``commands``         random commands and the optimized commands of eq. (104)–(107) with the rigid shift
 ``metrics``          eq. (108)/(109) references, Fig. 8 percentage errors, one-step position error eq. (68)
@@ -13,7 +14,6 @@ squares → errors against a reference.  Module map (one concept each):
 from .commands import OptimizedCommands, optimized_commands, random_commands
 from .least_squares import (
     PositionScaling,
-    RecursiveLDL,
     StiffnessEstimate,
     design_matrix,
     identify_ldl,
@@ -26,6 +26,7 @@ from .metrics import (
     reference_from_flexibility,
     stiffness_errors,
 )
+from .recursive import RecursiveLDL
 from .simulated import SettledAverages
 from .static_response import (
     NOISE_LEVELS,
