@@ -20,6 +20,8 @@ logger = logging.getLogger(__name__)
 #: Modules whose ``register(subparsers)`` adds subcommands, in the order shown by ``--help``.
 COMMAND_MODULES = (
     "activemirror.fem_import.cli",
+    "activemirror.fem_import.reduction.cli",
+    "activemirror.identification.cli",
     "activemirror.studies.cli",
 )
 
