@@ -111,3 +111,27 @@ def test_body_fixed_actuators_hold_at_large_attitude(toy, toy_parts, mirror_mass
     s = plant.measure().actuator_displacement
     ref = toy.flexibility[:, 4]   # K̄⁻¹ column of the full FE model
     assert np.linalg.norm(s - ref) / np.linalg.norm(ref) < 1e-2
+
+
+def test_spike_modes_are_named_like_the_full_fe_says(toy, toy_parts_fine):
+    from activemirror.exudyn_model.modes import name_modes, strain_energy_shares
+
+    split, comps, _ = toy_parts_fine
+    plant = _plant(toy, toy_parts_fine)
+    f, vec = plant.eigenfrequencies_hz(36)
+    names = name_modes(plant, vec, f)
+    assert names[:6] == ["rigid"] * 6
+    elements, shares = strain_energy_shares(plant, vec)
+    spike = shares[:, elements.index("body:spike")] > 0.5
+    assert all(names[k] == "body:spike" for k in np.flatnonzero(spike))
+    spike_ex = f[spike]
+    # reference: full-FE modes (mass-normalised, φᵀKφ = ω²) with most strain energy in the spike component
+    c = split.names.index("spike")
+    rows, k_spike = split.rows[c], split.stiffness[c]
+    dofs = split.matrices.dofs[rows]
+    shapes = toy.fe.modes.grid_shapes[:, toy.fe.grid_index(dofs[:, 0]), dofs[:, 1] - 1]
+    w2 = toy.fe.modes.eigenvalues
+    share = np.einsum("mi,ij,mj->m", shapes, k_spike.toarray(), shapes) / np.maximum(w2, 1e-30)
+    spike_fe = np.sqrt(w2[6:36][share[6:36] > 0.5]) / (2 * np.pi)
+    assert spike_ex.size == spike_fe.size >= 2
+    assert np.max(np.abs(spike_ex / spike_fe - 1)) < 1e-2

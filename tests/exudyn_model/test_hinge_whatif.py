@@ -5,6 +5,7 @@ import pytest
 import scipy.sparse as sp
 
 from activemirror.exudyn_model.bodies import RigidBodyData, free_free_body
+from activemirror.exudyn_model.modes import name_modes
 from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure
 from activemirror.fem_import.reduction.examples import frame_element
@@ -59,7 +60,9 @@ def test_hinge_stiffness_moves_petal_mode_to_single_dof_estimate(f_target):
     j_hinge = _inertia_about_hinge(petal, point)
     k = j_hinge * (2 * np.pi * f_target) ** 2            # single-DOF estimate f = √(k/J) / 2π
     stiffened = structure.with_joint("hinge", stiffness=structure.joints[0].with_rotational_stiffness(k).stiffness)
-    f, _ = ExudynPlant(stiffened).eigenfrequencies_hz()
+    plant = ExudynPlant(stiffened)
+    f, vec = plant.eigenfrequencies_hz(12)
     assert np.all(f[:6] < 0.1)
     assert f[6] == pytest.approx(f_target, rel=0.05)    # issue: within 5 %
     assert f[7] > 2 * f_target                           # the hinge mode is the isolated petal mode
+    assert name_modes(plant, vec, f)[6] == "joint:hinge"   # named by its strain energy
