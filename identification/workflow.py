@@ -176,10 +176,19 @@ def _controller_config(config, level: int, step_s: float):
                                dynamic_feedforward=DynamicFeedforwardConfig("constant", (0.0,), (0.0,)))
 
 
-def _simulated_data(opts, fe, modal, preset, p_req, rng) -> tuple[SteadyData, int]:
+def _attitude(modal, rng):
+    """The Table 1 attitude controller where the model has the three attitude outputs, else None."""
     from activemirror.control.attitude import AttitudeController  # noqa: PLC0415
-    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
     from activemirror.control.presets import table1  # noqa: PLC0415
+
+    if modal.outputs.sizes[modal.outputs.names.index("attitude")] != 3:
+        return None
+    att = table1()
+    return AttitudeController(att.config, att.dt_s, rng)
+
+
+def _simulated_data(opts, fe, modal, preset, p_req, rng) -> tuple[SteadyData, int]:
+    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
     from activemirror.studies.modal_engine import ModalEngine  # noqa: PLC0415
     from activemirror.studies.runner import CommandHistory, run_closed_loop  # noqa: PLC0415
 
@@ -187,10 +196,7 @@ def _simulated_data(opts, fe, modal, preset, p_req, rng) -> tuple[SteadyData, in
 
     config = _controller_config(preset.config, opts.noise, opts.step_s)
     mirror = MirrorController(config, preset.dt_s, rng, fe.actuators.group)
-    attitude = None
-    if modal.outputs.sizes[modal.outputs.names.index("attitude")] == 3:
-        att = table1()
-        attitude = AttitudeController(att.config, att.dt_s, rng)
+    attitude = _attitude(modal, rng)
     rec = SettledAverages(fe.actuators.count, preset.dt_s, opts.step_s, opts.settle_fraction)
     history = CommandHistory(opts.step_s, p_req, np.zeros((p_req.shape[0], 3)), "identification")
     run_closed_loop(ModalEngine(modal), mirror, history, attitude=attitude, recorder=rec, progress=opts.progress)
@@ -206,9 +212,8 @@ def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, *, steps: in
     engine, for ``steps`` random commands of ±``amplitude_m`` (§11 uses ±100 µm) of the preset's 0.5 s; the
     error is taken over the last 20 % of each step (study §11: ±200 nm required).
     """
-    from activemirror.control.attitude import AttitudeController  # noqa: PLC0415
     from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-    from activemirror.control.presets import table1, table2  # noqa: PLC0415
+    from activemirror.control.presets import table2  # noqa: PLC0415
     from activemirror.studies.modal_engine import ModalEngine  # noqa: PLC0415
     from activemirror.studies.recorder import Recorder  # noqa: PLC0415
     from activemirror.studies.runner import CommandHistory, run_closed_loop  # noqa: PLC0415
@@ -217,10 +222,7 @@ def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, *, steps: in
     rng = np.random.default_rng(seed)
     mirror = MirrorController(preset.config, preset.dt_s, rng, fe.actuators.group,
                               stiffness_n_per_m=stiffness_n_per_m)
-    attitude = None
-    if modal.outputs.sizes[modal.outputs.names.index("attitude")] == 3:
-        att = table1()
-        attitude = AttitudeController(att.config, att.dt_s, rng)
+    attitude = _attitude(modal, rng)
     step_s = preset.config.static_feedforward.command_period_s
     p_req = random_commands(rng, steps, fe.actuators.count, amplitude_m)
     history = CommandHistory(step_s, p_req, np.zeros((steps, 3)), "precision")
