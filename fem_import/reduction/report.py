@@ -117,10 +117,11 @@ def _frf_errors(h: np.ndarray, h_full: np.ndarray) -> tuple[list, list]:
     return np.median(rel, axis=0).tolist(), rel.max(axis=0).tolist()
 
 
-def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: float) -> tuple[np.ndarray, str]:
+def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: float, bus_grid=None,
+              los_grids=None) -> tuple[np.ndarray, str]:
     """Driving-point FRFs of the full model and a sentence saying how they were computed."""
     if matrices is None:
-        full = modal_model(fe, cutoff_hz=np.inf, damping=damping)
+        full = modal_model(fe, cutoff_hz=np.inf, damping=damping, bus_grid=bus_grid, los_grids=los_grids)
         return full.frequency_response(freqs)[:, actuators, actuators], \
             (f"all {fe.modes.count} FE modes with modal damping {damping:g} plus the static residual of K̄⁻¹ (no K, M: "
              "this is the residualized modal model with every FE mode, so it checks truncation, not the modes)")
@@ -182,7 +183,7 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     freqs = np.geomspace(1.0, frf_max_hz, n_frf)
     n_rigid = find_rigid_modes(fe, 1e-4).size
     full_hz = elastic_frequencies_hz(fe.modes.eigenvalues, n_rigid)
-    h_full, frf_reference = _full_frf(fe, matrices, acts, freqs, damping)
+    h_full, frf_reference = _full_frf(fe, matrices, acts, freqs, damping, bus_grid, los_grids)
     methods, curves = [], {}
     for residualize in (False, True):
         mm = modal_model(fe, cutoff_hz=cutoff_hz, damping=damping, residualize=residualize, bus_grid=bus_grid,
