@@ -35,8 +35,8 @@ import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
 
-__all__ = ["FlexibleBody", "RigidBodyData", "body_from_component", "free_free_body", "modal_damping_matrix",
-           "skew", "virtual_rows", "TRIAD_EPSILON_M"]
+__all__ = ["FlexibleBody", "RigidBodyData", "body_from_component", "free_free_body", "attachment_body",
+           "modal_damping_matrix", "skew", "virtual_rows", "TRIAD_EPSILON_M"]
 
 logger = logging.getLogger(__name__)
 
@@ -283,6 +283,16 @@ def free_free_body(name: str, K6, M6, positions, n_modes: int, *, origin=(0.0, 0
     n6 = 6 * positions.shape[0]
     if K6.shape != (n6, n6) or M6.shape != (n6, n6):
         raise ConfigError(f"body {name!r}: K6 and M6 must be ({n6}, {n6}) for {positions.shape[0]} nodes")
+    w2, basis = _free_free_modes(K6, M6, n_modes, name, rigid_tol)
+    k_red = basis.T @ (K6 @ basis)
+    m_red = basis.T @ (M6 @ basis)
+    logger.debug("body %r: %d free-free modes, %.4g … %.4g Hz", name, n_modes, np.sqrt(w2[0]) / 2 / np.pi,
+                 np.sqrt(w2[-1]) / 2 / np.pi)
+    return _body(name, M6, basis, np.asarray(k_red), np.asarray(m_red), positions, origin, rotation, grid_ids, zeta)
+
+
+def _free_free_modes(K6, M6, n_modes: int, name: str, rigid_tol: float) -> tuple[np.ndarray, np.ndarray]:
+    n6 = K6.shape[0]
     want = n_modes + 6
     if n6 <= _DENSE_LIMIT:
         kd = K6.toarray() if sp.issparse(K6) else np.asarray(K6, float)
@@ -296,12 +306,59 @@ def free_free_body(name: str, K6, M6, positions, n_modes: int, *, origin=(0.0, 0
     if n_rigid != 6:
         raise ConfigError(f"body {name!r} has {n_rigid} rigid-body modes (eigenvalues {w2[:8]}); "
                           "a free-floating body needs exactly 6 (remove supports, check mechanisms)")
-    basis = phi[:, 6:want]
-    k_red = basis.T @ (K6 @ basis)
-    m_red = basis.T @ (M6 @ basis)
-    logger.debug("body %r: %d free-free modes, %.4g … %.4g Hz", name, n_modes, np.sqrt(w2[6]) / 2 / np.pi,
-                 np.sqrt(w2[want - 1]) / 2 / np.pi)
-    return _body(name, M6, basis, np.asarray(k_red), np.asarray(m_red), positions, origin, rotation, grid_ids, zeta)
+    return w2[6:want], phi[:, 6:want]
+
+
+def attachment_body(name: str, K6, M6, positions, load_dofs, n_modes: int, *, origin=(0.0, 0.0, 0.0),
+                    rotation=None, grid_ids=None, zeta: float = 0.0, rigid_tol: float = 1e-6) -> FlexibleBody:
+    r"""Body with free-free modes plus inertia-relief attachment modes of its interface loads.
+
+    An interface reduction of the Craig–Bampton boundary: instead of six constraint modes per boundary grid,
+    one static mode per load direction that a connector actually applies (e.g. only the axial direction at
+    a spherical, axially soft actuator end). For unit loads F on ``load_dofs`` the attachment modes solve
+
+    .. math:: K\psi = (I - MR(R^TMR)^{-1}R^T)F, \qquad R^TM\psi = 0
+
+    (R: the six rigid-body fields), so the body's static response to any combination of these loads is
+    exact. The basis [Φ_elastic, ψ] is then re-diagonalized, K_ff and M_ff becoming diagonal.
+
+    Parameters
+    ----------
+    load_dofs : sequence of (int, int)
+        (node index, DOF 0…5 = T1 T2 T3 R1 R2 R3 in the body frame) of each interface load.
+    n_modes : int
+        Free-free elastic normal modes kept in addition.
+    Other parameters as :func:`free_free_body`.
+    """
+    positions = np.asarray(positions, dtype=float)
+    n6 = 6 * positions.shape[0]
+    K6, M6 = sp.csr_matrix(K6), sp.csr_matrix(M6)
+    n_modes = min(n_modes, n6 - 6)
+    _, phi = _free_free_modes(K6, M6, n_modes, name, rigid_tol) if n_modes else (None, np.zeros((n6, 0)))
+    rows = np.array([6 * int(nd) + int(k) for nd, k in load_dofs], dtype=np.int64)
+    phi6, big_x, _ = _rigid_fields(positions)
+    rigid = np.hstack([phi6, -big_x])
+    mr = np.asarray(M6 @ rigid)
+    f = np.zeros((n6, rows.size))
+    f[rows, np.arange(rows.size)] = 1.0
+    f -= mr @ np.linalg.solve(rigid.T @ mr, rigid.T @ f)
+    aug = sp.bmat([[K6, sp.csr_matrix(mr)], [sp.csr_matrix(mr.T), None]]).tocsc()
+    psi = spla.splu(aug).solve(np.vstack([f, np.zeros((6, rows.size))]))[:n6]
+    psi -= phi @ (phi.T @ np.asarray(M6 @ psi))         # residual part (φ mass-normalised)
+    psi /= np.sqrt(np.einsum("ij,ij->j", psi, np.asarray(M6 @ psi)))[None, :]
+    basis = np.hstack([phi, psi])
+    mb = basis.T @ (M6 @ basis)
+    s_m, v_m = np.linalg.eigh(0.5 * (mb + mb.T))
+    independent = s_m > 1e-10 * s_m.max()          # drop linearly dependent attachment modes
+    basis = basis @ (v_m[:, independent] / np.sqrt(s_m[independent]))
+    kb = basis.T @ (K6 @ basis)
+    w2, q = np.linalg.eigh(0.5 * (kb + kb.T))
+    keep = w2 > 1e-12 * w2.max()                   # the basis is M-orthogonal to the rigid-body fields
+    basis = basis @ q[:, keep]
+    logger.debug("body %r: %d free-free + %d attachment modes -> %d coordinates", name, phi.shape[1], rows.size,
+                 basis.shape[1])
+    return _body(name, M6, basis, np.asarray(basis.T @ (K6 @ basis)), np.asarray(basis.T @ (M6 @ basis)), positions,
+                 origin, rotation, grid_ids, zeta)
 
 
 def body_from_component(component, *, zeta: float = 0.0) -> FlexibleBody:

@@ -19,13 +19,14 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
 
-from .bodies import RigidBodyData, body_from_component, skew
+from .bodies import RigidBodyData, _rigid_fields, attachment_body, body_from_component, skew
 from .structure import Actuators, Joint, Structure
 
-__all__ = ["structure_from_components", "connector_elements"]
+__all__ = ["structure_from_components", "structure_from_split", "connector_elements"]
 
 logger = logging.getLogger(__name__)
 
@@ -88,12 +89,18 @@ def structure_from_components(fe, split, components, *, rigid=(), zeta: float = 
         If an actuator connector is not a diagonal translational spring along a basic axis, or the actuators
         do not share one transverse and one axial stiffness.
     """
-    names = list(split.names)
     bodies = [(_rigid(c) if c.name in rigid else body_from_component(c, zeta=zeta)) for c in components]
     where = {}
     for b, c in enumerate(components):
         for n, g in enumerate(c.grid_ids):
             where[int(g)] = (b, n)
+    return _assemble(fe, split, bodies, where, rigid=rigid, bus=bus, los_grids=los_grids,
+                     actuator_damping=actuator_damping, name=name)
+
+
+def _assemble(fe, split, bodies, where, *, rigid, bus, los_grids, actuator_damping, name) -> Structure:
+    """Joints and actuators from the split connectors, on bodies whose nodes are mapped by ``where``."""
+    names = list(split.names)
     acts = fe.actuators
     act_pair = {}
     for i in range(acts.count):
@@ -136,7 +143,7 @@ def structure_from_components(fe, split, components, *, rigid=(), zeta: float = 
                           group=np.asarray(acts.group, dtype=np.int64))
     if bus is None:
         bus_index = names.index("bus") if "bus" in names else next(
-            (b for b, c in enumerate(components) if c.name in rigid), 0)
+            (b for b, body in enumerate(bodies) if body.name in rigid), 0)
     else:
         bus_index = names.index(bus)
     axes = np.eye(3)
@@ -148,3 +155,62 @@ def structure_from_components(fe, split, components, *, rigid=(), zeta: float = 
                 len(bodies), len(rigid), len(joints), acts.count, k_act[0, 0], k_act[0, 1])
     return Structure(bodies=tuple(bodies), joints=tuple(joints), actuators=actuators, bus=bus_index,
                      principal_axes=axes, los=los, name=name or fe.name)
+
+
+def _component_6dof(fe, split, c: int):
+    """Grid ids, basic coordinates and K₆, M₆ (node-by-node T1…R3) of component ``c`` of the split."""
+    dofs = split.matrices.dofs[split.rows[c]]
+    nodes = np.unique(dofs[:, 0])
+    row6 = np.searchsorted(nodes, dofs[:, 0]) * 6 + dofs[:, 1] - 1
+    if row6.size != 6 * nodes.size:
+        raise ConfigError(f"component {split.names[c]!r}: every grid needs all six DOFs in the matrix set")
+    e = sp.csr_matrix((np.ones(row6.size), (row6, np.arange(row6.size))), shape=(6 * nodes.size, row6.size))
+    xyz = fe.grid_xyz[fe.grid_index(nodes)]
+    return nodes, xyz, (e @ split.stiffness[c] @ e.T).tocsr(), (e @ split.mass[c] @ e.T).tocsr()
+
+
+def structure_from_split(fe, split, *, n_modes: int = 10, rigid=(), actuator_dofs: str = "axial", zeta: float = 0.0,
+                         bus: str | None = None, los_grids=(), actuator_damping: tuple[float, float] = (0.0, 0.0),
+                         name: str | None = None) -> Structure:
+    """Like :func:`structure_from_components` with interface-reduced bodies (:func:`~.bodies.attachment_body`).
+
+    Each flexible component keeps ``n_modes`` free-free modes plus one inertia-relief attachment mode per
+    interface load: the actuator axis at every actuator grid (``actuator_dofs="axial"``; "all" = the three
+    translations) and the six DOFs at every joint grid. Statics under those loads is exact; the body has
+    n_modes + n_loads coordinates instead of the Craig–Bampton 6·n_boundary − 6 + n_fixed.
+    """
+    if actuator_dofs not in ("axial", "all"):
+        raise ConfigError(f"actuator_dofs = {actuator_dofs!r}; allowed: 'axial', 'all'")
+    acts = fe.actuators
+    act_pair = {tuple(sorted((int(m), int(b)))): i
+                for i, (m, b) in enumerate(zip(acts.mirror_grid_ids, acts.body_grid_ids, strict=True))}
+    loads: dict[int, set] = {}
+    for gi, gj, _ in connector_elements(fe, split):
+        i = act_pair.get((gi, gj))
+        if i is None:
+            dofs = range(6)
+        else:
+            dofs = [int(np.argmax(np.abs(acts.axes[i])))] if actuator_dofs == "axial" else range(3)
+        for g in (gi, gj):
+            loads.setdefault(g, set()).update(dofs)
+    bodies, where = [], {}
+    for c, cname in enumerate(split.names):
+        nodes, xyz, k6, m6 = _component_6dof(fe, split, c)
+        origin = xyz.mean(axis=0)
+        for n, g in enumerate(nodes):
+            where[int(g)] = (c, n)
+        if cname in rigid:
+            phi6, big_x, x6 = _rigid_fields(xyz - origin)
+            mphi = np.asarray(m6 @ phi6)
+            total = float((phi6.T @ mphi)[0, 0])
+            bodies.append(RigidBodyData(name=cname, total_mass=total, chi_u=(phi6.T @ (m6 @ x6)) / total,
+                                        inertia_local=big_x.T @ np.asarray(m6 @ big_x), origin=origin,
+                                        rotation=np.eye(3), positions=xyz - origin, grid_ids=nodes))
+            continue
+        index = {int(g): n for n, g in enumerate(nodes)}
+        load_dofs = sorted((index[g], k) for g in loads if g in index for k in loads[g])
+        bodies.append(attachment_body(cname, k6, m6, xyz - origin, load_dofs, n_modes, origin=origin,
+                                      grid_ids=nodes, zeta=zeta))
+        logger.info("body %r: %d free-free + %d attachment modes", cname, n_modes, len(load_dofs))
+    return _assemble(fe, split, bodies, where, rigid=rigid, bus=bus, los_grids=los_grids,
+                     actuator_damping=actuator_damping, name=name)

@@ -135,3 +135,24 @@ def test_spike_modes_are_named_like_the_full_fe_says(toy, toy_parts_fine):
     spike_fe = np.sqrt(w2[6:36][share[6:36] > 0.5]) / (2 * np.pi)
     assert spike_ex.size == spike_fe.size >= 2
     assert np.max(np.abs(spike_ex / spike_fe - 1)) < 1e-2
+
+
+def test_interface_reduced_bodies_keep_statics_exact(toy, mirror_mass):
+    from activemirror.exudyn_model.from_fe import structure_from_split
+    from activemirror.fem_import.reduction import split_components
+
+    split = split_components(toy.fe, toy.matrices)
+    c_axial = 2.0 * np.sqrt(1.0e3 * mirror_mass / 9.0)
+    st = structure_from_split(toy.fe, split, n_modes=10, zeta=0.5, actuator_damping=(0.0, c_axial))
+    mirror = st.bodies[st.body_index("mirror")]
+    assert mirror.n_modes == 10 + 9          # free-free modes + one axial attachment mode per actuator
+    plant = ExudynPlant(st, SolverSettings(step_s=1e-3))
+    f, _ = plant.eigenfrequencies_hz(12)
+    f_fe = np.sqrt(toy.fe.modes.eigenvalues[6:9]) / (2 * np.pi)   # full FE: 13.86, 17.38, 17.43 Hz
+    assert np.max(np.abs(f[6:9] / f_fe - 1)) < 2e-2                 # measured 9.2e-3 with 10 + 9 modes
+    u = np.zeros(plant.n_actuators)
+    u[4] = 1.0
+    plant.step(u, np.zeros(3), 0.6)
+    s = plant.measure().actuator_displacement
+    ref = toy.flexibility[:, 4]   # K̄⁻¹ column of the full FE model
+    assert np.linalg.norm(s - ref) / np.linalg.norm(ref) < 1e-2
