@@ -35,7 +35,8 @@ import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
 
-__all__ = ["FlexibleBody", "RigidBodyData", "body_from_component", "free_free_body", "attachment_body",
+__all__ = ["FlexibleBody", "RigidBodyData", "body_from_component", "free_free_body", "attachment_body", "hybrid_body",
+           "point_load",
            "modal_damping_matrix", "skew", "virtual_rows", "TRIAD_EPSILON_M"]
 
 logger = logging.getLogger(__name__)
@@ -309,6 +310,23 @@ def _free_free_modes(K6, M6, n_modes: int, name: str, rigid_tol: float) -> tuple
     return w2[6:want], phi[:, 6:want]
 
 
+def _load_matrix(n6: int, loads) -> np.ndarray:
+    """(n6, n_load): unit load columns from (node, DOF 0…5) or (node, 6-vector [force; moment])."""
+    f = np.zeros((n6, len(loads)))
+    for c, (node, what) in enumerate(loads):
+        if np.ndim(what) == 0:
+            f[6 * int(node) + int(what), c] = 1.0
+        else:
+            f[6 * int(node):6 * int(node) + 6, c] = what
+    return f
+
+
+def point_load(direction, offset) -> np.ndarray:
+    """6-vector [F; d × F] at a node of a unit force along ``direction`` acting at ``offset`` d from it."""
+    f = np.asarray(direction, float)
+    return np.r_[f, np.cross(np.asarray(offset, float), f)]
+
+
 def attachment_body(name: str, K6, M6, positions, load_dofs, n_modes: int, *, origin=(0.0, 0.0, 0.0),
                     rotation=None, grid_ids=None, zeta: float = 0.0, rigid_tol: float = 1e-6) -> FlexibleBody:
     r"""Body with free-free modes plus inertia-relief attachment modes of its interface loads.
@@ -324,8 +342,9 @@ def attachment_body(name: str, K6, M6, positions, load_dofs, n_modes: int, *, or
 
     Parameters
     ----------
-    load_dofs : sequence of (int, int)
-        (node index, DOF 0…5 = T1 T2 T3 R1 R2 R3 in the body frame) of each interface load.
+    load_dofs : sequence of (int, int) or (int, (6,) array)
+        Each interface load: (node index, DOF 0…5 = T1 T2 T3 R1 R2 R3 in the body frame) or (node index,
+        6-vector [force; moment], e.g. :func:`point_load`).
     n_modes : int
         Free-free elastic normal modes kept in addition.
     Other parameters as :func:`free_free_body`.
@@ -335,15 +354,13 @@ def attachment_body(name: str, K6, M6, positions, load_dofs, n_modes: int, *, or
     K6, M6 = sp.csr_matrix(K6), sp.csr_matrix(M6)
     n_modes = min(n_modes, n6 - 6)
     _, phi = _free_free_modes(K6, M6, n_modes, name, rigid_tol) if n_modes else (None, np.zeros((n6, 0)))
-    rows = np.array([6 * int(nd) + int(k) for nd, k in load_dofs], dtype=np.int64)
     phi6, big_x, _ = _rigid_fields(positions)
     rigid = np.hstack([phi6, -big_x])
     mr = np.asarray(M6 @ rigid)
-    f = np.zeros((n6, rows.size))
-    f[rows, np.arange(rows.size)] = 1.0
+    f = _load_matrix(n6, load_dofs)
     f -= mr @ np.linalg.solve(rigid.T @ mr, rigid.T @ f)
     aug = sp.bmat([[K6, sp.csr_matrix(mr)], [sp.csr_matrix(mr.T), None]]).tocsc()
-    psi = spla.splu(aug).solve(np.vstack([f, np.zeros((6, rows.size))]))[:n6]
+    psi = spla.splu(aug).solve(np.vstack([f, np.zeros((6, f.shape[1]))]))[:n6]
     psi -= phi @ (phi.T @ np.asarray(M6 @ psi))         # residual part (φ mass-normalised)
     psi /= np.sqrt(np.einsum("ij,ij->j", psi, np.asarray(M6 @ psi)))[None, :]
     basis = np.hstack([phi, psi])
@@ -355,8 +372,77 @@ def attachment_body(name: str, K6, M6, positions, load_dofs, n_modes: int, *, or
     w2, q = np.linalg.eigh(0.5 * (kb + kb.T))
     keep = w2 > 1e-12 * w2.max()                   # the basis is M-orthogonal to the rigid-body fields
     basis = basis @ q[:, keep]
-    logger.debug("body %r: %d free-free + %d attachment modes -> %d coordinates", name, phi.shape[1], rows.size,
+    logger.debug("body %r: %d free-free + %d attachment modes -> %d coordinates", name, phi.shape[1], f.shape[1],
                  basis.shape[1])
+    return _body(name, M6, basis, np.asarray(basis.T @ (K6 @ basis)), np.asarray(basis.T @ (M6 @ basis)), positions,
+                 origin, rotation, grid_ids, zeta)
+
+
+def hybrid_body(name: str, K6, M6, positions, joint_nodes, load_dofs, n_modes: int, *, origin=(0.0, 0.0, 0.0),
+                rotation=None, grid_ids=None, zeta: float = 0.0) -> FlexibleBody:
+    r"""Craig–Bampton body fixed at its joint grids, with attachment modes for its actuator loads.
+
+    The interface reduction for a back-plane: its stiff joints (hinges, interfaces) keep the six
+    constraint modes per joint grid of a Craig–Bampton model, :math:`\Psi_{ib} = -K_{ii}^{-1}K_{ib}`, with
+    ``n_modes`` fixed-interface modes :math:`K_{ii}\Phi = M_{ii}\Phi\Omega^2`; its many actuator grids are
+    *not* boundary but get one attachment mode per load direction, :math:`\psi = K_{ii}^{-1}f` (residual to Φ),
+    which keeps the statics under those loads exact. The six constraint modes of the first joint grid are
+    left out: the FFRF frame is attached to that grid. Without joint grids this is :func:`attachment_body`.
+
+    Parameters
+    ----------
+    joint_nodes : sequence of int
+        Node indices of the joint (boundary) grids.
+    load_dofs : sequence of (int, int) or (int, (6,) array)
+        Actuator loads on non-joint nodes, as in :func:`attachment_body`.
+    n_modes : int
+        Fixed-interface modes kept.
+    """
+    joint_nodes = [int(j) for j in joint_nodes]
+    if not joint_nodes:
+        return attachment_body(name, K6, M6, positions, load_dofs, n_modes, origin=origin, rotation=rotation,
+                               grid_ids=grid_ids, zeta=zeta)
+    positions = np.asarray(positions, dtype=float)
+    n6 = 6 * positions.shape[0]
+    K6, M6 = sp.csr_matrix(K6), sp.csr_matrix(M6)
+    b = np.array([6 * j + k for j in joint_nodes for k in range(6)])
+    i = np.setdiff1d(np.arange(n6), b)
+    kii = K6[i][:, i].tocsc()
+    mii = M6[i][:, i].tocsc()
+    lu = spla.splu(kii)
+    basis = np.zeros((n6, 0))
+    cols = []
+    psi_b = -lu.solve(K6[i][:, b].toarray())
+    cb = np.zeros((n6, b.size))
+    cb[b, np.arange(b.size)] = 1.0
+    cb[i] = psi_b
+    cols.append(cb[:, 6:])                          # frame attached to the first joint grid
+    phi = np.zeros((i.size, 0))
+    if n_modes:
+        k = min(n_modes, i.size - 2)
+        if i.size <= _DENSE_LIMIT:
+            w2, phi = sla.eigh(kii.toarray(), mii.toarray(), subset_by_index=[0, k - 1])
+        else:
+            w2, phi = spla.eigsh(kii, k=k, M=mii, sigma=0.0, which="LM")
+        full = np.zeros((n6, phi.shape[1]))
+        full[i] = phi
+        cols.append(full)
+    if len(load_dofs):
+        f = _load_matrix(n6, load_dofs)[i]
+        psi = lu.solve(f)
+        psi -= phi @ (phi.T @ (mii @ psi))
+        psi /= np.sqrt(np.einsum("ij,ij->j", psi, mii @ psi))[None, :]
+        full = np.zeros((n6, f.shape[1]))
+        full[i] = psi
+        cols.append(full)
+    basis = np.hstack(cols)
+    mb = basis.T @ (M6 @ basis)
+    s_m, v_m = np.linalg.eigh(0.5 * (mb + mb.T))
+    independent = s_m > 1e-12 * s_m.max()
+    basis = basis @ (v_m[:, independent] / np.sqrt(s_m[independent]))
+    kb = basis.T @ (K6 @ basis)
+    _, q = np.linalg.eigh(0.5 * (kb + kb.T))
+    basis = basis @ q
     return _body(name, M6, basis, np.asarray(basis.T @ (K6 @ basis)), np.asarray(basis.T @ (M6 @ basis)), positions,
                  origin, rotation, grid_ids, zeta)
 

@@ -23,8 +23,16 @@ import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
 
-from .bodies import RigidBodyData, _rigid_fields, attachment_body, body_from_component, skew
-from .structure import Actuators, Joint, Structure
+from .bodies import (
+    RigidBodyData,
+    _rigid_fields,
+    attachment_body,
+    body_from_component,
+    hybrid_body,
+    point_load,
+    skew,
+)
+from .structure import Actuators, Joint, Structure, actuator_frame
 
 __all__ = ["structure_from_components", "structure_from_split", "connector_elements"]
 
@@ -169,30 +177,41 @@ def _component_6dof(fe, split, c: int):
     return nodes, xyz, (e @ split.stiffness[c] @ e.T).tocsr(), (e @ split.mass[c] @ e.T).tocsr()
 
 
-def structure_from_split(fe, split, *, n_modes: int = 10, rigid=(), actuator_dofs: str = "axial", zeta: float = 0.0,
-                         bus: str | None = None, los_grids=(), actuator_damping: tuple[float, float] = (0.0, 0.0),
-                         name: str | None = None) -> Structure:
-    """Like :func:`structure_from_components` with interface-reduced bodies (:func:`~.bodies.attachment_body`).
+def structure_from_split(fe, split, *, n_modes: int = 10, rigid=(), actuator_dofs: str = "axial",
+                         interface: str = "hybrid", zeta: float = 0.0, bus: str | None = None, los_grids=(),
+                         actuator_damping: tuple[float, float] = (0.0, 0.0), name: str | None = None) -> Structure:
+    """Like :func:`structure_from_components` with interface-reduced bodies.
 
-    Each flexible component keeps ``n_modes`` free-free modes plus one inertia-relief attachment mode per
-    interface load: the actuator axis at every actuator grid (``actuator_dofs="axial"``; "all" = the three
-    translations) and the six DOFs at every joint grid. Statics under those loads is exact; the body has
-    n_modes + n_loads coordinates instead of the Craig–Bampton 6·n_boundary − 6 + n_fixed.
+    ``interface="hybrid"`` (:func:`~.bodies.hybrid_body`): a component with joint grids is a Craig–Bampton
+    body fixed at those grids with ``n_modes`` fixed-interface modes, its actuator grids reduced to one
+    attachment mode per load direction (the actuator axis, ``actuator_dofs="axial"``; "all" = the axial
+    and the two transverse bearing forces, at the base grid with the moment of their offset to the mirror
+    point); a component without joints (a mirror on its actuators) gets ``n_modes`` free-free modes
+    plus the attachment modes. ``interface="free"``: free-free + attachment modes everywhere (joint loads
+    too, :func:`~.bodies.attachment_body`). Statics under the connector loads is exact in both.
     """
+    if interface not in ("hybrid", "free"):
+        raise ConfigError(f"interface = {interface!r}; allowed: 'hybrid', 'free'")
     if actuator_dofs not in ("axial", "all"):
         raise ConfigError(f"actuator_dofs = {actuator_dofs!r}; allowed: 'axial', 'all'")
     acts = fe.actuators
     act_pair = {tuple(sorted((int(m), int(b)))): i
                 for i, (m, b) in enumerate(zip(acts.mirror_grid_ids, acts.body_grid_ids, strict=True))}
-    loads: dict[int, set] = {}
+    loads: dict[int, dict] = {}   # grid -> {key: 6-vector load}
+    joint_grids: set = set()
+    xyz_of = {int(g): x for g, x in zip(fe.grid_ids, fe.grid_xyz, strict=True)}
     for gi, gj, _ in connector_elements(fe, split):
         i = act_pair.get((gi, gj))
         if i is None:
-            dofs = range(6)
-        else:
-            dofs = [int(np.argmax(np.abs(acts.axes[i])))] if actuator_dofs == "axial" else range(3)
-        for g in (gi, gj):
-            loads.setdefault(g, set()).update(dofs)
+            joint_grids.update((gi, gj))
+            continue
+        mirror, base = int(acts.mirror_grid_ids[i]), int(acts.body_grid_ids[i])
+        frame = actuator_frame(acts.axes[i])
+        dirs = [frame[:, 2]] if actuator_dofs == "axial" else [frame[:, 0], frame[:, 1], frame[:, 2]]
+        d = xyz_of[mirror] - xyz_of[base]
+        for k, e in enumerate(dirs):  # forces at the mirror point, seen at the mirror node and at the base grid
+            loads.setdefault(mirror, {})[(i, k)] = point_load(e, np.zeros(3))
+            loads.setdefault(base, {})[(i, k)] = point_load(e, d)
     bodies, where = [], {}
     for c, cname in enumerate(split.names):
         nodes, xyz, k6, m6 = _component_6dof(fe, split, c)
@@ -208,9 +227,17 @@ def structure_from_split(fe, split, *, n_modes: int = 10, rigid=(), actuator_dof
                                         rotation=np.eye(3), positions=xyz - origin, grid_ids=nodes))
             continue
         index = {int(g): n for n, g in enumerate(nodes)}
-        load_dofs = sorted((index[g], k) for g in loads if g in index for k in loads[g])
-        bodies.append(attachment_body(cname, k6, m6, xyz - origin, load_dofs, n_modes, origin=origin,
+        joints = sorted(index[g] for g in joint_grids if g in index)
+        load_dofs = [(index[g], v) for g in sorted(loads) if g in index and g not in joint_grids
+                     for v in loads[g].values()]
+        if interface == "free" or not joints:
+            load_dofs += [(j, k) for j in joints for k in range(6)]
+            bodies.append(attachment_body(cname, k6, m6, xyz - origin, load_dofs, n_modes, origin=origin,
+                                          grid_ids=nodes, zeta=zeta))
+        else:
+            bodies.append(hybrid_body(cname, k6, m6, xyz - origin, joints, load_dofs, n_modes, origin=origin,
                                       grid_ids=nodes, zeta=zeta))
-        logger.info("body %r: %d free-free + %d attachment modes", cname, n_modes, len(load_dofs))
+        logger.info("body %r: %d modal coordinates (%d joint grids, %d attachment loads)", cname,
+                    bodies[-1].n_modes, len(joints), len(load_dofs))
     return _assemble(fe, split, bodies, where, rigid=rigid, bus=bus, los_grids=los_grids,
                      actuator_damping=actuator_damping, name=name)

@@ -143,7 +143,8 @@ def test_interface_reduced_bodies_keep_statics_exact(toy, mirror_mass):
 
     split = split_components(toy.fe, toy.matrices)
     c_axial = 2.0 * np.sqrt(1.0e3 * mirror_mass / 9.0)
-    st = structure_from_split(toy.fe, split, n_modes=10, zeta=0.5, actuator_damping=(0.0, c_axial))
+    st = structure_from_split(toy.fe, split, n_modes=10, actuator_dofs="axial", zeta=0.5,
+                              actuator_damping=(0.0, c_axial))
     mirror = st.bodies[st.body_index("mirror")]
     assert mirror.n_modes == 10 + 9          # free-free modes + one axial attachment mode per actuator
     plant = ExudynPlant(st, SolverSettings(step_s=1e-3))
@@ -156,3 +157,17 @@ def test_interface_reduced_bodies_keep_statics_exact(toy, mirror_mass):
     s = plant.measure().actuator_displacement
     ref = toy.flexibility[:, 4]   # K̄⁻¹ column of the full FE model
     assert np.linalg.norm(s - ref) / np.linalg.norm(ref) < 1e-2
+
+
+def test_hybrid_interface_reduction_meets_the_frequency_check(toy):
+    from activemirror.exudyn_model.from_fe import structure_from_split
+    from activemirror.fem_import.reduction import split_components
+
+    split = split_components(toy.fe, toy.matrices)
+    st = structure_from_split(toy.fe, split, n_modes=20, actuator_dofs="all")
+    sizes = {b.name: b.n_modes for b in st.bodies}
+    assert sizes["mirror"] == 20 + 3 * 9                 # free-free + 3 bearing loads per actuator
+    assert sum(sizes.values()) < 0.5 * 342               # the 2 kHz Craig-Bampton set has 342 coordinates
+    f, _ = ExudynPlant(st).eigenfrequencies_hz(36)
+    f_fe = np.sqrt(np.abs(toy.fe.modes.eigenvalues[6:36])) / (2 * np.pi)   # scipy eigh of the full FE
+    assert np.max(np.abs(f[6:36] / f_fe - 1)) < 1e-2     # issue: first 30 elastic within 1 % (measured 9.9e-4)
