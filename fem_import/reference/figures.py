@@ -112,16 +112,51 @@ def _lines_3d(ax, model, shape=None, scale=0.0, color="0.3", lw=0.3) -> None:
     ax.set_zlabel("z [m]")
 
 
-def _mode_figure(model, mode: int, title: str, path: Path) -> None:
+def _petal_mode_figure(model, mode: int, path: Path) -> None:
+    """Top views of the axial displacement of the mirrors and the back-planes in one mode (cf. study Fig. 3)."""
     plt = _plt()
-    shape = model.modes.grid_shapes[mode]
-    amp = float(np.max(np.linalg.norm(shape[:, :3], axis=1)))
-    scale = 0.4 / amp if amp > 0 else 0.0
-    fig = plt.figure(figsize=(9, 8))
-    ax = fig.add_subplot(projection="3d")
-    _lines_3d(ax, model, color="0.85", lw=0.2)
-    _lines_3d(ax, model, shape, scale, color="tab:red", lw=0.3)
-    ax.set_title(f"{title}: mode {mode + 1}, {model.modes.frequencies_hz[mode]:.3f} Hz (max displacement 0.4 m)")
+    cells = _cells(model)
+    tri = cells["triangle"]
+    xyz = model.grid_xyz
+    uz = model.modes.grid_shapes[mode][:, 2]
+    names = model.component_names
+    comp_of_tri = model.grid_component[tri[:, 0]]
+    fig, axes = plt.subplots(1, 2, figsize=(14, 6.5))
+    for ax, want, title in ((axes[0], "mirror", "mirrors"), (axes[1], "backplane", "back-planes")):
+        sel = np.array([("backplane" in n) if want == "backplane" else
+                        (n == "central_mirror" or (n.startswith("petal_") and "backplane" not in n)) for n in names])
+        keep = tri[sel[comp_of_tri]]
+        lim = float(np.max(np.abs(uz[np.unique(keep)]))) or 1.0
+        art = ax.tripcolor(xyz[:, 0], xyz[:, 1], keep, uz, shading="gouraud", cmap="coolwarm", vmin=-lim, vmax=lim)
+        fig.colorbar(art, ax=ax, shrink=0.8, label="u_z per unit modal coordinate [m]")
+        ax.set_aspect("equal")
+        ax.set_title(title)
+        ax.set_xlabel("x [m]")
+    fig.suptitle(f"First petal-hinge mode: mode {mode + 1}, {model.modes.frequencies_hz[mode]:.3f} Hz")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _spike_mode_figure(model, mode: int, path: Path) -> None:
+    """Side view (x–z and y–z) of the beam elements and the optics' outline, undeformed and deformed."""
+    plt = _plt()
+    cells = _cells(model)
+    lines = cells["line"]
+    xyz = model.grid_xyz
+    shape = model.modes.grid_shapes[mode][:, :3]
+    spike = model.grid_component == model.component_names.index("spike")
+    amp = float(np.max(np.linalg.norm(shape[spike], axis=1))) or 1.0
+    moved = xyz + 0.3 / amp * shape
+    fig, axes = plt.subplots(1, 2, figsize=(13, 6.5))
+    for ax, (i, label) in zip(axes, ((0, "x [m]"), (1, "y [m]")), strict=True):
+        for pts, color, lw in ((xyz, "0.75", 0.5), (moved, "tab:red", 0.8)):
+            seg = pts[lines][:, :, [i, 2]]
+            ax.plot(seg[:, :, 0].T, seg[:, :, 1].T, color=color, lw=lw)
+        ax.set_aspect("equal")
+        ax.set_xlabel(label)
+        ax.set_ylabel("z [m]")
+    fig.suptitle(f"First spike bending: mode {mode + 1}, {model.modes.frequencies_hz[mode]:.3f} Hz "
+                 "(beam elements; spike top displaced 0.3 m)")
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
@@ -152,10 +187,10 @@ def write_all(rd, model, info: dict, out_dir: Path) -> None:
     fig.savefig(fig_dir / "mesh_3d.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     freqs = model.modes.frequencies_hz
-    for key, name in (("petal_hinge_hz", "petal_mode"), ("spike_bending_hz", "spike_mode")):
+    for key, name, draw in (("petal_hinge_hz", "petal_mode", _petal_mode_figure),
+                            ("spike_bending_hz", "spike_mode", _spike_mode_figure)):
         if info.get(key) is not None:
-            mode = int(np.argmin(np.abs(freqs - info[key])))
-            _mode_figure(model, mode, name.replace("_", " "), fig_dir / f"{name}.png")
+            draw(model, int(np.argmin(np.abs(freqs - info[key]))), fig_dir / f"{name}.png")
     vtk_dir = Path(out_dir) / "vtk"
     vtk_dir.mkdir(exist_ok=True)
     write_vtu(model, vtk_dir / "reference_mesh.vtu")
