@@ -1,8 +1,10 @@
 """Speed of the Exudyn plants: steps per second and wall-time / simulated-time (issue 5 benchmark).
 
 For each model, in one run: the FFRF system with the mirror controller (Table 2, 4 kHz, delay ½ sample)
-called from Exudyn's PreStep function; the Guyan path (one dense GenericODE2) driven sample by sample with
-the same controller and the delay split; an FFRF open-loop run (forces held, no controller). h = 1/8000 s.
+called from Exudyn's PreStep function and an FFRF open-loop run (forces held, no controller), each for
+Craig–Bampton bodies, interface-reduced bodies and interface-reduced bodies with body-fixed actuators (with
+modes per body and the accuracy of the first 30 elastic frequencies against the full FE); the Guyan path
+(one dense GenericODE2) driven sample by sample with the same controller and the delay split. h = 1/8000 s.
 
 Models: the reductions' synthetic toy satellite (``toy_satellite``) at two sizes, split into Craig–Bampton
 bodies, with the study's 1 N/m axial actuator stiffness. The reference LIDAR model is used when
@@ -20,7 +22,7 @@ import numpy as np
 
 from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import table2
-from activemirror.exudyn_model.from_fe import structure_from_components
+from activemirror.exudyn_model.from_fe import structure_from_components, structure_from_split
 from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
 from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
@@ -28,7 +30,9 @@ from activemirror.fem_import.reduction import component_models, guyan_model, spl
 from activemirror.fem_import.reduction.examples import toy_satellite
 
 H = 1.0 / 8000.0
-MODELS = {"coarse": dict(n=5, n_fixed=6), "standard": dict(n=9, n_fixed=20)}
+#: model sizes: mirror grillage n × n; Craig-Bampton fixed-interface modes; free-free modes of the
+#: interface-reduced (attachment-mode) bodies
+MODELS = {"coarse": dict(n=5, n_fixed=6, n_free=20), "standard": dict(n=9, n_fixed=20, n_free=20)}
 
 
 def _controller(toy, mirror_mass):
@@ -40,24 +44,19 @@ def _controller(toy, mirror_mass):
 
 
 def _report(label, steps, wall, simulated, extra=""):
-    print(f"  {label:<28s} {steps / wall:9.0f} steps/s   wall/sim = {wall / simulated:7.2f}   {extra}")
+    print(f"    {label:<26s} {steps / wall:8.0f} steps/s   wall/sim = {wall / simulated:7.2f}   {extra}")
 
 
-def bench(name, n, n_fixed, duration):
-    t0 = time.perf_counter()
-    toy = toy_satellite(n, k_axial=1.0)
-    split = split_components(toy.fe, toy.matrices)
-    comps = component_models(toy.fe, toy.matrices, n_modes=n_fixed)
-    structure = structure_from_components(toy.fe, split, comps, los_grids=toy.los_grids, zeta=0.005)
-    m_mirror = float(next(c.total_mass for c in comps if c.name == "mirror"))
-    modes = {c.name: c.ffrf_columns.size for c in comps}
-    print(f"{name}: toy satellite n = {n}, {toy.flexibility.shape[0]} actuators, FFRF modes per body {modes} "
-          f"(prep {time.perf_counter() - t0:.1f} s)")
-    steps = int(round(duration / H))
+def _ffrf(label, toy, structure, m_mirror, duration):
     settings = SolverSettings(step_s=H, newton_tolerance=1e-5)
-
     plant = ExudynPlant(structure, settings)
-    print(f"  ODE2 coordinates: {plant.mbs.systemData.ODE2Size()}")
+    f, _ = plant.eigenfrequencies_hz(36)
+    f_fe = np.sqrt(np.abs(toy.fe.modes.eigenvalues[6:36])) / (2 * np.pi)
+    err = np.max(np.abs(f[6:36] / f_fe - 1))
+    modes = {b.name: b.n_modes for b in structure.bodies}
+    print(f"  {label}: modes per body {modes}, {plant.mbs.systemData.ODE2Size()} ODE2 coordinates, "
+          f"first 30 elastic frequencies vs full FE: max error {100 * err:.2f} %")
+    steps = int(round(duration / H))
     mirror = _controller(toy, m_mirror)
     mirror.command(0.0, np.full(plant.n_actuators, 1e-7))
     plant.stepper.advance(1)                              # first Jacobian outside the timing
@@ -65,8 +64,7 @@ def bench(name, n, n_fixed, duration):
     samples = plant.run_controlled(mirror, duration)
     wall = time.perf_counter() - t
     _report("FFRF + PreStep 4 kHz", steps, wall, duration,
-            f"({samples} samples, {plant.stepper.solver.it.newtonJacobiCount} Jacobians)")
-
+            f"({samples} samples, {plant.stepper.jacobian_count()} Jacobians)")
     plant.reset()
     plant.stepper.advance(1)
     t = time.perf_counter()
@@ -74,11 +72,29 @@ def bench(name, n, n_fixed, duration):
     wall = time.perf_counter() - t
     _report("FFRF open loop", steps, wall, duration)
 
+
+def bench(name, n, n_fixed, n_free, duration):
+    t0 = time.perf_counter()
+    toy = toy_satellite(n, k_axial=1.0)
+    split = split_components(toy.fe, toy.matrices)
+    comps = component_models(toy.fe, toy.matrices, n_modes=n_fixed)
+    print(f"{name}: toy satellite n = {n}, {toy.flexibility.shape[0]} actuators (prep {time.perf_counter() - t0:.1f} s)")
+    m_mirror = float(next(c.total_mass for c in comps if c.name == "mirror"))
+    cb = structure_from_components(toy.fe, split, comps, los_grids=toy.los_grids, zeta=0.005)
+    _ffrf(f"Craig-Bampton, {n_fixed} fixed-interface modes", toy, cb, m_mirror, duration)
+    att = structure_from_split(toy.fe, split, n_modes=n_free, actuator_dofs="all", los_grids=toy.los_grids,
+                               zeta=0.005)
+    _ffrf(f"interface-reduced (hybrid), {n_free} modes + attachment modes", toy, att, m_mirror, duration)
+    body = att.with_(actuators=att.actuators.with_(formulation="body"))
+    _ffrf("interface-reduced, body-fixed actuators", toy, body, m_mirror, duration)
+
     gm = guyan_model(toy.fe, toy.matrices)
     gp = GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=H))
     mirror = _controller(toy, m_mirror)
     mirror.command(0.0, np.full(gp.n_actuators, 1e-7))
+    gp.stepper.advance(1)
     meas = gp.measure()
+    steps = int(round(duration / H))
     t = time.perf_counter()
     for k in range(int(round(duration * 4000))):
         cmd = mirror.step(k / 4000.0, meas.actuator_displacement)
@@ -86,7 +102,8 @@ def bench(name, n, n_fixed, duration):
         gp.step(cmd.force_n, np.zeros(3), 1 / 4000.0 - cmd.delay_s)
         meas = gp.measure()
     wall = time.perf_counter() - t
-    _report("Guyan path (runner-style)", steps, wall, duration, f"({gm.n_dofs} DOFs)")
+    print(f"  Guyan path: {gm.n_dofs} DOFs (dense GenericODE2, linear mode)")
+    _report("Guyan + controller", steps, wall, duration, "(runner-style: step τ, step dt - τ, measure)")
 
 
 def main():
@@ -94,7 +111,7 @@ def main():
     parser.add_argument("--duration", type=float, default=0.05, help="simulated time per run [s]")
     args = parser.parse_args()
     for name, kw in MODELS.items():
-        bench(name, kw["n"], kw["n_fixed"], args.duration)
+        bench(name, kw["n"], kw["n_fixed"], kw["n_free"], args.duration)
     try:
         from activemirror.fem_import.reference import build  # noqa: F401
     except ImportError:

@@ -94,6 +94,8 @@ class Stepper:
             solver.FinishStep(mbs, s)
             it.currentStepIndex += 1
             self.steps += 1
+        it.startTime = self.steps * self.h         # keep t = startTime + index · h exact over long runs
+        it.currentStepIndex = 1
 
     def jacobian_count(self) -> int:
         """Jacobians computed since :meth:`initialize`."""
@@ -104,12 +106,19 @@ class Stepper:
         if not self._initialized:
             self.initialize()
         s = self.simulation_settings
+        it = self.solver.it
+        t0 = self.steps * self.h
         t_end = (self.steps + n_steps) * self.h
+        # SolveSteps counts its step index from 0 and computes t = startTime + index · h
+        it.startTime = t0
         s.timeIntegration.endTime = t_end
-        self.solver.it.endTime = t_end
+        it.endTime = t_end
         ok = self.solver.SolveSteps(self.mbs, s)
         s.timeIntegration.endTime = _HORIZON_STEPS * self.h
-        self.steps = int(round(self.solver.it.currentTime / self.h))
-        self.solver.it.currentStepSize = self.h
+        done = int(round((it.currentTime - t0) / self.h))
+        self.steps += done
+        it.startTime = self.steps * self.h   # the manual loop continues from here with index 1
+        it.currentStepIndex = 1
+        it.currentStepSize = self.h
         if not ok:
             raise UnstableLoopError(f"Exudyn SolveSteps failed before t = {t_end:.6g} s: {self.solver.GetErrorString()}")

@@ -1,6 +1,7 @@
 """The PreStep controller hook equals the runner-style sample-by-sample stepping with the delay split."""
 
 import numpy as np
+import pytest
 
 from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import table2
@@ -8,30 +9,46 @@ from activemirror.exudyn_model.from_fe import structure_from_components
 from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
 
+N_SAMPLES = 20
+TOL = 1e-5   # Newton absolute tolerance [N]
+
 
 def _controller(toy, n_a):
     preset = table2(4000)   # 4 kHz, delay ½ sample = one step of h = 1/8000 s
-    return MirrorController(preset.config, preset.dt_s, np.random.default_rng(3), np.zeros(n_a, dtype=int),
-                            stiffness_n_per_m=np.linalg.inv(toy.flexibility), group_masses_kg=[1.0])
+    mirror = MirrorController(preset.config, preset.dt_s, np.random.default_rng(3), np.zeros(n_a, dtype=int),
+                              stiffness_n_per_m=np.linalg.inv(toy.flexibility), group_masses_kg=[1.0])
+    mirror.command(0.0, np.full(n_a, 1e-7))
+    return mirror
 
 
-def test_prestep_hook_equals_stepping_with_delay_split(toy, toy_parts):
+@pytest.fixture(scope="module")
+def plant(toy, toy_parts):
     split, comps, _ = toy_parts
     structure = structure_from_components(toy.fe, split, comps, zeta=0.01)
-    plant = ExudynPlant(structure, SolverSettings(step_s=1.0 / 8000.0))
-    request = np.full(plant.n_actuators, 1e-7)
-    n = 20
-    seen = []
-    mirror = _controller(toy, plant.n_actuators)
-    mirror.command(0.0, request)
-    assert plant.run_controlled(mirror, n / 4000.0, on_sample=lambda t, y, c: seen.append(y)) >= n
-    hooked = plant.measure().actuator_displacement
+    return ExudynPlant(structure, SolverSettings(step_s=1.0 / 8000.0, newton_tolerance=TOL))
 
+
+def _hooked(plant, toy, pieces):
     plant.reset()
     mirror = _controller(toy, plant.n_actuators)
-    mirror.command(0.0, request)
+    seen, times = [], []
+
+    def record(t, y, c):
+        seen.append(y)
+        times.append(t)
+
+    for n in pieces:
+        assert plant.run_controlled(mirror, n / 4000.0, on_sample=record) == n
+    return np.array(seen), np.array(times), plant.measure().actuator_displacement
+
+
+def test_prestep_hook_equals_stepping_with_delay_split(toy, plant):
+    seen, times, hooked = _hooked(plant, toy, [N_SAMPLES])
+    assert np.allclose(times, np.arange(N_SAMPLES) / 4000.0, rtol=0, atol=1e-12)
+    plant.reset()
+    mirror = _controller(toy, plant.n_actuators)
     meas = plant.measure()
-    for k in range(n):
+    for k in range(N_SAMPLES):   # what studies.runner does: hold τ, new force for dt − τ, measure
         assert np.allclose(meas.actuator_displacement, seen[k], rtol=1e-9, atol=1e-18)
         cmd = mirror.step(k / 4000.0, meas.actuator_displacement)
         plant.step(cmd.force_held_n, np.zeros(3), cmd.delay_s)
@@ -39,3 +56,12 @@ def test_prestep_hook_equals_stepping_with_delay_split(toy, toy_parts):
         meas = plant.measure()
     assert np.max(np.abs(meas.actuator_displacement)) > 0
     assert np.allclose(meas.actuator_displacement, hooked, rtol=1e-9, atol=1e-18)
+
+
+def test_consecutive_hooked_runs_continue_in_time(toy, plant):
+    _, _, whole = _hooked(plant, toy, [N_SAMPLES])
+    _, times, split = _hooked(plant, toy, [N_SAMPLES // 2, N_SAMPLES - N_SAMPLES // 2])
+    assert np.allclose(times, np.arange(N_SAMPLES) / 4000.0, rtol=0, atol=1e-12)
+    assert plant.time == pytest.approx(N_SAMPLES / 4000.0, abs=1e-12)
+    # the second run starts with a new Jacobian: equal up to the Newton tolerance over the axial stiffness
+    assert np.allclose(split, whole, rtol=0, atol=TOL / 1.0e3)
