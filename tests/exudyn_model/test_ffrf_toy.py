@@ -45,15 +45,24 @@ def test_unit_actuator_force_settles_to_flexibility_column(toy, toy_parts, mirro
 
 
 def test_rigid_rotation_leaves_no_actuator_displacement(toy, toy_parts):
-    # 1e-3 rad/s for 1 s: a 1e-3 rad rigid rotation about the centre of mass, slow enough that the physical
-    # centrifugal deflection (m ω² r / k ≈ 1e-10 m on the 1000 N/m axial springs) stays below the 1 nm bound
-    omega = np.array([0.0, 1.0e-3, 0.0])
+    # 1e-3 rad/s for 1 s: a 1e-3 rad rigid rotation about a principal axis through the centre of mass (a
+    # steady torque-free motion), slow enough that the physical centrifugal deflection (m ω² r / k ≈ 1e-10 m
+    # on the 1000 N/m axial springs) stays below the 1 nm bound
+    omega = 1.0e-3 * np.linalg.eigh(toy.fe.mass.inertia)[1][:, 2]
     plant = _plant(toy, toy_parts, SolverSettings(step_s=2e-3), angular_velocity=omega,
                    about=toy.fe.mass.center_of_mass)
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.0)
     m = plant.measure()
     assert abs(np.linalg.norm(m.attitude) - 1.0e-3) < 1e-5
     assert np.max(np.abs(m.actuator_displacement)) < 1e-9   # issue: < 1 nm spurious displacement
+    # line-of-sight grids move rigidly: T = (A − I)(x₀ − c), R = the rotation vector ω·1 s
+    from scipy.spatial.transform import Rotation
+
+    c = toy.fe.mass.center_of_mass
+    x0 = toy.fe.grid_xyz[toy.fe.grid_index(list(toy.los_grids))]
+    a = Rotation.from_rotvec(omega * 1.0).as_matrix()
+    assert np.max(np.abs(m.los_points[:, :3] - (x0 - c) @ (a - np.eye(3)).T)) < 1e-9
+    assert np.max(np.abs(m.los_points[:, 3:] - omega * 1.0)) < 1e-9
 
 
 def test_wrong_plant_step_is_refused(toy, toy_parts):
@@ -171,3 +180,18 @@ def test_hybrid_interface_reduction_meets_the_frequency_check(toy):
     f, _ = ExudynPlant(st).eigenfrequencies_hz(36)
     f_fe = np.sqrt(np.abs(toy.fe.modes.eigenvalues[6:36])) / (2 * np.pi)   # scipy eigh of the full FE
     assert np.max(np.abs(f[6:36] / f_fe - 1)) < 1e-2     # issue: first 30 elastic within 1 % (measured 9.9e-4)
+
+
+def test_attitude_torque_pulse_gives_the_rigid_rate_about_a_principal_axis(toy, toy_parts):
+    # damped flexible modes die out, leaving the rigid rotation: ω = τ Δt / I_k with I_k the principal
+    # inertia of the full FE model (toy.fe.mass); torque applied about principal axis 3 for 0.1 s
+    i_k = np.linalg.eigvalsh(toy.fe.mass.inertia)[2]
+    plant = _plant(toy, toy_parts, zeta=0.3, actuator_damping=(0.0, 60.0))
+    tau = np.array([0.0, 0.0, 0.5])
+    plant.step(np.zeros(plant.n_actuators), tau, 0.1)
+    plant.step(np.zeros(plant.n_actuators), np.zeros(3), 0.6)
+    m = plant.measure()
+    assert m.attitude_rate[2] == pytest.approx(0.5 * 0.1 / i_k, rel=1e-6)     # measured 2.8e-8
+    assert np.max(np.abs(m.attitude_rate[:2])) < 1e-9
+    # angle: τΔt²/(2I) during the pulse + ω (t − Δt) after it; the flexible lag during the pulse ≈ 1e-3
+    assert m.attitude[2] == pytest.approx(0.5 / i_k * (0.1**2 / 2 + 0.1 * 0.6), rel=2e-3)
