@@ -65,3 +65,36 @@ def test_consecutive_hooked_runs_continue_in_time(toy, plant):
     assert plant.time == pytest.approx(N_SAMPLES / 4000.0, abs=1e-12)
     # the second run starts with a new Jacobian: equal up to the Newton tolerance over the axial stiffness
     assert np.allclose(split, whole, rtol=0, atol=TOL / 1.0e3)
+
+
+def test_hook_runs_the_attitude_controller_at_its_own_rate(toy, plant):
+    class Attitude:   # a fixed torque about principal axis 3, sampled every 10 mirror samples
+        dt = 10 / 4000.0
+
+        def __init__(self):
+            self.times = []
+
+        def step(self, t, angles):
+            self.times.append(t)
+
+            class Command:
+                torque_nm = np.array([0.0, 0.0, 0.5])
+            return Command()
+
+    plant.reset()
+    attitude = Attitude()
+    plant.run_controlled(_controller(toy, plant.n_actuators), N_SAMPLES / 4000.0, attitude=attitude)
+    assert np.allclose(attitude.times, [0.0, 10 / 4000.0], rtol=0, atol=1e-12)
+    hooked = plant.measure()
+    assert hooked.attitude_rate[2] > 0
+    plant.reset()   # reference: the runner's sequence with the torque held from t = 0
+    mirror = _controller(toy, plant.n_actuators)
+    meas = plant.measure()
+    torque = np.array([0.0, 0.0, 0.5])
+    for k in range(N_SAMPLES):
+        cmd = mirror.step(k / 4000.0, meas.actuator_displacement)
+        plant.step(cmd.force_held_n, torque, cmd.delay_s)
+        plant.step(cmd.force_n, torque, 1 / 4000.0 - cmd.delay_s)
+        meas = plant.measure()
+    assert np.allclose(meas.attitude_rate, hooked.attitude_rate, rtol=1e-9, atol=1e-18)
+    assert np.allclose(meas.actuator_displacement, hooked.actuator_displacement, rtol=1e-9, atol=1e-18)
