@@ -14,14 +14,8 @@ Exudyn is imported lazily (first plant built), so that ``import activemirror.exu
 fast module can still be chosen (:mod:`._exudyn`).
 """
 
-from activemirror.exudyn_model.bodies import (
-    FlexibleBody,
-    RigidBodyData,
-    attachment_body,
-    body_from_component,
-    free_free_body,
-    hybrid_body,
-)
+from activemirror.exudyn_model.bases import attachment_body, free_free_body, hybrid_body
+from activemirror.exudyn_model.bodies import FlexibleBody, RigidBodyData, body_from_component
 from activemirror.exudyn_model.from_fe import structure_from_components, structure_from_split
 from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
 from activemirror.exudyn_model.modes import name_modes, strain_energy_shares

@@ -23,15 +23,8 @@ import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
 
-from .bodies import (
-    RigidBodyData,
-    _rigid_fields,
-    attachment_body,
-    body_from_component,
-    hybrid_body,
-    point_load,
-    skew,
-)
+from .bases import attachment_body, hybrid_body, point_load
+from .bodies import RigidBodyData, _rigid_fields, body_from_component, skew
 from .structure import Actuators, Joint, Structure, actuator_frame
 
 __all__ = ["structure_from_components", "structure_from_split", "connector_elements"]

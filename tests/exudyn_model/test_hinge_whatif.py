@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from activemirror.exudyn_model.bodies import RigidBodyData, free_free_body
+from activemirror.exudyn_model.bases import free_free_body
+from activemirror.exudyn_model.bodies import RigidBodyData
 from activemirror.exudyn_model.modes import name_modes
 from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure
