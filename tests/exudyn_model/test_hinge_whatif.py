@@ -8,6 +8,7 @@ from activemirror.exudyn_model.bases import free_free_body
 from activemirror.exudyn_model.bodies import RigidBodyData
 from activemirror.exudyn_model.modes import name_modes
 from activemirror.exudyn_model.plant import ExudynPlant
+from activemirror.exudyn_model.settings import SolverSettings
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure
 from activemirror.fem_import.reduction.examples import frame_element
 
@@ -67,3 +68,26 @@ def test_hinge_stiffness_moves_petal_mode_to_single_dof_estimate(f_target):
     assert f[6] == pytest.approx(f_target, rel=0.05)    # issue: within 5 %
     assert f[7] > 2 * f_target                           # the hinge mode is the isolated petal mode
     assert name_modes(plant, vec, f)[6] == "joint:hinge"   # named by its strain energy
+
+
+def test_hinge_damper_gives_the_single_dof_damping_ratio():
+    # hinge at 6 Hz with a rotational damper c = 2 ξ √(k J), ξ = 0.05 (single-DOF estimate); free decay after
+    # a 10 ms actuator pulse, log decrement of the per-period maxima (5-step average removes the petal's
+    # 200 Hz bending ripple)
+    structure, petal, point = _structure(1.0)
+    j_hinge = _inertia_about_hinge(petal, point)
+    f_hinge, zeta = 6.0, 0.05
+    k = j_hinge * (2 * np.pi * f_hinge) ** 2
+    damped = structure.joints[0].with_rotational_stiffness(k, 2 * zeta * np.sqrt(k * j_hinge))
+    plant = ExudynPlant(structure.with_joint("hinge", stiffness=damped.stiffness, damping=damped.damping),
+                        SolverSettings(step_s=1e-3))
+    plant.step(np.array([1.0]), np.zeros(3), 0.01)
+    y = []
+    for _ in range(800):
+        plant.step(np.array([0.0]), np.zeros(3), 1e-3)
+        y.append(plant.measure().actuator_displacement[0])
+    smooth = np.convolve(y, np.ones(5) / 5, mode="valid")
+    period = int(round(1 / f_hinge / 1e-3))
+    peaks = [smooth[i * period:(i + 1) * period].max() for i in range(smooth.size // period)]
+    delta = np.log(peaks[0] / peaks[-1]) / (len(peaks) - 1)
+    assert delta / np.sqrt(4 * np.pi**2 + delta**2) == pytest.approx(zeta, rel=0.05)   # measured 0.0499
