@@ -96,12 +96,16 @@ def reference_grids(model_dir: Path) -> tuple[int | None, tuple[int, ...] | None
 
 def deck_matrices(deck: Path, out_dir: Path):
     """A-set K, M of ``deck`` from MYSTRAN, with the RBE2 links of the deck; saved as ``out_dir/matrices.npz``."""
-    from activemirror.fem_import.reduction.nastran import a_set_matrices, case_requests, rbe2_links  # noqa: PLC0415
-    from activemirror.fem_import.solve import read_bulk  # noqa: PLC0415
+    from activemirror.fem_import.reduction.nastran import (  # noqa: PLC0415 (pyNastran only when needed)
+        a_set_matrices,
+        case_requests,
+        rbe2_links,
+        read_deck,
+    )
 
-    bulk = read_bulk(deck)
+    bulk, extra = read_deck(deck)
     links = rbe2_links(bulk)
-    mats = a_set_matrices(bulk, case_control=case_requests(bulk), name=deck.stem + "_kaa")
+    mats = a_set_matrices(bulk, case_control=case_requests(bulk), extra_bulk=extra, name=deck.stem + "_kaa")
     mats = mats.with_(rigid_links=links if links.size else None)
     save_matrices(mats, out_dir / MATRICES_FILE)
     return mats

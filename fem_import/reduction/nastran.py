@@ -36,7 +36,7 @@ from activemirror.fem_import.op4 import read_op4
 from activemirror.fem_import.reduction.matrices import FEMatrices
 
 __all__ = ["g_set_dofs", "g_set_matrices", "read_f06_sparse", "a_set_matrices", "Sol31Result", "sol31_guyan",
-           "case_requests", "rbe2_links"]
+           "case_requests", "rbe2_links", "read_deck"]
 
 logger = logging.getLogger(__name__)
 
@@ -48,6 +48,33 @@ def g_set_dofs(grid_ids: Sequence[int], spoint_ids: Sequence[int]) -> np.ndarray
     for i in sorted({int(g) for g in grid_ids} | spoints):
         rows += [(i, 0)] if i in spoints else [(i, c) for c in range(1, 7)]
     return np.array(rows, dtype=np.int64)
+
+
+def read_deck(path: str | Path):
+    """Read a deck with pyNastran; return the BDF and the card lines pyNastran does not know (e.g. MYSTRAN's
+    ``DEBUG``), to be passed on unchanged as extra bulk data (they are taken out of the BDF's reject list).
+
+    Raises
+    ------
+    NastranImportError
+        If pyNastran cannot read the deck.
+    """
+    from activemirror.fem_import._pynastran import pynastran_log, read_bdf  # noqa: PLC0415
+
+    path = Path(path)
+    if not path.is_file():
+        raise NastranImportError(f"{path}: deck not found")
+    try:
+        bulk = read_bdf(str(path), xref=True, log=pynastran_log())
+    except Exception as err:  # pyNastran raises many types for malformed decks
+        raise NastranImportError(f"{path}: pyNastran could not read the deck: {err}") from err
+    extra = ["".join(part for part in card if part).strip() for card in getattr(bulk, "reject_lines", [])]
+    extra = [line for line in extra if line]
+    bulk.reject_lines = []  # they travel as extra bulk lines instead
+    if extra:
+        logger.info("%s: passing %d card(s) unknown to pyNastran through unchanged: %s", path, len(extra),
+                    [line.split()[0] for line in extra][:5])
+    return bulk, extra
 
 
 def case_requests(bulk) -> list[str]:
@@ -135,7 +162,8 @@ def read_f06_sparse(path: str | Path, names: Sequence[str] = ("KAA", "MAA")) -> 
     Raises
     ------
     NastranImportError
-        If a requested matrix is missing or its term count differs from the header's.
+        If a requested matrix is missing or has more terms than its header says (MYSTRAN counts stored exact
+        zeros in the header but does not print them, so fewer terms are accepted).
     """
     wanted = {n.upper() for n in names}
     terms: dict[str, list] = {}
@@ -163,16 +191,22 @@ def read_f06_sparse(path: str | Path, names: Sequence[str] = ("KAA", "MAA")) -> 
         rows = terms.get(name.upper())
         if rows is None:
             raise NastranImportError(f"{path}: no printed matrix {name} (PARAM,PRTSTIFF/PRTMASS with the A-set field)")
-        if len(rows) != expected.get(name.upper(), -1):
+        if len(rows) > expected.get(name.upper(), -1):
             raise NastranImportError(f"{path}: matrix {name} has {len(rows)} printed terms, the header says "
                                      f"{expected.get(name.upper())}")
+        if len(rows) < expected[name.upper()]:
+            # MYSTRAN counts stored exact zeros (e.g. cancellations after RBE2 elimination) but does not print
+            # them; a_set_matrices checks that the printed pattern is symmetric
+            logger.info("%s: %s has %d printed terms of %d stored (the rest are exact zeros, not printed)", path,
+                        name, len(rows), expected[name.upper()])
         arr = np.array([(int(a), int(b or 0), int(c), int(d or 0)) for a, b, c, d, _ in rows], dtype=np.int64)
         out[name] = (arr[:, :2].reshape(-1, 2), arr[:, 2:].reshape(-1, 2),
                      np.array([float(r[4]) for r in rows]))
     return out
 
 
-def a_set_matrices(bulk, *, case_control: Sequence[str] = (), name: str = "kaa", timeout_s: float = 1800.0) -> FEMatrices:
+def a_set_matrices(bulk, *, case_control: Sequence[str] = (), extra_bulk: Sequence[str] = (), name: str = "kaa",
+                   timeout_s: float = 1800.0) -> FEMatrices:
     """KAA and MAA of ``bulk`` from MYSTRAN's sparse F06 printout, labelled from the printout, rows sorted by
     (id, component). A DOF that appears in neither matrix (a null row of both) is not in the result.
 
@@ -180,10 +214,12 @@ def a_set_matrices(bulk, *, case_control: Sequence[str] = (), name: str = "kaa",
     ----------
     bulk : pyNastran BDF (``PARAM,PRTSTIFF``/``PRTMASS`` are set; the object is modified)
     case_control : ``SPC = …`` / ``MPC = …`` requests of the model
+    extra_bulk : bulk-data lines passed through (see :func:`read_deck`)
     """
     bulk.add_param("PRTSTIFF", [0, 0, 0, 1, 0])
     bulk.add_param("PRTMASS", [0, 0, 0, 1, 0])
-    text = deck_text(bulk, sol=101, case_control=list(case_control), title="A-set stiffness and mass (printed)")
+    text = deck_text(bulk, sol=101, case_control=list(case_control), extra_bulk=list(extra_bulk),
+                     title="A-set stiffness and mass (printed)")
     run = run_mystran(text, name=name, timeout_s=timeout_s)
     printed = read_f06_sparse(run.f06, ("KAA", "MAA"))
     labels = np.unique(np.vstack([lab for r, c, _ in printed.values() for lab in (r, c)]), axis=0)
@@ -192,6 +228,9 @@ def a_set_matrices(bulk, *, case_control: Sequence[str] = (), name: str = "kaa",
     for key, (r, c, v) in printed.items():
         ri, ci = np.searchsorted(keys, r[:, 0] * 8 + r[:, 1]), np.searchsorted(keys, c[:, 0] * 8 + c[:, 1])
         mats[key] = sp.csr_matrix((v, (ri, ci)), shape=(labels.shape[0],) * 2)
+        pattern = (mats[key] != 0).astype(np.int8)
+        if (pattern != pattern.T).nnz:
+            raise NastranImportError(f"{run.f06}: printed {key} is not structurally symmetric; terms are missing")
     logger.info("A-set matrices of %d DOFs (%d + %d nonzeros) from %s", labels.shape[0], mats["KAA"].nnz,
                 mats["MAA"].nnz, run.f06)
     return FEMatrices(stiffness=mats["KAA"], mass=mats["MAA"], dofs=labels, set_name="A")
