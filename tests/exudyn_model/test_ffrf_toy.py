@@ -195,3 +195,23 @@ def test_attitude_torque_pulse_gives_the_rigid_rate_about_a_principal_axis(toy, 
     assert np.max(np.abs(m.attitude_rate[:2])) < 1e-9
     # angle: τΔt²/(2I) during the pulse + ω (t − Δt) after it; the flexible lag during the pulse ≈ 1e-3
     assert m.attitude[2] == pytest.approx(0.5 / i_k * (0.1**2 / 2 + 0.1 * 0.6), rel=2e-3)
+
+
+def test_rigid_bus_carries_the_fe_mass_properties(toy):
+    from activemirror.exudyn_model.bodies import RigidBodyData
+    from activemirror.exudyn_model.from_fe import structure_from_split
+    from activemirror.fem_import.reduction import split_components
+
+    split = split_components(toy.fe, toy.matrices)
+    st = structure_from_split(toy.fe, split, n_modes=6, actuator_dofs="axial", rigid=("bus",), zeta=0.3,
+                              actuator_damping=(0.0, 60.0))
+    bus = st.bodies[st.bus]
+    assert isinstance(bus, RigidBodyData) and bus.name == "bus"
+    # toy bus: 400 kg grid + the bus–sensor tube (examples.toy_satellite), exact 6-DOF mass
+    assert bus.total_mass == pytest.approx(400.0 + 7.8e3 * 6.0e-4 * np.linalg.norm([0.05, 0.0, 0.1]), rel=1e-12)
+    # the rigid bus changes no mass property: a torque pulse gives ω = τΔt/I of the full FE model
+    i_k = np.linalg.eigvalsh(toy.fe.mass.inertia)[2]
+    plant = ExudynPlant(st, SolverSettings(step_s=1e-3))
+    plant.step(np.zeros(plant.n_actuators), np.array([0.0, 0.0, 0.5]), 0.1)
+    plant.step(np.zeros(plant.n_actuators), np.zeros(3), 0.6)
+    assert plant.measure().attitude_rate[2] == pytest.approx(0.05 / i_k, rel=1e-6)
