@@ -128,11 +128,13 @@ def make_plant(kind: str, fe, cfg, out_dir: Path):
 
         model = modal_model(fe, cutoff_hz=cfg.cutoff_hz, damping=cfg.damping, residualize=cfg.residualize)
         return ModalEngine(model)
-    try:
-        from activemirror.exudyn_model import plant_for_model  # noqa: PLC0415
-    except ImportError as err:
-        raise ConfigError(f"--plant {kind}: the Exudyn plants are not available in this version ({err})") from err
-    return plant_for_model(kind, fe, damping=cfg.damping, work_dir=out_dir)
+    # activemirror.exudyn_model has the FFRF and Guyan plants and their builders from Craig-Bampton components
+    # (structure_from_components / structure_from_split); what is missing is the assembly of the reference
+    # satellite's 15 bodies from its FE components (see the notes on issue 5).
+    raise ConfigError(f"--plant {kind}: building the Exudyn {('FFRF' if kind == 'exudyn' else 'Guyan')} plant of a "
+                      f"whole FE model ({fe.name!r}) is not implemented yet; use --plant modal, or build a Structure "
+                      "with activemirror.exudyn_model.structure_from_components and drive it with "
+                      "activemirror.studies.runner.run_closed_loop")
 
 
 def _los_geometry(fe) -> LineOfSight | None:
