@@ -32,10 +32,11 @@ def register(subparsers) -> None:
                    "(mesh-convergence reference)")
     hinge = b.add_mutually_exclusive_group()
     hinge.add_argument("--hinge", choices=("baseline", "stiffened"), default="baseline",
-                       help="petal hinges: baseline (first petal mode 6 Hz, study §2) or stiffened (22 Hz, ≥ 20 Hz "
-                       "as study §11 requires)")
+                       help="petal hinges: baseline (first petal mode 6 Hz, study §2) or stiffened (single-DOF estimate "
+                       "40 Hz: first petal modes ≥ 20 Hz as study §11 requires)")
     hinge.add_argument("--petal-hinge-hz", type=float, default=None, metavar="F",
-                       help="target first petal-hinge frequency F [Hz] (0.5 < F ≤ 200) instead of --hinge")
+                       help="hinge stiffness from the single-DOF estimate k = (2πF)²J for F [Hz] (0.5 < F ≤ 200) "
+                       "instead of --hinge (the solved frequency is reported by `model info`)")
     hinge.add_argument("--hinge-stiffness", type=float, default=None, metavar="K",
                        help="rotational stiffness K [N·m/rad] of each petal's hinge line instead of a frequency")
     b.add_argument("--no-figures", action="store_true", help="skip the PNG figures and VTU files")

@@ -2,9 +2,11 @@
 
 The dominant component of a mode is the one holding the largest share of its kinetic energy
 T_c = Σ_{g ∈ c} m_g |φ_g|² (translational lumped masses of :mod:`.builder`, the mass model MYSTRAN uses).
-The petal-hinge frequency is the lowest mode above 1 Hz whose largest share belongs to the six petal
-back-planes together (study §2, Fig. 3), the spike-bending frequency the lowest whose largest share is the
-spike with the secondary mirror (§11).
+The petal-hinge frequency is the lowest mode above 1 Hz in which the six petal back-planes together hold at
+least 10 % of the kinetic energy (study §2, Fig. 3: petals rotating about their hinges; with stiff hinges the
+first such mode is a petal-mirror tilt on the in-plane bearings that drags the back-planes, at ≈ 20.6 Hz
+whatever the hinge stiffness); the spike-bending frequency is the lowest mode whose largest share is the spike
+with the secondary mirror (§11).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from activemirror.fem_import.model import FEModel, load_femodel
 from activemirror.fem_import.reference.builder import COMPONENTS
 from activemirror.fem_import.reference.components import COMPONENTS_FILE, load_components, rigid_properties
 
-__all__ = ["model_info", "energy_shares", "dominant_components", "category_of", "format_info", "mass_budget"]
+__all__ = ["model_info", "first_mode_of", "energy_shares", "dominant_components", "category_of", "format_info", "mass_budget"]
 
 logger = logging.getLogger(__name__)
 
@@ -32,6 +34,10 @@ CATEGORIES = {
     "baffle": ["baffle"], "spike": ["spike"],
 }
 RIGID_HZ = 0.05
+#: A mode counts as a petal mode once the six petal back-planes hold this share of its kinetic energy.
+PETAL_SHARE = 0.1
+#: Study Table 1: attitude PD gains K_P [N·m/rad] and K_D [N·m·s/rad].
+ATTITUDE_KP, ATTITUDE_KD = 50.0, 700.0
 
 
 def category_of(component: str) -> str:
@@ -59,11 +65,15 @@ def _category_shares(shares: np.ndarray) -> tuple[list[str], np.ndarray]:
     return names, out
 
 
-def _first_of(category: str, freqs: np.ndarray, shares: np.ndarray, above_hz: float = 1.0) -> tuple[float | None, int | None]:
+def first_mode_of(category: str, freqs: np.ndarray, shares: np.ndarray, above_hz: float = 1.0,
+                  min_share: float | None = None) -> tuple[float | None, int | None]:
+    """Frequency [Hz] and index of the lowest mode above ``above_hz`` in which ``category``
+    (:data:`CATEGORIES`) holds the largest share of the kinetic energy, or at least ``min_share`` of it when
+    given; (None, None) if there is none."""
     names, cat = _category_shares(shares)
     k = names.index(category)
     for i, f in enumerate(freqs):
-        if f > above_hz and np.argmax(cat[i]) == k:
+        if f > above_hz and (np.argmax(cat[i]) == k if min_share is None else cat[i, k] >= min_share):
             return float(f), i
     return None, None
 
@@ -87,6 +97,13 @@ def _flexibility(model: FEModel) -> dict:
             "diagonal_min_m_per_N": float(np.min(np.diag(f))), "diagonal_max_m_per_N": float(np.max(np.diag(f)))}
 
 
+def _attitude_check(principal: np.ndarray) -> list[dict]:
+    """Closed-loop natural frequency √(K_P/I) [rad/s] and damping ratio K_D/(2√(K_P I)) of the study's
+    attitude PD (Table 1) about each principal axis: the gains suit inertias of about 10³ kg·m²."""
+    return [{"inertia_kgm2": float(i), "omega_rad_s": float(np.sqrt(ATTITUDE_KP / i)),
+             "damping_ratio": float(ATTITUDE_KD / (2.0 * np.sqrt(ATTITUDE_KP * i)))} for i in principal]
+
+
 def model_info(model_dir: Path, *, model: FEModel | None = None, deck=None) -> dict:
     """Facts of a built reference model (see ``activemirror model info --help`` for the keys).
 
@@ -106,8 +123,8 @@ def model_info(model_dir: Path, *, model: FEModel | None = None, deck=None) -> d
     freqs = modes.frequencies_hz
     shares = energy_shares(modes.grid_shapes, grid_mass, model.grid_component)
     dominant = dominant_components(shares)
-    petal_hz, _ = _first_of("petal_backplanes", freqs, shares)
-    spike_hz, _ = _first_of("spike", freqs, shares)
+    petal_hz, _ = first_mode_of("petal_backplanes", freqs, shares, min_share=PETAL_SHARE)
+    spike_hz, _ = first_mode_of("spike", freqs, shares)
     mass = model.mass
     values, axes = mass.principal_inertia
     booked = rigid_properties(model.grid_xyz, grid_mass, None)
@@ -124,6 +141,7 @@ def model_info(model_dir: Path, *, model: FEModel | None = None, deck=None) -> d
         "n_grids": int(model.grid_ids.size), "n_spoints": int(model.spoint_ids.size),
         "dof_modal_deck": 6 * int(model.grid_ids.size), "dof_static_deck": 6 * int(model.grid_ids.size) + int(model.spoint_ids.size),
         "n_modes": modes.count, "n_modes_le_1000hz": int(np.sum(freqs <= 1000.0)),
+        "n_modes_le_1000hz_is_lower_bound": bool(freqs[-1] < 1000.0),
         "highest_kept_hz": float(freqs[-1]), "cutoff_reached": meta.get("cutoff_reached") == "True",
         "n_rigid_modes": n_rigid, "min_eigenvalue_rad2_s2": float(modes.eigenvalues.min()),
         "mirror_axial_modes_hz": mirror_axial,
@@ -137,6 +155,7 @@ def model_info(model_dir: Path, *, model: FEModel | None = None, deck=None) -> d
         "modal_damping": float(comp["attrs"]["modal_damping"]),
         "solve_wall_s": {"modal": float(meta.get("modal_wall_s", "nan")), "static": float(meta.get("static_wall_s", "nan"))},
         "mass_budget": mass_budget(comp),
+        "attitude_pd_table1": _attitude_check(values),
     }
 
 
@@ -155,6 +174,9 @@ def format_info(info: dict) -> str:
     lines.append(f"DOF: {info['dof_modal_deck']} (modal deck), {info['dof_static_deck']} (static deck); "
                  f"{info['n_modes']} modes kept, {info['n_modes_le_1000hz']} ≤ 1000 Hz, highest {info['highest_kept_hz']:.2f} Hz"
                  + ("" if info["cutoff_reached"] else " (the eigen-solution stopped below the cut-off)"))
+    att = ", ".join(f"I {a['inertia_kgm2']:.0f}: ω {a['omega_rad_s']:.3f} rad/s, ζ {a['damping_ratio']:.2f}"
+                    for a in info["attitude_pd_table1"])
+    lines.append(f"attitude PD of study Table 1 (K_P 50, K_D 700) about the principal axes: {att}")
     lines.append(f"rigid-body modes (< {RIGID_HZ} Hz): {info['n_rigid_modes']}; petal hinge {info['petal_hinge_hz']} Hz; "
                  f"spike bending {info['spike_bending_hz']} Hz")
     lines += [f"  mode {r['mode']:3d} {r['hz']:10.4f} Hz  {r['dominant']:<20} ({r['share']:.2f})" for r in info["first_frequencies"]]

@@ -374,8 +374,12 @@ PRESETS = {
     "fine": (MeshParams(6, 3, 8), SolveParams(n_modes=100, timeout_s=1200.0)),
 }
 
-#: Hinge options: study §2 first design (6 Hz) and the stiffened design of §11 (≥ 20 Hz; 22 Hz leaves margin).
-HINGE_OPTIONS = {"baseline": 6.0, "stiffened": 22.0}
+#: Hinge options as single-DOF target frequencies [Hz]: study §2 first design (6 Hz) and the stiffened design
+#: of §11 (first petal modes ≥ 20 Hz). The single-DOF estimate ignores the petal mirrors, whose tilt on the
+#: in-plane bearings couples with the hinge rotation: a 22 Hz estimate gives 17 Hz. The stiffened hinges
+#: (40 Hz estimate, 3.9e5 N·m/rad) push the hinge rotation above the mirror-tilt modes, so the first mode with
+#: petal back-plane motion is the mirror tilt at ≈ 20.6 Hz.
+HINGE_OPTIONS = {"baseline": 6.0, "stiffened": 40.0}
 
 
 def reference_params(preset: str = "coarse", *, hinge: str = "baseline", petal_hinge_hz: float | None = None,
