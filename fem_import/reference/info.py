@@ -2,11 +2,9 @@
 
 The dominant component of a mode is the one holding the largest share of its kinetic energy
 T_c = Σ_{g ∈ c} m_g |φ_g|² (translational lumped masses of :mod:`.builder`, the mass model MYSTRAN uses).
-The petal-hinge frequency is the lowest mode above 1 Hz in which the six petal back-planes together hold at
-least 10 % of the kinetic energy (study §2, Fig. 3: petals rotating about their hinges; with stiff hinges the
-first such mode is a petal-mirror tilt on the in-plane bearings that drags the back-planes, at ≈ 20.6 Hz
-whatever the hinge stiffness); the spike-bending frequency is the lowest mode whose largest share is the spike
-with the secondary mirror (§11).
+The petal-hinge frequency is the lowest mode above 1 Hz whose largest share belongs to the six petal
+back-planes together (study §2, Fig. 3: petals rotating about their hinges), the spike-bending frequency the
+lowest whose largest share is the spike with the secondary mirror (§11).
 """
 
 from __future__ import annotations
@@ -34,8 +32,6 @@ CATEGORIES = {
     "baffle": ["baffle"], "spike": ["spike"],
 }
 RIGID_HZ = 0.05
-#: A mode counts as a petal mode once the six petal back-planes hold this share of its kinetic energy.
-PETAL_SHARE = 0.1
 #: Study Table 1: attitude PD gains K_P [N·m/rad] and K_D [N·m·s/rad].
 ATTITUDE_KP, ATTITUDE_KD = 50.0, 700.0
 
@@ -123,7 +119,7 @@ def model_info(model_dir: Path, *, model: FEModel | None = None, deck=None) -> d
     freqs = modes.frequencies_hz
     shares = energy_shares(modes.grid_shapes, grid_mass, model.grid_component)
     dominant = dominant_components(shares)
-    petal_hz, _ = first_mode_of("petal_backplanes", freqs, shares, min_share=PETAL_SHARE)
+    petal_hz, _ = first_mode_of("petal_backplanes", freqs, shares)
     spike_hz, _ = first_mode_of("spike", freqs, shares)
     mass = model.mass
     values, axes = mass.principal_inertia

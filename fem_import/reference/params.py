@@ -133,7 +133,10 @@ class ActuatorParams:
     stinger_free_length : float
         Stinger length between the mirror and the back-plane's upper skin [m] (choice).
     stinger_diameter : float
-        Solid steel stinger diameter [m] (choice).
+        Solid steel stinger diameter [m] (choice: 8 mm; its bending, 3EI/L³ ≈ 4.7e6 N/m over the free length,
+        acts in series with the 6000 kN/m bearing as the mirror's in-plane support. A 4 mm stinger
+        (2.9e5 N/m) left the petal mirrors' tilt modes at 14–20 Hz, where they hybridise with the hinge rotation
+        and cap the stiffened petal modes below 20 Hz).
     body_outer_diameter, body_wall : float
         Aluminium housing tube across the back-plane [m] (choice); it carries no mass of its own (the body
         mass is the 0.1 kg above).
@@ -147,7 +150,7 @@ class ActuatorParams:
     bearing_axial_stiffness: float = 1.0
     body_mass: float = 0.1
     stinger_free_length: float = 0.03
-    stinger_diameter: float = 4.0e-3
+    stinger_diameter: float = 8.0e-3
     body_outer_diameter: float = 20.0e-3
     body_wall: float = 2.0e-3
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
@@ -375,11 +378,9 @@ PRESETS = {
 }
 
 #: Hinge options as single-DOF target frequencies [Hz]: study §2 first design (6 Hz) and the stiffened design
-#: of §11 (first petal modes ≥ 20 Hz). The single-DOF estimate ignores the petal mirrors, whose tilt on the
-#: in-plane bearings couples with the hinge rotation: a 22 Hz estimate gives 17 Hz. The stiffened hinges
-#: (40 Hz estimate, 3.9e5 N·m/rad) push the hinge rotation above the mirror-tilt modes, so the first mode with
-#: petal back-plane motion is the mirror tilt at ≈ 20.6 Hz.
-HINGE_OPTIONS = {"baseline": 6.0, "stiffened": 40.0}
+#: of §11 (first petal modes ≥ 20 Hz). The single-DOF estimate ignores the support and the coupling with the
+#: spike bending (≈ 19 Hz, study §11) and the petal mirrors: a 35 Hz estimate gives ≈ 22 Hz.
+HINGE_OPTIONS = {"baseline": 6.0, "stiffened": 35.0}
 
 
 def reference_params(preset: str = "coarse", *, hinge: str = "baseline", petal_hinge_hz: float | None = None,
