@@ -253,11 +253,9 @@ def _component_rows(fe, matrices: FEMatrices) -> tuple[np.ndarray, tuple[str, ..
 
 
 def _grid_block_rows(dofs: np.ndarray, grid: int, lookup: dict) -> np.ndarray:
-    try:
-        return np.array([lookup[(grid, c)] for c in range(1, 7)])
-    except KeyError as err:
-        raise NastranImportError(f"connector grid {grid} lacks DOF {err.args[0][1]} in the matrix set; "
-                                 "connector grids need all six DOFs (export before AUTOSPC)") from err
+    """Rows of the grid's six DOFs, −1 for a DOF not in the set (SPC'd/AUTOSPC'd: zero displacement, and being
+    singular it carries no connector stiffness either, so treating it as zero is exact)."""
+    return np.array([lookup.get((grid, c), -1) for c in range(1, 7)])
 
 
 def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8) -> ComponentSplit:
@@ -284,15 +282,18 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8) -> Co
     xyz = {int(g): x for g, x in zip(fe.grid_ids, fe.grid_xyz, strict=True)}
     for gi, gj in sorted(pairs):
         ri, rj = _grid_block_rows(mats.dofs, gi, lookup), _grid_block_rows(mats.dofs, gj, lookup)
-        kij = k_csr[ri][:, rj].toarray()
+        kij = np.zeros((6, 6))
+        pi, pj = ri >= 0, rj >= 0
+        kij[np.ix_(pi, pj)] = k_csr[ri[pi]][:, rj[pj]].toarray()
         gamma_ji, gamma_ij = np.eye(6), np.eye(6)
         gamma_ji[:3, 3:] = skew(xyz[gi] - xyz[gj])
         gamma_ij[:3, 3:] = skew(xyz[gj] - xyz[gi])
         element = np.block([[-kij @ gamma_ji, kij], [kij.T, -kij.T @ gamma_ij]])
         idx = np.r_[ri, rj]
-        conn_r.append(np.repeat(idx, 12))
-        conn_c.append(np.tile(idx, 12))
-        conn_v.append(element.ravel())
+        ok = idx >= 0
+        conn_r.append(np.repeat(idx[ok], ok.sum()))
+        conn_c.append(np.tile(idx[ok], ok.sum()))
+        conn_v.append(element[np.ix_(ok, ok)].ravel())
     n = mats.size
     connector = sp.csr_matrix((np.concatenate(conn_v or [np.zeros(0)]), (np.concatenate(conn_r or [np.zeros(0, int)]),
                                np.concatenate(conn_c or [np.zeros(0, int)]))), shape=(n, n))

@@ -60,8 +60,11 @@ logger = logging.getLogger(__name__)
 AXIAL_COMPONENT = 7
 #: Default reference frequency of the stiffness-proportional damping [Hz]: the 500 Hz controller band (§3).
 DEFAULT_REFERENCE_HZ = 500.0
-#: Smallest accepted ratio of LU pivots of K_ss: a rigid-body motion or mechanism leaves a pivot at round-off.
-_PIVOT_RATIO = 1e-13
+#: Smallest accepted ratio of LU pivots of K_ss: a rigid-body motion or mechanism leaves a pivot at round-off
+#: (ε times the largest); genuinely soft DOFs (the study's 1 N/m actuator bearings next to 1e11 N/m) stay above.
+_PIVOT_RATIO = 10.0 * np.finfo(float).eps
+#: Largest accepted relative error of the condensation on the rigid-body fields, ‖T R_d − R‖ / ‖R‖.
+_RIGID_TOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -78,12 +81,20 @@ class MasterSelection:
         All six DOFs of each line-of-sight grid.
     extra : tuple of (int, int)
         Further ``(grid id, component 1…6)`` or ``(SPOINT id, 0)`` DOFs, e.g. to improve the dynamics (§5).
+    promote_soft : bool
+        Make slave DOFs masters whose LU pivot in K_ss is below ``soft_ratio`` times the largest (nearly free
+        parts: mechanisms, spinning stingers, drilling chains), until K_ss is regular; the promoted DOFs are
+        logged (a heuristic: on the reference model small LU pivots were spread over the mesh and did not
+        converge). False (default): refuse a singular K_ss instead.
+    soft_ratio : float
     """
 
     actuators: bool = True
     bus_rotations: bool = True
     los_points: bool = True
     extra: tuple[tuple[int, int], ...] = ()
+    promote_soft: bool = False
+    soft_ratio: float = 1e-13
 
 
 @dataclass(frozen=True)
@@ -234,6 +245,45 @@ def _axis_frames(dofs: np.ndarray, actuators) -> tuple[sp.csr_matrix, np.ndarray
     return A.tocsr(), labels
 
 
+def _promote_soft(K, m_rows: np.ndarray, ratio: float, labels: np.ndarray, rounds: int = 4) -> np.ndarray:
+    """Add slave DOFs with LU pivots below ``ratio`` × the largest to the masters (see MasterSelection)."""
+    n = K.shape[0]
+    for _ in range(rounds):
+        slaves = np.setdiff1d(np.arange(n), m_rows)
+        if not slaves.size:
+            return m_rows
+        try:
+            lu = spla.splu(K[slaves][:, slaves].tocsc())
+        except RuntimeError:  # exactly singular: SuperLU gives no factor to inspect
+            return m_rows
+        pivots = np.abs(lu.U.diagonal())
+        soft = slaves[lu.perm_c[np.flatnonzero(pivots < ratio * pivots.max())]]
+        if not soft.size:
+            return m_rows
+        if soft.size > max(50, m_rows.size):
+            raise ConfigError(f"{soft.size} slave DOFs are nearly free (LU pivot < {ratio:g} of the largest), more than "
+                              "the masters; choose masters on the soft parts or raise soft_ratio")
+        logger.info("Guyan: %d nearly free slave DOFs become masters: %s%s", soft.size,
+                    [tuple(x) for x in labels[soft][:8].tolist()], " …" if soft.size > 8 else "")
+        m_rows = np.r_[m_rows, np.sort(soft)]
+    return m_rows
+
+
+def _check_rigid(T: np.ndarray, rigid: np.ndarray, m_rows: np.ndarray, labels: np.ndarray) -> None:
+    """The condensation must carry rigid-body motion exactly (K R = 0 ⇒ T R_d = R); a nearly singular K_ss
+    that passed the pivot test would not. Checked on the translations: the rotations of curved shell grids
+    without drilling stiffness are nearly singular, massless and ill-determined (reference model: 0.13 rad per
+    rad at petal drilling DOFs while the translations agree to 8e-8), and matter to no output."""
+    if not rigid.shape[1]:
+        return
+    rows = np.flatnonzero(np.isin(labels[:, 1], [1, 2, 3, AXIAL_COMPONENT, AXIAL_COMPONENT + 1, AXIAL_COMPONENT + 2]))
+    err = np.abs(T[rows] @ rigid[m_rows] - rigid[rows]).max() / np.abs(rigid).max()
+    logger.info("Guyan condensation of the rigid-body fields: relative error %.1e", err)
+    if err > _RIGID_TOL:
+        raise ConfigError(f"the Guyan condensation does not reproduce rigid-body motion (relative error {err:.1e} > "
+                          f"{_RIGID_TOL:g}): K_ss is nearly singular; add masters on the soft parts")
+
+
 def _frame_from_axis(axis: np.ndarray) -> np.ndarray:
     axis = axis / np.linalg.norm(axis)
     helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
@@ -315,10 +365,13 @@ def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = N
     los_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, los_grids, mats.rigid_links) @ A if los_grids else \
         sp.csr_matrix((0, mats.size))
     m_rows = _master_rows(labels, u_local, masters, bus_map, los_map)
+    if masters.promote_soft:
+        m_rows = _promote_soft(K, m_rows, masters.soft_ratio, labels)
     k_red, m_red, T = guyan_reduce(K, M, m_rows)
     c_act = np.asarray(u_local @ T)
     bus, los = np.asarray(bus_map @ T), np.asarray(los_map @ T)
     rigid = free_rigid_modes(K, A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz))
+    _check_rigid(T, rigid, m_rows, labels)
     logger.info("Guyan model of %r: %d masters of %d DOFs, %d rigid-body modes", fe.name, m_rows.size, mats.size,
                 rigid.shape[1])
     return _model(k_red, m_red, c_act, bus, los, labels[m_rows], rigid[m_rows],

@@ -138,9 +138,18 @@ def test_inclined_actuator_axes(toy, round_off):
 
 
 def test_singular_slave_stiffness_is_refused(toy):
-    # actuator masters alone let the slaves translate freely in x and y
+    # actuator masters alone let the slaves translate freely in x and y and turn about z
     with pytest.raises(ConfigError, match="K_ss is singular"):
         guyan_model(toy.fe, toy.matrices, masters=MasterSelection(bus_rotations=False, los_points=False))
+
+
+def test_nearly_free_slaves_are_promoted_to_masters(toy, round_off):
+    # the same masters with promotion: the free directions get masters, and the statics stay exact
+    model = guyan_model(toy.fe, toy.matrices, masters=MasterSelection(bus_rotations=False, los_points=False,
+                                                                      promote_soft=True, soft_ratio=1e-13))
+    n_a = toy.fe.actuators.count
+    assert 2 * n_a < model.n_dofs <= 2 * n_a + 6  # at most one master per rigid-body direction added
+    assert rel(model.static_response(), toy.flexibility) < round_off
 
 
 def test_bad_damping_settings(toy):
