@@ -54,6 +54,8 @@ logger = logging.getLogger(__name__)
 N_FREQUENCIES = 50
 #: Largest full model whose FRF reference is computed from all its modes (dense eigensolution).
 DENSE_FULL_LIMIT = 3000
+#: Most frequencies of a direct-solve FRF reference (each costs a complex sparse LU of the full model).
+MAX_DIRECT_FRF = 60
 FREQUENCY_TOLERANCE = 0.05
 
 
@@ -180,6 +182,10 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     flex = fe.actuator_flexibility()
     n_a = fe.actuators.count
     acts = np.asarray(frf_actuators if frf_actuators is not None else sorted({0, n_a // 2, n_a - 1}), dtype=np.int64)
+    if matrices is not None and matrices.size > DENSE_FULL_LIMIT and n_frf > MAX_DIRECT_FRF:
+        logger.info("full model of %d DOFs: FRF grid reduced from %d to %d points (one sparse LU each)",
+                    matrices.size, n_frf, MAX_DIRECT_FRF)
+        n_frf = MAX_DIRECT_FRF
     freqs = np.geomspace(1.0, frf_max_hz, n_frf)
     n_rigid = find_rigid_modes(fe, 1e-4).size
     full_hz = elastic_frequencies_hz(fe.modes.eigenvalues, n_rigid)
