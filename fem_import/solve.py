@@ -44,10 +44,29 @@ def read_bulk(path: str | Path):
         bulk = read_bdf(str(path), xref=True, punch=punch, log=pynastran_log())
     except Exception as err:  # pyNastran raises many types for malformed decks
         raise NastranImportError(f"{path}: pyNastran could not read the deck: {err}") from err
-    rejected = sorted({line[0].split(",")[0].split()[0].rstrip("*") for line in getattr(bulk, "reject_lines", []) if line})
+    names = {card: _card_name(card) for card in map(tuple, getattr(bulk, "reject_lines", []))}
+    mystran_only = [card for card, name in names.items() if name in MYSTRAN_ONLY_CARDS]
+    if mystran_only:
+        logger.warning("%s: MYSTRAN-only cards %s are not passed on to the decks activemirror writes", path,
+                       sorted({names[c] for c in mystran_only}))
+        bulk.reject_lines = [list(c) for c in names if c not in mystran_only]
+    rejected = sorted({name for name in names.values() if name not in MYSTRAN_ONLY_CARDS})
     if rejected:
         raise NastranImportError(f"{path}: cards {rejected} are unknown to pyNastran 1.4.1 and cannot be passed on")
     return bulk
+
+
+#: MYSTRAN bulk-data cards unknown to pyNastran that only steer MYSTRAN's own output (dropped with a warning).
+MYSTRAN_ONLY_CARDS = frozenset({"DEBUG"})
+
+
+def _card_name(card) -> str:
+    """First field of a rejected card (its lines as pyNastran keeps them), upper case; "" if blank."""
+    for line in card:
+        text = str(line).strip()
+        if text:
+            return text.split(",")[0].split()[0].rstrip("*").upper()
+    return ""
 
 
 def grid_frames(bulk) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -195,7 +214,7 @@ def _case_requests(bulk) -> list[str]:
         return lines
     for key in ("SPC", "MPC"):
         for sub in (ccd.subcases.get(0), ccd.subcases.get(1)):
-            if sub is not None and sub.has_parameter(key):
+            if sub is not None and all(sub.has_parameter(key)):  # has_parameter returns one bool per name
                 lines.append(f"{key} = {sub.get_parameter(key)[0]}")
                 break
     return lines

@@ -256,3 +256,16 @@ def test_solve_command_writes_the_model_file(spring_deck, tmp_path, capsys):
     model = load_femodel(out / "femodel.h5")
     np.testing.assert_allclose(model.actuator_flexibility(), hand_flexibility(), rtol=1e-6)
     assert "2 SPOINTs" in capsys.readouterr().out
+
+
+def test_mpc_request_without_spc_is_kept_and_mystran_debug_cards_are_dropped(tmp_path):
+    from activemirror.fem_import.solve import influence_deck_text, read_bulk
+
+    deck = SPRING_DECK.replace("SPC = 1\n", "").replace("BEGIN BULK\n", "BEGIN BULK\nDEBUG,48,1\n")
+    path = tmp_path / "nospc.bdf"
+    path.write_text(deck)
+    bulk = read_bulk(path)
+    text = influence_deck_text(bulk, [901, 902])
+    case = text.split("BEGIN BULK")[0]
+    assert "MPC = 2" in case and "SPC =" not in case
+    assert "DEBUG" not in text.split("BEGIN BULK")[1]
