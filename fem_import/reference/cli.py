@@ -33,7 +33,7 @@ def register(subparsers) -> None:
     hinge = b.add_mutually_exclusive_group()
     hinge.add_argument("--hinge", choices=("baseline", "stiffened"), default="baseline",
                        help="petal hinges: baseline (first petal mode 6 Hz, study §2) or stiffened (single-DOF estimate "
-                       "35 Hz: first petal modes ≥ 20 Hz as study §11 requires)")
+                       "45 Hz: first petal modes ≥ 20 Hz as study §11 requires)")
     hinge.add_argument("--petal-hinge-hz", type=float, default=None, metavar="F",
                        help="hinge stiffness from the single-DOF estimate k = (2πF)²J for F [Hz] (0.5 < F ≤ 200) "
                        "instead of --hinge (the solved frequency is reported by `model info`)")

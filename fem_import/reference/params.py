@@ -379,8 +379,9 @@ PRESETS = {
 
 #: Hinge options as single-DOF target frequencies [Hz]: study §2 first design (6 Hz) and the stiffened design
 #: of §11 (first petal modes ≥ 20 Hz). The single-DOF estimate ignores the support and the coupling with the
-#: spike bending (≈ 19 Hz, study §11) and the petal mirrors: a 35 Hz estimate gives ≈ 22 Hz.
-HINGE_OPTIONS = {"baseline": 6.0, "stiffened": 35.0}
+#: spike bending (≈ 19 Hz, study §11) and the petal mirrors: a 35 Hz estimate gives 22.2 Hz on the coarse
+#: mesh but 19.96 Hz on the standard one, so the stiffened option uses 45 Hz.
+HINGE_OPTIONS = {"baseline": 6.0, "stiffened": 45.0}
 
 
 def reference_params(preset: str = "coarse", *, hinge: str = "baseline", petal_hinge_hz: float | None = None,
