@@ -85,10 +85,10 @@ def _stiffness(cfg, fe) -> np.ndarray:
     from activemirror.identification.workflow import load_identified  # noqa: PLC0415
 
     identified = load_identified(cfg.stiffness)
-    ids = getattr(identified, "spoint_ids", None)
-    if ids is not None and not np.array_equal(np.asarray(ids), fe.actuators.spoint_ids):
-        raise ConfigError(f"controller.stiffness = {cfg.stiffness}: identified for other actuators than the model's")
-    return np.asarray(identified.stiffness if hasattr(identified, "stiffness") else identified.K)
+    if not np.array_equal(np.asarray(identified.spoint_ids), fe.actuators.spoint_ids):
+        raise ConfigError(f"controller.stiffness = {cfg.stiffness}: identified for other actuators (SPOINTs) than "
+                          f"the model {fe.name!r}; identify on this model (activemirror identify)")
+    return np.asarray(identified.stiffness_n_per_m, dtype=float)
 
 
 def make_controllers(cfg, fe, step_s: float):
