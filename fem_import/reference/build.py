@@ -50,7 +50,7 @@ logger = logging.getLogger(__name__)
 FEMODEL_FILE = "femodel.h5"
 BUILD_FILE = "build.json"
 #: Bump when the build's outputs change for the same decks.
-BUILD_VERSION = "1"
+BUILD_VERSION = "2"
 
 
 def geometry_of(rd: ReferenceDeck) -> dict:
@@ -213,7 +213,11 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     meta = {"preset": preset, "hinge_stiffness_Nm_per_rad": rd.hinge_stiffness,
             "hinge_inertia_kgm2": rd.hinge_inertia, "hinge_target_hz": p.hinge.target_hz,
             "modal_damping": p.modal_damping, "modal_wall_s": modal_solver_s, "static_wall_s": static_run.wall_s,
-            "n_modes_requested": p.solve.n_modes, "eigen_slices": len(slices),
+            "n_modes_requested": p.solve.n_modes,
+            # grids the reduced models read (fem_import.reduction.modal.model_grids): attitude rotations and
+            # torques at the bus support grid; LOS = three secondary-mirror grids then the image-sensor grid (§10)
+            "bus_grid": str(rd.support_grid),
+            "los_grids": " ".join(str(int(g)) for g in (*rd.special["los_grids"], rd.special["sensor_grid"])), "eigen_slices": len(slices),
             "slice_shifts_rad2_s2": " ".join(f"{sl.sigma:.6g}" for sl in slices),
             "actuator_spoint": "SPOINT = T3(stinger lower grid) - T3(body lower grid)",
             "deck_notes": " | ".join(rd.notes)}
