@@ -50,7 +50,7 @@ logger = logging.getLogger(__name__)
 FEMODEL_FILE = "femodel.h5"
 BUILD_FILE = "build.json"
 #: Bump when the build's outputs change for the same decks.
-BUILD_VERSION = "2"
+BUILD_VERSION = "3"
 
 
 def geometry_of(rd: ReferenceDeck) -> dict:

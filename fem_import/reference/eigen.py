@@ -136,7 +136,7 @@ def sliced_modes(solve, *, cutoff_hz: float, n_per_slice: int, max_slices: int,
         Roots per run.
     max_slices : int
     budget_s : float
-        Start no new slice once the (uncached) solve time exceeds this [s].
+        Planned solver time [s]: exceeding it only logs a warning (the result must not depend on timing).
 
     Returns
     -------
@@ -173,11 +173,15 @@ def sliced_modes(solve, *, cutoff_hz: float, n_per_slice: int, max_slices: int,
                 continue
             kept, parked = _join(kept, parked, parked.source), None
         top = float(kept.eigenvalues.max())
-        if top >= lam_cut or spent > budget_s:
+        if top >= lam_cut:
             break
+        # The slice count alone ends the search (max_slices): a wall-clock budget would make the kept modes
+        # depend on machine load and on which slices the cache already held.
         upper = lam[lam >= 0.5 * (lam[0] + lam[-1])]  # the density grows with frequency: use the upper half
         density = (upper.size - 1) / max(float(upper[-1] - upper[0]), 1e-12)  # roots per rad²/s²
         pending = [top + _ADVANCE * 0.5 * n_per_slice / density]
     if kept is None:
         raise SolverRunError(f"no eigen-solution was run (max_slices = {max_slices})")
+    if spent > budget_s:
+        logger.warning("the eigen-solution took %.0f s of solver time, more than the %.0f s planned", spent, budget_s)
     return kept, runs

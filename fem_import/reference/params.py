@@ -342,7 +342,8 @@ class SolveParams:
     max_slices : int
         Shifted Lanczos runs at most (:mod:`.eigen`); 1 = a single run from σ = −1.
     budget_s : float
-        No new slice is started once the eigen-solution has taken this long [s].
+        Planned solver time of the eigen-solution [s]; exceeding it logs a warning (slices are capped by
+        ``max_slices`` only, so the kept modes never depend on machine load or on the cache).
     """
 
     n_modes: int = 120
