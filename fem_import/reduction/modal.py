@@ -304,7 +304,8 @@ def select_modes(fe, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, rigid_tol: float =
         raise NastranImportError(f"model {fe.name!r}: elastic modes {bad} have ω² <= 0 (singular DOFs?)")
     freq = np.sqrt(w2) / (2.0 * np.pi)
     kept, truncated = elastic[freq <= cutoff_hz], elastic[freq > cutoff_hz]
-    if freq.size and freq.max() < cutoff_hz:
+    solved_to = float(fe.metadata.get("cutoff_hz", 0.0) or 0.0) if fe.metadata.get("cutoff_reached") == "True" else 0.0
+    if freq.size and freq.max() < cutoff_hz and solved_to < cutoff_hz:  # not when the solver covered the band
         logger.warning("model %r: highest FE mode %.1f Hz is below the %.1f Hz cutoff; ask the solver for more "
                        "modes (the residual then covers the rest statically)", fe.name, freq.max(), cutoff_hz)
     shapes = fe.modes.grid_shapes[kept]
