@@ -16,7 +16,6 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["register", "frequencies_of"]
 
-FEMODEL_FILE = "femodel.h5"
 
 
 def register(subparsers) -> None:
@@ -100,7 +99,7 @@ def _modes_command(args: argparse.Namespace) -> int:
 
 def _solve_command(args: argparse.Namespace) -> int:
     from .actuators import read_component_map  # noqa: PLC0415
-    from .model import save_femodel  # noqa: PLC0415
+    from .model import FEMODEL_FILE, save_femodel  # noqa: PLC0415
     from .solve import solve_deck  # noqa: PLC0415
 
     components = read_component_map(args.components) if args.components else None

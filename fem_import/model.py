@@ -21,6 +21,7 @@ from activemirror.errors import ModelFileError
 
 __all__ = [
     "SCHEMA_VERSION",
+    "FEMODEL_FILE",
     "ActuatorMap",
     "ElementBlock",
     "Modes",
@@ -32,6 +33,9 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
+
+#: File name of a saved FEModel inside a model folder (``solve --out``, ``model build``, ``identify MODEL_DIR``).
+FEMODEL_FILE = "femodel.h5"
 
 #: Version of the HDF5 layout written by :func:`save_femodel`; :func:`load_femodel` accepts only this one.
 SCHEMA_VERSION = 1
@@ -248,10 +252,8 @@ class FEModel:
 def _index_of(all_ids: np.ndarray, ids, what: str) -> np.ndarray:
     ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
     order = np.argsort(all_ids, kind="stable")
-    pos = np.searchsorted(all_ids, ids, sorter=order)
-    pos = np.clip(pos, 0, max(all_ids.size - 1, 0))
-    found = order[pos] if all_ids.size else pos
-    missing = ids[(all_ids.size == 0) | (all_ids[found] != ids)] if all_ids.size else ids
+    found = order[np.clip(np.searchsorted(all_ids, ids, sorter=order), 0, max(all_ids.size - 1, 0))]
+    missing = ids[all_ids[found] != ids] if all_ids.size else ids
     if missing.size:
         raise KeyError(f"{what} ids not in the model: {missing[:10].tolist()}{' …' if missing.size > 10 else ''}")
     return found

@@ -138,7 +138,9 @@ def load_identified(path: str | Path) -> Identified:
 def _model_path(model: Path) -> Path:
     path = Path(model)
     if path.is_dir():
-        path = path / "femodel.h5"
+        from activemirror.fem_import.model import FEMODEL_FILE  # noqa: PLC0415 (no other stage at import time)
+
+        path = path / FEMODEL_FILE
     if not path.is_file():
         raise ModelFileError(f"no FE model at {path} (MODEL_DIR must hold femodel.h5, or name the file)")
     return path

@@ -138,10 +138,13 @@ def make_plant(kind: str, fe, cfg, out_dir: Path):
 
 
 def _los_geometry(fe) -> LineOfSight | None:
-    grids = fe.metadata.get("los_grids", "").replace(",", " ").split()
+    """Three secondary-mirror grids then the sensor grid, as named in the model metadata (§10)."""
+    from activemirror.fem_import.reduction.modal import model_grids  # noqa: PLC0415
+
+    _, grids = model_grids(fe, None, None)
     if len(grids) != 4:
         return None
-    xyz = fe.grid_xyz[fe.grid_index([int(g) for g in grids])]
+    xyz = fe.grid_xyz[fe.grid_index(grids)]
     return LineOfSight(xyz[:3], xyz[3])
 
 

@@ -28,7 +28,14 @@ from pathlib import Path
 import numpy as np
 
 from activemirror.errors import SolverRunError
-from activemirror.fem_import.model import ActuatorMap, ElementBlock, FEModel, Modes, save_femodel
+from activemirror.fem_import.model import (
+    FEMODEL_FILE,
+    ActuatorMap,
+    ElementBlock,
+    FEModel,
+    Modes,
+    save_femodel,
+)
 from activemirror.fem_import.mystran import run_mystran
 from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_static
 from activemirror.fem_import.reference import components
@@ -47,7 +54,6 @@ __all__ = ["build_reference_model", "FEMODEL_FILE", "BUILD_FILE", "assemble_femo
 
 logger = logging.getLogger(__name__)
 
-FEMODEL_FILE = "femodel.h5"
 BUILD_FILE = "build.json"
 #: Bump when the build's outputs change for the same decks.
 BUILD_VERSION = "3"

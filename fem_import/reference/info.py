@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from activemirror.fem_import.model import FEModel, load_femodel
+from activemirror.fem_import.model import FEMODEL_FILE, FEModel, load_femodel
 from activemirror.fem_import.reference.builder import COMPONENTS
 from activemirror.fem_import.reference.components import COMPONENTS_FILE, load_components, rigid_properties
 
@@ -111,7 +111,7 @@ def model_info(model_dir: Path, *, model: FEModel | None = None, deck=None) -> d
         Already loaded :class:`FEModel` and :class:`.deck.ReferenceDeck` (saves reading the files).
     """
     model_dir = Path(model_dir)
-    model = model if model is not None else load_femodel(model_dir / "femodel.h5")
+    model = model if model is not None else load_femodel(model_dir / FEMODEL_FILE)
     comp = load_components(model_dir / COMPONENTS_FILE)
     index = np.searchsorted(comp["grid_ids"], model.grid_ids)
     grid_mass = comp["grid_mass"][index]
