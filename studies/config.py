@@ -23,7 +23,11 @@ import yaml
 from activemirror.errors import ConfigError
 
 __all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "HistoryConfig", "OutputConfig", "StudyConfig",
-           "load_study", "study_from_dict", "replace_path"]
+           "Check", "StudyFile", "PLANTS", "load_study", "load_study_file", "study_file_from_dict", "study_from_dict",
+           "replace_path", "apply_overrides", "parameter_paths"]
+
+#: Structure models a study can run on (study §3 modal engine; Exudyn FFRF system; Exudyn Guyan path).
+PLANTS = ("modal", "exudyn", "guyan")
 
 
 def spec(default, unit: str = "-", *, lo=None, hi=None, choices=None, doc: str = ""):
@@ -79,6 +83,8 @@ class HistoryConfig:
     group: int = spec(1, "-", lo=0, doc="mirror of the chess-square pattern (0 = central, 1..6 = petals)")
     cell_m: float = spec(0.25, "m", lo=1e-3, hi=10.0)
     tip_tilt: bool = spec(False)
+    deformation_fraction: float = spec(0.1, "-", lo=0.01, hi=0.99,
+                                       doc="share of the amplitude given to the deformation (rigid_plus_deformation)")
     attitude_rad: tuple = spec((0.0, 0.0, 0.0), "rad")
 
 
@@ -94,6 +100,7 @@ class StudyConfig:
     """One simulation study."""
 
     name: str = spec("study")
+    plant: str = spec("modal", choices=PLANTS, doc="structure model; `--plant` on the command line overrides it")
     model: ModelConfig = field(default_factory=ModelConfig)
     reduction: ReductionConfig = field(default_factory=ReductionConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -169,16 +176,22 @@ def study_from_dict(data, *, source: str = "<dict>") -> StudyConfig:
         raise ConfigError(f"{source}: {err}") from None
 
 
-def load_study(path: str | Path) -> StudyConfig:
-    """Read and validate a study YAML file."""
-    path = Path(path)
+def _read_yaml(path: Path, what: str = "study"):
     if not path.is_file():
-        raise ConfigError(f"{path}: study file not found")
+        raise ConfigError(f"{path}: {what} file not found")
     try:
-        data = yaml.safe_load(path.read_text())
+        return yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:
         raise ConfigError(f"{path}: not valid YAML ({err})") from err
-    return study_from_dict(data, source=str(path))
+
+
+def load_study(path: str | Path) -> StudyConfig:
+    """Read and validate a study YAML file with a single case (no ``variants``)."""
+    path = Path(path)
+    study = load_study_file(path)
+    if len(study.variants) > 1 or study.variants[0][0]:
+        raise ConfigError(f"{path}: has variants {[v for v, _ in study.variants]}; read it with load_study_file")
+    return study.base
 
 
 def replace_path(config, dotted: str, value, _prefix: str = ""):
@@ -195,3 +208,167 @@ def replace_path(config, dotted: str, value, _prefix: str = ""):
         return dataclasses.replace(config, **{head: replace_path(inner, rest, value, f"{_prefix}{head}.")})
     hint = typing.get_type_hints(type(config))[head]
     return dataclasses.replace(config, **{head: _coerce(value, hint, full, dict(names[head].metadata))})
+
+
+# ------------------------------------------------------------------------------------ study files with variants
+#: Top-level keys of a study file besides the :class:`StudyConfig` fields.
+STUDY_FILE_KEYS = ("title", "reference", "variants", "checks", "quick")
+_CHECK_KEYS = ("claim", "source", "metric", "variant", "max", "min", "between", "is", "relation", "other",
+               "tolerance")
+_RELATIONS = ("<", ">", "~")
+
+
+@dataclass(frozen=True)
+class Check:
+    """One statement of the study compared with a run's metric.
+
+    Exactly one test: ``max`` (value <= max), ``min`` (value >= min), ``between`` (lo <= value <= hi), ``is``
+    (a boolean metric equals it), or ``relation`` (``<``, ``>``, or ``~`` within ``tolerance``) against
+    ``other`` = {metric, variant} of the same campaign study.
+    """
+
+    claim: str
+    metric: str
+    source: str = ""
+    variant: str = ""
+    max: float | None = None
+    min: float | None = None
+    between: tuple | None = None
+    is_: bool | None = None
+    relation: str | None = None
+    other_metric: str | None = None
+    other_variant: str | None = None
+    tolerance: float = 0.0
+
+
+@dataclass(frozen=True)
+class StudyFile:
+    """A study file: the base study, its named variants (each a full :class:`StudyConfig`) and the study's
+    statements to compare with (:class:`Check`).
+
+    ``variants`` is a tuple of ``(variant name, config)``; a file without variants has one entry named ``""``.
+    ``quick`` holds the dotted overrides of the short test mode (``--quick``).
+    """
+
+    base: StudyConfig
+    variants: tuple
+    checks: tuple = ()
+    title: str = ""
+    reference: str = ""
+    quick: tuple = ()
+
+    def variant(self, name: str) -> StudyConfig:
+        """The configuration of variant ``name``."""
+        for v, cfg in self.variants:
+            if v == name:
+                return cfg
+        raise ConfigError(f"study {self.base.name!r} has no variant {name!r}; variants: {[v for v, _ in self.variants]}")
+
+
+def parameter_paths(cls=StudyConfig, prefix: str = "") -> list[str]:
+    """Every dotted parameter path of ``cls`` (e.g. ``history.amplitude_m``)."""
+    out = []
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if dataclasses.is_dataclass(hints[f.name]):
+            out += parameter_paths(hints[f.name], f"{prefix}{f.name}.")
+        else:
+            out.append(prefix + f.name)
+    return out
+
+
+def apply_overrides(config: StudyConfig, overrides, *, source: str = "") -> StudyConfig:
+    """``config`` with every ``dotted.path: value`` of ``overrides`` (a mapping) applied and validated."""
+    if overrides is None:
+        return config
+    if not isinstance(overrides, dict):
+        raise ConfigError(f"{source}: expected a mapping of dotted parameter paths to values, got {overrides!r}")
+    for path, value in overrides.items():
+        try:
+            config = replace_path(config, str(path), value)
+        except ConfigError as err:
+            raise ConfigError(f"{source}: {err}" if source else str(err)) from None
+    return config
+
+
+def _check_from_dict(data, where: str) -> Check:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping with claim, metric and one test, got {data!r}")
+    unknown = sorted(set(data) - set(_CHECK_KEYS))
+    if unknown:
+        raise ConfigError(f"unknown key {where}.{unknown[0]}; allowed keys: {list(_CHECK_KEYS)}")
+    for key in ("claim", "metric"):
+        if not isinstance(data.get(key), str):
+            raise ConfigError(f"{where}.{key}: required text")
+    tests = [k for k in ("max", "min", "between", "is", "relation") if k in data]
+    if len(tests) != 1:
+        raise ConfigError(f"{where}: exactly one of max, min, between, is, relation is needed, got {tests}")
+    between = data.get("between")
+    if between is not None and (not isinstance(between, list) or len(between) != 2 or between[0] > between[1]):
+        raise ConfigError(f"{where}.between = {between!r}: expected [low, high] with low <= high")
+    other = data.get("other") or {}
+    if "relation" in data:
+        if data["relation"] not in _RELATIONS:
+            raise ConfigError(f"{where}.relation = {data['relation']!r}: allowed values are {list(_RELATIONS)}")
+        if not isinstance(other, dict) or not (set(other) <= {"metric", "variant"}) or not other:
+            raise ConfigError(f"{where}.other: expected {{metric: NAME, variant: NAME}} (either may be omitted)")
+    for key in ("max", "min", "tolerance"):
+        if key in data and (isinstance(data[key], bool) or not isinstance(data[key], int | float)):
+            raise ConfigError(f"{where}.{key} = {data[key]!r}: expected a number")
+    if "is" in data and not isinstance(data["is"], bool):
+        raise ConfigError(f"{where}.is = {data['is']!r}: expected true or false")
+    return Check(claim=data["claim"], metric=data["metric"], source=str(data.get("source", "")),
+                 variant=str(data.get("variant") or ""),
+                 max=None if "max" not in data else float(data["max"]),
+                 min=None if "min" not in data else float(data["min"]),
+                 between=None if between is None else (float(between[0]), float(between[1])),
+                 is_=data.get("is"), relation=data.get("relation"),
+                 other_metric=other.get("metric", data["metric"]) if "relation" in data else None,
+                 other_variant=str(other.get("variant") or data.get("variant") or "") if "relation" in data else None,
+                 tolerance=float(data.get("tolerance", 0.0)))
+
+
+def study_file_from_dict(data, *, source: str = "<dict>") -> StudyFile:
+    """Validate a parsed study file: :class:`StudyConfig` keys plus ``title``, ``reference``, ``variants``
+    (name → {dotted.path: value}), ``checks`` (list of :class:`Check` mappings) and ``quick`` (dotted overrides)."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping of keys to values, got {data!r}")
+    extra = {k: data[k] for k in STUDY_FILE_KEYS if k in data}
+    base = study_from_dict({k: v for k, v in data.items() if k not in STUDY_FILE_KEYS}, source=source)
+    raw = extra.get("variants")
+    if raw is None:
+        variants = (("", base),)
+    else:
+        if not isinstance(raw, dict) or not raw:
+            raise ConfigError(f"{source}: variants: expected a mapping of variant names to overrides")
+        variants = []
+        for vname, overrides in raw.items():
+            if not isinstance(vname, str) or not vname.replace("_", "").isalnum():
+                raise ConfigError(f"{source}: variants.{vname}: names are letters, digits and _ only")
+            cfg = apply_overrides(base, overrides or {}, source=f"{source}: variants.{vname}")
+            variants.append((vname, dataclasses.replace(cfg, name=f"{base.name}_{vname}")))
+        variants = tuple(variants)
+    names = {v for v, _ in variants}
+    raw_checks = extra.get("checks") or []
+    if not isinstance(raw_checks, list):
+        raise ConfigError(f"{source}: checks: expected a list")
+    checks = tuple(_check_from_dict(c, f"checks[{i}]") for i, c in enumerate(raw_checks))
+    for i, c in enumerate(checks):
+        for v in (c.variant, c.other_variant):
+            if v and v not in names:
+                raise ConfigError(f"{source}: checks[{i}] names variant {v!r}; variants are {sorted(names)}")
+    quick = extra.get("quick") or {}
+    apply_overrides(base, quick, source=f"{source}: quick")
+    for key in ("title", "reference"):
+        if key in extra and not isinstance(extra[key], str):
+            raise ConfigError(f"{source}: {key}: expected text")
+    return StudyFile(base=base, variants=variants, checks=checks, title=extra.get("title", ""),
+                     reference=extra.get("reference", ""), quick=tuple(quick.items()))
+
+
+def load_study_file(path: str | Path) -> StudyFile:
+    """Read and validate a study file (one case, or variants and checks)."""
+    path = Path(path)
+    return study_file_from_dict(_read_yaml(path), source=str(path))

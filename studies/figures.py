@@ -16,7 +16,8 @@ import numpy as np  # noqa: E402
 
 from .los import LineOfSight, enclosing_radius  # noqa: E402
 
-__all__ = ["response_figure", "force_contributions_figure", "actuator_force_figure", "los_figure", "save"]
+__all__ = ["response_figure", "force_contributions_figure", "actuator_force_figure", "los_figure", "mirror_shape_figure",
+           "step_error_figure", "metric_figure", "save"]
 
 logger = logging.getLogger(__name__)
 
@@ -97,3 +98,62 @@ def los_figure(results: dict, los: LineOfSight) -> tuple[plt.Figure, dict]:
     ax.set(xlabel="sensor plane u [nm]", ylabel="sensor plane v [nm]", title="line of sight", aspect="equal")
     fig.tight_layout()
     return fig, radii
+
+
+def mirror_shape_figure(xyz, shape_m, group=None, title: str = "mirror shape") -> plt.Figure:
+    """3D mirror shape at a command (Fig. 12, 18, 24, 33): the axial positions [µm] at the actuators, drawn over
+    their attachment points (x, y [m]) as one triangulated surface per mirror.
+
+    Parameters
+    ----------
+    xyz : (n_a, 3) array
+        Actuator attachment points on the mirrors [m] (FE model actuator coordinates).
+    shape_m : (n_a,) array
+        Position of each actuator [m] (a commanded step, or a measured displacement).
+    group : (n_a,) int array, optional
+        Mirror of each actuator (0 = central); one surface per mirror. Default: one surface.
+    """
+    from matplotlib.tri import Triangulation  # noqa: PLC0415
+
+    xyz, shape = np.asarray(xyz, float), np.asarray(shape_m, float) * 1e6
+    group = np.zeros(len(shape), int) if group is None else np.asarray(group)
+    fig = plt.figure(figsize=(7, 5.5))
+    ax = fig.add_subplot(projection="3d")
+    vmax = max(float(np.abs(shape).max()), 1e-12)
+    for g in np.unique(group):
+        sel = group == g
+        if sel.sum() >= 3:
+            tri = Triangulation(xyz[sel, 0], xyz[sel, 1])
+            ax.plot_trisurf(tri, shape[sel], cmap="coolwarm", vmin=-vmax, vmax=vmax, linewidth=0.1,
+                            edgecolor="0.5", alpha=0.9)
+    sc = ax.scatter(xyz[:, 0], xyz[:, 1], shape, c=shape, cmap="coolwarm", vmin=-vmax, vmax=vmax, s=6)
+    fig.colorbar(sc, ax=ax, shrink=0.6, label="position [µm]")
+    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="position [µm]", title=title)
+    fig.tight_layout()
+    return fig
+
+
+def step_error_figure(results: dict) -> plt.Figure:
+    """Largest actuator error over the settled window of each command step [nm] against ±200 nm (Fig. 37)."""
+    err = np.asarray(results["steps"]["max_error_settled_m"]) * 1e9
+    tol = float(results["attrs"]["tolerance_m"]) * 1e9
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.semilogy(np.arange(1, err.size + 1), np.maximum(err, 1e-3), "o-", ms=3, lw=0.8, label="max settled error")
+    ax.axhline(tol, color="r", ls=":", label="±200 nm")
+    ax.set(xlabel="command step", ylabel="error [nm]", title="maximum error per command step")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def metric_figure(x, y, *, xlabel: str, ylabel: str, title: str = "", requirement: float | None = None) -> plt.Figure:
+    """One metric against one swept parameter (points sorted by the parameter)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    order = np.argsort(x)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(x[order], y[order], "o-", ms=4, lw=0.8)
+    if requirement is not None:
+        ax.axhline(requirement, color="r", ls=":", lw=0.8)
+    ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
+    fig.tight_layout()
+    return fig

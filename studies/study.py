@@ -17,24 +17,25 @@ import numpy as np
 from activemirror.errors import ConfigError
 
 from . import figures, histories
-from .config import StudyConfig
+from .config import PLANTS, StudyConfig
 from .los import LineOfSight
+from .metrics import ActuatorGeometry, run_metrics
 from .modal_engine import ModalEngine
 from .recorder import Recorder, read_results
 from .runner import CommandHistory, run_closed_loop
 
-__all__ = ["PLANTS", "run_study", "load_model", "make_history", "make_controllers", "make_plant", "summary_row",
-           "summary_table", "TOLERANCE_M", "SATURATION_N"]
+__all__ = ["PLANTS", "run_study", "run_study_metrics", "results_name", "load_model", "make_history",
+           "make_controllers", "make_plant", "summary_row", "summary_table", "TOLERANCE_M", "SATURATION_N"]
 
 logger = logging.getLogger(__name__)
 
 TOLERANCE_M = 200e-9  # study §11
 SATURATION_N = 0.2  # Table 3
-PLANTS = ("modal", "exudyn", "guyan")
 
 
-def load_model(cfg, out_dir: Path):
-    """The FE model of a study: a saved ``femodel.h5`` or the reference preset built (or reused) under ``out_dir``."""
+def load_model(cfg, out_dir: Path, *, figures: bool = True):
+    """The FE model of a study: a saved ``femodel.h5`` or the reference preset built (or reused) under
+    ``out_dir/model-<preset>[-<hinge>]`` (``figures``: also the model's PNG/VTU figures on a fresh build)."""
     from activemirror.fem_import.model import load_femodel  # noqa: PLC0415
 
     if cfg.path:
@@ -44,7 +45,7 @@ def load_model(cfg, out_dir: Path):
     tag = cfg.preset + ("" if cfg.petal_hinge_hz is None and cfg.hinge == "baseline" else
                         f"-{cfg.hinge if cfg.petal_hinge_hz is None else f'{cfg.petal_hinge_hz:g}hz'}")
     path = build_reference_model(cfg.preset, hinge=cfg.hinge, petal_hinge_hz=cfg.petal_hinge_hz,
-                                 out_dir=out_dir / f"model-{tag}")
+                                 out_dir=Path(out_dir) / f"model-{tag}", figures=figures)
     return load_femodel(path)
 
 
@@ -61,7 +62,8 @@ def make_history(cfg, fe, model=None) -> CommandHistory:
     elif kind == "rigid":
         h = histories.rigid_motions(rng, act.group, xyz, a, n, step_s=step, tip_tilt=cfg.tip_tilt)
     elif kind == "rigid_plus_deformation":
-        h = histories.rigid_plus_deformation(rng, act.group, xyz, a, n, step_s=step)
+        h = histories.rigid_plus_deformation(rng, act.group, xyz, a, n, step_s=step,
+                                             deformation_fraction=cfg.deformation_fraction)
     elif kind == "chess_square":
         h = histories.chess_square(act.group, xyz, cfg.group, a, cell_m=cfg.cell_m, n_steps=n, step_s=step)
     else:  # mode_shapes: elastic modes that move the mirrors, lowest first
@@ -193,14 +195,32 @@ def _versions() -> dict:
     return out
 
 
-def run_study(config: StudyConfig, out_dir: Path, *, plant: str = "modal", fe=None, progress: bool = True) -> dict:
-    """Run ``config`` and write ``out_dir/results/<name>.h5``, figures and ``<name>.json``; return its summary row."""
+def results_name(config: StudyConfig, plant: str | None = None) -> str:
+    """File stem of a study's results: its name, with ``_<plant>`` for plants other than the modal engine."""
+    plant = plant or config.plant
+    return config.name if plant == "modal" else f"{config.name}_{plant}"
+
+
+def run_study(config: StudyConfig, out_dir: Path, *, plant: str | None = None, fe=None, progress: bool = True,
+              model_dir: Path | None = None) -> dict:
+    """Run ``config`` and write ``out_dir/results/<name>.h5``, figures and ``<name>.json``; return its summary row.
+
+    ``plant`` overrides ``config.plant``; the reference model is built (or reused) under ``model_dir``
+    (default ``out_dir``) unless ``fe`` is given.
+    """
+    return run_study_metrics(config, out_dir, plant=plant, fe=fe, progress=progress, model_dir=model_dir)[0]
+
+
+def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None = None, fe=None,
+                      progress: bool = True, model_dir: Path | None = None) -> tuple[dict, dict]:
+    """:func:`run_study`, returning the summary row and the :data:`~.metrics.METRICS` of the run."""
     out_dir = Path(out_dir)
-    fe = fe if fe is not None else load_model(config.model, out_dir)
+    plant = plant or config.plant
+    fe = fe if fe is not None else load_model(config.model, model_dir or out_dir)
     history = make_history(config.history, fe)
     engine = make_plant(plant, fe, config.reduction, out_dir)
     mirror, attitude = make_controllers(config.controller, fe, history.step_s)
-    name = config.name if plant == "modal" else f"{config.name}_{plant}"
+    name = results_name(config, plant)
     attrs = {"study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,
              "deck_hash": fe.deck_hash, "seed_history": config.history.seed, "seed_noise": config.controller.seed,
              "control_hz": float(config.controller.control_hz), **_versions()}
@@ -215,12 +235,21 @@ def run_study(config: StudyConfig, out_dir: Path, *, plant: str = "modal", fe=No
     results["attrs"]["wall_per_simulated_s"] = wall / history.duration_s
     los = _los_geometry(fe)
     row = summary_row(name, results, los)
-    _figures(results, name, out_dir / "figures", los)
-    (out_dir / f"{name}.json").write_text(json.dumps(row, indent=1))
-    return row
+    geometry = ActuatorGeometry.of(fe)
+    metrics = run_metrics(results, geometry, los, history.attitude_rad[-1] if config.controller.attitude else None)
+    _figures(results, name, out_dir / "figures", los, geometry)
+    _write_json(out_dir / f"{name}.json", row)
+    return row, metrics
 
 
-def _figures(results: dict, name: str, folder: Path, los) -> None:
+def _write_json(path: Path, data) -> None:
+    """Write JSON atomically (temporary file, then rename)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    tmp.replace(path)
+
+
+def _figures(results: dict, name: str, folder: Path, los, geometry: ActuatorGeometry | None = None) -> None:
     n_a = results["history"]["displacement_m"].shape[1]
     picks = tuple(sorted({0, n_a // 4, n_a - 1}))
     figures.save(figures.response_figure(results, actuators=picks, title=name), folder / f"{name}_response.png")
@@ -230,3 +259,12 @@ def _figures(results: dict, name: str, folder: Path, los) -> None:
     if los is not None and results["history"]["los_points"].size:
         fig, _ = figures.los_figure(results, los)
         figures.save(fig, folder / f"{name}_los.png")
+    if len(results["steps"]["target_m"]) > 1:
+        figures.save(figures.step_error_figure(results), folder / f"{name}_step_error.png")
+    if geometry is not None:
+        targets = results["steps"]["target_m"]
+        k = int(np.argmax(np.abs(targets).max(axis=1))) if len(targets) else 0
+        if len(targets):
+            figures.save(figures.mirror_shape_figure(geometry.xyz, targets[k], geometry.group,
+                                                     title=f"{name}: commanded shape, step {k + 1}"),
+                         folder / f"{name}_shape.png")
