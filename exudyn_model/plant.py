@@ -26,6 +26,7 @@ import numpy as np
 from activemirror.errors import ConfigError
 from activemirror.studies.plant import Measurement
 
+from .actuation import ActuatorLoads
 from .connectors import actuator_offset
 from .settings import SolverSettings, steps_per
 from .stepper import Stepper
@@ -56,8 +57,11 @@ class ExudynPlant:
         self.structure = structure
         self.system = build_system(structure, fast_module=self.settings.fast_module,
                                    angular_velocity=angular_velocity, about=about,
-                                   rotation_parameters=self.settings.rotation_parameters)
+                                   rotation_parameters=self.settings.rotation_parameters,
+                                   actuator_input=self.settings.actuator_input,
+                                   rigid_marker_nodes=self.settings.rigid_marker_nodes)
         self.exu, self.mbs = self.system.exu, self.system.mbs
+        self._loads = ActuatorLoads(self.system) if self.system.load_object is not None else None
         self.stepper = Stepper(self.exu, self.mbs, self.settings)
         self.n_actuators = structure.actuators.n
         self._axis = np.asarray(structure.actuators.axis, float)
@@ -73,6 +77,12 @@ class ExudynPlant:
         force = np.asarray(force, dtype=float)
         if force.shape != (self.n_actuators,):
             raise ConfigError(f"actuator_force must have shape ({self.n_actuators},), got {force.shape}")
+        if self._loads is not None:
+            # one call; re-evaluated whenever forces act, so that they follow the body-fixed axes (ZOH)
+            if np.any(force) or np.any(self._force):
+                self._loads.apply(force)
+                self._force = force.copy()
+            return
         changed = np.flatnonzero(force != self._force)
         if changed.size:
             set_param = self.mbs.SetObjectParameter
@@ -224,9 +234,10 @@ class ExudynPlant:
                 potential += 0.5 * z @ data.stiffness_reduced @ z
         acts = self.structure.actuators
         out = exu.OutputVariableType
+        offset = np.zeros(self.n_actuators) if self._loads is not None else self._force / acts.k_axial
         for i, o in enumerate(sy.actuator_objects):
             if self._body_fixed:
-                d = np.asarray(mbs.GetObjectOutput(o, out.DisplacementLocal)) - [0.0, 0.0, self._force[i] / acts.k_axial]
+                d = np.asarray(mbs.GetObjectOutput(o, out.DisplacementLocal)) - [0.0, 0.0, offset[i]]
                 k = np.array([acts.k_transverse, acts.k_transverse, acts.k_axial])
             else:
                 d = np.asarray(mbs.GetObjectOutput(o, out.Displacement))

@@ -18,10 +18,12 @@ from dataclasses import dataclass, replace
 
 from activemirror.errors import ConfigError
 
-__all__ = ["SolverSettings", "apply_settings", "steps_per", "ROTATION_PARAMETERS"]
+__all__ = ["SolverSettings", "apply_settings", "steps_per", "ROTATION_PARAMETERS", "ACTUATOR_INPUTS"]
 
 #: Allowed rigid-body rotation coordinates.
 ROTATION_PARAMETERS = ("EulerParameters", "Rxyz")
+#: How the actuator forces enter (:mod:`.actuation`).
+ACTUATOR_INPUTS = ("vector", "offset")
 
 logger = logging.getLogger(__name__)
 
@@ -51,6 +53,13 @@ class SolverSettings:
         Rigid-body node rotation coordinates of every body: "EulerParameters" (no singularity, one
         algebraic constraint per body; generalized-α then needs ρ∞ < 1) or "Rxyz" (Tait–Bryan angles, no
         constraint, singular at ±90° about the second axis; energy-conserving with ρ∞ = 1).
+    actuator_input : str
+        "vector" (default): every actuator force through one ``ObjectGenericODE2`` force vector, one
+        Exudyn call per update, along the back-plane's body-fixed axis (:mod:`.actuation`); "offset": one
+        spring-offset call per actuator (the force follows the path connector's axes).
+    rigid_marker_nodes : int
+        Virtual nodes per single-node rigid marker (body-fixed actuator paths, single-node joints): 3
+        (equilateral triangle, default, the cheapest) or 6 (symmetric triad); both exact (:mod:`.system`).
     """
 
     step_s: float = 1.0 / 8000.0
@@ -60,8 +69,14 @@ class SolverSettings:
     threads: int = 1
     fast_module: bool = True
     rotation_parameters: str = "EulerParameters"
+    actuator_input: str = "vector"
+    rigid_marker_nodes: int = 3
 
     def __post_init__(self):
+        if self.actuator_input not in ACTUATOR_INPUTS:
+            raise ConfigError(f"actuator_input = {self.actuator_input!r}; allowed: {ACTUATOR_INPUTS}")
+        if self.rigid_marker_nodes not in (3, 6):
+            raise ConfigError(f"rigid_marker_nodes = {self.rigid_marker_nodes!r}; allowed: 3 (triangle) or 6 (triad)")
         if self.rotation_parameters not in ROTATION_PARAMETERS:
             raise ConfigError(f"rotation_parameters = {self.rotation_parameters!r}; allowed: {ROTATION_PARAMETERS}")
         if not (math.isfinite(self.step_s) and self.step_s > 0):

@@ -26,11 +26,14 @@ import scipy.sparse as sp
 from activemirror.errors import ConfigError
 
 from . import _exudyn
-from .bodies import FlexibleBody, RigidBodyData, triad_offsets, virtual_rows
+from .actuation import add_load_object
+from .bodies import TRIAD_EPSILON_M, FlexibleBody, RigidBodyData, virtual_rows
 from .connectors import add_actuator, add_joint, add_torque
+from .settings import ACTUATOR_INPUTS
 from .structure import Structure
 
-__all__ = ["ExudynSystem", "build_system", "rotation_from_euler_parameters", "rotation_vector"]
+__all__ = ["ExudynSystem", "build_system", "rotation_from_euler_parameters", "rotation_vector", "marker_offsets",
+           "joint_patch", "patch_marker_frame"]
 
 logger = logging.getLogger(__name__)
 
@@ -92,9 +95,11 @@ class ExudynSystem:
     structure : Structure
     bodies : list of _Body
     actuator_objects : list of int
-        One ``CartesianSpringDamper`` per actuator.
+        One actuator-path connector per actuator.
     joint_objects : list of int
     torque_load : int
+    load_object : int or None
+        The ``ObjectGenericODE2`` carrying all actuator forces (``actuator_input = "vector"``), else None.
     """
 
     exu: object
@@ -105,6 +110,7 @@ class ExudynSystem:
     actuator_objects: list
     joint_objects: list
     torque_load: int
+    load_object: int | None = None
     _out: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ state access
@@ -173,8 +179,27 @@ class ExudynSystem:
 
 
 # ---------------------------------------------------------------------- building
-def _virtual_requests(structure: Structure) -> list[list]:
-    """Per body, the (node, body-frame offset) of every virtual node, in creation order."""
+def marker_offsets(frame: np.ndarray, nodes: int = 3, epsilon: float = TRIAD_EPSILON_M) -> np.ndarray:
+    """(nodes, 3) body-frame offsets of the virtual nodes of a single-node rigid marker.
+
+    ``nodes = 3``: an equilateral triangle of radius ε in the plane normal to ``frame[:, 2]`` (centroid at
+    the point, three non-collinear nodes: the fewest a ``MarkerSuperElementRigid`` accepts); ``nodes = 6``:
+    the symmetric triad ±ε along the frame axes (notes §2.3). Both give the node's 6-DOF motion exactly
+    (the virtual nodes move rigidly with it) and put the marker centre on the point.
+    """
+    f = np.asarray(frame, float)
+    if nodes == 6:
+        return np.concatenate([f.T, -f.T]) * epsilon
+    if nodes != 3:
+        raise ConfigError(f"rigid_marker_nodes = {nodes!r}; allowed: 3 (triangle) or 6 (triad)")
+    angles = 2 * np.pi * np.arange(3) / 3
+    return epsilon * (np.cos(angles)[:, None] * f[:, 0] + np.sin(angles)[:, None] * f[:, 1])
+
+
+def _virtual_requests(structure: Structure, marker_nodes: int = 3) -> list[list]:
+    """Per body, the (tag, key, node, body-frame offset) of every virtual node, in creation order."""
+    from .structure import actuator_frame
+
     req = [[] for _ in structure.bodies]
     acts = structure.actuators
     body_fixed = acts.formulation == "body"
@@ -183,21 +208,30 @@ def _virtual_requests(structure: Structure) -> list[list]:
         mb, mn = int(acts.mirror_body[i]), int(acts.mirror_node[i])
         body = structure.bodies[bb]
         p = structure.global_position(mb, mn)
+        frame = actuator_frame(acts.axis[i])
         if isinstance(body, FlexibleBody):
             d = body.rotation.T @ (p - structure.global_position(bb, bn))
-            offsets = [d + body.rotation.T @ e for e in triad_offsets()] if body_fixed else [d]
+            offsets = [d + e for e in marker_offsets(body.rotation.T @ frame, marker_nodes)] if body_fixed else [d]
             req[bb].extend(("act", i, bn, off) for off in offsets)
         mirror = structure.bodies[mb]
         if body_fixed and isinstance(mirror, FlexibleBody):
-            req[mb].extend(("act_m", i, mn, mirror.rotation.T @ e) for e in triad_offsets())
+            req[mb].extend(("act_m", i, mn, e) for e in marker_offsets(mirror.rotation.T @ frame, marker_nodes))
     for k, j in enumerate(structure.joints):
         for side, (bi, ni) in enumerate(((j.body_a, j.node_a), (j.body_b, j.node_b))):
             body = structure.bodies[bi]
-            if isinstance(body, FlexibleBody):
+            if isinstance(body, FlexibleBody) and not len(joint_patch(j, side)):
                 d = body.rotation.T @ (np.asarray(j.point, float) - structure.global_position(bi, ni))
-                for e in triad_offsets():
-                    req[bi].append(("joint", (k, side), ni, d + body.rotation.T @ e))
+                for e in marker_offsets(body.rotation.T @ np.asarray(j.frame, float), marker_nodes):
+                    req[bi].append(("joint", (k, side), ni, d + e))
     return req
+
+
+def joint_patch(joint, side: int) -> np.ndarray:
+    """Patch node indices of side ``side`` (0 = a, 1 = b) of ``joint``; empty = single-node marker.
+
+    Read from the joint's optional ``patch_a`` / ``patch_b`` fields (absent on older :class:`Joint` data).
+    """
+    return np.asarray(getattr(joint, "patch_a" if side == 0 else "patch_b", ()) or (), dtype=np.int64)
 
 
 def _node_type(exu, rotation_parameters: str):
@@ -288,23 +322,48 @@ def _body_fixed_actuators(exu, mbs, structure, bodies) -> list[int]:
     return out
 
 
-def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame, tag="joint"):
+def patch_marker_frame(positions: np.ndarray, patch: np.ndarray, point_local: np.ndarray, name: str):
+    """Equal weights and the ``localHT`` translation [m] of a patch marker centred on ``point_local``.
+
+    ``MarkerSuperElementRigid`` puts its centre at the weighted mean of the patch nodes and fits its rotation
+    to their motion (an RBE3-like average); the translation moves the centre to the joint point.
+
+    Raises
+    ------
+    ConfigError
+        If the patch has fewer than three nodes or they are collinear (no rotation can be fitted).
+    """
+    x = positions[patch]
+    if patch.size < 3 or np.linalg.matrix_rank(x - x.mean(axis=0), tol=1e-9 * max(np.ptp(x), 1e-30)) < 2:
+        raise ConfigError(f"joint {name!r}: a hinge patch needs at least three non-collinear nodes, got "
+                          f"{patch.tolist()} at {x.round(6).tolist()}")
+    weights = np.full(patch.size, 1.0 / patch.size)
+    return weights, np.asarray(point_local, float) - weights @ x
+
+
+def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame, tag="joint", patch=None, name=""):
     from exudyn.itemInterface import MarkerBodyRigid, MarkerSuperElementRigid
 
     h = bodies[body]
     data = structure.bodies[body]
     rot = data.rotation.T @ frame
+    local = data.rotation.T @ (np.asarray(point, float) - data.origin)
+    if h.flexible and patch is not None and patch.size:
+        weights, shift = patch_marker_frame(data.positions, patch, local, name)
+        return mbs.AddMarker(MarkerSuperElementRigid(bodyNumber=h.obj, meshNodeNumbers=patch.tolist(),
+                                                     weightingFactors=weights.tolist(),
+                                                     localHT=exu.HT(rotation=rot.tolist(), translation=shift.tolist())))
     if h.flexible:
         triad = _virtual_node(h, tag, key)
         return mbs.AddMarker(MarkerSuperElementRigid(bodyNumber=h.obj, meshNodeNumbers=triad,
                                                      weightingFactors=[1.0 / len(triad)] * len(triad),
                                                      localHT=exu.HT(rotation=rot.tolist(), translation=[0.0, 0.0, 0.0])))
-    local = data.rotation.T @ (np.asarray(point, float) - data.origin)
     return mbs.AddMarker(MarkerBodyRigid(bodyNumber=h.obj, localHT=exu.HT(rotation=rot.tolist(), translation=local.tolist())))
 
 
 def build_system(structure: Structure, *, fast_module: bool = True, angular_velocity=(0.0, 0.0, 0.0),
-                 about=None, rotation_parameters: str = "EulerParameters") -> ExudynSystem:
+                 about=None, rotation_parameters: str = "EulerParameters", actuator_input: str = "vector",
+                 rigid_marker_nodes: int = 3) -> ExudynSystem:
     """Create and assemble the Exudyn system of ``structure``.
 
     Parameters
@@ -318,13 +377,18 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
         Point the initial rotation is about (default: the first body's origin).
     rotation_parameters : str
         "EulerParameters" or "Rxyz" (:class:`~.settings.SolverSettings`).
+    actuator_input : str
+        "vector": all actuator forces in one ``ObjectGenericODE2`` force vector (:mod:`.actuation`);
+        "offset": through each actuator path's spring offset.
+    rigid_marker_nodes : int
+        Virtual nodes of each single-node rigid marker: 3 (triangle) or 6 (triad), :func:`marker_offsets`.
     """
     exu = _exudyn.load(fast_module)
     SC = exu.SystemContainer()
     mbs = SC.AddSystem()
     omega = np.asarray(angular_velocity, float)
     c = structure.bodies[0].origin if about is None else np.asarray(about, float)
-    requests = _virtual_requests(structure)
+    requests = _virtual_requests(structure, rigid_marker_nodes)
     bodies = []
     for i, body in enumerate(structure.bodies):
         v = np.cross(omega, body.origin - c)
@@ -353,16 +417,22 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     joint_objects = []
     for k, j in enumerate(structure.joints):
         frame = np.asarray(j.frame, float)
-        ma = _rigid_marker(exu, mbs, structure, bodies, j.body_a, (k, 0), j.point, frame)
-        mb_ = _rigid_marker(exu, mbs, structure, bodies, j.body_b, (k, 1), j.point, frame)
+        ma = _rigid_marker(exu, mbs, structure, bodies, j.body_a, (k, 0), j.point, frame, patch=joint_patch(j, 0),
+                           name=j.name)
+        mb_ = _rigid_marker(exu, mbs, structure, bodies, j.body_b, (k, 1), j.point, frame, patch=joint_patch(j, 1),
+                            name=j.name)
         joint_objects.append(add_joint(exu, mbs, ma, mb_, j.stiffness, j.damping))
     torque = add_torque(exu, mbs, bodies[structure.bus].node_rigid)
+    if actuator_input not in ACTUATOR_INPUTS:
+        raise ConfigError(f"actuator_input = {actuator_input!r}; allowed: {ACTUATOR_INPUTS}")
+    n_rotation = 3 if rotation_parameters == "Rxyz" else 4
+    load = add_load_object(exu, mbs, structure, bodies, n_rotation) if actuator_input == "vector" else None
     mbs.Assemble()
     sd = mbs.systemData
     for b in bodies:
         b.rigid_coords = np.asarray(sd.GetNodeLTGODE2(b.node_rigid), dtype=np.int64)
         b.modal_coords = np.asarray(sd.GetNodeLTGODE2(b.node_modal), dtype=np.int64) if b.flexible else np.zeros(0, np.int64)
-    system = ExudynSystem(exu, SC, mbs, structure, bodies, act_objects, joint_objects, torque)
+    system = ExudynSystem(exu, SC, mbs, structure, bodies, act_objects, joint_objects, torque, load)
     _prepare_outputs(system)
     logger.info("Exudyn system %r: %d bodies, %d actuators, %d joints, %d ODE2 coordinates", structure.name,
                 len(bodies), acts.n, len(joint_objects), sd.ODE2Size())
