@@ -1,4 +1,5 @@
-"""Subcommands of the studies stage: ``demo`` (the main job) and ``run`` (one study file)."""
+"""Subcommands of the studies stage: ``demo`` (the main job), ``run`` (one study file), ``campaign`` (the
+reference campaign of §11) and ``sweep`` (a design over study parameters on Dask)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ __all__ = ["register"]
 
 
 def register(subparsers) -> None:
-    """Add ``demo`` and ``run`` to the top-level parser."""
+    """Add ``demo``, ``run``, ``campaign`` and ``sweep`` to the top-level parser."""
     p = subparsers.add_parser(
         "demo", help="the main job: reference model, closed-loop step and ±2 µm random runs, figures, summary",
         description="The main job: builds (or reuses from the cache) the reference LIDAR satellite model with "
@@ -35,11 +36,76 @@ def register(subparsers) -> None:
         "activemirror.studies.config) and write results (HDF5), figures and a summary row (JSON) under OUT. "
         "Unknown keys and out-of-range values are rejected with the key path and the unit.")
     r.add_argument("study", type=Path, help="study file (YAML)")
-    r.add_argument("--plant", choices=("modal", "exudyn", "guyan"), default="modal",
-                   help="structure model: linear modal engine (default), Exudyn FFRF system, Exudyn Guyan path")
+    r.add_argument("--plant", choices=("modal", "exudyn", "guyan"), default=None,
+                   help="structure model: linear modal engine, Exudyn FFRF system, Exudyn Guyan path (default: the "
+                   "file's plant key, modal)")
     r.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder (default results/<name>)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--variant", default=None, help="run only this variant of a file with variants")
     r.set_defaults(func=_run_command)
+    _register_campaign(subparsers)
+    _register_sweep(subparsers)
+
+
+def _register_campaign(subparsers) -> None:
+    c = subparsers.add_parser(
+        "campaign", help="run the reference campaign (study §11) and write one report",
+        description="Run every shipped study file (studies/reference/*.yaml: simulations 1-8 of §11 and the "
+        "attitude cases, variants as separate runs) on the modal engine, compare each result with the study's "
+        "statements, and write OUT/report.md (markdown + PNG figures) and OUT/campaign.json. Each study's results "
+        "are kept as it completes (OUT/<study>/outcome.json); a failed study is reported and the others go on.")
+    c.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
+                   help="folder of reference models model-<preset>[-<hinge>]/ (built there when missing; e.g. "
+                   "results/demo), or a folder with one femodel.h5; default OUT/models")
+    c.add_argument("--preset", choices=("coarse", "standard", "fine"), default=None,
+                   help="mesh preset of every study (default: the files', standard)")
+    c.add_argument("--quick", action="store_true", help="few command steps on the coarse model (tests)")
+    c.add_argument("--only", nargs="+", default=None, metavar="NAME", help="run only these studies (file stems)")
+    c.add_argument("--plant", choices=("modal", "exudyn", "guyan"), default=None,
+                   help="structure model of every study (default: the files', modal)")
+    c.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    c.add_argument("--no-progress", action="store_true", help="no progress bars")
+    c.set_defaults(func=_campaign_command)
+
+
+def _register_sweep(subparsers) -> None:
+    s = subparsers.add_parser(
+        "sweep", help="run a grid or seeded random design over study parameters on Dask",
+        description="Expand the design of SWEEP.yaml (keys: name, study (a study file or mapping), variant, "
+        "overrides, design {kind: grid|random, parameters: {dotted.path: values}, samples, seed}, metrics, plant) "
+        "over study parameters given by dotted path (e.g. controller.delay_fraction), run the points on Dask "
+        "distributed (a LocalCluster by default), write each point's result atomically under OUT/points/ as it "
+        "completes, and the summary table and metric-vs-parameter plots. Re-running resumes: finished points are "
+        "skipped. A point whose worker dies is retried and reported.")
+    s.add_argument("sweep", type=Path, help="sweep file (YAML)")
+    s.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="an existing Dask scheduler (workers must see OUT); default a LocalCluster here")
+    s.add_argument("--workers", type=int, default=2, metavar="N", help="LocalCluster worker processes (default 2)")
+    s.add_argument("--out", type=Path, required=True, metavar="DIR", help="sweep folder")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=_sweep_command)
+
+
+def _campaign_command(args: argparse.Namespace) -> int:
+    from .campaign import run_campaign  # noqa: PLC0415
+
+    report = run_campaign(args.out, model_dir=args.model_dir, preset=args.preset, quick=args.quick, only=args.only,
+                          plant=args.plant, progress=not args.no_progress)
+    sys.stdout.write(f"campaign report: {report}\n")
+    return 0
+
+
+def _sweep_command(args: argparse.Namespace) -> int:
+    from .sweep import load_sweep, run_sweep  # noqa: PLC0415
+
+    sweep = load_sweep(args.sweep)
+    summary = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers,
+                        progress=not args.no_progress)
+    sys.stdout.write(summary.table + "\n")
+    sys.stdout.write(f"{summary.done} points done, {summary.skipped} skipped (already finished), "
+                     f"{summary.failed} failed, {summary.retried} retried after a lost worker; summary in "
+                     f"{args.out / 'summary.md'}\n")
+    return 0 if summary.failed == 0 else 1
 
 
 def _demo_command(args: argparse.Namespace) -> int:
@@ -53,11 +119,19 @@ def _demo_command(args: argparse.Namespace) -> int:
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    from .config import load_study  # noqa: PLC0415
-    from .study import run_study, summary_table  # noqa: PLC0415
+    from .config import load_study_file  # noqa: PLC0415
+    from .study import load_model, run_study, summary_table  # noqa: PLC0415
 
-    config = load_study(args.study)
-    out = args.out or Path("results") / config.name
-    row = run_study(config, out, plant=args.plant, progress=not args.no_progress)
-    sys.stdout.write(summary_table([row]) + "\n")
+    study = load_study_file(args.study)
+    cases = [(v, cfg) for v, cfg in study.variants if args.variant in (None, v)]
+    if not cases:
+        study.variant(args.variant)  # raises with the variant names
+    out = args.out or Path("results") / study.base.name
+    models: dict = {}
+    rows = []
+    for _, cfg in cases:
+        if cfg.model not in models:
+            models[cfg.model] = load_model(cfg.model, out)
+        rows.append(run_study(cfg, out, plant=args.plant, fe=models[cfg.model], progress=not args.no_progress))
+    sys.stdout.write(summary_table(rows) + "\n")
     return 0

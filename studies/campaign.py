@@ -1,0 +1,262 @@
+"""The reference campaign (study §11): every shipped study file run, compared with the study's statements.
+
+``activemirror campaign`` runs the files of ``studies/reference/`` (one per simulation of §11, variants as
+separate runs) on the modal engine by default, evaluates each file's ``checks`` (the study's statements with
+their § and figure) on the runs' :data:`~.metrics.METRICS`, and writes one report (:mod:`.report`).
+
+Output folder::
+
+    OUT/report.md, OUT/campaign.json, OUT/figures/      the report, rewritten after every study
+    OUT/<study>/outcome.json                            one study's metrics and checks (atomic, as it completes)
+    OUT/<study>/results/*.h5, OUT/<study>/figures/      its runs (HDF5) and figures
+    OUT/models/model-<preset>[-<hinge>]/femodel.h5      reference models (or --model-dir)
+
+A study that fails (bad model, unstable loop, ...) is recorded with its error and the campaign goes on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from activemirror.errors import ConfigError
+
+from .config import Check, StudyConfig, StudyFile, apply_overrides, load_study_file
+from .metrics import METRICS
+
+__all__ = ["NOT_YET", "CaseOutcome", "StudyOutcome", "reference_study_files", "campaign_cases", "evaluate_check",
+           "run_campaign", "QUICK_OVERRIDES"]
+
+logger = logging.getLogger(__name__)
+
+#: Simulations of §11 that the shipped files cannot express yet, with the reason.
+NOT_YET = {
+    "sim09_identification_noise": (
+        "§11 simulation 9 (Fig. 39-40): stiffness identified at noise levels 0-3 (30/90/150 nm, 1/3/5e-5 N) by "
+        "the static-response route, then a random ±100 µm history with each; and the 10 kHz / 3-sub-step variant. "
+        "Not yet: the study config has no identification noise level (an identified stiffness.h5 can be given as "
+        "controller.stiffness, but it must be produced first), and 10 kHz is not a Table 2 column "
+        "(controller.control_hz allows 4000, 2800, 1600)."),
+}
+
+#: What ``--quick`` changes in every case (before each file's own ``quick`` overrides).
+QUICK_OVERRIDES = {"model.preset": "coarse", "output.decimate": 20}
+
+
+@dataclass(frozen=True)
+class CaseOutcome:
+    """One run of a campaign study (one variant)."""
+
+    variant: str
+    name: str
+    status: str  # "ok" or "failed"
+    metrics: dict = field(default_factory=dict)
+    row: dict = field(default_factory=dict)
+    error: str = ""
+    wall_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class StudyOutcome:
+    """One campaign study: its runs and its checks ``(check, value, other value, agree)``."""
+
+    name: str
+    title: str
+    reference: str
+    cases: tuple
+    checks: tuple
+
+    def to_json(self) -> dict:
+        """Plain data for ``outcome.json``."""
+        return {"name": self.name, "title": self.title, "reference": self.reference,
+                "cases": [dataclasses.asdict(c) for c in self.cases],
+                "checks": [{**dataclasses.asdict(c), "value": v, "other_value": o, "agree": a}
+                           for c, v, o, a in self.checks]}
+
+
+def reference_study_files() -> list[Path]:
+    """The shipped study files (package data ``activemirror.studies/reference/*.yaml``), sorted by name."""
+    folder = resources.files("activemirror.studies") / "reference"
+    return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def _validate_checks(study: StudyFile, source: str) -> None:
+    for i, c in enumerate(study.checks):
+        for m in (c.metric, c.other_metric):
+            if m is not None and m not in METRICS:
+                raise ConfigError(f"{source}: checks[{i}].metric = {m!r}: allowed metrics are {sorted(METRICS)}")
+
+
+def campaign_cases(study: StudyFile, *, preset: str | None = None, quick: bool = False,
+                   model_path: str | None = None) -> list[tuple[str, StudyConfig]]:
+    """The runs of one study file: ``(variant, config)`` with the campaign's overrides applied.
+
+    ``preset`` replaces ``model.preset``; ``model_path`` (a ``femodel.h5``) replaces the reference model for the
+    baseline-hinge cases; ``quick`` applies :data:`QUICK_OVERRIDES`, the file's ``quick`` overrides, and one step
+    only where a command step is longer than 1 s.
+    """
+    cases = []
+    for variant, cfg in study.variants:
+        if preset is not None:
+            cfg = apply_overrides(cfg, {"model.preset": preset})
+        if quick:
+            cfg = apply_overrides(cfg, {**QUICK_OVERRIDES, **dict(study.quick)}, source=f"{study.base.name} quick")
+            if cfg.history.step_s > 1.0:
+                cfg = apply_overrides(cfg, {"history.steps": 1})
+        if model_path is not None:
+            if cfg.model.hinge != "baseline" or cfg.model.petal_hinge_hz is not None:
+                raise ConfigError(f"{cfg.name}: needs the {cfg.model.hinge} petal hinges, but --model-dir holds one "
+                                  f"model ({model_path}); give a folder of model-<preset>[-<hinge>] models instead")
+            cfg = apply_overrides(cfg, {"model.path": model_path})
+        cases.append((variant, cfg))
+    return cases
+
+
+def evaluate_check(check: Check, metrics: dict[str, dict], default_variant: str) -> tuple:
+    """``(value, other value, agree)`` of ``check`` on the metrics of each variant; ``agree`` is None when a
+    value is missing (failed run, or NaN)."""
+    def get(variant, metric):
+        value = metrics.get(variant or default_variant, {}).get(metric)
+        return None if value is None or (isinstance(value, float) and math.isnan(value)) else value
+
+    value = get(check.variant, check.metric)
+    other = get(check.other_variant, check.other_metric) if check.relation else None
+    if value is None or (check.relation and other is None):
+        return value, other, None
+    if check.max is not None:
+        agree = value <= check.max
+    elif check.min is not None:
+        agree = value >= check.min
+    elif check.between is not None:
+        agree = check.between[0] <= value <= check.between[1]
+    elif check.is_ is not None:
+        agree = bool(value) == check.is_
+    elif check.relation == "<":
+        agree = value < other
+    elif check.relation == ">":
+        agree = value > other
+    else:
+        agree = abs(value - other) <= check.tolerance
+    return value, other, bool(agree)
+
+
+def _write_json(path: Path, data) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=str))
+    tmp.replace(path)
+
+
+def _model_source(model_dir: Path | None, out_dir: Path) -> tuple[Path, str | None]:
+    """Where reference models live, and the single ``femodel.h5`` to use when ``model_dir`` holds one."""
+    from activemirror.fem_import.model import FEMODEL_FILE  # noqa: PLC0415
+
+    if model_dir is None:
+        return out_dir / "models", None
+    model_dir = Path(model_dir)
+    if (model_dir / FEMODEL_FILE).is_file():
+        return model_dir, str(model_dir / FEMODEL_FILE)
+    if not model_dir.is_dir():
+        raise ConfigError(f"--model-dir {model_dir}: not a folder (expected a femodel.h5, or model-<preset> folders "
+                          "as activemirror demo leaves them)")
+    return model_dir, None
+
+
+def _run_case(cfg: StudyConfig, study_dir: Path, models: dict, model_dir: Path, plant: str | None,
+              progress: bool) -> tuple[dict, dict]:
+    from .study import load_model, run_study_metrics  # noqa: PLC0415
+
+    if cfg.model not in models:
+        try:
+            models[cfg.model] = load_model(cfg.model, model_dir, figures=False)
+        except Exception as err:  # noqa: BLE001 - recorded for every case on this model
+            models[cfg.model] = err
+    fe = models[cfg.model]
+    if isinstance(fe, Exception):
+        raise fe
+    return run_study_metrics(cfg, study_dir, plant=plant, fe=fe, progress=progress)
+
+
+def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, model_path: str | None = None,
+                   preset: str | None = None, quick: bool = False, plant: str | None = None,
+                   progress: bool = True) -> StudyOutcome:
+    """Run every variant of one study file and evaluate its checks; write ``OUT/<study>/outcome.json``."""
+    study = load_study_file(path)
+    _validate_checks(study, str(path))
+    study_dir = Path(out_dir) / study.base.name
+    outcomes = []
+    try:
+        cases = campaign_cases(study, preset=preset, quick=quick, model_path=model_path)
+    except ConfigError as err:
+        cases = []
+        outcomes = [CaseOutcome(v, cfg.name, "failed", error=str(err)) for v, cfg in study.variants]
+    for variant, cfg in cases:
+        start = time.perf_counter()
+        try:
+            row, metrics = _run_case(cfg, study_dir, models, model_dir, plant, progress)
+            outcomes.append(CaseOutcome(variant, cfg.name, "ok", metrics, row, wall_s=time.perf_counter() - start))
+        except Exception as err:  # noqa: BLE001 - one failed case must not lose the campaign
+            logger.error("%s failed: %s: %s", cfg.name, type(err).__name__, err)
+            outcomes.append(CaseOutcome(variant, cfg.name, "failed", error=f"{type(err).__name__}: {err}",
+                                        wall_s=time.perf_counter() - start))
+    by_variant = {c.variant: c.metrics for c in outcomes if c.status == "ok"}
+    default = study.variants[0][0]
+    checks = tuple((c, *evaluate_check(c, by_variant, default)) for c in study.checks)
+    outcome = StudyOutcome(study.base.name, study.title, study.reference, tuple(outcomes), checks)
+    _write_json(study_dir / "outcome.json", outcome.to_json())
+    return outcome
+
+
+def run_campaign(out_dir: Path, *, model_dir: Path | None = None, preset: str | None = None, quick: bool = False,
+                 only: list[str] | None = None, plant: str | None = None, files: list[Path] | None = None,
+                 progress: bool = True) -> Path:
+    """Run the reference campaign; return the path of ``report.md``.
+
+    Parameters
+    ----------
+    out_dir : Path
+    model_dir : Path, optional
+        Folder of reference models ``model-<preset>[-<hinge>]`` (built there if missing), or a folder holding one
+        ``femodel.h5``; default ``out_dir/models``.
+    preset : {"coarse", "standard", "fine"}, optional
+        Mesh preset for every study (default: the files', standard).
+    quick : bool
+        Few command steps on the coarse model (tests).
+    only : list of str, optional
+        Study names (file stems) to run; unknown names are rejected.
+    plant : str, optional
+        Override every study's plant (default: the files', the modal engine).
+    files : list of Path, optional
+        Study files instead of the shipped ones.
+    """
+    from .report import write_report  # noqa: PLC0415
+
+    out_dir = Path(out_dir)
+    files = list(files) if files is not None else reference_study_files()
+    if only:
+        names = {p.stem: p for p in files}
+        unknown = [n for n in only if n not in names]
+        if unknown:
+            raise ConfigError(f"--only {unknown[0]}: not a campaign study; studies are {sorted(names)}")
+        files = [names[n] for n in only]
+    model_root, model_path = _model_source(model_dir, out_dir)
+    models: dict = {}
+    outcomes: list[StudyOutcome] = []
+    settings = {"preset": "coarse" if quick else (preset or "from the study files (standard)"),
+                "plant": plant or "from the study files (modal)", "quick": quick,
+                "model_dir": str(model_dir or model_root)}
+    start = time.perf_counter()
+    report = out_dir / "report.md"
+    for path in files:
+        logger.info("campaign study %s", path.stem)
+        outcomes.append(run_study_file(path, out_dir, models=models, model_dir=model_root, model_path=model_path,
+                                       preset=preset, quick=quick, plant=plant, progress=progress))
+        report = write_report(out_dir, outcomes, settings=settings, not_yet=NOT_YET,
+                              wall_s=time.perf_counter() - start)
+    return report

@@ -1,0 +1,164 @@
+"""The campaign report: one markdown file (PNG figures beside it) comparing each result with the study.
+
+The first table lists every statement of the study that a campaign file checks, what the study says, what this
+run gives and whether they agree ("yes", "no", or "n/a" when the run failed). Then one section per study:
+its runs (summary rows) and figures, and the simulations not covered yet.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import figures
+from .metrics import METRICS
+
+__all__ = ["write_report", "expected_text", "format_value"]
+
+logger = logging.getLogger(__name__)
+
+_FIGURES = (("shape", "commanded mirror shape"), ("response", "response"), ("step_error", "maximum error per step"),
+            ("forces", "feedforward vs PD²"), ("control_force", "control force"), ("los", "line of sight"))
+
+
+def format_value(value) -> str:
+    """A metric as text (4 significant digits; booleans as yes/no)."""
+    if value is None:
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else f"{value:.4g}"
+    return str(value)
+
+
+def expected_text(check) -> str:
+    """What the study says, as a test on the metric (e.g. ``<= 200 nm``)."""
+    unit = METRICS.get(check.metric, ("-",))[0]
+    unit = "" if unit == "-" else f" {unit}"
+    if check.max is not None:
+        return f"≤ {check.max:g}{unit}"
+    if check.min is not None:
+        return f"≥ {check.min:g}{unit}"
+    if check.between is not None:
+        return f"{check.between[0]:g}–{check.between[1]:g}{unit}"
+    if check.is_ is not None:
+        return "yes" if check.is_ else "no"
+    rel = {"<": "<", ">": ">", "~": "≈"}[check.relation]
+    other = f"{check.other_metric}" + (f" of {check.other_variant}" if check.other_variant else "")
+    tol = f" (± {check.tolerance:g}{unit})" if check.relation == "~" else ""
+    return f"{rel} {other}{tol}"
+
+
+def _agree(flag) -> str:
+    return "n/a" if flag is None else ("**yes**" if flag else "**no**")
+
+
+def _check_rows(outcomes) -> list[str]:
+    lines = ["| study | case | statement (source) | study | we get | agree |", "|---|---|---|---|---|---|"]
+    for o in outcomes:
+        for check, value, other, agree in o.checks:
+            unit = METRICS.get(check.metric, ("-",))[0]
+            got = format_value(value) + ("" if unit == "-" or value is None or isinstance(value, bool) else f" {unit}")
+            if check.relation:
+                got += f" vs {format_value(other)}"
+            lines.append(f"| {o.name} | {check.variant or '–'} | {check.claim} ({check.source}) | "
+                         f"{expected_text(check)} | {got} | {_agree(agree)} |")
+    return lines
+
+
+_CASE_COLUMNS = ("max_error_end_nm", "settle_fraction_max", "max_force_n", "saturated", "force_central_n",
+                 "force_outer_petal_n", "tracking_rms_nm", "los_all_nm", "los_settled_nm", "attitude_max_rad",
+                 "torque_max_nm", "command_steps", "wall_per_simulated_s")
+
+
+def _case_table(outcome) -> list[str]:
+    head = "| case | status | " + " | ".join(f"{c} [{METRICS[c][0]}]" for c in _CASE_COLUMNS) + " |"
+    lines = [head, "|" + "---|" * (len(_CASE_COLUMNS) + 2)]
+    for c in outcome.cases:
+        cells = [format_value(c.metrics.get(k)) for k in _CASE_COLUMNS] if c.status == "ok" else [""] * len(_CASE_COLUMNS)
+        lines.append(f"| {c.name} | {c.status} | " + " | ".join(cells) + " |")
+    for c in outcome.cases:
+        if c.status != "ok":
+            lines.append(f"\n**{c.name} failed:** {c.error}")
+    return lines
+
+
+def _figure_links(out_dir: Path, outcome) -> list[str]:
+    lines = []
+    for c in outcome.cases:
+        for stem, what in _FIGURES:
+            path = out_dir / outcome.name / "figures" / f"{c.name}_{stem}.png"
+            if path.is_file():
+                lines.append(f"![{c.name}: {what}]({path.relative_to(out_dir).as_posix()})")
+    return lines
+
+
+def _precision_figure(out_dir: Path, outcomes) -> str | None:
+    names, values = [], []
+    for o in outcomes:
+        for c in o.cases:
+            if c.status == "ok" and not math.isnan(c.metrics.get("max_error_end_nm", float("nan"))):
+                names.append(c.name)
+                values.append(c.metrics["max_error_end_nm"])
+    if not names:
+        return None
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig, ax = plt.subplots(figsize=(7, 0.3 * len(names) + 1.2))
+    y = np.arange(len(names))
+    ax.barh(y, values, color=["C2" if v <= 200 else "C3" for v in values])
+    ax.axvline(200, color="k", ls=":", label="±200 nm (§11)")
+    ax.set_xscale("log")
+    ax.set(yticks=y, yticklabels=names, xlabel="max end-of-step error [nm]", title="precision per case")
+    ax.invert_yaxis()
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    figures.save(fig, out_dir / "figures" / "precision.png")
+    return "figures/precision.png"
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def write_report(out_dir: Path, outcomes, *, settings: dict, not_yet: dict, wall_s: float) -> Path:
+    """Write ``report.md`` and ``campaign.json`` (atomically) for the studies done so far; return the report path."""
+    out_dir = Path(out_dir)
+    n = [a for o in outcomes for *_, a in o.checks]
+    lines = [
+        "# activemirror reference campaign (study §11)", "",
+        f"Generated {time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime())}; "
+        + ", ".join(f"{k}: {v}" for k, v in settings.items()) + f"; wall time {wall_s:.0f} s.", "",
+        f"Statements checked: {len(n)}; agree {sum(a is True for a in n)}, disagree {sum(a is False for a in n)}, "
+        f"not available {sum(a is None for a in n)}.", "",
+    ]
+    if settings.get("quick"):
+        lines += ["**Quick mode**: coarse model, few command steps. The numbers test the tool; they are not the "
+                  "study's conditions, so disagreements here say little about the design.", ""]
+    lines += ["## The study's statements against our results", "", *_check_rows(outcomes), ""]
+    fig = _precision_figure(out_dir, outcomes)
+    if fig:
+        lines += [f"![precision per case]({fig})", ""]
+    for o in outcomes:
+        lines += [f"## {o.title or o.name}", "", f"Reference: {o.reference}. Results in `{o.name}/`.", "",
+                  *_case_table(o), "", *_figure_links(out_dir, o), ""]
+    if not_yet:
+        lines += ["## Not yet in the campaign", ""] + [f"- **{k}**: {v}" for k, v in not_yet.items()] + [""]
+    lines += ["## Metrics", ""] + [f"- `{k}` [{u}]: {d}" for k, (u, d) in METRICS.items()] + [""]
+    path = out_dir / "report.md"
+    _atomic_write(path, "\n".join(lines))
+    _atomic_write(out_dir / "campaign.json", json.dumps({"settings": settings, "wall_s": wall_s,
+                                                         "studies": [o.to_json() for o in outcomes],
+                                                         "not_yet": not_yet}, indent=1, default=str))
+    logger.info("campaign report %s (%d studies)", path, len(outcomes))
+    return path
