@@ -3,16 +3,19 @@
 :func:`run_identify` loads a saved FE model, makes the commands, obtains the settled averages by the static
 route (eq. (94)–(103)) or the simulated one (closed loop without feedforward), fits eq. (85), compares with the
 reference of eq. (108)/(109), optionally checks the closed-loop precision the estimate gives (Fig. 39), and
-writes ``stiffness.h5`` (:func:`load_identified` reads it, for a study's ``feedforward.stiffness: path``),
+writes ``stiffness.h5`` (:func:`load_identified` reads it, for a study's ``controller.stiffness: path``),
 ``errors.txt`` and ``figures/*.png``.  Unlike the numerical core this module reaches across the pipeline (FE
 model, modal engine, controllers, runner, HDF5, matplotlib, tqdm); every such import is inside a function and
 the package ``__init__`` does not import this module, so ``activemirror.identification`` stays numpy/scipy.
 
 Route ``static``: Table 2 (4 kHz) proportional gains, the residualized flexibility K̄⁻¹ of the FE model
 (eq. (99), reference eq. (109)) or the truncated modal one (eq. (100), reference eq. (108)), the eq. (102)
-errors of the §11 noise level with eq. (103)'s ``n``.  Route ``simulated``: the closed loop on the modal engine
+errors of the §11 noise level with eq. (103)'s ``n`` — the level's sensor and actuator ``σ`` plus the 16-bit
+``lsb²/12``, or (``sigma_from_run``) the ``σ_p``, ``σ_F`` of a §9 reference run (:mod:`.closed_loop`).  Route
+``simulated``: the closed loop on the modal engine
 with the Table 2 controller (feedforward off, the noise and 16-bit quantization of the level, level 0 without
-either) and the Table 1 attitude loop where the model has attitude outputs.
+either) and the Table 1 attitude loop where the model has attitude outputs (:mod:`.closed_loop`).
+:mod:`.noise_study` runs the Fig. 39 sweep over the noise levels on top of these pieces.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from .commands import optimized_commands, random_commands
 from .least_squares import StiffnessEstimate, identify_ldl
 from .metrics import StiffnessErrors, format_error_table, reference_from_flexibility, stiffness_errors
 from .static_response import (
+    NoiseModel,
     StaticPlant,
     SteadyData,
     add_averaging_errors,
@@ -38,13 +42,15 @@ from .static_response import (
     steady_response,
 )
 
-__all__ = ["IdentifyOptions", "IdentifyResult", "run_identify", "closed_loop_precision", "save_identified",
-           "load_identified", "Identified", "SCHEMA", "SCHEMA_VERSION"]
+__all__ = ["IdentifyOptions", "IdentifyResult", "Setup", "load_setup", "identify_static", "run_identify",
+           "save_identified", "load_identified", "Identified", "SCHEMA", "SCHEMA_VERSION"]
 
 logger = logging.getLogger(__name__)
 
 SCHEMA, SCHEMA_VERSION = "activemirror.identification", 1
 STROKE_M = 5e-4  # Table 3 actuator stroke / sensor range
+CONTROL_HZ = 4000.0  # Table 2 column of the identification and precision runs
+REFERENCE_STEPS = 4  # §9 reference run: "a few times the command step length"
 FORCE_RANGE_N = (0.1, 0.18)  # optimized commands: high but below the 0.2 N saturation (Table 3)
 
 
@@ -65,6 +71,8 @@ class IdentifyOptions:
     progress: bool = True
     precision_steps: int = 0
     precision_amplitude_m: float = 1e-4
+    lift_saturation: bool = False
+    sigma_from_run: bool = False
 
     def __post_init__(self):
         if self.method not in ("static", "simulated"):
@@ -102,12 +110,14 @@ class Identified:
 
 def save_identified(path: Path, est: StiffnessEstimate, spoint_ids: np.ndarray, attrs: dict,
                     extra: dict | None = None) -> Path:
-    """Write ``stiffness_n_per_m``, ``f0_n``, ``spoint_ids`` (and ``extra`` arrays) with schema attributes."""
+    """Write ``stiffness_n_per_m``, ``f0_n``, ``spoint_ids`` (and ``extra`` arrays) with schema attributes,
+    atomically (a temporary file renamed into place)."""
     import h5py  # noqa: PLC0415
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with h5py.File(path, "w") as h5:
+    tmp = path.with_name(path.name + ".tmp")
+    with h5py.File(tmp, "w") as h5:
         h5.attrs.update({"schema": SCHEMA, "schema_version": SCHEMA_VERSION, "method": est.method,
                          "n_commands": est.n_commands, "rank": est.rank, "condition": est.condition,
                          **{k: v for k, v in attrs.items() if v is not None}})
@@ -116,6 +126,7 @@ def save_identified(path: Path, est: StiffnessEstimate, spoint_ids: np.ndarray, 
         h5["spoint_ids"] = np.asarray(spoint_ids)
         for name, value in (extra or {}).items():
             h5[name] = value
+    tmp.replace(path)  # atomic: a reader never sees a half-written file
     return path
 
 
@@ -163,123 +174,95 @@ def _commands(opts: IdentifyOptions, plant: StaticPlant, groups, rng) -> tuple[n
     return p_req, None
 
 
-def _controller_config(config, level: int, step_s: float):
-    import dataclasses  # noqa: PLC0415
+@dataclass(frozen=True)
+class Setup:
+    """A loaded model ready for identification: FE model, modal model, static plant and reference.
 
-    from activemirror.control.config import DynamicFeedforwardConfig, StaticFeedforwardConfig  # noqa: PLC0415
-
-    noise = noise_level(level)
-    bits = None if level == 0 else config.sensor.bits
-    sensor = dataclasses.replace(config.sensor, noise_std_m=noise.sigma_p_m, bits=bits)
-    actuator = dataclasses.replace(config.actuator, noise_std_n=noise.sigma_f_n,
-                                   bits=None if level == 0 else config.actuator.bits)
-    return dataclasses.replace(config, sensor=sensor, actuator=actuator,
-                               static_feedforward=StaticFeedforwardConfig("off", command_period_s=step_s),
-                               dynamic_feedforward=DynamicFeedforwardConfig("constant", (0.0,), (0.0,)))
-
-
-def _attitude(modal, rng):
-    """The Table 1 attitude controller where the model has the three attitude outputs, else None."""
-    from activemirror.control.attitude import AttitudeController  # noqa: PLC0415
-    from activemirror.control.presets import table1  # noqa: PLC0415
-
-    if modal.outputs.sizes[modal.outputs.names.index("attitude")] != 3:
-        return None
-    att = table1()
-    return AttitudeController(att.config, att.dt_s, rng)
-
-
-def _simulated_data(opts, fe, modal, preset, p_req, rng) -> tuple[SteadyData, int]:
-    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-    from activemirror.studies.modal_engine import ModalEngine  # noqa: PLC0415
-    from activemirror.studies.runner import CommandHistory, run_closed_loop  # noqa: PLC0415
-
-    from .simulated import SettledAverages  # noqa: PLC0415
-
-    config = _controller_config(preset.config, opts.noise, opts.step_s)
-    mirror = MirrorController(config, preset.dt_s, rng, fe.actuators.group)
-    attitude = _attitude(modal, rng)
-    rec = SettledAverages(fe.actuators.count, preset.dt_s, opts.step_s, opts.settle_fraction)
-    history = CommandHistory(opts.step_s, p_req, np.zeros((p_req.shape[0], 3)), "identification")
-    run_closed_loop(ModalEngine(modal), mirror, history, attitude=attitude, recorder=rec, progress=opts.progress)
-    return rec.steady_data(), rec.n_avg
-
-
-def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, *, steps: int, amplitude_m: float,
-                          seed: int, progress: bool = True) -> np.ndarray:
-    """Largest settled error per command step [m] with ``K̄_I`` in the feedforward (Fig. 39).
-
-    The Table 2 (4 kHz) controller as in operation (incremental static and dynamic feedforward, level-1 noise,
-    16-bit quantization) and the Table 1 attitude loop where the model has attitude outputs, on the modal
-    engine, for ``steps`` random commands of ±``amplitude_m`` (§11 uses ±100 µm) of the preset's 0.5 s; the
-    error is taken over the last 20 % of each step (study §11: ±200 nm required).
+    ``plant`` holds the Table 2 (4 kHz) proportional gains and the flexibility of eq. (99) (residualized
+    ``K̄⁻¹``) or eq. (100) (truncated modal); ``k_ref_n_per_m`` is the matching reference of eq. (109) or
+    (108) [N/m]; ``k_true_n_per_m`` is ``K̄`` itself, the stiffness the closed loop (modal engine) sees.
     """
-    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-    from activemirror.control.presets import table2  # noqa: PLC0415
-    from activemirror.studies.modal_engine import ModalEngine  # noqa: PLC0415
-    from activemirror.studies.recorder import Recorder  # noqa: PLC0415
-    from activemirror.studies.runner import CommandHistory, run_closed_loop  # noqa: PLC0415
 
-    preset = table2(4000)
-    rng = np.random.default_rng(seed)
-    mirror = MirrorController(preset.config, preset.dt_s, rng, fe.actuators.group,
-                              stiffness_n_per_m=stiffness_n_per_m)
-    attitude = _attitude(modal, rng)
-    step_s = preset.config.static_feedforward.command_period_s
-    p_req = random_commands(rng, steps, fe.actuators.count, amplitude_m)
-    history = CommandHistory(step_s, p_req, np.zeros((steps, 3)), "precision")
-    rec = Recorder(fe.actuators.count, preset.dt_s, step_s, decimate=10 ** 9)
-    run_closed_loop(ModalEngine(modal), mirror, history, attitude=attitude, recorder=rec, progress=progress)
-    return rec.step_metric("max_error_settled_m")
+    fe: object
+    modal: object
+    plant: StaticPlant
+    k_ref_n_per_m: np.ndarray
+    k_true_n_per_m: np.ndarray
+    residualized: bool
+
+
+def load_setup(model: Path | str, residualized: bool = True) -> Setup:
+    """Load ``MODEL_DIR/femodel.h5`` (or the file) and build the :class:`Setup` of eq. (99) or (100)."""
+    from activemirror.control.presets import table2  # noqa: PLC0415
+    from activemirror.fem_import.model import load_femodel  # noqa: PLC0415
+    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
+
+    fe = load_femodel(_model_path(model))
+    modal = modal_model(fe)
+    residual, truncated = _flexibilities(fe, modal)
+    k_true = np.linalg.inv(residual)
+    k_ref = k_true if residualized else reference_from_flexibility(truncated)
+    kp = np.full(fe.actuators.count, table2(4000).config.pd2.kp_n_per_m)
+    plant = StaticPlant(kp, residual if residualized else truncated, np.zeros(fe.actuators.count))
+    return Setup(fe, modal, plant, k_ref, k_true, residualized)
+
+
+def identify_static(setup: Setup, opts: IdentifyOptions, noise: NoiseModel, rng: np.random.Generator,
+                    p_req: np.ndarray, steady: SteadyData | None = None) -> tuple[StiffnessEstimate, int]:
+    """Static-response identification (eq. (94)–(103)) with eq. (102) errors of ``noise``; ``(K̄_I, n)``."""
+    n_avg = n_averaged(opts.step_s, CONTROL_HZ, opts.settle_fraction)
+    clean = steady if steady is not None else steady_response(setup.plant, p_req)
+    data = add_averaging_errors(clean, noise, n_avg, rng)
+    est = identify_ldl(data.p_bar_m, data.f_bar_n)
+    return (est.symmetrized() if opts.symmetrize else est), n_avg
+
+
+def _noise(setup: Setup, opts: IdentifyOptions, rng: np.random.Generator) -> NoiseModel:
+    if not opts.sigma_from_run:
+        return noise_level(opts.noise)
+    from .closed_loop import reference_noise  # noqa: PLC0415
+
+    return reference_noise(setup.fe, setup.modal, level=opts.noise, step_s=opts.step_s,
+                           settle_fraction=opts.settle_fraction, steps=REFERENCE_STEPS, rng=rng,
+                           progress=opts.progress)
 
 
 def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResult:
     """Identify, compare with the reference, write ``stiffness.h5``, ``errors.txt`` and figures under ``out``.
 
-    With ``opts.precision_steps > 0`` also run :func:`closed_loop_precision` with the estimate and add the
-    result to the table, the file (``precision_max_error_m``) and a figure.
+    With ``opts.precision_steps > 0`` also run :func:`.closed_loop.closed_loop_precision` with the estimate on
+    random shapes of ±``opts.precision_amplitude_m`` (``studies.histories.random_shapes``) and add the result
+    to the table, the file (``precision_max_error_m``) and a figure.
     """
     from tqdm import tqdm  # noqa: PLC0415
 
-    from activemirror.control.presets import table2  # noqa: PLC0415
-    from activemirror.fem_import.model import load_femodel  # noqa: PLC0415
-    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
+    from .closed_loop import simulated_data  # noqa: PLC0415
 
     bar = tqdm(total=5, desc="identify", unit="phase", disable=not opts.progress, leave=False)
-    fe = load_femodel(_model_path(model))
-    modal = modal_model(fe)
-    residual, truncated = _flexibilities(fe, modal)
-    flex = residual if opts.residualized else truncated
-    k_ref = np.linalg.inv(residual) if opts.residualized else reference_from_flexibility(truncated)
-    preset = table2(4000)
-    plant = StaticPlant(np.full(fe.actuators.count, preset.config.pd2.kp_n_per_m), flex,
-                        np.zeros(fe.actuators.count))
+    setup = load_setup(model, opts.residualized)
+    fe, modal, plant = setup.fe, setup.modal, setup.plant
     rng = np.random.default_rng(opts.seed)
     bar.update()
     p_req, steady = _commands(opts, plant, fe.actuators.group, rng)
     bar.update()
     if opts.method == "static":
-        n_avg = n_averaged(opts.step_s, preset.control_hz, opts.settle_fraction)
-        clean = steady if steady is not None else steady_response(plant, p_req)
-        data = add_averaging_errors(clean, noise_level(opts.noise), n_avg, rng)
+        est, n_avg = identify_static(setup, opts, _noise(setup, opts, rng), rng, p_req, steady)
     else:
-        data, n_avg = _simulated_data(opts, fe, modal, preset, p_req, rng)
+        data, n_avg = simulated_data(fe, modal, p_req, level=opts.noise, step_s=opts.step_s,
+                                     settle_fraction=opts.settle_fraction, rng=rng, progress=opts.progress)
+        est = identify_ldl(data.p_bar_m, data.f_bar_n)
+        est = est.symmetrized() if opts.symmetrize else est
     bar.update()
-    est = identify_ldl(data.p_bar_m, data.f_bar_n)
-    if opts.symmetrize:
-        est = est.symmetrized()
-    errors = stiffness_errors(est.stiffness_n_per_m, k_ref)
+    errors = stiffness_errors(est.stiffness_n_per_m, setup.k_ref_n_per_m)
     bar.update()
     label = (f"K̄_I ({opts.method}, {opts.commands} commands of {opts.step_s:g} s, noise level {opts.noise}, "
              f"{'optimized' if opts.optimized else 'random'} commands, reference eq. "
              f"{'(109)' if opts.residualized else '(108)'})")
     table = format_error_table(errors, label)
-    extra = {"reference_stiffness_n_per_m": k_ref, "diagonal_error_pct": errors.diagonal_pct}
+    extra = {"reference_stiffness_n_per_m": setup.k_ref_n_per_m, "diagonal_error_pct": errors.diagonal_pct}
     precision = None
     if opts.precision_steps > 0:
-        precision = closed_loop_precision(fe, modal, est.stiffness_n_per_m, steps=opts.precision_steps,
-                                          amplitude_m=opts.precision_amplitude_m, seed=opts.seed + 1,
-                                          progress=opts.progress)
+        precision = _precision(setup, est, opts).max_error_m
         extra["precision_max_error_m"] = precision
         table += (f"\n  closed loop with K̄_I, {precision.size} steps of ±{opts.precision_amplitude_m:g} m: largest "
                   f"settled error {1e9 * precision.max():.4g} nm (±200 nm required, §11)")
@@ -287,11 +270,31 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
     attrs = {"model": fe.name, "deck_hash": fe.deck_hash, "n_averaged": n_avg, "kp_n_per_m": plant.kp_n_per_m[0],
              "options": json.dumps(opts.__dict__)}
     save_identified(out / "stiffness.h5", est, fe.actuators.spoint_ids, attrs, extra)
-    (out / "errors.txt").write_text(table + "\n")
-    _figures(out / "figures", est, k_ref, errors, label, precision)
+    _write_text(out / "errors.txt", table + "\n")
+    _figures(out / "figures", est, setup.k_ref_n_per_m, errors, label, precision)
     bar.update()
     bar.close()
     return IdentifyResult(est, errors, table, precision)
+
+
+def _precision(setup: Setup, est: StiffnessEstimate, opts: IdentifyOptions):
+    from activemirror.studies.histories import random_shapes  # noqa: PLC0415
+
+    from .closed_loop import closed_loop_precision  # noqa: PLC0415
+
+    rng = np.random.default_rng(opts.seed + 1)
+    history = random_shapes(rng, setup.fe.actuators.count, opts.precision_amplitude_m, opts.precision_steps)
+    return closed_loop_precision(setup.fe, setup.modal, est.stiffness_n_per_m, history, rng=rng,
+                                 lift_saturation=opts.lift_saturation, reference_n_per_m=setup.k_true_n_per_m,
+                                 progress=opts.progress)
+
+
+def _write_text(path: Path, text: str) -> None:
+    """Write ``text`` atomically (temporary file, then rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
 
 
 def _figures(folder: Path, est: StiffnessEstimate, k_ref: np.ndarray, errors: StiffnessErrors, label: str,
