@@ -81,6 +81,8 @@ def _register_sweep(subparsers) -> None:
     s.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="an existing Dask scheduler (workers must see OUT); default a LocalCluster here")
     s.add_argument("--workers", type=int, default=2, metavar="N", help="LocalCluster worker processes (default 2)")
+    s.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
+                   help="folder of reference models model-<preset>[-<hinge>]/ (default OUT/models)")
     s.add_argument("--out", type=Path, required=True, metavar="DIR", help="sweep folder")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=_sweep_command)
@@ -99,7 +101,7 @@ def _sweep_command(args: argparse.Namespace) -> int:
     from .sweep import load_sweep, run_sweep  # noqa: PLC0415
 
     sweep = load_sweep(args.sweep)
-    summary = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers,
+    summary = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers, model_dir=args.model_dir,
                         progress=not args.no_progress)
     sys.stdout.write(summary.table + "\n")
     sys.stdout.write(f"{summary.done} points done, {summary.skipped} skipped (already finished), "
