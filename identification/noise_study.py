@@ -204,7 +204,10 @@ def run_noise_study(setup: Setup, opts: NoiseStudyOptions) -> NoiseStudyResult:
     p_req, steady = _commands(opts.identify, setup.plant, setup.fe.actuators.group, np.random.default_rng(seed))
     history = random_shapes(np.random.default_rng([seed, 4]), setup.fe.actuators.count, opts.precision_amplitude_m,
                             opts.precision_steps)
-    results = tuple(_level(setup, opts, level, p_req, steady, history) for level in opts.levels)
+    from tqdm import tqdm  # noqa: PLC0415
+
+    levels = tqdm(opts.levels, desc="noise study", unit="level", disable=not opts.progress, leave=False)
+    results = tuple(_level(setup, opts, level, p_req, steady, history) for level in levels)
     return NoiseStudyResult(results, setup.k_ref_n_per_m, history.positions_m, history.step_s,
                             results[0].precision.force_range_n, setup.fe.name)
 
@@ -283,18 +286,19 @@ def _figure(result: NoiseStudyResult, folder: Path) -> Path:
         ax.axhline(200.0, color="k", ls="--", lw=0.8)
         ax.legend(fontsize=8)
     axes[0].axhline(-200.0, color="k", ls="--", lw=0.8)
-    axes[0].set(xlabel="time [s]", ylabel=f"actuator {act}: S − p_req [nm]", ylim=(-1000, 1000),
+    axes[0].set_yscale("symlog", linthresh=200.0)
+    axes[0].set(xlabel="time [s]", ylabel=f"actuator {act}: S − p_req [nm]",
                 title="Fig. 39: responses with K̄_I of each noise level")
     axes[1].set(xlabel="command step", ylabel="largest settled error [nm]", yscale="log",
                 title="last 20 % of each step (±200 nm, §11)")
     levels = [r.level for r in result.levels]
-    axes[2].semilogy(levels, [r.errors.max_abs_diagonal_pct for r in result.levels], "o-", label="diagonal max")
-    axes[2].semilogy(levels, [r.errors.rms_diagonal_pct for r in result.levels], "s-", label="diagonal RMS")
-    axes[2].semilogy(levels, [r.errors.max_abs_off_diagonal_pct for r in result.levels], "^-",
-                     label="off-diagonal max")
+    for name, marker, label in (("max_abs_diagonal_pct", "o-", "diagonal max"), ("rms_diagonal_pct", "s-",
+                                 "diagonal RMS"), ("max_abs_off_diagonal_pct", "^-", "off-diagonal max")):
+        axes[2].semilogy(levels, [max(getattr(r.errors, name), 1e-12) for r in result.levels], marker, label=label)
     axes[2].set(xlabel="identification noise level", ylabel="error of K̄_I [%]", xticks=levels,
                 title="identification error (eq. (109) reference)")
     axes[2].legend(fontsize=8)
+    fig.tight_layout()
     path = folder / "fig39_noise_study.png"
     tmp = path.with_name("tmp_" + path.name)
     fig.savefig(tmp, dpi=120, bbox_inches="tight")

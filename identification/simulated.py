@@ -1,7 +1,8 @@
 """Simulated identification process (§9): settled-end averages of a closed-loop run without feedforward.
 
 :class:`SettledAverages` is a recorder for any closed-loop runner that calls ``begin_step(index, t0, target)``,
-``sample(t, cmd, torque, meas)``, ``end_step()`` and ``close(complete)`` — the protocol of
+``sample(t, cmd, torque, meas)`` (or ``sample_block(block)`` for many samples at once), ``end_step()`` and
+``close(complete)`` — the protocol of
 ``activemirror.studies.runner.run_closed_loop`` — so this module needs neither the runner nor the controller::
 
     rec = SettledAverages(n_act, dt, step_s, settle_fraction=0.5)
@@ -74,6 +75,22 @@ class SettledAverages:
                 self._kept_p.append(np.array(cmd.measured_m, dtype=float))
                 self._kept_f.append(np.array(cmd.force_n, dtype=float))
         self._i += 1
+
+    def sample_block(self, block) -> None:
+        """Consecutive samples at once (a fused runner's block: ``measured_m``, ``force_n`` (m, n_act), ``len``).
+
+        The same sums as :meth:`sample` called for each row.
+        """
+        m = len(block)
+        lo = max(self._start - self._i, 0)
+        if lo < m:
+            p, f = np.asarray(block.measured_m)[lo:], np.asarray(block.force_n)[lo:]
+            self._psum += p.sum(axis=0)
+            self._fsum += f.sum(axis=0)
+            if self.keep_samples:
+                self._kept_p.extend(np.array(p, dtype=float))
+                self._kept_f.extend(np.array(f, dtype=float))
+        self._i += m
 
     def end_step(self) -> None:
         count = self._i - self._start

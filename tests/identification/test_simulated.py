@@ -118,3 +118,32 @@ def test_recorder_protocol_errors():
     rec.begin_step(0, 0.0, np.zeros(2))
     with pytest.raises(IdentificationError, match="nothing averaged"):
         rec.end_step()
+
+
+def test_sample_block_equals_per_sample_calls():
+    """A fused runner's blocks (any split of a step) give the same averages and kept samples as ``sample``."""
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(8)
+    per_step, n_act = 40, 3
+    p, f = rng.normal(size=(per_step, n_act)), rng.normal(size=(per_step, n_act))
+
+    class Block(SimpleNamespace):
+        def __len__(self):
+            return self.measured_m.shape[0]
+
+    one = SettledAverages(n_act, 1 / 80, 0.5, 0.6, keep_samples=True)
+    blocks = SettledAverages(n_act, 1 / 80, 0.5, 0.6, keep_samples=True)
+    for rec in (one, blocks):
+        rec.begin_step(0, 0.0, np.zeros(n_act))
+    for i in range(per_step):
+        one.sample(0.0, SimpleNamespace(measured_m=p[i], force_n=f[i]), None, None)
+    for lo, hi in ((0, 7), (7, 20), (20, 21), (21, 40)):  # the settled part starts at sample 24
+        blocks.sample_block(Block(measured_m=p[lo:hi], force_n=f[lo:hi]))
+    for rec in (one, blocks):
+        rec.end_step()
+    a, b = one.steady_data(), blocks.steady_data()
+    np.testing.assert_allclose(b.p_bar_m, a.p_bar_m, rtol=1e-14)
+    np.testing.assert_allclose(b.f_bar_n, a.f_bar_n, rtol=1e-14)
+    np.testing.assert_allclose(a.p_bar_m[0], p[24:].mean(axis=0), rtol=1e-14)
+    assert one.noise() == blocks.noise()
