@@ -61,6 +61,10 @@ class Joint:
         [N·s/m, N·m·s/rad].
     kind : str
         "hinge", "interface", … (names modes and what-ifs).
+    patch_a, patch_b : tuple of int
+        Optional node patches (local node indices, at least three non-collinear) on which the joint acts
+        on body a / b instead of the single node: an equally weighted ``MarkerSuperElementRigid`` centred
+        on ``point`` (RBE3-like; e.g. the independent grids of a hinge RBE2). Empty: single node.
     """
 
     name: str
@@ -73,6 +77,8 @@ class Joint:
     stiffness: np.ndarray
     damping: np.ndarray
     kind: str = "interface"
+    patch_a: tuple = ()
+    patch_b: tuple = ()
 
     def __post_init__(self):
         if np.shape(self.stiffness) != (6, 6) or np.shape(self.damping) != (6, 6):
