@@ -333,6 +333,8 @@ def patch_marker_frame(positions: np.ndarray, patch: np.ndarray, point_local: np
     ConfigError
         If the patch has fewer than three nodes or they are collinear (no rotation can be fitted).
     """
+    if patch.size and (patch.min() < 0 or patch.max() >= positions.shape[0]):
+        raise ConfigError(f"joint {name!r}: patch nodes {patch.tolist()} outside the body's {positions.shape[0]} nodes")
     x = positions[patch]
     if patch.size < 3 or np.linalg.matrix_rank(x - x.mean(axis=0), tol=1e-9 * max(np.ptp(x), 1e-30)) < 2:
         raise ConfigError(f"joint {name!r}: a hinge patch needs at least three non-collinear nodes, got "
