@@ -8,10 +8,11 @@ from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
 
 
-def _plant(toy, toy_parts, settings=None, **kw):
+def _plant(toy, toy_parts, settings=None, formulation="cartesian", **kw):
     split, comps, _ = toy_parts
-    return ExudynPlant(structure_from_components(toy.fe, split, comps, los_grids=toy.los_grids,
-                                                 **{k: v for k, v in kw.items() if k in ("zeta", "actuator_damping")}),
+    st = structure_from_components(toy.fe, split, comps, los_grids=toy.los_grids,
+                                   **{k: v for k, v in kw.items() if k in ("zeta", "actuator_damping")})
+    return ExudynPlant(st.with_(actuators=st.actuators.with_(formulation=formulation)),
                        settings or SolverSettings(step_s=1e-3),
                        **{k: v for k, v in kw.items() if k in ("angular_velocity", "about")})
 
@@ -26,7 +27,7 @@ def test_linearized_frequencies_match_craig_bampton_and_full_fe(toy, toy_parts_f
     assert np.all(f_ex[:6] < 0.1)            # six rigid-body modes (free floating)
     assert f_ex[6] > 10.0                    # first elastic mode 13.86 Hz
     n = 6 + 30
-    assert np.max(np.abs(f_ex[6:n] / f_cb[6:n] - 1)) < 1e-4   # measured 1.6e-5 (triad markers, FFRF terms)
+    assert np.max(np.abs(f_ex[6:n] / f_cb[6:n] - 1)) < 1e-4   # measured 1.6e-5 (FFRF terms)
     assert np.max(np.abs(f_ex[6:n] / f_fe[6:n] - 1)) < 1e-2   # issue: first 30 elastic within 1 %
 
 
@@ -44,17 +45,18 @@ def test_unit_actuator_force_settles_to_flexibility_column(toy, toy_parts, mirro
     assert plant.stepper.jacobian_count() == 1
 
 
-def test_rigid_rotation_leaves_no_actuator_displacement(toy, toy_parts):
+@pytest.mark.parametrize("formulation", ["cartesian", "body"])
+def test_rigid_rotation_leaves_no_actuator_displacement(toy, toy_parts, formulation):
     # 1e-3 rad/s for 1 s: a 1e-3 rad rigid rotation about a principal axis through the centre of mass (a
     # steady torque-free motion), slow enough that the physical centrifugal deflection (m ω² r / k ≈ 1e-10 m
     # on the 1000 N/m axial springs) stays below the 1 nm bound
     omega = 1.0e-3 * np.linalg.eigh(toy.fe.mass.inertia)[1][:, 2]
-    plant = _plant(toy, toy_parts, SolverSettings(step_s=2e-3), angular_velocity=omega,
+    plant = _plant(toy, toy_parts, SolverSettings(step_s=2e-3), formulation, angular_velocity=omega,
                    about=toy.fe.mass.center_of_mass)
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.0)
     m = plant.measure()
     assert abs(np.linalg.norm(m.attitude) - 1.0e-3) < 1e-5
-    assert np.max(np.abs(m.actuator_displacement)) < 1e-9   # issue: < 1 nm spurious displacement
+    assert np.max(np.abs(m.actuator_displacement)) < 1e-9   # issue: < 1 nm (measured 4.4e-11, 4.5e-11 body)
     # line-of-sight grids move rigidly: T = (A − I)(x₀ − c), R = the rotation vector ω·1 s
     from scipy.spatial.transform import Rotation
 
@@ -73,18 +75,19 @@ def test_wrong_plant_step_is_refused(toy, toy_parts):
         plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.5e-3)
 
 
-def test_energy_is_conserved_without_damping_and_control(toy, toy_parts):
+@pytest.mark.parametrize("formulation", ["cartesian", "body"])
+def test_energy_is_conserved_without_damping_and_control(toy, toy_parts, formulation):
     # undamped bodies and paths, trapezoidal rule (ρ∞ = 1) which conserves the energy of a linear system
     # exactly; a 1 mN pulse keeps the motion small (µm), so geometric nonlinearity stays far below 1e-6
     settings = SolverSettings(step_s=1e-3, spectral_radius=1.0, newton_tolerance=1e-7)
-    plant = _plant(toy, toy_parts, settings)
+    plant = _plant(toy, toy_parts, settings, formulation)
     plant.step(np.linspace(-1e-3, 1e-3, plant.n_actuators), np.zeros(3), 0.01)
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 0.01)
     e0 = sum(plant.mechanical_energy())
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.0)
     e1 = sum(plant.mechanical_energy())
     assert e0 > 0
-    assert abs(e1 / e0 - 1) < 1e-6       # issue: drift < 1e-6 relative over 1 s (measured 3.5e-8)
+    assert abs(e1 / e0 - 1) < 1e-6       # issue: drift < 1e-6 relative over 1 s (measured 1.1e-7, 1.6e-7 body)
 
 
 def test_step_loop_equals_exudyn_solve_steps(toy, toy_parts):

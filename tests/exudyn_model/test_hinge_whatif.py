@@ -34,14 +34,14 @@ def _petal():
     return free_free_body("petal", K.tocsr(), M.tocsr(), pos, 6), hinge_node
 
 
-def _structure(k_hinge):
+def _structure(k_hinge, patch=()):
     petal, node = _petal()
     point = petal.positions[node]
     central = RigidBodyData(name="central", total_mass=1.0e4, chi_u=np.zeros(3), inertia_local=1.0e4 * np.eye(3),
                             origin=np.zeros(3), rotation=np.eye(3), positions=point[None, :], grid_ids=np.array([1]))
     frame = np.column_stack([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0]])   # joint z = hinge axis = global y
     stiff = np.diag([1e9, 1e9, 1e9, 1e8, 1e8, k_hinge])
-    hinge = Joint("hinge", 0, 0, 1, node, point, frame, stiff, np.zeros((6, 6)), kind="hinge")
+    hinge = Joint("hinge", 0, 0, 1, node, point, frame, stiff, np.zeros((6, 6)), kind="hinge", patch_b=patch)
     acts = Actuators(mirror_body=np.array([1]), mirror_node=np.array([N * N - 1]), base_body=np.array([0]),
                      base_node=np.array([0]), axis=np.array([[0, 0, 1.0]]))
     return Structure(bodies=(central, petal), joints=(hinge,), actuators=acts, bus=0), petal, point
@@ -56,16 +56,22 @@ def _inertia_about_hinge(petal, point):
     return i_p[1, 1]
 
 
+#: a three-node patch around the hinge node (edge nodes either side + the inner neighbour), like the three
+#: independent grids of the reference deck's hinge RBE2s
+PATCH = (N // 2 - 1, N // 2 + 1, N + N // 2)
+
+
+@pytest.mark.parametrize("patch", [(), PATCH], ids=["node", "patch"])
 @pytest.mark.parametrize("f_target", [6.0, 20.0])
-def test_hinge_stiffness_moves_petal_mode_to_single_dof_estimate(f_target):
-    structure, petal, point = _structure(1.0)
+def test_hinge_stiffness_moves_petal_mode_to_single_dof_estimate(f_target, patch):
+    structure, petal, point = _structure(1.0, patch)
     j_hinge = _inertia_about_hinge(petal, point)
     k = j_hinge * (2 * np.pi * f_target) ** 2            # single-DOF estimate f = √(k/J) / 2π
     stiffened = structure.with_joint("hinge", stiffness=structure.joints[0].with_rotational_stiffness(k).stiffness)
     plant = ExudynPlant(stiffened)
     f, vec = plant.eigenfrequencies_hz(12)
     assert np.all(f[:6] < 0.1)
-    assert f[6] == pytest.approx(f_target, rel=0.05)    # issue: within 5 %
+    assert f[6] == pytest.approx(f_target, rel=0.05)    # issue: within 5 % (node 5.999 / 19.84 Hz, patch 5.997 / 19.77 Hz)
     assert f[7] > 2 * f_target                           # the hinge mode is the isolated petal mode
     assert name_modes(plant, vec, f)[6] == "joint:hinge"   # named by its strain energy
 
@@ -91,3 +97,11 @@ def test_hinge_damper_gives_the_single_dof_damping_ratio():
     peaks = [smooth[i * period:(i + 1) * period].max() for i in range(smooth.size // period)]
     delta = np.log(peaks[0] / peaks[-1]) / (len(peaks) - 1)
     assert delta / np.sqrt(4 * np.pi**2 + delta**2) == pytest.approx(zeta, rel=0.05)   # measured 0.0499
+
+
+def test_collinear_patch_is_refused():
+    from activemirror.errors import ConfigError
+
+    structure, _, _ = _structure(1.0, (0, 1, 2))   # three nodes on the hinge edge: no rotation can be fitted
+    with pytest.raises(ConfigError, match="non-collinear"):
+        ExudynPlant(structure)
