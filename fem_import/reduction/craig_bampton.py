@@ -29,6 +29,7 @@ with Φ₆ the identity on translation rows, X₆ = [S(x_i); −I] and x₆ the 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 from collections.abc import Sequence
@@ -37,19 +38,22 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
 
 from activemirror.errors import ConfigError, ModelFileError, NastranImportError
 from activemirror.fem_import.reduction.linalg import generalized_eigh
 from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, rigid_body_modes, skew
 
-__all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "split_components", "craig_bampton_reduce",
-           "component_models", "assemble_components", "save_components", "load_components"]
+__all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "CondensedGrids", "PreparedComponents",
+           "split_components", "craig_bampton_reduce", "component_models", "assemble_components", "save_components",
+           "load_components", "regroup_components", "condense_grids", "prepare_components"]
 
 logger = logging.getLogger(__name__)
 
-_DENSE_LIMIT = 800
+_DENSE_LIMIT = 400
 #: Largest assembly whose modes are computed densely (all of them).
 _DENSE_ASSEMBLY = 3000
 _FORMAT = "activemirror.ComponentModels"
@@ -239,6 +243,288 @@ class AssembledModel:
         return h + residual
 
 
+@dataclass(frozen=True)
+class CondensedGrids:
+    """A matrix set with some grids statically condensed out (:func:`condense_grids`).
+
+    Attributes
+    ----------
+    matrices : FEMatrices
+        K condensed exactly (Guyan: :math:`K_{bb} - K_{bi}K_{ii}^{-1}K_{ib}`, exact in statics); M with the
+        condensed grids' lumped masses moved onto their target grids.
+    grids : (k,) int64
+        The condensed grids.
+    output_map : (n_a, n) scipy.sparse.csr_matrix or None
+        Actuator output on the remaining DOFs, :math:`U_b + U_i\\Psi_{ib}` with :math:`\\Psi_{ib} = -K_{ii}^{-1}K_{ib}`.
+    residual_flexibility : (n_a, n_a) float64 or None
+        :math:`U_iK_{ii}^{-1}U_i^T` [m/N]: the actuator response of the condensed grids with the rest held
+        (what the condensed set leaves out of K̄⁻¹).
+    moved_mass_kg : float
+        Translational mass moved onto the target grids [kg].
+    """
+
+    matrices: FEMatrices
+    grids: np.ndarray
+    output_map: sp.csr_matrix | None
+    residual_flexibility: np.ndarray | None
+    moved_mass_kg: float
+
+
+@dataclass(frozen=True)
+class PreparedComponents:
+    """An FE model and matrix set ready for :func:`split_components` (:func:`prepare_components`).
+
+    Attributes
+    ----------
+    fe : FEModel
+        Components regrouped (one per Craig–Bampton body), the actuators re-attached to the grids that remain.
+    matrices : FEMatrices
+    actuator_map : (n_a, n) scipy.sparse.csr_matrix or None
+        Exact actuator output on ``matrices`` (None: formed from ``fe.actuators``).
+    residual_flexibility : (n_a, n_a) float64 or None
+        Actuator flexibility of the condensed grids with the rest held [m/N].
+    notes : tuple of str
+    """
+
+    fe: object
+    matrices: FEMatrices
+    actuator_map: sp.csr_matrix | None = None
+    residual_flexibility: np.ndarray | None = None
+    notes: tuple[str, ...] = ()
+
+
+def regroup_components(fe, groups: dict | None = None, rigid_links=None) -> tuple[tuple[str, ...], np.ndarray]:
+    """Component names and per-grid component index after merging components and following RBE2s.
+
+    ``groups`` maps an FE component name to the body it joins (another name, possibly new) or to None
+    (grids to be condensed out; index −1). Then every RBE2 (``rigid_links``: (dependent, independent) grid
+    pairs) is made internal: its independent grid joins its dependents' component. After MYSTRAN has
+    eliminated the dependent DOFs, the elements at a dependent grid act on the independent grid, so an RBE2
+    across two components would otherwise leave multi-node couplings that no two-node connector describes.
+
+    Raises
+    ------
+    NastranImportError
+        If the dependents of one independent grid lie in different components.
+    """
+    groups = groups or {}
+    old = fe.component_names
+    target = [groups.get(name, name) for name in old]
+    names = tuple(dict.fromkeys(t for t in target if t is not None))
+    index = np.array([-1 if t is None else names.index(t) for t in target] + [-1], dtype=np.int64)
+    comp = index[np.where(fe.grid_component >= 0, fe.grid_component, len(old))]
+    if rigid_links is not None and np.size(rigid_links):
+        links = np.asarray(rigid_links, dtype=np.int64)
+        dep_c = comp[fe.grid_index(links[:, 0])]
+        for indep in np.unique(links[:, 1]):
+            owners = np.unique(dep_c[links[:, 1] == indep])
+            if owners.size != 1:
+                raise NastranImportError(
+                    f"RBE2 independent grid {int(indep)} has dependents in components "
+                    f"{[names[o] if o >= 0 else None for o in owners]}; a Craig-Bampton split needs each rigid "
+                    "element inside one component (group those components with `groups`)")
+            comp[fe.grid_index([indep])[0]] = owners[0]
+    return names, comp
+
+
+def _grid_blocks(dofs: np.ndarray, grids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each grid of ``grids`` its six rows in ``dofs`` (−1 where the DOF is not in the set)."""
+    lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(dofs)}
+    rows = np.array([[lookup.get((int(g), c), -1) for c in range(1, 7)] for g in grids], dtype=np.int64)
+    return rows, rows >= 0
+
+
+def _link_roots(grids: np.ndarray, dofs: np.ndarray, rigid_links) -> np.ndarray:
+    """Each grid, or its RBE2 independent grid where the set has eliminated it (:attr:`FEMatrices.rigid_links`).
+
+    Raises
+    ------
+    NastranImportError
+        If a grid is neither in the set nor rigidly linked to a grid that is.
+    """
+    present = set(np.unique(dofs[dofs[:, 1] > 0, 0]).tolist())
+    links = {} if rigid_links is None else {int(d): int(i) for d, i in np.asarray(rigid_links)}
+    out = np.array([g if g in present else links.get(g, -1) for g in np.asarray(grids, np.int64).tolist()],
+                   dtype=np.int64)
+    bad = np.asarray(grids)[(out < 0) | ~np.isin(out, list(present))]
+    if bad.size:
+        raise NastranImportError(f"grids {bad[:8].tolist()} have no DOFs in the matrix set and no RBE2 link to a grid "
+                                 "that has")
+    return out
+
+
+def _blockwise_solve(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
+    """A⁻¹B for a sparse A made of many small uncoupled blocks (connected components of its graph).
+
+    Raises
+    ------
+    NastranImportError
+        If a block is singular (condensed grids not held by the remaining DOFs).
+    """
+    n_blocks, label = connected_components(a, directed=False)
+    order = np.argsort(label, kind="stable")
+    bounds = np.searchsorted(label[order], np.arange(n_blocks + 1))
+    a_p, b_p = a[order][:, order].tocsr(), b[order].tocsr()
+    rows, cols, vals = [], [], []
+    for k in range(n_blocks):
+        lo, hi = bounds[k], bounds[k + 1]
+        idx = order[lo:hi]
+        bk = b_p[lo:hi].tocsc()
+        used = np.flatnonzero(np.diff(bk.indptr))
+        if not used.size:
+            continue
+        ak = a_p[lo:hi, lo:hi]
+        rhs = bk[:, used].toarray()
+        if idx.size > 2000:
+            xk = spla.splu(ak.tocsc()).solve(rhs)
+        else:
+            ad = ak.toarray()
+            try:
+                xk = np.linalg.solve(ad, rhs)
+            except np.linalg.LinAlgError as err:
+                raise NastranImportError(f"condense_grids: the stiffness of a condensed block of {idx.size} DOFs is "
+                                         "singular; condensed grids must be held by the remaining grids") from err
+            if np.linalg.cond(ad) > 1e14:
+                raise NastranImportError(f"condense_grids: the stiffness of a condensed block of {idx.size} DOFs is "
+                                         f"singular (condition {np.linalg.cond(ad):.1e})")
+        r, c = np.nonzero(xk)
+        rows.append(idx[r])
+        cols.append(used[c])
+        vals.append(xk[r, c])
+    cat = (lambda v, t: np.concatenate(v) if v else np.zeros(0, t))  # noqa: E731
+    return sp.csr_matrix((cat(vals, float), (cat(rows, np.int64), cat(cols, np.int64))), shape=(a.shape[0], b.shape[1]))
+
+
+def condense_grids(matrices: FEMatrices, grids, lump_to, *, grid_ids, grid_xyz, rigid=None,
+                   output_map=None) -> CondensedGrids:
+    """Condense every DOF of ``grids`` out of ``matrices`` (exact static condensation of K, lumped M).
+
+    Parameters
+    ----------
+    matrices : FEMatrices
+    grids : (k,) int
+        Grids to remove (e.g. the stinger and actuator-body grids of the reference model's actuator paths).
+    lump_to : (k,) int
+        Per grid, the remaining grid that takes its mass.
+    grid_ids, grid_xyz : model geometry (ascending ids, basic [m])
+    rigid : (k,) bool, optional
+        True: the mass moves rigidly with the target grid (translation and rotation, with its offset); False
+        (default): its translational mass joins the target's translations (a grid pinned to the target, as a
+        stinger on its mirror attachment). Rotary mass of a False grid must be zero.
+    output_map : (n_a, n) sparse, optional
+        Actuator output on ``matrices``, transformed to the remaining DOFs.
+
+    Raises
+    ------
+    NastranImportError
+        If the condensed grids are not held by the remaining DOFs (singular K_ii), their mass couples to
+        other grids, or a target grid lacks the DOFs the moved mass needs.
+    """
+    grids = np.asarray(grids, dtype=np.int64)
+    lump_to = np.asarray(lump_to, dtype=np.int64)
+    rigid = np.zeros(grids.size, dtype=bool) if rigid is None else np.asarray(rigid, dtype=bool)
+    dofs = matrices.dofs
+    cond = np.isin(dofs[:, 0], grids) & (dofs[:, 1] > 0)
+    i_rows, b_rows = np.flatnonzero(cond), np.flatnonzero(~cond)
+    K, M = matrices.stiffness.tocsr(), matrices.mass.tocsr()
+    if abs(M[i_rows][:, b_rows]).max() if i_rows.size and b_rows.size else 0.0:
+        raise NastranImportError("condense_grids: the mass matrix couples the condensed grids with the others "
+                                 "(lumped masses expected)")
+    kii = K[i_rows][:, i_rows].tocsr()
+    kib = K[i_rows][:, b_rows].tocsr()
+    x = _blockwise_solve(kii, kib)  # K_ii⁻¹ K_ib, block by block (each actuator path is its own block)
+    nb = b_rows.size
+    k_new = K[b_rows][:, b_rows] - (kib.T @ x).tocsr()
+    m_new = M[b_rows][:, b_rows].tolil()
+    pos_b = np.full(dofs.shape[0], -1)
+    pos_b[b_rows] = np.arange(nb)
+    src, src_ok = _grid_blocks(dofs, grids)
+    roots = _link_roots(lump_to, dofs, matrices.rigid_links)
+    tgt, tgt_ok = _grid_blocks(dofs, roots)
+    xyz = grid_xyz[np.searchsorted(grid_ids, grids)]
+    xyz_t = grid_xyz[np.searchsorted(grid_ids, lump_to)]
+    xyz_r = grid_xyz[np.searchsorted(grid_ids, roots)]
+    moved = 0.0
+    for k in range(grids.size):
+        mg = np.zeros((6, 6))
+        ok = src_ok[k]
+        mg[np.ix_(ok, ok)] = M[src[k][ok]][:, src[k][ok]].toarray()
+        if not np.any(mg):
+            continue
+        t = np.eye(6)  # grid motion per motion of the root grid (the target, or its RBE2 independent grid)
+        if rigid[k]:
+            t[:3, 3:] = -skew(xyz[k] - xyz_r[k])
+        else:
+            if np.any(mg[3:, :]) or np.any(mg[:, 3:]):
+                raise NastranImportError(f"condense_grids: grid {int(grids[k])} has rotary mass; move it rigidly "
+                                         "(rigid=True) or give it translational mass only")
+            t[:3, 3:] = -skew(xyz_t[k] - xyz_r[k])
+            t[3:, 3:] = 0.0
+        mt = t.T @ mg @ t
+        need = np.any(mt != 0.0, axis=0)
+        if np.any(need & ~tgt_ok[k]):
+            raise NastranImportError(f"condense_grids: target grid {int(lump_to[k])} of grid {int(grids[k])} lacks "
+                                     f"the DOFs {np.flatnonzero(need & ~tgt_ok[k]) + 1} its moved mass needs")
+        r = pos_b[tgt[k][need]]
+        if np.any(r < 0):
+            raise NastranImportError(f"condense_grids: target grid {int(lump_to[k])} is itself condensed")
+        m_new[np.ix_(r, r)] = m_new[np.ix_(r, r)].toarray() + mt[np.ix_(need, need)]
+        moved += float(mg[0, 0])
+    out_map = resid = None
+    if output_map is not None:
+        u = sp.csr_matrix(output_map)
+        ui = u[:, i_rows]
+        out_map = (u[:, b_rows] - ui @ x).tocsr()
+        resid = (ui @ _blockwise_solve(kii, ui.T.tocsr())).toarray()
+        resid = 0.5 * (resid + resid.T)
+    new = matrices.with_(stiffness=(0.5 * (k_new + k_new.T)).tocsr(), mass=m_new.tocsr(), dofs=dofs[b_rows])
+    logger.info("condensed %d grids (%d DOFs); %.4g kg moved to their target grids", grids.size, i_rows.size, moved)
+    return CondensedGrids(matrices=new, grids=grids, output_map=out_map, residual_flexibility=resid,
+                          moved_mass_kg=moved)
+
+
+def prepare_components(fe, matrices: FEMatrices, *, groups: dict | None = None, condensed: dict | None = None,
+                       notes: Sequence[str] = ()) -> PreparedComponents:
+    """Regroup the components (:func:`regroup_components`, RBE2s made internal) and condense connector grids.
+
+    Parameters
+    ----------
+    fe : FEModel
+    matrices : FEMatrices
+        Without SPOINTs (e.g. MYSTRAN's A-set of a modal deck), with ``rigid_links`` when the deck has RBE2s.
+    groups : dict, optional
+        FE component name → body name, or None for components whose grids are condensed out.
+    condensed : dict, optional
+        ``grids``, ``lump_to``, ``rigid`` for :func:`condense_grids` (every grid of a None component must be
+        in it), ``mirror_grids`` and ``body_grids`` (per actuator, the remaining grids the actuator now
+        connects; the actuator output is transformed exactly).
+    """
+    matrices = matrices.without_null_dofs()
+    names, comp = regroup_components(fe, groups, matrices.rigid_links)
+    actuator_map = resid = None
+    actuators = fe.actuators
+    notes = list(notes)
+    if condensed is not None:
+        u = None if fe.actuators is None else actuator_output_map(
+            matrices.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz, rigid_links=matrices.rigid_links)
+        cg = condense_grids(matrices, condensed["grids"], condensed["lump_to"], grid_ids=fe.grid_ids,
+                            grid_xyz=fe.grid_xyz, rigid=condensed.get("rigid"), output_map=u)
+        left = np.setdiff1d(fe.grid_ids[comp < 0], cg.grids)
+        left = left[np.isin(left, cg.matrices.dofs[:, 0])]
+        if left.size:
+            raise ConfigError(f"grids {left[:8].tolist()} belong to a condensed component but are not condensed")
+        matrices, actuator_map, resid = cg.matrices, cg.output_map, cg.residual_flexibility
+        if actuators is not None and "mirror_grids" in condensed:
+            actuators = dataclasses.replace(
+                actuators, mirror_grid_ids=_link_roots(condensed["mirror_grids"], matrices.dofs, matrices.rigid_links),
+                body_grid_ids=_link_roots(condensed["body_grids"], matrices.dofs, matrices.rigid_links))
+        notes.append(f"{cg.grids.size} connector grids condensed statically, {cg.moved_mass_kg:.4g} kg of their "
+                     "mass moved to the attachment grids")
+    new_fe = fe.with_(component_names=names, grid_component=comp, actuators=actuators)
+    return PreparedComponents(fe=new_fe, matrices=matrices, actuator_map=actuator_map, residual_flexibility=resid,
+                              notes=tuple(notes))
+
+
 def _component_rows(fe, matrices: FEMatrices) -> tuple[np.ndarray, tuple[str, ...]]:
     if np.any(matrices.dofs[:, 1] == 0):
         raise NastranImportError("Craig-Bampton split: the matrix set holds actuator SPOINTs with stiffness; "
@@ -258,8 +544,12 @@ def _grid_block_rows(dofs: np.ndarray, grid: int, lookup: dict) -> np.ndarray:
     return np.array([lookup.get((grid, c), -1) for c in range(1, 7)])
 
 
-def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8) -> ComponentSplit:
+def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_tol: float = 1e-12) -> ComponentSplit:
     """Split global K and M into component matrices and two-node connectors (see the module notes).
+
+    Boundary DOFs of a component are the DOFs a connector acts on (terms of a connector element below
+    ``zero_tol`` × its largest are round-off and dropped), so a pinned attachment contributes its translations
+    only.
 
     Raises
     ------
@@ -289,6 +579,7 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8) -> Co
         gamma_ji[:3, 3:] = skew(xyz[gi] - xyz[gj])
         gamma_ij[:3, 3:] = skew(xyz[gj] - xyz[gi])
         element = np.block([[-kij @ gamma_ji, kij], [kij.T, -kij.T @ gamma_ij]])
+        element[np.abs(element) <= zero_tol * np.abs(element).max()] = 0.0  # round-off of released DOFs
         idx = np.r_[ri, rj]
         ok = idx >= 0
         conn_r.append(np.repeat(idx[ok], ok.sum()))
@@ -297,6 +588,7 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8) -> Co
     n = mats.size
     connector = sp.csr_matrix((np.concatenate(conn_v or [np.zeros(0)]), (np.concatenate(conn_r or [np.zeros(0, int)]),
                                np.concatenate(conn_c or [np.zeros(0, int)]))), shape=(n, n))
+    connector.eliminate_zeros()
     k_comp = (k_csr - connector).tocsr()
     rigid = rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0))
     conn_dofs = np.unique(connector.tocoo().row)
@@ -322,25 +614,43 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8) -> Co
 
 
 def _fixed_interface_modes(kii, mii, cutoff_hz: float | None, n_modes: int | None):
-    """Fixed-interface ω² and mass-normalised modes, up to ``cutoff_hz`` and/or ``n_modes``."""
+    """Fixed-interface ω² and mass-normalised modes, up to ``cutoff_hz`` and/or ``n_modes``.
+
+    Solved as M φ = μ K φ, μ = 1/ω², largest μ first: K_ii is positive definite (the interface is held) while
+    M_ii may be only semi-definite (shell rotations without rotary inertia: infinite frequencies, μ = 0).
+    Dense (LAPACK, only the eigenvalues above 1/ω²_cutoff) up to :data:`_DENSE_LIMIT` DOFs, else Lanczos
+    with K_ii⁻¹ by sparse LU.
+    """
     n = kii.shape[0]
     if n == 0:
         return np.zeros(0), np.zeros((0, 0))
     limit = np.inf if cutoff_hz is None else (2 * np.pi * cutoff_hz) ** 2
     want = n if n_modes is None else min(n_modes, n)
+    if want == 0:
+        return np.zeros(0), np.zeros((n, 0))
     if n <= _DENSE_LIMIT:
-        w2, phi = generalized_eigh(kii.toarray(), mii.toarray())
+        md, kd = mii.toarray(), kii.toarray()
+        if n_modes is None:
+            mu, phi = sla.eigh(md, kd, subset_by_value=(1.0 / limit, np.inf))
+        else:
+            mu, phi = sla.eigh(md, kd, subset_by_index=(n - want, n - 1))
     else:
-        k = min(max(want if n_modes is not None else 20, 1), n - 2)
+        lu = spla.splu(kii.tocsc())
+        kinv = spla.LinearOperator(kii.shape, matvec=lu.solve, dtype=float)
+        top = max(int(np.count_nonzero(mii.diagonal())) - 2, 1)
+        k = min(max(want if n_modes is not None else 20, 1), top)
         while True:
-            w2, phi = spla.eigsh(kii.tocsc(), k=k, M=mii.tocsc(), sigma=0.0, which="LM")
-            if np.max(w2) > limit or k >= n - 2 or n_modes is not None:
+            mu, phi = spla.eigsh(mii.tocsc(), k=k, M=kii.tocsc(), Minv=kinv, which="LA")
+            if np.min(mu) * limit < 1.0 or k >= top or n_modes is not None:
                 break
-            k = min(2 * k, n - 2)
-        order = np.argsort(w2)
-        w2, phi = w2[order], phi[:, order]
-    keep = np.isfinite(w2) & (w2 <= limit)
-    keep &= np.arange(w2.size) < want
+            k = min(2 * k, top)
+    pos = mu > 0.0
+    mu, phi = mu[pos], phi[:, pos]
+    order = np.argsort(-mu)
+    mu, phi = mu[order], phi[:, order]
+    w2 = 1.0 / mu
+    phi = phi / np.sqrt(mu)  # φᵀKφ = 1 → φᵀMφ = 1
+    keep = (w2 <= limit) & (np.arange(w2.size) < want)
     return w2[keep], phi[:, keep]
 
 
@@ -390,6 +700,45 @@ def _six_dof_rows(dofs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return nodes, np.searchsorted(nodes, dofs[:, 0]) * 6 + dofs[:, 1] - 1
 
 
+def _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin) -> np.ndarray:
+    """Six boundary columns that carry the FFRF frame.
+
+    The six DOFs of ``frame_grid`` (default: the first boundary grid with the most boundary DOFs). If that
+    grid has fewer than six (a pinned attachment: translations only), DOFs of the grids farthest from it are
+    added while they raise the rank of the rigid-body fields at the chosen DOFs to six (a 3-2-1 choice); the
+    frame is then attached to those six DOFs.
+    """
+    grids = bdofs[:, 0]
+    counts = {int(g): int(np.sum(grids == g)) for g in np.unique(grids)}
+    if frame_grid is not None:
+        cols = np.flatnonzero(grids == int(frame_grid))
+        if cols.size != 6:
+            raise ConfigError(f"component {name!r}: frame grid {frame_grid} is not a boundary grid with six DOFs")
+        return cols
+    first = max(dict.fromkeys(int(g) for g in grids), key=lambda g: counts[g])  # first of the largest
+    chosen = list(np.flatnonzero(grids == first))
+    if len(chosen) >= 6:
+        return np.asarray(chosen[:6])
+    rigid = rigid_body_modes(bdofs, grid_ids, grid_xyz, about=origin)
+    xyz = grid_xyz[np.searchsorted(grid_ids, grids)]
+    dist = np.linalg.norm(xyz - xyz[chosen[0]], axis=1)
+    scale = np.abs(rigid).max()
+    rank = np.linalg.matrix_rank(rigid[chosen], tol=1e-8 * scale)
+    for c in np.argsort(-dist, kind="stable"):
+        if rank == 6:
+            break
+        if c in chosen:
+            continue
+        trial = np.linalg.matrix_rank(rigid[chosen + [c]], tol=1e-8 * scale)
+        if trial > rank:
+            chosen.append(int(c))
+            rank = trial
+    if rank < 6:
+        raise ConfigError(f"component {name!r}: its boundary DOFs do not fix the rigid-body motion (the FFRF frame "
+                          "needs six independent boundary DOFs)")
+    return np.sort(np.asarray(chosen))
+
+
 def _component(name, K, M, dofs, boundary, basis, k_red, m_red, hz, grid_ids, grid_xyz, origin, frame_grid):
     nodes, row6 = _six_dof_rows(dofs)
     n6 = 6 * nodes.size
@@ -398,10 +747,9 @@ def _component(name, K, M, dofs, boundary, basis, k_red, m_red, hz, grid_ids, gr
     psi6 = expand @ basis
     x = grid_xyz[np.searchsorted(grid_ids, nodes)] - origin
     bdofs = dofs[boundary]
-    frame_grid = int(bdofs[0, 0]) if frame_grid is None else int(frame_grid)
-    frame_cols = np.flatnonzero(bdofs[:, 0] == frame_grid)
-    if frame_cols.size != 6:
-        raise ConfigError(f"component {name!r}: frame grid {frame_grid} is not a boundary grid with six DOFs")
+    frame_cols = _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin)
+    frame_grid = int(np.bincount(np.searchsorted(nodes, bdofs[frame_cols, 0])).argmax())
+    frame_grid = int(nodes[frame_grid])
     ffrf = np.setdiff1d(np.arange(basis.shape[1]), frame_cols)
     phi6 = np.zeros((n6, 3))
     t_rows = (np.arange(nodes.size)[:, None] * 6 + np.arange(3)).ravel()
@@ -439,19 +787,26 @@ def component_models(fe, matrices: FEMatrices, *, cutoff_hz: float | None = 2000
     return tuple(out)
 
 
-def assemble_components(fe, split: ComponentSplit, components: Sequence[ComponentModel]) -> AssembledModel:
+def assemble_components(fe, split: ComponentSplit, components: Sequence[ComponentModel], *,
+                        actuator_map=None) -> AssembledModel:
     """Assemble the components and the connectors on the Craig–Bampton coordinates.
 
     Connectors act on boundary DOFs, which are physical coordinates of the components, so they enter
-    unchanged: K = blockdiag(ΨᵀKΨ) + PᵀK_conn P.
+    unchanged: K = blockdiag(ΨᵀKΨ) + PᵀK_conn P. ``actuator_map`` (n_a × n on ``split.matrices``) replaces the
+    output formed from ``fe.actuators`` (e.g. :attr:`PreparedComponents.actuator_map`).
     """
     if len(components) != len(split.rows):
         raise ConfigError(f"{len(components)} component models for {len(split.rows)} components")
     n_red = sum(c.n_coordinates for c in components)
     P_rows, P_cols, start = [], [], 0
     recover = []
-    U = actuator_output_map(split.matrices.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                            rigid_links=split.matrices.rigid_links).tocsc()
+    if actuator_map is None:
+        U = actuator_output_map(split.matrices.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
+                                rigid_links=split.matrices.rigid_links).tocsc()
+    else:
+        U = sp.csc_matrix(actuator_map)
+        if U.shape[1] != split.matrices.size:
+            raise ConfigError(f"actuator_map has {U.shape[1]} columns for {split.matrices.size} DOFs")
     u_red = np.zeros((U.shape[0], n_red))
     for comp, rows, bnd in zip(components, split.rows, split.boundary, strict=True):
         P_rows.append(rows[bnd])

@@ -127,3 +127,50 @@ def load_components(path: Path) -> dict:
         out["actuators"] = {k: v[()] for k, v in h5["actuators"].items()}
         out["los_grids"] = h5["los/triangle_grids"][()]
     return out
+
+
+#: Craig–Bampton bodies of the reference model (issue 4 §3, issue 5): every FE component is a body of its own
+#: except these. The payload repository and the baffle join the bus (the central structure); the actuator
+#: grids (stingers and actuator bodies) are condensed into the actuator path between the mirror attachment
+#: grid and the back-plane grid.
+CB_GROUPS = {"payload_repository": "bus", "baffle": "bus", "actuators": None}
+
+
+def actuator_path_condensation(data: dict) -> dict:
+    """The :func:`~activemirror.fem_import.reduction.craig_bampton.prepare_components` ``condensed`` entry of
+    the reference model, from :func:`load_components` data.
+
+    Each actuator path (deck.py, Fig. 2b) has four grids: upper and lower stinger grid (ids s_l − 1, s_l) and
+    upper and lower body grid (b_l − 1, b_l). The stinger is pinned to the mirror attachment grid and rigid
+    along the axis, so its translational mass joins that grid; the body hangs on the back-plane grid through
+    its housing bars, so its mass moves rigidly with it (offset ±depth/2 included). The stiffness of the
+    path (stinger bending, two bearings of 6000 kN/m across and 1 N/m along the axis, housing) is condensed
+    exactly onto the two grids.
+    """
+    act = data["actuators"]
+    s_l, b_l = np.asarray(act["stinger"], np.int64), np.asarray(act["body"], np.int64)
+    mirror, back = np.asarray(act["mirror_attachment"], np.int64), np.asarray(act["backplane"], np.int64)
+    grids = np.concatenate([s_l - 1, s_l, b_l - 1, b_l])
+    lump_to = np.concatenate([mirror, mirror, back, back])
+    rigid = np.repeat([False, False, True, True], s_l.size)
+    order = np.argsort(grids)
+    return {"grids": grids[order], "lump_to": lump_to[order], "rigid": rigid[order], "mirror_grids": mirror,
+            "body_grids": back}
+
+
+def prepare_craig_bampton(model_dir, fe, matrices):
+    """The reference model's FE model and matrices ready for the Craig–Bampton split (issue 4 §3).
+
+    Bodies: central mirror, six petal mirrors, central back-plane, six petal back-planes, spike, solar panels
+    and the bus (with the payload repository and the baffle, :data:`CB_GROUPS`); the RBE2s become internal
+    (the payload repository's top grids and the spike hub join the central back-plane, whose edge and hub
+    they carry); the 744 actuator grids are condensed into 186 two-node actuator paths
+    (:func:`actuator_path_condensation`). Returns a
+    :class:`~activemirror.fem_import.reduction.craig_bampton.PreparedComponents`.
+    """
+    from activemirror.fem_import.reduction.craig_bampton import prepare_components  # noqa: PLC0415
+
+    data = load_components(Path(model_dir) / COMPONENTS_FILE)
+    return prepare_components(fe, matrices, groups=CB_GROUPS, condensed=actuator_path_condensation(data),
+                              notes=("reference model: payload repository and baffle in the bus body; RBE2 "
+                                     "independent grids in their dependents' body; actuator paths condensed",))
