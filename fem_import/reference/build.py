@@ -46,7 +46,7 @@ from activemirror.fem_import.reference.deck import (
     modal_deck_text,
     static_deck_text,
 )
-from activemirror.fem_import.reference.eigen import mystran_slicer, sliced_modes
+from activemirror.fem_import.reference.eigen import mystran_cpu_s, mystran_slicer, sliced_modes
 from activemirror.fem_import.reference.params import ReferenceParams, reference_params
 from activemirror.fem_import.solve import influence_from_result, mass_properties_from_gpwg, modes_from_result
 
@@ -56,7 +56,7 @@ logger = logging.getLogger(__name__)
 
 BUILD_FILE = "build.json"
 #: Bump when the build's outputs change for the same decks.
-BUILD_VERSION = "3"
+BUILD_VERSION = "4"
 
 
 def geometry_of(rd: ReferenceDeck) -> dict:
@@ -137,8 +137,11 @@ def assemble_femodel(rd: ReferenceDeck, modal, static_op2: Path, gpwg_op2: Path,
     static = read_op2_static(static_op2)
     influence = influence_from_result(static, geometry, rd.spoint_ids)
     mass = mass_properties_from_gpwg(read_op2_gpwg(gpwg_op2))
+    cutoff = rd.params.solve.cutoff_hz
     facts = {"modes_computed": n_computed, "highest_computed_hz": highest_computed,
-             "cutoff_hz": rd.params.solve.cutoff_hz, "cutoff_reached": reached,
+             "cutoff_hz": cutoff, "cutoff_reached": reached,
+             # every mode up to this frequency is kept: the cut-off, or the highest computed mode short of it
+             "complete_to_hz": cutoff if reached else highest_computed,
              "modes_kept": modes.count, "highest_kept_hz": float(modes.frequencies_hz[-1])}
     if not reached:
         logger.warning("the %d computed modes end at %.1f Hz, below the %.0f Hz cut-off: every computed mode "
@@ -153,7 +156,7 @@ def assemble_femodel(rd: ReferenceDeck, modal, static_op2: Path, gpwg_op2: Path,
 def _inputs(p: ReferenceParams) -> dict:
     return {"preset": p.preset, "hinge_target_hz": p.hinge.target_hz, "hinge_stiffness": p.hinge.stiffness,
             "n_modes": p.solve.n_modes, "cutoff_hz": p.solve.cutoff_hz, "max_slices": p.solve.max_slices,
-            "budget_s": p.solve.budget_s, "build_version": BUILD_VERSION}
+            "budget_s": p.solve.budget_s, "workers": p.solve.workers, "build_version": BUILD_VERSION}
 
 
 def _copy_results(run, dest: Path) -> None:
@@ -167,6 +170,34 @@ def _copy_results(run, dest: Path) -> None:
             target.hardlink_to(path)
         except OSError:
             shutil.copy2(path, target)
+
+
+def _eigen_timing(slices, workers: int) -> dict:
+    """Solver time of the eigen-slices [s]: per slice, summed, and per worker for a quiet machine.
+
+    ``modal_worker_cpu_s`` is the CPU time of the busier worker if each round's slices ran one per worker
+    (slot k of every round on worker k): with ``workers`` free cores the eigen-solution takes about that long
+    plus the reading of the results. Cached slices count with the time of their original run.
+    """
+    per_worker = [0.0] * max(1, workers)
+    rows = []
+    for sl in slices:
+        slot = sum(1 for other in slices if other.round == sl.round and other.sigma < sl.sigma) % len(per_worker)
+        per_worker[slot] += 0.0 if np.isnan(sl.cpu_s) else sl.cpu_s
+        rows.append({"sigma_rad2_s2": sl.sigma, "round": sl.round, "lowest_hz": sl.lowest_hz,
+                     "highest_hz": sl.highest_hz, "cpu_s": sl.cpu_s, "wall_s": sl.wall_s,
+                     "from_cache": bool(getattr(sl.run, "from_cache", False))})
+    return {"eigen_workers": workers, "eigen_slices": len(slices), "eigen_rounds": 1 + max(sl.round for sl in slices),
+            "modal_wall_s": float(np.nansum([sl.wall_s for sl in slices])),
+            "modal_cpu_s": float(np.nansum([sl.cpu_s for sl in slices])),
+            "modal_worker_cpu_s": float(max(per_worker)),
+            "slices_from_cache": sum(r["from_cache"] for r in rows), "slices": rows}
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
 
 
 def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", petal_hinge_hz: float | None = None,
@@ -209,21 +240,24 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     solve = mystran_slicer(lambda n, sigma: modal_deck_text(rd, n, sigma), name=f"reference_{preset}_modes",
                            timeout_s=s.timeout_s)
     modal, slices = sliced_modes(solve, cutoff_hz=s.cutoff_hz, n_per_slice=s.n_modes, max_slices=s.max_slices,
-                                 budget_s=s.budget_s)
+                                 budget_s=s.budget_s, workers=s.workers)
     modal_wall = time.perf_counter() - t0
     static_run = run_mystran(static_text, name=f"reference_{preset}_static", timeout_s=s.timeout_s)
     for sl in slices:
         _copy_results(sl.run, out_dir / "mystran")
     _copy_results(static_run, out_dir / "mystran")
-    modal_solver_s = float(sum(sl.run.wall_s for sl in slices))
+    timing = _eigen_timing(slices, s.workers)
     meta = {"preset": preset, "hinge_stiffness_Nm_per_rad": rd.hinge_stiffness,
             "hinge_inertia_kgm2": rd.hinge_inertia, "hinge_target_hz": p.hinge.target_hz,
-            "modal_damping": p.modal_damping, "modal_wall_s": modal_solver_s, "static_wall_s": static_run.wall_s,
-            "n_modes_requested": p.solve.n_modes,
+            "modal_damping": p.modal_damping, "static_wall_s": static_run.wall_s,
+            "n_modes_requested": p.solve.n_modes, **{k: v for k, v in timing.items() if k != "slices"},
+            "slice_cpu_s": " ".join(f"{sl.cpu_s:.2f}" for sl in slices),
+            "slice_wall_s": " ".join(f"{sl.wall_s:.2f}" for sl in slices),
+            "slice_rounds": " ".join(str(sl.round) for sl in slices),
             # grids the reduced models read (fem_import.reduction.modal.model_grids): attitude rotations and
             # torques at the bus support grid; LOS = three secondary-mirror grids then the image-sensor grid (§10)
             "bus_grid": str(rd.support_grid),
-            "los_grids": " ".join(str(int(g)) for g in (*rd.special["los_grids"], rd.special["sensor_grid"])), "eigen_slices": len(slices),
+            "los_grids": " ".join(str(int(g)) for g in (*rd.special["los_grids"], rd.special["sensor_grid"])),
             "slice_shifts_rad2_s2": " ".join(f"{sl.sigma:.6g}" for sl in slices),
             "actuator_spoint": "SPOINT = T3(stinger lower grid) - T3(body lower grid)",
             "deck_notes": " | ".join(rd.notes)}
@@ -234,11 +268,10 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     (out_dir / "info.json").write_text(json.dumps(info, indent=1))
     if figures:
         figs.write_all(rd, model, info, out_dir)
-    record.write_text(json.dumps({"inputs": _inputs(p), "deck_hash": deck_hash, **facts,
-                                  "modal_wall_s": modal_solver_s, "modal_elapsed_s": modal_wall,
-                                  "static_wall_s": static_run.wall_s,
-                                  "slices": [{"sigma_rad2_s2": sl.sigma, "lowest_hz": sl.lowest_hz,
-                                              "highest_hz": sl.highest_hz, "wall_s": sl.run.wall_s} for sl in slices],
-                                  "build_s": time.perf_counter() - t0}, indent=1))
+    _write_atomic(record, json.dumps({"inputs": _inputs(p), "deck_hash": deck_hash, **facts,
+                                      **{k: v for k, v in timing.items() if k != "slices"},
+                                      "modal_elapsed_s": modal_wall, "static_wall_s": static_run.wall_s,
+                                      "static_cpu_s": mystran_cpu_s(static_run), "slices": timing["slices"],
+                                      "build_s": time.perf_counter() - t0}, indent=1))
     logger.info("reference model %s written to %s", preset, out_dir)
     return out_dir / FEMODEL_FILE

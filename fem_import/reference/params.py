@@ -342,8 +342,11 @@ class SolveParams:
     max_slices : int
         Shifted Lanczos runs at most (:mod:`.eigen`); 1 = a single run from σ = −1.
     budget_s : float
-        Planned solver time of the eigen-solution [s]; exceeding it logs a warning (slices are capped by
+        Planned solver CPU time of the eigen-solution [s]; exceeding it logs a warning (slices are capped by
         ``max_slices`` only, so the kept modes never depend on machine load or on the cache).
+    workers : int
+        Slices solved at once (MYSTRAN is single-threaded; one process per slice). Part of the inputs: the
+        slices planned, hence the result, depend on it, never on timing.
     """
 
     n_modes: int = 120
@@ -351,6 +354,7 @@ class SolveParams:
     timeout_s: float = 1200.0
     max_slices: int = 1
     budget_s: float = 600.0
+    workers: int = 1
 
 
 @dataclass(frozen=True)
@@ -374,7 +378,12 @@ class ReferenceParams:
 
 PRESETS = {
     "coarse": (MeshParams(2, 1, 4), SolveParams(n_modes=150, timeout_s=300.0)),
-    "standard": (MeshParams(4, 2, 6), SolveParams(n_modes=150, timeout_s=600.0, max_slices=40, budget_s=640.0)),
+    # standard: 100 roots per slice cost the least CPU per root (measured 2026-12-13 at one shift on this mesh,
+    # MYSTRAN CPU: 80 roots 12.2 s, 100 15.2 s, 150 27.8 s, 300 81.2 s; fixed cost ~6.5 s, Lanczos ~ n^1.9),
+    # two slices at once on the 2-core machine (two concurrent runs: 15.4 / 15.8 s CPU vs 15.2 s alone).
+    # About 60 slices in 31 rounds reach 1000 Hz (simulated on the standard spectrum, see test_eigen.py).
+    "standard": (MeshParams(4, 2, 6), SolveParams(n_modes=100, timeout_s=600.0, max_slices=90, budget_s=1100.0,
+                                                  workers=2)),
     "fine": (MeshParams(6, 3, 8), SolveParams(n_modes=100, timeout_s=1200.0)),
 }
 

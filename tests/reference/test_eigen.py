@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from activemirror.errors import SolverRunError
+from activemirror.fem_import.mystran import MystranRun
+from activemirror.fem_import.reference import eigen
 from activemirror.fem_import.reference.eigen import sliced_modes
 from activemirror.fem_import.results import ModalResult
 
@@ -60,3 +62,63 @@ def test_disagreeing_overlap_is_reported():
 
     with pytest.raises(SolverRunError, match="disagree"):
         sliced_modes(lossy, cutoff_hz=300.0, n_per_slice=120, max_slices=3, budget_s=1e9)
+
+
+def _window(lam: np.ndarray, index: np.ndarray, source: str) -> ModalResult:
+    """A sorted window whose 'shape' is the root's index in the true spectrum (to count each root once)."""
+    shapes = np.zeros((lam.size, 1, 6))
+    shapes[:, 0, 0] = index
+    return ModalResult(eigenvalues=np.asarray(lam, dtype=float), point_ids=np.array([1]),
+                       point_types=np.array([1], dtype=np.int8), shapes=shapes, normalization="mass",
+                       generalized_mass=None, frame="basic", source=source)
+
+
+def _two_windows(lam, k_hi_old, k_lo_new, k_hi_new, noise=0.0):
+    kept = _window(lam[:k_hi_old + 1], np.arange(k_hi_old + 1), "kept")
+    idx = np.arange(k_lo_new, k_hi_new + 1)
+    return kept, _window(lam[idx] * (1.0 + noise * np.where(idx % 2, -1.0, 1.0)), idx, "new")
+
+
+def test_near_double_root_split_by_a_window_edge_joins():
+    """A window may start on the upper member of a near-double root (the petals' 6-fold symmetry gives
+    pairs 0 to 1e-5 apart, measured on the standard spectrum): the lower member, found only by the lower
+    window, is no disagreement, and each root is kept once."""
+    lam = (2 * np.pi * np.arange(1.0, 201.0)) ** 2
+    lam[100] = lam[99] * (1 + 2e-7)  # roots 99 and 100: a near-double pair
+    lam = np.sort(lam)
+    kept, new = _two_windows(lam, 120, 100, 180)
+    joined = eigen._join(kept, new)
+    np.testing.assert_array_equal(joined.shapes[:, 0, 0].astype(int), np.arange(181))
+
+
+def test_roots_found_twice_agree_within_float32_noise():
+    """The same root from two shifts differs by up to 4e-7 (float32 OP2 eigenvalues, measured): no false
+    disagreement, and a root lost inside the overlap is still reported."""
+    lam = (2 * np.pi * np.linspace(10.0, 500.0, 300)) ** 2
+    kept, new = _two_windows(lam, 150, 120, 250, noise=4e-7)
+    joined = eigen._join(kept, new)
+    np.testing.assert_array_equal(joined.shapes[:, 0, 0].astype(int), np.arange(251))
+    keep = np.ones(new.eigenvalues.size, bool)
+    keep[10] = False  # root 130, inside the overlap 120…150
+    lossy = _window(new.eigenvalues[keep], new.shapes[keep, 0, 0], "lossy")
+    with pytest.raises(SolverRunError, match="disagree"):
+        eigen._join(kept, lossy)
+
+
+def test_window_inside_the_joined_modes_is_checked_not_joined():
+    lam = (2 * np.pi * np.linspace(10.0, 500.0, 300)) ** 2
+    kept, new = _two_windows(lam, 200, 50, 150)
+    assert eigen._join(kept, new) is kept
+    keep = np.ones(new.eigenvalues.size, bool)
+    keep[40] = False
+    with pytest.raises(SolverRunError, match="disagrees"):
+        eigen._join(kept, _window(new.eigenvalues[keep], new.shapes[keep, 0, 0], "lossy"))
+
+
+def test_mystran_cpu_time_read_from_its_standard_output(tmp_path):
+    """MYSTRAN ends its standard output with its total CPU time (line copied from a standard slice run)."""
+    (tmp_path / "mystran.stdout").write_text(" MYSTRAN terminated normally. Total CPU time =  1.52E+01 seconds\n")
+    run = MystranRun(folder=tmp_path, deck=tmp_path / "m.dat", f06=tmp_path / "m.F06", op2=None, output4={},
+                     wall_s=15.4, from_cache=False, warnings=())
+    assert eigen.mystran_cpu_s(run) == pytest.approx(15.2)
+    assert np.isnan(eigen.mystran_cpu_s(None))
