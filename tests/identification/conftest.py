@@ -51,3 +51,17 @@ def _piston_model(rng: np.random.Generator, n_groups: int = 3, per_group: int = 
 def piston_model():
     """``(K̄, groups)`` of 3 mirrors × 5 actuators with a 1 N/m piston per mirror (seed 7)."""
     return _piston_model(np.random.default_rng(7))
+
+
+@pytest.fixture(scope="session")
+def coarse_stiffened_dir(tmp_path_factory):
+    """Folder of the coarse reference model with the stiffened petal hinges (MYSTRAN, cached by deck hash).
+
+    §11 asks for petal modes of at least 20 Hz for a satisfactory controller; the closed-loop identification
+    tests use this variant (module docstrings say what the baseline 6 Hz hinges do instead).
+    """
+    from activemirror.fem_import.reference import build_reference_model
+
+    path = build_reference_model("coarse", hinge="stiffened", out_dir=tmp_path_factory.mktemp("coarse_stiffened"),
+                                 figures=False)
+    return path.parent

@@ -2,7 +2,8 @@
 
 Both identify K̄_I from the same 200 random commands of ±100 µm (above n_act + 1 = 187; forces up to
 K_P · 100 µm = 0.1 N, inside the 0.2 N range) with Table 3's step of 0.5 s, the second half of each step
-averaged (eq. (103): n = 1000 at 4 kHz), noise level 1 (Table 2 sensor and actuator noise, 16 bits):
+averaged (eq. (103): n = 1000 at 4 kHz), noise level 1 (Table 2 sensor and actuator noise, 16 bits), on the
+coarse model with the stiffened petal hinges (§11: petal modes of 20 Hz or more):
 
 * simulated: the closed loop without feedforward on the modal engine, attitude loop on (§9);
 * static: eq. (99) with the residualized K̄⁻¹, plus eq. (102) errors with the σ_p, σ_F of a §9 reference run
@@ -14,17 +15,21 @@ has the force noise σ_i² = σ_F̄² + Σ_j K̄_ij² σ_p̄², and its diagonal
 (Gauss–Markov) std_i = σ_i sqrt([(P_cᵀ P_c)⁻¹]_ii), P_c the centred steady positions: 1/√n from the averaging,
 about 1/√(commands) from P_c.  Each estimate must be within 5 std_i of K̄_ii (eq. (109)) and the two within
 5 √2 std_i of each other (independent errors); the RMS of those normalized errors over the 186 diagonals must
-stay below 1.5 (1 for an exact noise model).  The bound 5 √2 std_i is at most 1.3 % of K̄_ii here, the
-agreement the test states.  On the baseline hinges 0.25 s steps are not enough: the 5.7 Hz petal modes are still
-ringing at the end of a step (normalized errors up to 11, measured), so the test keeps Table 3's 0.5 s.
+stay below 1.5 (1 for an exact noise model).  The bound 5 √2 std_i is below 0.7 % of K̄_ii here (0.59 %
+computed), the agreement the test states.  Measured: normalized errors RMS 0.88 / max 3.2 (simulated), 1.02 / 2.6
+(static).
 
-Speed: 100 s simulated in one closed loop; ~20 s with the per-sample runner on a quiet machine.
+With the baseline 6 Hz hinges the same settings give RMS 1.5 / max 5.0 for the simulated estimate, and 3.5 /
+12 when only the last 20 % of each step is averaged: the 5.7 Hz petal modes still ring at the end of a step, an
+error the static-response approach does not model (measured while writing this test).
+
+Speed: 100 s simulated in one closed loop; 20–50 s with the per-sample runner on this 2-core machine (marked
+slow; it runs in ``make test``).
 """
 
 import numpy as np
 import pytest
 
-from activemirror.fem_import.reference import build_reference_model
 from activemirror.identification import identify_ldl, random_commands, steady_response, stiffness_errors
 from activemirror.identification.closed_loop import reference_noise, simulated_data
 from activemirror.identification.workflow import IdentifyOptions, identify_static, load_setup
@@ -35,9 +40,8 @@ N_COMMANDS, STEP_S, SETTLE, AMPLITUDE_M, LEVEL = 200, 0.5, 0.5, 1e-4, 1
 
 
 @pytest.fixture(scope="module")
-def estimates(tmp_path_factory):
-    path = build_reference_model("coarse", out_dir=tmp_path_factory.mktemp("coarse"), figures=False)
-    setup = load_setup(path.parent)
+def estimates(coarse_stiffened_dir):
+    setup = load_setup(coarse_stiffened_dir)
     n_act = setup.fe.actuators.count
     p_req = random_commands(np.random.default_rng(2), N_COMMANDS, n_act, AMPLITUDE_M)
     sim, n_avg = simulated_data(setup.fe, setup.modal, p_req, level=LEVEL, step_s=STEP_S, settle_fraction=SETTLE,
@@ -59,7 +63,7 @@ def test_simulated_and_static_diagonals_agree(estimates):
     setup, sim, static, std = estimates
     k = np.diag(setup.k_ref_n_per_m)
     bound_pct = 100 * 5 * np.sqrt(2) * std / k
-    assert bound_pct.max() < 1.3  # the stated agreement
+    assert bound_pct.max() < 0.7  # the stated agreement
     d_sim, d_static = np.diag(sim.stiffness_n_per_m), np.diag(static.stiffness_n_per_m)
     z = (d_sim - d_static) / (np.sqrt(2) * std)
     assert np.all(np.abs(z) < 5), np.abs(z).max()

@@ -21,7 +21,6 @@ import pytest
 
 from activemirror.cli import main
 from activemirror.errors import ConfigError
-from activemirror.fem_import.reference import build_reference_model
 from activemirror.identification import one_step_position_error
 from activemirror.identification.noise_study import (
     NoiseStudyOptions,
@@ -37,10 +36,8 @@ LSB_P = 2 * 5e-4 / 2**16  # Table 3: ±0.5 mm over 16 bits [m]
 
 
 @pytest.fixture(scope="module")
-def model_dir(tmp_path_factory):
-    path = build_reference_model("coarse", hinge="stiffened", out_dir=tmp_path_factory.mktemp("coarse_stiff"),
-                                 figures=False)
-    return path.parent
+def model_dir(coarse_stiffened_dir):
+    return coarse_stiffened_dir
 
 
 @pytest.fixture(scope="module")
