@@ -173,24 +173,20 @@ def _copy_results(run, dest: Path) -> None:
 
 
 def _eigen_timing(slices, workers: int) -> dict:
-    """Solver time of the eigen-slices [s]: per slice, summed, and per worker for a quiet machine.
+    """Solver time of the eigen-slices [s]: per slice, summed, and per round.
 
-    ``modal_worker_cpu_s`` is the CPU time of the busier worker if each round's slices ran one per worker
-    (slot k of every round on worker k): with ``workers`` free cores the eigen-solution takes about that long
-    plus the reading of the results. Cached slices count with the time of their original run.
+    A round's slices run at once, one per core, and the next round starts when its slowest slice ends, so
+    ``modal_round_cpu_s`` (the sum over rounds of the largest slice CPU time) is what the eigen-solution takes
+    with ``workers`` free cores. Cached slices count with the times of their original run.
     """
-    per_worker = [0.0] * max(1, workers)
-    rows = []
-    for sl in slices:
-        slot = sum(1 for other in slices if other.round == sl.round and other.sigma < sl.sigma) % len(per_worker)
-        per_worker[slot] += 0.0 if np.isnan(sl.cpu_s) else sl.cpu_s
-        rows.append({"sigma_rad2_s2": sl.sigma, "round": sl.round, "lowest_hz": sl.lowest_hz,
-                     "highest_hz": sl.highest_hz, "cpu_s": sl.cpu_s, "wall_s": sl.wall_s,
-                     "from_cache": bool(getattr(sl.run, "from_cache", False))})
-    return {"eigen_workers": workers, "eigen_slices": len(slices), "eigen_rounds": 1 + max(sl.round for sl in slices),
+    rows = [{"sigma_rad2_s2": sl.sigma, "round": sl.round, "lowest_hz": sl.lowest_hz, "highest_hz": sl.highest_hz,
+             "cpu_s": sl.cpu_s, "wall_s": sl.wall_s, "from_cache": bool(getattr(sl.run, "from_cache", False))}
+            for sl in slices]
+    rounds = sorted({sl.round for sl in slices})
+    critical = sum(max((0.0 if np.isnan(sl.cpu_s) else sl.cpu_s) for sl in slices if sl.round == k) for k in rounds)
+    return {"eigen_workers": workers, "eigen_slices": len(slices), "eigen_rounds": len(rounds),
             "modal_wall_s": float(np.nansum([sl.wall_s for sl in slices])),
-            "modal_cpu_s": float(np.nansum([sl.cpu_s for sl in slices])),
-            "modal_worker_cpu_s": float(max(per_worker)),
+            "modal_cpu_s": float(np.nansum([sl.cpu_s for sl in slices])), "modal_round_cpu_s": float(critical),
             "slices_from_cache": sum(r["from_cache"] for r in rows), "slices": rows}
 
 
@@ -235,7 +231,7 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     (out_dir / "deck").mkdir(parents=True, exist_ok=True)
     (out_dir / "deck" / "reference_modes.bdf").write_text(modal_text)
     (out_dir / "deck" / "reference_static.bdf").write_text(static_text)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     s = p.solve
     solve = mystran_slicer(lambda n, sigma: modal_deck_text(rd, n, sigma), name=f"reference_{preset}_modes",
                            timeout_s=s.timeout_s)
@@ -268,10 +264,14 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     (out_dir / "info.json").write_text(json.dumps(info, indent=1))
     if figures:
         figs.write_all(rd, model, info, out_dir)
-    _write_atomic(record, json.dumps({"inputs": _inputs(p), "deck_hash": deck_hash, **facts,
-                                      **{k: v for k, v in timing.items() if k != "slices"},
-                                      "modal_elapsed_s": modal_wall, "static_wall_s": static_run.wall_s,
-                                      "static_cpu_s": mystran_cpu_s(static_run), "slices": timing["slices"],
-                                      "build_s": time.perf_counter() - t0}, indent=1))
+    python_cpu = time.process_time() - cpu0
+    static_cpu = mystran_cpu_s(static_run)
+    _write_atomic(record, json.dumps({
+        "inputs": _inputs(p), "deck_hash": deck_hash, **facts, **{k: v for k, v in timing.items() if k != "slices"},
+        "modal_elapsed_s": modal_wall, "static_wall_s": static_run.wall_s, "static_cpu_s": static_cpu,
+        "python_cpu_s": python_cpu, "build_s": time.perf_counter() - t0,
+        # the build's time on a quiet machine with `workers` free cores: eigen rounds, static run, Python side
+        "quiet_machine_estimate_s": timing["modal_round_cpu_s"] + static_cpu + python_cpu,
+        "slices": timing["slices"]}, indent=1))
     logger.info("reference model %s written to %s", preset, out_dir)
     return out_dir / FEMODEL_FILE

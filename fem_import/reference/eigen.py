@@ -24,6 +24,7 @@ from __future__ import annotations
 import logging
 import math
 import re
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
@@ -244,11 +245,16 @@ def mystran_cpu_s(run: MystranRun | None) -> float:
 def mystran_slicer(deck_for, *, name: str, timeout_s: float):
     """A slice solver for :func:`sliced_modes` that runs MYSTRAN on ``deck_for(n_roots, sigma)``.
 
-    Returns a callable ``(n_roots, sigma, index) -> (ModalResult, MystranRun)``; safe to call from several
-    threads at once (each slice has its own deck, hence its own run folder).
+    Returns a callable ``(n_roots, sigma, index) -> (ModalResult, MystranRun)``, safe to call from several
+    threads at once: ``deck_for`` runs under a lock (the reference deck writer edits one shared BDF model
+    while it writes a deck), the solver runs do not (each slice has its own deck, hence its own run folder).
     """
+    lock = threading.Lock()
+
     def solve(n_roots: int, sigma: float | None, index: int):
-        run = run_mystran(deck_for(n_roots, sigma), name=f"{name}_s{index}", timeout_s=timeout_s)
+        with lock:
+            text = deck_for(n_roots, sigma)
+        run = run_mystran(text, name=f"{name}_s{index}", timeout_s=timeout_s)
         return read_op2_modes(run.op2), run
 
     return solve

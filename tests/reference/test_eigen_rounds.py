@@ -8,6 +8,7 @@ roots. A fake slice solver returns the n roots nearest the shift, as MYSTRAN's s
 """
 
 import threading
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -139,3 +140,48 @@ def test_max_slices_ends_the_search_with_contiguous_roots(workers):
     index = joined.shapes[:, 0, 0].astype(int)
     np.testing.assert_array_equal(index, np.arange(index.size))
     assert joined.eigenvalues[-1] < (2 * np.pi * _CUTOFF_HZ) ** 2
+
+
+def test_mystran_slicer_writes_one_deck_at_a_time(monkeypatch, tmp_path):
+    """The reference deck writer edits one shared BDF while it writes a deck (deck._extra_cards): two slices
+    of a round must not write their decks at once, while their solver runs may overlap."""
+    from activemirror.fem_import.reference import eigen
+
+    lam = _spectrum()
+    state = {"writing": 0, "most_writing": 0, "solving": 0, "most_solving": 0}
+    lock = threading.Lock()
+
+    def deck_for(n, sigma):
+        with lock:
+            state["writing"] += 1
+            state["most_writing"] = max(state["most_writing"], state["writing"])
+        threading.Event().wait(0.01)
+        with lock:
+            state["writing"] -= 1
+        return f"{n} {sigma}"
+
+    partner = threading.Barrier(2, timeout=0.3)
+
+    def fake_run(text, *, name, timeout_s):
+        with lock:
+            state["solving"] += 1
+            state["most_solving"] = max(state["most_solving"], state["solving"])
+        try:
+            partner.wait()  # both slices of a round are inside the solver at once
+        except threading.BrokenBarrierError:
+            partner.reset()  # a round of one slice
+        with lock:
+            state["solving"] -= 1
+        n, sigma = text.split()
+        return SimpleNamespace(op2=(int(n), None if sigma == "None" else float(sigma)), wall_s=0.0, from_cache=False)
+
+    def fake_read(request):
+        n, sigma = request
+        return _Solver(lam)(n, sigma, 0)[0]
+
+    monkeypatch.setattr(eigen, "run_mystran", fake_run)
+    monkeypatch.setattr(eigen, "read_op2_modes", fake_read)
+    solve = eigen.mystran_slicer(deck_for, name="plate", timeout_s=1.0)
+    joined, runs = sliced_modes(solve, cutoff_hz=_CUTOFF_HZ, n_per_slice=80, max_slices=9, budget_s=1e9, workers=2)
+    assert state["most_writing"] == 1 and state["most_solving"] == 2
+    assert len(runs) == 9
