@@ -62,3 +62,45 @@ def test_run_command_on_the_coarse_model(tmp_path, capsys):
     data = read_results(tmp_path / "out" / "results" / "tiny.h5")
     assert data["attrs"]["complete"] and data["steps"]["max_error_settled_m"].shape == (1,)
     assert (tmp_path / "out" / "figures" / "tiny_response.png").is_file()
+
+
+def test_study_file_variants_are_full_configs_named_after_the_file():
+    from activemirror.studies.config import study_file_from_dict
+
+    study = study_file_from_dict({
+        "name": "rigid", "model": {"preset": "coarse"}, "history": {"kind": "rigid", "amplitude_m": 5e-4},
+        "variants": {"stiff": {"model.hinge": "stiffened"}, "slow": {"history.step_s": 4.0}},
+        "checks": [{"claim": "c", "metric": "max_error_end_nm", "variant": "stiff", "max": 200},
+                   {"claim": "d", "metric": "los_all_nm", "variant": "stiff", "relation": "<",
+                    "other": {"variant": "slow"}}]})
+    stiff, slow = study.variant("stiff"), study.variant("slow")
+    assert (stiff.name, stiff.model.hinge, stiff.history.step_s) == ("rigid_stiff", "stiffened", 0.5)
+    assert (slow.name, slow.model.hinge, slow.history.step_s) == ("rigid_slow", "baseline", 4.0)
+    assert study.checks[1].other_variant == "slow" and study.checks[1].other_metric == "los_all_nm"
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    ({"variants": {"a": {"history.amplitud_m": 1e-6}}}, r"variants.a: unknown parameter path 'history.amplitud_m'"),
+    ({"variants": {"a": {}}, "checks": [{"claim": "c", "metric": "m", "variant": "b", "max": 1}]},
+     r"checks\[0\] names variant 'b'; variants are \['a'\]"),
+    ({"checks": [{"claim": "c", "metric": "m", "max": 1, "min": 0}]}, r"exactly one of max, min"),
+    ({"checks": [{"claim": "c", "metric": "m", "relation": "<<", "other": {"variant": "x"}}]},
+     r"relation = '<<': allowed values"),
+    ({"checks": [{"claim": "c", "metric": "m", "max": 1, "colour": 2}]}, r"unknown key checks\[0\].colour"),
+    ({"quick": {"history.step": 2}}, r"quick: unknown parameter path 'history.step'"),
+])
+def test_bad_study_files_name_the_key(extra, message):
+    from activemirror.studies.config import study_file_from_dict
+
+    with pytest.raises(ConfigError, match=message):
+        study_file_from_dict({"name": "s", **extra}, source="s.yaml")
+
+
+def test_load_study_refuses_a_file_with_variants_and_plant_is_validated(tmp_path):
+    path = tmp_path / "v.yaml"
+    path.write_text("name: v\nvariants: {a: {}, b: {controller.attitude: false}}\n")
+    with pytest.raises(ConfigError, match=r"has variants \['a', 'b'\]; read it with load_study_file"):
+        load_study(path)
+    with pytest.raises(ConfigError, match=r"plant = 'ffrf': allowed values are \['modal', 'exudyn', 'guyan'\]"):
+        study_from_dict({"plant": "ffrf"})
+    assert study_from_dict({"plant": "guyan"}).plant == "guyan"

@@ -58,3 +58,17 @@ def test_mode_shapes_are_scaled_to_the_amplitude_and_bad_input_is_named():
 def test_with_attitude_broadcasts_the_angles():
     h = histories.with_attitude(histories.single_step(12, 1e-6, n_steps=3), [1e-3, 0.0, -2e-3])
     assert h.attitude_rad.shape == (3, 3) and np.all(h.attitude_rad[:, 2] == -2e-3)
+
+
+@pytest.mark.parametrize("fraction", [0.05, 0.3])
+def test_rigid_plus_deformation_splits_the_amplitude(fraction):
+    """Simulation 5 (§11): a rigid piston per mirror plus a deformation, together within ±amplitude; the spread
+    of one mirror's positions around its piston is the deformation, at most ±fraction·amplitude."""
+    a = 2.5e-4
+    h = histories.rigid_plus_deformation(np.random.default_rng(2), GROUPS, XYZ, a, 40, deformation_fraction=fraction)
+    assert np.abs(h.positions_m).max() <= a
+    for g in range(3):
+        block = h.positions_m[:, GROUPS == g]
+        spread = block.max(axis=1) - block.min(axis=1)
+        assert spread.max() <= 2 * fraction * a
+        assert spread.max() > 0.5 * fraction * a  # the deformation is there (uniform over ±fraction·a)

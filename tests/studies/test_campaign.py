@@ -1,0 +1,140 @@
+"""The reference campaign (study §11): every shipped study file validates and runs (quick, coarse model), the
+report compares each result with the study's statement, and one failed study does not lose the others."""
+
+import json
+
+import numpy as np
+import pytest
+
+from activemirror.errors import ConfigError
+from activemirror.studies.campaign import (
+    NOT_YET,
+    campaign_cases,
+    evaluate_check,
+    reference_study_files,
+    run_campaign,
+)
+from activemirror.studies.config import Check, load_study_file
+from activemirror.studies.metrics import METRICS
+from activemirror.studies.recorder import read_results
+
+#: Every simulation of §11 (study §11, simulations 1-8, and the attitude figures 41-45) has a shipped file;
+#: simulation 9 is listed as not yet.
+EXPECTED = {"sim01_step", "sim02_random_2um", "sim03_random_25um", "sim04_rigid_motions", "sim05_rigid_deformation",
+            "sim06_chess_square", "sim07_mode_shapes", "sim08_dynamic_feedforward", "attitude"}
+
+
+def test_every_shipped_study_file_validates_with_known_metrics():
+    files = reference_study_files()
+    assert {p.stem for p in files} == EXPECTED and "sim09_identification_noise" in NOT_YET
+    for path in files:
+        study = load_study_file(path)
+        assert study.base.name == path.stem and study.checks and study.reference.startswith("§11")
+        assert {c.metric for c in study.checks} <= set(METRICS)
+        for _, cfg in campaign_cases(study, quick=True):
+            assert cfg.model.preset == "coarse" and cfg.history.steps * cfg.history.step_s <= 4.0
+            assert cfg.plant == "modal" and cfg.controller.control_hz == 4000  # §11: 4000 Hz, Table 2
+    sim4 = load_study_file([p for p in files if p.stem == "sim04_rigid_motions"][0])
+    assert sim4.variant("baseline_2hz").model.hinge == "baseline"
+    assert sim4.variant("stiffened_0p25hz").history.step_s == 4.0  # 0.25 Hz command steps (Fig. 31)
+    assert sim4.variant("stiffened_2hz").history.amplitude_m == 5e-4  # ±0.5 mm (Fig. 24)
+
+
+def test_checks_compare_values_and_variants():
+    m = {"a": {"e": 150.0, "s": True, "f": float("nan")}, "b": {"e": 300.0}}
+    assert evaluate_check(Check("c", "e", max=200.0), m, "a") == (150.0, None, True)
+    assert evaluate_check(Check("c", "e", variant="b", between=(30.0, 80.0)), m, "a")[2] is False
+    assert evaluate_check(Check("c", "s", is_=True), m, "a")[2] is True
+    assert evaluate_check(Check("c", "e", relation="<", other_metric="e", other_variant="b"), m, "a") == (150, 300, True)
+    assert evaluate_check(Check("c", "e", relation="~", other_metric="e", other_variant="b", tolerance=100), m, "a")[2] \
+        is False
+    assert evaluate_check(Check("c", "f", max=1.0), m, "a")[2] is None  # missing value: not available
+    assert evaluate_check(Check("c", "e", variant="gone", max=1.0), m, "a")[2] is None
+
+
+def test_only_rejects_unknown_studies(tmp_path):
+    with pytest.raises(ConfigError, match=r"--only sim99: not a campaign study; studies are \['attitude'"):
+        run_campaign(tmp_path, only=["sim99"], quick=True)
+
+
+@pytest.fixture(scope="module")
+def models(tmp_path_factory):
+    from activemirror.fem_import.reference import build_reference_model
+
+    folder = tmp_path_factory.mktemp("models")
+    build_reference_model("coarse", out_dir=folder / "model-coarse", figures=False)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def quick_campaign(models, tmp_path_factory):
+    out = tmp_path_factory.mktemp("campaign")
+    from activemirror.cli import main
+
+    assert main(["campaign", "--quick", "--model-dir", str(models), "--out", str(out), "--no-progress"]) == 0
+    return out, json.loads((out / "campaign.json").read_text())
+
+
+@pytest.mark.mystran
+def test_quick_campaign_runs_every_study_and_reports_each_statement(quick_campaign):
+    out, data = quick_campaign
+    studies = {s["name"]: s for s in data["studies"]}
+    assert set(studies) == EXPECTED
+    for s in studies.values():
+        assert all(c["status"] == "ok" for c in s["cases"]), [c["error"] for c in s["cases"]]
+        assert json.loads((out / s["name"] / "outcome.json").read_text())["name"] == s["name"]
+        for case in s["cases"]:
+            assert (out / s["name"] / "figures" / f"{case['name']}_shape.png").is_file()  # 3D mirror shape
+    report = (out / "report.md").read_text()
+    n_checks = sum(len(s["checks"]) for s in studies.values())
+    assert report.count("| **yes** |") + report.count("| **no** |") == n_checks
+    assert "precision in the order of 30-80 nm at ±25 µm" in report and "sim09_identification_noise" in report
+    assert "![precision per case](figures/precision.png)" in report and (out / "figures" / "precision.png").is_file()
+
+
+@pytest.mark.mystran
+def test_quick_campaign_step_meets_200_nm_and_its_metric_matches_the_stored_history(quick_campaign):
+    """Study §11, simulation 1: the step reaches ±200 nm at the end of each step. The stored (decimated)
+    history, re-analysed here, gives at most the recorder's full-rate settled error and the same order."""
+    out, data = quick_campaign
+    step = {s["name"]: s for s in data["studies"]}["sim01_step"]
+    value = step["checks"][0]["value"]
+    assert step["checks"][0]["agree"] is True and value <= 200.0
+    res = read_results(out / "sim01_step" / "results" / "sim01_step.h5")
+    h, step_s = res["history"], float(res["attrs"]["command_step_s"])
+    worst = 0.0
+    for j, target in enumerate(res["steps"]["target_m"]):
+        window = (h["time_s"] > (j + 0.8) * step_s + 1e-9) & (h["time_s"] <= (j + 1) * step_s + 1e-9)
+        worst = max(worst, float(np.abs(h["displacement_m"][window] - target).max()) * 1e9)
+    assert 0.5 * value <= worst <= value * (1 + 1e-12)
+
+
+@pytest.mark.mystran
+def test_quick_campaign_rigid_motions_need_stiff_hinges_and_attitude_off_has_no_torque(quick_campaign):
+    """§11 simulation 4: with >= 20 Hz petal hinges the ±0.5 mm rigid motions settle within ±200 nm, with the
+    baseline 6 Hz hinges they do not (Fig. 25 vs 26). Attitude loop off: no attitude torque at all."""
+    _, data = quick_campaign
+    studies = {s["name"]: s for s in data["studies"]}
+    sim4 = {c["variant"]: c["metrics"] for c in studies["sim04_rigid_motions"]["cases"]}
+    assert sim4["stiffened_2hz"]["max_error_end_nm"] <= 200.0 < sim4["baseline_2hz"]["max_error_end_nm"]
+    att = {c["variant"]: c["metrics"] for c in studies["attitude"]["cases"]}
+    assert att["loop_off"]["torque_max_nm"] == 0.0 and att["loop_on"]["torque_max_nm"] > 0.0
+    assert att["commanded_angles"]["torque_max_nm"] == pytest.approx(0.1)  # Table 1 saturation, 5 mrad command
+
+
+@pytest.mark.mystran
+def test_a_failed_study_is_reported_and_the_others_are_kept(models, tmp_path):
+    good = tmp_path / "good.yaml"
+    good.write_text("name: good\nreference: '§11 test'\nhistory: {kind: step, steps: 1}\n"
+                    "checks: [{claim: '±200 nm', metric: max_error_end_nm, max: 200}]\n")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"name: bad\nmodel: {{path: {tmp_path / 'missing.h5'}}}\nhistory: {{kind: step, steps: 1}}\n"
+                   "checks: [{claim: '±200 nm', metric: max_error_end_nm, max: 200}]\n")
+    report = run_campaign(tmp_path / "out", model_dir=models, quick=True, files=[bad, good], progress=False)
+    data = json.loads((tmp_path / "out" / "campaign.json").read_text())
+    status = {s["name"]: s["cases"][0]["status"] for s in data["studies"]}
+    assert status == {"bad": "failed", "good": "ok"}
+    assert "missing.h5" in data["studies"][0]["cases"][0]["error"]
+    text = report.read_text()
+    assert "**bad failed:**" in text and "| good | – | ±200 nm (" in text and "| n/a |" in text
+    assert (tmp_path / "out" / "good" / "results" / "good.h5").is_file()
