@@ -135,6 +135,15 @@ class DynamicFeedforward:
             else:
                 self._matrix = config.kdb_stiffness_s * np.asarray(stiffness_n_per_m, dtype=float)
 
+    @property
+    def coupling_matrix(self) -> np.ndarray | None:
+        """``K_Db^k K̄_I`` [N·s/m] of the full form eq. (61) (read-only view), None for the element-wise forms."""
+        if self._matrix is None:
+            return None
+        view = self._matrix.view()
+        view.flags.writeable = False
+        return view
+
     def force(self, velocity_req_m_s: np.ndarray, acceleration_req_m_s2: np.ndarray) -> np.ndarray:
         v = signed_power(velocity_req_m_s, self.beta)
         out = self.gv * v + self.ga * acceleration_req_m_s2

@@ -119,6 +119,16 @@ class Shaper:
         rest.flags.writeable = False
         self._rest = rest  # the output while no step is in progress
 
+    @property
+    def steps_in_progress(self) -> tuple[tuple[float, ...], np.ndarray]:
+        """Start times [s] and jumps ``Δ_j`` (m, n) of the steps not yet folded into :attr:`base` (read-only copies).
+
+        With :attr:`base`, ``evaluate(t) = [base, 0, 0] + Σ_j [φ, φ', φ''](t - t_j) Δ_j`` (module docstring).
+        """
+        jumps = self._jumps.copy()
+        jumps.flags.writeable = False
+        return tuple(self._times), jumps
+
     def restart(self, t: float, target: np.ndarray) -> None:
         """Start shaping towards ``target`` (n,) from time ``t`` [s]."""
         target = np.asarray(target, dtype=float)

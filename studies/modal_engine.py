@@ -159,6 +159,27 @@ class ModalEngine:
         self.q = q_new
         self._u[:] = u2[:, 1]
 
+    def operators(self) -> dict:
+        """The engine's matrices for a compiled loop (:mod:`.fast_loop`), transposed so that the loops run contiguously.
+
+        Returns
+        -------
+        dict
+            ``b_act_t`` (n_a, n_m) = ``B[:, actuator_force]ᵀ``; ``b_torque`` (n_m, 3) = ``B[:, attitude_torque]``;
+            ``c_t`` (n_m, n_a + 3 + 6 n_los) = the position-output rows of :meth:`measure` (actuators, attitude,
+            LOS grids) transposed; ``d_act_t`` (n_a, n_a) = the residual flexibility ``Dᵀ`` of eq. (26) on the
+            actuator block; ``c_att`` (3, n_m) for the attitude rates.
+        """
+        return {"b_act_t": np.ascontiguousarray(self._B[:, self._force].T),
+                "b_torque": np.ascontiguousarray(self._B[:, self._torque]),
+                "c_t": np.ascontiguousarray(self._C.T), "d_act_t": np.ascontiguousarray(self._D_act.T),
+                "c_att": self._C_att}
+
+    def set_held_input(self, actuator_force: np.ndarray, attitude_torque: np.ndarray) -> None:
+        """Set the last held input (the residual term of :meth:`measure`), as a step with these inputs leaves it."""
+        self._u[self._force] = actuator_force
+        self._u[self._torque] = attitude_torque
+
     def measure(self) -> Measurement:
         """Outputs of the current state, with the last held input in the residual term."""
         y = self._C @ self.q

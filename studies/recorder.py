@@ -14,11 +14,16 @@ from __future__ import annotations
 import logging
 import os
 from pathlib import Path
+from typing import NamedTuple
 
 import h5py
 import numpy as np
 
-__all__ = ["Recorder", "HISTORY_FIELDS", "STEP_FIELDS", "read_results"]
+from activemirror.control.mirror import MirrorCommand
+
+from .plant import Measurement
+
+__all__ = ["Recorder", "SampleBlock", "HISTORY_FIELDS", "STEP_FIELDS", "read_results"]
 
 logger = logging.getLogger(__name__)
 
@@ -47,6 +52,54 @@ STEP_FIELDS = {
     "los_points_end": "m, rad",
     "target_m": "m",
 }
+
+
+class SampleBlock(NamedTuple):
+    """Consecutive control samples at once (the fused loop's output): every array has the samples first.
+
+    The arrays are valid during the ``sample_block`` call only (the producer may reuse them): a recorder copies
+    what it keeps.
+
+    Row ``i`` holds what :meth:`Recorder.sample` receives for one sample: the time at its end ``time_s[i]``, the
+    command (fields of :class:`~activemirror.control.mirror.MirrorCommand`), the torque held ``torque_nm[i]``
+    and the measurement at its end (fields of :class:`~.plant.Measurement`).
+    """
+
+    time_s: np.ndarray  # (m,) [s]
+    force_held_n: np.ndarray  # (m, n_a) [N]
+    force_n: np.ndarray  # (m, n_a) [N]
+    delay_s: float
+    delay_fraction: float
+    pd2_n: np.ndarray  # (m, n_a) [N]
+    static_n: np.ndarray  # (m, n_a) [N]
+    dynamic_n: np.ndarray  # (m, n_a) [N]
+    saturated: np.ndarray  # (m, n_a) bool
+    measured_m: np.ndarray  # (m, n_a) [m]
+    requested_m: np.ndarray  # (m, n_a) [m]
+    torque_nm: np.ndarray  # (m, 3) [N m]
+    actuator_displacement: np.ndarray  # (m, n_a) [m]
+    attitude: np.ndarray  # (m, 3) [rad]
+    attitude_rate: np.ndarray  # (m, 3) [rad/s]
+    los_points: np.ndarray  # (m, n_los, 6) [m, rad]
+
+    def __len__(self) -> int:  # noqa: D105  (number of samples, not of fields)
+        return int(self.time_s.shape[0])
+
+    def rows(self):
+        """``(t, cmd, torque, meas)`` per sample, as the per-sample recorder protocol receives them."""
+        for i in range(self.time_s.shape[0]):
+            cmd = MirrorCommand(self.force_held_n[i], self.force_n[i], self.delay_s, self.delay_fraction,
+                                self.pd2_n[i], self.static_n[i], self.dynamic_n[i], self.saturated[i],
+                                self.measured_m[i], self.requested_m[i])
+            meas = Measurement(self.actuator_displacement[i], self.attitude[i], self.attitude_rate[i],
+                               self.los_points[i])
+            yield float(self.time_s[i]), cmd, self.torque_nm[i], meas
+
+
+def _nan_ignoring_max(current: float, values: np.ndarray) -> float:
+    """``max(current, v)`` folded over ``values`` as Python's ``max`` does it (a NaN never wins)."""
+    values = values[~np.isnan(values)]
+    return max(current, float(values.max())) if values.size else current
 
 
 class Recorder:
@@ -132,6 +185,34 @@ class Recorder:
         self._los_end = meas.los_points
         self._i += 1
         self._k_total += 1
+
+    def sample_block(self, block: SampleBlock) -> None:
+        """Consecutive samples at once: the same metrics and rows as :meth:`sample` called for each row."""
+        m = len(block)
+        if m == 0:
+            return
+        error = np.max(np.abs(block.actuator_displacement - self._target), axis=1)
+        index = self._i + np.arange(m)
+        out = np.flatnonzero(error > self.tolerance_m)
+        if out.size:
+            self._last_out = int(index[out[-1]])
+        self._max_settled = _nan_ignoring_max(self._max_settled, error[index >= self._settle_start])
+        self._max_force = _nan_ignoring_max(self._max_force, np.max(np.abs(block.force_n), axis=1))
+        self._any_sat = self._any_sat or bool(block.saturated.any())
+        keep = np.flatnonzero((self._k_total + np.arange(m)) % self.decimate == 0)
+        if keep.size:
+            rows = self._rows
+            rows["time_s"].extend(block.time_s[keep].tolist())
+            for name, values in (("requested_m", block.requested_m), ("measured_m", block.measured_m),
+                                 ("displacement_m", block.actuator_displacement), ("force_n", block.force_n),
+                                 ("pd2_n", block.pd2_n), ("static_n", block.static_n),
+                                 ("dynamic_n", block.dynamic_n), ("saturated", block.saturated),
+                                 ("attitude_rad", block.attitude), ("torque_nm", block.torque_nm),
+                                 ("los_points", block.los_points)):
+                rows[name].extend(values[keep])
+        self._los_end = np.array(block.los_points[-1])  # the block's arrays may be reused by its producer
+        self._i += m
+        self._k_total += m
 
     def end_step(self) -> None:
         """Close the command step: metrics, and append it to the file."""

@@ -10,6 +10,10 @@ Per mirror-control sample t_k (period dt of the mirror controller):
    τ = the controller's A/D/A plus computation delay;
 5. a :class:`~.recorder.Recorder` keeps decimated histories and per-step metrics.
 
+A :class:`~.modal_engine.ModalEngine` driven by a ``MirrorController`` runs this sequence in the compiled
+fused loop of :mod:`.fast_loop` (the same objects and results, ~10× faster); any other plant or controller
+runs it sample by sample in Python.
+
 A response that leaves the physical range raises :class:`UnstableLoopError` after the recorder has written
 what was completed.
 """
@@ -26,6 +30,8 @@ from tqdm import tqdm
 
 from activemirror.errors import ConfigError, UnstableLoopError
 
+from .fast_loop import FusedLoop, fused_unsupported_reason
+from .plant import Measurement
 from .recorder import Recorder
 
 __all__ = ["CommandHistory", "run_closed_loop", "DIVERGENCE_M"]
@@ -81,7 +87,7 @@ def _samples_per(period_s: float, dt: float, what: str) -> int:
 
 
 def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, recorder: Recorder | None = None,
-                    progress: bool = True) -> Recorder:
+                    progress: bool = True, fused: bool | None = None) -> Recorder:
     """Run ``history`` in closed loop and return the recorder holding the results.
 
     Parameters
@@ -93,9 +99,14 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
     attitude : activemirror.control.AttitudeController, optional
         Attitude loop at its own rate (its ``dt`` a whole multiple of the mirror's); None = attitude loop off.
     recorder : Recorder, optional
-        Where results go (default: in memory, every sample).
+        Where results go (default: in memory, every sample).  Any object with ``begin_step``, ``sample``,
+        ``end_step`` and ``close``; an optional ``sample_block`` takes the fused loop's blocks at once.
     progress : bool
         Show a progress bar over command steps.
+    fused : bool, optional
+        Run the compiled fused loop of :mod:`.fast_loop` (same results, faster): None = whenever the plant is a
+        :class:`~.modal_engine.ModalEngine` and the controller a ``MirrorController``; False = the generic
+        per-sample loop; True = fused or a ConfigError saying why not.
 
     Raises
     ------
@@ -107,14 +118,18 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
     ratio = _samples_per(attitude.dt, dt, "attitude sample period") if attitude is not None else 0
     if history.positions_m.shape[1] != plant.n_actuators:
         raise ConfigError(f"history has {history.positions_m.shape[1]} actuators, the plant {plant.n_actuators}")
+    reason = fused_unsupported_reason(plant, mirror)
+    if fused and reason is not None:
+        raise ConfigError(f"fused = True: {reason}")
+    use_fused = reason is None if fused is None else bool(fused)
     recorder = recorder or Recorder(plant.n_actuators, dt, history.step_s, n_los=getattr(plant, "n_los", 4))
     plant.reset()
     mirror.reset()
     if attitude is not None:
         attitude.reset()
-    advance = _advance_function(plant)
-    meas = plant.measure() if hasattr(plant, "measure") else plant.advance(np.zeros(plant.n_actuators), np.zeros(3), 0.0)
-    torque = np.zeros(3)
+    sampler = _GenericSampler(plant, mirror, attitude, ratio, recorder)
+    loop = FusedLoop(plant, mirror, ratio, sampler, DIVERGENCE_M) if use_fused else None
+    logger.debug("closed loop %s: %s path", history.name, "fused" if use_fused else "generic")
     bar = tqdm(total=history.n_steps, desc=f"{history.name}", unit="step", disable=not progress, leave=False)
     completed = False
     # one BLAS thread: the per-sample products are small, threads only add overhead (and sweeps run in parallel)
@@ -126,15 +141,11 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
             if attitude is not None:
                 attitude.command(t0, history.attitude_rad[j])
             recorder.begin_step(j, t0, history.positions_m[j])
-            for i in range(per_step):
-                k = j * per_step + i
-                t = k * dt
-                cmd = mirror.step(t, meas.actuator_displacement)
-                if attitude is not None and k % ratio == 0:
-                    torque = attitude.step(t, meas.attitude).torque_nm
-                meas = advance(cmd, torque, dt)
-                recorder.sample(t + dt, cmd, torque, meas)
-                _check_stable(meas.actuator_displacement, t + dt, mirror)
+            if loop is not None:
+                loop.run_step(j * per_step, per_step, recorder)
+            else:
+                for i in range(per_step):
+                    sampler(j * per_step + i)
             recorder.end_step()
             bar.update()
         completed = True
@@ -143,6 +154,39 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
         bar.close()
         recorder.close(complete=completed)
     return recorder
+
+
+class _GenericSampler:
+    """One control sample through the generic objects; holds the last measurement and the attitude torque."""
+
+    def __init__(self, plant, mirror, attitude, ratio: int, recorder):
+        self.plant, self.mirror, self.attitude, self.ratio, self.recorder = plant, mirror, attitude, ratio, recorder
+        self.dt = mirror.dt
+        self.advance = _advance_function(plant)
+        self.meas = (plant.measure() if hasattr(plant, "measure")
+                     else plant.advance(np.zeros(plant.n_actuators), np.zeros(3), 0.0))
+        self.torque = np.zeros(3)
+
+    def __call__(self, k: int) -> None:
+        t = k * self.dt
+        cmd = self.mirror.step(t, self.meas.actuator_displacement)
+        if self.attitude is not None and k % self.ratio == 0:
+            self.torque = self.attitude.step(t, self.meas.attitude).torque_nm
+        self.meas = self.advance(cmd, self.torque, self.dt)
+        self.recorder.sample(t + self.dt, cmd, self.torque, self.meas)
+        self.check(self.meas.actuator_displacement, t + self.dt)
+
+    def state(self) -> tuple[Measurement, np.ndarray]:
+        """The measurement at the current time and the attitude torque held."""
+        return self.meas, self.torque
+
+    def set_state(self, displacement, attitude, attitude_rate, los_points) -> None:
+        """Take over the measurement reached by the fused loop."""
+        self.meas = Measurement(displacement, attitude, attitude_rate, los_points)
+
+    def check(self, displacement: np.ndarray, t: float) -> None:
+        """Raise UnstableLoopError if the loop diverged (``t``: time of ``displacement`` [s])."""
+        _check_stable(displacement, t, self.mirror)
 
 
 def _advance_function(plant):
