@@ -26,7 +26,7 @@ def _element_energies(plant) -> np.ndarray:
             z = q[b.modal_coords]
             e.append(0.5 * z @ data.stiffness_reduced @ z)
     acts = st.actuators
-    total = 0.0
+    total = 0.0 if sy.paths is None else sy.paths.potential_energy(sy.q_total())
     for i, o in enumerate(sy.actuator_objects):
         if acts.formulation == "body":
             d = np.asarray(mbs.GetObjectOutput(o, out.DisplacementLocal))

@@ -59,7 +59,8 @@ class ExudynPlant:
                                    angular_velocity=angular_velocity, about=about,
                                    rotation_parameters=self.settings.rotation_parameters,
                                    actuator_input=self.settings.actuator_input,
-                                   rigid_marker_nodes=self.settings.rigid_marker_nodes)
+                                   rigid_marker_nodes=self.settings.rigid_marker_nodes,
+                                   actuator_paths=self.settings.actuator_paths)
         self.exu, self.mbs = self.system.exu, self.system.mbs
         self._loads = ActuatorLoads(self.system) if self.system.load_object is not None else None
         self.stepper = Stepper(self.exu, self.mbs, self.settings)
@@ -77,6 +78,10 @@ class ExudynPlant:
         force = np.asarray(force, dtype=float)
         if force.shape != (self.n_actuators,):
             raise ConfigError(f"actuator_force must have shape ({self.n_actuators},), got {force.shape}")
+        if self.system.paths is not None:     # compiled paths read the array: no Exudyn call
+            self.system.paths.set_force(force)
+            self._force = force.copy()
+            return
         if self._loads is not None:
             # one call; re-evaluated whenever forces act, so that they follow the body-fixed axes (ZOH)
             if np.any(force) or np.any(self._force):
@@ -234,6 +239,8 @@ class ExudynPlant:
                 potential += 0.5 * z @ data.stiffness_reduced @ z
         acts = self.structure.actuators
         out = exu.OutputVariableType
+        if sy.paths is not None:
+            potential += sy.paths.potential_energy(sy.q_total())
         offset = np.zeros(self.n_actuators) if self._loads is not None else self._force / acts.k_axial
         for i, o in enumerate(sy.actuator_objects):
             if self._body_fixed:

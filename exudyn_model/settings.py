@@ -18,12 +18,15 @@ from dataclasses import dataclass, replace
 
 from activemirror.errors import ConfigError
 
-__all__ = ["SolverSettings", "apply_settings", "steps_per", "ROTATION_PARAMETERS", "ACTUATOR_INPUTS"]
+__all__ = ["SolverSettings", "apply_settings", "steps_per", "ROTATION_PARAMETERS", "ACTUATOR_INPUTS",
+           "ACTUATOR_PATHS"]
 
 #: Allowed rigid-body rotation coordinates.
 ROTATION_PARAMETERS = ("EulerParameters", "Rxyz")
 #: How the actuator forces enter (:mod:`.actuation`).
 ACTUATOR_INPUTS = ("vector", "offset")
+#: How the actuator paths are modelled (:mod:`.paths`, :mod:`.connectors`).
+ACTUATOR_PATHS = ("kernel", "connectors")
 
 logger = logging.getLogger(__name__)
 
@@ -53,8 +56,13 @@ class SolverSettings:
         Rigid-body node rotation coordinates of every body: "EulerParameters" (no singularity, one
         algebraic constraint per body; generalized-α then needs ρ∞ < 1) or "Rxyz" (Tait–Bryan angles, no
         constraint, singular at ±90° about the second axis; energy-conserving with ρ∞ = 1).
+    actuator_paths : str
+        "kernel" (default): every actuator path (transverse and axial spring-damper, body-fixed or
+        global axes per :attr:`Actuators.formulation`) and its controlled force in one compiled user
+        function per mirror/back-plane group (:mod:`.paths`); setting forces costs no Exudyn call.
+        "connectors": one Exudyn connector per actuator (:mod:`.connectors`), forces per ``actuator_input``.
     actuator_input : str
-        "vector" (default): every actuator force through one ``ObjectGenericODE2`` force vector, one
+        With ``actuator_paths = "connectors"``: "vector" (default): every actuator force through one ``ObjectGenericODE2`` force vector, one
         Exudyn call per update, along the back-plane's body-fixed axis (:mod:`.actuation`); "offset": one
         spring-offset call per actuator (the force follows the path connector's axes).
     rigid_marker_nodes : int
@@ -69,10 +77,13 @@ class SolverSettings:
     threads: int = 1
     fast_module: bool = True
     rotation_parameters: str = "EulerParameters"
+    actuator_paths: str = "kernel"
     actuator_input: str = "vector"
     rigid_marker_nodes: int = 3
 
     def __post_init__(self):
+        if self.actuator_paths not in ACTUATOR_PATHS:
+            raise ConfigError(f"actuator_paths = {self.actuator_paths!r}; allowed: {ACTUATOR_PATHS}")
         if self.actuator_input not in ACTUATOR_INPUTS:
             raise ConfigError(f"actuator_input = {self.actuator_input!r}; allowed: {ACTUATOR_INPUTS}")
         if self.rigid_marker_nodes not in (3, 6):

@@ -29,7 +29,8 @@ from . import _exudyn
 from .actuation import add_load_object
 from .bodies import TRIAD_EPSILON_M, FlexibleBody, RigidBodyData, virtual_rows
 from .connectors import add_actuator, add_joint, add_torque
-from .settings import ACTUATOR_INPUTS
+from .paths import ActuatorPaths, add_path_objects
+from .settings import ACTUATOR_INPUTS, ACTUATOR_PATHS
 from .structure import Structure
 
 __all__ = ["ExudynSystem", "build_system", "rotation_from_euler_parameters", "rotation_vector", "marker_offsets",
@@ -100,6 +101,9 @@ class ExudynSystem:
     torque_load : int
     load_object : int or None
         The ``ObjectGenericODE2`` carrying all actuator forces (``actuator_input = "vector"``), else None.
+    paths : ActuatorPaths or None
+        The compiled actuator paths (``actuator_paths = "kernel"``, :mod:`.paths`); then there are no
+        actuator connectors and no load object.
     """
 
     exu: object
@@ -111,6 +115,7 @@ class ExudynSystem:
     joint_objects: list
     torque_load: int
     load_object: int | None = None
+    paths: object = None
     _out: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ state access
@@ -196,14 +201,17 @@ def marker_offsets(frame: np.ndarray, nodes: int = 3, epsilon: float = TRIAD_EPS
     return epsilon * (np.cos(angles)[:, None] * f[:, 0] + np.sin(angles)[:, None] * f[:, 1])
 
 
-def _virtual_requests(structure: Structure, marker_nodes: int = 3) -> list[list]:
-    """Per body, the (tag, key, node, body-frame offset) of every virtual node, in creation order."""
+def _virtual_requests(structure: Structure, marker_nodes: int = 3, actuator_nodes: bool = True) -> list[list]:
+    """Per body, the (tag, key, node, body-frame offset) of every virtual node, in creation order.
+
+    ``actuator_nodes = False``: none for the actuators (compiled paths work on the point rows directly).
+    """
     from .structure import actuator_frame
 
     req = [[] for _ in structure.bodies]
     acts = structure.actuators
     body_fixed = acts.formulation == "body"
-    for i in range(acts.n):
+    for i in range(acts.n if actuator_nodes else 0):
         bb, bn = int(acts.base_body[i]), int(acts.base_node[i])
         mb, mn = int(acts.mirror_body[i]), int(acts.mirror_node[i])
         body = structure.bodies[bb]
@@ -365,7 +373,7 @@ def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame, tag
 
 def build_system(structure: Structure, *, fast_module: bool = True, angular_velocity=(0.0, 0.0, 0.0),
                  about=None, rotation_parameters: str = "EulerParameters", actuator_input: str = "vector",
-                 rigid_marker_nodes: int = 3) -> ExudynSystem:
+                 rigid_marker_nodes: int = 3, actuator_paths: str = "kernel") -> ExudynSystem:
     """Create and assemble the Exudyn system of ``structure``.
 
     Parameters
@@ -384,13 +392,19 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
         "offset": through each actuator path's spring offset.
     rigid_marker_nodes : int
         Virtual nodes of each single-node rigid marker: 3 (triangle) or 6 (triad), :func:`marker_offsets`.
+    actuator_paths : str
+        "kernel": all actuator paths and forces in compiled user functions (:mod:`.paths`, no connectors);
+        "connectors": one Exudyn connector per actuator (:mod:`.connectors`), forces per ``actuator_input``.
     """
     exu = _exudyn.load(fast_module)
     SC = exu.SystemContainer()
     mbs = SC.AddSystem()
     omega = np.asarray(angular_velocity, float)
     c = structure.bodies[0].origin if about is None else np.asarray(about, float)
-    requests = _virtual_requests(structure, rigid_marker_nodes)
+    if actuator_paths not in ACTUATOR_PATHS:
+        raise ConfigError(f"actuator_paths = {actuator_paths!r}; allowed: {ACTUATOR_PATHS}")
+    kernel = actuator_paths == "kernel"
+    requests = _virtual_requests(structure, rigid_marker_nodes, actuator_nodes=not kernel)
     bodies = []
     for i, body in enumerate(structure.bodies):
         v = np.cross(omega, body.origin - c)
@@ -402,7 +416,7 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
             bodies.append(_add_rigid(exu, mbs, body, v, omega, rotation_parameters))
     acts = structure.actuators
     act_objects = []
-    for i in range(acts.n if acts.formulation == "cartesian" else 0):
+    for i in range(acts.n if acts.formulation == "cartesian" and not kernel else 0):
         bb, bn = int(acts.base_body[i]), int(acts.base_node[i])
         mb, mn = int(acts.mirror_body[i]), int(acts.mirror_node[i])
         p = structure.global_position(mb, mn)
@@ -414,7 +428,7 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
         m_mirror = _position_marker(mbs, structure, bodies, mb, mn)
         act_objects.append(add_actuator(exu, mbs, m_base, m_mirror, acts.axis[i], acts.k_transverse, acts.k_axial,
                                         acts.c_transverse, acts.c_axial))
-    if acts.formulation == "body":
+    if acts.formulation == "body" and not kernel:
         act_objects = _body_fixed_actuators(exu, mbs, structure, bodies)
     joint_objects = []
     for k, j in enumerate(structure.joints):
@@ -428,7 +442,8 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     if actuator_input not in ACTUATOR_INPUTS:
         raise ConfigError(f"actuator_input = {actuator_input!r}; allowed: {ACTUATOR_INPUTS}")
     n_rotation = 3 if rotation_parameters == "Rxyz" else 4
-    load = add_load_object(exu, mbs, structure, bodies, n_rotation) if actuator_input == "vector" else None
+    load = add_load_object(exu, mbs, structure, bodies, n_rotation) if actuator_input == "vector" and not kernel else None
+    path_objects = add_path_objects(exu, mbs, structure, bodies, n_rotation) if kernel else []
     mbs.Assemble()
     sd = mbs.systemData
     for b in bodies:
@@ -436,6 +451,8 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
         b.modal_coords = np.asarray(sd.GetNodeLTGODE2(b.node_modal), dtype=np.int64) if b.flexible else np.zeros(0, np.int64)
     system = ExudynSystem(exu, SC, mbs, structure, bodies, act_objects, joint_objects, torque, load)
     _prepare_outputs(system)
+    if kernel:
+        system.paths = ActuatorPaths(system, path_objects)
     logger.info("Exudyn system %r: %d bodies, %d actuators, %d joints, %d ODE2 coordinates", structure.name,
                 len(bodies), acts.n, len(joint_objects), sd.ODE2Size())
     return system

@@ -1,0 +1,316 @@
+r"""Actuator paths and forces of a mirror/back-plane pair in one compiled Exudyn user function.
+
+The connector formulations of :mod:`.connectors` cost one Exudyn connector per actuator (186 of them), and the
+body-fixed one (a rigid-body spring-damper on rigid virtual-node markers) about twice the global-axis one.
+Here all paths between the bodies of one connected mirror/back-plane group are a single ``ObjectGenericODE2``
+(no mass, stiffness or damping of its own) whose ``forceUserFunction`` evaluates, in one numba kernel, for
+every actuator i with path frame E_i (columns: two transverse directions and the axis a_i; body-fixed:
+:math:`E_i = A_b F_i` with F_i fixed in the back-plane frame; "cartesian": F_i fixed in the global frame)
+
+.. math:: d_i = E_i^T (p_{m,i} - p_{b,i}), \qquad \dot d_i = E_i^T(\dot p_{m,i} - \dot p_{b,i}
+          - \omega_b \times (p_{m,i} - p_{b,i})), \qquad
+          f_i = -K d_i - C \dot d_i + u_i e_3
+
+with K = diag(k_t, k_t, k_a), C = diag(c_t, c_t, c_a), the mirror point :math:`p = R + A(x + \Psi\zeta)` and the
+coincident back-plane point exact for any attitude. The force :math:`E_i f_i` acts on the mirror point and
+its opposite on the back-plane point; their generalized forces follow from virtual work (:mod:`.actuation`),
+plus, for body-fixed frames, the torque :math:`y \times F_iKd_i` (y = :math:`A_b^T(p_m - p_b)`) from the
+rotation of the spring frame with the back-plane, so that the elastic part derives from the potential
+:math:`\tfrac12\sum d_i^TKd_i` and energy is conserved. The controlled forces u are a plain array the kernel
+reads: setting them costs no Exudyn call at all. Exudyn differentiates the user force numerically for the
+(rarely updated, modified-Newton) Jacobian.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+
+from .structure import actuator_frame
+
+__all__ = ["ActuatorPaths", "add_path_objects"]
+
+logger = logging.getLogger(__name__)
+
+
+def _path_kernel_source(q, v, force, body, slots, x0, frame, body_fixed, kdiag, cdiag, psi, out):  # pragma: no cover
+    """Generalized forces (object coordinates) of all paths of one group at total coordinates q, velocities v."""
+    n_u = body.shape[0]
+    n_a = force.shape[0]
+    rot = np.zeros((n_u, 3, 3))
+    gmat = np.zeros((n_u, 3, 4))
+    omega = np.zeros((n_u, 3))       # angular velocity, body frame
+    for j in range(n_u):
+        r0, n_rot = body[j, 0], body[j, 1]
+        if n_rot == 4:
+            e0, e1, e2, e3 = q[r0 + 3], q[r0 + 4], q[r0 + 5], q[r0 + 6]
+            g = ((-e1, e0, e3, -e2), (-e2, -e3, e0, e1), (-e3, e2, -e1, e0))
+            for r in range(3):
+                for c in range(4):
+                    gmat[j, r, c] = 2.0 * g[r][c]
+            s = 1.0 / np.sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
+            e0, e1, e2, e3 = e0 * s, e1 * s, e2 * s, e3 * s
+            rot[j, 0, 0] = e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3
+            rot[j, 0, 1] = 2 * (e1 * e2 - e0 * e3)
+            rot[j, 0, 2] = 2 * (e1 * e3 + e0 * e2)
+            rot[j, 1, 0] = 2 * (e1 * e2 + e0 * e3)
+            rot[j, 1, 1] = e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3
+            rot[j, 1, 2] = 2 * (e2 * e3 - e0 * e1)
+            rot[j, 2, 0] = 2 * (e1 * e3 - e0 * e2)
+            rot[j, 2, 1] = 2 * (e2 * e3 + e0 * e1)
+            rot[j, 2, 2] = e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3
+        else:
+            cx, cy, cz = np.cos(q[r0 + 3]), np.cos(q[r0 + 4]), np.cos(q[r0 + 5])
+            sx, sy, sz = np.sin(q[r0 + 3]), np.sin(q[r0 + 4]), np.sin(q[r0 + 5])
+            a = ((cy * cz, -cy * sz, sy), (sx * sy * cz + cx * sz, cx * cz - sx * sy * sz, -sx * cy),
+                 (sx * sz - cx * sy * cz, cx * sy * sz + sx * cz, cx * cy))
+            gg = ((1.0, 0.0, sy), (0.0, cx, -sx * cy), (0.0, sx, cx * cy))
+            for r in range(3):
+                for c in range(3):
+                    rot[j, r, c] = a[r][c]
+            for r in range(3):
+                for c in range(3):
+                    val = 0.0
+                    for k in range(3):
+                        val += a[k][r] * gg[k][c]
+                    gmat[j, r, c] = val
+        for r in range(3):
+            val = 0.0
+            for c in range(n_rot):
+                val += gmat[j, r, c] * v[r0 + 3 + c]
+            omega[j, r] = val
+    fsum = np.zeros((n_u, 3))
+    torque = np.zeros((n_u, 3))
+    xl = np.zeros((2, 3))            # deformed points, body frames
+    p = np.zeros((2, 3))             # global positions
+    pv = np.zeros((2, 3))            # global velocities
+    e = np.zeros((3, 3))             # path frame, global
+    xd = np.zeros(3)
+    for i in range(n_a):
+        for side in range(2):
+            j = slots[side, i]
+            m, q0 = body[j, 3], body[j, 2]
+            for r in range(3):
+                val = x0[side, i, r]
+                vd = 0.0
+                for k in range(m):
+                    val += psi[side, i, r, k] * q[q0 + k]
+                    vd += psi[side, i, r, k] * v[q0 + k]
+                xl[side, r] = val
+                xd[r] = vd
+            w0, w1, w2 = omega[j, 0], omega[j, 1], omega[j, 2]
+            lv0 = w1 * xl[side, 2] - w2 * xl[side, 1] + xd[0]
+            lv1 = w2 * xl[side, 0] - w0 * xl[side, 2] + xd[1]
+            lv2 = w0 * xl[side, 1] - w1 * xl[side, 0] + xd[2]
+            r0 = body[j, 0]
+            for r in range(3):
+                p[side, r] = q[r0 + r] + rot[j, r, 0] * xl[side, 0] + rot[j, r, 1] * xl[side, 1] + rot[j, r, 2] * xl[side, 2]
+                pv[side, r] = v[r0 + r] + rot[j, r, 0] * lv0 + rot[j, r, 1] * lv1 + rot[j, r, 2] * lv2
+        jb = slots[1, i]
+        dp = np.zeros(3)
+        dv = np.zeros(3)
+        for r in range(3):
+            dp[r] = p[0, r] - p[1, r]
+            dv[r] = pv[0, r] - pv[1, r]
+        if body_fixed:
+            for r in range(3):
+                for c in range(3):
+                    e[r, c] = rot[jb, r, 0] * frame[i, 0, c] + rot[jb, r, 1] * frame[i, 1, c] + rot[jb, r, 2] * frame[i, 2, c]
+            wg = np.zeros(3)
+            for r in range(3):
+                wg[r] = rot[jb, r, 0] * omega[jb, 0] + rot[jb, r, 1] * omega[jb, 1] + rot[jb, r, 2] * omega[jb, 2]
+            dv[0] -= wg[1] * dp[2] - wg[2] * dp[1]
+            dv[1] -= wg[2] * dp[0] - wg[0] * dp[2]
+            dv[2] -= wg[0] * dp[1] - wg[1] * dp[0]
+        else:
+            for r in range(3):
+                for c in range(3):
+                    e[r, c] = frame[i, r, c]
+        kd = np.zeros(3)
+        floc = np.zeros(3)
+        for c in range(3):
+            d = e[0, c] * dp[0] + e[1, c] * dp[1] + e[2, c] * dp[2]
+            dd = e[0, c] * dv[0] + e[1, c] * dv[1] + e[2, c] * dv[2]
+            kd[c] = kdiag[c] * d
+            floc[c] = -kd[c] - cdiag[c] * dd
+        floc[2] += force[i]
+        f = np.zeros(3)               # on the mirror point, global
+        for r in range(3):
+            f[r] = e[r, 0] * floc[0] + e[r, 1] * floc[1] + e[r, 2] * floc[2]
+        fl = np.zeros(3)
+        for side in range(2):
+            j = slots[side, i]
+            sign = 1.0 if side == 0 else -1.0
+            for r in range(3):
+                fl[r] = sign * (rot[j, 0, r] * f[0] + rot[j, 1, r] * f[1] + rot[j, 2, r] * f[2])
+            m, o0 = body[j, 3], body[j, 2]
+            for k in range(m):
+                out[o0 + k] += psi[side, i, 0, k] * fl[0] + psi[side, i, 1, k] * fl[1] + psi[side, i, 2, k] * fl[2]
+            for r in range(3):
+                fsum[j, r] += sign * f[r]
+            torque[j, 0] += xl[side, 1] * fl[2] - xl[side, 2] * fl[1]
+            torque[j, 1] += xl[side, 2] * fl[0] - xl[side, 0] * fl[2]
+            torque[j, 2] += xl[side, 0] * fl[1] - xl[side, 1] * fl[0]
+        if body_fixed:                # the spring frame turns with the back-plane: torque y × F_i K d
+            y = np.zeros(3)
+            g = np.zeros(3)
+            for r in range(3):
+                y[r] = rot[jb, 0, r] * dp[0] + rot[jb, 1, r] * dp[1] + rot[jb, 2, r] * dp[2]
+                g[r] = frame[i, r, 0] * kd[0] + frame[i, r, 1] * kd[1] + frame[i, r, 2] * kd[2]
+            torque[jb, 0] += y[1] * g[2] - y[2] * g[1]
+            torque[jb, 1] += y[2] * g[0] - y[0] * g[2]
+            torque[jb, 2] += y[0] * g[1] - y[1] * g[0]
+    for j in range(n_u):
+        r0, n_rot = body[j, 0], body[j, 1]
+        for r in range(3):
+            out[r0 + r] += fsum[j, r]
+        for c in range(n_rot):
+            out[r0 + 3 + c] += gmat[j, 0, c] * torque[j, 0] + gmat[j, 1, c] * torque[j, 1] + gmat[j, 2, c] * torque[j, 2]
+
+
+_KERNEL = []
+
+
+def _compiled():
+    """The numba-compiled path kernel (compiled at first use, cached on disk)."""
+    if not _KERNEL:
+        import numba
+
+        _KERNEL.append(numba.njit(cache=True)(_path_kernel_source))
+    return _KERNEL[0]
+
+
+def _groups(structure) -> list[list[int]]:
+    """Actuator indices of each connected group of mirror/base bodies (one path object each)."""
+    acts = structure.actuators
+    parent = list(range(len(structure.bodies)))
+
+    def find(b):
+        while parent[b] != b:
+            parent[b] = parent[parent[b]]
+            b = parent[b]
+        return b
+
+    for m, b in zip(acts.mirror_body.tolist(), acts.base_body.tolist(), strict=True):
+        parent[find(int(m))] = find(int(b))
+    groups: dict = {}
+    for i, m in enumerate(acts.mirror_body.tolist()):
+        groups.setdefault(find(int(m)), []).append(i)
+    return list(groups.values())
+
+
+def add_path_objects(exu, mbs, structure, handles, n_rotation: int) -> list:
+    """Add one path ``ObjectGenericODE2`` per group (before ``Assemble``); return [(object, actuators, bodies)]."""
+    from exudyn.itemInterface import ObjectGenericODE2, VObjectGenericODE2
+
+    acts = structure.actuators
+    out = []
+    for idx in _groups(structure):
+        used = sorted(set(acts.mirror_body[idx].tolist()) | set(acts.base_body[idx].tolist()))
+        nodes, n = [], 0
+        for b in used:
+            nodes.append(handles[b].node_rigid)
+            n += 3 + n_rotation
+            if handles[b].flexible:
+                nodes.append(handles[b].node_modal)
+                n += structure.bodies[b].n_modes
+        empty = exu.MatrixContainer()
+        empty.SetWithSparseMatrix(sp.csr_matrix((n, n)), useDenseMatrix=False)
+        holder = {}
+
+        def force(mbs_, t, item, q, q_t, holder=holder):
+            return holder["paths"].user_force(q, q_t)
+
+        obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=empty, forceUserFunction=force,
+                                              visualization=VObjectGenericODE2(show=False)))
+        out.append((obj, np.asarray(idx, dtype=np.int64), used, holder))
+    return out
+
+
+class _Group:
+    """Kernel data of one path object (object-local coordinates)."""
+
+    def __init__(self, system, obj, idx, used, holder, force):
+        acts = system.structure.actuators
+        self.obj = obj
+        ltg = np.asarray(system.mbs.systemData.GetObjectLTGODE2(obj), dtype=np.int64)
+        self.ltg = ltg
+        self.q_ref = np.asarray(system._out["q_ref"])[ltg]
+        position = {int(g): k for k, g in enumerate(ltg)}
+        slot = {b: k for k, b in enumerate(used)}
+        handles = [system.bodies[b] for b in used]
+        m_max = max([h.modal_coords.size for h in handles] + [1])
+        self.body = np.zeros((len(used), 4), dtype=np.int64)   # local rigid start, n_rot, local modal start, m
+        for j, h in enumerate(handles):
+            rc, mc = np.asarray(h.rigid_coords), np.asarray(h.modal_coords)
+            self.body[j] = [position[int(rc[0])], rc.size - 3, position[int(mc[0])] if mc.size else 0, mc.size]
+        n = idx.size
+        self.idx = idx
+        self.slots = np.stack([[slot[int(b)] for b in acts.mirror_body[idx]],
+                               [slot[int(b)] for b in acts.base_body[idx]]]).astype(np.int64)
+        self.x0 = np.zeros((2, n, 3))
+        self.psi = np.zeros((2, n, 3, m_max))
+        self.frame = np.zeros((n, 3, 3))
+        body_fixed = acts.formulation == "body"
+        where = {int(a): k for k, a in enumerate(idx)}
+        for (mb, bb), (gidx, axis_local) in system._out["act_groups"].items():
+            for a_i, ax in zip(gidx.tolist(), axis_local, strict=True):
+                if a_i not in where:
+                    continue
+                k = where[a_i]
+                self.frame[k] = actuator_frame(ax if body_fixed else acts.axis[a_i])
+            for side, key in ((0, f"act_m{mb}_{bb}"), (1, f"act_b{mb}_{bb}")):
+                _, x, rows = system._out[key]
+                for r, a_i in enumerate(gidx.tolist()):
+                    if a_i in where:
+                        k = where[a_i]
+                        self.x0[side, k] = x[r]
+                        if rows is not None:
+                            self.psi[side, k, :, :rows.shape[1]] = rows[3 * r:3 * r + 3]
+        self.body_fixed = bool(body_fixed)
+        self.kdiag = np.array([acts.k_transverse, acts.k_transverse, acts.k_axial], float)
+        self.cdiag = np.array([acts.c_transverse, acts.c_transverse, acts.c_axial], float)
+        self.force = force            # view into the shared force array
+        holder["paths"] = self
+
+    def user_force(self, q, q_t) -> np.ndarray:
+        out = np.zeros(self.q_ref.size)
+        _compiled()(self.q_ref + np.asarray(q), np.asarray(q_t, dtype=np.float64), self.force[self.idx], self.body,
+                    self.slots, self.x0, self.frame, self.body_fixed, self.kdiag, self.cdiag, self.psi, out)
+        return out
+
+
+class ActuatorPaths:
+    """All path objects of a system and the controlled forces they read (module docstring)."""
+
+    def __init__(self, system, objects):
+        self.force = np.zeros(system.structure.actuators.n)
+        self.groups = [_Group(system, obj, idx, used, holder, self.force) for obj, idx, used, holder in objects]
+        self.system = system
+
+    def set_force(self, force: np.ndarray) -> None:
+        """Hold the axial forces ``force`` [N] (+ on the mirror) from now on (no Exudyn call)."""
+        self.force[:] = force
+
+    def path_displacements(self, q_total: np.ndarray) -> np.ndarray:
+        """(n_a, 3): each path's (transverse, transverse, axial) displacement d_i [m] (module docstring)."""
+        sy = self.system
+        r, a = sy.frames(q_total)
+        acts = sy.structure.actuators
+        out = np.zeros((acts.n, 3))
+        for (mb, bb), (idx, axis_local) in sy._out["act_groups"].items():
+            dp = sy._points(f"act_m{mb}_{bb}", q_total, r, a) - sy._points(f"act_b{mb}_{bb}", q_total, r, a)
+            for k, i in enumerate(idx.tolist()):
+                e = a[bb] @ actuator_frame(axis_local[k]) if acts.formulation == "body" else actuator_frame(acts.axis[i])
+                out[i] = e.T @ dp[k]
+        return out
+
+    def potential_energy(self, q_total: np.ndarray) -> float:
+        """½ Σ dᵢᵀ K dᵢ [J]."""
+        g = self.groups[0] if self.groups else None
+        if g is None:
+            return 0.0
+        d = self.path_displacements(q_total)
+        return float(0.5 * np.sum(g.kdiag * d * d))
