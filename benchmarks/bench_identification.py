@@ -9,9 +9,11 @@ each step averaged (eq. (103): n = 1000), §11 noise level 1 with 16-bit quantiz
 ``--model femodel.h5`` uses instead the residualized flexibility K̄⁻¹ (eq. (99)) and the groups of a saved
 FEModel, e.g. the coarse reference model (``activemirror.fem_import.reference``).
 
-``--simulated-seconds S`` also times the simulated process (closed loop without feedforward on the modal
-engine, Table 2 controller with level-1 noise, settled-end averaging) for S simulated seconds on a random
-modal model of ``--modes`` modes and extrapolates to Table 3's 3000 × 0.5 s (target: under 15 minutes).
+``--simulated-seconds S`` (default 10) also times the simulated process (closed loop without feedforward on
+the modal engine, Table 2 controller with level-1 noise, Table 1 attitude loop where the model has one,
+settled-end averaging) for S simulated seconds on the modal model of ``--model`` (or a random modal model of
+``--modes`` modes) and extrapolates to Table 3's 3000 × 0.5 s (target: under 15 minutes); with a runner that
+offers ``fused=`` the generic and the fused loop are timed side by side.
 
 Usage: python benchmarks/bench_identification.py [--commands N] [--levels 0 1 2 3] [--seed S] [--model H5]
        [--simulated-seconds S] [--modes M]
@@ -20,6 +22,7 @@ Usage: python benchmarks/bench_identification.py [--commands N] [--levels 0 1 2 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -146,34 +149,66 @@ def synthetic_modal(n_modes: int, n_act: int = 186, seed: int = 0):
                       residualized=True)
 
 
-def time_simulated(seconds: float, n_modes: int, seed: int) -> None:
-    """Wall time of the simulated identification process, extrapolated to 3000 steps of 0.5 s."""
-    import dataclasses
-
-    from activemirror.control.config import DynamicFeedforwardConfig, StaticFeedforwardConfig
+def _simulated_loop(fe_groups, modal, seconds: float, seed: int, fused):
+    """One simulated-process run (pre-operational loop of level 1, attitude loop where the model has one)."""
     from activemirror.control.mirror import MirrorController
     from activemirror.control.presets import table2
+    from activemirror.identification.closed_loop import attitude_controller, pre_operational_config
     from activemirror.identification.simulated import SettledAverages
     from activemirror.studies.modal_engine import ModalEngine
     from activemirror.studies.runner import CommandHistory, run_closed_loop
 
     preset = table2(4000)
-    cfg = dataclasses.replace(preset.config, static_feedforward=StaticFeedforwardConfig("off", command_period_s=0.5),
-                              dynamic_feedforward=DynamicFeedforwardConfig("constant", (0.0,), (0.0,)))
     rng = np.random.default_rng(seed)
-    groups = reference_groups()
     steps = max(1, int(round(seconds / 0.5)))
-    history = CommandHistory(0.5, random_commands(rng, steps, groups.size, 1e-5), np.zeros((steps, 3)))
-    engine = ModalEngine(synthetic_modal(n_modes, seed=seed))
-    rec = SettledAverages(groups.size, preset.dt_s, 0.5, 0.5)
-    start = time.perf_counter()
-    run_closed_loop(engine, MirrorController(cfg, preset.dt_s, rng, groups), history, recorder=rec, progress=False)
-    wall = time.perf_counter() - start
-    full = wall / history.duration_s * 1500.0
-    ok = "meets" if full < 900.0 else "MISSES"
-    print(f"\nsimulated process, {n_modes} modes, 186 actuators: {history.duration_s:g} s simulated in {wall:.2f} s "
-          f"({history.duration_s / wall:.2f} × real time); 3000 × 0.5 s = 25 min simulated would take "
-          f"{full / 60:.1f} min ({ok} the 15 min target)")
+    history = CommandHistory(0.5, random_commands(rng, steps, fe_groups.size, 1e-5), np.zeros((steps, 3)))
+    engine = ModalEngine(modal)
+    mirror = MirrorController(pre_operational_config(preset.config, 1, 0.5), preset.dt_s, rng, fe_groups)
+    rec = SettledAverages(fe_groups.size, preset.dt_s, 0.5, 0.5)
+    kwargs = {} if fused is None else {"fused": fused}
+    wall, cpu = time.perf_counter(), time.process_time()
+    run_closed_loop(engine, mirror, history, attitude=attitude_controller(modal, rng), recorder=rec, progress=False,
+                    **kwargs)
+    return history.duration_s, time.perf_counter() - wall, time.process_time() - cpu, rec.steady_data()
+
+
+def time_simulated(seconds: float, n_modes: int, seed: int, model_path: str | None) -> None:
+    """Wall and CPU time of the simulated identification process, extrapolated to 3000 steps of 0.5 s.
+
+    With a fused runner (``run_closed_loop(..., fused=...)``) the generic and the fused loop run side by side
+    on the same commands and seeds, and their steady data are compared.
+    """
+    import inspect
+
+    from activemirror.studies.runner import run_closed_loop
+
+    if model_path is None:
+        modal, groups, label = synthetic_modal(n_modes, seed=seed), reference_groups(), f"synthetic, {n_modes} modes"
+    else:
+        from activemirror.identification.workflow import load_setup
+
+        setup = load_setup(model_path)
+        modal, groups = setup.modal, np.asarray(setup.fe.actuators.group)
+        label = f"{setup.fe.name}, {modal.omega.size} modes"
+    has_fused = "fused" in inspect.signature(run_closed_loop).parameters
+    variants = (("generic loop", False), ("fused loop", True)) if has_fused else (("current loop", None),)
+    results = {}
+    for name, fused in variants:
+        _simulated_loop(groups, modal, 0.5, seed, fused)  # warm-up: compilation and caches are not timed
+        duration, wall, cpu, data = _simulated_loop(groups, modal, seconds, seed, fused)
+        results[name] = (wall, data)
+        full = wall / duration * 1500.0
+        ok = "meets" if full < 900.0 else "MISSES"
+        print(f"\nsimulated process ({name}), {label}, {groups.size} actuators: {duration:g} s simulated in "
+              f"{wall:.2f} s wall, {cpu:.2f} s CPU ({duration / wall:.2f} × real time); 3000 × 0.5 s = 25 min "
+              f"simulated would take {full / 60:.1f} min wall ({ok} the 15 min target), "
+              f"{cpu / duration * 1500.0 / 60:.1f} min CPU")
+    if len(results) == 2:
+        (w0, d0), (w1, d1) = results.values()
+        diff = np.abs(d1.p_bar_m - d0.p_bar_m).max()
+        print(f"  fused / generic wall-time ratio {w0 / w1:.2f}; largest difference of the averaged positions "
+              f"{diff:.2e} m")
+    print(f"  load average {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} CPUs")
 
 
 def main() -> None:
@@ -182,7 +217,8 @@ def main() -> None:
     parser.add_argument("--levels", type=int, nargs="*", default=[1])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--model", default=None, help="FEModel HDF5 (default: the synthetic stiffness)")
-    parser.add_argument("--simulated-seconds", type=float, default=0.0, help="also time the simulated process")
+    parser.add_argument("--simulated-seconds", type=float, default=10.0,
+                        help="simulated seconds of the timed simulated process (0: skip)")
     parser.add_argument("--modes", type=int, default=500, help="modes of the simulated-process model")
     args = parser.parse_args()
     model = None if args.model is None else load_model(args.model)
@@ -191,7 +227,7 @@ def main() -> None:
         for level in args.levels:
             report(run(args.commands, args.seed, level, optimized, model), args.commands, level, optimized)
     if args.simulated_seconds > 0:
-        time_simulated(args.simulated_seconds, args.modes, args.seed)
+        time_simulated(args.simulated_seconds, args.modes, args.seed, args.model)
 
 
 if __name__ == "__main__":
