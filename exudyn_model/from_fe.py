@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from activemirror.errors import ConfigError
 
 from .bases import attachment_body, hybrid_body, point_load
-from .bodies import RigidBodyData, _centre_of_mass, _rigid_fields, body_from_component, skew
+from .bodies import RigidBodyData, _rigid_fields, body_from_component, skew
 from .structure import Actuators, Joint, Structure, actuator_frame
 
 __all__ = ["structure_from_components", "structure_from_split", "connector_elements"]
@@ -212,10 +212,10 @@ def structure_from_split(fe, split, *, n_modes: int = 10, rigid=(), actuator_dof
         for n, g in enumerate(nodes):
             where[int(g)] = (c, n)
         if cname in rigid:
-            phi6, big_x, _ = _rigid_fields(xyz - origin)
+            phi6, big_x, x6 = _rigid_fields(xyz - origin)
             mphi = np.asarray(m6 @ phi6)
             total = float((phi6.T @ mphi)[0, 0])
-            bodies.append(RigidBodyData(name=cname, total_mass=total, chi_u=_centre_of_mass(mphi, big_x, total),
+            bodies.append(RigidBodyData(name=cname, total_mass=total, chi_u=(phi6.T @ (m6 @ x6)) / total,
                                         inertia_local=big_x.T @ np.asarray(m6 @ big_x), origin=origin,
                                         rotation=np.eye(3), positions=xyz - origin, grid_ids=nodes))
             continue
