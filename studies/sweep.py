@@ -21,7 +21,8 @@ keys). Folder layout::
 
     OUT/sweep.json                    the expanded design
     OUT/points/<id>.json              one finished point (written atomically by the worker when it completes)
-    OUT/points/<id>.attempts          one line per start of the point (pid, host): more than one = retried
+    OUT/points/<id>.attempts          one line per start of the point in the last run that ran it (pid, host):
+                                      more than one = retried after a lost worker
     OUT/points/<id>/                  the point's results (HDF5) and figures
     OUT/summary.md, summary.csv       the table of points; OUT/figures/<metric>_vs_<parameter>.png
 
@@ -356,6 +357,8 @@ def run_sweep(sweep: Sweep, out_dir: Path, *, scheduler: str | None = None, work
     pending = [p for p in sweep.points if p.id not in finished]
     logger.info("sweep %s: %d points, %d finished, %d to run", sweep.name, len(sweep.points), len(finished),
                 len(pending))
+    for p in pending:  # attempts count the starts of this run: more than one means a lost worker
+        (out_dir / "points" / f"{p.id}.attempts").unlink(missing_ok=True)
     bar = tqdm(total=len(pending), desc=f"sweep {sweep.name}", unit="point", disable=not progress)
     records = {}
     try:

@@ -120,10 +120,11 @@ def test_two_workers_equal_serial_and_resume_reruns_only_the_deleted_point(coars
     mtime = (tmp_path / "dist" / "points" / f"{second}.json").stat().st_mtime_ns
     (tmp_path / "dist" / "points" / f"{first}.json").unlink()
     again = run_sweep(sweep, tmp_path / "dist", client=client, progress=False)
-    assert (again.done, again.skipped) == (1, 1)
+    assert (again.done, again.skipped, again.retried) == (1, 1, 0)
     assert (tmp_path / "dist" / "points" / f"{second}.json").stat().st_mtime_ns == mtime
-    assert len((tmp_path / "dist" / "points" / f"{first}.attempts").read_text().splitlines()) == 2
-    assert len((tmp_path / "dist" / "points" / f"{second}.attempts").read_text().splitlines()) == 1
+    for pid in (first, second):  # one start each: the rerun point once more, the finished one not again
+        assert len((tmp_path / "dist" / "points" / f"{pid}.attempts").read_text().splitlines()) == 1
+    assert int((tmp_path / "dist" / "points" / f"{second}.attempts").read_text().split()[0]) == pids[second]
     for pid, values in _metrics(again).items():
         np.testing.assert_allclose(values, d[pid], rtol=1e-12)
 
