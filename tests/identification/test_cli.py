@@ -89,3 +89,25 @@ def test_options_and_files_are_checked(toy_dir, tmp_path):
         load_identified(tmp_path / "missing.h5")
     with pytest.raises(ModelFileError, match="is not an activemirror.identification v1 file"):
         load_identified(toy_dir[0] / "femodel.h5")
+
+
+def test_sigma_from_run_and_the_saturation_of_the_precision_check(toy_dir, tmp_path):
+    """σ_p, σ_F from a §9 reference run; one ±100 µm step with the Table 3 saturation and with it lifted.
+
+    The toy's own K̄ says the static feedforward of that step needs up to |K̄ p_req| ≈ 0.5 N, above the 0.2 N
+    the actuators deliver (Table 3): clipped, the mirror stays tens of µm short; with the range widened at the
+    same 16-bit resolution it settles to within a micrometre (0.2 µm measured).
+    """
+    from activemirror.studies.histories import random_shapes
+
+    folder, k = toy_dir
+    demand = np.abs(random_shapes(np.random.default_rng(2008), 9, 1e-4, 1).positions_m @ k).max()
+    assert demand > 0.2  # the history of _precision (seed + 1) needs more than the saturation
+    errors = {}
+    for lift in (False, True):
+        opts = IdentifyOptions(commands=40, noise=1, sigma_from_run=True, precision_steps=1, lift_saturation=lift,
+                               progress=False)
+        errors[lift] = run_identify(folder, tmp_path / str(lift), opts).precision_m.max()
+    assert errors[False] > 1e-5 and errors[True] < 1e-6, errors
+    attrs = load_identified(tmp_path / "True" / "stiffness.h5").attrs
+    assert '"sigma_from_run": true' in attrs["options"]

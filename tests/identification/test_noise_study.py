@@ -129,3 +129,16 @@ def test_bad_options(capsys):
         NoiseStudyOptions(precision_amplitude_m=1e-3)
     assert main(["identify", "x", "--noise-study", "--levels", "0,x", "--out", "y"]) != 0
     assert "--levels = '0,x': give comma-separated" in capsys.readouterr().err
+
+
+def test_saturation_free_actuator_keeps_the_resolution():
+    """Table 3: 16 bits over ±0.2 N (6.1 µN); the widened converter has the same step and covers 2 × the peak."""
+    from activemirror.control.presets import table2
+    from activemirror.control.quantize import Quantizer
+    from activemirror.identification.closed_loop import saturation_free_actuator
+
+    table = table2(4000).config.actuator
+    assert saturation_free_actuator(table, 0.05) is table  # 2 × 0.05 N fits in ±0.2 N: unchanged
+    wide = saturation_free_actuator(table, 12.3)
+    assert wide.saturation_n is None and wide.range_n >= 2 * 12.3 and wide.range_n / 2 < 2 * 12.3
+    assert Quantizer(wide.bits, wide.range_n).lsb == Quantizer(16, 0.2).lsb == pytest.approx(0.4 / 2**16)
