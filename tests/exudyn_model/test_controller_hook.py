@@ -98,3 +98,16 @@ def test_hook_runs_the_attitude_controller_at_its_own_rate(toy, plant):
         meas = plant.measure()
     assert np.allclose(meas.attitude_rate, hooked.attitude_rate, rtol=1e-9, atol=1e-18)
     assert np.allclose(meas.actuator_displacement, hooked.actuator_displacement, rtol=1e-9, atol=1e-18)
+
+
+@pytest.mark.parametrize(("dt", "delay", "what"), [(1 / 3000, 0.0, "control period"),
+                                                    (1 / 4000, 1 / 16000, "computational delay")])
+def test_control_period_and_delay_must_be_whole_integrator_steps(plant, dt, delay, what):
+    from activemirror.errors import ConfigError
+
+    class Mirror:   # h = 1/8000 s: 1/3000 s is 2.67 steps, 1/16000 s half a step
+        def __init__(self):
+            self.dt, self.delay_s = dt, delay
+
+    with pytest.raises(ConfigError, match=what):
+        plant.run_controlled(Mirror(), 3 * dt)
