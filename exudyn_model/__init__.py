@@ -8,7 +8,8 @@
   :class:`RigidBodyData`) — plain data; structural what-ifs are copies with other connector parameters;
 * builders from the reductions: :func:`structure_from_components` (Craig–Bampton bodies) and
   :func:`structure_from_split` (interface-reduced bodies);
-* :class:`SolverSettings` — every solver choice in one frozen object; :func:`name_modes`.
+* :class:`SolverSettings` — every solver and speed choice in one frozen object (Newton tolerance, sparse
+  LU, fast module, compiled actuator paths, vectorized actuator forces, marker sizes); :func:`name_modes`.
 
 Exudyn is imported lazily (first plant built), so that ``import activemirror.exudyn_model`` is cheap and the
 fast module can still be chosen (:mod:`._exudyn`).

@@ -1,5 +1,8 @@
 """Exudyn connectors of the satellite: actuator paths, rigid-body spring-damper joints, bus torque.
 
+The actuator-path connectors below are the ``actuator_paths = "connectors"`` alternative; the default
+compiled paths (:mod:`.paths`) model the same springs without one connector per actuator.
+
 * **Actuator** (study §2, notes §4): an ``ObjectConnectorCartesianSpringDamper`` between the mirror node and a
   massless virtual back-plane node at the *same* location (so a rigid rotation of the pair leaves no relative
   displacement: the 0.1·φ shear of an offset spring is gone) with zero offset. Its stiffness is
@@ -11,8 +14,10 @@
   The *measured* displacement is formed exactly in the back-plane's body frame (:mod:`.system`).
 * **Joint** (hinges, interfaces): ``ObjectConnectorRigidBodySpringDamper`` on two rigid markers whose frames
   coincide at the joint point in the reference configuration (``localHT`` rotations, notes §4: otherwise
-  the hinge locks). On a flexible body the marker is a six-node virtual triad centred on the joint point
-  and rigidly attached to one FE node (notes §2.3): position and rotation of that node, exactly.
+  the hinge locks). On a flexible body the marker is either a small virtual-node set (triangle of three
+  or triad of six nodes) centred on the joint point and rigidly attached to one FE node (notes §2.3):
+  position and rotation of that node, exactly; or, with ``Joint.patch_a/patch_b``, a weighted patch of FE
+  nodes (``MarkerSuperElementRigid``, RBE3-like) shifted to the joint point (:mod:`.system`).
 * **Attitude torque**: ``LoadTorqueVector`` on the bus node, body-fixed, so the torque about the principal
   axes follows the bus through large attitude motions.
 """

@@ -12,9 +12,13 @@ Two ways to run it:
   τ = fraction · dt (a whole number of integrator steps), then the new one until the next sample
   (sample and hold); the attitude controller runs every ``attitude.dt``.
 
-Actuator forces act equal and opposite on mirror (+) and back-plane (−) along the actuator axis through the
-spring offset of each actuator path (:mod:`.connectors`); the attitude torque acts on the bus, body-fixed,
-about the principal axes (§6). All outputs are exact functions of the state (:mod:`.system`).
+Actuator forces act equal and opposite on mirror (+) and back-plane (−) along the actuator axis. By default
+(``SolverSettings.actuator_paths = "kernel"``) the paths and forces of all actuators are one compiled user
+function per mirror/back-plane group (:mod:`.paths`) that reads the held forces from an array: setting 186
+forces costs no Exudyn call. With connector paths (:mod:`.connectors`) the forces go through one
+``ObjectGenericODE2`` force vector (``actuator_input = "vector"``, :mod:`.actuation`, one call) or through
+the spring offset of each path ("offset", one call per actuator). The attitude torque acts on the bus,
+body-fixed, about the principal axes (§6). All outputs are exact functions of the state (:mod:`.system`).
 """
 
 from __future__ import annotations
