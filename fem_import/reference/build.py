@@ -245,7 +245,7 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     timing = _eigen_timing(slices, s.workers)
     meta = {"preset": preset, "hinge_stiffness_Nm_per_rad": rd.hinge_stiffness,
             "hinge_inertia_kgm2": rd.hinge_inertia, "hinge_target_hz": p.hinge.target_hz,
-            "modal_damping": p.modal_damping, "static_wall_s": static_run.wall_s,
+            "modal_damping": p.modal_damping, "static_wall_s": static_run.wall_s, "modal_elapsed_s": modal_wall,
             "n_modes_requested": p.solve.n_modes, **{k: v for k, v in timing.items() if k != "slices"},
             "slice_cpu_s": " ".join(f"{sl.cpu_s:.2f}" for sl in slices),
             "slice_wall_s": " ".join(f"{sl.wall_s:.2f}" for sl in slices),

@@ -381,7 +381,7 @@ PRESETS = {
     # standard: 100 roots per slice cost the least CPU per root (measured 2026-12-13 at one shift on this mesh,
     # MYSTRAN CPU: 80 roots 12.2 s, 100 15.2 s, 150 27.8 s, 300 81.2 s; fixed cost ~6.5 s, Lanczos ~ n^1.9),
     # two slices at once on the 2-core machine (two concurrent runs: 15.4 / 15.8 s CPU vs 15.2 s alone).
-    # About 60 slices in 31 rounds reach 1000 Hz (simulated on the standard spectrum, see test_eigen.py).
+    # About 60 slices in 31 rounds reach 1000 Hz (planner replayed on the 3921 roots of the standard model).
     "standard": (MeshParams(4, 2, 6), SolveParams(n_modes=100, timeout_s=600.0, max_slices=90, budget_s=1100.0,
                                                   workers=2)),
     "fine": (MeshParams(6, 3, 8), SolveParams(n_modes=100, timeout_s=1200.0)),

@@ -185,3 +185,25 @@ def test_mystran_slicer_writes_one_deck_at_a_time(monkeypatch, tmp_path):
     joined, runs = sliced_modes(solve, cutoff_hz=_CUTOFF_HZ, n_per_slice=80, max_slices=9, budget_s=1e9, workers=2)
     assert state["most_writing"] == 1 and state["most_solving"] == 2
     assert len(runs) == 9
+
+
+def test_standard_preset_plan_reaches_1000_hz_on_the_standard_spectrum():
+    """Replay the standard preset's slicing (roots per slice, workers, max_slices) on the real spectrum of
+    the standard model (data/standard_spectrum.txt: 3921 roots to 1190 Hz, with the petals' near-double roots
+    and the density falling above 400 Hz where the mesh runs out of modes): every root up to 1000 Hz once,
+    within max_slices, in rounds of two."""
+    from pathlib import Path
+
+    from activemirror.fem_import.reference.params import reference_params
+
+    lam = np.loadtxt(Path(__file__).parent / "data" / "standard_spectrum.txt")
+    s = reference_params("standard").solve
+    solver = _Solver(lam)
+    joined, runs = sliced_modes(solver, cutoff_hz=s.cutoff_hz, n_per_slice=s.n_modes, max_slices=s.max_slices,
+                                budget_s=1e9, workers=s.workers)
+    index = joined.shapes[:, 0, 0].astype(int)
+    np.testing.assert_array_equal(index, np.arange(index.size))
+    assert joined.eigenvalues[-1] >= (2 * np.pi * s.cutoff_hz) ** 2
+    assert np.count_nonzero(joined.eigenvalues <= (2 * np.pi * s.cutoff_hz) ** 2) == 3812
+    assert len(runs) < s.max_slices
+    assert runs[-1].round + 1 <= 0.55 * len(runs)  # nearly every round ran two slices
