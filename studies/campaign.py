@@ -79,6 +79,19 @@ class StudyOutcome:
                 "checks": [{**dataclasses.asdict(c), "value": v, "other_value": o, "agree": a}
                            for c, v, o, a in self.checks]}
 
+    @classmethod
+    def from_json(cls, data: dict) -> StudyOutcome:
+        """The inverse of :meth:`to_json`."""
+        names = {f.name for f in dataclasses.fields(Check)}
+        checks = []
+        for c in data["checks"]:
+            fields = {k: v for k, v in c.items() if k in names}
+            if fields.get("between") is not None:
+                fields["between"] = tuple(fields["between"])
+            checks.append((Check(**fields), c["value"], c["other_value"], c["agree"]))
+        return cls(data["name"], data["title"], data["reference"],
+                   tuple(CaseOutcome(**c) for c in data["cases"]), tuple(checks))
+
 
 def reference_study_files() -> list[Path]:
     """The shipped study files (package data ``activemirror.studies/reference/*.yaml``), sorted by name."""
@@ -174,7 +187,7 @@ def _run_case(cfg: StudyConfig, study_dir: Path, models: dict, model_dir: Path, 
 
     if cfg.model not in models:
         try:
-            models[cfg.model] = load_model(cfg.model, model_dir, figures=False)
+            models[cfg.model] = load_model(cfg.model, model_dir, figures=False, reuse=True)
         except Exception as err:  # noqa: BLE001 - recorded for every case on this model
             models[cfg.model] = err
     fe = models[cfg.model]
@@ -185,7 +198,7 @@ def _run_case(cfg: StudyConfig, study_dir: Path, models: dict, model_dir: Path, 
 
 def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, model_path: str | None = None,
                    preset: str | None = None, quick: bool = False, plant: str | None = None,
-                   progress: bool = True) -> StudyOutcome:
+                   progress: bool = True, settings: dict | None = None) -> StudyOutcome:
     """Run every variant of one study file and evaluate its checks; write ``OUT/<study>/outcome.json``."""
     study = load_study_file(path)
     _validate_checks(study, str(path))
@@ -209,21 +222,33 @@ def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
     default = study.variants[0][0]
     checks = tuple((c, *evaluate_check(c, by_variant, default)) for c in study.checks)
     outcome = StudyOutcome(study.base.name, study.title, study.reference, tuple(outcomes), checks)
-    _write_json(study_dir / "outcome.json", outcome.to_json())
+    _write_json(study_dir / "outcome.json", {**outcome.to_json(), "settings": settings or {}})
     return outcome
+
+
+def _finished(path: Path, out_dir: Path, settings: dict) -> StudyOutcome | None:
+    """The outcome of a study already run with the same settings and every case ok (for ``resume``)."""
+    name = load_study_file(path).base.name
+    try:
+        data = json.loads((out_dir / name / "outcome.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if data.get("settings") != settings or any(c["status"] != "ok" for c in data["cases"]):
+        return None
+    return StudyOutcome.from_json(data)
 
 
 def run_campaign(out_dir: Path, *, model_dir: Path | None = None, preset: str | None = None, quick: bool = False,
                  only: list[str] | None = None, plant: str | None = None, files: list[Path] | None = None,
-                 progress: bool = True) -> Path:
+                 resume: bool = False, progress: bool = True) -> Path:
     """Run the reference campaign; return the path of ``report.md``.
 
     Parameters
     ----------
     out_dir : Path
     model_dir : Path, optional
-        Folder of reference models ``model-<preset>[-<hinge>]`` (built there if missing), or a folder holding one
-        ``femodel.h5``; default ``out_dir/models``.
+        Folder of reference models ``model-<preset>[-<hinge>]`` (one already there is used as it is; a missing
+        one is built there), or a folder holding one ``femodel.h5``; default ``out_dir/models``.
     preset : {"coarse", "standard", "fine"}, optional
         Mesh preset for every study (default: the files', standard).
     quick : bool
@@ -234,6 +259,8 @@ def run_campaign(out_dir: Path, *, model_dir: Path | None = None, preset: str | 
         Override every study's plant (default: the files', the modal engine).
     files : list of Path, optional
         Study files instead of the shipped ones.
+    resume : bool
+        Keep the studies already in ``out_dir`` that ran with the same settings and had no failed case.
     """
     from .report import write_report  # noqa: PLC0415
 
@@ -254,9 +281,15 @@ def run_campaign(out_dir: Path, *, model_dir: Path | None = None, preset: str | 
     start = time.perf_counter()
     report = out_dir / "report.md"
     for path in files:
-        logger.info("campaign study %s", path.stem)
-        outcomes.append(run_study_file(path, out_dir, models=models, model_dir=model_root, model_path=model_path,
-                                       preset=preset, quick=quick, plant=plant, progress=progress))
+        done = _finished(path, out_dir, settings) if resume else None
+        if done is not None:
+            logger.info("campaign study %s: kept from an earlier run", path.stem)
+            outcomes.append(done)
+        else:
+            logger.info("campaign study %s", path.stem)
+            outcomes.append(run_study_file(path, out_dir, models=models, model_dir=model_root,
+                                           model_path=model_path, preset=preset, quick=quick, plant=plant,
+                                           progress=progress, settings=settings))
         report = write_report(out_dir, outcomes, settings=settings, not_yet=NOT_YET,
                               wall_s=time.perf_counter() - start)
     return report

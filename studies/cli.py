@@ -55,12 +55,15 @@ def _register_campaign(subparsers) -> None:
         "statements, and write OUT/report.md (markdown + PNG figures) and OUT/campaign.json. Each study's results "
         "are kept as it completes (OUT/<study>/outcome.json); a failed study is reported and the others go on.")
     c.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
-                   help="folder of reference models model-<preset>[-<hinge>]/ (built there when missing; e.g. "
-                   "results/demo), or a folder with one femodel.h5; default OUT/models")
+                   help="folder of reference models model-<preset>[-<hinge>]/ (those there are used as they are, "
+                   "missing ones are built there; e.g. results/demo), or a folder with one femodel.h5; default "
+                   "OUT/models")
     c.add_argument("--preset", choices=("coarse", "standard", "fine"), default=None,
                    help="mesh preset of every study (default: the files', standard)")
     c.add_argument("--quick", action="store_true", help="few command steps on the coarse model (tests)")
     c.add_argument("--only", nargs="+", default=None, metavar="NAME", help="run only these studies (file stems)")
+    c.add_argument("--resume", action="store_true",
+                   help="keep the studies already in OUT that ran with the same settings without a failure")
     c.add_argument("--plant", choices=("modal", "exudyn", "guyan"), default=None,
                    help="structure model of every study (default: the files', modal)")
     c.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
@@ -92,7 +95,7 @@ def _campaign_command(args: argparse.Namespace) -> int:
     from .campaign import run_campaign  # noqa: PLC0415
 
     report = run_campaign(args.out, model_dir=args.model_dir, preset=args.preset, quick=args.quick, only=args.only,
-                          plant=args.plant, progress=not args.no_progress)
+                          plant=args.plant, resume=args.resume, progress=not args.no_progress)
     sys.stdout.write(f"campaign report: {report}\n")
     return 0
 

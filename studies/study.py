@@ -24,7 +24,7 @@ from .modal_engine import ModalEngine
 from .recorder import Recorder, read_results
 from .runner import CommandHistory, run_closed_loop
 
-__all__ = ["PLANTS", "run_study", "run_study_metrics", "results_name", "load_model", "make_history",
+__all__ = ["PLANTS", "run_study", "run_study_metrics", "results_name", "load_model", "model_folder", "make_history",
            "make_controllers", "make_plant", "summary_row", "summary_table", "TOLERANCE_M", "SATURATION_N"]
 
 logger = logging.getLogger(__name__)
@@ -33,19 +33,32 @@ TOLERANCE_M = 200e-9  # study §11
 SATURATION_N = 0.2  # Table 3
 
 
-def load_model(cfg, out_dir: Path, *, figures: bool = True):
+def model_folder(cfg, out_dir: Path) -> Path:
+    """Folder of a reference model under ``out_dir``: ``model-<preset>[-<hinge>|-<f>hz]``."""
+    tag = cfg.preset + ("" if cfg.petal_hinge_hz is None and cfg.hinge == "baseline" else
+                        f"-{cfg.hinge if cfg.petal_hinge_hz is None else f'{cfg.petal_hinge_hz:g}hz'}")
+    return Path(out_dir) / f"model-{tag}"
+
+
+def load_model(cfg, out_dir: Path, *, figures: bool = True, reuse: bool = False):
     """The FE model of a study: a saved ``femodel.h5`` or the reference preset built (or reused) under
-    ``out_dir/model-<preset>[-<hinge>]`` (``figures``: also the model's PNG/VTU figures on a fresh build)."""
-    from activemirror.fem_import.model import load_femodel  # noqa: PLC0415
+    :func:`model_folder` (``figures``: also the model's PNG/VTU figures on a fresh build).
+
+    ``reuse``: take a ``femodel.h5`` already in that folder as it is, even if it was built by another version
+    of the deck (e.g. the main job's model in ``results/demo``); by default a stale model is rebuilt.
+    """
+    from activemirror.fem_import.model import FEMODEL_FILE, load_femodel  # noqa: PLC0415
 
     if cfg.path:
         return load_femodel(cfg.path)
     from activemirror.fem_import.reference import build_reference_model  # noqa: PLC0415
 
-    tag = cfg.preset + ("" if cfg.petal_hinge_hz is None and cfg.hinge == "baseline" else
-                        f"-{cfg.hinge if cfg.petal_hinge_hz is None else f'{cfg.petal_hinge_hz:g}hz'}")
+    folder = model_folder(cfg, out_dir)
+    if reuse and (folder / FEMODEL_FILE).is_file():
+        logger.info("reusing the model in %s as it is (not checked against the current deck)", folder)
+        return load_femodel(folder / FEMODEL_FILE)
     path = build_reference_model(cfg.preset, hinge=cfg.hinge, petal_hinge_hz=cfg.petal_hinge_hz,
-                                 out_dir=Path(out_dir) / f"model-{tag}", figures=figures)
+                                 out_dir=folder, figures=figures)
     return load_femodel(path)
 
 

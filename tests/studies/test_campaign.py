@@ -138,3 +138,10 @@ def test_a_failed_study_is_reported_and_the_others_are_kept(models, tmp_path):
     text = report.read_text()
     assert "**bad failed:**" in text and "| good | – | ±200 nm (" in text and "| n/a |" in text
     assert (tmp_path / "out" / "good" / "results" / "good.h5").is_file()
+    # resume: the finished study is kept as it is, the failed one is run again
+    h5 = tmp_path / "out" / "good" / "results" / "good.h5"
+    mtime = h5.stat().st_mtime_ns
+    run_campaign(tmp_path / "out", model_dir=models, quick=True, files=[bad, good], resume=True, progress=False)
+    again = json.loads((tmp_path / "out" / "campaign.json").read_text())
+    assert h5.stat().st_mtime_ns == mtime and again["studies"][1] == data["studies"][1]
+    assert again["studies"][0]["cases"][0]["status"] == "failed"
