@@ -9,6 +9,13 @@ squares → errors against a reference.  Module map (one concept each):
 ``commands``         random commands and the optimized commands of eq. (104)–(107) with the rigid shift
 ``metrics``          eq. (108)/(109) references, Fig. 8 percentage errors, one-step position error eq. (68)
 ``simulated``        recorder of settled-end averages for a closed-loop run without feedforward (§9)
+
+Modules that reach across the pipeline (FE model, controllers, runner; imported only on use, not here):
+
+``closed_loop``      the simulated process, the §9 reference run for σ_p/σ_F, the Fig. 39 precision check
+``workflow``         ``activemirror identify``: model in, ``stiffness.h5``, error table and figures out
+``noise_study``      Fig. 39: identification noise levels 0–3 against closed-loop precision (``--noise-study``)
+``cli``              the ``identify`` subcommand
 """
 
 from .commands import OptimizedCommands, optimized_commands, random_commands
