@@ -90,20 +90,17 @@ def shaped_block(shaper, times_s: np.ndarray, rows: int = 3, out: np.ndarray | N
         return out
     config = shaper.config
     t_list = times_s.tolist()
-    coef = np.empty((rows, m, 1))
     for tj, jump in zip(times, jumps, strict=True):
         values = []
         for t in t_list:
             value = profile(config, t - tj)
-            if value[3]:  # finished: φ ≡ 1 from here on
+            if value[3]:  # finished: φ ≡ 1, φ' = φ'' = 0 from here on
                 break
             values.append(value)
         i = len(values)
         if i:
-            coef[:, :i, 0] = np.array(values)[:, :rows].T
-        coef[0, i:, 0] = 1.0
-        coef[1:, i:, 0] = 0.0
-        out += coef * jump
+            out[:, :i] += np.array(values)[:, :rows].T[:, :, None] * jump
+        out[0, i:] += jump
     shaper.evaluate(float(times_s[-1]))
     return out
 
@@ -220,23 +217,18 @@ def _kernel_source(req, f2, f3, wp, wa, s_in, ft, sens_on, sens_m, sens_z, qpos,
     h1q, h1v, h2q, h2v = coef[4], coef[5], coef[6], coef[7]
     held = np.zeros(n4)
     new = np.zeros(n4)
-    fh = np.empty(nm)
-    fn = np.empty(nm)
     dn = np.empty(n4)
     dd = np.zeros(n4)
     y = np.empty(n_rest)
     s4 = np.zeros(4)
     fr4 = np.zeros(4)
-    bu = np.empty(nm)
+    bu = np.zeros(nm)
     bfr = np.zeros(nm)
     for k in range(m + 1):
         last = k == m  # only the measurement at the end of the chunk
         if ext_on and not last:
             ext_i = (ext_i + 1) % 3
         bad = False
-        for i in range(nm):
-            bu[i] = 0.0
-            bfr[i] = 0.0
         for j in range(n4):
             dn[j] = 0.0
         for jb in range(0, n4, 4):
@@ -341,22 +333,25 @@ def _kernel_source(req, f2, f3, wp, wa, s_in, ft, sens_on, sens_m, sens_z, qpos,
         avg_count = min(avg_count + 1, window)
         # modal forces of both pieces of the sample (Fig. 4a): the actuator chain is linear in (u_{k-1}, y_k, u_k),
         # so B·held = L00 B u_{k-1} + L01 B y_k + L02 B u_k (+ B friction), the same for B·new and B y_{k+1}
+        # then the exact ZOH transition of every mode, split at the delay
+        l00, l01, l02, l10, l11, l12 = lag[0, 0], lag[0, 1], lag[0, 2], lag[1, 0], lag[1, 1], lag[1, 2]
+        l20, l21, l22 = lag[2, 0], lag[2, 1], lag[2, 2]
         for i in range(nm):
-            p_i, y_i, u_i = bp[i], by[i], bu[i]
-            fh[i] = ft[i] + (lag[0, 0] * p_i + lag[0, 1] * y_i + lag[0, 2] * u_i + bfr[i])
-            fn[i] = ft[i] + (lag[1, 0] * p_i + lag[1, 1] * y_i + lag[1, 2] * u_i + bfr[i])
-            by[i] = lag[2, 0] * p_i + lag[2, 1] * y_i + lag[2, 2] * u_i
+            p_i, y_i, u_i, r_i = bp[i], by[i], bu[i], bfr[i]
+            fn_i = ft[i] + (l10 * p_i + l11 * y_i + l12 * u_i + r_i)
+            by[i] = l20 * p_i + l21 * y_i + l22 * u_i
             bp[i] = u_i
-        # exact ZOH transition of every mode, split at the delay
-        for i in range(nm):
+            bu[i] = 0.0  # ready for the next sample's sums
+            bfr[i] = 0.0
             qi = q[i]
             vi = v[i]
             if split:
-                q[i] = a11[i] * qi + a12[i] * vi + h1q[i] * fh[i] + h2q[i] * fn[i]
-                v[i] = a22[i] * vi + (a21[i] * qi + h1v[i] * fh[i] + h2v[i] * fn[i])
+                fh_i = ft[i] + (l00 * p_i + l01 * y_i + l02 * u_i + r_i)
+                q[i] = a11[i] * qi + a12[i] * vi + h1q[i] * fh_i + h2q[i] * fn_i
+                v[i] = a22[i] * vi + (a21[i] * qi + h1v[i] * fh_i + h2v[i] * fn_i)
             else:
-                q[i] = a11[i] * qi + a12[i] * vi + h2q[i] * fn[i]
-                v[i] = a22[i] * vi + (a21[i] * qi + h2v[i] * fn[i])
+                q[i] = a11[i] * qi + a12[i] * vi + h2q[i] * fn_i
+                v[i] = a22[i] * vi + (a21[i] * qi + h2v[i] * fn_i)
         # attitude and LOS outputs at t_{k+1}, attitude rates
         _gemv_t(y, c_rest_t, q)
         for r in range(n_rest):

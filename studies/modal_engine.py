@@ -31,7 +31,7 @@ import scipy.linalg
 
 from .plant import Measurement
 
-__all__ = ["ModalEngine", "transition_coefficients", "dense_discrete_state_space"]
+__all__ = ["ModalEngine", "transition_coefficients", "dense_discrete_state_space", "dense_from_modal"]
 
 logger = logging.getLogger(__name__)
 
@@ -187,6 +187,19 @@ class ModalEngine:
         displacement = y[:na] + self._D_act @ self._u[self._force]
         return Measurement(actuator_displacement=displacement, attitude=y[na:na + 3],
                            attitude_rate=self._C_att @ self.v, los_points=y[na + 3:].reshape(self._n_los, 6))
+
+
+def dense_from_modal(engine: ModalEngine, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(A_d, B_d)`` of :func:`dense_discrete_state_space` assembled as full matrices from the engine's exact 2×2
+    mode coefficients (the expm of the block-diagonal system is block-diagonal): the same naive dense loop for
+    models too large for one ``expm`` of the whole system (the full standard model: 2 × 3809 states)."""
+    a11, a12, a21, a22, g1, g2 = engine.coefficients(dt)
+    n = a11.size
+    a = np.zeros((2 * n, 2 * n))
+    i = np.arange(n)
+    a[i, i], a[i, n + i], a[n + i, i], a[n + i, n + i] = a11, a12, a21, a22
+    b = np.vstack([g1[:, None] * engine.model.B, g2[:, None] * engine.model.B])
+    return a, b
 
 
 def dense_discrete_state_space(model, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -6,7 +6,7 @@ import scipy.signal
 
 from activemirror.fem_import.reduction.modal import ModalModel
 from activemirror.fem_import.reduction.signals import Signals
-from activemirror.studies.modal_engine import ModalEngine, dense_discrete_state_space
+from activemirror.studies.modal_engine import ModalEngine, dense_discrete_state_space, dense_from_modal
 
 
 def random_modal_model(n_modes=12, n_act=5, n_los=4, seed=0, rigid=3):
@@ -133,3 +133,13 @@ def test_split_sample_with_two_inputs_equals_two_steps():
     np.testing.assert_allclose(fused.v, plain.v, rtol=1e-10, atol=1e-16)
     np.testing.assert_allclose(fused.measure().actuator_displacement, plain.measure().actuator_displacement,
                                rtol=1e-10, atol=1e-18)
+
+
+def test_dense_matrices_from_the_mode_coefficients_equal_the_expm_of_the_whole_system():
+    """The benchmark's naive dense loop at the full mode count is assembled from the 2×2 blocks: same A_d, B_d."""
+    model = random_modal_model(seed=2)
+    for h in (1 / 8000, 1 / 4000):
+        a_ref, b_ref = dense_discrete_state_space(model, h)
+        a, b = dense_from_modal(ModalEngine(model), h)
+        np.testing.assert_allclose(a, a_ref, rtol=0, atol=1e-12 * np.abs(a_ref).max())
+        np.testing.assert_allclose(b, b_ref, rtol=0, atol=1e-12 * np.abs(b_ref).max())
