@@ -4,11 +4,19 @@ r"""The Guyan path: the statically condensed model (study §5, eq. (43)) as one 
           s = C_a S_d, \quad \theta = C_\theta S_d, \quad \dot\theta = C_\theta \dot S_d, \quad
           y_{los} = C_{los} S_d
 
-with the dense M̃, C̃, K̃ of the reductions (stored dense: 4× faster than sparse for these nearly full matrices,
-notes §7), one ``forceVector`` update per held interval (:math:`B_f f + B_\tau\tau`) and linear outputs. It is
-the same :class:`~activemirror.studies.plant.Plant` as :class:`~.plant.ExudynPlant`, so a study switches
-plants without touching the controller. The model is linear: the default settings use Exudyn's linear mode
-(one Newton iteration per step, ``newton_tolerance = None``).
+with the M̃, C̃, K̃ of the reductions, one ``forceVector`` update per held interval (:math:`B_f f + B_\tau\tau`)
+and linear outputs. It is the same :class:`~activemirror.studies.plant.Plant` as :class:`~.plant.ExudynPlant`,
+so a study switches plants without touching the controller. The model is linear: the default settings use
+Exudyn's linear mode (one Newton iteration per step, ``newton_tolerance = None``).
+
+Coordinates (``modal``): by default the system is written in its own undamped modes,
+:math:`S_d = \Phi\eta` with :math:`\tilde K\Phi = \tilde M\Phi\Omega^2`, :math:`\Phi^T\tilde M\Phi = I`:
+:math:`\ddot\eta + \Phi^T\tilde C\Phi\dot\eta + \Omega^2\eta = \Phi^T(B_f f + B_\tau\tau)` — the same
+linear system in other coordinates, with diagonal M, K (and C for the Rayleigh damping of the reductions),
+so each integrator step costs O(n) instead of dense n² products and a dense LU (a 419-DOF Guyan model: 27×
+slower than real time dense). The maps Φᵀ B and C Φ are applied once per held interval and per measurement.
+``modal=False`` keeps the physical coordinates with dense matrices (dense storage is 4× faster than sparse
+for these nearly full matrices, notes §7).
 """
 
 from __future__ import annotations
@@ -16,6 +24,8 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
 from activemirror.studies.plant import Measurement
@@ -28,8 +38,9 @@ __all__ = ["GuyanPlant", "GUYAN_SETTINGS"]
 
 logger = logging.getLogger(__name__)
 
-#: Settings of the linear Guyan path: linear mode, dense LU (dense matrices).
-GUYAN_SETTINGS = SolverSettings(newton_tolerance=None, sparse=False)
+#: Settings of the linear Guyan path: linear mode, sparse LU (diagonal modal matrices; for ``modal=False``
+#: with dense matrices use ``sparse=False``).
+GUYAN_SETTINGS = SolverSettings(newton_tolerance=None, sparse=True)
 
 
 class GuyanPlant:
@@ -51,9 +62,12 @@ class GuyanPlant:
         Line-of-sight outputs (T1 T2 T3 R1 R2 R3 per point).
     settings : SolverSettings, optional
         Default :data:`GUYAN_SETTINGS`.
+    modal : bool
+        Integrate in the modal coordinates of (K̃, M̃) (default) or in the physical ones (module docstring).
     """
 
-    def __init__(self, M, C, K, B_force, B_torque, C_act, C_att, C_los=None, settings: SolverSettings | None = None):
+    def __init__(self, M, C, K, B_force, B_torque, C_act, C_att, C_los=None, settings: SolverSettings | None = None,
+                 modal: bool = True):
         self.M, self.C, self.K = (np.ascontiguousarray(np.asarray(x, float)) for x in (M, C, K))
         n = self.M.shape[0]
         for name, x in (("C", self.C), ("K", self.K)):
@@ -69,11 +83,13 @@ class GuyanPlant:
             raise ConfigError(f"Guyan input/output maps do not match the {n} coordinates")
         self.n_actuators = int(self.B_force.shape[1])
         self.settings = settings or GUYAN_SETTINGS
+        self.modal = bool(modal)
+        self._transform()
         self._build()
         self.reset()
 
     @classmethod
-    def from_model(cls, model, settings: SolverSettings | None = None) -> GuyanPlant:
+    def from_model(cls, model, settings: SolverSettings | None = None, modal: bool = True) -> GuyanPlant:
         """From a :class:`~activemirror.fem_import.reduction.GuyanModel` (or any model with M, C, K, B, C_q
         and named ``inputs``/``outputs`` groups ``actuator_force``, ``attitude_torque``,
         ``actuator_displacement``, ``attitude``, ``los_points``)."""
@@ -81,7 +97,37 @@ class GuyanPlant:
         c_los = model.C_q[outs.slice("los_points")] if "los_points" in outs.names else None
         return cls(model.M, model.C, model.K, model.B[:, ins.slice("actuator_force")],
                    model.B[:, ins.slice("attitude_torque")], model.C_q[outs.slice("actuator_displacement")],
-                   model.C_q[outs.slice("attitude")], c_los, settings)
+                   model.C_q[outs.slice("attitude")], c_los, settings, modal)
+
+    def _transform(self) -> None:
+        """Integration coordinates x = T⁻¹S_d: T = Φ (modal) or I; the matrices and maps in them."""
+        n = self.M.shape[0]
+        if not self.modal:
+            self._T = None
+            self._mats = (self.M, self.C, self.K)
+            self._b_force, self._b_torque = self.B_force, self.B_torque
+            self._c_act, self._c_att, self._c_los = self.C_act, self.C_att, self.C_los
+            return
+        w2, phi = sla.eigh(0.5 * (self.K + self.K.T), 0.5 * (self.M + self.M.T))
+        w2 = np.where(np.abs(w2) < 1e-9 * max(np.abs(w2).max(), 1e-300), 0.0, w2)   # rigid-body modes: exactly 0
+        c = phi.T @ self.C @ phi
+        off = c - np.diag(np.diag(c))
+        if np.abs(off).max(initial=0.0) > 1e-9 * max(np.abs(c).max(initial=0.0), 1e-300):
+            logger.info("Guyan path: the damping is not diagonal in the modes; kept as a full modal matrix")
+        else:
+            c = np.diag(np.diag(c))
+        self._T = phi
+        self._mats = (np.eye(n), c, np.diag(w2))
+        self._b_force, self._b_torque = phi.T @ self.B_force, phi.T @ self.B_torque
+        self._c_act, self._c_att, self._c_los = self.C_act @ phi, self.C_att @ phi, self.C_los @ phi
+
+    def _matrix(self, a):
+        """An Exudyn matrix: dense as it is (physical coordinates), sparse triplets of its nonzeros (modal)."""
+        if not self.modal:
+            return a
+        mc = self.exu.MatrixContainer()
+        mc.SetWithSparseMatrix(sp.csr_matrix(a), a.shape[0], a.shape[1], useDenseMatrix=False)
+        return mc
 
     def _build(self) -> None:
         from exudyn.itemInterface import NodeGenericODE2, ObjectGenericODE2
@@ -90,10 +136,11 @@ class GuyanPlant:
         self.SC = exu.SystemContainer()
         mbs = self.mbs = self.SC.AddSystem()
         n = self.M.shape[0]
+        m, c, k = (self._matrix(a) for a in self._mats)
         node = mbs.AddNode(NodeGenericODE2(numberOfODE2Coordinates=n, referenceCoordinates=[0.0] * n,
                                            initialCoordinates=[0.0] * n, initialCoordinates_t=[0.0] * n))
-        self.obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=[node], massMatrix=self.M, stiffnessMatrix=self.K,
-                                                   dampingMatrix=self.C, forceVector=np.zeros(n)))
+        self.obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=[node], massMatrix=m, stiffnessMatrix=k,
+                                                   dampingMatrix=c, forceVector=np.zeros(n)))
         mbs.Assemble()
         self.stepper = Stepper(exu, mbs, self.settings)
         self._u = np.zeros(self.n_actuators + 3)
@@ -118,7 +165,7 @@ class GuyanPlant:
         if u.shape != self._u.shape:
             raise ConfigError(f"expected {self.n_actuators} actuator forces and 3 torques, got {u.size - 3} and 3")
         if np.any(u != self._u):
-            self.mbs.SetObjectParameter(self.obj, "forceVector", self.B_force @ u[:-3] + self.B_torque @ u[-3:])
+            self.mbs.SetObjectParameter(self.obj, "forceVector", self._b_force @ u[:-3] + self._b_torque @ u[-3:])
             self._u = u
         self.stepper.advance(n)
 
@@ -127,8 +174,13 @@ class GuyanPlant:
         sd = self.mbs.systemData
         q = np.asarray(sd.GetODE2Coordinates())
         v = np.asarray(sd.GetODE2Coordinates_t())
-        return Measurement(actuator_displacement=self.C_act @ q, attitude=self.C_att @ q,
-                           attitude_rate=self.C_att @ v, los_points=(self.C_los @ q).reshape(-1, 6))
+        return Measurement(actuator_displacement=self._c_act @ q, attitude=self._c_att @ q,
+                           attitude_rate=self._c_att @ v, los_points=(self._c_los @ q).reshape(-1, 6))
+
+    def coordinates(self) -> np.ndarray:
+        """The physical coordinates S_d of the Guyan model (Φη in modal coordinates)."""
+        q = np.asarray(self.mbs.systemData.GetODE2Coordinates())
+        return q if self._T is None else self._T @ q
 
     def advance(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> Measurement:
         """:meth:`step` then :meth:`measure`."""

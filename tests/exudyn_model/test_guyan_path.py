@@ -20,7 +20,7 @@ def _chain(alpha=0.0, beta=0.0):
     return m, alpha * m + beta * k, k
 
 
-def _plant(alpha=0.0, beta=0.0, settings=GUYAN_SETTINGS):
+def _plant(alpha=0.0, beta=0.0, settings=GUYAN_SETTINGS, modal=True):
     m, c, k = _chain(alpha, beta)
     b = np.eye(N)[:, [2, 5]]              # two "actuators": forces on masses 3 and 6
     bt = np.zeros((N, 3))
@@ -28,19 +28,21 @@ def _plant(alpha=0.0, beta=0.0, settings=GUYAN_SETTINGS):
     c_act = b.T.copy()
     c_att = np.zeros((3, N))
     c_att[0, 0] = 1.0
-    return GuyanPlant(m, c, k, b, bt, c_act, c_att, None, settings)
+    return GuyanPlant(m, c, k, b, bt, c_act, c_att, None, settings, modal=modal)
 
 
-def test_frequencies_equal_the_dense_eigen_solution():
+@pytest.mark.parametrize("modal", [False, True], ids=["physical", "modal"])
+def test_frequencies_equal_the_dense_eigen_solution(modal):
     m, _, k = _chain()
     ref = np.sqrt(sla.eigh(k, m, eigvals_only=True)) / (2 * np.pi)   # scipy on the same M, K
-    f = _plant().eigenfrequencies_hz()
+    f = _plant(modal=modal).eigenfrequencies_hz()
     assert np.max(np.abs(f / ref - 1)) < 1e-10
 
 
-def test_static_flexibility_equals_k_inverse():
+@pytest.mark.parametrize("modal", [False, True], ids=["physical", "modal"])
+def test_static_flexibility_equals_k_inverse(modal):
     # strong Rayleigh damping (ξ ≥ 0.5 on every mode) so that 0.5 s reach the steady state
-    plant = _plant(alpha=60.0, beta=2e-4, settings=GUYAN_SETTINGS.with_(step_s=1e-3))
+    plant = _plant(alpha=60.0, beta=2e-4, settings=GUYAN_SETTINGS.with_(step_s=1e-3), modal=modal)
     m, _, k = _chain()
     flex = np.linalg.inv(k)[np.ix_([2, 5], [2, 5])]   # closed-form reference: K⁻¹ at the actuated DOFs
     for j in range(2):
@@ -59,18 +61,19 @@ def test_torque_input_and_attitude_output():
     assert abs(meas.attitude_rate[0]) < 1e-9
 
 
-def test_step_response_matches_exact_modal_solution_with_half_step_lag():
+@pytest.mark.parametrize("modal", [False, True], ids=["physical", "modal"])
+def test_step_response_matches_exact_modal_solution_with_half_step_lag(modal):
     # undamped, trapezoidal (ρ∞ = 1), h = T_min/200. A force switched on at a step start is seen by the
     # generalized-α equilibrium only at the step end (the start acceleration keeps the old force), i.e. it
     # acts as a ramp over that step: the exact reference is the step response delayed by h/2.
     m, _, k = _chain()
     w2, phi = sla.eigh(k, m)
     h = 2 * np.pi / np.sqrt(w2[-1]) / 200
-    plant = _plant(settings=GUYAN_SETTINGS.with_(step_s=h, spectral_radius=1.0))
+    plant = _plant(settings=GUYAN_SETTINGS.with_(step_s=h, spectral_radius=1.0), modal=modal)
     f = np.array([0.0, 1.0])
     plant.step(f, np.zeros(3), 50 * h)          # force held for 50 steps from rest
     q_exact = phi @ ((phi.T @ (np.eye(N)[:, 5] * 1.0)) / w2 * (1 - np.cos(np.sqrt(w2) * 49.5 * h)))
-    q = plant.mbs.systemData.GetODE2Coordinates()
+    q = plant.coordinates()
     assert np.max(np.abs(q - q_exact)) < 1e-3 * np.max(np.abs(q_exact))
 
 
@@ -80,12 +83,31 @@ def test_integrator_step_must_divide_the_interval():
         plant.step(np.zeros(2), np.zeros(3), 1.5e-5)
 
 
-def test_guyan_model_of_the_toy(toy):
+@pytest.mark.parametrize("modal", [False, True], ids=["physical", "modal"])
+def test_guyan_model_of_the_toy(toy, modal):
     from activemirror.fem_import.reduction import guyan_model
 
     gm = guyan_model(toy.fe, toy.matrices)
-    plant = GuyanPlant.from_model(gm)
+    plant = GuyanPlant.from_model(gm, modal=modal)
     f = plant.eigenfrequencies_hz()
     ref = np.sqrt(np.abs(gm.eigenvalues())) / (2 * np.pi)   # scipy on the GuyanModel's own M̃, K̃
     assert np.max(np.abs(f[6:] / ref[6:] - 1)) < 1e-8
     assert np.all(f[:6] < 0.05)
+
+
+def test_modal_and_physical_coordinates_give_the_same_closed_response(toy):
+    # the same linear system in two coordinate sets (a change of variables S_d = Φη): equal outputs under the
+    # same held forces, reference = the physical-coordinate plant (dense M̃, C̃, K̃ of the Guyan reduction)
+    from activemirror.fem_import.reduction import guyan_model
+
+    gm = guyan_model(toy.fe, toy.matrices)
+    u = np.linspace(-1.0, 1.0, gm.inputs.slice("actuator_force").stop - gm.inputs.slice("actuator_force").start)
+    out = []
+    for modal, settings in ((False, GUYAN_SETTINGS.with_(sparse=False)), (True, GUYAN_SETTINGS)):
+        plant = GuyanPlant.from_model(gm, settings.with_(step_s=1 / 8000), modal=modal)
+        for _ in range(40):
+            plant.step(u, np.array([0.0, 0.0, 0.1]), 2 / 8000)
+        out.append(plant.measure())
+    ref = out[0].actuator_displacement
+    assert np.max(np.abs(out[1].actuator_displacement - ref)) < 1e-7 * np.max(np.abs(ref))
+    assert np.allclose(out[1].attitude, out[0].attitude, rtol=1e-6, atol=1e-15)
