@@ -2,7 +2,11 @@
 
 * the engine alone per 4 kHz control sample (delay split of Fig. 4a included) and the naive dense state-space
   loop x ← A_d x + B_d u with full matrices doing the same split, and their ratio;
-* the closed loop (engine + Table 2 mirror controller, full chain, 186 actuators) as a real-time factor.
+* the closed loop (engine + Table 2 mirror controller, full chain, 186 actuators) as a real-time factor, with
+  the fused compiled loop (``activemirror.studies.fast_loop``, the default) and the generic per-sample loop.
+
+``benchmarks/bench_closed_loop.py`` has the full comparison (attitude loop, naive dense closed loop, CPU times,
+the standard model).
 
 Usage: python benchmarks/bench_modal_engine.py [--modes 500 1000] [--seconds 1.0]
 """
@@ -20,6 +24,7 @@ from activemirror.control.presets import reference_groups, table2
 from activemirror.fem_import.reduction.modal import ModalModel
 from activemirror.fem_import.reduction.signals import Signals
 from activemirror.studies import histories
+from activemirror.studies.fast_loop import compile_kernel
 from activemirror.studies.modal_engine import ModalEngine, dense_discrete_state_space
 from activemirror.studies.recorder import Recorder
 from activemirror.studies.runner import run_closed_loop
@@ -71,7 +76,7 @@ def time_dense(model: ModalModel, samples: int) -> float:
     return (time.perf_counter() - start) / samples
 
 
-def time_closed_loop(model: ModalModel, seconds: float) -> float:
+def time_closed_loop(model: ModalModel, seconds: float, fused: bool) -> float:
     preset = table2(4000)
     rng = np.random.default_rng(1)
     n_steps = max(int(round(seconds / 0.5)), 1)
@@ -79,8 +84,10 @@ def time_closed_loop(model: ModalModel, seconds: float) -> float:
     stiffness = np.eye(186) * 1e4
     mirror = MirrorController(preset.config, preset.dt_s, rng, reference_groups(), stiffness_n_per_m=stiffness)
     recorder = Recorder(186, preset.dt_s, 0.5, decimate=8)
+    engine = ModalEngine(model)
+    engine.split_coefficients(TAU, DT)  # setup outside the timing
     start = time.perf_counter()
-    run_closed_loop(ModalEngine(model), mirror, history, recorder=recorder, progress=False)
+    run_closed_loop(engine, mirror, history, recorder=recorder, progress=False, fused=fused)
     return (time.perf_counter() - start) / history.duration_s
 
 
@@ -89,15 +96,18 @@ def main() -> None:
     parser.add_argument("--modes", type=int, nargs="*", default=[500, 1000])
     parser.add_argument("--seconds", type=float, default=1.0, help="simulated time of the closed-loop runs [s]")
     args = parser.parse_args()
+    compile_kernel()  # numba: compile or load the cache outside the timings
     print(f"{'modes':>6} {'engine µs/sample':>17} {'dense µs/sample':>16} {'dense/engine':>13} "
-          f"{'closed loop x real time':>24}")
+          f"{'fused loop x real time':>23} {'generic loop x real time':>25}")
     for n in args.modes:
         model = synthetic_model(n)
         with threadpool_limits(limits=1, user_api="blas"):
             t_engine = time_engine(model, 4000)
             t_dense = time_dense(model, 400)
-        wall_per_s = time_closed_loop(model, args.seconds)
-        print(f"{n:6d} {t_engine * 1e6:17.1f} {t_dense * 1e6:16.1f} {t_dense / t_engine:13.1f} {1 / wall_per_s:24.2f}")
+        fused = time_closed_loop(model, args.seconds, True)
+        generic = time_closed_loop(model, args.seconds, False)
+        print(f"{n:6d} {t_engine * 1e6:17.1f} {t_dense * 1e6:16.1f} {t_dense / t_engine:13.1f} {1 / fused:23.2f} "
+              f"{1 / generic:25.2f}")
 
 
 if __name__ == "__main__":

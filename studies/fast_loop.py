@@ -27,10 +27,17 @@ same loop on the *same objects*, faster:
 * **Divergence** is checked every sample inside the kernel; the chunk stops at the diverging sample, which is
   recorded before :class:`~activemirror.errors.UnstableLoopError` is raised (as in the generic loop).
 
-Results equal the generic loop's to rounding (different summation order of the matrix products): see
-``tests/studies/test_fast_loop.py``.  The kernel's matrix products run as contiguous axpy loops over the
-transposed operators of :meth:`~.modal_engine.ModalEngine.operators` (vectorized by LLVM, no fast-math, so the
-result does not depend on the CPU's vector width beyond rounding).
+Memory traffic sets the speed (the operators of a 500-mode model are ~1.1 MB, read every sample): the actuators
+run in blocks of four, and for each block the rows ``Φ_j`` of the actuator outputs ``C`` are read once for the
+displacements ``S_j = Φ_j q + (D u)_j`` and, still in the L1 cache, for the modal forces ``B u`` (collocated
+models, ``B = Cᵀ`` on the actuators, as :func:`~activemirror.fem_import.reduction.modal.modal_model` builds them;
+otherwise a second matrix is read).  The actuator chain is linear in ``(u_{k-1}, y_k, u_k)`` (its ``lag`` matrix),
+so one product ``B u_k`` per sample gives the modal forces of both pieces of the split sample.  The inner
+products are compiled with LLVM's reassociation and contraction (vectorized sums, fused multiply-adds), NaN and
+inf keeping their IEEE meaning.
+
+Results equal the generic loop's to rounding (a different summation order of the matrix products): see
+``tests/studies/test_fast_loop.py``.
 """
 
 from __future__ import annotations
