@@ -232,6 +232,13 @@ def _rigid_fields(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
     return phi6, big_x, x6
 
 
+def _centre_of_mass(m_phi: np.ndarray, big_x: np.ndarray, total: float) -> np.ndarray:
+    """χ [m] from (M₆Φ₆)ᵀX₆ = m S(χ), exact also when M₆ couples translations and rotations (offset masses)."""
+    s = m_phi.T @ big_x
+    s = 0.5 * (s - s.T)
+    return np.array([s[2, 1], s[0, 2], s[1, 0]]) / total
+
+
 def _body(name, M6, basis, k_red, m_red, positions, origin, rotation, grid_ids, zeta) -> FlexibleBody:
     phi6, big_x, x6 = _rigid_fields(positions)
     mphi = np.asarray(M6 @ phi6)
@@ -245,7 +252,7 @@ def _body(name, M6, basis, k_red, m_red, positions, origin, rotation, grid_ids, 
     return FlexibleBody(
         name=name, positions=positions, basis=basis, mass_reduced=m_red, stiffness_reduced=k_red,
         damping_reduced=modal_damping_matrix(m_red, k_red, zeta), total_mass=total,
-        chi_u=(phi6.T @ np.asarray(M6 @ x6)) / total, inertia_local=big_x.T @ np.asarray(M6 @ big_x),
+        chi_u=_centre_of_mass(mphi, big_x, total), inertia_local=big_x.T @ np.asarray(M6 @ big_x),
         m_phit_psi=mphi.T @ basis, m_xref_tilde_psi=big_x.T @ np.asarray(M6 @ basis), lumped_mass=np.asarray(lumped),
         origin=np.asarray(origin, float), rotation=np.eye(3) if rotation is None else np.asarray(rotation, float),
         grid_ids=np.full(n, -1, dtype=np.int64) if grid_ids is None else np.asarray(grid_ids, dtype=np.int64),

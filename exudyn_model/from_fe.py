@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from activemirror.errors import ConfigError
 
 from .bases import attachment_body, hybrid_body, point_load
-from .bodies import RigidBodyData, _rigid_fields, body_from_component, skew
+from .bodies import RigidBodyData, _centre_of_mass, _rigid_fields, body_from_component, skew
 from .structure import Actuators, Joint, Structure, actuator_frame
 
 __all__ = ["structure_from_components", "structure_from_split", "connector_elements"]
@@ -43,9 +43,10 @@ def connector_elements(fe, split) -> list[tuple[int, int, np.ndarray]]:
     xyz = {int(g): x for g, x in zip(fe.grid_ids, fe.grid_xyz, strict=True)}
     out = []
     for gi, gj in pairs:
-        ri = np.array([lookup[(gi, c)] for c in range(1, 7)])
-        rj = np.array([lookup[(gj, c)] for c in range(1, 7)])
-        kij = k[ri][:, rj].toarray()
+        ri = np.array([lookup.get((gi, c), -1) for c in range(1, 7)])
+        rj = np.array([lookup.get((gj, c), -1) for c in range(1, 7)])
+        kij = np.zeros((6, 6))  # a DOF not in the set (AUTOSPC'd, condensed) carries nothing
+        kij[np.ix_(ri >= 0, rj >= 0)] = k[ri[ri >= 0]][:, rj[rj >= 0]].toarray()
         gamma = np.eye(6)
         gamma[:3, 3:] = skew(xyz[gj] - xyz[gi])
         kjj = -kij.T @ gamma
@@ -212,10 +213,10 @@ def structure_from_split(fe, split, *, n_modes: int = 10, rigid=(), actuator_dof
         for n, g in enumerate(nodes):
             where[int(g)] = (c, n)
         if cname in rigid:
-            phi6, big_x, x6 = _rigid_fields(xyz - origin)
+            phi6, big_x, _ = _rigid_fields(xyz - origin)
             mphi = np.asarray(m6 @ phi6)
             total = float((phi6.T @ mphi)[0, 0])
-            bodies.append(RigidBodyData(name=cname, total_mass=total, chi_u=(phi6.T @ (m6 @ x6)) / total,
+            bodies.append(RigidBodyData(name=cname, total_mass=total, chi_u=_centre_of_mass(mphi, big_x, total),
                                         inertia_local=big_x.T @ np.asarray(m6 @ big_x), origin=origin,
                                         rotation=np.eye(3), positions=xyz - origin, grid_ids=nodes))
             continue

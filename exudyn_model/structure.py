@@ -19,7 +19,7 @@ from activemirror.errors import ConfigError
 from .bodies import FlexibleBody, RigidBodyData
 
 __all__ = ["Joint", "Actuators", "Structure", "K_TRANSVERSE_N_PER_M", "K_AXIAL_N_PER_M", "ACTUATOR_FORMULATIONS",
-           "actuator_frame"]
+           "actuator_frame", "linearized_matrices"]
 
 
 def actuator_frame(axis) -> np.ndarray:
@@ -247,3 +247,97 @@ class Structure:
         """Reference global position of a body node [m]."""
         b = self.bodies[body]
         return b.origin + b.rotation @ b.positions[node]
+
+
+def _node_rows(body, node: int) -> tuple[np.ndarray, np.ndarray]:
+    """(6, n_q) global translation and rotation of a node per body coordinate q = [R, θ, ζ] (small motion)."""
+    a0 = np.asarray(body.rotation, float)
+    x = a0 @ np.asarray(body.positions[node], float)
+    m = body.n_modes
+    out = np.zeros((6, 6 + m))
+    out[:3, :3] = np.eye(3)
+    out[:3, 3:6] = -_skew(x)
+    out[3:, 3:6] = np.eye(3)
+    if m:
+        out[:3, 6:] = a0 @ body.basis[6 * node:6 * node + 3]
+        out[3:, 6:] = a0 @ body.basis[6 * node + 3:6 * node + 6]
+    return out[:3], out[3:]
+
+
+def _skew(v) -> np.ndarray:
+    v = np.asarray(v, float)
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _body_mass(body) -> np.ndarray:
+    """Linearised FFRF mass on q = [R (global), θ (global), ζ] at rest (notes exudyn.md §1, body frame A₀)."""
+    a0 = np.asarray(body.rotation, float)
+    m, chi = float(body.total_mass), np.asarray(body.chi_u, float)
+    s = _skew(chi)
+    nm = body.n_modes
+    local = np.zeros((6 + nm, 6 + nm))
+    local[:3, :3] = m * np.eye(3)
+    local[:3, 3:6] = -m * s
+    local[3:6, :3] = m * s
+    local[3:6, 3:6] = body.inertia_local
+    if nm:
+        local[:3, 6:] = body.m_phit_psi
+        local[3:6, 6:] = -body.m_xref_tilde_psi
+        local[6:, :3] = body.m_phit_psi.T
+        local[6:, 3:6] = -body.m_xref_tilde_psi.T
+        local[6:, 6:] = body.mass_reduced
+    t = np.eye(6 + nm)
+    t[:3, :3] = a0.T
+    t[3:6, 3:6] = a0.T
+    return t.T @ local @ t
+
+
+def linearized_matrices(structure: Structure) -> tuple[np.ndarray, np.ndarray, list[slice]]:
+    """Mass and stiffness of the free-floating structure linearised about its reference configuration.
+
+    Plain numpy from the :class:`Structure` data alone (no Exudyn), as a reference for the Exudyn system:
+    per body the coordinates q = [R, θ, ζ] (frame translation and small rotation in the global frame, modal
+    coordinates), the FFRF mass at rest, :math:`K_{ff}` on ζ; each joint the energy
+    ½ δᵀKδ of the relative motion δ at its point in its frame; each actuator its transverse and axial springs
+    between the mirror node and the base point coincident with it (rigidly attached to the base node).
+
+    Returns
+    -------
+    M, K : (n, n) float64
+    blocks : list of slice
+        Coordinates of each body in ``M`` and ``K``.
+    """
+    sizes = [6 + b.n_modes for b in structure.bodies]
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    n = int(starts[-1])
+    blocks = [slice(int(a), int(b)) for a, b in zip(starts[:-1], starts[1:], strict=True)]
+    M, K = np.zeros((n, n)), np.zeros((n, n))
+    for b, body in enumerate(structure.bodies):
+        M[blocks[b], blocks[b]] = _body_mass(body)
+        if body.n_modes:
+            K[starts[b] + 6:starts[b + 1], starts[b] + 6:starts[b + 1]] = body.stiffness_reduced
+
+    def point_rows(body_i: int, node: int, point) -> tuple[np.ndarray, np.ndarray]:
+        body = structure.bodies[body_i]
+        t, r = _node_rows(body, node)
+        arm = np.asarray(point, float) - structure.global_position(body_i, node)
+        rows = np.zeros((6, n))
+        rows[:3, blocks[body_i]] = t - _skew(arm) @ r
+        rows[3:, blocks[body_i]] = r
+        return rows
+
+    for j in structure.joints:
+        f = np.asarray(j.frame, float)
+        ff = np.zeros((6, 6))
+        ff[:3, :3] = ff[3:, 3:] = f
+        d = ff.T @ (point_rows(j.body_b, j.node_b, j.point) - point_rows(j.body_a, j.node_a, j.point))
+        K += d.T @ np.asarray(j.stiffness, float) @ d
+    a = structure.actuators
+    for i in range(a.n):
+        p = structure.global_position(int(a.mirror_body[i]), int(a.mirror_node[i]))
+        rel = (point_rows(int(a.mirror_body[i]), int(a.mirror_node[i]), p)
+               - point_rows(int(a.base_body[i]), int(a.base_node[i]), p))[:3]
+        f = actuator_frame(a.axis[i])
+        k = f @ np.diag([a.k_transverse, a.k_transverse, a.k_axial]) @ f.T
+        K += rel.T @ k @ rel
+    return 0.5 * (M + M.T), 0.5 * (K + K.T), blocks

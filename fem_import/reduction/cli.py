@@ -8,7 +8,9 @@ builder) or ``model.h5``. The Guyan and Craig–Bampton models also need K and M
    ``--deck``, else ``MODEL_DIR/deck/reference_modes.bdf`` (reference model), else the FE model's ``source`` when
    it is a deck; the matrices are saved as ``OUT/matrices.npz``. ``--no-mystran`` skips this step.
 
-Without matrices only the modal models are reported. The bus grid and the line-of-sight grids come from the
+Without matrices only the modal models are reported. For a reference model (``components.h5`` beside the FE
+model) the Craig–Bampton bodies are those of issue 4 §3: RBE2s inside one body, the actuator paths condensed
+(:func:`~activemirror.fem_import.reference.components.prepare_craig_bampton`). The bus grid and the line-of-sight grids come from the
 options, else the FE model's metadata (``bus_grid``, ``los_grids``), else the reference model's
 ``components.h5`` (LOS: the secondary-mirror triangle and the image-sensor grid; bus: its heaviest grid).
 """
@@ -28,7 +30,8 @@ from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.matrices import load_matrices, save_matrices
 from activemirror.fem_import.reduction.report import reduction_report, write_report
 
-__all__ = ["register", "MODEL_FILES", "MATRICES_FILE", "find_deck", "reference_grids", "deck_matrices"]
+__all__ = ["register", "MODEL_FILES", "MATRICES_FILE", "find_deck", "reference_grids", "reference_cb_prepare",
+           "deck_matrices"]
 
 logger = logging.getLogger(__name__)
 
@@ -94,6 +97,15 @@ def reference_grids(model_dir: Path) -> tuple[int | None, tuple[int, ...] | None
     return bus, los
 
 
+def reference_cb_prepare(model_dir: Path):
+    """The Craig–Bampton preparation of a reference model (``components.h5`` in ``model_dir``), else None."""
+    if not (model_dir / "components.h5").is_file():
+        return None
+    from activemirror.fem_import.reference.components import prepare_craig_bampton  # noqa: PLC0415
+
+    return lambda fe, matrices: prepare_craig_bampton(model_dir, fe, matrices)
+
+
 def deck_matrices(deck: Path, out_dir: Path):
     """A-set K, M of ``deck`` from MYSTRAN, with the RBE2 links of the deck; saved as ``out_dir/matrices.npz``."""
     from activemirror.fem_import.reduction.nastran import (  # noqa: PLC0415 (pyNastran only when needed)
@@ -130,7 +142,8 @@ def _run(args) -> int:
         logger.warning("no K and M for %s: reporting the modal models only", args.model_dir)
     report = reduction_report(fe, matrices, cutoff_hz=args.cutoff_hz, cb_cutoff_hz=args.cb_cutoff_hz,
                               reference_hz=args.reference_hz, bus_grid=bus, los_grids=los,
-                              frf_actuators=args.frf_actuators, n_frf=args.frf_points)
+                              frf_actuators=args.frf_actuators, n_frf=args.frf_points,
+                              cb_prepare=reference_cb_prepare(args.model_dir))
     write_report(report, args.report)
     if args.json:
         sys.stdout.write(json.dumps(report.to_dict(), indent=1) + "\n")

@@ -49,7 +49,7 @@ from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_outp
 
 __all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "CondensedGrids", "PreparedComponents",
            "split_components", "craig_bampton_reduce", "component_models", "assemble_components", "save_components",
-           "load_components", "regroup_components", "condense_grids", "prepare_components"]
+           "load_components", "with_rigid_dependents", "centre_of_mass", "regroup_components", "condense_grids", "prepare_components"]
 
 logger = logging.getLogger(__name__)
 
@@ -95,6 +95,8 @@ class ComponentModel:
     ----------
     name : str
     grid_ids : (N,) int64
+        The grids of the matrix set in ascending order, then any RBE2-dependent grids (massless nodes,
+        :func:`with_rigid_dependents`).
     positions : (N, 3) float64
         Node coordinates in the body frame [m] (basic minus ``origin``).
     origin : (3,) float64
@@ -520,9 +522,73 @@ def prepare_components(fe, matrices: FEMatrices, *, groups: dict | None = None, 
                 body_grid_ids=_link_roots(condensed["body_grids"], matrices.dofs, matrices.rigid_links))
         notes.append(f"{cg.grids.size} connector grids condensed statically, {cg.moved_mass_kg:.4g} kg of their "
                      "mass moved to the attachment grids")
+    comp, moved = _attach_isolated_grids(fe, matrices, comp, names)
+    if moved:
+        notes.append(f"grids joined the only body they connect to (no stiffness inside their own): {moved}")
+    matrices, actuator_map, dangling = _condense_dangling_dofs(fe, matrices, comp, actuator_map)
+    if dangling.size:
+        notes.append(f"{dangling.shape[0]} massless DOFs that only connectors reach condensed into their connector "
+                     f"(e.g. {[tuple(d) for d in dangling[:4].tolist()]})")
     new_fe = fe.with_(component_names=names, grid_component=comp, actuators=actuators)
     return PreparedComponents(fe=new_fe, matrices=matrices, actuator_map=actuator_map, residual_flexibility=resid,
                               notes=tuple(notes))
+
+
+def _dof_components(fe, matrices: FEMatrices, comp: np.ndarray) -> np.ndarray:
+    return comp[fe.grid_index(matrices.dofs[:, 0])]
+
+
+def _attach_isolated_grids(fe, matrices: FEMatrices, comp: np.ndarray, names) -> tuple[np.ndarray, list]:
+    """Grids with no stiffness to the rest of their own component (e.g. the spike foot once the hub it hangs on
+    has joined the back-plane) join the one other component they are connected to."""
+    comp = comp.copy()
+    K = matrices.stiffness.tocoo()
+    dc = _dof_components(fe, matrices, comp)
+    g_row, g_col = matrices.dofs[K.row, 0], matrices.dofs[K.col, 0]
+    nz = K.data != 0.0
+    moved = []
+    for grid in np.unique(matrices.dofs[:, 0]):
+        mine = nz & (g_row == grid)
+        if not mine.any():
+            continue
+        c_own = dc[K.row[mine][0]]
+        other = g_col[mine] != grid
+        own = other & (dc[K.col[mine]] == c_own)
+        if own.any() or not other.any():
+            continue
+        targets = np.unique(dc[K.col[mine][other]])
+        if targets.size == 1 and np.sum(comp == c_own) > 1:
+            comp[fe.grid_index([grid])[0]] = targets[0]
+            dc = _dof_components(fe, matrices, comp)
+            moved.append((int(grid), names[c_own], names[targets[0]]))
+    return comp, moved
+
+
+def _condense_dangling_dofs(fe, matrices: FEMatrices, comp: np.ndarray, actuator_map):
+    """Condense DOFs without mass and without stiffness inside their component (reached only by connectors:
+    e.g. a panel grid's drilling rotation held only by the torsion of the hinge beam). Exact (no mass); keeps
+    every component's reduced mass matrix definite, which Exudyn's bodies need."""
+    K, M = matrices.stiffness.tocsr(), matrices.mass.tocsr()
+    split = split_components(fe.with_(grid_component=comp), matrices, check_tol=np.inf)
+    inside = np.zeros(matrices.size, dtype=bool)
+    for rows, kc in zip(split.rows, split.stiffness, strict=True):
+        a = abs(kc).max(axis=1).toarray().ravel()
+        inside[rows] = a > 1e-12 * max(a.max(initial=0.0), 1e-300)
+    massless = abs(M).sum(axis=1).A1 == 0.0
+    d = np.flatnonzero(~inside & massless)
+    if not d.size:
+        return matrices, actuator_map, np.zeros((0, 2), np.int64)
+    keep = np.setdiff1d(np.arange(matrices.size), d)
+    kdd, kdb = K[d][:, d].tocsr(), K[d][:, keep].tocsr()
+    x = _blockwise_solve(kdd, kdb)
+    k_new = K[keep][:, keep] - (kdb.T @ x).tocsr()
+    if actuator_map is not None:
+        u = sp.csr_matrix(actuator_map)
+        actuator_map = (u[:, keep] - u[:, d] @ x).tocsr()
+    new = matrices.with_(stiffness=(0.5 * (k_new + k_new.T)).tocsr(), mass=M[keep][:, keep].tocsr(),
+                         dofs=matrices.dofs[keep])
+    logger.info("condensed %d massless DOFs reached only by connectors", d.size)
+    return new, actuator_map, matrices.dofs[d]
 
 
 def _component_rows(fe, matrices: FEMatrices) -> tuple[np.ndarray, tuple[str, ...]]:
@@ -598,7 +664,16 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
         if not r.size:
             continue
         kc = k_comp[r][:, r].tocsr()
-        resid = np.abs(kc @ rigid[r]).max() / max(abs(k_csr[r][:, r]).max() * np.abs(rigid[r]).max(), 1e-300)
+        # a connector that is not a rigid-body-invariant two-node element leaves a residual at its own grids;
+        # a residual elsewhere is the model's own (MYSTRAN's AUTOSPC of a curved shell's drilling DOF that
+        # still had some stiffness, ratio < 1e-8) and stays in the component, as in the FE solution itself
+        scale = max(abs(k_csr[r][:, r]).max() * np.abs(rigid[r]).max(), 1e-300)
+        at_conn = np.isin(r, conn_dofs)
+        field = np.abs(kc @ rigid[r]).max(axis=1) / scale
+        resid = field[at_conn].max(initial=0.0)
+        if field.max(initial=0.0) > check_tol:
+            logger.info("component %r: the model's own K leaves a rigid-body residual of %.1e at DOF %s (kept)",
+                        name, field.max(), tuple(mats.dofs[r[np.argmax(field)]]))
         if resid > check_tol:
             raise NastranImportError(f"component {name!r}: stiffness without its connectors does not annihilate the "
                                      f"rigid-body fields (relative residual {resid:.1e}); a connector is not a "
@@ -700,6 +775,15 @@ def _six_dof_rows(dofs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return nodes, np.searchsorted(nodes, dofs[:, 0]) * 6 + dofs[:, 1] - 1
 
 
+def centre_of_mass(m_phi: np.ndarray, big_x: np.ndarray, total: float) -> np.ndarray:
+    """Centre of mass χ [m] from the exact first moment: (M₆Φ₆)ᵀX₆ = m S(χ) (the translation–rotation block of
+    the rigid-body mass, −RᵀMR[T, R]). Unlike Φ₆ᵀM₆x₆/m it holds when M₆ couples translations and rotations
+    (masses moved rigidly onto a grid at an offset: RBE2 elimination, condensed grids)."""
+    s = m_phi.T @ big_x
+    s = 0.5 * (s - s.T)
+    return np.array([s[2, 1], s[0, 2], s[1, 0]]) / total
+
+
 def _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin) -> np.ndarray:
     """Six boundary columns that carry the FFRF frame.
 
@@ -758,8 +842,6 @@ def _component(name, K, M, dofs, boundary, basis, k_red, m_red, hz, grid_ids, gr
     big_x[t_rows] = skew(x).reshape(-1, 3)
     r_rows = t_rows + 3
     big_x[r_rows] = np.tile(-np.eye(3), (nodes.size, 1))
-    x_vec = np.zeros(n6)
-    x_vec[t_rows] = x.ravel()
     mphi = m6 @ phi6
     mtt = phi6.T @ mphi
     total = float(mtt[0, 0])
@@ -768,9 +850,31 @@ def _component(name, K, M, dofs, boundary, basis, k_red, m_red, hz, grid_ids, gr
     return ComponentModel(
         name=name, grid_ids=nodes, positions=x, origin=origin, boundary_dofs=bdofs, fixed_interface_hz=hz,
         basis=psi6, stiffness=k_red, mass=m_red, frame_grid=frame_grid, ffrf_columns=ffrf, total_mass=total,
-        chi_u=(phi6.T @ (m6 @ x_vec)) / total, inertia_local=big_x.T @ (m6 @ big_x),
+        chi_u=centre_of_mass(mphi, big_x, total), inertia_local=big_x.T @ (m6 @ big_x),
         m_phit_psi=mphi.T @ psi_f, m_xref_tilde_psi=big_x.T @ (m6 @ psi_f), lumped_mass=np.asarray(lumped).ravel(),
     )
+
+
+def with_rigid_dependents(comp: ComponentModel, rigid_links, grid_ids, grid_xyz) -> ComponentModel:
+    """``comp`` with the RBE2-dependent grids of its grids appended as massless nodes (after the set's grids,
+    which stay in ascending order): rows Ψ_dep = [[I, −S(x_dep − x_ind)], [0, I]] Ψ_ind of their independent
+    grid (e.g. the line-of-sight triangle on the secondary mirror's grid, study §10)."""
+    if rigid_links is None or not np.size(rigid_links):
+        return comp
+    links = np.asarray(rigid_links, dtype=np.int64)
+    links = links[np.isin(links[:, 1], comp.grid_ids) & ~np.isin(links[:, 0], comp.grid_ids)]
+    if not links.size:
+        return comp
+    ind = np.searchsorted(comp.grid_ids, links[:, 1])
+    x_dep = grid_xyz[np.searchsorted(grid_ids, links[:, 0])] - comp.origin
+    rows = []
+    for k in range(links.shape[0]):
+        t = np.eye(6)
+        t[:3, 3:] = -skew(x_dep[k] - comp.positions[ind[k]])
+        rows.append(t @ comp.basis[6 * ind[k]:6 * ind[k] + 6])
+    return dataclasses.replace(comp, grid_ids=np.r_[comp.grid_ids, links[:, 0]],
+                               positions=np.vstack([comp.positions, x_dep]), basis=np.vstack([comp.basis, *rows]),
+                               lumped_mass=np.r_[comp.lumped_mass, np.zeros(3 * links.shape[0])])
 
 
 def component_models(fe, matrices: FEMatrices, *, cutoff_hz: float | None = 2000.0, n_modes: int | None = None,
@@ -780,8 +884,9 @@ def component_models(fe, matrices: FEMatrices, *, cutoff_hz: float | None = 2000
     out = []
     for name, rows, kc, mc, bnd in zip(split.names, split.rows, split.stiffness, split.mass, split.boundary,
                                        strict=True):
-        out.append(craig_bampton_reduce(kc, mc, split.matrices.dofs[rows], bnd, grid_ids=fe.grid_ids,
-                                 grid_xyz=fe.grid_xyz, cutoff_hz=cutoff_hz, n_modes=n_modes, name=name))
+        comp = craig_bampton_reduce(kc, mc, split.matrices.dofs[rows], bnd, grid_ids=fe.grid_ids,
+                                    grid_xyz=fe.grid_xyz, cutoff_hz=cutoff_hz, n_modes=n_modes, name=name)
+        out.append(with_rigid_dependents(comp, split.matrices.rigid_links, fe.grid_ids, fe.grid_xyz))
         logger.info("component %r: %d boundary DOFs, %d fixed-interface modes", name, bnd.size,
                     out[-1].fixed_interface_hz.size)
     return tuple(out)

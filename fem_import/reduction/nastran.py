@@ -205,6 +205,39 @@ def read_f06_sparse(path: str | Path, names: Sequence[str] = ("KAA", "MAA")) -> 
     return out
 
 
+#: Terms printed on one side only that are accepted as round-off, relative to the largest term: MYSTRAN leaves
+#: out exact zeros, and a cancellation can leave 1e-9 on one side and 0 on the other (standard reference
+#: model: six terms of 1.4e-9 against 2e11).
+ROUND_OFF = 1e-14
+
+
+def _structurally_symmetric(mat: sp.csr_matrix, key: str, f06) -> sp.csr_matrix:
+    """``mat`` with the terms printed on one side only dropped when they are round-off (:data:`ROUND_OFF`).
+
+    Raises
+    ------
+    NastranImportError
+        If a one-sided term is larger: terms are missing from the printout.
+    """
+    pattern = (mat != 0).astype(np.int8)
+    odd = (pattern - pattern.T).tocoo()
+    odd = odd.row[odd.data > 0], odd.col[odd.data > 0]
+    if not odd[0].size:
+        return mat
+    worst = float(np.abs(mat[odd[0], odd[1]]).max())
+    scale = float(abs(mat).max())
+    if worst > ROUND_OFF * scale:
+        raise NastranImportError(f"{f06}: printed {key} is not structurally symmetric (a one-sided term of "
+                                 f"{worst:.3g} against {scale:.3g}); terms are missing")
+    logger.info("%s: %d one-sided round-off terms of %s (at most %.2g of %.3g) dropped", f06, odd[0].size, key,
+                worst, scale)
+    mat = mat.tolil()
+    mat[odd[0], odd[1]] = 0.0
+    mat = mat.tocsr()
+    mat.eliminate_zeros()
+    return mat
+
+
 def a_set_matrices(bulk, *, case_control: Sequence[str] = (), extra_bulk: Sequence[str] = (), name: str = "kaa",
                    timeout_s: float = 1800.0) -> FEMatrices:
     """KAA and MAA of ``bulk`` from MYSTRAN's sparse F06 printout, labelled from the printout, rows sorted by
@@ -227,10 +260,7 @@ def a_set_matrices(bulk, *, case_control: Sequence[str] = (), extra_bulk: Sequen
     mats = {}
     for key, (r, c, v) in printed.items():
         ri, ci = np.searchsorted(keys, r[:, 0] * 8 + r[:, 1]), np.searchsorted(keys, c[:, 0] * 8 + c[:, 1])
-        mats[key] = sp.csr_matrix((v, (ri, ci)), shape=(labels.shape[0],) * 2)
-        pattern = (mats[key] != 0).astype(np.int8)
-        if (pattern != pattern.T).nnz:
-            raise NastranImportError(f"{run.f06}: printed {key} is not structurally symmetric; terms are missing")
+        mats[key] = _structurally_symmetric(sp.csr_matrix((v, (ri, ci)), shape=(labels.shape[0],) * 2), key, run.f06)
     logger.info("A-set matrices of %d DOFs (%d + %d nonzeros) from %s", labels.shape[0], mats["KAA"].nnz,
                 mats["MAA"].nnz, run.f06)
     return FEMatrices(stiffness=mats["KAA"], mass=mats["MAA"], dofs=labels, set_name="A")

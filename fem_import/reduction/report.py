@@ -172,11 +172,15 @@ def _with_influence(fe, matrices):
 def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, cb_cutoff_hz: float = 2000.0,
                      damping: float = DEFAULT_DAMPING, reference_hz: float = DEFAULT_REFERENCE_HZ,
                      masters: MasterSelection | None = None, bus_grid=None, los_grids=None,
-                     frf_actuators=None, n_frf: int = 300, frf_max_hz: float = 1000.0) -> ReductionReport:
+                     frf_actuators=None, n_frf: int = 300, frf_max_hz: float = 1000.0,
+                     cb_prepare=None) -> ReductionReport:
     """Build every reduced model of ``fe`` and measure it against the full FE solution.
 
     Guyan and Craig–Bampton need ``matrices`` (K, M); without them only the modal models are reported.
-    ``frf_actuators`` are actuator indices (default: first, middle, last).
+    ``frf_actuators`` are actuator indices (default: first, middle, last). ``cb_prepare(fe, matrices)`` returns
+    the :class:`~activemirror.fem_import.reduction.craig_bampton.PreparedComponents` of the Craig–Bampton split
+    (the reference model: :func:`activemirror.fem_import.reference.components.prepare_craig_bampton`); by
+    default the FE model's own components are split as they are.
     """
     fe, flex_source = _with_influence(fe, matrices)
     flex = fe.actuator_flexibility()
@@ -209,7 +213,8 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         common = dict(flex=flex, full_hz=full_hz, freqs=freqs, acts=acts, h_full=h_full, damping=damping)
         for name, build in (("Guyan", lambda: _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz,
                                                       **common)),
-                            ("Craig-Bampton", lambda: _craig_bampton(fe, matrices, cb_cutoff_hz, **common))):
+                            ("Craig-Bampton", lambda: _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare,
+                                                                      **common))):
             try:
                 accuracy, h = build()
             except (NastranImportError, ConfigError) as err:
@@ -235,16 +240,27 @@ def _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz, *, flex, fu
                           notes=f"C = beta K, xi = {damping:g} at {reference_hz:g} Hz"), h
 
 
-def _craig_bampton(fe, matrices, cb_cutoff_hz, *, flex, full_hz, freqs, acts, h_full, damping):
-    split = split_components(fe, matrices)
-    comps = component_models(fe, matrices, cutoff_hz=cb_cutoff_hz, split=split)
-    asm = assemble_components(fe, split, comps)
+def _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, *, flex, full_hz, freqs, acts, h_full, damping):
+    prep = cb_prepare(fe, matrices) if cb_prepare is not None else None
+    fe_cb, mats = (prep.fe, prep.matrices) if prep is not None else (fe, matrices)
+    split = split_components(fe_cb, mats)
+    comps = component_models(fe_cb, mats, cutoff_hz=cb_cutoff_hz, split=split)
+    asm = assemble_components(fe_cb, split, comps, actuator_map=None if prep is None else prep.actuator_map)
     h = asm.frequency_response(freqs, damping=damping, actuators=acts)[:, np.arange(acts.size), np.arange(acts.size)]
+    static = asm.static_response()
+    notes = [f"{len(comps)} components, fixed-interface modes up to {cb_cutoff_hz:g} Hz"]
+    if prep is not None and prep.residual_flexibility is not None:
+        static = static + prep.residual_flexibility  # the condensed grids' own flexibility (ends held)
+        h = h + np.diag(prep.residual_flexibility)[acts][None, :]
+    if prep is not None:
+        notes += list(prep.notes)
+    notes.append("coordinates per body: " + ", ".join(f"{c.name} {c.boundary_dofs.shape[0]}+{c.fixed_interface_hz.size}"
+                                                      for c in comps))
     table = _frequency_table(elastic_frequencies_hz(asm.eigenvalues(), asm.rigid_modes.shape[1]), full_hz)
     n_modes = sum(c.fixed_interface_hz.size for c in comps)
     return MethodAccuracy("Craig-Bampton", asm.size, f"coordinates ({n_modes} fixed-interface modes)",
-                          flexibility_error(asm.static_response(), flex), *table, *_frf_errors(h, h_full),
-                          notes=f"{len(comps)} components, fixed-interface modes up to {cb_cutoff_hz:g} Hz"), h
+                          flexibility_error(static, flex), *table, *_frf_errors(h, h_full),
+                          notes="; ".join(notes)), h
 
 
 def _markdown(report: ReductionReport) -> str:
