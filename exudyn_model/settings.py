@@ -41,8 +41,11 @@ class SolverSettings:
         Integrator step h [s]; the control period and every delay must be whole multiples of it
         (default 1/8000 s: two steps per 4 kHz control sample).
     newton_tolerance : float or None
-        Absolute Newton tolerance (1e-6 … 1e-4 recommended); None = linear mode (``newton.active = False``:
-        one iteration per step, no convergence check — exact for linear models such as the Guyan path).
+        Absolute Newton tolerance (1e-5 … 1e-4 recommended: one iteration per step and one Jacobian per run
+        on the toy satellites; 1e-6 can lie below the round-off level of the residual of the stiff paths,
+        6e6 N/m, and then never converges, like Exudyn's default 1e-10, notes §6); None = linear mode
+        (``newton.active = False``: one iteration per step, no convergence check — exact for linear models
+        such as the Guyan path, measured equal to 1e-5 on the FFRF toy).
     spectral_radius : float
         Generalized-α spectral radius ρ∞ in [0, 1]; 1 = no numerical dissipation (energy-conserving
         trapezoidal rule for linear systems), < 1 damps the unresolved high-frequency modes.

@@ -90,7 +90,9 @@ class Stepper:
             if not solver.DiscontinuousIteration(mbs, s):
                 raise UnstableLoopError(f"Exudyn Newton iteration failed at t = {self.time + self.h:.6g} s "
                                         f"(h = {self.h} s): {solver.GetErrorString() or 'no convergence'}; the response "
-                                        "diverged or h is too large for the Newton tolerance")
+                                        "diverged, h is too large, or the Newton tolerance "
+                                        f"{s.timeIntegration.newton.absoluteTolerance:g} is below the round-off "
+                                        "level of the residual (use 1e-5 … 1e-4)")
             solver.FinishStep(mbs, s)
             it.currentStepIndex += 1
             self.steps += 1
