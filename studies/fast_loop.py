@@ -207,13 +207,14 @@ def _dot4_source(phi, j, q):
 def _kernel_source(req, f2, f3, wp, wa, s_in, ft, sens_on, sens_m, sens_z, qpos, der_m, der_z, fused, kp, kda, kd2a,
                    alpha, beta, ext_on, ext_w, ext_hist, ext_i, qact, act_limit, sat_on, sat_n, lag, act_z,
                    friction, s_prev, avg_f, avg_p, avg_i, avg_count, coef, split, c_act, b_t, d_t, c_rest_t, c_att,
-                   q, v, bp, by, divergence, o_disp, o_pm, o_f1, o_held, o_new, o_sat, o_y, o_rate):
+                   q, v, bp, by, need, divergence, o_disp, o_pm, o_f1, o_held, o_new, o_sat, o_y, o_rate):
     """One chunk of samples (module docstring).
 
     ``c_act`` (n4, n_m): actuator output rows of C; ``b_t`` (n4, n_m): actuator input columns of B, transposed (the
     same array when the model is collocated: one pass over it per sample); ``d_t`` (n4, n4): residual flexibility
     transposed; all zero-padded to a multiple of 4 actuators.  ``bp``, ``by`` (n_m,): ``B u_{k-1}`` and ``B y_k`` of the
-    actuator chain's state at the chunk start (scratch).  Returns ``(samples done, diverged, extrapolator ring index, averager index, averager
+    actuator chain's state at the chunk start (scratch).  ``need`` (m,) bool: samples whose attitude and LOS
+    outputs are wanted (the others are NaN; the chunk's last is always computed).  Returns ``(samples done, diverged, extrapolator ring index, averager index, averager
     count)``; when diverged, the last sample done is the one whose end state left the range.
     """
     m, n = req.shape
@@ -359,12 +360,18 @@ def _kernel_source(req, f2, f3, wp, wa, s_in, ft, sens_on, sens_m, sens_z, qpos,
             else:
                 q[i] = a11[i] * qi + a12[i] * vi + h2q[i] * fn_i
                 v[i] = a22[i] * vi + (a21[i] * qi + h2v[i] * fn_i)
-        # attitude and LOS outputs at t_{k+1}, attitude rates
-        _gemv_t(y, c_rest_t, q)
-        for r in range(n_rest):
-            o_y[k, r] = y[r]
-        for r in range(3):
-            o_rate[k, r] = _dot(c_att[r], v)
+        # attitude and LOS outputs at t_{k+1}, attitude rates: where the recorder keeps them and at the chunk end
+        if need[k] or k == m - 1:
+            _gemv_t(y, c_rest_t, q)
+            for r in range(n_rest):
+                o_y[k, r] = y[r]
+            for r in range(3):
+                o_rate[k, r] = _dot(c_att[r], v)
+        else:
+            for r in range(n_rest):
+                o_y[k, r] = np.nan
+            for r in range(3):
+                o_rate[k, r] = np.nan
     return m, False, ext_i, avg_i, avg_count
 
 
@@ -515,6 +522,8 @@ class FusedLoop:
         mirror, plant, act = self.mirror, self.plant, self.mirror.actuator
         meas, torque = self.generic.state()
         w = self._buffers(m, reuse=hasattr(recorder, "sample_block"))
+        # attitude and LOS outputs only where a recorder that says which rows it keeps keeps them
+        need = recorder.rows_kept(m) if hasattr(recorder, "rows_kept") else np.ones(m, bool)
         times = (k_start + np.arange(m)) * self.dt
         req = shaped_block(mirror.command_shaper, times, out=w["req"])
         f2 = shaped_block(mirror.force_shaper, times, rows=1, out=w["f2"])[0]
@@ -535,7 +544,7 @@ class FusedLoop:
             float(act._limit), bool(act._saturate), float(self._sat_n), act.lag, act._z,
             float(act.config.coulomb_friction_n), s_prev, avg._f, avg._p, avg._i, avg._count, self._coef,
             self._split, ops["c_act"], ops["b_t"], ops["d_t"], ops["c_rest_t"], ops["c_att"], plant.q, plant.v,
-            act_z[0] @ ops["b_t"][:n], act_z[1] @ ops["b_t"][:n], self.divergence, w["disp"], w["pm"], w["f1"], w["held"], w["new"], w["sat"], w["y_rest"], w["rate"])
+            act_z[0] @ ops["b_t"][:n], act_z[1] @ ops["b_t"][:n], need, self.divergence, w["disp"], w["pm"], w["f1"], w["held"], w["new"], w["sat"], w["y_rest"], w["rate"])
         ext._i, avg._i, avg._count = ext_i, avg_i, avg_count
         mirror._k_cmd += done
         act.s_prev = s_prev

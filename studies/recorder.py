@@ -58,7 +58,8 @@ class SampleBlock(NamedTuple):
     """Consecutive control samples at once (the fused loop's output): every array has the samples first.
 
     The arrays are valid during the ``sample_block`` call only (the producer may reuse them): a recorder copies
-    what it keeps.
+    what it keeps.  A recorder with ``rows_kept(m)`` may receive NaN ``attitude``, ``attitude_rate`` and
+    ``los_points`` in the rows it does not keep (except the last one).
 
     Row ``i`` holds what :meth:`Recorder.sample` receives for one sample: the time at its end ``time_s[i]``, the
     command (fields of :class:`~activemirror.control.mirror.MirrorCommand`), the torque held ``torque_nm[i]``
@@ -185,6 +186,10 @@ class Recorder:
         self._los_end = meas.los_points
         self._i += 1
         self._k_total += 1
+
+    def rows_kept(self, m: int) -> np.ndarray:
+        """Which of the next ``m`` samples the decimated histories keep (bool (m,)); metrics use every sample."""
+        return (self._k_total + np.arange(m)) % self.decimate == 0
 
     def sample_block(self, block: SampleBlock) -> None:
         """Consecutive samples at once: the same metrics and rows as :meth:`sample` called for each row."""
