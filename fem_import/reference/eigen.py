@@ -200,7 +200,7 @@ def _half_window(window: ModalResult, n_roots: int) -> float:
     short side: more overlap, not a gap)."""
     lam = window.eigenvalues
     upper = lam[lam >= 0.5 * (lam[0] + lam[-1])]
-    density = (upper.size - 1) / max(float(upper[-1] - upper[0]), 1e-12)  # roots per rad²/s²
+    density = max(upper.size - 1, 1) / max(float(upper[-1] - upper[0]), 1e-12)  # roots per rad²/s²
     return 0.5 * n_roots / density
 
 
