@@ -34,7 +34,7 @@ from .settings import ACTUATOR_INPUTS, ACTUATOR_PATHS
 from .structure import Structure
 
 __all__ = ["ExudynSystem", "build_system", "rotation_from_euler_parameters", "rotation_vector", "marker_offsets",
-           "joint_patch", "patch_marker_frame"]
+           "joint_patch", "patch_marker_frame", "hinge_patches"]
 
 logger = logging.getLogger(__name__)
 
@@ -328,6 +328,32 @@ def _body_fixed_actuators(exu, mbs, structure, bodies) -> list[int]:
         m_mirror = _rigid_marker(exu, mbs, structure, bodies, mb, i, p, frame, tag="act_m")
         out.append(add_joint(exu, mbs, m_base, m_mirror, k, c))
     return out
+
+
+def hinge_patches(structure: Structure, n_nodes: int = 4, kinds=("hinge",)) -> Structure:
+    """Copy of ``structure`` whose joints of the given ``kinds`` act on node patches of flexible bodies.
+
+    For each flexible side without a patch, the ``n_nodes`` FE nodes nearest to the joint's node (itself
+    included), extended by the next nearest until they are not collinear, become ``patch_a``/``patch_b``
+    (:class:`~.structure.Joint`, equal weights, marker shifted to the joint point: :func:`patch_marker_frame`).
+    """
+    if n_nodes < 3:
+        raise ConfigError(f"n_nodes = {n_nodes}: a patch needs at least three nodes")
+    joints = []
+    for j in structure.joints:
+        changes = {}
+        for side, (bi, ni) in enumerate(((j.body_a, j.node_a), (j.body_b, j.node_b))):
+            body = structure.bodies[bi]
+            if j.kind not in kinds or not isinstance(body, FlexibleBody) or len(joint_patch(j, side)):
+                continue
+            order = np.argsort(np.linalg.norm(body.positions - body.positions[ni], axis=1), kind="stable")
+            k = n_nodes
+            while k < order.size and np.linalg.matrix_rank(body.positions[order[:k]] - body.positions[order[:k]].mean(0),
+                                                           tol=1e-9 * np.ptp(body.positions)) < 2:
+                k += 1
+            changes["patch_a" if side == 0 else "patch_b"] = tuple(int(x) for x in order[:k])
+        joints.append(j.with_(**changes) if changes else j)
+    return structure.with_(joints=tuple(joints))
 
 
 def patch_marker_frame(positions: np.ndarray, patch: np.ndarray, point_local: np.ndarray, name: str):

@@ -61,17 +61,22 @@ def _inertia_about_hinge(petal, point):
 PATCH = (N // 2 - 1, N // 2 + 1, N + N // 2)
 
 
-@pytest.mark.parametrize("patch", [(), PATCH], ids=["node", "patch"])
+@pytest.mark.parametrize("patch", [(), PATCH, "auto"], ids=["node", "patch", "auto-patch"])
 @pytest.mark.parametrize("f_target", [6.0, 20.0])
 def test_hinge_stiffness_moves_petal_mode_to_single_dof_estimate(f_target, patch):
-    structure, petal, point = _structure(1.0, patch)
+    from activemirror.exudyn_model.system import hinge_patches
+
+    structure, petal, point = _structure(1.0, () if patch == "auto" else patch)
+    if patch == "auto":   # the 4 nearest nodes of the hinge node (non-collinear), hinge_patches
+        structure = hinge_patches(structure, 4)
+        assert len(structure.joints[0].patch_b) >= 4 and structure.joints[0].patch_a == ()
     j_hinge = _inertia_about_hinge(petal, point)
     k = j_hinge * (2 * np.pi * f_target) ** 2            # single-DOF estimate f = √(k/J) / 2π
     stiffened = structure.with_joint("hinge", stiffness=structure.joints[0].with_rotational_stiffness(k).stiffness)
     plant = ExudynPlant(stiffened)
     f, vec = plant.eigenfrequencies_hz(12)
     assert np.all(f[:6] < 0.1)
-    assert f[6] == pytest.approx(f_target, rel=0.05)    # issue: within 5 % (node 5.999 / 19.84 Hz, patch 5.997 / 19.77 Hz)
+    assert f[6] == pytest.approx(f_target, rel=0.05)    # issue: within 5 % (node 5.999/19.84, patch 5.997/19.77, auto 5.998/19.81 Hz)
     assert f[7] > 2 * f_target                           # the hinge mode is the isolated petal mode
     assert name_modes(plant, vec, f)[6] == "joint:hinge"   # named by its strain energy
 
