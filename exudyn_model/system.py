@@ -330,11 +330,17 @@ def _body_fixed_actuators(exu, mbs, structure, bodies) -> list[int]:
     return out
 
 
+def _rank(x: np.ndarray) -> int:
+    """Rank of the centred point set x (k, 3): 2 or 3 for a patch that can carry a rotation."""
+    return int(np.linalg.matrix_rank(x - x.mean(axis=0), tol=1e-9 * max(np.ptp(x), 1e-30))) if len(x) else 0
+
+
 def hinge_patches(structure: Structure, n_nodes: int = 4, kinds=("hinge",)) -> Structure:
     """Copy of ``structure`` whose joints of the given ``kinds`` act on node patches of flexible bodies.
 
     For each flexible side without a patch, the ``n_nodes`` FE nodes nearest to the joint's node (itself
-    included), extended by the next nearest until they are not collinear, become ``patch_a``/``patch_b``
+    included), extended by the next nearest until they are not collinear, become ``patch_a``/``patch_b``;
+    a body without such nodes keeps its single-node marker
     (:class:`~.structure.Joint`, equal weights, marker shifted to the joint point: :func:`patch_marker_frame`).
     """
     if n_nodes < 3:
@@ -347,10 +353,13 @@ def hinge_patches(structure: Structure, n_nodes: int = 4, kinds=("hinge",)) -> S
             if j.kind not in kinds or not isinstance(body, FlexibleBody) or len(joint_patch(j, side)):
                 continue
             order = np.argsort(np.linalg.norm(body.positions - body.positions[ni], axis=1), kind="stable")
-            k = n_nodes
-            while k < order.size and np.linalg.matrix_rank(body.positions[order[:k]] - body.positions[order[:k]].mean(0),
-                                                           tol=1e-9 * np.ptp(body.positions)) < 2:
+            k = min(n_nodes, order.size)
+            while k < order.size and _rank(body.positions[order[:k]]) < 2:
                 k += 1
+            if _rank(body.positions[order[:k]]) < 2:
+                logger.info("joint %r: body %r has no non-collinear node patch; single-node marker kept",
+                            j.name, body.name)
+                continue
             changes["patch_a" if side == 0 else "patch_b"] = tuple(int(x) for x in order[:k])
         joints.append(j.with_(**changes) if changes else j)
     return structure.with_(joints=tuple(joints))
@@ -370,7 +379,7 @@ def patch_marker_frame(positions: np.ndarray, patch: np.ndarray, point_local: np
     if patch.size and (patch.min() < 0 or patch.max() >= positions.shape[0]):
         raise ConfigError(f"joint {name!r}: patch nodes {patch.tolist()} outside the body's {positions.shape[0]} nodes")
     x = positions[patch]
-    if patch.size < 3 or np.linalg.matrix_rank(x - x.mean(axis=0), tol=1e-9 * max(np.ptp(x), 1e-30)) < 2:
+    if patch.size < 3 or _rank(x) < 2:
         raise ConfigError(f"joint {name!r}: a hinge patch needs at least three non-collinear nodes, got "
                           f"{patch.tolist()} at {x.round(6).tolist()}")
     weights = np.full(patch.size, 1.0 / patch.size)
