@@ -27,7 +27,7 @@ from .bases import attachment_body, hybrid_body, point_load
 from .bodies import RigidBodyData, _centre_of_mass, _rigid_fields, body_from_component, skew
 from .structure import Actuators, Joint, Structure, actuator_frame
 
-__all__ = ["structure_from_components", "structure_from_split", "connector_elements"]
+__all__ = ["structure_from_components", "structure_from_split", "structure_from_reference", "connector_elements"]
 
 logger = logging.getLogger(__name__)
 
@@ -235,3 +235,45 @@ def structure_from_split(fe, split, *, n_modes: int = 10, rigid=(), actuator_dof
                     bodies[-1].n_modes, len(joints), len(load_dofs))
     return _assemble(fe, split, bodies, where, rigid=rigid, bus=bus, los_grids=los_grids,
                      actuator_damping=actuator_damping, name=name)
+
+
+def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150.0, rigid=(), zeta: float = 0.0,
+                             actuator_damping: tuple[float, float] = (0.0, 0.0), work_dir=None) -> Structure:
+    """The :class:`Structure` of a built reference model (``activemirror model build``) from its Craig–Bampton
+    components (issue 4 §3): 17 bodies (central mirror, six petals, central back-plane, six petal back-planes,
+    bus with payload repository and baffle, solar panels, spike), the hinges and interfaces as joints, the 186
+    condensed stinger/bearing paths as actuators, the line-of-sight grids of the model's metadata.
+
+    Parameters
+    ----------
+    model_dir : path
+        Folder with ``femodel.h5``, ``components.h5`` and ``deck/reference_modes.bdf``.
+    matrices : FEMatrices, optional
+        A-set K, M of the modal deck; default ``model_dir/matrices.npz``, else MYSTRAN's printout (cached by
+        deck hash), saved to ``work_dir`` (default ``model_dir``).
+    cutoff_hz : float
+        Fixed-interface modes kept per body [Hz] (150 Hz: first 30 elastic modes of the coarse model within
+        1.5e-3).
+    rigid : sequence of str
+        Bodies modelled rigid (e.g. ``("bus",)``).
+    """
+    from pathlib import Path  # noqa: PLC0415
+
+    from activemirror.fem_import.model import load_femodel  # noqa: PLC0415
+    from activemirror.fem_import.reduction.cli import MATRICES_FILE, deck_matrices  # noqa: PLC0415
+    from activemirror.fem_import.reduction.craig_bampton import component_models, split_components  # noqa: PLC0415
+    from activemirror.fem_import.reduction.matrices import load_matrices  # noqa: PLC0415
+    from activemirror.fem_import.reference.components import prepare_craig_bampton  # noqa: PLC0415
+
+    model_dir = Path(model_dir)
+    fe = load_femodel(model_dir / "femodel.h5")
+    if matrices is None:
+        saved = model_dir / MATRICES_FILE
+        matrices = load_matrices(saved) if saved.is_file() else deck_matrices(
+            model_dir / "deck" / "reference_modes.bdf", Path(work_dir) if work_dir else model_dir)
+    prep = prepare_craig_bampton(model_dir, fe, matrices)
+    split = split_components(prep.fe, prep.matrices)
+    comps = component_models(prep.fe, prep.matrices, cutoff_hz=cutoff_hz, split=split)
+    los = [int(g) for g in str(fe.metadata.get("los_grids", "")).replace(",", " ").split()]
+    return structure_from_components(prep.fe, split, comps, rigid=rigid, zeta=zeta, los_grids=los,
+                                     actuator_damping=actuator_damping, name=fe.name)
