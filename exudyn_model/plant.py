@@ -37,7 +37,7 @@ from .stepper import Stepper
 from .structure import Structure
 from .system import build_system
 
-__all__ = ["ExudynPlant"]
+__all__ = ["ExudynPlant", "linearized_modes"]
 
 logger = logging.getLogger(__name__)
 
@@ -263,11 +263,53 @@ class ExudynPlant:
     def eigenfrequencies_hz(self, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Free-free eigenfrequencies [Hz] of the system linearized at the initial state, and the mode shapes.
 
-        Uses ``mbs.ComputeODE2Eigenvalues`` (Euler-parameter constraints projected out, dense).
+        Uses ``mbs.ComputeODE2Eigenvalues`` (Euler-parameter constraints projected out, dense ``eigh``). Where
+        round-off leaves the projected mass matrix not numerically positive definite (ill-conditioned
+        Craig–Bampton bodies, mass eigenvalues 1e-6 … 1e3) and ``n`` is given, the lowest ``n`` modes come from
+        the same matrices by shift-invert Lanczos (:func:`linearized_modes`).
         """
-        ev, vec = self.mbs.ComputeODE2Eigenvalues(self.stepper.simulation_settings, useSparseSolver=False)
+        import scipy.linalg as sla
+
+        try:
+            ev, vec = self.mbs.ComputeODE2Eigenvalues(self.stepper.simulation_settings, useSparseSolver=False)
+        except sla.LinAlgError:
+            if n is None:
+                raise
+            logger.info("dense eigh failed (mass matrix not numerically positive definite); shift-invert Lanczos")
+            ev, vec = linearized_modes(self.exu, self.mbs, self.stepper.simulation_settings, n)
         f = np.sqrt(np.abs(np.asarray(ev))) / (2 * np.pi)
         vec = np.asarray(vec)
         if n is not None:
             f, vec = f[:n], vec[:, :n]
         return f, vec
+
+
+def linearized_modes(exu, mbs, simulation_settings, n: int, shift: float = -1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest ``n`` eigenvalues ω² [rad²/s²] and ODE2 mode shapes of ``mbs`` linearized at its initial state.
+
+    The mass matrix and the stiffness Jacobian are Exudyn's (as in ``ComputeODE2Eigenvalues``); the
+    algebraic constraints (Euler-parameter norms) are projected out through the null space of their
+    Jacobian; then ``eigsh`` in shift-invert mode about ``shift`` (negative: below the six rigid modes), which
+    needs M only positive semi-definite.
+    """
+    import scipy.linalg as sla
+    import scipy.sparse.linalg as spla
+
+    solver = exu.MainSolverStatic()
+    solver.InitializeSolver(mbs, simulation_settings)
+    n2, nae = solver.GetODE2size(), solver.GetAEsize()
+    solver.ComputeMassMatrix(mbs)
+    m = np.array(solver.GetSystemMassMatrix())
+    solver.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=-1, scalarFactor_ODE2_t=0, scalarFactor_ODE1=0)
+    if nae:
+        solver.ComputeJacobianAE(mbs, scalarFactor_ODE2=1.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=0.0,
+                                 velocityLevel=False)
+    jac = np.array(solver.GetSystemJacobian())
+    solver.FinalizeSolver(mbs, simulation_settings)
+    k = jac[:n2, :n2]
+    basis = sla.null_space(jac[n2:n2 + nae, :n2]) if nae else np.eye(n2)
+    mn = basis.T @ (0.5 * (m + m.T)) @ basis
+    kn = basis.T @ (0.5 * (k + k.T)) @ basis
+    w2, v = spla.eigsh(kn, k=n, M=mn, sigma=shift, which="LM")
+    order = np.argsort(w2)
+    return w2[order], basis @ v[:, order]

@@ -218,3 +218,17 @@ def test_rigid_bus_carries_the_fe_mass_properties(toy):
     plant.step(np.zeros(plant.n_actuators), np.array([0.0, 0.0, 0.5]), 0.1)
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 0.6)
     assert plant.measure().attitude_rate[2] == pytest.approx(0.05 / i_k, rel=1e-6)
+
+
+def test_lanczos_modes_equal_exudyn_dense_modes(toy, toy_parts):
+    # the fallback for ill-conditioned mass matrices (plant.linearized_modes: null-space projection of the
+    # Euler-parameter constraints + shift-invert eigsh) against Exudyn's own dense ComputeODE2Eigenvalues
+    from activemirror.exudyn_model.plant import linearized_modes
+
+    plant = _plant(toy, toy_parts)
+    f_dense, _ = plant.eigenfrequencies_hz(20)
+    w2, vec = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, 20)
+    f = np.sqrt(np.abs(w2)) / (2 * np.pi)
+    assert np.all(f[:6] < 0.1)
+    assert np.max(np.abs(f[6:] / f_dense[6:20] - 1)) < 1e-4   # measured 7.7e-6 (symmetrized numerical Jacobian)
+    assert vec.shape == (plant.mbs.systemData.ODE2Size(), 20)
