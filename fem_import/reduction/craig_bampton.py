@@ -18,9 +18,23 @@ interior i. With constraint modes :math:`\Psi_{ib} = -K_{ii}^{-1}K_{ib}` and fix
 :math:`\Psi = \begin{bmatrix}I & 0\\ \Psi_{ib} & \Phi\end{bmatrix}`, and the reduced matrices ΨᵀKΨ, ΨᵀMΨ are
 computed with the full 6-DOF K and M.
 
+Preparing a deck's matrices (:func:`prepare_components`), e.g. MYSTRAN's A-set printout of the reference model
+(:func:`activemirror.fem_import.reference.components.prepare_craig_bampton`):
+
+* RBE2s: MYSTRAN eliminates the dependent DOFs, so the elements at a dependent grid act on its independent
+  grid. Each independent grid therefore joins its dependents' component (:func:`regroup_components`); the
+  dependents come back as massless body nodes that follow it rigidly (:func:`with_rigid_dependents`).
+* Connector grids (the actuator paths: stinger, two bearings, actuator body) are condensed statically onto
+  the grids they hang on (:func:`condense_grids`): K exactly, their lumped masses moved to the attachment
+  grids, the actuator output transformed exactly (U_b + U_iΨ_ib) with the path's own flexibility kept aside.
+* DOFs the set lacks (AUTOSPC'd drilling rotations, SPC'd stinger spin) are absent from K and M alike: zero
+  rows of the 6-DOF basis; massless DOFs that only a connector reaches are condensed into it, so that every
+  body's reduced mass is definite.
+
 Exudyn data (shared/notes/exudyn.md §2.1). ``ObjectFFRFreducedOrder`` carries the rigid motion in its frame,
 so its mode basis must not contain rigid-body motion: the six constraint modes of one boundary grid (the
-*frame grid*) are left out, which attaches the frame to that grid (Exudyn's ``excludeRigidBodyMotion``). The
+*frame grid*) are left out, which attaches the frame to that grid (Exudyn's ``excludeRigidBodyMotion``); on a
+body whose attachments are pinned (translations only) six translations of three grids (3-2-1) are left out. The
 remaining columns plus the frame's rigid motion span exactly the Craig–Bampton space. For that basis Ψ₆:
 ``mass_matrix_reduced`` = Ψ₆ᵀM₆Ψ₆, ``stiffness_matrix_reduced`` = Ψ₆ᵀK₆Ψ₆, ``Mtt`` = Φ₆ᵀM₆Φ₆,
 ``chiU`` = Φ₆ᵀM₆x₆/m, ``inertia_local`` = X₆ᵀM₆X₆, ``mPhitTPsi`` = Φ₆ᵀM₆Ψ₆, ``mXRefTildePsi`` = X₆ᵀM₆Ψ₆,
