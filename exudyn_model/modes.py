@@ -67,7 +67,7 @@ def strain_energy_shares(plant, vectors: np.ndarray) -> tuple[list[str], np.ndar
     return names, shares
 
 
-def name_modes(plant, vectors: np.ndarray, frequencies_hz: np.ndarray, rigid_below_hz: float = 0.5) -> list[str]:
+def name_modes(plant, vectors: np.ndarray, frequencies_hz: np.ndarray, rigid_below_hz: float = 0.05) -> list[str]:
     """A name per mode: ``"rigid"`` below ``rigid_below_hz`` [Hz], else the element with most strain energy."""
     names, shares = strain_energy_shares(plant, vectors)
     return ["rigid" if f < rigid_below_hz or not s.any() else names[int(np.argmax(s))]
