@@ -17,6 +17,7 @@ A study that fails (bad model, unstable loop, ...) is recorded with its error an
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import logging
 import math
@@ -222,18 +223,24 @@ def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
     default = study.variants[0][0]
     checks = tuple((c, *evaluate_check(c, by_variant, default)) for c in study.checks)
     outcome = StudyOutcome(study.base.name, study.title, study.reference, tuple(outcomes), checks)
-    _write_json(study_dir / "outcome.json", {**outcome.to_json(), "settings": settings or {}})
+    _write_json(study_dir / "outcome.json", {**outcome.to_json(), "settings": settings or {},
+                                             "file_sha256": _sha256(path)})
     return outcome
 
 
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def _finished(path: Path, out_dir: Path, settings: dict) -> StudyOutcome | None:
-    """The outcome of a study already run with the same settings and every case ok (for ``resume``)."""
+    """The outcome of a study already run from the same file with the same settings, every case ok (``resume``)."""
     name = load_study_file(path).base.name
     try:
         data = json.loads((out_dir / name / "outcome.json").read_text())
     except (OSError, ValueError):
         return None
-    if data.get("settings") != settings or any(c["status"] != "ok" for c in data["cases"]):
+    if (data.get("settings") != settings or data.get("file_sha256") != _sha256(path)
+            or any(c["status"] != "ok" for c in data["cases"])):
         return None
     return StudyOutcome.from_json(data)
 
@@ -260,7 +267,8 @@ def run_campaign(out_dir: Path, *, model_dir: Path | None = None, preset: str | 
     files : list of Path, optional
         Study files instead of the shipped ones.
     resume : bool
-        Keep the studies already in ``out_dir`` that ran with the same settings and had no failed case.
+        Keep the studies already in ``out_dir`` that ran from the same file (hash) with the same settings and
+        had no failed case.
     """
     from .report import write_report  # noqa: PLC0415
 

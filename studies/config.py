@@ -62,6 +62,8 @@ class ControllerConfig:
     attitude: bool = spec(True, doc="attitude loop on")
     noise: bool = spec(True, doc="sensor and actuator Gaussian noise")
     quantization: bool = spec(True, doc="16-bit A/D and D/A")
+    saturation: bool = spec(True, doc="clip actuator forces at 0.2 N (Table 3); false: a D/A of the same "
+                            "resolution over ±51.2 N, as the study's §11 runs whose forces go beyond 0.2 N")
     delay_fraction: float = spec(0.5, "sample", lo=0.0, hi=0.99)
     extrapolation: bool = spec(True, doc="parabolic delay compensation, eq. (63)")
     dynamic_feedforward: bool = spec(True)

@@ -21,6 +21,7 @@ METRICS = {
     "command_steps": ("-", "command steps completed"),
     "max_error_end_nm": ("nm", "largest |actuator error| over the final settled window (last 20 %) of any step"),
     "median_error_end_nm": ("nm", "median over steps of the settled-window error"),
+    "max_error_unsaturated_nm": ("nm", "max_error_end_nm over the steps in which no actuator force saturated"),
     "settle_fraction_max": ("-", "largest fraction of a step after which all actuators stay within ±200 nm"),
     "max_force_n": ("N", "largest |actuator force|"),
     "saturated": ("-", "any actuator force saturated (0.2 N)"),
@@ -80,10 +81,12 @@ def run_metrics(results: dict, geometry: ActuatorGeometry | None = None, los: Li
     steps, h, attrs = results["steps"], results["history"], results["attrs"]
     nan = float("nan")
     err = np.asarray(steps["max_error_settled_m"], float)
+    sat = np.asarray(steps["any_saturated"], bool)
     out = {
         "command_steps": int(err.size),
         "max_error_end_nm": float(err.max() * 1e9) if err.size else nan,
         "median_error_end_nm": float(np.median(err) * 1e9) if err.size else nan,
+        "max_error_unsaturated_nm": float(err[~sat].max() * 1e9) if (~sat).any() else nan,
         "settle_fraction_max": float(np.max(steps["settle_fraction"])) if err.size else nan,
         "max_force_n": float(np.max(steps["max_force_n"])) if err.size else nan,
         "saturated": bool(np.any(steps["any_saturated"])),

@@ -119,6 +119,9 @@ def make_controllers(cfg, fe, step_s: float):
         sensor, actuator = dataclasses.replace(sensor, noise_std_m=0.0), dataclasses.replace(actuator, noise_std_n=0.0)
     if not cfg.quantization:
         sensor, actuator = dataclasses.replace(sensor, bits=None), dataclasses.replace(actuator, bits=None)
+    if not cfg.saturation:  # same LSB (2·0.2 N / 2^16) over a 256× wider range: nothing clips in practice
+        actuator = dataclasses.replace(actuator, saturation_n=None, range_n=256 * actuator.range_n,
+                                       bits=None if actuator.bits is None else actuator.bits + 8)
     dynamic = c.dynamic_feedforward if cfg.dynamic_feedforward else dataclasses.replace(
         c.dynamic_feedforward, kdb_n_s_per_m=(0.0,), kd2b_n_s2_per_m=(0.0,))
     c = dataclasses.replace(

@@ -15,6 +15,10 @@ checks:
     source: "§11, Fig. 13"
     metric: max_error_end_nm
     max: 30
+  - claim: "±200 nm at the end of each step in which no force saturated (the study's ±2 µm history stays below 0.2 N)"
+    source: "§11, Fig. 13 and 15"
+    metric: max_error_unsaturated_nm
+    max: 200
   - claim: "maximum force below the 0.2 N saturation"
     source: "§11, Fig. 15"
     metric: saturated

@@ -87,7 +87,7 @@ def test_quick_campaign_runs_every_study_and_reports_each_statement(quick_campai
             assert (out / s["name"] / "figures" / f"{case['name']}_shape.png").is_file()  # 3D mirror shape
     report = (out / "report.md").read_text()
     n_checks = sum(len(s["checks"]) for s in studies.values())
-    assert report.count("| **yes** |") + report.count("| **no** |") == n_checks
+    assert report.count("| **yes** |") + report.count("| **no** |") + report.count("| n/a |") == n_checks
     assert "precision in the order of 30-80 nm at ±25 µm" in report and "sim09_identification_noise" in report
     assert "![precision per case](figures/precision.png)" in report and (out / "figures" / "precision.png").is_file()
 
@@ -110,13 +110,18 @@ def test_quick_campaign_step_meets_200_nm_and_its_metric_matches_the_stored_hist
 
 
 @pytest.mark.mystran
-def test_quick_campaign_rigid_motions_need_stiff_hinges_and_attitude_off_has_no_torque(quick_campaign):
+def test_quick_campaign_agrees_with_the_study_on_hinges_forces_and_attitude(quick_campaign):
     """§11 simulation 4: with >= 20 Hz petal hinges the ±0.5 mm rigid motions settle within ±200 nm, with the
     baseline 6 Hz hinges they do not (Fig. 25 vs 26). Attitude loop off: no attitude torque at all."""
     _, data = quick_campaign
     studies = {s["name"]: s for s in data["studies"]}
     sim4 = {c["variant"]: c["metrics"] for c in studies["sim04_rigid_motions"]["cases"]}
     assert sim4["stiffened_2hz"]["max_error_end_nm"] <= 200.0 < sim4["baseline_2hz"]["max_error_end_nm"]
+    # §11 simulation 3, Fig. 20 vs 21: an outer petal actuator needs more force than a central one (forces not
+    # clipped, as in the study's run); clipped at 0.2 N the ±25 µm shapes are not reached
+    sim3 = {c["variant"]: c["metrics"] for c in studies["sim03_random_25um"]["cases"]}
+    assert sim3["unclipped"]["force_outer_petal_n"] > sim3["unclipped"]["force_central_n"] > 0.2
+    assert sim3["unclipped"]["max_error_end_nm"] < sim3["saturated"]["max_error_end_nm"]
     att = {c["variant"]: c["metrics"] for c in studies["attitude"]["cases"]}
     assert att["loop_off"]["torque_max_nm"] == 0.0 and att["loop_on"]["torque_max_nm"] > 0.0
     assert att["commanded_angles"]["torque_max_nm"] == pytest.approx(0.1)  # Table 1 saturation, 5 mrad command

@@ -30,6 +30,7 @@ def test_run_metrics_on_known_results():
     m = run_metrics(_results(), ActuatorGeometry(XYZ, GROUP), None, attitude_command_rad=[1e-3, 0.0, 0.0])
     assert set(m) == set(METRICS)
     assert m["max_error_end_nm"] == pytest.approx(150.0) and m["median_error_end_nm"] == pytest.approx(100.0)
+    assert m["max_error_unsaturated_nm"] == pytest.approx(150.0)  # the second step saturated
     assert m["settle_fraction_max"] == 0.9 and m["max_force_n"] == 0.3 and m["saturated"] is True
     assert m["force_central_n"] == 0.05 and m["force_outer_petal_n"] == 0.3
     # 5 of 6 actuators 1 µm short of the request at every sample: RMS = 1 µm · sqrt(5/6)
