@@ -16,9 +16,9 @@ modes per body, ODE2 coordinates, the first 30 elastic frequencies against the f
 meant to meet the 1 % check), steps/s, wall/simulated and CPU/simulated time, Jacobians, load average.
 
 Models: the reductions' synthetic toy satellite (``toy_satellite``) at two sizes split into Craig–Bampton or
-interface-reduced bodies, and a toy with 196 actuators (14 × 14, one per grid) on free-free bodies of 30
-modes, the size of the study's actuator count (186). The reference LIDAR model is added once
-``activemirror.exudyn_model.from_fe`` can build its Structure (printed when not).
+interface-reduced bodies, a toy with 196 actuators (14 × 14, one per grid) on free-free bodies of 30 modes
+(the study's actuator count is 186), and the coarse reference LIDAR model (MYSTRAN, cached) with the
+Craig–Bampton bodies of the reductions at a 150 Hz cutoff (short runs: it integrates at a few steps/s).
 
 Run: ``.venv/bin/python benchmarks/bench_exudyn.py [--duration 0.05] [--quick]``.
 """
@@ -107,11 +107,12 @@ def _guyan(toy, m_mirror, duration):
     print(f"  Guyan path: {gm.n_dofs} DOFs (one GenericODE2, linear mode)")
     for label, modal, settings in (("before: physical, dense", False, GUYAN_SETTINGS.with_(sparse=False)),
                                    ("after: modal, diagonal", True, GUYAN_SETTINGS)):
-        _guyan_run(label, GuyanPlant.from_model(gm, settings.with_(step_s=H), modal=modal), toy, m_mirror, duration)
+        _guyan_run(label, GuyanPlant.from_model(gm, settings.with_(step_s=H), modal=modal), toy.flexibility, m_mirror,
+                   duration)
 
 
-def _guyan_run(label, gp, toy, m_mirror, duration):
-    mirror = _controller(toy.flexibility, m_mirror)
+def _guyan_run(label, gp, flexibility, m_mirror, duration):
+    mirror = _controller(flexibility, m_mirror)
     mirror.command(0.0, np.full(gp.n_actuators, 1e-7))
     gp.stepper.advance(1)
     steps = int(round(duration / H))
@@ -167,27 +168,65 @@ def bench_many_actuators(duration, n=14, n_modes=30):
     _guyan(toy, m_mirror, duration)
 
 
-def bench_reference(duration):
-    from activemirror.exudyn_model import from_fe
+def bench_reference(duration, preset="coarse"):
+    """The reference satellite: Craig–Bampton bodies of the reductions (as tests/reduction/test_cb_reference.py)."""
+    import tempfile
+    from pathlib import Path
 
-    builder = getattr(from_fe, "reference_structure", None)
-    if builder is None:
-        print("reference model: not benchmarked: activemirror.exudyn_model.from_fe has no reference Structure "
-              "builder yet (the Craig-Bampton components of the reference satellite are another helper's task)")
+    from activemirror.errors import SolverNotFoundError
+    from activemirror.fem_import.model import load_femodel
+    from activemirror.fem_import.mystran import find_mystran
+    from activemirror.fem_import.reduction.cli import deck_matrices
+    from activemirror.fem_import.reference.build import build_reference_model
+    from activemirror.fem_import.reference.components import prepare_craig_bampton
+
+    try:
+        find_mystran()
+    except SolverNotFoundError as err:
+        print(f"reference model: not benchmarked ({err})")
         return
-    print("reference model: a builder exists but this script does not call it yet")
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        build_reference_model(preset, hinge="baseline", out_dir=out, figures=False)   # MYSTRAN runs are cached
+        fe = load_femodel(out / "femodel.h5")
+        mats = deck_matrices(out / "deck" / "reference_modes.bdf", out)
+        prep = prepare_craig_bampton(out, fe, mats)
+    split = split_components(prep.fe, prep.matrices)
+    comps = component_models(prep.fe, prep.matrices, cutoff_hz=150.0, split=split)
+    los = [int(g) for g in fe.metadata["los_grids"].split()]
+    st = structure_from_components(prep.fe, split, comps, los_grids=los, zeta=0.005)
+    flex = fe.actuator_flexibility()
+    m_mirror = float(sum(b.total_mass for b in st.bodies if b.name == "central_mirror" or
+                         (b.name.startswith("petal_") and "backplane" not in b.name)))
+    print(f"reference model ({preset}): {st.actuators.n} actuators, {len(st.joints)} joints, Craig-Bampton bodies "
+          f"at a 150 Hz fixed-interface cutoff (prep {time.perf_counter() - t0:.0f} s)")
+    print(f"  modes per body {({b.name: b.n_modes for b in st.bodies})}")
+    for form in ("cartesian", "body"):
+        s_ = st.with_(actuators=st.actuators.with_(formulation=form))
+        _ffrf(f"{form} axes, after (compiled paths)", s_, AFTER, flex, m_mirror, duration)
+    gm = guyan_model(fe, mats, bus_grid=int(fe.metadata["bus_grid"]), los_grids=los)
+    print(f"  Guyan path: {gm.n_dofs} DOFs (one GenericODE2, linear mode)")
+    for label, modal, settings in (("before: physical, dense", False, GUYAN_SETTINGS.with_(sparse=False)),
+                                   ("after: modal, diagonal", True, GUYAN_SETTINGS)):
+        _guyan_run(label, GuyanPlant.from_model(gm, settings.with_(step_s=H), modal=modal), flex, m_mirror,
+                   max(duration, 0.05))
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=0.05, help="simulated time per run [s]")
     parser.add_argument("--quick", action="store_true", help="only the 'after' settings on the toy satellites")
+    parser.add_argument("--reference-duration", type=float, default=0.0025,
+                        help="simulated time of the reference-model FFRF runs [s] (about 7 steps/s)")
+    parser.add_argument("--only-reference", action="store_true", help="skip the toy models")
     args = parser.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.2f} (2-core machine; CPU time is the steadier figure)")
-    bench_toy("coarse", 5, 6, 20, args.duration, args.quick)
-    bench_toy("standard", 9, 20, 20, args.duration, args.quick)
-    bench_many_actuators(args.duration)
-    bench_reference(args.duration)
+    if not args.only_reference:
+        bench_toy("coarse", 5, 6, 20, args.duration, args.quick)
+        bench_toy("standard", 9, 20, 20, args.duration, args.quick)
+        bench_many_actuators(args.duration)
+    bench_reference(args.reference_duration)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 

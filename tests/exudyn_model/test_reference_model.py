@@ -1,0 +1,58 @@
+"""The Exudyn FFRF system of the coarse reference satellite (issue 5) against MYSTRAN's own modes.
+
+Bodies, joints and actuator paths come from the Craig–Bampton components of the reductions
+(``structure_from_components`` on ``prepare_craig_bampton``, as in tests/reduction/test_cb_reference.py);
+here they are assembled by Exudyn (FFRF bodies, body-fixed compiled actuator paths, hinge connectors) and
+linearized by Exudyn. Reference: the full model's free-free modes from MYSTRAN SOL 103 (Lanczos), a different
+program on the unreduced model.
+"""
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.mystran, pytest.mark.slow]
+
+#: Fixed-interface cutoff of the components [Hz] (7× the 30th elastic FE mode, as the reductions' test).
+CUTOFF_HZ = 150.0
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory, mystran_exe):
+    """(FE model, Structure) of the coarse baseline reference model."""
+    from activemirror.exudyn_model.from_fe import structure_from_components
+    from activemirror.fem_import.model import load_femodel
+    from activemirror.fem_import.reduction.cli import deck_matrices
+    from activemirror.fem_import.reduction.craig_bampton import component_models, split_components
+    from activemirror.fem_import.reference.build import build_reference_model
+    from activemirror.fem_import.reference.components import prepare_craig_bampton
+
+    out = tmp_path_factory.mktemp("exudyn_reference")
+    build_reference_model("coarse", hinge="baseline", out_dir=out, figures=False)
+    fe = load_femodel(out / "femodel.h5")
+    mats = deck_matrices(out / "deck" / "reference_modes.bdf", out)
+    prep = prepare_craig_bampton(out, fe, mats)
+    split = split_components(prep.fe, prep.matrices)
+    comps = component_models(prep.fe, prep.matrices, cutoff_hz=CUTOFF_HZ, split=split)
+    los = [int(g) for g in fe.metadata["los_grids"].split()]
+    structure = structure_from_components(prep.fe, split, comps, los_grids=los, zeta=0.005)
+    return fe, structure.with_(actuators=structure.actuators.with_(formulation="body"))
+
+
+def test_exudyn_linearized_reference_matches_the_fe_modes(reference):
+    from activemirror.exudyn_model.modes import name_modes
+    from activemirror.exudyn_model.plant import ExudynPlant
+
+    fe, structure = reference
+    plant = ExudynPlant(structure)
+    f, vec = plant.eigenfrequencies_hz(40)
+    assert np.all(f[:6] < 0.05)                      # six rigid-body modes (free floating; measured ≤ 3.1e-3 Hz)
+    full = fe.modes.frequencies_hz[6:36]             # MYSTRAN SOL 103 of the full coarse model
+    assert np.max(np.abs(f[6:36] / full - 1)) < 0.01  # issue: first 30 elastic within 1 % (measured 1.5e-3)
+    names = name_modes(plant, vec, f)
+    assert names[:6] == ["rigid"] * 6
+    # the baseline petal-hinge modes (5.6-5.9 Hz, issue 3: 5.63 Hz on standard) are named after the hinges,
+    # the spike bending pair after the spike
+    hinge = [k for k in range(6, 36) if names[k].startswith("joint:petal_backplane")]
+    assert len(hinge) >= 5 and all(5.0 < f[k] < 6.5 for k in hinge)
+    spike = [k for k in range(6, 36) if names[k] == "body:spike"]
+    assert len(spike) == 2 and all(15.0 < f[k] < 25.0 for k in spike)
