@@ -76,6 +76,13 @@ class SettledAverages:
                 self._kept_f.append(np.array(cmd.force_n, dtype=float))
         self._i += 1
 
+    def rows_kept(self, m: int) -> np.ndarray:
+        """None of the next ``m`` samples is kept for its attitude or LOS outputs (bool (m,), all False).
+
+        A fused runner may then skip those outputs; the averages use only ``measured_m`` and ``force_n``.
+        """
+        return np.zeros(int(m), dtype=bool)
+
     def sample_block(self, block) -> None:
         """Consecutive samples at once (a fused runner's block: ``measured_m``, ``force_n`` (m, n_act), ``len``).
 

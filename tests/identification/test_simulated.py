@@ -147,3 +147,4 @@ def test_sample_block_equals_per_sample_calls():
     np.testing.assert_allclose(b.f_bar_n, a.f_bar_n, rtol=1e-14)
     np.testing.assert_allclose(a.p_bar_m[0], p[24:].mean(axis=0), rtol=1e-14)
     assert one.noise() == blocks.noise()
+    assert not blocks.rows_kept(5).any() and blocks.rows_kept(5).shape == (5,)
