@@ -7,8 +7,10 @@ Two ways to run it:
   whole multiple of h: the runner's delay split τ and dt − τ included), and :meth:`ExudynPlant.measure`
   returns the :class:`~activemirror.studies.plant.Measurement` at the current time;
 * **PreStep controller hook** (:meth:`ExudynPlant.run_controlled`, study §7, Fig. 4a): Exudyn integrates
-  the whole run in one ``SolveSteps`` call and calls the discrete mirror controller once per control sample
-  from ``mbs.SetPreStepUserFunction``; the previous force is held for the computational delay
+  the run and calls the discrete mirror controller once per control sample from
+  ``mbs.SetPreStepUserFunction``; by default through the persistent step loop of :class:`~.stepper.Stepper`
+  (the modified-Newton Jacobian is kept from run to run: on the reference model one Jacobian costs about
+  15 s), or in one ``SolveSteps`` call (``solve_steps=True``, a new Jacobian per call); the previous force is held for the computational delay
   τ = fraction · dt (a whole number of integrator steps), then the new one until the next sample
   (sample and hold); the attitude controller runs every ``attitude.dt``.
 
@@ -153,7 +155,8 @@ class ExudynPlant:
         return self.measure()
 
     # ---------------------------------------------------------------- PreStep controller hook
-    def run_controlled(self, mirror, duration_s: float, *, attitude=None, on_sample=None) -> int:
+    def run_controlled(self, mirror, duration_s: float, *, attitude=None, on_sample=None,
+                       solve_steps: bool = False) -> int:
         """Run ``duration_s`` [s] with ``mirror`` called from Exudyn's PreStep function (module docstring).
 
         Parameters
@@ -167,6 +170,8 @@ class ExudynPlant:
             ``step(t, angles) -> command.torque_nm`` every ``attitude.dt`` (a whole multiple of ``mirror.dt``).
         on_sample : callable(t, measured, command), optional
             Called after each mirror sample (logging).
+        solve_steps : bool
+            Integrate in one Exudyn ``SolveSteps`` call (new Jacobian) instead of the persistent step loop.
 
         Returns
         -------
@@ -213,7 +218,10 @@ class ExudynPlant:
 
         self.mbs.SetPreStepUserFunction(pre_step)
         try:
-            self.stepper.solve_steps(n_samples * n_sub)
+            if solve_steps:
+                self.stepper.solve_steps(n_samples * n_sub)
+            else:
+                self.stepper.advance(n_samples * n_sub)
         finally:
             self.mbs.SetPreStepUserFunction(0)
         return state["samples"]

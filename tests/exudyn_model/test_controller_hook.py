@@ -28,7 +28,7 @@ def plant(toy, toy_parts):
     return ExudynPlant(structure, SolverSettings(step_s=1.0 / 8000.0, newton_tolerance=TOL))
 
 
-def _hooked(plant, toy, pieces):
+def _hooked(plant, toy, pieces, solve_steps=False):
     plant.reset()
     mirror = _controller(toy, plant.n_actuators)
     seen, times = [], []
@@ -38,12 +38,13 @@ def _hooked(plant, toy, pieces):
         times.append(t)
 
     for n in pieces:
-        assert plant.run_controlled(mirror, n / 4000.0, on_sample=record) == n
+        assert plant.run_controlled(mirror, n / 4000.0, on_sample=record, solve_steps=solve_steps) == n
     return np.array(seen), np.array(times), plant.measure().actuator_displacement
 
 
-def test_prestep_hook_equals_stepping_with_delay_split(toy, plant):
-    seen, times, hooked = _hooked(plant, toy, [N_SAMPLES])
+@pytest.mark.parametrize("solve_steps", [False, True], ids=["step-loop", "SolveSteps"])
+def test_prestep_hook_equals_stepping_with_delay_split(toy, plant, solve_steps):
+    seen, times, hooked = _hooked(plant, toy, [N_SAMPLES], solve_steps)
     assert np.allclose(times, np.arange(N_SAMPLES) / 4000.0, rtol=0, atol=1e-12)
     plant.reset()
     mirror = _controller(toy, plant.n_actuators)
@@ -58,13 +59,15 @@ def test_prestep_hook_equals_stepping_with_delay_split(toy, plant):
     assert np.allclose(meas.actuator_displacement, hooked, rtol=1e-9, atol=1e-18)
 
 
-def test_consecutive_hooked_runs_continue_in_time(toy, plant):
-    _, _, whole = _hooked(plant, toy, [N_SAMPLES])
-    _, times, split = _hooked(plant, toy, [N_SAMPLES // 2, N_SAMPLES - N_SAMPLES // 2])
+@pytest.mark.parametrize("solve_steps", [False, True], ids=["step-loop", "SolveSteps"])
+def test_consecutive_hooked_runs_continue_in_time(toy, plant, solve_steps):
+    _, _, whole = _hooked(plant, toy, [N_SAMPLES], solve_steps)
+    _, times, split = _hooked(plant, toy, [N_SAMPLES // 2, N_SAMPLES - N_SAMPLES // 2], solve_steps)
     assert np.allclose(times, np.arange(N_SAMPLES) / 4000.0, rtol=0, atol=1e-12)
     assert plant.time == pytest.approx(N_SAMPLES / 4000.0, abs=1e-12)
-    # the second run starts with a new Jacobian: equal up to the Newton tolerance over the axial stiffness
-    assert np.allclose(split, whole, rtol=0, atol=TOL / 1.0e3)
+    # SolveSteps starts the second run with a new Jacobian: equal up to the Newton tolerance over the axial
+    # stiffness; the step loop keeps its Jacobian: the same computation
+    assert np.allclose(split, whole, rtol=0, atol=TOL / 1.0e3 if solve_steps else 1e-18)
 
 
 def test_hook_runs_the_attitude_controller_at_its_own_rate(toy, plant):

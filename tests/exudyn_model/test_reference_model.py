@@ -56,3 +56,48 @@ def test_exudyn_linearized_reference_matches_the_fe_modes(reference):
     assert len(hinge) >= 5 and all(5.0 < f[k] < 6.5 for k in hinge)
     spike = [k for k in range(6, 36) if names[k] == "body:spike"]
     assert len(spike) == 2 and all(15.0 < f[k] < 25.0 for k in spike)
+
+
+def test_exudyn_static_flexibility_is_the_influence_matrix(reference):
+    """Issue 5 static check on the reference: a unit force on one actuator, the static response of the Exudyn
+    system (its own stiffness Jacobian at rest, Euler-parameter constraints projected out, bus clamped: the
+    force pair is self-equilibrated, so the relative displacements do not depend on the support) equals the
+    column of K̄⁻¹ at all 186 actuators. Reference: MYSTRAN SOL 101 influence functions (another deck and
+    solution). Measured 1.1e-7 for actuators 0, 40, 100."""
+    import scipy.linalg as sla
+
+    from activemirror.exudyn_model.plant import ExudynPlant
+
+    fe, structure = reference
+    flex = fe.actuator_flexibility()
+    plant = ExudynPlant(structure)
+    exu, mbs, sy = plant.exu, plant.mbs, plant.system
+    solver = exu.MainSolverStatic()
+    solver.InitializeSolver(mbs, plant.stepper.simulation_settings)
+    n2, nae = solver.GetODE2size(), solver.GetAEsize()
+    solver.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=-1, scalarFactor_ODE2_t=0, scalarFactor_ODE1=0)
+    solver.ComputeJacobianAE(mbs, scalarFactor_ODE2=1.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=0.0,
+                             velocityLevel=False)
+    jac = np.array(solver.GetSystemJacobian())
+    solver.FinalizeSolver(mbs, plant.stepper.simulation_settings)
+    k, c_ae = jac[:n2, :n2], jac[n2:n2 + nae, :n2]
+    bus = sy.bodies[structure.bus].rigid_coords
+    keep = np.setdiff1d(np.arange(n2), bus)
+    basis = sla.null_space(c_ae[np.ix_(np.flatnonzero(np.abs(c_ae[:, bus]).sum(axis=1) == 0), keep)])
+    k_n = basis.T @ k[np.ix_(keep, keep)] @ basis
+    # outputs: the exact actuator displacements, linearized by finite differences
+    q0 = sy.q_total()
+    y0 = sy.actuator_displacement(q0)
+    step = 1e-8
+    c_out = np.column_stack([(sy.actuator_displacement(q0 + step * e) - y0) / step for e in np.eye(n2)])
+    for j in (0, 40, 100):          # central mirror, petal 1, petal 3
+        u = np.zeros(plant.n_actuators)
+        u[j] = 1.0
+        sy.paths.set_force(u)
+        q = np.zeros(n2)
+        for g in sy.paths.groups:   # the generalized forces of the unit force pair at rest
+            q[g.ltg] += g.user_force(np.zeros(g.ltg.size), np.zeros(g.ltg.size))
+        x = np.zeros(n2)
+        x[keep] = basis @ np.linalg.solve(k_n, basis.T @ q[keep])
+        s = c_out @ x
+        assert np.linalg.norm(s - flex[:, j]) / np.linalg.norm(flex[:, j]) < 1e-2   # issue: within 1 %
