@@ -113,7 +113,8 @@ def campaign_cases(study: StudyFile, *, preset: str | None = None, quick: bool =
 
     ``preset`` replaces ``model.preset``; ``model_path`` (a ``femodel.h5``) replaces the reference model for the
     baseline-hinge cases; ``quick`` applies :data:`QUICK_OVERRIDES`, the file's ``quick`` overrides, and one step
-    only where a command step is longer than 1 s.
+    only where a command step is longer than 1 s. A case that cannot run on ``model_path`` (other hinges) is
+    given as the :class:`ConfigError` saying so instead of a configuration.
     """
     cases = []
     for variant, cfg in study.variants:
@@ -125,9 +126,10 @@ def campaign_cases(study: StudyFile, *, preset: str | None = None, quick: bool =
                 cfg = apply_overrides(cfg, {"history.steps": 1})
         if model_path is not None:
             if cfg.model.hinge != "baseline" or cfg.model.petal_hinge_hz is not None:
-                raise ConfigError(f"{cfg.name}: needs the {cfg.model.hinge} petal hinges, but --model-dir holds one "
+                cfg = ConfigError(f"{cfg.name}: needs the {cfg.model.hinge} petal hinges, but --model-dir holds one "
                                   f"model ({model_path}); give a folder of model-<preset>[-<hinge>] models instead")
-            cfg = apply_overrides(cfg, {"model.path": model_path})
+            else:
+                cfg = apply_overrides(cfg, {"model.path": model_path})
         cases.append((variant, cfg))
     return cases
 
@@ -205,12 +207,11 @@ def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
     _validate_checks(study, str(path))
     study_dir = Path(out_dir) / study.base.name
     outcomes = []
-    try:
-        cases = campaign_cases(study, preset=preset, quick=quick, model_path=model_path)
-    except ConfigError as err:
-        cases = []
-        outcomes = [CaseOutcome(v, cfg.name, "failed", error=str(err)) for v, cfg in study.variants]
-    for variant, cfg in cases:
+    for (variant, cfg), (_, named) in zip(campaign_cases(study, preset=preset, quick=quick, model_path=model_path),
+                                          study.variants, strict=True):
+        if isinstance(cfg, ConfigError):
+            outcomes.append(CaseOutcome(variant, named.name, "failed", error=f"ConfigError: {cfg}"))
+            continue
         start = time.perf_counter()
         try:
             row, metrics = _run_case(cfg, study_dir, models, model_dir, plant, progress)

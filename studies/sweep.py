@@ -276,7 +276,7 @@ def run_point(point: SweepPoint, out_dir: str, model_dir: str) -> dict:
     try:
         cfg = point.config
         if cfg.model not in _MODELS:
-            _MODELS[cfg.model] = load_model(cfg.model, Path(model_dir), figures=False)
+            _MODELS[cfg.model] = load_model(cfg.model, Path(model_dir), figures=False, reuse=True)
         _, metrics = run_study_metrics(cfg, points / point.id, fe=_MODELS[cfg.model], progress=False)
         record.update(status="ok", metrics=metrics)
     except Exception as err:  # noqa: BLE001 - reported in the summary; the sweep goes on
@@ -290,12 +290,13 @@ def run_point(point: SweepPoint, out_dir: str, model_dir: str) -> dict:
 
 # -------------------------------------------------------------------------------------------- the whole run
 def _prepare_models(points, model_dir: Path) -> None:
-    """Build (or check) every reference model once, here, so that workers only read them."""
+    """Build every missing reference model once, here, so that workers only read them (models already in
+    ``model_dir`` are used as they are, as by the campaign)."""
     from .study import load_model  # noqa: PLC0415
 
     for model in {p.config.model for p in points}:
         if model.path is None:
-            load_model(model, model_dir, figures=False)
+            load_model(model, model_dir, figures=False, reuse=True)
 
 
 def _client(scheduler: str | None, workers: int):

@@ -150,3 +150,11 @@ def test_a_failed_study_is_reported_and_the_others_are_kept(models, tmp_path):
     again = json.loads((tmp_path / "out" / "campaign.json").read_text())
     assert h5.stat().st_mtime_ns == mtime and again["studies"][1] == data["studies"][1]
     assert again["studies"][0]["cases"][0]["status"] == "failed"
+
+
+def test_a_single_model_folder_runs_the_baseline_cases_and_names_what_the_others_need(tmp_path):
+    sim4 = load_study_file([p for p in reference_study_files() if p.stem == "sim04_rigid_motions"][0])
+    cases = dict(campaign_cases(sim4, quick=True, model_path=str(tmp_path / "femodel.h5")))
+    assert cases["baseline_2hz"].model.path == str(tmp_path / "femodel.h5")
+    assert isinstance(cases["stiffened_2hz"], ConfigError)
+    assert "needs the stiffened petal hinges" in str(cases["stiffened_2hz"])
