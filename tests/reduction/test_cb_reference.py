@@ -53,6 +53,15 @@ def coarse(tmp_path_factory, mystran_exe):
     return fe, prep, split, comps, asm
 
 
+@pytest.fixture(scope="module")
+def assembly_w2(coarse):
+    """Lowest 50 ω² of the assembly by shift-invert Lanczos (the large-assembly path of AssembledModel.modes,
+    checked against the dense one in test_craig_bampton.test_large_assembly_path_agrees_with_the_dense_one)."""
+    asm = coarse[4]
+    return np.sort(spla.eigsh(asm.K.tocsc(), k=50, M=asm.M.tocsc(), sigma=-1.0, which="LM",
+                              return_eigenvectors=False))
+
+
 def test_bodies_are_the_issue_components(coarse):
     fe, prep, split, comps, _ = coarse
     assert split.names == BODIES
@@ -67,12 +76,14 @@ def test_bodies_are_the_issue_components(coarse):
 
 def test_split_adds_up_to_the_condensed_stiffness(coarse):
     _, prep, split, _, _ = coarse
-    total = split.connector.toarray()
+    n = split.matrices.size
+    total = split.connector.tocsr()
     for rows, kc in zip(split.rows, split.stiffness, strict=True):
-        total[np.ix_(rows, rows)] += kc.toarray()
-    k = prep.matrices.stiffness.toarray()
+        place = sp.csr_matrix((np.ones(rows.size), (rows, np.arange(rows.size))), shape=(n, rows.size))
+        total = total + place @ kc @ place.T
+    k = prep.matrices.stiffness
     # what the split drops: connector terms below 1e-12 of their element's largest (released pin DOFs)
-    assert np.abs(total - k).max() <= 1e-11 * np.abs(k).max()
+    assert abs(total - k).max() <= 1e-11 * abs(k).max()
 
 
 def test_condensed_actuator_path_is_the_bearing_pair(coarse):
@@ -93,14 +104,14 @@ def test_mass_is_conserved(coarse):
     assert sum(c.total_mass for c in comps) == pytest.approx(fe.mass.mass, rel=1e-6)
 
 
-def test_assembled_components_reproduce_the_fe_modes(coarse):
+def test_assembled_components_reproduce_the_fe_modes(coarse, assembly_w2):
     """Issue 4: six rigid-body modes, first 30 elastic frequencies within 1 % of MYSTRAN's SOL 103 modes.
 
     Measured: max error 1.5e-3 at a 150 Hz fixed-interface cutoff (6.2e-4 at 500 Hz); the part not from
     truncation comes from lumping the stinger and actuator-body masses onto their attachment grids.
     """
-    fe, _, _, _, asm = coarse
-    w2 = asm.eigenvalues(n_modes=50)
+    fe = coarse[0]
+    w2 = assembly_w2
     f_rigid = np.sqrt(np.abs(w2[:7])) / (2 * np.pi)
     assert np.all(f_rigid[:6] < 0.05) and f_rigid[6] > 0.4   # FE: six below 0.05 Hz, first elastic 0.497 Hz
     f = elastic_frequencies_hz(w2, 6)[:30]
@@ -188,11 +199,11 @@ def test_rbe2_dependent_line_of_sight_grids_move_rigidly(coarse):
     assert np.abs(spike.basis[6 * i:6 * i + 3] - expected).max() < 1e-12 * np.abs(spike.basis[6 * j:6 * j + 6]).max()
 
 
-def test_structure_linearized_frequencies_match_the_fe_modes(coarse):
+def test_structure_linearized_frequencies_match_the_fe_modes(coarse, assembly_w2):
     """Issue 5 on the reference model: the Exudyn Structure (bodies, joints, actuator paths) linearised in
     numpy about its reference configuration: six rigid modes, first 30 elastic within 1 % of MYSTRAN's
     SOL 103, and the same frequencies as the Craig–Bampton assembly it was built from (same space)."""
-    fe, prep, split, comps, asm = coarse
+    fe, prep, split, comps, _ = coarse
     los = [int(g) for g in fe.metadata["los_grids"].split()]
     structure = structure_from_components(prep.fe, split, comps, los_grids=los)
     assert len(structure.bodies) == len(BODIES) and structure.actuators.n == fe.actuators.count
@@ -204,5 +215,5 @@ def test_structure_linearized_frequencies_match_the_fe_modes(coarse):
     assert np.all(f[:6] < 0.05) and f[6] > 0.4
     full = fe.modes.frequencies_hz[6:36]
     assert np.max(np.abs(f[6:36] / full - 1)) < 0.01
-    f_cb = elastic_frequencies_hz(asm.eigenvalues(n_modes=45), 6)[:30]
+    f_cb = elastic_frequencies_hz(assembly_w2, 6)[:30]
     assert np.max(np.abs(f[6:36] / f_cb - 1)) < 1e-6
