@@ -39,7 +39,7 @@ from .stepper import Stepper
 from .structure import Structure
 from .system import build_system
 
-__all__ = ["ExudynPlant", "linearized_modes"]
+__all__ = ["ExudynPlant", "linearized_modes", "linearized_system"]
 
 logger = logging.getLogger(__name__)
 
@@ -268,23 +268,32 @@ class ExudynPlant:
         return float(kinetic), float(potential)
 
     # ---------------------------------------------------------------- linear analysis
-    def eigenfrequencies_hz(self, n: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def eigenfrequencies_hz(self, n: int | None = None, method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
         """Free-free eigenfrequencies [Hz] of the system linearized at the initial state, and the mode shapes.
 
-        Uses ``mbs.ComputeODE2Eigenvalues`` (Euler-parameter constraints projected out, dense ``eigh``). Where
-        round-off leaves the projected mass matrix not numerically positive definite (ill-conditioned
-        Craig–Bampton bodies, mass eigenvalues 1e-6 … 1e3) and ``n`` is given, the lowest ``n`` modes come from
-        the same matrices by shift-invert Lanczos (:func:`linearized_modes`).
+        ``method = "dense"``: ``mbs.ComputeODE2Eigenvalues`` (Euler-parameter constraints projected out, dense
+        ``eigh`` of all modes); ``"lanczos"``: the lowest ``n`` modes of the same matrices by shift-invert
+        Lanczos (:func:`linearized_modes`), which needs the projected mass only positive semi-definite (the
+        ill-conditioned Craig–Bampton bodies of the reference model, mass eigenvalues 1e-6 … 1e3, defeat the
+        dense ``eigh``); ``"auto"``: Lanczos for more than 1000 coordinates when ``n`` is given, else dense
+        with Lanczos as the fallback.
         """
         import scipy.linalg as sla
 
-        try:
-            ev, vec = self.mbs.ComputeODE2Eigenvalues(self.stepper.simulation_settings, useSparseSolver=False)
-        except sla.LinAlgError:
+        if method not in ("auto", "dense", "lanczos"):
+            raise ConfigError(f"method = {method!r}; allowed: 'auto', 'dense', 'lanczos'")
+        if method == "lanczos" or (method == "auto" and n is not None and self.mbs.systemData.ODE2Size() > 1000):
             if n is None:
-                raise
-            logger.info("dense eigh failed (mass matrix not numerically positive definite); shift-invert Lanczos")
+                raise ConfigError("the Lanczos eigen solution needs the number of modes n")
             ev, vec = linearized_modes(self.exu, self.mbs, self.stepper.simulation_settings, n)
+        else:
+            try:
+                ev, vec = self.mbs.ComputeODE2Eigenvalues(self.stepper.simulation_settings, useSparseSolver=False)
+            except sla.LinAlgError:
+                if n is None or method == "dense":
+                    raise
+                logger.info("dense eigh failed (mass matrix not numerically positive definite); shift-invert Lanczos")
+                ev, vec = linearized_modes(self.exu, self.mbs, self.stepper.simulation_settings, n)
         f = np.sqrt(np.abs(np.asarray(ev))) / (2 * np.pi)
         vec = np.asarray(vec)
         if n is not None:
@@ -292,17 +301,9 @@ class ExudynPlant:
         return f, vec
 
 
-def linearized_modes(exu, mbs, simulation_settings, n: int, shift: float = -1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Lowest ``n`` eigenvalues ω² [rad²/s²] and ODE2 mode shapes of ``mbs`` linearized at its initial state.
-
-    The mass matrix and the stiffness Jacobian are Exudyn's (as in ``ComputeODE2Eigenvalues``); the
-    algebraic constraints (Euler-parameter norms) are projected out through the null space of their
-    Jacobian; then ``eigsh`` in shift-invert mode about ``shift`` (negative: below the six rigid modes), which
-    needs M only positive semi-definite.
-    """
-    import scipy.linalg as sla
-    import scipy.sparse.linalg as spla
-
+def linearized_system(exu, mbs, simulation_settings) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exudyn's mass matrix M, stiffness Jacobian K = −∂f/∂q (ODE2 × ODE2) and the algebraic-constraint
+    Jacobian (AE × ODE2) of ``mbs`` at its initial state (as ``ComputeODE2Eigenvalues`` forms them)."""
     solver = exu.MainSolverStatic()
     solver.InitializeSolver(mbs, simulation_settings)
     n2, nae = solver.GetODE2size(), solver.GetAEsize()
@@ -314,8 +315,22 @@ def linearized_modes(exu, mbs, simulation_settings, n: int, shift: float = -1.0)
                                  velocityLevel=False)
     jac = np.array(solver.GetSystemJacobian())
     solver.FinalizeSolver(mbs, simulation_settings)
-    k = jac[:n2, :n2]
-    basis = sla.null_space(jac[n2:n2 + nae, :n2]) if nae else np.eye(n2)
+    return m, jac[:n2, :n2], jac[n2:n2 + nae, :n2]
+
+
+def linearized_modes(exu, mbs, simulation_settings, n: int, shift: float = -1.0, matrices=None) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest ``n`` eigenvalues ω² [rad²/s²] and ODE2 mode shapes of ``mbs`` linearized at its initial state.
+
+    The matrices of :func:`linearized_system` (or ``matrices`` = its result); the algebraic constraints
+    (Euler-parameter norms) are projected out through the null space of their Jacobian; then ``eigsh`` in
+    shift-invert mode about ``shift`` (negative: below the six rigid modes), which needs M only positive
+    semi-definite.
+    """
+    import scipy.linalg as sla
+    import scipy.sparse.linalg as spla
+
+    m, k, c_ae = linearized_system(exu, mbs, simulation_settings) if matrices is None else matrices
+    basis = sla.null_space(c_ae) if c_ae.shape[0] else np.eye(m.shape[0])
     mn = basis.T @ (0.5 * (m + m.T)) @ basis
     kn = basis.T @ (0.5 * (k + k.T)) @ basis
     w2, v = spla.eigsh(kn, k=n, M=mn, sigma=shift, which="LM")

@@ -38,13 +38,23 @@ def reference(tmp_path_factory, mystran_exe):
     return fe, structure.with_(actuators=structure.actuators.with_(formulation="body"))
 
 
-def test_exudyn_linearized_reference_matches_the_fe_modes(reference):
-    from activemirror.exudyn_model.modes import name_modes
-    from activemirror.exudyn_model.plant import ExudynPlant
+@pytest.fixture(scope="module")
+def linearized(reference):
+    """(plant, (M, K, constraint Jacobian)) of the Exudyn system of the reference at rest (one Jacobian)."""
+    from activemirror.exudyn_model.plant import ExudynPlant, linearized_system
 
-    fe, structure = reference
-    plant = ExudynPlant(structure)
-    f, vec = plant.eigenfrequencies_hz(40)
+    plant = ExudynPlant(reference[1])
+    return plant, linearized_system(plant.exu, plant.mbs, plant.stepper.simulation_settings)
+
+
+def test_exudyn_linearized_reference_matches_the_fe_modes(reference, linearized):
+    from activemirror.exudyn_model.modes import name_modes
+    from activemirror.exudyn_model.plant import linearized_modes
+
+    fe, _ = reference
+    plant, matrices = linearized
+    w2, vec = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, 40, matrices=matrices)
+    f = np.sqrt(np.abs(w2)) / (2 * np.pi)
     assert np.all(f[:6] < 0.05)                      # six rigid-body modes (free floating; measured ≤ 3.1e-3 Hz)
     full = fe.modes.frequencies_hz[6:36]             # MYSTRAN SOL 103 of the full coarse model
     assert np.max(np.abs(f[6:36] / full - 1)) < 0.01  # issue: first 30 elastic within 1 % (measured 1.5e-3)
@@ -58,7 +68,7 @@ def test_exudyn_linearized_reference_matches_the_fe_modes(reference):
     assert len(spike) == 2 and all(15.0 < f[k] < 25.0 for k in spike)
 
 
-def test_exudyn_static_flexibility_is_the_influence_matrix(reference):
+def test_exudyn_static_flexibility_is_the_influence_matrix(reference, linearized):
     """Issue 5 static check on the reference: a unit force on one actuator, the static response of the Exudyn
     system (its own stiffness Jacobian at rest, Euler-parameter constraints projected out, bus clamped: the
     force pair is self-equilibrated, so the relative displacements do not depend on the support) equals the
@@ -66,21 +76,11 @@ def test_exudyn_static_flexibility_is_the_influence_matrix(reference):
     solution). Measured 1.1e-7 for actuators 0, 40, 100."""
     import scipy.linalg as sla
 
-    from activemirror.exudyn_model.plant import ExudynPlant
-
     fe, structure = reference
     flex = fe.actuator_flexibility()
-    plant = ExudynPlant(structure)
-    exu, mbs, sy = plant.exu, plant.mbs, plant.system
-    solver = exu.MainSolverStatic()
-    solver.InitializeSolver(mbs, plant.stepper.simulation_settings)
-    n2, nae = solver.GetODE2size(), solver.GetAEsize()
-    solver.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=-1, scalarFactor_ODE2_t=0, scalarFactor_ODE1=0)
-    solver.ComputeJacobianAE(mbs, scalarFactor_ODE2=1.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=0.0,
-                             velocityLevel=False)
-    jac = np.array(solver.GetSystemJacobian())
-    solver.FinalizeSolver(mbs, plant.stepper.simulation_settings)
-    k, c_ae = jac[:n2, :n2], jac[n2:n2 + nae, :n2]
+    plant, (_, k, c_ae) = linearized
+    sy = plant.system
+    n2 = k.shape[0]
     bus = sy.bodies[structure.bus].rigid_coords
     keep = np.setdiff1d(np.arange(n2), bus)
     basis = sla.null_space(c_ae[np.ix_(np.flatnonzero(np.abs(c_ae[:, bus]).sum(axis=1) == 0), keep)])
