@@ -48,7 +48,7 @@ DT, TAU = PRESET.dt_s, PRESET.config.delay.fraction * PRESET.dt_s
 
 
 class DensePlant:
-    """The naive dense state-space loop: x ← A_d(τ) x + B_d(τ) u_held, then x ← A_d(dt−τ) x + B_d(dt−τ) u."""
+    """The naive dense loop: x ← A_d(τ) x + B_d(τ) u_held, then x ← A_d(dt−τ) x + B_d(dt−τ) u."""
 
     def __init__(self, engine: ModalEngine):
         self.engine = engine

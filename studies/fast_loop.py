@@ -12,7 +12,8 @@ same loop on the *same objects*, faster:
 * **Time-only parts, vectorized.**  For the other samples of the chunk the shaped request ``p_req, ṗ_req,
   p̈_req``, the shaped static feedforward ``F2`` and the dynamic feedforward ``F3`` (eq. (59)–(61)) depend only
   on time: they are evaluated for the whole chunk from the controller's own shapers (their steps in progress
-  and :func:`activemirror.control.shaping.profile`) and its :class:`~activemirror.control.feedforward.DynamicFeedforward`.
+  and :func:`activemirror.control.shaping.profile`) and its
+  :class:`~activemirror.control.feedforward.DynamicFeedforward`.
 * **Noise** rows come from the controller's own :class:`~activemirror.control.quantize.NoiseSource` objects,
   called in the generic order (position, then actuator noise, per sample), so the generator streams are the
   same sample for sample.
@@ -192,7 +193,7 @@ def _dot_source(a, b):
 
 
 def _dot4_source(phi, j, q):
-    """``(Φ_j·q, Φ_{j+1}·q, Φ_{j+2}·q, Φ_{j+3}·q)`` for rows ``j..j+3`` of ``phi`` (q loaded once for four rows)."""
+    """``(Φ_j·q, …, Φ_{j+3}·q)`` for rows ``j..j+3`` of ``phi`` (q loaded once for four rows)."""
     r0, r1, r2, r3 = phi[j], phi[j + 1], phi[j + 2], phi[j + 3]
     a0 = a1 = a2 = a3 = 0.0
     for i in range(q.size):
@@ -211,11 +212,14 @@ def _kernel_source(req, f2, f3, wp, wa, s_in, ft, sens_on, sens_m, sens_z, qpos,
     """One chunk of samples (module docstring).
 
     ``c_act`` (n4, n_m): actuator output rows of C; ``b_t`` (n4, n_m): actuator input columns of B, transposed (the
-    same array when the model is collocated: one pass over it per sample); ``d_t`` (n4, n4): residual flexibility
-    transposed; all zero-padded to a multiple of 4 actuators.  ``bp``, ``by`` (n_m,): ``B u_{k-1}`` and ``B y_k`` of the
-    actuator chain's state at the chunk start (scratch).  ``need`` (m,) bool: samples whose attitude and LOS
-    outputs are wanted (the others are NaN; the chunk's last is always computed).  Returns ``(samples done, diverged, extrapolator ring index, averager index, averager
-    count)``; when diverged, the last sample done is the one whose end state left the range.
+    same array when the model is collocated: one pass over it per sample); ``d_t`` (n4, n4): residual
+    flexibility transposed; all zero-padded to a multiple of 4 actuators.  ``bp``, ``by`` (n_m,): ``B u_{k-1}``
+    and ``B y_k`` of the actuator chain's state at the chunk start (scratch).  ``need`` (m,) bool: samples whose
+    attitude and LOS outputs are wanted (the others are NaN; the chunk's last is always computed).
+
+    Returns ``(samples done, diverged, extrapolator ring index, averager index, averager count)``; when
+    diverged, the last sample done is the one whose end state left the range.  One function so that numba
+    compiles the whole sample loop together (the per-actuator chain stays in registers).
     """
     m, n = req.shape
     n4, nm = c_act.shape
@@ -544,7 +548,8 @@ class FusedLoop:
             float(act._limit), bool(act._saturate), float(self._sat_n), act.lag, act._z,
             float(act.config.coulomb_friction_n), s_prev, avg._f, avg._p, avg._i, avg._count, self._coef,
             self._split, ops["c_act"], ops["b_t"], ops["d_t"], ops["c_rest_t"], ops["c_att"], plant.q, plant.v,
-            act_z[0] @ ops["b_t"][:n], act_z[1] @ ops["b_t"][:n], need, self.divergence, w["disp"], w["pm"], w["f1"], w["held"], w["new"], w["sat"], w["y_rest"], w["rate"])
+            act_z[0] @ ops["b_t"][:n], act_z[1] @ ops["b_t"][:n], need, self.divergence,
+            w["disp"], w["pm"], w["f1"], w["held"], w["new"], w["sat"], w["y_rest"], w["rate"])
         ext._i, avg._i, avg._count = ext_i, avg_i, avg_count
         mirror._k_cmd += done
         act.s_prev = s_prev

@@ -154,7 +154,7 @@ def test_fused_equals_generic_other_table2_columns(column):
 
 
 def test_saturation_active_and_non_collocated_model_decimated_to_file(tmp_path):
-    """±60 µm commands need K̄ p ≈ 0.6 N > 0.2 N: the saturation acts; the model's B is not Cᵀ (second branch)."""
+    """±60 µm commands need K̄ p ≈ 0.6 N > 0.2 N: the saturation acts; B is not Cᵀ (the kernel's second branch)."""
     model, k = small_model(seed=2, collocated=False)
     generic, fused = run_both(model, k, C4, P4.dt_s, history(0.5, amplitude_m=6e-5, attitude_rad=2e-4),
                               attitude=True, decimate=7, tmp_path=tmp_path)
