@@ -87,7 +87,7 @@ def test_energy_is_conserved_without_damping_and_control(toy, toy_parts, formula
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.0)
     e1 = sum(plant.mechanical_energy())
     assert e0 > 0
-    assert abs(e1 / e0 - 1) < 1e-6       # issue: drift < 1e-6 relative over 1 s (measured 1.1e-7, 1.6e-7 body)
+    assert abs(e1 / e0 - 1) < 1e-6       # issue: drift < 1e-6 over 1 s (measured 7.1e-7 / 4.5e-7 body; round-off floor: 1e-16 m × 6e6 N/m per path)
 
 
 def test_step_loop_equals_exudyn_solve_steps(toy, toy_parts):
