@@ -11,7 +11,7 @@ Per mirror-control sample t_k (period dt of the mirror controller):
 5. a :class:`~.recorder.Recorder` keeps decimated histories and per-step metrics.
 
 A :class:`~.modal_engine.ModalEngine` driven by a ``MirrorController`` runs this sequence in the compiled
-fused loop of :mod:`.fast_loop` (the same objects and results, ~10× faster); any other plant or controller
+fused loop of :mod:`.fast_loop` (the same objects and results, 3–7× less CPU per sample); any other plant or controller
 runs it sample by sample in Python.
 
 A response that leaves the physical range raises :class:`UnstableLoopError` after the recorder has written
