@@ -21,6 +21,7 @@ from .config import PLANTS, StudyConfig
 from .los import LineOfSight
 from .metrics import ActuatorGeometry, run_metrics
 from .modal_engine import ModalEngine
+from .plants import study_plant
 from .recorder import Recorder, read_results
 from .runner import CommandHistory, run_closed_loop
 
@@ -138,7 +139,7 @@ def make_controllers(cfg, fe, step_s: float):
 
 
 def make_plant(kind: str, fe, cfg, out_dir: Path):
-    """The plant: linear modal engine, Exudyn FFRF system or Exudyn Guyan path."""
+    """The linear modal engine of ``cfg`` (ReductionConfig); the Exudyn plants: :func:`.plants.study_plant`."""
     if kind not in PLANTS:
         raise ConfigError(f"--plant {kind!r}: allowed plants are {list(PLANTS)}")
     if kind == "modal":
@@ -146,13 +147,8 @@ def make_plant(kind: str, fe, cfg, out_dir: Path):
 
         model = modal_model(fe, cutoff_hz=cfg.cutoff_hz, damping=cfg.damping, residualize=cfg.residualize)
         return ModalEngine(model)
-    # activemirror.exudyn_model has the FFRF and Guyan plants and their builders from Craig-Bampton components
-    # (structure_from_components / structure_from_split); what is missing is the assembly of the reference
-    # satellite's 15 bodies from its FE components (see the notes on issue 5).
-    raise ConfigError(f"--plant {kind}: building the Exudyn {('FFRF' if kind == 'exudyn' else 'Guyan')} plant of a "
-                      f"whole FE model ({fe.name!r}) is not implemented yet; use --plant modal, or build a Structure "
-                      "with activemirror.exudyn_model.structure_from_components and drive it with "
-                      "activemirror.studies.runner.run_closed_loop")
+    raise ConfigError(f"make_plant builds the modal engine; the {kind!r} plant needs the whole study (model folder, "
+                      "controller period and delay): activemirror.studies.plants.study_plant")
 
 
 def _los_geometry(fe) -> LineOfSight | None:
@@ -234,7 +230,8 @@ def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None =
     plant = plant or config.plant
     fe = fe if fe is not None else load_model(config.model, model_dir or out_dir)
     history = make_history(config.history, fe)
-    engine = make_plant(plant, fe, config.reduction, out_dir)
+    engine = (make_plant(plant, fe, config.reduction, out_dir) if plant == "modal" else
+              study_plant(plant, fe, config, model_dir or out_dir))  # Exudyn FFRF / Guyan: studies.plants
     mirror, attitude = make_controllers(config.controller, fe, history.step_s)
     name = results_name(config, plant)
     attrs = {"study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,

@@ -1,0 +1,231 @@
+"""The Exudyn plants of a built reference model for ``activemirror run --plant exudyn|guyan`` and the main job.
+
+* ``exudyn``: the Exudyn FFRF system (issue 5) of the model in a folder written by ``activemirror model build``
+  (``femodel.h5``, ``components.h5``, ``deck/reference_modes.bdf``): one ``ObjectFFRFreducedOrder`` body per
+  Craig–Bampton component (fixed-interface modes up to ``ffrf_cutoff_hz``), the hinges and interfaces as
+  joints, the 186 stinger/bearing paths as body-fixed actuator paths
+  (:func:`~activemirror.exudyn_model.from_fe.structure_from_reference`);
+* ``guyan``: the Guyan path (study §5, eq. (41)–(47)) — the model condensed on the actuator DOFs, the bus
+  rotations and the line-of-sight grids (:func:`~activemirror.fem_import.reduction.guyan_model`) — integrated
+  by Exudyn (:class:`~activemirror.exudyn_model.GuyanPlant`).
+
+Both are :class:`~.plant.Plant` objects that :func:`~.runner.run_closed_loop` drives like the modal engine.
+Their reductions need the A-set K, M of the modal deck (MYSTRAN, cached by deck hash) and take minutes on the
+standard model, so the reduced data (the :class:`~activemirror.exudyn_model.Structure` of the FFRF bodies, the
+:class:`~activemirror.fem_import.reduction.GuyanModel`) are cached under
+``$ACTIVEMIRROR_CACHE/plants/`` per model (deck hash), reduction settings and source of the building code; the
+model folder itself is only read.
+
+The integrator step h of the Exudyn plants is the largest h that makes the control period and the
+computational delay (a fraction of the sample, §7) whole numbers of steps: h = dt/2 for Table 2's half-sample
+delay (1/8000 s at 4 kHz).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import pickle
+import tempfile
+from fractions import Fraction
+from pathlib import Path
+
+from activemirror.errors import ConfigError
+
+__all__ = ["FFRF_CUTOFF_HZ", "exudyn_plant", "integrator_step", "reduced_structure", "reduced_guyan",
+           "model_dir_of", "cache_folder"]
+
+logger = logging.getLogger(__name__)
+
+#: Fixed-interface modes kept per FFRF body [Hz] (exudyn_model tests: the first 30 elastic modes of the coarse
+#: reference within 1.5e-3 of MYSTRAN at 150 Hz).
+FFRF_CUTOFF_HZ = 150.0
+#: Modal damping ratio of the FFRF bodies and of the Guyan path at its reference frequency (study §3).
+DEFAULT_ZETA = 0.005
+#: Largest number of integrator steps per control sample chosen automatically.
+_MAX_SUBSTEPS = 20
+#: Modules whose source enters the cache key (a change there rebuilds the cached reductions).
+_KEY_MODULES = ("exudyn_model/from_fe.py", "exudyn_model/bodies.py", "exudyn_model/bases.py",
+                "exudyn_model/structure.py", "fem_import/reduction/craig_bampton.py",
+                "fem_import/reduction/guyan.py", "fem_import/reference/components.py")
+
+
+def cache_folder() -> Path:
+    """``$ACTIVEMIRROR_CACHE/plants`` (default ``~/.cache/activemirror/plants``)."""
+    from activemirror.fem_import.mystran import cache_root  # noqa: PLC0415
+
+    return cache_root() / "plants"
+
+
+def model_dir_of(fe_path_or_dir) -> Path:
+    """The model folder of a ``femodel.h5`` path or of a folder holding one."""
+    p = Path(fe_path_or_dir)
+    return p.parent if p.suffix == ".h5" else p
+
+
+def _source_hash() -> str:
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for rel in _KEY_MODULES:
+        f = root / rel
+        h.update(f.read_bytes() if f.is_file() else rel.encode())
+    return h.hexdigest()[:12]
+
+
+def _cache_path(kind: str, fe, **settings) -> Path:
+    tag = "-".join(f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}" for k, v in sorted(settings.items()))
+    return cache_folder() / f"{kind}-{fe.deck_hash[:16]}-{tag}-{_source_hash()}.pkl"
+
+
+def _cached(path: Path, build):
+    """Load ``path`` (pickle) or ``build()`` and write it atomically."""
+    if path.is_file():
+        try:
+            with path.open("rb") as f:
+                logger.info("reduced plant data reused from %s", path)
+                return pickle.load(f)
+        except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as err:
+            logger.warning("cached plant data %s unreadable (%s); rebuilding", path, err)
+    data = build()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile(dir=path.parent, prefix=path.name, suffix=".tmp", delete=False) as f:
+        pickle.dump(data, f, protocol=pickle.HIGHEST_PROTOCOL)
+    Path(f.name).replace(path)
+    return data
+
+
+def _require_reference(model_dir: Path) -> None:
+    need = [model_dir / "femodel.h5", model_dir / "components.h5", model_dir / "deck" / "reference_modes.bdf"]
+    missing = [str(p) for p in need if not p.is_file()]
+    if missing:
+        raise ConfigError(f"the Exudyn plants need a reference model folder written by `activemirror model build`; "
+                          f"missing {missing} (a user's femodel.h5 has no component map: use --plant modal)")
+
+
+def _matrices(model_dir: Path, work: Path):
+    """A-set K, M of the modal deck: ``model_dir/matrices.npz`` or MYSTRAN's printout (cached by deck hash)."""
+    from activemirror.fem_import.reduction.cli import MATRICES_FILE, deck_matrices  # noqa: PLC0415
+    from activemirror.fem_import.reduction.matrices import load_matrices  # noqa: PLC0415
+
+    saved = model_dir / MATRICES_FILE
+    if saved.is_file():
+        return load_matrices(saved)
+    work.mkdir(parents=True, exist_ok=True)
+    return deck_matrices(model_dir / "deck" / "reference_modes.bdf", work)
+
+
+def reduced_structure(fe, model_dir, *, cutoff_hz: float = FFRF_CUTOFF_HZ, zeta: float = DEFAULT_ZETA):
+    """The FFRF :class:`~activemirror.exudyn_model.Structure` of the reference model in ``model_dir``, body-fixed
+    actuator axes (issue 5), cached (module docstring)."""
+    from activemirror.exudyn_model.from_fe import structure_from_reference  # noqa: PLC0415
+
+    model_dir = Path(model_dir)
+    _require_reference(model_dir)
+    path = _cache_path("ffrf", fe, cutoff=float(cutoff_hz), zeta=float(zeta))
+
+    def build():
+        with tempfile.TemporaryDirectory(prefix="activemirror-ffrf-") as tmp:
+            mats = _matrices(model_dir, Path(tmp))
+            return structure_from_reference(model_dir, matrices=mats, cutoff_hz=cutoff_hz, zeta=zeta, work_dir=tmp)
+
+    st = _cached(path, build)
+    return st.with_(actuators=st.actuators.with_(formulation="body"))
+
+
+def reduced_guyan(fe, model_dir, *, damping: float = DEFAULT_ZETA):
+    """The :class:`~activemirror.fem_import.reduction.GuyanModel` of the model in ``model_dir`` (default masters:
+    actuator DOFs, bus rotations, line-of-sight grids; stiffness-proportional damping ``damping`` at 500 Hz),
+    cached (module docstring)."""
+    from activemirror.fem_import.reduction.guyan import guyan_model  # noqa: PLC0415
+    from activemirror.fem_import.reduction.modal import model_grids  # noqa: PLC0415
+
+    model_dir = Path(model_dir)
+    _require_reference(model_dir)
+    path = _cache_path("guyan", fe, damping=float(damping))
+
+    def build():
+        bus, los = model_grids(fe, None, None)
+        with tempfile.TemporaryDirectory(prefix="activemirror-guyan-") as tmp:
+            mats = _matrices(model_dir, Path(tmp))
+            return guyan_model(fe, mats, bus_grid=bus, los_grids=los, damping=damping)
+
+    return _cached(path, build)
+
+
+def integrator_step(control_dt_s: float, delay_fraction: float) -> float:
+    """Largest integrator step h [s] with the control period and the delay whole multiples of h.
+
+    Raises
+    ------
+    ConfigError
+        If ``delay_fraction`` is not k/n of a sample for some n ≤ 20.
+    """
+    frac = Fraction(float(delay_fraction)).limit_denominator(_MAX_SUBSTEPS)
+    if abs(float(frac) - delay_fraction) > 1e-9:
+        raise ConfigError(f"controller.delay_fraction = {delay_fraction!r}: the Exudyn plants need the delay as k/n "
+                          f"of a sample with n <= {_MAX_SUBSTEPS} (e.g. 0.5, 0.25, 0.2)")
+    return control_dt_s / max(frac.denominator, 1)
+
+
+def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fraction: float,
+                 ffrf_cutoff_hz: float = FFRF_CUTOFF_HZ, zeta: float = DEFAULT_ZETA):
+    """The ``"exudyn"`` (FFRF) or ``"guyan"`` plant of the reference model in ``model_dir`` (module docstring).
+
+    Parameters
+    ----------
+    kind : {"exudyn", "guyan"}
+    fe : FEModel
+        The model of ``model_dir/femodel.h5`` (already loaded).
+    model_dir : path
+        Its folder (read only).
+    control_dt_s : float
+        Mirror control period [s].
+    delay_fraction : float
+        Computational delay as a fraction of the sample (§7).
+    ffrf_cutoff_hz : float
+        Fixed-interface modes per FFRF body [Hz].
+    zeta : float
+        Damping ratio (FFRF body modes; Guyan path at 500 Hz, stiffness-proportional).
+
+    Raises
+    ------
+    ConfigError
+        For another ``kind``, a folder that is not a built reference model, or a delay the integrator step
+        cannot resolve.
+    """
+    from activemirror.exudyn_model import GUYAN_SETTINGS, ExudynPlant, GuyanPlant, SolverSettings  # noqa: PLC0415
+
+    h = integrator_step(control_dt_s, delay_fraction)
+    if kind == "exudyn":
+        st = reduced_structure(fe, model_dir, cutoff_hz=ffrf_cutoff_hz, zeta=zeta)
+        plant = ExudynPlant(st, SolverSettings(step_s=h))
+        logger.info("Exudyn FFRF plant: %d bodies, %d modal coordinates, %d ODE2 coordinates, h = %.3g s",
+                    len(st.bodies), sum(getattr(b, "n_modes", 0) for b in st.bodies),
+                    plant.mbs.systemData.ODE2Size(), h)
+    elif kind == "guyan":
+        gm = reduced_guyan(fe, model_dir, damping=zeta)
+        plant = GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=h))
+        logger.info("Exudyn Guyan plant: %d master DOFs, h = %.3g s", gm.n_dofs, h)
+    else:
+        raise ConfigError(f"plant {kind!r}: the Exudyn plants are 'exudyn' (FFRF) and 'guyan'")
+    plant.n_los = len(st.los) if kind == "exudyn" else gm.outputs.sizes[gm.outputs.names.index("los_points")] // 6
+    return plant
+
+
+def study_model_dir(model_cfg, base_dir) -> Path:
+    """The folder of a study's model: that of ``model.path``, else ``base_dir`` itself when it holds a
+    ``femodel.h5`` (a single-model folder), else ``base_dir/model-<preset>[-<hinge>]`` (:func:`.study.model_folder`)."""
+    from .study import model_folder  # noqa: PLC0415
+
+    if model_cfg.path:
+        return model_dir_of(model_cfg.path)
+    base = Path(base_dir)
+    return base if (base / "femodel.h5").is_file() else model_folder(model_cfg, base)
+
+
+def study_plant(kind: str, fe, config, base_dir):
+    """The ``"exudyn"`` or ``"guyan"`` plant of a :class:`~.config.StudyConfig` whose model lies under
+    ``base_dir`` (:func:`study_model_dir`), for its controller's period and delay, with the reduction's damping."""
+    c = config.controller
+    return exudyn_plant(kind, fe, study_model_dir(config.model, base_dir), control_dt_s=1.0 / c.control_hz,
+                        delay_fraction=c.delay_fraction, zeta=config.reduction.damping)
