@@ -196,7 +196,7 @@ def _run_case(cfg: StudyConfig, study_dir: Path, models: dict, model_dir: Path, 
     fe = models[cfg.model]
     if isinstance(fe, Exception):
         raise fe
-    return run_study_metrics(cfg, study_dir, plant=plant, fe=fe, progress=progress)
+    return run_study_metrics(cfg, study_dir, plant=plant, fe=fe, progress=progress, model_dir=model_dir)
 
 
 def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, model_path: str | None = None,

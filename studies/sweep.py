@@ -277,7 +277,8 @@ def run_point(point: SweepPoint, out_dir: str, model_dir: str) -> dict:
         cfg = point.config
         if cfg.model not in _MODELS:
             _MODELS[cfg.model] = load_model(cfg.model, Path(model_dir), figures=False, reuse=True)
-        _, metrics = run_study_metrics(cfg, points / point.id, fe=_MODELS[cfg.model], progress=False)
+        _, metrics = run_study_metrics(cfg, points / point.id, fe=_MODELS[cfg.model], progress=False,
+                                       model_dir=Path(model_dir))
         record.update(status="ok", metrics=metrics)
     except Exception as err:  # noqa: BLE001 - reported in the summary; the sweep goes on
         logger.error("sweep point %s failed: %s: %s", point.id, type(err).__name__, err)
