@@ -12,7 +12,7 @@ Usage::
     python benchmarks/bench_plants.py --model-dir results/demo/model-standard --model-dir /tmp/coarse-model
 
 A model folder is one written by ``activemirror model build`` (read only). The FFRF run is short (default
-0.01 s simulated) because it is about 400× slower than real time.
+0.05 s simulated, its first Jacobian included) because it is about 400× slower than real time.
 """
 
 from __future__ import annotations
@@ -22,8 +22,6 @@ import logging
 import os
 import time
 from pathlib import Path
-
-import numpy as np
 
 
 def _run(kind, fe, model_dir, duration_s):
@@ -42,8 +40,6 @@ def _run(kind, fe, model_dir, duration_s):
     else:
         plant = plants.exudyn_plant(kind, fe, model_dir, control_dt_s=mirror.dt, delay_fraction=0.5)
     build = time.perf_counter() - t0
-    if kind == "exudyn":   # the first step computes the Jacobian (~5 s CPU): outside the timing
-        plant.step(np.zeros(plant.n_actuators), np.zeros(3), plant.stepper.h)
     w, c = time.perf_counter(), time.process_time()
     run_closed_loop(plant, mirror, history, attitude=attitude, progress=False)
     return build, (time.perf_counter() - w) / duration_s, (time.process_time() - c) / duration_s
@@ -53,7 +49,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model-dir", type=Path, action="append", required=True, help="built reference model")
     parser.add_argument("--duration", type=float, default=0.5, help="simulated time, modal and Guyan [s]")
-    parser.add_argument("--ffrf-duration", type=float, default=0.01, help="simulated time, FFRF [s]")
+    parser.add_argument("--ffrf-duration", type=float, default=0.05,
+                        help="simulated time, FFRF [s] (includes its first Jacobian, ~5 s CPU on the reference)")
     parser.add_argument("--plants", default="modal,guyan,exudyn")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
