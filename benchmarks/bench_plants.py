@@ -33,7 +33,7 @@ def _run(kind, fe, model_dir, duration_s):
 
     history = make_history(HistoryConfig(kind="step", amplitude_m=1e-6, steps=1, step_s=duration_s), fe)
     mirror, attitude = make_controllers(ControllerConfig(), fe, duration_s)
-    mirror = with_shaping(mirror, 0.5 / duration_s)
+    mirror = with_shaping(mirror, 2.0 / duration_s)
     t0 = time.perf_counter()
     if kind == "modal":
         plant = make_plant("modal", fe, ReductionConfig(), Path("."))

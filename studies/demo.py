@@ -2,28 +2,44 @@
 
 Builds (or reuses) the reference LIDAR model and runs, with the Table 2 (4000 Hz) mirror controller and the
 Table 1 attitude loop on, the step response and a random small-deformation history (±2 µm, §11 simulation 2)
-on the modal engine, plus the step response on the Exudyn FFRF system when that plant is available; writes
-results (HDF5), figures (PNG) and a summary table (markdown) under the output folder.
+on the modal engine, plus a step response on the Exudyn FFRF system; writes results (HDF5), figures (PNG)
+and a summary table (markdown) under the output folder.
+
+The Exudyn FFRF step (option chosen for the time budget, measured): the FFRF system of the standard model has
+17 Craig–Bampton bodies with about 2100 coordinates and costs ~0.05 s CPU per integrator step (h = 1/8000 s),
+i.e. ~400 s CPU per simulated second; the study's 2 × 0.5 s step would take ~7 min CPU alone (over the main
+job's 3 min budget). The demo therefore runs on the FFRF system one **short step**: 1 µm on all actuators for
+:data:`FFRF_STEP_S` = 0.1 s with the command/force shaping at 20 Hz (half the step, as the study's 4 Hz for a
+0.5 s step), and the same short step on the modal engine beside it, so that the two rows compare like with
+like; the FFRF row also gives the largest |FFRF − modal| actuator displacement difference. The FFRF bodies
+(Craig–Bampton reduction) are cached per model (deck hash), see :mod:`.plants`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
+import time
 from pathlib import Path
+
+import numpy as np
 
 from activemirror.errors import ConfigError
 
 from .config import ControllerConfig, HistoryConfig, ModelConfig, StudyConfig
 from .study import load_model, run_study, summary_table
 
-__all__ = ["demo_studies", "run_demo"]
+__all__ = ["FFRF_STEP_S", "demo_studies", "run_demo", "with_shaping", "run_shaped_study"]
 
 logger = logging.getLogger(__name__)
 
+#: Command step of the FFRF run of the main job [s] (module docstring).
+FFRF_STEP_S = 0.1
+
 
 def demo_studies(preset: str, seed: int, random_steps: int = 6) -> tuple[StudyConfig, StudyConfig]:
-    """The two studies of the main job."""
+    """The two modal-engine studies of the main job."""
     model = ModelConfig(preset=preset)
     controller = ControllerConfig(control_hz=4000, attitude=True, seed=seed)
     step = StudyConfig(name="step", model=model, controller=controller,
@@ -33,19 +49,120 @@ def demo_studies(preset: str, seed: int, random_steps: int = 6) -> tuple[StudyCo
     return step, random
 
 
-def run_demo(out_dir: Path, *, preset: str = "standard", seed: int = 2007, random_steps: int = 6,
-             exudyn: bool = True, progress: bool = True) -> str:
-    """The main job; returns the summary table (also written to ``out_dir/summary.md``)."""
+def with_shaping(mirror, frequency_hz: float, seed: int = 0):
+    """A copy of ``mirror`` (MirrorController) with command and force shaping at ``frequency_hz`` [Hz].
+
+    The study's shaping lasts half the 0.5 s command step (4 Hz, Table 2); a shorter step needs a faster
+    profile to complete within it.
+    """
+    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
+
+    c = mirror.config
+    shaping = dataclasses.replace(c.command_shaping, frequency_hz=float(frequency_hz))
+    force = dataclasses.replace(c.force_shaping, frequency_hz=float(frequency_hz))
+    cfg = dataclasses.replace(c, command_shaping=shaping, force_shaping=force)
+    return MirrorController(cfg, mirror.dt, np.random.default_rng(seed), mirror.groups,
+                            stiffness_n_per_m=mirror.stiffness)
+
+
+def run_shaped_study(config: StudyConfig, out_dir: Path, *, plant: str, fe, model_dir: Path, shaping_hz: float,
+                     progress: bool = True) -> tuple[dict, dict]:
+    """Run ``config`` like :func:`.study.run_study` with the shaping at ``shaping_hz``; return the summary row
+    and the results (:func:`.recorder.read_results`)."""
+    from . import study  # noqa: PLC0415
+    from .recorder import Recorder, read_results  # noqa: PLC0415
+    from .runner import run_closed_loop  # noqa: PLC0415
+
     out_dir = Path(out_dir)
+    history = study.make_history(config.history, fe)
+    start = time.perf_counter()
+    cpu = time.process_time()
+    if plant == "modal":
+        engine = study.make_plant("modal", fe, config.reduction, out_dir)
+    else:
+        engine = study.study_plant(plant, fe, config, model_dir)
+    build_s = time.perf_counter() - start
+    mirror, attitude = study.make_controllers(config.controller, fe, history.step_s)
+    mirror = with_shaping(mirror, shaping_hz, config.controller.seed)
+    name = study.results_name(config, plant)
+    attrs = {"study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,
+             "deck_hash": fe.deck_hash, "seed_history": config.history.seed, "seed_noise": config.controller.seed,
+             "control_hz": float(config.controller.control_hz), "shaping_hz": float(shaping_hz),
+             "plant_build_s": build_s}
+    path = out_dir / "results" / f"{name}.h5"
+    recorder = Recorder(engine.n_actuators, mirror.dt, history.step_s, decimate=config.output.decimate, path=path,
+                        attrs=attrs, tolerance_m=study.TOLERANCE_M, n_los=getattr(engine, "n_los", 4))
+    start, cpu_run = time.perf_counter(), time.process_time()
+    run_closed_loop(engine, mirror, history, attitude=attitude, recorder=recorder, progress=progress)
+    wall, cpu_run = time.perf_counter() - start, time.process_time() - cpu_run
+    logger.info("%s on the %s plant: %.3f s simulated in %.1f s wall (%.1f s CPU; plant built in %.1f s)", name,
+                plant, history.duration_s, wall, cpu_run, build_s)
+    results = read_results(path)
+    results["attrs"]["wall_per_simulated_s"] = wall / history.duration_s
+    los = study._los_geometry(fe)
+    row = study.summary_row(name, results, los)
+    row["cpu/simulated"] = cpu_run / history.duration_s
+    row["plant build [s]"] = build_s
+    row["total CPU [s]"] = time.process_time() - cpu
+    study._figures(results, name, out_dir / "figures", los, None)
+    study._write_json(out_dir / f"{name}.json", row)
+    return row, results
+
+
+def _ffrf_rows(step: StudyConfig, out_dir: Path, fe, model_dir: Path, step_s: float, progress: bool) -> list[dict]:
+    """The short step on the modal engine and on the Exudyn FFRF system (module docstring)."""
+    short = dataclasses.replace(step, name=f"step_{step_s:g}s",
+                                history=dataclasses.replace(step.history, steps=1, step_s=step_s),
+                                output=dataclasses.replace(step.output, decimate=1))
+    shaping_hz = 2.0 / step_s   # the profile lasts 1/f: half the step, as 4 Hz for the study's 0.5 s
+    modal_row, modal = run_shaped_study(short, out_dir, plant="modal", fe=fe, model_dir=model_dir,
+                                        shaping_hz=shaping_hz, progress=progress)
+    ffrf_row, ffrf = run_shaped_study(short, out_dir, plant="exudyn", fe=fe, model_dir=model_dir,
+                                      shaping_hz=shaping_hz, progress=progress)
+    diff = np.abs(ffrf["history"]["displacement_m"] - modal["history"]["displacement_m"]).max()
+    ffrf_row["max |FFRF - modal| [nm]"] = float(diff * 1e9)
+    return [modal_row, ffrf_row]
+
+
+def run_demo(out_dir: Path, *, preset: str = "standard", seed: int = 2007, random_steps: int = 6,
+             exudyn: bool = True, progress: bool = True, model_dir: Path | None = None, reuse_model: bool = False,
+             ffrf_step_s: float = FFRF_STEP_S) -> str:
+    """The main job; returns the summary table (also written to ``out_dir/summary.md``).
+
+    ``model_dir``: folder under which the reference model is built or reused (default ``out_dir``;
+    ``model-<preset>/`` there); ``reuse_model``: take a ``femodel.h5`` there as it is (:func:`.study.load_model`).
+    ``ffrf_step_s``: command step of the Exudyn FFRF run (module docstring).
+    """
+    from .plants import study_model_dir  # noqa: PLC0415
+
+    out_dir = Path(out_dir)
+    base = Path(model_dir) if model_dir is not None else out_dir
     step, random = demo_studies(preset, seed, random_steps)
-    fe = load_model(step.model, out_dir)
-    rows = [run_study(step, out_dir, fe=fe, progress=progress), run_study(random, out_dir, fe=fe, progress=progress)]
+    timings = {}
+    t0 = time.perf_counter()
+    fe = load_model(step.model, base, reuse=reuse_model)
+    timings["model_s"] = time.perf_counter() - t0
+    rows = []
+    for cfg in (step, random):
+        t0 = time.perf_counter()
+        rows.append(run_study(cfg, out_dir, fe=fe, progress=progress, model_dir=base))
+        timings[f"{cfg.name}_s"] = time.perf_counter() - t0
     if exudyn:
+        t0 = time.perf_counter()
         try:
-            rows.append(run_study(step, out_dir, plant="exudyn", fe=fe, progress=progress))
+            rows += _ffrf_rows(step, out_dir, fe, study_model_dir(step.model, base), ffrf_step_s, progress)
         except ConfigError as err:
             logger.warning("Exudyn FFRF step response skipped: %s", err)
+        timings["ffrf_step_s"] = time.perf_counter() - t0
     table = summary_table(rows)
-    (out_dir / "summary.md").write_text(f"# activemirror main job ({fe.name})\n\n{table}\n")
+    note = ""
+    if exudyn:
+        note = (f"\n\nThe `step_{ffrf_step_s:g}s` rows: one 1 µm step of {ffrf_step_s:g} s with the shaping at "
+                f"{2.0 / ffrf_step_s:g} Hz (the shaped rise lasts half the step), on the modal engine and on the "
+                "Exudyn FFRF system (Craig–Bampton bodies); shorter than the study's 0.5 s step for the main job's time budget "
+                "(the FFRF system runs ~400× slower than real time here).\n")
+    (out_dir / "summary.md").write_text(f"# activemirror main job ({fe.name})\n\n{table}{note}\n")
     (out_dir / "summary.json").write_text(json.dumps(rows, indent=1))
+    (out_dir / "timings.json").write_text(json.dumps(timings, indent=1))
+    logger.info("main job timings [s]: %s", timings)
     return table

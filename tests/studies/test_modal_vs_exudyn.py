@@ -1,0 +1,91 @@
+"""The modal engine against the Exudyn FFRF system and the Exudyn Guyan path on the coarse reference model (issue 7).
+
+The same closed loop (Table 2, 4000 Hz mirror controller with the true K̄ feedforward, Table 1 attitude loop,
+:func:`activemirror.studies.runner.run_closed_loop`) drives three different reductions of the same MYSTRAN
+model, each built by its own code path:
+
+* the modal engine: the FE modes (coarse model: 41 elastic modes up to 42.5 Hz) with the static residual of
+  eq. (26) on the actuator outputs, exact ZOH transition (``fem_import.reduction.modal`` + ``studies.modal_engine``);
+* the Exudyn FFRF system: 17 Craig–Bampton bodies (constraint modes + fixed-interface modes to 150 Hz),
+  41 joints, 186 body-fixed actuator paths, integrated by Exudyn's generalized-α (``exudyn_model``);
+* the Exudyn Guyan path: K, M statically condensed on the actuator DOFs, bus rotations and LOS grids
+  (study §5), integrated by Exudyn.
+
+All three are exact in statics (K̄⁻¹; tested elsewhere), so what differs is the dynamics each keeps. The
+actuator displacement histories must agree within 2 % of the step amplitude (issue 7). Sensor/actuator noise
+and quantization are off so that the difference is the plants' alone.
+
+The FFRF system is ~400× slower than real time here, so its test runs a short, fast step; the Guyan path is
+checked on the study's 0.5 s step (see its docstring for the fast step).
+"""
+
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.mystran, pytest.mark.slow]
+
+STEP_M = 1.0e-6       # commanded step on all 186 actuators [m]
+TOLERANCE = 0.02      # issue 7: within 2 % of the step amplitude
+
+
+@pytest.fixture(scope="module")
+def coarse(tmp_path_factory, mystran_exe):
+    """(FE model, model folder) of the coarse baseline reference model (MYSTRAN runs cached by deck hash)."""
+    from activemirror.fem_import.model import load_femodel
+    from activemirror.fem_import.reference import build_reference_model
+
+    folder = tmp_path_factory.mktemp("coarse_model")
+    return load_femodel(build_reference_model("coarse", out_dir=folder, figures=False)), folder
+
+
+def _displacements(kind, fe, folder, step_s, shaping_hz):
+    """Actuator displacement history [m] (every 4 kHz sample) of one 1 µm command step on plant ``kind``."""
+    from activemirror.fem_import.reduction.modal import modal_model
+    from activemirror.studies.config import ControllerConfig, HistoryConfig
+    from activemirror.studies.demo import with_shaping
+    from activemirror.studies.modal_engine import ModalEngine
+    from activemirror.studies.plants import exudyn_plant
+    from activemirror.studies.recorder import Recorder
+    from activemirror.studies.runner import run_closed_loop
+    from activemirror.studies.study import make_controllers, make_history
+
+    history = make_history(HistoryConfig(kind="step", amplitude_m=STEP_M, steps=1, step_s=step_s), fe)
+    mirror, attitude = make_controllers(ControllerConfig(noise=False, quantization=False), fe, step_s)
+    if shaping_hz is not None:
+        mirror = with_shaping(mirror, shaping_hz)
+    if kind == "modal":
+        plant = ModalEngine(modal_model(fe, cutoff_hz=1000.0, damping=0.005, residualize=True))
+    else:
+        plant = exudyn_plant(kind, fe, folder, control_dt_s=mirror.dt, delay_fraction=0.5)
+    rec = Recorder(plant.n_actuators, mirror.dt, step_s, decimate=1, n_los=plant.n_los)
+    run_closed_loop(plant, mirror, history, attitude=attitude, recorder=rec, progress=False)
+    return rec.history("displacement_m")
+
+
+def test_ffrf_system_step_equals_modal_engine_within_2_percent(coarse):
+    """A 1 µm step of 0.05 s with the command/force shaping at 40 Hz (a 25 ms rise, ten times faster than the
+    study's, and its settling: 400 FFRF integrator steps) on the modal engine and the FFRF system.
+    Measured (coarse model): max |FFRF − modal| = 1.96 % of the step amplitude, growing through the settling (0.67 % after 5 ms, 1.27 % after 25 ms): the coarse modal engine has FE modes only up to 42.5 Hz (the rest static, eq. (26)) while the FFRF bodies keep fixed-interface modes to 150 Hz, and the 40 Hz profile excites up to ~100 Hz."""
+    fe, folder = coarse
+    modal = _displacements("modal", fe, folder, 0.05, 40.0)
+    ffrf = _displacements("exudyn", fe, folder, 0.05, 40.0)
+    assert np.abs(modal[-1] - STEP_M).max() < 0.1 * STEP_M      # the step is complete: a meaningful comparison
+    assert np.abs(ffrf - modal).max() <= TOLERANCE * STEP_M
+
+
+def test_guyan_path_study_step_equals_modal_engine_within_2_percent(coarse):
+    """The study's own step (0.5 s, 4 Hz shaping, §11) on the modal engine and the Guyan path.
+
+    Measured: max |Guyan − modal| = 0.17 % of the step. On the fast 40 Hz step above the Guyan path differs
+    by 3.8 % (not within 2 %): with masters only at the actuators, the bus rotations and the LOS grids, the
+    condensation misses modes of the parts without masters (study §5: "verify that the static reduction does not
+    change the dynamic properties"): the Guyan model's frequencies equal the FE's up to the 0.53 Hz mirror
+    piston modes, then its next modes are 5.68 Hz where the FE has 1.67 and 1.77 Hz, and 8.5, 11.6, 14.6 Hz FE
+    modes are absent (Guyan/FE frequency ratios 1.3–3.4 for FE modes 14–40). The 4 Hz study step hardly
+    excites them; the 40 Hz step does. More masters on those parts would be the remedy (§5)."""
+    fe, folder = coarse
+    modal = _displacements("modal", fe, folder, 0.5, None)
+    guyan = _displacements("guyan", fe, folder, 0.5, None)
+    assert np.abs(modal[-1] - STEP_M).max() < 0.1 * STEP_M
+    assert np.abs(guyan - modal).max() <= TOLERANCE * STEP_M
