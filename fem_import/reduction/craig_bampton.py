@@ -213,9 +213,11 @@ class AssembledModel:
         return int(self.K.shape[0])
 
     def modes(self, max_hz: float | None = None, n_modes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """ω² (ascending) and mass-normalised modes: all of them (dense) up to :data:`_DENSE_ASSEMBLY` coordinates,
-        else the lowest ones by shift-invert Lanczos until ``max_hz`` is passed or ``n_modes`` are found."""
-        if self.size <= _DENSE_ASSEMBLY:
+        """ω² (ascending) and mass-normalised modes: all of them (dense) up to :data:`_DENSE_ASSEMBLY` coordinates
+        (twice that when modes up to ``max_hz`` are asked for: Lanczos would need most of them anyway), else the
+        lowest ones by shift-invert Lanczos until ``max_hz`` is passed or ``n_modes`` are found."""
+        if self.size <= _DENSE_ASSEMBLY or (max_hz is not None and n_modes is None
+                                            and self.size <= 2 * _DENSE_ASSEMBLY):
             w2, phi = generalized_eigh(self.K.toarray(), self.M.toarray())
             finite = np.isfinite(w2)
             return w2[finite], phi[:, finite]
