@@ -15,10 +15,9 @@ All three are exact in statics (K̄⁻¹; tested elsewhere), so what differs is 
 actuator displacement histories must agree within 2 % of the step amplitude (issue 7). Sensor/actuator noise
 and quantization are off so that the difference is the plants' alone.
 
-The FFRF system is ~400× slower than real time here, so its test runs a short, fast step; the Guyan path is
+The FFRF system is ~400× slower than real time here, so its test runs a short step (0.1 s); the Guyan path is
 checked on the study's 0.5 s step (see its docstring for the fast step).
 """
-
 
 import numpy as np
 import pytest
@@ -64,12 +63,16 @@ def _displacements(kind, fe, folder, step_s, shaping_hz):
 
 
 def test_ffrf_system_step_equals_modal_engine_within_2_percent(coarse):
-    """A 1 µm step of 0.05 s with the command/force shaping at 40 Hz (a 25 ms rise, ten times faster than the
-    study's, and its settling: 400 FFRF integrator steps) on the modal engine and the FFRF system.
-    Measured (coarse model): max |FFRF − modal| = 1.96 % of the step amplitude, growing through the settling (0.67 % after 5 ms, 1.27 % after 25 ms): the coarse modal engine has FE modes only up to 42.5 Hz (the rest static, eq. (26)) while the FFRF bodies keep fixed-interface modes to 150 Hz, and the 40 Hz profile excites up to ~100 Hz."""
+    """A 1 µm step of 0.1 s with the command/force shaping at 20 Hz (the shaped rise lasts half the step, as the
+    study's 4 Hz for its 0.5 s step; 800 FFRF integrator steps) on the modal engine and the FFRF system.
+
+    Measured (coarse model): max |FFRF − modal| = 0.29 % of the step amplitude. The difference grows with the
+    bandwidth of the command: a 0.05 s step shaped at 40 Hz gives 1.96 % (0.67 % after 5 ms, 1.27 % after
+    25 ms), because the coarse modal engine has FE modes only up to 42.5 Hz (the rest static, eq. (26)) while
+    the FFRF bodies keep fixed-interface modes to 150 Hz."""
     fe, folder = coarse
-    modal = _displacements("modal", fe, folder, 0.05, 40.0)
-    ffrf = _displacements("exudyn", fe, folder, 0.05, 40.0)
+    modal = _displacements("modal", fe, folder, 0.1, 20.0)
+    ffrf = _displacements("exudyn", fe, folder, 0.1, 20.0)
     assert np.abs(modal[-1] - STEP_M).max() < 0.1 * STEP_M      # the step is complete: a meaningful comparison
     assert np.abs(ffrf - modal).max() <= TOLERANCE * STEP_M
 
@@ -77,15 +80,35 @@ def test_ffrf_system_step_equals_modal_engine_within_2_percent(coarse):
 def test_guyan_path_study_step_equals_modal_engine_within_2_percent(coarse):
     """The study's own step (0.5 s, 4 Hz shaping, §11) on the modal engine and the Guyan path.
 
-    Measured: max |Guyan − modal| = 0.17 % of the step. On the fast 40 Hz step above the Guyan path differs
-    by 3.8 % (not within 2 %): with masters only at the actuators, the bus rotations and the LOS grids, the
-    condensation misses modes of the parts without masters (study §5: "verify that the static reduction does not
-    change the dynamic properties"): the Guyan model's frequencies equal the FE's up to the 0.53 Hz mirror
+    Measured: max |Guyan − modal| = 0.17 % of the step. On a fast step (0.05 s, shaped at 40 Hz) the Guyan path
+    differs by 3.8 % (not within 2 %): with masters only at the actuators, the bus rotations and the LOS grids,
+    the condensation misses modes of the parts without masters (study §5: "verify that the static reduction does
+    not change the dynamic properties"): the Guyan model's frequencies equal the FE's up to the 0.53 Hz mirror
     piston modes, then its next modes are 5.68 Hz where the FE has 1.67 and 1.77 Hz, and 8.5, 11.6, 14.6 Hz FE
-    modes are absent (Guyan/FE frequency ratios 1.3–3.4 for FE modes 14–40). The 4 Hz study step hardly
-    excites them; the 40 Hz step does. More masters on those parts would be the remedy (§5)."""
+    modes are absent (Guyan/FE frequency ratios 1.3–3.4 for FE modes 14–40). The 4 Hz study step hardly excites
+    them; the 40 Hz step does. More masters on those parts would be the remedy (§5)."""
     fe, folder = coarse
     modal = _displacements("modal", fe, folder, 0.5, None)
     guyan = _displacements("guyan", fe, folder, 0.5, None)
     assert np.abs(modal[-1] - STEP_M).max() < 0.1 * STEP_M
     assert np.abs(guyan - modal).max() <= TOLERANCE * STEP_M
+
+
+def test_run_study_with_exudyn_and_guyan_plants(coarse, tmp_path):
+    """``activemirror run STUDY.yaml --plant exudyn|guyan`` (:func:`run_study` with ``plant``): the model found
+    in its folder, results and summary rows written like the modal engine's, for the
+    same ideal 1 µm step on both."""
+    from activemirror.studies.config import study_from_dict
+    from activemirror.studies.recorder import read_results
+    from activemirror.studies.study import run_study
+
+    fe, folder = coarse
+    cfg = study_from_dict({"name": "tiny", "model": {"path": str(folder / "femodel.h5")},
+                           "controller": {"noise": False, "quantization": False},
+                           "history": {"kind": "step", "amplitude_m": 1e-6, "steps": 1, "step_s": 0.005}})
+    for plant in ("guyan", "exudyn"):
+        row = run_study(cfg, tmp_path, plant=plant, fe=fe, progress=False)
+        assert row["case"] == f"tiny_{plant}"
+        res = read_results(tmp_path / "results" / f"tiny_{plant}.h5")
+        assert res["attrs"]["plant"] == plant and res["attrs"]["complete"]
+        assert res["history"]["displacement_m"].shape[1] == 186 and np.all(np.isfinite(res["history"]["los_points"]))
