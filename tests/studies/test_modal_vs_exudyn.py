@@ -68,8 +68,11 @@ def test_ffrf_system_step_equals_modal_engine_within_2_percent(coarse):
 
     Measured (coarse model): max |FFRF − modal| = 0.29 % of the step amplitude. The difference grows with the
     bandwidth of the command: a 0.05 s step shaped at 40 Hz gives 1.96 % (0.67 % after 5 ms, 1.27 % after
-    25 ms), because the coarse modal engine has FE modes only up to 42.5 Hz (the rest static, eq. (26)) while
-    the FFRF bodies keep fixed-interface modes to 150 Hz."""
+    25 ms). Part of that is the modal truncation: the coarse modal engine has FE modes only up to 42.5 Hz (the
+    rest static, eq. (26)) while the FFRF bodies keep fixed-interface modes to 150 Hz; with the FFRF cutoff at
+    45 Hz the 40 Hz step differs by 1.40 %. The rest comes from what the Craig–Bampton bodies condense
+    differently from the full FE (stinger/bearing paths condensed statically with their masses lumped on the
+    mirror and back-plane grids, damping ζ on the CB coordinates instead of on the FE modes)."""
     fe, folder = coarse
     modal = _displacements("modal", fe, folder, 0.1, 20.0)
     ffrf = _displacements("exudyn", fe, folder, 0.1, 20.0)
