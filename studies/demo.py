@@ -11,7 +11,8 @@ i.e. ~400 s CPU per simulated second; the study's 2 × 0.5 s step would take ~7 
 job's 3 min budget). The demo therefore runs on the FFRF system one **short step**: 1 µm on all actuators for
 :data:`FFRF_STEP_S` = 0.1 s with the command/force shaping at 20 Hz (half the step, as the study's 4 Hz for a
 0.5 s step), and the same short step on the modal engine beside it, so that the two rows compare like with
-like; the FFRF row also gives the largest |FFRF − modal| actuator displacement difference. The FFRF bodies
+like; the FFRF row also gives the largest |FFRF − modal| actuator displacement difference (noise and
+quantization on: measured 50 nm on the standard model, 3.2 nm = 0.32 % with ideal sensors). The FFRF bodies
 (Craig–Bampton reduction) are cached per model (deck hash), see :mod:`.plants`.
 """
 
@@ -159,8 +160,11 @@ def run_demo(out_dir: Path, *, preset: str = "standard", seed: int = 2007, rando
     if exudyn:
         note = (f"\n\nThe `step_{ffrf_step_s:g}s` rows: one 1 µm step of {ffrf_step_s:g} s with the shaping at "
                 f"{2.0 / ffrf_step_s:g} Hz (the shaped rise lasts half the step), on the modal engine and on the "
-                "Exudyn FFRF system (Craig–Bampton bodies); shorter than the study's 0.5 s step for the main job's time budget "
-                "(the FFRF system runs ~400× slower than real time here).\n")
+                "Exudyn FFRF system (Craig–Bampton bodies); shorter than the study's 0.5 s step for the main job's "
+                "time budget (the FFRF system runs ~400× slower than real time here). With the sensor noise (30 nm) "
+                "and the 16-bit quantization (15 nm steps) on, the two loops take different quantization decisions, "
+                "so `max |FFRF - modal|` is not the plants' difference alone: with ideal sensors it was 3.2 nm "
+                "(0.32 % of the step) on the standard model.\n")
     (out_dir / "summary.md").write_text(f"# activemirror main job ({fe.name})\n\n{table}{note}\n")
     (out_dir / "summary.json").write_text(json.dumps(rows, indent=1))
     (out_dir / "timings.json").write_text(json.dumps(timings, indent=1))
