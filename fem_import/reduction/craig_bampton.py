@@ -58,7 +58,6 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import connected_components
 
 from activemirror.errors import ConfigError, ModelFileError, NastranImportError
-from activemirror.fem_import.reduction.linalg import generalized_eigh
 from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, rigid_body_modes, skew
 
 __all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "CondensedGrids", "PreparedComponents",
@@ -218,9 +217,7 @@ class AssembledModel:
         lowest ones by shift-invert Lanczos until ``max_hz`` is passed or ``n_modes`` are found."""
         if self.size <= _DENSE_ASSEMBLY or (max_hz is not None and n_modes is None
                                             and self.size <= 2 * _DENSE_ASSEMBLY):
-            w2, phi = generalized_eigh(self.K.toarray(), self.M.toarray())
-            finite = np.isfinite(w2)
-            return w2[finite], phi[:, finite]
+            return _dense_modes(self.K.toarray(), self.M.toarray())
         limit = np.inf if max_hz is None else (2 * np.pi * max_hz) ** 2
         k = min(n_modes or 60, self.size - 2)
         while True:
@@ -798,6 +795,21 @@ def centre_of_mass(m_phi: np.ndarray, big_x: np.ndarray, total: float) -> np.nda
     s = m_phi.T @ big_x
     s = 0.5 * (s - s.T)
     return np.array([s[2, 1], s[0, 2], s[1, 0]]) / total
+
+
+def _dense_modes(K: np.ndarray, M: np.ndarray, shift: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Finite ω² (ascending) and mass-normalised modes of a dense pencil, as M φ = μ (K + sM) φ, ω² = 1/μ − s.
+
+    The dense counterpart of the shift-invert Lanczos at σ = −s: K + sM is positive definite for a free
+    structure, while M of a Craig–Bampton assembly is so ill-conditioned (rotational boundary DOFs with
+    constraint-mode masses down to 1e-12 of the largest) that a Cholesky of M gives wrong eigenvalues.
+    """
+    mu, vec = sla.eigh(0.5 * (M + M.T), 0.5 * (K + K.T) + shift * M)
+    keep = mu > 1e-14 * mu.max()
+    mu, vec = mu[keep], vec[:, keep]
+    order = np.argsort(-mu)
+    mu, vec = mu[order], vec[:, order]
+    return 1.0 / mu - shift, vec / np.sqrt(mu)
 
 
 def _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin) -> np.ndarray:
