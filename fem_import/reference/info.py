@@ -149,7 +149,11 @@ def model_info(model_dir: Path, *, model: FEModel | None = None, deck=None) -> d
         "hinge_target_hz": None if meta.get("hinge_target_hz") in (None, "None") else float(meta["hinge_target_hz"]),
         "spoint_flexibility": _flexibility(model),
         "modal_damping": float(comp["attrs"]["modal_damping"]),
-        "solve_wall_s": {"modal": float(meta.get("modal_wall_s", "nan")), "static": float(meta.get("static_wall_s", "nan"))},
+        # slices run concurrently (eigen_workers): the elapsed time, not the sum of the slices' wall times
+        "solve_wall_s": {"modal": float(meta.get("modal_elapsed_s", meta.get("modal_wall_s", "nan"))),
+                         "static": float(meta.get("static_wall_s", "nan"))},
+        "eigen_workers": int(float(meta.get("eigen_workers", 1))),
+        "modal_round_cpu_s": float(meta.get("modal_round_cpu_s", "nan")),
         "mass_budget": mass_budget(comp),
         "attitude_pd_table1": _attitude_check(values),
     }
