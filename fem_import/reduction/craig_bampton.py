@@ -247,12 +247,15 @@ class AssembledModel:
         f = np.atleast_1d(np.asarray(frequencies_hz, dtype=float))
         w2, phi = self.modes(max_hz=2.0 * f.max())
         sel = slice(None) if actuators is None else np.asarray(actuators)
+        # the rigid-body modes (the lowest ones; no relative actuator motion) and the modes above twice the
+        # highest frequency leave the sum; the latter stay in the static residual
+        n_rigid = self.rigid_modes.shape[1]
+        keep = (np.arange(w2.size) >= n_rigid) & (w2 <= (2.0 * np.pi * 2.0 * f.max()) ** 2)
+        w2, phi = np.maximum(w2[keep], 0.0), phi[:, keep]
         x = self.actuator_map[sel] @ phi
-        w2 = np.maximum(w2, 0.0)
-        elastic = w2 > 1e-8 * w2.max()
         residual = self.static_response()[np.ix_(np.arange(self.actuator_map.shape[0])[sel],
                                                  np.arange(self.actuator_map.shape[0])[sel])]
-        residual = residual - (x[:, elastic] / w2[elastic]) @ x[:, elastic].T
+        residual = residual - (x / w2) @ x.T
         w = 2.0 * np.pi * f[:, None]
         h = np.einsum("am,fm,bm->fab", x, 1.0 / (w2 - w**2 + 2j * damping * np.sqrt(w2) * w), x)
         return h + residual
