@@ -45,6 +45,7 @@ def register(subparsers) -> None:
     r.set_defaults(func=_run_command)
     _register_campaign(subparsers)
     _register_sweep(subparsers)
+    _register_compare_plants(subparsers)
 
 
 def _register_campaign(subparsers) -> None:
@@ -89,6 +90,56 @@ def _register_sweep(subparsers) -> None:
     s.add_argument("--out", type=Path, required=True, metavar="DIR", help="sweep folder")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=_sweep_command)
+
+
+def _register_compare_plants(subparsers) -> None:
+    c = subparsers.add_parser(
+        "compare-plants", help="modal engine vs Exudyn Guyan path vs Exudyn FFRF system on one reference model",
+        description="Run the same command steps (Table 2 controller at 4000 Hz, shaping over half a step) on the "
+        "modal engine, the Exudyn Guyan path and the Exudyn FFRF system of one built reference model and write "
+        "OUT/compare_plants.md and .json: first elastic frequencies vs the FE modes, static flexibility at the "
+        "actuators vs K-bar^-1, end-of-step precision, LOS radii, CPU time per simulated second. The FFRF system "
+        "runs ~1000x slower than real time on the coarse model.")
+    src = c.add_mutually_exclusive_group()
+    src.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
+                     help="a reference model folder written by `activemirror model build` (femodel.h5, "
+                     "components.h5, deck/)")
+    src.add_argument("--preset", choices=("coarse", "standard", "fine"), default=None,
+                     help="build (or reuse) this reference preset under OUT/model-<preset> (default coarse)")
+    c.add_argument("--steps", type=int, default=1, metavar="N", help="command steps (default 1)")
+    c.add_argument("--step-s", type=float, default=0.5, metavar="S", help="command step duration [s] (default 0.5)")
+    c.add_argument("--amplitude-um", type=float, default=1.0, metavar="UM", help="step amplitude [µm] (default 1)")
+    c.add_argument("--kind", choices=("step", "random"), default="step", help="history kind (default step)")
+    c.add_argument("--ideal", action="store_true", help="sensor/actuator noise and quantization off")
+    c.add_argument("--modes", type=int, default=20, metavar="N", help="elastic frequencies compared (default 20)")
+    c.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    c.set_defaults(func=_compare_plants_command)
+
+
+def _compare_plants_command(args: argparse.Namespace) -> int:
+    from activemirror.errors import ConfigError  # noqa: PLC0415
+    from activemirror.fem_import.model import FEMODEL_FILE, load_femodel  # noqa: PLC0415
+
+    from .compare_plants import ComparisonSettings, compare_plants  # noqa: PLC0415
+
+    if args.steps < 1 or args.step_s <= 0 or args.amplitude_um <= 0 or args.modes < 1:
+        raise ConfigError(f"compare-plants: --steps {args.steps}, --step-s {args.step_s}, --amplitude-um "
+                          f"{args.amplitude_um}, --modes {args.modes}: all must be positive")
+    if args.model_dir is not None:
+        model_dir = args.model_dir
+        fe = load_femodel(model_dir / FEMODEL_FILE)
+    else:
+        from .config import ModelConfig  # noqa: PLC0415
+        from .study import load_model, model_folder  # noqa: PLC0415
+
+        cfg = ModelConfig(preset=args.preset or "coarse")
+        fe = load_model(cfg, args.out, figures=False, reuse=True)
+        model_dir = model_folder(cfg, args.out)
+    settings = ComparisonSettings(steps=args.steps, step_s=args.step_s, amplitude_m=args.amplitude_um * 1e-6,
+                                  kind=args.kind, ideal=args.ideal, n_modes=args.modes)
+    compare_plants(fe, model_dir, settings, out_dir=args.out)
+    sys.stdout.write((args.out / "compare_plants.md").read_text())
+    return 0
 
 
 def _campaign_command(args: argparse.Namespace) -> int:
