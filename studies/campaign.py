@@ -31,19 +31,28 @@ from activemirror.errors import ConfigError
 from .config import Check, StudyConfig, StudyFile, apply_overrides, load_study_file
 from .metrics import METRICS
 
-__all__ = ["NOT_YET", "CaseOutcome", "StudyOutcome", "reference_study_files", "campaign_cases", "evaluate_check",
+__all__ = ["NOT_YET", "SPECIAL_KINDS", "NOISE_METRICS", "reference_special_files", "special_kind",
+           "run_noise_file", "CaseOutcome", "StudyOutcome", "reference_study_files", "campaign_cases", "evaluate_check",
            "run_campaign", "QUICK_OVERRIDES"]
 
 logger = logging.getLogger(__name__)
 
 #: Simulations of §11 that the shipped files cannot express yet, with the reason.
 NOT_YET = {
-    "sim09_identification_noise": (
-        "§11 simulation 9 (Fig. 39-40): stiffness identified at noise levels 0-3 (30/90/150 nm, 1/3/5e-5 N) by "
-        "the static-response route, then a random ±100 µm history with each; and the 10 kHz / 3-sub-step variant. "
-        "Not yet: the study config has no identification noise level (an identified stiffness.h5 can be given as "
-        "controller.stiffness, but it must be produced first), and 10 kHz is not a Table 2 column "
-        "(controller.control_hz allows 4000, 2800, 1600)."),
+    "sim09_identification_noise_10khz": (
+        "§11 simulation 9, Fig. 40: the same identification-noise comparison with the control at 10 kHz and 3 "
+        "sub-steps per command step. Not yet: 10 kHz is not a Table 2 column (controller.control_hz allows "
+        "4000, 2800, 1600) and the noise study's closed loop is Table 2 at 4 kHz. Levels 0-3 at 4 kHz (Fig. 39) "
+        "run as sim09_identification_noise."),
+}
+
+#: ``kind`` of shipped files that are not closed-loop study configs, run by their own package.
+SPECIAL_KINDS = ("identification_noise",)
+#: Metrics of an identification-noise level (besides :data:`~.metrics.METRICS` names) [unit, description].
+NOISE_METRICS = {
+    "stiffness_frobenius_pct": ("%", "‖K̄_I − K̄‖_F / ‖K̄‖_F of the identified stiffness (eq. (102))"),
+    "stiffness_diagonal_max_pct": ("%", "largest |error| of a diagonal term of K̄_I"),
+    "eq68_floor_nm": ("nm", "static floor that K̄_I's error alone leaves, eq. (68) over the history"),
 }
 
 #: What ``--quick`` changes in every case (before each file's own ``quick`` overrides).
@@ -94,10 +103,34 @@ class StudyOutcome:
                    tuple(CaseOutcome(**c) for c in data["cases"]), tuple(checks))
 
 
-def reference_study_files() -> list[Path]:
-    """The shipped study files (package data ``activemirror.studies/reference/*.yaml``), sorted by name."""
+def _shipped_files() -> list[Path]:
     folder = resources.files("activemirror.studies") / "reference"
     return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def special_kind(path: Path) -> str | None:
+    """The ``kind`` of a shipped file that is not a closed-loop study config (:data:`SPECIAL_KINDS`), else None."""
+    import yaml  # noqa: PLC0415
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError):
+        return None
+    kind = data.get("kind") if isinstance(data, dict) else None
+    if kind is not None and kind not in SPECIAL_KINDS:
+        raise ConfigError(f"{path}: kind = {kind!r}; allowed kinds are {list(SPECIAL_KINDS)} (or no kind: a study)")
+    return kind
+
+
+def reference_study_files() -> list[Path]:
+    """The shipped closed-loop study files (package data ``activemirror.studies/reference/*.yaml`` without a
+    ``kind``), sorted by name."""
+    return [p for p in _shipped_files() if special_kind(p) is None]
+
+
+def reference_special_files() -> list[Path]:
+    """The shipped campaign entries run by another package (``kind`` in :data:`SPECIAL_KINDS`), sorted by name."""
+    return [p for p in _shipped_files() if special_kind(p) is not None]
 
 
 def _validate_checks(study: StudyFile, source: str) -> None:
@@ -229,13 +262,115 @@ def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
     return outcome
 
 
+_NOISE_KEYS = ("kind", "name", "title", "reference", "model", "options", "quick", "checks")
+_NOISE_OPTIONS = ("levels", "commands", "reference_steps", "precision_steps", "precision_amplitude_m", "seed")
+
+
+def _noise_file(path: Path, quick: bool) -> tuple[dict, dict, tuple]:
+    """(header, options, checks) of an ``identification_noise`` file, ``quick`` overrides applied."""
+    import yaml  # noqa: PLC0415
+
+    from .config import _check_from_dict  # noqa: PLC0415
+
+    data = yaml.safe_load(Path(path).read_text())
+    unknown = sorted(set(data) - set(_NOISE_KEYS))
+    if unknown:
+        raise ConfigError(f"{path}: unknown key {unknown[0]!r}; allowed keys: {list(_NOISE_KEYS)}")
+    opts = dict(data.get("options") or {})
+    if quick:
+        opts.update(data.get("quick") or {})
+    bad = sorted(set(opts) - set(_NOISE_OPTIONS))
+    if bad:
+        raise ConfigError(f"{path}: options.{bad[0]}: allowed options are {list(_NOISE_OPTIONS)}")
+    checks = tuple(_check_from_dict(c, f"{path}: checks[{i}]") for i, c in enumerate(data.get("checks") or []))
+    for i, c in enumerate(checks):
+        for m in (c.metric, c.other_metric):
+            if m is not None and m not in METRICS and m not in NOISE_METRICS:
+                raise ConfigError(f"{path}: checks[{i}].metric = {m!r}: allowed metrics are "
+                                  f"{sorted(METRICS) + sorted(NOISE_METRICS)}")
+    return data, opts, checks
+
+
+def _noise_options(opts: dict, progress: bool):
+    from activemirror.identification.noise_study import NoiseStudyOptions  # noqa: PLC0415
+    from activemirror.identification.workflow import IdentifyOptions  # noqa: PLC0415
+
+    ident = IdentifyOptions(progress=False, commands=int(opts.get("commands", 3000)),
+                            seed=int(opts.get("seed", 2007)))
+    return NoiseStudyOptions(levels=tuple(int(x) for x in opts.get("levels", (0, 1, 2, 3))), identify=ident,
+                             reference_steps=int(opts.get("reference_steps", 4)),
+                             precision_steps=int(opts.get("precision_steps", 10)),
+                             precision_amplitude_m=float(opts.get("precision_amplitude_m", 1e-4)), progress=progress)
+
+
+def _level_metrics(summary: dict, wall_s: float) -> dict:
+    return {"max_error_end_nm": summary["max_settled_error_m"] * 1e9, "max_force_n": summary["max_force_n"],
+            "command_steps": len(summary["max_settled_error_per_step_m"]),
+            "stiffness_frobenius_pct": summary["frobenius_pct"],
+            "stiffness_diagonal_max_pct": summary["diagonal_max_abs_pct"], "eq68_floor_nm": summary["eq68_floor_m"] * 1e9,
+            "sigma_p_nm": summary["sigma_p_m"] * 1e9, "sigma_f_n": summary["sigma_f_n"], "wall_s": wall_s}
+
+
+def run_noise_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, model_path: str | None = None,
+                   preset: str | None = None, quick: bool = False, progress: bool = True,
+                   settings: dict | None = None) -> StudyOutcome:
+    """Run an ``identification_noise`` entry (§11 simulation 9, Fig. 39) with
+    :func:`activemirror.identification.noise_study.noise_study` on the campaign's model; one case per noise
+    level (``level_<n>``); write ``OUT/<name>/outcome.json`` and the noise study's own files there.
+
+    A failure (model, identification) is recorded in every level's case, as :func:`run_study_file` does.
+    """
+    from .config import ModelConfig  # noqa: PLC0415
+    from .study import load_model, model_folder  # noqa: PLC0415
+
+    data, opts, checks = _noise_file(path, quick)
+    name = str(data.get("name") or Path(path).stem)
+    study_dir = Path(out_dir) / name
+    levels = [int(x) for x in opts.get("levels", (0, 1, 2, 3))]
+    start = time.perf_counter()
+    try:
+        if model_path is not None:
+            folder = Path(model_path).parent
+        else:
+            cfg = ModelConfig(preset="coarse" if quick else (preset or (data.get("model") or {}).get("preset",
+                                                                                                   "standard")))
+            if cfg not in models:
+                models[cfg] = load_model(cfg, model_dir, figures=False, reuse=True)
+            folder = model_folder(cfg, model_dir)
+        from activemirror.identification.noise_study import noise_study  # noqa: PLC0415
+
+        result = noise_study(folder, study_dir, _noise_options(opts, progress))
+        wall = time.perf_counter() - start
+        cases = tuple(CaseOutcome(f"level_{r.level}", f"{name}_level_{r.level}", "ok",
+                                  _level_metrics(r.summary(), wall / len(levels)), wall_s=wall / len(levels))
+                      for r in result.levels)
+    except Exception as err:  # noqa: BLE001 - one failed study must not lose the campaign
+        logger.error("%s failed: %s: %s", name, type(err).__name__, err)
+        cases = tuple(CaseOutcome(f"level_{n}", f"{name}_level_{n}", "failed", error=f"{type(err).__name__}: {err}",
+                                  wall_s=time.perf_counter() - start) for n in levels)
+    by_variant = {c.variant: c.metrics for c in cases if c.status == "ok"}
+    checks = tuple((c, *evaluate_check(c, by_variant, cases[0].variant)) for c in checks)
+    outcome = StudyOutcome(name, str(data.get("title", name)), str(data.get("reference", "")), cases, checks)
+    _write_json(study_dir / "outcome.json", {**outcome.to_json(), "settings": settings or {},
+                                             "file_sha256": _sha256(path)})
+    return outcome
+
+
 def _sha256(path: Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def _file_name(path: Path) -> str:
+    """The campaign name of a shipped file (a study's ``name``, or a special entry's ``name``)."""
+    if special_kind(path) is None:
+        return load_study_file(path).base.name
+    data, _, _ = _noise_file(path, False)
+    return str(data.get("name") or Path(path).stem)
+
+
 def _finished(path: Path, out_dir: Path, settings: dict) -> StudyOutcome | None:
     """The outcome of a study already run from the same file with the same settings, every case ok (``resume``)."""
-    name = load_study_file(path).base.name
+    name = _file_name(path)
     try:
         data = json.loads((out_dir / name / "outcome.json").read_text())
     except (OSError, ValueError):
@@ -274,7 +409,7 @@ def run_campaign(out_dir: Path, *, model_dir: Path | None = None, preset: str | 
     from .report import write_report  # noqa: PLC0415
 
     out_dir = Path(out_dir)
-    files = list(files) if files is not None else reference_study_files()
+    files = list(files) if files is not None else reference_study_files() + reference_special_files()
     if only:
         names = {p.stem: p for p in files}
         unknown = [n for n in only if n not in names]
@@ -296,9 +431,14 @@ def run_campaign(out_dir: Path, *, model_dir: Path | None = None, preset: str | 
             outcomes.append(done)
         else:
             logger.info("campaign study %s", path.stem)
-            outcomes.append(run_study_file(path, out_dir, models=models, model_dir=model_root,
-                                           model_path=model_path, preset=preset, quick=quick, plant=plant,
-                                           progress=progress, settings=settings))
+            if special_kind(path) is not None:  # identification_noise (§11 simulation 9)
+                outcomes.append(run_noise_file(path, out_dir, models=models, model_dir=model_root,
+                                               model_path=model_path, preset=preset, quick=quick,
+                                               progress=progress, settings=settings))
+            else:
+                outcomes.append(run_study_file(path, out_dir, models=models, model_dir=model_root,
+                                               model_path=model_path, preset=preset, quick=quick, plant=plant,
+                                               progress=progress, settings=settings))
         report = write_report(out_dir, outcomes, settings=settings, not_yet=NOT_YET,
                               wall_s=time.perf_counter() - start)
     return report

@@ -38,9 +38,16 @@ def format_value(value) -> str:
     return str(value)
 
 
+def _unit(metric: str) -> str:
+    """Unit of a check's metric: :data:`~.metrics.METRICS`, else the identification-noise metrics."""
+    from .campaign import NOISE_METRICS  # noqa: PLC0415
+
+    return METRICS.get(metric, NOISE_METRICS.get(metric, ("-",)))[0]
+
+
 def expected_text(check) -> str:
     """What the study says, as a test on the metric (e.g. ``<= 200 nm``)."""
-    unit = METRICS.get(check.metric, ("-",))[0]
+    unit = _unit(check.metric)
     unit = "" if unit == "-" else f" {unit}"
     if check.max is not None:
         return f"≤ {check.max:g}{unit}"
@@ -64,7 +71,7 @@ def _check_rows(outcomes) -> list[str]:
     lines = ["| study | case | statement (source) | study | we get | agree |", "|---|---|---|---|---|---|"]
     for o in outcomes:
         for check, value, other, agree in o.checks:
-            unit = METRICS.get(check.metric, ("-",))[0]
+            unit = _unit(check.metric)
             got = format_value(value) + ("" if unit == "-" or value is None or isinstance(value, bool) else f" {unit}")
             if check.relation:
                 got += f" vs {format_value(other)}"

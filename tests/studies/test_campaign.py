@@ -11,6 +11,7 @@ from activemirror.studies.campaign import (
     NOT_YET,
     campaign_cases,
     evaluate_check,
+    reference_special_files,
     reference_study_files,
     run_campaign,
 )
@@ -18,15 +19,17 @@ from activemirror.studies.config import Check, load_study_file
 from activemirror.studies.metrics import METRICS
 from activemirror.studies.recorder import read_results
 
-#: Every simulation of §11 (study §11, simulations 1-8, and the attitude figures 41-45) has a shipped file;
-#: simulation 9 is listed as not yet.
+#: Every simulation of §11 (study §11, simulations 1-8, and the attitude figures 41-45) has a shipped study file;
+#: simulation 9 (Fig. 39) is a special entry run by the identification package; its 10 kHz variant is not yet.
+SIM09 = "sim09_identification_noise"
 EXPECTED = {"sim01_step", "sim02_random_2um", "sim03_random_25um", "sim04_rigid_motions", "sim05_rigid_deformation",
             "sim06_chess_square", "sim07_mode_shapes", "sim08_dynamic_feedforward", "attitude"}
 
 
 def test_every_shipped_study_file_validates_with_known_metrics():
     files = reference_study_files()
-    assert {p.stem for p in files} == EXPECTED and "sim09_identification_noise" in NOT_YET
+    assert {p.stem for p in files} == EXPECTED and "sim09_identification_noise_10khz" in NOT_YET
+    assert [p.stem for p in reference_special_files()] == [SIM09]
     for path in files:
         study = load_study_file(path)
         assert study.base.name == path.stem and study.checks and study.reference.startswith("§11")
@@ -79,11 +82,11 @@ def quick_campaign(models, tmp_path_factory):
 def test_quick_campaign_runs_every_study_and_reports_each_statement(quick_campaign):
     out, data = quick_campaign
     studies = {s["name"]: s for s in data["studies"]}
-    assert set(studies) == EXPECTED
+    assert set(studies) == EXPECTED | {SIM09}
     for s in studies.values():
         assert all(c["status"] == "ok" for c in s["cases"]), [c["error"] for c in s["cases"]]
         assert json.loads((out / s["name"] / "outcome.json").read_text())["name"] == s["name"]
-        for case in s["cases"]:
+        for case in s["cases"] if s["name"] != SIM09 else ():  # the noise study draws its own Fig. 39
             assert (out / s["name"] / "figures" / f"{case['name']}_shape.png").is_file()  # 3D mirror shape
     report = (out / "report.md").read_text()
     n_checks = sum(len(s["checks"]) for s in studies.values())
@@ -158,3 +161,32 @@ def test_a_single_model_folder_runs_the_baseline_cases_and_names_what_the_others
     assert cases["baseline_2hz"].model.path == str(tmp_path / "femodel.h5")
     assert isinstance(cases["stiffened_2hz"], ConfigError)
     assert "needs the stiffened petal hinges" in str(cases["stiffened_2hz"])
+
+
+@pytest.mark.mystran
+def test_quick_campaign_runs_simulation_9_through_the_noise_study(quick_campaign):
+    """§11 simulation 9 (Fig. 39) in the campaign: one case per identification noise level 0-3, whose metrics
+    are those that activemirror.identification.noise_study wrote itself (noise_study.json), and the checks
+    evaluated on them (level 3 vs level 0 precision, level 3 vs level 1 stiffness error)."""
+    out, data = quick_campaign
+    sim9 = {s["name"]: s for s in data["studies"]}[SIM09]
+    levels = {c["variant"]: c["metrics"] for c in sim9["cases"]}
+    assert list(levels) == ["level_0", "level_1", "level_2", "level_3"]
+    own = {lv["level"]: lv for lv in json.loads((out / SIM09 / "noise_study.json").read_text())["levels"]}
+    for n in range(4):
+        m = levels[f"level_{n}"]
+        assert m["max_error_end_nm"] == pytest.approx(own[n]["max_settled_error_m"] * 1e9, rel=1e-12)
+        assert m["stiffness_frobenius_pct"] == own[n]["frobenius_pct"] and m["command_steps"] == 2
+    assert levels["level_0"]["stiffness_frobenius_pct"] < levels["level_1"]["stiffness_frobenius_pct"]
+    for c in sim9["checks"]:
+        assert c["agree"] == (c["value"] > c["other_value"])   # both checks are ">" relations
+    assert (out / SIM09 / "figures" / "fig39_noise_study.png").is_file()
+
+
+def test_noise_entry_rejects_unknown_options(tmp_path):
+    from activemirror.studies.campaign import run_noise_file
+
+    bad = tmp_path / "noise.yaml"
+    bad.write_text("kind: identification_noise\nname: n\noptions: {levels: [0], comands: 10}\n")
+    with pytest.raises(ConfigError, match=r"options.comands: allowed options are \['levels', 'commands'"):
+        run_noise_file(bad, tmp_path, models={}, model_dir=tmp_path)
