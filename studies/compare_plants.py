@@ -8,7 +8,9 @@ attitude loop) drive the three plants of one built reference model through
   relative error (modal engine: its modes, eq. (24)–(26); Guyan path: eigenvalues of the condensed
   K̃, M̃ of eq. (43); FFRF: Exudyn's linearization of the multibody system at rest);
 * the static flexibility at the actuators against K̄⁻¹ of the influence functions (eq. (22)/(39)), max
-  relative error over the checked columns, each column's error relative to its own norm;
+  relative error over the checked columns (all of them for the modal engine and the Guyan path, closed form;
+  :data:`STATIC_COLUMNS` for the FFRF system, one static solve each), each column's error relative to its own
+  norm;
 * the end-of-step precision (max |error| over the settled part of every command step, §11) [nm];
 * the line-of-sight radii (all samples, end of step) [nm] (§10);
 * the CPU time (``time.process_time``) and wall time per simulated second.
@@ -83,6 +85,7 @@ class PlantRow:
     frequencies_hz: tuple
     max_frequency_error: float
     max_static_error: float
+    static_columns: int
     end_of_step_precision_nm: float
     los_all_nm: float
     los_end_nm: float
@@ -256,13 +259,13 @@ def compare_plants(fe, model_dir, settings: ComparisonSettings = ComparisonSetti
     columns = tuple(j for j in STATIC_COLUMNS if j < reference.shape[0])
     rows, histories = [], {}
     for kind in plants:
+        cols = tuple(range(reference.shape[0]))  # every actuator column (closed-form flexibilities)
         if kind == "modal":
             plant, f, flex = modal_plant_data(fe)
-            flex = flex[:, list(columns)]
         elif kind == "guyan":
             plant, f, flex = guyan_plant_data(fe, model_dir, control_dt_s=dt, delay_fraction=delay)
-            flex = flex[:, list(columns)]
-        else:
+        else:  # a static solve and finite-difference outputs per column: the STATIC_COLUMNS only
+            cols = columns
             plant, f, flex = ffrf_plant_data(fe, model_dir, control_dt_s=dt, delay_fraction=delay,
                                              n_modes=settings.n_modes, columns=columns)
         f = elastic(f, settings.n_modes)
@@ -270,7 +273,7 @@ def compare_plants(fe, model_dir, settings: ComparisonSettings = ComparisonSetti
         run = run_plant(plant, fe, settings, warm_up=kind == "modal")
         histories[kind] = run.pop("displacement_m")
         rows.append(PlantRow(kind, tuple(float(x) for x in f), float(np.max(np.abs(f[:m] / fe_modes[:m] - 1))),
-                             _static_error(flex, reference[:, list(columns)]), **run))
+                             _static_error(flex, reference[:, list(cols)]), len(cols), **run))
         logger.info("compare-plants: %s done (%.0f s CPU per simulated s)", kind, run["cpu_per_simulated_s"])
     if out_dir is not None:
         write_comparison(Path(out_dir), rows, settings, fe, fe_modes)
@@ -291,6 +294,8 @@ def comparison_markdown(rows: list[PlantRow], settings: ComparisonSettings, fe_m
         lines.append(f"| {r.plant} | {r.max_frequency_error:.3g} | {r.max_static_error:.3g} | "
                      f"{r.end_of_step_precision_nm:.4g} | {r.los_all_nm:.4g} | {r.los_end_nm:.4g} | "
                      f"{r.cpu_per_simulated_s:.4g} | {r.wall_per_simulated_s:.4g} |")
+    lines += ["", "Static error: max over the checked actuator columns of ‖flexibility_j − K̄⁻¹_j‖ / ‖K̄⁻¹_j‖ ("
+              + ", ".join(f"{r.plant}: {r.static_columns}" for r in rows) + " columns)."]
     lines += ["", "| mode | FE [Hz] | " + " | ".join(f"{r.plant} [Hz]" for r in rows) + " |",
               "|" + "---|" * (2 + len(rows))]
     for i, f0 in enumerate(fe_modes):

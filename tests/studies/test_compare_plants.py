@@ -81,9 +81,11 @@ def test_frequencies_against_the_fe_modes(comparison):
 @pytest.mark.slow
 def test_static_flexibility_against_the_influence_functions(comparison):
     """Each plant's static actuator flexibility equals K̄⁻¹ (MYSTRAN SOL 101 influence functions) within 1 %
-    (issue 5 bound); measured: modal 1.4e-13 (the residual of eq. (26) makes it exact), Guyan 2.4e-7 (static
-    condensation is exact in statics, eq. (41)), FFRF 1.1e-7."""
+    (issue 5 bound): all 186 columns for the modal engine and the Guyan path, columns 0, 40, 100 for the FFRF
+    system. Measured on columns 0, 40, 100: modal 1.4e-13 (the residual of eq. (26) makes it exact), Guyan
+    2.4e-7 (static condensation is exact in statics, eq. (41)), FFRF 1.1e-7."""
     _, rows, _, _ = comparison
+    assert rows["modal"].static_columns == rows["guyan"].static_columns == 186 and rows["exudyn"].static_columns == 3
     assert rows["modal"].max_static_error < 1e-8
     assert rows["guyan"].max_static_error < 1e-2
     assert rows["exudyn"].max_static_error < 1e-2
@@ -93,7 +95,10 @@ def test_static_flexibility_against_the_influence_functions(comparison):
 @pytest.mark.slow
 def test_end_of_step_precisions_agree(comparison):
     """|precision_p − precision_modal| ≤ max |x_p − x_modal| (exact: the precision is a max of |x − target| over
-    samples and actuators), and that bound ≤ 2 % of the step (issue 7) for the FFRF system and the Guyan path."""
+    samples and actuators), and that bound ≤ 2 % of the step (issue 7) for the FFRF system and the Guyan path.
+
+    Measured (coarse): max |x − x_modal| = 0.29 % (FFRF), 0.78 % (Guyan) of the step; precisions 30.81 (modal),
+    30.88 (FFRF), 29.90 nm (Guyan)."""
     _, rows, hist, _ = comparison
     modal = hist["modal"]
     assert np.abs(modal[-1] - STEP_M).max() < 0.1 * STEP_M     # the step completes: a meaningful comparison
