@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 from pathlib import Path
 
@@ -27,6 +28,13 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=Path, default=Path("results/demo"), metavar="DIR", help="output folder")
     p.add_argument("--seed", type=int, default=2007, help="seed of the random history and the noise (default 2007)")
     p.add_argument("--no-exudyn", action="store_true", help="skip the Exudyn FFRF step response")
+    p.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
+                   help="folder under which the model (model-<preset>/) is built or reused (default: OUT)")
+    p.add_argument("--reuse-model", action="store_true",
+                   help="take the femodel.h5 found under --model-dir as it is, without checking it against the deck")
+    p.add_argument("--ffrf-step-s", type=float, default=None, metavar="S",
+                   help="command step of the Exudyn FFRF run [s] (default 0.1: the FFRF system runs ~450x slower "
+                   "than real time; the study's step is 0.5)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_demo_command)
 
@@ -166,10 +174,16 @@ def _sweep_command(args: argparse.Namespace) -> int:
 
 
 def _demo_command(args: argparse.Namespace) -> int:
-    from .demo import run_demo  # noqa: PLC0415
+    from activemirror.errors import ConfigError  # noqa: PLC0415
 
+    from .demo import FFRF_STEP_S, run_demo  # noqa: PLC0415
+
+    ffrf_step_s = FFRF_STEP_S if args.ffrf_step_s is None else float(args.ffrf_step_s)
+    if not (math.isfinite(ffrf_step_s) and ffrf_step_s > 0.0):
+        raise ConfigError(f"--ffrf-step-s = {args.ffrf_step_s} s must be a positive number of seconds (e.g. 0.1)")
     table = run_demo(args.out, preset=args.preset, seed=args.seed, exudyn=not args.no_exudyn,
-                     progress=not args.no_progress)
+                     progress=not args.no_progress, model_dir=args.model_dir, reuse_model=args.reuse_model,
+                     ffrf_step_s=ffrf_step_s)
     sys.stdout.write(table + "\n")
     sys.stdout.write(f"results, figures and summary.md in {args.out}\n")
     return 0
