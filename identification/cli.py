@@ -61,6 +61,9 @@ def register(subparsers) -> None:
     p.add_argument("--levels", default="0,1,2,3", help="noise study: comma-separated §11 levels (default 0,1,2,3)")
     p.add_argument("--reference-steps", type=int, default=4,
                    help="noise study: command steps of each §9 reference run (default 4)")
+    p.add_argument("--cutoff-hz", type=float, default=1000.0, metavar="HZ",
+                   help="elastic modes of the modal engine up to HZ (default 1000, §3); outputs stay residualized, "
+                   "so a lower cut-off speeds the simulated process without changing the static response")
     p.add_argument("--seed", type=int, default=2007)
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -74,7 +77,7 @@ def _identify_command(args: argparse.Namespace) -> int:
                            symmetrize=args.symmetrize, seed=args.seed, progress=not args.no_progress,
                            precision_steps=args.precision_steps or 0,
                            precision_amplitude_m=args.precision_amplitude_m, lift_saturation=args.lift_saturation,
-                           sigma_from_run=args.sigma_from_run)
+                           sigma_from_run=args.sigma_from_run, cutoff_hz=args.cutoff_hz)
     if args.noise_study:
         return _noise_study_command(args, opts)
     result = run_identify(args.model, args.out, opts)

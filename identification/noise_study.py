@@ -261,7 +261,7 @@ def write_noise_study(result: NoiseStudyResult, out: Path | str) -> dict[str, Pa
 
 def noise_study(model: Path | str, out: Path | str, opts: NoiseStudyOptions) -> NoiseStudyResult:
     """Load ``MODEL_DIR``, run the sweep and write its files (the ``identify --noise-study`` command)."""
-    setup = load_setup(model, opts.identify.residualized)
+    setup = load_setup(model, opts.identify.residualized, opts.identify.cutoff_hz)
     result = run_noise_study(setup, opts)
     write_noise_study(result, out)
     return result

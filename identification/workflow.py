@@ -73,6 +73,9 @@ class IdentifyOptions:
     precision_amplitude_m: float = 1e-4
     lift_saturation: bool = False
     sigma_from_run: bool = False
+    #: elastic modes of the modal engine up to this frequency [Hz] (study §3: 1000 Hz); the outputs stay
+    #: residualized (eq. (26)), so the settled averages of the simulated process keep the exact static response
+    cutoff_hz: float = 1000.0
 
     def __post_init__(self):
         if self.method not in ("static", "simulated"):
@@ -85,6 +88,8 @@ class IdentifyOptions:
             raise ConfigError("commands >= 1, step_s > 0 [s] and amplitude_m > 0 [m] are required")
         if self.precision_steps < 0 or not self.precision_amplitude_m > 0:
             raise ConfigError("precision_steps >= 0 and precision_amplitude_m > 0 [m] are required")
+        if not 0.0 < self.cutoff_hz <= 1.0e5:
+            raise ConfigError(f"cutoff_hz = {self.cutoff_hz} Hz is out of range; allowed: (0, 1e5] Hz, e.g. 1000")
 
 
 @dataclass(frozen=True)
@@ -191,14 +196,15 @@ class Setup:
     residualized: bool
 
 
-def load_setup(model: Path | str, residualized: bool = True) -> Setup:
-    """Load ``MODEL_DIR/femodel.h5`` (or the file) and build the :class:`Setup` of eq. (99) or (100)."""
+def load_setup(model: Path | str, residualized: bool = True, cutoff_hz: float = 1000.0) -> Setup:
+    """Load ``MODEL_DIR/femodel.h5`` (or the file) and build the :class:`Setup` of eq. (99) or (100), with the
+    modal engine's elastic modes up to ``cutoff_hz`` [Hz]."""
     from activemirror.control.presets import table2  # noqa: PLC0415
     from activemirror.fem_import.model import load_femodel  # noqa: PLC0415
     from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
 
     fe = load_femodel(_model_path(model))
-    modal = modal_model(fe)
+    modal = modal_model(fe, cutoff_hz=cutoff_hz)
     residual, truncated = _flexibilities(fe, modal)
     k_true = np.linalg.inv(residual)
     k_ref = k_true if residualized else reference_from_flexibility(truncated)
@@ -239,7 +245,7 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
     from .closed_loop import simulated_data  # noqa: PLC0415
 
     bar = tqdm(total=5, desc="identify", unit="phase", disable=not opts.progress, leave=False)
-    setup = load_setup(model, opts.residualized)
+    setup = load_setup(model, opts.residualized, opts.cutoff_hz)
     fe, modal, plant = setup.fe, setup.modal, setup.plant
     rng = np.random.default_rng(opts.seed)
     bar.update()
