@@ -28,3 +28,28 @@ def mystran_exe():
         return find_mystran()
     except SolverNotFoundError as err:
         pytest.skip(f"MYSTRAN not available: {err}")
+
+
+#: Fixed-interface cut-off of the coarse reference components in the tests [Hz]: 7× the 30th elastic FE mode
+#: (21.9 Hz), so the assembled components reproduce the first 30 FE modes within 1 % (issue 4).
+COARSE_CB_CUTOFF_HZ = 150.0
+
+
+@pytest.fixture(scope="session")
+def coarse_cb_components(tmp_path_factory, mystran_exe):
+    """``(fe, prep, split, comps)``: the coarse baseline reference model's Craig–Bampton components, built once
+    per session for the reduction and the Exudyn reference tests (MYSTRAN results cached by deck hash)."""
+    from activemirror.fem_import.model import load_femodel
+    from activemirror.fem_import.reduction.cli import deck_matrices
+    from activemirror.fem_import.reduction.craig_bampton import component_models, split_components
+    from activemirror.fem_import.reference.build import build_reference_model
+    from activemirror.fem_import.reference.components import prepare_craig_bampton
+
+    out = tmp_path_factory.mktemp("cb_coarse")
+    build_reference_model("coarse", hinge="baseline", out_dir=out, figures=False)
+    fe = load_femodel(out / "femodel.h5")
+    mats = deck_matrices(out / "deck" / "reference_modes.bdf", out)
+    prep = prepare_craig_bampton(out, fe, mats)
+    split = split_components(prep.fe, prep.matrices)
+    comps = component_models(prep.fe, prep.matrices, cutoff_hz=COARSE_CB_CUTOFF_HZ, split=split)
+    return fe, prep, split, comps

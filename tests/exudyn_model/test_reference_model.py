@@ -12,27 +12,12 @@ import pytest
 
 pytestmark = [pytest.mark.mystran, pytest.mark.slow]
 
-#: Fixed-interface cutoff of the components [Hz] (7× the 30th elastic FE mode, as the reductions' test).
-CUTOFF_HZ = 150.0
-
-
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory, mystran_exe):
+def reference(coarse_cb_components):
     """(FE model, Structure) of the coarse baseline reference model."""
     from activemirror.exudyn_model.from_fe import structure_from_components
-    from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.reduction.cli import deck_matrices
-    from activemirror.fem_import.reduction.craig_bampton import component_models, split_components
-    from activemirror.fem_import.reference.build import build_reference_model
-    from activemirror.fem_import.reference.components import prepare_craig_bampton
 
-    out = tmp_path_factory.mktemp("exudyn_reference")
-    build_reference_model("coarse", hinge="baseline", out_dir=out, figures=False)
-    fe = load_femodel(out / "femodel.h5")
-    mats = deck_matrices(out / "deck" / "reference_modes.bdf", out)
-    prep = prepare_craig_bampton(out, fe, mats)
-    split = split_components(prep.fe, prep.matrices)
-    comps = component_models(prep.fe, prep.matrices, cutoff_hz=CUTOFF_HZ, split=split)
+    fe, prep, split, comps = coarse_cb_components
     los = [int(g) for g in fe.metadata["los_grids"].split()]
     structure = structure_from_components(prep.fe, split, comps, los_grids=los, zeta=0.005)
     return fe, structure.with_(actuators=structure.actuators.with_(formulation="body"))

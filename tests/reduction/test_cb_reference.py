@@ -17,38 +17,27 @@ from hypothesis import strategies as st
 
 from activemirror.exudyn_model.from_fe import structure_from_components
 from activemirror.exudyn_model.structure import linearized_matrices
-from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reduction.cli import deck_matrices
 from activemirror.fem_import.reduction.craig_bampton import (
     assemble_components,
-    component_models,
     load_components,
     save_components,
-    split_components,
 )
 from activemirror.fem_import.reduction.linalg import elastic_frequencies_hz
 from activemirror.fem_import.reduction.matrices import rigid_body_modes
-from activemirror.fem_import.reference.build import build_reference_model
-from activemirror.fem_import.reference.components import prepare_craig_bampton
 
 pytestmark = pytest.mark.mystran
 
-#: Fixed-interface cutoff of the test [Hz]: 7× the 30th elastic FE mode (21.9 Hz).
+#: Fixed-interface cutoff of the components [Hz]: 7× the 30th elastic FE mode (21.9 Hz); the value the shared
+#: fixture ``coarse_cb_components`` builds with (tests/conftest.py, COARSE_CB_CUTOFF_HZ).
 CUTOFF_HZ = 150.0
 BODIES = ("central_mirror", *(f"petal_{k}" for k in range(1, 7)), "central_backplane",
           *(f"petal_backplane_{k}" for k in range(1, 7)), "bus", "solar_panels", "spike")
 
 
 @pytest.fixture(scope="module")
-def coarse(tmp_path_factory, mystran_exe):
+def coarse(coarse_cb_components):
     """(FE model, prepared components, split, components, assembly) of the coarse baseline model."""
-    out = tmp_path_factory.mktemp("cb_coarse")
-    build_reference_model("coarse", hinge="baseline", out_dir=out, figures=False)
-    fe = load_femodel(out / "femodel.h5")
-    mats = deck_matrices(out / "deck" / "reference_modes.bdf", out)
-    prep = prepare_craig_bampton(out, fe, mats)
-    split = split_components(prep.fe, prep.matrices)
-    comps = component_models(prep.fe, prep.matrices, cutoff_hz=CUTOFF_HZ, split=split)
+    fe, prep, split, comps = coarse_cb_components
     asm = assemble_components(prep.fe, split, comps, actuator_map=prep.actuator_map)
     return fe, prep, split, comps, asm
 
