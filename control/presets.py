@@ -14,6 +14,29 @@ Readings of the study that a reviewer should know:
   polynomial.  The shaping frequency is kept at 4 Hz in all columns (the study gives no other value).
 * Noise and quantization (§7): 30 nm and 1e-5 N, 16 bits over ±0.5 mm and ±0.2 N; saturation 0.2 N.
 * Reference actuator layout (§2): 36 actuators on the central mirror (group 0), 25 on each of six petals.
+
+Any control frequency (:func:`mirror_preset`)
+---------------------------------------------
+The study tuned gains and filters only for its three columns (§7: Ziegler–Nichols, then Monte Carlo).  Between
+and beyond them :func:`mirror_preset` follows the trend the columns show, so a control-frequency search (§7:
+"tests with lower control frequencies aimed at granting the required accuracy of 200 nm") or the 10 kHz run of
+§11 simulation 9 ("partly due to higher PD2 gains") has a defined controller at every frequency:
+
+* **Gains scale with the control frequency.**  Table 2's ``K_P / f_c`` is 0.250, 0.250 and 0.219 N/m/Hz and
+  ``K_Da / f_c`` 3.0, 3.6 and 3.1 mN·s/m/Hz at 4000, 2800 and 1600 Hz: the stable, tuned gains grow nearly in
+  proportion to ``f_c`` (§7: "the PD2 gains must be kept low because of stability constraint linked to low
+  passive damping and low control frequency"; §12: the sampling frequency is the main limit).  Between two
+  columns each gain is interpolated linearly in ``f_c``; above 4000 Hz and below 1600 Hz the nearest column's
+  gains are multiplied by ``f_c / f_column`` (``K_D2a`` too: 0.0008 N·s²/m at 4 kHz, 0 at and below 2800 Hz).
+* **Filter corners** (sensor, actuator, derivative ω_V) are interpolated linearly between the columns; above
+  4000 Hz they stay at 500 Hz (the columns keep 500 Hz from 2800 to 4000 Hz and §7 calls 500 Hz "a good
+  compromise to avoid high delays and noise amplification"; §12: wider filters risk spillover); below 1600 Hz
+  they scale as ``300 Hz · f_c / 1600 Hz``, the 1600 Hz column's filter-to-sample ratio.
+* The feedforward gains, noise, converters, shaping and delay are the same in every column and stay so.
+* ``command_hz`` is the command rate of the column the frequency is read from (2 Hz from 2800 Hz on, 1 Hz
+  below); a study's history sets the command step actually run.
+
+At the three columns :func:`mirror_preset` returns :func:`table2` exactly.
 """
 
 from __future__ import annotations
@@ -37,7 +60,8 @@ from .config import (
     StaticFeedforwardConfig,
 )
 
-__all__ = ["MirrorPreset", "AttitudePreset", "table2", "table1", "reference_groups", "TABLE2_COLUMNS"]
+__all__ = ["MirrorPreset", "AttitudePreset", "table2", "mirror_preset", "table1", "reference_groups", "TABLE2_COLUMNS",
+           "CONTROL_HZ_RANGE"]
 
 logger = logging.getLogger(__name__)
 
@@ -47,6 +71,9 @@ TABLE2_COLUMNS = (4000, 2800, 1600)
 _TABLE2 = {4000: (2.0, 500.0, 1000.0, 12.0, 0.0008),
            2800: (2.0, 500.0, 700.0, 10.0, 0.0),
            1600: (1.0, 300.0, 350.0, 5.0, 0.0)}
+
+#: Control frequencies :func:`mirror_preset` accepts [Hz] (the attitude loop runs at 4 Hz below it).
+CONTROL_HZ_RANGE = (100.0, 50000.0)
 
 
 @dataclass(frozen=True)
@@ -86,7 +113,57 @@ def table2(control_hz: int = 4000) -> MirrorPreset:
     """
     if control_hz not in _TABLE2:
         raise ConfigError(f"control_hz = {control_hz!r} [Hz] is not a Table 2 column; allowed: {TABLE2_COLUMNS}")
-    command_hz, filt, kp, kda, kd2a = _TABLE2[control_hz]
+    return _preset(float(control_hz), *_TABLE2[control_hz])
+
+
+def _column_values(control_hz: float) -> tuple[float, float, float, float, float]:
+    """``(command Hz, filters Hz, K_P, K_Da, K_D2a)`` at ``control_hz`` by the rule of the module docstring."""
+    cols = sorted(_TABLE2)  # 1600, 2800, 4000
+    if control_hz in _TABLE2:
+        return _TABLE2[control_hz]
+    if control_hz > cols[-1] or control_hz < cols[0]:
+        col = cols[-1] if control_hz > cols[-1] else cols[0]
+        command_hz, filt, kp, kda, kd2a = _TABLE2[col]
+        r = control_hz / col
+        filt = filt if control_hz > col else filt * r
+        return command_hz, filt, kp * r, kda * r, kd2a * r
+    hi = next(c for c in cols if c > control_hz)
+    lo = cols[cols.index(hi) - 1]
+    w = (control_hz - lo) / (hi - lo)
+    a, b = _TABLE2[lo], _TABLE2[hi]
+    command_hz = 2.0 if control_hz >= 2800 else 1.0
+    return (command_hz, *((1.0 - w) * x + w * y for x, y in zip(a[1:], b[1:], strict=True)))
+
+
+def mirror_preset(control_hz: float) -> MirrorPreset:
+    """Mirror controller at any control frequency: a Table 2 column, or the columns' trend (module docstring).
+
+    Parameters
+    ----------
+    control_hz : float
+        Control (sample) frequency ``f_c`` [Hz], within :data:`CONTROL_HZ_RANGE`.
+
+    Examples
+    --------
+    >>> mirror_preset(2800).config == table2(2800).config
+    True
+    >>> p = mirror_preset(10000)               # §11 simulation 9, Fig. 40: 2.5 × the 4 kHz gains, 500 Hz filters
+    >>> p.config.pd2.kp_n_per_m, p.config.pd2.kda_n_s_per_m, p.config.sensor.filter_hz
+    (2500.0, 30.0, 500.0)
+    >>> mirror_preset(2200).config.pd2.kp_n_per_m          # halfway between 350 (1600 Hz) and 700 (2800 Hz)
+    525.0
+    """
+    f = float(control_hz)
+    lo, hi = CONTROL_HZ_RANGE
+    if not (isinstance(control_hz, (int, float)) and not isinstance(control_hz, bool) and lo <= f <= hi):
+        raise ConfigError(f"control_hz = {control_hz!r} [Hz] is out of range; allowed: {lo:g} to {hi:g} Hz")
+    column = int(f) if f.is_integer() and int(f) in _TABLE2 else None
+    if column is not None:
+        return table2(column)
+    return _preset(f, *_column_values(f))
+
+
+def _preset(control_hz: float, command_hz: float, filt: float, kp: float, kda: float, kd2a: float) -> MirrorPreset:
     shaping = ShapingConfig("polynomial", 4.0)
     config = MirrorConfig(
         sensor=SensorConfig(filter_hz=filt, noise_std_m=30e-9, bits=16, range_m=5e-4),
@@ -99,7 +176,7 @@ def table2(control_hz: int = 4000) -> MirrorPreset:
                                                      kd2b_n_s2_per_m=(0.2, 0.12)),
         delay=DelayConfig(fraction=0.5, extrapolation=True),
     )
-    return MirrorPreset(float(control_hz), command_hz, config)
+    return MirrorPreset(control_hz, command_hz, config)
 
 
 def table1() -> AttitudePreset:

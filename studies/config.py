@@ -8,6 +8,16 @@ metadata; the YAML file uses the same names::
     model: {preset: coarse}
     controller: {control_hz: 4000, attitude: true}
     history: {kind: step, amplitude_m: 1.0e-6, steps: 2}
+
+Aliases (:data:`ALIASES`): ``feedforward.stiffness`` is another name of ``controller.stiffness``, the ``K̄_I``
+of the static feedforward eq. (56)/(57) (issue 8 writes ``feedforward: {stiffness: PATH}`` for a stiffness
+identified with ``activemirror identify``).  Either spelling works in a study file, in ``variants`` and in sweep
+paths; giving both with different values is an error.
+
+``controller.control_hz`` takes any frequency in 100–50000 Hz: the Table 2 columns (4000, 2800, 1600 Hz) as the
+study gives them, other frequencies by the columns' trend
+(:func:`activemirror.control.presets.mirror_preset`).  The command step and the 4 Hz attitude period must be
+whole numbers of control samples.
 """
 
 from __future__ import annotations
@@ -24,10 +34,13 @@ from activemirror.errors import ConfigError
 
 __all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "HistoryConfig", "OutputConfig", "StudyConfig",
            "Check", "StudyFile", "PLANTS", "load_study", "load_study_file", "study_file_from_dict", "study_from_dict",
-           "replace_path", "apply_overrides", "parameter_paths"]
+           "replace_path", "apply_overrides", "parameter_paths", "ALIASES"]
 
 #: Structure models a study can run on (study §3 modal engine; Exudyn FFRF system; Exudyn Guyan path).
 PLANTS = ("modal", "exudyn", "guyan")
+
+#: Other names of study parameters (dotted path → canonical dotted path), accepted wherever a path is.
+ALIASES = {"feedforward.stiffness": "controller.stiffness"}
 
 
 def spec(default, unit: str = "-", *, lo=None, hi=None, choices=None, doc: str = ""):
@@ -58,7 +71,9 @@ class ReductionConfig:
 class ControllerConfig:
     """Mirror controller (a Table 2 column) and attitude loop (Table 1)."""
 
-    control_hz: int = spec(4000, "Hz", choices=(4000, 2800, 1600))
+    control_hz: int = spec(4000, "Hz", lo=100, hi=50000,
+                           doc="mirror control frequency: a Table 2 column (4000, 2800, 1600) or any other "
+                           "(gains and filters by the columns' trend, control.presets.mirror_preset)")
     attitude: bool = spec(True, doc="attitude loop on")
     noise: bool = spec(True, doc="sensor and actuator Gaussian noise")
     quantization: bool = spec(True, doc="16-bit A/D and D/A")
@@ -68,7 +83,8 @@ class ControllerConfig:
     extrapolation: bool = spec(True, doc="parabolic delay compensation, eq. (63)")
     dynamic_feedforward: bool = spec(True)
     substeps: int = spec(1, "-", lo=1, hi=20)
-    stiffness: str = spec("true", doc="'true' (K̄ from the FE model) or the path of an identified stiffness.h5")
+    stiffness: str = spec("true", doc="'true' (K̄ from the FE model) or the path of an identified stiffness.h5 "
+                          "(alias feedforward.stiffness)")
     seed: int = spec(0, "-", lo=0)
 
 
@@ -170,10 +186,37 @@ def _build(cls, data, path: str):
     return cls(**values)
 
 
+def _resolve_aliases(data):
+    """``data`` with the :data:`ALIASES` keys (nested mappings) moved to their canonical place."""
+    if not isinstance(data, dict):
+        return data
+    data = dict(data)
+    for alias, canonical in ALIASES.items():
+        (a_head, a_key), (c_head, c_key) = alias.split("."), canonical.split(".")
+        if a_head not in data:
+            continue
+        block = data.pop(a_head)
+        if not isinstance(block, dict) or set(block) - {a_key}:
+            got = sorted(set(block) - {a_key}) if isinstance(block, dict) else block
+            raise ConfigError(f"{a_head}: only {alias} (an alias of {canonical}) is allowed here, got {got!r}")
+        if a_key not in block:
+            continue
+        target = data.get(c_head)
+        if target is not None and not isinstance(target, dict):
+            raise ConfigError(f"{c_head}: expected a mapping of keys to values, got {target!r}")
+        target = dict(target or {})
+        if c_key in target and target[c_key] != block[a_key]:
+            raise ConfigError(f"{alias} = {block[a_key]!r} and {canonical} = {target[c_key]!r} name the same "
+                              f"parameter; give one of them")
+        target[c_key] = block[a_key]
+        data[c_head] = target
+    return data
+
+
 def study_from_dict(data, *, source: str = "<dict>") -> StudyConfig:
-    """Validate a parsed study mapping; errors name ``source`` and the key path."""
+    """Validate a parsed study mapping; errors name ``source`` and the key path (:data:`ALIASES` accepted)."""
     try:
-        return _build(StudyConfig, data, "")
+        return _build(StudyConfig, _resolve_aliases(data), "")
     except ConfigError as err:
         raise ConfigError(f"{source}: {err}") from None
 
@@ -197,7 +240,12 @@ def load_study(path: str | Path) -> StudyConfig:
 
 
 def replace_path(config, dotted: str, value, _prefix: str = ""):
-    """A copy of ``config`` with the field at ``dotted`` (e.g. ``"history.amplitude_m"``) replaced, validated."""
+    """A copy of ``config`` with the field at ``dotted`` (e.g. ``"history.amplitude_m"``) replaced, validated.
+
+    An alias of :data:`ALIASES` (e.g. ``"feedforward.stiffness"``) replaces its canonical field.
+    """
+    if not _prefix:
+        dotted = ALIASES.get(dotted, dotted)
     full = _prefix + dotted
     head, _, rest = dotted.partition(".")
     names = {f.name: f for f in dataclasses.fields(config)}

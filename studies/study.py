@@ -108,12 +108,14 @@ def _stiffness(cfg, fe) -> np.ndarray:
 
 
 def make_controllers(cfg, fe, step_s: float):
-    """Mirror controller (a Table 2 column adjusted by ``cfg``) and attitude controller (Table 1, or None)."""
+    """Mirror controller (a Table 2 column, or the columns' trend at another ``cfg.control_hz``:
+    :func:`~activemirror.control.presets.mirror_preset`, adjusted by ``cfg``) and attitude controller (Table 1,
+    or None)."""
     from activemirror.control.attitude import AttitudeController  # noqa: PLC0415
     from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-    from activemirror.control.presets import table1, table2  # noqa: PLC0415
+    from activemirror.control.presets import mirror_preset, table1  # noqa: PLC0415
 
-    preset = table2(cfg.control_hz)
+    preset = mirror_preset(cfg.control_hz)
     c = preset.config
     sensor, actuator = c.sensor, c.actuator
     if not cfg.noise:

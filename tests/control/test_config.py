@@ -73,3 +73,42 @@ def test_docstring_examples():
         failures, attempted = failures + r.failed, attempted + r.attempted
     assert failures == 0
     assert attempted >= 30  # the documented examples did run
+
+
+def test_mirror_preset_at_any_frequency_follows_the_table2_columns():
+    """control.presets.mirror_preset: the Table 2 columns exactly; between them linear in f_c; beyond them the
+    nearest column's gains times f_c / f_column (Table 2: K_P / f_c = 0.250, 0.250, 0.219 N/m/Hz), filters kept at
+    500 Hz above 4 kHz and scaled below 1600 Hz (the 1600 Hz column's 300/1600 ratio)."""
+    from activemirror.control.presets import mirror_preset
+
+    for hz in (4000, 2800, 1600):
+        assert mirror_preset(hz) == table2(hz) == mirror_preset(float(hz))
+    # continuity at each column: the rule approaches the column's values from both sides
+    for hz in (4000, 2800, 1600):
+        for f in (hz - 1e-6, hz + 1e-6):
+            a, b = mirror_preset(f).config.pd2, table2(hz).config.pd2
+            assert a.kp_n_per_m == pytest.approx(b.kp_n_per_m, rel=1e-8)
+            assert a.kda_n_s_per_m == pytest.approx(b.kda_n_s_per_m, rel=1e-8)
+            assert a.derivative_filter_hz == pytest.approx(b.derivative_filter_hz, rel=1e-8)
+    mid = mirror_preset(3400).config  # halfway 2800 -> 4000
+    assert (mid.pd2.kp_n_per_m, mid.pd2.kda_n_s_per_m) == (850.0, 11.0)
+    assert mid.pd2.kd2a_n_s2_per_m == pytest.approx(0.0004) and mid.sensor.filter_hz == 500.0
+    low = mirror_preset(2200).config  # halfway 1600 -> 2800
+    assert (low.pd2.kp_n_per_m, low.sensor.filter_hz, low.actuator.filter_hz) == (525.0, 400.0, 400.0)
+    ten = mirror_preset(10000)  # §11 simulation 9, Fig. 40: "partly due to higher PD2 gains"
+    assert ten.dt_s == 1e-4 and ten.command_hz == 2.0
+    assert (ten.config.pd2.kp_n_per_m, ten.config.pd2.kda_n_s_per_m) == (2500.0, 30.0)
+    assert ten.config.pd2.kd2a_n_s2_per_m == pytest.approx(0.002) and ten.config.sensor.filter_hz == 500.0
+    slow = mirror_preset(800).config  # half the 1600 Hz column
+    assert (slow.pd2.kp_n_per_m, slow.pd2.kda_n_s_per_m, slow.pd2.derivative_filter_hz) == (175.0, 2.5, 150.0)
+    assert mirror_preset(2000).command_hz == 1.0 and mirror_preset(3000).command_hz == 2.0
+    # everything but the PD² gains and the filter corners is the same in every column (Table 2, §7)
+    base = table2(4000).config
+    for f in (800, 2200, 10000):
+        c = mirror_preset(f).config
+        assert (c.dynamic_feedforward, c.delay, c.command_shaping) == (base.dynamic_feedforward, base.delay,
+                                                                      base.command_shaping)
+        assert (c.sensor.noise_std_m, c.actuator.noise_std_n, c.actuator.saturation_n) == (30e-9, 1e-5, 0.2)
+    for bad in (50, 1e6, float("nan"), True):
+        with pytest.raises(ConfigError, match="control_hz"):
+            mirror_preset(bad)

@@ -21,7 +21,10 @@ def test_defaults_and_a_full_file(tmp_path):
     ({"histroy": {}}, r"unknown key histroy; allowed keys: \['controller', 'history'"),
     ({"history": {"amplitud_m": 1e-6}}, r"unknown key history.amplitud_m; allowed keys of history"),
     ({"history": {"amplitude_m": 2e-3}}, r"history.amplitude_m = 0.002: must be <= 0.0005 \[m\]"),
-    ({"controller": {"control_hz": 3000}}, r"controller.control_hz = 3000: allowed values are \[4000, 2800, 1600\]"),
+    ({"controller": {"control_hz": 50}}, r"controller.control_hz = 50: must be >= 100 \[Hz\]"),
+    ({"feedforward": {"stiffness": "a.h5"}, "controller": {"stiffness": "b.h5"}},
+     r"feedforward.stiffness = 'a.h5' and controller.stiffness = 'b.h5' name the same parameter"),
+    ({"feedforward": {"gain": 1.0}}, r"feedforward: only feedforward.stiffness \(an alias of controller.stiffness\)"),
     ({"controller": {"delay_fraction": "half"}}, r"controller.delay_fraction = 'half': expected a number \[sample\]"),
     ({"history": {"steps": 2.5}}, r"history.steps = 2.5: expected an integer"),
     ({"model": ["coarse"]}, r"model: expected a mapping"),
@@ -104,3 +107,31 @@ def test_load_study_refuses_a_file_with_variants_and_plant_is_validated(tmp_path
     with pytest.raises(ConfigError, match=r"plant = 'ffrf': allowed values are \['modal', 'exudyn', 'guyan'\]"):
         study_from_dict({"plant": "ffrf"})
     assert study_from_dict({"plant": "guyan"}).plant == "guyan"
+
+
+def test_feedforward_stiffness_is_an_alias_of_controller_stiffness(tmp_path):
+    """Issue 8 names the identified K̄_I of a study ``feedforward.stiffness: PATH``; ours is controller.stiffness.
+    Both spellings give the same config, in a file, in variants and as a dotted (sweep) path."""
+    from activemirror.studies.config import load_study_file
+
+    old = study_from_dict({"controller": {"stiffness": "k.h5", "control_hz": 2800}})
+    new = study_from_dict({"controller": {"control_hz": 2800}, "feedforward": {"stiffness": "k.h5"}})
+    assert new == old and new.controller.stiffness == "k.h5" and new.controller.control_hz == 2800
+    assert study_from_dict({"feedforward": {"stiffness": "k.h5"}}).controller.stiffness == "k.h5"
+    same = study_from_dict({"feedforward": {"stiffness": "k.h5"}, "controller": {"stiffness": "k.h5"}})
+    assert same == study_from_dict({"controller": {"stiffness": "k.h5"}})
+    assert replace_path(StudyConfig(), "feedforward.stiffness", "k.h5").controller.stiffness == "k.h5"
+    path = tmp_path / "s.yaml"
+    path.write_text("name: s\nfeedforward: {stiffness: a.h5}\nvariants:\n  b: {feedforward.stiffness: b.h5}\n"
+                    "  c: {controller.stiffness: c.h5}\n")
+    study = load_study_file(path)
+    assert study.base.controller.stiffness == "a.h5"
+    assert [cfg.controller.stiffness for _, cfg in study.variants] == ["b.h5", "c.h5"]
+
+
+def test_control_hz_takes_any_frequency_in_range():
+    """Any control frequency (the what-ifs of issue 9 and §11 simulation 9 at 10 kHz), not only Table 2's."""
+    assert study_from_dict({"controller": {"control_hz": 10000}}).controller.control_hz == 10000
+    assert study_from_dict({"controller": {"control_hz": 2200}}).controller.control_hz == 2200
+    with pytest.raises(ConfigError, match=r"controller.control_hz = 60000: must be <= 50000 \[Hz\]"):
+        study_from_dict({"controller": {"control_hz": 60000}})
