@@ -45,6 +45,8 @@ __all__ = [
     "closed_loop_eigenvalues",
     "stability_margin",
     "lowest_stable_control_frequency",
+    "ultimate_gain",
+    "UltimateGain",
     "substep_iteration_matrix",
     "substep_spectral_radius",
 ]
@@ -261,12 +263,14 @@ def stability_margin(eigenvalues: np.ndarray) -> float:
     return 1.0 - float(np.max(np.abs(eigenvalues)))
 
 
-def lowest_stable_control_frequency(plant: ModalPlant, config: MirrorConfig, f_min_hz: float, f_max_hz: float,
+def lowest_stable_control_frequency(plant: ModalPlant, config, f_min_hz: float, f_max_hz: float,
                                     *, tol_hz: float = 1.0, n_grid: int = 12,
                                     stiffness_n_per_m: np.ndarray | None = None) -> float:
     """Lowest control frequency [Hz] in ``[f_min_hz, f_max_hz]`` above which the loop stays stable.
 
-    The gains and filter frequencies of ``config`` are kept; only ``dt = 1/f`` changes.  A logarithmic grid of
+    ``config`` is a :class:`MirrorConfig`, whose gains and filter frequencies are kept while only ``dt = 1/f``
+    changes, or a function ``f [Hz] -> MirrorConfig`` giving the controller at each trial frequency (e.g. the
+    gains and filters of :func:`activemirror.control.presets.mirror_preset`).  A logarithmic grid of
     ``n_grid`` frequencies locates the highest unstable one below ``f_max_hz`` (the loop must be stable at
     ``f_max_hz``), and bisection refines that crossing to ``tol_hz``.  Returns ``f_min_hz`` when the grid is
     stable everywhere.  The study's 2800 Hz / 1600 Hz limits (§7) were also set by the 200 nm accuracy, so
@@ -280,8 +284,10 @@ def lowest_stable_control_frequency(plant: ModalPlant, config: MirrorConfig, f_m
     if not (0 < f_min_hz < f_max_hz):
         raise ConfigError(f"need 0 < f_min_hz < f_max_hz [Hz], got {f_min_hz}, {f_max_hz}")
 
+    config_at = config if callable(config) else (lambda f: config)
+
     def stable(f):
-        z = closed_loop_eigenvalues(plant, config, 1.0 / f, stiffness_n_per_m=stiffness_n_per_m)
+        z = closed_loop_eigenvalues(plant, config_at(f), 1.0 / f, stiffness_n_per_m=stiffness_n_per_m)
         return stability_margin(z) > 0.0
 
     grid = np.geomspace(f_min_hz, f_max_hz, n_grid)
@@ -300,6 +306,74 @@ def lowest_stable_control_frequency(plant: ModalPlant, config: MirrorConfig, f_m
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if stable(mid) else (mid, hi)
     return float(hi)
+
+
+@dataclass(frozen=True)
+class UltimateGain:
+    """Ziegler–Nichols ultimate point of the proportional-only mirror loop.
+
+    Attributes
+    ----------
+    kp_n_per_m : float
+        Ultimate gain ``K_u`` [N/m]: the lowest ``K_P`` (``K_Da = K_D2a = 0``) at which a closed-loop pole reaches
+        the unit circle.
+    period_s : float
+        Ultimate period ``T_u`` [s] of that pole, ``2π dt / |arg z|`` (``inf`` for a real pole).
+    pole : complex
+        The critical pole ``z`` at ``K_u``.
+    """
+
+    kp_n_per_m: float
+    period_s: float
+    pole: complex
+
+
+def ultimate_gain(plant: ModalPlant, config: MirrorConfig, dt: float, *, kp_max_n_per_m: float = 1e6,
+                  rel_tol: float = 1e-4, stiffness_n_per_m: np.ndarray | None = None) -> UltimateGain:
+    """Ziegler–Nichols ultimate gain and period of the mirror loop with proportional feedback only (§7).
+
+    The derivative gains of ``config`` are set to zero and ``K_P`` is bisected (geometrically) between 0 and
+    ``kp_max_n_per_m`` for the first loss of stability (:func:`stability_margin` crossing 0), to ``rel_tol``;
+    the rest of the chain (filters, delay, eq. (63) extrapolation, actuator lag) is kept.  The loop must be
+    stable at a tiny ``K_P`` (``1e-9 kp_max``): a plant with an uncontrolled rigid mode (``|z| = 1`` at any gain)
+    or unstable open-loop poles has no ultimate point.
+
+    Examples
+    --------
+    >>> from activemirror.control.config import MirrorConfig, SensorConfig, ActuatorConfig, DelayConfig
+    >>> ideal = MirrorConfig(sensor=SensorConfig(filter_hz=None), actuator=ActuatorConfig(filter_hz=None),
+    ...                      delay=DelayConfig(0.0, extrapolation=False))
+    >>> plant = ModalPlant(np.array([2 * np.pi * 20.0]), np.array([0.01]), np.array([[1.0]]))
+    >>> u = ultimate_gain(plant, ideal, 1e-3)       # sampled P control of a 20 Hz mode, ξ = 1 %, at 1 kHz
+    >>> round(u.kp_n_per_m)                         # ≈ ω² (1 - e^{-2ξωh}) / (1 - cos ωh) = 5027 for small ωh
+    5035
+    >>> bool(abs(u.period_s - 2 * np.pi / np.sqrt((2 * np.pi * 20.0) ** 2 + u.kp_n_per_m)) < 1e-4)
+    True
+
+    Raises
+    ------
+    UnstableLoopError
+        If the loop is unstable already at the tiny gain, or still stable at ``kp_max_n_per_m``.
+    """
+    from dataclasses import replace  # noqa: PLC0415
+
+    def loop(kp):
+        cfg = replace(config, pd2=replace(config.pd2, kp_n_per_m=float(kp), kda_n_s_per_m=0.0, kd2a_n_s2_per_m=0.0))
+        return closed_loop_eigenvalues(plant, cfg, dt, stiffness_n_per_m=stiffness_n_per_m)
+
+    lo, hi = 1e-9 * kp_max_n_per_m, float(kp_max_n_per_m)
+    if stability_margin(loop(lo)) <= 0.0:
+        raise UnstableLoopError(f"the proportional loop is not stable at K_P = {lo:.3g} N/m (an uncontrolled rigid "
+                                "mode or an unstable plant): no Ziegler-Nichols ultimate point")
+    if stability_margin(loop(hi)) > 0.0:
+        raise UnstableLoopError(f"the proportional loop is still stable at K_P = {hi:.3g} N/m; raise kp_max_n_per_m")
+    while hi / lo - 1.0 > rel_tol:
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if stability_margin(loop(mid)) > 0.0 else (lo, mid)
+    z = loop(hi)
+    pole = complex(z[int(np.argmax(np.abs(z)))])
+    angle = abs(math.atan2(pole.imag, pole.real))
+    return UltimateGain(float(hi), 2.0 * math.pi * dt / angle if angle > 0.0 else math.inf, pole)
 
 
 def substep_iteration_matrix(stiffness_n_per_m: np.ndarray, identified_n_per_m: np.ndarray,
