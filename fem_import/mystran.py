@@ -8,10 +8,17 @@ naming the run folder, which is kept for inspection.
 Each deck runs in its own folder ``<cache>/mystran/<key>/`` where ``key`` hashes the deck text and the
 MYSTRAN executable; a later call with the same deck returns the stored results without running the solver.
 The cache root is ``$ACTIVEMIRROR_CACHE`` or ``~/.cache/activemirror``.
+
+Several processes may share one cache: a run holds an exclusive lock on ``<cache>/mystran/<name>-<key>.lock``
+(``fcntl.flock``) from the cache lookup until its results are complete, so a second process asking for the same
+deck waits and then reuses the finished results instead of deleting a folder that is still being written. The
+completion marker is written atomically (temporary file, then ``os.replace``).
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import logging
 import os
@@ -138,6 +145,25 @@ def run_mystran(deck_text: str, *, name: str = "model", timeout_s: float = 600.0
     exe = find_mystran()
     key = hashlib.sha256((mystran_identity(exe) + "\n" + deck_text).encode()).hexdigest()[:24]
     folder = (cache_dir or cache_root()) / "mystran" / f"{name}-{key}"
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with _exclusive_lock(folder.with_suffix(".lock")):
+        return _run_locked(deck_text, exe, folder, name, timeout_s=timeout_s, cache=cache)
+
+
+@contextlib.contextmanager
+def _exclusive_lock(path: Path):
+    """Hold an exclusive ``flock`` on ``path`` (created if missing) for the ``with`` block; blocks until free."""
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _run_locked(deck_text: str, exe: Path, folder: Path, name: str, *, timeout_s: float,
+                cache: bool) -> MystranRun:
+    """The body of :func:`run_mystran`, run while holding the deck's lock."""
     if cache and (folder / _DONE_MARKER).is_file():
         logger.info("MYSTRAN results reused from %s", folder)
         return _collect(folder, name, from_cache=True)
@@ -163,7 +189,9 @@ def run_mystran(deck_text: str, *, name: str = "model", timeout_s: float = 600.0
         quoted = "\n  ".join(problems[:_MAX_QUOTED_LINES])
         more = f"\n  … and {len(problems) - _MAX_QUOTED_LINES} more" if len(problems) > _MAX_QUOTED_LINES else ""
         raise SolverRunError(f"MYSTRAN failed on {deck}:\n  {quoted}{more}\n(run folder kept: {folder})")
-    (folder / _DONE_MARKER).write_text(f"{wall:.3f}\n")
+    partial = folder / (_DONE_MARKER + ".tmp")
+    partial.write_text(f"{wall:.3f}\n")
+    os.replace(partial, folder / _DONE_MARKER)
     logger.info("MYSTRAN finished in %.1f s", wall)
     return _collect(folder, name, from_cache=False)
 
