@@ -18,7 +18,7 @@ from pathlib import Path
 
 from activemirror.errors import ConfigError
 
-from .workflow import IdentifyOptions, run_identify
+from .workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ, IdentifyOptions, run_identify
 
 __all__ = ["register"]
 
@@ -61,9 +61,12 @@ def register(subparsers) -> None:
     p.add_argument("--levels", default="0,1,2,3", help="noise study: comma-separated §11 levels (default 0,1,2,3)")
     p.add_argument("--reference-steps", type=int, default=4,
                    help="noise study: command steps of each §9 reference run (default 4)")
-    p.add_argument("--cutoff-hz", type=float, default=1000.0, metavar="HZ",
-                   help="elastic modes of the modal engine up to HZ (default 1000, §3); outputs stay residualized, "
-                   "so a lower cut-off speeds the simulated process without changing the static response")
+    p.add_argument("--cutoff-hz", type=float, default=None, metavar="HZ",
+                   help=f"elastic modes of the modal engine up to HZ (default {SIMULATED_CUTOFF_HZ:g} with --method "
+                   f"simulated, {FULL_CUTOFF_HZ:g} (§3) otherwise; the precision check always keeps "
+                   f"{FULL_CUTOFF_HZ:g}); outputs stay residualized, so the static response is exact at any "
+                   "cut-off, and the settled averages of the simulated process differ from the full model's by "
+                   "far less than their noise (identification.workflow Notes)")
     p.add_argument("--seed", type=int, default=2007)
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -49,6 +49,7 @@ __all__ = [
     "StiffnessEstimate",
     "PositionScaling",
     "design_matrix",
+    "check_command_count",
     "identify_ldl",
     "identify_qr",
     "DEFAULT_RCOND",
@@ -167,11 +168,21 @@ def _check_data(p_bar_m, f_bar_n) -> tuple[np.ndarray, np.ndarray]:
     if not (np.all(np.isfinite(p)) and np.all(np.isfinite(f))):
         raise IdentificationError("positions or forces contain NaN or inf")
     n, n_act = p.shape
+    check_command_count(n, n_act)
+    return p, f
+
+
+def check_command_count(n: int, n_act: int) -> None:
+    """IdentificationError unless ``n >= n_act + 1``: eq. (88) has ``n_act + 1`` unknowns per row of [K̄_I F₀].
+
+    Examples
+    --------
+    >>> check_command_count(187, 186)
+    """
     if n < n_act + 1:
         raise IdentificationError(
             f"{n} commands for n_act = {n_act} actuators: eq. (88) has n_act + 1 = {n_act + 1} unknowns per "
             f"row of [K̄_I F₀], so at least {n_act + 1} independent commands are needed")
-    return p, f
 
 
 def _rank_from_singular(sv: np.ndarray, rcond: float, n: int, n_act: int) -> tuple[int, float]:

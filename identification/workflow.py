@@ -30,7 +30,7 @@ import numpy as np
 from activemirror.errors import ConfigError, ModelFileError
 
 from .commands import optimized_commands, random_commands
-from .least_squares import StiffnessEstimate, identify_ldl
+from .least_squares import StiffnessEstimate, check_command_count, identify_ldl
 from .metrics import StiffnessErrors, format_error_table, reference_from_flexibility, stiffness_errors
 from .static_response import (
     NoiseModel,
@@ -51,6 +51,11 @@ SCHEMA, SCHEMA_VERSION = "activemirror.identification", 1
 STROKE_M = 5e-4  # Table 3 actuator stroke / sensor range
 CONTROL_HZ = 4000.0  # Table 2 column of the identification and precision runs
 REFERENCE_STEPS = 4  # §9 reference run: "a few times the command step length"
+FULL_CUTOFF_HZ = 1000.0  # §3: modes kept up to 1000 Hz (static route, precision checks)
+#: default modal cut-off of the simulated process [Hz]; the outputs stay residualized (eq. (26)), so the static
+#: response is exact at any cut-off, and the modes above it only act quasi-statically on the settled window
+#: (module Notes, "Modal cut-off of the simulated process")
+SIMULATED_CUTOFF_HZ = 150.0
 FORCE_RANGE_N = (0.1, 0.18)  # optimized commands: high but below the 0.2 N saturation (Table 3)
 
 
@@ -73,9 +78,10 @@ class IdentifyOptions:
     precision_amplitude_m: float = 1e-4
     lift_saturation: bool = False
     sigma_from_run: bool = False
-    #: elastic modes of the modal engine up to this frequency [Hz] (study §3: 1000 Hz); the outputs stay
-    #: residualized (eq. (26)), so the settled averages of the simulated process keep the exact static response
-    cutoff_hz: float = 1000.0
+    #: elastic modes of the modal engine up to this frequency [Hz]; None: :data:`SIMULATED_CUTOFF_HZ` for the
+    #: simulated method, :data:`FULL_CUTOFF_HZ` (§3) for the static one.  The outputs stay residualized
+    #: (eq. (26)), so the settled averages keep the exact static response at any cut-off
+    cutoff_hz: float | None = None
 
     def __post_init__(self):
         if self.method not in ("static", "simulated"):
@@ -84,10 +90,21 @@ class IdentifyOptions:
             raise ConfigError("--no-residualization applies to the static method only (the modal engine of the "
                               "simulated route is the residualized model)")
         noise_level(self.noise)
-        if self.commands < 1 or not self.step_s > 0 or not self.amplitude_m > 0:
-            raise ConfigError("commands >= 1, step_s > 0 [s] and amplitude_m > 0 [m] are required")
+        for name, ok, need in (("commands", self.commands >= 1, ">= 1 (Table 3: 3000)"),
+                               ("step_s", self.step_s > 0, "> 0 [s] (Table 3: 0.5)"),
+                               ("amplitude_m", self.amplitude_m > 0, "> 0 [m] (default 1e-5)")):
+            if not ok:
+                raise ConfigError(f"{name} = {getattr(self, name)!r}; {name} {need} is required")
         if self.precision_steps < 0 or not self.precision_amplitude_m > 0:
             raise ConfigError("precision_steps >= 0 and precision_amplitude_m > 0 [m] are required")
+        if self.cutoff_hz is None:  # resolved here, so the stored options say what was used
+            default = SIMULATED_CUTOFF_HZ if self.method == "simulated" else FULL_CUTOFF_HZ
+            object.__setattr__(self, "cutoff_hz", default)
+        samples = self.step_s * CONTROL_HZ
+        if abs(samples - round(samples)) > 1e-9 * samples:
+            raise ConfigError(f"step_s = {self.step_s} s is not a whole number of {CONTROL_HZ:g} Hz control samples "
+                              f"({1e3 / CONTROL_HZ:g} ms); e.g. 0.5 (Table 3)")
+        n_averaged(self.step_s, CONTROL_HZ, self.settle_fraction)  # eq. (103): y in [0, 1) and n >= 1
         if not 0.0 < self.cutoff_hz <= 1.0e5:
             raise ConfigError(f"cutoff_hz = {self.cutoff_hz} Hz is out of range; allowed: (0, 1e5] Hz, e.g. 1000")
 
@@ -196,7 +213,7 @@ class Setup:
     residualized: bool
 
 
-def load_setup(model: Path | str, residualized: bool = True, cutoff_hz: float = 1000.0) -> Setup:
+def load_setup(model: Path | str, residualized: bool = True, cutoff_hz: float = FULL_CUTOFF_HZ) -> Setup:
     """Load ``MODEL_DIR/femodel.h5`` (or the file) and build the :class:`Setup` of eq. (99) or (100), with the
     modal engine's elastic modes up to ``cutoff_hz`` [Hz]."""
     from activemirror.control.presets import table2  # noqa: PLC0415
@@ -247,6 +264,7 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
     bar = tqdm(total=5, desc="identify", unit="phase", disable=not opts.progress, leave=False)
     setup = load_setup(model, opts.residualized, opts.cutoff_hz)
     fe, modal, plant = setup.fe, setup.modal, setup.plant
+    check_command_count(opts.commands, fe.actuators.count)  # before any closed-loop run, not after it
     rng = np.random.default_rng(opts.seed)
     bar.update()
     p_req, steady = _commands(opts, plant, fe.actuators.group, rng)
@@ -274,7 +292,7 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
                   f"settled error {1e9 * precision.max():.4g} nm (±200 nm required, §11)")
     out = Path(out)
     attrs = {"model": fe.name, "deck_hash": fe.deck_hash, "n_averaged": n_avg, "kp_n_per_m": plant.kp_n_per_m[0],
-             "options": json.dumps(opts.__dict__)}
+             "options": json.dumps(opts.__dict__), **_modal_attrs(modal, opts.cutoff_hz)}
     save_identified(out / "stiffness.h5", est, fe.actuators.spoint_ids, attrs, extra)
     _write_text(out / "errors.txt", table + "\n")
     _figures(out / "figures", est, setup.k_ref_n_per_m, errors, label, precision)
@@ -283,14 +301,24 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
     return IdentifyResult(est, errors, table, precision)
 
 
+def _modal_attrs(modal, cutoff_hz: float) -> dict:
+    """HDF5 attributes of the modal engine behind the closed-loop runs: cut-off asked [Hz], modes, highest [Hz]."""
+    elastic = modal.omega[~modal.rigid]
+    return {"modal_cutoff_hz": float(cutoff_hz), "modal_modes": int(modal.omega.size),
+            "modal_highest_hz": float(elastic.max() / (2 * np.pi)) if elastic.size else 0.0}
+
+
 def _precision(setup: Setup, est: StiffnessEstimate, opts: IdentifyOptions):
+    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
     from activemirror.studies.histories import random_shapes  # noqa: PLC0415
 
     from .closed_loop import closed_loop_precision  # noqa: PLC0415
 
     rng = np.random.default_rng(opts.seed + 1)
     history = random_shapes(rng, setup.fe.actuators.count, opts.precision_amplitude_m, opts.precision_steps)
-    return closed_loop_precision(setup.fe, setup.modal, est.stiffness_n_per_m, history, rng=rng,
+    # an operating run (fast ±100 µm steps, §11): the modes of §3, not the identification's cut-off
+    modal = setup.modal if opts.cutoff_hz >= FULL_CUTOFF_HZ else modal_model(setup.fe, cutoff_hz=FULL_CUTOFF_HZ)
+    return closed_loop_precision(setup.fe, modal, est.stiffness_n_per_m, history, rng=rng,
                                  lift_saturation=opts.lift_saturation, reference_n_per_m=setup.k_true_n_per_m,
                                  progress=opts.progress)
 

@@ -111,3 +111,52 @@ def test_sigma_from_run_and_the_saturation_of_the_precision_check(toy_dir, tmp_p
     assert errors[False] > 1e-5 and errors[True] < 1e-6, errors
     attrs = load_identified(tmp_path / "True" / "stiffness.h5").attrs
     assert '"sigma_from_run": true' in attrs["options"]
+
+
+def test_too_few_commands_fail_before_the_closed_loop(toy_dir, tmp_path, monkeypatch):
+    """n < n_act + 1 (toy: 9 actuators, 10 unknowns per row) is refused before any simulation is started."""
+    import activemirror.identification.closed_loop as closed_loop
+    from activemirror.errors import IdentificationError
+
+    def never(*args, **kwargs):
+        raise AssertionError("the closed loop must not run")
+
+    monkeypatch.setattr(closed_loop, "simulated_data", never)
+    opts = IdentifyOptions(method="simulated", commands=9, progress=False)
+    with pytest.raises(IdentificationError, match=r"9 commands for n_act = 9 .* at least 10"):
+        run_identify(toy_dir[0], tmp_path, opts)
+    assert not (tmp_path / "stiffness.h5").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--commands", "0"], "commands >= 1"),
+    (["--step-s", "0"], "step_s > 0"),
+    (["--step-s", "0.3333"], "not a whole number of 4000 Hz control samples"),
+    (["--settle-fraction", "1.0"], "settle_fraction"),
+    (["--cutoff-hz", "-1"], "cutoff_hz"),
+    (["--amplitude-m=-1e-5"], "amplitude_m > 0"),
+])
+def test_bad_option_values_are_one_clear_error(toy_dir, tmp_path, argv, message):
+    args = _parse(["identify", str(toy_dir[0]), "--method", "simulated", "--out", str(tmp_path), "--no-progress",
+                   *argv])
+    with pytest.raises(ConfigError, match=message):
+        args.func(args)
+
+
+def test_bad_choices_are_refused_by_the_parser(toy_dir, tmp_path):
+    for argv in (["--noise", "4"], ["--method", "dynamic"], ["--commands", "many"]):
+        with pytest.raises(SystemExit):
+            _parse(["identify", str(toy_dir[0]), "--out", str(tmp_path), *argv])
+
+
+def test_the_cutoff_default_depends_on_the_method(toy_dir, tmp_path):
+    """Simulated: SIMULATED_CUTOFF_HZ (module Notes of workflow); static: the §3 1000 Hz; stored in the file."""
+    from activemirror.identification.workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ
+
+    assert IdentifyOptions(method="simulated").cutoff_hz == SIMULATED_CUTOFF_HZ < FULL_CUTOFF_HZ
+    assert IdentifyOptions(method="static").cutoff_hz == FULL_CUTOFF_HZ
+    assert IdentifyOptions(method="simulated", cutoff_hz=400.0).cutoff_hz == 400.0
+    run_identify(toy_dir[0], tmp_path, IdentifyOptions(commands=20, noise=0, progress=False))
+    attrs = load_identified(tmp_path / "stiffness.h5").attrs
+    assert attrs["modal_cutoff_hz"] == FULL_CUTOFF_HZ and attrs["modal_modes"] > 0
+    assert '"cutoff_hz": 1000.0' in attrs["options"]
