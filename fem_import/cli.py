@@ -1,4 +1,4 @@
-"""Subcommands ``modes`` and ``solve`` (and the reference model's ``model``)."""
+"""Subcommands ``modes``, ``solve`` and ``cache`` (and the reference model's ``model``)."""
 
 from __future__ import annotations
 
@@ -43,6 +43,8 @@ def register(subparsers) -> None:
     s.add_argument("--timeout", type=float, default=1800.0, metavar="S", help="MYSTRAN time limit [s] (default 1800)")
     s.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder for femodel.h5")
     s.set_defaults(func=_solve_command)
+
+    _register_cache(subparsers)
 
     try:
         from activemirror.fem_import.reference import cli as reference_cli  # noqa: PLC0415
@@ -115,4 +117,52 @@ def _solve_command(args: argparse.Namespace) -> int:
         flex = model.influence.spoint_displacements
         lines.append(f"  influence functions: {flex.shape[0]} unit loads, max |flexibility| {np.abs(flex).max():.4g} m/N")
     sys.stdout.write("\n".join(lines) + "\n")
+    return 0
+
+
+def _register_cache(subparsers) -> None:
+    c = subparsers.add_parser(
+        "cache", help="show or prune the cache of MYSTRAN runs and reduced plants",
+        description="The cache ($ACTIVEMIRROR_CACHE, default ~/.cache/activemirror) holds MYSTRAN run folders by "
+        "deck hash and the studies' reduced plants. Everything in it can be rebuilt. 'info' lists its size; "
+        "'prune' removes least recently used entries first, skipping MYSTRAN runs in use by another process.")
+    c.add_argument("action", choices=("info", "prune"), help="info: sizes per kind; prune: remove entries")
+    c.add_argument("--max-gb", type=float, default=None, metavar="GB",
+                   help="prune: keep at most GB gigabytes (10^9 bytes), removing the oldest first")
+    c.add_argument("--older-than-days", type=float, default=None, metavar="D",
+                   help="prune: remove entries last used more than D days ago")
+    c.add_argument("--incomplete", action="store_true",
+                   help="prune: also remove failed MYSTRAN runs (kept for inspection)")
+    c.add_argument("--dry-run", action="store_true", help="prune: only list what would be removed")
+    c.add_argument("--json", action="store_true", help="info: print JSON")
+    c.set_defaults(func=_cache_command)
+
+
+def _cache_command(args) -> int:
+    from activemirror.fem_import.cache import CACHE_KINDS, cache_entries, prune_cache  # noqa: PLC0415
+    from activemirror.fem_import.mystran import cache_root  # noqa: PLC0415
+
+    root = cache_root()
+    if args.action == "prune":
+        removed = prune_cache(
+            root, max_bytes=None if args.max_gb is None else int(args.max_gb * 1e9),
+            older_than_s=None if args.older_than_days is None else args.older_than_days * 86400.0,
+            incomplete=args.incomplete, dry_run=args.dry_run)
+        freed = sum(e.size_bytes for e in removed)
+        verb = "would remove" if args.dry_run else "removed"
+        for e in removed:
+            sys.stdout.write(f"{verb} {e.path} ({e.size_bytes / 1e6:.1f} MB)\n")
+        sys.stdout.write(f"{verb} {len(removed)} entries, {freed / 1e9:.2f} GB, from {root}\n")
+        return 0
+    entries = cache_entries(root)
+    summary = {kind: {"entries": sum(e.kind == kind for e in entries),
+                      "bytes": sum(e.size_bytes for e in entries if e.kind == kind),
+                      "incomplete": sum(e.kind == kind and not e.complete for e in entries)} for kind in CACHE_KINDS}
+    if args.json:
+        sys.stdout.write(json.dumps({"root": str(root), "kinds": summary}, indent=1) + "\n")
+        return 0
+    sys.stdout.write(f"cache root: {root}\n")
+    for kind, row in summary.items():
+        sys.stdout.write(f"  {kind:8s} {row['entries']:5d} entries  {row['bytes'] / 1e9:8.2f} GB"
+                         f"  ({row['incomplete']} incomplete)\n")
     return 0

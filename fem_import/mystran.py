@@ -31,6 +31,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from activemirror.errors import SolverNotFoundError, SolverRunError
+from activemirror.fem_import.cache import touch_used
 
 __all__ = ["MystranRun", "find_mystran", "mystran_identity", "run_mystran", "cache_root"]
 
@@ -166,6 +167,7 @@ def _run_locked(deck_text: str, exe: Path, folder: Path, name: str, *, timeout_s
     """The body of :func:`run_mystran`, run while holding the deck's lock."""
     if cache and (folder / _DONE_MARKER).is_file():
         logger.info("MYSTRAN results reused from %s", folder)
+        touch_used(folder / _DONE_MARKER)
         return _collect(folder, name, from_cache=True)
     if folder.exists():
         shutil.rmtree(folder)

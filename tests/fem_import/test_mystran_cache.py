@@ -38,6 +38,7 @@ def _spring_deck() -> str:
 _SOLVE_SCRIPT = """
 import json, sys
 from pathlib import Path
+from activemirror.fem_import.mystran import run_mystran
 from activemirror.fem_import.op2 import read_op2_static
 run = run_mystran(Path(sys.argv[1]).read_text(), name="lock_check", cache_dir=Path(sys.argv[2]))
 u = read_op2_static(run.op2).displacements[0, :, 0]
