@@ -37,7 +37,7 @@ import numpy as np
 from .simulated import SettledAverages
 from .static_response import NoiseModel, SteadyData, noise_level
 
-__all__ = ["pre_operational_config", "attitude_controller", "simulated_data", "reference_noise",
+__all__ = ["pre_operational_config", "attitude_controller", "simulated_run", "simulated_data", "reference_noise",
            "saturation_free_actuator", "PrecisionRun", "closed_loop_precision", "static_error_prediction"]
 
 logger = logging.getLogger(__name__)
@@ -104,15 +104,23 @@ def _settled_run(fe, modal, p_req: np.ndarray, *, level: int, step_s: float, set
     return rec
 
 
-def simulated_data(fe, modal, p_req: np.ndarray, *, level: int, step_s: float, settle_fraction: float,
-                   rng: np.random.Generator, progress: bool = True) -> tuple[SteadyData, int]:
-    """Simulated identification process (§9): steady data of the commands ``p_req`` [m] and eq. (103)'s ``n``.
+def simulated_run(fe, modal, p_req: np.ndarray, *, level: int, step_s: float, settle_fraction: float,
+                  rng: np.random.Generator, progress: bool = True) -> SettledAverages:
+    """Simulated identification process (§9): the recorder of the settled-end averages of the commands ``p_req``.
 
     One closed-loop run without feedforward over ``len(p_req)`` steps of ``step_s`` [s]; per step the averages
-    of the measured position and the commanded force over its last ``1 - settle_fraction``.
+    of the measured position and the commanded force over its last ``1 - settle_fraction``
+    (:meth:`.SettledAverages.steady_data`) and the drift across that window (:meth:`.SettledAverages.window_drift`).
     """
-    rec = _settled_run(fe, modal, p_req, level=level, step_s=step_s, settle_fraction=settle_fraction, rng=rng,
-                       keep_samples=False, progress=progress, name="identification")
+    return _settled_run(fe, modal, p_req, level=level, step_s=step_s, settle_fraction=settle_fraction, rng=rng,
+                        keep_samples=False, progress=progress, name="identification")
+
+
+def simulated_data(fe, modal, p_req: np.ndarray, *, level: int, step_s: float, settle_fraction: float,
+                   rng: np.random.Generator, progress: bool = True) -> tuple[SteadyData, int]:
+    """:func:`simulated_run`'s steady data of the commands ``p_req`` [m] and eq. (103)'s ``n``."""
+    rec = simulated_run(fe, modal, p_req, level=level, step_s=step_s, settle_fraction=settle_fraction, rng=rng,
+                        progress=progress)
     return rec.steady_data(), rec.n_avg
 
 

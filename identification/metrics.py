@@ -18,12 +18,15 @@ import numpy as np
 
 from activemirror.errors import IdentificationError
 
+from .static_response import NoiseModel
+
 __all__ = [
     "reference_from_flexibility",
     "StiffnessErrors",
     "stiffness_errors",
     "format_error_table",
     "one_step_position_error",
+    "residual_over_noise",
 ]
 
 logger = logging.getLogger(__name__)
@@ -141,3 +144,41 @@ def one_step_position_error(k_true: np.ndarray, k_identified: np.ndarray, kp_n_p
     dp = np.atleast_2d(np.asarray(p_prev_m, float) - np.asarray(p_req_m, float))
     out = np.linalg.solve(a, (k_true - k_identified) @ dp.T).T
     return out.reshape(np.shape(p_req_m))
+
+
+def residual_over_noise(k_identified: np.ndarray, f0_n: np.ndarray, p_bar_m: np.ndarray, f_bar_n: np.ndarray,
+                        noise: NoiseModel, n_averaged: int) -> float:
+    """Fit residual of eq. (88) over what the eq. (102) averaging noise alone would leave (1 when settled).
+
+    Row ``i`` of the data, ``F̄_i - K̄_I,i p̄ - F₀,i``, has the residual variance ``SS_i / (n - n_act - 1)``
+    (unbiased: ``n_act + 1`` unknowns per row); averaging noise alone gives it
+    ``σ_i² = σ_F̄² + Σ_j K̄_I,ij² σ_p̄²`` (a position error δ acts as a force error ``K̄_I δ``), with
+    ``σ_p̄, σ_F̄`` of :meth:`NoiseModel.std_of_mean` over ``n_averaged`` samples (eq. (103)).  Returned:
+    ``sqrt(mean_i(SS_i / ((n - n_act - 1) σ_i²)))``.  A value well above 1 says the averages hold something the
+    static model of eq. (85) does not: motion still ringing in the averaging window (§9: "no attempt should be
+    made to update the feedforward matrix with too noisy and not completely settled positions and forces").
+
+    Raises
+    ------
+    IdentificationError
+        Fewer than ``n_act + 2`` rows (no residual degree of freedom) or a noise-free model (nothing to compare).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> p = rng.uniform(-1e-5, 1e-5, (4000, 2)); k = np.array([[2e3, -5e2], [-5e2, 1e3]])
+    >>> noise = NoiseModel(0.0, 1e-5)
+    >>> f = p @ k.T + noise.std_of_mean(1)[1] * rng.standard_normal(p.shape)
+    >>> round(residual_over_noise(k, np.zeros(2), p, f, noise, 1), 1)
+    1.0
+    """
+    p, f = np.asarray(p_bar_m, float), np.asarray(f_bar_n, float)
+    n, n_act = p.shape
+    if n < n_act + 2:
+        raise IdentificationError(f"{n} commands for n_act = {n_act}: the fit residual needs at least n_act + 2")
+    sp, sf = noise.std_of_mean(n_averaged)
+    var = sf**2 + (np.asarray(k_identified) ** 2).sum(axis=1) * sp**2
+    if not np.all(var > 0):
+        raise IdentificationError("residual_over_noise needs a noise model with σ_p or σ_F > 0")
+    ss = ((f - p @ np.asarray(k_identified).T - f0_n) ** 2).sum(axis=0)
+    return float(np.sqrt(np.mean(ss / ((n - n_act - 1) * var))))

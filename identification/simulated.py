@@ -55,8 +55,9 @@ class SettledAverages:
         self.per_step = int(round(step_s / dt))
         self.n_avg = n_averaged(step_s, 1.0 / dt, settle_fraction)
         self._start = self.per_step - self.n_avg
+        self._mid = self._start + self.n_avg // 2  # first sample of the window's second half
         self.keep_samples = keep_samples
-        self._req, self._p, self._f = [], [], []
+        self._req, self._p, self._f, self._drift = [], [], [], []
         self._samples_p, self._samples_f = [], []
         self.complete = False
 
@@ -65,12 +66,15 @@ class SettledAverages:
         self._i = 0
         self._psum = np.zeros(self.n_act)
         self._fsum = np.zeros(self.n_act)
+        self._pfirst = np.zeros(self.n_act)  # positions summed over the window's first half
         self._kept_p, self._kept_f = [], []
 
     def sample(self, t: float, cmd, torque: np.ndarray, meas) -> None:
         if self._i >= self._start:
             self._psum += cmd.measured_m
             self._fsum += cmd.force_n
+            if self._i < self._mid:
+                self._pfirst += cmd.measured_m
             if self.keep_samples:
                 self._kept_p.append(np.array(cmd.measured_m, dtype=float))
                 self._kept_f.append(np.array(cmd.force_n, dtype=float))
@@ -94,6 +98,7 @@ class SettledAverages:
             p, f = np.asarray(block.measured_m)[lo:], np.asarray(block.force_n)[lo:]
             self._psum += p.sum(axis=0)
             self._fsum += f.sum(axis=0)
+            self._pfirst += p[:max(self._mid - self._i - lo, 0)].sum(axis=0)
             if self.keep_samples:
                 self._kept_p.extend(np.array(p, dtype=float))
                 self._kept_f.extend(np.array(f, dtype=float))
@@ -106,6 +111,8 @@ class SettledAverages:
                                       f"{self.per_step - self.n_avg} settling ones: nothing averaged")
         self._p.append(self._psum / count)
         self._f.append(self._fsum / count)
+        first, second = self.n_avg // 2, self.n_avg - self.n_avg // 2
+        self._drift.append((self._psum - self._pfirst) / second - self._pfirst / max(first, 1))
         if self.keep_samples:
             self._samples_p.append(np.array(self._kept_p))
             self._samples_f.append(np.array(self._kept_f))
@@ -125,6 +132,15 @@ class SettledAverages:
         n = self.n_steps
         return SteadyData(np.array(self._req[:n]).reshape(n, self.n_act), np.array(self._p).reshape(n, self.n_act),
                           np.array(self._f).reshape(n, self.n_act))
+
+    def window_drift(self) -> np.ndarray:
+        """Per step, mean measured position over the second half of the averaging window minus the first [m].
+
+        ``(n_steps, n_act)``.  Settled data with white measurement noise give a standard deviation of about
+        ``2 σ_p / sqrt(n)`` (the two half-window means); motion still ringing in the window (a lightly damped
+        mode excited by the command, §9) gives much more.  The supervisor can compute it from the same samples.
+        """
+        return np.array(self._drift).reshape(self.n_steps, self.n_act)
 
     def noise(self) -> NoiseModel:
         """``σ_p``, ``σ_F`` about each step's own mean over its settled samples, RMS over steps and actuators.

@@ -31,7 +31,13 @@ from activemirror.errors import ConfigError, ModelFileError
 
 from .commands import optimized_commands, random_commands
 from .least_squares import StiffnessEstimate, check_command_count, identify_ldl
-from .metrics import StiffnessErrors, format_error_table, reference_from_flexibility, stiffness_errors
+from .metrics import (
+    StiffnessErrors,
+    format_error_table,
+    reference_from_flexibility,
+    residual_over_noise,
+    stiffness_errors,
+)
 from .static_response import (
     NoiseModel,
     StaticPlant,
@@ -56,6 +62,9 @@ FULL_CUTOFF_HZ = 1000.0  # §3: modes kept up to 1000 Hz (static route, precisio
 #: response is exact at any cut-off, and the modes above it only act quasi-statically on the settled window
 #: (module Notes, "Modal cut-off of the simulated process")
 SIMULATED_CUTOFF_HZ = 150.0
+#: settle check of the simulated process: warn when the fit residual exceeds the averaging noise by this factor
+#: (settled runs give 1.00-1.06, module Notes)
+SETTLE_RATIO_WARN = 1.2
 FORCE_RANGE_N = (0.1, 0.18)  # optimized commands: high but below the 0.2 N saturation (Table 3)
 
 
@@ -259,7 +268,7 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
     """
     from tqdm import tqdm  # noqa: PLC0415
 
-    from .closed_loop import simulated_data  # noqa: PLC0415
+    from .closed_loop import simulated_run  # noqa: PLC0415
 
     bar = tqdm(total=5, desc="identify", unit="phase", disable=not opts.progress, leave=False)
     setup = load_setup(model, opts.residualized, opts.cutoff_hz)
@@ -269,12 +278,16 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
     bar.update()
     p_req, steady = _commands(opts, plant, fe.actuators.group, rng)
     bar.update()
+    settle_ratio = drift_m = None
     if opts.method == "static":
         est, n_avg = identify_static(setup, opts, _noise(setup, opts, rng), rng, p_req, steady)
     else:
-        data, n_avg = simulated_data(fe, modal, p_req, level=opts.noise, step_s=opts.step_s,
-                                     settle_fraction=opts.settle_fraction, rng=rng, progress=opts.progress)
+        rec = simulated_run(fe, modal, p_req, level=opts.noise, step_s=opts.step_s,
+                            settle_fraction=opts.settle_fraction, rng=rng, progress=opts.progress)
+        data, n_avg = rec.steady_data(), rec.n_avg
+        drift_m = float(np.sqrt(np.mean(rec.window_drift() ** 2)))
         est = identify_ldl(data.p_bar_m, data.f_bar_n)
+        settle_ratio = _settle_check(est, data, opts, n_avg)
         est = est.symmetrized() if opts.symmetrize else est
     bar.update()
     errors = stiffness_errors(est.stiffness_n_per_m, setup.k_ref_n_per_m)
@@ -283,6 +296,12 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
              f"{'optimized' if opts.optimized else 'random'} commands, reference eq. "
              f"{'(109)' if opts.residualized else '(108)'})")
     table = format_error_table(errors, label)
+    if settle_ratio is not None:
+        table += (f"\n  settle check: fit residual {settle_ratio:.3g} × the eq. (102) noise of the averages "
+                  f"(1 when settled; warning above {SETTLE_RATIO_WARN:g})")
+    if drift_m is not None:
+        table += (f"\n  averaging window: RMS drift between its halves {1e9 * drift_m:.3g} nm (white sensor noise "
+                  f"alone: {2e9 * noise_level(opts.noise).std_of_mean(n_avg)[0]:.3g} nm)")
     extra = {"reference_stiffness_n_per_m": setup.k_ref_n_per_m, "diagonal_error_pct": errors.diagonal_pct}
     precision = None
     if opts.precision_steps > 0:
@@ -292,13 +311,30 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
                   f"settled error {1e9 * precision.max():.4g} nm (±200 nm required, §11)")
     out = Path(out)
     attrs = {"model": fe.name, "deck_hash": fe.deck_hash, "n_averaged": n_avg, "kp_n_per_m": plant.kp_n_per_m[0],
-             "options": json.dumps(opts.__dict__), **_modal_attrs(modal, opts.cutoff_hz)}
+             "options": json.dumps(opts.__dict__), **_modal_attrs(modal, opts.cutoff_hz),
+             "settle_residual_over_noise": settle_ratio, "window_drift_rms_m": drift_m}
     save_identified(out / "stiffness.h5", est, fe.actuators.spoint_ids, attrs, extra)
     _write_text(out / "errors.txt", table + "\n")
     _figures(out / "figures", est, setup.k_ref_n_per_m, errors, label, precision)
     bar.update()
     bar.close()
     return IdentifyResult(est, errors, table, precision)
+
+
+def _settle_check(est: StiffnessEstimate, data: SteadyData, opts: IdentifyOptions, n_avg: int) -> float | None:
+    """Fit residual over the averaging noise (:func:`.metrics.residual_over_noise`); a warning above
+    :data:`SETTLE_RATIO_WARN`.  None (not checked) at noise level 0 or with fewer than ``n_act + 2`` commands."""
+    noise = noise_level(opts.noise)
+    if opts.noise == 0 or est.n_commands < data.p_bar_m.shape[1] + 2:
+        return None
+    ratio = residual_over_noise(est.stiffness_n_per_m, est.f0_n, data.p_bar_m, data.f_bar_n, noise, n_avg)
+    if ratio > SETTLE_RATIO_WARN:
+        logger.warning("settle check failed: the fit residual is %.3g times the eq. (102) noise of the averages, so "
+                       "the averaging window (last %.0f %% of each %g s step) still holds ringing and K̄_I is worse "
+                       "than the noise allows; lengthen --step-s (1 s or more on 6 Hz petal hinges) or average "
+                       "over a whole number of periods of the ringing mode (--settle-fraction; workflow Notes)",
+                       ratio, 100 * (1 - opts.settle_fraction), opts.step_s)
+    return ratio
 
 
 def _modal_attrs(modal, cutoff_hz: float) -> dict:

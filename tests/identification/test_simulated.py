@@ -148,3 +148,14 @@ def test_sample_block_equals_per_sample_calls():
     np.testing.assert_allclose(a.p_bar_m[0], p[24:].mean(axis=0), rtol=1e-14)
     assert one.noise() == blocks.noise()
     assert not blocks.rows_kept(5).any() and blocks.rows_kept(5).shape == (5,)
+    # window drift: second half (samples 32-39) minus first half (24-31) of the averaging window
+    drift = p[32:].mean(axis=0) - p[24:32].mean(axis=0)
+    for rec in (one, blocks):
+        np.testing.assert_allclose(rec.window_drift()[0], drift, rtol=1e-12, atol=1e-15)
+    split = SettledAverages(n_act, 1 / 80, 0.5, 0.6)  # blocks that end inside each half of the window
+    split.begin_step(0, 0.0, np.zeros(n_act))
+    for lo, hi in ((0, 26), (26, 33), (33, 40)):
+        split.sample_block(Block(measured_m=p[lo:hi], force_n=f[lo:hi]))
+    split.end_step()
+    np.testing.assert_allclose(split.window_drift()[0], drift, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(split.steady_data().p_bar_m, a.p_bar_m, rtol=1e-14)
