@@ -168,7 +168,7 @@ def integrator_step(control_dt_s: float, delay_fraction: float) -> float:
 
 
 def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fraction: float,
-                 ffrf_cutoff_hz: float = FFRF_CUTOFF_HZ, zeta: float = DEFAULT_ZETA):
+                 ffrf_cutoff_hz: float = FFRF_CUTOFF_HZ, zeta: float = DEFAULT_ZETA, structure_change=None):
     """The ``"exudyn"`` (FFRF) or ``"guyan"`` plant of the reference model in ``model_dir`` (module docstring).
 
     Parameters
@@ -186,6 +186,10 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
         Fixed-interface modes per FFRF body [Hz].
     zeta : float
         Damping ratio (FFRF body modes; Guyan path at 500 Hz, stiffness-proportional).
+    structure_change : callable, optional
+        ``Structure -> Structure`` applied to the cached FFRF structure before the Exudyn system is built: a
+        structural what-if as connector parameters (e.g. :func:`~.hinge_whatif.with_hinges`), no new FE run.
+        Only for ``kind = "exudyn"``.
 
     Raises
     ------
@@ -198,11 +202,16 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
     h = integrator_step(control_dt_s, delay_fraction)
     if kind == "exudyn":
         st = reduced_structure(fe, model_dir, cutoff_hz=ffrf_cutoff_hz, zeta=zeta)
+        if structure_change is not None:
+            st = structure_change(st)
         plant = ExudynPlant(st, SolverSettings(step_s=h))
         logger.info("Exudyn FFRF plant: %d bodies, %d modal coordinates, %d ODE2 coordinates, h = %.3g s",
                     len(st.bodies), sum(getattr(b, "n_modes", 0) for b in st.bodies),
                     plant.mbs.systemData.ODE2Size(), h)
     elif kind == "guyan":
+        if structure_change is not None:
+            raise ConfigError("a structure_change (connector what-if) needs the 'exudyn' (FFRF) plant; the Guyan "
+                              "path has no connectors")
         gm = reduced_guyan(fe, model_dir, damping=zeta)
         plant = GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=h))
         logger.info("Exudyn Guyan plant: %d master DOFs, h = %.3g s", gm.n_dofs, h)
@@ -223,9 +232,11 @@ def study_model_dir(model_cfg, base_dir) -> Path:
     return base if (base / "femodel.h5").is_file() else model_folder(model_cfg, base)
 
 
-def study_plant(kind: str, fe, config, base_dir):
+def study_plant(kind: str, fe, config, base_dir, *, structure_change=None):
     """The ``"exudyn"`` or ``"guyan"`` plant of a :class:`~.config.StudyConfig` whose model lies under
-    ``base_dir`` (:func:`study_model_dir`), for its controller's period and delay, with the reduction's damping."""
+    ``base_dir`` (:func:`study_model_dir`), for its controller's period and delay, with the reduction's damping
+    (``structure_change``: :func:`exudyn_plant`)."""
     c = config.controller
     return exudyn_plant(kind, fe, study_model_dir(config.model, base_dir), control_dt_s=1.0 / c.control_hz,
-                        delay_fraction=c.delay_fraction, zeta=config.reduction.damping)
+                        delay_fraction=c.delay_fraction, zeta=config.reduction.damping,
+                        structure_change=structure_change)
