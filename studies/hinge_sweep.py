@@ -1,0 +1,443 @@
+r"""Hinge what-if sweeps on the Exudyn FFRF system (issue 9): ``activemirror hinge-whatif``.
+
+The connector changes and the linear analysis are :mod:`.hinge_whatif`. A point is a single-DOF target
+frequency F (k = (2πF)²J) or damping ratio ζ (c = 2ζ√(kJ)) of the petal hinges, its linearized hinge modes,
+and the closed-loop run of the rigid-motion history of §11 simulation 4 (``studies/reference/
+sim04_rigid_motions.yaml``, variant ``baseline_2hz``: ±0.5 mm rigid mirror motions, 0.5 s command steps,
+Table 2 controller at 4 kHz, attitude loop on) on the modified Exudyn system, with its settling fraction
+and end-of-step precision (:data:`~.metrics.METRICS`). The threshold is the lowest swept value from which
+on every point meets ±200 nm (study §11: "rigid-motion transients need ≥ 20 Hz hinges").
+
+Folder layout (every file written atomically)::
+
+    OUT/whatif.json                 the expanded points
+    OUT/points/<id>.json            one finished point (linear analysis, metrics, CPU time)
+    OUT/points/<id>/results/*.h5    its closed-loop history; OUT/points/<id>/figures/
+    OUT/summary.json, summary.md    table and threshold; OUT/figures/<metric>_vs_<parameter>.png
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from activemirror.errors import ConfigError
+
+from .hinge_whatif import (
+    HingeLines,
+    hinge_lines_of,
+    hinge_modes,
+    single_dof_damping,
+    single_dof_frequency,
+    single_dof_stiffness,
+    with_hinges,
+)
+
+__all__ = ["HingePoint", "whatif_points", "base_study", "point_id", "run_point", "modal_reference", "run_whatif",
+           "threshold", "summarize", "summary_markdown", "register", "MODAL_ENGINE_SWEEP_NM", "TOLERANCE_NM"]
+
+logger = logging.getLogger(__name__)
+
+#: Requirement on the end-of-step error (study §11) [nm].
+TOLERANCE_NM = 200.0
+#: Previous session's hinge sweep on the modal engine (coarse, FE model rebuilt per target, sim04 baseline
+#: history; session note "Hinge sweep on the modal engine"): target F [Hz] -> end-of-step error [nm].
+MODAL_ENGINE_SWEEP_NM = {6.0: 14990.0, 12.0: 1647.0, 20.0: 170.0, 45.0: 132.0}
+
+
+# ------------------------------------------------------------------------------------------ the points
+@dataclass(frozen=True)
+class HingePoint:
+    """One what-if: the single-DOF target frequency F [Hz] (None: the model's hinges) and damping ratio ζ [-]."""
+
+    stiffness_hz: float | None = None
+    damping_ratio: float = 0.0
+
+    def __post_init__(self):
+        if self.stiffness_hz is not None and not 0.5 <= self.stiffness_hz <= 200.0:
+            raise ConfigError(f"--stiffness-hz {self.stiffness_hz}: allowed 0.5 … 200 Hz")
+        if not 0.0 <= self.damping_ratio <= 2.0:
+            raise ConfigError(f"--damping-ratio {self.damping_ratio}: allowed 0 … 2 (single-DOF damping ratio)")
+
+    def connector(self, hinges: HingeLines) -> tuple[float, float]:
+        """(k [N·m/rad], c [N·m·s/rad]) per petal hinge line."""
+        k = (hinges.stiffness_nm_per_rad if self.stiffness_hz is None
+             else single_dof_stiffness(self.stiffness_hz, hinges.inertia_kgm2))
+        return k, single_dof_damping(self.damping_ratio, k, hinges.inertia_kgm2)
+
+
+def whatif_points(stiffness_hz=(), damping_ratio=()) -> list[HingePoint]:
+    """Points of a stiffness sweep (no damper) and of a damping sweep (model's stiffness)."""
+    points = [HingePoint(float(f)) for f in stiffness_hz] + [HingePoint(None, float(z)) for z in damping_ratio]
+    if not points:
+        raise ConfigError("hinge-whatif: give --stiffness-hz F [F ...] and/or --damping-ratio Z [Z ...]")
+    return points
+
+
+def base_study(steps: int = 1, step_s: float = 0.5, preset: str = "coarse"):
+    """§11 simulation 4 (``reference:sim04_rigid_motions``, variant ``baseline_2hz``) on ``preset`` with
+    ``steps`` command steps of ``step_s`` [s]."""
+    from .campaign import reference_study_files  # noqa: PLC0415
+    from .config import apply_overrides, load_study_file  # noqa: PLC0415
+
+    path = next(p for p in reference_study_files() if p.stem == "sim04_rigid_motions")
+    cfg = load_study_file(path).variant("baseline_2hz")
+    return apply_overrides(cfg, {"model.preset": preset, "history.steps": int(steps), "history.step_s": float(step_s),
+                                 "name": "sim04_hinge_whatif"}, source="hinge-whatif")
+
+
+def point_id(point: HingePoint, config) -> str:
+    """Hash of the point and the study it runs."""
+    text = json.dumps({"point": dataclasses.asdict(point), "study": dataclasses.asdict(config)}, sort_keys=True,
+                      default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _atomic_json(path: Path, data) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=float))
+    os.replace(tmp, path)
+
+
+def _closed_loop(config, fe, model_dir: Path, out_dir: Path, change, progress: bool, what: dict) -> dict:
+    """Run ``config`` on the Exudyn FFRF plant changed by ``change``; its :data:`~.metrics.METRICS`."""
+    from .metrics import ActuatorGeometry, run_metrics  # noqa: PLC0415
+    from .plants import study_plant  # noqa: PLC0415
+    from .recorder import Recorder, read_results  # noqa: PLC0415
+    from .runner import run_closed_loop  # noqa: PLC0415
+    from .study import TOLERANCE_M, _figures, _los_geometry, make_controllers, make_history  # noqa: PLC0415
+
+    history = make_history(config.history, fe)
+    plant = study_plant("exudyn", fe, config, model_dir, structure_change=change)
+    mirror, attitude = make_controllers(config.controller, fe, history.step_s)
+    path = out_dir / "results" / f"{config.name}.h5"
+    attrs = {"study": json.dumps(dataclasses.asdict(config)), "plant": "exudyn", "model": fe.name,
+             "deck_hash": fe.deck_hash, "seed_history": config.history.seed, "seed_noise": config.controller.seed,
+             "hinge_whatif": json.dumps(what)}
+    recorder = Recorder(plant.n_actuators, mirror.dt, history.step_s, decimate=config.output.decimate, path=path,
+                        attrs=attrs, tolerance_m=TOLERANCE_M, n_los=plant.n_los)
+    run_closed_loop(plant, mirror, history, attitude=attitude, recorder=recorder, progress=progress)
+    results = read_results(path)
+    los = _los_geometry(fe)
+    geometry = ActuatorGeometry.of(fe)
+    _figures(results, config.name, out_dir / "figures", los, geometry)
+    return run_metrics(results, geometry, los, history.attitude_rad[-1] if config.controller.attitude else None)
+
+
+def run_point(point: HingePoint, config, model_dir, out_dir, *, closed_loop: bool = True,
+              progress: bool = False) -> dict:
+    """Linear analysis and (``closed_loop``) the closed-loop run of one point; ``OUT/points/<id>.json``.
+
+    A point already finished under ``out_dir`` is read back, not rerun.
+    """
+    from activemirror.fem_import.model import FEMODEL_FILE, load_femodel  # noqa: PLC0415
+
+    from .plants import reduced_structure  # noqa: PLC0415
+
+    model_dir, out_dir = Path(model_dir), Path(out_dir)
+    pid = point_id(point, config) + ("" if closed_loop else "-linear")
+    done = out_dir / "points" / f"{pid}.json"
+    if done.is_file():
+        previous = json.loads(done.read_text())
+        if previous.get("status") == "ok":
+            return previous
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    fe = load_femodel(model_dir / FEMODEL_FILE)
+    structure = reduced_structure(fe, model_dir, zeta=config.reduction.damping)
+    hinges = hinge_lines_of(model_dir, structure)
+    k, c = point.connector(hinges)
+    modes = hinge_modes(with_hinges(structure, hinges, k, c), hinges)
+    record = {"id": pid, "status": "ok", **dataclasses.asdict(point), "stiffness_nm_per_rad": k,
+              "damping_nms_per_rad": c, "inertia_kgm2": hinges.inertia_kgm2,
+              "single_dof_hz": single_dof_frequency(k, hinges.inertia_kgm2),
+              "hinge_modes_hz": modes.frequencies_hz.tolist(), "hinge_mode_damping": modes.damping_ratios.tolist(),
+              "hinge_energy_share": modes.hinge_share.tolist(), "linear_cpu_s": time.process_time() - cpu0}
+    logger.info("hinge what-if F = %s Hz, zeta = %g: k = %.4g N m/rad, c = %.4g N m s/rad; hinge modes %.3f-%.3f Hz",
+                point.stiffness_hz, point.damping_ratio, k, c, modes.frequencies_hz.min(), modes.frequencies_hz.max())
+    if closed_loop:
+        cpu1 = time.process_time()
+        record["metrics"] = _closed_loop(config, fe, model_dir, out_dir / "points" / pid,
+                                         lambda st: with_hinges(st, hinges, k, c), progress,
+                                         {**dataclasses.asdict(point), "stiffness_nm_per_rad": k,
+                                          "damping_nms_per_rad": c})
+        record["closed_loop_cpu_s"] = time.process_time() - cpu1
+        record["simulated_s"] = config.history.steps * config.history.step_s
+        record["cpu_per_simulated_s"] = record["closed_loop_cpu_s"] / record["simulated_s"]
+    record["wall_s"] = time.perf_counter() - wall0
+    _atomic_json(done, record)
+    return record
+
+
+def modal_reference(stiffness_hz, config, models_dir, out_dir) -> dict:
+    """The same history on the modal engine of the FE model rebuilt with each hinge target (``model build
+    --petal-hinge-hz F``: the same hinge stiffness k = (2πF)²J in the deck, a new MYSTRAN run), built or reused
+    under ``models_dir``: F [Hz] -> its :data:`~.metrics.METRICS` (an independent second method for the Exudyn
+    connector what-if)."""
+    from .config import replace_path  # noqa: PLC0415
+    from .study import load_model, run_study_metrics  # noqa: PLC0415
+
+    out = {}
+    for f in stiffness_hz:
+        cfg = replace_path(replace_path(config, "model.petal_hinge_hz", float(f)), "name",
+                           f"{config.name}_modal_{float(f):g}hz")
+        fe = load_model(cfg.model, Path(models_dir), figures=False, reuse=True)
+        _, metrics = run_study_metrics(cfg, Path(out_dir) / "modal", plant="modal", fe=fe, progress=False,
+                                       model_dir=Path(models_dir))
+        out[float(f)] = metrics
+    return out
+
+
+# ------------------------------------------------------------------------------------------ the sweep
+def threshold(values, errors_nm, tolerance_nm: float = TOLERANCE_NM) -> dict:
+    """Lowest swept value from which on every point meets ``tolerance_nm``, and the crossing interpolated
+    (log error, linear in the value) between the last failing and the first meeting point.
+
+    Returns ``{"lowest_meeting": v or None, "crossing": v or None, "met_in_range": bool}``; ``crossing`` is
+    None when no failing point precedes the first meeting one (the requirement is met at the lowest value).
+
+    >>> threshold([6, 12, 20, 45], [14990, 1647, 170, 132])["lowest_meeting"]
+    20.0
+    """
+    v = np.asarray(values, float)
+    e = np.asarray(errors_nm, float)
+    order = np.argsort(v)
+    v, e = v[order], e[order]
+    ok = e <= tolerance_nm
+    tail = np.flatnonzero(~ok)
+    first = 0 if tail.size == 0 else int(tail[-1]) + 1
+    if first >= v.size:
+        return {"lowest_meeting": None, "crossing": None, "met_in_range": False}
+    crossing = None
+    if first > 0:
+        a, b = np.log(e[first - 1]), np.log(e[first])
+        crossing = float(v[first - 1] + (np.log(tolerance_nm) - a) / (b - a) * (v[first] - v[first - 1]))
+    return {"lowest_meeting": float(v[first]), "crossing": crossing, "met_in_range": True}
+
+
+def _map(points, fn, workers: int):
+    """``fn(point)`` for every point: here one after the other, or on a Dask ``LocalCluster`` of ``workers``."""
+    if workers <= 1 or len(points) <= 1:
+        return [fn(p) for p in points]
+    from dask.distributed import Client, LocalCluster, as_completed  # noqa: PLC0415
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        futures = {client.submit(fn, p, pure=False): i for i, p in enumerate(points)}
+        out = [None] * len(points)
+        for future in as_completed(futures):
+            out[futures[future]] = future.result()
+    return out
+
+
+class _PointRunner:
+    """Picklable ``point -> record`` for the workers."""
+
+    def __init__(self, config, model_dir, out_dir, closed_loop):
+        self.config, self.model_dir, self.out_dir, self.closed_loop = config, str(model_dir), str(out_dir), closed_loop
+
+    def __call__(self, point):
+        try:
+            return run_point(point, self.config, self.model_dir, self.out_dir, closed_loop=self.closed_loop)
+        except Exception as err:  # noqa: BLE001 - recorded, the sweep goes on
+            logger.error("hinge what-if %s failed: %s: %s", point, type(err).__name__, err)
+            return {**dataclasses.asdict(point), "status": "failed", "error": f"{type(err).__name__}: {err}"}
+
+
+def run_whatif(points, config, model_dir, out_dir, *, closed_loop: bool = True, workers: int = 1,
+               modal_models_dir=None) -> dict:
+    """Run ``points`` (finished ones are read back) and write the summary (module docstring); return it.
+
+    ``modal_models_dir``: also run the stiffness points on the modal engine of rebuilt FE models there
+    (:func:`modal_reference`)."""
+    out_dir = Path(out_dir)
+    (out_dir / "points").mkdir(parents=True, exist_ok=True)
+    _atomic_json(out_dir / "whatif.json", {"study": dataclasses.asdict(config), "model_dir": str(model_dir),
+                                           "points": [dataclasses.asdict(p) for p in points]})
+    records = _map(list(points), _PointRunner(config, model_dir, out_dir, closed_loop), workers)
+    modal = {}
+    if modal_models_dir is not None and closed_loop:
+        modal = modal_reference([p.stiffness_hz for p in points if p.stiffness_hz is not None], config,
+                                modal_models_dir, out_dir)
+    summary = summarize(records, config, modal)
+    _atomic_json(out_dir / "summary.json", summary)
+    _write_text(out_dir / "summary.md", summary_markdown(summary))
+    _plots(summary, out_dir / "figures")
+    return summary
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _row(rec: dict) -> dict:
+    m = rec.get("metrics") or {}
+    f = rec.get("hinge_modes_hz") or [float("nan")]
+    z = rec.get("hinge_mode_damping") or [float("nan")]
+    return {"stiffness_hz": rec.get("stiffness_hz"), "damping_ratio": rec.get("damping_ratio"),
+            "status": rec.get("status"), "k_nm_per_rad": rec.get("stiffness_nm_per_rad"),
+            "c_nms_per_rad": rec.get("damping_nms_per_rad"), "hinge_hz_min": min(f), "hinge_hz_max": max(f),
+            "hinge_zeta_min": min(z), "hinge_zeta_max": max(z),
+            "max_error_end_nm": m.get("max_error_end_nm"), "settle_fraction_max": m.get("settle_fraction_max"),
+            "max_force_n": m.get("max_force_n"), "los_all_nm": m.get("los_all_nm"),
+            "cpu_per_simulated_s": rec.get("cpu_per_simulated_s"), "error": rec.get("error", "")}
+
+
+def summarize(records, config, modal=None) -> dict:
+    """Rows of the stiffness sweep and of the damping sweep, their thresholds and the modal-engine comparison
+    (``modal``: F -> metrics of :func:`modal_reference`; the previous session's numbers beside them)."""
+    modal = modal or {}
+    rows = [_row(r) for r in records]
+    stiff = sorted((r for r in rows if r["stiffness_hz"] is not None), key=lambda r: r["stiffness_hz"])
+    damp = sorted((r for r in rows if r["stiffness_hz"] is None), key=lambda r: r["damping_ratio"])
+    out = {"study": config.name, "history": dataclasses.asdict(config.history), "tolerance_nm": TOLERANCE_NM,
+           "stiffness": stiff, "damping": damp}
+    for key, sweep, param in (("stiffness_threshold", stiff, "stiffness_hz"), ("damping_threshold", damp,
+                                                                                 "damping_ratio")):
+        done = [r for r in sweep if r["status"] == "ok" and r["max_error_end_nm"] is not None]
+        if done:
+            out[key] = threshold([r[param] for r in done], [r["max_error_end_nm"] for r in done])
+            if key == "stiffness_threshold" and out[key]["lowest_meeting"] is not None:
+                hit = next(r for r in done if r["stiffness_hz"] == out[key]["lowest_meeting"])
+                out[key]["lowest_meeting_hinge_hz"] = hit["hinge_hz_min"]
+    out["modal_engine_overlap"] = [
+        {"stiffness_hz": r["stiffness_hz"], "exudyn_nm": r["max_error_end_nm"],
+         "exudyn_settle": r["settle_fraction_max"],
+         "modal_rebuilt_nm": modal.get(float(r["stiffness_hz"]), {}).get("max_error_end_nm"),
+         "modal_rebuilt_settle": modal.get(float(r["stiffness_hz"]), {}).get("settle_fraction_max"),
+         "previous_session_modal_nm": MODAL_ENGINE_SWEEP_NM.get(float(r["stiffness_hz"]))}
+        for r in stiff if float(r["stiffness_hz"]) in MODAL_ENGINE_SWEEP_NM or float(r["stiffness_hz"]) in modal]
+    return out
+
+
+def _cell(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else ("" if v is None else str(v))
+
+
+def _table(rows, keys) -> list[str]:
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    return lines + ["| " + " | ".join(_cell(r.get(k)) for k in keys) + " |" for r in rows]
+
+
+def _threshold_line(what: str, t: dict | None, unit: str) -> str:
+    if t is None:
+        return f"- {what}: no finished closed-loop point."
+    if not t["met_in_range"]:
+        return f"- {what}: **no swept value meets ±{TOLERANCE_NM:g} nm**."
+    text = f"- {what}: ±{TOLERANCE_NM:g} nm met from **{t['lowest_meeting']:g} {unit}** on"
+    if t.get("lowest_meeting_hinge_hz") is not None:
+        text += f" (linearized hinge modes from {t['lowest_meeting_hinge_hz']:.3g} Hz)"
+    if t["crossing"] is not None:
+        text += f"; interpolated crossing {t['crossing']:.3g} {unit}"
+    return text + "."
+
+
+def summary_markdown(summary: dict) -> str:
+    """The summary as markdown: both tables, the thresholds, the modal-engine comparison."""
+    keys = ["stiffness_hz", "damping_ratio", "status", "k_nm_per_rad", "c_nms_per_rad", "hinge_hz_min",
+            "hinge_hz_max", "hinge_zeta_min", "hinge_zeta_max", "max_error_end_nm", "settle_fraction_max",
+            "max_force_n", "los_all_nm", "cpu_per_simulated_s"]
+    h = summary["history"]
+    lines = [f"# Hinge what-ifs on the Exudyn FFRF system ({summary['study']})", "",
+             f"History: {h['kind']} ±{h['amplitude_m'] * 1e3:g} mm, {h['steps']} command step(s) of {h['step_s']:g} s "
+             "(§11 simulation 4, baseline hinges changed as connector parameters). stiffness_hz: single-DOF target "
+             "F, k = (2πF)²J; damping_ratio: single-DOF ζ, c = 2ζ√(kJ); hinge_hz / hinge_zeta: the six hinge modes "
+             "of the linearized Exudyn system (ζ from the hinge dampers alone).", "",
+             _threshold_line("Hinge stiffening", summary.get("stiffness_threshold"), "Hz (single-DOF F)"),
+             _threshold_line("Hinge dampers at baseline stiffness", summary.get("damping_threshold"), "(ζ)"), ""]
+    for title, rows in (("Stiffness sweep", summary["stiffness"]), ("Damping sweep", summary["damping"])):
+        if rows:
+            lines += [f"## {title}", "", *_table(rows, keys), ""]
+    if summary["modal_engine_overlap"]:
+        lines += ["## Against the modal engine on FE models rebuilt per hinge target", "",
+                  "modal_rebuilt: the same history on the modal engine of `model build --petal-hinge-hz F` (same "
+                  "hinge stiffness, new MYSTRAN run); previous_session_modal: the last session's modal-engine "
+                  "sweep (coarse, sim04 baseline history, its own step count).", "",
+                  *_table(summary["modal_engine_overlap"], ["stiffness_hz", "exudyn_nm", "modal_rebuilt_nm",
+                                                            "previous_session_modal_nm", "exudyn_settle",
+                                                            "modal_rebuilt_settle"]), ""]
+    return "\n".join(lines)
+
+
+def _plots(summary: dict, folder: Path) -> None:
+    from . import figures  # noqa: PLC0415
+
+    for sweep, param in (("stiffness", "stiffness_hz"), ("damping", "damping_ratio")):
+        rows = [r for r in summary[sweep] if r["status"] == "ok" and r["max_error_end_nm"] is not None]
+        if not rows:
+            continue
+        for metric, req in (("max_error_end_nm", TOLERANCE_NM), ("settle_fraction_max", 0.8)):
+            fig = figures.metric_figure([r[param] for r in rows], [r[metric] for r in rows], xlabel=param,
+                                        ylabel=metric, title=f"hinge what-if: {sweep}", requirement=req)
+            if metric == "max_error_end_nm":
+                fig.axes[0].set_yscale("log")
+            path = folder / f"{metric}_vs_{param}.png"
+            tmp = figures.save(fig, path.with_name(f"{path.stem}.{os.getpid()}.tmp.png"))
+            os.replace(tmp, path)
+
+
+# ------------------------------------------------------------------------------------------ command line
+def register(subparsers) -> None:
+    """Add ``activemirror hinge-whatif``."""
+    p = subparsers.add_parser(
+        "hinge-whatif", help="petal-hinge stiffening and hinge dampers on the Exudyn FFRF system (§11 sim. 4)",
+        description="Change the petal hinges of a built reference model's Exudyn FFRF system as connector "
+        "parameters (no new MYSTRAN run): hinge stiffness from the single-DOF target frequency F, k = (2πF)²J "
+        "(J: the petal inertia booked by the deck), and/or a rotational hinge damper from the single-DOF damping "
+        "ratio ζ, c = 2ζ√(kJ), at the model's stiffness. Per point: the linearized hinge modes (frequencies, "
+        "damping ratios) and the closed-loop rigid-motion history of §11 simulation 4 (±0.5 mm, 0.5 s steps) "
+        "with its end-of-step error and settling fraction; OUT/summary.md/.json name the value from which ±200 "
+        "nm is met. The FFRF system costs ~450 CPU s per simulated second on the coarse model.")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
+                     help="a reference model folder (femodel.h5, components.h5, deck/) with baseline hinges")
+    src.add_argument("--preset", choices=("coarse", "standard", "fine"), default=None,
+                     help="build (or reuse) this baseline reference preset under OUT/model-<preset> (default coarse)")
+    p.add_argument("--stiffness-hz", type=float, nargs="+", default=(), metavar="F",
+                   help="single-DOF hinge frequencies to sweep [Hz], e.g. 6 12 20 30")
+    p.add_argument("--damping-ratio", type=float, nargs="+", default=(), metavar="Z",
+                   help="single-DOF hinge damping ratios at the model's stiffness, e.g. 0.05 0.2 0.5")
+    p.add_argument("--steps", type=int, default=1, metavar="N", help="command steps per point (default 1)")
+    p.add_argument("--step-s", type=float, default=0.5, metavar="S", help="command step [s] (default 0.5, §11)")
+    p.add_argument("--linear-only", action="store_true", help="only the linearized hinge modes (seconds per point)")
+    p.add_argument("--compare-modal", type=Path, default=None, metavar="DIR",
+                   help="also run the stiffness points on the modal engine of FE models rebuilt per target (built or "
+                   "reused under DIR as model-<preset>-<F>hz)")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="points in parallel on a Dask LocalCluster of N processes (default 1: one after the other)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (re-running resumes)")
+    p.set_defaults(func=_command)
+
+
+def _command(args) -> int:
+    import sys  # noqa: PLC0415
+
+    from .config import ModelConfig  # noqa: PLC0415
+    from .study import load_model, model_folder  # noqa: PLC0415
+
+    if args.steps < 1 or not args.step_s > 0 or args.workers < 1:
+        raise ConfigError(f"hinge-whatif: --steps {args.steps}, --step-s {args.step_s}, --workers {args.workers}: "
+                          "all must be positive")
+    points = whatif_points(args.stiffness_hz, args.damping_ratio)
+    preset = args.preset or "coarse"
+    if args.model_dir is None:
+        cfg = ModelConfig(preset=preset)
+        load_model(cfg, args.out, figures=False, reuse=True)
+        model_dir = model_folder(cfg, args.out)
+    else:
+        model_dir = args.model_dir
+    config = base_study(args.steps, args.step_s, preset=preset)
+    summary = run_whatif(points, config, model_dir, args.out, closed_loop=not args.linear_only, workers=args.workers,
+                         modal_models_dir=args.compare_modal)
+    sys.stdout.write(summary_markdown(summary) + "\n")
+    return 0 if all(r["status"] == "ok" for r in summary["stiffness"] + summary["damping"]) else 1
