@@ -1,0 +1,280 @@
+"""Hinge what-ifs on the Exudyn FFRF system of the coarse reference model (issue 9, issue 5 "Hinge what-if").
+
+Independent references:
+
+* the single-DOF estimate of a rigid petal on its hinge spring, f = √(k/J)/2π and ζ = c/(2√(kJ)), with the
+  petal inertia J booked by the deck (``components.h5``, ``fem_import/reference/deck.py:petal_hinge_inertia``);
+* MYSTRAN SOL 103 of the deck rebuilt with the same hinge stiffness (``model build --petal-hinge-hz F``), a new
+  FE run on the full model, where the single-DOF estimate no longer holds (stiff hinges: the back-plane and
+  payload structure in series with the hinge).
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+HINGE_GRIDS_PER_PETAL = 2   # deck.py _hinges: two CBUSHes per petal at ±20° (study §2)
+
+
+# ------------------------------------------------------------------------------------------ pure functions
+def test_single_dof_formulas_invert_each_other():
+    from activemirror.studies.hinge_whatif import (
+        single_dof_damping,
+        single_dof_damping_ratio,
+        single_dof_frequency,
+        single_dof_stiffness,
+    )
+
+    j = 6.268667531419815
+    k = single_dof_stiffness(6.0, j)
+    assert k == pytest.approx(8909.174, rel=1e-6)   # the coarse deck's "8909 N.m/rad per petal (6 Hz target)"
+    assert single_dof_frequency(k, j) == pytest.approx(6.0, rel=1e-12)
+    c = single_dof_damping(0.1, k, j)
+    assert c == pytest.approx(2 * 0.1 * np.sqrt(k * j), rel=1e-12)
+    assert single_dof_damping_ratio(c, k, j) == pytest.approx(0.1, rel=1e-12)
+
+
+def test_threshold_interpolates_a_log_linear_crossing_exactly():
+    from activemirror.studies.hinge_sweep import threshold
+
+    f = np.array([6.0, 10.0, 14.0, 18.0])
+    err = 1000.0 * np.exp(-(f - 6.0) / 4.0)     # 200 nm at F = 6 + 4 ln 5 = 12.4378 Hz
+    t = threshold(f[::-1], err[::-1])           # order of the points does not matter
+    assert t["met_in_range"] and t["lowest_meeting"] == 14.0
+    assert t["crossing"] == pytest.approx(6.0 + 4.0 * np.log(5.0), rel=1e-12)
+
+
+def test_threshold_needs_every_higher_point_to_meet():
+    from activemirror.studies.hinge_sweep import threshold
+
+    assert threshold([6, 12, 20, 30], [5000, 150, 250, 100])["lowest_meeting"] == 30.0  # 12 Hz meets, 20 Hz not
+    assert threshold([6, 12], [100, 90]) == {"lowest_meeting": 6.0, "crossing": None, "met_in_range": True}
+    assert threshold([0.05, 0.2], [900, 400]) == {"lowest_meeting": None, "crossing": None, "met_in_range": False}
+
+
+def test_bad_points_are_refused():
+    from activemirror.errors import ConfigError
+    from activemirror.studies.hinge_sweep import HingePoint, whatif_points
+
+    with pytest.raises(ConfigError, match="--stiffness-hz 0.1"):
+        HingePoint(0.1)
+    with pytest.raises(ConfigError, match="--damping-ratio -0.1"):
+        HingePoint(None, -0.1)
+    with pytest.raises(ConfigError, match="--stiffness-hz F"):
+        whatif_points((), ())
+    assert whatif_points([6, 20], [0.2]) == [HingePoint(6.0), HingePoint(20.0), HingePoint(None, 0.2)]
+
+
+def test_summary_names_the_threshold_and_writes_figures(tmp_path):
+    from activemirror.studies.hinge_sweep import _plots, base_study, summarize, summary_markdown
+
+    def rec(f, z, err):
+        return {"status": "ok", "stiffness_hz": f, "damping_ratio": z, "stiffness_nm_per_rad": 1.0,
+                "damping_nms_per_rad": 0.0, "hinge_modes_hz": [f or 5.7, (f or 5.9) + 0.2],
+                "hinge_mode_damping": [z, z], "metrics": {"max_error_end_nm": err, "settle_fraction_max": 0.9}}
+
+    records = [rec(6.0, 0.0, 5000.0), rec(20.0, 0.0, 150.0), rec(12.0, 0.0, 1000.0), rec(None, 0.2, 900.0)]
+    summary = summarize(records, base_study())
+    assert [r["stiffness_hz"] for r in summary["stiffness"]] == [6.0, 12.0, 20.0]
+    assert summary["stiffness_threshold"]["lowest_meeting"] == 20.0
+    assert summary["stiffness_threshold"]["lowest_meeting_hinge_hz"] == 20.0
+    assert summary["damping_threshold"]["met_in_range"] is False
+    assert [r["previous_session_modal_nm"] for r in summary["modal_engine_overlap"]] == [14990.0, 1647.0, 170.0]
+    text = summary_markdown(summary)
+    assert "met from **20 Hz" in text and "no swept value meets" in text
+    _plots(summary, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "max_error_end_nm_vs_damping_ratio.png", "max_error_end_nm_vs_stiffness_hz.png",
+        "settle_fraction_max_vs_damping_ratio.png", "settle_fraction_max_vs_stiffness_hz.png"]
+
+
+@pytest.mark.slow
+def test_points_on_two_dask_workers_equal_the_serial_run():
+    from activemirror.studies.hinge_sweep import HingePoint, _map
+
+    points = [HingePoint(6.0), HingePoint(20.0), HingePoint(None, 0.3)]
+    serial = _map(points, repr, 1)
+    assert _map(points, repr, 2) == serial == [repr(p) for p in points]
+
+
+def test_cli_registers_hinge_whatif():
+    import argparse
+
+    from activemirror.studies.hinge_sweep import register
+
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["hinge-whatif", "--stiffness-hz", "6", "12", "20", "30", "--out", "x"])
+    assert args.stiffness_hz == [6.0, 12.0, 20.0, 30.0] and args.damping_ratio == () and args.steps == 1
+    args = parser.parse_args(["hinge-whatif", "--damping-ratio", "0.05", "0.2", "--steps", "2", "--out", "x"])
+    assert args.damping_ratio == [0.05, 0.2] and args.step_s == 0.5 and args.steps == 2
+
+
+# ------------------------------------------------------------------------------------------ coarse model
+@pytest.fixture(scope="module")
+def coarse(tmp_path_factory, mystran_exe):
+    """(FE model, model folder, FFRF structure, hinge lines) of the coarse baseline reference model; the FFRF
+    structure is the one ``run --plant exudyn`` uses (:func:`~activemirror.studies.plants.reduced_structure`)."""
+    from activemirror.fem_import.model import load_femodel
+    from activemirror.fem_import.reference import build_reference_model
+    from activemirror.studies.hinge_whatif import hinge_lines_of
+    from activemirror.studies.plants import reduced_structure
+
+    folder = tmp_path_factory.mktemp("coarse_model")
+    fe = load_femodel(build_reference_model("coarse", out_dir=folder, figures=False))
+    structure = reduced_structure(fe, folder)
+    return fe, folder, structure, hinge_lines_of(folder, structure)
+
+
+@pytest.mark.mystran
+@pytest.mark.slow
+def test_hinge_lines_are_the_deck_hinges(coarse):
+    """Two joints per petal, the hinge axis the tangent at the petal's centre azimuth (deck.py: CORD2R 10+k with x
+    radial, PBUSH K5 = k/2 about its y), the petal's stiffness and inertia those the deck wrote in the metadata."""
+    fe, _, structure, hinges = coarse
+    assert len(hinges.joints) == 6 * HINGE_GRIDS_PER_PETAL
+    assert np.bincount(hinges.petal).tolist() == [0] + [HINGE_GRIDS_PER_PETAL] * 6
+    assert hinges.stiffness_nm_per_rad == pytest.approx(float(fe.metadata["hinge_stiffness_Nm_per_rad"]), rel=1e-6)
+    assert hinges.inertia_kgm2 == pytest.approx(float(fe.metadata["hinge_inertia_kgm2"]), rel=1e-12)
+    centres = {}
+    for name, k in zip(hinges.joints, hinges.petal, strict=True):
+        j = next(x for x in structure.joints if x.name == name)
+        centres.setdefault(int(k), []).append(np.asarray(j.point, float))
+    for (k, pts), axis in zip(sorted(centres.items()), hinges.axis[::2], strict=True):
+        mid = np.mean(pts, axis=0)
+        tangent = np.array([-mid[1], mid[0], 0.0]) / np.hypot(mid[0], mid[1])
+        assert abs(abs(axis @ tangent) - 1.0) < 1e-9, f"petal {k}"
+
+
+@pytest.mark.mystran
+@pytest.mark.slow
+def test_with_hinges_changes_only_the_hinge_axis_terms(coarse):
+    from activemirror.studies.hinge_whatif import with_hinges
+
+    _, _, structure, hinges = coarse
+    k_new, c_new = 3.0 * hinges.stiffness_nm_per_rad, 40.0
+    changed = with_hinges(structure, hinges, k_new, c_new)
+    old = {j.name: j for j in structure.joints}
+    for j in changed.joints:
+        if j.name not in hinges.joints:
+            assert np.array_equal(j.stiffness, old[j.name].stiffness) and not j.damping.any()
+            continue
+        t = hinges.axis[hinges.joints.index(j.name)]
+        tt = np.zeros((6, 6))
+        tt[3:, 3:] = np.outer(t, t)
+        np.testing.assert_allclose(j.stiffness - old[j.name].stiffness,
+                                   (k_new - hinges.stiffness_nm_per_rad) / HINGE_GRIDS_PER_PETAL * tt, atol=1e-6)
+        np.testing.assert_allclose(j.damping, c_new / HINGE_GRIDS_PER_PETAL * tt, atol=1e-12)
+    assert not any(j.damping.any() for j in structure.joints)   # the original is untouched (frozen copies)
+
+
+@pytest.mark.mystran
+@pytest.mark.slow
+@pytest.mark.parametrize("f_target", [3.0, 4.5])
+def test_softened_hinge_moves_the_hinge_modes_to_the_single_dof_estimate(coarse, f_target):
+    """Issue 5: changing the connector stiffness moves the petal modes to the single-DOF estimate within 5 %,
+    where the hinge is much softer than the structure in series with it. Measured: 3 Hz: 2.885-3.005 Hz,
+    4.5 Hz: 4.293-4.462 Hz (all six modes, 96-98 % of their strain energy in the hinges). At the baseline 6 Hz
+    the lowest is 5.675 Hz (-5.4 %), at 20 Hz 16.23 Hz (-19 %): see the rebuilt-FE test below."""
+    from activemirror.studies.hinge_whatif import hinge_modes, single_dof_stiffness, with_hinges
+
+    _, _, structure, hinges = coarse
+    k = single_dof_stiffness(f_target, hinges.inertia_kgm2)
+    modes = hinge_modes(with_hinges(structure, hinges, k), hinges)
+    assert np.all(np.abs(modes.frequencies_hz / f_target - 1.0) < 0.05)
+    assert np.all(modes.hinge_share > 0.9)
+    assert not modes.damping_ratios.any()
+
+
+@pytest.mark.mystran
+@pytest.mark.slow
+def test_stiffened_hinge_modes_match_the_rebuilt_fe_model(coarse, tmp_path_factory):
+    """The 20 Hz (single-DOF) hinge as a connector parameter against MYSTRAN SOL 103 of the deck rebuilt with
+    the same hinge stiffness: the lowest petal-hinge mode (``model info`` petal_hinge_hz, 16.24 Hz) within 1 %
+    (measured 16.233 vs 16.240 Hz), and the six hinge modes within the FE's mode span (measured Exudyn
+    16.23-16.47 Hz, FE 16.24-16.47 Hz). The single-DOF estimate is 19 % high there."""
+    from activemirror.fem_import.model import load_femodel
+    from activemirror.fem_import.reference import build_reference_model
+    from activemirror.fem_import.reference.info import model_info
+    from activemirror.studies.hinge_whatif import hinge_modes, single_dof_stiffness, with_hinges
+
+    _, _, structure, hinges = coarse
+    folder = tmp_path_factory.mktemp("coarse_20hz")
+    rebuilt = load_femodel(build_reference_model("coarse", petal_hinge_hz=20.0, out_dir=folder, figures=False))
+    info = model_info(folder, model=rebuilt)
+    k = single_dof_stiffness(20.0, hinges.inertia_kgm2)
+    assert info["hinge_stiffness_Nm_per_rad"] == pytest.approx(k, rel=1e-6)   # the same hinge in both
+    modes = hinge_modes(with_hinges(structure, hinges, k), hinges)
+    assert modes.frequencies_hz[0] == pytest.approx(info["petal_hinge_hz"], rel=0.01)
+    fe_f = rebuilt.modes.frequencies_hz
+    near = fe_f[(fe_f > 0.99 * modes.frequencies_hz[0]) & (fe_f < 1.01 * modes.frequencies_hz[-1])]
+    assert near.size >= 6   # six FE modes in the Exudyn hinge-mode band (±1 %)
+    assert modes.frequencies_hz.max() < 0.85 * 20.0   # single-DOF estimate not valid for stiff hinges
+
+
+@pytest.mark.mystran
+@pytest.mark.slow
+def test_hinge_damper_gives_the_single_dof_damping_ratio(coarse):
+    """A rotational hinge damper c = 2ζ√(kJ) (ζ = 0.1) at baseline stiffness. Two references:
+
+    * the single-DOF closed form ζ = c/(2√(kJ)): within 10 % (measured 0.091-0.094). The stated tolerance is what
+      the single-DOF model leaves out: its frequency is 2-5 % above the Exudyn hinge modes, and 4 % of their
+      strain energy lies outside the hinges (next check);
+    * exactly, for a damper proportional to the hinge stiffness (C_h = (c/k) K_h):
+      ζ_i = φᵀC_hφ/(2ω_i) = (c/k)·E_h,i/(ω_i·φᵀMφ/ω_i²)/2 = ζ_sdof · s_i · ω_i/ω_sdof with s_i the mode's
+      strain-energy share in the hinges, evaluated from the connectors' outputs at a perturbed state
+      (:func:`~activemirror.exudyn_model.modes.strain_energy_shares`) — another code path than the damping
+      matrix of the Jacobian difference; within 1 % (the share is evaluated at a finite amplitude).
+    """
+    from activemirror.studies.hinge_whatif import (
+        hinge_modes,
+        single_dof_damping,
+        single_dof_frequency,
+        with_hinges,
+    )
+
+    _, _, structure, hinges = coarse
+    zeta, k = 0.1, hinges.stiffness_nm_per_rad
+    c = single_dof_damping(zeta, k, hinges.inertia_kgm2)
+    undamped = hinge_modes(structure, hinges)
+    damped = hinge_modes(with_hinges(structure, hinges, None, c), hinges)
+    np.testing.assert_allclose(damped.frequencies_hz, undamped.frequencies_hz, rtol=1e-9)  # damper: no stiffness
+    assert np.all(np.abs(damped.damping_ratios / zeta - 1.0) < 0.10)
+    expected = zeta * damped.hinge_share * damped.frequencies_hz / single_dof_frequency(k, hinges.inertia_kgm2)
+    np.testing.assert_allclose(damped.damping_ratios, expected, rtol=0.01)
+
+
+@pytest.mark.mystran
+@pytest.mark.slow
+def test_cli_linear_only_and_a_short_closed_loop_point(coarse, tmp_path):
+    """``hinge-whatif --linear-only`` writes the points and the summary; one short closed-loop point (a 20 ms
+    step instead of the study's 0.5 s, for time) runs on the changed Exudyn system, records the what-if in its
+    HDF5 and is read back, not rerun, the second time."""
+    import h5py
+
+    from activemirror.cli import main
+    from activemirror.studies.hinge_sweep import HingePoint, base_study, run_point, single_dof_stiffness
+
+    fe, folder, _, hinges = coarse
+    out = tmp_path / "linear"
+    assert main(["hinge-whatif", "--model-dir", str(folder), "--stiffness-hz", "12", "--damping-ratio", "0.2",
+                 "--linear-only", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    (row,) = summary["stiffness"]
+    assert row["k_nm_per_rad"] == pytest.approx(single_dof_stiffness(12.0, hinges.inertia_kgm2))
+    assert 10.0 < row["hinge_hz_min"] < row["hinge_hz_max"] < 12.0   # rebuilt FE: 10.80-11.11 Hz
+    assert summary["damping"][0]["hinge_zeta_min"] == pytest.approx(0.2, rel=0.1)
+    assert (out / "summary.md").is_file() and len(list((out / "points").glob("*.json"))) == 2
+
+    config = base_study(steps=1, step_s=0.02)
+    point = HingePoint(20.0, 0.1)
+    rec = run_point(point, config, folder, tmp_path / "loop")
+    assert rec["status"] == "ok" and rec["metrics"]["command_steps"] == 1
+    assert rec["cpu_per_simulated_s"] > 0 and np.isfinite(rec["metrics"]["max_error_end_nm"])
+    (h5,) = (tmp_path / "loop" / "points").glob("*/results/*.h5")
+    with h5py.File(h5) as f:
+        what = json.loads(f.attrs["hinge_whatif"])
+    assert what["stiffness_hz"] == 20.0 and what["damping_nms_per_rad"] == pytest.approx(rec["damping_nms_per_rad"])
+    again = run_point(point, config, folder, tmp_path / "loop")
+    assert again == rec
