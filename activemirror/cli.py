@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "activemirror.fem_import.reduction.cli",
     "activemirror.identification.cli",
     "activemirror.studies.cli",
+    "activemirror.studies.hinge_sweep",
 )
 
 EXIT_ERROR = 2
