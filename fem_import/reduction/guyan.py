@@ -19,6 +19,27 @@ a frame whose first axis is the actuator axis (DOF component label 7; 8 and 9 ar
 directions). Because the actuator force pairs act on masters only, the Guyan model is exact in statics: its
 actuator flexibility equals K̄⁻¹.
 
+Regular K_ss and mechanisms. K_ss must be positive definite: the masters must hold every rigid-body motion
+and mechanism of the structure. Its entries span many orders of magnitude for reasons of units alone (the
+standard reference model: 0.023 N·m/rad at thin-shell rotations against 2e11 N/m at stingers), so the test
+is made on the Jacobi-scaled :math:`S = D K_{ss} D`, :math:`D = \operatorname{diag}(K_{ss})^{-1/2}` (unit
+diagonal), factorised with diagonal pivots (an LDLᵀ): a pivot of S bounds its smallest eigenvalue from above,
+so a pivot below ``mechanism_tol`` proves a (near-)mechanism, and one above it bounds the amplification of
+round-off in the slave solve by 1/``mechanism_tol``. (A raw LU pivot ratio does not: the standard model's
+K_ss, whose scaled pivots are all above 1e-4, has a raw pivot ratio of 1.4e-15.) The mechanisms themselves are
+the eigenvectors of S with eigenvalues below ``mechanism_tol`` (:func:`slave_mechanisms`); with
+``MasterSelection.hold_mechanisms`` (default) one DOF per mechanism is made a master, chosen by a
+column-pivoted QR of the mechanism shapes so that the chosen DOFs hold all of them, and logged as a warning.
+
+More masters for the dynamics (§5: the Guyan model is exact in statics but represents the dynamics only
+where the slaves, held at the masters, are stiff). The error of the Guyan frequencies is governed by the ratio
+of the frequency to the lowest *fixed-interface* frequency, the lowest natural frequency of the slaves with
+all masters held (the Craig–Bampton modes that Guyan leaves out). ``MasterSelection.slave_cutoff_hz`` adds
+masters until that frequency exceeds the given value: each round computes the fixed-interface modes below the
+cutoff and makes the DOF with the largest kinetic energy :math:`\phi_i (M_{ss}\phi)_i` of each a master
+(the mass-to-stiffness criterion of Henshell and Ong, applied mode by mode). The masters so added are named in
+:attr:`GuyanModel.master_sources` (``"slave mode"``).
+
 Damping (§5: "there is not a simple way to determine the reduced matrix for the structural damping"):
 stiffness-proportional C̃ = βK̃ with β = 2ξ/ω_ref, so that the ratio is ξ at the reference frequency and
 grows linearly with frequency above it; or Rayleigh C̃ = αM̃ + βK̃ with ξ at two frequencies.
@@ -31,6 +52,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -52,7 +74,7 @@ from activemirror.fem_import.reduction.modal import DEFAULT_DAMPING, model_grids
 from activemirror.fem_import.reduction.signals import Signals
 
 __all__ = ["MasterSelection", "GuyanModel", "guyan_reduce", "guyan_model", "guyan_model_from_reduced", "AXIAL_COMPONENT",
-           "DEFAULT_REFERENCE_HZ"]
+           "DEFAULT_REFERENCE_HZ", "DEFAULT_MECHANISM_TOL", "slave_mechanisms", "fixed_interface_masters"]
 
 logger = logging.getLogger(__name__)
 
@@ -60,9 +82,13 @@ logger = logging.getLogger(__name__)
 AXIAL_COMPONENT = 7
 #: Default reference frequency of the stiffness-proportional damping [Hz]: the 500 Hz controller band (§3).
 DEFAULT_REFERENCE_HZ = 500.0
-#: Smallest accepted ratio of LU pivots of K_ss: a rigid-body motion or mechanism leaves a pivot at round-off
-#: (ε times the largest); genuinely soft DOFs (the study's 1 N/m actuator bearings next to 1e11 N/m) stay above.
-_PIVOT_RATIO = 10.0 * np.finfo(float).eps
+#: Smallest accepted pivot (and eigenvalue) of the Jacobi-scaled K_ss (unit diagonal, module docstring): an exact
+#: mechanism leaves round-off (~1e-15); the softest physical slave fields of the reference models stay above 1e-4
+#: (standard: 1.0e-4 pivot, 8.4e-7 eigenvalue, at the petal hinge rotations). 1e-10 keeps six orders of margin on
+#: both sides; round-off in the slave solve is amplified by at most 1/tol.
+DEFAULT_MECHANISM_TOL = 1e-10
+#: Fixed-interface modes asked for per round of :func:`fixed_interface_masters`.
+_MODES_PER_ROUND = 24
 #: Largest accepted relative error of the condensation on the rigid-body fields, ‖T R_d − R‖ / ‖R‖.
 _RIGID_TOL = 1e-6
 
@@ -81,20 +107,38 @@ class MasterSelection:
         All six DOFs of each line-of-sight grid.
     extra : tuple of (int, int)
         Further ``(grid id, component 1…6)`` or ``(SPOINT id, 0)`` DOFs, e.g. to improve the dynamics (§5).
-    promote_soft : bool
-        Make slave DOFs masters whose LU pivot in K_ss is below ``soft_ratio`` times the largest (nearly free
-        parts: mechanisms, spinning stingers, drilling chains), until K_ss is regular; the promoted DOFs are
-        logged (a heuristic: on the reference model small LU pivots were spread over the mesh and did not
-        converge). False (default): refuse a singular K_ss instead.
-    soft_ratio : float
+    slave_cutoff_hz : float, optional
+        Add masters until the lowest fixed-interface frequency (slaves vibrating with every master held) is at
+        least this [Hz] (module docstring; :func:`fixed_interface_masters`). The Guyan frequencies well below
+        it are then accurate (§5). None (default): the masters above only.
+    max_added : int
+        Most masters ``slave_cutoff_hz`` may add (a ConfigError beyond: ask for a lower cutoff, or use the
+        Craig–Bampton model).
+    hold_mechanisms : bool
+        Make one DOF per mechanism of K_ss a master (a warning names them); False: refuse a singular K_ss with
+        a ConfigError that names the mechanisms.
+    mechanism_tol : float
+        Pivot and eigenvalue threshold of the Jacobi-scaled K_ss (:data:`DEFAULT_MECHANISM_TOL`).
     """
 
     actuators: bool = True
     bus_rotations: bool = True
     los_points: bool = True
     extra: tuple[tuple[int, int], ...] = ()
-    promote_soft: bool = False
-    soft_ratio: float = 1e-13
+    slave_cutoff_hz: float | None = None
+    max_added: int = 2000
+    hold_mechanisms: bool = True
+    mechanism_tol: float = DEFAULT_MECHANISM_TOL
+
+    def __post_init__(self):
+        if self.slave_cutoff_hz is not None and not self.slave_cutoff_hz > 0.0:
+            raise ConfigError(f"MasterSelection.slave_cutoff_hz = {self.slave_cutoff_hz!r}: give a positive "
+                              "frequency [Hz] or None")
+        if not 0.0 < self.mechanism_tol < 1.0:
+            raise ConfigError(f"MasterSelection.mechanism_tol = {self.mechanism_tol!r}: give a value in (0, 1) "
+                              f"(default {DEFAULT_MECHANISM_TOL:g})")
+        if self.max_added < 0:
+            raise ConfigError(f"MasterSelection.max_added = {self.max_added!r}: give a count >= 0")
 
 
 @dataclass(frozen=True)
@@ -116,6 +160,9 @@ class GuyanModel:
         Rigid-body fields on the masters that K̃ annihilates (k = 6 free-floating, 0 supported).
     alpha, beta : float
         Damping coefficients, C̃ = αM̃ + βK̃ [1/s, s].
+    master_sources : tuple of str
+        Why each master is one: ``"actuator"``, ``"bus"``, ``"los"``, ``"extra"``, ``"mechanism"`` or
+        ``"slave mode"`` (see :class:`MasterSelection`); empty when the matrices came from elsewhere.
     """
 
     M: np.ndarray
@@ -130,6 +177,7 @@ class GuyanModel:
     rigid_modes: np.ndarray
     alpha: float
     beta: float
+    master_sources: tuple[str, ...] = ()
 
     def with_(self, **changes) -> GuyanModel:
         """Return a copy with the given fields replaced."""
@@ -169,7 +217,9 @@ class GuyanModel:
         return dense_frf(self.K, self.C, self.M, self.B[:, cols], self.C_q[rows], np.atleast_1d(frequencies_hz))
 
 
-def guyan_reduce(K, M, masters: np.ndarray, *, check_tol: float = 1e-8) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def guyan_reduce(K, M, masters: np.ndarray, *, check_tol: float = 1e-8,
+                 mechanism_tol: float = DEFAULT_MECHANISM_TOL,
+                 labels: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """K̃, M̃ of eq. (44)–(45) and the condensation T (n, n_d) with T[masters] = I.
 
     Parameters
@@ -178,13 +228,17 @@ def guyan_reduce(K, M, masters: np.ndarray, *, check_tol: float = 1e-8) -> tuple
     masters : (n_d,) int
         Row indices of the master DOFs, in the order of the reduced matrices.
     check_tol : float
-        Largest accepted relative residual of K_ss T_s = −K_sd (a singular K_ss fails it).
+        Largest accepted relative residual of K_ss T_s = −K_sd.
+    mechanism_tol : float
+        Smallest accepted pivot of the Jacobi-scaled K_ss (module docstring).
+    labels : (n, 2) int, optional
+        ``(id, component)`` of the rows, to name the mechanism DOFs in the error.
 
     Raises
     ------
     ConfigError
-        If the masters repeat or K_ss is singular (the slaves can move without straining: add masters
-        that hold every rigid-body motion and mechanism, e.g. all six DOFs of one grid).
+        If the masters repeat or K_ss is singular (the slaves can move without straining); the message names
+        the DOFs of each mechanism (add masters there, e.g. with ``MasterSelection.hold_mechanisms``).
     """
     K, M = sp.csc_matrix(K), sp.csc_matrix(M)
     n = K.shape[0]
@@ -195,20 +249,13 @@ def guyan_reduce(K, M, masters: np.ndarray, *, check_tol: float = 1e-8) -> tuple
     T = np.zeros((n, masters.size))
     T[masters] = np.eye(masters.size)
     if slaves.size:
-        kss = K[slaves][:, slaves].tocsc()
-        ksd = K[slaves][:, masters].toarray()
         try:
-            lu = spla.splu(kss)
-        except RuntimeError as err:
-            raise ConfigError(f"K_ss is singular with {masters.size} masters ({err}); add masters that hold "
-                              "every rigid-body motion, e.g. all six DOFs of one grid") from err
-        pivots = np.abs(lu.U.diagonal())
-        if pivots.min() < _PIVOT_RATIO * pivots.max():
-            raise ConfigError(f"K_ss is singular with {masters.size} masters (smallest LU pivot "
-                              f"{pivots.min():.1e} of {pivots.max():.1e}); add masters that hold every rigid-body "
-                              "motion and mechanism, e.g. all six DOFs of one grid")
-        ts = -lu.solve(ksd)
-        resid = np.abs(kss @ ts + ksd).max() / max(np.abs(ksd).max(), np.finfo(float).tiny)
+            solve = _slave_solver(K[slaves][:, slaves], mechanism_tol)
+        except _Singular as err:
+            raise ConfigError(_mechanism_message(K, slaves, masters.size, str(err), mechanism_tol, labels)) from None
+        ksd = K[slaves][:, masters].toarray()
+        ts = -solve(ksd)
+        resid = np.abs(K[slaves][:, slaves] @ ts + ksd).max() / max(np.abs(ksd).max(), np.finfo(float).tiny)
         if not np.isfinite(resid) or resid > check_tol or not np.all(np.isfinite(ts)):
             raise ConfigError(f"K_ss is singular with {masters.size} masters (solve residual {resid:.1e}); add "
                               "masters that hold every rigid-body motion, e.g. all six DOFs of one grid")
@@ -216,6 +263,202 @@ def guyan_reduce(K, M, masters: np.ndarray, *, check_tol: float = 1e-8) -> tuple
     kt, mt = (K @ T), (M @ T)
     k_red, m_red = T.T @ kt, T.T @ mt
     return 0.5 * (k_red + k_red.T), 0.5 * (m_red + m_red.T), T
+
+
+class _Singular(Exception):
+    """K_ss failed the scaled pivot test (internal; turned into a ConfigError naming the mechanisms)."""
+
+
+def _jacobi_scaled(kss) -> tuple[sp.csc_matrix, np.ndarray]:
+    """S = D K_ss D with D = diag(K_ss)^(-1/2), and D; raises _Singular for a slave without stiffness."""
+    d = np.asarray(kss.diagonal(), dtype=float)
+    if np.any(d <= 0.0):
+        raise _Singular(f"{int((d <= 0.0).sum())} slave DOFs have no stiffness")
+    scale = 1.0 / np.sqrt(d)
+    dm = sp.diags(scale)
+    return (dm @ sp.csc_matrix(kss) @ dm).tocsc(), scale
+
+
+def _slave_solver(kss, mechanism_tol: float):
+    """x ↦ K_ss⁻¹ x through an LDLᵀ (diagonal pivots) of the Jacobi-scaled K_ss; raises _Singular."""
+    S, scale = _jacobi_scaled(kss)
+    try:
+        lu = spla.splu(S, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    except RuntimeError as err:  # an exactly zero pivot
+        raise _Singular(str(err)) from err
+    pivots = lu.U.diagonal()
+    if pivots.min() < mechanism_tol * np.abs(pivots).max():
+        raise _Singular(f"smallest pivot of the Jacobi-scaled K_ss {pivots.min():.1e} (of {np.abs(pivots).max():.1e}, "
+                        f"limit {mechanism_tol:g})")
+    return lambda rhs: scale[:, None] * lu.solve(scale[:, None] * np.asarray(rhs, dtype=float))
+
+
+def slave_mechanisms(K, slaves: np.ndarray, *, tol: float = DEFAULT_MECHANISM_TOL) -> np.ndarray:
+    """Mechanisms of the slave set: fields that strain nothing while every other DOF is held.
+
+    Parameters
+    ----------
+    K : (n, n) sparse
+    slaves : (n_s,) int
+    tol : float
+        Eigenvalue threshold of the Jacobi-scaled K_ss (module docstring).
+
+    Returns
+    -------
+    (n_s, k) float64
+        A basis of the mechanisms in physical units (columns scaled to a largest entry of 1); k = 0 when
+        K_ss is regular. Slaves without stiffness are mechanisms by themselves (unit columns).
+    """
+    kss = sp.csc_matrix(K)[slaves][:, slaves]
+    d = np.asarray(kss.diagonal(), dtype=float)
+    free = np.flatnonzero(d <= 0.0)
+    cols = [np.eye(slaves.size)[:, free]] if free.size else []
+    rest = np.flatnonzero(d > 0.0)
+    if rest.size:
+        S, scale = _jacobi_scaled(kss[rest][:, rest])
+        vals, vecs = _smallest_eigenpairs(S, tol)
+        basis = np.zeros((slaves.size, int((vals < tol).sum())))
+        basis[rest] = scale[:, None] * vecs[:, vals < tol]
+        cols.append(basis)
+    out = np.hstack(cols) if cols else np.zeros((slaves.size, 0))
+    return out / np.maximum(np.abs(out).max(axis=0, initial=0.0), np.finfo(float).tiny)
+
+
+def _smallest_eigenpairs(S, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenpairs of the scaled K_ss nearest zero, enough to hold every eigenvalue below ``tol``."""
+    n = S.shape[0]
+    if n <= 200:
+        return sla.eigh(S.toarray())
+    k = 12
+    while True:
+        k = min(k, n - 2)
+        # shift-invert about a small negative shift: S + 1e-6 I is positive definite even if S is singular
+        vals, vecs = spla.eigsh(S, k=k, sigma=-1e-6, which="LM")
+        if (vals < tol).sum() < k or k == n - 2:
+            return vals, vecs
+        k *= 2
+
+
+def _pick_dofs(shapes: np.ndarray, count: int) -> np.ndarray:
+    """``count`` rows that hold all columns of ``shapes`` (column-pivoted QR of its transpose)."""
+    _, _, piv = sla.qr(shapes.T, mode="economic", pivoting=True)
+    return piv[:count]
+
+
+def _describe(shapes: np.ndarray, rows: np.ndarray, labels: np.ndarray | None, limit: int = 4) -> list[str]:
+    """Per mechanism, its largest DOFs as ``(id, component)`` (row indices without labels)."""
+    out = []
+    for j in range(min(shapes.shape[1], limit)):
+        top = rows[np.argsort(-np.abs(shapes[:, j]))[:4]]
+        out.append(str([tuple(x) for x in labels[top].tolist()] if labels is not None else top.tolist()))
+    return out + ([f"... ({shapes.shape[1] - limit} more)"] if shapes.shape[1] > limit else [])
+
+
+def _mechanism_message(K, slaves, n_masters, reason, tol, labels) -> str:
+    shapes = slave_mechanisms(K, slaves, tol=tol)
+    where = "; ".join(_describe(shapes, slaves, labels)) if shapes.shape[1] else \
+        "none below the eigenvalue threshold (nearly singular)"
+    return (f"K_ss is singular with {n_masters} masters ({reason}): {shapes.shape[1]} mechanism(s) of the slaves, "
+            f"largest DOFs {where}; add masters that hold every rigid-body motion and mechanism (e.g. all six "
+            "DOFs of one grid, or MasterSelection(hold_mechanisms=True))")
+
+
+def _mechanism_masters(K, m_rows: np.ndarray, tol: float, labels: np.ndarray, rounds: int = 4) -> np.ndarray:
+    """Rows to add so that K_ss is regular: one DOF per mechanism (see :func:`slave_mechanisms`)."""
+    added = np.zeros(0, dtype=np.int64)
+    for _ in range(rounds):
+        slaves = np.setdiff1d(np.arange(K.shape[0]), np.r_[m_rows, added])
+        if not slaves.size:
+            return added
+        try:
+            _slave_solver(K[slaves][:, slaves], tol)
+            return added
+        except _Singular as err:
+            reason = str(err)
+        shapes = slave_mechanisms(K, slaves, tol=tol)
+        if not shapes.shape[1]:  # a small pivot but no eigenvalue below tol: hold the worst-conditioned field
+            shapes = slave_mechanisms(K, slaves, tol=10.0 * tol)
+        if not shapes.shape[1]:
+            break
+        new = slaves[_pick_dofs(shapes, shapes.shape[1])]
+        logger.warning("Guyan: K_ss has %d mechanism(s) (%s), largest DOFs %s; making %s masters", shapes.shape[1],
+                       reason, "; ".join(_describe(shapes, slaves, labels)), [tuple(x) for x in labels[new].tolist()])
+        added = np.r_[added, new]
+    slaves = np.setdiff1d(np.arange(K.shape[0]), np.r_[m_rows, added])
+    raise ConfigError(_mechanism_message(K, slaves, m_rows.size + added.size, "after adding mechanism masters",
+                                         tol, labels))
+
+
+def fixed_interface_masters(K, M, m_rows: np.ndarray, cutoff_hz: float, *, labels: np.ndarray | None = None,
+                            max_added: int = 2000, mechanism_tol: float = DEFAULT_MECHANISM_TOL) -> np.ndarray:
+    """Masters to add until the lowest fixed-interface frequency is at least ``cutoff_hz`` (module docstring).
+
+    Each round computes the lowest fixed-interface modes (K_ss, M_ss) and, for each below the cutoff, makes
+    the slave DOF with the largest kinetic energy φ_i (M_ss φ)_i a master (one DOF per mode, none twice).
+
+    Parameters
+    ----------
+    K, M : (n, n) sparse
+    m_rows : (n_d,) int
+        Current masters (K_ss must be regular).
+    cutoff_hz : float
+        [Hz]
+    max_added : int
+        Most DOFs to add.
+
+    Returns
+    -------
+    (k,) int64
+        Added rows, in the order they were chosen.
+
+    Raises
+    ------
+    ConfigError
+        If more than ``max_added`` masters would be needed.
+    """
+    K, M = sp.csc_matrix(K), sp.csc_matrix(M)
+    w2_cut = (2.0 * np.pi * cutoff_hz) ** 2
+    added: list[int] = []
+    while True:
+        slaves = np.setdiff1d(np.arange(K.shape[0]), np.r_[m_rows, np.asarray(added, dtype=np.int64)])
+        if not slaves.size:
+            return np.asarray(added, dtype=np.int64)
+        w2, phi = _fixed_interface_modes(K[slaves][:, slaves], M[slaves][:, slaves], mechanism_tol)
+        low = np.flatnonzero(w2 < w2_cut)
+        if not low.size:
+            logger.info("Guyan: lowest fixed-interface frequency %.4g Hz >= %g Hz after %d added masters",
+                        np.sqrt(max(w2.min(initial=np.inf), 0.0)) / (2 * np.pi), cutoff_hz, len(added))
+            return np.asarray(added, dtype=np.int64)
+        energy = phi[:, low] * (M[slaves][:, slaves] @ phi[:, low])
+        new = []
+        for j in range(low.size):
+            for i in np.argsort(-energy[:, j])[:8]:
+                if slaves[i] not in new:
+                    new.append(int(slaves[i]))
+                    break
+        if len(added) + len(new) > max_added:
+            raise ConfigError(f"MasterSelection.slave_cutoff_hz = {cutoff_hz:g} Hz needs more than max_added = "
+                              f"{max_added} extra masters (fixed-interface modes left below it at "
+                              f"{np.sqrt(np.abs(w2[low[:3]])) / (2 * np.pi)} Hz); lower the cutoff or use the "
+                              "Craig-Bampton model")
+        logger.info("Guyan: %d fixed-interface modes below %g Hz (lowest %.4g Hz); %d masters added%s", low.size,
+                    cutoff_hz, np.sqrt(max(w2[low[0]], 0.0)) / (2 * np.pi), len(new),
+                    f", e.g. {[tuple(x) for x in labels[new[:4]].tolist()]}" if labels is not None else "")
+        added += new
+
+
+def _fixed_interface_modes(kss, mss, mechanism_tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """The lowest ω² [rad²/s²] and shapes of K_ss φ = ω² M_ss φ (massless DOFs allowed), ascending."""
+    n = kss.shape[0]
+    if n <= 400:
+        w2, phi = generalized_eigh(kss.toarray(), mss.toarray())
+        finite = np.isfinite(w2)
+        return w2[finite][:_MODES_PER_ROUND], phi[:, finite][:, :_MODES_PER_ROUND]
+    _slave_solver(kss, mechanism_tol)  # raises for a mechanism: hold those first
+    k = min(_MODES_PER_ROUND, n - 2)
+    w2, phi = spla.eigsh(sp.csc_matrix(kss), k=k, M=sp.csc_matrix(mss), sigma=-1.0, which="LM")
+    order = np.argsort(w2)
+    return w2[order], phi[:, order]
 
 
 def _axis_frames(dofs: np.ndarray, actuators) -> tuple[sp.csr_matrix, np.ndarray]:
@@ -243,30 +486,6 @@ def _axis_frames(dofs: np.ndarray, actuators) -> tuple[sp.csr_matrix, np.ndarray
         A[np.ix_(rows, rows)] = frame
         labels[rows, 1] = [AXIAL_COMPONENT, AXIAL_COMPONENT + 1, AXIAL_COMPONENT + 2]
     return A.tocsr(), labels
-
-
-def _promote_soft(K, m_rows: np.ndarray, ratio: float, labels: np.ndarray, rounds: int = 4) -> np.ndarray:
-    """Add slave DOFs with LU pivots below ``ratio`` × the largest to the masters (see MasterSelection)."""
-    n = K.shape[0]
-    for _ in range(rounds):
-        slaves = np.setdiff1d(np.arange(n), m_rows)
-        if not slaves.size:
-            return m_rows
-        try:
-            lu = spla.splu(K[slaves][:, slaves].tocsc())
-        except RuntimeError:  # exactly singular: SuperLU gives no factor to inspect
-            return m_rows
-        pivots = np.abs(lu.U.diagonal())
-        soft = slaves[lu.perm_c[np.flatnonzero(pivots < ratio * pivots.max())]]
-        if not soft.size:
-            return m_rows
-        if soft.size > max(50, m_rows.size):
-            raise ConfigError(f"{soft.size} slave DOFs are nearly free (LU pivot < {ratio:g} of the largest), more than "
-                              "the masters; choose masters on the soft parts or raise soft_ratio")
-        logger.info("Guyan: %d nearly free slave DOFs become masters: %s%s", soft.size,
-                    [tuple(x) for x in labels[soft][:8].tolist()], " …" if soft.size > 8 else "")
-        m_rows = np.r_[m_rows, np.sort(soft)]
-    return m_rows
 
 
 def _check_rigid(T: np.ndarray, rigid: np.ndarray, m_rows: np.ndarray, labels: np.ndarray) -> None:
@@ -297,20 +516,37 @@ def _used_columns(matrix) -> list[int]:
     return np.unique(coo.col[np.abs(coo.data) > 1e-12 * max(np.abs(coo.data).max(initial=0.0), 1e-300)]).tolist()
 
 
-def _master_rows(labels, u_local, selection: MasterSelection, bus_map, los_map) -> np.ndarray:
-    """Master rows: the DOFs the actuator, bus-rotation and line-of-sight outputs read (RBE2-dependent
-    output grids contribute their independent grid's DOFs), then the extra ones."""
+def _master_rows(labels, u_local, selection: MasterSelection, bus_map, los_map) -> tuple[np.ndarray, list[str]]:
+    """Master rows and their sources: the DOFs the actuator, bus-rotation and line-of-sight outputs read
+    (RBE2-dependent output grids contribute their independent grid's DOFs), then the extra ones."""
     rows: list[int] = []
-    if selection.actuators:
-        rows += _used_columns(u_local)
-    if selection.bus_rotations:
-        rows += _used_columns(bus_map)
-    if selection.los_points:
-        rows += _used_columns(los_map)
+    sources: list[str] = []
+    groups = [("actuator", selection.actuators, u_local), ("bus", selection.bus_rotations, bus_map),
+              ("los", selection.los_points, los_map)]
+    for source, wanted, matrix in groups:
+        if wanted:
+            cols = _used_columns(matrix)
+            rows += cols
+            sources += [source] * len(cols)
     for ident, comp in selection.extra:
-        rows += dof_index(labels, ident, comp).tolist()
+        cols = dof_index(labels, ident, comp).tolist()
+        rows += cols
+        sources += ["extra"] * len(cols)
     _, first = np.unique(np.asarray(rows, dtype=np.int64), return_index=True)
-    return np.asarray(rows, dtype=np.int64)[np.sort(first)]
+    first = np.sort(first)
+    return np.asarray(rows, dtype=np.int64)[first], [sources[i] for i in first]
+
+
+def _added_masters(K, M, m_rows, sources, selection: MasterSelection, labels) -> tuple[np.ndarray, list[str]]:
+    """``m_rows`` plus the mechanism masters and the fixed-interface masters of ``selection``."""
+    if selection.hold_mechanisms:
+        new = _mechanism_masters(K, m_rows, selection.mechanism_tol, labels)
+        m_rows, sources = np.r_[m_rows, new], sources + ["mechanism"] * new.size
+    if selection.slave_cutoff_hz is not None:
+        new = fixed_interface_masters(K, M, m_rows, selection.slave_cutoff_hz, labels=labels,
+                                      max_added=selection.max_added, mechanism_tol=selection.mechanism_tol)
+        m_rows, sources = np.r_[m_rows, new], sources + ["slave mode"] * new.size
+    return m_rows, sources
 
 
 def damping_coefficients(damping: float, reference_hz: float, rayleigh_hz: tuple[float, float] | None):
@@ -364,18 +600,17 @@ def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = N
         if bus_grid is not None else sp.csr_matrix((0, mats.size))
     los_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, los_grids, mats.rigid_links) @ A if los_grids else \
         sp.csr_matrix((0, mats.size))
-    m_rows = _master_rows(labels, u_local, masters, bus_map, los_map)
-    if masters.promote_soft:
-        m_rows = _promote_soft(K, m_rows, masters.soft_ratio, labels)
-    k_red, m_red, T = guyan_reduce(K, M, m_rows)
+    m_rows, sources = _master_rows(labels, u_local, masters, bus_map, los_map)
+    m_rows, sources = _added_masters(K, M, m_rows, sources, masters, labels)
+    k_red, m_red, T = guyan_reduce(K, M, m_rows, mechanism_tol=masters.mechanism_tol, labels=labels)
     c_act = np.asarray(u_local @ T)
     bus, los = np.asarray(bus_map @ T), np.asarray(los_map @ T)
     rigid = free_rigid_modes(K, A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz))
     _check_rigid(T, rigid, m_rows, labels)
-    logger.info("Guyan model of %r: %d masters of %d DOFs, %d rigid-body modes", fe.name, m_rows.size, mats.size,
-                rigid.shape[1])
+    logger.info("Guyan model of %r: %d masters of %d DOFs (%s), %d rigid-body modes", fe.name, m_rows.size,
+                mats.size, ", ".join(f"{sources.count(k)} {k}" for k in dict.fromkeys(sources)), rigid.shape[1])
     return _model(k_red, m_red, c_act, bus, los, labels[m_rows], rigid[m_rows],
-                  damping_coefficients(damping, reference_hz, rayleigh_hz))
+                  damping_coefficients(damping, reference_hz, rayleigh_hz), tuple(sources))
 
 
 def guyan_model_from_reduced(fe, stiffness: np.ndarray, mass: np.ndarray, master_dofs: np.ndarray, *,
@@ -407,7 +642,7 @@ def guyan_model_from_reduced(fe, stiffness: np.ndarray, mass: np.ndarray, master
                   damping_coefficients(damping, reference_hz, rayleigh_hz))
 
 
-def _model(k_red, m_red, c_act, bus, los, master_dofs, rigid, coefficients) -> GuyanModel:
+def _model(k_red, m_red, c_act, bus, los, master_dofs, rigid, coefficients, sources=()) -> GuyanModel:
     alpha, beta = coefficients
     inputs = Signals(("actuator_force", "attitude_torque"), (c_act.shape[0], bus.shape[0]))
     outputs = Signals(("actuator_displacement", "attitude", "los_points"),
@@ -416,4 +651,5 @@ def _model(k_red, m_red, c_act, bus, los, master_dofs, rigid, coefficients) -> G
         M=m_red, C=alpha * m_red + beta * k_red, K=k_red, B=np.hstack([c_act.T, bus.T]),
         C_q=np.vstack([c_act, bus, los]), D=np.zeros((outputs.total, inputs.total)), inputs=inputs,
         outputs=outputs, master_dofs=master_dofs, rigid_modes=rigid, alpha=float(alpha), beta=float(beta),
+        master_sources=tuple(sources),
     )

@@ -138,18 +138,53 @@ def test_inclined_actuator_axes(toy, round_off):
 
 
 def test_singular_slave_stiffness_is_refused(toy):
-    # actuator masters alone let the slaves translate freely in x and y and turn about z
-    with pytest.raises(ConfigError, match="K_ss is singular"):
-        guyan_model(toy.fe, toy.matrices, masters=MasterSelection(bus_rotations=False, los_points=False))
+    # actuator masters alone let the slaves translate freely in x and y and turn about z: three mechanisms,
+    # named in the error when they are not to be held
+    with pytest.raises(ConfigError, match=r"K_ss is singular .*: 3 mechanism\(s\)"):
+        guyan_model(toy.fe, toy.matrices, masters=MasterSelection(bus_rotations=False, los_points=False,
+                                                                  hold_mechanisms=False))
 
 
-def test_nearly_free_slaves_are_promoted_to_masters(toy, round_off):
-    # the same masters with promotion: the free directions get masters, and the statics stay exact
-    model = guyan_model(toy.fe, toy.matrices, masters=MasterSelection(bus_rotations=False, los_points=False,
-                                                                      promote_soft=True, soft_ratio=1e-13))
+def test_mechanisms_are_held_by_added_masters(toy, round_off):
+    # the same masters, mechanisms held (default): exactly one master per free direction (x, y, rz) is added,
+    # and the statics stay exact
+    model = guyan_model(toy.fe, toy.matrices, masters=MasterSelection(bus_rotations=False, los_points=False))
     n_a = toy.fe.actuators.count
-    assert 2 * n_a < model.n_dofs <= 2 * n_a + 6  # at most one master per rigid-body direction added
+    assert model.n_dofs == 2 * n_a + 3
+    assert model.master_sources.count("mechanism") == 3 and model.master_sources.count("actuator") == 2 * n_a
     assert rel(model.static_response(), toy.flexibility) < round_off
+    # the three added DOFs are in-plane: they hold the in-plane rigid motions the actuator (T3) masters leave free
+    added = model.master_dofs[np.array(model.master_sources) == "mechanism"]
+    assert set(added[:, 1].tolist()) <= {1, 2, 6}
+
+
+def test_mechanism_shapes_are_the_free_rigid_motions(toy):
+    # slave_mechanisms on K_ss with the T3 actuator masters: its basis spans x, y translation and z rotation
+    from activemirror.fem_import.reduction.guyan import slave_mechanisms
+    from activemirror.fem_import.reduction.matrices import rigid_body_modes
+    model = guyan_model(toy.fe, toy.matrices, masters=MasterSelection(bus_rotations=False, los_points=False))
+    mats = toy.matrices.without_null_dofs()
+    keys = {tuple(x) for x in model.master_dofs[np.array(model.master_sources) == "actuator"].tolist()}
+    slaves = np.array([i for i, d in enumerate(mats.dofs.tolist()) if tuple(d) not in keys])
+    shapes = slave_mechanisms(mats.stiffness, slaves)
+    assert shapes.shape[1] == 3
+    rigid = rigid_body_modes(mats.dofs, toy.fe.grid_ids, toy.fe.grid_xyz)[slaves][:, [0, 1, 5]]
+    # each rigid field lies in the span of the mechanisms (least-squares residual at round-off)
+    coef, *_ = np.linalg.lstsq(shapes, rigid, rcond=None)
+    assert np.abs(shapes @ coef - rigid).max() < 1e-9 * np.abs(rigid).max()
+
+
+def test_jacobi_scaling_makes_the_test_unit_free(toy, round_off):
+    # the same model in mm for rotations (K rows/columns of R1-R3 scaled by 1e-6): a raw pivot ratio would see
+    # 12 orders of magnitude more spread; the scaled test and the statics are unchanged
+    mats = toy.matrices
+    d = np.where(mats.dofs[:, 1] >= 4, 1e-6, 1.0)
+    dm = sp.diags(d)
+    scaled = mats.with_(stiffness=(dm @ mats.stiffness @ dm).tocsr(), mass=(dm @ mats.mass @ dm).tocsr())
+    plain, odd = guyan_model(toy.fe, mats), guyan_model(toy.fe, scaled)
+    assert plain.master_sources == odd.master_sources
+    assert rel(elastic_frequencies_hz(odd.eigenvalues(), 6), elastic_frequencies_hz(plain.eigenvalues(), 6)) \
+        < 10 * round_off
 
 
 def test_bad_damping_settings(toy):
