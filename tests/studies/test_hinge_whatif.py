@@ -278,3 +278,19 @@ def test_cli_linear_only_and_a_short_closed_loop_point(coarse, tmp_path):
     assert what["stiffness_hz"] == 20.0 and what["damping_nms_per_rad"] == pytest.approx(rec["damping_nms_per_rad"])
     again = run_point(point, config, folder, tmp_path / "loop")
     assert again == rec
+
+
+def test_modal_sweep_file_runs_the_same_history_as_the_exudyn_what_if():
+    """The shipped sweep (modal engine, FE model rebuilt per hinge target) is the second method for the Exudyn
+    connector what-if: the same study, history and controller as ``hinge-whatif``'s points."""
+    from pathlib import Path
+
+    import activemirror.studies as studies
+    from activemirror.studies.hinge_sweep import base_study
+    from activemirror.studies.sweep import load_sweep
+
+    sweep = load_sweep(Path(studies.__file__).parent / "reference" / "sweeps" / "hinge_stiffness_modal.yaml")
+    assert [dict(p.params)["model.petal_hinge_hz"] for p in sweep.points] == [6.0, 12.0, 20.0, 30.0]
+    exudyn = base_study(steps=1, step_s=0.5)
+    assert sweep.base.history == exudyn.history and sweep.base.controller == exudyn.controller
+    assert sweep.base.model == exudyn.model and sweep.base.reduction == exudyn.reduction
