@@ -16,6 +16,66 @@ errors of the §11 noise level with eq. (103)'s ``n`` — the level's sensor and
 with the Table 2 controller (feedforward off, the noise and 16-bit quantization of the level, level 0 without
 either) and the Table 1 attitude loop where the model has attitude outputs (:mod:`.closed_loop`).
 :mod:`.noise_study` runs the Fig. 39 sweep over the noise levels on top of these pieces.
+
+Notes
+-----
+**Modal cut-off of the simulated process** (:data:`SIMULATED_CUTOFF_HZ`, ``--cutoff-hz``).  The simulated
+process uses nothing but the averages over the settled end of each step (eq. (102)/(103)): the last
+``(1 - y) dt_cmd``, after the command shaping (Table 2: a geometric filter at ``2/dt_cmd``, half the step) has
+ended.  A mode far above the shaping frequency and the loop's band responds to the shaped command and to the
+slowly varying forces quasi-statically, and that static part is exactly what residualization supplies at any
+cut-off (eq. (26): ``D = K̄⁻¹ - X_l [ω_l²]⁻¹ X_lᵀ``, so eq. (99) and K̄ are unchanged, ``test_cutoff.py``).  What
+is lost is only its dynamics within the step, which a 4 Hz-shaped step hardly excites; the modes that matter
+are those still ringing within the step (the 0.5 Hz pistons under control, the 5.6 Hz petal hinges) and those
+the controller moves dynamically, all far below 100 Hz on the reference models.  Measured, same commands
+(±10 µm) and seeds, noise level 1, 0.5 s steps, the second half averaged:
+
+===================  =====  =============  =============  ===========  ==================
+model, cut-off       modes  K̄_I diag max  K̄_I diag RMS  Frobenius    CPU (300 steps)
+===================  =====  =============  =============  ===========  ==================
+standard, 1000 Hz    3809   FULLMAX        FULLRMS        FULLFRO      FULLCPU
+standard, 250 Hz     1239   0.3234 %       0.1128 %       1.3304 %     45 s
+standard, 150 Hz      432   0.3302 %       0.1132 %       1.3314 %     22 s
+standard, 100 Hz      279   0.3247 %       0.1133 %       1.3299 %     17 s
+coarse stiff., all    133   0.3908 %       0.1255 %       1.4950 %     14 s
+coarse stiff., 30 Hz   72   0.4066 %       0.1262 %       1.4963 %     11 s
+coarse stiff., 20 Hz   22   100 %          71 %           94 %         9 s
+===================  =====  =============  =============  ===========  ==================
+
+On standard the cut-offs change the error by CUTDIFF of the noise-driven error itself (300 commands; at 3000 the
+noise-driven part shrinks as 1/√n, see the benchmark for the averages' difference in units of σ_p̄).  The coarse
+model (FE modes end at 42.5 Hz, so 100–250 Hz keep every mode there) shows the limit: a cut-off inside the band
+of modes the controller moves (coarse 20–42 Hz) leaves their compliance to the instantaneous residual and the
+loop no longer behaves like the plant (100 % errors); the settle check below flags it (fit residual 0.55 of the
+noise).  150 Hz keeps 1.5× margin over the lowest cut-off measured equal on standard; a model with controlled
+modes above ~100 Hz needs a higher ``--cutoff-hz``.  The Fig. 39 precision check (``--precision-steps``) always
+runs with the modes of §3 (1000 Hz): it is an operating run with fast steps.
+
+**Settle check and ringing** (issue 8; ``tests/identification/test_ringing.py``).  With the baseline 6 Hz petal
+hinges the 4 Hz shaping of a 0.5 s step excites the petal modes (0.5 % damping: 1/(ζω) ≈ 5.6 s), and they
+still ring in the averaging window.  Coarse baseline model, 200 commands of ±100 µm, level 1; "z" is the RMS over
+the 186 diagonals of (K̄_I,ii - K̄_ii) / std_i with the eq. (102) Gauss–Markov std (1 when noise-limited),
+"residual" the fit residual over the eq. (102) noise (:func:`.metrics.residual_over_noise`), "drift" the RMS
+difference between the two halves of the window (white sensor noise alone: about 2 nm):
+
+======  ==================  ==================  ==================  ==================  ==================
+step    y = 0.5             y = 0.6             y = 0.7             y = 0.8             y = 0.9
+======  ==================  ==================  ==================  ==================  ==================
+0.5 s   z 1.72, res. 1.62   z 1.01, res. 1.03   z 2.19, res. 2.16   z 3.08, res. 3.45   z 3.36, res. 3.15
+        drift 241 nm        391 nm              407 nm              329 nm              207 nm
+1 s     z 1.01, res. 1.00   z 1.02, res. 0.99   z 0.99, res. 1.00   z 0.95, res. 1.00   z 0.95, res. 1.01
+        drift 4.3 nm        2.8 nm              7.1 nm              13.6 nm             16.7 nm
+2 s     z 0.95, res. 0.99   z 1.00, res. 1.00   z 0.99, res. 1.00   z 1.05, res. 0.99   z 1.05, res. 1.00
+======  ==================  ==================  ==================  ==================  ==================
+
+So: (i) the excess is the ringing the residual sees (z and the residual ratio agree); (ii) a shorter window is
+worse, as its average cancels less of a 5.7 Hz oscillation (period 0.176 s; the 0.2 s window of y = 0.6 spans
+about one period and happens to cancel it); (iii) 1 s steps remove it (2 Hz shaping, 56× less drift);
+(iv) it scales with the command amplitude: with the default ±10 µm commands the 0.5 s steps give z 1.02 /
+residual 1.01, noise-limited.  Hence the default stays Table 3's 0.5 s with the second half averaged, the
+settle check warns (residual ratio outside [1/1.2, 1.2]) and names the remedy, ``--step-s 1`` on soft-hinge
+models with large commands; it is a property of the baseline design (§11 asks for ≥ 20 Hz petal modes), not
+of the estimator.
 """
 
 from __future__ import annotations
@@ -62,8 +122,8 @@ FULL_CUTOFF_HZ = 1000.0  # §3: modes kept up to 1000 Hz (static route, precisio
 #: response is exact at any cut-off, and the modes above it only act quasi-statically on the settled window
 #: (module Notes, "Modal cut-off of the simulated process")
 SIMULATED_CUTOFF_HZ = 150.0
-#: settle check of the simulated process: warn when the fit residual exceeds the averaging noise by this factor
-#: (settled runs give 1.00-1.06, module Notes)
+#: settle check of the simulated process: warn when the fit residual and the averaging noise differ by more than
+#: this factor either way (settled runs give 0.99-1.06, module Notes)
 SETTLE_RATIO_WARN = 1.2
 FORCE_RANGE_N = (0.1, 0.18)  # optimized commands: high but below the 0.2 N saturation (Table 3)
 
@@ -323,12 +383,18 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
 
 def _settle_check(est: StiffnessEstimate, data: SteadyData, opts: IdentifyOptions, n_avg: int) -> float | None:
     """Fit residual over the averaging noise (:func:`.metrics.residual_over_noise`); a warning above
-    :data:`SETTLE_RATIO_WARN`.  None (not checked) at noise level 0 or with fewer than ``n_act + 2`` commands."""
+    :data:`SETTLE_RATIO_WARN` or below its inverse.  None (not checked) at noise level 0 or with fewer than
+    ``n_act + 2`` commands."""
     noise = noise_level(opts.noise)
     if opts.noise == 0 or est.n_commands < data.p_bar_m.shape[1] + 2:
         return None
     ratio = residual_over_noise(est.stiffness_n_per_m, est.f0_n, data.p_bar_m, data.f_bar_n, noise, n_avg)
-    if ratio > SETTLE_RATIO_WARN:
+    if ratio < 1.0 / SETTLE_RATIO_WARN:
+        logger.warning("settle check failed: the fit residual is only %.3g times the eq. (102) noise of the averages, "
+                       "so the loop does not behave as the noise model says (a --cutoff-hz below the modes the "
+                       "controller moves does this: coarse model at 20 Hz, 0.55, K̄_I errors of 100 %%; workflow "
+                       "Notes); raise --cutoff-hz", ratio)
+    elif ratio > SETTLE_RATIO_WARN:
         logger.warning("settle check failed: the fit residual is %.3g times the eq. (102) noise of the averages, so "
                        "the averaging window (last %.0f %% of each %g s step) still holds ringing and K̄_I is worse "
                        "than the noise allows; lengthen --step-s (1 s or more on 6 Hz petal hinges) or average "

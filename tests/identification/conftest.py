@@ -65,3 +65,13 @@ def coarse_stiffened_dir(tmp_path_factory):
     path = build_reference_model("coarse", hinge="stiffened", out_dir=tmp_path_factory.mktemp("coarse_stiffened"),
                                  figures=False)
     return path.parent
+
+
+@pytest.fixture(scope="session")
+def coarse_baseline_dir(tmp_path_factory):
+    """Folder of the coarse reference model with the baseline 6 Hz petal hinges (study §2; MYSTRAN, cached)."""
+    from activemirror.fem_import.reference import build_reference_model
+
+    path = build_reference_model("coarse", hinge="baseline", out_dir=tmp_path_factory.mktemp("coarse_baseline"),
+                                 figures=False)
+    return path.parent
