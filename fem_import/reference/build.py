@@ -4,13 +4,22 @@
 
 * ``deck/reference_modes.bdf`` and ``deck/reference_static.bdf`` (the exact MYSTRAN inputs, readable by any
   Nastran pre-processor);
-* ``mystran/`` with the F06 and OP2 of both runs;
+* ``mystran/`` with the F06 and OP2 of the MYSTRAN runs;
+* ``matrices.npz`` (scipy eigen-solver only): MYSTRAN's A-set K and M of the modal deck with its RBE2 links
+  (:class:`~activemirror.fem_import.reduction.matrices.FEMatrices`), which the Craig–Bampton step reads
+  instead of running MYSTRAN again;
 * ``femodel.h5`` (:class:`~activemirror.fem_import.model.FEModel`: SOL 103 modes up to the cut-off with the
   actuator rows formed from the grids, SOL 101 influence functions at the 186 SPOINTs = K̄⁻¹ of study eq.
   (22)/(39), mass properties from MYSTRAN's grid-point weight generator);
 * ``components.h5`` (per-component data for the Exudyn bodies, see :mod:`.components`);
 * ``info.json`` (:func:`.info.model_info`), ``build.json`` (inputs and deck hashes);
 * figures and VTU files (:mod:`.figures`).
+
+The modes come from one of two eigen-solvers (``eigen_solver``): ``"scipy"`` (default) solves MYSTRAN's
+assembled A-set K and M (one SOL 101 run that prints them) by Sturm-checked shift-invert slices
+(:mod:`.eigen_scipy`) and recovers the G-set shapes (SPC'd DOFs zero, RBE2-dependent grids rigid);
+``"mystran"`` runs MYSTRAN SOL 103 slices (:mod:`.eigen`). Both give the same FEModel (same grids, DOF
+order, mass normalisation and units; tests/reference/test_eigen_scipy.py compares them).
 
 A second call with the same inputs finds ``build.json`` with the same deck hashes and returns at once; the
 MYSTRAN driver also caches each run by deck hash.
@@ -21,13 +30,16 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import resource
 import shutil
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 
-from activemirror.errors import SolverRunError
+from activemirror.errors import ConfigError, NastranImportError, SolverRunError
+from activemirror.fem_import.actuators import spoint_shapes_from_grids
 from activemirror.fem_import.model import (
     FEMODEL_FILE,
     ActuatorMap,
@@ -46,17 +58,27 @@ from activemirror.fem_import.reference.deck import (
     modal_deck_text,
     static_deck_text,
 )
-from activemirror.fem_import.reference.eigen import mystran_cpu_s, mystran_slicer, sliced_modes
+from activemirror.fem_import.reference.eigen import _EDGE, mystran_cpu_s, mystran_slicer, sliced_modes
+from activemirror.fem_import.reference.eigen_scipy import (
+    DEFAULT_ROOTS_PER_SLICE,
+    grid_shapes_from_a_set,
+    sliced_eigsh,
+)
 from activemirror.fem_import.reference.params import ReferenceParams, reference_params
 from activemirror.fem_import.solve import influence_from_result, mass_properties_from_gpwg, modes_from_result
 
-__all__ = ["build_reference_model", "FEMODEL_FILE", "BUILD_FILE", "assemble_femodel", "geometry_of"]
+__all__ = ["build_reference_model", "FEMODEL_FILE", "BUILD_FILE", "MATRICES_FILE", "EIGEN_SOLVERS",
+           "assemble_femodel", "geometry_of", "scipy_modes"]
 
 logger = logging.getLogger(__name__)
 
 BUILD_FILE = "build.json"
+#: A-set K and M of the modal deck (the name the reduction CLI and the Exudyn/plant builders look for).
+MATRICES_FILE = "matrices.npz"
 #: Bump when the build's outputs change for the same decks.
-BUILD_VERSION = "4"
+BUILD_VERSION = "5"
+#: Eigen-solvers of the modal step, the default first.
+EIGEN_SOLVERS = ("scipy", "mystran")
 
 
 def geometry_of(rd: ReferenceDeck) -> dict:
@@ -103,11 +125,11 @@ def bulk_element_components(rd: ReferenceDeck) -> dict:
 
 
 def _keep_modes(modes: Modes, cutoff_hz: float) -> tuple[Modes, bool]:
-    f = modes.frequencies_hz
-    keep = f <= cutoff_hz
-    reached = bool(np.any(~keep))
-    kept = Modes(eigenvalues=modes.eigenvalues[keep], grid_shapes=modes.grid_shapes[keep],
-                 spoint_shapes=modes.spoint_shapes[keep], normalization=modes.normalization)
+    """Modes up to ``cutoff_hz`` (sorted modes: a prefix, kept as views of the arrays) and whether any was above."""
+    n = int(np.count_nonzero(modes.frequencies_hz <= cutoff_hz))
+    reached = n < modes.count
+    kept = Modes(eigenvalues=modes.eigenvalues[:n], grid_shapes=modes.grid_shapes[:n],
+                 spoint_shapes=modes.spoint_shapes[:n], normalization=modes.normalization)
     return kept, reached
 
 
@@ -122,15 +144,20 @@ def _check_eigenvalues(eigenvalues: np.ndarray, source: str) -> None:
 
 
 def assemble_femodel(rd: ReferenceDeck, modal, static_op2: Path, gpwg_op2: Path, *, deck_hash: str,
-                     metadata: dict) -> tuple[FEModel, dict]:
-    """Assemble the FEModel from the joined modes (a ModalResult), the static OP2 and the GPWG of the first
-    modal OP2; returns it and solve facts for ``build.json``."""
-    geometry = geometry_of(rd)
-    _check_eigenvalues(np.asarray(modal.eigenvalues), modal.source)
-    modes = modes_from_result(modal, geometry)
-    order = np.argsort(modes.eigenvalues, kind="stable")
-    modes = Modes(modes.eigenvalues[order], modes.grid_shapes[order], modes.spoint_shapes[order],
-                  modes.normalization)
+                     metadata: dict, geometry: dict | None = None) -> tuple[FEModel, dict]:
+    """Assemble the FEModel from the joined modes (a ModalResult, or Modes from :func:`scipy_modes`), the
+    static OP2 and the GPWG of ``gpwg_op2``; returns it and solve facts for ``build.json``."""
+    geometry = geometry or geometry_of(rd)
+    if isinstance(modal, Modes):
+        _check_eigenvalues(modal.eigenvalues, "scipy eigen-solution")
+        modes = modal
+    else:
+        _check_eigenvalues(np.asarray(modal.eigenvalues), modal.source)
+        modes = modes_from_result(modal, geometry)
+    if np.any(np.diff(modes.eigenvalues) < 0):
+        order = np.argsort(modes.eigenvalues, kind="stable")
+        modes = Modes(modes.eigenvalues[order], modes.grid_shapes[order], modes.spoint_shapes[order],
+                      modes.normalization)
     n_computed = modes.count
     highest_computed = float(modes.frequencies_hz[-1])
     modes, reached = _keep_modes(modes, rd.params.solve.cutoff_hz)
@@ -153,10 +180,11 @@ def assemble_femodel(rd: ReferenceDeck, modal, static_op2: Path, gpwg_op2: Path,
     return model, facts
 
 
-def _inputs(p: ReferenceParams) -> dict:
+def _inputs(p: ReferenceParams, eigen_solver: str) -> dict:
     return {"preset": p.preset, "hinge_target_hz": p.hinge.target_hz, "hinge_stiffness": p.hinge.stiffness,
             "n_modes": p.solve.n_modes, "cutoff_hz": p.solve.cutoff_hz, "max_slices": p.solve.max_slices,
-            "budget_s": p.solve.budget_s, "workers": p.solve.workers, "build_version": BUILD_VERSION}
+            "budget_s": p.solve.budget_s, "workers": p.solve.workers, "build_version": BUILD_VERSION,
+            "eigen_solver": eigen_solver}
 
 
 def _copy_results(run, dest: Path) -> None:
@@ -196,8 +224,148 @@ def _write_atomic(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
+def _a_set_matrices(deck: Path, out_dir: Path):
+    """MYSTRAN's A-set K, M of the modal ``deck`` with its RBE2 links, saved atomically as ``matrices.npz``.
+
+    The same run (same deck text, hence the same cache entry) as
+    :func:`activemirror.fem_import.reduction.cli.deck_matrices`.
+
+    Raises
+    ------
+    NastranImportError
+        If the deck has MPCs, RBE2s with fewer than six components or grids with an output frame: the G-set
+        recovery of :func:`.eigen_scipy.grid_shapes_from_a_set` covers SPCs and full RBE2s only.
+    """
+    from activemirror.fem_import.reduction.matrices import save_matrices  # noqa: PLC0415
+    from activemirror.fem_import.reduction.nastran import (  # noqa: PLC0415 (pyNastran only when needed)
+        a_set_matrices,
+        case_requests,
+        rbe2_links,
+        read_deck,
+    )
+
+    bulk, extra = read_deck(deck)
+    partial = [e for e, el in bulk.rigid_elements.items() if el.type != "RBE2" or "".join(sorted(str(el.cm))) != "123456"]
+    if bulk.mpcs or partial or any(int(n.cd or 0) != 0 for n in bulk.nodes.values()):
+        raise NastranImportError(f"{deck}: the scipy eigen-solver recovers SPC'd DOFs and full RBE2s only (MPC sets "
+                                 f"{sorted(bulk.mpcs)[:3]}, other rigid elements {partial[:3]}, or CD frames): use "
+                                 "eigen_solver='mystran'")
+    links = rbe2_links(bulk)
+    mats = a_set_matrices(bulk, case_control=case_requests(bulk), extra_bulk=extra, name=deck.stem + "_kaa")
+    mats = mats.with_(rigid_links=links if links.size else None)
+    tmp = out_dir / (MATRICES_FILE + ".tmp.npz")
+    save_matrices(mats, tmp)
+    tmp.replace(out_dir / MATRICES_FILE)
+    return mats
+
+
+def scipy_modes(matrices, geometry: dict, *, cutoff_hz: float, max_roots: int, workers: int,
+                n_per_slice: int = DEFAULT_ROOTS_PER_SLICE):
+    """:class:`Modes` of the A-set ``matrices`` on the model's grids and SPOINTs, and the :class:`ScipyModes`
+    record (its vectors dropped).
+
+    When ``max_roots`` (the MYSTRAN route's root budget, n_modes × max_slices) binds before ``cutoff_hz``, the
+    lowest ``max_roots`` roots are solved and the top ``_EDGE`` of their span is dropped, the rule of one
+    MYSTRAN window (:func:`.eigen._trusted`), so both routes keep the same modes.
+    """
+    import dataclasses  # noqa: PLC0415
+
+    res = sliced_eigsh(matrices.stiffness, matrices.mass, cutoff_hz=cutoff_hz, workers=workers,
+                       max_roots=max_roots, n_per_slice=n_per_slice)
+    lam = res.eigenvalues
+    n = lam.size
+    if res.complete_to < (2.0 * np.pi * cutoff_hz) ** 2:
+        n = int(np.count_nonzero(lam <= lam[-1] - _EDGE * (lam[-1] - lam[0])))
+    grid_shapes = grid_shapes_from_a_set(res.vectors[:n], matrices.dofs, geometry["grid_ids"], geometry["grid_xyz"],
+                                         matrices.rigid_links)
+    res = dataclasses.replace(res, vectors=np.zeros((0, 0)))
+    actuators = geometry["actuators"]
+    spoint_shapes = np.zeros((n, geometry["spoint_ids"].size))
+    if actuators is not None:
+        cols = np.searchsorted(geometry["spoint_ids"], actuators.spoint_ids)
+        spoint_shapes[:, cols] = spoint_shapes_from_grids(grid_shapes, geometry["grid_ids"], actuators)
+    return Modes(eigenvalues=lam[:n].copy(), grid_shapes=grid_shapes, spoint_shapes=spoint_shapes,
+                 normalization="mass"), res
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _scipy_timing(res, workers: int, cpu_s: float) -> dict:
+    """Eigen-solution record of the scipy route; ``modal_round_cpu_s`` = CPU / workers (slices in a pool)."""
+    rows = [{"sigma_rad2_s2": sl.sigma, "round": sl.round, "lowest_hz": sl.lowest_hz, "highest_hz": sl.highest_hz,
+             "n_roots": sl.n_roots, "sturm_count": sl.sturm_count, "cpu_s": sl.cpu_s, "wall_s": sl.wall_s,
+             "from_cache": False} for sl in res.slices]
+    return {"eigen_workers": workers, "eigen_slices": len(rows), "eigen_rounds": 1 + max(r["round"] for r in rows),
+            "modal_wall_s": float(sum(r["wall_s"] for r in rows)), "modal_cpu_s": float(cpu_s),
+            "modal_round_cpu_s": float(cpu_s) / workers, "slices_from_cache": 0,
+            "complete_to_hz_sturm": float(np.sqrt(res.complete_to) / (2.0 * np.pi)),
+            "sturm_points": [[float(a), int(b)] for a, b in res.sturm_points], "slices": rows}
+
+
+def _solve_scipy(rd, p, out_dir: Path, geometry: dict, static_text: str):
+    """A-set matrices and the static run at once (two MYSTRAN processes), then the scipy slices; returns
+    (modes, timing, static run, gpwg OP2, in-process eigen CPU [s])."""
+    s = p.solve
+    static: dict = {}
+
+    def run_static():
+        try:
+            static["run"] = run_mystran(static_text, name=f"reference_{p.preset}_static", timeout_s=s.timeout_s)
+        except BaseException as err:  # re-raised in the calling thread
+            static["error"] = err
+
+    thread = threading.Thread(target=run_static, name="static-solve")
+    thread.start()
+    try:
+        mats = _a_set_matrices(out_dir / "deck" / "reference_modes.bdf", out_dir)
+    finally:
+        thread.join()
+    if "error" in static:
+        raise static["error"]
+    cpu0, child0 = time.process_time(), _children_cpu_s()
+    modes, res = scipy_modes(mats, geometry, cutoff_hz=s.cutoff_hz, max_roots=s.n_modes * s.max_slices,
+                             workers=s.workers)
+    own_cpu = time.process_time() - cpu0
+    timing = _scipy_timing(res, s.workers, own_cpu + _children_cpu_s() - child0)
+    return modes, timing, static["run"], static["run"].op2, own_cpu
+
+
+def _solve_mystran(rd, p, static_text: str):
+    """MYSTRAN SOL 103 slices, then the static run; returns (modal result, timing, static run, gpwg OP2, slices)."""
+    s = p.solve
+    solve = mystran_slicer(lambda n, sigma: modal_deck_text(rd, n, sigma), name=f"reference_{p.preset}_modes",
+                           timeout_s=s.timeout_s)
+    modal, slices = sliced_modes(solve, cutoff_hz=s.cutoff_hz, n_per_slice=s.n_modes, max_slices=s.max_slices,
+                                 budget_s=s.budget_s, workers=s.workers)
+    static_run = run_mystran(static_text, name=f"reference_{p.preset}_static", timeout_s=s.timeout_s)
+    return modal, _eigen_timing(slices, s.workers), static_run, slices[0].run.op2, slices
+
+
+def _metadata(rd, p, timing: dict, static_run, modal_wall: float, eigen_solver: str) -> dict:
+    rows = timing["slices"]
+    return {"preset": p.preset, "hinge_stiffness_Nm_per_rad": rd.hinge_stiffness,
+            "hinge_inertia_kgm2": rd.hinge_inertia, "hinge_target_hz": p.hinge.target_hz,
+            "modal_damping": p.modal_damping, "static_wall_s": static_run.wall_s, "modal_elapsed_s": modal_wall,
+            "n_modes_requested": p.solve.n_modes, "eigen_solver": eigen_solver,
+            **{k: v for k, v in timing.items() if k not in ("slices", "sturm_points")},
+            "slice_cpu_s": " ".join(f"{r['cpu_s']:.2f}" for r in rows),
+            "slice_wall_s": " ".join(f"{r['wall_s']:.2f}" for r in rows),
+            "slice_rounds": " ".join(str(r["round"]) for r in rows),
+            # grids the reduced models read (fem_import.reduction.modal.model_grids): attitude rotations and
+            # torques at the bus support grid; LOS = three secondary-mirror grids then the image-sensor grid (§10)
+            "bus_grid": str(rd.support_grid),
+            "los_grids": " ".join(str(int(g)) for g in (*rd.special["los_grids"], rd.special["sensor_grid"])),
+            "slice_shifts_rad2_s2": " ".join(f"{r['sigma_rad2_s2']:.6g}" for r in rows),
+            "actuator_spoint": "SPOINT = T3(stinger lower grid) - T3(body lower grid)",
+            "deck_notes": " | ".join(rd.notes)}
+
+
 def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", petal_hinge_hz: float | None = None,
-                          hinge_stiffness: float | None = None, out_dir: Path, figures: bool = True) -> Path:
+                          hinge_stiffness: float | None = None, out_dir: Path, figures: bool = True,
+                          eigen_solver: str = "scipy") -> Path:
     """Build (or reuse) the reference satellite model in ``out_dir``; return the path of ``femodel.h5``.
 
     Parameters
@@ -212,10 +380,15 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     out_dir : Path
     figures : bool
         Also write the PNG figures and VTU files.
+    eigen_solver : {"scipy", "mystran"}
+        Modes from MYSTRAN's A-set K, M with scipy (:mod:`.eigen_scipy`; also writes ``matrices.npz``) or
+        from MYSTRAN SOL 103 slices (:mod:`.eigen`).
     """
     from activemirror.fem_import.reference import figures as figs  # noqa: PLC0415 (matplotlib only when asked)
     from activemirror.fem_import.reference.info import model_info  # noqa: PLC0415
 
+    if eigen_solver not in EIGEN_SOLVERS:
+        raise ConfigError(f"eigen_solver = {eigen_solver!r}: use one of {EIGEN_SOLVERS}")
     out_dir = Path(out_dir)
     p = reference_params(preset, hinge=hinge, petal_hinge_hz=petal_hinge_hz, hinge_stiffness=hinge_stiffness)
     rd = build_deck(p)
@@ -225,52 +398,44 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     record = out_dir / BUILD_FILE
     if record.is_file() and (out_dir / FEMODEL_FILE).is_file():
         old = json.loads(record.read_text())
-        if old.get("deck_hash") == deck_hash and old.get("inputs") == _inputs(p):
+        if old.get("deck_hash") == deck_hash and old.get("inputs") == _inputs(p, eigen_solver):
             logger.info("reference model in %s is up to date (deck hash %s…)", out_dir, deck_hash[:12])
             return out_dir / FEMODEL_FILE
     (out_dir / "deck").mkdir(parents=True, exist_ok=True)
     (out_dir / "deck" / "reference_modes.bdf").write_text(modal_text)
     (out_dir / "deck" / "reference_static.bdf").write_text(static_text)
     t0, cpu0 = time.perf_counter(), time.process_time()
-    s = p.solve
-    solve = mystran_slicer(lambda n, sigma: modal_deck_text(rd, n, sigma), name=f"reference_{preset}_modes",
-                           timeout_s=s.timeout_s)
-    modal, slices = sliced_modes(solve, cutoff_hz=s.cutoff_hz, n_per_slice=s.n_modes, max_slices=s.max_slices,
-                                 budget_s=s.budget_s, workers=s.workers)
+    geometry = geometry_of(rd)
+    eigen_own_cpu = 0.0
+    if eigen_solver == "scipy":
+        modal, timing, static_run, gpwg_op2, eigen_own_cpu = _solve_scipy(rd, p, out_dir, geometry, static_text)
+        runs = [static_run]
+    else:
+        (out_dir / MATRICES_FILE).unlink(missing_ok=True)  # not this build's
+        modal, timing, static_run, gpwg_op2, slices = _solve_mystran(rd, p, static_text)
+        runs = [sl.run for sl in slices] + [static_run]
     modal_wall = time.perf_counter() - t0
-    static_run = run_mystran(static_text, name=f"reference_{preset}_static", timeout_s=s.timeout_s)
-    for sl in slices:
-        _copy_results(sl.run, out_dir / "mystran")
-    _copy_results(static_run, out_dir / "mystran")
-    timing = _eigen_timing(slices, s.workers)
-    meta = {"preset": preset, "hinge_stiffness_Nm_per_rad": rd.hinge_stiffness,
-            "hinge_inertia_kgm2": rd.hinge_inertia, "hinge_target_hz": p.hinge.target_hz,
-            "modal_damping": p.modal_damping, "static_wall_s": static_run.wall_s, "modal_elapsed_s": modal_wall,
-            "n_modes_requested": p.solve.n_modes, **{k: v for k, v in timing.items() if k != "slices"},
-            "slice_cpu_s": " ".join(f"{sl.cpu_s:.2f}" for sl in slices),
-            "slice_wall_s": " ".join(f"{sl.wall_s:.2f}" for sl in slices),
-            "slice_rounds": " ".join(str(sl.round) for sl in slices),
-            # grids the reduced models read (fem_import.reduction.modal.model_grids): attitude rotations and
-            # torques at the bus support grid; LOS = three secondary-mirror grids then the image-sensor grid (§10)
-            "bus_grid": str(rd.support_grid),
-            "los_grids": " ".join(str(int(g)) for g in (*rd.special["los_grids"], rd.special["sensor_grid"])),
-            "slice_shifts_rad2_s2": " ".join(f"{sl.sigma:.6g}" for sl in slices),
-            "actuator_spoint": "SPOINT = T3(stinger lower grid) - T3(body lower grid)",
-            "deck_notes": " | ".join(rd.notes)}
-    model, facts = assemble_femodel(rd, modal, static_run.op2, slices[0].run.op2, deck_hash=deck_hash, metadata=meta)
+    for run in runs:
+        _copy_results(run, out_dir / "mystran")
+    meta = _metadata(rd, p, timing, static_run, modal_wall, eigen_solver)
+    model, facts = assemble_femodel(rd, modal, static_run.op2, gpwg_op2, deck_hash=deck_hash, metadata=meta,
+                                    geometry=geometry)
+    del modal
     save_femodel(model, out_dir / FEMODEL_FILE)
     components.save_components(rd, model, out_dir / components.COMPONENTS_FILE)
     info = model_info(out_dir, model=model, deck=rd)
     (out_dir / "info.json").write_text(json.dumps(info, indent=1))
     if figures:
         figs.write_all(rd, model, info, out_dir)
-    python_cpu = time.process_time() - cpu0
+    python_cpu = time.process_time() - cpu0 - eigen_own_cpu
     static_cpu = mystran_cpu_s(static_run)
     _write_atomic(record, json.dumps({
-        "inputs": _inputs(p), "deck_hash": deck_hash, **facts, **{k: v for k, v in timing.items() if k != "slices"},
+        "inputs": _inputs(p, eigen_solver), "deck_hash": deck_hash, "eigen_solver": eigen_solver, **facts,
+        **{k: v for k, v in timing.items() if k != "slices"},
         "modal_elapsed_s": modal_wall, "static_wall_s": static_run.wall_s, "static_cpu_s": static_cpu,
         "python_cpu_s": python_cpu, "build_s": time.perf_counter() - t0,
         # the build's time on a quiet machine with `workers` free cores: eigen rounds, static run, Python side
+        # (scipy route: the A-set MYSTRAN run overlaps the static run and is not counted)
         "quiet_machine_estimate_s": timing["modal_round_cpu_s"] + static_cpu + python_cpu,
         "slices": timing["slices"]}, indent=1))
     logger.info("reference model %s written to %s", preset, out_dir)

@@ -22,10 +22,10 @@ def register(subparsers) -> None:
         "back-planes, petal hinges, bus, solar panels, baffle, spike). SI units throughout.")
     sub = model.add_subparsers(dest="model_command", metavar="SUBCOMMAND")
     b = sub.add_parser(
-        "build", help="write the deck, solve it with MYSTRAN (SOL 103 + SOL 101) and save the FEModel",
-        description="Write the reference deck (pyNastran), solve the modes (SOL 103, free-free, up to 1000 Hz or "
-        "as many as the preset requests) and the actuator influence functions (SOL 101, a unit SLOAD [N] on each "
-        "of the 186 SPOINTs, i.e. K̄⁻¹ [m/N]) with MYSTRAN, and write DIR/femodel.h5, DIR/components.h5, "
+        "build", help="write the deck, solve it (MYSTRAN SOL 101, modes with scipy or MYSTRAN SOL 103) and save the FEModel",
+        description="Write the reference deck (pyNastran), solve the modes (free-free, up to 1000 Hz or as many as "
+        "the preset requests: scipy on MYSTRAN's A-set K and M, or MYSTRAN SOL 103) and the actuator influence "
+        "functions (MYSTRAN SOL 101, a unit SLOAD [N] on each of the 186 SPOINTs, i.e. K̄⁻¹ [m/N]), and write DIR/femodel.h5, DIR/components.h5, "
         "DIR/info.json, figures and VTU files. Re-running with the same inputs reuses the results.")
     b.add_argument("--preset", choices=("coarse", "standard", "fine"), default="coarse",
                    help="mesh preset: coarse (tests, < 30 s), standard (≥ 4 elements between actuators), fine "
@@ -39,6 +39,10 @@ def register(subparsers) -> None:
                        "instead of --hinge (the solved frequency is reported by `model info`)")
     hinge.add_argument("--hinge-stiffness", type=float, default=None, metavar="K",
                        help="rotational stiffness K [N·m/rad] of each petal's hinge line instead of a frequency")
+    b.add_argument("--eigen-solver", choices=("scipy", "mystran"), default="scipy",
+                   help="modes from MYSTRAN's assembled A-set K and M with scipy's shift-invert Lanczos in Sturm-checked "
+                   "slices (default; also writes DIR/matrices.npz for the Craig-Bampton step), or from MYSTRAN SOL 103 "
+                   "spectrum slices")
     b.add_argument("--no-figures", action="store_true", help="skip the PNG figures and VTU files")
     b.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     b.set_defaults(func=_build)
@@ -60,7 +64,7 @@ def _build(args: argparse.Namespace) -> int:
     hinge = args.hinge if args.petal_hinge_hz is None and args.hinge_stiffness is None else "baseline"
     path = build_reference_model(args.preset, hinge=hinge, petal_hinge_hz=args.petal_hinge_hz,
                                  hinge_stiffness=args.hinge_stiffness, out_dir=args.out,
-                                 figures=not args.no_figures)
+                                 figures=not args.no_figures, eigen_solver=args.eigen_solver)
     sys.stdout.write(f"{path}\n")
     return 0
 

@@ -1,0 +1,454 @@
+"""Normal modes from the assembled A-set K and M with scipy: shift-invert Lanczos in spectrum slices, each
+slice checked by Sturm counts.
+
+The eigenproblem is the free-free ``K φ = λ M φ`` (λ = ω² [rad²/s²]) on MYSTRAN's A-set (after MPC, RBE2, SPC
+and AUTOSPC elimination, printed by :func:`~activemirror.fem_import.reduction.nastran.a_set_matrices`), the
+same pencil MYSTRAN's SOL 103 hands to ARPACK (study §3, eq. (1): the undamped modes of M q̈ + K q = 0).
+Every mode up to the cut-off is found as follows.
+
+1. **Sturm counts.** One sparse LDLᵀ-like factorisation ``P (K − σM) Pᵀ = L U`` (SuperLU with diagonal
+   pivots and a symmetric permutation, so ``U = D Lᵀ``) gives the inertia of ``K − σM``: the number of
+   negative pivots is the number S(σ) of eigenvalues below σ (Sylvester's law of inertia; M is positive
+   semi-definite, its null directions are infinite eigenvalues and never counted). A handful of counts
+   between 0 and the cut-off plan the shifts so that neighbouring windows overlap.
+2. **Slices.** At each shift σ_j, ARPACK's shift-invert mode (:func:`scipy.sparse.linalg.eigsh` with the
+   factorisation as ``OPinv``) returns the ``n_per_slice`` eigenpairs nearest σ_j, M-orthonormal. They are
+   all the eigenvalues within the window radius r_j (the largest |λ − σ_j| found, less a cluster margin).
+   The first shift is negative (σ₀ = −1 rad²/s², as MYSTRAN's default), so the six rigid-body modes of the
+   singular K are found without a singular factorisation.
+3. **Join.** Consecutive windows must overlap; each slice contributes the roots between two cuts, a cut
+   lying in the widest gap of the overlap (so a near-double root is never split between two slices), and the
+   roots both slices found in the overlap must agree. The joined roots below every shift and below the
+   cut-off must number exactly the Sturm counts there. A gap between windows, or a count that does not
+   match, adds a shift there for the next round; the plan depends on K, M and the settings only, so the
+   result does not depend on timing or on the number of workers.
+
+Slices run in ``workers`` spawned processes (given K and M once), each with one BLAS thread (two BLAS
+threads per slice cost five times the CPU on a loaded 2-core machine). The start vector is seeded, so two runs give the same modes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import multiprocessing
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+from activemirror.errors import SolverRunError
+
+__all__ = ["DEFAULT_ROOTS_PER_SLICE", "ScipySlice", "ScipyModes", "sturm_count", "sliced_eigsh",
+           "grid_shapes_from_a_set"]
+
+logger = logging.getLogger(__name__)
+
+#: Roots per slice: about the cheapest CPU per root on the standard model with a 0.2 s factorisation
+#: (measured 0.030 s per root at 50, 0.042 at 100, 0.065 at 200, one BLAS thread; ARPACK's work grows as n·k²).
+DEFAULT_ROOTS_PER_SLICE = 60
+#: Lowest shift [rad²/s²]: negative, so K − σM is positive definite and holds the rigid-body modes (MYSTRAN's
+#: default EIGRL shift).
+SIGMA0 = -1.0
+#: Roots closer than this (relative) are one cluster (the petals' near-double roots differ by 0 to 1e-5).
+CLUSTER_RTOL = 1e-5
+#: Planned roots per window gap, as a fraction of a slice: 20 % margin for the density varying within it.
+_FILL = 0.8
+#: ARPACK convergence tolerance (relative accuracy of the Ritz values of the inverted operator).
+ARPACK_TOL = 1e-10
+
+_SHARED: dict = {}  # K, M (csc) of the running solution, in this process and in each worker
+
+
+@dataclass(frozen=True)
+class ScipySlice:
+    """One shift-invert run.
+
+    Attributes
+    ----------
+    sigma : float
+        Shift [rad²/s²].
+    n_roots : int
+        Eigenpairs computed.
+    sturm_count : int
+        Eigenvalues below ``sigma`` (inertia of K − σM).
+    lowest_hz, highest_hz : float
+        Trusted window [Hz].
+    round : int
+        Planning round (0 = the initial plan, then gap fills).
+    cpu_s, wall_s : float
+        CPU and wall time of the factorisation and the eigen-solution [s] (in its worker).
+    """
+
+    sigma: float
+    n_roots: int
+    sturm_count: int
+    lowest_hz: float
+    highest_hz: float
+    round: int
+    cpu_s: float
+    wall_s: float
+
+
+@dataclass(frozen=True)
+class ScipyModes:
+    """Joined modes of all slices.
+
+    Attributes
+    ----------
+    eigenvalues : (n_modes,) float64
+        λ = ω² [rad²/s²], ascending.
+    vectors : (n_modes, n_dof) float64
+        Mass-normalised mode shapes on the A-set (φᵀ M φ = 1), one row per mode; sign: largest |entry| > 0.
+    complete_to : float
+        Every eigenvalue below this [rad²/s²] is in ``eigenvalues`` (Sturm-checked).
+    sturm_points : (k, 2) float64
+        ``(λ, S(λ))`` of every count the result was checked against.
+    slices : tuple of ScipySlice
+        In the order of their shifts.
+    """
+
+    eigenvalues: np.ndarray
+    vectors: np.ndarray
+    complete_to: float
+    sturm_points: np.ndarray
+    slices: tuple[ScipySlice, ...]
+
+
+def _hz(lam) -> np.ndarray:
+    return np.sqrt(np.abs(lam)) / (2.0 * math.pi)
+
+
+def _factor(k: sp.csc_matrix, m: sp.csc_matrix, sigma: float):
+    """SuperLU factors of K − σM with diagonal pivots and a symmetric permutation, and S(σ)."""
+    a = (k - sigma * m).tocsc()
+    try:
+        lu = sla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    except RuntimeError as err:
+        raise SolverRunError(f"K − σM is singular at σ = {sigma:.6g} rad²/s² ({_hz(sigma):.4f} Hz): {err}; an "
+                             "eigenvalue lies on the shift or the model has a mechanism with no mass") from err
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        raise SolverRunError(f"K − σM at σ = {sigma:.6g} rad²/s² needed off-diagonal pivots: no Sturm count "
+                             "(the matrix is not symmetric or a pivot vanished)")
+    d = lu.U.diagonal()
+    if not np.all(np.isfinite(d)) or np.any(d == 0.0):
+        raise SolverRunError(f"K − σM is singular at σ = {sigma:.6g} rad²/s²: a zero or non-finite pivot")
+    return lu, int(np.count_nonzero(d < 0.0))
+
+
+def sturm_count(stiffness, mass, sigma: float) -> int:
+    """Number of eigenvalues of ``K φ = λ M φ`` below ``sigma`` [rad²/s²] (inertia of K − σM).
+
+    Examples
+    --------
+    >>> import scipy.sparse as sp
+    >>> sturm_count(sp.diags([1.0, 4.0, 9.0]), sp.identity(3), 5.0)
+    2
+    """
+    return _factor(sp.csc_matrix(stiffness), sp.csc_matrix(mass), float(sigma))[1]
+
+
+def _solve_slice(task):
+    """Worker: the ``n_roots`` eigenpairs nearest ``sigma`` and S(σ); (σ, λ, Φ (n_dof, k), S, cpu, wall)."""
+    from threadpoolctl import threadpool_limits  # noqa: PLC0415
+
+    sigma, n_roots, seed = task
+    k, m = _SHARED["K"], _SHARED["M"]
+    t0, c0 = time.perf_counter(), time.process_time()
+    with threadpool_limits(1):
+        lu, count = _factor(k, m, sigma)
+        if n_roots is None:
+            return sigma, None, None, count, time.process_time() - c0, time.perf_counter() - t0
+        n = k.shape[0]
+        op = sla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
+        v0 = np.random.default_rng(seed).standard_normal(n)
+        try:
+            lam, phi = sla.eigsh(k, k=min(n_roots, n - 2), M=m, sigma=sigma, OPinv=op, v0=v0, tol=ARPACK_TOL,
+                                 mode="normal")
+        except sla.ArpackError as err:
+            raise SolverRunError(f"ARPACK failed at σ = {sigma:.6g} rad²/s² ({_hz(sigma):.2f} Hz): {err}") from err
+    order = np.argsort(lam, kind="stable")
+    return sigma, lam[order], phi[:, order], count, time.process_time() - c0, time.perf_counter() - t0
+
+
+def _init_worker(stiffness, mass) -> None:
+    _SHARED.update(K=stiffness, M=mass)
+
+
+def _run(tasks, pool: ProcessPoolExecutor | None) -> list:
+    """Results of ``tasks`` in their order (in ``pool`` when given)."""
+    if pool is None or len(tasks) <= 1:
+        return [_solve_slice(t) for t in tasks]
+    return list(pool.map(_solve_slice, tasks))
+
+
+def _pool(workers: int, stiffness, mass):
+    """``workers`` spawned processes, each given K and M once (not fork: the caller may hold threads)."""
+    if workers <= 1:
+        return contextlib.nullcontext()
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_init_worker, initargs=(stiffness, mass))
+
+
+@dataclass(frozen=True)
+class _Window:
+    sigma: float
+    lam: np.ndarray
+    phi: np.ndarray
+    count: int
+    radius: float
+    record: ScipySlice
+
+    @property
+    def lo(self) -> float:
+        return self.sigma - self.radius
+
+    @property
+    def hi(self) -> float:
+        return self.sigma + self.radius
+
+
+def _window(result, round_index: int) -> _Window:
+    sigma, lam, phi, count, cpu, wall = result
+    if lam.size == 0:
+        raise SolverRunError(f"the slice at σ = {sigma:.6g} rad²/s² found no roots")
+    d = float(np.max(np.abs(lam - sigma)))
+    radius = d - CLUSTER_RTOL * max(abs(sigma) + d, 1.0)  # a cluster member just outside may be missing
+    keep = np.abs(lam - sigma) <= radius
+    rec = ScipySlice(float(sigma), int(lam.size), int(count), float(_hz(max(sigma - radius, 0.0))),
+                     float(_hz(sigma + radius)), round_index, float(cpu), float(wall))
+    return _Window(float(sigma), lam[keep], phi[:, keep], int(count), radius, rec)
+
+
+def _plan(probes: np.ndarray, lam_end: float, n_per_slice: int) -> list[float]:
+    """Initial shifts from Sturm counts ``probes`` (k, 2) = (λ, S): the first window (σ₀, rigid modes up)
+    holds about 1.5 slices' worth of gap, every later gap ``_FILL`` slices, the last window's upper half
+    reaches ``lam_end``."""
+    f = _hz(probes[:, 0])
+    counts = probes[:, 1]
+    n_end = float(np.interp(_hz(lam_end), f, counts))
+    shifts = [SIGMA0]
+    target = _FILL * 1.5 * n_per_slice
+    while target < n_end - 0.5 * _FILL * n_per_slice:
+        shifts.append(float((2.0 * math.pi * np.interp(target, counts, f)) ** 2))
+        target += _FILL * n_per_slice
+    if n_end > 0.5 * _FILL * 1.5 * n_per_slice:
+        shifts.append(float((2.0 * math.pi * np.interp(max(target, n_end - 0.5 * _FILL * n_per_slice),
+                                                        counts, f)) ** 2))
+    return sorted(set(shifts))
+
+
+def _overlap_cut(a: _Window, b: _Window) -> float:
+    """Cut between windows ``a`` < ``b``: in the widest gap of the overlap limited to [σ_a, σ_b]."""
+    lo, hi = max(b.lo, a.sigma), min(a.hi, b.sigma)
+    pts = np.sort(np.concatenate([[lo], a.lam[(a.lam >= lo) & (a.lam <= hi)], [hi]]))
+    j = int(np.argmax(np.diff(pts)))
+    return float(0.5 * (pts[j] + pts[j + 1]))
+
+
+def _check_overlap(a: _Window, b: _Window) -> None:
+    """The roots both windows found (in [b.lo, a.hi]) agree in number and value."""
+    lo, hi = b.lo, a.hi
+    ra, rb = a.lam[(a.lam >= lo) & (a.lam <= hi)], b.lam[(b.lam >= lo) & (b.lam <= hi)]
+    margin = CLUSTER_RTOL * max(abs(hi), 1.0)
+    inner_a = ra[(ra > lo + margin) & (ra < hi - margin)]
+    inner_b = rb[(rb > lo + margin) & (rb < hi - margin)]
+    if inner_a.size != inner_b.size or not np.allclose(inner_a, inner_b, rtol=1e-8, atol=1e-9):
+        raise SolverRunError(f"slices at σ = {a.sigma:.6g} and {b.sigma:.6g} rad²/s² disagree in their overlap "
+                             f"{_hz(lo):.3f} … {_hz(hi):.3f} Hz ({inner_a.size} vs {inner_b.size} roots)")
+
+
+def _join(windows: list[_Window], lam_end: float, count_end: int):
+    """Joined (λ, Φ) and the shifts to add ([] when complete and every Sturm count matches)."""
+    add = []
+    for a, b in zip(windows[:-1], windows[1:], strict=True):
+        if b.lo > a.hi:
+            add.append(0.5 * (a.hi + b.lo))
+    last = windows[-1]
+    if last.hi < lam_end:
+        add.append(last.hi + 0.7 * last.radius)
+    if add:
+        return None, None, add
+    cuts = [-np.inf, *(_overlap_cut(a, b) for a, b in zip(windows[:-1], windows[1:], strict=True)), np.inf]
+    for a, b in zip(windows[:-1], windows[1:], strict=True):
+        _check_overlap(a, b)
+    lam_parts, phi_parts = [], []
+    for w, lo, hi in zip(windows, cuts[:-1], cuts[1:], strict=True):
+        sel = (w.lam >= lo) & (w.lam < hi)
+        lam_parts.append(w.lam[sel])
+        phi_parts.append(w.phi[:, sel])
+    lam = np.concatenate(lam_parts)
+    points = [(w.sigma, w.count) for w in windows] + [(lam_end, count_end)]
+    for sigma, count in points:
+        found = int(np.count_nonzero(lam < sigma))
+        if found != count:
+            nxt = [w.sigma for w in windows if w.sigma > sigma]
+            prv = [w.sigma for w in windows if w.sigma < sigma]
+            logger.warning("%d roots found below %.4f Hz, the Sturm count says %d: adding shifts there", found,
+                           _hz(sigma), count)
+            add += [0.5 * (sigma + nxt[0])] if nxt else []
+            add += [0.5 * (sigma + prv[-1])] if prv else []
+    if add:
+        return None, None, sorted(set(add))
+    return lam, phi_parts, []
+
+
+def _canonical_sign(phi: np.ndarray) -> np.ndarray:
+    """Rows scaled by ±1 so that each row's largest-magnitude entry is positive (in place)."""
+    idx = np.argmax(np.abs(phi), axis=1)
+    sign = np.sign(phi[np.arange(phi.shape[0]), idx])
+    sign[sign == 0] = 1.0
+    phi *= sign[:, None]
+    return phi
+
+
+def sliced_eigsh(stiffness, mass, *, cutoff_hz: float, n_per_slice: int = DEFAULT_ROOTS_PER_SLICE,
+                 workers: int = 1, max_slices: int = 400, max_roots: int | None = None, n_probes: int = 8,
+                 seed: int = 0) -> ScipyModes:
+    """All eigenpairs of ``K φ = λ M φ`` up to ``cutoff_hz`` by Sturm-checked shift-invert slices.
+
+    Parameters
+    ----------
+    stiffness, mass : (n, n) sparse
+        Symmetric K [N/m …] and positive semi-definite M [kg …] (e.g. MYSTRAN's A-set KAA, MAA).
+    cutoff_hz : float
+        Every mode up to this frequency [Hz] is returned (and the last window's roots above it).
+    n_per_slice : int
+        Eigenpairs per shift.
+    workers : int
+        Slices solved at once (processes).
+    max_slices : int
+        Stop with an error beyond this many slices.
+    max_roots : int, optional
+        Return at most the lowest ``max_roots`` eigenpairs when there are more up to the cut-off (then
+        ``complete_to`` is the highest returned eigenvalue).
+    n_probes : int
+        Sturm counts that plan the initial shifts.
+    seed : int
+        Seed of ARPACK's start vector (the same for every slice).
+
+    Returns
+    -------
+    ScipyModes
+
+    Raises
+    ------
+    SolverRunError
+        Negative eigenvalues (S(σ₀) > 0), a singular factorisation, ARPACK failure, disagreeing overlaps, or
+        no complete, Sturm-consistent result within ``max_slices``.
+    """
+    if cutoff_hz <= 0 or n_per_slice < 2 or workers < 1:
+        raise SolverRunError(f"sliced_eigsh: cutoff_hz > 0, n_per_slice >= 2 and workers >= 1 needed (got "
+                             f"{cutoff_hz}, {n_per_slice}, {workers})")
+    k, m = sp.csc_matrix(stiffness), sp.csc_matrix(mass)
+    if k.shape != m.shape or k.shape[0] != k.shape[1]:
+        raise SolverRunError(f"sliced_eigsh: K is {k.shape}, M is {m.shape}; both must be square and alike")
+    _SHARED.update(K=k, M=m)
+    try:
+        with _pool(workers, k, m) as pool:
+            return _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, seed)
+    finally:
+        _SHARED.clear()
+
+
+def _budget_end(probes: np.ndarray, max_roots: int, pool, seed: int) -> tuple[float, int]:
+    """A Sturm point (λ, S) with S ≥ ``max_roots``, λ interpolated from the probes, raised by 25 % until."""
+    lam = float((2.0 * math.pi * np.interp(1.05 * max_roots, probes[:, 1], _hz(probes[:, 0]))) ** 2)
+    while True:
+        count = _run([(lam, None, seed)], pool)[0][3]
+        if count >= max_roots:
+            return lam, int(count)
+        lam *= 1.25
+
+
+def _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, seed) -> ScipyModes:
+    lam_end = (2.0 * math.pi * cutoff_hz) ** 2
+    probe_lam = [(2.0 * math.pi * cutoff_hz * (j + 1) / n_probes) ** 2 for j in range(n_probes)]
+    counted = _run([(s, None, seed) for s in [SIGMA0, *probe_lam]], pool)
+    probes = np.array([(r[0], r[3]) for r in counted], dtype=float)
+    if probes[0, 1] > 0:
+        raise SolverRunError(f"{int(probes[0, 1])} eigenvalues below σ₀ = {SIGMA0} rad²/s²: K is not positive "
+                             "semi-definite (spurious negative modes from singular DOFs, mystran.md §0.5)")
+    count_end = int(probes[-1, 1])
+    probes[0, 0] = 0.0
+    budget = max_roots is not None and count_end > max_roots
+    if budget:
+        lam_end, count_end = _budget_end(probes, max_roots, pool, seed)
+        logger.info("%d roots below %.1f Hz, more than max_roots = %d: solving up to %.2f Hz", int(probes[-1, 1]),
+                    cutoff_hz, max_roots, _hz(lam_end))
+    shifts, windows, round_index = _plan(probes, lam_end, n_per_slice), [], 0
+    while shifts:
+        if len(windows) + len(shifts) > max_slices:
+            raise SolverRunError(f"the eigen-solution needs more than max_slices = {max_slices} slices of "
+                                 f"{n_per_slice} roots to reach {cutoff_hz:g} Hz")
+        results = _run([(s, n_per_slice, seed) for s in shifts], pool)
+        windows = sorted(windows + [_window(r, round_index) for r in results], key=lambda w: w.sigma)
+        for w in windows[-len(results):]:
+            logger.debug("slice σ = %.6g: %d roots, window %.2f … %.2f Hz", w.sigma, w.lam.size,
+                         w.record.lowest_hz, w.record.highest_hz)
+        lam, phi_parts, shifts = _join(windows, lam_end, count_end)
+        shifts = [s for s in shifts if not any(math.isclose(s, w.sigma, rel_tol=1e-9) for w in windows)]
+        if lam is None and not shifts:
+            raise SolverRunError("the slices could not be joined into a Sturm-consistent spectrum")
+        round_index += 1
+    n_keep = min(lam.size, max_roots) if budget else lam.size
+    phi = np.empty((n_keep, k.shape[0]))
+    row = 0
+    for part in phi_parts:
+        take = min(part.shape[1], n_keep - row)
+        phi[row:row + take] = part[:, :take].T
+        row += take
+    _canonical_sign(phi)
+    lam = lam[:n_keep]
+    complete_to = float(lam[-1]) if budget else lam_end
+    points = np.array([(w.sigma, w.count) for w in windows] + [(lam_end, count_end)], dtype=float)
+    logger.info("scipy eigen-solution: %d modes up to %.2f Hz (complete to %.2f Hz) from %d slices in %d rounds",
+                lam.size, _hz(lam[-1]), _hz(complete_to), len(windows), round_index)
+    return ScipyModes(eigenvalues=lam, vectors=phi, complete_to=complete_to, sturm_points=points,
+                      slices=tuple(w.record for w in windows))
+
+
+def grid_shapes_from_a_set(vectors: np.ndarray, dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray,
+                           rigid_links: np.ndarray | None) -> np.ndarray:
+    """Mode shapes on every grid (n_modes, n_grids, 6) [m, rad] in basic from A-set vectors.
+
+    DOFs outside the A-set are zero (SPC'd and AUTOSPC'd DOFs), except the grids that depend on another by an
+    RBE2 with all six components, which move rigidly with their independent grid:
+    ``u_dep = u_ind + θ_ind × (x_dep − x_ind)``, ``θ_dep = θ_ind`` (MYSTRAN's G-set recovery).
+
+    Parameters
+    ----------
+    vectors : (n_modes, n_dof)
+    dofs : (n_dof, 2) int
+        ``(grid id, component 1…6)`` of each A-set DOF, global = basic (grids with CD = 0).
+    grid_ids : (n_grids,) int, ascending
+    grid_xyz : (n_grids, 3) [m]
+    rigid_links : (k, 2) int or None
+        ``(dependent grid, independent grid)`` with chains followed to the root
+        (:func:`~activemirror.fem_import.reduction.nastran.rbe2_links`).
+
+    Raises
+    ------
+    SolverRunError
+        An A-set DOF that is a SPOINT or on a grid not in ``grid_ids``.
+    """
+    dofs = np.asarray(dofs, dtype=np.int64)
+    gi = np.searchsorted(grid_ids, dofs[:, 0])
+    bad = (gi >= grid_ids.size) | (grid_ids[np.minimum(gi, grid_ids.size - 1)] != dofs[:, 0]) | (dofs[:, 1] < 1)
+    if bad.any():
+        raise SolverRunError(f"A-set DOFs {dofs[bad][:5].tolist()} are not grid components of the model (SPOINTs "
+                             "or unknown grids): the G-set recovery handles grids only")
+    out = np.zeros((vectors.shape[0], grid_ids.size, 6))
+    out[:, gi, dofs[:, 1] - 1] = vectors
+    if rigid_links is not None and np.size(rigid_links):
+        links = np.asarray(rigid_links, dtype=np.int64).reshape(-1, 2)
+        dep, ind = np.searchsorted(grid_ids, links[:, 0]), np.searchsorted(grid_ids, links[:, 1])
+        r = grid_xyz[dep] - grid_xyz[ind]
+        theta = out[:, ind, 3:]
+        out[:, dep, :3] = out[:, ind, :3] + np.cross(theta, r[None, :, :])
+        out[:, dep, 3:] = theta
+    return out
