@@ -41,7 +41,7 @@ from .hinge_whatif import (
     with_hinges,
 )
 
-__all__ = ["HingePoint", "whatif_points", "base_study", "point_id", "run_point", "modal_reference", "run_whatif",
+__all__ = ["HingePoint", "HingeChange", "whatif_points", "base_study", "point_id", "run_point", "modal_reference", "run_whatif",
            "threshold", "summarize", "summary_markdown", "register", "MODAL_ENGINE_SWEEP_NM", "TOLERANCE_NM"]
 
 logger = logging.getLogger(__name__)
@@ -72,6 +72,21 @@ class HingePoint:
         k = (hinges.stiffness_nm_per_rad if self.stiffness_hz is None
              else single_dof_stiffness(self.stiffness_hz, hinges.inertia_kgm2))
         return k, single_dof_damping(self.damping_ratio, k, hinges.inertia_kgm2)
+
+
+@dataclass(frozen=True)
+class HingeChange:
+    """``Structure -> Structure``: the petal hinges of a reference model's FFRF structure set to ``point``, the
+    hinge lines read from ``model_dir``'s ``components.h5`` — a ``structure_change`` for
+    :func:`~.plants.exudyn_plant` / :func:`~.plants.study_plant` (picklable, for Dask workers)."""
+
+    point: HingePoint
+    model_dir: str
+
+    def __call__(self, structure):
+        hinges = hinge_lines_of(self.model_dir, structure)
+        k, c = self.point.connector(hinges)
+        return with_hinges(structure, hinges, k, c)
 
 
 def whatif_points(stiffness_hz=(), damping_ratio=()) -> list[HingePoint]:
@@ -166,7 +181,7 @@ def run_point(point: HingePoint, config, model_dir, out_dir, *, closed_loop: boo
     if closed_loop:
         cpu1 = time.process_time()
         record["metrics"] = _closed_loop(config, fe, model_dir, out_dir / "points" / pid,
-                                         lambda st: with_hinges(st, hinges, k, c), progress,
+                                         HingeChange(point, str(model_dir)), progress,
                                          {**dataclasses.asdict(point), "stiffness_nm_per_rad": k,
                                           "damping_nms_per_rad": c})
         record["closed_loop_cpu_s"] = time.process_time() - cpu1

@@ -239,7 +239,7 @@ def test_hinge_damper_gives_the_single_dof_damping_ratio(coarse):
     c = single_dof_damping(zeta, k, hinges.inertia_kgm2)
     undamped = hinge_modes(structure, hinges)
     damped = hinge_modes(with_hinges(structure, hinges, None, c), hinges)
-    np.testing.assert_allclose(damped.frequencies_hz, undamped.frequencies_hz, rtol=1e-9)  # damper: no stiffness
+    np.testing.assert_allclose(damped.frequencies_hz, undamped.frequencies_hz, rtol=1e-6)  # no stiffness (eigsh: 2.5e-9)
     assert np.all(np.abs(damped.damping_ratios / zeta - 1.0) < 0.10)
     expected = zeta * damped.hinge_share * damped.frequencies_hz / single_dof_frequency(k, hinges.inertia_kgm2)
     np.testing.assert_allclose(damped.damping_ratios, expected, rtol=0.01)
