@@ -6,8 +6,9 @@
 * :class:`GuyanPlant` — the statically condensed model (§5) as one dense ``ObjectGenericODE2``;
 * :class:`Structure` and its parts (:class:`Joint`, :class:`Actuators`, :class:`FlexibleBody`,
   :class:`RigidBodyData`) — plain data; structural what-ifs are copies with other connector parameters;
-* builders from the reductions: :func:`structure_from_components` (Craig–Bampton bodies) and
-  :func:`structure_from_split` (interface-reduced bodies);
+* builders from the reductions: :func:`structure_from_components` (Craig–Bampton bodies),
+  :func:`structure_from_split` (interface-reduced bodies from the component matrices) and
+  :func:`reduce_interfaces` (system-level interface reduction of any structure's bodies);
 * :class:`SolverSettings` — every solver and speed choice in one frozen object (Newton tolerance, sparse
   LU, fast module, compiled actuator paths, vectorized actuator forces, marker sizes); :func:`name_modes`.
 
@@ -19,6 +20,7 @@ from activemirror.exudyn_model.bases import attachment_body, free_free_body, hyb
 from activemirror.exudyn_model.bodies import FlexibleBody, RigidBodyData, body_from_component
 from activemirror.exudyn_model.from_fe import structure_from_components, structure_from_split
 from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
+from activemirror.exudyn_model.interface import InterfaceReduction, reduce_interfaces
 from activemirror.exudyn_model.modes import name_modes, strain_energy_shares
 from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings, apply_settings, steps_per
@@ -39,6 +41,8 @@ __all__ = [
     "body_from_component",
     "structure_from_components",
     "structure_from_split",
+    "InterfaceReduction",
+    "reduce_interfaces",
     "SolverSettings",
     "apply_settings",
     "steps_per",

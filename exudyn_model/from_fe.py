@@ -25,6 +25,7 @@ from activemirror.errors import ConfigError
 
 from .bases import attachment_body, hybrid_body, point_load
 from .bodies import RigidBodyData, _centre_of_mass, _rigid_fields, body_from_component, skew
+from .interface import DEFAULT_INTERFACE, InterfaceReduction, reduce_interfaces
 from .structure import Actuators, Joint, Structure, actuator_frame
 
 __all__ = ["structure_from_components", "structure_from_split", "structure_from_reference", "connector_elements"]
@@ -238,11 +239,15 @@ def structure_from_split(fe, split, *, n_modes: int = 10, rigid=(), actuator_dof
 
 
 def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150.0, rigid=(), zeta: float = 0.0,
-                             actuator_damping: tuple[float, float] = (0.0, 0.0), work_dir=None) -> Structure:
+                             actuator_damping: tuple[float, float] = (0.0, 0.0), work_dir=None,
+                             interface: InterfaceReduction | None = DEFAULT_INTERFACE) -> Structure:
     """The :class:`Structure` of a built reference model (``activemirror model build``) from its Craig–Bampton
     components (issue 4 §3): 17 bodies (central mirror, six petals, central back-plane, six petal back-planes,
     bus with payload repository and baffle, solar panels, spike), the hinges and interfaces as joints, the 186
-    condensed stinger/bearing paths as actuators, the line-of-sight grids of the model's metadata.
+    condensed stinger/bearing paths as actuators, the line-of-sight grids of the model's metadata; by default
+    the bodies' Craig–Bampton boundaries are interface-reduced (:func:`~.interface.reduce_interfaces`: about
+    2000 → 630 modal coordinates on the coarse model, static response at the actuators and the first 30
+    elastic frequencies kept, the FFRF system about 15× cheaper per step).
 
     Parameters
     ----------
@@ -256,6 +261,9 @@ def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150
         1.5e-3).
     rigid : sequence of str
         Bodies modelled rigid (e.g. ``("bus",)``).
+    interface : InterfaceReduction or None
+        System-level interface reduction of the bodies (default settings); None keeps the full
+        Craig–Bampton bodies.
     """
     from pathlib import Path  # noqa: PLC0415
 
@@ -275,5 +283,6 @@ def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150
     split = split_components(prep.fe, prep.matrices)
     comps = component_models(prep.fe, prep.matrices, cutoff_hz=cutoff_hz, split=split)
     los = [int(g) for g in str(fe.metadata.get("los_grids", "")).replace(",", " ").split()]
-    return structure_from_components(prep.fe, split, comps, rigid=rigid, zeta=zeta, los_grids=los,
-                                     actuator_damping=actuator_damping, name=fe.name)
+    structure = structure_from_components(prep.fe, split, comps, rigid=rigid, zeta=zeta, los_grids=los,
+                                          actuator_damping=actuator_damping, name=fe.name)
+    return structure if interface is None else reduce_interfaces(structure, interface)

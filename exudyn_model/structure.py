@@ -326,18 +326,24 @@ def linearized_matrices(structure: Structure) -> tuple[np.ndarray, np.ndarray, l
         rows[3:, blocks[body_i]] = r
         return rows
 
+    def add(body_a: int, body_b: int, d: np.ndarray, k: np.ndarray) -> None:
+        """K += dᵀ k d on the coordinates of the two bodies only (d is zero elsewhere)."""
+        cols = np.r_[np.arange(n)[blocks[body_a]], np.arange(n)[blocks[body_b]]] if body_a != body_b \
+            else np.arange(n)[blocks[body_a]]
+        dc = d[:, cols]
+        K[np.ix_(cols, cols)] += dc.T @ k @ dc
+
     for j in structure.joints:
         f = np.asarray(j.frame, float)
         ff = np.zeros((6, 6))
         ff[:3, :3] = ff[3:, 3:] = f
         d = ff.T @ (point_rows(j.body_b, j.node_b, j.point) - point_rows(j.body_a, j.node_a, j.point))
-        K += d.T @ np.asarray(j.stiffness, float) @ d
+        add(j.body_a, j.body_b, d, np.asarray(j.stiffness, float))
     a = structure.actuators
     for i in range(a.n):
         p = structure.global_position(int(a.mirror_body[i]), int(a.mirror_node[i]))
         rel = (point_rows(int(a.mirror_body[i]), int(a.mirror_node[i]), p)
                - point_rows(int(a.base_body[i]), int(a.base_node[i]), p))[:3]
         f = actuator_frame(a.axis[i])
-        k = f @ np.diag([a.k_transverse, a.k_transverse, a.k_axial]) @ f.T
-        K += rel.T @ k @ rel
+        add(int(a.mirror_body[i]), int(a.base_body[i]), rel, f @ np.diag([a.k_transverse, a.k_transverse, a.k_axial]) @ f.T)
     return 0.5 * (M + M.T), 0.5 * (K + K.T), blocks

@@ -1,9 +1,10 @@
 """The Exudyn FFRF system of the coarse reference satellite (issue 5) against MYSTRAN's own modes.
 
 Bodies, joints and actuator paths come from the Craig–Bampton components of the reductions
-(``structure_from_components`` on ``prepare_craig_bampton``, as in tests/reduction/test_cb_reference.py);
-here they are assembled by Exudyn (FFRF bodies, body-fixed compiled actuator paths, hinge connectors) and
-linearized by Exudyn. Reference: the full model's free-free modes from MYSTRAN SOL 103 (Lanczos), a different
+(``structure_from_components`` on ``prepare_craig_bampton``, as in tests/reduction/test_cb_reference.py),
+interface-reduced as ``structure_from_reference`` does by default (``reduce_interfaces``: 2026 → about 630
+coordinates); here they are assembled by Exudyn (FFRF bodies, body-fixed compiled actuator paths, hinge
+connectors) and linearized by Exudyn. Reference: the full model's free-free modes from MYSTRAN SOL 103 (Lanczos), a different
 program on the unreduced model.
 """
 
@@ -16,10 +17,11 @@ pytestmark = [pytest.mark.mystran, pytest.mark.slow]
 def reference(coarse_cb_components):
     """(FE model, Structure) of the coarse baseline reference model."""
     from activemirror.exudyn_model.from_fe import structure_from_components
+    from activemirror.exudyn_model.interface import reduce_interfaces
 
     fe, prep, split, comps = coarse_cb_components
     los = [int(g) for g in fe.metadata["los_grids"].split()]
-    structure = structure_from_components(prep.fe, split, comps, los_grids=los, zeta=0.005)
+    structure = reduce_interfaces(structure_from_components(prep.fe, split, comps, los_grids=los, zeta=0.005))
     return fe, structure.with_(actuators=structure.actuators.with_(formulation="body"))
 
 

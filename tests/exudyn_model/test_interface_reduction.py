@@ -1,0 +1,69 @@
+"""System-level interface reduction of the FFRF bodies (``exudyn_model.interface``) on the toy satellite."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from activemirror.errors import ConfigError
+from activemirror.exudyn_model.from_fe import structure_from_components
+from activemirror.exudyn_model.interface import (
+    InterfaceReduction,
+    actuator_pair_loads,
+    reduce_body,
+    reduce_interfaces,
+)
+from activemirror.exudyn_model.structure import linearized_matrices
+
+
+def _flexibility_and_frequencies(st, n=36):
+    m, k, blocks = linearized_matrices(st)
+    f = actuator_pair_loads(st, blocks)
+    bus = np.arange(blocks[st.bus].start, blocks[st.bus].start + 6)
+    free = np.setdiff1d(np.arange(k.shape[0]), bus)
+    flex = f[free].T @ np.linalg.solve(k[np.ix_(free, free)], f[free])
+    mu = sla.eigh(m, k + m, eigvals_only=True)[::-1][:n]
+    return flex, np.sqrt(np.abs(1.0 / mu - 1.0)) / (2 * np.pi)
+
+
+@pytest.fixture(scope="module")
+def full_and_reduced(toy, toy_parts_fine):
+    split, comps, _ = toy_parts_fine
+    st = structure_from_components(toy.fe, split, comps, los_grids=toy.los_grids, zeta=0.005)
+    # system modes up to 1.5 × the 30th elastic FE frequency (125.3 Hz), default tolerances
+    return st, reduce_interfaces(st, InterfaceReduction(max_hz=190.0))
+
+
+def test_reduction_keeps_the_static_actuator_response_and_the_frequencies(toy, full_and_reduced):
+    st, red = full_and_reduced
+    n_full = sum(b.n_modes for b in st.bodies)
+    n_red = sum(b.n_modes for b in red.bodies)
+    assert n_red < 0.4 * n_full                           # measured 262 -> 71 coordinates
+    flex, f = _flexibility_and_frequencies(red)
+    # reference: K̄⁻¹ of the full 6-DOF FE model (examples.toy_satellite, bus clamped)
+    assert np.max(np.abs(flex - toy.flexibility)) < 1e-6 * np.abs(toy.flexibility).max()  # measured 1.4e-8
+    f_fe = np.sqrt(np.abs(toy.fe.modes.eigenvalues[:36])) / (2 * np.pi)
+    assert np.all(f[:6] < 0.05)
+    assert np.max(np.abs(f[6:36] / f_fe[6:36] - 1)) < 1e-2  # issue: first 30 elastic within 1 % (1.55e-3)
+    # and nearly what the unreduced Craig–Bampton bodies give (Rayleigh–Ritz on a subspace holding the modes)
+    _, f_cb = _flexibility_and_frequencies(st)
+    assert np.max(np.abs(f[6:36] / f_cb[6:36] - 1)) < 5e-3     # measured 1.55e-3
+    assert np.all(f[6:36] >= f_cb[6:36] * (1 - 1e-9))     # a Ritz subspace never lowers a frequency
+
+
+def test_reduced_body_terms_are_those_of_the_reduced_basis(full_and_reduced, rng):
+    st, _ = full_and_reduced
+    body = next(b for b in st.bodies if b.n_modes > 4)
+    t = rng.standard_normal((body.n_modes, 3))
+    red = reduce_body(body, t)
+    np.testing.assert_allclose(red.basis, body.basis @ t)
+    np.testing.assert_allclose(red.mass_reduced, t.T @ body.mass_reduced @ t, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(red.stiffness_reduced, t.T @ body.stiffness_reduced @ t, rtol=1e-12,
+                               atol=1e-9 * np.abs(body.stiffness_reduced).max())
+    np.testing.assert_allclose(red.m_xref_tilde_psi, body.m_xref_tilde_psi @ t)
+    assert red.total_mass == body.total_mass and np.array_equal(red.inertia_local, body.inertia_local)
+
+
+@pytest.mark.parametrize("bad", [dict(max_hz=0.0), dict(static_tol=1.0), dict(mode_tol=-1e-3)])
+def test_bad_reduction_settings_are_refused(bad):
+    with pytest.raises(ConfigError, match=next(iter(bad))):
+        InterfaceReduction(**bad)
