@@ -329,14 +329,16 @@ class UltimateGain:
 
 
 def ultimate_gain(plant: ModalPlant, config: MirrorConfig, dt: float, *, kp_max_n_per_m: float = 1e6,
-                  rel_tol: float = 1e-4, stiffness_n_per_m: np.ndarray | None = None) -> UltimateGain:
+                  kp_min_n_per_m: float | None = None, rel_tol: float = 1e-4,
+                  stiffness_n_per_m: np.ndarray | None = None) -> UltimateGain:
     """Ziegler–Nichols ultimate gain and period of the mirror loop with proportional feedback only (§7).
 
-    The derivative gains of ``config`` are set to zero and ``K_P`` is bisected (geometrically) between 0 and
-    ``kp_max_n_per_m`` for the first loss of stability (:func:`stability_margin` crossing 0), to ``rel_tol``;
-    the rest of the chain (filters, delay, eq. (63) extrapolation, actuator lag) is kept.  The loop must be
-    stable at a tiny ``K_P`` (``1e-9 kp_max``): a plant with an uncontrolled rigid mode (``|z| = 1`` at any gain)
-    or unstable open-loop poles has no ultimate point.
+    The derivative gains of ``config`` are set to zero and ``K_P`` is bisected (geometrically) between
+    ``kp_min_n_per_m`` (default ``1e-9 kp_max``) and ``kp_max_n_per_m`` for the loss of stability
+    (:func:`stability_margin` crossing 0), to ``rel_tol``; the rest of the chain (filters, delay, eq. (63)
+    extrapolation, actuator lag) is kept.  The loop must be stable at ``kp_min``: a plant with an uncontrolled
+    rigid mode (``|z| = 1`` at any gain) or unstable open-loop poles has no ultimate point.  (A loop that is
+    stable again above a first unstable range is not looked for: bisection finds one crossing.)
 
     Examples
     --------
@@ -361,7 +363,10 @@ def ultimate_gain(plant: ModalPlant, config: MirrorConfig, dt: float, *, kp_max_
         cfg = replace(config, pd2=replace(config.pd2, kp_n_per_m=float(kp), kda_n_s_per_m=0.0, kd2a_n_s2_per_m=0.0))
         return closed_loop_eigenvalues(plant, cfg, dt, stiffness_n_per_m=stiffness_n_per_m)
 
-    lo, hi = 1e-9 * kp_max_n_per_m, float(kp_max_n_per_m)
+    lo = 1e-9 * kp_max_n_per_m if kp_min_n_per_m is None else float(kp_min_n_per_m)
+    hi = float(kp_max_n_per_m)
+    if not 0.0 < lo < hi:
+        raise ConfigError(f"ultimate_gain: need 0 < kp_min < kp_max [N/m], got {lo}, {hi}")
     if stability_margin(loop(lo)) <= 0.0:
         raise UnstableLoopError(f"the proportional loop is not stable at K_P = {lo:.3g} N/m (an uncontrolled rigid "
                                 "mode or an unstable plant): no Ziegler-Nichols ultimate point")

@@ -1,5 +1,6 @@
 """Subcommands of the studies stage: ``demo`` (the main job), ``run`` (one study file), ``campaign`` (the
-reference campaign of §11) and ``sweep`` (a design over study parameters on Dask)."""
+reference campaign of §11), ``sweep`` (a design over study parameters on Dask), ``compare-plants``, and the
+what-ifs on the modal engine ``control-limit`` (§7 control-frequency limit) and ``tune-gains`` (§7 gain tuning)."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ __all__ = ["register"]
 
 
 def register(subparsers) -> None:
-    """Add ``demo``, ``run``, ``campaign`` and ``sweep`` to the top-level parser."""
+    """Add the subcommands of the module docstring to the top-level parser."""
     p = subparsers.add_parser(
         "demo", help="the main job: reference model, closed-loop step and ±2 µm random runs, figures, summary",
         description="The main job: builds (or reuses from the cache) the reference LIDAR satellite model with "
@@ -54,6 +55,101 @@ def register(subparsers) -> None:
     _register_campaign(subparsers)
     _register_sweep(subparsers)
     _register_compare_plants(subparsers)
+    _register_control_limit(subparsers)
+    _register_tune_gains(subparsers)
+
+
+def _register_tune_gains(subparsers) -> None:
+    t = subparsers.add_parser(
+        "tune-gains", help="PD² gains by Ziegler-Nichols then seeded Monte Carlo on the modal engine (study §7)",
+        description="Tune the mirror PD² gains for STUDY.yaml's controller (any control_hz) and history on the modal "
+        "engine: the Ziegler-Nichols ultimate gain and period of the proportional-only loop from its discrete "
+        "eigenvalues, the ZN PD rule (K_P = 0.8 K_u, K_Da = K_P T_u/8), then seeded Monte Carlo steps "
+        "(log-normal) accepted when they lower J = e_end/200 nm + s_max (largest settled error and settling "
+        "fraction of the run). Writes OUT/tune_gains.json, .md and .png (atomically).")
+    t.add_argument("study", type=Path, help="study file (YAML), e.g. studies/reference/sim01_step.yaml")
+    t.add_argument("--variant", default=None, help="variant of a file with variants (default: its first case)")
+    t.add_argument("--samples", type=int, default=30, metavar="N", help="Monte Carlo samples (default 30)")
+    t.add_argument("--sigma", type=float, default=0.5,
+                   help="initial log-normal spread of the steps, adapted by the one-fifth rule (default 0.5)")
+    t.add_argument("--seed", type=int, default=2007, help="seed of the Monte Carlo samples (default 2007)")
+    t.add_argument("--steps", type=int, default=None, metavar="N", help="command steps per run (default: study's)")
+    t.add_argument("--preset", choices=("coarse", "standard", "fine"), default=None,
+                   help="mesh preset (default: the study's)")
+    t.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
+                   help="folder of reference models model-<preset>[-<hinge>]/ (default OUT)")
+    t.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    t.set_defaults(func=_tune_gains_command)
+
+
+def _tune_gains_command(args: argparse.Namespace) -> int:
+    from .gain_tuning import TuneSettings, run_tune_gains  # noqa: PLC0415
+    from .study import load_model  # noqa: PLC0415
+
+    cfg = _study_case(args.study, args.variant, args.preset)
+    settings = TuneSettings(samples=args.samples, sigma=args.sigma, seed=args.seed)
+    if args.steps is not None and args.steps < 1:
+        from activemirror.errors import ConfigError  # noqa: PLC0415
+
+        raise ConfigError(f"tune-gains: --steps {args.steps} must be >= 1")
+    fe = load_model(cfg.model, args.model_dir or args.out, figures=False, reuse=True)
+    run_tune_gains(cfg, fe, settings, args.out, steps=args.steps)
+    sys.stdout.write((args.out / "tune_gains.md").read_text())
+    return 0
+
+
+def _register_control_limit(subparsers) -> None:
+    c = subparsers.add_parser(
+        "control-limit", help="lowest control frequency meeting ±200 nm per command rate (study §7), by bisection",
+        description="For each command-step rate (study §7: 2800 Hz for 2 Hz steps, 1600 Hz for 1 Hz), find the "
+        "lowest mirror control frequency at which STUDY.yaml's history meets ±200 nm at the end of every command "
+        "step on the modal engine. The controller at each frequency is control.presets.mirror_preset (the Table 2 "
+        "columns and their trend); the eigenvalue stability limit of the same loop is the lower bracket, then "
+        "bisection on a grid of --resolution Hz. Writes OUT/control_limit.json, .md and .png (atomically).")
+    c.add_argument("study", type=Path, help="study file (YAML), e.g. studies/reference/sim01_step.yaml")
+    c.add_argument("--variant", default=None, help="variant of a file with variants (default: its first case)")
+    c.add_argument("--command-hz", type=float, nargs="+", default=[2.0, 1.0], metavar="HZ",
+                   help="command-step rates [Hz] (default 2 1)")
+    c.add_argument("--f-max", type=float, default=4000.0, metavar="HZ",
+                   help="upper end, must meet the requirement [Hz] (default 4000)")
+    c.add_argument("--f-min", type=float, default=200.0, metavar="HZ",
+                   help="lowest frequency the stability guide scans [Hz] (default 200)")
+    c.add_argument("--resolution", type=float, default=40.0, metavar="HZ",
+                   help="grid of trial frequencies [Hz] (default 40; a multiple of 4 keeps the 4 Hz attitude "
+                   "loop whole)")
+    c.add_argument("--steps", type=int, default=None, metavar="N", help="command steps per trial (default: study's)")
+    c.add_argument("--stability-grid", type=int, default=6, metavar="N",
+                   help="frequencies of the stability guide's scan before its bisection (default 6; each is one "
+                   "eigenvalue problem of the whole loop)")
+    c.add_argument("--preset", choices=("coarse", "standard", "fine"), default=None,
+                   help="mesh preset (default: the study's)")
+    c.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
+                   help="folder of reference models model-<preset>[-<hinge>]/ (default OUT)")
+    c.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    c.set_defaults(func=_control_limit_command)
+
+
+def _study_case(path: Path, variant: str | None, preset: str | None):
+    """One case of a study file (``variant``, or the first) with ``preset`` applied."""
+    from .config import apply_overrides, load_study_file  # noqa: PLC0415
+
+    study = load_study_file(path)
+    cfg = study.variants[0][1] if variant is None else study.variant(variant)
+    return cfg if preset is None else apply_overrides(cfg, {"model.preset": preset})
+
+
+def _control_limit_command(args: argparse.Namespace) -> int:
+    from .control_limit import LimitSettings, run_control_limit, write_control_limit  # noqa: PLC0415
+    from .study import load_model  # noqa: PLC0415
+
+    cfg = _study_case(args.study, args.variant, args.preset)
+    settings = LimitSettings(command_hz=tuple(args.command_hz), f_max_hz=args.f_max, f_min_hz=args.f_min,
+                             resolution_hz=args.resolution, steps=args.steps, stability_grid=args.stability_grid)
+    fe = load_model(cfg.model, args.model_dir or args.out, figures=False, reuse=True)
+    results = run_control_limit(cfg, fe, settings)
+    paths = write_control_limit(results, cfg, settings, args.out)
+    sys.stdout.write(paths["md"].read_text())
+    return 0
 
 
 def _register_campaign(subparsers) -> None:

@@ -1,0 +1,331 @@
+"""The control-frequency limit (issue 9 what-if; study §7): the lowest mirror control frequency that meets ±200 nm.
+
+§7: "It has been seen that 2800 Hz represents the lower control frequency limit with a 2 Hz command step, while
+1600 Hz is the limit with 1 Hz command step", after "tests with lower control frequencies aimed at granting the
+required accuracy of 200 nm".  This module repeats those tests on the modal engine:
+
+1. **Controller at a trial frequency** ``f``: :func:`activemirror.control.presets.mirror_preset` (the Table 2
+   columns, and their trend in between and beyond), with the study's options (noise, quantization, delay,
+   feedforward, ``controller.stiffness``) as in any study run.
+2. **Stability guide** (lower bracket): :func:`activemirror.control.analysis.lowest_stable_control_frequency`
+   on the discrete closed loop of the same modal model (actuator rows of the mode shapes, residual
+   flexibility eq. (26); the modes the actuators do not see, the attitude rotations, are left out: they are
+   not part of the mirror loop), with the controller of step 1 at every trial frequency.  Below that limit the
+   loop is unstable, so the requirement fails there without a simulation.
+3. **Bisection** on the grid ``k · resolution_hz`` between the highest unstable grid frequency (fails) and
+   ``f_max_hz`` (must meet): each trial runs the study's commanded history with command steps of
+   ``1 / command_hz`` in closed loop (fused loop of :mod:`.fast_loop`) and *meets* when every step's largest
+   actuator error over its settled final 20 % is within ±200 nm (§11).  The answer is the lowest grid frequency
+   that meets with the one a grid step below failing; it assumes that meeting the requirement is monotonic in the
+   frequency (the trials are all recorded, so a reader can see the evidence).
+
+Results (atomic): ``control_limit.json`` (settings, the stability limit, every trial), ``control_limit.md`` and
+``control_limit.png`` (largest settled error against the control frequency, per command rate).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from activemirror.errors import ConfigError, UnstableLoopError
+
+from .config import StudyConfig, apply_overrides
+
+__all__ = ["LimitSettings", "Trial", "LimitResult", "actuator_modal_plant", "mirror_config_at", "evaluate",
+           "stability_limit", "control_limit", "run_control_limit", "write_control_limit", "TOLERANCE_M"]
+
+logger = logging.getLogger(__name__)
+
+#: §11: "the controller requested precision at the end of each command step is ±200E-9 m".
+TOLERANCE_M = 200e-9
+
+
+@dataclass(frozen=True)
+class LimitSettings:
+    """Settings of the control-frequency search (SI units).
+
+    Attributes
+    ----------
+    command_hz : tuple of float
+        Command-step rates [Hz] to find a limit for (study: 2 Hz and 1 Hz).
+    f_max_hz : float
+        Upper end of the search [Hz]; the requirement must be met there (study: 4000 Hz).
+    f_min_hz : float
+        Lowest frequency the stability guide looks at [Hz].
+    resolution_hz : float
+        Grid of trial frequencies [Hz]; trials are whole multiples of it (a multiple of 4 Hz keeps the Table 1
+        attitude period and command steps of 0.25 s multiples whole numbers of samples).
+    steps : int
+        Command steps of each trial run (the study history's ``steps`` otherwise).
+    stability_tol_hz : float
+        Tolerance of the stability-limit bisection [Hz] (default: ``resolution_hz``).
+    stability_grid : int
+        Frequencies of the stability guide's logarithmic scan before its bisection (each one eigenvalue
+        problem of the whole loop: seconds on the coarse model, minutes on the standard one).
+    """
+
+    command_hz: tuple[float, ...] = (2.0, 1.0)
+    f_max_hz: float = 4000.0
+    f_min_hz: float = 200.0
+    resolution_hz: float = 40.0
+    steps: int | None = None
+    stability_tol_hz: float | None = None
+    stability_grid: int = 6
+
+    def __post_init__(self):
+        if not self.command_hz or any(not (math.isfinite(c) and c > 0) for c in self.command_hz):
+            raise ConfigError(f"control-limit: command_hz = {self.command_hz}: give positive command rates [Hz]")
+        if not (0 < self.f_min_hz < self.f_max_hz and math.isfinite(self.f_max_hz)):
+            raise ConfigError(f"control-limit: need 0 < f_min_hz < f_max_hz [Hz], got {self.f_min_hz}, "
+                              f"{self.f_max_hz}")
+        if not (0 < self.resolution_hz < self.f_max_hz - self.f_min_hz):
+            raise ConfigError(f"control-limit: resolution_hz = {self.resolution_hz} Hz must be > 0 and below "
+                              f"f_max_hz - f_min_hz = {self.f_max_hz - self.f_min_hz} Hz")
+        if self.steps is not None and self.steps < 1:
+            raise ConfigError(f"control-limit: steps = {self.steps} must be >= 1")
+        if self.stability_grid < 2:
+            raise ConfigError(f"control-limit: stability_grid = {self.stability_grid} must be >= 2")
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One closed-loop run at one control frequency: ``error_m`` is the largest settled error over the steps [m]
+    (``inf`` when the loop diverged or is below the stability limit); ``source`` says which."""
+
+    control_hz: float
+    error_m: float
+    meets: bool
+    source: str  # "simulation", "diverged" or "stability analysis"
+    wall_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class LimitResult:
+    """The search for one command rate.
+
+    ``limit_hz`` is the lowest grid frequency meeting ±200 nm (``None`` when even ``f_max_hz`` fails);
+    ``below_hz`` the grid frequency under it that fails (the bracket's lower end at the finish);
+    ``stable_from_hz`` the stability guide's limit and ``unstable_hz`` the highest grid frequency below it.
+    """
+
+    command_hz: float
+    limit_hz: float | None
+    below_hz: float | None
+    stable_from_hz: float
+    unstable_hz: float | None
+    trials: tuple[Trial, ...] = field(default_factory=tuple)
+
+    def to_json(self) -> dict:
+        """Plain data (SI units)."""
+        return {**{k: getattr(self, k) for k in ("command_hz", "limit_hz", "below_hz", "stable_from_hz",
+                                                  "unstable_hz")},
+                "trials": [{**dataclasses.asdict(t), "error_m": t.error_m if math.isfinite(t.error_m) else None}
+                           for t in self.trials]}
+
+
+def actuator_modal_plant(model):
+    """The modal model as seen by the mirror loop: :class:`activemirror.control.analysis.ModalPlant`.
+
+    Actuator rows of the mode shapes ``X = C_q[actuators]``, the residual flexibility block ``D`` (eq. (26)), and
+    only the modes with a non-zero actuator row (the attitude rotations move no actuator: their poles stay at
+    ``z = 1`` whatever the mirror gains, they belong to the attitude loop).  The model must be collocated
+    (``B[:, actuators] = Xᵀ``), as :func:`~activemirror.fem_import.reduction.modal.modal_model` builds it.
+    """
+    from activemirror.control.analysis import ModalPlant  # noqa: PLC0415
+
+    rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
+    x, b = np.asarray(model.C_q[rows]), np.asarray(model.B[:, cols])
+    if not np.allclose(b, x.T, rtol=1e-9, atol=1e-12 * max(np.abs(x).max(), 1e-300)):
+        raise ConfigError("control-limit: the stability guide needs a collocated modal model (B = C_qᵀ on the "
+                          "actuators), as fem_import.reduction.modal.modal_model builds it")
+    seen = np.abs(x).max(axis=0) > 1e-12 * np.abs(x).max()
+    return ModalPlant(model.omega[seen], model.zeta[seen], x[:, seen], np.asarray(model.D[rows, cols]))
+
+
+def mirror_config_at(study: StudyConfig, fe, control_hz: float, step_s: float):
+    """The study's mirror controller (:func:`.study.make_controllers`) at ``control_hz`` [Hz], as a MirrorConfig."""
+    from .study import make_controllers  # noqa: PLC0415
+
+    cfg = dataclasses.replace(study.controller, control_hz=int(round(control_hz)))
+    mirror, _ = make_controllers(cfg, fe, step_s)
+    return mirror.config
+
+
+def _study_at(study: StudyConfig, control_hz: float, command_hz: float, steps: int | None) -> StudyConfig:
+    over = {"controller.control_hz": int(round(control_hz)), "history.step_s": 1.0 / command_hz}
+    if steps is not None:
+        over["history.steps"] = steps
+    return apply_overrides(study, over, source="control-limit")
+
+
+def evaluate(study: StudyConfig, fe, model, control_hz: float, command_hz: float, *,
+             steps: int | None = None) -> Trial:
+    """Run the study's history at ``control_hz`` [Hz] with command steps of ``1/command_hz`` [s] on the modal
+    engine of ``model``; the :class:`Trial` with the largest settled error over the steps."""
+    from .modal_engine import ModalEngine  # noqa: PLC0415
+    from .recorder import Recorder  # noqa: PLC0415
+    from .runner import run_closed_loop  # noqa: PLC0415
+    from .study import make_controllers, make_history  # noqa: PLC0415
+
+    cfg = _study_at(study, control_hz, command_hz, steps)
+    history = make_history(cfg.history, fe)
+    mirror, attitude = make_controllers(cfg.controller, fe, history.step_s)
+    engine = ModalEngine(model)
+    rec = Recorder(engine.n_actuators, mirror.dt, history.step_s, decimate=max(1, int(control_hz // 50)),
+                   tolerance_m=TOLERANCE_M, n_los=engine.n_los)
+    start = time.perf_counter()
+    try:
+        run_closed_loop(engine, mirror, history, attitude=attitude, recorder=rec, progress=False)
+    except UnstableLoopError as err:
+        logger.info("%g Hz, %g Hz steps: diverged (%s)", control_hz, command_hz, err)
+        return Trial(float(control_hz), math.inf, False, "diverged", time.perf_counter() - start)
+    error = float(np.max(rec.step_metric("max_error_settled_m")))
+    meets = bool(error <= TOLERANCE_M)
+    logger.info("%g Hz, %g Hz steps: largest settled error %.4g nm (%s)", control_hz, command_hz, error * 1e9,
+                "meets" if meets else "fails")
+    return Trial(float(control_hz), error, meets, "simulation", time.perf_counter() - start)
+
+
+def stability_limit(study: StudyConfig, fe, model, settings: LimitSettings) -> float:
+    """The stability guide: the lowest stable control frequency [Hz] of the study's controller (module docstring,
+    step 2), by :func:`activemirror.control.analysis.lowest_stable_control_frequency`.
+
+    The same for every command rate: the feedforward terms are exogenous to the loop and leave its poles alone.
+    """
+    from threadpoolctl import threadpool_limits  # noqa: PLC0415
+
+    from activemirror.control.analysis import lowest_stable_control_frequency  # noqa: PLC0415
+
+    plant = actuator_modal_plant(model)
+    tol = settings.stability_tol_hz or settings.resolution_hz
+    # the study presets use equal gains on every actuator (γ = 0, §7), so no stiffness enters the poles;
+    # one BLAS thread: on a shared machine threads slow the dense eigenvalue problem down several times
+    with threadpool_limits(limits=1, user_api="blas"):
+        return lowest_stable_control_frequency(
+            plant, lambda f: mirror_config_at(study, fe, f, study.history.step_s), settings.f_min_hz,
+            settings.f_max_hz, tol_hz=tol, n_grid=settings.stability_grid)
+
+
+def control_limit(study: StudyConfig, fe, model, command_hz: float, settings: LimitSettings,
+                  stable_from_hz: float | None = None) -> LimitResult:
+    """Bisect the control frequency for one command rate (module docstring, steps 2–3); ``stable_from_hz``: the
+    :func:`stability_limit` when already known."""
+    res = settings.resolution_hz
+    stable_from = stability_limit(study, fe, model, settings) if stable_from_hz is None else stable_from_hz
+    k_hi = int(math.floor(settings.f_max_hz / res + 1e-9))
+    k_unstable = int(math.ceil(stable_from / res - 1e-9)) - 1  # highest grid point below the stability limit
+    trials: list[Trial] = []
+
+    def run(k):
+        trial = evaluate(study, fe, model, k * res, command_hz, steps=settings.steps)
+        trials.append(trial)
+        return trial.meets
+
+    if not run(k_hi):
+        logger.warning("the requirement is not met at f_max = %g Hz with %g Hz command steps", k_hi * res,
+                       command_hz)
+        return LimitResult(command_hz, None, k_hi * res, stable_from, None, tuple(trials))
+    if k_unstable * res >= settings.f_min_hz and stable_from > settings.f_min_hz:
+        k_lo = k_unstable
+        trials.append(Trial(k_lo * res, math.inf, False, "stability analysis"))
+        unstable = k_lo * res
+    else:  # stable down to f_min: the lowest grid point there is the lower bracket if it fails
+        k_lo, unstable = int(math.ceil(settings.f_min_hz / res - 1e-9)), None
+        if run(k_lo):
+            logger.warning("±200 nm is met down to f_min = %g Hz: the limit is below the search range", k_lo * res)
+            return LimitResult(command_hz, k_lo * res, None, stable_from, None, tuple(trials))
+    while k_hi - k_lo > 1:
+        mid = (k_lo + k_hi) // 2
+        k_lo, k_hi = (k_lo, mid) if run(mid) else (mid, k_hi)
+    return LimitResult(command_hz, k_hi * res, k_lo * res, stable_from, unstable, tuple(trials))
+
+
+def run_control_limit(study: StudyConfig, fe, settings: LimitSettings) -> tuple[LimitResult, ...]:
+    """:func:`control_limit` for every command rate of ``settings`` on the study's modal engine."""
+    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
+
+    if study.plant != "modal":
+        raise ConfigError(f"control-limit runs on the modal engine (study plant = {study.plant!r}): the search "
+                          "needs dozens of runs and the eigenvalue guide of a linear modal model")
+    r = study.reduction
+    model = modal_model(fe, cutoff_hz=r.cutoff_hz, damping=r.damping, residualize=r.residualize)
+    stable_from = stability_limit(study, fe, model, settings)
+    logger.info("stability guide: the loop is stable from %.0f Hz", stable_from)
+    return tuple(control_limit(study, fe, model, c, settings, stable_from) for c in settings.command_hz)
+
+
+def _table(results, study: StudyConfig, settings: LimitSettings) -> str:
+    lines = [f"# Control-frequency limit: {study.name}", "",
+             "Lowest mirror control frequency meeting ±200 nm at the end of every command step (study §7: 2800 Hz "
+             "for 2 Hz command steps, 1600 Hz for 1 Hz). Controller at each frequency: "
+             "control.presets.mirror_preset (Table 2 columns and their trend); lower bracket: the eigenvalue "
+             f"stability limit; grid {settings.resolution_hz:g} Hz.", "",
+             "| command rate [Hz] | limit [Hz] | fails at [Hz] | stable from [Hz] | study [Hz] | trials |",
+             "|---|---|---|---|---|---|"]
+    study_values = {2.0: "2800", 1.0: "1600"}
+    for r in results:
+        limit = "not met at f_max" if r.limit_hz is None else f"{r.limit_hz:g}"
+        below = "-" if r.below_hz is None else f"{r.below_hz:g}"
+        lines.append(f"| {r.command_hz:g} | {limit} | {below} | {r.stable_from_hz:.0f} | "
+                     f"{study_values.get(r.command_hz, '-')} | {len(r.trials)} |")
+    lines += ["", "| command rate [Hz] | control [Hz] | largest settled error [nm] | meets | from |", "|---|---|---|---|---|"]
+    for r in results:
+        for t in sorted(r.trials, key=lambda t: t.control_hz):
+            err = "inf" if math.isinf(t.error_m) else f"{t.error_m * 1e9:.1f}"
+            lines.append(f"| {r.command_hz:g} | {t.control_hz:g} | {err} | {'yes' if t.meets else 'no'} | "
+                         f"{t.source} |")
+    return "\n".join(lines) + "\n"
+
+
+def _figure(results, path: Path) -> None:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for r in results:
+        sims = sorted((t for t in r.trials if math.isfinite(t.error_m)), key=lambda t: t.control_hz)
+        line, = ax.semilogy([t.control_hz for t in sims], [t.error_m * 1e9 for t in sims], "o-",
+                            label=f"{r.command_hz:g} Hz command steps")
+        ax.axvline(r.stable_from_hz, color=line.get_color(), ls=":", lw=0.8)
+        if r.limit_hz is not None:
+            ax.axvline(r.limit_hz, color=line.get_color(), ls="--", lw=0.8)
+    ax.axhline(TOLERANCE_M * 1e9, color="k", ls="--", lw=0.8, label="±200 nm (§11)")
+    ax.set(xlabel="control frequency [Hz]", ylabel="largest settled error [nm]",
+           title="control-frequency limit (dashed) and stability limit (dotted)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    tmp = path.with_name("tmp_" + path.name)
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def write_control_limit(results, study: StudyConfig, settings: LimitSettings, out_dir: Path) -> dict[str, Path]:
+    """Write ``control_limit.json``, ``control_limit.md`` and ``control_limit.png`` under ``out_dir`` (atomic)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {"json": out_dir / "control_limit.json", "md": out_dir / "control_limit.md",
+             "png": out_dir / "control_limit.png"}
+    data = {"study": dataclasses.asdict(study), "settings": dataclasses.asdict(settings),
+            "tolerance_m": TOLERANCE_M, "reference": "study §7 (2800 Hz at 2 Hz steps, 1600 Hz at 1 Hz)",
+            "results": [r.to_json() for r in results]}
+    _atomic_text(paths["json"], json.dumps(data, indent=1, default=str))
+    _atomic_text(paths["md"], _table(results, study, settings))
+    _figure(results, paths["png"])
+    return paths

@@ -1,0 +1,113 @@
+"""The control-frequency limit what-if (issue 9; study §7: 2800 Hz at 2 Hz command steps, 1600 Hz at 1 Hz) on the
+coarse reference model: the bisection's lower bracket agrees with the eigenvalue stability analysis and with a
+simulation there, and the frequency found meets ±200 nm while one grid step below fails, both re-run through the
+ordinary study runner (``run_study``: its own results file and summary row)."""
+
+import json
+
+import pytest
+
+from activemirror.control.analysis import closed_loop_eigenvalues, stability_margin
+from activemirror.errors import ConfigError
+from activemirror.studies.config import apply_overrides, study_from_dict
+from activemirror.studies.control_limit import (
+    LimitSettings,
+    actuator_modal_plant,
+    control_limit,
+    evaluate,
+    mirror_config_at,
+    write_control_limit,
+)
+
+pytestmark = [pytest.mark.mystran, pytest.mark.slow]
+
+STUDY = {"name": "limit", "model": {"preset": "coarse"}, "output": {"decimate": 40},
+         "history": {"kind": "step", "amplitude_m": 1.0e-6, "steps": 2}}
+#: 40 Hz grid from 200 to 1000 Hz; three stability-scan frequencies (each a 1748-state eigenvalue problem)
+SETTINGS = LimitSettings(command_hz=(2.0,), f_max_hz=1000.0, f_min_hz=200.0, resolution_hz=40.0, stability_grid=3)
+
+
+@pytest.fixture(scope="module")
+def coarse(tmp_path_factory):
+    from activemirror.fem_import.model import load_femodel
+    from activemirror.fem_import.reduction.modal import modal_model
+    from activemirror.fem_import.reference import build_reference_model
+
+    path = build_reference_model("coarse", out_dir=tmp_path_factory.mktemp("coarse"), figures=False)
+    fe = load_femodel(path)
+    return fe, modal_model(fe)
+
+
+@pytest.fixture(scope="module")
+def limit(coarse):
+    fe, model = coarse
+    return control_limit(study_from_dict(STUDY), fe, model, 2.0, SETTINGS)
+
+
+def test_lower_bracket_agrees_with_the_stability_analysis(coarse, limit):
+    fe, model = coarse
+    study = study_from_dict(STUDY)
+    plant = actuator_modal_plant(model)
+    assert plant.n_modes == model.n_modes - 3  # the three attitude rotations move no actuator
+    assert limit.unstable_hz is not None and limit.unstable_hz < limit.stable_from_hz <= limit.unstable_hz + 80.0
+
+    def margin(f):
+        return stability_margin(closed_loop_eigenvalues(plant, mirror_config_at(study, fe, f, 0.5), 1.0 / f))
+
+    # the guide's answer, re-checked on the eigenvalues: stable at its limit, unstable at the bracket's lower end
+    assert margin(limit.stable_from_hz) > 0.0 > margin(limit.unstable_hz)
+    # and in the time domain: at the unstable end the simulated loop misses ±200 nm (or diverges)
+    trial = evaluate(study, fe, model, limit.unstable_hz, 2.0)
+    assert not trial.meets and trial.error_m > 200e-9
+    assert [t.source for t in limit.trials].count("stability analysis") == 1
+
+
+def test_found_frequency_meets_and_one_step_below_fails(coarse, limit, tmp_path):
+    from activemirror.studies.study import run_study
+
+    fe, _ = coarse
+    assert limit.limit_hz is not None and limit.below_hz == limit.limit_hz - SETTINGS.resolution_hz
+    assert limit.unstable_hz <= limit.below_hz < limit.limit_hz <= SETTINGS.f_max_hz
+    rows = {}
+    for f in (limit.limit_hz, limit.below_hz):
+        cfg = apply_overrides(study_from_dict(STUDY), {"controller.control_hz": int(f), "name": f"limit_{f:g}"})
+        rows[f] = run_study(cfg, tmp_path, fe=fe, progress=False)
+    assert rows[limit.limit_hz]["meets ±200 nm"] is True
+    assert rows[limit.below_hz]["meets ±200 nm"] is False
+    by_f = {t.control_hz: t for t in limit.trials}
+    for f, row in rows.items():  # the bisection's own numbers are those of the study runner
+        assert row["max end-of-step error [nm]"] == pytest.approx(by_f[f].error_m * 1e9, rel=1e-9)
+    # the trials bracket the answer monotonically: every trial above the limit meets, every one below fails
+    assert all(t.meets == (t.control_hz >= limit.limit_hz) for t in limit.trials)
+    paths = write_control_limit((limit,), study_from_dict(STUDY), SETTINGS, tmp_path / "out")
+    data = json.loads(paths["json"].read_text())
+    assert data["results"][0]["limit_hz"] == limit.limit_hz and paths["png"].stat().st_size > 0
+    assert "| 2 | " in paths["md"].read_text()
+    assert any(t["error_m"] is None for t in data["results"][0]["trials"])  # the unstable end: strict JSON
+
+
+def test_cli_writes_the_result_and_settings_are_checked(tmp_path, capsys):
+    """``activemirror control-limit``: with the stability scan stable on its whole (two-point) grid the lower
+    bracket is f_min, simulated: 400 Hz fails and 600 Hz meets at 1 Hz command steps (coarse model)."""
+    import yaml
+
+    from activemirror.cli import main
+
+    study = tmp_path / "s.yaml"
+    study.write_text(yaml.safe_dump(STUDY))
+    out = tmp_path / "out"
+    assert main(["control-limit", str(study), "--command-hz", "1", "--f-min", "400", "--f-max", "1000",
+                 "--resolution", "200", "--stability-grid", "2", "--model-dir", str(tmp_path / "models"),
+                 "--out", str(out)]) == 0
+    assert "| 1 | 600 | 400 |" in capsys.readouterr().out
+    data = json.loads((out / "control_limit.json").read_text())
+    (r,) = data["results"]
+    assert (r["limit_hz"], r["below_hz"], r["unstable_hz"], r["stable_from_hz"]) == (600.0, 400.0, None, 400.0)
+    assert (out / "control_limit.png").is_file() and (out / "control_limit.md").is_file()
+    assert main(["control-limit", str(tmp_path / "x.yaml"), "--out", str(tmp_path)]) != 0  # one clear error
+    with pytest.raises(ConfigError, match="resolution_hz"):
+        LimitSettings(resolution_hz=0.0)
+    with pytest.raises(ConfigError, match="f_min_hz < f_max_hz"):
+        LimitSettings(f_min_hz=500.0, f_max_hz=400.0)
+    with pytest.raises(ConfigError, match="command"):
+        LimitSettings(command_hz=())
