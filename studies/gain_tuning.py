@@ -1,0 +1,352 @@
+"""PD² gain tuning on the modal engine (issue 9 what-if; study §7): Ziegler–Nichols start, then Monte Carlo.
+
+§7: "To determine the controller PD2 gains two step were followed. First standard Ziegler-Nichols tuning rules
+have been used to obtain a starting value of the PD terms. Then an optimization of these gains has been
+performed via a MonteCarlo method."  Here:
+
+1. **Ziegler–Nichols.**  The ultimate gain ``K_u`` and period ``T_u`` of the proportional-only mirror loop
+   (:func:`activemirror.control.analysis.ultimate_gain`: the discrete closed-loop eigenvalues of the modal model
+   with the whole sensor/filter/delay/actuator chain, ``K_Da = K_D2a = 0``).  The ZN PD rule gives
+   ``K_P = 0.8 K_u`` and ``K_Da = K_P T_d`` with ``T_d = T_u / 8``; ``K_D2a`` starts at 0 (ZN has no
+   second-derivative term).
+2. **Objective** of a gain set (lower is better), from one closed-loop run of the study's commanded history on
+   the modal engine (fused loop) with the same noise seed for every candidate (common random numbers, so the
+   comparison is between gains, not noise draws)::
+
+       J = e_end / 200 nm + s_max
+
+   ``e_end``: the largest actuator error over the settled final 20 % of any command step (§11's ±200 nm);
+   ``s_max``: the largest fraction of a command step after which every actuator stays within ±200 nm (1 when it
+   never settles).  ``J < 2`` means every step ends within ±200 nm.  A run that diverges, or a gain set whose
+   discrete loop is unstable (eigenvalues, checked for every candidate that would improve on the best), has
+   ``J = inf``.
+3. **Monte Carlo** (seeded ``numpy.random.Generator``), a (1+1) evolution strategy: ``samples`` candidates,
+   each the best so far times independent log-normal factors ``exp(σ N(0, 1))`` on ``K_P`` and ``K_Da``;
+   ``K_D2a`` moves additively by ``σ N(0, 1) · K_Da T_d`` and is kept ``>= 0``.  A candidate replaces the best
+   only when its ``J`` is lower, so the result is never worse than the Ziegler–Nichols start, and the same seed
+   gives the same result.  The spread adapts by Rechenberg's one-fifth rule (``σ × e^{1/3}`` after a success,
+   ``σ × e^{-1/12}`` after a failure, within ``[0.02, 2]``), so a start far from the optimum (as the
+   proportional-only ultimate gain of a lightly damped structure gives: the lowest petal modes go unstable at a
+   few N/m, Table 2 uses 1000 N/m) is left in a few tens of samples.
+
+Results (atomic): ``tune_gains.json`` (settings, the ultimate point, every sample), ``tune_gains.md`` and
+``tune_gains.png`` (objective per sample and the accepted path in the ``K_P``–``K_Da`` plane).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from activemirror.errors import ConfigError, UnstableLoopError
+
+__all__ = ["TuneSettings", "TuningProblem", "Sample", "TuneResult", "zn_pd_gains", "objective", "tune_gains",
+           "problem_from_study", "write_tune_gains", "run_tune_gains", "TOLERANCE_M"]
+
+logger = logging.getLogger(__name__)
+
+#: §11: "the controller requested precision at the end of each command step is ±200E-9 m".
+TOLERANCE_M = 200e-9
+
+
+@dataclass(frozen=True)
+class TuneSettings:
+    """Settings of the tuning (SI units).
+
+    Attributes
+    ----------
+    samples : int
+        Monte Carlo candidates.
+    sigma : float
+        Initial spread of the multiplicative log-normal steps on ``K_P`` and ``K_Da`` [-] (natural log).
+    seed : int
+        Seed of the candidate generator.
+    kp_max_n_per_m : float
+        Upper end of the ultimate-gain search [N/m].
+    kp_min_n_per_m : float
+        Lower end of the ultimate-gain search [N/m] (the proportional loop must be stable there).
+    rel_tol : float
+        Relative tolerance of the ultimate gain [-].
+    """
+
+    samples: int = 30
+    sigma: float = 0.5
+    seed: int = 2007
+    kp_max_n_per_m: float = 1e6
+    kp_min_n_per_m: float = 1e-3
+    rel_tol: float = 1e-2
+
+    def __post_init__(self):
+        if not (isinstance(self.samples, int) and self.samples >= 0):
+            raise ConfigError(f"tune-gains: samples = {self.samples!r} must be an integer >= 0")
+        if not (math.isfinite(self.sigma) and 0.0 < self.sigma <= 3.0):
+            raise ConfigError(f"tune-gains: sigma = {self.sigma} must be in (0, 3] (log-normal spread)")
+        if not (0.0 < self.kp_min_n_per_m < self.kp_max_n_per_m):
+            raise ConfigError(f"tune-gains: need 0 < kp_min_n_per_m < kp_max_n_per_m [N/m], got "
+                              f"{self.kp_min_n_per_m}, {self.kp_max_n_per_m}")
+        if not 0.0 < self.rel_tol < 1.0:
+            raise ConfigError(f"tune-gains: rel_tol = {self.rel_tol} must be in (0, 1)")
+
+
+@dataclass(frozen=True)
+class TuningProblem:
+    """What a gain set is judged on: a modal model, the controller around the gains, and the commanded history.
+
+    Attributes
+    ----------
+    model : ModalModel
+        The modal engine's model (collocated; see :func:`.control_limit.actuator_modal_plant`).
+    config : MirrorConfig
+        The mirror controller; only its ``pd2`` gains change.
+    dt : float
+        Control sample period [s].
+    groups : ndarray of int
+        Mirror of each actuator.
+    stiffness_n_per_m : ndarray or None
+        ``K̄_I`` of the static feedforward [N/m].
+    history : CommandHistory
+    seed : int
+        Noise seed of every run (common random numbers).
+    attitude : bool
+        Run the Table 1 attitude loop too.
+    """
+
+    model: object
+    config: object
+    dt: float
+    groups: np.ndarray
+    stiffness_n_per_m: np.ndarray | None
+    history: object
+    seed: int = 0
+    attitude: bool = False
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One evaluated gain set: ``kp`` [N/m], ``kda`` [N·s/m], ``kd2a`` [N·s²/m], the objective and its parts."""
+
+    index: int
+    kp: float
+    kda: float
+    kd2a: float
+    objective: float
+    error_m: float
+    settle_fraction: float
+    accepted: bool
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The ultimate point, the Ziegler–Nichols start, the best gain set and every sample (the start is index 0)."""
+
+    ultimate_kp_n_per_m: float
+    ultimate_period_s: float
+    start: Sample
+    best: Sample
+    samples: tuple[Sample, ...] = field(default_factory=tuple)
+
+    def to_json(self) -> dict:
+        def clean(s: Sample) -> dict:
+            return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                    for k, v in dataclasses.asdict(s).items()}
+
+        return {"ultimate_kp_n_per_m": self.ultimate_kp_n_per_m, "ultimate_period_s": self.ultimate_period_s,
+                "start": clean(self.start), "best": clean(self.best), "samples": [clean(s) for s in self.samples]}
+
+
+def zn_pd_gains(ultimate_kp_n_per_m: float, ultimate_period_s: float) -> tuple[float, float, float]:
+    """Ziegler–Nichols PD rule: ``(K_P, K_Da, K_D2a) = (0.8 K_u, 0.8 K_u T_u / 8, 0)``.
+
+    Examples
+    --------
+    >>> zn_pd_gains(1000.0, 0.008)
+    (800.0, 0.8, 0.0)
+    """
+    kp = 0.8 * ultimate_kp_n_per_m
+    return kp, kp * ultimate_period_s / 8.0, 0.0
+
+
+def _with_gains(config, kp: float, kda: float, kd2a: float):
+    return dataclasses.replace(config, pd2=dataclasses.replace(config.pd2, kp_n_per_m=float(kp),
+                                                                kda_n_s_per_m=float(kda),
+                                                                kd2a_n_s2_per_m=float(kd2a)))
+
+
+def _stable(problem: TuningProblem, kp: float, kda: float, kd2a: float) -> bool:
+    from threadpoolctl import threadpool_limits  # noqa: PLC0415
+
+    from activemirror.control.analysis import closed_loop_eigenvalues, stability_margin  # noqa: PLC0415
+
+    from .control_limit import actuator_modal_plant  # noqa: PLC0415
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        z = closed_loop_eigenvalues(actuator_modal_plant(problem.model), _with_gains(problem.config, kp, kda, kd2a),
+                                    problem.dt)
+    return stability_margin(z) > 0.0
+
+
+def objective(problem: TuningProblem, kp: float, kda: float, kd2a: float) -> tuple[float, float, float]:
+    """``(J, e_end [m], s_max)`` of one gain set (module docstring, step 2); ``J = inf`` when the run diverges."""
+    from activemirror.control.attitude import AttitudeController  # noqa: PLC0415
+    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
+    from activemirror.control.presets import table1  # noqa: PLC0415
+
+    from .modal_engine import ModalEngine  # noqa: PLC0415
+    from .recorder import Recorder  # noqa: PLC0415
+    from .runner import run_closed_loop  # noqa: PLC0415
+
+    rng = np.random.default_rng(problem.seed)
+    mirror = MirrorController(_with_gains(problem.config, kp, kda, kd2a), problem.dt, rng, problem.groups,
+                              stiffness_n_per_m=problem.stiffness_n_per_m)
+    attitude = AttitudeController(table1().config, table1().dt_s, rng) if problem.attitude else None
+    engine = ModalEngine(problem.model)
+    rec = Recorder(engine.n_actuators, problem.dt, problem.history.step_s, decimate=max(1, int(1 / problem.dt) // 50),
+                   tolerance_m=TOLERANCE_M, n_los=engine.n_los)
+    try:
+        run_closed_loop(engine, mirror, problem.history, attitude=attitude, recorder=rec, progress=False)
+    except UnstableLoopError:
+        return math.inf, math.inf, 1.0
+    error = float(np.max(rec.step_metric("max_error_settled_m")))
+    settle = float(np.max(rec.step_metric("settle_fraction")))
+    return error / TOLERANCE_M + settle, error, settle
+
+
+def _evaluate(problem, index, kp, kda, kd2a, best_j: float, note: str = "") -> Sample:
+    j, e, s = objective(problem, kp, kda, kd2a)
+    if j < best_j and not _stable(problem, kp, kda, kd2a):
+        return Sample(index, kp, kda, kd2a, math.inf, e, s, False, "unstable (eigenvalues)")
+    return Sample(index, kp, kda, kd2a, j, e, s, j < best_j, note)
+
+
+def tune_gains(problem: TuningProblem, settings: TuneSettings) -> TuneResult:
+    """Ziegler–Nichols start then Monte Carlo (module docstring)."""
+    from threadpoolctl import threadpool_limits  # noqa: PLC0415
+
+    from activemirror.control.analysis import ultimate_gain  # noqa: PLC0415
+
+    from .control_limit import actuator_modal_plant  # noqa: PLC0415
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        u = ultimate_gain(actuator_modal_plant(problem.model), problem.config, problem.dt,
+                          kp_max_n_per_m=settings.kp_max_n_per_m, kp_min_n_per_m=settings.kp_min_n_per_m,
+                          rel_tol=settings.rel_tol)
+    kp, kda, kd2a = zn_pd_gains(u.kp_n_per_m, u.period_s)
+    logger.info("Ziegler-Nichols: K_u = %.4g N/m, T_u = %.4g s -> K_P = %.4g N/m, K_Da = %.4g N s/m", u.kp_n_per_m,
+                u.period_s, kp, kda)
+    start = _evaluate(problem, 0, kp, kda, kd2a, math.inf, "Ziegler-Nichols start")
+    if not math.isfinite(start.objective):
+        logger.warning("the Ziegler-Nichols start diverges or is unstable: J = inf")
+    best, samples = start, [start]
+    rng = np.random.default_rng(settings.seed)
+    d2_scale = kda * u.period_s / 8.0 if math.isfinite(u.period_s) else 0.0
+    sigma = settings.sigma
+    for i in range(1, settings.samples + 1):
+        z = rng.standard_normal(3)
+        cand = (best.kp * math.exp(sigma * z[0]), best.kda * math.exp(sigma * z[1]),
+                max(0.0, best.kd2a + sigma * z[2] * d2_scale))
+        sample = _evaluate(problem, i, *cand, best.objective, f"sigma {sigma:.3g}")
+        samples.append(sample)
+        sigma = min(2.0, max(0.02, sigma * math.exp(1.0 / 3.0 if sample.accepted else -1.0 / 12.0)))
+        if sample.accepted:
+            best = sample
+            logger.info("Monte Carlo %d: J = %.4g (K_P = %.4g, K_Da = %.4g, K_D2a = %.3g)", i, sample.objective,
+                        *cand)
+    return TuneResult(u.kp_n_per_m, u.period_s, start, best, tuple(samples))
+
+
+def problem_from_study(study, fe, *, steps: int | None = None) -> TuningProblem:
+    """The tuning problem of a study: its modal engine, its controller (any ``control_hz``), its history."""
+    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
+
+    from .config import apply_overrides  # noqa: PLC0415
+    from .study import make_controllers, make_history  # noqa: PLC0415
+
+    if study.plant != "modal":
+        raise ConfigError(f"tune-gains runs on the modal engine (study plant = {study.plant!r})")
+    if steps is not None:
+        study = apply_overrides(study, {"history.steps": steps}, source="tune-gains")
+    r = study.reduction
+    model = modal_model(fe, cutoff_hz=r.cutoff_hz, damping=r.damping, residualize=r.residualize)
+    history = make_history(study.history, fe)
+    mirror, _ = make_controllers(study.controller, fe, history.step_s)
+    return TuningProblem(model, mirror.config, mirror.dt, np.asarray(fe.actuators.group), mirror.stiffness, history,
+                         study.controller.seed, study.controller.attitude)
+
+
+def _table(result: TuneResult, name: str, settings: TuneSettings) -> str:
+    def row(label, s):
+        return (f"| {label} | {s.kp:.4g} | {s.kda:.4g} | {s.kd2a:.3g} | {s.error_m * 1e9:.1f} | "
+                f"{s.settle_fraction:.3f} | {s.objective:.4g} |")
+
+    accepted = sum(s.accepted for s in result.samples[1:])
+    return "\n".join([
+        f"# PD² gain tuning: {name}", "",
+        f"Ziegler–Nichols (§7): ultimate gain K_u = {result.ultimate_kp_n_per_m:.4g} N/m, period T_u = "
+        f"{result.ultimate_period_s:.4g} s; PD rule K_P = 0.8 K_u, K_Da = K_P T_u/8. Monte Carlo: "
+        f"{settings.samples} samples (seed {settings.seed}, initial σ = {settings.sigma}, one-fifth rule), "
+        f"{accepted} accepted. "
+        "Objective J = e_end / 200 nm + s_max (lower is better; below 2: every step within ±200 nm).", "",
+        "| gains | K_P [N/m] | K_Da [N s/m] | K_D2a [N s²/m] | e_end [nm] | s_max | J |", "|---|---|---|---|---|---|---|",
+        row("Ziegler–Nichols start", result.start), row("Monte Carlo best", result.best), ""])
+
+
+def _figure(result: TuneResult, path: Path) -> None:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    finite = [s for s in result.samples if math.isfinite(s.objective)]
+    a.semilogy([s.index for s in finite], [s.objective for s in finite], "o", ms=3, label="sample")
+    best = [result.start]
+    for s in result.samples[1:]:
+        if s.accepted:
+            best.append(s)
+    a.step([s.index for s in best] + [len(result.samples) - 1], [s.objective for s in best] + [best[-1].objective],
+           where="post", label="best so far")
+    a.set(xlabel="Monte Carlo sample", ylabel="J = e_end/200 nm + s_max", title="objective")
+    a.legend(fontsize=8)
+    b.loglog([s.kp for s in finite], [s.kda for s in finite], ".", color="0.6")
+    b.loglog([s.kp for s in best], [s.kda for s in best], "o-", label="accepted")
+    b.set(xlabel="K_P [N/m]", ylabel="K_Da [N s/m]", title="gains (first point: Ziegler–Nichols)")
+    b.legend(fontsize=8)
+    fig.tight_layout()
+    tmp = path.with_name("tmp_" + path.name)
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def write_tune_gains(result: TuneResult, name: str, settings: TuneSettings, out_dir: Path,
+                     extra: dict | None = None) -> dict[str, Path]:
+    """Write ``tune_gains.json``, ``tune_gains.md`` and ``tune_gains.png`` under ``out_dir`` (atomically)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {k: out_dir / f"tune_gains.{k}" for k in ("json", "md", "png")}
+    data = {"name": name, "settings": dataclasses.asdict(settings), "tolerance_m": TOLERANCE_M,
+            "objective": "e_end / 200 nm + s_max", "rule": "Ziegler-Nichols PD: K_P = 0.8 K_u, K_Da = K_P T_u / 8",
+            **(extra or {}), **result.to_json()}
+    for key, text in (("json", json.dumps(data, indent=1, default=str)), ("md", _table(result, name, settings))):
+        tmp = paths[key].with_name(paths[key].name + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(paths[key])
+    _figure(result, paths["png"])
+    return paths
+
+
+def run_tune_gains(study, fe, settings: TuneSettings, out_dir: Path, *, steps: int | None = None) -> TuneResult:
+    """:func:`tune_gains` on a study and its files (the ``tune-gains`` command)."""
+    start = time.perf_counter()
+    result = tune_gains(problem_from_study(study, fe, steps=steps), settings)
+    write_tune_gains(result, study.name, settings, out_dir,
+                     {"study": dataclasses.asdict(study), "wall_s": time.perf_counter() - start})
+    return result
