@@ -28,7 +28,7 @@ import numpy as np
 from activemirror.errors import ModelFileError
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.matrices import load_matrices, save_matrices
-from activemirror.fem_import.reduction.report import reduction_report, write_report
+from activemirror.fem_import.reduction.report import DEFAULT_CB_CUTOFF_HZ, reduction_report, write_report
 
 __all__ = ["register", "MODEL_FILES", "MATRICES_FILE", "find_deck", "reference_grids", "reference_cb_prepare",
            "deck_matrices"]
@@ -48,8 +48,12 @@ def register(subparsers) -> None:
     p.add_argument("--report", metavar="OUT", type=Path, required=True, help="folder for report.md/json and figures")
     p.add_argument("--json", action="store_true", help="also print the report numbers as JSON on stdout")
     p.add_argument("--cutoff-hz", type=float, default=1000.0, help="modal cutoff [Hz] (default 1000)")
-    p.add_argument("--cb-cutoff-hz", type=float, default=2000.0,
-                   help="fixed-interface mode cutoff of the Craig-Bampton components [Hz] (default 2000)")
+    p.add_argument("--cb-cutoff-hz", type=float, default=DEFAULT_CB_CUTOFF_HZ,
+                   help="fixed-interface mode cutoff of the Craig-Bampton components [Hz] (default 500, the "
+                        "controller band of study section 3; the boundary DOFs carry the statics exactly)")
+    p.add_argument("--guyan-slave-hz", type=float, nargs="*", default=(), metavar="HZ",
+                   help="for each HZ, one more Guyan model with masters added until the lowest fixed-interface "
+                        "frequency is at least HZ (the study's masters are always reported)")
     p.add_argument("--reference-hz", type=float, default=500.0,
                    help="frequency where the Guyan stiffness-proportional damping is 0.005 [Hz] (default 500)")
     p.add_argument("--bus-grid", type=int, default=None, help="bus grid (attitude outputs and torques)")
@@ -141,6 +145,7 @@ def _run(args) -> int:
     if matrices is None:
         logger.warning("no K and M for %s: reporting the modal models only", args.model_dir)
     report = reduction_report(fe, matrices, cutoff_hz=args.cutoff_hz, cb_cutoff_hz=args.cb_cutoff_hz,
+                              guyan_slave_hz=tuple(args.guyan_slave_hz),
                               reference_hz=args.reference_hz, bus_grid=bus, los_grids=los,
                               frf_actuators=args.frf_actuators, n_frf=args.frf_points,
                               cb_prepare=reference_cb_prepare(args.model_dir))

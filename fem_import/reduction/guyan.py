@@ -454,9 +454,17 @@ def _fixed_interface_modes(kss, mss, mechanism_tol: float) -> tuple[np.ndarray, 
         w2, phi = generalized_eigh(kss.toarray(), mss.toarray())
         finite = np.isfinite(w2)
         return w2[finite][:_MODES_PER_ROUND], phi[:, finite][:, :_MODES_PER_ROUND]
-    _slave_solver(kss, mechanism_tol)  # raises for a mechanism: hold those first
+    kss, mss = sp.csc_matrix(kss), sp.csc_matrix(mss)
+    # shift-invert about σ = −1 rad²/s² with the scaled LDLᵀ of K_ss − σM_ss (positive definite once the
+    # mechanisms are held; a quarter of the fill and time of SuperLU's default unsymmetric LU)
+    try:
+        solve = _slave_solver(kss + mss, mechanism_tol)
+    except _Singular as err:
+        raise ConfigError(f"fixed-interface modes: K_ss + M_ss is singular ({err}); hold the mechanisms first "
+                          "(MasterSelection.hold_mechanisms)") from None
+    op = spla.LinearOperator((n, n), matvec=lambda x: solve(np.reshape(x, (-1, 1)))[:, 0], dtype=float)
     k = min(_MODES_PER_ROUND, n - 2)
-    w2, phi = spla.eigsh(sp.csc_matrix(kss), k=k, M=sp.csc_matrix(mss), sigma=-1.0, which="LM")
+    w2, phi = spla.eigsh(kss, k=k, M=mss, sigma=-1.0, which="LM", OPinv=op)
     order = np.argsort(w2)
     return w2[order], phi[:, order]
 

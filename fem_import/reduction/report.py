@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +57,11 @@ DENSE_FULL_LIMIT = 3000
 #: Most frequencies of a direct-solve FRF reference (each costs a complex sparse LU of the full model).
 MAX_DIRECT_FRF = 60
 FREQUENCY_TOLERANCE = 0.05
+#: Default fixed-interface cutoff of the Craig–Bampton components [Hz]: the 500 Hz controller band of §3. The
+#: components keep every boundary DOF (static constraint modes) beside these modes, so the assembly is exact in
+#: statics and the FRF above the band is carried by the constraint modes; 2000 Hz gave about 3100 coordinates on
+#: the coarse reference model against 2643 at 500 Hz, whose first 50 frequencies are already within 6.2e-4.
+DEFAULT_CB_CUTOFF_HZ = 500.0
 
 
 @dataclass(frozen=True)
@@ -169,14 +174,18 @@ def _with_influence(fe, matrices):
     return fe.with_(influence=influence), f"U K⁺ Uᵀ of the {mats.set_name}-set K, M (the model has no SOL 101)"
 
 
-def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, cb_cutoff_hz: float = 2000.0,
-                     damping: float = DEFAULT_DAMPING, reference_hz: float = DEFAULT_REFERENCE_HZ,
-                     masters: MasterSelection | None = None, bus_grid=None, los_grids=None,
+def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+                     cb_cutoff_hz: float = DEFAULT_CB_CUTOFF_HZ, damping: float = DEFAULT_DAMPING,
+                     reference_hz: float = DEFAULT_REFERENCE_HZ, masters: MasterSelection | None = None,
+                     guyan_slave_hz=(), bus_grid=None, los_grids=None,
                      frf_actuators=None, n_frf: int = 300, frf_max_hz: float = 1000.0,
                      cb_prepare=None) -> ReductionReport:
     """Build every reduced model of ``fe`` and measure it against the full FE solution.
 
     Guyan and Craig–Bampton need ``matrices`` (K, M); without them only the modal models are reported.
+    ``masters`` selects the Guyan masters (default: the study's, §5); each frequency of ``guyan_slave_hz``
+    [Hz] adds a Guyan row whose masters are extended until the lowest fixed-interface frequency reaches it
+    (:attr:`MasterSelection.slave_cutoff_hz`).
     ``frf_actuators`` are actuator indices (default: first, middle, last). ``cb_prepare(fe, matrices)`` returns
     the :class:`~activemirror.fem_import.reduction.craig_bampton.PreparedComponents` of the Craig–Bampton split
     (the reference model: :func:`activemirror.fem_import.reference.components.prepare_craig_bampton`); by
@@ -211,10 +220,13 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                     ("Guyan", "Craig-Bampton")]
     else:
         common = dict(flex=flex, full_hz=full_hz, freqs=freqs, acts=acts, h_full=h_full, damping=damping)
-        for name, build in (("Guyan", lambda: _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz,
-                                                      **common)),
-                            ("Craig-Bampton", lambda: _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare,
-                                                                      **common))):
+        base = MasterSelection() if masters is None else masters
+        builds = [("Guyan", lambda: _guyan(fe, matrices, base, bus_grid, los_grids, reference_hz, **common))]
+        builds += [(f"Guyan, fixed-interface >= {f:g} Hz",
+                    lambda f=f: _guyan(fe, matrices, replace(base, slave_cutoff_hz=float(f)), bus_grid, los_grids,
+                                       reference_hz, **common)) for f in guyan_slave_hz]
+        builds += [("Craig-Bampton", lambda: _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, **common))]
+        for name, build in builds:
             try:
                 accuracy, h = build()
             except (NastranImportError, ConfigError) as err:
@@ -235,9 +247,11 @@ def _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz, *, flex, fu
                      reference_hz=reference_hz)
     h = gm.frequency_response(freqs)[:, acts, acts]
     table = _frequency_table(elastic_frequencies_hz(gm.eigenvalues(), gm.rigid_modes.shape[1]), full_hz)
-    return MethodAccuracy("Guyan", gm.n_dofs, "master DOFs", flexibility_error(gm.static_response(), flex),
+    name = "Guyan" if masters.slave_cutoff_hz is None else f"Guyan, fixed-interface >= {masters.slave_cutoff_hz:g} Hz"
+    kinds = ", ".join(f"{gm.master_sources.count(k)} {k}" for k in dict.fromkeys(gm.master_sources))
+    return MethodAccuracy(name, gm.n_dofs, "master DOFs", flexibility_error(gm.static_response(), flex),
                           *table, *_frf_errors(h, h_full),
-                          notes=f"C = beta K, xi = {damping:g} at {reference_hz:g} Hz"), h
+                          notes=f"masters: {kinds}; C = beta K, xi = {damping:g} at {reference_hz:g} Hz"), h
 
 
 def _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, *, flex, full_hz, freqs, acts, h_full, damping):
