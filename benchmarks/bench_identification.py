@@ -12,11 +12,13 @@ FEModel, e.g. the coarse reference model (``activemirror.fem_import.reference``)
 ``--simulated-seconds S`` (default 10) also times the simulated process (closed loop without feedforward on
 the modal engine, Table 2 controller with level-1 noise, Table 1 attitude loop where the model has one,
 settled-end averaging) for S simulated seconds on the modal model of ``--model`` (or a random modal model of
-``--modes`` modes) and extrapolates to Table 3's 3000 × 0.5 s (target: under 15 minutes); with a runner that
-offers ``fused=`` the generic and the fused loop are timed side by side.
+``--modes`` modes, 5–1000 Hz) and extrapolates to Table 3's 3000 × 0.5 s (target: under 15 minutes).  The
+fused loop runs side by side with all modes and with the simulated method's default cut-off
+(``identification.workflow.SIMULATED_CUTOFF_HZ``); the ratios to the 15 min target are printed for both, with
+the difference of their averaged positions in units of the noise (``--generic`` adds the per-sample loop).
 
 Usage: python benchmarks/bench_identification.py [--commands N] [--levels 0 1 2 3] [--seed S] [--model H5]
-       [--simulated-seconds S] [--modes M]
+       [--simulated-seconds S] [--modes M] [--generic]
 """
 
 from __future__ import annotations
@@ -172,43 +174,70 @@ def _simulated_loop(fe_groups, modal, seconds: float, seed: int, fused):
     return history.duration_s, time.perf_counter() - wall, time.process_time() - cpu, rec.steady_data()
 
 
-def time_simulated(seconds: float, n_modes: int, seed: int, model_path: str | None) -> None:
-    """Wall and CPU time of the simulated identification process, extrapolated to 3000 steps of 0.5 s.
+def _truncated(modal, cutoff_hz: float):
+    """``modal`` without the elastic modes above ``cutoff_hz`` (synthetic model: timing only, no residual)."""
+    import dataclasses
 
-    With a fused runner (``run_closed_loop(..., fused=...)``) the generic and the fused loop run side by side
-    on the same commands and seeds, and their steady data are compared.
-    """
-    import inspect
+    keep = modal.rigid | (modal.omega <= 2 * np.pi * cutoff_hz)
+    return dataclasses.replace(modal, omega=modal.omega[keep], zeta=modal.zeta[keep], B=modal.B[keep],
+                               C_q=modal.C_q[:, keep], mode_numbers=modal.mode_numbers[keep], rigid=modal.rigid[keep],
+                               cutoff_hz=cutoff_hz)
 
-    from activemirror.studies.runner import run_closed_loop
+
+def _models(n_modes: int, seed: int, model_path: str | None):
+    """``(groups, [(label, modal)])``: the full modal model and the one of the simulated method's cut-off."""
+    from activemirror.identification.workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ
 
     if model_path is None:
-        modal, groups, label = synthetic_modal(n_modes, seed=seed), reference_groups(), f"synthetic, {n_modes} modes"
+        full, groups, name = synthetic_modal(n_modes, seed=seed), reference_groups(), "synthetic"
+        cut = _truncated(full, SIMULATED_CUTOFF_HZ)
     else:
+        from activemirror.fem_import.reduction.modal import modal_model
         from activemirror.identification.workflow import load_setup
 
-        setup = load_setup(model_path)
-        modal, groups = setup.modal, np.asarray(setup.fe.actuators.group)
-        label = f"{setup.fe.name}, {modal.omega.size} modes"
-    has_fused = "fused" in inspect.signature(run_closed_loop).parameters
-    variants = (("generic loop", False), ("fused loop", True)) if has_fused else (("current loop", None),)
-    results = {}
-    for name, fused in variants:
+        setup = load_setup(model_path, cutoff_hz=FULL_CUTOFF_HZ)
+        full, groups, name = setup.modal, np.asarray(setup.fe.actuators.group), setup.fe.name
+        cut = modal_model(setup.fe, cutoff_hz=SIMULATED_CUTOFF_HZ)
+    return groups, [(f"{name}, all {full.omega.size} modes (cut-off {FULL_CUTOFF_HZ:g} Hz)", full),
+                    (f"{name}, {cut.omega.size} modes (default simulated cut-off {SIMULATED_CUTOFF_HZ:g} Hz)", cut)]
+
+
+def time_simulated(seconds: float, n_modes: int, seed: int, model_path: str | None, generic: bool = False) -> None:
+    """Wall and CPU time of the simulated identification process, extrapolated to 3000 steps of 0.5 s.
+
+    The fused loop runs side by side on the full modal model and on the one of the simulated method's default
+    cut-off (``identification.workflow.SIMULATED_CUTOFF_HZ``), same commands and seeds; printed: each one's time
+    against the 15 min target (3000 × 0.5 s = 25 min simulated, issue 8), the speed ratio, and how far the two
+    runs' averaged positions differ in units of their level-1 noise ``σ_p̄`` (eq. (102)).  ``generic`` adds the
+    generic per-sample loop on the cut model.
+    """
+    import resource
+
+    groups, models = _models(n_modes, seed, model_path)
+    variants = [(label, modal, True) for label, modal in models]
+    if generic:
+        variants.append((models[1][0] + ", generic loop", models[1][1], False))
+    target_s, table3_s = 900.0, 1500.0
+    results = []
+    for label, modal, fused in variants:
         _simulated_loop(groups, modal, 0.5, seed, fused)  # warm-up: compilation and caches are not timed
         duration, wall, cpu, data = _simulated_loop(groups, modal, seconds, seed, fused)
-        results[name] = (wall, data)
-        full = wall / duration * 1500.0
-        ok = "meets" if full < 900.0 else "MISSES"
-        print(f"\nsimulated process ({name}), {label}, {groups.size} actuators: {duration:g} s simulated in "
-              f"{wall:.2f} s wall, {cpu:.2f} s CPU ({duration / wall:.2f} × real time); 3000 × 0.5 s = 25 min "
-              f"simulated would take {full / 60:.1f} min wall ({ok} the 15 min target), "
-              f"{cpu / duration * 1500.0 / 60:.1f} min CPU")
-    if len(results) == 2:
-        (w0, d0), (w1, d1) = results.values()
-        diff = np.abs(d1.p_bar_m - d0.p_bar_m).max()
-        print(f"  fused / generic wall-time ratio {w0 / w1:.2f}; largest difference of the averaged positions "
-              f"{diff:.2e} m")
-    print(f"  load average {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} CPUs")
+        results.append((label, wall, cpu, data))
+        full_wall, full_cpu = wall / duration * table3_s, cpu / duration * table3_s
+        print(f"\nsimulated process, {label}, {groups.size} actuators, fused loop {fused}: {duration:g} s simulated "
+              f"in {wall:.2f} s wall, {cpu:.2f} s CPU")
+        print(f"  3000 × 0.5 s (25 min simulated): {full_wall / 60:.1f} min wall, {full_cpu / 60:.1f} min CPU; "
+              f"15 min target / time = {target_s / full_wall:.2f} (wall), {target_s / full_cpu:.2f} (CPU) "
+              f"({'meets' if full_cpu < target_s else 'MISSES'} the target in CPU)")
+    (_, w_full, c_full, d_full), (_, w_cut, c_cut, d_cut) = results[:2]
+    sp, _ = noise_level(1).std_of_mean(n_averaged(0.5, 4000.0, 0.5))
+    diff = np.abs(d_cut.p_bar_m - d_full.p_bar_m)
+    print(f"\n  cut-off / all modes: {w_full / w_cut:.2f}× faster in wall, {c_full / c_cut:.2f}× in CPU; averaged "
+          f"positions differ by {diff.max():.2e} m at most = {diff.max() / sp:.3f} σ_p̄ (RMS "
+          f"{np.sqrt(np.mean(diff**2)) / sp:.3f} σ_p̄, level-1 noise of the average {sp:.2e} m)")
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    print(f"  load average {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} CPUs; process CPU "
+          f"{usage.ru_utime + usage.ru_stime:.1f} s")
 
 
 def main() -> None:
@@ -219,7 +248,9 @@ def main() -> None:
     parser.add_argument("--model", default=None, help="FEModel HDF5 (default: the synthetic stiffness)")
     parser.add_argument("--simulated-seconds", type=float, default=10.0,
                         help="simulated seconds of the timed simulated process (0: skip)")
-    parser.add_argument("--modes", type=int, default=500, help="modes of the simulated-process model")
+    parser.add_argument("--modes", type=int, default=3809,
+                        help="modes of the synthetic simulated-process model (default: the standard model's count)")
+    parser.add_argument("--generic", action="store_true", help="also time the generic per-sample loop")
     args = parser.parse_args()
     model = None if args.model is None else load_model(args.model)
     print(f"stiffness: {'synthetic' if model is None else args.model}")
@@ -227,7 +258,7 @@ def main() -> None:
         for level in args.levels:
             report(run(args.commands, args.seed, level, optimized, model), args.commands, level, optimized)
     if args.simulated_seconds > 0:
-        time_simulated(args.simulated_seconds, args.modes, args.seed, args.model)
+        time_simulated(args.simulated_seconds, args.modes, args.seed, args.model, args.generic)
 
 
 if __name__ == "__main__":
