@@ -405,7 +405,7 @@ def _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, se
     _canonical_sign(phi)
     lam = lam[:n_keep]
     complete_to = float(lam[-1]) if budget else lam_end
-    points = np.array([(w.sigma, w.count) for w in windows] + [(lam_end, count_end)], dtype=float)
+    points = np.array(sorted([(w.sigma, w.count) for w in windows] + [(lam_end, count_end)]), dtype=float)
     logger.info("scipy eigen-solution: %d modes up to %.2f Hz (complete to %.2f Hz) from %d slices in %d rounds",
                 lam.size, _hz(lam[-1]), _hz(complete_to), len(windows), round_index)
     return ScipyModes(eigenvalues=lam, vectors=phi, complete_to=complete_to, sturm_points=points,

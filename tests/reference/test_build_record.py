@@ -1,15 +1,18 @@
 """The build record (build.json) and FEModel metadata state how the eigen-solution ran and where it ends.
 
-Coarse preset (one slice, one worker): the numbers are checked against the MYSTRAN run they describe.
+Coarse preset, both eigen-solvers: the MYSTRAN route's one slice (one worker) is checked against the MYSTRAN
+run it describes; the scipy route's slices against their Sturm counts and the matrices file it leaves.
 """
 
 import json
 import math
 
+import numpy as np
 import pytest
 
 from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reference.build import build_reference_model
+from activemirror.fem_import.reduction.matrices import load_matrices
+from activemirror.fem_import.reference.build import MATRICES_FILE, build_reference_model
 from activemirror.fem_import.reference.info import model_info
 
 pytestmark = pytest.mark.mystran
@@ -18,12 +21,20 @@ pytestmark = pytest.mark.mystran
 @pytest.fixture(scope="module")
 def coarse(tmp_path_factory, mystran_exe):
     out = tmp_path_factory.mktemp("coarse_record")
+    build_reference_model("coarse", out_dir=out, figures=False, eigen_solver="mystran")
+    return out
+
+
+@pytest.fixture(scope="module")
+def coarse_scipy(tmp_path_factory, mystran_exe):
+    out = tmp_path_factory.mktemp("coarse_record_scipy")
     build_reference_model("coarse", out_dir=out, figures=False)
     return out
 
 
 def test_build_record_states_workers_rounds_and_slice_times(coarse):
     record = json.loads((coarse / "build.json").read_text())
+    assert record["eigen_solver"] == record["inputs"]["eigen_solver"] == "mystran"
     assert record["inputs"]["workers"] == record["eigen_workers"] == 1
     assert record["eigen_slices"] == record["eigen_rounds"] == len(record["slices"]) == 1
     (sl,) = record["slices"]
@@ -34,6 +45,7 @@ def test_build_record_states_workers_rounds_and_slice_times(coarse):
     assert record["modal_round_cpu_s"] == pytest.approx(sl["cpu_s"])  # one round of one slice
     assert record["quiet_machine_estimate_s"] == pytest.approx(
         record["modal_round_cpu_s"] + record["static_cpu_s"] + record["python_cpu_s"])
+    assert not (coarse / MATRICES_FILE).exists()
 
 
 def test_cutoff_actually_reached_is_stated(coarse):
@@ -50,3 +62,31 @@ def test_cutoff_actually_reached_is_stated(coarse):
     info = model_info(coarse)
     assert info["highest_kept_hz"] == pytest.approx(record["highest_kept_hz"])
     assert info["cutoff_reached"] is False
+
+
+def test_scipy_record_slices_and_sturm_counts(coarse_scipy):
+    """scipy route: the record names the solver, each slice's Sturm count equals the number of kept modes
+    below its shift (the coarse budget of 150 roots binds below its shifts' windows only at the top), and the
+    Sturm points are ascending."""
+    record = json.loads((coarse_scipy / "build.json").read_text())
+    assert record["eigen_solver"] == record["inputs"]["eigen_solver"] == "scipy"
+    assert record["inputs"]["build_version"] == "5"
+    fe = load_femodel(coarse_scipy / "femodel.h5")
+    assert fe.metadata["eigen_solver"] == "scipy"
+    lam = fe.modes.eigenvalues
+    for sl in record["slices"]:
+        if sl["sigma_rad2_s2"] <= lam[-1]:
+            assert np.count_nonzero(lam < sl["sigma_rad2_s2"]) == sl["sturm_count"]
+    points = np.array(record["sturm_points"])
+    assert np.all(np.diff(points[:, 0]) > 0) and np.all(np.diff(points[:, 1]) >= 0)
+    assert record["complete_to_hz"] == record["highest_kept_hz"] < record["cutoff_hz"]
+    assert record["quiet_machine_estimate_s"] == pytest.approx(
+        record["modal_round_cpu_s"] + record["static_cpu_s"] + record["python_cpu_s"])
+
+
+def test_scipy_build_leaves_the_a_set_matrices(coarse_scipy):
+    """matrices.npz: the A-set K and M with the RBE2 links, symmetric, as the Craig–Bampton step reads it."""
+    mats = load_matrices(coarse_scipy / MATRICES_FILE)
+    assert mats.set_name == "A" and mats.rigid_links is not None and mats.rigid_links.shape[1] == 2
+    for mat in (mats.stiffness, mats.mass):
+        assert abs(mat - mat.T).max() <= 1e-12 * abs(mat).max()

@@ -1,0 +1,192 @@
+"""The scipy eigen-solver on the reference model against MYSTRAN's own SOL 103 of the same deck.
+
+Reference values: MYSTRAN 18.0 SOL 103 (shift-invert Lanczos, EIGRL σ = −1) of the coarse modal deck, read
+from its OP2 (float32 eigenvalues and shapes, shared/notes/mystran.md §0.10), i.e. the FEModel built with
+``eigen_solver="mystran"``; and, for the standard preset, the 3921 MYSTRAN roots of
+``data/standard_spectrum.txt`` (build version 3, 37 slices; its header states the source).
+"""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from activemirror.fem_import.actuators import spoint_shapes_from_grids
+from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.reduction.matrices import load_matrices
+from activemirror.fem_import.reference.build import MATRICES_FILE, build_reference_model
+
+pytestmark = pytest.mark.mystran
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory, mystran_exe):
+    """(scipy FEModel, MYSTRAN FEModel, scipy model folder) of the coarse baseline preset."""
+    sp_dir = tmp_path_factory.mktemp("coarse_scipy")
+    my_dir = tmp_path_factory.mktemp("coarse_mystran")
+    build_reference_model("coarse", out_dir=sp_dir, figures=False, eigen_solver="scipy")
+    build_reference_model("coarse", out_dir=my_dir, figures=False, eigen_solver="mystran")
+    return load_femodel(sp_dir / "femodel.h5"), load_femodel(my_dir / "femodel.h5"), sp_dir
+
+
+def _separated(lam: np.ndarray, rgap: float = 1e-3) -> np.ndarray:
+    """Elastic modes whose nearest neighbour is more than ``rgap`` (relative) away: shapes defined alone."""
+    gaps = np.diff(lam)
+    near = np.minimum(np.r_[np.inf, gaps], np.r_[gaps, np.inf])
+    sep = near > rgap * np.abs(lam)
+    sep[:6] = False
+    return sep
+
+
+def _output_grids(fe) -> np.ndarray:
+    """Rows of the actuator (stinger and body), line-of-sight and bus grids."""
+    act = fe.actuators
+    grids = np.unique(np.r_[act.mirror_grid_ids, act.body_grid_ids,
+                            [int(g) for g in fe.metadata["los_grids"].split()], int(fe.metadata["bus_grid"])])
+    return np.searchsorted(fe.grid_ids, grids)
+
+
+def test_same_model_layout_and_counts(pair):
+    """Same grids, SPOINTs, DOF layout, normalisation and number of modes kept; the six rigid-body modes."""
+    a, b, _ = pair
+    np.testing.assert_array_equal(a.grid_ids, b.grid_ids)
+    np.testing.assert_array_equal(a.spoint_ids, b.spoint_ids)
+    assert a.modes.grid_shapes.shape == b.modes.grid_shapes.shape
+    assert a.modes.spoint_shapes.shape == b.modes.spoint_shapes.shape
+    assert a.modes.normalization == b.modes.normalization == "mass"
+    assert a.modes.count == b.modes.count == 136
+    assert int(np.sum(a.modes.frequencies_hz < 0.05)) == 6 and a.modes.frequencies_hz[6] > 0.05
+
+
+def test_eigenvalues_match_mystran_to_1e6(pair):
+    """Elastic eigenvalues within 1e-6 relative of MYSTRAN's (measured 6.2e-7, at its float32 rounding)."""
+    a, b, _ = pair
+    lam_a, lam_b = a.modes.eigenvalues[6:], b.modes.eigenvalues[6:]
+    assert np.max(np.abs(lam_a - lam_b) / lam_b) < 1e-6
+
+
+def test_mode_shapes_mac_at_actuator_los_and_bus_grids(pair):
+    """MAC > 0.999 of the translations at the actuator, LOS and bus grids for every well-separated mode
+    (measured 1 − 2.5e-7). The rotations of a few hinge grids are nearly massless and stiffness-free there,
+    so both solvers' values at them are rounding-dominated; they are not compared."""
+    a, b, _ = pair
+    rows = _output_grids(b)
+    sa = a.modes.grid_shapes[:, rows, :3].reshape(a.modes.count, -1)
+    sb = b.modes.grid_shapes[:, rows, :3].reshape(b.modes.count, -1)
+    mac = np.sum(sa * sb, axis=1) ** 2 / (np.sum(sa * sa, axis=1) * np.sum(sb * sb, axis=1))
+    sep = _separated(b.modes.eigenvalues)
+    assert sep.sum() > 40
+    assert mac[sep].min() > 0.999
+
+
+def _a_set_rows(fe, mats):
+    return np.searchsorted(fe.grid_ids, mats.dofs[:, 0]), mats.dofs[:, 1] - 1
+
+
+def test_actuator_spoint_outputs_equal_refined_mystran_modes(pair):
+    """The actuator rows (stinger T3 − body T3) of the separated modes against an independent reference:
+    MYSTRAN's own mode, refined by two steps of inverse iteration at its eigenvalue on the A-set K, M (a
+    direct sparse LU, no Lanczos), M-normalised and expanded to the grids. Agreement to 1e-6 of the largest
+    actuator row. (MYSTRAN's unrefined float32 shapes differ by up to 1.1e-3 of it: the actuator rows are
+    small differences of nearly equal translations.)"""
+    import scipy.sparse.linalg as sla
+
+    from activemirror.fem_import.reference.eigen_scipy import grid_shapes_from_a_set
+
+    a, b, folder = pair
+    mats = load_matrices(folder / MATRICES_FILE)
+    gi, ci = _a_set_rows(a, mats)
+    act = b.actuators
+    sep = np.flatnonzero(_separated(b.modes.eigenvalues))[::4]
+    for i in sep:
+        lu = sla.splu((mats.stiffness - b.modes.eigenvalues[i] * mats.mass).tocsc())
+        v = b.modes.grid_shapes[i][gi, ci]
+        for _ in range(2):
+            v = lu.solve(mats.mass @ v)
+            v /= np.sqrt(v @ (mats.mass @ v))
+        ref = spoint_shapes_from_grids(grid_shapes_from_a_set(v[None], mats.dofs, a.grid_ids, a.grid_xyz,
+                                                              mats.rigid_links), a.grid_ids, act)[0]
+        got = spoint_shapes_from_grids(a.modes.grid_shapes[i:i + 1], a.grid_ids, act)[0]
+        got = got * np.sign(got @ ref)
+        assert np.abs(got - ref).max() <= 1e-6 * np.abs(ref).max(), i
+    np.testing.assert_array_equal(a.modes.spoint_shapes[:, np.searchsorted(a.spoint_ids, act.spoint_ids)],
+                                  spoint_shapes_from_grids(a.modes.grid_shapes, a.grid_ids, act))
+
+
+def test_scipy_vectors_solve_the_a_set_pencil(pair):
+    """Normwise backward error ‖Kφ − λMφ‖₁ / ((‖K‖₁ + |λ|‖M‖₁)‖φ‖₁) on MYSTRAN's A-set K, M below 1e-13 for
+    every elastic mode (measured 1.6e-16, machine precision) and never above that of MYSTRAN's own float32
+    shapes (up to 7.6e-12), and φᵀMφ = 1."""
+    import scipy.sparse.linalg as sla
+
+    a, b, folder = pair
+    mats = load_matrices(folder / MATRICES_FILE)
+    gi, ci = _a_set_rows(a, mats)
+    k, m = mats.stiffness, mats.mass
+    nk, nm = sla.norm(k, 1), sla.norm(m, 1)
+
+    def backward_error(fe, i):
+        v, lam = fe.modes.grid_shapes[i][gi, ci], fe.modes.eigenvalues[i]
+        return np.linalg.norm(k @ v - lam * (m @ v), 1) / ((nk + abs(lam) * nm) * np.linalg.norm(v, 1)), v
+
+    for i in range(6, a.modes.count):
+        err_a, v = backward_error(a, i)
+        err_b, _ = backward_error(b, i)
+        assert err_a < 1e-13 and err_a <= err_b
+        assert v @ (m @ v) == pytest.approx(1.0, abs=1e-9)
+
+
+def test_zero_pattern_and_rigid_dependents(pair):
+    """The DOFs both routes leave at zero in every mode (SPC'd, AUTOSPC'd) are the same, and every RBE2-
+    dependent grid follows its independent grid rigidly in the scipy shapes."""
+    a, b, folder = pair
+    za = np.abs(a.modes.grid_shapes).max(axis=0) == 0
+    zb = np.abs(b.modes.grid_shapes).max(axis=0) == 0
+    np.testing.assert_array_equal(za, zb)
+    links = load_matrices(folder / MATRICES_FILE).rigid_links
+    dep, ind = np.searchsorted(a.grid_ids, links[:, 0]), np.searchsorted(a.grid_ids, links[:, 1])
+    r = a.grid_xyz[dep] - a.grid_xyz[ind]
+    s = a.modes.grid_shapes
+    np.testing.assert_allclose(s[:, dep, :3], s[:, ind, :3] + np.cross(s[:, ind, 3:], r), atol=1e-12)
+
+
+def test_static_flexibility_and_mass_unchanged(pair):
+    """K̄⁻¹ (the same SOL 101 run) and the mass properties (GPWG of the static deck for scipy, of the modal
+    deck for MYSTRAN: the same mass) are equal."""
+    a, b, _ = pair
+    np.testing.assert_array_equal(a.influence.spoint_displacements, b.influence.spoint_displacements)
+    assert a.mass.mass == b.mass.mass
+    np.testing.assert_allclose(a.mass.inertia, b.mass.inertia, rtol=1e-12)
+    np.testing.assert_allclose(a.mass.center_of_mass, b.mass.center_of_mass, rtol=1e-12)
+
+
+def test_scipy_build_is_deterministic(pair, tmp_path):
+    """A second build (MYSTRAN runs cached) gives bit-identical eigenvalues and shapes."""
+    a, _, _ = pair
+    again = load_femodel(build_reference_model("coarse", out_dir=tmp_path / "again", figures=False))
+    np.testing.assert_array_equal(again.modes.eigenvalues, a.modes.eigenvalues)
+    np.testing.assert_array_equal(again.modes.grid_shapes, a.modes.grid_shapes)
+
+
+@pytest.mark.slow
+def test_standard_spectrum_matches_mystran(tmp_path, mystran_exe):
+    """Standard preset: the scipy spectrum to 1000 Hz equals MYSTRAN's 3812 roots to 1000 Hz
+    (data/standard_spectrum.txt, float32) within 1e-6 relative, count equal. Needs MYSTRAN's standard A-set
+    (one SOL 101 run, 15 s CPU, cached by deck hash) and about 2 CPU minutes of slices."""
+    from activemirror.fem_import.reference.build import _a_set_matrices
+    from activemirror.fem_import.reference.deck import build_deck, modal_deck_text
+    from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh
+    from activemirror.fem_import.reference.params import reference_params
+
+    p = reference_params("standard")
+    deck = tmp_path / "deck" / "reference_modes.bdf"
+    deck.parent.mkdir()
+    deck.write_text(modal_deck_text(build_deck(p), p.solve.n_modes))
+    mats = _a_set_matrices(deck, tmp_path)
+    res = sliced_eigsh(mats.stiffness, mats.mass, cutoff_hz=1000.0, workers=2)
+    ref = np.loadtxt(Path(__file__).parent / "data" / "standard_spectrum.txt")
+    lam_cut = (2 * math.pi * 1000.0) ** 2
+    ref, got = ref[ref <= lam_cut], res.eigenvalues[res.eigenvalues <= lam_cut]
+    assert ref.size == got.size == 3812
+    assert np.max(np.abs(got[6:] - ref[6:]) / ref[6:]) < 1e-6
+    assert np.all(np.abs(got[:6]) < (2 * math.pi * 0.05) ** 2)
