@@ -1,5 +1,15 @@
-"""MYSTRAN CPU time per eigen-slice of the standard reference model: roots per slice, and two slices at once.
+"""Eigen-solutions of the reference model: MYSTRAN SOL 103 slices against scipy on MYSTRAN's A-set, side by side.
 
+``side-by-side`` (default): the coarse preset's modes up to ``--cutoff-hz`` both ways in one invocation, with
+empty caches (a temporary ``ACTIVEMIRROR_CACHE``), so the ratio does not depend on another time's load:
+
+* MYSTRAN: :func:`~activemirror.fem_import.reference.eigen.sliced_modes` with ``--roots`` per slice, its CPU
+  time from MYSTRAN's own totals, plus the Python time reading the OP2s;
+* scipy: the one MYSTRAN SOL 101 run that prints KAA/MAA (its CPU from MYSTRAN), the F06 parse, and
+  :func:`~activemirror.fem_import.reference.eigen_scipy.sliced_eigsh` (one worker, CPU of this process);
+* the modes found, the largest relative eigenvalue difference, and the CPU and wall ratios.
+
+``roots``: MYSTRAN CPU time per eigen-slice of the standard deck, roots per slice and two slices at once.
 One shifted Lanczos run (EIGRL N with SIGMA) of the standard deck per setting, all at the same shift, timed by
 MYSTRAN's own CPU total, in one invocation so that the ratios do not depend on another time's machine load:
 
@@ -9,7 +19,8 @@ MYSTRAN's own CPU total, in one invocation so that the ratios do not depend on a
   ``workers=2`` runs them), against the same slice alone: the slowdown from sharing the machine.
 
 Runs go to a temporary folder, never to the cache. Usage:
-``python benchmarks/bench_eigen_slices.py [--roots 80 100 150] [--pair 100] [--shift-hz 500]``.
+``python benchmarks/bench_eigen_slices.py [side-by-side] [--preset coarse] [--cutoff-hz 300] [--roots 150]`` or
+``python benchmarks/bench_eigen_slices.py roots [--roots 80 100 150] [--pair 100] [--shift-hz 500]``.
 """
 
 from __future__ import annotations
@@ -21,6 +32,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 from activemirror.fem_import.reference.deck import build_deck, modal_deck_text
 from activemirror.fem_import.reference.eigen import mystran_cpu_s
@@ -36,12 +48,61 @@ def _run(text: str, folder: Path, name: str) -> tuple[float, float]:
     return mystran_cpu_s(run), time.perf_counter() - t0
 
 
+def side_by_side(preset: str, cutoff_hz: float, roots: int) -> None:
+    """MYSTRAN slices and scipy to ``cutoff_hz`` on one preset, fresh caches, printed side by side."""
+    import numpy as np  # noqa: PLC0415
+
+    from activemirror.fem_import.reference.build import _a_set_matrices  # noqa: PLC0415
+    from activemirror.fem_import.reference.eigen import mystran_slicer, sliced_modes  # noqa: PLC0415
+    from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh  # noqa: PLC0415
+
+    p = reference_params(preset)
+    rd = build_deck(p)
+    print(f"{preset} deck, modes to {cutoff_hz:g} Hz, load average {os.getloadavg()[0]:.2f}")
+    with tempfile.TemporaryDirectory(prefix="bench-eigen-") as tmp:
+        os.environ["ACTIVEMIRROR_CACHE"] = tmp
+        t0, c0 = time.perf_counter(), time.process_time()
+        solve = mystran_slicer(lambda n, sigma: modal_deck_text(rd, n, sigma), name="bench_modes", timeout_s=1800.0)
+        joined, slices = sliced_modes(solve, cutoff_hz=cutoff_hz, n_per_slice=roots, max_slices=60, budget_s=1e9)
+        my_wall, my_py = time.perf_counter() - t0, time.process_time() - c0
+        my_cpu = sum(mystran_cpu_s(sl.run) for sl in slices)
+        t0, c0 = time.perf_counter(), time.process_time()
+        deck = Path(tmp) / "deck" / "reference_modes.bdf"
+        deck.parent.mkdir()
+        deck.write_text(modal_deck_text(rd, p.solve.n_modes))
+        mats = _a_set_matrices(deck, Path(tmp))
+        kaa = next((Path(tmp) / "mystran").glob("reference_modes_kaa-*"))
+        kaa_cpu = mystran_cpu_s(SimpleNamespace(folder=kaa))
+        c1 = time.process_time()
+        res = sliced_eigsh(mats.stiffness, mats.mass, cutoff_hz=cutoff_hz)
+        sp_wall, sp_eigen, sp_parse = time.perf_counter() - t0, time.process_time() - c1, c1 - c0
+    lam_cut = (2 * math.pi * cutoff_hz) ** 2
+    a, b = joined.eigenvalues[joined.eigenvalues <= lam_cut], res.eigenvalues[res.eigenvalues <= lam_cut]
+    diff = float(np.max(np.abs(a[6:] - b[6:]) / a[6:])) if a.size == b.size else math.nan
+    print(f"{'':22s}{'MYSTRAN slices':>18s}{'scipy':>18s}")
+    print(f"{'slices':22s}{len(slices):18d}{len(res.slices):18d}")
+    print(f"{'modes <= cut-off':22s}{a.size:18d}{b.size:18d}")
+    print(f"{'solver CPU [s]':22s}{my_cpu:18.1f}{kaa_cpu:13.1f} (A-set run)")
+    print(f"{'Python CPU [s]':22s}{my_py:18.1f}{sp_parse:13.1f} (parse) + {sp_eigen:.1f} (eigsh)")
+    total_my, total_sp = my_cpu + my_py, kaa_cpu + sp_parse + sp_eigen
+    print(f"{'total CPU [s]':22s}{total_my:18.1f}{total_sp:18.1f}   ratio {total_my / total_sp:.2f}")
+    print(f"{'wall [s]':22s}{my_wall:18.1f}{sp_wall:18.1f}   ratio {my_wall / sp_wall:.2f}")
+    print(f"max relative eigenvalue difference (elastic): {diff:.2e}; load average {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--roots", type=int, nargs="+", default=[80, 100, 150])
+    parser.add_argument("mode", nargs="?", choices=("side-by-side", "roots"), default="side-by-side")
+    parser.add_argument("--preset", default="coarse")
+    parser.add_argument("--cutoff-hz", type=float, default=300.0)
+    parser.add_argument("--roots", type=int, nargs="+", default=None)
     parser.add_argument("--pair", type=int, default=100)
     parser.add_argument("--shift-hz", type=float, default=500.0)
     args = parser.parse_args()
+    if args.mode == "side-by-side":
+        side_by_side(args.preset, args.cutoff_hz, (args.roots or [150])[0])
+        return
+    args.roots = args.roots or [80, 100, 150]
     rd = build_deck(reference_params("standard"))
     sigma = (2.0 * math.pi * args.shift_hz) ** 2
     print(f"standard deck, shift {args.shift_hz:g} Hz, load average {os.getloadavg()[0]:.2f}")

@@ -153,6 +153,8 @@ def model_info(model_dir: Path, *, model: FEModel | None = None, deck=None) -> d
         "solve_wall_s": {"modal": float(meta.get("modal_elapsed_s", meta.get("modal_wall_s", "nan"))),
                          "static": float(meta.get("static_wall_s", "nan"))},
         "eigen_workers": int(float(meta.get("eigen_workers", 1))),
+        # models built before build version 5 had MYSTRAN SOL 103 slices only
+        "eigen_solver": meta.get("eigen_solver", "mystran"),
         "modal_round_cpu_s": float(meta.get("modal_round_cpu_s", "nan")),
         "mass_budget": mass_budget(comp),
         "attitude_pd_table1": _attitude_check(values),
@@ -173,7 +175,8 @@ def format_info(info: dict) -> str:
                  f"{np.round(info['principal_inertia_kgm2'], 2).tolist()} kg·m²")
     lines.append(f"DOF: {info['dof_modal_deck']} (modal deck), {info['dof_static_deck']} (static deck); "
                  f"{info['n_modes']} modes kept, {info['n_modes_le_1000hz']} ≤ 1000 Hz, highest {info['highest_kept_hz']:.2f} Hz"
-                 + ("" if info["cutoff_reached"] else " (the eigen-solution stopped below the cut-off)"))
+                 + ("" if info["cutoff_reached"] else " (the eigen-solution stopped below the cut-off)")
+                 + f"; eigen-solver {info.get('eigen_solver', 'mystran')}")
     att = ", ".join(f"I {a['inertia_kgm2']:.0f}: ω {a['omega_rad_s']:.3f} rad/s, ζ {a['damping_ratio']:.2f}"
                     for a in info["attitude_pd_table1"])
     lines.append(f"attitude PD of study Table 1 (K_P 50, K_D 700) about the principal axes: {att}")

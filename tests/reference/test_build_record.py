@@ -84,9 +84,16 @@ def test_scipy_record_slices_and_sturm_counts(coarse_scipy):
         record["modal_round_cpu_s"] + record["static_cpu_s"] + record["python_cpu_s"])
 
 
-def test_scipy_build_leaves_the_a_set_matrices(coarse_scipy):
-    """matrices.npz: the A-set K and M with the RBE2 links, symmetric, as the Craig–Bampton step reads it."""
+def test_scipy_build_leaves_the_a_set_matrices(coarse_scipy, tmp_path):
+    """matrices.npz: the A-set K and M with the RBE2 links, symmetric, and the very matrices the reduction
+    CLI's deck_matrices (the Craig–Bampton step's fallback) gets from the model's modal deck."""
+    from activemirror.fem_import.reduction.cli import deck_matrices
+
     mats = load_matrices(coarse_scipy / MATRICES_FILE)
     assert mats.set_name == "A" and mats.rigid_links is not None and mats.rigid_links.shape[1] == 2
     for mat in (mats.stiffness, mats.mass):
         assert abs(mat - mat.T).max() <= 1e-12 * abs(mat).max()
+    ref = deck_matrices(coarse_scipy / "deck" / "reference_modes.bdf", tmp_path)
+    np.testing.assert_array_equal(mats.dofs, ref.dofs)
+    np.testing.assert_array_equal(mats.rigid_links, ref.rigid_links)
+    assert (mats.stiffness != ref.stiffness).nnz == 0 and (mats.mass != ref.mass).nnz == 0
