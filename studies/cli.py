@@ -121,6 +121,9 @@ def _register_control_limit(subparsers) -> None:
     c.add_argument("--stability-grid", type=int, default=6, metavar="N",
                    help="frequencies of the stability guide's scan before its bisection (default 6; each is one "
                    "eigenvalue problem of the whole loop)")
+    c.add_argument("--stability-cutoff", type=float, default=None, metavar="HZ",
+                   help="modes above HZ enter the stability guide as static flexibility only (a smaller eigenvalue "
+                   "problem, e.g. 200 on the standard model; the guide's bracket is then simulated too)")
     c.add_argument("--preset", choices=("coarse", "standard", "fine"), default=None,
                    help="mesh preset (default: the study's)")
     c.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
@@ -144,7 +147,8 @@ def _control_limit_command(args: argparse.Namespace) -> int:
 
     cfg = _study_case(args.study, args.variant, args.preset)
     settings = LimitSettings(command_hz=tuple(args.command_hz), f_max_hz=args.f_max, f_min_hz=args.f_min,
-                             resolution_hz=args.resolution, steps=args.steps, stability_grid=args.stability_grid)
+                             resolution_hz=args.resolution, steps=args.steps, stability_grid=args.stability_grid,
+                             stability_cutoff_hz=args.stability_cutoff)
     fe = load_model(cfg.model, args.model_dir or args.out, figures=False, reuse=True)
     results = run_control_limit(cfg, fe, settings)
     paths = write_control_limit(results, cfg, settings, args.out)

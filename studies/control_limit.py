@@ -70,6 +70,11 @@ class LimitSettings:
     stability_grid : int
         Frequencies of the stability guide's logarithmic scan before its bisection (each one eigenvalue
         problem of the whole loop: seconds on the coarse model, minutes on the standard one).
+    stability_cutoff_hz : float or None
+        Modes above this frequency enter the stability guide as static flexibility only
+        (:func:`actuator_modal_plant`), which makes its eigenvalue problem smaller (the standard model's 3812
+        modes would need a 9000-state one).  The guide is then approximate, so its lower bracket is simulated
+        too, and the search goes on below it if the simulation meets the requirement there.  None: every mode.
     """
 
     command_hz: tuple[float, ...] = (2.0, 1.0)
@@ -79,6 +84,7 @@ class LimitSettings:
     steps: int | None = None
     stability_tol_hz: float | None = None
     stability_grid: int = 6
+    stability_cutoff_hz: float | None = None
 
     def __post_init__(self):
         if not self.command_hz or any(not (math.isfinite(c) and c > 0) for c in self.command_hz):
@@ -93,6 +99,8 @@ class LimitSettings:
             raise ConfigError(f"control-limit: steps = {self.steps} must be >= 1")
         if self.stability_grid < 2:
             raise ConfigError(f"control-limit: stability_grid = {self.stability_grid} must be >= 2")
+        if self.stability_cutoff_hz is not None and not self.stability_cutoff_hz > 0:
+            raise ConfigError(f"control-limit: stability_cutoff_hz = {self.stability_cutoff_hz} Hz must be > 0")
 
 
 @dataclass(frozen=True)
@@ -131,13 +139,15 @@ class LimitResult:
                            for t in self.trials]}
 
 
-def actuator_modal_plant(model):
+def actuator_modal_plant(model, cutoff_hz: float | None = None):
     """The modal model as seen by the mirror loop: :class:`activemirror.control.analysis.ModalPlant`.
 
     Actuator rows of the mode shapes ``X = C_q[actuators]``, the residual flexibility block ``D`` (eq. (26)), and
     only the modes with a non-zero actuator row (the attitude rotations move no actuator: their poles stay at
     ``z = 1`` whatever the mirror gains, they belong to the attitude loop).  The model must be collocated
     (``B[:, actuators] = Xᵀ``), as :func:`~activemirror.fem_import.reduction.modal.modal_model` builds it.
+    With ``cutoff_hz`` the elastic modes above it are residualized too, ``D + Σ x_i x_iᵀ / ω_i²`` (eq. (26): the
+    same static flexibility, without their dynamics).
     """
     from activemirror.control.analysis import ModalPlant  # noqa: PLC0415
 
@@ -147,7 +157,12 @@ def actuator_modal_plant(model):
         raise ConfigError("control-limit: the stability guide needs a collocated modal model (B = C_qᵀ on the "
                           "actuators), as fem_import.reduction.modal.modal_model builds it")
     seen = np.abs(x).max(axis=0) > 1e-12 * np.abs(x).max()
-    return ModalPlant(model.omega[seen], model.zeta[seen], x[:, seen], np.asarray(model.D[rows, cols]))
+    d = np.array(model.D[rows, cols], dtype=float)
+    if cutoff_hz is not None:
+        high = seen & (model.omega > 2.0 * math.pi * cutoff_hz)
+        d += (x[:, high] / model.omega[high] ** 2) @ x[:, high].T
+        seen &= ~high
+    return ModalPlant(model.omega[seen], model.zeta[seen], x[:, seen], d)
 
 
 def mirror_config_at(study: StudyConfig, fe, control_hz: float, step_s: float):
@@ -204,7 +219,8 @@ def stability_limit(study: StudyConfig, fe, model, settings: LimitSettings) -> f
 
     from activemirror.control.analysis import lowest_stable_control_frequency  # noqa: PLC0415
 
-    plant = actuator_modal_plant(model)
+    plant = actuator_modal_plant(model, settings.stability_cutoff_hz)
+    logger.info("stability guide on %d modes, %d actuators", plant.n_modes, plant.n_actuators)
     tol = settings.stability_tol_hz or settings.resolution_hz
     # the study presets use equal gains on every actuator (γ = 0, §7), so no stiffness enters the poles;
     # one BLAS thread: on a shared machine threads slow the dense eigenvalue problem down several times
@@ -233,11 +249,16 @@ def control_limit(study: StudyConfig, fe, model, command_hz: float, settings: Li
         logger.warning("the requirement is not met at f_max = %g Hz with %g Hz command steps", k_hi * res,
                        command_hz)
         return LimitResult(command_hz, None, k_hi * res, stable_from, None, tuple(trials))
-    if k_unstable * res >= settings.f_min_hz and stable_from > settings.f_min_hz:
+    guided = k_unstable * res >= settings.f_min_hz and stable_from > settings.f_min_hz
+    if guided and settings.stability_cutoff_hz is None:
         k_lo = k_unstable
         trials.append(Trial(k_lo * res, math.inf, False, "stability analysis"))
         unstable = k_lo * res
-    else:  # stable down to f_min: the lowest grid point there is the lower bracket if it fails
+    elif guided and not run(k_unstable):  # an approximate guide: its lower bracket is simulated as well
+        k_lo, unstable = k_unstable, k_unstable * res
+    else:  # stable down to f_min (or the approximate guide's bracket met): the lowest grid point there
+        if guided:
+            k_hi = k_unstable
         k_lo, unstable = int(math.ceil(settings.f_min_hz / res - 1e-9)), None
         if run(k_lo):
             logger.warning("±200 nm is met down to f_min = %g Hz: the limit is below the search range", k_lo * res)

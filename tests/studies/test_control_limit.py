@@ -5,6 +5,7 @@ ordinary study runner (``run_study``: its own results file and summary row)."""
 
 import json
 
+import numpy as np
 import pytest
 
 from activemirror.control.analysis import closed_loop_eigenvalues, stability_margin
@@ -18,8 +19,6 @@ from activemirror.studies.control_limit import (
     mirror_config_at,
     write_control_limit,
 )
-
-pytestmark = [pytest.mark.mystran, pytest.mark.slow]
 
 STUDY = {"name": "limit", "model": {"preset": "coarse"}, "output": {"decimate": 40},
          "history": {"kind": "step", "amplitude_m": 1.0e-6, "steps": 2}}
@@ -44,6 +43,8 @@ def limit(coarse):
     return control_limit(study_from_dict(STUDY), fe, model, 2.0, SETTINGS)
 
 
+@pytest.mark.mystran
+@pytest.mark.slow
 def test_lower_bracket_agrees_with_the_stability_analysis(coarse, limit):
     fe, model = coarse
     study = study_from_dict(STUDY)
@@ -62,6 +63,8 @@ def test_lower_bracket_agrees_with_the_stability_analysis(coarse, limit):
     assert [t.source for t in limit.trials].count("stability analysis") == 1
 
 
+@pytest.mark.mystran
+@pytest.mark.slow
 def test_found_frequency_meets_and_one_step_below_fails(coarse, limit, tmp_path):
     from activemirror.studies.study import run_study
 
@@ -86,6 +89,8 @@ def test_found_frequency_meets_and_one_step_below_fails(coarse, limit, tmp_path)
     assert any(t["error_m"] is None for t in data["results"][0]["trials"])  # the unstable end: strict JSON
 
 
+@pytest.mark.mystran
+@pytest.mark.slow
 def test_cli_writes_the_result_and_settings_are_checked(tmp_path, capsys):
     """``activemirror control-limit``: with the stability scan stable on its whole (two-point) grid the lower
     bracket is f_min, simulated: 400 Hz fails and 600 Hz meets at 1 Hz command steps (coarse model)."""
@@ -111,3 +116,36 @@ def test_cli_writes_the_result_and_settings_are_checked(tmp_path, capsys):
         LimitSettings(f_min_hz=500.0, f_max_hz=400.0)
     with pytest.raises(ConfigError, match="command"):
         LimitSettings(command_hz=())
+
+
+def test_actuator_plant_leaves_out_unseen_modes_and_residualizes_above_a_cutoff():
+    """The mirror loop's view of a modal model: the attitude rotations (no actuator row) are left out; with a
+    cutoff the modes above it enter D statically, so the static flexibility X ω⁻² Xᵀ + D (eq. (26)) is unchanged."""
+    from activemirror.fem_import.reduction.modal import ModalModel
+    from activemirror.fem_import.reduction.signals import Signals
+
+    rng = np.random.default_rng(2)
+    n_a, n_m = 5, 20
+    omega = np.r_[np.zeros(3), np.sort(rng.uniform(2 * np.pi * 5, 2 * np.pi * 900, n_m - 3))]
+    x = rng.normal(scale=0.3, size=(n_a, n_m))
+    x[:, :3] = 0.0
+    r = rng.normal(scale=3e-4, size=(n_a, n_a))
+    d = np.zeros((n_a + 3 + 24, n_a + 3))
+    d[:n_a, :n_a] = r @ r.T
+    model = ModalModel(omega=omega, zeta=np.full(n_m, 0.005), B=np.hstack([x.T, np.eye(n_m, 3)]),
+                       C_q=np.vstack([x, np.eye(3, n_m), np.zeros((24, n_m))]), D=d,
+                       inputs=Signals(("actuator_force", "attitude_torque"), (n_a, 3)),
+                       outputs=Signals(("actuator_displacement", "attitude", "los_points"), (n_a, 3, 24)),
+                       mode_numbers=np.arange(n_m), rigid=omega == 0, cutoff_hz=1000.0, residualized=True)
+    full = actuator_modal_plant(model)
+    assert full.n_modes == model.n_modes - 3 and np.all(full.omega_rad_s > 0)
+    cut = actuator_modal_plant(model, cutoff_hz=300.0)
+    assert 0 < cut.n_modes < full.n_modes and np.all(cut.omega_rad_s <= 2 * np.pi * 300.0)
+
+    def flexibility(p):
+        return (p.mode_shapes / p.omega_rad_s**2) @ p.mode_shapes.T + p.residual_flexibility_m_per_n
+
+    np.testing.assert_allclose(flexibility(cut), flexibility(full), rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(full.residual_flexibility_m_per_n, r @ r.T)  # the model's own D, unchanged
+    with pytest.raises(ConfigError, match="stability_cutoff_hz"):
+        LimitSettings(stability_cutoff_hz=0.0)
