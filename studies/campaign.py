@@ -37,14 +37,9 @@ __all__ = ["NOT_YET", "SPECIAL_KINDS", "NOISE_METRICS", "reference_special_files
 
 logger = logging.getLogger(__name__)
 
-#: Simulations of §11 that the shipped files cannot express yet, with the reason.
-NOT_YET = {
-    "sim09_identification_noise_10khz": (
-        "§11 simulation 9, Fig. 40: the same identification-noise comparison with the control at 10 kHz and 3 "
-        "sub-steps per command step. Not yet: 10 kHz is not a Table 2 column (controller.control_hz allows "
-        "4000, 2800, 1600) and the noise study's closed loop is Table 2 at 4 kHz. Levels 0-3 at 4 kHz (Fig. 39) "
-        "run as sim09_identification_noise."),
-}
+#: Simulations of §11 that the shipped files cannot express yet, with the reason (none left: the 10 kHz /
+#: 3-sub-step variant of simulation 9 runs as sim09_identification_noise_10khz).
+NOT_YET: dict[str, str] = {}
 
 #: ``kind`` of shipped files that are not closed-loop study configs, run by their own package.
 SPECIAL_KINDS = ("identification_noise",)
@@ -52,7 +47,10 @@ SPECIAL_KINDS = ("identification_noise",)
 NOISE_METRICS = {
     "stiffness_frobenius_pct": ("%", "‖K̄_I − K̄‖_F / ‖K̄‖_F of the identified stiffness (eq. (102))"),
     "stiffness_diagonal_max_pct": ("%", "largest |error| of a diagonal term of K̄_I"),
-    "eq68_floor_nm": ("nm", "static floor that K̄_I's error alone leaves, eq. (68) over the history"),
+    "eq68_floor_nm": ("nm", "static floor that K̄_I's error alone leaves, eq. (68) over the history (n sub-steps: "
+                      "iterated n times per step)"),
+    "fig39_error_end_nm": ("nm", "max_error_end_nm of the same K̄_I in the Table 2 loop at 4 kHz without sub-steps "
+                           "(Fig. 39), beside a run with options control_hz / substeps (Fig. 40)"),
 }
 
 #: What ``--quick`` changes in every case (before each file's own ``quick`` overrides).
@@ -263,7 +261,8 @@ def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
 
 
 _NOISE_KEYS = ("kind", "name", "title", "reference", "model", "options", "quick", "checks")
-_NOISE_OPTIONS = ("levels", "commands", "reference_steps", "precision_steps", "precision_amplitude_m", "seed")
+_NOISE_OPTIONS = ("levels", "commands", "reference_steps", "precision_steps", "precision_amplitude_m", "seed",
+                  "control_hz", "substeps")
 
 
 def _noise_file(path: Path, quick: bool) -> tuple[dict, dict, tuple]:
@@ -339,10 +338,18 @@ def run_noise_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
             folder = model_folder(cfg, model_dir)
         from activemirror.identification.noise_study import noise_study  # noqa: PLC0415
 
-        result = noise_study(folder, study_dir, _noise_options(opts, progress))
+        if "control_hz" in opts or "substeps" in opts:  # Fig. 40: the operating loop at another rate, sub-steps
+            from .noise_substeps import OperatingLoop, noise_study_at  # noqa: PLC0415
+
+            loop = OperatingLoop(float(opts.get("control_hz", 4000)), int(opts.get("substeps", 1)))
+            result, fig39 = noise_study_at(folder, study_dir, _noise_options(opts, progress), loop)
+            extra = {r.level: {"fig39_error_end_nm": r.max_error_m * 1e9} for r in fig39.levels}
+        else:
+            result, extra = noise_study(folder, study_dir, _noise_options(opts, progress)), {}
         wall = time.perf_counter() - start
         cases = tuple(CaseOutcome(f"level_{r.level}", f"{name}_level_{r.level}", "ok",
-                                  _level_metrics(r.summary(), wall / len(levels)), wall_s=wall / len(levels))
+                                  {**_level_metrics(r.summary(), wall / len(levels)), **extra.get(r.level, {})},
+                                  wall_s=wall / len(levels))
                       for r in result.levels)
     except Exception as err:  # noqa: BLE001 - one failed study must not lose the campaign
         logger.error("%s failed: %s: %s", name, type(err).__name__, err)

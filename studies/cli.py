@@ -161,7 +161,8 @@ def _register_campaign(subparsers) -> None:
         "campaign", help="run the reference campaign (study §11) and write one report",
         description="Run every shipped study file (studies/reference/*.yaml: simulations 1-8 of §11 and the "
         "attitude cases, variants as separate runs) on the modal engine, and simulation 9 (identification noise levels 0-3 "
-        "at ±100 µm, Fig. 39) through the identification noise study, compare each result with the study's "
+        "at ±100 µm, Fig. 39, and its 10 kHz / 3-sub-step variant, Fig. 40) through the identification noise study, "
+        "compare each result with the study's "
         "statements, and write OUT/report.md (markdown + PNG figures) and OUT/campaign.json. Each study's results "
         "are kept as it completes (OUT/<study>/outcome.json); a failed study is reported and the others go on.")
     c.add_argument("--model-dir", type=Path, default=None, metavar="DIR",

@@ -2,8 +2,8 @@
 # identification noise levels 0-3 (0: none; 1/2/3: 30/90/150 nm on position, 1/3/5e-5 N on force), then the
 # same random ±100 µm history in closed loop (Table 2 at 4 kHz, level-1 noise) with each K̄_I
 # (activemirror.identification.noise_study). Not a closed-loop study config: `kind` makes the campaign run it
-# through the identification package. The 10 kHz / 3-sub-step variant (Fig. 40) is not here: 10 kHz is not a
-# Table 2 column (controller.control_hz allows 4000, 2800, 1600).
+# through the identification package. The 10 kHz / 3-sub-step variant (Fig. 40) is
+# sim09_identification_noise_10khz.yaml.
 kind: identification_noise
 name: sim09_identification_noise
 title: "Simulation 9: identification noise levels 0-3 at ±100 µm"

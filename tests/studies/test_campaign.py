@@ -20,16 +20,18 @@ from activemirror.studies.metrics import METRICS
 from activemirror.studies.recorder import read_results
 
 #: Every simulation of §11 (study §11, simulations 1-8, and the attitude figures 41-45) has a shipped study file;
-#: simulation 9 (Fig. 39) is a special entry run by the identification package; its 10 kHz variant is not yet.
+#: simulation 9 (Fig. 39) is a special entry run by the identification package, its 10 kHz / 3-sub-step variant
+#: (Fig. 40) one whose operating loop runs in activemirror.studies.noise_substeps.
 SIM09 = "sim09_identification_noise"
+SIM09_10K = "sim09_identification_noise_10khz"
 EXPECTED = {"sim01_step", "sim02_random_2um", "sim03_random_25um", "sim04_rigid_motions", "sim05_rigid_deformation",
             "sim06_chess_square", "sim07_mode_shapes", "sim08_dynamic_feedforward", "attitude"}
 
 
 def test_every_shipped_study_file_validates_with_known_metrics():
     files = reference_study_files()
-    assert {p.stem for p in files} == EXPECTED and "sim09_identification_noise_10khz" in NOT_YET
-    assert [p.stem for p in reference_special_files()] == [SIM09]
+    assert {p.stem for p in files} == EXPECTED and not NOT_YET
+    assert [p.stem for p in reference_special_files()] == [SIM09, SIM09_10K]
     for path in files:
         study = load_study_file(path)
         assert study.base.name == path.stem and study.checks and study.reference.startswith("§11")
@@ -82,11 +84,11 @@ def quick_campaign(models, tmp_path_factory):
 def test_quick_campaign_runs_every_study_and_reports_each_statement(quick_campaign):
     out, data = quick_campaign
     studies = {s["name"]: s for s in data["studies"]}
-    assert set(studies) == EXPECTED | {SIM09}
+    assert set(studies) == EXPECTED | {SIM09, SIM09_10K}
     for s in studies.values():
         assert all(c["status"] == "ok" for c in s["cases"]), [c["error"] for c in s["cases"]]
         assert json.loads((out / s["name"] / "outcome.json").read_text())["name"] == s["name"]
-        for case in s["cases"] if s["name"] != SIM09 else ():  # the noise study draws its own Fig. 39
+        for case in s["cases"] if s["name"] not in (SIM09, SIM09_10K) else ():  # noise studies: own figures
             assert (out / s["name"] / "figures" / f"{case['name']}_shape.png").is_file()  # 3D mirror shape
     report = (out / "report.md").read_text()
     n_checks = sum(len(s["checks"]) for s in studies.values())
@@ -190,3 +192,45 @@ def test_noise_entry_rejects_unknown_options(tmp_path):
     bad.write_text("kind: identification_noise\nname: n\noptions: {levels: [0], comands: 10}\n")
     with pytest.raises(ConfigError, match=r"options.comands: allowed options are \['levels', 'commands'"):
         run_noise_file(bad, tmp_path, models={}, model_dir=tmp_path)
+
+
+@pytest.mark.mystran
+def test_quick_campaign_runs_the_10khz_substep_variant_of_simulation_9(quick_campaign):
+    """§11 simulation 9, Fig. 40: the K̄_I of each noise level from the Fig. 39 sweep, then the operating loop at
+    10 kHz (control.presets.mirror_preset) with 3 static-feedforward updates per step. Checked against the files
+    the two sweeps wrote themselves, against the Fig. 39 entry of the same campaign (same seed and commands: the
+    same K̄_I), and against eq. (68) iterated three times per step (studies.noise_substeps.substep_floor)."""
+    import h5py
+
+    from activemirror.identification.closed_loop import static_error_prediction
+    from activemirror.studies.noise_substeps import substep_floor
+
+    out, data = quick_campaign
+    studies = {s["name"]: s for s in data["studies"]}
+    fast, slow = studies[SIM09_10K], studies[SIM09]
+    levels = {c["variant"]: c["metrics"] for c in fast["cases"]}
+    assert list(levels) == ["level_0", "level_1", "level_2", "level_3"]
+    own = {lv["level"]: lv for lv in json.loads((out / SIM09_10K / "noise_study.json").read_text())["levels"]}
+    fig39 = {c["variant"]: c["metrics"] for c in slow["cases"]}
+    for n in range(4):
+        m = levels[f"level_{n}"]
+        assert m["max_error_end_nm"] == pytest.approx(own[n]["max_settled_error_m"] * 1e9, rel=1e-12)
+        # the 4 kHz reference of each level is the Fig. 39 entry's own result: identical K̄_I, noise and history
+        assert m["fig39_error_end_nm"] == pytest.approx(fig39[f"level_{n}"]["max_error_end_nm"], rel=1e-12)
+        assert m["stiffness_frobenius_pct"] == fig39[f"level_{n}"]["stiffness_frobenius_pct"]
+    with h5py.File(out / SIM09_10K / "noise_study.h5", "r") as h5:
+        k_ref, p = h5["reference_stiffness_n_per_m"][()], h5["positions_m"][()]
+        for n in range(4):
+            k_i = h5[f"level_{n}/stiffness_n_per_m"][()]
+            kp = np.full(p.shape[1], 2500.0)  # 10 kHz: 2.5 × Table 2's 1000 N/m
+            one = static_error_prediction(k_ref, k_i, kp, p)
+            three = substep_floor(k_ref, k_i, kp, p, 3)
+            np.testing.assert_allclose(substep_floor(k_ref, k_i, kp, p, 1), one, rtol=1e-9, atol=1e-20)
+            assert np.abs(three).max() <= np.abs(one).max() + 1e-15  # eq. (82): the sub-steps shrink the floor
+    # the sub-steps make the precision nearly independent of K̄_I (Fig. 40): the spread over the levels is far
+    # below the 4 kHz spread of the same K̄_I
+    fast_spread = np.ptp([levels[f"level_{n}"]["max_error_end_nm"] for n in range(4)])
+    slow_spread = np.ptp([levels[f"level_{n}"]["fig39_error_end_nm"] for n in range(4)])
+    assert fast_spread < 0.1 * slow_spread
+    assert (out / SIM09_10K / "figures" / "fig39_noise_study.png").is_file()
+    assert (out / SIM09_10K / "fig39" / "noise_study.json").is_file()

@@ -1,0 +1,42 @@
+# Study §11, simulation 9 (Fig. 40): the identification-noise comparison of Fig. 39 with the operating loop at
+# 10 kHz and 3 sub-steps per command step ("to demonstrate the control capabilities we have set the control
+# frequency to 10 KHz [...] using 3 sub-steps inside each main commanded position"). The K̄_I of each noise level
+# 0-3 comes from the Fig. 39 sweep (activemirror.identification.noise_study, static-response approach); the same
+# random ±100 µm history then runs with each K̄_I at 10 kHz (control.presets.mirror_preset: the 4 kHz gains
+# × 2.5, 500 Hz filters), the static feedforward updated 3 times per step (§8), commands and forces shaped over
+# half a sub-step (activemirror.studies.noise_substeps). fig39_error_end_nm holds the 4 kHz precision of the same
+# K̄_I for comparison.
+kind: identification_noise
+name: sim09_identification_noise_10khz
+title: "Simulation 9, Fig. 40: identification noise levels 0-3 at ±100 µm, 10 kHz and 3 sub-steps"
+reference: "§11 simulation 9, Fig. 40"
+model: {preset: standard}
+options:
+  levels: [0, 1, 2, 3]
+  commands: 3000            # static-response commands of ±10 µm (identify defaults), as sim09_identification_noise
+  reference_steps: 4
+  precision_steps: 10       # random ±100 µm command steps of 0.5 s
+  precision_amplitude_m: 1.0e-4
+  seed: 2007
+  control_hz: 10000         # §11: "set the control frequency to 10 KHz"
+  substeps: 3               # §11: "using 3 sub-steps inside each main commanded position"
+quick: {commands: 300, reference_steps: 2, precision_steps: 2}
+checks:
+  - claim: "the large control precision improvement [at 10 kHz with 3 sub-steps] (worst noise level 3 better than at 4 kHz)"
+    source: "§11 simulation 9, Fig. 40 vs Fig. 39"
+    variant: level_3
+    metric: max_error_end_nm
+    relation: "<"
+    other: {metric: fig39_error_end_nm}
+  - claim: "at the end of the commanded step the responses converge to the same solution in spite of different stiffness matrices (level 3 within 200 nm of level 0)"
+    source: "§11 simulation 9, Fig. 40; §8 eq. (81)-(82)"
+    variant: level_3
+    metric: max_error_end_nm
+    relation: "~"
+    other: {variant: level_0}
+    tolerance: 200
+  - claim: "sub-stepping reaches ±200 nm even with the noisiest identified stiffness (level 3)"
+    source: "§11 simulation 9, Fig. 40; §8"
+    variant: level_3
+    metric: max_error_end_nm
+    max: 200
