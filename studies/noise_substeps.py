@@ -69,7 +69,7 @@ def substep_floor(k_true: np.ndarray, k_identified: np.ndarray, kp_n_per_m, posi
     --------
     >>> k = np.array([[2e3]])
     >>> e = substep_floor(k, 0.99 * k, np.array([1e3]), np.array([[1e-5]]), 3)
-    >>> float(np.round(e[0, 0] * 1e15, 3))           # -(20/3000)^3 × 10 µm = -2.963 fm
+    >>> float(np.round(e[0, 0] * 1e12, 3))           # -(20/3000)^3 × 10 µm = -2.963 pm
     -2.963
     """
     kp = np.broadcast_to(np.asarray(kp_n_per_m, float), (k_true.shape[0],))
