@@ -110,9 +110,12 @@ def base_study(steps: int = 1, step_s: float = 0.5, preset: str = "coarse"):
 
 
 def point_id(point: HingePoint, config) -> str:
-    """Hash of the point and the study it runs."""
-    text = json.dumps({"point": dataclasses.asdict(point), "study": dataclasses.asdict(config)}, sort_keys=True,
-                      default=str)
+    """Hash of the point, the study it runs and the code building the FFRF structure
+    (:func:`~.plants.plant_data_key`: a point of another structure is not read back)."""
+    from .plants import plant_data_key  # noqa: PLC0415
+
+    text = json.dumps({"point": dataclasses.asdict(point), "study": dataclasses.asdict(config),
+                       "structure": plant_data_key()}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
@@ -171,7 +174,9 @@ def run_point(point: HingePoint, config, model_dir, out_dir, *, closed_loop: boo
     hinges = hinge_lines_of(model_dir, structure)
     k, c = point.connector(hinges)
     modes = hinge_modes(with_hinges(structure, hinges, k, c), hinges)
-    record = {"id": pid, "status": "ok", **dataclasses.asdict(point), "stiffness_nm_per_rad": k,
+    record = {"id": pid, "status": "ok", **dataclasses.asdict(point),
+              "modal_coordinates": int(sum(getattr(b, "n_modes", 0) for b in structure.bodies)),
+              "stiffness_nm_per_rad": k,
               "damping_nms_per_rad": c, "inertia_kgm2": hinges.inertia_kgm2,
               "single_dof_hz": single_dof_frequency(k, hinges.inertia_kgm2),
               "hinge_modes_hz": modes.frequencies_hz.tolist(), "hinge_mode_damping": modes.damping_ratios.tolist(),

@@ -33,7 +33,7 @@ from pathlib import Path
 from activemirror.errors import ConfigError
 
 __all__ = ["FFRF_CUTOFF_HZ", "exudyn_plant", "integrator_step", "reduced_structure", "reduced_guyan",
-           "model_dir_of", "cache_folder"]
+           "model_dir_of", "cache_folder", "plant_data_key"]
 
 logger = logging.getLogger(__name__)
 
@@ -46,7 +46,7 @@ DEFAULT_ZETA = 0.005
 _MAX_SUBSTEPS = 20
 #: Modules whose source enters the cache key (a change there rebuilds the cached reductions).
 _KEY_MODULES = ("exudyn_model/from_fe.py", "exudyn_model/bodies.py", "exudyn_model/bases.py",
-                "exudyn_model/structure.py", "fem_import/reduction/craig_bampton.py",
+                "exudyn_model/structure.py", "exudyn_model/interface.py", "fem_import/reduction/craig_bampton.py",
                 "fem_import/reduction/guyan.py", "fem_import/reference/components.py")
 
 
@@ -61,6 +61,11 @@ def model_dir_of(fe_path_or_dir) -> Path:
     """The model folder of a ``femodel.h5`` path or of a folder holding one."""
     p = Path(fe_path_or_dir)
     return p.parent if p.suffix == ".h5" else p
+
+
+def plant_data_key() -> str:
+    """Hash of the source of the code that builds the cached reduced plant data (changes when it changes)."""
+    return _source_hash()
 
 
 def _source_hash() -> str:

@@ -276,8 +276,8 @@ def test_cli_linear_only_and_a_short_closed_loop_point(coarse, tmp_path):
     with h5py.File(h5) as f:
         what = json.loads(f.attrs["hinge_whatif"])
     assert what["stiffness_hz"] == 20.0 and what["damping_nms_per_rad"] == pytest.approx(rec["damping_nms_per_rad"])
-    again = run_point(point, config, folder, tmp_path / "loop")
-    assert again == rec
+    again = run_point(point, config, folder, tmp_path / "loop")   # read back (NaN metrics: compare as JSON)
+    assert json.dumps(again, sort_keys=True) == json.dumps(rec, sort_keys=True)
 
 
 def test_modal_sweep_file_runs_the_same_history_as_the_exudyn_what_if():
