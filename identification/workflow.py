@@ -33,7 +33,7 @@ the controller moves dynamically, all far below 100 Hz on the reference models. 
 ===================  =====  =============  =============  ===========  ==================
 model, cut-off       modes  K̄_I diag max  K̄_I diag RMS  Frobenius    CPU (300 steps)
 ===================  =====  =============  =============  ===========  ==================
-standard, 1000 Hz    3809   FULLMAX        FULLRMS        FULLFRO      FULLCPU
+standard, 1000 Hz    3809   0.3626 %       0.1147 %       1.3314 %     120 s
 standard, 250 Hz     1239   0.3234 %       0.1128 %       1.3304 %     45 s
 standard, 150 Hz      432   0.3302 %       0.1132 %       1.3314 %     22 s
 standard, 100 Hz      279   0.3247 %       0.1133 %       1.3299 %     17 s
@@ -42,14 +42,28 @@ coarse stiff., 30 Hz   72   0.4066 %       0.1262 %       1.4963 %     11 s
 coarse stiff., 20 Hz   22   100 %          71 %           94 %         9 s
 ===================  =====  =============  =============  ===========  ==================
 
-On standard the cut-offs change the error by CUTDIFF of the noise-driven error itself (300 commands; at 3000 the
-noise-driven part shrinks as 1/√n, see the benchmark for the averages' difference in units of σ_p̄).  The coarse
+(CPU under load 4-17; the coarse rows are the stiffened-hinge model.)  The truncation itself is isolated by
+noise level 0 (no noise, no quantization; standard, 200 commands): 150 Hz against all 3809 modes changes the
+averaged positions by 1.6e-12 m at most (0.0016 σ_p̄ of level 1), K̄_I by 4.9e-6 of ‖K̄‖ and by 0.09 % of that
+run's own (ringing) error — diagonal RMS 0.043275 % vs 0.043278 %.  At level 1 the estimates differ by 0.20 of the
+noise-driven error for 100, 150 and 250 Hz alike, and the level-1 errors themselves are not larger with the cut:
+consistent with the 16-bit quantization turning the ~1e-12 m differences into another realization of the
+quantization error rather than a bias (not verified further; it does not grow as the cut-off falls, and at
+0.2 it adds 2 % in quadrature).  The coarse
 model (FE modes end at 42.5 Hz, so 100–250 Hz keep every mode there) shows the limit: a cut-off inside the band
 of modes the controller moves (coarse 20–42 Hz) leaves their compliance to the instantaneous residual and the
 loop no longer behaves like the plant (100 % errors); the settle check below flags it (fit residual 0.55 of the
 noise).  150 Hz keeps 1.5× margin over the lowest cut-off measured equal on standard; a model with controlled
 modes above ~100 Hz needs a higher ``--cutoff-hz``.  The Fig. 39 precision check (``--precision-steps``) always
 runs with the modes of §3 (1000 Hz): it is an operating run with fast steps.
+
+End to end, ``activemirror identify model-standard --method simulated`` at Table 3 settings (3000 × 0.5 s,
+4 kHz, level 1 with 16-bit quantization, attitude loop on; 150 Hz, 432 modes): 236 s user + 4 s system CPU,
+30.5 min wall at load 12-22 on the 2-core machine (13 % of a core on average), so about 4 min on a quiet one
+against the 15 min target (all 3809 modes: 0.80 CPU s per simulated second measured above, about 20 min).
+Errors against K̄ (eq. (109)): diagonal max 0.076 %, RMS 0.0245 % (the eq. (102) Gauss–Markov prediction is
+0.0206 %: normalized RMS 1.12, the petal ringing of the next paragraph in quadrature), off-diagonal max 0.100 %
+of sqrt(K_ii K_jj), Frobenius 0.27 %; settle check 1.01.
 
 **Settle check and ringing** (issue 8; ``tests/identification/test_ringing.py``).  With the baseline 6 Hz petal
 hinges the 4 Hz shaping of a 0.5 s step excites the petal modes (0.5 % damping: 1/(ζω) ≈ 5.6 s), and they
