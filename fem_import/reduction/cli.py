@@ -59,7 +59,9 @@ def register(subparsers) -> None:
     p.add_argument("--bus-grid", type=int, default=None, help="bus grid (attitude outputs and torques)")
     p.add_argument("--los-grids", type=int, nargs="*", default=None, help="line-of-sight grids")
     p.add_argument("--frf-actuators", type=int, nargs=3, default=None, help="actuator indices of the FRFs")
-    p.add_argument("--frf-points", type=int, default=150, help="frequencies of the FRF grid, 1 Hz to 1 kHz")
+    p.add_argument("--frf-points", type=int, default=150, help="frequencies of the FRF grid (log-spaced from 1 Hz)")
+    p.add_argument("--frf-max-hz", type=float, default=1000.0,
+                   help="highest FRF frequency [Hz] (default 1000: twice the controller band, study section 3)")
     p.add_argument("--deck", type=Path, default=None, help="Nastran deck for MYSTRAN's K and M (see above)")
     p.add_argument("--no-mystran", action="store_true", help="do not run MYSTRAN for K and M")
     p.set_defaults(func=_run)
@@ -147,7 +149,7 @@ def _run(args) -> int:
     report = reduction_report(fe, matrices, cutoff_hz=args.cutoff_hz, cb_cutoff_hz=args.cb_cutoff_hz,
                               guyan_slave_hz=tuple(args.guyan_slave_hz),
                               reference_hz=args.reference_hz, bus_grid=bus, los_grids=los,
-                              frf_actuators=args.frf_actuators, n_frf=args.frf_points,
+                              frf_actuators=args.frf_actuators, n_frf=args.frf_points, frf_max_hz=args.frf_max_hz,
                               cb_prepare=reference_cb_prepare(args.model_dir))
     write_report(report, args.report)
     if args.json:

@@ -167,11 +167,17 @@ class ModalModel:
         return np.einsum("om,fm,mi->foi", c, 1.0 / denom, b) + self.D[np.ix_(rows, cols)]
 
 
+#: Largest relative work of an accepted input on the rigid rotations: the shapes of a Nastran OP2 are single
+#: precision (2⁻²⁴ ≈ 6e-8; a user's free plate, NX OP2, gave 1.3e-7 for in-plane force pairs); an attitude torque
+#: does work of order one.
+_RIGID_WORK_TOL = 1e-6
+
+
 def _require_no_rigid_work(b: np.ndarray, rigid: np.ndarray, inputs) -> None:
     if not rigid.any():
         return
     scale = max(np.abs(b).max(), np.finfo(float).tiny)
-    if np.abs(b[rigid]).max() > 1e-8 * scale:
+    if np.abs(b[rigid]).max() > _RIGID_WORK_TOL * scale:
         raise ConfigError(f"inputs {inputs!r} do work on the rigid rotations: their static response is unbounded; "
                           "ask for the actuator_force inputs")
 

@@ -174,6 +174,37 @@ def _with_influence(fe, matrices):
     return fe.with_(influence=influence), f"U K⁺ Uᵀ of the {mats.set_name}-set K, M (the model has no SOL 101)"
 
 
+def mass_normalised(fe, matrices):
+    r"""``fe`` with mass-normalised modes when its file did not say (``normalization != "mass"``).
+
+    A user's OP2 without LAMA does not tell mass from max normalisation. With K, M at hand the generalized
+    masses :math:`\mu_i = \phi_i^T M \phi_i` (grid rows of the shapes gathered on the matrix DOFs) decide:
+    the shapes are divided by :math:`\sqrt{\mu_i}` and logged; the spread of μ is in the log.
+
+    Raises
+    ------
+    NastranImportError
+        If a mode has no generalized mass on the matrices (its grids are not in the set).
+    """
+    if fe.modes is None or fe.modes.normalization == "mass" or matrices is None:
+        return fe
+    mats = matrices.without_null_dofs()
+    grid_rows = np.flatnonzero(mats.dofs[:, 1] > 0)
+    gi = fe.grid_index(mats.dofs[grid_rows, 0])
+    phi = np.zeros((mats.size, fe.modes.count))
+    phi[grid_rows] = fe.modes.grid_shapes[:, gi, mats.dofs[grid_rows, 1] - 1].T
+    mu = np.einsum("im,im->m", phi, mats.mass @ phi)
+    if np.any(mu <= 0.0):
+        raise NastranImportError(f"model {fe.name!r}: modes {np.flatnonzero(mu <= 0.0)[:5].tolist()} have no "
+                                 f"generalized mass on the {mats.set_name}-set M; give mass-normalised modes")
+    logger.info("model %r: modes normalised %r; generalized masses on the %s-set M from %.6g to %.6g, shapes "
+                "scaled to unit modal mass", fe.name, fe.modes.normalization, mats.set_name, mu.min(), mu.max())
+    scale = 1.0 / np.sqrt(mu)
+    modes = replace(fe.modes, grid_shapes=fe.modes.grid_shapes * scale[:, None, None],
+                    spoint_shapes=fe.modes.spoint_shapes * scale[:, None], normalization="mass")
+    return fe.with_(modes=modes)
+
+
 def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                      cb_cutoff_hz: float = DEFAULT_CB_CUTOFF_HZ, damping: float = DEFAULT_DAMPING,
                      reference_hz: float = DEFAULT_REFERENCE_HZ, masters: MasterSelection | None = None,
@@ -191,6 +222,7 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     (the reference model: :func:`activemirror.fem_import.reference.components.prepare_craig_bampton`); by
     default the FE model's own components are split as they are.
     """
+    fe = mass_normalised(fe, matrices)
     fe, flex_source = _with_influence(fe, matrices)
     flex = fe.actuator_flexibility()
     n_a = fe.actuators.count
