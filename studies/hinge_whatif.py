@@ -191,8 +191,9 @@ class HingeModes:
     frequencies_hz : (6,) float64
         Undamped frequencies [Hz], ascending.
     damping_ratios : (6,) float64
-        Damping ratio from the hinge dampers alone, φᵀC_hφ / (2ωφᵀMφ) [-] (the bodies' modal damping,
-        study §3, comes on top).
+        Damping ratio from the hinge dampers alone, φᵀC_hφ / (2ωφᵀMφ) [-] on the undamped modes (the bodies'
+        modal damping, study §3, comes on top). A first-order (light-damping) value: exact for a single DOF,
+        an estimate for ζ ≳ 0.3, where the hinge damper also couples the modes.
     hinge_share : (6,) float64
         Share of each mode's strain energy in the hinge joints [-].
     """
