@@ -372,7 +372,7 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
     table = format_error_table(errors, label)
     if settle_ratio is not None:
         table += (f"\n  settle check: fit residual {settle_ratio:.3g} × the eq. (102) noise of the averages "
-                  f"(1 when settled; warning above {SETTLE_RATIO_WARN:g})")
+                  f"(1 when settled; warning outside [{1 / SETTLE_RATIO_WARN:.2f}, {SETTLE_RATIO_WARN:g}])")
     if drift_m is not None:
         table += (f"\n  averaging window: RMS drift between its halves {1e9 * drift_m:.3g} nm (white sensor noise "
                   f"alone: {2e9 * noise_level(opts.noise).std_of_mean(n_avg)[0]:.3g} nm)")
