@@ -263,7 +263,8 @@ def _check_overlap(a: _Window, b: _Window) -> None:
 
 
 def _join(windows: list[_Window], lam_end: float, count_end: int):
-    """Joined (λ, Φ) and the shifts to add ([] when complete and every Sturm count matches)."""
+    """Joined λ, the roots each window contributes (masks), and the shifts to add ([] when complete and every
+    Sturm count matches; then λ and the masks are None)."""
     add = []
     for a, b in zip(windows[:-1], windows[1:], strict=True):
         if b.lo > a.hi:
@@ -276,12 +277,8 @@ def _join(windows: list[_Window], lam_end: float, count_end: int):
     cuts = [-np.inf, *(_overlap_cut(a, b) for a, b in zip(windows[:-1], windows[1:], strict=True)), np.inf]
     for a, b in zip(windows[:-1], windows[1:], strict=True):
         _check_overlap(a, b)
-    lam_parts, phi_parts = [], []
-    for w, lo, hi in zip(windows, cuts[:-1], cuts[1:], strict=True):
-        sel = (w.lam >= lo) & (w.lam < hi)
-        lam_parts.append(w.lam[sel])
-        phi_parts.append(w.phi[:, sel])
-    lam = np.concatenate(lam_parts)
+    sels = [(w.lam >= lo) & (w.lam < hi) for w, lo, hi in zip(windows, cuts[:-1], cuts[1:], strict=True)]
+    lam = np.concatenate([w.lam[sel] for w, sel in zip(windows, sels, strict=True)])
     points = [(w.sigma, w.count) for w in windows] + [(lam_end, count_end)]
     for sigma, count in points:
         found = int(np.count_nonzero(lam < sigma))
@@ -294,7 +291,7 @@ def _join(windows: list[_Window], lam_end: float, count_end: int):
             add += [0.5 * (sigma + prv[-1])] if prv else []
     if add:
         return None, None, sorted(set(add))
-    return lam, phi_parts, []
+    return lam, sels, []
 
 
 def _canonical_sign(phi: np.ndarray) -> np.ndarray:
@@ -386,30 +383,34 @@ def _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, se
             raise SolverRunError(f"the eigen-solution needs more than max_slices = {max_slices} slices of "
                                  f"{n_per_slice} roots to reach {cutoff_hz:g} Hz")
         results = _run([(s, n_per_slice, seed) for s in shifts], pool)
-        windows = sorted(windows + [_window(r, round_index) for r in results], key=lambda w: w.sigma)
-        for w in windows[-len(results):]:
+        new = [_window(r, round_index) for r in results]
+        del results  # the untrimmed vectors
+        for w in new:
             logger.debug("slice σ = %.6g: %d roots, window %.2f … %.2f Hz", w.sigma, w.lam.size,
                          w.record.lowest_hz, w.record.highest_hz)
-        lam, phi_parts, shifts = _join(windows, lam_end, count_end)
+        windows = sorted(windows + new, key=lambda w: w.sigma)
+        del new
+        lam, sels, shifts = _join(windows, lam_end, count_end)
         shifts = [s for s in shifts if not any(math.isclose(s, w.sigma, rel_tol=1e-9) for w in windows)]
         if lam is None and not shifts:
             raise SolverRunError("the slices could not be joined into a Sturm-consistent spectrum")
         round_index += 1
     n_keep = min(lam.size, max_roots) if budget else lam.size
+    points = np.array(sorted([(w.sigma, w.count) for w in windows] + [(lam_end, count_end)]), dtype=float)
+    records = tuple(w.record for w in windows)
     phi = np.empty((n_keep, k.shape[0]))
     row = 0
-    for part in phi_parts:
-        take = min(part.shape[1], n_keep - row)
-        phi[row:row + take] = part[:, :take].T
+    for j, sel in enumerate(sels):  # each window's vectors are released once copied (peak memory)
+        take = min(int(np.count_nonzero(sel)), n_keep - row)
+        phi[row:row + take] = windows[j].phi[:, sel][:, :take].T
+        windows[j] = None
         row += take
     _canonical_sign(phi)
     lam = lam[:n_keep]
     complete_to = float(lam[-1]) if budget else lam_end
-    points = np.array(sorted([(w.sigma, w.count) for w in windows] + [(lam_end, count_end)]), dtype=float)
     logger.info("scipy eigen-solution: %d modes up to %.2f Hz (complete to %.2f Hz) from %d slices in %d rounds",
-                lam.size, _hz(lam[-1]), _hz(complete_to), len(windows), round_index)
-    return ScipyModes(eigenvalues=lam, vectors=phi, complete_to=complete_to, sturm_points=points,
-                      slices=tuple(w.record for w in windows))
+                lam.size, _hz(lam[-1]), _hz(complete_to), len(records), round_index)
+    return ScipyModes(eigenvalues=lam, vectors=phi, complete_to=complete_to, sturm_points=points, slices=records)
 
 
 def grid_shapes_from_a_set(vectors: np.ndarray, dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray,

@@ -170,12 +170,18 @@ def test_scipy_build_is_deterministic(pair, tmp_path):
 
 @pytest.mark.slow
 def test_standard_spectrum_matches_mystran(tmp_path, mystran_exe):
-    """Standard preset: the scipy spectrum to 1000 Hz equals MYSTRAN's 3812 roots to 1000 Hz
-    (data/standard_spectrum.txt, float32) within 1e-6 relative, count equal. Needs MYSTRAN's standard A-set
-    (one SOL 101 run, 15 s CPU, cached by deck hash) and about 2 CPU minutes of slices."""
+    """Standard preset against MYSTRAN's roots (data/standard_spectrum.txt, float32, 37 SOL 103 slices):
+
+    * the Sturm counts (one factorisation each, no Lanczos) at 150, 300, 500, 700, 900 and 1000 Hz equal
+      the number of MYSTRAN roots below them (3812 at 1000 Hz: the whole kept spectrum, counted
+      independently of both solvers' slicing);
+    * the scipy slices to 150 Hz give MYSTRAN's 435 roots within 1e-6 relative (the full 1000 Hz solution,
+      about 2 CPU minutes, is measured by the standard build itself: 3.75e-7 against this file).
+
+    Needs MYSTRAN's standard A-set (one SOL 101 run, 15 s CPU, cached by deck hash)."""
     from activemirror.fem_import.reference.build import _a_set_matrices
     from activemirror.fem_import.reference.deck import build_deck, modal_deck_text
-    from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh
+    from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh, sturm_count
     from activemirror.fem_import.reference.params import reference_params
 
     p = reference_params("standard")
@@ -183,10 +189,13 @@ def test_standard_spectrum_matches_mystran(tmp_path, mystran_exe):
     deck.parent.mkdir()
     deck.write_text(modal_deck_text(build_deck(p), p.solve.n_modes))
     mats = _a_set_matrices(deck, tmp_path)
-    res = sliced_eigsh(mats.stiffness, mats.mass, cutoff_hz=1000.0, workers=2)
     ref = np.loadtxt(Path(__file__).parent / "data" / "standard_spectrum.txt")
-    lam_cut = (2 * math.pi * 1000.0) ** 2
-    ref, got = ref[ref <= lam_cut], res.eigenvalues[res.eigenvalues <= lam_cut]
-    assert ref.size == got.size == 3812
-    assert np.max(np.abs(got[6:] - ref[6:]) / ref[6:]) < 1e-6
+    for hz in (150.0, 300.0, 500.0, 700.0, 900.0, 1000.0):  # each ≥ 1e-4 (relative) from the nearest root
+        lam = (2 * math.pi * hz) ** 2
+        assert sturm_count(mats.stiffness, mats.mass, lam) == np.count_nonzero(ref < lam), hz
+    res = sliced_eigsh(mats.stiffness, mats.mass, cutoff_hz=150.0, workers=2)
+    lam_cut = (2 * math.pi * 150.0) ** 2
+    want, got = ref[ref <= lam_cut], res.eigenvalues[res.eigenvalues <= lam_cut]
+    assert want.size == got.size == 435
+    assert np.max(np.abs(got[6:] - want[6:]) / want[6:]) < 1e-6
     assert np.all(np.abs(got[:6]) < (2 * math.pi * 0.05) ** 2)
