@@ -262,7 +262,7 @@ def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
 
 _NOISE_KEYS = ("kind", "name", "title", "reference", "model", "options", "quick", "checks")
 _NOISE_OPTIONS = ("levels", "commands", "reference_steps", "precision_steps", "precision_amplitude_m", "seed",
-                  "control_hz", "substeps")
+                  "control_hz", "substeps", "shaping_hz")
 
 
 def _noise_file(path: Path, quick: bool) -> tuple[dict, dict, tuple]:
@@ -338,10 +338,12 @@ def run_noise_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
             folder = model_folder(cfg, model_dir)
         from activemirror.identification.noise_study import noise_study  # noqa: PLC0415
 
-        if "control_hz" in opts or "substeps" in opts:  # Fig. 40: the operating loop at another rate, sub-steps
+        if {"control_hz", "substeps", "shaping_hz"} & set(opts):  # Fig. 40: operating loop at another rate
             from .noise_substeps import OperatingLoop, noise_study_at  # noqa: PLC0415
 
-            loop = OperatingLoop(float(opts.get("control_hz", 4000)), int(opts.get("substeps", 1)))
+            shaping = opts.get("shaping_hz")
+            loop = OperatingLoop(float(opts.get("control_hz", 4000)), int(opts.get("substeps", 1)),
+                                 None if shaping is None else float(shaping))
             result, fig39 = noise_study_at(folder, study_dir, _noise_options(opts, progress), loop)
             extra = {r.level: {"fig39_error_end_nm": r.max_error_m * 1e9} for r in fig39.levels}
         else:

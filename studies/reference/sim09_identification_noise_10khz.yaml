@@ -20,6 +20,7 @@ options:
   seed: 2007
   control_hz: 10000         # §11: "set the control frequency to 10 KHz"
   substeps: 3               # §11: "using 3 sub-steps inside each main commanded position"
+  # shaping_hz: 12          # default: half a sub-step (2 x 3 / 0.5 s); §11 gives none for Fig. 40
 quick: {commands: 300, reference_steps: 2, precision_steps: 2}
 checks:
   - claim: "the large control precision improvement [at 10 kHz with 3 sub-steps] (worst noise level 3 better than at 4 kHz)"
