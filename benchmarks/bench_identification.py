@@ -205,6 +205,10 @@ def _models(n_modes: int, seed: int, model_path: str | None):
 def time_simulated(seconds: float, n_modes: int, seed: int, model_path: str | None, generic: bool = False) -> None:
     """Wall and CPU time of the simulated identification process, extrapolated to 3000 steps of 0.5 s.
 
+    Each variant runs ``seconds`` and ``2 seconds`` of simulated time; the difference gives the cost per
+    simulated second and the fixed per-run part, and the extrapolation uses both (a short run alone would
+    charge the set-up to every second).
+
     The fused loop runs side by side on the full modal model and on the one of the simulated method's default
     cut-off (``identification.workflow.SIMULATED_CUTOFF_HZ``), same commands and seeds; printed: each one's time
     against the 15 min target (3000 × 0.5 s = 25 min simulated, issue 8), the speed ratio, and how far the two
@@ -221,18 +225,23 @@ def time_simulated(seconds: float, n_modes: int, seed: int, model_path: str | No
     results = []
     for label, modal, fused in variants:
         _simulated_loop(groups, modal, 0.5, seed, fused)  # warm-up: compilation and caches are not timed
-        duration, wall, cpu, data = _simulated_loop(groups, modal, seconds, seed, fused)
-        results.append((label, wall, cpu, data))
-        full_wall, full_cpu = wall / duration * table3_s, cpu / duration * table3_s
-        print(f"\nsimulated process, {label}, {groups.size} actuators, fused loop {fused}: {duration:g} s simulated "
-              f"in {wall:.2f} s wall, {cpu:.2f} s CPU")
+        d1, w1, c1, _ = _simulated_loop(groups, modal, seconds, seed, fused)
+        d2, w2, c2, data = _simulated_loop(groups, modal, 2 * seconds, seed, fused)
+        # a run costs a fixed part (per-run set-up) plus a rate per simulated second: two lengths separate them
+        rate_w, rate_c = (w2 - w1) / (d2 - d1), (c2 - c1) / (d2 - d1)
+        full_wall, full_cpu = w1 + rate_w * (table3_s - d1), c1 + rate_c * (table3_s - d1)
+        results.append((label, rate_w, rate_c, data))
+        print(f"\nsimulated process, {label}, {groups.size} actuators, fused loop {fused}: {d1:g} s simulated in "
+              f"{w1:.2f} s wall, {c1:.2f} s CPU; {d2:g} s in {w2:.2f} s wall, {c2:.2f} s CPU; marginal "
+              f"{rate_c:.3f} CPU s per simulated s, per-run fixed part {c1 - rate_c * d1:.2f} s CPU")
         print(f"  3000 × 0.5 s (25 min simulated): {full_wall / 60:.1f} min wall, {full_cpu / 60:.1f} min CPU; "
               f"15 min target / time = {target_s / full_wall:.2f} (wall), {target_s / full_cpu:.2f} (CPU) "
               f"({'meets' if full_cpu < target_s else 'MISSES'} the target in CPU)")
     (_, w_full, c_full, d_full), (_, w_cut, c_cut, d_cut) = results[:2]
     sp, _ = noise_level(1).std_of_mean(n_averaged(0.5, 4000.0, 0.5))
     diff = np.abs(d_cut.p_bar_m - d_full.p_bar_m)
-    print(f"\n  cut-off / all modes: {w_full / w_cut:.2f}× faster in wall, {c_full / c_cut:.2f}× in CPU; averaged "
+    print(f"\n  cut-off / all modes, per simulated second: {w_full / w_cut:.2f}× faster in wall, {c_full / c_cut:.2f}× "
+          f"in CPU; averaged "
           f"positions differ by {diff.max():.2e} m at most = {diff.max() / sp:.3f} σ_p̄ (RMS "
           f"{np.sqrt(np.mean(diff**2)) / sp:.3f} σ_p̄, level-1 noise of the average {sp:.2e} m)")
     usage = resource.getrusage(resource.RUSAGE_SELF)
