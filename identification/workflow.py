@@ -62,8 +62,11 @@ End to end, ``activemirror identify model-standard --method simulated`` at Table
 30.5 min wall at load 12-22 on the 2-core machine (13 % of a core on average), so about 4 min on a quiet one
 against the 15 min target (all 3809 modes: 0.80 CPU s per simulated second measured above, about 20 min).
 Errors against K̄ (eq. (109)): diagonal max 0.076 %, RMS 0.0245 % (the eq. (102) Gauss–Markov prediction is
-0.0206 %: normalized RMS 1.12, the petal ringing of the next paragraph in quadrature), off-diagonal max 0.100 %
-of sqrt(K_ii K_jj), Frobenius 0.27 %; settle check 1.01.
+0.0206 %: normalized RMS 1.12), off-diagonal max 0.100 % of sqrt(K_ii K_jj), Frobenius 0.27 %; settle check
+1.01.  The excess over the prediction is mostly a small negative bias of the petal diagonals, mean -0.0145 %
+(standard error 0.002 %; centre -0.005 %), not yet explained: ringing correlated with the commands (the
+noise-free 200-command run shows no significant bias, -0.001 ± 0.004 %) or an errors-in-variables attenuation
+by low-frequency motion in the averaged positions are candidates.
 
 **Settle check and ringing** (issue 8; ``tests/identification/test_ringing.py``).  With the baseline 6 Hz petal
 hinges the 4 Hz shaping of a 0.5 s step excites the petal modes (0.5 % damping: 1/(ζω) ≈ 5.6 s), and they
