@@ -160,3 +160,30 @@ def test_the_cutoff_default_depends_on_the_method(toy_dir, tmp_path):
     attrs = load_identified(tmp_path / "stiffness.h5").attrs
     assert attrs["modal_cutoff_hz"] == FULL_CUTOFF_HZ and attrs["modal_modes"] > 0
     assert '"cutoff_hz": 1000.0' in attrs["options"]
+
+
+def test_precision_check_keeps_every_mode_when_the_identification_is_cut(toy_dir, tmp_path, monkeypatch):
+    """The toy's elastic modes reach 998 Hz: the simulated identification keeps those up to 150 Hz, the Fig. 39
+    precision check (an operating run) all of them (§3's 1000 Hz)."""
+    import activemirror.identification.closed_loop as closed_loop
+    from activemirror.identification.workflow import SIMULATED_CUTOFF_HZ
+
+    seen = {}
+    real_run = closed_loop.simulated_run
+
+    def spy_run(fe, modal, *args, **kwargs):
+        seen["identification"] = modal
+        return real_run(fe, modal, *args, **kwargs)
+
+    def spy_precision(fe, modal, k, history, **kwargs):
+        seen["precision"] = modal
+        return closed_loop.PrecisionRun(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros((1, 9)), 0.2)
+
+    monkeypatch.setattr(closed_loop, "simulated_run", spy_run)
+    monkeypatch.setattr(closed_loop, "closed_loop_precision", spy_precision)
+    opts = IdentifyOptions(method="simulated", commands=10, noise=0, precision_steps=1, progress=False)
+    run_identify(toy_dir[0], tmp_path, opts)
+    cut, full = seen["identification"], seen["precision"]
+    assert cut.omega[~cut.rigid].max() <= 2 * np.pi * SIMULATED_CUTOFF_HZ < full.omega[~full.rigid].max()
+    assert full.omega[~full.rigid].max() > 2 * np.pi * 900.0
+    assert load_identified(tmp_path / "stiffness.h5").attrs["modal_modes"] == cut.omega.size
