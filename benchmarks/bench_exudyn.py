@@ -15,12 +15,14 @@ sample with the same controller and the delay split. h = 1/8000 s. Printed:
 modes per body, ODE2 coordinates, the first 30 elastic frequencies against the full FE (where the bodies are
 meant to meet the 1 % check), steps/s, wall/simulated and CPU/simulated time, Jacobians, load average.
 
-Models: the reductions' synthetic toy satellite (``toy_satellite``) at two sizes split into Craig–Bampton or
-interface-reduced bodies, a toy with 196 actuators (14 × 14, one per grid) on free-free bodies of 30 modes
-(the study's actuator count is 186), and the coarse reference LIDAR model (MYSTRAN, cached) with the
-Craig–Bampton bodies of the reductions at a 150 Hz cutoff (short runs: it integrates at a few steps/s).
+Models: the coarse and the standard reference LIDAR model (coarse built here, MYSTRAN cached; standard read
+from ``--standard-dir``) with the default interface-reduced bodies of ``structure_from_reference``
+(:func:`~activemirror.exudyn_model.interface.reduce_interfaces`) beside the unreduced Craig–Bampton bodies
+of the reductions at a 150 Hz cutoff (short runs: about 15 steps/s), each with its first-30-frequency and
+K̄⁻¹ check; then the Guyan path of each model (skipped, with the error, where the Guyan reduction fails).
+With ``--toys`` also the reductions' synthetic toy satellites (connector variants, a 196-actuator toy).
 
-Run: ``.venv/bin/python benchmarks/bench_exudyn.py [--duration 0.05] [--quick]``.
+Run: ``.venv/bin/python benchmarks/bench_exudyn.py [--duration 0.05] [--toys [--quick]]``.
 """
 
 from __future__ import annotations
@@ -168,44 +170,94 @@ def bench_many_actuators(duration, n=14, n_modes=30):
     _guyan(toy, m_mirror, duration)
 
 
-def bench_reference(duration, preset="coarse"):
-    """The reference satellite: Craig–Bampton bodies of the reductions (as tests/reduction/test_cb_reference.py)."""
-    import tempfile
+def _reference_parts(preset, standard_dir, tmp):
+    """(fe, matrices, prep, split, components) of the coarse (built here, MYSTRAN cached) or standard model."""
     from pathlib import Path
 
-    from activemirror.errors import SolverNotFoundError
     from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.mystran import find_mystran
     from activemirror.fem_import.reduction.cli import deck_matrices
     from activemirror.fem_import.reference.build import build_reference_model
     from activemirror.fem_import.reference.components import prepare_craig_bampton
 
+    if preset == "coarse":
+        model_dir = Path(tmp)
+        build_reference_model("coarse", hinge="baseline", out_dir=model_dir, figures=False)
+    else:
+        model_dir = Path(standard_dir)
+        if not (model_dir / "femodel.h5").is_file():
+            return None
+    fe = load_femodel(model_dir / "femodel.h5")
+    mats = deck_matrices(model_dir / "deck" / "reference_modes.bdf", Path(tmp))   # read only in model_dir
+    prep = prepare_craig_bampton(model_dir, fe, mats)
+    split = split_components(prep.fe, prep.matrices)
+    comps = component_models(prep.fe, prep.matrices, cutoff_hz=150.0, split=split)
+    return fe, mats, prep, split, comps
+
+
+def _linear_checks(structure, fe) -> str:
+    """First 30 elastic frequencies vs MYSTRAN SOL 103 and the static actuator response vs K̄⁻¹ (numpy
+    linearization of the structure, :func:`~activemirror.exudyn_model.structure.linearized_matrices`)."""
+    import scipy.linalg as sla
+
+    from activemirror.exudyn_model.interface import actuator_pair_loads
+    from activemirror.exudyn_model.structure import linearized_matrices
+
+    m, k, blocks = linearized_matrices(structure)
+    n = k.shape[0]
+    mu = sla.eigh(m, k + m, eigvals_only=True, subset_by_index=[n - 36, n - 1])[::-1]
+    f = np.sqrt(np.abs(1.0 / mu - 1.0)) / (2 * np.pi)
+    f_fe = fe.modes.frequencies_hz[6:36]
+    loads = actuator_pair_loads(structure, blocks)
+    bus = np.arange(blocks[structure.bus].start, blocks[structure.bus].start + 6)
+    free = np.setdiff1d(np.arange(n), bus)
+    flex = loads[free].T @ np.linalg.solve(k[np.ix_(free, free)], loads[free])
+    ref = fe.actuator_flexibility()
+    err = np.linalg.norm(flex - ref, axis=0) / np.linalg.norm(ref, axis=0)
+    return (f"first 30 elastic vs FE: max {100 * np.max(np.abs(f[6:36] / f_fe - 1)):.3f} %; "
+            f"K̄⁻¹ columns: max {err.max():.1e}")
+
+
+def bench_reference(preset, duration, full_duration, standard_dir):
+    """The reference satellite: interface-reduced FFRF (default of ``structure_from_reference``) beside the
+    unreduced Craig–Bampton bodies, then the Guyan path (skipped with its error if the reduction fails)."""
+    import tempfile
+
+    from activemirror.errors import SolverNotFoundError
+    from activemirror.exudyn_model.interface import reduce_interfaces
+    from activemirror.fem_import.mystran import find_mystran
+
     try:
         find_mystran()
     except SolverNotFoundError as err:
-        print(f"reference model: not benchmarked ({err})")
+        print(f"reference model ({preset}): not benchmarked ({err})")
         return
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp)
-        build_reference_model(preset, hinge="baseline", out_dir=out, figures=False)   # MYSTRAN runs are cached
-        fe = load_femodel(out / "femodel.h5")
-        mats = deck_matrices(out / "deck" / "reference_modes.bdf", out)
-        prep = prepare_craig_bampton(out, fe, mats)
-    split = split_components(prep.fe, prep.matrices)
-    comps = component_models(prep.fe, prep.matrices, cutoff_hz=150.0, split=split)
+        parts = _reference_parts(preset, standard_dir, tmp)
+    if parts is None:
+        print(f"reference model ({preset}): no built model in {standard_dir} (activemirror model build --preset standard)")
+        return
+    fe, mats, prep, split, comps = parts
     los = [int(g) for g in fe.metadata["los_grids"].split()]
-    st = structure_from_components(prep.fe, split, comps, los_grids=los, zeta=0.005)
+    full = structure_from_components(prep.fe, split, comps, los_grids=los, zeta=0.005)
+    t1 = time.perf_counter()
+    reduced = reduce_interfaces(full)
+    t_red = time.perf_counter() - t1
     flex = fe.actuator_flexibility()
-    m_mirror = float(sum(b.total_mass for b in st.bodies if b.name == "central_mirror" or
+    m_mirror = float(sum(b.total_mass for b in full.bodies if b.name == "central_mirror" or
                          (b.name.startswith("petal_") and "backplane" not in b.name)))
-    print(f"reference model ({preset}): {st.actuators.n} actuators, {len(st.joints)} joints, Craig-Bampton bodies "
-          f"at a 150 Hz fixed-interface cutoff (prep {time.perf_counter() - t0:.0f} s)")
-    print(f"  modes per body {({b.name: b.n_modes for b in st.bodies})}")
-    for form in ("cartesian", "body"):
-        s_ = st.with_(actuators=st.actuators.with_(formulation=form))
-        _ffrf(f"{form} axes, after (compiled paths)", s_, AFTER, flex, m_mirror, duration)
-    gm = guyan_model(fe, mats, bus_grid=int(fe.metadata["bus_grid"]), los_grids=los)
+    print(f"reference model ({preset}): {full.actuators.n} actuators, {len(full.joints)} joints "
+          f"(prep {time.perf_counter() - t0:.0f} s, interface reduction {t_red:.0f} s)", flush=True)
+    for label, st, dur in (("interface-reduced (default)", reduced, duration),
+                           ("Craig-Bampton 150 Hz, not reduced (before)", full, full_duration)):
+        print(f"  {label}: modes per body {({b.name: b.n_modes for b in st.bodies})}; {_linear_checks(st, fe)}",
+              flush=True)
+        _ffrf("body-fixed axes, compiled paths", st, AFTER, flex, m_mirror, dur)
+    try:
+        gm = guyan_model(fe, mats, bus_grid=int(fe.metadata["bus_grid"]), los_grids=los)
+    except Exception as err:  # noqa: BLE001 - the benchmark reports any failure of the Guyan reduction and goes on
+        print(f"  Guyan path: skipped, the Guyan reduction failed: {type(err).__name__}: {err}")
+        return
     print(f"  Guyan path: {gm.n_dofs} DOFs (one GenericODE2, linear mode)")
     for label, modal, settings in (("before: physical, dense", False, GUYAN_SETTINGS.with_(sparse=False)),
                                    ("after: modal, diagonal", True, GUYAN_SETTINGS)):
@@ -216,17 +268,20 @@ def bench_reference(duration, preset="coarse"):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=0.05, help="simulated time per run [s]")
-    parser.add_argument("--quick", action="store_true", help="only the 'after' settings on the toy satellites")
-    parser.add_argument("--reference-duration", type=float, default=0.0025,
-                        help="simulated time of the reference-model FFRF runs [s] (about 7 steps/s)")
-    parser.add_argument("--only-reference", action="store_true", help="skip the toy models")
+    parser.add_argument("--full-duration", type=float, default=0.0025,
+                        help="simulated time of the unreduced Craig-Bampton FFRF runs [s] (about 15 steps/s)")
+    parser.add_argument("--standard-dir", default="results/demo/model-standard",
+                        help="built standard model (read only)")
+    parser.add_argument("--toys", action="store_true", help="also the toy satellites (connector variants)")
+    parser.add_argument("--quick", action="store_true", help="toys: only the 'after' settings")
     args = parser.parse_args()
     print(f"load average at start: {os.getloadavg()[0]:.2f} (2-core machine; CPU time is the steadier figure)")
-    if not args.only_reference:
+    if args.toys:
         bench_toy("coarse", 5, 6, 20, args.duration, args.quick)
         bench_toy("standard", 9, 20, 20, args.duration, args.quick)
         bench_many_actuators(args.duration)
-    bench_reference(args.reference_duration)
+    for preset in ("coarse", "standard"):
+        bench_reference(preset, args.duration, args.full_duration, args.standard_dir)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 

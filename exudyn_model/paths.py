@@ -88,6 +88,9 @@ def _path_kernel_source(q, v, force, body, slots, x0, frame, body_fixed, kdiag, 
     pv = np.zeros((2, 3))            # global velocities
     e = np.zeros((3, 3))             # path frame, global
     xd = np.zeros(3)
+    dp, dv, wg = np.zeros(3), np.zeros(3), np.zeros(3)   # per-actuator work arrays, allocated once
+    kd, floc, f, fl = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+    yb, gk = np.zeros(3), np.zeros(3)
     for i in range(n_a):
         for side in range(2):
             j = slots[side, i]
@@ -109,8 +112,6 @@ def _path_kernel_source(q, v, force, body, slots, x0, frame, body_fixed, kdiag, 
                 p[side, r] = q[r0 + r] + rot[j, r, 0] * xl[side, 0] + rot[j, r, 1] * xl[side, 1] + rot[j, r, 2] * xl[side, 2]
                 pv[side, r] = v[r0 + r] + rot[j, r, 0] * lv0 + rot[j, r, 1] * lv1 + rot[j, r, 2] * lv2
         jb = slots[1, i]
-        dp = np.zeros(3)
-        dv = np.zeros(3)
         for r in range(3):
             dp[r] = p[0, r] - p[1, r]
             dv[r] = pv[0, r] - pv[1, r]
@@ -118,7 +119,6 @@ def _path_kernel_source(q, v, force, body, slots, x0, frame, body_fixed, kdiag, 
             for r in range(3):
                 for c in range(3):
                     e[r, c] = rot[jb, r, 0] * frame[i, 0, c] + rot[jb, r, 1] * frame[i, 1, c] + rot[jb, r, 2] * frame[i, 2, c]
-            wg = np.zeros(3)
             for r in range(3):
                 wg[r] = rot[jb, r, 0] * omega[jb, 0] + rot[jb, r, 1] * omega[jb, 1] + rot[jb, r, 2] * omega[jb, 2]
             dv[0] -= wg[1] * dp[2] - wg[2] * dp[1]
@@ -128,18 +128,15 @@ def _path_kernel_source(q, v, force, body, slots, x0, frame, body_fixed, kdiag, 
             for r in range(3):
                 for c in range(3):
                     e[r, c] = frame[i, r, c]
-        kd = np.zeros(3)
-        floc = np.zeros(3)
         for c in range(3):
             d = e[0, c] * dp[0] + e[1, c] * dp[1] + e[2, c] * dp[2]
             dd = e[0, c] * dv[0] + e[1, c] * dv[1] + e[2, c] * dv[2]
             kd[c] = kdiag[c] * d
             floc[c] = -kd[c] - cdiag[c] * dd
         floc[2] += force[i]
-        f = np.zeros(3)               # on the mirror point, global
+        # f: on the mirror point, global
         for r in range(3):
             f[r] = e[r, 0] * floc[0] + e[r, 1] * floc[1] + e[r, 2] * floc[2]
-        fl = np.zeros(3)
         for side in range(2):
             j = slots[side, i]
             sign = 1.0 if side == 0 else -1.0
@@ -154,14 +151,12 @@ def _path_kernel_source(q, v, force, body, slots, x0, frame, body_fixed, kdiag, 
             torque[j, 1] += xl[side, 2] * fl[0] - xl[side, 0] * fl[2]
             torque[j, 2] += xl[side, 0] * fl[1] - xl[side, 1] * fl[0]
         if body_fixed:                # the spring frame turns with the back-plane: torque y × F_i K d
-            y = np.zeros(3)
-            g = np.zeros(3)
             for r in range(3):
-                y[r] = rot[jb, 0, r] * dp[0] + rot[jb, 1, r] * dp[1] + rot[jb, 2, r] * dp[2]
-                g[r] = frame[i, r, 0] * kd[0] + frame[i, r, 1] * kd[1] + frame[i, r, 2] * kd[2]
-            torque[jb, 0] += y[1] * g[2] - y[2] * g[1]
-            torque[jb, 1] += y[2] * g[0] - y[0] * g[2]
-            torque[jb, 2] += y[0] * g[1] - y[1] * g[0]
+                yb[r] = rot[jb, 0, r] * dp[0] + rot[jb, 1, r] * dp[1] + rot[jb, 2, r] * dp[2]
+                gk[r] = frame[i, r, 0] * kd[0] + frame[i, r, 1] * kd[1] + frame[i, r, 2] * kd[2]
+            torque[jb, 0] += yb[1] * gk[2] - yb[2] * gk[1]
+            torque[jb, 1] += yb[2] * gk[0] - yb[0] * gk[2]
+            torque[jb, 2] += yb[0] * gk[1] - yb[1] * gk[0]
     for j in range(n_u):
         r0, n_rot = body[j, 0], body[j, 1]
         for r in range(3):

@@ -128,9 +128,10 @@ class Actuators:
     group : (n_a,) int64
         Mirror index of each actuator (0 central, 1.. petals).
     formulation : str
-        "cartesian": global-axis Cartesian spring between coincident nodes (fast; axes fixed in the
-        reference configuration, valid for small attitude angles); "body": rigid-body spring-damper in the
-        back-plane's body-fixed actuator frame on six-node triad markers (exact for any attitude, slower).
+        "body" (default): transverse and axial springs along the back-plane's body-fixed actuator frame
+        (exact for any attitude; with the compiled paths of :mod:`.paths` as cheap as global axes);
+        "cartesian": global-axis Cartesian springs between coincident points (axes fixed in the reference
+        configuration, valid for small attitude angles only).
     """
 
     mirror_body: np.ndarray
@@ -143,7 +144,7 @@ class Actuators:
     c_transverse: float = 0.0
     c_axial: float = 0.0
     group: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    formulation: str = "cartesian"
+    formulation: str = "body"
 
     def __post_init__(self):
         n = np.size(self.mirror_node)

@@ -108,6 +108,7 @@ def test_compiled_paths_equal_exudyn_cartesian_connectors(toy, toy_parts):
     # 40 steps of h = 1/8000 s under 1 N forces; the compiled kernel must give the same motion
     split, comps, _ = toy_parts
     st = structure_from_components(toy.fe, split, comps, zeta=0.01, actuator_damping=(5.0, 0.5))
+    st = st.with_(actuators=st.actuators.with_(formulation="cartesian"))
     u = np.linspace(-1.0, 1.0, st.actuators.n)
     out = {}
     for paths in ("connectors", "kernel"):
