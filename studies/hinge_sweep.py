@@ -349,16 +349,16 @@ def _table(rows, keys) -> list[str]:
     return lines + ["| " + " | ".join(_cell(r.get(k)) for k in keys) + " |" for r in rows]
 
 
-def _threshold_line(what: str, t: dict | None, unit: str) -> str:
+def _threshold_line(what: str, t: dict | None, symbol: str, unit: str) -> str:
     if t is None:
         return f"- {what}: no finished closed-loop point."
     if not t["met_in_range"]:
         return f"- {what}: **no swept value meets ±{TOLERANCE_NM:g} nm**."
-    text = f"- {what}: ±{TOLERANCE_NM:g} nm met from **{t['lowest_meeting']:g} {unit}** on"
+    text = f"- {what}: ±{TOLERANCE_NM:g} nm met from **{symbol} = {t['lowest_meeting']:g}{unit}** on"
     if t.get("lowest_meeting_hinge_hz") is not None:
         text += f" (linearized hinge modes from {t['lowest_meeting_hinge_hz']:.3g} Hz)"
     if t["crossing"] is not None:
-        text += f"; interpolated crossing {t['crossing']:.3g} {unit}"
+        text += f"; interpolated crossing {symbol} = {t['crossing']:.3g}{unit}"
     return text + "."
 
 
@@ -373,8 +373,8 @@ def summary_markdown(summary: dict) -> str:
              "(§11 simulation 4, baseline hinges changed as connector parameters). stiffness_hz: single-DOF target "
              "F, k = (2πF)²J; damping_ratio: single-DOF ζ, c = 2ζ√(kJ); hinge_hz / hinge_zeta: the six hinge modes "
              "of the linearized Exudyn system (ζ from the hinge dampers alone).", "",
-             _threshold_line("Hinge stiffening", summary.get("stiffness_threshold"), "Hz (single-DOF F)"),
-             _threshold_line("Hinge dampers at baseline stiffness", summary.get("damping_threshold"), "(ζ)"), ""]
+             _threshold_line("Hinge stiffening", summary.get("stiffness_threshold"), "F", " Hz"),
+             _threshold_line("Hinge dampers at baseline stiffness", summary.get("damping_threshold"), "ζ", ""), ""]
     for title, rows in (("Stiffness sweep", summary["stiffness"]), ("Damping sweep", summary["damping"])):
         if rows:
             lines += [f"## {title}", "", *_table(rows, keys), ""]
