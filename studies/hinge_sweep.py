@@ -389,21 +389,29 @@ def summary_markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+#: Axis labels of the summary plots.
+_LABELS = {"stiffness_hz": "single-DOF hinge frequency F [Hz] (k = (2πF)²J)",
+           "hinge_hz_min": "lowest linearized hinge mode [Hz]",
+           "damping_ratio": "single-DOF hinge damping ratio ζ [-] (c = 2ζ√(kJ))",
+           "max_error_end_nm": "end-of-step error [nm]", "settle_fraction_max": "settling fraction of the step [-]"}
+
+
 def _plots(summary: dict, folder: Path) -> None:
+    """Metric vs parameter PNGs (the stiffness sweep also vs the lowest linearized hinge mode), atomic."""
     from . import figures  # noqa: PLC0415
 
-    for sweep, param in (("stiffness", "stiffness_hz"), ("damping", "damping_ratio")):
+    for sweep, params in (("stiffness", ("stiffness_hz", "hinge_hz_min")), ("damping", ("damping_ratio",))):
         rows = [r for r in summary[sweep] if r["status"] == "ok" and r["max_error_end_nm"] is not None]
-        if not rows:
-            continue
-        for metric, req in (("max_error_end_nm", TOLERANCE_NM), ("settle_fraction_max", 0.8)):
-            fig = figures.metric_figure([r[param] for r in rows], [r[metric] for r in rows], xlabel=param,
-                                        ylabel=metric, title=f"hinge what-if: {sweep}", requirement=req)
-            if metric == "max_error_end_nm":
-                fig.axes[0].set_yscale("log")
-            path = folder / f"{metric}_vs_{param}.png"
-            tmp = figures.save(fig, path.with_name(f"{path.stem}.{os.getpid()}.tmp.png"))
-            os.replace(tmp, path)
+        for param in params if rows else ():
+            for metric, req in (("max_error_end_nm", TOLERANCE_NM), ("settle_fraction_max", 0.8)):
+                fig = figures.metric_figure([r[param] for r in rows], [r[metric] for r in rows],
+                                            xlabel=_LABELS[param], ylabel=_LABELS[metric],
+                                            title=f"hinge what-if on the Exudyn FFRF system: {sweep}", requirement=req)
+                if metric == "max_error_end_nm":
+                    fig.axes[0].set_yscale("log")
+                path = folder / f"{metric}_vs_{param}.png"
+                tmp = figures.save(fig, path.with_name(f"{path.stem}.{os.getpid()}.tmp.png"))
+                os.replace(tmp, path)
 
 
 # ------------------------------------------------------------------------------------------ command line

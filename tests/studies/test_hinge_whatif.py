@@ -85,8 +85,9 @@ def test_summary_names_the_threshold_and_writes_figures(tmp_path):
     assert "met from **F = 20 Hz** on (linearized hinge modes from 20 Hz)" in text and "no swept value meets" in text
     _plots(summary, tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "max_error_end_nm_vs_damping_ratio.png", "max_error_end_nm_vs_stiffness_hz.png",
-        "settle_fraction_max_vs_damping_ratio.png", "settle_fraction_max_vs_stiffness_hz.png"]
+        "max_error_end_nm_vs_damping_ratio.png", "max_error_end_nm_vs_hinge_hz_min.png",
+        "max_error_end_nm_vs_stiffness_hz.png", "settle_fraction_max_vs_damping_ratio.png",
+        "settle_fraction_max_vs_hinge_hz_min.png", "settle_fraction_max_vs_stiffness_hz.png"]
 
 
 @pytest.mark.slow
