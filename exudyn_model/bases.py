@@ -70,7 +70,12 @@ def _free_free_modes(K6, M6, n_modes: int, name: str, rigid_tol: float) -> tuple
     if n6 <= _DENSE_LIMIT:
         kd = K6.toarray() if sp.issparse(K6) else np.asarray(K6, float)
         md = M6.toarray() if sp.issparse(M6) else np.asarray(M6, float)
-        w2, phi = sla.eigh(kd, md, subset_by_index=[0, min(want, n6) - 1])
+        # inverted pencil M φ = μ (K + σM) φ, μ = 1/(ω² + σ): K + σM is definite where M is only
+        # semi-definite (massless RBE2-dependent grids, whose DOFs then carry no mode: μ = 0)
+        sigma = _pencil_shift(kd, md)
+        mu, phi = sla.eigh(md, kd + sigma * md, subset_by_index=[n6 - min(want, n6), n6 - 1])
+        w2, phi = 1.0 / mu[::-1] - sigma, phi[:, ::-1]
+        phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, md @ phi))[None, :]
     else:
         w2, phi = spla.eigsh(sp.csc_matrix(K6), k=want, M=sp.csc_matrix(M6), sigma=-1.0, which="LM")
         order = np.argsort(w2)
@@ -80,6 +85,13 @@ def _free_free_modes(K6, M6, n_modes: int, name: str, rigid_tol: float) -> tuple
         raise ConfigError(f"body {name!r} has {n_rigid} rigid-body modes (eigenvalues {w2[:8]}); "
                           "a free-floating body needs exactly 6 (remove supports, check mechanisms)")
     return w2[6:want], phi[:, 6:want]
+
+
+def _pencil_shift(k: np.ndarray, m: np.ndarray) -> float:
+    """Shift σ [s⁻²] of the inverted pencil, of the order of the lowest elastic ω² (scale of diag K / diag M)."""
+    dm = np.diag(m)
+    ratio = np.diag(k)[dm > 0] / dm[dm > 0]
+    return float(1e-6 * np.median(ratio)) if ratio.size else 1.0
 
 
 def _load_matrix(n6: int, loads) -> np.ndarray:
@@ -192,8 +204,11 @@ def hybrid_body(name: str, K6, M6, positions, joint_nodes, load_dofs, n_modes: i
     phi = np.zeros((i.size, 0))
     if n_modes:
         k = min(n_modes, i.size - 2)
-        if i.size <= _DENSE_LIMIT:
-            w2, phi = sla.eigh(kii.toarray(), mii.toarray(), subset_by_index=[0, k - 1])
+        if i.size <= _DENSE_LIMIT:   # inverted pencil M φ = μ K φ: M may be semi-definite (massless grids)
+            md = mii.toarray()
+            mu, phi = sla.eigh(md, kii.toarray(), subset_by_index=[i.size - k, i.size - 1])
+            w2, phi = 1.0 / mu[::-1], phi[:, ::-1]
+            phi = phi / np.sqrt(np.einsum("ij,ij->j", phi, md @ phi))[None, :]
         else:
             w2, phi = spla.eigsh(kii, k=k, M=mii, sigma=0.0, which="LM")
         full = np.zeros((n6, phi.shape[1]))

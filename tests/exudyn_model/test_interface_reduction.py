@@ -67,3 +67,26 @@ def test_reduced_body_terms_are_those_of_the_reduced_basis(full_and_reduced, rng
 def test_bad_reduction_settings_are_refused(bad):
     with pytest.raises(ConfigError, match=next(iter(bad))):
         InterfaceReduction(**bad)
+
+
+def test_free_free_modes_with_massless_nodes_equal_the_condensed_solution(toy, toy_parts):
+    """The dense eigen solution of the bases (``free_free_body``) accepts a semi-definite M₆ (massless
+    RBE2-dependent grids of the reference model). Reference: exact static condensation of the massless DOFs,
+    K_c = K_mm − K_m0 K_00⁻¹ K_0m on M_mm, then scipy ``eigh`` (M_mm definite)."""
+    from activemirror.exudyn_model.bases import free_free_body
+    from activemirror.exudyn_model.from_fe import _component_6dof
+
+    split = toy_parts[0]
+    c = split.names.index("mirror")
+    _, xyz, k6, m6 = _component_6dof(toy.fe, split, c)
+    k6, m6 = k6.toarray(), m6.toarray()
+    massless = np.arange(6 * 3, 6 * 5)          # nodes 3 and 4 lose their mass (still stiff)
+    m6[massless, :] = 0.0
+    m6[:, massless] = 0.0
+    body = free_free_body("mirror", k6, m6, xyz - xyz.mean(axis=0), 10)
+    keep = np.setdiff1d(np.arange(k6.shape[0]), massless)
+    kc = k6[np.ix_(keep, keep)] - k6[np.ix_(keep, massless)] @ np.linalg.solve(
+        k6[np.ix_(massless, massless)], k6[np.ix_(massless, keep)])
+    w2 = sla.eigh(kc, m6[np.ix_(keep, keep)], eigvals_only=True)[6:16]
+    np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(body.stiffness_reduced)), w2, rtol=1e-8)
+    np.testing.assert_allclose(body.mass_reduced, np.eye(10), atol=1e-10)
