@@ -175,9 +175,10 @@ def test_with_hinges_changes_only_the_hinge_axis_terms(coarse):
 @pytest.mark.parametrize("f_target", [3.0, 4.5])
 def test_softened_hinge_moves_the_hinge_modes_to_the_single_dof_estimate(coarse, f_target):
     """Issue 5: changing the connector stiffness moves the petal modes to the single-DOF estimate within 5 %,
-    where the hinge is much softer than the structure in series with it. Measured: 3 Hz: 2.885-3.005 Hz,
-    4.5 Hz: 4.293-4.462 Hz (all six modes, 96-98 % of their strain energy in the hinges). At the baseline 6 Hz
-    the lowest is 5.675 Hz (-5.4 %), at 20 Hz 16.23 Hz (-19 %): see the rebuilt-FE test below."""
+    where the hinge is much softer than the structure in series with it. Measured (interface-reduced FFRF
+    structure, 643 coordinates): 3 Hz: 2.885-3.006 Hz (-3.8 % … +0.2 %), 4.5 Hz: 4.294-4.462 Hz (-4.6 % …
+    -0.8 %), all six modes with 97-98 % of their strain energy in the hinges. At the baseline 6 Hz the lowest is
+    5.678 Hz (-5.4 %), at 20 Hz 16.29 Hz (-19 %): the structure in series; see the rebuilt-FE test below."""
     from activemirror.studies.hinge_whatif import hinge_modes, single_dof_stiffness, with_hinges
 
     _, _, structure, hinges = coarse
@@ -193,8 +194,9 @@ def test_softened_hinge_moves_the_hinge_modes_to_the_single_dof_estimate(coarse,
 def test_stiffened_hinge_modes_match_the_rebuilt_fe_model(coarse, tmp_path_factory):
     """The 20 Hz (single-DOF) hinge as a connector parameter against MYSTRAN SOL 103 of the deck rebuilt with
     the same hinge stiffness: the lowest petal-hinge mode (``model info`` petal_hinge_hz, 16.24 Hz) within 1 %
-    (measured 16.233 vs 16.240 Hz), and the six hinge modes within the FE's mode span (measured Exudyn
-    16.23-16.47 Hz, FE 16.24-16.47 Hz). The single-DOF estimate is 19 % high there."""
+    (measured 16.29 Hz, +0.3 %, on the interface-reduced structure; 16.233 Hz on the full Craig–Bampton one),
+    and six FE modes in the band of the six Exudyn hinge modes (Exudyn 16.29-16.60 Hz, FE 16.24-16.47 Hz).
+    The single-DOF estimate is 19 % high there."""
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reference import build_reference_model
     from activemirror.fem_import.reference.info import model_info
@@ -219,14 +221,15 @@ def test_stiffened_hinge_modes_match_the_rebuilt_fe_model(coarse, tmp_path_facto
 def test_hinge_damper_gives_the_single_dof_damping_ratio(coarse):
     """A rotational hinge damper c = 2ζ√(kJ) (ζ = 0.1) at baseline stiffness. Two references:
 
-    * the single-DOF closed form ζ = c/(2√(kJ)): within 10 % (measured 0.091-0.094). The stated tolerance is what
+    * the single-DOF closed form ζ = c/(2√(kJ)): within 10 % (measured 0.0912-0.0940). The stated tolerance is what
       the single-DOF model leaves out: its frequency is 2-5 % above the Exudyn hinge modes, and 4 % of their
       strain energy lies outside the hinges (next check);
     * exactly, for a damper proportional to the hinge stiffness (C_h = (c/k) K_h):
       ζ_i = φᵀC_hφ/(2ω_i) = (c/k)·E_h,i/(ω_i·φᵀMφ/ω_i²)/2 = ζ_sdof · s_i · ω_i/ω_sdof with s_i the mode's
       strain-energy share in the hinges, evaluated from the connectors' outputs at a perturbed state
       (:func:`~activemirror.exudyn_model.modes.strain_energy_shares`) — another code path than the damping
-      matrix of the Jacobian difference; within 1 % (the share is evaluated at a finite amplitude).
+      matrix of the Jacobian difference; within 1 % (measured 3e-4: the share is evaluated at a finite
+      amplitude).
     """
     from activemirror.studies.hinge_whatif import (
         hinge_modes,
