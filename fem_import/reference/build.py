@@ -317,6 +317,7 @@ def _solve_scipy(rd, p, out_dir: Path, geometry: dict, static_text: str):
         except BaseException as err:  # re-raised in the calling thread
             static["error"] = err
 
+    t0 = time.perf_counter()
     thread = threading.Thread(target=run_static, name="static-solve")
     thread.start()
     try:
@@ -325,11 +326,13 @@ def _solve_scipy(rd, p, out_dir: Path, geometry: dict, static_text: str):
         thread.join()
     if "error" in static:
         raise static["error"]
-    cpu0, child0 = time.process_time(), _children_cpu_s()
+    t1, cpu0, child0 = time.perf_counter(), time.process_time(), _children_cpu_s()
     modes, res = scipy_modes(mats, geometry, cutoff_hz=s.cutoff_hz, max_roots=s.n_modes * s.max_slices,
                              workers=s.workers)
     own_cpu = time.process_time() - cpu0
     timing = _scipy_timing(res, s.workers, own_cpu + _children_cpu_s() - child0)
+    # A-set printout (MYSTRAN + F06 parse) beside the static run, then the slices alone
+    timing |= {"a_set_and_static_wall_s": t1 - t0, "modal_elapsed_s": time.perf_counter() - t1}
     return modes, timing, static["run"], static["run"].op2, own_cpu
 
 
@@ -338,17 +341,19 @@ def _solve_mystran(rd, p, static_text: str):
     s = p.solve
     solve = mystran_slicer(lambda n, sigma: modal_deck_text(rd, n, sigma), name=f"reference_{p.preset}_modes",
                            timeout_s=s.timeout_s)
+    t0 = time.perf_counter()
     modal, slices = sliced_modes(solve, cutoff_hz=s.cutoff_hz, n_per_slice=s.n_modes, max_slices=s.max_slices,
                                  budget_s=s.budget_s, workers=s.workers)
+    timing = _eigen_timing(slices, s.workers) | {"modal_elapsed_s": time.perf_counter() - t0}
     static_run = run_mystran(static_text, name=f"reference_{p.preset}_static", timeout_s=s.timeout_s)
-    return modal, _eigen_timing(slices, s.workers), static_run, slices[0].run.op2, slices
+    return modal, timing, static_run, slices[0].run.op2, slices
 
 
-def _metadata(rd, p, timing: dict, static_run, modal_wall: float, eigen_solver: str) -> dict:
+def _metadata(rd, p, timing: dict, static_run, eigen_solver: str) -> dict:
     rows = timing["slices"]
     return {"preset": p.preset, "hinge_stiffness_Nm_per_rad": rd.hinge_stiffness,
             "hinge_inertia_kgm2": rd.hinge_inertia, "hinge_target_hz": p.hinge.target_hz,
-            "modal_damping": p.modal_damping, "static_wall_s": static_run.wall_s, "modal_elapsed_s": modal_wall,
+            "modal_damping": p.modal_damping, "static_wall_s": static_run.wall_s,
             "n_modes_requested": p.solve.n_modes, "eigen_solver": eigen_solver,
             **{k: v for k, v in timing.items() if k not in ("slices", "sturm_points")},
             "slice_cpu_s": " ".join(f"{r['cpu_s']:.2f}" for r in rows),
@@ -414,10 +419,9 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
         (out_dir / MATRICES_FILE).unlink(missing_ok=True)  # not this build's
         modal, timing, static_run, gpwg_op2, slices = _solve_mystran(rd, p, static_text)
         runs = [sl.run for sl in slices] + [static_run]
-    modal_wall = time.perf_counter() - t0
     for run in runs:
         _copy_results(run, out_dir / "mystran")
-    meta = _metadata(rd, p, timing, static_run, modal_wall, eigen_solver)
+    meta = _metadata(rd, p, timing, static_run, eigen_solver)
     model, facts = assemble_femodel(rd, modal, static_run.op2, gpwg_op2, deck_hash=deck_hash, metadata=meta,
                                     geometry=geometry)
     del modal
@@ -432,7 +436,7 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     _write_atomic(record, json.dumps({
         "inputs": _inputs(p, eigen_solver), "deck_hash": deck_hash, "eigen_solver": eigen_solver, **facts,
         **{k: v for k, v in timing.items() if k != "slices"},
-        "modal_elapsed_s": modal_wall, "static_wall_s": static_run.wall_s, "static_cpu_s": static_cpu,
+        "static_wall_s": static_run.wall_s, "static_cpu_s": static_cpu,
         "python_cpu_s": python_cpu, "build_s": time.perf_counter() - t0,
         # the build's time on a quiet machine with `workers` free cores: eigen rounds, static run, Python side
         # (scipy route: the A-set MYSTRAN run overlaps the static run and is not counted)
