@@ -74,6 +74,9 @@ def _register_tune_gains(subparsers) -> None:
                    help="initial log-normal spread of the steps, adapted by the one-fifth rule (default 0.5)")
     t.add_argument("--seed", type=int, default=2007, help="seed of the Monte Carlo samples (default 2007)")
     t.add_argument("--steps", type=int, default=None, metavar="N", help="command steps per run (default: study's)")
+    t.add_argument("--stability-cutoff", type=float, default=None, metavar="HZ",
+                   help="modes above HZ enter the eigenvalue analyses as static flexibility only (e.g. 100 on the "
+                   "standard model, whose full loop would be a 9000-state eigenvalue problem); runs keep every mode")
     t.add_argument("--preset", choices=("coarse", "standard", "fine"), default=None,
                    help="mesh preset (default: the study's)")
     t.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
@@ -87,7 +90,8 @@ def _tune_gains_command(args: argparse.Namespace) -> int:
     from .study import load_model  # noqa: PLC0415
 
     cfg = _study_case(args.study, args.variant, args.preset)
-    settings = TuneSettings(samples=args.samples, sigma=args.sigma, seed=args.seed)
+    settings = TuneSettings(samples=args.samples, sigma=args.sigma, seed=args.seed,
+                            stability_cutoff_hz=args.stability_cutoff)
     if args.steps is not None and args.steps < 1:
         from activemirror.errors import ConfigError  # noqa: PLC0415
 

@@ -74,6 +74,10 @@ class TuneSettings:
         Lower end of the ultimate-gain search [N/m] (the proportional loop must be stable there).
     rel_tol : float
         Relative tolerance of the ultimate gain [-].
+    stability_cutoff_hz : float or None
+        Modes above it enter the eigenvalue analyses (ultimate point, stability of improving candidates) as
+        static flexibility only (:func:`.control_limit.actuator_modal_plant`): an approximation that keeps the
+        standard model's eigenvalue problems small; the closed-loop runs keep every mode.  None: every mode.
     """
 
     samples: int = 30
@@ -82,6 +86,7 @@ class TuneSettings:
     kp_max_n_per_m: float = 1e6
     kp_min_n_per_m: float = 1e-3
     rel_tol: float = 1e-2
+    stability_cutoff_hz: float | None = None
 
     def __post_init__(self):
         if not (isinstance(self.samples, int) and self.samples >= 0):
@@ -93,6 +98,8 @@ class TuneSettings:
                               f"{self.kp_min_n_per_m}, {self.kp_max_n_per_m}")
         if not 0.0 < self.rel_tol < 1.0:
             raise ConfigError(f"tune-gains: rel_tol = {self.rel_tol} must be in (0, 1)")
+        if self.stability_cutoff_hz is not None and not self.stability_cutoff_hz > 0:
+            raise ConfigError(f"tune-gains: stability_cutoff_hz = {self.stability_cutoff_hz} Hz must be > 0")
 
 
 @dataclass(frozen=True)
@@ -180,7 +187,7 @@ def _with_gains(config, kp: float, kda: float, kd2a: float):
                                                                 kd2a_n_s2_per_m=float(kd2a)))
 
 
-def _stable(problem: TuningProblem, kp: float, kda: float, kd2a: float) -> bool:
+def _stable(problem: TuningProblem, kp: float, kda: float, kd2a: float, cutoff_hz: float | None = None) -> bool:
     from threadpoolctl import threadpool_limits  # noqa: PLC0415
 
     from activemirror.control.analysis import closed_loop_eigenvalues, stability_margin  # noqa: PLC0415
@@ -188,8 +195,8 @@ def _stable(problem: TuningProblem, kp: float, kda: float, kd2a: float) -> bool:
     from .control_limit import actuator_modal_plant  # noqa: PLC0415
 
     with threadpool_limits(limits=1, user_api="blas"):
-        z = closed_loop_eigenvalues(actuator_modal_plant(problem.model), _with_gains(problem.config, kp, kda, kd2a),
-                                    problem.dt)
+        z = closed_loop_eigenvalues(actuator_modal_plant(problem.model, cutoff_hz),
+                                    _with_gains(problem.config, kp, kda, kd2a), problem.dt)
     return stability_margin(z) > 0.0
 
 
@@ -219,9 +226,9 @@ def objective(problem: TuningProblem, kp: float, kda: float, kd2a: float) -> tup
     return error / TOLERANCE_M + settle, error, settle
 
 
-def _evaluate(problem, index, kp, kda, kd2a, best_j: float, note: str = "") -> Sample:
+def _evaluate(problem, index, kp, kda, kd2a, best_j: float, note: str = "", cutoff_hz: float | None = None) -> Sample:
     j, e, s = objective(problem, kp, kda, kd2a)
-    if j < best_j and not _stable(problem, kp, kda, kd2a):
+    if j < best_j and not _stable(problem, kp, kda, kd2a, cutoff_hz):
         return Sample(index, kp, kda, kd2a, math.inf, e, s, False, "unstable (eigenvalues)")
     return Sample(index, kp, kda, kd2a, j, e, s, j < best_j, note)
 
@@ -235,13 +242,14 @@ def tune_gains(problem: TuningProblem, settings: TuneSettings) -> TuneResult:
     from .control_limit import actuator_modal_plant  # noqa: PLC0415
 
     with threadpool_limits(limits=1, user_api="blas"):
-        u = ultimate_gain(actuator_modal_plant(problem.model), problem.config, problem.dt,
+        u = ultimate_gain(actuator_modal_plant(problem.model, settings.stability_cutoff_hz), problem.config, problem.dt,
                           kp_max_n_per_m=settings.kp_max_n_per_m, kp_min_n_per_m=settings.kp_min_n_per_m,
                           rel_tol=settings.rel_tol)
     kp, kda, kd2a = zn_pd_gains(u.kp_n_per_m, u.period_s)
     logger.info("Ziegler-Nichols: K_u = %.4g N/m, T_u = %.4g s -> K_P = %.4g N/m, K_Da = %.4g N s/m", u.kp_n_per_m,
                 u.period_s, kp, kda)
-    start = _evaluate(problem, 0, kp, kda, kd2a, math.inf, "Ziegler-Nichols start")
+    cutoff = settings.stability_cutoff_hz
+    start = _evaluate(problem, 0, kp, kda, kd2a, math.inf, "Ziegler-Nichols start", cutoff)
     if not math.isfinite(start.objective):
         logger.warning("the Ziegler-Nichols start diverges or is unstable: J = inf")
     best, samples = start, [start]
@@ -252,7 +260,7 @@ def tune_gains(problem: TuningProblem, settings: TuneSettings) -> TuneResult:
         z = rng.standard_normal(3)
         cand = (best.kp * math.exp(sigma * z[0]), best.kda * math.exp(sigma * z[1]),
                 max(0.0, best.kd2a + sigma * z[2] * d2_scale))
-        sample = _evaluate(problem, i, *cand, best.objective, f"sigma {sigma:.3g}")
+        sample = _evaluate(problem, i, *cand, best.objective, f"sigma {sigma:.3g}", cutoff)
         samples.append(sample)
         sigma = min(2.0, max(0.02, sigma * math.exp(1.0 / 3.0 if sample.accepted else -1.0 / 12.0)))
         if sample.accepted:

@@ -146,7 +146,7 @@ def test_monte_carlo_is_never_worse_than_its_start_and_is_reproducible(tmp_path)
 
 def test_settings_are_checked():
     for bad in (dict(samples=-1), dict(sigma=0.0), dict(kp_min_n_per_m=10.0, kp_max_n_per_m=1.0),
-                dict(rel_tol=2.0)):
+                dict(rel_tol=2.0), dict(stability_cutoff_hz=0.0)):
         with pytest.raises(ConfigError, match="tune-gains"):
             TuneSettings(**bad)
 
