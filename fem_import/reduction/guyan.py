@@ -40,6 +40,17 @@ cutoff and makes the DOF with the largest kinetic energy :math:`\phi_i (M_{ss}\p
 (the mass-to-stiffness criterion of Henshell and Ong, applied mode by mode). The masters so added are named in
 :attr:`GuyanModel.master_sources` (``"slave mode"``).
 
+Why not MYSTRAN SOL 31 (issue 4 §2 asks for the Nastran way where MYSTRAN allows it). SOL 31 with the masters
+as the SUPORT (R) set gives the same K̃, M̃ (:func:`~activemirror.fem_import.reduction.nastran.sol31_guyan`;
+equal to this route to 1e-12 on the small free-floating test satellite, tests/reduction/test_mystran.py). On the
+coarse reference model (13 934 A-set DOFs, the 387 default masters) MYSTRAN 18 finished the fixed-interface
+eigensolution in about a minute but was still forming the Craig–Bampton matrices when it was stopped after
+3000 s wall (7 min CPU, machine load 15–19), where this route takes 14 s CPU from the A-set printout (which
+MYSTRAN writes in 30 s). ``sol31_guyan`` also has no way to pass on deck cards unknown to pyNastran (the
+reference deck's ``DEBUG``), takes only grid DOFs in basic (no inclined actuator axes, no SPOINT masters), and
+cannot add mechanism or fixed-interface masters, which need K_ss itself. So the Guyan matrices are formed here
+from MYSTRAN's sparse A-set K, M, and SOL 31 stays a cross-check for small models.
+
 Damping (§5: "there is not a simple way to determine the reduced matrix for the structural damping"):
 stiffness-proportional C̃ = βK̃ with β = 2ξ/ω_ref, so that the ratio is ξ at the reference frequency and
 grows linearly with frequency above it; or Rayleigh C̃ = αM̃ + βK̃ with ξ at two frequencies.

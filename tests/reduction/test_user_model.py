@@ -1,0 +1,125 @@
+"""``activemirror reduce`` on a user's Nastran model that is not the reference satellite.
+
+Model: ``plate_py`` of ``shared/validation/nastran-examples`` (README there): a free-free 2 × 1 × 0.125 in steel
+plate, 20 × 10 CQUAD4, with its NX Nastran OP2 (mass-normalised modes, no LAMA). NX frequencies (README):
+6333.01, 7495.46, 16238.46, 17161.51 Hz. As a user would, three actuator SPOINTs are added to the deck by MPC
+(S = n·(u_a − u_b), n along the line from b to a, so each force pair is self-equilibrated; one on a diagonal,
+an inclined axis) and the two cards MYSTRAN cannot take are removed (MAT4, thermal; PARAM,POST). The path is
+the user's: ``import_results`` of the BDF and the NX OP2 into a FEModel, then ``reduce --deck`` (MYSTRAN's
+A-set K, M of the deck; K̄⁻¹ from them, the model has no SOL 101).
+
+References: the NX frequencies; the Rayleigh quotients of the NX shapes with MYSTRAN's K and M (within 0.3 %
+of NX, nastran-io.md §11); the Rayleigh–Ritz bound against the dense eigensolution of MYSTRAN's own K, M.
+"""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from activemirror.fem_import.model import save_femodel
+from activemirror.fem_import.reduction import cli
+from activemirror.fem_import.reduction.linalg import generalized_eigh
+from activemirror.fem_import.reduction.matrices import load_matrices
+from activemirror.fem_import.solve import import_results, read_bulk
+
+pytestmark = pytest.mark.mystran
+
+NX_HZ = np.array([6333.01, 7495.46, 16238.46, 17161.51])  # README of nastran-examples, plate_py
+#: actuator pairs (a, b) picked by position [in]: along x, along y, and on a diagonal
+PAIRS_XY = [((1.8, 0.2), (0.2, 0.2)), ((1.0, 0.9), (1.0, 0.1)), ((1.5, 0.8), (0.9, 0.2))]
+SLAVE_HZ = (40000.0, 80000.0)
+
+
+def actuated_deck(source, folder):
+    """The plate deck with three actuator SPOINTs defined by MPC (free field), MAT4 and PARAM,POST removed."""
+    text = source.read_text()
+    bulk = read_bulk(source)
+    xyz = {n: bulk.nodes[n].get_position() for n in bulk.nodes}
+
+    def nearest(p):
+        return min(xyz, key=lambda n: np.linalg.norm(xyz[n][:2] - np.asarray(p)))
+
+    cards = []
+    for k, (pa, pb) in enumerate(PAIRS_XY):
+        a, b = nearest(pa), nearest(pb)
+        n = (xyz[a] - xyz[b]) / np.linalg.norm(xyz[a] - xyz[b])
+        terms = [(a, c + 1, -n[c]) for c in range(3) if abs(n[c]) > 1e-12]
+        terms += [(b, c + 1, n[c]) for c in range(3) if abs(n[c]) > 1e-12]
+        fields = ["MPC", "1", str(9001 + k), "0", "1."] + [f for g, c, v in terms for f in (str(g), str(c), f"{v:.10e}")]
+        lines, rest = [",".join(fields[:8])], fields[8:]
+        while rest:
+            lines.append(",," + ",".join(rest[:6]))
+            rest = rest[6:]
+        cards += [f"SPOINT,{9001 + k}", *lines]
+    kept = [line for line in text.splitlines() if not line.startswith(("MAT4", "PARAM,POST"))]
+    body = "\n".join(kept).replace("ENDDATA", "\n".join(cards) + "\nENDDATA").replace("  METHOD = 1",
+                                                                                       "  METHOD = 1\n  MPC = 1")
+    path = folder / "plate_actuated.dat"
+    path.write_text(body + "\n")
+    return path
+
+
+@pytest.fixture(scope="module")
+def user_report(validation_dir, mystran_exe, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("user_plate")
+    src = validation_dir / "plate_py"
+    deck = actuated_deck(src / "plate_py.dat", folder)
+    fe = import_results(deck, modes_op2=src / "plate_py.op2")
+    save_femodel(fe, folder / "femodel.h5")
+    out = folder / "report"
+    parser = argparse.ArgumentParser()
+    cli.register(parser.add_subparsers())
+    args = parser.parse_args(["reduce", str(folder), "--report", str(out), "--deck", str(deck), "--cutoff-hz", "20000",
+                              "--frf-max-hz", "20000", "--frf-points", "30",
+                              "--guyan-slave-hz", *map(str, SLAVE_HZ)])
+    assert args.func(args) == 0
+    data = json.loads((out / "report.json").read_text())
+    return fe, load_matrices(out / cli.MATRICES_FILE), data, {m["method"]: m for m in data["methods"]}
+
+
+def test_the_imported_modes_are_the_nastran_modes(user_report):
+    fe, mats, data, _ = user_report
+    assert fe.actuators.count == 3 and np.allclose(fe.actuators.axes[2], [2**-0.5, 2**-0.5, 0.0])
+    assert np.allclose(data["full_frequencies_hz"], NX_HZ, rtol=2e-6)  # README values to their printed digits
+    # the NX shapes (mass-normalised in the OP2) with MYSTRAN's K, M: generalized masses 1 and Rayleigh
+    # quotients within 0.3 % of NX (nastran-io.md §11: 6332.4, 7501.3, 16281.1, 17160.2 Hz)
+    rows = np.flatnonzero(mats.dofs[:, 1] > 0)
+    phi = fe.modes.grid_shapes[6:][:, fe.grid_index(mats.dofs[rows, 0]), mats.dofs[rows, 1] - 1].T
+    mu = np.einsum("im,im->m", phi, mats.mass[rows][:, rows] @ phi)
+    assert np.allclose(mu, 1.0, atol=1e-4)
+    rayleigh = np.sqrt(np.einsum("im,im->m", phi, mats.stiffness[rows][:, rows] @ phi) / mu) / (2 * np.pi)
+    assert np.all(np.abs(rayleigh / NX_HZ - 1) < 3e-3)
+
+
+def test_guyan_is_exact_in_statics_and_converges_to_the_nastran_frequencies(user_report):
+    _, mats, _, methods = user_report
+    rows = [methods["Guyan"]] + [methods[f"Guyan, fixed-interface >= {f:g} Hz"] for f in SLAVE_HZ]
+    # the actuator DOFs (two per actuator) leave the out-of-plane rigid motions free: three mechanism masters
+    assert "6 actuator, 3 mechanism" in rows[0]["notes"] and rows[0]["coordinates"] == 9
+    for row in rows:
+        assert row["static_flexibility_error"] < 1e-12  # against U K⁺ Uᵀ of the same K (round-off)
+    # Rayleigh–Ritz: above MYSTRAN's own frequencies (dense eigensolution of its K, M, 6 rigid modes dropped)
+    m = mats.without_null_dofs()
+    w2 = generalized_eigh(m.stiffness.toarray(), m.mass.toarray())[0]  # rotations are massless: M singular
+    full = np.sqrt(np.abs(w2[6:10])) / (2 * np.pi)
+    for row in rows[1:]:
+        assert np.all(np.asarray(row["frequencies_hz"]) >= full * (1 - 1e-9))
+    # against NX: the study's masters have no bending mode near the NX ones (first above 5 %: mode 1); the
+    # errors fall as masters are added, to within 1 % at an 80 kHz fixed-interface frequency (measured
+    # +0.12, +0.20, +0.91, +0.88 %, of which MYSTRAN vs NX is up to 0.3 %)
+    assert rows[0]["first_frequency_over_5pct"]["mode"] == 1
+    errors = [np.abs(np.asarray(r["frequencies_hz"]) / NX_HZ - 1).max() for r in rows[1:]]
+    assert errors[1] < errors[0] and errors[1] < 0.01
+    assert rows[2]["first_frequency_over_5pct"] is None
+
+
+def test_modal_models_on_the_nastran_modes(user_report):
+    # all NX elastic modes kept (20 kHz cutoff): exact frequencies; residualized statics exact; the truncated
+    # model misses the in-plane actuator flexibility entirely (the four NX modes are bending modes)
+    _, _, _, methods = user_report
+    res, trunc = methods["modal, residualized"], methods["modal, truncated"]
+    assert np.allclose(res["frequencies_hz"], NX_HZ, rtol=2e-6)
+    assert res["static_flexibility_error"] < 1e-12
+    assert trunc["static_flexibility_error"] == pytest.approx(1.0, abs=1e-6)
