@@ -184,6 +184,10 @@ def structure_from_split(fe, split, *, n_modes: int = 10, rigid=(), actuator_dof
     point); a component without joints (a mirror on its actuators) gets ``n_modes`` free-free modes
     plus the attachment modes. ``interface="free"``: free-free + attachment modes everywhere (joint loads
     too, :func:`~.bodies.attachment_body`). Statics under the connector loads is exact in both.
+
+    Needs every grid of a component with all six DOFs in the matrix set: the reference model's bus (grids
+    with AUTOSPC'd DOFs) is refused with a :class:`ConfigError`; reduce its Craig–Bampton structure with
+    :func:`~.interface.reduce_interfaces` instead (the default of :func:`structure_from_reference`).
     """
     if interface not in ("hybrid", "free"):
         raise ConfigError(f"interface = {interface!r}; allowed: 'hybrid', 'free'")
