@@ -12,7 +12,9 @@ Usage::
     python benchmarks/bench_plants.py --model-dir results/demo/model-standard --model-dir /tmp/coarse-model
 
 A model folder is one written by ``activemirror model build`` (read only). The FFRF run is short (default
-0.05 s simulated, its first Jacobian included) because it is about 400× slower than real time.
+0.05 s simulated, its first Jacobian included): with the interface-reduced bodies that
+``structure_from_reference`` builds by default it costs about 30–55 CPU s per simulated second (measured at
+load 13–18; the unreduced Craig–Bampton bodies about 420–480).
 """
 
 from __future__ import annotations
