@@ -34,8 +34,8 @@ def register(subparsers) -> None:
     p.add_argument("--reuse-model", action="store_true",
                    help="take the femodel.h5 found under --model-dir as it is, without checking it against the deck")
     p.add_argument("--ffrf-step-s", type=float, default=None, metavar="S",
-                   help="command step of the Exudyn FFRF run [s] (default 0.1: the FFRF system runs ~450x slower "
-                   "than real time; the study's step is 0.5)")
+                   help="command step of the Exudyn FFRF run [s] (default 0.5, the study's step; the "
+                   "interface-reduced FFRF system runs ~40-55x slower than real time here)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_demo_command)
 
@@ -285,7 +285,7 @@ def _demo_command(args: argparse.Namespace) -> int:
 
     ffrf_step_s = FFRF_STEP_S if args.ffrf_step_s is None else float(args.ffrf_step_s)
     if not (math.isfinite(ffrf_step_s) and ffrf_step_s > 0.0):
-        raise ConfigError(f"--ffrf-step-s = {args.ffrf_step_s} s must be a positive number of seconds (e.g. 0.1)")
+        raise ConfigError(f"--ffrf-step-s = {args.ffrf_step_s} s must be a positive number of seconds (e.g. 0.5)")
     table = run_demo(args.out, preset=args.preset, seed=args.seed, exudyn=not args.no_exudyn,
                      progress=not args.no_progress, model_dir=args.model_dir, reuse_model=args.reuse_model,
                      ffrf_step_s=ffrf_step_s)

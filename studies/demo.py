@@ -5,15 +5,14 @@ Table 1 attitude loop on, the step response and a random small-deformation histo
 on the modal engine, plus a step response on the Exudyn FFRF system; writes results (HDF5), figures (PNG)
 and a summary table (markdown) under the output folder.
 
-The Exudyn FFRF step (option chosen for the time budget, measured): the FFRF system of the standard model has
-17 Craig–Bampton bodies with about 2100 coordinates and costs ~0.05 s CPU per integrator step (h = 1/8000 s),
-i.e. ~400 s CPU per simulated second; the study's 2 × 0.5 s step would take ~7 min CPU alone (over the main
-job's 3 min budget). The demo therefore runs on the FFRF system one **short step**: 1 µm on all actuators for
-:data:`FFRF_STEP_S` = 0.1 s with the command/force shaping at 20 Hz (half the step, as the study's 4 Hz for a
-0.5 s step), and the same short step on the modal engine beside it, so that the two rows compare like with
-like; the FFRF row also gives the largest |FFRF − modal| actuator displacement difference (noise and
-quantization on: measured 50 nm on the standard model, 3.2 nm = 0.32 % with ideal sensors). The FFRF bodies
-(Craig–Bampton reduction) are cached per model (deck hash), see :mod:`.plants`.
+The Exudyn FFRF step: the FFRF system of the standard model (17 Craig–Bampton bodies, interface-reduced by
+:func:`~activemirror.exudyn_model.interface.reduce_interfaces` to about 640 coordinates) costs about 40–55 s CPU
+per simulated second here (``benchmarks/bench_exudyn.py``). The demo runs on it one command step of the study's
+length, :data:`FFRF_STEP_S` = 0.5 s, 1 µm on all actuators with the command/force shaping at 4 Hz (Table 2: the
+shaped rise lasts half the step), and the same step on the modal engine beside it, so that the two rows compare
+like with like; the FFRF row also gives the largest |FFRF − modal| actuator displacement difference. The FFRF
+bodies are cached per model (deck hash), see :mod:`.plants`. ``--ffrf-step-s`` chooses another step length (the
+shaping follows at 2/step Hz).
 """
 
 from __future__ import annotations
@@ -36,7 +35,7 @@ __all__ = ["FFRF_STEP_S", "demo_studies", "run_demo", "with_shaping", "run_shape
 logger = logging.getLogger(__name__)
 
 #: Command step of the FFRF run of the main job [s] (module docstring).
-FFRF_STEP_S = 0.1
+FFRF_STEP_S = 0.5
 
 
 def demo_studies(preset: str, seed: int, random_steps: int = 6) -> tuple[StudyConfig, StudyConfig]:
@@ -158,13 +157,14 @@ def run_demo(out_dir: Path, *, preset: str = "standard", seed: int = 2007, rando
     table = summary_table(rows)
     note = ""
     if exudyn:
-        note = (f"\n\nThe `step_{ffrf_step_s:g}s` rows: one 1 µm step of {ffrf_step_s:g} s with the shaping at "
-                f"{2.0 / ffrf_step_s:g} Hz (the shaped rise lasts half the step), on the modal engine and on the "
-                "Exudyn FFRF system (Craig–Bampton bodies); shorter than the study's 0.5 s step for the main job's "
-                "time budget (the FFRF system runs ~400× slower than real time here). With the sensor noise (30 nm) "
+        length = ("the study's step length" if abs(ffrf_step_s - 0.5) < 1e-12
+                  else "instead of the study's 0.5 s (--ffrf-step-s)")
+        note = (f"\n\nThe `step_{ffrf_step_s:g}s` rows: one 1 µm step of {ffrf_step_s:g} s ({length}) with the "
+                f"shaping at {2.0 / ffrf_step_s:g} Hz (the shaped rise lasts half the step), on the modal engine and "
+                "on the Exudyn FFRF system (interface-reduced Craig–Bampton bodies). With the sensor noise (30 nm) "
                 "and the 16-bit quantization (15 nm steps) on, the two loops take different quantization decisions, "
-                "so `max |FFRF - modal|` is not the plants' difference alone: with ideal sensors it was 3.2 nm "
-                "(0.32 % of the step) on the standard model.\n")
+                "so `max |FFRF - modal|` is not the plants' difference alone (tests/studies/test_modal_vs_exudyn.py "
+                "compares them with ideal sensors).\n")
     (out_dir / "summary.md").write_text(f"# activemirror main job ({fe.name})\n\n{table}{note}\n")
     (out_dir / "summary.json").write_text(json.dumps(rows, indent=1))
     (out_dir / "timings.json").write_text(json.dumps(timings, indent=1))
