@@ -16,9 +16,11 @@ logger = logging.getLogger(__name__)
 def generalized_eigh(K: np.ndarray, M: np.ndarray, *, shift: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """All eigenpairs of K φ = ω² M φ for dense symmetric K, M (M may be singular).
 
-    With M positive definite this is ``scipy.linalg.eigh(K, M)``. Otherwise the pencil is inverted,
-    M φ = μ (K + s M) φ with μ = 1/(ω² + s), which needs only K + sM positive definite; massless DOFs
-    get ω² = ∞. Eigenvectors are mass-normalised (ΦᵀMΦ = I) for finite ω².
+    With M positive definite this is ``scipy.linalg.eigh(K, M)``. Otherwise the massless subspace of M
+    (eigenvalues below 1e-13 of its largest) is condensed statically, which is exact for the eigenproblem:
+    with M = V_m D V_mᵀ, K_c = K_mm − K_m0 K_00⁻¹ K_0m and K_c q = ω² D q, φ = V_m q − V_0 K_00⁻¹ K_0m q; the
+    massless DOFs get ω² = ∞. Eigenvectors are mass-normalised (ΦᵀMΦ = I) for finite ω². If K_00 is singular
+    (a massless mechanism) the inverted pencil M φ = μ (K + s M) φ is used instead, μ = 1/(ω² + s).
 
     Returns
     -------
@@ -29,7 +31,11 @@ def generalized_eigh(K: np.ndarray, M: np.ndarray, *, shift: float = 1.0) -> tup
     try:
         return sla.eigh(K, M)
     except np.linalg.LinAlgError:
-        logger.debug("mass matrix not positive definite; inverting the pencil with shift %g", shift)
+        logger.debug("mass matrix not positive definite: condensing its massless subspace")
+    try:
+        return _condensed_eigh(K, M)
+    except np.linalg.LinAlgError:
+        logger.debug("massless subspace not held by K; inverting the pencil with shift %g", shift)
     scale = shift * np.abs(np.diag(K)).max() / max(np.abs(np.diag(M)).max(), np.finfo(float).tiny) * 1e-6
     mu, vec = sla.eigh(M, K + scale * M)
     with np.errstate(divide="ignore"):
@@ -39,6 +45,21 @@ def generalized_eigh(K: np.ndarray, M: np.ndarray, *, shift: float = 1.0) -> tup
     gm = np.einsum("ij,ik,kj->j", vec, M, vec)
     vec = vec / np.sqrt(np.where(gm > 0.0, gm, 1.0))
     return w2[order], vec
+
+
+def _condensed_eigh(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenpairs with the massless subspace of M condensed (see :func:`generalized_eigh`)."""
+    d, V = np.linalg.eigh(M)
+    massless = d <= 1e-13 * max(d.max(), np.finfo(float).tiny)
+    vm, v0 = V[:, ~massless], V[:, massless]
+    k00 = v0.T @ K @ v0
+    km0 = vm.T @ K @ v0
+    x = sla.solve(k00, km0.T, assume_a="pos") if massless.any() else np.zeros((0, vm.shape[1]))
+    kc = vm.T @ K @ vm - km0 @ x
+    w2, q = sla.eigh(0.5 * (kc + kc.T), np.diag(d[~massless]))
+    phi = vm @ q - v0 @ (x @ q)
+    n0 = int(massless.sum())
+    return np.r_[w2, np.full(n0, np.inf)], np.hstack([phi, v0])
 
 
 def frequencies_hz(eigenvalues: np.ndarray) -> np.ndarray:

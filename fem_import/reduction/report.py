@@ -210,13 +210,13 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                      reference_hz: float = DEFAULT_REFERENCE_HZ, masters: MasterSelection | None = None,
                      guyan_slave_hz=(), bus_grid=None, los_grids=None,
                      frf_actuators=None, n_frf: int = 300, frf_max_hz: float = 1000.0,
-                     cb_prepare=None) -> ReductionReport:
+                     cb_prepare=None, craig_bampton: bool = True) -> ReductionReport:
     """Build every reduced model of ``fe`` and measure it against the full FE solution.
 
     Guyan and Craig–Bampton need ``matrices`` (K, M); without them only the modal models are reported.
     ``masters`` selects the Guyan masters (default: the study's, §5); each frequency of ``guyan_slave_hz``
     [Hz] adds a Guyan row whose masters are extended until the lowest fixed-interface frequency reaches it
-    (:attr:`MasterSelection.slave_cutoff_hz`).
+    (:attr:`MasterSelection.slave_cutoff_hz`). ``craig_bampton=False`` leaves the Craig–Bampton row out.
     ``frf_actuators`` are actuator indices (default: first, middle, last). ``cb_prepare(fe, matrices)`` returns
     the :class:`~activemirror.fem_import.reduction.craig_bampton.PreparedComponents` of the Craig–Bampton split
     (the reference model: :func:`activemirror.fem_import.reference.components.prepare_craig_bampton`); by
@@ -257,7 +257,8 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         builds += [(f"Guyan, fixed-interface >= {f:g} Hz",
                     lambda f=f: _guyan(fe, matrices, replace(base, slave_cutoff_hz=float(f)), bus_grid, los_grids,
                                        reference_hz, **common)) for f in guyan_slave_hz]
-        builds += [("Craig-Bampton", lambda: _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, **common))]
+        if craig_bampton:
+            builds += [("Craig-Bampton", lambda: _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, **common))]
         for name, build in builds:
             try:
                 accuracy, h = build()

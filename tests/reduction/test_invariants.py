@@ -5,6 +5,7 @@ K̃ = TᵀKT, M̃ = TᵀMT recomputed from the returned T; the full eigensolutio
 """
 
 import numpy as np
+import pytest
 import scipy.linalg as sla
 import scipy.sparse as sp
 from hypothesis import Phase, given, settings
@@ -105,3 +106,42 @@ def test_guyan_model_matrices(toy):
     assert np.linalg.eigvalsh(model.M).min() > 0.0
     # K̃ annihilates the six rigid fields restricted to the masters (Guyan keeps rigid motion exactly)
     assert np.abs(model.K @ model.rigid_modes).max() < 1e-8 * np.abs(model.K).max() * np.abs(model.rigid_modes).max()
+
+
+@st.composite
+def free_systems(draw):
+    """A connected, free-floating spring–mass chain with extra random springs (one rigid-body mode), some DOFs
+    massless (M singular), and a random nonempty master set."""
+    n = draw(st.integers(3, 14))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    k = np.zeros((n, n))
+    edges = [(i, i + 1) for i in range(n - 1)] + [tuple(rng.choice(n, 2, replace=False)) for _ in range(n // 2)]
+    for i, j in edges:
+        k[np.ix_([i, j], [i, j])] += 10 ** rng.uniform(0, 8) * np.array([[1, -1], [-1, 1]])
+    mass = 10 ** rng.uniform(-2, 2, n)
+    mass[rng.random(n) < 0.3] = 0.0
+    masters = np.sort(rng.choice(n, draw(st.integers(1, n - 1)), replace=False))
+    mass[masters[0]] = max(mass[masters[0]], 1.0)  # some mass on the masters: M̃ ≠ 0
+    return k, np.diag(mass), masters
+
+
+@SETTINGS
+@given(free_systems())
+def test_guyan_of_a_free_system_keeps_its_rigid_mode_and_gives_orthonormal_modes(system):
+    # stiffnesses over eight decades (the Jacobi-scaled test must accept them), free floating: K̃ symmetric with
+    # exactly the one rigid mode (K̃ 1 = 0), M̃ symmetric positive semi-definite and positive on the rigid mode;
+    # the reduced modes (generalized_eigh, also for singular M̃) satisfy ΦᵀM̃Φ = I
+    from activemirror.fem_import.reduction.linalg import generalized_eigh
+
+    k, m, masters = system
+    k_red, m_red, T = guyan_reduce(sp.csr_matrix(k), sp.csr_matrix(m), masters)
+    assert np.array_equal(k_red, k_red.T) and np.array_equal(m_red, m_red.T)
+    ones = np.ones(masters.size)
+    assert np.allclose(T @ ones, 1.0, rtol=0, atol=1e-8)  # the rigid translation is condensed exactly
+    assert np.abs(k_red @ ones).max() <= 1e-8 * np.abs(k).max()  # round-off of the K-sized terms that cancel
+    assert ones @ m_red @ ones == pytest.approx(m.trace(), rel=1e-8)  # M̃ carries the whole mass rigidly
+    assert np.linalg.eigvalsh(m_red).min() >= -1e-10 * np.abs(m_red).max()
+    w2, phi = generalized_eigh(k_red, m_red)
+    finite = np.isfinite(w2)
+    gram = phi[:, finite].T @ m_red @ phi[:, finite]
+    assert np.abs(gram - np.eye(int(finite.sum()))).max() < 1e-6
