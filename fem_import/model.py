@@ -262,6 +262,15 @@ def _index_of(all_ids: np.ndarray, ids, what: str) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------- HDF5 file
 
 
+#: Arrays above this many elements are stored uncompressed: full float64 mode shapes on every grid compress by
+#: only ~8 % with gzip, which cost most of the 29 s CPU of writing the standard model (measured).
+_GZIP_MAX_ELEMENTS = 8_000_000
+
+
+def _compression(value: np.ndarray) -> str | None:
+    return "gzip" if 4096 < value.size <= _GZIP_MAX_ELEMENTS else None
+
+
 def _write_dataclass(group: h5py.Group, obj) -> None:
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
@@ -271,7 +280,7 @@ def _write_dataclass(group: h5py.Group, obj) -> None:
             if value.dtype.kind == "U":
                 group.create_dataset(f.name, data=value.astype("S"))
             else:
-                group.create_dataset(f.name, data=value, compression="gzip" if value.size > 4096 else None)
+                group.create_dataset(f.name, data=value, compression=_compression(value))
         elif isinstance(value, tuple) and all(isinstance(v, str) for v in value):
             group.attrs[f.name] = np.array(value, dtype="S") if value else np.zeros(0, dtype="S1")
             group.attrs[f.name + ".__tuple__"] = True
