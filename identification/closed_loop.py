@@ -152,9 +152,9 @@ def saturation_free_actuator(actuator, peak_force_n: float, margin: float = 2.0)
         return actuator
     k = int(math.ceil(math.log2(need / actuator.range_n)))
     bits = None if actuator.bits is None else actuator.bits + k
-    logger.warning("forces up to %.3g N exceed the %.3g N actuator range: the precision check lifts the "
-                   "saturation, D/A range ±%.4g N with %s bits (same resolution)", peak_force_n,
-                   actuator.range_n, actuator.range_n * 2**k, bits)
+    logger.warning("forces up to %.3g N, %.3g N with the ×%g margin, exceed the ±%.3g N actuator range: the "
+                   "precision check lifts the saturation, D/A range ±%.4g N with %s bits (same resolution)",
+                   peak_force_n, need, margin, actuator.range_n, actuator.range_n * 2**k, bits)
     return dataclasses.replace(actuator, range_n=actuator.range_n * 2**k, bits=bits, saturation_n=None)
 
 
@@ -185,7 +185,8 @@ class PrecisionRun:
 
 def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, history, *, rng: np.random.Generator,
                           lift_saturation: bool = False, reference_n_per_m: np.ndarray | None = None,
-                          decimate: int = 20, progress: bool = True) -> PrecisionRun:
+                          decimate: int = 20, progress: bool = True,
+                          operating: tuple | None = None) -> PrecisionRun:
     """Closed loop with ``K̄_I`` in the feedforward over ``history`` (Fig. 39); the settled error per step.
 
     Parameters
@@ -203,10 +204,13 @@ def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, history, *, 
         ``K̄`` [N/m] for that force estimate (default ``stiffness_n_per_m``).
     decimate : int
         Keep every ``decimate``-th sample of the error history.
+    operating : (float, MirrorConfig), optional
+        Sample period [s] and configuration of the operating mirror controller (e.g. the 10 kHz / 3-sub-step loop
+        of §11 simulation 9, :mod:`activemirror.studies.noise_substeps`); default Table 2 at 4 kHz.
 
     Notes
     -----
-    The operating controller of Table 2 at 4 kHz: level-1 sensor and actuator noise, 16-bit converters,
+    The default operating controller is Table 2 at 4 kHz: level-1 sensor and actuator noise, 16-bit converters,
     incremental static and constant dynamic feedforward, half-sample delay with eq. (63) compensation.
     """
     from activemirror.control.mirror import MirrorController  # noqa: PLC0415
@@ -215,16 +219,18 @@ def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, history, *, 
     from activemirror.studies.recorder import Recorder  # noqa: PLC0415
     from activemirror.studies.runner import run_closed_loop  # noqa: PLC0415
 
-    preset = table2(4000)
-    config = preset.config
+    if operating is None:
+        preset = table2(4000)
+        operating = (preset.dt_s, preset.config)
+    dt_s, config = operating
     if lift_saturation:
         k_ref = stiffness_n_per_m if reference_n_per_m is None else reference_n_per_m
         peak = float(np.max(np.abs(history.positions_m @ k_ref.T)))
         config = dataclasses.replace(config, actuator=saturation_free_actuator(config.actuator, peak))
-    mirror = MirrorController(config, preset.dt_s, rng, fe.actuators.group, stiffness_n_per_m=stiffness_n_per_m)
+    mirror = MirrorController(config, dt_s, rng, fe.actuators.group, stiffness_n_per_m=stiffness_n_per_m)
     attitude = attitude_controller(modal, rng)
     engine = ModalEngine(modal)
-    rec = Recorder(fe.actuators.count, preset.dt_s, history.step_s, decimate=decimate, n_los=engine.n_los)
+    rec = Recorder(fe.actuators.count, dt_s, history.step_s, decimate=decimate, n_los=engine.n_los)
     run_closed_loop(engine, mirror, history, attitude=attitude, recorder=rec, progress=progress)
     time_s = rec.history("time_s")
     step = np.minimum(((time_s - 1e-12) // history.step_s).astype(int), history.n_steps - 1)

@@ -99,31 +99,11 @@ def precision_at(fe, modal, stiffness_n_per_m: np.ndarray, history, loop: Operat
                  decimate: int = 50, progress: bool = False):
     """The closed-loop precision with ``K̄_I`` in the feedforward at ``loop``'s rate and sub-steps, as an
     :class:`activemirror.identification.closed_loop.PrecisionRun` (the largest settled error per step, §11)."""
-    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-    from activemirror.identification.closed_loop import (  # noqa: PLC0415
-        PrecisionRun,
-        attitude_controller,
-        saturation_free_actuator,
-    )
+    from activemirror.identification.closed_loop import closed_loop_precision  # noqa: PLC0415
 
-    from .modal_engine import ModalEngine  # noqa: PLC0415
-    from .recorder import Recorder  # noqa: PLC0415
-    from .runner import run_closed_loop  # noqa: PLC0415
-
-    dt, config = _config(loop, history.step_s)
-    if lift_saturation:
-        peak = float(np.max(np.abs(history.positions_m @ reference_n_per_m.T)))
-        config = dataclasses.replace(config, actuator=saturation_free_actuator(config.actuator, peak))
-    mirror = MirrorController(config, dt, rng, fe.actuators.group, stiffness_n_per_m=stiffness_n_per_m)
-    attitude = attitude_controller(modal, rng)
-    engine = ModalEngine(modal)
-    rec = Recorder(fe.actuators.count, dt, history.step_s, decimate=decimate, n_los=engine.n_los)
-    run_closed_loop(engine, mirror, history, attitude=attitude, recorder=rec, progress=progress)
-    time_s = rec.history("time_s")
-    step = np.minimum(((time_s - 1e-12) // history.step_s).astype(int), history.n_steps - 1)
-    error = rec.history("displacement_m") - history.positions_m[step]
-    return PrecisionRun(rec.step_metric("max_error_settled_m"), rec.step_metric("max_force_n"), time_s, error,
-                        float(config.actuator.range_n))
+    return closed_loop_precision(fe, modal, stiffness_n_per_m, history, rng=rng, lift_saturation=lift_saturation,
+                                 reference_n_per_m=reference_n_per_m, decimate=decimate, progress=progress,
+                                 operating=_config(loop, history.step_s))
 
 
 def noise_study_at(model: Path | str, out: Path | str, opts, loop: OperatingLoop):
