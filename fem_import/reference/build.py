@@ -61,6 +61,7 @@ from activemirror.fem_import.reference.deck import (
 from activemirror.fem_import.reference.eigen import _EDGE, mystran_cpu_s, mystran_slicer, sliced_modes
 from activemirror.fem_import.reference.eigen_scipy import (
     DEFAULT_ROOTS_PER_SLICE,
+    ScipyEigenError,
     grid_shapes_from_a_set,
     sliced_eigsh,
 )
@@ -412,16 +413,24 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     t0, cpu0 = time.perf_counter(), time.process_time()
     geometry = geometry_of(rd)
     eigen_own_cpu = 0.0
+    used_solver, fallback = eigen_solver, None
     if eigen_solver == "scipy":
-        modal, timing, static_run, gpwg_op2, eigen_own_cpu = _solve_scipy(rd, p, out_dir, geometry, static_text)
-        runs = [static_run]
-    else:
-        (out_dir / MATRICES_FILE).unlink(missing_ok=True)  # not this build's
+        try:
+            modal, timing, static_run, gpwg_op2, eigen_own_cpu = _solve_scipy(rd, p, out_dir, geometry, static_text)
+            runs = [static_run]
+        except ScipyEigenError as err:
+            fallback = str(err)
+            logger.warning("scipy eigen-solver failed (%s); falling back to MYSTRAN's SOL 103 slices "
+                           "(eigen_solver='mystran', slower)", err)
+            used_solver = "mystran"
+    if used_solver == "mystran":
+        if eigen_solver == "mystran":  # (after a fallback the A-set matrices are this deck's and stay)
+            (out_dir / MATRICES_FILE).unlink(missing_ok=True)  # not this build's
         modal, timing, static_run, gpwg_op2, slices = _solve_mystran(rd, p, static_text)
         runs = [sl.run for sl in slices] + [static_run]
     for run in runs:
         _copy_results(run, out_dir / "mystran")
-    meta = _metadata(rd, p, timing, static_run, eigen_solver)
+    meta = _metadata(rd, p, timing, static_run, used_solver)
     model, facts = assemble_femodel(rd, modal, static_run.op2, gpwg_op2, deck_hash=deck_hash, metadata=meta,
                                     geometry=geometry)
     del modal
@@ -434,7 +443,8 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
     python_cpu = time.process_time() - cpu0 - eigen_own_cpu
     static_cpu = mystran_cpu_s(static_run)
     _write_atomic(record, json.dumps({
-        "inputs": _inputs(p, eigen_solver), "deck_hash": deck_hash, "eigen_solver": eigen_solver, **facts,
+        "inputs": _inputs(p, eigen_solver), "deck_hash": deck_hash, "eigen_solver": used_solver,
+        "eigen_fallback": fallback, **facts,
         **{k: v for k, v in timing.items() if k != "slices"},
         "static_wall_s": static_run.wall_s, "static_cpu_s": static_cpu,
         "python_cpu_s": python_cpu, "build_s": time.perf_counter() - t0,

@@ -64,6 +64,13 @@ ARPACK_TOL = 1e-10
 _SHARED: dict = {}  # K, M (csc) of the running solution, in this process and in each worker
 
 
+
+class ScipyEigenError(SolverRunError):
+    """The scipy eigen route could not produce a complete, consistent spectrum (a singular shift, ARPACK failure,
+    slices that disagree, e.g. on the exactly double roots single-vector Lanczos cannot resolve); the reference
+    build then falls back to MYSTRAN's own SOL 103 slices."""
+
+
 @dataclass(frozen=True)
 class ScipySlice:
     """One shift-invert run.
@@ -129,14 +136,14 @@ def _factor(k: sp.csc_matrix, m: sp.csc_matrix, sigma: float):
     try:
         lu = sla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
     except RuntimeError as err:
-        raise SolverRunError(f"K − σM is singular at σ = {sigma:.6g} rad²/s² ({_hz(sigma):.4f} Hz): {err}; an "
+        raise ScipyEigenError(f"K − σM is singular at σ = {sigma:.6g} rad²/s² ({_hz(sigma):.4f} Hz): {err}; an "
                              "eigenvalue lies on the shift or the model has a mechanism with no mass") from err
     if not np.array_equal(lu.perm_r, lu.perm_c):
-        raise SolverRunError(f"K − σM at σ = {sigma:.6g} rad²/s² needed off-diagonal pivots: no Sturm count "
+        raise ScipyEigenError(f"K − σM at σ = {sigma:.6g} rad²/s² needed off-diagonal pivots: no Sturm count "
                              "(the matrix is not symmetric or a pivot vanished)")
     d = lu.U.diagonal()
     if not np.all(np.isfinite(d)) or np.any(d == 0.0):
-        raise SolverRunError(f"K − σM is singular at σ = {sigma:.6g} rad²/s²: a zero or non-finite pivot")
+        raise ScipyEigenError(f"K − σM is singular at σ = {sigma:.6g} rad²/s²: a zero or non-finite pivot")
     return lu, int(np.count_nonzero(d < 0.0))
 
 
@@ -170,7 +177,7 @@ def _solve_slice(task):
             lam, phi = sla.eigsh(k, k=min(n_roots, n - 2), M=m, sigma=sigma, OPinv=op, v0=v0, tol=ARPACK_TOL,
                                  mode="normal")
         except sla.ArpackError as err:
-            raise SolverRunError(f"ARPACK failed at σ = {sigma:.6g} rad²/s² ({_hz(sigma):.2f} Hz): {err}") from err
+            raise ScipyEigenError(f"ARPACK failed at σ = {sigma:.6g} rad²/s² ({_hz(sigma):.2f} Hz): {err}") from err
     order = np.argsort(lam, kind="stable")
     return sigma, lam[order], phi[:, order], count, time.process_time() - c0, time.perf_counter() - t0
 
@@ -215,7 +222,7 @@ class _Window:
 def _window(result, round_index: int) -> _Window:
     sigma, lam, phi, count, cpu, wall = result
     if lam.size == 0:
-        raise SolverRunError(f"the slice at σ = {sigma:.6g} rad²/s² found no roots")
+        raise ScipyEigenError(f"the slice at σ = {sigma:.6g} rad²/s² found no roots")
     d = float(np.max(np.abs(lam - sigma)))
     radius = d - CLUSTER_RTOL * max(abs(sigma) + d, 1.0)  # a cluster member just outside may be missing
     keep = np.abs(lam - sigma) <= radius
@@ -258,7 +265,7 @@ def _check_overlap(a: _Window, b: _Window) -> None:
     inner_a = ra[(ra > lo + margin) & (ra < hi - margin)]
     inner_b = rb[(rb > lo + margin) & (rb < hi - margin)]
     if inner_a.size != inner_b.size or not np.allclose(inner_a, inner_b, rtol=1e-8, atol=1e-9):
-        raise SolverRunError(f"slices at σ = {a.sigma:.6g} and {b.sigma:.6g} rad²/s² disagree in their overlap "
+        raise ScipyEigenError(f"slices at σ = {a.sigma:.6g} and {b.sigma:.6g} rad²/s² disagree in their overlap "
                              f"{_hz(lo):.3f} … {_hz(hi):.3f} Hz ({inner_a.size} vs {inner_b.size} roots)")
 
 
@@ -339,11 +346,11 @@ def sliced_eigsh(stiffness, mass, *, cutoff_hz: float, n_per_slice: int = DEFAUL
         no complete, Sturm-consistent result within ``max_slices``.
     """
     if cutoff_hz <= 0 or n_per_slice < 2 or workers < 1:
-        raise SolverRunError(f"sliced_eigsh: cutoff_hz > 0, n_per_slice >= 2 and workers >= 1 needed (got "
+        raise ScipyEigenError(f"sliced_eigsh: cutoff_hz > 0, n_per_slice >= 2 and workers >= 1 needed (got "
                              f"{cutoff_hz}, {n_per_slice}, {workers})")
     k, m = sp.csc_matrix(stiffness), sp.csc_matrix(mass)
     if k.shape != m.shape or k.shape[0] != k.shape[1]:
-        raise SolverRunError(f"sliced_eigsh: K is {k.shape}, M is {m.shape}; both must be square and alike")
+        raise ScipyEigenError(f"sliced_eigsh: K is {k.shape}, M is {m.shape}; both must be square and alike")
     _SHARED.update(K=k, M=m)
     try:
         with _pool(workers, k, m) as pool:
@@ -368,7 +375,7 @@ def _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, se
     counted = _run([(s, None, seed) for s in [SIGMA0, *probe_lam]], pool)
     probes = np.array([(r[0], r[3]) for r in counted], dtype=float)
     if probes[0, 1] > 0:
-        raise SolverRunError(f"{int(probes[0, 1])} eigenvalues below σ₀ = {SIGMA0} rad²/s²: K is not positive "
+        raise ScipyEigenError(f"{int(probes[0, 1])} eigenvalues below σ₀ = {SIGMA0} rad²/s²: K is not positive "
                              "semi-definite (spurious negative modes from singular DOFs, mystran.md §0.5)")
     count_end = int(probes[-1, 1])
     probes[0, 0] = 0.0
@@ -380,7 +387,7 @@ def _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, se
     shifts, windows, round_index = _plan(probes, lam_end, n_per_slice), [], 0
     while shifts:
         if len(windows) + len(shifts) > max_slices:
-            raise SolverRunError(f"the eigen-solution needs more than max_slices = {max_slices} slices of "
+            raise ScipyEigenError(f"the eigen-solution needs more than max_slices = {max_slices} slices of "
                                  f"{n_per_slice} roots to reach {cutoff_hz:g} Hz")
         results = _run([(s, n_per_slice, seed) for s in shifts], pool)
         new = [_window(r, round_index) for r in results]
@@ -393,7 +400,7 @@ def _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, se
         lam, sels, shifts = _join(windows, lam_end, count_end)
         shifts = [s for s in shifts if not any(math.isclose(s, w.sigma, rel_tol=1e-9) for w in windows)]
         if lam is None and not shifts:
-            raise SolverRunError("the slices could not be joined into a Sturm-consistent spectrum")
+            raise ScipyEigenError("the slices could not be joined into a Sturm-consistent spectrum")
         round_index += 1
     n_keep = min(lam.size, max_roots) if budget else lam.size
     points = np.array(sorted([(w.sigma, w.count) for w in windows] + [(lam_end, count_end)]), dtype=float)
@@ -441,7 +448,7 @@ def grid_shapes_from_a_set(vectors: np.ndarray, dofs: np.ndarray, grid_ids: np.n
     gi = np.searchsorted(grid_ids, dofs[:, 0])
     bad = (gi >= grid_ids.size) | (grid_ids[np.minimum(gi, grid_ids.size - 1)] != dofs[:, 0]) | (dofs[:, 1] < 1)
     if bad.any():
-        raise SolverRunError(f"A-set DOFs {dofs[bad][:5].tolist()} are not grid components of the model (SPOINTs "
+        raise ScipyEigenError(f"A-set DOFs {dofs[bad][:5].tolist()} are not grid components of the model (SPOINTs "
                              "or unknown grids): the G-set recovery handles grids only")
     out = np.zeros((vectors.shape[0], grid_ids.size, 6))
     out[:, gi, dofs[:, 1] - 1] = vectors

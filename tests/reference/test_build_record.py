@@ -97,3 +97,24 @@ def test_scipy_build_leaves_the_a_set_matrices(coarse_scipy, tmp_path):
     np.testing.assert_array_equal(mats.dofs, ref.dofs)
     np.testing.assert_array_equal(mats.rigid_links, ref.rigid_links)
     assert (mats.stiffness != ref.stiffness).nnz == 0 and (mats.mass != ref.mass).nnz == 0
+
+
+def test_a_failed_scipy_eigen_route_falls_back_to_mystran_slices(coarse, tmp_path, monkeypatch):
+    # the standard stiffened-hinge model once stopped the scipy route ("slices … disagree in their overlap": the
+    # near-double petal roots); the build must then give the MYSTRAN route's modes, and say so
+    from activemirror.fem_import.reference import build
+    from activemirror.fem_import.reference.eigen_scipy import ScipyEigenError
+
+    def failing(*args, **kwargs):
+        raise ScipyEigenError("slices at σ = -1 and 2.7e4 rad²/s² disagree in their overlap (test)")
+
+    monkeypatch.setattr(build, "scipy_modes", failing)
+    build_reference_model("coarse", out_dir=tmp_path, figures=False)
+    record = json.loads((tmp_path / "build.json").read_text())
+    assert record["inputs"]["eigen_solver"] == "scipy" and record["eigen_solver"] == "mystran"
+    assert "disagree in their overlap" in record["eigen_fallback"]
+    assert (tmp_path / MATRICES_FILE).is_file(), "the A-set matrices of this deck are kept for Craig–Bampton"
+    # same modes as the build that asked for the MYSTRAN route itself
+    got, want = load_femodel(tmp_path / "femodel.h5"), load_femodel(coarse / "femodel.h5")
+    np.testing.assert_array_equal(got.modes.eigenvalues, want.modes.eigenvalues)
+    assert got.metadata["eigen_solver"] == "mystran"
