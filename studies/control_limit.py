@@ -38,14 +38,13 @@ import numpy as np
 from activemirror.errors import ConfigError, UnstableLoopError
 
 from .config import StudyConfig, apply_overrides
+from .study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
 
 __all__ = ["LimitSettings", "Trial", "LimitResult", "actuator_modal_plant", "mirror_config_at", "evaluate",
            "stability_limit", "control_limit", "run_control_limit", "write_control_limit", "TOLERANCE_M"]
 
 logger = logging.getLogger(__name__)
 
-#: §11: "the controller requested precision at the end of each command step is ±200E-9 m".
-TOLERANCE_M = 200e-9
 
 
 @dataclass(frozen=True)

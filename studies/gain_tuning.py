@@ -47,13 +47,13 @@ import numpy as np
 
 from activemirror.errors import ConfigError, UnstableLoopError
 
+from .study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
+
 __all__ = ["TuneSettings", "TuningProblem", "Sample", "TuneResult", "zn_pd_gains", "objective", "tune_gains",
            "problem_from_study", "write_tune_gains", "run_tune_gains", "TOLERANCE_M"]
 
 logger = logging.getLogger(__name__)
 
-#: §11: "the controller requested precision at the end of each command step is ±200E-9 m".
-TOLERANCE_M = 200e-9
 
 
 @dataclass(frozen=True)
