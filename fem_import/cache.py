@@ -23,13 +23,19 @@ from pathlib import Path
 
 from activemirror.errors import ConfigError
 
-__all__ = ["CacheEntry", "cache_entries", "prune_cache", "touch_used", "CACHE_KINDS"]
+__all__ = ["CacheEntry", "cache_entries", "prune_cache", "touch_used", "run_lock_path", "CACHE_KINDS", "DONE_MARKER"]
 
 logger = logging.getLogger(__name__)
 
 #: Sub-folders of the cache root, one per kind of cached result.
 CACHE_KINDS = ("mystran", "plants")
-_DONE_MARKER = "activemirror-run.done"
+#: Completion marker of a MYSTRAN run folder (written last, atomically, by :func:`.mystran.run_mystran`).
+DONE_MARKER = "activemirror-run.done"
+
+
+def run_lock_path(folder: Path) -> Path:
+    """Lock file of a MYSTRAN run folder (held by :func:`.mystran.run_mystran` while it looks up or runs)."""
+    return folder.with_suffix(".lock")
 
 
 @dataclass(frozen=True)
@@ -63,7 +69,7 @@ def _tree_size(path: Path) -> int:
 
 
 def _entry(kind: str, path: Path) -> CacheEntry:
-    marker = path / _DONE_MARKER
+    marker = path / DONE_MARKER
     if path.is_dir():
         complete = marker.is_file() if kind == "mystran" else True
         last_used = (marker if marker.is_file() else path).stat().st_mtime
@@ -91,7 +97,7 @@ def _remove(entry: CacheEntry) -> bool:
     if entry.kind != "mystran" or not entry.path.is_dir():
         entry.path.unlink() if entry.path.is_file() else shutil.rmtree(entry.path)
         return True
-    lock = entry.path.with_suffix(".lock")
+    lock = run_lock_path(entry.path)
     with open(lock, "a") as handle:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -31,7 +31,8 @@ from functools import lru_cache
 from pathlib import Path
 
 from activemirror.errors import SolverNotFoundError, SolverRunError
-from activemirror.fem_import.cache import touch_used
+from activemirror.fem_import.cache import DONE_MARKER as _DONE_MARKER
+from activemirror.fem_import.cache import run_lock_path, touch_used
 
 __all__ = ["MystranRun", "find_mystran", "mystran_identity", "run_mystran", "cache_root"]
 
@@ -40,7 +41,6 @@ logger = logging.getLogger(__name__)
 _NORMAL_END = "MYSTRAN terminated normally"
 _ERROR_PATTERNS = (re.compile(r"\*ERROR"), re.compile(r"FATAL"), re.compile(r"card name not found", re.IGNORECASE))
 _SCRATCH = re.compile(r"\.(L1[A-Z]|L2[A-Z]|L3[A-Z]|L4[A-Z]|L5[A-Z])$", re.IGNORECASE)
-_DONE_MARKER = "activemirror-run.done"
 _MAX_QUOTED_LINES = 12
 
 
@@ -147,7 +147,7 @@ def run_mystran(deck_text: str, *, name: str = "model", timeout_s: float = 600.0
     key = hashlib.sha256((mystran_identity(exe) + "\n" + deck_text).encode()).hexdigest()[:24]
     folder = (cache_dir or cache_root()) / "mystran" / f"{name}-{key}"
     folder.parent.mkdir(parents=True, exist_ok=True)
-    with _exclusive_lock(folder.with_suffix(".lock")):
+    with _exclusive_lock(run_lock_path(folder)):
         return _run_locked(deck_text, exe, folder, name, timeout_s=timeout_s, cache=cache)
 
 
