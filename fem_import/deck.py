@@ -7,8 +7,12 @@ the MYSTRAN spelling of what it accepts:
 * SPOINT components are written as ``1`` (Nastran's ``0``/blank are fatal in MYSTRAN);
 * one SPOINT per entry (an entry with a continuation fails, MYSTRAN issue #193);
 * PBUSH continuation keywords (``B``, ``GE``, ``RCV``) stand in field 3;
-* no ``PARAM,POST`` (it writes a huge Femap file), no grounded CELAS, no CONM2 offset in two or more axes
+* no grounded CELAS, no CONM2 offset in two or more axes
   (its rotational coupling has the wrong sign), MITC4+ quads only on homogeneous PSHELLs (they ignore ``12I/T**3``).
+
+Cards that only other Nastran solutions use are left out of the written deck with a warning, so a user's NX or
+MSC deck runs unedited: thermal materials (``MAT4``, ``MAT5``, :data:`IGNORED_CARDS`) and the output-only
+PARAMs of :data:`IGNORED_PARAMS` (``POST`` would make MYSTRAN write a huge Femap file).
 
 Grid coordinates are written in large-field format so that no precision is lost in 8-character fields; all other
 cards use 8-character fields (MYSTRAN misreads some large-field continuations, e.g. MPC).
@@ -22,7 +26,8 @@ from collections.abc import Sequence
 
 from activemirror.errors import UnsupportedCardError
 
-__all__ = ["SUPPORTED_CARDS", "UNSUPPORTED_ALTERNATIVES", "deck_text", "check_supported"]
+__all__ = ["SUPPORTED_CARDS", "UNSUPPORTED_ALTERNATIVES", "IGNORED_CARDS", "IGNORED_PARAMS", "deck_text",
+           "check_supported"]
 
 logger = logging.getLogger(__name__)
 
@@ -54,6 +59,20 @@ UNSUPPORTED_ALTERNATIVES = {
     "PLOAD1": "FORCE/MOMENT at grids",
 }
 
+#: Cards without effect on a structural (SOL 101/103/31) solution: left out of the deck, with a warning.
+IGNORED_CARDS = {
+    "MAT4": "thermal material (conductivity, heat capacity): no stiffness or mass",
+    "MAT5": "anisotropic thermal material: no stiffness or mass",
+}
+
+#: NX/MSC output-control PARAMs MYSTRAN does not use: left out of the deck, with a warning.
+IGNORED_PARAMS = {
+    "POST": "Femap/Patran post-processing output (MYSTRAN would write a huge .NEU file)",
+    "GPWG": "NX grid-point-weight output switch (activemirror requests GPWG itself where it needs it)",
+    "LAMA": "NX eigenvalue-table output switch",
+    "OGEOM": "NX geometry output switch",
+}
+
 _SPOINT_COMPONENT = "1"
 
 
@@ -69,11 +88,9 @@ def check_supported(bulk) -> None:
         raise UnsupportedCardError(f"cards {rejected} are unknown to pyNastran and would reach MYSTRAN unchecked; "
                                    f"remove them or use one of {sorted(SUPPORTED_CARDS)}")
     for name in sorted(_card_names(bulk)):
-        if name not in SUPPORTED_CARDS:
+        if name not in SUPPORTED_CARDS and name not in IGNORED_CARDS:
             hint = UNSUPPORTED_ALTERNATIVES.get(name, "one of the cards listed in activemirror.fem_import.deck.SUPPORTED_CARDS")
             raise UnsupportedCardError(f"card {name} is not supported by MYSTRAN 18 (it would be skipped); use {hint}")
-    if "POST" in bulk.params:
-        raise UnsupportedCardError("PARAM,POST makes MYSTRAN write a huge Femap .NEU file; remove it (the OP2 comes from (PLOT) requests)")
     quad = bulk.params.get("QUAD4TYP")
     if quad is not None and str(quad.values[0]).upper().startswith("MITC"):
         _check_mitc4_pshells(bulk)
@@ -145,6 +162,7 @@ def deck_text(bulk, *, sol: int, case_control: Sequence[str], executive: Sequenc
         If the model holds a card or option MYSTRAN does not support, naming it and the alternative.
     """
     check_supported(bulk)
+    _warn_ignored(bulk)
     lines = [f"$ {title}" if title else "$ written by activemirror", f"SOL {int(sol)}", *executive, "CEND"]
     if not any(line.strip().upper().startswith("ECHO") for line in case_control):
         lines.append("ECHO = NONE")
@@ -155,19 +173,31 @@ def deck_text(bulk, *, sol: int, case_control: Sequence[str], executive: Sequenc
     return "\n".join(lines) + "\n"
 
 
+def _warn_ignored(bulk) -> None:
+    """Log one warning per card type or PARAM of :data:`IGNORED_CARDS` / :data:`IGNORED_PARAMS` in ``bulk``."""
+    for mid, mat in sorted(bulk.thermal_materials.items()):
+        if mat.type in IGNORED_CARDS:
+            logger.warning("%s %d left out of the MYSTRAN deck: %s", mat.type, mid, IGNORED_CARDS[mat.type])
+    for name in sorted(set(bulk.params) & set(IGNORED_PARAMS)):
+        logger.warning("PARAM,%s left out of the MYSTRAN deck: %s", name, IGNORED_PARAMS[name])
+
+
 def _bulk_text(bulk) -> str:
     """Bulk data as pyNastran writes it (8-character fields), GRIDs in large field (16 characters, no lost
-    precision), SPOINT components set to 1 and SPOINT entries left out (written one per entry by the caller)."""
+    precision), SPOINT components set to 1, SPOINT entries left out (written one per entry by the caller), and the
+    cards and PARAMs of :data:`IGNORED_CARDS` / :data:`IGNORED_PARAMS` left out."""
     spoints = set(bulk.spoints)
     restore = _set_spoint_components(bulk, spoints, _SPOINT_COMPONENT)
-    saved = bulk.spoints, bulk.nodes
+    saved = bulk.spoints, bulk.nodes, bulk.thermal_materials, bulk.params
     try:
         grids = [node.write_card(size=16, is_double=False) for _, node in sorted(bulk.nodes.items())]
         bulk.spoints, bulk.nodes = {}, {}
+        bulk.thermal_materials = {mid: m for mid, m in saved[2].items() if m.type not in IGNORED_CARDS}
+        bulk.params = {name: p for name, p in saved[3].items() if name not in IGNORED_PARAMS}
         stream = io.StringIO()
         bulk.write_bulk_data(stream, size=8, is_double=False, interspersed=False, enddata=False, close=False)
     finally:
-        bulk.spoints, bulk.nodes = saved
+        bulk.spoints, bulk.nodes, bulk.thermal_materials, bulk.params = saved
         restore()
     body = [line for line in stream.getvalue().splitlines() if not line.startswith("$pyNastran")]
     return "".join(grids) + "\n".join(body)

@@ -268,10 +268,7 @@ def solve_deck(path: str | Path, *, sol: int, n_modes: int = 20, components: Com
     """
     if sol not in (101, 103):
         raise NastranImportError(f"--sol {sol}: activemirror runs SOL 103 (modes) or SOL 101 (influence functions)")
-    bulk = read_bulk(path)
-    if "POST" in bulk.params:
-        logger.warning("%s: PARAM,POST removed (MYSTRAN would write a huge .NEU file)", path)
-        del bulk.params["POST"]
+    bulk = read_bulk(path)  # PARAM,POST and thermal materials are left out by deck.deck_text, with a warning
     geometry = model_geometry(bulk, components=components)
     name = Path(path).stem
     safe = "".join(c if c.isalnum() or c in "_-" else "_" for c in name) or "model"
