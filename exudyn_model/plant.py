@@ -39,7 +39,7 @@ from .stepper import Stepper
 from .structure import Structure
 from .system import build_system
 
-__all__ = ["ExudynPlant", "linearized_modes", "linearized_system"]
+__all__ = ["ExudynPlant", "linearized_damping", "linearized_modes", "linearized_system", "damped_modes"]
 
 logger = logging.getLogger(__name__)
 
@@ -316,6 +316,54 @@ def linearized_system(exu, mbs, simulation_settings) -> tuple[np.ndarray, np.nda
     jac = np.array(solver.GetSystemJacobian())
     solver.FinalizeSolver(mbs, simulation_settings)
     return m, jac[:n2, :n2], jac[n2:n2 + nae, :n2]
+
+
+def linearized_damping(exu, mbs, simulation_settings) -> np.ndarray:
+    r"""Exudyn's damping Jacobian :math:`C = -\partial f/\partial\dot q` (ODE2 × ODE2) of ``mbs`` at its initial state.
+
+    The companion of :func:`linearized_system` (same static solver, same coordinates; as Exudyn's
+    ``mbs.ComputeLinearizedSystem`` forms D): the numerical Jacobian of the ODE2 right-hand side with respect
+    to the velocities, i.e. the bodies' modal damping (``dampingMatrixReduced`` on their modal coordinates),
+    the joints' damping matrices and the actuator paths' dampers, all at rest. With M and K of
+    :func:`linearized_system` the linearized equations are :math:`M\ddot q + C\dot q + Kq = B u`
+    (constraint Jacobian as there). A separate call because it costs a second numerical Jacobian (one
+    Jacobian ≈ 15 s on the standard reference model).
+    """
+    solver = exu.MainSolverStatic()
+    solver.InitializeSolver(mbs, simulation_settings)
+    n2 = solver.GetODE2size()
+    solver.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=0, scalarFactor_ODE2_t=-1, scalarFactor_ODE1=0)
+    jac = np.array(solver.GetSystemJacobian())
+    solver.FinalizeSolver(mbs, simulation_settings)
+    return jac[:n2, :n2]
+
+
+def damped_modes(mass, stiffness, damping, constraint_jacobian, f_min_hz: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    r"""Undamped frequencies [Hz] and damping ratios [-] of :math:`M\ddot q + C\dot q + Kq = 0` from its
+    complex eigenvalues, ascending in frequency.
+
+    The constraints (Jacobian G, e.g. the Euler-parameter norms) are projected out through the null space N of
+    G; then the first-order pencil of :math:`(N^TMN, N^TCN, N^TKN)`: each complex pair
+    :math:`\lambda = -\zeta\omega \pm i\omega\sqrt{1-\zeta^2}` gives :math:`\omega = |\lambda|` and
+    :math:`\zeta = -\operatorname{Re}\lambda / |\lambda|` (one per pair, Im λ > 0; overdamped real roots
+    are left out). Roots with ω below ``f_min_hz`` (rigid-body modes) are dropped. Dense: for systems of a few
+    thousand coordinates at most.
+    """
+    import scipy.linalg as sla
+
+    g = np.asarray(constraint_jacobian)
+    basis = sla.null_space(g) if g.shape[0] else np.eye(np.shape(mass)[0])
+    mn, kn, cn = (basis.T @ np.asarray(x) @ basis for x in (mass, stiffness, damping))
+    n = mn.shape[0]
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-kn, -cn]])
+    b = np.block([[np.eye(n), np.zeros((n, n))], [np.zeros((n, n)), mn]])
+    lam = sla.eig(a, b, right=False)
+    lam = lam[np.isfinite(lam) & (lam.imag > 0)]
+    w = np.abs(lam)
+    keep = w > 2 * np.pi * f_min_hz
+    lam, w = lam[keep], w[keep]
+    order = np.argsort(w)
+    return w[order] / (2 * np.pi), -lam.real[order] / w[order]
 
 
 def linearized_modes(exu, mbs, simulation_settings, n: int, shift: float = -1.0, matrices=None) -> tuple[np.ndarray, np.ndarray]:

@@ -178,6 +178,17 @@ class ExudynSystem:
             out[k, 3:] = rot
         return out
 
+    def body_damping_matrix(self) -> np.ndarray:
+        """(ODE2, ODE2) the flexible bodies' modal damping (``damping_reduced`` [N·s/m] on each body's modal
+        coordinates), the bodies' share of the damping Jacobian at rest
+        (:func:`~.plant.linearized_damping`); the rest is the joints' and actuator paths' dampers."""
+        n = self.mbs.systemData.ODE2Size()
+        c = np.zeros((n, n))
+        for b, data in zip(self.bodies, self.structure.bodies, strict=True):
+            if b.flexible:
+                c[np.ix_(b.modal_coords, b.modal_coords)] = data.damping_reduced
+        return c
+
     def q_total(self) -> np.ndarray:
         """Current total ODE2 coordinates (reference + displacement)."""
         return self._out["q_ref"] + self.mbs.systemData.GetODE2Coordinates()

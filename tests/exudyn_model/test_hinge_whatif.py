@@ -110,3 +110,64 @@ def test_collinear_patch_is_refused():
     structure, _, _ = _structure(1.0, (0, 1, 2))   # three nodes on the hinge edge: no rotation can be fitted
     with pytest.raises(ConfigError, match="non-collinear"):
         ExudynPlant(structure)
+
+
+# ------------------------------------------------------------------ linearized damping matrix
+def _linearized_all(structure):
+    from activemirror.exudyn_model.plant import linearized_damping, linearized_system
+
+    plant = ExudynPlant(structure)
+    s = plant.stepper.simulation_settings
+    m, k, g = linearized_system(plant.exu, plant.mbs, s)
+    return plant, m, k, linearized_damping(plant.exu, plant.mbs, s), g
+
+
+def test_linearized_damping_gives_the_bodies_modal_damping_ratio():
+    """A petal with modal damping ζ = 0.005 on its own free-free modes (notes §3, modal damping
+    2ζω_i on mass-normalised modes), joined to the central body by springs so soft (1e-3 N/m, N·m/rad) that
+    it floats free: every elastic mode of the linearized (M, C, K) has ζ = 0.005, the value put in."""
+    from activemirror.exudyn_model.plant import damped_modes
+
+    petal, node = _petal()
+    petal = petal.with_modal_damping(0.005)
+    point = petal.positions[node]
+    central = RigidBodyData(name="central", total_mass=1.0e4, chi_u=np.zeros(3), inertia_local=1.0e4 * np.eye(3),
+                            origin=np.zeros(3), rotation=np.eye(3), positions=point[None, :], grid_ids=np.array([1]))
+    soft = Joint("soft", 0, 0, 1, node, point, np.eye(3), 1e-3 * np.eye(6), np.zeros((6, 6)), kind="hinge")
+    acts = Actuators(mirror_body=np.array([1]), mirror_node=np.array([N * N - 1]), base_body=np.array([0]),
+                     base_node=np.array([0]), axis=np.array([[0, 0, 1.0]]), k_transverse=1e-3, k_axial=1e-3)
+    plant, m, k, c, g = _linearized_all(Structure(bodies=(central, petal), joints=(soft,), actuators=acts, bus=0))
+    body = plant.system.bodies[1]
+    assert np.allclose(c[np.ix_(body.modal_coords, body.modal_coords)], petal.damping_reduced, rtol=1e-6,
+                       atol=1e-9 * np.abs(petal.damping_reduced).max())
+    f, zeta = damped_modes(m, k, c, g, f_min_hz=1.0)
+    assert f.size == petal.n_modes and f[0] > 50.0       # the petal's elastic modes (measured from 1.2e2 Hz)
+    assert np.allclose(zeta, 0.005, rtol=1e-3)
+
+
+def test_linearized_damping_gives_the_hinge_damper_ratio():
+    """Hinge at 6 Hz with the damper c = 2ζ√(kJ), ζ = 0.05 (single-DOF estimate of the rigid petal on its
+    hinge line, J by the parallel-axis theorem; studies.hinge_whatif.single_dof_damping): the hinge mode of the
+    linearized (M, C, K) has that damping ratio within 1 % (the petal is not quite rigid), as the free decay of
+    test_hinge_damper_gives_the_single_dof_damping_ratio measured (0.0499). Less the bodies' modal damping
+    (ExudynSystem.body_damping_matrix), the damping Jacobian equals the indirect route the hinge what-if used
+    (C_h = K(k + c) − K(k): a RigidBodySpringDamper at rest is linear in its stiffness and damping alike)."""
+    from activemirror.exudyn_model.plant import damped_modes
+
+    structure, petal, point = _structure(1.0)
+    structure = structure.with_(bodies=(structure.bodies[0], petal.with_modal_damping(0.005)))
+    j_hinge = _inertia_about_hinge(petal, point)
+    zeta_in = 0.05
+    k = j_hinge * (2 * np.pi * 6.0) ** 2
+    c_hinge = 2 * zeta_in * np.sqrt(k * j_hinge)
+    damped = structure.joints[0].with_rotational_stiffness(k, c_hinge)
+    structure = structure.with_joint("hinge", stiffness=damped.stiffness, damping=damped.damping)
+    plant, m, kk, c, g = _linearized_all(structure)
+    f, zeta = damped_modes(m, kk, c, g, f_min_hz=1.0)
+    assert f[0] == pytest.approx(6.0, rel=0.05)
+    assert zeta[0] == pytest.approx(zeta_in, rel=0.01)   # measured 0.04989
+    assert np.all(zeta[1:] < 0.2 * zeta_in)   # bending modes: 0.005 + the little hinge motion they have
+    as_stiffness = structure.with_joint("hinge", stiffness=damped.stiffness + damped.damping)
+    _, _, k_plus, _, _ = _linearized_all(as_stiffness)
+    c_h = c - plant.system.body_damping_matrix()
+    assert np.allclose(c_h, k_plus - kk, rtol=0, atol=1e-6 * np.abs(c_h).max())
