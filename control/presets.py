@@ -10,8 +10,11 @@ Readings of the study that a reviewer should know:
   A/D/A plus computation delay of *half* the sample period.  The presets use ``fraction = 0.5``.
 * The gains are magnitudes (see :mod:`activemirror.control.config` for the sign convention).
 * The shaping is "geometric filters at 4 Hz, half of the command step" for both the commands and the
-  feedforward forces (§7); the profile kind is not stated for the reported runs, the presets use the
-  polynomial.  The shaping frequency is kept at 4 Hz in all columns (the study gives no other value).
+  feedforward forces (§7): the profile lasts 1/f = half the command step, f = 2 × the command frequency
+  (:func:`command_shaping_hz`).  That is 4 Hz for the 2 Hz columns (4000 and 2800 Hz) and 2 Hz for the
+  1600 Hz column's 1 Hz command steps; a study whose history has another step length takes the shaping from
+  that step (``studies.study.make_controllers``).  The profile kind is not stated for the reported runs, the
+  presets use the polynomial.
 * Noise and quantization (§7): 30 nm and 1e-5 N, 16 bits over ±0.5 mm and ±0.2 N; saturation 0.2 N.
 * Reference actuator layout (§2): 36 actuators on the central mirror (group 0), 25 on each of six petals.
 
@@ -32,7 +35,8 @@ and beyond them :func:`mirror_preset` follows the trend the columns show, so a c
   4000 Hz they stay at 500 Hz (the columns keep 500 Hz from 2800 to 4000 Hz and §7 calls 500 Hz "a good
   compromise to avoid high delays and noise amplification"; §12: wider filters risk spillover); below 1600 Hz
   they scale as ``300 Hz · f_c / 1600 Hz``, the 1600 Hz column's filter-to-sample ratio.
-* The feedforward gains, noise, converters, shaping and delay are the same in every column and stay so.
+* The feedforward gains, noise, converters and delay are the same in every column and stay so; the shaping
+  follows the column's command step (half of it, as above).
 * ``command_hz`` is the command rate of the column the frequency is read from (2 Hz from 2800 Hz on, 1 Hz
   below); a study's history sets the command step actually run.
 
@@ -61,7 +65,7 @@ from .config import (
 )
 
 __all__ = ["MirrorPreset", "AttitudePreset", "table2", "mirror_preset", "table1", "reference_groups", "TABLE2_COLUMNS",
-           "CONTROL_HZ_RANGE"]
+           "CONTROL_HZ_RANGE", "command_shaping_hz"]
 
 logger = logging.getLogger(__name__)
 
@@ -163,8 +167,24 @@ def mirror_preset(control_hz: float) -> MirrorPreset:
     return _preset(f, *_column_values(f))
 
 
+def command_shaping_hz(command_step_s: float) -> float:
+    """Shaping frequency f [Hz] of the commands and feedforward forces for command steps of ``command_step_s`` [s]:
+    the profile lasts 1/f = half the step (§7: "geometric filters, both at 4 Hz frequencies, i.e. half of
+    command step time", for the 0.5 s steps of Table 2's 2 Hz command frequency).
+
+    Examples
+    --------
+    >>> command_shaping_hz(0.5), command_shaping_hz(1.0)       # Table 2: 2 Hz and 1 Hz command steps
+    (4.0, 2.0)
+    """
+    if not (isinstance(command_step_s, (int, float)) and not isinstance(command_step_s, bool)
+            and np.isfinite(command_step_s) and command_step_s > 0):
+        raise ConfigError(f"command step {command_step_s!r} [s] must be > 0")
+    return 2.0 / float(command_step_s)
+
+
 def _preset(control_hz: float, command_hz: float, filt: float, kp: float, kda: float, kd2a: float) -> MirrorPreset:
-    shaping = ShapingConfig("polynomial", 4.0)
+    shaping = ShapingConfig("polynomial", command_shaping_hz(1.0 / command_hz))
     config = MirrorConfig(
         sensor=SensorConfig(filter_hz=filt, noise_std_m=30e-9, bits=16, range_m=5e-4),
         actuator=ActuatorConfig(filter_hz=filt, noise_std_n=1e-5, bits=16, range_n=0.2, saturation_n=0.2),

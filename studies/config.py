@@ -83,6 +83,10 @@ class ControllerConfig:
     extrapolation: bool = spec(True, doc="parabolic delay compensation, eq. (63)")
     dynamic_feedforward: bool = spec(True)
     substeps: int = spec(1, "-", lo=1, hi=20)
+    shaping_hz: float | None = spec(None, "Hz", lo=0.01, hi=1000.0,
+                                    doc="frequency of the command and feedforward-force shaping (the profile lasts "
+                                    "1/f); default: half the command step, the study's rule (§7: 4 Hz for 0.5 s "
+                                    "steps, so 2 Hz for 1 s steps)")
     stiffness: str = spec("true", doc="'true' (K̄ from the FE model) or the path of an identified stiffness.h5 "
                           "(alias feedforward.stiffness)")
     seed: int = spec(0, "-", lo=0)

@@ -107,16 +107,34 @@ def _stiffness(cfg, fe) -> np.ndarray:
     return np.asarray(identified.stiffness_n_per_m, dtype=float)
 
 
-def make_controllers(cfg, fe, step_s: float):
+def make_controllers(cfg, fe, step_s: float, *, shaping_hz: float | None = None):
     """Mirror controller (a Table 2 column, or the columns' trend at another ``cfg.control_hz``:
     :func:`~activemirror.control.presets.mirror_preset`, adjusted by ``cfg``) and attitude controller (Table 1,
-    or None)."""
+    or None).
+
+    Parameters
+    ----------
+    cfg : ControllerConfig
+    fe : FEModel
+        Its actuators and, for ``cfg.stiffness = "true"``, its flexibility.
+    step_s : float
+        Command step [s] of the history: the static feedforward's command period.
+    shaping_hz : float, optional
+        Frequency [Hz] of the command and feedforward-force shaping profiles (they last 1/f). Default
+        ``cfg.shaping_hz``, else the study's rule: the profile lasts half the command step (§7: "geometric
+        filters, both at 4 Hz frequencies, i.e. half of command step time"; 4 Hz for 0.5 s, 2 Hz for 1 s steps,
+        :func:`~activemirror.control.presets.command_shaping_hz`).
+    """
     from activemirror.control.attitude import AttitudeController  # noqa: PLC0415
     from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-    from activemirror.control.presets import mirror_preset, table1  # noqa: PLC0415
+    from activemirror.control.presets import command_shaping_hz, mirror_preset, table1  # noqa: PLC0415
 
     preset = mirror_preset(cfg.control_hz)
     c = preset.config
+    f = shaping_hz if shaping_hz is not None else cfg.shaping_hz
+    f = float(f) if f is not None else command_shaping_hz(step_s)
+    c = dataclasses.replace(c, command_shaping=dataclasses.replace(c.command_shaping, frequency_hz=f),
+                            force_shaping=dataclasses.replace(c.force_shaping, frequency_hz=f))
     sensor, actuator = c.sensor, c.actuator
     if not cfg.noise:
         sensor, actuator = dataclasses.replace(sensor, noise_std_m=0.0), dataclasses.replace(actuator, noise_std_n=0.0)

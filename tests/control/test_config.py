@@ -1,5 +1,6 @@
 """Strict configuration: errors name the field, its unit and the allowed range; presets match the study."""
 
+import dataclasses
 import doctest
 import importlib
 import pkgutil
@@ -102,12 +103,15 @@ def test_mirror_preset_at_any_frequency_follows_the_table2_columns():
     slow = mirror_preset(800).config  # half the 1600 Hz column
     assert (slow.pd2.kp_n_per_m, slow.pd2.kda_n_s_per_m, slow.pd2.derivative_filter_hz) == (175.0, 2.5, 150.0)
     assert mirror_preset(2000).command_hz == 1.0 and mirror_preset(3000).command_hz == 2.0
-    # everything but the PD² gains and the filter corners is the same in every column (Table 2, §7)
+    # everything but the PD² gains and the filter corners is the same in every column (Table 2, §7), the shaping
+    # lasting half the column's command step (§7: "4 Hz frequencies, i.e. half of command step time")
     base = table2(4000).config
     for f in (800, 2200, 10000):
-        c = mirror_preset(f).config
-        assert (c.dynamic_feedforward, c.delay, c.command_shaping) == (base.dynamic_feedforward, base.delay,
-                                                                      base.command_shaping)
+        p = mirror_preset(f)
+        c = p.config
+        assert (c.dynamic_feedforward, c.delay) == (base.dynamic_feedforward, base.delay)
+        assert c.command_shaping == c.force_shaping == dataclasses.replace(base.command_shaping,
+                                                                           frequency_hz=2.0 * p.command_hz)
         assert (c.sensor.noise_std_m, c.actuator.noise_std_n, c.actuator.saturation_n) == (30e-9, 1e-5, 0.2)
     for bad in (50, 1e6, float("nan"), True):
         with pytest.raises(ConfigError, match="control_hz"):
