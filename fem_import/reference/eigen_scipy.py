@@ -60,6 +60,21 @@ CLUSTER_RTOL = 1e-5
 _FILL = 0.8
 #: ARPACK convergence tolerance (relative accuracy of the Ritz values of the inverted operator).
 ARPACK_TOL = 1e-10
+#: Relative gap below which roots form one cluster for the overlap's subspace check: their single vectors are
+#: not defined to better than residual / gap, only the cluster's subspace is.
+GROUP_RTOL = 1e-3
+#: Largest sine of the principal angles between the two slices' subspaces of one cluster in an overlap
+#: (``SUBSPACE_SIN_TOL``: a cluster found as different vectors gives a sine near 1).
+SUBSPACE_SIN_TOL = 1e-3
+#: Largest normwise backward error of a kept eigenpair (those of the accepted pairs are 1e-16 … 1e-14 on the
+#: reference models; ARPACK pairs drowned by the solves' rounding, as at a shift on a root, are 1e-6 and more).
+BACKWARD_TOL = 1e-10
+#: Deflated restarts of one slice before the solution stops with an error.
+MAX_RESTARTS = 3
+#: Directions of a Rayleigh–Ritz basis with ΦᵀMΦ eigenvalue below this (relative) repeat another column.
+_RANK_RTOL = 1e-6
+#: A root this close (relative) to a Sturm point may be counted on either side of it.
+_ON_POINT_RTOL = 1e-10
 
 _SHARED: dict = {}  # K, M (csc) of the running solution, in this process and in each worker
 
@@ -86,9 +101,11 @@ class ScipySlice:
     lowest_hz, highest_hz : float
         Trusted window [Hz].
     round : int
-        Planning round (0 = the initial plan, then gap fills).
+        Planning round of its last run (0 = the initial plan, then gap fills and restarts).
     cpu_s, wall_s : float
-        CPU and wall time of the factorisation and the eigen-solution [s] (in its worker).
+        CPU and wall time of the factorisations and the eigen-solutions [s] (in its worker, restarts included).
+    restarts : int
+        Deflated restarts (roots the Sturm count or the neighbouring slice showed missing).
     """
 
     sigma: float
@@ -99,6 +116,7 @@ class ScipySlice:
     round: int
     cpu_s: float
     wall_s: float
+    restarts: int = 0
 
 
 @dataclass(frozen=True)
@@ -159,27 +177,94 @@ def sturm_count(stiffness, mass, sigma: float) -> int:
     return _factor(sp.csc_matrix(stiffness), sp.csc_matrix(mass), float(sigma))[1]
 
 
+def _rayleigh_ritz(k: sp.csc_matrix, m: sp.csc_matrix, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rayleigh–Ritz on span(Φ) with K and M themselves: ascending λ and M-orthonormal vectors.
+
+    The Ritz values of the inverted operator carry the error of the triangular solves, amplified by
+    θ_max / θ for the roots far from the shift (measured 1.7e-8 relative at 18.7 Hz in the σ₀ slice of the
+    standard stiffened-hinge model, whose Rayleigh quotients agree with the next slice to 1e-12): the
+    projected pencil ``(ΦᵀKΦ, ΦᵀMΦ)`` gives them to second order in the residual, and a cluster of near-equal
+    roots as the exact pencil's restriction to the cluster's subspace, whatever basis Lanczos returned. Directions
+    of Φ that another column repeats (ΦᵀMΦ eigenvalue below ``_RANK_RTOL``) are dropped.
+    """
+    b = phi.T @ (m @ phi)
+    s, u = np.linalg.eigh(0.5 * (b + b.T))
+    keep = s > _RANK_RTOL * s[-1]
+    q = phi @ (u[:, keep] / np.sqrt(s[keep]))
+    a = q.T @ (k @ q)
+    lam, y = np.linalg.eigh(0.5 * (a + a.T))
+    return lam, q @ y
+
+
+def _backward_errors(k: sp.csc_matrix, m: sp.csc_matrix, lam: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Normwise backward errors ‖Kφ − λMφ‖₁ / ((‖K‖₁ + |λ| ‖M‖₁) ‖φ‖₁) of the eigenpairs (Higham & Higham,
+    *Structured backward error and condition of generalized eigenvalue problems*, SIMAX 20 (1998), eq. (2.3))."""
+    r = k @ phi - (m @ phi) * lam
+    nk, nm = sla.norm(k, 1), sla.norm(m, 1)
+    return np.abs(r).sum(axis=0) / ((nk + np.abs(lam) * nm) * np.abs(phi).sum(axis=0))
+
+
+def _deflated(solve, m: sp.csc_matrix, vectors: np.ndarray):
+    """``x ↦ P solve(x)`` with the M-orthogonal projector ``P = I − D Dᵀ M`` off the M-orthonormal columns D."""
+    md = m @ vectors
+
+    def op(x):
+        y = solve(x)
+        return y - vectors @ (md.T @ y)
+
+    return op, (lambda x: x - vectors @ (md.T @ x))
+
+
 def _solve_slice(task):
-    """Worker: the ``n_roots`` eigenpairs nearest ``sigma`` and S(σ); (σ, λ, Φ (n_dof, k), S, cpu, wall)."""
+    """Worker: the ``n_roots`` eigenpairs nearest ``sigma`` and S(σ); (σ, λ, Φ (n_dof, k), S, cpu, wall,
+    backward errors).
+
+    ``task = (sigma, n_roots, seed[, deflate])``; with ``deflate`` (n_dof, j) M-orthonormal eigenvectors found
+    before at this shift, Lanczos runs on the operator deflated of them (explicit deflation: the copies of a
+    multiple root, or roots a first run skipped, are then the nearest roots left) and the result is the
+    Rayleigh–Ritz union of both sets.
+    """
     from threadpoolctl import threadpool_limits  # noqa: PLC0415
 
-    sigma, n_roots, seed = task
+    sigma, n_roots, seed, *rest = task
+    deflate = rest[0] if rest else None
     k, m = _SHARED["K"], _SHARED["M"]
     t0, c0 = time.perf_counter(), time.process_time()
     with threadpool_limits(1):
-        lu, count = _factor(k, m, sigma)
         if n_roots is None:
+            count = _factor(k, m, sigma)[1]
             return sigma, None, None, count, time.process_time() - c0, time.perf_counter() - t0
-        n = k.shape[0]
-        op = sla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
-        v0 = np.random.default_rng(seed).standard_normal(n)
-        try:
-            lam, phi = sla.eigsh(k, k=min(n_roots, n - 2), M=m, sigma=sigma, OPinv=op, v0=v0, tol=ARPACK_TOL,
-                                 mode="normal")
-        except sla.ArpackError as err:
-            raise ScipyEigenError(f"ARPACK failed at σ = {sigma:.6g} rad²/s² ({_hz(sigma):.2f} Hz): {err}") from err
-    order = np.argsort(lam, kind="stable")
-    return sigma, lam[order], phi[:, order], count, time.process_time() - c0, time.perf_counter() - t0
+        lam, phi, count, errors = _lanczos(k, m, sigma, n_roots, seed, deflate)
+        dist = np.abs(lam - sigma)
+        if np.any(errors > BACKWARD_TOL) and dist.min() < _ON_POINT_RTOL * max(abs(sigma), 1.0):
+            # the shift is on a root: the near-singular solves drown the other Ritz pairs; move it off
+            logger.warning("shift σ = %.9g rad²/s² lies on a root: moved by %.3g", sigma, -1e-3 * dist.max())
+            sigma -= 1e-3 * float(dist.max())
+            lam, phi, count, errors = _lanczos(k, m, sigma, n_roots, seed, deflate)
+    return sigma, lam, phi, count, time.process_time() - c0, time.perf_counter() - t0, errors
+
+
+def _lanczos(k, m, sigma: float, n_roots: int, seed: int, deflate: np.ndarray | None):
+    """Shift-invert Lanczos at ``sigma`` (deflated of ``deflate``), Rayleigh–Ritz refined: (λ, Φ, S(σ),
+    backward errors)."""
+    lu, count = _factor(k, m, sigma)
+    n = k.shape[0]
+    solve, project = lu.solve, (lambda x: x)
+    n_known = 0
+    if deflate is not None:
+        solve, project = _deflated(lu.solve, m, deflate)
+        n_known = deflate.shape[1]
+    op = sla.LinearOperator((n, n), matvec=solve, dtype=float)
+    v0 = project(np.random.default_rng(seed).standard_normal(n))
+    try:
+        _, phi = sla.eigsh(k, k=min(n_roots, n - 2 - n_known), M=m, sigma=sigma, OPinv=op, v0=v0, tol=ARPACK_TOL,
+                           mode="normal")
+    except sla.ArpackError as err:
+        raise ScipyEigenError(f"ARPACK failed at σ = {sigma:.6g} rad²/s² ({_hz(sigma):.2f} Hz): {err}") from err
+    if deflate is not None:
+        phi = np.hstack([deflate, phi])
+    lam, phi = _rayleigh_ritz(k, m, phi)
+    return lam, phi, count, _backward_errors(k, m, lam, phi)
 
 
 def _init_worker(stiffness, mass) -> None:
@@ -219,15 +304,26 @@ class _Window:
         return self.sigma + self.radius
 
 
-def _window(result, round_index: int) -> _Window:
-    sigma, lam, phi, count, cpu, wall = result
+def _window(result, round_index: int, previous: _Window | None = None) -> _Window:
+    """Window of a slice result; ``previous``: the window of the same shift that a deflated restart extends."""
+    sigma, lam, phi, count, cpu, wall, errors = result
     if lam.size == 0:
         raise ScipyEigenError(f"the slice at σ = {sigma:.6g} rad²/s² found no roots")
-    d = float(np.max(np.abs(lam - sigma)))
+    dist = np.abs(lam - sigma)
+    bad = errors > BACKWARD_TOL
+    if bad.any():  # e.g. a shift within rounding of a root: the solves' error drowns the other Ritz pairs
+        logger.warning("slice at σ = %.6g rad²/s²: %d of %d Ritz pairs with backward error above %g (worst %.2g); "
+                       "the window ends before the nearest", sigma, int(bad.sum()), lam.size, BACKWARD_TOL,
+                       float(errors.max()))
+    d = float(np.min(dist[bad])) if bad.any() else float(np.max(dist))
     radius = d - CLUSTER_RTOL * max(abs(sigma) + d, 1.0)  # a cluster member just outside may be missing
-    keep = np.abs(lam - sigma) <= radius
+    keep = (dist <= radius) & ~bad
+    restarts = 0
+    if previous is not None:
+        p = previous.record
+        cpu, wall, restarts = cpu + p.cpu_s, wall + p.wall_s, p.restarts + 1
     rec = ScipySlice(float(sigma), int(lam.size), int(count), float(_hz(max(sigma - radius, 0.0))),
-                     float(_hz(sigma + radius)), round_index, float(cpu), float(wall))
+                     float(_hz(sigma + radius)), round_index, float(cpu), float(wall), restarts)
     return _Window(float(sigma), lam[keep], phi[:, keep], int(count), radius, rec)
 
 
@@ -257,21 +353,108 @@ def _overlap_cut(a: _Window, b: _Window) -> float:
     return float(0.5 * (pts[j] + pts[j + 1]))
 
 
-def _check_overlap(a: _Window, b: _Window) -> None:
-    """The roots both windows found (in [b.lo, a.hi]) agree in number and value."""
-    lo, hi = b.lo, a.hi
-    ra, rb = a.lam[(a.lam >= lo) & (a.lam <= hi)], b.lam[(b.lam >= lo) & (b.lam <= hi)]
+def _isolated(w: _Window, idx: np.ndarray) -> bool:
+    """The roots ``w.lam[idx]`` (consecutive) are more than ``GROUP_RTOL`` from the window's other roots and
+    not its outermost (beyond which a close neighbour may lie unseen)."""
+    i0, i1 = int(idx[0]), int(idx[-1])
+    if i0 == 0 or i1 == w.lam.size - 1:
+        return False
+    tol = GROUP_RTOL * max(abs(w.lam[i1]), 1.0)
+    return w.lam[i0] - w.lam[i0 - 1] > tol and w.lam[i1 + 1] - w.lam[i1] > tol
+
+
+def _subspace_sine(a: _Window, b: _Window, ia: np.ndarray, ib: np.ndarray, m) -> tuple[float, float]:
+    """Largest sine of the principal angles between the two windows' M-orthonormal subspaces of each cluster
+    of the roots ``a.lam[ia]`` = ``b.lam[ib]`` (split at relative gaps above ``GROUP_RTOL``; clusters with a
+    close neighbour outside the compared roots are skipped), and the λ of the worst cluster [rad²/s²]."""
+    lam = a.lam[ia]
+    split = np.flatnonzero(np.diff(lam) > GROUP_RTOL * np.maximum(np.abs(lam[1:]), 1.0)) + 1
+    worst, where = 0.0, math.nan
+    for g in np.split(np.arange(ia.size), split):
+        if not (_isolated(a, ia[g]) and _isolated(b, ib[g])):
+            continue
+        cos = np.linalg.svd(a.phi[:, ia[g]].T @ (m @ b.phi[:, ib[g]]), compute_uv=False)
+        sine = math.sqrt(max(0.0, 1.0 - float(np.min(cos)) ** 2))
+        if sine > worst:
+            worst, where = sine, float(lam[g[0]])
+    return worst, where
+
+
+def _check_overlap(a: _Window, b: _Window, m) -> list[float]:
+    """Shifts of the windows to restart (deflated) so that ``a`` < ``b`` agree in their overlap:
+    [] when both found the same number of roots there, equal to 1e-8 (after Rayleigh–Ritz both are accurate
+    to about 1e-12), the window with fewer roots when the numbers differ (a copy of a multiple root that
+    Lanczos missed), both when the values differ.
+
+    Raises
+    ------
+    ScipyEigenError
+        Equal roots but a cluster's subspaces differ (sine of the largest principal angle above
+        ``SUBSPACE_SIN_TOL``).
+    """
+    lo, hi = max(a.lo, b.lo), min(a.hi, b.hi)
     margin = CLUSTER_RTOL * max(abs(hi), 1.0)
-    inner_a = ra[(ra > lo + margin) & (ra < hi - margin)]
-    inner_b = rb[(rb > lo + margin) & (rb < hi - margin)]
-    if inner_a.size != inner_b.size or not np.allclose(inner_a, inner_b, rtol=1e-8, atol=1e-9):
-        raise ScipyEigenError(f"slices at σ = {a.sigma:.6g} and {b.sigma:.6g} rad²/s² disagree in their overlap "
-                             f"{_hz(lo):.3f} … {_hz(hi):.3f} Hz ({inner_a.size} vs {inner_b.size} roots)")
+    ia = np.flatnonzero((a.lam > lo + margin) & (a.lam < hi - margin))
+    ib = np.flatnonzero((b.lam > lo + margin) & (b.lam < hi - margin))
+    where = f"slices at σ = {a.sigma:.6g} and {b.sigma:.6g} rad²/s² disagree in their overlap " \
+            f"{_hz(lo):.3f} … {_hz(hi):.3f} Hz"
+    if ia.size != ib.size:
+        logger.warning("%s (%d vs %d roots): deflated restart of the slice with fewer", where, ia.size, ib.size)
+        return [a.sigma if ia.size < ib.size else b.sigma]
+    if not np.allclose(a.lam[ia], b.lam[ib], rtol=1e-8, atol=1e-9):
+        logger.warning("%s (%d roots, values differ): deflated restart of both", where, ia.size)
+        return [a.sigma, b.sigma]
+    sine, lam = _subspace_sine(a, b, ia, ib, m)
+    if sine > SUBSPACE_SIN_TOL:
+        raise ScipyEigenError(f"{where}: the same {ia.size} roots, but the subspaces of the cluster at "
+                             f"{_hz(lam):.4f} Hz differ (principal angle sine {sine:.2g} > {SUBSPACE_SIN_TOL:g})")
+    return []
 
 
-def _join(windows: list[_Window], lam_end: float, count_end: int):
-    """Joined λ, the roots each window contributes (masks), and the shifts to add ([] when complete and every
-    Sturm count matches; then λ and the masks are None)."""
+def _found(lam: np.ndarray, lo: float, hi: float) -> tuple[int, int]:
+    """Fewest and most of the roots ``lam`` that may lie in [lo, hi): a root within ``_ON_POINT_RTOL`` of an end
+    (as close as the computed roots are accurate) may be on either side of that Sturm point."""
+    dlo, dhi = (_ON_POINT_RTOL * max(abs(x), 1.0) for x in (lo, hi))
+    return (int(np.count_nonzero((lam >= lo + dlo) & (lam < hi - dhi))),
+            int(np.count_nonzero((lam >= lo - dlo) & (lam < hi + dhi))))
+
+
+def _sturm_restarts(windows: list[_Window], cuts: list[float], lam: np.ndarray, points: list[tuple[float, int]],
+                    count_at) -> list[float]:
+    """Shifts of the windows to restart where the joined roots ``lam`` fall short of the Sturm counts
+    ``points`` [(λ, S)]: a short interval between two points is split at the cuts inside it (one Sturm count
+    each, ``count_at``) to name the window that misses roots.
+
+    Raises
+    ------
+    ScipyEigenError
+        More roots than the Sturm count between two points (a spurious root).
+    """
+    points = sorted(points)
+    redo = set()
+    for (p, sp_), (q, sq) in zip(points[:-1], points[1:], strict=True):
+        fewest, most = _found(lam, p, q)
+        if fewest > sq - sp_:
+            raise ScipyEigenError(f"{fewest} roots found between {_hz(p):.4f} and {_hz(q):.4f} Hz, the Sturm counts "
+                                 f"say {sq - sp_}: a spurious root")
+        if most >= sq - sp_:
+            continue
+        inner = [c for c in cuts[1:-1] if p < c < q]
+        edges = [(p, sp_), *((c, count_at(c)) for c in inner), (q, sq)]
+        for (x, sx), (y, sy) in zip(edges[:-1], edges[1:], strict=True):
+            if _found(lam, x, y)[1] < sy - sx:
+                j = int(np.searchsorted(cuts, 0.5 * (x + y))) - 1  # the window whose roots lie in [x, y)
+                logger.warning("%d roots found between %.4f and %.4f Hz, the Sturm counts say %d: deflated "
+                               "restart of the slice at σ = %.6g", _found(lam, x, y)[1], _hz(x), _hz(y), sy - sx,
+                               windows[j].sigma)
+                redo.add(windows[j].sigma)
+    return sorted(redo)
+
+
+def _join(windows: list[_Window], lam_end: float, count_end: int, m, count_at):
+    """Joined λ, the roots each window contributes (masks), the shifts to add and the shifts whose windows to
+    restart (both [] when complete, in agreement and every Sturm count matches; else λ and the masks are
+    None)."""
     add = []
     for a, b in zip(windows[:-1], windows[1:], strict=True):
         if b.lo > a.hi:
@@ -280,25 +463,18 @@ def _join(windows: list[_Window], lam_end: float, count_end: int):
     if last.hi < lam_end:
         add.append(last.hi + 0.7 * last.radius)
     if add:
-        return None, None, add
+        return None, None, add, []
+    redo = sorted({s for a, b in zip(windows[:-1], windows[1:], strict=True) for s in _check_overlap(a, b, m)})
+    if redo:
+        return None, None, [], redo
     cuts = [-np.inf, *(_overlap_cut(a, b) for a, b in zip(windows[:-1], windows[1:], strict=True)), np.inf]
-    for a, b in zip(windows[:-1], windows[1:], strict=True):
-        _check_overlap(a, b)
     sels = [(w.lam >= lo) & (w.lam < hi) for w, lo, hi in zip(windows, cuts[:-1], cuts[1:], strict=True)]
     lam = np.concatenate([w.lam[sel] for w, sel in zip(windows, sels, strict=True)])
     points = [(w.sigma, w.count) for w in windows] + [(lam_end, count_end)]
-    for sigma, count in points:
-        found = int(np.count_nonzero(lam < sigma))
-        if found != count:
-            nxt = [w.sigma for w in windows if w.sigma > sigma]
-            prv = [w.sigma for w in windows if w.sigma < sigma]
-            logger.warning("%d roots found below %.4f Hz, the Sturm count says %d: adding shifts there", found,
-                           _hz(sigma), count)
-            add += [0.5 * (sigma + nxt[0])] if nxt else []
-            add += [0.5 * (sigma + prv[-1])] if prv else []
-    if add:
-        return None, None, sorted(set(add))
-    return lam, sels, []
+    redo = _sturm_restarts(windows, cuts, lam, points, count_at)
+    if redo:
+        return None, None, [], redo
+    return lam, sels, [], []
 
 
 def _canonical_sign(phi: np.ndarray) -> np.ndarray:
@@ -369,6 +545,26 @@ def _budget_end(probes: np.ndarray, max_roots: int, pool, seed: int) -> tuple[fl
         lam *= 1.25
 
 
+def _solve_round(windows: list[_Window], shifts: list[float], redo: list[float], n_per_slice: int, seed: int,
+                 pool, round_index: int) -> list[_Window]:
+    """``windows`` with the slices at the new ``shifts`` added and those at ``redo`` replaced by their deflated
+    restarts (Lanczos again at the same shift, deflated of the window's eigenvectors), sorted by shift."""
+    old = {w.sigma: w for w in windows}
+    for s in redo:
+        if old[s].record.restarts >= MAX_RESTARTS:
+            raise ScipyEigenError(f"the slice at σ = {s:.6g} rad²/s² ({_hz(s):.3f} Hz) still misses roots after "
+                                 f"{MAX_RESTARTS} deflated restarts (Sturm counts or its neighbour's overlap)")
+    tasks = [(s, n_per_slice, seed) for s in shifts] + [(s, n_per_slice, seed, old[s].phi) for s in redo]
+    results = _run(tasks, pool)
+    previous = [None] * len(shifts) + [old[s] for s in redo]  # (a restart's shift may have moved off a root)
+    new = [_window(r, round_index, p) for r, p in zip(results, previous, strict=True)]
+    del results  # the untrimmed vectors
+    for w in new:
+        logger.debug("slice σ = %.6g: %d roots, window %.2f … %.2f Hz (restart %d)", w.sigma, w.lam.size,
+                     w.record.lowest_hz, w.record.highest_hz, w.record.restarts)
+    return sorted([w for w in windows if w.sigma not in set(redo)] + new, key=lambda w: w.sigma)
+
+
 def _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, seed) -> ScipyModes:
     lam_end = (2.0 * math.pi * cutoff_hz) ** 2
     probe_lam = [(2.0 * math.pi * cutoff_hz * (j + 1) / n_probes) ** 2 for j in range(n_probes)]
@@ -384,26 +580,27 @@ def _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, se
         lam_end, count_end = _budget_end(probes, max_roots, pool, seed)
         logger.info("%d roots below %.1f Hz, more than max_roots = %d: solving up to %.2f Hz", int(probes[-1, 1]),
                     cutoff_hz, max_roots, _hz(lam_end))
-    shifts, windows, round_index = _plan(probes, lam_end, n_per_slice), [], 0
-    while shifts:
+    shifts, redo, windows, round_index = _plan(probes, lam_end, n_per_slice), [], [], 0
+    extra: dict[float, int] = {}  # Sturm counts at cuts, taken to name the window that misses roots
+
+    def count_at(sigma: float) -> int:
+        if sigma not in extra:
+            extra[sigma] = int(_run([(sigma, None, seed)], pool)[0][3])
+        return extra[sigma]
+
+    while shifts or redo:
         if len(windows) + len(shifts) > max_slices:
             raise ScipyEigenError(f"the eigen-solution needs more than max_slices = {max_slices} slices of "
                                  f"{n_per_slice} roots to reach {cutoff_hz:g} Hz")
-        results = _run([(s, n_per_slice, seed) for s in shifts], pool)
-        new = [_window(r, round_index) for r in results]
-        del results  # the untrimmed vectors
-        for w in new:
-            logger.debug("slice σ = %.6g: %d roots, window %.2f … %.2f Hz", w.sigma, w.lam.size,
-                         w.record.lowest_hz, w.record.highest_hz)
-        windows = sorted(windows + new, key=lambda w: w.sigma)
-        del new
-        lam, sels, shifts = _join(windows, lam_end, count_end)
+        windows = _solve_round(windows, shifts, redo, n_per_slice, seed, pool, round_index)
+        lam, sels, shifts, redo = _join(windows, lam_end, count_end, _SHARED["M"], count_at)
         shifts = [s for s in shifts if not any(math.isclose(s, w.sigma, rel_tol=1e-9) for w in windows)]
-        if lam is None and not shifts:
+        if lam is None and not shifts and not redo:
             raise ScipyEigenError("the slices could not be joined into a Sturm-consistent spectrum")
         round_index += 1
     n_keep = min(lam.size, max_roots) if budget else lam.size
-    points = np.array(sorted([(w.sigma, w.count) for w in windows] + [(lam_end, count_end)]), dtype=float)
+    points = np.array(sorted([(w.sigma, w.count) for w in windows] + [(lam_end, count_end)] + list(extra.items())),
+                      dtype=float)
     records = tuple(w.record for w in windows)
     phi = np.empty((n_keep, k.shape[0]))
     row = 0

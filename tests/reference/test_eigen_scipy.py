@@ -150,7 +150,7 @@ def test_too_many_slices_is_an_error():
 
 def test_slice_without_roots_is_an_error():
     with pytest.raises(SolverRunError, match="no roots"):
-        eigen_scipy._window((1.0, np.zeros(0), np.zeros((3, 0)), 0, 0.0, 0.0), 0)
+        eigen_scipy._window((1.0, np.zeros(0), np.zeros((3, 0)), 0, 0.0, 0.0, np.zeros(0)), 0)
 
 
 def test_rbe2_dependent_grid_moves_rigidly():
