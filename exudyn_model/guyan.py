@@ -17,6 +17,13 @@ so each integrator step costs O(n) instead of dense n² products and a dense LU 
 slower than real time dense). The maps Φᵀ B and C Φ are applied once per held interval and per measurement.
 ``modal=False`` keeps the physical coordinates with dense matrices (dense storage is 4× faster than sparse
 for these nearly full matrices, notes §7).
+
+Speed (linear mode): the steps run through :class:`_LinearStepper`, Exudyn's step sequence without the
+start-of-step state copy of the general :class:`~.stepper.Stepper` (46 of its 75 µs per step on the standard
+model's 387 coordinates; in linear mode Exudyn starts every step from the current state anyway, so the
+histories are the same bit for bit, tests/exudyn_model/test_guyan_path.py); :meth:`GuyanPlant.step_split`
+advances a whole control sample with the delayed force in one call; the outputs are one product with the
+stacked output map.
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from activemirror.errors import ConfigError
+from activemirror.errors import ConfigError, UnstableLoopError
 from activemirror.studies.plant import Measurement
 
 from . import _exudyn
@@ -37,6 +44,40 @@ from .stepper import Stepper
 __all__ = ["GuyanPlant", "GUYAN_SETTINGS"]
 
 logger = logging.getLogger(__name__)
+
+class _LinearStepper(Stepper):
+    """:class:`~.stepper.Stepper` for a linear system in Exudyn's linear mode (``newton_tolerance = None``).
+
+    The same ``InitializeStep`` → ``DiscontinuousIteration`` → ``FinishStep`` sequence per step, without the
+    copy of the current state to the start-of-step state before each step: that copy serves Newton restarts,
+    which linear mode (one iteration, no convergence check) never makes, and the results are identical without
+    it (module docstring).
+    """
+
+    def advance(self, n_steps: int) -> None:
+        """Integrate ``n_steps`` steps of h.
+
+        Raises
+        ------
+        UnstableLoopError
+            If Exudyn's step fails.
+        """
+        if not self._initialized:
+            self.initialize()
+        solver, mbs, s = self.solver, self.mbs, self.simulation_settings
+        it = solver.it
+        init, iterate, finish = solver.InitializeStep, solver.DiscontinuousIteration, solver.FinishStep
+        for _ in range(n_steps):
+            init(mbs, s)
+            if not iterate(mbs, s):
+                raise UnstableLoopError(f"Exudyn step failed at t = {self.time + self.h:.6g} s (h = {self.h} s) on "
+                                        f"the linear Guyan path: {solver.GetErrorString() or 'no solution'}")
+            finish(mbs, s)
+            it.currentStepIndex += 1
+            self.steps += 1
+        it.startTime = self.steps * self.h         # as Stepper: t = startTime + index · h
+        it.currentStepIndex = 1
+
 
 #: Settings of the linear Guyan path: linear mode, sparse LU (diagonal modal matrices; for ``modal=False``
 #: with dense matrices use ``sparse=False``).
@@ -85,6 +126,7 @@ class GuyanPlant:
         self.settings = settings or GUYAN_SETTINGS
         self.modal = bool(modal)
         self._transform()
+        self._stack_maps()
         self._build()
         self.reset()
 
@@ -121,6 +163,12 @@ class GuyanPlant:
         self._b_force, self._b_torque = phi.T @ self.B_force, phi.T @ self.B_torque
         self._c_act, self._c_att, self._c_los = self.C_act @ phi, self.C_att @ phi, self.C_los @ phi
 
+    def _stack_maps(self) -> None:
+        """One output map [C_a; C_θ; C_los] (in the integration coordinates): one product per measurement."""
+        self._c_all = np.ascontiguousarray(np.vstack([self._c_act, self._c_att, self._c_los]))
+        n_a = self._c_act.shape[0]
+        self._rows = (slice(0, n_a), slice(n_a, n_a + 3), slice(n_a + 3, None))
+
     def _matrix(self, a):
         """An Exudyn matrix: dense as it is (physical coordinates), sparse triplets of its nonzeros (modal)."""
         if not self.modal:
@@ -142,7 +190,8 @@ class GuyanPlant:
         self.obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=[node], massMatrix=m, stiffnessMatrix=k,
                                                    dampingMatrix=c, forceVector=np.zeros(n)))
         mbs.Assemble()
-        self.stepper = Stepper(exu, mbs, self.settings)
+        linear = self.settings.newton_tolerance is None
+        self.stepper = (_LinearStepper if linear else Stepper)(exu, mbs, self.settings)
         self._u = np.zeros(self.n_actuators + 3)
 
     def reset(self) -> None:
@@ -161,21 +210,43 @@ class GuyanPlant:
         n = steps_per(dt, self.stepper.h, "plant step dt")
         if n == 0:
             return
+        self._hold(actuator_force, attitude_torque)
+        self.stepper.advance(n)
+
+    def step_split(self, held_force: np.ndarray, force: np.ndarray, attitude_torque: np.ndarray, tau: float,
+                   dt: float) -> None:
+        """Advance one sample of ``dt`` [s]: ``held_force`` [N] for the delay ``tau`` [s], then ``force`` (Fig. 4a).
+
+        The same as ``step(held_force, attitude_torque, tau)`` then ``step(force, attitude_torque, dt − tau)``.
+        """
+        h = self.stepper.h
+        n1, n = steps_per(tau, h, "computational delay"), steps_per(dt, h, "plant step dt")
+        if n1 > n:
+            raise ConfigError(f"delay {tau} s longer than the sample {dt} s")
+        if n1:
+            self._hold(held_force, attitude_torque)
+            self.stepper.advance(n1)
+        if n > n1:
+            self._hold(force, attitude_torque)
+            self.stepper.advance(n - n1)
+
+    def _hold(self, actuator_force, attitude_torque) -> None:
+        """Set the generalized force B_f f + B_τ τ (only when the inputs change)."""
         u = np.concatenate([np.asarray(actuator_force, float), np.asarray(attitude_torque, float)])
         if u.shape != self._u.shape:
             raise ConfigError(f"expected {self.n_actuators} actuator forces and 3 torques, got {u.size - 3} and 3")
         if np.any(u != self._u):
             self.mbs.SetObjectParameter(self.obj, "forceVector", self._b_force @ u[:-3] + self._b_torque @ u[-3:])
             self._u = u
-        self.stepper.advance(n)
 
     def measure(self) -> Measurement:
         """Outputs at the current time."""
         sd = self.mbs.systemData
-        q = np.asarray(sd.GetODE2Coordinates())
-        v = np.asarray(sd.GetODE2Coordinates_t())
-        return Measurement(actuator_displacement=self._c_act @ q, attitude=self._c_att @ q,
-                           attitude_rate=self._c_att @ v, los_points=(self._c_los @ q).reshape(-1, 6))
+        y = self._c_all @ np.asarray(sd.GetODE2Coordinates())
+        act, att, los = self._rows
+        return Measurement(actuator_displacement=y[act], attitude=y[att],
+                           attitude_rate=self._c_att @ np.asarray(sd.GetODE2Coordinates_t()),
+                           los_points=y[los].reshape(-1, 6))
 
     def coordinates(self) -> np.ndarray:
         """The physical coordinates S_d of the Guyan model (Φη in modal coordinates)."""

@@ -1,0 +1,76 @@
+"""The Guyan path's fast step loop (linear-mode stepper without the start-of-step copy, one call per control
+sample, one stacked output product) against the general route it replaced: the same histories.
+
+Reference: the general :class:`~activemirror.exudyn_model.stepper.Stepper` (start-of-step state copied before
+every step, as Exudyn's ``SolveSteps``), two ``step`` calls per sample (delayed force, then the new one) and the
+separate output products C_a q, C_θ q, C_θ q̇, C_los q of the previous implementation; on the toy satellite and
+on the coarse reference model's Guyan path (Table 2's 4 kHz sample, half-sample delay, h = 1/8000 s).
+"""
+
+import numpy as np
+import pytest
+
+from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
+from activemirror.exudyn_model.stepper import Stepper
+
+DT, TAU = 1 / 4000, 1 / 8000
+
+
+def _history(plant, legacy: bool, n_samples: int, seed: int = 3) -> np.ndarray:
+    """(n_samples, n_out): outputs after each sample under random forces and torques (delay split)."""
+    if legacy:
+        plant.stepper = Stepper(plant.exu, plant.mbs, plant.settings)
+    plant.reset()
+    rng = np.random.default_rng(seed)
+    held = np.zeros(plant.n_actuators)
+    rows = []
+    for _ in range(n_samples):
+        force = 1e-2 * rng.standard_normal(plant.n_actuators)
+        torque = 1e-3 * rng.standard_normal(3)
+        if legacy:
+            plant.step(held, torque, TAU)
+            plant.step(force, torque, DT - TAU)
+            sd = plant.mbs.systemData
+            q, v = np.asarray(sd.GetODE2Coordinates()), np.asarray(sd.GetODE2Coordinates_t())
+            rows.append(np.concatenate([plant._c_act @ q, plant._c_att @ q, plant._c_att @ v, plant._c_los @ q]))
+        else:
+            plant.step_split(held, force, torque, TAU, DT)
+            m = plant.measure()
+            rows.append(np.concatenate([m.actuator_displacement, m.attitude, m.attitude_rate, m.los_points.ravel()]))
+        held = force
+    return np.array(rows)
+
+
+def _compare(plant, n_samples: int) -> None:
+    new = _history(plant, legacy=False, n_samples=n_samples)
+    old = _history(plant, legacy=True, n_samples=n_samples)
+    scale = np.abs(old).max(axis=0)
+    assert np.all(scale > 0)
+    # the same Exudyn steps (the states agree bit for bit); the outputs differ by the round-off of one stacked
+    # product (toy: 5.9e-16 of each channel's peak)
+    assert np.max(np.abs(new - old) / scale) < 1e-12
+
+
+def test_fast_step_loop_gives_the_general_route_history_on_the_toy(toy):
+    from activemirror.fem_import.reduction import guyan_model
+
+    plant = GuyanPlant.from_model(guyan_model(toy.fe, toy.matrices), GUYAN_SETTINGS.with_(step_s=TAU))
+    _compare(plant, 400)
+
+
+@pytest.mark.mystran
+@pytest.mark.slow
+def test_fast_step_loop_gives_the_general_route_history_on_the_coarse_model(tmp_path_factory, mystran_exe):
+    from activemirror.fem_import.model import load_femodel
+    from activemirror.fem_import.reduction.cli import deck_matrices
+    from activemirror.fem_import.reduction.guyan import guyan_model
+    from activemirror.fem_import.reduction.modal import model_grids
+    from activemirror.fem_import.reference.build import build_reference_model
+
+    out = tmp_path_factory.mktemp("guyan_loop_coarse")
+    build_reference_model("coarse", hinge="baseline", out_dir=out, figures=False)
+    fe = load_femodel(out / "femodel.h5")
+    bus, los = model_grids(fe, None, None)
+    gm = guyan_model(fe, deck_matrices(out / "deck" / "reference_modes.bdf", out), bus_grid=bus, los_grids=los,
+                     damping=0.005)
+    _compare(GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=TAU)), 400)
