@@ -35,47 +35,106 @@ __all__ = ["ActuatorPaths", "add_path_objects"]
 logger = logging.getLogger(__name__)
 
 
-def _path_kernel_source(q, v, force, body, slots, x0, frame, body_fixed, kdiag, cdiag, psi, out):  # pragma: no cover
-    """Generalized forces (object coordinates) of all paths of one group at total coordinates q, velocities v."""
+def _frame_rotation_source(q, r0, n_rot, rot, gmat):  # pragma: no cover - compiled by numba
+    """Rotation matrix ``rot`` (3, 3) and Ḡ ``gmat`` (3, n_rot) of the body frame whose rotation parameters start
+    at ``q[r0 + 3]``: Euler parameters (normalised for A) or Tait–Bryan xyz angles (:func:`.actuation.local_g_matrix`)."""
+    if n_rot == 4:
+        e0, e1, e2, e3 = q[r0 + 3], q[r0 + 4], q[r0 + 5], q[r0 + 6]
+        g = ((-e1, e0, e3, -e2), (-e2, -e3, e0, e1), (-e3, e2, -e1, e0))
+        for r in range(3):
+            for c in range(4):
+                gmat[r, c] = 2.0 * g[r][c]
+        s = 1.0 / np.sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
+        e0, e1, e2, e3 = e0 * s, e1 * s, e2 * s, e3 * s
+        rot[0, 0] = e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3
+        rot[0, 1] = 2 * (e1 * e2 - e0 * e3)
+        rot[0, 2] = 2 * (e1 * e3 + e0 * e2)
+        rot[1, 0] = 2 * (e1 * e2 + e0 * e3)
+        rot[1, 1] = e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3
+        rot[1, 2] = 2 * (e2 * e3 - e0 * e1)
+        rot[2, 0] = 2 * (e1 * e3 - e0 * e2)
+        rot[2, 1] = 2 * (e2 * e3 + e0 * e1)
+        rot[2, 2] = e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3
+    else:
+        cx, cy, cz = np.cos(q[r0 + 3]), np.cos(q[r0 + 4]), np.cos(q[r0 + 5])
+        sx, sy, sz = np.sin(q[r0 + 3]), np.sin(q[r0 + 4]), np.sin(q[r0 + 5])
+        a = ((cy * cz, -cy * sz, sy), (sx * sy * cz + cx * sz, cx * cz - sx * sy * sz, -sx * cy),
+             (sx * sz - cx * sy * cz, cx * sy * sz + sx * cz, cx * cy))
+        gg = ((1.0, 0.0, sy), (0.0, cx, -sx * cy), (0.0, sx, cx * cy))
+        for r in range(3):
+            for c in range(3):
+                rot[r, c] = a[r][c]
+        for r in range(3):
+            for c in range(3):
+                val = 0.0
+                for k in range(3):
+                    val += a[k][r] * gg[k][c]
+                gmat[r, c] = val
+
+
+_frame_rotation = _frame_rotation_source     # replaced by its compiled version in _compiled()
+
+
+def _point_source(q, x0, psi, side, i, q0, m, out):  # pragma: no cover - compiled by numba
+    """Body-frame point x0 + Ψζ of actuator ``i``'s ``side`` into ``out`` (3,), the three sums side by side."""
+    a0, a1, a2 = x0[side, i, 0], x0[side, i, 1], x0[side, i, 2]
+    for k in range(m):
+        qk = q[q0 + k]
+        a0 += psi[side, i, 0, k] * qk
+        a1 += psi[side, i, 1, k] * qk
+        a2 += psi[side, i, 2, k] * qk
+    out[0], out[1], out[2] = a0, a1, a2
+
+
+_point = _point_source
+
+
+def _measure_kernel_source(q, body, slots, x0, axis, psi, out):  # pragma: no cover - compiled by numba
+    r"""Axial displacements :math:`s_i = a_i^T A_b^T (p_{m,i} - p_{b,i})` of one group's actuators into ``out``.
+
+    :math:`a_i` is the actuator axis in the back-plane frame, the points :math:`p = R + A(x + \Psi\zeta)` at
+    the total object coordinates q (the measured quantity of :meth:`.system.ExudynSystem.actuator_displacement`).
+    """
     n_u = body.shape[0]
-    n_a = force.shape[0]
+    rot = np.zeros((n_u, 3, 3))
+    gmat = np.zeros((3, 4))
+    for j in range(n_u):
+        _frame_rotation(q, body[j, 0], body[j, 1], rot[j], gmat)
+    x = np.zeros(3)
+    dp = np.zeros(3)
+    for i in range(slots.shape[1]):
+        for side in range(2):
+            j = slots[side, i]
+            _point(q, x0, psi, side, i, body[j, 2], body[j, 3], x)
+            r0 = body[j, 0]
+            for r in range(3):
+                pr = q[r0 + r] + rot[j, r, 0] * x[0] + rot[j, r, 1] * x[1] + rot[j, r, 2] * x[2]
+                dp[r] = pr if side == 0 else dp[r] - pr
+        jb = slots[1, i]
+        val = 0.0
+        for c in range(3):
+            val += axis[i, c] * (rot[jb, 0, c] * dp[0] + rot[jb, 1, c] * dp[1] + rot[jb, 2, c] * dp[2])
+        out[i] = val
+
+
+def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, frame, body_fixed, kdiag, cdiag, psi,
+                        out):  # pragma: no cover - compiled by numba
+    """Generalized forces (object coordinates) of all paths of one group at q = q_ref + q_local, velocities v.
+
+    Each sum runs in the same order as a plain row-by-row loop; the rows of a point (and its velocity) are
+    accumulated side by side so that the six sums are independent (instruction-level parallelism: about 3x
+    faster than one sum after the other, bit for bit the same result). ``out`` is overwritten.
+    """
+    n_u = body.shape[0]
+    n_a = idx.shape[0]
+    q = q_ref + q_local
+    out[:] = 0.0
     rot = np.zeros((n_u, 3, 3))
     gmat = np.zeros((n_u, 3, 4))
     omega = np.zeros((n_u, 3))       # angular velocity, body frame
     for j in range(n_u):
         r0, n_rot = body[j, 0], body[j, 1]
-        if n_rot == 4:
-            e0, e1, e2, e3 = q[r0 + 3], q[r0 + 4], q[r0 + 5], q[r0 + 6]
-            g = ((-e1, e0, e3, -e2), (-e2, -e3, e0, e1), (-e3, e2, -e1, e0))
-            for r in range(3):
-                for c in range(4):
-                    gmat[j, r, c] = 2.0 * g[r][c]
-            s = 1.0 / np.sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
-            e0, e1, e2, e3 = e0 * s, e1 * s, e2 * s, e3 * s
-            rot[j, 0, 0] = e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3
-            rot[j, 0, 1] = 2 * (e1 * e2 - e0 * e3)
-            rot[j, 0, 2] = 2 * (e1 * e3 + e0 * e2)
-            rot[j, 1, 0] = 2 * (e1 * e2 + e0 * e3)
-            rot[j, 1, 1] = e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3
-            rot[j, 1, 2] = 2 * (e2 * e3 - e0 * e1)
-            rot[j, 2, 0] = 2 * (e1 * e3 - e0 * e2)
-            rot[j, 2, 1] = 2 * (e2 * e3 + e0 * e1)
-            rot[j, 2, 2] = e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3
-        else:
-            cx, cy, cz = np.cos(q[r0 + 3]), np.cos(q[r0 + 4]), np.cos(q[r0 + 5])
-            sx, sy, sz = np.sin(q[r0 + 3]), np.sin(q[r0 + 4]), np.sin(q[r0 + 5])
-            a = ((cy * cz, -cy * sz, sy), (sx * sy * cz + cx * sz, cx * cz - sx * sy * sz, -sx * cy),
-                 (sx * sz - cx * sy * cz, cx * sy * sz + sx * cz, cx * cy))
-            gg = ((1.0, 0.0, sy), (0.0, cx, -sx * cy), (0.0, sx, cx * cy))
-            for r in range(3):
-                for c in range(3):
-                    rot[j, r, c] = a[r][c]
-            for r in range(3):
-                for c in range(3):
-                    val = 0.0
-                    for k in range(3):
-                        val += a[k][r] * gg[k][c]
-                    gmat[j, r, c] = val
+        _frame_rotation(q, r0, n_rot, rot[j], gmat[j])
         for r in range(3):
             val = 0.0
             for c in range(n_rot):
@@ -95,14 +154,19 @@ def _path_kernel_source(q, v, force, body, slots, x0, frame, body_fixed, kdiag, 
         for side in range(2):
             j = slots[side, i]
             m, q0 = body[j, 3], body[j, 2]
-            for r in range(3):
-                val = x0[side, i, r]
-                vd = 0.0
-                for k in range(m):
-                    val += psi[side, i, r, k] * q[q0 + k]
-                    vd += psi[side, i, r, k] * v[q0 + k]
-                xl[side, r] = val
-                xd[r] = vd
+            a0, a1, a2 = x0[side, i, 0], x0[side, i, 1], x0[side, i, 2]
+            b0 = b1 = b2 = 0.0
+            for k in range(m):
+                qk, vk = q[q0 + k], v[q0 + k]
+                c0, c1, c2 = psi[side, i, 0, k], psi[side, i, 1, k], psi[side, i, 2, k]
+                a0 += c0 * qk
+                a1 += c1 * qk
+                a2 += c2 * qk
+                b0 += c0 * vk
+                b1 += c1 * vk
+                b2 += c2 * vk
+            xl[side, 0], xl[side, 1], xl[side, 2] = a0, a1, a2
+            xd[0], xd[1], xd[2] = b0, b1, b2
             w0, w1, w2 = omega[j, 0], omega[j, 1], omega[j, 2]
             lv0 = w1 * xl[side, 2] - w2 * xl[side, 1] + xd[0]
             lv1 = w2 * xl[side, 0] - w0 * xl[side, 2] + xd[1]
@@ -133,7 +197,7 @@ def _path_kernel_source(q, v, force, body, slots, x0, frame, body_fixed, kdiag, 
             dd = e[0, c] * dv[0] + e[1, c] * dv[1] + e[2, c] * dv[2]
             kd[c] = kdiag[c] * d
             floc[c] = -kd[c] - cdiag[c] * dd
-        floc[2] += force[i]
+        floc[2] += force_all[idx[i]]
         # f: on the mirror point, global
         for r in range(3):
             f[r] = e[r, 0] * floc[0] + e[r, 1] * floc[1] + e[r, 2] * floc[2]
@@ -143,8 +207,9 @@ def _path_kernel_source(q, v, force, body, slots, x0, frame, body_fixed, kdiag, 
             for r in range(3):
                 fl[r] = sign * (rot[j, 0, r] * f[0] + rot[j, 1, r] * f[1] + rot[j, 2, r] * f[2])
             m, o0 = body[j, 3], body[j, 2]
+            f0, f1, f2 = fl[0], fl[1], fl[2]
             for k in range(m):
-                out[o0 + k] += psi[side, i, 0, k] * fl[0] + psi[side, i, 1, k] * fl[1] + psi[side, i, 2, k] * fl[2]
+                out[o0 + k] += psi[side, i, 0, k] * f0 + psi[side, i, 1, k] * f1 + psi[side, i, 2, k] * f2
             for r in range(3):
                 fsum[j, r] += sign * f[r]
             torque[j, 0] += xl[side, 1] * fl[2] - xl[side, 2] * fl[1]
@@ -170,11 +235,19 @@ _KERNEL = []
 
 def _compiled():
     """The numba-compiled path kernel (compiled at first use, cached on disk)."""
+    return _kernels()[0]
+
+
+def _kernels():
+    """(path kernel, measurement kernel), compiled at first use (cached on disk)."""
+    global _frame_rotation, _point
     if not _KERNEL:
         import numba
 
-        _KERNEL.append(numba.njit(cache=True)(_path_kernel_source))
-    return _KERNEL[0]
+        _frame_rotation = numba.njit(cache=True)(_frame_rotation_source)
+        _point = numba.njit(cache=True)(_point_source)
+        _KERNEL.extend([numba.njit(cache=True)(_path_kernel_source), numba.njit(cache=True)(_measure_kernel_source)])
+    return _KERNEL
 
 
 def _groups(structure) -> list[list[int]]:
@@ -248,6 +321,7 @@ class _Group:
         self.x0 = np.zeros((2, n, 3))
         self.psi = np.zeros((2, n, 3, m_max))
         self.frame = np.zeros((n, 3, 3))
+        self.axis = np.zeros((n, 3))     # actuator axis in the back-plane frame (the measured direction)
         body_fixed = acts.formulation == "body"
         where = {int(a): k for k, a in enumerate(idx)}
         for (mb, bb), (gidx, axis_local) in system._out["act_groups"].items():
@@ -256,6 +330,7 @@ class _Group:
                     continue
                 k = where[a_i]
                 self.frame[k] = actuator_frame(ax if body_fixed else acts.axis[a_i])
+                self.axis[k] = ax
             for side, key in ((0, f"act_m{mb}_{bb}"), (1, f"act_b{mb}_{bb}")):
                 _, x, rows = system._out[key]
                 for r, a_i in enumerate(gidx.tolist()):
@@ -267,13 +342,16 @@ class _Group:
         self.body_fixed = bool(body_fixed)
         self.kdiag = np.array([acts.k_transverse, acts.k_transverse, acts.k_axial], float)
         self.cdiag = np.array([acts.c_transverse, acts.c_transverse, acts.c_axial], float)
-        self.force = force            # view into the shared force array
+        self.force = force            # the shared force array of all actuators (indexed by idx in the kernel)
+        self.kernel, self.measure_kernel = _kernels()
         holder["paths"] = self
 
     def user_force(self, q, q_t) -> np.ndarray:
-        out = np.zeros(self.q_ref.size)
-        _compiled()(self.q_ref + np.asarray(q), np.asarray(q_t, dtype=np.float64), self.force[self.idx], self.body,
-                    self.slots, self.x0, self.frame, self.body_fixed, self.kdiag, self.cdiag, self.psi, out)
+        """Generalized forces of the group's paths at object coordinates ``q`` (displacements) and ``q_t``."""
+        out = np.empty(self.q_ref.size)
+        self.kernel(np.asarray(q, dtype=np.float64), self.q_ref, np.asarray(q_t, dtype=np.float64), self.force,
+                    self.idx, self.body, self.slots, self.x0, self.frame, self.body_fixed, self.kdiag, self.cdiag,
+                    self.psi, out)
         return out
 
 
@@ -288,6 +366,21 @@ class ActuatorPaths:
     def set_force(self, force: np.ndarray) -> None:
         """Hold the axial forces ``force`` [N] (+ on the mirror) from now on (no Exudyn call)."""
         self.force[:] = force
+
+    def actuator_displacement(self, q_total: np.ndarray) -> np.ndarray:
+        """(n_a,): relative axial displacement of every actuator along the back-plane's body-fixed axis [m].
+
+        The quantity of :meth:`.system.ExudynSystem.actuator_displacement` (same formula, exact for any
+        attitude), one compiled call per group instead of numpy array operations (about 1 ms per sample
+        on the standard model, issue 5).
+        """
+        q = np.asarray(q_total, dtype=np.float64)
+        out = np.empty(self.force.size)
+        for g in self.groups:
+            y = np.empty(g.idx.size)
+            g.measure_kernel(q[g.ltg], g.body, g.slots, g.x0, g.axis, g.psi, y)
+            out[g.idx] = y
+        return out
 
     def path_displacements(self, q_total: np.ndarray) -> np.ndarray:
         """(n_a, 3): each path's (transverse, transverse, axial) displacement d_i [m] (module docstring)."""

@@ -66,7 +66,8 @@ class ExudynPlant:
                                    rotation_parameters=self.settings.rotation_parameters,
                                    actuator_input=self.settings.actuator_input,
                                    rigid_marker_nodes=self.settings.rigid_marker_nodes,
-                                   actuator_paths=self.settings.actuator_paths)
+                                   actuator_paths=self.settings.actuator_paths,
+                                   compiled_measurement=self.settings.compiled_measurement)
         self.exu, self.mbs = self.system.exu, self.system.mbs
         self._loads = ActuatorLoads(self.system) if self.system.load_object is not None else None
         self.stepper = Stepper(self.exu, self.mbs, self.settings)

@@ -71,6 +71,10 @@ class SolverSettings:
     rigid_marker_nodes : int
         Virtual nodes per single-node rigid marker (body-fixed actuator paths, single-node joints): 3
         (equilateral triangle, default, the cheapest) or 6 (symmetric triad); both exact (:mod:`.system`).
+    compiled_measurement : bool
+        With compiled paths, the measured actuator displacements (once per control sample) through their
+        compiled kernel (:meth:`.paths.ActuatorPaths.actuator_displacement`, default) or numpy (False; about
+        0.9 ms instead of 0.05 ms per sample on the standard model, the same values to round-off).
     """
 
     step_s: float = 1.0 / 8000.0
@@ -83,6 +87,7 @@ class SolverSettings:
     actuator_paths: str = "kernel"
     actuator_input: str = "vector"
     rigid_marker_nodes: int = 3
+    compiled_measurement: bool = True
 
     def __post_init__(self):
         if self.actuator_paths not in ACTUATOR_PATHS:
