@@ -368,6 +368,8 @@ def _subspace_sine(a: _Window, b: _Window, ia: np.ndarray, ib: np.ndarray, m) ->
     of the roots ``a.lam[ia]`` = ``b.lam[ib]`` (split at relative gaps above ``GROUP_RTOL``; clusters with a
     close neighbour outside the compared roots are skipped), and the λ of the worst cluster [rad²/s²]."""
     lam = a.lam[ia]
+    if lam.size == 0:
+        return 0.0, math.nan
     split = np.flatnonzero(np.diff(lam) > GROUP_RTOL * np.maximum(np.abs(lam[1:]), 1.0)) + 1
     worst, where = 0.0, math.nan
     for g in np.split(np.arange(ia.size), split):

@@ -66,20 +66,22 @@ def test_near_double_roots_across_slices_stay_orthogonal():
     np.testing.assert_allclose(phi @ (m @ phi.T), np.eye(phi.shape[0]), atol=1e-7)
 
 
-def test_exact_double_roots_missed_by_lanczos_are_reported():
-    """Two identical chains: exactly double roots, which single-vector Lanczos (ARPACK, as in MYSTRAN) cannot
-    resolve reliably. The overlap check or the Sturm count must report it, never return a wrong spectrum."""
+def test_exact_double_roots_with_the_cutoff_on_one():
+    """Two identical chains: exactly double roots, with the cut-off (and so the last planned shift) exactly on
+    one. The near-singular solves there spoil the other Ritz pairs (backward errors up to 1e-4, found by the
+    residual check), the shift is moved off the root, and every root below the cut-off is found twice, with
+    φᵀMφ = I. (The code before the Rayleigh–Ritz and deflation changes stopped here with "disagree in their
+    overlap".)"""
     k1, m1, lam1 = _chain(700)
     k, m = sp.block_diag([k1, k1], format="csc"), sp.block_diag([m1, m1], format="csc")
     cutoff = float(_hz(lam1[150]))
-    try:
-        res = sliced_eigsh(k, m, cutoff_hz=cutoff, n_per_slice=30)
-    except SolverRunError as err:
-        assert "disagree" in str(err) or "Sturm" in str(err) or "max_slices" in str(err)
-        return
+    res = sliced_eigsh(k, m, cutoff_hz=cutoff, n_per_slice=30)
     both = np.sort(np.r_[lam1, lam1])
-    below = both[both < (2 * math.pi * cutoff) ** 2]
+    below = both[both < lam1[150] * (1 - 1e-12)]
     np.testing.assert_allclose(res.eigenvalues[:below.size], below, rtol=1e-9, atol=1e-6)
+    phi = res.vectors[:below.size]
+    np.testing.assert_allclose(phi @ (m @ phi.T), np.eye(below.size), atol=1e-8)
+    assert all(abs(s.sigma - lam1[150]) > 1e-9 * lam1[150] for s in res.slices)
 
 
 def test_singular_mass_massless_dofs():
