@@ -351,79 +351,34 @@ def _rank(x: np.ndarray) -> int:
     return int(np.linalg.matrix_rank(x - x.mean(axis=0), tol=1e-9 * max(np.ptp(x), 1e-30))) if len(x) else 0
 
 
-def hinge_patches(structure: Structure, n_nodes: int = 4, kinds=("hinge",), *, rbe2=None, names=()) -> Structure:
-    """Copy of ``structure`` whose hinge joints act on node patches of flexible bodies.
+def hinge_patches(structure: Structure, n_nodes: int = 4, kinds=("hinge",)) -> Structure:
+    """Copy of ``structure`` whose joints of the given ``kinds`` act on node patches of flexible bodies.
 
-    The joints patched are those of the given ``kinds`` and those named in ``names`` (e.g. the reference
-    model's hinge CBUSHes, which are ``"interface"`` joints: :func:`~.from_fe.hinge_joint_names`). Each
-    flexible side without a patch gets, in this order of preference:
-
-    1. **the RBE2 patch**: when the side's joint grid is the independent grid of an RBE2 in ``rbe2``
-       (independent grid id → dependent grid ids, :func:`~.from_fe.rbe2_dependents`), the dependent grids
-       that are nodes of the body, with the joint grid itself when they are fewer than three, provided they
-       are not collinear. These grids move rigidly with the joint grid (that is how the deck models the
-       hinge: the petal back-plane's hinge grid is an RBE2 on three back-plane grids), so the patch marker
-       carries the joint grid's 6-DOF motion;
-    2. otherwise (no RBE2, or too few or collinear RBE2 grids in the body; logged) **the nearest nodes**:
-       the ``n_nodes`` FE nodes nearest to the joint's node (itself included), extended by the next nearest
-       until they are not collinear;
-    3. a body without such nodes keeps its single-node marker (logged).
-
-    The patch becomes ``patch_a``/``patch_b`` (:class:`~.structure.Joint`; equal weights, marker shifted to the
-    joint point: :func:`patch_marker_frame`).
+    For each flexible side without a patch, the ``n_nodes`` FE nodes nearest to the joint's node (itself
+    included), extended by the next nearest until they are not collinear, become ``patch_a``/``patch_b``;
+    a body without such nodes keeps its single-node marker
+    (:class:`~.structure.Joint`, equal weights, marker shifted to the joint point: :func:`patch_marker_frame`).
     """
     if n_nodes < 3:
         raise ConfigError(f"n_nodes = {n_nodes}: a patch needs at least three nodes")
-    rbe2 = {int(k): tuple(int(g) for g in v) for k, v in (rbe2 or {}).items()}
-    names = set(names)
-    unknown = names - {j.name for j in structure.joints}
-    if unknown:
-        raise ConfigError(f"hinge_patches: no joints named {sorted(unknown)[:4]} in structure {structure.name!r}")
     joints = []
     for j in structure.joints:
         changes = {}
         for side, (bi, ni) in enumerate(((j.body_a, j.node_a), (j.body_b, j.node_b))):
             body = structure.bodies[bi]
-            if (j.kind not in kinds and j.name not in names) or not isinstance(body, FlexibleBody) \
-                    or len(joint_patch(j, side)):
+            if j.kind not in kinds or not isinstance(body, FlexibleBody) or len(joint_patch(j, side)):
                 continue
-            patch = _rbe2_patch(body, ni, rbe2, j.name) if rbe2 else None
-            if patch is None:
-                patch = _nearest_patch(body, ni, n_nodes)
-            if patch is None:
+            order = np.argsort(np.linalg.norm(body.positions - body.positions[ni], axis=1), kind="stable")
+            k = min(n_nodes, order.size)
+            while k < order.size and _rank(body.positions[order[:k]]) < 2:
+                k += 1
+            if _rank(body.positions[order[:k]]) < 2:
                 logger.info("joint %r: body %r has no non-collinear node patch; single-node marker kept",
                             j.name, body.name)
                 continue
-            changes["patch_a" if side == 0 else "patch_b"] = tuple(int(x) for x in patch)
+            changes["patch_a" if side == 0 else "patch_b"] = tuple(int(x) for x in order[:k])
         joints.append(j.with_(**changes) if changes else j)
     return structure.with_(joints=tuple(joints))
-
-
-def _rbe2_patch(body: FlexibleBody, node: int, rbe2: dict, name: str):
-    """Body nodes of the RBE2 whose independent grid is ``node`` (hinge_patches, 1.), or None (logged)."""
-    grid = int(body.grid_ids[node])
-    if grid not in rbe2:
-        logger.info("joint %r: grid %d of body %r is no RBE2 independent grid; nearest-node patch", name, grid,
-                    body.name)
-        return None
-    index = {int(g): k for k, g in enumerate(body.grid_ids)}
-    patch = [index[g] for g in rbe2[grid] if g in index]
-    if len(patch) < 3:
-        patch = [node, *patch]
-    if len(patch) < 3 or _rank(body.positions[patch]) < 2:
-        logger.info("joint %r: the RBE2 on grid %d gives body %r only %d grids or collinear ones (%s); "
-                    "nearest-node patch", name, grid, body.name, len(patch), [int(body.grid_ids[k]) for k in patch])
-        return None
-    return np.asarray(patch, dtype=np.int64)
-
-
-def _nearest_patch(body: FlexibleBody, node: int, n_nodes: int):
-    """The ``n_nodes`` nodes nearest to ``node``, extended until not collinear (hinge_patches, 2.), or None."""
-    order = np.argsort(np.linalg.norm(body.positions - body.positions[node], axis=1), kind="stable")
-    k = min(n_nodes, order.size)
-    while k < order.size and _rank(body.positions[order[:k]]) < 2:
-        k += 1
-    return order[:k] if _rank(body.positions[order[:k]]) >= 2 else None
 
 
 def patch_marker_frame(positions: np.ndarray, patch: np.ndarray, point_local: np.ndarray, name: str):
