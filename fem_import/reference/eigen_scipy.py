@@ -135,6 +135,9 @@ class ScipyModes:
         ``(λ, S(λ))`` of every count the result was checked against.
     slices : tuple of ScipySlice
         In the order of their shifts.
+    overlap_sine : float
+        Largest sine of the principal angles between two neighbouring slices' subspaces of a root cluster in
+        their overlap (at most ``SUBSPACE_SIN_TOL``).
     """
 
     eigenvalues: np.ndarray
@@ -142,6 +145,7 @@ class ScipyModes:
     complete_to: float
     sturm_points: np.ndarray
     slices: tuple[ScipySlice, ...]
+    overlap_sine: float = 0.0
 
 
 def _hz(lam) -> np.ndarray:
@@ -375,15 +379,17 @@ def _subspace_sine(a: _Window, b: _Window, ia: np.ndarray, ib: np.ndarray, m) ->
     for g in np.split(np.arange(ia.size), split):
         if not (_isolated(a, ia[g]) and _isolated(b, ib[g])):
             continue
-        cos = np.linalg.svd(a.phi[:, ia[g]].T @ (m @ b.phi[:, ib[g]]), compute_uv=False)
-        sine = math.sqrt(max(0.0, 1.0 - float(np.min(cos)) ** 2))
+        ca, cb = a.phi[:, ia[g]], b.phi[:, ib[g]]
+        r = cb - ca @ (ca.T @ (m @ cb))  # the part of b's cluster M-orthogonal to a's: ‖r‖_M = sines
+        sine = math.sqrt(max(0.0, float(np.linalg.eigvalsh(r.T @ (m @ r))[-1])))
         if sine > worst:
             worst, where = sine, float(lam[g[0]])
     return worst, where
 
 
-def _check_overlap(a: _Window, b: _Window, m) -> list[float]:
-    """Shifts of the windows to restart (deflated) so that ``a`` < ``b`` agree in their overlap:
+def _check_overlap(a: _Window, b: _Window, m) -> tuple[list[float], float]:
+    """Shifts of the windows to restart (deflated) so that ``a`` < ``b`` agree in their overlap, and the
+    largest principal-angle sine of the overlap's clusters (0 before they agree):
     [] when both found the same number of roots there, equal to 1e-8 (after Rayleigh–Ritz both are accurate
     to about 1e-12), the window with fewer roots when the numbers differ (a copy of a multiple root that
     Lanczos missed), both when the values differ.
@@ -402,15 +408,15 @@ def _check_overlap(a: _Window, b: _Window, m) -> list[float]:
             f"{_hz(lo):.3f} … {_hz(hi):.3f} Hz"
     if ia.size != ib.size:
         logger.warning("%s (%d vs %d roots): deflated restart of the slice with fewer", where, ia.size, ib.size)
-        return [a.sigma if ia.size < ib.size else b.sigma]
+        return [a.sigma if ia.size < ib.size else b.sigma], 0.0
     if not np.allclose(a.lam[ia], b.lam[ib], rtol=1e-8, atol=1e-9):
         logger.warning("%s (%d roots, values differ): deflated restart of both", where, ia.size)
-        return [a.sigma, b.sigma]
+        return [a.sigma, b.sigma], 0.0
     sine, lam = _subspace_sine(a, b, ia, ib, m)
     if sine > SUBSPACE_SIN_TOL:
         raise ScipyEigenError(f"{where}: the same {ia.size} roots, but the subspaces of the cluster at "
                              f"{_hz(lam):.4f} Hz differ (principal angle sine {sine:.2g} > {SUBSPACE_SIN_TOL:g})")
-    return []
+    return [], sine
 
 
 def _found(lam: np.ndarray, lo: float, hi: float) -> tuple[int, int]:
@@ -456,7 +462,7 @@ def _sturm_restarts(windows: list[_Window], cuts: list[float], lam: np.ndarray, 
 def _join(windows: list[_Window], lam_end: float, count_end: int, m, count_at):
     """Joined λ, the roots each window contributes (masks), the shifts to add and the shifts whose windows to
     restart (both [] when complete, in agreement and every Sturm count matches; else λ and the masks are
-    None)."""
+    None), and the overlaps' largest principal-angle sine."""
     add = []
     for a, b in zip(windows[:-1], windows[1:], strict=True):
         if b.lo > a.hi:
@@ -465,18 +471,19 @@ def _join(windows: list[_Window], lam_end: float, count_end: int, m, count_at):
     if last.hi < lam_end:
         add.append(last.hi + 0.7 * last.radius)
     if add:
-        return None, None, add, []
-    redo = sorted({s for a, b in zip(windows[:-1], windows[1:], strict=True) for s in _check_overlap(a, b, m)})
+        return None, None, add, [], 0.0
+    checks = [_check_overlap(a, b, m) for a, b in zip(windows[:-1], windows[1:], strict=True)]
+    redo = sorted({s for r, _ in checks for s in r})
     if redo:
-        return None, None, [], redo
+        return None, None, [], redo, 0.0
     cuts = [-np.inf, *(_overlap_cut(a, b) for a, b in zip(windows[:-1], windows[1:], strict=True)), np.inf]
     sels = [(w.lam >= lo) & (w.lam < hi) for w, lo, hi in zip(windows, cuts[:-1], cuts[1:], strict=True)]
     lam = np.concatenate([w.lam[sel] for w, sel in zip(windows, sels, strict=True)])
     points = [(w.sigma, w.count) for w in windows] + [(lam_end, count_end)]
     redo = _sturm_restarts(windows, cuts, lam, points, count_at)
     if redo:
-        return None, None, [], redo
-    return lam, sels, [], []
+        return None, None, [], redo, 0.0
+    return lam, sels, [], [], max((sine for _, sine in checks), default=0.0)
 
 
 def _canonical_sign(phi: np.ndarray) -> np.ndarray:
@@ -595,7 +602,7 @@ def _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, se
             raise ScipyEigenError(f"the eigen-solution needs more than max_slices = {max_slices} slices of "
                                  f"{n_per_slice} roots to reach {cutoff_hz:g} Hz")
         windows = _solve_round(windows, shifts, redo, n_per_slice, seed, pool, round_index)
-        lam, sels, shifts, redo = _join(windows, lam_end, count_end, _SHARED["M"], count_at)
+        lam, sels, shifts, redo, sine = _join(windows, lam_end, count_end, _SHARED["M"], count_at)
         shifts = [s for s in shifts if not any(math.isclose(s, w.sigma, rel_tol=1e-9) for w in windows)]
         if lam is None and not shifts and not redo:
             raise ScipyEigenError("the slices could not be joined into a Sturm-consistent spectrum")
@@ -616,7 +623,9 @@ def _sliced(k, cutoff_hz, n_per_slice, pool, max_slices, max_roots, n_probes, se
     complete_to = float(lam[-1]) if budget else lam_end
     logger.info("scipy eigen-solution: %d modes up to %.2f Hz (complete to %.2f Hz) from %d slices in %d rounds",
                 lam.size, _hz(lam[-1]), _hz(complete_to), len(records), round_index)
-    return ScipyModes(eigenvalues=lam, vectors=phi, complete_to=complete_to, sturm_points=points, slices=records)
+    logger.info("overlaps agree: largest principal-angle sine between the slices' cluster subspaces %.2g", sine)
+    return ScipyModes(eigenvalues=lam, vectors=phi, complete_to=complete_to, sturm_points=points, slices=records,
+                      overlap_sine=float(sine))
 
 
 def grid_shapes_from_a_set(vectors: np.ndarray, dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray,

@@ -7,9 +7,11 @@ roots λ_j (1 + s_c): an exactly double root and four more split from it by 1e-9
 eigenvectors e_c ⊗ v_j (exact structure of a block-diagonal pencil). Like the six petals of the standard model
 with stiffened hinges, where single-vector Lanczos misses a copy now and then.
 
-Reference values: the single chain's λ_j and v_j from LAPACK's dense generalized symmetric solver
-(``scipy.linalg.eigh``, 200 DOFs; its eigenvalues are accurate to ~1e-12 relative at this conditioning), times
-(1 + s_c); the Sturm counts of the final slices (independent LDLᵀ factorisations of K − σM).
+Reference values: the exact structure (each cluster is λ_j (1 + s_c), so its splits are known without any
+solver); the single chain's λ_j and v_j from LAPACK's dense generalized symmetric solver (``scipy.linalg.eigh``,
+200 DOFs; at λ_max / λ₁ ≈ 1e7 its normwise error bound, like that of the slices, is about 1e-9 relative at the
+lowest elastic root), times (1 + s_c); the Sturm counts of the final slices (independent LDLᵀ factorisations
+of K − σM).
 
 The code before the deflated restarts (commit a4c5338) stops on this model with "slices at σ = -1 and … rad²/s²
 disagree in their overlap 0.496 … 0.969 Hz (6 vs 5 roots)"
@@ -65,13 +67,19 @@ def solved(petals):
 
 
 def test_every_copy_of_every_cluster_once(petals, solved):
-    """All 6 × 40 roots below the cut-off (the double and the 1e-9 … 1e-6 splits), to 1e-10 of the reference,
-    found by a solution that needed deflated restarts (ARPACK missed copies in the first runs)."""
+    """All 6 × 40 roots below the cut-off (the double and the 1e-9 … 1e-6 splits) within 1e-9 of LAPACK's
+    (measured 1.7e-10, both solvers' error bound), each cluster's splits λ_{j,c} / λ_{j,0} − 1 equal to s_c
+    within 1e-10 (measured 2e-11, so even the 1e-9 split is resolved), found by a solution that needed deflated
+    restarts (ARPACK missed copies in the first runs)."""
     _, _, ref, _, _ = petals
     n = len(SPLITS) * N_CLUSTERS
     lam = solved.eigenvalues
     assert np.count_nonzero(lam < solved.complete_to) == n
-    np.testing.assert_allclose(lam[:n], ref[:n, 0], rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(lam[6:n], ref[6:n, 0], rtol=1e-9)
+    assert np.all(np.abs(lam[:6]) < 1e-6)
+    clusters = lam[:n].reshape(N_CLUSTERS, len(SPLITS))[1:]
+    np.testing.assert_allclose(clusters / clusters[:, :1] - 1.0, np.broadcast_to(SPLITS, clusters.shape), rtol=0,
+                               atol=1e-10)
     assert sum(s.restarts for s in solved.slices) >= 1
     assert len(solved.slices) >= 6  # the clusters straddle several overlaps
 
@@ -121,3 +129,17 @@ def test_rayleigh_ritz_drops_repeated_directions():
     lam, vec = eigen_scipy._rayleigh_ritz(k, m, phi)
     np.testing.assert_allclose(lam, [1.0, 4.0], rtol=1e-12)
     np.testing.assert_allclose(np.abs(vec), [[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]], atol=1e-12)
+
+
+def test_overlap_subspaces_agree_and_a_different_subspace_is_an_error(solved):
+    """The solution's overlaps agree in subspace (largest principal-angle sine of a cluster well below
+    ``SUBSPACE_SIN_TOL``); two windows with the same roots but another vector for one of them are reported."""
+    assert 0.0 <= solved.overlap_sine < 1e-6
+    m = sp.identity(8, format="csc")
+    lam = np.array([1.0, 2.0, 3.0, 4.0])
+    rec = eigen_scipy.ScipySlice(2.5, 4, 1, 0.0, 1.0, 0, 0.0, 0.0)
+    a = eigen_scipy._Window(2.5, lam, np.eye(8)[:, :4], 1, 10.0, rec)
+    b = eigen_scipy._Window(2.6, lam, np.eye(8)[:, [0, 1, 6, 3]], 1, 10.0, rec)  # root 3 with another vector
+    with pytest.raises(SolverRunError, match="subspaces of the cluster at"):
+        eigen_scipy._check_overlap(a, b, m)
+    assert eigen_scipy._check_overlap(a, a, m) == ([], 0.0)

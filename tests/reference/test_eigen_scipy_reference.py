@@ -199,3 +199,33 @@ def test_standard_spectrum_matches_mystran(tmp_path, mystran_exe):
     assert want.size == got.size == 435
     assert np.max(np.abs(got[6:] - want[6:]) / want[6:]) < 1e-6
     assert np.all(np.abs(got[:6]) < (2 * math.pi * 0.05) ** 2)
+
+
+@pytest.fixture(scope="module")
+def stiffened_pair(tmp_path_factory, mystran_exe):
+    """(scipy folder, MYSTRAN folder) of the coarse preset with the stiffened petal hinges (§11)."""
+    sp_dir = tmp_path_factory.mktemp("coarse_stiffened_scipy")
+    my_dir = tmp_path_factory.mktemp("coarse_stiffened_mystran")
+    build_reference_model("coarse", hinge="stiffened", out_dir=sp_dir, figures=False, eigen_solver="scipy")
+    build_reference_model("coarse", hinge="stiffened", out_dir=my_dir, figures=False, eigen_solver="mystran")
+    return sp_dir, my_dir
+
+
+def test_stiffened_hinges_scipy_route_matches_mystran(stiffened_pair):
+    """The stiffened-hinge build (the case whose standard preset once sent the scipy route to its MYSTRAN
+    fallback, near-multiple petal roots) stays on the scipy route and gives MYSTRAN SOL 103's modes of the
+    same deck (its OP2, float32: shared/notes/mystran.md §0.10): the same number kept, elastic eigenvalues
+    within 1e-6 relative, and every near-multiple group of the petals (relative gaps below 1e-3) as many
+    roots in both."""
+    import json
+
+    sp_dir, my_dir = stiffened_pair
+    record = json.loads((sp_dir / "build.json").read_text())
+    assert record["eigen_solver"] == "scipy" and record["eigen_fallback"] is None
+    a, b = load_femodel(sp_dir / "femodel.h5"), load_femodel(my_dir / "femodel.h5")
+    assert a.modes.count == b.modes.count
+    lam_a, lam_b = a.modes.eigenvalues[6:], b.modes.eigenvalues[6:]
+    assert np.max(np.abs(lam_a - lam_b) / lam_b) < 1e-6
+    close = np.diff(lam_b) < 1e-3 * lam_b[1:]
+    assert close.sum() >= 5  # the coarse petals' near-multiple roots are there to be found
+    np.testing.assert_array_equal(np.diff(lam_a) < 1e-3 * lam_a[1:], close)
