@@ -14,6 +14,11 @@ of the static feedforward eq. (56)/(57) (issue 8 writes ``feedforward: {stiffnes
 identified with ``activemirror identify``).  Either spelling works in a study file, in ``variants`` and in sweep
 paths; giving both with different values is an error.
 
+``structure`` holds what-ifs of the Exudyn FFRF plant made as connector parameters of the built model, with no
+new finite-element run (:class:`StructureConfig`: the petal hinges' single-DOF frequency and damping ratio, the
+hinge what-if of issue 9); they need ``plant: exudyn`` (:func:`check_study`). ``model.petal_hinge_hz`` instead
+rebuilds the FE model with that hinge and works on every plant.
+
 ``controller.control_hz`` takes any frequency in 100–50000 Hz: the Table 2 columns (4000, 2800, 1600 Hz) as the
 study gives them, other frequencies by the columns' trend
 (:func:`activemirror.control.presets.mirror_preset`).  The command step and the 4 Hz attitude period must be
@@ -32,9 +37,10 @@ import yaml
 
 from activemirror.errors import ConfigError
 
-__all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "HistoryConfig", "OutputConfig", "StudyConfig",
-           "Check", "StudyFile", "PLANTS", "load_study", "load_study_file", "study_file_from_dict", "study_from_dict",
-           "replace_path", "apply_overrides", "parameter_paths", "ALIASES"]
+__all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "HistoryConfig", "OutputConfig", "StructureConfig",
+           "StudyConfig", "Check", "StudyFile", "PLANTS", "load_study", "load_study_file", "study_file_from_dict",
+           "study_from_dict", "replace_path", "apply_overrides", "parameter_paths", "check_study",
+           "ALIASES"]
 
 #: Structure models a study can run on (study §3 modal engine; Exudyn FFRF system; Exudyn Guyan path).
 PLANTS = ("modal", "exudyn", "guyan")
@@ -118,6 +124,29 @@ class OutputConfig:
 
 
 @dataclass(frozen=True)
+class StructureConfig:
+    r"""Structural what-ifs on the Exudyn FFRF plant as connector parameters (issue 9), no new FE run.
+
+    The petal hinges are set from the single-DOF estimate of a rigid petal on its hinge line, with the petal
+    inertia J the deck books (``components.h5``): :math:`k = (2\pi F)^2 J` and :math:`c = 2\zeta\sqrt{kJ}`
+    (:mod:`~activemirror.studies.hinge_whatif`). They apply to ``plant: exudyn`` only; on the modal engine
+    ``model.petal_hinge_hz`` rebuilds the FE model with a hinge of that single-DOF frequency instead.
+    """
+
+    hinge_hz: float | None = spec(None, "Hz", lo=0.5, hi=200.0,
+                                  doc="single-DOF petal-hinge frequency F, k = (2πF)²J (null: the model's hinges); "
+                                  "plant exudyn only")
+    hinge_damping_ratio: float = spec(0.0, "-", lo=0.0, hi=2.0,
+                                      doc="single-DOF damping ratio ζ of a rotational hinge damper, c = 2ζ√(kJ) "
+                                      "(0: none); plant exudyn only")
+
+    @property
+    def changed(self) -> bool:
+        """Whether any what-if is set (the defaults leave the model's structure as it is)."""
+        return self.hinge_hz is not None or self.hinge_damping_ratio != 0.0
+
+
+@dataclass(frozen=True)
 class StudyConfig:
     """One simulation study."""
 
@@ -128,6 +157,35 @@ class StudyConfig:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     history: HistoryConfig = field(default_factory=HistoryConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    structure: StructureConfig = field(default_factory=StructureConfig)
+
+
+def check_study(config: StudyConfig, plant: str | None = None, *, source: str = "") -> StudyConfig:
+    """``config`` if its sections agree with each other and with ``plant`` (default ``config.plant``).
+
+    Raises
+    ------
+    ConfigError
+        If a ``structure`` what-if is set for a plant other than ``exudyn`` (the modal engine and the Guyan path
+        have no connectors), or ``structure.hinge_hz`` together with a hinge the FE model was built with
+        (``model.petal_hinge_hz`` or ``model.hinge: stiffened``).
+    """
+    plant = plant or config.plant
+    s, m = config.structure, config.model
+    where = f"{source}: " if source else ""
+    key = (f"structure.hinge_hz = {s.hinge_hz!r}" if s.hinge_hz is not None
+           else f"structure.hinge_damping_ratio = {s.hinge_damping_ratio!r}")
+    if s.changed and plant != "exudyn":
+        instead = ("the Guyan path has no hinge connectors" if plant == "guyan" else
+                   "on the modal engine model.petal_hinge_hz rebuilds the FE model with that hinge")
+        raise ConfigError(f"{where}{key}: a connector change of the Exudyn FFRF plant, allowed with plant 'exudyn' "
+                          f"only, not {plant!r} ({instead})")
+    if s.hinge_hz is not None and (m.petal_hinge_hz is not None or m.hinge != "baseline"):
+        built = (f"model.petal_hinge_hz = {m.petal_hinge_hz!r}" if m.petal_hinge_hz is not None
+                 else f"model.hinge = {m.hinge!r}")
+        raise ConfigError(f"{where}{key} and {built} both set the petal hinge stiffness (connectors of the Exudyn "
+                          "plant vs the FE model rebuilt); give one")
+    return config
 
 
 def _type_name(tp) -> str:
@@ -404,6 +462,8 @@ def study_file_from_dict(data, *, source: str = "<dict>") -> StudyFile:
             cfg = apply_overrides(base, overrides or {}, source=f"{source}: variants.{vname}")
             variants.append((vname, dataclasses.replace(cfg, name=f"{base.name}_{vname}")))
         variants = tuple(variants)
+    for vname, cfg in variants:
+        check_study(cfg, source=f"{source}: variants.{vname}" if vname else source)
     names = {v for v, _ in variants}
     raw_checks = extra.get("checks") or []
     if not isinstance(raw_checks, list):

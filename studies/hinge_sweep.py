@@ -8,11 +8,17 @@ Table 2 controller at 4 kHz, attitude loop on) on the modified Exudyn system, wi
 and end-of-step precision (:data:`~.metrics.METRICS`). The threshold is the lowest swept value from which
 on every point meets ±200 nm (study §11: "rigid-motion transients need ≥ 20 Hz hinges").
 
+The closed-loop run is the study with its ``structure`` section set to the point (``structure.hinge_hz`` = F,
+``structure.hinge_damping_ratio`` = ζ, ``plant: exudyn``; :class:`~.config.StructureConfig`) run by
+:func:`~.study.run_study_metrics`, so ``activemirror sweep`` over those paths runs the same closed loops
+(``studies/reference/sweeps/hinge_stiffness_exudyn.yaml``); this module adds the linearized hinge modes, the
+thresholds and the comparison with the modal engine.
+
 Folder layout (every file written atomically)::
 
     OUT/whatif.json                 the expanded points
     OUT/points/<id>.json            one finished point (linear analysis, metrics, CPU time)
-    OUT/points/<id>/results/*.h5    its closed-loop history; OUT/points/<id>/figures/
+    OUT/points/<id>/results/*.h5    its closed-loop history; OUT/points/<id>/figures/, its summary row .json
     OUT/summary.json, summary.md    table and threshold; OUT/figures/<metric>_vs_<parameter>.png
 """
 
@@ -126,29 +132,17 @@ def _atomic_json(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
-def _closed_loop(config, fe, model_dir: Path, out_dir: Path, change, progress: bool, what: dict) -> dict:
-    """Run ``config`` on the Exudyn FFRF plant changed by ``change``; its :data:`~.metrics.METRICS`."""
-    from .metrics import ActuatorGeometry, run_metrics  # noqa: PLC0415
-    from .plants import study_plant  # noqa: PLC0415
-    from .recorder import Recorder, read_results  # noqa: PLC0415
-    from .runner import run_closed_loop  # noqa: PLC0415
-    from .study import TOLERANCE_M, _figures, _los_geometry, make_controllers, make_history  # noqa: PLC0415
+def _closed_loop(config, point: HingePoint, fe, model_dir: Path, out_dir: Path, progress: bool, what: dict) -> dict:
+    """Run ``config`` on the Exudyn FFRF plant with the petal hinges of ``point`` (``structure`` section of the
+    study, :func:`~.study.run_study_metrics`); its :data:`~.metrics.METRICS`."""
+    from .config import StructureConfig  # noqa: PLC0415
+    from .study import run_study_metrics  # noqa: PLC0415
 
-    history = make_history(config.history, fe)
-    plant = study_plant("exudyn", fe, config, model_dir, structure_change=change)
-    mirror, attitude = make_controllers(config.controller, fe, history.step_s)
-    path = out_dir / "results" / f"{config.name}.h5"
-    attrs = {"study": json.dumps(dataclasses.asdict(config)), "plant": "exudyn", "model": fe.name,
-             "deck_hash": fe.deck_hash, "seed_history": config.history.seed, "seed_noise": config.controller.seed,
-             "hinge_whatif": json.dumps(what)}
-    recorder = Recorder(plant.n_actuators, mirror.dt, history.step_s, decimate=config.output.decimate, path=path,
-                        attrs=attrs, tolerance_m=TOLERANCE_M, n_los=plant.n_los)
-    run_closed_loop(plant, mirror, history, attitude=attitude, recorder=recorder, progress=progress)
-    results = read_results(path)
-    los = _los_geometry(fe)
-    geometry = ActuatorGeometry.of(fe)
-    _figures(results, config.name, out_dir / "figures", los, geometry)
-    return run_metrics(results, geometry, los, history.attitude_rad[-1] if config.controller.attitude else None)
+    changed = dataclasses.replace(config, plant="exudyn", structure=StructureConfig(point.stiffness_hz,
+                                                                                    point.damping_ratio))
+    _, metrics = run_study_metrics(changed, out_dir, plant="exudyn", fe=fe, progress=progress, model_dir=model_dir,
+                                   attrs={"hinge_whatif": json.dumps(what)})
+    return metrics
 
 
 def run_point(point: HingePoint, config, model_dir, out_dir, *, closed_loop: bool = True,
@@ -185,8 +179,7 @@ def run_point(point: HingePoint, config, model_dir, out_dir, *, closed_loop: boo
                 point.stiffness_hz, point.damping_ratio, k, c, modes.frequencies_hz.min(), modes.frequencies_hz.max())
     if closed_loop:
         cpu1 = time.process_time()
-        record["metrics"] = _closed_loop(config, fe, model_dir, out_dir / "points" / pid,
-                                         HingeChange(point, str(model_dir)), progress,
+        record["metrics"] = _closed_loop(config, point, fe, model_dir, out_dir / "points" / pid, progress,
                                          {**dataclasses.asdict(point), "stiffness_nm_per_rad": k,
                                           "damping_nms_per_rad": c})
         record["closed_loop_cpu_s"] = time.process_time() - cpu1

@@ -33,7 +33,7 @@ from pathlib import Path
 from activemirror.errors import ConfigError
 
 __all__ = ["FFRF_CUTOFF_HZ", "exudyn_plant", "integrator_step", "reduced_structure", "reduced_guyan",
-           "model_dir_of", "cache_folder", "plant_data_key"]
+           "model_dir_of", "cache_folder", "plant_data_key", "study_model_dir", "study_plant", "structure_change_of"]
 
 logger = logging.getLogger(__name__)
 
@@ -237,11 +237,31 @@ def study_model_dir(model_cfg, base_dir) -> Path:
     return base if (base / "femodel.h5").is_file() else model_folder(model_cfg, base)
 
 
+def structure_change_of(structure_cfg, model_dir):
+    """The ``structure_change`` of a :class:`~.config.StructureConfig` for the reference model in ``model_dir``:
+    a :class:`~.hinge_sweep.HingeChange` (petal hinges at the single-DOF frequency and damping ratio), or None
+    when it sets nothing."""
+    if not structure_cfg.changed:
+        return None
+    from .hinge_sweep import HingeChange, HingePoint  # noqa: PLC0415
+
+    return HingeChange(HingePoint(structure_cfg.hinge_hz, structure_cfg.hinge_damping_ratio), str(model_dir))
+
+
 def study_plant(kind: str, fe, config, base_dir, *, structure_change=None):
     """The ``"exudyn"`` or ``"guyan"`` plant of a :class:`~.config.StudyConfig` whose model lies under
-    ``base_dir`` (:func:`study_model_dir`), for its controller's period and delay, with the reduction's damping
-    (``structure_change``: :func:`exudyn_plant`)."""
+    ``base_dir`` (:func:`study_model_dir`), for its controller's period and delay, with the reduction's damping.
+
+    The connector what-ifs of ``config.structure`` (:func:`structure_change_of`) are applied, or an explicit
+    ``structure_change`` (:func:`exudyn_plant`); giving both is a ConfigError.
+    """
     c = config.controller
-    return exudyn_plant(kind, fe, study_model_dir(config.model, base_dir), control_dt_s=1.0 / c.control_hz,
+    model_dir = study_model_dir(config.model, base_dir)
+    if config.structure.changed:
+        if structure_change is not None:
+            raise ConfigError("give the structural what-if either in the study (structure.*) or as "
+                              "structure_change=, not both")
+        structure_change = structure_change_of(config.structure, model_dir)
+    return exudyn_plant(kind, fe, model_dir, control_dt_s=1.0 / c.control_hz,
                         delay_fraction=c.delay_fraction, zeta=config.reduction.damping,
                         structure_change=structure_change)

@@ -17,7 +17,7 @@ import numpy as np
 from activemirror.errors import ConfigError
 
 from . import figures, histories
-from .config import PLANTS, StudyConfig
+from .config import PLANTS, StudyConfig, check_study
 from .los import LineOfSight
 from .metrics import ActuatorGeometry, run_metrics
 from .modal_engine import ModalEngine
@@ -26,7 +26,8 @@ from .recorder import Recorder, read_results
 from .runner import CommandHistory, run_closed_loop
 
 __all__ = ["PLANTS", "run_study", "run_study_metrics", "results_name", "load_model", "model_folder", "make_history",
-           "make_controllers", "make_plant", "summary_row", "summary_table", "TOLERANCE_M", "SATURATION_N"]
+           "make_controllers", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",
+           "write_json", "TOLERANCE_M", "SATURATION_N"]
 
 logger = logging.getLogger(__name__)
 
@@ -171,7 +172,7 @@ def make_plant(kind: str, fe, cfg, out_dir: Path):
                       "controller period and delay): activemirror.studies.plants.study_plant")
 
 
-def _los_geometry(fe) -> LineOfSight | None:
+def los_geometry(fe) -> LineOfSight | None:
     """Three secondary-mirror grids then the sensor grid, as named in the model metadata (§10)."""
     from activemirror.fem_import.reduction.modal import model_grids  # noqa: PLC0415
 
@@ -244,19 +245,35 @@ def run_study(config: StudyConfig, out_dir: Path, *, plant: str | None = None, f
 
 
 def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None = None, fe=None,
-                      progress: bool = True, model_dir: Path | None = None) -> tuple[dict, dict]:
-    """:func:`run_study`, returning the summary row and the :data:`~.metrics.METRICS` of the run."""
+                      progress: bool = True, model_dir: Path | None = None, structure_change=None,
+                      attrs: dict | None = None) -> tuple[dict, dict]:
+    """:func:`run_study`, returning the summary row and the :data:`~.metrics.METRICS` of the run.
+
+    ``config.structure`` (connector what-ifs, :class:`~.config.StructureConfig`) or ``structure_change`` (any
+    ``Structure -> Structure``, :func:`~.plants.exudyn_plant`) change the Exudyn FFRF plant; ``attrs`` are
+    stored with the results (HDF5 attributes, e.g. what a what-if changed).
+
+    Raises
+    ------
+    ConfigError
+        If the study does not fit ``plant`` (:func:`~.config.check_study`), or ``structure_change`` is given for
+        another plant than ``exudyn``.
+    """
     out_dir = Path(out_dir)
     plant = plant or config.plant
+    check_study(config, plant)
+    if structure_change is not None and plant != "exudyn":
+        raise ConfigError(f"structure_change: a connector what-if needs the 'exudyn' (FFRF) plant, not {plant!r}")
     fe = fe if fe is not None else load_model(config.model, model_dir or out_dir)
     history = make_history(config.history, fe)
     engine = (make_plant(plant, fe, config.reduction, out_dir) if plant == "modal" else
-              study_plant(plant, fe, config, model_dir or out_dir))  # Exudyn FFRF / Guyan: studies.plants
+              study_plant(plant, fe, config, model_dir or out_dir,  # Exudyn FFRF / Guyan: studies.plants
+                          structure_change=structure_change))
     mirror, attitude = make_controllers(config.controller, fe, history.step_s)
     name = results_name(config, plant)
     attrs = {"study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,
              "deck_hash": fe.deck_hash, "seed_history": config.history.seed, "seed_noise": config.controller.seed,
-             "control_hz": float(config.controller.control_hz), **_versions()}
+             "control_hz": float(config.controller.control_hz), **_versions(), **(attrs or {})}
     path = out_dir / "results" / f"{name}.h5"
     recorder = Recorder(engine.n_actuators, mirror.dt, history.step_s, decimate=config.output.decimate, path=path,
                         attrs=attrs, tolerance_m=TOLERANCE_M, n_los=getattr(engine, "n_los", 4))
@@ -266,23 +283,26 @@ def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None =
     logger.info("%s on the %s plant: %.2f s simulated in %.1f s wall", name, plant, history.duration_s, wall)
     results = read_results(path)
     results["attrs"]["wall_per_simulated_s"] = wall / history.duration_s
-    los = _los_geometry(fe)
+    los = los_geometry(fe)
     row = summary_row(name, results, los)
     geometry = ActuatorGeometry.of(fe)
     metrics = run_metrics(results, geometry, los, history.attitude_rad[-1] if config.controller.attitude else None)
-    _figures(results, name, out_dir / "figures", los, geometry)
-    _write_json(out_dir / f"{name}.json", row)
+    save_figures(results, name, out_dir / "figures", los, geometry)
+    write_json(out_dir / f"{name}.json", row)
     return row, metrics
 
 
-def _write_json(path: Path, data) -> None:
+def write_json(path: Path, data) -> None:
     """Write JSON atomically (temporary file, then rename)."""
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(data, indent=1))
     tmp.replace(path)
 
 
-def _figures(results: dict, name: str, folder: Path, los, geometry: ActuatorGeometry | None = None) -> None:
+def save_figures(results: dict, name: str, folder: Path, los, geometry: ActuatorGeometry | None = None) -> None:
+    """The PNG figures of one run (:func:`~.recorder.read_results` ``results``) as ``folder/<name>_*.png``:
+    response, force contributions, control forces vs the 0.2 N saturation, LOS (``los``), step errors and, with
+    ``geometry``, the commanded mirror shape."""
     n_a = results["history"]["displacement_m"].shape[1]
     picks = tuple(sorted({0, n_a // 4, n_a - 1}))
     figures.save(figures.response_figure(results, actuators=picks, title=name), folder / f"{name}_response.png")
@@ -301,3 +321,7 @@ def _figures(results: dict, name: str, folder: Path, los, geometry: ActuatorGeom
             figures.save(figures.mirror_shape_figure(geometry.xyz, targets[k], geometry.group,
                                                      title=f"{name}: commanded shape, step {k + 1}"),
                          folder / f"{name}_shape.png")
+
+
+# The old private names, still used by studies/demo.py (to be replaced there by the public ones above).
+_los_geometry, _figures, _write_json = los_geometry, save_figures, write_json

@@ -17,7 +17,10 @@ optional variant and fixed ``overrides``, and a design over any study parameters
     metrics: [max_error_end_nm, settle_fraction_max, max_force_n]
 
 Every point is validated when the file is read (an unknown path is rejected with the path and the allowed
-keys). Folder layout::
+keys; the sections must fit the plant, :func:`~.config.check_study`). The Exudyn hinge what-ifs are the paths
+``structure.hinge_hz`` and ``structure.hinge_damping_ratio`` with ``plant: exudyn`` (connector parameters, no
+new FE run; ``studies/reference/sweeps/hinge_stiffness_exudyn.yaml``); ``model.petal_hinge_hz`` rebuilds the FE
+model per point instead (``hinge_stiffness_modal.yaml``). Folder layout::
 
     OUT/sweep.json                    the expanded design
     OUT/points/<id>.json              one finished point (written atomically by the worker when it completes)
@@ -52,7 +55,14 @@ import yaml
 
 from activemirror.errors import ConfigError
 
-from .config import StudyConfig, apply_overrides, load_study_file, replace_path, study_file_from_dict
+from .config import (
+    StudyConfig,
+    apply_overrides,
+    check_study,
+    load_study_file,
+    replace_path,
+    study_file_from_dict,
+)
 from .metrics import METRICS
 
 __all__ = ["Sweep", "SweepPoint", "SweepSummary", "load_sweep", "sweep_from_dict", "run_sweep", "run_point",
@@ -211,7 +221,8 @@ def sweep_from_dict(data, *, source: str = "<dict>", base_dir: Path = Path()) ->
             raise ConfigError(f"{source}: metrics: {m!r} is not a metric; allowed: {sorted(METRICS)}")
     points, seen = [], set()
     for i, params in enumerate(values):
-        cfg = apply_overrides(base, params, source=f"{source}: design point {i}")
+        cfg = check_study(apply_overrides(base, params, source=f"{source}: design point {i}"),
+                          source=f"{source}: design point {i}")
         pid = _point_id(params, base, base.plant)
         if pid in seen:
             continue  # a random design may draw the same point twice

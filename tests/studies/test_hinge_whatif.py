@@ -298,3 +298,122 @@ def test_modal_sweep_file_runs_the_same_history_as_the_exudyn_what_if():
     exudyn = base_study(steps=1, step_s=0.5)
     assert sweep.base.history == exudyn.history and sweep.base.controller == exudyn.controller
     assert sweep.base.model == exudyn.model and sweep.base.reduction == exudyn.reduction
+
+
+# ------------------------------------------------------------------------------------------ the study's structure section
+SIM04 = {"name": "h", "plant": "exudyn", "history": {"kind": "rigid", "amplitude_m": 5e-4, "steps": 1}}
+
+
+@pytest.mark.parametrize(("data", "message"), [
+    ({"structure": {"hinge_hz": 20.0}, "plant": "modal"},
+     r"structure.hinge_hz = 20.0: a connector change of the Exudyn FFRF plant, allowed with plant 'exudyn' only, "
+     r"not 'modal' \(on the modal engine model.petal_hinge_hz rebuilds the FE model"),
+    ({"structure": {"hinge_damping_ratio": 0.3}, "plant": "guyan"},
+     r"structure.hinge_damping_ratio = 0.3: .* not 'guyan' \(the Guyan path has no hinge connectors\)"),
+    ({"structure": {"hinge_hz": 0.1}}, r"structure.hinge_hz = 0.1: must be >= 0.5 \[Hz\]"),
+    ({"structure": {"hinge_damping_ratio": 3}}, r"structure.hinge_damping_ratio = 3.0: must be <= 2.0"),
+    ({"structure": {"hinge_stiffness": 1e4}}, r"unknown key structure.hinge_stiffness; allowed keys of structure: "
+                                              r"\['hinge_damping_ratio', 'hinge_hz'\]"),
+    ({"structure": {"hinge_hz": 20.0}, "model": {"petal_hinge_hz": 12.0}},
+     r"structure.hinge_hz = 20.0 and model.petal_hinge_hz = 12.0 both set the petal hinge stiffness"),
+    ({"structure": {"hinge_hz": 20.0}, "model": {"hinge": "stiffened"}},
+     r"and model.hinge = 'stiffened' both set the petal hinge stiffness"),
+])
+def test_structure_section_is_checked_against_the_plant_and_the_model(data, message):
+    from activemirror.errors import ConfigError
+    from activemirror.studies.config import study_file_from_dict
+
+    with pytest.raises(ConfigError, match=message):
+        study_file_from_dict({**SIM04, **data}, source="s.yaml")
+
+
+def test_sweeps_reject_unknown_or_unfit_structure_paths_and_runs_check_the_plant(tmp_path):
+    """Sweep points are checked as study files are (the point named); a run with another plant than the study's is
+    refused before any model is loaded; a study variant is named in the message."""
+    from activemirror.errors import ConfigError
+    from activemirror.studies.config import StructureConfig, StudyConfig, study_file_from_dict
+    from activemirror.studies.study import run_study_metrics
+    from activemirror.studies.sweep import sweep_from_dict
+
+    def sweep(parameters, **extra):
+        return sweep_from_dict({"name": "t", "study": SIM04, "design": {"parameters": parameters}, **extra},
+                               source="t.yaml")
+
+    assert [p.config.structure.hinge_hz for p in sweep({"structure.hinge_hz": [12, 20]}).points] == [12.0, 20.0]
+    with pytest.raises(ConfigError, match=r"unknown parameter path 'structure.hinge_freq_hz': 'hinge_freq_hz' is not "
+                                          r"one of \['hinge_damping_ratio', 'hinge_hz'\]"):
+        sweep({"structure.hinge_freq_hz": [12]})
+    with pytest.raises(ConfigError, match=r"t.yaml: design point 0: structure.hinge_hz = 12.0: .* not 'modal'"):
+        sweep({"structure.hinge_hz": [12]}, plant="modal")
+    with pytest.raises(ConfigError, match=r"design point 1: structure.hinge_hz = 300.0: must be <= 200.0 \[Hz\]"):
+        sweep({"structure.hinge_hz": [12, 300]})
+    with pytest.raises(ConfigError, match=r"s.yaml: variants.stiff: structure.hinge_hz = 20.0 and model.hinge"):
+        study_file_from_dict({**SIM04, "structure": {"hinge_hz": 20.0},
+                              "variants": {"base": {}, "stiff": {"model.hinge": "stiffened"}}}, source="s.yaml")
+    changed = StudyConfig(plant="exudyn", structure=StructureConfig(hinge_hz=20.0))
+    with pytest.raises(ConfigError, match=r"structure.hinge_hz = 20.0: .* not 'modal'"):
+        run_study_metrics(changed, tmp_path, plant="modal", fe=object())
+    with pytest.raises(ConfigError, match=r"structure_change: a connector what-if needs the 'exudyn'"):
+        run_study_metrics(StudyConfig(), tmp_path, fe=object(), structure_change=lambda s: s)
+    assert not list(tmp_path.iterdir())   # nothing was run or written
+
+
+def test_exudyn_sweep_file_is_the_hinge_whatif_of_the_modal_sweep_file():
+    """The shipped Exudyn sweep (connector what-if) runs the history, controller and model of ``hinge-whatif``'s
+    points and of the modal-engine sweep with the FE model rebuilt per point; its points' structure change is the
+    hinge what-if's :class:`HingeChange` of the same single-DOF frequency."""
+    from pathlib import Path
+
+    import activemirror.studies as studies
+    from activemirror.studies.hinge_sweep import HingeChange, HingePoint, base_study
+    from activemirror.studies.plants import structure_change_of
+    from activemirror.studies.sweep import load_sweep
+
+    folder = Path(studies.__file__).parent / "reference" / "sweeps"
+    exudyn, modal = (load_sweep(folder / f"hinge_stiffness_{p}.yaml") for p in ("exudyn", "modal"))
+    whatif = base_study(steps=1, step_s=0.5)
+    assert exudyn.plant == "exudyn" and all(p.config.plant == "exudyn" for p in exudyn.points)
+    for base in (modal.base, whatif):
+        assert (exudyn.base.history, exudyn.base.controller, exudyn.base.model, exudyn.base.reduction) == (
+            base.history, base.controller, base.model, base.reduction)
+    hz = [dict(p.params)["structure.hinge_hz"] for p in exudyn.points]
+    assert hz == [dict(p.params)["model.petal_hinge_hz"] for p in modal.points] == [6.0, 12.0, 20.0, 30.0]
+    assert structure_change_of(exudyn.points[2].config.structure, "m") == HingeChange(HingePoint(20.0), "m")
+    assert structure_change_of(exudyn.base.structure, "m") is None   # the defaults change nothing
+    damping = load_sweep(folder / "hinge_damping_exudyn.yaml")
+    assert [p.config.structure for p in damping.points][0].hinge_damping_ratio == 0.2
+
+
+@pytest.mark.mystran
+@pytest.mark.slow
+def test_two_point_sweep_over_the_hinge_frequency_equals_the_hinge_whatif(coarse, tmp_path):
+    """``activemirror sweep`` over ``structure.hinge_hz`` (12 and 20 Hz, plant exudyn) against ``hinge-whatif``'s
+    points of the same single-DOF frequencies: the two routes (sweep file → study configuration → plant; what-if
+    point → connector change) give the same metrics, bit for bit, and the two points differ (a 0.1 s command step
+    of the §11 simulation 4 history, for time)."""
+    from activemirror.studies.hinge_sweep import HingePoint, base_study, run_point
+    from activemirror.studies.sweep import run_sweep, sweep_from_dict
+
+    _, folder, _, _ = coarse
+    config = base_study(steps=1, step_s=0.1)
+    sweep = sweep_from_dict({"name": "hinge", "plant": "exudyn",
+                             "study": {"name": "s", "history": {"kind": "rigid", "amplitude_m": 5e-4, "seed": 4}},
+                             "overrides": {"model.path": str(folder / "femodel.h5"), "history.steps": 1,
+                                           "history.step_s": 0.1},
+                             "design": {"parameters": {"structure.hinge_hz": [12.0, 20.0]}}}, source="hinge.yaml")
+    assert (sweep.base.history, sweep.base.controller) == (config.history, config.controller)
+    summary = run_sweep(sweep, tmp_path / "sweep", serial=True, model_dir=folder, progress=False)
+    assert summary.done == 2, summary.rows
+    records = {p.config.structure.hinge_hz: _read_json(tmp_path / "sweep" / "points" / f"{p.id}.json")
+               for p in sweep.points}
+    for f in (12.0, 20.0):
+        whatif = run_point(HingePoint(f), config, folder, tmp_path / "whatif")
+        assert whatif["single_dof_hz"] == pytest.approx(f, rel=1e-12)
+        a, b = records[f]["metrics"], json.loads(json.dumps(whatif["metrics"]))
+        a.pop("wall_per_simulated_s"), b.pop("wall_per_simulated_s")
+        assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True), (f, a, b)
+    assert records[12.0]["metrics"]["max_error_end_nm"] != records[20.0]["metrics"]["max_error_end_nm"]
+
+
+def _read_json(path):
+    return json.loads(path.read_text())
