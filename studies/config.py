@@ -40,7 +40,7 @@ from activemirror.errors import ConfigError
 __all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "HistoryConfig", "OutputConfig", "StructureConfig",
            "StudyConfig", "Check", "StudyFile", "PLANTS", "load_study", "load_study_file", "study_file_from_dict",
            "study_from_dict", "replace_path", "apply_overrides", "parameter_paths", "check_study",
-           "ALIASES"]
+           "check_from_dict", "ALIASES"]
 
 #: Structure models a study can run on (study §3 modal engine; Exudyn FFRF system; Exudyn Guyan path).
 PLANTS = ("modal", "exudyn", "guyan")
@@ -403,7 +403,16 @@ def apply_overrides(config: StudyConfig, overrides, *, source: str = "") -> Stud
     return config
 
 
-def _check_from_dict(data, where: str) -> Check:
+def check_from_dict(data, where: str) -> Check:
+    """One :class:`Check` from its parsed mapping (an entry of a study file's ``checks``), validated; errors name
+    ``where`` (e.g. ``"sim09.yaml: checks[0]"``) and the key.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key, a missing ``claim``/``metric``, not exactly one test (``max``, ``min``, ``between``,
+        ``is``, ``relation``) or a value of the wrong type.
+    """
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a mapping with claim, metric and one test, got {data!r}")
     unknown = sorted(set(data) - set(_CHECK_KEYS))
@@ -440,6 +449,10 @@ def _check_from_dict(data, where: str) -> Check:
                  tolerance=float(data.get("tolerance", 0.0)))
 
 
+#: The old private name, still imported by campaign.run_noise_file (to be replaced there by check_from_dict).
+_check_from_dict = check_from_dict
+
+
 def study_file_from_dict(data, *, source: str = "<dict>") -> StudyFile:
     """Validate a parsed study file: :class:`StudyConfig` keys plus ``title``, ``reference``, ``variants``
     (name → {dotted.path: value}), ``checks`` (list of :class:`Check` mappings) and ``quick`` (dotted overrides)."""
@@ -468,7 +481,7 @@ def study_file_from_dict(data, *, source: str = "<dict>") -> StudyFile:
     raw_checks = extra.get("checks") or []
     if not isinstance(raw_checks, list):
         raise ConfigError(f"{source}: checks: expected a list")
-    checks = tuple(_check_from_dict(c, f"checks[{i}]") for i, c in enumerate(raw_checks))
+    checks = tuple(check_from_dict(c, f"checks[{i}]") for i, c in enumerate(raw_checks))
     for i, c in enumerate(checks):
         for v in (c.variant, c.other_variant):
             if v and v not in names:

@@ -135,3 +135,15 @@ def test_control_hz_takes_any_frequency_in_range():
     assert study_from_dict({"controller": {"control_hz": 2200}}).controller.control_hz == 2200
     with pytest.raises(ConfigError, match=r"controller.control_hz = 60000: must be <= 50000 \[Hz\]"):
         study_from_dict({"controller": {"control_hz": 60000}})
+
+
+def test_check_from_dict_is_public_and_names_where():
+    """campaign.run_noise_file reads the checks of its study file with config.check_from_dict (the same parser as
+    study files use): a valid mapping becomes a Check, a bad one is refused with the caller's location."""
+    from activemirror.studies.config import Check, check_from_dict
+
+    got = check_from_dict({"claim": "c", "metric": "max_error_end_nm", "max": 200, "source": "§11"},
+                          "sim09.yaml: checks[0]")
+    assert got == Check(claim="c", metric="max_error_end_nm", source="§11", max=200.0)
+    with pytest.raises(ConfigError, match=r"sim09.yaml: checks\[1\]: exactly one of max, min, between, is, relation"):
+        check_from_dict({"claim": "c", "metric": "m"}, "sim09.yaml: checks[1]")
