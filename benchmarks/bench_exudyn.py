@@ -15,14 +15,21 @@ sample with the same controller and the delay split. h = 1/8000 s. Printed:
 modes per body, ODE2 coordinates, the first 30 elastic frequencies against the full FE (where the bodies are
 meant to meet the 1 % check), steps/s, wall/simulated and CPU/simulated time, Jacobians, load average.
 
-Models: the coarse and the standard reference LIDAR model (coarse built here, MYSTRAN cached; standard read
-from ``--standard-dir``) with the default interface-reduced bodies of ``structure_from_reference``
-(:func:`~activemirror.exudyn_model.interface.reduce_interfaces`) beside the unreduced Craig–Bampton bodies
-of the reductions at a 150 Hz cutoff (short runs: about 15 steps/s), each with its first-30-frequency and
-K̄⁻¹ check; then the Guyan path of each model (skipped, with the error, where the Guyan reduction fails).
+Reference models (the issue-5 benchmark proper): the coarse and the standard reference LIDAR model (coarse built
+here, MYSTRAN cached; standard read from ``--standard-dir``, read only) as the study runs them
+(:func:`activemirror.studies.plants.reduced_structure` / ``reduced_guyan``, cached per deck hash: the
+interface-reduced FFRF bodies with body-fixed compiled actuator paths, h from ``integrator_step`` = 1/8000 s at
+4 kHz with the half-sample delay). Printed per model: modes and ODE2 coordinates per body; the first 30 elastic
+frequencies of the *Exudyn* system linearised at rest against the FE modes (max error, pass/fail at 1 %);
+FFRF with the controller hook at 4 kHz (``run_controlled``) for ``before`` = ``compiled_measurement = False``
+(numpy outputs each sample) and ``after`` = the defaults, in alternating repeats (CPU time: median), and an FFRF
+open-loop run; the Guyan path with the same controller (runner-style, ``step_split``); steps/s, wall/simulated
+and CPU/simulated; the issue's targets (FFRF ≤ 40×, Guyan ≤ 1.5× slower than real time on this 2-core
+machine) judged on the CPU ratio (the wall ratio only equals it on a quiet machine: the load is printed).
+With ``--unreduced`` also the unreduced Craig–Bampton bodies at 150 Hz (about 15 steps/s, short runs).
 With ``--toys`` also the reductions' synthetic toy satellites (connector variants, a 196-actuator toy).
 
-Run: ``.venv/bin/python benchmarks/bench_exudyn.py [--duration 0.05] [--toys [--quick]]``.
+Run: ``.venv/bin/python benchmarks/bench_exudyn.py [--duration 0.05] [--repeats 2] [--unreduced] [--toys [--quick]]``.
 """
 
 from __future__ import annotations
@@ -113,7 +120,7 @@ def _guyan(toy, m_mirror, duration):
                    duration)
 
 
-def _guyan_run(label, gp, flexibility, m_mirror, duration):
+def _guyan_run(label, gp, flexibility, m_mirror, duration, target=None):
     mirror = _controller(flexibility, m_mirror)
     mirror.command(0.0, np.full(gp.n_actuators, 1e-7))
     gp.stepper.advance(1)
@@ -123,12 +130,13 @@ def _guyan_run(label, gp, flexibility, m_mirror, duration):
         meas = gp.measure()
         for k in range(int(round(duration * 4000))):
             cmd = mirror.step(k / 4000.0, meas.actuator_displacement)
-            gp.step(cmd.force_held_n, np.zeros(3), cmd.delay_s)
-            gp.step(cmd.force_n, np.zeros(3), 1 / 4000.0 - cmd.delay_s)
+            gp.step_split(cmd.force_held_n, cmd.force_n, np.zeros(3), cmd.delay_s, 1 / 4000.0)
             meas = gp.measure()
 
     _, wall, cpu = _timed(run)
-    _report("Guyan + controller", steps, wall, cpu, duration, f"({label}; runner-style: step τ, step dt - τ, measure)")
+    verdict = "" if target is None else f"; {_verdict(cpu / duration, target)} on CPU"
+    _report("Guyan + controller", steps, wall, cpu, duration,
+            f"({label}; runner-style: step_split(τ, dt), measure{verdict})")
 
 
 def bench_toy(name, n, n_fixed, n_free, duration, quick):
@@ -170,14 +178,17 @@ def bench_many_actuators(duration, n=14, n_modes=30):
     _guyan(toy, m_mirror, duration)
 
 
-def _reference_parts(preset, standard_dir, tmp):
-    """(fe, matrices, prep, split, components) of the coarse (built here, MYSTRAN cached) or standard model."""
+#: Issue 5 targets on this 2-core machine: FFRF and Guyan path at most this many times slower than real time.
+TARGET_FFRF = 40.0
+TARGET_GUYAN = 1.5
+
+
+def _reference_model(preset, standard_dir, tmp):
+    """(fe, model folder) of the coarse (built in ``tmp``, MYSTRAN cached) or standard model (read only)."""
     from pathlib import Path
 
     from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.reduction.cli import deck_matrices
     from activemirror.fem_import.reference.build import build_reference_model
-    from activemirror.fem_import.reference.components import prepare_craig_bampton
 
     if preset == "coarse":
         model_dir = Path(tmp)
@@ -186,92 +197,135 @@ def _reference_parts(preset, standard_dir, tmp):
         model_dir = Path(standard_dir)
         if not (model_dir / "femodel.h5").is_file():
             return None
-    fe = load_femodel(model_dir / "femodel.h5")
-    mats = deck_matrices(model_dir / "deck" / "reference_modes.bdf", Path(tmp))   # read only in model_dir
-    prep = prepare_craig_bampton(model_dir, fe, mats)
-    split = split_components(prep.fe, prep.matrices)
-    comps = component_models(prep.fe, prep.matrices, cutoff_hz=150.0, split=split)
-    return fe, mats, prep, split, comps
+    return load_femodel(model_dir / "femodel.h5"), model_dir
 
 
-def _linear_checks(structure, fe) -> str:
-    """First 30 elastic frequencies vs MYSTRAN SOL 103 and the static actuator response vs K̄⁻¹ (numpy
-    linearization of the structure, :func:`~activemirror.exudyn_model.structure.linearized_matrices`)."""
-    import scipy.linalg as sla
-
-    from activemirror.exudyn_model.interface import actuator_pair_loads
-    from activemirror.exudyn_model.structure import linearized_matrices
-
-    m, k, blocks = linearized_matrices(structure)
-    n = k.shape[0]
-    mu = sla.eigh(m, k + m, eigvals_only=True, subset_by_index=[n - 36, n - 1])[::-1]
-    f = np.sqrt(np.abs(1.0 / mu - 1.0)) / (2 * np.pi)
-    f_fe = fe.modes.frequencies_hz[6:36]
-    loads = actuator_pair_loads(structure, blocks)
-    bus = np.arange(blocks[structure.bus].start, blocks[structure.bus].start + 6)
-    free = np.setdiff1d(np.arange(n), bus)
-    flex = loads[free].T @ np.linalg.solve(k[np.ix_(free, free)], loads[free])
-    ref = fe.actuator_flexibility()
-    err = np.linalg.norm(flex - ref, axis=0) / np.linalg.norm(ref, axis=0)
-    return (f"first 30 elastic vs FE: max {100 * np.max(np.abs(f[6:36] / f_fe - 1)):.3f} %; "
-            f"K̄⁻¹ columns: max {err.max():.1e}")
+def _per_body(structure) -> str:
+    """'name modes/coordinates' of every body (an FFRF body has 7 frame coordinates + its modes)."""
+    return ", ".join(f"{b.name} {b.n_modes}/{7 + b.n_modes}" for b in structure.bodies)
 
 
-def bench_reference(preset, duration, full_duration, standard_dir):
-    """The reference satellite: interface-reduced FFRF (default of ``structure_from_reference``) beside the
-    unreduced Craig–Bampton bodies, then the Guyan path (skipped with its error if the reduction fails)."""
+def _exudyn_frequency_check(plant, fe) -> tuple[float, bool]:
+    """Max |f/f_FE − 1| of the first 30 elastic frequencies of the Exudyn system linearised at rest."""
+    from activemirror.exudyn_model.plant import linearized_modes
+
+    w2, _ = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, 40)
+    f = np.sqrt(np.abs(w2)) / (2 * np.pi)
+    err = float(np.max(np.abs(f[6:36] / fe.modes.frequencies_hz[6:36] - 1)))
+    return err, err <= 0.01
+
+
+def _hooked_run(plant, flexibility, m_mirror, duration) -> tuple[float, float]:
+    """(wall, CPU) [s] of ``duration`` of FFRF with the 4 kHz controller in the PreStep hook (Jacobian before)."""
+    plant.reset()
+    plant.stepper.advance(1)                              # first Jacobian outside the timing
+    mirror = _controller(flexibility, m_mirror)
+    mirror.command(0.0, np.full(plant.n_actuators, 1e-7))
+    _, wall, cpu = _timed(lambda: plant.run_controlled(mirror, duration))
+    return wall, cpu
+
+
+def _verdict(ratio, target) -> str:
+    return f"target {target:g}x: {'MET' if ratio <= target else 'NOT met'}"
+
+
+def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_duration):
+    """The reference satellite as the study runs it: FFRF (before/after side by side), open loop, Guyan path."""
     import tempfile
 
     from activemirror.errors import SolverNotFoundError
-    from activemirror.exudyn_model.interface import reduce_interfaces
     from activemirror.fem_import.mystran import find_mystran
+    from activemirror.studies.plants import integrator_step, reduced_guyan, reduced_structure
 
     try:
         find_mystran()
     except SolverNotFoundError as err:
         print(f"reference model ({preset}): not benchmarked ({err})")
         return
+    h = integrator_step(1 / 4000.0, 0.5)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        parts = _reference_parts(preset, standard_dir, tmp)
-    if parts is None:
-        print(f"reference model ({preset}): no built model in {standard_dir} (activemirror model build --preset standard)")
-        return
-    fe, mats, prep, split, comps = parts
+        found = _reference_model(preset, standard_dir, tmp)
+        if found is None:
+            print(f"reference model ({preset}): no built model in {standard_dir} (activemirror model build --preset standard)")
+            return
+        fe, model_dir = found
+        st = reduced_structure(fe, model_dir)
+        gm = reduced_guyan(fe, model_dir)
+    flex = fe.actuator_flexibility()
+    m_mirror = float(sum(b.total_mass for b in st.bodies if b.name == "central_mirror" or
+                         (b.name.startswith("petal_") and "backplane" not in b.name)))
+    steps = int(round(duration / h))
+    print(f"reference model ({preset}): {st.actuators.n} actuators, {len(st.joints)} joints, h = 1/{1 / h:.0f} s "
+          f"(prep {time.perf_counter() - t0:.0f} s, load {os.getloadavg()[0]:.1f})", flush=True)
+    print(f"  FFRF bodies, modes/coordinates: {_per_body(st)}", flush=True)
+    plants = {"before": ExudynPlant(st, AFTER.with_(step_s=h, compiled_measurement=False)),
+              "after": ExudynPlant(st, AFTER.with_(step_s=h))}
+    after = plants["after"]
+    err, ok = _exudyn_frequency_check(after, fe)
+    print(f"  FFRF: {after.mbs.systemData.ODE2Size()} ODE2 coordinates; first 30 elastic frequencies of the "
+          f"linearised Exudyn system vs FE: max error {100 * err:.3f} % ({'PASS' if ok else 'FAIL'} at 1 %)", flush=True)
+    cpu = {k: [] for k in plants}
+    wall = {k: [] for k in plants}
+    for _ in range(repeats):                              # alternating, so that the load drifts on both alike
+        for key, plant in plants.items():
+            w, c = _hooked_run(plant, flex, m_mirror, duration)
+            wall[key].append(w)
+            cpu[key].append(c)
+    for key in plants:
+        w, c = float(np.median(wall[key])), float(np.median(cpu[key]))
+        label = ("before (numpy outputs)" if key == "before" else "after (defaults)")
+        _report(f"FFRF + hook 4 kHz, {key}", steps, w, c, duration,
+                f"({label}; median of {repeats}; {_verdict(c / duration, TARGET_FFRF)} on CPU)")
+    c_b, c_a = (float(np.median(cpu[k])) for k in ("before", "after"))
+    print(f"      after/before CPU: {c_a / c_b:.3f}", flush=True)
+    after.reset()
+    after.stepper.advance(1)
+    _, w, c = _timed(lambda: after.step(np.full(after.n_actuators, 1e-3), np.zeros(3), steps * h))
+    _report("FFRF open loop", steps, w, c, duration)
+    if unreduced:
+        _unreduced(preset, standard_dir, fe, flex, m_mirror, full_duration)
+    gp = GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=h))
+    print(f"  Guyan path: {gm.n_dofs} DOFs (one GenericODE2, modal, linear mode)", flush=True)
+    _guyan_run("after: modal, diagonal", gp, flex, m_mirror, max(duration, 0.05), TARGET_GUYAN)
+    print(f"  load average now {os.getloadavg()[0]:.1f}", flush=True)
+
+
+def _unreduced(preset, standard_dir, fe, flex, m_mirror, full_duration):
+    """The unreduced Craig–Bampton bodies (150 Hz) of the reductions: why the interface reduction is used."""
+    import tempfile
+    from pathlib import Path
+
+    from activemirror.fem_import.reduction.cli import deck_matrices
+    from activemirror.fem_import.reference.components import prepare_craig_bampton
+
+    with tempfile.TemporaryDirectory() as tmp:
+        model_dir = Path(tmp) if preset == "coarse" else Path(standard_dir)
+        if preset == "coarse":
+            from activemirror.fem_import.reference.build import build_reference_model
+
+            build_reference_model("coarse", hinge="baseline", out_dir=model_dir, figures=False)
+        mats = deck_matrices(model_dir / "deck" / "reference_modes.bdf", Path(tmp))
+        prep = prepare_craig_bampton(model_dir, fe, mats)
+    split = split_components(prep.fe, prep.matrices)
+    comps = component_models(prep.fe, prep.matrices, cutoff_hz=150.0, split=split)
     los = [int(g) for g in fe.metadata["los_grids"].split()]
     full = structure_from_components(prep.fe, split, comps, los_grids=los, zeta=0.005)
-    t1 = time.perf_counter()
-    reduced = reduce_interfaces(full)
-    t_red = time.perf_counter() - t1
-    flex = fe.actuator_flexibility()
-    m_mirror = float(sum(b.total_mass for b in full.bodies if b.name == "central_mirror" or
-                         (b.name.startswith("petal_") and "backplane" not in b.name)))
-    print(f"reference model ({preset}): {full.actuators.n} actuators, {len(full.joints)} joints "
-          f"(prep {time.perf_counter() - t0:.0f} s, interface reduction {t_red:.0f} s)", flush=True)
-    for label, st, dur in (("interface-reduced (default)", reduced, duration),
-                           ("Craig-Bampton 150 Hz, not reduced (before)", full, full_duration)):
-        print(f"  {label}: modes per body {({b.name: b.n_modes for b in st.bodies})}; {_linear_checks(st, fe)}",
-              flush=True)
-        _ffrf("body-fixed axes, compiled paths", st, AFTER, flex, m_mirror, dur)
-    try:
-        gm = guyan_model(fe, mats, bus_grid=int(fe.metadata["bus_grid"]), los_grids=los)
-    except Exception as err:  # noqa: BLE001 - the benchmark reports any failure of the Guyan reduction and goes on
-        print(f"  Guyan path: skipped, the Guyan reduction failed: {type(err).__name__}: {err}")
-        return
-    print(f"  Guyan path: {gm.n_dofs} DOFs (one GenericODE2, linear mode)")
-    for label, modal, settings in (("before: physical, dense", False, GUYAN_SETTINGS.with_(sparse=False)),
-                                   ("after: modal, diagonal", True, GUYAN_SETTINGS)):
-        _guyan_run(label, GuyanPlant.from_model(gm, settings.with_(step_s=H), modal=modal), flex, m_mirror,
-                   max(duration, 0.05))
+    full = full.with_(actuators=full.actuators.with_(formulation="body"))
+    print(f"  unreduced Craig-Bampton 150 Hz: modes/coordinates {_per_body(full)}", flush=True)
+    _ffrf("body-fixed axes, compiled paths", full, AFTER, flex, m_mirror, full_duration)
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=0.05, help="simulated time per run [s]")
+    parser.add_argument("--repeats", type=int, default=2, help="alternating before/after FFRF runs per model")
     parser.add_argument("--full-duration", type=float, default=0.0025,
                         help="simulated time of the unreduced Craig-Bampton FFRF runs [s] (about 15 steps/s)")
     parser.add_argument("--standard-dir", default="results/demo/model-standard",
                         help="built standard model (read only)")
+    parser.add_argument("--presets", default="coarse,standard", help="reference models, comma separated")
+    parser.add_argument("--unreduced", action="store_true", help="also the unreduced Craig-Bampton FFRF bodies")
     parser.add_argument("--toys", action="store_true", help="also the toy satellites (connector variants)")
     parser.add_argument("--quick", action="store_true", help="toys: only the 'after' settings")
     args = parser.parse_args()
@@ -280,8 +334,9 @@ def main():
         bench_toy("coarse", 5, 6, 20, args.duration, args.quick)
         bench_toy("standard", 9, 20, 20, args.duration, args.quick)
         bench_many_actuators(args.duration)
-    for preset in ("coarse", "standard"):
-        bench_reference(preset, args.duration, args.full_duration, args.standard_dir)
+    for preset in args.presets.split(","):
+        bench_reference(preset.strip(), args.duration, args.repeats, args.standard_dir, args.unreduced,
+                        args.full_duration)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 

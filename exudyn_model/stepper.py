@@ -81,11 +81,11 @@ class Stepper:
             self.initialize()
         solver, mbs, s = self.solver, self.mbs, self.simulation_settings
         it = solver.it
-        sd = mbs.systemData
-        current, start = self.exu.ConfigurationType.Current, self.exu.ConfigurationType.StartOfStep
         for _ in range(n_steps):
-            # what SolveSteps does before each step: Newton restarts go back to the start-of-step state
-            sd.SetSystemState(sd.GetSystemState(current), configuration=start)
+            # no start-of-step copy from Python (sd.SetSystemState(sd.GetSystemState(current), StartOfStep):
+            # 52 µs of ~5 ms per step on the standard model): Exudyn's own step sequence keeps the start-of-step
+            # state, the histories with and without the copy are bit for bit the same (standard FFRF, 40
+            # steps with the 4 kHz controller; tests/exudyn_model/test_controller_hook.py: equal to SolveSteps)
             solver.InitializeStep(mbs, s)
             if not solver.DiscontinuousIteration(mbs, s):
                 raise UnstableLoopError(f"Exudyn Newton iteration failed at t = {self.time + self.h:.6g} s "
