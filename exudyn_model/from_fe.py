@@ -28,7 +28,8 @@ from .bodies import RigidBodyData, _centre_of_mass, _rigid_fields, body_from_com
 from .interface import DEFAULT_INTERFACE, InterfaceReduction, reduce_interfaces
 from .structure import Actuators, Joint, Structure, actuator_frame
 
-__all__ = ["structure_from_components", "structure_from_split", "structure_from_reference", "connector_elements"]
+__all__ = ["structure_from_components", "structure_from_split", "structure_from_reference", "connector_elements",
+           "rbe2_dependents", "hinge_joint_names"]
 
 logger = logging.getLogger(__name__)
 
@@ -53,6 +54,43 @@ def connector_elements(fe, split) -> list[tuple[int, int, np.ndarray]]:
         kjj = -kij.T @ gamma
         out.append((gi, gj, 0.5 * (kjj + kjj.T)))
     return out
+
+
+def rbe2_dependents(fe) -> dict[int, tuple[int, ...]]:
+    """Independent grid id → dependent grid ids of every RBE2 of ``fe`` (its ``"RBE2"`` element block, rows
+    ``[independent, dependent, …, 0 …]``); empty without RBE2s. For :func:`~.system.hinge_patches`.
+
+    The FE model does not record the RBE2 components; the reference deck's RBE2s tie all six
+    (``DeckBuilder.rbe2``).
+    """
+    out: dict[int, tuple[int, ...]] = {}
+    for block in fe.elements:
+        if block.element_type != "RBE2":
+            continue
+        for row in np.asarray(block.node_ids, dtype=np.int64):
+            deps = tuple(int(g) for g in row[1:] if g > 0)
+            out[int(row[0])] = out.get(int(row[0]), ()) + deps
+    return out
+
+
+def hinge_joint_names(structure: Structure, hinge_pairs) -> tuple[str, ...]:
+    """Names of the joints of ``structure`` that join the grid pairs ``hinge_pairs`` ((n, 2) grid ids, e.g.
+    ``components.h5: interfaces/hinges`` of a reference model), in pair order.
+
+    Raises
+    ------
+    ConfigError
+        If a pair is joined by no joint.
+    """
+    by_grids = {frozenset((int(structure.bodies[j.body_a].grid_ids[j.node_a]),
+                           int(structure.bodies[j.body_b].grid_ids[j.node_b]))): j.name for j in structure.joints}
+    names = []
+    for a, b in np.asarray(hinge_pairs, dtype=np.int64).reshape(-1, 2):
+        name = by_grids.get(frozenset((int(a), int(b))))
+        if name is None:
+            raise ConfigError(f"hinge grids {int(a)}-{int(b)}: no joint of structure {structure.name!r} joins them")
+        names.append(name)
+    return tuple(names)
 
 
 def _rigid(component) -> RigidBodyData:

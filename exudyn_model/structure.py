@@ -63,8 +63,10 @@ class Joint:
         "hinge", "interface", … (names modes and what-ifs).
     patch_a, patch_b : tuple of int
         Optional node patches (local node indices, at least three non-collinear) on which the joint acts
-        on body a / b instead of the single node: an equally weighted ``MarkerSuperElementRigid`` centred
-        on ``point`` (RBE3-like; e.g. the independent grids of a hinge RBE2). Empty: single node.
+        on body a / b instead of the single node: a ``MarkerSuperElementRigid`` centred on ``point``
+        (RBE3-like; e.g. the grids of a hinge RBE2). Empty: single node.
+    patch_weights_a, patch_weights_b : tuple of float
+        Weights of the patch nodes (positive, normalised to sum 1); empty: equal weights.
     """
 
     name: str
@@ -79,6 +81,8 @@ class Joint:
     kind: str = "interface"
     patch_a: tuple = ()
     patch_b: tuple = ()
+    patch_weights_a: tuple = ()
+    patch_weights_b: tuple = ()
 
     def __post_init__(self):
         if np.shape(self.stiffness) != (6, 6) or np.shape(self.damping) != (6, 6):
@@ -86,6 +90,11 @@ class Joint:
         f = np.asarray(self.frame, float)
         if f.shape != (3, 3) or not np.allclose(f.T @ f, np.eye(3), atol=1e-9):
             raise ConfigError(f"joint {self.name!r}: frame must be a 3 x 3 rotation matrix (orthonormal columns)")
+        for side in ("a", "b"):
+            w, patch = getattr(self, f"patch_weights_{side}"), getattr(self, f"patch_{side}")
+            if len(w) and (len(w) != len(patch) or min(w) <= 0):
+                raise ConfigError(f"joint {self.name!r}: patch_weights_{side} must be {len(patch)} positive values "
+                                  f"(one per patch node), got {list(w)}")
 
     def with_(self, **changes) -> Joint:
         """Copy with fields replaced."""

@@ -34,7 +34,7 @@ from .settings import ACTUATOR_INPUTS, ACTUATOR_PATHS
 from .structure import Structure
 
 __all__ = ["ExudynSystem", "build_system", "rotation_from_euler_parameters", "rotation_vector", "marker_offsets",
-           "joint_patch", "patch_marker_frame", "hinge_patches"]
+           "joint_patch", "joint_patch_weights", "patch_marker_frame", "hinge_patches", "RBE2_DEPENDENT_WEIGHT"]
 
 logger = logging.getLogger(__name__)
 
@@ -250,6 +250,11 @@ def _virtual_requests(structure: Structure, marker_nodes: int = 3, actuator_node
     return req
 
 
+def joint_patch_weights(joint, side: int) -> np.ndarray:
+    """Patch weights of side ``side`` of ``joint`` (empty: equal weights; absent on older :class:`Joint` data)."""
+    return np.asarray(getattr(joint, "patch_weights_a" if side == 0 else "patch_weights_b", ()) or (), dtype=float)
+
+
 def joint_patch(joint, side: int) -> np.ndarray:
     """Patch node indices of side ``side`` (0 = a, 1 = b) of ``joint``; empty = single-node marker.
 
@@ -351,38 +356,96 @@ def _rank(x: np.ndarray) -> int:
     return int(np.linalg.matrix_rank(x - x.mean(axis=0), tol=1e-9 * max(np.ptp(x), 1e-30))) if len(x) else 0
 
 
-def hinge_patches(structure: Structure, n_nodes: int = 4, kinds=("hinge",)) -> Structure:
-    """Copy of ``structure`` whose joints of the given ``kinds`` act on node patches of flexible bodies.
+#: Weight of each RBE2 dependent grid in an RBE2 hinge patch (the joint grid carries the rest): the patch
+#: centre lies within 1e-3 × (dependents' distance) of the joint grid. Exudyn's ``MarkerSuperElementRigid``
+#: does not carry its centre-to-point offset (``localHT`` translation) exactly with the patch's elastic
+#: rotation: with equal weights (offset 0.056 m on the coarse reference's petal hinges) the 21.8 Hz petal modes
+#: came out 2.0 % stiff, with the joint grid weighted 0.75 0.73 %, 0.9 0.44 %, single-node markers 0.24 %.
+RBE2_DEPENDENT_WEIGHT = 1.0e-3
 
-    For each flexible side without a patch, the ``n_nodes`` FE nodes nearest to the joint's node (itself
-    included), extended by the next nearest until they are not collinear, become ``patch_a``/``patch_b``;
-    a body without such nodes keeps its single-node marker
-    (:class:`~.structure.Joint`, equal weights, marker shifted to the joint point: :func:`patch_marker_frame`).
+
+def hinge_patches(structure: Structure, n_nodes: int = 4, kinds=("hinge",), *, rbe2=None, names=()) -> Structure:
+    """Copy of ``structure`` whose hinge joints act on node patches of flexible bodies.
+
+    The joints patched are those of the given ``kinds`` and those named in ``names`` (e.g. the reference
+    model's hinge CBUSHes, which are ``"interface"`` joints: :func:`~.from_fe.hinge_joint_names`). Each
+    flexible side without a patch gets, in this order of preference:
+
+    1. **the RBE2 patch**: when the side's joint grid is the independent grid of an RBE2 in ``rbe2``
+       (independent grid id → dependent grid ids, :func:`~.from_fe.rbe2_dependents`), the joint grid and
+       the dependent grids that are nodes of the body, provided they are not collinear. These grids move
+       rigidly with the joint grid (that is how the deck models the hinge: the petal back-plane's hinge
+       grid is an RBE2 on three back-plane grids), so the patch marker carries the joint grid's 6-DOF motion
+       for any positive weights; the dependents get :data:`RBE2_DEPENDENT_WEIGHT` each and the joint grid
+       the rest, so that the marker centre stays on the joint point (see there why);
+    2. otherwise (no RBE2, or too few or collinear RBE2 grids in the body; logged) **the nearest nodes**:
+       the ``n_nodes`` FE nodes nearest to the joint's node (itself included), extended by the next nearest
+       until they are not collinear;
+    3. a body without such nodes keeps its single-node marker (logged).
+
+    The patch becomes ``patch_a``/``patch_b`` (:class:`~.structure.Joint`; equal weights, marker shifted to the
+    joint point: :func:`patch_marker_frame`).
     """
     if n_nodes < 3:
         raise ConfigError(f"n_nodes = {n_nodes}: a patch needs at least three nodes")
+    rbe2 = {int(k): tuple(int(g) for g in v) for k, v in (rbe2 or {}).items()}
+    names = set(names)
+    unknown = names - {j.name for j in structure.joints}
+    if unknown:
+        raise ConfigError(f"hinge_patches: no joints named {sorted(unknown)[:4]} in structure {structure.name!r}")
     joints = []
     for j in structure.joints:
         changes = {}
         for side, (bi, ni) in enumerate(((j.body_a, j.node_a), (j.body_b, j.node_b))):
             body = structure.bodies[bi]
-            if j.kind not in kinds or not isinstance(body, FlexibleBody) or len(joint_patch(j, side)):
+            if (j.kind not in kinds and j.name not in names) or not isinstance(body, FlexibleBody) \
+                    or len(joint_patch(j, side)):
                 continue
-            order = np.argsort(np.linalg.norm(body.positions - body.positions[ni], axis=1), kind="stable")
-            k = min(n_nodes, order.size)
-            while k < order.size and _rank(body.positions[order[:k]]) < 2:
-                k += 1
-            if _rank(body.positions[order[:k]]) < 2:
+            patch = _rbe2_patch(body, ni, rbe2, j.name) if rbe2 else None
+            weights = ()
+            if patch is not None:
+                weights = (1.0 - RBE2_DEPENDENT_WEIGHT * (patch.size - 1),) + (RBE2_DEPENDENT_WEIGHT,) * (patch.size - 1)
+            else:
+                patch = _nearest_patch(body, ni, n_nodes)
+            if patch is None:
                 logger.info("joint %r: body %r has no non-collinear node patch; single-node marker kept",
                             j.name, body.name)
                 continue
-            changes["patch_a" if side == 0 else "patch_b"] = tuple(int(x) for x in order[:k])
+            key = "a" if side == 0 else "b"
+            changes[f"patch_{key}"] = tuple(int(x) for x in patch)
+            changes[f"patch_weights_{key}"] = weights
         joints.append(j.with_(**changes) if changes else j)
     return structure.with_(joints=tuple(joints))
 
 
-def patch_marker_frame(positions: np.ndarray, patch: np.ndarray, point_local: np.ndarray, name: str):
-    """Equal weights and the ``localHT`` translation [m] of a patch marker centred on ``point_local``.
+def _rbe2_patch(body: FlexibleBody, node: int, rbe2: dict, name: str):
+    """Body nodes of the RBE2 whose independent grid is ``node`` (hinge_patches, 1.), or None (logged)."""
+    grid = int(body.grid_ids[node])
+    if grid not in rbe2:
+        logger.info("joint %r: grid %d of body %r is no RBE2 independent grid; nearest-node patch", name, grid,
+                    body.name)
+        return None
+    index = {int(g): k for k, g in enumerate(body.grid_ids)}
+    patch = [node, *(index[g] for g in rbe2[grid] if g in index and index[g] != node)]
+    if len(patch) < 3 or _rank(body.positions[patch]) < 2:
+        logger.info("joint %r: the RBE2 on grid %d gives body %r only %d grids or collinear ones (%s); "
+                    "nearest-node patch", name, grid, body.name, len(patch), [int(body.grid_ids[k]) for k in patch])
+        return None
+    return np.asarray(patch, dtype=np.int64)
+
+
+def _nearest_patch(body: FlexibleBody, node: int, n_nodes: int):
+    """The ``n_nodes`` nodes nearest to ``node``, extended until not collinear (hinge_patches, 2.), or None."""
+    order = np.argsort(np.linalg.norm(body.positions - body.positions[node], axis=1), kind="stable")
+    k = min(n_nodes, order.size)
+    while k < order.size and _rank(body.positions[order[:k]]) < 2:
+        k += 1
+    return order[:k] if _rank(body.positions[order[:k]]) >= 2 else None
+
+
+def patch_marker_frame(positions: np.ndarray, patch: np.ndarray, point_local: np.ndarray, name: str, weights=None):
+    """Weights (equal unless given; normalised) and the ``localHT`` translation [m] of a patch marker centred
+    on ``point_local``.
 
     ``MarkerSuperElementRigid`` puts its centre at the weighted mean of the patch nodes and fits its rotation
     to their motion (an RBE3-like average); the translation moves the centre to the joint point.
@@ -398,11 +461,15 @@ def patch_marker_frame(positions: np.ndarray, patch: np.ndarray, point_local: np
     if patch.size < 3 or _rank(x) < 2:
         raise ConfigError(f"joint {name!r}: a hinge patch needs at least three non-collinear nodes, got "
                           f"{patch.tolist()} at {x.round(6).tolist()}")
-    weights = np.full(patch.size, 1.0 / patch.size)
-    return weights, np.asarray(point_local, float) - weights @ x
+    w = np.full(patch.size, 1.0) if weights is None or not len(weights) else np.asarray(weights, float)
+    if w.shape != (patch.size,) or np.any(w <= 0):
+        raise ConfigError(f"joint {name!r}: patch weights {w.tolist()} must be {patch.size} positive values")
+    w = w / w.sum()
+    return w, np.asarray(point_local, float) - w @ x
 
 
-def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame, tag="joint", patch=None, name=""):
+def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame, tag="joint", patch=None, name="",
+                  weights=None):
     from exudyn.itemInterface import MarkerBodyRigid, MarkerSuperElementRigid
 
     h = bodies[body]
@@ -410,7 +477,7 @@ def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame, tag
     rot = data.rotation.T @ frame
     local = data.rotation.T @ (np.asarray(point, float) - data.origin)
     if h.flexible and patch is not None and patch.size:
-        weights, shift = patch_marker_frame(data.positions, patch, local, name)
+        weights, shift = patch_marker_frame(data.positions, patch, local, name, weights)
         return mbs.AddMarker(MarkerSuperElementRigid(bodyNumber=h.obj, meshNodeNumbers=patch.tolist(),
                                                      weightingFactors=weights.tolist(),
                                                      localHT=exu.HT(rotation=rot.tolist(), translation=shift.tolist())))
@@ -488,9 +555,9 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     for k, j in enumerate(structure.joints):
         frame = np.asarray(j.frame, float)
         ma = _rigid_marker(exu, mbs, structure, bodies, j.body_a, (k, 0), j.point, frame, patch=joint_patch(j, 0),
-                           name=j.name)
+                           name=j.name, weights=joint_patch_weights(j, 0))
         mb_ = _rigid_marker(exu, mbs, structure, bodies, j.body_b, (k, 1), j.point, frame, patch=joint_patch(j, 1),
-                            name=j.name)
+                            name=j.name, weights=joint_patch_weights(j, 1))
         joint_objects.append(add_joint(exu, mbs, ma, mb_, j.stiffness, j.damping))
     torque = add_torque(exu, mbs, bodies[structure.bus].node_rigid)
     if actuator_input not in ACTUATOR_INPUTS:

@@ -31,7 +31,7 @@ def _petal():
                 K[np.ix_(idx, idx)] += k
                 M[np.ix_(idx, idx)] += m
     hinge_node = N // 2                     # middle node of the edge x = X0
-    return free_free_body("petal", K.tocsr(), M.tocsr(), pos, 6), hinge_node
+    return free_free_body("petal", K.tocsr(), M.tocsr(), pos, 6, grid_ids=np.arange(101, 101 + N * N)), hinge_node
 
 
 def _structure(k_hinge, patch=()):
@@ -171,3 +171,31 @@ def test_linearized_damping_gives_the_hinge_damper_ratio():
     _, _, k_plus, _, _ = _linearized_all(as_stiffness)
     c_h = c - plant.system.body_damping_matrix()
     assert np.allclose(c_h, k_plus - kk, rtol=0, atol=1e-6 * np.abs(c_h).max())
+
+
+def test_rbe2_patch_is_the_joint_grid_and_its_dependents_else_nearest_nodes(caplog):
+    """hinge_patches with rbe2: the joint grid (weight 1 − 3·1e-3) and its RBE2 dependents (1e-3 each); a joint
+    grid without an RBE2 falls back to the nearest nodes, logged. The hinge mode of the RBE2 patch is that of
+    the single-node marker within 1e-3 (the toy's "RBE2" grids are not rigid, so not more)."""
+    import logging
+
+    from activemirror.exudyn_model.system import RBE2_DEPENDENT_WEIGHT, hinge_patches
+
+    structure, petal, point = _structure(1.0)
+    j_hinge = _inertia_about_hinge(petal, point)
+    k = j_hinge * (2 * np.pi * 6.0) ** 2
+    structure = structure.with_joint("hinge", stiffness=structure.joints[0].with_rotational_stiffness(k).stiffness)
+    node = structure.joints[0].node_b
+    grid = int(petal.grid_ids[node])
+    deps = tuple(int(petal.grid_ids[n]) for n in PATCH)
+    patched = hinge_patches(structure, rbe2={grid: deps})
+    j = patched.joints[0]
+    assert j.patch_a == () and j.patch_b == (node, *PATCH)
+    assert j.patch_weights_b == pytest.approx((1 - 3 * RBE2_DEPENDENT_WEIGHT,) + (RBE2_DEPENDENT_WEIGHT,) * 3)
+    f_rbe2 = ExudynPlant(patched).eigenfrequencies_hz(8)[0][6]
+    f_node = ExudynPlant(structure).eigenfrequencies_hz(8)[0][6]
+    assert f_rbe2 == pytest.approx(f_node, rel=1e-3)
+    with caplog.at_level(logging.INFO, logger="activemirror.exudyn_model.system"):
+        fallback = hinge_patches(structure, 4, rbe2={grid + 1000: deps})
+    assert "no RBE2 independent grid" in caplog.text
+    assert len(fallback.joints[0].patch_b) >= 4 and fallback.joints[0].patch_weights_b == ()

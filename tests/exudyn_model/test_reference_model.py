@@ -88,3 +88,54 @@ def test_exudyn_static_flexibility_is_the_influence_matrix(reference, linearized
         x[keep] = basis @ np.linalg.solve(k_n, basis.T @ q[keep])
         s = c_out @ x
         assert np.linalg.norm(s - flex[:, j]) / np.linalg.norm(flex[:, j]) < 1e-2   # issue: within 1 %
+
+
+def test_rbe2_hinge_patches_keep_the_fe_modes(reference, linearized):
+    """Hinge joints on the deck's own hinge RBE2 grids (system.hinge_patches with rbe2): the petal side on its
+    hinge grid and the three back-plane grids the grid's RBE2 ties, the central side on the repository grid and
+    its RBE2 back-plane grids (where that is only two grids, the nearest nodes). The linearized system keeps the
+    first 30 elastic frequencies within 1 % of MYSTRAN's SOL 103 modes of the full coarse model (issue 5;
+    measured 0.25 %, single-node markers 0.24 %), and the hinge modes within 1e-3 of the single-node-marker
+    system's (second method)."""
+    from activemirror.exudyn_model.from_fe import rbe2_dependents
+    from activemirror.exudyn_model.modes import name_modes
+    from activemirror.exudyn_model.plant import ExudynPlant, linearized_modes
+    from activemirror.exudyn_model.system import RBE2_DEPENDENT_WEIGHT, hinge_patches
+
+    fe, structure = reference
+    bodies = [b.name for b in structure.bodies]
+    names = [j.name for j in structure.joints if "central_backplane" in (bodies[j.body_a], bodies[j.body_b])
+             and any(bodies[x].startswith("petal_backplane") for x in (j.body_a, j.body_b))]
+    assert len(names) == 12                              # two hinge CBUSHes per petal (study §2)
+    rbe2 = rbe2_dependents(fe)
+    patched = hinge_patches(structure, rbe2=rbe2, names=names)
+    n_rbe2 = 0
+    for j in patched.joints:
+        if j.name not in names:
+            assert j.patch_a == () and j.patch_b == ()
+            continue
+        for side in (0, 1):
+            body = patched.bodies[(j.body_a, j.body_b)[side]]
+            node = (j.node_a, j.node_b)[side]
+            patch, w = (j.patch_a, j.patch_b)[side], (j.patch_weights_a, j.patch_weights_b)[side]
+            grids = sorted(int(body.grid_ids[k]) for k in patch)
+            if w:                                        # an RBE2 patch: joint grid + its RBE2 grids
+                assert grids == sorted([int(body.grid_ids[node]), *rbe2[int(body.grid_ids[node])]])
+                assert w[0] == pytest.approx(1 - RBE2_DEPENDENT_WEIGHT * (len(w) - 1)) and patch[0] == node
+                n_rbe2 += 1
+            else:                                        # fallback: nearest nodes
+                assert len(patch) >= 4
+    assert n_rbe2 == 23                                  # all but one central-side RBE2 (a single back-plane grid)
+    plant = ExudynPlant(patched)
+    w2, vec = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, 40)
+    f = np.sqrt(np.abs(w2)) / (2 * np.pi)
+    assert np.all(f[:6] < 0.05)
+    full = fe.modes.frequencies_hz[6:36]                 # MYSTRAN SOL 103 of the full coarse model
+    assert np.max(np.abs(f[6:36] / full - 1)) < 0.01
+    p0, mats0 = linearized
+    w0, vec0 = linearized_modes(p0.exu, p0.mbs, p0.stepper.simulation_settings, 40, matrices=mats0)
+    f0 = np.sqrt(np.abs(w0)) / (2 * np.pi)
+    hinge = [k for k, n in enumerate(name_modes(plant, vec, f)) if n.startswith("joint:petal_backplane")]
+    hinge0 = [k for k, n in enumerate(name_modes(p0, vec0, f0)) if n.startswith("joint:petal_backplane")]
+    assert len(hinge) == len(hinge0) >= 5
+    assert np.max(np.abs(f[hinge] / f0[hinge0] - 1)) < 1e-3
