@@ -18,12 +18,11 @@ slower than real time dense). The maps Φᵀ B and C Φ are applied once per hel
 ``modal=False`` keeps the physical coordinates with dense matrices (dense storage is 4× faster than sparse
 for these nearly full matrices, notes §7).
 
-Speed (linear mode): the steps run through :class:`_LinearStepper`, Exudyn's step sequence without the
-start-of-step state copy of the general :class:`~.stepper.Stepper` (46 of its 75 µs per step on the standard
-model's 387 coordinates; in linear mode Exudyn starts every step from the current state anyway, so the
-histories are the same bit for bit, tests/exudyn_model/test_guyan_path.py); :meth:`GuyanPlant.step_split`
-advances a whole control sample with the delayed force in one call; the outputs are one product with the
-stacked output map.
+Speed: :meth:`GuyanPlant.step_split` advances a whole control sample with the delayed force in one call
+(the runner uses it), the outputs are one product with the stacked output map, and the step loop of
+:class:`~.stepper.Stepper` no longer copies the start-of-step state from Python (46 of 75 µs per step on the
+standard model's 387 coordinates); histories equal to the previous route's to round-off
+(tests/exudyn_model/test_guyan_step_loop.py).
 """
 
 from __future__ import annotations
@@ -34,7 +33,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from activemirror.errors import ConfigError, UnstableLoopError
+from activemirror.errors import ConfigError
 from activemirror.studies.plant import Measurement
 
 from . import _exudyn
@@ -44,40 +43,6 @@ from .stepper import Stepper
 __all__ = ["GuyanPlant", "GUYAN_SETTINGS"]
 
 logger = logging.getLogger(__name__)
-
-class _LinearStepper(Stepper):
-    """:class:`~.stepper.Stepper` for a linear system in Exudyn's linear mode (``newton_tolerance = None``).
-
-    The same ``InitializeStep`` → ``DiscontinuousIteration`` → ``FinishStep`` sequence per step, without the
-    copy of the current state to the start-of-step state before each step: that copy serves Newton restarts,
-    which linear mode (one iteration, no convergence check) never makes, and the results are identical without
-    it (module docstring).
-    """
-
-    def advance(self, n_steps: int) -> None:
-        """Integrate ``n_steps`` steps of h.
-
-        Raises
-        ------
-        UnstableLoopError
-            If Exudyn's step fails.
-        """
-        if not self._initialized:
-            self.initialize()
-        solver, mbs, s = self.solver, self.mbs, self.simulation_settings
-        it = solver.it
-        init, iterate, finish = solver.InitializeStep, solver.DiscontinuousIteration, solver.FinishStep
-        for _ in range(n_steps):
-            init(mbs, s)
-            if not iterate(mbs, s):
-                raise UnstableLoopError(f"Exudyn step failed at t = {self.time + self.h:.6g} s (h = {self.h} s) on "
-                                        f"the linear Guyan path: {solver.GetErrorString() or 'no solution'}")
-            finish(mbs, s)
-            it.currentStepIndex += 1
-            self.steps += 1
-        it.startTime = self.steps * self.h         # as Stepper: t = startTime + index · h
-        it.currentStepIndex = 1
-
 
 #: Settings of the linear Guyan path: linear mode, sparse LU (diagonal modal matrices; for ``modal=False``
 #: with dense matrices use ``sparse=False``).
@@ -190,8 +155,7 @@ class GuyanPlant:
         self.obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=[node], massMatrix=m, stiffnessMatrix=k,
                                                    dampingMatrix=c, forceVector=np.zeros(n)))
         mbs.Assemble()
-        linear = self.settings.newton_tolerance is None
-        self.stepper = (_LinearStepper if linear else Stepper)(exu, mbs, self.settings)
+        self.stepper = Stepper(exu, mbs, self.settings)
         self._u = np.zeros(self.n_actuators + 3)
 
     def reset(self) -> None:

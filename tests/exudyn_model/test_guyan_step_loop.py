@@ -1,10 +1,10 @@
-"""The Guyan path's fast step loop (linear-mode stepper without the start-of-step copy, one call per control
-sample, one stacked output product) against the general route it replaced: the same histories.
+"""The Guyan path's fast step loop (no start-of-step copy from Python, one call per control sample, one stacked
+output product) against the route it replaced: the same histories.
 
-Reference: the general :class:`~activemirror.exudyn_model.stepper.Stepper` (start-of-step state copied before
-every step, as Exudyn's ``SolveSteps``), two ``step`` calls per sample (delayed force, then the new one) and the
-separate output products C_a q, C_θ q, C_θ q̇, C_los q of the previous implementation; on the toy satellite and
-on the coarse reference model's Guyan path (Table 2's 4 kHz sample, half-sample delay, h = 1/8000 s).
+Reference: the previous route, rebuilt here: the step loop with the start-of-step state copied from Python
+before every step (as Exudyn's ``SolveSteps`` does internally), two ``step`` calls per sample (delayed force,
+then the new one) and the separate output products C_a q, C_θ q, C_θ q̇, C_los q; on the toy satellite and on
+the coarse reference model's Guyan path (Table 2's 4 kHz sample, half-sample delay, h = 1/8000 s).
 """
 
 import numpy as np
@@ -16,10 +16,30 @@ from activemirror.exudyn_model.stepper import Stepper
 DT, TAU = 1 / 4000, 1 / 8000
 
 
+class _CopyingStepper(Stepper):
+    """The previous step loop: the current state copied to the start-of-step state before every step."""
+
+    def advance(self, n_steps: int) -> None:
+        if not self._initialized:
+            self.initialize()
+        solver, mbs, s = self.solver, self.mbs, self.simulation_settings
+        sd = mbs.systemData
+        current, start = self.exu.ConfigurationType.Current, self.exu.ConfigurationType.StartOfStep
+        for _ in range(n_steps):
+            sd.SetSystemState(sd.GetSystemState(current), configuration=start)
+            solver.InitializeStep(mbs, s)
+            assert solver.DiscontinuousIteration(mbs, s)
+            solver.FinishStep(mbs, s)
+            solver.it.currentStepIndex += 1
+            self.steps += 1
+        solver.it.startTime = self.steps * self.h
+        solver.it.currentStepIndex = 1
+
+
 def _history(plant, legacy: bool, n_samples: int, seed: int = 3) -> np.ndarray:
     """(n_samples, n_out): outputs after each sample under random forces and torques (delay split)."""
     if legacy:
-        plant.stepper = Stepper(plant.exu, plant.mbs, plant.settings)
+        plant.stepper = _CopyingStepper(plant.exu, plant.mbs, plant.settings)
     plant.reset()
     rng = np.random.default_rng(seed)
     held = np.zeros(plant.n_actuators)
