@@ -139,3 +139,31 @@ def test_rbe2_hinge_patches_keep_the_fe_modes(reference, linearized):
     hinge0 = [k for k, n in enumerate(name_modes(p0, vec0, f0)) if n.startswith("joint:petal_backplane")]
     assert len(hinge) == len(hinge0) >= 5
     assert np.max(np.abs(f[hinge] / f0[hinge0] - 1)) < 1e-3
+
+
+def test_linearized_check_of_the_coarse_reference(reference, linearized):
+    """exudyn_model.verification.linearized_check (what benchmarks/bench_exudyn.py can print for the standard
+    model): on coarse, six rigid modes, the first 30 elastic within 1 % of MYSTRAN SOL 103 of the full model
+    (measured 0.235 %, as test_exudyn_linearized_reference_matches_the_fe_modes), the petal hinge modes at
+    5.6–5.9 Hz and the spike pair named; a tolerance below the error fails."""
+    from activemirror.exudyn_model.verification import linearized_check
+
+    fe, _ = reference
+    plant, matrices = linearized
+    check = linearized_check(plant, fe.modes.frequencies_hz, matrices=matrices)
+    assert check.passed and check.max_relative_error < 0.01
+    assert np.all(check.rigid_hz < 0.05) and check.elastic_hz.size == check.fe_hz.size == 30
+    assert np.allclose(check.fe_hz, fe.modes.frequencies_hz[6:36])
+    assert check.hinge_hz.size >= 5 and np.all((check.hinge_hz > 5.0) & (check.hinge_hz < 6.5))
+    assert check.spike_hz.size == 2 and np.all((check.spike_hz > 15.0) & (check.spike_hz < 25.0))
+    assert "pass" in check.summary()
+    strict = linearized_check(plant, fe.modes.frequencies_hz, matrices=matrices, tolerance=1e-5)
+    assert not strict.passed and "FAIL" in strict.summary()
+
+
+def test_linearized_check_needs_enough_fe_modes():
+    from activemirror.errors import ConfigError
+    from activemirror.exudyn_model.verification import linearized_check
+
+    with pytest.raises(ConfigError, match="36 needed"):
+        linearized_check(None, np.zeros(20))
