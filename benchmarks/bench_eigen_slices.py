@@ -18,9 +18,15 @@ MYSTRAN's own CPU total, in one invocation so that the ratios do not depend on a
 * two slices of ``--pair`` roots at two shifts at once (one process each, as ``sliced_modes`` with
   ``workers=2`` runs them), against the same slice alone: the slowdown from sharing the machine.
 
+``refine``: on a stored A-set (``--matrices``, default the standard stiffened-hinge demo model's
+``matrices.npz``), the CPU of one scipy slice (factorisation + ARPACK) against the same slice with the
+Rayleigh–Ritz refinement and the backward-error check that ``sliced_eigsh`` adds, at each ``--shift-hz``, side
+by side in one run (one BLAS thread).
+
 Runs go to a temporary folder, never to the cache. Usage:
 ``python benchmarks/bench_eigen_slices.py [side-by-side] [--preset coarse] [--cutoff-hz 300] [--roots 150]`` or
-``python benchmarks/bench_eigen_slices.py roots [--roots 80 100 150] [--pair 100] [--shift-hz 500]``.
+``python benchmarks/bench_eigen_slices.py roots [--roots 80 100 150] [--pair 100] [--shift-hz 500]`` or
+``python benchmarks/bench_eigen_slices.py refine [--matrices PATH] [--shift-hz 20 300 800] [--roots 60]``.
 """
 
 from __future__ import annotations
@@ -90,15 +96,51 @@ def side_by_side(preset: str, cutoff_hz: float, roots: int) -> None:
     print(f"max relative eigenvalue difference (elastic): {diff:.2e}; load average {os.getloadavg()[0]:.2f}")
 
 
+def refine(matrices: Path, shifts_hz: list[float], roots: int) -> None:
+    """CPU of a plain slice and of the refined one (Rayleigh–Ritz + backward errors) at each shift."""
+    import numpy as np  # noqa: PLC0415
+    import scipy.sparse.linalg as sla  # noqa: PLC0415
+    from threadpoolctl import threadpool_limits  # noqa: PLC0415
+
+    from activemirror.fem_import.reduction.matrices import load_matrices  # noqa: PLC0415
+    from activemirror.fem_import.reference import eigen_scipy as es  # noqa: PLC0415
+
+    mats = load_matrices(matrices)
+    k, m = mats.stiffness.tocsc(), mats.mass.tocsc()
+    print(f"{matrices}: {k.shape[0]} DOFs, {roots} roots per slice, load average {os.getloadavg()[0]:.2f}")
+    n = k.shape[0]
+    with threadpool_limits(1):
+        for hz in shifts_hz:
+            sigma = (2.0 * math.pi * hz) ** 2
+            c0 = time.process_time()
+            lu, _ = es._factor(k, m, sigma)
+            op = sla.LinearOperator((n, n), matvec=lu.solve, dtype=float)
+            v0 = np.random.default_rng(0).standard_normal(n)
+            sla.eigsh(k, k=roots, M=m, sigma=sigma, OPinv=op, v0=v0, tol=es.ARPACK_TOL, mode="normal")
+            plain = time.process_time() - c0
+            c0 = time.process_time()
+            _, _, _, err = es._lanczos(k, m, sigma, roots, 0, None)
+            refined = time.process_time() - c0
+            print(f"shift {hz:7.1f} Hz: plain {plain:6.2f} s CPU, refined {refined:6.2f} s CPU, ratio "
+                  f"{refined / plain:.3f}; largest backward error {err.max():.1e}")
+    print(f"load average {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("mode", nargs="?", choices=("side-by-side", "roots"), default="side-by-side")
+    parser.add_argument("mode", nargs="?", choices=("side-by-side", "roots", "refine"), default="side-by-side")
+    parser.add_argument("--matrices", type=Path,
+                        default=Path("results/demo/model-standard-stiffened/matrices.npz"))
     parser.add_argument("--preset", default="coarse")
     parser.add_argument("--cutoff-hz", type=float, default=300.0)
     parser.add_argument("--roots", type=int, nargs="+", default=None)
     parser.add_argument("--pair", type=int, default=100)
-    parser.add_argument("--shift-hz", type=float, default=500.0)
+    parser.add_argument("--shift-hz", type=float, nargs="+", default=None)
     args = parser.parse_args()
+    if args.mode == "refine":
+        refine(args.matrices, args.shift_hz or [20.0, 300.0, 800.0], (args.roots or [60])[0])
+        return
+    args.shift_hz = (args.shift_hz or [500.0])[0]
     if args.mode == "side-by-side":
         side_by_side(args.preset, args.cutoff_hz, (args.roots or [150])[0])
         return

@@ -12,16 +12,27 @@ Every mode up to the cut-off is found as follows.
    semi-definite, its null directions are infinite eigenvalues and never counted). A handful of counts
    between 0 and the cut-off plan the shifts so that neighbouring windows overlap.
 2. **Slices.** At each shift σ_j, ARPACK's shift-invert mode (:func:`scipy.sparse.linalg.eigsh` with the
-   factorisation as ``OPinv``) returns the ``n_per_slice`` eigenpairs nearest σ_j, M-orthonormal. They are
-   all the eigenvalues within the window radius r_j (the largest |λ − σ_j| found, less a cluster margin).
-   The first shift is negative (σ₀ = −1 rad²/s², as MYSTRAN's default), so the six rigid-body modes of the
-   singular K are found without a singular factorisation.
+   factorisation as ``OPinv``) returns the ``n_per_slice`` eigenpairs nearest σ_j; a Rayleigh–Ritz step with
+   K and M themselves refines them (ARPACK's Ritz values far from the shift carry the triangular solves'
+   rounding, amplified by θ_max/θ: 1.7e-8 relative at 18.7 Hz in the first slice of the standard stiffened-
+   hinge model, enough to fail the overlap check), and every pair's normwise backward error is checked. The
+   window is all the eigenvalues within radius r_j (the largest |λ − σ_j| found, less a cluster margin, and
+   short of the nearest pair that failed the backward-error check). A shift within rounding of a root (whose
+   near-singular solves spoil the other pairs) is moved off it. The first shift is negative (σ₀ = −1 rad²/s²,
+   as MYSTRAN's default), so the six rigid-body modes of the singular K are found without a singular
+   factorisation.
 3. **Join.** Consecutive windows must overlap; each slice contributes the roots between two cuts, a cut
-   lying in the widest gap of the overlap (so a near-double root is never split between two slices), and the
-   roots both slices found in the overlap must agree. The joined roots below every shift and below the
-   cut-off must number exactly the Sturm counts there. A gap between windows, or a count that does not
-   match, adds a shift there for the next round; the plan depends on K, M and the settings only, so the
-   result does not depend on timing or on the number of workers.
+   lying in the widest gap of the overlap (so a near-double root is never split between two slices). The
+   roots both slices found in the overlap must agree in number and value, and each cluster of them (relative
+   gaps below ``GROUP_RTOL``) in subspace: the principal angles between the two slices' M-orthonormal
+   cluster bases (single vectors of a near-double root are not defined, its subspace is). The joined roots
+   between consecutive Sturm points (shifts, cut-off) must number exactly the Sturm counts' difference.
+4. **Restarts.** Single-vector Lanczos may miss a copy of an exactly or nearly multiple root. A slice with
+   fewer roots in an overlap than its neighbour, or whose part of an interval falls short of the Sturm counts
+   (an extra count at the cut names the slice), is run again at its shift, with the operator deflated of its
+   eigenvectors (``P (K − σM)⁻¹ M``, ``P = I − Φ Φᵀ M``), and the union is Rayleigh–Ritz refined; up to
+   ``MAX_RESTARTS`` times. A gap between windows adds a shift there for the next round; the plan depends on K,
+   M and the settings only, so the result does not depend on timing or on the number of workers.
 
 Slices run in ``workers`` spawned processes (given K and M once), each with one BLAS thread (two BLAS
 threads per slice cost five times the CPU on a loaded 2-core machine). The start vector is seeded, so two runs give the same modes.
@@ -82,8 +93,8 @@ _SHARED: dict = {}  # K, M (csc) of the running solution, in this process and in
 
 class ScipyEigenError(SolverRunError):
     """The scipy eigen route could not produce a complete, consistent spectrum (a singular shift, ARPACK failure,
-    slices that disagree, e.g. on the exactly double roots single-vector Lanczos cannot resolve); the reference
-    build then falls back to MYSTRAN's own SOL 103 slices."""
+    slices whose clusters disagree in subspace, roots still missing after the deflated restarts, a spurious
+    root); the reference build then falls back to MYSTRAN's own SOL 103 slices."""
 
 
 @dataclass(frozen=True)

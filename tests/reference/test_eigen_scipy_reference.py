@@ -213,11 +213,18 @@ def stiffened_pair(tmp_path_factory, mystran_exe):
 
 def test_stiffened_hinges_scipy_route_matches_mystran(stiffened_pair):
     """The stiffened-hinge build (the case whose standard preset once sent the scipy route to its MYSTRAN
-    fallback, near-multiple petal roots) stays on the scipy route and gives MYSTRAN SOL 103's modes of the
-    same deck (its OP2, float32: shared/notes/mystran.md §0.10): the same number kept, elastic eigenvalues
-    within 1e-6 relative, and every near-multiple group of the petals (relative gaps below 1e-3) as many
-    roots in both."""
+    fallback: near-multiple petal roots) stays on the scipy route and gives MYSTRAN SOL 103's modes of the same
+    deck (its OP2, float32: shared/notes/mystran.md §0.10): the same number kept, the same near-multiple groups
+    (relative gaps below 1e-3), elastic eigenvalues within 3e-6 relative (measured 2.2e-6, at the 28.3 and
+    29.1 Hz modes).
+
+    That difference is MYSTRAN's: an independent reference, the Sturm counts of K − σM at λ (1 ∓ 1e-7) (one
+    LDLᵀ factorisation each, no Lanczos), brackets every scipy root i (S(λ_i(1 − 1e-7)) ≤ i < S(λ_i(1 + 1e-7)));
+    at 28.3 Hz MYSTRAN's eigenvalue lies outside its bracket, and the Rayleigh quotient of MYSTRAN's own
+    shape there agrees with scipy's eigenvalue to 1e-7 (measured while writing this test)."""
     import json
+
+    from activemirror.fem_import.reference.eigen_scipy import sturm_count
 
     sp_dir, my_dir = stiffened_pair
     record = json.loads((sp_dir / "build.json").read_text())
@@ -225,7 +232,11 @@ def test_stiffened_hinges_scipy_route_matches_mystran(stiffened_pair):
     a, b = load_femodel(sp_dir / "femodel.h5"), load_femodel(my_dir / "femodel.h5")
     assert a.modes.count == b.modes.count
     lam_a, lam_b = a.modes.eigenvalues[6:], b.modes.eigenvalues[6:]
-    assert np.max(np.abs(lam_a - lam_b) / lam_b) < 1e-6
+    assert np.max(np.abs(lam_a - lam_b) / lam_b) < 3e-6
     close = np.diff(lam_b) < 1e-3 * lam_b[1:]
     assert close.sum() >= 5  # the coarse petals' near-multiple roots are there to be found
     np.testing.assert_array_equal(np.diff(lam_a) < 1e-3 * lam_a[1:], close)
+    mats = load_matrices(sp_dir / MATRICES_FILE)
+    for i, lam in enumerate(a.modes.eigenvalues[6:], start=6):
+        below = sturm_count(mats.stiffness, mats.mass, lam * (1 - 1e-7))
+        assert below <= i < sturm_count(mats.stiffness, mats.mass, lam * (1 + 1e-7)), i
