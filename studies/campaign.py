@@ -269,7 +269,7 @@ def _noise_file(path: Path, quick: bool) -> tuple[dict, dict, tuple]:
     """(header, options, checks) of an ``identification_noise`` file, ``quick`` overrides applied."""
     import yaml  # noqa: PLC0415
 
-    from .config import _check_from_dict  # noqa: PLC0415
+    from .config import check_from_dict  # noqa: PLC0415
 
     data = yaml.safe_load(Path(path).read_text())
     unknown = sorted(set(data) - set(_NOISE_KEYS))
@@ -281,7 +281,7 @@ def _noise_file(path: Path, quick: bool) -> tuple[dict, dict, tuple]:
     bad = sorted(set(opts) - set(_NOISE_OPTIONS))
     if bad:
         raise ConfigError(f"{path}: options.{bad[0]}: allowed options are {list(_NOISE_OPTIONS)}")
-    checks = tuple(_check_from_dict(c, f"{path}: checks[{i}]") for i, c in enumerate(data.get("checks") or []))
+    checks = tuple(check_from_dict(c, f"{path}: checks[{i}]") for i, c in enumerate(data.get("checks") or []))
     for i, c in enumerate(checks):
         for m in (c.metric, c.other_metric):
             if m is not None and m not in METRICS and m not in NOISE_METRICS:

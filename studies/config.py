@@ -449,9 +449,6 @@ def check_from_dict(data, where: str) -> Check:
                  tolerance=float(data.get("tolerance", 0.0)))
 
 
-#: The old private name, still imported by campaign.run_noise_file (to be replaced there by check_from_dict).
-_check_from_dict = check_from_dict
-
 
 def study_file_from_dict(data, *, source: str = "<dict>") -> StudyFile:
     """Validate a parsed study file: :class:`StudyConfig` keys plus ``title``, ``reference``, ``variants``
