@@ -157,11 +157,14 @@ class GuyanPlant:
         mbs.Assemble()
         self.stepper = Stepper(exu, mbs, self.settings)
         self._u = np.zeros(self.n_actuators + 3)
+        self._split_key, self._split_n = None, (0, 0)
 
     def reset(self) -> None:
         """Undeformed and at rest."""
-        self._u[:] = 0.0
-        self.mbs.SetObjectParameter(self.obj, "forceVector", np.zeros(self.M.shape[0]))
+        self._u = np.zeros(self.n_actuators + 3)
+        g = np.zeros(self.M.shape[0])
+        self.mbs.SetObjectParameter(self.obj, "forceVector", g)
+        self._held = ((self._u.tobytes(), g), (None, None))   # (input bytes, generalized force): set, previous
         self.stepper.initialize()
 
     @property
@@ -182,11 +185,10 @@ class GuyanPlant:
         """Advance one sample of ``dt`` [s]: ``held_force`` [N] for the delay ``tau`` [s], then ``force`` (Fig. 4a).
 
         The same as ``step(held_force, attitude_torque, tau)`` then ``step(force, attitude_torque, dt − tau)``.
+        In the closed loop ``held_force`` is the previous sample's ``force``: its generalized force is taken
+        from the two last ones set (:meth:`_hold`), one product B_f f per sample instead of two.
         """
-        h = self.stepper.h
-        n1, n = steps_per(tau, h, "computational delay"), steps_per(dt, h, "plant step dt")
-        if n1 > n:
-            raise ConfigError(f"delay {tau} s longer than the sample {dt} s")
+        n1, n = self._split_steps(tau, dt)
         if n1:
             self._hold(held_force, attitude_torque)
             self.stepper.advance(n1)
@@ -194,14 +196,36 @@ class GuyanPlant:
             self._hold(force, attitude_torque)
             self.stepper.advance(n - n1)
 
+    def _split_steps(self, tau: float, dt: float) -> tuple[int, int]:
+        """Integrator steps (delay, sample) of ``tau``, ``dt`` [s], checked once per pair of values."""
+        key = (tau, dt)
+        if key != self._split_key:
+            h = self.stepper.h
+            n1, n = steps_per(tau, h, "computational delay"), steps_per(dt, h, "plant step dt")
+            if n1 > n:
+                raise ConfigError(f"delay {tau} s longer than the sample {dt} s")
+            self._split_key, self._split_n = key, (n1, n)
+        return self._split_n
+
     def _hold(self, actuator_force, attitude_torque) -> None:
-        """Set the generalized force B_f f + B_τ τ (only when the inputs change)."""
+        """Set the generalized force B_f f + B_τ τ (only when the inputs change).
+
+        The inputs and generalized forces of the last two settings are kept: an input equal bit for bit to
+        the one before (the delayed force of Fig. 4a) reuses its vector instead of a new dense product.
+        """
         u = np.concatenate([np.asarray(actuator_force, float), np.asarray(attitude_torque, float)])
         if u.shape != self._u.shape:
             raise ConfigError(f"expected {self.n_actuators} actuator forces and 3 torques, got {u.size - 3} and 3")
-        if np.any(u != self._u):
-            self.mbs.SetObjectParameter(self.obj, "forceVector", self._b_force @ u[:-3] + self._b_torque @ u[-3:])
-            self._u = u
+        key = u.tobytes()
+        if key == self._held[0][0]:
+            return
+        if key == self._held[1][0]:
+            g = self._held[1][1]
+        else:
+            g = self._b_force @ u[:-3] + self._b_torque @ u[-3:]
+        self.mbs.SetObjectParameter(self.obj, "forceVector", g)
+        self._held = ((key, g), self._held[0])
+        self._u = u
 
     def measure(self) -> Measurement:
         """Outputs at the current time."""

@@ -1,10 +1,11 @@
-"""The Guyan path's fast step loop (no start-of-step copy from Python, one call per control sample, one stacked
-output product) against the route it replaced: the same histories.
+"""The Guyan path's fast step loop (no start-of-step copy from Python, one call per control sample, the delayed
+force's generalized force reused, one stacked output product) against the route it replaced: the same histories.
 
 Reference: the previous route, rebuilt here: the step loop with the start-of-step state copied from Python
 before every step (as Exudyn's ``SolveSteps`` does internally), two ``step`` calls per sample (delayed force,
-then the new one) and the separate output products C_a q, C_θ q, C_θ q̇, C_los q; on the toy satellite and on
-the coarse reference model's Guyan path (Table 2's 4 kHz sample, half-sample delay, h = 1/8000 s).
+then the new one) each with its own product B_f f + B_τ τ, and the separate output products C_a q, C_θ q,
+C_θ q̇, C_los q; on the toy satellite and on the coarse reference model's Guyan path (Table 2's 4 kHz sample,
+half-sample delay, h = 1/8000 s).
 """
 
 import numpy as np
@@ -36,10 +37,22 @@ class _CopyingStepper(Stepper):
         solver.it.currentStepIndex = 1
 
 
+def _fresh_hold(plant):
+    """The previous ``_hold``: a new product B_f f + B_τ τ for every change of the inputs, nothing reused."""
+    def hold(actuator_force, attitude_torque):
+        u = np.concatenate([np.asarray(actuator_force, float), np.asarray(attitude_torque, float)])
+        if np.any(u != plant._u):
+            plant.mbs.SetObjectParameter(plant.obj, "forceVector",
+                                         plant._b_force @ u[:-3] + plant._b_torque @ u[-3:])
+            plant._u = u
+    return hold
+
+
 def _history(plant, legacy: bool, n_samples: int, seed: int = 3) -> np.ndarray:
     """(n_samples, n_out): outputs after each sample under random forces and torques (delay split)."""
     if legacy:
         plant.stepper = _CopyingStepper(plant.exu, plant.mbs, plant.settings)
+        plant._hold = _fresh_hold(plant)
     plant.reset()
     rng = np.random.default_rng(seed)
     held = np.zeros(plant.n_actuators)
@@ -69,6 +82,27 @@ def _compare(plant, n_samples: int) -> None:
     # the same Exudyn steps (the states agree bit for bit); the outputs differ by the round-off of one stacked
     # product (toy: 5.9e-16 of each channel's peak)
     assert np.max(np.abs(new - old) / scale) < 1e-12
+
+
+def test_reused_generalized_force_follows_a_caller_buffer_changed_in_place(toy):
+    # a controller that writes its force into the same array every sample: the reuse is keyed on the values
+    # (bit for bit), not on the array object; reference: the same forces given as new arrays to a second plant
+    from activemirror.fem_import.reduction import guyan_model
+
+    gm = guyan_model(toy.fe, toy.matrices)
+    plants = [GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=TAU)) for _ in range(2)]
+    rng = np.random.default_rng(5)
+    buf_held, buf_new = np.zeros(plants[0].n_actuators), np.zeros(plants[0].n_actuators)
+    held = np.zeros(plants[0].n_actuators)
+    for _ in range(50):
+        force = 1e-2 * rng.standard_normal(plants[0].n_actuators)
+        buf_held[:], buf_new[:] = held, force
+        plants[0].step_split(buf_held, buf_new, np.zeros(3), TAU, DT)
+        plants[1].step_split(held.copy(), force.copy(), np.zeros(3), TAU, DT)
+        held = force
+    a, b = (p.measure().actuator_displacement for p in plants)
+    assert np.max(np.abs(a)) > 0
+    assert np.array_equal(a, b)
 
 
 def test_fast_step_loop_gives_the_general_route_history_on_the_toy(toy):
