@@ -129,10 +129,17 @@ class GuyanPlant:
         self._c_act, self._c_att, self._c_los = self.C_act @ phi, self.C_att @ phi, self.C_los @ phi
 
     def _stack_maps(self) -> None:
-        """One output map [C_a; C_θ; C_los] (in the integration coordinates): one product per measurement."""
+        """One output map [C_a; C_θ; C_los] (in the integration coordinates): one product per measurement.
+
+        Collocated actuators (B_f = C_aᵀ, the SPOINT force and its relative displacement: the reference model)
+        take the generalized force from the same rows, f C_a = (C_a T)ᵀ f: one 186×n matrix read by both
+        products of a sample instead of two copies.
+        """
         self._c_all = np.ascontiguousarray(np.vstack([self._c_act, self._c_att, self._c_los]))
         n_a = self._c_act.shape[0]
         self._rows = (slice(0, n_a), slice(n_a, n_a + 3), slice(n_a + 3, None))
+        self._collocated = bool(np.array_equal(self.B_force, self.C_act.T))
+        self._f_map = self._c_all[:n_a] if self._collocated else np.ascontiguousarray(self._b_force.T)
 
     def _matrix(self, a):
         """An Exudyn matrix: dense as it is (physical coordinates), sparse triplets of its nonzeros (modal)."""
@@ -156,15 +163,14 @@ class GuyanPlant:
                                                    dampingMatrix=c, forceVector=np.zeros(n)))
         mbs.Assemble()
         self.stepper = Stepper(exu, mbs, self.settings)
-        self._u = np.zeros(self.n_actuators + 3)
         self._split_key, self._split_n = None, (0, 0)
 
     def reset(self) -> None:
         """Undeformed and at rest."""
-        self._u = np.zeros(self.n_actuators + 3)
         g = np.zeros(self.M.shape[0])
         self.mbs.SetObjectParameter(self.obj, "forceVector", g)
-        self._held = ((self._u.tobytes(), g), (None, None))   # (input bytes, generalized force): set, previous
+        # (input bytes, generalized force) of the setting in force and of the one before
+        self._held = ((np.zeros(self.n_actuators + 3).tobytes(), g), (None, None))
         self.stepper.initialize()
 
     @property
@@ -213,19 +219,18 @@ class GuyanPlant:
         The inputs and generalized forces of the last two settings are kept: an input equal bit for bit to
         the one before (the delayed force of Fig. 4a) reuses its vector instead of a new dense product.
         """
-        u = np.concatenate([np.asarray(actuator_force, float), np.asarray(attitude_torque, float)])
-        if u.shape != self._u.shape:
-            raise ConfigError(f"expected {self.n_actuators} actuator forces and 3 torques, got {u.size - 3} and 3")
-        key = u.tobytes()
+        f, tq = np.asarray(actuator_force, float), np.asarray(attitude_torque, float)
+        if f.shape != (self.n_actuators,) or tq.shape != (3,):
+            raise ConfigError(f"expected {self.n_actuators} actuator forces and 3 torques, got {f.size} and {tq.size}")
+        key = f.tobytes() + tq.tobytes()
         if key == self._held[0][0]:
             return
         if key == self._held[1][0]:
             g = self._held[1][1]
         else:
-            g = self._b_force @ u[:-3] + self._b_torque @ u[-3:]
+            g = f @ self._f_map + self._b_torque @ tq
         self.mbs.SetObjectParameter(self.obj, "forceVector", g)
         self._held = ((key, g), self._held[0])
-        self._u = u
 
     def measure(self) -> Measurement:
         """Outputs at the current time."""

@@ -20,12 +20,12 @@ def _chain(alpha=0.0, beta=0.0):
     return m, alpha * m + beta * k, k
 
 
-def _plant(alpha=0.0, beta=0.0, settings=GUYAN_SETTINGS, modal=True):
+def _plant(alpha=0.0, beta=0.0, settings=GUYAN_SETTINGS, modal=True, sensed=(2, 5)):
     m, c, k = _chain(alpha, beta)
     b = np.eye(N)[:, [2, 5]]              # two "actuators": forces on masses 3 and 6
     bt = np.zeros((N, 3))
     bt[0, 0] = 1.0                        # a "torque" input on mass 1
-    c_act = b.T.copy()
+    c_act = np.eye(N)[list(sensed)]       # their displacements (collocated), or those of other masses
     c_att = np.zeros((3, N))
     c_att[0, 0] = 1.0
     return GuyanPlant(m, c, k, b, bt, c_act, c_att, None, settings, modal=modal)
@@ -52,6 +52,20 @@ def test_static_flexibility_equals_k_inverse(modal):
         meas = plant.advance(u, np.zeros(3), 0.5)
         assert np.max(np.abs(meas.actuator_displacement - flex[:, j])) < 1e-6 * flex[j, j]
     assert plant.stepper.jacobian_count() == 1
+
+
+@pytest.mark.parametrize("modal", [False, True], ids=["physical", "modal"])
+def test_static_flexibility_of_non_collocated_outputs(modal):
+    # sensed masses 2 and 5, forces on 3 and 6 (B_f ≠ C_aᵀ: the generalized force from its own map)
+    plant = _plant(alpha=60.0, beta=2e-4, settings=GUYAN_SETTINGS.with_(step_s=1e-3), modal=modal, sensed=(1, 4))
+    assert not plant._collocated
+    flex = np.linalg.inv(_chain()[2])[np.ix_([1, 4], [2, 5])]   # closed-form reference: K⁻¹ rows 2, 5, columns 3, 6
+    for j in range(2):
+        plant.reset()
+        u = np.zeros(2)
+        u[j] = 1.0
+        meas = plant.advance(u, np.zeros(3), 0.5)
+        assert np.max(np.abs(meas.actuator_displacement - flex[:, j])) < 1e-6 * np.abs(flex).max()
 
 
 def test_torque_input_and_attitude_output():

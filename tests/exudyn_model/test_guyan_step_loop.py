@@ -38,13 +38,16 @@ class _CopyingStepper(Stepper):
 
 
 def _fresh_hold(plant):
-    """The previous ``_hold``: a new product B_f f + B_τ τ for every change of the inputs, nothing reused."""
+    """The previous ``_hold``: a new product B_f f + B_τ τ (the modal input maps Φᵀ B) for every change of the
+    inputs, nothing reused."""
+    last = [np.zeros(plant.n_actuators + 3)]
+
     def hold(actuator_force, attitude_torque):
         u = np.concatenate([np.asarray(actuator_force, float), np.asarray(attitude_torque, float)])
-        if np.any(u != plant._u):
+        if np.any(u != last[0]):
             plant.mbs.SetObjectParameter(plant.obj, "forceVector",
                                          plant._b_force @ u[:-3] + plant._b_torque @ u[-3:])
-            plant._u = u
+            last[0] = u
     return hold
 
 
