@@ -55,7 +55,12 @@ N_FREQUENCIES = 50
 #: Largest full model whose FRF reference is computed from all its modes (dense eigensolution).
 DENSE_FULL_LIMIT = 3000
 #: Most frequencies of a direct-solve FRF reference (each costs a complex sparse LU of the full model).
-MAX_DIRECT_FRF = 60
+MAX_DIRECT_FRF = 300
+#: Diagonal pivot threshold of the direct FRF solves (on the Jacobi-scaled matrix; SuperLU keeps a diagonal pivot
+#: at least this fraction of the largest entry of its column).
+DIRECT_PIVOT_THRESH = 1e-3
+#: Backward error above which a direct FRF solve is repeated with partial pivoting.
+DIRECT_BACKWARD_TOL = 1e-12
 FREQUENCY_TOLERANCE = 0.05
 #: Default fixed-interface cutoff of the Craig–Bampton components [Hz]: the 500 Hz controller band of §3. The
 #: components keep every boundary DOF (static constraint modes) beside these modes, so the assembly is exact in
@@ -143,13 +148,95 @@ def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: f
         w = 2 * np.pi * freqs[:, None]
         h = np.einsum("am,fm->fa", x**2, 1.0 / (w2 - w**2 + 2j * damping * np.sqrt(w2) * w))
         return h, f"all {int(finite.sum())} modes of the full K, M with modal damping {damping:g}"
-    K, M = mats.stiffness.tocsc(), mats.mass.tocsc()
-    out = np.empty((freqs.size, actuators.size), dtype=complex)
-    for i, f in enumerate(freqs):
-        x = spla.splu(sp.csc_matrix(K * (1 + 2j * damping) - (2 * np.pi * f) ** 2 * M)).solve(ut.astype(complex))
-        out[i] = np.einsum("na,na->a", ut, x)
+    out = direct_frf(mats.stiffness, mats.mass, ut, freqs, damping)
     return out, (f"direct solve of the full {mats.size}-DOF K, M with structural damping 2ξ = {2 * damping:g} "
                  "(equal to modal ξ at resonance; off resonance the two damping models differ by up to ~2ξ)")
+
+
+def direct_frf(stiffness, mass, ut: np.ndarray, frequencies_hz, damping: float) -> np.ndarray:
+    r"""Driving-point FRFs :math:`H_a(\Omega) = u_a^T (K(1 + 2j\xi) - \Omega^2 M)^{-1} u_a` by direct sparse solves.
+
+    One LU per frequency of the full complex-symmetric matrix, made cheap by three things measured on the
+    standard model (``benchmarks/bench_full_frf.py``): the matrix is Jacobi-scaled,
+    :math:`S = D A D` with :math:`D = \mathrm{diag}(K)^{-1/2}` (rotations and translations differ by 1e13 in K),
+    so that diagonal pivots are stable and SuperLU keeps them; one fill-reducing symmetric ordering
+    (minimum degree on :math:`A + A^T`) is computed at the first frequency and reused (SuperLU's default
+    COLAMD ordering with partial pivoting filled the factors three times as much); and the factorisations run
+    with one BLAS thread (the small supernodes of a shell model only spin the other threads). Each solution is
+    refined once and its backward error checked; a frequency where it stays above :data:`DIRECT_BACKWARD_TOL`
+    is solved again with partial pivoting (logged).
+
+    Parameters
+    ----------
+    stiffness, mass : (n, n) sparse
+        Full K [N/m …] and M [kg …].
+    ut : (n, n_a) float64
+        Actuator load vectors :math:`U^T` (one column per actuator force pair) [1].
+    frequencies_hz : (n_f,) float64
+        [Hz].
+    damping : float
+        ξ; the structural loss factor is 2ξ.
+
+    Returns
+    -------
+    (n_f, n_a) complex128
+        [m/N].
+    """
+    from threadpoolctl import threadpool_limits  # noqa: PLC0415
+
+    diag = np.asarray(stiffness.diagonal(), dtype=float)
+    scale = np.where(diag > 0.0, 1.0 / np.sqrt(np.where(diag > 0.0, diag, 1.0)), 1.0)
+    d = sp.diags(scale)
+    ks, ms = (d @ sp.csc_matrix(stiffness) @ d).tocsc(), (d @ sp.csc_matrix(mass) @ d).tocsc()
+    rhs = (scale[:, None] * ut).astype(complex)
+    out = np.empty((np.size(frequencies_hz), ut.shape[1]), dtype=complex)
+    order, worst = None, 0.0
+    with threadpool_limits(limits=1, user_api="blas"):
+        for i, f in enumerate(np.asarray(frequencies_hz, dtype=float)):
+            a = (ks * (1 + 2j * damping) - (2 * np.pi * f) ** 2 * ms).tocsc()
+            if order is None:  # the ordering, once; then every matrix is formed in it (NATURAL order)
+                lu = spla.splu(a, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=DIRECT_PIVOT_THRESH,
+                               options={"SymmetricMode": True})
+                order, position = np.argsort(lu.perm_c), lu.perm_c
+                ks, ms, rhs = ks[order][:, order].tocsc(), ms[order][:, order].tocsc(), rhs[order]
+                a = a[order][:, order].tocsc()
+                solve = _permuted_solve(lu, order, position)
+            else:
+                solve = spla.splu(a, permc_spec="NATURAL", diag_pivot_thresh=DIRECT_PIVOT_THRESH,
+                                  options={"SymmetricMode": True}).solve
+            x = _refined(solve, a, rhs)
+            error = _backward_error(a, x, rhs)
+            if error > DIRECT_BACKWARD_TOL:
+                logger.warning("direct FRF at %.6g Hz: backward error %.1e with diagonal pivots; solved again with "
+                               "partial pivoting", f, error)
+                x = _refined(spla.splu(a).solve, a, rhs)
+                error = _backward_error(a, x, rhs)
+            worst = max(worst, error)
+            out[i] = np.einsum("na,na->a", rhs, x)
+    logger.info("direct FRF of %d DOFs at %d frequencies: largest backward error %.1e", a.shape[0], out.shape[0], worst)
+    return out
+
+
+def _permuted_solve(lu, order, position):
+    """Solve of the reordered system ``a[order][:, order] y = b`` with the factors ``lu`` of the original ``a``."""
+
+    def solve(b):
+        return lu.solve(b[position])[order]
+
+    return solve
+
+
+def _refined(solve, a, b):
+    """One step of iterative refinement of ``solve(b)`` for ``a x = b``."""
+    x = solve(b)
+    return x + solve(b - a @ x)
+
+
+def _backward_error(a, x, b) -> float:
+    """Normwise backward error max_j ‖b_j − A x_j‖_∞ / (‖A‖_∞ ‖x_j‖_∞ + ‖b_j‖_∞)."""
+    norm_a = abs(a).sum(axis=1).max()
+    r = np.abs(b - a @ x).max(axis=0)
+    return float(np.max(r / (norm_a * np.abs(x).max(axis=0) + np.abs(b).max(axis=0))))
 
 
 def _with_influence(fe, matrices):

@@ -21,7 +21,8 @@ import pytest
 from activemirror.fem_import.model import save_femodel
 from activemirror.fem_import.reduction import cli
 from activemirror.fem_import.reduction.linalg import generalized_eigh
-from activemirror.fem_import.reduction.matrices import load_matrices
+from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices
+from activemirror.fem_import.reduction.report import direct_frf
 from activemirror.fem_import.solve import import_results, read_bulk
 
 pytestmark = pytest.mark.mystran
@@ -123,3 +124,24 @@ def test_modal_models_on_the_nastran_modes(user_report):
     assert np.allclose(res["frequencies_hz"], NX_HZ, rtol=2e-6)
     assert res["static_flexibility_error"] < 1e-12
     assert trunc["static_flexibility_error"] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_direct_frf_on_the_plate_equals_the_sum_of_all_its_modes(user_report):
+    """The report's direct-solve FRF reference (``report.direct_frf``, used above 3000 DOFs) on a real shell model:
+    against every mode of the dense eigensolution of MYSTRAN's K, M, with which the structural-damping FRF is
+    exactly Σ_m x_m² / (ω_m²(1 + 2jξ) − Ω²) (x_m = u_aᵀφ_m). The plate mixes translations and rotations, whose
+    K diagonals differ by orders of magnitude: the case the Jacobi scaling and diagonal pivots are for."""
+    fe, mats, _, _ = user_report
+    m = mats.without_null_dofs()
+    ut = actuator_output_map(m.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz).T.toarray()
+    w2, phi = generalized_eigh(m.stiffness.toarray(), m.mass.toarray())
+    finite = np.isfinite(w2)
+    x, w2 = ut.T @ phi[:, finite], np.maximum(w2[finite], 0.0)
+    f = np.sqrt(w2) / (2 * np.pi)
+    freqs = np.array([50.0, f[6], 0.5 * (f[6] + f[7]), f[9], f[40], 2e5])
+    h = direct_frf(m.stiffness, m.mass, ut, freqs, 0.005)
+    ref = np.einsum("am,fm->fa", x**2, 1.0 / (w2 * (1 + 0.01j) - (2 * np.pi * freqs[:, None]) ** 2))
+    # round-off of the eigensolution: ε (f_max / f_1)² (the spread of the elastic spectrum squared)
+    tol = np.finfo(float).eps * (f.max() / f[6]) ** 2
+    assert tol < 1e-6
+    assert np.allclose(h, ref, rtol=tol, atol=0.0)
