@@ -21,8 +21,9 @@ here, MYSTRAN cached; standard read from ``--standard-dir``, read only) as the s
 interface-reduced FFRF bodies with body-fixed compiled actuator paths, h from ``integrator_step`` = 1/8000 s at
 4 kHz with the half-sample delay). Printed per model: modes and ODE2 coordinates per body; the first 30 elastic
 frequencies of the *Exudyn* system linearised at rest against the FE modes (max error, pass/fail at 1 %);
-FFRF with the controller hook at 4 kHz (``run_controlled``) for ``before`` = ``compiled_measurement = False``
-(numpy outputs each sample) and ``after`` = the defaults, in alternating repeats (CPU time: median), and an FFRF
+FFRF with the controller hook at 4 kHz (``run_controlled``) for ``before`` = ``compiled_measurement = False,
+compiled_joints = False`` (numpy outputs each sample, one Exudyn ``RigidBodySpringDamper`` per joint) and
+``after`` = the defaults (compiled outputs and joints), in alternating repeats (CPU time: median), and an FFRF
 open-loop run; the Guyan path with the same controller (runner-style, ``step_split``); steps/s, wall/simulated
 and CPU/simulated; the issue's targets (FFRF ≤ 40×, Guyan ≤ 1.5× slower than real time on this 2-core
 machine) judged on the CPU ratio (the wall ratio only equals it on a quiet machine: the load is printed).
@@ -259,7 +260,7 @@ def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_dur
     print(f"reference model ({preset}): {st.actuators.n} actuators, {len(st.joints)} joints, h = 1/{1 / h:.0f} s "
           f"(prep {time.perf_counter() - t0:.0f} s, load {os.getloadavg()[0]:.1f})", flush=True)
     print(f"  FFRF bodies, modes/coordinates: {_per_body(st)}", flush=True)
-    plants = {"before": ExudynPlant(st, AFTER.with_(step_s=h, compiled_measurement=False)),
+    plants = {"before": ExudynPlant(st, AFTER.with_(step_s=h, compiled_measurement=False, compiled_joints=False)),
               "after": ExudynPlant(st, AFTER.with_(step_s=h))}
     after = plants["after"]
     err, ok = _exudyn_frequency_check(after, fe)
@@ -274,7 +275,7 @@ def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_dur
             cpu[key].append(c)
     for key in plants:
         w, c = float(np.median(wall[key])), float(np.median(cpu[key]))
-        label = ("before (numpy outputs)" if key == "before" else "after (defaults)")
+        label = ("before: numpy outputs, Exudyn joint connectors" if key == "before" else "after: defaults")
         _report(f"FFRF + hook 4 kHz, {key}", steps, w, c, duration,
                 f"({label}; median of {repeats}; {_verdict(c / duration, TARGET_FFRF)} on CPU)")
     c_b, c_a = (float(np.median(cpu[k])) for k in ("before", "after"))

@@ -36,8 +36,10 @@ def _element_energies(plant) -> np.ndarray:
             k = np.where(np.abs(acts.axis[i]) > 0.5, acts.k_axial, acts.k_transverse)
         total += 0.5 * np.sum(k * d * d)
     e.append(total)
-    for o, j in zip(sy.joint_objects, st.joints, strict=True):
-        x = np.r_[mbs.GetObjectOutput(o, out.DisplacementLocal), mbs.GetObjectOutput(o, out.Rotation)]
+    compiled = None if sy.joints is None else sy.joints.coordinates(sy.q_total())
+    for k, (o, j) in enumerate(zip(sy.joint_objects, st.joints, strict=True)):
+        x = compiled[k] if o is None else np.r_[mbs.GetObjectOutput(o, out.DisplacementLocal),
+                                                mbs.GetObjectOutput(o, out.Rotation)]
         e.append(0.5 * x @ j.stiffness @ x)
     return np.array(e)
 

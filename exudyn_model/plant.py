@@ -67,7 +67,8 @@ class ExudynPlant:
                                    actuator_input=self.settings.actuator_input,
                                    rigid_marker_nodes=self.settings.rigid_marker_nodes,
                                    actuator_paths=self.settings.actuator_paths,
-                                   compiled_measurement=self.settings.compiled_measurement)
+                                   compiled_measurement=self.settings.compiled_measurement,
+                                   compiled_joints=self.settings.compiled_joints)
         self.exu, self.mbs = self.system.exu, self.system.mbs
         self._loads = ActuatorLoads(self.system) if self.system.load_object is not None else None
         self.stepper = Stepper(self.exu, self.mbs, self.settings)
@@ -263,8 +264,10 @@ class ExudynPlant:
                 d = np.asarray(mbs.GetObjectOutput(o, out.Displacement))
                 k = np.where(np.abs(acts.axis[i]) > 0.5, acts.k_axial, acts.k_transverse)
             potential += 0.5 * np.sum(k * d * d)
-        for o, j in zip(sy.joint_objects, self.structure.joints, strict=True):
-            x = np.r_[mbs.GetObjectOutput(o, out.DisplacementLocal), mbs.GetObjectOutput(o, out.Rotation)]
+        compiled = None if sy.joints is None else sy.joints.coordinates(sy.q_total())
+        for k, (o, j) in enumerate(zip(sy.joint_objects, self.structure.joints, strict=True)):
+            x = compiled[k] if o is None else np.r_[mbs.GetObjectOutput(o, out.DisplacementLocal),
+                                                    mbs.GetObjectOutput(o, out.Rotation)]
             potential += 0.5 * x @ j.stiffness @ x
         return float(kinetic), float(potential)
 

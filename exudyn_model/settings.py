@@ -75,6 +75,10 @@ class SolverSettings:
         With compiled paths, the measured actuator displacements (once per control sample) through their
         compiled kernel (:meth:`.paths.ActuatorPaths.actuator_displacement`, default) or numpy (False; about
         0.9 ms instead of 0.05 ms per sample on the standard model, the same values to round-off).
+    compiled_joints : bool
+        Joints without node patches (hinges, interfaces) as compiled user functions, one Exudyn object per
+        body pair (:func:`.connectors.add_joint_objects`, default), instead of one ``RigidBodySpringDamper`` on two
+        rigid markers each (False).
     """
 
     step_s: float = 1.0 / 8000.0
@@ -88,6 +92,7 @@ class SolverSettings:
     actuator_input: str = "vector"
     rigid_marker_nodes: int = 3
     compiled_measurement: bool = True
+    compiled_joints: bool = True
 
     def __post_init__(self):
         if self.actuator_paths not in ACTUATOR_PATHS:

@@ -28,7 +28,14 @@ from activemirror.errors import ConfigError
 from . import _exudyn
 from .actuation import add_load_object
 from .bodies import TRIAD_EPSILON_M, FlexibleBody, RigidBodyData, virtual_rows
-from .connectors import add_actuator, add_joint, add_torque
+from .connectors import (
+    CompiledJoints,
+    add_actuator,
+    add_joint,
+    add_joint_objects,
+    add_torque,
+    compiled_joint_indices,
+)
 from .paths import ActuatorPaths, add_path_objects
 from .settings import ACTUATOR_INPUTS, ACTUATOR_PATHS
 from .structure import Structure
@@ -106,6 +113,8 @@ class ExudynSystem:
         actuator connectors and no load object.
     compiled_measurement : bool
         With compiled paths, :meth:`actuator_displacement` through their compiled kernel (same formula).
+    joints : CompiledJoints or None
+        The compiled joints (``compiled_joints = True``, :mod:`.connectors`); their ``joint_objects`` are None.
     """
 
     exu: object
@@ -119,6 +128,7 @@ class ExudynSystem:
     load_object: int | None = None
     paths: object = None
     compiled_measurement: bool = True
+    joints: object = None
     _out: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ state access
@@ -492,7 +502,7 @@ def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame, tag
 def build_system(structure: Structure, *, fast_module: bool = True, angular_velocity=(0.0, 0.0, 0.0),
                  about=None, rotation_parameters: str = "EulerParameters", actuator_input: str = "vector",
                  rigid_marker_nodes: int = 3, actuator_paths: str = "kernel",
-                 compiled_measurement: bool = True) -> ExudynSystem:
+                 compiled_measurement: bool = True, compiled_joints: bool = True) -> ExudynSystem:
     """Create and assemble the Exudyn system of ``structure``.
 
     Parameters
@@ -516,6 +526,10 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
         "connectors": one Exudyn connector per actuator (:mod:`.connectors`), forces per ``actuator_input``.
     compiled_measurement : bool
         With compiled paths, evaluate the actuator displacements in their compiled kernel (else numpy).
+    compiled_joints : bool
+        Joints without node patches as compiled user functions, one object per body pair
+        (:func:`~.connectors.add_joint_objects`, default, as ``SolverSettings.compiled_joints``), instead of one
+        ``RigidBodySpringDamper`` each (False).
     """
     exu = _exudyn.load(fast_module)
     SC = exu.SystemContainer()
@@ -552,7 +566,11 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     if acts.formulation == "body" and not kernel:
         act_objects = _body_fixed_actuators(exu, mbs, structure, bodies)
     joint_objects = []
+    compiled = set(compiled_joint_indices(structure)) if compiled_joints else set()
     for k, j in enumerate(structure.joints):
+        if k in compiled:
+            joint_objects.append(None)
+            continue
         frame = np.asarray(j.frame, float)
         ma = _rigid_marker(exu, mbs, structure, bodies, j.body_a, (k, 0), j.point, frame, patch=joint_patch(j, 0),
                            name=j.name, weights=joint_patch_weights(j, 0))
@@ -565,6 +583,7 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     n_rotation = 3 if rotation_parameters == "Rxyz" else 4
     load = add_load_object(exu, mbs, structure, bodies, n_rotation) if actuator_input == "vector" and not kernel else None
     path_objects = add_path_objects(exu, mbs, structure, bodies, n_rotation) if kernel else []
+    joint_groups = add_joint_objects(exu, mbs, structure, bodies, sorted(compiled), n_rotation) if compiled else []
     mbs.Assemble()
     sd = mbs.systemData
     for b in bodies:
@@ -575,6 +594,8 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     _prepare_outputs(system)
     if kernel:
         system.paths = ActuatorPaths(system, path_objects)
+    if compiled:
+        system.joints = CompiledJoints(system, joint_groups)
     logger.info("Exudyn system %r: %d bodies, %d actuators, %d joints, %d ODE2 coordinates", structure.name,
                 len(bodies), acts.n, len(joint_objects), sd.ODE2Size())
     return system
