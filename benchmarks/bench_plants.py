@@ -11,7 +11,11 @@ Usage::
 
     python benchmarks/bench_plants.py --model-dir results/demo/model-standard --model-dir /tmp/coarse-model
 
-A model folder is one written by ``activemirror model build`` (read only). The FFRF run is short (default
+A model folder is one written by ``activemirror model build`` (read only). ``--guyan-ref FILE`` adds the Guyan
+plant of another revision's ``exudyn_model/guyan.py`` (e.g. ``git show e1a178d:exudyn_model/guyan.py > /tmp/g.py``)
+as plant ``guyan-ref``, on the same reduced model and closed loop, so a change of the Guyan path is measured
+side by side; ``--repeats`` runs every plant that many times, alternating, and prints medians (runs listed), and
+the largest history difference of ``guyan`` to ``guyan-ref`` relative to each channel's peak. The FFRF run is short (default
 0.05 s simulated, its first Jacobian included): with the interface-reduced bodies that
 ``structure_from_reference`` builds by default it costs about 30–55 CPU s per simulated second (measured at
 load 13–18; the unreduced Craig–Bampton bodies about 420–480).
@@ -20,31 +24,106 @@ load 13–18; the unreduced Craig–Bampton bodies about 420–480).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import logging
 import os
 import time
 from pathlib import Path
 
+import numpy as np
 
-def _run(kind, fe, model_dir, duration_s):
+
+def _reference_guyan_class(path: Path):
+    """``GuyanPlant`` of a guyan.py file of another revision, imported inside ``activemirror.exudyn_model``."""
+    spec = importlib.util.spec_from_file_location("activemirror.exudyn_model._guyan_reference", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.GuyanPlant
+
+
+def _plant(kind, fe, model_dir, dt, guyan_ref):
     from activemirror.studies import plants
-    from activemirror.studies.config import ControllerConfig, HistoryConfig, ReductionConfig
+    from activemirror.studies.config import ReductionConfig
+    from activemirror.studies.study import make_plant
+
+    if kind == "modal":
+        return make_plant("modal", fe, ReductionConfig(), Path("."))
+    if kind == "guyan-ref":
+        from activemirror.exudyn_model import GUYAN_SETTINGS
+
+        gm = plants.reduced_guyan(fe, model_dir)
+        plant = _reference_guyan_class(guyan_ref).from_model(
+            gm, GUYAN_SETTINGS.with_(step_s=plants.integrator_step(dt, 0.5)))
+        plant.n_los = gm.outputs.sizes[gm.outputs.names.index("los_points")] // 6
+        return plant
+    return plants.exudyn_plant(kind, fe, model_dir, control_dt_s=dt, delay_fraction=0.5)
+
+
+def _run(kind, fe, model_dir, duration_s, guyan_ref=None):
+    """(build wall s, wall/sim, CPU/sim, histories) of one closed loop."""
+    from activemirror.studies.config import ControllerConfig, HistoryConfig
     from activemirror.studies.demo import with_shaping
+    from activemirror.studies.recorder import HISTORY_FIELDS
     from activemirror.studies.runner import run_closed_loop
-    from activemirror.studies.study import make_controllers, make_history, make_plant
+    from activemirror.studies.study import make_controllers, make_history
 
     history = make_history(HistoryConfig(kind="step", amplitude_m=1e-6, steps=1, step_s=duration_s), fe)
     mirror, attitude = make_controllers(ControllerConfig(), fe, duration_s)
     mirror = with_shaping(mirror, 2.0 / duration_s)
     t0 = time.perf_counter()
-    if kind == "modal":
-        plant = make_plant("modal", fe, ReductionConfig(), Path("."))
-    else:
-        plant = plants.exudyn_plant(kind, fe, model_dir, control_dt_s=mirror.dt, delay_fraction=0.5)
+    plant = _plant(kind, fe, model_dir, mirror.dt, guyan_ref)
     build = time.perf_counter() - t0
     w, c = time.perf_counter(), time.process_time()
-    run_closed_loop(plant, mirror, history, attitude=attitude, progress=False)
-    return build, (time.perf_counter() - w) / duration_s, (time.process_time() - c) / duration_s
+    rec = run_closed_loop(plant, mirror, history, attitude=attitude, progress=False)
+    wall, cpu = (time.perf_counter() - w) / duration_s, (time.process_time() - c) / duration_s
+    return build, wall, cpu, {k: np.asarray(rec.history(k), float) for k in HISTORY_FIELDS if k != "time_s"}
+
+
+def _history_difference(new: dict, ref: dict) -> float:
+    """Largest |new − ref| over all samples and channels, relative to the channel's peak in ``ref``."""
+    worst = 0.0
+    for k, r in ref.items():
+        r2, n2 = r.reshape(r.shape[0], -1), new[k].reshape(r.shape[0], -1)
+        peak = np.abs(r2).max(axis=0)
+        d = np.abs(n2 - r2).max(axis=0)
+        worst = max(worst, float(np.max(np.where(peak > 0, d / np.where(peak > 0, peak, 1.0), d))))
+    return worst
+
+
+def _model(folder, kinds, args):
+    from activemirror.fem_import.model import load_femodel
+
+    fe = load_femodel(folder / "femodel.h5")
+    print(f"\n{fe.name} ({folder}): {fe.modes.frequencies_hz.size} FE modes")
+    runs = {k: [] for k in kinds}
+    hist, builds = {}, {}
+    for r in range(args.repeats):
+        for kind in kinds if r % 2 == 0 else kinds[::-1]:
+            if runs[kind] is None:
+                continue
+            duration = args.ffrf_duration if kind == "exudyn" else args.duration
+            try:
+                builds[kind], wall, cpu, hist[kind] = _run(kind, fe, folder, duration, args.guyan_ref)
+            except Exception as err:  # noqa: BLE001 (a benchmark reports what fails and goes on)
+                print(f"  {kind:9s}: not run ({type(err).__name__}: {err})")
+                runs[kind] = None
+                continue
+            runs[kind].append((wall, cpu))
+    base = np.median(np.array(runs["modal"]), axis=0) if runs.get("modal") else None
+    for kind in kinds:
+        if not runs[kind]:
+            continue
+        a = np.array(runs[kind])
+        wall, cpu = np.median(a, axis=0)
+        ratio = "" if base is None else f"  ×{wall / base[0]:.0f} wall, ×{cpu / base[1]:.0f} CPU vs modal"
+        listed = f" [CPU runs {', '.join(f'{x:.2f}' for x in a[:, 1])}]" if len(a) > 1 else ""
+        duration = args.ffrf_duration if kind == "exudyn" else args.duration
+        print(f"  {kind:9s}: {duration:g} s simulated, wall/sim {wall:8.2f}, CPU/sim {cpu:8.2f} "
+              f"(plant built in {builds[kind]:.1f} s){ratio}{listed}")
+    if runs.get("guyan") and runs.get("guyan-ref"):
+        g, gr = np.median(np.array(runs["guyan"]), axis=0), np.median(np.array(runs["guyan-ref"]), axis=0)
+        print(f"  guyan / guyan-ref: CPU ×{g[1] / gr[1]:.3f}, wall ×{g[0] / gr[0]:.3f}; histories differ by at most "
+              f"{_history_difference(hist['guyan'], hist['guyan-ref']):.2g} of each channel's peak")
 
 
 def main():
@@ -54,27 +133,17 @@ def main():
     parser.add_argument("--ffrf-duration", type=float, default=0.05,
                         help="simulated time, FFRF [s] (includes its first Jacobian, ~5 s CPU on the reference)")
     parser.add_argument("--plants", default="modal,guyan,exudyn")
+    parser.add_argument("--guyan-ref", type=Path, help="guyan.py of another revision, run as plant guyan-ref")
+    parser.add_argument("--repeats", type=int, default=1, help="runs per plant, alternating; medians printed")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
-    from activemirror.fem_import.model import load_femodel
+    kinds = args.plants.split(",")
+    if args.guyan_ref is not None and "guyan-ref" not in kinds:
+        kinds.insert(kinds.index("guyan") + 1 if "guyan" in kinds else len(kinds), "guyan-ref")
 
     print(f"load average at start: {os.getloadavg()[0]:.2f} (2-core machine; CPU time is the steadier figure)")
     for folder in args.model_dir:
-        fe = load_femodel(folder / "femodel.h5")
-        print(f"\n{fe.name} ({folder}): {fe.modes.frequencies_hz.size} FE modes")
-        base = None
-        for kind in args.plants.split(","):
-            duration = args.ffrf_duration if kind == "exudyn" else args.duration
-            try:
-                build, wall, cpu = _run(kind, fe, folder, duration)
-            except Exception as err:  # noqa: BLE001 (a benchmark reports what fails and goes on)
-                print(f"  {kind:7s}: not run ({type(err).__name__}: {err})")
-                continue
-            if kind == "modal":
-                base = (wall, cpu)
-            ratio = "" if base is None else f"  ×{wall / base[0]:.0f} wall, ×{cpu / base[1]:.0f} CPU vs modal"
-            print(f"  {kind:7s}: {duration:g} s simulated, wall/sim {wall:8.2f}, CPU/sim {cpu:8.2f} "
-                  f"(plant built in {build:.1f} s){ratio}")
+        _model(folder, kinds, args)
     print(f"\nload average at end: {os.getloadavg()[0]:.2f}")
 
 
