@@ -21,8 +21,14 @@ for these nearly full matrices, notes §7).
 Speed: :meth:`GuyanPlant.step_split` advances a whole control sample with the delayed force in one call
 (the runner uses it), the outputs are one product with the stacked output map, and the step loop of
 :class:`~.stepper.Stepper` no longer copies the start-of-step state from Python (46 of 75 µs per step on the
-standard model's 387 coordinates); histories equal to the previous route's to round-off
-(tests/exudyn_model/test_guyan_step_loop.py).
+standard model's 387 coordinates). Per control sample there is one dense input product: the delayed force is
+the previous sample's force, whose generalized force is kept (:meth:`GuyanPlant._hold`), and collocated
+actuators (B_f = C_aᵀ) take it from the output map's own C_a rows, so one 186×387 matrix serves both products.
+Exudyn's share is two linear-mode steps: one Newton iteration each, the Jacobian of the constant diagonal
+modal matrices factorized once per run (``newtonJacobiCount`` = 1), about 13–17 µs per step with the sparse LU
+at 387 coordinates (Exudyn's dense LU, ``sparse=False``: 420 µs). Histories equal to the previous routes' to round-off
+(tests/exudyn_model/test_guyan_step_loop.py); standard model, bench_plants closed loop at load 11–13: CPU
+1.32 → 1.13 s per simulated s against e1a178d (medians of 4, alternating).
 """
 
 from __future__ import annotations
