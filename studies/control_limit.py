@@ -18,6 +18,16 @@ required accuracy of 200 nm".  This module repeats those tests on the modal engi
    actuator error over its settled final 20 % is within ±200 nm (§11).  The answer is the lowest grid frequency
    that meets with the one a grid step below failing; it assumes that meeting the requirement is monotonic in the
    frequency (the trials are all recorded, so a reader can see the evidence).
+4. **Trial length.**  Each trial runs at least ``LimitSettings.min_duration_s`` (default 4 s) of simulated time:
+   near the stability limit a loop can diverge slowly, driven by the sensor and actuator noise, and still meet
+   ±200 nm over a short history.  Standard model, 1 µm steps (sim01), 2 Hz command steps, settled error per step
+   [nm]: 1520 Hz, 74 / 107 / 119 / 183 / 226 / 314; 1600 Hz (the Table 2 column), 58 / 100 / 116 / 148 / 215 /
+   362 / 653 / 1215.  The study's two-step history (1 s) met at both, which is how an earlier search reported
+   1440 / 1520 Hz.  The eigenvalues with modes up to 300 Hz (``stability_cutoff_hz = 300``) show why: poles of the
+   141–142 Hz mirror modes at ``|z| = 1.00125`` at 1440 Hz (growth 1.8 /s); the 100 Hz cut-off turns those modes
+   into static flexibility and calls the loop stable from 1037 Hz.  No finite run catches an arbitrarily slow
+   divergence, so give the guide a cut-off above the modes that go unstable (or none) where the eigenvalue
+   problem is affordable.
 
 Results (atomic): ``control_limit.json`` (settings, the stability limit, every trial), ``control_limit.md`` and
 ``control_limit.png`` (largest settled error against the control frequency, per command rate).
@@ -40,7 +50,7 @@ from activemirror.errors import ConfigError, UnstableLoopError
 from .config import StudyConfig, apply_overrides
 from .study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
 
-__all__ = ["LimitSettings", "Trial", "LimitResult", "actuator_modal_plant", "mirror_config_at", "evaluate",
+__all__ = ["LimitSettings", "Trial", "LimitResult", "actuator_modal_plant", "mirror_config_at", "trial_steps", "evaluate",
            "stability_limit", "control_limit", "run_control_limit", "write_control_limit", "TOLERANCE_M"]
 
 logger = logging.getLogger(__name__)
@@ -74,6 +84,12 @@ class LimitSettings:
         (:func:`actuator_modal_plant`), which makes its eigenvalue problem smaller (the standard model's 3812
         modes would need a 9000-state one).  The guide is then approximate, so its lower bracket is simulated
         too, and the search goes on below it if the simulation meets the requirement there.  None: every mode.
+        On the standard model 100 Hz is too low: the 141–142 Hz mirror modes go unstable below about
+        the Table 2 frequencies (module docstring, step 4); 300 Hz (1621 modes) costs ~45 s CPU per frequency.
+    min_duration_s : float or None
+        Shortest simulated time of a trial [s]: a trial runs at least ``ceil(min_duration_s · command_hz)``
+        command steps (:func:`trial_steps`), so that a slowly diverging loop shows it (module docstring, step
+        4).  None: ``steps`` (or the study history's steps) only.
     """
 
     command_hz: tuple[float, ...] = (2.0, 1.0)
@@ -84,6 +100,7 @@ class LimitSettings:
     stability_tol_hz: float | None = None
     stability_grid: int = 6
     stability_cutoff_hz: float | None = None
+    min_duration_s: float | None = 4.0
 
     def __post_init__(self):
         if not self.command_hz or any(not (math.isfinite(c) and c > 0) for c in self.command_hz):
@@ -100,6 +117,9 @@ class LimitSettings:
             raise ConfigError(f"control-limit: stability_grid = {self.stability_grid} must be >= 2")
         if self.stability_cutoff_hz is not None and not self.stability_cutoff_hz > 0:
             raise ConfigError(f"control-limit: stability_cutoff_hz = {self.stability_cutoff_hz} Hz must be > 0")
+        if self.min_duration_s is not None and not (math.isfinite(self.min_duration_s) and self.min_duration_s > 0):
+            raise ConfigError(f"control-limit: min_duration_s = {self.min_duration_s} s must be > 0 (or None: the "
+                              "study's steps only)")
 
 
 @dataclass(frozen=True)
@@ -112,6 +132,7 @@ class Trial:
     meets: bool
     source: str  # "simulation", "diverged" or "stability analysis"
     wall_s: float = 0.0
+    steps: int = 0  # command steps simulated (0: not simulated)
 
 
 @dataclass(frozen=True)
@@ -173,6 +194,25 @@ def mirror_config_at(study: StudyConfig, fe, control_hz: float, step_s: float):
     return mirror.config
 
 
+def trial_steps(study: StudyConfig, command_hz: float, settings: LimitSettings) -> int:
+    """Command steps of one trial: ``settings.steps`` (else the study history's), raised to cover
+    ``settings.min_duration_s`` at ``command_hz`` [Hz].
+
+    Examples
+    --------
+    >>> from activemirror.studies.config import study_from_dict
+    >>> s = study_from_dict({"history": {"kind": "step", "steps": 2}})
+    >>> [trial_steps(s, c, LimitSettings()) for c in (2.0, 1.0)]      # 4 s at 2 Hz and at 1 Hz
+    [8, 4]
+    >>> trial_steps(s, 2.0, LimitSettings(min_duration_s=None))        # the study's two steps
+    2
+    """
+    steps = settings.steps if settings.steps is not None else study.history.steps
+    if settings.min_duration_s is not None:
+        steps = max(steps, math.ceil(settings.min_duration_s * command_hz - 1e-9))
+    return int(steps)
+
+
 def _study_at(study: StudyConfig, control_hz: float, command_hz: float, steps: int | None) -> StudyConfig:
     over = {"controller.control_hz": int(round(control_hz)), "history.step_s": 1.0 / command_hz}
     if steps is not None:
@@ -200,12 +240,12 @@ def evaluate(study: StudyConfig, fe, model, control_hz: float, command_hz: float
         run_closed_loop(engine, mirror, history, attitude=attitude, recorder=rec, progress=False)
     except UnstableLoopError as err:
         logger.info("%g Hz, %g Hz steps: diverged (%s)", control_hz, command_hz, err)
-        return Trial(float(control_hz), math.inf, False, "diverged", time.perf_counter() - start)
+        return Trial(float(control_hz), math.inf, False, "diverged", time.perf_counter() - start, history.n_steps)
     error = float(np.max(rec.step_metric("max_error_settled_m")))
     meets = bool(error <= TOLERANCE_M)
-    logger.info("%g Hz, %g Hz steps: largest settled error %.4g nm (%s)", control_hz, command_hz, error * 1e9,
-                "meets" if meets else "fails")
-    return Trial(float(control_hz), error, meets, "simulation", time.perf_counter() - start)
+    logger.info("%g Hz, %g Hz steps: largest settled error %.4g nm over %d steps (%s)", control_hz, command_hz,
+                error * 1e9, history.n_steps, "meets" if meets else "fails")
+    return Trial(float(control_hz), error, meets, "simulation", time.perf_counter() - start, history.n_steps)
 
 
 def stability_limit(study: StudyConfig, fe, model, settings: LimitSettings) -> float:
@@ -240,7 +280,7 @@ def control_limit(study: StudyConfig, fe, model, command_hz: float, settings: Li
     trials: list[Trial] = []
 
     def run(k):
-        trial = evaluate(study, fe, model, k * res, command_hz, steps=settings.steps)
+        trial = evaluate(study, fe, model, k * res, command_hz, steps=trial_steps(study, command_hz, settings))
         trials.append(trial)
         return trial.meets
 
@@ -283,19 +323,24 @@ def run_control_limit(study: StudyConfig, fe, settings: LimitSettings) -> tuple[
 
 
 def _table(results, study: StudyConfig, settings: LimitSettings) -> str:
+    cutoff = "none" if settings.stability_cutoff_hz is None else f"{settings.stability_cutoff_hz:g} Hz"
+    duration = ("the study's steps" if settings.min_duration_s is None else
+                f"{settings.min_duration_s:g} s of simulated time")
     lines = [f"# Control-frequency limit: {study.name}", "",
              "Lowest mirror control frequency meeting ±200 nm at the end of every command step (study §7: 2800 Hz "
              "for 2 Hz command steps, 1600 Hz for 1 Hz). Controller at each frequency: "
              "control.presets.mirror_preset (Table 2 columns and their trend); lower bracket: the eigenvalue "
-             f"stability limit; grid {settings.resolution_hz:g} Hz.", "",
-             "| command rate [Hz] | limit [Hz] | fails at [Hz] | stable from [Hz] | study [Hz] | trials |",
-             "|---|---|---|---|---|---|"]
+             f"stability limit (modes above {cutoff} as static flexibility); grid {settings.resolution_hz:g} Hz; "
+             f"each trial at least {duration}.", "",
+             "| command rate [Hz] | limit [Hz] | fails at [Hz] | stable from [Hz] | study [Hz] | trials | steps per trial |",
+             "|---|---|---|---|---|---|---|"]
     study_values = {2.0: "2800", 1.0: "1600"}
     for r in results:
         limit = "not met at f_max" if r.limit_hz is None else f"{r.limit_hz:g}"
         below = "-" if r.below_hz is None else f"{r.below_hz:g}"
         lines.append(f"| {r.command_hz:g} | {limit} | {below} | {r.stable_from_hz:.0f} | "
-                     f"{study_values.get(r.command_hz, '-')} | {len(r.trials)} |")
+                     f"{study_values.get(r.command_hz, '-')} | {len(r.trials)} | "
+                     f"{max((t.steps for t in r.trials), default=0)} |")
     lines += ["", "| command rate [Hz] | control [Hz] | largest settled error [nm] | meets | from |", "|---|---|---|---|---|"]
     for r in results:
         for t in sorted(r.trials, key=lambda t: t.control_hz):
