@@ -47,8 +47,8 @@ from .hinge_whatif import (
     with_hinges,
 )
 
-__all__ = ["HingePoint", "HingeChange", "whatif_points", "base_study", "point_id", "run_point", "modal_reference", "run_whatif",
-           "threshold", "summarize", "summary_markdown", "register", "MODAL_ENGINE_SWEEP_NM", "TOLERANCE_NM"]
+__all__ = ["HingePoint", "HingeChange", "whatif_points", "base_study", "model_preset", "point_id", "run_point",
+           "modal_reference", "run_whatif", "threshold", "summarize", "summary_markdown", "register", "MODAL_ENGINE_SWEEP_NM", "TOLERANCE_NM"]
 
 logger = logging.getLogger(__name__)
 
@@ -113,6 +113,29 @@ def base_study(steps: int = 1, step_s: float = 0.5, preset: str = "coarse"):
     cfg = load_study_file(path).variant("baseline_2hz")
     return apply_overrides(cfg, {"model.preset": preset, "history.steps": int(steps), "history.step_s": float(step_s),
                                  "name": "sim04_hinge_whatif"}, source="hinge-whatif")
+
+
+def model_preset(model_dir) -> str:
+    """The mesh preset a reference model folder was built with (``build.json`` ``inputs.preset``), so that a
+    what-if on ``--model-dir`` records that preset and ``--compare-modal`` rebuilds the same mesh.
+
+    Raises
+    ------
+    ConfigError
+        No readable ``build.json`` with a known preset in ``model_dir``.
+    """
+    from activemirror.fem_import.reference.params import PRESETS  # noqa: PLC0415
+
+    path = Path(model_dir) / "build.json"
+    try:
+        preset = json.loads(path.read_text())["inputs"]["preset"]
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ConfigError(f"hinge-whatif --model-dir {model_dir}: {path} gives no inputs.preset ({err}); "
+                          "give a folder written by `activemirror model build`") from err
+    if preset not in PRESETS:
+        raise ConfigError(f"hinge-whatif --model-dir {model_dir}: {path}: inputs.preset = {preset!r}, expected one "
+                          f"of {sorted(PRESETS)}")
+    return preset
 
 
 def point_id(point: HingePoint, config) -> str:
@@ -450,7 +473,7 @@ def _command(args) -> int:
         raise ConfigError(f"hinge-whatif: --steps {args.steps}, --step-s {args.step_s}, --workers {args.workers}: "
                           "all must be positive")
     points = whatif_points(args.stiffness_hz, args.damping_ratio)
-    preset = args.preset or "coarse"
+    preset = args.preset or ("coarse" if args.model_dir is None else model_preset(args.model_dir))
     if args.model_dir is None:
         cfg = ModelConfig(preset=preset)
         load_model(cfg, args.out, figures=False, reuse=True)
