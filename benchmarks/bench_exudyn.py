@@ -206,14 +206,12 @@ def _per_body(structure) -> str:
     return ", ".join(f"{b.name} {b.n_modes}/{7 + b.n_modes}" for b in structure.bodies)
 
 
-def _exudyn_frequency_check(plant, fe) -> tuple[float, bool]:
-    """Max |f/f_FE − 1| of the first 30 elastic frequencies of the Exudyn system linearised at rest."""
-    from activemirror.exudyn_model.plant import linearized_modes
+def _exudyn_frequency_check(plant, fe):
+    """Issue 5's check of the Exudyn system linearised at rest against the FE modes (six rigid, first 30 elastic
+    within 1 %, hinge and spike modes named): :func:`activemirror.exudyn_model.verification.linearized_check`."""
+    from activemirror.exudyn_model.verification import linearized_check
 
-    w2, _ = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, 40)
-    f = np.sqrt(np.abs(w2)) / (2 * np.pi)
-    err = float(np.max(np.abs(f[6:36] / fe.modes.frequencies_hz[6:36] - 1)))
-    return err, err <= 0.01
+    return linearized_check(plant, fe.modes.frequencies_hz)
 
 
 def _hooked_run(plant, flexibility, m_mirror, duration) -> tuple[float, float]:
@@ -263,9 +261,10 @@ def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_dur
     plants = {"before": ExudynPlant(st, AFTER.with_(step_s=h, compiled_measurement=False, compiled_joints=False)),
               "after": ExudynPlant(st, AFTER.with_(step_s=h))}
     after = plants["after"]
-    err, ok = _exudyn_frequency_check(after, fe)
+    check = _exudyn_frequency_check(after, fe)
     print(f"  FFRF: {after.mbs.systemData.ODE2Size()} ODE2 coordinates; first 30 elastic frequencies of the "
-          f"linearised Exudyn system vs FE: max error {100 * err:.3f} % ({'PASS' if ok else 'FAIL'} at 1 %)", flush=True)
+          f"linearised Exudyn system vs FE: max error {100 * check.max_relative_error:.3f} % "
+          f"({'PASS' if check.passed else 'FAIL'} at 1 %); {check.summary()}", flush=True)
     cpu = {k: [] for k in plants}
     wall = {k: [] for k in plants}
     for _ in range(repeats):                              # alternating, so that the load drifts on both alike
