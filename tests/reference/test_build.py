@@ -1,4 +1,8 @@
-"""Reference satellite solved with MYSTRAN (coarse preset): the issue's acceptance checks.
+"""Reference satellite built on MYSTRAN (coarse preset): the issue's acceptance checks.
+
+The default build solves the modes with scipy's Sturm-checked shift-invert slices on MYSTRAN's assembled A-set
+K and M (``eigen_solver="scipy"``; MYSTRAN SOL 103 only as its fallback) and the influence functions with
+MYSTRAN SOL 101.
 
 Every reference value is independent of the solver: the single-DOF hinge estimate, the closed-form piston
 frequency of a mirror on its axial bearings, the exact piston eigenvector of the actuator flexibility
