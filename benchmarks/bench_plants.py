@@ -115,7 +115,7 @@ def _model(folder, kinds, args):
             continue
         a = np.array(runs[kind])
         wall, cpu = np.median(a, axis=0)
-        ratio = "" if base is None else f"  ×{wall / base[0]:.0f} wall, ×{cpu / base[1]:.0f} CPU vs modal"
+        ratio = "" if base is None else f"  ×{wall / base[0]:.3g} wall, ×{cpu / base[1]:.3g} CPU vs modal"
         listed = f" [CPU runs {', '.join(f'{x:.2f}' for x in a[:, 1])}]" if len(a) > 1 else ""
         duration = args.ffrf_duration if kind == "exudyn" else args.duration
         print(f"  {kind:9s}: {duration:g} s simulated, wall/sim {wall:8.2f}, CPU/sim {cpu:8.2f} "
