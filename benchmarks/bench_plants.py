@@ -4,8 +4,10 @@ The closed loop of the main job (Table 2 at 4000 Hz, Table 1 attitude loop, nois
 step on all actuators) through :func:`activemirror.studies.runner.run_closed_loop` on: the modal engine (fused
 compiled loop), the Exudyn Guyan path and the Exudyn FFRF system, each built by
 :mod:`activemirror.studies.plants` (reductions cached). Printed per plant: wall and CPU time per simulated
-second (> 1 = slower than real time) and the ratio to the modal engine, all measured in this one run; the
-load average is printed because the machine is shared.
+second (> 1 = slower than real time) and the ratio to the modal engine, all measured in this one run (the
+modal engine after an untimed ``--warmup`` run on the same plant: its exact-ZOH coefficients, one matrix
+exponential per mode, take seconds at the first sample and dominated a short timed run: coarse, 0.1 s: 21.6
+CPU s per simulated s with them, 0.46 without); the load average is printed because the machine is shared.
 
 Usage::
 
@@ -41,10 +43,14 @@ def _reference_guyan_class(path: Path):
     return module.GuyanPlant
 
 
-def _plant(kind, fe, model_dir, dt, guyan_ref):
+def _plant(kind, fe, model_dir, guyan_ref):
+    """The plant ``kind`` for Table 2's controller (its control period and delay fraction)."""
     from activemirror.studies import plants
-    from activemirror.studies.config import ReductionConfig
+    from activemirror.studies.config import ControllerConfig, ReductionConfig
     from activemirror.studies.study import make_plant
+
+    ctrl = ControllerConfig()
+    dt, delay = 1.0 / ctrl.control_hz, ctrl.delay_fraction
 
     if kind == "modal":
         return make_plant("modal", fe, ReductionConfig(), Path("."))
@@ -53,29 +59,42 @@ def _plant(kind, fe, model_dir, dt, guyan_ref):
 
         gm = plants.reduced_guyan(fe, model_dir)
         plant = _reference_guyan_class(guyan_ref).from_model(
-            gm, GUYAN_SETTINGS.with_(step_s=plants.integrator_step(dt, 0.5)))
+            gm, GUYAN_SETTINGS.with_(step_s=plants.integrator_step(dt, delay)))
         plant.n_los = gm.outputs.sizes[gm.outputs.names.index("los_points")] // 6
         return plant
-    return plants.exudyn_plant(kind, fe, model_dir, control_dt_s=dt, delay_fraction=0.5)
+    return plants.exudyn_plant(kind, fe, model_dir, control_dt_s=dt, delay_fraction=delay)
 
 
-def _run(kind, fe, model_dir, duration_s, guyan_ref=None):
-    """(build wall s, wall/sim, CPU/sim, histories) of one closed loop."""
+def _closed_loop(plant, fe, duration_s):
+    """The closed loop of the module docstring on ``plant`` for ``duration_s`` [s]: (wall/sim, CPU/sim, recorder)."""
     from activemirror.studies.config import ControllerConfig, HistoryConfig
     from activemirror.studies.demo import with_shaping
-    from activemirror.studies.recorder import HISTORY_FIELDS
     from activemirror.studies.runner import run_closed_loop
     from activemirror.studies.study import make_controllers, make_history
 
     history = make_history(HistoryConfig(kind="step", amplitude_m=1e-6, steps=1, step_s=duration_s), fe)
     mirror, attitude = make_controllers(ControllerConfig(), fe, duration_s)
     mirror = with_shaping(mirror, 2.0 / duration_s)
-    t0 = time.perf_counter()
-    plant = _plant(kind, fe, model_dir, mirror.dt, guyan_ref)
-    build = time.perf_counter() - t0
     w, c = time.perf_counter(), time.process_time()
     rec = run_closed_loop(plant, mirror, history, attitude=attitude, progress=False)
-    wall, cpu = (time.perf_counter() - w) / duration_s, (time.process_time() - c) / duration_s
+    return (time.perf_counter() - w) / duration_s, (time.process_time() - c) / duration_s, rec
+
+
+def _run(kind, fe, model_dir, duration_s, guyan_ref=None, warmup_s=0.0):
+    """(build wall s, wall/sim, CPU/sim, histories) of one closed loop.
+
+    The modal engine first runs ``warmup_s`` untimed (counted in the build): its exact-ZOH transition
+    coefficients (one matrix exponential per mode, seconds on the reference models) are computed at its first
+    sample for the control period and cached, and its fused loop's numba kernels are compiled or loaded.
+    """
+    from activemirror.studies.recorder import HISTORY_FIELDS
+
+    t0 = time.perf_counter()
+    plant = _plant(kind, fe, model_dir, guyan_ref)
+    if kind == "modal" and warmup_s > 0:
+        _closed_loop(plant, fe, warmup_s)
+    build = time.perf_counter() - t0
+    wall, cpu, rec = _closed_loop(plant, fe, duration_s)
     return build, wall, cpu, {k: np.asarray(rec.history(k), float) for k in HISTORY_FIELDS if k != "time_s"}
 
 
@@ -103,7 +122,7 @@ def _model(folder, kinds, args):
                 continue
             duration = args.ffrf_duration if kind == "exudyn" else args.duration
             try:
-                builds[kind], wall, cpu, hist[kind] = _run(kind, fe, folder, duration, args.guyan_ref)
+                builds[kind], wall, cpu, hist[kind] = _run(kind, fe, folder, duration, args.guyan_ref, args.warmup)
             except Exception as err:  # noqa: BLE001 (a benchmark reports what fails and goes on)
                 print(f"  {kind:9s}: not run ({type(err).__name__}: {err})")
                 runs[kind] = None
@@ -135,6 +154,9 @@ def main():
     parser.add_argument("--plants", default="modal,guyan,exudyn")
     parser.add_argument("--guyan-ref", type=Path, help="guyan.py of another revision, run as plant guyan-ref")
     parser.add_argument("--repeats", type=int, default=1, help="runs per plant, alternating; medians printed")
+    parser.add_argument("--warmup", type=float, default=0.02,
+                        help="untimed modal run on the same plant first [simulated s]: its ZOH coefficients and "
+                        "numba kernels (counted in its build time); 0 = none")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
     kinds = args.plants.split(",")
