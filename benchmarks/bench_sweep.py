@@ -1,6 +1,8 @@
 """Sweep throughput on Dask (sweep issue), measured side by side in one run: the same design of closed-loop
-step responses on the coarse reference model run on a LocalCluster of 1 worker and of 2 workers; prints points
-per minute, the speed-up and the scaling efficiency (speed-up / workers), with CPU time and the machine load.
+step responses on the coarse reference model run on a LocalCluster of 1 worker and of 2 workers; prints one table
+with both (wall time, points per minute, CPU time and CPU per point, machine load), then the speed-up, the
+scaling efficiency (speed-up / workers) and the CPU-per-point ratio (the parallel overhead, which the load on a
+shared machine does not distort the way it distorts the wall times).
 
 Each sweep goes to a fresh folder (nothing resumed); the cluster start is outside the timed part, the model
 load inside each worker is inside it (it is part of what a sweep costs).
@@ -55,6 +57,24 @@ def time_sweep(model_path: Path, workers: int, points: int, steps: int, out: Pat
     return wall, cpu
 
 
+def _table(points: int, rows: dict[int, tuple[float, float, float]]) -> list[str]:
+    """Side-by-side lines: per worker count wall, points/min, CPU, CPU per point and load; then the ratios."""
+    lines = ["| workers | wall [s] | points/min | CPU [s] (client + workers) | CPU per point [s] | load (1 min) |",
+             "|---|---|---|---|---|---|"]
+    for workers, (wall, cpu, load) in rows.items():
+        lines.append(f"| {workers} | {wall:.1f} | {60 * points / wall:.2f} | {cpu:.1f} | {cpu / points:.2f} | "
+                     f"{load:.2f} |")
+    (w1, c1, _), (w2, c2, _) = rows[1], rows[2]
+    speedup = w1 / w2
+    lines += ["", f"speed-up 2 vs 1 worker (wall): {speedup:.2f}x, scaling efficiency {speedup / 2:.0%} "
+              "(speed-up / workers)",
+              f"CPU per point 2 vs 1 worker: {c2 / c1:.2f}x (parallel overhead; 1.00 = none)"]
+    if max(r[2] for r in rows.values()) > (os.cpu_count() or 1):
+        lines.append(f"load above the {os.cpu_count()} cores: the wall-time numbers (points/min, speed-up, "
+                     "efficiency) are indicative only; the CPU columns are not affected by the load")
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=6)
@@ -66,14 +86,11 @@ def main() -> None:
         model = build_reference_model("coarse", out_dir=model_dir, figures=False)
         print(f"sweep of {args.points} points x {args.steps} command steps (0.5 s each) on the coarse model, "
               f"{os.cpu_count()} cores; load before: {os.getloadavg()[0]:.2f}")
-        results = {}
+        rows = {}
         for workers in (1, 2):
             wall, cpu = time_sweep(model, workers, args.points, args.steps, Path(tmp) / f"sweep{workers}")
-            results[workers] = wall
-            print(f"{workers} worker(s): {wall:7.1f} s wall, {60 * args.points / wall:6.2f} points/min, "
-                  f"{cpu:7.1f} s CPU (client + workers); load {os.getloadavg()[0]:.2f}")
-        speedup = results[1] / results[2]
-        print(f"speed-up 2 vs 1 worker: {speedup:.2f}x, scaling efficiency {speedup / 2:.0%}")
+            rows[workers] = (wall, cpu, os.getloadavg()[0])
+        print("\n".join(_table(args.points, rows)))
 
 
 if __name__ == "__main__":
