@@ -23,14 +23,19 @@ interface-reduced FFRF bodies with body-fixed compiled actuator paths, h from ``
 frequencies of the *Exudyn* system linearised at rest against the FE modes (max error, pass/fail at 1 %);
 FFRF with the controller hook at 4 kHz (``run_controlled``) for ``before`` = ``compiled_measurement = False,
 compiled_joints = False`` (numpy outputs each sample, one Exudyn ``RigidBodySpringDamper`` per joint) and
-``after`` = the defaults (compiled outputs and joints), in alternating repeats (CPU time: median), and an FFRF
+``after`` = the defaults (compiled outputs and joints), in alternating repeats (CPU time: median; Newton
+iterations per step and Jacobians of the last repeat), and an FFRF
 open-loop run; the Guyan path with the same controller (runner-style, ``step_split``); steps/s, wall/simulated
 and CPU/simulated; the issue's targets (FFRF ≤ 40×, Guyan ≤ 1.5× slower than real time on this 2-core
 machine) judged on the CPU ratio (the wall ratio only equals it on a quiet machine: the load is printed).
 With ``--unreduced`` also the unreduced Craig–Bampton bodies at 150 Hz (about 15 steps/s, short runs).
 With ``--toys`` also the reductions' synthetic toy satellites (connector variants, a 196-actuator toy).
 
-Run: ``.venv/bin/python benchmarks/bench_exudyn.py [--duration 0.05] [--repeats 2] [--unreduced] [--toys [--quick]]``.
+With ``--profile`` also where a step's CPU goes on the reference models (``after``: residuals, mass matrix,
+right-hand side, user functions, Jacobian).
+
+Run: ``.venv/bin/python benchmarks/bench_exudyn.py [--duration 0.05] [--repeats 2] [--unreduced] [--profile]
+[--toys [--quick]]``.
 """
 
 from __future__ import annotations
@@ -214,21 +219,59 @@ def _exudyn_frequency_check(plant, fe):
     return linearized_check(plant, fe.modes.frequencies_hz)
 
 
-def _hooked_run(plant, flexibility, m_mirror, duration) -> tuple[float, float]:
-    """(wall, CPU) [s] of ``duration`` of FFRF with the 4 kHz controller in the PreStep hook (Jacobian before)."""
+def _hooked_run(plant, flexibility, m_mirror, duration) -> tuple[float, float, int, int]:
+    """(wall [s], CPU [s], Newton iterations, Jacobians) of ``duration`` of FFRF with the 4 kHz controller in the
+    PreStep hook (first Jacobian before the timing)."""
     plant.reset()
     plant.stepper.advance(1)                              # first Jacobian outside the timing
     mirror = _controller(flexibility, m_mirror)
     mirror.command(0.0, np.full(plant.n_actuators, 1e-7))
+    it = plant.stepper.solver.it
+    n0, j0 = it.newtonStepsCount, it.newtonJacobiCount
     _, wall, cpu = _timed(lambda: plant.run_controlled(mirror, duration))
-    return wall, cpu
+    return wall, cpu, it.newtonStepsCount - n0, it.newtonJacobiCount - j0
+
+
+def _profile_step(plant, n: int = 50) -> None:
+    """Where a step's CPU goes (``--profile``): Exudyn's Newton evaluates the residual twice per step at one
+    iteration (start of step and after the update), each = FFRF mass matrix + ODE2 right-hand side (bodies, user
+    functions) + constraints; the user functions are called once per object and residual, and once per object
+    coordinate column in a (numerical) Jacobian. Timed at the current state, CPU per call; the user-function
+    shares are measured through a counting wrapper, which is left out of the plant afterwards."""
+    sy, solver, mbs, s = plant.system, plant.stepper.solver, plant.mbs, plant.stepper.simulation_settings
+    groups = [("paths", g) for g in (sy.paths.groups if sy.paths is not None else [])]
+    groups += [("joints", g) for g in (sy.joints.groups if sy.joints is not None else [])]
+    stats = {kind: [0, 0.0] for kind, _ in groups}
+    for kind, g in groups:
+        def counted(q, q_t, orig=g.user_force, acc=stats[kind]):
+            c = time.process_time()
+            out = orig(q, q_t)
+            acc[0] += 1
+            acc[1] += time.process_time() - c
+            return out
+        g.user_force = counted
+    calls = (("Newton residual", lambda: solver.ComputeNewtonResidual(mbs, s), n),
+             ("  FFRF mass matrix", lambda: solver.ComputeMassMatrix(mbs), n),
+             ("  ODE2 right-hand side", lambda: solver.ComputeODE2RHS(mbs), n),
+             ("Jacobian (numerical)", lambda: solver.ComputeNewtonJacobian(mbs, s), 1))
+    try:
+        for label, fn, reps in calls:
+            for acc in stats.values():
+                acc[0], acc[1] = 0, 0.0
+            _, _, c = _timed(lambda fn=fn, reps=reps: [fn() for _ in range(reps)])
+            uf = ", ".join(f"{k} {a[0] / reps:.0f} calls {1e3 * a[1] / reps:.3f} ms" for k, a in stats.items())
+            print(f"      profile: {label:<22s} {1e3 * c / reps:8.3f} ms CPU per call (user functions: {uf})",
+                  flush=True)
+    finally:
+        for _, g in groups:
+            del g.user_force                               # back to the class method
 
 
 def _verdict(ratio, target) -> str:
     return f"target {target:g}x: {'MET' if ratio <= target else 'NOT met'}"
 
 
-def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_duration):
+def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_duration, profile=False):
     """The reference satellite as the study runs it: FFRF (before/after side by side), open loop, Guyan path."""
     import tempfile
 
@@ -267,18 +310,24 @@ def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_dur
           f"({'PASS' if check.passed else 'FAIL'} at 1 %); {check.summary()}", flush=True)
     cpu = {k: [] for k in plants}
     wall = {k: [] for k in plants}
+    newton = {}
     for _ in range(repeats):                              # alternating, so that the load drifts on both alike
         for key, plant in plants.items():
-            w, c = _hooked_run(plant, flex, m_mirror, duration)
+            w, c, n_it, n_jac = _hooked_run(plant, flex, m_mirror, duration)
             wall[key].append(w)
             cpu[key].append(c)
+            newton[key] = (n_it, n_jac)
     for key in plants:
         w, c = float(np.median(wall[key])), float(np.median(cpu[key]))
         label = ("before: numpy outputs, Exudyn joint connectors" if key == "before" else "after: defaults")
+        n_it, n_jac = newton[key]
         _report(f"FFRF + hook 4 kHz, {key}", steps, w, c, duration,
-                f"({label}; median of {repeats}; {_verdict(c / duration, TARGET_FFRF)} on CPU)")
+                f"({label}; median of {repeats}; {n_it / steps:.2f} Newton iterations/step, {n_jac} Jacobians; "
+                f"{_verdict(c / duration, TARGET_FFRF)} on CPU)")
     c_b, c_a = (float(np.median(cpu[k])) for k in ("before", "after"))
     print(f"      after/before CPU: {c_a / c_b:.3f}", flush=True)
+    if profile:
+        _profile_step(after)
     after.reset()
     after.stepper.advance(1)
     _, w, c = _timed(lambda: after.step(np.full(after.n_actuators, 1e-3), np.zeros(3), steps * h))
@@ -326,6 +375,7 @@ def main():
                         help="built standard model (read only)")
     parser.add_argument("--presets", default="coarse,standard", help="reference models, comma separated")
     parser.add_argument("--unreduced", action="store_true", help="also the unreduced Craig-Bampton FFRF bodies")
+    parser.add_argument("--profile", action="store_true", help="reference models: where a step's CPU goes (after)")
     parser.add_argument("--toys", action="store_true", help="also the toy satellites (connector variants)")
     parser.add_argument("--quick", action="store_true", help="toys: only the 'after' settings")
     args = parser.parse_args()
@@ -336,7 +386,7 @@ def main():
         bench_many_actuators(args.duration)
     for preset in args.presets.split(","):
         bench_reference(preset.strip(), args.duration, args.repeats, args.standard_dir, args.unreduced,
-                        args.full_duration)
+                        args.full_duration, args.profile)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
