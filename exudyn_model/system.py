@@ -174,22 +174,20 @@ class ExudynSystem:
 
     def los_points(self, q_total: np.ndarray) -> np.ndarray:
         """(n_los, 6): T1 T2 T3 [m], R1 R2 R3 [rad] of the line-of-sight points, global frame."""
-        los = self.structure.los
-        out = np.zeros((len(los), 6))
-        if not los:
-            return out
-        r, a = self.frames(q_total)
-        for k, (body, node) in enumerate(los):
-            bd = self.bodies[body]
-            data = self.structure.bodies[body]
-            x0, a0 = self._out["los_ref"][k]
-            x = data.positions[node]
-            rot = rotation_vector(a[body] @ a0.T)
-            if bd.flexible:
-                zeta = q_total[bd.modal_coords]
-                x = x + data.translation_rows([node]) @ zeta
-                rot = rot + a[body] @ (data.rotation_rows([node]) @ zeta)
-            out[k, :3] = r[body] + a[body] @ x - x0
+        points = self._out["los"]
+        out = np.zeros((len(points), 6))
+        frames: dict = {}                     # only the LOS bodies' frames (one evaluation per body)
+        for k, (body, rigid, modal, x, t_rows, r_rows, x0, a0) in enumerate(points):
+            if body not in frames:
+                c = q_total[rigid]
+                frames[body] = (c[:3], _rotation(c[3:]))
+            r, a = frames[body]
+            rot = rotation_vector(a @ a0.T)
+            if modal is not None:
+                zeta = q_total[modal]
+                x = x + t_rows @ zeta
+                rot = rot + a @ (r_rows @ zeta)
+            out[k, :3] = r + a @ x - x0
             out[k, 3:] = rot
         return out
 
@@ -634,3 +632,13 @@ def _prepare_outputs(system: ExudynSystem) -> None:
         out["act_groups"][(mb, bb)] = (idx, acts.axis[idx] @ bdata.rotation)
     out["bus_a0"] = s.bodies[s.bus].rotation
     out["los_ref"] = [(s.global_position(b, n), s.bodies[b].rotation) for b, n in s.los]
+    # per LOS point: body, its rigid and modal coordinates, node position, Ψ₆ translation and rotation rows, and
+    # the reference position and rotation (los_points: about 0.65 ms per sample on the standard model when
+    # formed from all body frames and the mode basis each call)
+    out["los"] = []
+    for (b, n), (x0, a0) in zip(s.los, out["los_ref"], strict=True):
+        data, handle = s.bodies[b], system.bodies[b]
+        flexible = handle.flexible
+        out["los"].append((int(b), np.asarray(handle.rigid_coords), np.asarray(handle.modal_coords) if flexible else None,
+                           np.asarray(data.positions[n], float), data.translation_rows([n]) if flexible else None,
+                           data.rotation_rows([n]) if flexible else None, x0, a0))
