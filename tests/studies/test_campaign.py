@@ -127,6 +127,15 @@ def test_quick_campaign_agrees_with_the_study_on_hinges_forces_and_attitude(quic
     sim3 = {c["variant"]: c["metrics"] for c in studies["sim03_random_25um"]["cases"]}
     assert sim3["unclipped"]["force_outer_petal_n"] > sim3["unclipped"]["force_central_n"] > 0.2
     assert sim3["unclipped"]["max_error_end_nm"] < sim3["saturated"]["max_error_end_nm"]
+    # §11 simulation 5 (Fig. 32): the ±25 µm random deformation part needs more than 0.2 N (as simulation 3);
+    # unclipped, the stiffened-hinge case settles within ±200 nm and the baseline-hinge case does not; clipped at
+    # 0.2 N the forces no longer balance on each mirror and its piston runs off (coarse, quick: 107 nm, 8.2 µm,
+    # 4.3 mm; standard, 8 steps: 92.9 nm, 16.7 µm, 397 µm)
+    sim5 = {c["variant"]: c["metrics"] for c in studies["sim05_rigid_deformation"]["cases"]}
+    assert sim5["unclipped"]["max_force_n"] > 0.2 and not sim5["unclipped"]["saturated"]
+    assert sim5["unclipped"]["max_error_end_nm"] <= 200.0 < sim5["baseline_unclipped"]["max_error_end_nm"]
+    assert sim5["saturated"]["saturated"]
+    assert sim5["saturated"]["max_error_end_nm"] > 1e3 * sim5["unclipped"]["max_error_end_nm"]
     att = {c["variant"]: c["metrics"] for c in studies["attitude"]["cases"]}
     assert att["loop_off"]["torque_max_nm"] == 0.0 and att["loop_on"]["torque_max_nm"] > 0.0
     assert att["commanded_angles"]["torque_max_nm"] == pytest.approx(0.1)  # Table 1 saturation, 5 mrad command
