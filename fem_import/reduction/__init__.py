@@ -7,7 +7,8 @@ Three reductions, each checked against the full finite-element solution:
 * :func:`guyan_model` — Irons–Guyan static condensation on actuator, bus-rotation and line-of-sight DOFs
   (study §5, eq. (41)–(47));
 * :func:`craig_bampton_reduce` / :func:`component_models` — fixed-interface component models for Exudyn's
-  ``ObjectFFRFreducedOrder`` (shared/notes/exudyn.md §2.1), with :func:`assemble_components` to check them.
+  ``ObjectFFRFreducedOrder`` (shared/notes/exudyn.md §2.1), with :func:`assemble_components` to check them;
+  a one-body structure (no connectors) gets the Guyan masters as its boundary (:func:`master_boundary_model`).
 
 K and M come as :class:`FEMatrices` (sparse, labelled ``(id, component)``): from MYSTRAN through
 :mod:`activemirror.fem_import.reduction.nastran` (sparse A-set printout, G-set OUTPUT4, SOL 31 Guyan
@@ -33,6 +34,7 @@ from activemirror.fem_import.reduction.guyan import (
     guyan_model_from_reduced,
     guyan_reduce,
 )
+from activemirror.fem_import.reduction.master_boundary import master_boundary_model
 from activemirror.fem_import.reduction.matrices import (
     FEMatrices,
     actuator_output_map,
@@ -67,4 +69,5 @@ __all__ = [
     "assemble_components",
     "save_components",
     "load_components",
+    "master_boundary_model",
 ]

@@ -84,7 +84,7 @@ from activemirror.fem_import.reduction.matrices import (
 from activemirror.fem_import.reduction.modal import DEFAULT_DAMPING, model_grids
 from activemirror.fem_import.reduction.signals import Signals
 
-__all__ = ["MasterSelection", "GuyanModel", "guyan_reduce", "guyan_model", "guyan_model_from_reduced", "AXIAL_COMPONENT",
+__all__ = ["MasterSelection", "MasterSet", "master_set", "GuyanModel", "guyan_reduce", "guyan_model", "guyan_model_from_reduced", "AXIAL_COMPONENT",
            "DEFAULT_REFERENCE_HZ", "DEFAULT_MECHANISM_TOL", "slave_mechanisms", "fixed_interface_masters"]
 
 logger = logging.getLogger(__name__)
@@ -583,6 +583,64 @@ def damping_coefficients(damping: float, reference_hz: float, rayleigh_hz: tuple
     return 0.0, 2.0 * damping / (2.0 * np.pi * reference_hz)
 
 
+@dataclass(frozen=True)
+class MasterSet:
+    """The Guyan masters of a model with its matrices in the master frames (:func:`master_set`).
+
+    Attributes
+    ----------
+    K, M : (n, n) scipy.sparse.csc_matrix
+        AᵀKA and AᵀMA: translations of grids on a non-basic actuator axis rotated to the axis frame.
+    labels : (n, 2) int64
+        ``(id, component)`` of each row; component 7 = translation along the actuator axis.
+    actuator_map, bus_map, los_map : scipy.sparse.csr_matrix
+        Actuator displacements, bus rotations and line-of-sight grid motions per DOF (local frames).
+    rows : (n_d,) int64
+        Master rows, in the order of the reduced matrices.
+    sources : tuple of str
+        Why each master is one (:attr:`GuyanModel.master_sources`).
+    rigid : (n, k) float64
+        Rigid-body fields that K annihilates, local frames (k = 6 free-floating, 0 supported).
+    """
+
+    K: sp.csc_matrix
+    M: sp.csc_matrix
+    labels: np.ndarray
+    actuator_map: sp.csr_matrix
+    bus_map: sp.csr_matrix
+    los_map: sp.csr_matrix
+    rows: np.ndarray
+    sources: tuple[str, ...]
+    rigid: np.ndarray
+
+
+def master_set(fe, matrices: FEMatrices, masters: MasterSelection | None = None, *, bus_grid: int | None = None,
+               los_grids: Sequence[int] | None = None) -> MasterSet:
+    """The masters of :class:`MasterSelection` on ``matrices`` (mechanism and fixed-interface masters added).
+
+    Shared by :func:`guyan_model` and the Craig–Bampton model of a one-body structure, whose boundary they are
+    (:func:`~activemirror.fem_import.reduction.master_boundary.master_boundary_model`).
+    """
+    masters = MasterSelection() if masters is None else masters
+    bus_grid, los_grids = model_grids(fe, bus_grid, los_grids)
+    mats = matrices.without_null_dofs()
+    A, labels = _axis_frames(mats.dofs, fe.actuators)
+    K, M = (A.T @ mats.stiffness @ A).tocsc(), (A.T @ mats.mass @ A).tocsc()
+    u_local = (actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
+                                   rigid_links=mats.rigid_links) @ A).tocsr()
+    u_local.data[np.abs(u_local.data) < 1e-12] = 0.0  # axisᵀR = [1, 0, 0] up to round-off
+    u_local.eliminate_zeros()
+    bus_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, [bus_grid], mats.rigid_links)[3:6] @ A \
+        if bus_grid is not None else sp.csr_matrix((0, mats.size))
+    los_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, los_grids, mats.rigid_links) @ A if los_grids else \
+        sp.csr_matrix((0, mats.size))
+    m_rows, sources = _master_rows(labels, u_local, masters, bus_map, los_map)
+    m_rows, sources = _added_masters(K, M, m_rows, sources, masters, labels)
+    rigid = free_rigid_modes(K, A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz))
+    return MasterSet(K=K, M=M, labels=labels, actuator_map=u_local, bus_map=sp.csr_matrix(bus_map),
+                     los_map=sp.csr_matrix(los_map), rows=m_rows, sources=tuple(sources), rigid=rigid)
+
+
 def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = None,
                 bus_grid: int | None = None, los_grids: Sequence[int] | None = None,
                 damping: float = DEFAULT_DAMPING, reference_hz: float = DEFAULT_REFERENCE_HZ,
@@ -607,29 +665,16 @@ def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = N
         Use Rayleigh damping with ratio ``damping`` at these two frequencies [Hz] instead.
     """
     masters = MasterSelection() if masters is None else masters
-    bus_grid, los_grids = model_grids(fe, bus_grid, los_grids)
-    mats = matrices.without_null_dofs()
-    A, labels = _axis_frames(mats.dofs, fe.actuators)
-    K, M = (A.T @ mats.stiffness @ A).tocsc(), (A.T @ mats.mass @ A).tocsc()
-    u_local = (actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                                   rigid_links=mats.rigid_links) @ A).tocsr()
-    u_local.data[np.abs(u_local.data) < 1e-12] = 0.0  # axisᵀR = [1, 0, 0] up to round-off
-    u_local.eliminate_zeros()
-    bus_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, [bus_grid], mats.rigid_links)[3:6] @ A \
-        if bus_grid is not None else sp.csr_matrix((0, mats.size))
-    los_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, los_grids, mats.rigid_links) @ A if los_grids else \
-        sp.csr_matrix((0, mats.size))
-    m_rows, sources = _master_rows(labels, u_local, masters, bus_map, los_map)
-    m_rows, sources = _added_masters(K, M, m_rows, sources, masters, labels)
-    k_red, m_red, T = guyan_reduce(K, M, m_rows, mechanism_tol=masters.mechanism_tol, labels=labels)
-    c_act = np.asarray(u_local @ T)
-    bus, los = np.asarray(bus_map @ T), np.asarray(los_map @ T)
-    rigid = free_rigid_modes(K, A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz))
-    _check_rigid(T, rigid, m_rows, labels)
-    logger.info("Guyan model of %r: %d masters of %d DOFs (%s), %d rigid-body modes", fe.name, m_rows.size,
-                mats.size, ", ".join(f"{sources.count(k)} {k}" for k in dict.fromkeys(sources)), rigid.shape[1])
-    return _model(k_red, m_red, c_act, bus, los, labels[m_rows], rigid[m_rows],
-                  damping_coefficients(damping, reference_hz, rayleigh_hz), tuple(sources))
+    ms = master_set(fe, matrices, masters, bus_grid=bus_grid, los_grids=los_grids)
+    k_red, m_red, T = guyan_reduce(ms.K, ms.M, ms.rows, mechanism_tol=masters.mechanism_tol, labels=ms.labels)
+    c_act = np.asarray(ms.actuator_map @ T)
+    bus, los = np.asarray(ms.bus_map @ T), np.asarray(ms.los_map @ T)
+    _check_rigid(T, ms.rigid, ms.rows, ms.labels)
+    logger.info("Guyan model of %r: %d masters of %d DOFs (%s), %d rigid-body modes", fe.name, ms.rows.size,
+                ms.K.shape[0], ", ".join(f"{ms.sources.count(k)} {k}" for k in dict.fromkeys(ms.sources)),
+                ms.rigid.shape[1])
+    return _model(k_red, m_red, c_act, bus, los, ms.labels[ms.rows], ms.rigid[ms.rows],
+                  damping_coefficients(damping, reference_hz, rayleigh_hz), ms.sources)
 
 
 def guyan_model_from_reduced(fe, stiffness: np.ndarray, mass: np.ndarray, master_dofs: np.ndarray, *,

@@ -39,6 +39,7 @@ from activemirror.fem_import.reduction.linalg import (
     free_rigid_modes,
     generalized_eigh,
 )
+from activemirror.fem_import.reduction.master_boundary import master_boundary_model
 from activemirror.fem_import.reduction.matrices import actuator_output_map, rigid_body_modes
 from activemirror.fem_import.reduction.modal import (
     DEFAULT_CUTOFF_HZ,
@@ -345,7 +346,8 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                     lambda f=f: _guyan(fe, matrices, replace(base, slave_cutoff_hz=float(f)), bus_grid, los_grids,
                                        reference_hz, **common)) for f in guyan_slave_hz]
         if craig_bampton:
-            builds += [("Craig-Bampton", lambda: _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, **common))]
+            builds += [("Craig-Bampton", lambda: _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, base, bus_grid,
+                                                                los_grids, **common))]
         for name, build in builds:
             try:
                 accuracy, h = build()
@@ -374,10 +376,14 @@ def _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz, *, flex, fu
                           notes=f"masters: {kinds}; C = beta K, xi = {damping:g} at {reference_hz:g} Hz"), h
 
 
-def _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, *, flex, full_hz, freqs, acts, h_full, damping):
+def _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, masters, bus_grid, los_grids, *, flex, full_hz, freqs,
+                   acts, h_full, damping):
     prep = cb_prepare(fe, matrices) if cb_prepare is not None else None
     fe_cb, mats = (prep.fe, prep.matrices) if prep is not None else (fe, matrices)
     split = split_components(fe_cb, mats)
+    if prep is None and len(split.names) == 1:
+        return _one_body(fe, matrices, cb_cutoff_hz, masters, bus_grid, los_grids, flex=flex, full_hz=full_hz,
+                         freqs=freqs, acts=acts, h_full=h_full, damping=damping)
     comps = component_models(fe_cb, mats, cutoff_hz=cb_cutoff_hz, split=split)
     asm = assemble_components(fe_cb, split, comps, actuator_map=None if prep is None else prep.actuator_map)
     h = asm.frequency_response(freqs, damping=damping, actuators=acts)[:, np.arange(acts.size), np.arange(acts.size)]
@@ -395,6 +401,21 @@ def _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, *, flex, full_hz, fre
     return MethodAccuracy("Craig-Bampton", asm.size, f"coordinates ({n_modes} fixed-interface modes)",
                           flexibility_error(static, flex), *table, *_frf_errors(h, h_full),
                           notes="; ".join(notes)), h
+
+
+def _one_body(fe, matrices, cb_cutoff_hz, masters, bus_grid, los_grids, *, flex, full_hz, freqs, acts, h_full,
+              damping):
+    """The Craig–Bampton row of a one-component model: the Guyan masters as the boundary (:mod:`.master_boundary`)."""
+    asm, ms, hz = master_boundary_model(fe, matrices, cutoff_hz=cb_cutoff_hz, masters=masters, bus_grid=bus_grid,
+                                        los_grids=los_grids)
+    h = asm.frequency_response(freqs, damping=damping, actuators=acts)[:, np.arange(acts.size), np.arange(acts.size)]
+    table = _frequency_table(elastic_frequencies_hz(asm.eigenvalues(), asm.rigid_modes.shape[1]), full_hz)
+    kinds = ", ".join(f"{ms.sources.count(k)} {k}" for k in dict.fromkeys(ms.sources))
+    notes = (f"one component: boundary = the Guyan masters ({kinds}), fixed-interface modes up to {cb_cutoff_hz:g} Hz "
+             f"({hz.size})")
+    return MethodAccuracy("Craig-Bampton", asm.size, f"coordinates ({hz.size} fixed-interface modes)",
+                          flexibility_error(asm.static_response(), flex), *table, *_frf_errors(h, h_full),
+                          notes=notes), h
 
 
 def _markdown(report: ReductionReport) -> str:

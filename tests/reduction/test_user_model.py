@@ -20,9 +20,10 @@ import pytest
 
 from activemirror.fem_import.model import save_femodel
 from activemirror.fem_import.reduction import cli
-from activemirror.fem_import.reduction.linalg import generalized_eigh
+from activemirror.fem_import.reduction.linalg import elastic_frequencies_hz, generalized_eigh
+from activemirror.fem_import.reduction.master_boundary import master_boundary_model
 from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices
-from activemirror.fem_import.reduction.report import direct_frf
+from activemirror.fem_import.reduction.report import direct_frf, flexibility_error
 from activemirror.fem_import.solve import import_results, read_bulk
 
 pytestmark = pytest.mark.mystran
@@ -31,6 +32,8 @@ NX_HZ = np.array([6333.01, 7495.46, 16238.46, 17161.51])  # README of nastran-ex
 #: actuator pairs (a, b) picked by position [in]: along x, along y, and on a diagonal
 PAIRS_XY = [((1.8, 0.2), (0.2, 0.2)), ((1.0, 0.9), (1.0, 0.1)), ((1.5, 0.8), (0.9, 0.2))]
 SLAVE_HZ = (40000.0, 80000.0)
+#: fixed-interface cutoff of the report's Craig-Bampton row [Hz] (the plate's first NX mode is at 6.3 kHz)
+CB_CUTOFF_HZ = 80000.0
 
 
 def actuated_deck(source, folder):
@@ -73,7 +76,7 @@ def user_report(validation_dir, mystran_exe, tmp_path_factory):
     parser = argparse.ArgumentParser()
     cli.register(parser.add_subparsers())
     args = parser.parse_args(["reduce", str(folder), "--report", str(out), "--deck", str(deck), "--cutoff-hz", "20000",
-                              "--frf-max-hz", "20000", "--frf-points", "30",
+                              "--frf-max-hz", "20000", "--frf-points", "30", "--cb-cutoff-hz", str(CB_CUTOFF_HZ),
                               "--guyan-slave-hz", *map(str, SLAVE_HZ)])
     assert args.func(args) == 0
     data = json.loads((out / "report.json").read_text())
@@ -124,6 +127,52 @@ def test_modal_models_on_the_nastran_modes(user_report):
     assert np.allclose(res["frequencies_hz"], NX_HZ, rtol=2e-6)
     assert res["static_flexibility_error"] < 1e-12
     assert trunc["static_flexibility_error"] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_craig_bampton_row_of_a_one_body_model(user_report):
+    """One component, no connectors: the Craig-Bampton boundary is the Guyan masters (6 actuator DOFs and the 3
+    mechanism masters), with the fixed-interface modes up to 80 kHz beside them."""
+    _, _, data, methods = user_report
+    assert "Craig-Bampton" not in [s["method"] for s in data["skipped"]]
+    cb = methods["Craig-Bampton"]
+    assert cb["notes"].startswith("one component: boundary = the Guyan masters (6 actuator, 3 mechanism)")
+    n_modes = int(cb["coordinate_kind"].split("(")[1].split()[0])
+    assert n_modes > 0 and cb["coordinates"] == 9 + n_modes
+    assert cb["static_flexibility_error"] < 1e-12  # loads on the boundary: exact against U K⁺ Uᵀ of the same K
+    # against NX (README): measured +0.01…+0.28 %, of which MYSTRAN's K, M vs NX is up to 0.23 % (below)
+    assert np.all(np.abs(np.asarray(cb["frequencies_hz"]) / NX_HZ - 1) < 0.01)
+    assert cb["first_frequency_over_5pct"] is None
+
+
+def test_one_body_craig_bampton_converges_to_the_full_model(user_report):
+    """Rayleigh–Ritz on nested bases: as the fixed-interface cutoff rises the first four frequencies fall
+    monotonically onto MYSTRAN's own (dense eigensolution of its K, M), staying above them; the static flexibility
+    at the actuators is exact at every cutoff, even with no fixed-interface mode at all (then it is Guyan)."""
+    fe, mats, data, _ = user_report
+    m = mats.without_null_dofs()
+    w2 = generalized_eigh(m.stiffness.toarray(), m.mass.toarray())[0]
+    full = np.sqrt(np.abs(w2[6:10])) / (2 * np.pi)
+    assert np.all(np.abs(full / NX_HZ - 1) < 3e-3)  # MYSTRAN vs NX, nastran-io.md §11
+    flex = cli_flexibility(fe, mats)
+    errors = []
+    for cutoff in (500.0, 2e4, 4e4, 8e4, 1.6e5):
+        asm, masters, hz = master_boundary_model(fe, mats, cutoff_hz=cutoff)
+        assert masters.rows.size == 9 and np.all(hz <= cutoff)
+        assert flexibility_error(asm.static_response(), flex) < 1e-12
+        f = elastic_frequencies_hz(asm.eigenvalues(), asm.rigid_modes.shape[1])[:4]
+        errors.append(np.r_[f / full[: f.size] - 1, np.full(4 - f.size, np.inf)])
+    errors = np.array(errors)
+    assert np.all(errors >= -1e-9)
+    assert np.all(np.diff(errors, axis=0) <= 1e-9)
+    # measured at 160 kHz (67 fixed-interface modes): 1.7e-6 … 2.6e-5
+    assert errors[-1].max() < 1e-4
+
+
+def cli_flexibility(fe, mats):
+    """K̄⁻¹ at the actuators as the report computes it without SOL 101: U K⁺ Uᵀ in mean axes."""
+    from activemirror.fem_import.reduction.report import _with_influence
+
+    return _with_influence(fe.with_(influence=None), mats)[0].actuator_flexibility()
 
 
 def test_direct_frf_on_the_plate_equals_the_sum_of_all_its_modes(user_report):
