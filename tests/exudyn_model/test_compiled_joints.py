@@ -26,8 +26,9 @@ def damped(toy, toy_parts):
     return st.rotated(Rotation.from_rotvec([0.3, 0.2, 0.1]).as_matrix(), toy.fe.mass.center_of_mass)
 
 
-def _run(structure, compiled):
-    plant = ExudynPlant(structure, SolverSettings(compiled_joints=compiled), angular_velocity=(0.05, -0.02, 0.1))
+def _run(structure, compiled, rotation_parameters="EulerParameters"):
+    plant = ExudynPlant(structure, SolverSettings(compiled_joints=compiled, rotation_parameters=rotation_parameters),
+                        angular_velocity=(0.05, -0.02, 0.1))
     u = np.linspace(-1.0, 1.0, plant.n_actuators)
     ys = []
     for _ in range(20):
@@ -36,16 +37,17 @@ def _run(structure, compiled):
     return plant, np.array(ys)
 
 
-def test_histories_and_energy_equal_exudyn_connectors(damped):
+@pytest.mark.parametrize("rotation_parameters", ["EulerParameters", "Rxyz"])
+def test_histories_and_energy_equal_exudyn_connectors(damped, rotation_parameters):
     # turned, spinning (0.1 rad/s), damped, actuator forces and a bus torque: 40 steps of h = 1/8000 s
-    ref_plant, ref = _run(damped, False)
-    plant, ys = _run(damped, True)
+    ref_plant, ref = _run(damped, False, rotation_parameters)
+    plant, ys = _run(damped, True, rotation_parameters)
     assert all(o is None for o in plant.system.joint_objects) and len(plant.system.joints.indices) == 3
     assert np.max(np.abs(ref)) > 1e-4
-    assert np.max(np.abs(ys - ref)) < 1e-7 * np.max(np.abs(ref))                 # measured 5.2e-10
+    assert np.max(np.abs(ys - ref)) < 1e-7 * np.max(np.abs(ref))                 # measured 5.2e-10 (both parameters)
     kin, pot = plant.mechanical_energy()
     kin_ref, pot_ref = ref_plant.mechanical_energy()
-    assert abs(kin / kin_ref - 1) < 1e-9 and abs(pot / pot_ref - 1) < 1e-6      # measured 1.3e-13, 7.6e-10
+    assert abs(kin / kin_ref - 1) < 1e-9 and abs(pot / pot_ref - 1) < 1e-6      # measured ≤ 2.2e-13, ≤ 7.4e-10
 
 
 def test_linearized_frequencies_equal_exudyn_connectors(toy, toy_parts):
