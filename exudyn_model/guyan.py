@@ -21,9 +21,12 @@ for these nearly full matrices, notes §7).
 Speed: :meth:`GuyanPlant.step_split` advances a whole control sample with the delayed force in one call
 (the runner uses it), the outputs are one product with the stacked output map, and the step loop of
 :class:`~.stepper.Stepper` no longer copies the start-of-step state from Python (46 of 75 µs per step on the
-standard model's 387 coordinates). Per control sample there is one dense input product: the delayed force is
-the previous sample's force, whose generalized force is kept (:meth:`GuyanPlant._hold`), and collocated
-actuators (B_f = C_aᵀ) take it from the output map's own C_a rows, so one 186×387 matrix serves both products.
+standard model's 387 coordinates). Per held interval one dense input product with the collocated
+actuators' own output rows (B_f = C_aᵀ: the generalized force f C_a, one 186×387 matrix serves the input and
+the output products), inputs compared and keyed as bytes (no numpy reduction per call), the steps of a
+(τ, dt) pair checked once. The generalized forces of the last two inputs are kept (:meth:`GuyanPlant._hold`):
+a delayed force equal to the previous sample's force (actuator filter off, ``filter_hz = None``) reuses its
+vector; with Table 2's first-order actuator both pieces of a sample are new forces (two products per sample).
 Exudyn's share is two linear-mode steps: one Newton iteration each, the Jacobian of the constant diagonal
 modal matrices factorized once per run (``newtonJacobiCount`` = 1), about 13–17 µs per step with the sparse LU
 at 387 coordinates (Exudyn's dense LU, ``sparse=False``: 420 µs). Histories equal to the previous routes' to round-off
@@ -197,8 +200,8 @@ class GuyanPlant:
         """Advance one sample of ``dt`` [s]: ``held_force`` [N] for the delay ``tau`` [s], then ``force`` (Fig. 4a).
 
         The same as ``step(held_force, attitude_torque, tau)`` then ``step(force, attitude_torque, dt − tau)``.
-        In the closed loop ``held_force`` is the previous sample's ``force``: its generalized force is taken
-        from the two last ones set (:meth:`_hold`), one product B_f f per sample instead of two.
+        A ``held_force`` equal to the previous sample's ``force`` (no actuator filter) reuses its generalized
+        force (:meth:`_hold`); with the actuator's first-order lag both are new each sample.
         """
         n1, n = self._split_steps(tau, dt)
         if n1:
@@ -223,7 +226,8 @@ class GuyanPlant:
         """Set the generalized force B_f f + B_τ τ (only when the inputs change).
 
         The inputs and generalized forces of the last two settings are kept: an input equal bit for bit to
-        the one before (the delayed force of Fig. 4a) reuses its vector instead of a new dense product.
+        the one before reuses its vector instead of a new dense product (the delayed force of Fig. 4a without
+        an actuator filter; with the filter's lag every input is new).
         """
         f, tq = np.asarray(actuator_force, float), np.asarray(attitude_torque, float)
         if f.shape != (self.n_actuators,) or tq.shape != (3,):
