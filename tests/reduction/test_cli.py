@@ -80,3 +80,44 @@ def test_model_without_influence_functions_uses_k_and_m(toy, tmp_path, capsys, r
     from activemirror.fem_import.reduction.report import _with_influence
     fe, _ = _with_influence(toy.fe.with_(influence=None), toy.matrices)
     assert np.abs(fe.actuator_flexibility() - toy.flexibility).max() < round_off * np.abs(toy.flexibility).max()
+
+
+def table_rows(markdown: str) -> dict:
+    """The method rows of the summary table of ``report.md``: method name -> list of cell texts."""
+    lines = markdown.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("| method |"))
+    rows = {}
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = cells[1:]
+    return rows
+
+
+def test_json_and_table_say_the_same(toy, tmp_path, capsys):
+    """``--json`` prints exactly report.json, and every number of report.md's table is that number as printed
+    (parsed back: equal within the printed digits; coordinates and modes exactly)."""
+    save_femodel(toy.fe, tmp_path / cli.MODEL_FILES[0])
+    save_matrices(toy.matrices, tmp_path / cli.MATRICES_FILE)
+    out = tmp_path / "out"
+    assert run(["reduce", str(tmp_path), "--report", str(out), "--json", "--frf-points", "20",
+                "--cb-cutoff-hz", "1000"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    data = json.loads((out / "report.json").read_text())
+    assert printed == data
+    rows = table_rows((out / "report.md").read_text())
+    assert list(rows) == [m["method"] for m in data["methods"]]
+    for m in data["methods"]:
+        coords, static, freq, first, frf = rows[m["method"]]
+        assert coords == f"{m['coordinates']} {m['coordinate_kind']}"
+        assert float(static) == pytest.approx(m["static_flexibility_error"], rel=5e-3, abs=0.0)
+        worst, n = freq.split(" (n=")
+        assert float(worst) == pytest.approx(np.abs(m["frequency_errors"]).max(), rel=5e-3)
+        assert int(n.rstrip(")")) == len(m["frequency_errors"])
+        over = m["first_frequency_over_5pct"]
+        assert first == ("none" if over is None else f"mode {over['mode']} ({over['full_hz']:.2f} Hz)")
+        pairs = [p.split("/") for p in frf.split(", ")]
+        assert len(pairs) == len(data["frf_actuators"])
+        for (med, big), m_ref, b_ref in zip(pairs, m["frf_median_error"], m["frf_max_error"], strict=True):
+            assert float(med) == pytest.approx(m_ref, rel=5e-2) and float(big) == pytest.approx(b_ref, rel=5e-2)
