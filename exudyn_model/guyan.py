@@ -180,6 +180,7 @@ class GuyanPlant:
         self.mbs.SetObjectParameter(self.obj, "forceVector", g)
         # (input bytes, generalized force) of the setting in force and of the one before
         self._held = ((np.zeros(self.n_actuators + 3).tobytes(), g), (None, None))
+        self._torque = (None, None)   # (torque bytes, B_τ τ)
         self.stepper.initialize()
 
     @property
@@ -238,7 +239,10 @@ class GuyanPlant:
         if key == self._held[1][0]:
             g = self._held[1][1]
         else:
-            g = f @ self._f_map + self._b_torque @ tq
+            tkey = key[-tq.nbytes:]
+            if tkey != self._torque[0]:   # the attitude torque changes at the attitude rate only (4 Hz)
+                self._torque = (tkey, self._b_torque @ tq)
+            g = f @ self._f_map + self._torque[1]
         self.mbs.SetObjectParameter(self.obj, "forceVector", g)
         self._held = ((key, g), self._held[0])
 

@@ -1,5 +1,6 @@
-"""The Guyan path's fast step loop (no start-of-step copy from Python, one call per control sample, the delayed
-force's generalized force reused, one stacked output product) against the route it replaced: the same histories.
+"""The Guyan path's fast step loop (no start-of-step copy from Python, one call per control sample, the previous
+input's and the torque's generalized forces reused, one stacked output product) against the route it replaced:
+the same histories.
 
 Reference: the previous route, rebuilt here: the step loop with the start-of-step state copied from Python
 before every step (as Exudyn's ``SolveSteps`` does internally), two ``step`` calls per sample (delayed force,
@@ -60,9 +61,10 @@ def _history(plant, legacy: bool, n_samples: int, seed: int = 3) -> np.ndarray:
     rng = np.random.default_rng(seed)
     held = np.zeros(plant.n_actuators)
     rows = []
-    for _ in range(n_samples):
+    for k in range(n_samples):
         force = 1e-2 * rng.standard_normal(plant.n_actuators)
-        torque = 1e-3 * rng.standard_normal(3)
+        if k % 10 == 0:   # the torque held over several samples, as by the slower attitude loop
+            torque = 1e-3 * rng.standard_normal(3)
         if legacy:
             plant.step(held, torque, TAU)
             plant.step(force, torque, DT - TAU)
