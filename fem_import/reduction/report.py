@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -459,7 +460,7 @@ def _figures(report: ReductionReport, out: Path) -> None:
     ax.set(xlabel="elastic mode", ylabel="|relative frequency error|", title=report.model)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(out / "frequency_errors.png", dpi=120)
+    _atomic(out / "frequency_errors.png", lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
     freqs = np.asarray(report.frf_frequencies_hz)
     fig, axes = plt.subplots(len(report.frf_actuators), 1, figsize=(7, 2.6 * len(report.frf_actuators)), squeeze=False)
@@ -471,16 +472,26 @@ def _figures(report: ReductionReport, out: Path) -> None:
     axes[-1, 0].set_xlabel("frequency [Hz]")
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "frf.png", dpi=120)
+    _atomic(out / "frf.png", lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
 
 
+def _atomic(path: Path, write) -> None:
+    """``write(tmp)`` to a temporary file beside ``path``, then rename it onto ``path`` (no half-written file)."""
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def write_report(report: ReductionReport, out_dir) -> Path:
-    """Write ``report.md``, ``report.json`` and the figures to ``out_dir``; returns the folder."""
+    """Write ``report.md``, ``report.json`` and the figures to ``out_dir`` (each atomically); returns the folder."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "report.md").write_text(_markdown(report))
-    (out / "report.json").write_text(json.dumps(report.to_dict(), indent=1))
+    _atomic(out / "report.md", lambda tmp: tmp.write_text(_markdown(report)))
+    _atomic(out / "report.json", lambda tmp: tmp.write_text(json.dumps(report.to_dict(), indent=1)))
     _figures(report, out)
     logger.info("reduction report written to %s", out)
     return out
