@@ -30,8 +30,8 @@ vector; with Table 2's first-order actuator both pieces of a sample are new forc
 Exudyn's share is two linear-mode steps: one Newton iteration each, the Jacobian of the constant diagonal
 modal matrices factorized once per run (``newtonJacobiCount`` = 1), about 13–17 µs per step with the sparse LU
 at 387 coordinates (Exudyn's dense LU, ``sparse=False``: 420 µs). Histories equal to the previous routes' to round-off
-(tests/exudyn_model/test_guyan_step_loop.py); standard model, bench_plants closed loop at load 11–13: CPU
-1.32 → 1.13 s per simulated s against e1a178d (medians of 4, alternating).
+(tests/exudyn_model/test_guyan_step_loop.py). ``benchmarks/bench_plants.py --guyan-ref`` against e1a178d, 5
+alternating runs of 0.5 s, load 9.4–10.9: standard 1.40 → 1.16, coarse 1.28 → 1.12 CPU s per simulated s.
 """
 
 from __future__ import annotations
