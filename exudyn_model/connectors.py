@@ -257,6 +257,8 @@ def add_joint_objects(exu, mbs, structure, handles, indices, n_rotation: int) ->
     import scipy.sparse as sp
     from exudyn.itemInterface import ObjectGenericODE2, VObjectGenericODE2
 
+    from .paths import user_force_function
+
     pairs: dict = {}
     for k in indices:
         j = structure.joints[k]
@@ -274,10 +276,8 @@ def add_joint_objects(exu, mbs, structure, handles, indices, n_rotation: int) ->
         empty.SetWithSparseMatrix(sp.csr_matrix((n, n)), useDenseMatrix=False)
         holder = {}
 
-        def force(mbs_, t, item, q, q_t, holder=holder):
-            return holder["joints"].user_force(q, q_t)
-
-        obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=empty, forceUserFunction=force,
+        obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=empty,
+                                              forceUserFunction=user_force_function(mbs, holder, "joints"),
                                               visualization=VObjectGenericODE2(show=False)))
         out.append((obj, np.asarray(ks, dtype=np.int64), list(used), holder))
     return out

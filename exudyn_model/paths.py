@@ -288,13 +288,33 @@ def add_path_objects(exu, mbs, structure, handles, n_rotation: int) -> list:
         empty.SetWithSparseMatrix(sp.csr_matrix((n, n)), useDenseMatrix=False)
         holder = {}
 
-        def force(mbs_, t, item, q, q_t, holder=holder):
-            return holder["paths"].user_force(q, q_t)
-
-        obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=empty, forceUserFunction=force,
+        obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=empty,
+                                              forceUserFunction=user_force_function(mbs, holder, "paths"),
                                               visualization=VObjectGenericODE2(show=False)))
         out.append((obj, np.asarray(idx, dtype=np.int64), used, holder))
     return out
+
+
+#: The compiled user functions read their object's coordinates from Exudyn's current state (numpy views,
+#: indexed by the object's LTG map) instead of converting the Python lists Exudyn passes (two lists of 60-100
+#: floats per call, about 3 µs each; 32 calls per step on the standard model). Exudyn evaluates every residual
+#: and every column of its numerical Jacobian at the current state (the Jacobian perturbs that state), so both
+#: are the same numbers; False: the lists.
+STATE_VIEWS = True
+
+
+def user_force_function(mbs, holder: dict, key: str):
+    """The ``forceUserFunction`` of a compiled group object: ``holder[key].user_force(q, q_t)`` at the object's
+    coordinates (:data:`STATE_VIEWS`)."""
+    sd = mbs.systemData
+    if STATE_VIEWS:
+        def force(mbs_, t, item, q, q_t):
+            g = holder[key]
+            return g.user_force(sd.GetODE2Coordinates(copy=False)[g.ltg], sd.GetODE2Coordinates_t(copy=False)[g.ltg])
+    else:
+        def force(mbs_, t, item, q, q_t):
+            return holder[key].user_force(q, q_t)
+    return force
 
 
 class _Group:

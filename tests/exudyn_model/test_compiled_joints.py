@@ -107,3 +107,24 @@ def test_coarse_reference_model_equals_exudyn_connectors(coarse_cb_components):
     assert np.max(np.abs(f[6:36] / f_ref[6:36] - 1)) < 1e-4
     full = fe.modes.frequencies_hz[6:36]                                          # MYSTRAN SOL 103, full model
     assert np.max(np.abs(f[6:36] / full - 1)) < 0.01                              # measured 2.35e-3
+
+
+def test_state_views_equal_the_lists_exudyn_passes(damped, monkeypatch):
+    """paths.STATE_VIEWS: the compiled path and joint objects read their coordinates from Exudyn's current state
+    instead of the lists passed to the user function. Reference: the lists (STATE_VIEWS = False), i.e. Exudyn's own
+    object coordinates. The residuals and every column of Exudyn's numerical Jacobian (stiffness and damping) are
+    evaluated at the current state, so histories and Jacobians are the same bit for bit."""
+    from activemirror.exudyn_model import paths
+    from activemirror.exudyn_model.plant import linearized_damping, linearized_system
+
+    out = {}
+    for flag in (False, True):
+        monkeypatch.setattr(paths, "STATE_VIEWS", flag)
+        plant, ys = _run(damped, True)
+        fresh = ExudynPlant(damped, SolverSettings())
+        s = fresh.stepper.simulation_settings
+        out[flag] = ys, plant.system.q_total(), linearized_system(fresh.exu, fresh.mbs, s)[1], \
+            linearized_damping(fresh.exu, fresh.mbs, s)
+    for a, b in zip(out[False], out[True], strict=True):
+        assert np.array_equal(a, b)
+    assert np.max(np.abs(out[True][0])) > 1e-4 and np.max(np.abs(out[True][3])) > 0
