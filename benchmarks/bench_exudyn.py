@@ -24,10 +24,11 @@ frequencies of the *Exudyn* system linearised at rest against the FE modes (max 
 FFRF with the controller hook at 4 kHz (``run_controlled``) for ``before`` = ``compiled_measurement = False,
 compiled_joints = False`` (numpy outputs each sample, one Exudyn ``RigidBodySpringDamper`` per joint) and
 ``after`` = the defaults (compiled outputs and joints), in alternating repeats (CPU time: median; Newton
-iterations per step and Jacobians of the last repeat), and an FFRF
-open-loop run; the Guyan path with the same controller (runner-style, ``step_split``); steps/s, wall/simulated
-and CPU/simulated; the issue's targets (FFRF ≤ 40×, Guyan ≤ 1.5× slower than real time on this 2-core
-machine) judged on the CPU ratio (the wall ratio only equals it on a quiet machine: the load is printed).
+iterations per step and Jacobians of the last repeat), an FFRF open-loop run and an FFRF run driven like
+the study runner (per sample ``step``, ``step``, ``measure``); the Guyan path with the same controller
+(runner-style, ``step_split``); steps/s, wall/simulated and CPU/simulated; the issue's targets (FFRF ≤ 40×,
+Guyan ≤ 1.5× slower than real time on this 2-core machine) judged on the CPU ratio (the wall ratio only equals
+it on a quiet machine: the load is printed).
 With ``--unreduced`` also the unreduced Craig–Bampton bodies at 150 Hz (about 15 steps/s, short runs).
 With ``--toys`` also the reductions' synthetic toy satellites (connector variants, a 196-actuator toy).
 
@@ -267,6 +268,28 @@ def _profile_step(plant, n: int = 50) -> None:
             del g.user_force                               # back to the class method
 
 
+def _runner_run(plant, flexibility, m_mirror, duration) -> tuple[float, float]:
+    """(wall, CPU) [s] of ``duration`` of FFRF driven like the study runner (``studies.runner``, generic path): per
+    sample the controller, ``step`` over the delay with the held force, ``step`` over the rest, ``measure``
+    (actuator displacements, attitude, rate, LOS points)."""
+    plant.reset()
+    plant.stepper.advance(1)                              # first Jacobian outside the timing
+    mirror = _controller(flexibility, m_mirror)
+    mirror.command(0.0, np.full(plant.n_actuators, 1e-7))
+    torque = np.zeros(3)
+
+    def run():
+        meas = plant.measure()
+        for k in range(int(round(duration / mirror.dt))):
+            cmd = mirror.step(k * mirror.dt, meas.actuator_displacement)
+            plant.step(cmd.force_held_n, torque, cmd.delay_s)
+            plant.step(cmd.force_n, torque, mirror.dt - cmd.delay_s)
+            meas = plant.measure()
+
+    _, wall, cpu = _timed(run)
+    return wall, cpu
+
+
 def _verdict(ratio, target) -> str:
     return f"target {target:g}x: {'MET' if ratio <= target else 'NOT met'}"
 
@@ -332,6 +355,9 @@ def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_dur
     after.stepper.advance(1)
     _, w, c = _timed(lambda: after.step(np.full(after.n_actuators, 1e-3), np.zeros(3), steps * h))
     _report("FFRF open loop", steps, w, c, duration)
+    w, c = _runner_run(after, flex, m_mirror, duration)
+    _report("FFRF runner-style", steps, w, c, duration,
+            f"(after; step + step + measure per sample as studies.runner; {_verdict(c / duration, TARGET_FFRF)} on CPU)")
     if unreduced:
         _unreduced(preset, standard_dir, fe, flex, m_mirror, full_duration)
     gp = GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=h))
