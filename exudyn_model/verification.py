@@ -7,6 +7,13 @@ the first ``n_elastic`` elastic frequencies within ``tolerance`` of the FE model
 full model: ``FEModel.modes.frequencies_hz``), and the hinge and spike modes identified by name.
 :func:`linearized_check` returns the numbers as a :class:`LinearizedCheck` (for tests and for
 ``benchmarks/bench_exudyn.py``).
+
+The window of the first ``n_elastic`` modes can cut a close pair: on the standard model the spike bending pair
+is FE modes 36 and 37 (MYSTRAN 18.874 and 18.948 Hz; both spike-dominated in kinetic energy, 0.58 and 0.57 of
+it), i.e. elastic modes 30 and 31, so only the first lies among the first 30 (Exudyn 18.879 and 18.956 Hz,
+spike strain-energy shares 0.46 and 0.45 of the largest element shares). The modes just above the window
+(``n_beyond``) are therefore named as well and reported, with the FE frequency of the same index, but not
+compared against the tolerance.
 """
 
 from __future__ import annotations
@@ -44,6 +51,12 @@ class LinearizedCheck:
         Allowed relative frequency error [-].
     rigid_below_hz : float
         Rigid-body mode threshold [Hz].
+    beyond_hz, beyond_fe_hz : (b,) float64
+        The next b elastic frequencies [Hz] after the first n (Exudyn, FE of the same index): named, not checked.
+    beyond_names : tuple of str
+        Their names.
+    hinge_beyond_hz, spike_beyond_hz : (k,) float64
+        Frequencies [Hz] among ``beyond_hz`` named after a hinge joint / the spike body.
     """
 
     rigid_hz: np.ndarray
@@ -54,6 +67,11 @@ class LinearizedCheck:
     spike_hz: np.ndarray
     tolerance: float
     rigid_below_hz: float
+    beyond_hz: np.ndarray
+    beyond_fe_hz: np.ndarray
+    beyond_names: tuple
+    hinge_beyond_hz: np.ndarray
+    spike_beyond_hz: np.ndarray
 
     @property
     def relative_error(self) -> np.ndarray:
@@ -71,12 +89,24 @@ class LinearizedCheck:
         return bool(np.all(self.rigid_hz < self.rigid_below_hz) and self.max_relative_error < self.tolerance
                     and self.hinge_hz.size > 0 and self.spike_hz.size > 0)
 
+    def _beyond(self, hz: np.ndarray, label: str) -> str:
+        """'; k more <label> modes beyond the first n: elastic mode i x Hz (FE y Hz), ...' or ''."""
+        if hz.size == 0:
+            return ""
+        n = self.elastic_hz.size
+        idx = [int(np.flatnonzero(self.beyond_hz == f)[0]) for f in hz]
+        items = ", ".join(f"elastic mode {n + 1 + i} {self.beyond_hz[i]:.4g} Hz (FE {self.beyond_fe_hz[i]:.4g} Hz)"
+                          for i in idx)
+        return f" (+{hz.size} {label} beyond the first {n}, not checked: {items})"
+
     def summary(self) -> str:
-        """One line for a benchmark or a log."""
+        """One line for a benchmark or a log: the checked window, and the named modes just beyond it."""
+        spikes = ", ".join(f"{f:.4g}" for f in self.spike_hz)
         return (f"rigid ≤ {self.rigid_hz.max():.2g} Hz; first {self.elastic_hz.size} elastic within "
                 f"{100 * self.max_relative_error:.3f} % of FE (tolerance {100 * self.tolerance:g} %); "
                 f"{self.hinge_hz.size} hinge modes {self.hinge_hz.min(initial=np.inf):.3g}–"
-                f"{self.hinge_hz.max(initial=-np.inf):.3g} Hz, {self.spike_hz.size} spike modes; "
+                f"{self.hinge_hz.max(initial=-np.inf):.3g} Hz{self._beyond(self.hinge_beyond_hz, 'hinge')}, "
+                f"{self.spike_hz.size} spike modes [{spikes}] Hz{self._beyond(self.spike_beyond_hz, 'spike')}; "
                 f"{'pass' if self.passed else 'FAIL'}")
 
 
@@ -94,7 +124,7 @@ def reference_hinge_joints(structure) -> tuple[str, ...]:
 
 def linearized_check(plant, fe_frequencies_hz, *, n_elastic: int = 30, tolerance: float = 0.01,
                      rigid_below_hz: float = 0.05, hinge_joints=None, spike_body: str = "spike",
-                     matrices=None) -> LinearizedCheck:
+                     matrices=None, n_beyond: int = 8) -> LinearizedCheck:
     """Issue 5's check of an :class:`~.plant.ExudynPlant` at rest against FE frequencies (module docstring).
 
     Parameters
@@ -115,6 +145,9 @@ def linearized_check(plant, fe_frequencies_hz, *, n_elastic: int = 30, tolerance
         Name of the spike body.
     matrices : tuple, optional
         The result of :func:`~.plant.linearized_system` for ``plant`` (saves the Jacobian).
+    n_beyond : int
+        Elastic modes after the first ``n_elastic`` also named and reported (at most as many as the FE model has
+        beyond them), so that a pair cut by the window shows (module docstring); not checked.
 
     Raises
     ------
@@ -129,15 +162,20 @@ def linearized_check(plant, fe_frequencies_hz, *, n_elastic: int = 30, tolerance
         raise ConfigError(f"linearized_check: the FE model has {fe_hz.size} frequencies, {N_RIGID + n_elastic} "
                           f"needed (6 rigid + n_elastic = {n_elastic}); lower n_elastic or keep more FE modes")
     n = N_RIGID + n_elastic
-    w2, vec = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, n, matrices=matrices)
+    n_all = n + max(0, min(int(n_beyond), fe_hz.size - n))
+    w2, vec = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, n_all, matrices=matrices)
     f = np.sqrt(np.abs(w2)) / (2 * np.pi)
     names = name_modes(plant, vec, f, rigid_below_hz=rigid_below_hz)[N_RIGID:]
     hinges = set(reference_hinge_joints(plant.structure) if hinge_joints is None else hinge_joints)
     elastic = f[N_RIGID:]
-    is_hinge = np.array([n.startswith("joint:") and n[6:] in hinges for n in names], dtype=bool)
-    is_spike = np.array([n == f"body:{spike_body}" for n in names], dtype=bool)
-    check = LinearizedCheck(rigid_hz=f[:N_RIGID], elastic_hz=elastic, fe_hz=fe_hz[N_RIGID:n], names=tuple(names),
-                            hinge_hz=elastic[is_hinge], spike_hz=elastic[is_spike], tolerance=float(tolerance),
-                            rigid_below_hz=float(rigid_below_hz))
+    is_hinge = np.array([m.startswith("joint:") and m[6:] in hinges for m in names], dtype=bool)
+    is_spike = np.array([m == f"body:{spike_body}" for m in names], dtype=bool)
+    w = n_elastic
+    check = LinearizedCheck(rigid_hz=f[:N_RIGID], elastic_hz=elastic[:w], fe_hz=fe_hz[N_RIGID:n],
+                            names=tuple(names[:w]), hinge_hz=elastic[:w][is_hinge[:w]],
+                            spike_hz=elastic[:w][is_spike[:w]], tolerance=float(tolerance),
+                            rigid_below_hz=float(rigid_below_hz), beyond_hz=elastic[w:], beyond_fe_hz=fe_hz[n:n_all],
+                            beyond_names=tuple(names[w:]), hinge_beyond_hz=elastic[w:][is_hinge[w:]],
+                            spike_beyond_hz=elastic[w:][is_spike[w:]])
     logger.info("linearized check: %s", check.summary())
     return check

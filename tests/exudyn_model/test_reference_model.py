@@ -161,6 +161,35 @@ def test_linearized_check_of_the_coarse_reference(reference, linearized):
     assert not strict.passed and "FAIL" in strict.summary()
 
 
+def test_linearized_check_reports_a_pair_cut_by_the_window(reference, linearized):
+    """On standard the first 30 elastic modes end between the two spike bending modes (FE modes 36 and 37,
+    MYSTRAN SOL 103 18.874 / 18.948 Hz; Exudyn 18.879 / 18.956 Hz, both named after the spike), so only one
+    spike mode lies in the window: linearized_check names and reports the modes just beyond it. Reproduced on
+    coarse (spike pair = elastic modes 24 and 25, Exudyn 19.25 / 19.27 Hz) by ending the window at the first
+    spike mode: the second is reported beyond it, at the frequency of the full window's second spike mode (same
+    linearization), and within 1 % of MYSTRAN SOL 103's mode of that index (measured 19.26 Hz)."""
+    from activemirror.exudyn_model.verification import linearized_check
+
+    fe, _ = reference
+    plant, matrices = linearized
+    fe_hz = fe.modes.frequencies_hz
+    full = linearized_check(plant, fe_hz, matrices=matrices)
+    assert full.beyond_hz.size == full.beyond_fe_hz.size == len(full.beyond_names) == 8
+    assert np.array_equal(full.beyond_fe_hz, fe_hz[36:44])
+    first = full.names.index("body:spike")
+    cut = linearized_check(plant, fe_hz, matrices=matrices, n_elastic=first + 1)
+    assert cut.passed and cut.spike_hz.size == 1 and cut.spike_beyond_hz.size >= 1
+    # same matrices, another eigsh call (k = 30 + 8 vs 24 + 8): ARPACK's convergence, measured 5.7e-8
+    assert cut.spike_hz[0] == pytest.approx(full.spike_hz[0], rel=1e-6)
+    assert cut.spike_beyond_hz[0] == pytest.approx(full.spike_hz[1], rel=1e-6)
+    k = int(np.flatnonzero(cut.beyond_hz == cut.spike_beyond_hz[0])[0])
+    assert cut.beyond_fe_hz[k] == fe_hz[6 + first + 1 + k]
+    assert abs(cut.beyond_hz[k] / cut.beyond_fe_hz[k] - 1) < 0.01
+    assert f"spike beyond the first {first + 1}, not checked: elastic mode {first + 2 + k} " in cut.summary()
+    none = linearized_check(plant, fe_hz, matrices=matrices, n_elastic=first + 1, n_beyond=0)
+    assert none.beyond_hz.size == 0 and "beyond" not in none.summary()
+
+
 def test_linearized_check_needs_enough_fe_modes():
     from activemirror.errors import ConfigError
     from activemirror.exudyn_model.verification import linearized_check
