@@ -100,6 +100,9 @@ class ReductionReport:
     flexibility_reference: str
     methods: list
     skipped: list = field(default_factory=list)
+    #: :func:`flexibility_error` of the symmetrised K̄⁻¹ against K̄⁻¹ itself: the floor of every symmetric model's
+    #: static error (the residualized modal model uses the symmetrised K̄⁻¹, eq. (26)).
+    flexibility_asymmetry: float = 0.0
     frf_full: np.ndarray = field(repr=False, default=None)
     frf_methods: dict = field(repr=False, default_factory=dict)
 
@@ -108,6 +111,7 @@ class ReductionReport:
         return {"model": self.model, "full_dofs": self.full_dofs, "full_frequencies_hz": self.full_frequencies_hz,
                 "frf_actuators": self.frf_actuators, "frf_reference": self.frf_reference,
                 "flexibility_reference": self.flexibility_reference,
+                "flexibility_asymmetry": self.flexibility_asymmetry,
                 "frf_frequencies_hz": self.frf_frequencies_hz,
                 "methods": [asdict(m) for m in self.methods], "skipped": self.skipped}
 
@@ -362,7 +366,7 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                            full_frequencies_hz=full_hz[:N_FREQUENCIES].tolist(), frf_actuators=acts.tolist(),
                            frf_reference=frf_reference, flexibility_reference=flex_source,
                            frf_frequencies_hz=freqs.tolist(), methods=methods, skipped=skipped, frf_full=h_full,
-                           frf_methods=curves)
+                           frf_methods=curves, flexibility_asymmetry=flexibility_error(0.5 * (flex + flex.T), flex))
 
 
 def _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz, *, flex, full_hz, freqs, acts, h_full, damping):
@@ -422,7 +426,8 @@ def _one_body(fe, matrices, cb_cutoff_hz, masters, bus_grid, los_grids, *, flex,
 def _markdown(report: ReductionReport) -> str:
     lines = [f"# Reduced models of {report.model}", "",
              f"Full model: {report.full_dofs or 'n/a'} DOFs; {len(report.full_frequencies_hz)} elastic FE frequencies "
-             "compared.", "", f"K̄⁻¹ reference: {report.flexibility_reference}.", "",
+             "compared.", "", f"K̄⁻¹ reference: {report.flexibility_reference}; its asymmetry, the floor of a symmetric "
+             f"model's static error: {report.flexibility_asymmetry:.2e}.", "",
              f"FRF reference: {report.frf_reference}; FRFs at actuators {report.frf_actuators}.", "",
              "| method | coordinates | static flexibility error | max freq. error (first n) | "
              "first > 5 % | FRF median / max rel. error |", "|---|---|---|---|---|---|"]

@@ -2,6 +2,7 @@
 
 import argparse
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -121,3 +122,26 @@ def test_json_and_table_say_the_same(toy, tmp_path, capsys):
         assert len(pairs) == len(data["frf_actuators"])
         for (med, big), m_ref, b_ref in zip(pairs, m["frf_median_error"], m["frf_max_error"], strict=True):
             assert float(med) == pytest.approx(m_ref, rel=5e-2) and float(big) == pytest.approx(b_ref, rel=5e-2)
+
+
+def test_residualized_error_is_the_asymmetry_of_the_influence_functions(toy, tmp_path, capsys):
+    """A SOL 101 K̄⁻¹ is symmetric only to the solver's round-off (the standard reference model: 9.3e-8 of its
+    largest entry). The residualized modal model carries the symmetrised K̄⁻¹ (eq. (26)), so its static error is
+    exactly that asymmetry, which the report states as the floor: here a deliberate 1e-6 skew on the toy."""
+    flex = toy.flexibility
+    skew_part = 1e-6 * np.abs(flex).max() * np.triu(np.ones_like(flex), 1)
+    skew_part = skew_part - skew_part.T
+    infl = toy.fe.influence
+    disp = infl.spoint_displacements.copy()
+    rows = np.searchsorted(infl.load_spoint_ids, toy.fe.actuators.spoint_ids)
+    cols = toy.fe.spoint_index(toy.fe.actuators.spoint_ids)
+    disp[np.ix_(rows, cols)] += skew_part
+    fe = toy.fe.with_(influence=replace(infl, spoint_displacements=disp))
+    save_femodel(fe, tmp_path / cli.MODEL_FILES[0])
+    assert run(["reduce", str(tmp_path), "--report", str(tmp_path / "out"), "--json", "--frf-points", "5"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    asked = np.abs(skew_part).max(axis=0) / np.abs(flex + skew_part).max(axis=0)
+    assert data["flexibility_asymmetry"] == pytest.approx(asked.max(), rel=1e-6)
+    residualized = {m["method"]: m for m in data["methods"]}["modal, residualized"]
+    assert residualized["static_flexibility_error"] == pytest.approx(data["flexibility_asymmetry"], rel=1e-6)
+    assert f"{data['flexibility_asymmetry']:.2e}" in (tmp_path / "out" / "report.md").read_text()
