@@ -11,7 +11,10 @@ full model: ``FEModel.modes.frequencies_hz``), and the hinge and spike modes ide
 The window of the first ``n_elastic`` modes can cut a close pair: on the standard model the spike bending pair
 is FE modes 36 and 37 (MYSTRAN 18.874 and 18.948 Hz; both spike-dominated in kinetic energy, 0.58 and 0.57 of
 it), i.e. elastic modes 30 and 31, so only the first lies among the first 30 (Exudyn 18.879 and 18.956 Hz,
-spike strain-energy shares 0.46 and 0.45 of the largest element shares). The modes just above the window
+spike strain-energy shares 0.46 and 0.45, the largest element shares). On coarse the pair is FE modes 30 and
+31 (19.247 / 19.262 Hz), inside the window: the standard mesh lowers the six petal-mirror modes from 21.79 Hz
+(coarse, above the spike) to 16.37 Hz, which moves the pair up six places. The spike body keeps both bending
+directions on either model (2 interface-reduced modes). The modes just above the window
 (``n_beyond``) are therefore named as well and reported, with the FE frequency of the same index, but not
 compared against the tolerance.
 """
