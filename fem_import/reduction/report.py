@@ -446,7 +446,7 @@ def _markdown(report: ReductionReport) -> str:
         cells = [f"{m.frequencies_hz[i]:.3f} ({100 * m.frequency_errors[i]:+.2f} %)" if i < len(m.frequencies_hz)
                  else "–" for m in report.methods]
         lines.append(f"| {i + 1} | {f:.3f} | " + " | ".join(cells) + " |")
-    lines += ["", "Figures: `frequency_errors.png`, `frf.png`.", ""]
+    lines += ["", "Figures: `frequency_errors.png`, `frf.png`; FRF curves: `frf.npz`.", ""]
     return "\n".join(lines)
 
 
@@ -491,12 +491,22 @@ def _atomic(path: Path, write) -> None:
         tmp.unlink(missing_ok=True)
 
 
+def _save_frf(report: ReductionReport, path: Path) -> None:
+    """The FRF curves behind the summary: ``frequencies_hz``, ``actuators``, ``full`` and one (n_f, 3) complex
+    array per method (key: method name), [m/N]."""
+    with open(path, "wb") as fh:
+        np.savez(fh, frequencies_hz=np.asarray(report.frf_frequencies_hz), actuators=np.asarray(report.frf_actuators),
+                 full=report.frf_full, **{f"method:{name}": h for name, h in report.frf_methods.items()})
+
+
 def write_report(report: ReductionReport, out_dir) -> Path:
-    """Write ``report.md``, ``report.json`` and the figures to ``out_dir`` (each atomically); returns the folder."""
+    """Write ``report.md``, ``report.json``, ``frf.npz`` (:func:`_save_frf`) and the figures to ``out_dir`` (each
+    atomically); returns the folder."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     _atomic(out / "report.md", lambda tmp: tmp.write_text(_markdown(report)))
     _atomic(out / "report.json", lambda tmp: tmp.write_text(json.dumps(report.to_dict(), indent=1)))
+    _atomic(out / "frf.npz", lambda tmp: _save_frf(report, tmp))
     _figures(report, out)
     logger.info("reduction report written to %s", out)
     return out

@@ -145,3 +145,15 @@ def test_residualized_error_is_the_asymmetry_of_the_influence_functions(toy, tmp
     residualized = {m["method"]: m for m in data["methods"]}["modal, residualized"]
     assert residualized["static_flexibility_error"] == pytest.approx(data["flexibility_asymmetry"], rel=1e-6)
     assert f"{data['flexibility_asymmetry']:.2e}" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_frf_summary_recomputed_from_the_saved_curves(report):
+    """The FRF medians and maxima of report.json, recomputed from the curves in frf.npz: |H_red − H|/|H|."""
+    data = json.loads((report / "report.json").read_text())
+    curves = np.load(report / "frf.npz")
+    assert np.array_equal(curves["frequencies_hz"], data["frf_frequencies_hz"])
+    assert curves["actuators"].tolist() == data["frf_actuators"]
+    for m in data["methods"]:
+        rel = np.abs(curves[f"method:{m['method']}"] - curves["full"]) / np.abs(curves["full"])
+        assert np.allclose(np.median(rel, axis=0), m["frf_median_error"], rtol=1e-12)
+        assert np.allclose(rel.max(axis=0), m["frf_max_error"], rtol=1e-12)
