@@ -14,6 +14,14 @@ The closed-loop run is the study with its ``structure`` section set to the point
 (``studies/reference/sweeps/hinge_stiffness_exudyn.yaml``); this module adds the linearized hinge modes, the
 thresholds and the comparison with the modal engine.
 
+Exudyn vs the modal engine: the two damp the hinge modes differently.  The modal engine gives every global
+mode, the six petal-hinge modes included, the reduction's modal damping ζ (0.005); the FFRF system damps each
+body's own modes, and the hinge connectors carry no damper, so hinge modes with 97–98 % of their strain energy in
+the hinges are nearly undamped.  Standard model, this history with one step, noise and quantization off: Exudyn
+5903 nm, modal engine 5691 nm with ζ = 0.005 and 5912 nm with ζ = 1e-4 (0.15 % from Exudyn).  The gap grows
+with ζωt (hinge frequency × simulated time), which fits the larger differences reported at the stiffened points
+(30–40 % on coarse above 16 Hz hinge modes, multi-step histories; not re-measured against a rebuilt model here).
+
 Folder layout (every file written atomically)::
 
     OUT/whatif.json                 the expanded points
