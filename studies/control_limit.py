@@ -18,7 +18,7 @@ required accuracy of 200 nm".  This module repeats those tests on the modal engi
    actuator error over its settled final 20 % is within ±200 nm (§11).  The answer is the lowest grid frequency
    that meets with the one a grid step below failing; it assumes that meeting the requirement is monotonic in the
    frequency (the trials are all recorded, so a reader can see the evidence).
-4. **Trial length.**  Each trial runs at least ``LimitSettings.min_duration_s`` (default 4 s) of simulated time:
+4. **Trial length.**  Each trial runs at least ``LimitSettings.min_duration_s`` (default 8 s) of simulated time:
    near the stability limit a loop can diverge slowly, driven by the sensor and actuator noise, and still meet
    ±200 nm over a short history.  Standard model, 1 µm steps (sim01), 2 Hz command steps, settled error per step
    [nm]: 1520 Hz, 74 / 107 / 119 / 183 / 226 / 314; 1600 Hz (the Table 2 column), 58 / 100 / 116 / 148 / 215 /
@@ -27,7 +27,10 @@ required accuracy of 200 nm".  This module repeats those tests on the modal engi
    141–142 Hz mirror modes at ``|z| = 1.00125`` at 1440 Hz (growth 1.8 /s); the 100 Hz cut-off turns those modes
    into static flexibility and calls the loop stable from 1037 Hz.  No finite run catches an arbitrarily slow
    divergence, so give the guide a cut-off above the modes that go unstable (or none) where the eigenvalue
-   problem is affordable.
+   problem is affordable.  4 s was still too short: with the 300 Hz cut-off the guide puts the stability limit at
+   2042 Hz, and 4 s trials met at 1880 and 1920 Hz (129 / 130 nm), but over 8 s (16 steps at 2 Hz) their settled
+   errors stay at 52–132 nm for ten steps and then grow, 185 / 264 / 398 / 597 / 875 / 1294 nm (1880 Hz) and
+   153 / 214 / ... / 1250 nm (1920 Hz), while 2040 Hz stays at 125–135 nm through all 16 steps.
 
 Results (atomic): ``control_limit.json`` (settings, the stability limit, every trial), ``control_limit.md`` and
 ``control_limit.png`` (largest settled error against the control frequency, per command rate).
@@ -87,9 +90,10 @@ class LimitSettings:
         On the standard model 100 Hz is too low: the 141–142 Hz mirror modes go unstable below about
         the Table 2 frequencies (module docstring, step 4); 300 Hz (1621 modes) costs ~45 s CPU per frequency.
     min_duration_s : float or None
-        Shortest simulated time of a trial [s]: a trial runs at least ``ceil(min_duration_s · command_hz)``
-        command steps (:func:`trial_steps`), so that a slowly diverging loop shows it (module docstring, step
-        4).  None: ``steps`` (or the study history's steps) only.
+        Shortest simulated time of a trial [s] (default 8): a trial runs at least
+        ``ceil(min_duration_s · command_hz)`` command steps (:func:`trial_steps`), so that a slowly diverging
+        loop shows it (module docstring, step 4: on the standard model 4 s missed divergences that appear after
+        ~5 s).  None: ``steps`` (or the study history's steps) only.
     """
 
     command_hz: tuple[float, ...] = (2.0, 1.0)
@@ -100,7 +104,7 @@ class LimitSettings:
     stability_tol_hz: float | None = None
     stability_grid: int = 6
     stability_cutoff_hz: float | None = None
-    min_duration_s: float | None = 4.0
+    min_duration_s: float | None = 8.0
 
     def __post_init__(self):
         if not self.command_hz or any(not (math.isfinite(c) and c > 0) for c in self.command_hz):
@@ -202,8 +206,8 @@ def trial_steps(study: StudyConfig, command_hz: float, settings: LimitSettings) 
     --------
     >>> from activemirror.studies.config import study_from_dict
     >>> s = study_from_dict({"history": {"kind": "step", "steps": 2}})
-    >>> [trial_steps(s, c, LimitSettings()) for c in (2.0, 1.0)]      # 4 s at 2 Hz and at 1 Hz
-    [8, 4]
+    >>> [trial_steps(s, c, LimitSettings()) for c in (2.0, 1.0)]      # 8 s at 2 Hz and at 1 Hz
+    [16, 8]
     >>> trial_steps(s, 2.0, LimitSettings(min_duration_s=None))        # the study's two steps
     2
     """

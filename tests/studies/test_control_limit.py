@@ -73,8 +73,8 @@ def test_found_frequency_meets_and_one_step_below_fails(coarse, limit, tmp_path)
     assert limit.limit_hz is not None and limit.below_hz == limit.limit_hz - SETTINGS.resolution_hz
     assert limit.unstable_hz <= limit.below_hz < limit.limit_hz <= SETTINGS.f_max_hz
     rows = {}
-    steps = trial_steps(study_from_dict(STUDY), 2.0, SETTINGS)  # 4 s by default: 8 steps at 2 Hz
-    assert steps == 8 and all(t.steps == steps for t in limit.trials if t.source == "simulation")
+    steps = trial_steps(study_from_dict(STUDY), 2.0, SETTINGS)  # 8 s by default: 16 steps at 2 Hz
+    assert steps == 16 and all(t.steps == steps for t in limit.trials if t.source == "simulation")
     for f in (limit.limit_hz, limit.below_hz):
         cfg = apply_overrides(study_from_dict(STUDY), {"controller.control_hz": int(f), "name": f"limit_{f:g}",
                                                        "history.steps": steps})
@@ -97,8 +97,9 @@ def test_found_frequency_meets_and_one_step_below_fails(coarse, limit, tmp_path)
 @pytest.mark.slow
 def test_cli_writes_the_result_and_settings_are_checked(tmp_path, capsys):
     """``activemirror control-limit``: with the stability scan stable on its whole (two-point) grid the lower
-    bracket is f_min, simulated. Coarse model, 1 Hz command steps, 4 steps (4 s, ``min_duration_s``): 280 Hz is
-    stable (discrete-pole margin +1.9e-4) but misses ±200 nm (266 nm), 320 Hz meets (190 nm); 240 Hz is already
+    bracket is f_min, simulated. Coarse model, 1 Hz command steps, 8 steps (8 s, ``min_duration_s``): 280 Hz is
+    stable (discrete-pole margin +1.9e-4) but misses ±200 nm (280 nm; 266 nm over 4 s), 320 Hz meets (190 nm,
+    the same over 4 s); 240 Hz is already
     unstable (margin -1.9e-5), so 280 Hz is the lowest stable grid point of a 40 Hz grid."""
     import yaml
 
@@ -114,7 +115,7 @@ def test_cli_writes_the_result_and_settings_are_checked(tmp_path, capsys):
     data = json.loads((out / "control_limit.json").read_text())
     (r,) = data["results"]
     assert (r["limit_hz"], r["below_hz"], r["unstable_hz"], r["stable_from_hz"]) == (320.0, 280.0, None, 280.0)
-    assert all(t["steps"] == 4 and t["source"] == "simulation" for t in r["trials"])  # 4 s at 1 Hz, none skipped
+    assert all(t["steps"] == 8 and t["source"] == "simulation" for t in r["trials"])  # 8 s at 1 Hz, none skipped
     errors = {t["control_hz"]: t["error_m"] for t in r["trials"]}
     assert errors[280.0] > 200e-9 >= errors[320.0]
     assert (out / "control_limit.png").is_file() and (out / "control_limit.md").is_file()
@@ -161,12 +162,14 @@ def test_actuator_plant_leaves_out_unseen_modes_and_residualizes_above_a_cutoff(
 
 
 def test_trials_last_at_least_the_minimum_duration():
-    """Each trial covers ``min_duration_s`` (default 4 s) of command steps, so that a slowly diverging loop shows
-    it (standard model, 1600 Hz, 2 Hz steps: 58 / 100 / 116 / 148 / 215 / 362 nm over the first six steps)."""
+    """Each trial covers ``min_duration_s`` (default 8 s) of command steps, so that a slowly diverging loop shows
+    it (standard model, 1600 Hz, 2 Hz steps: 58 / 100 / 116 / 148 / 215 / 362 nm over the first six steps; 1880 Hz:
+    52-132 nm for ten steps, then 185 ... 1294 nm by the 16th)."""
     study = study_from_dict(STUDY)  # two 0.5 s steps
-    assert trial_steps(study, 2.0, LimitSettings()) == 8 and trial_steps(study, 1.0, LimitSettings()) == 4
+    assert trial_steps(study, 2.0, LimitSettings()) == 16 and trial_steps(study, 1.0, LimitSettings()) == 8
     assert trial_steps(study, 2.0, LimitSettings(min_duration_s=None)) == 2
-    assert trial_steps(study, 2.0, LimitSettings(steps=12)) == 12  # more steps than the minimum are kept
+    assert trial_steps(study, 2.0, LimitSettings(steps=20)) == 20  # more steps than the minimum are kept
+    assert trial_steps(study, 2.0, LimitSettings(steps=12)) == 16  # fewer are raised to 8 s
     assert trial_steps(study, 0.3, LimitSettings(min_duration_s=1.0)) == 2  # ceil(0.3) = 1 < the study's 2
     assert trial_steps(study, 3.0, LimitSettings(min_duration_s=1.0)) == 3
     with pytest.raises(ConfigError, match="min_duration_s"):
