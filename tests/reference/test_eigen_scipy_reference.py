@@ -240,3 +240,42 @@ def test_stiffened_hinges_scipy_route_matches_mystran(stiffened_pair):
     for i, lam in enumerate(a.modes.eigenvalues[6:], start=6):
         below = sturm_count(mats.stiffness, mats.mass, lam * (1 - 1e-7))
         assert below <= i < sturm_count(mats.stiffness, mats.mass, lam * (1 + 1e-7)), i
+
+
+@pytest.mark.slow
+def test_standard_stiffened_low_spectrum_matches_mystran(tmp_path, mystran_exe):
+    """Standard preset with the stiffened petal hinges to 45 Hz, the deck whose σ₀ slice once disagreed with its
+    neighbour in the 14.4–30.7 Hz overlap (37 vs 37 roots, near-double petal roots) and sent the build to its
+    MYSTRAN fallback. Reference: data/standard_stiffened_spectrum.txt (MYSTRAN SOL 103, float32 OP2, 61 slices):
+
+    * the Sturm counts (one factorisation each, no Lanczos) at 10, 20, 25, 35, 40 and 45 Hz (each ≥ 7.8e-4
+      relative from the nearest root) equal the number of MYSTRAN roots below them (145 at 45 Hz);
+    * the scipy slices give MYSTRAN's 145 roots, the elastic ones within 1e-6 relative (the full 1000 Hz build
+      measured 2.8e-7 at most, median 2.0e-8, over 3812 roots), and every overlap's cluster subspaces agree
+      (largest principal-angle sine below ``SUBSPACE_SIN_TOL``; 8.1e-7 in the full build).
+
+    The σ₀ slice is the one of the full build (0 … 30.72 Hz); here its neighbour overlaps it in 22.4 … 30.7 Hz
+    (four slices, no restarts, sine 8.1e-7: measured while writing this test).
+
+    Needs MYSTRAN's standard stiffened A-set (one SOL 101 run, 15 s CPU, cached by deck hash)."""
+    from activemirror.fem_import.reference.build import _a_set_matrices
+    from activemirror.fem_import.reference.deck import build_deck, modal_deck_text
+    from activemirror.fem_import.reference.eigen_scipy import SUBSPACE_SIN_TOL, sliced_eigsh, sturm_count
+    from activemirror.fem_import.reference.params import reference_params
+
+    p = reference_params("standard", hinge="stiffened")
+    deck = tmp_path / "deck" / "reference_modes.bdf"
+    deck.parent.mkdir()
+    deck.write_text(modal_deck_text(build_deck(p), p.solve.n_modes))
+    mats = _a_set_matrices(deck, tmp_path)
+    ref = np.loadtxt(Path(__file__).parent / "data" / "standard_stiffened_spectrum.txt")
+    for hz in (10.0, 20.0, 25.0, 35.0, 40.0, 45.0):
+        lam = (2 * math.pi * hz) ** 2
+        assert sturm_count(mats.stiffness, mats.mass, lam) == np.count_nonzero(ref < lam), hz
+    res = sliced_eigsh(mats.stiffness, mats.mass, cutoff_hz=45.0, workers=2)
+    lam_cut = (2 * math.pi * 45.0) ** 2
+    got = res.eigenvalues[res.eigenvalues <= lam_cut]
+    assert got.size == ref.size == 145
+    assert np.max(np.abs(got[6:] - ref[6:]) / ref[6:]) < 1e-6
+    assert np.all(np.abs(got[:6]) < (2 * math.pi * 0.05) ** 2)
+    assert res.overlap_sine < SUBSPACE_SIN_TOL
