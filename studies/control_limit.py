@@ -30,7 +30,11 @@ required accuracy of 200 nm".  This module repeats those tests on the modal engi
    problem is affordable.  4 s was still too short: with the 300 Hz cut-off the guide puts the stability limit at
    2042 Hz, and 4 s trials met at 1880 and 1920 Hz (129 / 130 nm), but over 8 s (16 steps at 2 Hz) their settled
    errors stay at 52–132 nm for ten steps and then grow, 185 / 264 / 398 / 597 / 875 / 1294 nm (1880 Hz) and
-   153 / 214 / ... / 1250 nm (1920 Hz), while 2040 Hz stays at 125–135 nm through all 16 steps.
+   153 / 214 / ... / 1250 nm (1920 Hz), while 2040 Hz stays at 125–135 nm through all 16 steps.  8 s trials then
+   give 2000 Hz for both command rates, but 2000 Hz too diverges later: 120–135 nm for 26 steps, 151 ... 212 nm by
+   step 32 (16 s), while 2040 and 2080 Hz stay at 118–143 nm over 16 s.  So a limit found below an approximate
+   guide's is flagged in the table (:func:`_table`); on the standard model the limit is the stability limit,
+   2040 Hz on the 40 Hz grid, for 2 Hz and 1 Hz command steps alike.
 
 Results (atomic): ``control_limit.json`` (settings, the stability limit, every trial), ``control_limit.md`` and
 ``control_limit.png`` (largest settled error against the control frequency, per command rate).
@@ -345,6 +349,8 @@ def _table(results, study: StudyConfig, settings: LimitSettings) -> str:
         lines.append(f"| {r.command_hz:g} | {limit} | {below} | {r.stable_from_hz:.0f} | "
                      f"{study_values.get(r.command_hz, '-')} | {len(r.trials)} | "
                      f"{max((t.steps for t in r.trials), default=0)} |")
+    lines += [_below_guide_note(r, settings) for r in results if r.limit_hz is not None
+              and r.limit_hz < r.stable_from_hz]
     lines += ["", "| command rate [Hz] | control [Hz] | largest settled error [nm] | meets | from |", "|---|---|---|---|---|"]
     for r in results:
         for t in sorted(r.trials, key=lambda t: t.control_hz):
@@ -352,6 +358,16 @@ def _table(results, study: StudyConfig, settings: LimitSettings) -> str:
             lines.append(f"| {r.command_hz:g} | {t.control_hz:g} | {err} | {'yes' if t.meets else 'no'} | "
                          f"{t.source} |")
     return "\n".join(lines) + "\n"
+
+
+def _below_guide_note(r: LimitResult, settings: LimitSettings) -> str:
+    """A caution line for a limit found below the (approximate) stability guide's limit (module docstring,
+    step 4: the trials there may have met only because they stopped before a slow divergence showed)."""
+    steps = max((t.steps for t in r.trials), default=0)
+    return (f"\n**Caution ({r.command_hz:g} Hz steps):** the limit {r.limit_hz:g} Hz is below the stability guide's "
+            f"{r.stable_from_hz:.0f} Hz: its {steps}-step trials met, but the guide's poles outside the unit circle "
+            "there mean a slow divergence a longer run may show (standard model: 2000 Hz met over 8 s, passed "
+            "200 nm after 16 s).")
 
 
 def _figure(results, path: Path) -> None:

@@ -174,3 +174,18 @@ def test_trials_last_at_least_the_minimum_duration():
     assert trial_steps(study, 3.0, LimitSettings(min_duration_s=1.0)) == 3
     with pytest.raises(ConfigError, match="min_duration_s"):
         LimitSettings(min_duration_s=0.0)
+
+
+def test_a_limit_below_the_stability_guide_is_flagged():
+    """A limit below the guide's stability limit gets a caution line in the table (module docstring, step 4;
+    standard model, 300 Hz cut-off: guide 2042 Hz, 8 s trials met at 2000 Hz, whose settled error passed 200 nm
+    after 16 s); a limit at or above it gets none."""
+    from activemirror.studies.control_limit import LimitResult, Trial, _table
+
+    study, settings = study_from_dict(STUDY), LimitSettings()
+    trials = (Trial(2000.0, 134.6e-9, True, "simulation", 0.0, 16), Trial(1960.0, 272.9e-9, False, "simulation", 0.0, 16))
+    below = LimitResult(2.0, 2000.0, 1960.0, 2042.4, None, trials)
+    assert "**Caution (2 Hz steps):** the limit 2000 Hz is below the stability guide's 2042 Hz: its 16-step" in \
+        _table((below,), study, settings)
+    above = LimitResult(2.0, 2080.0, 2040.0, 2042.4, 2040.0, trials)
+    assert "Caution" not in _table((above,), study, settings)
