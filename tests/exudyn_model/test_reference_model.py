@@ -1,11 +1,12 @@
-"""The Exudyn FFRF system of the coarse reference satellite (issue 5) against MYSTRAN's own modes.
+"""The Exudyn FFRF system of the coarse reference satellite (issue 5) against the full model's FE modes.
 
 Bodies, joints and actuator paths come from the Craig–Bampton components of the reductions
 (``structure_from_components`` on ``prepare_craig_bampton``, as in tests/reduction/test_cb_reference.py),
 interface-reduced as ``structure_from_reference`` does by default (``reduce_interfaces``: 2026 → about 630
 coordinates); here they are assembled by Exudyn (FFRF bodies, body-fixed compiled actuator paths, hinge
-connectors) and linearized by Exudyn. Reference: the full model's free-free modes from MYSTRAN SOL 103 (Lanczos), a different
-program on the unreduced model.
+connectors) and linearized by Exudyn. Reference: the full model's free-free FE modes (scipy shift-invert slices
+on MYSTRAN's assembled A-set K, M, each slice Sturm-checked; the build default), a different program on the
+unreduced model.
 """
 
 import numpy as np
@@ -43,7 +44,7 @@ def test_exudyn_linearized_reference_matches_the_fe_modes(reference, linearized)
     w2, vec = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, 40, matrices=matrices)
     f = np.sqrt(np.abs(w2)) / (2 * np.pi)
     assert np.all(f[:6] < 0.05)                      # six rigid-body modes (free floating; measured ≤ 3.1e-3 Hz)
-    full = fe.modes.frequencies_hz[6:36]             # MYSTRAN SOL 103 of the full coarse model
+    full = fe.modes.frequencies_hz[6:36]             # FE modes of the full coarse model
     assert np.max(np.abs(f[6:36] / full - 1)) < 0.01  # issue: first 30 elastic within 1 % (measured 1.5e-3)
     names = name_modes(plant, vec, f)
     assert names[:6] == ["rigid"] * 6
@@ -94,7 +95,7 @@ def test_rbe2_hinge_patches_keep_the_fe_modes(reference, linearized):
     """Hinge joints on the deck's own hinge RBE2 grids (system.hinge_patches with rbe2): the petal side on its
     hinge grid and the three back-plane grids the grid's RBE2 ties, the central side on the repository grid and
     its RBE2 back-plane grids (where that is only two grids, the nearest nodes). The linearized system keeps the
-    first 30 elastic frequencies within 1 % of MYSTRAN's SOL 103 modes of the full coarse model (issue 5;
+    first 30 elastic frequencies within 1 % of the FE modes of the full coarse model (issue 5;
     measured 0.25 %, single-node markers 0.24 %), and the hinge modes within 1e-3 of the single-node-marker
     system's (second method)."""
     from activemirror.exudyn_model.from_fe import rbe2_dependents
@@ -130,7 +131,7 @@ def test_rbe2_hinge_patches_keep_the_fe_modes(reference, linearized):
     w2, vec = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, 40)
     f = np.sqrt(np.abs(w2)) / (2 * np.pi)
     assert np.all(f[:6] < 0.05)
-    full = fe.modes.frequencies_hz[6:36]                 # MYSTRAN SOL 103 of the full coarse model
+    full = fe.modes.frequencies_hz[6:36]                 # FE modes of the full coarse model
     assert np.max(np.abs(f[6:36] / full - 1)) < 0.01
     p0, mats0 = linearized
     w0, vec0 = linearized_modes(p0.exu, p0.mbs, p0.stepper.simulation_settings, 40, matrices=mats0)
@@ -143,7 +144,7 @@ def test_rbe2_hinge_patches_keep_the_fe_modes(reference, linearized):
 
 def test_linearized_check_of_the_coarse_reference(reference, linearized):
     """exudyn_model.verification.linearized_check (what benchmarks/bench_exudyn.py can print for the standard
-    model): on coarse, six rigid modes, the first 30 elastic within 1 % of MYSTRAN SOL 103 of the full model
+    model): on coarse, six rigid modes, the first 30 elastic within 1 % of the FE modes of the full model
     (measured 0.235 %, as test_exudyn_linearized_reference_matches_the_fe_modes), the petal hinge modes at
     5.6–5.9 Hz and the spike pair named; a tolerance below the error fails."""
     from activemirror.exudyn_model.verification import linearized_check
@@ -163,11 +164,11 @@ def test_linearized_check_of_the_coarse_reference(reference, linearized):
 
 def test_linearized_check_reports_a_pair_cut_by_the_window(reference, linearized):
     """On standard the first 30 elastic modes end between the two spike bending modes (FE modes 36 and 37,
-    MYSTRAN SOL 103 18.874 / 18.948 Hz; Exudyn 18.879 / 18.956 Hz, both named after the spike), so only one
+    FE modes 18.874 / 18.948 Hz; Exudyn 18.879 / 18.956 Hz, both named after the spike), so only one
     spike mode lies in the window: linearized_check names and reports the modes just beyond it. Reproduced on
     coarse (spike pair = elastic modes 24 and 25, Exudyn 19.25 / 19.27 Hz) by ending the window at the first
     spike mode: the second is reported beyond it, at the frequency of the full window's second spike mode (same
-    linearization), and within 1 % of MYSTRAN SOL 103's mode of that index (measured 19.26 Hz)."""
+    linearization), and within 1 % of the FE mode of that index (measured 19.26 Hz)."""
     from activemirror.exudyn_model.verification import linearized_check
 
     fe, _ = reference

@@ -1,8 +1,8 @@
 """Craig–Bampton components of the coarse reference satellite (issue 4 §3) against MYSTRAN's own solutions.
 
 The model is built with MYSTRAN (cached by deck hash) and K, M are MYSTRAN's A-set printout of the modal
-deck. Every reference is independent of the reduction: the FE modes (MYSTRAN SOL 103 Lanczos on the full
-model), the influence functions K̄⁻¹ (MYSTRAN SOL 101 with the SPOINT/MPC actuators, a different deck and
+deck. Every reference is independent of the reduction: the FE modes (scipy Sturm-checked slices on MYSTRAN's
+A-set K, M of the full model), the influence functions K̄⁻¹ (MYSTRAN SOL 101 with the SPOINT/MPC actuators, a different deck and
 solution), the grid-point weight generator's mass (GPWG), and the axial path stiffness of the deck (two
 bearings of 1 N/m in parallel, study §2).
 """
@@ -94,7 +94,7 @@ def test_mass_is_conserved(coarse):
 
 
 def test_assembled_components_reproduce_the_fe_modes(coarse, assembly_w2):
-    """Issue 4: six rigid-body modes, first 30 elastic frequencies within 1 % of MYSTRAN's SOL 103 modes.
+    """Issue 4: six rigid-body modes, first 30 elastic frequencies within 1 % of the full model's FE modes.
 
     Measured: max error 1.5e-3 at a 150 Hz fixed-interface cutoff (6.2e-4 at 500 Hz); the part not from
     truncation comes from lumping the stinger and actuator-body masses onto their attachment grids.
@@ -190,8 +190,8 @@ def test_rbe2_dependent_line_of_sight_grids_move_rigidly(coarse):
 
 def test_structure_linearized_frequencies_match_the_fe_modes(coarse, assembly_w2):
     """Issue 5 on the reference model: the Exudyn Structure (bodies, joints, actuator paths) linearised in
-    numpy about its reference configuration: six rigid modes, first 30 elastic within 1 % of MYSTRAN's
-    SOL 103, and the same frequencies as the Craig–Bampton assembly it was built from (same space)."""
+    numpy about its reference configuration: six rigid modes, first 30 elastic within 1 % of the full
+    model's FE modes, and the same frequencies as the Craig–Bampton assembly it was built from (same space)."""
     fe, prep, split, comps, _ = coarse
     los = [int(g) for g in fe.metadata["los_grids"].split()]
     structure = structure_from_components(prep.fe, split, comps, los_grids=los)

@@ -1,7 +1,7 @@
 """Guyan condensation of the coarse reference satellite (MYSTRAN A-set K, M; issue 4 §2, study §5).
 
-References: MYSTRAN's SOL 103 modes of the same modal deck (the A-set K, M are the matrices of that run) and
-its SOL 101 influence functions (K̄⁻¹, single precision in the OP2: relative rounding 2⁻²⁴ ≈ 6e-8); the
+References: the FE modes of the same modal deck (scipy slices on the A-set K, M that MYSTRAN assembled for
+it) and its SOL 101 influence functions (K̄⁻¹, single precision in the OP2: relative rounding 2⁻²⁴ ≈ 6e-8); the
 Rayleigh–Ritz theorem (a Guyan model is a Ritz model of the full one, so each of its frequencies bounds the
 full one of the same index from above, and nested master sets give nested Ritz spaces); scipy's own
 shift-invert Lanczos for the fixed-interface frequencies.
