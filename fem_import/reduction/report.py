@@ -1,4 +1,4 @@
-"""Accuracy report of the reduced models against the full finite-element solution.
+r"""Accuracy report of the reduced models against the full finite-element solution.
 
 Per method (modal truncated, modal residualized, Guyan, Craig–Bampton assembly):
 
@@ -13,6 +13,20 @@ The full-model FRF uses every mode of the full K, M with modal damping ξ when t
 dense eigensolution (:data:`DENSE_FULL_LIMIT` DOFs); larger models get a direct sparse solve of
 ``(K(1 + 2jξ) − Ω²M) u = Uᵀ`` (structural damping, equal to modal damping ξ at every resonance); without K
 and M it is the superposition of every FE mode with modal damping ξ plus the static residual of K̄⁻¹.
+
+Every reduced model's FRF is computed with the damping model of that reference (:data:`STRUCTURAL` or
+:data:`MODAL`), so that the error measures the reduction, not a difference of damping models:
+
+* structural, loss factor 2ξ on every stiffness: modal models
+  :math:`\sum_m x_{am}^2/(\omega_m^2(1 + 2j\xi_m) - \Omega^2) + D_{aa}/(1 + 2j\xi)` (the residual flexibility
+  D is a stiffness' inverse, so it carries the same complex factor), Guyan
+  :math:`u^T(\tilde K(1 + 2j\xi) - \Omega^2\tilde M)^{-1}u` (the exact condensation of the damped K, since the
+  static condensation T does not change when K is scaled), Craig–Bampton likewise on its assembled K, M;
+* modal, ratio ξ on every mode: modal models as eq. (1) plus the real D; Guyan and Craig–Bampton by the sum
+  over *all* their own modes with ratio ξ (§5: there is no exact reduction of modal damping).
+
+The FRF of each model with its own damping (modal ξ plus a real D; Guyan C̃ = βK̃; Craig–Bampton modes to twice
+the top frequency with ξ plus an undamped static residual) is reported beside it (``frf_own_damping_*``).
 """
 
 from __future__ import annotations
@@ -64,6 +78,11 @@ DIRECT_PIVOT_THRESH = 1e-3
 #: Backward error above which a direct FRF solve is repeated with partial pivoting.
 DIRECT_BACKWARD_TOL = 1e-12
 FREQUENCY_TOLERANCE = 0.05
+#: Damping models of the FRF comparison (module docstring).
+STRUCTURAL, MODAL = "structural", "modal"
+#: Largest Craig–Bampton assembly whose FRF is the sum over all its modes (dense eigensolution, as
+#: :meth:`AssembledModel.modes`); larger ones with structural damping are solved directly (:func:`direct_frf`).
+DENSE_REDUCED_LIMIT = 6000
 #: Default fixed-interface cutoff of the Craig–Bampton components [Hz]: the 500 Hz controller band of §3. The
 #: components keep every boundary DOF (static constraint modes) beside these modes, so the assembly is exact in
 #: statics and the FRF above the band is carried by the constraint modes; 2000 Hz gave about 3100 coordinates on
@@ -85,6 +104,10 @@ class MethodAccuracy:
     frf_median_error: list
     frf_max_error: list
     notes: str = ""
+    #: The FRF errors of the model with its own damping (module docstring) and that damping, in words.
+    frf_own_damping_median_error: list = field(default_factory=list)
+    frf_own_damping_max_error: list = field(default_factory=list)
+    own_damping: str = ""
 
 
 @dataclass(frozen=True)
@@ -99,6 +122,8 @@ class ReductionReport:
     frf_reference: str
     flexibility_reference: str
     methods: list
+    #: :data:`STRUCTURAL` or :data:`MODAL`: the damping model of the reference and of every method's FRF.
+    frf_damping: str = MODAL
     skipped: list = field(default_factory=list)
     #: :func:`flexibility_error` of the symmetrised K̄⁻¹ against K̄⁻¹ itself: the floor of every symmetric model's
     #: static error (the residualized modal model uses the symmetrised K̄⁻¹, eq. (26)).
@@ -110,6 +135,7 @@ class ReductionReport:
         """The JSON-serialisable numbers."""
         return {"model": self.model, "full_dofs": self.full_dofs, "full_frequencies_hz": self.full_frequencies_hz,
                 "frf_actuators": self.frf_actuators, "frf_reference": self.frf_reference,
+                "frf_damping": self.frf_damping,
                 "flexibility_reference": self.flexibility_reference,
                 "flexibility_asymmetry": self.flexibility_asymmetry,
                 "frf_frequencies_hz": self.frf_frequencies_hz,
@@ -135,28 +161,84 @@ def _frf_errors(h: np.ndarray, h_full: np.ndarray) -> tuple[list, list]:
     return np.median(rel, axis=0).tolist(), rel.max(axis=0).tolist()
 
 
+def _stiffness_factor(damping_model: str, damping: float) -> complex:
+    """(1 + 2jξ) for structural damping (it multiplies every stiffness, so it divides every flexibility), else 1."""
+    return 1.0 + 2j * damping if damping_model == STRUCTURAL else 1.0
+
+
+def mode_sum(left, right, w2, zeta, frequencies_hz, damping_model: str) -> np.ndarray:
+    r"""Driving-point modal sums :math:`H_a = \sum_m l_{am} r_{ma} / d_m(\Omega)`, (n_f, n_a) [m/N].
+
+    :math:`d_m = \omega_m^2(1 + 2j\xi_m) - \Omega^2` (:data:`STRUCTURAL`, exact for :math:`K(1 + 2j\xi)`) or
+    :math:`\omega_m^2 - \Omega^2 + 2j\xi_m\omega_m\Omega` (:data:`MODAL`, eq. (1)); ``left`` (n_a, n_m) [m],
+    ``right`` (n_m, n_a) [1], ``w2`` ω² [rad²/s²], ``zeta`` ξ (scalar or per mode).
+    """
+    w = 2.0 * np.pi * np.asarray(frequencies_hz, dtype=float)[:, None]
+    w2 = np.asarray(w2, dtype=float)
+    if damping_model == STRUCTURAL:
+        denom = w2 * (1.0 + 2j * np.asarray(zeta)) - w**2
+    elif damping_model == MODAL:
+        denom = w2 - w**2 + 2j * np.asarray(zeta) * np.sqrt(w2) * w
+    else:
+        raise ConfigError(f"frf_damping = {damping_model!r}; give {STRUCTURAL!r} or {MODAL!r}")
+    return np.einsum("am,fm,ma->fa", left, 1.0 / denom, right)
+
+
+def _modal_frf(mm, acts, freqs, damping: float, damping_model: str) -> np.ndarray:
+    """Driving-point FRFs of a modal model with ``damping_model`` (module docstring); (n_f, n_a)."""
+    rows, cols = mm.outputs.rows("actuator_displacement")[acts], mm.inputs.rows("actuator_force")[acts]
+    h = mode_sum(mm.C_q[rows], mm.B[:, cols], mm.omega**2, mm.zeta, freqs, damping_model)
+    return h + mm.D[rows, cols][None, :] / _stiffness_factor(damping_model, damping)
+
+
+def _matrix_frf(modes, left, right, static, n_rigid: int, freqs, damping: float, damping_model: str) -> np.ndarray:
+    """Driving-point FRFs of a reduced model from all its modes, outputs ``left`` (n_a, n), loads ``right`` (n, n_a).
+
+    ``modes`` = (ω², Φ) of every finite mode, mass-normalised, the ``n_rigid`` rigid ones first. The sum over the
+    elastic ones (:func:`mode_sum`) plus ``(static − Σ x²/ω²)/(1 + 2jξ)``: the part of the exact static response
+    ``static`` (n_a,) that no finite mode carries (massless coordinates; round-off otherwise).
+    """
+    w2, phi = modes
+    keep = np.isfinite(w2) & (np.arange(w2.size) >= n_rigid)
+    w2, phi = np.maximum(w2[keep], np.finfo(float).tiny), phi[:, keep]
+    lx, rx = left @ phi, phi.T @ right
+    residual = static - np.einsum("am,ma->a", lx / w2, rx)
+    logger.debug("reduced FRF: static part outside the modes %.1e of the static response",
+                 np.abs(residual).max() / np.abs(static).max())
+    return mode_sum(lx, rx, w2, damping, freqs, damping_model) + \
+        residual[None, :] / _stiffness_factor(damping_model, damping)
+
+
 def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: float, bus_grid=None,
-              los_grids=None) -> tuple[np.ndarray, str]:
-    """Driving-point FRFs of the full model and a sentence saying how they were computed."""
+              los_grids=None, damping_model: str | None = None) -> tuple[np.ndarray, str, str]:
+    """Driving-point FRFs of the full model, a sentence saying how, and the damping model (:data:`STRUCTURAL`
+    or :data:`MODAL`; default: modal unless the model is solved directly)."""
     if matrices is None:
+        damping_model = damping_model or MODAL
         full = modal_model(fe, cutoff_hz=np.inf, damping=damping, bus_grid=bus_grid, los_grids=los_grids)
-        return full.frequency_response(freqs)[:, actuators, actuators], \
-            (f"all {fe.modes.count} FE modes with modal damping {damping:g} plus the static residual of K̄⁻¹ (no K, M: "
-             "this is the residualized modal model with every FE mode, so it checks truncation, not the modes)")
+        return _modal_frf(full, actuators, freqs, damping, damping_model), \
+            (f"all {fe.modes.count} FE modes with {damping_model} damping {damping:g} plus the static residual of "
+             "K̄⁻¹ (no K, M: this is the residualized modal model with every FE mode, so it checks truncation, not "
+             "the modes)"), damping_model
     mats = matrices.without_null_dofs()
     ut = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
                              rigid_links=mats.rigid_links)[actuators].T.toarray()
     if mats.size <= DENSE_FULL_LIMIT:
+        damping_model = damping_model or MODAL
         w2, phi = generalized_eigh(mats.stiffness.toarray(), mats.mass.toarray())
         finite = np.isfinite(w2)
         x = ut.T @ phi[:, finite]
-        w2 = np.maximum(w2[finite], 0.0)
-        w = 2 * np.pi * freqs[:, None]
-        h = np.einsum("am,fm->fa", x**2, 1.0 / (w2 - w**2 + 2j * damping * np.sqrt(w2) * w))
-        return h, f"all {int(finite.sum())} modes of the full K, M with modal damping {damping:g}"
+        h = mode_sum(x, x.T, np.maximum(w2[finite], 0.0), damping, freqs, damping_model)
+        return h, (f"all {int(finite.sum())} modes of the full K, M with {damping_model} damping "
+                   f"{'2ξ = ' if damping_model == STRUCTURAL else 'ξ = '}"
+                   f"{(2 if damping_model == STRUCTURAL else 1) * damping:g}"), damping_model
+    if damping_model not in (None, STRUCTURAL):
+        raise ConfigError(f"frf_damping = {damping_model!r}: the {mats.size}-DOF full model (over "
+                          f"{DENSE_FULL_LIMIT}) is solved directly, with structural damping only; give "
+                          f"{STRUCTURAL!r} or leave it out")
     out = direct_frf(mats.stiffness, mats.mass, ut, freqs, damping)
-    return out, (f"direct solve of the full {mats.size}-DOF K, M with structural damping 2ξ = {2 * damping:g} "
-                 "(equal to modal ξ at resonance; off resonance the two damping models differ by up to ~2ξ)")
+    return out, f"direct solve of the full {mats.size}-DOF K, M with structural damping 2ξ = {2 * damping:g}", \
+        STRUCTURAL
 
 
 def direct_frf(stiffness, mass, ut: np.ndarray, frequencies_hz, damping: float) -> np.ndarray:
@@ -303,7 +385,7 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                      reference_hz: float = DEFAULT_REFERENCE_HZ, masters: MasterSelection | None = None,
                      guyan_slave_hz=(), bus_grid=None, los_grids=None,
                      frf_actuators=None, n_frf: int = 300, frf_max_hz: float = 1000.0,
-                     cb_prepare=None, craig_bampton: bool = True) -> ReductionReport:
+                     cb_prepare=None, craig_bampton: bool = True, frf_damping: str | None = None) -> ReductionReport:
     """Build every reduced model of ``fe`` and measure it against the full FE solution.
 
     Guyan and Craig–Bampton need ``matrices`` (K, M); without them only the modal models are reported.
@@ -313,7 +395,9 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     ``frf_actuators`` are actuator indices (default: first, middle, last). ``cb_prepare(fe, matrices)`` returns
     the :class:`~activemirror.fem_import.reduction.craig_bampton.PreparedComponents` of the Craig–Bampton split
     (the reference model: :func:`activemirror.fem_import.reference.components.prepare_craig_bampton`); by
-    default the FE model's own components are split as they are.
+    default the FE model's own components are split as they are. ``frf_damping`` (:data:`STRUCTURAL` or
+    :data:`MODAL`) sets the damping model of the FRF comparison; by default that of the full-model reference
+    (structural above :data:`DENSE_FULL_LIMIT` DOFs, else modal).
     """
     fe = mass_normalised(fe, matrices)
     fe, flex_source = _with_influence(fe, matrices)
@@ -327,24 +411,27 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     freqs = np.geomspace(1.0, frf_max_hz, n_frf)
     n_rigid = find_rigid_modes(fe, 1e-4).size
     full_hz = elastic_frequencies_hz(fe.modes.eigenvalues, n_rigid)
-    h_full, frf_reference = _full_frf(fe, matrices, acts, freqs, damping, bus_grid, los_grids)
+    h_full, frf_reference, dmodel = _full_frf(fe, matrices, acts, freqs, damping, bus_grid, los_grids, frf_damping)
     methods, curves = [], {}
     for residualize in (False, True):
         mm = modal_model(fe, cutoff_hz=cutoff_hz, damping=damping, residualize=residualize, bus_grid=bus_grid,
                          los_grids=los_grids)
         name = "modal, residualized" if residualize else "modal, truncated"
-        h = mm.frequency_response(freqs)[:, acts, acts]
+        h = _modal_frf(mm, acts, freqs, damping, dmodel)
         curves[name] = h
         table = _frequency_table(np.sort(mm.frequencies_hz[~mm.rigid]), full_hz)
+        own = _own_errors(mm.frequency_response(freqs)[:, acts, acts], h_full,
+                          f"modal xi = {damping:g}" + (" plus a real residual D" if residualize else ""))
         methods.append(MethodAccuracy(name, mm.n_modes, f"modes ({int(mm.rigid.sum())} rigid rotations)",
                                       flexibility_error(mm.static_response(), flex), *table, *_frf_errors(h, h_full),
-                                      notes=f"elastic modes up to {cutoff_hz:g} Hz (exact FE frequencies)"))
+                                      notes=f"elastic modes up to {cutoff_hz:g} Hz (exact FE frequencies)", **own))
     skipped = []
     if matrices is None:
         skipped += [{"method": m, "reason": "no K and M (matrices.npz or a deck for MYSTRAN)"} for m in
                     ("Guyan", "Craig-Bampton")]
     else:
-        common = dict(flex=flex, full_hz=full_hz, freqs=freqs, acts=acts, h_full=h_full, damping=damping)
+        common = dict(flex=flex, full_hz=full_hz, freqs=freqs, acts=acts, h_full=h_full, damping=damping,
+                      dmodel=dmodel)
         base = MasterSelection() if masters is None else masters
         builds = [("Guyan", lambda: _guyan(fe, matrices, base, bus_grid, los_grids, reference_hz, **common))]
         builds += [(f"Guyan, fixed-interface >= {f:g} Hz",
@@ -364,39 +451,51 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
             curves[name] = h
     return ReductionReport(model=fe.name, full_dofs=None if matrices is None else int(matrices.size),
                            full_frequencies_hz=full_hz[:N_FREQUENCIES].tolist(), frf_actuators=acts.tolist(),
-                           frf_reference=frf_reference, flexibility_reference=flex_source,
+                           frf_reference=frf_reference, frf_damping=dmodel, flexibility_reference=flex_source,
                            frf_frequencies_hz=freqs.tolist(), methods=methods, skipped=skipped, frf_full=h_full,
                            frf_methods=curves, flexibility_asymmetry=flexibility_error(0.5 * (flex + flex.T), flex))
 
 
-def _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz, *, flex, full_hz, freqs, acts, h_full, damping):
+def _own_errors(h_own, h_full, what: str) -> dict:
+    """The ``frf_own_damping_*`` fields of :class:`MethodAccuracy`."""
+    median, largest = _frf_errors(h_own, h_full)
+    return dict(frf_own_damping_median_error=median, frf_own_damping_max_error=largest, own_damping=what)
+
+
+def _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz, *, flex, full_hz, freqs, acts, h_full, damping,
+           dmodel):
     gm = guyan_model(fe, matrices, masters=masters, bus_grid=bus_grid, los_grids=los_grids, damping=damping,
                      reference_hz=reference_hz)
-    h = gm.frequency_response(freqs)[:, acts, acts]
+    rows, cols = gm.outputs.rows("actuator_displacement")[acts], gm.inputs.rows("actuator_force")[acts]
+    static = np.diag(gm.static_response())[acts]
+    h = _matrix_frf(generalized_eigh(gm.K, gm.M), gm.C_q[rows], gm.B[:, cols], static, gm.rigid_modes.shape[1], freqs,
+                    damping, dmodel)
+    own = _own_errors(gm.frequency_response(freqs)[:, acts, acts], h_full,
+                      f"C = beta K, xi = {damping:g} at {reference_hz:g} Hz")
     table = _frequency_table(elastic_frequencies_hz(gm.eigenvalues(), gm.rigid_modes.shape[1]), full_hz)
     name = "Guyan" if masters.slave_cutoff_hz is None else f"Guyan, fixed-interface >= {masters.slave_cutoff_hz:g} Hz"
     kinds = ", ".join(f"{gm.master_sources.count(k)} {k}" for k in dict.fromkeys(gm.master_sources))
     return MethodAccuracy(name, gm.n_dofs, "master DOFs", flexibility_error(gm.static_response(), flex),
-                          *table, *_frf_errors(h, h_full),
-                          notes=f"masters: {kinds}; C = beta K, xi = {damping:g} at {reference_hz:g} Hz"), h
+                          *table, *_frf_errors(h, h_full), notes=f"masters: {kinds}", **own), h
 
 
 def _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, masters, bus_grid, los_grids, *, flex, full_hz, freqs,
-                   acts, h_full, damping):
+                   acts, h_full, damping, dmodel):
     prep = cb_prepare(fe, matrices) if cb_prepare is not None else None
     fe_cb, mats = (prep.fe, prep.matrices) if prep is not None else (fe, matrices)
     split = split_components(fe_cb, mats)
     if prep is None and len(split.names) == 1:
         return _one_body(fe, matrices, cb_cutoff_hz, masters, bus_grid, los_grids, flex=flex, full_hz=full_hz,
-                         freqs=freqs, acts=acts, h_full=h_full, damping=damping)
+                         freqs=freqs, acts=acts, h_full=h_full, damping=damping, dmodel=dmodel)
     comps = component_models(fe_cb, mats, cutoff_hz=cb_cutoff_hz, split=split)
     asm = assemble_components(fe_cb, split, comps, actuator_map=None if prep is None else prep.actuator_map)
-    h = asm.frequency_response(freqs, damping=damping, actuators=acts)[:, np.arange(acts.size), np.arange(acts.size)]
+    h, h_own = _assembly_frf(asm, acts, freqs, damping, dmodel)
     static = asm.static_response()
     notes = [f"{len(comps)} components, fixed-interface modes up to {cb_cutoff_hz:g} Hz"]
     if prep is not None and prep.residual_flexibility is not None:
         static = static + prep.residual_flexibility  # the condensed grids' own flexibility (ends held)
-        h = h + np.diag(prep.residual_flexibility)[acts][None, :]
+        h = h + np.diag(prep.residual_flexibility)[acts][None, :] / _stiffness_factor(dmodel, damping)
+        h_own = h_own + np.diag(prep.residual_flexibility)[acts][None, :]
     if prep is not None:
         notes += list(prep.notes)
     notes.append("coordinates per body: " + ", ".join(f"{c.name} {c.boundary_dofs.shape[0]}+{c.fixed_interface_hz.size}"
@@ -405,22 +504,52 @@ def _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, masters, bus_grid, lo
     n_modes = sum(c.fixed_interface_hz.size for c in comps)
     return MethodAccuracy("Craig-Bampton", asm.size, f"coordinates ({n_modes} fixed-interface modes)",
                           flexibility_error(static, flex), *table, *_frf_errors(h, h_full),
-                          notes="; ".join(notes)), h
+                          notes="; ".join(notes), **_own_errors(h_own, h_full, _CB_OWN.format(damping))), h
+
+
+_CB_OWN = "modes to twice the top frequency with modal xi = {:g} plus an undamped static residual"
+
+
+def _assembly_frf(asm, acts, freqs, damping, dmodel):
+    """Driving-point FRFs of a Craig–Bampton assembly: with ``dmodel`` and with its own damping
+    (:meth:`AssembledModel.frequency_response`).
+
+    Up to :data:`DENSE_REDUCED_LIMIT` coordinates from all its modes (:func:`_matrix_frf`; the assembly's own
+    dense eigensolver, since its M is too ill-conditioned for a Cholesky); larger assemblies with structural
+    damping by :func:`direct_frf`, with modal damping not at all (:class:`ConfigError`).
+    """
+    u = asm.actuator_map[acts]
+    if asm.size <= DENSE_REDUCED_LIMIT:
+        static = np.diag(asm.static_response())[acts]
+        h = _matrix_frf(asm.modes(max_hz=np.inf), u, u.T, static, asm.rigid_modes.shape[1], freqs, damping, dmodel)
+    elif dmodel == STRUCTURAL:
+        h = direct_frf(asm.K, asm.M, u.T, freqs, damping)
+    else:
+        raise ConfigError(f"a {asm.size}-coordinate Craig-Bampton assembly has no dense modal FRF (limit "
+                          f"{DENSE_REDUCED_LIMIT}); use frf_damping={STRUCTURAL!r}")
+    diag = np.arange(acts.size)
+    return h, asm.frequency_response(freqs, damping=damping, actuators=acts)[:, diag, diag]
 
 
 def _one_body(fe, matrices, cb_cutoff_hz, masters, bus_grid, los_grids, *, flex, full_hz, freqs, acts, h_full,
-              damping):
+              damping, dmodel):
     """The Craig–Bampton row of a one-component model: the Guyan masters as the boundary (:mod:`.master_boundary`)."""
     asm, ms, hz = master_boundary_model(fe, matrices, cutoff_hz=cb_cutoff_hz, masters=masters, bus_grid=bus_grid,
                                         los_grids=los_grids)
-    h = asm.frequency_response(freqs, damping=damping, actuators=acts)[:, np.arange(acts.size), np.arange(acts.size)]
+    h, h_own = _assembly_frf(asm, acts, freqs, damping, dmodel)
     table = _frequency_table(elastic_frequencies_hz(asm.eigenvalues(), asm.rigid_modes.shape[1]), full_hz)
     kinds = ", ".join(f"{ms.sources.count(k)} {k}" for k in dict.fromkeys(ms.sources))
     notes = (f"one component: boundary = the Guyan masters ({kinds}), fixed-interface modes up to {cb_cutoff_hz:g} Hz "
              f"({hz.size})")
     return MethodAccuracy("Craig-Bampton", asm.size, f"coordinates ({hz.size} fixed-interface modes)",
                           flexibility_error(asm.static_response(), flex), *table, *_frf_errors(h, h_full),
-                          notes=notes), h
+                          notes=notes, **_own_errors(h_own, h_full, _CB_OWN.format(damping))), h
+
+
+_DAMPING_WORDS = {STRUCTURAL: "structural, loss factor 2ξ on every stiffness (modal sums ω²(1 + 2jξ) − Ω², residual "
+                               "flexibilities divided by 1 + 2jξ, reduced K̃(1 + 2jξ) − Ω²M̃)",
+                  MODAL: "modal, ratio ξ on every mode of each model (Guyan and Craig–Bampton: all their own modes; "
+                         "the residual D real)"}
 
 
 def _markdown(report: ReductionReport) -> str:
@@ -428,7 +557,8 @@ def _markdown(report: ReductionReport) -> str:
              f"Full model: {report.full_dofs or 'n/a'} DOFs; {len(report.full_frequencies_hz)} elastic FE frequencies "
              "compared.", "", f"K̄⁻¹ reference: {report.flexibility_reference}; its asymmetry, the floor of a symmetric "
              f"model's static error: {report.flexibility_asymmetry:.2e}.", "",
-             f"FRF reference: {report.frf_reference}; FRFs at actuators {report.frf_actuators}.", "",
+             f"FRF reference: {report.frf_reference}; FRFs at actuators {report.frf_actuators}. Damping model of "
+             f"every FRF in the table: {_DAMPING_WORDS[report.frf_damping]}, as the reference's.", "",
              "| method | coordinates | static flexibility error | max freq. error (first n) | "
              "first > 5 % | FRF median / max rel. error |", "|---|---|---|---|---|---|"]
     for m in report.methods:
@@ -440,6 +570,13 @@ def _markdown(report: ReductionReport) -> str:
                      f"| {first} | {frf} |")
     for skip in report.skipped:
         lines.append(f"| {skip['method']} | not computed: {skip['reason']} | | | | |")
+    lines += ["", "## FRF errors of each model with its own damping", "",
+              "Against the same reference: what the damping model, not the reduction, adds.", "",
+              "| method | own damping | FRF median / max rel. error |", "|---|---|---|"]
+    for m in report.methods:
+        frf = ", ".join(f"{a:.1e}/{b:.1e}" for a, b in zip(m.frf_own_damping_median_error, m.frf_own_damping_max_error,
+                                                            strict=True))
+        lines.append(f"| {m.method} | {m.own_damping} | {frf} |")
     lines += ["", "## First frequencies [Hz]", "", "| mode | full | " + " | ".join(m.method for m in report.methods) + " |",
               "|---" * (2 + len(report.methods)) + "|"]
     for i, f in enumerate(report.full_frequencies_hz):

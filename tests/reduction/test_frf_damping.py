@@ -1,0 +1,153 @@
+"""FRFs of the reduce report with one damping model for the reference and the reduced models (``report.py``).
+
+With the same damping model on both sides the FRF error is the reduction's alone, and it has closed-form
+bounds (derived in each test's docstring) checked here on the toy satellite (exact K, M, every mode):
+
+* residualized modal model below the first truncated mode ω_c: the truncated modes' dynamic part,
+  at most :math:`D_{aa}\\,\\rho/(1 - \\rho)` (structural) or :math:`D_{aa}(\\rho + 2\\xi\\sqrt\\rho)/(1 - \\rho)`
+  (modal damping), :math:`\\rho = (\\Omega/\\omega_c)^2`;
+* Guyan: exact in statics and in the Ω² term, so its error starts at Ω⁴ with the coefficient
+  :math:`v^T M F_s M v` of the slaves' fixed-interface flexibility (the classical Guyan error term, e.g.
+  Craig & Kurdila, Fundamentals of Structural Dynamics, 2nd ed., §18.2).
+
+References are independent of the report's code: dense LAPACK solves of :math:`K(1 + 2j\\xi) - \\Omega^2 M` and
+scipy's dense eigensolution of the toy's K, M.
+"""
+
+import numpy as np
+import pytest
+
+from activemirror.fem_import.reduction.guyan import guyan_model
+from activemirror.fem_import.reduction.linalg import constrained_static, free_rigid_modes, generalized_eigh
+from activemirror.fem_import.reduction.matrices import actuator_output_map, rigid_body_modes
+from activemirror.fem_import.reduction.report import STRUCTURAL, reduction_report
+
+XI = 0.005
+CUTOFF_HZ = 300.0
+
+
+@pytest.fixture(scope="module")
+def toy_modes(toy):
+    """Load vectors Uᵀ (n, 3) of actuators 0, 4, 8 and all finite modes of the toy: (ut, ω², x = UΦ)."""
+    mats = toy.matrices.without_null_dofs()
+    ut = actuator_output_map(mats.dofs, toy.fe.actuators, grid_ids=toy.fe.grid_ids, grid_xyz=toy.fe.grid_xyz,
+                             rigid_links=mats.rigid_links)[[0, 4, 8]].T.toarray()
+    w2, phi = generalized_eigh(mats.stiffness.toarray(), mats.mass.toarray())
+    finite = np.isfinite(w2)
+    return ut, w2[finite], ut.T @ phi[:, finite]
+
+
+def split_at_cutoff(w2, x):
+    """(ω_c², D_aa): the first truncated eigenvalue and the truncated modes' static sum Σ_l x_al²/ω_l² [m/N]."""
+    trunc = w2 > (2 * np.pi * CUTOFF_HZ) ** 2
+    return w2[trunc].min(), np.einsum("al,l->a", x[:, trunc] ** 2, 1.0 / w2[trunc])
+
+
+def report_below_cutoff(toy, damping_model, n_frf=40):
+    w_c_hz = np.sqrt(toy.fe.modes.eigenvalues[toy.fe.modes.eigenvalues > (2 * np.pi * CUTOFF_HZ) ** 2].min()) / (
+        2 * np.pi)
+    return reduction_report(toy.fe, toy.matrices, cutoff_hz=CUTOFF_HZ, frf_actuators=[0, 4, 8], n_frf=n_frf,
+                            frf_max_hz=0.8 * w_c_hz, craig_bampton=False, frf_damping=damping_model)
+
+
+def test_residualized_structural_within_the_truncated_modes_dynamic_part(toy, toy_modes, round_off):
+    r"""Structural damping, reference: a dense solve of (K(1 + 2jξ) − Ω²M) u = Uᵀ at every frequency.
+
+    Bound: with s = 1 + 2jξ and a_l = ω_l² s, the exact truncated part is Σ_l x_l²/(a_l − Ω²), the model's
+    Σ_l x_l²/a_l = D/s; their difference is Σ_l (x_l²/a_l)·r_l/(1 − r_l), r_l = Ω²/a_l, and since |a_l| ≥ ω_l²
+    and |1 − r_l| ≥ 1 − Ω²/ω_l² (Re a_l = ω_l²), it is at most D_aa ρ/(1 − ρ), ρ = (Ω/ω_c)². The comparison
+    adds the round-off of the eigensolution behind the model (``round_off``, relative).
+    """
+    rep = report_below_cutoff(toy, STRUCTURAL)
+    assert rep.frf_damping == STRUCTURAL
+    ut, w2, x = toy_modes
+    w2_c, d_aa = split_at_cutoff(w2, x)
+    mats = toy.matrices.without_null_dofs()
+    K, M = mats.stiffness.toarray(), mats.mass.toarray()
+    f = np.asarray(rep.frf_frequencies_hz)
+    ref = np.array([np.einsum("na,na->a", ut, np.linalg.solve(K * (1 + 2j * XI) - (2 * np.pi * fi) ** 2 * M, ut))
+                    for fi in f])
+    assert np.allclose(rep.frf_full, ref, rtol=round_off, atol=0.0)
+    rho = (2 * np.pi * f[:, None]) ** 2 / w2_c
+    bound = d_aa * rho / (1 - rho) + round_off * np.abs(ref)
+    err = np.abs(rep.frf_methods["modal, residualized"] - ref)
+    assert np.all(err <= bound), (err / bound).max()
+    # sharper: the leading term Ω² Σ_l x_l²/a_l² is the error, to within the next term's bound:
+    # 1/(a − Ω²) − 1/a − Ω²/a² = Ω⁴/(a²(a − Ω²)), at most ρ_l²/(1 − ρ_l)/ω_l² in modulus
+    trunc_modes = w2 > (2 * np.pi * CUTOFF_HZ) ** 2
+    a_l = w2[trunc_modes] * (1 + 2j * XI)
+    leading = np.einsum("al,fl->fa", x[:, trunc_modes] ** 2, (2 * np.pi * f[:, None]) ** 2 / a_l**2)
+    diff = rep.frf_methods["modal, residualized"] - ref
+    assert np.all(np.abs(-diff - leading) <= d_aa * rho**2 / (1 - rho) + round_off * np.abs(ref))
+    # the truncated model misses D/s itself: its error is at least |D/s| less the residualized bound
+    trunc = np.abs(rep.frf_methods["modal, truncated"] - ref)
+    assert np.all(trunc >= d_aa / abs(1 + 2j * XI) - bound)
+    assert np.all(bound[f < 0.5 * np.sqrt(w2_c) / (2 * np.pi)] < 0.5 * d_aa)  # ... which is not vacuous there
+
+
+def test_residualized_modal_damping_within_its_bound(toy, toy_modes, round_off):
+    r"""Modal damping (the toy's default: it is small enough for all its modes), reference: scipy's modes.
+
+    Bound: the exact truncated part Σ_l x_l²/(ω_l² − Ω² + 2jξω_lΩ) against the real D = Σ_l x_l²/ω_l² differs
+    by Σ_l (x_l²/ω_l²)(ρ_l − 2jξ√ρ_l)/(1 − ρ_l + 2jξ√ρ_l), at most D_aa (ρ + 2ξ√ρ)/(1 − ρ): the 2ξ√ρ part is the
+    truncated modes' damping, which a real residual cannot carry.
+    """
+    rep = report_below_cutoff(toy, None)
+    assert rep.frf_damping == "modal"
+    ut, w2, x = toy_modes
+    w2_c, d_aa = split_at_cutoff(w2, x)
+    f = np.asarray(rep.frf_frequencies_hz)
+    w = 2 * np.pi * f[:, None]
+    w2p = np.maximum(w2, 0.0)
+    ref = np.einsum("am,fm->fa", x**2, 1.0 / (w2p - w**2 + 2j * XI * np.sqrt(w2p) * w))
+    assert np.allclose(rep.frf_full, ref, rtol=round_off, atol=0.0)
+    rho = w**2 / w2_c
+    bound = d_aa * (rho + 2 * XI * np.sqrt(rho)) / (1 - rho) + round_off * np.abs(ref)
+    err = np.abs(rep.frf_methods["modal, residualized"] - ref)
+    assert np.all(err <= bound), (err / bound).max()
+    # with the reference's own (modal) damping the model's FRF is its own: the two error summaries agree
+    res = {m.method: m for m in rep.methods}["modal, residualized"]
+    assert res.frf_max_error == res.frf_own_damping_max_error
+
+
+def series_coefficients(K, M, R, B, C, n_terms):
+    """c_k = C F (M F)^k B, k < n_terms, for the mean-axis flexibility F (``constrained_static``); (n_terms, n_a)."""
+    out, y = [], constrained_static(K, M, R, B)
+    for _ in range(n_terms):
+        out.append(np.einsum("an,na->a", C, y))
+        y = constrained_static(K, M, R, M @ y)
+    return np.array(out)
+
+
+def test_guyan_error_starts_at_omega_to_the_fourth(toy, toy_modes, round_off):
+    r"""Guyan with structural damping: error = Ω⁴ c₂/s³ + Ω⁶ c₃/s⁴ + remainder, the Ω⁰ and Ω² terms exact.
+
+    (K s − Ω²M)⁻¹ = Σ_k (Ω²)^k s^{−k−1} F(MF)^k on loads without rigid-body work (F the mean-axis flexibility),
+    so H = Σ_k h_k Ω^{2k}/s^{k+1} with h_k = uᵀF(MF)^k u, and likewise for Guyan with F̃ = K̃⁺, M̃. The static
+    response v = Fu lies in the Guyan subspace (v = T F̃ u), so h₀ and h₁ = vᵀMv agree, and
+    h₂ − h̃₂ = vᵀM(F − TF̃Tᵀ)Mv ≥ 0 is the slaves' fixed-interface flexibility. The remainder after k = 3 is at
+    most 2 h₀ ρ₁⁴/(1 − ρ₁), ρ₁ = (Ω/ω₁)², since |h_k| ≤ h₀/ω₁^{2k} and ω̃₁ ≥ ω₁ (Rayleigh). The coefficients
+    are computed here by repeated mean-axis solves, not by the report's eigensolutions.
+    """
+    rep = reduction_report(toy.fe, toy.matrices, frf_actuators=[0, 4, 8], n_frf=3, frf_max_hz=4.0,
+                           craig_bampton=False, frf_damping=STRUCTURAL)
+    ut, w2, x = toy_modes
+    mats = toy.matrices.without_null_dofs()
+    K, M = mats.stiffness.toarray(), mats.mass.toarray()
+    R = free_rigid_modes(mats.stiffness, rigid_body_modes(mats.dofs, toy.fe.grid_ids, toy.fe.grid_xyz))
+    assert R.shape[1] == 6  # the toy is free-floating
+    full = series_coefficients(K, M, R, ut, ut.T, 4)
+    gm = guyan_model(toy.fe, toy.matrices, damping=XI)  # the report's masters: defaults, grids from metadata
+    rows, cols = gm.outputs.rows("actuator_displacement")[[0, 4, 8]], gm.inputs.rows("actuator_force")[[0, 4, 8]]
+    guyan = series_coefficients(gm.K, gm.M, gm.rigid_modes, gm.B[:, cols], gm.C_q[rows], 4)
+    assert np.allclose(guyan[:2], full[:2], rtol=round_off, atol=0.0)  # statics and the Ω² term exact
+    delta = full - guyan
+    assert np.all(delta[2] > 0)  # the fixed-interface flexibility is positive definite
+    f = np.asarray(rep.frf_frequencies_hz)
+    assert np.allclose(f, [1.0, 2.0, 4.0])
+    om2, s = (2 * np.pi * f[:, None]) ** 2, 1 + 2j * XI
+    leading = delta[2] * om2**2 / s**3 + delta[3] * om2**3 / s**4
+    rho1 = om2 / w2[6]
+    bound = 2 * full[0] * rho1**4 / (1 - rho1) + round_off * np.abs(rep.frf_full)
+    err = rep.frf_full - rep.frf_methods["Guyan"]
+    assert np.all(np.abs(err - leading) <= bound), np.abs(err - leading) / bound
