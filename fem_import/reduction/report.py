@@ -424,7 +424,8 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
                           f"modal xi = {damping:g}" + (" plus a real residual D" if residualize else ""))
         methods.append(MethodAccuracy(name, mm.n_modes, f"modes ({int(mm.rigid.sum())} rigid rotations)",
                                       flexibility_error(mm.static_response(), flex), *table, *_frf_errors(h, h_full),
-                                      notes=f"elastic modes up to {cutoff_hz:g} Hz (exact FE frequencies)", **own))
+                                      notes=f"elastic modes up to {cutoff_hz:g} Hz (exact FE frequencies; highest "
+                                            f"kept {mm.frequencies_hz.max():.4g} Hz)", **own))
     skipped = []
     if matrices is None:
         skipped += [{"method": m, "reason": "no K and M (matrices.npz or a deck for MYSTRAN)"} for m in

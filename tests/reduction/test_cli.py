@@ -54,6 +54,11 @@ def test_report_numbers(report, toy, round_off):
     assert abs(errors[first["mode"] - 1]) > 0.05
     assert guyan["coordinates"] == 2 * toy.fe.actuators.count + 3 + 24
     assert len(data["frf_actuators"]) == 3
+    # 360 DOFs: the reference is the sum of all modes with modal damping, and so is every method's FRF
+    assert data["frf_damping"] == "modal" and "modal damping" in data["frf_reference"]
+    assert "Damping model of every FRF in the table: modal" in (report / "report.md").read_text()
+    for name in ("modal, truncated", "modal, residualized"):  # their own damping is the reference's
+        assert methods[name]["frf_own_damping_max_error"] == methods[name]["frf_max_error"]
 
 
 def test_missing_model_is_an_error(tmp_path):

@@ -17,6 +17,7 @@ scipy's dense eigensolution of the toy's K, M.
 import numpy as np
 import pytest
 
+from activemirror.errors import ConfigError
 from activemirror.fem_import.reduction.guyan import guyan_model
 from activemirror.fem_import.reduction.linalg import constrained_static, free_rigid_modes, generalized_eigh
 from activemirror.fem_import.reduction.matrices import actuator_output_map, rigid_body_modes
@@ -151,3 +152,8 @@ def test_guyan_error_starts_at_omega_to_the_fourth(toy, toy_modes, round_off):
     bound = 2 * full[0] * rho1**4 / (1 - rho1) + round_off * np.abs(rep.frf_full)
     err = rep.frf_full - rep.frf_methods["Guyan"]
     assert np.all(np.abs(err - leading) <= bound), np.abs(err - leading) / bound
+
+
+def test_unknown_damping_model_is_an_error(toy):
+    with pytest.raises(ConfigError, match="frf_damping = 'viscous'; give 'structural' or 'modal'"):
+        reduction_report(toy.fe, toy.matrices, n_frf=3, craig_bampton=False, frf_damping="viscous")
