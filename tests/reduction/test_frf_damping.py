@@ -6,9 +6,11 @@ bounds (derived in each test's docstring) checked here on the toy satellite (exa
 * residualized modal model below the first truncated mode ω_c: the truncated modes' dynamic part,
   at most :math:`D_{aa}\\,\\rho/(1 - \\rho)` (structural) or :math:`D_{aa}(\\rho + 2\\xi\\sqrt\\rho)/(1 - \\rho)`
   (modal damping), :math:`\\rho = (\\Omega/\\omega_c)^2`;
-* Guyan: exact in statics and in the Ω² term, so its error starts at Ω⁴ with the coefficient
-  :math:`v^T M F_s M v` of the slaves' fixed-interface flexibility (the classical Guyan error term, e.g.
-  Craig & Kurdila, Fundamentals of Structural Dynamics, 2nd ed., §18.2).
+* Guyan and Craig–Bampton: exact in statics and in the Ω² term, so their error starts at Ω⁴ with the
+  coefficient :math:`v^T M (F - T\tilde F T^T) M v` of the fixed-interface flexibility they leave out
+  (derived in :func:`check_error_series` from the Neumann series of the dynamic flexibility; the reductions:
+  Guyan, AIAA J. 3(2), 1965; Craig & Bampton, AIAA J. 6(7), 1968), shrinking as Craig–Bampton keeps more
+  fixed-interface modes.
 
 References are independent of the report's code: dense LAPACK solves of :math:`K(1 + 2j\\xi) - \\Omega^2 M` and
 scipy's dense eigensolution of the toy's K, M.
@@ -18,6 +20,11 @@ import numpy as np
 import pytest
 
 from activemirror.errors import ConfigError
+from activemirror.fem_import.reduction.craig_bampton import (
+    assemble_components,
+    component_models,
+    split_components,
+)
 from activemirror.fem_import.reduction.guyan import guyan_model
 from activemirror.fem_import.reduction.linalg import constrained_static, free_rigid_modes, generalized_eigh
 from activemirror.fem_import.reduction.matrices import actuator_output_map, rigid_body_modes
@@ -120,38 +127,68 @@ def series_coefficients(K, M, R, B, C, n_terms):
     return np.array(out)
 
 
-def test_guyan_error_starts_at_omega_to_the_fourth(toy, toy_modes, round_off):
-    r"""Guyan with structural damping: error = Ω⁴ c₂/s³ + Ω⁶ c₃/s⁴ + remainder, the Ω⁰ and Ω² terms exact.
+@pytest.fixture(scope="module")
+def full_series(toy, toy_modes):
+    """h_k = uᵀF(MF)^k u, k = 0…3, of the full toy (mean-axis solves), and its ω₁² (scipy's modes)."""
+    ut, w2, _ = toy_modes
+    mats = toy.matrices.without_null_dofs()
+    R = free_rigid_modes(mats.stiffness, rigid_body_modes(mats.dofs, toy.fe.grid_ids, toy.fe.grid_xyz))
+    assert R.shape[1] == 6  # the toy is free-floating
+    return series_coefficients(mats.stiffness.toarray(), mats.mass.toarray(), R, ut, ut.T, 4), w2[6]
+
+
+def check_error_series(rep, name, reduced, full_series, round_off):
+    r"""The structural-damping FRF error of a reduced model that holds the static response in its subspace.
 
     (K s − Ω²M)⁻¹ = Σ_k (Ω²)^k s^{−k−1} F(MF)^k on loads without rigid-body work (F the mean-axis flexibility),
-    so H = Σ_k h_k Ω^{2k}/s^{k+1} with h_k = uᵀF(MF)^k u, and likewise for Guyan with F̃ = K̃⁺, M̃. The static
-    response v = Fu lies in the Guyan subspace (v = T F̃ u), so h₀ and h₁ = vᵀMv agree, and
-    h₂ − h̃₂ = vᵀM(F − TF̃Tᵀ)Mv ≥ 0 is the slaves' fixed-interface flexibility. The remainder after k = 3 is at
-    most 2 h₀ ρ₁⁴/(1 − ρ₁), ρ₁ = (Ω/ω₁)², since |h_k| ≤ h₀/ω₁^{2k} and ω̃₁ ≥ ω₁ (Rayleigh). The coefficients
-    are computed here by repeated mean-axis solves, not by the report's eigensolutions.
+    so H = Σ_k h_k Ω^{2k}/s^{k+1} with h_k = uᵀF(MF)^k u, and likewise for the reduced K̃, M̃ (h̃_k). When the
+    static response v = Fu lies in the reduction basis T (v = T F̃ u: Guyan's static modes, Craig–Bampton's
+    constraint modes), h₀ and h₁ = vᵀMv agree and h₂ − h̃₂ = vᵀM(F − TF̃Tᵀ)Mv ≥ 0: the error starts at Ω⁴. The
+    remainder after k = 3 is at most 2 h₀ ρ₁⁴/(1 − ρ₁), ρ₁ = (Ω/ω₁)², since |h_k| ≤ h₀/ω₁^{2k} and ω̃₁ ≥ ω₁
+    (Rayleigh). Returns h₂ − h̃₂.
+    """
+    full, w2_1 = full_series
+    assert np.allclose(reduced[:2], full[:2], rtol=round_off, atol=0.0)  # statics and the Ω² term exact
+    delta = full - reduced
+    assert np.all(delta[2] > 0)  # the fixed-interface flexibility is positive definite
+    f = np.asarray(rep.frf_frequencies_hz)
+    om2, s = (2 * np.pi * f[:, None]) ** 2, 1 + 2j * XI
+    leading = delta[2] * om2**2 / s**3 + delta[3] * om2**3 / s**4
+    rho1 = om2 / w2_1
+    bound = 2 * full[0] * rho1**4 / (1 - rho1) + round_off * np.abs(rep.frf_full)
+    err = rep.frf_full - rep.frf_methods[name]
+    assert np.all(np.abs(err - leading) <= bound), np.abs(err - leading) / bound
+    return delta[2]
+
+
+def test_guyan_error_starts_at_omega_to_the_fourth(toy, full_series, round_off):
+    """Guyan with structural damping at 1, 2, 4 Hz (first elastic mode 13.9 Hz): :func:`check_error_series`.
+
+    The coefficients are computed here by repeated mean-axis solves, not by the report's eigensolutions.
     """
     rep = reduction_report(toy.fe, toy.matrices, frf_actuators=[0, 4, 8], n_frf=3, frf_max_hz=4.0,
                            craig_bampton=False, frf_damping=STRUCTURAL)
-    ut, w2, x = toy_modes
-    mats = toy.matrices.without_null_dofs()
-    K, M = mats.stiffness.toarray(), mats.mass.toarray()
-    R = free_rigid_modes(mats.stiffness, rigid_body_modes(mats.dofs, toy.fe.grid_ids, toy.fe.grid_xyz))
-    assert R.shape[1] == 6  # the toy is free-floating
-    full = series_coefficients(K, M, R, ut, ut.T, 4)
+    assert np.allclose(rep.frf_frequencies_hz, [1.0, 2.0, 4.0])
     gm = guyan_model(toy.fe, toy.matrices, damping=XI)  # the report's masters: defaults, grids from metadata
     rows, cols = gm.outputs.rows("actuator_displacement")[[0, 4, 8]], gm.inputs.rows("actuator_force")[[0, 4, 8]]
-    guyan = series_coefficients(gm.K, gm.M, gm.rigid_modes, gm.B[:, cols], gm.C_q[rows], 4)
-    assert np.allclose(guyan[:2], full[:2], rtol=round_off, atol=0.0)  # statics and the Ω² term exact
-    delta = full - guyan
-    assert np.all(delta[2] > 0)  # the fixed-interface flexibility is positive definite
-    f = np.asarray(rep.frf_frequencies_hz)
-    assert np.allclose(f, [1.0, 2.0, 4.0])
-    om2, s = (2 * np.pi * f[:, None]) ** 2, 1 + 2j * XI
-    leading = delta[2] * om2**2 / s**3 + delta[3] * om2**3 / s**4
-    rho1 = om2 / w2[6]
-    bound = 2 * full[0] * rho1**4 / (1 - rho1) + round_off * np.abs(rep.frf_full)
-    err = rep.frf_full - rep.frf_methods["Guyan"]
-    assert np.all(np.abs(err - leading) <= bound), np.abs(err - leading) / bound
+    check_error_series(rep, "Guyan", series_coefficients(gm.K, gm.M, gm.rigid_modes, gm.B[:, cols], gm.C_q[rows], 4),
+                       full_series, round_off)
+
+
+def test_craig_bampton_error_starts_at_omega_to_the_fourth_and_falls_with_the_cutoff(toy, full_series, round_off):
+    """The Craig–Bampton assembly likewise (:func:`check_error_series`), at fixed-interface cutoffs 30 and 100 Hz:
+    its Ω⁴ coefficient h₂ − h̃₂ falls as modes are added (each kept fixed-interface mode φ removes
+    (φᵀMv)²/ω² ≥ 0 from vᵀM(F − TF̃Tᵀ)Mv, the mode sets being nested)."""
+    deltas = []
+    for cutoff in (30.0, 100.0):
+        rep = reduction_report(toy.fe, toy.matrices, frf_actuators=[0, 4, 8], n_frf=3, frf_max_hz=4.0,
+                               cb_cutoff_hz=cutoff, frf_damping=STRUCTURAL)
+        split = split_components(toy.fe, toy.matrices)
+        asm = assemble_components(toy.fe, split, component_models(toy.fe, toy.matrices, cutoff_hz=cutoff, split=split))
+        u = asm.actuator_map[[0, 4, 8]]
+        reduced = series_coefficients(asm.K.toarray(), asm.M.toarray(), asm.rigid_modes, u.T, u, 4)
+        deltas.append(check_error_series(rep, "Craig-Bampton", reduced, full_series, round_off))
+    assert np.all(deltas[1] < deltas[0])
 
 
 def test_unknown_damping_model_is_an_error(toy):
