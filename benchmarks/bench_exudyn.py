@@ -46,6 +46,7 @@ import os
 import time
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import table2
@@ -410,9 +411,13 @@ def main():
         bench_toy("coarse", 5, 6, 20, args.duration, args.quick)
         bench_toy("standard", 9, 20, 20, args.duration, args.quick)
         bench_many_actuators(args.duration)
-    for preset in args.presets.split(","):
-        bench_reference(preset.strip(), args.duration, args.repeats, args.standard_dir, args.unreduced,
-                        args.full_duration, args.profile)
+    # one BLAS thread, as studies.runner runs every closed loop: the per-sample products are small (the Guyan
+    # path's 186 x 387 ones), and threads doubled its CPU time and cost wall time (standard, quiet: 1.16 wall /
+    # 2.32 CPU s per simulated s with the default threads, 0.81 / 0.81 with one)
+    with threadpool_limits(limits=1, user_api="blas"):
+        for preset in args.presets.split(","):
+            bench_reference(preset.strip(), args.duration, args.repeats, args.standard_dir, args.unreduced,
+                            args.full_duration, args.profile)
     print(f"load average at end: {os.getloadavg()[0]:.2f}")
 
 
