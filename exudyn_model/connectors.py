@@ -254,10 +254,7 @@ def add_joint_objects(exu, mbs, structure, handles, indices, n_rotation: int) ->
     joints couple anyway (no new Jacobian entries), with an empty mass matrix. Returns
     [(object, joint indices, bodies, holder)]; :class:`CompiledJoints` fills the holders.
     """
-    import scipy.sparse as sp
-    from exudyn.itemInterface import ObjectGenericODE2, VObjectGenericODE2
-
-    from .paths import user_force_function
+    from .paths import add_force_object
 
     pairs: dict = {}
     for k in indices:
@@ -265,20 +262,7 @@ def add_joint_objects(exu, mbs, structure, handles, indices, n_rotation: int) ->
         pairs.setdefault(tuple(sorted((int(j.body_a), int(j.body_b)))), []).append(k)
     out = []
     for used, ks in pairs.items():
-        nodes, n = [], 0
-        for b in used:
-            nodes.append(handles[b].node_rigid)
-            n += 3 + n_rotation
-            if handles[b].flexible:
-                nodes.append(handles[b].node_modal)
-                n += structure.bodies[b].n_modes
-        empty = exu.MatrixContainer()
-        empty.SetWithSparseMatrix(sp.csr_matrix((n, n)), useDenseMatrix=False)
-        holder = {}
-
-        obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=empty,
-                                              forceUserFunction=user_force_function(mbs, holder, "joints"),
-                                              visualization=VObjectGenericODE2(show=False)))
+        obj, holder = add_force_object(exu, mbs, structure, handles, used, n_rotation, "joints")
         out.append((obj, np.asarray(ks, dtype=np.int64), list(used), holder))
     return out
 

@@ -271,28 +271,37 @@ def _groups(structure) -> list[list[int]]:
 
 def add_path_objects(exu, mbs, structure, handles, n_rotation: int) -> list:
     """Add one path ``ObjectGenericODE2`` per group (before ``Assemble``); return [(object, actuators, bodies)]."""
-    from exudyn.itemInterface import ObjectGenericODE2, VObjectGenericODE2
-
     acts = structure.actuators
     out = []
     for idx in _groups(structure):
         used = sorted(set(acts.mirror_body[idx].tolist()) | set(acts.base_body[idx].tolist()))
-        nodes, n = [], 0
-        for b in used:
-            nodes.append(handles[b].node_rigid)
-            n += 3 + n_rotation
-            if handles[b].flexible:
-                nodes.append(handles[b].node_modal)
-                n += structure.bodies[b].n_modes
-        empty = exu.MatrixContainer()
-        empty.SetWithSparseMatrix(sp.csr_matrix((n, n)), useDenseMatrix=False)
-        holder = {}
-
-        obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=empty,
-                                              forceUserFunction=user_force_function(mbs, holder, "paths"),
-                                              visualization=VObjectGenericODE2(show=False)))
+        obj, holder = add_force_object(exu, mbs, structure, handles, used, n_rotation, "paths")
         out.append((obj, np.asarray(idx, dtype=np.int64), used, holder))
     return out
+
+
+def add_force_object(exu, mbs, structure, handles, used, n_rotation: int, key: str) -> tuple[int, dict]:
+    """One massless force ``ObjectGenericODE2`` on the rigid and modal nodes of the bodies ``used``.
+
+    Its ``forceUserFunction`` calls ``holder[key].user_force`` (:func:`user_force_function`); the caller fills
+    ``holder`` after ``Assemble``. Returns (object, holder).
+    """
+    from exudyn.itemInterface import ObjectGenericODE2, VObjectGenericODE2
+
+    nodes, n = [], 0
+    for b in used:
+        nodes.append(handles[b].node_rigid)
+        n += 3 + n_rotation
+        if handles[b].flexible:
+            nodes.append(handles[b].node_modal)
+            n += structure.bodies[b].n_modes
+    empty = exu.MatrixContainer()
+    empty.SetWithSparseMatrix(sp.csr_matrix((n, n)), useDenseMatrix=False)
+    holder: dict = {}
+    obj = mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=empty,
+                                          forceUserFunction=user_force_function(mbs, holder, key),
+                                          visualization=VObjectGenericODE2(show=False)))
+    return obj, holder
 
 
 #: The compiled user functions read their object's coordinates from Exudyn's current state (numpy views,
