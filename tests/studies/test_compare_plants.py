@@ -1,7 +1,7 @@
 """Modal vs Guyan vs FFRF (issue 9): the comparison table of :mod:`activemirror.studies.compare_plants` on the
 coarse reference model, checked against values computed independently of the plants.
 
-* frequencies: the FE modes of the femodel (MYSTRAN SOL 103 of the full model);
+* frequencies: the FE modes of the femodel (scipy slices on MYSTRAN's A-set K, M of the full model);
 * static errors: K̄⁻¹ from the influence functions (MYSTRAN SOL 101, ``fe.actuator_flexibility()``);
 * end-of-step precision: the three plants' values must differ by no more than the largest difference of their
   actuator displacement histories (|max|a| − max|b|| ≤ max|a − b| over the same samples), and that difference is

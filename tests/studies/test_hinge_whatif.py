@@ -4,8 +4,8 @@ Independent references:
 
 * the single-DOF estimate of a rigid petal on its hinge spring, f = √(k/J)/2π and ζ = c/(2√(kJ)), with the
   petal inertia J booked by the deck (``components.h5``, ``fem_import/reference/deck.py:petal_hinge_inertia``);
-* MYSTRAN SOL 103 of the deck rebuilt with the same hinge stiffness (``model build --petal-hinge-hz F``), a new
-  FE run on the full model, where the single-DOF estimate no longer holds (stiff hinges: the back-plane and
+* the FE modes of the deck rebuilt with the same hinge stiffness (``model build --petal-hinge-hz F``: a new
+  MYSTRAN run, scipy slices on its A-set K, M) on the full model, where the single-DOF estimate no longer holds (stiff hinges: the back-plane and
   payload structure in series with the hinge).
 """
 
@@ -192,7 +192,7 @@ def test_softened_hinge_moves_the_hinge_modes_to_the_single_dof_estimate(coarse,
 @pytest.mark.mystran
 @pytest.mark.slow
 def test_stiffened_hinge_modes_match_the_rebuilt_fe_model(coarse, tmp_path_factory):
-    """The 20 Hz (single-DOF) hinge as a connector parameter against MYSTRAN SOL 103 of the deck rebuilt with
+    """The 20 Hz (single-DOF) hinge as a connector parameter against the FE modes of the deck rebuilt with
     the same hinge stiffness: the lowest petal-hinge mode (``model info`` petal_hinge_hz, 16.24 Hz) within 1 %
     (measured 16.29 Hz, +0.3 %, on the interface-reduced structure; 16.233 Hz on the full Craig–Bampton one),
     and six FE modes in the band of the six Exudyn hinge modes (Exudyn 16.29-16.60 Hz, FE 16.24-16.47 Hz).
