@@ -128,6 +128,9 @@ def _register_control_limit(subparsers) -> None:
     c.add_argument("--stability-cutoff", type=float, default=None, metavar="HZ",
                    help="modes above HZ enter the stability guide as static flexibility only (a smaller eigenvalue "
                    "problem, e.g. 200 on the standard model; the guide's bracket is then simulated too)")
+    c.add_argument("--min-duration", type=float, default=argparse.SUPPRESS, metavar="S",
+                   help="shortest simulated time of a trial [s] (default 8: close to the stability limit the loop "
+                   "can diverge slowly and still meet ±200 nm over a short history; 0: the study's steps only)")
     c.add_argument("--preset", choices=("coarse", "standard", "fine"), default=None,
                    help="mesh preset (default: the study's)")
     c.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
@@ -150,9 +153,10 @@ def _control_limit_command(args: argparse.Namespace) -> int:
     from .study import load_model  # noqa: PLC0415
 
     cfg = _study_case(args.study, args.variant, args.preset)
+    duration = {} if not hasattr(args, "min_duration") else {"min_duration_s": args.min_duration or None}
     settings = LimitSettings(command_hz=tuple(args.command_hz), f_max_hz=args.f_max, f_min_hz=args.f_min,
                              resolution_hz=args.resolution, steps=args.steps, stability_grid=args.stability_grid,
-                             stability_cutoff_hz=args.stability_cutoff)
+                             stability_cutoff_hz=args.stability_cutoff, **duration)
     fe = load_model(cfg.model, args.model_dir or args.out, figures=False, reuse=True)
     results = run_control_limit(cfg, fe, settings)
     paths = write_control_limit(results, cfg, settings, args.out)

@@ -189,3 +189,32 @@ def test_a_limit_below_the_stability_guide_is_flagged():
         _table((below,), study, settings)
     above = LimitResult(2.0, 2080.0, 2040.0, 2042.4, 2040.0, trials)
     assert "Caution" not in _table((above,), study, settings)
+
+
+def test_cli_min_duration_reaches_the_settings_and_is_checked(tmp_path, monkeypatch, capsys):
+    """``--min-duration S`` sets ``LimitSettings.min_duration_s`` (0: None, the study's steps only); a negative
+    value is refused with the setting's name; left out, the default (8 s) stays. The search itself is replaced
+    here (its results are checked in test_cli_writes_the_result_and_settings_are_checked)."""
+    import yaml
+
+    import activemirror.studies.control_limit as cl
+    import activemirror.studies.study as st
+    from activemirror.cli import main
+
+    seen = []
+    md = tmp_path / "control_limit.md"
+    md.write_text("table\n")
+    monkeypatch.setattr(st, "load_model", lambda *a, **k: None)
+    monkeypatch.setattr(cl, "run_control_limit", lambda cfg, fe, settings: seen.append(settings) or [])
+    monkeypatch.setattr(cl, "write_control_limit", lambda *a, **k: {"md": md})
+    study = tmp_path / "s.yaml"
+    study.write_text(yaml.safe_dump(STUDY))
+    base = ["control-limit", str(study), "--out", str(tmp_path / "out")]
+    for extra, expected in (([], LimitSettings().min_duration_s), (["--min-duration", "12"], 12.0),
+                            (["--min-duration", "0"], None)):
+        assert main(base + extra) == 0
+        assert seen[-1].min_duration_s == expected
+    assert LimitSettings().min_duration_s == 8.0
+    capsys.readouterr()
+    assert main(base + ["--min-duration", "-1"]) != 0
+    assert "min_duration_s" in capsys.readouterr().err
