@@ -118,14 +118,7 @@ def _joint_kernel_source(q_local, q_ref, v, body, slots, x0, pt, pr, frame, kmat
     rot = np.zeros((n_u, 3, 3))
     gmat = np.zeros((n_u, 3, 4))
     omega = np.zeros((n_u, 3))
-    for j in range(n_u):
-        r0, n_rot = body[j, 0], body[j, 1]
-        _frame_rotation(q, r0, n_rot, rot[j], gmat[j])
-        for r in range(3):
-            val = 0.0
-            for c in range(n_rot):
-                val += gmat[j, r, c] * v[r0 + 3 + c]
-            omega[j, r] = val
+    _body_frames(q, v, body, rot, gmat, omega)
     torque = np.zeros((n_u, 3))
     xl = np.zeros((2, 3))
     p = np.zeros((2, 3))
@@ -224,20 +217,20 @@ def _joint_kernel_source(q_local, q_ref, v, body, slots, x0, pt, pr, frame, kmat
             out[r0 + 3 + c] += gmat[j, 0, c] * torque[j, 0] + gmat[j, 1, c] * torque[j, 1] + gmat[j, 2, c] * torque[j, 2]
 
 
-_frame_rotation = None        # the compiled helper of :mod:`.paths`, set in _joint_kernel()
+_body_frames = None           # the compiled helper of :mod:`.paths`, set in _joint_kernel()
 _JOINT_KERNEL = []
 
 
 def _joint_kernel():
     """The numba-compiled joint kernel (compiled at first use, cached on disk)."""
-    global _frame_rotation
+    global _body_frames
     if not _JOINT_KERNEL:
         import numba
 
         from . import paths
 
         paths._kernels()
-        _frame_rotation = paths._frame_rotation
+        _body_frames = paths._body_frames
         _JOINT_KERNEL.append(numba.njit(cache=True)(_joint_kernel_source))
     return _JOINT_KERNEL[0]
 

@@ -75,6 +75,23 @@ def _frame_rotation_source(q, r0, n_rot, rot, gmat):  # pragma: no cover - compi
 _frame_rotation = _frame_rotation_source     # replaced by its compiled version in _compiled()
 
 
+def _body_frames_source(q, v, body, rot, gmat, omega):  # pragma: no cover - compiled by numba
+    """Per body j of ``body`` (rows: rigid start, rotation parameters, ...): its rotation ``rot[j]``, the
+    matrix ``gmat[j]`` (ω = G θ̇, body frame) of :func:`_frame_rotation_source`, and ``omega[j]`` = G θ̇ at the
+    velocities ``v`` (shared by the path and joint kernels)."""
+    for j in range(body.shape[0]):
+        r0, n_rot = body[j, 0], body[j, 1]
+        _frame_rotation(q, r0, n_rot, rot[j], gmat[j])
+        for r in range(3):
+            val = 0.0
+            for c in range(n_rot):
+                val += gmat[j, r, c] * v[r0 + 3 + c]
+            omega[j, r] = val
+
+
+_body_frames = _body_frames_source           # replaced by its compiled version in _kernels()
+
+
 def _point_source(q, x0, psi, side, i, q0, m, out):  # pragma: no cover - compiled by numba
     """Body-frame point x0 + Ψζ of actuator ``i``'s ``side`` into ``out`` (3,), the three sums side by side."""
     a0, a1, a2 = x0[side, i, 0], x0[side, i, 1], x0[side, i, 2]
@@ -132,14 +149,7 @@ def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, fram
     rot = np.zeros((n_u, 3, 3))
     gmat = np.zeros((n_u, 3, 4))
     omega = np.zeros((n_u, 3))       # angular velocity, body frame
-    for j in range(n_u):
-        r0, n_rot = body[j, 0], body[j, 1]
-        _frame_rotation(q, r0, n_rot, rot[j], gmat[j])
-        for r in range(3):
-            val = 0.0
-            for c in range(n_rot):
-                val += gmat[j, r, c] * v[r0 + 3 + c]
-            omega[j, r] = val
+    _body_frames(q, v, body, rot, gmat, omega)
     fsum = np.zeros((n_u, 3))
     torque = np.zeros((n_u, 3))
     xl = np.zeros((2, 3))            # deformed points, body frames
@@ -240,11 +250,12 @@ def _compiled():
 
 def _kernels():
     """(path kernel, measurement kernel), compiled at first use (cached on disk)."""
-    global _frame_rotation, _point
+    global _frame_rotation, _point, _body_frames
     if not _KERNEL:
         import numba
 
         _frame_rotation = numba.njit(cache=True)(_frame_rotation_source)
+        _body_frames = numba.njit(cache=True)(_body_frames_source)
         _point = numba.njit(cache=True)(_point_source)
         _KERNEL.extend([numba.njit(cache=True)(_path_kernel_source), numba.njit(cache=True)(_measure_kernel_source)])
     return _KERNEL
