@@ -49,6 +49,11 @@ __all__ = [
     "UltimateGain",
     "substep_iteration_matrix",
     "substep_spectral_radius",
+    "GainScaleChoice",
+    "gain_scale_grid",
+    "scale_pd2",
+    "spectral_radius",
+    "stable_gain_scale",
 ]
 
 logger = logging.getLogger(__name__)
@@ -306,6 +311,139 @@ def lowest_stable_control_frequency(plant: ModalPlant, config, f_min_hz: float, 
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if stable(mid) else (mid, hi)
     return float(hi)
+
+
+def spectral_radius(plant: ModalPlant, config: MirrorConfig, dt: float, *,
+                    stiffness_n_per_m: np.ndarray | None = None) -> tuple[float, float]:
+    """``(max |z|, f [Hz])`` of the closed mirror loop: its spectral radius and the frequency ``|arg z| / (2π dt)``
+    of the pole that sets it (0 for a real pole)."""
+    z = closed_loop_eigenvalues(plant, config, dt, stiffness_n_per_m=stiffness_n_per_m)
+    i = int(np.argmax(np.abs(z)))
+    return float(abs(z[i])), float(abs(np.angle(z[i])) / (2.0 * math.pi * dt))
+
+
+def scale_pd2(config: MirrorConfig, scale: float) -> MirrorConfig:
+    """``config`` with the feedback gains ``K_P``, ``K_Da``, ``K_D2a`` of eq. (52) multiplied by ``scale``; the
+    filters, the feedforward gains ``K_Db``, ``K_D2b`` and the rest unchanged."""
+    from dataclasses import replace  # noqa: PLC0415
+
+    g = config.pd2
+    return replace(config, pd2=replace(g, kp_n_per_m=g.kp_n_per_m * scale, kda_n_s_per_m=g.kda_n_s_per_m * scale,
+                                       kd2a_n_s2_per_m=g.kd2a_n_s2_per_m * scale))
+
+
+def gain_scale_grid(top: float, ratio: float) -> tuple[float, ...]:
+    """``top, top/ratio, top/ratio², …`` down to ``√ratio``, then 1: the trial gain scales of
+    :func:`stable_gain_scale`, from the highest down (a point nearer 1 than half a step is dropped).  With
+    ``ratio`` equal to the gain margin the margin check of one scale is the scale tried before it.
+
+    Examples
+    --------
+    >>> [round(s, 4) for s in gain_scale_grid(2.5, 1.25)]       # 10 kHz over the 4 kHz Table 2 column
+    [2.5, 2.0, 1.6, 1.28, 1.0]
+    >>> gain_scale_grid(1.0, 1.25)
+    (1.0,)
+    """
+    if not (math.isfinite(top) and top >= 1.0 and ratio > 1.0):
+        raise ConfigError(f"gain_scale_grid: need top >= 1 and ratio > 1, got top = {top}, ratio = {ratio}")
+    out, s = [], float(top)
+    while s >= math.sqrt(ratio) * (1.0 - 1e-12):
+        out.append(s)
+        s /= ratio
+    return (*out, 1.0)
+
+
+@dataclass(frozen=True)
+class GainScaleChoice:
+    """The gain scale chosen by :func:`stable_gain_scale`.
+
+    Attributes
+    ----------
+    scale : float
+        Factor ``s`` on the base PD² gains.
+    spectral_radius : float
+        ``max |z|`` of the loop at ``s``; ``pole_hz`` [Hz] the frequency of that pole.
+    margin : float
+        Gain margin asked for (the loop must also be stable at ``s × margin``).
+    margin_radius : float
+        ``max |z|`` at ``s × margin`` (NaN when not computed: ``s`` itself unstable).
+    tried : tuple of (s, max |z|, f [Hz])
+        Every scale whose loop was computed, in the order computed.
+    """
+
+    scale: float
+    spectral_radius: float
+    pole_hz: float
+    margin: float
+    margin_radius: float
+    tried: tuple[tuple[float, float, float], ...]
+
+    @property
+    def stable(self) -> bool:
+        """The loop at ``scale`` is stable (``max |z| < 1``)."""
+        return self.spectral_radius < 1.0
+
+    @property
+    def margin_met(self) -> bool:
+        """The loop is stable at ``scale × margin`` too."""
+        return self.stable and self.margin_radius < 1.0
+
+
+def stable_gain_scale(radius_at, scales, margin: float = 1.25) -> GainScaleChoice:
+    """The largest gain scale ``s`` of ``scales`` at which the loop is stable at ``s`` and at ``s × margin``.
+
+    Parameters
+    ----------
+    radius_at : callable
+        ``radius_at(s) -> (max |z|, f [Hz])`` of the loop with its gains × ``s`` (e.g. :func:`spectral_radius`
+        of :func:`scale_pd2`); each call is one eigenvalue problem, so it is called at most once per scale.
+    scales : sequence of float
+        Trial scales, tried from the largest (e.g. :func:`gain_scale_grid`); the smallest is the fallback.
+    margin : float
+        Gain margin ``>= 1`` (1: stability at ``s`` only).
+
+    Returns
+    -------
+    GainScaleChoice
+        The first scale that passes; when none does, the smallest scale with what its loop gives
+        (``margin_met`` False, and ``stable`` False when even that loop is unstable).
+
+    Notes
+    -----
+    A scale whose ``s × margin`` is already known unstable is skipped without its own eigenvalue problem.  The
+    search assumes nothing about monotonicity: a scale passes on its own two loops only.
+    """
+    if not margin >= 1.0:
+        raise ConfigError(f"stable_gain_scale: margin = {margin} must be >= 1")
+    order = sorted({float(s) for s in scales}, reverse=True)
+    if not order or order[-1] <= 0.0:
+        raise ConfigError(f"stable_gain_scale: scales {tuple(scales)} must be positive and not empty")
+    memo: dict[float, tuple[float, float]] = {}
+    tried: list[tuple[float, float, float]] = []
+
+    def radius(s: float) -> tuple[float, float]:
+        key = round(s, 12)
+        if key not in memo:
+            memo[key] = tuple(float(v) for v in radius_at(s))
+            tried.append((s, *memo[key]))
+            logger.info("gain scale %.4g: max|z| = %.8f (pole at %.1f Hz)", s, *memo[key])
+        return memo[key]
+
+    for s in order:
+        known = memo.get(round(s * margin, 12))
+        if known is not None and known[0] >= 1.0:
+            continue
+        r, f = radius(s)
+        if r < 1.0:
+            r_margin = radius(s * margin)[0] if margin > 1.0 else r
+            if r_margin < 1.0:
+                return GainScaleChoice(s, r, f, margin, r_margin, tuple(tried))
+    s = order[-1]
+    r, f = radius(s)
+    r_margin = radius(s * margin)[0] if r < 1.0 else float("nan")
+    logger.warning("no gain scale of %s is stable with the x%g margin: the smallest, %g, has max|z| = %.8f",
+                   order, margin, s, r)
+    return GainScaleChoice(s, r, f, margin, r_margin, tuple(tried))
 
 
 @dataclass(frozen=True)
