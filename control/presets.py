@@ -31,6 +31,10 @@ and beyond them :func:`mirror_preset` follows the trend the columns show, so a c
   passive damping and low control frequency"; §12: the sampling frequency is the main limit).  Between two
   columns each gain is interpolated linearly in ``f_c``; above 4000 Hz and below 1600 Hz the nearest column's
   gains are multiplied by ``f_c / f_column`` (``K_D2a`` too: 0.0008 N·s²/m at 4 kHz, 0 at and below 2800 Hz).
+  **These extrapolated gains are a trend, not a stability check**: above 4000 Hz nothing ensures the loop is
+  stable with them (on the standard model 10 kHz, 2.5 × the 4 kHz gains, is unstable: petal modes at 297–310 Hz,
+  ``max |z| = 1.00057``).  The Fig. 40 loop (:mod:`activemirror.studies.noise_substeps`) therefore chooses its
+  gains by an eigenvalue check (:func:`activemirror.control.analysis.stable_gain_scale`) instead.
 * **Filter corners** (sensor, actuator, derivative ω_V) are interpolated linearly between the columns; above
   4000 Hz they stay at 500 Hz (the columns keep 500 Hz from 2800 to 4000 Hz and §7 calls 500 Hz "a good
   compromise to avoid high delays and noise amplification"; §12: wider filters risk spillover); below 1600 Hz
@@ -142,6 +146,10 @@ def _column_values(control_hz: float) -> tuple[float, float, float, float, float
 def mirror_preset(control_hz: float) -> MirrorPreset:
     """Mirror controller at any control frequency: a Table 2 column, or the columns' trend (module docstring).
 
+    Gains extrapolated above 4000 Hz are not stability-checked (the trend only: ``K · f_c / 4000``); the Fig. 40
+    operating loop (:mod:`activemirror.studies.noise_substeps`) checks them and, by default, runs the largest
+    stable scale of the 4 kHz gains instead.
+
     Parameters
     ----------
     control_hz : float
@@ -151,7 +159,7 @@ def mirror_preset(control_hz: float) -> MirrorPreset:
     --------
     >>> mirror_preset(2800).config == table2(2800).config
     True
-    >>> p = mirror_preset(10000)               # §11 simulation 9, Fig. 40: 2.5 × the 4 kHz gains, 500 Hz filters
+    >>> p = mirror_preset(10000)               # the trend at 10 kHz: 2.5 × the 4 kHz gains, 500 Hz filters
     >>> p.config.pd2.kp_n_per_m, p.config.pd2.kda_n_s_per_m, p.config.sensor.filter_hz
     (2500.0, 30.0, 500.0)
     >>> mirror_preset(2200).config.pd2.kp_n_per_m          # halfway between 350 (1600 Hz) and 700 (2800 Hz)
