@@ -104,6 +104,7 @@ from pathlib import Path
 
 import numpy as np
 
+from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError, ModelFileError
 
 from .commands import optimized_commands, random_commands
@@ -391,7 +392,7 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
              "options": json.dumps(opts.__dict__), **_modal_attrs(modal, opts.cutoff_hz),
              "settle_residual_over_noise": settle_ratio, "window_drift_rms_m": drift_m}
     save_identified(out / "stiffness.h5", est, fe.actuators.spoint_ids, attrs, extra)
-    _write_text(out / "errors.txt", table + "\n")
+    atomic_write_text(out / "errors.txt", table + "\n")
     _figures(out / "figures", est, setup.k_ref_n_per_m, errors, label, precision)
     bar.update()
     bar.close()
@@ -440,14 +441,6 @@ def _precision(setup: Setup, est: StiffnessEstimate, opts: IdentifyOptions):
     return closed_loop_precision(setup.fe, modal, est.stiffness_n_per_m, history, rng=rng,
                                  lift_saturation=opts.lift_saturation, reference_n_per_m=setup.k_true_n_per_m,
                                  progress=opts.progress)
-
-
-def _write_text(path: Path, text: str) -> None:
-    """Write ``text`` atomically (temporary file, then rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def _figures(folder: Path, est: StiffnessEstimate, k_ref: np.ndarray, errors: StiffnessErrors, label: str,

@@ -52,6 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
+from activemirror.atomic import atomic_write, atomic_write_text
 from activemirror.errors import ConfigError, UnstableLoopError
 
 from .config import StudyConfig, apply_overrides
@@ -389,16 +390,8 @@ def _figure(results, path: Path) -> None:
            title="control-frequency limit (dashed) and stability limit (dotted)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name("tmp_" + path.name)
-    fig.savefig(tmp, dpi=120)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
-    tmp.replace(path)
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def write_control_limit(results, study: StudyConfig, settings: LimitSettings, out_dir: Path) -> dict[str, Path]:
@@ -410,7 +403,7 @@ def write_control_limit(results, study: StudyConfig, settings: LimitSettings, ou
     data = {"study": dataclasses.asdict(study), "settings": dataclasses.asdict(settings),
             "tolerance_m": TOLERANCE_M, "reference": "study §7 (2800 Hz at 2 Hz steps, 1600 Hz at 1 Hz)",
             "results": [r.to_json() for r in results]}
-    _atomic_text(paths["json"], json.dumps(data, indent=1, default=str))
-    _atomic_text(paths["md"], _table(results, study, settings))
+    atomic_write_text(paths["json"], json.dumps(data, indent=1, default=str))
+    atomic_write_text(paths["md"], _table(results, study, settings))
     _figure(results, paths["png"])
     return paths

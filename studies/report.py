@@ -10,11 +10,12 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
 import time
 from pathlib import Path
 
 import numpy as np
+
+from activemirror.atomic import atomic_write_text
 
 from . import figures
 from .metrics import METRICS
@@ -131,13 +132,6 @@ def _precision_figure(out_dir: Path, outcomes) -> str | None:
     return "figures/precision.png"
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def write_report(out_dir: Path, outcomes, *, settings: dict, not_yet: dict, wall_s: float) -> Path:
     """Write ``report.md`` and ``campaign.json`` (atomically) for the studies done so far; return the report path."""
     out_dir = Path(out_dir)
@@ -163,8 +157,8 @@ def write_report(out_dir: Path, outcomes, *, settings: dict, not_yet: dict, wall
         lines += ["## Not yet in the campaign", ""] + [f"- **{k}**: {v}" for k, v in not_yet.items()] + [""]
     lines += ["## Metrics", ""] + [f"- `{k}` [{u}]: {d}" for k, (u, d) in METRICS.items()] + [""]
     path = out_dir / "report.md"
-    _atomic_write(path, "\n".join(lines))
-    _atomic_write(out_dir / "campaign.json", json.dumps({"settings": settings, "wall_s": wall_s,
+    atomic_write_text(path, "\n".join(lines))
+    atomic_write_text(out_dir / "campaign.json", json.dumps({"settings": settings, "wall_s": wall_s,
                                                          "studies": [o.to_json() for o in outcomes],
                                                          "not_yet": not_yet}, indent=1, default=str))
     logger.info("campaign report %s (%d studies)", path, len(outcomes))

@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
 
 from .config import (
@@ -248,9 +249,7 @@ _MODELS: dict = {}  # per worker process: FE models already loaded, keyed by Mod
 
 
 def _atomic_json(path: Path, data) -> None:
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=str))
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(data, indent=1, default=str))
 
 
 def _read_point(path: Path) -> dict | None:
@@ -409,9 +408,9 @@ def _summarize(sweep: Sweep, out_dir: Path, records: dict, skipped: int) -> Swee
     if retried:
         logger.warning("sweep %s: points %s were retried after their worker was lost", sweep.name, retried)
     table = _table(rows, sweep)
-    _write_text(out_dir / "summary.md", f"# sweep {sweep.name}\n\n{len(rows)} points; retried after a lost "
+    atomic_write_text(out_dir / "summary.md", f"# sweep {sweep.name}\n\n{len(rows)} points; retried after a lost "
                 f"worker: {retried or 'none'}\n\n{table}\n")
-    _write_text(out_dir / "summary.csv", _csv(rows))
+    atomic_write_text(out_dir / "summary.csv", _csv(rows))
     _plots(sweep, rows, out_dir / "figures")
     failed = sum(r["id"] in records and r["status"] != "ok" for r in rows)
     return SweepSummary(done=sum(r["status"] == "ok" for r in records.values()), skipped=skipped, failed=failed,
@@ -423,12 +422,6 @@ def _read_json(path: Path) -> dict | None:
         return json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-
-
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _cell(v) -> str:

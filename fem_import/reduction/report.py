@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -41,6 +40,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from activemirror.atomic import atomic_write
 from activemirror.errors import ConfigError, NastranImportError
 from activemirror.fem_import.model import Influence
 from activemirror.fem_import.reduction.craig_bampton import (
@@ -603,7 +603,7 @@ def _figures(report: ReductionReport, out: Path) -> None:
     ax.set(xlabel="elastic mode", ylabel="|relative frequency error|", title=report.model)
     ax.legend()
     fig.tight_layout()
-    _atomic(out / "frequency_errors.png", lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    atomic_write(out / "frequency_errors.png", lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
     freqs = np.asarray(report.frf_frequencies_hz)
     fig, axes = plt.subplots(len(report.frf_actuators), 1, figsize=(7, 2.6 * len(report.frf_actuators)), squeeze=False)
@@ -615,18 +615,8 @@ def _figures(report: ReductionReport, out: Path) -> None:
     axes[-1, 0].set_xlabel("frequency [Hz]")
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    _atomic(out / "frf.png", lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
+    atomic_write(out / "frf.png", lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
-
-
-def _atomic(path: Path, write) -> None:
-    """``write(tmp)`` to a temporary file beside ``path``, then rename it onto ``path`` (no half-written file)."""
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def _save_frf(report: ReductionReport, path: Path) -> None:
@@ -642,9 +632,9 @@ def write_report(report: ReductionReport, out_dir) -> Path:
     atomically); returns the folder."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    _atomic(out / "report.md", lambda tmp: tmp.write_text(_markdown(report)))
-    _atomic(out / "report.json", lambda tmp: tmp.write_text(json.dumps(report.to_dict(), indent=1)))
-    _atomic(out / "frf.npz", lambda tmp: _save_frf(report, tmp))
+    atomic_write(out / "report.md", lambda tmp: tmp.write_text(_markdown(report)))
+    atomic_write(out / "report.json", lambda tmp: tmp.write_text(json.dumps(report.to_dict(), indent=1)))
+    atomic_write(out / "frf.npz", lambda tmp: _save_frf(report, tmp))
     _figures(report, out)
     logger.info("reduction report written to %s", out)
     return out

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError, NastranImportError, SolverRunError
 from activemirror.fem_import.actuators import spoint_shapes_from_grids
 from activemirror.fem_import.model import (
@@ -217,12 +218,6 @@ def _eigen_timing(slices, workers: int) -> dict:
             "modal_wall_s": float(np.nansum([sl.wall_s for sl in slices])),
             "modal_cpu_s": float(np.nansum([sl.cpu_s for sl in slices])), "modal_round_cpu_s": float(critical),
             "slices_from_cache": sum(r["from_cache"] for r in rows), "slices": rows}
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def _a_set_matrices(deck: Path, out_dir: Path):
@@ -442,7 +437,7 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
         figs.write_all(rd, model, info, out_dir)
     python_cpu = time.process_time() - cpu0 - eigen_own_cpu
     static_cpu = mystran_cpu_s(static_run)
-    _write_atomic(record, json.dumps({
+    atomic_write_text(record, json.dumps({
         "inputs": _inputs(p, eigen_solver), "deck_hash": deck_hash, "eigen_solver": used_solver,
         "eigen_fallback": fallback, **facts,
         **{k: v for k, v in timing.items() if k != "slices"},
