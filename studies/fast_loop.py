@@ -430,7 +430,8 @@ class FusedLoop:
     generic_sample : callable
         ``generic_sample(k)`` runs control sample ``k`` through the generic objects (controller, attitude,
         plant, recorder, stability check) and keeps the runner's measurement and torque; ``state()`` of it
-        returns ``(measurement, torque)``.
+        returns ``(measurement, torque)``, ``observe(displacements, times)`` counts a block's displacements
+        against the sensor range.
     divergence_m : float
         Displacement magnitude [m] beyond which a sample counts as diverged.
     """
@@ -567,6 +568,7 @@ class FusedLoop:
         else:
             for row in block.rows():
                 recorder.sample(*row)
+        self.generic.observe(block.actuator_displacement, block.time_s)  # the sensor-range count (runner)
         last = block.actuator_displacement[-1].copy()
         self.generic.set_state(last, block.attitude[-1].copy(), block.attitude_rate[-1].copy(),
                                block.los_points[-1].copy())

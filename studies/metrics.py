@@ -35,6 +35,9 @@ METRICS = {
     "attitude_final_fraction": ("-", "max over axes of |final angle - command| / |command| (commanded axes)"),
     "torque_max_nm": ("N m", "largest |attitude torque|"),
     "wall_per_simulated_s": ("-", "wall-clock seconds per simulated second"),
+    "sensor_range_exceeded": ("-", "fraction of the control samples with some |actuator displacement| beyond the "
+                              "position-sensor range (Table 2: ±0.5 mm), where the measurement clips (runner)"),
+    "sensor_range_first_s": ("s", "time of the first sample beyond the position-sensor range (NaN: none)"),
 }
 
 
@@ -91,6 +94,9 @@ def run_metrics(results: dict, geometry: ActuatorGeometry | None = None, los: Li
         "max_force_n": float(np.max(steps["max_force_n"])) if err.size else nan,
         "saturated": bool(np.any(steps["any_saturated"])),
         "wall_per_simulated_s": float(attrs.get("wall_per_simulated_s", nan)),
+        # counted by the runner at every control sample (files written before it have none: NaN)
+        "sensor_range_exceeded": float(attrs.get("sensor_range_exceeded", nan)),
+        "sensor_range_first_s": float(attrs.get("sensor_range_first_s", nan)),
     }
     force = np.abs(np.asarray(h["force_n"], float))
     if geometry is not None and force.size:

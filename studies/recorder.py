@@ -241,6 +241,8 @@ class Recorder:
         """Finish the file: flag ``complete`` and rename it into place."""
         if self._h5 is None:
             return
+        for key, value in self.attrs.items():  # including what the runner added during the run
+            self._h5.attrs[key] = value
         self._h5.attrs["complete"] = bool(complete)
         self._h5.attrs["completed_steps"] = self._written_steps
         self._h5.close()

@@ -15,7 +15,13 @@ fused loop of :mod:`.fast_loop` (the same objects and results, 3–7× less CPU 
 runs it sample by sample in Python.
 
 A response that leaves the physical range raises :class:`UnstableLoopError` after the recorder has written
-what was completed.
+what was completed.  A response that only leaves the position sensor's range (Table 2: ±0.5 mm, the controller's
+``sensor.range_m``) is no error: the measurement clips there (the 16-bit A/D), which can bound a diverging loop
+in a limit cycle far below :data:`DIVERGENCE_M`, and sim03/sim05 "saturated" runs legitimately reach 0.4-4 mm.
+The runner counts such samples (every control sample, both paths) and stores, as recorder attributes
+(``recorder.attrs``, written to its file), ``sensor_range_m``, ``sensor_range_exceeded`` (fraction of samples with
+some actuator beyond ±range), ``sensor_range_first_s`` (time of the first, NaN if none) and
+``max_abs_displacement_m``; a run that exceeds the range is logged as a warning.
 """
 
 from __future__ import annotations
@@ -127,7 +133,7 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
     mirror.reset()
     if attitude is not None:
         attitude.reset()
-    sampler = _GenericSampler(plant, mirror, attitude, ratio, recorder)
+    sampler = _GenericSampler(plant, mirror, attitude, ratio, recorder, _RangeMonitor.of(mirror))
     loop = FusedLoop(plant, mirror, ratio, sampler, DIVERGENCE_M) if use_fused else None
     logger.debug("closed loop %s: %s path", history.name, "fused" if use_fused else "generic")
     bar = tqdm(total=history.n_steps, desc=f"{history.name}", unit="step", disable=not progress, leave=False)
@@ -152,15 +158,62 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
     finally:
         limits.restore_original_limits()
         bar.close()
+        sampler.monitor.report(recorder, history.name)
         recorder.close(complete=completed)
     return recorder
+
+
+class _RangeMonitor:
+    """Counts the control samples whose actuator displacement leaves the position sensor's ±range (module
+    docstring); ``range_m`` None (a controller without a sensor configuration) counts nothing."""
+
+    def __init__(self, range_m: float | None):
+        self.range_m = range_m
+        self.samples = self.outside = 0
+        self.first_s = math.nan
+        self.peak_m = 0.0
+
+    @classmethod
+    def of(cls, mirror) -> _RangeMonitor:
+        sensor = getattr(getattr(mirror, "config", None), "sensor", None)
+        return cls(getattr(sensor, "range_m", None))
+
+    def observe(self, displacement: np.ndarray, time_s) -> None:
+        """Displacements (m, n_a) or (n_a,) [m] at times (m,) or one time [s]."""
+        if self.range_m is None:
+            return
+        peak = np.abs(np.atleast_2d(displacement)).max(axis=1)
+        out = peak > self.range_m
+        self.samples += peak.size
+        if out.any():
+            if self.outside == 0:
+                self.first_s = float(np.atleast_1d(time_s)[np.argmax(out)])
+            self.outside += int(out.sum())
+        finite = peak[np.isfinite(peak)]
+        if finite.size:
+            self.peak_m = max(self.peak_m, float(finite.max()))
+
+    def report(self, recorder, name: str) -> None:
+        """Store the counts as recorder attributes and warn when the range was left."""
+        if self.range_m is None:
+            return
+        fraction = self.outside / self.samples if self.samples else math.nan
+        attrs = getattr(recorder, "attrs", None)
+        if isinstance(attrs, dict):
+            attrs.update({"sensor_range_m": float(self.range_m), "sensor_range_exceeded": fraction,
+                          "sensor_range_first_s": self.first_s, "max_abs_displacement_m": self.peak_m})
+        if self.outside:
+            logger.warning("%s: actuator displacement beyond the ±%.3g m position-sensor range in %.3g %% of the "
+                           "samples, first at t = %.4f s (peak %.3g m); the measurement clips there, so the loop "
+                           "was blind beyond it", name, self.range_m, 100.0 * fraction, self.first_s, self.peak_m)
 
 
 class _GenericSampler:
     """One control sample through the generic objects; holds the last measurement and the attitude torque."""
 
-    def __init__(self, plant, mirror, attitude, ratio: int, recorder):
+    def __init__(self, plant, mirror, attitude, ratio: int, recorder, monitor: _RangeMonitor):
         self.plant, self.mirror, self.attitude, self.ratio, self.recorder = plant, mirror, attitude, ratio, recorder
+        self.monitor = monitor
         self.dt = mirror.dt
         self.advance = _advance_function(plant)
         self.meas = (plant.measure() if hasattr(plant, "measure")
@@ -174,7 +227,12 @@ class _GenericSampler:
             self.torque = self.attitude.step(t, self.meas.attitude).torque_nm
         self.meas = self.advance(cmd, self.torque, self.dt)
         self.recorder.sample(t + self.dt, cmd, self.torque, self.meas)
+        self.observe(self.meas.actuator_displacement, t + self.dt)
         self.check(self.meas.actuator_displacement, t + self.dt)
+
+    def observe(self, displacement: np.ndarray, time_s) -> None:
+        """Count displacements [m] beyond the sensor range (one sample or a fused block of them)."""
+        self.monitor.observe(displacement, time_s)
 
     def state(self) -> tuple[Measurement, np.ndarray]:
         """The measurement at the current time and the attitude torque held."""

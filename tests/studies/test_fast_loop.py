@@ -300,3 +300,16 @@ def test_fused_equals_generic_on_the_coarse_reference_model(tmp_path_factory):
         run_closed_loop(engine, mirror, hist, attitude=att, recorder=rec, progress=False, fused=fused)
         recs.append(rec)
     assert_same(*recs)
+
+
+def test_sensor_range_count_is_the_same_on_both_paths():
+    """Commands of ±6 µm (responses up to ~1.8 µm in these 0.5 s steps) on a sensor ranging ±1 µm: both paths count the same samples beyond the range, from the
+    same first time, as the generic path's full-rate history says (runner._RangeMonitor)."""
+    model, k = small_model(seed=6)
+    cfg = with_(ideal(C4), sensor=dataclasses.replace(C4.sensor, noise_std_m=0.0, bits=None, range_m=1e-6))
+    (generic, _), (fused, _) = run_both(model, k, cfg, P4.dt_s, history(0.5, amplitude_m=6e-6), attitude=True)
+    beyond = np.abs(generic.history("displacement_m")).max(axis=1) > 1e-6
+    assert 0.0 < beyond.mean() < 1.0
+    for rec in (generic, fused):
+        assert rec.attrs["sensor_range_exceeded"] == pytest.approx(beyond.mean(), abs=1e-15)
+        assert rec.attrs["sensor_range_first_s"] == generic.history("time_s")[np.argmax(beyond)]

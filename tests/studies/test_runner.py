@@ -84,3 +84,33 @@ def test_unstable_gains_stop_early_and_keep_the_finished_steps(tmp_path):
     data = read_results(tmp_path / "bad.h5")
     assert data["attrs"]["complete"] == False  # noqa: E712  (numpy bool)
     assert data["history"]["time_s"].size >= 0
+
+
+def test_samples_beyond_the_sensor_range_are_counted_and_stored(tmp_path):
+    """A ±0.6 mm step on a ±0.5 mm sensor (Table 2 range, read from SensorConfig.range_m, no new constant): the loop
+    does not diverge (< DIVERGENCE_M) and is no error, but the runner counts the samples beyond the range. The count
+    is checked against the full-rate stored history (decimate 1), a second computation from the recorded data; a
+    run inside the range counts none."""
+    from activemirror.studies.metrics import run_metrics
+
+    model, k = physical_plant()
+    preset = table2(4000)
+    cfg = ideal_config(preset.config)
+    cfg = dataclasses.replace(cfg, actuator=dataclasses.replace(cfg.actuator, saturation_n=None))
+    assert cfg.sensor.range_m == 5e-4
+    for amplitude, name in ((6e-4, "far"), (2e-6, "near")):
+        mirror = MirrorController(cfg, preset.dt_s, np.random.default_rng(1), groups=np.ones(N_ACT, int),
+                                  stiffness_n_per_m=k, group_masses_kg=(1.8, 1.25))
+        rec = Recorder(N_ACT, preset.dt_s, 0.5, path=tmp_path / f"{name}.h5")
+        run_closed_loop(ModalEngine(model), mirror, step_history(amplitude_m=amplitude), recorder=rec, progress=False)
+        data = read_results(tmp_path / f"{name}.h5")
+        disp, t = data["history"]["displacement_m"], data["history"]["time_s"]
+        beyond = np.abs(disp).max(axis=1) > 5e-4
+        metrics = run_metrics(data)
+        assert data["attrs"]["sensor_range_m"] == 5e-4
+        assert metrics["sensor_range_exceeded"] == pytest.approx(beyond.mean(), abs=1e-15)
+        assert data["attrs"]["max_abs_displacement_m"] == pytest.approx(np.abs(disp).max(), rel=1e-15)
+        if name == "far":
+            assert 0.3 < beyond.mean() < 1.0 and metrics["sensor_range_first_s"] == t[np.argmax(beyond)]
+        else:
+            assert metrics["sensor_range_exceeded"] == 0.0 and np.isnan(metrics["sensor_range_first_s"])
