@@ -62,7 +62,8 @@ from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_outp
 
 __all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "CondensedGrids", "PreparedComponents",
            "split_components", "craig_bampton_reduce", "component_models", "assemble_components", "save_components",
-           "load_components", "with_rigid_dependents", "centre_of_mass", "regroup_components", "condense_grids", "prepare_components"]
+           "load_components", "with_rigid_dependents", "centre_of_mass", "regroup_components", "condense_grids", "prepare_components",
+           "fixed_interface_modes"]
 
 logger = logging.getLogger(__name__)
 
@@ -704,8 +705,11 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
                           boundary=tuple(bnd), connector=connector)
 
 
-def _fixed_interface_modes(kii, mii, cutoff_hz: float | None, n_modes: int | None):
-    """Fixed-interface ω² and mass-normalised modes, up to ``cutoff_hz`` and/or ``n_modes``.
+def fixed_interface_modes(kii, mii, cutoff_hz: float | None, n_modes: int | None):
+    """Fixed-interface ω² [rad²/s²] and mass-normalised modes, up to ``cutoff_hz`` [Hz] and/or ``n_modes``.
+
+    Used for the Craig–Bampton components and for the single-component model whose boundary is the Guyan
+    master set (:mod:`activemirror.fem_import.reduction.master_boundary`).
 
     Solved as M φ = μ K φ, μ = 1/ω², largest μ first: K_ii is positive definite (the interface is held) while
     M_ii may be only semi-definite (shell rotations without rotary inertia: infinite frequencies, μ = 0).
@@ -775,7 +779,7 @@ def craig_bampton_reduce(K, M, dofs: np.ndarray, boundary: np.ndarray, *, grid_i
         raise ConfigError(f"component {name!r} has no boundary DOFs; a Craig-Bampton body needs an interface")
     kii, kib = K[interior][:, interior].tocsc(), K[interior][:, boundary].toarray()
     psi_ib = -spla.splu(kii).solve(kib) if interior.size else np.zeros((0, boundary.size))
-    w2, phi = _fixed_interface_modes(kii, M[interior][:, interior], cutoff_hz, n_modes)
+    w2, phi = fixed_interface_modes(kii, M[interior][:, interior], cutoff_hz, n_modes)
     basis = np.zeros((K.shape[0], boundary.size + w2.size))
     basis[boundary, :boundary.size] = np.eye(boundary.size)
     basis[np.ix_(interior, np.arange(boundary.size))] = psi_ib

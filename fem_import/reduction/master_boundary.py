@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from activemirror.fem_import.reduction.craig_bampton import AssembledModel, _fixed_interface_modes
+from activemirror.fem_import.reduction.craig_bampton import AssembledModel, fixed_interface_modes
 from activemirror.fem_import.reduction.guyan import MasterSelection, MasterSet, guyan_reduce, master_set
 from activemirror.fem_import.reduction.matrices import FEMatrices
 
@@ -63,7 +63,7 @@ def master_boundary_model(fe, matrices: FEMatrices, *, cutoff_hz: float, masters
     ms = master_set(fe, matrices, selection, bus_grid=bus_grid, los_grids=los_grids)
     _, _, T = guyan_reduce(ms.K, ms.M, ms.rows, mechanism_tol=selection.mechanism_tol, labels=ms.labels)
     slaves = np.setdiff1d(np.arange(ms.K.shape[0]), ms.rows)
-    w2, phi = _fixed_interface_modes(ms.K[slaves][:, slaves], ms.M[slaves][:, slaves], cutoff_hz, None)
+    w2, phi = fixed_interface_modes(ms.K[slaves][:, slaves], ms.M[slaves][:, slaves], cutoff_hz, None)
     basis = np.zeros((ms.K.shape[0], ms.rows.size + w2.size))
     basis[:, :ms.rows.size] = T
     basis[slaves, ms.rows.size:] = phi
