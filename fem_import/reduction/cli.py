@@ -28,7 +28,13 @@ import numpy as np
 from activemirror.errors import ModelFileError
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.matrices import load_matrices, save_matrices
-from activemirror.fem_import.reduction.report import DEFAULT_CB_CUTOFF_HZ, reduction_report, write_report
+from activemirror.fem_import.reduction.report import (
+    DEFAULT_CB_CUTOFF_HZ,
+    MODAL,
+    STRUCTURAL,
+    reduction_report,
+    write_report,
+)
 
 __all__ = ["register", "MODEL_FILES", "MATRICES_FILE", "find_deck", "reference_grids", "reference_cb_prepare",
            "deck_matrices"]
@@ -62,6 +68,10 @@ def register(subparsers) -> None:
     p.add_argument("--frf-points", type=int, default=150, help="frequencies of the FRF grid (log-spaced from 1 Hz)")
     p.add_argument("--frf-max-hz", type=float, default=1000.0,
                    help="highest FRF frequency [Hz] (default 1000: twice the controller band, study section 3)")
+    p.add_argument("--frf-damping", choices=(STRUCTURAL, MODAL), default=None,
+                   help="damping model of every FRF in the comparison: structural K(1+2jξ) or modal 2ξωΩ "
+                        "(default: the full-model reference's: structural when the full model is solved "
+                        "directly, modal when it is the sum over all its modes)")
     p.add_argument("--deck", type=Path, default=None, help="Nastran deck for MYSTRAN's K and M (see above)")
     p.add_argument("--no-mystran", action="store_true", help="do not run MYSTRAN for K and M")
     p.set_defaults(func=_run)
@@ -150,7 +160,7 @@ def _run(args) -> int:
                               guyan_slave_hz=tuple(args.guyan_slave_hz),
                               reference_hz=args.reference_hz, bus_grid=bus, los_grids=los,
                               frf_actuators=args.frf_actuators, n_frf=args.frf_points, frf_max_hz=args.frf_max_hz,
-                              cb_prepare=reference_cb_prepare(args.model_dir))
+                              cb_prepare=reference_cb_prepare(args.model_dir), frf_damping=args.frf_damping)
     write_report(report, args.report)
     if args.json:
         sys.stdout.write(json.dumps(report.to_dict(), indent=1) + "\n")

@@ -162,3 +162,30 @@ def test_frf_summary_recomputed_from_the_saved_curves(report):
         rel = np.abs(curves[f"method:{m['method']}"] - curves["full"]) / np.abs(curves["full"])
         assert np.allclose(np.median(rel, axis=0), m["frf_median_error"], rtol=1e-12)
         assert np.allclose(rel.max(axis=0), m["frf_max_error"], rtol=1e-12)
+
+
+def test_frf_damping_option_reaches_the_report(toy, tmp_path, capsys):
+    """``--frf-damping structural`` on the toy (whose default reference is the modal-damping sum): the full
+    FRF becomes the dense solve of (K(1 + 2jξ) − Ω²M) u = Uᵀ (numpy LAPACK, independent of the report's code,
+    ξ = 0.005 as in the toy), and report.json and report.md say so; an unknown model is refused by the parser."""
+    from activemirror.fem_import.reduction.matrices import actuator_output_map
+
+    save_femodel(toy.fe, tmp_path / cli.MODEL_FILES[0])
+    save_matrices(toy.matrices, tmp_path / cli.MATRICES_FILE)
+    out = tmp_path / "out"
+    assert run(["reduce", str(tmp_path), "--report", str(out), "--json", "--frf-points", "4", "--frf-actuators",
+                "0", "4", "8", "--frf-damping", "structural", "--cb-cutoff-hz", "1000"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["frf_damping"] == "structural"
+    assert "Damping model of every FRF in the table: structural" in (out / "report.md").read_text()
+    mats = toy.matrices.without_null_dofs()
+    ut = actuator_output_map(mats.dofs, toy.fe.actuators, grid_ids=toy.fe.grid_ids, grid_xyz=toy.fe.grid_xyz,
+                             rigid_links=mats.rigid_links)[[0, 4, 8]].T.toarray()
+    K, M = mats.stiffness.toarray(), mats.mass.toarray()
+    curves = np.load(out / "frf.npz")
+    ref = np.array([np.einsum("na,na->a", ut, np.linalg.solve(K * (1 + 2j * 0.005) - (2 * np.pi * f) ** 2 * M, ut))
+                    for f in curves["frequencies_hz"]])
+    assert np.allclose(curves["full"], ref, rtol=1e-8, atol=0.0)
+    with pytest.raises(SystemExit):
+        run(["reduce", str(tmp_path), "--report", str(out), "--frf-damping", "viscous"])
+    assert "invalid choice: 'viscous'" in capsys.readouterr().err
