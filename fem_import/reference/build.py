@@ -293,8 +293,9 @@ def _scipy_timing(res, workers: int, cpu_s: float) -> dict:
     """Eigen-solution record of the scipy route; ``modal_round_cpu_s`` = CPU / workers (slices in a pool)."""
     rows = [{"sigma_rad2_s2": sl.sigma, "round": sl.round, "lowest_hz": sl.lowest_hz, "highest_hz": sl.highest_hz,
              "n_roots": sl.n_roots, "sturm_count": sl.sturm_count, "cpu_s": sl.cpu_s, "wall_s": sl.wall_s,
-             "from_cache": False} for sl in res.slices]
+             "restarts": sl.restarts, "from_cache": False} for sl in res.slices]
     return {"eigen_workers": workers, "eigen_slices": len(rows), "eigen_rounds": 1 + max(r["round"] for r in rows),
+            "eigen_restarts": sum(r["restarts"] for r in rows),
             "modal_wall_s": float(sum(r["wall_s"] for r in rows)), "modal_cpu_s": float(cpu_s),
             "modal_round_cpu_s": float(cpu_s) / workers, "slices_from_cache": 0,
             "complete_to_hz_sturm": float(np.sqrt(res.complete_to) / (2.0 * np.pi)),

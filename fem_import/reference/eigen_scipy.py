@@ -252,8 +252,8 @@ def _solve_slice(task):
         lam, phi, count, errors = _lanczos(k, m, sigma, n_roots, seed, deflate)
         dist = np.abs(lam - sigma)
         if np.any(errors > BACKWARD_TOL) and dist.min() < _ON_POINT_RTOL * max(abs(sigma), 1.0):
-            # the shift is on a root: the near-singular solves drown the other Ritz pairs; move it off
-            logger.warning("shift σ = %.9g rad²/s² lies on a root: moved by %.3g", sigma, -1e-3 * dist.max())
+            # the shift is on a root: the near-singular solves drown the other Ritz pairs; move it off (the
+            # caller logs the move: this may run in a spawned worker, whose log records do not reach the build log)
             sigma -= 1e-3 * float(dist.max())
             lam, phi, count, errors = _lanczos(k, m, sigma, n_roots, seed, deflate)
     return sigma, lam, phi, count, time.process_time() - c0, time.perf_counter() - t0, errors
@@ -287,10 +287,16 @@ def _init_worker(stiffness, mass) -> None:
 
 
 def _run(tasks, pool: ProcessPoolExecutor | None) -> list:
-    """Results of ``tasks`` in their order (in ``pool`` when given)."""
+    """Results of ``tasks`` in their order (in ``pool`` when given); a shift the slice moved off a root is
+    logged here, in the calling process."""
     if pool is None or len(tasks) <= 1:
-        return [_solve_slice(t) for t in tasks]
-    return list(pool.map(_solve_slice, tasks))
+        results = [_solve_slice(t) for t in tasks]
+    else:
+        results = list(pool.map(_solve_slice, tasks))
+    for task, result in zip(tasks, results, strict=True):
+        if result[0] != task[0]:
+            logger.warning("shift σ = %.9g rad²/s² lies on a root: moved by %.3g", task[0], result[0] - task[0])
+    return results
 
 
 def _pool(workers: int, stiffness, mass):

@@ -77,6 +77,9 @@ def test_scipy_record_slices_and_sturm_counts(coarse_scipy):
     for sl in record["slices"]:
         if sl["sigma_rad2_s2"] <= lam[-1]:
             assert np.count_nonzero(lam < sl["sigma_rad2_s2"]) == sl["sturm_count"]
+    # the deflated restarts of each slice (ScipySlice.restarts) are recorded, with their total
+    assert all(isinstance(sl["restarts"], int) and sl["restarts"] >= 0 for sl in record["slices"])
+    assert record["eigen_restarts"] == sum(sl["restarts"] for sl in record["slices"])
     points = np.array(record["sturm_points"])
     assert np.all(np.diff(points[:, 0]) > 0) and np.all(np.diff(points[:, 1]) >= 0)
     assert record["complete_to_hz"] == record["highest_kept_hz"] < record["cutoff_hz"]

@@ -6,6 +6,7 @@ Vibrations*, 3rd ed., §4.6 (the discrete string / lumped bar; the same formula 
 Laplacian with Neumann ends, Strang, *Computational Science and Engineering* §1.5).
 """
 
+import logging
 import math
 
 import numpy as np
@@ -66,16 +67,20 @@ def test_near_double_roots_across_slices_stay_orthogonal():
     np.testing.assert_allclose(phi @ (m @ phi.T), np.eye(phi.shape[0]), atol=1e-7)
 
 
-def test_exact_double_roots_with_the_cutoff_on_one():
+@pytest.mark.parametrize("workers", [1, 2])
+def test_exact_double_roots_with_the_cutoff_on_one(workers, caplog):
     """Two identical chains: exactly double roots, with the cut-off (and so the last planned shift) exactly on
     one. The near-singular solves there spoil the other Ritz pairs (backward errors up to 1e-4, found by the
     residual check), the shift is moved off the root, and every root below the cut-off is found twice, with
     φᵀMφ = I. (The code before the Rayleigh–Ritz and deflation changes stopped here with "disagree in their
-    overlap".)"""
+    overlap".) The move is logged in the calling process, also when the slices run in spawned workers (whose
+    own log records never reached the build log)."""
     k1, m1, lam1 = _chain(700)
     k, m = sp.block_diag([k1, k1], format="csc"), sp.block_diag([m1, m1], format="csc")
     cutoff = float(_hz(lam1[150]))
-    res = sliced_eigsh(k, m, cutoff_hz=cutoff, n_per_slice=30)
+    with caplog.at_level(logging.WARNING, logger="activemirror.fem_import.reference.eigen_scipy"):
+        res = sliced_eigsh(k, m, cutoff_hz=cutoff, n_per_slice=30, workers=workers)
+    assert any("lies on a root: moved by" in r.getMessage() for r in caplog.records)
     both = np.sort(np.r_[lam1, lam1])
     below = both[both < lam1[150] * (1 - 1e-12)]
     np.testing.assert_allclose(res.eigenvalues[:below.size], below, rtol=1e-9, atol=1e-6)
