@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from activemirror.control.requirements import PRECISION_M
 from activemirror.errors import ConfigError
 
 from .closed_loop import PrecisionRun, closed_loop_precision, reference_noise, static_error_prediction
@@ -44,7 +45,7 @@ __all__ = ["NoiseStudyOptions", "LevelResult", "NoiseStudyResult", "run_noise_st
 logger = logging.getLogger(__name__)
 
 #: §11: "the controller requested precision at the end of each command step is ±200E-9 m".
-TOLERANCE_M = 200e-9
+TOLERANCE_M = PRECISION_M
 
 
 @dataclass(frozen=True)

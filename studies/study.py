@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from activemirror.control.requirements import PRECISION_M
 from activemirror.errors import ConfigError
 
 from . import figures, histories
@@ -31,7 +32,7 @@ __all__ = ["PLANTS", "run_study", "run_study_metrics", "results_name", "load_mod
 
 logger = logging.getLogger(__name__)
 
-TOLERANCE_M = 200e-9  # study §11
+TOLERANCE_M = PRECISION_M  # study §11: ±200 nm at the end of each command step
 SATURATION_N = 0.2  # Table 3
 
 
