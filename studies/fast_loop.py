@@ -233,6 +233,7 @@ def _kernel_source(req, f2, f3, wp, wa, s_in, ft, sens_on, sens_m, sens_z, qpos,
     dd = np.zeros(n4)
     y = np.empty(n_rest)
     s4 = np.zeros(4)
+    u4 = np.zeros(4)
     fr4 = np.zeros(4)
     bu = np.zeros(nm)
     bfr = np.zeros(nm)
@@ -332,7 +333,10 @@ def _kernel_source(req, f2, f3, wp, wa, s_in, ft, sens_on, sens_m, sens_z, qpos,
                 o_new[k, j] = nj
             # B u of this sample's commands (the held and new pieces follow from the actuator recursion below),
             # B of the friction forces, and D of the new pieces for the next displacement (eq. (26))
-            u0, u1, u2, u3 = act_z[2, jb], act_z[2, jb + 1], act_z[2, jb + 2], act_z[2, jb + 3]
+            # the block's commands; padding actuators (j >= n) have none (act_z has n columns)
+            for l_ in range(4):
+                u4[l_] = act_z[2, jb + l_] if jb + l_ < n else 0.0
+            u0, u1, u2, u3 = u4[0], u4[1], u4[2], u4[3]
             _axpy4(bu, b_t, jb, u0, u1, u2, u3)
             if friction > 0.0:
                 _axpy4(bfr, b_t, jb, fr4[0], fr4[1], fr4[2], fr4[3])
