@@ -81,7 +81,11 @@ def _register_tune_gains(subparsers) -> None:
                    help="mesh preset (default: the study's)")
     t.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
                    help="folder of reference models model-<preset>[-<hinge>]/ (default OUT)")
-    t.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    t.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output folder (the partial result is written there every 30 s while the samples run)")
+    t.add_argument("--resume", action="store_true",
+                   help="go on from OUT/tune_gains.json of a run of the same study and settings that stopped or had "
+                   "fewer --samples (the result equals one uninterrupted run)")
     t.set_defaults(func=_tune_gains_command)
 
 
@@ -97,7 +101,7 @@ def _tune_gains_command(args: argparse.Namespace) -> int:
 
         raise ConfigError(f"tune-gains: --steps {args.steps} must be >= 1")
     fe = load_model(cfg.model, args.model_dir or args.out, figures=False, reuse=True)
-    run_tune_gains(cfg, fe, settings, args.out, steps=args.steps)
+    run_tune_gains(cfg, fe, settings, args.out, steps=args.steps, resume=args.resume)
     sys.stdout.write((args.out / "tune_gains.md").read_text())
     return 0
 

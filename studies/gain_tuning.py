@@ -29,13 +29,19 @@ performed via a MonteCarlo method."  Here:
    proportional-only ultimate gain of a lightly damped structure gives: the lowest petal modes go unstable at a
    few N/m, Table 2 uses 1000 N/m) is left in a few tens of samples.
 
-Results (atomic): ``tune_gains.json`` (settings, the ultimate point, every sample), ``tune_gains.md`` and
-``tune_gains.png`` (objective per sample and the accepted path in the ``K_P``–``K_Da`` plane).
+The study's own gains (Table 2 for the 4 kHz preset) are judged by the same objective beside the result.
+
+Results (atomic): ``tune_gains.json`` (settings, the ultimate point, every sample with its CPU time),
+``tune_gains.md`` and ``tune_gains.png`` (objective per sample and the accepted path in the ``K_P``–``K_Da``
+plane).  While the samples run, the JSON and the table are rewritten every 30 s (``complete: false``), so a long
+run that stops keeps what it finished; ``--resume`` goes on from them (the seeded candidates are regenerated and
+checked against the recorded ones) and gives the result of one uninterrupted run.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import logging
 import math
@@ -148,25 +154,51 @@ class Sample:
     settle_fraction: float
     accepted: bool
     note: str = ""
+    cpu_s: float = field(default=0.0, compare=False)
+
+    def to_json(self) -> dict:
+        """The fields, ``inf`` written as ``"inf"`` and NaN as null (JSON has neither; :meth:`from_json` reads them)."""
+        return {k: _json_float(v) for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_json(cls, data: dict) -> Sample:
+        return cls(**{k: (math.inf if v == "inf" else math.nan if v is None else v) for k, v in data.items()})
 
 
 @dataclass(frozen=True)
 class TuneResult:
-    """The ultimate point, the Ziegler–Nichols start, the best gain set and every sample (the start is index 0)."""
+    """The ultimate point, the Ziegler–Nichols start, the best gain set and every sample (the start is index 0);
+    ``study_gains``: the study's own gains (Table 2 for the 4 kHz preset) judged by the same objective."""
 
     ultimate_kp_n_per_m: float
     ultimate_period_s: float
     start: Sample
     best: Sample
     samples: tuple[Sample, ...] = field(default_factory=tuple)
+    study_gains: Sample | None = None
 
     def to_json(self) -> dict:
-        def clean(s: Sample) -> dict:
-            return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-                    for k, v in dataclasses.asdict(s).items()}
+        return {"ultimate_kp_n_per_m": self.ultimate_kp_n_per_m,
+                "ultimate_period_s": _json_float(self.ultimate_period_s),
+                "start": self.start.to_json(), "best": self.best.to_json(),
+                "study_gains": None if self.study_gains is None else self.study_gains.to_json(),
+                "samples": [s.to_json() for s in self.samples]}
 
-        return {"ultimate_kp_n_per_m": self.ultimate_kp_n_per_m, "ultimate_period_s": self.ultimate_period_s,
-                "start": clean(self.start), "best": clean(self.best), "samples": [clean(s) for s in self.samples]}
+    @classmethod
+    def from_json(cls, data: dict) -> TuneResult:
+        """The result written by :meth:`to_json` (a finished or a partial ``tune_gains.json``)."""
+        study = data.get("study_gains")
+        period = data["ultimate_period_s"]
+        return cls(float(data["ultimate_kp_n_per_m"]), math.inf if period == "inf" else float(period),
+                   Sample.from_json(data["start"]), Sample.from_json(data["best"]),
+                   tuple(Sample.from_json(s) for s in data["samples"]),
+                   None if study is None else Sample.from_json(study))
+
+
+def _json_float(v):
+    if isinstance(v, float) and not math.isfinite(v):
+        return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    return v
 
 
 def zn_pd_gains(ultimate_kp_n_per_m: float, ultimate_period_s: float) -> tuple[float, float, float]:
@@ -227,14 +259,16 @@ def objective(problem: TuningProblem, kp: float, kda: float, kd2a: float) -> tup
 
 
 def _evaluate(problem, index, kp, kda, kd2a, best_j: float, note: str = "", cutoff_hz: float | None = None) -> Sample:
+    cpu0 = time.process_time()
     j, e, s = objective(problem, kp, kda, kd2a)
     if j < best_j and not _stable(problem, kp, kda, kd2a, cutoff_hz):
-        return Sample(index, kp, kda, kd2a, math.inf, e, s, False, "unstable (eigenvalues)")
-    return Sample(index, kp, kda, kd2a, j, e, s, j < best_j, note)
+        return Sample(index, kp, kda, kd2a, math.inf, e, s, False, "unstable (eigenvalues)",
+                      time.process_time() - cpu0)
+    return Sample(index, kp, kda, kd2a, j, e, s, j < best_j, note, time.process_time() - cpu0)
 
 
-def tune_gains(problem: TuningProblem, settings: TuneSettings) -> TuneResult:
-    """Ziegler–Nichols start then Monte Carlo (module docstring)."""
+def _start(problem: TuningProblem, settings: TuneSettings) -> tuple[float, float, Sample, Sample]:
+    """The ultimate point ``(K_u, T_u)``, the Ziegler–Nichols start and the study's own gains, evaluated."""
     from threadpoolctl import threadpool_limits  # noqa: PLC0415
 
     from activemirror.control.analysis import ultimate_gain  # noqa: PLC0415
@@ -252,22 +286,83 @@ def tune_gains(problem: TuningProblem, settings: TuneSettings) -> TuneResult:
     start = _evaluate(problem, 0, kp, kda, kd2a, math.inf, "Ziegler-Nichols start", cutoff)
     if not math.isfinite(start.objective):
         logger.warning("the Ziegler-Nichols start diverges or is unstable: J = inf")
-    best, samples = start, [start]
+    g = problem.config.pd2
+    own = _evaluate(problem, -1, g.kp_n_per_m, g.kda_n_s_per_m, g.kd2a_n_s2_per_m, math.inf, "study gains", cutoff)
+    logger.info("study gains (K_P = %.4g, K_Da = %.4g, K_D2a = %.3g): J = %.4g", g.kp_n_per_m, g.kda_n_s_per_m,
+                g.kd2a_n_s2_per_m, own.objective)
+    return u.kp_n_per_m, u.period_s, start, dataclasses.replace(own, accepted=False)
+
+
+def _candidate(best: Sample, sigma: float, z: np.ndarray, d2_scale: float) -> tuple[float, float, float]:
+    """Step 3 of the module docstring: log-normal on ``K_P``, ``K_Da``; additive, kept ``>= 0``, on ``K_D2a``."""
+    return (best.kp * math.exp(sigma * z[0]), best.kda * math.exp(sigma * z[1]),
+            max(0.0, best.kd2a + sigma * z[2] * d2_scale))
+
+
+def _next_sigma(sigma: float, accepted: bool) -> float:
+    """Rechenberg's one-fifth rule within ``[0.02, 2]``."""
+    return min(2.0, max(0.02, sigma * math.exp(1.0 / 3.0 if accepted else -1.0 / 12.0)))
+
+
+def _replay(previous: TuneResult, settings: TuneSettings, rng, d2_scale: float) -> tuple[Sample, float]:
+    """Advance ``rng`` over the samples of ``previous`` (same seed) and return its best and the spread to go on
+    with; every candidate must come out as recorded, else the settings or the code differ.
+
+    Raises
+    ------
+    ConfigError
+        A recorded candidate differs from the one this seed gives.
+    """
+    best, sigma = previous.start, settings.sigma
+    for s in previous.samples[1:]:
+        cand = _candidate(best, sigma, rng.standard_normal(3), d2_scale)
+        if cand != (s.kp, s.kda, s.kd2a):
+            raise ConfigError(f"tune-gains --resume: sample {s.index} of the previous run has gains "
+                              f"{(s.kp, s.kda, s.kd2a)}, but seed {settings.seed} gives {cand}: the previous run used "
+                              "other settings or code; start a new --out")
+        sigma = _next_sigma(sigma, s.accepted)
+        best = s if s.accepted else best
+    return best, sigma
+
+
+def tune_gains(problem: TuningProblem, settings: TuneSettings, *, previous: TuneResult | None = None,
+               on_sample=None) -> TuneResult:
+    """Ziegler–Nichols start then Monte Carlo (module docstring).
+
+    Parameters
+    ----------
+    previous : TuneResult, optional
+        A run of the same problem and settings that stopped early (fewer samples): its ultimate point, start and
+        samples are kept and the Monte Carlo goes on from its last sample, so the result equals one
+        uninterrupted run of ``settings.samples``.
+    on_sample : callable, optional
+        Called with the partial :class:`TuneResult` after every sample (e.g. to write it, so that a long run
+        that stops keeps what it finished).
+    """
+    if previous is None:
+        ku, tu, start, own = _start(problem, settings)
+        samples = [start]
+    else:
+        ku, tu, start, own = (previous.ultimate_kp_n_per_m, previous.ultimate_period_s, previous.start,
+                              previous.study_gains)
+        samples = list(previous.samples[:settings.samples + 1])
+        previous = dataclasses.replace(previous, samples=tuple(samples))
     rng = np.random.default_rng(settings.seed)
-    d2_scale = kda * u.period_s / 8.0 if math.isfinite(u.period_s) else 0.0
-    sigma = settings.sigma
-    for i in range(1, settings.samples + 1):
-        z = rng.standard_normal(3)
-        cand = (best.kp * math.exp(sigma * z[0]), best.kda * math.exp(sigma * z[1]),
-                max(0.0, best.kd2a + sigma * z[2] * d2_scale))
+    d2_scale = start.kda * tu / 8.0 if math.isfinite(tu) else 0.0
+    best, sigma = (start, settings.sigma) if previous is None else _replay(previous, settings, rng, d2_scale)
+    cutoff = settings.stability_cutoff_hz
+    for i in range(len(samples), settings.samples + 1):
+        cand = _candidate(best, sigma, rng.standard_normal(3), d2_scale)
         sample = _evaluate(problem, i, *cand, best.objective, f"sigma {sigma:.3g}", cutoff)
         samples.append(sample)
-        sigma = min(2.0, max(0.02, sigma * math.exp(1.0 / 3.0 if sample.accepted else -1.0 / 12.0)))
+        sigma = _next_sigma(sigma, sample.accepted)
         if sample.accepted:
             best = sample
             logger.info("Monte Carlo %d: J = %.4g (K_P = %.4g, K_Da = %.4g, K_D2a = %.3g)", i, sample.objective,
                         *cand)
-    return TuneResult(u.kp_n_per_m, u.period_s, start, best, tuple(samples))
+        if on_sample is not None:
+            on_sample(TuneResult(ku, tu, start, best, tuple(samples), own))
+    return TuneResult(ku, tu, start, best, tuple(samples), own)
 
 
 def problem_from_study(study, fe, *, steps: int | None = None) -> TuningProblem:
@@ -294,16 +389,20 @@ def _table(result: TuneResult, name: str, settings: TuneSettings) -> str:
         return (f"| {label} | {s.kp:.4g} | {s.kda:.4g} | {s.kd2a:.3g} | {s.error_m * 1e9:.1f} | "
                 f"{s.settle_fraction:.3f} | {s.objective:.4g} |")
 
-    accepted = sum(s.accepted for s in result.samples[1:])
+    done = result.samples[1:]
+    accepted = sum(s.accepted for s in done)
+    cpu = np.median([s.cpu_s for s in done]) if done else math.nan
+    partial = "" if len(done) >= settings.samples else f" (**stopped early**: {len(done)} of {settings.samples} run)"
+    own = [] if result.study_gains is None else [row("study gains (Table 2 at 4 kHz)", result.study_gains)]
     return "\n".join([
         f"# PD² gain tuning: {name}", "",
         f"Ziegler–Nichols (§7): ultimate gain K_u = {result.ultimate_kp_n_per_m:.4g} N/m, period T_u = "
         f"{result.ultimate_period_s:.4g} s; PD rule K_P = 0.8 K_u, K_Da = K_P T_u/8. Monte Carlo: "
-        f"{settings.samples} samples (seed {settings.seed}, initial σ = {settings.sigma}, one-fifth rule), "
-        f"{accepted} accepted. "
+        f"{len(done)} samples{partial} (seed {settings.seed}, initial σ = {settings.sigma}, one-fifth rule), "
+        f"{accepted} accepted, median {cpu:.3g} CPU s per sample. "
         "Objective J = e_end / 200 nm + s_max (lower is better; below 2: every step within ±200 nm).", "",
         "| gains | K_P [N/m] | K_Da [N s/m] | K_D2a [N s²/m] | e_end [nm] | s_max | J |", "|---|---|---|---|---|---|---|",
-        row("Ziegler–Nichols start", result.start), row("Monte Carlo best", result.best), ""])
+        *own, row("Ziegler–Nichols start", result.start), row("Monte Carlo best", result.best), ""])
 
 
 def _figure(result: TuneResult, path: Path) -> None:
@@ -334,27 +433,81 @@ def _figure(result: TuneResult, path: Path) -> None:
     tmp.replace(path)
 
 
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
 def write_tune_gains(result: TuneResult, name: str, settings: TuneSettings, out_dir: Path,
-                     extra: dict | None = None) -> dict[str, Path]:
-    """Write ``tune_gains.json``, ``tune_gains.md`` and ``tune_gains.png`` under ``out_dir`` (atomically)."""
+                     extra: dict | None = None, *, figure: bool = True) -> dict[str, Path]:
+    """Write ``tune_gains.json``, ``tune_gains.md`` and (``figure``) ``tune_gains.png`` under ``out_dir``
+    (atomically); ``complete`` in the JSON says whether every sample of ``settings`` is in."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {k: out_dir / f"tune_gains.{k}" for k in ("json", "md", "png")}
     data = {"name": name, "settings": dataclasses.asdict(settings), "tolerance_m": TOLERANCE_M,
             "objective": "e_end / 200 nm + s_max", "rule": "Ziegler-Nichols PD: K_P = 0.8 K_u, K_Da = K_P T_u / 8",
-            **(extra or {}), **result.to_json()}
-    for key, text in (("json", json.dumps(data, indent=1, default=str)), ("md", _table(result, name, settings))):
-        tmp = paths[key].with_name(paths[key].name + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(paths[key])
-    _figure(result, paths["png"])
+            "complete": len(result.samples) > settings.samples, **(extra or {}), **result.to_json()}
+    _atomic_text(paths["json"], json.dumps(data, indent=1, default=str))
+    _atomic_text(paths["md"], _table(result, name, settings))
+    if figure:
+        _figure(result, paths["png"])
     return paths
 
 
-def run_tune_gains(study, fe, settings: TuneSettings, out_dir: Path, *, steps: int | None = None) -> TuneResult:
-    """:func:`tune_gains` on a study and its files (the ``tune-gains`` command)."""
+def _resume_key(study, settings: TuneSettings, steps: int | None) -> str:
+    """What a previous run must share to be continued: the study, the settings but ``samples``, the steps."""
+    text = json.dumps({"study": dataclasses.asdict(study), "steps": steps,
+                       "settings": dataclasses.asdict(dataclasses.replace(settings, samples=0))},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _previous(path: Path, key: str) -> TuneResult | None:
+    """The result in ``path`` (``tune_gains.json``) when there is one of the same :func:`_resume_key`.
+
+    Raises
+    ------
+    ConfigError
+        ``path`` is unreadable, or belongs to another study, other settings or other steps.
+    """
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+        found = data.get("resume_key")
+        result = TuneResult.from_json(data)
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ConfigError(f"tune-gains --resume: {path} is not a readable tune_gains.json ({err})") from err
+    if found != key:
+        raise ConfigError(f"tune-gains --resume: {path} has resume_key {found!r}, this run {key!r}: another study, "
+                          "other settings (all but --samples) or other --steps; start a new --out")
+    return result
+
+
+def run_tune_gains(study, fe, settings: TuneSettings, out_dir: Path, *, steps: int | None = None,
+                   resume: bool = False, write_every_s: float = 30.0) -> TuneResult:
+    """:func:`tune_gains` on a study and its files (the ``tune-gains`` command).
+
+    The partial result is written to ``out_dir`` at most every ``write_every_s`` seconds while the samples run, so
+    a run that stops keeps what it finished; ``resume``: go on from the ``tune_gains.json`` of a run of the same
+    study and settings there (with more ``samples``, or after it stopped), as one uninterrupted run would.
+    """
     start = time.perf_counter()
-    result = tune_gains(problem_from_study(study, fe, steps=steps), settings)
-    write_tune_gains(result, study.name, settings, out_dir,
-                     {"study": dataclasses.asdict(study), "wall_s": time.perf_counter() - start})
+    key = _resume_key(study, settings, steps)
+    previous = _previous(Path(out_dir) / "tune_gains.json", key) if resume else None
+    spent = 0.0 if previous is None else float(json.loads((Path(out_dir) / "tune_gains.json").read_text())
+                                               .get("wall_s", 0.0))
+    extra = {"study": dataclasses.asdict(study), "steps": steps, "resume_key": key}
+    last = [time.perf_counter()]
+
+    def checkpoint(partial: TuneResult) -> None:
+        if time.perf_counter() - last[0] >= write_every_s:
+            write_tune_gains(partial, study.name, settings, out_dir,
+                             {**extra, "wall_s": spent + time.perf_counter() - start}, figure=False)
+            last[0] = time.perf_counter()
+
+    result = tune_gains(problem_from_study(study, fe, steps=steps), settings, previous=previous, on_sample=checkpoint)
+    write_tune_gains(result, study.name, settings, out_dir, {**extra, "wall_s": spent + time.perf_counter() - start})
     return result

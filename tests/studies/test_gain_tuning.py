@@ -168,3 +168,38 @@ def test_cli_on_the_coarse_model(tmp_path, capsys):
     data = json.loads((tmp_path / "out" / "tune_gains.json").read_text())
     assert data["best"]["objective"] <= data["start"]["objective"] and data["ultimate_kp_n_per_m"] > 0
     assert (tmp_path / "out" / "tune_gains.png").is_file()
+
+
+def test_a_stopped_run_resumed_equals_one_uninterrupted_run(tmp_path):
+    """Keep what finished: a run stopped after 4 of 8 samples, written by write_tune_gains (the checkpoint of
+    run_tune_gains) and read back, then resumed, gives the uninterrupted 8-sample run sample for sample; its
+    study-gains row is a fresh evaluation of the controller's own (Table 2) gains; a file of another seed is
+    refused instead of being continued."""
+    from activemirror.studies.gain_tuning import TuneResult, _previous
+
+    prob = problem(single_mode(), table2(4000).config, steps=2)
+    settings = TuneSettings(samples=8, seed=3, kp_max_n_per_m=1e7)
+    whole = tune_gains(prob, settings)
+    g = prob.config.pd2
+    assert whole.study_gains.objective == objective(prob, g.kp_n_per_m, g.kda_n_s_per_m, g.kd2a_n_s2_per_m)[0]
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_four(partial):
+        if len(partial.samples) == 5:
+            write_tune_gains(partial, "single", settings, tmp_path, {"resume_key": "k"}, figure=False)
+            raise Stop
+
+    with pytest.raises(Stop):
+        tune_gains(prob, settings, on_sample=stop_after_four)
+    data = json.loads((tmp_path / "tune_gains.json").read_text())
+    assert data["complete"] is False and len(data["samples"]) == 5
+    partial = _previous(tmp_path / "tune_gains.json", "k")
+    assert partial.samples == whole.samples[:5] and partial.study_gains == whole.study_gains
+    assert tune_gains(prob, settings, previous=partial) == whole
+    assert TuneResult.from_json(whole.to_json()) == whole
+    with pytest.raises(ConfigError, match="seed 4 gives"):
+        tune_gains(prob, dataclasses.replace(settings, seed=4), previous=partial)
+    with pytest.raises(ConfigError, match="resume_key 'k'"):
+        _previous(tmp_path / "tune_gains.json", "other")
