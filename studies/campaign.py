@@ -51,6 +51,12 @@ NOISE_METRICS = {
                       "iterated n times per step)"),
     "fig39_error_end_nm": ("nm", "max_error_end_nm of the same K̄_I in the Table 2 loop at 4 kHz without sub-steps "
                            "(Fig. 39), beside a run with options control_hz / substeps (Fig. 40)"),
+    "gain_scale": ("-", "Fig. 40 loop: its K_P over Table 2's 4 kHz 1000 N/m (× on K_P, K_Da, K_D2a with gains: "
+                   "stability; studies.noise_substeps)"),
+    "loop_spectral_radius": ("-", "Fig. 40 loop: max |z| of its discrete closed loop at the gains run (< 1: stable)"),
+    "loop_pole_hz": ("Hz", "Fig. 40 loop: frequency of the pole with that |z|"),
+    "gain_margin_met": ("-", "Fig. 40 loop: also stable at gain_margin × the gains run"),
+    "stability_cutoff_hz": ("Hz", "Fig. 40 loop: modes above it residualized in the eigenvalue check"),
 }
 
 #: What ``--quick`` changes in every case (before each file's own ``quick`` overrides).
@@ -63,11 +69,12 @@ class CaseOutcome:
 
     variant: str
     name: str
-    status: str  # "ok" or "failed"
+    status: str  # "ok", "failed", or "unstable" (a loop found unstable before its run, not simulated)
     metrics: dict = field(default_factory=dict)
     row: dict = field(default_factory=dict)
     error: str = ""
     wall_s: float = 0.0
+    notes: str = ""  # what a reader must know besides the metrics (gains run, sensor range left, ...)
 
 
 @dataclass(frozen=True)
@@ -246,7 +253,8 @@ def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
         start = time.perf_counter()
         try:
             row, metrics = _run_case(cfg, study_dir, models, model_dir, plant, progress)
-            outcomes.append(CaseOutcome(variant, cfg.name, "ok", metrics, row, wall_s=time.perf_counter() - start))
+            outcomes.append(CaseOutcome(variant, cfg.name, "ok", metrics, row, wall_s=time.perf_counter() - start,
+                                        notes=_range_note(metrics)))
         except Exception as err:  # noqa: BLE001 - one failed case must not lose the campaign
             logger.error("%s failed: %s: %s", cfg.name, type(err).__name__, err)
             outcomes.append(CaseOutcome(variant, cfg.name, "failed", error=f"{type(err).__name__}: {err}",
@@ -260,9 +268,22 @@ def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
     return outcome
 
 
+def _range_note(metrics: dict, what: str = "of the control samples") -> str:
+    """A note when the actuator displacement left the position-sensor range (metric ``sensor_range_exceeded``)."""
+    fraction = metrics.get("sensor_range_exceeded")
+    if fraction is None or not fraction > 0:
+        return ""
+    first = metrics.get("sensor_range_first_s")
+    when = f", first at t = {first:.3f} s" if isinstance(first, float) and math.isfinite(first) else ""
+    return (f"actuator displacement beyond the position-sensor range in {100 * fraction:.3g} % {what}{when}: the "
+            "measurement clips there, so the precision beyond it is not what the sensor saw")
+
+
 _NOISE_KEYS = ("kind", "name", "title", "reference", "model", "options", "quick", "checks")
+#: options of the operating loop of Fig. 40 (studies.noise_substeps.OperatingLoop): any of them selects it
+_LOOP_OPTIONS = ("control_hz", "substeps", "shaping_hz", "gains", "stability_cutoff_hz", "gain_margin")
 _NOISE_OPTIONS = ("levels", "commands", "reference_steps", "precision_steps", "precision_amplitude_m", "seed",
-                  "control_hz", "substeps", "shaping_hz")
+                  *_LOOP_OPTIONS)
 
 
 def _noise_file(path: Path, quick: bool) -> tuple[dict, dict, tuple]:
@@ -302,6 +323,36 @@ def _noise_options(opts: dict, progress: bool):
                              precision_amplitude_m=float(opts.get("precision_amplitude_m", 1e-4)), progress=progress)
 
 
+def _operating_loop(opts: dict):
+    """The Fig. 40 :class:`~.noise_substeps.OperatingLoop` of a noise file's options (ConfigError names the key)."""
+    from .noise_substeps import OperatingLoop  # noqa: PLC0415
+
+    shaping, cutoff = opts.get("shaping_hz"), opts.get("stability_cutoff_hz", 400.0)
+    try:
+        return OperatingLoop(float(opts.get("control_hz", 4000)), int(opts.get("substeps", 1)),
+                             None if shaping is None else float(shaping), str(opts.get("gains", "stability")),
+                             None if cutoff is None else float(cutoff), float(opts.get("gain_margin", 1.25)))
+    except (TypeError, ValueError) as err:
+        if isinstance(err, ConfigError):
+            raise ConfigError(f"options: {err}") from err
+        raise ConfigError(f"options: {err}; control_hz, shaping_hz, stability_cutoff_hz and gain_margin are numbers, "
+                          "substeps an integer") from err
+
+
+def _loop_metrics(stability) -> dict:
+    return {"gain_scale": stability.scale, "loop_spectral_radius": stability.spectral_radius,
+            "loop_pole_hz": stability.pole_hz, "gain_margin_met": stability.margin_met,
+            "stability_cutoff_hz": float("nan") if stability.cutoff_hz is None else stability.cutoff_hz}
+
+
+def _precision_range(result, range_m: float) -> dict[int, dict]:
+    """``sensor_range_exceeded`` per level of a noise study, over the runs' stored (decimated) samples."""
+    from .noise_substeps import sensor_range_fraction  # noqa: PLC0415
+
+    return {r.level: {"sensor_range_exceeded": sensor_range_fraction(r.precision, result.positions_m, result.step_s,
+                                                                     range_m)} for r in result.levels}
+
+
 def _level_metrics(summary: dict, wall_s: float) -> dict:
     return {"max_error_end_nm": summary["max_settled_error_m"] * 1e9, "max_force_n": summary["max_force_n"],
             "command_steps": len(summary["max_settled_error_per_step_m"]),
@@ -323,6 +374,8 @@ def run_noise_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
     from .study import load_model, model_folder  # noqa: PLC0415
 
     data, opts, checks = _noise_file(path, quick)
+    if set(_LOOP_OPTIONS) & set(opts):
+        _operating_loop(opts)  # a bad loop option is the file's error, raised before any run
     name = str(data.get("name") or Path(path).stem)
     study_dir = Path(out_dir) / name
     levels = [int(x) for x in opts.get("levels", (0, 1, 2, 3))]
@@ -336,23 +389,37 @@ def run_noise_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
             if cfg not in models:
                 models[cfg] = load_model(cfg, model_dir, figures=False, reuse=True)
             folder = model_folder(cfg, model_dir)
+        from activemirror.control.presets import mirror_preset, table2  # noqa: PLC0415
         from activemirror.identification.noise_study import noise_study  # noqa: PLC0415
 
-        if {"control_hz", "substeps", "shaping_hz"} & set(opts):  # Fig. 40: operating loop at another rate
-            from .noise_substeps import OperatingLoop, noise_study_at  # noqa: PLC0415
+        if set(_LOOP_OPTIONS) & set(opts):  # Fig. 40: operating loop at another rate (studies.noise_substeps)
+            from .noise_substeps import noise_study_at  # noqa: PLC0415
 
-            shaping = opts.get("shaping_hz")
-            loop = OperatingLoop(float(opts.get("control_hz", 4000)), int(opts.get("substeps", 1)),
-                                 None if shaping is None else float(shaping))
-            result, fig39 = noise_study_at(folder, study_dir, _noise_options(opts, progress), loop)
-            extra = {r.level: {"fig39_error_end_nm": r.max_error_m * 1e9} for r in fig39.levels}
+            loop = _operating_loop(opts)
+            result, fig39, stability = noise_study_at(folder, study_dir, _noise_options(opts, progress), loop)
+            loop_note = f"Fig. 40 loop at {loop.control_hz:g} Hz, {loop.substeps} sub-steps: {stability.describe()}"
+            extra = {r.level: {"fig39_error_end_nm": r.max_error_m * 1e9, **_loop_metrics(stability)}
+                     for r in fig39.levels}
+            range_m = mirror_preset(loop.control_hz).config.sensor.range_m
         else:
             result, extra = noise_study(folder, study_dir, _noise_options(opts, progress)), {}
+            fig39, loop_note, range_m = result, "", table2(4000).config.sensor.range_m
         wall = time.perf_counter() - start
-        cases = tuple(CaseOutcome(f"level_{r.level}", f"{name}_level_{r.level}", "ok",
-                                  {**_level_metrics(r.summary(), wall / len(levels)), **extra.get(r.level, {})},
-                                  wall_s=wall / len(levels))
-                      for r in result.levels)
+        if result is None:  # unstable before the run: not simulated (studies.noise_substeps)
+            cases = tuple(CaseOutcome(
+                f"level_{r.level}", f"{name}_level_{r.level}", "unstable",
+                {**{k: v for k, v in _level_metrics(r.summary(), 0.0).items() if k.startswith(("stiffness", "sigma"))},
+                 **extra.get(r.level, {})},
+                error=f"{loop_note}; the Fig. 40 run was skipped", wall_s=wall / len(levels), notes=loop_note)
+                for r in fig39.levels)
+        else:
+            ranges = _precision_range(result, range_m)
+            cases = tuple(CaseOutcome(
+                f"level_{r.level}", f"{name}_level_{r.level}", "ok",
+                {**_level_metrics(r.summary(), wall / len(levels)), **extra.get(r.level, {}), **ranges[r.level]},
+                wall_s=wall / len(levels),
+                notes="; ".join(n for n in (loop_note, _range_note(ranges[r.level], "of the stored samples")) if n))
+                for r in result.levels)
     except Exception as err:  # noqa: BLE001 - one failed study must not lose the campaign
         logger.error("%s failed: %s: %s", name, type(err).__name__, err)
         cases = tuple(CaseOutcome(f"level_{n}", f"{name}_level_{n}", "failed", error=f"{type(err).__name__}: {err}",

@@ -9,8 +9,10 @@ The Fig. 39 sweep of :mod:`activemirror.identification.noise_study` (the §9 ref
 ``K̄_I`` of every noise level, the precision run at Table 2 / 4 kHz) runs first, unchanged; then each level's
 ``K̄_I`` drives the *operating loop* of this module over the same random ±100 µm history with the same noise seed:
 
-* the mirror controller at ``control_hz`` from :func:`activemirror.control.presets.mirror_preset` (10 kHz: the
-  4 kHz gains × 2.5, "partly due to higher PD2 gains"), level-1 noise and 16-bit converters as in Table 2;
+* the mirror controller at ``control_hz`` from :func:`activemirror.control.presets.mirror_preset` (filters,
+  noise, 16-bit converters, delay and feedforward as there) with PD² gains chosen by a stability check
+  (``gains: stability``, below; §11: "partly due to higher PD2 gains"), or the preset's own gains
+  (``gains: preset``: at 10 kHz the 4 kHz gains × 2.5, not stability-checked by the preset);
 * the incremental static feedforward updated ``substeps`` times per command step (§8, eq. (64));
 * commands and feedforward forces shaped over half a sub-step (§7 shapes over half the command step; a profile
   longer than a sub-step would still move during the averaging window the next update reads);
@@ -20,12 +22,34 @@ The Fig. 39 sweep of :mod:`activemirror.identification.noise_study` (the §9 ref
 Each level also gets the static floor that its identification error leaves with ``n`` sub-steps: eq. (68)
 iterated ``n`` times per step, ``e_j = (A⁻¹ΔK)^n (p̄_{j-1} - p_j)`` (:func:`substep_floor`), which the sub-steps
 drive towards zero as eq. (81)–(82) predict.
+
+Gains of the operating loop (``gains: stability``)
+--------------------------------------------------
+The study gives no gains for its 10 kHz run.  The preset's trend (the 4 kHz gains × ``f_c / 4000``, 2.5 at
+10 kHz) is unstable on the standard model: a six-fold petal cluster at 297–299 Hz and pole pairs at 310 Hz,
+``max |z| = 1.00057`` (modes above 300 Hz residualized), a limit cycle that the ±0.5 mm sensor range bounds, so
+every level "settles" at 1.7 mm.  So the loop takes the Table 2 4 kHz gains ``K_P, K_Da, K_D2a`` (eq. (52)) ×
+``s``, with ``s`` the largest of ``f_c/4000, f_c/4000/m, f_c/4000/m², …, 1``
+(:func:`activemirror.control.analysis.gain_scale_grid`, ``m`` = ``gain_margin``, default 1.25) at which the
+discrete closed loop (:func:`activemirror.control.analysis.spectral_radius`) of the operating modal model is
+stable at ``s`` and at ``s × m`` (:func:`activemirror.control.analysis.stable_gain_scale`).  The plant is
+:func:`activemirror.studies.control_limit.actuator_modal_plant` with the modes above ``stability_cutoff_hz``
+(default 400 Hz, over the unstable 297–310 Hz cluster) residualized.  If ``s = 1`` fails the margin it is used
+anyway and the result says so; a loop unstable at the gains it would run with (no stable ``s``, or ``gains:
+preset`` unstable) is not simulated: :func:`noise_study_at` returns the Fig. 39 sweep and the stability record
+only, since a run would report the sensor-bounded limit cycle as a precision.  Each eigenvalue problem (standard
+model, 400 Hz: about 2500 modes, some 6500 states) is cached by the plant's arrays, the controller and ``dt`` in
+``stability_cache.json`` under the output folder.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import logging
+import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,25 +57,61 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-__all__ = ["OperatingLoop", "substep_floor", "precision_at", "noise_study_at"]
+__all__ = ["OperatingLoop", "LoopStability", "GAINS", "substep_floor", "loop_stability", "sensor_range_fraction",
+           "precision_at", "noise_study_at"]
 
 logger = logging.getLogger(__name__)
 
 
+#: Where the operating loop's PD² gains come from (module docstring).
+GAINS = ("stability", "preset")
+
+
 @dataclass(frozen=True)
 class OperatingLoop:
-    """The operating loop of Fig. 40: ``control_hz`` [Hz] (§11: 10 kHz) and ``substeps`` per command step (§11: 3);
-    ``shaping_hz`` [Hz] of the command and force profiles (default: half a sub-step, ``2 n / step``)."""
+    """The operating loop of Fig. 40.
+
+    Attributes
+    ----------
+    control_hz : float
+        Control frequency [Hz] (§11: 10 kHz).
+    substeps : int
+        Static-feedforward updates per command step (§11: 3).
+    shaping_hz : float or None
+        Shaping frequency [Hz] of the command and force profiles (default: half a sub-step, ``2 n / step``).
+    gains : {"stability", "preset"}
+        PD² gains: the Table 2 4 kHz ones × the largest stable scale (module docstring), or
+        :func:`~activemirror.control.presets.mirror_preset`'s as they are.
+    stability_cutoff_hz : float or None
+        Modes above it enter the stability check as static flexibility [Hz] (None: every mode).
+    gain_margin : float
+        The chosen gains must leave the loop stable at ``gain_margin ×`` them too (>= 1).
+    """
 
     control_hz: float = 10000.0
     substeps: int = 3
     shaping_hz: float | None = None
+    gains: str = "stability"
+    stability_cutoff_hz: float | None = 400.0
+    gain_margin: float = 1.25
 
     def __post_init__(self):
         if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 1000):
             raise ConfigError(f"noise study: substeps = {self.substeps!r} must be an integer 1..1000 (§8)")
         if self.shaping_hz is not None and not self.shaping_hz > 0:
             raise ConfigError(f"noise study: shaping_hz = {self.shaping_hz} Hz must be > 0")
+        if self.gains not in GAINS:
+            raise ConfigError(f"noise study: gains = {self.gains!r}; allowed: 'stability' (Table 2 4 kHz gains × the "
+                              "largest stable scale) or 'preset' (control.presets.mirror_preset, unchecked)")
+        if self.gains == "stability" and not self.control_hz >= 4000.0:
+            raise ConfigError(f"noise study: gains = 'stability' scales the 4 kHz Table 2 gains up from 1 and needs "
+                              f"control_hz >= 4000 Hz, got {self.control_hz} Hz; use gains: preset below 4 kHz")
+        c = self.stability_cutoff_hz
+        if c is not None and not (isinstance(c, (int, float)) and math.isfinite(c) and c > 0):
+            raise ConfigError(f"noise study: stability_cutoff_hz = {c!r} Hz must be > 0 (or null: every mode)")
+        if not (isinstance(self.gain_margin, (int, float)) and math.isfinite(self.gain_margin)
+                and 1.0 <= self.gain_margin <= 10.0):
+            raise ConfigError(f"noise study: gain_margin = {self.gain_margin!r} must be in [1, 10] (1: no margin)")
 
     def shaping_for(self, step_s: float) -> float:
         """Shaping frequency [Hz] for command steps of ``step_s`` [s]."""
@@ -83,6 +143,8 @@ def substep_floor(k_true: np.ndarray, k_identified: np.ndarray, kp_n_per_m, posi
 
 
 def _config(loop: OperatingLoop, step_s: float):
+    """``(dt [s], MirrorConfig)`` of the preset at ``loop.control_hz`` with the loop's shaping and sub-steps (the
+    preset's gains; :func:`loop_stability` gives the gains that run)."""
     from activemirror.control.presets import mirror_preset  # noqa: PLC0415
 
     preset = mirror_preset(loop.control_hz)
@@ -94,40 +156,200 @@ def _config(loop: OperatingLoop, step_s: float):
         static_feedforward=dataclasses.replace(c.static_feedforward, substeps=loop.substeps, command_period_s=step_s))
 
 
-def precision_at(fe, modal, stiffness_n_per_m: np.ndarray, history, loop: OperatingLoop, *,
+@dataclass(frozen=True)
+class LoopStability:
+    """Which PD² gains the operating loop runs with and what its closed-loop eigenvalues say (module docstring).
+
+    ``scale`` is ``K_P`` over Table 2's 4 kHz 1000 N/m (the factor on all three gains with ``gains: stability``);
+    ``spectral_radius`` the ``max |z|`` at those gains and ``pole_hz`` [Hz] that pole's frequency;
+    ``margin_radius`` the ``max |z|`` at ``gain_margin ×`` the gains (NaN if not computed); ``tried`` the
+    ``(scale, max |z|, f [Hz])`` of every loop computed; ``cpu_s`` the CPU seconds the check took (0: all cached).
+    """
+
+    gains: str
+    scale: float
+    kp_n_per_m: float
+    kda_n_s_per_m: float
+    kd2a_n_s2_per_m: float
+    spectral_radius: float
+    pole_hz: float
+    cutoff_hz: float | None
+    n_modes: int
+    gain_margin: float
+    margin_radius: float
+    tried: tuple[tuple[float, float, float], ...]
+    cpu_s: float
+
+    @property
+    def stable(self) -> bool:
+        """The loop at the gains that would run is stable."""
+        return self.spectral_radius < 1.0
+
+    @property
+    def margin_met(self) -> bool:
+        """Also stable at ``gain_margin ×`` those gains."""
+        return self.stable and self.margin_radius < 1.0
+
+    def describe(self) -> str:
+        """One line for logs and reports, e.g. ``unstable: max|z| = 1.00057 at 310 Hz (...)``."""
+        cut = "every mode" if self.cutoff_hz is None else f"modes above {self.cutoff_hz:g} Hz residualized"
+        where = (f"K_P = {self.kp_n_per_m:g} N/m, K_Da = {self.kda_n_s_per_m:g} N·s/m, K_D2a = "
+                 f"{self.kd2a_n_s2_per_m:g} N·s²/m ({self.scale:.4g} × Table 2 at 4 kHz, gains: {self.gains}); {cut}")
+        if not self.stable:
+            return f"unstable: max|z| = {self.spectral_radius:.6g} at {self.pole_hz:.0f} Hz ({where})"
+        margin = (f"stable at {self.gain_margin:g} × too (max|z| = {self.margin_radius:.8f})" if self.margin_met else
+                  f"NOT stable at {self.gain_margin:g} × (max|z| = {self.margin_radius:.8f}): no gain margin")
+        return f"stable: max|z| = {self.spectral_radius:.8f} ({self.pole_hz:.0f} Hz pole), {margin} ({where})"
+
+    def to_json(self) -> dict:
+        """Plain data (SI units), with the :meth:`describe` line."""
+        def plain(v):
+            return None if isinstance(v, float) and math.isnan(v) else v
+
+        return {**{k: plain(v) for k, v in dataclasses.asdict(self).items()}, "stable": self.stable,
+                "margin_met": self.margin_met, "describe": self.describe()}
+
+
+def _plant_hash(plant) -> str:
+    h = hashlib.sha256()
+    for a in (plant.omega_rad_s, plant.damping_ratio, plant.mode_shapes, plant.residual_flexibility_m_per_n):
+        if a is not None:
+            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+class _RadiusCache:
+    """``(max |z|, f)`` of the loop per (plant arrays, controller, ``dt``), kept in a JSON file (atomic writes)."""
+
+    def __init__(self, path: Path | None, plant, dt: float):
+        self.path, self.plant, self.dt = path, plant, dt
+        self.prefix = f"{_plant_hash(plant)}|{dt!r}|"
+        self.data = {}
+        if path is not None and path.is_file():
+            try:
+                self.data = json.loads(path.read_text())
+            except ValueError:
+                logger.warning("stability cache %s is not JSON: recomputing", path)
+
+    def __call__(self, config) -> tuple[float, float]:
+        from activemirror.control.analysis import spectral_radius  # noqa: PLC0415
+
+        # what the poles depend on (closed_loop): filters, gains, delay; not the feedforward, shaping or sub-steps
+        parts = (config.sensor, config.actuator, config.pd2, config.delay)
+        key = hashlib.sha256((self.prefix + repr(parts)).encode()).hexdigest()
+        if key not in self.data:
+            self.data[key] = list(spectral_radius(self.plant, config, self.dt))
+            if self.path is not None:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = self.path.with_name(self.path.name + ".tmp")
+                tmp.write_text(json.dumps(self.data, indent=0))
+                tmp.replace(self.path)
+        return tuple(self.data[key])
+
+
+def loop_stability(modal, loop: OperatingLoop, step_s: float, *, cache: Path | None = None):
+    """The operating loop's gains and their stability (module docstring): ``(LoopStability, (dt [s], MirrorConfig))``.
+
+    ``modal`` is the operating modal model (the engine's); ``cache`` a JSON file for the eigenvalue problems.
+    """
+    from threadpoolctl import threadpool_limits  # noqa: PLC0415
+
+    from activemirror.control.analysis import gain_scale_grid, scale_pd2, stable_gain_scale  # noqa: PLC0415
+    from activemirror.control.presets import table2  # noqa: PLC0415
+
+    from .control_limit import actuator_modal_plant  # noqa: PLC0415
+
+    dt, config = _config(loop, step_s)
+    plant = actuator_modal_plant(modal, loop.stability_cutoff_hz)
+    radius = _RadiusCache(None if cache is None else Path(cache), plant, dt)
+    base = table2(4000).config.pd2
+    start = time.process_time()
+    # one BLAS thread: on a shared machine threads slow the dense eigenvalue problem down (control_limit does the same)
+    with threadpool_limits(limits=1, user_api="blas"):
+        if loop.gains == "stability":
+            config = dataclasses.replace(config, pd2=dataclasses.replace(
+                config.pd2, kp_n_per_m=base.kp_n_per_m, kda_n_s_per_m=base.kda_n_s_per_m,
+                kd2a_n_s2_per_m=base.kd2a_n_s2_per_m))
+            start_cfg = config
+            choice = stable_gain_scale(lambda s: radius(scale_pd2(start_cfg, s)),
+                                       gain_scale_grid(loop.control_hz / 4000.0, loop.gain_margin), loop.gain_margin)
+            config = scale_pd2(config, choice.scale)
+            r, f, r_margin, tried = choice.spectral_radius, choice.pole_hz, choice.margin_radius, choice.tried
+        else:
+            r, f = radius(config)
+            r_margin = radius(scale_pd2(config, loop.gain_margin))[0] if r < 1.0 else float("nan")
+            tried = ((config.pd2.kp_n_per_m / base.kp_n_per_m, r, f),)
+    g = config.pd2
+    result = LoopStability(loop.gains, g.kp_n_per_m / base.kp_n_per_m, g.kp_n_per_m, g.kda_n_s_per_m, g.kd2a_n_s2_per_m,
+                           r, f, loop.stability_cutoff_hz, plant.n_modes, loop.gain_margin, r_margin, tried,
+                           time.process_time() - start)
+    log = logger.info if result.margin_met else logger.warning
+    log("Fig. 40 loop at %g Hz on %d modes: %s (check %.1f CPU s)", loop.control_hz, plant.n_modes,
+        result.describe(), result.cpu_s)
+    return result, (dt, config)
+
+
+def sensor_range_fraction(run, positions_m: np.ndarray, step_s: float, range_m: float) -> float:
+    """Fraction of the stored samples of a :class:`~activemirror.identification.closed_loop.PrecisionRun` at which
+    some actuator displacement lies beyond the position sensor's ±``range_m`` [m] (Table 2: ±0.5 mm).
+
+    The run keeps every ``decimate``-th sample (its ``error_m`` against each step's target), so this is a
+    sampled estimate of the full-rate fraction.
+    """
+    step = np.minimum(((run.time_s - 1e-12) // step_s).astype(int), positions_m.shape[0] - 1)
+    displacement = run.error_m + positions_m[step]
+    return float(np.mean(np.abs(displacement).max(axis=1) > range_m)) if displacement.size else float("nan")
+
+
+def precision_at(fe, modal, stiffness_n_per_m: np.ndarray, history, operating: tuple, *,
                  rng: np.random.Generator, reference_n_per_m: np.ndarray, lift_saturation: bool = True,
                  decimate: int = 50, progress: bool = False):
-    """The closed-loop precision with ``K̄_I`` in the feedforward at ``loop``'s rate and sub-steps, as an
-    :class:`activemirror.identification.closed_loop.PrecisionRun` (the largest settled error per step, §11)."""
+    """The closed-loop precision with ``K̄_I`` in the feedforward of the ``operating = (dt [s], MirrorConfig)``
+    loop (:func:`loop_stability`), as an :class:`activemirror.identification.closed_loop.PrecisionRun` (the
+    largest settled error per step, §11)."""
     from activemirror.identification.closed_loop import closed_loop_precision  # noqa: PLC0415
 
     return closed_loop_precision(fe, modal, stiffness_n_per_m, history, rng=rng, lift_saturation=lift_saturation,
                                  reference_n_per_m=reference_n_per_m, decimate=decimate, progress=progress,
-                                 operating=_config(loop, history.step_s))
+                                 operating=operating)
 
 
-def noise_study_at(model: Path | str, out: Path | str, opts, loop: OperatingLoop):
+def noise_study_at(model: Path | str, out: Path | str, opts, loop: OperatingLoop, *, cache: Path | str | None = None):
     """Run the Fig. 39 sweep (``opts``: :class:`activemirror.identification.noise_study.NoiseStudyOptions`), then
-    every level's ``K̄_I`` in ``loop`` (module docstring).  Returns ``(fig40, fig39)`` noise-study results; the
-    Fig. 40 one is written under ``out`` (``noise_study.h5/json``, figure), the Fig. 39 one under ``out/fig39``."""
+    every level's ``K̄_I`` in ``loop`` (module docstring).
+
+    Returns ``(fig40, fig39, stability)``: the noise-study results and the :class:`LoopStability` of the gains.
+    ``fig40`` is written under ``out`` (``noise_study.h5/json`` with ``operating_loop`` in the JSON, figure), the
+    Fig. 39 one under ``out/fig39``; ``fig40`` is None, and not simulated, when the loop is unstable at its gains
+    (``out/operating_loop.json`` says so).  ``cache``: the eigenvalue cache (default ``out/stability_cache.json``).
+    """
     from activemirror.identification.noise_study import run_noise_study, write_noise_study  # noqa: PLC0415
     from activemirror.identification.workflow import load_setup  # noqa: PLC0415
     from activemirror.studies.histories import random_shapes  # noqa: PLC0415
 
+    out = Path(out)
     setup = load_setup(model, opts.identify.residualized, opts.identify.cutoff_hz)
-    fig39 = run_noise_study(setup, opts)
-    write_noise_study(fig39, Path(out) / "fig39")
     seed = opts.identify.seed
     # the same history as the Fig. 39 sweep (noise_study.run_noise_study draws it from [seed, 4])
     history = random_shapes(np.random.default_rng([seed, 4]), setup.fe.actuators.count, opts.precision_amplitude_m,
                             opts.precision_steps)
+    stability, operating = loop_stability(setup.modal, loop, history.step_s,
+                                          cache=out / "stability_cache.json" if cache is None else Path(cache))
+    fig39 = run_noise_study(setup, opts)
+    write_noise_study(fig39, out / "fig39")
+    _write_json(out / "operating_loop.json", {"control_hz": loop.control_hz, "substeps": loop.substeps,
+                                              **stability.to_json()})
     if not np.array_equal(history.positions_m, fig39.positions_m):
         raise ConfigError("noise study: the Fig. 40 history differs from the Fig. 39 one (noise_study changed its "
                           "seeding); the comparison needs the same commands")
-    _, config = _config(loop, history.step_s)
+    if not stability.stable:
+        logger.error("Fig. 40 loop %s: the runs are skipped (a run would report the sensor-bounded limit cycle as a "
+                     "precision)", stability.describe())
+        return None, fig39, stability
+    _, config = operating
     levels = []
     for r in fig39.levels:
-        run = precision_at(setup.fe, setup.modal, r.stiffness_n_per_m, history, loop,
+        run = precision_at(setup.fe, setup.modal, r.stiffness_n_per_m, history, operating,
                            rng=np.random.default_rng([seed, 3]), reference_n_per_m=setup.k_true_n_per_m,
                            lift_saturation=opts.lift_saturation, progress=opts.progress)
         floor = substep_floor(setup.k_true_n_per_m, r.stiffness_n_per_m, config.pd2.kp_n_per_m, history.positions_m,
@@ -137,5 +359,15 @@ def noise_study_at(model: Path | str, out: Path | str, opts, loop: OperatingLoop
                     np.abs(floor).max())
         levels.append(dataclasses.replace(r, precision=run, predicted_error_m=floor))
     fig40 = dataclasses.replace(fig39, levels=tuple(levels), force_range_n=levels[0].precision.force_range_n)
-    write_noise_study(fig40, out)
-    return fig40, fig39
+    paths = write_noise_study(fig40, out)
+    summary = json.loads(paths["json"].read_text())
+    summary["operating_loop"] = {"control_hz": loop.control_hz, "substeps": loop.substeps, **stability.to_json()}
+    _write_json(paths["json"], summary)
+    return fig40, fig39, stability
+
+
+def _write_json(path: Path, data) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    tmp.replace(path)

@@ -206,9 +206,11 @@ def test_noise_entry_rejects_unknown_options(tmp_path):
 @pytest.mark.mystran
 def test_quick_campaign_runs_the_10khz_substep_variant_of_simulation_9(quick_campaign):
     """§11 simulation 9, Fig. 40: the K̄_I of each noise level from the Fig. 39 sweep, then the operating loop at
-    10 kHz (control.presets.mirror_preset) with 3 static-feedforward updates per step. Checked against the files
-    the two sweeps wrote themselves, against the Fig. 39 entry of the same campaign (same seed and commands: the
-    same K̄_I), and against eq. (68) iterated three times per step (studies.noise_substeps.substep_floor)."""
+    10 kHz (control.presets.mirror_preset's filters, the 4 kHz gains × the largest stable scale s) with 3
+    static-feedforward updates per step. Checked against the files the two sweeps wrote themselves, against the
+    Fig. 39 entry of the same campaign (same seed and commands: the same K̄_I), against eq. (68) iterated three
+    times per step (studies.noise_substeps.substep_floor) with the K_P = 1000 s N/m that ran, and the recorded
+    stability search against the rule of control.analysis.stable_gain_scale."""
     import h5py
 
     from activemirror.identification.closed_loop import static_error_prediction
@@ -227,11 +229,27 @@ def test_quick_campaign_runs_the_10khz_substep_variant_of_simulation_9(quick_cam
         # the 4 kHz reference of each level is the Fig. 39 entry's own result: identical K̄_I, noise and history
         assert m["fig39_error_end_nm"] == pytest.approx(fig39[f"level_{n}"]["max_error_end_nm"], rel=1e-12)
         assert m["stiffness_frobenius_pct"] == fig39[f"level_{n}"]["stiffness_frobenius_pct"]
+    loop = json.loads((out / SIM09_10K / "noise_study.json").read_text())["operating_loop"]
+    assert loop["gains"] == "stability" and loop["stable"] and loop["cutoff_hz"] == 400.0
+    assert json.loads((out / SIM09_10K / "operating_loop.json").read_text())["scale"] == loop["scale"]
+    # every scale above the chosen one failed: itself or its ×margin point unstable (tried: scale, max|z|, f)
+    radius = {round(s, 9): r for s, r, _ in loop["tried"]}
+    for s in (2.5, 2.0, 1.6, 1.28):
+        if s > loop["scale"] + 1e-9:
+            assert radius.get(round(s, 9), 0.0) >= 1.0 or radius.get(round(s * 1.25, 9), 0.0) >= 1.0
+    assert radius[round(loop["scale"], 9)] == loop["spectral_radius"] < 1.0
+    for n in range(4):
+        m = levels[f"level_{n}"]
+        assert m["gain_scale"] == loop["scale"] and m["loop_spectral_radius"] == loop["spectral_radius"]
+        assert m["sensor_range_exceeded"] == 0.0  # the ±100 µm history stays inside the ±0.5 mm sensor range
+    notes = [c["notes"] for c in fast["cases"]]
+    assert all(n.startswith("Fig. 40 loop at 10000 Hz, 3 sub-steps: stable: max|z| = ") for n in notes)
     with h5py.File(out / SIM09_10K / "noise_study.h5", "r") as h5:
         k_ref, p = h5["reference_stiffness_n_per_m"][()], h5["positions_m"][()]
         for n in range(4):
             k_i = h5[f"level_{n}/stiffness_n_per_m"][()]
-            kp = np.full(p.shape[1], 2500.0)  # 10 kHz: 2.5 × Table 2's 1000 N/m
+            kp = np.full(p.shape[1], loop["kp_n_per_m"])  # s × Table 2's 1000 N/m
+            assert loop["kp_n_per_m"] == pytest.approx(1000.0 * loop["scale"])
             one = static_error_prediction(k_ref, k_i, kp, p)
             three = substep_floor(k_ref, k_i, kp, p, 3)
             np.testing.assert_allclose(substep_floor(k_ref, k_i, kp, p, 1), one, rtol=1e-9, atol=1e-20)
