@@ -22,7 +22,12 @@ performed via a MonteCarlo method."  Here:
    ``J = inf``.
 3. **Monte Carlo** (seeded ``numpy.random.Generator``), a (1+1) evolution strategy: ``samples`` candidates,
    each the best so far times independent log-normal factors ``exp(σ N(0, 1))`` on ``K_P`` and ``K_Da``;
-   ``K_D2a`` moves additively by ``σ N(0, 1) · K_Da T_d`` and is kept ``>= 0``.  A candidate replaces the best
+   ``K_D2a`` moves additively by ``σ N(0, 1) · K_Da / ω_V`` (the best's ``K_Da``; ``ω_V`` the derivative
+   filter of eq. (53)-(54), Table 2: 500 Hz) and is kept ``>= 0``.  ``K_D2a = K_Da / ω_V`` puts the crossover of
+   the second-derivative and the derivative terms at the filter's cut-off; on the standard model Table 2's
+   0.0008 N s²/m is 0.2 of that scale and the eigenvalue stability limit at Table 2's ``K_P``, ``K_Da`` lies
+   between 3 and 8 times it (0.01 stable, 0.03 unstable).  (The ZN-based scale ``K_Da T_u / 8`` used before was
+   fixed at the start, 0.07 N s²/m there: every positive step of ``σ ≳ 0.3`` was near or past that limit.)  A candidate replaces the best
    only when its ``J`` is lower, so the result is never worse than the Ziegler–Nichols start, and the same seed
    gives the same result.  The spread adapts by Rechenberg's one-fifth rule (``σ × e^{1/3}`` after a success,
    ``σ × e^{-1/12}`` after a failure, within ``[0.02, 2]``), so a start far from the optimum (as the
@@ -129,6 +134,10 @@ class TuningProblem:
         Noise seed of every run (common random numbers).
     attitude : bool
         Run the Table 1 attitude loop too.
+    engine : ModalEngine or None
+        The modal engine of ``model``, reset before every run, so that its exact transition coefficients (one
+        ``expm`` per mode, the same for every gain set: 80 % of a run's CPU time on the standard model) are
+        computed once; None: a new engine per run.
     """
 
     model: object
@@ -139,6 +148,7 @@ class TuningProblem:
     history: object
     seed: int = 0
     attitude: bool = False
+    engine: object = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -246,7 +256,8 @@ def objective(problem: TuningProblem, kp: float, kda: float, kd2a: float) -> tup
     mirror = MirrorController(_with_gains(problem.config, kp, kda, kd2a), problem.dt, rng, problem.groups,
                               stiffness_n_per_m=problem.stiffness_n_per_m)
     attitude = AttitudeController(table1().config, table1().dt_s, rng) if problem.attitude else None
-    engine = ModalEngine(problem.model)
+    engine = ModalEngine(problem.model) if problem.engine is None else problem.engine
+    engine.reset()
     rec = Recorder(engine.n_actuators, problem.dt, problem.history.step_s, decimate=max(1, int(1 / problem.dt) // 50),
                    tolerance_m=TOLERANCE_M, n_los=engine.n_los)
     try:
@@ -293,10 +304,11 @@ def _start(problem: TuningProblem, settings: TuneSettings) -> tuple[float, float
     return u.kp_n_per_m, u.period_s, start, dataclasses.replace(own, accepted=False)
 
 
-def _candidate(best: Sample, sigma: float, z: np.ndarray, d2_scale: float) -> tuple[float, float, float]:
-    """Step 3 of the module docstring: log-normal on ``K_P``, ``K_Da``; additive, kept ``>= 0``, on ``K_D2a``."""
+def _candidate(best: Sample, sigma: float, z: np.ndarray, omega_v: float) -> tuple[float, float, float]:
+    """Step 3 of the module docstring: log-normal on ``K_P``, ``K_Da``; additive on ``K_D2a`` with the scale
+    ``K_Da / ω_V`` of the best so far (``ω_V`` [rad/s]: the derivative filter, eq. (53)-(54)), kept ``>= 0``."""
     return (best.kp * math.exp(sigma * z[0]), best.kda * math.exp(sigma * z[1]),
-            max(0.0, best.kd2a + sigma * z[2] * d2_scale))
+            max(0.0, best.kd2a + sigma * z[2] * best.kda / omega_v))
 
 
 def _next_sigma(sigma: float, accepted: bool) -> float:
@@ -304,7 +316,7 @@ def _next_sigma(sigma: float, accepted: bool) -> float:
     return min(2.0, max(0.02, sigma * math.exp(1.0 / 3.0 if accepted else -1.0 / 12.0)))
 
 
-def _replay(previous: TuneResult, settings: TuneSettings, rng, d2_scale: float) -> tuple[Sample, float]:
+def _replay(previous: TuneResult, settings: TuneSettings, rng, omega_v: float) -> tuple[Sample, float]:
     """Advance ``rng`` over the samples of ``previous`` (same seed) and return its best and the spread to go on
     with; every candidate must come out as recorded, else the settings or the code differ.
 
@@ -315,7 +327,7 @@ def _replay(previous: TuneResult, settings: TuneSettings, rng, d2_scale: float) 
     """
     best, sigma = previous.start, settings.sigma
     for s in previous.samples[1:]:
-        cand = _candidate(best, sigma, rng.standard_normal(3), d2_scale)
+        cand = _candidate(best, sigma, rng.standard_normal(3), omega_v)
         if cand != (s.kp, s.kda, s.kd2a):
             raise ConfigError(f"tune-gains --resume: sample {s.index} of the previous run has gains "
                               f"{(s.kp, s.kda, s.kd2a)}, but seed {settings.seed} gives {cand}: the previous run used "
@@ -339,6 +351,10 @@ def tune_gains(problem: TuningProblem, settings: TuneSettings, *, previous: Tune
         Called with the partial :class:`TuneResult` after every sample (e.g. to write it, so that a long run
         that stops keeps what it finished).
     """
+    if problem.engine is None:
+        from .modal_engine import ModalEngine  # noqa: PLC0415
+
+        problem = dataclasses.replace(problem, engine=ModalEngine(problem.model))
     if previous is None:
         ku, tu, start, own = _start(problem, settings)
         samples = [start]
@@ -348,11 +364,11 @@ def tune_gains(problem: TuningProblem, settings: TuneSettings, *, previous: Tune
         samples = list(previous.samples[:settings.samples + 1])
         previous = dataclasses.replace(previous, samples=tuple(samples))
     rng = np.random.default_rng(settings.seed)
-    d2_scale = start.kda * tu / 8.0 if math.isfinite(tu) else 0.0
-    best, sigma = (start, settings.sigma) if previous is None else _replay(previous, settings, rng, d2_scale)
+    omega_v = 2.0 * math.pi * problem.config.pd2.derivative_filter_hz
+    best, sigma = (start, settings.sigma) if previous is None else _replay(previous, settings, rng, omega_v)
     cutoff = settings.stability_cutoff_hz
     for i in range(len(samples), settings.samples + 1):
-        cand = _candidate(best, sigma, rng.standard_normal(3), d2_scale)
+        cand = _candidate(best, sigma, rng.standard_normal(3), omega_v)
         sample = _evaluate(problem, i, *cand, best.objective, f"sigma {sigma:.3g}", cutoff)
         samples.append(sample)
         sigma = _next_sigma(sigma, sample.accepted)

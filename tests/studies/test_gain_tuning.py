@@ -203,3 +203,14 @@ def test_a_stopped_run_resumed_equals_one_uninterrupted_run(tmp_path):
         tune_gains(prob, dataclasses.replace(settings, seed=4), previous=partial)
     with pytest.raises(ConfigError, match="resume_key 'k'"):
         _previous(tmp_path / "tune_gains.json", "other")
+
+
+def test_a_reused_engine_gives_the_runs_of_fresh_engines():
+    """The problem's engine is reset before every run (its transition coefficients are computed once): after an
+    unstable run on it (a limit cycle at the sensor's ±0.5 mm range), a run equals the same run on a new
+    ModalEngine bit for bit (reference: a fresh engine)."""
+    prob = problem(single_mode(), table2(4000).config, steps=2)
+    shared = dataclasses.replace(prob, engine=ModalEngine(prob.model))
+    assert objective(shared, 1e7, 0.0, 0.0)[0] > 100.0  # far above the ultimate gain
+    for gains in ((162.0, 0.4, 0.0), (1000.0, 12.0, 0.0008)):
+        assert objective(shared, *gains) == objective(prob, *gains)
