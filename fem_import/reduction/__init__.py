@@ -9,6 +9,8 @@ Three reductions, each checked against the full finite-element solution:
 * :func:`craig_bampton_reduce` / :func:`component_models` — fixed-interface component models for Exudyn's
   ``ObjectFFRFreducedOrder`` (shared/notes/exudyn.md §2.1), with :func:`assemble_components` to check them;
   a one-body structure (no connectors) gets the Guyan masters as its boundary (:func:`master_boundary_model`).
+  A deck's matrices are prepared for the split (RBE2s, condensed connector grids) by
+  :mod:`~activemirror.fem_import.reduction.component_prep`.
 
 K and M come as :class:`FEMatrices` (sparse, labelled ``(id, component)``): from MYSTRAN through
 :mod:`activemirror.fem_import.reduction.nastran` (sparse A-set printout, G-set OUTPUT4, SOL 31 Guyan

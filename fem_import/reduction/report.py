@@ -393,7 +393,7 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     [Hz] adds a Guyan row whose masters are extended until the lowest fixed-interface frequency reaches it
     (:attr:`MasterSelection.slave_cutoff_hz`). ``craig_bampton=False`` leaves the Craig–Bampton row out.
     ``frf_actuators`` are actuator indices (default: first, middle, last). ``cb_prepare(fe, matrices)`` returns
-    the :class:`~activemirror.fem_import.reduction.craig_bampton.PreparedComponents` of the Craig–Bampton split
+    the :class:`~activemirror.fem_import.reduction.component_prep.PreparedComponents` of the Craig–Bampton split
     (the reference model: :func:`activemirror.fem_import.reference.components.prepare_craig_bampton`); by
     default the FE model's own components are split as they are. ``frf_damping`` (:data:`STRUCTURAL` or
     :data:`MODAL`) sets the damping model of the FRF comparison; by default that of the full-model reference

@@ -137,7 +137,7 @@ CB_GROUPS = {"payload_repository": "bus", "baffle": "bus", "actuators": None}
 
 
 def actuator_path_condensation(data: dict) -> dict:
-    """The :func:`~activemirror.fem_import.reduction.craig_bampton.prepare_components` ``condensed`` entry of
+    """The :func:`~activemirror.fem_import.reduction.component_prep.prepare_components` ``condensed`` entry of
     the reference model, from :func:`load_components` data.
 
     Each actuator path (deck.py, Fig. 2b) has four grids: upper and lower stinger grid (ids s_l − 1, s_l) and
@@ -166,9 +166,9 @@ def prepare_craig_bampton(model_dir, fe, matrices):
     (the payload repository's top grids and the spike hub join the central back-plane, whose edge and hub
     they carry); the 744 actuator grids are condensed into 186 two-node actuator paths
     (:func:`actuator_path_condensation`). Returns a
-    :class:`~activemirror.fem_import.reduction.craig_bampton.PreparedComponents`.
+    :class:`~activemirror.fem_import.reduction.component_prep.PreparedComponents`.
     """
-    from activemirror.fem_import.reduction.craig_bampton import prepare_components  # noqa: PLC0415
+    from activemirror.fem_import.reduction.component_prep import prepare_components  # noqa: PLC0415
 
     data = load_components(Path(model_dir) / COMPONENTS_FILE)
     return prepare_components(fe, matrices, groups=CB_GROUPS, condensed=actuator_path_condensation(data),
