@@ -26,9 +26,11 @@ drive towards zero as eq. (81)–(82) predict.
 Gains of the operating loop (``gains: stability``)
 --------------------------------------------------
 The study gives no gains for its 10 kHz run.  The preset's trend (the 4 kHz gains × ``f_c / 4000``, 2.5 at
-10 kHz) is unstable on the standard model: a six-fold petal cluster at 297–299 Hz and pole pairs at 310 Hz,
-``max |z| = 1.00057`` (modes above 300 Hz residualized), a limit cycle that the ±0.5 mm sensor range bounds, so
-every level "settles" at 1.7 mm.  So the loop takes the Table 2 4 kHz gains ``K_P, K_Da, K_D2a`` (eq. (52)) ×
+10 kHz) is unstable on the standard model: ``max |z| = 1.00114`` at 359 Hz with the modes above 400 Hz
+residualized (the 360 Hz oscillation the simulation shows; a 300 Hz cut-off sees a 310 Hz pair at 1.00057
+instead), a limit cycle that the ±0.5 mm sensor range bounds, so every level "settles" at 1.7 mm.  With the
+400 Hz cut-off 1.6 × the 4 kHz gains is still unstable (1.00013 at 356 Hz) and 1 × is stable with the margin
+(0.99999481 at 1 ×, 0.99999482 at 1.25 ×; the slowest pole is a 1.65 Hz mode), so the search picks ``s = 1``.  So the loop takes the Table 2 4 kHz gains ``K_P, K_Da, K_D2a`` (eq. (52)) ×
 ``s``, with ``s`` the largest of ``f_c/4000, f_c/4000/m, f_c/4000/m², …, 1``
 (:func:`activemirror.control.analysis.gain_scale_grid`, ``m`` = ``gain_margin``, default 1.25) at which the
 discrete closed loop (:func:`activemirror.control.analysis.spectral_radius`) of the operating modal model is
@@ -38,8 +40,8 @@ stable at ``s`` and at ``s × m`` (:func:`activemirror.control.analysis.stable_g
 anyway and the result says so; a loop unstable at the gains it would run with (no stable ``s``, or ``gains:
 preset`` unstable) is not simulated: :func:`noise_study_at` returns the Fig. 39 sweep and the stability record
 only, since a run would report the sensor-bounded limit cycle as a precision.  Each eigenvalue problem (standard
-model, 400 Hz: about 2500 modes, some 6500 states) is cached by the plant's arrays, the controller and ``dt`` in
-``stability_cache.json`` under the output folder.
+model, 400 Hz: 2495 modes; about 112 CPU s on one BLAS thread, four of them for the search, 2026-12-23) is cached
+by the plant's arrays, the controller and ``dt`` in ``stability_cache.json`` under the output folder.
 """
 
 from __future__ import annotations

@@ -12,6 +12,11 @@
 # stability_cutoff_hz residualized) is stable at s and at gain_margin × s; the chosen s, max|z| and the cut-off
 # are in noise_study.json (operating_loop) and each level's metrics and notes. `gains: preset` runs the trend's
 # gains; a loop unstable at the gains it would run is reported "unstable" and not simulated.
+# Standard model (2026-12-23): 2.5 x max|z| 1.00114 at 359 Hz, 1.6 x 1.00013 at 356 Hz, so s = 1 (0.9999948, and
+# stable at 1.25 x). Max settled error per level 0-3 [nm]: 3 sub-steps 5549 / 5702 / 5826 / 6609; 1 sub-step
+# 2376 / 4165 / 10989 / 19614; 4 kHz (Fig. 39) 2385 / 4170 / 10993 / 19629. Sub-stepping removes the K̄_I
+# dependence (eq. (68) floor <= 3.2 nm) but not the dynamic error (a ~3 Hz oscillation in the settled windows that
+# grows over the steps), so the 200 nm checks do not hold here; the checks are the study's and stay as they are.
 kind: identification_noise
 name: sim09_identification_noise_10khz
 title: "Simulation 9, Fig. 40: identification noise levels 0-3 at ±100 µm, 10 kHz and 3 sub-steps"
