@@ -18,6 +18,15 @@ slower than real time dense). The maps Φᵀ B and C Φ are applied once per hel
 ``modal=False`` keeps the physical coordinates with dense matrices (dense storage is 4× faster than sparse
 for these nearly full matrices, notes §7).
 
+Input timing: :meth:`GuyanPlant.step_split` gives the integrator centred node forces
+(:func:`~.settings.split_pieces`). Generalized-α satisfies the equations at the step ends, so a zero-order-hold
+piece given as the value of the steps it covers arrives h/2 late (62.5 µs at h = 1/8000 s, half of Table 2's
+125 µs delay). On the standard model, Table 2 at 4 kHz with its noise and quantization (4 × 0.5 s, seeds 0–2,
+noise run minus noise-free run), the RMS noise response at the actuators was 11.1 nm against 7.76 nm for the exact
+zero-order hold (the modal engine on this model's own modes and damping) and 11.6 nm for that engine with its
+input delayed by h/2; centred nodes: 8.6 nm (the sample's last node taking the force to continue), 7.6 nm
+given the next sample's held force.
+
 Speed: :meth:`GuyanPlant.step_split` advances a whole control sample with the delayed force in one call
 (the runner uses it), the outputs are one product with the stacked output map, and the step loop of
 :class:`~.stepper.Stepper` no longer copies the start-of-step state from Python (46 of 75 µs per step on the
@@ -46,7 +55,7 @@ from activemirror.errors import ConfigError
 from activemirror.studies.plant import Measurement
 
 from . import _exudyn
-from .settings import SolverSettings, steps_per
+from .settings import SolverSettings, split_pieces, steps_per
 from .stepper import Stepper
 
 __all__ = ["GuyanPlant", "GUYAN_SETTINGS"]
@@ -197,20 +206,22 @@ class GuyanPlant:
         self.stepper.advance(n)
 
     def step_split(self, held_force: np.ndarray, force: np.ndarray, attitude_torque: np.ndarray, tau: float,
-                   dt: float) -> None:
+                   dt: float, next_force: np.ndarray | None = None) -> None:
         """Advance one sample of ``dt`` [s]: ``held_force`` [N] for the delay ``tau`` [s], then ``force`` (Fig. 4a).
 
-        The same as ``step(held_force, attitude_torque, tau)`` then ``step(force, attitude_torque, dt − tau)``.
-        A ``held_force`` equal to the previous sample's ``force`` (no actuator filter) reuses its generalized
-        force (:meth:`_hold`); with the actuator's first-order lag both are new each sample.
+        With ``settings.centred_split`` (default) the integrator gets centred node forces
+        (:func:`~.settings.split_pieces`: the step that ends the delay holds ``(held_force + force) / 2``, the
+        one that ends the sample ``(force + next_force) / 2``; ``next_force`` [N], the force the next sample
+        holds over its delay, default ``force``), so that the zero-order hold reaches the structure without
+        the integrator's h/2 lag; otherwise the same as ``step(held_force, attitude_torque, tau)`` then
+        ``step(force, attitude_torque, dt − tau)``. An input equal to the one before reuses its generalized
+        force (:meth:`_hold`).
         """
         n1, n = self._split_steps(tau, dt)
-        if n1:
-            self._hold(held_force, attitude_torque)
-            self.stepper.advance(n1)
-        if n > n1:
-            self._hold(force, attitude_torque)
-            self.stepper.advance(n - n1)
+        for f, steps in split_pieces(held_force, force, n1, n, next_force=next_force,
+                                     centred=self.settings.centred_split):
+            self._hold(f, attitude_torque)
+            self.stepper.advance(steps)
 
     def _split_steps(self, tau: float, dt: float) -> tuple[int, int]:
         """Integrator steps (delay, sample) of ``tau``, ``dt`` [s], checked once per pair of values."""

@@ -2,10 +2,13 @@ r"""The Exudyn FFRF plant: the :class:`~activemirror.studies.plant.Plant` protoc
 
 Two ways to run it:
 
-* **runner-driven** (``activemirror.studies.runner``): :meth:`ExudynPlant.step` advances ``dt`` with the
-  actuator forces [N] and attitude torques [N·m] held, in ``dt / h`` integrator steps (``dt`` must be a
-  whole multiple of h: the runner's delay split τ and dt − τ included), and :meth:`ExudynPlant.measure`
-  returns the :class:`~activemirror.studies.plant.Measurement` at the current time;
+* **runner-driven** (``activemirror.studies.runner``): :meth:`ExudynPlant.step_split` advances one control
+  sample, the held force over the delay τ and the new one over the rest, in ``dt / h`` integrator steps
+  with centred node forces (:func:`~.settings.split_pieces`: without them generalized-α sees every
+  zero-order-hold piece h/2 late, an extra loop delay); :meth:`ExudynPlant.step` advances ``dt`` with the
+  actuator forces [N] and attitude torques [N·m] held (``dt`` a whole multiple of h), and
+  :meth:`ExudynPlant.measure` returns the :class:`~activemirror.studies.plant.Measurement` at the current
+  time;
 * **PreStep controller hook** (:meth:`ExudynPlant.run_controlled`, study §7, Fig. 4a): Exudyn integrates
   the run and calls the discrete mirror controller once per control sample from
   ``mbs.SetPreStepUserFunction``; by default through the persistent step loop of :class:`~.stepper.Stepper`
@@ -34,7 +37,7 @@ from activemirror.studies.plant import Measurement
 
 from .actuation import ActuatorLoads
 from .connectors import actuator_offset
-from .settings import SolverSettings, steps_per
+from .settings import SolverSettings, split_pieces, steps_per
 from .stepper import Stepper
 from .structure import Structure
 from .system import build_system
@@ -143,6 +146,30 @@ class ExudynPlant:
         self._set_force(actuator_force)
         self._set_torque(attitude_torque)
         self.stepper.advance(n)
+
+    def step_split(self, held_force: np.ndarray, force: np.ndarray, attitude_torque: np.ndarray, tau: float,
+                   dt: float, next_force: np.ndarray | None = None) -> None:
+        """Advance one sample of ``dt`` [s]: ``held_force`` [N] for the delay ``tau`` [s], then ``force`` (Fig. 4a).
+
+        With ``settings.centred_split`` (default) the integrator gets centred node forces
+        (:func:`~.settings.split_pieces`; ``next_force`` [N]: the force the next sample holds over its delay,
+        default ``force``), so that the zero-order hold reaches the structure without the integrator's h/2 lag;
+        otherwise the same as :meth:`step` with ``held_force`` for ``tau``, then with ``force`` for ``dt − tau``.
+
+        Raises
+        ------
+        ConfigError
+            If ``tau`` or ``dt`` is not a whole number of integrator steps h, or ``tau > dt``.
+        """
+        h = self.stepper.h
+        n1, n = steps_per(tau, h, "computational delay"), steps_per(dt, h, "plant step dt")
+        if n1 > n:
+            raise ConfigError(f"delay {tau} s longer than the sample {dt} s")
+        self._set_torque(attitude_torque)
+        for f, steps in split_pieces(held_force, force, n1, n, next_force=next_force,
+                                     centred=self.settings.centred_split):
+            self._set_force(f)
+            self.stepper.advance(steps)
 
     def measure(self) -> Measurement:
         """Outputs at the current time."""

@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 
 from activemirror.errors import ConfigError
 
-__all__ = ["SolverSettings", "apply_settings", "steps_per", "ROTATION_PARAMETERS", "ACTUATOR_INPUTS",
+__all__ = ["SolverSettings", "apply_settings", "steps_per", "split_pieces", "ROTATION_PARAMETERS", "ACTUATOR_INPUTS",
            "ACTUATOR_PATHS"]
 
 #: Allowed rigid-body rotation coordinates.
@@ -79,6 +79,10 @@ class SolverSettings:
         Joints without node patches (hinges, interfaces) as compiled user functions, one Exudyn object per
         body pair (:func:`.connectors.add_joint_objects`, default), instead of one ``RigidBodySpringDamper`` on two
         rigid markers each (False).
+    centred_split : bool
+        Give the integrator the delay-split sample of the runner (Fig. 4a) as *centred* node forces
+        (:func:`split_pieces`, default) instead of each piece's value on all its steps (False), which makes the
+        generalized-α integrator see every zero-order-hold piece h/2 late: an extra loop delay of h/2.
     """
 
     step_s: float = 1.0 / 8000.0
@@ -93,6 +97,7 @@ class SolverSettings:
     rigid_marker_nodes: int = 3
     compiled_measurement: bool = True
     compiled_joints: bool = True
+    centred_split: bool = True
 
     def __post_init__(self):
         if self.actuator_paths not in ACTUATOR_PATHS:
@@ -136,6 +141,53 @@ def steps_per(duration_s: float, step_s: float, what: str = "interval") -> int:
         raise ConfigError(f"{what} = {duration_s!r} s is not a whole number of integrator steps h = {step_s!r} s; "
                           f"choose h = {duration_s!r}/k for an integer k (e.g. h = {duration_s / max(n, 1)!r} s)")
     return int(n)
+
+
+def split_pieces(held, force, n_delay: int, n_steps: int, *, next_force=None, centred: bool = True) -> list:
+    r"""The force of every integrator step of one delay-split control sample, as ``[(force, steps), ...]``.
+
+    The runner holds ``held`` over the delay τ = ``n_delay`` · h and ``force`` over the rest of the sample
+    (``n_steps`` steps of h in all, Fig. 4a). Exudyn's generalized-α integrator satisfies the equations of
+    motion at the step ends, :math:`M\ddot q_{n+1} + \dots = g_{n+1}`, and its response to the node values
+    :math:`g_n` is, to second order in h, the exact response to their linear interpolation. A piece's value
+    given to the steps it covers (``centred = False``) puts each jump of a zero-order hold at the end of the
+    step after it: the force signal arrives h/2 late (to first order in h for any spectral radius; measured
+    on the standard Guyan path, Table 2 at 4 kHz with its noise: the noise response of the modal engine with
+    its input delayed by h/2). Centred node values — the mean of the two pieces that meet at a node —
+    interpolate the hold without delay: the node that ends the delay gets ``(held + force) / 2``, and the
+    node that ends the sample ``(force + next_force) / 2``, ``next_force`` being the force the next sample
+    holds over its delay (known when τ > 0: the controller's output is delayed). Without it the force is
+    taken to continue (``next_force = force``), which is exact for an actuator without a first-order lag
+    (its held force is the previous command).
+
+    Parameters
+    ----------
+    held, force : (n_a,) ndarray
+        Forces [N] on ``[t_k, t_k + τ)`` and ``[t_k + τ, t_{k+1})``.
+    n_delay, n_steps : int
+        Steps of h in the delay and in the sample (``0 <= n_delay <= n_steps``).
+    next_force : (n_a,) ndarray, optional
+        Force [N] on ``[t_{k+1}, t_{k+1} + τ)``.
+    centred : bool
+        Centred node values (default) or each piece's value on its steps.
+
+    Examples
+    --------
+    >>> [(float(f), n) for f, n in split_pieces(1.0, 3.0, 2, 4)]
+    [(1.0, 1), (2.0, 1), (3.0, 2)]
+    >>> [(float(f), n) for f, n in split_pieces(1.0, 3.0, 1, 2, next_force=5.0)]
+    [(2.0, 1), (4.0, 1)]
+    """
+    rest = n_steps - n_delay
+    if not centred:
+        pieces = [(held, n_delay), (force, rest)]
+    else:
+        pieces = [(held, n_delay - 1), (0.5 * (held + force), 1 if n_delay else 0)]
+        if next_force is None or rest == 0:
+            pieces.append((force, rest))
+        else:
+            pieces += [(force, rest - 1), (0.5 * (force + next_force), 1)]
+    return [(f, n) for f, n in pieces if n > 0]
 
 
 def apply_settings(exu, settings: SolverSettings, simulation_settings=None):

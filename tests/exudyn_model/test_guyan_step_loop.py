@@ -3,8 +3,8 @@ input's and the torque's generalized forces reused, one stacked output product) 
 the same histories.
 
 Reference: the previous route, rebuilt here: the step loop with the start-of-step state copied from Python
-before every step (as Exudyn's ``SolveSteps`` does internally), two ``step`` calls per sample (delayed force,
-then the new one) each with its own product B_f f + B_τ τ, and the separate output products C_a q, C_θ q,
+before every step (as Exudyn's ``SolveSteps`` does internally), two ``step`` calls per sample (the centred node
+force of the delay's step, the mean of the held and the new force, then the new one) each with its own product B_f f + B_τ τ, and the separate output products C_a q, C_θ q,
 C_θ q̇, C_los q; on the toy satellite and on the coarse reference model's Guyan path (Table 2's 4 kHz sample,
 half-sample delay, h = 1/8000 s).
 """
@@ -65,8 +65,8 @@ def _history(plant, legacy: bool, n_samples: int, seed: int = 3) -> np.ndarray:
         force = 1e-2 * rng.standard_normal(plant.n_actuators)
         if k % 10 == 0:   # the torque held over several samples, as by the slower attitude loop
             torque = 1e-3 * rng.standard_normal(3)
-        if legacy:
-            plant.step(held, torque, TAU)
+        if legacy:   # the centred node forces of settings.split_pieces: the step that ends the delay (h) holds the mean
+            plant.step(0.5 * (held + force), torque, TAU)
             plant.step(force, torque, DT - TAU)
             sd = plant.mbs.systemData
             q, v = np.asarray(sd.GetODE2Coordinates()), np.asarray(sd.GetODE2Coordinates_t())
