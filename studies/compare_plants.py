@@ -18,6 +18,22 @@ attitude loop) drive the three plants of one built reference model through
 Rigid-body modes (below :data:`RIGID_HZ`) are left out of the frequency comparison; the actuator forces are
 self-equilibrated pairs, so the static response is that of the elastic modes (the rigid null space of K
 projected out).
+
+Noise response (standard model, 2 × 0.5 s, seed 0, end-of-step precision modal / Guyan / FFRF). Noise off
+the plants agree (26.2 / 27.9 / 29.2 nm); with the §7 noise and quantization they gave 56 / 112 / 140 nm. Most
+of the difference was the Exudyn plants' input timing: generalized-α satisfies the equations at the step
+ends, so each zero-order-hold piece given as the value of its steps reached the structure h/2 = 62.5 µs late,
+half again Table 2's 125 µs delay, and the loop amplified the noise more in 200–500 Hz. Evidence: the Guyan
+path converged with h to the exact hold of the modal engine on the Guyan model's own modes and damping
+(112 → 77 → 76 → 73 nm for h = dt/2 … dt/16; exact 70 nm), and that engine with its input delayed by h/2
+reproduced the Exudyn noise response (RMS 11.6 vs 11.1 nm at h = dt/2, 8.84 vs 8.80 nm at h = dt/4; seeds
+0–2). With centred node forces (:func:`activemirror.exudyn_model.settings.split_pieces`, the default):
+56 / 79 / 97 nm. The Guyan path's remaining 23 nm, measured step by step: 56 → 64 nm its modes (the modal
+engine on the Guyan model's modes at ζ = 0.005), → 70 nm its stiffness-proportional damping (ζ_i =
+0.005 f_i / 500 Hz), → 72 nm the integrator's second-order error (centred nodes given the next sample's held
+force as well), → 79 nm the sample-end node, which takes the force to continue because the runner does not
+pass the next held force. The FFRF system: 78 nm given the next held force too; the rest is not decomposed
+(its modes and damping differ from both: body modes only damped, undamped hinge and interface joints).
 """
 
 from __future__ import annotations

@@ -1,0 +1,119 @@
+"""Why compare-plants' Exudyn plants responded more to the §7 noise than the modal engine: the integrator's
+input timing, checked on the coarse reference model's Guyan path against a second method.
+
+The second method is the modal engine (exact zero-order-hold transition, :mod:`activemirror.studies.modal_engine`)
+on the Guyan model's *own* undamped modes with its own damping (C̃ = βK̃: ζ_i = βω_i/2), so both integrate the
+same linear plant. Closed loop: compare-plants' controller (Table 2 at 4 kHz with the §7 sensor/actuator noise
+and 16-bit converters, Table 1 attitude loop), 2 × 0.5 s steps of 1 µm; the noise response is the noise run
+minus the noise-free run (same plant, same seed), RMS over all actuators after the first 0.1 s.
+
+Measured (seeds 0–3): the Exudyn Guyan path with the previous node forces is 9–11 % above the exact hold and
+within 0.5–1.7 % of the exact hold with its input delayed by h/2 (h = 1/8000 s); with centred node forces
+(the default) 3.3–4.5 % above the exact hold, the part left being the sample-end node (the next held force
+is not passed by the runner; about half the lag) and the integrator's second-order error, (ωh)² = 5.6 % at
+300 Hz, where the loop's noise response lies (200–500 Hz). Standard model (4 × 0.5 s, seeds 0–2): 11.1 nm
+before, 8.6 nm centred, 7.76 nm exact.
+"""
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.mystran, pytest.mark.slow]
+
+DT = 1 / 4000
+
+
+@pytest.fixture(scope="module")
+def coarse(tmp_path_factory, mystran_exe):
+    """(FE model, model folder, Guyan model) of the coarse baseline reference model (MYSTRAN cached)."""
+    from activemirror.fem_import.model import load_femodel
+    from activemirror.fem_import.reference import build_reference_model
+    from activemirror.studies.plants import reduced_guyan
+
+    folder = tmp_path_factory.mktemp("coarse_model")
+    fe = load_femodel(build_reference_model("coarse", out_dir=folder, figures=False))
+    return fe, folder, reduced_guyan(fe, folder)
+
+
+def _own_modes(gm):
+    """ModalModel of the Guyan model's undamped modes (K̃φ = ω²M̃φ, φᵀM̃φ = 1), ζ from C̃ = αM̃ + βK̃."""
+    import scipy.linalg as sla
+
+    from activemirror.fem_import.reduction.modal import ModalModel
+
+    w2, phi = sla.eigh(0.5 * (gm.K + gm.K.T), 0.5 * (gm.M + gm.M.T))
+    w = np.sqrt(np.where(np.abs(w2) < 1e-9 * np.abs(w2).max(), 0.0, w2))
+    rigid = w == 0
+    zeta = np.where(rigid, 0.0, (gm.alpha + gm.beta * w**2) / (2 * np.where(rigid, 1.0, w)))
+    return ModalModel(omega=w, zeta=zeta, B=phi.T @ gm.B, C_q=gm.C_q @ phi,
+                      D=np.zeros((gm.C_q.shape[0], gm.B.shape[1])), inputs=gm.inputs, outputs=gm.outputs,
+                      mode_numbers=np.arange(1, w.size + 1), rigid=rigid, cutoff_hz=float(w.max() / 2 / np.pi),
+                      residualized=False)
+
+
+class _Delayed:
+    """A plant whose whole piecewise-constant force signal arrives ``lag`` [s] late."""
+
+    def __init__(self, plant, lag):
+        self.plant, self.lag = plant, lag
+        self.n_actuators, self.n_los = plant.n_actuators, 4
+        self._previous = np.zeros(plant.n_actuators)
+
+    def reset(self):
+        self.plant.reset()
+        self._previous = np.zeros(self.n_actuators)
+
+    def measure(self):
+        return self.plant.measure()
+
+    def step_split(self, held, force, torque, tau, dt):
+        for f, t in ((self._previous, self.lag), (held, tau), (force, dt - tau - self.lag)):
+            self.plant.step(f, torque, t)
+        self._previous = np.array(force)
+
+
+def _noise_rms(plant, fe, seed=0):
+    """RMS [m] of the noise response (noise run − noise-free run) at the actuators after 0.1 s."""
+    from activemirror.studies.config import ControllerConfig, HistoryConfig
+    from activemirror.studies.demo import with_shaping
+    from activemirror.studies.recorder import Recorder
+    from activemirror.studies.runner import run_closed_loop
+    from activemirror.studies.study import make_controllers, make_history
+
+    runs = []
+    for noisy in (True, False):
+        history = make_history(HistoryConfig(kind="step", amplitude_m=1e-6, steps=2, step_s=0.5, seed=seed), fe)
+        mirror, attitude = make_controllers(ControllerConfig(noise=noisy, quantization=noisy, seed=seed), fe, 0.5)
+        mirror = with_shaping(mirror, 4.0, seed=seed)   # as compare_plants.run_plant
+        rec = Recorder(plant.n_actuators, DT, 0.5, decimate=1, n_los=4)
+        run_closed_loop(plant, mirror, history, attitude=attitude, recorder=rec, progress=False)
+        runs.append(rec.history("displacement_m"))
+    x = (runs[0] - runs[1])[400:]
+    return float(np.sqrt(np.mean(x**2)))
+
+
+@pytest.fixture(scope="module")
+def noise(coarse):
+    from activemirror.exudyn_model import GUYAN_SETTINGS, GuyanPlant
+    from activemirror.studies.modal_engine import ModalEngine
+
+    fe, _, gm = coarse
+    own = _own_modes(gm)
+    plants = {"exact": ModalEngine(own), "delayed": _Delayed(ModalEngine(own), DT / 4),
+              "centred": GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=DT / 2)),
+              "previous": GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=DT / 2, centred_split=False))}
+    return {k: _noise_rms(p, fe) for k, p in plants.items()}
+
+
+def test_previous_node_forces_respond_as_the_hold_delayed_by_half_a_step(noise):
+    # measured seed 0: previous 5.833 nm, delayed hold 5.864 nm, exact hold 5.279 nm
+    assert abs(noise["previous"] / noise["delayed"] - 1) < 0.03
+    assert noise["previous"] / noise["exact"] - 1 > 0.06
+
+
+def test_centred_node_forces_follow_the_exact_hold(noise):
+    # measured seed 0: 5.514 nm (+4.4 %); bound (ωh)² at 300 Hz, h = 1/8000 s
+    excess = noise["centred"] / noise["exact"] - 1
+    assert abs(excess) < (2 * np.pi * 300 * DT / 2) ** 2
+    # about half the lag is left (the sample-end node): at most 60 % of the previous excess (measured 0.42)
+    assert excess < 0.6 * (noise["previous"] / noise["exact"] - 1)
