@@ -30,7 +30,8 @@ The study gives no gains for its 10 kHz run.  The preset's trend (the 4 kHz gain
 residualized (the 360 Hz oscillation the simulation shows; a 300 Hz cut-off sees a 310 Hz pair at 1.00057
 instead), a limit cycle that the ±0.5 mm sensor range bounds, so every level "settles" at 1.7 mm.  With the
 400 Hz cut-off 1.6 × the 4 kHz gains is still unstable (1.00013 at 356 Hz) and 1 × is stable with the margin
-(0.99999481 at 1 ×, 0.99999482 at 1.25 ×; the slowest pole is a 1.65 Hz mode), so the search picks ``s = 1``.  So the loop takes the Table 2 4 kHz gains ``K_P, K_Da, K_D2a`` (eq. (52)) ×
+(0.99999481 at 1 ×, 0.99999482 at 1.25 ×; the slowest pole is a 1.65 Hz mode), so the search picks ``s = 1``;
+with the modes up to 500 Hz (3134) both radii are the same to 1e-14.  So the loop takes the Table 2 4 kHz gains ``K_P, K_Da, K_D2a`` (eq. (52)) ×
 ``s``, with ``s`` the largest of ``f_c/4000, f_c/4000/m, f_c/4000/m², …, 1``
 (:func:`activemirror.control.analysis.gain_scale_grid`, ``m`` = ``gain_margin``, default 1.25) at which the
 discrete closed loop (:func:`activemirror.control.analysis.spectral_radius`) of the operating modal model is
