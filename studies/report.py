@@ -1,8 +1,9 @@
 """The campaign report: one markdown file (PNG figures beside it) comparing each result with the study.
 
 The first table lists every statement of the study that a campaign file checks, what the study says, what this
-run gives and whether they agree ("yes", "no", or "n/a" when the run failed). Then one section per study:
-its runs (summary rows) and figures, and the simulations not covered yet.
+run gives and whether they agree ("yes", "no", or "n/a" when the run failed; "n/a (unstable loop)" when the
+loop was found unstable before its run and not simulated). Then one section per study: its runs (summary rows,
+each case's notes: the gains run, the sensor range left, ...) and figures, and the simulations not covered yet.
 """
 
 from __future__ import annotations
@@ -64,8 +65,15 @@ def expected_text(check) -> str:
     return f"{rel} {other}{tol}"
 
 
-def _agree(flag) -> str:
-    return "n/a" if flag is None else ("**yes**" if flag else "**no**")
+def _agree(flag, status: str = "ok") -> str:
+    if flag is None:
+        return "n/a (unstable loop)" if status == "unstable" else "n/a"
+    return "**yes**" if flag else "**no**"
+
+
+def _case_status(outcome, variant: str | None) -> str:
+    """Status of the case a check reads (``ok`` when the check reads no single case or the case is absent)."""
+    return next((c.status for c in outcome.cases if variant and c.variant == variant), "ok")
 
 
 def _check_rows(outcomes) -> list[str]:
@@ -73,11 +81,14 @@ def _check_rows(outcomes) -> list[str]:
     for o in outcomes:
         for check, value, other, agree in o.checks:
             unit = _unit(check.metric)
+            status = _case_status(o, check.variant)
             got = format_value(value) + ("" if unit == "-" or value is None or isinstance(value, bool) else f" {unit}")
+            if status == "unstable" and value is None:
+                got = "not simulated: the loop is unstable"
             if check.relation:
                 got += f" vs {format_value(other)}"
             lines.append(f"| {o.name} | {check.variant or '–'} | {check.claim} ({check.source}) | "
-                         f"{expected_text(check)} | {got} | {_agree(agree)} |")
+                         f"{expected_text(check)} | {got} | {_agree(agree, status)} |")
     return lines
 
 
@@ -94,7 +105,9 @@ def _case_table(outcome) -> list[str]:
         lines.append(f"| {c.name} | {c.status} | " + " | ".join(cells) + " |")
     for c in outcome.cases:
         if c.status != "ok":
-            lines.append(f"\n**{c.name} failed:** {c.error}")
+            lines.append(f"\n**{c.name} {c.status}:** {c.error}")
+        elif c.notes:
+            lines.append(f"\n*{c.name}:* {c.notes}")
     return lines
 
 
