@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
 
 __all__ = ["PLANT_KINDS", "RIGID_HZ", "PlantRow", "ComparisonSettings", "elastic", "modal_plant_data",
@@ -320,19 +321,13 @@ def comparison_markdown(rows: list[PlantRow], settings: ComparisonSettings, fe_m
     return "\n".join(lines) + "\n"
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 def write_comparison(out_dir: Path, rows: list[PlantRow], settings: ComparisonSettings, fe,
                      fe_modes: np.ndarray) -> Path:
     """Write ``compare_plants.md`` and ``compare_plants.json`` atomically; return the markdown path."""
     out_dir.mkdir(parents=True, exist_ok=True)
     md = out_dir / "compare_plants.md"
-    _atomic_write(md, comparison_markdown(rows, settings, fe_modes, fe.name))
+    atomic_write_text(md, comparison_markdown(rows, settings, fe_modes, fe.name))
     data = {"model": fe.name, "deck_hash": fe.deck_hash, "settings": dataclasses.asdict(settings),
             "fe_frequencies_hz": [float(x) for x in fe_modes], "rows": [dataclasses.asdict(r) for r in rows]}
-    _atomic_write(out_dir / "compare_plants.json", json.dumps(data, indent=1))
+    atomic_write_text(out_dir / "compare_plants.json", json.dumps(data, indent=1))
     return md
