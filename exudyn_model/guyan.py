@@ -168,9 +168,9 @@ class GuyanPlant:
         return mc
 
     def _build(self) -> None:
-        from exudyn.itemInterface import NodeGenericODE2, ObjectGenericODE2
-
+        # load first: importing any exudyn submodule before it would load the checked module, not the fast one
         exu = self.exu = _exudyn.load(self.settings.fast_module)
+        from exudyn.itemInterface import NodeGenericODE2, ObjectGenericODE2  # noqa: PLC0415
         self.SC = exu.SystemContainer()
         mbs = self.mbs = self.SC.AddSystem()
         n = self.M.shape[0]

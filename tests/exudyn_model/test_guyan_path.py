@@ -125,3 +125,29 @@ def test_modal_and_physical_coordinates_give_the_same_closed_response(toy):
     ref = out[0].actuator_displacement
     assert np.max(np.abs(out[1].actuator_displacement - ref)) < 1e-7 * np.max(np.abs(ref))
     assert np.allclose(out[1].attitude, out[0].attitude, rtol=1e-6, atol=1e-15)
+
+
+def test_a_guyan_plant_built_first_loads_the_fast_module():
+    """Exudyn picks its module once per process, at its first import (exudyn_model._exudyn): a Guyan plant built
+    before any FFRF system must load the fast module its settings ask for (it imported exudyn.itemInterface
+    first, which loaded the checked module for the whole process: compare-plants' FFRF then ran slower).
+    Checked in a fresh interpreter, where nothing has imported Exudyn yet."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import sys
+        import numpy as np
+        from activemirror.exudyn_model import _exudyn
+        from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
+        assert "exudyn" not in sys.modules
+        n = 2
+        plant = GuyanPlant(np.eye(n), np.zeros((n, n)), 1e4 * np.eye(n), np.eye(n), np.zeros((n, 3)), np.eye(n),
+                           np.zeros((3, n)), None, GUYAN_SETTINGS)
+        plant.measure()
+        print(GUYAN_SETTINGS.fast_module, _exudyn.fast_module_loaded())
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["True", "True"]
