@@ -101,3 +101,15 @@ class ActuatorChain:
             new = new + friction
         self.s_prev = s_true
         return held, new, u, saturated
+
+    def next_held_force(self) -> np.ndarray | None:
+        """The force [N] that the next :meth:`step` returns as ``held`` (n,), known after this one; or None.
+
+        The next sample holds ``ȳ_held = L₀₀ u_k + L₀₁ y_{k+1}`` (first row of :func:`lag_matrix`; ``u_k`` without
+        the lag): it does not depend on the next command ``u_{k+1}`` (``L₀₂ = 0``), so neither on the noise drawn
+        for it.  None before the first step (the first step primes the state) and with Coulomb friction, which
+        depends on the next displacements.
+        """
+        if not self._primed or self.config.coulomb_friction_n > 0.0:
+            return None
+        return self.lag[0, :2] @ self._z[:2]

@@ -16,7 +16,9 @@ re-evaluated ``substeps`` times per command step (§8).
 
 ``step`` returns a :class:`MirrorCommand`: the force to hold on ``[t_k, t_k + τ)`` (the delayed previous
 command, through the actuator dynamics), the force on ``[t_k + τ, t_{k+1})``, and the components that the
-results file records.  A plant that holds one force per sample can use :attr:`MirrorCommand.mean_force_n`.
+results file records.  A plant that holds one force per sample can use :attr:`MirrorCommand.mean_force_n`; one
+that interpolates node forces across the sample end can use the next sample's held force, already known
+(:attr:`MirrorCommand.force_next_held_n`).
 """
 
 from __future__ import annotations
@@ -66,6 +68,10 @@ class MirrorCommand(NamedTuple):
         Actuators whose command (noise included) exceeded the saturation or the D/A range this sample.
     measured_m, requested_m : ndarray
         Measured position ``p_mes`` and shaped requested position ``p_req`` [m].
+    force_next_held_n : ndarray or None
+        Force [N] the next sample holds on ``[t_{k+1}, t_{k+1} + delay_s)`` (its ``force_held_n``), known now
+        because the output is delayed (:meth:`.ActuatorChain.next_held_force`); None when not known (Coulomb
+        friction: it depends on the next displacements).
     """
 
     force_held_n: np.ndarray
@@ -78,6 +84,7 @@ class MirrorCommand(NamedTuple):
     saturated: np.ndarray
     measured_m: np.ndarray
     requested_m: np.ndarray
+    force_next_held_n: np.ndarray | None = None
 
     @property
     def mean_force_n(self) -> np.ndarray:
@@ -257,4 +264,5 @@ class MirrorController:
         held, new, u, saturated = self.actuator.step(f_app, s)
         self.averager.record(u, pm)
         self._k_cmd = k + 1
-        return MirrorCommand(held, new, self.delay_s, self.config.delay.fraction, f1, f2, f3, saturated, pm, req[0])
+        return MirrorCommand(held, new, self.delay_s, self.config.delay.fraction, f1, f2, f3, saturated, pm, req[0],
+                             self.actuator.next_held_force())

@@ -26,6 +26,7 @@ some actuator beyond ±range), ``sensor_range_first_s`` (time of the first, NaN 
 
 from __future__ import annotations
 
+import inspect
 import logging
 import math
 from dataclasses import dataclass
@@ -247,13 +248,32 @@ class _GenericSampler:
         _check_stable(displacement, t, self.mirror)
 
 
+def _takes_next_force(step_split) -> bool:
+    """Whether a plant's ``step_split`` accepts ``next_force`` (the Exudyn plants' centred node forces)."""
+    try:
+        return "next_force" in inspect.signature(step_split).parameters
+    except (TypeError, ValueError):  # no signature to read (a compiled callable)
+        return False
+
+
 def _advance_function(plant):
-    """Advance over one sample with the delayed force split (Fig. 4a)."""
+    """Advance over one sample with the delayed force split (Fig. 4a).
+
+    A ``step_split`` that takes ``next_force`` gets the force the next sample holds over its delay
+    (:attr:`~activemirror.control.MirrorCommand.force_next_held_n`, None where not known), for the node force
+    that ends the sample.
+    """
     if hasattr(plant, "step_split") and hasattr(plant, "measure"):
+        with_next = _takes_next_force(plant.step_split)
+
         def advance(cmd, torque, dt):
             tau = cmd.delay_s
             if tau > 0.0:
-                plant.step_split(cmd.force_held_n, cmd.force_n, torque, tau, dt)
+                if with_next:
+                    plant.step_split(cmd.force_held_n, cmd.force_n, torque, tau, dt,
+                                     next_force=getattr(cmd, "force_next_held_n", None))
+                else:
+                    plant.step_split(cmd.force_held_n, cmd.force_n, torque, tau, dt)
             else:
                 plant.step(cmd.force_n, torque, dt)
             return plant.measure()
