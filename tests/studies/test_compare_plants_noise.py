@@ -9,10 +9,11 @@ minus the noise-free run (same plant, same seed), RMS over all actuators after t
 
 Measured (seeds 0–3): the Exudyn Guyan path with the previous node forces is 9–11 % above the exact hold and
 within 0.5–1.7 % of the exact hold with its input delayed by h/2 (h = 1/8000 s); with centred node forces
-(the default) 3.3–4.5 % above the exact hold, the part left being the sample-end node (the next held force
-is not passed by the runner; about half the lag) and the integrator's second-order error, (ωh)² = 5.6 % at
-300 Hz, where the loop's noise response lies (200–500 Hz). Standard model (4 × 0.5 s, seeds 0–2): 11.1 nm
-before, 8.6 nm centred, 7.76 nm exact.
+(without the next held force) 3.3–4.5 % above the exact hold, the part left being the sample-end node (about
+half the lag) and the integrator's second-order error, (ωh)² = 5.6 % at 300 Hz, where the loop's noise response
+lies (200–500 Hz). Standard model (4 × 0.5 s, seeds 0–2): 11.1 nm before, 8.6 nm centred, 7.76 nm exact. The
+runner now passes the next held force (``MirrorCommand.force_next_held_n``) for the sample-end node: seed 0,
+0.4 % below the exact hold (4.5 % above without it).
 """
 
 import numpy as np
@@ -72,6 +73,25 @@ class _Delayed:
         self._previous = np.array(force)
 
 
+class _WithoutNext:
+    """A plant whose ``step_split`` takes no ``next_force``: the runner passes none (the plant's default)."""
+
+    def __init__(self, plant):
+        self.plant, self.n_actuators, self.n_los = plant, plant.n_actuators, 4
+
+    def reset(self):
+        self.plant.reset()
+
+    def measure(self):
+        return self.plant.measure()
+
+    def step(self, force, torque, dt):
+        self.plant.step(force, torque, dt)
+
+    def step_split(self, held, force, torque, tau, dt):
+        self.plant.step_split(held, force, torque, tau, dt)
+
+
 def _noise_rms(plant, fe, seed=0):
     """RMS [m] of the noise response (noise run − noise-free run) at the actuators after 0.1 s."""
     from activemirror.studies.config import ControllerConfig, HistoryConfig
@@ -101,7 +121,8 @@ def noise(coarse):
     own = _own_modes(gm)
     plants = {"exact": ModalEngine(own), "delayed": _Delayed(ModalEngine(own), DT / 4),
               "centred": GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=DT / 2)),
-              "previous": GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=DT / 2, centred_split=False))}
+              "previous": GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=DT / 2, centred_split=False)),
+              "no_next": _WithoutNext(GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=DT / 2)))}
     return {k: _noise_rms(p, fe) for k, p in plants.items()}
 
 
@@ -112,8 +133,15 @@ def test_previous_node_forces_respond_as_the_hold_delayed_by_half_a_step(noise):
 
 
 def test_centred_node_forces_follow_the_exact_hold(noise):
-    # measured seed 0: 5.514 nm (+4.4 %); bound (ωh)² at 300 Hz, h = 1/8000 s
-    excess = noise["centred"] / noise["exact"] - 1
+    # without the next held force: measured seed 0: 5.514 nm (+4.4 %); bound (ωh)² at 300 Hz, h = 1/8000 s
+    excess = noise["no_next"] / noise["exact"] - 1
     assert abs(excess) < (2 * np.pi * 300 * DT / 2) ** 2
     # about half the lag is left (the sample-end node): at most 60 % of the previous excess (measured 0.42)
     assert excess < 0.6 * (noise["previous"] / noise["exact"] - 1)
+
+
+def test_next_held_force_brings_the_centred_nodes_closer_to_the_exact_hold(noise):
+    # the sample-end node (force + next held force)/2 instead of the force continued; measured seed 0:
+    # 5.259 nm (−0.38 %) given the next held force, 5.514 nm (+4.45 %) without: a twelfth of the excess left
+    with_next = abs(noise["centred"] / noise["exact"] - 1)
+    assert with_next < 0.25 * abs(noise["no_next"] / noise["exact"] - 1)
