@@ -27,13 +27,14 @@ half again Table 2's 125 µs delay, and the loop amplified the noise more in 200
 path converged with h to the exact hold of the modal engine on the Guyan model's own modes and damping
 (112 → 77 → 76 → 73 nm for h = dt/2 … dt/16; exact 70 nm), and that engine with its input delayed by h/2
 reproduced the Exudyn noise response (RMS 11.6 vs 11.1 nm at h = dt/2, 8.84 vs 8.80 nm at h = dt/4; seeds
-0–2). With centred node forces (:func:`activemirror.exudyn_model.settings.split_pieces`, the default):
-56 / 79 / 97 nm. The Guyan path's remaining 23 nm, measured step by step: 56 → 64 nm its modes (the modal
-engine on the Guyan model's modes at ζ = 0.005), → 70 nm its stiffness-proportional damping (ζ_i =
-0.005 f_i / 500 Hz), → 72 nm the integrator's second-order error (centred nodes given the next sample's held
-force as well), → 79 nm the sample-end node, which takes the force to continue because the runner does not
-pass the next held force. The FFRF system: 78 nm given the next held force too; the rest is not decomposed
-(its modes and damping differ from both: body modes only damped, undamped hinge and interface joints).
+0–2). With centred node forces (:func:`activemirror.exudyn_model.settings.split_pieces`, the default) and
+the next sample's held force passed by the runner (``MirrorCommand.force_next_held_n``): 56 / 72 / 78 nm
+(noise off 26.2 / 27.9 / 29.1 nm); centred without the next held force (the sample-end node taking the force
+to continue) gave 56 / 79 / 97 nm. The Guyan path's remaining 16 nm, measured step by step: 56 → 64 nm its
+modes (the modal engine on the Guyan model's modes at ζ = 0.005), → 70 nm its stiffness-proportional damping
+(ζ_i = 0.005 f_i / 500 Hz), → 72 nm the integrator's second-order error. The FFRF system's 78 nm is not
+decomposed (its modes and damping differ from both: body modes only damped, undamped hinge and interface
+joints).
 """
 
 from __future__ import annotations
