@@ -36,6 +36,17 @@ performed via a MonteCarlo method."  Here:
 
 The study's own gains (Table 2 for the 4 kHz preset) are judged by the same objective beside the result.
 
+Measured on the standard model (``sim01_step``, 2 steps, ``--stability-cutoff 100``, seed 2007; 1894 samples in
+45 min wall, 1.03 CPU s per sample median, load 2-9 on 2 cores): ``K_u`` = 7.95 N/m, ``T_u`` = 0.85 s (a lightly
+damped low petal mode); J of the ZN start 48.5 (9.5 µm), of Table 2 0.643 (56.2 nm, s 0.362), of the best
+0.461 (``K_P`` 2237 N/m, ``K_Da`` 3.20 N s/m, ``K_D2a`` 0.00115 N s²/m: 24.9 nm, s 0.337), found by sample 386;
+the spread sat at its floor 0.02 from about sample 100 and later acceptances moved e_end by tenths of a nm.
+Checked off the tuning set: five other noise seeds 24.0-27.4 nm against Table 2's 53.0-59.7 nm; 16 steps
+48.6 against 99.9 nm; the random ±2 µm history of sim02 (10 steps, saturating forces) fails ±200 nm with both
+(1261 against 2028 nm); factor on all three gains to instability (eigenvalues, modes above 100 Hz static) 7.5
+against Table 2's 3.5.  What J does not see: s_max is set by the 4 Hz command shaping (0.34-0.36 for every
+stable candidate), so J ranks e_end of one noise draw and one step amplitude; it has no stability-margin term.
+
 Results (atomic): ``tune_gains.json`` (settings, the ultimate point, every sample with its CPU time),
 ``tune_gains.md`` and ``tune_gains.png`` (objective per sample and the accepted path in the ``K_P``–``K_Da``
 plane).  While the samples run, the JSON and the table are rewritten every 30 s (``complete: false``), so a long
