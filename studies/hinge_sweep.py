@@ -27,10 +27,11 @@ against the modal engine of the stiffened FE model (``model build`` hinge "stiff
 4.977e5 N·m/rad, J = 6.225 kg·m²; FE petal-hinge modes 21.46–21.73 Hz).  Noise and quantization off: Exudyn
 56.2 nm, modal 53.6 nm with ζ = 0.005 (−4.6 %), 58.4 nm with ζ = 1e-4 on every mode (+3.9 %), 54.2 nm with
 ζ = 1e-4 on the four FE modes at 21.46–21.73 Hz only: at 45 Hz the hinge-mode damping barely matters.  Noise
-and quantization on (controller seeds 0, 1, 2): Exudyn 90.8, 78.4, 78.1 nm; modal ζ = 0.005 76.7, 69.3, 74.1 nm
-(−15.5, −11.6, −5.1 %; seed 3: 76.6 nm); the seed-to-seed spread of one plant (69–77, 78–91 nm) is of the
-order of the gap, but Exudyn is higher for every seed, and the hinge damping is not the cause (modal with ζ =
-1e-4 on the hinge modes only, seed 0: 78.4 nm); not explained further here.  ζ = 1e-4 on every mode with
+and quantization on (controller seeds 0, 1, 2; runner with the next held force passed, 90fec63): Exudyn 81.6,
+78.4, 78.1 nm; modal ζ = 0.005 76.7, 69.3, 74.1 nm (−6.0, −11.6, −5.1 %; seed 3: 76.6 nm); the seed-to-seed
+spread of the modal engine (69–77 nm) is of the order of the gap, but Exudyn is higher for every seed, and the
+hinge damping is not the cause (modal with ζ = 1e-4 on the hinge modes only, seed 0: 78.4 nm); not explained
+further here.  (Before 90fec63 Exudyn's seed 0 gave 90.8 nm with noise, 56.2 nm without.)  ζ = 1e-4 on every mode with
 noise on gives 318 nm, settling fraction 1: the noise then drives the whole lightly damped spectrum, which the
 FFRF bodies damp at 0.005, so the all-modes ζ = 1e-4 engine is no equivalent of the FFRF system with noise on.
 CPU per run (load 2–9): Exudyn 31–34 s (63 s with the structure build), modal 7–9 s.
