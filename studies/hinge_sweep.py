@@ -57,6 +57,7 @@ from pathlib import Path
 
 import numpy as np
 
+from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
 
 from .hinge_whatif import (
@@ -171,10 +172,7 @@ def point_id(point: HingePoint, config) -> str:
 
 
 def _atomic_json(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=float))
-    os.replace(tmp, path)
+    atomic_write_text(path, json.dumps(data, indent=1, default=float))
 
 
 def _closed_loop(config, point: HingePoint, fe, model_dir: Path, out_dir: Path, progress: bool, what: dict) -> dict:
@@ -327,15 +325,9 @@ def run_whatif(points, config, model_dir, out_dir, *, closed_loop: bool = True, 
                                 modal_models_dir, out_dir)
     summary = summarize(records, config, modal)
     _atomic_json(out_dir / "summary.json", summary)
-    _write_text(out_dir / "summary.md", summary_markdown(summary))
+    atomic_write_text(out_dir / "summary.md", summary_markdown(summary))
     _plots(summary, out_dir / "figures")
     return summary
-
-
-def _write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _row(rec: dict) -> dict:
