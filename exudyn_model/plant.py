@@ -15,7 +15,9 @@ Two ways to run it:
   (the modified-Newton Jacobian is kept from run to run: on the reference model one Jacobian costs about
   15 s), or in one ``SolveSteps`` call (``solve_steps=True``, a new Jacobian per call); the previous force is held for the computational delay
   τ = fraction · dt (a whole number of integrator steps), then the new one until the next sample
-  (sample and hold); the attitude controller runs every ``attitude.dt``.
+  (sample and hold), given to the integrator as :meth:`ExudynPlant.step_split` gives it (centred node forces
+  with ``settings.centred_split``, the next sample's held force taken from the command): the hook and the
+  runner integrate the same forces; the attitude controller runs every ``attitude.dt``.
 
 Actuator forces act equal and opposite on mirror (+) and back-plane (−) along the actuator axis. By default
 (``SolverSettings.actuator_paths = "kernel"``) the paths and forces of all actuators are one compiled user
@@ -45,6 +47,22 @@ from .system import build_system
 __all__ = ["ExudynPlant", "linearized_damping", "linearized_modes", "linearized_system", "damped_modes"]
 
 logger = logging.getLogger(__name__)
+
+
+def _sample_forces(cmd, n_delay: int, n_sub: int, centred: bool) -> dict:
+    """``{r: force}``: the node force [N] from step ``r`` of a sample of ``n_sub`` steps on (Fig. 4a).
+
+    The pieces of :func:`~.settings.split_pieces` for a delay of ``n_delay`` steps, the next sample's held force
+    from ``cmd.force_next_held_n`` where the command has one; ``cmd.force_n`` throughout without a delay.
+    """
+    if not n_delay:
+        return {0: cmd.force_n}
+    forces, r = {}, 0
+    for f, steps in split_pieces(cmd.force_held_n, cmd.force_n, n_delay, n_sub,
+                                 next_force=getattr(cmd, "force_next_held_n", None), centred=centred):
+        forces[r] = f
+        r += steps
+    return forces
 
 
 class ExudynPlant:
@@ -191,8 +209,10 @@ class ExudynPlant:
         Parameters
         ----------
         mirror : activemirror.control.MirrorController
-            Any object with ``dt``, ``delay_s`` and ``step(t, measured) -> command`` where the command has
-            ``force_held_n`` and ``force_n`` (requests set beforehand with ``mirror.command``).
+            Any object with ``dt``, ``delay_s`` and ``step(t, measured) -> command`` (requests set beforehand
+            with ``mirror.command``) where the command has ``force_held_n`` and ``force_n`` [N], and optionally
+            ``force_next_held_n`` [N], the force the next sample holds over its delay, or None
+            (:class:`~activemirror.control.MirrorCommand`).
         duration_s : float
             A whole number of control periods.
         attitude : activemirror.control.AttitudeController, optional
@@ -212,6 +232,16 @@ class ExudynPlant:
         ConfigError
             If the control period or the delay is not a whole number of integrator steps h, or the attitude
             period not a whole number of control periods.
+
+        Notes
+        -----
+        Each sample's integrator steps get the node forces of :func:`~.settings.split_pieces` (Fig. 4a), the
+        same as :meth:`step_split` with ``next_force = command.force_next_held_n``, the call of the study
+        runner: with ``settings.centred_split`` (default) the step that ends the delay holds
+        ``(force_held_n + force_n) / 2`` and the one that ends the sample ``(force_n + force_next_held_n) / 2``
+        (``force_n`` when that is None), so that generalized-α sees the zero-order hold without its h/2 lag;
+        otherwise ``force_held_n`` on the delay's steps and ``force_n`` on the rest. Without a delay,
+        ``force_n`` on every step (the runner's :meth:`step`).
         """
         h = self.stepper.h
         n_sub = steps_per(mirror.dt, h, "control period")
@@ -222,7 +252,8 @@ class ExudynPlant:
         ratio = 0 if attitude is None else steps_per(attitude.dt, mirror.dt, "attitude period")
         n_samples = steps_per(duration_s, mirror.dt, "run duration")
         sy = self
-        state = {"cmd": None, "samples": 0, "first": None}
+        centred = self.settings.centred_split
+        state = {"forces": {}, "samples": 0, "first": None}
 
         def pre_step(mbs, t):
             step = int(round(t / h)) - 1  # index of the step [t - h, t] about to be computed
@@ -234,15 +265,15 @@ class ExudynPlant:
                 q = sy.system.q_total()
                 y = sy.system.actuator_displacement(q)
                 cmd = mirror.step(ts, y)
-                state["cmd"] = cmd
+                state["forces"] = _sample_forces(cmd, n_delay, n_sub, centred)
                 state["samples"] += 1
-                sy._set_force(cmd.force_held_n if n_delay else cmd.force_n)
                 if attitude is not None and i % ratio == 0:
                     sy._set_torque(attitude.step(ts, sy.system.attitude(q)).torque_nm)
                 if on_sample is not None:
                     on_sample(ts, y, cmd)
-            elif r == n_delay:
-                sy._set_force(state["cmd"].force_n)
+            force = state["forces"].get(r)
+            if force is not None:
+                sy._set_force(force)
             return True
 
         self.mbs.SetPreStepUserFunction(pre_step)
