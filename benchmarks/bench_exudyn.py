@@ -25,8 +25,8 @@ FFRF with the controller hook at 4 kHz (``run_controlled``) for ``before`` = ``c
 compiled_joints = False`` (numpy outputs each sample, one Exudyn ``RigidBodySpringDamper`` per joint) and
 ``after`` = the defaults (compiled outputs and joints), in alternating repeats (CPU time: median; Newton
 iterations per step and Jacobians of the last repeat), an FFRF open-loop run and an FFRF run driven like
-the study runner (per sample ``step``, ``step``, ``measure``); the Guyan path with the same controller
-(runner-style, ``step_split``); steps/s, wall/simulated and CPU/simulated; the issue's targets (FFRF ≤ 40×,
+the study runner (per sample ``step_split`` given the next held force, ``measure``); the Guyan path with the
+same controller (runner-style likewise); steps/s, wall/simulated and CPU/simulated; the issue's targets (FFRF ≤ 40×,
 Guyan ≤ 1.5× slower than real time on this 2-core machine) judged on the CPU ratio (the wall ratio only equals
 it on a quiet machine: the load is printed).
 With ``--unreduced`` also the unreduced Craig–Bampton bodies at 150 Hz (about 15 steps/s, short runs).
@@ -138,13 +138,14 @@ def _guyan_run(label, gp, flexibility, m_mirror, duration, target=None):
         meas = gp.measure()
         for k in range(int(round(duration * 4000))):
             cmd = mirror.step(k / 4000.0, meas.actuator_displacement)
-            gp.step_split(cmd.force_held_n, cmd.force_n, np.zeros(3), cmd.delay_s, 1 / 4000.0)
+            gp.step_split(cmd.force_held_n, cmd.force_n, np.zeros(3), cmd.delay_s, 1 / 4000.0,
+                          next_force=cmd.force_next_held_n)
             meas = gp.measure()
 
     _, wall, cpu = _timed(run)
     verdict = "" if target is None else f"; {_verdict(cpu / duration, target)} on CPU"
     _report("Guyan + controller", steps, wall, cpu, duration,
-            f"({label}; runner-style: step_split(τ, dt), measure{verdict})")
+            f"({label}; runner-style: step_split(τ, dt, next_force), measure{verdict})")
 
 
 def bench_toy(name, n, n_fixed, n_free, duration, quick):
@@ -271,8 +272,9 @@ def _profile_step(plant, n: int = 50) -> None:
 
 def _runner_run(plant, flexibility, m_mirror, duration) -> tuple[float, float]:
     """(wall, CPU) [s] of ``duration`` of FFRF driven like the study runner (``studies.runner``, generic path): per
-    sample the controller, ``step`` over the delay with the held force, ``step`` over the rest, ``measure``
-    (actuator displacements, attitude, rate, LOS points)."""
+    sample the controller, ``step_split`` (the held force over the delay, the new one over the rest, the next
+    sample's held force for the centred node that ends it), ``measure`` (actuator displacements, attitude, rate,
+    LOS points)."""
     plant.reset()
     plant.stepper.advance(1)                              # first Jacobian outside the timing
     mirror = _controller(flexibility, m_mirror)
@@ -283,8 +285,8 @@ def _runner_run(plant, flexibility, m_mirror, duration) -> tuple[float, float]:
         meas = plant.measure()
         for k in range(int(round(duration / mirror.dt))):
             cmd = mirror.step(k * mirror.dt, meas.actuator_displacement)
-            plant.step(cmd.force_held_n, torque, cmd.delay_s)
-            plant.step(cmd.force_n, torque, mirror.dt - cmd.delay_s)
+            plant.step_split(cmd.force_held_n, cmd.force_n, torque, cmd.delay_s, mirror.dt,
+                             next_force=cmd.force_next_held_n)
             meas = plant.measure()
 
     _, wall, cpu = _timed(run)
@@ -358,7 +360,7 @@ def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_dur
     _report("FFRF open loop", steps, w, c, duration)
     w, c = _runner_run(after, flex, m_mirror, duration)
     _report("FFRF runner-style", steps, w, c, duration,
-            f"(after; step + step + measure per sample as studies.runner; {_verdict(c / duration, TARGET_FFRF)} on CPU)")
+            f"(after; step_split + measure per sample as studies.runner; {_verdict(c / duration, TARGET_FFRF)} on CPU)")
     if unreduced:
         _unreduced(preset, standard_dir, fe, flex, m_mirror, full_duration)
     gp = GuyanPlant.from_model(gm, GUYAN_SETTINGS.with_(step_s=h))
