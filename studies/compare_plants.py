@@ -32,9 +32,27 @@ the next sample's held force passed by the runner (``MirrorCommand.force_next_he
 (noise off 26.2 / 27.9 / 29.1 nm); centred without the next held force (the sample-end node taking the force
 to continue) gave 56 / 79 / 97 nm. The Guyan path's remaining 16 nm, measured step by step: 56 → 64 nm its
 modes (the modal engine on the Guyan model's modes at ζ = 0.005), → 70 nm its stiffness-proportional damping
-(ζ_i = 0.005 f_i / 500 Hz), → 72 nm the integrator's second-order error. The FFRF system's 78 nm is not
-decomposed (its modes and damping differ from both: body modes only damped, undamped hinge and interface
-joints).
+(ζ_i = 0.005 f_i / 500 Hz), → 72 nm the integrator's second-order error.
+
+The FFRF system's 78 nm, measured the same way (same run, seed 0; noise RMS = noise run − noise-free run
+after 0.1 s) with its own linear plant: Exudyn's linearization at rest (M, K, the damping Jacobian C, Euler
+parameters projected out: 618 elastic modes up to 48 kHz; inputs from the ODE2 right-hand side, outputs by
+finite differences; static actuator flexibility within 3.4e-6 of K̄⁻¹) under an exact zero-order hold:
+56 nm (RMS 8.04 nm) → 66 nm (7.46) its modes (the FFRF modes at ζ = 0.005) → 92 nm (10.32) its damping
+distribution (the full, non-proportional modal damping matrix of the damped bodies and undamped joints, as a
+dense exact hold; its diagonal alone 94 nm; the modes at 342 and 344 Hz keep ζ ≈ 9e-4 and carry the noise
+peak at 340 Hz; the modes above 1 kHz do not matter: cut at 1, 2, 4 kHz with a static residual 94–95 nm)
+→ 76 nm (8.76) the integrator: every mode below 2 kHz moved to generalized-α's discrete pole at
+h = 1/8000 s, ρ∞ = 0.8 (Chung–Hulbert amplification matrix, which Exudyn reproduces to 1e-8), against the
+Exudyn run's 78.4 nm (8.80; noise off 29.14 vs 29.13 nm). The integrator's part is its period elongation
+(−0.6 % at 340 Hz; alone 77 nm, its numerical damping alone 93 nm); the pole model also follows Exudyn at
+ρ∞ = 1 (75 vs 72 nm, RMS 8.54 vs 8.36) and at h = dt/4 (95.4 vs 95.5 nm, 11.3 vs 11.2; at dt/8 and dt/16
+98 and 96 nm). So the 78 nm of this run is not converged in h, and with those lightly damped modes the noise
+response of one seed moves by about ±10 % for frequency changes of 1e-4 to 1e-3 (the exact linear plant with
+all frequencies × (1 − 1e-4), (1 − 1.5e-3), (1 + 1e-3): RMS 10.8, 11.5, 9.7 nm; × (1 − 6e-3), about the
+integrator's shift at 340 Hz: 78.0 nm, RMS 8.87). On the coarse model (FE modes only up to 42.5 Hz, so its
+modal engine is no reference there) the Exudyn FFRF run equals the exact hold of its linearization (noise RMS
+5.40 vs 5.44 nm, noise off 27.69 vs 27.70 nm). Probes: /tmp/h5 (probe2–probe7).
 """
 
 from __future__ import annotations
