@@ -145,3 +145,49 @@ def test_next_held_force_brings_the_centred_nodes_closer_to_the_exact_hold(noise
     # 5.259 nm (−0.38 %) given the next held force, 5.514 nm (+4.45 %) without: a twelfth of the excess left
     with_next = abs(noise["centred"] / noise["exact"] - 1)
     assert with_next < 0.25 * abs(noise["no_next"] / noise["exact"] - 1)
+
+
+def _chung_hulbert_pole(omega, h, rho):
+    """(frequency error, damping ratio) of generalized-α's principal discrete pole for q̈ + ω²q = 0.
+
+    Reference: J. Chung, G. M. Hulbert, J. Appl. Mech. 60 (1993) 371–375: α_m = (2ρ∞ − 1)/(ρ∞ + 1),
+    α_f = ρ∞/(ρ∞ + 1), γ = ½ − α_m + α_f, β = ¼(1 − α_m + α_f)²; the amplification matrix of (q, q̇, q̈) from the
+    Newmark updates and the equation of motion at the weighted times; pole s = ln(λ)/h of its complex pair.
+    """
+    am, af = (2 * rho - 1) / (rho + 1), rho / (rho + 1)
+    g, b, k = 0.5 - am + af, 0.25 * (1 - am + af) ** 2, omega**2
+    left = np.array([[1, 0, -b * h * h], [0, 1, -g * h], [(1 - af) * k, 0, 1 - am]])
+    right = np.array([[1, h, (0.5 - b) * h * h], [0, 1, (1 - g) * h], [-af * k, 0, -am]])
+    lam = np.linalg.eigvals(np.linalg.solve(left, right))
+    s = np.log(lam[np.argmax(lam.imag)]) / h
+    return abs(s) / omega - 1, -s.real / abs(s)
+
+
+@pytest.mark.parametrize("rho", [0.8, 1.0])
+def test_integrator_pole_shift_at_the_ffrf_noise_peak(rho):
+    """The integrator step of the FFRF decomposition (module docstring of compare_plants): Exudyn's
+    generalized-α moves a 340 Hz mode (the standard FFRF noise peak) to the Chung–Hulbert discrete pole, a
+    period elongation of −0.62 % at h = 1/8000 s (ρ∞ = 0.8: −0.6203 %, numerical ζ 1.29e-5; ρ∞ = 1: −0.5880 %,
+    no damping; measured agreement 1e-8). The free vibration of one undamped coordinate integrated by Exudyn
+    (the Guyan plant's ObjectGenericODE2, the same solver as the FFRF plant) gives the pole by a least-squares
+    fit of x_{k+1} = a x_k − b x_{k−1} (the spurious root decays within the first 20 steps)."""
+    from activemirror.exudyn_model import GUYAN_SETTINGS, GuyanPlant
+
+    h, omega = DT / 2, 2 * np.pi * 340.0
+    plant = GuyanPlant([[1.0]], [[0.0]], [[omega**2]], [[1.0]], np.zeros((1, 3)), [[1.0]], np.zeros((3, 1)),
+                       settings=GUYAN_SETTINGS.with_(step_s=h, spectral_radius=rho))
+    plant.step(np.array([omega**2 * 1e-6]), np.zeros(3), h)      # one step of force, then free
+    x = []
+    for _ in range(400):
+        plant.step(np.zeros(1), np.zeros(3), h)
+        x.append(plant.measure().actuator_displacement[0])
+    x = np.array(x[20:])
+    a, b = np.linalg.lstsq(np.column_stack([x[1:-1], -x[:-2]]), x[2:], rcond=None)[0]
+    r = np.sqrt(b)
+    theta = np.arccos(a / (2 * r))
+    freq_error, zeta = theta / h / omega - 1, -np.log(r) / theta
+    ref_error, ref_zeta = _chung_hulbert_pole(omega, h, rho)
+    assert abs(freq_error - ref_error) < 1e-3 * abs(ref_error)
+    assert abs(zeta - ref_zeta) < 1e-7
+    # the shift is the −(ωh)²/12-like elongation that the docstring's 92 → 76 nm step rests on (0.5–0.7 %)
+    assert -0.007 < freq_error < -0.005
