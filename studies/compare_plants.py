@@ -50,7 +50,12 @@ Exudyn run's 78.4 nm (8.80; noise off 29.14 vs 29.13 nm). The integrator's part 
 98 and 96 nm). So the 78 nm of this run is not converged in h, and with those lightly damped modes the noise
 response of one seed moves by about ±10 % for frequency changes of 1e-4 to 1e-3 (the exact linear plant with
 all frequencies × (1 − 1e-4), (1 − 1.5e-3), (1 + 1e-3): RMS 10.8, 11.5, 9.7 nm; × (1 − 6e-3), about the
-integrator's shift at 340 Hz: 78.0 nm, RMS 8.87). On the coarse model (FE modes only up to 42.5 Hz, so its
+integrator's shift at 340 Hz: 78.0 nm, RMS 8.87). Seeds 1 and 2 (precision / RMS [nm]: FE modal → FFRF modes
+→ its damping → pole model; Exudyn): 57.3/8.00 → 61.1/7.44 → 76.7/8.60 → 85.5/10.34, Exudyn 78.9/9.28;
+54.8/7.95 → 56.0/7.44 → 78.2/9.29 → 73.2/8.58, Exudyn 71.9/8.36. The modes' and the damping distribution's
+steps are systematic (RMS −7 % and +16 … +38 %, the FFRF gap over the three seeds: 56 → 76 nm mean); the
+integrator's step changes sign with the seed (Exudyn against the exact hold: RMS −15, +8, −10 %) and the pole
+model follows it within 0.5, 11 and 2.6 %. On the coarse model (FE modes only up to 42.5 Hz, so its
 modal engine is no reference there) the Exudyn FFRF run equals the exact hold of its linearization (noise RMS
 5.40 vs 5.44 nm, noise off 27.69 vs 27.70 nm). Probes: /tmp/h5 (probe2–probe7).
 """
