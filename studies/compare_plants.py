@@ -55,7 +55,16 @@ integrator's shift at 340 Hz: 78.0 nm, RMS 8.87). Seeds 1 and 2 (precision / RMS
 54.8/7.95 → 56.0/7.44 → 78.2/9.29 → 73.2/8.58, Exudyn 71.9/8.36. The modes' and the damping distribution's
 steps are systematic (RMS −7 % and +16 … +38 %, the FFRF gap over the three seeds: 56 → 76 nm mean); the
 integrator's step changes sign with the seed (Exudyn against the exact hold: RMS −15, +8, −10 %) and the pole
-model follows it within 0.5, 11 and 2.6 %. On the coarse model (FE modes only up to 42.5 Hz, so its
+model follows it within 0.5, 11 and 2.6 %. Why so sensitive: Table 2's loop at 4 kHz is unstable on the FFRF
+plant. Closed-loop eigenvalues (:func:`activemirror.control.analysis.closed_loop_eigenvalues`, the FFRF modes
+with the diagonal of their damping, residualized above 1 kHz): max |z| = 1.00097, poles at 343.9, 345.6 and
+347.3 Hz with ζ = −1.8e-3, −8.6e-4, −3.5e-4 (FE modal engine: max |z| = 0.99999, least damped there
+ζ = 1.1e-3 at 332 Hz; FFRF modes at ζ = 0.005: least damped 2.1e-3). In the seed-0 runs the 320–370 Hz band
+of the noise response grows over the run (RMS in 0.1–0.3 / 0.3–0.5 / 0.5–0.7 / 0.7–1.0 s: exact hold of the
+FFRF linearization 1.1, 2.3, 4.5, 10.9 nm, a growth rate of about 3.5 /s against ζω = 3.9 /s of the 343.9 Hz
+pole; Exudyn 1.2, 1.8, 3.5, 7.0 nm; FE modal engine 3.0, 3.4, 3.6, 3.3 nm). The FFRF noise-on precision is
+thus the size of a growing oscillation after 1 s, not a steady property; it grows with the run length. On the
+coarse model (FE modes only up to 42.5 Hz, so its
 modal engine is no reference there) the Exudyn FFRF run equals the exact hold of its linearization (noise RMS
 5.40 vs 5.44 nm, noise off 27.69 vs 27.70 nm). Probes: /tmp/h5 (probe2–probe7).
 """
