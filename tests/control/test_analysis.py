@@ -89,51 +89,35 @@ def test_controllers_satisfy_the_protocol():
         assert isinstance(c, Controller)
 
 
-def _ideal_p_config():
-    """Ideal sensor and actuator, no delay: sampled P control with a zero-order hold."""
-    from activemirror.control.config import ActuatorConfig, DelayConfig, SensorConfig
-
-    cfg = table2(4000).config
-    return replace(cfg, sensor=SensorConfig(filter_hz=None), actuator=ActuatorConfig(filter_hz=None),
-                   delay=DelayConfig(0.0, extrapolation=False))
-
-
 @pytest.mark.parametrize(("f_hz", "xi", "x", "rate_hz"), [(20.0, 0.01, 1.0, 1000.0), (120.0, 0.005, 2.5, 4000.0),
                                                            (3.0, 0.05, 0.4, 400.0)])
-def test_ultimate_gain_equals_the_closed_form_of_a_sampled_single_mode(f_hz, xi, x, rate_hz):
-    """Ziegler–Nichols ultimate point of q̈ + 2ξωq̇ + ω²q = x F, S = x q, F_k = -K S_k held over a sample h.
-
-    Closed form (unit modal mass, ZOH): Φ11 = e^{-σh}(cos ω_d h + σ/ω_d sin ω_d h), Φ12 = e^{-σh} sin(ω_d h)/ω_d,
-    Φ22 = e^{-σh}(cos ω_d h - σ/ω_d sin ω_d h), Γ1 = (1 - Φ11)/ω², Γ2 = Φ12; the closed loop Φ - K x² Γ e1ᵀ has
-    det = e^{-2σh} - K x² (Φ22 Γ1 - Φ12 Γ2), and a complex pair reaches |z| = 1 when det = 1."""
+def test_ultimate_gain_equals_the_closed_form_of_a_sampled_single_mode(f_hz, xi, x, rate_hz, sampled_single_mode,
+                                                                      ideal_p_config):
+    """Ziegler–Nichols ultimate point of q̈ + 2ξωq̇ + ω²q = x F, S = x q, F_k = -K S_k held over a sample h,
+    against the closed form of the sampled loop (conftest ``sampled_single_mode``: the complex pair reaches
+    |z| = 1 where det = 1)."""
     from activemirror.control.analysis import ultimate_gain
 
-    w, h = 2 * np.pi * f_hz, 1.0 / rate_hz
-    s, wd = xi * w, w * math.sqrt(1 - xi**2)
-    e = math.exp(-s * h)
-    p11 = e * (math.cos(wd * h) + s / wd * math.sin(wd * h))
-    p12 = e * math.sin(wd * h) / wd
-    p22 = e * (math.cos(wd * h) - s / wd * math.sin(wd * h))
-    g1, g2 = (1 - p11) / w**2, p12
-    k_closed = (e * e - 1.0) / (x * x * (p22 * g1 - p12 * g2))
-    u = ultimate_gain(ModalPlant(np.array([w]), np.array([xi]), np.array([[x]])), _ideal_p_config(), h,
+    mode = sampled_single_mode(f_hz, xi, x, rate_hz)
+    h, k_closed = mode.h, mode.k_crit
+    u = ultimate_gain(ModalPlant(np.array([mode.omega]), np.array([xi]), np.array([[x]])), ideal_p_config(), h,
                       kp_max_n_per_m=1e8, rel_tol=1e-7)
     assert u.kp_n_per_m == pytest.approx(k_closed, rel=1e-6)
     # the critical pair: trace = Φ11 + Φ22 - K x² Γ1 = 2 cos θ on the unit circle, T_u = 2π h / θ
-    theta = math.acos((p11 + p22 - k_closed * x * x * g1) / 2.0)
+    theta = math.acos(mode.trace_det(k_closed)[0] / 2.0)
     assert abs(u.pole) == pytest.approx(1.0, abs=1e-5)
     assert u.period_s == pytest.approx(2 * np.pi * h / theta, rel=1e-4)
 
 
-def test_ultimate_gain_errors():
+def test_ultimate_gain_errors(ideal_p_config):
     from activemirror.control.analysis import ultimate_gain
 
     rigid = ModalPlant(np.array([0.0]), np.array([0.0]), np.array([[0.0]]))  # uncontrolled: |z| = 1 at any gain
     with pytest.raises(UnstableLoopError, match="not stable at K_P"):
-        ultimate_gain(rigid, _ideal_p_config(), DT)
+        ultimate_gain(rigid, ideal_p_config(), DT)
     stiff = ModalPlant(np.array([2 * np.pi * 20.0]), np.array([0.3]), np.array([[1.0]]))
     with pytest.raises(UnstableLoopError, match="still stable"):
-        ultimate_gain(stiff, _ideal_p_config(), DT, kp_max_n_per_m=1.0)
+        ultimate_gain(stiff, ideal_p_config(), DT, kp_max_n_per_m=1.0)
 
 
 def test_lowest_stable_frequency_with_a_frequency_dependent_controller():

@@ -2,7 +2,6 @@
 whose stability boundary has a closed form, checked by a second method (Jury's test on the 2×2 closed loop)."""
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,40 +13,18 @@ from activemirror.control.analysis import (
     spectral_radius,
     stable_gain_scale,
 )
-from activemirror.control.config import ActuatorConfig, DelayConfig, SensorConfig
 from activemirror.errors import ConfigError
 
 F_HZ, XI, X, RATE_HZ = 120.0, 0.005, 2.5, 4000.0
 
 
-def _single_mode():
-    """q̈ + 2ξωq̇ + ω²q = x F, S = x q, F_k = -K S_k held over h (ideal sensor and actuator, no delay).
-
-    Closed form (unit modal mass, zero-order hold): Φ11 = e^{-σh}(cos ω_d h + σ/ω_d sin ω_d h),
-    Φ12 = e^{-σh} sin(ω_d h)/ω_d, Φ22 = e^{-σh}(cos ω_d h - σ/ω_d sin ω_d h), Γ1 = (1 - Φ11)/ω², Γ2 = Φ12.  The
-    closed loop Φ - K x² Γ e1ᵀ has trace Φ11 + Φ22 - K x² Γ1 and det e^{-2σh} - K x² (Φ22 Γ1 - Φ12 Γ2), both
-    linear in K; its complex pair reaches |z| = 1 where det = 1 (as in test_analysis's ultimate-gain test)."""
-    w, h = 2 * np.pi * F_HZ, 1.0 / RATE_HZ
-    s, wd = XI * w, w * math.sqrt(1 - XI**2)
-    e = math.exp(-s * h)
-    p11 = e * (math.cos(wd * h) + s / wd * math.sin(wd * h))
-    p12 = e * math.sin(wd * h) / wd
-    p22 = e * (math.cos(wd * h) - s / wd * math.sin(wd * h))
-    g1, g2 = (1 - p11) / w**2, p12
-
-    def trace_det(k):
-        return p11 + p22 - k * X * X * g1, e * e - k * X * X * (p22 * g1 - p12 * g2)
-
-    k_crit = (e * e - 1.0) / (X * X * (p22 * g1 - p12 * g2))
-    plant = ModalPlant(np.array([w]), np.array([XI]), np.array([[X]]))
-    return plant, h, trace_det, k_crit
-
-
-def _p_config(kp):
-    cfg = table2(4000).config
-    cfg = replace(cfg, sensor=SensorConfig(filter_hz=None), actuator=ActuatorConfig(filter_hz=None),
-                  delay=DelayConfig(0.0, extrapolation=False))
-    return replace(cfg, pd2=replace(cfg.pd2, kp_n_per_m=kp, kda_n_s_per_m=0.0, kd2a_n_s2_per_m=0.0))
+def _single_mode(sampled_single_mode):
+    """q̈ + 2ξωq̇ + ω²q = x F, S = x q, F_k = -K S_k held over h (ideal sensor and actuator, no delay), with the
+    closed form of its sampled loop (conftest ``sampled_single_mode``: trace and det linear in K, |z| = 1 where
+    det = 1, as in test_analysis's ultimate-gain test)."""
+    mode = sampled_single_mode(F_HZ, XI, X, RATE_HZ)
+    plant = ModalPlant(np.array([mode.omega]), np.array([XI]), np.array([[X]]))
+    return plant, mode.h, mode.trace_det, mode.k_crit
 
 
 def _jury_stable(trace, det):
@@ -56,12 +33,12 @@ def _jury_stable(trace, det):
 
 
 @pytest.mark.parametrize(("ratio", "expected"), [(2.1, 1.6), (2.6, 2.0), (3.2, 2.5), (1.3, 1.0)])
-def test_search_picks_the_largest_scale_stable_with_the_margin(ratio, expected):
+def test_search_picks_the_largest_scale_stable_with_the_margin(ratio, expected, sampled_single_mode, ideal_p_config):
     """Base gain K0 = K_crit / ratio; the grid 2.5, 2, 1.6, 1.28, 1 and a ×1.25 margin: the answer is the largest s
     with s K0 and 1.25 s K0 below K_crit (e.g. ratio 2.1: 1.6, since 2 × 1.25 = 2.5 > 2.1)."""
-    plant, h, trace_det, k_crit = _single_mode()
+    plant, h, trace_det, k_crit = _single_mode(sampled_single_mode)
     k0 = k_crit / ratio
-    base = _p_config(k0)
+    base = ideal_p_config(k0)
 
     def radius(s):
         return spectral_radius(plant, scale_pd2(base, s), h)
@@ -78,9 +55,9 @@ def test_search_picks_the_largest_scale_stable_with_the_margin(ratio, expected):
     assert choice.margin_radius == pytest.approx(math.sqrt(trace_det(1.25 * expected * k0)[1]), rel=1e-9)
 
 
-def test_scales_whose_margin_point_is_known_unstable_are_not_computed():
-    plant, h, _, k_crit = _single_mode()
-    base = _p_config(k_crit / 2.1)
+def test_scales_whose_margin_point_is_known_unstable_are_not_computed(sampled_single_mode, ideal_p_config):
+    plant, h, _, k_crit = _single_mode(sampled_single_mode)
+    base = ideal_p_config(k_crit / 2.1)
     calls = []
 
     def radius(s):
@@ -92,14 +69,14 @@ def test_scales_whose_margin_point_is_known_unstable_are_not_computed():
     assert calls == pytest.approx([2.5, 1.6, 2.0]) and [t[0] for t in choice.tried] == pytest.approx(calls)
 
 
-def test_without_a_margin_or_without_a_stable_scale_the_smallest_is_returned_and_flagged():
-    plant, h, trace_det, k_crit = _single_mode()
+def test_without_a_margin_or_without_a_stable_scale_the_smallest_is_returned_and_flagged(sampled_single_mode, ideal_p_config):
+    plant, h, trace_det, k_crit = _single_mode(sampled_single_mode)
     # K_crit = 1.1 K0: s = 1 is stable, but not at 1.25 × : no margin
-    base = _p_config(k_crit / 1.1)
+    base = ideal_p_config(k_crit / 1.1)
     choice = stable_gain_scale(lambda s: spectral_radius(plant, scale_pd2(base, s), h), (2.0, 1.0), 1.25)
     assert choice.scale == 1.0 and choice.stable and not choice.margin_met and choice.margin_radius > 1.0
     # K_crit = 0.9 K0: unstable even at s = 1 (its pole radius is the closed form's sqrt(det) > 1)
-    base = _p_config(k_crit / 0.9)
+    base = ideal_p_config(k_crit / 0.9)
     choice = stable_gain_scale(lambda s: spectral_radius(plant, scale_pd2(base, s), h), (2.0, 1.0), 1.25)
     assert choice.scale == 1.0 and not choice.stable and not choice.margin_met and math.isnan(choice.margin_radius)
     assert choice.spectral_radius == pytest.approx(math.sqrt(trace_det(k_crit / 0.9)[1]), rel=1e-9)
