@@ -21,9 +21,9 @@ logger = logging.getLogger(__name__)
 COMMAND_MODULES = (
     "activemirror.fem_import.cli",
     "activemirror.fem_import.reduction.cli",
-    "activemirror.identification.cli",
+    "activemirror.studies.identify.cli",
     "activemirror.studies.cli",
-    "activemirror.studies.hinge_sweep",
+    "activemirror.studies.whatif.hinge_sweep",
 )
 
 EXIT_ERROR = 2

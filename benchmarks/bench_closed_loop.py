@@ -3,11 +3,11 @@
 For each model, the full chain (Table 2 4 kHz mirror controller with noise, 16-bit converters, saturation,
 delay split and compensation; Table 1 attitude loop at 4 Hz; 186 actuators; recorder decimating by 8) runs
 
-* **fused**: ``run_closed_loop`` with the compiled fused loop (:mod:`activemirror.studies.fast_loop`);
+* **fused**: ``run_closed_loop`` with the compiled fused loop (:mod:`activemirror.studies.engine.fast_loop`);
 * **generic**: the same objects, sample by sample in Python (``fused=False``);
 * **dense**: the generic loop on a naive dense state-space plant ``x ← A_d x + B_d u`` with full matrices
   (two products per sample for the delay split, ``y = C x + D u``), A_d and B_d assembled from the exact mode
-  coefficients (:func:`~activemirror.studies.modal_engine.dense_from_modal`, equal to the expm of the whole
+  coefficients (:func:`~activemirror.studies.engine.modal_engine.dense_from_modal`, equal to the expm of the whole
   system, tested).
 
 Each is reported as wall time and CPU time per simulated time (its inverse is the real-time factor), with the
@@ -37,11 +37,11 @@ from bench_modal_engine import synthetic_model
 from activemirror.control.attitude import AttitudeController
 from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import reference_groups, table1, table2
-from activemirror.studies import fast_loop, histories
-from activemirror.studies.modal_engine import ModalEngine, dense_from_modal
-from activemirror.studies.plant import Measurement
-from activemirror.studies.recorder import Recorder
-from activemirror.studies.runner import run_closed_loop
+from activemirror.studies.engine import fast_loop, histories
+from activemirror.studies.engine.modal_engine import ModalEngine, dense_from_modal
+from activemirror.plant import Measurement
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import run_closed_loop
 
 PRESET = table2(4000)
 DT, TAU = PRESET.dt_s, PRESET.config.delay.fraction * PRESET.dt_s

@@ -17,7 +17,7 @@ meant to meet the 1 % check), steps/s, wall/simulated and CPU/simulated time, Ja
 
 Reference models (the issue-5 benchmark proper): the coarse and the standard reference LIDAR model (coarse built
 here, MYSTRAN cached; standard read from ``--standard-dir``, read only) as the study runs them
-(:func:`activemirror.studies.plants.reduced_structure` / ``reduced_guyan``, cached per deck hash: the
+(:func:`activemirror.studies.setup.plants.reduced_structure` / ``reduced_guyan``, cached per deck hash: the
 interface-reduced FFRF bodies with body-fixed compiled actuator paths, h from ``integrator_step`` = 1/8000 s at
 4 kHz with the half-sample delay). Printed per model: modes and ODE2 coordinates per body; the first 30 elastic
 frequencies of the *Exudyn* system linearised at rest against the FE modes (max error, pass/fail at 1 %);
@@ -303,7 +303,7 @@ def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_dur
 
     from activemirror.errors import SolverNotFoundError
     from activemirror.fem_import.mystran import find_mystran
-    from activemirror.studies.plants import integrator_step, reduced_guyan, reduced_structure
+    from activemirror.studies.setup.plants import integrator_step, reduced_guyan, reduced_structure
 
     try:
         find_mystran()

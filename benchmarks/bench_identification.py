@@ -155,10 +155,10 @@ def _simulated_loop(fe_groups, modal, seconds: float, seed: int, fused):
     """One simulated-process run (pre-operational loop of level 1, attitude loop where the model has one)."""
     from activemirror.control.mirror import MirrorController
     from activemirror.control.presets import table2
-    from activemirror.identification.closed_loop import attitude_controller, pre_operational_config
+    from activemirror.studies.identify.closed_loop import attitude_controller, pre_operational_config
     from activemirror.identification.simulated import SettledAverages
-    from activemirror.studies.modal_engine import ModalEngine
-    from activemirror.studies.runner import CommandHistory, run_closed_loop
+    from activemirror.studies.engine.modal_engine import ModalEngine
+    from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
     preset = table2(4000)
     rng = np.random.default_rng(seed)
@@ -186,14 +186,14 @@ def _truncated(modal, cutoff_hz: float):
 
 def _models(n_modes: int, seed: int, model_path: str | None):
     """``(groups, [(label, modal)])``: the full modal model and the one of the simulated method's cut-off."""
-    from activemirror.identification.workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ
+    from activemirror.studies.identify.workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ
 
     if model_path is None:
         full, groups, name = synthetic_modal(n_modes, seed=seed), reference_groups(), "synthetic"
         cut = _truncated(full, SIMULATED_CUTOFF_HZ)
     else:
         from activemirror.fem_import.reduction.modal import modal_model
-        from activemirror.identification.workflow import load_setup
+        from activemirror.studies.identify.workflow import load_setup
 
         setup = load_setup(model_path, cutoff_hz=FULL_CUTOFF_HZ)
         full, groups, name = setup.modal, np.asarray(setup.fe.actuators.group), setup.fe.name

@@ -3,7 +3,7 @@
 * the engine alone per 4 kHz control sample (delay split of Fig. 4a included) and the naive dense state-space
   loop x ← A_d x + B_d u with full matrices doing the same split, and their ratio;
 * the closed loop (engine + Table 2 mirror controller, full chain, 186 actuators) as a real-time factor, with
-  the fused compiled loop (``activemirror.studies.fast_loop``, the default) and the generic per-sample loop.
+  the fused compiled loop (``activemirror.studies.engine.fast_loop``, the default) and the generic per-sample loop.
 
 ``benchmarks/bench_closed_loop.py`` has the full comparison (attitude loop, naive dense closed loop, CPU times,
 the standard model).
@@ -23,11 +23,11 @@ from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import reference_groups, table2
 from activemirror.fem_import.reduction.modal import ModalModel
 from activemirror.fem_import.reduction.signals import Signals
-from activemirror.studies import histories
-from activemirror.studies.fast_loop import compile_kernel
-from activemirror.studies.modal_engine import ModalEngine, dense_discrete_state_space
-from activemirror.studies.recorder import Recorder
-from activemirror.studies.runner import run_closed_loop
+from activemirror.studies.engine import histories
+from activemirror.studies.engine.fast_loop import compile_kernel
+from activemirror.studies.engine.modal_engine import ModalEngine, dense_discrete_state_space
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import run_closed_loop
 
 RATE_HZ = 4000.0
 DT = 1 / RATE_HZ

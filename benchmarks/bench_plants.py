@@ -1,9 +1,9 @@
 """Real-time factor of every plant in the same closed loop (issue 7's benchmark), coarse and standard models.
 
 The closed loop of the main job (Table 2 at 4000 Hz, Table 1 attitude loop, noise and quantization on, a 1 µm
-step on all actuators) through :func:`activemirror.studies.runner.run_closed_loop` on: the modal engine (fused
+step on all actuators) through :func:`activemirror.studies.engine.runner.run_closed_loop` on: the modal engine (fused
 compiled loop), the Exudyn Guyan path and the Exudyn FFRF system, each built by
-:mod:`activemirror.studies.plants` (reductions cached). Printed per plant: wall and CPU time per simulated
+:mod:`activemirror.studies.setup.plants` (reductions cached). Printed per plant: wall and CPU time per simulated
 second (> 1 = slower than real time) and the ratio to the modal engine, all measured in this one run (the
 modal engine after an untimed ``--warmup`` run on the same plant: its exact-ZOH coefficients, one matrix
 exponential per mode, take seconds at the first sample and dominated a short timed run: coarse, 0.1 s: 21.6
@@ -46,8 +46,8 @@ def _reference_guyan_class(path: Path):
 def _plant(kind, fe, model_dir, guyan_ref):
     """The plant ``kind`` for Table 2's controller (its control period and delay fraction)."""
     from activemirror.studies import plants
-    from activemirror.studies.config import ControllerConfig, ReductionConfig
-    from activemirror.studies.study import make_plant
+    from activemirror.studies.setup.config import ControllerConfig, ReductionConfig
+    from activemirror.studies.setup.study import make_plant
 
     ctrl = ControllerConfig()
     dt, delay = 1.0 / ctrl.control_hz, ctrl.delay_fraction
@@ -67,10 +67,10 @@ def _plant(kind, fe, model_dir, guyan_ref):
 
 def _closed_loop(plant, fe, duration_s):
     """The closed loop of the module docstring on ``plant`` for ``duration_s`` [s]: (wall/sim, CPU/sim, recorder)."""
-    from activemirror.studies.config import ControllerConfig, HistoryConfig
+    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
     from activemirror.studies.demo import with_shaping
-    from activemirror.studies.runner import run_closed_loop
-    from activemirror.studies.study import make_controllers, make_history
+    from activemirror.studies.engine.runner import run_closed_loop
+    from activemirror.studies.setup.study import make_controllers, make_history
 
     history = make_history(HistoryConfig(kind="step", amplitude_m=1e-6, steps=1, step_s=duration_s), fe)
     mirror, attitude = make_controllers(ControllerConfig(), fe, duration_s)
@@ -87,7 +87,7 @@ def _run(kind, fe, model_dir, duration_s, guyan_ref=None, warmup_s=0.0):
     coefficients (one matrix exponential per mode, seconds on the reference models) are computed at its first
     sample for the control period and cached, and its fused loop's numba kernels are compiled or loaded.
     """
-    from activemirror.studies.recorder import HISTORY_FIELDS
+    from activemirror.studies.engine.recorder import HISTORY_FIELDS
 
     t0 = time.perf_counter()
     plant = _plant(kind, fe, model_dir, guyan_ref)

@@ -18,7 +18,7 @@ Plain numpy/scipy code, driven one sample at a time by any plant: ``command = co
 ``analysis``     closed-loop eigenvalues, stability margin, lowest stable control frequency, sub-stepping
 """
 
-from .analysis import (
+from activemirror.control.analysis import (
     ClosedLoop,
     ModalPlant,
     closed_loop,
@@ -28,8 +28,8 @@ from .analysis import (
     substep_iteration_matrix,
     substep_spectral_radius,
 )
-from .attitude import AttitudeCommand, AttitudeController
-from .config import (
+from activemirror.control.attitude import AttitudeCommand, AttitudeController
+from activemirror.control.config import (
     ActuatorConfig,
     AttitudeConfig,
     DelayConfig,
@@ -40,11 +40,11 @@ from .config import (
     ShapingConfig,
     StaticFeedforwardConfig,
 )
-from .delay import ExtrapolationCoefficients
-from .mirror import MirrorCommand, MirrorController
-from .multirate import HeldController, rate_ratio
-from .presets import MirrorPreset, reference_groups, table1, table2
-from .protocol import Controller
+from activemirror.control.delay import ExtrapolationCoefficients
+from activemirror.control.mirror import MirrorCommand, MirrorController
+from activemirror.control.multirate import HeldController, rate_ratio
+from activemirror.control.presets import MirrorPreset, reference_groups, table1, table2
+from activemirror.control.protocol import Controller
 
 __all__ = [
     "Controller",

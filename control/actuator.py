@@ -21,8 +21,8 @@ import math
 
 import numpy as np
 
-from .config import ActuatorConfig
-from .quantize import NoiseSource, Quantizer, saturate
+from activemirror.control.config import ActuatorConfig
+from activemirror.control.quantize import NoiseSource, Quantizer, saturate
 
 __all__ = ["ActuatorChain", "lag_coefficients", "lag_matrix"]
 

@@ -30,11 +30,11 @@ import scipy.linalg
 
 from activemirror.errors import ConfigError, UnstableLoopError
 
-from .actuator import lag_matrix
-from .config import MirrorConfig
-from .delay import ExtrapolationCoefficients
-from .filters import derivative_cascade, discretize, lowpass
-from .pd2 import scaled_gains
+from activemirror.control.actuator import lag_matrix
+from activemirror.control.config import MirrorConfig
+from activemirror.control.delay import ExtrapolationCoefficients
+from activemirror.control.filters import derivative_cascade, discretize, lowpass
+from activemirror.control.pd2 import scaled_gains
 
 __all__ = [
     "ModalPlant",

@@ -22,8 +22,8 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-from .config import AttitudeConfig
-from .quantize import NoiseSource, saturate
+from activemirror.control.config import AttitudeConfig
+from activemirror.control.quantize import NoiseSource, saturate
 
 __all__ = ["AttitudeCommand", "AttitudeController"]
 

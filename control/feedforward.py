@@ -8,8 +8,8 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-from .config import DynamicFeedforwardConfig
-from .pd2 import signed_power
+from activemirror.control.config import DynamicFeedforwardConfig
+from activemirror.control.pd2 import signed_power
 
 __all__ = ["static_feedforward", "SteadyAverager", "lumped_masses", "DynamicFeedforward", "group_values"]
 

@@ -32,14 +32,14 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-from .actuator import ActuatorChain
-from .config import MirrorConfig
-from .delay import ExtrapolationCoefficients, ParabolicExtrapolator
-from .feedforward import DynamicFeedforward, SteadyAverager, lumped_masses, static_feedforward
-from .filters import VectorFilter, derivative_cascade, discretize, lowpass
-from .pd2 import pd2_force, scaled_gains, with_feedback_output
-from .quantize import NoiseSource, Quantizer
-from .shaping import Shaper
+from activemirror.control.actuator import ActuatorChain
+from activemirror.control.config import MirrorConfig
+from activemirror.control.delay import ExtrapolationCoefficients, ParabolicExtrapolator
+from activemirror.control.feedforward import DynamicFeedforward, SteadyAverager, lumped_masses, static_feedforward
+from activemirror.control.filters import VectorFilter, derivative_cascade, discretize, lowpass
+from activemirror.control.pd2 import pd2_force, scaled_gains, with_feedback_output
+from activemirror.control.quantize import NoiseSource, Quantizer
+from activemirror.control.shaping import Shaper
 
 __all__ = ["MirrorCommand", "MirrorController"]
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-from .protocol import Controller
+from activemirror.control.protocol import Controller
 
 __all__ = ["rate_ratio", "HeldController"]
 

@@ -13,8 +13,8 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-from .config import PD2Gains
-from .filters import DiscreteSS
+from activemirror.control.config import PD2Gains
+from activemirror.control.filters import DiscreteSS
 
 __all__ = ["signed_power", "scaled_gains", "pd2_force", "with_feedback_output"]
 

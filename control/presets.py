@@ -33,7 +33,7 @@ and beyond them :func:`mirror_preset` follows the trend the columns show, so a c
   gains are multiplied by ``f_c / f_column`` (``K_D2a`` too: 0.0008 N·s²/m at 4 kHz, 0 at and below 2800 Hz).
   **These extrapolated gains are a trend, not a stability check**: above 4000 Hz nothing ensures the loop is
   stable with them (on the standard model 10 kHz, 2.5 × the 4 kHz gains, is unstable: petal modes at 297–310 Hz,
-  ``max |z| = 1.00057``).  The Fig. 40 loop (:mod:`activemirror.studies.noise_substeps`) therefore chooses its
+  ``max |z| = 1.00057``).  The Fig. 40 loop (:mod:`activemirror.studies.campaign.noise_substeps`) therefore chooses its
   gains by an eigenvalue check (:func:`activemirror.control.analysis.stable_gain_scale`) instead.
 * **Filter corners** (sensor, actuator, derivative ω_V) are interpolated linearly between the columns; above
   4000 Hz they stay at 500 Hz (the columns keep 500 Hz from 2800 to 4000 Hz and §7 calls 500 Hz "a good
@@ -56,7 +56,7 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-from .config import (
+from activemirror.control.config import (
     ActuatorConfig,
     AttitudeConfig,
     DelayConfig,
@@ -147,7 +147,7 @@ def mirror_preset(control_hz: float) -> MirrorPreset:
     """Mirror controller at any control frequency: a Table 2 column, or the columns' trend (module docstring).
 
     Gains extrapolated above 4000 Hz are not stability-checked (the trend only: ``K · f_c / 4000``); the Fig. 40
-    operating loop (:mod:`activemirror.studies.noise_substeps`) checks them and, by default, runs the largest
+    operating loop (:mod:`activemirror.studies.campaign.noise_substeps`) checks them and, by default, runs the largest
     stable scale of the 4 kHz gains instead.
 
     Parameters

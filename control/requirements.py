@@ -1,8 +1,8 @@
 """The mirror control requirement of the reference study, defined once for every package (SI units).
 
 §11: "the controller requested precision at the end of each command step is ±200E-9 m" (§7: "the required
-accuracy of 200 nm").  The studies (``activemirror.studies.study.TOLERANCE_M``) and the identification noise
-study (``activemirror.identification.noise_study.TOLERANCE_M``) both read it from here.
+accuracy of 200 nm").  The studies (``activemirror.studies.setup.study.TOLERANCE_M``) and the identification noise
+study (``activemirror.studies.identify.noise_study.TOLERANCE_M``) both read it from here.
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from .config import ShapingConfig
+from activemirror.control.config import ShapingConfig
 
 __all__ = ["profile", "Shaper"]
 

@@ -2,7 +2,7 @@
 
 * :class:`ExudynPlant` — flexible floating-frame-of-reference bodies (``ObjectFFRFreducedOrder``) joined by
   rigid-body spring-damper joints and actuator paths, a rigid or flexible bus, free floating; the
-  :class:`~activemirror.studies.plant.Plant` protocol plus a PreStep controller hook (study §7);
+  :class:`~activemirror.plant.Plant` protocol plus a PreStep controller hook (study §7);
 * :class:`GuyanPlant` — the statically condensed model (§5) as one dense ``ObjectGenericODE2``;
 * :class:`Structure` and its parts (:class:`Joint`, :class:`Actuators`, :class:`FlexibleBody`,
   :class:`RigidBodyData`) — plain data; structural what-ifs are copies with other connector parameters;

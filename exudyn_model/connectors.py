@@ -227,7 +227,7 @@ def _joint_kernel():
     if not _JOINT_KERNEL:
         import numba
 
-        from . import paths
+        from activemirror.exudyn_model import paths
 
         paths._kernels()
         _body_frames = paths._body_frames
@@ -247,7 +247,7 @@ def add_joint_objects(exu, mbs, structure, handles, indices, n_rotation: int) ->
     joints couple anyway (no new Jacobian entries), with an empty mass matrix. Returns
     [(object, joint indices, bodies, holder)]; :class:`CompiledJoints` fills the holders.
     """
-    from .paths import add_force_object
+    from activemirror.exudyn_model.paths import add_force_object
 
     pairs: dict = {}
     for k in indices:
@@ -264,7 +264,7 @@ class _JointGroup:
     """Kernel data of the joints of one body pair (object-local coordinates)."""
 
     def __init__(self, system, obj, ks, used, holder):
-        from .bodies import FlexibleBody, virtual_rows
+        from activemirror.exudyn_model.bodies import FlexibleBody, virtual_rows
 
         st = system.structure
         self.obj, self.joints = obj, ks
@@ -324,7 +324,7 @@ class CompiledJoints:
 
         numpy, for energies and mode naming (``½ xᵀKx``, :mod:`.modes`).
         """
-        from .system import _rotation
+        from activemirror.exudyn_model.system import _rotation
 
         out = np.full((len(self.system.structure.joints), 6), np.nan)
         q_total = np.asarray(q_total, float)

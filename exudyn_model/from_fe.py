@@ -23,10 +23,10 @@ import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
 
-from .bases import attachment_body, hybrid_body, point_load
-from .bodies import RigidBodyData, _centre_of_mass, _rigid_fields, body_from_component, skew
-from .interface import DEFAULT_INTERFACE, InterfaceReduction, reduce_interfaces
-from .structure import Actuators, Joint, Structure, actuator_frame
+from activemirror.exudyn_model.bases import attachment_body, hybrid_body, point_load
+from activemirror.exudyn_model.bodies import RigidBodyData, _centre_of_mass, _rigid_fields, body_from_component, skew
+from activemirror.exudyn_model.interface import DEFAULT_INTERFACE, InterfaceReduction, reduce_interfaces
+from activemirror.exudyn_model.structure import Actuators, Joint, Structure, actuator_frame
 
 __all__ = ["structure_from_components", "structure_from_split", "structure_from_reference", "connector_elements",
            "rbe2_dependents", "hinge_joint_names"]

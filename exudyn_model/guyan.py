@@ -5,7 +5,7 @@ r"""The Guyan path: the statically condensed model (study §5, eq. (43)) as one 
           y_{los} = C_{los} S_d
 
 with the M̃, C̃, K̃ of the reductions, one ``forceVector`` update per held interval (:math:`B_f f + B_\tau\tau`)
-and linear outputs. It is the same :class:`~activemirror.studies.plant.Plant` as :class:`~.plant.ExudynPlant`,
+and linear outputs. It is the same :class:`~activemirror.plant.Plant` as :class:`~.plant.ExudynPlant`,
 so a study switches plants without touching the controller. The model is linear: the default settings use
 Exudyn's linear mode (one Newton iteration per step, ``newton_tolerance = None``).
 
@@ -52,11 +52,11 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
-from activemirror.studies.plant import Measurement
+from activemirror.plant import Measurement
 
-from . import _exudyn
-from .settings import SolverSettings, split_pieces, steps_per
-from .stepper import Stepper
+from activemirror.exudyn_model import _exudyn
+from activemirror.exudyn_model.settings import SolverSettings, split_pieces, steps_per
+from activemirror.exudyn_model.stepper import Stepper
 
 __all__ = ["GuyanPlant", "GUYAN_SETTINGS"]
 

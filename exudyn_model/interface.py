@@ -42,8 +42,8 @@ import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
 
-from .bodies import FlexibleBody
-from .structure import Structure, _node_rows, _skew, linearized_matrices
+from activemirror.exudyn_model.bodies import FlexibleBody
+from activemirror.exudyn_model.structure import Structure, _node_rows, _skew, linearized_matrices
 
 __all__ = ["InterfaceReduction", "DEFAULT_INTERFACE", "reduce_interfaces", "reduce_body", "actuator_pair_loads"]
 

@@ -28,7 +28,7 @@ import logging
 import numpy as np
 import scipy.sparse as sp
 
-from .structure import actuator_frame
+from activemirror.exudyn_model.structure import actuator_frame
 
 __all__ = ["ActuatorPaths", "add_path_objects"]
 

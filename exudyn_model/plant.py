@@ -1,13 +1,13 @@
-r"""The Exudyn FFRF plant: the :class:`~activemirror.studies.plant.Plant` protocol on a multibody system.
+r"""The Exudyn FFRF plant: the :class:`~activemirror.plant.Plant` protocol on a multibody system.
 
 Two ways to run it:
 
-* **runner-driven** (``activemirror.studies.runner``): :meth:`ExudynPlant.step_split` advances one control
+* **runner-driven** (``activemirror.studies.engine.runner``): :meth:`ExudynPlant.step_split` advances one control
   sample, the held force over the delay τ and the new one over the rest, in ``dt / h`` integrator steps
   with centred node forces (:func:`~.settings.split_pieces`: without them generalized-α sees every
   zero-order-hold piece h/2 late, an extra loop delay); :meth:`ExudynPlant.step` advances ``dt`` with the
   actuator forces [N] and attitude torques [N·m] held (``dt`` a whole multiple of h), and
-  :meth:`ExudynPlant.measure` returns the :class:`~activemirror.studies.plant.Measurement` at the current
+  :meth:`ExudynPlant.measure` returns the :class:`~activemirror.plant.Measurement` at the current
   time;
 * **PreStep controller hook** (:meth:`ExudynPlant.run_controlled`, study §7, Fig. 4a): Exudyn integrates
   the run and calls the discrete mirror controller once per control sample from
@@ -35,14 +35,14 @@ import logging
 import numpy as np
 
 from activemirror.errors import ConfigError
-from activemirror.studies.plant import Measurement
+from activemirror.plant import Measurement
 
-from .actuation import ActuatorLoads
-from .connectors import actuator_offset
-from .settings import SolverSettings, split_pieces, steps_per
-from .stepper import Stepper
-from .structure import Structure
-from .system import build_system
+from activemirror.exudyn_model.actuation import ActuatorLoads
+from activemirror.exudyn_model.connectors import actuator_offset
+from activemirror.exudyn_model.settings import SolverSettings, split_pieces, steps_per
+from activemirror.exudyn_model.stepper import Stepper
+from activemirror.exudyn_model.structure import Structure
+from activemirror.exudyn_model.system import build_system
 
 __all__ = ["ExudynPlant", "linearized_damping", "linearized_modes", "linearized_system", "damped_modes"]
 

@@ -13,7 +13,7 @@ import logging
 
 from activemirror.errors import UnstableLoopError
 
-from .settings import SolverSettings, apply_settings
+from activemirror.exudyn_model.settings import SolverSettings, apply_settings
 
 __all__ = ["Stepper"]
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-from .bodies import FlexibleBody, RigidBodyData
+from activemirror.exudyn_model.bodies import FlexibleBody, RigidBodyData
 
 __all__ = ["Joint", "Actuators", "Structure", "K_TRANSVERSE_N_PER_M", "K_AXIAL_N_PER_M", "ACTUATOR_FORMULATIONS",
            "actuator_frame", "linearized_matrices"]

@@ -25,10 +25,10 @@ import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
 
-from . import _exudyn
-from .actuation import add_load_object
-from .bodies import TRIAD_EPSILON_M, FlexibleBody, RigidBodyData, virtual_rows
-from .connectors import (
+from activemirror.exudyn_model import _exudyn
+from activemirror.exudyn_model.actuation import add_load_object
+from activemirror.exudyn_model.bodies import TRIAD_EPSILON_M, FlexibleBody, RigidBodyData, virtual_rows
+from activemirror.exudyn_model.connectors import (
     CompiledJoints,
     add_actuator,
     add_joint,
@@ -36,9 +36,9 @@ from .connectors import (
     add_torque,
     compiled_joint_indices,
 )
-from .paths import ActuatorPaths, add_path_objects
-from .settings import ACTUATOR_INPUTS, ACTUATOR_PATHS
-from .structure import Structure
+from activemirror.exudyn_model.paths import ActuatorPaths, add_path_objects
+from activemirror.exudyn_model.settings import ACTUATOR_INPUTS, ACTUATOR_PATHS
+from activemirror.exudyn_model.structure import Structure
 
 __all__ = ["ExudynSystem", "build_system", "rotation_from_euler_parameters", "rotation_vector", "marker_offsets",
            "joint_patch", "joint_patch_weights", "patch_marker_frame", "hinge_patches", "RBE2_DEPENDENT_WEIGHT"]
@@ -230,7 +230,7 @@ def _virtual_requests(structure: Structure, marker_nodes: int = 3, actuator_node
 
     ``actuator_nodes = False``: none for the actuators (compiled paths work on the point rows directly).
     """
-    from .structure import actuator_frame
+    from activemirror.exudyn_model.structure import actuator_frame
 
     req = [[] for _ in structure.bodies]
     acts = structure.actuators
@@ -343,7 +343,7 @@ def _position_marker(mbs, structure, bodies, body: int, node: int | None, mesh_n
 
 def _body_fixed_actuators(exu, mbs, structure, bodies) -> list[int]:
     """Actuator paths as rigid-body spring-dampers in the base's actuator frame (formulation "body")."""
-    from .structure import actuator_frame
+    from activemirror.exudyn_model.structure import actuator_frame
 
     acts = structure.actuators
     k = np.diag([acts.k_transverse, acts.k_transverse, acts.k_axial, 0.0, 0.0, 0.0])

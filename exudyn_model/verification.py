@@ -157,8 +157,8 @@ def linearized_check(plant, fe_frequencies_hz, *, n_elastic: int = 30, tolerance
     ConfigError
         If the FE model has fewer than ``6 + n_elastic`` frequencies.
     """
-    from .modes import name_modes
-    from .plant import linearized_modes
+    from activemirror.exudyn_model.modes import name_modes
+    from activemirror.exudyn_model.plant import linearized_modes
 
     fe_hz = np.asarray(fe_frequencies_hz, float)
     if fe_hz.size < N_RIGID + n_elastic:

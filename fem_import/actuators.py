@@ -33,7 +33,7 @@ import yaml
 
 from activemirror.errors import NastranImportError
 
-from .model import ActuatorMap
+from activemirror.fem_import.model import ActuatorMap
 
 __all__ = [
     "ComponentMap",

@@ -58,7 +58,7 @@ def frequencies_of(path: Path) -> dict:
     """Frequencies [Hz], source and normalization of an OP2 or F06 file."""
     suffix = path.suffix.lower()
     if suffix == ".op2":
-        from .op2 import read_op2_eigenvalues, read_op2_modes  # noqa: PLC0415
+        from activemirror.fem_import.op2 import read_op2_eigenvalues, read_op2_modes  # noqa: PLC0415
 
         try:
             modes = read_op2_modes(path)
@@ -71,7 +71,7 @@ def frequencies_of(path: Path) -> dict:
         return {"frequencies_hz": modes.frequencies_hz.tolist(), "source": str(path),
                 "normalization": modes.normalization}
     if suffix == ".f06":
-        from .f06 import read_f06_eigenvalues  # noqa: PLC0415
+        from activemirror.fem_import.f06 import read_f06_eigenvalues  # noqa: PLC0415
 
         return _table_info(read_f06_eigenvalues(path), path)
     raise NastranImportError(f"{path}: expected an .op2 or .f06 file (got '{path.suffix or 'no suffix'}')")
@@ -100,9 +100,9 @@ def _modes_command(args: argparse.Namespace) -> int:
 
 
 def _solve_command(args: argparse.Namespace) -> int:
-    from .actuators import read_component_map  # noqa: PLC0415
-    from .model import FEMODEL_FILE, save_femodel  # noqa: PLC0415
-    from .solve import solve_deck  # noqa: PLC0415
+    from activemirror.fem_import.actuators import read_component_map  # noqa: PLC0415
+    from activemirror.fem_import.model import FEMODEL_FILE, save_femodel  # noqa: PLC0415
+    from activemirror.fem_import.solve import solve_deck  # noqa: PLC0415
 
     components = read_component_map(args.components) if args.components else None
     model = solve_deck(args.deck, sol=args.sol, n_modes=args.n, components=components, timeout_s=args.timeout)

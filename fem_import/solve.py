@@ -19,13 +19,13 @@ import numpy as np
 
 from activemirror.errors import NastranImportError
 
-from ._pynastran import pynastran_log, read_bdf
-from .actuators import ComponentMap, actuators_from_mpcs, assign_components, spoint_shapes_from_grids
-from .deck import deck_text
-from .model import ElementBlock, FEModel, Influence, MassProperties, Modes
-from .mystran import mystran_identity, run_mystran
-from .op2 import read_op2_gpwg, read_op2_modes, read_op2_static
-from .results import POINT_GRID, POINT_SPOINT, ModalResult, StaticResult
+from activemirror.fem_import._pynastran import pynastran_log, read_bdf
+from activemirror.fem_import.actuators import ComponentMap, actuators_from_mpcs, assign_components, spoint_shapes_from_grids
+from activemirror.fem_import.deck import deck_text
+from activemirror.fem_import.model import ElementBlock, FEModel, Influence, MassProperties, Modes
+from activemirror.fem_import.mystran import mystran_identity, run_mystran
+from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_modes, read_op2_static
+from activemirror.fem_import.results import POINT_GRID, POINT_SPOINT, ModalResult, StaticResult
 
 __all__ = ["read_bulk", "grid_frames", "model_geometry", "solve_deck", "import_results", "modes_deck_text",
            "influence_deck_text", "mass_properties_from_gpwg"]

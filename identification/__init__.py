@@ -18,24 +18,24 @@ Modules that reach across the pipeline (FE model, controllers, runner; imported 
 ``cli``              the ``identify`` subcommand
 """
 
-from .commands import OptimizedCommands, optimized_commands, random_commands
-from .least_squares import (
+from activemirror.identification.commands import OptimizedCommands, optimized_commands, random_commands
+from activemirror.identification.least_squares import (
     PositionScaling,
     StiffnessEstimate,
     design_matrix,
     identify_ldl,
     identify_qr,
 )
-from .metrics import (
+from activemirror.identification.metrics import (
     StiffnessErrors,
     format_error_table,
     one_step_position_error,
     reference_from_flexibility,
     stiffness_errors,
 )
-from .recursive import RecursiveLDL
-from .simulated import SettledAverages
-from .static_response import (
+from activemirror.identification.recursive import RecursiveLDL
+from activemirror.identification.simulated import SettledAverages
+from activemirror.identification.static_response import (
     NOISE_LEVELS,
     NoiseModel,
     StaticPlant,

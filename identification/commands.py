@@ -51,7 +51,7 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-from .static_response import StaticPlant, SteadyData, steady_response
+from activemirror.identification.static_response import StaticPlant, SteadyData, steady_response
 
 __all__ = ["random_commands", "OptimizedCommands", "optimized_commands", "SHIFT_KINDS", "FIT_KINDS"]
 

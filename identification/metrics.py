@@ -18,7 +18,7 @@ import numpy as np
 
 from activemirror.errors import IdentificationError
 
-from .static_response import NoiseModel
+from activemirror.identification.static_response import NoiseModel
 
 __all__ = [
     "reference_from_flexibility",

@@ -3,7 +3,7 @@
 :class:`SettledAverages` is a recorder for any closed-loop runner that calls ``begin_step(index, t0, target)``,
 ``sample(t, cmd, torque, meas)`` (or ``sample_block(block)`` for many samples at once), ``end_step()`` and
 ``close(complete)`` — the protocol of
-``activemirror.studies.runner.run_closed_loop`` — so this module needs neither the runner nor the controller::
+``activemirror.studies.engine.runner.run_closed_loop`` — so this module needs neither the runner nor the controller::
 
     rec = SettledAverages(n_act, dt, step_s, settle_fraction=0.5)
     run_closed_loop(plant, mirror_without_feedforward, history, attitude=attitude, recorder=rec)
@@ -25,7 +25,7 @@ import numpy as np
 
 from activemirror.errors import IdentificationError
 
-from .static_response import NoiseModel, SteadyData, n_averaged
+from activemirror.identification.static_response import NoiseModel, SteadyData, n_averaged
 
 __all__ = ["SettledAverages"]
 

@@ -42,7 +42,7 @@ def register(subparsers) -> None:
     r = subparsers.add_parser(
         "run", help="run one study file (YAML) in closed loop",
         description="Run the study in STUDY.yaml (keys: name, model, reduction, controller, history, output; see "
-        "activemirror.studies.config) and write results (HDF5), figures and a summary row (JSON) under OUT. "
+        "activemirror.studies.setup.config) and write results (HDF5), figures and a summary row (JSON) under OUT. "
         "Unknown keys and out-of-range values are rejected with the key path and the unit.")
     r.add_argument("study", type=Path, help="study file (YAML)")
     r.add_argument("--plant", choices=("modal", "exudyn", "guyan"), default=None,
@@ -90,8 +90,8 @@ def _register_tune_gains(subparsers) -> None:
 
 
 def _tune_gains_command(args: argparse.Namespace) -> int:
-    from .gain_tuning import TuneSettings, run_tune_gains  # noqa: PLC0415
-    from .study import load_model  # noqa: PLC0415
+    from activemirror.studies.design.gain_tuning import TuneSettings, run_tune_gains  # noqa: PLC0415
+    from activemirror.studies.setup.study import load_model  # noqa: PLC0415
 
     cfg = _study_case(args.study, args.variant, args.preset)
     settings = TuneSettings(samples=args.samples, sigma=args.sigma, seed=args.seed,
@@ -145,7 +145,7 @@ def _register_control_limit(subparsers) -> None:
 
 def _study_case(path: Path, variant: str | None, preset: str | None):
     """One case of a study file (``variant``, or the first) with ``preset`` applied."""
-    from .config import apply_overrides, load_study_file  # noqa: PLC0415
+    from activemirror.studies.setup.config import apply_overrides, load_study_file  # noqa: PLC0415
 
     study = load_study_file(path)
     cfg = study.variants[0][1] if variant is None else study.variant(variant)
@@ -153,8 +153,8 @@ def _study_case(path: Path, variant: str | None, preset: str | None):
 
 
 def _control_limit_command(args: argparse.Namespace) -> int:
-    from .control_limit import LimitSettings, run_control_limit, write_control_limit  # noqa: PLC0415
-    from .study import load_model  # noqa: PLC0415
+    from activemirror.studies.design.control_limit import LimitSettings, run_control_limit, write_control_limit  # noqa: PLC0415
+    from activemirror.studies.setup.study import load_model  # noqa: PLC0415
 
     cfg = _study_case(args.study, args.variant, args.preset)
     duration = {} if not hasattr(args, "min_duration") else {"min_duration_s": args.min_duration or None}
@@ -242,7 +242,7 @@ def _compare_plants_command(args: argparse.Namespace) -> int:
     from activemirror.errors import ConfigError  # noqa: PLC0415
     from activemirror.fem_import.model import FEMODEL_FILE, load_femodel  # noqa: PLC0415
 
-    from .compare_plants import ComparisonSettings, compare_plants  # noqa: PLC0415
+    from activemirror.studies.whatif.compare_plants import ComparisonSettings, compare_plants  # noqa: PLC0415
 
     if args.steps < 1 or args.step_s <= 0 or args.amplitude_um <= 0 or args.modes < 1:
         raise ConfigError(f"compare-plants: --steps {args.steps}, --step-s {args.step_s}, --amplitude-um "
@@ -251,8 +251,8 @@ def _compare_plants_command(args: argparse.Namespace) -> int:
         model_dir = args.model_dir
         fe = load_femodel(model_dir / FEMODEL_FILE)
     else:
-        from .config import ModelConfig  # noqa: PLC0415
-        from .study import load_model, model_folder  # noqa: PLC0415
+        from activemirror.studies.setup.config import ModelConfig  # noqa: PLC0415
+        from activemirror.studies.setup.study import load_model, model_folder  # noqa: PLC0415
 
         cfg = ModelConfig(preset=args.preset or "coarse")
         fe = load_model(cfg, args.out, figures=False, reuse=True)
@@ -265,7 +265,7 @@ def _compare_plants_command(args: argparse.Namespace) -> int:
 
 
 def _campaign_command(args: argparse.Namespace) -> int:
-    from .campaign import run_campaign  # noqa: PLC0415
+    from activemirror.studies.campaign.cases import run_campaign  # noqa: PLC0415
 
     report = run_campaign(args.out, model_dir=args.model_dir, preset=args.preset, quick=args.quick, only=args.only,
                           plant=args.plant, resume=args.resume, progress=not args.no_progress)
@@ -274,7 +274,7 @@ def _campaign_command(args: argparse.Namespace) -> int:
 
 
 def _sweep_command(args: argparse.Namespace) -> int:
-    from .sweep import load_sweep, run_sweep  # noqa: PLC0415
+    from activemirror.studies.sweep import load_sweep, run_sweep  # noqa: PLC0415
 
     sweep = load_sweep(args.sweep)
     summary = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers, model_dir=args.model_dir,
@@ -289,7 +289,7 @@ def _sweep_command(args: argparse.Namespace) -> int:
 def _demo_command(args: argparse.Namespace) -> int:
     from activemirror.errors import ConfigError  # noqa: PLC0415
 
-    from .demo import FFRF_STEP_S, run_demo  # noqa: PLC0415
+    from activemirror.studies.demo import FFRF_STEP_S, run_demo  # noqa: PLC0415
 
     ffrf_step_s = FFRF_STEP_S if args.ffrf_step_s is None else float(args.ffrf_step_s)
     if not (math.isfinite(ffrf_step_s) and ffrf_step_s > 0.0):
@@ -303,8 +303,8 @@ def _demo_command(args: argparse.Namespace) -> int:
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    from .config import load_study_file  # noqa: PLC0415
-    from .study import load_model, run_study, summary_table  # noqa: PLC0415
+    from activemirror.studies.setup.config import load_study_file  # noqa: PLC0415
+    from activemirror.studies.setup.study import load_model, run_study, summary_table  # noqa: PLC0415
 
     study = load_study_file(args.study)
     cases = [(v, cfg) for v, cfg in study.variants if args.variant in (None, v)]

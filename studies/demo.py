@@ -27,8 +27,8 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-from .config import ControllerConfig, HistoryConfig, ModelConfig, StudyConfig
-from .study import load_model, run_study, summary_table
+from activemirror.studies.setup.config import ControllerConfig, HistoryConfig, ModelConfig, StudyConfig
+from activemirror.studies.setup.study import load_model, run_study, summary_table
 
 __all__ = ["FFRF_STEP_S", "demo_studies", "run_demo", "with_shaping", "run_shaped_study"]
 
@@ -69,9 +69,9 @@ def run_shaped_study(config: StudyConfig, out_dir: Path, *, plant: str, fe, mode
                      progress: bool = True) -> tuple[dict, dict]:
     """Run ``config`` like :func:`.study.run_study` with the shaping at ``shaping_hz``; return the summary row
     and the results (:func:`.recorder.read_results`)."""
-    from . import study  # noqa: PLC0415
-    from .recorder import Recorder, read_results  # noqa: PLC0415
-    from .runner import run_closed_loop  # noqa: PLC0415
+    from activemirror.studies.setup import study  # noqa: PLC0415
+    from activemirror.studies.engine.recorder import Recorder, read_results  # noqa: PLC0415
+    from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
 
     out_dir = Path(out_dir)
     history = study.make_history(config.history, fe)
@@ -133,7 +133,7 @@ def run_demo(out_dir: Path, *, preset: str = "standard", seed: int = 2007, rando
     ``model-<preset>/`` there); ``reuse_model``: take a ``femodel.h5`` there as it is (:func:`.study.load_model`).
     ``ffrf_step_s``: command step of the Exudyn FFRF run (module docstring).
     """
-    from .plants import study_model_dir  # noqa: PLC0415
+    from activemirror.studies.setup.plants import study_model_dir  # noqa: PLC0415
 
     out_dir = Path(out_dir)
     base = Path(model_dir) if model_dir is not None else out_dir

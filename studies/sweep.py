@@ -56,7 +56,7 @@ import yaml
 from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
 
-from .config import (
+from activemirror.studies.setup.config import (
     StudyConfig,
     apply_overrides,
     check_study,
@@ -64,7 +64,7 @@ from .config import (
     replace_path,
     study_file_from_dict,
 )
-from .metrics import METRICS
+from activemirror.studies.engine.metrics import METRICS
 
 __all__ = ["Sweep", "SweepPoint", "SweepSummary", "load_sweep", "sweep_from_dict", "run_sweep", "run_point",
            "DEFAULT_METRICS"]
@@ -117,7 +117,7 @@ def _base_study(data, variant, source: str, base_dir: Path) -> StudyConfig:
         study = study_file_from_dict(data, source=f"{source}: study")
     elif isinstance(data, str):
         if data.startswith("reference:"):
-            from .campaign import reference_study_files  # noqa: PLC0415
+            from activemirror.studies.campaign.cases import reference_study_files  # noqa: PLC0415
 
             files = {p.stem: p for p in reference_study_files()}
             stem = data.split(":", 1)[1]
@@ -272,7 +272,7 @@ def run_point(point: SweepPoint, out_dir: str, model_dir: str) -> dict:
 
     A point already finished (by an earlier attempt whose result did not reach the client) is not rerun.
     """
-    from .study import load_model, run_study_metrics  # noqa: PLC0415
+    from activemirror.studies.setup.study import load_model, run_study_metrics  # noqa: PLC0415
 
     points = Path(out_dir) / "points"
     done = points / f"{point.id}.json"
@@ -303,7 +303,7 @@ def run_point(point: SweepPoint, out_dir: str, model_dir: str) -> dict:
 def _prepare_models(points, model_dir: Path) -> None:
     """Build every missing reference model once, here, so that workers only read them (models already in
     ``model_dir`` are used as they are, as by the campaign)."""
-    from .study import load_model  # noqa: PLC0415
+    from activemirror.studies.setup.study import load_model  # noqa: PLC0415
 
     for model in {p.config.model for p in points}:
         if model.path is None:
@@ -447,7 +447,7 @@ def _csv(rows: list[dict]) -> str:
 
 
 def _plots(sweep: Sweep, rows: list[dict], folder: Path) -> None:
-    from . import figures  # noqa: PLC0415
+    from activemirror.studies.engine import figures  # noqa: PLC0415
 
     ok = [r for r in rows if r["status"] == "ok"]
     for param in sweep.parameters:

@@ -1,7 +1,7 @@
 # Study §11, simulation 9 (Fig. 39): the stiffness K̄_I identified by the static-response approach at the
 # identification noise levels 0-3 (0: none; 1/2/3: 30/90/150 nm on position, 1/3/5e-5 N on force), then the
 # same random ±100 µm history in closed loop (Table 2 at 4 kHz, level-1 noise) with each K̄_I
-# (activemirror.identification.noise_study). Not a closed-loop study config: `kind` makes the campaign run it
+# (activemirror.studies.identify.noise_study). Not a closed-loop study config: `kind` makes the campaign run it
 # through the identification package. The 10 kHz / 3-sub-step variant (Fig. 40) is
 # sim09_identification_noise_10khz.yaml.
 kind: identification_noise

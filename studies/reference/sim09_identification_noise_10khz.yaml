@@ -1,9 +1,9 @@
 # Study §11, simulation 9 (Fig. 40): the identification-noise comparison of Fig. 39 with the operating loop at
 # 10 kHz and 3 sub-steps per command step ("to demonstrate the control capabilities we have set the control
 # frequency to 10 KHz [...] using 3 sub-steps inside each main commanded position"). The K̄_I of each noise level
-# 0-3 comes from the Fig. 39 sweep (activemirror.identification.noise_study, static-response approach); the same
+# 0-3 comes from the Fig. 39 sweep (activemirror.studies.identify.noise_study, static-response approach); the same
 # random ±100 µm history then runs with each K̄_I at 10 kHz, the static feedforward updated 3 times per step (§8),
-# commands and forces shaped over half a sub-step (activemirror.studies.noise_substeps). fig39_error_end_nm holds
+# commands and forces shaped over half a sub-step (activemirror.studies.campaign.noise_substeps). fig39_error_end_nm holds
 # the 4 kHz precision of the same K̄_I for comparison.
 # Gains: the study gives none for 10 kHz ("partly due to higher PD2 gains"). control.presets.mirror_preset's trend
 # (the 4 kHz gains × 2.5) is unstable on the standard model (petal modes near 300-360 Hz, max|z| > 1: a limit cycle

@@ -6,7 +6,8 @@ from activemirror.control.requirements import PRECISION_M
 def test_precision_requirement_is_the_studys_and_shared():
     """§11: "the controller requested precision at the end of each command step is ±200E-9 m"."""
     from activemirror.identification import noise_study
-    from activemirror.studies import control_limit, gain_tuning, study
+    from activemirror.studies import control_limit, gain_tuning
+    from activemirror.studies.setup import study
 
     assert PRECISION_M == 200e-9
     for module in (study, noise_study, control_limit, gain_tuning):

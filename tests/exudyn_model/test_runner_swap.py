@@ -9,7 +9,7 @@ from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
 from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
 from activemirror.fem_import.reduction import guyan_model
-from activemirror.studies.runner import CommandHistory, run_closed_loop
+from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
 DT = 1.0 / 4000.0
 

@@ -4,7 +4,7 @@ import subprocess
 import sys
 
 FORBIDDEN = ("h5py", "pyNastran", "exudyn", "matplotlib", "tqdm", "activemirror.control", "activemirror.studies",
-             "activemirror.fem_import", "activemirror.identification.cli", "activemirror.identification.workflow")
+             "activemirror.fem_import", "activemirror.studies.identify.cli", "activemirror.studies.identify.workflow")
 
 
 def test_importing_the_package_loads_no_other_stage_or_heavy_dependency(tmp_path):

@@ -13,8 +13,8 @@ import pytest
 from activemirror.errors import ConfigError, ModelFileError
 from activemirror.fem_import.model import save_femodel
 from activemirror.fem_import.reduction.examples import toy_satellite
-from activemirror.identification.cli import register
-from activemirror.identification.workflow import IdentifyOptions, load_identified, run_identify
+from activemirror.studies.identify.cli import register
+from activemirror.studies.identify.workflow import IdentifyOptions, load_identified, run_identify
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +98,7 @@ def test_sigma_from_run_and_the_saturation_of_the_precision_check(toy_dir, tmp_p
     the actuators deliver (Table 3): clipped, the mirror stays tens of µm short; with the range widened at the
     same 16-bit resolution it settles to within a micrometre (0.2 µm measured).
     """
-    from activemirror.studies.histories import random_shapes
+    from activemirror.studies.engine.histories import random_shapes
 
     folder, k = toy_dir
     demand = np.abs(random_shapes(np.random.default_rng(2008), 9, 1e-4, 1).positions_m @ k).max()
@@ -115,7 +115,7 @@ def test_sigma_from_run_and_the_saturation_of_the_precision_check(toy_dir, tmp_p
 
 def test_too_few_commands_fail_before_the_closed_loop(toy_dir, tmp_path, monkeypatch):
     """n < n_act + 1 (toy: 9 actuators, 10 unknowns per row) is refused before any simulation is started."""
-    import activemirror.identification.closed_loop as closed_loop
+    import activemirror.studies.identify.closed_loop as closed_loop
     from activemirror.errors import IdentificationError
 
     def never(*args, **kwargs):
@@ -151,7 +151,7 @@ def test_bad_choices_are_refused_by_the_parser(toy_dir, tmp_path):
 
 def test_the_cutoff_default_depends_on_the_method(toy_dir, tmp_path):
     """Simulated: SIMULATED_CUTOFF_HZ (module Notes of workflow); static: the §3 1000 Hz; stored in the file."""
-    from activemirror.identification.workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ
+    from activemirror.studies.identify.workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ
 
     assert IdentifyOptions(method="simulated").cutoff_hz == SIMULATED_CUTOFF_HZ < FULL_CUTOFF_HZ
     assert IdentifyOptions(method="static").cutoff_hz == FULL_CUTOFF_HZ
@@ -165,8 +165,8 @@ def test_the_cutoff_default_depends_on_the_method(toy_dir, tmp_path):
 def test_precision_check_keeps_every_mode_when_the_identification_is_cut(toy_dir, tmp_path, monkeypatch):
     """The toy's elastic modes reach 998 Hz: the simulated identification keeps those up to 150 Hz, the Fig. 39
     precision check (an operating run) all of them (§3's 1000 Hz)."""
-    import activemirror.identification.closed_loop as closed_loop
-    from activemirror.identification.workflow import SIMULATED_CUTOFF_HZ
+    import activemirror.studies.identify.closed_loop as closed_loop
+    from activemirror.studies.identify.workflow import SIMULATED_CUTOFF_HZ
 
     seen = {}
     real_run = closed_loop.simulated_run

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from activemirror.errors import ConfigError
-from activemirror.identification.workflow import IdentifyOptions, _flexibilities, load_setup
+from activemirror.studies.identify.workflow import IdentifyOptions, _flexibilities, load_setup
 
 pytestmark = pytest.mark.mystran
 

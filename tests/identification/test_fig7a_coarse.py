@@ -33,8 +33,8 @@ import numpy as np
 import pytest
 
 from activemirror.identification import identify_ldl, random_commands, steady_response, stiffness_errors
-from activemirror.identification.closed_loop import reference_noise, simulated_data
-from activemirror.identification.workflow import IdentifyOptions, identify_static, load_setup
+from activemirror.studies.identify.closed_loop import reference_noise, simulated_data
+from activemirror.studies.identify.workflow import IdentifyOptions, identify_static, load_setup
 
 pytestmark = [pytest.mark.mystran, pytest.mark.slow]
 

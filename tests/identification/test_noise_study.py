@@ -22,13 +22,13 @@ import pytest
 from activemirror.cli import main
 from activemirror.errors import ConfigError
 from activemirror.identification import one_step_position_error
-from activemirror.identification.noise_study import (
+from activemirror.studies.identify.noise_study import (
     NoiseStudyOptions,
     format_noise_table,
     run_noise_study,
     write_noise_study,
 )
-from activemirror.identification.workflow import IdentifyOptions, load_setup
+from activemirror.studies.identify.workflow import IdentifyOptions, load_setup
 
 pytestmark = pytest.mark.mystran
 
@@ -135,7 +135,7 @@ def test_saturation_free_actuator_keeps_the_resolution():
     """Table 3: 16 bits over ±0.2 N (6.1 µN); the widened converter has the same step and covers 2 × the peak."""
     from activemirror.control.presets import table2
     from activemirror.control.quantize import Quantizer
-    from activemirror.identification.closed_loop import saturation_free_actuator
+    from activemirror.studies.identify.closed_loop import saturation_free_actuator
 
     table = table2(4000).config.actuator
     assert saturation_free_actuator(table, 0.05) is table  # 2 × 0.05 N fits in ±0.2 N: unchanged

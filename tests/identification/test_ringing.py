@@ -29,7 +29,7 @@ import numpy as np
 import pytest
 
 from activemirror.identification import noise_level, random_commands, steady_response
-from activemirror.identification.workflow import (
+from activemirror.studies.identify.workflow import (
     SETTLE_RATIO_WARN,
     IdentifyOptions,
     load_identified,
@@ -63,7 +63,7 @@ class _Collect(logging.Handler):
 def runs(coarse_baseline_dir, tmp_path_factory):
     """``{step_s: (IdentifyResult, stored file, warnings logged, clean steady positions)}`` of the two runs."""
     setup = load_setup(coarse_baseline_dir)
-    log = logging.getLogger("activemirror.identification.workflow")
+    log = logging.getLogger("activemirror.studies.identify.workflow")
     out = {}
     for step_s, level in ((0.5, 1), (1.0, 1), (0.5, 0)):
         opts = IdentifyOptions(method="simulated", commands=COMMANDS, step_s=step_s, noise=level,

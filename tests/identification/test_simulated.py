@@ -28,8 +28,8 @@ from activemirror.identification import (
     steady_response,
 )
 from activemirror.identification.simulated import SettledAverages
-from activemirror.studies.modal_engine import ModalEngine
-from activemirror.studies.runner import CommandHistory, run_closed_loop
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
 N_ACT, STEP_S, SETTLE = 4, 0.5, 0.6  # Table 3 step length; the last 40 % of each step averaged
 KP = 1000.0  # Table 2, 4 kHz column [N/m]

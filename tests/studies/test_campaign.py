@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from activemirror.errors import ConfigError
-from activemirror.studies.campaign import (
+from activemirror.studies.campaign.cases import (
     NOT_YET,
     campaign_cases,
     evaluate_check,
@@ -15,13 +15,13 @@ from activemirror.studies.campaign import (
     reference_study_files,
     run_campaign,
 )
-from activemirror.studies.config import Check, load_study_file
-from activemirror.studies.metrics import METRICS
-from activemirror.studies.recorder import read_results
+from activemirror.studies.setup.config import Check, load_study_file
+from activemirror.studies.engine.metrics import METRICS
+from activemirror.studies.engine.recorder import read_results
 
 #: Every simulation of §11 (study §11, simulations 1-8, and the attitude figures 41-45) has a shipped study file;
 #: simulation 9 (Fig. 39) is a special entry run by the identification package, its 10 kHz / 3-sub-step variant
-#: (Fig. 40) one whose operating loop runs in activemirror.studies.noise_substeps.
+#: (Fig. 40) one whose operating loop runs in activemirror.studies.campaign.noise_substeps.
 SIM09 = "sim09_identification_noise"
 SIM09_10K = "sim09_identification_noise_10khz"
 EXPECTED = {"sim01_step", "sim02_random_2um", "sim03_random_25um", "sim04_rigid_motions", "sim05_rigid_deformation",
@@ -177,7 +177,7 @@ def test_a_single_model_folder_runs_the_baseline_cases_and_names_what_the_others
 @pytest.mark.mystran
 def test_quick_campaign_runs_simulation_9_through_the_noise_study(quick_campaign):
     """§11 simulation 9 (Fig. 39) in the campaign: one case per identification noise level 0-3, whose metrics
-    are those that activemirror.identification.noise_study wrote itself (noise_study.json), and the checks
+    are those that activemirror.studies.identify.noise_study wrote itself (noise_study.json), and the checks
     evaluated on them (level 3 vs level 0 precision, level 3 vs level 1 stiffness error)."""
     out, data = quick_campaign
     sim9 = {s["name"]: s for s in data["studies"]}[SIM09]
@@ -195,7 +195,7 @@ def test_quick_campaign_runs_simulation_9_through_the_noise_study(quick_campaign
 
 
 def test_noise_entry_rejects_unknown_options(tmp_path):
-    from activemirror.studies.campaign import run_noise_file
+    from activemirror.studies.campaign.cases import run_noise_file
 
     bad = tmp_path / "noise.yaml"
     bad.write_text("kind: identification_noise\nname: n\noptions: {levels: [0], comands: 10}\n")
@@ -213,8 +213,8 @@ def test_quick_campaign_runs_the_10khz_substep_variant_of_simulation_9(quick_cam
     stability search against the rule of control.analysis.stable_gain_scale."""
     import h5py
 
-    from activemirror.identification.closed_loop import static_error_prediction
-    from activemirror.studies.noise_substeps import substep_floor
+    from activemirror.studies.identify.closed_loop import static_error_prediction
+    from activemirror.studies.campaign.noise_substeps import substep_floor
 
     out, data = quick_campaign
     studies = {s["name"]: s for s in data["studies"]}

@@ -10,10 +10,10 @@ from activemirror.control.presets import table2
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.fem_import.reference import build_reference_model
-from activemirror.studies import histories
-from activemirror.studies.modal_engine import ModalEngine
-from activemirror.studies.recorder import Recorder
-from activemirror.studies.runner import run_closed_loop
+from activemirror.studies.engine import histories
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import run_closed_loop
 
 pytestmark = pytest.mark.mystran
 

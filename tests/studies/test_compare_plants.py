@@ -1,4 +1,4 @@
-"""Modal vs Guyan vs FFRF (issue 9): the comparison table of :mod:`activemirror.studies.compare_plants` on the
+"""Modal vs Guyan vs FFRF (issue 9): the comparison table of :mod:`activemirror.studies.whatif.compare_plants` on the
 coarse reference model, checked against values computed independently of the plants.
 
 * frequencies: the FE modes of the femodel (scipy slices on MYSTRAN's A-set K, M of the full model);
@@ -18,7 +18,7 @@ STEP_M = 1.0e-6
 
 def test_unknown_plant_is_rejected():
     from activemirror.errors import ConfigError
-    from activemirror.studies.compare_plants import compare_plants
+    from activemirror.studies.whatif.compare_plants import compare_plants
 
     with pytest.raises(ConfigError, match="allowed"):
         compare_plants(None, None, plants=("modal", "rigid"))
@@ -43,7 +43,7 @@ def comparison(tmp_path_factory, mystran_exe):
     """(FE model, rows, histories, out folder) of a 0.1 s ideal 1 µm step on the three coarse plants."""
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reference import build_reference_model
-    from activemirror.studies.compare_plants import ComparisonSettings, compare_plants
+    from activemirror.studies.whatif.compare_plants import ComparisonSettings, compare_plants
 
     folder = tmp_path_factory.mktemp("coarse_model")
     fe = load_femodel(build_reference_model("coarse", out_dir=folder, figures=False))
@@ -60,7 +60,7 @@ def test_frequencies_against_the_fe_modes(comparison):
     (exact), the FFRF system within 1 % (issue 5; measured 5.8e-4 for the first 20), the Guyan path keeps the
     seven mirror piston modes (0.497–0.529 Hz) but misses the 1.67/1.77 Hz and higher modes of the parts without
     masters (study §5; test_modal_vs_exudyn), so its error is large and reported as such."""
-    from activemirror.studies.compare_plants import elastic
+    from activemirror.studies.whatif.compare_plants import elastic
 
     fe, rows, _, _ = comparison
     ref = fe.modes.frequencies_hz[fe.modes.frequencies_hz > 0.05][:20]

@@ -1,7 +1,7 @@
 """Why compare-plants' Exudyn plants responded more to the §7 noise than the modal engine: the integrator's
 input timing, checked on the coarse reference model's Guyan path against a second method.
 
-The second method is the modal engine (exact zero-order-hold transition, :mod:`activemirror.studies.modal_engine`)
+The second method is the modal engine (exact zero-order-hold transition, :mod:`activemirror.studies.engine.modal_engine`)
 on the Guyan model's *own* undamped modes with its own damping (C̃ = βK̃: ζ_i = βω_i/2), so both integrate the
 same linear plant. Closed loop: compare-plants' controller (Table 2 at 4 kHz with the §7 sensor/actuator noise
 and 16-bit converters, Table 1 attitude loop), 2 × 0.5 s steps of 1 µm; the noise response is the noise run
@@ -29,7 +29,7 @@ def coarse(tmp_path_factory, mystran_exe):
     """(FE model, model folder, Guyan model) of the coarse baseline reference model (MYSTRAN cached)."""
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reference import build_reference_model
-    from activemirror.studies.plants import reduced_guyan
+    from activemirror.studies.setup.plants import reduced_guyan
 
     folder = tmp_path_factory.mktemp("coarse_model")
     fe = load_femodel(build_reference_model("coarse", out_dir=folder, figures=False))
@@ -94,11 +94,11 @@ class _WithoutNext:
 
 def _noise_rms(plant, fe, seed=0):
     """RMS [m] of the noise response (noise run − noise-free run) at the actuators after 0.1 s."""
-    from activemirror.studies.config import ControllerConfig, HistoryConfig
+    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
     from activemirror.studies.demo import with_shaping
-    from activemirror.studies.recorder import Recorder
-    from activemirror.studies.runner import run_closed_loop
-    from activemirror.studies.study import make_controllers, make_history
+    from activemirror.studies.engine.recorder import Recorder
+    from activemirror.studies.engine.runner import run_closed_loop
+    from activemirror.studies.setup.study import make_controllers, make_history
 
     runs = []
     for noisy in (True, False):
@@ -115,7 +115,7 @@ def _noise_rms(plant, fe, seed=0):
 @pytest.fixture(scope="module")
 def noise(coarse):
     from activemirror.exudyn_model import GUYAN_SETTINGS, GuyanPlant
-    from activemirror.studies.modal_engine import ModalEngine
+    from activemirror.studies.engine.modal_engine import ModalEngine
 
     fe, _, gm = coarse
     own = _own_modes(gm)

@@ -3,7 +3,7 @@
 import pytest
 
 from activemirror.errors import ConfigError
-from activemirror.studies.config import StudyConfig, load_study, replace_path, study_from_dict
+from activemirror.studies.setup.config import StudyConfig, load_study, replace_path, study_from_dict
 
 
 def test_defaults_and_a_full_file(tmp_path):
@@ -55,7 +55,7 @@ def test_missing_file_and_bad_yaml(tmp_path):
 @pytest.mark.mystran
 def test_run_command_on_the_coarse_model(tmp_path, capsys):
     from activemirror.cli import main
-    from activemirror.studies.recorder import read_results
+    from activemirror.studies.engine.recorder import read_results
 
     path = tmp_path / "s.yaml"
     path.write_text("name: tiny\nmodel: {preset: coarse}\nhistory: {kind: random, amplitude_m: 1.0e-6, steps: 1}\n"
@@ -68,7 +68,7 @@ def test_run_command_on_the_coarse_model(tmp_path, capsys):
 
 
 def test_study_file_variants_are_full_configs_named_after_the_file():
-    from activemirror.studies.config import study_file_from_dict
+    from activemirror.studies.setup.config import study_file_from_dict
 
     study = study_file_from_dict({
         "name": "rigid", "model": {"preset": "coarse"}, "history": {"kind": "rigid", "amplitude_m": 5e-4},
@@ -93,7 +93,7 @@ def test_study_file_variants_are_full_configs_named_after_the_file():
     ({"quick": {"history.step": 2}}, r"quick: unknown parameter path 'history.step'"),
 ])
 def test_bad_study_files_name_the_key(extra, message):
-    from activemirror.studies.config import study_file_from_dict
+    from activemirror.studies.setup.config import study_file_from_dict
 
     with pytest.raises(ConfigError, match=message):
         study_file_from_dict({"name": "s", **extra}, source="s.yaml")
@@ -112,7 +112,7 @@ def test_load_study_refuses_a_file_with_variants_and_plant_is_validated(tmp_path
 def test_feedforward_stiffness_is_an_alias_of_controller_stiffness(tmp_path):
     """Issue 8 names the identified K̄_I of a study ``feedforward.stiffness: PATH``; ours is controller.stiffness.
     Both spellings give the same config, in a file, in variants and as a dotted (sweep) path."""
-    from activemirror.studies.config import load_study_file
+    from activemirror.studies.setup.config import load_study_file
 
     old = study_from_dict({"controller": {"stiffness": "k.h5", "control_hz": 2800}})
     new = study_from_dict({"controller": {"control_hz": 2800}, "feedforward": {"stiffness": "k.h5"}})
@@ -140,7 +140,7 @@ def test_control_hz_takes_any_frequency_in_range():
 def test_check_from_dict_is_public_and_names_where():
     """campaign.run_noise_file reads the checks of its study file with config.check_from_dict (the same parser as
     study files use): a valid mapping becomes a Check, a bad one is refused with the caller's location."""
-    from activemirror.studies.config import Check, check_from_dict
+    from activemirror.studies.setup.config import Check, check_from_dict
 
     got = check_from_dict({"claim": "c", "metric": "max_error_end_nm", "max": 200, "source": "§11"},
                           "sim09.yaml: checks[0]")

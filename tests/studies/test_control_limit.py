@@ -10,8 +10,8 @@ import pytest
 
 from activemirror.control.analysis import closed_loop_eigenvalues, stability_margin
 from activemirror.errors import ConfigError
-from activemirror.studies.config import apply_overrides, study_from_dict
-from activemirror.studies.control_limit import (
+from activemirror.studies.setup.config import apply_overrides, study_from_dict
+from activemirror.studies.design.control_limit import (
     LimitSettings,
     actuator_modal_plant,
     control_limit,
@@ -67,7 +67,7 @@ def test_lower_bracket_agrees_with_the_stability_analysis(coarse, limit):
 @pytest.mark.mystran
 @pytest.mark.slow
 def test_found_frequency_meets_and_one_step_below_fails(coarse, limit, tmp_path):
-    from activemirror.studies.study import run_study
+    from activemirror.studies.setup.study import run_study
 
     fe, _ = coarse
     assert limit.limit_hz is not None and limit.below_hz == limit.limit_hz - SETTINGS.resolution_hz
@@ -180,7 +180,7 @@ def test_a_limit_below_the_stability_guide_is_flagged():
     """A limit below the guide's stability limit gets a caution line in the table (module docstring, step 4;
     standard model, 300 Hz cut-off: guide 2042 Hz, 8 s trials met at 2000 Hz, whose settled error passed 200 nm
     after 16 s); a limit at or above it gets none."""
-    from activemirror.studies.control_limit import LimitResult, Trial, _table
+    from activemirror.studies.design.control_limit import LimitResult, Trial, _table
 
     study, settings = study_from_dict(STUDY), LimitSettings()
     trials = (Trial(2000.0, 134.6e-9, True, "simulation", 0.0, 16), Trial(1960.0, 272.9e-9, False, "simulation", 0.0, 16))
@@ -197,8 +197,8 @@ def test_cli_min_duration_reaches_the_settings_and_is_checked(tmp_path, monkeypa
     here (its results are checked in test_cli_writes_the_result_and_settings_are_checked)."""
     import yaml
 
-    import activemirror.studies.control_limit as cl
-    import activemirror.studies.study as st
+    import activemirror.studies.design.control_limit as cl
+    import activemirror.studies.setup.study as st
     from activemirror.cli import main
 
     seen = []

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from activemirror.studies.recorder import read_results
+from activemirror.studies.engine.recorder import read_results
 
 pytestmark = [pytest.mark.mystran, pytest.mark.slow]
 

@@ -29,10 +29,10 @@ from activemirror.control.shaping import Shaper
 from activemirror.errors import ConfigError, UnstableLoopError
 from activemirror.fem_import.reduction.modal import ModalModel
 from activemirror.fem_import.reduction.signals import Signals
-from activemirror.studies import fast_loop
-from activemirror.studies.modal_engine import ModalEngine
-from activemirror.studies.recorder import HISTORY_FIELDS, STEP_FIELDS, Recorder, read_results
-from activemirror.studies.runner import CommandHistory, run_closed_loop
+from activemirror.studies.engine import fast_loop
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import HISTORY_FIELDS, STEP_FIELDS, Recorder, read_results
+from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
 N_ACT = 6  # not a multiple of the kernel's blocks of four actuators
 GROUPS = np.array([0, 0, 1, 1, 2, 2])
@@ -283,7 +283,7 @@ def test_fused_equals_generic_on_the_coarse_reference_model(tmp_path_factory):
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reduction.modal import modal_model
     from activemirror.fem_import.reference import build_reference_model
-    from activemirror.studies import histories
+    from activemirror.studies.engine import histories
 
     fe = load_femodel(build_reference_model("coarse", out_dir=tmp_path_factory.mktemp("coarse"), figures=False))
     model = modal_model(fe)

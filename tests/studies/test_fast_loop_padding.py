@@ -18,10 +18,10 @@ from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import table2
 from activemirror.fem_import.reduction.modal import ModalModel
 from activemirror.fem_import.reduction.signals import Signals
-from activemirror.studies import fast_loop
-from activemirror.studies.modal_engine import ModalEngine
-from activemirror.studies.recorder import Recorder
-from activemirror.studies.runner import CommandHistory, run_closed_loop
+from activemirror.studies.engine import fast_loop
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
 
 def modes(n_act: int, f_hz=(50.0, 130.0, 410.0, 700.0, 950.0, 990.0), mass_kg=0.12):

@@ -24,7 +24,7 @@ from activemirror.control.presets import table2
 from activemirror.errors import ConfigError
 from activemirror.fem_import.reduction.modal import ModalModel
 from activemirror.fem_import.reduction.signals import Signals
-from activemirror.studies.gain_tuning import (
+from activemirror.studies.design.gain_tuning import (
     TuneSettings,
     TuningProblem,
     objective,
@@ -32,9 +32,9 @@ from activemirror.studies.gain_tuning import (
     write_tune_gains,
     zn_pd_gains,
 )
-from activemirror.studies.modal_engine import ModalEngine
-from activemirror.studies.recorder import Recorder
-from activemirror.studies.runner import CommandHistory, run_closed_loop
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
 DT = 1.0 / 4000.0
 
@@ -175,7 +175,7 @@ def test_a_stopped_run_resumed_equals_one_uninterrupted_run(tmp_path):
     run_tune_gains) and read back, then resumed, gives the uninterrupted 8-sample run sample for sample; its
     study-gains row is a fresh evaluation of the controller's own (Table 2) gains; a file of another seed is
     refused instead of being continued."""
-    from activemirror.studies.gain_tuning import TuneResult, _previous
+    from activemirror.studies.design.gain_tuning import TuneResult, _previous
 
     prob = problem(single_mode(), table2(4000).config, steps=2)
     settings = TuneSettings(samples=8, seed=3, kp_max_n_per_m=1e7)

@@ -19,7 +19,7 @@ HINGE_GRIDS_PER_PETAL = 2   # deck.py _hinges: two CBUSHes per petal at ±20° (
 
 # ------------------------------------------------------------------------------------------ pure functions
 def test_single_dof_formulas_invert_each_other():
-    from activemirror.studies.hinge_whatif import (
+    from activemirror.studies.whatif.hinge_whatif import (
         single_dof_damping,
         single_dof_damping_ratio,
         single_dof_frequency,
@@ -36,7 +36,7 @@ def test_single_dof_formulas_invert_each_other():
 
 
 def test_threshold_interpolates_a_log_linear_crossing_exactly():
-    from activemirror.studies.hinge_sweep import threshold
+    from activemirror.studies.whatif.hinge_sweep import threshold
 
     f = np.array([6.0, 10.0, 14.0, 18.0])
     err = 1000.0 * np.exp(-(f - 6.0) / 4.0)     # 200 nm at F = 6 + 4 ln 5 = 12.4378 Hz
@@ -46,7 +46,7 @@ def test_threshold_interpolates_a_log_linear_crossing_exactly():
 
 
 def test_threshold_needs_every_higher_point_to_meet():
-    from activemirror.studies.hinge_sweep import threshold
+    from activemirror.studies.whatif.hinge_sweep import threshold
 
     assert threshold([6, 12, 20, 30], [5000, 150, 250, 100])["lowest_meeting"] == 30.0  # 12 Hz meets, 20 Hz not
     assert threshold([6, 12], [100, 90]) == {"lowest_meeting": 6.0, "crossing": None, "met_in_range": True}
@@ -55,7 +55,7 @@ def test_threshold_needs_every_higher_point_to_meet():
 
 def test_bad_points_are_refused():
     from activemirror.errors import ConfigError
-    from activemirror.studies.hinge_sweep import HingePoint, whatif_points
+    from activemirror.studies.whatif.hinge_sweep import HingePoint, whatif_points
 
     with pytest.raises(ConfigError, match="--stiffness-hz 0.1"):
         HingePoint(0.1)
@@ -67,7 +67,7 @@ def test_bad_points_are_refused():
 
 
 def test_summary_names_the_threshold_and_writes_figures(tmp_path):
-    from activemirror.studies.hinge_sweep import _plots, base_study, summarize, summary_markdown
+    from activemirror.studies.whatif.hinge_sweep import _plots, base_study, summarize, summary_markdown
 
     def rec(f, z, err):
         return {"status": "ok", "stiffness_hz": f, "damping_ratio": z, "stiffness_nm_per_rad": 1.0,
@@ -92,7 +92,7 @@ def test_summary_names_the_threshold_and_writes_figures(tmp_path):
 
 @pytest.mark.slow
 def test_points_on_two_dask_workers_equal_the_serial_run():
-    from activemirror.studies.hinge_sweep import HingePoint, _map
+    from activemirror.studies.whatif.hinge_sweep import HingePoint, _map
 
     points = [HingePoint(6.0), HingePoint(20.0), HingePoint(None, 0.3)]
     serial = _map(points, repr, 1)
@@ -102,7 +102,7 @@ def test_points_on_two_dask_workers_equal_the_serial_run():
 def test_cli_registers_hinge_whatif():
     import argparse
 
-    from activemirror.studies.hinge_sweep import register
+    from activemirror.studies.whatif.hinge_sweep import register
 
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers(dest="command"))
@@ -116,11 +116,11 @@ def test_cli_registers_hinge_whatif():
 @pytest.fixture(scope="module")
 def coarse(tmp_path_factory, mystran_exe):
     """(FE model, model folder, FFRF structure, hinge lines) of the coarse baseline reference model; the FFRF
-    structure is the one ``run --plant exudyn`` uses (:func:`~activemirror.studies.plants.reduced_structure`)."""
+    structure is the one ``run --plant exudyn`` uses (:func:`~activemirror.studies.setup.plants.reduced_structure`)."""
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reference import build_reference_model
-    from activemirror.studies.hinge_whatif import hinge_lines_of
-    from activemirror.studies.plants import reduced_structure
+    from activemirror.studies.whatif.hinge_whatif import hinge_lines_of
+    from activemirror.studies.setup.plants import reduced_structure
 
     folder = tmp_path_factory.mktemp("coarse_model")
     fe = load_femodel(build_reference_model("coarse", out_dir=folder, figures=False))
@@ -151,7 +151,7 @@ def test_hinge_lines_are_the_deck_hinges(coarse):
 @pytest.mark.mystran
 @pytest.mark.slow
 def test_with_hinges_changes_only_the_hinge_axis_terms(coarse):
-    from activemirror.studies.hinge_whatif import with_hinges
+    from activemirror.studies.whatif.hinge_whatif import with_hinges
 
     _, _, structure, hinges = coarse
     k_new, c_new = 3.0 * hinges.stiffness_nm_per_rad, 40.0
@@ -179,7 +179,7 @@ def test_softened_hinge_moves_the_hinge_modes_to_the_single_dof_estimate(coarse,
     structure, 643 coordinates): 3 Hz: 2.885-3.006 Hz (-3.8 % … +0.2 %), 4.5 Hz: 4.294-4.462 Hz (-4.6 % …
     -0.8 %), all six modes with 97-98 % of their strain energy in the hinges. At the baseline 6 Hz the lowest is
     5.678 Hz (-5.4 %), at 20 Hz 16.29 Hz (-19 %): the structure in series; see the rebuilt-FE test below."""
-    from activemirror.studies.hinge_whatif import hinge_modes, single_dof_stiffness, with_hinges
+    from activemirror.studies.whatif.hinge_whatif import hinge_modes, single_dof_stiffness, with_hinges
 
     _, _, structure, hinges = coarse
     k = single_dof_stiffness(f_target, hinges.inertia_kgm2)
@@ -200,7 +200,7 @@ def test_stiffened_hinge_modes_match_the_rebuilt_fe_model(coarse, tmp_path_facto
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reference import build_reference_model
     from activemirror.fem_import.reference.info import model_info
-    from activemirror.studies.hinge_whatif import hinge_modes, single_dof_stiffness, with_hinges
+    from activemirror.studies.whatif.hinge_whatif import hinge_modes, single_dof_stiffness, with_hinges
 
     _, _, structure, hinges = coarse
     folder = tmp_path_factory.mktemp("coarse_20hz")
@@ -231,7 +231,7 @@ def test_hinge_damper_gives_the_single_dof_damping_ratio(coarse):
       matrix of the Jacobian difference; within 1 % (measured 3e-4: the share is evaluated at a finite
       amplitude).
     """
-    from activemirror.studies.hinge_whatif import (
+    from activemirror.studies.whatif.hinge_whatif import (
         hinge_modes,
         single_dof_damping,
         single_dof_frequency,
@@ -258,7 +258,7 @@ def test_cli_linear_only_and_a_short_closed_loop_point(coarse, tmp_path):
     import h5py
 
     from activemirror.cli import main
-    from activemirror.studies.hinge_sweep import HingePoint, base_study, run_point, single_dof_stiffness
+    from activemirror.studies.whatif.hinge_sweep import HingePoint, base_study, run_point, single_dof_stiffness
 
     fe, folder, _, hinges = coarse
     out = tmp_path / "linear"
@@ -290,7 +290,7 @@ def test_modal_sweep_file_runs_the_same_history_as_the_exudyn_what_if():
     from pathlib import Path
 
     import activemirror.studies as studies
-    from activemirror.studies.hinge_sweep import base_study
+    from activemirror.studies.whatif.hinge_sweep import base_study
     from activemirror.studies.sweep import load_sweep
 
     sweep = load_sweep(Path(studies.__file__).parent / "reference" / "sweeps" / "hinge_stiffness_modal.yaml")
@@ -321,7 +321,7 @@ SIM04 = {"name": "h", "plant": "exudyn", "history": {"kind": "rigid", "amplitude
 ])
 def test_structure_section_is_checked_against_the_plant_and_the_model(data, message):
     from activemirror.errors import ConfigError
-    from activemirror.studies.config import study_file_from_dict
+    from activemirror.studies.setup.config import study_file_from_dict
 
     with pytest.raises(ConfigError, match=message):
         study_file_from_dict({**SIM04, **data}, source="s.yaml")
@@ -331,8 +331,8 @@ def test_sweeps_reject_unknown_or_unfit_structure_paths_and_runs_check_the_plant
     """Sweep points are checked as study files are (the point named); a run with another plant than the study's is
     refused before any model is loaded; a study variant is named in the message."""
     from activemirror.errors import ConfigError
-    from activemirror.studies.config import StructureConfig, StudyConfig, study_file_from_dict
-    from activemirror.studies.study import run_study_metrics
+    from activemirror.studies.setup.config import StructureConfig, StudyConfig, study_file_from_dict
+    from activemirror.studies.setup.study import run_study_metrics
     from activemirror.studies.sweep import sweep_from_dict
 
     def sweep(parameters, **extra):
@@ -365,8 +365,8 @@ def test_exudyn_sweep_file_is_the_hinge_whatif_of_the_modal_sweep_file():
     from pathlib import Path
 
     import activemirror.studies as studies
-    from activemirror.studies.hinge_sweep import HingeChange, HingePoint, base_study
-    from activemirror.studies.plants import structure_change_of
+    from activemirror.studies.whatif.hinge_sweep import HingeChange, HingePoint, base_study
+    from activemirror.studies.setup.plants import structure_change_of
     from activemirror.studies.sweep import load_sweep
 
     folder = Path(studies.__file__).parent / "reference" / "sweeps"
@@ -391,7 +391,7 @@ def test_two_point_sweep_over_the_hinge_frequency_equals_the_hinge_whatif(coarse
     points of the same single-DOF frequencies: the two routes (sweep file → study configuration → plant; what-if
     point → connector change) give the same metrics, bit for bit, and the two points differ (a 0.1 s command step
     of the §11 simulation 4 history, for time)."""
-    from activemirror.studies.hinge_sweep import HingePoint, base_study, run_point
+    from activemirror.studies.whatif.hinge_sweep import HingePoint, base_study, run_point
     from activemirror.studies.sweep import run_sweep, sweep_from_dict
 
     _, folder, _, _ = coarse

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from activemirror.errors import ConfigError
-from activemirror.studies import histories
+from activemirror.studies.engine import histories
 
 GROUPS = np.repeat([0, 1, 2], 4)
 XYZ = np.c_[np.tile([0.0, 0.1, 0.0, 0.1], 3) + np.repeat([0, 1, 2], 4), np.tile([0.0, 0.0, 0.1, 0.1], 3), np.zeros(12)]

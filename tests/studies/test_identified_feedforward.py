@@ -6,8 +6,8 @@ from activemirror.cli import main
 from activemirror.errors import ModelFileError
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reference import build_reference_model
-from activemirror.studies.config import replace_path, study_from_dict
-from activemirror.studies.study import run_study
+from activemirror.studies.setup.config import replace_path, study_from_dict
+from activemirror.studies.setup.study import run_study
 
 pytestmark = pytest.mark.mystran
 

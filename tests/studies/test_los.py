@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from activemirror.studies.los import LineOfSight, enclosing_radius
+from activemirror.studies.engine.los import LineOfSight, enclosing_radius
 
 L = 3.0  # secondary mirror 3 m above the sensor (study §10)
 TRIANGLE = np.array([[0.1, 0.0, L], [-0.05, 0.0866, L], [-0.05, -0.0866, L]])

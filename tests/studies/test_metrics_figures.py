@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from activemirror.studies import figures
-from activemirror.studies.metrics import METRICS, ActuatorGeometry, run_metrics
+from activemirror.studies.engine import figures
+from activemirror.studies.engine.metrics import METRICS, ActuatorGeometry, run_metrics
 
 XYZ = np.array([[0.1, 0.0, 0.0], [0.0, 0.3, 0.0], [1.0, 0.0, 0.1], [2.0, 0.1, 0.2], [1.2, 1.0, 0.1], [0.5, 0.5, 0.0]])
 GROUP = np.array([0, 0, 1, 1, 1, 0])

@@ -6,7 +6,7 @@ import scipy.signal
 
 from activemirror.fem_import.reduction.modal import ModalModel
 from activemirror.fem_import.reduction.signals import Signals
-from activemirror.studies.modal_engine import ModalEngine, dense_discrete_state_space, dense_from_modal
+from activemirror.studies.engine.modal_engine import ModalEngine, dense_discrete_state_space, dense_from_modal
 
 
 def random_modal_model(n_modes=12, n_act=5, n_los=4, seed=0, rigid=3):

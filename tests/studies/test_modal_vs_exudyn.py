@@ -1,7 +1,7 @@
 """The modal engine against the Exudyn FFRF system and the Exudyn Guyan path on the coarse reference model (issue 7).
 
 The same closed loop (Table 2, 4000 Hz mirror controller with the true K̄ feedforward, Table 1 attitude loop,
-:func:`activemirror.studies.runner.run_closed_loop`) drives three different reductions of the same MYSTRAN
+:func:`activemirror.studies.engine.runner.run_closed_loop`) drives three different reductions of the same MYSTRAN
 model, each built by its own code path:
 
 * the modal engine: the FE modes (coarse model: 41 elastic modes up to 42.5 Hz) with the static residual of
@@ -41,13 +41,13 @@ def coarse(tmp_path_factory, mystran_exe):
 def _displacements(kind, fe, folder, step_s, shaping_hz):
     """Actuator displacement history [m] (every 4 kHz sample) of one 1 µm command step on plant ``kind``."""
     from activemirror.fem_import.reduction.modal import modal_model
-    from activemirror.studies.config import ControllerConfig, HistoryConfig
+    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
     from activemirror.studies.demo import with_shaping
-    from activemirror.studies.modal_engine import ModalEngine
-    from activemirror.studies.plants import exudyn_plant
-    from activemirror.studies.recorder import Recorder
-    from activemirror.studies.runner import run_closed_loop
-    from activemirror.studies.study import make_controllers, make_history
+    from activemirror.studies.engine.modal_engine import ModalEngine
+    from activemirror.studies.setup.plants import exudyn_plant
+    from activemirror.studies.engine.recorder import Recorder
+    from activemirror.studies.engine.runner import run_closed_loop
+    from activemirror.studies.setup.study import make_controllers, make_history
 
     history = make_history(HistoryConfig(kind="step", amplitude_m=STEP_M, steps=1, step_s=step_s), fe)
     mirror, attitude = make_controllers(ControllerConfig(noise=False, quantization=False), fe, step_s)
@@ -101,9 +101,9 @@ def test_run_study_with_exudyn_and_guyan_plants(coarse, tmp_path):
     """``activemirror run STUDY.yaml --plant exudyn|guyan`` (:func:`run_study` with ``plant``): the model found
     in its folder, results and summary rows written like the modal engine's, for the
     same ideal 1 µm step on both."""
-    from activemirror.studies.config import study_from_dict
-    from activemirror.studies.recorder import read_results
-    from activemirror.studies.study import run_study
+    from activemirror.studies.setup.config import study_from_dict
+    from activemirror.studies.engine.recorder import read_results
+    from activemirror.studies.setup.study import run_study
 
     fe, folder = coarse
     cfg = study_from_dict({"name": "tiny", "model": {"path": str(folder / "femodel.h5")},

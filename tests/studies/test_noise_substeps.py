@@ -18,8 +18,8 @@ from activemirror.control.presets import mirror_preset, table2
 from activemirror.errors import ConfigError
 from activemirror.fem_import.reduction.modal import ModalModel
 from activemirror.fem_import.reduction.signals import Signals
-from activemirror.studies import noise_substeps
-from activemirror.studies.noise_substeps import OperatingLoop, loop_stability
+from activemirror.studies.campaign import noise_substeps
+from activemirror.studies.campaign.noise_substeps import OperatingLoop, loop_stability
 
 F_HZ, XI, X = 300.0, 0.005, 3.0  # one 300 Hz mode seen by one actuator: 10 kHz × 2.5 gains unstable, × 1.28 not
 
@@ -100,7 +100,7 @@ def test_operating_loop_options_are_validated_naming_the_key(kwargs, message):
 def test_campaign_reports_a_loop_unstable_before_its_run(tmp_path, monkeypatch):
     """noise_study_at found the loop unstable (returns no Fig. 40 result): every level is 'unstable', not a
     precision, its error line gives max|z| and the pole, and the checks have no value."""
-    from activemirror.studies.campaign import run_noise_file
+    from activemirror.studies.campaign.cases import run_noise_file
 
     st, _ = loop_stability(one_mode_model(), OperatingLoop(gains="preset"), 0.5)
     summary = {"max_settled_error_m": 3e-7, "max_force_n": 1.0, "max_settled_error_per_step_m": [3e-7],
@@ -125,7 +125,7 @@ def test_campaign_reports_a_loop_unstable_before_its_run(tmp_path, monkeypatch):
 
 
 def test_campaign_rejects_a_bad_loop_option_naming_it(tmp_path):
-    from activemirror.studies.campaign import run_noise_file
+    from activemirror.studies.campaign.cases import run_noise_file
 
     path = tmp_path / "bad.yaml"
     path.write_text("kind: identification_noise\nname: b\noptions: {levels: [0], control_hz: 10000, gains: fast}\n")

@@ -11,9 +11,9 @@ from activemirror.control.presets import table2
 from activemirror.errors import UnstableLoopError
 from activemirror.fem_import.reduction.modal import ModalModel
 from activemirror.fem_import.reduction.signals import Signals
-from activemirror.studies.modal_engine import ModalEngine
-from activemirror.studies.recorder import Recorder, read_results
-from activemirror.studies.runner import CommandHistory, run_closed_loop
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder, read_results
+from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
 N_ACT = 4
 
@@ -91,7 +91,7 @@ def test_samples_beyond_the_sensor_range_are_counted_and_stored(tmp_path):
     does not diverge (< DIVERGENCE_M) and is no error, but the runner counts the samples beyond the range. The count
     is checked against the full-rate stored history (decimate 1), a second computation from the recorded data; a
     run inside the range counts none."""
-    from activemirror.studies.metrics import run_metrics
+    from activemirror.studies.engine.metrics import run_metrics
 
     model, k = physical_plant()
     preset = table2(4000)

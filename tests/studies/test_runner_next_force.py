@@ -6,9 +6,9 @@ import numpy as np
 
 from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import table2
-from activemirror.studies.modal_engine import ModalEngine
-from activemirror.studies.recorder import Recorder
-from activemirror.studies.runner import run_closed_loop
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import run_closed_loop
 
 from .test_runner import N_ACT, physical_plant, step_history
 

@@ -1,4 +1,4 @@
-"""The study's controllers (:func:`activemirror.studies.study.make_controllers`): the command and feedforward-force
+"""The study's controllers (:func:`activemirror.studies.setup.study.make_controllers`): the command and feedforward-force
 shaping lasts half the command step (study §7: "The feedforward forces and commanded positions are pre-shaped
 with geometric filters, both at 4 Hz frequencies, i.e. half of command step time", for Table 2's 2 Hz command
 steps), so 1 Hz command steps (Table 2's 1600 Hz column) get 2 Hz shaping; 2 Hz steps stay exactly Table 2."""
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from activemirror.control.presets import reference_groups, table2
-from activemirror.studies.config import ControllerConfig
-from activemirror.studies.study import make_controllers
+from activemirror.studies.setup.config import ControllerConfig
+from activemirror.studies.setup.study import make_controllers
 
 GROUPS = reference_groups()
 
@@ -73,9 +73,9 @@ def test_two_hz_step_history_on_coarse_equals_the_table2_controller(tmp_path):
     from activemirror.control.mirror import MirrorController
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reference import build_reference_model
-    from activemirror.studies.config import HistoryConfig, ReductionConfig
-    from activemirror.studies.runner import run_closed_loop
-    from activemirror.studies.study import make_history, make_plant
+    from activemirror.studies.setup.config import HistoryConfig, ReductionConfig
+    from activemirror.studies.engine.runner import run_closed_loop
+    from activemirror.studies.setup.study import make_history, make_plant
 
     fe = load_femodel(build_reference_model("coarse", out_dir=tmp_path, figures=False))
     history = make_history(HistoryConfig(kind="random", amplitude_m=1e-6, steps=1, step_s=0.5, seed=1), fe)

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from activemirror.errors import ConfigError
-from activemirror.studies.hinge_sweep import base_study, model_preset
+from activemirror.studies.whatif.hinge_sweep import base_study, model_preset
 
 
 def _folder(tmp_path, data):

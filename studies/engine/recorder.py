@@ -21,7 +21,7 @@ import numpy as np
 
 from activemirror.control.mirror import MirrorCommand
 
-from .plant import Measurement
+from activemirror.plant import Measurement
 
 __all__ = ["Recorder", "SampleBlock", "HISTORY_FIELDS", "STEP_FIELDS", "read_results"]
 

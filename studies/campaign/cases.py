@@ -28,8 +28,8 @@ from pathlib import Path
 
 from activemirror.errors import ConfigError
 
-from .config import Check, StudyConfig, StudyFile, apply_overrides, load_study_file
-from .metrics import METRICS
+from activemirror.studies.setup.config import Check, StudyConfig, StudyFile, apply_overrides, load_study_file
+from activemirror.studies.engine.metrics import METRICS
 
 __all__ = ["NOT_YET", "SPECIAL_KINDS", "NOISE_METRICS", "reference_special_files", "special_kind",
            "run_noise_file", "CaseOutcome", "StudyOutcome", "reference_study_files", "campaign_cases", "evaluate_check",
@@ -224,7 +224,7 @@ def _model_source(model_dir: Path | None, out_dir: Path) -> tuple[Path, str | No
 
 def _run_case(cfg: StudyConfig, study_dir: Path, models: dict, model_dir: Path, plant: str | None,
               progress: bool) -> tuple[dict, dict]:
-    from .study import load_model, run_study_metrics  # noqa: PLC0415
+    from activemirror.studies.setup.study import load_model, run_study_metrics  # noqa: PLC0415
 
     if cfg.model not in models:
         try:
@@ -290,7 +290,7 @@ def _noise_file(path: Path, quick: bool) -> tuple[dict, dict, tuple]:
     """(header, options, checks) of an ``identification_noise`` file, ``quick`` overrides applied."""
     import yaml  # noqa: PLC0415
 
-    from .config import check_from_dict  # noqa: PLC0415
+    from activemirror.studies.setup.config import check_from_dict  # noqa: PLC0415
 
     data = yaml.safe_load(Path(path).read_text())
     unknown = sorted(set(data) - set(_NOISE_KEYS))
@@ -312,8 +312,8 @@ def _noise_file(path: Path, quick: bool) -> tuple[dict, dict, tuple]:
 
 
 def _noise_options(opts: dict, progress: bool):
-    from activemirror.identification.noise_study import NoiseStudyOptions  # noqa: PLC0415
-    from activemirror.identification.workflow import IdentifyOptions  # noqa: PLC0415
+    from activemirror.studies.identify.noise_study import NoiseStudyOptions  # noqa: PLC0415
+    from activemirror.studies.identify.workflow import IdentifyOptions  # noqa: PLC0415
 
     ident = IdentifyOptions(progress=False, commands=int(opts.get("commands", 3000)),
                             seed=int(opts.get("seed", 2007)))
@@ -325,7 +325,7 @@ def _noise_options(opts: dict, progress: bool):
 
 def _operating_loop(opts: dict):
     """The Fig. 40 :class:`~.noise_substeps.OperatingLoop` of a noise file's options (ConfigError names the key)."""
-    from .noise_substeps import OperatingLoop  # noqa: PLC0415
+    from activemirror.studies.campaign.noise_substeps import OperatingLoop  # noqa: PLC0415
 
     shaping, cutoff = opts.get("shaping_hz"), opts.get("stability_cutoff_hz", 400.0)
     try:
@@ -347,7 +347,7 @@ def _loop_metrics(stability) -> dict:
 
 def _precision_range(result, range_m: float) -> dict[int, dict]:
     """``sensor_range_exceeded`` per level of a noise study, over the runs' stored (decimated) samples."""
-    from .noise_substeps import sensor_range_fraction  # noqa: PLC0415
+    from activemirror.studies.campaign.noise_substeps import sensor_range_fraction  # noqa: PLC0415
 
     return {r.level: {"sensor_range_exceeded": sensor_range_fraction(r.precision, result.positions_m, result.step_s,
                                                                      range_m)} for r in result.levels}
@@ -365,13 +365,13 @@ def run_noise_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
                    preset: str | None = None, quick: bool = False, progress: bool = True,
                    settings: dict | None = None) -> StudyOutcome:
     """Run an ``identification_noise`` entry (§11 simulation 9, Fig. 39) with
-    :func:`activemirror.identification.noise_study.noise_study` on the campaign's model; one case per noise
+    :func:`activemirror.studies.identify.noise_study.noise_study` on the campaign's model; one case per noise
     level (``level_<n>``); write ``OUT/<name>/outcome.json`` and the noise study's own files there.
 
     A failure (model, identification) is recorded in every level's case, as :func:`run_study_file` does.
     """
-    from .config import ModelConfig  # noqa: PLC0415
-    from .study import load_model, model_folder  # noqa: PLC0415
+    from activemirror.studies.setup.config import ModelConfig  # noqa: PLC0415
+    from activemirror.studies.setup.study import load_model, model_folder  # noqa: PLC0415
 
     data, opts, checks = _noise_file(path, quick)
     if set(_LOOP_OPTIONS) & set(opts):
@@ -390,10 +390,10 @@ def run_noise_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
                 models[cfg] = load_model(cfg, model_dir, figures=False, reuse=True)
             folder = model_folder(cfg, model_dir)
         from activemirror.control.presets import mirror_preset, table2  # noqa: PLC0415
-        from activemirror.identification.noise_study import noise_study  # noqa: PLC0415
+        from activemirror.studies.identify.noise_study import noise_study  # noqa: PLC0415
 
         if set(_LOOP_OPTIONS) & set(opts):  # Fig. 40: operating loop at another rate (studies.noise_substeps)
-            from .noise_substeps import noise_study_at  # noqa: PLC0415
+            from activemirror.studies.campaign.noise_substeps import noise_study_at  # noqa: PLC0415
 
             loop = _operating_loop(opts)
             result, fig39, stability = noise_study_at(folder, study_dir, _noise_options(opts, progress), loop)
@@ -482,7 +482,7 @@ def run_campaign(out_dir: Path, *, model_dir: Path | None = None, preset: str | 
         Keep the studies already in ``out_dir`` that ran from the same file (hash) with the same settings and
         had no failed case.
     """
-    from .report import write_report  # noqa: PLC0415
+    from activemirror.studies.campaign.report import write_report  # noqa: PLC0415
 
     out_dir = Path(out_dir)
     files = list(files) if files is not None else reference_study_files() + reference_special_files()

@@ -69,7 +69,7 @@ import numpy as np
 
 from activemirror.errors import ConfigError, UnstableLoopError
 
-from .study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
+from activemirror.studies.setup.study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
 
 __all__ = ["TuneSettings", "TuningProblem", "Sample", "TuneResult", "zn_pd_gains", "objective", "tune_gains",
            "problem_from_study", "write_tune_gains", "run_tune_gains", "TOLERANCE_M"]
@@ -245,7 +245,7 @@ def _stable(problem: TuningProblem, kp: float, kda: float, kd2a: float, cutoff_h
 
     from activemirror.control.analysis import closed_loop_eigenvalues, stability_margin  # noqa: PLC0415
 
-    from .control_limit import actuator_modal_plant  # noqa: PLC0415
+    from activemirror.studies.design.control_limit import actuator_modal_plant  # noqa: PLC0415
 
     with threadpool_limits(limits=1, user_api="blas"):
         z = closed_loop_eigenvalues(actuator_modal_plant(problem.model, cutoff_hz),
@@ -259,9 +259,9 @@ def objective(problem: TuningProblem, kp: float, kda: float, kd2a: float) -> tup
     from activemirror.control.mirror import MirrorController  # noqa: PLC0415
     from activemirror.control.presets import table1  # noqa: PLC0415
 
-    from .modal_engine import ModalEngine  # noqa: PLC0415
-    from .recorder import Recorder  # noqa: PLC0415
-    from .runner import run_closed_loop  # noqa: PLC0415
+    from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
+    from activemirror.studies.engine.recorder import Recorder  # noqa: PLC0415
+    from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
 
     rng = np.random.default_rng(problem.seed)
     mirror = MirrorController(_with_gains(problem.config, kp, kda, kd2a), problem.dt, rng, problem.groups,
@@ -295,7 +295,7 @@ def _start(problem: TuningProblem, settings: TuneSettings) -> tuple[float, float
 
     from activemirror.control.analysis import ultimate_gain  # noqa: PLC0415
 
-    from .control_limit import actuator_modal_plant  # noqa: PLC0415
+    from activemirror.studies.design.control_limit import actuator_modal_plant  # noqa: PLC0415
 
     with threadpool_limits(limits=1, user_api="blas"):
         u = ultimate_gain(actuator_modal_plant(problem.model, settings.stability_cutoff_hz), problem.config, problem.dt,
@@ -363,7 +363,7 @@ def tune_gains(problem: TuningProblem, settings: TuneSettings, *, previous: Tune
         that stops keeps what it finished).
     """
     if problem.engine is None:
-        from .modal_engine import ModalEngine  # noqa: PLC0415
+        from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
 
         problem = dataclasses.replace(problem, engine=ModalEngine(problem.model))
     if previous is None:
@@ -396,8 +396,8 @@ def problem_from_study(study, fe, *, steps: int | None = None) -> TuningProblem:
     """The tuning problem of a study: its modal engine, its controller (any ``control_hz``), its history."""
     from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
 
-    from .config import apply_overrides  # noqa: PLC0415
-    from .study import make_controllers, make_history  # noqa: PLC0415
+    from activemirror.studies.setup.config import apply_overrides  # noqa: PLC0415
+    from activemirror.studies.setup.study import make_controllers, make_history  # noqa: PLC0415
 
     if study.plant != "modal":
         raise ConfigError(f"tune-gains runs on the modal engine (study plant = {study.plant!r})")

@@ -29,7 +29,7 @@ import logging
 import numpy as np
 import scipy.linalg
 
-from .plant import Measurement
+from activemirror.plant import Measurement
 
 __all__ = ["ModalEngine", "transition_coefficients", "dense_discrete_state_space", "dense_from_modal"]
 
@@ -57,7 +57,7 @@ def transition_coefficients(omega: np.ndarray, zeta: np.ndarray, h: float) -> np
 
 
 class ModalEngine:
-    """A :class:`~activemirror.studies.plant.Plant` on a modal model, advanced by exact transition matrices.
+    """A :class:`~activemirror.plant.Plant` on a modal model, advanced by exact transition matrices.
 
     Parameters
     ----------

@@ -229,7 +229,7 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
 def study_model_dir(model_cfg, base_dir) -> Path:
     """The folder of a study's model: that of ``model.path``, else ``base_dir`` itself when it holds a
     ``femodel.h5`` (a single-model folder), else ``base_dir/model-<preset>[-<hinge>]`` (:func:`.study.model_folder`)."""
-    from .study import model_folder  # noqa: PLC0415
+    from activemirror.studies.setup.study import model_folder  # noqa: PLC0415
 
     if model_cfg.path:
         return model_dir_of(model_cfg.path)
@@ -243,7 +243,7 @@ def structure_change_of(structure_cfg, model_dir):
     when it sets nothing."""
     if not structure_cfg.changed:
         return None
-    from .hinge_sweep import HingeChange, HingePoint  # noqa: PLC0415
+    from activemirror.studies.whatif.hinge_sweep import HingeChange, HingePoint  # noqa: PLC0415
 
     return HingeChange(HingePoint(structure_cfg.hinge_hz, structure_cfg.hinge_damping_ratio), str(model_dir))
 

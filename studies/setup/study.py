@@ -17,14 +17,14 @@ import numpy as np
 from activemirror.control.requirements import PRECISION_M
 from activemirror.errors import ConfigError
 
-from . import figures, histories
-from .config import PLANTS, StudyConfig, check_study
-from .los import LineOfSight
-from .metrics import ActuatorGeometry, run_metrics
-from .modal_engine import ModalEngine
-from .plants import study_plant
-from .recorder import Recorder, read_results
-from .runner import CommandHistory, run_closed_loop
+from activemirror.studies.engine import figures, histories
+from activemirror.studies.setup.config import PLANTS, StudyConfig, check_study
+from activemirror.studies.engine.los import LineOfSight
+from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.setup.plants import study_plant
+from activemirror.studies.engine.recorder import Recorder, read_results
+from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
 __all__ = ["PLANTS", "run_study", "run_study_metrics", "results_name", "load_model", "model_folder", "make_history",
            "make_controllers", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",
@@ -100,7 +100,7 @@ def _stiffness(cfg, fe) -> np.ndarray:
     if cfg.stiffness.lower() == "true":
         flex = fe.actuator_flexibility()
         return np.linalg.inv(0.5 * (flex + flex.T))
-    from activemirror.identification.workflow import load_identified  # noqa: PLC0415
+    from activemirror.studies.identify.workflow import load_identified  # noqa: PLC0415
 
     identified = load_identified(cfg.stiffness)
     if not np.array_equal(np.asarray(identified.spoint_ids), fe.actuators.spoint_ids):
@@ -170,7 +170,7 @@ def make_plant(kind: str, fe, cfg, out_dir: Path):
         model = modal_model(fe, cutoff_hz=cfg.cutoff_hz, damping=cfg.damping, residualize=cfg.residualize)
         return ModalEngine(model)
     raise ConfigError(f"make_plant builds the modal engine; the {kind!r} plant needs the whole study (model folder, "
-                      "controller period and delay): activemirror.studies.plants.study_plant")
+                      "controller period and delay): activemirror.studies.setup.plants.study_plant")
 
 
 def los_geometry(fe) -> LineOfSight | None:

@@ -1,6 +1,6 @@
 """Closed-loop runs of the identification workflow on the modal engine (§9, §11).
 
-Three runs, all through ``activemirror.studies.runner.run_closed_loop`` with the Table 2 (4 kHz) mirror
+Three runs, all through ``activemirror.studies.engine.runner.run_closed_loop`` with the Table 2 (4 kHz) mirror
 controller and, where the model has the three attitude outputs, the Table 1 attitude loop:
 
 * :func:`simulated_data` — the simulated identification process (§9): feedforward off, the sensor and actuator
@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .simulated import SettledAverages
-from .static_response import NoiseModel, SteadyData, noise_level
+from activemirror.identification.simulated import SettledAverages
+from activemirror.identification.static_response import NoiseModel, SteadyData, noise_level
 
 __all__ = ["pre_operational_config", "attitude_controller", "simulated_run", "simulated_data", "reference_noise",
            "saturation_free_actuator", "PrecisionRun", "closed_loop_precision", "static_error_prediction"]
@@ -91,8 +91,8 @@ def _settled_run(fe, modal, p_req: np.ndarray, *, level: int, step_s: float, set
                  rng: np.random.Generator, keep_samples: bool, progress: bool, name: str) -> SettledAverages:
     from activemirror.control.mirror import MirrorController  # noqa: PLC0415
     from activemirror.control.presets import table2  # noqa: PLC0415
-    from activemirror.studies.modal_engine import ModalEngine  # noqa: PLC0415
-    from activemirror.studies.runner import CommandHistory, run_closed_loop  # noqa: PLC0415
+    from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
+    from activemirror.studies.engine.runner import CommandHistory, run_closed_loop  # noqa: PLC0415
 
     preset = table2(4000)
     config = pre_operational_config(preset.config, level, step_s)
@@ -194,7 +194,7 @@ def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, history, *, 
     fe, modal : FEModel and its ModalModel (the modal engine's plant)
     stiffness_n_per_m : ndarray (n_act, n_act)
         ``K̄_I`` [N/m] of the static feedforward (incremental, eq. (57)).
-    history : activemirror.studies.runner.CommandHistory
+    history : activemirror.studies.engine.runner.CommandHistory
         Requested positions (§11 uses random shapes of ±100 µm, ``studies.histories.random_shapes``).
     rng : numpy.random.Generator
         Noise of the controllers (seed it identically to compare stiffness matrices on the same noise).
@@ -206,7 +206,7 @@ def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, history, *, 
         Keep every ``decimate``-th sample of the error history.
     operating : (float, MirrorConfig), optional
         Sample period [s] and configuration of the operating mirror controller (e.g. the 10 kHz / 3-sub-step loop
-        of §11 simulation 9, :mod:`activemirror.studies.noise_substeps`); default Table 2 at 4 kHz.
+        of §11 simulation 9, :mod:`activemirror.studies.campaign.noise_substeps`); default Table 2 at 4 kHz.
 
     Notes
     -----
@@ -215,9 +215,9 @@ def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, history, *, 
     """
     from activemirror.control.mirror import MirrorController  # noqa: PLC0415
     from activemirror.control.presets import table2  # noqa: PLC0415
-    from activemirror.studies.modal_engine import ModalEngine  # noqa: PLC0415
-    from activemirror.studies.recorder import Recorder  # noqa: PLC0415
-    from activemirror.studies.runner import run_closed_loop  # noqa: PLC0415
+    from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
+    from activemirror.studies.engine.recorder import Recorder  # noqa: PLC0415
+    from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
 
     if operating is None:
         preset = table2(4000)

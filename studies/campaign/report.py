@@ -18,8 +18,8 @@ import numpy as np
 
 from activemirror.atomic import atomic_write_text
 
-from . import figures
-from .metrics import METRICS
+from activemirror.studies.engine import figures
+from activemirror.studies.engine.metrics import METRICS
 
 __all__ = ["write_report", "expected_text", "format_value"]
 
@@ -42,7 +42,7 @@ def format_value(value) -> str:
 
 def _unit(metric: str) -> str:
     """Unit of a check's metric: :data:`~.metrics.METRICS`, else the identification-noise metrics."""
-    from .campaign import NOISE_METRICS  # noqa: PLC0415
+    from activemirror.studies.campaign.cases import NOISE_METRICS  # noqa: PLC0415
 
     return METRICS.get(metric, NOISE_METRICS.get(metric, ("-",)))[0]
 

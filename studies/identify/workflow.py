@@ -107,16 +107,16 @@ import numpy as np
 from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError, ModelFileError
 
-from .commands import optimized_commands, random_commands
-from .least_squares import StiffnessEstimate, check_command_count, identify_ldl
-from .metrics import (
+from activemirror.identification.commands import optimized_commands, random_commands
+from activemirror.identification.least_squares import StiffnessEstimate, check_command_count, identify_ldl
+from activemirror.identification.metrics import (
     StiffnessErrors,
     format_error_table,
     reference_from_flexibility,
     residual_over_noise,
     stiffness_errors,
 )
-from .static_response import (
+from activemirror.identification.static_response import (
     NoiseModel,
     StaticPlant,
     SteadyData,
@@ -330,7 +330,7 @@ def identify_static(setup: Setup, opts: IdentifyOptions, noise: NoiseModel, rng:
 def _noise(setup: Setup, opts: IdentifyOptions, rng: np.random.Generator) -> NoiseModel:
     if not opts.sigma_from_run:
         return noise_level(opts.noise)
-    from .closed_loop import reference_noise  # noqa: PLC0415
+    from activemirror.studies.identify.closed_loop import reference_noise  # noqa: PLC0415
 
     return reference_noise(setup.fe, setup.modal, level=opts.noise, step_s=opts.step_s,
                            settle_fraction=opts.settle_fraction, steps=REFERENCE_STEPS, rng=rng,
@@ -346,7 +346,7 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
     """
     from tqdm import tqdm  # noqa: PLC0415
 
-    from .closed_loop import simulated_run  # noqa: PLC0415
+    from activemirror.studies.identify.closed_loop import simulated_run  # noqa: PLC0415
 
     bar = tqdm(total=5, desc="identify", unit="phase", disable=not opts.progress, leave=False)
     setup = load_setup(model, opts.residualized, opts.cutoff_hz)
@@ -430,9 +430,9 @@ def _modal_attrs(modal, cutoff_hz: float) -> dict:
 
 def _precision(setup: Setup, est: StiffnessEstimate, opts: IdentifyOptions):
     from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
-    from activemirror.studies.histories import random_shapes  # noqa: PLC0415
+    from activemirror.studies.engine.histories import random_shapes  # noqa: PLC0415
 
-    from .closed_loop import closed_loop_precision  # noqa: PLC0415
+    from activemirror.studies.identify.closed_loop import closed_loop_precision  # noqa: PLC0415
 
     rng = np.random.default_rng(opts.seed + 1)
     history = random_shapes(rng, setup.fe.actuators.count, opts.precision_amplitude_m, opts.precision_steps)

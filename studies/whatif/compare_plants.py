@@ -159,7 +159,7 @@ def modal_plant_data(fe, *, cutoff_hz: float = 1000.0, damping: float = 0.005):
     """(plant, frequencies [Hz], static actuator flexibility [m/N]) of the modal engine (eq. (24)–(26))."""
     from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
 
-    from .modal_engine import ModalEngine  # noqa: PLC0415
+    from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
 
     model = modal_model(fe, cutoff_hz=cutoff_hz, damping=damping, residualize=True)
     ins, outs = model.inputs.slice("actuator_force"), model.outputs.slice("actuator_displacement")
@@ -172,7 +172,7 @@ def guyan_plant_data(fe, model_dir, *, control_dt_s: float, delay_fraction: floa
     """(plant, frequencies [Hz], static actuator flexibility [m/N]) of the Guyan path (eq. (41)–(47))."""
     import scipy.linalg as sla  # noqa: PLC0415
 
-    from .plants import exudyn_plant, reduced_guyan  # noqa: PLC0415
+    from activemirror.studies.setup.plants import exudyn_plant, reduced_guyan  # noqa: PLC0415
 
     gm = reduced_guyan(fe, model_dir, damping=damping)
     w2, phi = sla.eigh(0.5 * (gm.K + gm.K.T), 0.5 * (gm.M + gm.M.T))
@@ -197,7 +197,7 @@ def ffrf_plant_data(fe, model_dir, *, control_dt_s: float, delay_fraction: float
 
     from activemirror.exudyn_model.plant import linearized_modes, linearized_system  # noqa: PLC0415
 
-    from .plants import exudyn_plant  # noqa: PLC0415
+    from activemirror.studies.setup.plants import exudyn_plant  # noqa: PLC0415
 
     plant = exudyn_plant("exudyn", fe, model_dir, control_dt_s=control_dt_s, delay_fraction=delay_fraction,
                          zeta=damping)
@@ -239,7 +239,7 @@ def _static_error(flex: np.ndarray, reference: np.ndarray) -> float:
 def _los_geometry(fe):
     from activemirror.fem_import.reduction.modal import model_grids  # noqa: PLC0415
 
-    from .los import LineOfSight  # noqa: PLC0415
+    from activemirror.studies.engine.los import LineOfSight  # noqa: PLC0415
 
     _, grids = model_grids(fe, None, None)
     if len(grids) != 4:
@@ -254,11 +254,11 @@ def run_plant(plant, fe, settings: ComparisonSettings, *, warm_up: bool = False)
 
     ``warm_up``: first run a 5 ms step untimed (then ``plant.reset()``), so that the timing leaves out the
     one-time compilation of the modal engine's loop; the Exudyn plants' first Jacobian stays in their time."""
-    from .config import ControllerConfig, HistoryConfig  # noqa: PLC0415
-    from .demo import with_shaping  # noqa: PLC0415
-    from .recorder import Recorder  # noqa: PLC0415
-    from .runner import run_closed_loop  # noqa: PLC0415
-    from .study import TOLERANCE_M, make_controllers, make_history  # noqa: PLC0415
+    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig  # noqa: PLC0415
+    from activemirror.studies.demo import with_shaping  # noqa: PLC0415
+    from activemirror.studies.engine.recorder import Recorder  # noqa: PLC0415
+    from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
+    from activemirror.studies.setup.study import TOLERANCE_M, make_controllers, make_history  # noqa: PLC0415
 
     s = settings
     history = make_history(HistoryConfig(kind=s.kind, amplitude_m=s.amplitude_m, steps=s.steps, step_s=s.step_s,
@@ -297,7 +297,7 @@ def compare_plants(fe, model_dir, settings: ComparisonSettings = ComparisonSetti
     ConfigError
         For an unknown plant or a model folder that is not a built reference model (:mod:`.plants`).
     """
-    from .config import ControllerConfig  # noqa: PLC0415
+    from activemirror.studies.setup.config import ControllerConfig  # noqa: PLC0415
 
     unknown = [p for p in plants if p not in PLANT_KINDS]
     if unknown:

@@ -60,7 +60,7 @@ import numpy as np
 from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
 
-from .hinge_whatif import (
+from activemirror.studies.whatif.hinge_whatif import (
     HingeLines,
     hinge_lines_of,
     hinge_modes,
@@ -129,8 +129,8 @@ def whatif_points(stiffness_hz=(), damping_ratio=()) -> list[HingePoint]:
 def base_study(steps: int = 1, step_s: float = 0.5, preset: str = "coarse"):
     """§11 simulation 4 (``reference:sim04_rigid_motions``, variant ``baseline_2hz``) on ``preset`` with
     ``steps`` command steps of ``step_s`` [s]."""
-    from .campaign import reference_study_files  # noqa: PLC0415
-    from .config import apply_overrides, load_study_file  # noqa: PLC0415
+    from activemirror.studies.campaign.cases import reference_study_files  # noqa: PLC0415
+    from activemirror.studies.setup.config import apply_overrides, load_study_file  # noqa: PLC0415
 
     path = next(p for p in reference_study_files() if p.stem == "sim04_rigid_motions")
     cfg = load_study_file(path).variant("baseline_2hz")
@@ -164,7 +164,7 @@ def model_preset(model_dir) -> str:
 def point_id(point: HingePoint, config) -> str:
     """Hash of the point, the study it runs and the code building the FFRF structure
     (:func:`~.plants.plant_data_key`: a point of another structure is not read back)."""
-    from .plants import plant_data_key  # noqa: PLC0415
+    from activemirror.studies.setup.plants import plant_data_key  # noqa: PLC0415
 
     text = json.dumps({"point": dataclasses.asdict(point), "study": dataclasses.asdict(config),
                        "structure": plant_data_key()}, sort_keys=True, default=str)
@@ -178,8 +178,8 @@ def _atomic_json(path: Path, data) -> None:
 def _closed_loop(config, point: HingePoint, fe, model_dir: Path, out_dir: Path, progress: bool, what: dict) -> dict:
     """Run ``config`` on the Exudyn FFRF plant with the petal hinges of ``point`` (``structure`` section of the
     study, :func:`~.study.run_study_metrics`); its :data:`~.metrics.METRICS`."""
-    from .config import StructureConfig  # noqa: PLC0415
-    from .study import run_study_metrics  # noqa: PLC0415
+    from activemirror.studies.setup.config import StructureConfig  # noqa: PLC0415
+    from activemirror.studies.setup.study import run_study_metrics  # noqa: PLC0415
 
     changed = dataclasses.replace(config, plant="exudyn", structure=StructureConfig(point.stiffness_hz,
                                                                                     point.damping_ratio))
@@ -196,7 +196,7 @@ def run_point(point: HingePoint, config, model_dir, out_dir, *, closed_loop: boo
     """
     from activemirror.fem_import.model import FEMODEL_FILE, load_femodel  # noqa: PLC0415
 
-    from .plants import reduced_structure  # noqa: PLC0415
+    from activemirror.studies.setup.plants import reduced_structure  # noqa: PLC0415
 
     model_dir, out_dir = Path(model_dir), Path(out_dir)
     pid = point_id(point, config) + ("" if closed_loop else "-linear")
@@ -238,8 +238,8 @@ def modal_reference(stiffness_hz, config, models_dir, out_dir) -> dict:
     --petal-hinge-hz F``: the same hinge stiffness k = (2πF)²J in the deck, a new MYSTRAN run), built or reused
     under ``models_dir``: F [Hz] -> its :data:`~.metrics.METRICS` (an independent second method for the Exudyn
     connector what-if)."""
-    from .config import replace_path  # noqa: PLC0415
-    from .study import load_model, run_study_metrics  # noqa: PLC0415
+    from activemirror.studies.setup.config import replace_path  # noqa: PLC0415
+    from activemirror.studies.setup.study import load_model, run_study_metrics  # noqa: PLC0415
 
     out = {}
     for f in stiffness_hz:
@@ -428,7 +428,7 @@ _LABELS = {"stiffness_hz": "single-DOF hinge frequency F [Hz] (k = (2πF)²J)",
 
 def _plots(summary: dict, folder: Path) -> None:
     """Metric vs parameter PNGs (the stiffness sweep also vs the lowest linearized hinge mode), atomic."""
-    from . import figures  # noqa: PLC0415
+    from activemirror.studies.engine import figures  # noqa: PLC0415
 
     for sweep, params in (("stiffness", ("stiffness_hz", "hinge_hz_min")), ("damping", ("damping_ratio",))):
         rows = [r for r in summary[sweep] if r["status"] == "ok" and r["max_error_end_nm"] is not None]
@@ -480,8 +480,8 @@ def register(subparsers) -> None:
 def _command(args) -> int:
     import sys  # noqa: PLC0415
 
-    from .config import ModelConfig  # noqa: PLC0415
-    from .study import load_model, model_folder  # noqa: PLC0415
+    from activemirror.studies.setup.config import ModelConfig  # noqa: PLC0415
+    from activemirror.studies.setup.study import load_model, model_folder  # noqa: PLC0415
 
     if args.steps < 1 or not args.step_s > 0 or args.workers < 1:
         raise ConfigError(f"hinge-whatif: --steps {args.steps}, --step-s {args.step_s}, --workers {args.workers}: "

@@ -51,8 +51,8 @@ import numpy as np
 from activemirror.control.mirror import MirrorController
 from activemirror.control.shaping import profile
 
-from .modal_engine import ModalEngine
-from .recorder import SampleBlock
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import SampleBlock
 
 __all__ = ["FusedLoop", "fused_unsupported_reason", "shaped_block"]
 
@@ -404,7 +404,7 @@ def compile_kernel() -> float:
     from activemirror.fem_import.reduction.modal import ModalModel
     from activemirror.fem_import.reduction.signals import Signals
 
-    from .runner import CommandHistory, run_closed_loop
+    from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
     start = time.perf_counter()
     n = 4

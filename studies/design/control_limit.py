@@ -55,8 +55,8 @@ import numpy as np
 from activemirror.atomic import atomic_write, atomic_write_text
 from activemirror.errors import ConfigError, UnstableLoopError
 
-from .config import StudyConfig, apply_overrides
-from .study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
+from activemirror.studies.setup.config import StudyConfig, apply_overrides
+from activemirror.studies.setup.study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
 
 __all__ = ["LimitSettings", "Trial", "LimitResult", "actuator_modal_plant", "mirror_config_at", "trial_steps", "evaluate",
            "stability_limit", "control_limit", "run_control_limit", "write_control_limit", "TOLERANCE_M"]
@@ -196,7 +196,7 @@ def actuator_modal_plant(model, cutoff_hz: float | None = None):
 
 def mirror_config_at(study: StudyConfig, fe, control_hz: float, step_s: float):
     """The study's mirror controller (:func:`.study.make_controllers`) at ``control_hz`` [Hz], as a MirrorConfig."""
-    from .study import make_controllers  # noqa: PLC0415
+    from activemirror.studies.setup.study import make_controllers  # noqa: PLC0415
 
     cfg = dataclasses.replace(study.controller, control_hz=int(round(control_hz)))
     mirror, _ = make_controllers(cfg, fe, step_s)
@@ -209,7 +209,7 @@ def trial_steps(study: StudyConfig, command_hz: float, settings: LimitSettings) 
 
     Examples
     --------
-    >>> from activemirror.studies.config import study_from_dict
+    >>> from activemirror.studies.setup.config import study_from_dict
     >>> s = study_from_dict({"history": {"kind": "step", "steps": 2}})
     >>> [trial_steps(s, c, LimitSettings()) for c in (2.0, 1.0)]      # 8 s at 2 Hz and at 1 Hz
     [16, 8]
@@ -233,10 +233,10 @@ def evaluate(study: StudyConfig, fe, model, control_hz: float, command_hz: float
              steps: int | None = None) -> Trial:
     """Run the study's history at ``control_hz`` [Hz] with command steps of ``1/command_hz`` [s] on the modal
     engine of ``model``; the :class:`Trial` with the largest settled error over the steps."""
-    from .modal_engine import ModalEngine  # noqa: PLC0415
-    from .recorder import Recorder  # noqa: PLC0415
-    from .runner import run_closed_loop  # noqa: PLC0415
-    from .study import make_controllers, make_history  # noqa: PLC0415
+    from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
+    from activemirror.studies.engine.recorder import Recorder  # noqa: PLC0415
+    from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
+    from activemirror.studies.setup.study import make_controllers, make_history  # noqa: PLC0415
 
     cfg = _study_at(study, control_hz, command_hz, steps)
     history = make_history(cfg.history, fe)

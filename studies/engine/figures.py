@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .los import LineOfSight, enclosing_radius  # noqa: E402
+from activemirror.studies.engine.los import LineOfSight, enclosing_radius  # noqa: E402
 
 __all__ = ["response_figure", "force_contributions_figure", "actuator_force_figure", "los_figure", "mirror_shape_figure",
            "step_error_figure", "metric_figure", "save"]

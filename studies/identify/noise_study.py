@@ -34,10 +34,10 @@ import numpy as np
 from activemirror.control.requirements import PRECISION_M
 from activemirror.errors import ConfigError
 
-from .closed_loop import PrecisionRun, closed_loop_precision, reference_noise, static_error_prediction
-from .metrics import StiffnessErrors, stiffness_errors
-from .static_response import NoiseModel, noise_level
-from .workflow import IdentifyOptions, Setup, _commands, identify_static, load_setup
+from activemirror.studies.identify.closed_loop import PrecisionRun, closed_loop_precision, reference_noise, static_error_prediction
+from activemirror.identification.metrics import StiffnessErrors, stiffness_errors
+from activemirror.identification.static_response import NoiseModel, noise_level
+from activemirror.studies.identify.workflow import IdentifyOptions, Setup, _commands, identify_static, load_setup
 
 __all__ = ["NoiseStudyOptions", "LevelResult", "NoiseStudyResult", "run_noise_study", "noise_study",
            "write_noise_study", "format_noise_table", "TOLERANCE_M"]
@@ -199,7 +199,7 @@ def _level(setup: Setup, opts: NoiseStudyOptions, level: int, p_req, steady, his
 
 def run_noise_study(setup: Setup, opts: NoiseStudyOptions) -> NoiseStudyResult:
     """Run the Fig. 39 sweep on a loaded :class:`~.workflow.Setup` (module docstring for the steps)."""
-    from activemirror.studies.histories import random_shapes  # noqa: PLC0415
+    from activemirror.studies.engine.histories import random_shapes  # noqa: PLC0415
 
     seed = opts.identify.seed
     p_req, steady = _commands(opts.identify, setup.plant, setup.fe.actuators.group, np.random.default_rng(seed))
@@ -231,7 +231,7 @@ def write_noise_study(result: NoiseStudyResult, out: Path | str) -> dict[str, Pa
     """Write ``noise_study.h5``, ``noise_study.json`` and ``figures/fig39_noise_study.png`` under ``out``."""
     import h5py  # noqa: PLC0415
 
-    from .workflow import SCHEMA, SCHEMA_VERSION  # noqa: PLC0415
+    from activemirror.studies.identify.workflow import SCHEMA, SCHEMA_VERSION  # noqa: PLC0415
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -5,7 +5,7 @@ dynamic behavior and we have performed the previous simulation using 3 sub-steps
 position. [...] at the end of commanded step the three responses converge to the same solution in spite of
 different stiffness matrices. This confirms the convergence demonstration carried out in section 8."
 
-The Fig. 39 sweep of :mod:`activemirror.identification.noise_study` (the §9 reference run, the static-response
+The Fig. 39 sweep of :mod:`activemirror.studies.identify.noise_study` (the §9 reference run, the static-response
 ``K̄_I`` of every noise level, the precision run at Table 2 / 4 kHz) runs first, unchanged; then each level's
 ``K̄_I`` drives the *operating loop* of this module over the same random ±100 µm history with the same noise seed:
 
@@ -17,7 +17,7 @@ The Fig. 39 sweep of :mod:`activemirror.identification.noise_study` (the §9 ref
 * commands and feedforward forces shaped over half a sub-step (§7 shapes over half the command step; a profile
   longer than a sub-step would still move during the averaging window the next update reads);
 * the actuator range widened at the Table 3 resolution as the Fig. 39 run does
-  (:func:`activemirror.identification.closed_loop.saturation_free_actuator`).
+  (:func:`activemirror.studies.identify.closed_loop.saturation_free_actuator`).
 
 Each level also gets the static floor that its identification error leaves with ``n`` sub-steps: eq. (68)
 iterated ``n`` times per step, ``e_j = (A⁻¹ΔK)^n (p̄_{j-1} - p_j)`` (:func:`substep_floor`), which the sub-steps
@@ -36,7 +36,7 @@ with the modes up to 500 Hz (3134) both radii are the same to 1e-14.  So the loo
 (:func:`activemirror.control.analysis.gain_scale_grid`, ``m`` = ``gain_margin``, default 1.25) at which the
 discrete closed loop (:func:`activemirror.control.analysis.spectral_radius`) of the operating modal model is
 stable at ``s`` and at ``s × m`` (:func:`activemirror.control.analysis.stable_gain_scale`).  The plant is
-:func:`activemirror.studies.control_limit.actuator_modal_plant` with the modes above ``stability_cutoff_hz``
+:func:`activemirror.studies.design.control_limit.actuator_modal_plant` with the modes above ``stability_cutoff_hz``
 (default 400 Hz, over the unstable 297–310 Hz cluster) residualized.  If ``s = 1`` fails the margin it is used
 anyway and the result says so; a loop unstable at the gains it would run with (no stable ``s``, or ``gains:
 preset`` unstable) is not simulated: :func:`noise_study_at` returns the Fig. 39 sweep and the stability record
@@ -126,7 +126,7 @@ def substep_floor(k_true: np.ndarray, k_identified: np.ndarray, kp_n_per_m, posi
     """Settled error [m] at the end of each step with ``substeps`` incremental feedforward updates, (n, n_act).
 
     Eq. (68) per sub-step, ``p̄_{k+1} - p = (K̄ + K_P)⁻¹(K̄ - K̄_I)(p̄_k - p)``, from rest; one sub-step is
-    :func:`activemirror.identification.closed_loop.static_error_prediction`.
+    :func:`activemirror.studies.identify.closed_loop.static_error_prediction`.
 
     Examples
     --------
@@ -260,7 +260,7 @@ def loop_stability(modal, loop: OperatingLoop, step_s: float, *, cache: Path | N
     from activemirror.control.analysis import gain_scale_grid, scale_pd2, stable_gain_scale  # noqa: PLC0415
     from activemirror.control.presets import table2  # noqa: PLC0415
 
-    from .control_limit import actuator_modal_plant  # noqa: PLC0415
+    from activemirror.studies.design.control_limit import actuator_modal_plant  # noqa: PLC0415
 
     dt, config = _config(loop, step_s)
     plant = actuator_modal_plant(modal, loop.stability_cutoff_hz)
@@ -293,7 +293,7 @@ def loop_stability(modal, loop: OperatingLoop, step_s: float, *, cache: Path | N
 
 
 def sensor_range_fraction(run, positions_m: np.ndarray, step_s: float, range_m: float) -> float:
-    """Fraction of the stored samples of a :class:`~activemirror.identification.closed_loop.PrecisionRun` at which
+    """Fraction of the stored samples of a :class:`~activemirror.studies.identify.closed_loop.PrecisionRun` at which
     some actuator displacement lies beyond the position sensor's ±``range_m`` [m] (Table 2: ±0.5 mm).
 
     The run keeps every ``decimate``-th sample (its ``error_m`` against each step's target), so this is a
@@ -308,9 +308,9 @@ def precision_at(fe, modal, stiffness_n_per_m: np.ndarray, history, operating: t
                  rng: np.random.Generator, reference_n_per_m: np.ndarray, lift_saturation: bool = True,
                  decimate: int = 50, progress: bool = False):
     """The closed-loop precision with ``K̄_I`` in the feedforward of the ``operating = (dt [s], MirrorConfig)``
-    loop (:func:`loop_stability`), as an :class:`activemirror.identification.closed_loop.PrecisionRun` (the
+    loop (:func:`loop_stability`), as an :class:`activemirror.studies.identify.closed_loop.PrecisionRun` (the
     largest settled error per step, §11)."""
-    from activemirror.identification.closed_loop import closed_loop_precision  # noqa: PLC0415
+    from activemirror.studies.identify.closed_loop import closed_loop_precision  # noqa: PLC0415
 
     return closed_loop_precision(fe, modal, stiffness_n_per_m, history, rng=rng, lift_saturation=lift_saturation,
                                  reference_n_per_m=reference_n_per_m, decimate=decimate, progress=progress,
@@ -318,7 +318,7 @@ def precision_at(fe, modal, stiffness_n_per_m: np.ndarray, history, operating: t
 
 
 def noise_study_at(model: Path | str, out: Path | str, opts, loop: OperatingLoop, *, cache: Path | str | None = None):
-    """Run the Fig. 39 sweep (``opts``: :class:`activemirror.identification.noise_study.NoiseStudyOptions`), then
+    """Run the Fig. 39 sweep (``opts``: :class:`activemirror.studies.identify.noise_study.NoiseStudyOptions`), then
     every level's ``K̄_I`` in ``loop`` (module docstring).
 
     Returns ``(fig40, fig39, stability)``: the noise-study results and the :class:`LoopStability` of the gains.
@@ -326,9 +326,9 @@ def noise_study_at(model: Path | str, out: Path | str, opts, loop: OperatingLoop
     Fig. 39 one under ``out/fig39``; ``fig40`` is None, and not simulated, when the loop is unstable at its gains
     (``out/operating_loop.json`` says so).  ``cache``: the eigenvalue cache (default ``out/stability_cache.json``).
     """
-    from activemirror.identification.noise_study import run_noise_study, write_noise_study  # noqa: PLC0415
-    from activemirror.identification.workflow import load_setup  # noqa: PLC0415
-    from activemirror.studies.histories import random_shapes  # noqa: PLC0415
+    from activemirror.studies.identify.noise_study import run_noise_study, write_noise_study  # noqa: PLC0415
+    from activemirror.studies.identify.workflow import load_setup  # noqa: PLC0415
+    from activemirror.studies.engine.histories import random_shapes  # noqa: PLC0415
 
     out = Path(out)
     setup = load_setup(model, opts.identify.residualized, opts.identify.cutoff_hz)

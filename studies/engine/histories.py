@@ -14,7 +14,7 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 
-from .runner import CommandHistory
+from activemirror.studies.engine.runner import CommandHistory
 
 __all__ = [
     "single_step",

@@ -129,7 +129,7 @@ class StructureConfig:
 
     The petal hinges are set from the single-DOF estimate of a rigid petal on its hinge line, with the petal
     inertia J the deck books (``components.h5``): :math:`k = (2\pi F)^2 J` and :math:`c = 2\zeta\sqrt{kJ}`
-    (:mod:`~activemirror.studies.hinge_whatif`). They apply to ``plant: exudyn`` only; on the modal engine
+    (:mod:`~activemirror.studies.whatif.hinge_whatif`). They apply to ``plant: exudyn`` only; on the modal engine
     ``model.petal_hinge_hz`` rebuilds the FE model with a hinge of that single-DOF frequency instead.
     """
 

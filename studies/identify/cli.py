@@ -18,7 +18,7 @@ from pathlib import Path
 
 from activemirror.errors import ConfigError
 
-from .workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ, IdentifyOptions, run_identify
+from activemirror.studies.identify.workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ, IdentifyOptions, run_identify
 
 __all__ = ["register"]
 
@@ -99,7 +99,7 @@ def _levels(text: str) -> tuple[int, ...]:
 def _noise_study_command(args: argparse.Namespace, opts: IdentifyOptions) -> int:
     import dataclasses  # noqa: PLC0415
 
-    from .noise_study import NoiseStudyOptions, format_noise_table, noise_study  # noqa: PLC0415
+    from activemirror.studies.identify.noise_study import NoiseStudyOptions, format_noise_table, noise_study  # noqa: PLC0415
 
     if args.method != "static":
         raise ConfigError("--noise-study identifies by the static-response approach (§11); drop --method simulated")

@@ -37,9 +37,9 @@ from tqdm import tqdm
 
 from activemirror.errors import ConfigError, UnstableLoopError
 
-from .fast_loop import FusedLoop, fused_unsupported_reason
-from .plant import Measurement
-from .recorder import Recorder
+from activemirror.studies.engine.fast_loop import FusedLoop, fused_unsupported_reason
+from activemirror.plant import Measurement
+from activemirror.studies.engine.recorder import Recorder
 
 __all__ = ["CommandHistory", "run_closed_loop", "DIVERGENCE_M"]
 
