@@ -37,9 +37,9 @@ from bench_modal_engine import synthetic_model
 from activemirror.control.attitude import AttitudeController
 from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import reference_groups, table1, table2
+from activemirror.plant import Measurement
 from activemirror.studies.engine import fast_loop, histories
 from activemirror.studies.engine.modal_engine import ModalEngine, dense_from_modal
-from activemirror.plant import Measurement
 from activemirror.studies.engine.recorder import Recorder
 from activemirror.studies.engine.runner import run_closed_loop
 

@@ -155,10 +155,10 @@ def _simulated_loop(fe_groups, modal, seconds: float, seed: int, fused):
     """One simulated-process run (pre-operational loop of level 1, attitude loop where the model has one)."""
     from activemirror.control.mirror import MirrorController
     from activemirror.control.presets import table2
-    from activemirror.studies.identify.closed_loop import attitude_controller, pre_operational_config
     from activemirror.identification.simulated import SettledAverages
     from activemirror.studies.engine.modal_engine import ModalEngine
     from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
+    from activemirror.studies.identify.closed_loop import attitude_controller, pre_operational_config
 
     preset = table2(4000)
     rng = np.random.default_rng(seed)

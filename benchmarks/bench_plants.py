@@ -67,9 +67,9 @@ def _plant(kind, fe, model_dir, guyan_ref):
 
 def _closed_loop(plant, fe, duration_s):
     """The closed loop of the module docstring on ``plant`` for ``duration_s`` [s]: (wall/sim, CPU/sim, recorder)."""
-    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
     from activemirror.studies.demo import with_shaping
     from activemirror.studies.engine.runner import run_closed_loop
+    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
     from activemirror.studies.setup.study import make_controllers, make_history
 
     history = make_history(HistoryConfig(kind="step", amplitude_m=1e-6, steps=1, step_s=duration_s), fe)

@@ -28,13 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from activemirror.errors import ConfigError, UnstableLoopError
-
 from activemirror.control.actuator import lag_matrix
 from activemirror.control.config import MirrorConfig
 from activemirror.control.delay import ExtrapolationCoefficients
 from activemirror.control.filters import derivative_cascade, discretize, lowpass
 from activemirror.control.pd2 import scaled_gains
+from activemirror.errors import ConfigError, UnstableLoopError
 
 __all__ = [
     "ModalPlant",

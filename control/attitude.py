@@ -20,10 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activemirror.errors import ConfigError
-
 from activemirror.control.config import AttitudeConfig
 from activemirror.control.quantize import NoiseSource, saturate
+from activemirror.errors import ConfigError
 
 __all__ = ["AttitudeCommand", "AttitudeController"]
 

@@ -6,10 +6,9 @@ import logging
 
 import numpy as np
 
-from activemirror.errors import ConfigError
-
 from activemirror.control.config import DynamicFeedforwardConfig
 from activemirror.control.pd2 import signed_power
+from activemirror.errors import ConfigError
 
 __all__ = ["static_feedforward", "SteadyAverager", "lumped_masses", "DynamicFeedforward", "group_values"]
 

@@ -30,16 +30,20 @@ from typing import NamedTuple
 
 import numpy as np
 
-from activemirror.errors import ConfigError
-
 from activemirror.control.actuator import ActuatorChain
 from activemirror.control.config import MirrorConfig
 from activemirror.control.delay import ExtrapolationCoefficients, ParabolicExtrapolator
-from activemirror.control.feedforward import DynamicFeedforward, SteadyAverager, lumped_masses, static_feedforward
+from activemirror.control.feedforward import (
+    DynamicFeedforward,
+    SteadyAverager,
+    lumped_masses,
+    static_feedforward,
+)
 from activemirror.control.filters import VectorFilter, derivative_cascade, discretize, lowpass
 from activemirror.control.pd2 import pd2_force, scaled_gains, with_feedback_output
 from activemirror.control.quantize import NoiseSource, Quantizer
 from activemirror.control.shaping import Shaper
+from activemirror.errors import ConfigError
 
 __all__ = ["MirrorCommand", "MirrorController"]
 

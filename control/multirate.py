@@ -7,9 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from activemirror.errors import ConfigError
-
 from activemirror.control.protocol import Controller
+from activemirror.errors import ConfigError
 
 __all__ = ["rate_ratio", "HeldController"]
 

@@ -11,10 +11,9 @@ import logging
 
 import numpy as np
 
-from activemirror.errors import ConfigError
-
 from activemirror.control.config import PD2Gains
 from activemirror.control.filters import DiscreteSS
+from activemirror.errors import ConfigError
 
 __all__ = ["signed_power", "scaled_gains", "pd2_force", "with_feedback_output"]
 

@@ -54,8 +54,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activemirror.errors import ConfigError
-
 from activemirror.control.config import (
     ActuatorConfig,
     AttitudeConfig,
@@ -67,6 +65,7 @@ from activemirror.control.config import (
     ShapingConfig,
     StaticFeedforwardConfig,
 )
+from activemirror.errors import ConfigError
 
 __all__ = ["MirrorPreset", "AttitudePreset", "table2", "mirror_preset", "table1", "reference_groups", "TABLE2_COLUMNS",
            "CONTROL_HZ_RANGE", "command_shaping_hz"]

@@ -19,7 +19,6 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
-
 from activemirror.exudyn_model.bodies import _DENSE_LIMIT, FlexibleBody, _body, _rigid_fields
 
 __all__ = ["free_free_body", "attachment_body", "hybrid_body", "point_load"]

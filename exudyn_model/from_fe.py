@@ -22,9 +22,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
-
 from activemirror.exudyn_model.bases import attachment_body, hybrid_body, point_load
-from activemirror.exudyn_model.bodies import RigidBodyData, _centre_of_mass, _rigid_fields, body_from_component, skew
+from activemirror.exudyn_model.bodies import (
+    RigidBodyData,
+    _centre_of_mass,
+    _rigid_fields,
+    body_from_component,
+    skew,
+)
 from activemirror.exudyn_model.interface import DEFAULT_INTERFACE, InterfaceReduction, reduce_interfaces
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure, actuator_frame
 

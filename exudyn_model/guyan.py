@@ -52,11 +52,10 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
-from activemirror.plant import Measurement
-
 from activemirror.exudyn_model import _exudyn
 from activemirror.exudyn_model.settings import SolverSettings, split_pieces, steps_per
 from activemirror.exudyn_model.stepper import Stepper
+from activemirror.plant import Measurement
 
 __all__ = ["GuyanPlant", "GUYAN_SETTINGS"]
 

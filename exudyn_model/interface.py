@@ -41,7 +41,6 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
-
 from activemirror.exudyn_model.bodies import FlexibleBody
 from activemirror.exudyn_model.structure import Structure, _node_rows, _skew, linearized_matrices
 

@@ -35,14 +35,13 @@ import logging
 import numpy as np
 
 from activemirror.errors import ConfigError
-from activemirror.plant import Measurement
-
 from activemirror.exudyn_model.actuation import ActuatorLoads
 from activemirror.exudyn_model.connectors import actuator_offset
 from activemirror.exudyn_model.settings import SolverSettings, split_pieces, steps_per
 from activemirror.exudyn_model.stepper import Stepper
 from activemirror.exudyn_model.structure import Structure
 from activemirror.exudyn_model.system import build_system
+from activemirror.plant import Measurement
 
 __all__ = ["ExudynPlant", "linearized_damping", "linearized_modes", "linearized_system", "damped_modes"]
 

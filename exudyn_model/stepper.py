@@ -12,7 +12,6 @@ from __future__ import annotations
 import logging
 
 from activemirror.errors import UnstableLoopError
-
 from activemirror.exudyn_model.settings import SolverSettings, apply_settings
 
 __all__ = ["Stepper"]

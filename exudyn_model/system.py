@@ -24,7 +24,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
-
 from activemirror.exudyn_model import _exudyn
 from activemirror.exudyn_model.actuation import add_load_object
 from activemirror.exudyn_model.bodies import TRIAD_EPSILON_M, FlexibleBody, RigidBodyData, virtual_rows

@@ -32,7 +32,6 @@ import numpy as np
 import yaml
 
 from activemirror.errors import NastranImportError
-
 from activemirror.fem_import.model import ActuatorMap
 
 __all__ = [

@@ -18,9 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from activemirror.errors import NastranImportError
-
 from activemirror.fem_import._pynastran import pynastran_log, read_bdf
-from activemirror.fem_import.actuators import ComponentMap, actuators_from_mpcs, assign_components, spoint_shapes_from_grids
+from activemirror.fem_import.actuators import (
+    ComponentMap,
+    actuators_from_mpcs,
+    assign_components,
+    spoint_shapes_from_grids,
+)
 from activemirror.fem_import.deck import deck_text
 from activemirror.fem_import.model import ElementBlock, FEModel, Influence, MassProperties, Modes
 from activemirror.fem_import.mystran import mystran_identity, run_mystran

@@ -50,7 +50,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from activemirror.errors import ConfigError
-
 from activemirror.identification.static_response import StaticPlant, SteadyData, steady_response
 
 __all__ = ["random_commands", "OptimizedCommands", "optimized_commands", "SHIFT_KINDS", "FIT_KINDS"]

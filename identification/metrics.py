@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from activemirror.errors import IdentificationError
-
 from activemirror.identification.static_response import NoiseModel
 
 __all__ = [

@@ -13,8 +13,12 @@ import scipy.linalg as sla
 from scipy.linalg.blas import dtrsv as _trsv
 
 from activemirror.errors import IdentificationError
-
-from activemirror.identification.least_squares import DEFAULT_RCOND, PositionScaling, StiffnessEstimate, _rank_from_singular
+from activemirror.identification.least_squares import (
+    DEFAULT_RCOND,
+    PositionScaling,
+    StiffnessEstimate,
+    _rank_from_singular,
+)
 
 __all__ = ["RecursiveLDL", "DEFAULT_EPSILON"]
 

@@ -24,7 +24,6 @@ import logging
 import numpy as np
 
 from activemirror.errors import IdentificationError
-
 from activemirror.identification.static_response import NoiseModel, SteadyData, n_averaged
 
 __all__ = ["SettledAverages"]

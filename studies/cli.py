@@ -153,7 +153,11 @@ def _study_case(path: Path, variant: str | None, preset: str | None):
 
 
 def _control_limit_command(args: argparse.Namespace) -> int:
-    from activemirror.studies.design.control_limit import LimitSettings, run_control_limit, write_control_limit  # noqa: PLC0415
+    from activemirror.studies.design.control_limit import (  # noqa: PLC0415
+        LimitSettings,
+        run_control_limit,
+        write_control_limit,
+    )
     from activemirror.studies.setup.study import load_model  # noqa: PLC0415
 
     cfg = _study_case(args.study, args.variant, args.preset)
@@ -241,7 +245,6 @@ def _register_compare_plants(subparsers) -> None:
 def _compare_plants_command(args: argparse.Namespace) -> int:
     from activemirror.errors import ConfigError  # noqa: PLC0415
     from activemirror.fem_import.model import FEMODEL_FILE, load_femodel  # noqa: PLC0415
-
     from activemirror.studies.whatif.compare_plants import ComparisonSettings, compare_plants  # noqa: PLC0415
 
     if args.steps < 1 or args.step_s <= 0 or args.amplitude_um <= 0 or args.modes < 1:
@@ -288,7 +291,6 @@ def _sweep_command(args: argparse.Namespace) -> int:
 
 def _demo_command(args: argparse.Namespace) -> int:
     from activemirror.errors import ConfigError  # noqa: PLC0415
-
     from activemirror.studies.demo import FFRF_STEP_S, run_demo  # noqa: PLC0415
 
     ffrf_step_s = FFRF_STEP_S if args.ffrf_step_s is None else float(args.ffrf_step_s)

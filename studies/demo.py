@@ -26,7 +26,6 @@ from pathlib import Path
 import numpy as np
 
 from activemirror.errors import ConfigError
-
 from activemirror.studies.setup.config import ControllerConfig, HistoryConfig, ModelConfig, StudyConfig
 from activemirror.studies.setup.study import load_model, run_study, summary_table
 
@@ -69,9 +68,9 @@ def run_shaped_study(config: StudyConfig, out_dir: Path, *, plant: str, fe, mode
                      progress: bool = True) -> tuple[dict, dict]:
     """Run ``config`` like :func:`.study.run_study` with the shaping at ``shaping_hz``; return the summary row
     and the results (:func:`.recorder.read_results`)."""
-    from activemirror.studies.setup import study  # noqa: PLC0415
     from activemirror.studies.engine.recorder import Recorder, read_results  # noqa: PLC0415
     from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
+    from activemirror.studies.setup import study  # noqa: PLC0415
 
     out_dir = Path(out_dir)
     history = study.make_history(config.history, fe)

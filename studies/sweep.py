@@ -55,7 +55,7 @@ import yaml
 
 from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
-
+from activemirror.studies.engine.metrics import METRICS
 from activemirror.studies.setup.config import (
     StudyConfig,
     apply_overrides,
@@ -64,7 +64,6 @@ from activemirror.studies.setup.config import (
     replace_path,
     study_file_from_dict,
 )
-from activemirror.studies.engine.metrics import METRICS
 
 __all__ = ["Sweep", "SweepPoint", "SweepSummary", "load_sweep", "sweep_from_dict", "run_sweep", "run_point",
            "DEFAULT_METRICS"]

@@ -27,9 +27,8 @@ from importlib import resources
 from pathlib import Path
 
 from activemirror.errors import ConfigError
-
-from activemirror.studies.setup.config import Check, StudyConfig, StudyFile, apply_overrides, load_study_file
 from activemirror.studies.engine.metrics import METRICS
+from activemirror.studies.setup.config import Check, StudyConfig, StudyFile, apply_overrides, load_study_file
 
 __all__ = ["NOT_YET", "SPECIAL_KINDS", "NOISE_METRICS", "reference_special_files", "special_kind",
            "run_noise_file", "CaseOutcome", "StudyOutcome", "reference_study_files", "campaign_cases", "evaluate_check",

@@ -259,7 +259,6 @@ def loop_stability(modal, loop: OperatingLoop, step_s: float, *, cache: Path | N
 
     from activemirror.control.analysis import gain_scale_grid, scale_pd2, stable_gain_scale  # noqa: PLC0415
     from activemirror.control.presets import table2  # noqa: PLC0415
-
     from activemirror.studies.design.control_limit import actuator_modal_plant  # noqa: PLC0415
 
     dt, config = _config(loop, step_s)
@@ -326,9 +325,9 @@ def noise_study_at(model: Path | str, out: Path | str, opts, loop: OperatingLoop
     Fig. 39 one under ``out/fig39``; ``fig40`` is None, and not simulated, when the loop is unstable at its gains
     (``out/operating_loop.json`` says so).  ``cache``: the eigenvalue cache (default ``out/stability_cache.json``).
     """
+    from activemirror.studies.engine.histories import random_shapes  # noqa: PLC0415
     from activemirror.studies.identify.noise_study import run_noise_study, write_noise_study  # noqa: PLC0415
     from activemirror.studies.identify.workflow import load_setup  # noqa: PLC0415
-    from activemirror.studies.engine.histories import random_shapes  # noqa: PLC0415
 
     out = Path(out)
     setup = load_setup(model, opts.identify.residualized, opts.identify.cutoff_hz)

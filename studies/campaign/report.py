@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from activemirror.atomic import atomic_write_text
-
 from activemirror.studies.engine import figures
 from activemirror.studies.engine.metrics import METRICS
 

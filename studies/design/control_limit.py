@@ -54,7 +54,6 @@ import numpy as np
 
 from activemirror.atomic import atomic_write, atomic_write_text
 from activemirror.errors import ConfigError, UnstableLoopError
-
 from activemirror.studies.setup.config import StudyConfig, apply_overrides
 from activemirror.studies.setup.study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
 

@@ -68,7 +68,6 @@ from pathlib import Path
 import numpy as np
 
 from activemirror.errors import ConfigError, UnstableLoopError
-
 from activemirror.studies.setup.study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
 
 __all__ = ["TuneSettings", "TuningProblem", "Sample", "TuneResult", "zn_pd_gains", "objective", "tune_gains",
@@ -244,7 +243,6 @@ def _stable(problem: TuningProblem, kp: float, kda: float, kd2a: float, cutoff_h
     from threadpoolctl import threadpool_limits  # noqa: PLC0415
 
     from activemirror.control.analysis import closed_loop_eigenvalues, stability_margin  # noqa: PLC0415
-
     from activemirror.studies.design.control_limit import actuator_modal_plant  # noqa: PLC0415
 
     with threadpool_limits(limits=1, user_api="blas"):
@@ -258,7 +256,6 @@ def objective(problem: TuningProblem, kp: float, kda: float, kd2a: float) -> tup
     from activemirror.control.attitude import AttitudeController  # noqa: PLC0415
     from activemirror.control.mirror import MirrorController  # noqa: PLC0415
     from activemirror.control.presets import table1  # noqa: PLC0415
-
     from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
     from activemirror.studies.engine.recorder import Recorder  # noqa: PLC0415
     from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
@@ -294,7 +291,6 @@ def _start(problem: TuningProblem, settings: TuneSettings) -> tuple[float, float
     from threadpoolctl import threadpool_limits  # noqa: PLC0415
 
     from activemirror.control.analysis import ultimate_gain  # noqa: PLC0415
-
     from activemirror.studies.design.control_limit import actuator_modal_plant  # noqa: PLC0415
 
     with threadpool_limits(limits=1, user_api="blas"):
@@ -395,7 +391,6 @@ def tune_gains(problem: TuningProblem, settings: TuneSettings, *, previous: Tune
 def problem_from_study(study, fe, *, steps: int | None = None) -> TuningProblem:
     """The tuning problem of a study: its modal engine, its controller (any ``control_hz``), its history."""
     from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
-
     from activemirror.studies.setup.config import apply_overrides  # noqa: PLC0415
     from activemirror.studies.setup.study import make_controllers, make_history  # noqa: PLC0415
 

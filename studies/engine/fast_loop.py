@@ -50,7 +50,6 @@ import numpy as np
 
 from activemirror.control.mirror import MirrorController
 from activemirror.control.shaping import profile
-
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.engine.recorder import SampleBlock
 
@@ -403,7 +402,6 @@ def compile_kernel() -> float:
     from activemirror.control.presets import table2
     from activemirror.fem_import.reduction.modal import ModalModel
     from activemirror.fem_import.reduction.signals import Signals
-
     from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
     start = time.perf_counter()

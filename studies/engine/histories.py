@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 
 from activemirror.errors import ConfigError
-
 from activemirror.studies.engine.runner import CommandHistory
 
 __all__ = [

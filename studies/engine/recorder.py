@@ -20,7 +20,6 @@ import h5py
 import numpy as np
 
 from activemirror.control.mirror import MirrorCommand
-
 from activemirror.plant import Measurement
 
 __all__ = ["Recorder", "SampleBlock", "HISTORY_FIELDS", "STEP_FIELDS", "read_results"]

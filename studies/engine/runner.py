@@ -36,9 +36,8 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from activemirror.errors import ConfigError, UnstableLoopError
-
-from activemirror.studies.engine.fast_loop import FusedLoop, fused_unsupported_reason
 from activemirror.plant import Measurement
+from activemirror.studies.engine.fast_loop import FusedLoop, fused_unsupported_reason
 from activemirror.studies.engine.recorder import Recorder
 
 __all__ = ["CommandHistory", "run_closed_loop", "DIVERGENCE_M"]

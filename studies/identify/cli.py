@@ -17,8 +17,12 @@ import sys
 from pathlib import Path
 
 from activemirror.errors import ConfigError
-
-from activemirror.studies.identify.workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ, IdentifyOptions, run_identify
+from activemirror.studies.identify.workflow import (
+    FULL_CUTOFF_HZ,
+    SIMULATED_CUTOFF_HZ,
+    IdentifyOptions,
+    run_identify,
+)
 
 __all__ = ["register"]
 

@@ -33,11 +33,21 @@ import numpy as np
 
 from activemirror.control.requirements import PRECISION_M
 from activemirror.errors import ConfigError
-
-from activemirror.studies.identify.closed_loop import PrecisionRun, closed_loop_precision, reference_noise, static_error_prediction
 from activemirror.identification.metrics import StiffnessErrors, stiffness_errors
 from activemirror.identification.static_response import NoiseModel, noise_level
-from activemirror.studies.identify.workflow import IdentifyOptions, Setup, _commands, identify_static, load_setup
+from activemirror.studies.identify.closed_loop import (
+    PrecisionRun,
+    closed_loop_precision,
+    reference_noise,
+    static_error_prediction,
+)
+from activemirror.studies.identify.workflow import (
+    IdentifyOptions,
+    Setup,
+    _commands,
+    identify_static,
+    load_setup,
+)
 
 __all__ = ["NoiseStudyOptions", "LevelResult", "NoiseStudyResult", "run_noise_study", "noise_study",
            "write_noise_study", "format_noise_table", "TOLERANCE_M"]

@@ -106,7 +106,6 @@ import numpy as np
 
 from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError, ModelFileError
-
 from activemirror.identification.commands import optimized_commands, random_commands
 from activemirror.identification.least_squares import StiffnessEstimate, check_command_count, identify_ldl
 from activemirror.identification.metrics import (
@@ -431,7 +430,6 @@ def _modal_attrs(modal, cutoff_hz: float) -> dict:
 def _precision(setup: Setup, est: StiffnessEstimate, opts: IdentifyOptions):
     from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
     from activemirror.studies.engine.histories import random_shapes  # noqa: PLC0415
-
     from activemirror.studies.identify.closed_loop import closed_loop_precision  # noqa: PLC0415
 
     rng = np.random.default_rng(opts.seed + 1)

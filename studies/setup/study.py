@@ -16,15 +16,14 @@ import numpy as np
 
 from activemirror.control.requirements import PRECISION_M
 from activemirror.errors import ConfigError
-
 from activemirror.studies.engine import figures, histories
-from activemirror.studies.setup.config import PLANTS, StudyConfig, check_study
 from activemirror.studies.engine.los import LineOfSight
 from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics
 from activemirror.studies.engine.modal_engine import ModalEngine
-from activemirror.studies.setup.plants import study_plant
 from activemirror.studies.engine.recorder import Recorder, read_results
 from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
+from activemirror.studies.setup.config import PLANTS, StudyConfig, check_study
+from activemirror.studies.setup.plants import study_plant
 
 __all__ = ["PLANTS", "run_study", "run_study_metrics", "results_name", "load_model", "model_folder", "make_history",
            "make_controllers", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",

@@ -158,7 +158,6 @@ def _elastic_flexibility(w2: np.ndarray, phi: np.ndarray, b: np.ndarray, c: np.n
 def modal_plant_data(fe, *, cutoff_hz: float = 1000.0, damping: float = 0.005):
     """(plant, frequencies [Hz], static actuator flexibility [m/N]) of the modal engine (eq. (24)–(26))."""
     from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
-
     from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
 
     model = modal_model(fe, cutoff_hz=cutoff_hz, damping=damping, residualize=True)
@@ -196,7 +195,6 @@ def ffrf_plant_data(fe, model_dir, *, control_dt_s: float, delay_fraction: float
     import scipy.linalg as sla  # noqa: PLC0415
 
     from activemirror.exudyn_model.plant import linearized_modes, linearized_system  # noqa: PLC0415
-
     from activemirror.studies.setup.plants import exudyn_plant  # noqa: PLC0415
 
     plant = exudyn_plant("exudyn", fe, model_dir, control_dt_s=control_dt_s, delay_fraction=delay_fraction,
@@ -238,7 +236,6 @@ def _static_error(flex: np.ndarray, reference: np.ndarray) -> float:
 
 def _los_geometry(fe):
     from activemirror.fem_import.reduction.modal import model_grids  # noqa: PLC0415
-
     from activemirror.studies.engine.los import LineOfSight  # noqa: PLC0415
 
     _, grids = model_grids(fe, None, None)
@@ -254,10 +251,10 @@ def run_plant(plant, fe, settings: ComparisonSettings, *, warm_up: bool = False)
 
     ``warm_up``: first run a 5 ms step untimed (then ``plant.reset()``), so that the timing leaves out the
     one-time compilation of the modal engine's loop; the Exudyn plants' first Jacobian stays in their time."""
-    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig  # noqa: PLC0415
     from activemirror.studies.demo import with_shaping  # noqa: PLC0415
     from activemirror.studies.engine.recorder import Recorder  # noqa: PLC0415
     from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
+    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig  # noqa: PLC0415
     from activemirror.studies.setup.study import TOLERANCE_M, make_controllers, make_history  # noqa: PLC0415
 
     s = settings

@@ -59,7 +59,6 @@ import numpy as np
 
 from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
-
 from activemirror.studies.whatif.hinge_whatif import (
     HingeLines,
     hinge_lines_of,
@@ -195,7 +194,6 @@ def run_point(point: HingePoint, config, model_dir, out_dir, *, closed_loop: boo
     A point already finished under ``out_dir`` is read back, not rerun.
     """
     from activemirror.fem_import.model import FEMODEL_FILE, load_femodel  # noqa: PLC0415
-
     from activemirror.studies.setup.plants import reduced_structure  # noqa: PLC0415
 
     model_dir, out_dir = Path(model_dir), Path(out_dir)

@@ -15,9 +15,9 @@ from activemirror.studies.campaign.cases import (
     reference_study_files,
     run_campaign,
 )
-from activemirror.studies.setup.config import Check, load_study_file
 from activemirror.studies.engine.metrics import METRICS
 from activemirror.studies.engine.recorder import read_results
+from activemirror.studies.setup.config import Check, load_study_file
 
 #: Every simulation of §11 (study §11, simulations 1-8, and the attitude figures 41-45) has a shipped study file;
 #: simulation 9 (Fig. 39) is a special entry run by the identification package, its 10 kHz / 3-sub-step variant
@@ -213,8 +213,8 @@ def test_quick_campaign_runs_the_10khz_substep_variant_of_simulation_9(quick_cam
     stability search against the rule of control.analysis.stable_gain_scale."""
     import h5py
 
-    from activemirror.studies.identify.closed_loop import static_error_prediction
     from activemirror.studies.campaign.noise_substeps import substep_floor
+    from activemirror.studies.identify.closed_loop import static_error_prediction
 
     out, data = quick_campaign
     studies = {s["name"]: s for s in data["studies"]}

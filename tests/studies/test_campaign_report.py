@@ -5,8 +5,8 @@ run, the sensor range left) are printed under its table."""
 import json
 
 from activemirror.studies.campaign.cases import CaseOutcome, StudyOutcome, evaluate_check
-from activemirror.studies.setup.config import Check
 from activemirror.studies.campaign.report import write_report
+from activemirror.studies.setup.config import Check
 
 LOOP_NOTE = "Fig. 40 loop at 10000 Hz, 3 sub-steps: gains x 2.5, max|z| = 1.00114 at 359 Hz (unstable)"
 

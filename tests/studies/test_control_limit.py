@@ -10,7 +10,6 @@ import pytest
 
 from activemirror.control.analysis import closed_loop_eigenvalues, stability_margin
 from activemirror.errors import ConfigError
-from activemirror.studies.setup.config import apply_overrides, study_from_dict
 from activemirror.studies.design.control_limit import (
     LimitSettings,
     actuator_modal_plant,
@@ -20,6 +19,7 @@ from activemirror.studies.design.control_limit import (
     trial_steps,
     write_control_limit,
 )
+from activemirror.studies.setup.config import apply_overrides, study_from_dict
 
 STUDY = {"name": "limit", "model": {"preset": "coarse"}, "output": {"decimate": 40},
          "history": {"kind": "step", "amplitude_m": 1.0e-6, "steps": 2}}

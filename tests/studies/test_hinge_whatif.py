@@ -119,8 +119,8 @@ def coarse(tmp_path_factory, mystran_exe):
     structure is the one ``run --plant exudyn`` uses (:func:`~activemirror.studies.setup.plants.reduced_structure`)."""
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reference import build_reference_model
-    from activemirror.studies.whatif.hinge_whatif import hinge_lines_of
     from activemirror.studies.setup.plants import reduced_structure
+    from activemirror.studies.whatif.hinge_whatif import hinge_lines_of
 
     folder = tmp_path_factory.mktemp("coarse_model")
     fe = load_femodel(build_reference_model("coarse", out_dir=folder, figures=False))
@@ -258,7 +258,12 @@ def test_cli_linear_only_and_a_short_closed_loop_point(coarse, tmp_path):
     import h5py
 
     from activemirror.cli import main
-    from activemirror.studies.whatif.hinge_sweep import HingePoint, base_study, run_point, single_dof_stiffness
+    from activemirror.studies.whatif.hinge_sweep import (
+        HingePoint,
+        base_study,
+        run_point,
+        single_dof_stiffness,
+    )
 
     fe, folder, _, hinges = coarse
     out = tmp_path / "linear"
@@ -290,8 +295,8 @@ def test_modal_sweep_file_runs_the_same_history_as_the_exudyn_what_if():
     from pathlib import Path
 
     import activemirror.studies as studies
-    from activemirror.studies.whatif.hinge_sweep import base_study
     from activemirror.studies.sweep import load_sweep
+    from activemirror.studies.whatif.hinge_sweep import base_study
 
     sweep = load_sweep(Path(studies.__file__).parent / "reference" / "sweeps" / "hinge_stiffness_modal.yaml")
     assert [dict(p.params)["model.petal_hinge_hz"] for p in sweep.points] == [6.0, 12.0, 20.0, 30.0]
@@ -365,9 +370,9 @@ def test_exudyn_sweep_file_is_the_hinge_whatif_of_the_modal_sweep_file():
     from pathlib import Path
 
     import activemirror.studies as studies
-    from activemirror.studies.whatif.hinge_sweep import HingeChange, HingePoint, base_study
     from activemirror.studies.setup.plants import structure_change_of
     from activemirror.studies.sweep import load_sweep
+    from activemirror.studies.whatif.hinge_sweep import HingeChange, HingePoint, base_study
 
     folder = Path(studies.__file__).parent / "reference" / "sweeps"
     exudyn, modal = (load_sweep(folder / f"hinge_stiffness_{p}.yaml") for p in ("exudyn", "modal"))
@@ -391,8 +396,8 @@ def test_two_point_sweep_over_the_hinge_frequency_equals_the_hinge_whatif(coarse
     points of the same single-DOF frequencies: the two routes (sweep file → study configuration → plant; what-if
     point → connector change) give the same metrics, bit for bit, and the two points differ (a 0.1 s command step
     of the §11 simulation 4 history, for time)."""
-    from activemirror.studies.whatif.hinge_sweep import HingePoint, base_study, run_point
     from activemirror.studies.sweep import run_sweep, sweep_from_dict
+    from activemirror.studies.whatif.hinge_sweep import HingePoint, base_study, run_point
 
     _, folder, _, _ = coarse
     config = base_study(steps=1, step_s=0.1)

@@ -41,12 +41,12 @@ def coarse(tmp_path_factory, mystran_exe):
 def _displacements(kind, fe, folder, step_s, shaping_hz):
     """Actuator displacement history [m] (every 4 kHz sample) of one 1 µm command step on plant ``kind``."""
     from activemirror.fem_import.reduction.modal import modal_model
-    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
     from activemirror.studies.demo import with_shaping
     from activemirror.studies.engine.modal_engine import ModalEngine
-    from activemirror.studies.setup.plants import exudyn_plant
     from activemirror.studies.engine.recorder import Recorder
     from activemirror.studies.engine.runner import run_closed_loop
+    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
+    from activemirror.studies.setup.plants import exudyn_plant
     from activemirror.studies.setup.study import make_controllers, make_history
 
     history = make_history(HistoryConfig(kind="step", amplitude_m=STEP_M, steps=1, step_s=step_s), fe)
@@ -101,8 +101,8 @@ def test_run_study_with_exudyn_and_guyan_plants(coarse, tmp_path):
     """``activemirror run STUDY.yaml --plant exudyn|guyan`` (:func:`run_study` with ``plant``): the model found
     in its folder, results and summary rows written like the modal engine's, for the
     same ideal 1 µm step on both."""
-    from activemirror.studies.setup.config import study_from_dict
     from activemirror.studies.engine.recorder import read_results
+    from activemirror.studies.setup.config import study_from_dict
     from activemirror.studies.setup.study import run_study
 
     fe, folder = coarse

@@ -73,8 +73,8 @@ def test_two_hz_step_history_on_coarse_equals_the_table2_controller(tmp_path):
     from activemirror.control.mirror import MirrorController
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reference import build_reference_model
-    from activemirror.studies.setup.config import HistoryConfig, ReductionConfig
     from activemirror.studies.engine.runner import run_closed_loop
+    from activemirror.studies.setup.config import HistoryConfig, ReductionConfig
     from activemirror.studies.setup.study import make_history, make_plant
 
     fe = load_femodel(build_reference_model("coarse", out_dir=tmp_path, figures=False))
