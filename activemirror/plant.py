@@ -5,14 +5,16 @@ and returns what the sensors see at its end::
 
     measurement(t + dt) = plant.advance(actuator_force, attitude_torque, dt)
 
-Three plants implement it: the linear modal engine (:mod:`.modal_engine`), the Exudyn FFRF system and the
-Exudyn Guyan path (``activemirror.exudyn_model``). The runner cannot tell them apart.
+Within one control sample the force changes after the computational delay τ (study Fig. 4a):
+``step_split(held_force, force, torque, τ, dt, next_force=None)``. Three plants implement the protocol: the
+linear modal engine (``activemirror.studies.engine.modal_engine``), the Exudyn FFRF system and the Exudyn Guyan
+path (``activemirror.exudyn_model``). The closed-loop runner cannot tell them apart.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -42,16 +44,36 @@ class Measurement:
     los_points: np.ndarray
 
 
+@runtime_checkable
 class Plant(Protocol):
-    """A structure advanced one zero-order-hold interval at a time."""
+    """A structure advanced one zero-order-hold interval at a time (SI units: N, N·m, s, m, rad).
+
+    Every plant (modal engine, Exudyn FFRF system, Exudyn Guyan path) implements all of it; the runner uses
+    nothing else.
+    """
 
     n_actuators: int
     n_los: int
 
-    def advance(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> Measurement:
-        """Advance by ``dt`` [s] with forces [N] and torques [N·m] held; return the measurement at the end."""
-        ...
-
     def reset(self) -> None:
         """Return to the initial (undeformed, at rest) state."""
+        ...
+
+    def step(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> None:
+        """Advance the state by ``dt`` [s] with forces [N] and torques [N·m] held."""
+        ...
+
+    def step_split(self, held_force: np.ndarray, force: np.ndarray, attitude_torque: np.ndarray, tau: float,
+                   dt: float, next_force: np.ndarray | None = None) -> None:
+        """Advance one sample of ``dt`` [s]: ``held_force`` [N] over the delay ``tau`` [s], then ``force``
+        (study Fig. 4a). ``next_force`` [N] is the force the next sample holds over its delay (None: not known);
+        a plant that integrates exactly over the hold ignores it."""
+        ...
+
+    def measure(self) -> Measurement:
+        """The outputs at the current time."""
+        ...
+
+    def advance(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> Measurement:
+        """:meth:`step`, then :meth:`measure`."""
         ...
