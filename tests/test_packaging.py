@@ -27,3 +27,19 @@ def test_python_control_installed_beside_it_is_a_different_package(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert "site-packages" in proc.stdout
+
+
+def test_every_source_package_is_listed_for_installation():
+    """A wheel (not an editable install) holds only the packages pyproject.toml lists."""
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    config = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]
+    listed = set(config["packages"])
+    found = set()
+    for package, folder in config["package-dir"].items():
+        for init in (root / folder).rglob("__init__.py"):
+            rel = init.parent.relative_to(root / folder).parts
+            found.add(".".join([package, *rel]))
+    assert found - listed == set(), f"add to [tool.setuptools] packages: {sorted(found - listed)}"
