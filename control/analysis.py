@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg
@@ -324,8 +324,6 @@ def spectral_radius(plant: ModalPlant, config: MirrorConfig, dt: float, *,
 def scale_pd2(config: MirrorConfig, scale: float) -> MirrorConfig:
     """``config`` with the feedback gains ``K_P``, ``K_Da``, ``K_D2a`` of eq. (52) multiplied by ``scale``; the
     filters, the feedforward gains ``K_Db``, ``K_D2b`` and the rest unchanged."""
-    from dataclasses import replace  # noqa: PLC0415
-
     g = config.pd2
     return replace(config, pd2=replace(g, kp_n_per_m=g.kp_n_per_m * scale, kda_n_s_per_m=g.kda_n_s_per_m * scale,
                                        kd2a_n_s2_per_m=g.kd2a_n_s2_per_m * scale))
@@ -494,8 +492,6 @@ def ultimate_gain(plant: ModalPlant, config: MirrorConfig, dt: float, *, kp_max_
     UnstableLoopError
         If the loop is unstable already at the tiny gain, or still stable at ``kp_max_n_per_m``.
     """
-    from dataclasses import replace  # noqa: PLC0415
-
     def loop(kp):
         cfg = replace(config, pd2=replace(config.pd2, kp_n_per_m=float(kp), kda_n_s_per_m=0.0, kd2a_n_s2_per_m=0.0))
         return closed_loop_eigenvalues(plant, cfg, dt, stiffness_n_per_m=stiffness_n_per_m)

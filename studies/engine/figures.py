@@ -13,6 +13,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.tri import Triangulation  # noqa: E402
 
 from activemirror.studies.engine.los import LineOfSight, enclosing_radius  # noqa: E402
 
@@ -113,8 +114,6 @@ def mirror_shape_figure(xyz, shape_m, group=None, title: str = "mirror shape") -
     group : (n_a,) int array, optional
         Mirror of each actuator (0 = central); one surface per mirror. Default: one surface.
     """
-    from matplotlib.tri import Triangulation  # noqa: PLC0415
-
     xyz, shape = np.asarray(xyz, float), np.asarray(shape_m, float) * 1e6
     group = np.zeros(len(shape), int) if group is None else np.asarray(group)
     fig = plt.figure(figsize=(7, 5.5))

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activemirror.studies.engine.los import LineOfSight
+from activemirror.studies.engine.los import LineOfSight, enclosing_radius
 
 __all__ = ["METRICS", "ActuatorGeometry", "run_metrics"]
 
@@ -115,8 +115,6 @@ def run_metrics(results: dict, geometry: ActuatorGeometry | None = None, los: Li
 
 
 def _los_metrics(results: dict, los: LineOfSight | None) -> dict:
-    from activemirror.studies.engine.los import enclosing_radius  # noqa: PLC0415
-
     h = results["history"]
     if los is None or not h["los_points"].size:
         return {"los_all_nm": float("nan"), "los_end_nm": float("nan"), "los_settled_nm": float("nan")}
