@@ -70,7 +70,7 @@ def register(subparsers) -> None:
                    f"simulated, {FULL_CUTOFF_HZ:g} (§3) otherwise; the precision check always keeps "
                    f"{FULL_CUTOFF_HZ:g}); outputs stay residualized, so the static response is exact at any "
                    "cut-off, and the settled averages of the simulated process differ from the full model's by "
-                   "far less than their noise (identification.workflow Notes)")
+                   "far less than their noise (docs/design/identification-workflow.md)")
     p.add_argument("--seed", type=int, default=2007)
     p.add_argument("--out", type=Path, required=True, metavar="DIR")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -11,18 +11,11 @@ controller and, where the model has the three attitude outputs, the Table 1 atti
 * :func:`closed_loop_precision` — operation with ``K̄_I`` in the incremental static feedforward (eq. (57)/(62)),
   level-1 noise, the largest settled error per step (Fig. 39, ±200 nm required).
 
-Like :mod:`.workflow` this module reaches into ``control`` and ``studies``; every such import is inside a
-function, so importing ``activemirror.identification`` stays numpy/scipy.
-
-Actuator saturation in the precision check
-------------------------------------------
-Table 3 limits the actuator force to ±0.2 N (16-bit D/A, 6.1 µN step).  §11 runs random shapes of ±25 µm and
-±100 µm whose forces "reach values that are beyond the saturation level" and still settle within 30–80 nm, so
-the study's loop did not clip them.  On the reference models here ±100 µm shapes need up to ~13 N (in-plane
-stiffening through the hinged stingers, issue 3), and a clipped loop with incremental feedforward diverges.
-:func:`saturation_free_actuator` therefore widens the D/A range by powers of two and adds the same number of
-bits (the 6.1 µN resolution of Table 3 is kept) and removes the saturation; :func:`closed_loop_precision` does
-it only when asked (``lift_saturation``).
+**Actuator saturation in the precision check.**  Table 3 limits the force to ±0.2 N (16-bit D/A, 6.1 µN step);
+§11's random shapes have forces "beyond the saturation level" and still settle within 30–80 nm, so the study's
+loop did not clip them.  Here ±100 µm shapes need far more (in-plane stiffening through the hinged stingers) and
+a clipped loop with incremental feedforward diverges, so :func:`saturation_free_actuator` widens the D/A range
+by powers of two with as many more bits (Table 3's resolution kept), when asked (``lift_saturation``).
 """
 
 from __future__ import annotations
@@ -199,7 +192,7 @@ def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, history, *, 
     rng : numpy.random.Generator
         Noise of the controllers (seed it identically to compare stiffness matrices on the same noise).
     lift_saturation : bool
-        Widen the actuator range to twice the largest static force ``|K̄ p_req|`` (module Notes).
+        Widen the actuator range to twice the largest static force ``|K̄ p_req|`` (module docstring).
     reference_n_per_m : ndarray, optional
         ``K̄`` [N/m] for that force estimate (default ``stiffness_n_per_m``).
     decimate : int

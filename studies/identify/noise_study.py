@@ -14,11 +14,9 @@ For each §11 noise level (0: no noise or quantization; 1–3: ``σ_p`` = 30, 90
 
 Besides the measured precision each level carries the static floor that its identification error alone leaves,
 eq. (68) iterated over the history (:func:`.closed_loop.static_error_prediction`), an independent check of the
-closed loop.  The actuator saturation is lifted for step 3 by default (:mod:`.closed_loop` Notes: the study's
-±100 µm forces are beyond 0.2 N as well).
-
-Results: ``noise_study.h5`` (per level ``K̄_I``, errors, precision, prediction), ``noise_study.json`` (the summary
-table) and ``figures/fig39_noise_study.png``, each written atomically.
+closed loop.  The actuator saturation is lifted for step 3 by default (:mod:`.closed_loop`: the study's ±100 µm
+forces are beyond 0.2 N as well).  Results, each written atomically: ``noise_study.h5`` (per level ``K̄_I``,
+errors, precision, prediction), ``noise_study.json`` (the summary table), ``figures/fig39_noise_study.png``.
 """
 
 from __future__ import annotations

@@ -1,98 +1,22 @@
-"""The identification workflow behind ``activemirror identify`` (issue 8): model in, K̄_I and F₀ out.
+"""The identification workflow behind ``activemirror identify``: model in, K̄_I and F₀ out.
 
 :func:`run_identify` loads a saved FE model, makes the commands, obtains the settled averages by the static
 route (eq. (94)–(103)) or the simulated one (closed loop without feedforward), fits eq. (85), compares with the
 reference of eq. (108)/(109), optionally checks the closed-loop precision the estimate gives (Fig. 39), and
 writes ``stiffness.h5`` (:func:`load_identified` reads it, for a study's ``controller.stiffness: path``),
-``errors.txt`` and ``figures/*.png``.  Unlike the numerical core this module reaches across the pipeline (FE
-model, modal engine, controllers, runner, HDF5, matplotlib, tqdm); every such import is inside a function and
-the package ``__init__`` does not import this module, so ``activemirror.identification`` stays numpy/scipy.
+``errors.txt`` and ``figures/*.png``.  It runs the engine, so it lives in ``studies``; the numerical core
+``activemirror.identification`` stays numpy/scipy.
 
 Route ``static``: Table 2 (4 kHz) proportional gains, the residualized flexibility K̄⁻¹ of the FE model
 (eq. (99), reference eq. (109)) or the truncated modal one (eq. (100), reference eq. (108)), the eq. (102)
-errors of the §11 noise level with eq. (103)'s ``n`` — the level's sensor and actuator ``σ`` plus the 16-bit
-``lsb²/12``, or (``sigma_from_run``) the ``σ_p``, ``σ_F`` of a §9 reference run (:mod:`.closed_loop`).  Route
-``simulated``: the closed loop on the modal engine
-with the Table 2 controller (feedforward off, the noise and 16-bit quantization of the level, level 0 without
-either) and the Table 1 attitude loop where the model has attitude outputs (:mod:`.closed_loop`).
-:mod:`.noise_study` runs the Fig. 39 sweep over the noise levels on top of these pieces.
+errors of the §11 noise level with eq. (103)'s ``n`` (the level's sensor and actuator ``σ`` plus the 16-bit
+``lsb²/12``, or with ``sigma_from_run`` the ``σ_p``, ``σ_F`` of a §9 reference run, :mod:`.closed_loop`).
+Route ``simulated``: the closed loop on the modal engine with the Table 2 controller (feedforward off, the noise
+and 16-bit quantization of the level, level 0 without either) and the Table 1 attitude loop where the model has
+attitude outputs (:mod:`.closed_loop`).  :mod:`.noise_study` runs the Fig. 39 sweep on top of these pieces.
 
-Notes
------
-**Modal cut-off of the simulated process** (:data:`SIMULATED_CUTOFF_HZ`, ``--cutoff-hz``).  The simulated
-process uses nothing but the averages over the settled end of each step (eq. (102)/(103)): the last
-``(1 - y) dt_cmd``, after the command shaping (Table 2: a geometric filter at ``2/dt_cmd``, half the step) has
-ended.  A mode far above the shaping frequency and the loop's band responds to the shaped command and to the
-slowly varying forces quasi-statically, and that static part is exactly what residualization supplies at any
-cut-off (eq. (26): ``D = K̄⁻¹ - X_l [ω_l²]⁻¹ X_lᵀ``, so eq. (99) and K̄ are unchanged, ``test_cutoff.py``).  What
-is lost is only its dynamics within the step, which a 4 Hz-shaped step hardly excites; the modes that matter
-are those still ringing within the step (the 0.5 Hz pistons under control, the 5.6 Hz petal hinges) and those
-the controller moves dynamically, all far below 100 Hz on the reference models.  Measured, same commands
-(±10 µm) and seeds, noise level 1, 0.5 s steps, the second half averaged:
-
-===================  =====  =============  =============  ===========  ==================
-model, cut-off       modes  K̄_I diag max  K̄_I diag RMS  Frobenius    CPU (300 steps)
-===================  =====  =============  =============  ===========  ==================
-standard, 1000 Hz    3809   0.3626 %       0.1147 %       1.3314 %     120 s
-standard, 250 Hz     1239   0.3234 %       0.1128 %       1.3304 %     45 s
-standard, 150 Hz      432   0.3302 %       0.1132 %       1.3314 %     22 s
-standard, 100 Hz      279   0.3247 %       0.1133 %       1.3299 %     17 s
-coarse stiff., all    133   0.3908 %       0.1255 %       1.4950 %     14 s
-coarse stiff., 30 Hz   72   0.4066 %       0.1262 %       1.4963 %     11 s
-coarse stiff., 20 Hz   22   100 %          71 %           94 %         9 s
-===================  =====  =============  =============  ===========  ==================
-
-(CPU under load 4-17; the coarse rows are the stiffened-hinge model.)  The truncation itself is isolated by
-noise level 0 (no noise, no quantization; standard, 200 commands): 150 Hz against all 3809 modes changes the
-averaged positions by 1.6e-12 m at most (0.0016 σ_p̄ of level 1), K̄_I by 4.9e-6 of ‖K̄‖ and by 0.09 % of that
-run's own (ringing) error — diagonal RMS 0.043275 % vs 0.043278 %.  At level 1 the estimates differ by 0.20 of the
-noise-driven error for 100, 150 and 250 Hz alike, and the level-1 errors themselves are not larger with the cut:
-consistent with the 16-bit quantization turning the ~1e-12 m differences into another realization of the
-quantization error rather than a bias (not verified further; it does not grow as the cut-off falls, and at
-0.2 it adds 2 % in quadrature).  The coarse
-model (FE modes end at 42.5 Hz, so 100–250 Hz keep every mode there) shows the limit: a cut-off inside the band
-of modes the controller moves (coarse 20–42 Hz) leaves their compliance to the instantaneous residual and the
-loop no longer behaves like the plant (100 % errors); the settle check below flags it (fit residual 0.55 of the
-noise).  150 Hz keeps 1.5× margin over the lowest cut-off measured equal on standard; a model with controlled
-modes above ~100 Hz needs a higher ``--cutoff-hz``.  The Fig. 39 precision check (``--precision-steps``) always
-runs with the modes of §3 (1000 Hz): it is an operating run with fast steps.
-
-End to end, ``activemirror identify model-standard --method simulated`` at Table 3 settings (3000 × 0.5 s,
-4 kHz, level 1 with 16-bit quantization, attitude loop on; 150 Hz, 432 modes): 236 s user + 4 s system CPU,
-30.5 min wall at load 12-22 on the 2-core machine (13 % of a core on average), so about 4 min on a quiet one
-against the 15 min target (all 3809 modes: 0.80 CPU s per simulated second measured above, about 20 min).
-Errors against K̄ (eq. (109)): diagonal max 0.076 %, RMS 0.0245 % (the eq. (102) Gauss–Markov prediction is
-0.0206 %: normalized RMS 1.12), off-diagonal max 0.100 % of sqrt(K_ii K_jj), Frobenius 0.27 %; settle check
-1.01.  The excess over the prediction is mostly a small negative bias of the petal diagonals, mean -0.0145 %
-(standard error 0.002 %; centre -0.005 %), not yet explained: ringing correlated with the commands (the
-noise-free 200-command run shows no significant bias, -0.001 ± 0.004 %) or an errors-in-variables attenuation
-by low-frequency motion in the averaged positions are candidates.
-
-**Settle check and ringing** (issue 8; ``tests/identification/test_ringing.py``).  With the baseline 6 Hz petal
-hinges the 4 Hz shaping of a 0.5 s step excites the petal modes (0.5 % damping: 1/(ζω) ≈ 5.6 s), and they
-still ring in the averaging window.  Coarse baseline model, 200 commands of ±100 µm, level 1; "z" is the RMS over
-the 186 diagonals of (K̄_I,ii - K̄_ii) / std_i with the eq. (102) Gauss–Markov std (1 when noise-limited),
-"residual" the fit residual over the eq. (102) noise (:func:`.metrics.residual_over_noise`), "drift" the RMS
-difference between the two halves of the window (white sensor noise alone: about 2 nm):
-
-======  ==================  ==================  ==================  ==================  ==================
-step    y = 0.5             y = 0.6             y = 0.7             y = 0.8             y = 0.9
-======  ==================  ==================  ==================  ==================  ==================
-0.5 s   z 1.72, res. 1.62   z 1.01, res. 1.03   z 2.19, res. 2.16   z 3.08, res. 3.45   z 3.36, res. 3.15
-        drift 241 nm        391 nm              407 nm              329 nm              207 nm
-1 s     z 1.01, res. 1.00   z 1.02, res. 0.99   z 0.99, res. 1.00   z 0.95, res. 1.00   z 0.95, res. 1.01
-        drift 4.3 nm        2.8 nm              7.1 nm              13.6 nm             16.7 nm
-2 s     z 0.95, res. 0.99   z 1.00, res. 1.00   z 0.99, res. 1.00   z 1.05, res. 0.99   z 1.05, res. 1.00
-======  ==================  ==================  ==================  ==================  ==================
-
-So: (i) the excess is the ringing the residual sees (z and the residual ratio agree); (ii) a shorter window is
-worse, as its average cancels less of a 5.7 Hz oscillation (period 0.176 s; the 0.2 s window of y = 0.6 spans
-about one period and happens to cancel it); (iii) 1 s steps remove it (2 Hz shaping, 56× less drift);
-(iv) it scales with the command amplitude: with the default ±10 µm commands the 0.5 s steps give z 1.02 /
-residual 1.01, noise-limited.  Hence the default stays Table 3's 0.5 s with the second half averaged, the
-settle check warns (residual ratio outside [1/1.2, 1.2]) and names the remedy, ``--step-s 1`` on soft-hinge
-models with large commands; it is a property of the baseline design (§11 asks for ≥ 20 Hz petal modes), not
-of the estimator.
+The simulated route's modal cut-off (:data:`SIMULATED_CUTOFF_HZ`, ``--cutoff-hz``) and its settle check (ringing
+of soft petal hinges in the averaging window) are explained in ``docs/design/identification-workflow.md``.
 """
 
 from __future__ import annotations
@@ -137,10 +61,10 @@ REFERENCE_STEPS = 4  # §9 reference run: "a few times the command step length"
 FULL_CUTOFF_HZ = 1000.0  # §3: modes kept up to 1000 Hz (static route, precision checks)
 #: default modal cut-off of the simulated process [Hz]; the outputs stay residualized (eq. (26)), so the static
 #: response is exact at any cut-off, and the modes above it only act quasi-statically on the settled window
-#: (module Notes, "Modal cut-off of the simulated process")
+#: (docs/design/identification-workflow.md)
 SIMULATED_CUTOFF_HZ = 150.0
 #: settle check of the simulated process: warn when the fit residual and the averaging noise differ by more than
-#: this factor either way (settled runs give 0.99-1.06, module Notes)
+#: this factor either way (settled runs stay well inside it; docs/design/identification-workflow.md)
 SETTLE_RATIO_WARN = 1.2
 FORCE_RANGE_N = (0.1, 0.18)  # optimized commands: high but below the 0.2 N saturation (Table 3)
 
@@ -409,13 +333,12 @@ def _settle_check(est: StiffnessEstimate, data: SteadyData, opts: IdentifyOption
     if ratio < 1.0 / SETTLE_RATIO_WARN:
         logger.warning("settle check failed: the fit residual is only %.3g times the eq. (102) noise of the averages, "
                        "so the loop does not behave as the noise model says (a --cutoff-hz below the modes the "
-                       "controller moves does this: coarse model at 20 Hz, 0.55, K̄_I errors of 100 %%; workflow "
-                       "Notes); raise --cutoff-hz", ratio)
+                       "controller moves does this); raise --cutoff-hz", ratio)
     elif ratio > SETTLE_RATIO_WARN:
         logger.warning("settle check failed: the fit residual is %.3g times the eq. (102) noise of the averages, so "
                        "the averaging window (last %.0f %% of each %g s step) still holds ringing and K̄_I is worse "
                        "than the noise allows; lengthen --step-s (1 s or more on 6 Hz petal hinges) or average "
-                       "over a whole number of periods of the ringing mode (--settle-fraction; workflow Notes)",
+                       "over a whole number of periods of the ringing mode (--settle-fraction)",
                        ratio, 100 * (1 - opts.settle_fraction), opts.step_s)
     return ratio
 
