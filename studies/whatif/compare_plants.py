@@ -1,72 +1,22 @@
-"""Modal engine vs Exudyn Guyan path vs Exudyn FFRF system on one reference model (issue 9, what-if).
+"""Modal engine vs Exudyn Guyan path vs Exudyn FFRF system on one reference model (a what-if).
 
 The same command history and the same Table 2 mirror controller (4000 Hz, true K̄ feedforward, Table 1
 attitude loop) drive the three plants of one built reference model through
 :func:`~.runner.run_closed_loop`; for each plant the table gives
 
 * the first ``n_modes`` elastic eigenfrequencies against the FE (MYSTRAN SOL 103) modes of the model, max
-  relative error (modal engine: its modes, eq. (24)–(26); Guyan path: eigenvalues of the condensed
-  K̃, M̃ of eq. (43); FFRF: Exudyn's linearization of the multibody system at rest);
-* the static flexibility at the actuators against K̄⁻¹ of the influence functions (eq. (22)/(39)), max
-  relative error over the checked columns (all of them for the modal engine and the Guyan path, closed form;
-  :data:`STATIC_COLUMNS` for the FFRF system, one static solve each), each column's error relative to its own
-  norm;
+  relative error (modal engine: its modes, eq. (24)–(26); Guyan path: eigenvalues of the condensed K̃, M̃ of
+  eq. (43); FFRF: Exudyn's linearization at rest); rigid-body modes (below :data:`RIGID_HZ`) are left out;
+* the static flexibility at the actuators against K̄⁻¹ (eq. (22)/(39)), max over the checked columns of each
+  column's error relative to its norm (all columns for the modal engine and the Guyan path, closed form;
+  :data:`STATIC_COLUMNS` for the FFRF system); the self-equilibrated actuator pairs see the elastic modes only;
 * the end-of-step precision (max |error| over the settled part of every command step, §11) [nm];
 * the line-of-sight radii (all samples, end of step) [nm] (§10);
 * the CPU time (``time.process_time``) and wall time per simulated second.
 
-Rigid-body modes (below :data:`RIGID_HZ`) are left out of the frequency comparison; the actuator forces are
-self-equilibrated pairs, so the static response is that of the elastic modes (the rigid null space of K
-projected out).
-
-Noise response (standard model, 2 × 0.5 s, seed 0, end-of-step precision modal / Guyan / FFRF). Noise off
-the plants agree (26.2 / 27.9 / 29.2 nm); with the §7 noise and quantization they gave 56 / 112 / 140 nm. Most
-of the difference was the Exudyn plants' input timing: generalized-α satisfies the equations at the step
-ends, so each zero-order-hold piece given as the value of its steps reached the structure h/2 = 62.5 µs late,
-half again Table 2's 125 µs delay, and the loop amplified the noise more in 200–500 Hz. Evidence: the Guyan
-path converged with h to the exact hold of the modal engine on the Guyan model's own modes and damping
-(112 → 77 → 76 → 73 nm for h = dt/2 … dt/16; exact 70 nm), and that engine with its input delayed by h/2
-reproduced the Exudyn noise response (RMS 11.6 vs 11.1 nm at h = dt/2, 8.84 vs 8.80 nm at h = dt/4; seeds
-0–2). With centred node forces (:func:`activemirror.exudyn_model.settings.split_pieces`, the default) and
-the next sample's held force passed by the runner (``MirrorCommand.force_next_held_n``): 56 / 72 / 78 nm
-(noise off 26.2 / 27.9 / 29.1 nm); centred without the next held force (the sample-end node taking the force
-to continue) gave 56 / 79 / 97 nm. The Guyan path's remaining 16 nm, measured step by step: 56 → 64 nm its
-modes (the modal engine on the Guyan model's modes at ζ = 0.005), → 70 nm its stiffness-proportional damping
-(ζ_i = 0.005 f_i / 500 Hz), → 72 nm the integrator's second-order error.
-
-The FFRF system's 78 nm, measured the same way (same run, seed 0; noise RMS = noise run − noise-free run
-after 0.1 s) with its own linear plant: Exudyn's linearization at rest (M, K, the damping Jacobian C, Euler
-parameters projected out: 618 elastic modes up to 48 kHz; inputs from the ODE2 right-hand side, outputs by
-finite differences; static actuator flexibility within 3.4e-6 of K̄⁻¹) under an exact zero-order hold:
-56 nm (RMS 8.04 nm) → 66 nm (7.46) its modes (the FFRF modes at ζ = 0.005) → 92 nm (10.32) its damping
-distribution (the full, non-proportional modal damping matrix of the damped bodies and undamped joints, as a
-dense exact hold; its diagonal alone 94 nm; the modes at 342 and 344 Hz keep ζ ≈ 9e-4 and carry the noise
-peak at 340 Hz; the modes above 1 kHz do not matter: cut at 1, 2, 4 kHz with a static residual 94–95 nm)
-→ 76 nm (8.76) the integrator: every mode below 2 kHz moved to generalized-α's discrete pole at
-h = 1/8000 s, ρ∞ = 0.8 (Chung–Hulbert amplification matrix, which Exudyn reproduces to 1e-8), against the
-Exudyn run's 78.4 nm (8.80; noise off 29.14 vs 29.13 nm). The integrator's part is its period elongation
-(−0.6 % at 340 Hz; alone 77 nm, its numerical damping alone 93 nm); the pole model also follows Exudyn at
-ρ∞ = 1 (75 vs 72 nm, RMS 8.54 vs 8.36) and at h = dt/4 (95.4 vs 95.5 nm, 11.3 vs 11.2; at dt/8 and dt/16
-98 and 96 nm). So the 78 nm of this run is not converged in h, and with those lightly damped modes the noise
-response of one seed moves by about ±10 % for frequency changes of 1e-4 to 1e-3 (the exact linear plant with
-all frequencies × (1 − 1e-4), (1 − 1.5e-3), (1 + 1e-3): RMS 10.8, 11.5, 9.7 nm; × (1 − 6e-3), about the
-integrator's shift at 340 Hz: 78.0 nm, RMS 8.87). Seeds 1 and 2 (precision / RMS [nm]: FE modal → FFRF modes
-→ its damping → pole model; Exudyn): 57.3/8.00 → 61.1/7.44 → 76.7/8.60 → 85.5/10.34, Exudyn 78.9/9.28;
-54.8/7.95 → 56.0/7.44 → 78.2/9.29 → 73.2/8.58, Exudyn 71.9/8.36. The modes' and the damping distribution's
-steps are systematic (RMS −7 % and +16 … +38 %, the FFRF gap over the three seeds: 56 → 76 nm mean); the
-integrator's step changes sign with the seed (Exudyn against the exact hold: RMS −15, +8, −10 %) and the pole
-model follows it within 0.5, 11 and 2.6 %. Why so sensitive: Table 2's loop at 4 kHz is unstable on the FFRF
-plant. Closed-loop eigenvalues (:func:`activemirror.control.analysis.closed_loop_eigenvalues`, the FFRF modes
-with the diagonal of their damping, residualized above 1 kHz): max |z| = 1.00097, poles at 343.9, 345.6 and
-347.3 Hz with ζ = −1.8e-3, −8.6e-4, −3.5e-4 (FE modal engine: max |z| = 0.99999, least damped there
-ζ = 1.1e-3 at 332 Hz; FFRF modes at ζ = 0.005: least damped 2.1e-3). In the seed-0 runs the 320–370 Hz band
-of the noise response grows over the run (RMS in 0.1–0.3 / 0.3–0.5 / 0.5–0.7 / 0.7–1.0 s: exact hold of the
-FFRF linearization 1.1, 2.3, 4.5, 10.9 nm, a growth rate of about 3.5 /s against ζω = 3.9 /s of the 343.9 Hz
-pole; Exudyn 1.2, 1.8, 3.5, 7.0 nm; FE modal engine 3.0, 3.4, 3.6, 3.3 nm). The FFRF noise-on precision is
-thus the size of a growing oscillation after 1 s, not a steady property; it grows with the run length. On the
-coarse model (FE modes only up to 42.5 Hz, so its
-modal engine is no reference there) the Exudyn FFRF run equals the exact hold of its linearization (noise RMS
-5.40 vs 5.44 nm, noise off 27.69 vs 27.70 nm). Probes: /tmp/h5 (probe2–probe7).
+Why the plants' responses to the §7 noise differ (the Exudyn integrator's input timing, the FFRF system's
+damping distribution, a marginally stable mode cluster near 340 Hz) is explained in
+``docs/design/plant-comparison.md``.
 """
 
 from __future__ import annotations
