@@ -374,7 +374,7 @@ def _unreduced(preset, standard_dir, fe, flex, m_mirror, full_duration):
     import tempfile
     from pathlib import Path
 
-    from activemirror.fem_import.reduction.cli import deck_matrices
+    from activemirror.fem_import.reduction.nastran import deck_matrices
     from activemirror.fem_import.reference.components import prepare_craig_bampton
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -315,9 +315,9 @@ def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150
     from pathlib import Path  # noqa: PLC0415
 
     from activemirror.fem_import.model import load_femodel  # noqa: PLC0415
-    from activemirror.fem_import.reduction.cli import MATRICES_FILE, deck_matrices  # noqa: PLC0415
     from activemirror.fem_import.reduction.craig_bampton import component_models, split_components  # noqa: PLC0415
-    from activemirror.fem_import.reduction.matrices import load_matrices  # noqa: PLC0415
+    from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices  # noqa: PLC0415
+    from activemirror.fem_import.reduction.nastran import deck_matrices  # noqa: PLC0415
     from activemirror.fem_import.reference.components import prepare_craig_bampton  # noqa: PLC0415
 
     model_dir = Path(model_dir)

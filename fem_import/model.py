@@ -22,6 +22,8 @@ from activemirror.errors import ModelFileError
 __all__ = [
     "SCHEMA_VERSION",
     "FEMODEL_FILE",
+    "MODEL_FILES",
+    "model_file",
     "ActuatorMap",
     "ElementBlock",
     "Modes",
@@ -36,6 +38,8 @@ logger = logging.getLogger(__name__)
 
 #: File name of a saved FEModel inside a model folder (``solve --out``, ``model build``, ``identify MODEL_DIR``).
 FEMODEL_FILE = "femodel.h5"
+#: File names under which a model folder may hold its FEModel, the preferred first.
+MODEL_FILES = (FEMODEL_FILE, "model.h5")
 
 #: Version of the HDF5 layout written by :func:`save_femodel`; :func:`load_femodel` accepts only this one.
 SCHEMA_VERSION = 1
@@ -374,6 +378,21 @@ def load_femodel(path: str | os.PathLike) -> FEModel:
             return _read_model(h5)
         except (KeyError, TypeError) as err:
             raise ModelFileError(f"{path}: incomplete FEModel file ({err})") from err
+
+
+def model_file(model_dir: Path) -> Path:
+    """The FEModel file of ``model_dir``: the first of :data:`MODEL_FILES` that exists.
+
+    Raises
+    ------
+    ModelFileError
+        If the folder holds none of them.
+    """
+    for name in MODEL_FILES:
+        if (model_dir / name).is_file():
+            return model_dir / name
+    raise ModelFileError(f"{model_dir}: no {' or '.join(MODEL_FILES)} (write the FE model with "
+                         "`activemirror solve` or save_femodel)")
 
 
 def _read_model(h5: h5py.File) -> FEModel:

@@ -40,8 +40,8 @@ def coarse_cb_components(tmp_path_factory, mystran_exe):
     """``(fe, prep, split, comps)``: the coarse baseline reference model's Craig–Bampton components, built once
     per session for the reduction and the Exudyn reference tests (MYSTRAN results cached by deck hash)."""
     from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.reduction.cli import deck_matrices
     from activemirror.fem_import.reduction.craig_bampton import component_models, split_components
+    from activemirror.fem_import.reduction.nastran import deck_matrices
     from activemirror.fem_import.reference.build import build_reference_model
     from activemirror.fem_import.reference.components import prepare_craig_bampton
 

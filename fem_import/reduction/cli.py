@@ -4,13 +4,13 @@ MODEL_DIR holds the FE model as ``femodel.h5`` (written by ``activemirror solve`
 builder) or ``model.h5``. The Guyan and Craig–Bampton models also need K and M, taken from
 
 1. ``MODEL_DIR/matrices.npz`` (:func:`~activemirror.fem_import.reduction.matrices.save_matrices`), else
-2. MYSTRAN's sparse A-set printout of the model's deck (:func:`~.nastran.a_set_matrices`): the deck given with
+2. MYSTRAN's sparse A-set printout of the model's deck (:func:`~.nastran.deck_matrices`): the deck given with
    ``--deck``, else ``MODEL_DIR/deck/reference_modes.bdf`` (reference model), else the FE model's ``source`` when
    it is a deck; the matrices are saved as ``OUT/matrices.npz``. ``--no-mystran`` skips this step.
 
 Without matrices only the modal models are reported. For a reference model (``components.h5`` beside the FE
-model) the Craig–Bampton bodies are those of issue 4 §3: RBE2s inside one body, the actuator paths condensed
-(:func:`~activemirror.fem_import.reference.components.prepare_craig_bampton`). The bus grid and the line-of-sight grids come from the
+model) the Craig–Bampton bodies are the reference model's components: RBE2s inside one body, the actuator
+paths condensed (:func:`~activemirror.fem_import.reference.components.prepare_craig_bampton`). The bus grid and the line-of-sight grids come from the
 options, else the FE model's metadata (``bus_grid``, ``los_grids``), else the reference model's
 ``components.h5`` (LOS: the secondary-mirror triangle and the image-sensor grid; bus: its heaviest grid).
 """
@@ -23,11 +23,9 @@ import logging
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from activemirror.errors import ModelFileError
-from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reduction.matrices import load_matrices, save_matrices
+from activemirror.fem_import.model import MODEL_FILES, load_femodel, model_file
+from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices
+from activemirror.fem_import.reduction.nastran import deck_matrices, find_deck
 from activemirror.fem_import.reduction.report import (
     DEFAULT_CB_CUTOFF_HZ,
     MODAL,
@@ -35,22 +33,18 @@ from activemirror.fem_import.reduction.report import (
     reduction_report,
     write_report,
 )
+from activemirror.fem_import.reference.components import reference_cb_prepare, reference_grids
 
-__all__ = ["register", "MODEL_FILES", "MATRICES_FILE", "find_deck", "reference_grids", "reference_cb_prepare",
-           "deck_matrices"]
+__all__ = ["register"]
 
 logger = logging.getLogger(__name__)
-
-MODEL_FILES = ("femodel.h5", "model.h5")
-MATRICES_FILE = "matrices.npz"
-_DECK_SUFFIXES = (".bdf", ".dat", ".nas", ".blk")
 
 
 def register(subparsers) -> None:
     """Add the ``reduce`` subcommand."""
     p = subparsers.add_parser("reduce", help="build modal, Guyan and Craig-Bampton models and report their accuracy",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("model_dir", metavar="MODEL_DIR", type=Path, help="folder with femodel.h5 (or model.h5)")
+    p.add_argument("model_dir", metavar="MODEL_DIR", type=Path, help=f"folder with {MODEL_FILES[0]} (or {MODEL_FILES[1]})")
     p.add_argument("--report", metavar="OUT", type=Path, required=True, help="folder for report.md/json and figures")
     p.add_argument("--json", action="store_true", help="also print the report numbers as JSON on stdout")
     p.add_argument("--cutoff-hz", type=float, default=1000.0, help="modal cutoff [Hz] (default 1000)")
@@ -77,70 +71,8 @@ def register(subparsers) -> None:
     p.set_defaults(func=_run)
 
 
-def _model_path(model_dir: Path) -> Path:
-    for name in MODEL_FILES:
-        if (model_dir / name).is_file():
-            return model_dir / name
-    raise ModelFileError(f"{model_dir}: no {' or '.join(MODEL_FILES)} (write the FE model with "
-                         "`activemirror solve` or save_femodel)")
-
-
-def find_deck(model_dir: Path, fe, deck: Path | None) -> Path | None:
-    """The deck to take K and M from: ``deck``, the reference modal deck, or the FE model's source deck."""
-    if deck is not None:
-        if not deck.is_file():
-            raise ModelFileError(f"--deck {deck}: no such file")
-        return deck
-    candidates = [model_dir / "deck" / "reference_modes.bdf", Path(fe.source)]
-    return next((c for c in candidates if c.suffix.lower() in _DECK_SUFFIXES and c.is_file()), None)
-
-
-def reference_grids(model_dir: Path) -> tuple[int | None, tuple[int, ...] | None]:
-    """Bus grid (heaviest grid of the ``bus`` component) and LOS grids from a reference ``components.h5``."""
-    path = model_dir / "components.h5"
-    if not path.is_file():
-        return None, None
-    import h5py  # noqa: PLC0415
-
-    with h5py.File(path, "r") as h5:
-        los = tuple(int(g) for g in h5["los/triangle_grids"][()]) + (int(h5.attrs["sensor_grid"]),)
-        bus = None
-        if "components/bus/grid_ids" in h5:
-            ids, mass = h5["grids/ids"][()], h5["grids/mass"][()]
-            bus_ids = h5["components/bus/grid_ids"][()]
-            sel = np.isin(ids, bus_ids)
-            bus = int(ids[sel][np.argmax(mass[sel])]) if sel.any() else None
-    return bus, los
-
-
-def reference_cb_prepare(model_dir: Path):
-    """The Craig–Bampton preparation of a reference model (``components.h5`` in ``model_dir``), else None."""
-    if not (model_dir / "components.h5").is_file():
-        return None
-    from activemirror.fem_import.reference.components import prepare_craig_bampton  # noqa: PLC0415
-
-    return lambda fe, matrices: prepare_craig_bampton(model_dir, fe, matrices)
-
-
-def deck_matrices(deck: Path, out_dir: Path):
-    """A-set K, M of ``deck`` from MYSTRAN, with the RBE2 links of the deck; saved as ``out_dir/matrices.npz``."""
-    from activemirror.fem_import.reduction.nastran import (  # noqa: PLC0415 (pyNastran only when needed)
-        a_set_matrices,
-        case_requests,
-        rbe2_links,
-        read_deck,
-    )
-
-    bulk, extra = read_deck(deck)
-    links = rbe2_links(bulk)
-    mats = a_set_matrices(bulk, case_control=case_requests(bulk), extra_bulk=extra, name=deck.stem + "_kaa")
-    mats = mats.with_(rigid_links=links if links.size else None)
-    save_matrices(mats, out_dir / MATRICES_FILE)
-    return mats
-
-
 def _run(args) -> int:
-    fe = load_femodel(_model_path(args.model_dir))
+    fe = load_femodel(model_file(args.model_dir))
     bus, los = args.bus_grid, args.los_grids
     if bus is None and not fe.metadata.get("bus_grid") or los is None and not fe.metadata.get("los_grids"):
         ref_bus, ref_los = reference_grids(args.model_dir)

@@ -24,6 +24,7 @@ import scipy.sparse as sp
 from activemirror.errors import ModelFileError, NastranImportError
 
 __all__ = [
+    "MATRICES_FILE",
     "FEMatrices",
     "save_matrices",
     "load_matrices",
@@ -37,6 +38,9 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 _FORMAT = "activemirror.FEMatrices"
+#: File name of saved K and M inside a model folder (the reference-model build, ``activemirror reduce``, the
+#: Exudyn and plant builders).
+MATRICES_FILE = "matrices.npz"
 
 
 @dataclass(frozen=True)

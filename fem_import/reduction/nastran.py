@@ -29,16 +29,19 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from activemirror.errors import ConfigError, NastranImportError
+from activemirror.errors import ConfigError, ModelFileError, NastranImportError
+from activemirror.fem_import._pynastran import pynastran_log, read_bdf
 from activemirror.fem_import.deck import deck_text
 from activemirror.fem_import.mystran import run_mystran
 from activemirror.fem_import.op4 import read_op4
-from activemirror.fem_import.reduction.matrices import FEMatrices
+from activemirror.fem_import.reduction.matrices import MATRICES_FILE, FEMatrices, save_matrices
 
 __all__ = ["g_set_dofs", "g_set_matrices", "read_f06_sparse", "a_set_matrices", "Sol31Result", "sol31_guyan",
-           "case_requests", "rbe2_links", "read_deck"]
+           "case_requests", "rbe2_links", "read_deck", "find_deck", "deck_matrices"]
 
 logger = logging.getLogger(__name__)
+
+_DECK_SUFFIXES = (".bdf", ".dat", ".nas", ".blk")
 
 
 def g_set_dofs(grid_ids: Sequence[int], spoint_ids: Sequence[int]) -> np.ndarray:
@@ -59,8 +62,6 @@ def read_deck(path: str | Path):
     NastranImportError
         If pyNastran cannot read the deck.
     """
-    from activemirror.fem_import._pynastran import pynastran_log, read_bdf  # noqa: PLC0415
-
     path = Path(path)
     if not path.is_file():
         raise NastranImportError(f"{path}: deck not found")
@@ -325,3 +326,23 @@ def sol31_guyan(bulk, master_dofs: np.ndarray, *, case_control: Sequence[str] = 
                 run.folder)
     return Sol31Result(master_dofs=master_dofs, stiffness=0.5 * (k + k.T), mass=0.5 * (m + m.T),
                        fixed_interface_eigenvalues=mats["EIGEN_VA"].ravel(), kxx=mats["KXX"], mxx=mats["MXX"])
+
+
+def find_deck(model_dir: Path, fe, deck: Path | None) -> Path | None:
+    """The deck to take K and M from: ``deck``, the reference modal deck, or the FE model's source deck."""
+    if deck is not None:
+        if not deck.is_file():
+            raise ModelFileError(f"--deck {deck}: no such file")
+        return deck
+    candidates = [model_dir / "deck" / "reference_modes.bdf", Path(fe.source)]
+    return next((c for c in candidates if c.suffix.lower() in _DECK_SUFFIXES and c.is_file()), None)
+
+
+def deck_matrices(deck: Path, out_dir: Path) -> FEMatrices:
+    """A-set K, M of ``deck`` from MYSTRAN, with the RBE2 links of the deck; saved as ``out_dir/matrices.npz``."""
+    bulk, extra = read_deck(deck)
+    links = rbe2_links(bulk)
+    mats = a_set_matrices(bulk, case_control=case_requests(bulk), extra_bulk=extra, name=deck.stem + "_kaa")
+    mats = mats.with_(rigid_links=links if links.size else None)
+    save_matrices(mats, out_dir / MATRICES_FILE)
+    return mats

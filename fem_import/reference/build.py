@@ -51,6 +51,8 @@ from activemirror.fem_import.model import (
 )
 from activemirror.fem_import.mystran import run_mystran
 from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_static
+from activemirror.fem_import.reduction.matrices import MATRICES_FILE, save_matrices
+from activemirror.fem_import.reduction.nastran import a_set_matrices, case_requests, rbe2_links, read_deck
 from activemirror.fem_import.reference import components
 from activemirror.fem_import.reference.builder import COMPONENTS
 from activemirror.fem_import.reference.deck import (
@@ -75,8 +77,6 @@ __all__ = ["build_reference_model", "FEMODEL_FILE", "BUILD_FILE", "MATRICES_FILE
 logger = logging.getLogger(__name__)
 
 BUILD_FILE = "build.json"
-#: A-set K and M of the modal deck (the name the reduction CLI and the Exudyn/plant builders look for).
-MATRICES_FILE = "matrices.npz"
 #: Bump when the build's outputs change for the same decks.
 BUILD_VERSION = "5"
 #: Eigen-solvers of the modal step, the default first.
@@ -224,7 +224,7 @@ def _a_set_matrices(deck: Path, out_dir: Path):
     """MYSTRAN's A-set K, M of the modal ``deck`` with its RBE2 links, saved atomically as ``matrices.npz``.
 
     The same run (same deck text, hence the same cache entry) as
-    :func:`activemirror.fem_import.reduction.cli.deck_matrices`.
+    :func:`activemirror.fem_import.reduction.nastran.deck_matrices`.
 
     Raises
     ------
@@ -232,14 +232,6 @@ def _a_set_matrices(deck: Path, out_dir: Path):
         If the deck has MPCs, RBE2s with fewer than six components or grids with an output frame: the G-set
         recovery of :func:`.eigen_scipy.grid_shapes_from_a_set` covers SPCs and full RBE2s only.
     """
-    from activemirror.fem_import.reduction.matrices import save_matrices  # noqa: PLC0415
-    from activemirror.fem_import.reduction.nastran import (  # noqa: PLC0415 (pyNastran only when needed)
-        a_set_matrices,
-        case_requests,
-        rbe2_links,
-        read_deck,
-    )
-
     bulk, extra = read_deck(deck)
     partial = [e for e, el in bulk.rigid_elements.items() if el.type != "RBE2" or "".join(sorted(str(el.cm))) != "123456"]
     if bulk.mpcs or partial or any(int(n.cd or 0) != 0 for n in bulk.nodes.values()):

@@ -29,9 +29,12 @@ import h5py
 import numpy as np
 
 from activemirror.errors import ModelFileError
+from activemirror.fem_import.reduction.component_prep import prepare_components
 from activemirror.fem_import.reference.builder import COMPONENTS
 
-__all__ = ["COMPONENTS_FILE", "rigid_properties", "component_table", "save_components", "load_components"]
+__all__ = ["COMPONENTS_FILE", "CB_GROUPS", "rigid_properties", "component_table", "save_components",
+           "load_components", "reference_grids", "actuator_path_condensation", "prepare_craig_bampton",
+           "reference_cb_prepare"]
 
 logger = logging.getLogger(__name__)
 
@@ -129,7 +132,26 @@ def load_components(path: Path) -> dict:
     return out
 
 
-#: Craig–Bampton bodies of the reference model (issue 4 §3, issue 5): every FE component is a body of its own
+def reference_grids(model_dir: Path) -> tuple[int | None, tuple[int, ...] | None]:
+    """Bus grid (heaviest grid of the ``bus`` component) and LOS grids from a reference ``components.h5``.
+
+    ``(None, None)`` when ``model_dir`` holds no components file.
+    """
+    path = Path(model_dir) / COMPONENTS_FILE
+    if not path.is_file():
+        return None, None
+    with h5py.File(path, "r") as h5:
+        los = tuple(int(g) for g in h5["los/triangle_grids"][()]) + (int(h5.attrs["sensor_grid"]),)
+        bus = None
+        if "components/bus/grid_ids" in h5:
+            ids, mass = h5["grids/ids"][()], h5["grids/mass"][()]
+            bus_ids = h5["components/bus/grid_ids"][()]
+            sel = np.isin(ids, bus_ids)
+            bus = int(ids[sel][np.argmax(mass[sel])]) if sel.any() else None
+    return bus, los
+
+
+#: Craig–Bampton bodies of the reference model (one Exudyn body each): every FE component is a body of its own
 #: except these. The payload repository and the baffle join the bus (the central structure); the actuator
 #: grids (stingers and actuator bodies) are condensed into the actuator path between the mirror attachment
 #: grid and the back-plane grid.
@@ -159,7 +181,7 @@ def actuator_path_condensation(data: dict) -> dict:
 
 
 def prepare_craig_bampton(model_dir, fe, matrices):
-    """The reference model's FE model and matrices ready for the Craig–Bampton split (issue 4 §3).
+    """The reference model's FE model and matrices ready for the Craig–Bampton split.
 
     Bodies: central mirror, six petal mirrors, central back-plane, six petal back-planes, spike, solar panels
     and the bus (with the payload repository and the baffle, :data:`CB_GROUPS`); the RBE2s become internal
@@ -168,9 +190,15 @@ def prepare_craig_bampton(model_dir, fe, matrices):
     (:func:`actuator_path_condensation`). Returns a
     :class:`~activemirror.fem_import.reduction.component_prep.PreparedComponents`.
     """
-    from activemirror.fem_import.reduction.component_prep import prepare_components  # noqa: PLC0415
-
     data = load_components(Path(model_dir) / COMPONENTS_FILE)
     return prepare_components(fe, matrices, groups=CB_GROUPS, condensed=actuator_path_condensation(data),
                               notes=("reference model: payload repository and baffle in the bus body; RBE2 "
                                      "independent grids in their dependents' body; actuator paths condensed",))
+
+
+def reference_cb_prepare(model_dir: Path):
+    """The Craig–Bampton preparation ``(fe, matrices) -> PreparedComponents`` of a reference model
+    (:func:`prepare_craig_bampton` on ``components.h5`` in ``model_dir``), else None."""
+    if not (Path(model_dir) / COMPONENTS_FILE).is_file():
+        return None
+    return lambda fe, matrices: prepare_craig_bampton(model_dir, fe, matrices)

@@ -109,8 +109,8 @@ def _require_reference(model_dir: Path) -> None:
 
 def _matrices(model_dir: Path, work: Path):
     """A-set K, M of the modal deck: ``model_dir/matrices.npz`` or MYSTRAN's printout (cached by deck hash)."""
-    from activemirror.fem_import.reduction.cli import MATRICES_FILE, deck_matrices  # noqa: PLC0415
-    from activemirror.fem_import.reduction.matrices import load_matrices  # noqa: PLC0415
+    from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices  # noqa: PLC0415
+    from activemirror.fem_import.reduction.nastran import deck_matrices  # noqa: PLC0415
 
     saved = model_dir / MATRICES_FILE
     if saved.is_file():

@@ -121,9 +121,9 @@ def test_fast_step_loop_gives_the_general_route_history_on_the_toy(toy):
 @pytest.mark.slow
 def test_fast_step_loop_gives_the_general_route_history_on_the_coarse_model(tmp_path_factory, mystran_exe):
     from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.reduction.cli import deck_matrices
     from activemirror.fem_import.reduction.guyan import guyan_model
     from activemirror.fem_import.reduction.modal import model_grids
+    from activemirror.fem_import.reduction.nastran import deck_matrices
     from activemirror.fem_import.reference.build import build_reference_model
 
     out = tmp_path_factory.mktemp("guyan_loop_coarse")

@@ -64,7 +64,7 @@ def test_toy_against_the_sum_of_all_modes(toy, round_off):
 def coarse(tmp_path_factory, mystran_exe):
     """``(fe, matrices)`` of the coarse baseline reference model (MYSTRAN runs cached by deck hash)."""
     from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.reduction.cli import deck_matrices
+    from activemirror.fem_import.reduction.nastran import deck_matrices
     from activemirror.fem_import.reference.build import build_reference_model
 
     out = tmp_path_factory.mktemp("frf_coarse")

@@ -26,7 +26,7 @@ SINGLE = 2.0**-24
 def coarse(tmp_path_factory, mystran_exe):
     """``(fe, matrices)`` of the coarse baseline reference model (MYSTRAN runs cached by deck hash)."""
     from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.reduction.cli import deck_matrices
+    from activemirror.fem_import.reduction.nastran import deck_matrices
     from activemirror.fem_import.reference.build import build_reference_model
 
     out = tmp_path_factory.mktemp("guyan_coarse")

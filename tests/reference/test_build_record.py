@@ -90,7 +90,7 @@ def test_scipy_record_slices_and_sturm_counts(coarse_scipy):
 def test_scipy_build_leaves_the_a_set_matrices(coarse_scipy, tmp_path):
     """matrices.npz: the A-set K and M with the RBE2 links, symmetric, and the very matrices the reduction
     CLI's deck_matrices (the Craig–Bampton step's fallback) gets from the model's modal deck."""
-    from activemirror.fem_import.reduction.cli import deck_matrices
+    from activemirror.fem_import.reduction.nastran import deck_matrices
 
     mats = load_matrices(coarse_scipy / MATRICES_FILE)
     assert mats.set_name == "A" and mats.rigid_links is not None and mats.rigid_links.shape[1] == 2
