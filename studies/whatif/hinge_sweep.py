@@ -1,40 +1,15 @@
-r"""Hinge what-if sweeps on the Exudyn FFRF system (issue 9): ``activemirror hinge-whatif``.
+r"""Hinge what-if sweeps on the Exudyn FFRF system: ``activemirror hinge-whatif``.
 
-The connector changes and the linear analysis are :mod:`.hinge_whatif`. A point is a single-DOF target
-frequency F (k = (2πF)²J) or damping ratio ζ (c = 2ζ√(kJ)) of the petal hinges, its linearized hinge modes,
-and the closed-loop run of the rigid-motion history of §11 simulation 4 (``studies/reference/
-sim04_rigid_motions.yaml``, variant ``baseline_2hz``: ±0.5 mm rigid mirror motions, 0.5 s command steps,
-Table 2 controller at 4 kHz, attitude loop on) on the modified Exudyn system, with its settling fraction
-and end-of-step precision (:data:`~.metrics.METRICS`). The threshold is the lowest swept value from which
-on every point meets ±200 nm (study §11: "rigid-motion transients need ≥ 20 Hz hinges").
-
-The closed-loop run is the study with its ``structure`` section set to the point (``structure.hinge_hz`` = F,
-``structure.hinge_damping_ratio`` = ζ, ``plant: exudyn``; :class:`~.config.StructureConfig`) run by
-:func:`~.study.run_study_metrics`, so ``activemirror sweep`` over those paths runs the same closed loops
-(``studies/reference/sweeps/hinge_stiffness_exudyn.yaml``); this module adds the linearized hinge modes, the
-thresholds and the comparison with the modal engine.
-
-Exudyn vs the modal engine: the two damp the hinge modes differently.  The modal engine gives every global
-mode, the six petal-hinge modes included, the reduction's modal damping ζ (0.005); the FFRF system damps each
-body's own modes, and the hinge connectors carry no damper, so hinge modes with 97–98 % of their strain energy in
-the hinges are nearly undamped.  Standard model, this history with one step, noise and quantization off: Exudyn
-5903 nm, modal engine 5691 nm with ζ = 0.005 and 5912 nm with ζ = 1e-4 (0.15 % from Exudyn).  The gap grows
-with ζωt (hinge frequency × simulated time), which fits the larger differences reported at the stiffened points
-(30–40 % on coarse above 16 Hz hinge modes, multi-step histories; not re-measured against a rebuilt model here).
-
-At 45 Hz (standard, same history, 1 step): the Exudyn point ``structure.hinge_hz = 45`` on the baseline model
-against the modal engine of the stiffened FE model (``model build`` hinge "stiffened": the same k = (2π·45)²J =
-4.977e5 N·m/rad, J = 6.225 kg·m²; FE petal-hinge modes 21.46–21.73 Hz).  Noise and quantization off: Exudyn
-56.2 nm, modal 53.6 nm with ζ = 0.005 (−4.6 %), 58.4 nm with ζ = 1e-4 on every mode (+3.9 %), 54.2 nm with
-ζ = 1e-4 on the four FE modes at 21.46–21.73 Hz only: at 45 Hz the hinge-mode damping barely matters.  Noise
-and quantization on (controller seeds 0, 1, 2; runner with the next held force passed, 90fec63): Exudyn 81.6,
-78.4, 78.1 nm; modal ζ = 0.005 76.7, 69.3, 74.1 nm (−6.0, −11.6, −5.1 %; seed 3: 76.6 nm); the seed-to-seed
-spread of the modal engine (69–77 nm) is of the order of the gap, but Exudyn is higher for every seed, and the
-hinge damping is not the cause (modal with ζ = 1e-4 on the hinge modes only, seed 0: 78.4 nm); not explained
-further here.  (Before 90fec63 Exudyn's seed 0 gave 90.8 nm with noise, 56.2 nm without.)  ζ = 1e-4 on every mode with
-noise on gives 318 nm, settling fraction 1: the noise then drives the whole lightly damped spectrum, which the
-FFRF bodies damp at 0.005, so the all-modes ζ = 1e-4 engine is no equivalent of the FFRF system with noise on.
-CPU per run (load 2–9): Exudyn 31–34 s (63 s with the structure build), modal 7–9 s.
+A point is a single-DOF target frequency F (k = (2πF)²J) or damping ratio ζ (c = 2ζ√(kJ)) of the petal hinges
+(connector changes and linear analysis: :mod:`.hinge_whatif`), its linearized hinge modes, and the closed loop
+of §11 simulation 4 (``sim04_rigid_motions.yaml``, variant ``baseline_2hz``: ±0.5 mm rigid mirror motions,
+0.5 s steps, Table 2 at 4 kHz, attitude loop on) on the modified Exudyn system, with its settling fraction and
+end-of-step precision (:data:`~.metrics.METRICS`). The threshold is the lowest swept value from which on every
+point meets ±200 nm (§11: "rigid-motion transients need ≥ 20 Hz hinges"). The closed loop is the study with
+``structure.hinge_hz`` = F, ``structure.hinge_damping_ratio`` = ζ, ``plant: exudyn`` run by
+:func:`~.study.run_study_metrics`, as ``activemirror sweep`` runs ``sweeps/hinge_stiffness_exudyn.yaml``; this
+module adds the hinge modes, the thresholds and the comparison with the modal engine, which damps the hinge
+modes differently (``docs/design/hinge-whatif.md``).
 
 Folder layout (every file written atomically)::
 
@@ -59,64 +34,22 @@ import numpy as np
 
 from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
-from activemirror.studies.whatif.hinge_whatif import (
-    HingeLines,
-    hinge_lines_of,
-    hinge_modes,
-    single_dof_damping,
-    single_dof_frequency,
-    single_dof_stiffness,
-    with_hinges,
-)
+from activemirror.studies.setup.hinges import HingePoint, hinge_lines_of, single_dof_frequency, with_hinges
+from activemirror.studies.whatif.hinge_whatif import hinge_modes
 
-__all__ = ["HingePoint", "HingeChange", "whatif_points", "base_study", "model_preset", "point_id", "run_point",
+__all__ = ["whatif_points", "base_study", "model_preset", "point_id", "run_point",
            "modal_reference", "run_whatif", "threshold", "summarize", "summary_markdown", "register", "MODAL_ENGINE_SWEEP_NM", "TOLERANCE_NM"]
 
 logger = logging.getLogger(__name__)
 
 #: Requirement on the end-of-step error (study §11) [nm].
 TOLERANCE_NM = 200.0
-#: Previous session's hinge sweep on the modal engine (coarse, FE model rebuilt per target, sim04 baseline
-#: history; session note "Hinge sweep on the modal engine"): target F [Hz] -> end-of-step error [nm].
+#: A recorded hinge sweep on the modal engine (coarse model, FE model rebuilt per target, sim04 baseline
+#: history), shown beside the Exudyn points: target F [Hz] -> end-of-step error [nm].
 MODAL_ENGINE_SWEEP_NM = {6.0: 14990.0, 12.0: 1647.0, 20.0: 170.0, 45.0: 132.0}
 
 
 # ------------------------------------------------------------------------------------------ the points
-@dataclass(frozen=True)
-class HingePoint:
-    """One what-if: the single-DOF target frequency F [Hz] (None: the model's hinges) and damping ratio ζ [-]."""
-
-    stiffness_hz: float | None = None
-    damping_ratio: float = 0.0
-
-    def __post_init__(self):
-        if self.stiffness_hz is not None and not 0.5 <= self.stiffness_hz <= 200.0:
-            raise ConfigError(f"--stiffness-hz {self.stiffness_hz}: allowed 0.5 … 200 Hz")
-        if not 0.0 <= self.damping_ratio <= 2.0:
-            raise ConfigError(f"--damping-ratio {self.damping_ratio}: allowed 0 … 2 (single-DOF damping ratio)")
-
-    def connector(self, hinges: HingeLines) -> tuple[float, float]:
-        """(k [N·m/rad], c [N·m·s/rad]) per petal hinge line."""
-        k = (hinges.stiffness_nm_per_rad if self.stiffness_hz is None
-             else single_dof_stiffness(self.stiffness_hz, hinges.inertia_kgm2))
-        return k, single_dof_damping(self.damping_ratio, k, hinges.inertia_kgm2)
-
-
-@dataclass(frozen=True)
-class HingeChange:
-    """``Structure -> Structure``: the petal hinges of a reference model's FFRF structure set to ``point``, the
-    hinge lines read from ``model_dir``'s ``components.h5`` — a ``structure_change`` for
-    :func:`~.plants.exudyn_plant` / :func:`~.plants.study_plant` (picklable, for Dask workers)."""
-
-    point: HingePoint
-    model_dir: str
-
-    def __call__(self, structure):
-        hinges = hinge_lines_of(self.model_dir, structure)
-        k, c = self.point.connector(hinges)
-        return with_hinges(structure, hinges, k, c)
-
-
 def whatif_points(stiffness_hz=(), damping_ratio=()) -> list[HingePoint]:
     """Points of a stiffness sweep (no damper) and of a damping sweep (model's stiffness)."""
     points = [HingePoint(float(f)) for f in stiffness_hz] + [HingePoint(None, float(z)) for z in damping_ratio]
@@ -343,7 +276,7 @@ def _row(rec: dict) -> dict:
 
 def summarize(records, config, modal=None) -> dict:
     """Rows of the stiffness sweep and of the damping sweep, their thresholds and the modal-engine comparison
-    (``modal``: F -> metrics of :func:`modal_reference`; the previous session's numbers beside them)."""
+    (``modal``: F -> metrics of :func:`modal_reference`; :data:`MODAL_ENGINE_SWEEP_NM` beside them)."""
     modal = modal or {}
     rows = [_row(r) for r in records]
     stiff = sorted((r for r in rows if r["stiffness_hz"] is not None), key=lambda r: r["stiffness_hz"])
@@ -363,7 +296,7 @@ def summarize(records, config, modal=None) -> dict:
          "exudyn_settle": r["settle_fraction_max"],
          "modal_rebuilt_nm": modal.get(float(r["stiffness_hz"]), {}).get("max_error_end_nm"),
          "modal_rebuilt_settle": modal.get(float(r["stiffness_hz"]), {}).get("settle_fraction_max"),
-         "previous_session_modal_nm": MODAL_ENGINE_SWEEP_NM.get(float(r["stiffness_hz"]))}
+         "recorded_modal_nm": MODAL_ENGINE_SWEEP_NM.get(float(r["stiffness_hz"]))}
         for r in stiff if float(r["stiffness_hz"]) in MODAL_ENGINE_SWEEP_NM or float(r["stiffness_hz"]) in modal]
     return out
 
@@ -409,10 +342,10 @@ def summary_markdown(summary: dict) -> str:
     if summary["modal_engine_overlap"]:
         lines += ["## Against the modal engine on FE models rebuilt per hinge target", "",
                   "modal_rebuilt: the same history on the modal engine of `model build --petal-hinge-hz F` (same "
-                  "hinge stiffness, new MYSTRAN run); previous_session_modal: the last session's modal-engine "
-                  "sweep (coarse, sim04 baseline history, its own step count).", "",
+                  "hinge stiffness, new MYSTRAN run); recorded_modal: a recorded modal-engine sweep of the same "
+                  "kind (coarse, sim04 baseline history, its own step count).", "",
                   *_table(summary["modal_engine_overlap"], ["stiffness_hz", "exudyn_nm", "modal_rebuilt_nm",
-                                                            "previous_session_modal_nm", "exudyn_settle",
+                                                            "recorded_modal_nm", "exudyn_settle",
                                                             "modal_rebuilt_settle"]), ""]
     return "\n".join(lines)
 
@@ -453,7 +386,7 @@ def register(subparsers) -> None:
         "ratio ζ, c = 2ζ√(kJ), at the model's stiffness. Per point: the linearized hinge modes (frequencies, "
         "damping ratios) and the closed-loop rigid-motion history of §11 simulation 4 (±0.5 mm, 0.5 s steps) "
         "with its end-of-step error and settling fraction; OUT/summary.md/.json name the value from which ±200 "
-        "nm is met. The FFRF system costs ~450 CPU s per simulated second on the coarse model.")
+        "nm is met. The FFRF system runs far slower than the modal engine (--linear-only: the modes alone).")
     src = p.add_mutually_exclusive_group()
     src.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
                      help="a reference model folder (femodel.h5, components.h5, deck/) with baseline hinges")

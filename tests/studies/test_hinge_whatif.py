@@ -80,7 +80,7 @@ def test_summary_names_the_threshold_and_writes_figures(tmp_path):
     assert summary["stiffness_threshold"]["lowest_meeting"] == 20.0
     assert summary["stiffness_threshold"]["lowest_meeting_hinge_hz"] == 20.0
     assert summary["damping_threshold"]["met_in_range"] is False
-    assert [r["previous_session_modal_nm"] for r in summary["modal_engine_overlap"]] == [14990.0, 1647.0, 170.0]
+    assert [r["recorded_modal_nm"] for r in summary["modal_engine_overlap"]] == [14990.0, 1647.0, 170.0]
     text = summary_markdown(summary)
     assert "met from **F = 20 Hz** on (linearized hinge modes from 20 Hz)" in text and "no swept value meets" in text
     _plots(summary, tmp_path)
