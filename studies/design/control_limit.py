@@ -1,40 +1,20 @@
-"""The control-frequency limit (issue 9 what-if; study §7): the lowest mirror control frequency that meets ±200 nm.
+"""The control-frequency limit (study §7): the lowest mirror control frequency that meets ±200 nm.
 
 §7: "It has been seen that 2800 Hz represents the lower control frequency limit with a 2 Hz command step, while
-1600 Hz is the limit with 1 Hz command step", after "tests with lower control frequencies aimed at granting the
-required accuracy of 200 nm".  This module repeats those tests on the modal engine:
+1600 Hz is the limit with 1 Hz command step".  This module repeats those tests on the modal engine:
 
 1. **Controller at a trial frequency** ``f``: :func:`activemirror.control.presets.mirror_preset` (the Table 2
-   columns, and their trend in between and beyond), with the study's options (noise, quantization, delay,
-   feedforward, ``controller.stiffness``) as in any study run.
+   columns and their trend) with the study's options (noise, quantization, delay, feedforward, stiffness).
 2. **Stability guide** (lower bracket): :func:`activemirror.control.analysis.lowest_stable_control_frequency`
-   on the discrete closed loop of the same modal model (actuator rows of the mode shapes, residual
-   flexibility eq. (26); the modes the actuators do not see, the attitude rotations, are left out: they are
-   not part of the mirror loop), with the controller of step 1 at every trial frequency.  Below that limit the
-   loop is unstable, so the requirement fails there without a simulation.
-3. **Bisection** on the grid ``k · resolution_hz`` between the highest unstable grid frequency (fails) and
-   ``f_max_hz`` (must meet): each trial runs the study's commanded history with command steps of
-   ``1 / command_hz`` in closed loop (fused loop of :mod:`.fast_loop`) and *meets* when every step's largest
-   actuator error over its settled final 20 % is within ±200 nm (§11).  The answer is the lowest grid frequency
-   that meets with the one a grid step below failing; it assumes that meeting the requirement is monotonic in the
-   frequency (the trials are all recorded, so a reader can see the evidence).
-4. **Trial length.**  Each trial runs at least ``LimitSettings.min_duration_s`` (default 8 s) of simulated time:
-   near the stability limit a loop can diverge slowly, driven by the sensor and actuator noise, and still meet
-   ±200 nm over a short history.  Standard model, 1 µm steps (sim01), 2 Hz command steps, settled error per step
-   [nm]: 1520 Hz, 74 / 107 / 119 / 183 / 226 / 314; 1600 Hz (the Table 2 column), 58 / 100 / 116 / 148 / 215 /
-   362 / 653 / 1215.  The study's two-step history (1 s) met at both, which is how an earlier search reported
-   1440 / 1520 Hz.  The eigenvalues with modes up to 300 Hz (``stability_cutoff_hz = 300``) show why: poles of the
-   141–142 Hz mirror modes at ``|z| = 1.00125`` at 1440 Hz (growth 1.8 /s); the 100 Hz cut-off turns those modes
-   into static flexibility and calls the loop stable from 1037 Hz.  No finite run catches an arbitrarily slow
-   divergence, so give the guide a cut-off above the modes that go unstable (or none) where the eigenvalue
-   problem is affordable.  4 s was still too short: with the 300 Hz cut-off the guide puts the stability limit at
-   2042 Hz, and 4 s trials met at 1880 and 1920 Hz (129 / 130 nm), but over 8 s (16 steps at 2 Hz) their settled
-   errors stay at 52–132 nm for ten steps and then grow, 185 / 264 / 398 / 597 / 875 / 1294 nm (1880 Hz) and
-   153 / 214 / ... / 1250 nm (1920 Hz), while 2040 Hz stays at 125–135 nm through all 16 steps.  8 s trials then
-   give 2000 Hz for both command rates, but 2000 Hz too diverges later: 120–135 nm for 26 steps, 151 ... 212 nm by
-   step 32 (16 s), while 2040 and 2080 Hz stay at 118–143 nm over 16 s.  So a limit found below an approximate
-   guide's is flagged in the table (:func:`_table`); on the standard model the limit is the stability limit,
-   2040 Hz on the 40 Hz grid, for 2 Hz and 1 Hz command steps alike.
+   on the discrete closed loop of the same modal model (actuator rows of the mode shapes, residual flexibility
+   eq. (26), the attitude rotations left out); below it the requirement fails without a simulation.
+3. **Bisection** on the grid ``k · resolution_hz`` between the highest unstable grid frequency and ``f_max_hz``:
+   a trial runs the study's history with ``1 / command_hz`` steps (fused loop of :mod:`.fast_loop`) and meets
+   when every step's largest actuator error over its settled final 20 % is within ±200 nm (§11); meeting is
+   assumed monotonic in the frequency, and every trial is recorded.
+4. **Trial length**: at least ``LimitSettings.min_duration_s`` of simulated time, since near the stability limit
+   a loop can diverge slowly and still meet ±200 nm over a short history; a limit below an approximate guide's
+   is flagged (``docs/design/controller-design.md``).
 
 Results (atomic): ``control_limit.json`` (settings, the stability limit, every trial), ``control_limit.md`` and
 ``control_limit.png`` (largest settled error against the control frequency, per command rate).
@@ -91,13 +71,12 @@ class LimitSettings:
         (:func:`actuator_modal_plant`), which makes its eigenvalue problem smaller (the standard model's 3812
         modes would need a 9000-state one).  The guide is then approximate, so its lower bracket is simulated
         too, and the search goes on below it if the simulation meets the requirement there.  None: every mode.
-        On the standard model 100 Hz is too low: the 141–142 Hz mirror modes go unstable below about
-        the Table 2 frequencies (module docstring, step 4); 300 Hz (1621 modes) costs ~45 s CPU per frequency.
+        Keep it above the modes that go unstable: on the standard model 100 Hz is too low, as mirror modes near
+        140 Hz set the stability limit (``docs/design/controller-design.md``).
     min_duration_s : float or None
         Shortest simulated time of a trial [s] (default 8): a trial runs at least
         ``ceil(min_duration_s · command_hz)`` command steps (:func:`trial_steps`), so that a slowly diverging
-        loop shows it (module docstring, step 4: on the standard model 4 s missed divergences that appear after
-        ~5 s).  None: ``steps`` (or the study history's steps) only.
+        loop shows it (module docstring, step 4).  None: ``steps`` (or the study history's steps) only.
     """
 
     command_hz: tuple[float, ...] = (2.0, 1.0)
@@ -366,8 +345,7 @@ def _below_guide_note(r: LimitResult, settings: LimitSettings) -> str:
     steps = max((t.steps for t in r.trials), default=0)
     return (f"\n**Caution ({r.command_hz:g} Hz steps):** the limit {r.limit_hz:g} Hz is below the stability guide's "
             f"{r.stable_from_hz:.0f} Hz: its {steps}-step trials met, but the guide's poles outside the unit circle "
-            "there mean a slow divergence a longer run may show (standard model: 2000 Hz met over 8 s, passed "
-            "200 nm after 16 s).")
+            "there mean a slow divergence a longer run may show.")
 
 
 def _figure(results, path: Path) -> None:

@@ -1,57 +1,23 @@
-"""PD² gain tuning on the modal engine (issue 9 what-if; study §7): Ziegler–Nichols start, then Monte Carlo.
+"""PD² gain tuning on the modal engine (study §7): Ziegler–Nichols start, then Monte Carlo.
 
-§7: "To determine the controller PD2 gains two step were followed. First standard Ziegler-Nichols tuning rules
-have been used to obtain a starting value of the PD terms. Then an optimization of these gains has been
-performed via a MonteCarlo method."  Here:
+§7: "First standard Ziegler-Nichols tuning rules have been used to obtain a starting value of the PD terms.
+Then an optimization of these gains has been performed via a MonteCarlo method."  Here:
 
-1. **Ziegler–Nichols.**  The ultimate gain ``K_u`` and period ``T_u`` of the proportional-only mirror loop
-   (:func:`activemirror.control.analysis.ultimate_gain`: the discrete closed-loop eigenvalues of the modal model
-   with the whole sensor/filter/delay/actuator chain, ``K_Da = K_D2a = 0``).  The ZN PD rule gives
-   ``K_P = 0.8 K_u`` and ``K_Da = K_P T_d`` with ``T_d = T_u / 8``; ``K_D2a`` starts at 0 (ZN has no
-   second-derivative term).
-2. **Objective** of a gain set (lower is better), from one closed-loop run of the study's commanded history on
-   the modal engine (fused loop) with the same noise seed for every candidate (common random numbers, so the
-   comparison is between gains, not noise draws)::
+1. **Ziegler–Nichols**: the ultimate gain ``K_u`` and period ``T_u`` of the proportional-only mirror loop
+   (:func:`activemirror.control.analysis.ultimate_gain`, discrete closed-loop eigenvalues of the modal model
+   with the whole sensor/filter/delay/actuator chain); ``K_P = 0.8 K_u``, ``K_Da = K_P T_u / 8``, ``K_D2a = 0``.
+2. **Objective** ``J = e_end / 200 nm + s_max`` of one closed-loop run of the study's history on the modal
+   engine (fused loop, the same noise seed for every candidate): ``e_end`` the largest actuator error over the
+   settled final 20 % of any step (§11), ``s_max`` the largest fraction of a step after which every actuator
+   stays within ±200 nm; ``J < 2``: every step ends within ±200 nm; ``J = inf`` for a diverging run or a
+   candidate whose discrete loop is unstable (eigenvalues, checked for every would-be improvement).
+3. **Monte Carlo**, a seeded (1+1) evolution strategy: each candidate is the best so far times log-normal
+   factors ``exp(σ N(0, 1))`` on ``K_P``, ``K_Da``, with ``K_D2a`` moved by ``σ N(0, 1) · K_Da / ω_V`` (``ω_V``
+   the derivative filter of eq. (53)-(54)) and kept ``>= 0``; the best is replaced only by a lower ``J``, and
+   ``σ`` adapts by Rechenberg's one-fifth rule.  The study's own gains are judged beside the result.
 
-       J = e_end / 200 nm + s_max
-
-   ``e_end``: the largest actuator error over the settled final 20 % of any command step (§11's ±200 nm);
-   ``s_max``: the largest fraction of a command step after which every actuator stays within ±200 nm (1 when it
-   never settles).  ``J < 2`` means every step ends within ±200 nm.  A run that diverges, or a gain set whose
-   discrete loop is unstable (eigenvalues, checked for every candidate that would improve on the best), has
-   ``J = inf``.
-3. **Monte Carlo** (seeded ``numpy.random.Generator``), a (1+1) evolution strategy: ``samples`` candidates,
-   each the best so far times independent log-normal factors ``exp(σ N(0, 1))`` on ``K_P`` and ``K_Da``;
-   ``K_D2a`` moves additively by ``σ N(0, 1) · K_Da / ω_V`` (the best's ``K_Da``; ``ω_V`` the derivative
-   filter of eq. (53)-(54), Table 2: 500 Hz) and is kept ``>= 0``.  ``K_D2a = K_Da / ω_V`` puts the crossover of
-   the second-derivative and the derivative terms at the filter's cut-off; on the standard model Table 2's
-   0.0008 N s²/m is 0.2 of that scale and the eigenvalue stability limit at Table 2's ``K_P``, ``K_Da`` lies
-   between 3 and 8 times it (0.01 stable, 0.03 unstable).  (The ZN-based scale ``K_Da T_u / 8`` used before was
-   fixed at the start, 0.07 N s²/m there: every positive step of ``σ ≳ 0.3`` was near or past that limit.)  A candidate replaces the best
-   only when its ``J`` is lower, so the result is never worse than the Ziegler–Nichols start, and the same seed
-   gives the same result.  The spread adapts by Rechenberg's one-fifth rule (``σ × e^{1/3}`` after a success,
-   ``σ × e^{-1/12}`` after a failure, within ``[0.02, 2]``), so a start far from the optimum (as the
-   proportional-only ultimate gain of a lightly damped structure gives: the lowest petal modes go unstable at a
-   few N/m, Table 2 uses 1000 N/m) is left in a few tens of samples.
-
-The study's own gains (Table 2 for the 4 kHz preset) are judged by the same objective beside the result.
-
-Measured on the standard model (``sim01_step``, 2 steps, ``--stability-cutoff 100``, seed 2007; 1894 samples in
-45 min wall, 1.03 CPU s per sample median, load 2-9 on 2 cores): ``K_u`` = 7.95 N/m, ``T_u`` = 0.85 s (a lightly
-damped low petal mode); J of the ZN start 48.5 (9.5 µm), of Table 2 0.643 (56.2 nm, s 0.362), of the best
-0.461 (``K_P`` 2237 N/m, ``K_Da`` 3.20 N s/m, ``K_D2a`` 0.00115 N s²/m: 24.9 nm, s 0.337), found by sample 386;
-the spread sat at its floor 0.02 from about sample 100 and later acceptances moved e_end by tenths of a nm.
-Checked off the tuning set: five other noise seeds 24.0-27.4 nm against Table 2's 53.0-59.7 nm; 16 steps
-48.6 against 99.9 nm; the random ±2 µm history of sim02 (10 steps, saturating forces) fails ±200 nm with both
-(1261 against 2028 nm); factor on all three gains to instability (eigenvalues, modes above 100 Hz static) 7.5
-against Table 2's 3.5.  What J does not see: s_max is set by the 4 Hz command shaping (0.34-0.36 for every
-stable candidate), so J ranks e_end of one noise draw and one step amplitude; it has no stability-margin term.
-
-Results (atomic): ``tune_gains.json`` (settings, the ultimate point, every sample with its CPU time),
-``tune_gains.md`` and ``tune_gains.png`` (objective per sample and the accepted path in the ``K_P``–``K_Da``
-plane).  While the samples run, the JSON and the table are rewritten every 30 s (``complete: false``), so a long
-run that stops keeps what it finished; ``--resume`` goes on from them (the seeded candidates are regenerated and
-checked against the recorded ones) and gives the result of one uninterrupted run.
+Results (atomic): ``tune_gains.json``/``.md``/``.png``, rewritten every 30 s while the samples run (``complete:
+false``; ``--resume`` goes on from them).  Rationale and limits: ``docs/design/controller-design.md``.
 """
 
 from __future__ import annotations
@@ -146,7 +112,7 @@ class TuningProblem:
         Run the Table 1 attitude loop too.
     engine : ModalEngine or None
         The modal engine of ``model``, reset before every run, so that its exact transition coefficients (one
-        ``expm`` per mode, the same for every gain set: 80 % of a run's CPU time on the standard model) are
+        ``expm`` per mode, the same for every gain set: most of a run's CPU time on large models) are
         computed once; None: a new engine per run.
     """
 
