@@ -1,48 +1,22 @@
 """§11 simulation 9, Fig. 40: the identification-noise comparison with the control at 10 kHz and 3 sub-steps.
 
-§11: "to demonstrate the control capabilities we have set the control frequency to 10 KHz to obtain a very good
-dynamic behavior and we have performed the previous simulation using 3 sub-steps inside each main commanded
-position. [...] at the end of commanded step the three responses converge to the same solution in spite of
-different stiffness matrices. This confirms the convergence demonstration carried out in section 8."
+§11: "we have set the control frequency to 10 KHz [...] using 3 sub-steps inside each main commanded position.
+[...] at the end of commanded step the three responses converge to the same solution in spite of different
+stiffness matrices."  The Fig. 39 sweep of :mod:`activemirror.studies.identify.noise_study` runs first,
+unchanged; then each level's ``K̄_I`` drives the *operating loop* over the same random ±100 µm history and noise
+seed: the mirror controller at ``control_hz`` of :func:`activemirror.control.presets.mirror_preset` with PD²
+gains from a stability check (below) or the preset's own (``gains: preset``, unchecked); the incremental static
+feedforward updated ``substeps`` times per step (§8, eq. (64)); commands and forces shaped over half a sub-step;
+the actuator range widened as in Fig. 39 (:func:`~activemirror.studies.identify.closed_loop.saturation_free_actuator`).
+Each level also gets the static floor its identification error leaves, eq. (68) iterated ``n`` times per step,
+``e_j = (A⁻¹ΔK)^n (p̄_{j-1} - p_j)`` (:func:`substep_floor`), which tends to zero as eq. (81)–(82) predict.
 
-The Fig. 39 sweep of :mod:`activemirror.studies.identify.noise_study` (the §9 reference run, the static-response
-``K̄_I`` of every noise level, the precision run at Table 2 / 4 kHz) runs first, unchanged; then each level's
-``K̄_I`` drives the *operating loop* of this module over the same random ±100 µm history with the same noise seed:
-
-* the mirror controller at ``control_hz`` from :func:`activemirror.control.presets.mirror_preset` (filters,
-  noise, 16-bit converters, delay and feedforward as there) with PD² gains chosen by a stability check
-  (``gains: stability``, below; §11: "partly due to higher PD2 gains"), or the preset's own gains
-  (``gains: preset``: at 10 kHz the 4 kHz gains × 2.5, not stability-checked by the preset);
-* the incremental static feedforward updated ``substeps`` times per command step (§8, eq. (64));
-* commands and feedforward forces shaped over half a sub-step (§7 shapes over half the command step; a profile
-  longer than a sub-step would still move during the averaging window the next update reads);
-* the actuator range widened at the Table 3 resolution as the Fig. 39 run does
-  (:func:`activemirror.studies.identify.closed_loop.saturation_free_actuator`).
-
-Each level also gets the static floor that its identification error leaves with ``n`` sub-steps: eq. (68)
-iterated ``n`` times per step, ``e_j = (A⁻¹ΔK)^n (p̄_{j-1} - p_j)`` (:func:`substep_floor`), which the sub-steps
-drive towards zero as eq. (81)–(82) predict.
-
-Gains of the operating loop (``gains: stability``)
---------------------------------------------------
-The study gives no gains for its 10 kHz run.  The preset's trend (the 4 kHz gains × ``f_c / 4000``, 2.5 at
-10 kHz) is unstable on the standard model: ``max |z| = 1.00114`` at 359 Hz with the modes above 400 Hz
-residualized (the 360 Hz oscillation the simulation shows; a 300 Hz cut-off sees a 310 Hz pair at 1.00057
-instead), a limit cycle that the ±0.5 mm sensor range bounds, so every level "settles" at 1.7 mm.  With the
-400 Hz cut-off 1.6 × the 4 kHz gains is still unstable (1.00013 at 356 Hz) and 1 × is stable with the margin
-(0.99999481 at 1 ×, 0.99999482 at 1.25 ×; the slowest pole is a 1.65 Hz mode), so the search picks ``s = 1``;
-with the modes up to 500 Hz (3134) both radii are the same to 1e-14.  So the loop takes the Table 2 4 kHz gains ``K_P, K_Da, K_D2a`` (eq. (52)) ×
-``s``, with ``s`` the largest of ``f_c/4000, f_c/4000/m, f_c/4000/m², …, 1``
-(:func:`activemirror.control.analysis.gain_scale_grid`, ``m`` = ``gain_margin``, default 1.25) at which the
-discrete closed loop (:func:`activemirror.control.analysis.spectral_radius`) of the operating modal model is
-stable at ``s`` and at ``s × m`` (:func:`activemirror.control.analysis.stable_gain_scale`).  The plant is
-:func:`activemirror.studies.design.control_limit.actuator_modal_plant` with the modes above ``stability_cutoff_hz``
-(default 400 Hz, over the unstable 297–310 Hz cluster) residualized.  If ``s = 1`` fails the margin it is used
-anyway and the result says so; a loop unstable at the gains it would run with (no stable ``s``, or ``gains:
-preset`` unstable) is not simulated: :func:`noise_study_at` returns the Fig. 39 sweep and the stability record
-only, since a run would report the sensor-bounded limit cycle as a precision.  Each eigenvalue problem (standard
-model, 400 Hz: 2495 modes; about 112 CPU s on one BLAS thread, four of them for the search, 2026-12-23) is cached
-by the plant's arrays, the controller and ``dt`` in ``stability_cache.json`` under the output folder.
+**Gains** (``gains: stability``; the study gives none for 10 kHz): the Table 2 4 kHz gains ``K_P, K_Da, K_D2a``
+(eq. (52)) × the largest ``s`` of ``f_c/4000, f_c/4000/m, …, 1`` (:func:`activemirror.control.analysis.gain_scale_grid`,
+``m = gain_margin``) at which the discrete closed loop of :func:`~.control_limit.actuator_modal_plant` (modes
+above ``stability_cutoff_hz`` residualized) is stable at ``s`` and ``s × m``
+(:func:`activemirror.control.analysis.stable_gain_scale`); a loop unstable at the gains it would run is not
+simulated (eigenvalues cached in ``OUT/stability_cache.json``; why: ``docs/design/noise-substeps.md``).
 """
 
 from __future__ import annotations

@@ -7,16 +7,14 @@
 # the 4 kHz precision of the same K̄_I for comparison.
 # Gains: the study gives none for 10 kHz ("partly due to higher PD2 gains"). control.presets.mirror_preset's trend
 # (the 4 kHz gains × 2.5) is unstable on the standard model (petal modes near 300-360 Hz, max|z| > 1: a limit cycle
-# that the ±0.5 mm sensor range bounds, 1.7 mm at every level), so `gains: stability` runs the Table 2 4 kHz
+# that the ±0.5 mm sensor range bounds), so `gains: stability` runs the Table 2 4 kHz
 # K_P, K_Da, K_D2a × the largest s of 2.5, 2, 1.6, 1.28, 1 whose discrete closed loop (modes above
 # stability_cutoff_hz residualized) is stable at s and at gain_margin × s; the chosen s, max|z| and the cut-off
 # are in noise_study.json (operating_loop) and each level's metrics and notes. `gains: preset` runs the trend's
 # gains; a loop unstable at the gains it would run is reported "unstable" and not simulated.
-# Standard model (2026-12-23): 2.5 x max|z| 1.00114 at 359 Hz, 1.6 x 1.00013 at 356 Hz, so s = 1 (0.9999948, and
-# stable at 1.25 x). Max settled error per level 0-3 [nm]: 3 sub-steps 5549 / 5702 / 5826 / 6609; 1 sub-step
-# 2376 / 4165 / 10989 / 19614; 4 kHz (Fig. 39) 2385 / 4170 / 10993 / 19629. Sub-stepping removes the K̄_I
-# dependence (eq. (68) floor <= 3.2 nm) but not the dynamic error (a ~3 Hz oscillation in the settled windows that
-# grows over the steps), so the 200 nm checks do not hold here; the checks are the study's and stay as they are.
+# On the standard model the search picks s = 1. Sub-stepping removes the K̄_I dependence (the eq. (68) floor) but
+# not the dynamic error (a slow oscillation in the settled windows that grows over the steps), so the 200 nm
+# checks do not hold there; the checks are the study's and stay as they are (docs/design/noise-substeps.md).
 kind: identification_noise
 name: sim09_identification_noise_10khz
 title: "Simulation 9, Fig. 40: identification noise levels 0-3 at ±100 µm, 10 kHz and 3 sub-steps"
