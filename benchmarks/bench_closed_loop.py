@@ -37,11 +37,14 @@ from bench_modal_engine import synthetic_model
 from activemirror.control.attitude import AttitudeController
 from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import reference_groups, table1, table2
+from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.plant import Measurement
-from activemirror.studies.engine import fast_loop, histories
+from activemirror.studies.engine import histories
 from activemirror.studies.engine.modal_engine import ModalEngine, dense_from_modal
 from activemirror.studies.engine.recorder import Recorder
 from activemirror.studies.engine.runner import run_closed_loop
+from activemirror.studies.engine.warmup import compile_kernel
 
 PRESET = table2(4000)
 DT, TAU = PRESET.dt_s, PRESET.config.delay.fraction * PRESET.dt_s
@@ -69,7 +72,7 @@ class DensePlant:
         self.x[:] = 0.0
         self.u[:] = 0.0
 
-    def step_split(self, held, force, torque, tau, dt) -> None:
+    def step_split(self, held, force, torque, tau, dt, next_force=None) -> None:
         u1 = self.u.copy()
         u1[self._force], u1[self._torque] = held, torque
         self.u[self._force], self.u[self._torque] = force, torque
@@ -108,17 +111,14 @@ def fresh_compile_seconds() -> float:
     """Compile time of the kernel from an empty numba cache, in a subprocess."""
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        out = subprocess.run([sys.executable, "-c", "from activemirror.studies import fast_loop; "
-                              "print(fast_loop.compile_kernel())"], env=env, capture_output=True, text=True,
+        out = subprocess.run([sys.executable, "-c", "from activemirror.studies.engine.warmup import compile_kernel; "
+                              "print(compile_kernel())"], env=env, capture_output=True, text=True,
                              check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
 
 def standard_models(path: str, skip_full: bool):
     """(name, ModalModel, groups, K̄) of the standard model cut at 500 modes and with its full count."""
-    from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.reduction.modal import modal_model
-
     fe = load_femodel(path)
     flex = fe.actuator_flexibility()
     stiffness = np.linalg.inv(0.5 * (flex + flex.T))
@@ -155,7 +155,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()}")
     print(f"numba kernel compile from an empty cache (subprocess): {fresh_compile_seconds():.1f} s")
-    print(f"numba kernel load from the disk cache (this process): {fast_loop.compile_kernel():.2f} s")
+    print(f"numba kernel load from the disk cache (this process): {compile_kernel():.2f} s")
     models = [("synthetic", synthetic_model(500), reference_groups(), np.eye(186) * 1e4)]
     if args.standard:
         start = time.perf_counter()

@@ -24,12 +24,19 @@ Usage: python benchmarks/bench_identification.py [--commands N] [--levels 0 1 2 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
+import resource
 import time
 
 import numpy as np
 
 from activemirror.control import reference_groups
+from activemirror.control.mirror import MirrorController
+from activemirror.control.presets import table2
+from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.reduction.modal import ModalModel, modal_model
+from activemirror.fem_import.reduction.signals import Signals
 from activemirror.identification import (
     RecursiveLDL,
     StaticPlant,
@@ -44,6 +51,11 @@ from activemirror.identification import (
     steady_response,
     stiffness_errors,
 )
+from activemirror.identification.simulated import SettledAverages
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
+from activemirror.studies.identify.closed_loop import attitude_controller, pre_operational_config
+from activemirror.studies.identify.workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ, load_setup
 
 KP, STROKE = 1000.0, 5e-4
 
@@ -72,7 +84,6 @@ def timed(label: str, times: dict, fn, *args, **kwargs):
 
 def load_model(path: str) -> tuple[np.ndarray, np.ndarray]:
     """``(K̄ [N/m], groups)`` of a saved FEModel: the inverse of its symmetrized actuator flexibility."""
-    from activemirror.fem_import.model import load_femodel
 
     fe = load_femodel(path)
     flex = fe.actuator_flexibility()
@@ -135,8 +146,6 @@ def report(res: dict, n_commands: int, level: int, optimized: bool) -> None:
 
 def synthetic_modal(n_modes: int, n_act: int = 186, seed: int = 0):
     """Random mass-normalised modal model of the reference size: elastic modes 5–1000 Hz, 0.5 % damping."""
-    from activemirror.fem_import.reduction.modal import ModalModel
-    from activemirror.fem_import.reduction.signals import Signals
 
     rng = np.random.default_rng(seed)
     omega = np.sort(rng.uniform(2 * np.pi * 5, 2 * np.pi * 1000, n_modes))
@@ -153,12 +162,6 @@ def synthetic_modal(n_modes: int, n_act: int = 186, seed: int = 0):
 
 def _simulated_loop(fe_groups, modal, seconds: float, seed: int, fused):
     """One simulated-process run (pre-operational loop of level 1, attitude loop where the model has one)."""
-    from activemirror.control.mirror import MirrorController
-    from activemirror.control.presets import table2
-    from activemirror.identification.simulated import SettledAverages
-    from activemirror.studies.engine.modal_engine import ModalEngine
-    from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
-    from activemirror.studies.identify.closed_loop import attitude_controller, pre_operational_config
 
     preset = table2(4000)
     rng = np.random.default_rng(seed)
@@ -176,7 +179,6 @@ def _simulated_loop(fe_groups, modal, seconds: float, seed: int, fused):
 
 def _truncated(modal, cutoff_hz: float):
     """``modal`` without the elastic modes above ``cutoff_hz`` (synthetic model: timing only, no residual)."""
-    import dataclasses
 
     keep = modal.rigid | (modal.omega <= 2 * np.pi * cutoff_hz)
     return dataclasses.replace(modal, omega=modal.omega[keep], zeta=modal.zeta[keep], B=modal.B[keep],
@@ -186,14 +188,11 @@ def _truncated(modal, cutoff_hz: float):
 
 def _models(n_modes: int, seed: int, model_path: str | None):
     """``(groups, [(label, modal)])``: the full modal model and the one of the simulated method's cut-off."""
-    from activemirror.studies.identify.workflow import FULL_CUTOFF_HZ, SIMULATED_CUTOFF_HZ
 
     if model_path is None:
         full, groups, name = synthetic_modal(n_modes, seed=seed), reference_groups(), "synthetic"
         cut = _truncated(full, SIMULATED_CUTOFF_HZ)
     else:
-        from activemirror.fem_import.reduction.modal import modal_model
-        from activemirror.studies.identify.workflow import load_setup
 
         setup = load_setup(model_path, cutoff_hz=FULL_CUTOFF_HZ)
         full, groups, name = setup.modal, np.asarray(setup.fe.actuators.group), setup.fe.name
@@ -215,7 +214,6 @@ def time_simulated(seconds: float, n_modes: int, seed: int, model_path: str | No
     runs' averaged positions differ in units of their level-1 noise ``σ_p̄`` (eq. (102)).  ``generic`` adds the
     generic per-sample loop on the cut model.
     """
-    import resource
 
     groups, models = _models(n_modes, seed, model_path)
     variants = [(label, modal, True) for label, modal in models]

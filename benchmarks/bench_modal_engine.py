@@ -24,10 +24,10 @@ from activemirror.control.presets import reference_groups, table2
 from activemirror.fem_import.reduction.modal import ModalModel
 from activemirror.fem_import.reduction.signals import Signals
 from activemirror.studies.engine import histories
-from activemirror.studies.engine.fast_loop import compile_kernel
 from activemirror.studies.engine.modal_engine import ModalEngine, dense_discrete_state_space
 from activemirror.studies.engine.recorder import Recorder
 from activemirror.studies.engine.runner import run_closed_loop
+from activemirror.studies.engine.warmup import compile_kernel
 
 RATE_HZ = 4000.0
 DT = 1 / RATE_HZ

@@ -12,19 +12,21 @@ with ``a₁ = e^{-ω_a τ}``, ``a₂ = e^{-ω_a (dt - τ)}`` (exact ZOH solution
 combinations of saturated values, so the saturation is never exceeded.  Coulomb friction ``-F_c sign(v)`` with
 ``v = (S_k - S_{k-1})/dt`` from the plant's true displacements is added to both pieces (a modelling shortcut:
 the controller module hosts the bearing so that plants stay linear; friction is outside the saturation).
+:meth:`ActuatorChain.kernel_state` exposes the chain's constants and state to a compiled loop.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from activemirror.control.config import ActuatorConfig
 from activemirror.control.quantize import NoiseSource, Quantizer, saturate
 
-__all__ = ["ActuatorChain", "lag_coefficients", "lag_matrix"]
+__all__ = ["ActuatorChain", "ActuatorState", "lag_coefficients", "lag_matrix"]
 
 logger = logging.getLogger(__name__)
 
@@ -52,6 +54,45 @@ def lag_matrix(filter_hz: float | None, dt: float, delay_fraction: float) -> np.
     y_tau = np.array([1.0 - a1, a1, 0.0])
     u_now = np.array([0.0, 0.0, 1.0])
     return np.array([[1.0 - c1, c1, 0.0], c2 * y_tau + (1.0 - c2) * u_now, a2 * y_tau + (1.0 - a2) * u_now])
+
+
+@dataclass(frozen=True)
+class ActuatorState:
+    """What a compiled loop needs to run :meth:`ActuatorChain.step` (with the chain's ``quantizer`` and ``noise``).
+
+    Per sample: ``x = F^app + w``, flag ``|x| > flag_limit_n``, ``u = Q(x)``, clip to ``±saturation_n`` when
+    ``saturate``; ``memory[2] ← u``, ``[held, new, y_{k+1}] = lag @ memory``, ``memory[0] ← u``,
+    ``memory[1] ← y_{k+1}``; friction ``-friction_n sign(S_k - S_{k-1})`` on both pieces.
+
+    Attributes
+    ----------
+    lag : (3, 3) ndarray
+        :func:`lag_matrix` (read-only view).
+    memory : (3, n) ndarray
+        Rows ``u_{k-1}, y_k, u_k`` [N], the chain's own array, a **live view** (written in place).
+    flag_limit_n : float
+        The saturation flag's threshold [N]: the smaller of the saturation and the D/A range (inf if none).
+    saturate : bool
+        Whether the clip to ``±saturation_n`` can act (not when the D/A range already bounds it).
+    saturation_n : float
+        Saturation [N] (inf if none).
+    friction_n : float
+        Coulomb friction force [N] (0: none).
+    previous_displacement_m : (n,) ndarray or None
+        True displacements ``S_{k-1}`` [m] for the friction (a copy; None before the first step); write the
+        advanced value back with :meth:`ActuatorChain.set_kernel_state`.
+    primed : bool
+        Whether the first step has set the steady start (a loop takes over only a primed chain).
+    """
+
+    lag: np.ndarray
+    memory: np.ndarray
+    flag_limit_n: float
+    saturate: bool
+    saturation_n: float
+    friction_n: float
+    previous_displacement_m: np.ndarray | None
+    primed: bool
 
 
 class ActuatorChain:
@@ -101,6 +142,33 @@ class ActuatorChain:
             new = new + friction
         self.s_prev = s_true
         return held, new, u, saturated
+
+    def kernel_state(self) -> ActuatorState:
+        """The chain's constants, its live memory and a copy of the previous displacements (:class:`ActuatorState`)."""
+        lag = self.lag.view()
+        lag.flags.writeable = False
+        sat = self.config.saturation_n
+        prev = None if self.s_prev is None else np.array(self.s_prev, dtype=float)
+        return ActuatorState(lag, self._z, float(self._limit), bool(self._saturate),
+                             float(sat) if sat is not None else math.inf, float(self.config.coulomb_friction_n),
+                             prev, self._primed)
+
+    def set_kernel_state(self, state: ActuatorState) -> None:
+        """Continue from ``state``: its previous displacements (and its memory, copied in unless it is the live view).
+
+        Raises
+        ------
+        ValueError
+            If ``state`` is not primed or its arrays have the wrong shape.
+        """
+        prev = state.previous_displacement_m
+        if not state.primed or prev is None or prev.shape != (self.n,) or state.memory.shape != self._z.shape:
+            raise ValueError(f"set_kernel_state needs a primed state with (3, {self.n}) memory and ({self.n},) "
+                             "previous displacements")
+        if state.memory is not self._z:
+            self._z[:] = state.memory
+        self.s_prev = prev
+        self._primed = True
 
     def next_held_force(self) -> np.ndarray | None:
         """The force [N] that the next :meth:`step` returns as ``held`` (n,), known after this one; or None.

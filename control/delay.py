@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ExtrapolationCoefficients", "ParabolicExtrapolator"]
+__all__ = ["ExtrapolationCoefficients", "ParabolicExtrapolator", "ExtrapolatorState"]
 
 logger = logging.getLogger(__name__)
 
@@ -61,6 +61,34 @@ class ExtrapolationCoefficients:
     def identity(cls) -> ExtrapolationCoefficients:
         """No compensation: ``F^app_k = F^C_k``."""
         return cls()
+
+
+@dataclass(frozen=True)
+class ExtrapolatorState:
+    """What a compiled loop needs to run :meth:`ParabolicExtrapolator.step` (with ``δ = 0``).
+
+    Per sample: ``index ← (index + 1) mod 3``, ``history[index] ← F^C_k``, ``F^app_k = weights[index] @ history``.
+
+    Attributes
+    ----------
+    identity : bool
+        No compensation (``F^app = F^C``); the other fields are then unused.
+    weights : (3, 3) ndarray
+        Row ``i``: the weights of the three ring rows when the newest force is in row ``i`` (read-only copy).
+    history : (3, n) ndarray
+        The ring of the last three computed forces, a **live view** (the loop writes the new force into it).
+    index : int
+        Ring row of the newest force; write the advanced value back with
+        :meth:`ParabolicExtrapolator.set_kernel_state`.
+    primed : bool
+        Whether the first sample has filled the history (a loop takes over only a primed extrapolator).
+    """
+
+    identity: bool
+    weights: np.ndarray
+    history: np.ndarray
+    index: int
+    primed: bool
 
 
 class ParabolicExtrapolator:
@@ -103,3 +131,34 @@ class ParabolicExtrapolator:
             out += self.coefficients.delta * self._app
             self._app = out
         return out
+
+    def kernel_state(self) -> ExtrapolatorState:
+        """The weights, the live history ring and its index (:class:`ExtrapolatorState`).
+
+        Examples
+        --------
+        >>> e = ParabolicExtrapolator(ExtrapolationCoefficients.from_delay(0.5), 2)
+        >>> for f in (1.0, 2.0, 3.0):
+        ...     out = e.step(np.full(2, f))
+        >>> st = e.kernel_state()
+        >>> bool(np.allclose(st.weights[st.index] @ st.history, out)), st.index
+        (True, 0)
+        """
+        weights = np.array(self._weights, dtype=float)
+        weights.flags.writeable = False
+        return ExtrapolatorState(self._identity, weights, self._hist, self._i, self._primed)
+
+    def set_kernel_state(self, state: ExtrapolatorState) -> None:
+        """Continue from ``state`` (its ``index``; its ``history`` is copied in unless it is the live view).
+
+        Raises
+        ------
+        ValueError
+            If ``state`` is not primed or its history has the wrong shape.
+        """
+        if not state.primed or state.history.shape != self._hist.shape:
+            raise ValueError("set_kernel_state needs a primed state with a (3, n) history")
+        if state.history is not self._hist:
+            self._hist[:] = state.history
+        self._i = int(state.index) % 3
+        self._primed = True

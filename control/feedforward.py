@@ -1,8 +1,12 @@
-"""Static (eq. (56)–(57)) and dynamic (eq. (59)–(61)) feedforward, and the steady-state averages (Fig. 4b)."""
+"""Static (eq. (56)–(57)) and dynamic (eq. (59)–(61)) feedforward, and the steady-state averages (Fig. 4b).
+
+:meth:`SteadyAverager.kernel_state` exposes the averages' ring buffers to a compiled loop.
+"""
 
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -10,7 +14,8 @@ from activemirror.control.config import DynamicFeedforwardConfig
 from activemirror.control.pd2 import signed_power
 from activemirror.errors import ConfigError
 
-__all__ = ["static_feedforward", "SteadyAverager", "lumped_masses", "DynamicFeedforward", "group_values"]
+__all__ = ["static_feedforward", "SteadyAverager", "AveragerState", "lumped_masses", "DynamicFeedforward",
+           "group_values"]
 
 logger = logging.getLogger(__name__)
 
@@ -37,6 +42,31 @@ def static_feedforward(mode: str, stiffness_n_per_m: np.ndarray, p_req_m: np.nda
     return f_bar_n + stiffness_n_per_m @ (p_req_m - p_bar_m)
 
 
+@dataclass(frozen=True)
+class AveragerState:
+    """The ring buffers of a :class:`SteadyAverager` and their position.
+
+    Per recorded sample: ``forces[index] ← F``, ``positions[index] ← p``, ``index ← (index + 1) mod window``,
+    ``count ← min(count + 1, window)`` (as :meth:`SteadyAverager.record`).
+
+    Attributes
+    ----------
+    forces, positions : (window, n) ndarray
+        The rings [N] and [m], **live views** (a loop records into them in place).
+    index : int
+        Row the next sample goes to.
+    count : int
+        Samples recorded, at most ``window``.
+
+    The counters are written back with :meth:`SteadyAverager.set_kernel_state`.
+    """
+
+    forces: np.ndarray
+    positions: np.ndarray
+    index: int
+    count: int
+
+
 class SteadyAverager:
     """Averages of the last ``window`` samples of force and position (the settled end of a step, Fig. 4b).
 
@@ -54,6 +84,38 @@ class SteadyAverager:
         """Forget the recorded samples (keeps the buffers)."""
         self._i = 0
         self._count = 0
+
+    def kernel_state(self) -> AveragerState:
+        """The live ring buffers and the counters (:class:`AveragerState`).
+
+        Examples
+        --------
+        >>> a = SteadyAverager(2, 1)
+        >>> st = a.kernel_state()
+        >>> st.forces[st.index], st.positions[st.index] = 4.0, 1.0  # what record(4.0, 1.0) writes
+        >>> a.set_kernel_state(AveragerState(st.forces, st.positions, 1, 1))
+        >>> [v.tolist() for v in a.average()]
+        [[4.0], [1.0]]
+        """
+        return AveragerState(self._f, self._p, self._i, self._count)
+
+    def set_kernel_state(self, state: AveragerState) -> None:
+        """Continue from ``state`` (its counters; its buffers are copied in unless they are the live views).
+
+        Raises
+        ------
+        ValueError
+            If the buffers have the wrong shape or a counter is out of range.
+        """
+        if state.forces.shape != self._f.shape or state.positions.shape != self._p.shape:
+            raise ValueError(f"set_kernel_state needs ({self.window}, n) buffers")
+        if not (0 <= state.index < self.window and 0 <= state.count <= self.window):
+            raise ValueError(f"index {state.index} / count {state.count} out of range for a window of {self.window}")
+        if state.forces is not self._f:
+            self._f[:] = state.forces
+        if state.positions is not self._p:
+            self._p[:] = state.positions
+        self._i, self._count = int(state.index), int(state.count)
 
     def record(self, force_n: np.ndarray, position_m: np.ndarray) -> None:
         self._f[self._i] = force_n

@@ -5,7 +5,8 @@ The capacitive sensor (eq. (17)) is a first-order low-pass, the derivative filte
 the first-order hold (FOH, input linear between samples: exact for piecewise-linear inputs, the same assumption
 as :func:`scipy.signal.lsim`).  The zero-order hold (ZOH, exact for piecewise-constant inputs) is available too.
 The result has the state-space form of :func:`scipy.signal.cont2discrete` (``x_{k+1} = A x_k + B u_k``,
-``y_k = C x_k + D u_k``); one filter object holds the states of all actuators as an array ``(n_x, n_a)``.
+``y_k = C x_k + D u_k``); one filter object holds the states of all actuators as an array ``(n_x, n_a)``, and
+:meth:`VectorFilter.kernel_state` exposes its matrix and (live) state to a compiled loop.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-__all__ = ["DiscreteSS", "discretize", "lowpass", "derivative_cascade", "VectorFilter", "foh_derivative_tf"]
+__all__ = ["DiscreteSS", "discretize", "lowpass", "derivative_cascade", "VectorFilter", "FilterState",
+           "foh_derivative_tf"]
 
 logger = logging.getLogger(__name__)
 
@@ -114,6 +116,28 @@ def foh_derivative_tf(omega_rad_s: float, dt: float):
     return [g, -g], [1.0, -a]
 
 
+@dataclass(frozen=True)
+class FilterState:
+    """What a compiled loop needs to run :meth:`VectorFilter.step`: ``[y_k; x_{k+1}] = matrix @ [x_k; u_k]``.
+
+    Attributes
+    ----------
+    matrix : (n_y + n_x, n_x + 1) ndarray
+        ``[[c, d], [a, b]]`` (read-only view).
+    state : (n_x + 1, n) ndarray
+        The filter's own state array, a **live view**: rows ``0 .. n_x - 1`` hold ``x_k`` of every channel, row
+        ``n_x`` the last input ``u``. A loop that advances the filter writes ``x_{k+1}`` and ``u_k`` into it in
+        place, as :meth:`VectorFilter.step` does; nothing has to be written back.
+    n_states, n_outputs : int
+        ``n_x`` and ``n_y``.
+    """
+
+    matrix: np.ndarray
+    state: np.ndarray
+    n_states: int
+    n_outputs: int
+
+
 class VectorFilter:
     """One discrete filter applied independently to ``n`` channels (states shape (n_x, n)).
 
@@ -140,6 +164,23 @@ class VectorFilter:
     def reset(self) -> None:
         """Zero all states."""
         self._z[:] = 0.0
+
+    def kernel_state(self) -> FilterState:
+        """The filter's matrix and its live state array (:class:`FilterState`).
+
+        Examples
+        --------
+        >>> f = VectorFilter(discretize([[-2.0]], [2.0], [[1.0]], [0.0], 0.5, "zoh"), 2)
+        >>> st = f.kernel_state()
+        >>> st.matrix.shape, st.state.shape
+        ((2, 2), (2, 2))
+        >>> _ = f.step(np.array([1.0, 2.0]))   # the live state follows the filter
+        >>> st.state[:1].tolist() == f.x.tolist(), st.state[1].tolist()
+        (True, [1.0, 2.0])
+        """
+        matrix = self._m.view()
+        matrix.flags.writeable = False
+        return FilterState(matrix, self._z, self._nx, self._ny)
 
     def prime(self, u: np.ndarray) -> None:
         """Set the states to the steady state of the constant input ``u`` (n,)."""

@@ -26,6 +26,7 @@ from __future__ import annotations
 import copy
 import logging
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -45,7 +46,7 @@ from activemirror.control.quantize import NoiseSource, Quantizer
 from activemirror.control.shaping import Shaper
 from activemirror.errors import ConfigError
 
-__all__ = ["MirrorCommand", "MirrorController"]
+__all__ = ["MirrorCommand", "MirrorController", "MirrorState"]
 
 logger = logging.getLogger(__name__)
 
@@ -95,6 +96,46 @@ class MirrorCommand(NamedTuple):
         """Time average of the force over the sample [N] (for plants that hold one value per sample)."""
         s = self.delay_fraction
         return self.force_n if s == 0.0 else s * self.force_held_n + (1.0 - s) * self.force_n
+
+
+@dataclass(frozen=True)
+class MirrorState:
+    """The controller-level part of what a compiled loop needs to run :meth:`MirrorController.step`.
+
+    The elements hold the rest (each with its own ``kernel_state``): ``sensor``, ``derivative``,
+    ``position_quantizer``, ``position_noise``, ``extrapolator``, ``actuator``, ``averager``, the shapers and
+    ``dynamic``.
+
+    Attributes
+    ----------
+    fused_feedback : bool
+        Linear PD² with equal gains: the derivative filter's third output is the feedback of eq. (52), and
+        ``F1 = K_P p_req + (third output)``; otherwise ``F1`` is eq. (49) from its first two outputs.
+    kp, kda, kd2a : (n,) ndarray
+        Per-actuator gains [N/m], [N·s/m], [N·s²/m] (eq. (50)–(51); read-only views).
+    alpha, beta : float
+        Exponents of eq. (49).
+    samples_since_command : int
+        Samples since the last :meth:`MirrorController.command` (sets the sub-steps, §8); write the advanced
+        value back with :meth:`MirrorController.set_kernel_state`.
+    primed : bool
+        Whether the first sample has primed the filters (a loop takes over only a primed controller).
+    """
+
+    fused_feedback: bool
+    kp: np.ndarray
+    kda: np.ndarray
+    kd2a: np.ndarray
+    alpha: float
+    beta: float
+    samples_since_command: int
+    primed: bool
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    view = a.view()
+    view.flags.writeable = False
+    return view
 
 
 def _warn_if_unsettled(config: MirrorConfig, substep_s: float) -> None:
@@ -221,6 +262,41 @@ class MirrorController:
         self.force_shaper.reset()
         self._primed = False
         self._k_cmd = 0  # samples since the last command
+
+    @property
+    def position_noise(self) -> NoiseSource:
+        """The position-sensor noise ``w_p`` (drawn once per :meth:`step`, before the actuator noise)."""
+        return self._position_noise
+
+    def kernel_state(self) -> MirrorState:
+        """The gains, the feedback form and the sample counter (:class:`MirrorState`).
+
+        Examples
+        --------
+        >>> from activemirror.control import reference_groups, table2
+        >>> p, g = table2(4000), reference_groups()
+        >>> c = MirrorController(p.config, p.dt_s, np.random.default_rng(0), g, stiffness_n_per_m=np.eye(g.size))
+        >>> c.command(0.0, np.zeros(g.size))
+        >>> _ = c.step(0.0, np.zeros(g.size))
+        >>> st = c.kernel_state()
+        >>> st.fused_feedback, st.samples_since_command, st.primed
+        (True, 1, True)
+        """
+        pd = self.config.pd2
+        return MirrorState(self._fused, _read_only(self.kp), _read_only(self.kda), _read_only(self.kd2a),
+                           float(pd.alpha), float(pd.beta), self._k_cmd, self._primed)
+
+    def set_kernel_state(self, state: MirrorState) -> None:
+        """Continue from ``state``'s sample counter (the samples a compiled loop ran since the last command).
+
+        Raises
+        ------
+        ValueError
+            If ``state`` is not primed or its counter is negative.
+        """
+        if not state.primed or state.samples_since_command < 0:
+            raise ValueError("set_kernel_state needs a primed state with samples_since_command >= 0")
+        self._k_cmd = int(state.samples_since_command)
 
     def command(self, t: float, p_req_m: np.ndarray) -> None:
         """Start a command step at ``t`` [s] towards the requested positions ``p_req_m`` (n_a,) [m]."""

@@ -1,16 +1,49 @@
-"""Converter and sensor non-idealities: uniform quantization, saturation and Gaussian noise (§7)."""
+"""Converter and sensor non-idealities: uniform quantization, saturation and Gaussian noise (§7).
+
+:meth:`Quantizer.kernel_state` and :meth:`NoiseSource.kernel_state` expose what a compiled loop needs to do the
+same work outside Python (``activemirror.studies.engine.fast_loop``); :meth:`NoiseSource.take` hands it the
+buffered noise rows in the order :meth:`NoiseSource.sample` would have returned them.
+"""
 
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Quantizer", "saturate", "NoiseSource"]
+__all__ = ["Quantizer", "QuantizerState", "saturate", "NoiseSource", "NoiseState"]
 
 logger = logging.getLogger(__name__)
 
 _clip = np.core.umath.clip  # the bare ufunc: np.clip's Python wrapper costs more than the clipping
+
+
+@dataclass(frozen=True)
+class QuantizerState:
+    """The constants of :meth:`Quantizer.__call__`: ``y = clip(rint(x / lsb), lowest, highest) · lsb``.
+
+    Attributes
+    ----------
+    enabled : bool
+        False for the identity quantizer (``bits`` None); the other fields are then zero.
+    inverse_lsb : float
+        ``1 / lsb`` [1/unit of the signal].
+    lowest_code, highest_code : float
+        ``-2**(bits-1)`` and ``2**(bits-1) - 1``.
+    lsb : float
+        Step [unit of the signal].
+    """
+
+    enabled: bool
+    inverse_lsb: float
+    lowest_code: float
+    highest_code: float
+    lsb: float
+
+    def as_array(self) -> np.ndarray:
+        """``[enabled, inverse_lsb, lowest_code, highest_code, lsb]`` as float64 (5,)."""
+        return np.array([float(self.enabled), self.inverse_lsb, self.lowest_code, self.highest_code, self.lsb])
 
 
 class Quantizer:
@@ -49,6 +82,21 @@ class Quantizer:
             self._lo = -(2.0 ** (bits - 1))
             self._hi = 2.0 ** (bits - 1) - 1.0
 
+    def kernel_state(self) -> QuantizerState:
+        """The constants of the quantization, for a compiled loop (:class:`QuantizerState`).
+
+        Examples
+        --------
+        >>> s = Quantizer(4, 1.0).kernel_state()
+        >>> s.enabled, s.inverse_lsb, s.lowest_code, s.highest_code, s.lsb
+        (True, 8.0, -8.0, 7.0, 0.125)
+        >>> Quantizer(None, 1.0).kernel_state().as_array().tolist()
+        [0.0, 0.0, 0.0, 0.0, 0.0]
+        """
+        if self.bits is None:
+            return QuantizerState(False, 0.0, 0.0, 0.0, 0.0)
+        return QuantizerState(True, self._inv, self._lo, self._hi, self.lsb)
+
     def __call__(self, x: np.ndarray) -> np.ndarray:
         if self.bits is None:
             return x
@@ -72,6 +120,28 @@ def saturate(x: np.ndarray, limit: float | None) -> tuple[np.ndarray, np.ndarray
         return x, np.zeros(x.shape, dtype=bool)
     y = _clip(x, -limit, limit)
     return y, y != x
+
+
+@dataclass(frozen=True)
+class NoiseState:
+    """The block of noise rows a :class:`NoiseSource` has drawn, and the next row :meth:`NoiseSource.sample` returns.
+
+    Attributes
+    ----------
+    rows : (block, n) ndarray
+        The current block, already scaled by σ (read-only view; empty before the first draw and for σ = 0).
+    next_row : int
+        Index of the row the next ``sample()`` returns; ``rows.shape[0] - next_row`` rows are left before the
+        source draws a new block from its generator.
+    """
+
+    rows: np.ndarray
+    next_row: int
+
+    @property
+    def remaining(self) -> int:
+        """Rows left in the block."""
+        return self.rows.shape[0] - self.next_row
 
 
 class NoiseSource:
@@ -101,3 +171,36 @@ class NoiseSource:
         row = self._buf[self._i]
         self._i += 1
         return row
+
+    def kernel_state(self) -> NoiseState:
+        """The drawn block and the read position (:class:`NoiseState`); the rows are a read-only view."""
+        rows = self._buf.view()
+        rows.flags.writeable = False
+        return NoiseState(rows, self._i)
+
+    def take(self, count: int) -> np.ndarray:
+        """The next ``count`` rows (count, n) of the drawn block, as ``count`` calls of :meth:`sample` return them.
+
+        Draws nothing: ``count`` must not exceed :attr:`NoiseState.remaining` (a read-only view is returned).
+
+        Raises
+        ------
+        ValueError
+            If fewer than ``count`` rows are left in the block.
+
+        Examples
+        --------
+        >>> a, b = NoiseSource(np.random.default_rng(0), 2.0, 3), NoiseSource(np.random.default_rng(0), 2.0, 3)
+        >>> first = a.sample()
+        >>> rows = [a.sample() for _ in range(4)]
+        >>> _ = b.sample()
+        >>> bool(np.array_equal(b.take(4), rows)), b.kernel_state().next_row
+        (True, 5)
+        """
+        count = int(count)
+        if count < 0 or count > self._buf.shape[0] - self._i:
+            raise ValueError(f"take({count}): {self._buf.shape[0] - self._i} rows are left in the drawn block")
+        rows = self._buf[self._i:self._i + count]
+        rows.flags.writeable = False
+        self._i += count
+        return rows

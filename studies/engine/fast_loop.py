@@ -1,50 +1,30 @@
-r"""The fused closed loop: mirror controller and linear modal engine in one compiled kernel (issue 7 speed).
+r"""The fused closed loop: mirror controller and linear modal engine in one compiled kernel.
 
-The generic runner (:func:`~.runner.run_closed_loop`) spends ~170 µs per 4 kHz sample on a 500-mode model,
-mostly Python overhead of ~40 small numpy operations in
-:meth:`~activemirror.control.mirror.MirrorController.step`, the engine and the recorder.  This module runs the
-same loop on the *same objects*, faster:
+It runs the loop of :func:`~.runner.run_closed_loop` on the *same objects* as the generic path, faster, and
+leaves every object where the generic loop would have left it (the generic path can take over at any boundary):
 
-* **Chunks.** A command step is cut at its *boundaries*: its start (new request), the static-feedforward
-  sub-steps (§8, state-dependent averages) and the attitude samples (Table 1: 4 Hz).  The first sample of each
-  chunk runs through the generic objects (``MirrorController.step``, ``AttitudeController.step``,
-  ``ModalEngine.step_split``), which also primes the filters on the very first sample.
-* **Time-only parts, vectorized.**  For the other samples of the chunk the shaped request ``p_req, ṗ_req,
-  p̈_req``, the shaped static feedforward ``F2`` and the dynamic feedforward ``F3`` (eq. (59)–(61)) depend only
-  on time: they are evaluated for the whole chunk from the controller's own shapers (their steps in progress
-  and :func:`activemirror.control.shaping.profile`) and its
-  :class:`~activemirror.control.feedforward.DynamicFeedforward`.
-* **Noise** rows come from the controller's own :class:`~activemirror.control.quantize.NoiseSource` objects,
-  called in the generic order (position, then actuator noise, per sample), so the generator streams are the
-  same sample for sample.
-* **State-dependent chain, compiled.**  One numba kernel (:func:`_chunk_kernel`) runs, per sample: sensor
-  filter eq. (17), position noise and 16-bit A/D, derivative cascade eq. (53)–(54), PD² eq. (49)–(52) (fused
-  linear form or the α/β powers), delay extrapolation eq. (63), actuator chain (noise, saturation flags, D/A,
-  saturation, first-order two-piece dynamics, friction), the settled-end averager records, the exact ZOH modal
-  step with the split delay (Fig. 4a) and the residualized outputs (eq. (26)), LOS and attitude outputs.  It
-  reads the coefficients of the Python objects and advances **their own state arrays in place**, so after a
-  chunk every object is where the generic loop would have left it (the generic path can take over at any
-  boundary).
-* **Divergence** is checked every sample inside the kernel; the chunk stops at the diverging sample, which is
-  recorded before :class:`~activemirror.errors.UnstableLoopError` is raised (as in the generic loop).
+* **Chunks.** A command step is cut at its boundaries (its start, the static-feedforward sub-steps of §8, the
+  attitude samples of Table 1); the first sample of each chunk runs through the generic objects.
+* **Time-only parts, vectorized** over the rest of the chunk: the shaped request ``p_req, ṗ_req, p̈_req``, the
+  shaped static feedforward ``F2``, the dynamic feedforward ``F3`` (eq. (59)–(61)) and the noise rows (drawn
+  from the controller's own sources in the generic order, so the streams are the same sample for sample).
+* **The state-dependent chain, compiled** (numba, :func:`_kernel_source`): sensor filter eq. (17), A/D,
+  derivative cascade eq. (53)–(54), PD² eq. (49)–(52), delay extrapolation eq. (63), actuator chain, settled-end
+  averages, the exact ZOH modal step split at the delay (Fig. 4a) and the outputs eq. (26).  It reads and
+  advances the elements' own state through their public ``kernel_state()`` / ``set_kernel_state()`` and the
+  engine's :meth:`~.modal_engine.ModalEngine.operators`.
+* **Divergence** is checked every sample; the chunk stops at the diverging sample, which is recorded before
+  :class:`~activemirror.errors.UnstableLoopError` is raised (as in the generic loop).
 
-Memory traffic sets the speed (the operators of a 500-mode model are ~1.1 MB, read every sample): the actuators
-run in blocks of four, and for each block the rows ``Φ_j`` of the actuator outputs ``C`` are read once for the
-displacements ``S_j = Φ_j q + (D u)_j`` and, still in the L1 cache, for the modal forces ``B u`` (collocated
-models, ``B = Cᵀ`` on the actuators, as :func:`~activemirror.fem_import.reduction.modal.modal_model` builds them;
-otherwise a second matrix is read).  The actuator chain is linear in ``(u_{k-1}, y_k, u_k)`` (its ``lag`` matrix),
-so one product ``B u_k`` per sample gives the modal forces of both pieces of the split sample.  The inner
-products are compiled with LLVM's reassociation and contraction (vectorized sums, fused multiply-adds), NaN and
-inf keeping their IEEE meaning.
-
-Results equal the generic loop's to rounding (a different summation order of the matrix products): see
-``tests/studies/test_fast_loop.py``.
+Results equal the generic loop's to rounding (another summation order), as ``tests/studies/test_fast_loop.py``
+checks.  Why it is laid out this way (memory traffic, blocks of four actuators): ``docs/design/fused-loop.md``.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -71,7 +51,7 @@ def fused_unsupported_reason(plant, mirror) -> str | None:
         return f"the plant is a {type(plant).__name__}, the fused loop needs a ModalEngine"
     if type(mirror) is not MirrorController:
         return f"the controller is a {type(mirror).__name__}, the fused loop needs a MirrorController"
-    if not plant.n_actuators == plant._n_act_out == mirror.n_actuators:
+    if not plant.n_actuators == plant.n_actuator_outputs == mirror.n_actuators:
         return "the plant's actuator inputs, actuator outputs and the controller's actuators differ in number"
     if mirror.extrapolator.coefficients.delta != 0.0:
         return "the delay compensation has a recursive weight δ != 0 (eq. (63)), not in the fused kernel"
@@ -138,27 +118,19 @@ def noise_rows(sources, m: int, out: list[np.ndarray] | None = None) -> list[np.
             drawing.append((o, s))
     k = 0
     while drawing and k < m:
-        span = min(m - k, *(s._buf.shape[0] - s._i for _, s in drawing))
+        span = min(m - k, *(s.kernel_state().remaining for _, s in drawing))
         if span == 0:  # some source refills at this sample
             for o, s in drawing:
                 o[k] = s.sample()
             k += 1
             continue
         for o, s in drawing:
-            o[k:k + span] = s._buf[s._i:s._i + span]
-            s._i += span
+            o[k:k + span] = s.take(span)
         k += span
     return out
 
 
 # ------------------------------------------------------------------------------------------- the kernel
-def _quantizer_params(q) -> np.ndarray:
-    """``[on, 1/lsb, lowest code, highest code, lsb]`` of a :class:`~activemirror.control.quantize.Quantizer`."""
-    if q.bits is None:
-        return np.zeros(5)
-    return np.array([1.0, q._inv, q._lo, q._hi, q.lsb])
-
-
 #: LLVM fast-math flags of the inner products only: reassociation lets dot products vectorize, contraction
 #: fuses multiply-adds; NaN and inf keep their IEEE meaning (the divergence check relies on it).
 _DOT_FLAGS = {"reassoc", "contract"}
@@ -395,30 +367,6 @@ def _chunk_kernel():
     return _kernel
 
 
-def compile_kernel() -> float:
-    """Compile the kernel (or load it from numba's disk cache) with a tiny closed loop; returns the seconds taken."""
-    import time
-
-    from activemirror.control.presets import table2
-    from activemirror.fem_import.reduction.modal import ModalModel
-    from activemirror.fem_import.reduction.signals import Signals
-    from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
-
-    start = time.perf_counter()
-    n = 4
-    model = ModalModel(omega=np.full(n, 100.0), zeta=np.full(n, 0.01), B=np.hstack([np.eye(n), np.zeros((n, 3))]),
-                       C_q=np.vstack([np.eye(n), np.zeros((27, n))]), D=np.zeros((n + 27, n + 3)),
-                       inputs=Signals(("actuator_force", "attitude_torque"), (n, 3)),
-                       outputs=Signals(("actuator_displacement", "attitude", "los_points"), (n, 3, 24)),
-                       mode_numbers=np.arange(n), rigid=np.zeros(n, bool), cutoff_hz=1e3, residualized=True)
-    preset = table2(4000)
-    mirror = MirrorController(preset.config, preset.dt_s, np.random.default_rng(0), np.zeros(n, int),
-                              stiffness_n_per_m=np.eye(n))
-    history = CommandHistory(8 * preset.dt_s, np.zeros((1, n)), np.zeros((1, 3)), "compile")
-    run_closed_loop(ModalEngine(model), mirror, history, progress=False, fused=True)
-    return time.perf_counter() - start
-
-
 # ------------------------------------------------------------------------------------------- the driver
 class FusedLoop:
     """Runs command steps of :func:`~.runner.run_closed_loop` in chunks (module docstring).
@@ -458,17 +406,20 @@ class FusedLoop:
             zero = np.zeros_like(g1)
             coef = np.vstack([a11, a12, a21, a22, zero, zero, g1, g2])
         self._coef = np.ascontiguousarray(coef)
-        c = mirror.config
-        self._sff = c.static_feedforward
-        self._qpos = _quantizer_params(mirror.position_quantizer)
-        act = mirror.actuator
-        self._qact = _quantizer_params(act.quantizer)
-        self._sat_n = act.config.saturation_n if act.config.saturation_n is not None else np.inf
-        ext = mirror.extrapolator
-        self._ext_w = np.array(ext._weights, dtype=float)
+        self._sff = mirror.config.static_feedforward
+        # the elements' constants, copied once (writeable, contiguous: the kernel's compiled signature)
+        self._qpos = mirror.position_quantizer.kernel_state().as_array()
+        self._qact = mirror.actuator.quantizer.kernel_state().as_array()
+        self._ext_w = np.array(mirror.extrapolator.kernel_state().weights)
+        self._lag = np.array(mirror.actuator.kernel_state().lag)
+        self._der_m = np.array(mirror.derivative.kernel_state().matrix)
+        self._sens_m = (np.array(mirror.sensor.kernel_state().matrix) if mirror.sensor is not None
+                        else np.zeros((2, 2)))
+        gains = mirror.kernel_state()
+        self._gains = tuple(np.array(g) for g in (gains.kp, gains.kda, gains.kd2a))
         self._n_los = plant.n_los
         self._work, self._capacity = None, 0
-        self._no_sensor, self._no_sensor_z = np.zeros((2, 2)), np.zeros((2, mirror.n_actuators))
+        self._no_sensor_z = np.zeros((2, mirror.n_actuators))
 
     @staticmethod
     def _padded_operators(plant: ModalEngine, n: int) -> dict:
@@ -535,27 +486,32 @@ class FusedLoop:
         req = shaped_block(mirror.command_shaper, times, out=w["req"])
         f2 = shaped_block(mirror.force_shaper, times, rows=1, out=w["f2"])[0]
         f3 = dynamic_block(mirror.dynamic, req[1], req[2])
-        wp, wa = noise_rows([mirror._position_noise, act.noise], m, out=[w["wp"], w["wa"]])
+        wp, wa = noise_rows([mirror.position_noise, act.noise], m, out=[w["wp"], w["wa"]])
         torque = np.array(torque, dtype=float)
         ops = self._ops
         ft = ops["b_torque"] @ torque
         s = np.array(meas.actuator_displacement, dtype=float)
-        s_prev = np.array(act.s_prev, dtype=float)
-        act_z, n = act._z, mirror.n_actuators
-        sensor, deriv, ext, avg = mirror.sensor, mirror.derivative, mirror.extrapolator, mirror.averager
-        sens_m, sens_z = (sensor._m, sensor._z) if sensor is not None else (self._no_sensor, self._no_sensor_z)
+        n = mirror.n_actuators
+        # live views of the elements' state: the kernel advances them in place; the counters come back below
+        ctl, ext, chain, avg = (mirror.kernel_state(), mirror.extrapolator.kernel_state(), act.kernel_state(),
+                                mirror.averager.kernel_state())
+        sens_z = mirror.sensor.kernel_state().state if mirror.sensor is not None else self._no_sensor_z
+        der_z = mirror.derivative.kernel_state().state
+        s_prev, act_z = chain.previous_displacement_m, chain.memory
+        kp, kda, kd2a = self._gains
         done, diverged, ext_i, avg_i, avg_count = self.kernel(
-            req[0], f2, f3, wp, wa, s, ft, sensor is not None, sens_m, sens_z, self._qpos, deriv._m, deriv._z,
-            mirror._fused, mirror.kp, mirror.kda, mirror.kd2a, float(mirror.config.pd2.alpha),
-            float(mirror.config.pd2.beta), not ext._identity, self._ext_w, ext._hist, ext._i, self._qact,
-            float(act._limit), bool(act._saturate), float(self._sat_n), act.lag, act._z,
-            float(act.config.coulomb_friction_n), s_prev, avg._f, avg._p, avg._i, avg._count, self._coef,
+            req[0], f2, f3, wp, wa, s, ft, mirror.sensor is not None, self._sens_m, sens_z, self._qpos, self._der_m,
+            der_z, ctl.fused_feedback, kp, kda, kd2a, ctl.alpha, ctl.beta, not ext.identity, self._ext_w,
+            ext.history, ext.index, self._qact, chain.flag_limit_n, chain.saturate, chain.saturation_n, self._lag,
+            act_z, chain.friction_n, s_prev, avg.forces, avg.positions, avg.index, avg.count, self._coef,
             self._split, ops["c_act"], ops["b_t"], ops["d_t"], ops["c_rest_t"], ops["c_att"], plant.q, plant.v,
             act_z[0] @ ops["b_t"][:n], act_z[1] @ ops["b_t"][:n], need, self.divergence,
             w["disp"], w["pm"], w["f1"], w["held"], w["new"], w["sat"], w["y_rest"], w["rate"])
-        ext._i, avg._i, avg._count = ext_i, avg_i, avg_count
-        mirror._k_cmd += done
-        act.s_prev = s_prev
+        if not ext.identity:
+            mirror.extrapolator.set_kernel_state(replace(ext, index=ext_i))
+        mirror.averager.set_kernel_state(replace(avg, index=avg_i, count=avg_count))
+        mirror.set_kernel_state(replace(ctl, samples_since_command=ctl.samples_since_command + done))
+        act.set_kernel_state(replace(chain, previous_displacement_m=s_prev))
         plant.set_held_input(w["new"][done - 1], torque)
         y_rest = w["y_rest"]
         block = SampleBlock(

@@ -64,6 +64,18 @@ class ModalEngine:
     model : ModalModel
         With input groups ``actuator_force`` and ``attitude_torque`` and output groups
         ``actuator_displacement``, ``attitude`` and ``los_points``.
+
+    Attributes
+    ----------
+    n_actuators : int
+        Actuator force inputs.
+    n_actuator_outputs : int
+        Actuator displacement outputs (equal to ``n_actuators`` for the study's models).
+    n_los : int
+        Line-of-sight grids (rows of :attr:`~activemirror.plant.Measurement.los_points`).
+    q, v : (n_m,) ndarray
+        Modal coordinates and velocities; a compiled loop (:mod:`.fast_loop`) advances them in place, then
+        calls :meth:`set_held_input`.
     """
 
     def __init__(self, model):
@@ -82,8 +94,8 @@ class ModalEngine:
         self._C = np.ascontiguousarray(model.C_q[order])
         self._C_att = np.ascontiguousarray(model.C_q[rows_t])
         self._D_act = np.ascontiguousarray(model.D[rows_a, self._force])
-        self._n_act_out = rows_a.stop - rows_a.start
-        self._n_los = self.n_los = (rows_l.stop - rows_l.start) // 6
+        self.n_actuator_outputs = rows_a.stop - rows_a.start
+        self.n_los = (rows_l.stop - rows_l.start) // 6
         self._coefficients: dict = {}
         self._u2 = np.zeros((model.inputs.total, 2))
         self.q = np.zeros(model.omega.size)
@@ -126,7 +138,7 @@ class ModalEngine:
         """Coefficients of one sample split at ``tau`` (Fig. 4a): input u1 on [0, τ), u2 on [τ, dt).
 
         Returns (8, n_m): rows a11, a12, a21, a22 of Φ(dt), then h1q, h1v = Φ(dt − τ) Γ(τ) and
-        h2q, h2v = Γ(dt − τ), so that x(dt) = Φ(dt) x + h1 f1 + h2 f2 exactly.
+        h2q, h2v = Γ(dt − τ), so that x(dt) = Φ(dt) x + h₁ f₁ + h₂ f₂ exactly.
         """
         key = (float(tau), float(dt))
         coef = self._coefficients.get(key)
@@ -139,11 +151,12 @@ class ModalEngine:
         return coef
 
     def step_split(self, held_force: np.ndarray, force: np.ndarray, attitude_torque: np.ndarray, tau: float,
-                   dt: float) -> None:
+                   dt: float, next_force: np.ndarray | None = None) -> None:
         """Advance one sample of ``dt`` [s]: ``held_force`` [N] for the delay ``tau`` [s], then ``force`` (Fig. 4a).
 
         Equal to ``step(held_force, τ)`` followed by ``step(force, dt − τ)`` (semigroup property), with one
-        matrix product for both inputs.
+        matrix product for both inputs.  ``next_force`` (the force the next sample holds) is ignored: the
+        transition is exact for the held forces.
         """
         a11, a12, a21, a22, h1q, h1v, h2q, h2v = self.split_coefficients(tau, dt)
         u2 = self._u2
@@ -183,10 +196,10 @@ class ModalEngine:
     def measure(self) -> Measurement:
         """Outputs of the current state, with the last held input in the residual term."""
         y = self._C @ self.q
-        na = self._n_act_out
+        na = self.n_actuator_outputs
         displacement = y[:na] + self._D_act @ self._u[self._force]
         return Measurement(actuator_displacement=displacement, attitude=y[na:na + 3],
-                           attitude_rate=self._C_att @ self.v, los_points=y[na + 3:].reshape(self._n_los, 6))
+                           attitude_rate=self._C_att @ self.v, los_points=y[na + 3:].reshape(self.n_los, 6))
 
 
 def dense_from_modal(engine: ModalEngine, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -6,27 +6,21 @@ Per mirror-control sample t_k (period dt of the mirror controller):
 2. the mirror controller maps the measured actuator displacements to a :class:`MirrorCommand`;
 3. every ``ratio`` samples the attitude controller (Table 1: 4 Hz) maps the measured rotations to torques,
    held in between;
-4. the plant advances ``τ`` with the previous force still held, then ``dt − τ`` with the new one (Fig. 4a),
-   τ = the controller's A/D/A plus computation delay;
+4. the plant (:class:`~activemirror.plant.Plant`) advances ``τ`` with the previous force still held, then
+   ``dt − τ`` with the new one (Fig. 4a, ``step_split``; ``step`` when τ = 0), τ = the controller's A/D/A plus
+   computation delay;
 5. a :class:`~.recorder.Recorder` keeps decimated histories and per-step metrics.
 
-A :class:`~.modal_engine.ModalEngine` driven by a ``MirrorController`` runs this sequence in the compiled
-fused loop of :mod:`.fast_loop` (the same objects and results, 3–7× less CPU per sample); any other plant or controller
-runs it sample by sample in Python.
-
-A response that leaves the physical range raises :class:`UnstableLoopError` after the recorder has written
-what was completed.  A response that only leaves the position sensor's range (Table 2: ±0.5 mm, the controller's
-``sensor.range_m``) is no error: the measurement clips there (the 16-bit A/D), which can bound a diverging loop
-in a limit cycle far below :data:`DIVERGENCE_M`, and sim03/sim05 "saturated" runs legitimately reach 0.4-4 mm.
-The runner counts such samples (every control sample, both paths) and stores, as recorder attributes
-(``recorder.attrs``, written to its file), ``sensor_range_m``, ``sensor_range_exceeded`` (fraction of samples with
-some actuator beyond ±range), ``sensor_range_first_s`` (time of the first, NaN if none) and
-``max_abs_displacement_m``; a run that exceeds the range is logged as a warning.
+A :class:`~.modal_engine.ModalEngine` driven by a ``MirrorController`` runs this sequence in the compiled fused
+loop of :mod:`.fast_loop` (the same objects and results, less CPU per sample); any other pair sample by sample.
+A response beyond :data:`DIVERGENCE_M` raises :class:`UnstableLoopError` after the recorder has written what was
+completed; samples beyond the position sensor's range are counted and stored as recorder attributes
+(``sensor_range_m``, ``sensor_range_exceeded``, ``sensor_range_first_s``, ``max_abs_displacement_m``; why:
+``docs/design/closed-loop-runner.md``).
 """
 
 from __future__ import annotations
 
-import inspect
 import logging
 import math
 from dataclasses import dataclass
@@ -98,8 +92,8 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
 
     Parameters
     ----------
-    plant : Plant
-        Any plant of :mod:`.plant` (``step``/``measure`` or ``advance``).
+    plant : activemirror.plant.Plant
+        Any plant: ``reset``, ``step``, ``step_split``, ``measure``, ``n_actuators``, ``n_los``.
     mirror : activemirror.control.MirrorController
     history : CommandHistory
     attitude : activemirror.control.AttitudeController, optional
@@ -128,7 +122,7 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
     if fused and reason is not None:
         raise ConfigError(f"fused = True: {reason}")
     use_fused = reason is None if fused is None else bool(fused)
-    recorder = recorder or Recorder(plant.n_actuators, dt, history.step_s, n_los=getattr(plant, "n_los", 4))
+    recorder = recorder or Recorder(plant.n_actuators, dt, history.step_s, n_los=plant.n_los)
     plant.reset()
     mirror.reset()
     if attitude is not None:
@@ -175,8 +169,8 @@ class _RangeMonitor:
 
     @classmethod
     def of(cls, mirror) -> _RangeMonitor:
-        sensor = getattr(getattr(mirror, "config", None), "sensor", None)
-        return cls(getattr(sensor, "range_m", None))
+        """The monitor of ``mirror``'s position sensor (``mirror.config.sensor.range_m``)."""
+        return cls(mirror.config.sensor.range_m)
 
     def observe(self, displacement: np.ndarray, time_s) -> None:
         """Displacements (m, n_a) or (n_a,) [m] at times (m,) or one time [s]."""
@@ -215,9 +209,7 @@ class _GenericSampler:
         self.plant, self.mirror, self.attitude, self.ratio, self.recorder = plant, mirror, attitude, ratio, recorder
         self.monitor = monitor
         self.dt = mirror.dt
-        self.advance = _advance_function(plant)
-        self.meas = (plant.measure() if hasattr(plant, "measure")
-                     else plant.advance(np.zeros(plant.n_actuators), np.zeros(3), 0.0))
+        self.meas = plant.measure()
         self.torque = np.zeros(3)
 
     def __call__(self, k: int) -> None:
@@ -229,6 +221,19 @@ class _GenericSampler:
         self.recorder.sample(t + self.dt, cmd, self.torque, self.meas)
         self.observe(self.meas.actuator_displacement, t + self.dt)
         self.check(self.meas.actuator_displacement, t + self.dt)
+
+    def advance(self, cmd, torque: np.ndarray, dt: float) -> Measurement:
+        """Advance the plant over one sample with the delayed force split (Fig. 4a); the measurement at its end.
+
+        ``step_split`` also gets the force the next sample holds over its delay
+        (:attr:`~activemirror.control.MirrorCommand.force_next_held_n`, None where not known).
+        """
+        plant, tau = self.plant, cmd.delay_s
+        if tau > 0.0:
+            plant.step_split(cmd.force_held_n, cmd.force_n, torque, tau, dt, next_force=cmd.force_next_held_n)
+        else:
+            plant.step(cmd.force_n, torque, dt)
+        return plant.measure()
 
     def observe(self, displacement: np.ndarray, time_s) -> None:
         """Count displacements [m] beyond the sensor range (one sample or a fused block of them)."""
@@ -247,51 +252,6 @@ class _GenericSampler:
         _check_stable(displacement, t, self.mirror)
 
 
-def _takes_next_force(step_split) -> bool:
-    """Whether a plant's ``step_split`` accepts ``next_force`` (the Exudyn plants' centred node forces)."""
-    try:
-        return "next_force" in inspect.signature(step_split).parameters
-    except (TypeError, ValueError):  # no signature to read (a compiled callable)
-        return False
-
-
-def _advance_function(plant):
-    """Advance over one sample with the delayed force split (Fig. 4a).
-
-    A ``step_split`` that takes ``next_force`` gets the force the next sample holds over its delay
-    (:attr:`~activemirror.control.MirrorCommand.force_next_held_n`, None where not known), for the node force
-    that ends the sample.
-    """
-    if hasattr(plant, "step_split") and hasattr(plant, "measure"):
-        with_next = _takes_next_force(plant.step_split)
-
-        def advance(cmd, torque, dt):
-            tau = cmd.delay_s
-            if tau > 0.0:
-                if with_next:
-                    plant.step_split(cmd.force_held_n, cmd.force_n, torque, tau, dt,
-                                     next_force=getattr(cmd, "force_next_held_n", None))
-                else:
-                    plant.step_split(cmd.force_held_n, cmd.force_n, torque, tau, dt)
-            else:
-                plant.step(cmd.force_n, torque, dt)
-            return plant.measure()
-    elif hasattr(plant, "step") and hasattr(plant, "measure"):
-        def advance(cmd, torque, dt):
-            tau = cmd.delay_s
-            if tau > 0.0:
-                plant.step(cmd.force_held_n, torque, tau)
-            plant.step(cmd.force_n, torque, dt - tau)
-            return plant.measure()
-    else:
-        def advance(cmd, torque, dt):
-            tau = cmd.delay_s
-            if tau > 0.0:
-                plant.advance(cmd.force_held_n, torque, tau)
-            return plant.advance(cmd.force_n, torque, dt - tau)
-    return advance
-
-
 def _check_stable(displacement: np.ndarray, t: float, mirror) -> None:
     worst = float(np.max(np.abs(displacement)))
     if not math.isfinite(worst) or worst > DIVERGENCE_M:
@@ -301,3 +261,4 @@ def _check_stable(displacement: np.ndarray, t: float, mirror) -> None:
             f"Likely cause: PD² gains K_P = {pd2.kp_n_per_m} N/m, K_Da = {pd2.kda_n_s_per_m} N·s/m too high for the "
             f"control rate {1 / mirror.dt:.0f} Hz and delay {mirror.delay_s * 1e6:.0f} µs (check the stability "
             "margin with activemirror.control.analysis), or a wrong sign convention of the gains")
+

@@ -67,14 +67,14 @@ class _Delayed:
     def measure(self):
         return self.plant.measure()
 
-    def step_split(self, held, force, torque, tau, dt):
+    def step_split(self, held, force, torque, tau, dt, next_force=None):
         for f, t in ((self._previous, self.lag), (held, tau), (force, dt - tau - self.lag)):
             self.plant.step(f, torque, t)
         self._previous = np.array(force)
 
 
 class _WithoutNext:
-    """A plant whose ``step_split`` takes no ``next_force``: the runner passes none (the plant's default)."""
+    """A plant whose ``step_split`` ignores ``next_force``: the wrapped plant gets none (its default)."""
 
     def __init__(self, plant):
         self.plant, self.n_actuators, self.n_los = plant, plant.n_actuators, 4
@@ -88,7 +88,7 @@ class _WithoutNext:
     def step(self, force, torque, dt):
         self.plant.step(force, torque, dt)
 
-    def step_split(self, held, force, torque, tau, dt):
+    def step_split(self, held, force, torque, tau, dt, next_force=None):
         self.plant.step_split(held, force, torque, tau, dt)
 
 

@@ -1,6 +1,6 @@
-"""The runner passes the next sample's held force to a ``step_split`` that takes ``next_force`` (the Exudyn
-plants' centred node forces, :func:`activemirror.exudyn_model.settings.split_pieces`), and nothing to one that
-does not. Reference: the held force the plant receives one sample later (Fig. 4a, the output delayed by τ)."""
+"""The runner passes the next sample's held force to the plant's ``step_split`` as ``next_force`` (the Exudyn
+plants' centred node forces, :func:`activemirror.exudyn_model.settings.split_pieces`); the modal engine ignores
+it. Reference: the held force the plant receives one sample later (Fig. 4a, the output delayed by τ)."""
 
 import numpy as np
 
@@ -51,5 +51,5 @@ def test_next_force_is_the_held_force_of_the_next_sample():
     x = _run(plant)
     assert len(plant.held) == 4000 and all(f is not None for f in plant.next)
     np.testing.assert_allclose(np.array(plant.next[:-1]), np.array(plant.held[1:]), rtol=0, atol=1e-16)
-    # a step_split without next_force (the modal engine, generic path) runs the same loop
+    # the modal engine, which ignores next_force (generic path), runs the same loop
     np.testing.assert_array_equal(x, _run(ModalEngine(model), fused=False))
