@@ -2,14 +2,12 @@
 # the design simulation 4 calls for).
 #
 # Forces: the deformation part (10 % of the range, ±25 µm independent per actuator, as in simulation 3) needs a
-# static feedforward of up to 2.65 N on the standard model, thirteen times the 0.2 N saturation. Clipped at 0.2 N
-# (variant saturated) 74 % of the samples saturate; the clipped forces no longer balance on each mirror, the
-# nearly free mirror pistons move (rigid part of the end-of-step error 105-367 µm per step) and no step settles
-# (397 µm at worst, standard, stiffened hinges; 384 µm with the baseline hinges). Even a ±2.5 µm deformation
-# (deformation_fraction 0.01) needs 0.27 N and misses by 3.5 µm when clipped. The study's Fig. 32 meets the
-# tolerance in the last 40 % of the step, so, as for simulation 3, its run did not clip the forces: the study's
-# statements are checked on variant unclipped (controller.saturation: false). Standard, unclipped: 92.9 nm,
-# settled within ±200 nm in the last 29 % of the step (stiffened); 16.7 µm, never settled (baseline 6 Hz hinges).
+# static feedforward far above the 0.2 N saturation on the standard model. Clipped at 0.2 N (variant saturated)
+# most samples saturate; the clipped forces no longer balance on each mirror, the nearly free mirror pistons
+# move and no step settles (even a ±2.5 µm deformation misses by micrometres when clipped). The study's Fig. 32
+# meets the tolerance in the last 40 % of the step, so, as for simulation 3, its run did not clip the forces:
+# the study's statements are checked on variant unclipped (controller.saturation: false), which settles within
+# ±200 nm with the stiffened hinges and never settles with the baseline 6 Hz hinges.
 name: sim05_rigid_deformation
 title: "Simulation 5: rigid motions + deformation ±0.25 mm"
 reference: "§11 simulation 5, Fig. 32"

@@ -1,6 +1,6 @@
 # Hinge dampers at the baseline hinge stiffness on the Exudyn FFRF system (connector parameters, no new FE run):
 # a rotational damper of single-DOF damping ratio ζ, c = 2ζ√(kJ) (structure.hinge_damping_ratio), the same closed
-# loops as `activemirror hinge-whatif --damping-ratio 0.2 0.5 1.0` (studies/hinge_sweep.py); §11 simulation 4,
+# loops as `activemirror hinge-whatif --damping-ratio 0.2 0.5 1.0` (studies/whatif/hinge_sweep.py); §11 simulation 4,
 # baseline variant, one 0.5 s command step of the ±0.5 mm rigid motions. Run with
 #   activemirror sweep studies/reference/sweeps/hinge_damping_exudyn.yaml --out results/hinge_damping_exudyn
 name: hinge_damping_exudyn

@@ -1,9 +1,9 @@
 # Hinge stiffening on the Exudyn FFRF system as connector parameters (no new FE run): the petal hinges at the
 # single-DOF frequency F, k = (2πF)²J (structure.hinge_hz), the same closed loops as
-# `activemirror hinge-whatif --stiffness-hz 6 12 20 30` (studies/hinge_sweep.py) and the same history as the
+# `activemirror hinge-whatif --stiffness-hz 6 12 20 30` (studies/whatif/hinge_sweep.py) and the same history as the
 # modal-engine sweep with the FE model rebuilt per point (hinge_stiffness_modal.yaml): §11 simulation 4, baseline
-# variant, one 0.5 s command step of the ±0.5 mm rigid motions. The FFRF system costs ~40-55 CPU s per simulated
-# second. Run with
+# variant, one 0.5 s command step of the ±0.5 mm rigid motions. The FFRF system runs far slower than the modal
+# engine. Run with
 #   activemirror sweep studies/reference/sweeps/hinge_stiffness_exudyn.yaml --out results/hinge_exudyn
 name: hinge_stiffness_exudyn
 study: ../sim04_rigid_motions.yaml
