@@ -1,8 +1,7 @@
 """Study configuration: YAML parsed once into frozen dataclasses, strictly.
 
 Unknown keys, wrong types and out-of-range values are rejected with the key path, the unit and the allowed
-range, e.g. ``history.amplitude_m = 0.002: must be <= 0.0005 [m]``. Every field states its unit in its
-metadata; the YAML file uses the same names::
+range (``history.amplitude_m = 0.002: must be <= 0.0005 [m]``); every field states its unit in its metadata::
 
     name: step_response
     model: {preset: coarse}
@@ -10,18 +9,14 @@ metadata; the YAML file uses the same names::
     history: {kind: step, amplitude_m: 1.0e-6, steps: 2}
 
 Aliases (:data:`ALIASES`): ``feedforward.stiffness`` is another name of ``controller.stiffness``, the ``K̄_I``
-of the static feedforward eq. (56)/(57) (issue 8 writes ``feedforward: {stiffness: PATH}`` for a stiffness
-identified with ``activemirror identify``).  Either spelling works in a study file, in ``variants`` and in sweep
-paths; giving both with different values is an error.
-
-``structure`` holds what-ifs of the Exudyn FFRF plant made as connector parameters of the built model, with no
-new finite-element run (:class:`StructureConfig`: the petal hinges' single-DOF frequency and damping ratio, the
-hinge what-if of issue 9); they need ``plant: exudyn`` (:func:`check_study`). ``model.petal_hinge_hz`` instead
-rebuilds the FE model with that hinge and works on every plant.
-
-``controller.control_hz`` takes any frequency in 100–50000 Hz: the Table 2 columns (4000, 2800, 1600 Hz) as the
-study gives them, other frequencies by the columns' trend
-(:func:`activemirror.control.presets.mirror_preset`).  The command step and the 4 Hz attitude period must be
+of the static feedforward eq. (56)/(57) (``feedforward: {stiffness: PATH}`` for a stiffness identified with
+``activemirror identify``); either spelling works in a study file, in ``variants`` and in sweep paths, and
+giving both with different values is an error.  ``structure`` holds what-ifs of the Exudyn FFRF plant as
+connector parameters, with no new FE run (:class:`StructureConfig`: the petal hinges' single-DOF frequency and
+damping ratio); they need ``plant: exudyn`` (:func:`check_study`), while ``model.petal_hinge_hz`` rebuilds the
+FE model with that hinge and works on every plant.  ``controller.control_hz`` takes any frequency in
+100–50000 Hz: the Table 2 columns (4000, 2800, 1600 Hz) as given, others by the columns' trend
+(:func:`activemirror.control.presets.mirror_preset`); the command step and the 4 Hz attitude period must be
 whole numbers of control samples.
 """
 
@@ -40,7 +35,7 @@ from activemirror.errors import ConfigError
 __all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "HistoryConfig", "OutputConfig", "StructureConfig",
            "StudyConfig", "Check", "StudyFile", "PLANTS", "load_study", "load_study_file", "study_file_from_dict",
            "study_from_dict", "replace_path", "apply_overrides", "parameter_paths", "check_study",
-           "check_from_dict", "ALIASES"]
+           "check_from_dict", "ALIASES", "model_folder"]
 
 #: Structure models a study can run on (study §3 modal engine; Exudyn FFRF system; Exudyn Guyan path).
 PLANTS = ("modal", "exudyn", "guyan")
@@ -62,6 +57,13 @@ class ModelConfig:
     hinge: str = spec("baseline", choices=("baseline", "stiffened"))
     petal_hinge_hz: float | None = spec(None, "Hz", lo=0.5, hi=200.0)
     path: str | None = spec(None, doc="femodel.h5 of a user's model instead of the reference preset")
+
+
+def model_folder(cfg, out_dir: Path) -> Path:
+    """Folder of a reference model under ``out_dir``: ``model-<preset>[-<hinge>|-<f>hz]``."""
+    tag = cfg.preset + ("" if cfg.petal_hinge_hz is None and cfg.hinge == "baseline" else
+                        f"-{cfg.hinge if cfg.petal_hinge_hz is None else f'{cfg.petal_hinge_hz:g}hz'}")
+    return Path(out_dir) / f"model-{tag}"
 
 
 @dataclass(frozen=True)
@@ -125,7 +127,7 @@ class OutputConfig:
 
 @dataclass(frozen=True)
 class StructureConfig:
-    r"""Structural what-ifs on the Exudyn FFRF plant as connector parameters (issue 9), no new FE run.
+    r"""Structural what-ifs on the Exudyn FFRF plant as connector parameters, no new FE run.
 
     The petal hinges are set from the single-DOF estimate of a rigid petal on its hinge line, with the petal
     inertia J the deck books (``components.h5``): :math:`k = (2\pi F)^2 J` and :math:`c = 2\zeta\sqrt{kJ}`

@@ -1,6 +1,6 @@
 """The Exudyn plants of a built reference model for ``activemirror run --plant exudyn|guyan`` and the main job.
 
-* ``exudyn``: the Exudyn FFRF system (issue 5) of the model in a folder written by ``activemirror model build``
+* ``exudyn``: the Exudyn FFRF system of the model in a folder written by ``activemirror model build``
   (``femodel.h5``, ``components.h5``, ``deck/reference_modes.bdf``): one ``ObjectFFRFreducedOrder`` body per
   Craig–Bampton component (fixed-interface modes up to ``ffrf_cutoff_hz``), the hinges and interfaces as
   joints, the 186 stinger/bearing paths as body-fixed actuator paths
@@ -9,12 +9,11 @@
   rotations and the line-of-sight grids (:func:`~activemirror.fem_import.reduction.guyan_model`) — integrated
   by Exudyn (:class:`~activemirror.exudyn_model.GuyanPlant`).
 
-Both are :class:`~.plant.Plant` objects that :func:`~.runner.run_closed_loop` drives like the modal engine.
-Their reductions need the A-set K, M of the modal deck (MYSTRAN, cached by deck hash) and take minutes on the
-standard model, so the reduced data (the :class:`~activemirror.exudyn_model.Structure` of the FFRF bodies, the
-:class:`~activemirror.fem_import.reduction.GuyanModel`) are cached under
-``$ACTIVEMIRROR_CACHE/plants/`` per model (deck hash), reduction settings and source of the building code; the
-model folder itself is only read.
+Both are :class:`~activemirror.plant.Plant` objects that :func:`~.runner.run_closed_loop` drives like the
+modal engine.  Their reductions need the A-set K, M of the modal deck (MYSTRAN, cached by deck hash) and are
+costly on large models, so the reduced data (the FFRF :class:`~activemirror.exudyn_model.Structure`, the
+:class:`~activemirror.fem_import.reduction.GuyanModel`) are cached under ``$ACTIVEMIRROR_CACHE/plants/`` per
+model (deck hash), reduction settings and source of the building code; the model folder is only read.
 
 The integrator step h of the Exudyn plants is the largest h that makes the control period and the
 computational delay (a fraction of the sample, §7) whole numbers of steps: h = dt/2 for Table 2's half-sample
@@ -30,7 +29,17 @@ import tempfile
 from fractions import Fraction
 from pathlib import Path
 
+from activemirror.atomic import atomic_write
 from activemirror.errors import ConfigError
+from activemirror.exudyn_model import GUYAN_SETTINGS, ExudynPlant, GuyanPlant, SolverSettings
+from activemirror.exudyn_model.from_fe import structure_from_reference
+from activemirror.fem_import.mystran import cache_root
+from activemirror.fem_import.reduction.guyan import guyan_model
+from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices
+from activemirror.fem_import.reduction.modal import model_grids
+from activemirror.fem_import.reduction.nastran import deck_matrices
+from activemirror.studies.setup.config import model_folder
+from activemirror.studies.setup.hinges import HingeChange, HingePoint
 
 __all__ = ["FFRF_CUTOFF_HZ", "exudyn_plant", "integrator_step", "reduced_structure", "reduced_guyan",
            "model_dir_of", "cache_folder", "plant_data_key", "study_model_dir", "study_plant", "structure_change_of"]
@@ -52,8 +61,6 @@ _KEY_MODULES = ("exudyn_model/from_fe.py", "exudyn_model/bodies.py", "exudyn_mod
 
 def cache_folder() -> Path:
     """``$ACTIVEMIRROR_CACHE/plants`` (default ``~/.cache/activemirror/plants``)."""
-    from activemirror.fem_import.mystran import cache_root  # noqa: PLC0415
-
     return cache_root() / "plants"
 
 
@@ -92,10 +99,7 @@ def _cached(path: Path, build):
         except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as err:
             logger.warning("cached plant data %s unreadable (%s); rebuilding", path, err)
     data = build()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile(dir=path.parent, prefix=path.name, suffix=".tmp", delete=False) as f:
-        pickle.dump(data, f, protocol=pickle.HIGHEST_PROTOCOL)
-    Path(f.name).replace(path)
+    atomic_write(path, lambda tmp: tmp.write_bytes(pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL)))
     return data
 
 
@@ -109,9 +113,6 @@ def _require_reference(model_dir: Path) -> None:
 
 def _matrices(model_dir: Path, work: Path):
     """A-set K, M of the modal deck: ``model_dir/matrices.npz`` or MYSTRAN's printout (cached by deck hash)."""
-    from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices  # noqa: PLC0415
-    from activemirror.fem_import.reduction.nastran import deck_matrices  # noqa: PLC0415
-
     saved = model_dir / MATRICES_FILE
     if saved.is_file():
         return load_matrices(saved)
@@ -121,9 +122,7 @@ def _matrices(model_dir: Path, work: Path):
 
 def reduced_structure(fe, model_dir, *, cutoff_hz: float = FFRF_CUTOFF_HZ, zeta: float = DEFAULT_ZETA):
     """The FFRF :class:`~activemirror.exudyn_model.Structure` of the reference model in ``model_dir``, body-fixed
-    actuator axes (issue 5), cached (module docstring)."""
-    from activemirror.exudyn_model.from_fe import structure_from_reference  # noqa: PLC0415
-
+    actuator axes, cached (module docstring)."""
     model_dir = Path(model_dir)
     _require_reference(model_dir)
     path = _cache_path("ffrf", fe, cutoff=float(cutoff_hz), zeta=float(zeta))
@@ -141,9 +140,6 @@ def reduced_guyan(fe, model_dir, *, damping: float = DEFAULT_ZETA):
     """The :class:`~activemirror.fem_import.reduction.GuyanModel` of the model in ``model_dir`` (default masters:
     actuator DOFs, bus rotations, line-of-sight grids; stiffness-proportional damping ``damping`` at 500 Hz),
     cached (module docstring)."""
-    from activemirror.fem_import.reduction.guyan import guyan_model  # noqa: PLC0415
-    from activemirror.fem_import.reduction.modal import model_grids  # noqa: PLC0415
-
     model_dir = Path(model_dir)
     _require_reference(model_dir)
     path = _cache_path("guyan", fe, damping=float(damping))
@@ -202,8 +198,6 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
         For another ``kind``, a folder that is not a built reference model, or a delay the integrator step
         cannot resolve.
     """
-    from activemirror.exudyn_model import GUYAN_SETTINGS, ExudynPlant, GuyanPlant, SolverSettings  # noqa: PLC0415
-
     h = integrator_step(control_dt_s, delay_fraction)
     if kind == "exudyn":
         st = reduced_structure(fe, model_dir, cutoff_hz=ffrf_cutoff_hz, zeta=zeta)
@@ -222,15 +216,12 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
         logger.info("Exudyn Guyan plant: %d master DOFs, h = %.3g s", gm.n_dofs, h)
     else:
         raise ConfigError(f"plant {kind!r}: the Exudyn plants are 'exudyn' (FFRF) and 'guyan'")
-    plant.n_los = len(st.los) if kind == "exudyn" else gm.outputs.sizes[gm.outputs.names.index("los_points")] // 6
     return plant
 
 
 def study_model_dir(model_cfg, base_dir) -> Path:
     """The folder of a study's model: that of ``model.path``, else ``base_dir`` itself when it holds a
-    ``femodel.h5`` (a single-model folder), else ``base_dir/model-<preset>[-<hinge>]`` (:func:`.study.model_folder`)."""
-    from activemirror.studies.setup.study import model_folder  # noqa: PLC0415
-
+    ``femodel.h5`` (a single-model folder), else ``base_dir/model-<preset>[-<hinge>]`` (:func:`.config.model_folder`)."""
     if model_cfg.path:
         return model_dir_of(model_cfg.path)
     base = Path(base_dir)
@@ -239,12 +230,10 @@ def study_model_dir(model_cfg, base_dir) -> Path:
 
 def structure_change_of(structure_cfg, model_dir):
     """The ``structure_change`` of a :class:`~.config.StructureConfig` for the reference model in ``model_dir``:
-    a :class:`~.hinge_sweep.HingeChange` (petal hinges at the single-DOF frequency and damping ratio), or None
+    a :class:`~.hinges.HingeChange` (petal hinges at the single-DOF frequency and damping ratio), or None
     when it sets nothing."""
     if not structure_cfg.changed:
         return None
-    from activemirror.studies.whatif.hinge_sweep import HingeChange, HingePoint  # noqa: PLC0415
-
     return HingeChange(HingePoint(structure_cfg.hinge_hz, structure_cfg.hinge_damping_ratio), str(model_dir))
 
 
