@@ -27,6 +27,13 @@ import logging
 import numpy as np
 import scipy.sparse as sp
 
+from activemirror.exudyn_model._exudyn import ObjectGenericODE2, VObjectGenericODE2
+
+try:
+    import numba
+except ImportError:  # pragma: no cover - numba is a dependency
+    numba = None
+
 __all__ = ["ActuatorLoads", "local_g_matrix"]
 
 logger = logging.getLogger(__name__)
@@ -59,8 +66,6 @@ def add_load_object(exu, mbs, structure, handles, n_rotation: int):
     It spans the rigid-body node (``n_rotation`` + 3 coordinates) and the modal node of every body an
     actuator acts on, with an empty (sparse, all-zero) mass matrix and no stiffness or damping.
     """
-    from exudyn.itemInterface import ObjectGenericODE2, VObjectGenericODE2
-
     acts = structure.actuators
     if acts.n == 0:
         return None
@@ -193,12 +198,7 @@ _KERNEL = []
 def _compiled():
     """The numba-compiled kernel (compiled at first use, cached on disk), or None without numba."""
     if not _KERNEL:
-        try:
-            import numba
-        except ImportError:  # pragma: no cover - numba is a dependency
-            _KERNEL.append(None)
-        else:
-            _KERNEL.append(numba.njit(cache=True)(_kernel_source))
+        _KERNEL.append(None if numba is None else numba.njit(cache=True)(_kernel_source))
     return _KERNEL[0]
 
 

@@ -34,13 +34,36 @@ import scipy.linalg as sla
 from activemirror.errors import ConfigError
 
 __all__ = ["FlexibleBody", "RigidBodyData", "body_from_component", "modal_damping_matrix", "skew", "virtual_rows",
-           "triad_offsets", "TRIAD_EPSILON_M"]
+           "triad_offsets", "TRIAD_EPSILON_M", "frame_rotation", "rotation_from_euler_parameters"]
 
 logger = logging.getLogger(__name__)
 
 #: Half-size ε [m] of the six-node virtual triads of rigid markers (§2.3: ε = 0.01 m verified).
 TRIAD_EPSILON_M = 0.01
 _DENSE_LIMIT = 1500
+
+
+def rotation_from_euler_parameters(ep: np.ndarray) -> np.ndarray:
+    """Rotation matrix of unit Euler parameters (e0, e1, e2, e3) (normalised here)."""
+    e0, e1, e2, e3 = np.asarray(ep, float) / np.linalg.norm(ep)
+    return np.array([
+        [e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3, 2 * (e1 * e2 - e0 * e3), 2 * (e1 * e3 + e0 * e2)],
+        [2 * (e1 * e2 + e0 * e3), e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3, 2 * (e2 * e3 - e0 * e1)],
+        [2 * (e1 * e3 - e0 * e2), 2 * (e2 * e3 + e0 * e1), e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3],
+    ])
+
+
+def frame_rotation(p: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a body frame from its rotation coordinates: Euler parameters (4 values) or
+    Tait–Bryan xyz angles (3 values, A = AxAyAz)."""
+    if p.size == 4:
+        return rotation_from_euler_parameters(p)
+    cx, cy, cz = np.cos(p)
+    sx, sy, sz = np.sin(p)
+    ax = np.array([[1.0, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ay = np.array([[cy, 0, sy], [0, 1.0, 0], [-sy, 0, cy]])
+    az = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1.0]])
+    return ax @ ay @ az
 
 
 def skew(v) -> np.ndarray:

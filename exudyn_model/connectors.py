@@ -32,9 +32,21 @@ from __future__ import annotations
 
 import logging
 
+import numba
 import numpy as np
 
+import activemirror.exudyn_model.paths as paths
 from activemirror.errors import ConfigError
+from activemirror.exudyn_model._exudyn import (
+    LoadTorqueVector,
+    MarkerNodeRigid,
+    ObjectConnectorCartesianSpringDamper,
+    ObjectConnectorRigidBodySpringDamper,
+    VObjectConnectorCartesianSpringDamper,
+    VObjectConnectorRigidBodySpringDamper,
+)
+from activemirror.exudyn_model.bodies import FlexibleBody, frame_rotation, virtual_rows
+from activemirror.exudyn_model.paths import add_force_object
 
 __all__ = ["cartesian_stiffness", "add_actuator", "add_joint", "add_torque", "actuator_offset", "CompiledJoints",
            "add_joint_objects", "compiled_joint_indices"]
@@ -69,11 +81,6 @@ def actuator_offset(axis: np.ndarray, force: np.ndarray, k_axial: float) -> np.n
 def add_actuator(exu, mbs, marker_base: int, marker_mirror: int, axis, k_transverse: float, k_axial: float,
                  c_transverse: float = 0.0, c_axial: float = 0.0) -> int:
     """Add one actuator path between a base (back-plane) and a mirror position marker; return the object."""
-    from exudyn.itemInterface import (
-        ObjectConnectorCartesianSpringDamper,
-        VObjectConnectorCartesianSpringDamper,
-    )
-
     return mbs.AddObject(ObjectConnectorCartesianSpringDamper(
         markerNumbers=[marker_base, marker_mirror],
         stiffness=cartesian_stiffness(axis, k_transverse, k_axial).tolist(),
@@ -83,11 +90,6 @@ def add_actuator(exu, mbs, marker_base: int, marker_mirror: int, axis, k_transve
 
 def add_joint(exu, mbs, marker_a: int, marker_b: int, stiffness, damping) -> int:
     """Add a rigid-body spring-damper between two rigid markers with coinciding frames; return the object."""
-    from exudyn.itemInterface import (
-        ObjectConnectorRigidBodySpringDamper,
-        VObjectConnectorRigidBodySpringDamper,
-    )
-
     return mbs.AddObject(ObjectConnectorRigidBodySpringDamper(
         markerNumbers=[marker_a, marker_b], stiffness=np.asarray(stiffness, float).tolist(),
         damping=np.asarray(damping, float).tolist(), visualization=VObjectConnectorRigidBodySpringDamper(show=False)))
@@ -95,8 +97,6 @@ def add_joint(exu, mbs, marker_a: int, marker_b: int, stiffness, damping) -> int
 
 def add_torque(exu, mbs, node_rigid: int) -> int:
     """Add a body-fixed torque load on a rigid node (initially zero); return the load."""
-    from exudyn.itemInterface import LoadTorqueVector, MarkerNodeRigid
-
     marker = mbs.AddMarker(MarkerNodeRigid(nodeNumber=node_rigid))
     return mbs.AddLoad(LoadTorqueVector(markerNumber=marker, loadVector=[0.0, 0.0, 0.0], bodyFixed=True))
 
@@ -225,10 +225,6 @@ def _joint_kernel():
     """The numba-compiled joint kernel (compiled at first use, cached on disk)."""
     global _body_frames
     if not _JOINT_KERNEL:
-        import numba
-
-        from activemirror.exudyn_model import paths
-
         paths._kernels()
         _body_frames = paths._body_frames
         _JOINT_KERNEL.append(numba.njit(cache=True)(_joint_kernel_source))
@@ -247,8 +243,6 @@ def add_joint_objects(exu, mbs, structure, handles, indices, n_rotation: int) ->
     joints couple anyway (no new Jacobian entries), with an empty mass matrix. Returns
     [(object, joint indices, bodies, holder)]; :class:`CompiledJoints` fills the holders.
     """
-    from activemirror.exudyn_model.paths import add_force_object
-
     pairs: dict = {}
     for k in indices:
         j = structure.joints[k]
@@ -264,8 +258,6 @@ class _JointGroup:
     """Kernel data of the joints of one body pair (object-local coordinates)."""
 
     def __init__(self, system, obj, ks, used, holder):
-        from activemirror.exudyn_model.bodies import FlexibleBody, virtual_rows
-
         st = system.structure
         self.obj, self.joints = obj, ks
         ltg = np.asarray(system.mbs.systemData.GetObjectLTGODE2(obj), dtype=np.int64)
@@ -324,8 +316,6 @@ class CompiledJoints:
 
         numpy, for energies and mode naming (``½ xᵀKx``, :mod:`.modes`).
         """
-        from activemirror.exudyn_model.system import _rotation
-
         out = np.full((len(self.system.structure.joints), 6), np.nan)
         q_total = np.asarray(q_total, float)
         for g in self.groups:
@@ -335,7 +325,7 @@ class CompiledJoints:
                 pts, mks = [], []
                 for i in range(g.joints.size):
                     r0, n_rot, q0, m = g.body[g.slots[side, i]]
-                    a = _rotation(q[r0 + 3:r0 + 3 + n_rot])
+                    a = frame_rotation(q[r0 + 3:r0 + 3 + n_rot])
                     zeta = q[q0:q0 + m]
                     th = g.pr[side, i, :, :m] @ zeta
                     s = np.array([[0.0, -th[2], th[1]], [th[2], 0.0, -th[0]], [-th[1], th[0], 0.0]])

@@ -17,6 +17,7 @@ rotational part zero: spherical stinger ends, study §2).
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
@@ -32,6 +33,11 @@ from activemirror.exudyn_model.bodies import (
 )
 from activemirror.exudyn_model.interface import DEFAULT_INTERFACE, InterfaceReduction, reduce_interfaces
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure, actuator_frame
+from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.reduction.craig_bampton import component_models, split_components
+from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices
+from activemirror.fem_import.reduction.nastran import deck_matrices
+from activemirror.fem_import.reference.components import prepare_craig_bampton
 
 __all__ = ["structure_from_components", "structure_from_split", "structure_from_reference", "connector_elements",
            "rbe2_dependents", "hinge_joint_names"]
@@ -312,14 +318,6 @@ def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150
         System-level interface reduction of the bodies (default settings); None keeps the full
         Craig–Bampton bodies.
     """
-    from pathlib import Path  # noqa: PLC0415
-
-    from activemirror.fem_import.model import load_femodel  # noqa: PLC0415
-    from activemirror.fem_import.reduction.craig_bampton import component_models, split_components  # noqa: PLC0415
-    from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices  # noqa: PLC0415
-    from activemirror.fem_import.reduction.nastran import deck_matrices  # noqa: PLC0415
-    from activemirror.fem_import.reference.components import prepare_craig_bampton  # noqa: PLC0415
-
     model_dir = Path(model_dir)
     fe = load_femodel(model_dir / "femodel.h5")
     if matrices is None:

@@ -52,7 +52,8 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
-from activemirror.exudyn_model import _exudyn
+from activemirror.exudyn_model._exudyn import NodeGenericODE2, ObjectGenericODE2
+from activemirror.exudyn_model._exudyn import load as load_exudyn
 from activemirror.exudyn_model.settings import SolverSettings, split_pieces, steps_per
 from activemirror.exudyn_model.stepper import Stepper
 from activemirror.plant import Measurement
@@ -105,6 +106,7 @@ class GuyanPlant:
                 or self.C_att.shape != (3, n) or self.C_los.shape[1] != n:
             raise ConfigError(f"Guyan input/output maps do not match the {n} coordinates")
         self.n_actuators = int(self.B_force.shape[1])
+        self.n_los = int(self.C_los.shape[0] // 6)
         self.settings = settings or GUYAN_SETTINGS
         self.modal = bool(modal)
         self._transform()
@@ -167,9 +169,7 @@ class GuyanPlant:
         return mc
 
     def _build(self) -> None:
-        # load first: importing any exudyn submodule before it would load the checked module, not the fast one
-        exu = self.exu = _exudyn.load(self.settings.fast_module)
-        from exudyn.itemInterface import NodeGenericODE2, ObjectGenericODE2  # noqa: PLC0415
+        exu = self.exu = load_exudyn(self.settings.fast_module)
         self.SC = exu.SystemContainer()
         mbs = self.mbs = self.SC.AddSystem()
         n = self.M.shape[0]

@@ -25,9 +25,11 @@ from __future__ import annotations
 
 import logging
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
+from activemirror.exudyn_model._exudyn import ObjectGenericODE2, VObjectGenericODE2
 from activemirror.exudyn_model.structure import actuator_frame
 
 __all__ = ["ActuatorPaths", "add_path_objects"]
@@ -252,8 +254,6 @@ def _kernels():
     """(path kernel, measurement kernel), compiled at first use (cached on disk)."""
     global _frame_rotation, _point, _body_frames
     if not _KERNEL:
-        import numba
-
         _frame_rotation = numba.njit(cache=True)(_frame_rotation_source)
         _body_frames = numba.njit(cache=True)(_body_frames_source)
         _point = numba.njit(cache=True)(_point_source)
@@ -297,8 +297,6 @@ def add_force_object(exu, mbs, structure, handles, used, n_rotation: int, key: s
     Its ``forceUserFunction`` calls ``holder[key].user_force`` (:func:`user_force_function`); the caller fills
     ``holder`` after ``Assemble``. Returns (object, holder).
     """
-    from exudyn.itemInterface import ObjectGenericODE2, VObjectGenericODE2
-
     nodes, n = [], 0
     for b in used:
         nodes.append(handles[b].node_rigid)

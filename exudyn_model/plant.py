@@ -33,6 +33,8 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+import scipy.linalg as sla
+import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
 from activemirror.exudyn_model.actuation import ActuatorLoads
@@ -93,6 +95,7 @@ class ExudynPlant:
         self._loads = ActuatorLoads(self.system) if self.system.load_object is not None else None
         self.stepper = Stepper(self.exu, self.mbs, self.settings)
         self.n_actuators = structure.actuators.n
+        self.n_los = len(structure.los)
         self._axis = np.asarray(structure.actuators.axis, float)
         self._k_axial = float(structure.actuators.k_axial)
         self._body_fixed = structure.actuators.formulation == "body"
@@ -339,8 +342,6 @@ class ExudynPlant:
         dense ``eigh``); ``"auto"``: Lanczos for more than 1000 coordinates when ``n`` is given, else dense
         with Lanczos as the fallback.
         """
-        import scipy.linalg as sla
-
         if method not in ("auto", "dense", "lanczos"):
             raise ConfigError(f"method = {method!r}; allowed: 'auto', 'dense', 'lanczos'")
         if method == "lanczos" or (method == "auto" and n is not None and self.mbs.systemData.ODE2Size() > 1000):
@@ -410,8 +411,6 @@ def damped_modes(mass, stiffness, damping, constraint_jacobian, f_min_hz: float 
     are left out). Roots with ω below ``f_min_hz`` (rigid-body modes) are dropped. Dense: for systems of a few
     thousand coordinates at most.
     """
-    import scipy.linalg as sla
-
     g = np.asarray(constraint_jacobian)
     basis = sla.null_space(g) if g.shape[0] else np.eye(np.shape(mass)[0])
     mn, kn, cn = (basis.T @ np.asarray(x) @ basis for x in (mass, stiffness, damping))
@@ -435,9 +434,6 @@ def linearized_modes(exu, mbs, simulation_settings, n: int, shift: float = -1.0,
     shift-invert mode about ``shift`` (negative: below the six rigid modes), which needs M only positive
     semi-definite.
     """
-    import scipy.linalg as sla
-    import scipy.sparse.linalg as spla
-
     m, k, c_ae = linearized_system(exu, mbs, simulation_settings) if matrices is None else matrices
     basis = sla.null_space(c_ae) if c_ae.shape[0] else np.eye(m.shape[0])
     mn = basis.T @ (0.5 * (m + m.T)) @ basis

@@ -24,9 +24,24 @@ import numpy as np
 import scipy.sparse as sp
 
 from activemirror.errors import ConfigError
-from activemirror.exudyn_model import _exudyn
+from activemirror.exudyn_model._exudyn import (
+    FEMinterface,
+    MarkerBodyPosition,
+    MarkerBodyRigid,
+    MarkerSuperElementPosition,
+    MarkerSuperElementRigid,
+    ObjectFFRFreducedOrderInterface,
+    RigidBodyInertia,
+)
+from activemirror.exudyn_model._exudyn import load as load_exudyn
 from activemirror.exudyn_model.actuation import add_load_object
-from activemirror.exudyn_model.bodies import TRIAD_EPSILON_M, FlexibleBody, RigidBodyData, virtual_rows
+from activemirror.exudyn_model.bodies import (
+    TRIAD_EPSILON_M,
+    FlexibleBody,
+    RigidBodyData,
+    frame_rotation,
+    virtual_rows,
+)
 from activemirror.exudyn_model.connectors import (
     CompiledJoints,
     add_actuator,
@@ -37,34 +52,12 @@ from activemirror.exudyn_model.connectors import (
 )
 from activemirror.exudyn_model.paths import ActuatorPaths, add_path_objects
 from activemirror.exudyn_model.settings import ACTUATOR_INPUTS, ACTUATOR_PATHS
-from activemirror.exudyn_model.structure import Structure
+from activemirror.exudyn_model.structure import Structure, actuator_frame
 
-__all__ = ["ExudynSystem", "build_system", "rotation_from_euler_parameters", "rotation_vector", "marker_offsets",
+__all__ = ["ExudynSystem", "build_system", "rotation_vector", "marker_offsets",
            "joint_patch", "joint_patch_weights", "patch_marker_frame", "hinge_patches", "RBE2_DEPENDENT_WEIGHT"]
 
 logger = logging.getLogger(__name__)
-
-
-def rotation_from_euler_parameters(ep: np.ndarray) -> np.ndarray:
-    """Rotation matrix of unit Euler parameters (e0, e1, e2, e3) (normalised here)."""
-    e0, e1, e2, e3 = np.asarray(ep, float) / np.linalg.norm(ep)
-    return np.array([
-        [e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3, 2 * (e1 * e2 - e0 * e3), 2 * (e1 * e3 + e0 * e2)],
-        [2 * (e1 * e2 + e0 * e3), e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3, 2 * (e2 * e3 - e0 * e1)],
-        [2 * (e1 * e3 - e0 * e2), 2 * (e2 * e3 + e0 * e1), e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3],
-    ])
-
-
-def _rotation(p: np.ndarray) -> np.ndarray:
-    """Rotation matrix of Euler parameters (4 values) or Tait–Bryan xyz angles (3 values, A = AxAyAz)."""
-    if p.size == 4:
-        return rotation_from_euler_parameters(p)
-    cx, cy, cz = np.cos(p)
-    sx, sy, sz = np.sin(p)
-    ax = np.array([[1.0, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    ay = np.array([[cy, 0, sy], [0, 1.0, 0], [-sy, 0, cy]])
-    az = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1.0]])
-    return ax @ ay @ az
 
 
 def rotation_vector(a: np.ndarray) -> np.ndarray:
@@ -139,7 +132,7 @@ class ExudynSystem:
         for i, b in enumerate(self.bodies):
             c = q_total[b.rigid_coords]
             r[i] = c[:3]
-            a[i] = _rotation(c[3:])
+            a[i] = frame_rotation(c[3:])
         return r, a
 
     def _points(self, key: str, q_total, r, a) -> np.ndarray:
@@ -163,7 +156,7 @@ class ExudynSystem:
     def attitude(self, q_total: np.ndarray) -> np.ndarray:
         """Bus rotation vector about the principal axes [rad]."""
         b = self.bodies[self.structure.bus]
-        a = _rotation(q_total[b.rigid_coords][3:])
+        a = frame_rotation(q_total[b.rigid_coords][3:])
         return self.structure.principal_axes.T @ rotation_vector(a @ self._out["bus_a0"].T)
 
     def attitude_rate(self) -> np.ndarray:
@@ -179,7 +172,7 @@ class ExudynSystem:
         for k, (body, rigid, modal, x, t_rows, r_rows, x0, a0) in enumerate(points):
             if body not in frames:
                 c = q_total[rigid]
-                frames[body] = (c[:3], _rotation(c[3:]))
+                frames[body] = (c[:3], frame_rotation(c[3:]))
             r, a = frames[body]
             rot = rotation_vector(a @ a0.T)
             if modal is not None:
@@ -229,8 +222,6 @@ def _virtual_requests(structure: Structure, marker_nodes: int = 3, actuator_node
 
     ``actuator_nodes = False``: none for the actuators (compiled paths work on the point rows directly).
     """
-    from activemirror.exudyn_model.structure import actuator_frame
-
     req = [[] for _ in structure.bodies]
     acts = structure.actuators
     body_fixed = acts.formulation == "body"
@@ -275,8 +266,6 @@ def _node_type(exu, rotation_parameters: str):
 
 
 def _add_flexible(exu, mbs, body: FlexibleBody, requests, velocity, omega, rotation_parameters) -> _Body:
-    from exudyn.FEM import FEMinterface, ObjectFFRFreducedOrderInterface
-
     n = body.n_nodes
     t_rows = (np.arange(n)[:, None] * 6 + np.arange(3)).ravel()
     fem = FEMinterface()
@@ -313,8 +302,6 @@ def _add_flexible(exu, mbs, body: FlexibleBody, requests, velocity, omega, rotat
 
 
 def _add_rigid(exu, mbs, body: RigidBodyData, velocity, omega, rotation_parameters) -> _Body:
-    from exudyn.utilities import RigidBodyInertia
-
     inertia = RigidBodyInertia(mass=body.total_mass, inertiaTensor=body.inertia_local, com=body.chi_u)
     d = mbs.CreateRigidBody(name=body.name, referencePosition=body.origin.tolist(),
                             referenceRotationMatrix=body.rotation.tolist(), initialVelocity=list(velocity),
@@ -328,8 +315,6 @@ def _virtual_node(handle: _Body, tag, key) -> list[int]:
 
 
 def _position_marker(mbs, structure, bodies, body: int, node: int | None, mesh_nodes=None, local=None):
-    from exudyn.itemInterface import MarkerBodyPosition, MarkerSuperElementPosition
-
     h = bodies[body]
     if h.flexible:
         nodes = mesh_nodes if mesh_nodes is not None else [node]
@@ -342,8 +327,6 @@ def _position_marker(mbs, structure, bodies, body: int, node: int | None, mesh_n
 
 def _body_fixed_actuators(exu, mbs, structure, bodies) -> list[int]:
     """Actuator paths as rigid-body spring-dampers in the base's actuator frame (formulation "body")."""
-    from activemirror.exudyn_model.structure import actuator_frame
-
     acts = structure.actuators
     k = np.diag([acts.k_transverse, acts.k_transverse, acts.k_axial, 0.0, 0.0, 0.0])
     c = np.diag([acts.c_transverse, acts.c_transverse, acts.c_axial, 0.0, 0.0, 0.0])
@@ -477,8 +460,6 @@ def patch_marker_frame(positions: np.ndarray, patch: np.ndarray, point_local: np
 
 def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame, tag="joint", patch=None, name="",
                   weights=None):
-    from exudyn.itemInterface import MarkerBodyRigid, MarkerSuperElementRigid
-
     h = bodies[body]
     data = structure.bodies[body]
     rot = data.rotation.T @ frame
@@ -528,7 +509,7 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
         (:func:`~.connectors.add_joint_objects`, default, as ``SolverSettings.compiled_joints``), instead of one
         ``RigidBodySpringDamper`` each (False).
     """
-    exu = _exudyn.load(fast_module)
+    exu = load_exudyn(fast_module)
     SC = exu.SystemContainer()
     mbs = SC.AddSystem()
     omega = np.asarray(angular_velocity, float)

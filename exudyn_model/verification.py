@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from activemirror.errors import ConfigError
+from activemirror.exudyn_model.modes import name_modes
+from activemirror.exudyn_model.plant import linearized_modes
 
 __all__ = ["LinearizedCheck", "linearized_check", "reference_hinge_joints"]
 
@@ -157,9 +159,6 @@ def linearized_check(plant, fe_frequencies_hz, *, n_elastic: int = 30, tolerance
     ConfigError
         If the FE model has fewer than ``6 + n_elastic`` frequencies.
     """
-    from activemirror.exudyn_model.modes import name_modes
-    from activemirror.exudyn_model.plant import linearized_modes
-
     fe_hz = np.asarray(fe_frequencies_hz, float)
     if fe_hz.size < N_RIGID + n_elastic:
         raise ConfigError(f"linearized_check: the FE model has {fe_hz.size} frequencies, {N_RIGID + n_elastic} "

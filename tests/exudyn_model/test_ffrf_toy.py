@@ -6,6 +6,7 @@ import pytest
 from activemirror.exudyn_model.from_fe import structure_from_components
 from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
+from activemirror.plant import Plant
 
 
 def _plant(toy, toy_parts, settings=None, formulation="cartesian", **kw):
@@ -65,6 +66,13 @@ def test_rigid_rotation_leaves_no_actuator_displacement(toy, toy_parts, formulat
     a = Rotation.from_rotvec(omega * 1.0).as_matrix()
     assert np.max(np.abs(m.los_points[:, :3] - (x0 - c) @ (a - np.eye(3)).T)) < 1e-9
     assert np.max(np.abs(m.los_points[:, 3:] - omega * 1.0)) < 1e-9
+
+
+def test_ffrf_plant_is_a_plant_and_knows_its_los_points(toy, toy_parts):
+    plant = _plant(toy, toy_parts)
+    assert isinstance(plant, Plant)
+    assert plant.n_los == len(toy.los_grids) > 0
+    assert plant.measure().los_points.shape == (plant.n_los, 6)
 
 
 def test_wrong_plant_step_is_refused(toy, toy_parts):

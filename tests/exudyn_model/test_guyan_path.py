@@ -6,6 +6,7 @@ import scipy.linalg as sla
 
 from activemirror.errors import ConfigError
 from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
+from activemirror.plant import Plant
 
 N, K_SPRING, M_NODE = 6, 2.0e4, 0.5   # fixed–free spring–mass chain: 6 masses of 0.5 kg, springs 2e4 N/m
 
@@ -127,10 +128,22 @@ def test_modal_and_physical_coordinates_give_the_same_closed_response(toy):
     assert np.allclose(out[1].attitude, out[0].attitude, rtol=1e-6, atol=1e-15)
 
 
+def test_guyan_plant_is_a_plant_and_knows_its_los_points():
+    plant = _plant()
+    assert isinstance(plant, Plant)
+    assert plant.n_los == 0 and plant.measure().los_points.shape == (0, 6)
+    c_los = np.zeros((12, N))
+    c_los[0, 5] = 1.0
+    m, c, k = _chain()
+    two = GuyanPlant(m, c, k, np.eye(N)[:, [2, 5]], np.zeros((N, 3)), np.eye(N)[[2, 5]], np.zeros((3, N)), c_los)
+    assert two.n_los == 2 and two.measure().los_points.shape == (2, 6)
+
+
 def test_a_guyan_plant_built_first_loads_the_fast_module():
-    """Exudyn picks its module once per process, at its first import (exudyn_model._exudyn): a Guyan plant built
-    before any FFRF system must load the fast module its settings ask for (it imported exudyn.itemInterface
-    first, which loaded the checked module for the whole process: compare-plants' FFRF then ran slower).
+    """Exudyn picks its module once per process, at its first import, from ``sys.exudynFast``: importing the
+    Guyan path first (its item classes, like every Exudyn name, come through exudyn_model._exudyn, which sets
+    that attribute before it imports Exudyn) must load the fast module the settings ask for; an
+    ``exudyn.itemInterface`` imported before the choice would load the checked module for the whole process.
     Checked in a fresh interpreter, where nothing has imported Exudyn yet."""
     import subprocess
     import sys
@@ -139,9 +152,9 @@ def test_a_guyan_plant_built_first_loads_the_fast_module():
     code = textwrap.dedent("""
         import sys
         import numpy as np
-        from activemirror.exudyn_model import _exudyn
-        from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
         assert "exudyn" not in sys.modules
+        from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
+        from activemirror.exudyn_model import _exudyn
         n = 2
         plant = GuyanPlant(np.eye(n), np.zeros((n, n)), 1e4 * np.eye(n), np.eye(n), np.zeros((n, 3)), np.eye(n),
                            np.zeros((3, n)), None, GUYAN_SETTINGS)
@@ -151,3 +164,27 @@ def test_a_guyan_plant_built_first_loads_the_fast_module():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split() == ["True", "True"]
+
+
+def test_an_explicit_module_choice_before_the_import_is_kept():
+    """``sys.exudynFast = False`` set before ``activemirror.exudyn_model`` is imported selects the checked
+    module; a plant whose settings ask for the fast one then runs on the loaded module (fresh interpreter)."""
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import sys
+        import numpy as np
+        sys.exudynFast = False
+        from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
+        from activemirror.exudyn_model import _exudyn
+        n = 2
+        plant = GuyanPlant(np.eye(n), np.zeros((n, n)), 1e4 * np.eye(n), np.eye(n), np.zeros((n, 3)), np.eye(n),
+                           np.zeros((3, n)), None, GUYAN_SETTINGS)
+        plant.step(np.ones(n), np.zeros(3), 2 / 8000)
+        print(GUYAN_SETTINGS.fast_module, _exudyn.fast_module_loaded(), "exudyn.exudynCPP" in sys.modules)
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["True", "False", "True"]
