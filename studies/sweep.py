@@ -7,38 +7,23 @@ optional variant and fixed ``overrides``, and a design over any study parameters
     study: reference:sim01_step
     overrides: {model.preset: coarse, history.steps: 2}
     design:
-      kind: grid                      # every combination
+      kind: grid                      # every combination; or kind: random, samples, seed (uniform, ...)
       parameters:
         controller.delay_fraction: [0.25, 0.5, 0.75]
         reduction.damping: [0.002, 0.005]
-    # kind: random, samples: 8, seed: 1, parameters: {controller.delay_fraction: {uniform: [0.1, 0.8]},
-    #   reduction.damping: {loguniform: [0.001, 0.02]}, controller.seed: {integers: [0, 1000]},
-    #   controller.control_hz: {choice: [4000, 2800]}}
     metrics: [max_error_end_nm, settle_fraction_max, max_force_n]
 
-Every point is validated when the file is read (an unknown path is rejected with the path and the allowed
-keys; the sections must fit the plant, :func:`~.config.check_study`). The Exudyn hinge what-ifs are the paths
-``structure.hinge_hz`` and ``structure.hinge_damping_ratio`` with ``plant: exudyn`` (connector parameters, no
-new FE run; ``studies/reference/sweeps/hinge_stiffness_exudyn.yaml``); ``model.petal_hinge_hz`` rebuilds the FE
-model per point instead (``hinge_stiffness_modal.yaml``). Folder layout::
-
-    OUT/sweep.json                    the expanded design
-    OUT/points/<id>.json              one finished point (written atomically by the worker when it completes)
-    OUT/points/<id>.attempts          one line per start of the point in the last run that ran it (pid, host):
-                                      more than one = retried after a lost worker
-    OUT/points/<id>/                  the point's results (HDF5) and figures
-    OUT/summary.md, summary.csv       the table of points; OUT/figures/<metric>_vs_<parameter>.png
-
-A point's id hashes its parameters, the base study and the plant, so re-running the same file resumes: points
-with a finished ``<id>.json`` are skipped. Points run on a ``LocalCluster`` (``workers`` processes) or on an
-existing scheduler; the workers must see ``OUT`` (a shared file system). When a worker dies, Dask reschedules
-its running points on another worker; only those points are run again, and they are reported as retried.
+Every point is validated when the file is read (:func:`~.config.check_study`).  Finished points are written
+atomically under ``OUT/points/``, so re-running the same file resumes; points run on a ``LocalCluster`` or an
+existing scheduler, and the points of a lost worker are rescheduled and reported as retried.  The random
+design, the folder layout and the retry rule: ``docs/design/sweeps.md``.
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import hashlib
 import io
 import itertools
@@ -52,10 +37,14 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from dask.distributed import Client, LocalCluster, as_completed
+from tqdm import tqdm
 
 from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
+from activemirror.studies.engine import figures
 from activemirror.studies.engine.metrics import METRICS
+from activemirror.studies.setup.catalogue import reference_study_files
 from activemirror.studies.setup.config import (
     StudyConfig,
     apply_overrides,
@@ -64,9 +53,10 @@ from activemirror.studies.setup.config import (
     replace_path,
     study_file_from_dict,
 )
+from activemirror.studies.setup.study import load_model, run_study_metrics
 
 __all__ = ["Sweep", "SweepPoint", "SweepSummary", "load_sweep", "sweep_from_dict", "run_sweep", "run_point",
-           "DEFAULT_METRICS"]
+           "dask_map", "DEFAULT_METRICS"]
 
 logger = logging.getLogger(__name__)
 
@@ -116,8 +106,6 @@ def _base_study(data, variant, source: str, base_dir: Path) -> StudyConfig:
         study = study_file_from_dict(data, source=f"{source}: study")
     elif isinstance(data, str):
         if data.startswith("reference:"):
-            from activemirror.studies.campaign.cases import reference_study_files  # noqa: PLC0415
-
             files = {p.stem: p for p in reference_study_files()}
             stem = data.split(":", 1)[1]
             if stem not in files:
@@ -271,8 +259,6 @@ def run_point(point: SweepPoint, out_dir: str, model_dir: str) -> dict:
 
     A point already finished (by an earlier attempt whose result did not reach the client) is not rerun.
     """
-    from activemirror.studies.setup.study import load_model, run_study_metrics  # noqa: PLC0415
-
     points = Path(out_dir) / "points"
     done = points / f"{point.id}.json"
     with open(points / f"{point.id}.attempts", "a") as fh:
@@ -302,41 +288,60 @@ def run_point(point: SweepPoint, out_dir: str, model_dir: str) -> dict:
 def _prepare_models(points, model_dir: Path) -> None:
     """Build every missing reference model once, here, so that workers only read them (models already in
     ``model_dir`` are used as they are, as by the campaign)."""
-    from activemirror.studies.setup.study import load_model  # noqa: PLC0415
-
     for model in {p.config.model for p in points}:
         if model.path is None:
             load_model(model, model_dir, figures=False, reuse=True)
 
 
-def _client(scheduler: str | None, workers: int):
-    from dask.distributed import Client, LocalCluster  # noqa: PLC0415
+def dask_map(items, fn, workers: int = 1, *, client=None, scheduler: str | None = None, key=None,
+             on_error=None, on_done=None) -> list:
+    """``fn(item)`` for every item on Dask distributed; the results in the order of ``items``.
 
-    if scheduler:
-        return Client(scheduler), None
-    if workers < 1:
-        raise ConfigError(f"--workers {workers}: at least one worker process is needed")
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-    return Client(cluster), cluster
+    The tasks run on ``client``, else on a client of the scheduler at ``scheduler``, else on a ``LocalCluster``
+    of ``workers`` single-threaded processes here (client and cluster made here are closed at the end).
+    ``key(item)`` names an item's task; ``on_error(item, err)`` gives the result of a task that raised (default:
+    the error is raised); ``on_done()`` is called as each task completes.
+    """
+    items = list(items)
+    own = client is None
+    cluster = None
+    if own:
+        if scheduler:
+            client = Client(scheduler)
+        else:
+            if workers < 1:
+                raise ConfigError(f"--workers {workers}: at least one worker process is needed")
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+            client = Client(cluster)
+    try:
+        futures = {client.submit(fn, item, pure=False, **({"key": key(item)} if key else {})): i
+                   for i, item in enumerate(items)}
+        out = [None] * len(items)
+        for future in as_completed(futures):
+            i = futures[future]
+            try:
+                out[i] = future.result()
+            except Exception as err:
+                if on_error is None:
+                    raise
+                out[i] = on_error(items[i], err)
+            if on_done is not None:
+                on_done()
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return out
 
 
-def _run_distributed(pending, out_dir: Path, model_dir: Path, client, bar) -> dict:
-    from dask.distributed import as_completed  # noqa: PLC0415
-
-    futures = {client.submit(run_point, p, str(out_dir), str(model_dir), key=f"sweep-point-{p.id}", pure=False): p
-               for p in pending}
-    records = {}
-    for future in as_completed(futures):
-        point = futures[future]
-        try:
-            records[point.id] = future.result()
-        except Exception as err:  # noqa: BLE001 - e.g. KilledWorker after repeated worker deaths
-            records[point.id] = {"id": point.id, "params": dict(point.params), "status": "failed",
-                                 "error": f"{type(err).__name__}: {err}",
-                                 "attempts": _attempts(out_dir / "points" / f"{point.id}.attempts")}
-            _atomic_json(out_dir / "points" / f"{point.id}.json", records[point.id])
-        bar.update()
-    return records
+def _failed(point: SweepPoint, err: Exception, out_dir: Path) -> dict:
+    """The record of a point whose task failed (e.g. KilledWorker after repeated worker deaths), written."""
+    record = {"id": point.id, "params": dict(point.params), "status": "failed",
+              "error": f"{type(err).__name__}: {err}",
+              "attempts": _attempts(out_dir / "points" / f"{point.id}.attempts")}
+    _atomic_json(out_dir / "points" / f"{point.id}.json", record)
+    return record
 
 
 def run_sweep(sweep: Sweep, out_dir: Path, *, scheduler: str | None = None, workers: int = 2,
@@ -356,8 +361,6 @@ def run_sweep(sweep: Sweep, out_dir: Path, *, scheduler: str | None = None, work
     client : dask.distributed.Client, optional
         Use this client instead of making one.
     """
-    from tqdm import tqdm  # noqa: PLC0415
-
     out_dir = Path(out_dir)
     model_dir = Path(model_dir) if model_dir is not None else out_dir / "models"
     (out_dir / "points").mkdir(parents=True, exist_ok=True)
@@ -380,17 +383,10 @@ def run_sweep(sweep: Sweep, out_dir: Path, *, scheduler: str | None = None, work
                 records[p.id] = run_point(p, str(out_dir), str(model_dir))
                 bar.update()
         elif pending:
-            own = client is None
-            cluster = None
-            if own:
-                client, cluster = _client(scheduler, workers)
-            try:
-                records = _run_distributed(pending, out_dir, model_dir, client, bar)
-            finally:
-                if own:
-                    client.close()
-                    if cluster is not None:
-                        cluster.close()
+            done = dask_map(pending, functools.partial(run_point, out_dir=str(out_dir), model_dir=str(model_dir)),
+                            workers, client=client, scheduler=scheduler, key=lambda p: f"sweep-point-{p.id}",
+                            on_error=lambda p, err: _failed(p, err, out_dir), on_done=bar.update)
+            records = {p.id: rec for p, rec in zip(pending, done, strict=True)}
     finally:
         bar.close()
     return _summarize(sweep, out_dir, records, skipped=len(finished))
@@ -446,8 +442,6 @@ def _csv(rows: list[dict]) -> str:
 
 
 def _plots(sweep: Sweep, rows: list[dict], folder: Path) -> None:
-    from activemirror.studies.engine import figures  # noqa: PLC0415
-
     ok = [r for r in rows if r["status"] == "ok"]
     for param in sweep.parameters:
         xs = [r[param] for r in ok]
