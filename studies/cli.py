@@ -35,7 +35,7 @@ def register(subparsers) -> None:
                    help="take the femodel.h5 found under --model-dir as it is, without checking it against the deck")
     p.add_argument("--ffrf-step-s", type=float, default=None, metavar="S",
                    help="command step of the Exudyn FFRF run [s] (default 0.5, the study's step; the "
-                   "interface-reduced FFRF system runs ~40-55x slower than real time here)")
+                   "interface-reduced FFRF system runs far slower than real time)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_demo_command)
 
@@ -225,7 +225,7 @@ def _register_compare_plants(subparsers) -> None:
         "modal engine, the Exudyn Guyan path and the Exudyn FFRF system of one built reference model and write "
         "OUT/compare_plants.md and .json: first elastic frequencies vs the FE modes, static flexibility at the "
         "actuators vs K-bar^-1, end-of-step precision, LOS radii, CPU time per simulated second. The FFRF system "
-        "runs ~1000x slower than real time on the coarse model.")
+        "runs far slower than real time, even on the coarse model.")
     src = c.add_mutually_exclusive_group()
     src.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
                      help="a reference model folder written by `activemirror model build` (femodel.h5, "
