@@ -17,7 +17,7 @@ leaves every object where the generic loop would have left it (the generic path 
   :class:`~activemirror.errors.UnstableLoopError` is raised (as in the generic loop).
 
 Results equal the generic loop's to rounding (another summation order), as ``tests/studies/test_fast_loop.py``
-checks.  Why it is laid out this way (memory traffic, blocks of four actuators): ``docs/design/fused-loop.md``.
+checks.  The layout (memory traffic, blocks of four actuators): ``docs/design/closed-loop-engine.md``.
 """
 
 from __future__ import annotations

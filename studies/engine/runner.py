@@ -16,7 +16,7 @@ loop of :mod:`.fast_loop` (the same objects and results, less CPU per sample); a
 A response beyond :data:`DIVERGENCE_M` raises :class:`UnstableLoopError` after the recorder has written what was
 completed; samples beyond the position sensor's range are counted and stored as recorder attributes
 (``sensor_range_m``, ``sensor_range_exceeded``, ``sensor_range_first_s``, ``max_abs_displacement_m``; why:
-``docs/design/closed-loop-runner.md``).
+``docs/design/closed-loop-engine.md``).
 """
 
 from __future__ import annotations
