@@ -4,10 +4,9 @@ The full chain is the Table 2 (4000 Hz) preset: sensor filter, position noise an
 cascade, PD², shaped static and dynamic feedforward (central/petal gains), parabolic delay compensation, force
 noise, 16-bit D/A, saturation and actuator dynamics, with a new command every 0.5 s so shaping is active.
 The reference runs the same arithmetic as a plain Python loop over the actuators (scalars only), in the same
-run, so the printed ratio does not depend on the machine's load at another time.  The two are timed in
-interleaved rounds (400 controller samples, then 10 loop samples), so both see the same machine load, and
-the best round of each is reported (best-of-N, as ``timeit`` does), to discount other jobs on a shared
-machine.
+run, so the printed ratio compares the two under the same conditions.  The two are timed in interleaved rounds
+(400 controller samples, then 10 loop samples), and the best round of each is reported (best-of-N, as
+``timeit`` does), to discount other jobs on a shared machine.
 
 Usage: ``python benchmarks/bench_controller.py [--rounds N] [--check]``; ``--check`` verifies that the loop
 reference and the vectorized controller agree (noise and quantization off) before timing.
@@ -29,10 +28,11 @@ from activemirror.control.shaping import profile
 
 
 def _quantize(x, q):
-    if q.bits is None:
+    """``x`` through a :class:`~activemirror.control.quantize.QuantizerState` (scalar arithmetic)."""
+    if not q.enabled:
         return x
-    code = round(x * q._inv)
-    return min(max(code, q._lo), q._hi) * q.lsb
+    code = round(x * q.inverse_lsb)
+    return min(max(code, q.lowest_code), q.highest_code) * q.lsb
 
 
 class PerActuatorLoop:
@@ -55,7 +55,7 @@ class PerActuatorLoop:
         self.w = (co.epsilon, co.zeta, co.eta)
         self.lag = ctrl.actuator.lag.tolist()
         self.sat = cfg.actuator.saturation_n or math.inf
-        self.qp, self.qf = ctrl.position_quantizer, ctrl.actuator.quantizer
+        self.qp, self.qf = ctrl.position_quantizer.kernel_state(), ctrl.actuator.quantizer.kernel_state()
         self.pnoise = NoiseSource(rng, cfg.sensor.noise_std_m, n)
         self.fnoise = NoiseSource(rng, cfg.actuator.noise_std_n, n)
         self.xs = [0.0] * n
@@ -111,9 +111,9 @@ class PerActuatorLoop:
             f2 = self._shape(self.frc, self.fbase, cfg.force_shaping, t, i)[0]
             f1 = self.kp * (r - pm) - self.kda * v - self.kd2a * acc
             fc = f1 + f2 + self.gv[i] * rd + self.ga[i] * rdd
-            h1, h2 = self.hist[i] if self.primed else (fc, fc)
-            fapp = e0 * fc + e1 * h1 + e2 * h2
-            self.hist[i] = [fc, h1]
+            f_prev, f_prev2 = self.hist[i] if self.primed else (fc, fc)
+            fapp = e0 * fc + e1 * f_prev + e2 * f_prev2
+            self.hist[i] = [fc, f_prev]
             u = min(max(_quantize(fapp + wf[i], self.qf), -self.sat), self.sat)
             up, y = self.act[i] if self.primed else (u, u)
             held[i] = lag[0][0] * up + lag[0][1] * y + lag[0][2] * u
@@ -215,7 +215,7 @@ def main(argv=None) -> None:
     loop = _Runner(ref, ctrl, dt, 3, ref_block * (args.rounds + 1))
     vec.block(vec_block)  # warm-up
     loop.block(ref_block)
-    # interleaved rounds see the same load; the best round of each is reported (best-of-N, as timeit does)
+    # interleaved rounds run under the same conditions; the best round of each is reported (best-of-N, as timeit does)
     t_vec, t_ref = [], []
     for _ in range(args.rounds):
         t_vec.append(vec.block(vec_block))
