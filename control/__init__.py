@@ -16,17 +16,26 @@ Plain numpy/scipy code, driven one sample at a time by any plant: ``command = co
 ``attitude``     PD attitude law eq. (48)
 ``multirate``    running the 4 Hz attitude loop beside the 4 kHz mirror loop
 ``analysis``     closed-loop eigenvalues, stability margin, lowest stable control frequency, sub-stepping
+``protocol``     the :class:`Controller` protocol
+``requirements`` the ±200 nm precision of §11, :data:`PRECISION_M`
 """
 
 from activemirror.control.analysis import (
     ClosedLoop,
+    GainScaleChoice,
     ModalPlant,
+    UltimateGain,
     closed_loop,
     closed_loop_eigenvalues,
+    gain_scale_grid,
     lowest_stable_control_frequency,
+    scale_pd2,
+    spectral_radius,
     stability_margin,
+    stable_gain_scale,
     substep_iteration_matrix,
     substep_spectral_radius,
+    ultimate_gain,
 )
 from activemirror.control.attitude import AttitudeCommand, AttitudeController
 from activemirror.control.config import (
@@ -43,8 +52,17 @@ from activemirror.control.config import (
 from activemirror.control.delay import ExtrapolationCoefficients
 from activemirror.control.mirror import MirrorCommand, MirrorController
 from activemirror.control.multirate import HeldController, rate_ratio
-from activemirror.control.presets import MirrorPreset, reference_groups, table1, table2
+from activemirror.control.presets import (
+    AttitudePreset,
+    MirrorPreset,
+    command_shaping_hz,
+    mirror_preset,
+    reference_groups,
+    table1,
+    table2,
+)
 from activemirror.control.protocol import Controller
+from activemirror.control.requirements import PRECISION_M
 
 __all__ = [
     "Controller",
@@ -65,9 +83,13 @@ __all__ = [
     "AttitudeConfig",
     "ExtrapolationCoefficients",
     "MirrorPreset",
+    "AttitudePreset",
     "table1",
     "table2",
+    "mirror_preset",
+    "command_shaping_hz",
     "reference_groups",
+    "PRECISION_M",
     "ModalPlant",
     "ClosedLoop",
     "closed_loop",
@@ -76,4 +98,11 @@ __all__ = [
     "lowest_stable_control_frequency",
     "substep_iteration_matrix",
     "substep_spectral_radius",
+    "ultimate_gain",
+    "UltimateGain",
+    "spectral_radius",
+    "scale_pd2",
+    "gain_scale_grid",
+    "stable_gain_scale",
+    "GainScaleChoice",
 ]

@@ -10,18 +10,15 @@ squares → errors against a reference.  Module map (one concept each):
 ``metrics``          eq. (108)/(109) references, Fig. 8 percentage errors, one-step position error eq. (68)
 ``simulated``        recorder of settled-end averages for a closed-loop run without feedforward (§9)
 
-Modules that reach across the pipeline (FE model, controllers, runner; imported only on use, not here):
-
-``closed_loop``      the simulated process, the §9 reference run for σ_p/σ_F, the Fig. 39 precision check
-``workflow``         ``activemirror identify``: model in, ``stiffness.h5``, error table and figures out
-``noise_study``      Fig. 39: identification noise levels 0–3 against closed-loop precision (``--noise-study``)
-``cli``              the ``identify`` subcommand
+The workflow that runs the closed loop on an FE model (the simulated process, ``activemirror identify``, the
+Fig. 39 noise study) is built on these in :mod:`activemirror.studies.identify`.
 """
 
 from activemirror.identification.commands import OptimizedCommands, optimized_commands, random_commands
 from activemirror.identification.least_squares import (
     PositionScaling,
     StiffnessEstimate,
+    check_command_count,
     design_matrix,
     identify_ldl,
     identify_qr,
@@ -31,6 +28,7 @@ from activemirror.identification.metrics import (
     format_error_table,
     one_step_position_error,
     reference_from_flexibility,
+    residual_over_noise,
     stiffness_errors,
 )
 from activemirror.identification.recursive import RecursiveLDL
@@ -51,6 +49,7 @@ __all__ = [
     "StiffnessEstimate",
     "PositionScaling",
     "design_matrix",
+    "check_command_count",
     "identify_ldl",
     "identify_qr",
     "RecursiveLDL",
@@ -72,4 +71,5 @@ __all__ = [
     "stiffness_errors",
     "format_error_table",
     "one_step_position_error",
+    "residual_over_noise",
 ]
