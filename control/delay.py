@@ -1,27 +1,18 @@
 """A/D/A plus computation delay (Fig. 4a) and its parabolic-extrapolation compensation, eq. (63).
 
-Timing
-------
-The controller samples at ``t_k = k dt``.  The force computed from the sample at ``t_k`` reaches the actuator
-at ``t_k + τ`` with ``τ = s dt`` (``0 <= s < 1``); meanwhile the previous force is held.  So the force ``F_k``
-acts on ``[t_k + τ, t_{k+1} + τ)``: one full sample, shifted by ``τ``.
+Timing: the controller samples at ``t_k = k dt``; the force computed from the sample at ``t_k`` reaches the
+actuator at ``t_k + τ`` with ``τ = s dt`` (``0 <= s < 1``), the previous force held meanwhile, so ``F_k`` acts on
+``[t_k + τ, t_{k+1} + τ)``.
 
-Derivation of δ, ε, ζ, η (eq. (63))
-----------------------------------
-``F^app_k = δ F^app_{k-1} + ε F^C_k + ζ F^C_{k-1} + η F^C_{k-2}``.  The undelayed controller would hold
-``F^C_k`` on ``[t_k, t_{k+1})``.  Asking that the delayed force on ``[t_k + τ, t_{k+1} + τ)`` be the value the
-computed-force history will have at ``t_k + τ`` makes the applied force the undelayed zero-order hold of that
-history on a grid shifted by ``τ``: the delay disappears.  Extrapolating with the parabola through
-``(t_{k-2}, F^C_{k-2}), (t_{k-1}, F^C_{k-1}), (t_k, F^C_k)`` to ``t_k + s dt`` gives the Lagrange weights
+Eq. (63), ``F^app_k = δ F^app_{k-1} + ε F^C_k + ζ F^C_{k-1} + η F^C_{k-2}``, with the weights of the parabola
+through the last three computed forces extrapolated to ``t_k + s dt``:
 
-``ε = (1 + s)(2 + s)/2``,  ``ζ = -s (2 + s)``,  ``η = s (1 + s)/2``,  ``δ = 0``,
+``ε = (1 + s)(2 + s)/2``,  ``ζ = -s (2 + s)``,  ``η = s (1 + s)/2``,  ``δ = 0``
 
-with ``ε + ζ + η = 1`` (constants pass unchanged) and exactness for any quadratic history.  For ``s = 1/2``:
-``ε = 15/8, ζ = -5/4, η = 3/8``.  The recursive weight ``δ`` of eq. (63) is zero here: it would appear if one
-matched instead the *mean* force over each sample, ``s F^app_{k-1} + (1 - s) F^app_k``, which gives
-``δ = -s/(1 - s)``, a pole at ``-1`` for the study's ``s = 1/2`` (an undamped alternation at the Nyquist
-frequency) — so we do not use that matching.  The general form with any ``δ`` is still implemented.
-The price of the extrapolation is a high-frequency gain ``|ε| + |ζ| + |η| = 3.5`` at Nyquist for ``s = 1/2``.
+(``ε + ζ + η = 1``: constants pass unchanged; exact for any quadratic history; for ``s = 1/2``:
+``ε = 15/8, ζ = -5/4, η = 3/8``).  The applied force is then the undelayed zero-order hold of the computed
+history on a grid shifted by ``τ``.  The general form with any ``δ`` is implemented; why ``δ = 0`` and the
+derivation: ``docs/design/delay-compensation.md``.
 """
 
 from __future__ import annotations

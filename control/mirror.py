@@ -14,11 +14,10 @@ requested positions, *before* :meth:`~MirrorController.step` at the same time.  
 averages of force and measured position over the last ``averaging_fraction`` of the previous (sub-)step and is
 re-evaluated ``substeps`` times per command step (§8).
 
-``step`` returns a :class:`MirrorCommand`: the force to hold on ``[t_k, t_k + τ)`` (the delayed previous
-command, through the actuator dynamics), the force on ``[t_k + τ, t_{k+1})``, and the components that the
-results file records.  A plant that holds one force per sample can use :attr:`MirrorCommand.mean_force_n`; one
-that interpolates node forces across the sample end can use the next sample's held force, already known
-(:attr:`MirrorCommand.force_next_held_n`).
+``step`` returns a :class:`MirrorCommand`: the force held on ``[t_k, t_k + τ)`` (the delayed previous
+command, through the actuator dynamics), the force on ``[t_k + τ, t_{k+1})``, the next sample's held force
+(already known: :attr:`MirrorCommand.force_next_held_n`) and the components the results file records.
+:meth:`MirrorController.kernel_state` exposes the controller-level state to a compiled loop.
 """
 
 from __future__ import annotations

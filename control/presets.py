@@ -2,49 +2,18 @@
 
 Table 2 (control / command frequency 4000/2 Hz, 2800/2 Hz, 1600/1 Hz): filters 500/500/300 Hz,
 ``K_P`` 1000/700/350 N/m, ``K_Da`` 12/10/5 N·s/m, ``K_D2a`` 0.0008/0/0 N·s²/m, ``K_Db`` 12 (central) and
-5 (petals) N·s/m, ``K_D2b`` 0.2 (central) and 0.12 (petals) N·s²/m.
+5 (petals) N·s/m, ``K_D2b`` 0.2 (central) and 0.12 (petals) N·s²/m; noise 30 nm and 1e-5 N, 16 bits over
+±0.5 mm and ±0.2 N, saturation 0.2 N (§7); 36 actuators on the central mirror (group 0), 25 on each of six
+petals (§2).  The gains are magnitudes (sign convention: :mod:`activemirror.control.config`).
 
-Readings of the study that a reviewer should know:
+Readings of the study: the delay is half the sample period (§11, §12; Table 2 lists ``2/ω_c``); the shaping
+lasts half the command step (§7; :func:`command_shaping_hz`), with the polynomial profile.
 
-* Table 2 lists the force-application delay as ``2/ω_c``; §11 and §12 state that every simulation used an
-  A/D/A plus computation delay of *half* the sample period.  The presets use ``fraction = 0.5``.
-* The gains are magnitudes (see :mod:`activemirror.control.config` for the sign convention).
-* The shaping is "geometric filters at 4 Hz, half of the command step" for both the commands and the
-  feedforward forces (§7): the profile lasts 1/f = half the command step, f = 2 × the command frequency
-  (:func:`command_shaping_hz`).  That is 4 Hz for the 2 Hz columns (4000 and 2800 Hz) and 2 Hz for the
-  1600 Hz column's 1 Hz command steps; a study whose history has another step length takes the shaping from
-  that step (``studies.study.make_controllers``).  The profile kind is not stated for the reported runs, the
-  presets use the polynomial.
-* Noise and quantization (§7): 30 nm and 1e-5 N, 16 bits over ±0.5 mm and ±0.2 N; saturation 0.2 N.
-* Reference actuator layout (§2): 36 actuators on the central mirror (group 0), 25 on each of six petals.
-
-Any control frequency (:func:`mirror_preset`)
----------------------------------------------
-The study tuned gains and filters only for its three columns (§7: Ziegler–Nichols, then Monte Carlo).  Between
-and beyond them :func:`mirror_preset` follows the trend the columns show, so a control-frequency search (§7:
-"tests with lower control frequencies aimed at granting the required accuracy of 200 nm") or the 10 kHz run of
-§11 simulation 9 ("partly due to higher PD2 gains") has a defined controller at every frequency:
-
-* **Gains scale with the control frequency.**  Table 2's ``K_P / f_c`` is 0.250, 0.250 and 0.219 N/m/Hz and
-  ``K_Da / f_c`` 3.0, 3.6 and 3.1 mN·s/m/Hz at 4000, 2800 and 1600 Hz: the stable, tuned gains grow nearly in
-  proportion to ``f_c`` (§7: "the PD2 gains must be kept low because of stability constraint linked to low
-  passive damping and low control frequency"; §12: the sampling frequency is the main limit).  Between two
-  columns each gain is interpolated linearly in ``f_c``; above 4000 Hz and below 1600 Hz the nearest column's
-  gains are multiplied by ``f_c / f_column`` (``K_D2a`` too: 0.0008 N·s²/m at 4 kHz, 0 at and below 2800 Hz).
-  **These extrapolated gains are a trend, not a stability check**: above 4000 Hz nothing ensures the loop is
-  stable with them (on the standard model 10 kHz, 2.5 × the 4 kHz gains, is unstable: petal modes at 297–310 Hz,
-  ``max |z| = 1.00057``).  The Fig. 40 loop (:mod:`activemirror.studies.campaign.noise_substeps`) therefore chooses its
-  gains by an eigenvalue check (:func:`activemirror.control.analysis.stable_gain_scale`) instead.
-* **Filter corners** (sensor, actuator, derivative ω_V) are interpolated linearly between the columns; above
-  4000 Hz they stay at 500 Hz (the columns keep 500 Hz from 2800 to 4000 Hz and §7 calls 500 Hz "a good
-  compromise to avoid high delays and noise amplification"; §12: wider filters risk spillover); below 1600 Hz
-  they scale as ``300 Hz · f_c / 1600 Hz``, the 1600 Hz column's filter-to-sample ratio.
-* The feedforward gains, noise, converters and delay are the same in every column and stay so; the shaping
-  follows the column's command step (half of it, as above).
-* ``command_hz`` is the command rate of the column the frequency is read from (2 Hz from 2800 Hz on, 1 Hz
-  below); a study's history sets the command step actually run.
-
-At the three columns :func:`mirror_preset` returns :func:`table2` exactly.
+:func:`mirror_preset` gives a controller at any control frequency: gains proportional to ``f_c`` (interpolated
+between the columns, scaled from the nearest one outside them), filter corners interpolated (500 Hz above
+4000 Hz, ``300 Hz · f_c / 1600 Hz`` below 1600 Hz), everything else as in the columns.  Extrapolated gains are a
+trend, not a stability check.  At the three columns it returns :func:`table2` exactly.  The readings and the
+trend in detail: ``docs/design/control-presets.md``.
 """
 
 from __future__ import annotations

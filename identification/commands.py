@@ -10,36 +10,11 @@ at the actuator points, ``F₀`` of eq. (85)) and the command that makes the pro
 (the study writes ``K_P⁻¹(F - F₀) + G F``, its ``F`` being the total force; see
 :mod:`activemirror.identification.static_response` for the sign of ``F₀``).
 
-The rigid shift and what it does to the forces
-----------------------------------------------
-``p_req`` and ``p̄`` can leave the sensor/actuator stroke; the mirrors can move rigidly along the (parallel)
-actuator axes, so a constant ``c_g`` [m] is added to the commands of every actuator of group ``g``
-(indicator vector ``r_g``).  For a command change ``Δp_req`` the steady state changes by
-
-.. math:: ΔF = (K_P^{-1} + G)^{-1} Δp_{req} = K_P (K_P + \bar K)^{-1} \bar K \, Δp_{req}, \qquad
-          Δ\bar p = Δp_{req} - K_P^{-1} ΔF,
-
-so a shift leaves the forces unchanged only if ``K̄ r_g = 0`` (an exactly free piston, where the study's
-"without changing the forces" holds).  In the reference model the pistons rest on 1 N/m bearings:
-``K̄ r_g ≈ k_b r_g`` and ``ΔF ≈ k_b c_g r_g``, but the same softness means that a target force with a non-zero
-resultant on a mirror, ``Σ_{i∈g} (F_i - F₀_i) ≠ 0``, pushes the piston by ``resultant / (n_g k_b)`` — metres for
-0.1 N — and the shift that brings it back into the stroke removes that resultant from the forces: only the
-self-equilibrated part of a target survives.  Hence ``equilibrate=True`` (default) subtracts from the target,
-group by group, the mean of ``F - F₀`` (the zero-resultant projection, exact when the piston's restoring force
-is the sum of the actuator forces, i.e. parallel actuators) and rescales the group so that
-``max |F_i| ≤ F_max``; the shift that follows is then small and changes the forces by about ``k_b c_g``
-(5e-4 N for 0.5 mm against the 0.2 N range).  ``F_min`` is a target before that projection, not a bound.
-
-:func:`optimized_commands` never assumes unchanged forces: it computes the exact response of ``p̄`` to each
-``c_g``, chooses ``c_g`` so that ``p_req`` and ``p̄`` of the group stay within the stroke (``shift="random"``:
-uniform over the feasible interval, which also excites the piston directions; ``"center"``: its middle),
-re-solves the steady state of the shifted commands and returns the forces they produce.  The data remain
-exact equilibria, consistent with eq. (85) whatever the shift.
-
-A piston shift cannot absorb other soft directions: on the coarse reference model the central mirror has two
-tilt-like directions of about 135 N/m (flexibility 7.4e-3 m/N), so 0.1–0.18 N targets span up to 2 mm there.
-``fit="scale"`` (default) then shrinks that command's forces about their group means until each group spans
-at most 97 % of the stroke; every direction stays excited, only less.
+Commands that leave the stroke are moved by a rigid shift ``c_g`` per mirror group; :func:`optimized_commands`
+computes the exact response of ``p̄`` to each shift (never assuming unchanged forces), so the data remain exact
+equilibria of eq. (85).  ``equilibrate=True`` first removes each group's resultant from the target forces (only
+the self-equilibrated part survives a shift on soft pistons); ``fit="scale"`` shrinks a command whose group
+still spans more than the stroke.  Why: ``docs/design/identification.md``.
 """
 
 from __future__ import annotations

@@ -11,27 +11,10 @@ stacked into ``A K̃_I = B`` (eq. (88)–(89)).  Three solvers share one scaling
 ``RecursiveLDL``   rank-1 updates of ``LDLᵀ`` started from ``εI`` (eq. (92)–(93)), usable on line
                    (in :mod:`.recursive`)
 
-Scaling (a reparametrization, not a change of the estimate)
------------------------------------------------------------
-Positions are a few µm while the constant column is 1, so ``AᵀA`` of the raw eq. (88) mixes entries of order
-``n·1e-10 m²`` with ``n``.  All solvers use the columns ``[(p̄ - o)/s, 1]`` with an origin ``o`` [m] and a scale
-``s`` [m] per actuator; ``F̄ = K̄_I p̄ + F₀ = (K̄_I diag(s)) (p̄ - o)/s + (F₀ + K̄_I o)`` is the same model, so
-the least-squares estimate is the same in exact arithmetic and :meth:`PositionScaling.unscale` maps it back.
-The batch solvers take ``o`` = mean and ``s`` = standard deviation of the data; the recursive one needs them
-before the data arrive and takes a user scale (default 10 µm) and origin (default 0).
-
-Rank test
----------
-``n < n_act + 1`` commands, or a scaled design matrix whose singular values fall below ``rcond`` times the
-largest (default ``1e-6``, i.e. condition number above 1e6, where the normal equations would lose all but
-about four digits), raise :class:`~activemirror.errors.IdentificationError` naming ``n``, ``n_act`` and the rank.
-
-Symmetry
---------
-Least squares estimates each row of ``K̄_I`` on its own, so ``K̄_I`` comes out slightly non-symmetric even
-though the structural ``K̄`` is symmetric (Maxwell–Betti).  The estimate is returned as computed;
-:meth:`StiffnessEstimate.symmetrized` is an explicit, documented option that returns a copy with
-``(K̄_I + K̄_Iᵀ)/2`` and the intercept re-fitted at the data centroid.
+The columns are scaled to ``[(p̄ - o)/s, 1]`` (:class:`PositionScaling`: the same model and estimate, better
+conditioned); fewer than ``n_act + 1`` commands or a rank below ``rcond`` raise
+:class:`~activemirror.errors.IdentificationError`; the estimate is returned non-symmetric as computed
+(:meth:`StiffnessEstimate.symmetrized` is the explicit option).  Why: ``docs/design/identification.md``.
 """
 
 from __future__ import annotations

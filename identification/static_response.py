@@ -9,23 +9,10 @@ either the residualized ``K̄⁻¹`` of eq. (99) or the truncated modal ``X_l [�
 
 one LU factorization of ``I + G K_P`` serving every command (eq. (101)).
 
-Sign of ``F₀`` (a reviewer should know)
-----------------------------------------
-``F₀`` here is the constant of eq. (85), ``F̄ = K̄_I p̄ + F₀``, with ``F̄`` the force the local control units
-command and measure.  An external static load ``F_ext`` on the actuator points (weight, a steady attitude
-couple) gives ``K̄ p̄ = F̄ + F_ext``, i.e. ``F₀ = -F_ext``.  The study's eq. (94)/(99) instead add ``F₀`` to the
-acting force and then regress that total force, whose intercept is zero; with the convention here the
-identification of eq. (85) returns the ``F₀`` this module was given, which is what the tests check.
-
-Averaging errors (eq. (102)–(103))
-----------------------------------
-A settled step averages ``n = (1 - y)·dt_cmd·f_c`` samples (eq. (103), ``y`` the settling fraction of the step,
-``f_c`` the control frequency [Hz]).  Eq. (102) adds ``n`` independent errors of standard deviation ``σ`` and
-divides by ``n``; the mean of ``n`` independent Gaussians is Gaussian with ``σ/√n``, so it is drawn directly
-(same distribution, ``n`` times fewer draws).  A uniform quantizer of step ``lsb`` applied to a signal whose
-noise is at least about ``lsb/2`` adds an error that is nearly uniform and independent of the signal (Widrow's
-quantization theorem), of variance ``lsb²/12``; the presets of levels 1–3 include it, level 0 has neither
-noise nor quantization, as §11 describes.
+``F₀`` is the constant of eq. (85), ``F̄ = K̄_I p̄ + F₀`` (an external static load gives ``F₀ = -F_ext``; the
+study's eq. (94)/(99) use the opposite convention).  The averaging errors of eq. (102)–(103) are drawn as the
+mean of ``n`` samples directly (Gaussian, ``σ/√n``); the noise levels 1–3 of §11 include the quantization as
+uniform noise of variance ``lsb²/12``, level 0 has neither.  Why: ``docs/design/identification.md``.
 """
 
 from __future__ import annotations

@@ -14,12 +14,9 @@ with :math:`[\Phi_i\; \Gamma_i]` the top rows of :math:`\exp\left(h\begin{bmatri
 rigid (ω = 0), under- and over-damped modes alike. All modes advance together as vectors. Outputs are
 :math:`y = C_q q + D u` with the residual flexibility D of eq. (26) on the actuator block.
 
-The actuator and sensor first-order dynamics (eq. (16)–(17)) are *not* in this state: they live in the
-controller chain (``activemirror.control``), as the study does for the sensor, so the plant stays uncoupled
-and any plant (modal, Guyan, FFRF) sees the same actuator model.
-
-Coefficients are cached per interval length; :meth:`ModalEngine.step_split` advances a whole sample split
-into the delay and the remainder (Fig. 4a) with one matrix product for both held inputs.
+The actuator and sensor dynamics (eq. (16)–(17)) live in the controller chain (``activemirror.control``), so
+the plant stays uncoupled and every plant sees the same actuator model.  Coefficients are cached per interval;
+:meth:`ModalEngine.step_split` advances a sample split at the delay (Fig. 4a) with one matrix product.
 """
 
 from __future__ import annotations
