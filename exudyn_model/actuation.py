@@ -1,11 +1,10 @@
-r"""All actuator forces through one vectorized Exudyn call per update (issue 5: "one vectorized call").
+r"""All actuator forces through one vectorized Exudyn call per update (connector actuator paths).
 
-The controlled force u_i of actuator i acts along the back-plane's body-fixed axis a_i (base-frame unit
-vector), +u_i on the mirror point and −u_i on the coincident back-plane point (study §2). Instead of one
-connector-offset update per actuator (186 Python-side calls per control sample), the generalized forces of
-all force pairs are formed in numpy from the current configuration and written into the ``forceVector`` of a
-single ``ObjectGenericODE2`` that spans the rigid-body and modal nodes of the bodies concerned and has no
-mass, stiffness or damping of its own (shared/notes/exudyn.md §5, "one-call load APIs").
+The controlled force u_i of actuator i acts along the back-plane's body-fixed axis a_i, +u_i on the mirror
+point and −u_i on the coincident back-plane point (study §2). The generalized forces of all force pairs are
+formed in numpy from the current configuration and written into the ``forceVector`` of one massless
+``ObjectGenericODE2`` spanning the bodies concerned (``docs/design/exudyn.md`` §5, "one-call load APIs"),
+instead of one connector-offset update per actuator.
 
 For a body with frame (R, A), rotation parameters θ with :math:`\omega_{local} = \bar G(\theta)\dot\theta`
 and a point at body-frame position :math:`x + \Psi\zeta` loaded by the global force F, the virtual work
@@ -14,10 +13,9 @@ and a point at body-frame position :math:`x + \Psi\zeta` loaded by the global fo
 .. math:: Q_R = F, \qquad Q_\theta = \bar G^T \big((x + \Psi\zeta) \times A^T F\big), \qquad
           Q_\zeta = \Psi^T A^T F,
 
-with :math:`F = A_b a_i u_i` on the mirror point and −F on the back-plane point: the axis is body-fixed, so
-at any attitude the force stays along the back-plane's actuator axis. The forces are evaluated at the
-configuration of the update and held (zero-order hold) until the next one; over a control sample (250 µs)
-attitude and lever arms change by about ω·T (1e-7 relative at 1 mrad/s), far below the force resolution.
+with :math:`F = A_b a_i u_i` on the mirror point and −F on the back-plane point: the axis is body-fixed. The
+forces are evaluated at the configuration of the update and held (zero-order hold) until the next one; over
+a control sample attitude and lever arms change by about ω·T relative, far below the force resolution.
 """
 
 from __future__ import annotations

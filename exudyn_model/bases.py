@@ -1,10 +1,9 @@
 r"""Mode bases of flexible bodies from a component's own 6-DOF K₆, M₆ (interface reduction).
 
-* :func:`free_free_body` — the first free-free elastic normal modes (notes §3);
+* :func:`free_free_body` — the first free-free elastic normal modes (``docs/design/exudyn.md`` §3);
 * :func:`attachment_body` — free-free modes plus inertia-relief attachment modes of the connector loads;
 * :func:`hybrid_body` — Craig–Bampton at the joint grids plus attachment modes of the actuator loads: the
-  interface reduction of a Craig–Bampton boundary that holds many actuator grids (issue 5: "use interface
-  reduction of the Craig–Bampton boundary where the full set is too costly").
+  interface reduction of a Craig–Bampton boundary that holds many actuator grids.
 
 All return a :class:`~.bodies.FlexibleBody` with the exact reduced matrices and inertia terms of §2.1.
 """

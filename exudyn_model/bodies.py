@@ -1,26 +1,20 @@
-r"""Flexible floating-frame-of-reference bodies from 6-DOF finite-element data (shared/notes/exudyn.md §2).
+r"""Flexible floating-frame-of-reference bodies from 6-DOF finite-element data (``docs/design/exudyn.md`` §2).
 
-Exudyn's ``ObjectFFRFreducedOrder`` knows three translations per mesh node. A shell or beam model has six,
-and the body keeps their exact content through the recipe of the notes (§2.1): the mode basis Ψ₆ (6N × m,
-rows T1 T2 T3 R1 R2 R3 node by node) gives the exact reduced matrices
+Exudyn's ``ObjectFFRFreducedOrder`` knows three translations per mesh node; a shell or beam model has six.
+The mode basis Ψ₆ (6N × m, rows T1 T2 T3 R1 R2 R3 node by node) gives the exact reduced matrices
+:math:`M_{ff} = \Psi_6^T M_6 \Psi_6`, :math:`K_{ff} = \Psi_6^T K_6 \Psi_6` and the exact rigid and linear
+inertia terms :math:`m = \Phi_6^T M_6 \Phi_6`, :math:`\chi = \Phi_6^T M_6 x_6 / m`, :math:`J = X_6^T M_6 X_6`,
+:math:`\Phi_6^T M_6 \Psi_6`, :math:`X_6^T M_6 \Psi_6` (Φ₆ the identity on translation rows, X₆ = [S(x_i); −I],
+x₆ the node coordinates). Only the four quadratic-in-deformation terms come from lumped translational
+masses. The translation rows of Ψ₆ are Exudyn's ``modeBasis``.
 
-.. math:: M_{ff} = \Psi_6^T M_6 \Psi_6, \quad K_{ff} = \Psi_6^T K_6 \Psi_6,
-
-and the exact rigid and linear inertia terms :math:`m = \Phi_6^T M_6 \Phi_6`,
-:math:`\chi = \Phi_6^T M_6 x_6 / m`, :math:`J = X_6^T M_6 X_6` (rotary inertia included),
-:math:`\Phi_6^T M_6 \Psi_6`, :math:`X_6^T M_6 \Psi_6`, with Φ₆ the identity on translation rows, X₆ = [S(x_i); −I]
-and x₆ the node coordinates. Only the four quadratic-in-deformation terms come from lumped translational
-masses (second order in the modal coordinates ζ). The translation rows of Ψ₆ are Exudyn's ``modeBasis``.
-
-Rotations and offsets are recovered through massless *virtual nodes* (§2.3): a point x_j + d rigidly attached
-to node j moves with the rows :math:`\Psi' = \Psi_{6,t,j} - S(d)\,\Psi_{6,r,j}`. A symmetric triad of six
-virtual nodes at ±ε along the body axes gives a rigid marker whose rotation is the node's 6-DOF rotation.
+Rotations and offsets come through massless *virtual nodes* (§2.3): a point x_j + d rigidly attached to
+node j moves with the rows :math:`\Psi' = \Psi_{6,t,j} - S(d)\,\Psi_{6,r,j}`.
 
 Sources of a body: :func:`body_from_component` (a Craig–Bampton
-:class:`~activemirror.fem_import.reduction.ComponentModel`) and the bases of :mod:`.bases` (free-free,
-attachment and hybrid interface-reduced modes from K₆, M₆). Modal damping ξ per mode (§3) becomes
-:math:`D_{ff} = M_{ff}\Phi\,\mathrm{diag}(2\xi\omega)\,\Phi^T M_{ff}` with the body's own fixed-frame modes
-(K_ff Φ = M_ff Φ Ω², ΦᵀM_ffΦ = I), so it is exactly diagonal for normal modes.
+:class:`~activemirror.fem_import.reduction.ComponentModel`) and the bases of :mod:`.bases`. Modal damping ξ
+per mode (§3) becomes :math:`D_{ff} = M_{ff}\Phi\,\mathrm{diag}(2\xi\omega)\,\Phi^T M_{ff}` with the body's own
+fixed-frame modes. Also here: the rotation of a body frame from its coordinates (:func:`frame_rotation`).
 """
 
 from __future__ import annotations
@@ -242,7 +236,7 @@ def modal_damping_matrix(mass, stiffness, zeta) -> np.ndarray:
 
 
 def _rigid_fields(positions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Φ₆ (6N×3), X₆ (6N×3) and x₆ (6N) of the recipe (notes §2.1)."""
+    """Φ₆ (6N×3), X₆ (6N×3) and x₆ (6N) of the recipe (``docs/design/exudyn.md`` §2.1)."""
     n = positions.shape[0]
     t = (np.arange(n)[:, None] * 6 + np.arange(3)).ravel()
     phi6 = np.zeros((6 * n, 3))
@@ -308,7 +302,7 @@ def body_from_component(component, *, zeta: float = 0.0) -> FlexibleBody:
 def virtual_rows(body: FlexibleBody, node: int, offsets) -> np.ndarray:
     r"""Mode rows of massless points rigidly attached to ``node`` at body-frame ``offsets`` (k, 3) [m].
 
-    Returns (3k, m): :math:`\Psi' = \Psi_{6,t} - S(d)\,\Psi_{6,r}` per offset d (notes §2.3).
+    Returns (3k, m): :math:`\Psi' = \Psi_{6,t} - S(d)\,\Psi_{6,r}` per offset d (``docs/design/exudyn.md`` §2.3).
     """
     d = np.atleast_2d(np.asarray(offsets, float))
     pt = body.translation_rows([node])
@@ -317,6 +311,6 @@ def virtual_rows(body: FlexibleBody, node: int, offsets) -> np.ndarray:
 
 
 def triad_offsets(epsilon: float = TRIAD_EPSILON_M) -> np.ndarray:
-    """(6, 3): the symmetric triad ±ε along x, y, z of a single-node rigid marker (notes §2.3)."""
+    """(6, 3): the symmetric triad ±ε along x, y, z of a single-node rigid marker (``docs/design/exudyn.md`` §2.3)."""
     e = np.eye(3) * epsilon
     return np.concatenate([e, -e])

@@ -1,31 +1,20 @@
-"""Exudyn connectors of the satellite: actuator paths, rigid-body spring-damper joints, bus torque.
+r"""Exudyn connectors of the satellite: actuator paths, rigid-body spring-damper joints, bus torque.
 
-The actuator-path connectors below are the ``actuator_paths = "connectors"`` alternative; the default
-compiled paths (:mod:`.paths`) model the same springs without one connector per actuator.
-
-* **Actuator** (study §2, notes §4): an ``ObjectConnectorCartesianSpringDamper`` between the mirror node and a
-  massless virtual back-plane node at the *same* location (so a rigid rotation of the pair leaves no relative
-  displacement: the 0.1·φ shear of an offset spring is gone) with zero offset. Its stiffness is
-  ``k_transverse`` across and ``k_axial`` along the actuator axis; the controlled axial force u enters
-  through the offset, f = k(p₁ − p₀ − offset): offset = (u / k_axial)·axis gives +u on the mirror and −u on
-  the back-plane, one parameter call per actuator. Exudyn's Cartesian spring acts along the *global* axes,
-  so the axis must be a global axis in the reference configuration; with an attitude φ the stiffness
-  directions lag the body by φ (axial stiffness k_axial + k_transverse·φ², valid for small attitude angles).
-  The *measured* displacement is formed exactly in the back-plane's body frame (:mod:`.system`).
+* **Actuator** (``actuator_paths = "connectors"``; study §2, ``docs/design/exudyn.md`` §4): an
+  ``ObjectConnectorCartesianSpringDamper`` between the mirror node and a massless back-plane point at the same
+  location, ``k_transverse`` across and ``k_axial`` along a global actuator axis; the controlled axial force u
+  enters through the offset, f = k(p₁ − p₀ − offset) with offset = (u / k_axial)·axis (+u on the mirror, −u on
+  the back-plane). The stiffness directions are global: valid for small attitude angles. The measured
+  displacement is formed exactly in the back-plane's body frame (:mod:`.system`).
 * **Joint** (hinges, interfaces): ``ObjectConnectorRigidBodySpringDamper`` on two rigid markers whose frames
-  coincide at the joint point in the reference configuration (``localHT`` rotations, notes §4: otherwise
-  the hinge locks). On a flexible body the marker is either a small virtual-node set (triangle of three
-  or triad of six nodes) centred on the joint point and rigidly attached to one FE node (notes §2.3):
-  position and rotation of that node, exactly; or, with ``Joint.patch_a/patch_b``, a weighted patch of FE
-  nodes (``MarkerSuperElementRigid``, RBE3-like) shifted to the joint point (:mod:`.system`).
-* **Attitude torque**: ``LoadTorqueVector`` on the bus node, body-fixed, so the torque about the principal
-  axes follows the bus through large attitude motions.
-* **Compiled joints** (``SolverSettings.compiled_joints``, the default): the joints without node patches of one
-  body pair are one ``ObjectGenericODE2`` whose ``forceUserFunction`` is a numba kernel
+  coincide at the joint point in the reference configuration (``localHT`` rotations). On a flexible body the
+  marker is a small virtual-node set (triangle or triad) rigidly attached to one FE node
+  (``docs/design/exudyn.md`` §2.3), or a weighted patch of FE nodes (``MarkerSuperElementRigid``, RBE3-like).
+* **Attitude torque**: ``LoadTorqueVector`` on the bus node, body-fixed (it follows the bus).
+* **Compiled joints** (``SolverSettings.compiled_joints``, default): the joints without node patches of one
+  body pair as one ``ObjectGenericODE2`` whose ``forceUserFunction`` is a numba kernel
   (:func:`_joint_kernel_source`): the same joint-frame spring-damper on the joint point rigidly attached to the
-  joint node (position exact, elastic rotation to first order), without the per-connector marker machinery of
-  Exudyn (on the standard model the 41 connectors and their 54 flexible rigid markers cost about 15 % of a
-  step). Joints with node patches stay ``RigidBodySpringDamper`` connectors.
+  joint node (position exact, elastic rotation to first order). Joints with node patches stay connectors.
 """
 
 from __future__ import annotations

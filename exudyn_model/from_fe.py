@@ -295,12 +295,12 @@ def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150
                              actuator_damping: tuple[float, float] = (0.0, 0.0), work_dir=None,
                              interface: InterfaceReduction | None = DEFAULT_INTERFACE) -> Structure:
     """The :class:`Structure` of a built reference model (``activemirror model build``) from its Craig–Bampton
-    components (issue 4 §3): 17 bodies (central mirror, six petals, central back-plane, six petal back-planes,
-    bus with payload repository and baffle, solar panels, spike), the hinges and interfaces as joints, the 186
+    components: 17 bodies (central mirror, six petals, central back-plane, six petal back-planes, bus with
+    payload repository and baffle, solar panels, spike), the hinges and interfaces as joints, the 186
     condensed stinger/bearing paths as actuators, the line-of-sight grids of the model's metadata; by default
-    the bodies' Craig–Bampton boundaries are interface-reduced (:func:`~.interface.reduce_interfaces`: about
-    2000 → 630 modal coordinates on the coarse model, static response at the actuators and the first 30
-    elastic frequencies kept, the FFRF system about 15× cheaper per step).
+    the bodies' Craig–Bampton boundaries are interface-reduced (:func:`~.interface.reduce_interfaces`: far
+    fewer modal coordinates, the static response at the actuators and the first 30 elastic frequencies
+    kept, a much cheaper FFRF step).
 
     Parameters
     ----------
@@ -310,8 +310,8 @@ def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150
         A-set K, M of the modal deck; default ``model_dir/matrices.npz``, else MYSTRAN's printout (cached by
         deck hash), saved to ``work_dir`` (default ``model_dir``).
     cutoff_hz : float
-        Fixed-interface modes kept per body [Hz] (150 Hz: first 30 elastic modes of the coarse model within
-        1.5e-3).
+        Fixed-interface modes kept per body [Hz] (the default keeps the first 30 elastic modes of the coarse
+        model within the 1 % requirement: ``tests/exudyn_model/test_reference_model.py``).
     rigid : sequence of str
         Bodies modelled rigid (e.g. ``("bus",)``).
     interface : InterfaceReduction or None

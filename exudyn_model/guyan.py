@@ -5,42 +5,17 @@ r"""The Guyan path: the statically condensed model (study §5, eq. (43)) as one 
           y_{los} = C_{los} S_d
 
 with the M̃, C̃, K̃ of the reductions, one ``forceVector`` update per held interval (:math:`B_f f + B_\tau\tau`)
-and linear outputs. It is the same :class:`~activemirror.plant.Plant` as :class:`~.plant.ExudynPlant`,
-so a study switches plants without touching the controller. The model is linear: the default settings use
-Exudyn's linear mode (one Newton iteration per step, ``newton_tolerance = None``).
+and linear outputs: the same :class:`~activemirror.plant.Plant` as :class:`~.plant.ExudynPlant`, so a study
+switches plants without touching the controller. The model is linear: the default settings
+(:data:`GUYAN_SETTINGS`) use Exudyn's linear mode (one Newton iteration per step).
 
-Coordinates (``modal``): by default the system is written in its own undamped modes,
-:math:`S_d = \Phi\eta` with :math:`\tilde K\Phi = \tilde M\Phi\Omega^2`, :math:`\Phi^T\tilde M\Phi = I`:
-:math:`\ddot\eta + \Phi^T\tilde C\Phi\dot\eta + \Omega^2\eta = \Phi^T(B_f f + B_\tau\tau)` — the same
-linear system in other coordinates, with diagonal M, K (and C for the Rayleigh damping of the reductions),
-so each integrator step costs O(n) instead of dense n² products and a dense LU (a 419-DOF Guyan model: 27×
-slower than real time dense). The maps Φᵀ B and C Φ are applied once per held interval and per measurement.
-``modal=False`` keeps the physical coordinates with dense matrices (dense storage is 4× faster than sparse
-for these nearly full matrices, notes §7).
-
-Input timing: :meth:`GuyanPlant.step_split` gives the integrator centred node forces
-(:func:`~.settings.split_pieces`). Generalized-α satisfies the equations at the step ends, so a zero-order-hold
-piece given as the value of the steps it covers arrives h/2 late (62.5 µs at h = 1/8000 s, half of Table 2's
-125 µs delay). On the standard model, Table 2 at 4 kHz with its noise and quantization (4 × 0.5 s, seeds 0–2,
-noise run minus noise-free run), the RMS noise response at the actuators was 11.1 nm against 7.76 nm for the exact
-zero-order hold (the modal engine on this model's own modes and damping) and 11.6 nm for that engine with its
-input delayed by h/2; centred nodes: 8.6 nm (the sample's last node taking the force to continue), 7.6 nm
-given the next sample's held force.
-
-Speed: :meth:`GuyanPlant.step_split` advances a whole control sample with the delayed force in one call
-(the runner uses it), the outputs are one product with the stacked output map, and the step loop of
-:class:`~.stepper.Stepper` no longer copies the start-of-step state from Python (46 of 75 µs per step on the
-standard model's 387 coordinates). Per held interval one dense input product with the collocated
-actuators' own output rows (B_f = C_aᵀ: the generalized force f C_a, one 186×387 matrix serves the input and
-the output products), inputs compared and keyed as bytes (no numpy reduction per call), the steps of a
-(τ, dt) pair checked once. The generalized forces of the last two inputs are kept (:meth:`GuyanPlant._hold`):
-a delayed force equal to the previous sample's force (actuator filter off, ``filter_hz = None``) reuses its
-vector; with Table 2's first-order actuator both pieces of a sample are new forces (two products per sample).
-Exudyn's share is two linear-mode steps: one Newton iteration each, the Jacobian of the constant diagonal
-modal matrices factorized once per run (``newtonJacobiCount`` = 1), about 13–17 µs per step with the sparse LU
-at 387 coordinates (Exudyn's dense LU, ``sparse=False``: 420 µs). Histories equal to the previous routes' to round-off
-(tests/exudyn_model/test_guyan_step_loop.py). ``benchmarks/bench_plants.py --guyan-ref`` against e1a178d, 5
-alternating runs of 0.5 s, load 9.4–10.9: standard 1.40 → 1.16, coarse 1.28 → 1.12 CPU s per simulated s.
+By default (``modal``) the system is integrated in its own undamped modes, :math:`S_d = \Phi\eta` with
+:math:`\tilde K\Phi = \tilde M\Phi\Omega^2`, :math:`\Phi^T\tilde M\Phi = I`:
+:math:`\ddot\eta + \Phi^T\tilde C\Phi\dot\eta + \Omega^2\eta = \Phi^T(B_f f + B_\tau\tau)`, the same linear
+system with diagonal M, K (and C for Rayleigh damping), so that a step costs O(n); ``modal=False`` keeps the
+physical coordinates with dense matrices. :meth:`GuyanPlant.step_split` advances a whole control sample and
+gives the integrator centred node forces (:func:`~.settings.split_pieces`), so that the zero-order hold
+arrives without generalized-α's h/2 lag. Why, and how a sample is kept cheap: ``docs/design/exudyn-plants.md``.
 """
 
 from __future__ import annotations

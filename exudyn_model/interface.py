@@ -1,33 +1,21 @@
-r"""System-level interface reduction of the flexible bodies of a :class:`~.structure.Structure` (issue 5).
+r"""System-level interface reduction of the flexible bodies of a :class:`~.structure.Structure`.
 
-The Craig–Bampton bodies of the reference satellite keep six (or three) constraint modes per boundary DOF
-of every actuator and joint grid: about 2000 modal coordinates in all, and the FFRF cost grows with the
-square of the modes per body (shared/notes/exudyn.md §6). Most of these boundary shapes are never excited
-independently. This module replaces each body's basis Ψ_b (modal coordinates ζ_b) by a few combinations
-ζ_b = T_b η_b, chosen from the *assembled* structure linearized at rest (:func:`~.structure.linearized_matrices`,
-coordinates [R, θ, ζ] per body):
+Craig–Bampton bodies keep constraint modes for every actuator and joint grid, most never excited
+independently, and the FFRF cost grows with the square of the modes per body (``docs/design/exudyn.md`` §1).
+Each body's basis Ψ_b (modal coordinates ζ_b) is replaced by a few combinations ζ_b = T_b η_b, chosen from
+the *assembled* structure linearized at rest (:func:`~.structure.linearized_matrices`):
 
-1. **Static (attachment) shapes**: the assembly's static responses x_j to a unit force pair on each
-   actuator j (+e on the mirror node, −e on the coincident base point; self-equilibrated, so the response
-   is independent of the support, here the bus frame). Their ζ_b parts span, per body, everything the
-   actuators do statically; with them in the basis the reduced assembly reproduces
+1. **Static (attachment) shapes**: the assembly's responses to a unit force pair on each actuator (+e on the
+   mirror node, −e on the coincident base point). With them the reduced assembly keeps the influence matrix
+   :math:`\bar K^{-1} = C_y K^{-1} C_y^T` at the actuators (study eq. (26)) up to the truncation tolerance.
+2. **System modes**: the ζ_b parts of the assembly's free-floating elastic modes up to ``max_hz``, their
+   static-shape content removed; Rayleigh–Ritz keeps their frequencies up to the tolerance.
 
-   .. math:: \bar K^{-1} = C_y K^{-1} C_y^T
-
-   (the influence functions at the 186 actuators, study eq. (26)) exactly, up to the truncation tolerance
-   (Rayleigh–Ritz is exact on a subspace that holds the solution).
-2. **System modes**: the ζ_b parts of the assembly's free-floating elastic modes up to ``max_hz``
-   (scaled to unit strain energy), with their static-shape content removed. Rayleigh–Ritz with a subspace holding an
-   eigenvector reproduces its eigenvalue exactly: the modes up to ``max_hz`` keep their frequencies up to the
-   truncation tolerance (the "system-level characteristic constraint modes" of component mode synthesis).
-
-Per body, each set is compressed by an SVD in the body's energy norm: static shapes in the strain-energy
-norm :math:`\|K_{ff}^{1/2}\zeta\|`, relative to the largest actuator compliance of the assembly for the static
-shapes and to the mode's total strain energy for the mode shapes (the body's share of it; dropping a share s²
-raises that frequency by about s²/2); directions below the tolerances are dropped. The new basis is M-orthonormalized and K-diagonalized; every FFRF term of the
-body is linear in the basis (:class:`~.bodies.FlexibleBody`), so the reduced body is exact on its subspace
-(ΨᵀMΨ, ΨᵀKΨ, Φ₆ᵀM₆Ψ, X₆ᵀM₆Ψ transform with T_b; mass, centre of mass, inertia and the lumped masses are
-unchanged; the damping matrix becomes T_bᵀ D T_b).
+Per body each set is compressed by an SVD in the strain-energy norm :math:`\|K_{ff}^{1/2}\zeta\|` (relative to
+the largest actuator compliance for the static shapes, to the mode's strain energy for the mode shapes:
+dropping a share s² raises that frequency by about s²/2). The new basis is M-orthonormalized and
+K-diagonalized; every FFRF term is linear in the basis (:class:`~.bodies.FlexibleBody`), so the reduced body
+is exact on its subspace (the damping matrix becomes T_bᵀ D T_b). Rationale: ``docs/design/exudyn-plants.md``.
 """
 
 from __future__ import annotations
@@ -57,9 +45,9 @@ class InterfaceReduction:
     ----------
     max_hz : float
         System modes up to this frequency enter the bases [Hz] (the first 30 elastic modes of the reference
-        models lie below 25 Hz). The defaults are the cheapest measured on the coarse reference model that keep
-        its first 30 elastic frequencies within 2.4e-3 of the Craig–Bampton ones' FE values and the static
-        actuator response within 5e-7.
+        models lie below 25 Hz). The defaults are the cheapest found on the coarse reference model that keep
+        its first 30 elastic frequencies and its static actuator response close to the Craig–Bampton ones'
+        (``tests/exudyn_model/test_interface_reduction.py`` checks both on the toy).
     static_tol : float
         Relative strain-energy amplitude below which a static shape direction of a body is dropped [-].
     mode_tol : float

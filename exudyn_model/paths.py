@@ -1,24 +1,22 @@
-r"""Actuator paths and forces of a mirror/back-plane pair in one compiled Exudyn user function.
+r"""Actuator paths and forces of a mirror/back-plane group in one compiled Exudyn user function.
 
-The connector formulations of :mod:`.connectors` cost one Exudyn connector per actuator (186 of them), and the
-body-fixed one (a rigid-body spring-damper on rigid virtual-node markers) about twice the global-axis one.
-Here all paths between the bodies of one connected mirror/back-plane group are a single ``ObjectGenericODE2``
-(no mass, stiffness or damping of its own) whose ``forceUserFunction`` evaluates, in one numba kernel, for
+All paths between the bodies of one connected mirror/back-plane group are a single ``ObjectGenericODE2``
+(no mass, stiffness or damping of its own) whose ``forceUserFunction`` evaluates in one numba kernel, for
 every actuator i with path frame E_i (columns: two transverse directions and the axis a_i; body-fixed:
-:math:`E_i = A_b F_i` with F_i fixed in the back-plane frame; "cartesian": F_i fixed in the global frame)
+:math:`E_i = A_b F_i`, F_i fixed in the back-plane frame; "cartesian": fixed in the global frame)
 
 .. math:: d_i = E_i^T (p_{m,i} - p_{b,i}), \qquad \dot d_i = E_i^T(\dot p_{m,i} - \dot p_{b,i}
           - \omega_b \times (p_{m,i} - p_{b,i})), \qquad
           f_i = -K d_i - C \dot d_i + u_i e_3
 
-with K = diag(k_t, k_t, k_a), C = diag(c_t, c_t, c_a), the mirror point :math:`p = R + A(x + \Psi\zeta)` and the
-coincident back-plane point exact for any attitude. The force :math:`E_i f_i` acts on the mirror point and
-its opposite on the back-plane point; their generalized forces follow from virtual work (:mod:`.actuation`),
-plus, for body-fixed frames, the torque :math:`y \times F_iKd_i` (y = :math:`A_b^T(p_m - p_b)`) from the
-rotation of the spring frame with the back-plane, so that the elastic part derives from the potential
-:math:`\tfrac12\sum d_i^TKd_i` and energy is conserved. The controlled forces u are a plain array the kernel
-reads: setting them costs no Exudyn call at all. Exudyn differentiates the user force numerically for the
-(rarely updated, modified-Newton) Jacobian.
+with K = diag(k_t, k_t, k_a), C = diag(c_t, c_t, c_a) and the mirror point :math:`p = R + A(x + \Psi\zeta)`
+and its coincident back-plane point exact for any attitude. :math:`E_i f_i` acts on the mirror point, its
+opposite on the back-plane point; their generalized forces follow from virtual work (:mod:`.actuation`),
+plus, for body-fixed frames, the torque :math:`y \times F_iKd_i` (:math:`y = A_b^T(p_m - p_b)`) of the
+spring frame turning with the back-plane, so that the elastic part derives from
+:math:`\tfrac12\sum d_i^TKd_i`. The controlled forces u are a plain array the kernel reads (no Exudyn call
+to set them); Exudyn differentiates the user force numerically for its Jacobian. Why this formulation:
+``docs/design/exudyn-plants.md``.
 """
 
 from __future__ import annotations
@@ -141,8 +139,8 @@ def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, fram
     """Generalized forces (object coordinates) of all paths of one group at q = q_ref + q_local, velocities v.
 
     Each sum runs in the same order as a plain row-by-row loop; the rows of a point (and its velocity) are
-    accumulated side by side so that the six sums are independent (instruction-level parallelism: about 3x
-    faster than one sum after the other, bit for bit the same result). ``out`` is overwritten.
+    accumulated side by side so that the six sums are independent (instruction-level parallelism, bit for
+    bit the result of one sum after the other). ``out`` is overwritten.
     """
     n_u = body.shape[0]
     n_a = idx.shape[0]
@@ -314,8 +312,8 @@ def add_force_object(exu, mbs, structure, handles, used, n_rotation: int, key: s
 
 
 #: The compiled user functions read their object's coordinates from Exudyn's current state (numpy views,
-#: indexed by the object's LTG map) instead of converting the Python lists Exudyn passes (two lists of 60-100
-#: floats per call, about 3 µs each; 32 calls per step on the standard model). Exudyn evaluates every residual
+#: indexed by the object's LTG map) instead of converting the Python lists Exudyn passes (two lists per call,
+#: several calls per step). Exudyn evaluates every residual
 #: and every column of its numerical Jacobian at the current state (the Jacobian perturbs that state), so both
 #: are the same numbers; False: the lists.
 STATE_VIEWS = True
@@ -409,8 +407,7 @@ class ActuatorPaths:
         """(n_a,): relative axial displacement of every actuator along the back-plane's body-fixed axis [m].
 
         The quantity of :meth:`.system.ExudynSystem.actuator_displacement` (same formula, exact for any
-        attitude), one compiled call per group instead of numpy array operations (about 1 ms per sample
-        on the standard model, issue 5).
+        attitude), one compiled call per group instead of numpy array operations.
         """
         q = np.asarray(q_total, dtype=np.float64)
         out = np.empty(self.force.size)

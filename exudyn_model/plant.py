@@ -2,30 +2,22 @@ r"""The Exudyn FFRF plant: the :class:`~activemirror.plant.Plant` protocol on a 
 
 Two ways to run it:
 
-* **runner-driven** (``activemirror.studies.engine.runner``): :meth:`ExudynPlant.step_split` advances one control
-  sample, the held force over the delay τ and the new one over the rest, in ``dt / h`` integrator steps
-  with centred node forces (:func:`~.settings.split_pieces`: without them generalized-α sees every
-  zero-order-hold piece h/2 late, an extra loop delay); :meth:`ExudynPlant.step` advances ``dt`` with the
-  actuator forces [N] and attitude torques [N·m] held (``dt`` a whole multiple of h), and
-  :meth:`ExudynPlant.measure` returns the :class:`~activemirror.plant.Measurement` at the current
-  time;
-* **PreStep controller hook** (:meth:`ExudynPlant.run_controlled`, study §7, Fig. 4a): Exudyn integrates
-  the run and calls the discrete mirror controller once per control sample from
-  ``mbs.SetPreStepUserFunction``; by default through the persistent step loop of :class:`~.stepper.Stepper`
-  (the modified-Newton Jacobian is kept from run to run: on the reference model one Jacobian costs about
-  15 s), or in one ``SolveSteps`` call (``solve_steps=True``, a new Jacobian per call); the previous force is held for the computational delay
-  τ = fraction · dt (a whole number of integrator steps), then the new one until the next sample
-  (sample and hold), given to the integrator as :meth:`ExudynPlant.step_split` gives it (centred node forces
-  with ``settings.centred_split``, the next sample's held force taken from the command): the hook and the
-  runner integrate the same forces; the attitude controller runs every ``attitude.dt``.
+* **runner-driven** (``activemirror.studies.engine.runner``): :meth:`ExudynPlant.step_split` advances one
+  control sample, the held force over the delay τ and the new one over the rest, in ``dt / h`` integrator
+  steps with centred node forces (:func:`~.settings.split_pieces`); :meth:`ExudynPlant.step` advances ``dt``
+  with actuator forces [N] and attitude torques [N·m] held; :meth:`ExudynPlant.measure` returns the
+  :class:`~activemirror.plant.Measurement` at the current time;
+* **PreStep controller hook** (:meth:`ExudynPlant.run_controlled`, study §7, Fig. 4a): Exudyn integrates the
+  run and calls the discrete mirror controller once per control sample from ``mbs.SetPreStepUserFunction``,
+  in the persistent step loop of :class:`~.stepper.Stepper` (or one ``SolveSteps`` call); the forces reach
+  the integrator as :meth:`ExudynPlant.step_split` gives them; the attitude controller runs every
+  ``attitude.dt``.
 
-Actuator forces act equal and opposite on mirror (+) and back-plane (−) along the actuator axis. By default
-(``SolverSettings.actuator_paths = "kernel"``) the paths and forces of all actuators are one compiled user
-function per mirror/back-plane group (:mod:`.paths`) that reads the held forces from an array: setting 186
-forces costs no Exudyn call. With connector paths (:mod:`.connectors`) the forces go through one
-``ObjectGenericODE2`` force vector (``actuator_input = "vector"``, :mod:`.actuation`, one call) or through
-the spring offset of each path ("offset", one call per actuator). The attitude torque acts on the bus,
-body-fixed, about the principal axes (§6). All outputs are exact functions of the state (:mod:`.system`).
+Actuator forces act equal and opposite on mirror (+) and back-plane (−) along the actuator axis: compiled
+paths (:mod:`.paths`, default), one force vector (:mod:`.actuation`) or each connector's spring offset
+(:mod:`.connectors`). The attitude torque acts on the bus, body-fixed, about the principal axes (§6). All
+outputs are exact functions of the state (:mod:`.system`). The linear analysis at rest is here too:
+:func:`linearized_system`, :func:`linearized_damping`, :func:`linearized_modes`, :func:`damped_modes`.
 """
 
 from __future__ import annotations
@@ -338,8 +330,7 @@ class ExudynPlant:
         ``method = "dense"``: ``mbs.ComputeODE2Eigenvalues`` (Euler-parameter constraints projected out, dense
         ``eigh`` of all modes); ``"lanczos"``: the lowest ``n`` modes of the same matrices by shift-invert
         Lanczos (:func:`linearized_modes`), which needs the projected mass only positive semi-definite (the
-        ill-conditioned Craig–Bampton bodies of the reference model, mass eigenvalues 1e-6 … 1e3, defeat the
-        dense ``eigh``); ``"auto"``: Lanczos for more than 1000 coordinates when ``n`` is given, else dense
+        ill-conditioned Craig–Bampton bodies of the reference model defeat the dense ``eigh``); ``"auto"``: Lanczos for more than 1000 coordinates when ``n`` is given, else dense
         with Lanczos as the fallback.
         """
         if method not in ("auto", "dense", "lanczos"):
@@ -388,8 +379,8 @@ def linearized_damping(exu, mbs, simulation_settings) -> np.ndarray:
     to the velocities, i.e. the bodies' modal damping (``dampingMatrixReduced`` on their modal coordinates),
     the joints' damping matrices and the actuator paths' dampers, all at rest. With M and K of
     :func:`linearized_system` the linearized equations are :math:`M\ddot q + C\dot q + Kq = B u`
-    (constraint Jacobian as there). A separate call because it costs a second numerical Jacobian (one
-    Jacobian ≈ 15 s on the standard reference model).
+    (constraint Jacobian as there). A separate call because it costs a second numerical Jacobian, which is
+    expensive on the reference models.
     """
     solver = exu.MainSolverStatic()
     solver.InitializeSolver(mbs, simulation_settings)

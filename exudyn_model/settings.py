@@ -1,13 +1,14 @@
-"""Solver settings of the Exudyn plants, chosen for speed as measured in shared/notes/exudyn.md §6.
+"""Solver settings of the Exudyn plants, chosen for speed (``docs/design/exudyn.md`` §6).
 
 One frozen :class:`SolverSettings` holds every choice; :func:`apply_settings` writes it into an
-``exudyn.SimulationSettings``. The defaults are the fast configuration of the notes: generalized-α with
-spectral radius 0.8, modified Newton with an absolute tolerance of 1e-5 (the default 1e-10 never converges on
-the stiff actuator model and recomputes the Jacobian every iteration: 7 s per step instead of 5 ms), the
-sparse Eigen solver, one thread (two are slower), the fast Exudyn module, no solution file, no console output.
+``exudyn.SimulationSettings``; :func:`steps_per` and :func:`split_pieces` give the integrator steps of an
+interval and the node forces of a delay-split control sample (study Fig. 4a). The defaults are the fast
+configuration: generalized-α with spectral radius 0.8, modified Newton with an absolute tolerance of 1e-5
+(Exudyn's default 1e-10 never converges on the stiff actuator model and recomputes the Jacobian at every
+iteration), the sparse Eigen solver, one thread, the fast Exudyn module, no solution file, no console output.
 
-The fast module (``exudynCPPfast``) can only be chosen before Exudyn's first import in the process
-(:mod:`._exudyn`); a setting that asks for it later is logged and the loaded module is used.
+The compiled module (fast or checked) is chosen once per process, when the package is imported
+(:mod:`._exudyn`); a setting that asks for the other one is logged and the loaded module is used.
 """
 
 from __future__ import annotations
@@ -42,10 +43,10 @@ class SolverSettings:
         (default 1/8000 s: two steps per 4 kHz control sample).
     newton_tolerance : float or None
         Absolute Newton tolerance (1e-5 … 1e-4 recommended: one iteration per step and one Jacobian per run
-        on the toy satellites; 1e-6 can lie below the round-off level of the residual of the stiff paths,
-        6e6 N/m, and then never converges, like Exudyn's default 1e-10, notes §6); None = linear mode
-        (``newton.active = False``: one iteration per step, no convergence check — exact for linear models
-        such as the Guyan path, measured equal to 1e-5 on the FFRF toy).
+        on the toy satellites; 1e-6 can lie below the round-off level of the residual of the stiff paths
+        and then never converges, like Exudyn's default 1e-10, ``docs/design/exudyn.md`` §6); None = linear
+        mode (``newton.active = False``: one iteration per step, no convergence check — exact for linear
+        models such as the Guyan path).
     spectral_radius : float
         Generalized-α spectral radius ρ∞ in [0, 1]; 1 = no numerical dissipation (energy-conserving
         trapezoidal rule for linear systems), < 1 damps the unresolved high-frequency modes.
@@ -73,8 +74,8 @@ class SolverSettings:
         (equilateral triangle, default, the cheapest) or 6 (symmetric triad); both exact (:mod:`.system`).
     compiled_measurement : bool
         With compiled paths, the measured actuator displacements (once per control sample) through their
-        compiled kernel (:meth:`.paths.ActuatorPaths.actuator_displacement`, default) or numpy (False; about
-        0.9 ms instead of 0.05 ms per sample on the standard model, the same values to round-off).
+        compiled kernel (:meth:`.paths.ActuatorPaths.actuator_displacement`, default) or numpy (False; slower,
+        the same values to round-off).
     compiled_joints : bool
         Joints without node patches (hinges, interfaces) as compiled user functions, one Exudyn object per
         body pair (:func:`.connectors.add_joint_objects`, default), instead of one ``RigidBodySpringDamper`` on two
@@ -151,9 +152,8 @@ def split_pieces(held, force, n_delay: int, n_steps: int, *, next_force=None, ce
     motion at the step ends, :math:`M\ddot q_{n+1} + \dots = g_{n+1}`, and its response to the node values
     :math:`g_n` is, to second order in h, the exact response to their linear interpolation. A piece's value
     given to the steps it covers (``centred = False``) puts each jump of a zero-order hold at the end of the
-    step after it: the force signal arrives h/2 late (to first order in h for any spectral radius; measured
-    on the standard Guyan path, Table 2 at 4 kHz with its noise: the noise response of the modal engine with
-    its input delayed by h/2). Centred node values — the mean of the two pieces that meet at a node —
+    step after it: the force signal arrives h/2 late (to first order in h for any spectral radius;
+    ``tests/exudyn_model/test_split_timing.py``). Centred node values — the mean of the two pieces that meet at a node —
     interpolate the hold without delay: the node that ends the delay gets ``(held + force) / 2``, and the
     node that ends the sample ``(force + next_force) / 2``, ``next_force`` being the force the next sample
     holds over its delay (known when τ > 0: the controller's output is delayed). Without it the force is

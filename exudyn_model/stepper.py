@@ -1,10 +1,10 @@
 """Advance an Exudyn system step by step with one persistent implicit solver.
 
-``SolveSteps`` requests a new Jacobian at every call (0.35 s for a 40-mode body set, notes §6), so a plant
-advanced sample by sample cannot call it per sample. :class:`Stepper` initializes the generalized-α solver
-once and then runs Exudyn's own step sequence (``InitializeStep`` → ``DiscontinuousIteration`` →
-``FinishStep``) for as many steps of the fixed size h as asked; the modified-Newton Jacobian is kept
-across calls. A PreStep user function registered on the system is called by ``InitializeStep`` as usual.
+``SolveSteps`` requests a new Jacobian at every call (``docs/design/exudyn.md`` §6), so a plant advanced
+sample by sample cannot call it per sample. :class:`Stepper` initializes the generalized-α solver once and
+then runs Exudyn's own step sequence (``InitializeStep`` → ``DiscontinuousIteration`` → ``FinishStep``) for as
+many steps of the fixed size h as asked; the modified-Newton Jacobian is kept across calls. A PreStep user
+function registered on the system is called by ``InitializeStep`` as usual (``docs/design/exudyn-plants.md``).
 """
 
 from __future__ import annotations
@@ -81,10 +81,9 @@ class Stepper:
         solver, mbs, s = self.solver, self.mbs, self.simulation_settings
         it = solver.it
         for _ in range(n_steps):
-            # no start-of-step copy from Python (sd.SetSystemState(sd.GetSystemState(current), StartOfStep):
-            # 52 µs of ~5 ms per step on the standard model): Exudyn's own step sequence keeps the start-of-step
-            # state, the histories with and without the copy are bit for bit the same (standard FFRF, 40
-            # steps with the 4 kHz controller; tests/exudyn_model/test_controller_hook.py: equal to SolveSteps)
+            # no start-of-step copy from Python (sd.SetSystemState(sd.GetSystemState(current), StartOfStep)):
+            # Exudyn's own step sequence keeps the start-of-step state (docs/design/exudyn-plants.md;
+            # tests/exudyn_model/test_controller_hook.py: equal to SolveSteps)
             solver.InitializeStep(mbs, s)
             if not solver.DiscontinuousIteration(mbs, s):
                 raise UnstableLoopError(f"Exudyn Newton iteration failed at t = {self.time + self.h:.6g} s "

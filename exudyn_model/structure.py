@@ -279,7 +279,7 @@ def _skew(v) -> np.ndarray:
 
 
 def _body_mass(body) -> np.ndarray:
-    """Linearised FFRF mass on q = [R (global), θ (global), ζ] at rest (notes exudyn.md §1, body frame A₀)."""
+    """Linearised FFRF mass on q = [R (global), θ (global), ζ] at rest (``docs/design/exudyn.md`` §1, body frame A₀)."""
     a0 = np.asarray(body.rotation, float)
     m, chi = float(body.total_mass), np.asarray(body.chi_u, float)
     s = _skew(chi)

@@ -1,6 +1,6 @@
 r"""Build the Exudyn system of a :class:`~.structure.Structure` and evaluate its outputs exactly.
 
-Bodies become ``ObjectFFRFreducedOrder`` objects (flexible, notes §2.1) or ``ObjectRigidBody`` (the bus),
+Bodies become ``ObjectFFRFreducedOrder`` objects (flexible, ``docs/design/exudyn.md`` §2.1) or ``ObjectRigidBody`` (the bus),
 joints and actuators the connectors of :mod:`.connectors`. No ground: the satellite floats freely.
 
 Outputs are computed in numpy from the generalized coordinates, exactly for any attitude (no linearization):
@@ -205,7 +205,7 @@ def marker_offsets(frame: np.ndarray, nodes: int = 3, epsilon: float = TRIAD_EPS
 
     ``nodes = 3``: an equilateral triangle of radius ε in the plane normal to ``frame[:, 2]`` (centroid at
     the point, three non-collinear nodes: the fewest a ``MarkerSuperElementRigid`` accepts); ``nodes = 6``:
-    the symmetric triad ±ε along the frame axes (notes §2.3). Both give the node's 6-DOF motion exactly
+    the symmetric triad ±ε along the frame axes (``docs/design/exudyn.md`` §2.3). Both give the node's 6-DOF motion exactly
     (the virtual nodes move rigidly with it) and put the marker centre on the point.
     """
     f = np.asarray(frame, float)
@@ -349,8 +349,8 @@ def _rank(x: np.ndarray) -> int:
 #: Weight of each RBE2 dependent grid in an RBE2 hinge patch (the joint grid carries the rest): the patch
 #: centre lies within 1e-3 × (dependents' distance) of the joint grid. Exudyn's ``MarkerSuperElementRigid``
 #: does not carry its centre-to-point offset (``localHT`` translation) exactly with the patch's elastic
-#: rotation: with equal weights (offset 0.056 m on the coarse reference's petal hinges) the 21.8 Hz petal modes
-#: came out 2.0 % stiff, with the joint grid weighted 0.75 0.73 %, 0.9 0.44 %, single-node markers 0.24 %.
+#: rotation; the smaller the offset, the closer the petal modes stay to the FE ones
+#: (``docs/design/exudyn-plants.md``).
 RBE2_DEPENDENT_WEIGHT = 1.0e-3
 
 
@@ -613,8 +613,7 @@ def _prepare_outputs(system: ExudynSystem) -> None:
     out["bus_a0"] = s.bodies[s.bus].rotation
     out["los_ref"] = [(s.global_position(b, n), s.bodies[b].rotation) for b, n in s.los]
     # per LOS point: body, its rigid and modal coordinates, node position, Ψ₆ translation and rotation rows, and
-    # the reference position and rotation (los_points: about 0.65 ms per sample on the standard model when
-    # formed from all body frames and the mode basis each call)
+    # the reference position and rotation (cheaper per sample than all body frames and the mode basis each call)
     out["los"] = []
     for (b, n), (x0, a0) in zip(s.los, out["los_ref"], strict=True):
         data, handle = s.bodies[b], system.bodies[b]

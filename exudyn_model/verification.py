@@ -1,4 +1,4 @@
-r"""Issue 5's frequency check of the linearized Exudyn system against the finite-element modes.
+r"""The frequency check of the linearized Exudyn system against the finite-element modes.
 
 The free-floating Exudyn system is linearized at rest (:func:`~.plant.linearized_system`, the
 Euler-parameter constraints projected out, :func:`~.plant.linearized_modes`) and its lowest modes are named by
@@ -8,15 +8,10 @@ full model: ``FEModel.modes.frequencies_hz``), and the hinge and spike modes ide
 :func:`linearized_check` returns the numbers as a :class:`LinearizedCheck` (for tests and for
 ``benchmarks/bench_exudyn.py``).
 
-The window of the first ``n_elastic`` modes can cut a close pair: on the standard model the spike bending pair
-is FE modes 36 and 37 (MYSTRAN 18.874 and 18.948 Hz; both spike-dominated in kinetic energy, 0.58 and 0.57 of
-it), i.e. elastic modes 30 and 31, so only the first lies among the first 30 (Exudyn 18.879 and 18.956 Hz,
-spike strain-energy shares 0.46 and 0.45, the largest element shares). On coarse the pair is FE modes 30 and
-31 (19.247 / 19.262 Hz), inside the window: the standard mesh lowers the six petal-mirror modes from 21.79 Hz
-(coarse, above the spike) to 16.37 Hz, which moves the pair up six places. The spike body keeps both bending
-directions on either model (2 interface-reduced modes). The modes just above the window
-(``n_beyond``) are therefore named as well and reported, with the FE frequency of the same index, but not
-compared against the tolerance.
+The window of the first ``n_elastic`` modes can cut a close pair of modes in two (on the standard reference
+model the spike bending pair straddles the 30-mode window; ``docs/design/exudyn-plants.md``). The modes just
+above the window (``n_beyond``) are therefore named as well and reported, with the FE frequency of the same
+index, but not compared against the tolerance.
 """
 
 from __future__ import annotations
@@ -130,7 +125,7 @@ def reference_hinge_joints(structure) -> tuple[str, ...]:
 def linearized_check(plant, fe_frequencies_hz, *, n_elastic: int = 30, tolerance: float = 0.01,
                      rigid_below_hz: float = 0.05, hinge_joints=None, spike_body: str = "spike",
                      matrices=None, n_beyond: int = 8) -> LinearizedCheck:
-    """Issue 5's check of an :class:`~.plant.ExudynPlant` at rest against FE frequencies (module docstring).
+    """The frequency check of an :class:`~.plant.ExudynPlant` at rest against FE frequencies (module docstring).
 
     Parameters
     ----------
@@ -141,7 +136,7 @@ def linearized_check(plant, fe_frequencies_hz, *, n_elastic: int = 30, tolerance
     n_elastic : int
         Elastic modes compared.
     tolerance : float
-        Relative frequency tolerance [-] (issue 5: 1 %).
+        Relative frequency tolerance [-] (the requirement: 1 %).
     rigid_below_hz : float
         [Hz] below which a mode counts as rigid.
     hinge_joints : sequence of str, optional

@@ -44,7 +44,7 @@ def test_generalized_forces_are_the_virtual_work_gradient(turned, rotation_param
     for computed in (loads.generalized_force(q, u), loads.generalized_force_numpy(q, u)):
         full = np.zeros(q.size)
         full[ltg] = computed
-        assert np.max(np.abs(full - ref)) < 1e-7 * np.max(np.abs(ref))    # measured 5e-10
+        assert np.max(np.abs(full - ref)) < 1e-7 * np.max(np.abs(ref))
     assert np.all(ref[np.setdiff1d(np.arange(q.size), ltg)] == 0.0)      # nothing outside the object
 
 
@@ -58,7 +58,7 @@ def test_vector_input_matches_the_spring_offset_input(turned):
         for _ in range(20):
             plant.step(u, np.zeros(3), 2 / 8000)
         out[inp] = plant.measure().actuator_displacement
-    assert np.max(np.abs(out["vector"] - out["offset"])) < 1e-5 * np.max(np.abs(out["offset"]))   # measured 1e-6
+    assert np.max(np.abs(out["vector"] - out["offset"])) < 1e-5 * np.max(np.abs(out["offset"]))
 
 
 @pytest.mark.parametrize(("paths", "expected"), [("connectors", ["forceVector"]), ("kernel", [])])
@@ -100,7 +100,7 @@ def test_triangle_and_triad_markers_give_the_craig_bampton_frequencies(toy, toy_
     st = st.with_(actuators=st.actuators.with_(formulation="body"))
     f, _ = ExudynPlant(st, SolverSettings(rigid_marker_nodes=nodes, actuator_paths="connectors")).eigenfrequencies_hz(36)
     f_cb = np.sqrt(np.abs(asm.eigenvalues())) / (2 * np.pi)
-    assert np.max(np.abs(f[6:36] / f_cb[6:36] - 1)) < 2e-4   # measured 2.5e-5 (3 nodes), 7.5e-5 (6 nodes)
+    assert np.max(np.abs(f[6:36] / f_cb[6:36] - 1)) < 2e-4
 
 
 def test_compiled_paths_equal_exudyn_cartesian_connectors(toy, toy_parts):
@@ -116,7 +116,7 @@ def test_compiled_paths_equal_exudyn_cartesian_connectors(toy, toy_parts):
         plant.step(u, np.zeros(3), 40 / 8000)
         out[paths] = plant.measure()
     ref = out["connectors"].actuator_displacement
-    assert np.max(np.abs(out["kernel"].actuator_displacement - ref)) < 1e-8 * np.max(np.abs(ref))   # measured 2e-11
+    assert np.max(np.abs(out["kernel"].actuator_displacement - ref)) < 1e-8 * np.max(np.abs(ref))
     assert np.allclose(out["kernel"].attitude, out["connectors"].attitude, rtol=0, atol=1e-14)
 
 
@@ -138,4 +138,4 @@ def test_compiled_body_fixed_paths_derive_from_their_potential(turned, rotation_
     ref = np.array([-(paths.potential_energy(q + step * e) - paths.potential_energy(q - step * e)) / (2 * step)
                     for e in np.eye(q.size)])
     assert np.max(np.abs(ref)) > 1e-3
-    assert np.max(np.abs(computed - ref)) < 1e-6 * np.max(np.abs(ref))     # measured 1.3e-8 (EP), 5.7e-10 (Rxyz)
+    assert np.max(np.abs(computed - ref)) < 1e-6 * np.max(np.abs(ref))

@@ -44,10 +44,10 @@ def test_histories_and_energy_equal_exudyn_connectors(damped, rotation_parameter
     plant, ys = _run(damped, True, rotation_parameters)
     assert all(o is None for o in plant.system.joint_objects) and len(plant.system.joints.indices) == 3
     assert np.max(np.abs(ref)) > 1e-4
-    assert np.max(np.abs(ys - ref)) < 1e-7 * np.max(np.abs(ref))                 # measured 5.2e-10 (both parameters)
+    assert np.max(np.abs(ys - ref)) < 1e-7 * np.max(np.abs(ref))
     kin, pot = plant.mechanical_energy()
     kin_ref, pot_ref = ref_plant.mechanical_energy()
-    assert abs(kin / kin_ref - 1) < 1e-9 and abs(pot / pot_ref - 1) < 1e-6      # measured ≤ 2.2e-13, ≤ 7.4e-10
+    assert abs(kin / kin_ref - 1) < 1e-9 and abs(pot / pot_ref - 1) < 1e-6
 
 
 def test_linearized_frequencies_equal_exudyn_connectors(toy, toy_parts):
@@ -55,7 +55,7 @@ def test_linearized_frequencies_equal_exudyn_connectors(toy, toy_parts):
     st = structure_from_components(toy.fe, split, comps, zeta=0.01)
     f = {flag: ExudynPlant(st, SolverSettings(compiled_joints=flag)).eigenfrequencies_hz(30)[0] for flag in (False, True)}
     assert np.all(f[True][:6] < 0.05)                                            # six rigid-body modes
-    # the user-function Jacobian is numerical (Exudyn's connector Jacobian analytic): measured 7.6e-7
+    # the user-function Jacobian is numerical (Exudyn's connector Jacobian analytic)
     assert np.max(np.abs(f[True][6:] / f[False][6:] - 1)) < 1e-5
 
 
@@ -77,7 +77,7 @@ def test_coarse_reference_model_equals_exudyn_connectors(coarse_cb_components):
     """The default FFRF system of the coarse reference model (interface-reduced bodies, body-fixed compiled paths,
     41 joints, all without node patches, so all compiled), h = 1/8000 s, Table 2's 4 kHz controller, 20 samples:
     compiled joints against Exudyn's connectors (same structure, ``compiled_joints = False``) and both against
-    MYSTRAN SOL 103 of the full coarse model (first 30 elastic within 1 %, issue 5)."""
+    MYSTRAN SOL 103 of the full coarse model (first 30 elastic within 1 %, the requirement)."""
     from activemirror.control.mirror import MirrorController
     from activemirror.control.presets import table2
     from activemirror.exudyn_model.interface import reduce_interfaces
@@ -102,11 +102,11 @@ def test_coarse_reference_model_equals_exudyn_connectors(coarse_cb_components):
     assert len(plant.system.joints.indices) == len(st.joints) == 41
     (f_ref, y_ref), (f, y) = out[False], out[True]
     assert np.max(np.abs(y_ref)) > 1e-9
-    assert np.max(np.abs(y - y_ref)) < 1e-5 * np.max(np.abs(y_ref))             # measured 1.5e-7 (peak 1.4e-8 m)
-    # numerical Jacobian of the user function (Exudyn's connector Jacobian analytic): measured 2.1e-5
+    assert np.max(np.abs(y - y_ref)) < 1e-5 * np.max(np.abs(y_ref))
+    # numerical Jacobian of the user function (Exudyn's connector Jacobian analytic)
     assert np.max(np.abs(f[6:36] / f_ref[6:36] - 1)) < 1e-4
     full = fe.modes.frequencies_hz[6:36]                                          # MYSTRAN SOL 103, full model
-    assert np.max(np.abs(f[6:36] / full - 1)) < 0.01                              # measured 2.35e-3
+    assert np.max(np.abs(f[6:36] / full - 1)) < 0.01
 
 
 def test_state_views_equal_the_lists_exudyn_passes(damped, monkeypatch):

@@ -17,7 +17,7 @@ from activemirror.exudyn_model.from_fe import structure_from_components
 from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
 
-#: Round-off bound of a displacement formed from ~1 m global positions [m] (measured ≤ 5e-16 m).
+#: Round-off bound of a displacement formed from ~1 m global positions [m].
 ROUND_OFF_M = 1e-14
 
 
@@ -59,7 +59,7 @@ def test_closed_loop_history_is_the_same_with_the_numpy_outputs(toy, toy_parts):
            for flag in (False, True)}
     ref = out[False]
     assert np.max(np.abs(ref)) > 1e-8
-    assert np.max(np.abs(out[True] - ref)) < ROUND_OFF_M       # measured 5.6e-17 m (peak 2.1e-8 m)
+    assert np.max(np.abs(out[True] - ref)) < ROUND_OFF_M
 
 
 @pytest.mark.mystran
@@ -80,4 +80,4 @@ def test_closed_loop_history_on_the_coarse_reference_model(coarse_cb_components)
            for flag in (False, True)}
     ref = out[False]
     assert np.max(np.abs(ref)) > 1e-9
-    assert np.max(np.abs(out[True] - ref)) < 1e-6 * np.max(np.abs(ref))   # round-off: measured ≈ 1e-16 m
+    assert np.max(np.abs(out[True] - ref)) < 1e-6 * np.max(np.abs(ref))

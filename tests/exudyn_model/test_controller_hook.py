@@ -4,8 +4,7 @@ Reference: what ``studies.runner`` does with an Exudyn plant (``_advance_functio
 ``step_split(force_held_n, force_n, torque, τ, dt, next_force=force_next_held_n)``, ``measure`` (``step`` when
 τ = 0); and, independently of :func:`~activemirror.exudyn_model.settings.split_pieces`, the node forces of the
 delay split written out here as plain ``step`` calls (study Fig. 4a: the previous force held over τ, then the new
-one; with ``centred_split`` the steps that end a piece hold the mean of the two pieces that meet there, commit
-80029ce). The hook sets the same forces before the same integrator steps: equal bit for bit on the step loop.
+one; with ``centred_split`` the steps that end a piece hold the mean of the two pieces that meet there). The hook sets the same forces before the same integrator steps: equal bit for bit on the step loop.
 """
 
 import dataclasses
@@ -122,7 +121,7 @@ def test_prestep_hook_equals_runner_stepping(toy, plant, solve_steps, timing):
     ref_seen, ref = _runner_style(plant, _controller(toy, plant.n_actuators, dt, fraction))
     assert np.max(np.abs(ref.actuator_displacement)) > 0
     # the same forces before the same steps: bit for bit on the step loop; SolveSteps (one Exudyn call, its own
-    # first Jacobian) within round-off (measured: bit for bit too)
+    # first Jacobian) within round-off
     check = (np.testing.assert_array_equal if not solve_steps else
              lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-18))
     check(seen, ref_seen)
@@ -133,7 +132,7 @@ def test_prestep_hook_equals_runner_stepping(toy, plant, solve_steps, timing):
 
 def test_hook_takes_the_announced_next_held_force(toy, plants):
     """Centred: the command's next held force at the sample's last node (the 500 Hz actuator lag makes it differ
-    from the new force: measured 2.6 % of the response after 20 samples); without it the force continues."""
+    from the new force); without it the force continues."""
     plant = plants[True]
     _, _, announced = _hooked(plant, _controller(toy, plant.n_actuators), [N_SAMPLES])
     _, _, continued = _hooked(plant, _Unannounced(_controller(toy, plant.n_actuators)), [N_SAMPLES])
@@ -145,7 +144,7 @@ def test_hook_takes_the_announced_next_held_force(toy, plants):
 
 def test_centred_split_setting_changes_the_hooked_run(toy, plants):
     """centred_split=False keeps the old pieces (the written-out reference above); the two differ by far more
-    than round-off (measured 5.3 % of the response after 20 samples at 4 kHz)."""
+    than round-off."""
     out = {c: _hooked(p, _controller(toy, p.n_actuators), [N_SAMPLES])[2].actuator_displacement
            for c, p in plants.items()}
     assert np.max(np.abs(out[True] - out[False])) > 1e-2 * np.max(np.abs(out[False]))

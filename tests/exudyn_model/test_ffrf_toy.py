@@ -28,8 +28,8 @@ def test_linearized_frequencies_match_craig_bampton_and_full_fe(toy, toy_parts_f
     assert np.all(f_ex[:6] < 0.1)            # six rigid-body modes (free floating)
     assert f_ex[6] > 10.0                    # first elastic mode 13.86 Hz
     n = 6 + 30
-    assert np.max(np.abs(f_ex[6:n] / f_cb[6:n] - 1)) < 1e-4   # measured 1.6e-5 (FFRF terms)
-    assert np.max(np.abs(f_ex[6:n] / f_fe[6:n] - 1)) < 1e-2   # issue: first 30 elastic within 1 %
+    assert np.max(np.abs(f_ex[6:n] / f_cb[6:n] - 1)) < 1e-4
+    assert np.max(np.abs(f_ex[6:n] / f_fe[6:n] - 1)) < 1e-2   # requirement: first 30 elastic within 1 %
 
 
 def test_unit_actuator_force_settles_to_flexibility_column(toy, toy_parts, mirror_mass):
@@ -57,7 +57,7 @@ def test_rigid_rotation_leaves_no_actuator_displacement(toy, toy_parts, formulat
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.0)
     m = plant.measure()
     assert abs(np.linalg.norm(m.attitude) - 1.0e-3) < 1e-5
-    assert np.max(np.abs(m.actuator_displacement)) < 1e-9   # issue: < 1 nm (measured 4.4e-11, 4.5e-11 body)
+    assert np.max(np.abs(m.actuator_displacement)) < 1e-9   # requirement: < 1 nm
     # line-of-sight grids move rigidly: T = (A − I)(x₀ − c), R = the rotation vector ω·1 s
     from scipy.spatial.transform import Rotation
 
@@ -95,7 +95,7 @@ def test_energy_is_conserved_without_damping_and_control(toy, toy_parts, formula
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.0)
     e1 = sum(plant.mechanical_energy())
     assert e0 > 0
-    assert abs(e1 / e0 - 1) < 1e-6       # issue: drift < 1e-6 over 1 s (measured 7.1e-7 / 4.5e-7 body; round-off floor: 1e-16 m × 6e6 N/m per path)
+    assert abs(e1 / e0 - 1) < 1e-6       # requirement: drift < 1e-6 over 1 s
 
 
 def test_step_loop_equals_exudyn_solve_steps(toy, toy_parts):
@@ -123,7 +123,7 @@ def test_body_fixed_actuators_hold_at_large_attitude(toy, toy_parts, mirror_mass
     turned = body.rotated(Rotation.from_rotvec([0.3, 0.2, 0.1]).as_matrix(), toy.fe.mass.center_of_mass)
     f_cb = np.sqrt(np.abs(asm.eigenvalues())) / (2 * np.pi)     # scipy on the Craig-Bampton assembly
     f_turned, _ = ExudynPlant(turned).eigenfrequencies_hz()
-    assert np.max(np.abs(f_turned[6:36] / f_cb[6:36] - 1)) < 1e-3   # measured 5e-4
+    assert np.max(np.abs(f_turned[6:36] / f_cb[6:36] - 1)) < 1e-3
     plant = ExudynPlant(turned, SolverSettings(step_s=1e-3))
     u = np.zeros(plant.n_actuators)
     u[4] = 1.0
@@ -170,7 +170,7 @@ def test_interface_reduced_bodies_keep_statics_exact(toy, mirror_mass):
     plant = ExudynPlant(st, SolverSettings(step_s=1e-3))
     f, _ = plant.eigenfrequencies_hz(12)
     f_fe = np.sqrt(toy.fe.modes.eigenvalues[6:9]) / (2 * np.pi)   # full FE: 13.86, 17.38, 17.43 Hz
-    assert np.max(np.abs(f[6:9] / f_fe - 1)) < 2e-2                 # measured 9.2e-3 with 10 + 9 modes
+    assert np.max(np.abs(f[6:9] / f_fe - 1)) < 2e-2
     u = np.zeros(plant.n_actuators)
     u[4] = 1.0
     plant.step(u, np.zeros(3), 0.6)
@@ -190,7 +190,7 @@ def test_hybrid_interface_reduction_meets_the_frequency_check(toy):
     assert sum(sizes.values()) < 0.5 * 342               # the 2 kHz Craig-Bampton set has 342 coordinates
     f, _ = ExudynPlant(st).eigenfrequencies_hz(36)
     f_fe = np.sqrt(np.abs(toy.fe.modes.eigenvalues[6:36])) / (2 * np.pi)   # scipy eigh of the full FE
-    assert np.max(np.abs(f[6:36] / f_fe - 1)) < 1e-2     # issue: first 30 elastic within 1 % (measured 9.9e-4)
+    assert np.max(np.abs(f[6:36] / f_fe - 1)) < 1e-2     # requirement: first 30 elastic within 1 %
 
 
 def test_attitude_torque_pulse_gives_the_rigid_rate_about_a_principal_axis(toy, toy_parts):
@@ -202,7 +202,7 @@ def test_attitude_torque_pulse_gives_the_rigid_rate_about_a_principal_axis(toy, 
     plant.step(np.zeros(plant.n_actuators), tau, 0.1)
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 0.6)
     m = plant.measure()
-    assert m.attitude_rate[2] == pytest.approx(0.5 * 0.1 / i_k, rel=1e-6)     # measured 2.8e-8
+    assert m.attitude_rate[2] == pytest.approx(0.5 * 0.1 / i_k, rel=1e-6)
     assert np.max(np.abs(m.attitude_rate[:2])) < 1e-9
     # angle: τΔt²/(2I) during the pulse + ω (t − Δt) after it; the flexible lag during the pulse ≈ 1e-3
     assert m.attitude[2] == pytest.approx(0.5 / i_k * (0.1**2 / 2 + 0.1 * 0.6), rel=2e-3)
@@ -238,5 +238,5 @@ def test_lanczos_modes_equal_exudyn_dense_modes(toy, toy_parts):
     w2, vec = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, 20)
     f = np.sqrt(np.abs(w2)) / (2 * np.pi)
     assert np.all(f[:6] < 0.1)
-    assert np.max(np.abs(f[6:] / f_dense[6:20] - 1)) < 1e-4   # measured 7.7e-6 (symmetrized numerical Jacobian)
+    assert np.max(np.abs(f[6:] / f_dense[6:20] - 1)) < 1e-4
     assert vec.shape == (plant.mbs.systemData.ODE2Size(), 20)

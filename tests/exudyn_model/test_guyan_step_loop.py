@@ -2,7 +2,7 @@
 input's and the torque's generalized forces reused, one stacked output product) against the route it replaced:
 the same histories.
 
-Reference: the previous route, rebuilt here: the step loop with the start-of-step state copied from Python
+Reference: the general route, rebuilt here: the step loop with the start-of-step state copied from Python
 before every step (as Exudyn's ``SolveSteps`` does internally), two ``step`` calls per sample (the centred node
 force of the delay's step, the mean of the held and the new force, then the new one) each with its own product B_f f + B_τ τ, and the separate output products C_a q, C_θ q,
 C_θ q̇, C_los q; on the toy satellite and on the coarse reference model's Guyan path (Table 2's 4 kHz sample,
@@ -19,7 +19,7 @@ DT, TAU = 1 / 4000, 1 / 8000
 
 
 class _CopyingStepper(Stepper):
-    """The previous step loop: the current state copied to the start-of-step state before every step."""
+    """The general step loop: the current state copied to the start-of-step state before every step."""
 
     def advance(self, n_steps: int) -> None:
         if not self._initialized:
@@ -39,7 +39,7 @@ class _CopyingStepper(Stepper):
 
 
 def _fresh_hold(plant):
-    """The previous ``_hold``: a new product B_f f + B_τ τ (the modal input maps Φᵀ B) for every change of the
+    """The general ``_hold``: a new product B_f f + B_τ τ (the modal input maps Φᵀ B) for every change of the
     inputs, nothing reused."""
     last = [np.zeros(plant.n_actuators + 3)]
 

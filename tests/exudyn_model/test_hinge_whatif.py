@@ -76,7 +76,7 @@ def test_hinge_stiffness_moves_petal_mode_to_single_dof_estimate(f_target, patch
     plant = ExudynPlant(stiffened)
     f, vec = plant.eigenfrequencies_hz(12)
     assert np.all(f[:6] < 0.1)
-    assert f[6] == pytest.approx(f_target, rel=0.05)    # issue: within 5 % (node 5.999/19.84, patch 5.997/19.77, auto 5.998/19.81 Hz)
+    assert f[6] == pytest.approx(f_target, rel=0.05)    # requirement: within 5 %
     assert f[7] > 2 * f_target                           # the hinge mode is the isolated petal mode
     assert name_modes(plant, vec, f)[6] == "joint:hinge"   # named by its strain energy
 
@@ -101,7 +101,7 @@ def test_hinge_damper_gives_the_single_dof_damping_ratio():
     period = int(round(1 / f_hinge / 1e-3))
     peaks = [smooth[i * period:(i + 1) * period].max() for i in range(smooth.size // period)]
     delta = np.log(peaks[0] / peaks[-1]) / (len(peaks) - 1)
-    assert delta / np.sqrt(4 * np.pi**2 + delta**2) == pytest.approx(zeta, rel=0.05)   # measured 0.0499
+    assert delta / np.sqrt(4 * np.pi**2 + delta**2) == pytest.approx(zeta, rel=0.05)
 
 
 def test_collinear_patch_is_refused():
@@ -141,7 +141,7 @@ def test_linearized_damping_gives_the_bodies_modal_damping_ratio():
     assert np.allclose(c[np.ix_(body.modal_coords, body.modal_coords)], petal.damping_reduced, rtol=1e-6,
                        atol=1e-9 * np.abs(petal.damping_reduced).max())
     f, zeta = damped_modes(m, k, c, g, f_min_hz=1.0)
-    assert f.size == petal.n_modes and f[0] > 50.0       # the petal's elastic modes (measured from 1.2e2 Hz)
+    assert f.size == petal.n_modes and f[0] > 50.0       # the petal's elastic modes
     assert np.allclose(zeta, 0.005, rtol=1e-3)
 
 
@@ -149,7 +149,7 @@ def test_linearized_damping_gives_the_hinge_damper_ratio():
     """Hinge at 6 Hz with the damper c = 2ζ√(kJ), ζ = 0.05 (single-DOF estimate of the rigid petal on its
     hinge line, J by the parallel-axis theorem; studies.hinge_whatif.single_dof_damping): the hinge mode of the
     linearized (M, C, K) has that damping ratio within 1 % (the petal is not quite rigid), as the free decay of
-    test_hinge_damper_gives_the_single_dof_damping_ratio measured (0.0499). Less the bodies' modal damping
+    test_hinge_damper_gives_the_single_dof_damping_ratio shows. Less the bodies' modal damping
     (ExudynSystem.body_damping_matrix), the damping Jacobian equals the indirect route the hinge what-if used
     (C_h = K(k + c) − K(k): a RigidBodySpringDamper at rest is linear in its stiffness and damping alike)."""
     from activemirror.exudyn_model.plant import damped_modes
@@ -165,7 +165,7 @@ def test_linearized_damping_gives_the_hinge_damper_ratio():
     plant, m, kk, c, g = _linearized_all(structure)
     f, zeta = damped_modes(m, kk, c, g, f_min_hz=1.0)
     assert f[0] == pytest.approx(6.0, rel=0.05)
-    assert zeta[0] == pytest.approx(zeta_in, rel=0.01)   # measured 0.04989
+    assert zeta[0] == pytest.approx(zeta_in, rel=0.01)
     assert np.all(zeta[1:] < 0.2 * zeta_in)   # bending modes: 0.005 + the little hinge motion they have
     as_stiffness = structure.with_joint("hinge", stiffness=damped.stiffness + damped.damping)
     _, _, k_plus, _, _ = _linearized_all(as_stiffness)

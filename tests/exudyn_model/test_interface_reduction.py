@@ -37,16 +37,16 @@ def test_reduction_keeps_the_static_actuator_response_and_the_frequencies(toy, f
     st, red = full_and_reduced
     n_full = sum(b.n_modes for b in st.bodies)
     n_red = sum(b.n_modes for b in red.bodies)
-    assert n_red < 0.4 * n_full                           # measured 262 -> 71 coordinates
+    assert n_red < 0.4 * n_full
     flex, f = _flexibility_and_frequencies(red)
     # reference: K̄⁻¹ of the full 6-DOF FE model (examples.toy_satellite, bus clamped)
-    assert np.max(np.abs(flex - toy.flexibility)) < 1e-6 * np.abs(toy.flexibility).max()  # measured 1.4e-8
+    assert np.max(np.abs(flex - toy.flexibility)) < 1e-6 * np.abs(toy.flexibility).max()
     f_fe = np.sqrt(np.abs(toy.fe.modes.eigenvalues[:36])) / (2 * np.pi)
     assert np.all(f[:6] < 0.05)
-    assert np.max(np.abs(f[6:36] / f_fe[6:36] - 1)) < 1e-2  # issue: first 30 elastic within 1 % (1.55e-3)
+    assert np.max(np.abs(f[6:36] / f_fe[6:36] - 1)) < 1e-2  # requirement: first 30 elastic within 1 %
     # and nearly what the unreduced Craig–Bampton bodies give (Rayleigh–Ritz on a subspace holding the modes)
     _, f_cb = _flexibility_and_frequencies(st)
-    assert np.max(np.abs(f[6:36] / f_cb[6:36] - 1)) < 5e-3     # measured 1.55e-3
+    assert np.max(np.abs(f[6:36] / f_cb[6:36] - 1)) < 5e-3
     assert np.all(f[6:36] >= f_cb[6:36] * (1 - 1e-9))     # a Ritz subspace never lowers a frequency
 
 

@@ -1,4 +1,4 @@
-"""The Exudyn FFRF system of the coarse reference satellite (issue 5) against the full model's FE modes.
+"""The Exudyn FFRF system of the coarse reference satellite against the full model's FE modes.
 
 Bodies, joints and actuator paths come from the Craig–Bampton components of the reductions
 (``structure_from_components`` on ``prepare_craig_bampton``, as in tests/reduction/test_cb_reference.py),
@@ -43,12 +43,12 @@ def test_exudyn_linearized_reference_matches_the_fe_modes(reference, linearized)
     plant, matrices = linearized
     w2, vec = linearized_modes(plant.exu, plant.mbs, plant.stepper.simulation_settings, 40, matrices=matrices)
     f = np.sqrt(np.abs(w2)) / (2 * np.pi)
-    assert np.all(f[:6] < 0.05)                      # six rigid-body modes (free floating; measured ≤ 3.1e-3 Hz)
+    assert np.all(f[:6] < 0.05)                      # six rigid-body modes (free floating)
     full = fe.modes.frequencies_hz[6:36]             # FE modes of the full coarse model
-    assert np.max(np.abs(f[6:36] / full - 1)) < 0.01  # issue: first 30 elastic within 1 % (measured 1.5e-3)
+    assert np.max(np.abs(f[6:36] / full - 1)) < 0.01  # requirement: first 30 elastic within 1 %
     names = name_modes(plant, vec, f)
     assert names[:6] == ["rigid"] * 6
-    # the baseline petal-hinge modes (5.6-5.9 Hz, issue 3: 5.63 Hz on standard) are named after the hinges,
+    # the baseline petal-hinge modes (5.6-5.9 Hz on coarse) are named after the hinges,
     # the spike bending pair after the spike
     hinge = [k for k in range(6, 36) if names[k].startswith("joint:petal_backplane")]
     assert len(hinge) >= 5 and all(5.0 < f[k] < 6.5 for k in hinge)
@@ -57,11 +57,11 @@ def test_exudyn_linearized_reference_matches_the_fe_modes(reference, linearized)
 
 
 def test_exudyn_static_flexibility_is_the_influence_matrix(reference, linearized):
-    """Issue 5 static check on the reference: a unit force on one actuator, the static response of the Exudyn
+    """The static check on the reference: a unit force on one actuator, the static response of the Exudyn
     system (its own stiffness Jacobian at rest, Euler-parameter constraints projected out, bus clamped: the
     force pair is self-equilibrated, so the relative displacements do not depend on the support) equals the
     column of K̄⁻¹ at all 186 actuators. Reference: MYSTRAN SOL 101 influence functions (another deck and
-    solution). Measured 1.1e-7 for actuators 0, 40, 100."""
+    solution), for actuators 0, 40 and 100."""
     import scipy.linalg as sla
 
     fe, structure = reference
@@ -88,15 +88,15 @@ def test_exudyn_static_flexibility_is_the_influence_matrix(reference, linearized
         x = np.zeros(n2)
         x[keep] = basis @ np.linalg.solve(k_n, basis.T @ q[keep])
         s = c_out @ x
-        assert np.linalg.norm(s - flex[:, j]) / np.linalg.norm(flex[:, j]) < 1e-2   # issue: within 1 %
+        assert np.linalg.norm(s - flex[:, j]) / np.linalg.norm(flex[:, j]) < 1e-2   # requirement: within 1 %
 
 
 def test_rbe2_hinge_patches_keep_the_fe_modes(reference, linearized):
     """Hinge joints on the deck's own hinge RBE2 grids (system.hinge_patches with rbe2): the petal side on its
     hinge grid and the three back-plane grids the grid's RBE2 ties, the central side on the repository grid and
     its RBE2 back-plane grids (where that is only two grids, the nearest nodes). The linearized system keeps the
-    first 30 elastic frequencies within 1 % of the FE modes of the full coarse model (issue 5;
-    measured 0.25 %, single-node markers 0.24 %), and the hinge modes within 1e-3 of the single-node-marker
+    first 30 elastic frequencies within 1 % of the FE modes of the full coarse model (the requirement), and
+    the hinge modes within 1e-3 of the single-node-marker
     system's (second method)."""
     from activemirror.exudyn_model.from_fe import rbe2_dependents
     from activemirror.exudyn_model.modes import name_modes
@@ -145,8 +145,7 @@ def test_rbe2_hinge_patches_keep_the_fe_modes(reference, linearized):
 def test_linearized_check_of_the_coarse_reference(reference, linearized):
     """exudyn_model.verification.linearized_check (what benchmarks/bench_exudyn.py can print for the standard
     model): on coarse, six rigid modes, the first 30 elastic within 1 % of the FE modes of the full model
-    (measured 0.235 %, as test_exudyn_linearized_reference_matches_the_fe_modes), the petal hinge modes at
-    5.6–5.9 Hz and the spike pair named; a tolerance below the error fails."""
+    (as test_exudyn_linearized_reference_matches_the_fe_modes), the petal hinge modes at 5.6–5.9 Hz and the spike pair named; a tolerance below the error fails."""
     from activemirror.exudyn_model.verification import linearized_check
 
     fe, _ = reference
@@ -168,7 +167,7 @@ def test_linearized_check_reports_a_pair_cut_by_the_window(reference, linearized
     spike mode lies in the window: linearized_check names and reports the modes just beyond it. Reproduced on
     coarse (spike pair = elastic modes 24 and 25, Exudyn 19.25 / 19.27 Hz) by ending the window at the first
     spike mode: the second is reported beyond it, at the frequency of the full window's second spike mode (same
-    linearization), and within 1 % of the FE mode of that index (measured 19.26 Hz)."""
+    linearization), and within 1 % of the FE mode of that index."""
     from activemirror.exudyn_model.verification import linearized_check
 
     fe, _ = reference
@@ -180,7 +179,7 @@ def test_linearized_check_reports_a_pair_cut_by_the_window(reference, linearized
     first = full.names.index("body:spike")
     cut = linearized_check(plant, fe_hz, matrices=matrices, n_elastic=first + 1)
     assert cut.passed and cut.spike_hz.size == 1 and cut.spike_beyond_hz.size >= 1
-    # same matrices, another eigsh call (k = 30 + 8 vs 24 + 8): ARPACK's convergence, measured 5.7e-8
+    # same matrices, another eigsh call (k = 30 + 8 vs 24 + 8): equal to ARPACK's convergence
     assert cut.spike_hz[0] == pytest.approx(full.spike_hz[0], rel=1e-6)
     assert cut.spike_beyond_hz[0] == pytest.approx(full.spike_hz[1], rel=1e-6)
     k = int(np.flatnonzero(cut.beyond_hz == cut.spike_beyond_hz[0])[0])

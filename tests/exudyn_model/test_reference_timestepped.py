@@ -1,4 +1,4 @@
-"""Time-stepped checks of the Exudyn FFRF system of the coarse reference satellite (issue 5 verification).
+"""Time-stepped checks of the Exudyn FFRF system of the coarse reference satellite (the verification).
 
 The structure is the default of ``structure_from_reference``: Craig–Bampton bodies of the reductions,
 interface-reduced (``reduce_interfaces``), body-fixed compiled actuator paths. References: MYSTRAN's
@@ -54,7 +54,7 @@ def test_unit_actuator_force_settles_to_the_influence_function(reduced):
     s = plant.measure().actuator_displacement
     ref = fe.actuator_flexibility()[:, j]           # MYSTRAN SOL 101 influence functions
     assert np.linalg.norm(s - s_before) < 1e-3 * np.linalg.norm(ref)   # settled (error 1.8e-1 at 1 s, 6.6e-5 at 4 s)
-    assert np.linalg.norm(s - ref) / np.linalg.norm(ref) < 1e-2        # issue: within 1 % (measured 4.4e-6)
+    assert np.linalg.norm(s - ref) / np.linalg.norm(ref) < 1e-2        # requirement: within 1 %
 
 
 def test_rigid_rotation_leaves_no_actuator_displacement(reduced):
@@ -70,7 +70,7 @@ def test_rigid_rotation_leaves_no_actuator_displacement(reduced):
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 100.0)
     m = plant.measure()
     assert abs(np.linalg.norm(m.attitude) - 1.0e-3) < 1e-5
-    assert np.max(np.abs(m.actuator_displacement)) < 1e-9   # issue: < 1 nm (measured 6.7e-11 m)
+    assert np.max(np.abs(m.actuator_displacement)) < 1e-9   # requirement: < 1 nm
 
 
 def test_energy_is_conserved_without_damping_and_control(reduced):
@@ -86,5 +86,4 @@ def test_energy_is_conserved_without_damping_and_control(reduced):
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 1.0)
     e1 = sum(plant.mechanical_energy())
     assert e0 > 0
-    assert abs(e1 / e0 - 1) < 1e-6                  # issue: drift < 1e-6 over 1 s (measured |drift| ≤ 3.1e-7 at
-    #                                                  0.25 … 1 s, 1.7e-8 at the end)
+    assert abs(e1 / e0 - 1) < 1e-6                  # requirement: drift < 1e-6 over 1 s

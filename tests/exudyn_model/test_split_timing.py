@@ -2,7 +2,7 @@
 
 The runner holds the previous force over the delay τ and the new one over the rest of each sample. The
 integrator satisfies the equations of motion at the step ends, so a piece's value given to the steps it covers
-(``SolverSettings.centred_split = False``, the previous behaviour) makes it respond as to the hold delayed by
+(``SolverSettings.centred_split = False``) makes it respond as to the hold delayed by
 h/2; centred node values (:func:`activemirror.exudyn_model.settings.split_pieces`) remove that lag.
 
 Reference: the exact zero-order-hold response of one damped mode, q̈ + 2ζωq̇ + ω²q = f, from the matrix
@@ -94,10 +94,10 @@ def test_previous_node_values_lag_the_hold_by_half_a_step(responses):
     x0 = responses["exact"]
     e_exact = {s: _err(responses[s]["previous"], x0, x0) for s in (2, 4)}
     e_delay = {s: _err(responses[s]["previous"], responses[s]["delayed"], x0) for s in (2, 4)}
-    # first order against the hold: ~ ω h/2 (7.9e-3 at h = DT/2), halving with h (measured 7.4e-3, ratio 2.0)
+    # first order against the hold: ~ ω h/2 (7.9e-3 at h = DT/2), halving with h
     assert 0.5 * OMEGA * DT / 4 < e_exact[2] < 2 * OMEGA * DT / 4
     assert 1.7 < e_exact[2] / e_exact[4] < 2.3
-    # second order against the hold delayed by h/2 (measured 3.4e-4 = 1.4 (ω h)², ratio ~4)
+    # second order against the hold delayed by h/2 (ratio ~4)
     assert e_delay[2] < 2 * (OMEGA * DT / 2) ** 2
     assert e_delay[2] / e_delay[4] > 3.4
     assert e_delay[2] < 0.1 * e_exact[2]
@@ -106,6 +106,6 @@ def test_previous_node_values_lag_the_hold_by_half_a_step(responses):
 def test_centred_node_values_follow_the_hold_at_second_order(responses):
     x0 = responses["exact"]
     e = {s: _err(responses[s]["centred"], x0, x0) for s in (2, 4)}
-    assert e[2] < 2 * (OMEGA * DT / 2) ** 2        # measured 3.6e-4 = 1.5 (ω h)²
+    assert e[2] < 2 * (OMEGA * DT / 2) ** 2
     assert e[2] / e[4] > 3.4                        # second order (4 in the limit)
     assert e[2] < 0.1 * _err(responses[2]["previous"], x0, x0)
