@@ -1,22 +1,20 @@
-"""Closed-loop speed on the linear modal engine (issue 7 target), measured side by side in one run.
+"""Closed-loop speed on the linear modal engine, measured side by side in one run.
 
 For each model, the full chain (Table 2 4 kHz mirror controller with noise, 16-bit converters, saturation,
 delay split and compensation; Table 1 attitude loop at 4 Hz; 186 actuators; recorder decimating by 8) runs
 
 * **fused**: ``run_closed_loop`` with the compiled fused loop (:mod:`activemirror.studies.engine.fast_loop`);
 * **generic**: the same objects, sample by sample in Python (``fused=False``);
-* **dense**: the generic loop on a naive dense state-space plant ``x ← A_d x + B_d u`` with full matrices
-  (two products per sample for the delay split, ``y = C x + D u``), A_d and B_d assembled from the exact mode
-  coefficients (:func:`~activemirror.studies.engine.modal_engine.dense_from_modal`, equal to the expm of the whole
-  system, tested).
+* **dense**: the generic loop on a naive dense state-space plant ``x ← A_d x + B_d u``, ``y = C x + D u``
+  (two products per sample for the delay split; A_d, B_d from
+  :func:`~activemirror.studies.engine.modal_engine.dense_from_modal`).
 
-Each is reported as wall time and CPU time per simulated time (its inverse is the real-time factor), with the
-ratios against the fused loop.  The numba compile time is printed separately (from an empty cache in a
-subprocess, and loading numba's disk cache here); setup (transition coefficients, dense matrices) is excluded.
+Each is reported as wall and CPU time per simulated time (the inverse: the real-time factor), with the ratios
+against the fused loop; the numba compile time (empty cache, in a subprocess) and the cache load are printed
+apart, the set-up (transition coefficients, dense matrices) is excluded.
 
 Models: a random 500-mode model of the reference size (as bench_modal_engine), and the standard reference model
-(``--standard results/demo/model-standard/femodel.h5``, read only) cut at its first 500 modes and with its full
-mode count.
+(``--standard FEMODEL_H5``, read only) cut at its first 500 modes and with its full mode count.
 
 Usage: python benchmarks/bench_closed_loop.py [--standard FEMODEL_H5] [--seconds 4] [--generic-seconds 1]
        [--dense-seconds 0.05] [--skip-full]

@@ -1,4 +1,4 @@
-"""Static-response identification speed (issue 8 target: 3000 commands under 10 s) and accuracy per phase.
+"""Static-response identification speed (target: 3000 commands under 10 s) and accuracy per phase.
 
 A synthetic stiffness of the reference layout (n_act = 186: a central mirror of 36 actuators and six petals
 of 25, ``activemirror.control.reference_groups``): per mirror an elastic block with eigenvalues in
@@ -8,13 +8,12 @@ each step averaged (eq. (103): n = 1000), §11 noise level 1 with 16-bit quantiz
 
 ``--model femodel.h5`` uses instead the residualized flexibility K̄⁻¹ (eq. (99)) and the groups of a saved
 FEModel, e.g. the coarse reference model (``activemirror.fem_import.reference``).
-
 ``--simulated-seconds S`` (default 10) also times the simulated process (closed loop without feedforward on
 the modal engine, Table 2 controller with level-1 noise, Table 1 attitude loop where the model has one,
 settled-end averaging) for S simulated seconds on the modal model of ``--model`` (or a random modal model of
 ``--modes`` modes, 5–1000 Hz) and extrapolates to Table 3's 3000 × 0.5 s (target: under 15 minutes).  The
 fused loop runs side by side with all modes and with the simulated method's default cut-off
-(``identification.workflow.SIMULATED_CUTOFF_HZ``); the ratios to the 15 min target are printed for both, with
+(``studies.identify.workflow.SIMULATED_CUTOFF_HZ``); the ratios to the 15 min target are printed for both, with
 the difference of their averaged positions in units of the noise (``--generic`` adds the per-sample loop).
 
 Usage: python benchmarks/bench_identification.py [--commands N] [--levels 0 1 2 3] [--seed S] [--model H5]
@@ -209,8 +208,8 @@ def time_simulated(seconds: float, n_modes: int, seed: int, model_path: str | No
     charge the set-up to every second).
 
     The fused loop runs side by side on the full modal model and on the one of the simulated method's default
-    cut-off (``identification.workflow.SIMULATED_CUTOFF_HZ``), same commands and seeds; printed: each one's time
-    against the 15 min target (3000 × 0.5 s = 25 min simulated, issue 8), the speed ratio, and how far the two
+    cut-off (``studies.identify.workflow.SIMULATED_CUTOFF_HZ``), same commands and seeds; printed: each one's time
+    against the 15 min target (3000 × 0.5 s = 25 min simulated), the speed ratio, and how far the two
     runs' averaged positions differ in units of their level-1 noise ``σ_p̄`` (eq. (102)).  ``generic`` adds the
     generic per-sample loop on the cut model.
     """

@@ -1,4 +1,4 @@
-"""Modal engine speed (closed-loop simulation issue), measured side by side in one run:
+"""Modal engine speed, measured side by side in one run:
 
 * the engine alone per 4 kHz control sample (delay split of Fig. 4a included) and the naive dense state-space
   loop x ← A_d x + B_d u with full matrices doing the same split, and their ratio;

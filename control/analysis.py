@@ -15,8 +15,8 @@ controller on that plant reproduces the iteration of :attr:`ClosedLoop.a` to rou
 
 Cost: the closed-loop matrix is dense with ``2 n_m + n_c n_a (+ n_a with D)`` states, ``n_c <= 7`` controller
 states per actuator (states nothing reads are dropped; each adds an eigenvalue 0).  Its eigenvalues cost
-``O(N³)``: about 2 s for 186 actuators and 300 modes (N ≈ 1900) on one core of the development machine,
-milliseconds for the test plants; a frequency search repeats it once per trial frequency.
+``O(N³)`` (N ≈ 1900 for 186 actuators and 300 modes, a few dozen for the test plants); a frequency search
+repeats them once per trial frequency.
 """
 
 from __future__ import annotations

@@ -202,7 +202,7 @@ class ModalEngine:
 def dense_from_modal(engine: ModalEngine, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """``(A_d, B_d)`` of :func:`dense_discrete_state_space` assembled as full matrices from the engine's exact 2×2
     mode coefficients (the expm of the block-diagonal system is block-diagonal): the same naive dense loop for
-    models too large for one ``expm`` of the whole system (the full standard model: 2 × 3809 states)."""
+    models too large for one ``expm`` of the whole system (the full standard model)."""
     a11, a12, a21, a22, g1, g2 = engine.coefficients(dt)
     n = a11.size
     a = np.zeros((2 * n, 2 * n))

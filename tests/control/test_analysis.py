@@ -1,4 +1,4 @@
-"""Closed-loop analysis helpers: known spectra, error paths, protocol conformance."""
+"""Closed-loop analysis functions: known spectra, error paths, protocol conformance."""
 
 import math
 from dataclasses import replace

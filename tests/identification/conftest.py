@@ -7,8 +7,8 @@ from threadpoolctl import threadpool_limits
 
 @pytest.fixture(autouse=True)
 def _one_blas_thread():
-    """One BLAS thread: the problems here are small, and OpenBLAS threads on a loaded 2-core machine turn
-    microsecond triangular solves into milliseconds (measured: 20 µs vs 8 ms per call)."""
+    """One BLAS thread: the problems here are small, and BLAS threads competing for a few cores turn
+    microsecond triangular solves into milliseconds."""
     with threadpool_limits(limits=1, user_api="blas"):
         yield
 
