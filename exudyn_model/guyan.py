@@ -15,7 +15,7 @@ By default (``modal``) the system is integrated in its own undamped modes, :math
 system with diagonal M, K (and C for Rayleigh damping), so that a step costs O(n); ``modal=False`` keeps the
 physical coordinates with dense matrices. :meth:`GuyanPlant.step_split` advances a whole control sample and
 gives the integrator centred node forces (:func:`~.settings.split_pieces`), so that the zero-order hold
-arrives without generalized-α's h/2 lag. Why, and how a sample is kept cheap: ``docs/design/exudyn-plants.md``.
+arrives without generalized-α's h/2 lag. Why, and how a sample is kept cheap: ``docs/design/exudyn.md`` §9.6.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ Per body each set is compressed by an SVD in the strain-energy norm :math:`\|K_{
 the largest actuator compliance for the static shapes, to the mode's strain energy for the mode shapes:
 dropping a share s² raises that frequency by about s²/2). The new basis is M-orthonormalized and
 K-diagonalized; every FFRF term is linear in the basis (:class:`~.bodies.FlexibleBody`), so the reduced body
-is exact on its subspace (the damping matrix becomes T_bᵀ D T_b). Rationale: ``docs/design/exudyn-plants.md``.
+is exact on its subspace (the damping matrix becomes T_bᵀ D T_b). Rationale: ``docs/design/exudyn.md`` §9.7.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ plus, for body-fixed frames, the torque :math:`y \times F_iKd_i` (:math:`y = A_b
 spring frame turning with the back-plane, so that the elastic part derives from
 :math:`\tfrac12\sum d_i^TKd_i`. The controlled forces u are a plain array the kernel reads (no Exudyn call
 to set them); Exudyn differentiates the user force numerically for its Jacobian. Why this formulation:
-``docs/design/exudyn-plants.md``.
+``docs/design/exudyn.md`` §9.4.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@
 sample by sample cannot call it per sample. :class:`Stepper` initializes the generalized-α solver once and
 then runs Exudyn's own step sequence (``InitializeStep`` → ``DiscontinuousIteration`` → ``FinishStep``) for as
 many steps of the fixed size h as asked; the modified-Newton Jacobian is kept across calls. A PreStep user
-function registered on the system is called by ``InitializeStep`` as usual (``docs/design/exudyn-plants.md``).
+function registered on the system is called by ``InitializeStep`` as usual (``docs/design/exudyn.md`` §9.2).
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ class Stepper:
         it = solver.it
         for _ in range(n_steps):
             # no start-of-step copy from Python (sd.SetSystemState(sd.GetSystemState(current), StartOfStep)):
-            # Exudyn's own step sequence keeps the start-of-step state (docs/design/exudyn-plants.md;
+            # Exudyn's own step sequence keeps the start-of-step state (docs/design/exudyn.md §9.2;
             # tests/exudyn_model/test_controller_hook.py: equal to SolveSteps)
             solver.InitializeStep(mbs, s)
             if not solver.DiscontinuousIteration(mbs, s):

@@ -350,7 +350,7 @@ def _rank(x: np.ndarray) -> int:
 #: centre lies within 1e-3 × (dependents' distance) of the joint grid. Exudyn's ``MarkerSuperElementRigid``
 #: does not carry its centre-to-point offset (``localHT`` translation) exactly with the patch's elastic
 #: rotation; the smaller the offset, the closer the petal modes stay to the FE ones
-#: (``docs/design/exudyn-plants.md``).
+#: (``docs/design/exudyn.md`` §9.5).
 RBE2_DEPENDENT_WEIGHT = 1.0e-3
 
 

@@ -9,7 +9,7 @@ full model: ``FEModel.modes.frequencies_hz``), and the hinge and spike modes ide
 ``benchmarks/bench_exudyn.py``).
 
 The window of the first ``n_elastic`` modes can cut a close pair of modes in two (on the standard reference
-model the spike bending pair straddles the 30-mode window; ``docs/design/exudyn-plants.md``). The modes just
+model the spike bending pair straddles the 30-mode window; ``docs/design/exudyn.md`` §9.8). The modes just
 above the window (``n_beyond``) are therefore named as well and reported, with the FE frequency of the same
 index, but not compared against the tolerance.
 """
