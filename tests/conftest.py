@@ -31,14 +31,14 @@ def mystran_exe():
 
 
 #: Fixed-interface cut-off of the coarse reference components in the tests [Hz]: 7× the 30th elastic FE mode
-#: (21.9 Hz), so the assembled components reproduce the first 30 FE modes within 1 % (issue 4).
+#: (21.9 Hz), so the assembled components reproduce the first 30 FE modes within 1 % (tests/reduction).
 COARSE_CB_CUTOFF_HZ = 150.0
 
 
 @pytest.fixture(scope="session")
 def coarse_cb_components(tmp_path_factory, mystran_exe):
     """``(fe, prep, split, comps)``: the coarse baseline reference model's Craig–Bampton components, built once
-    per session for the reduction and the Exudyn reference tests (MYSTRAN results cached by deck hash)."""
+    per test run for the reduction and the Exudyn reference tests (MYSTRAN results cached by deck hash)."""
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reduction.craig_bampton import component_models, split_components
     from activemirror.fem_import.reduction.nastran import deck_matrices

@@ -4,12 +4,12 @@
 References
 ----------
 * NAFEMS R0015 (1987) target frequencies, as reproduced in Altair OptiStruct verification problems OS-V:0420
-  (FV12, modes 4–9) and OS-V:0430 (FV16, modes 1–6); also nastran-io.md §10.
-* Converged thin-plate (Kirchhoff) values, nastran-io.md §10 (Leissa 1973 coefficients re-checked by a
+  (FV12, modes 4–9) and OS-V:0430 (FV16, modes 1–6); also docs/design/nastran-io.md §10.
+* Converged thin-plate (Kirchhoff) values, docs/design/nastran-io.md §10 (Leissa 1973 coefficients re-checked by a
   converged Rayleigh–Ritz solution, f = 0.120406 λ Hz): the NAFEMS targets are 0.5–1 % above them.
 
 Measured with MYSTRAN 18.0.0 (why the NAFEMS 1.5 % check uses MITC4+): the default CQUAD4 (MIN4, lumped
-mass, mystran.md §1) converges from below to the thin-plate values, and at 20 × 20 it is 2.3 % under NAFEMS for
+mass, docs/design/mystran.md §1) converges from below to the thin-plate values, and at 20 × 20 it is 2.3 % under NAFEMS for
 FV12 modes 7–8 (4.137 vs 4.233 Hz) and 1.8 % under for FV16 modes 4 and 6. MITC4+ (consistent mass in SOL 103)
 converges from above and is within 0.7 % of NAFEMS at 20 × 20.
 """
@@ -32,7 +32,7 @@ NAFEMS = {
     "FV12": np.array([1.622, 2.360, 2.922, 4.233, 4.233, 7.416]),  # modes 4-9, R0015 via OS-V:0420
     "FV16": np.array([0.421, 1.029, 2.582, 3.306, 3.753, 6.555]),  # modes 1-6, R0015 via OS-V:0430
 }
-THIN_PLATE = {  # converged Kirchhoff values, nastran-io.md §10
+THIN_PLATE = {  # converged Kirchhoff values, docs/design/nastran-io.md §10
     "FV12": np.array([1.6217, 2.3595, 2.9223, 4.1902, 4.1902, 7.356]),
     "FV16": np.array([0.4179, 1.0242, 2.5628, 3.2749, 3.7272, 6.5242]),
 }

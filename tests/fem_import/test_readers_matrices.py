@@ -4,7 +4,7 @@ References: the binary/ASCII twins and the small named test matrices of ``shared
 matrices`` (README: "binary and ASCII copies of the same matrix"; pyNastran's op4 tests ``mat_b_dn`` binary
 dense, ``mat_t_dn`` ASCII dense, ``mat_b_s1`` binary sparse of the same matrices), the DMIG terms as printed in
 ``dmig.pch``, and, for the MYSTRAN reader, files written here from known arrays with the record layout of
-mystran.md §2.
+docs/design/mystran.md §2.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def fortran_record(payload: bytes) -> bytes:
 
 
 def write_output4(path, matrices: dict[str, tuple[int, np.ndarray]]) -> None:
-    """Write dense float64 matrices as MYSTRAN does (mystran.md §2): header, one record per column, trailer."""
+    """Write dense float64 matrices as MYSTRAN does (docs/design/mystran.md §2): header, one record per column, trailer."""
     out = b""
     for name, (form, a) in matrices.items():
         nrow, ncol = a.shape

@@ -1,9 +1,9 @@
 """The readers on files MYSTRAN writes (OP2 without LAMA, F06, binary OUTPUT4), against hand calculations.
 
 References: a chain of two springs and two masses on SPOINTs, whose K, M, flexibility and eigenvalues are
-written by hand below; the lumped mass ρtA/4 per CQUAD4 corner (mystran.md §1, CQUAD4) for the grid point
+written by hand below; the lumped mass ρtA/4 per CQUAD4 corner (docs/design/mystran.md §1, CQUAD4) for the grid point
 weight table; and, for plate_py, the README statement "mass-normalised" with the NX frequencies, checked with
-MYSTRAN's own K and M (the cross-check template of nastran-io.md §11).
+MYSTRAN's own K and M (the cross-check template of docs/design/nastran-io.md §11).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def spring_chain():
     bulk.add_spoint([1, 2, 3])
     bulk.add_celas2(11, K1, [1, 2], c1=0, c2=0)
     bulk.add_celas2(12, K2, [2, 3], c1=0, c2=0)
-    bulk.add_cmass2(21, M2, [2, None], c1=1, c2=None)  # MYSTRAN: SPOINT component 1 (mystran.md §0.3)
+    bulk.add_cmass2(21, M2, [2, None], c1=1, c2=None)  # MYSTRAN: SPOINT component 1 (docs/design/mystran.md §1)
     bulk.add_cmass2(22, M3, [3, None], c1=1, c2=None)
     bulk.add_spc1(1, "0", [1])
     bulk.add_sload(1, [2], [1.0])
@@ -78,7 +78,7 @@ def test_static_subcases_equal_the_hand_flexibility(spring_statics):
 
 def test_spoint_modes_and_mystran_f06(mystran_exe):
     bulk = spring_chain()
-    bulk.add_eigr(1, method="GIV", nd=2)  # tiny model: Givens (mystran.md §1, EIGRL)
+    bulk.add_eigr(1, method="GIV", nd=2)  # tiny model: Givens (docs/design/mystran.md §1, EIGRL)
     run = run_mystran(deck_text(bulk, sol=103, case_control=["SPC = 1", "METHOD = 1", "DISP(PLOT) = ALL"]),
                       name="spring_chain_modes")  # fmt: skip
     modes = read_op2_modes(run.op2)
@@ -117,14 +117,14 @@ def test_gpwg_of_a_lumped_plate(mystran_exe):
 
 def test_plate_py_mass_normalised_with_mystran_mgg(validation_dir, mystran_exe):
     """NX eigenvectors with MYSTRAN's KGG/MGG of the same deck: φᵀMφ = I (README: "Mass-normalised") and
-    Rayleigh frequencies within 0.3 % of NX (nastran-io.md §11 measured 6332.4, 7501.3, 16281.1, 17160.2 Hz)."""
+    Rayleigh frequencies within 0.3 % of NX (docs/design/nastran-io.md §11)."""
     bulk = read_bdf(str(validation_dir / "plate_py/plate_py.dat"), skip_cards=["MAT4"], log=pynastran_log())
     bulk.reject_lines.clear()  # the thermal MAT4 is not needed and MYSTRAN does not know it
     for name in ("POST", "GPWG", "LAMA", "OGEOM"):  # NX-only PARAMs
         bulk.params.pop(name, None)
-    bulk.add_param("GRIDSEQ", ["GRID"])  # G-set = ascending grid id, as in the OP2 (mystran.md §2)
+    bulk.add_param("GRIDSEQ", ["GRID"])  # G-set = ascending grid id, as in the OP2 (docs/design/mystran.md §2)
     bulk.methods.clear()
-    bulk.add_eigrl(1, v1=1000.0, v2=20000.0, nd=6)  # V1 blank fails on this free-free plate (mystran.md §4)
+    bulk.add_eigrl(1, v1=1000.0, v2=20000.0, nd=6)  # V1 blank fails on this free-free plate (docs/design/mystran.md §4)
     run = run_mystran(deck_text(bulk, sol=103, case_control=["METHOD = 1"], executive=["OUTPUT4 KGG,MGG,,,//-1/21 $"]),
                       name="plate_py_kgg_mgg")  # fmt: skip
     mats = read_op4(run.output4[21])

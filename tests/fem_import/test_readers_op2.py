@@ -1,4 +1,4 @@
-"""OP2 modal reader on OP2 files written here from known arrays (pyNastran's writer, nastran-io.md §7).
+"""OP2 modal reader on OP2 files written here from known arrays (pyNastran's writer, docs/design/nastran-io.md §7).
 
 The arrays are the reference: points out of order, an SPOINT and an EPOINT, MYSTRAN-style ``mode_cycles``
 holding ω [rad/s], OUGV1 (CD frame) and BOUGV1 (basic), with and without an F06 beside the OP2.
@@ -74,7 +74,7 @@ def test_points_sorted_spoint_kept_epoint_dropped(tmp_path, table, frame):
 
 
 def test_eigenvalues_from_header_not_mode_cycles(tmp_path):
-    """``mode_cycles`` written as ω (MYSTRAN's habit, mystran.md §0.10): frequencies must be ω/2π."""
+    """``mode_cycles`` written as ω (MYSTRAN's habit, docs/design/mystran.md §2): frequencies must be ω/2π."""
     path = tmp_path / "known.op2"
     write_modes_op2(path, shapes_known())
     modes = read_op2_modes(path)
@@ -133,7 +133,7 @@ def test_unknown_subcase_is_a_clear_error(tmp_path):
 
 
 def test_nx_tuple_keys_select_by_subcase(tmp_path):
-    """NX OP2s key eigenvectors by tuples such as (1, 2, 1, 0, 0, '', '') (nastran-io.md §3): selection uses
+    """NX OP2s key eigenvectors by tuples such as (1, 2, 1, 0, 0, '', '') (docs/design/nastran-io.md §3): selection uses
     the object's subcase, not the key."""
     from pyNastran.op2.op2 import read_op2
 

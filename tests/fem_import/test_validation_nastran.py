@@ -1,7 +1,7 @@
 """Every real Nastran result set in ``../shared/validation/nastran-examples`` reads, with the README's values.
 
 Reference for every frequency below: the table of ``shared/validation/nastran-examples/README.md`` (the
-Nastran/Simcenter values of those runs, also in nastran-io.md §9). "Equal to 5 significant digits" means the
+Nastran/Simcenter values of those runs, also in docs/design/nastran-io.md §9). "Equal to 5 significant digits" means the
 value read differs from the reference by at most half a unit in the reference's 5th significant digit.
 """
 

@@ -21,12 +21,11 @@ computed), the agreement the test states.  Measured: normalized errors RMS 0.88 
 
 With the baseline 6 Hz hinges the same settings give RMS 1.5 / max 5.0 for the simulated estimate, and 3.5 /
 12 when only the last 20 % of each step is averaged: the 5.7 Hz petal modes still ring at the end of a step, an
-error the static-response approach does not model (measured while writing this test; the mechanism, its
+error the static-response approach does not model (the mechanism, its
 dependence on step length and window, and the settle check that flags it: ``test_ringing.py`` and the Notes of
 ``identification.workflow``).
 
-Speed: 100 s simulated in one closed loop; 20–50 s with the per-sample runner on this 2-core machine (marked
-slow; it runs in ``make test``).
+Speed: 100 s simulated in one closed loop (marked slow; it runs in ``make test``).
 """
 
 import numpy as np

@@ -2,7 +2,7 @@
 
 The model has the stiffened petal hinges: §11 requires the petal modes at 20 Hz or more for a satisfactory
 controller, and with the baseline 6 Hz hinges the ±100 µm steps leave about 0.1–1.3 µm of unsettled transient
-even with the exact K̄ and no noise (measured while writing this test), which would hide the identification
+even with the exact K̄ and no noise, which would hide the identification
 effect.  Independent references used below:
 
 * K̄ = the inverse of the FE actuator flexibility (MYSTRAN SOL 101 with the SPOINT actuators, eq. (109));

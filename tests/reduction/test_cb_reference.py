@@ -1,4 +1,4 @@
-"""Craig–Bampton components of the coarse reference satellite (issue 4 §3) against MYSTRAN's own solutions.
+"""Craig–Bampton components of the coarse reference satellite against MYSTRAN's own solutions.
 
 The model is built with MYSTRAN (cached by deck hash) and K, M are MYSTRAN's A-set printout of the modal
 deck. Every reference is independent of the reduction: the FE modes (scipy Sturm-checked slices on MYSTRAN's
@@ -94,10 +94,9 @@ def test_mass_is_conserved(coarse):
 
 
 def test_assembled_components_reproduce_the_fe_modes(coarse, assembly_w2):
-    """Issue 4: six rigid-body modes, first 30 elastic frequencies within 1 % of the full model's FE modes.
+    """Six rigid-body modes, first 30 elastic frequencies within 1 % of the full model's FE modes.
 
-    Measured: max error 1.5e-3 at a 150 Hz fixed-interface cutoff (6.2e-4 at 500 Hz); the part not from
-    truncation comes from lumping the stinger and actuator-body masses onto their attachment grids.
+    The part of the error not from truncation comes from lumping the stinger and actuator-body masses onto their attachment grids.
     """
     fe = coarse[0]
     w2 = assembly_w2
@@ -189,7 +188,7 @@ def test_rbe2_dependent_line_of_sight_grids_move_rigidly(coarse):
 
 
 def test_structure_linearized_frequencies_match_the_fe_modes(coarse, assembly_w2):
-    """Issue 5 on the reference model: the Exudyn Structure (bodies, joints, actuator paths) linearised in
+    """On the reference model: the Exudyn Structure (bodies, joints, actuator paths) linearised in
     numpy about its reference configuration: six rigid modes, first 30 elastic within 1 % of the full
     model's FE modes, and the same frequencies as the Craig–Bampton assembly it was built from (same space)."""
     fe, prep, split, comps, _ = coarse

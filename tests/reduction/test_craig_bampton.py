@@ -45,7 +45,7 @@ def test_connectors_are_the_springs_of_the_toy(toy, split):
 
 
 def test_assembled_components_reproduce_the_global_modes(toy, split, components):
-    # issue 4: first 30 elastic frequencies within 1 % of the global FE solution
+    # first 30 elastic frequencies within 1 % of the global FE solution
     asm = assemble_components(toy.fe, split, components)
     f = elastic_frequencies_hz(asm.eigenvalues(), 6)
     full = toy.fe.modes.frequencies_hz[6:]
@@ -82,7 +82,7 @@ def test_exudyn_rigid_body_invariants(toy, split, components):
 
 
 def test_ffrf_basis_with_frame_motion_spans_the_craig_bampton_space(toy, split, components):
-    # linearised FFRF body: u = Φ₆ R − X₆ θ + Ψ_f ζ (exudyn.md §1), mass matrix from the stored invariants.
+    # linearised FFRF body: u = Φ₆ R − X₆ θ + Ψ_f ζ (docs/design/exudyn.md §1), mass matrix from the stored invariants.
     # Its free-floating frequencies must equal those of the component's full Craig-Bampton matrices.
     for comp in components:
         m, chi = comp.total_mass, comp.chi_u

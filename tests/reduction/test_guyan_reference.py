@@ -1,4 +1,4 @@
-"""Guyan condensation of the coarse reference satellite (MYSTRAN A-set K, M; issue 4 §2, study §5).
+"""Guyan condensation of the coarse reference satellite (MYSTRAN A-set K, M; study §5).
 
 References: the FE modes of the same modal deck (scipy slices on the A-set K, M that MYSTRAN assembled for
 it) and its SOL 101 influence functions (K̄⁻¹, single precision in the OP2: relative rounding 2⁻²⁴ ≈ 6e-8); the
@@ -58,7 +58,7 @@ def test_study_masters_are_exact_in_statics_and_miss_the_solar_panel_modes(coars
     assert gm.master_sources.count("actuator") == 2 * n_a and "mechanism" not in gm.master_sources
     assert flexibility_error(gm.static_response(), fe.actuator_flexibility()) < 16 * SINGLE
     full, red = fe_hz(fe), guyan_hz(gm)
-    assert np.all(red[:7] / full[:7] - 1 < 1e-3)  # the seven modes below 0.6 Hz are kept (measured 1.4e-4)
+    assert np.all(red[:7] / full[:7] - 1 < 1e-3)  # the seven modes below 0.6 Hz are kept
     assert 1.6 < full[7] < 1.8 and 1.7 < full[8] < 1.9
     assert red[7] > 3.0 * full[8]  # the next Guyan mode is the petal hinge group near 5.7 Hz
 
@@ -86,8 +86,8 @@ def test_frequencies_converge_to_the_full_model_as_masters_are_added(coarse, stu
         assert np.all(finer <= coarser * (1 + round_off))
     errors = [np.abs(f[:10] / full[:10] - 1).max() for f in freqs]
     assert errors == sorted(errors, reverse=True) and errors[0] > 1.0
-    # all masters of the 20 Hz cutoff: the solar panel modes come back (measured 1.668 / 1.775 Hz against
-    # 1.667 / 1.774 Hz) and the first ten modes are within 1e-3
+    # all masters of the 20 Hz cutoff: the solar panel modes come back and the first ten modes are
+    # within 1e-3
     assert errors[-1] < 1e-3
 
 

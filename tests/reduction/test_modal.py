@@ -75,7 +75,7 @@ def test_rigid_rotation_obeys_euler(toy):
 def test_mass_properties_from_the_fe_rigid_modes(toy, round_off):
     # second method: mass, c.g., inertia from the mass-normalised FE rigid modes vs RᵀMR of the toy. The FE
     # rigid eigenvectors are rigid only to ε‖K‖/gap = round_off (gap = ω_1², eigenvector perturbation bound);
-    # 10× allows the modest constant of that bound (measured: 1.3e-9 … 1.8e-9 against round_off = 2.2e-9).
+    # 10× allows the modest constant of that bound.
     tol = 10 * round_off
     mass, cg, inertia = rigid_mass_properties(toy.fe, find_rigid_modes(toy.fe, 1e-4))
     assert abs(mass / toy.fe.mass.mass - 1) < tol

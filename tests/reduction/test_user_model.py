@@ -9,7 +9,7 @@ the user's: ``import_results`` of the BDF and the NX OP2 into a FEModel, then ``
 A-set K, M of the deck; K̄⁻¹ from them, the model has no SOL 101).
 
 References: the NX frequencies; the Rayleigh quotients of the NX shapes with MYSTRAN's K and M (within 0.3 %
-of NX, nastran-io.md §11); the Rayleigh–Ritz bound against the dense eigensolution of MYSTRAN's own K, M.
+of NX, docs/design/nastran-io.md §11); the Rayleigh–Ritz bound against the dense eigensolution of MYSTRAN's own K, M.
 """
 
 import argparse
@@ -88,7 +88,7 @@ def test_the_imported_modes_are_the_nastran_modes(user_report):
     assert fe.actuators.count == 3 and np.allclose(fe.actuators.axes[2], [2**-0.5, 2**-0.5, 0.0])
     assert np.allclose(data["full_frequencies_hz"], NX_HZ, rtol=2e-6)  # README values to their printed digits
     # the NX shapes (mass-normalised in the OP2) with MYSTRAN's K, M: generalized masses 1 and Rayleigh
-    # quotients within 0.3 % of NX (nastran-io.md §11: 6332.4, 7501.3, 16281.1, 17160.2 Hz)
+    # quotients within 0.3 % of NX (docs/design/nastran-io.md §11)
     rows = np.flatnonzero(mats.dofs[:, 1] > 0)
     phi = fe.modes.grid_shapes[6:][:, fe.grid_index(mats.dofs[rows, 0]), mats.dofs[rows, 1] - 1].T
     mu = np.einsum("im,im->m", phi, mats.mass[rows][:, rows] @ phi)
@@ -111,8 +111,8 @@ def test_guyan_is_exact_in_statics_and_converges_to_the_nastran_frequencies(user
     for row in rows[1:]:
         assert np.all(np.asarray(row["frequencies_hz"]) >= full * (1 - 1e-9))
     # against NX: the study's masters have no bending mode near the NX ones (first above 5 %: mode 1); the
-    # errors fall as masters are added, to within 1 % at an 80 kHz fixed-interface frequency (measured
-    # +0.12, +0.20, +0.91, +0.88 %, of which MYSTRAN vs NX is up to 0.3 %)
+    # errors fall as masters are added, to within 1 % at an 80 kHz fixed-interface frequency (MYSTRAN vs NX
+    # accounts for up to 0.3 % of it)
     assert rows[0]["first_frequency_over_5pct"]["mode"] == 1
     errors = [np.abs(np.asarray(r["frequencies_hz"]) / NX_HZ - 1).max() for r in rows[1:]]
     assert errors[1] < errors[0] and errors[1] < 0.01
@@ -152,7 +152,7 @@ def test_one_body_craig_bampton_converges_to_the_full_model(user_report):
     m = mats.without_null_dofs()
     w2 = generalized_eigh(m.stiffness.toarray(), m.mass.toarray())[0]
     full = np.sqrt(np.abs(w2[6:10])) / (2 * np.pi)
-    assert np.all(np.abs(full / NX_HZ - 1) < 3e-3)  # MYSTRAN vs NX, nastran-io.md §11
+    assert np.all(np.abs(full / NX_HZ - 1) < 3e-3)  # MYSTRAN vs NX, docs/design/nastran-io.md §11
     flex = cli_flexibility(fe, mats)
     errors = []
     for cutoff in (500.0, 2e4, 4e4, 8e4, 1.6e5):

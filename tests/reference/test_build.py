@@ -40,7 +40,7 @@ def baseline_info(baseline):
 
 def test_rigid_body_modes_and_no_spurious_eigenvalues(baseline):
     """Free-free: exactly six modes below 0.05 Hz, none negative beyond round-off and none near the
-    Lanczos shift σ = −1 rad²/s² (the signature of singular massless DOFs, mystran.md §0.5)."""
+    Lanczos shift σ = −1 rad²/s² (the signature of singular massless DOFs, docs/design/mystran.md §1)."""
     modes = load_femodel(baseline / "femodel.h5").modes
     f = modes.frequencies_hz
     assert int(np.sum(f < 0.05)) == 6

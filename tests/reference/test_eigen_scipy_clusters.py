@@ -13,10 +13,9 @@ solver); the single chain's λ_j and v_j from LAPACK's dense generalized symmetr
 lowest elastic root), times (1 + s_c); the Sturm counts of the final slices (independent LDLᵀ factorisations
 of K − σM).
 
-The code before the deflated restarts (commit a4c5338) stops on this model with "slices at σ = -1 and … rad²/s²
+Without the deflated restarts the slicing stops on this model with "slices at σ = -1 and … rad²/s²
 disagree in their overlap 0.496 … 0.969 Hz (6 vs 5 roots)"
-(σ₁ = 71.65 rad²/s²): one slice missed a copy of the double root
-(measured here while writing the test); ``test_without_restarts_the_missed_copy_is_an_error`` keeps that
+(σ₁ = 71.65 rad²/s²): one slice missed a copy of the double root; ``test_without_restarts_the_missed_copy_is_an_error`` keeps that
 failure visible.
 """
 

@@ -1,7 +1,7 @@
 """The scipy eigen-solver on the reference model against MYSTRAN's own SOL 103 of the same deck.
 
 Reference values: MYSTRAN 18.0 SOL 103 (shift-invert Lanczos, EIGRL σ = −1) of the coarse modal deck, read
-from its OP2 (float32 eigenvalues and shapes, shared/notes/mystran.md §0.10), i.e. the FEModel built with
+from its OP2 (float32 eigenvalues and shapes, docs/design/mystran.md §2), i.e. the FEModel built with
 ``eigen_solver="mystran"``; and, for the standard preset, the 3921 MYSTRAN roots of
 ``data/standard_spectrum.txt`` (build version 3, 37 slices; its header states the source).
 """
@@ -175,10 +175,10 @@ def test_standard_spectrum_matches_mystran(tmp_path, mystran_exe):
     * the Sturm counts (one factorisation each, no Lanczos) at 150, 300, 500, 700, 900 and 1000 Hz equal
       the number of MYSTRAN roots below them (3812 at 1000 Hz: the whole kept spectrum, counted
       independently of both solvers' slicing);
-    * the scipy slices to 150 Hz give MYSTRAN's 435 roots within 1e-6 relative (the full 1000 Hz solution,
-      about 2 CPU minutes, is measured by the standard build itself: 3.75e-7 against this file).
+    * the scipy slices to 150 Hz give MYSTRAN's 435 roots within 1e-6 relative (the full 1000 Hz solution is
+      checked by the standard build itself).
 
-    Needs MYSTRAN's standard A-set (one SOL 101 run, 15 s CPU, cached by deck hash)."""
+    Needs MYSTRAN's standard A-set (one SOL 101 run, cached by deck hash)."""
     from activemirror.fem_import.reference.build import _a_set_matrices
     from activemirror.fem_import.reference.deck import build_deck, modal_deck_text
     from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh, sturm_count
@@ -214,7 +214,7 @@ def stiffened_pair(tmp_path_factory, mystran_exe):
 def test_stiffened_hinges_scipy_route_matches_mystran(stiffened_pair):
     """The stiffened-hinge build (the case whose standard preset once sent the scipy route to its MYSTRAN
     fallback: near-multiple petal roots) stays on the scipy route and gives MYSTRAN SOL 103's modes of the same
-    deck (its OP2, float32: shared/notes/mystran.md §0.10): the same number kept, the same near-multiple groups
+    deck (its OP2, float32: docs/design/mystran.md §2): the same number kept, the same near-multiple groups
     (relative gaps below 1e-3), elastic eigenvalues within 3e-6 relative (measured 2.2e-6, at the 28.3 and
     29.1 Hz modes).
 
@@ -255,9 +255,9 @@ def test_standard_stiffened_low_spectrum_matches_mystran(tmp_path, mystran_exe):
       (largest principal-angle sine below ``SUBSPACE_SIN_TOL``; 8.1e-7 in the full build).
 
     The σ₀ slice is the one of the full build (0 … 30.72 Hz); here its neighbour overlaps it in 22.4 … 30.7 Hz
-    (four slices, no restarts, sine 8.1e-7: measured while writing this test).
+    (four slices, no restarts).
 
-    Needs MYSTRAN's standard stiffened A-set (one SOL 101 run, 15 s CPU, cached by deck hash)."""
+    Needs MYSTRAN's standard stiffened A-set (one SOL 101 run, cached by deck hash)."""
     from activemirror.fem_import.reference.build import _a_set_matrices
     from activemirror.fem_import.reference.deck import build_deck, modal_deck_text
     from activemirror.fem_import.reference.eigen_scipy import SUBSPACE_SIN_TOL, sliced_eigsh, sturm_count

@@ -119,7 +119,7 @@ def test_deck_uses_only_supported_cards(coarse_deck):
 
 
 def test_sandwich_pshell_bending_ratio(coarse_deck):
-    """Back-plane PSHELL 12I/T³ = (3d² + t_f²)/(4t_f²) with d = t_c + t_f (nastran-io.md §8)."""
+    """Back-plane PSHELL 12I/T³ = (3d² + t_f²)/(4t_f²) with d = t_c + t_f (docs/design/nastran-io.md §8)."""
     bp = coarse_deck.params.backplane
     d, tf = bp.core_thickness + bp.skin_thickness, bp.skin_thickness
     pshells = [p for p in coarse_deck.bulk.properties.values() if p.type == "PSHELL" and p.mid3]

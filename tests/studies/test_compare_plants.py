@@ -1,11 +1,11 @@
-"""Modal vs Guyan vs FFRF (issue 9): the comparison table of :mod:`activemirror.studies.whatif.compare_plants` on the
+"""Modal vs Guyan vs FFRF: the comparison table of :mod:`activemirror.studies.whatif.compare_plants` on the
 coarse reference model, checked against values computed independently of the plants.
 
 * frequencies: the FE modes of the femodel (scipy slices on MYSTRAN's A-set K, M of the full model);
 * static errors: K̄⁻¹ from the influence functions (MYSTRAN SOL 101, ``fe.actuator_flexibility()``);
 * end-of-step precision: the three plants' values must differ by no more than the largest difference of their
   actuator displacement histories (|max|a| − max|b|| ≤ max|a − b| over the same samples), and that difference is
-  within issue 7's 2 % of the step amplitude for the study-like shaped step (shaping over half the 0.1 s step).
+  within 2 % of the step amplitude for the study-like shaped step (shaping over half the 0.1 s step).
 """
 
 import json
@@ -57,7 +57,7 @@ def comparison(tmp_path_factory, mystran_exe):
 @pytest.mark.slow
 def test_frequencies_against_the_fe_modes(comparison):
     """The table's frequency errors, recomputed from the FE modes: the modal engine keeps the FE modes
-    (exact), the FFRF system within 1 % (issue 5; measured 5.8e-4 for the first 20), the Guyan path keeps the
+    (exact), the FFRF system within 1 %, the Guyan path keeps the
     seven mirror piston modes (0.497–0.529 Hz) but misses the 1.67/1.77 Hz and higher modes of the parts without
     masters (study §5; test_modal_vs_exudyn), so its error is large and reported as such."""
     from activemirror.studies.whatif.compare_plants import elastic
@@ -80,10 +80,10 @@ def test_frequencies_against_the_fe_modes(comparison):
 @pytest.mark.mystran
 @pytest.mark.slow
 def test_static_flexibility_against_the_influence_functions(comparison):
-    """Each plant's static actuator flexibility equals K̄⁻¹ (MYSTRAN SOL 101 influence functions) within 1 %
-    (issue 5 bound): all 186 columns for the modal engine and the Guyan path, columns 0, 40, 100 for the FFRF
-    system. Measured on columns 0, 40, 100: modal 1.4e-13 (the residual of eq. (26) makes it exact), Guyan
-    2.4e-7 (static condensation is exact in statics, eq. (41)), FFRF 1.1e-7."""
+    """Each plant's static actuator flexibility equals K̄⁻¹ (MYSTRAN SOL 101 influence functions) within 1 %:
+    all 186 columns for the modal engine and the Guyan path, columns 0, 40, 100 for the FFRF
+    system. The modal engine is exact through the residual of eq. (26), the Guyan path through static
+    condensation (eq. (41)), the FFRF system through its static attachment shapes."""
     _, rows, _, _ = comparison
     assert rows["modal"].static_columns == rows["guyan"].static_columns == 186 and rows["exudyn"].static_columns == 3
     assert rows["modal"].max_static_error < 1e-8
@@ -95,7 +95,7 @@ def test_static_flexibility_against_the_influence_functions(comparison):
 @pytest.mark.slow
 def test_end_of_step_precisions_agree(comparison):
     """|precision_p − precision_modal| ≤ max |x_p − x_modal| (exact: the precision is a max of |x − target| over
-    samples and actuators), and that bound ≤ 2 % of the step (issue 7) for the FFRF system and the Guyan path.
+    samples and actuators), and that bound ≤ 2 % of the step for the FFRF system and the Guyan path.
 
     Measured (coarse): max |x − x_modal| = 0.29 % (FFRF), 0.78 % (Guyan) of the step; precisions 30.81 (modal),
     30.88 (FFRF), 29.90 nm (Guyan)."""

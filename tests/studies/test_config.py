@@ -130,7 +130,7 @@ def test_feedforward_stiffness_is_an_alias_of_controller_stiffness(tmp_path):
 
 
 def test_control_hz_takes_any_frequency_in_range():
-    """Any control frequency (the what-ifs of issue 9 and §11 simulation 9 at 10 kHz), not only Table 2's."""
+    """Any control frequency (the control-design what-ifs and §11 simulation 9 at 10 kHz), not only Table 2's."""
     assert study_from_dict({"controller": {"control_hz": 10000}}).controller.control_hz == 10000
     assert study_from_dict({"controller": {"control_hz": 2200}}).controller.control_hz == 2200
     with pytest.raises(ConfigError, match=r"controller.control_hz = 60000: must be <= 50000 \[Hz\]"):

@@ -1,4 +1,4 @@
-"""The control-frequency limit what-if (issue 9; study §7: 2800 Hz at 2 Hz command steps, 1600 Hz at 1 Hz) on the
+"""The control-frequency limit what-if (study §7: 2800 Hz at 2 Hz command steps, 1600 Hz at 1 Hz) on the
 coarse reference model: the bisection's lower bracket agrees with the eigenvalue stability analysis and with a
 simulation there, and the frequency found meets ±200 nm while one grid step below fails, both re-run through the
 ordinary study runner (``run_study``: its own results file and summary row)."""

@@ -26,7 +26,7 @@ def test_demo_runs_the_ffrf_step_beside_the_modal_engine(tmp_path, mystran_exe):
     assert ffrf["attrs"]["plant"] == "exudyn" and ffrf["attrs"]["shaping_hz"] == 100.0
     diff = np.abs(ffrf["history"]["displacement_m"] - modal["history"]["displacement_m"]).max()
     assert rows["step_0.02s_exudyn"]["max |FFRF - modal| [nm]"] == pytest.approx(diff * 1e9)
-    # both plants move every actuator most of the way within the 20 ms step (measured: ≥ 0.59 µm of 1 µm);
+    # both plants move every actuator most of the way within the 20 ms step;
     # the plant-only agreement (ideal sensors) is tests/studies/test_modal_vs_exudyn.py
     for res in (modal, ffrf):
         assert np.all(res["history"]["displacement_m"][-1] > 0.5e-6)

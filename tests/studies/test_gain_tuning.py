@@ -1,4 +1,4 @@
-"""PD² gain tuning (issue 9 what-if; study §7: Ziegler–Nichols start, then Monte Carlo) on the modal engine.
+"""PD² gain tuning (study §7: Ziegler–Nichols start, then Monte Carlo) on the modal engine.
 
 References: the ultimate point of a sampled single mode in closed form (unit modal mass, zero-order hold), and the
 modal engine's own time response around it (the oscillation decays below K_u and grows above it, at the period
