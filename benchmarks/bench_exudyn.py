@@ -1,39 +1,20 @@
-"""Speed of the Exudyn plants: steps per second and wall-time / simulated-time (issue 5 benchmark).
+"""Speed of the Exudyn plants: steps per second and wall-time / simulated-time.
 
-For each model, in one run and side by side: the FFRF system with the mirror controller (Table 2, 4 kHz, delay
-½ sample) called from Exudyn's PreStep function and an FFRF open-loop run (forces held, no controller), for
-the actuator-path variants
+Toy satellites (``--toys``): the FFRF system with the mirror controller (Table 2, 4 kHz, delay ½ sample) in
+Exudyn's PreStep function and open loop, for ``before`` (one Exudyn connector per actuator, spring-offset
+forces, 6-node triad markers) and ``after`` (the defaults: compiled actuator paths and forces, 3-node
+markers), each with global ("cartesian") and body-fixed ("body") axes; then the Guyan path (before: physical
+coordinates, dense; after: its own modes) driven sample by sample with the same controller.
 
-* ``before``: one Exudyn connector per actuator, forces through one spring-offset call per actuator, 6-node
-  triad markers (the settings of the first issue-5 session);
-* ``after``: the default settings: compiled actuator paths and forces (``actuator_paths = "kernel"``, no
-  connector per actuator and no Exudyn call to set forces), 3-node triangle markers on the joints;
-
-each with global-axis ("cartesian") and body-fixed ("body") actuator axes; then the Guyan path (one
-GenericODE2, before: physical coordinates with dense matrices, after: its own modes, diagonal) driven sample by
-sample with the same controller and the delay split. h = 1/8000 s. Printed:
-modes per body, ODE2 coordinates, the first 30 elastic frequencies against the full FE (where the bodies are
-meant to meet the 1 % check), steps/s, wall/simulated and CPU/simulated time, Jacobians, load average.
-
-Reference models (the issue-5 benchmark proper): the coarse and the standard reference LIDAR model (coarse built
-here, MYSTRAN cached; standard read from ``--standard-dir``, read only) as the study runs them
-(:func:`activemirror.studies.setup.plants.reduced_structure` / ``reduced_guyan``, cached per deck hash: the
-interface-reduced FFRF bodies with body-fixed compiled actuator paths, h from ``integrator_step`` = 1/8000 s at
-4 kHz with the half-sample delay). Printed per model: modes and ODE2 coordinates per body; the first 30 elastic
-frequencies of the *Exudyn* system linearised at rest against the FE modes (max error, pass/fail at 1 %);
-FFRF with the controller hook at 4 kHz (``run_controlled``) for ``before`` = ``compiled_measurement = False,
-compiled_joints = False`` (numpy outputs each sample, one Exudyn ``RigidBodySpringDamper`` per joint) and
-``after`` = the defaults (compiled outputs and joints), in alternating repeats (CPU time: median; Newton
-iterations per step and Jacobians of the last repeat), an FFRF open-loop run and an FFRF run driven like
-the study runner (per sample ``step_split`` given the next held force, ``measure``); the Guyan path with the
-same controller (runner-style likewise); steps/s, wall/simulated and CPU/simulated; the issue's targets (FFRF ≤ 40×,
-Guyan ≤ 1.5× slower than real time on this 2-core machine) judged on the CPU ratio (the wall ratio only equals
-it on a quiet machine: the load is printed).
-With ``--unreduced`` also the unreduced Craig–Bampton bodies at 150 Hz (about 15 steps/s, short runs).
-With ``--toys`` also the reductions' synthetic toy satellites (connector variants, a 196-actuator toy).
-
-With ``--profile`` also where a step's CPU goes on the reference models (``after``: residuals, mass matrix,
-right-hand side, user functions, Jacobian).
+Reference models: the coarse (built here, MYSTRAN cached) and the standard reference model (read from
+``--standard-dir``) as the study runs them (:func:`activemirror.studies.setup.plants.reduced_structure` /
+``reduced_guyan``, h = 1/8000 s). Printed per model: modes and ODE2 coordinates per body; the linearized
+frequency check against the FE modes (:func:`~activemirror.exudyn_model.verification.linearized_check`);
+FFRF with the controller hook for ``before`` (numpy outputs, Exudyn joints) and ``after`` (compiled outputs
+and joints) in alternating repeats (CPU time: median), open loop and runner-style; the Guyan path; steps/s,
+wall/simulated and CPU/simulated time against the targets (FFRF and Guyan path at most
+:data:`TARGET_FFRF` and :data:`TARGET_GUYAN` times real time, judged on the CPU ratio). ``--unreduced``: also
+the unreduced Craig–Bampton bodies; ``--profile``: where a step's CPU goes.
 
 Run: ``.venv/bin/python benchmarks/bench_exudyn.py [--duration 0.05] [--repeats 2] [--unreduced] [--profile]
 [--toys [--quick]]``.
@@ -43,13 +24,16 @@ from __future__ import annotations
 
 import argparse
 import os
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import table2
+from activemirror.errors import SolverNotFoundError
 from activemirror.exudyn_model.bases import free_free_body
 from activemirror.exudyn_model.from_fe import (
     _assemble,
@@ -60,8 +44,15 @@ from activemirror.exudyn_model.from_fe import (
 from activemirror.exudyn_model.guyan import GUYAN_SETTINGS, GuyanPlant
 from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
+from activemirror.exudyn_model.verification import linearized_check
+from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.mystran import find_mystran
 from activemirror.fem_import.reduction import component_models, guyan_model, split_components
 from activemirror.fem_import.reduction.examples import toy_satellite
+from activemirror.fem_import.reduction.nastran import deck_matrices
+from activemirror.fem_import.reference.build import build_reference_model
+from activemirror.fem_import.reference.components import prepare_craig_bampton
+from activemirror.studies.setup.plants import integrator_step, reduced_guyan, reduced_structure
 
 H = 1.0 / 8000.0
 BEFORE = SolverSettings(step_s=H, actuator_paths="connectors", actuator_input="offset", rigid_marker_nodes=6)
@@ -187,18 +178,13 @@ def bench_many_actuators(duration, n=14, n_modes=30):
     _guyan(toy, m_mirror, duration)
 
 
-#: Issue 5 targets on this 2-core machine: FFRF and Guyan path at most this many times slower than real time.
+#: Speed targets: FFRF and Guyan path at most this many times slower than real time (CPU time).
 TARGET_FFRF = 40.0
 TARGET_GUYAN = 1.5
 
 
 def _reference_model(preset, standard_dir, tmp):
     """(fe, model folder) of the coarse (built in ``tmp``, MYSTRAN cached) or standard model (read only)."""
-    from pathlib import Path
-
-    from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.reference.build import build_reference_model
-
     if preset == "coarse":
         model_dir = Path(tmp)
         build_reference_model("coarse", hinge="baseline", out_dir=model_dir, figures=False)
@@ -215,10 +201,8 @@ def _per_body(structure) -> str:
 
 
 def _exudyn_frequency_check(plant, fe):
-    """Issue 5's check of the Exudyn system linearised at rest against the FE modes (six rigid, first 30 elastic
+    """The check of the Exudyn system linearised at rest against the FE modes (six rigid, first 30 elastic
     within 1 %, hinge and spike modes named): :func:`activemirror.exudyn_model.verification.linearized_check`."""
-    from activemirror.exudyn_model.verification import linearized_check
-
     return linearized_check(plant, fe.modes.frequencies_hz)
 
 
@@ -299,12 +283,6 @@ def _verdict(ratio, target) -> str:
 
 def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_duration, profile=False):
     """The reference satellite as the study runs it: FFRF (before/after side by side), open loop, Guyan path."""
-    import tempfile
-
-    from activemirror.errors import SolverNotFoundError
-    from activemirror.fem_import.mystran import find_mystran
-    from activemirror.studies.setup.plants import integrator_step, reduced_guyan, reduced_structure
-
     try:
         find_mystran()
     except SolverNotFoundError as err:
@@ -371,17 +349,9 @@ def bench_reference(preset, duration, repeats, standard_dir, unreduced, full_dur
 
 def _unreduced(preset, standard_dir, fe, flex, m_mirror, full_duration):
     """The unreduced Craig–Bampton bodies (150 Hz) of the reductions: why the interface reduction is used."""
-    import tempfile
-    from pathlib import Path
-
-    from activemirror.fem_import.reduction.nastran import deck_matrices
-    from activemirror.fem_import.reference.components import prepare_craig_bampton
-
     with tempfile.TemporaryDirectory() as tmp:
         model_dir = Path(tmp) if preset == "coarse" else Path(standard_dir)
         if preset == "coarse":
-            from activemirror.fem_import.reference.build import build_reference_model
-
             build_reference_model("coarse", hinge="baseline", out_dir=model_dir, figures=False)
         mats = deck_matrices(model_dir / "deck" / "reference_modes.bdf", Path(tmp))
         prep = prepare_craig_bampton(model_dir, fe, mats)
@@ -399,7 +369,7 @@ def main():
     parser.add_argument("--duration", type=float, default=0.05, help="simulated time per run [s]")
     parser.add_argument("--repeats", type=int, default=2, help="alternating before/after FFRF runs per model")
     parser.add_argument("--full-duration", type=float, default=0.0025,
-                        help="simulated time of the unreduced Craig-Bampton FFRF runs [s] (about 15 steps/s)")
+                        help="simulated time of the unreduced Craig-Bampton FFRF runs [s] (they are slow)")
     parser.add_argument("--standard-dir", default="results/demo/model-standard",
                         help="built standard model (read only)")
     parser.add_argument("--presets", default="coarse,standard", help="reference models, comma separated")
@@ -408,14 +378,13 @@ def main():
     parser.add_argument("--toys", action="store_true", help="also the toy satellites (connector variants)")
     parser.add_argument("--quick", action="store_true", help="toys: only the 'after' settings")
     args = parser.parse_args()
-    print(f"load average at start: {os.getloadavg()[0]:.2f} (2-core machine; CPU time is the steadier figure)")
+    print(f"load average at start: {os.getloadavg()[0]:.2f} (CPU time is the steadier figure)")
     if args.toys:
         bench_toy("coarse", 5, 6, 20, args.duration, args.quick)
         bench_toy("standard", 9, 20, 20, args.duration, args.quick)
         bench_many_actuators(args.duration)
     # one BLAS thread, as studies.runner runs every closed loop: the per-sample products are small (the Guyan
-    # path's 186 x 387 ones), and threads doubled its CPU time and cost wall time (standard, quiet: 1.16 wall /
-    # 2.32 CPU s per simulated s with the default threads, 0.81 / 0.81 with one)
+    # path's 186 x 387 ones), and more threads cost CPU and wall time
     with threadpool_limits(limits=1, user_api="blas"):
         for preset in args.presets.split(","):
             bench_reference(preset.strip(), args.duration, args.repeats, args.standard_dir, args.unreduced,

@@ -1,26 +1,23 @@
-"""Real-time factor of every plant in the same closed loop (issue 7's benchmark), coarse and standard models.
+"""Real-time factor of every plant in the same closed loop, coarse and standard models.
 
 The closed loop of the main job (Table 2 at 4000 Hz, Table 1 attitude loop, noise and quantization on, a 1 µm
-step on all actuators) through :func:`activemirror.studies.engine.runner.run_closed_loop` on: the modal engine (fused
-compiled loop), the Exudyn Guyan path and the Exudyn FFRF system, each built by
+step on all actuators) through :func:`activemirror.studies.engine.runner.run_closed_loop` on: the modal engine
+(fused compiled loop), the Exudyn Guyan path and the Exudyn FFRF system, each built by
 :mod:`activemirror.studies.setup.plants` (reductions cached). Printed per plant: wall and CPU time per simulated
 second (> 1 = slower than real time) and the ratio to the modal engine, all measured in this one run (the
 modal engine after an untimed ``--warmup`` run on the same plant: its exact-ZOH coefficients, one matrix
-exponential per mode, take seconds at the first sample and dominated a short timed run: coarse, 0.1 s: 21.6
-CPU s per simulated s with them, 0.46 without); the load average is printed because the machine is shared.
+exponential per mode, are computed at its first sample and would dominate a short timed run); the load
+average is printed because the machine may be shared.
 
 Usage::
 
-    python benchmarks/bench_plants.py --model-dir results/demo/model-standard --model-dir /tmp/coarse-model
+    python benchmarks/bench_plants.py --model-dir results/demo/model-standard --model-dir results/demo/model-coarse
 
 A model folder is one written by ``activemirror model build`` (read only). ``--guyan-ref FILE`` adds the Guyan
-plant of another revision's ``exudyn_model/guyan.py`` (e.g. ``git show e1a178d:exudyn_model/guyan.py > /tmp/g.py``)
-as plant ``guyan-ref``, on the same reduced model and closed loop, so a change of the Guyan path is measured
-side by side; ``--repeats`` runs every plant that many times, alternating, and prints medians (runs listed), and
-the largest history difference of ``guyan`` to ``guyan-ref`` relative to each channel's peak. The FFRF run is short (default
-0.05 s simulated, its first Jacobian included): with the interface-reduced bodies that
-``structure_from_reference`` builds by default it costs about 30–55 CPU s per simulated second (measured at
-load 13–18; the unreduced Craig–Bampton bodies about 420–480).
+plant of another revision's ``exudyn_model/guyan.py`` (``git show REV:exudyn_model/guyan.py > FILE``) as plant
+``guyan-ref``, on the same reduced model and closed loop; ``--repeats`` runs every plant that many times,
+alternating, and prints medians and the largest history difference of ``guyan`` to ``guyan-ref`` relative to
+each channel's peak. The FFRF run is short (default 0.05 s simulated, its first Jacobian included).
 """
 
 from __future__ import annotations
@@ -34,6 +31,14 @@ from pathlib import Path
 
 import numpy as np
 
+import activemirror.studies.setup.plants as plants
+from activemirror.exudyn_model import GUYAN_SETTINGS
+from activemirror.fem_import.model import load_femodel
+from activemirror.studies.engine.recorder import HISTORY_FIELDS
+from activemirror.studies.engine.runner import run_closed_loop
+from activemirror.studies.setup.config import ControllerConfig, HistoryConfig, ReductionConfig
+from activemirror.studies.setup.study import make_controllers, make_history, make_plant, with_shaping
+
 
 def _reference_guyan_class(path: Path):
     """``GuyanPlant`` of a guyan.py file of another revision, imported inside ``activemirror.exudyn_model``."""
@@ -45,18 +50,12 @@ def _reference_guyan_class(path: Path):
 
 def _plant(kind, fe, model_dir, guyan_ref):
     """The plant ``kind`` for Table 2's controller (its control period and delay fraction)."""
-    from activemirror.studies import plants
-    from activemirror.studies.setup.config import ControllerConfig, ReductionConfig
-    from activemirror.studies.setup.study import make_plant
-
     ctrl = ControllerConfig()
     dt, delay = 1.0 / ctrl.control_hz, ctrl.delay_fraction
 
     if kind == "modal":
         return make_plant("modal", fe, ReductionConfig(), Path("."))
     if kind == "guyan-ref":
-        from activemirror.exudyn_model import GUYAN_SETTINGS
-
         gm = plants.reduced_guyan(fe, model_dir)
         plant = _reference_guyan_class(guyan_ref).from_model(
             gm, GUYAN_SETTINGS.with_(step_s=plants.integrator_step(dt, delay)))
@@ -67,11 +66,6 @@ def _plant(kind, fe, model_dir, guyan_ref):
 
 def _closed_loop(plant, fe, duration_s):
     """The closed loop of the module docstring on ``plant`` for ``duration_s`` [s]: (wall/sim, CPU/sim, recorder)."""
-    from activemirror.studies.demo import with_shaping
-    from activemirror.studies.engine.runner import run_closed_loop
-    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
-    from activemirror.studies.setup.study import make_controllers, make_history
-
     history = make_history(HistoryConfig(kind="step", amplitude_m=1e-6, steps=1, step_s=duration_s), fe)
     mirror, attitude = make_controllers(ControllerConfig(), fe, duration_s)
     mirror = with_shaping(mirror, 2.0 / duration_s)
@@ -87,8 +81,6 @@ def _run(kind, fe, model_dir, duration_s, guyan_ref=None, warmup_s=0.0):
     coefficients (one matrix exponential per mode, seconds on the reference models) are computed at its first
     sample for the control period and cached, and its fused loop's numba kernels are compiled or loaded.
     """
-    from activemirror.studies.engine.recorder import HISTORY_FIELDS
-
     t0 = time.perf_counter()
     plant = _plant(kind, fe, model_dir, guyan_ref)
     if kind == "modal" and warmup_s > 0:
@@ -110,8 +102,6 @@ def _history_difference(new: dict, ref: dict) -> float:
 
 
 def _model(folder, kinds, args):
-    from activemirror.fem_import.model import load_femodel
-
     fe = load_femodel(folder / "femodel.h5")
     print(f"\n{fe.name} ({folder}): {fe.modes.frequencies_hz.size} FE modes")
     runs = {k: [] for k in kinds}
@@ -150,7 +140,7 @@ def main():
     parser.add_argument("--model-dir", type=Path, action="append", required=True, help="built reference model")
     parser.add_argument("--duration", type=float, default=0.5, help="simulated time, modal and Guyan [s]")
     parser.add_argument("--ffrf-duration", type=float, default=0.05,
-                        help="simulated time, FFRF [s] (includes its first Jacobian, ~5 s CPU on the reference)")
+                        help="simulated time, FFRF [s] (includes its first Jacobian)")
     parser.add_argument("--plants", default="modal,guyan,exudyn")
     parser.add_argument("--guyan-ref", type=Path, help="guyan.py of another revision, run as plant guyan-ref")
     parser.add_argument("--repeats", type=int, default=1, help="runs per plant, alternating; medians printed")
@@ -163,7 +153,7 @@ def main():
     if args.guyan_ref is not None and "guyan-ref" not in kinds:
         kinds.insert(kinds.index("guyan") + 1 if "guyan" in kinds else len(kinds), "guyan-ref")
 
-    print(f"load average at start: {os.getloadavg()[0]:.2f} (2-core machine; CPU time is the steadier figure)")
+    print(f"load average at start: {os.getloadavg()[0]:.2f} (CPU time is the steadier figure)")
     for folder in args.model_dir:
         _model(folder, kinds, args)
     print(f"\nload average at end: {os.getloadavg()[0]:.2f}")
