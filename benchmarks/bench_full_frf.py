@@ -1,11 +1,11 @@
-"""CPU time per frequency of the full-model FRF reference of ``activemirror reduce`` (issue 4), side by side.
+"""CPU time per frequency of the full-model FRF reference of ``activemirror reduce``, side by side.
 
 The report's FRF reference on a large model is a direct sparse solve of ``(K(1 + 2jξ) − Ω²M) u = Uᵀ`` per
 frequency (:func:`activemirror.fem_import.reduction.report.direct_frf`). Routes measured in one run, at the same
 frequencies, on the same K, M and load vectors:
 
 * **old**: ``splu(csc(K(1 + 2jξ) − Ω²M))``, SuperLU's defaults (COLAMD, partial pivoting), the BLAS threads as
-  they are (the route before this benchmark);
+  they are (the plain route);
 * **old, 1 thread**: the same with one BLAS thread (threadpoolctl), to separate the two effects;
 * **new**: ``direct_frf`` (Jacobi scaling, one minimum-degree symmetric ordering reused, diagonal pivots,
   one refinement step, one BLAS thread).
