@@ -1,4 +1,4 @@
-"""Subcommands ``modes``, ``solve`` and ``cache`` (and the reference model's ``model``)."""
+"""Subcommands ``modes``, ``solve`` and ``cache``, and the reference model's ``model`` (:mod:`.reference.cli`)."""
 
 from __future__ import annotations
 
@@ -10,12 +10,17 @@ from pathlib import Path
 
 import numpy as np
 
-from activemirror.errors import NastranImportError
+from activemirror.fem_import.actuators import read_component_map
+from activemirror.fem_import.cache import CACHE_KINDS, cache_entries, prune_cache
+from activemirror.fem_import.frequencies import frequencies_of
+from activemirror.fem_import.model import FEMODEL_FILE, save_femodel
+from activemirror.fem_import.mystran import cache_root
+from activemirror.fem_import.reference.cli import register as register_reference
+from activemirror.fem_import.solve import solve_deck
+
+__all__ = ["register"]
 
 logger = logging.getLogger(__name__)
-
-__all__ = ["register", "frequencies_of"]
-
 
 
 def register(subparsers) -> None:
@@ -45,44 +50,7 @@ def register(subparsers) -> None:
     s.set_defaults(func=_solve_command)
 
     _register_cache(subparsers)
-
-    try:
-        from activemirror.fem_import.reference import cli as reference_cli  # noqa: PLC0415
-    except ImportError:
-        return
-    if hasattr(reference_cli, "register"):
-        reference_cli.register(subparsers)
-
-
-def frequencies_of(path: Path) -> dict:
-    """Frequencies [Hz], source and normalization of an OP2 or F06 file."""
-    suffix = path.suffix.lower()
-    if suffix == ".op2":
-        from activemirror.fem_import.op2 import read_op2_eigenvalues, read_op2_modes  # noqa: PLC0415
-
-        try:
-            modes = read_op2_modes(path)
-        except NastranImportError as err:  # LAMA without eigenvectors (e.g. SOL 111 runs): eigenvalues only
-            try:
-                table = read_op2_eigenvalues(path)
-            except NastranImportError:
-                raise err from None
-            return _table_info(table, path)
-        return {"frequencies_hz": modes.frequencies_hz.tolist(), "source": str(path),
-                "normalization": modes.normalization}
-    if suffix == ".f06":
-        from activemirror.fem_import.f06 import read_f06_eigenvalues  # noqa: PLC0415
-
-        return _table_info(read_f06_eigenvalues(path), path)
-    raise NastranImportError(f"{path}: expected an .op2 or .f06 file (got '{path.suffix or 'no suffix'}')")
-
-
-def _table_info(table, path: Path) -> dict:
-    """Frequencies of an eigenvalue table; "mass" normalization only when every generalized mass is 1."""
-    genmass = table.generalized_mass
-    mass = bool(np.all(np.isfinite(genmass)) and np.allclose(genmass, 1.0, atol=1e-3))
-    return {"frequencies_hz": table.frequencies_hz.tolist(), "source": str(path),
-            "normalization": "mass" if mass else "unknown"}
+    register_reference(subparsers)
 
 
 def _modes_command(args: argparse.Namespace) -> int:
@@ -100,10 +68,6 @@ def _modes_command(args: argparse.Namespace) -> int:
 
 
 def _solve_command(args: argparse.Namespace) -> int:
-    from activemirror.fem_import.actuators import read_component_map  # noqa: PLC0415
-    from activemirror.fem_import.model import FEMODEL_FILE, save_femodel  # noqa: PLC0415
-    from activemirror.fem_import.solve import solve_deck  # noqa: PLC0415
-
     components = read_component_map(args.components) if args.components else None
     model = solve_deck(args.deck, sol=args.sol, n_modes=args.n, components=components, timeout_s=args.timeout)
     path = save_femodel(model, args.out / FEMODEL_FILE)
@@ -139,9 +103,6 @@ def _register_cache(subparsers) -> None:
 
 
 def _cache_command(args) -> int:
-    from activemirror.fem_import.cache import CACHE_KINDS, cache_entries, prune_cache  # noqa: PLC0415
-    from activemirror.fem_import.mystran import cache_root  # noqa: PLC0415
-
     root = cache_root()
     if args.action == "prune":
         removed = prune_cache(

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from activemirror.errors import NastranImportError
-from activemirror.fem_import._pynastran import pynastran_log
+from activemirror.fem_import._pynastran import pynastran_log, read_bdf
 from activemirror.fem_import.results import LabeledMatrix
 
 logger = logging.getLogger(__name__)
@@ -54,8 +54,6 @@ def read_dmig(path: str | Path) -> dict[str, LabeledMatrix]:
 
 
 def _read_punch(path: Path):
-    from pyNastran.bdf.bdf import read_bdf
-
     punch = not _has_bulk_section(path)
     try:
         with contextlib.redirect_stdout(io.StringIO()):

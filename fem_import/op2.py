@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from activemirror.errors import NastranImportError
-from activemirror.fem_import._pynastran import pynastran_log
+from activemirror.fem_import._pynastran import OP2, pynastran_log
 from activemirror.fem_import.f06 import EigenvalueTable, read_f06_eigenvalues
 from activemirror.fem_import.results import POINT_GRID, POINT_SPOINT, ModalResult, StaticResult
 
@@ -254,8 +254,6 @@ def mass_normalized(modes: ModalResult) -> ModalResult:
 # --------------------------------------------------------------------------------------------- helpers
 def _load(path: Path):
     """Read an OP2 with pyNastran, turning every failure into a NastranImportError naming file and table."""
-    from pyNastran.op2.op2 import OP2
-
     if not path.is_file():
         raise NastranImportError(
             f"OP2 file not found: {path}; check the path (the solver writes <jobname>.op2)."

@@ -28,6 +28,7 @@ import numpy as np
 
 from activemirror.errors import NastranImportError
 from activemirror.fem_import._pynastran import pynastran_log
+from activemirror.fem_import._pynastran import read_op4 as pn_read_op4
 from activemirror.fem_import.results import LabeledMatrix
 
 logger = logging.getLogger(__name__)
@@ -121,8 +122,6 @@ def _require_file(path: Path) -> None:
 
 
 def _read_pynastran(path: Path) -> dict[str, LabeledMatrix]:
-    from pyNastran.op4.op4 import read_op4 as pn_read_op4
-
     with contextlib.redirect_stdout(io.StringIO()):
         mats = pn_read_op4(str(path), log=pynastran_log())
     return {name: LabeledMatrix(m.data, None, None, int(m.form), name) for name, m in mats.items()}

@@ -23,6 +23,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from activemirror.fem_import._pynastran import new_bdf
 from activemirror.fem_import.model import ActuatorMap, FEModel, Influence, MassProperties, Modes
 from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, rigid_body_modes, skew
 
@@ -265,8 +266,6 @@ def nastran_satellite(*, sensor_rbe2: bool = False) -> NastranSatellite:
     that it is eliminated from the A-set. Grid 999 is unconnected and SPC'd only so that the Case Control may carry ``SPC = 1``: the deck writer of
     :mod:`activemirror.fem_import.solve` (18.0) needs both an SPC and an MPC request when it keeps either.
     """
-    from activemirror.fem_import._pynastran import new_bdf  # noqa: PLC0415 (pyNastran only for this example)
-
     b = new_bdf()
     n = 5
     for i in range(n):

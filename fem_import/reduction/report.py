@@ -36,9 +36,12 @@ import logging
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from threadpoolctl import threadpool_limits
 
 from activemirror.atomic import atomic_write
 from activemirror.errors import ConfigError, NastranImportError
@@ -270,8 +273,6 @@ def direct_frf(stiffness, mass, ut: np.ndarray, frequencies_hz, damping: float) 
     (n_f, n_a) complex128
         [m/N].
     """
-    from threadpoolctl import threadpool_limits  # noqa: PLC0415
-
     diag = np.asarray(stiffness.diagonal(), dtype=float)
     scale = np.where(diag > 0.0, 1.0 / np.sqrt(np.where(diag > 0.0, diag, 1.0)), 1.0)
     d = sp.diags(scale)
@@ -589,11 +590,7 @@ def _markdown(report: ReductionReport) -> str:
 
 
 def _figures(report: ReductionReport, out: Path) -> None:
-    import matplotlib  # noqa: PLC0415 (heavy, only for figures)
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
     fig, ax = plt.subplots(figsize=(7, 4))
     for m in report.methods:
         if m.frequency_errors:

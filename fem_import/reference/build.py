@@ -27,6 +27,7 @@ MYSTRAN driver also caches each run by deck hash.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
@@ -53,8 +54,8 @@ from activemirror.fem_import.mystran import run_mystran
 from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_static
 from activemirror.fem_import.reduction.matrices import MATRICES_FILE, save_matrices
 from activemirror.fem_import.reduction.nastran import a_set_matrices, case_requests, rbe2_links, read_deck
-from activemirror.fem_import.reference import components
 from activemirror.fem_import.reference.builder import COMPONENTS
+from activemirror.fem_import.reference.components import COMPONENTS_FILE, save_components
 from activemirror.fem_import.reference.deck import (
     ReferenceDeck,
     build_deck,
@@ -68,6 +69,8 @@ from activemirror.fem_import.reference.eigen_scipy import (
     grid_shapes_from_a_set,
     sliced_eigsh,
 )
+from activemirror.fem_import.reference.figures import write_all as write_figures
+from activemirror.fem_import.reference.info import model_info
 from activemirror.fem_import.reference.params import ReferenceParams, reference_params
 from activemirror.fem_import.solve import influence_from_result, mass_properties_from_gpwg, modes_from_result
 
@@ -256,8 +259,6 @@ def scipy_modes(matrices, geometry: dict, *, cutoff_hz: float, max_roots: int, w
     lowest ``max_roots`` roots are solved and the top ``_EDGE`` of their span is dropped, the rule of one
     MYSTRAN window (:func:`.eigen._trusted`), so both routes keep the same modes.
     """
-    import dataclasses  # noqa: PLC0415
-
     res = sliced_eigsh(matrices.stiffness, matrices.mass, cutoff_hz=cutoff_hz, workers=workers,
                        max_roots=max_roots, n_per_slice=n_per_slice)
     lam = res.eigenvalues
@@ -378,9 +379,6 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
         Modes from MYSTRAN's A-set K, M with scipy (:mod:`.eigen_scipy`; also writes ``matrices.npz``) or
         from MYSTRAN SOL 103 slices (:mod:`.eigen`).
     """
-    from activemirror.fem_import.reference import figures as figs  # noqa: PLC0415 (matplotlib only when asked)
-    from activemirror.fem_import.reference.info import model_info  # noqa: PLC0415
-
     if eigen_solver not in EIGEN_SOLVERS:
         raise ConfigError(f"eigen_solver = {eigen_solver!r}: use one of {EIGEN_SOLVERS}")
     out_dir = Path(out_dir)
@@ -423,11 +421,11 @@ def build_reference_model(preset: str = "coarse", *, hinge: str = "baseline", pe
                                     geometry=geometry)
     del modal
     save_femodel(model, out_dir / FEMODEL_FILE)
-    components.save_components(rd, model, out_dir / components.COMPONENTS_FILE)
+    save_components(rd, model, out_dir / COMPONENTS_FILE)
     info = model_info(out_dir, model=model, deck=rd)
     (out_dir / "info.json").write_text(json.dumps(info, indent=1))
     if figures:
-        figs.write_all(rd, model, info, out_dir)
+        write_figures(rd, model, info, out_dir)
     python_cpu = time.process_time() - cpu0 - eigen_own_cpu
     static_cpu = mystran_cpu_s(static_run)
     atomic_write_text(record, json.dumps({

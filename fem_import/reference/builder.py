@@ -15,9 +15,8 @@ import math
 import re
 
 import numpy as np
-from pyNastran.bdf.field_writer_8 import print_float_8
 
-from activemirror.fem_import._pynastran import new_bdf
+from activemirror.fem_import._pynastran import new_bdf, print_float_8
 from activemirror.fem_import.reference.params import Material
 
 __all__ = ["COMPONENTS", "component_index", "DeckBuilder", "tube", "rod", "as_written"]

@@ -8,6 +8,9 @@ import logging
 import sys
 from pathlib import Path
 
+from activemirror.fem_import.reference.build import build_reference_model
+from activemirror.fem_import.reference.info import format_info, model_info
+
 __all__ = ["register"]
 
 logger = logging.getLogger(__name__)
@@ -59,8 +62,6 @@ def register(subparsers) -> None:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from activemirror.fem_import.reference.build import build_reference_model  # noqa: PLC0415
-
     hinge = args.hinge if args.petal_hinge_hz is None and args.hinge_stiffness is None else "baseline"
     path = build_reference_model(args.preset, hinge=hinge, petal_hinge_hz=args.petal_hinge_hz,
                                  hinge_stiffness=args.hinge_stiffness, out_dir=args.out,
@@ -70,8 +71,6 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
-    from activemirror.fem_import.reference.info import format_info, model_info  # noqa: PLC0415
-
     info = model_info(args.dir)
     if args.json:
         sys.stdout.write(json.dumps(info, indent=1) + "\n")

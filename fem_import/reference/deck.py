@@ -31,7 +31,6 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 from activemirror.fem_import.deck import deck_text
-from activemirror.fem_import.reference import structure
 from activemirror.fem_import.reference.builder import (
     COMPONENTS,
     DeckBuilder,
@@ -44,6 +43,7 @@ from activemirror.fem_import.reference.eigen import SKIP_OFFDIAG_GENMASS
 from activemirror.fem_import.reference.layout import central_layout, petal_azimuth, petal_layout
 from activemirror.fem_import.reference.mesh import SurfaceMesh, ring_mesh
 from activemirror.fem_import.reference.params import ALUMINIUM, STEEL, Material, ReferenceParams
+from activemirror.fem_import.reference.structure import baffle, central_body, solar_panels, spike
 
 __all__ = ["ReferenceDeck", "build_deck", "modal_deck_text", "static_deck_text", "SPOINT_BASE", "petal_hinge_inertia"]
 
@@ -264,12 +264,12 @@ def build_deck(p: ReferenceParams) -> ReferenceDeck:
     optics = _optics(b, p)
     central = optics["surfaces"][0]
     points = _hinge_points(p, optics["offset"])
-    body = structure.central_body(b, p, points, central["backplane"], central["bp_mesh"])
+    body = central_body(b, p, points, central["backplane"], central["bp_mesh"])
     stiffness, inertia, pairs = _hinges(b, p, optics, body["hinge_grids"])
-    special = structure.spike(b, p, central["backplane"], central["bp_mesh"], body["spike_feet"], optics["offset"])
+    special = spike(b, p, central["backplane"], central["bp_mesh"], body["spike_feet"], optics["offset"])
     special["hinge_pairs"] = pairs
-    structure.solar_panels(b, p, body["bus_grids"])
-    structure.baffle(b, p, body["bus_grids"])
+    solar_panels(b, p, body["bus_grids"])
+    baffle(b, p, body["bus_grids"])
     ids, xyz, comp, mass = b.arrays()
     acts = optics["actuators"]
     n_act = len(acts["stinger"])

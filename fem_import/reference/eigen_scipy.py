@@ -51,6 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
+from threadpoolctl import threadpool_limits
 
 from activemirror.errors import SolverRunError
 
@@ -239,8 +240,6 @@ def _solve_slice(task):
     multiple root, or roots a first run skipped, are then the nearest roots left) and the result is the
     Rayleigh–Ritz union of both sets.
     """
-    from threadpoolctl import threadpool_limits  # noqa: PLC0415
-
     sigma, n_roots, seed, *rest = task
     deflate = rest[0] if rest else None
     k, m = _SHARED["K"], _SHARED["M"]

@@ -11,7 +11,11 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
+import meshio
 import numpy as np
+from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
 __all__ = ["write_all", "actuator_map", "write_vtu"]
 
@@ -20,13 +24,9 @@ logger = logging.getLogger(__name__)
 _N_VTU_MODES = 30
 
 
-def _plt():
-    import matplotlib  # noqa: PLC0415
-
+def _agg() -> None:
+    """Draw off-screen (the Agg backend), as the figures are only written to files."""
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    return plt
 
 
 def _cells(model) -> dict:
@@ -45,7 +45,7 @@ def _cells(model) -> dict:
 
 def actuator_map(rd, path: Path) -> None:
     """Actuator positions and numbers on the seven mirrors (study Fig. 2a)."""
-    plt = _plt()
+    _agg()
     m = rd.params.mirror
     fig, ax = plt.subplots(figsize=(8, 8))
     t = np.linspace(0, 2 * np.pi, 361)
@@ -71,7 +71,7 @@ def actuator_map(rd, path: Path) -> None:
 
 
 def _mesh_top(model, path: Path) -> None:
-    plt = _plt()
+    _agg()
     cells = _cells(model)
     xyz = model.grid_xyz
     fig, axes = plt.subplots(1, 2, figsize=(14, 7))
@@ -99,8 +99,6 @@ def _lines_3d(ax, model, shape=None, scale=0.0, color="0.3", lw=0.3) -> None:
             segs += [xyz[c[:, [i, (i + 1) % c.shape[1]]]] for i in range(c.shape[1])]
     if "line" in cells:
         segs.append(xyz[cells["line"]])
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection  # noqa: PLC0415
-
     ax.add_collection3d(Line3DCollection(np.concatenate(segs), colors=color, linewidths=lw))
     lo, hi = model.grid_xyz.min(axis=0), model.grid_xyz.max(axis=0)
     mid, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
@@ -114,7 +112,7 @@ def _lines_3d(ax, model, shape=None, scale=0.0, color="0.3", lw=0.3) -> None:
 
 def _petal_mode_figure(model, mode: int, path: Path) -> None:
     """Top views of the axial displacement of the mirrors and the back-planes in one mode (cf. study Fig. 3)."""
-    plt = _plt()
+    _agg()
     cells = _cells(model)
     tri = cells["triangle"]
     xyz = model.grid_xyz
@@ -139,7 +137,7 @@ def _petal_mode_figure(model, mode: int, path: Path) -> None:
 
 def _spike_mode_figure(model, mode: int, path: Path) -> None:
     """Side view (x–z and y–z) of the beam elements and the optics' outline, undeformed and deformed."""
-    plt = _plt()
+    _agg()
     cells = _cells(model)
     lines = cells["line"]
     xyz = model.grid_xyz
@@ -163,8 +161,6 @@ def _spike_mode_figure(model, mode: int, path: Path) -> None:
 
 def write_vtu(model, path: Path) -> None:
     """Mesh with component ids and the first mode shapes as point data (meshio VTU)."""
-    import meshio  # noqa: PLC0415
-
     cells = _cells(model)
     point_data = {"component": model.grid_component.astype(np.int32)}
     n = min(_N_VTU_MODES, model.modes.count)
@@ -181,7 +177,7 @@ def write_all(rd, model, info: dict, out_dir: Path) -> None:
     fig_dir.mkdir(parents=True, exist_ok=True)
     actuator_map(rd, fig_dir / "actuator_map.png")
     _mesh_top(model, fig_dir / "mesh_top.png")
-    plt = _plt()
+    _agg()
     fig = plt.figure(figsize=(9, 8))
     _lines_3d(fig.add_subplot(projection="3d"), model)
     fig.savefig(fig_dir / "mesh_3d.png", dpi=110, bbox_inches="tight")
