@@ -10,6 +10,11 @@ The pipeline is the folder layout (all quantities in SI units: m, kg, s, N, rad,
 ``studies``        YAML-configured campaigns, what-ifs and sweeps.
 """
 
+import logging
+
 __version__ = "0.1.0"
 
 __all__ = ["__version__"]
+
+# A library logs, the application decides what is shown: without a configured handler nothing is printed.
+logging.getLogger("activemirror").addHandler(logging.NullHandler())
