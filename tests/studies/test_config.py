@@ -110,7 +110,7 @@ def test_load_study_refuses_a_file_with_variants_and_plant_is_validated(tmp_path
 
 
 def test_feedforward_stiffness_is_an_alias_of_controller_stiffness(tmp_path):
-    """Issue 8 names the identified K̄_I of a study ``feedforward.stiffness: PATH``; ours is controller.stiffness.
+    """``feedforward.stiffness: PATH`` (the identified K̄_I of a study) is an alias of controller.stiffness.
     Both spellings give the same config, in a file, in variants and as a dotted (sweep) path."""
     from activemirror.studies.setup.config import load_study_file
 
