@@ -1,4 +1,4 @@
-"""Reduced structural models built from an :class:`~activemirror.fem_import.model.FEModel` (issue 4).
+"""Reduced structural models built from an :class:`~activemirror.fem_import.model.FEModel`.
 
 Three reductions, each checked against the full finite-element solution:
 
@@ -9,16 +9,16 @@ Three reductions, each checked against the full finite-element solution:
 * :func:`craig_bampton_reduce` / :func:`component_models` — fixed-interface component models for Exudyn's
   ``ObjectFFRFreducedOrder`` (shared/notes/exudyn.md §2.1), with :func:`assemble_components` to check them;
   a one-body structure (no connectors) gets the Guyan masters as its boundary (:func:`master_boundary_model`).
-  A deck's matrices are prepared for the split (RBE2s, condensed connector grids) by
-  :mod:`~activemirror.fem_import.reduction.component_prep`.
+  A deck's matrices are prepared for the split (RBE2s, condensed connector grids) by :func:`prepare_components`.
 
 K and M come as :class:`FEMatrices` (sparse, labelled ``(id, component)``): from MYSTRAN through
-:mod:`activemirror.fem_import.reduction.nastran` (sparse A-set printout, G-set OUTPUT4, SOL 31 Guyan
-matrices), or from any other source. :mod:`~activemirror.fem_import.reduction.report` measures every model
+:mod:`~activemirror.fem_import.reduction.nastran` (:func:`deck_matrices`: sparse A-set printout; G-set
+OUTPUT4, SOL 31 Guyan matrices), or from any other source. :func:`reduction_report` measures every model
 against the full FE solution; :mod:`~activemirror.fem_import.reduction.cli` is ``activemirror reduce``;
 :mod:`~activemirror.fem_import.reduction.examples` builds the toy models the tests use.
 """
 
+from activemirror.fem_import.reduction.component_prep import PreparedComponents, prepare_components
 from activemirror.fem_import.reduction.craig_bampton import (
     AssembledModel,
     ComponentModel,
@@ -38,6 +38,7 @@ from activemirror.fem_import.reduction.guyan import (
 )
 from activemirror.fem_import.reduction.master_boundary import master_boundary_model
 from activemirror.fem_import.reduction.matrices import (
+    MATRICES_FILE,
     FEMatrices,
     actuator_output_map,
     load_matrices,
@@ -46,9 +47,12 @@ from activemirror.fem_import.reduction.matrices import (
     save_matrices,
 )
 from activemirror.fem_import.reduction.modal import ModalModel, ModeSelection, modal_model, select_modes
+from activemirror.fem_import.reduction.nastran import a_set_matrices, deck_matrices
+from activemirror.fem_import.reduction.report import ReductionReport, reduction_report, write_report
 
 __all__ = [
     "FEMatrices",
+    "MATRICES_FILE",
     "save_matrices",
     "load_matrices",
     "rigid_body_modes",
@@ -72,4 +76,11 @@ __all__ = [
     "save_components",
     "load_components",
     "master_boundary_model",
+    "PreparedComponents",
+    "prepare_components",
+    "a_set_matrices",
+    "deck_matrices",
+    "ReductionReport",
+    "reduction_report",
+    "write_report",
 ]
