@@ -22,6 +22,8 @@ from pyNastran.op4.op4 import read_op4  # noqa: E402
 
 __all__ = ["BDF", "OP2", "read_bdf", "read_op2", "read_op4", "print_float_8", "pynastran_log", "new_bdf"]
 
+logger = logging.getLogger(__name__)
+#: pyNastran's own messages go to this logger (the name pyNastran itself would use)
 _LOGGER = logging.getLogger("pyNastran")
 _LEVELS = {"DEBUG": logging.DEBUG, "INFO": logging.INFO, "WARNING": logging.WARNING, "ERROR": logging.ERROR}
 

@@ -7,11 +7,14 @@ components (T1 T2 T3 R1 R2 R3, in each grid's output (CD) frame unless ``frame =
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 
 __all__ = ["POINT_GRID", "POINT_SPOINT", "ModalResult", "StaticResult", "LabeledMatrix"]
+
+logger = logging.getLogger(__name__)
 
 POINT_GRID = 1
 POINT_SPOINT = 2

@@ -6,6 +6,7 @@ Inputs: ``actuator_force`` (n_a) [N], ``attitude_torque`` (3) [N·m]. Outputs: `
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -14,6 +15,8 @@ import numpy as np
 from activemirror.errors import ConfigError
 
 __all__ = ["Signals", "INPUTS", "OUTPUTS"]
+
+logger = logging.getLogger(__name__)
 
 INPUTS = ("actuator_force", "attitude_torque")
 OUTPUTS = ("actuator_displacement", "attitude", "los_points")

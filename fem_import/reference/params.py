@@ -13,6 +13,7 @@ the azimuth φ_k = (k − 1)·60° measured from +x.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from dataclasses import dataclass, field
 
@@ -32,6 +33,8 @@ __all__ = [
     "HINGE_OPTIONS",
     "reference_params",
 ]
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
