@@ -6,13 +6,13 @@ on the modal engine, plus a step response on the Exudyn FFRF system; writes resu
 and a summary table (markdown) under the output folder.
 
 The Exudyn FFRF step: the FFRF system of the standard model (17 Craig–Bampton bodies, interface-reduced by
-:func:`~activemirror.exudyn_model.interface.reduce_interfaces` to about 640 coordinates) costs about 40–55 s CPU
-per simulated second here (``benchmarks/bench_exudyn.py``). The demo runs on it one command step of the study's
-length, :data:`FFRF_STEP_S` = 0.5 s, 1 µm on all actuators with the command/force shaping at 4 Hz (Table 2: the
-shaped rise lasts half the step), and the same step on the modal engine beside it, so that the two rows compare
-like with like; the FFRF row also gives the largest |FFRF − modal| actuator displacement difference. The FFRF
-bodies are cached per model (deck hash), see :mod:`.plants`. ``--ffrf-step-s`` chooses another step length (the
-shaping follows at 2/step Hz).
+:func:`~activemirror.exudyn_model.interface.reduce_interfaces`) runs far slower than the modal engine
+(``benchmarks/bench_exudyn.py`` measures it), so the demo runs on it one command step of the study's length,
+:data:`FFRF_STEP_S` = 0.5 s, 1 µm on all actuators with the command/force shaping at 4 Hz (Table 2: the shaped
+rise lasts half the step), and the same step on the modal engine beside it, so that the two rows compare like
+with like; the FFRF row also gives the largest |FFRF − modal| actuator displacement difference. The FFRF bodies
+are cached per model (deck hash), see :mod:`.plants`. ``--ffrf-step-s`` chooses another step length (the shaping
+follows at 2/step Hz).
 """
 
 from __future__ import annotations
@@ -27,9 +27,17 @@ import numpy as np
 
 from activemirror.errors import ConfigError
 from activemirror.studies.setup.config import ControllerConfig, HistoryConfig, ModelConfig, StudyConfig
-from activemirror.studies.setup.study import load_model, run_study, summary_table
+from activemirror.studies.setup.plants import study_model_dir
+from activemirror.studies.setup.study import (
+    load_model,
+    run_study,
+    save_figures,
+    simulate_study,
+    summary_table,
+    write_json,
+)
 
-__all__ = ["FFRF_STEP_S", "demo_studies", "run_demo", "with_shaping", "run_shaped_study"]
+__all__ = ["FFRF_STEP_S", "demo_studies", "run_demo", "run_shaped_study"]
 
 logger = logging.getLogger(__name__)
 
@@ -48,64 +56,18 @@ def demo_studies(preset: str, seed: int, random_steps: int = 6) -> tuple[StudyCo
     return step, random
 
 
-def with_shaping(mirror, frequency_hz: float, seed: int = 0):
-    """A copy of ``mirror`` (MirrorController) with command and force shaping at ``frequency_hz`` [Hz].
-
-    The study's shaping lasts half the 0.5 s command step (4 Hz, Table 2); a shorter step needs a faster
-    profile to complete within it.
-    """
-    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-
-    c = mirror.config
-    shaping = dataclasses.replace(c.command_shaping, frequency_hz=float(frequency_hz))
-    force = dataclasses.replace(c.force_shaping, frequency_hz=float(frequency_hz))
-    cfg = dataclasses.replace(c, command_shaping=shaping, force_shaping=force)
-    return MirrorController(cfg, mirror.dt, np.random.default_rng(seed), mirror.groups,
-                            stiffness_n_per_m=mirror.stiffness)
-
-
 def run_shaped_study(config: StudyConfig, out_dir: Path, *, plant: str, fe, model_dir: Path, shaping_hz: float,
                      progress: bool = True) -> tuple[dict, dict]:
     """Run ``config`` like :func:`.study.run_study` with the shaping at ``shaping_hz``; return the summary row
     and the results (:func:`.recorder.read_results`)."""
-    from activemirror.studies.engine.recorder import Recorder, read_results  # noqa: PLC0415
-    from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
-    from activemirror.studies.setup import study  # noqa: PLC0415
-
-    out_dir = Path(out_dir)
-    history = study.make_history(config.history, fe)
-    start = time.perf_counter()
     cpu = time.process_time()
-    if plant == "modal":
-        engine = study.make_plant("modal", fe, config.reduction, out_dir)
-    else:
-        engine = study.study_plant(plant, fe, config, model_dir)
-    build_s = time.perf_counter() - start
-    mirror, attitude = study.make_controllers(config.controller, fe, history.step_s)
-    mirror = with_shaping(mirror, shaping_hz, config.controller.seed)
-    name = study.results_name(config, plant)
-    attrs = {"study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,
-             "deck_hash": fe.deck_hash, "seed_history": config.history.seed, "seed_noise": config.controller.seed,
-             "control_hz": float(config.controller.control_hz), "shaping_hz": float(shaping_hz),
-             "plant_build_s": build_s}
-    path = out_dir / "results" / f"{name}.h5"
-    recorder = Recorder(engine.n_actuators, mirror.dt, history.step_s, decimate=config.output.decimate, path=path,
-                        attrs=attrs, tolerance_m=study.TOLERANCE_M, n_los=getattr(engine, "n_los", 4))
-    start, cpu_run = time.perf_counter(), time.process_time()
-    run_closed_loop(engine, mirror, history, attitude=attitude, recorder=recorder, progress=progress)
-    wall, cpu_run = time.perf_counter() - start, time.process_time() - cpu_run
-    logger.info("%s on the %s plant: %.3f s simulated in %.1f s wall (%.1f s CPU; plant built in %.1f s)", name,
-                plant, history.duration_s, wall, cpu_run, build_s)
-    results = read_results(path)
-    results["attrs"]["wall_per_simulated_s"] = wall / history.duration_s
-    los = study._los_geometry(fe)
-    row = study.summary_row(name, results, los)
-    row["cpu/simulated"] = cpu_run / history.duration_s
-    row["plant build [s]"] = build_s
+    run = simulate_study(config, out_dir, plant=plant, fe=fe, model_dir=model_dir, shaping_hz=shaping_hz,
+                         progress=progress)
+    row = {**run.row, "cpu/simulated": run.cpu_s / run.history.duration_s, "plant build [s]": run.plant_build_s}
     row["total CPU [s]"] = time.process_time() - cpu
-    study._figures(results, name, out_dir / "figures", los, None)
-    study._write_json(out_dir / f"{name}.json", row)
-    return row, results
+    save_figures(run.results, run.name, Path(out_dir) / "figures", run.los, None)
+    write_json(Path(out_dir) / f"{run.name}.json", row)
+    return row, run.results
 
 
 def _ffrf_rows(step: StudyConfig, out_dir: Path, fe, model_dir: Path, step_s: float, progress: bool) -> list[dict]:
@@ -132,8 +94,6 @@ def run_demo(out_dir: Path, *, preset: str = "standard", seed: int = 2007, rando
     ``model-<preset>/`` there); ``reuse_model``: take a ``femodel.h5`` there as it is (:func:`.study.load_model`).
     ``ffrf_step_s``: command step of the Exudyn FFRF run (module docstring).
     """
-    from activemirror.studies.setup.plants import study_model_dir  # noqa: PLC0415
-
     out_dir = Path(out_dir)
     base = Path(model_dir) if model_dir is not None else out_dir
     step, random = demo_studies(preset, seed, random_steps)

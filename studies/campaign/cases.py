@@ -23,12 +23,35 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
+import yaml
+
+import activemirror.studies.campaign.noise_substeps as noise_substeps
+from activemirror.control.presets import mirror_preset, table2
 from activemirror.errors import ConfigError
+from activemirror.fem_import.model import FEMODEL_FILE
+from activemirror.studies.campaign.report import NOISE_METRICS, write_report
 from activemirror.studies.engine.metrics import METRICS
-from activemirror.studies.setup.config import Check, StudyConfig, StudyFile, apply_overrides, load_study_file
+from activemirror.studies.identify.noise_study import NoiseStudyOptions, noise_study
+from activemirror.studies.identify.workflow import IdentifyOptions
+from activemirror.studies.setup.catalogue import (
+    SPECIAL_KINDS,
+    reference_special_files,
+    reference_study_files,
+    special_kind,
+)
+from activemirror.studies.setup.config import (
+    Check,
+    ModelConfig,
+    StudyConfig,
+    StudyFile,
+    apply_overrides,
+    check_from_dict,
+    load_study_file,
+    model_folder,
+)
+from activemirror.studies.setup.study import load_model, run_study_metrics
 
 __all__ = ["NOT_YET", "SPECIAL_KINDS", "NOISE_METRICS", "reference_special_files", "special_kind",
            "run_noise_file", "CaseOutcome", "StudyOutcome", "reference_study_files", "campaign_cases", "evaluate_check",
@@ -39,24 +62,6 @@ logger = logging.getLogger(__name__)
 #: Simulations of §11 that the shipped files cannot express yet, with the reason (none left: the 10 kHz /
 #: 3-sub-step variant of simulation 9 runs as sim09_identification_noise_10khz).
 NOT_YET: dict[str, str] = {}
-
-#: ``kind`` of shipped files that are not closed-loop study configs, run by their own package.
-SPECIAL_KINDS = ("identification_noise",)
-#: Metrics of an identification-noise level (besides :data:`~.metrics.METRICS` names) [unit, description].
-NOISE_METRICS = {
-    "stiffness_frobenius_pct": ("%", "‖K̄_I − K̄‖_F / ‖K̄‖_F of the identified stiffness (eq. (102))"),
-    "stiffness_diagonal_max_pct": ("%", "largest |error| of a diagonal term of K̄_I"),
-    "eq68_floor_nm": ("nm", "static floor that K̄_I's error alone leaves, eq. (68) over the history (n sub-steps: "
-                      "iterated n times per step)"),
-    "fig39_error_end_nm": ("nm", "max_error_end_nm of the same K̄_I in the Table 2 loop at 4 kHz without sub-steps "
-                           "(Fig. 39), beside a run with options control_hz / substeps (Fig. 40)"),
-    "gain_scale": ("-", "Fig. 40 loop: its K_P over Table 2's 4 kHz 1000 N/m (× on K_P, K_Da, K_D2a with gains: "
-                   "stability; studies.noise_substeps)"),
-    "loop_spectral_radius": ("-", "Fig. 40 loop: max |z| of its discrete closed loop at the gains run (< 1: stable)"),
-    "loop_pole_hz": ("Hz", "Fig. 40 loop: frequency of the pole with that |z|"),
-    "gain_margin_met": ("-", "Fig. 40 loop: also stable at gain_margin × the gains run"),
-    "stability_cutoff_hz": ("Hz", "Fig. 40 loop: modes above it residualized in the eigenvalue check"),
-}
 
 #: What ``--quick`` changes in every case (before each file's own ``quick`` overrides).
 QUICK_OVERRIDES = {"model.preset": "coarse", "output.decimate": 20}
@@ -105,36 +110,6 @@ class StudyOutcome:
             checks.append((Check(**fields), c["value"], c["other_value"], c["agree"]))
         return cls(data["name"], data["title"], data["reference"],
                    tuple(CaseOutcome(**c) for c in data["cases"]), tuple(checks))
-
-
-def _shipped_files() -> list[Path]:
-    folder = resources.files("activemirror.studies") / "reference"
-    return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".yaml"))
-
-
-def special_kind(path: Path) -> str | None:
-    """The ``kind`` of a shipped file that is not a closed-loop study config (:data:`SPECIAL_KINDS`), else None."""
-    import yaml  # noqa: PLC0415
-
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError):
-        return None
-    kind = data.get("kind") if isinstance(data, dict) else None
-    if kind is not None and kind not in SPECIAL_KINDS:
-        raise ConfigError(f"{path}: kind = {kind!r}; allowed kinds are {list(SPECIAL_KINDS)} (or no kind: a study)")
-    return kind
-
-
-def reference_study_files() -> list[Path]:
-    """The shipped closed-loop study files (package data ``activemirror.studies/reference/*.yaml`` without a
-    ``kind``), sorted by name."""
-    return [p for p in _shipped_files() if special_kind(p) is None]
-
-
-def reference_special_files() -> list[Path]:
-    """The shipped campaign entries run by another package (``kind`` in :data:`SPECIAL_KINDS`), sorted by name."""
-    return [p for p in _shipped_files() if special_kind(p) is not None]
 
 
 def _validate_checks(study: StudyFile, source: str) -> None:
@@ -208,8 +183,6 @@ def _write_json(path: Path, data) -> None:
 
 def _model_source(model_dir: Path | None, out_dir: Path) -> tuple[Path, str | None]:
     """Where reference models live, and the single ``femodel.h5`` to use when ``model_dir`` holds one."""
-    from activemirror.fem_import.model import FEMODEL_FILE  # noqa: PLC0415
-
     if model_dir is None:
         return out_dir / "models", None
     model_dir = Path(model_dir)
@@ -223,8 +196,6 @@ def _model_source(model_dir: Path | None, out_dir: Path) -> tuple[Path, str | No
 
 def _run_case(cfg: StudyConfig, study_dir: Path, models: dict, model_dir: Path, plant: str | None,
               progress: bool) -> tuple[dict, dict]:
-    from activemirror.studies.setup.study import load_model, run_study_metrics  # noqa: PLC0415
-
     if cfg.model not in models:
         try:
             models[cfg.model] = load_model(cfg.model, model_dir, figures=False, reuse=True)
@@ -287,10 +258,6 @@ _NOISE_OPTIONS = ("levels", "commands", "reference_steps", "precision_steps", "p
 
 def _noise_file(path: Path, quick: bool) -> tuple[dict, dict, tuple]:
     """(header, options, checks) of an ``identification_noise`` file, ``quick`` overrides applied."""
-    import yaml  # noqa: PLC0415
-
-    from activemirror.studies.setup.config import check_from_dict  # noqa: PLC0415
-
     data = yaml.safe_load(Path(path).read_text())
     unknown = sorted(set(data) - set(_NOISE_KEYS))
     if unknown:
@@ -311,9 +278,6 @@ def _noise_file(path: Path, quick: bool) -> tuple[dict, dict, tuple]:
 
 
 def _noise_options(opts: dict, progress: bool):
-    from activemirror.studies.identify.noise_study import NoiseStudyOptions  # noqa: PLC0415
-    from activemirror.studies.identify.workflow import IdentifyOptions  # noqa: PLC0415
-
     ident = IdentifyOptions(progress=False, commands=int(opts.get("commands", 3000)),
                             seed=int(opts.get("seed", 2007)))
     return NoiseStudyOptions(levels=tuple(int(x) for x in opts.get("levels", (0, 1, 2, 3))), identify=ident,
@@ -324,13 +288,12 @@ def _noise_options(opts: dict, progress: bool):
 
 def _operating_loop(opts: dict):
     """The Fig. 40 :class:`~.noise_substeps.OperatingLoop` of a noise file's options (ConfigError names the key)."""
-    from activemirror.studies.campaign.noise_substeps import OperatingLoop  # noqa: PLC0415
-
     shaping, cutoff = opts.get("shaping_hz"), opts.get("stability_cutoff_hz", 400.0)
     try:
-        return OperatingLoop(float(opts.get("control_hz", 4000)), int(opts.get("substeps", 1)),
-                             None if shaping is None else float(shaping), str(opts.get("gains", "stability")),
-                             None if cutoff is None else float(cutoff), float(opts.get("gain_margin", 1.25)))
+        return noise_substeps.OperatingLoop(
+            float(opts.get("control_hz", 4000)), int(opts.get("substeps", 1)),
+            None if shaping is None else float(shaping), str(opts.get("gains", "stability")),
+            None if cutoff is None else float(cutoff), float(opts.get("gain_margin", 1.25)))
     except (TypeError, ValueError) as err:
         if isinstance(err, ConfigError):
             raise ConfigError(f"options: {err}") from err
@@ -346,10 +309,8 @@ def _loop_metrics(stability) -> dict:
 
 def _precision_range(result, range_m: float) -> dict[int, dict]:
     """``sensor_range_exceeded`` per level of a noise study, over the runs' stored (decimated) samples."""
-    from activemirror.studies.campaign.noise_substeps import sensor_range_fraction  # noqa: PLC0415
-
-    return {r.level: {"sensor_range_exceeded": sensor_range_fraction(r.precision, result.positions_m, result.step_s,
-                                                                     range_m)} for r in result.levels}
+    return {r.level: {"sensor_range_exceeded": noise_substeps.sensor_range_fraction(
+        r.precision, result.positions_m, result.step_s, range_m)} for r in result.levels}
 
 
 def _level_metrics(summary: dict, wall_s: float) -> dict:
@@ -369,9 +330,6 @@ def run_noise_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
 
     A failure (model, identification) is recorded in every level's case, as :func:`run_study_file` does.
     """
-    from activemirror.studies.setup.config import ModelConfig  # noqa: PLC0415
-    from activemirror.studies.setup.study import load_model, model_folder  # noqa: PLC0415
-
     data, opts, checks = _noise_file(path, quick)
     if set(_LOOP_OPTIONS) & set(opts):
         _operating_loop(opts)  # a bad loop option is the file's error, raised before any run
@@ -388,14 +346,11 @@ def run_noise_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
             if cfg not in models:
                 models[cfg] = load_model(cfg, model_dir, figures=False, reuse=True)
             folder = model_folder(cfg, model_dir)
-        from activemirror.control.presets import mirror_preset, table2  # noqa: PLC0415
-        from activemirror.studies.identify.noise_study import noise_study  # noqa: PLC0415
 
         if set(_LOOP_OPTIONS) & set(opts):  # Fig. 40: operating loop at another rate (studies.noise_substeps)
-            from activemirror.studies.campaign.noise_substeps import noise_study_at  # noqa: PLC0415
-
             loop = _operating_loop(opts)
-            result, fig39, stability = noise_study_at(folder, study_dir, _noise_options(opts, progress), loop)
+            result, fig39, stability = noise_substeps.noise_study_at(folder, study_dir,
+                                                                     _noise_options(opts, progress), loop)
             loop_note = f"Fig. 40 loop at {loop.control_hz:g} Hz, {loop.substeps} sub-steps: {stability.describe()}"
             extra = {r.level: {"fig39_error_end_nm": r.max_error_m * 1e9, **_loop_metrics(stability)}
                      for r in fig39.levels}
@@ -481,8 +436,6 @@ def run_campaign(out_dir: Path, *, model_dir: Path | None = None, preset: str | 
         Keep the studies already in ``out_dir`` that ran from the same file (hash) with the same settings and
         had no failed case.
     """
-    from activemirror.studies.campaign.report import write_report  # noqa: PLC0415
-
     out_dir = Path(out_dir)
     files = list(files) if files is not None else reference_study_files() + reference_special_files()
     if only:

@@ -20,9 +20,25 @@ from activemirror.atomic import atomic_write_text
 from activemirror.studies.engine import figures
 from activemirror.studies.engine.metrics import METRICS
 
-__all__ = ["write_report", "expected_text", "format_value"]
+__all__ = ["NOISE_METRICS", "write_report", "expected_text", "format_value"]
 
 logger = logging.getLogger(__name__)
+
+#: Metrics of an identification-noise level (besides :data:`~.metrics.METRICS` names) [unit, description].
+NOISE_METRICS = {
+    "stiffness_frobenius_pct": ("%", "‖K̄_I − K̄‖_F / ‖K̄‖_F of the identified stiffness (eq. (102))"),
+    "stiffness_diagonal_max_pct": ("%", "largest |error| of a diagonal term of K̄_I"),
+    "eq68_floor_nm": ("nm", "static floor that K̄_I's error alone leaves, eq. (68) over the history (n sub-steps: "
+                      "iterated n times per step)"),
+    "fig39_error_end_nm": ("nm", "max_error_end_nm of the same K̄_I in the Table 2 loop at 4 kHz without sub-steps "
+                           "(Fig. 39), beside a run with options control_hz / substeps (Fig. 40)"),
+    "gain_scale": ("-", "Fig. 40 loop: its K_P over Table 2's 4 kHz 1000 N/m (× on K_P, K_Da, K_D2a with gains: "
+                   "stability; studies.noise_substeps)"),
+    "loop_spectral_radius": ("-", "Fig. 40 loop: max |z| of its discrete closed loop at the gains run (< 1: stable)"),
+    "loop_pole_hz": ("Hz", "Fig. 40 loop: frequency of the pole with that |z|"),
+    "gain_margin_met": ("-", "Fig. 40 loop: also stable at gain_margin × the gains run"),
+    "stability_cutoff_hz": ("Hz", "Fig. 40 loop: modes above it residualized in the eigenvalue check"),
+}
 
 _FIGURES = (("shape", "commanded mirror shape"), ("response", "response"), ("step_error", "maximum error per step"),
             ("forces", "feedforward vs PD²"), ("control_force", "control force"), ("los", "line of sight"))
@@ -41,8 +57,6 @@ def format_value(value) -> str:
 
 def _unit(metric: str) -> str:
     """Unit of a check's metric: :data:`~.metrics.METRICS`, else the identification-noise metrics."""
-    from activemirror.studies.campaign.cases import NOISE_METRICS  # noqa: PLC0415
-
     return METRICS.get(metric, NOISE_METRICS.get(metric, ("-",)))[0]
 
 

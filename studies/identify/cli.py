@@ -12,11 +12,13 @@ the error table (and, with ``--precision-steps``, the closed-loop precision with
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import sys
 from pathlib import Path
 
 from activemirror.errors import ConfigError
+from activemirror.studies.identify.noise_study import NoiseStudyOptions, format_noise_table, noise_study
 from activemirror.studies.identify.workflow import (
     FULL_CUTOFF_HZ,
     SIMULATED_CUTOFF_HZ,
@@ -101,10 +103,6 @@ def _levels(text: str) -> tuple[int, ...]:
 
 
 def _noise_study_command(args: argparse.Namespace, opts: IdentifyOptions) -> int:
-    import dataclasses  # noqa: PLC0415
-
-    from activemirror.studies.identify.noise_study import NoiseStudyOptions, format_noise_table, noise_study  # noqa: PLC0415
-
     if args.method != "static":
         raise ConfigError("--noise-study identifies by the static-response approach (§11); drop --method simulated")
     study = NoiseStudyOptions(levels=_levels(args.levels), identify=dataclasses.replace(opts, progress=False),

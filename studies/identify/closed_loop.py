@@ -27,8 +27,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from activemirror.control.attitude import AttitudeController
+from activemirror.control.config import DynamicFeedforwardConfig, StaticFeedforwardConfig
+from activemirror.control.mirror import MirrorController
+from activemirror.control.presets import table1, table2
 from activemirror.identification.simulated import SettledAverages
 from activemirror.identification.static_response import NoiseModel, SteadyData, noise_level
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 
 __all__ = ["pre_operational_config", "attitude_controller", "simulated_run", "simulated_data", "reference_noise",
            "saturation_free_actuator", "PrecisionRun", "closed_loop_precision", "static_error_prediction"]
@@ -49,8 +56,6 @@ def pre_operational_config(config, level: int, step_s: float):
     step_s : float
         Command step [s]; the command and force profiles last half of it (Table 2: 4 Hz for 0.5 s).
     """
-    from activemirror.control.config import DynamicFeedforwardConfig, StaticFeedforwardConfig  # noqa: PLC0415
-
     noise = noise_level(level)
     sensor = dataclasses.replace(config.sensor, noise_std_m=noise.sigma_p_m,
                                  bits=None if level == 0 else config.sensor.bits)
@@ -69,9 +74,6 @@ def attitude_controller(modal, rng: np.random.Generator, *, noise: bool = True):
 
     ``noise=False`` removes its angle and torque noise (noise level 0, "without Gaussian noises", §11).
     """
-    from activemirror.control.attitude import AttitudeController  # noqa: PLC0415
-    from activemirror.control.presets import table1  # noqa: PLC0415
-
     if modal.outputs.sizes[modal.outputs.names.index("attitude")] != 3:
         return None
     att = table1()
@@ -82,11 +84,6 @@ def attitude_controller(modal, rng: np.random.Generator, *, noise: bool = True):
 
 def _settled_run(fe, modal, p_req: np.ndarray, *, level: int, step_s: float, settle_fraction: float,
                  rng: np.random.Generator, keep_samples: bool, progress: bool, name: str) -> SettledAverages:
-    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-    from activemirror.control.presets import table2  # noqa: PLC0415
-    from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
-    from activemirror.studies.engine.runner import CommandHistory, run_closed_loop  # noqa: PLC0415
-
     preset = table2(4000)
     config = pre_operational_config(preset.config, level, step_s)
     mirror = MirrorController(config, preset.dt_s, rng, fe.actuators.group)
@@ -206,12 +203,6 @@ def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, history, *, 
     The default operating controller is Table 2 at 4 kHz: level-1 sensor and actuator noise, 16-bit converters,
     incremental static and constant dynamic feedforward, half-sample delay with eq. (63) compensation.
     """
-    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-    from activemirror.control.presets import table2  # noqa: PLC0415
-    from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
-    from activemirror.studies.engine.recorder import Recorder  # noqa: PLC0415
-    from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
-
     if operating is None:
         preset = table2(4000)
         operating = (preset.dt_s, preset.config)

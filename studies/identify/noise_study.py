@@ -27,12 +27,17 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
+import h5py
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from tqdm import tqdm
 
 from activemirror.control.requirements import PRECISION_M
 from activemirror.errors import ConfigError
 from activemirror.identification.metrics import StiffnessErrors, stiffness_errors
 from activemirror.identification.static_response import NoiseModel, noise_level
+from activemirror.studies.engine.histories import random_shapes
 from activemirror.studies.identify.closed_loop import (
     PrecisionRun,
     closed_loop_precision,
@@ -46,6 +51,7 @@ from activemirror.studies.identify.workflow import (
     identify_static,
     load_setup,
 )
+from activemirror.studies.setup.stiffness_file import SCHEMA, SCHEMA_VERSION
 
 __all__ = ["NoiseStudyOptions", "LevelResult", "NoiseStudyResult", "run_noise_study", "noise_study",
            "write_noise_study", "format_noise_table", "TOLERANCE_M"]
@@ -207,13 +213,10 @@ def _level(setup: Setup, opts: NoiseStudyOptions, level: int, p_req, steady, his
 
 def run_noise_study(setup: Setup, opts: NoiseStudyOptions) -> NoiseStudyResult:
     """Run the Fig. 39 sweep on a loaded :class:`~.workflow.Setup` (module docstring for the steps)."""
-    from activemirror.studies.engine.histories import random_shapes  # noqa: PLC0415
-
     seed = opts.identify.seed
     p_req, steady = _commands(opts.identify, setup.plant, setup.fe.actuators.group, np.random.default_rng(seed))
     history = random_shapes(np.random.default_rng([seed, 4]), setup.fe.actuators.count, opts.precision_amplitude_m,
                             opts.precision_steps)
-    from tqdm import tqdm  # noqa: PLC0415
 
     levels = tqdm(opts.levels, desc="noise study", unit="level", disable=not opts.progress, leave=False)
     results = tuple(_level(setup, opts, level, p_req, steady, history) for level in levels)
@@ -237,10 +240,6 @@ def format_noise_table(result: NoiseStudyResult) -> str:
 
 def write_noise_study(result: NoiseStudyResult, out: Path | str) -> dict[str, Path]:
     """Write ``noise_study.h5``, ``noise_study.json`` and ``figures/fig39_noise_study.png`` under ``out``."""
-    import h5py  # noqa: PLC0415
-
-    from activemirror.studies.identify.workflow import SCHEMA, SCHEMA_VERSION  # noqa: PLC0415
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     h5_path, json_path = out / "noise_study.h5", out / "noise_study.json"
@@ -278,10 +277,7 @@ def noise_study(model: Path | str, out: Path | str, opts: NoiseStudyOptions) -> 
 
 def _figure(result: NoiseStudyResult, folder: Path) -> Path:
     """Fig. 39 style: the response of the worst actuator per level, the settled error per step, K̄_I errors."""
-    import matplotlib  # noqa: PLC0415
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
 
     folder.mkdir(parents=True, exist_ok=True)
     worst = result.levels[-1]

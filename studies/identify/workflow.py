@@ -26,10 +26,17 @@ import logging
 from dataclasses import dataclass
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from tqdm import tqdm
 
+import activemirror.studies.identify.closed_loop as closed_loop
 from activemirror.atomic import atomic_write_text
+from activemirror.control.presets import table2
 from activemirror.errors import ConfigError, ModelFileError
+from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
+from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.identification.commands import optimized_commands, random_commands
 from activemirror.identification.least_squares import StiffnessEstimate, check_command_count, identify_ldl
 from activemirror.identification.metrics import (
@@ -48,13 +55,13 @@ from activemirror.identification.static_response import (
     noise_level,
     steady_response,
 )
+from activemirror.studies.engine.histories import random_shapes
+from activemirror.studies.setup.stiffness_file import save_identified
 
-__all__ = ["IdentifyOptions", "IdentifyResult", "Setup", "load_setup", "identify_static", "run_identify",
-           "save_identified", "load_identified", "Identified", "SCHEMA", "SCHEMA_VERSION"]
+__all__ = ["IdentifyOptions", "IdentifyResult", "Setup", "load_setup", "identify_static", "run_identify"]
 
 logger = logging.getLogger(__name__)
 
-SCHEMA, SCHEMA_VERSION = "activemirror.identification", 1
 STROKE_M = 5e-4  # Table 3 actuator stroke / sensor range
 CONTROL_HZ = 4000.0  # Table 2 column of the identification and precision runs
 REFERENCE_STEPS = 4  # §9 reference run: "a few times the command step length"
@@ -130,59 +137,9 @@ class IdentifyResult:
     precision_m: np.ndarray | None
 
 
-@dataclass(frozen=True)
-class Identified:
-    """A stored identification: ``K̄_I`` [N/m], ``F₀`` [N], the actuator SPOINT ids and the run's attributes."""
-
-    stiffness_n_per_m: np.ndarray
-    f0_n: np.ndarray
-    spoint_ids: np.ndarray
-    attrs: dict
-
-
-def save_identified(path: Path, est: StiffnessEstimate, spoint_ids: np.ndarray, attrs: dict,
-                    extra: dict | None = None) -> Path:
-    """Write ``stiffness_n_per_m``, ``f0_n``, ``spoint_ids`` (and ``extra`` arrays) with schema attributes,
-    atomically (a temporary file renamed into place)."""
-    import h5py  # noqa: PLC0415
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w") as h5:
-        h5.attrs.update({"schema": SCHEMA, "schema_version": SCHEMA_VERSION, "method": est.method,
-                         "n_commands": est.n_commands, "rank": est.rank, "condition": est.condition,
-                         **{k: v for k, v in attrs.items() if v is not None}})
-        h5["stiffness_n_per_m"] = est.stiffness_n_per_m
-        h5["f0_n"] = est.f0_n
-        h5["spoint_ids"] = np.asarray(spoint_ids)
-        for name, value in (extra or {}).items():
-            h5[name] = value
-    tmp.replace(path)  # atomic: a reader never sees a half-written file
-    return path
-
-
-def load_identified(path: str | Path) -> Identified:
-    """Read a file of :func:`save_identified`; ModelFileError if missing or of another schema/version."""
-    import h5py  # noqa: PLC0415
-
-    path = Path(path)
-    if not path.is_file():
-        raise ModelFileError(f"identified stiffness file {path} does not exist")
-    with h5py.File(path, "r") as h5:
-        if h5.attrs.get("schema") != SCHEMA or int(h5.attrs.get("schema_version", -1)) != SCHEMA_VERSION:
-            raise ModelFileError(f"{path} is not an {SCHEMA} v{SCHEMA_VERSION} file "
-                                 f"(schema {h5.attrs.get('schema')!r}, version {h5.attrs.get('schema_version')!r})")
-        k, f0, ids = h5["stiffness_n_per_m"][()], h5["f0_n"][()], h5["spoint_ids"][()]
-        attrs = {key: (v.item() if hasattr(v, "item") else v) for key, v in h5.attrs.items()}
-    return Identified(k, f0, ids, attrs)
-
-
 def _model_path(model: Path) -> Path:
     path = Path(model)
     if path.is_dir():
-        from activemirror.fem_import.model import FEMODEL_FILE  # noqa: PLC0415 (no other stage at import time)
-
         path = path / FEMODEL_FILE
     if not path.is_file():
         raise ModelFileError(f"no FE model at {path} (MODEL_DIR must hold femodel.h5, or name the file)")
@@ -226,10 +183,6 @@ class Setup:
 def load_setup(model: Path | str, residualized: bool = True, cutoff_hz: float = FULL_CUTOFF_HZ) -> Setup:
     """Load ``MODEL_DIR/femodel.h5`` (or the file) and build the :class:`Setup` of eq. (99) or (100), with the
     modal engine's elastic modes up to ``cutoff_hz`` [Hz]."""
-    from activemirror.control.presets import table2  # noqa: PLC0415
-    from activemirror.fem_import.model import load_femodel  # noqa: PLC0415
-    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
-
     fe = load_femodel(_model_path(model))
     modal = modal_model(fe, cutoff_hz=cutoff_hz)
     residual, truncated = _flexibilities(fe, modal)
@@ -253,9 +206,8 @@ def identify_static(setup: Setup, opts: IdentifyOptions, noise: NoiseModel, rng:
 def _noise(setup: Setup, opts: IdentifyOptions, rng: np.random.Generator) -> NoiseModel:
     if not opts.sigma_from_run:
         return noise_level(opts.noise)
-    from activemirror.studies.identify.closed_loop import reference_noise  # noqa: PLC0415
 
-    return reference_noise(setup.fe, setup.modal, level=opts.noise, step_s=opts.step_s,
+    return closed_loop.reference_noise(setup.fe, setup.modal, level=opts.noise, step_s=opts.step_s,
                            settle_fraction=opts.settle_fraction, steps=REFERENCE_STEPS, rng=rng,
                            progress=opts.progress)
 
@@ -267,10 +219,6 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
     random shapes of ±``opts.precision_amplitude_m`` (``studies.histories.random_shapes``) and add the result
     to the table, the file (``precision_max_error_m``) and a figure.
     """
-    from tqdm import tqdm  # noqa: PLC0415
-
-    from activemirror.studies.identify.closed_loop import simulated_run  # noqa: PLC0415
-
     bar = tqdm(total=5, desc="identify", unit="phase", disable=not opts.progress, leave=False)
     setup = load_setup(model, opts.residualized, opts.cutoff_hz)
     fe, modal, plant = setup.fe, setup.modal, setup.plant
@@ -283,7 +231,7 @@ def run_identify(model: Path, out: Path, opts: IdentifyOptions) -> IdentifyResul
     if opts.method == "static":
         est, n_avg = identify_static(setup, opts, _noise(setup, opts, rng), rng, p_req, steady)
     else:
-        rec = simulated_run(fe, modal, p_req, level=opts.noise, step_s=opts.step_s,
+        rec = closed_loop.simulated_run(fe, modal, p_req, level=opts.noise, step_s=opts.step_s,
                             settle_fraction=opts.settle_fraction, rng=rng, progress=opts.progress)
         data, n_avg = rec.steady_data(), rec.n_avg
         drift_m = float(np.sqrt(np.mean(rec.window_drift() ** 2)))
@@ -351,25 +299,18 @@ def _modal_attrs(modal, cutoff_hz: float) -> dict:
 
 
 def _precision(setup: Setup, est: StiffnessEstimate, opts: IdentifyOptions):
-    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
-    from activemirror.studies.engine.histories import random_shapes  # noqa: PLC0415
-    from activemirror.studies.identify.closed_loop import closed_loop_precision  # noqa: PLC0415
-
     rng = np.random.default_rng(opts.seed + 1)
     history = random_shapes(rng, setup.fe.actuators.count, opts.precision_amplitude_m, opts.precision_steps)
     # an operating run (fast ±100 µm steps, §11): the modes of §3, not the identification's cut-off
     modal = setup.modal if opts.cutoff_hz >= FULL_CUTOFF_HZ else modal_model(setup.fe, cutoff_hz=FULL_CUTOFF_HZ)
-    return closed_loop_precision(setup.fe, modal, est.stiffness_n_per_m, history, rng=rng,
+    return closed_loop.closed_loop_precision(setup.fe, modal, est.stiffness_n_per_m, history, rng=rng,
                                  lift_saturation=opts.lift_saturation, reference_n_per_m=setup.k_true_n_per_m,
                                  progress=opts.progress)
 
 
 def _figures(folder: Path, est: StiffnessEstimate, k_ref: np.ndarray, errors: StiffnessErrors, label: str,
              precision: np.ndarray | None = None):
-    import matplotlib  # noqa: PLC0415
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
 
     folder.mkdir(parents=True, exist_ok=True)
     idx = np.arange(k_ref.shape[0])

@@ -29,9 +29,24 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg as sla
 
 from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
+from activemirror.exudyn_model.plant import linearized_modes, linearized_system
+from activemirror.fem_import.reduction.modal import modal_model
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import run_closed_loop
+from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
+from activemirror.studies.setup.plants import exudyn_plant, reduced_guyan
+from activemirror.studies.setup.study import (
+    TOLERANCE_M,
+    los_geometry,
+    make_controllers,
+    make_history,
+    with_shaping,
+)
 
 __all__ = ["PLANT_KINDS", "RIGID_HZ", "PlantRow", "ComparisonSettings", "elastic", "modal_plant_data",
            "guyan_plant_data", "ffrf_plant_data", "run_plant", "compare_plants", "comparison_markdown"]
@@ -107,9 +122,6 @@ def _elastic_flexibility(w2: np.ndarray, phi: np.ndarray, b: np.ndarray, c: np.n
 
 def modal_plant_data(fe, *, cutoff_hz: float = 1000.0, damping: float = 0.005):
     """(plant, frequencies [Hz], static actuator flexibility [m/N]) of the modal engine (eq. (24)–(26))."""
-    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
-    from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
-
     model = modal_model(fe, cutoff_hz=cutoff_hz, damping=damping, residualize=True)
     ins, outs = model.inputs.slice("actuator_force"), model.outputs.slice("actuator_displacement")
     n = model.omega.size
@@ -119,10 +131,6 @@ def modal_plant_data(fe, *, cutoff_hz: float = 1000.0, damping: float = 0.005):
 
 def guyan_plant_data(fe, model_dir, *, control_dt_s: float, delay_fraction: float, damping: float = 0.005):
     """(plant, frequencies [Hz], static actuator flexibility [m/N]) of the Guyan path (eq. (41)–(47))."""
-    import scipy.linalg as sla  # noqa: PLC0415
-
-    from activemirror.studies.setup.plants import exudyn_plant, reduced_guyan  # noqa: PLC0415
-
     gm = reduced_guyan(fe, model_dir, damping=damping)
     w2, phi = sla.eigh(0.5 * (gm.K + gm.K.T), 0.5 * (gm.M + gm.M.T))
     flex = _elastic_flexibility(w2, phi, gm.B[:, gm.inputs.slice("actuator_force")],
@@ -142,11 +150,6 @@ def ffrf_plant_data(fe, model_dir, *, control_dt_s: float, delay_fraction: float
     displacements do not depend on the support), outputs linearized by finite differences of the exact
     actuator displacements (as tests/exudyn_model/test_reference_model.py).
     """
-    import scipy.linalg as sla  # noqa: PLC0415
-
-    from activemirror.exudyn_model.plant import linearized_modes, linearized_system  # noqa: PLC0415
-    from activemirror.studies.setup.plants import exudyn_plant  # noqa: PLC0415
-
     plant = exudyn_plant("exudyn", fe, model_dir, control_dt_s=control_dt_s, delay_fraction=delay_fraction,
                          zeta=damping)
     settings = plant.stepper.simulation_settings
@@ -184,29 +187,12 @@ def _static_error(flex: np.ndarray, reference: np.ndarray) -> float:
     return float(np.max(np.linalg.norm(flex - reference, axis=0) / np.linalg.norm(reference, axis=0)))
 
 
-def _los_geometry(fe):
-    from activemirror.fem_import.reduction.modal import model_grids  # noqa: PLC0415
-    from activemirror.studies.engine.los import LineOfSight  # noqa: PLC0415
-
-    _, grids = model_grids(fe, None, None)
-    if len(grids) != 4:
-        return None
-    xyz = fe.grid_xyz[fe.grid_index(grids)]
-    return LineOfSight(xyz[:3], xyz[3])
-
-
 def run_plant(plant, fe, settings: ComparisonSettings, *, warm_up: bool = False) -> dict:
     """Run the comparison's history on ``plant``: end-of-step precision, LOS radii [nm], CPU and wall time per
     simulated second, and the actuator displacement history [m] (every sample).
 
     ``warm_up``: first run a 5 ms step untimed (then ``plant.reset()``), so that the timing leaves out the
     one-time compilation of the modal engine's loop; the Exudyn plants' first Jacobian stays in their time."""
-    from activemirror.studies.demo import with_shaping  # noqa: PLC0415
-    from activemirror.studies.engine.recorder import Recorder  # noqa: PLC0415
-    from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
-    from activemirror.studies.setup.config import ControllerConfig, HistoryConfig  # noqa: PLC0415
-    from activemirror.studies.setup.study import TOLERANCE_M, make_controllers, make_history  # noqa: PLC0415
-
     s = settings
     history = make_history(HistoryConfig(kind=s.kind, amplitude_m=s.amplitude_m, steps=s.steps, step_s=s.step_s,
                                          seed=s.seed), fe)
@@ -214,11 +200,11 @@ def run_plant(plant, fe, settings: ComparisonSettings, *, warm_up: bool = False)
                                         fe, s.step_s)
     mirror = with_shaping(mirror, 2.0 / s.step_s, seed=s.seed)  # half the step, as the study's 4 Hz for 0.5 s
     rec = Recorder(plant.n_actuators, mirror.dt, s.step_s, decimate=1, tolerance_m=TOLERANCE_M,
-                   n_los=getattr(plant, "n_los", 4))
+                   n_los=plant.n_los)
     if warm_up:  # compile the modal engine's fused loop (numba) outside the timed run
         short = make_history(HistoryConfig(kind="step", amplitude_m=s.amplitude_m, steps=1, step_s=0.005), fe)
         run_closed_loop(plant, with_shaping(mirror, 400.0), short, attitude=None, progress=False,
-                        recorder=Recorder(plant.n_actuators, mirror.dt, 0.005, n_los=getattr(plant, "n_los", 4)))
+                        recorder=Recorder(plant.n_actuators, mirror.dt, 0.005, n_los=plant.n_los))
         plant.reset()
     cpu0, wall0 = time.process_time(), time.perf_counter()
     run_closed_loop(plant, mirror, history, attitude=attitude, recorder=rec, progress=False)
@@ -226,7 +212,7 @@ def run_plant(plant, fe, settings: ComparisonSettings, *, warm_up: bool = False)
     out = {"end_of_step_precision_nm": float(np.max(rec.step_metric("max_error_settled_m")) * 1e9),
            "cpu_per_simulated_s": cpu / history.duration_s, "wall_per_simulated_s": wall / history.duration_s,
            "displacement_m": rec.history("displacement_m"), "los_all_nm": float("nan"), "los_end_nm": float("nan")}
-    los = _los_geometry(fe)
+    los = los_geometry(fe)
     if los is not None and rec.history("los_points").size:
         out["los_all_nm"] = float(np.max(np.linalg.norm(los.error(rec.history("los_points")), axis=-1)) * 1e9)
         out["los_end_nm"] = float(np.max(np.linalg.norm(los.error(rec.step_metric("los_points_end")), axis=-1))
@@ -244,8 +230,6 @@ def compare_plants(fe, model_dir, settings: ComparisonSettings = ComparisonSetti
     ConfigError
         For an unknown plant or a model folder that is not a built reference model (:mod:`.plants`).
     """
-    from activemirror.studies.setup.config import ControllerConfig  # noqa: PLC0415
-
     unknown = [p for p in plants if p not in PLANT_KINDS]
     if unknown:
         raise ConfigError(f"plants {unknown}: allowed {list(PLANT_KINDS)}")

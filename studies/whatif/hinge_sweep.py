@@ -27,18 +27,25 @@ import json
 import logging
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError
+from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
+from activemirror.fem_import.reference.params import PRESETS
+from activemirror.studies.engine import figures
+from activemirror.studies.setup.catalogue import reference_study_files
+from activemirror.studies.setup.config import StructureConfig, apply_overrides, load_study_file, replace_path
 from activemirror.studies.setup.hinges import HingePoint, hinge_lines_of, single_dof_frequency, with_hinges
+from activemirror.studies.setup.plants import plant_data_key, reduced_structure
+from activemirror.studies.setup.study import load_model, run_study_metrics
+from activemirror.studies.sweep import dask_map
 from activemirror.studies.whatif.hinge_whatif import hinge_modes
 
 __all__ = ["whatif_points", "base_study", "model_preset", "point_id", "run_point",
-           "modal_reference", "run_whatif", "threshold", "summarize", "summary_markdown", "register", "MODAL_ENGINE_SWEEP_NM", "TOLERANCE_NM"]
+           "modal_reference", "run_whatif", "threshold", "summarize", "summary_markdown", "MODAL_ENGINE_SWEEP_NM", "TOLERANCE_NM"]
 
 logger = logging.getLogger(__name__)
 
@@ -61,9 +68,6 @@ def whatif_points(stiffness_hz=(), damping_ratio=()) -> list[HingePoint]:
 def base_study(steps: int = 1, step_s: float = 0.5, preset: str = "coarse"):
     """§11 simulation 4 (``reference:sim04_rigid_motions``, variant ``baseline_2hz``) on ``preset`` with
     ``steps`` command steps of ``step_s`` [s]."""
-    from activemirror.studies.campaign.cases import reference_study_files  # noqa: PLC0415
-    from activemirror.studies.setup.config import apply_overrides, load_study_file  # noqa: PLC0415
-
     path = next(p for p in reference_study_files() if p.stem == "sim04_rigid_motions")
     cfg = load_study_file(path).variant("baseline_2hz")
     return apply_overrides(cfg, {"model.preset": preset, "history.steps": int(steps), "history.step_s": float(step_s),
@@ -79,8 +83,6 @@ def model_preset(model_dir) -> str:
     ConfigError
         No readable ``build.json`` with a known preset in ``model_dir``.
     """
-    from activemirror.fem_import.reference.params import PRESETS  # noqa: PLC0415
-
     path = Path(model_dir) / "build.json"
     try:
         preset = json.loads(path.read_text())["inputs"]["preset"]
@@ -96,8 +98,6 @@ def model_preset(model_dir) -> str:
 def point_id(point: HingePoint, config) -> str:
     """Hash of the point, the study it runs and the code building the FFRF structure
     (:func:`~.plants.plant_data_key`: a point of another structure is not read back)."""
-    from activemirror.studies.setup.plants import plant_data_key  # noqa: PLC0415
-
     text = json.dumps({"point": dataclasses.asdict(point), "study": dataclasses.asdict(config),
                        "structure": plant_data_key()}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
@@ -110,9 +110,6 @@ def _atomic_json(path: Path, data) -> None:
 def _closed_loop(config, point: HingePoint, fe, model_dir: Path, out_dir: Path, progress: bool, what: dict) -> dict:
     """Run ``config`` on the Exudyn FFRF plant with the petal hinges of ``point`` (``structure`` section of the
     study, :func:`~.study.run_study_metrics`); its :data:`~.metrics.METRICS`."""
-    from activemirror.studies.setup.config import StructureConfig  # noqa: PLC0415
-    from activemirror.studies.setup.study import run_study_metrics  # noqa: PLC0415
-
     changed = dataclasses.replace(config, plant="exudyn", structure=StructureConfig(point.stiffness_hz,
                                                                                     point.damping_ratio))
     _, metrics = run_study_metrics(changed, out_dir, plant="exudyn", fe=fe, progress=progress, model_dir=model_dir,
@@ -126,9 +123,6 @@ def run_point(point: HingePoint, config, model_dir, out_dir, *, closed_loop: boo
 
     A point already finished under ``out_dir`` is read back, not rerun.
     """
-    from activemirror.fem_import.model import FEMODEL_FILE, load_femodel  # noqa: PLC0415
-    from activemirror.studies.setup.plants import reduced_structure  # noqa: PLC0415
-
     model_dir, out_dir = Path(model_dir), Path(out_dir)
     pid = point_id(point, config) + ("" if closed_loop else "-linear")
     done = out_dir / "points" / f"{pid}.json"
@@ -169,9 +163,6 @@ def modal_reference(stiffness_hz, config, models_dir, out_dir) -> dict:
     --petal-hinge-hz F``: the same hinge stiffness k = (2πF)²J in the deck, a new MYSTRAN run), built or reused
     under ``models_dir``: F [Hz] -> its :data:`~.metrics.METRICS` (an independent second method for the Exudyn
     connector what-if)."""
-    from activemirror.studies.setup.config import replace_path  # noqa: PLC0415
-    from activemirror.studies.setup.study import load_model, run_study_metrics  # noqa: PLC0415
-
     out = {}
     for f in stiffness_hz:
         cfg = replace_path(replace_path(config, "model.petal_hinge_hz", float(f)), "name",
@@ -214,15 +205,7 @@ def _map(points, fn, workers: int):
     """``fn(point)`` for every point: here one after the other, or on a Dask ``LocalCluster`` of ``workers``."""
     if workers <= 1 or len(points) <= 1:
         return [fn(p) for p in points]
-    from dask.distributed import Client, LocalCluster, as_completed  # noqa: PLC0415
-
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
-        futures = {client.submit(fn, p, pure=False): i for i, p in enumerate(points)}
-        out = [None] * len(points)
-        for future in as_completed(futures):
-            out[futures[future]] = future.result()
-    return out
+    return dask_map(points, fn, workers)
 
 
 class _PointRunner:
@@ -359,8 +342,6 @@ _LABELS = {"stiffness_hz": "single-DOF hinge frequency F [Hz] (k = (2πF)²J)",
 
 def _plots(summary: dict, folder: Path) -> None:
     """Metric vs parameter PNGs (the stiffness sweep also vs the lowest linearized hinge mode), atomic."""
-    from activemirror.studies.engine import figures  # noqa: PLC0415
-
     for sweep, params in (("stiffness", ("stiffness_hz", "hinge_hz_min")), ("damping", ("damping_ratio",))):
         rows = [r for r in summary[sweep] if r["status"] == "ok" and r["max_error_end_nm"] is not None]
         for param in params if rows else ():
@@ -373,60 +354,3 @@ def _plots(summary: dict, folder: Path) -> None:
                 path = folder / f"{metric}_vs_{param}.png"
                 tmp = figures.save(fig, path.with_name(f"{path.stem}.{os.getpid()}.tmp.png"))
                 os.replace(tmp, path)
-
-
-# ------------------------------------------------------------------------------------------ command line
-def register(subparsers) -> None:
-    """Add ``activemirror hinge-whatif``."""
-    p = subparsers.add_parser(
-        "hinge-whatif", help="petal-hinge stiffening and hinge dampers on the Exudyn FFRF system (§11 sim. 4)",
-        description="Change the petal hinges of a built reference model's Exudyn FFRF system as connector "
-        "parameters (no new MYSTRAN run): hinge stiffness from the single-DOF target frequency F, k = (2πF)²J "
-        "(J: the petal inertia booked by the deck), and/or a rotational hinge damper from the single-DOF damping "
-        "ratio ζ, c = 2ζ√(kJ), at the model's stiffness. Per point: the linearized hinge modes (frequencies, "
-        "damping ratios) and the closed-loop rigid-motion history of §11 simulation 4 (±0.5 mm, 0.5 s steps) "
-        "with its end-of-step error and settling fraction; OUT/summary.md/.json name the value from which ±200 "
-        "nm is met. The FFRF system runs far slower than the modal engine (--linear-only: the modes alone).")
-    src = p.add_mutually_exclusive_group()
-    src.add_argument("--model-dir", type=Path, default=None, metavar="DIR",
-                     help="a reference model folder (femodel.h5, components.h5, deck/) with baseline hinges")
-    src.add_argument("--preset", choices=("coarse", "standard", "fine"), default=None,
-                     help="build (or reuse) this baseline reference preset under OUT/model-<preset> (default coarse)")
-    p.add_argument("--stiffness-hz", type=float, nargs="+", default=(), metavar="F",
-                   help="single-DOF hinge frequencies to sweep [Hz], e.g. 6 12 20 30")
-    p.add_argument("--damping-ratio", type=float, nargs="+", default=(), metavar="Z",
-                   help="single-DOF hinge damping ratios at the model's stiffness, e.g. 0.05 0.2 0.5")
-    p.add_argument("--steps", type=int, default=1, metavar="N", help="command steps per point (default 1)")
-    p.add_argument("--step-s", type=float, default=0.5, metavar="S", help="command step [s] (default 0.5, §11)")
-    p.add_argument("--linear-only", action="store_true", help="only the linearized hinge modes (seconds per point)")
-    p.add_argument("--compare-modal", type=Path, default=None, metavar="DIR",
-                   help="also run the stiffness points on the modal engine of FE models rebuilt per target (built or "
-                   "reused under DIR as model-<preset>-<F>hz)")
-    p.add_argument("--workers", type=int, default=1, metavar="N",
-                   help="points in parallel on a Dask LocalCluster of N processes (default 1: one after the other)")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (re-running resumes)")
-    p.set_defaults(func=_command)
-
-
-def _command(args) -> int:
-    import sys  # noqa: PLC0415
-
-    from activemirror.studies.setup.config import ModelConfig  # noqa: PLC0415
-    from activemirror.studies.setup.study import load_model, model_folder  # noqa: PLC0415
-
-    if args.steps < 1 or not args.step_s > 0 or args.workers < 1:
-        raise ConfigError(f"hinge-whatif: --steps {args.steps}, --step-s {args.step_s}, --workers {args.workers}: "
-                          "all must be positive")
-    points = whatif_points(args.stiffness_hz, args.damping_ratio)
-    preset = args.preset or ("coarse" if args.model_dir is None else model_preset(args.model_dir))
-    if args.model_dir is None:
-        cfg = ModelConfig(preset=preset)
-        load_model(cfg, args.out, figures=False, reuse=True)
-        model_dir = model_folder(cfg, args.out)
-    else:
-        model_dir = args.model_dir
-    config = base_study(args.steps, args.step_s, preset=preset)
-    summary = run_whatif(points, config, model_dir, args.out, closed_loop=not args.linear_only, workers=args.workers,
-                         modal_models_dir=args.compare_modal)
-    sys.stdout.write(summary_markdown(summary) + "\n")
-    return 0 if all(r["status"] == "ok" for r in summary["stiffness"] + summary["damping"]) else 1

@@ -14,7 +14,8 @@ from activemirror.errors import ConfigError, ModelFileError
 from activemirror.fem_import.model import save_femodel
 from activemirror.fem_import.reduction.examples import toy_satellite
 from activemirror.studies.identify.cli import register
-from activemirror.studies.identify.workflow import IdentifyOptions, load_identified, run_identify
+from activemirror.studies.identify.workflow import IdentifyOptions, run_identify
+from activemirror.studies.setup.stiffness_file import load_identified
 
 
 @pytest.fixture(scope="module")

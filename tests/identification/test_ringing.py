@@ -32,10 +32,10 @@ from activemirror.identification import noise_level, random_commands, steady_res
 from activemirror.studies.identify.workflow import (
     SETTLE_RATIO_WARN,
     IdentifyOptions,
-    load_identified,
     load_setup,
     run_identify,
 )
+from activemirror.studies.setup.stiffness_file import load_identified
 
 pytestmark = [pytest.mark.mystran, pytest.mark.slow]
 

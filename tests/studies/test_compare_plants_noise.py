@@ -94,11 +94,10 @@ class _WithoutNext:
 
 def _noise_rms(plant, fe, seed=0):
     """RMS [m] of the noise response (noise run − noise-free run) at the actuators after 0.1 s."""
-    from activemirror.studies.demo import with_shaping
     from activemirror.studies.engine.recorder import Recorder
     from activemirror.studies.engine.runner import run_closed_loop
     from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
-    from activemirror.studies.setup.study import make_controllers, make_history
+    from activemirror.studies.setup.study import make_controllers, make_history, with_shaping
 
     runs = []
     for noisy in (True, False):

@@ -19,7 +19,7 @@ HINGE_GRIDS_PER_PETAL = 2   # deck.py _hinges: two CBUSHes per petal at ±20° (
 
 # ------------------------------------------------------------------------------------------ pure functions
 def test_single_dof_formulas_invert_each_other():
-    from activemirror.studies.whatif.hinge_whatif import (
+    from activemirror.studies.setup.hinges import (
         single_dof_damping,
         single_dof_damping_ratio,
         single_dof_frequency,
@@ -55,7 +55,8 @@ def test_threshold_needs_every_higher_point_to_meet():
 
 def test_bad_points_are_refused():
     from activemirror.errors import ConfigError
-    from activemirror.studies.whatif.hinge_sweep import HingePoint, whatif_points
+    from activemirror.studies.setup.hinges import HingePoint
+    from activemirror.studies.whatif.hinge_sweep import whatif_points
 
     with pytest.raises(ConfigError, match="--stiffness-hz 0.1"):
         HingePoint(0.1)
@@ -92,7 +93,8 @@ def test_summary_names_the_threshold_and_writes_figures(tmp_path):
 
 @pytest.mark.slow
 def test_points_on_two_dask_workers_equal_the_serial_run():
-    from activemirror.studies.whatif.hinge_sweep import HingePoint, _map
+    from activemirror.studies.setup.hinges import HingePoint
+    from activemirror.studies.whatif.hinge_sweep import _map
 
     points = [HingePoint(6.0), HingePoint(20.0), HingePoint(None, 0.3)]
     serial = _map(points, repr, 1)
@@ -102,7 +104,7 @@ def test_points_on_two_dask_workers_equal_the_serial_run():
 def test_cli_registers_hinge_whatif():
     import argparse
 
-    from activemirror.studies.whatif.hinge_sweep import register
+    from activemirror.studies.whatif.cli import register
 
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers(dest="command"))
@@ -119,8 +121,8 @@ def coarse(tmp_path_factory, mystran_exe):
     structure is the one ``run --plant exudyn`` uses (:func:`~activemirror.studies.setup.plants.reduced_structure`)."""
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reference import build_reference_model
+    from activemirror.studies.setup.hinges import hinge_lines_of
     from activemirror.studies.setup.plants import reduced_structure
-    from activemirror.studies.whatif.hinge_whatif import hinge_lines_of
 
     folder = tmp_path_factory.mktemp("coarse_model")
     fe = load_femodel(build_reference_model("coarse", out_dir=folder, figures=False))
@@ -151,7 +153,7 @@ def test_hinge_lines_are_the_deck_hinges(coarse):
 @pytest.mark.mystran
 @pytest.mark.slow
 def test_with_hinges_changes_only_the_hinge_axis_terms(coarse):
-    from activemirror.studies.whatif.hinge_whatif import with_hinges
+    from activemirror.studies.setup.hinges import with_hinges
 
     _, _, structure, hinges = coarse
     k_new, c_new = 3.0 * hinges.stiffness_nm_per_rad, 40.0
@@ -179,7 +181,8 @@ def test_softened_hinge_moves_the_hinge_modes_to_the_single_dof_estimate(coarse,
     structure, 643 coordinates): 3 Hz: 2.885-3.006 Hz (-3.8 % … +0.2 %), 4.5 Hz: 4.294-4.462 Hz (-4.6 % …
     -0.8 %), all six modes with 97-98 % of their strain energy in the hinges. At the baseline 6 Hz the lowest is
     5.678 Hz (-5.4 %), at 20 Hz 16.29 Hz (-19 %): the structure in series; see the rebuilt-FE test below."""
-    from activemirror.studies.whatif.hinge_whatif import hinge_modes, single_dof_stiffness, with_hinges
+    from activemirror.studies.setup.hinges import single_dof_stiffness, with_hinges
+    from activemirror.studies.whatif.hinge_whatif import hinge_modes
 
     _, _, structure, hinges = coarse
     k = single_dof_stiffness(f_target, hinges.inertia_kgm2)
@@ -200,7 +203,8 @@ def test_stiffened_hinge_modes_match_the_rebuilt_fe_model(coarse, tmp_path_facto
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reference import build_reference_model
     from activemirror.fem_import.reference.info import model_info
-    from activemirror.studies.whatif.hinge_whatif import hinge_modes, single_dof_stiffness, with_hinges
+    from activemirror.studies.setup.hinges import single_dof_stiffness, with_hinges
+    from activemirror.studies.whatif.hinge_whatif import hinge_modes
 
     _, _, structure, hinges = coarse
     folder = tmp_path_factory.mktemp("coarse_20hz")
@@ -231,12 +235,8 @@ def test_hinge_damper_gives_the_single_dof_damping_ratio(coarse):
       matrix of the Jacobian difference; within 1 % (measured 3e-4: the share is evaluated at a finite
       amplitude).
     """
-    from activemirror.studies.whatif.hinge_whatif import (
-        hinge_modes,
-        single_dof_damping,
-        single_dof_frequency,
-        with_hinges,
-    )
+    from activemirror.studies.setup.hinges import single_dof_damping, single_dof_frequency, with_hinges
+    from activemirror.studies.whatif.hinge_whatif import hinge_modes
 
     _, _, structure, hinges = coarse
     zeta, k = 0.1, hinges.stiffness_nm_per_rad
@@ -258,12 +258,8 @@ def test_cli_linear_only_and_a_short_closed_loop_point(coarse, tmp_path):
     import h5py
 
     from activemirror.cli import main
-    from activemirror.studies.whatif.hinge_sweep import (
-        HingePoint,
-        base_study,
-        run_point,
-        single_dof_stiffness,
-    )
+    from activemirror.studies.setup.hinges import HingePoint, single_dof_stiffness
+    from activemirror.studies.whatif.hinge_sweep import base_study, run_point
 
     fe, folder, _, hinges = coarse
     out = tmp_path / "linear"
@@ -370,9 +366,10 @@ def test_exudyn_sweep_file_is_the_hinge_whatif_of_the_modal_sweep_file():
     from pathlib import Path
 
     import activemirror.studies as studies
+    from activemirror.studies.setup.hinges import HingeChange, HingePoint
     from activemirror.studies.setup.plants import structure_change_of
     from activemirror.studies.sweep import load_sweep
-    from activemirror.studies.whatif.hinge_sweep import HingeChange, HingePoint, base_study
+    from activemirror.studies.whatif.hinge_sweep import base_study
 
     folder = Path(studies.__file__).parent / "reference" / "sweeps"
     exudyn, modal = (load_sweep(folder / f"hinge_stiffness_{p}.yaml") for p in ("exudyn", "modal"))
@@ -396,8 +393,9 @@ def test_two_point_sweep_over_the_hinge_frequency_equals_the_hinge_whatif(coarse
     points of the same single-DOF frequencies: the two routes (sweep file → study configuration → plant; what-if
     point → connector change) give the same metrics, bit for bit, and the two points differ (a 0.1 s command step
     of the §11 simulation 4 history, for time)."""
+    from activemirror.studies.setup.hinges import HingePoint
     from activemirror.studies.sweep import run_sweep, sweep_from_dict
-    from activemirror.studies.whatif.hinge_sweep import HingePoint, base_study, run_point
+    from activemirror.studies.whatif.hinge_sweep import base_study, run_point
 
     _, folder, _, _ = coarse
     config = base_study(steps=1, step_s=0.1)

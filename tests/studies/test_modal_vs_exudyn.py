@@ -41,13 +41,12 @@ def coarse(tmp_path_factory, mystran_exe):
 def _displacements(kind, fe, folder, step_s, shaping_hz):
     """Actuator displacement history [m] (every 4 kHz sample) of one 1 µm command step on plant ``kind``."""
     from activemirror.fem_import.reduction.modal import modal_model
-    from activemirror.studies.demo import with_shaping
     from activemirror.studies.engine.modal_engine import ModalEngine
     from activemirror.studies.engine.recorder import Recorder
     from activemirror.studies.engine.runner import run_closed_loop
     from activemirror.studies.setup.config import ControllerConfig, HistoryConfig
     from activemirror.studies.setup.plants import exudyn_plant
-    from activemirror.studies.setup.study import make_controllers, make_history
+    from activemirror.studies.setup.study import make_controllers, make_history, with_shaping
 
     history = make_history(HistoryConfig(kind="step", amplitude_m=STEP_M, steps=1, step_s=step_s), fe)
     mirror, attitude = make_controllers(ControllerConfig(noise=False, quantization=False), fe, step_s)
