@@ -23,7 +23,7 @@ COMMAND_MODULES = (
     "activemirror.fem_import.reduction.cli",
     "activemirror.studies.identify.cli",
     "activemirror.studies.cli",
-    "activemirror.studies.whatif.hinge_sweep",
+    "activemirror.studies.whatif.cli",
 )
 
 EXIT_ERROR = 2
