@@ -1,27 +1,18 @@
 """Eigen-solutions of the reference model: MYSTRAN SOL 103 slices against scipy on MYSTRAN's A-set, side by side.
 
-``side-by-side`` (default): the coarse preset's modes up to ``--cutoff-hz`` both ways in one invocation, with
-empty caches (a temporary ``ACTIVEMIRROR_CACHE``), so the ratio does not depend on another time's load:
+Each mode runs its variants in one invocation, so that the ratios compare runs under the same conditions:
 
-* MYSTRAN: :func:`~activemirror.fem_import.reference.eigen.sliced_modes` with ``--roots`` per slice, its CPU
-  time from MYSTRAN's own totals, plus the Python time reading the OP2s;
-* scipy: the one MYSTRAN SOL 101 run that prints KAA/MAA (its CPU from MYSTRAN), the F06 parse, and
-  :func:`~activemirror.fem_import.reference.eigen_scipy.sliced_eigsh` (one worker, CPU of this process);
-* the modes found, the largest relative eigenvalue difference, and the CPU and wall ratios.
-
-``roots``: MYSTRAN CPU time per eigen-slice of the standard deck, roots per slice and two slices at once.
-One shifted Lanczos run (EIGRL N with SIGMA) of the standard deck per setting, all at the same shift, timed by
-MYSTRAN's own CPU total, in one invocation so that the ratios do not depend on another time's machine load:
-
-* ``n`` roots alone for each ``--roots`` value: CPU seconds per root (the slice planner keeps about 0.62 n new
-  roots per slice, whatever n, so the cheapest CPU per root is the best n);
-* two slices of ``--pair`` roots at two shifts at once (one process each, as ``sliced_modes`` with
-  ``workers=2`` runs them), against the same slice alone: the slowdown from sharing the machine.
-
-``refine``: on a stored A-set (``--matrices``, default the standard stiffened-hinge demo model's
-``matrices.npz``), the CPU of one scipy slice (factorisation + ARPACK) against the same slice with the
-Rayleigh–Ritz refinement and the backward-error check that ``sliced_eigsh`` adds, at each ``--shift-hz``, side
-by side in one run (one BLAS thread).
+* ``side-by-side`` (default): the coarse preset's modes up to ``--cutoff-hz`` both ways, with empty caches (a
+  temporary ``ACTIVEMIRROR_CACHE``): MYSTRAN :func:`~activemirror.fem_import.reference.eigen.sliced_modes` (CPU
+  from MYSTRAN's totals, plus reading the OP2s) against the SOL 101 run printing KAA/MAA, its F06 parse and
+  :func:`~activemirror.fem_import.reference.eigen_scipy.sliced_eigsh` (one worker); the modes found, the
+  largest relative eigenvalue difference, the CPU and wall ratios;
+* ``roots``: MYSTRAN CPU per root of one shifted Lanczos run of the standard deck for each ``--roots`` value
+  (the slice planner keeps a fixed share of n new roots per slice, so the cheapest CPU per root is the best
+  n), and two ``--pair`` slices at once against one alone: the slowdown from sharing the machine;
+* ``refine``: on a stored A-set (``--matrices``, default the standard stiffened-hinge demo model's
+  ``matrices.npz``), one scipy slice against the same slice with the Rayleigh–Ritz refinement and the
+  backward-error check of ``sliced_eigsh``, at each ``--shift-hz`` (one BLAS thread).
 
 Runs go to a temporary folder, never to the cache. Usage:
 ``python benchmarks/bench_eigen_slices.py [side-by-side] [--preset coarse] [--cutoff-hz 300] [--roots 150]`` or
@@ -40,15 +31,22 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
+import scipy.sparse.linalg as sla
+from threadpoolctl import threadpool_limits
+
+import activemirror.fem_import.reference.eigen_scipy as es
+from activemirror.fem_import.mystran import run_mystran
+from activemirror.fem_import.reduction.matrices import load_matrices
+from activemirror.fem_import.reference.build import _a_set_matrices
 from activemirror.fem_import.reference.deck import build_deck, modal_deck_text
-from activemirror.fem_import.reference.eigen import mystran_cpu_s
+from activemirror.fem_import.reference.eigen import mystran_cpu_s, mystran_slicer, sliced_modes
+from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh
 from activemirror.fem_import.reference.params import reference_params
 
 
 def _run(text: str, folder: Path, name: str) -> tuple[float, float]:
     """(CPU, wall) [s] of one uncached MYSTRAN run in its own cache folder."""
-    from activemirror.fem_import.mystran import run_mystran  # noqa: PLC0415
-
     t0 = time.perf_counter()
     run = run_mystran(text, name=name, cache=False, cache_dir=folder, timeout_s=1800.0)
     return mystran_cpu_s(run), time.perf_counter() - t0
@@ -56,12 +54,6 @@ def _run(text: str, folder: Path, name: str) -> tuple[float, float]:
 
 def side_by_side(preset: str, cutoff_hz: float, roots: int) -> None:
     """MYSTRAN slices and scipy to ``cutoff_hz`` on one preset, fresh caches, printed side by side."""
-    import numpy as np  # noqa: PLC0415
-
-    from activemirror.fem_import.reference.build import _a_set_matrices  # noqa: PLC0415
-    from activemirror.fem_import.reference.eigen import mystran_slicer, sliced_modes  # noqa: PLC0415
-    from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh  # noqa: PLC0415
-
     p = reference_params(preset)
     rd = build_deck(p)
     print(f"{preset} deck, modes to {cutoff_hz:g} Hz, load average {os.getloadavg()[0]:.2f}")
@@ -98,13 +90,6 @@ def side_by_side(preset: str, cutoff_hz: float, roots: int) -> None:
 
 def refine(matrices: Path, shifts_hz: list[float], roots: int) -> None:
     """CPU of a plain slice and of the refined one (Rayleigh–Ritz + backward errors) at each shift."""
-    import numpy as np  # noqa: PLC0415
-    import scipy.sparse.linalg as sla  # noqa: PLC0415
-    from threadpoolctl import threadpool_limits  # noqa: PLC0415
-
-    from activemirror.fem_import.reduction.matrices import load_matrices  # noqa: PLC0415
-    from activemirror.fem_import.reference import eigen_scipy as es  # noqa: PLC0415
-
     mats = load_matrices(matrices)
     k, m = mats.stiffness.tocsc(), mats.mass.tocsc()
     print(f"{matrices}: {k.shape[0]} DOFs, {roots} roots per slice, load average {os.getloadavg()[0]:.2f}")

@@ -1,11 +1,7 @@
 """Actuators and components of a user's Nastran model.
 
 Actuators follow the reference study's convention (§2): each actuator is a SPOINT defined by an MPC as the
-relative displacement of two grids along the actuator axis,
-
-    S = n · (u_mirror − u_body),
-
-so an MPC ``−1·S + n_x·u_A,1 + n_y·u_A,2 + n_z·u_A,3 − n_x·u_B,1 − …  = 0`` (in any order, with either term
+relative displacement of two grids along the actuator axis, S = n · (u_mirror − u_body), so an MPC ``−1·S + n_x·u_A,1 + n_y·u_A,2 + n_z·u_A,3 − n_x·u_B,1 − …  = 0`` (in any order, with either term
 dependent) makes SPOINT ``S`` the actuator between grids ``A`` and ``B``. The axis n (unit length, basic frame)
 is oriented with its largest component positive; the grid on its positive side is the mirror (stinger) grid.
 
@@ -16,10 +12,9 @@ Components come from a small YAML file mapping names to property ids and/or grid
       petal_1:        {pids: [2], grids: [[5000, 5999]]}
       actuators:      {pids: [10, 11], connector: true}
 
-A grid belongs to the component whose elements use it, or to the component that lists it under ``grids``
-(an explicit listing wins). Components marked ``connector: true`` (springs, stingers joining two bodies) own
-their elements but claim no grids. Anything missing, listed twice or claimed by two components is an error
-naming the ids.
+A grid belongs to the component whose elements use it, or that lists it under ``grids`` (which wins); a
+``connector: true`` component (springs, stingers joining two bodies) owns its elements but claims no grids.
+Anything missing, listed twice or claimed twice is an error naming the ids.
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
 """MYSTRAN-safe Nastran decks written from a pyNastran ``BDF`` built with its card API.
 
-MYSTRAN 18 silently skips cards it does not know and mis-handles a few it does (see ``shared/notes/mystran.md``),
+MYSTRAN 18 silently skips cards it does not know and mis-handles a few it does (see ``docs/design/mystran.md``),
 so :func:`deck_text` refuses anything outside :data:`SUPPORTED_CARDS` before the solver ever runs, and applies
 the MYSTRAN spelling of what it accepts:
 
 * SPOINT components are written as ``1`` (Nastran's ``0``/blank are fatal in MYSTRAN);
-* one SPOINT per entry (an entry with a continuation fails, MYSTRAN issue #193);
+* one SPOINT per entry (MYSTRAN fails on an SPOINT entry with a continuation);
 * PBUSH continuation keywords (``B``, ``GE``, ``RCV``) stand in field 3;
 * no grounded CELAS, no CONM2 offset in two or more axes
   (its rotational coupling has the wrong sign), MITC4+ quads only on homogeneous PSHELLs (they ignore ``12I/T**3``).
@@ -31,7 +31,7 @@ __all__ = ["SUPPORTED_CARDS", "UNSUPPORTED_ALTERNATIVES", "IGNORED_CARDS", "IGNO
 
 logger = logging.getLogger(__name__)
 
-#: Bulk-data cards verified to work in MYSTRAN 18.0 (shared/notes/mystran.md §1).
+#: Bulk-data cards verified to work in MYSTRAN 18.0 (docs/design/mystran.md §1).
 SUPPORTED_CARDS = frozenset(
     """GRID CORD2R CORD2C CORD2S CQUAD4 CTRIA3 PSHELL PCOMP MAT1 MAT2 MAT8 CBAR PBAR PBARL CROD PROD CONROD
     CBUSH PBUSH CELAS1 CELAS2 CELAS3 CELAS4 PELAS CONM2 CMASS1 CMASS2 PMASS RBE2 RBE3 MPC MPCADD SPOINT SPC SPC1

@@ -266,8 +266,8 @@ def _index_of(all_ids: np.ndarray, ids, what: str) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------- HDF5 file
 
 
-#: Arrays above this many elements are stored uncompressed: full float64 mode shapes on every grid compress by
-#: only ~8 % with gzip, which cost most of the 29 s CPU of writing the standard model (measured).
+#: Arrays above this many elements are stored uncompressed: full float64 mode shapes on every grid hardly
+#: compress with gzip, which would cost most of the time of writing a large model.
 _GZIP_MAX_ELEMENTS = 8_000_000
 
 

@@ -7,7 +7,7 @@ Three reductions, each checked against the full finite-element solution:
 * :func:`guyan_model` — Irons–Guyan static condensation on actuator, bus-rotation and line-of-sight DOFs
   (study §5, eq. (41)–(47));
 * :func:`craig_bampton_reduce` / :func:`component_models` — fixed-interface component models for Exudyn's
-  ``ObjectFFRFreducedOrder`` (shared/notes/exudyn.md §2.1), with :func:`assemble_components` to check them;
+  ``ObjectFFRFreducedOrder`` (docs/design/exudyn.md §2.1), with :func:`assemble_components` to check them;
   a one-body structure (no connectors) gets the Guyan masters as its boundary (:func:`master_boundary_model`).
   A deck's matrices are prepared for the split (RBE2s, condensed connector grids) by :func:`prepare_components`.
 

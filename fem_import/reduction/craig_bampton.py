@@ -9,26 +9,14 @@ element, :math:`K^e_{ii}G_i + K_{ij}G_j = 0` with :math:`G = [[I, -S(x)], [0, I]
 .. math:: K^e_{ii} = -K_{ij}\,G_jG_i^{-1} = -K_{ij}\begin{bmatrix}I & S(x_i - x_j)\\0 & I\end{bmatrix}.
 
 This holds for every rigid-body-invariant two-node element (CBUSH, CBAR, CROD, coincident CELAS) and is
-checked: each component stiffness K_cc − K^conn_cc must annihilate the six rigid-body fields, else
-:class:`NastranImportError`. Mass may not couple components (springs are massless).
+checked on the rigid-body fields (else :class:`NastranImportError`); mass may not couple components.
 
-Reduction (:func:`craig_bampton_reduce`). Boundary DOFs b = all six DOFs of every grid touched by a connector;
-interior i. With constraint modes :math:`\Psi_{ib} = -K_{ii}^{-1}K_{ib}` and fixed-interface modes
-:math:`K_{ii}\Phi = M_{ii}\Phi\Lambda` up to a cutoff, the basis is
-:math:`\Psi = \begin{bmatrix}I & 0\\ \Psi_{ib} & \Phi\end{bmatrix}`, and the reduced matrices ΨᵀKΨ, ΨᵀMΨ are
-computed with the full 6-DOF K and M.
-
-Preparing a deck's matrices for the split (RBE2s, connector grids, DOFs the set lacks):
-:mod:`activemirror.fem_import.reduction.component_prep`.
-
-Exudyn data (shared/notes/exudyn.md §2.1). ``ObjectFFRFreducedOrder`` carries the rigid motion in its frame,
-so its mode basis must not contain rigid-body motion: the six constraint modes of one boundary grid (the
-*frame grid*) are left out, which attaches the frame to that grid (Exudyn's ``excludeRigidBodyMotion``); on a
-body whose attachments are pinned (translations only) six translations of three grids (3-2-1) are left out. The
-remaining columns plus the frame's rigid motion span exactly the Craig–Bampton space. For that basis Ψ₆:
-``mass_matrix_reduced`` = Ψ₆ᵀM₆Ψ₆, ``stiffness_matrix_reduced`` = Ψ₆ᵀK₆Ψ₆, ``Mtt`` = Φ₆ᵀM₆Φ₆,
-``chiU`` = Φ₆ᵀM₆x₆/m, ``inertia_local`` = X₆ᵀM₆X₆, ``mPhitTPsi`` = Φ₆ᵀM₆Ψ₆, ``mXRefTildePsi`` = X₆ᵀM₆Ψ₆,
-with Φ₆ the identity on translation rows, X₆ = [S(x_i); −I] and x₆ the node coordinates (body frame).
+Reduction (:func:`craig_bampton_reduce`): boundary b = all six DOFs of every grid touched by a connector,
+interior i; with :math:`\Psi_{ib} = -K_{ii}^{-1}K_{ib}` and fixed-interface modes
+:math:`K_{ii}\Phi = M_{ii}\Phi\Lambda` up to a cutoff, :math:`\Psi = \begin{bmatrix}I & 0\\ \Psi_{ib} & \Phi\end{bmatrix}`
+and the reduced matrices are ΨᵀKΨ, ΨᵀMΨ. Exudyn's ``ObjectFFRFreducedOrder`` (:func:`component_models`) leaves
+the constraint modes of one frame grid out of its basis (``docs/design/fem_import.md``, "Craig–Bampton
+bodies"). Preparing a deck's matrices for the split: :mod:`activemirror.fem_import.reduction.component_prep`.
 """
 
 from __future__ import annotations

@@ -7,53 +7,15 @@ With the DOFs split into masters d and slaves s (eq. (42)), the slaves follow th
     \tilde K = K_{dd} - K_{ds}K_{ss}^{-1}K_{sd} \quad (44), \qquad
     \tilde M = M_{dd} - M_{ds}K_{ss}^{-1}K_{sd} - K_{ds}K_{ss}^{-1}(M_{sd} - M_{ss}K_{ss}^{-1}K_{sd}) \quad (45),
 
-i.e. :math:`\tilde K = T^TKT`, :math:`\tilde M = T^TMT`. K_ss is factorised once (sparse LU); the slave
-columns of T are solved for all masters at once.
-
-Masters (:class:`MasterSelection`, study §5: "the degrees of freedom ... at the point and in the direction
-of application of the actuators forces"): for each actuator the translation along its axis at both
-attachment grids (mirror and actuator body), or the SPOINT itself where it is a DOF of the matrix set; the
-three bus rotations; the six DOFs of each line-of-sight grid; plus any listed extra DOFs. A translation
-along an actuator axis that is not a basic axis becomes a coordinate by rotating that grid's translations to
-a frame whose first axis is the actuator axis (DOF component label 7; 8 and 9 are the two transverse
-directions). Because the actuator force pairs act on masters only, the Guyan model is exact in statics: its
-actuator flexibility equals K̄⁻¹.
-
-Regular K_ss and mechanisms. K_ss must be positive definite: the masters must hold every rigid-body motion
-and mechanism of the structure. Its entries span many orders of magnitude for reasons of units alone (the
-standard reference model: 0.023 N·m/rad at thin-shell rotations against 2e11 N/m at stingers), so the test
-is made on the Jacobi-scaled :math:`S = D K_{ss} D`, :math:`D = \operatorname{diag}(K_{ss})^{-1/2}` (unit
-diagonal), factorised with diagonal pivots (an LDLᵀ): a pivot of S bounds its smallest eigenvalue from above,
-so a pivot below ``mechanism_tol`` proves a (near-)mechanism, and one above it bounds the amplification of
-round-off in the slave solve by 1/``mechanism_tol``. (A raw LU pivot ratio does not: the standard model's
-K_ss, whose scaled pivots are all above 1e-4, has a raw pivot ratio of 1.4e-15.) The mechanisms themselves are
-the eigenvectors of S with eigenvalues below ``mechanism_tol`` (:func:`slave_mechanisms`); with
-``MasterSelection.hold_mechanisms`` (default) one DOF per mechanism is made a master, chosen by a
-column-pivoted QR of the mechanism shapes so that the chosen DOFs hold all of them, and logged as a warning.
-
-More masters for the dynamics (§5: the Guyan model is exact in statics but represents the dynamics only
-where the slaves, held at the masters, are stiff). The error of the Guyan frequencies is governed by the ratio
-of the frequency to the lowest *fixed-interface* frequency, the lowest natural frequency of the slaves with
-all masters held (the Craig–Bampton modes that Guyan leaves out). ``MasterSelection.slave_cutoff_hz`` adds
-masters until that frequency exceeds the given value: each round computes the fixed-interface modes below the
-cutoff and makes the DOF with the largest kinetic energy :math:`\phi_i (M_{ss}\phi)_i` of each a master
-(the mass-to-stiffness criterion of Henshell and Ong, applied mode by mode). The masters so added are named in
-:attr:`GuyanModel.master_sources` (``"slave mode"``).
-
-Why not MYSTRAN SOL 31 (issue 4 §2 asks for the Nastran way where MYSTRAN allows it). SOL 31 with the masters
-as the SUPORT (R) set gives the same K̃, M̃ (:func:`~activemirror.fem_import.reduction.nastran.sol31_guyan`;
-equal to this route to 1e-12 on the small free-floating test satellite, tests/reduction/test_mystran.py). On the
-coarse reference model (13 934 A-set DOFs, the 387 default masters) MYSTRAN 18 finished the fixed-interface
-eigensolution in about a minute but was still forming the Craig–Bampton matrices when it was stopped after
-3000 s wall (7 min CPU, machine load 15–19), where this route takes 14 s CPU from the A-set printout (which
-MYSTRAN writes in 30 s). ``sol31_guyan`` also has no way to pass on deck cards unknown to pyNastran (the
-reference deck's ``DEBUG``), takes only grid DOFs in basic (no inclined actuator axes, no SPOINT masters), and
-cannot add mechanism or fixed-interface masters, which need K_ss itself. So the Guyan matrices are formed here
-from MYSTRAN's sparse A-set K, M, and SOL 31 stays a cross-check for small models.
-
-Damping (§5: "there is not a simple way to determine the reduced matrix for the structural damping"):
-stiffness-proportional C̃ = βK̃ with β = 2ξ/ω_ref, so that the ratio is ξ at the reference frequency and
-grows linearly with frequency above it; or Rayleigh C̃ = αM̃ + βK̃ with ξ at two frequencies.
+i.e. :math:`\tilde K = T^TKT`, :math:`\tilde M = T^TMT`, K_ss factorised once (sparse LU). Masters
+(:class:`MasterSelection`, study §5): the translation along each actuator axis at both attachment grids (or the
+SPOINT), the three bus rotations, the six DOFs of each line-of-sight grid, any extra DOFs; an inclined actuator
+axis becomes component 7 of a rotated grid frame. The actuator force pairs act on masters only, so the statics
+are exact (K̄⁻¹). A (near-)mechanism of the slaves, a small pivot of the Jacobi-scaled K_ss, gets a master of
+its own (:func:`slave_mechanisms`); ``slave_cutoff_hz`` adds masters until the lowest fixed-interface frequency
+exceeds it (:func:`fixed_interface_masters`). Damping (§5): stiffness-proportional C̃ = βK̃, β = 2ξ/ω_ref, or
+Rayleigh C̃ = αM̃ + βK̃. The mechanism test, the added masters and why K̃, M̃ are formed here rather than by
+MYSTRAN SOL 31: ``docs/design/fem_import.md``, "Guyan condensation".
 """
 
 from __future__ import annotations
@@ -93,10 +55,9 @@ logger = logging.getLogger(__name__)
 AXIAL_COMPONENT = 7
 #: Default reference frequency of the stiffness-proportional damping [Hz]: the 500 Hz controller band (§3).
 DEFAULT_REFERENCE_HZ = 500.0
-#: Smallest accepted pivot (and eigenvalue) of the Jacobi-scaled K_ss (unit diagonal, module docstring): an exact
-#: mechanism leaves round-off (~1e-15); the softest physical slave fields of the reference models stay above 1e-4
-#: (standard: 1.0e-4 pivot, 8.4e-7 eigenvalue, at the petal hinge rotations). 1e-10 keeps six orders of margin on
-#: both sides; round-off in the slave solve is amplified by at most 1/tol.
+#: Smallest accepted pivot (and eigenvalue) of the Jacobi-scaled K_ss (unit diagonal): an exact mechanism leaves
+#: round-off near machine precision, the softest physical slave fields of the reference models (the petal hinge
+#: rotations) stay orders of magnitude above the bound; round-off in the slave solve is amplified by at most 1/tol.
 DEFAULT_MECHANISM_TOL = 1e-10
 #: Fixed-interface modes asked for per round of :func:`fixed_interface_masters`.
 _MODES_PER_ROUND = 24

@@ -80,7 +80,7 @@ def free_rigid_modes(K, R: np.ndarray, tol: float = 1e-8) -> np.ndarray:
     if R.shape[1] == 0:
         return R
     kr = K @ R
-    # only V is needed: the full U would be n × n (7 GB on the standard reference model)
+    # only V is needed: the full U would be n × n (gigabytes on the standard reference model)
     _, s, vt = np.linalg.svd(kr, full_matrices=kr.shape[0] < R.shape[1])
     scale = max(abs(K).max() * np.linalg.norm(R, axis=0).max(), np.finfo(float).tiny)
     s_full = np.r_[s, np.zeros(R.shape[1] - s.size)]

@@ -8,20 +8,13 @@ mass-normalised shapes. Outputs are :math:`y = C_q q + D u`; D is the residual f
 added on the actuator-force → actuator-displacement block only (the study residualizes the SPOINTs, not the
 satellite rotations). K̄⁻¹ comes from the FE influence functions (unit SLOAD per SPOINT).
 
-Rigid-body modes. The study keeps the three rigid rotations for the attitude controller and removes the
-three translations (§3). The FE solver returns some basis of the six-dimensional rigid subspace; this module
-recognises it by shape (each rigid mode is a least-squares fit of the six geometric rigid fields to within
-``rigid_tol``), drops it, and substitutes three *exact* rotation modes about the centre of mass,
-
-.. math:: \phi_{rot} = R_{rot}(c)\, J_c^{-1/2},
-
-with :math:`R_{rot}(c)` the unit rotation fields about the c.g. and :math:`J_c` the inertia tensor there, so
-that :math:`\phi_{rot}^T M \phi_{rot} = I` and :math:`\ddot\theta = J_c^{-1} T`. About the c.g. translations and
-rotations are mass-decoupled (:math:`R^T M R = \mathrm{diag}(mI, J_c)`), which is what separates them. Mass
-and inertia come from :attr:`FEModel.mass` or, when it is absent, from the FE rigid modes themselves:
-with :math:`\Phi_r = R A` mass-normalised, :math:`R^T M R = (A A^T)^{-1}`. The actuator inputs (self-
-equilibrated force pairs) and the attitude torques (pure moments) do no work on the translations, so removing
-them is exact for these inputs.
+Rigid-body modes (§3: the three rotations kept for the attitude controller, the translations removed): the FE
+rigid basis, recognised by shape (within ``rigid_tol`` of the six geometric fields), is replaced by three
+*exact* rotation modes :math:`\phi_{rot} = R_{rot}(c)\, J_c^{-1/2}` about the centre of mass c (inertia
+:math:`J_c`), so that :math:`\phi_{rot}^T M \phi_{rot} = I` and :math:`\ddot\theta = J_c^{-1} T` (about the c.g. translations and
+rotations are mass-decoupled). Mass and inertia come from :attr:`FEModel.mass`, else from the FE rigid modes
+(:math:`\Phi_r = R A` mass-normalised: :math:`R^T M R = (A A^T)^{-1}`). The actuator force pairs and the
+attitude torques do no work on the translations, so removing them is exact for these inputs.
 """
 
 from __future__ import annotations
@@ -168,8 +161,8 @@ class ModalModel:
 
 
 #: Largest relative work of an accepted input on the rigid rotations: the shapes of a Nastran OP2 are single
-#: precision (2⁻²⁴ ≈ 6e-8; a user's free plate, NX OP2, gave 1.3e-7 for in-plane force pairs); an attitude torque
-#: does work of order one.
+#: precision (2⁻²⁴ ≈ 6e-8), so self-equilibrated force pairs read from one do a little more than that; an
+#: attitude torque does work of order one.
 _RIGID_WORK_TOL = 1e-6
 
 

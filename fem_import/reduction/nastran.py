@@ -1,7 +1,7 @@
 """Reduced matrices the Nastran way, with MYSTRAN: the G-set K, M via OUTPUT4 and the Guyan matrices via SOL 31.
 
 * :func:`g_set_matrices` runs the deck with ``OUTPUT4 KGG,MGG`` and ``PARAM,GRIDSEQ,GRID`` (rows in ascending
-  grid/SPOINT id, six per grid, one per SPOINT; shared/notes/mystran.md §2). OUTPUT4 writes every column
+  grid/SPOINT id, six per grid, one per SPOINT; docs/design/mystran.md §2). OUTPUT4 writes every column
   densely (N²·8 bytes), so this route is for small models (≲ 10 000 DOFs) and for checking the others.
 * :func:`a_set_matrices` asks MYSTRAN to print KAA and MAA as sparse text (``PARAM,PRTSTIFF`` /
   ``PARAM,PRTMASS``, A-set field; mystran.md §2) and reads them back (:func:`read_f06_sparse`): every
@@ -207,8 +207,8 @@ def read_f06_sparse(path: str | Path, names: Sequence[str] = ("KAA", "MAA")) -> 
 
 
 #: Terms printed on one side only that are accepted as round-off, relative to the largest term: MYSTRAN leaves
-#: out exact zeros, and a cancellation can leave 1e-9 on one side and 0 on the other (standard reference
-#: model: six terms of 1.4e-9 against 2e11).
+#: out exact zeros, and a cancellation can leave a tiny term on one side and 0 on the other (a few such terms,
+#: twenty orders below the largest, in the standard reference model).
 ROUND_OFF = 1e-14
 
 
@@ -256,7 +256,7 @@ def a_set_matrices(bulk, *, case_control: Sequence[str] = (), extra_bulk: Sequen
                      title="A-set stiffness and mass (printed)")
     run = run_mystran(text, name=name, timeout_s=timeout_s)
     printed = read_f06_sparse(run.f06, ("KAA", "MAA"))
-    # (id, component) as one sortable key (component < 8): a 1-D unique, 20x faster than unique(axis=0)
+    # (id, component) as one sortable key (component < 8): a 1-D unique, much faster than unique(axis=0)
     keys = np.unique(np.concatenate([lab[:, 0] * 8 + lab[:, 1] for r, c, _ in printed.values() for lab in (r, c)]))
     labels = np.column_stack([keys // 8, keys % 8])
     mats = {}

@@ -9,24 +9,13 @@ Per method (modal truncated, modal residualized, Guyan, Craig–Bampton assembly
 * driving-point FRFs (force → SPOINT displacement) at three actuators up to 1 kHz against the full model,
   summarised as the median and largest relative error ``|H_red − H|/|H|`` over the frequency grid.
 
-The full-model FRF uses every mode of the full K, M with modal damping ξ when the model is small enough for a
-dense eigensolution (:data:`DENSE_FULL_LIMIT` DOFs); larger models get a direct sparse solve of
-``(K(1 + 2jξ) − Ω²M) u = Uᵀ`` (structural damping, equal to modal damping ξ at every resonance); without K
-and M it is the superposition of every FE mode with modal damping ξ plus the static residual of K̄⁻¹.
-
-Every reduced model's FRF is computed with the damping model of that reference (:data:`STRUCTURAL` or
-:data:`MODAL`), so that the error measures the reduction, not a difference of damping models:
-
-* structural, loss factor 2ξ on every stiffness: modal models
-  :math:`\sum_m x_{am}^2/(\omega_m^2(1 + 2j\xi_m) - \Omega^2) + D_{aa}/(1 + 2j\xi)` (the residual flexibility
-  D is a stiffness' inverse, so it carries the same complex factor), Guyan
-  :math:`u^T(\tilde K(1 + 2j\xi) - \Omega^2\tilde M)^{-1}u` (the exact condensation of the damped K, since the
-  static condensation T does not change when K is scaled), Craig–Bampton likewise on its assembled K, M;
-* modal, ratio ξ on every mode: modal models as eq. (1) plus the real D; Guyan and Craig–Bampton by the sum
-  over *all* their own modes with ratio ξ (§5: there is no exact reduction of modal damping).
-
-The FRF of each model with its own damping (modal ξ plus a real D; Guyan C̃ = βK̃; Craig–Bampton modes to twice
-the top frequency with ξ plus an undamped static residual) is reported beside it (``frf_own_damping_*``).
+The full-model FRF sums every mode of the full K, M with modal damping ξ when a dense eigensolution fits
+(:data:`DENSE_FULL_LIMIT` DOFs), else solves ``(K(1 + 2jξ) − Ω²M) u = Uᵀ`` directly (structural damping,
+:func:`direct_frf`); without K and M it is every FE mode plus the static residual of K̄⁻¹. Every reduced
+model's FRF uses the damping model of that reference (:data:`STRUCTURAL` or :data:`MODAL`), so that the error
+measures the reduction, not a difference of damping models; the FRF with each model's own damping is reported
+beside it (``frf_own_damping_*``). The damping forms of each method: ``docs/design/fem_import.md``,
+"The reduction report".
 """
 
 from __future__ import annotations
@@ -88,8 +77,8 @@ STRUCTURAL, MODAL = "structural", "modal"
 DENSE_REDUCED_LIMIT = 6000
 #: Default fixed-interface cutoff of the Craig–Bampton components [Hz]: the 500 Hz controller band of §3. The
 #: components keep every boundary DOF (static constraint modes) beside these modes, so the assembly is exact in
-#: statics and the FRF above the band is carried by the constraint modes; 2000 Hz gave about 3100 coordinates on
-#: the coarse reference model against 2643 at 500 Hz, whose first 50 frequencies are already within 6.2e-4.
+#: statics and the FRF above the band is carried by the constraint modes; a higher cutoff adds many coordinates
+#: for little gain in the first frequencies (tests/reduction/test_cb_reference.py checks them at this cutoff).
 DEFAULT_CB_CUTOFF_HZ = 500.0
 
 
@@ -247,12 +236,12 @@ def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: f
 def direct_frf(stiffness, mass, ut: np.ndarray, frequencies_hz, damping: float) -> np.ndarray:
     r"""Driving-point FRFs :math:`H_a(\Omega) = u_a^T (K(1 + 2j\xi) - \Omega^2 M)^{-1} u_a` by direct sparse solves.
 
-    One LU per frequency of the full complex-symmetric matrix, made cheap by three things measured on the
-    standard model (``benchmarks/bench_full_frf.py``): the matrix is Jacobi-scaled,
-    :math:`S = D A D` with :math:`D = \mathrm{diag}(K)^{-1/2}` (rotations and translations differ by 1e13 in K),
-    so that diagonal pivots are stable and SuperLU keeps them; one fill-reducing symmetric ordering
-    (minimum degree on :math:`A + A^T`) is computed at the first frequency and reused (SuperLU's default
-    COLAMD ordering with partial pivoting filled the factors three times as much); and the factorisations run
+    One LU per frequency of the full complex-symmetric matrix, made cheap by three choices that
+    ``benchmarks/bench_full_frf.py`` compares on the standard model: the matrix is Jacobi-scaled,
+    :math:`S = D A D` with :math:`D = \mathrm{diag}(K)^{-1/2}` (rotations and translations differ by many orders
+    of magnitude in K), so that diagonal pivots are stable and SuperLU keeps them; one fill-reducing symmetric
+    ordering (minimum degree on :math:`A + A^T`) is computed at the first frequency and reused (SuperLU's default
+    COLAMD ordering with partial pivoting fills the factors much more); and the factorisations run
     with one BLAS thread (the small supernodes of a shell model only spin the other threads). Each solution is
     refined once and its backward error checked; a frequency where it stays above :data:`DIRECT_BACKWARD_TOL`
     is solved again with partial pivoting (logged).

@@ -2,27 +2,22 @@
 
 ``build_reference_model`` writes into ``out_dir``:
 
-* ``deck/reference_modes.bdf`` and ``deck/reference_static.bdf`` (the exact MYSTRAN inputs, readable by any
-  Nastran pre-processor);
-* ``mystran/`` with the F06 and OP2 of the MYSTRAN runs;
+* ``deck/reference_modes.bdf``, ``deck/reference_static.bdf`` (the exact MYSTRAN inputs) and ``mystran/``
+  (the F06 and OP2 of the runs);
 * ``matrices.npz`` (scipy eigen-solver only): MYSTRAN's A-set K and M of the modal deck with its RBE2 links
-  (:class:`~activemirror.fem_import.reduction.matrices.FEMatrices`), which the Craig–Bampton step reads
-  instead of running MYSTRAN again;
+  (:class:`~activemirror.fem_import.reduction.matrices.FEMatrices`) for the Craig–Bampton step;
 * ``femodel.h5`` (:class:`~activemirror.fem_import.model.FEModel`: SOL 103 modes up to the cut-off with the
   actuator rows formed from the grids, SOL 101 influence functions at the 186 SPOINTs = K̄⁻¹ of study eq.
   (22)/(39), mass properties from MYSTRAN's grid-point weight generator);
-* ``components.h5`` (per-component data for the Exudyn bodies, see :mod:`.components`);
-* ``info.json`` (:func:`.info.model_info`), ``build.json`` (inputs and deck hashes);
-* figures and VTU files (:mod:`.figures`).
+* ``components.h5`` (:mod:`.components`), ``info.json`` (:func:`.info.model_info`), ``build.json`` (inputs and
+  deck hashes), figures and VTU files (:mod:`.figures`).
 
 The modes come from one of two eigen-solvers (``eigen_solver``): ``"scipy"`` (default) solves MYSTRAN's
 assembled A-set K and M (one SOL 101 run that prints them) by Sturm-checked shift-invert slices
 (:mod:`.eigen_scipy`) and recovers the G-set shapes (SPC'd DOFs zero, RBE2-dependent grids rigid);
 ``"mystran"`` runs MYSTRAN SOL 103 slices (:mod:`.eigen`). Both give the same FEModel (same grids, DOF
-order, mass normalisation and units; tests/reference/test_eigen_scipy.py compares them).
-
-A second call with the same inputs finds ``build.json`` with the same deck hashes and returns at once; the
-MYSTRAN driver also caches each run by deck hash.
+order, mass normalisation and units; tests/reference/test_eigen_scipy.py compares them). A second call with
+the same inputs finds ``build.json`` with the same deck hashes and returns at once.
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ def register(subparsers) -> None:
         "functions (MYSTRAN SOL 101, a unit SLOAD [N] on each of the 186 SPOINTs, i.e. K̄⁻¹ [m/N]), and write DIR/femodel.h5, DIR/components.h5, "
         "DIR/info.json, figures and VTU files. Re-running with the same inputs reuses the results.")
     b.add_argument("--preset", choices=("coarse", "standard", "fine"), default="coarse",
-                   help="mesh preset: coarse (tests, < 30 s), standard (≥ 4 elements between actuators), fine "
+                   help="mesh preset: coarse (quick, for tests), standard (≥ 4 elements between actuators), fine "
                    "(mesh-convergence reference)")
     hinge = b.add_mutually_exclusive_group()
     hinge.add_argument("--hinge", choices=("baseline", "stiffened"), default="baseline",

@@ -16,7 +16,7 @@ between windows (a window that fell short of its neighbour), then advances beyon
 shifts predicted from the eigenvalue density of that window.
 
 The off-diagonal generalized-mass check of MYSTRAN's eigen-solution takes N²/2 sparse products (most of a
-600-root run at 31 k DOF); ``DEBUG,48,1`` skips it (the diagonal, used for the mass normalisation, is kept).
+long run on the standard mesh); ``DEBUG,48,1`` skips it (the diagonal, used for the mass normalisation, stays).
 """
 
 from __future__ import annotations
@@ -48,8 +48,8 @@ _EDGE = 0.1
 #: The next shift lies this fraction of the expected half-window above the highest window's top (< 1 − _EDGE:
 #: the trusted windows overlap by (1 − _EDGE − _ADVANCE) half-windows).
 _ADVANCE = 0.7
-#: Roots closer than this (relative) form one cluster: the same root from two slices differs by up to 4e-7
-#: (float32 OP2 eigenvalues, measured on the standard model), near-double roots of the petals by 0 to 1e-5.
+#: Roots closer than this (relative) form one cluster: it covers the same root from two slices (float32 OP2
+#: eigenvalues) and the near-double roots of the petals.
 _CLUSTER_RTOL = 1e-5
 _CPU_LINE = re.compile(r"Total CPU time\s*=\s*([0-9.Ee+\-]+)\s*seconds")
 

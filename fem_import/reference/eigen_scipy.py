@@ -1,41 +1,22 @@
 """Normal modes from the assembled A-set K and M with scipy: shift-invert Lanczos in spectrum slices, each
 slice checked by Sturm counts.
 
-The eigenproblem is the free-free ``K φ = λ M φ`` (λ = ω² [rad²/s²]) on MYSTRAN's A-set (after MPC, RBE2, SPC
-and AUTOSPC elimination, printed by :func:`~activemirror.fem_import.reduction.nastran.a_set_matrices`), the
-same pencil MYSTRAN's SOL 103 hands to ARPACK (study §3, eq. (1): the undamped modes of M q̈ + K q = 0).
-Every mode up to the cut-off is found as follows.
+The eigenproblem is the free-free ``K φ = λ M φ`` (λ = ω² [rad²/s²]) on MYSTRAN's A-set (printed by
+:func:`~activemirror.fem_import.reduction.nastran.a_set_matrices`), the pencil MYSTRAN's SOL 103 hands to
+ARPACK (study §3, eq. (1)). Every mode up to the cut-off is found in four steps (the reasoning is in
+``docs/design/fem_import.md``, "The scipy eigen-solver"):
 
-1. **Sturm counts.** One sparse LDLᵀ-like factorisation ``P (K − σM) Pᵀ = L U`` (SuperLU with diagonal
-   pivots and a symmetric permutation, so ``U = D Lᵀ``) gives the inertia of ``K − σM``: the number of
-   negative pivots is the number S(σ) of eigenvalues below σ (Sylvester's law of inertia; M is positive
-   semi-definite, its null directions are infinite eigenvalues and never counted). A handful of counts
-   between 0 and the cut-off plan the shifts so that neighbouring windows overlap.
-2. **Slices.** At each shift σ_j, ARPACK's shift-invert mode (:func:`scipy.sparse.linalg.eigsh` with the
-   factorisation as ``OPinv``) returns the ``n_per_slice`` eigenpairs nearest σ_j; a Rayleigh–Ritz step with
-   K and M themselves refines them (ARPACK's Ritz values far from the shift carry the triangular solves'
-   rounding, amplified by θ_max/θ: 1.7e-8 relative at 18.7 Hz in the first slice of the standard stiffened-
-   hinge model, enough to fail the overlap check), and every pair's normwise backward error is checked. The
-   window is all the eigenvalues within radius r_j (the largest |λ − σ_j| found, less a cluster margin, and
-   short of the nearest pair that failed the backward-error check). A shift within rounding of a root (whose
-   near-singular solves spoil the other pairs) is moved off it. The first shift is negative (σ₀ = −1 rad²/s²,
-   as MYSTRAN's default), so the six rigid-body modes of the singular K are found without a singular
-   factorisation.
-3. **Join.** Consecutive windows must overlap; each slice contributes the roots between two cuts, a cut
-   lying in the widest gap of the overlap (so a near-double root is never split between two slices). The
-   roots both slices found in the overlap must agree in number and value, and each cluster of them (relative
-   gaps below ``GROUP_RTOL``) in subspace: the principal angles between the two slices' M-orthonormal
-   cluster bases (single vectors of a near-double root are not defined, its subspace is). The joined roots
-   between consecutive Sturm points (shifts, cut-off) must number exactly the Sturm counts' difference.
-4. **Restarts.** Single-vector Lanczos may miss a copy of an exactly or nearly multiple root. A slice with
-   fewer roots in an overlap than its neighbour, or whose part of an interval falls short of the Sturm counts
-   (an extra count at the cut names the slice), is run again at its shift, with the operator deflated of its
-   eigenvectors (``P (K − σM)⁻¹ M``, ``P = I − Φ Φᵀ M``), and the union is Rayleigh–Ritz refined; up to
-   ``MAX_RESTARTS`` times. A gap between windows adds a shift there for the next round; the plan depends on K,
-   M and the settings only, so the result does not depend on timing or on the number of workers.
+1. **Sturm counts.** The inertia of ``K − σM`` from one sparse factorisation with diagonal pivots gives the
+   number S(σ) of eigenvalues below σ (Sylvester's law); a few counts plan overlapping windows.
+2. **Slices.** At each shift ARPACK's shift-invert mode returns the ``n_per_slice`` nearest pairs, refined by
+   Rayleigh–Ritz with K and M and kept below a normwise backward error; the first shift is σ₀ = −1 rad²/s²,
+   so the rigid-body modes come without a singular factorisation.
+3. **Join.** The roots two slices both found in their overlap must agree in number, value and cluster
+   subspace; the roots between Sturm points must number exactly the counts' difference.
+4. **Restarts.** A slice short of roots runs again on the operator deflated of its eigenvectors.
 
-Slices run in ``workers`` spawned processes (given K and M once), each with one BLAS thread (two BLAS
-threads per slice cost five times the CPU on a loaded 2-core machine). The start vector is seeded, so two runs give the same modes.
+Slices run in ``workers`` spawned processes, one BLAS thread each. Seeded start vectors and a plan that depends
+on K, M and the settings only make the modes independent of timing and of the number of workers.
 """
 
 from __future__ import annotations
@@ -60,13 +41,13 @@ __all__ = ["DEFAULT_ROOTS_PER_SLICE", "ScipySlice", "ScipyModes", "sturm_count",
 
 logger = logging.getLogger(__name__)
 
-#: Roots per slice: about the cheapest CPU per root on the standard model with a 0.2 s factorisation
-#: (measured 0.030 s per root at 50, 0.042 at 100, 0.065 at 200, one BLAS thread; ARPACK's work grows as n·k²).
+#: Roots per slice: about the cheapest CPU per root on the standard model with one BLAS thread (each slice pays
+#: one factorisation; ARPACK's work grows as n·k²).
 DEFAULT_ROOTS_PER_SLICE = 60
 #: Lowest shift [rad²/s²]: negative, so K − σM is positive definite and holds the rigid-body modes (MYSTRAN's
 #: default EIGRL shift).
 SIGMA0 = -1.0
-#: Roots closer than this (relative) are one cluster (the petals' near-double roots differ by 0 to 1e-5).
+#: Roots closer than this (relative) are one cluster (the petals' near-double roots lie within it).
 CLUSTER_RTOL = 1e-5
 #: Planned roots per window gap, as a fraction of a slice: 20 % margin for the density varying within it.
 _FILL = 0.8
@@ -78,8 +59,8 @@ GROUP_RTOL = 1e-3
 #: Largest sine of the principal angles between the two slices' subspaces of one cluster in an overlap
 #: (``SUBSPACE_SIN_TOL``: a cluster found as different vectors gives a sine near 1).
 SUBSPACE_SIN_TOL = 1e-3
-#: Largest normwise backward error of a kept eigenpair (those of the accepted pairs are 1e-16 … 1e-14 on the
-#: reference models; ARPACK pairs drowned by the solves' rounding, as at a shift on a root, are 1e-6 and more).
+#: Largest normwise backward error of a kept eigenpair (the accepted pairs of the reference models lie orders of
+#: magnitude below it; ARPACK pairs drowned by the solves' rounding, as at a shift on a root, orders above).
 BACKWARD_TOL = 1e-10
 #: Deflated restarts of one slice before the solution stops with an error.
 MAX_RESTARTS = 3
@@ -197,9 +178,8 @@ def _rayleigh_ritz(k: sp.csc_matrix, m: sp.csc_matrix, phi: np.ndarray) -> tuple
     """Rayleigh–Ritz on span(Φ) with K and M themselves: ascending λ and M-orthonormal vectors.
 
     The Ritz values of the inverted operator carry the error of the triangular solves, amplified by
-    θ_max / θ for the roots far from the shift (measured 1.7e-8 relative at 18.7 Hz in the σ₀ slice of the
-    standard stiffened-hinge model, whose Rayleigh quotients agree with the next slice to 1e-12): the
-    projected pencil ``(ΦᵀKΦ, ΦᵀMΦ)`` gives them to second order in the residual, and a cluster of near-equal
+    θ_max / θ for the roots far from the shift (enough to fail the overlap check, while their Rayleigh quotients
+    agree with the next slice): the projected pencil ``(ΦᵀKΦ, ΦᵀMΦ)`` gives them to second order in the residual, and a cluster of near-equal
     roots as the exact pencil's restriction to the cluster's subspace, whatever basis Lanczos returned. Directions
     of Φ that another column repeats (ΦᵀMΦ eigenvalue below ``_RANK_RTOL``) are dropped.
     """

@@ -381,10 +381,9 @@ class ReferenceParams:
 
 PRESETS = {
     "coarse": (MeshParams(2, 1, 4), SolveParams(n_modes=150, timeout_s=300.0)),
-    # standard: 100 roots per slice cost the least CPU per root (measured 2026-12-13 at one shift on this mesh,
-    # MYSTRAN CPU: 80 roots 12.2 s, 100 15.2 s, 150 27.8 s, 300 81.2 s; fixed cost ~6.5 s, Lanczos ~ n^1.9),
-    # two slices at once on the 2-core machine (two concurrent runs: 15.4 / 15.8 s CPU vs 15.2 s alone).
-    # About 60 slices in 31 rounds reach 1000 Hz (planner replayed on the 3921 roots of the standard model).
+    # standard: about a hundred roots per slice cost the least MYSTRAN CPU per root on this mesh (a fixed cost
+    # per run, a Lanczos cost growing faster than the number of roots); two slices run at once, one per core
+    # (docs/design/fem_import.md, "Spectrum slices").
     "standard": (MeshParams(4, 2, 6), SolveParams(n_modes=100, timeout_s=600.0, max_slices=90, budget_s=1100.0,
                                                   workers=2)),
     "fine": (MeshParams(6, 3, 8), SolveParams(n_modes=100, timeout_s=1200.0)),
@@ -392,8 +391,8 @@ PRESETS = {
 
 #: Hinge options as single-DOF target frequencies [Hz]: study §2 first design (6 Hz) and the stiffened design
 #: of §11 (first petal modes ≥ 20 Hz). The single-DOF estimate ignores the support and the coupling with the
-#: spike bending (≈ 19 Hz, study §11) and the petal mirrors: a 35 Hz estimate gives 22.2 Hz on the coarse
-#: mesh but 19.96 Hz on the standard one, so the stiffened option uses 45 Hz.
+#: spike bending (≈ 19 Hz, study §11) and the petal mirrors, which lower the solved frequency, more so on the
+#: finer meshes; the stiffened option therefore aims well above 20 Hz.
 HINGE_OPTIONS = {"baseline": 6.0, "stiffened": 45.0}
 
 

@@ -38,7 +38,7 @@ THIN_PLATE = {  # converged Kirchhoff values, docs/design/nastran-io.md §10
 }
 N_RIGID = {"FV12": 3, "FV16": 0}  # FV12: in-plane DOFs fixed, so z, θx, θy rigid
 BUILDERS = {"FV12": nafems_fv12, "FV16": nafems_fv16}
-TOLERANCE = 0.015  # the acceptance criterion at 20 x 20
+TOLERANCE = 0.015  # the acceptance bound at 20 x 20
 MESHES = (
     5,
     10,

@@ -51,7 +51,7 @@ def assembly_w2(coarse):
                               return_eigenvectors=False))
 
 
-def test_bodies_are_the_issue_components(coarse):
+def test_bodies_are_the_reference_components(coarse):
     fe, prep, split, comps, _ = coarse
     assert split.names == BODIES
     # the 744 stinger and actuator-body grids are condensed out; every other grid is in exactly one body
@@ -110,8 +110,8 @@ def test_assembled_components_reproduce_the_fe_modes(coarse, assembly_w2):
 def test_assembled_static_flexibility_equals_the_influence_functions(coarse):
     # K̄⁻¹ of MYSTRAN SOL 101 (SPOINT/MPC actuators, unit SLOAD each); the actuator paths are condensed
     # exactly in statics, the rest of the assembly has the actuator grids as boundary: exact up to the A-set
-    # printout precision (the Guyan route on the same matrices measured 1.8e-7) and the path's own flexibility
-    # with its ends held (prep.residual_flexibility, 9.3e-9 m/N)
+    # printout precision (as the Guyan route on the same matrices) and the path's own flexibility with its ends
+    # held (prep.residual_flexibility)
     fe, prep, _, _, asm = coarse
     flex = fe.actuator_flexibility()
     s = asm.static_response() + prep.residual_flexibility

@@ -130,8 +130,7 @@ def test_json_and_table_say_the_same(toy, tmp_path, capsys):
 
 
 def test_residualized_error_is_the_asymmetry_of_the_influence_functions(toy, tmp_path, capsys):
-    """A SOL 101 K̄⁻¹ is symmetric only to the solver's round-off (the standard reference model: 9.3e-8 of its
-    largest entry). The residualized modal model carries the symmetrised K̄⁻¹ (eq. (26)), so its static error is
+    """A SOL 101 K̄⁻¹ is symmetric only to the solver's round-off. The residualized modal model carries the symmetrised K̄⁻¹ (eq. (26)), so its static error is
     exactly that asymmetry, which the report states as the floor: here a deliberate 1e-6 skew on the toy."""
     flex = toy.flexibility
     skew_part = 1e-6 * np.abs(flex).max() * np.triu(np.ones_like(flex), 1)

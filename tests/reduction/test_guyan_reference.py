@@ -77,7 +77,7 @@ def test_frequencies_converge_to_the_full_model_as_masters_are_added(coarse, stu
                                 for k in stages[1:]]
     freqs = [guyan_hz(gm, 30) for gm in models]
     # round-off of the dense eigensolution of each Guyan model: backward error ε‖K̃‖, i.e. ε ω²_max/ω_i² relative
-    # on ω_i² (the stinger DOFs put ω_max near 1e6 rad/s: about 5e-7 relative at 25 Hz; measured 1.6e-7)
+    # on ω_i² (the stinger DOFs put ω_max near 1e6 rad/s: about 5e-7 relative at 25 Hz)
     w2_max = max(np.max(gm.eigenvalues()[np.isfinite(gm.eigenvalues())]) for gm in models)
     round_off = 100 * np.finfo(float).eps * w2_max / (2 * np.pi * full) ** 2
     for f in freqs:
@@ -138,7 +138,7 @@ def test_report_numbers_recomputed_another_way(coarse):
     exact = U[:, free] @ x
     expected = flexibility_error(0.5 * (exact + exact.T), fe.actuator_flexibility())
     # both are dominated by the single-precision OP2 (about 3e-7); they differ by the round-off of the two full
-    # solves (stinger 2e11 N/m next to 2 N/m pistons; measured 2.81e-7 against 3.12e-7)
+    # solves (stinger 2e11 N/m next to 2 N/m pistons)
     assert methods["Guyan"].static_flexibility_error == pytest.approx(expected, abs=1e-7)
     assert expected < 16 * SINGLE
     # (2) the full-model FRF reference (direct sparse solve with structural damping) at 1 and 10 Hz against the

@@ -139,7 +139,7 @@ def test_craig_bampton_row_of_a_one_body_model(user_report):
     n_modes = int(cb["coordinate_kind"].split("(")[1].split()[0])
     assert n_modes > 0 and cb["coordinates"] == 9 + n_modes
     assert cb["static_flexibility_error"] < 1e-12  # loads on the boundary: exact against U K⁺ Uᵀ of the same K
-    # against NX (README): measured +0.01…+0.28 %, of which MYSTRAN's K, M vs NX is up to 0.23 % (below)
+    # against NX (README), partly MYSTRAN's K, M against NX's (checked in the next test)
     assert np.all(np.abs(np.asarray(cb["frequencies_hz"]) / NX_HZ - 1) < 0.01)
     assert cb["first_frequency_over_5pct"] is None
 
@@ -164,7 +164,6 @@ def test_one_body_craig_bampton_converges_to_the_full_model(user_report):
     errors = np.array(errors)
     assert np.all(errors >= -1e-9)
     assert np.all(np.diff(errors, axis=0) <= 1e-9)
-    # measured at 160 kHz (67 fixed-interface modes): 1.7e-6 … 2.6e-5
     assert errors[-1].max() < 1e-4
 
 

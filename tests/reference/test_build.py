@@ -1,4 +1,4 @@
-"""Reference satellite built on MYSTRAN (coarse preset): the issue's acceptance checks.
+"""Reference satellite built on MYSTRAN (coarse preset): the acceptance checks of the model.
 
 The default build solves the modes with scipy's Sturm-checked shift-invert slices on MYSTRAN's assembled A-set
 K and M (``eigen_solver="scipy"``; MYSTRAN SOL 103 only as its fallback) and the influence functions with
@@ -62,7 +62,7 @@ def test_petal_hinge_modes_stiffened(tmp_path_factory, mystran_exe):
 
 
 def test_spike_bending(baseline_info):
-    """Study §11: first spike bending about 20 Hz (issue tolerance ±4 Hz)."""
+    """Study §11: first spike bending about 20 Hz (within ±4 Hz)."""
     assert baseline_info["spike_bending_hz"] == pytest.approx(20.0, abs=4.0)
 
 

@@ -81,7 +81,7 @@ def _two_windows(lam, k_hi_old, k_lo_new, k_hi_new, noise=0.0):
 
 def test_near_double_root_split_by_a_window_edge_joins():
     """A window may start on the upper member of a near-double root (the petals' 6-fold symmetry gives
-    pairs 0 to 1e-5 apart, measured on the standard spectrum): the lower member, found only by the lower
+    near-double pairs on the standard spectrum): the lower member, found only by the lower
     window, is no disagreement, and each root is kept once."""
     lam = (2 * np.pi * np.arange(1.0, 201.0)) ** 2
     lam[100] = lam[99] * (1 + 2e-7)  # roots 99 and 100: a near-double pair
@@ -92,7 +92,7 @@ def test_near_double_root_split_by_a_window_edge_joins():
 
 
 def test_roots_found_twice_agree_within_float32_noise():
-    """The same root from two shifts differs by up to 4e-7 (float32 OP2 eigenvalues, measured): no false
+    """The same root from two shifts differs by float32 noise (OP2 eigenvalues; 4e-7 relative here): no false
     disagreement, and a root lost inside the overlap is still reported."""
     lam = (2 * np.pi * np.linspace(10.0, 500.0, 300)) ** 2
     kept, new = _two_windows(lam, 150, 120, 250, noise=4e-7)

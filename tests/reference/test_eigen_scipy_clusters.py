@@ -67,9 +67,9 @@ def solved(petals):
 
 def test_every_copy_of_every_cluster_once(petals, solved):
     """All 6 × 40 roots below the cut-off (the double and the 1e-9 … 1e-6 splits) within 1e-9 of LAPACK's
-    (measured 1.7e-10, both solvers' error bound), each cluster's splits λ_{j,c} / λ_{j,0} − 1 equal to s_c
-    within 1e-10 (measured 2e-11, so even the 1e-9 split is resolved), found by a solution that needed deflated
-    restarts (ARPACK missed copies in the first runs)."""
+    (both solvers' error bound), each cluster's splits λ_{j,c} / λ_{j,0} − 1 equal to s_c within 1e-10 (so even
+    the 1e-9 split is resolved), found by a solution that needed deflated restarts (ARPACK missed copies in the
+    first runs)."""
     _, _, ref, _, _ = petals
     n = len(SPLITS) * N_CLUSTERS
     lam = solved.eigenvalues

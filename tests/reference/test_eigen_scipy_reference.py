@@ -59,7 +59,7 @@ def test_same_model_layout_and_counts(pair):
 
 
 def test_eigenvalues_match_mystran_to_1e6(pair):
-    """Elastic eigenvalues within 1e-6 relative of MYSTRAN's (measured 6.2e-7, at its float32 rounding)."""
+    """Elastic eigenvalues within 1e-6 relative of MYSTRAN's (its float32 rounding)."""
     a, b, _ = pair
     lam_a, lam_b = a.modes.eigenvalues[6:], b.modes.eigenvalues[6:]
     assert np.max(np.abs(lam_a - lam_b) / lam_b) < 1e-6
@@ -67,7 +67,7 @@ def test_eigenvalues_match_mystran_to_1e6(pair):
 
 def test_mode_shapes_mac_at_actuator_los_and_bus_grids(pair):
     """MAC > 0.999 of the translations at the actuator, LOS and bus grids for every well-separated mode
-    (measured 1 − 2.5e-7). The rotations of a few hinge grids are nearly massless and stiffness-free there,
+    The rotations of a few hinge grids are nearly massless and stiffness-free there,
     so both solvers' values at them are rounding-dominated; they are not compared."""
     a, b, _ = pair
     rows = _output_grids(b)
@@ -87,8 +87,8 @@ def test_actuator_spoint_outputs_equal_refined_mystran_modes(pair):
     """The actuator rows (stinger T3 − body T3) of the separated modes against an independent reference:
     MYSTRAN's own mode, refined by two steps of inverse iteration at its eigenvalue on the A-set K, M (a
     direct sparse LU, no Lanczos), M-normalised and expanded to the grids. Agreement to 1e-6 of the largest
-    actuator row. (MYSTRAN's unrefined float32 shapes differ by up to 1.1e-3 of it: the actuator rows are
-    small differences of nearly equal translations.)"""
+    actuator row. (MYSTRAN's unrefined float32 shapes differ by much more: the actuator rows are small
+    differences of nearly equal translations.)"""
     import scipy.sparse.linalg as sla
 
     from activemirror.fem_import.reference.eigen_scipy import grid_shapes_from_a_set
@@ -115,8 +115,7 @@ def test_actuator_spoint_outputs_equal_refined_mystran_modes(pair):
 
 def test_scipy_vectors_solve_the_a_set_pencil(pair):
     """Normwise backward error ‖Kφ − λMφ‖₁ / ((‖K‖₁ + |λ|‖M‖₁)‖φ‖₁) on MYSTRAN's A-set K, M below 1e-13 for
-    every elastic mode (measured 1.6e-16, machine precision) and never above that of MYSTRAN's own float32
-    shapes (up to 7.6e-12), and φᵀMφ = 1."""
+    every elastic mode and never above that of MYSTRAN's own float32 shapes, and φᵀMφ = 1."""
     import scipy.sparse.linalg as sla
 
     a, b, folder = pair
@@ -215,13 +214,12 @@ def test_stiffened_hinges_scipy_route_matches_mystran(stiffened_pair):
     """The stiffened-hinge build (the case whose standard preset once sent the scipy route to its MYSTRAN
     fallback: near-multiple petal roots) stays on the scipy route and gives MYSTRAN SOL 103's modes of the same
     deck (its OP2, float32: docs/design/mystran.md §2): the same number kept, the same near-multiple groups
-    (relative gaps below 1e-3), elastic eigenvalues within 3e-6 relative (measured 2.2e-6, at the 28.3 and
-    29.1 Hz modes).
+    (relative gaps below 1e-3), elastic eigenvalues within 3e-6 relative.
 
     That difference is MYSTRAN's: an independent reference, the Sturm counts of K − σM at λ (1 ∓ 1e-7) (one
     LDLᵀ factorisation each, no Lanczos), brackets every scipy root i (S(λ_i(1 − 1e-7)) ≤ i < S(λ_i(1 + 1e-7)));
-    at 28.3 Hz MYSTRAN's eigenvalue lies outside its bracket, and the Rayleigh quotient of MYSTRAN's own
-    shape there agrees with scipy's eigenvalue to 1e-7 (measured while writing this test)."""
+    where the two differ most, MYSTRAN's eigenvalue lies outside its bracket, and the Rayleigh quotient of
+    MYSTRAN's own shape there agrees with scipy's eigenvalue."""
     import json
 
     from activemirror.fem_import.reference.eigen_scipy import sturm_count
@@ -250,9 +248,8 @@ def test_standard_stiffened_low_spectrum_matches_mystran(tmp_path, mystran_exe):
 
     * the Sturm counts (one factorisation each, no Lanczos) at 10, 20, 25, 35, 40 and 45 Hz (each ≥ 7.8e-4
       relative from the nearest root) equal the number of MYSTRAN roots below them (145 at 45 Hz);
-    * the scipy slices give MYSTRAN's 145 roots, the elastic ones within 1e-6 relative (the full 1000 Hz build
-      measured 2.8e-7 at most, median 2.0e-8, over 3812 roots), and every overlap's cluster subspaces agree
-      (largest principal-angle sine below ``SUBSPACE_SIN_TOL``; 8.1e-7 in the full build).
+    * the scipy slices give MYSTRAN's 145 roots, the elastic ones within 1e-6 relative, and every overlap's
+      cluster subspaces agree (largest principal-angle sine below ``SUBSPACE_SIN_TOL``).
 
     The σ₀ slice is the one of the full build (0 … 30.72 Hz); here its neighbour overlaps it in 22.4 … 30.7 Hz
     (four slices, no restarts).

@@ -77,7 +77,7 @@ def _hops(tri, sources, n_nodes):
 @pytest.mark.parametrize("divisions", [2, 4])
 def test_actuators_are_nodes_separated_by_divisions(divisions):
     """Every actuator is a mesh node at its layout position, and at least ``divisions`` element edges separate
-    any two actuators (the issue's "≥ 4 elements between neighbouring actuators" for standard)."""
+    any two actuators (the standard preset's "≥ 4 elements between neighbouring actuators")."""
     for layout, args in ((central_layout(MIRROR, (6, 12, 18)), (MIRROR.central_hole_radius, MIRROR.central_radius)),
                          (petal_layout(MIRROR, (4, 6, 7, 8)), (MIRROR.petal_inner_radius, MIRROR.outer_radius))):
         alpha = None if layout.counts.sum() == 36 else MIRROR.petal_half_angle
