@@ -3,9 +3,9 @@
 :func:`run_identify` loads a saved FE model, makes the commands, obtains the settled averages by the static
 route (eq. (94)–(103)) or the simulated one (closed loop without feedforward), fits eq. (85), compares with the
 reference of eq. (108)/(109), optionally checks the closed-loop precision the estimate gives (Fig. 39), and
-writes ``stiffness.h5`` (:func:`load_identified` reads it, for a study's ``controller.stiffness: path``),
-``errors.txt`` and ``figures/*.png``.  It runs the engine, so it lives in ``studies``; the numerical core
-``activemirror.identification`` stays numpy/scipy.
+writes ``stiffness.h5`` (:func:`~activemirror.studies.setup.stiffness_file.load_identified` reads it, for a
+study's ``controller.stiffness: path``), ``errors.txt`` and ``figures/*.png``.  It runs the engine, so it lives
+in ``studies``; the numerical core ``activemirror.identification`` stays numpy/scipy.
 
 Route ``static``: Table 2 (4 kHz) proportional gains, the residualized flexibility K̄⁻¹ of the FE model
 (eq. (99), reference eq. (109)) or the truncated modal one (eq. (100), reference eq. (108)), the eq. (102)
