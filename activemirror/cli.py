@@ -37,8 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
         "All quantities are SI (m, kg, s, N, rad, Hz).",
     )
     parser.add_argument("--version", action="version", version=f"activemirror {__version__}")
-    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
-    parser.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="also progress messages (log level INFO); -vv also debug messages")
+    parser.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors (the default)")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:
@@ -52,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _configure_logging(verbose: int, quiet: bool) -> None:
-    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
+    level = logging.WARNING if quiet or verbose == 0 else (logging.DEBUG if verbose > 1 else logging.INFO)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     if verbose < 2:
         for noisy in ("pyNastran", "matplotlib", "h5py", "distributed"):
