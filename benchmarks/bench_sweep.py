@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from dask.distributed import Client, LocalCluster
+
 from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.sweep import run_sweep, sweep_from_dict
 
@@ -39,8 +41,6 @@ def _design(model_path: Path, points: int, steps: int, tag: str):
 
 def time_sweep(model_path: Path, workers: int, points: int, steps: int, out: Path) -> tuple[float, float]:
     """Wall and CPU seconds of one sweep of ``points`` points on a LocalCluster of ``workers`` processes."""
-    from dask.distributed import Client, LocalCluster  # noqa: PLC0415
-
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
     client = Client(cluster)
     try:

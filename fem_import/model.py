@@ -10,13 +10,13 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from activemirror.atomic import atomic_write
 from activemirror.errors import ModelFileError
 
 __all__ = [
@@ -320,10 +320,8 @@ def save_femodel(model: FEModel, path: str | os.PathLike) -> Path:
     Returns the path written.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+
+    def write(tmp: Path) -> None:
         with h5py.File(tmp, "w") as h5:
             h5.attrs["format"] = "activemirror.FEModel"
             h5.attrs["schema_version"] = SCHEMA_VERSION
@@ -342,10 +340,8 @@ def save_femodel(model: FEModel, path: str | os.PathLike) -> Path:
             for key in ("actuators", "modes", "influence", "mass"):
                 if top[key] is not None:
                     _write_dataclass(h5.create_group(key), top[key])
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    atomic_write(path, write)
     logger.info("saved FE model %r to %s", model.name, path)
     return path
 

@@ -12,7 +12,7 @@ The cache root is ``$ACTIVEMIRROR_CACHE`` or ``~/.cache/activemirror``.
 Several processes may share one cache: a run holds an exclusive lock on ``<cache>/mystran/<name>-<key>.lock``
 (``fcntl.flock``) from the cache lookup until its results are complete, so a second process asking for the same
 deck waits and then reuses the finished results instead of deleting a folder that is still being written. The
-completion marker is written atomically (temporary file, then ``os.replace``).
+completion marker is written atomically.
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+from activemirror.atomic import atomic_write_text
 from activemirror.errors import SolverNotFoundError, SolverRunError
 from activemirror.fem_import.cache import DONE_MARKER as _DONE_MARKER
 from activemirror.fem_import.cache import run_lock_path, touch_used
@@ -198,9 +199,7 @@ def _run_locked(deck_text: str, exe: Path, folder: Path, name: str, *, timeout_s
         quoted = "\n  ".join(problems[:_MAX_QUOTED_LINES])
         more = f"\n  … and {len(problems) - _MAX_QUOTED_LINES} more" if len(problems) > _MAX_QUOTED_LINES else ""
         raise SolverRunError(f"MYSTRAN failed on {deck}:\n  {quoted}{more}\n(run folder kept: {folder})")
-    partial = folder / (_DONE_MARKER + ".tmp")
-    partial.write_text(f"{wall:.3f}\n")
-    os.replace(partial, folder / _DONE_MARKER)
+    atomic_write_text(folder / _DONE_MARKER, f"{wall:.3f}\n")
     logger.info("MYSTRAN finished in %.1f s", wall)
     return _collect(folder, name, from_cache=False)
 

@@ -10,6 +10,17 @@ import math
 import sys
 from pathlib import Path
 
+import activemirror.studies.demo as demo
+import activemirror.studies.design.control_limit as control_limit
+import activemirror.studies.setup.study as setup_study
+from activemirror.errors import ConfigError
+from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
+from activemirror.studies.campaign.cases import run_campaign
+from activemirror.studies.design.gain_tuning import TuneSettings, run_tune_gains
+from activemirror.studies.setup.config import ModelConfig, apply_overrides, load_study_file, model_folder
+from activemirror.studies.sweep import load_sweep, run_sweep
+from activemirror.studies.whatif.compare_plants import ComparisonSettings, compare_plants
+
 logger = logging.getLogger(__name__)
 
 __all__ = ["register"]
@@ -90,17 +101,12 @@ def _register_tune_gains(subparsers) -> None:
 
 
 def _tune_gains_command(args: argparse.Namespace) -> int:
-    from activemirror.studies.design.gain_tuning import TuneSettings, run_tune_gains  # noqa: PLC0415
-    from activemirror.studies.setup.study import load_model  # noqa: PLC0415
-
     cfg = _study_case(args.study, args.variant, args.preset)
     settings = TuneSettings(samples=args.samples, sigma=args.sigma, seed=args.seed,
                             stability_cutoff_hz=args.stability_cutoff)
     if args.steps is not None and args.steps < 1:
-        from activemirror.errors import ConfigError  # noqa: PLC0415
-
         raise ConfigError(f"tune-gains: --steps {args.steps} must be >= 1")
-    fe = load_model(cfg.model, args.model_dir or args.out, figures=False, reuse=True)
+    fe = setup_study.load_model(cfg.model, args.model_dir or args.out, figures=False, reuse=True)
     run_tune_gains(cfg, fe, settings, args.out, steps=args.steps, resume=args.resume)
     sys.stdout.write((args.out / "tune_gains.md").read_text())
     return 0
@@ -145,29 +151,20 @@ def _register_control_limit(subparsers) -> None:
 
 def _study_case(path: Path, variant: str | None, preset: str | None):
     """One case of a study file (``variant``, or the first) with ``preset`` applied."""
-    from activemirror.studies.setup.config import apply_overrides, load_study_file  # noqa: PLC0415
-
     study = load_study_file(path)
     cfg = study.variants[0][1] if variant is None else study.variant(variant)
     return cfg if preset is None else apply_overrides(cfg, {"model.preset": preset})
 
 
 def _control_limit_command(args: argparse.Namespace) -> int:
-    from activemirror.studies.design.control_limit import (  # noqa: PLC0415
-        LimitSettings,
-        run_control_limit,
-        write_control_limit,
-    )
-    from activemirror.studies.setup.study import load_model  # noqa: PLC0415
-
     cfg = _study_case(args.study, args.variant, args.preset)
     duration = {} if not hasattr(args, "min_duration") else {"min_duration_s": args.min_duration or None}
-    settings = LimitSettings(command_hz=tuple(args.command_hz), f_max_hz=args.f_max, f_min_hz=args.f_min,
-                             resolution_hz=args.resolution, steps=args.steps, stability_grid=args.stability_grid,
-                             stability_cutoff_hz=args.stability_cutoff, **duration)
-    fe = load_model(cfg.model, args.model_dir or args.out, figures=False, reuse=True)
-    results = run_control_limit(cfg, fe, settings)
-    paths = write_control_limit(results, cfg, settings, args.out)
+    settings = control_limit.LimitSettings(
+        command_hz=tuple(args.command_hz), f_max_hz=args.f_max, f_min_hz=args.f_min, resolution_hz=args.resolution,
+        steps=args.steps, stability_grid=args.stability_grid, stability_cutoff_hz=args.stability_cutoff, **duration)
+    fe = setup_study.load_model(cfg.model, args.model_dir or args.out, figures=False, reuse=True)
+    results = control_limit.run_control_limit(cfg, fe, settings)
+    paths = control_limit.write_control_limit(results, cfg, settings, args.out)
     sys.stdout.write(paths["md"].read_text())
     return 0
 
@@ -243,10 +240,6 @@ def _register_compare_plants(subparsers) -> None:
 
 
 def _compare_plants_command(args: argparse.Namespace) -> int:
-    from activemirror.errors import ConfigError  # noqa: PLC0415
-    from activemirror.fem_import.model import FEMODEL_FILE, load_femodel  # noqa: PLC0415
-    from activemirror.studies.whatif.compare_plants import ComparisonSettings, compare_plants  # noqa: PLC0415
-
     if args.steps < 1 or args.step_s <= 0 or args.amplitude_um <= 0 or args.modes < 1:
         raise ConfigError(f"compare-plants: --steps {args.steps}, --step-s {args.step_s}, --amplitude-um "
                           f"{args.amplitude_um}, --modes {args.modes}: all must be positive")
@@ -254,11 +247,9 @@ def _compare_plants_command(args: argparse.Namespace) -> int:
         model_dir = args.model_dir
         fe = load_femodel(model_dir / FEMODEL_FILE)
     else:
-        from activemirror.studies.setup.config import ModelConfig  # noqa: PLC0415
-        from activemirror.studies.setup.study import load_model, model_folder  # noqa: PLC0415
 
         cfg = ModelConfig(preset=args.preset or "coarse")
-        fe = load_model(cfg, args.out, figures=False, reuse=True)
+        fe = setup_study.load_model(cfg, args.out, figures=False, reuse=True)
         model_dir = model_folder(cfg, args.out)
     settings = ComparisonSettings(steps=args.steps, step_s=args.step_s, amplitude_m=args.amplitude_um * 1e-6,
                                   kind=args.kind, ideal=args.ideal, n_modes=args.modes)
@@ -268,8 +259,6 @@ def _compare_plants_command(args: argparse.Namespace) -> int:
 
 
 def _campaign_command(args: argparse.Namespace) -> int:
-    from activemirror.studies.campaign.cases import run_campaign  # noqa: PLC0415
-
     report = run_campaign(args.out, model_dir=args.model_dir, preset=args.preset, quick=args.quick, only=args.only,
                           plant=args.plant, resume=args.resume, progress=not args.no_progress)
     sys.stdout.write(f"campaign report: {report}\n")
@@ -277,8 +266,6 @@ def _campaign_command(args: argparse.Namespace) -> int:
 
 
 def _sweep_command(args: argparse.Namespace) -> int:
-    from activemirror.studies.sweep import load_sweep, run_sweep  # noqa: PLC0415
-
     sweep = load_sweep(args.sweep)
     summary = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers, model_dir=args.model_dir,
                         progress=not args.no_progress)
@@ -290,13 +277,10 @@ def _sweep_command(args: argparse.Namespace) -> int:
 
 
 def _demo_command(args: argparse.Namespace) -> int:
-    from activemirror.errors import ConfigError  # noqa: PLC0415
-    from activemirror.studies.demo import FFRF_STEP_S, run_demo  # noqa: PLC0415
-
-    ffrf_step_s = FFRF_STEP_S if args.ffrf_step_s is None else float(args.ffrf_step_s)
+    ffrf_step_s = demo.FFRF_STEP_S if args.ffrf_step_s is None else float(args.ffrf_step_s)
     if not (math.isfinite(ffrf_step_s) and ffrf_step_s > 0.0):
         raise ConfigError(f"--ffrf-step-s = {args.ffrf_step_s} s must be a positive number of seconds (e.g. 0.5)")
-    table = run_demo(args.out, preset=args.preset, seed=args.seed, exudyn=not args.no_exudyn,
+    table = demo.run_demo(args.out, preset=args.preset, seed=args.seed, exudyn=not args.no_exudyn,
                      progress=not args.no_progress, model_dir=args.model_dir, reuse_model=args.reuse_model,
                      ffrf_step_s=ffrf_step_s)
     sys.stdout.write(table + "\n")
@@ -305,9 +289,6 @@ def _demo_command(args: argparse.Namespace) -> int:
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    from activemirror.studies.setup.config import load_study_file  # noqa: PLC0415
-    from activemirror.studies.setup.study import load_model, run_study, summary_table  # noqa: PLC0415
-
     study = load_study_file(args.study)
     cases = [(v, cfg) for v, cfg in study.variants if args.variant in (None, v)]
     if not cases:
@@ -317,7 +298,8 @@ def _run_command(args: argparse.Namespace) -> int:
     rows = []
     for _, cfg in cases:
         if cfg.model not in models:
-            models[cfg.model] = load_model(cfg.model, out)
-        rows.append(run_study(cfg, out, plant=args.plant, fe=models[cfg.model], progress=not args.no_progress))
-    sys.stdout.write(summary_table(rows) + "\n")
+            models[cfg.model] = setup_study.load_model(cfg.model, out)
+        rows.append(setup_study.run_study(cfg, out, plant=args.plant, fe=models[cfg.model],
+                                          progress=not args.no_progress))
+    sys.stdout.write(setup_study.summary_table(rows) + "\n")
     return 0

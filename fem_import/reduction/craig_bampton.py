@@ -313,7 +313,7 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
         kc = k_comp[r][:, r].tocsr()
         # a connector that is not a rigid-body-invariant two-node element leaves a residual at its own grids;
         # a residual elsewhere is the model's own (MYSTRAN's AUTOSPC of a curved shell's drilling DOF that
-        # still had some stiffness, ratio < 1e-8) and stays in the component, as in the FE solution itself
+        # still had a little stiffness) and stays in the component, as in the FE solution itself
         scale = max(abs(k_csr[r][:, r]).max() * np.abs(rigid[r]).max(), 1e-300)
         at_conn = np.isin(r, conn_dofs)
         field = np.abs(kc @ rigid[r]).max(axis=1) / scale
@@ -439,7 +439,7 @@ def _dense_modes(K: np.ndarray, M: np.ndarray, shift: float = 1.0) -> tuple[np.n
 
     The dense counterpart of the shift-invert Lanczos at σ = −s: K + sM is positive definite for a free
     structure, while M of a Craig–Bampton assembly is so ill-conditioned (rotational boundary DOFs with
-    constraint-mode masses down to 1e-12 of the largest) that a Cholesky of M gives wrong eigenvalues.
+    constraint-mode masses many orders below the largest) that a Cholesky of M gives wrong eigenvalues.
     """
     mu, vec = sla.eigh(0.5 * (M + M.T), 0.5 * (K + K.T) + shift * M)
     keep = mu > 1e-14 * mu.max()

@@ -471,8 +471,8 @@ def _axis_frames(dofs: np.ndarray, actuators) -> tuple[sp.csr_matrix, np.ndarray
 def _check_rigid(T: np.ndarray, rigid: np.ndarray, m_rows: np.ndarray, labels: np.ndarray) -> None:
     """The condensation must carry rigid-body motion exactly (K R = 0 ⇒ T R_d = R); a nearly singular K_ss
     that passed the pivot test would not. Checked on the translations: the rotations of curved shell grids
-    without drilling stiffness are nearly singular, massless and ill-determined (reference model: 0.13 rad per
-    rad at petal drilling DOFs while the translations agree to 8e-8), and matter to no output."""
+    without drilling stiffness are nearly singular, massless and ill-determined (on the reference model far off
+    at the petal drilling DOFs while the translations agree), and matter to no output."""
     if not rigid.shape[1]:
         return
     rows = np.flatnonzero(np.isin(labels[:, 1], [1, 2, 3, AXIAL_COMPONENT, AXIAL_COMPONENT + 1, AXIAL_COMPONENT + 2]))

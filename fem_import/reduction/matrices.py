@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
+from activemirror.atomic import atomic_write
 from activemirror.errors import ModelFileError, NastranImportError
 
 __all__ = [
@@ -252,18 +253,19 @@ def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=
 
 
 def save_matrices(matrices: FEMatrices, path: str | os.PathLike) -> Path:
-    """Write ``matrices`` to a ``.npz`` file (sparse CSR arrays); returns the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Write ``matrices`` to a ``.npz`` file (sparse CSR arrays) atomically; returns the path."""
     data = {"format": np.array(_FORMAT), "set_name": np.array(matrices.set_name), "dofs": matrices.dofs}
     if matrices.rigid_links is not None:
         data["rigid_links"] = np.asarray(matrices.rigid_links, dtype=np.int64)
     for name in ("stiffness", "mass"):
         mat = getattr(matrices, name).tocsr()
         data |= {f"{name}_data": mat.data, f"{name}_indices": mat.indices, f"{name}_indptr": mat.indptr}
-    with open(path, "wb") as fh:
-        np.savez_compressed(fh, **data)
-    return path
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **data)
+
+    return atomic_write(path, write)
 
 
 def load_matrices(path: str | os.PathLike) -> FEMatrices:

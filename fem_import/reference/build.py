@@ -239,9 +239,7 @@ def _a_set_matrices(deck: Path, out_dir: Path):
     links = rbe2_links(bulk)
     mats = a_set_matrices(bulk, case_control=case_requests(bulk), extra_bulk=extra, name=deck.stem + "_kaa")
     mats = mats.with_(rigid_links=links if links.size else None)
-    tmp = out_dir / (MATRICES_FILE + ".tmp.npz")
-    save_matrices(mats, tmp)
-    tmp.replace(out_dir / MATRICES_FILE)
+    save_matrices(mats, out_dir / MATRICES_FILE)
     return mats
 
 

@@ -21,13 +21,12 @@ MYSTRAN's grid-point weight generator.
 from __future__ import annotations
 
 import logging
-import os
-import tempfile
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from activemirror.atomic import atomic_write
 from activemirror.errors import ModelFileError
 from activemirror.fem_import.reduction.component_prep import prepare_components
 from activemirror.fem_import.reference.builder import COMPONENTS
@@ -75,10 +74,9 @@ def component_table(grid_xyz, grid_component, grid_mass, conm2_inertia) -> dict:
 def save_components(rd, model, path: Path) -> Path:
     """Write ``components.h5`` for reference deck ``rd`` and its :class:`FEModel` ``model`` (atomically)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
     table = component_table(rd.grid_xyz, rd.grid_component, rd.grid_mass, rd.conm2_inertia)
-    try:
+
+    def write(tmp: Path) -> None:
         with h5py.File(tmp, "w") as h5:
             h5.attrs["format"] = "activemirror.reference.components"
             h5.attrs["hinge_stiffness"] = rd.hinge_stiffness
@@ -105,10 +103,8 @@ def save_components(rd, model, path: Path) -> Path:
             h5.create_dataset("los/triangle_grids", data=np.asarray(rd.special["los_grids"], dtype=np.int64))
             h5.attrs["secondary_grid"] = int(rd.special["secondary_grid"])
             h5.attrs["sensor_grid"] = int(rd.special["sensor_grid"])
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    atomic_write(path, write)
     return path
 
 

@@ -102,7 +102,7 @@ def _agree(old: np.ndarray, new: np.ndarray) -> bool:
 
 def _clear_gap_mids(values: np.ndarray) -> np.ndarray:
     """Midpoints of the gaps of sorted ``values`` wider than _CLUSTER_RTOL·|λ|: boundaries that no copy of a
-    root found twice (float32, different shifts: up to 4e-7 apart) can straddle."""
+    root found twice (float32 eigenvalues from different shifts) can straddle."""
     gaps = np.diff(values)
     clear = gaps > _CLUSTER_RTOL * np.maximum(np.abs(values[1:]), 1.0)
     return 0.5 * (values[:-1] + values[1:])[clear]

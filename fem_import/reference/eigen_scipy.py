@@ -386,8 +386,8 @@ def _subspace_sine(a: _Window, b: _Window, ia: np.ndarray, ib: np.ndarray, m) ->
 def _check_overlap(a: _Window, b: _Window, m) -> tuple[list[float], float]:
     """Shifts of the windows to restart (deflated) so that ``a`` < ``b`` agree in their overlap, and the
     largest principal-angle sine of the overlap's clusters (0 before they agree):
-    [] when both found the same number of roots there, equal to 1e-8 (after Rayleigh–Ritz both are accurate
-    to about 1e-12), the window with fewer roots when the numbers differ (a copy of a multiple root that
+    [] when both found the same number of roots there, equal to 1e-8 (after Rayleigh–Ritz both are far more
+    accurate), the window with fewer roots when the numbers differ (a copy of a multiple root that
     Lanczos missed), both when the values differ.
 
     Raises

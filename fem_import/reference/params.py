@@ -137,8 +137,8 @@ class ActuatorParams:
         Stinger length between the mirror and the back-plane's upper skin [m] (choice).
     stinger_diameter : float
         Solid steel stinger diameter [m] (choice: 8 mm; its bending, 3EI/L³ ≈ 4.7e6 N/m over the free length,
-        acts in series with the 6000 kN/m bearing as the mirror's in-plane support. A 4 mm stinger
-        (2.9e5 N/m) left the petal mirrors' tilt modes at 14–20 Hz, where they hybridise with the hinge rotation
+        acts in series with the 6000 kN/m bearing as the mirror's in-plane support. A much thinner stinger
+        leaves the petal mirrors' tilt modes among the hinge modes, where they hybridise with the hinge rotation
         and cap the stiffened petal modes below 20 Hz).
     body_outer_diameter, body_wall : float
         Aluminium housing tube across the back-plane [m] (choice); it carries no mass of its own (the body

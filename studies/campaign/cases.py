@@ -28,6 +28,7 @@ from pathlib import Path
 import yaml
 
 import activemirror.studies.campaign.noise_substeps as noise_substeps
+from activemirror.atomic import atomic_write_text
 from activemirror.control.presets import mirror_preset, table2
 from activemirror.errors import ConfigError
 from activemirror.fem_import.model import FEMODEL_FILE
@@ -35,12 +36,7 @@ from activemirror.studies.campaign.report import NOISE_METRICS, write_report
 from activemirror.studies.engine.metrics import METRICS
 from activemirror.studies.identify.noise_study import NoiseStudyOptions, noise_study
 from activemirror.studies.identify.workflow import IdentifyOptions
-from activemirror.studies.setup.catalogue import (
-    SPECIAL_KINDS,
-    reference_special_files,
-    reference_study_files,
-    special_kind,
-)
+from activemirror.studies.setup.catalogue import reference_special_files, reference_study_files, special_kind
 from activemirror.studies.setup.config import (
     Check,
     ModelConfig,
@@ -53,8 +49,7 @@ from activemirror.studies.setup.config import (
 )
 from activemirror.studies.setup.study import load_model, run_study_metrics
 
-__all__ = ["NOT_YET", "SPECIAL_KINDS", "NOISE_METRICS", "reference_special_files", "special_kind",
-           "run_noise_file", "CaseOutcome", "StudyOutcome", "reference_study_files", "campaign_cases", "evaluate_check",
+__all__ = ["NOT_YET", "run_noise_file", "CaseOutcome", "StudyOutcome", "campaign_cases", "evaluate_check",
            "run_campaign", "QUICK_OVERRIDES"]
 
 logger = logging.getLogger(__name__)
@@ -175,10 +170,7 @@ def evaluate_check(check: Check, metrics: dict[str, dict], default_variant: str)
 
 
 def _write_json(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=str))
-    tmp.replace(path)
+    atomic_write_text(path, json.dumps(data, indent=1, default=str))
 
 
 def _model_source(model_dir: Path | None, out_dir: Path) -> tuple[Path, str | None]:

@@ -31,8 +31,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
+import activemirror.control.analysis as analysis
+from activemirror.atomic import atomic_write_text
+from activemirror.control.presets import mirror_preset, table2
 from activemirror.errors import ConfigError
+from activemirror.studies.design.control_limit import actuator_modal_plant
+from activemirror.studies.engine.histories import random_shapes
+from activemirror.studies.identify.closed_loop import closed_loop_precision
+from activemirror.studies.identify.noise_study import run_noise_study, write_noise_study
+from activemirror.studies.identify.workflow import load_setup
 
 __all__ = ["OperatingLoop", "LoopStability", "GAINS", "substep_floor", "loop_stability", "sensor_range_fraction",
            "precision_at", "noise_study_at"]
@@ -122,8 +131,6 @@ def substep_floor(k_true: np.ndarray, k_identified: np.ndarray, kp_n_per_m, posi
 def _config(loop: OperatingLoop, step_s: float):
     """``(dt [s], MirrorConfig)`` of the preset at ``loop.control_hz`` with the loop's shaping and sub-steps (the
     preset's gains; :func:`loop_stability` gives the gains that run)."""
-    from activemirror.control.presets import mirror_preset  # noqa: PLC0415
-
     preset = mirror_preset(loop.control_hz)
     c = preset.config
     shaping = loop.shaping_for(step_s)
@@ -209,18 +216,13 @@ class _RadiusCache:
                 logger.warning("stability cache %s is not JSON: recomputing", path)
 
     def __call__(self, config) -> tuple[float, float]:
-        from activemirror.control.analysis import spectral_radius  # noqa: PLC0415
-
         # what the poles depend on (closed_loop): filters, gains, delay; not the feedforward, shaping or sub-steps
         parts = (config.sensor, config.actuator, config.pd2, config.delay)
         key = hashlib.sha256((self.prefix + repr(parts)).encode()).hexdigest()
         if key not in self.data:
-            self.data[key] = list(spectral_radius(self.plant, config, self.dt))
+            self.data[key] = list(analysis.spectral_radius(self.plant, config, self.dt))
             if self.path is not None:
-                self.path.parent.mkdir(parents=True, exist_ok=True)
-                tmp = self.path.with_name(self.path.name + ".tmp")
-                tmp.write_text(json.dumps(self.data, indent=0))
-                tmp.replace(self.path)
+                atomic_write_text(self.path, json.dumps(self.data, indent=0))
         return tuple(self.data[key])
 
 
@@ -229,12 +231,6 @@ def loop_stability(modal, loop: OperatingLoop, step_s: float, *, cache: Path | N
 
     ``modal`` is the operating modal model (the engine's); ``cache`` a JSON file for the eigenvalue problems.
     """
-    from threadpoolctl import threadpool_limits  # noqa: PLC0415
-
-    from activemirror.control.analysis import gain_scale_grid, scale_pd2, stable_gain_scale  # noqa: PLC0415
-    from activemirror.control.presets import table2  # noqa: PLC0415
-    from activemirror.studies.design.control_limit import actuator_modal_plant  # noqa: PLC0415
-
     dt, config = _config(loop, step_s)
     plant = actuator_modal_plant(modal, loop.stability_cutoff_hz)
     radius = _RadiusCache(None if cache is None else Path(cache), plant, dt)
@@ -247,13 +243,14 @@ def loop_stability(modal, loop: OperatingLoop, step_s: float, *, cache: Path | N
                 config.pd2, kp_n_per_m=base.kp_n_per_m, kda_n_s_per_m=base.kda_n_s_per_m,
                 kd2a_n_s2_per_m=base.kd2a_n_s2_per_m))
             start_cfg = config
-            choice = stable_gain_scale(lambda s: radius(scale_pd2(start_cfg, s)),
-                                       gain_scale_grid(loop.control_hz / 4000.0, loop.gain_margin), loop.gain_margin)
-            config = scale_pd2(config, choice.scale)
+            choice = analysis.stable_gain_scale(lambda s: radius(analysis.scale_pd2(start_cfg, s)),
+                                                analysis.gain_scale_grid(loop.control_hz / 4000.0, loop.gain_margin),
+                                                loop.gain_margin)
+            config = analysis.scale_pd2(config, choice.scale)
             r, f, r_margin, tried = choice.spectral_radius, choice.pole_hz, choice.margin_radius, choice.tried
         else:
             r, f = radius(config)
-            r_margin = radius(scale_pd2(config, loop.gain_margin))[0] if r < 1.0 else float("nan")
+            r_margin = radius(analysis.scale_pd2(config, loop.gain_margin))[0] if r < 1.0 else float("nan")
             tried = ((config.pd2.kp_n_per_m / base.kp_n_per_m, r, f),)
     g = config.pd2
     result = LoopStability(loop.gains, g.kp_n_per_m / base.kp_n_per_m, g.kp_n_per_m, g.kda_n_s_per_m, g.kd2a_n_s2_per_m,
@@ -283,8 +280,6 @@ def precision_at(fe, modal, stiffness_n_per_m: np.ndarray, history, operating: t
     """The closed-loop precision with ``K̄_I`` in the feedforward of the ``operating = (dt [s], MirrorConfig)``
     loop (:func:`loop_stability`), as an :class:`activemirror.studies.identify.closed_loop.PrecisionRun` (the
     largest settled error per step, §11)."""
-    from activemirror.studies.identify.closed_loop import closed_loop_precision  # noqa: PLC0415
-
     return closed_loop_precision(fe, modal, stiffness_n_per_m, history, rng=rng, lift_saturation=lift_saturation,
                                  reference_n_per_m=reference_n_per_m, decimate=decimate, progress=progress,
                                  operating=operating)
@@ -299,10 +294,6 @@ def noise_study_at(model: Path | str, out: Path | str, opts, loop: OperatingLoop
     Fig. 39 one under ``out/fig39``; ``fig40`` is None, and not simulated, when the loop is unstable at its gains
     (``out/operating_loop.json`` says so).  ``cache``: the eigenvalue cache (default ``out/stability_cache.json``).
     """
-    from activemirror.studies.engine.histories import random_shapes  # noqa: PLC0415
-    from activemirror.studies.identify.noise_study import run_noise_study, write_noise_study  # noqa: PLC0415
-    from activemirror.studies.identify.workflow import load_setup  # noqa: PLC0415
-
     out = Path(out)
     setup = load_setup(model, opts.identify.residualized, opts.identify.cutoff_hz)
     seed = opts.identify.seed
@@ -343,7 +334,4 @@ def noise_study_at(model: Path | str, out: Path | str, opts, loop: OperatingLoop
 
 
 def _write_json(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1))
-    tmp.replace(path)
+    atomic_write_text(path, json.dumps(data, indent=1))

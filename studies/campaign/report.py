@@ -14,6 +14,7 @@ import math
 import time
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from activemirror.atomic import atomic_write_text
@@ -143,8 +144,6 @@ def _precision_figure(out_dir: Path, outcomes) -> str | None:
                 values.append(c.metrics["max_error_end_nm"])
     if not names:
         return None
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
     fig, ax = plt.subplots(figsize=(7, 0.3 * len(names) + 1.2))
     y = np.arange(len(names))
     ax.barh(y, values, color=["C2" if v <= 200 else "C3" for v in values])

@@ -30,12 +30,24 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from activemirror.atomic import atomic_write, atomic_write_text
+from activemirror.control.analysis import ModalPlant, lowest_stable_control_frequency
 from activemirror.errors import ConfigError, UnstableLoopError
+from activemirror.fem_import.reduction.modal import modal_model
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import run_closed_loop
 from activemirror.studies.setup.config import StudyConfig, apply_overrides
-from activemirror.studies.setup.study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
+from activemirror.studies.setup.study import (
+    TOLERANCE_M,  # §11: ±200 nm at the end of each command step
+    make_controllers,
+    make_history,
+)
 
 __all__ = ["LimitSettings", "Trial", "LimitResult", "actuator_modal_plant", "mirror_config_at", "trial_steps", "evaluate",
            "stability_limit", "control_limit", "run_control_limit", "write_control_limit", "TOLERANCE_M"]
@@ -156,8 +168,6 @@ def actuator_modal_plant(model, cutoff_hz: float | None = None):
     With ``cutoff_hz`` the elastic modes above it are residualized too, ``D + Σ x_i x_iᵀ / ω_i²`` (eq. (26): the
     same static flexibility, without their dynamics).
     """
-    from activemirror.control.analysis import ModalPlant  # noqa: PLC0415
-
     rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
     x, b = np.asarray(model.C_q[rows]), np.asarray(model.B[:, cols])
     if not np.allclose(b, x.T, rtol=1e-9, atol=1e-12 * max(np.abs(x).max(), 1e-300)):
@@ -174,8 +184,6 @@ def actuator_modal_plant(model, cutoff_hz: float | None = None):
 
 def mirror_config_at(study: StudyConfig, fe, control_hz: float, step_s: float):
     """The study's mirror controller (:func:`.study.make_controllers`) at ``control_hz`` [Hz], as a MirrorConfig."""
-    from activemirror.studies.setup.study import make_controllers  # noqa: PLC0415
-
     cfg = dataclasses.replace(study.controller, control_hz=int(round(control_hz)))
     mirror, _ = make_controllers(cfg, fe, step_s)
     return mirror.config
@@ -211,11 +219,6 @@ def evaluate(study: StudyConfig, fe, model, control_hz: float, command_hz: float
              steps: int | None = None) -> Trial:
     """Run the study's history at ``control_hz`` [Hz] with command steps of ``1/command_hz`` [s] on the modal
     engine of ``model``; the :class:`Trial` with the largest settled error over the steps."""
-    from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
-    from activemirror.studies.engine.recorder import Recorder  # noqa: PLC0415
-    from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
-    from activemirror.studies.setup.study import make_controllers, make_history  # noqa: PLC0415
-
     cfg = _study_at(study, control_hz, command_hz, steps)
     history = make_history(cfg.history, fe)
     mirror, attitude = make_controllers(cfg.controller, fe, history.step_s)
@@ -241,10 +244,6 @@ def stability_limit(study: StudyConfig, fe, model, settings: LimitSettings) -> f
 
     The same for every command rate: the feedforward terms are exogenous to the loop and leave its poles alone.
     """
-    from threadpoolctl import threadpool_limits  # noqa: PLC0415
-
-    from activemirror.control.analysis import lowest_stable_control_frequency  # noqa: PLC0415
-
     plant = actuator_modal_plant(model, settings.stability_cutoff_hz)
     logger.info("stability guide on %d modes, %d actuators", plant.n_modes, plant.n_actuators)
     tol = settings.stability_tol_hz or settings.resolution_hz
@@ -297,8 +296,6 @@ def control_limit(study: StudyConfig, fe, model, command_hz: float, settings: Li
 
 def run_control_limit(study: StudyConfig, fe, settings: LimitSettings) -> tuple[LimitResult, ...]:
     """:func:`control_limit` for every command rate of ``settings`` on the study's modal engine."""
-    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
-
     if study.plant != "modal":
         raise ConfigError(f"control-limit runs on the modal engine (study plant = {study.plant!r}): the search "
                           "needs dozens of runs and the eigenvalue guide of a linear modal model")
@@ -349,10 +346,7 @@ def _below_guide_note(r: LimitResult, settings: LimitSettings) -> str:
 
 
 def _figure(results, path: Path) -> None:
-    import matplotlib  # noqa: PLC0415
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for r in results:

@@ -31,10 +31,28 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from threadpoolctl import threadpool_limits
 
+from activemirror.atomic import atomic_write, atomic_write_text
+from activemirror.control.analysis import closed_loop_eigenvalues, stability_margin, ultimate_gain
+from activemirror.control.attitude import AttitudeController
+from activemirror.control.mirror import MirrorController
+from activemirror.control.presets import table1
 from activemirror.errors import ConfigError, UnstableLoopError
-from activemirror.studies.setup.study import TOLERANCE_M  # §11: ±200 nm at the end of each command step
+from activemirror.fem_import.reduction.modal import modal_model
+from activemirror.studies.design.control_limit import actuator_modal_plant
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import run_closed_loop
+from activemirror.studies.setup.config import apply_overrides
+from activemirror.studies.setup.study import (
+    TOLERANCE_M,  # §11: ±200 nm at the end of each command step
+    make_controllers,
+    make_history,
+)
 
 __all__ = ["TuneSettings", "TuningProblem", "Sample", "TuneResult", "zn_pd_gains", "objective", "tune_gains",
            "problem_from_study", "write_tune_gains", "run_tune_gains", "TOLERANCE_M"]
@@ -206,11 +224,6 @@ def _with_gains(config, kp: float, kda: float, kd2a: float):
 
 
 def _stable(problem: TuningProblem, kp: float, kda: float, kd2a: float, cutoff_hz: float | None = None) -> bool:
-    from threadpoolctl import threadpool_limits  # noqa: PLC0415
-
-    from activemirror.control.analysis import closed_loop_eigenvalues, stability_margin  # noqa: PLC0415
-    from activemirror.studies.design.control_limit import actuator_modal_plant  # noqa: PLC0415
-
     with threadpool_limits(limits=1, user_api="blas"):
         z = closed_loop_eigenvalues(actuator_modal_plant(problem.model, cutoff_hz),
                                     _with_gains(problem.config, kp, kda, kd2a), problem.dt)
@@ -219,13 +232,6 @@ def _stable(problem: TuningProblem, kp: float, kda: float, kd2a: float, cutoff_h
 
 def objective(problem: TuningProblem, kp: float, kda: float, kd2a: float) -> tuple[float, float, float]:
     """``(J, e_end [m], s_max)`` of one gain set (module docstring, step 2); ``J = inf`` when the run diverges."""
-    from activemirror.control.attitude import AttitudeController  # noqa: PLC0415
-    from activemirror.control.mirror import MirrorController  # noqa: PLC0415
-    from activemirror.control.presets import table1  # noqa: PLC0415
-    from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
-    from activemirror.studies.engine.recorder import Recorder  # noqa: PLC0415
-    from activemirror.studies.engine.runner import run_closed_loop  # noqa: PLC0415
-
     rng = np.random.default_rng(problem.seed)
     mirror = MirrorController(_with_gains(problem.config, kp, kda, kd2a), problem.dt, rng, problem.groups,
                               stiffness_n_per_m=problem.stiffness_n_per_m)
@@ -254,11 +260,6 @@ def _evaluate(problem, index, kp, kda, kd2a, best_j: float, note: str = "", cuto
 
 def _start(problem: TuningProblem, settings: TuneSettings) -> tuple[float, float, Sample, Sample]:
     """The ultimate point ``(K_u, T_u)``, the Ziegler–Nichols start and the study's own gains, evaluated."""
-    from threadpoolctl import threadpool_limits  # noqa: PLC0415
-
-    from activemirror.control.analysis import ultimate_gain  # noqa: PLC0415
-    from activemirror.studies.design.control_limit import actuator_modal_plant  # noqa: PLC0415
-
     with threadpool_limits(limits=1, user_api="blas"):
         u = ultimate_gain(actuator_modal_plant(problem.model, settings.stability_cutoff_hz), problem.config, problem.dt,
                           kp_max_n_per_m=settings.kp_max_n_per_m, kp_min_n_per_m=settings.kp_min_n_per_m,
@@ -325,8 +326,6 @@ def tune_gains(problem: TuningProblem, settings: TuneSettings, *, previous: Tune
         that stops keeps what it finished).
     """
     if problem.engine is None:
-        from activemirror.studies.engine.modal_engine import ModalEngine  # noqa: PLC0415
-
         problem = dataclasses.replace(problem, engine=ModalEngine(problem.model))
     if previous is None:
         ku, tu, start, own = _start(problem, settings)
@@ -356,10 +355,6 @@ def tune_gains(problem: TuningProblem, settings: TuneSettings, *, previous: Tune
 
 def problem_from_study(study, fe, *, steps: int | None = None) -> TuningProblem:
     """The tuning problem of a study: its modal engine, its controller (any ``control_hz``), its history."""
-    from activemirror.fem_import.reduction.modal import modal_model  # noqa: PLC0415
-    from activemirror.studies.setup.config import apply_overrides  # noqa: PLC0415
-    from activemirror.studies.setup.study import make_controllers, make_history  # noqa: PLC0415
-
     if study.plant != "modal":
         raise ConfigError(f"tune-gains runs on the modal engine (study plant = {study.plant!r})")
     if steps is not None:
@@ -394,10 +389,7 @@ def _table(result: TuneResult, name: str, settings: TuneSettings) -> str:
 
 
 def _figure(result: TuneResult, path: Path) -> None:
-    import matplotlib  # noqa: PLC0415
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
     finite = [s for s in result.samples if math.isfinite(s.objective)]
@@ -415,16 +407,8 @@ def _figure(result: TuneResult, path: Path) -> None:
     b.set(xlabel="K_P [N/m]", ylabel="K_Da [N s/m]", title="gains (first point: Ziegler–Nichols)")
     b.legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name("tmp_" + path.name)
-    fig.savefig(tmp, dpi=120)
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
     plt.close(fig)
-    tmp.replace(path)
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def write_tune_gains(result: TuneResult, name: str, settings: TuneSettings, out_dir: Path,
@@ -437,8 +421,8 @@ def write_tune_gains(result: TuneResult, name: str, settings: TuneSettings, out_
     data = {"name": name, "settings": dataclasses.asdict(settings), "tolerance_m": TOLERANCE_M,
             "objective": "e_end / 200 nm + s_max", "rule": "Ziegler-Nichols PD: K_P = 0.8 K_u, K_Da = K_P T_u / 8",
             "complete": len(result.samples) > settings.samples, **(extra or {}), **result.to_json()}
-    _atomic_text(paths["json"], json.dumps(data, indent=1, default=str))
-    _atomic_text(paths["md"], _table(result, name, settings))
+    atomic_write_text(paths["json"], json.dumps(data, indent=1, default=str))
+    atomic_write_text(paths["md"], _table(result, name, settings))
     if figure:
         _figure(result, paths["png"])
     return paths

@@ -33,6 +33,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from tqdm import tqdm
 
+from activemirror.atomic import atomic_write, atomic_write_text
 from activemirror.control.requirements import PRECISION_M
 from activemirror.errors import ConfigError
 from activemirror.identification.metrics import StiffnessErrors, stiffness_errors
@@ -243,27 +244,27 @@ def write_noise_study(result: NoiseStudyResult, out: Path | str) -> dict[str, Pa
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     h5_path, json_path = out / "noise_study.h5", out / "noise_study.json"
-    tmp = h5_path.with_name(h5_path.name + ".tmp")
-    with h5py.File(tmp, "w") as h5:
-        h5.attrs.update({"schema": SCHEMA + ".noise_study", "schema_version": SCHEMA_VERSION, "model": result.model,
-                         "step_s": result.step_s, "force_range_n": result.force_range_n,
-                         "tolerance_m": TOLERANCE_M})
-        h5["reference_stiffness_n_per_m"] = result.k_ref_n_per_m
-        h5["positions_m"] = result.positions_m
-        for r in result.levels:
-            g = h5.create_group(f"level_{r.level}")
-            g.attrs.update({k: v for k, v in r.summary().items() if np.isscalar(v)})
-            g["stiffness_n_per_m"] = r.stiffness_n_per_m
-            g["diagonal_error_pct"] = r.errors.diagonal_pct
-            g["max_settled_error_m"] = r.precision.max_error_m
-            g["max_force_n"] = r.precision.max_force_n
-            g["eq68_error_m"] = r.predicted_error_m
-            g["time_s"] = r.precision.time_s
-            g["error_m"] = r.precision.error_m
-    tmp.replace(h5_path)
-    tmp = json_path.with_name(json_path.name + ".tmp")
-    tmp.write_text(json.dumps(result.summary(), indent=1))
-    tmp.replace(json_path)
+
+    def write_h5(tmp: Path) -> None:
+        with h5py.File(tmp, "w") as h5:
+            h5.attrs.update({"schema": SCHEMA + ".noise_study", "schema_version": SCHEMA_VERSION,
+                             "model": result.model, "step_s": result.step_s, "force_range_n": result.force_range_n,
+                             "tolerance_m": TOLERANCE_M})
+            h5["reference_stiffness_n_per_m"] = result.k_ref_n_per_m
+            h5["positions_m"] = result.positions_m
+            for r in result.levels:
+                g = h5.create_group(f"level_{r.level}")
+                g.attrs.update({k: v for k, v in r.summary().items() if np.isscalar(v)})
+                g["stiffness_n_per_m"] = r.stiffness_n_per_m
+                g["diagonal_error_pct"] = r.errors.diagonal_pct
+                g["max_settled_error_m"] = r.precision.max_error_m
+                g["max_force_n"] = r.precision.max_force_n
+                g["eq68_error_m"] = r.predicted_error_m
+                g["time_s"] = r.precision.time_s
+                g["error_m"] = r.precision.error_m
+
+    atomic_write(h5_path, write_h5)
+    atomic_write_text(json_path, json.dumps(result.summary(), indent=1))
     return {"h5": h5_path, "json": json_path, "figure": _figure(result, out / "figures")}
 
 
@@ -305,8 +306,6 @@ def _figure(result: NoiseStudyResult, folder: Path) -> Path:
     axes[2].legend(fontsize=8)
     fig.tight_layout()
     path = folder / "fig39_noise_study.png"
-    tmp = path.with_name("tmp_" + path.name)
-    fig.savefig(tmp, dpi=120, bbox_inches="tight")
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png"))
     plt.close(fig)
-    tmp.replace(path)
     return path

@@ -76,7 +76,7 @@ def plant_data_key() -> str:
 
 
 def _source_hash() -> str:
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]  # the folder holding exudyn_model/ and fem_import/
     h = hashlib.sha256()
     for rel in _KEY_MODULES:
         f = root / rel

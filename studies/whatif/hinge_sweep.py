@@ -25,13 +25,13 @@ import dataclasses
 import hashlib
 import json
 import logging
-import os
 import time
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
-from activemirror.atomic import atomic_write_text
+from activemirror.atomic import atomic_write, atomic_write_text
 from activemirror.errors import ConfigError
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.reference.params import PRESETS
@@ -351,6 +351,6 @@ def _plots(summary: dict, folder: Path) -> None:
                                             title=f"hinge what-if on the Exudyn FFRF system: {sweep}", requirement=req)
                 if metric == "max_error_end_nm":
                     fig.axes[0].set_yscale("log")
-                path = folder / f"{metric}_vs_{param}.png"
-                tmp = figures.save(fig, path.with_name(f"{path.stem}.{os.getpid()}.tmp.png"))
-                os.replace(tmp, path)
+                atomic_write(folder / f"{metric}_vs_{param}.png",
+                             lambda tmp, fig=fig: fig.savefig(tmp, dpi=150, bbox_inches="tight", format="png"))
+                plt.close(fig)

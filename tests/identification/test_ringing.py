@@ -16,11 +16,10 @@ noise level 1, the second half of each step averaged (eq. (103)):
   the normalized errors are back to 1.
 
 The excess scales with the command amplitude (the ringing does, the noise does not): with the ±10 µm default
-commands the same 0.5 s steps give RMS normalized errors of 1.02 (measured while writing this test, and on the
-standard model's 300-command runs of the workflow Notes), which is why the default identification is not
-affected.  Measured values are in the assertions' comments.
+commands the same 0.5 s steps give RMS normalized errors near 1, which is why the default identification is
+not affected.  Measured values are in the assertions' comments.
 
-Speed: 100 + 200 + 100 s simulated on the 133-mode coarse model (about 35 s CPU); marked slow.
+Simulates 100 + 200 + 100 s on the 133-mode coarse model; marked slow.
 """
 
 import logging

@@ -7,16 +7,10 @@ import numpy as np
 import pytest
 
 from activemirror.errors import ConfigError
-from activemirror.studies.campaign.cases import (
-    NOT_YET,
-    campaign_cases,
-    evaluate_check,
-    reference_special_files,
-    reference_study_files,
-    run_campaign,
-)
+from activemirror.studies.campaign.cases import NOT_YET, campaign_cases, evaluate_check, run_campaign
 from activemirror.studies.engine.metrics import METRICS
 from activemirror.studies.engine.recorder import read_results
+from activemirror.studies.setup.catalogue import reference_special_files, reference_study_files
 from activemirror.studies.setup.config import Check, load_study_file
 
 #: Every simulation of §11 (study §11, simulations 1-8, and the attitude figures 41-45) has a shipped study file;

@@ -1,4 +1,4 @@
-"""Hinge what-ifs on the Exudyn FFRF system of the coarse reference model (issue 9, issue 5 "Hinge what-if").
+"""Hinge what-ifs on the Exudyn FFRF system of the coarse reference model (the hinge what-if).
 
 Independent references:
 
@@ -176,7 +176,7 @@ def test_with_hinges_changes_only_the_hinge_axis_terms(coarse):
 @pytest.mark.slow
 @pytest.mark.parametrize("f_target", [3.0, 4.5])
 def test_softened_hinge_moves_the_hinge_modes_to_the_single_dof_estimate(coarse, f_target):
-    """Issue 5: changing the connector stiffness moves the petal modes to the single-DOF estimate within 5 %,
+    """Changing the connector stiffness moves the petal modes to the single-DOF estimate within 5 %,
     where the hinge is much softer than the structure in series with it. Measured (interface-reduced FFRF
     structure, 643 coordinates): 3 Hz: 2.885-3.006 Hz (-3.8 % … +0.2 %), 4.5 Hz: 4.294-4.462 Hz (-4.6 % …
     -0.8 %), all six modes with 97-98 % of their strain energy in the hinges. At the baseline 6 Hz the lowest is

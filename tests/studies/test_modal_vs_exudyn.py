@@ -1,4 +1,4 @@
-"""The modal engine against the Exudyn FFRF system and the Exudyn Guyan path on the coarse reference model (issue 7).
+"""The modal engine against the Exudyn FFRF system and the Exudyn Guyan path on the coarse reference model.
 
 The same closed loop (Table 2, 4000 Hz mirror controller with the true K̄ feedforward, Table 1 attitude loop,
 :func:`activemirror.studies.engine.runner.run_closed_loop`) drives three different reductions of the same MYSTRAN
@@ -12,10 +12,10 @@ model, each built by its own code path:
   (study §5), integrated by Exudyn.
 
 All three are exact in statics (K̄⁻¹; tested elsewhere), so what differs is the dynamics each keeps. The
-actuator displacement histories must agree within 2 % of the step amplitude (issue 7). Sensor/actuator noise
+actuator displacement histories must agree within 2 % of the step amplitude. Sensor/actuator noise
 and quantization are off so that the difference is the plants' alone.
 
-The FFRF system is ~400× slower than real time here, so its test runs a short step (0.1 s); the Guyan path is
+The FFRF system is far slower than real time, so its test runs a short step (0.1 s); the Guyan path is
 checked on the study's 0.5 s step (see its docstring for the fast step).
 """
 
@@ -25,7 +25,7 @@ import pytest
 pytestmark = [pytest.mark.mystran, pytest.mark.slow]
 
 STEP_M = 1.0e-6       # commanded step on all 186 actuators [m]
-TOLERANCE = 0.02      # issue 7: within 2 % of the step amplitude
+TOLERANCE = 0.02      # within 2 % of the step amplitude (plant agreement requirement)
 
 
 @pytest.fixture(scope="module")
