@@ -23,14 +23,14 @@ whole numbers of control samples.
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from activemirror.errors import ConfigError
+from activemirror.yaml_input import load_yaml, short_repr
 
 __all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "HistoryConfig", "OutputConfig", "StructureConfig",
            "StudyConfig", "Check", "StudyFile", "PLANTS", "load_study", "load_study_file", "study_file_from_dict",
@@ -206,25 +206,28 @@ def _coerce(value, tp, path: str, meta: dict):
     unit = f" [{meta.get('unit')}]" if meta.get("unit", "-") != "-" else ""
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{path} = {value!r}: expected true or false")
+            raise ConfigError(f"{path} = {short_repr(value)}: expected true or false")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{path} = {value!r}: expected an integer{unit}")
+            raise ConfigError(f"{path} = {short_repr(value)}: expected an integer{unit}")
     elif tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{path} = {value!r}: expected a number{unit}")
+            raise ConfigError(f"{path} = {short_repr(value)}: expected a number{unit}")
         value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{path} = {value!r}: expected a finite number{unit}")
     elif tp is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{path} = {value!r}: expected text")
+            raise ConfigError(f"{path} = {short_repr(value)}: expected text")
     elif tp is tuple:
-        if not isinstance(value, list | tuple) or len(value) != 3 or not all(isinstance(v, int | float) for v in value):
-            raise ConfigError(f"{path} = {value!r}: expected three numbers{unit}")
+        if (not isinstance(value, list | tuple) or len(value) != 3
+                or not all(isinstance(v, int | float) and math.isfinite(v) for v in value)):
+            raise ConfigError(f"{path} = {short_repr(value)}: expected three finite numbers{unit}")
         return tuple(float(v) for v in value)
     choices, lo, hi = meta.get("choices"), meta.get("lo"), meta.get("hi")
     if choices is not None and value not in choices:
-        raise ConfigError(f"{path} = {value!r}: allowed values are {list(choices)}")
+        raise ConfigError(f"{path} = {short_repr(value)}: allowed values are {list(choices)}")
     if lo is not None and value < lo:
         raise ConfigError(f"{path} = {value!r}: must be >= {lo}{unit}")
     if hi is not None and value > hi:
@@ -236,7 +239,7 @@ def _build(cls, data, path: str):
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{path or 'study'}: expected a mapping of keys to values, got {data!r}")
+        raise ConfigError(f"{path or 'study'}: expected a mapping of keys to values, got {short_repr(data)}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - set(fields))
     if unknown:
@@ -286,12 +289,7 @@ def study_from_dict(data, *, source: str = "<dict>") -> StudyConfig:
 
 
 def _read_yaml(path: Path, what: str = "study"):
-    if not path.is_file():
-        raise ConfigError(f"{path}: {what} file not found")
-    try:
-        return yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML ({err})") from err
+    return load_yaml(path, what)
 
 
 def load_study(path: str | Path) -> StudyConfig:
@@ -497,4 +495,12 @@ def study_file_from_dict(data, *, source: str = "<dict>") -> StudyFile:
 def load_study_file(path: str | Path) -> StudyFile:
     """Read and validate a study file (one case, or variants and checks)."""
     path = Path(path)
-    return study_file_from_dict(_read_yaml(path), source=str(path))
+    data = _read_yaml(path)
+    if not isinstance(data, dict) or not data:
+        raise ConfigError(f"{path}: {'empty study file' if data is None else 'expected a mapping of keys to values'}"
+                          "; a study names at least its model, e.g. model: {preset: coarse} or "
+                          "model: {path: femodel.h5}")
+    if not isinstance(data.get("model"), dict):
+        raise ConfigError(f"{path}: model = {short_repr(data.get('model'))}: every study file names its model, e.g. "
+                          "model: {preset: coarse} or model: {path: femodel.h5}")
+    return study_file_from_dict(data, source=str(path))

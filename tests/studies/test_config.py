@@ -101,7 +101,7 @@ def test_bad_study_files_name_the_key(extra, message):
 
 def test_load_study_refuses_a_file_with_variants_and_plant_is_validated(tmp_path):
     path = tmp_path / "v.yaml"
-    path.write_text("name: v\nvariants: {a: {}, b: {controller.attitude: false}}\n")
+    path.write_text("name: v\nmodel: {preset: coarse}\nvariants: {a: {}, b: {controller.attitude: false}}\n")
     with pytest.raises(ConfigError, match=r"has variants \['a', 'b'\]; read it with load_study_file"):
         load_study(path)
     with pytest.raises(ConfigError, match=r"plant = 'ffrf': allowed values are \['modal', 'exudyn', 'guyan'\]"):
@@ -122,7 +122,7 @@ def test_feedforward_stiffness_is_an_alias_of_controller_stiffness(tmp_path):
     assert same == study_from_dict({"controller": {"stiffness": "k.h5"}})
     assert replace_path(StudyConfig(), "feedforward.stiffness", "k.h5").controller.stiffness == "k.h5"
     path = tmp_path / "s.yaml"
-    path.write_text("name: s\nfeedforward: {stiffness: a.h5}\nvariants:\n  b: {feedforward.stiffness: b.h5}\n"
+    path.write_text("name: s\nmodel: {preset: coarse}\nfeedforward: {stiffness: a.h5}\nvariants:\n  b: {feedforward.stiffness: b.h5}\n"
                     "  c: {controller.stiffness: c.h5}\n")
     study = load_study_file(path)
     assert study.base.controller.stiffness == "a.h5"
