@@ -18,7 +18,7 @@ from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.studies.campaign.cases import run_campaign
 from activemirror.studies.design.gain_tuning import TuneSettings, run_tune_gains
 from activemirror.studies.setup.config import ModelConfig, apply_overrides, load_study_file, model_folder
-from activemirror.studies.sweep import load_sweep, run_sweep
+from activemirror.studies.sweep import DEFAULT_MAX_POINTS, load_sweep, run_sweep
 from activemirror.studies.whatif.compare_plants import ComparisonSettings, compare_plants
 
 logger = logging.getLogger(__name__)
@@ -212,6 +212,9 @@ def _register_sweep(subparsers) -> None:
                    help="folder of reference models model-<preset>[-<hinge>]/ (default OUT/models)")
     s.add_argument("--out", type=Path, required=True, metavar="DIR", help="sweep folder")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.add_argument("--max-points", type=int, default=DEFAULT_MAX_POINTS, metavar="N",
+                   help=f"refuse a design of more than N points, checked before it is expanded (default "
+                   f"{DEFAULT_MAX_POINTS})")
     s.set_defaults(func=_sweep_command)
 
 
@@ -266,7 +269,9 @@ def _campaign_command(args: argparse.Namespace) -> int:
 
 
 def _sweep_command(args: argparse.Namespace) -> int:
-    sweep = load_sweep(args.sweep)
+    if args.max_points < 1:
+        raise ConfigError(f"sweep: --max-points {args.max_points} must be >= 1")
+    sweep = load_sweep(args.sweep, max_points=args.max_points)
     summary = run_sweep(sweep, args.out, scheduler=args.scheduler, workers=args.workers, model_dir=args.model_dir,
                         progress=not args.no_progress)
     sys.stdout.write(summary.table + "\n")
