@@ -29,6 +29,7 @@ import io
 import itertools
 import json
 import logging
+import math
 import os
 import socket
 import time
@@ -36,7 +37,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 from dask.distributed import Client, LocalCluster, as_completed
 from tqdm import tqdm
 
@@ -54,13 +54,16 @@ from activemirror.studies.setup.config import (
     study_file_from_dict,
 )
 from activemirror.studies.setup.study import load_model, run_study_metrics
+from activemirror.yaml_input import load_yaml, short_repr
 
 __all__ = ["Sweep", "SweepPoint", "SweepSummary", "load_sweep", "sweep_from_dict", "run_sweep", "run_point",
-           "dask_map", "DEFAULT_METRICS"]
+           "dask_map", "DEFAULT_METRICS", "DEFAULT_MAX_POINTS", "design_size"]
 
 logger = logging.getLogger(__name__)
 
 DEFAULT_METRICS = ("max_error_end_nm", "settle_fraction_max", "max_force_n", "los_all_nm")
+#: Most points a sweep may have unless told otherwise (``--max-points``); checked before the design is expanded.
+DEFAULT_MAX_POINTS = 10_000
 _KEYS = ("name", "study", "variant", "overrides", "design", "metrics", "plant")
 _DESIGN_KEYS = ("kind", "parameters", "samples", "seed")
 _DISTRIBUTIONS = ("uniform", "loguniform", "integers", "choice")
@@ -103,6 +106,9 @@ class SweepSummary:
 # ------------------------------------------------------------------------------------------------ the design
 def _base_study(data, variant, source: str, base_dir: Path) -> StudyConfig:
     if isinstance(data, dict):
+        if not isinstance(data.get("model"), dict):
+            raise ConfigError(f"{source}: study.model = {short_repr(data.get('model'))}: the study names its model, "
+                              "e.g. model: {preset: coarse} or model: {path: femodel.h5}")
         study = study_file_from_dict(data, source=f"{source}: study")
     elif isinstance(data, str):
         if data.startswith("reference:"):
@@ -125,9 +131,6 @@ def _base_study(data, variant, source: str, base_dir: Path) -> StudyConfig:
 
 
 def _grid(parameters: dict, source: str) -> list[dict]:
-    for path, values in parameters.items():
-        if not isinstance(values, list) or not values:
-            raise ConfigError(f"{source}: design.parameters.{path}: a grid needs a non-empty list of values")
     keys = list(parameters)
     return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(parameters[k] for k in keys))]
 
@@ -169,8 +172,34 @@ def _point_id(params: dict, base: StudyConfig, plant) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
-def sweep_from_dict(data, *, source: str = "<dict>", base_dir: Path = Path()) -> Sweep:
-    """Validate a parsed sweep file and expand its design (every point checked by :func:`~.config.replace_path`)."""
+def design_size(design: dict, source: str = "<dict>") -> int:
+    """Number of points of a parsed ``design`` mapping, without expanding it (a grid: the product of the
+    parameters' list lengths; a random design: ``samples``).
+
+    Raises
+    ------
+    ConfigError
+        If a grid parameter is not a non-empty list, or a random design has no valid ``samples``.
+    """
+    parameters = design["parameters"]
+    if design.get("kind", "grid") == "random":
+        samples = design.get("samples")
+        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+            raise ConfigError(f"{source}: design.samples = {short_repr(samples)}: a random design needs a number of "
+                              "samples >= 1")
+        return samples
+    for path, values in parameters.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"{source}: design.parameters.{path} = {short_repr(values)}: a grid needs a non-empty "
+                              "list of values")
+    return math.prod(len(v) for v in parameters.values())
+
+
+def sweep_from_dict(data, *, source: str = "<dict>", base_dir: Path = Path(),
+                    max_points: int = DEFAULT_MAX_POINTS) -> Sweep:
+    """Validate a parsed sweep file and expand its design (every point checked by :func:`~.config.replace_path`).
+
+    A design of more than ``max_points`` points is refused before it is expanded (``--max-points``)."""
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping with keys {list(_KEYS)}")
     unknown = sorted(set(data) - set(_KEYS))
@@ -197,6 +226,13 @@ def sweep_from_dict(data, *, source: str = "<dict>", base_dir: Path = Path()) ->
         if path == "name":
             raise ConfigError(f"{source}: design.parameters.name: the point names are set by the sweep")
     kind = design.get("kind", "grid")
+    if kind in ("grid", "random"):
+        n = design_size(design, source)
+        if n > max_points:
+            sizes = (" × ".join(str(len(v)) for v in parameters.values()) + " values of " + ", ".join(parameters)
+                     if kind == "grid" else "samples")
+            raise ConfigError(f"{source}: the {kind} design has {n} points ({sizes}), more than the "
+                              f"{max_points} allowed; give fewer values, or raise the limit with --max-points N")
     if kind == "grid":
         values = _grid(parameters, source)
     elif kind == "random":
@@ -219,16 +255,11 @@ def sweep_from_dict(data, *, source: str = "<dict>", base_dir: Path = Path()) ->
     return Sweep(name, base, tuple(parameters), tuple(points), metrics, plant, source)
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read, validate and expand a sweep file (study paths are relative to the file)."""
+def load_sweep(path: str | Path, *, max_points: int = DEFAULT_MAX_POINTS) -> Sweep:
+    """Read, validate and expand a sweep file (study paths are relative to the file; at most ``max_points``
+    points, :func:`sweep_from_dict`)."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"{path}: sweep file not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML ({err})") from err
-    return sweep_from_dict(data, source=str(path), base_dir=path.parent)
+    return sweep_from_dict(load_yaml(path, "sweep"), source=str(path), base_dir=path.parent, max_points=max_points)
 
 
 # ---------------------------------------------------------------------------------------------- one point
