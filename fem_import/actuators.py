@@ -24,10 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from activemirror.errors import NastranImportError
 from activemirror.fem_import.model import ActuatorMap
+from activemirror.yaml_input import load_yaml
 
 __all__ = [
     "ComponentMap",
@@ -69,12 +69,7 @@ class ComponentMap:
 def read_component_map(path: str | Path) -> ComponentMap:
     """Read the component YAML file (see the module docstring)."""
     path = Path(path)
-    if not path.is_file():
-        raise NastranImportError(f"{path}: component file not found")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise NastranImportError(f"{path}: not valid YAML ({err})") from err
+    data = load_yaml(path, "component", error=NastranImportError)
     return component_map_from_dict(data, source=str(path))
 
 
