@@ -29,6 +29,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
+from activemirror import interrupt
 from activemirror.errors import ConfigError, UnstableLoopError
 from activemirror.plant import Measurement
 from activemirror.studies.engine.fast_loop import FusedLoop, fused_unsupported_reason
@@ -134,26 +135,30 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
     completed = False
     # one BLAS thread: the per-sample products are small, threads only add overhead (and sweeps run in parallel)
     limits = threadpool_limits(limits=1, user_api="blas")
-    try:
-        for j in range(history.n_steps):
-            t0 = j * history.step_s
-            mirror.command(t0, history.positions_m[j])
-            if attitude is not None:
-                attitude.command(t0, history.attitude_rad[j])
-            recorder.begin_step(j, t0, history.positions_m[j])
-            if loop is not None:
-                loop.run_step(j * per_step, per_step, recorder)
-            else:
-                for i in range(per_step):
-                    sampler(j * per_step + i)
-            recorder.end_step()
-            bar.update()
-        completed = True
-    finally:
-        limits.restore_original_limits()
-        bar.close()
-        sampler.monitor.report(recorder, history.name)
-        recorder.close(complete=completed)
+    # SIGINT/SIGTERM stop at the next sample (the fused loop: the next command step); finished steps are kept
+    with interrupt.deferred():
+        try:
+            for j in range(history.n_steps):
+                interrupt.poll()
+                t0 = j * history.step_s
+                mirror.command(t0, history.positions_m[j])
+                if attitude is not None:
+                    attitude.command(t0, history.attitude_rad[j])
+                recorder.begin_step(j, t0, history.positions_m[j])
+                if loop is not None:
+                    loop.run_step(j * per_step, per_step, recorder)
+                else:
+                    for i in range(per_step):
+                        sampler(j * per_step + i)
+                        interrupt.poll()
+                recorder.end_step()
+                bar.update()
+            completed = True
+        finally:
+            limits.restore_original_limits()
+            bar.close()
+            sampler.monitor.report(recorder, history.name)
+            recorder.close(complete=completed)
     return recorder
 
 
