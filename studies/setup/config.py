@@ -33,6 +33,7 @@ from activemirror.errors import ConfigError
 from activemirror.yaml_input import load_yaml, short_repr
 
 __all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "HistoryConfig", "OutputConfig", "StructureConfig",
+           "JointConfig",
            "StudyConfig", "Check", "StudyFile", "PLANTS", "load_study", "load_study_file", "study_file_from_dict",
            "study_from_dict", "replace_path", "apply_overrides", "parameter_paths", "check_study",
            "check_from_dict", "ALIASES", "model_folder"]
@@ -44,9 +45,11 @@ PLANTS = ("modal", "exudyn", "guyan")
 ALIASES = {"feedforward.stiffness": "controller.stiffness"}
 
 
-def spec(default, unit: str = "-", *, lo=None, hi=None, choices=None, doc: str = ""):
-    """A dataclass field with its unit and allowed range."""
-    return field(default=default, metadata={"unit": unit, "lo": lo, "hi": hi, "choices": choices, "doc": doc})
+def spec(default, unit: str = "-", *, lo=None, hi=None, choices=None, doc: str = "", mapping_of: str | None = None):
+    """A dataclass field with its unit and allowed range (``mapping_of``: a mapping of names to that dataclass,
+    stored as a tuple of ``(name, value)`` pairs)."""
+    return field(default=default, metadata={"unit": unit, "lo": lo, "hi": hi, "choices": choices, "doc": doc,
+                                            "mapping_of": mapping_of})
 
 
 @dataclass(frozen=True)
@@ -126,6 +129,33 @@ class OutputConfig:
 
 
 @dataclass(frozen=True)
+class JointConfig:
+    r"""A what-if of one named joint of the FFRF structure (``structure.joints.NAME``), no new FE run.
+
+    ``stiffness_hz`` sets the joint's rotational stiffness about its softest axis from the single-DOF estimate
+    of the rigid bodies on either side, :math:`k = (2\pi F)^2 J`; ``stiffness_scale`` multiplies the joint's
+    whole stiffness instead; ``damping_ratio`` adds the rotational damper :math:`c = 2\zeta\sqrt{kJ}` about
+    that axis (:mod:`~activemirror.studies.setup.hinges`).
+    """
+
+    stiffness_hz: float | None = spec(None, "Hz", lo=0.01, hi=1e4,
+                                      doc="single-DOF frequency F about the joint's softest axis, k = (2πF)²J")
+    stiffness_scale: float | None = spec(None, "-", lo=1e-6, hi=1e6, doc="factor on the joint's whole stiffness")
+    damping_ratio: float = spec(0.0, "-", lo=0.0, hi=2.0,
+                                doc="single-DOF damping ratio ζ of a rotational damper about that axis, c = 2ζ√(kJ)")
+
+    def __post_init__(self):
+        if self.stiffness_hz is not None and self.stiffness_scale is not None:
+            raise ConfigError(f"stiffness_hz = {self.stiffness_hz!r} and stiffness_scale = {self.stiffness_scale!r} "
+                              "both set the joint stiffness; give one")
+
+    @property
+    def changed(self) -> bool:
+        """Whether this what-if changes anything."""
+        return self.stiffness_hz is not None or self.stiffness_scale is not None or self.damping_ratio != 0.0
+
+
+@dataclass(frozen=True)
 class StructureConfig:
     r"""Structural what-ifs on the Exudyn FFRF plant as connector parameters, no new FE run.
 
@@ -142,10 +172,19 @@ class StructureConfig:
                                       doc="single-DOF damping ratio ζ of a rotational hinge damper, c = 2ζ√(kJ) "
                                       "(0: none); plant exudyn only")
 
+    joints: tuple = spec((), mapping_of="JointConfig",
+                         doc="named joints of the FFRF structure (a connector component of the model's map, or "
+                         "petal_hinges of the reference model) -> {stiffness_hz | stiffness_scale, damping_ratio}; "
+                         "plant exudyn only")
+
     @property
     def changed(self) -> bool:
         """Whether any what-if is set (the defaults leave the model's structure as it is)."""
-        return self.hinge_hz is not None or self.hinge_damping_ratio != 0.0
+        return self.hinge_hz is not None or self.hinge_damping_ratio != 0.0 or any(j.changed for _, j in self.joints)
+
+    def joint(self, name: str) -> JointConfig | None:
+        """The what-if of joint ``name``, or None."""
+        return dict(self.joints).get(name)
 
 
 @dataclass(frozen=True)
@@ -175,10 +214,14 @@ def check_study(config: StudyConfig, plant: str | None = None, *, source: str = 
     plant = plant or config.plant
     s, m = config.structure, config.model
     where = f"{source}: " if source else ""
+    changed_joints = [name for name, j in s.joints if j.changed]
     key = (f"structure.hinge_hz = {s.hinge_hz!r}" if s.hinge_hz is not None
-           else f"structure.hinge_damping_ratio = {s.hinge_damping_ratio!r}")
+           else f"structure.hinge_damping_ratio = {s.hinge_damping_ratio!r}" if s.hinge_damping_ratio != 0.0
+           else f"structure.joints.{changed_joints[0]}" if changed_joints else "structure")
     if s.changed and plant != "exudyn":
-        instead = ("the Guyan path has no hinge connectors" if plant == "guyan" else
+        instead = ("the modal engine and the Guyan path have no joint connectors" if changed_joints and
+                   s.hinge_hz is None and s.hinge_damping_ratio == 0.0 else
+                   "the Guyan path has no hinge connectors" if plant == "guyan" else
                    "on the modal engine model.petal_hinge_hz rebuilds the FE model with that hinge")
         raise ConfigError(f"{where}{key}: a connector change of the Exudyn FFRF plant, allowed with plant 'exudyn' "
                           f"only, not {plant!r} ({instead})")
@@ -194,7 +237,30 @@ def _type_name(tp) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
+def _named_mapping(value, cls, path: str) -> tuple:
+    """``(name, cls instance)`` pairs of a mapping of names to ``cls`` mappings (``spec(mapping_of=...)``)."""
+    if value is None:
+        return ()
+    if isinstance(value, list | tuple) and all(isinstance(v, list | tuple) and len(v) == 2 for v in value):
+        value = dict(value)              # the pairs as stored, or as dataclasses.asdict writes them
+    if not isinstance(value, dict):
+        raise ConfigError(f"{path} = {value!r}: expected a mapping of names to {{{', '.join(_field_names(cls))}}}")
+    out = []
+    for name, entry in value.items():
+        try:
+            out.append((str(name), entry if isinstance(entry, cls) else _build(cls, entry, f"{path}.{name}")))
+        except ConfigError as err:
+            raise ConfigError(str(err) if path in str(err) else f"{path}.{name}: {err}") from None
+    return tuple(out)
+
+
+def _field_names(cls) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls)]
+
+
 def _coerce(value, tp, path: str, meta: dict):
+    if meta.get("mapping_of"):
+        return _named_mapping(value, globals()[meta["mapping_of"]], path)
     origin = typing.get_origin(tp)
     if origin in (typing.Union, types.UnionType):
         args = [a for a in typing.get_args(tp) if a is not type(None)]
@@ -313,6 +379,15 @@ def replace_path(config, dotted: str, value, _prefix: str = ""):
     names = {f.name: f for f in dataclasses.fields(config)}
     if head not in names:
         raise ConfigError(f"unknown parameter path {full!r}: {head!r} is not one of {sorted(names)}")
+    if rest and names[head].metadata.get("mapping_of"):  # e.g. structure.joints.NAME.stiffness_hz
+        cls = globals()[names[head].metadata["mapping_of"]]
+        entry, _, key = rest.partition(".")
+        pairs = dict(getattr(config, head))
+        if key:
+            pairs[entry] = replace_path(pairs.get(entry, cls()), key, value, f"{_prefix}{head}.{entry}.")
+        else:
+            pairs.update(_named_mapping({entry: value}, cls, f"{_prefix}{head}"))
+        return dataclasses.replace(config, **{head: tuple(pairs.items())})
     if rest:
         inner = getattr(config, head)
         if not dataclasses.is_dataclass(inner):
