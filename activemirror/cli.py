@@ -12,7 +12,7 @@ import importlib
 import logging
 import sys
 
-from activemirror import __version__
+from activemirror import __version__, guards, interrupt
 from activemirror.errors import ActiveMirrorError
 
 logger = logging.getLogger(__name__)
@@ -69,14 +69,24 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_ERROR
     _configure_logging(args.verbose, args.quiet)
     try:
-        return int(args.func(args) or 0)
+        with interrupt.handled():
+            guards.check_values({k: v for k, v in vars(args).items() if k != "func"})
+            status = int(args.func(args) or 0)
+        signum = interrupt.pending()  # a signal that reached no poll still ends the run as interrupted
+        return status if signum is None else interrupt.exit_status(interrupt.Interrupted(signum))
     except ActiveMirrorError as err:
         logger.debug("traceback", exc_info=True)
         sys.stderr.write(f"activemirror {args.command}: error: {err}\n")
         return EXIT_ERROR
-    except KeyboardInterrupt:
-        sys.stderr.write("interrupted\n")
-        return 130
+    except OSError as err:  # a file the command could not read or write: one line, the traceback at -vv
+        logger.debug("traceback", exc_info=True)
+        where = f"{err.filename}: " if err.filename else ""
+        sys.stderr.write(f"activemirror {args.command}: error: {where}{err.strerror or err}\n")
+        return EXIT_ERROR
+    except KeyboardInterrupt as err:
+        logger.debug("traceback", exc_info=True)
+        sys.stderr.write(f"activemirror {args.command}: interrupted ({err or 'SIGINT'})\n")
+        return interrupt.exit_status(err)
 
 
 if __name__ == "__main__":  # pragma: no cover
