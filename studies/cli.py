@@ -305,6 +305,6 @@ def _run_command(args: argparse.Namespace) -> int:
         if cfg.model not in models:
             models[cfg.model] = setup_study.load_model(cfg.model, out)
         rows.append(setup_study.run_study(cfg, out, plant=args.plant, fe=models[cfg.model],
-                                          progress=not args.no_progress))
+                                          progress=not args.no_progress, source=str(args.study)))
     sys.stdout.write(setup_study.summary_table(rows) + "\n")
     return 0

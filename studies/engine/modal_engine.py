@@ -26,6 +26,7 @@ import logging
 import numpy as np
 import scipy.linalg
 
+from activemirror.errors import ConfigError
 from activemirror.plant import Measurement
 
 __all__ = ["ModalEngine", "transition_coefficients", "dense_discrete_state_space", "dense_from_modal"]
@@ -60,7 +61,9 @@ class ModalEngine:
     ----------
     model : ModalModel
         With input groups ``actuator_force`` and ``attitude_torque`` and output groups
-        ``actuator_displacement``, ``attitude`` and ``los_points``.
+        ``actuator_displacement``, ``attitude`` and ``los_points``; the attitude groups hold three rows each
+        (a free-floating model) or none (a supported model, e.g. clamped: its attitude is zero and it takes
+        no torque).
 
     Attributes
     ----------
@@ -70,6 +73,9 @@ class ModalEngine:
         Actuator displacement outputs (equal to ``n_actuators`` for the study's models).
     n_los : int
         Line-of-sight grids (rows of :attr:`~activemirror.plant.Measurement.los_points`).
+    has_attitude : bool
+        Whether the model has rigid rotations an attitude torque drives (False: the measured attitude is zero
+        and a non-zero torque is a ConfigError).
     q, v : (n_m,) ndarray
         Modal coordinates and velocities; a compiled loop (:mod:`.fast_loop`) advances them in place, then
         calls :meth:`set_held_input`.
@@ -77,26 +83,35 @@ class ModalEngine:
 
     def __init__(self, model):
         self.model = model
-        self.n_actuators = model.inputs.sizes[model.inputs.names.index("actuator_force")]
-        self._u = np.zeros(model.inputs.total)
-        self._force = model.inputs.slice("actuator_force")
-        self._torque = model.inputs.slice("attitude_torque")
+        force = model.inputs.slice("actuator_force")
+        torque = model.inputs.slice("attitude_torque")
         rows_a = model.outputs.slice("actuator_displacement")
         rows_t = model.outputs.slice("attitude")
         rows_l = model.outputs.slice("los_points")
-        self._B = np.ascontiguousarray(model.B)
-        # one matrix-vector product for all position outputs; rows: actuators, attitude, LOS grids
-        order = np.r_[np.arange(rows_a.start, rows_a.stop), np.arange(rows_t.start, rows_t.stop),
-                      np.arange(rows_l.start, rows_l.stop)]
-        self._C = np.ascontiguousarray(model.C_q[order])
-        self._C_att = np.ascontiguousarray(model.C_q[rows_t])
-        self._D_act = np.ascontiguousarray(model.D[rows_a, self._force])
+        n_torque, n_att = torque.stop - torque.start, rows_t.stop - rows_t.start
+        if (n_torque, n_att) not in ((3, 3), (0, 0)):
+            raise ConfigError(f"modal model: {n_torque} attitude torques and {n_att} attitude outputs; the engine "
+                              "takes three of each (a free-floating model) or none (a supported model)")
+        self.has_attitude = n_torque == 3
+        self.n_actuators = force.stop - force.start
+        n_m = model.omega.size
+        # inputs [actuator forces, three torques] and position outputs [actuators, three attitude angles, LOS
+        # grids]; a supported model has no attitude: zero torque columns and zero attitude rows stand in
+        b_torque = model.B[:, torque] if self.has_attitude else np.zeros((n_m, 3))
+        c_att = model.C_q[rows_t] if self.has_attitude else np.zeros((3, n_m))
+        na = self.n_actuators
+        self._force, self._torque = slice(0, na), slice(na, na + 3)
+        self._u = np.zeros(na + 3)
+        self._B = np.ascontiguousarray(np.hstack([model.B[:, force], b_torque]))
+        self._C = np.ascontiguousarray(np.vstack([model.C_q[rows_a], c_att, model.C_q[rows_l]]))
+        self._C_att = np.ascontiguousarray(c_att)
+        self._D_act = np.ascontiguousarray(model.D[rows_a, force])
         self.n_actuator_outputs = rows_a.stop - rows_a.start
         self.n_los = (rows_l.stop - rows_l.start) // 6
         self._coefficients: dict = {}
-        self._u2 = np.zeros((model.inputs.total, 2))
-        self.q = np.zeros(model.omega.size)
-        self.v = np.zeros(model.omega.size)
+        self._u2 = np.zeros((na + 3, 2))
+        self.q = np.zeros(n_m)
+        self.v = np.zeros(n_m)
 
     def reset(self) -> None:
         """Undeformed and at rest."""
@@ -120,6 +135,7 @@ class ModalEngine:
 
     def step(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> None:
         """Advance the state only (no output evaluation)."""
+        self._check_torque(attitude_torque)
         a11, a12, a21, a22, g1, g2 = self.coefficients(dt)
         u = self._u
         u[self._force] = actuator_force
@@ -130,6 +146,11 @@ class ModalEngine:
         v *= a22
         v += a21 * q + g2 * f
         self.q = q_new
+
+    def _check_torque(self, attitude_torque: np.ndarray) -> None:
+        if not self.has_attitude and np.any(attitude_torque):
+            raise ConfigError("attitude torque on a modal model without rigid rotations (a supported model): turn "
+                              "the attitude loop off (controller.attitude: false)")
 
     def split_coefficients(self, tau: float, dt: float) -> np.ndarray:
         """Coefficients of one sample split at ``tau`` (Fig. 4a): input u1 on [0, τ), u2 on [τ, dt).
@@ -155,6 +176,7 @@ class ModalEngine:
         matrix product for both inputs.  ``next_force`` (the force the next sample holds) is ignored: the
         transition is exact for the held forces.
         """
+        self._check_torque(attitude_torque)
         a11, a12, a21, a22, h1q, h1v, h2q, h2v = self.split_coefficients(tau, dt)
         u2 = self._u2
         u2[self._force, 0] = held_force
@@ -187,6 +209,7 @@ class ModalEngine:
 
     def set_held_input(self, actuator_force: np.ndarray, attitude_torque: np.ndarray) -> None:
         """Set the last held input (the residual term of :meth:`measure`), as a step with these inputs leaves it."""
+        self._check_torque(attitude_torque)
         self._u[self._force] = actuator_force
         self._u[self._torque] = attitude_torque
 

@@ -23,7 +23,7 @@ from activemirror.control.presets import command_shaping_hz, mirror_preset, tabl
 from activemirror.control.requirements import PRECISION_M
 from activemirror.errors import ConfigError
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
-from activemirror.fem_import.reduction.modal import modal_model, model_grids
+from activemirror.fem_import.reduction.modal import find_rigid_modes, modal_model, model_grids
 from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.engine import figures, histories
 from activemirror.studies.engine.los import LineOfSight
@@ -35,7 +35,7 @@ from activemirror.studies.setup.config import PLANTS, StudyConfig, check_study, 
 from activemirror.studies.setup.plants import study_plant
 from activemirror.studies.setup.stiffness_file import load_identified
 
-__all__ = ["PLANTS", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
+__all__ = ["PLANTS", "check_model_fit", "has_rigid_rotations", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
            "make_controllers", "with_shaping", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",
            "write_json", "TOLERANCE_M", "SATURATION_N"]
 
@@ -43,6 +43,8 @@ logger = logging.getLogger(__name__)
 
 TOLERANCE_M = PRECISION_M  # study §11: ±200 nm at the end of each command step
 SATURATION_N = 0.2  # Table 3
+#: Relative residual below which an FE mode counts as a rigid-body field (the modal model's default).
+RIGID_TOL = 1e-4
 
 
 def load_model(cfg, out_dir: Path, *, figures: bool = True, reuse: bool = False):
@@ -61,6 +63,33 @@ def load_model(cfg, out_dir: Path, *, figures: bool = True, reuse: bool = False)
     path = build_reference_model(cfg.preset, hinge=cfg.hinge, petal_hinge_hz=cfg.petal_hinge_hz,
                                  out_dir=folder, figures=figures)
     return load_femodel(path)
+
+
+def has_rigid_rotations(fe) -> bool:
+    """Whether ``fe`` floats freely: six of its FE modes are rigid-body fields (a supported model has none)."""
+    return fe.modes is not None and find_rigid_modes(fe, RIGID_TOL).size == 6
+
+
+def check_model_fit(config: StudyConfig, fe, *, source: str = "") -> None:
+    """Raise if ``config`` asks for what model ``fe`` does not have: an attitude loop or commanded attitude
+    (``controller.attitude``, ``history.attitude_rad``) on a model without rigid rotations (a supported one).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``source`` (the study file), the key and the setting that would fit.
+    """
+    where = f"{source}: " if source else ""
+    if has_rigid_rotations(fe):
+        return
+    what = f"model {fe.name!r}{f' ({config.model.path})' if config.model.path else ''} has no rigid rotations " \
+           "(a supported model)"
+    if config.controller.attitude:
+        raise ConfigError(f"{where}controller.attitude = true: {what}, so there is no attitude to control; set "
+                          "controller.attitude: false")
+    if any(config.history.attitude_rad):
+        raise ConfigError(f"{where}history.attitude_rad = {list(config.history.attitude_rad)}: {what}; leave it at "
+                          "[0, 0, 0]")
 
 
 def make_history(cfg, fe, model=None) -> CommandHistory:
@@ -236,18 +265,20 @@ def results_name(config: StudyConfig, plant: str | None = None) -> str:
 
 
 def run_study(config: StudyConfig, out_dir: Path, *, plant: str | None = None, fe=None, progress: bool = True,
-              model_dir: Path | None = None) -> dict:
+              model_dir: Path | None = None, source: str = "") -> dict:
     """Run ``config`` and write ``out_dir/results/<name>.h5``, figures and ``<name>.json``; return its summary row.
 
     ``plant`` overrides ``config.plant``; the reference model is built (or reused) under ``model_dir``
-    (default ``out_dir``) unless ``fe`` is given.
+    (default ``out_dir``) unless ``fe`` is given; ``source`` (the study file) prefixes the errors of
+    :func:`check_model_fit`.
     """
-    return run_study_metrics(config, out_dir, plant=plant, fe=fe, progress=progress, model_dir=model_dir)[0]
+    return run_study_metrics(config, out_dir, plant=plant, fe=fe, progress=progress, model_dir=model_dir,
+                             source=source)[0]
 
 
 def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None = None, fe=None,
                       progress: bool = True, model_dir: Path | None = None, structure_change=None,
-                      attrs: dict | None = None) -> tuple[dict, dict]:
+                      attrs: dict | None = None, source: str = "") -> tuple[dict, dict]:
     """:func:`run_study`, returning the summary row and the :data:`~.metrics.METRICS` of the run.
 
     ``config.structure`` (connector what-ifs, :class:`~.config.StructureConfig`) or ``structure_change`` (any
@@ -257,12 +288,12 @@ def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None =
     Raises
     ------
     ConfigError
-        If the study does not fit ``plant`` (:func:`~.config.check_study`), or ``structure_change`` is given for
-        another plant than ``exudyn``.
+        If the study does not fit ``plant`` (:func:`~.config.check_study`) or the model
+        (:func:`check_model_fit`), or ``structure_change`` is given for another plant than ``exudyn``.
     """
     out_dir = Path(out_dir)
     run = simulate_study(config, out_dir, plant=plant, fe=fe, progress=progress, model_dir=model_dir,
-                         structure_change=structure_change, attrs=attrs)
+                         structure_change=structure_change, attrs=attrs, source=source)
     geometry = ActuatorGeometry.of(run.fe)
     metrics = run_metrics(run.results, geometry, run.los,
                           run.history.attitude_rad[-1] if config.controller.attitude else None)
@@ -290,7 +321,7 @@ class StudyRun:
 
 def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = None, fe=None, progress: bool = True,
                    model_dir: Path | None = None, structure_change=None, shaping_hz: float | None = None,
-                   attrs: dict | None = None) -> StudyRun:
+                   attrs: dict | None = None, source: str = "") -> StudyRun:
     """Build the plant and the controllers of ``config``, run the closed loop into
     ``out_dir/results/<name>.h5`` and read it back (:func:`run_study_metrics` without metrics, figures and
     JSON); ``shaping_hz`` [Hz] sets the command and force shaping (:func:`with_shaping`).
@@ -302,10 +333,11 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
     """
     out_dir = Path(out_dir)
     plant = plant or config.plant
-    check_study(config, plant)
+    check_study(config, plant, source=source)
     if structure_change is not None and plant != "exudyn":
         raise ConfigError(f"structure_change: a connector what-if needs the 'exudyn' (FFRF) plant, not {plant!r}")
     fe = fe if fe is not None else load_model(config.model, model_dir or out_dir)
+    check_model_fit(config, fe, source=source)
     history = make_history(config.history, fe)
     start = time.perf_counter()
     engine = (make_plant(plant, fe, config.reduction, out_dir) if plant == "modal" else

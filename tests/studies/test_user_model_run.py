@@ -1,0 +1,103 @@
+"""`activemirror run` on a user's model folder that the reference build did not write.
+
+Model: the toy satellite of :mod:`activemirror.fem_import.reduction.examples` with its bus grid clamped (a
+supported structure, no rigid-body modes), its modes and K̄⁻¹ from scipy on the clamped K and M, saved as a
+``femodel.h5`` + ``matrices.npz`` folder. References: K̄⁻¹ = U K⁻¹ Uᵀ from a sparse solve on K (not the
+model's influence functions), the static feedforward force K̄ p by hand from that solve.
+"""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.sparse.linalg as spla
+
+from activemirror.cli import main
+from activemirror.errors import ConfigError
+from activemirror.fem_import.model import Modes, save_femodel
+from activemirror.fem_import.reduction.examples import toy_satellite
+from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, save_matrices
+from activemirror.fem_import.reduction.modal import modal_model
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.setup.config import study_from_dict
+from activemirror.studies.setup.study import simulate_study
+
+
+def clamped_toy(n: int = 3):
+    """``(fe, matrices, flexibility)``: the toy satellite clamped at its bus grid; K̄⁻¹ from a sparse solve."""
+    toy = toy_satellite(n)
+    fe, mats = toy.fe, toy.matrices
+    bus = 6 * int(np.searchsorted(fe.grid_ids, toy.bus_grid))
+    keep = np.setdiff1d(np.arange(mats.stiffness.shape[0]), np.arange(bus, bus + 6))
+    k = mats.stiffness[keep][:, keep].tocsc()
+    m = mats.mass[keep][:, keep].tocsc()
+    w2, phi_k = sla.eigh(k.toarray(), m.toarray())
+    phi = np.zeros((mats.stiffness.shape[0], w2.size))
+    phi[keep] = phi_k
+    u = actuator_output_map(mats.dofs, fe.actuators)
+    modes = Modes(eigenvalues=w2, grid_shapes=phi.T.reshape(-1, fe.grid_ids.size, 6), spoint_shapes=(u @ phi).T,
+                  normalization="mass")
+    u_keep = u[:, keep].toarray()
+    flex = u_keep @ spla.spsolve(k, u_keep.T)
+    clamped = fe.with_(name=f"toy-clamped-{n}", deck_hash=f"toy-clamped-{n}", modes=modes, mass=None, metadata={})
+    matrices = FEMatrices(stiffness=k.tocsr(), mass=m.tocsr(), dofs=mats.dofs[keep], set_name="A")
+    return clamped, matrices, 0.5 * (flex + flex.T)
+
+
+@pytest.fixture(scope="module")
+def clamped(tmp_path_factory):
+    """The clamped toy saved as a model folder: ``(folder, fe, flexibility)``."""
+    fe, matrices, flex = clamped_toy()
+    folder = tmp_path_factory.mktemp("clamped_toy")
+    save_femodel(fe, folder / "femodel.h5")
+    save_matrices(matrices, folder / "matrices.npz")
+    return folder, fe, flex
+
+
+def test_modal_engine_on_a_supported_model_has_no_attitude_and_reaches_the_static_flexibility(clamped):
+    _, fe, flex = clamped
+    engine = ModalEngine(modal_model(fe, cutoff_hz=50.0))
+    assert not engine.has_attitude
+    force = np.linspace(-0.1, 0.1, fe.actuators.count)
+    # one exact ZOH interval of 200 s: the slowest mode (about 10 Hz, ξ = 0.005) has decayed by e^-60
+    engine.step_split(force, force, np.zeros(3), 1e-4, 200.0)
+    meas = engine.measure()
+    # reference: U K⁻¹ Uᵀ f from the sparse solve on the clamped K (truncated modes + residual = K̄⁻¹)
+    np.testing.assert_allclose(meas.actuator_displacement, flex @ force, rtol=1e-9, atol=1e-15)
+    np.testing.assert_array_equal(meas.attitude, np.zeros(3))
+    with pytest.raises(ConfigError, match="controller.attitude: false"):
+        engine.step(force, np.array([0.0, 1.0, 0.0]), 1e-3)
+
+
+def _study(folder, text: str):
+    path = folder / "study.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_run_on_a_clamped_model_without_attitude_meets_the_step(clamped, tmp_path, capsys):
+    folder, _, _ = clamped
+    study = _study(tmp_path, f"name: clamped\nmodel: {{path: {folder / 'femodel.h5'}}}\n"
+                   "controller: {attitude: false, noise: false}\nhistory: {kind: step, steps: 1, amplitude_m: 1.0e-6}\n")
+    assert main(["run", str(study), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    table = capsys.readouterr().out
+    assert "| clamped | 1 |" in table
+    row = table.splitlines()[2].split("|")
+    assert row[4].strip() == "True"  # meets ±200 nm (study §11) at the end of the step
+
+
+def test_attitude_control_on_a_clamped_model_is_one_error_naming_the_file_and_key(clamped, tmp_path, capsys):
+    folder, _, _ = clamped
+    study = _study(tmp_path, f"name: clamped\nmodel: {{path: {folder / 'femodel.h5'}}}\n"
+                   "history: {kind: step, steps: 1}\n")
+    assert main(["run", str(study), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert str(study) in err and "controller.attitude = true" in err and "controller.attitude: false" in err
+
+
+def test_commanded_attitude_on_a_clamped_model_is_an_error(clamped, tmp_path):
+    folder, fe, _ = clamped
+    cfg = study_from_dict({"model": {"path": str(folder / "femodel.h5")}, "controller": {"attitude": False},
+                           "history": {"steps": 1, "attitude_rad": [0.0, 1e-4, 0.0]}})
+    with pytest.raises(ConfigError, match=r"history.attitude_rad .* no rigid rotations"):
+        simulate_study(cfg, tmp_path, fe=fe, progress=False)
