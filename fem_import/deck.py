@@ -14,17 +14,20 @@ Cards that only other Nastran solutions use are left out of the written deck wit
 MSC deck runs unedited: thermal materials (``MAT4``, ``MAT5``, :data:`IGNORED_CARDS`) and the output-only
 PARAMs of :data:`IGNORED_PARAMS` (``POST`` would make MYSTRAN write a huge Femap file).
 
-Grid coordinates are written in large-field format so that no precision is lost in 8-character fields; all other
-cards use 8-character fields (MYSTRAN misreads some large-field continuations, e.g. MPC).
+GRIDs, and every card whose values an 8-character field would round, are written in large field (16 characters),
+so each value keeps the digits of the user's deck (small fields turn −0.9991996797 into −.9992); the rest, and the
+eigen-method cards whose large form MYSTRAN misreads, stay in small field.
 """
 
 from __future__ import annotations
 
 import io
 import logging
+import re
 from collections.abc import Sequence
 
 from activemirror.errors import UnsupportedCardError
+from activemirror.fem_import._pynastran import print_card_16, print_float_8
 
 __all__ = ["SUPPORTED_CARDS", "UNSUPPORTED_ALTERNATIVES", "IGNORED_CARDS", "IGNORED_PARAMS", "deck_text",
            "check_supported"]
@@ -183,9 +186,10 @@ def _warn_ignored(bulk) -> None:
 
 
 def _bulk_text(bulk) -> str:
-    """Bulk data as pyNastran writes it (8-character fields), GRIDs in large field (16 characters, no lost
-    precision), SPOINT components set to 1, SPOINT entries left out (written one per entry by the caller), and the
-    cards and PARAMs of :data:`IGNORED_CARDS` / :data:`IGNORED_PARAMS` left out."""
+    """Bulk data as pyNastran writes it (8-character fields), GRIDs and every card an 8-character field would
+    round in large field (16 characters, no lost digits), SPOINT components set to 1, SPOINT entries left out
+    (written one per entry by the caller), and the cards and PARAMs of :data:`IGNORED_CARDS` /
+    :data:`IGNORED_PARAMS` left out."""
     spoints = set(bulk.spoints)
     restore = _set_spoint_components(bulk, spoints, _SPOINT_COMPONENT)
     saved = bulk.spoints, bulk.nodes, bulk.thermal_materials, bulk.params
@@ -196,11 +200,56 @@ def _bulk_text(bulk) -> str:
         bulk.params = {name: p for name, p in saved[3].items() if name not in IGNORED_PARAMS}
         stream = io.StringIO()
         bulk.write_bulk_data(stream, size=8, is_double=False, interspersed=False, enddata=False, close=False)
+        text = stream.getvalue()
+        for card in _all_cards(bulk):
+            if card.type not in _SMALL_FIELD_ONLY and not _exact_in_8_fields(card.repr_fields()):
+                small = card.write_card(size=8, is_double=False)
+                if small not in text:
+                    raise UnsupportedCardError(f"{card.type} {card.repr_fields()[1]}: cannot be written without "
+                                               "rounding its values (its small-field text was not found)")
+                text = text.replace(small, card.comment + print_card_16(card.repr_fields()))
     finally:
         bulk.spoints, bulk.nodes, bulk.thermal_materials, bulk.params = saved
         restore()
-    body = [line for line in stream.getvalue().splitlines() if not line.startswith("$pyNastran")]
+    body = [line for line in text.splitlines() if not line.startswith("$pyNastran")]
     return "".join(grids) + "\n".join(body)
+
+
+#: Cards always written in small field: MYSTRAN reads the second line of their large form as a continuation.
+_SMALL_FIELD_ONLY = frozenset({"EIGR", "EIGRL", "PARAM"})
+
+
+def _exact_in_8_fields(fields) -> bool:
+    """Whether every real value of a card's ``fields`` reads back unchanged from an 8-character field."""
+    return all(_exact_in_8(v) for v in fields if isinstance(v, float))
+
+
+def _exact_in_8(value: float) -> bool:
+    """Whether ``value`` reads back unchanged from its 8-character Nastran field (``-.9992``, ``1.2346-5``, ``1.+9``)."""
+    match = _NASTRAN_REAL.match(print_float_8(value).strip())
+    if match is None:
+        return False
+    mantissa, exponent = match.groups()
+    return float(mantissa + (f"e{exponent}" if exponent else "")) == value
+
+
+_NASTRAN_REAL = re.compile(r"^([+-]?(?:\d+\.?\d*|\.\d+))(?:[Ee]?([+-]\d+))?$")
+
+
+#: The slots of a pyNastran ``BDF`` that hold the cards of :data:`SUPPORTED_CARDS` (SPOINTs are written apart).
+_CARD_SLOTS = ("params", "nodes", "coords", "elements", "rigid_elements", "properties", "properties_mass",
+               "materials", "thermal_materials", "masses", "spcs", "spcadds", "mpcs", "mpcadds", "loads",
+               "load_combinations", "methods", "suport1")
+
+
+def _all_cards(bulk):
+    """Every card of ``bulk`` outside the SPOINTs, in id order within each slot (CORD 0, the basic frame, left out)."""
+    for slot in _CARD_SLOTS:  # nodes are emptied by the caller (written in large field anyway)
+        for key, value in sorted(getattr(bulk, slot).items(), key=lambda kv: str(kv[0]) if slot == "params" else kv[0]):
+            if slot == "coords" and key == 0:
+                continue
+            yield from (value if isinstance(value, list) else [value])
+    yield from bulk.suport
 
 
 def _set_spoint_components(bulk, spoints: set[int], value: str):
