@@ -26,6 +26,7 @@ from activemirror.fem_import.actuators import (
     spoint_shapes_from_grids,
 )
 from activemirror.fem_import.deck import deck_text
+from activemirror.fem_import.frames import coord_rotation
 from activemirror.fem_import.model import ElementBlock, FEModel, Influence, MassProperties, Modes
 from activemirror.fem_import.mystran import mystran_identity, run_mystran
 from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_modes, read_op2_static
@@ -87,16 +88,7 @@ def _cd_rotation(bulk, node, xyz_basic: np.ndarray) -> np.ndarray:
     cd = node.cd
     if cd in (0, None):
         return np.eye(3)
-    coord = bulk.coords[cd]
-    beta = np.asarray(coord.beta(), dtype=float)  # rows: local rectangular axes in basic
-    if coord.Type == "R":
-        return beta.T
-    p = beta @ (xyz_basic - np.asarray(coord.origin, dtype=float))
-    if coord.Type == "C":
-        theta = np.arctan2(p[1], p[0])
-        local = np.array([[np.cos(theta), -np.sin(theta), 0.0], [np.sin(theta), np.cos(theta), 0.0], [0, 0, 1.0]])
-        return beta.T @ local
-    raise NastranImportError(f"GRID {node.nid}: output frame CD={cd} is spherical; use a rectangular or cylindrical CD")
+    return coord_rotation(bulk.coords[cd], xyz_basic)
 
 
 def _elements(bulk) -> list[tuple[str, int, int, tuple[int, ...]]]:

@@ -1,0 +1,80 @@
+"""Output (CD) frames of grids: the rotation T with u_basic = T u_cd, for rectangular, cylindrical and
+spherical frames (Nastran's CORD1R/C/S, CORD2R/C/S).
+
+A frame is its kind, its rectangular axes (columns, basic) and its origin. Cylindrical components are
+(r, θ, z), spherical ones (r, θ, φ) with θ measured from the frame's z axis and φ about it, so at a point p
+(frame coordinates) the local unit vectors are e_r, e_θ, e_z resp. e_r, e_θ, e_φ of p. Mode shapes, influence
+functions and matrix DOFs of a grid are in its CD frame; :func:`frame_rotation` turns them into basic.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from activemirror.errors import NastranImportError
+
+__all__ = ["frame_rotation", "frame_coordinates", "coord_rotation"]
+
+
+def frame_rotation(kind: str, axes: np.ndarray, origin: np.ndarray, xyz_basic) -> np.ndarray:
+    """T (u_basic = T u_local, (3, 3)) of a frame of ``kind`` ``"R"``, ``"C"`` or ``"S"`` at ``xyz_basic`` [m].
+
+    Parameters
+    ----------
+    kind : {"R", "C", "S"}
+    axes : (3, 3) float64
+        The frame's rectangular axes as columns, in basic.
+    origin : (3,) float64
+        The frame's origin in basic [m].
+    xyz_basic : (3,) float64
+
+    Examples
+    --------
+    >>> t = frame_rotation("C", np.eye(3), np.zeros(3), [0.0, 2.0, 0.0])
+    >>> np.round(t @ [1.0, 0.0, 0.0], 12).tolist()   # the radial direction at θ = 90°
+    [0.0, 1.0, 0.0]
+    """
+    axes = np.asarray(axes, dtype=float)
+    p = axes.T @ (np.asarray(xyz_basic, dtype=float) - np.asarray(origin, dtype=float))
+    if kind == "R":
+        return axes
+    if kind == "C":
+        if math.hypot(p[0], p[1]) == 0.0:
+            raise NastranImportError(f"point {list(map(float, xyz_basic))} lies on the axis of a cylindrical frame, "
+                                     "where its directions are undefined")
+        t = math.atan2(p[1], p[0])
+        local = np.array([[math.cos(t), -math.sin(t), 0.0], [math.sin(t), math.cos(t), 0.0], [0.0, 0.0, 1.0]])
+        return axes @ local
+    if kind == "S":
+        r = float(np.linalg.norm(p))
+        if math.hypot(p[0], p[1]) == 0.0:
+            raise NastranImportError(f"point {list(map(float, xyz_basic))} lies on the polar axis of a spherical "
+                                     "frame, where its directions are undefined")
+        th, ph = math.acos(p[2] / r), math.atan2(p[1], p[0])
+        e_r = [math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th)]
+        e_t = [math.cos(th) * math.cos(ph), math.cos(th) * math.sin(ph), -math.sin(th)]
+        e_p = [-math.sin(ph), math.cos(ph), 0.0]
+        return axes @ np.array([e_r, e_t, e_p]).T
+    raise ValueError(f"frame kind {kind!r}: use 'R', 'C' or 'S'")
+
+
+def frame_coordinates(kind: str, axes: np.ndarray, origin: np.ndarray, xyz_basic) -> list[float]:
+    """Coordinates of ``xyz_basic`` in a frame, as a GRID's CP field reads them: x, y, z [m]; r [m], θ [deg],
+    z [m]; or r [m], θ [deg], φ [deg]."""
+    p = np.asarray(axes, float).T @ (np.asarray(xyz_basic, float) - np.asarray(origin, float))
+    if kind == "R":
+        return [float(v) for v in p]
+    if kind == "C":
+        return [math.hypot(p[0], p[1]), math.degrees(math.atan2(p[1], p[0])), float(p[2])]
+    if kind == "S":
+        r = float(np.linalg.norm(p))
+        return [r, math.degrees(math.acos(p[2] / r)), math.degrees(math.atan2(p[1], p[0]))]
+    raise ValueError(f"frame kind {kind!r}: use 'R', 'C' or 'S'")
+
+
+def coord_rotation(coord, xyz_basic) -> np.ndarray:
+    """T of a pyNastran coordinate card (CORD1x/CORD2x, cross-referenced) at ``xyz_basic``."""
+    beta = np.asarray(coord.beta(), dtype=float)  # rows: the frame's rectangular axes in basic
+    return frame_rotation(coord.Type, beta.T, np.asarray(coord.origin, dtype=float), xyz_basic)

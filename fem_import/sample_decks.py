@@ -1,0 +1,338 @@
+"""Two small user-style Nastran decks, each writable in the basic frame or in CP/CD frames.
+
+* :func:`segmented_mirror` — three glass segments (CQUAD4), each on an aluminium back-plate clamped at its
+  corners, 22 voice-coil actuators (CBUSH, soft along the axis) read as SPOINTs by MPC, S = n·(u_mirror −
+  u_body) (study §2); segment 2 tilted 12°, segment 3 hanging below its back-plate (actuator axes with a
+  negative largest component); MPCs with the SPOINT dependent or independent and the grids in either order.
+* :func:`hinged_bodies` — a free-free curved mirror panel on a curved back-plate (actuators along the
+  surface normal), hinged to a flat base plate by two CBUSHes soft about the hinge line.
+
+``frames="basic"`` writes every grid with CP = CD = 0; ``frames="local"`` writes the same structure with
+rectangular (rotated), cylindrical and spherical CP and CD frames (grid positions, MPC coefficients and
+CBUSH orientation vectors expressed in them). Each :class:`SampleDeck` carries its component map (YAML for
+:func:`activemirror.fem_import.actuators.read_component_map`) and the actuators as built (basic axes), the
+truth the importer's reading is checked against. :func:`write_sample` writes ``deck.bdf`` and
+``components.yaml``; the copies under ``examples/`` are these files.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from activemirror.atomic import atomic_write_text
+from activemirror.errors import ConfigError
+from activemirror.fem_import._pynastran import new_bdf
+from activemirror.fem_import.frames import frame_coordinates, frame_rotation
+from activemirror.fem_import.model import ActuatorMap
+
+__all__ = ["FRAMES", "SampleDeck", "segmented_mirror", "hinged_bodies", "SAMPLES", "sample_deck", "write_sample"]
+
+logger = logging.getLogger(__name__)
+
+#: The two ways each deck can be written.
+FRAMES = ("basic", "local")
+
+_GLASS = dict(E=9.1e10, nu=0.24, rho=2530.0)       # Zerodur-like glass [Pa, -, kg/m³]
+_ALUMINIUM = dict(E=7.0e10, nu=0.33, rho=2700.0)   # [Pa, -, kg/m³]
+#: Voice-coil actuator with its guiding flexures [N/m]: soft along the axis, stiff across.
+_K_AXIAL, _K_LATERAL = 2.0e4, 5.0e6
+
+
+@dataclass(frozen=True)
+class SampleDeck:
+    """A deck as text, its component map, and the actuators it was built with.
+
+    Attributes
+    ----------
+    name : str
+        Folder name under ``examples/`` (``"segmented-mirror"``, ``"hinged-bodies"``).
+    frames : {"basic", "local"}
+    deck : str
+        The complete Nastran deck (SOL 103 with SPC/MPC requests).
+    components : str
+        The component map (YAML).
+    actuators : ActuatorMap
+        Per actuator SPOINT: mirror grid, body grid, unit axis n in basic (S = n·(u_mirror − u_body)),
+        group = component index of the mirror grid in the map.
+    clamped : bool
+        Whether the structure is held by SPCs (else free-free).
+    """
+
+    name: str
+    frames: str
+    deck: str
+    components: str
+    actuators: ActuatorMap
+    clamped: bool
+
+
+def _rot(axis: str, deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
+    out = np.eye(3)
+    out[i, i] = out[j, j] = c
+    out[i, j], out[j, i] = -s, s
+    return out
+
+
+class _Writer:
+    """Collects grids (basic positions, CP/CD choice), elements and MPCs; writes the deck in either frame set."""
+
+    def __init__(self, frames: str):
+        if frames not in FRAMES:
+            raise ConfigError(f"frames={frames!r}: use one of {FRAMES}")
+        self.local = frames == "local"
+        self.bulk = new_bdf()
+        self.frames: dict[int, tuple[str, np.ndarray, np.ndarray]] = {}
+        self.xyz: dict[int, np.ndarray] = {}
+        self.cd: dict[int, int] = {}
+
+    def frame(self, cid: int, kind: str, axes: np.ndarray, origin) -> None:
+        origin = np.asarray(origin, float)
+        self.frames[cid] = (kind, np.asarray(axes, float), origin)
+        if self.local:
+            add = {"R": self.bulk.add_cord2r, "C": self.bulk.add_cord2c, "S": self.bulk.add_cord2s}[kind]
+            add(cid, origin, origin + axes[:, 2], origin + axes[:, 0])
+
+    def rotation(self, nid: int) -> np.ndarray:
+        """T of grid ``nid`` as written (identity in the basic writing)."""
+        cd = self.cd[nid]
+        return np.eye(3) if cd == 0 else frame_rotation(*self.frames[cd], self.xyz[nid])
+
+    def grid(self, nid: int, xyz_basic, cp: int = 0, cd: int = 0) -> None:
+        xyz_basic = np.asarray(xyz_basic, float)
+        cp, cd = (cp, cd) if self.local else (0, 0)
+        self.xyz[nid], self.cd[nid] = xyz_basic, cd
+        xyz = xyz_basic if cp == 0 else frame_coordinates(*self.frames[cp], xyz_basic)
+        self.bulk.add_grid(nid, [float(v) for v in xyz], cp=cp, cd=cd)
+
+    def relative_displacement(self, conid: int, spoint: int, mirror: int, body: int, axis: np.ndarray, *,
+                              spoint_first: bool, mirror_first: bool) -> None:
+        """MPC for S = n·(u_mirror − u_body), n in basic, each grid's terms in its CD frame."""
+        grid_terms = []
+        for nid, sign in ((mirror, 1.0), (body, -1.0)):
+            v = sign * (self.rotation(nid).T @ axis)
+            grid_terms.append([(nid, str(c + 1), float(v[c])) for c in range(3) if abs(v[c]) > 1e-12])
+        if not mirror_first:
+            grid_terms.reverse()
+        terms = [t for ts in grid_terms for t in ts]
+        s_term = (spoint, "0", -1.0)
+        if spoint_first:
+            terms = [s_term, *terms]
+        else:  # a grid DOF is the dependent one: the term with the largest coefficient
+            lead = max(range(len(terms)), key=lambda k: abs(terms[k][2]))
+            terms = [terms[lead], s_term, *terms[:lead], *terms[lead + 1:]]
+        self.bulk.add_mpc(conid, [t[0] for t in terms], [t[1] for t in terms], [t[2] for t in terms])
+
+    def cbush(self, eid: int, pid: int, ga: int, gb: int, v_basic=None) -> None:
+        """CBUSH with element axes from GA→GB and the orientation vector ``v_basic`` (in GA's CD frame), or
+        CID = 0 (basic axes) when ``v_basic`` is None."""
+        if v_basic is None:
+            self.bulk.add_cbush(eid, pid, [ga, gb], x=None, g0=None, cid=0)
+        else:
+            v = self.rotation(ga).T @ np.asarray(v_basic, float)
+            self.bulk.add_cbush(eid, pid, [ga, gb], x=[float(c) for c in v], g0=None)
+
+    def text(self, title: str, case: list[str]) -> str:
+        lines = [f"$ {title}", "SOL 103", "CEND", f"TITLE = {title}", *case, "BEGIN BULK"]
+        for _, card in sorted(self.bulk.coords.items()):
+            if card.cid:
+                lines.append(card.write_card(size=16).rstrip("\n"))
+        for _, node in sorted(self.bulk.nodes.items()):
+            lines.append(node.write_card(size=16).rstrip("\n"))
+        groups = [self.bulk.materials, self.bulk.properties, self.bulk.elements]
+        for group in groups:
+            for _, card in sorted(group.items()):
+                lines.append(card.write_card(size=8).rstrip("\n"))
+        lines += [f"SPOINT  {sid:8d}" for sid in sorted(self.bulk.spoints)]
+        for _, cards in sorted(self.bulk.mpcs.items()):
+            lines += [mpc.write_card(size=16).rstrip("\n") for mpc in cards]
+        for _, cards in sorted(self.bulk.spcs.items()):
+            lines += [spc.write_card(size=8).rstrip("\n") for spc in cards]
+        for _, method in sorted(self.bulk.methods.items()):
+            lines.append(method.write_card(size=8).rstrip("\n"))
+        for _, param in sorted(self.bulk.params.items()):
+            lines.append(param.write_card(size=8).rstrip("\n"))
+        lines.append("ENDDATA")
+        return "\n".join(lines) + "\n"
+
+
+def _materials(w: _Writer, pshells: dict[int, tuple[int, float]]) -> None:
+    for mid, mat in ((1, _GLASS), (2, _ALUMINIUM)):
+        w.bulk.add_mat1(mid, mat["E"], None, mat["nu"], rho=mat["rho"])
+    for pid, (mid, t) in sorted(pshells.items()):
+        w.bulk.add_pshell(pid, mid1=mid, t=t, mid2=mid, mid3=mid)
+
+
+def _plate(w: _Writer, base: int, eid0: int, pid: int, points: np.ndarray, cp: int, cd: int) -> dict:
+    """Grids ``base + 10 i + j`` at ``points[i, j]`` (basic) and CQUAD4s ``eid0 + 10 i + j``; returns id per (i, j)."""
+    n_i, n_j = points.shape[:2]
+    ids = {(i, j): base + 10 * i + j for i in range(n_i) for j in range(n_j)}
+    for (i, j), nid in ids.items():
+        w.grid(nid, points[i, j], cp=cp, cd=cd)
+    for i in range(n_i - 1):
+        for j in range(n_j - 1):
+            w.bulk.add_cquad4(eid0 + 10 * i + j, pid, [ids[i, j], ids[i + 1, j], ids[i + 1, j + 1], ids[i, j + 1]])
+    return ids
+
+
+def _actuator_map(rows, group_names) -> ActuatorMap:
+    rows = sorted(rows)
+    return ActuatorMap(spoint_ids=np.array([r[0] for r in rows], dtype=np.int64),
+                       mirror_grid_ids=np.array([r[1] for r in rows], dtype=np.int64),
+                       body_grid_ids=np.array([r[2] for r in rows], dtype=np.int64),
+                       axes=np.array([r[3] for r in rows], dtype=float),
+                       group=np.array([r[4] for r in rows], dtype=np.int64), group_names=tuple(group_names))
+
+
+#: Segment layout: centre [m], orientation (columns: plate u, v axes and the normal from back-plate to mirror),
+#: the CP and CD frames of the local writing for mirror and back-plate grids, actuator grids (i, j) of the 5 × 5 mesh.
+_SEGMENTS = (
+    ((-0.30, 0.0, 0.0), np.eye(3), (11, 11), (11, 11),
+     ((1, 1), (1, 2), (1, 3), (2, 1), (2, 3), (3, 1), (3, 2), (3, 3))),
+    ((0.0, 0.0, 0.02), _rot("x", 12.0), (12, 12), (12, 0),
+     ((1, 1), (1, 3), (2, 1), (2, 2), (2, 3), (3, 1), (3, 3))),
+    ((0.30, 0.0, 0.06), _rot("y", 8.0) @ _rot("x", 180.0), (13, 0), (13, 13),
+     ((1, 2), (2, 1), (2, 2), (2, 3), (3, 1), (3, 2), (3, 3))),
+)
+
+
+def segmented_mirror(frames: str = "local") -> SampleDeck:
+    """Three clamped glass segments on back-plates with 22 SPOINT/MPC actuators (see the module docstring).
+
+    Segment k (1…3): mirror grids ``1000 k + 10 i + j``, back-plate grids ``1000 k + 500 + 10 i + j`` (5 × 5,
+    0.2 m square, 30 mm apart along the segment normal), back-plate corners SPC 123456; actuator SPOINTs
+    ``900000 + 100 k + a``. Local frames: segment 1 cylindrical (11), segment 2 rotated 12° (12, its
+    back-plate grids with CD = 0), segment 3 spherical (13, its mirror grids with CP = 0).
+    """
+    w = _Writer(frames)
+    side, gap, n = 0.2, 0.03, 5
+    w.frame(11, "C", _rot("z", 30.0), (-0.45, -0.25, -0.40))
+    w.frame(12, "R", _SEGMENTS[1][1], _SEGMENTS[1][0])
+    w.frame(13, "S", _rot("z", -20.0) @ _rot("x", 10.0), (0.45, 0.20, -0.50))
+    _materials(w, {11: (1, 0.006), 12: (1, 0.006), 13: (1, 0.006), 21: (2, 0.010), 22: (2, 0.010), 23: (2, 0.010)})
+    w.bulk.add_pbush(30, [_K_AXIAL, _K_LATERAL, _K_LATERAL, 0.0, 0.0, 0.0], [], [])
+    s = np.linspace(-side / 2, side / 2, n)
+    clamp, rows = [], []
+    names = ("segment_1", "segment_2", "segment_3", "backplate_1", "backplate_2", "backplate_3", "actuators")
+    for k, (centre, axes, (cp_m, cd_m), (cp_b, cd_b), act) in enumerate(_SEGMENTS, start=1):
+        centre = np.asarray(centre)
+        uv = centre + s[:, None, None] * axes[:, 0] + s[None, :, None] * axes[:, 1]
+        mirror = _plate(w, 1000 * k, 1000 * k, 10 + k, uv + gap * axes[:, 2], cp_m, cd_m)
+        body = _plate(w, 1000 * k + 500, 1000 * k + 500, 20 + k, uv, cp_b, cd_b)
+        clamp += [body[c] for c in ((0, 0), (0, n - 1), (n - 1, 0), (n - 1, n - 1))]
+        for a, ij in enumerate(act, start=1):
+            sp_id, m, b = 900000 + 100 * k + a, mirror[ij], body[ij]
+            w.bulk.add_spoint(sp_id)
+            # the bush from body to mirror; its axis is the actuator's (stiff across, soft along it)
+            w.cbush(800 + 10 * k + a, 30, b, m, v_basic=axes[:, 0])
+            # MPC forms: segment 1 SPOINT dependent; segment 2 SPOINT independent; segment 3 both, grids
+            # in either order
+            w.relative_displacement(2, sp_id, m, b, axes[:, 2], spoint_first=(k == 1 or (k == 3 and a % 2 == 0)),
+                                    mirror_first=(k != 3 or a % 3 != 0))
+            rows.append((sp_id, m, b, tuple(axes[:, 2]), k - 1))
+    w.bulk.add_spc1(1, "123456", sorted(clamp))
+    w.bulk.add_param("AUTOSPC", ["Y", 1.0e-8, 3])
+    w.bulk.add_eigrl(10, nd=30)
+    components = "\n".join([
+        "# Segmented mirror: three glass segments, their back-plates, and the actuator bushes joining them.",
+        "components:",
+        "  segment_1:   {grids: [[1000, 1044]]}   # a range may include ids that are not grids",
+        "  segment_2:   {pids: [12]}",
+        "  segment_3:   {pids: [13]}",
+        "  backplate_1: {pids: [21]}",
+        "  backplate_2: {pids: [22]}",
+        "  backplate_3: {grids: [[3500, 3544]]}",
+        "  actuators:   {pids: [30], connector: true}",
+    ]) + "\n"
+    return SampleDeck(name="segmented-mirror", frames=frames,
+                      deck=w.text("segmented mirror, clamped back-plates", ["SPC = 1", "MPC = 2", "METHOD = 10"]),
+                      components=components, actuators=_actuator_map(rows, names), clamped=True)
+
+
+def hinged_bodies(frames: str = "local") -> SampleDeck:
+    """A free-free curved mirror panel on a curved back-plate, hinged to a flat base (see the module docstring).
+
+    Mirror grids ``1000 + 10 i + j`` on a cylinder of radius 0.6 m (axis along basic y through
+    (0, 0, −0.6) m, ±15° by 0.24 m), back-plate grids ``2000 + …`` at radius 0.56 m, base grids ``3000 + …``
+    (a flat plate at z = −0.1 m); nine actuators along the radial surface normal (SPOINTs ``900001…``); the hinge
+    is two CBUSHes (basic axes, soft about y) between the back-plate's apex line and the base. Local frames:
+    mirror and back-plate grids in a cylindrical frame (21) about the panel axis, base grids with CP in a rotated
+    frame (22) and CD in a spherical frame (23).
+    """
+    w = _Writer(frames)
+    n, radius, gap, half_angle, length = 5, 0.6, 0.04, 15.0, 0.24
+    axis_origin = np.array([0.0, 0.0, -radius])
+    cyl_axes = np.column_stack([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # r from +z, θ towards +x, z = y
+    w.frame(21, "C", cyl_axes, axis_origin)
+    w.frame(22, "R", _rot("z", 25.0), (0.05, -0.03, -0.1))
+    w.frame(23, "S", _rot("y", 15.0), (0.10, 0.30, -0.70))
+    _materials(w, {1: (1, 0.006), 2: (2, 0.008), 3: (2, 0.012)})
+    w.bulk.add_pbush(30, [_K_AXIAL, _K_LATERAL, _K_LATERAL, 0.0, 0.0, 0.0], [], [])
+    hinge_k_rot = 40.0  # N·m/rad per bush about the hinge line
+    w.bulk.add_pbush(40, [2.0e7, 2.0e7, 2.0e7, 0.0, hinge_k_rot, 0.0], [], [])
+    theta = np.radians(np.linspace(-half_angle, half_angle, n))
+    y = np.linspace(-length / 2, length / 2, n)
+
+    def shell(r):
+        radial = np.stack([np.sin(theta), np.zeros(n), np.cos(theta)], axis=-1)
+        return axis_origin + r * radial[:, None, :] + y[None, :, None] * np.array([0.0, 1.0, 0.0]), radial
+
+    mpts, radial = shell(radius)
+    bpts, _ = shell(radius - gap)
+    mirror = _plate(w, 1000, 1000, 1, mpts, 21, 21)
+    body = _plate(w, 2000, 2000, 2, bpts, 21, 21)
+    bx = np.linspace(-0.15, 0.15, n)
+    base_pts = np.stack(np.broadcast_arrays(bx[:, None], y[None, :], np.full((n, n), -0.1)), axis=-1)
+    base = _plate(w, 3000, 3000, 3, base_pts, 22, 23)
+    rows = []
+    names = ("mirror", "backplate", "base", "actuators", "hinge")
+    for a, (i, j) in enumerate([(i, j) for i in (1, 2, 3) for j in (1, 2, 3)], start=1):
+        sp_id, m, b = 900000 + a, mirror[i, j], body[i, j]
+        w.bulk.add_spoint(sp_id)
+        w.cbush(800 + a, 30, b, m, v_basic=(0.0, 1.0, 0.0))
+        w.relative_displacement(2, sp_id, m, b, radial[i], spoint_first=a % 2 == 1, mirror_first=a % 3 != 0)
+        rows.append((sp_id, m, b, tuple(radial[i]), 0))
+    for a, j in enumerate((0, n - 1), start=1):
+        w.cbush(850 + a, 40, body[2, j], base[2, j])
+    w.bulk.add_param("AUTOSPC", ["Y", 1.0e-8, 3])
+    w.bulk.add_eigrl(10, nd=30)
+    components = "\n".join([
+        "# Hinged bodies: the mirror panel and its back-plate (one body with the actuators between them), the",
+        "# base, and the hinge bushes joining back-plate and base.",
+        "components:",
+        "  mirror:    {pids: [1]}",
+        "  backplate: {pids: [2]}",
+        "  base:      {grids: [[3000, 3044]]}",
+        "  actuators: {pids: [30], connector: true}",
+        "  hinge:     {pids: [40], connector: true}",
+    ]) + "\n"
+    return SampleDeck(name="hinged-bodies", frames=frames,
+                      deck=w.text("hinged bodies, free-free", ["MPC = 2", "METHOD = 10"]),
+                      components=components, actuators=_actuator_map(rows, names), clamped=False)
+
+
+#: The sample decks by folder name.
+SAMPLES = {"segmented-mirror": segmented_mirror, "hinged-bodies": hinged_bodies}
+
+
+def sample_deck(name: str, frames: str = "local") -> SampleDeck:
+    """The sample deck ``name`` (a key of :data:`SAMPLES`) written with ``frames``."""
+    if name not in SAMPLES:
+        raise ConfigError(f"sample deck {name!r}: choose one of {sorted(SAMPLES)}")
+    return SAMPLES[name](frames)
+
+
+def write_sample(sample: SampleDeck, folder: str | Path) -> tuple[Path, Path]:
+    """Write ``folder/deck.bdf`` and ``folder/components.yaml`` (atomically); returns both paths."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    deck = atomic_write_text(folder / "deck.bdf", sample.deck)
+    comps = atomic_write_text(folder / "components.yaml", sample.components)
+    logger.info("wrote %s (%s frames) to %s", sample.name, sample.frames, folder)
+    return Path(deck), Path(comps)
