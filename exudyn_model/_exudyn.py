@@ -39,9 +39,12 @@ try:
         ObjectConnectorCartesianSpringDamper,
         ObjectConnectorRigidBodySpringDamper,
         ObjectGenericODE2,
+        ObjectGround,
+        ObjectJointGeneric,
         VObjectConnectorCartesianSpringDamper,
         VObjectConnectorRigidBodySpringDamper,
         VObjectGenericODE2,
+        VObjectJointGeneric,
     )
     from exudyn.utilities import RigidBodyInertia
 finally:
@@ -52,8 +55,9 @@ for _line in _banner.getvalue().splitlines():
 __all__ = ["load", "fast_module_loaded", "exudyn", "FEMinterface", "ObjectFFRFreducedOrderInterface",
            "LoadTorqueVector", "MarkerBodyPosition", "MarkerBodyRigid", "MarkerNodeRigid", "MarkerSuperElementPosition",
            "MarkerSuperElementRigid", "NodeGenericODE2", "ObjectConnectorCartesianSpringDamper",
-           "ObjectConnectorRigidBodySpringDamper", "ObjectGenericODE2", "VObjectConnectorCartesianSpringDamper",
-           "VObjectConnectorRigidBodySpringDamper", "VObjectGenericODE2", "RigidBodyInertia"]
+           "ObjectConnectorRigidBodySpringDamper", "ObjectGenericODE2", "ObjectGround", "ObjectJointGeneric",
+           "VObjectConnectorCartesianSpringDamper", "VObjectConnectorRigidBodySpringDamper", "VObjectGenericODE2",
+           "VObjectJointGeneric", "RigidBodyInertia"]
 
 
 def fast_module_loaded() -> bool:

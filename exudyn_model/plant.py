@@ -90,6 +90,10 @@ class ExudynPlant:
         self.n_los = len(structure.los)
         self._axis = np.asarray(structure.actuators.axis, float)
         self._k_axial = float(structure.actuators.k_axial)
+        if self.system.paths is None and self.system.load_object is None and not self._k_axial > 0:
+            raise ConfigError("actuator_input = 'offset' needs actuator paths with k_axial > 0 (the force enters "
+                              "through the spring offset); these actuators are bare force pairs: use the compiled "
+                              "paths or actuator_input = 'vector'")
         self._body_fixed = structure.actuators.formulation == "body"
         self._torque_map = structure.bodies[structure.bus].rotation.T @ structure.principal_axes
         self._force = np.zeros(self.n_actuators)

@@ -18,7 +18,7 @@ from activemirror.errors import ConfigError
 from activemirror.exudyn_model.bodies import FlexibleBody, RigidBodyData
 
 __all__ = ["Joint", "Actuators", "Structure", "K_TRANSVERSE_N_PER_M", "K_AXIAL_N_PER_M", "ACTUATOR_FORMULATIONS",
-           "actuator_frame", "linearized_matrices"]
+           "actuator_frame", "linearized_matrices", "held_coordinates"]
 
 
 def actuator_frame(axis) -> np.ndarray:
@@ -130,7 +130,8 @@ class Actuators:
     axis : (n_a, 3) float64
         Unit actuator axis in the global frame at the reference configuration.
     k_transverse, k_axial : float
-        [N/m] (study: 6000 kN/m, 1 N/m).
+        [N/m] (study: 6000 kN/m, 1 N/m); 0 for a bare force pair (compiled paths; the spring-offset input
+        needs ``k_axial > 0``).
     c_transverse, c_axial : float
         Path damping [N·s/m].
     group : (n_a,) int64
@@ -163,9 +164,9 @@ class Actuators:
                 raise ConfigError(f"actuators: {name} has {np.size(getattr(self, name))} entries, mirror_node {n}")
         if np.shape(self.axis) != (n, 3):
             raise ConfigError(f"actuators: axis must be ({n}, 3), got {np.shape(self.axis)}")
-        if not (self.k_axial > 0 and self.k_transverse > 0):
+        if not (self.k_axial >= 0 and self.k_transverse >= 0):
             raise ConfigError(f"actuators: k_axial = {self.k_axial} and k_transverse = {self.k_transverse} N/m "
-                              "must be > 0 (the axial force enters through the axial spring's offset)")
+                              "must be >= 0 (0: a force pair without a path spring, compiled paths only)")
         if self.group.size == 0:
             object.__setattr__(self, "group", np.zeros(n, dtype=np.int64))
 
@@ -196,6 +197,8 @@ class Structure:
     los : tuple of (int, int)
         (body, node) of the line-of-sight points: three secondary-mirror grids, then the image sensor.
     name : str
+    ground : tuple of int
+        Bodies whose frame is held fixed (a clamped structure: bodies held by supports); empty: free floating.
     """
 
     bodies: tuple
@@ -205,6 +208,7 @@ class Structure:
     principal_axes: np.ndarray = field(default_factory=lambda: np.eye(3))
     los: tuple = ()
     name: str = "structure"
+    ground: tuple = ()
 
     def __post_init__(self):
         nb = len(self.bodies)
@@ -222,6 +226,8 @@ class Structure:
                     raise ConfigError(f"actuator on body {bi} / node {ni}: no such body or node")
         if not 0 <= self.bus < nb:
             raise ConfigError(f"bus = {self.bus} is not a body index (0 … {nb - 1})")
+        if any(not 0 <= int(b) < nb for b in self.ground):
+            raise ConfigError(f"ground = {list(self.ground)}: not body indices (0 … {nb - 1})")
 
     def with_joint(self, name: str, **changes) -> Structure:
         """Copy with the joint ``name`` changed (e.g. ``stiffness=...``)."""
@@ -301,6 +307,12 @@ def _body_mass(body) -> np.ndarray:
     return t.T @ local @ t
 
 
+def held_coordinates(structure: Structure, blocks) -> np.ndarray:
+    """Indices (into :func:`linearized_matrices`) of the frame coordinates R, θ of the bodies held fixed
+    (:attr:`Structure.ground`); the others are free."""
+    return np.array([blocks[int(b)].start + k for b in structure.ground for k in range(6)], dtype=np.int64)
+
+
 def linearized_matrices(structure: Structure) -> tuple[np.ndarray, np.ndarray, list[slice]]:
     """Mass and stiffness of the free-floating structure linearised about its reference configuration.
 
@@ -308,7 +320,9 @@ def linearized_matrices(structure: Structure) -> tuple[np.ndarray, np.ndarray, l
     per body the coordinates q = [R, θ, ζ] (frame translation and small rotation in the global frame, modal
     coordinates), the FFRF mass at rest, :math:`K_{ff}` on ζ; each joint the energy
     ½ δᵀKδ of the relative motion δ at its point in its frame; each actuator its transverse and axial springs
-    between the mirror node and the base point coincident with it (rigidly attached to the base node).
+    between the mirror node and the base point coincident with it (rigidly attached to the base node). The
+    frames of the bodies held fixed (:attr:`Structure.ground`) stay coordinates here; eliminate
+    :func:`held_coordinates` for the clamped structure.
 
     Returns
     -------

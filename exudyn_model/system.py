@@ -1,7 +1,8 @@
 r"""Build the Exudyn system of a :class:`~.structure.Structure` and evaluate its outputs exactly.
 
 Bodies become ``ObjectFFRFreducedOrder`` objects (flexible, ``docs/design/exudyn.md`` §2.1) or ``ObjectRigidBody`` (the bus),
-joints and actuators the connectors of :mod:`.connectors`. No ground: the satellite floats freely.
+joints and actuators the connectors of :mod:`.connectors`. The satellite floats freely; a clamped structure's
+held bodies (``Structure.ground``) have their frames fixed by a generic joint to ground.
 
 Outputs are computed in numpy from the generalized coordinates, exactly for any attitude (no linearization):
 with body frame (R, A) and modal coordinates ζ a body point moves to :math:`p = R + A(x + \Psi\zeta)`, so
@@ -28,10 +29,14 @@ from activemirror.exudyn_model._exudyn import (
     FEMinterface,
     MarkerBodyPosition,
     MarkerBodyRigid,
+    MarkerNodeRigid,
     MarkerSuperElementPosition,
     MarkerSuperElementRigid,
     ObjectFFRFreducedOrderInterface,
+    ObjectGround,
+    ObjectJointGeneric,
     RigidBodyInertia,
+    VObjectJointGeneric,
 )
 from activemirror.exudyn_model._exudyn import load as load_exudyn
 from activemirror.exudyn_model.actuation import add_load_object
@@ -477,6 +482,21 @@ def _rigid_marker(exu, mbs, structure, bodies, body: int, key, point, frame, tag
     return mbs.AddMarker(MarkerBodyRigid(bodyNumber=h.obj, localHT=exu.HT(rotation=rot.tolist(), translation=local.tolist())))
 
 
+def _hold_frames(mbs, structure: Structure, bodies) -> None:
+    """Fix the frames of the bodies in ``structure.ground`` (a clamped structure): a generic joint with all six
+    axes constrained between the rigid-body node and a ground frame coinciding with it."""
+    if not structure.ground:
+        return
+    ground = mbs.AddObject(ObjectGround(referencePosition=[0.0, 0.0, 0.0]))
+    for b in structure.ground:
+        data = structure.bodies[int(b)]
+        m_ground = mbs.AddMarker(MarkerBodyRigid(bodyNumber=ground, localPosition=np.asarray(data.origin, float).tolist()))
+        m_node = mbs.AddMarker(MarkerNodeRigid(nodeNumber=bodies[int(b)].node_rigid))
+        mbs.AddObject(ObjectJointGeneric(markerNumbers=[m_ground, m_node], constrainedAxes=[1] * 6,
+                                         rotationMarker0=np.asarray(data.rotation, float).tolist(),
+                                         rotationMarker1=np.eye(3).tolist(), visualization=VObjectJointGeneric(show=False)))
+
+
 def build_system(structure: Structure, *, fast_module: bool = True, angular_velocity=(0.0, 0.0, 0.0),
                  about=None, rotation_parameters: str = "EulerParameters", actuator_input: str = "vector",
                  rigid_marker_nodes: int = 3, actuator_paths: str = "kernel",
@@ -555,6 +575,7 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
         mb_ = _rigid_marker(exu, mbs, structure, bodies, j.body_b, (k, 1), j.point, frame, patch=joint_patch(j, 1),
                             name=j.name, weights=joint_patch_weights(j, 1))
         joint_objects.append(add_joint(exu, mbs, ma, mb_, j.stiffness, j.damping))
+    _hold_frames(mbs, structure, bodies)
     torque = add_torque(exu, mbs, bodies[structure.bus].node_rigid)
     if actuator_input not in ACTUATOR_INPUTS:
         raise ConfigError(f"actuator_input = {actuator_input!r}; allowed: {ACTUATOR_INPUTS}")

@@ -1,0 +1,345 @@
+r"""A :class:`~.structure.Structure` of any FE model with a component map, from its A-set K and M.
+
+Bodies: one per body component of the map. Connector components (springs, bushings: ``connector: true``, no
+grids of their own) drop out; RBE2s are made internal (:func:`~activemirror.fem_import.reduction.prepare_components`);
+grids of no component must be massless and are condensed statically. Each body is a Craig–Bampton body at
+its connector grids, :math:`\Psi = [[I, 0], [\Psi_{ib}, \Phi]]` (fixed-interface modes up to a cutoff), plus
+one attachment mode :math:`K_{ii}^{-1}f` per actuator load on an interior grid, so that the statics under the
+actuator forces is exact. A body whose own stiffness does not annihilate the rigid-body fields is held by
+supports (SPC'd DOFs, springs to ground): its frame is held (``Structure.ground``) and every column is a mode.
+
+Joints: every connector grid pair (:func:`~.from_fe.connector_elements`: the 6 × 6 element K^e at grid j),
+named ``NAME:i-j`` and of kind ``NAME`` after the connector component whose elements join the pair.
+
+Actuators (the SPOINT MPCs, ``fe.actuators``): the connector K^e between an actuator's grids becomes the
+body-fixed path :math:`k_t(I - aa^T) + k_a aa^T` at the mirror grid (one k_t and k_a for all: the smallest)
+plus a joint of kind ``actuator`` with the remainder, so that the linearized structure is the FE one; an
+actuator without such a connector is a bare force pair on its two grids.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from activemirror.errors import ConfigError, NastranImportError
+from activemirror.exudyn_model.bodies import _body, skew
+from activemirror.exudyn_model.from_fe import connector_elements
+from activemirror.exudyn_model.structure import Actuators, Joint, Structure
+from activemirror.fem_import.reduction.component_prep import condense_grids, prepare_components
+from activemirror.fem_import.reduction.craig_bampton import (
+    _frame_columns,
+    fixed_interface_modes,
+    split_components,
+)
+from activemirror.fem_import.reduction.matrices import rigid_body_modes
+
+__all__ = ["structure_from_model", "prepared_split", "held_components", "joint_groups", "MODEL_CUTOFF_HZ"]
+
+logger = logging.getLogger(__name__)
+
+#: Fixed-interface modes kept per body of a user's model [Hz] (twice the 500 Hz controller band, study §3).
+MODEL_CUTOFF_HZ = 1000.0
+#: A component is held by supports when its own K leaves a rigid-body residual above this share away from its
+#: connector grids (relative to max|K| · max|rigid field|).
+HELD_TOL = 1e-6
+#: A connector is rigid-body invariant when it leaves less than this residual at its own grids.
+CONNECTOR_TOL = 1e-8
+
+
+def prepared_split(fe, matrices):
+    """(prepared FE model, its split) of ``fe`` on the A-set ``matrices`` (module docstring)."""
+    mats = matrices.without_null_dofs()
+    present = np.unique(mats.dofs[mats.dofs[:, 1] > 0, 0])
+    comp = fe.grid_component[fe.grid_index(present)]
+    loose = present[comp < 0]
+    if loose.size:
+        heavy = [int(g) for g in loose if abs(mats.mass[np.flatnonzero(mats.dofs[:, 0] == g)]).sum() > 0]
+        if heavy:
+            raise ConfigError(f"grids {heavy[:8]} belong to no component of the map but carry mass; list them under "
+                              "'grids' of the body they belong to")
+        if fe.actuators is not None and np.isin(loose, np.r_[fe.actuators.mirror_grid_ids,
+                                                             fe.actuators.body_grid_ids]).any():
+            raise ConfigError(f"actuator grids {sorted(set(loose.tolist()) & set(fe.actuators.mirror_grid_ids.tolist() + fe.actuators.body_grid_ids.tolist()))[:8]} "
+                              "belong to no component; list them under 'grids' of their body")
+        mats = condense_grids(mats, loose, loose, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz).matrices
+        logger.info("%d massless grids of no component condensed into the connectors that reach them", loose.size)
+    counts = np.bincount(fe.grid_component[fe.grid_component >= 0], minlength=len(fe.component_names))
+    groups = {name: None for name, n in zip(fe.component_names, counts, strict=True) if n == 0}
+    prep = prepare_components(fe, mats, groups=groups)
+    split = split_components(prep.fe, prep.matrices, check_tol=np.inf)
+    return prep, split
+
+
+def held_components(fe, split) -> tuple[int, ...]:
+    """Indices of the components of ``split`` held by supports (module docstring).
+
+    Raises
+    ------
+    NastranImportError
+        If a free component leaves a rigid-body residual at its connector grids: a connector that is not a
+        rigid-body-invariant two-node element (e.g. a CELAS between non-coincident grids).
+    """
+    rigid = rigid_body_modes(split.matrices.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0))
+    conn = np.unique(split.connector.tocoo().row)
+    held = []
+    for c, (name, rows, kc) in enumerate(zip(split.names, split.rows, split.stiffness, strict=True)):
+        r = np.asarray(rigid[rows])
+        scale = max(abs(kc).max() * np.abs(r).max(), 1e-300)
+        field = np.abs(kc @ r).max(axis=1) / scale
+        at_conn = np.isin(rows, conn)
+        if field[~at_conn].max(initial=0.0) > HELD_TOL:
+            held.append(c)
+        elif field[at_conn].max(initial=0.0) > CONNECTOR_TOL:
+            k = int(np.argmax(np.where(at_conn, field, 0.0)))
+            raise NastranImportError(f"component {name!r}: the connector at grid {int(split.matrices.dofs[rows[k], 0])} "
+                                     f"is not a rigid-body-invariant two-node element (residual {field[k]:.1e}); "
+                                     "join bodies by CBUSH, CBAR or coincident-grid CELAS elements")
+    return tuple(held)
+
+
+def _pair_names(fe, pairs) -> dict:
+    """Connector component name of each grid pair (the components of the elements holding both grids)."""
+    out: dict = {}
+    for block in fe.elements:
+        nodes = np.asarray(block.node_ids, dtype=np.int64)
+        for row, c in zip(nodes, np.asarray(block.component), strict=True):
+            if c < 0:
+                continue
+            grids = {int(g) for g in row if g > 0}
+            for pair in pairs:
+                if pair[0] in grids and pair[1] in grids:
+                    out.setdefault(pair, []).append(fe.component_names[int(c)])
+    return {p: "+".join(dict.fromkeys(v)) for p, v in out.items()}
+
+
+def joint_groups(structure: Structure) -> dict[str, tuple[str, ...]]:
+    """Joint kind → names of its joints (the connector components of :func:`structure_from_model`)."""
+    out: dict = {}
+    for j in structure.joints:
+        out.setdefault(j.kind, []).append(j.name)
+    return {k: tuple(v) for k, v in out.items()}
+
+
+def _six_dof(dofs):
+    nodes = np.unique(dofs[:, 0])
+    row6 = np.searchsorted(nodes, dofs[:, 0]) * 6 + dofs[:, 1] - 1
+    e = sp.csr_matrix((np.ones(row6.size), (row6, np.arange(row6.size))), shape=(6 * nodes.size, row6.size))
+    return nodes, e
+
+
+def _cb_basis(kc, mc, boundary, loads, cutoff_hz, n_modes, name):
+    """Craig–Bampton basis on the component's set DOFs: constraint modes (boundary order), fixed-interface modes,
+    attachment modes of the interior ``loads`` (columns on the set DOFs)."""
+    n = kc.shape[0]
+    interior = np.setdiff1d(np.arange(n), boundary)
+    kii = kc[interior][:, interior].tocsc()
+    mii = mc[interior][:, interior].tocsc()
+    try:
+        lu = spla.splu(kii) if interior.size else None
+    except RuntimeError as err:
+        raise ConfigError(f"body {name!r}: its stiffness with the connector grids held is singular (a mechanism "
+                          "inside the body, or a body joined to nothing)") from err
+    basis = np.zeros((n, boundary.size))
+    basis[boundary, np.arange(boundary.size)] = 1.0
+    if interior.size:
+        basis[interior] = -lu.solve(kc[interior][:, boundary].toarray())
+    w2, phi = fixed_interface_modes(kii, mii, cutoff_hz, n_modes) if interior.size else (np.zeros(0), None)
+    cols = [basis]
+    if w2.size:
+        full = np.zeros((n, w2.size))
+        full[interior] = phi
+        cols.append(full)
+    f = loads[interior] if interior.size else np.zeros((0, 0))
+    if f.size and np.abs(f).max() > 0:
+        psi = lu.solve(f)
+        if w2.size:
+            psi -= phi @ (phi.T @ (mii @ psi))
+        mp = psi.T @ (mii @ psi)
+        s, v = np.linalg.eigh(0.5 * (mp + mp.T))
+        keep = s > 1e-10 * max(s.max(), 1e-300)
+        full = np.zeros((n, int(keep.sum())))
+        full[interior] = psi @ (v[:, keep] / np.sqrt(s[keep]))
+        cols.append(full)
+    return np.hstack(cols), w2
+
+
+def _flexible_body(fe, split, c, loads, held, cutoff_hz, n_modes, zeta):
+    """The body of component ``c`` (module docstring) and its grid ids in node order."""
+    name, rows = split.names[c], split.rows[c]
+    kc, mc = split.stiffness[c].tocsr(), split.mass[c].tocsr()
+    dofs = split.matrices.dofs[rows]
+    bnd = np.asarray(split.boundary[c], dtype=np.int64)
+    if not held and not bnd.size:
+        raise ConfigError(f"body {name!r} is joined to no other body (no connector grid) and held by no support")
+    basis, w2 = _cb_basis(kc, mc, bnd, loads, cutoff_hz, n_modes, name)
+    nodes, e = _six_dof(dofs)
+    xyz = fe.grid_xyz[fe.grid_index(nodes)]
+    origin = xyz.mean(axis=0)
+    keep = np.arange(basis.shape[1])
+    if not held:
+        frame = _frame_columns(name, dofs[bnd], None, fe.grid_ids, fe.grid_xyz, origin)
+        keep = np.setdiff1d(keep, frame)
+    basis = basis[:, keep]
+    k_red, m_red = basis.T @ (kc @ basis), basis.T @ (mc @ basis)
+    psi6 = np.asarray(e @ basis)
+    m6 = (e @ mc @ e.T).tocsr()
+    links = split.matrices.rigid_links
+    grid_ids, positions = nodes, xyz - origin
+    if links is not None and np.size(links):
+        links = np.asarray(links, dtype=np.int64)
+        links = links[np.isin(links[:, 1], nodes) & ~np.isin(links[:, 0], nodes)]
+        if links.size:
+            extra = []
+            for dep, ind in links:
+                t = np.eye(6)
+                k = int(np.searchsorted(nodes, ind))
+                x_dep = fe.grid_xyz[fe.grid_index([dep])[0]]
+                t[:3, 3:] = -skew(x_dep - xyz[k])
+                extra.append(t @ psi6[6 * k:6 * k + 6])
+            psi6 = np.vstack([psi6, *extra])
+            grid_ids = np.r_[nodes, links[:, 0]]
+            positions = np.vstack([positions, fe.grid_xyz[fe.grid_index(links[:, 0])] - origin])
+            m6 = sp.block_diag([m6, sp.csr_matrix((6 * links.shape[0], 6 * links.shape[0]))]).tocsr()
+    body = _body(name, m6, psi6, k_red, m_red, positions, origin, None, grid_ids, zeta)
+    logger.info("body %r: %d boundary DOFs, %d fixed-interface modes, %d modal coordinates%s", name, bnd.size,
+                w2.size, body.n_modes, " (held by supports)" if held else "")
+    return body
+
+
+def _actuator_loads(fe, split):
+    """Per component, (n_c, n_a) unit actuator force pairs on its set DOFs (+axis at the mirror grid, −axis at
+    the body grid), for the attachment modes."""
+    acts = fe.actuators
+    lookup = {(int(g), int(k)): r for r, (g, k) in enumerate(split.matrices.dofs)}
+    out = []
+    for rows in split.rows:
+        local = {int(r): i for i, r in enumerate(rows)}
+        f = np.zeros((rows.size, acts.count))
+        for a in range(acts.count):
+            for grid, sign in ((int(acts.mirror_grid_ids[a]), 1.0), (int(acts.body_grid_ids[a]), -1.0)):
+                for k in range(3):
+                    r = lookup.get((grid, k + 1))
+                    if r is not None and r in local:
+                        f[local[r], a] += sign * acts.axes[a][k]
+        out.append(f)
+    return out
+
+
+def _path_stiffness(axis, k_t: float, k_a: float) -> np.ndarray:
+    a = np.asarray(axis, float)
+    out = np.zeros((6, 6))
+    out[:3, :3] = k_t * (np.eye(3) - np.outer(a, a)) + k_a * np.outer(a, a)
+    return out
+
+
+def _at_point(kjj, x_from, x_to):
+    """The 6 × 6 element stiffness at x_from re-expressed at x_to (the spring seen from the other point)."""
+    gamma = np.eye(6)
+    gamma[:3, 3:] = -skew(np.asarray(x_from, float) - np.asarray(x_to, float))  # δ_from = Γ δ_to
+    return gamma.T @ kjj @ gamma
+
+
+def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF_HZ, n_modes: int | None = None,
+                         zeta: float = 0.0, actuator_damping: tuple[float, float] = (0.0, 0.0), bus: str | None = None,
+                         los_grids=(), name: str | None = None) -> Structure:
+    """The FFRF structure of ``fe`` (component map, actuators) on its A-set ``matrices`` (module docstring).
+
+    Parameters
+    ----------
+    fe : FEModel
+        With ``grid_component`` from a component map and ``actuators`` from the SPOINT MPCs.
+    matrices : FEMatrices
+        The A-set K and M (``matrices.npz`` of the model folder), grid DOFs in basic.
+    cutoff_hz, n_modes : optional
+        Fixed-interface modes kept per body [Hz] and/or count.
+    zeta : float
+        Modal damping ratio of the bodies [-].
+    actuator_damping : (float, float)
+        Transverse and axial damping of each actuator path [N·s/m].
+    bus : str, optional
+        Body carrying the attitude sensors and torque (default: the heaviest free body, else the first).
+    los_grids : sequence of int
+        Line-of-sight grids.
+
+    Raises
+    ------
+    ConfigError, NastranImportError
+        For a model without actuators, a map that leaves massive grids out, a connector that is not a two-node
+        rigid-body-invariant element, or a body joined to nothing.
+    """
+    if fe.actuators is None or fe.actuators.count == 0:
+        raise ConfigError(f"model {fe.name!r} has no actuators (SPOINTs defined by MPCs); the FFRF plant needs them")
+    prep, split = prepared_split(fe, matrices)
+    pfe = prep.fe
+    held = held_components(pfe, split)
+    loads = _actuator_loads(pfe, split)
+    bodies, where = [], {}
+    for c in range(len(split.names)):
+        body = _flexible_body(pfe, split, c, loads[c], c in held, cutoff_hz, n_modes, zeta)
+        for n, g in enumerate(body.grid_ids):
+            where.setdefault(int(g), (c, n))
+        bodies.append(body)
+    acts = pfe.actuators
+    missing = [int(g) for g in np.r_[acts.mirror_grid_ids, acts.body_grid_ids] if int(g) not in where]
+    if missing:
+        raise ConfigError(f"actuator grids {missing[:8]} are in no body of the map")
+    xyz = {int(g): x for g, x in zip(pfe.grid_ids, pfe.grid_xyz, strict=True)}
+    elements = connector_elements(pfe, split)
+    pair_name = _pair_names(pfe, [(gi, gj) for gi, gj, _ in elements])
+    act_of = {}
+    for i in range(acts.count):
+        act_of.setdefault(tuple(sorted((int(acts.mirror_grid_ids[i]), int(acts.body_grid_ids[i])))), i)
+    k_act = [None] * acts.count
+    joints = []
+    for gi, gj, kjj in elements:
+        i = act_of.get((gi, gj))
+        if i is not None:
+            mirror = int(acts.mirror_grid_ids[i])
+            k_act[i] = kjj if gj == mirror else _at_point(kjj, xyz[gj], xyz[mirror])
+            continue
+        kind = pair_name.get((gi, gj), "connector")
+        (ba, na), (bb, nb) = where[gi], where[gj]
+        joints.append(Joint(name=f"{kind}:{gi}-{gj}", body_a=ba, node_a=na, body_b=bb, node_b=nb, point=xyz[gj],
+                            frame=np.eye(3), stiffness=kjj, damping=np.zeros((6, 6)), kind=kind))
+    axes = np.asarray(acts.axes, float)
+    kt = np.array([0.0 if k is None else 0.5 * np.trace((np.eye(3) - np.outer(a, a)) @ k[:3, :3])
+                   for k, a in zip(k_act, axes, strict=True)])
+    ka = np.array([0.0 if k is None else a @ k[:3, :3] @ a for k, a in zip(k_act, axes, strict=True)])
+    k_t, k_a = float(max(kt.min(), 0.0)), float(max(ka.min(), 0.0))
+    for i, k in enumerate(k_act):
+        if k is None:
+            continue
+        rest = k - _path_stiffness(axes[i], k_t, k_a)
+        if np.abs(rest).max() > 1e-9 * np.abs(k).max():
+            mirror, base = int(acts.mirror_grid_ids[i]), int(acts.body_grid_ids[i])
+            (ba, na), (bb, nb) = where[base], where[mirror]
+            joints.append(Joint(name=f"actuator:{int(acts.spoint_ids[i])}", body_a=ba, node_a=na, body_b=bb,
+                                node_b=nb, point=xyz[mirror], frame=np.eye(3), stiffness=0.5 * (rest + rest.T),
+                                damping=np.zeros((6, 6)), kind="actuator"))
+    mirror = np.array([where[int(g)] for g in acts.mirror_grid_ids])
+    base = np.array([where[int(g)] for g in acts.body_grid_ids])
+    actuators = Actuators(mirror_body=mirror[:, 0], mirror_node=mirror[:, 1], base_body=base[:, 0],
+                          base_node=base[:, 1], axis=axes, k_transverse=k_t, k_axial=k_a,
+                          c_transverse=actuator_damping[0], c_axial=actuator_damping[1],
+                          group=np.asarray(acts.group, dtype=np.int64), formulation="body")
+    names = list(split.names)
+    if bus is not None:
+        if bus not in names:
+            raise ConfigError(f"bus = {bus!r}: no body of that name; bodies are {names}")
+        bus_index = names.index(bus)
+    else:
+        free = [b for b in range(len(bodies)) if b not in held] or list(range(len(bodies)))
+        bus_index = max(free, key=lambda b: bodies[b].total_mass)
+    principal = np.eye(3)
+    if pfe.mass is not None:
+        _, v = np.linalg.eigh(0.5 * (pfe.mass.inertia + pfe.mass.inertia.T))
+        principal = v * np.where(np.diag(v) < 0, -1.0, 1.0)
+    los = tuple(where[int(g)] for g in los_grids if int(g) in where)
+    logger.info("structure of %r: %d bodies (%d held), %d joints, %d actuators (k_t = %.3g, k_a = %.3g N/m)",
+                fe.name, len(bodies), len(held), len(joints), acts.count, k_t, k_a)
+    return Structure(bodies=tuple(bodies), joints=tuple(joints), actuators=actuators, bus=bus_index,
+                     principal_axes=principal, los=los, name=name or fe.name, ground=tuple(held))
