@@ -128,6 +128,8 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
         raise ConfigError(f"fused = True: {reason}")
     use_fused = reason is None if fused is None else bool(fused)
     recorder = recorder or Recorder(plant.n_actuators, dt, history.step_s, n_los=plant.n_los)
+    if hasattr(recorder, "plan"):
+        recorder.plan(history.n_steps)
     plant.reset()
     mirror.reset()
     if attitude is not None:

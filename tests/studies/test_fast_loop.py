@@ -197,12 +197,12 @@ def test_recorder_without_sample_block_gets_every_sample():
     assert np.all(np.abs(b - a) <= RTOL * np.abs(a).max(axis=0))  # column by column: t, forces, p_mes, ...
 
 
-def test_unstable_gains_raise_at_the_same_sample_with_the_finished_steps_readable(tmp_path):
+def test_unstable_gains_raise_at_the_same_sample_and_write_no_unfinished_step(tmp_path):
     model, k = small_model(seed=5)
     cfg = ideal(C4)
     cfg = with_(cfg, pd2=dataclasses.replace(cfg.pd2, kp_n_per_m=2e6),
                 actuator=dataclasses.replace(cfg.actuator, saturation_n=None))
-    messages, data = [], []
+    messages = []
     for fused in (False, True):
         mirror = MirrorController(cfg, P4.dt_s, np.random.default_rng(1), GROUPS, stiffness_n_per_m=k)
         rec = Recorder(N_ACT, P4.dt_s, 0.5, path=tmp_path / f"{fused}.h5")
@@ -210,12 +210,10 @@ def test_unstable_gains_raise_at_the_same_sample_with_the_finished_steps_readabl
             run_closed_loop(ModalEngine(model), mirror, history(0.5, n_steps=3), recorder=rec, progress=False,
                             fused=fused)
         messages.append(str(err.value))
-        data.append(read_results(tmp_path / f"{fused}.h5"))
         assert rec._i > 0  # the diverging sample was recorded before the error
     assert messages[0] == messages[1]  # same time and value: the same sample diverged
-    for d in data:
-        assert d["attrs"]["complete"] == False  # noqa: E712  (numpy bool)
-    assert data[0]["attrs"]["completed_steps"] == data[1]["attrs"]["completed_steps"]
+    # the first step diverged, so no step finished: no result and no empty partial file on either path
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
 def test_fused_true_on_another_controller_says_why():

@@ -81,9 +81,8 @@ def test_unstable_gains_stop_early_and_keep_the_finished_steps(tmp_path):
     rec = Recorder(N_ACT, preset.dt_s, 0.5, path=tmp_path / "bad.h5")
     with pytest.raises(UnstableLoopError, match="diverged.*K_P = 2000000"):
         run_closed_loop(ModalEngine(model), mirror, step_history(n_steps=3), recorder=rec, progress=False)
-    data = read_results(tmp_path / "bad.h5")
-    assert data["attrs"]["complete"] == False  # noqa: E712  (numpy bool)
-    assert data["history"]["time_s"].size >= 0
+    # it diverges within the first step: no step finished, so neither a result nor an empty partial file is left
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
 def test_samples_beyond_the_sensor_range_are_counted_and_stored(tmp_path):
