@@ -4,9 +4,12 @@ Per command step (study §11): the largest actuator error |S − p_cmd| over the
 step, the fraction of the step after which every actuator stays within the tolerance (±200 nm), and the
 largest force magnitude (against the 0.2 N saturation).
 
-The file is written as the run goes: each completed command step is appended and flushed to
-``<name>.partial.h5``, which is renamed to ``<name>.h5`` when the run ends, normally or not (attribute
-``complete`` tells which), so an interrupted run keeps the steps it finished.
+The file is written as the run goes into ``<name>.partial.h5``, laid out for the planned steps when the run
+starts (fixed-size datasets, so its structure never changes afterwards); each finished command step is written
+and flushed before a ``progress`` counter that makes it visible, so a run killed at any point leaves a file
+whose finished steps :func:`read_results` reads. A complete run is then written compactly onto ``<name>.h5``;
+an incomplete one stays beside it as ``<name>.partial.h5`` (attribute ``complete`` false), never replacing a
+complete result (``docs/design/interrupted-runs.md``).
 """
 
 from __future__ import annotations
@@ -19,7 +22,9 @@ from typing import NamedTuple
 import h5py
 import numpy as np
 
+from activemirror.atomic import atomic_write
 from activemirror.control.mirror import MirrorCommand
+from activemirror.errors import ConfigError, ModelFileError
 from activemirror.plant import Measurement
 
 __all__ = ["Recorder", "SampleBlock", "HISTORY_FIELDS", "STEP_FIELDS", "read_results"]
@@ -139,15 +144,16 @@ class Recorder:
         self.histories = {name: [] for name in HISTORY_FIELDS}
         self.steps = {name: [] for name in STEP_FIELDS}
         self._h5 = None
+        self.n_steps: int | None = None
         self._written_steps = 0
         self._written_rows = 0
         self._k_total = 0
-        if self.path is not None:
-            self._open()
 
     # -------------------------------------------------------------------------------------------- stream
     def begin_step(self, index: int, t0: float, target_m: np.ndarray) -> None:
         """Start command step ``index`` at ``t0`` [s] towards ``target_m``."""
+        if self.path is not None and self._h5 is None and self._written_steps == 0:
+            self._open()
         self._target = np.asarray(target_m, dtype=float)
         self._t0 = t0
         self._i = 0
@@ -236,19 +242,31 @@ class Recorder:
         if self._h5 is not None:
             self._append_file(metrics)
 
+    def plan(self, n_steps: int) -> None:
+        """Announce the number of command steps of the run (the runner calls it before the first step): the
+        results file is laid out for them when the first step begins."""
+        self.n_steps = int(n_steps)
+
     def close(self, complete: bool = True) -> None:
-        """Finish the file: flag ``complete`` and rename it into place."""
+        """Finish the file: a complete run replaces ``path``, an incomplete one is kept beside it as
+        ``<name>.partial.h5`` (``complete`` false), so an earlier complete result is never replaced by less."""
         if self._h5 is None:
             return
-        for key, value in self.attrs.items():  # including what the runner added during the run
-            self._h5.attrs[key] = value
-        self._h5.attrs["complete"] = bool(complete)
-        self._h5.attrs["completed_steps"] = self._written_steps
         self._h5.close()
         self._h5 = None
-        os.replace(self._partial, self.path)
-        logger.info("results written to %s (%d command steps%s)", self.path, self._written_steps,
-                    "" if complete else ", incomplete run")
+        attrs = {**self.attrs, "complete": bool(complete), "completed_steps": self._written_steps}
+        if complete:
+            _compact(self._partial, self.path, attrs)
+            self._partial.unlink(missing_ok=True)
+            logger.info("results written to %s (%d command steps)", self.path, self._written_steps)
+        elif self._written_steps == 0:
+            self._partial.unlink(missing_ok=True)
+            logger.warning("no command step finished: nothing written (%s unchanged)", self.path)
+        else:
+            _compact(self._partial, self._partial, attrs)
+            kept = "; the earlier complete result in it is unchanged" if self.path.is_file() else ""
+            logger.warning("incomplete run: %d of %s command steps kept in %s (not %s%s)", self._written_steps,
+                           self.n_steps or "?", self._partial, self.path.name, kept)
 
     # ------------------------------------------------------------------------------------------- results
     def history(self, name: str) -> np.ndarray:
@@ -264,56 +282,106 @@ class Recorder:
         return tuple(self.n_actuators if s == "a" else (self.n_los if s == 4 else s) for s in suffix)
 
     def _open(self) -> None:
+        """Lay out ``<name>.partial.h5`` for the planned steps: fixed-size datasets allocated at once, so that the
+        file's structure never changes while the steps are written (a killed run leaves a readable file)."""
+        if self.n_steps is None:
+            raise ConfigError(f"{self.path}: the recorder needs the number of command steps before the first one "
+                              "(plan(n_steps); run_closed_loop calls it)")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._partial = self.path.with_name(self.path.stem + ".partial.h5")
-        h5 = self._h5 = h5py.File(self._partial, "w")
-        h5.attrs["format"] = "activemirror.run"
-        h5.attrs["schema_version"] = 1
-        h5.attrs["complete"] = False
-        h5.attrs["dt_s"] = self.dt
-        h5.attrs["command_step_s"] = self.step_s
-        h5.attrs["decimate"] = self.decimate
-        h5.attrs["tolerance_m"] = self.tolerance_m
-        h5.attrs["settled_fraction"] = self.settled_fraction
-        for key, value in self.attrs.items():
-            h5.attrs[key] = value
-        hist = h5.create_group("history")
-        for name, (suffix, unit) in HISTORY_FIELDS.items():
-            shape = self._shape(suffix)
-            dtype = bool if name == "saturated" else float
-            chunks = (256, *shape) if all(shape) else None  # no chunking for empty groups (no LOS grids)
-            ds = hist.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype,
-                                     chunks=chunks if shape else (4096,), compression="gzip" if chunks or not shape else None)
-            ds.attrs["unit"] = unit
-        steps = h5.create_group("steps")
-        for name, unit in STEP_FIELDS.items():
-            shape = {"los_points_end": (self.n_los, 6), "target_m": (self.n_actuators,)}.get(name, ())
-            dtype = bool if name == "any_saturated" else float
-            ds = steps.create_dataset(name, shape=(0, *shape), maxshape=(None, *shape), dtype=dtype)
-            ds.attrs["unit"] = unit
-        h5.flush()
+        rows = -(-self.n_steps * self.per_step // self.decimate)  # samples k with k % decimate == 0
+        tmp = self._partial.with_name(f"{self._partial.name}.{os.getpid()}.tmp")
+        try:
+            with h5py.File(tmp, "w") as h5:
+                h5.attrs.update({"format": "activemirror.run", "schema_version": 1, "complete": False,
+                                 "completed_steps": 0, "planned_steps": self.n_steps, "dt_s": self.dt,
+                                 "command_step_s": self.step_s, "decimate": self.decimate,
+                                 "tolerance_m": self.tolerance_m, "settled_fraction": self.settled_fraction})
+                for key, value in self.attrs.items():
+                    h5.attrs[key] = value
+                _fixed(h5, "progress", (2,), np.int64, "steps, rows").write_direct(np.zeros(2, np.int64))
+                for name, (suffix, unit) in HISTORY_FIELDS.items():
+                    _fixed(h5, f"history/{name}", (rows, *self._shape(suffix)),
+                           bool if name == "saturated" else float, unit)
+                for name, unit in STEP_FIELDS.items():
+                    shape = {"los_points_end": (self.n_los, 6), "target_m": (self.n_actuators,)}.get(name, ())
+                    _fixed(h5, f"steps/{name}", (self.n_steps, *shape), bool if name == "any_saturated" else float,
+                           unit)
+            os.replace(tmp, self._partial)
+        finally:
+            tmp.unlink(missing_ok=True)
+        self._h5 = h5py.File(self._partial, "r+")
 
     def _append_file(self, metrics: dict) -> None:
         h5 = self._h5
         n_rows = len(self._rows["time_s"])
-        for name, rows in self._rows.items():
-            ds = h5["history"][name]
-            ds.resize(self._written_rows + n_rows, axis=0)
-            if n_rows:
-                ds[self._written_rows:] = np.asarray(rows)
+        if self._written_steps >= self.n_steps:
+            raise ConfigError(f"{self.path}: more command steps than the {self.n_steps} planned")
+        if n_rows:
+            for name, rows in self._rows.items():
+                h5["history"][name][self._written_rows:self._written_rows + n_rows] = np.asarray(rows)
         for name, value in metrics.items():
-            ds = h5["steps"][name]
-            ds.resize(self._written_steps + 1, axis=0)
-            ds[self._written_steps] = value
+            h5["steps"][name][self._written_steps] = value
+        h5.flush()  # the step's data on disk before the counter that makes it visible
         self._written_rows += n_rows
         self._written_steps += 1
-        h5.attrs["completed_steps"] = self._written_steps
+        h5["progress"][...] = (self._written_steps, self._written_rows)
         h5.flush()
+
+
+def _fixed(h5, name: str, shape: tuple, dtype, unit: str):
+    """A dataset of fixed size, allocated when created and never filled: later writes touch its data only."""
+    dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+    dcpl.set_alloc_time(h5py.h5d.ALLOC_TIME_EARLY)
+    dcpl.set_fill_time(h5py.h5d.FILL_TIME_NEVER)
+    ds = h5.create_dataset(name, shape=shape, dtype=dtype, dcpl=dcpl, track_times=False)
+    ds.attrs["unit"] = unit
+    return ds
+
+
+def _read_groups(h5) -> tuple[dict, dict, dict]:
+    """(attrs, history, steps) of an open run file; a file still being written (or killed while written) gives
+    its finished steps only (its ``progress`` counter)."""
+    attrs = dict(h5.attrs)
+    if "progress" in h5:
+        n_steps, n_rows = (int(v) for v in h5["progress"][()])
+        attrs.update(complete=False, completed_steps=n_steps)
+        history = {k: v[:n_rows] for k, v in h5["history"].items()}
+        steps = {k: v[:n_steps] for k, v in h5["steps"].items()}
+    else:
+        history = {k: v[()] for k, v in h5["history"].items()}
+        steps = {k: v[()] for k, v in h5["steps"].items()}
+    return attrs, history, steps
+
+
+def _compact(source: Path, target: Path, attrs: dict) -> None:
+    """Write the finished steps of the run file ``source`` with ``attrs`` to ``target`` atomically (compressed,
+    exact lengths, no progress counter)."""
+    with h5py.File(source, "r") as h5:
+        _, history, steps = _read_groups(h5)
+        units = {f"{g}/{k}": h5[g][k].attrs.get("unit", "-") for g in ("history", "steps") for k in h5[g]}
+
+    def write(tmp: Path) -> None:
+        with h5py.File(tmp, "w") as out:
+            out.attrs.update(attrs)
+            for group, data in (("history", history), ("steps", steps)):
+                for k, v in data.items():
+                    big = v.size > 4096 and v.ndim and v.shape[0] > 1
+                    ds = out.create_dataset(f"{group}/{k}", data=v, compression="gzip" if big else None,
+                                            compression_opts=1 if big else None)
+                    ds.attrs["unit"] = units[f"{group}/{k}"]
+
+    atomic_write(target, write)
 
 
 def read_results(path: str | Path) -> dict:
     """Read a results file: ``{"attrs": {...}, "history": {name: array}, "steps": {name: array}}``."""
     path = Path(path)
-    with h5py.File(path, "r") as h5:
-        return {"attrs": dict(h5.attrs), "history": {k: v[()] for k, v in h5["history"].items()},
-                "steps": {k: v[()] for k, v in h5["steps"].items()}}
+    if not path.is_file():
+        raise ModelFileError(f"{path}: results file not found")
+    try:
+        with h5py.File(path, "r") as h5:
+            attrs, history, steps = _read_groups(h5)
+    except (OSError, KeyError) as err:
+        raise ModelFileError(f"{path}: not a readable results file ({err})") from err
+    return {"attrs": attrs, "history": history, "steps": steps}
