@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from activemirror import interrupt
 from activemirror.atomic import atomic_write_text
 from activemirror.control.attitude import AttitudeController
 from activemirror.control.mirror import MirrorController
@@ -292,14 +293,36 @@ def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None =
         (:func:`check_model_fit`), or ``structure_change`` is given for another plant than ``exudyn``.
     """
     out_dir = Path(out_dir)
-    run = simulate_study(config, out_dir, plant=plant, fe=fe, progress=progress, model_dir=model_dir,
-                         structure_change=structure_change, attrs=attrs, source=source)
-    geometry = ActuatorGeometry.of(run.fe)
-    metrics = run_metrics(run.results, geometry, run.los,
-                          run.history.attitude_rad[-1] if config.controller.attitude else None)
-    save_figures(run.results, run.name, out_dir / "figures", run.los, geometry)
-    write_json(out_dir / f"{run.name}.json", run.row)
+    name = results_name(config, plant)
+    marker = out_dir / f"{name}.writing"  # until removed, the files of this study may be of two runs
+    atomic_write_text(marker, f"A run of {name} started here and has not finished writing: results/{name}.h5, "
+                      f"{name}.json and figures/{name}_*.png may come from different runs until it does.\n")
+    results_file = out_dir / "results" / f"{name}.h5"
+    before = _file_id(results_file)
+    try:
+        run = simulate_study(config, out_dir, plant=plant, fe=fe, progress=progress, model_dir=model_dir,
+                             structure_change=structure_change, attrs=attrs, source=source)
+    except BaseException:
+        if _file_id(results_file) == before:  # stopped before a new result replaced the old one
+            marker.unlink(missing_ok=True)
+        raise
+    with interrupt.deferred():  # a signal waits until figures and JSON match the results file
+        geometry = ActuatorGeometry.of(run.fe)
+        metrics = run_metrics(run.results, geometry, run.los,
+                              run.history.attitude_rad[-1] if config.controller.attitude else None)
+        save_figures(run.results, run.name, out_dir / "figures", run.los, geometry)
+        write_json(out_dir / f"{run.name}.json", run.row)
+    marker.unlink(missing_ok=True)
     return run.row, metrics
+
+
+def _file_id(path: Path) -> tuple | None:
+    """(inode, modification time [ns]) of ``path``, None if missing: tells whether a file was replaced."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return st.st_ino, st.st_mtime_ns
 
 
 @dataclass(frozen=True)
