@@ -294,7 +294,7 @@ def _demo_command(args: argparse.Namespace) -> int:
 
 
 def _run_command(args: argparse.Namespace) -> int:
-    study = load_study_file(args.study)
+    study = load_study_file(args.study, plant=args.plant)
     cases = [(v, cfg) for v, cfg in study.variants if args.variant in (None, v)]
     if not cases:
         study.variant(args.variant)  # raises with the variant names

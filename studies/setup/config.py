@@ -8,16 +8,13 @@ range (``history.amplitude_m = 0.002: must be <= 0.0005 [m]``); every field stat
     controller: {control_hz: 4000, attitude: true}
     history: {kind: step, amplitude_m: 1.0e-6, steps: 2}
 
-Aliases (:data:`ALIASES`): ``feedforward.stiffness`` is another name of ``controller.stiffness``, the ``K̄_I``
-of the static feedforward eq. (56)/(57) (``feedforward: {stiffness: PATH}`` for a stiffness identified with
-``activemirror identify``); either spelling works in a study file, in ``variants`` and in sweep paths, and
-giving both with different values is an error.  ``structure`` holds what-ifs of the Exudyn FFRF plant as
-connector parameters, with no new FE run (:class:`StructureConfig`: the petal hinges' single-DOF frequency and
-damping ratio); they need ``plant: exudyn`` (:func:`check_study`), while ``model.petal_hinge_hz`` rebuilds the
-FE model with that hinge and works on every plant.  ``controller.control_hz`` takes any frequency in
-100–50000 Hz: the Table 2 columns (4000, 2800, 1600 Hz) as given, others by the columns' trend
-(:func:`activemirror.control.presets.mirror_preset`); the command step and the 4 Hz attitude period must be
-whole numbers of control samples.
+Aliases (:data:`ALIASES`): ``feedforward.stiffness`` is another name of ``controller.stiffness`` (the K̄_I of
+eq. (56)/(57)), in a file, in ``variants`` and in sweep paths.  ``structure`` holds connector what-ifs of the
+Exudyn FFRF plant, no new FE run (:class:`StructureConfig`); they need the plant ``exudyn``, that of the file or
+of ``--plant`` (:func:`check_study`), while ``model.petal_hinge_hz`` rebuilds the reference model's hinges.
+Paths (:data:`PATH_KEYS`) are relative to the study file's folder; ``model.preset``, ``hinge`` and
+``petal_hinge_hz`` beside ``model.path`` are errors.  ``controller.control_hz``: 100–50000 Hz, the Table 2
+columns as given, others by their trend (:func:`activemirror.control.presets.mirror_preset`).
 """
 
 from __future__ import annotations
@@ -36,10 +33,15 @@ __all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "HistoryConfig"
            "JointConfig",
            "StudyConfig", "Check", "StudyFile", "PLANTS", "load_study", "load_study_file", "study_file_from_dict",
            "study_from_dict", "replace_path", "apply_overrides", "parameter_paths", "check_study",
-           "check_from_dict", "ALIASES", "model_folder"]
+           "check_from_dict", "ALIASES", "model_folder", "PATH_KEYS", "resolve_paths"]
 
 #: Structure models a study can run on (study §3 modal engine; Exudyn FFRF system; Exudyn Guyan path).
 PLANTS = ("modal", "exudyn", "guyan")
+
+#: Study parameters that name files, relative to the study file's folder (``controller.stiffness``: unless "true").
+PATH_KEYS = ("model.path", "controller.stiffness")
+#: Keys of the reference model that do not apply to a user's model (``model.path``).
+REFERENCE_MODEL_KEYS = ("preset", "hinge", "petal_hinge_hz")
 
 #: Other names of study parameters (dotted path → canonical dotted path), accepted wherever a path is.
 ALIASES = {"feedforward.stiffness": "controller.stiffness"}
@@ -59,7 +61,8 @@ class ModelConfig:
     preset: str = spec("coarse", choices=("coarse", "standard", "fine"))
     hinge: str = spec("baseline", choices=("baseline", "stiffened"))
     petal_hinge_hz: float | None = spec(None, "Hz", lo=0.5, hi=200.0)
-    path: str | None = spec(None, doc="femodel.h5 of a user's model instead of the reference preset")
+    path: str | None = spec(None, doc="a user's model folder (or its femodel.h5) instead of the reference preset; "
+                            "relative to the study file's folder")
 
 
 def model_folder(cfg, out_dir: Path) -> Path:
@@ -208,8 +211,8 @@ def check_study(config: StudyConfig, plant: str | None = None, *, source: str = 
     ------
     ConfigError
         If a ``structure`` what-if is set for a plant other than ``exudyn`` (the modal engine and the Guyan path
-        have no connectors), or ``structure.hinge_hz`` together with a hinge the FE model was built with
-        (``model.petal_hinge_hz`` or ``model.hinge: stiffened``).
+        have no connectors), ``model.petal_hinge_hz`` or ``model.hinge: stiffened`` beside ``model.path``, or
+        ``structure.hinge_hz`` together with a hinge the FE model was built with.
     """
     plant = plant or config.plant
     s, m = config.structure, config.model
@@ -225,6 +228,12 @@ def check_study(config: StudyConfig, plant: str | None = None, *, source: str = 
                    "on the modal engine model.petal_hinge_hz rebuilds the FE model with that hinge")
         raise ConfigError(f"{where}{key}: a connector change of the Exudyn FFRF plant, allowed with plant 'exudyn' "
                           f"only, not {plant!r} ({instead})")
+    if m.path is not None and (m.petal_hinge_hz is not None or m.hinge != "baseline"):
+        key_m = (f"model.petal_hinge_hz = {m.petal_hinge_hz!r}" if m.petal_hinge_hz is not None
+                 else f"model.hinge = {m.hinge!r}")
+        raise ConfigError(f"{where}{key_m} does not apply beside model.path = {m.path!r}: it rebuilds the reference "
+                          "model's petal hinges, a user's model is used as it is; remove it (a joint what-if of the "
+                          "model: structure.joints.NAME with plant exudyn)")
     if s.hinge_hz is not None and (m.petal_hinge_hz is not None or m.hinge != "baseline"):
         built = (f"model.petal_hinge_hz = {m.petal_hinge_hz!r}" if m.petal_hinge_hz is not None
                  else f"model.hinge = {m.hinge!r}")
@@ -525,15 +534,53 @@ def check_from_dict(data, where: str) -> Check:
 
 
 
-def study_file_from_dict(data, *, source: str = "<dict>") -> StudyFile:
+def resolve_paths(config: StudyConfig, base_dir) -> StudyConfig:
+    """``config`` with the relative paths of :data:`PATH_KEYS` taken relative to ``base_dir`` (None: as they are)."""
+    if base_dir is None:
+        return config
+    for dotted in PATH_KEYS:
+        head, key = dotted.split(".")
+        value = getattr(getattr(config, head), key)
+        if value is None or (dotted == "controller.stiffness" and value.lower() == "true"):
+            continue
+        path = Path(value).expanduser()
+        if not path.is_absolute():
+            config = replace_path(config, dotted, str(Path(base_dir) / path))
+    return config
+
+
+def _reference_keys_beside_path(data, variants, source: str) -> None:
+    """Raise for a reference-model key (:data:`REFERENCE_MODEL_KEYS`) given in the file where ``model.path``
+    holds (the base ``model`` mapping or a variant's overrides)."""
+    model = data.get("model") if isinstance(data.get("model"), dict) else {}
+    raw = data.get("variants") if isinstance(data.get("variants"), dict) else {}
+    for vname, cfg in variants:
+        if cfg.model.path is None:
+            continue
+        overrides = raw.get(vname) or {} if vname else {}
+        given = [f"model.{k}" for k in REFERENCE_MODEL_KEYS if k in model]
+        given += [k for k in overrides if str(k) in {f"model.{r}" for r in REFERENCE_MODEL_KEYS}]
+        if given:
+            where = f"{source}: variants.{vname}" if vname else source
+            raise ConfigError(f"{where}: {given[0]} does not apply beside model.path = {cfg.model.path!r} (a user's "
+                              f"model is used as it is; {', '.join(REFERENCE_MODEL_KEYS)} choose the reference "
+                              "model): remove it")
+
+
+def study_file_from_dict(data, *, source: str = "<dict>", base_dir=None, plant: str | None = None) -> StudyFile:
     """Validate a parsed study file: :class:`StudyConfig` keys plus ``title``, ``reference``, ``variants``
-    (name → {dotted.path: value}), ``checks`` (list of :class:`Check` mappings) and ``quick`` (dotted overrides)."""
+    (name → {dotted.path: value}), ``checks`` (list of :class:`Check` mappings) and ``quick`` (dotted overrides).
+
+    Relative paths (:data:`PATH_KEYS`) are taken relative to ``base_dir`` (the study file's folder; None: as
+    given); ``plant`` (the command line's ``--plant``) replaces the file's plant key in :func:`check_study`.
+    """
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping of keys to values, got {data!r}")
     extra = {k: data[k] for k in STUDY_FILE_KEYS if k in data}
-    base = study_from_dict({k: v for k, v in data.items() if k not in STUDY_FILE_KEYS}, source=source)
+    base = resolve_paths(study_from_dict({k: v for k, v in data.items() if k not in STUDY_FILE_KEYS}, source=source),
+                         base_dir)
     raw = extra.get("variants")
     if raw is None:
         variants = (("", base),)
@@ -544,11 +591,12 @@ def study_file_from_dict(data, *, source: str = "<dict>") -> StudyFile:
         for vname, overrides in raw.items():
             if not isinstance(vname, str) or not vname.replace("_", "").isalnum():
                 raise ConfigError(f"{source}: variants.{vname}: names are letters, digits and _ only")
-            cfg = apply_overrides(base, overrides or {}, source=f"{source}: variants.{vname}")
+            cfg = resolve_paths(apply_overrides(base, overrides or {}, source=f"{source}: variants.{vname}"), base_dir)
             variants.append((vname, dataclasses.replace(cfg, name=f"{base.name}_{vname}")))
         variants = tuple(variants)
+    _reference_keys_beside_path(data, variants, source)
     for vname, cfg in variants:
-        check_study(cfg, source=f"{source}: variants.{vname}" if vname else source)
+        check_study(cfg, plant, source=f"{source}: variants.{vname}" if vname else source)
     names = {v for v, _ in variants}
     raw_checks = extra.get("checks") or []
     if not isinstance(raw_checks, list):
@@ -567,8 +615,9 @@ def study_file_from_dict(data, *, source: str = "<dict>") -> StudyFile:
                      reference=extra.get("reference", ""), quick=tuple(quick.items()))
 
 
-def load_study_file(path: str | Path) -> StudyFile:
-    """Read and validate a study file (one case, or variants and checks)."""
+def load_study_file(path: str | Path, *, plant: str | None = None) -> StudyFile:
+    """Read and validate a study file (one case, or variants and checks); relative paths in it are relative to its
+    folder, and ``plant`` (the command line's ``--plant``) replaces its plant key in the checks."""
     path = Path(path)
     data = _read_yaml(path)
     if not isinstance(data, dict) or not data:
@@ -578,4 +627,4 @@ def load_study_file(path: str | Path) -> StudyFile:
     if not isinstance(data.get("model"), dict):
         raise ConfigError(f"{path}: model = {short_repr(data.get('model'))}: every study file names its model, e.g. "
                           "model: {preset: coarse} or model: {path: femodel.h5}")
-    return study_file_from_dict(data, source=str(path))
+    return study_file_from_dict(data, source=str(path), base_dir=path.parent, plant=plant)

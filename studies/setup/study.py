@@ -49,14 +49,20 @@ RIGID_TOL = 1e-4
 
 
 def load_model(cfg, out_dir: Path, *, figures: bool = True, reuse: bool = False):
-    """The FE model of a study: a saved ``femodel.h5`` or the reference preset built (or reused) under
-    :func:`model_folder` (``figures``: also the model's PNG/VTU figures on a fresh build).
+    """The FE model of a study: a saved ``femodel.h5`` (``model.path``: the file or its folder) or the reference
+    preset built (or reused) under :func:`model_folder` (``figures``: also the model's PNG/VTU figures on a fresh build).
 
     ``reuse``: take a ``femodel.h5`` already in that folder as it is, even if it was built by another version
     of the deck (e.g. the main job's model in ``results/demo``); by default a stale model is rebuilt.
     """
     if cfg.path:
-        return load_femodel(cfg.path)
+        path = Path(cfg.path)
+        if path.is_dir():
+            path = path / FEMODEL_FILE
+        if not path.is_file():
+            raise ConfigError(f"model.path = {cfg.path!r}: no such model file or folder with a {FEMODEL_FILE} (a "
+                              "relative path is relative to the study file's folder)")
+        return load_femodel(path)
     folder = model_folder(cfg, out_dir)
     if reuse and (folder / FEMODEL_FILE).is_file():
         logger.info("reusing the model in %s as it is (not checked against the current deck)", folder)

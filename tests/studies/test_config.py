@@ -124,9 +124,9 @@ def test_feedforward_stiffness_is_an_alias_of_controller_stiffness(tmp_path):
     path = tmp_path / "s.yaml"
     path.write_text("name: s\nmodel: {preset: coarse}\nfeedforward: {stiffness: a.h5}\nvariants:\n  b: {feedforward.stiffness: b.h5}\n"
                     "  c: {controller.stiffness: c.h5}\n")
-    study = load_study_file(path)
-    assert study.base.controller.stiffness == "a.h5"
-    assert [cfg.controller.stiffness for _, cfg in study.variants] == ["b.h5", "c.h5"]
+    study = load_study_file(path)  # relative paths: relative to the study file's folder
+    assert study.base.controller.stiffness == str(tmp_path / "a.h5")
+    assert [cfg.controller.stiffness for _, cfg in study.variants] == [str(tmp_path / "b.h5"), str(tmp_path / "c.h5")]
 
 
 def test_control_hz_takes_any_frequency_in_range():

@@ -18,7 +18,7 @@ from activemirror.fem_import.reduction.examples import toy_satellite
 from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, save_matrices
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.studies.engine.modal_engine import ModalEngine
-from activemirror.studies.setup.config import study_from_dict
+from activemirror.studies.setup.config import apply_overrides, check_study, load_study_file, study_from_dict
 from activemirror.studies.setup.study import simulate_study
 
 
@@ -101,3 +101,52 @@ def test_commanded_attitude_on_a_clamped_model_is_an_error(clamped, tmp_path):
                            "history": {"steps": 1, "attitude_rad": [0.0, 1e-4, 0.0]}})
     with pytest.raises(ConfigError, match=r"history.attitude_rad .* no rigid rotations"):
         simulate_study(cfg, tmp_path, fe=fe, progress=False)
+
+
+def test_a_relative_model_path_resolves_against_the_study_file_not_the_working_directory(clamped, tmp_path,
+                                                                                            monkeypatch):
+    folder, _, _ = clamped
+    (tmp_path / "project" / "studies").mkdir(parents=True)
+    (tmp_path / "project" / "model").symlink_to(folder, target_is_directory=True)
+    (tmp_path / "elsewhere").mkdir()
+    study = _study(tmp_path / "project" / "studies", "name: rel\nmodel: {path: ../model/femodel.h5}\n"
+                   "controller: {attitude: false, stiffness: k.h5}\nhistory: {kind: step, steps: 1}\n"
+                   "variants:\n  folder: {model.path: ../model}\n")
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    cfgs = dict(load_study_file(study).variants)
+    here = study.parent
+    assert cfgs["folder"].model.path == str(here / "../model")
+    assert cfgs["folder"].controller.stiffness == str(here / "k.h5")
+    single = _study(tmp_path / "project" / "studies", "name: rel\nmodel: {path: ../model}\n"
+                    "controller: {attitude: false, noise: false}\nhistory: {kind: step, steps: 1}\n")
+    assert main(["run", "../project/studies/study.yaml", "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    assert single.is_file() and (tmp_path / "out" / "results" / "rel.h5").is_file()
+
+
+@pytest.mark.parametrize("text, key", [
+    ("model: {path: m/femodel.h5, petal_hinge_hz: 12.0}\n", "model.petal_hinge_hz"),
+    ("model: {path: m/femodel.h5, preset: standard}\n", "model.preset"),
+    ("model: {path: m/femodel.h5}\nvariants:\n  soft: {model.hinge: stiffened}\n", "model.hinge"),
+    ("model: {preset: coarse}\nvariants:\n  user: {model.path: m}\n", "model.preset"),
+])
+def test_a_reference_model_key_beside_model_path_is_an_error(tmp_path, text, key):
+    study = _study(tmp_path, "name: s\n" + text)
+    with pytest.raises(ConfigError, match=rf"{key}.*does not apply beside model.path") as err:
+        load_study_file(study)
+    assert str(study) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_petal_hinge_beside_model_path_set_by_an_override_is_refused_before_the_run(tmp_path):
+    cfg = apply_overrides(study_from_dict({"model": {"path": "m"}}), {"model.petal_hinge_hz": 12.0})
+    with pytest.raises(ConfigError, match="model.petal_hinge_hz = 12.0 does not apply beside model.path"):
+        check_study(cfg)
+
+
+def test_structure_keys_are_checked_against_the_plant_of_the_command_line(tmp_path):
+    study = _study(tmp_path, "name: s\nmodel: {preset: coarse}\nstructure: {hinge_hz: 8.0}\n")
+    with pytest.raises(ConfigError, match=r"structure.hinge_hz = 8.0: .* not 'modal'"):
+        load_study_file(study)
+    assert load_study_file(study, plant="exudyn").base.structure.hinge_hz == 8.0
+    exudyn = _study(tmp_path, "name: s\nplant: exudyn\nmodel: {preset: coarse}\nstructure: {hinge_hz: 8.0}\n")
+    with pytest.raises(ConfigError, match=r"structure.hinge_hz = 8.0: .* not 'guyan'"):
+        load_study_file(exudyn, plant="guyan")
