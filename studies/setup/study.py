@@ -318,7 +318,7 @@ def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None =
                               run.history.attitude_rad[-1] if config.controller.attitude else None)
         save_figures(run.results, run.name, out_dir / "figures", run.los, geometry)
         write_json(out_dir / f"{run.name}.json", run.row)
-    marker.unlink(missing_ok=True)
+        marker.unlink(missing_ok=True)
     return run.row, metrics
 
 
