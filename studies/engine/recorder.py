@@ -355,9 +355,10 @@ def _read_groups(h5) -> tuple[dict, dict, dict]:
 
 
 def _compact(source: Path, target: Path, attrs: dict) -> None:
-    """Write the finished steps of the run file ``source`` with ``attrs`` to ``target`` atomically (compressed,
-    exact lengths, no progress counter)."""
+    """Write the finished steps of the run file ``source``, its attributes updated by ``attrs``, to ``target``
+    atomically (compressed, exact lengths, no progress counter)."""
     with h5py.File(source, "r") as h5:
+        attrs = {**dict(h5.attrs), **attrs}
         _, history, steps = _read_groups(h5)
         units = {f"{g}/{k}": h5[g][k].attrs.get("unit", "-") for g in ("history", "steps") for k in h5[g]}
 
