@@ -6,7 +6,8 @@ grids of no component must be massless and are condensed statically. Each body i
 its connector grids, :math:`\Psi = [[I, 0], [\Psi_{ib}, \Phi]]` (fixed-interface modes up to a cutoff), plus
 one attachment mode :math:`K_{ii}^{-1}f` per actuator load on an interior grid, so that the statics under the
 actuator forces is exact. A body whose own stiffness does not annihilate the rigid-body fields is held by
-supports (SPC'd DOFs, springs to ground): its frame is held (``Structure.ground``) and every column is a mode.
+supports (fewer than six modes of its own near 0 Hz: SPC'd DOFs, springs to ground): its frame is held
+(``Structure.ground``) and every column is a mode.
 
 Joints: every connector grid pair (:func:`~.from_fe.connector_elements`: the 6 × 6 element K^e at grid j),
 named ``NAME:i-j`` and of kind ``NAME`` after the connector component whose elements join the pair.
@@ -22,6 +23,7 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -43,11 +45,11 @@ logger = logging.getLogger(__name__)
 
 #: Fixed-interface modes kept per body of a user's model [Hz] (twice the 500 Hz controller band, study §3).
 MODEL_CUTOFF_HZ = 1000.0
-#: A component is held by supports when its own K leaves a rigid-body residual above this share away from its
-#: connector grids (relative to max|K| · max|rigid field|).
-HELD_TOL = 1e-6
-#: A connector is rigid-body invariant when it leaves less than this residual at its own grids.
-CONNECTOR_TOL = 1e-8
+#: A component with fewer than six modes of its own below this frequency is held by supports [Hz].
+HELD_HZ = 0.1
+#: A connector is rigid-body invariant when it leaves less than this residual at its own grids (relative to
+#: max|K| · max|rigid field|; MYSTRAN's AUTOSPC of curved shells' drilling DOFs leaves a little).
+CONNECTOR_TOL = 1e-4
 
 
 def prepared_split(fe, matrices):
@@ -74,26 +76,46 @@ def prepared_split(fe, matrices):
     return prep, split
 
 
+def _zero_modes(kc, mc, name: str) -> int:
+    """Number of modes of a component's own (K, M) below :data:`HELD_HZ` (its rigid-body modes when free)."""
+    n = kc.shape[0]
+    limit = (2 * np.pi * HELD_HZ) ** 2
+    sigma = max(1e-12 * abs(kc).max() / max(abs(mc).max(), 1e-300), 1.0)
+    want = min(12, n - 1)
+    if n <= 2000:
+        md, kd = mc.toarray(), kc.toarray()
+        mu = sla.eigh(0.5 * (md + md.T), 0.5 * (kd + kd.T) + sigma * md, eigvals_only=True,
+                      subset_by_index=[n - want, n - 1])
+    else:
+        mu = spla.eigsh(mc.tocsc(), k=want, M=(kc + sigma * mc).tocsc(), which="LA", return_eigenvectors=False)
+    mu = mu[mu > 0]
+    w2 = 1.0 / mu - sigma
+    count = int(np.sum(w2 < limit))
+    logger.debug("component %r: %d modes below %g Hz", name, count, HELD_HZ)
+    return count
+
+
 def held_components(fe, split) -> tuple[int, ...]:
-    """Indices of the components of ``split`` held by supports (module docstring).
+    """Indices of the components of ``split`` held by supports: fewer than six modes of their own (K, M) below
+    :data:`HELD_HZ` (SPC'd DOFs or springs to ground take the place of rigid-body modes).
 
     Raises
     ------
     NastranImportError
-        If a free component leaves a rigid-body residual at its connector grids: a connector that is not a
-        rigid-body-invariant two-node element (e.g. a CELAS between non-coincident grids).
+        If a free component leaves a large rigid-body residual at its connector grids: a connector that is not
+        a rigid-body-invariant two-node element (e.g. a CELAS between non-coincident grids).
     """
     rigid = rigid_body_modes(split.matrices.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0))
     conn = np.unique(split.connector.tocoo().row)
     held = []
-    for c, (name, rows, kc) in enumerate(zip(split.names, split.rows, split.stiffness, strict=True)):
-        r = np.asarray(rigid[rows])
-        scale = max(abs(kc).max() * np.abs(r).max(), 1e-300)
-        field = np.abs(kc @ r).max(axis=1) / scale
-        at_conn = np.isin(rows, conn)
-        if field[~at_conn].max(initial=0.0) > HELD_TOL:
+    for c, (name, rows, kc, mc) in enumerate(zip(split.names, split.rows, split.stiffness, split.mass, strict=True)):
+        if _zero_modes(kc.tocsr(), mc.tocsr(), name) < 6:
             held.append(c)
-        elif field[at_conn].max(initial=0.0) > CONNECTOR_TOL:
+            continue
+        r = np.asarray(rigid[rows])
+        field = np.abs(kc @ r).max(axis=1) / max(abs(kc).max() * np.abs(r).max(), 1e-300)
+        at_conn = np.isin(rows, conn)
+        if field[at_conn].max(initial=0.0) > CONNECTOR_TOL:
             k = int(np.argmax(np.where(at_conn, field, 0.0)))
             raise NastranImportError(f"component {name!r}: the connector at grid {int(split.matrices.dofs[rows[k], 0])} "
                                      f"is not a rigid-body-invariant two-node element (residual {field[k]:.1e}); "
@@ -289,7 +311,7 @@ def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF
         raise ConfigError(f"actuator grids {missing[:8]} are in no body of the map")
     xyz = {int(g): x for g, x in zip(pfe.grid_ids, pfe.grid_xyz, strict=True)}
     elements = connector_elements(pfe, split)
-    pair_name = _pair_names(pfe, [(gi, gj) for gi, gj, _ in elements])
+    pair_name = _pair_names(fe, [(gi, gj) for gi, gj, _ in elements])   # element components: the map's
     act_of = {}
     for i in range(acts.count):
         act_of.setdefault(tuple(sorted((int(acts.mirror_grid_ids[i]), int(acts.body_grid_ids[i])))), i)
