@@ -7,6 +7,7 @@ Module map (one concept each):
 ``fast_loop``     the same loop on a modal engine and a mirror controller in one compiled kernel
 ``warmup``        compiling that kernel ahead of a timed run
 ``recorder``      decimated histories, per-step metrics and their HDF5 file; :func:`read_results`
+``feasibility``   before a run: the static force K̄ p of the commands vs the saturation, the command vs the sensor
 ``histories``     the commanded histories of §11 (steps, random shapes, rigid motions, mode shapes)
 ``los``           the secondary mirror's line of sight (§10, Fig. 10)
 ``metrics``       scalar metrics of one run, read from its results
@@ -14,6 +15,7 @@ Module map (one concept each):
 """
 
 from activemirror.studies.engine import histories
+from activemirror.studies.engine.feasibility import Feasibility, feasibility, log_feasibility
 from activemirror.studies.engine.los import LineOfSight, enclosing_radius
 from activemirror.studies.engine.metrics import METRICS, ActuatorGeometry, run_metrics
 from activemirror.studies.engine.modal_engine import ModalEngine, transition_coefficients
@@ -40,6 +42,9 @@ __all__ = [
     "HISTORY_FIELDS",
     "STEP_FIELDS",
     "histories",
+    "Feasibility",
+    "feasibility",
+    "log_feasibility",
     "LineOfSight",
     "enclosing_radius",
     "METRICS",

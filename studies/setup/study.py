@@ -27,6 +27,7 @@ from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.reduction.modal import find_rigid_modes, modal_model, model_grids
 from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.engine import figures, histories
+from activemirror.studies.engine.feasibility import feasibility, log_feasibility
 from activemirror.studies.engine.los import LineOfSight
 from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics
 from activemirror.studies.engine.modal_engine import ModalEngine
@@ -36,7 +37,7 @@ from activemirror.studies.setup.config import PLANTS, StudyConfig, check_study, 
 from activemirror.studies.setup.plants import study_plant
 from activemirror.studies.setup.stiffness_file import load_identified
 
-__all__ = ["PLANTS", "check_model_fit", "has_rigid_rotations", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
+__all__ = ["PLANTS", "check_model_fit", "static_feasibility", "has_rigid_rotations", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
            "make_controllers", "with_shaping", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",
            "write_json", "TOLERANCE_M", "SATURATION_N"]
 
@@ -186,6 +187,18 @@ def make_controllers(cfg, fe, step_s: float, *, shaping_hz: float | None = None)
         att = table1()
         attitude = AttitudeController(att.config, att.dt_s, rng)
     return mirror, attitude
+
+
+def static_feasibility(mirror, history: CommandHistory):
+    """The :func:`~.feasibility.feasibility` of ``history``'s commands for ``mirror`` (MirrorController): its K̄
+    against its actuator's saturation (the D/A range when saturation is off) and its sensor's range; None
+    without a stiffness."""
+    if mirror.stiffness is None:
+        return None
+    act = mirror.config.actuator
+    return feasibility(history.positions_m, mirror.stiffness,
+                       force_limit_n=act.saturation_n if act.saturation_n is not None else act.range_n,
+                       sensor_range_m=mirror.config.sensor.range_m)
 
 
 def with_shaping(mirror, frequency_hz: float, seed: int = 0):
@@ -377,7 +390,10 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
     if shaping_hz is not None:
         mirror = with_shaping(mirror, shaping_hz, config.controller.seed)
     name = results_name(config, plant)
-    attrs = {"study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,
+    check = static_feasibility(mirror, history)
+    if check is not None:
+        log_feasibility(check, name, fe.actuators.spoint_ids)
+    attrs = {**({} if check is None else check.as_attrs()), "study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,
              "deck_hash": fe.deck_hash, "seed_history": config.history.seed, "seed_noise": config.controller.seed,
              "control_hz": float(config.controller.control_hz), "plant_build_s": build_s,
              **({} if shaping_hz is None else {"shaping_hz": float(shaping_hz)}), **_versions(), **(attrs or {})}

@@ -17,6 +17,7 @@ from activemirror.fem_import.model import Modes, save_femodel
 from activemirror.fem_import.reduction.examples import toy_satellite
 from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, save_matrices
 from activemirror.fem_import.reduction.modal import modal_model
+from activemirror.studies.engine.feasibility import feasibility, log_feasibility
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.setup.config import apply_overrides, check_study, load_study_file, study_from_dict
 from activemirror.studies.setup.study import simulate_study
@@ -150,3 +151,43 @@ def test_structure_keys_are_checked_against_the_plant_of_the_command_line(tmp_pa
     exudyn = _study(tmp_path, "name: s\nplant: exudyn\nmodel: {preset: coarse}\nstructure: {hinge_hz: 8.0}\n")
     with pytest.raises(ConfigError, match=r"structure.hinge_hz = 8.0: .* not 'guyan'"):
         load_study_file(exudyn, plant="guyan")
+
+
+def test_feasibility_warns_when_the_static_force_of_the_command_exceeds_the_saturation(clamped, tmp_path, caplog):
+    folder, fe, flex = clamped
+    stiffness = np.linalg.inv(flex)  # K̄ from the sparse solve on K, not from the model's influence functions
+    amplitude = 2.77e-4
+    peak_by_hand = np.abs(stiffness @ np.full(fe.actuators.count, amplitude))
+    worst = int(np.argmax(peak_by_hand))
+    # hand formula: a uniform step moves the mirror grillage rigidly off the unloaded back-plane, so every
+    # actuator force is the axial spring's, k_axial·a = 1e3 N/m · 0.277 mm (examples.toy_satellite)
+    np.testing.assert_allclose(peak_by_hand, 1.0e3 * amplitude, rtol=1e-9)
+    assert peak_by_hand[worst] > 0.2  # the command needs more than the 0.2 N saturation (Table 3)
+    cfg = study_from_dict({"model": {"path": str(folder)}, "controller": {"attitude": False, "noise": False},
+                           "history": {"steps": 1, "amplitude_m": amplitude}})
+    with caplog.at_level("WARNING", logger="activemirror.studies.engine.feasibility"):
+        run = simulate_study(cfg, tmp_path, progress=False)
+    warnings = [r.getMessage() for r in caplog.records if r.name.endswith("feasibility")]
+    assert len(warnings) == 1 and "saturation" in warnings[0]
+    attrs = run.results["attrs"]
+    named = int(attrs["feasibility_force_actuator"])  # every actuator needs the same force here (a tie)
+    spoint = int(fe.actuators.spoint_ids[named])
+    assert f"0.277 N at actuator {named} (SPOINT {spoint}) in command step 1" in warnings[0]
+    assert "±0.2 N" in warnings[0]
+    np.testing.assert_allclose(attrs["feasibility_peak_static_force_n"], peak_by_hand[worst], rtol=1e-9)
+
+
+def test_feasibility_is_quiet_for_a_feasible_command_and_names_a_command_beyond_the_sensor_range(caplog):
+    stiffness = np.array([[3.0e3, -1.0e3], [-1.0e3, 2.0e3]])  # hand example: F = K̄ p
+    fine = feasibility(np.array([[1e-5, 2e-5]]), stiffness, force_limit_n=0.2, sensor_range_m=5e-4)
+    assert fine.peak_force_n == pytest.approx(0.03)  # |−1e3·1e-5 + 2e3·2e-5| = 0.03 N at actuator 1
+    assert fine.force_actuator == 1 and not fine.force_exceeded and not fine.range_exceeded
+    far = feasibility(np.array([[0.0, 0.0], [6e-4, -1e-4]]), stiffness, force_limit_n=None, sensor_range_m=5e-4)
+    assert far.range_exceeded and (far.command_step, far.command_actuator) == (1, 0) and not far.force_exceeded
+    with caplog.at_level("INFO", logger="activemirror.studies.engine.feasibility"):
+        log_feasibility(fine, "fine")
+        log_feasibility(far, "far", spoint_ids=[901, 902])
+    levels = [(r.levelname, r.getMessage()) for r in caplog.records]
+    assert levels[0][0] == "INFO"
+    assert levels[1][0] == "WARNING" and "0.0006 m at actuator 0 (SPOINT 901) in command step 2" in levels[1][1]
+    assert "±0.0005 m range of the position sensor" in levels[1][1]
