@@ -43,6 +43,11 @@ def read_bulk(path: str | Path):
     path = Path(path)
     if not path.is_file():
         raise NastranImportError(f"{path}: deck not found")
+    with open(path, "rb") as fh:
+        head = fh.read(8192)
+    if b"\x00" in head:
+        raise NastranImportError(f"{path}: a binary file (an OP2 result file?), not a Nastran deck; give the text "
+                                 "deck (.bdf/.dat) that describes the model")
     text = path.read_text(errors="replace")
     punch = "BEGIN BULK" not in text.upper()
     try:
@@ -63,6 +68,21 @@ def read_bulk(path: str | Path):
 
 #: MYSTRAN bulk-data cards unknown to pyNastran that only steer MYSTRAN's own output (dropped with a warning).
 MYSTRAN_ONLY_CARDS = frozenset({"DEBUG"})
+
+
+def check_mass(bulk, path) -> None:
+    """Raise NastranImportError if the deck ``bulk`` has no mass at all (no CONMi/CMASSi/PMASS, no material
+    density, no non-structural mass): its normal modes do not exist (MYSTRAN then asks for a negative number of
+    eigenvalues)."""
+    if bulk.masses or getattr(bulk, "properties_mass", None) or getattr(bulk, "nsms", None):
+        return
+    if any(float(getattr(m, "rho", 0.0) or 0.0) > 0.0 for m in bulk.materials.values()):
+        return
+    if any(float(getattr(p, "nsm", 0.0) or 0.0) != 0.0 for p in bulk.properties.values()):
+        return
+    raise NastranImportError(f"{path}: the model has no mass (no CONM2/CMASS cards, no material density RHO, no "
+                             "non-structural mass), so it has no normal modes; give the materials their density "
+                             "or add the masses")
 
 
 def _card_name(card) -> str:
@@ -270,6 +290,7 @@ def solve_deck(path: str | Path, *, sol: int, n_modes: int = 20, components: Com
     safe = "".join(c if c.isalnum() or c in "_-" else "_" for c in name) or "model"
     results: dict = {}
     if sol == 103:
+        check_mass(bulk, path)
         text = modes_deck_text(bulk, n_modes=n_modes, method=eig_method)
         run = run_mystran(text, name=safe, timeout_s=timeout_s)
         results["modes"] = modes_from_result(read_op2_modes(run.op2), geometry)
