@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import activemirror.studies.demo as demo
+import activemirror.studies.design.cli as design_cli
 import activemirror.studies.design.control_limit as control_limit
 import activemirror.studies.setup.study as setup_study
 from activemirror.errors import ConfigError
@@ -68,6 +69,7 @@ def register(subparsers) -> None:
     _register_compare_plants(subparsers)
     _register_control_limit(subparsers)
     _register_tune_gains(subparsers)
+    design_cli.register(subparsers)
 
 
 def _register_tune_gains(subparsers) -> None:
