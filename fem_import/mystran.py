@@ -198,10 +198,22 @@ def _run_locked(deck_text: str, exe: Path, folder: Path, name: str, *, timeout_s
     if problems:
         quoted = "\n  ".join(problems[:_MAX_QUOTED_LINES])
         more = f"\n  … and {len(problems) - _MAX_QUOTED_LINES} more" if len(problems) > _MAX_QUOTED_LINES else ""
-        raise SolverRunError(f"MYSTRAN failed on {deck}:\n  {quoted}{more}\n(run folder kept: {folder})")
+        hints = sorted({hint for line in problems for pattern, hint in _HINTS if pattern.search(line)})
+        hint = "".join(f"\n{h}" for h in hints)
+        raise SolverRunError(f"MYSTRAN failed on {deck}:\n  {quoted}{more}{hint}\n(run folder kept: {folder})")
     atomic_write_text(folder / _DONE_MARKER, f"{wall:.3f}\n")
     logger.info("MYSTRAN finished in %.1f s", wall)
     return _collect(folder, name, from_cache=False)
+
+
+#: MYSTRAN messages whose cause is not in their words: (pattern, what it means and what would help).
+_HINTS = (
+    (re.compile(r"TOO MANY EIGENVALUES REQUESTED.*NEV\s*=\s*-?[01]\b", re.IGNORECASE),
+     "the model has no mass where it can move (no density RHO, CONM2 or CMASS on the free DOFs), so there are no "
+     "normal modes: give the materials their density or add the masses"),
+    (re.compile(r"TOO MANY EIGENVALUES REQUESTED(?!.*NEV\s*=\s*-?[01]\b)", re.IGNORECASE),
+     "fewer free DOFs with mass than modes asked for: ask for fewer modes (--n)"),
+)
 
 
 def _problems(folder: Path, name: str, stdout: str) -> list[str]:
