@@ -52,7 +52,8 @@ class GuyanPlant:
     B_force : (n, n_a)
         Generalized force per actuator force [-].
     B_torque : (n, 3)
-        Generalized force per attitude torque about the principal axes.
+        Generalized force per attitude torque about the principal axes; (n, 0) with ``C_att`` (0, n) for a
+        supported model (no rigid rotations: attribute ``has_attitude`` False, the attitude measured is zero).
     C_act : (n_a, n)
         Actuator displacement per coordinate.
     C_att : (3, n)
@@ -77,6 +78,10 @@ class GuyanPlant:
         self.C_act = np.asarray(C_act, float)
         self.C_att = np.asarray(C_att, float)
         self.C_los = np.zeros((0, n)) if C_los is None else np.asarray(C_los, float)
+        # a supported model has no attitude groups: zero torque columns and attitude rows stand in
+        self.has_attitude = not (self.B_torque.shape == (n, 0) and self.C_att.shape == (0, n))
+        if not self.has_attitude:
+            self.B_torque, self.C_att = np.zeros((n, 3)), np.zeros((3, n))
         if self.B_force.shape[0] != n or self.B_torque.shape != (n, 3) or self.C_act.shape[1] != n \
                 or self.C_att.shape != (3, n) or self.C_los.shape[1] != n:
             raise ConfigError(f"Guyan input/output maps do not match the {n} coordinates")

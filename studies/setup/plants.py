@@ -5,9 +5,9 @@
   Craig–Bampton component (fixed-interface modes up to ``ffrf_cutoff_hz``), the hinges and interfaces as
   joints, the 186 stinger/bearing paths as body-fixed actuator paths
   (:func:`~activemirror.exudyn_model.from_fe.structure_from_reference`);
-* ``guyan``: the Guyan path (study §5, eq. (41)–(47)) — the model condensed on the actuator DOFs, the bus
-  rotations and the line-of-sight grids (:func:`~activemirror.fem_import.reduction.guyan_model`) — integrated
-  by Exudyn (:class:`~activemirror.exudyn_model.GuyanPlant`).
+* ``guyan``: the Guyan path (study §5, eq. (41)–(47)) of any model folder with an actuator map and its A-set
+  ``matrices.npz`` — condensed on the actuator DOFs, the bus rotations and the line-of-sight grids
+  (:func:`~activemirror.fem_import.reduction.guyan_model`), integrated by Exudyn (``GuyanPlant``).
 
 Both are :class:`~activemirror.plant.Plant` objects that :func:`~.runner.run_closed_loop` drives like the
 modal engine.  Their reductions need the A-set K, M of the modal deck (MYSTRAN, cached by deck hash) and are
@@ -111,6 +111,16 @@ def _require_reference(model_dir: Path) -> None:
                           f"missing {missing} (a user's femodel.h5 has no component map: use --plant modal)")
 
 
+def _require_guyan(fe, model_dir: Path) -> None:
+    """The Guyan path needs the model's actuator map and its A-set K, M (``matrices.npz`` or the reference deck)."""
+    if fe.actuators is None:
+        raise ConfigError(f"{model_dir / 'femodel.h5'}: model {fe.name!r} has no actuator map; the Guyan path "
+                          "condenses on the actuator DOFs (import the deck with its components map)")
+    if not (model_dir / MATRICES_FILE).is_file() and not (model_dir / "deck" / "reference_modes.bdf").is_file():
+        raise ConfigError(f"{model_dir}: no {MATRICES_FILE} (the A-set K and M) for the Guyan path; "
+                          f"`activemirror import` writes it into the model folder")
+
+
 def _matrices(model_dir: Path, work: Path):
     """A-set K, M of the modal deck: ``model_dir/matrices.npz`` or MYSTRAN's printout (cached by deck hash)."""
     saved = model_dir / MATRICES_FILE
@@ -137,11 +147,11 @@ def reduced_structure(fe, model_dir, *, cutoff_hz: float = FFRF_CUTOFF_HZ, zeta:
 
 
 def reduced_guyan(fe, model_dir, *, damping: float = DEFAULT_ZETA):
-    """The :class:`~activemirror.fem_import.reduction.GuyanModel` of the model in ``model_dir`` (default masters:
-    actuator DOFs, bus rotations, line-of-sight grids; stiffness-proportional damping ``damping`` at 500 Hz),
-    cached (module docstring)."""
+    """The :class:`~activemirror.fem_import.reduction.GuyanModel` of any model folder with an actuator map and
+    its A-set ``matrices.npz`` (default masters: actuator DOFs, bus rotations, line-of-sight grids;
+    stiffness-proportional damping ``damping`` at 500 Hz), cached (module docstring)."""
     model_dir = Path(model_dir)
-    _require_reference(model_dir)
+    _require_guyan(fe, model_dir)
     path = _cache_path("guyan", fe, damping=float(damping))
 
     def build():

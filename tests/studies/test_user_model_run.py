@@ -20,6 +20,7 @@ from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.studies.engine.feasibility import feasibility, log_feasibility
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.setup.config import apply_overrides, check_study, load_study_file, study_from_dict
+from activemirror.studies.setup.plants import reduced_guyan
 from activemirror.studies.setup.study import simulate_study
 
 
@@ -191,3 +192,24 @@ def test_feasibility_is_quiet_for_a_feasible_command_and_names_a_command_beyond_
     assert levels[0][0] == "INFO"
     assert levels[1][0] == "WARNING" and "0.0006 m at actuator 0 (SPOINT 901) in command step 2" in levels[1][1]
     assert "±0.0005 m range of the position sensor" in levels[1][1]
+
+
+def test_run_on_the_guyan_plant_takes_any_model_folder_with_an_actuator_map(clamped, tmp_path, monkeypatch, capsys):
+    folder, fe, flex = clamped
+    monkeypatch.setenv("ACTIVEMIRROR_CACHE", str(tmp_path / "cache"))
+    gm = reduced_guyan(fe, folder)
+    rows_a, cols_f = gm.outputs.slice("actuator_displacement"), gm.inputs.slice("actuator_force")
+    static = gm.C_q[rows_a] @ np.linalg.solve(gm.K, gm.B[:, cols_f])
+    np.testing.assert_allclose(static, flex, rtol=1e-8, atol=1e-12 * np.abs(flex).max())  # Guyan statics are exact
+    study = _study(tmp_path, f"name: clamped\nmodel: {{path: {folder}}}\ncontroller: {{attitude: false, noise: false}}\n"
+                   "history: {kind: step, steps: 1}\n")
+    assert main(["run", str(study), "--plant", "guyan", "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    row = capsys.readouterr().out.splitlines()[2].split("|")
+    assert row[1].strip() == "clamped_guyan" and row[4].strip() == "True"  # meets ±200 nm at the end of the step
+
+
+def test_the_guyan_plant_without_matrices_is_one_error_naming_the_folder(clamped, tmp_path, monkeypatch):
+    _, fe, _ = clamped
+    monkeypatch.setenv("ACTIVEMIRROR_CACHE", str(tmp_path / "cache"))
+    with pytest.raises(ConfigError, match=rf"{tmp_path}: no matrices.npz .* `activemirror import` writes it"):
+        reduced_guyan(fe, tmp_path)
