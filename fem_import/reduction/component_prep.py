@@ -28,7 +28,7 @@ from scipy.sparse.csgraph import connected_components
 
 from activemirror.errors import ConfigError, NastranImportError
 from activemirror.fem_import.reduction.craig_bampton import split_components
-from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, skew
+from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, cd_blocks, skew
 
 __all__ = ["CondensedGrids", "PreparedComponents", "regroup_components", "condense_grids", "prepare_components"]
 
@@ -188,7 +188,7 @@ def _blockwise_solve(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
 
 
 def condense_grids(matrices: FEMatrices, grids, lump_to, *, grid_ids, grid_xyz, rigid=None,
-                   output_map=None) -> CondensedGrids:
+                   output_map=None, grid_rotation=None) -> CondensedGrids:
     """Condense every DOF of ``grids`` out of ``matrices`` (exact static condensation of K, lumped M).
 
     Parameters
@@ -205,6 +205,8 @@ def condense_grids(matrices: FEMatrices, grids, lump_to, *, grid_ids, grid_xyz, 
         stinger on its mirror attachment). Rotary mass of a False grid must be zero.
     output_map : (n_a, n) sparse, optional
         Actuator output on ``matrices``, transformed to the remaining DOFs.
+    grid_rotation : (n_g, 3, 3), optional
+        T of each grid's CD frame, the frame of its DOFs (basic when omitted); masses move in basic.
 
     Raises
     ------
@@ -252,7 +254,9 @@ def condense_grids(matrices: FEMatrices, grids, lump_to, *, grid_ids, grid_xyz, 
                                          "(rigid=True) or give it translational mass only")
             t[:3, 3:] = -skew(xyz_t[k] - xyz_r[k])
             t[3:, 3:] = 0.0
-        mt = t.T @ mg @ t
+        ts, tr = cd_blocks(grid_ids, grid_rotation, [grids[k], roots[k]])
+        mt = tr.T @ (t.T @ (ts @ mg @ ts.T) @ t) @ tr  # source CD → basic, moved rigidly, → the root's CD
+        mt[np.abs(mt) <= 1e-15 * np.abs(mt).max()] = 0.0
         need = np.any(mt != 0.0, axis=0)
         if np.any(need & ~tgt_ok[k]):
             raise NastranImportError(f"condense_grids: target grid {int(lump_to[k])} of grid {int(grids[k])} lacks "
@@ -298,9 +302,11 @@ def prepare_components(fe, matrices: FEMatrices, *, groups: dict | None = None, 
     notes = list(notes)
     if condensed is not None:
         u = None if fe.actuators is None else actuator_output_map(
-            matrices.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz, rigid_links=matrices.rigid_links)
+            matrices.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz, rigid_links=matrices.rigid_links,
+            grid_rotation=fe.grid_cd_rotation)
         cg = condense_grids(matrices, condensed["grids"], condensed["lump_to"], grid_ids=fe.grid_ids,
-                            grid_xyz=fe.grid_xyz, rigid=condensed.get("rigid"), output_map=u)
+                            grid_xyz=fe.grid_xyz, rigid=condensed.get("rigid"), output_map=u,
+                            grid_rotation=fe.grid_cd_rotation)
         left = np.setdiff1d(fe.grid_ids[comp < 0], cg.grids)
         left = left[np.isin(left, cg.matrices.dofs[:, 0])]
         if left.size:

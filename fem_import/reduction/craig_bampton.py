@@ -35,9 +35,16 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError, ModelFileError, NastranImportError
-from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, rigid_body_modes, skew
+from activemirror.fem_import.reduction.matrices import (
+    FEMatrices,
+    actuator_output_map,
+    cd_blocks,
+    rigid_body_modes,
+    skew,
+)
 
 __all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "split_components", "craig_bampton_reduce",
+           "basic_expansion",
            "component_models", "assemble_components", "save_components", "load_components", "with_rigid_dependents",
            "centre_of_mass", "fixed_interface_modes"]
 
@@ -283,14 +290,18 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
     k_csr = mats.stiffness.tocsr()
     conn_r, conn_c, conn_v = [], [], []
     xyz = {int(g): x for g, x in zip(fe.grid_ids, fe.grid_xyz, strict=True)}
+    rot = fe.grid_cd_rotation
     for gi, gj in sorted(pairs):
         ri, rj = _grid_block_rows(mats.dofs, gi, lookup), _grid_block_rows(mats.dofs, gj, lookup)
         kij = np.zeros((6, 6))
         pi, pj = ri >= 0, rj >= 0
         kij[np.ix_(pi, pj)] = k_csr[ri[pi]][:, rj[pj]].toarray()
+        # rigid-body invariance in each grid's CD frame: Γ_ji = T_jᵀ [[I, S(x_i − x_j)], [0, I]] T_i
+        t_i, t_j = cd_blocks(fe.grid_ids, rot, [gi, gj])
         gamma_ji, gamma_ij = np.eye(6), np.eye(6)
         gamma_ji[:3, 3:] = skew(xyz[gi] - xyz[gj])
         gamma_ij[:3, 3:] = skew(xyz[gj] - xyz[gi])
+        gamma_ji, gamma_ij = t_j.T @ gamma_ji @ t_i, t_i.T @ gamma_ij @ t_j
         element = np.block([[-kij @ gamma_ji, kij], [kij.T, -kij.T @ gamma_ij]])
         element[np.abs(element) <= zero_tol * np.abs(element).max()] = 0.0  # round-off of released DOFs
         idx = np.r_[ri, rj]
@@ -303,8 +314,8 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
                                np.concatenate(conn_c or [np.zeros(0, int)]))), shape=(n, n))
     connector.eliminate_zeros()
     k_comp = (k_csr - connector).tocsr()
-    rigid = rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0))
-    conn_dofs = np.unique(connector.tocoo().row)
+    rigid = rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0), grid_rotation=rot)
+    conn_dofs = _whole_blocks(mats.dofs, np.unique(connector.tocoo().row))
     rows, ks, ms, bnd = [], [], [], []
     for c, name in enumerate(names):
         r = np.flatnonzero(comp == c)
@@ -333,6 +344,15 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
     logger.info("split %r into %d components and %d connector grid pairs", fe.name, len(used), len(pairs))
     return ComponentSplit(matrices=mats, names=used, rows=tuple(rows), stiffness=tuple(ks), mass=tuple(ms),
                           boundary=tuple(bnd), connector=connector)
+
+
+def _whole_blocks(dofs: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``rows`` completed to whole translation and rotation triples per grid: a connector that acts on one
+    rotation of a grid makes all its rotations boundary DOFs (likewise translations), so the boundary does not
+    depend on the frames the grid's DOFs are written in."""
+    block = np.where(dofs[:, 1] <= 3, 0, 1)
+    touched = set(zip(dofs[rows, 0].tolist(), block[rows].tolist(), strict=True))
+    return np.flatnonzero([(int(g), int(k)) in touched for g, k in zip(dofs[:, 0], block, strict=True)])
 
 
 def fixed_interface_modes(kii, mii, cutoff_hz: float | None, n_modes: int | None):
@@ -381,7 +401,7 @@ def fixed_interface_modes(kii, mii, cutoff_hz: float | None, n_modes: int | None
 
 def craig_bampton_reduce(K, M, dofs: np.ndarray, boundary: np.ndarray, *, grid_ids, grid_xyz,
                   cutoff_hz: float | None = None, n_modes: int | None = None, name: str = "component",
-                  origin=(0.0, 0.0, 0.0), frame_grid: int | None = None) -> ComponentModel:
+                  origin=(0.0, 0.0, 0.0), frame_grid: int | None = None, grid_rotation=None) -> ComponentModel:
     """Craig–Bampton model of one component from its own 6-DOF K and M.
 
     Parameters
@@ -393,6 +413,8 @@ def craig_bampton_reduce(K, M, dofs: np.ndarray, boundary: np.ndarray, *, grid_i
     boundary : (n_b,) int
         Local indices of the boundary DOFs (all six of each boundary grid).
     grid_ids, grid_xyz : model geometry (ascending ids, basic coordinates [m])
+    grid_rotation : (n_g, 3, 3), optional
+        T of each grid's CD frame, the frame of its DOFs (basic when omitted); the basis rows are in basic.
     cutoff_hz, n_modes : optional
         Keep fixed-interface modes up to this frequency [Hz] and/or this many.
     origin : (3,) [m]
@@ -416,13 +438,22 @@ def craig_bampton_reduce(K, M, dofs: np.ndarray, boundary: np.ndarray, *, grid_i
     basis[np.ix_(interior, boundary.size + np.arange(w2.size))] = phi
     k_red, m_red = basis.T @ (K @ basis), basis.T @ (M @ basis)
     return _component(name, K, M, dofs, boundary, basis, 0.5 * (k_red + k_red.T), 0.5 * (m_red + m_red.T),
-                      np.sqrt(w2) / (2 * np.pi), grid_ids, grid_xyz, np.asarray(origin, float), frame_grid)
+                      np.sqrt(w2) / (2 * np.pi), grid_ids, grid_xyz, np.asarray(origin, float), frame_grid,
+                      grid_rotation)
 
 
-def _six_dof_rows(dofs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Node ids and, per local DOF, its row in the 6N node-by-node layout."""
+def basic_expansion(dofs: np.ndarray, grid_ids: np.ndarray, grid_rotation=None) -> tuple[np.ndarray, sp.csr_matrix]:
+    """Node ids and E (6N × n) giving every node's basic T1…R3 (rows node by node) from the DOFs ``dofs``
+    (each in its grid's CD frame, u_basic = T u_cd). Eᵀ E = I: Eᵀ takes basic node rows back to the DOFs."""
     nodes = np.unique(dofs[:, 0])
-    return nodes, np.searchsorted(nodes, dofs[:, 0]) * 6 + dofs[:, 1] - 1
+    t6 = cd_blocks(grid_ids, grid_rotation, dofs[:, 0])  # (n, 6, 6) of each DOF's grid
+    col = dofs[:, 1] - 1
+    base = np.searchsorted(nodes, dofs[:, 0]) * 6
+    rows = (base[:, None] + np.arange(6)).ravel()
+    vals = t6[np.arange(dofs.shape[0]), :, col].ravel()
+    cols = np.repeat(np.arange(dofs.shape[0]), 6)
+    keep = vals != 0.0
+    return nodes, sp.csr_matrix((vals[keep], (rows[keep], cols[keep])), shape=(6 * nodes.size, dofs.shape[0]))
 
 
 def centre_of_mass(m_phi: np.ndarray, big_x: np.ndarray, total: float) -> np.ndarray:
@@ -449,7 +480,7 @@ def _dense_modes(K: np.ndarray, M: np.ndarray, shift: float = 1.0) -> tuple[np.n
     return 1.0 / mu - shift, vec / np.sqrt(mu)
 
 
-def _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin) -> np.ndarray:
+def _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin, grid_rotation=None) -> np.ndarray:
     """Six boundary columns that carry the FFRF frame.
 
     The six DOFs of ``frame_grid`` (default: the first boundary grid with the most boundary DOFs). If that
@@ -468,7 +499,7 @@ def _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin) -> np.nd
     chosen = list(np.flatnonzero(grids == first))
     if len(chosen) >= 6:
         return np.asarray(chosen[:6])
-    rigid = rigid_body_modes(bdofs, grid_ids, grid_xyz, about=origin)
+    rigid = rigid_body_modes(bdofs, grid_ids, grid_xyz, about=origin, grid_rotation=grid_rotation)
     xyz = grid_xyz[np.searchsorted(grid_ids, grids)]
     dist = np.linalg.norm(xyz - xyz[chosen[0]], axis=1)
     scale = np.abs(rigid).max()
@@ -488,15 +519,15 @@ def _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin) -> np.nd
     return np.sort(np.asarray(chosen))
 
 
-def _component(name, K, M, dofs, boundary, basis, k_red, m_red, hz, grid_ids, grid_xyz, origin, frame_grid):
-    nodes, row6 = _six_dof_rows(dofs)
+def _component(name, K, M, dofs, boundary, basis, k_red, m_red, hz, grid_ids, grid_xyz, origin, frame_grid,
+               grid_rotation=None):
+    nodes, expand = basic_expansion(dofs, grid_ids, grid_rotation)
     n6 = 6 * nodes.size
-    expand = sp.csr_matrix((np.ones(row6.size), (row6, np.arange(row6.size))), shape=(n6, row6.size))
     m6 = expand @ M @ expand.T
     psi6 = expand @ basis
     x = grid_xyz[np.searchsorted(grid_ids, nodes)] - origin
     bdofs = dofs[boundary]
-    frame_cols = _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin)
+    frame_cols = _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin, grid_rotation)
     frame_grid = int(np.bincount(np.searchsorted(nodes, bdofs[frame_cols, 0])).argmax())
     frame_grid = int(nodes[frame_grid])
     ffrf = np.setdiff1d(np.arange(basis.shape[1]), frame_cols)
@@ -550,7 +581,8 @@ def component_models(fe, matrices: FEMatrices, *, cutoff_hz: float | None = 2000
     for name, rows, kc, mc, bnd in zip(split.names, split.rows, split.stiffness, split.mass, split.boundary,
                                        strict=True):
         comp = craig_bampton_reduce(kc, mc, split.matrices.dofs[rows], bnd, grid_ids=fe.grid_ids,
-                                    grid_xyz=fe.grid_xyz, cutoff_hz=cutoff_hz, n_modes=n_modes, name=name)
+                                    grid_xyz=fe.grid_xyz, cutoff_hz=cutoff_hz, n_modes=n_modes, name=name,
+                                    grid_rotation=fe.grid_cd_rotation)
         out.append(with_rigid_dependents(comp, split.matrices.rigid_links, fe.grid_ids, fe.grid_xyz))
         logger.info("component %r: %d boundary DOFs, %d fixed-interface modes", name, bnd.size,
                     out[-1].fixed_interface_hz.size)
@@ -573,7 +605,7 @@ def assemble_components(fe, split: ComponentSplit, components: Sequence[Componen
     recover = []
     if actuator_map is None:
         U = actuator_output_map(split.matrices.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                                rigid_links=split.matrices.rigid_links).tocsc()
+                                rigid_links=split.matrices.rigid_links, grid_rotation=fe.grid_cd_rotation).tocsc()
     else:
         U = sp.csc_matrix(actuator_map)
         if U.shape[1] != split.matrices.size:
@@ -582,8 +614,9 @@ def assemble_components(fe, split: ComponentSplit, components: Sequence[Componen
     for comp, rows, bnd in zip(components, split.rows, split.boundary, strict=True):
         P_rows.append(rows[bnd])
         P_cols.append(start + np.arange(bnd.size))
-        _, row6 = _six_dof_rows(split.matrices.dofs[rows])
-        local = comp.basis[row6]
+        # the component's DOFs from its basic node rows (the matrix-set grids come first in comp.basis)
+        nodes, expand = basic_expansion(split.matrices.dofs[rows], fe.grid_ids, fe.grid_cd_rotation)
+        local = expand.T @ comp.basis[: 6 * nodes.size]
         u_red[:, start:start + comp.n_coordinates] = U[:, rows] @ local
         recover.append(local)
         start += comp.n_coordinates
@@ -591,7 +624,8 @@ def assemble_components(fe, split: ComponentSplit, components: Sequence[Componen
                       shape=(split.matrices.size, n_red))
     K = (sp.block_diag([c.stiffness for c in components], format="csr") + P.T @ split.connector @ P).tocsr()
     M = sp.block_diag([c.mass for c in components], format="csr")
-    rigid = rigid_body_modes(split.matrices.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0))
+    rigid = rigid_body_modes(split.matrices.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0),
+                             grid_rotation=fe.grid_cd_rotation)
     rigid_red = P.T @ rigid  # rigid motion = boundary DOFs at their rigid values, modal coordinates zero
     return AssembledModel(K=(0.5 * (K + K.T)).tocsr(), M=M, actuator_map=u_red, rigid_modes=np.asarray(rigid_red),
                           n_per_component=tuple(c.n_coordinates for c in components))

@@ -24,10 +24,12 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from activemirror.fem_import._pynastran import new_bdf
+from activemirror.fem_import.frames import frame_rotation
 from activemirror.fem_import.model import ActuatorMap, FEModel, Influence, MassProperties, Modes
 from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, rigid_body_modes, skew
 
-__all__ = ["ToySatellite", "toy_satellite", "frame_element", "spring_element", "NastranSatellite", "nastran_satellite"]
+__all__ = ["ToySatellite", "toy_satellite", "in_cd_frames", "frame_element", "spring_element", "NastranSatellite",
+           "nastran_satellite"]
 
 logger = logging.getLogger(__name__)
 
@@ -203,6 +205,35 @@ def toy_satellite(n: int = 5, *, actuator_step: int = 2, k_axial: float = 1.0e3,
     fe = _fe_model(ids, xyz, np.array([component[i] for i in ids]), actuators, matrices, n)
     flex = fe.actuator_flexibility()
     return ToySatellite(fe=fe, matrices=matrices, bus_grid=_BUS, los_grids=(*secondary, _SENSOR), flexibility=flex)
+
+
+#: The output frames :func:`in_cd_frames` gives the grids in turn: kind, rectangular axes (columns), origin [m].
+_CD_FRAMES = (
+    ("R", sla.expm(np.cross(np.eye(3), [0.3, -0.5, 0.8])), np.zeros(3)),
+    ("C", sla.expm(np.cross(np.eye(3), [0.2, 0.4, 0.1])), np.array([0.7, -0.9, 0.3])),
+    ("S", sla.expm(np.cross(np.eye(3), [-0.6, 0.1, 0.5])), np.array([-1.1, 0.8, 2.5])),
+    None,
+)
+
+
+def in_cd_frames(toy: ToySatellite) -> ToySatellite:
+    """The same toy with its grid DOFs in output (CD) frames: rotated rectangular, cylindrical, spherical and
+    basic in turn along the grid ids. K and M become BᵀKB and BᵀMB with u_basic = B u_cd (B = blockdiag of each
+    grid's T for translations and rotations); the FE model's results stay in basic, as the importer gives them."""
+    fe = toy.fe
+    rot = np.tile(np.eye(3), (fe.grid_ids.size, 1, 1))
+    for k, x in enumerate(fe.grid_xyz):
+        frame = _CD_FRAMES[k % len(_CD_FRAMES)]
+        if frame is not None:
+            rot[k] = frame_rotation(frame[0], frame[1], frame[2], x)
+    b = sp.block_diag([sla.block_diag(t, t) for t in rot], format="csr")
+    mats = toy.matrices
+    if not np.array_equal(mats.dofs, np.column_stack([np.repeat(fe.grid_ids, 6), np.tile(np.arange(1, 7),
+                                                                                          fe.grid_ids.size)])):
+        raise ValueError("in_cd_frames: the matrices must hold all six DOFs of every grid, grid by grid")
+    framed = mats.with_(stiffness=(b.T @ mats.stiffness @ b).tocsr(), mass=(b.T @ mats.mass @ b).tocsr())
+    return ToySatellite(fe=fe.with_(grid_cd_rotation=rot), matrices=framed, bus_grid=toy.bus_grid,
+                        los_grids=toy.los_grids, flexibility=toy.flexibility)
 
 
 def _fe_model(ids, xyz, comp, actuators, matrices, n) -> FEModel:

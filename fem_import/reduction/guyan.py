@@ -441,19 +441,21 @@ def _fixed_interface_modes(kss, mss, mechanism_tol: float) -> tuple[np.ndarray, 
     return w2[order], phi[:, order]
 
 
-def _axis_frames(dofs: np.ndarray, actuators) -> tuple[sp.csr_matrix, np.ndarray]:
-    """Orthogonal A with u_basic = A u_local and the local labels: grids on a non-basic actuator axis get a
-    translation frame whose first axis is the actuator axis (components 7, 8, 9)."""
+def _axis_frames(dofs: np.ndarray, actuators, grid_ids: np.ndarray, grid_rotation) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Orthogonal A with u_set = A u_local and the local labels: grids whose actuator axis is not one of their
+    CD axes get a translation frame whose first axis is the actuator axis (components 7, 8, 9)."""
     n = dofs.shape[0]
     spoints = set(dofs[dofs[:, 1] == 0, 0].tolist())
     frames: dict[int, np.ndarray] = {}
     for a in range(actuators.count):
         if int(actuators.spoint_ids[a]) in spoints:
             continue
-        axis = np.asarray(actuators.axes[a], float)
-        if np.count_nonzero(axis) == 1:
-            continue
         for grid in (int(actuators.mirror_grid_ids[a]), int(actuators.body_grid_ids[a])):
+            t = np.asarray(grid_rotation[np.searchsorted(grid_ids, grid)], float)
+            axis = t.T @ np.asarray(actuators.axes[a], float)  # the axis in the grid's CD frame
+            axis[np.abs(axis) < 1e-12] = 0.0
+            if np.count_nonzero(axis) == 1:
+                continue
             if grid in frames and not np.allclose(frames[grid][:, 0], axis):
                 raise ConfigError(f"grid {grid} carries actuators on two different axes; the Guyan masters "
                                   "need one axis per attachment grid")
@@ -585,19 +587,22 @@ def master_set(fe, matrices: FEMatrices, masters: MasterSelection | None = None,
     masters = MasterSelection() if masters is None else masters
     bus_grid, los_grids = model_grids(fe, bus_grid, los_grids)
     mats = matrices.without_null_dofs()
-    A, labels = _axis_frames(mats.dofs, fe.actuators)
+    rot = fe.grid_cd_rotation
+    A, labels = _axis_frames(mats.dofs, fe.actuators, fe.grid_ids, rot)
     K, M = (A.T @ mats.stiffness @ A).tocsc(), (A.T @ mats.mass @ A).tocsc()
     u_local = (actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                                   rigid_links=mats.rigid_links) @ A).tocsr()
+                                   rigid_links=mats.rigid_links, grid_rotation=rot) @ A).tocsr()
     u_local.data[np.abs(u_local.data) < 1e-12] = 0.0  # axisᵀR = [1, 0, 0] up to round-off
     u_local.eliminate_zeros()
-    bus_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, [bus_grid], mats.rigid_links)[3:6] @ A \
+    bus_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, [bus_grid], mats.rigid_links, grid_rotation=rot)[3:6] @ A \
         if bus_grid is not None else sp.csr_matrix((0, mats.size))
-    los_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, los_grids, mats.rigid_links) @ A if los_grids else \
+    los_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, los_grids, mats.rigid_links,
+                         grid_rotation=rot) @ A if los_grids else \
         sp.csr_matrix((0, mats.size))
     m_rows, sources = _master_rows(labels, u_local, masters, bus_map, los_map)
     m_rows, sources = _added_masters(K, M, m_rows, sources, masters, labels)
-    rigid = free_rigid_modes(K, A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz))
+    rigid = free_rigid_modes(K, A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=rot,
+                                                       actuators=fe.actuators))
     return MasterSet(K=K, M=M, labels=labels, actuator_map=u_local, bus_map=sp.csr_matrix(bus_map),
                      los_map=sp.csr_matrix(los_map), rows=m_rows, sources=tuple(sources), rigid=rigid)
 
@@ -654,15 +659,17 @@ def guyan_model_from_reduced(fe, stiffness: np.ndarray, mass: np.ndarray, master
     """
     bus_grid, los_grids = model_grids(fe, bus_grid, los_grids)
     master_dofs = np.asarray(master_dofs, dtype=np.int64)
-    geo = {"grid_ids": fe.grid_ids, "grid_xyz": fe.grid_xyz}
+    rot = fe.grid_cd_rotation
+    geo = {"grid_ids": fe.grid_ids, "grid_xyz": fe.grid_xyz, "grid_rotation": rot}
     c_act = actuator_output_map(master_dofs, fe.actuators, rigid_links=rigid_links, **geo).toarray()
     n = master_dofs.shape[0]
-    bus = motion_map(master_dofs, fe.grid_ids, fe.grid_xyz, [bus_grid], rigid_links)[3:6].toarray() \
-        if bus_grid is not None else np.zeros((0, n))
-    los = motion_map(master_dofs, fe.grid_ids, fe.grid_xyz, los_grids, rigid_links).toarray() if los_grids else \
-        np.zeros((0, n))
+    bus = motion_map(master_dofs, fe.grid_ids, fe.grid_xyz, [bus_grid], rigid_links,
+                     grid_rotation=rot)[3:6].toarray() if bus_grid is not None else np.zeros((0, n))
+    los = motion_map(master_dofs, fe.grid_ids, fe.grid_xyz, los_grids, rigid_links,
+                     grid_rotation=rot).toarray() if los_grids else np.zeros((0, n))
     k_red, m_red = 0.5 * (stiffness + stiffness.T), 0.5 * (mass + mass.T)
-    rigid = free_rigid_modes(k_red, rigid_body_modes(master_dofs, fe.grid_ids, fe.grid_xyz))
+    rigid = free_rigid_modes(k_red, rigid_body_modes(master_dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=rot,
+                                                     actuators=fe.actuators))
     return _model(k_red, m_red, c_act, bus, los, master_dofs, rigid,
                   damping_coefficients(damping, reference_hz, rayleigh_hz))
 

@@ -1,8 +1,9 @@
 """Assembled stiffness and mass matrices with DOF labels, and the geometric maps built on them.
 
 A :class:`FEMatrices` holds sparse K and M on one independent DOF set (after MPC/rigid-element elimination),
-each row labelled ``(point id, component)`` with component 1…6 = T1 T2 T3 R1 R2 R3 in basic and 0 for a
-SPOINT, the convention of :class:`activemirror.fem_import.results.LabeledMatrix`.
+each row labelled ``(point id, component)`` with component 1…6 = T1 T2 T3 R1 R2 R3 in the grid's CD (output)
+frame, as Nastran assembles them, and 0 for a SPOINT. The geometric maps take each grid's rotation T
+(u_basic = T u_cd, :attr:`~activemirror.fem_import.model.FEModel.grid_cd_rotation`) and work in basic.
 
 The actuator output is the study's extraction matrix U (eq. (34)–(39)): ``S = U S_g`` and ``F_g = Uᵀ F``.
 Where the actuator SPOINT is a DOF of the set, U selects it; where it is not (it was an MPC-dependent DOF, or
@@ -30,6 +31,8 @@ __all__ = [
     "save_matrices",
     "load_matrices",
     "skew",
+    "cd_blocks",
+    "set_rows_from_basic",
     "rigid_body_modes",
     "actuator_output_map",
     "dof_index",
@@ -55,7 +58,7 @@ class FEMatrices:
     mass : (n, n) scipy.sparse.csr_matrix
         M [kg, kg·m, kg·m²].
     dofs : (n, 2) int64
-        ``(point id, component)`` per row; component 0 for SPOINTs, 1…6 for grid T1…R3 in basic.
+        ``(point id, component)`` per row; component 0 for SPOINTs, 1…6 for grid T1…R3 in the grid's CD frame.
     set_name : str
         Nastran set the matrices belong to (``"G"``, ``"A"``, …), for messages and reports.
     rigid_links : (k, 2) int64 or None
@@ -138,12 +141,43 @@ def skew(x: np.ndarray) -> np.ndarray:
     return out
 
 
-def rigid_body_modes(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, about=(0.0, 0.0, 0.0)) -> np.ndarray:
+def cd_blocks(grid_ids: np.ndarray, grid_rotation, ids) -> np.ndarray:
+    """(k, 6, 6) blockdiag(T, T) of grids ``ids`` (u_basic = T u_cd), identity where ``grid_rotation`` is None.
+
+    ``grid_rotation`` is (n_g, 3, 3), aligned with the ascending ``grid_ids``.
+    """
+    ids = np.asarray(ids, dtype=np.int64)
+    out = np.zeros((ids.size, 6, 6))
+    if grid_rotation is None:
+        out[:] = np.eye(6)
+        return out
+    t = np.asarray(grid_rotation, dtype=float)[np.searchsorted(grid_ids, ids)]
+    out[:, :3, :3] = t
+    out[:, 3:, 3:] = t
+    return out
+
+
+def set_rows_from_basic(values: np.ndarray, dofs: np.ndarray, grid_ids: np.ndarray, grid_rotation=None) -> np.ndarray:
+    """Grid values in basic (e.g. mode shapes, (n, n_g, 6)) as rows on the DOF set: (n_dofs, n), each grid's DOFs
+    in its CD frame (u_cd = Tᵀ u_basic); SPOINT rows zero."""
+    values = np.asarray(values, dtype=float)
+    out = np.zeros((dofs.shape[0], values.shape[0]))
+    rows = np.flatnonzero(dofs[:, 1] > 0)
+    gi = np.searchsorted(grid_ids, dofs[rows, 0])
+    t6 = cd_blocks(grid_ids, grid_rotation, dofs[rows, 0])
+    local = np.einsum("dji,ndj->ndi", t6, values[:, gi, :])  # (n, n_rows, 6): Tᵀ u per DOF
+    out[rows] = local[:, np.arange(rows.size), dofs[rows, 1] - 1].T
+    return out
+
+
+def rigid_body_modes(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, about=(0.0, 0.0, 0.0), *,
+                     grid_rotation=None, actuators=None) -> np.ndarray:
     """The six rigid-body fields on a DOF set: translations along and rotations about basic x, y, z.
 
-    Column k < 3 is a unit translation along axis k; column 3 + k a unit rotation [rad] about the axis k
-    through ``about``: u = θ × (x − about), rotation components = θ. SPOINT rows are zero (relative
-    displacements do not see rigid motion).
+    Column k < 3 is a unit translation along basic axis k; column 3 + k a unit rotation [rad] about the basic
+    axis k through ``about``: u = θ × (x − about), rotation components = θ, each grid's row in its CD frame
+    (u_cd = Tᵀ u_basic). An actuator SPOINT row is S = nᵀ(u_mirror − u_body) of the field (zero when the two
+    grids lie on the axis); other SPOINT rows are zero.
 
     Parameters
     ----------
@@ -151,6 +185,10 @@ def rigid_body_modes(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarra
     grid_ids : (n_g,) int64, ascending
     grid_xyz : (n_g, 3) float64 [m]
     about : (3,) [m]
+    grid_rotation : (n_g, 3, 3) float64, optional
+        T of each grid's CD frame (:attr:`FEModel.grid_cd_rotation`); basic when omitted.
+    actuators : ActuatorMap, optional
+        For the SPOINT rows of actuators that are DOFs of the set.
 
     Returns
     -------
@@ -161,23 +199,46 @@ def rigid_body_modes(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarra
     rows = np.flatnonzero(is_grid)
     gi = np.searchsorted(grid_ids, dofs[rows, 0])
     if np.any(gi >= grid_ids.size) or np.any(grid_ids[np.minimum(gi, grid_ids.size - 1)] != dofs[rows, 0]):
-        raise NastranImportError("the matrix DOF labels name grids that are not in the model geometry")
-    r = grid_xyz[gi] - np.asarray(about, dtype=float)
-    comp = dofs[rows, 1] - 1
-    fields = np.zeros((rows.size, 6, 6))  # per DOF: the 6x6 G = [[I, -S(r)], [0, I]]
-    fields[:, :3, :3] = np.eye(3)
-    fields[:, :3, 3:] = -skew(r)
-    fields[:, 3:, 3:] = np.eye(3)
-    out[rows] = fields[np.arange(rows.size), comp]
+        bad = np.unique(dofs[rows, 0][(gi >= grid_ids.size) | (grid_ids[np.minimum(gi, grid_ids.size - 1)]
+                                                               != dofs[rows, 0])])
+        raise NastranImportError(f"the matrix DOF labels name grids {bad[:8].tolist()} that are not in the model "
+                                 "geometry (a SPOINT printed as 'id-1' is a SPOINT: read it with a_set_matrices)")
+    fields = _basic_fields(grid_xyz[gi] - np.asarray(about, dtype=float))
+    fields = np.einsum("dji,djk->dik", cd_blocks(grid_ids, grid_rotation, dofs[rows, 0]), fields)
+    out[rows] = fields[np.arange(rows.size), dofs[rows, 1] - 1]
+    if actuators is not None:
+        spoint_rows = {int(i): r for r, (i, c) in enumerate(dofs) if c == 0}
+        for a in range(actuators.count):
+            r = spoint_rows.get(int(actuators.spoint_ids[a]))
+            if r is None:
+                continue
+            ends = np.searchsorted(grid_ids, [actuators.mirror_grid_ids[a], actuators.body_grid_ids[a]])
+            f = _basic_fields(grid_xyz[ends] - np.asarray(about, dtype=float))[:, :3]
+            out[r] = np.asarray(actuators.axes[a], float) @ (f[0] - f[1])
     return out
 
 
-def motion_map(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, grids, rigid_links=None) -> sp.csr_matrix:
+def _basic_fields(r: np.ndarray) -> np.ndarray:
+    """Per point (k, 6, 6) G = [[I, −S(r)], [0, I]]: its six basic motions per rigid translation and rotation."""
+    fields = np.zeros((r.shape[0], 6, 6))
+    fields[:, :3, :3] = np.eye(3)
+    fields[:, :3, 3:] = -skew(r)
+    fields[:, 3:, 3:] = np.eye(3)
+    return fields
+
+
+def motion_map(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, grids, rigid_links=None, *,
+               grid_rotation=None) -> sp.csr_matrix:
     """Rows giving the six basic motions (T1 T2 T3 R1 R2 R3) of each of ``grids`` from the DOF set.
 
-    A grid with DOFs in the set reads them (DOFs it lacks, e.g. AUTOSPC'd drilling rotations, are zero); a grid
-    eliminated by an RBE2 (``rigid_links``) follows its independent grid rigidly,
-    u_dep = [[I, −S(x_dep − x_ind)], [0, I]] u_ind.
+    A grid with DOFs in the set reads them, rotated from its CD frame (u_basic = T u_cd; DOFs it lacks, e.g.
+    AUTOSPC'd drilling rotations, are zero); a grid eliminated by an RBE2 (``rigid_links``) follows its
+    independent grid rigidly, u_dep = [[I, −S(x_dep − x_ind)], [0, I]] u_ind (basic).
+
+    Parameters
+    ----------
+    grid_rotation : (n_g, 3, 3) float64, optional
+        T of each grid's CD frame (:attr:`FEModel.grid_cd_rotation`); basic when omitted.
 
     Returns
     -------
@@ -202,6 +263,7 @@ def motion_map(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, gri
                                          "link to a grid that has; export a set that keeps it")
             source = links[grid]
             transfer[:3, 3:] = -skew(np.asarray(xyz[grid]) - np.asarray(xyz[source]))
+        transfer = transfer @ cd_blocks(grid_ids, grid_rotation, [source])[0]
         for c_src in range(6):
             r = lookup.get((source, c_src + 1))
             if r is None:
@@ -213,7 +275,8 @@ def motion_map(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, gri
     return sp.csr_matrix((vals, (rows, cols)), shape=(6 * grids.size, dofs.shape[0]))
 
 
-def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=None, rigid_links=None) -> sp.csr_matrix:
+def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=None, rigid_links=None,
+                        grid_rotation=None) -> sp.csr_matrix:
     """The extraction matrix U (study eq. (34)–(39)): actuator displacements ``S = U u`` [m].
 
     Parameters
@@ -222,6 +285,8 @@ def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=
     actuators : activemirror.fem_import.model.ActuatorMap
     grid_ids, grid_xyz, rigid_links : optional
         Needed only when an attachment grid is RBE2-dependent (see :func:`motion_map`).
+    grid_rotation : (n_g, 3, 3) float64, optional
+        T of each grid's CD frame (:attr:`FEModel.grid_cd_rotation`), the frame of its DOFs; basic when omitted.
 
     Returns
     -------
@@ -231,6 +296,8 @@ def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=
     n_a = actuators.count
     spoint_rows = {int(i): r for r, i in enumerate(dofs[:, 0]) if dofs[r, 1] == 0}
     if grid_ids is None:
+        if grid_rotation is not None:
+            raise ValueError("actuator_output_map: grid_rotation needs grid_ids (the grids it belongs to)")
         grid_ids = np.unique(dofs[dofs[:, 1] > 0, 0])
         grid_xyz = np.zeros((grid_ids.size, 3))
     via_spoint = np.array([int(s) in spoint_rows for s in actuators.spoint_ids], dtype=bool)
@@ -241,7 +308,7 @@ def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=
     grid_acts = np.flatnonzero(~via_spoint)
     if grid_acts.size:
         both = np.r_[actuators.mirror_grid_ids[grid_acts], actuators.body_grid_ids[grid_acts]]
-        motion = motion_map(dofs, grid_ids, grid_xyz, both, rigid_links)
+        motion = motion_map(dofs, grid_ids, grid_xyz, both, rigid_links, grid_rotation=grid_rotation)
         m = grid_acts.size
         cols_m = (np.arange(m)[:, None] * 6 + np.arange(3)).ravel()
         axis = np.asarray(actuators.axes, dtype=float)[grid_acts]

@@ -47,7 +47,11 @@ from activemirror.fem_import.reduction.linalg import (
     generalized_eigh,
 )
 from activemirror.fem_import.reduction.master_boundary import master_boundary_model
-from activemirror.fem_import.reduction.matrices import actuator_output_map, rigid_body_modes
+from activemirror.fem_import.reduction.matrices import (
+    actuator_output_map,
+    rigid_body_modes,
+    set_rows_from_basic,
+)
 from activemirror.fem_import.reduction.modal import (
     DEFAULT_CUTOFF_HZ,
     DEFAULT_DAMPING,
@@ -214,7 +218,7 @@ def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: f
              "the modes)"), damping_model
     mats = matrices.without_null_dofs()
     ut = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                             rigid_links=mats.rigid_links)[actuators].T.toarray()
+                             rigid_links=mats.rigid_links, grid_rotation=fe.grid_cd_rotation)[actuators].T.toarray()
     if mats.size <= DENSE_FULL_LIMIT:
         damping_model = damping_model or MODAL
         w2, phi = generalized_eigh(mats.stiffness.toarray(), mats.mass.toarray())
@@ -326,8 +330,9 @@ def _with_influence(fe, matrices):
                                  "K̄⁻¹ from; run `activemirror solve DECK --sol 101` or give matrices")
     mats = matrices.without_null_dofs()
     U = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                            rigid_links=mats.rigid_links)
-    R = free_rigid_modes(mats.stiffness, rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz))
+                            rigid_links=mats.rigid_links, grid_rotation=fe.grid_cd_rotation)
+    R = free_rigid_modes(mats.stiffness, rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz,
+                                                          grid_rotation=fe.grid_cd_rotation, actuators=fe.actuators))
     mr = sp.csr_matrix(mats.mass @ R)
     big = sp.bmat([[mats.stiffness, mr], [mr.T, None]], format="csc") if R.shape[1] else mats.stiffness.tocsc()
     rhs = np.vstack([U.T.toarray(), np.zeros((R.shape[1], U.shape[0]))])
@@ -354,10 +359,8 @@ def mass_normalised(fe, matrices):
     if fe.modes is None or fe.modes.normalization == "mass" or matrices is None:
         return fe
     mats = matrices.without_null_dofs()
-    grid_rows = np.flatnonzero(mats.dofs[:, 1] > 0)
-    gi = fe.grid_index(mats.dofs[grid_rows, 0])
-    phi = np.zeros((mats.size, fe.modes.count))
-    phi[grid_rows] = fe.modes.grid_shapes[:, gi, mats.dofs[grid_rows, 1] - 1].T
+    fe.grid_index(mats.dofs[mats.dofs[:, 1] > 0, 0])  # every matrix grid is a model grid (KeyError naming them)
+    phi = set_rows_from_basic(fe.modes.grid_shapes, mats.dofs, fe.grid_ids, fe.grid_cd_rotation)
     mu = np.einsum("im,im->m", phi, mats.mass @ phi)
     if np.any(mu <= 0.0):
         raise NastranImportError(f"model {fe.name!r}: modes {np.flatnonzero(mu <= 0.0)[:5].tolist()} have no "
