@@ -31,7 +31,8 @@ __all__ = ["Recorder", "SampleBlock", "HISTORY_FIELDS", "STEP_FIELDS", "read_res
 
 logger = logging.getLogger(__name__)
 
-#: Decimated histories: name → (per-sample shape suffix, unit).
+#: Decimated histories: name → (per-sample shape suffix, unit); "a" stands for the actuators, "l" for the
+#: line-of-sight grids of the plant.
 HISTORY_FIELDS = {
     "time_s": ((), "s"),
     "requested_m": (("a",), "m"),
@@ -44,7 +45,7 @@ HISTORY_FIELDS = {
     "saturated": (("a",), "-"),
     "attitude_rad": ((3,), "rad"),
     "torque_nm": ((3,), "N m"),
-    "los_points": ((4, 6), "m, rad"),
+    "los_points": (("l", 6), "m, rad"),
 }
 #: Per command step metrics: name → unit.
 STEP_FIELDS = {
@@ -128,7 +129,8 @@ class Recorder:
     settled_fraction : float
         Final fraction of each step over which ``max_error_settled_m`` is taken.
     n_los : int
-        Number of line-of-sight grids.
+        Number of line-of-sight grids (the plant's ``n_los``, as :func:`~.runner.run_closed_loop` passes it; the
+        default is the reference model's three secondary-mirror grids and image sensor).
     """
 
     def __init__(self, n_actuators: int, dt: float, step_s: float, *, decimate: int = 1, path: Path | None = None,
@@ -279,7 +281,7 @@ class Recorder:
 
     # --------------------------------------------------------------------------------------------- file
     def _shape(self, suffix) -> tuple:
-        return tuple(self.n_actuators if s == "a" else (self.n_los if s == 4 else s) for s in suffix)
+        return tuple(self.n_actuators if s == "a" else (self.n_los if s == "l" else s) for s in suffix)
 
     def _open(self) -> None:
         """Lay out ``<name>.partial.h5`` for the planned steps: fixed-size datasets allocated at once, so that the

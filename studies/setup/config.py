@@ -116,7 +116,8 @@ class HistoryConfig:
     steps: int = spec(2, "-", lo=1, hi=100000)
     step_s: float = spec(0.5, "s", lo=1e-3, hi=3600.0)
     seed: int = spec(0, "-", lo=0)
-    group: int = spec(1, "-", lo=0, doc="mirror of the chess-square pattern (0 = central, 1..6 = petals)")
+    group: int = spec(1, "-", lo=0, doc="actuator group (mirror) of the chess-square pattern: the model's actuator "
+                      "group index (reference model: 0 = central, 1..6 = petals)")
     cell_m: float = spec(0.25, "m", lo=1e-3, hi=10.0)
     tip_tilt: bool = spec(False)
     deformation_fraction: float = spec(0.1, "-", lo=0.01, hi=0.99,

@@ -6,6 +6,8 @@ supported structure, no rigid-body modes), its modes and K̄⁻¹ from scipy on 
 model's influence functions), the static feedforward force K̄ p by hand from that solve.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -213,3 +215,20 @@ def test_the_guyan_plant_without_matrices_is_one_error_naming_the_folder(clamped
     monkeypatch.setenv("ACTIVEMIRROR_CACHE", str(tmp_path / "cache"))
     with pytest.raises(ConfigError, match=rf"{tmp_path}: no matrices.npz .* `activemirror import` writes it"):
         reduced_guyan(fe, tmp_path)
+
+
+def test_a_model_with_its_own_actuator_count_groups_and_line_of_sight_grids_runs_every_history(tmp_path):
+    fe, _, _ = clamped_toy(5)  # 9 actuators in three groups, two line-of-sight grids: nothing of the reference
+    groups = np.array([0, 0, 1, 1, 2, 2, 2, 2, 2])
+    fe = fe.with_(actuators=dataclasses.replace(fe.actuators, group=groups, group_names=("a", "b", "c")),
+                  metadata={"los_grids": "3101,2"})
+    for kind in ("step", "random", "rigid", "rigid_plus_deformation", "chess_square", "mode_shapes"):
+        cfg = study_from_dict({"name": kind, "controller": {"attitude": False, "noise": False},
+                               "history": {"kind": kind, "steps": 2, "step_s": 0.1, "group": 2}})
+        run = simulate_study(cfg, tmp_path, fe=fe, progress=False)
+        h = run.results["history"]
+        assert h["displacement_m"].shape[1] == 9 and h["los_points"].shape[1:] == (2, 6)
+        assert run.results["steps"]["los_points_end"].shape == (2, 2, 6)
+        assert np.all(np.isfinite(h["los_points"])) and np.all(h["attitude_rad"] == 0.0)
+        if kind == "chess_square":  # only group 2 moves
+            np.testing.assert_array_equal(run.history.positions_m[:, groups != 2], 0.0)
