@@ -106,9 +106,6 @@ class SweepSummary:
 # ------------------------------------------------------------------------------------------------ the design
 def _base_study(data, variant, source: str, base_dir: Path) -> StudyConfig:
     if isinstance(data, dict):
-        if not isinstance(data.get("model"), dict):
-            raise ConfigError(f"{source}: study.model = {short_repr(data.get('model'))}: the study names its model, "
-                              "e.g. model: {preset: coarse} or model: {path: femodel.h5}")
         study = study_file_from_dict(data, source=f"{source}: study")
     elif isinstance(data, str):
         if data.startswith("reference:"):

@@ -98,9 +98,11 @@ def test_bad_sweep_and_component_files(tmp_path, cli, one_line):
     status, _, err = cli("sweep", sweep, "--out", tmp_path / "out")
     assert status == 2
     one_line(err, "s.yaml: not UTF-8 text: byte 0xe4 at byte offset 7")
-    inline = tmp_path / "inline.yaml"
-    inline.write_text("name: b\nstudy: {history: {steps: 1}}\ndesign: {parameters: {history.seed: [1, 2]}}\n")
-    one_line(cli("sweep", inline, "--out", tmp_path / "out")[2], "inline.yaml", "study.model = None")
+    nomodel = tmp_path / "nomodel.yaml"
+    nomodel.write_text("name: x\nhistory: {steps: 1}\n")
+    referring = tmp_path / "refers.yaml"
+    referring.write_text("name: b\nstudy: nomodel.yaml\ndesign: {parameters: {history.seed: [1, 2]}}\n")
+    one_line(cli("sweep", referring, "--out", tmp_path / "out")[2], "nomodel.yaml: model = None")
     components = tmp_path / "c.yaml"
     components.write_bytes("components:\n  m\u00e9:\n    pids: [1]\n".encode("utf-16"))
     deck = tmp_path / "deck.bdf"
