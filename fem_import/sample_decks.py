@@ -237,14 +237,18 @@ def segmented_mirror(frames: str = "local") -> SampleDeck:
                                     mirror_first=(k != 3 or a % 3 != 0))
             rows.append((sp_id, m, b, tuple(axes[:, 2]), k - 1))
     w.bulk.add_spc1(1, "123456", sorted(clamp))
+    # the shells' drilling rotations touch nothing else: MYSTRAN's K6ROT holds them (a spring to ground about
+    # each element normal), which a clamped structure takes without change to any other DOF
+    w.bulk.add_param("K6ROT", [1.0])
     w.bulk.add_param("AUTOSPC", ["Y", 1.0e-8, 3])
     w.bulk.add_eigrl(10, nd=30)
     components = "\n".join([
-        "# Segmented mirror: three glass segments, their back-plates, and the actuator bushes joining them.",
+        "# Segmented mirror: three glass segments (the mirror side of the actuators), their back-plates, and the",
+        "# actuator bushes joining them.",
         "components:",
-        "  segment_1:   {grids: [[1000, 1044]]}   # a range may include ids that are not grids",
-        "  segment_2:   {pids: [12]}",
-        "  segment_3:   {pids: [13]}",
+        "  segment_1:   {grids: [[1000, 1044]], mirror: true}   # a range may span ids that are not grids",
+        "  segment_2:   {pids: [12], mirror: true}",
+        "  segment_3:   {pids: [13], mirror: true}",
         "  backplate_1: {pids: [21]}",
         "  backplate_2: {pids: [22]}",
         "  backplate_3: {grids: [[3500, 3544]]}",
@@ -306,7 +310,7 @@ def hinged_bodies(frames: str = "local") -> SampleDeck:
         "# Hinged bodies: the mirror panel and its back-plate (one body with the actuators between them), the",
         "# base, and the hinge bushes joining back-plate and base.",
         "components:",
-        "  mirror:    {pids: [1]}",
+        "  mirror:    {pids: [1], mirror: true}",
         "  backplate: {pids: [2]}",
         "  base:      {grids: [[3000, 3044]]}",
         "  actuators: {pids: [30], connector: true}",

@@ -144,6 +144,7 @@ def model_geometry(bulk, *, components: ComponentMap | None = None):
     actuators = actuators_from_mpcs(
         bulk, {int(g): rot[k] for k, g in enumerate(ids)},
         group_of_grid=lambda g: int(grid_component[index[g]]), group_names=names,
+        mirror_groups=[] if components is None else [c for c, m in enumerate(components.mirror) if m],
     )
     return dict(grid_ids=ids, grid_xyz=xyz, grid_cd_rotation=rot, grid_component=grid_component,
                 component_names=tuple(names), spoint_ids=np.array(sorted(bulk.spoints), dtype=np.int64),

@@ -242,7 +242,8 @@ def _structurally_symmetric(mat: sp.csr_matrix, key: str, f06) -> sp.csr_matrix:
 def a_set_matrices(bulk, *, case_control: Sequence[str] = (), extra_bulk: Sequence[str] = (), name: str = "kaa",
                    timeout_s: float = 1800.0) -> FEMatrices:
     """KAA and MAA of ``bulk`` from MYSTRAN's sparse F06 printout, labelled from the printout, rows sorted by
-    (id, component). A DOF that appears in neither matrix (a null row of both) is not in the result.
+    (id, component). A DOF that appears in neither matrix (a null row of both) is not in the result. A SPOINT
+    in the A-set (e.g. the independent DOF of its actuator MPC) is printed ``id-1`` and labelled ``(id, 0)``.
 
     Parameters
     ----------
@@ -256,6 +257,10 @@ def a_set_matrices(bulk, *, case_control: Sequence[str] = (), extra_bulk: Sequen
                      title="A-set stiffness and mass (printed)")
     run = run_mystran(text, name=name, timeout_s=timeout_s)
     printed = read_f06_sparse(run.f06, ("KAA", "MAA"))
+    spoints = np.array(sorted(int(i) for i in bulk.spoints), dtype=np.int64)
+    for r, c, _ in printed.values():
+        for lab in (r, c):  # MYSTRAN prints an A-set SPOINT as "id-1"; it is the scalar point, component 0
+            lab[np.isin(lab[:, 0], spoints), 1] = 0
     # (id, component) as one sortable key (component < 8): a 1-D unique, much faster than unique(axis=0)
     keys = np.unique(np.concatenate([lab[:, 0] * 8 + lab[:, 1] for r, c, _ in printed.values() for lab in (r, c)]))
     labels = np.column_stack([keys // 8, keys % 8])

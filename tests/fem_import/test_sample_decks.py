@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from activemirror.fem_import.actuators import read_component_map
 from activemirror.fem_import.sample_decks import FRAMES, SAMPLES, sample_deck, write_sample
-from activemirror.fem_import.solve import grid_frames, read_bulk, solve_deck
+from activemirror.fem_import.solve import grid_frames, model_geometry, read_bulk, solve_deck
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 #: Relative agreement of MYSTRAN's OP2 output between the two writings (eigenvalues and displacements are
@@ -78,3 +79,26 @@ def test_flexibility_agrees_between_basic_and_local_frames(written, mystran_exe)
     assert np.abs(fl - fb).max() < OP2_RTOL * np.abs(fb).max()
     assert np.abs(fb - fb.T).max() < 1e-6 * np.abs(fb).max()
     assert np.linalg.eigvalsh(0.5 * (fb + fb.T)).min() > 0.0
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLES))
+def test_actuators_and_components_read_as_built(written, name):
+    """The importer reads every actuator as the deck was built, in both writings: SPOINT, mirror grid (in the
+    component marked ``mirror: true``, also for the hanging segment whose axes have a negative largest
+    component), body grid, basic axis and group; the component map's grid ranges span ids that are not grids."""
+    truth = sample_deck(name).actuators
+    for frames in FRAMES:
+        deck, comps = written[name, frames]
+        geometry = model_geometry(read_bulk(deck), components=read_component_map(comps))
+        act = geometry["actuators"]
+        assert np.array_equal(act.spoint_ids, truth.spoint_ids)
+        assert np.array_equal(act.mirror_grid_ids, truth.mirror_grid_ids)
+        assert np.array_equal(act.body_grid_ids, truth.body_grid_ids)
+        assert np.abs(act.axes - truth.axes).max() < 1e-12
+        assert np.array_equal(act.group, truth.group)
+        names = geometry["component_names"]
+        owner = geometry["grid_component"][np.searchsorted(geometry["grid_ids"], act.mirror_grid_ids)]
+        assert all(names[c] == truth.group_names[g] for c, g in zip(owner, truth.group, strict=True))
+        assert np.all(geometry["grid_component"] >= 0)
+    if name == "segmented-mirror":
+        assert (truth.axes.max(axis=1) < np.abs(truth.axes).max(axis=1)).sum() == 7  # the hanging segment
