@@ -44,6 +44,7 @@ __all__ = [
     "read_op2_modes",
     "read_op2_eigenvalues",
     "read_op2_static",
+    "read_op2_spc_forces",
     "read_op2_gpwg",
     "mass_normalized",
 ]
@@ -194,6 +195,31 @@ def read_op2_static(path: str | Path) -> StaticResult:
         frame=_frame(static[0].table_name_str),
         source=str(path),
     )
+
+
+def read_op2_spc_forces(path: str | Path) -> StaticResult:
+    """Read the single-point constraint forces of every static subcase (``SPCF(PLOT)`` output, table OQG1).
+
+    Returns
+    -------
+    StaticResult
+        ``displacements`` holds the forces [N] and moments [N·m] at the points the table lists.
+
+    Raises
+    ------
+    NastranImportError
+        Missing or unreadable file, or no SPC-force table.
+    """
+    path = Path(path)
+    op2 = _load(path)
+    tables = sorted((d for d in op2.spc_forces.values() if d.is_real), key=lambda d: d.isubcase)
+    if not tables:
+        raise NastranImportError(f"{path}: no SPC forces (request SPCF(PLOT) = ALL in the Case Control)")
+    ids, types, _ = _points(tables[0].node_gridtype, tables[0].data, path, tables[0].table_name_str)
+    values = [_points(d.node_gridtype, d.data, path, d.table_name_str)[2][0] for d in tables]
+    return StaticResult(subcase_ids=np.array([d.isubcase for d in tables], dtype=np.int64), point_ids=ids,
+                        point_types=types, displacements=np.stack(values), frame=_frame(tables[0].table_name_str),
+                        source=str(path))
 
 
 def read_op2_gpwg(path: str | Path) -> GridPointWeight:

@@ -28,7 +28,7 @@ from activemirror.fem_import.actuators import (
 from activemirror.fem_import.deck import deck_text
 from activemirror.fem_import.frames import coord_rotation
 from activemirror.fem_import.model import ElementBlock, FEModel, Influence, MassProperties, Modes
-from activemirror.fem_import.mystran import mystran_identity, run_mystran
+from activemirror.fem_import.mystran import check_conditioning, mystran_identity, run_mystran
 from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_modes, read_op2_static
 from activemirror.fem_import.results import POINT_GRID, POINT_SPOINT, ModalResult, StaticResult
 
@@ -255,11 +255,25 @@ def modes_deck_text(bulk, *, n_modes: int, method: str = "lanczos", title: str =
     return deck_text(bulk, sol=103, case_control=case, extra_bulk=extra, title=title or "normal modes")
 
 
-def influence_deck_text(bulk, spoint_ids, *, title: str = "") -> str:
-    """SOL 101 deck with one subcase per SPOINT carrying a unit SLOAD [N] (influence functions, K̄⁻¹)."""
+def influence_deck_text(bulk, spoint_ids, *, title: str = "", support=(), extra=(), spc_forces: bool = False) -> str:
+    """SOL 101 deck with one subcase per SPOINT carrying a unit SLOAD [N] (influence functions, K̄⁻¹).
+
+    ``support``: ``(grid, component)`` pairs (CD frame) held by an added SPC1 set, combined by SPCADD with the
+    deck's own SPC request; ``extra``: more bulk lines (e.g. ``PARAM,GRDPNT,0``); ``spc_forces``: also request
+    the SPC forces (``SPCF(PLOT) = ALL``).
+    """
     base = max(bulk.loads, default=0) + 1
-    case = [*_case_requests(bulk), "DISP(PLOT) = ALL"]
-    extra = []
+    case = _case_requests(bulk)
+    extra = list(extra)
+    if support:
+        sid = max([*bulk.spcs, *bulk.spcadds], default=0) + 1
+        extra += [f"SPC1,{sid},{int(c)},{int(g)}" for g, c in support]
+        own = [line for line in case if line.startswith("SPC")]
+        if own:
+            extra.append(f"SPCADD,{sid + 1},{own[0].split('=')[1].strip()},{sid}")
+            sid += 1
+        case = [line for line in case if not line.startswith("SPC")] + [f"SPC = {sid}"]
+    case += ["DISP(PLOT) = ALL"] + (["SPCF(PLOT) = ALL"] if spc_forces else [])
     for k, sp in enumerate(spoint_ids):
         extra.append(f"SLOAD,{base + k},{int(sp)},1.0")
         case += [f"SUBCASE {k + 1}", f"  LOAD = {base + k}"]
@@ -301,6 +315,7 @@ def solve_deck(path: str | Path, *, sol: int, n_modes: int = 20, components: Com
             raise NastranImportError(f"{path}: SOL 101 influence functions need SPOINTs (actuators); the deck has none")
         text = influence_deck_text(bulk, geometry["spoint_ids"])
         run = run_mystran(text, name=safe, timeout_s=timeout_s)
+        check_conditioning(run, path)
         results["influence"] = influence_from_result(read_op2_static(run.op2), geometry, geometry["spoint_ids"])
     return FEModel(name=name, source=str(path), deck_hash=_deck_hash(text),
                    metadata={"solver": "MYSTRAN", "solver_sha256": mystran_identity(), "sol": str(sol),
