@@ -53,7 +53,9 @@ def read_bulk(path: str | Path):
     try:
         bulk = read_bdf(str(path), xref=True, punch=punch, log=pynastran_log())
     except Exception as err:  # pyNastran raises many types for malformed decks
-        raise NastranImportError(f"{path}: pyNastran could not read the deck: {err}") from err
+        cause = " ".join(str(err).split())  # pyNastran's messages run over several lines
+        cause = cause if len(cause) <= 300 else cause[:299] + "…"
+        raise NastranImportError(f"{path}: pyNastran could not read the deck: {cause}") from err
     names = {card: _card_name(card) for card in map(tuple, getattr(bulk, "reject_lines", []))}
     mystran_only = [card for card, name in names.items() if name in MYSTRAN_ONLY_CARDS]
     if mystran_only:
