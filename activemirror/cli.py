@@ -58,6 +58,13 @@ def _configure_logging(verbose: int, quiet: bool) -> None:
     if verbose < 2:
         for noisy in ("pyNastran", "matplotlib", "h5py", "distributed"):
             logging.getLogger(noisy).setLevel(logging.WARNING)
+        # a reading error of pyNastran is raised as activemirror's error, which quotes it on one line
+        if _below_error not in logging.getLogger("pyNastran").filters:
+            logging.getLogger("pyNastran").addFilter(_below_error)
+
+
+def _below_error(record: logging.LogRecord) -> bool:
+    return record.levelno < logging.ERROR
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -11,7 +11,9 @@ Mode shapes and influence functions are rotated from each grid's output (CD) fra
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import io
 import logging
 from pathlib import Path
 
@@ -51,7 +53,8 @@ def read_bulk(path: str | Path):
     text = path.read_text(errors="replace")
     punch = "BEGIN BULK" not in text.upper()
     try:
-        bulk = read_bdf(str(path), xref=True, punch=punch, log=pynastran_log())
+        with contextlib.redirect_stdout(io.StringIO()):  # pyNastran also prints a failing card
+            bulk = read_bdf(str(path), xref=True, punch=punch, log=pynastran_log())
     except Exception as err:  # pyNastran raises many types for malformed decks
         cause = " ".join(str(err).split())  # pyNastran's messages run over several lines
         cause = cause if len(cause) <= 300 else cause[:299] + "…"
