@@ -2,11 +2,15 @@
 names the file, option, key or value and what would be right, before any work starts (no model is built,
 no solver runs). The coarse-model cases are marked ``mystran``."""
 
+import contextlib
+import io
 import time
 from pathlib import Path
 
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 ALIAS_BOMB = ('history:\n  attitude_rad: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]\n'
               + "".join(f"x{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]\n" for i in range(1, 9)))
@@ -242,3 +246,56 @@ def test_a_step_that_is_no_whole_number_of_samples_leaves_no_file(tmp_path, coar
     assert status == 2
     one_line(err, "command step = 0.10003 s is not a whole number of control samples")
     assert not list((tmp_path / "out").rglob("*.h5")) and not list((tmp_path / "out").rglob("*.writing"))
+
+
+def test_a_text_file_that_is_no_deck(tmp_path, cli, one_line):
+    junk = tmp_path / "junk.bdf"
+    junk.write_text("hello: [1\n")
+    status, out, err = cli("solve", junk, "--sol", "103", "--out", tmp_path / "o")
+    assert status == 2 and out == ""
+    one_line(err, "junk.bdf: pyNastran could not read the deck", "HELLO")
+
+
+# ------------------------------------------------------------------------------- generated study files
+_PATHS = ["name", "plant", "model.preset", "model.hinge", "model.petal_hinge_hz", "reduction.cutoff_hz",
+          "reduction.damping", "controller.control_hz", "controller.delay_fraction", "controller.substeps",
+          "controller.stiffness", "history.kind", "history.amplitude_m", "history.steps", "history.step_s",
+          "history.attitude_rad", "output.decimate", "structure.hinge_hz", "feedforward.stiffness", "colour",
+          "history.colour", "variants", "checks", "quick"]
+_VALUES = (st.none() | st.booleans() | st.integers(-10 ** 12, 10 ** 12) | st.floats() | st.text(max_size=10)
+           | st.lists(st.floats() | st.integers(-5, 5), max_size=4) | st.dictionaries(st.text(max_size=5), st.integers(), max_size=2))
+
+
+@settings(derandomize=True, max_examples=120, deadline=None)
+@given(st.dictionaries(st.sampled_from(_PATHS), _VALUES, max_size=6))
+def test_generated_study_files_give_one_line(tmp_path_factory, entries):
+    """Random study files (known and unknown keys, values of any type, NaN, huge numbers), each with a model
+    file that does not exist: the run ends with status 2 and one error line naming the study file or the
+    model, never another exception."""
+    from activemirror.cli import main
+
+    data: dict = {"model": {"path": "missing-femodel.h5"}}
+    for dotted, value in entries.items():
+        head, _, key = dotted.partition(".")
+        if key:
+            section = data.setdefault(head, {})
+            if isinstance(section, dict):
+                section[key] = value
+        else:
+            data[head] = value
+    folder = tmp_path_factory.mktemp("gen")
+    study = folder / "gen.yaml"
+    study.write_text(yaml.safe_dump(data, allow_unicode=True))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        status = main(["run", str(study), "--out", str(folder / "out"), "--no-progress"])
+    assert status == 2
+    line = _single_line(err.getvalue())
+    assert str(study) in line or "model" in line, line
+
+
+def _single_line(err: str) -> str:
+    assert "Traceback" not in err, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and len(lines[0]) < 600, err
+    return lines[0]
