@@ -195,7 +195,7 @@ def plant_response(split: LoopSplit, omega_rad_s) -> np.ndarray:
     z = _z(split, omega_rad_s)
     m = modal_response(split, omega_rad_s)
     x = split.plant.mode_shapes
-    out = np.einsum("am,wm,bm->wab", x, m, x, optimize=True)
+    out = (x[None, :, :] * m[:, None, :]) @ x.T
     d = split.plant.residual_flexibility_m_per_n
     if d is not None:
         _, h_new = _lag_transfers(split.lag, z)
