@@ -40,6 +40,8 @@ PLANTS = ("modal", "exudyn", "guyan")
 
 #: Study parameters that name files, relative to the study file's folder (``controller.stiffness``: unless "true").
 PATH_KEYS = ("model.path", "controller.stiffness")
+#: Keys of the modal engine's reduction, which the Exudyn plants do not use (``reduction.damping`` they do).
+MODAL_ONLY_KEYS = ("reduction.cutoff_hz", "reduction.residualize")
 #: Keys of the reference model that do not apply to a user's model (``model.path``).
 REFERENCE_MODEL_KEYS = ("preset", "hinge", "petal_hinge_hz")
 
@@ -212,7 +214,8 @@ def check_study(config: StudyConfig, plant: str | None = None, *, source: str = 
     ------
     ConfigError
         If a ``structure`` what-if is set for a plant other than ``exudyn`` (the modal engine and the Guyan path
-        have no connectors), ``model.petal_hinge_hz`` or ``model.hinge: stiffened`` beside ``model.path``, or
+        have no connectors), a changed ``reduction.cutoff_hz`` or ``residualize`` for a plant other than
+        ``modal``, ``model.petal_hinge_hz`` or ``model.hinge: stiffened`` beside ``model.path``, or
         ``structure.hinge_hz`` together with a hinge the FE model was built with.
     """
     plant = plant or config.plant
@@ -229,6 +232,12 @@ def check_study(config: StudyConfig, plant: str | None = None, *, source: str = 
                    "on the modal engine model.petal_hinge_hz rebuilds the FE model with that hinge")
         raise ConfigError(f"{where}{key}: a connector change of the Exudyn FFRF plant, allowed with plant 'exudyn' "
                           f"only, not {plant!r} ({instead})")
+    changed = [k for k in MODAL_ONLY_KEYS if getattr(config.reduction, k.split(".")[1])
+               != getattr(ReductionConfig(), k.split(".")[1])]
+    if plant != "modal" and changed:
+        value = getattr(config.reduction, changed[0].split(".")[1])
+        raise ConfigError(f"{where}{changed[0]} = {value!r} applies to the modal engine only, not the {plant!r} "
+                          "plant (its reduction is its own): remove it, or run the plant 'modal'")
     if m.path is not None and (m.petal_hinge_hz is not None or m.hinge != "baseline"):
         key_m = (f"model.petal_hinge_hz = {m.petal_hinge_hz!r}" if m.petal_hinge_hz is not None
                  else f"model.hinge = {m.hinge!r}")
@@ -550,22 +559,35 @@ def resolve_paths(config: StudyConfig, base_dir) -> StudyConfig:
     return config
 
 
-def _reference_keys_beside_path(data, variants, source: str) -> None:
-    """Raise for a reference-model key (:data:`REFERENCE_MODEL_KEYS`) given in the file where ``model.path``
-    holds (the base ``model`` mapping or a variant's overrides)."""
-    model = data.get("model") if isinstance(data.get("model"), dict) else {}
+def _given_keys(data, variant: str) -> list[str]:
+    """The dotted keys a study file gives explicitly for ``variant`` ("" = the base): its section mappings, then
+    the variant's overrides (aliases as written)."""
+    keys = [f"{head}.{k}" for head, block in data.items() if isinstance(block, dict) and head != "variants"
+            for k in block]
     raw = data.get("variants") if isinstance(data.get("variants"), dict) else {}
+    overrides = raw.get(variant) if variant else None
+    if isinstance(overrides, dict):
+        keys += [str(k) for k in overrides]
+    return keys
+
+
+def _keys_that_do_not_apply(data, variants, source: str, plant: str | None) -> None:
+    """Raise for a key given in the file that its case ignores: a reference-model key
+    (:data:`REFERENCE_MODEL_KEYS`) beside ``model.path``, a modal-engine key (:data:`MODAL_ONLY_KEYS`) on
+    another plant (``plant``, else the case's plant key)."""
     for vname, cfg in variants:
-        if cfg.model.path is None:
-            continue
-        overrides = raw.get(vname) or {} if vname else {}
-        given = [f"model.{k}" for k in REFERENCE_MODEL_KEYS if k in model]
-        given += [k for k in overrides if str(k) in {f"model.{r}" for r in REFERENCE_MODEL_KEYS}]
-        if given:
-            where = f"{source}: variants.{vname}" if vname else source
-            raise ConfigError(f"{where}: {given[0]} does not apply beside model.path = {cfg.model.path!r} (a user's "
+        given = _given_keys(data, vname)
+        where = f"{source}: variants.{vname}" if vname else source
+        wrong = [k for k in given if k in {f"model.{r}" for r in REFERENCE_MODEL_KEYS}]
+        if cfg.model.path is not None and wrong:
+            raise ConfigError(f"{where}: {wrong[0]} does not apply beside model.path = {cfg.model.path!r} (a user's "
                               f"model is used as it is; {', '.join(REFERENCE_MODEL_KEYS)} choose the reference "
                               "model): remove it")
+        used = plant or cfg.plant
+        wrong = [k for k in given if k in MODAL_ONLY_KEYS]
+        if used != "modal" and wrong:
+            raise ConfigError(f"{where}: {wrong[0]} applies to the modal engine only, not the {used!r} plant (its "
+                              "reduction is its own): remove it, or run the plant 'modal'")
 
 
 def study_file_from_dict(data, *, source: str = "<dict>", base_dir=None, plant: str | None = None) -> StudyFile:
@@ -595,7 +617,7 @@ def study_file_from_dict(data, *, source: str = "<dict>", base_dir=None, plant: 
             cfg = resolve_paths(apply_overrides(base, overrides or {}, source=f"{source}: variants.{vname}"), base_dir)
             variants.append((vname, dataclasses.replace(cfg, name=f"{base.name}_{vname}")))
         variants = tuple(variants)
-    _reference_keys_beside_path(data, variants, source)
+    _keys_that_do_not_apply(data, variants, source, plant)
     for vname, cfg in variants:
         check_study(cfg, plant, source=f"{source}: variants.{vname}" if vname else source)
     names = {v for v, _ in variants}

@@ -232,3 +232,17 @@ def test_a_model_with_its_own_actuator_count_groups_and_line_of_sight_grids_runs
         assert np.all(np.isfinite(h["los_points"])) and np.all(h["attitude_rad"] == 0.0)
         if kind == "chess_square":  # only group 2 moves
             np.testing.assert_array_equal(run.history.positions_m[:, groups != 2], 0.0)
+
+
+def test_a_modal_engine_key_on_another_plant_is_an_error(tmp_path):
+    study = _study(tmp_path, "name: s\nmodel: {preset: coarse}\nreduction: {cutoff_hz: 500.0, damping: 0.01}\n")
+    assert load_study_file(study).base.reduction.cutoff_hz == 500.0
+    for plant in ("guyan", "exudyn"):
+        with pytest.raises(ConfigError, match=rf"reduction.cutoff_hz applies to the modal engine only, not the "
+                                              rf"'{plant}' plant"):
+            load_study_file(study, plant=plant)
+    damping_only = _study(tmp_path, "name: s\nplant: guyan\nmodel: {preset: coarse}\nreduction: {damping: 0.01}\n")
+    assert load_study_file(damping_only).base.reduction.damping == 0.01  # the Exudyn plants use the damping
+    cfg = apply_overrides(study_from_dict({"plant": "guyan"}), {"reduction.residualize": False})
+    with pytest.raises(ConfigError, match="reduction.residualize = False applies to the modal engine only"):
+        check_study(cfg)
