@@ -1,4 +1,4 @@
-"""Subcommands ``modes``, ``solve`` and ``cache``, and the reference model's ``model`` (:mod:`.reference.cli`)."""
+"""Subcommands ``import``, ``modes``, ``solve`` and ``cache``, and ``model`` (:mod:`.reference.cli`)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,12 @@ from pathlib import Path
 
 import numpy as np
 
+from activemirror.errors import ConfigError
 from activemirror.fem_import.actuators import read_component_map
 from activemirror.fem_import.cache import CACHE_KINDS, cache_entries, prune_cache
 from activemirror.fem_import.frequencies import frequencies_of
-from activemirror.fem_import.model import FEMODEL_FILE, save_femodel
+from activemirror.fem_import.importer import DEFAULT_CUTOFF_HZ, import_deck, import_op2
+from activemirror.fem_import.model import FEMODEL_FILE, load_femodel, save_femodel
 from activemirror.fem_import.mystran import cache_root
 from activemirror.fem_import.reference.cli import register as register_reference
 from activemirror.fem_import.solve import solve_deck
@@ -24,12 +26,14 @@ logger = logging.getLogger(__name__)
 
 
 def register(subparsers) -> None:
-    """Add ``modes`` and ``solve`` to the top-level parser."""
+    """Add ``import``, ``modes``, ``solve`` and ``cache`` to the top-level parser."""
+    _register_import(subparsers)
     p = subparsers.add_parser(
-        "modes", help="print the natural frequencies [Hz] of a Nastran OP2 or F06 file",
-        description="Print the natural frequencies [Hz] stored in a Nastran/MYSTRAN OP2 (eigenvector header or "
-        "LAMA) or F06 (REAL EIGENVALUES table), with the mode normalization when it can be told.")
-    p.add_argument("path", type=Path, help="an .op2 or .f06 file")
+        "modes", help="print the natural frequencies [Hz] of a model folder, an FE model file, an OP2 or an F06",
+        description="Print the natural frequencies [Hz] of a model folder (its femodel.h5) or FE model file (.h5), "
+        "or those stored in a Nastran/MYSTRAN OP2 (eigenvector header or LAMA) or F06 (REAL EIGENVALUES table), "
+        "with the mode normalization when it can be told.")
+    p.add_argument("path", type=Path, help="a model folder, an FE model .h5, an .op2 or an .f06 file")
     p.add_argument("--n", type=int, default=None, metavar="N", help="only the first N modes")
     p.add_argument("--json", action="store_true",
                    help='print {"frequencies_hz": [...], "source": ..., "normalization": "mass|max|unknown"}')
@@ -51,6 +55,65 @@ def register(subparsers) -> None:
 
     _register_cache(subparsers)
     register_reference(subparsers)
+
+
+def _register_import(subparsers) -> None:
+    p = subparsers.add_parser(
+        "import", help="import a Nastran deck (or its OP2 results) into a complete model folder",
+        description="Read a Nastran deck and write one model folder DIR that every other command takes: "
+        "DIR/matrices.npz (MYSTRAN's A-set stiffness and mass), DIR/femodel.h5 (the modes up to --modes-up-to-hz, "
+        "or the lowest --n, solved by Sturm-checked shift-invert on the A-set; the influence functions of a unit "
+        "load [N] on every SPOINT, i.e. the actuator flexibility K̄⁻¹ [m/N]; the mass properties), "
+        "DIR/components.yaml (the --components map) and DIR/mystran/ (the solver's decks, F06 and OP2). A "
+        "free-free model is supported statically determinately for the influence functions (the reactions are "
+        "checked to vanish); an ill-conditioned static solution is an error. With --op2 the modes (and with "
+        "--static-op2 the influence functions) come from the user's own Nastran run instead, copied to "
+        "DIR/nastran/. MYSTRAN runs are cached by deck hash.")
+    p.add_argument("deck", type=Path, help="Nastran deck (.bdf/.dat); its Case Control SPC/MPC requests are kept")
+    p.add_argument("--components", type=Path, default=None, metavar="MAP.yaml",
+                   help="component map: {components: {name: {pids: [...], grids: [...], connector: bool}}}")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--modes-up-to-hz", type=float, default=None, metavar="F",
+                       help=f"every mode up to F [Hz] (default {DEFAULT_CUTOFF_HZ:g} Hz without --n)")
+    which.add_argument("--n", type=int, default=None, metavar="N", help="the lowest N modes")
+    p.add_argument("--op2", type=Path, default=None, metavar="MODES.op2",
+                   help="modes from this OP2 of your own SOL 103 run (eigenvectors; GPWG when PARAM,GRDPNT was set)")
+    p.add_argument("--static-op2", type=Path, default=None, metavar="STATIC.op2",
+                   help="with --op2: influence functions from your SOL 101 run, one subcase per SPOINT in "
+                   "ascending order, each a unit load on it")
+    p.add_argument("--workers", type=int, default=1, metavar="W", help="eigen-slices solved at once (default 1)")
+    p.add_argument("--timeout", type=float, default=1800.0, metavar="S", help="MYSTRAN time limit per run [s]")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="the model folder to write")
+    p.set_defaults(func=_import_command)
+
+
+def _import_command(args: argparse.Namespace) -> int:
+    if args.static_op2 is not None and args.op2 is None:
+        raise ConfigError("--static-op2 needs --op2 (the modes of the same run); without --op2 MYSTRAN solves both")
+    if args.op2 is not None:
+        if args.modes_up_to_hz is not None or args.n is not None:
+            raise ConfigError("--modes-up-to-hz and --n choose MYSTRAN's modes; with --op2 the OP2's modes are kept")
+        facts = import_op2(args.deck, out_dir=args.out, modes_op2=args.op2, static_op2=args.static_op2,
+                           components=args.components)
+    else:
+        if args.n is not None and args.n < 1:
+            raise ConfigError(f"--n {args.n}: ask for at least one mode")
+        if args.modes_up_to_hz is not None and not args.modes_up_to_hz > 0:
+            raise ConfigError(f"--modes-up-to-hz {args.modes_up_to_hz}: give a frequency above 0 Hz")
+        facts = import_deck(args.deck, out_dir=args.out, components=args.components, cutoff_hz=args.modes_up_to_hz,
+                            n_modes=args.n, timeout_s=args.timeout, workers=args.workers)
+    model = load_femodel(facts.model_file)
+    freqs = ", ".join(f"{f:.6g}" for f in model.modes.frequencies_hz[:12])
+    lines = [f"{model.name}: {model.grid_ids.size} grids, {model.spoint_ids.size} SPOINTs -> {args.out}",
+             f"  {facts.n_modes} modes ({facts.n_rigid} rigid-body), complete to {facts.complete_to_hz:.6g} Hz: "
+             f"{freqs}{' …' if facts.n_modes > 12 else ''}"]
+    if model.mass is not None:
+        lines.append(f"  mass {model.mass.mass:.6g} kg, centre of mass {np.round(model.mass.center_of_mass, 6).tolist()} m")
+    if model.influence is not None:
+        support = f" on the automatic support {list(facts.support)}" if facts.support else ""
+        lines.append(f"  influence functions: {model.influence.load_spoint_ids.size} unit loads{support}")
+    sys.stdout.write("\n".join(lines) + "\n")
+    return 0
 
 
 def _modes_command(args: argparse.Namespace) -> int:

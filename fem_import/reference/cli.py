@@ -1,4 +1,5 @@
-"""``activemirror model build`` and ``activemirror model info``: the reference LIDAR satellite (study §2)."""
+"""``activemirror model build`` (the reference LIDAR satellite, study §2) and ``activemirror model info`` (any model
+folder: the reference model's full report, or :mod:`activemirror.fem_import.info` for an imported one)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,9 @@ import logging
 import sys
 from pathlib import Path
 
+from activemirror.fem_import.info import folder_info, format_folder_info
 from activemirror.fem_import.reference.build import build_reference_model
+from activemirror.fem_import.reference.components import COMPONENTS_FILE
 from activemirror.fem_import.reference.info import format_info, model_info
 
 __all__ = ["register"]
@@ -19,7 +22,7 @@ logger = logging.getLogger(__name__)
 def register(subparsers) -> None:
     """Add ``model`` with its ``build`` and ``info`` subcommands to the top-level parser."""
     model = subparsers.add_parser(
-        "model", help="the reference LIDAR telescope satellite model (build, info)",
+        "model", help="build the reference LIDAR telescope satellite model; inspect any model folder (info)",
         description="Build and inspect activemirror's reference LIDAR telescope satellite: a parametric stand-in "
         "for the study's Nastran model (4 m primary of seven 1 mm Zerodur mirrors, 186 actuators, sandwich "
         "back-planes, petal hinges, bus, solar panels, baffle, spike). SI units throughout.")
@@ -50,12 +53,15 @@ def register(subparsers) -> None:
     b.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     b.set_defaults(func=_build)
     i = sub.add_parser(
-        "info", help="mass budget, frequencies and K̄⁻¹ checks of a built model",
-        description="Print the mass budget (components, total from MYSTRAN's grid-point weight generator, "
-        "inertias [kg·m²]), DOF count, number of modes ≤ 1000 Hz, the first 30 frequencies [Hz] with their "
-        "dominant component, petal_hinge_hz and spike_bending_hz, and the symmetry error and smallest "
-        "eigenvalue [m/N] of the actuator flexibility K̄⁻¹.")
-    i.add_argument("dir", type=Path, metavar="DIR", help="folder written by `activemirror model build`")
+        "info", help="mass properties, frequencies and K̄⁻¹ checks of any model folder",
+        description="Print the mass properties (total from MYSTRAN's grid-point weight generator, centre of mass "
+        "[m], principal inertias [kg·m²]), the grid, SPOINT and actuator counts per component, the modes (how "
+        "many, how many rigid-body, complete to which frequency) with the first 30 frequencies [Hz] and their "
+        "dominant component, and the symmetry error and eigenvalue range [m/N] of the actuator flexibility "
+        "K̄⁻¹. For the reference model (a folder with components.h5) also the mass budget per component, "
+        "petal_hinge_hz and spike_bending_hz.")
+    i.add_argument("dir", type=Path, metavar="DIR",
+                   help="model folder: written by `activemirror import`, `solve` or `model build`")
     i.add_argument("--json", action="store_true", help="print the facts as JSON")
     i.set_defaults(func=_info)
     model.set_defaults(func=lambda args: (model.print_help(), 2)[1])
@@ -71,9 +77,10 @@ def _build(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
-    info = model_info(args.dir)
+    reference = (args.dir / COMPONENTS_FILE).is_file()
+    info = model_info(args.dir) if reference else folder_info(args.dir)
     if args.json:
         sys.stdout.write(json.dumps(info, indent=1) + "\n")
     else:
-        sys.stdout.write(format_info(info) + "\n")
+        sys.stdout.write((format_info(info) if reference else format_folder_info(info)) + "\n")
     return 0

@@ -1,0 +1,71 @@
+"""``activemirror import``, ``modes`` and ``model info`` on an imported model folder.
+
+References: the spring model of ``test_solve`` (hand flexibility F = K_A⁻¹ + diag(1/k_b), hand frequencies of the
+2 × 2 mirror pair and the two bodies √(k_b/m_b)), and the GPWG mass = the four CONM2 masses.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from activemirror.cli import main
+from activemirror.fem_import.model import load_femodel
+
+from .test_solve import MA, MB, SPRING_DECK, hand_flexibility, hand_frequencies_hz
+
+pytestmark = pytest.mark.mystran
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    root = tmp_path_factory.mktemp("springs")
+    deck = root / "springs.bdf"
+    deck.write_text(SPRING_DECK)
+    comps = root / "map.yaml"
+    comps.write_text("components:\n  mirror: {grids: [11, 12]}\n  bodies: {grids: [21, 22]}\n"
+                     "  ground: {grids: [1]}\n")
+    out = root / "model"
+    assert main(["import", str(deck), "--components", str(comps), "--n", "4", "--out", str(out)]) == 0
+    return out
+
+
+def test_import_writes_modes_influence_and_mass_in_one_folder(folder):
+    model = load_femodel(folder / "femodel.h5")
+    np.testing.assert_allclose(model.modes.frequencies_hz, hand_frequencies_hz(), rtol=1e-9)
+    np.testing.assert_allclose(model.actuator_flexibility(), hand_flexibility(), rtol=1e-6)
+    assert model.mass.mass == pytest.approx(2 * MA + 2 * MB, rel=1e-6)
+    assert model.component_names == ("mirror", "bodies", "ground")
+    assert (folder / "components.yaml").read_text().startswith("components:")
+    assert (folder / "matrices.npz").is_file()
+    assert sorted(p.suffix for p in (folder / "mystran").glob("springs_static.*")) == [".F06", ".OP2", ".dat"]
+
+
+def test_modes_reads_the_model_folder(folder, capsys):
+    assert main(["modes", str(folder), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(info["frequencies_hz"], hand_frequencies_hz(), rtol=1e-9)
+    assert info["normalization"] == "mass"
+
+
+def test_model_info_works_on_an_imported_folder(folder, capsys):
+    assert main(["model", "info", str(folder), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["total_mass_kg"] == pytest.approx(2 * MA + 2 * MB, rel=1e-6)
+    assert info["component_mass_kg"]["mirror"] == pytest.approx(2 * MA, rel=1e-12)
+    assert info["n_modes"] == 4 and info["n_rigid_modes"] == 0
+    assert info["spoint_flexibility"]["positive_definite"]
+    assert info["spoint_flexibility"]["symmetry_error"] < 1e-6
+    assert main(["model", "info", str(folder)]) == 0
+    assert "K̄⁻¹ (2×2)" in capsys.readouterr().out
+
+
+def test_import_option_errors_are_one_line(tmp_path, capsys):
+    deck = tmp_path / "d.bdf"
+    deck.write_text(SPRING_DECK)
+    assert main(["import", str(deck), "--n", "0", "--out", str(tmp_path / "o")]) == 2
+    assert "--n 0" in capsys.readouterr().err
+    assert main(["import", str(deck), "--static-op2", "x.op2", "--out", str(tmp_path / "o")]) == 2
+    assert "--static-op2 needs --op2" in capsys.readouterr().err
