@@ -35,7 +35,7 @@ from activemirror.exudyn_model.interface import DEFAULT_INTERFACE, InterfaceRedu
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure, actuator_frame
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.craig_bampton import component_models, split_components
-from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices
+from activemirror.fem_import.reduction.matrices import MATRICES_FILE, cd_blocks, load_matrices
 from activemirror.fem_import.reduction.nastran import deck_matrices
 from activemirror.fem_import.reference.components import prepare_craig_bampton
 
@@ -46,7 +46,8 @@ logger = logging.getLogger(__name__)
 
 
 def connector_elements(fe, split) -> list[tuple[int, int, np.ndarray]]:
-    """(grid i, grid j, K^e_jj (6, 6)) of every connector grid pair, i < j (module docstring)."""
+    """(grid i, grid j, K^e_jj (6, 6), basic axes) of every connector grid pair, i < j (module docstring; the
+    matrix DOFs are in each grid's CD frame, ``fe.grid_cd_rotation``)."""
     mats = split.matrices
     k = split.connector.tocsr()
     lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(mats.dofs)}
@@ -60,6 +61,8 @@ def connector_elements(fe, split) -> list[tuple[int, int, np.ndarray]]:
         rj = np.array([lookup.get((gj, c), -1) for c in range(1, 7)])
         kij = np.zeros((6, 6))  # a DOF not in the set (AUTOSPC'd, condensed) carries nothing
         kij[np.ix_(ri >= 0, rj >= 0)] = k[ri[ri >= 0]][:, rj[rj >= 0]].toarray()
+        t_i, t_j = cd_blocks(fe.grid_ids, fe.grid_cd_rotation, [gi, gj])
+        kij = t_i @ kij @ t_j.T  # from the grids' CD frames to basic
         gamma = np.eye(6)
         gamma[:3, 3:] = skew(xyz[gj] - xyz[gi])
         kjj = -kij.T @ gamma

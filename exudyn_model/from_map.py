@@ -6,10 +6,10 @@ grids of no component must be massless and are condensed statically. Each body i
 its connector grids, :math:`\Psi = [[I, 0], [\Psi_{ib}, \Phi]]` (fixed-interface modes up to a cutoff), plus
 one attachment mode :math:`K_{ii}^{-1}f` per actuator load on an interior grid, so that the statics under the
 actuator forces is exact. A body whose own stiffness does not annihilate the rigid-body fields is held by
-supports (fewer than six modes of its own near 0 Hz: SPC'd DOFs, springs to ground): its frame is held
+supports (its rigid-body fields not at 0 Hz: SPC'd DOFs, springs to ground): its frame is held
 (``Structure.ground``) and every column is a mode.
 
-Joints: every connector grid pair (:func:`~.from_fe.connector_elements`: the 6 × 6 element K^e at grid j),
+Joints: every connector grid pair (:func:`connector_joints`: the 6 × 6 element stiffness at grid j),
 named ``NAME:i-j`` and of kind ``NAME`` after the connector component whose elements join the pair.
 
 Actuators (the SPOINT MPCs, ``fe.actuators``): the connector K^e between an actuator's grids becomes the
@@ -29,27 +29,28 @@ import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError, NastranImportError
 from activemirror.exudyn_model.bodies import _body, skew
-from activemirror.exudyn_model.from_fe import connector_elements
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure
 from activemirror.fem_import.reduction.component_prep import condense_grids, prepare_components
 from activemirror.fem_import.reduction.craig_bampton import (
     _frame_columns,
+    basic_expansion,
     fixed_interface_modes,
     split_components,
 )
-from activemirror.fem_import.reduction.matrices import rigid_body_modes
+from activemirror.fem_import.reduction.matrices import cd_blocks, rigid_body_modes
 
-__all__ = ["structure_from_model", "prepared_split", "held_components", "joint_groups", "MODEL_CUTOFF_HZ"]
+__all__ = ["structure_from_model", "prepared_split", "held_components", "connector_joints", "joint_groups",
+           "MODEL_CUTOFF_HZ"]
 
 logger = logging.getLogger(__name__)
 
 #: Fixed-interface modes kept per body of a user's model [Hz] (twice the 500 Hz controller band, study §3).
 MODEL_CUTOFF_HZ = 1000.0
-#: A component with fewer than six modes of its own below this frequency is held by supports [Hz].
+#: A component whose rigid-body fields reach this frequency on its own (K, M) is held by supports [Hz].
 HELD_HZ = 0.1
 #: A connector is rigid-body invariant when it leaves less than this residual at its own grids (relative to
-#: max|K| · max|rigid field|; MYSTRAN's AUTOSPC of curved shells' drilling DOFs leaves a little).
-CONNECTOR_TOL = 1e-4
+#: max|K| · max|rigid field|; MYSTRAN's AUTOSPC of drilling DOFs that are not along a CD axis leaves some).
+CONNECTOR_TOL = 1e-2
 
 
 def prepared_split(fe, matrices):
@@ -67,7 +68,8 @@ def prepared_split(fe, matrices):
                                                              fe.actuators.body_grid_ids]).any():
             raise ConfigError(f"actuator grids {sorted(set(loose.tolist()) & set(fe.actuators.mirror_grid_ids.tolist() + fe.actuators.body_grid_ids.tolist()))[:8]} "
                               "belong to no component; list them under 'grids' of their body")
-        mats = condense_grids(mats, loose, loose, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz).matrices
+        mats = condense_grids(mats, loose, loose, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
+                              grid_rotation=fe.grid_cd_rotation).matrices
         logger.info("%d massless grids of no component condensed into the connectors that reach them", loose.size)
     counts = np.bincount(fe.grid_component[fe.grid_component >= 0], minlength=len(fe.component_names))
     groups = {name: None for name, n in zip(fe.component_names, counts, strict=True) if n == 0}
@@ -76,28 +78,30 @@ def prepared_split(fe, matrices):
     return prep, split
 
 
-def _zero_modes(kc, mc, name: str) -> int:
-    """Number of modes of a component's own (K, M) below :data:`HELD_HZ` (its rigid-body modes when free)."""
-    n = kc.shape[0]
-    limit = (2 * np.pi * HELD_HZ) ** 2
-    sigma = max(1e-12 * abs(kc).max() / max(abs(mc).max(), 1e-300), 1.0)
-    want = min(12, n - 1)
-    if n <= 2000:
-        md, kd = mc.toarray(), kc.toarray()
-        mu = sla.eigh(0.5 * (md + md.T), 0.5 * (kd + kd.T) + sigma * md, eigvals_only=True,
-                      subset_by_index=[n - want, n - 1])
-    else:
-        mu = spla.eigsh(mc.tocsc(), k=want, M=(kc + sigma * mc).tocsc(), which="LA", return_eigenvectors=False)
-    mu = mu[mu > 0]
-    w2 = 1.0 / mu - sigma
-    count = int(np.sum(w2 < limit))
-    logger.debug("component %r: %d modes below %g Hz", name, count, HELD_HZ)
-    return count
+def _support_hz(kc, mc, rigid) -> float:
+    """Highest frequency [Hz] of the rigid-body fields ``rigid`` of a component on its own (K, M), the DOFs
+    without mass relaxed (statically condensed); about 0 for a free component, of the order of its elastic
+    modes for one held by supports. :func:`held_components` passes the three translations: rotation DOFs
+    that MYSTRAN's AUTOSPC removed (drilling rotations not along a CD axis) leave the rotations of a free
+    component and its connectors' reconstruction slightly inexact, never the translations."""
+    massive = np.asarray(abs(mc).sum(axis=1)).ravel() > 0
+    m_rows, z_rows = np.flatnonzero(massive), np.flatnonzero(~massive)
+    k = kc.tocsr()
+    r = np.asarray(rigid)[m_rows]
+    kr = np.asarray(k[m_rows][:, m_rows] @ r)
+    if z_rows.size:
+        kzm = k[z_rows][:, m_rows] @ r
+        kzz = k[z_rows][:, z_rows].toarray()
+        kr -= np.asarray(k[m_rows][:, z_rows] @ np.linalg.lstsq(kzz, kzm, rcond=1e-12)[0])
+    e = r.T @ kr
+    mr = r.T @ np.asarray(mc.tocsr()[m_rows][:, m_rows] @ r)
+    w2 = sla.eigh(0.5 * (e + e.T), 0.5 * (mr + mr.T), eigvals_only=True)
+    return float(np.sqrt(max(w2.max(), 0.0)) / (2 * np.pi))
 
 
 def held_components(fe, split) -> tuple[int, ...]:
-    """Indices of the components of ``split`` held by supports: fewer than six modes of their own (K, M) below
-    :data:`HELD_HZ` (SPC'd DOFs or springs to ground take the place of rigid-body modes).
+    """Indices of the components of ``split`` held by supports: a rigid translation of their own (K, M) above
+    :data:`HELD_HZ` (:func:`_support_hz`; SPC'd DOFs or springs to ground hold it).
 
     Raises
     ------
@@ -105,14 +109,17 @@ def held_components(fe, split) -> tuple[int, ...]:
         If a free component leaves a large rigid-body residual at its connector grids: a connector that is not
         a rigid-body-invariant two-node element (e.g. a CELAS between non-coincident grids).
     """
-    rigid = rigid_body_modes(split.matrices.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0))
+    rigid = rigid_body_modes(split.matrices.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0),
+                             grid_rotation=fe.grid_cd_rotation)
     conn = np.unique(split.connector.tocoo().row)
     held = []
     for c, (name, rows, kc, mc) in enumerate(zip(split.names, split.rows, split.stiffness, split.mass, strict=True)):
-        if _zero_modes(kc.tocsr(), mc.tocsr(), name) < 6:
+        r = np.asarray(rigid[rows])[:, :3]
+        hz = _support_hz(kc, mc, r)
+        logger.debug("component %r: rigid-body fields up to %.3g Hz on its own", name, hz)
+        if hz > HELD_HZ:
             held.append(c)
             continue
-        r = np.asarray(rigid[rows])
         field = np.abs(kc @ r).max(axis=1) / max(abs(kc).max() * np.abs(r).max(), 1e-300)
         at_conn = np.isin(rows, conn)
         if field[at_conn].max(initial=0.0) > CONNECTOR_TOL:
@@ -121,6 +128,80 @@ def held_components(fe, split) -> tuple[int, ...]:
                                      f"is not a rigid-body-invariant two-node element (residual {field[k]:.1e}); "
                                      "join bodies by CBUSH, CBAR or coincident-grid CELAS elements")
     return tuple(held)
+
+
+def _sym_basis() -> np.ndarray:
+    """(21, 6, 6): a basis of the symmetric 6 × 6 matrices."""
+    out = []
+    for r in range(6):
+        for c in range(r, 6):
+            e = np.zeros((6, 6))
+            e[r, c] = e[c, r] = 1.0
+            out.append(e)
+    return np.array(out)
+
+
+_SYM = _sym_basis()
+
+
+def connector_joints(fe, split) -> list[tuple[int, int, np.ndarray]]:
+    r"""(grid i, grid j, K_J (6, 6) at x_j, basic axes) of every connector grid pair, i < j.
+
+    The joint's element couples i and j by :math:`-\Gamma^TK_J` (Γ transports node i to x_j); K_J is the
+    symmetric matrix whose coupling, seen on the DOFs the set has at both grids (each in its CD frame),
+    equals the set's :math:`K_{ij}` in the least-squares sense: exact where both grids have all six DOFs,
+    and where MYSTRAN's AUTOSPC removed a rotation the part along it that the coupling cannot show is left
+    out of the joint (and stays in the body, :func:`_component_stiffness`).
+    """
+    mats = split.matrices
+    k = sp.csr_matrix(mats.stiffness)
+    lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(mats.dofs)}
+    comp = np.full(mats.size, -1)
+    for c, rows in enumerate(split.rows):
+        comp[rows] = c
+    coo = k.tocoo()
+    cross = (comp[coo.row] != comp[coo.col]) & (coo.data != 0.0)
+    pairs = sorted({tuple(sorted((int(mats.dofs[r, 0]), int(mats.dofs[c, 0]))))
+                    for r, c in zip(coo.row[cross], coo.col[cross], strict=True)})
+    xyz = {int(g): x for g, x in zip(fe.grid_ids, fe.grid_xyz, strict=True)}
+    out = []
+    for gi, gj in pairs:
+        ri = np.array([lookup.get((gi, c), -1) for c in range(1, 7)])
+        rj = np.array([lookup.get((gj, c), -1) for c in range(1, 7)])
+        pi, pj = ri >= 0, rj >= 0
+        kij = k[ri[pi]][:, rj[pj]].toarray()                           # on the set: CD frames, present DOFs
+        t_i, t_j = cd_blocks(fe.grid_ids, fe.grid_cd_rotation, [gi, gj])
+        gamma = np.eye(6)
+        gamma[:3, 3:] = -skew(xyz[gj] - xyz[gi])                         # δ_j = u_j − Γ u_i (basic)
+        ei, ej = t_i[:, pi], t_j[:, pj]                                  # basic motion per present DOF
+        a = np.array([(-(gamma @ ei).T @ e @ ej).ravel() for e in _SYM]).T
+        coef = np.linalg.lstsq(a, kij.ravel(), rcond=1e-12)[0]
+        out.append((gi, gj, np.einsum("k,kij->ij", coef, _SYM)))
+    return out
+
+
+def _component_stiffness(fe, split, joints) -> list:
+    """Per component, the set's K minus the joints' elements on its DOFs (so that bodies plus joints are the
+    set's K exactly: :func:`connector_joints`)."""
+    mats = split.matrices
+    lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(mats.dofs)}
+    xyz = {int(g): x for g, x in zip(fe.grid_ids, fe.grid_xyz, strict=True)}
+    rows_, cols_, vals_ = [], [], []
+    for gi, gj, kj in joints:
+        t_i, t_j = cd_blocks(fe.grid_ids, fe.grid_cd_rotation, [gi, gj])
+        gamma = np.eye(6)
+        gamma[:3, 3:] = -skew(xyz[gj] - xyz[gi])
+        d = np.hstack([-gamma @ t_i, t_j])                               # δ_j per (i, j) CD DOFs
+        element = d.T @ kj @ d
+        idx = np.array([lookup.get((g, c), -1) for g in (gi, gj) for c in range(1, 7)])
+        ok = idx >= 0
+        rows_.append(np.repeat(idx[ok], ok.sum()))
+        cols_.append(np.tile(idx[ok], ok.sum()))
+        vals_.append(element[np.ix_(ok, ok)].ravel())
+    cat = (lambda v, t: np.concatenate(v) if v else np.zeros(0, t))  # noqa: E731
+    conn = sp.csr_matrix((cat(vals_, float), (cat(rows_, np.int64), cat(cols_, np.int64))), shape=(mats.size,) * 2)
+    k = (sp.csr_matrix(mats.stiffness) - conn).tocsr()
+    return [k[rows][:, rows].tocsr() for rows in split.rows]
 
 
 def _pair_names(fe, pairs) -> dict:
@@ -144,13 +225,6 @@ def joint_groups(structure: Structure) -> dict[str, tuple[str, ...]]:
     for j in structure.joints:
         out.setdefault(j.kind, []).append(j.name)
     return {k: tuple(v) for k, v in out.items()}
-
-
-def _six_dof(dofs):
-    nodes = np.unique(dofs[:, 0])
-    row6 = np.searchsorted(nodes, dofs[:, 0]) * 6 + dofs[:, 1] - 1
-    e = sp.csr_matrix((np.ones(row6.size), (row6, np.arange(row6.size))), shape=(6 * nodes.size, row6.size))
-    return nodes, e
 
 
 def _cb_basis(kc, mc, boundary, loads, cutoff_hz, n_modes, name):
@@ -189,21 +263,21 @@ def _cb_basis(kc, mc, boundary, loads, cutoff_hz, n_modes, name):
     return np.hstack(cols), w2
 
 
-def _flexible_body(fe, split, c, loads, held, cutoff_hz, n_modes, zeta):
-    """The body of component ``c`` (module docstring) and its grid ids in node order."""
+def _flexible_body(fe, split, c, kc, loads, held, cutoff_hz, n_modes, zeta):
+    """The body of component ``c`` with stiffness ``kc`` (module docstring)."""
     name, rows = split.names[c], split.rows[c]
-    kc, mc = split.stiffness[c].tocsr(), split.mass[c].tocsr()
+    kc, mc = kc.tocsr(), split.mass[c].tocsr()
     dofs = split.matrices.dofs[rows]
     bnd = np.asarray(split.boundary[c], dtype=np.int64)
     if not held and not bnd.size:
         raise ConfigError(f"body {name!r} is joined to no other body (no connector grid) and held by no support")
     basis, w2 = _cb_basis(kc, mc, bnd, loads, cutoff_hz, n_modes, name)
-    nodes, e = _six_dof(dofs)
+    nodes, e = basic_expansion(dofs, fe.grid_ids, fe.grid_cd_rotation)   # set DOFs (CD frames) -> basic rows
     xyz = fe.grid_xyz[fe.grid_index(nodes)]
     origin = xyz.mean(axis=0)
     keep = np.arange(basis.shape[1])
     if not held:
-        frame = _frame_columns(name, dofs[bnd], None, fe.grid_ids, fe.grid_xyz, origin)
+        frame = _frame_columns(name, dofs[bnd], None, fe.grid_ids, fe.grid_xyz, origin, fe.grid_cd_rotation)
         keep = np.setdiff1d(keep, frame)
     basis = basis[:, keep]
     k_red, m_red = basis.T @ (kc @ basis), basis.T @ (mc @ basis)
@@ -243,10 +317,12 @@ def _actuator_loads(fe, split):
         f = np.zeros((rows.size, acts.count))
         for a in range(acts.count):
             for grid, sign in ((int(acts.mirror_grid_ids[a]), 1.0), (int(acts.body_grid_ids[a]), -1.0)):
+                t = fe.grid_cd_rotation[fe.grid_index([grid])[0]]
+                force = t.T @ (sign * np.asarray(acts.axes[a], float))    # in the grid's CD frame
                 for k in range(3):
                     r = lookup.get((grid, k + 1))
                     if r is not None and r in local:
-                        f[local[r], a] += sign * acts.axes[a][k]
+                        f[local[r], a] += force[k]
         out.append(f)
     return out
 
@@ -299,9 +375,11 @@ def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF
     pfe = prep.fe
     held = held_components(pfe, split)
     loads = _actuator_loads(pfe, split)
+    elements = connector_joints(pfe, split)
+    stiffness = _component_stiffness(pfe, split, elements)
     bodies, where = [], {}
     for c in range(len(split.names)):
-        body = _flexible_body(pfe, split, c, loads[c], c in held, cutoff_hz, n_modes, zeta)
+        body = _flexible_body(pfe, split, c, stiffness[c], loads[c], c in held, cutoff_hz, n_modes, zeta)
         for n, g in enumerate(body.grid_ids):
             where.setdefault(int(g), (c, n))
         bodies.append(body)
@@ -310,7 +388,6 @@ def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF
     if missing:
         raise ConfigError(f"actuator grids {missing[:8]} are in no body of the map")
     xyz = {int(g): x for g, x in zip(pfe.grid_ids, pfe.grid_xyz, strict=True)}
-    elements = connector_elements(pfe, split)
     pair_name = _pair_names(fe, [(gi, gj) for gi, gj, _ in elements])   # element components: the map's
     act_of = {}
     for i in range(acts.count):
