@@ -138,7 +138,7 @@ def test_quick_campaign_agrees_with_the_study_on_hinges_forces_and_attitude(quic
 @pytest.mark.mystran
 def test_a_failed_study_is_reported_and_the_others_are_kept(models, tmp_path):
     good = tmp_path / "good.yaml"
-    good.write_text("name: good\nreference: '§11 test'\nhistory: {kind: step, steps: 1}\n"
+    good.write_text("name: good\nreference: '§11 test'\nmodel: {preset: coarse}\nhistory: {kind: step, steps: 1}\n"
                     "checks: [{claim: '±200 nm', metric: max_error_end_nm, max: 200}]\n")
     bad = tmp_path / "bad.yaml"
     bad.write_text(f"name: bad\nmodel: {{path: {tmp_path / 'missing.h5'}}}\nhistory: {{kind: step, steps: 1}}\n"
