@@ -299,3 +299,27 @@ def _single_line(err: str) -> str:
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and len(lines[0]) < 600, err
     return lines[0]
+
+
+@settings(derandomize=True, max_examples=60, deadline=None)
+@given(st.lists(st.integers(0, 12), min_size=1, max_size=4))
+def test_generated_grids_are_counted_before_expansion(sizes):
+    """A grid of distinct values per parameter: refused with its exact size above the limit, else expanded to
+    exactly that many points (itertools.product, the independent count)."""
+    import itertools
+
+    from activemirror.errors import ConfigError
+    from activemirror.studies.sweep import sweep_from_dict
+
+    names = ["history.seed", "controller.seed", "history.group", "output.decimate"][:len(sizes)]
+    parameters = {p: list(range(1, n + 1)) for p, n in zip(names, sizes, strict=True)}
+    data = {"name": "g", "study": {"model": {"preset": "coarse"}}, "design": {"parameters": parameters}}
+    expected = len(list(itertools.product(*parameters.values())))
+    if 0 in sizes:
+        with pytest.raises(ConfigError, match="a grid needs a non-empty list"):
+            sweep_from_dict(data, source="g.yaml", max_points=100)
+    elif expected > 100:
+        with pytest.raises(ConfigError, match=f"g.yaml: the grid design has {expected} points"):
+            sweep_from_dict(data, source="g.yaml", max_points=100)
+    else:
+        assert len(sweep_from_dict(data, source="g.yaml", max_points=100).points) == expected
