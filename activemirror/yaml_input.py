@@ -30,10 +30,11 @@ def short_repr(value, limit: int = 80) -> str:
     """``repr(value)`` cut to about ``limit`` characters (bad values in messages stay one short line).
 
     >>> short_repr(list(range(100)), 20)
-    '[0, 1, 2, 3, 4, 5, 6… (100 items)'
+    '[0, 1, 2, 3, 4, 5, … (100 items)'
     """
     if isinstance(value, list | tuple | dict) and len(value) > limit:  # no repr of a huge container
-        text = repr(type(value)(list(value)[:limit]) if not isinstance(value, dict) else dict(list(value.items())[:limit]))
+        head = list(value.items() if isinstance(value, dict) else value)[:limit]
+        text = repr(type(value)(head))
     else:
         text = repr(value)
     if len(text) <= limit:

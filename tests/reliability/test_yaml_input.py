@@ -148,3 +148,12 @@ def test_structural_noise_never_escapes_as_another_exception(tokens):
         parse_yaml("".join(tokens), "noise.yaml")
     except ConfigError as err:
         assert str(err).startswith("noise.yaml: ") and "\n" not in str(err)
+
+
+def test_doctests():
+    import doctest
+
+    import activemirror.yaml_input as module
+
+    result = doctest.testmod(module)
+    assert result.attempted >= 1 and result.failed == 0
