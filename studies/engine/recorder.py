@@ -121,7 +121,8 @@ class Recorder:
     decimate : int
         Keep every ``decimate``-th sample of the histories (metrics use every sample).
     path : Path, optional
-        Results file; None keeps everything in memory only.
+        Results file ``<name>.h5``, written as ``<name>.partial.h5`` while the run goes (module docstring);
+        None keeps everything in memory only.
     attrs : dict, optional
         Run description stored as file attributes (configuration, model identity, versions, seeds).
     tolerance_m : float
@@ -378,12 +379,21 @@ def _compact(source: Path, target: Path, attrs: dict) -> None:
 
 
 def read_results(path: str | Path) -> dict:
-    """Read a results file: ``{"attrs": {...}, "history": {name: array}, "steps": {name: array}}``."""
+    """Read a results file: ``{"attrs": {...}, "history": {name: array}, "steps": {name: array}}``.
+
+    A ``<name>.partial.h5`` that a run is still writing, or that a killed run left, gives its finished steps
+    (``attrs["complete"]`` false, ``attrs["completed_steps"]`` their number).
+
+    Raises
+    ------
+    ModelFileError
+        If the file is missing or is not a results file.
+    """
     path = Path(path)
     if not path.is_file():
         raise ModelFileError(f"{path}: results file not found")
     try:
-        with h5py.File(path, "r") as h5:
+        with h5py.File(path, "r", locking=False) as h5:  # also a file a run is still writing
             attrs, history, steps = _read_groups(h5)
     except (OSError, KeyError) as err:
         raise ModelFileError(f"{path}: not a readable results file ({err})") from err
