@@ -59,15 +59,18 @@ def _check_written(path: Path, n_steps_max: int) -> int:
     return steps
 
 
-def _kill_writer(path: Path, wait_steps: int, delay_s: float) -> int | None:
+def _kill_writer(path: Path, wait_steps: int, delay_s: float, live: bool = False) -> int | None:
     """Start WRITER on ``path`` (3000 steps), SIGKILL it ``delay_s`` after it has finished ``wait_steps`` steps
-    (0: after it is ready); the finished steps of the file it leaves, checked, or None if it left none."""
+    (0: after it is ready; ``live``: read the file while it is written, first); the finished steps of the file it
+    leaves, checked, or None if it left none."""
     proc = subprocess.Popen([sys.executable, "-c", WRITER, str(path), "3000"], stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "ready"
     partial = path.with_name(path.stem + ".partial.h5")
     while wait_steps and _progress(partial) < wait_steps:
         assert proc.poll() is None
         time.sleep(0.01)
+    if live:
+        assert _check_written(partial, 3000) >= wait_steps
     time.sleep(delay_s)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=60)
@@ -81,7 +84,7 @@ def _kill_writer(path: Path, wait_steps: int, delay_s: float) -> int | None:
 
 
 def test_a_recorder_killed_mid_run_leaves_a_readable_file(tmp_path):
-    assert _kill_writer(tmp_path / "run.h5", wait_steps=3, delay_s=0.05) >= 3
+    assert _kill_writer(tmp_path / "run.h5", wait_steps=3, delay_s=0.05, live=True) >= 3
 
 
 @pytest.mark.slow
