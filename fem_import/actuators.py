@@ -224,8 +224,14 @@ def assign_components(cmap: ComponentMap, grid_ids: np.ndarray, elements: list[t
         raise NastranImportError(
             f"{cmap.source}: grids {ambiguous[:10]} are used by elements of several components (grid {g}: "
             f"{owners}); list them under 'grids' of one component, or mark the joining component 'connector: true'")
+    for eid, _, nodes in elements:  # an element of an unlisted property inside one component's listed grids
+        owners = {explicit.get(int(g), -1) for g in nodes if g}
+        if element_component[eid] < 0 and len(owners) == 1 and min(owners) >= 0:
+            element_component[eid] = owners.pop()
+    unmapped = sorted({pid for eid, pid, _ in elements if element_component[eid] < 0})
     if unmapped:
-        logger.warning("%s: property ids %s belong to no component", cmap.source, unmapped[:20])
+        logger.warning("%s: property ids %s belong to no component (their elements' grids lie in no single "
+                       "component's 'grids')", cmap.source, unmapped[:20])
     index = {int(g): i for i, g in enumerate(grid_ids)}
     grid_component = np.full(len(grid_ids), -1, dtype=np.int64)
     for g, cs in claims.items():

@@ -266,8 +266,9 @@ def hinged_bodies(frames: str = "local") -> SampleDeck:
     (0, 0, −0.6) m, ±15° by 0.24 m), back-plate grids ``2000 + …`` at radius 0.56 m, base grids ``3000 + …``
     (a flat plate at z = −0.1 m); nine actuators along the radial surface normal (SPOINTs ``900001…``); the hinge
     is two CBUSHes (basic axes, soft about y) between the back-plate's apex line and the base. Local frames:
-    mirror and back-plate grids in a cylindrical frame (21) about the panel axis, base grids with CP in a rotated
-    frame (22) and CD in a spherical frame (23).
+    mirror and back-plate grids in a cylindrical frame (21) about the panel axis, base grids with CP in a spherical
+    frame (23) and CD in a frame rotated about z (22): every CD frame has the shell normal as an axis, so
+    AUTOSPC takes exactly the drilling rotations.
     """
     w = _Writer(frames)
     n, radius, gap, half_angle, length = 5, 0.6, 0.04, 15.0, 0.24
@@ -293,7 +294,7 @@ def hinged_bodies(frames: str = "local") -> SampleDeck:
     body = _plate(w, 2000, 2000, 2, bpts, 21, 21)
     bx = np.linspace(-0.15, 0.15, n)
     base_pts = np.stack(np.broadcast_arrays(bx[:, None], y[None, :], np.full((n, n), -0.1)), axis=-1)
-    base = _plate(w, 3000, 3000, 3, base_pts, 22, 23)
+    base = _plate(w, 3000, 3000, 3, base_pts, 23, 22)
     rows = []
     names = ("mirror", "backplate", "base", "actuators", "hinge")
     for a, (i, j) in enumerate([(i, j) for i in (1, 2, 3) for j in (1, 2, 3)], start=1):

@@ -35,12 +35,14 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError, ModelFileError, NastranImportError
+from activemirror.fem_import.reduction.linalg import free_rigid_modes
 from activemirror.fem_import.reduction.matrices import (
     FEMatrices,
     actuator_output_map,
     cd_blocks,
     rigid_body_modes,
     skew,
+    spoints_to_grid_dofs,
 )
 
 __all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "split_components", "craig_bampton_reduce",
@@ -277,18 +279,21 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
         If mass couples components, a connector grid lacks DOFs, or a component stiffness does not
         annihilate the rigid-body fields (a connector that is not a rigid-body-invariant two-node element).
     """
-    mats = matrices.without_null_dofs()
+    mats = spoints_to_grid_dofs(matrices.without_null_dofs(), fe.actuators, fe.grid_ids, fe.grid_cd_rotation)
     comp, names = _component_rows(fe, mats)
     K, M = mats.stiffness.tocoo(), mats.mass.tocoo()
-    if np.any((comp[M.row] != comp[M.col]) & (M.data != 0.0)):
-        raise NastranImportError("Craig-Bampton split: the mass matrix couples components (connectors must be "
-                                 "massless springs); move the mass onto a grid of one component")
+    coupled = (comp[M.row] != comp[M.col]) & (M.data != 0.0)
+    if np.any(coupled):
+        g = sorted({(int(mats.dofs[r, 0]), int(mats.dofs[c, 0])) for r, c in zip(M.row[coupled], M.col[coupled],
+                                                                                   strict=True)})[:4]
+        raise NastranImportError(f"Craig-Bampton split: the mass matrix couples components at grid pairs {g} "
+                                 "(connectors must be massless springs); move the mass onto a grid of one component")
     cross = (comp[K.row] != comp[K.col]) & (K.data != 0.0)
     lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(mats.dofs)}
     pairs = {tuple(sorted((int(mats.dofs[r, 0]), int(mats.dofs[c, 0])))) for r, c in zip(K.row[cross], K.col[cross],
                                                                                           strict=True)}
     k_csr = mats.stiffness.tocsr()
-    conn_r, conn_c, conn_v = [], [], []
+    conn_r, conn_c, conn_v, bad = [], [], [], []
     xyz = {int(g): x for g, x in zip(fe.grid_ids, fe.grid_xyz, strict=True)}
     rot = fe.grid_cd_rotation
     for gi, gj in sorted(pairs):
@@ -304,11 +309,19 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
         gamma_ji, gamma_ij = t_j.T @ gamma_ji @ t_i, t_i.T @ gamma_ij @ t_j
         element = np.block([[-kij @ gamma_ji, kij], [kij.T, -kij.T @ gamma_ij]])
         element[np.abs(element) <= zero_tol * np.abs(element).max()] = 0.0  # round-off of released DOFs
+        # a rigid-body-invariant two-node element has symmetric diagonal blocks −K_ij Γ_ji, −K_ijᵀ Γ_ij
+        asym = np.abs(element - element.T).max() / np.abs(element).max()
+        if asym > check_tol * _CONNECTOR_FACTOR:
+            lacking = [(g, (np.flatnonzero(rows < 0) + 1).tolist()) for g, rows in ((gi, ri), (gj, rj))
+                       if np.any(rows < 0)]
+            bad.append((gi, gj, asym, lacking))
         idx = np.r_[ri, rj]
         ok = idx >= 0
         conn_r.append(np.repeat(idx[ok], ok.sum()))
         conn_c.append(np.tile(idx[ok], ok.sum()))
         conn_v.append(element[np.ix_(ok, ok)].ravel())
+    if bad:
+        raise NastranImportError(_connector_message(fe, bad))
     n = mats.size
     connector = sp.csr_matrix((np.concatenate(conn_v or [np.zeros(0)]), (np.concatenate(conn_r or [np.zeros(0, int)]),
                                np.concatenate(conn_c or [np.zeros(0, int)]))), shape=(n, n))
@@ -329,13 +342,19 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
         at_conn = np.isin(r, conn_dofs)
         field = np.abs(kc @ rigid[r]).max(axis=1) / scale
         resid = field[at_conn].max(initial=0.0)
+        held = field[~at_conn].max(initial=0.0) > check_tol
         if field.max(initial=0.0) > check_tol:
-            logger.info("component %r: the model's own K leaves a rigid-body residual of %.1e at DOF %s (kept)",
-                        name, field.max(), tuple(mats.dofs[r[np.argmax(field)]]))
-        if resid > check_tol:
-            raise NastranImportError(f"component {name!r}: stiffness without its connectors does not annihilate the "
-                                     f"rigid-body fields (relative residual {resid:.1e}); a connector is not a "
-                                     "rigid-body-invariant two-node element (e.g. CELAS between non-coincident grids)")
+            logger.info("component %r: its own K leaves a rigid-body residual of %.1e at DOF %s (supports, or "
+                        "MYSTRAN's AUTOSPC of curved-shell drilling DOFs; kept)", name, field.max(),
+                        tuple(mats.dofs[r[np.argmax(field)]]))
+        if not held and resid > check_tol * _CONNECTOR_FACTOR:
+            k = int(np.argmax(np.where(at_conn, field, 0.0)))
+            raise NastranImportError(
+                f"component {name!r}: without its connectors its stiffness does not annihilate the rigid-body fields "
+                f"at grid {int(mats.dofs[r[k], 0])} (relative residual {resid:.1e}): an element there joins it to "
+                "another component but is not a two-node connector (a shell or multi-grid element across the "
+                "boundary, or an RBE between components); put the element's grids in one component or mark its "
+                "property 'connector: true'")
         rows.append(r)
         ks.append(kc)
         ms.append(mats.mass.tocsr()[r][:, r].tocsr())
@@ -344,6 +363,36 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
     logger.info("split %r into %d components and %d connector grid pairs", fe.name, len(used), len(pairs))
     return ComponentSplit(matrices=mats, names=used, rows=tuple(rows), stiffness=tuple(ks), mass=tuple(ms),
                           boundary=tuple(bnd), connector=connector)
+
+
+#: The connector checks of :func:`split_components` allow this multiple of ``check_tol``: printed A-set matrices
+#: (about 12 digits) and curved-shell drilling DOFs that MYSTRAN's AUTOSPC left with a little stiffness.
+_CONNECTOR_FACTOR = 1e4
+
+
+def _connector_message(fe, bad) -> str:
+    """The error for connector grid pairs whose coupling is no rigid-body-invariant two-node element."""
+    gi, gj, asym, lacking = max(bad, key=lambda b: b[2])
+    idx = fe.grid_index([gi, gj])
+    pairs = [(int(a), int(b)) for a, b, _, _ in sorted(bad, key=lambda b: -b[2])[:6]]
+    if lacking:
+        grid, comps = lacking[0]
+        return (f"Craig-Bampton split: grid {grid} lacks DOFs {comps} (CD frame) in the matrix set, SPC'd or "
+                f"AUTOSPC'd, while the connector between grids {gi} and {gj} acts on them (asymmetry {asym:.1e}); "
+                "AUTOSPC removes a shell's drilling rotation only where the grid's CD frame has the shell normal as "
+                "an axis. Give the connector grids such a CD frame (or CD = 0 on flat shells in the xy plane), or "
+                f"constrain the drilling rotation yourself. Grid pairs: {pairs}")
+    names = [fe.component_names[c] if c >= 0 else "no component" for c in fe.grid_component[idx]]
+    apart = float(np.linalg.norm(fe.grid_xyz[idx[0]] - fe.grid_xyz[idx[1]]))
+    frames = not np.allclose(fe.grid_cd_rotation[idx[0]], fe.grid_cd_rotation[idx[1]], atol=1e-9)
+    cause = ("a scalar spring (CELAS) between grids whose CD frames differ, so its two ends act along different "
+             "directions" if frames and apart < 1e-9 else
+             f"a scalar spring (CELAS) or another element that is not rigid-body invariant between grids "
+             f"{apart:.4g} m apart")
+    return (f"Craig-Bampton split: the coupling between grids {gi} ({names[0]}) and {gj} ({names[1]}) is not a "
+            f"two-node connector that moves rigidly with its grids (asymmetry {asym:.1e}); likely {cause}. "
+            f"Grid pairs: {pairs}. Join components by CBUSH (CID 0 or element axes), CBAR, CROD, or CELAS between "
+            "coincident grids with the same CD frame")
 
 
 def _whole_blocks(dofs: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -626,8 +675,10 @@ def assemble_components(fe, split: ComponentSplit, components: Sequence[Componen
     M = sp.block_diag([c.mass for c in components], format="csr")
     rigid = rigid_body_modes(split.matrices.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0),
                              grid_rotation=fe.grid_cd_rotation)
-    rigid_red = P.T @ rigid  # rigid motion = boundary DOFs at their rigid values, modal coordinates zero
-    return AssembledModel(K=(0.5 * (K + K.T)).tocsr(), M=M, actuator_map=u_red, rigid_modes=np.asarray(rigid_red),
+    # rigid motion = boundary DOFs at their rigid values, modal coordinates zero; those the supports leave free
+    K = (0.5 * (K + K.T)).tocsr()
+    rigid_red = free_rigid_modes(K, np.asarray(P.T @ rigid))
+    return AssembledModel(K=K, M=M, actuator_map=u_red, rigid_modes=np.asarray(rigid_red),
                           n_per_component=tuple(c.n_coordinates for c in components))
 
 

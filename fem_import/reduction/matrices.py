@@ -33,6 +33,7 @@ __all__ = [
     "skew",
     "cd_blocks",
     "set_rows_from_basic",
+    "spoints_to_grid_dofs",
     "rigid_body_modes",
     "actuator_output_map",
     "dof_index",
@@ -317,6 +318,75 @@ def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=
                                  np.r_[cols_m, cols_m + 6 * m])), shape=(n_a, 12 * m))
         out = out + select @ motion
     return out.tocsr()
+
+
+def spoints_to_grid_dofs(matrices: FEMatrices, actuators, grid_ids: np.ndarray, grid_rotation=None) -> FEMatrices:
+    """``matrices`` with every actuator SPOINT of the set replaced by the grid DOF its MPC made dependent.
+
+    Where the SPOINT S is the independent term of S = nᵀ(T_m u_m − T_b u_b), the set holds S and lacks one
+    translation u_d of the two grids (in its CD frame). With S = v_d u_d + Σ v_k u_k (v = ±Tᵀn, the u_k in the
+    set or constrained to zero), q = L q' for q' = (u_d, the rest), and K' = LᵀKL, M' = LᵀML: the same model on
+    grid DOFs only, which the Craig–Bampton split needs. Rows end sorted by (id, component).
+
+    Raises
+    ------
+    NastranImportError
+        If a set SPOINT is no actuator, or its grids lack no or several translations with a term in its MPC.
+    """
+    dofs = matrices.dofs
+    spoint_rows = np.flatnonzero(dofs[:, 1] == 0)
+    if not spoint_rows.size:
+        return matrices
+    if actuators is None:
+        raise NastranImportError(f"the matrix set holds SPOINTs {dofs[spoint_rows[:8], 0].tolist()} but the model has "
+                                 "no actuators defining them")
+    index = {int(s): a for a, s in enumerate(actuators.spoint_ids)}
+    lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(dofs)}
+    L = sp.lil_matrix((dofs.shape[0], dofs.shape[0]))
+    L.setdiag(1.0)
+    labels = dofs.copy()
+    for r in spoint_rows:
+        spoint = int(dofs[r, 0])
+        if spoint not in index:
+            raise NastranImportError(f"SPOINT {spoint} is a DOF of the matrix set but no actuator MPC defines it")
+        a = index[spoint]
+        terms = []
+        for grid, sign in ((actuators.mirror_grid_ids[a], 1.0), (actuators.body_grid_ids[a], -1.0)):
+            t = cd_blocks(grid_ids, grid_rotation, [grid])[0][:3, :3]
+            v = sign * (t.T @ np.asarray(actuators.axes[a], float))
+            terms += [(int(grid), c + 1, float(v[c])) for c in range(3) if abs(v[c]) > 1e-12]
+        missing = [term for term in terms if (term[0], term[1]) not in lookup]
+        if len(missing) != 1:
+            raise NastranImportError(
+                f"SPOINT {spoint} is a DOF of the matrix set; its MPC's dependent grid DOF should be the one "
+                f"translation of grids {int(actuators.mirror_grid_ids[a])}/{int(actuators.body_grid_ids[a])} "
+                f"missing from the set, but {len(missing)} are missing ({[(g, c) for g, c, _ in missing][:4]}); "
+                "write the actuator MPC with the SPOINT as its dependent (first) term")
+        grid, comp, v_d = missing[0]
+        L[r, r] = v_d
+        for g, c, v in terms:
+            if (g, c) in lookup:
+                L[r, lookup[g, c]] = v
+        labels[r] = (grid, comp)
+    L = L.tocsr()
+    order = np.lexsort((labels[:, 1], labels[:, 0]))
+    k = _without_round_off((L.T @ matrices.stiffness @ L).tocsr()[order][:, order])
+    m = _without_round_off((L.T @ matrices.mass @ L).tocsr()[order][:, order])
+    logger.info("%d actuator SPOINTs of the set replaced by the grid DOFs their MPCs made dependent",
+                spoint_rows.size)
+    return matrices.with_(stiffness=(0.5 * (k + k.T)).tocsr(), mass=(0.5 * (m + m.T)).tocsr(), dofs=labels[order])
+
+
+#: Terms the change of variables of :func:`spoints_to_grid_dofs` leaves where the model has none (the eliminated
+#: MPC undone on printed matrices), relative to √(|a_ii a_jj|), are dropped.
+_ROUND_OFF = 1e-9
+
+
+def _without_round_off(mat: sp.csr_matrix) -> sp.csr_matrix:
+    coo = mat.tocoo()
+    d = np.sqrt(np.abs(mat.diagonal()))
+    keep = np.abs(coo.data) > _ROUND_OFF * d[coo.row] * d[coo.col]
+    return sp.csr_matrix((coo.data[keep], (coo.row[keep], coo.col[keep])), shape=mat.shape)
 
 
 def save_matrices(matrices: FEMatrices, path: str | os.PathLike) -> Path:

@@ -1,0 +1,130 @@
+"""Craig–Bampton bodies from a user's component map: the sample decks (one body per component of their map,
+``actuators`` and ``hinge`` marked ``connector: true``, grid ranges with gaps, clamped back-plates, SPOINTs
+that are A-set DOFs, grids in rectangular/cylindrical/spherical CD frames), and the messages for maps and
+models the split cannot take.
+
+References: scipy on MYSTRAN's A-set K and M (K̄⁻¹ = U K⁺ Uᵀ, exact for the assembly since every connector
+DOF is a boundary DOF; the full model's lowest frequencies, which the assembly bounds from above), and the same
+deck written in basic frames.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from activemirror.errors import NastranImportError
+from activemirror.fem_import.actuators import read_component_map
+from activemirror.fem_import.reduction.craig_bampton import (
+    assemble_components,
+    component_models,
+    split_components,
+)
+from activemirror.fem_import.reduction.examples import toy_satellite
+from activemirror.fem_import.reduction.matrices import actuator_output_map
+from activemirror.fem_import.reduction.nastran import deck_matrices
+from activemirror.fem_import.sample_decks import FRAMES, SAMPLES, sample_deck, write_sample
+from activemirror.fem_import.solve import model_geometry, read_bulk, solve_deck
+
+CUTOFF_HZ = 3000.0
+
+
+@pytest.fixture(scope="module")
+def assemblies(tmp_path_factory, mystran_exe):
+    """``{(name, frames): (assembly, K̄⁻¹ by scipy, lowest full ω² by scipy)}``."""
+    out = {}
+    for name in SAMPLES:
+        for frames in FRAMES:
+            folder = tmp_path_factory.mktemp(f"{name}-{frames}")
+            deck, comps = write_sample(sample_deck(name, frames), folder)
+            geometry = model_geometry(read_bulk(deck), components=read_component_map(comps))
+            fe = solve_deck(deck, sol=103, n_modes=12).with_(**geometry)
+            mats = deck_matrices(deck, folder)
+            split = split_components(fe, mats)
+            asm = assemble_components(fe, split, component_models(fe, mats, cutoff_hz=CUTOFF_HZ, split=split))
+            full = mats.without_null_dofs()
+            k, m = full.stiffness.toarray(), full.mass.toarray()
+            u = actuator_output_map(full.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
+                                    grid_rotation=fe.grid_cd_rotation).toarray()
+            w, v = sla.eigh(k)
+            keep = np.argsort(np.abs(w))[0 if sample_deck(name).clamped else 6:]
+            x = u @ v[:, keep]
+            mu = sla.eigh(m, k + 10.0 * m, eigvals_only=True, subset_by_index=[k.shape[0] - 20, k.shape[0] - 1])
+            out[name, frames] = (asm, (x / w[keep]) @ x.T, np.sort(1.0 / mu - 10.0), split)
+    return out
+
+
+@pytest.mark.mystran
+@pytest.mark.parametrize("name", sorted(SAMPLES))
+def test_user_map_bodies_reproduce_the_full_model(assemblies, name):
+    n_rigid = 0 if sample_deck(name).clamped else 6
+    for frames in FRAMES:
+        asm, flex, full_w2, split = assemblies[name, frames]
+        assert set(split.names) <= {"segment_1", "segment_2", "segment_3", "backplate_1", "backplate_2",
+                                    "backplate_3", "mirror", "backplate", "base"}
+        assert asm.rigid_modes.shape[1] == n_rigid  # clamped back-plates: no rigid-body mode
+        static = asm.static_response()
+        # boundary DOFs: exact statics, up to the round-off of the component solves (K's condition about 1e10,
+        # the shells' drilling springs)
+        assert np.abs(static - flex).max() < 1e-8 * np.abs(flex).max()
+        w2 = asm.eigenvalues(20)[n_rigid:n_rigid + 8]
+        ref = full_w2[n_rigid:n_rigid + 8]
+        assert np.all(w2 >= ref * (1 - 1e-9))  # Rayleigh-Ritz upper bounds
+        assert np.abs(w2[:4] / ref[:4] - 1.0).max() < 1e-5
+        assert np.abs(w2 / ref - 1.0).max() < 1e-2
+    w_b = assemblies[name, "basic"][0].eigenvalues(20)[n_rigid:n_rigid + 8]
+    w_l = assemblies[name, "local"][0].eigenvalues(20)[n_rigid:n_rigid + 8]
+    assert np.abs(w_l / w_b - 1.0).max() < 1e-8
+
+
+def _toy_with(k_extra=None, m_extra=None, drop=None):
+    toy = toy_satellite(3)
+    mats = toy.matrices
+    if k_extra is not None:
+        mats = mats.with_(stiffness=(mats.stiffness + k_extra).tocsr())
+    if m_extra is not None:
+        mats = mats.with_(mass=(mats.mass + m_extra).tocsr())
+    if drop is not None:
+        keep = np.flatnonzero(~((mats.dofs[:, 0] == drop[0]) & (mats.dofs[:, 1] == drop[1])))
+        mats = mats.with_(stiffness=mats.stiffness[keep][:, keep].tocsr(), mass=mats.mass[keep][:, keep].tocsr(),
+                          dofs=mats.dofs[keep])
+    return toy, mats
+
+
+def _pair(toy, a_comp: str, b_comp: str):
+    """A grid of each of two components and their rows (T1)."""
+    fe = toy.fe
+    a = fe.grid_ids[fe.grid_component == fe.component_names.index(a_comp)][0]
+    b = fe.grid_ids[fe.grid_component == fe.component_names.index(b_comp)][-1]
+    dofs = toy.matrices.dofs
+    return int(a), int(b), [int(np.flatnonzero((dofs[:, 0] == g) & (dofs[:, 1] == 1))[0]) for g in (a, b)]
+
+
+def test_scalar_spring_between_non_coincident_grids_is_named():
+    toy = toy_satellite(3)
+    a, b, (ra, rb) = _pair(toy, "mirror", "spike")
+    n = toy.matrices.size
+    e = sp.csr_matrix(([1.0, -1.0], ([ra, rb], [0, 0])), shape=(n, 1))
+    toy, mats = _toy_with(k_extra=1e5 * (e @ e.T))
+    with pytest.raises(NastranImportError, match=rf"coupling between grids {min(a, b)} \(\w+\) and {max(a, b)} "
+                                                 r"\(\w+\) is not a two-node connector.*CELAS.*m apart"):
+        split_components(toy.fe, mats)
+
+
+def test_connector_on_a_missing_dof_is_named():
+    toy = toy_satellite(3)
+    body = int(toy.fe.actuators.body_grid_ids[0])  # the actuator spring turns its R1 (offset to the mirror grid)
+    toy, mats = _toy_with(drop=(body, 4))
+    with pytest.raises(NastranImportError, match=rf"grid {body} lacks DOFs \[4\] \(CD frame\) in the matrix set"):
+        split_components(toy.fe, mats)
+
+
+def test_mass_coupling_components_is_named():
+    toy = toy_satellite(3)
+    a, b, (ra, rb) = _pair(toy, "mirror", "spike")
+    n = toy.matrices.size
+    toy, mats = _toy_with(m_extra=sp.csr_matrix(([0.01, 0.01], ([ra, rb], [rb, ra])), shape=(n, n)))
+    with pytest.raises(NastranImportError, match=rf"mass matrix couples components at grid pairs \[\({min(a, b)}, "):
+        split_components(toy.fe, mats)
