@@ -368,9 +368,14 @@ def _resolve_aliases(data):
 def study_from_dict(data, *, source: str = "<dict>") -> StudyConfig:
     """Validate a parsed study mapping; errors name ``source`` and the key path (:data:`ALIASES` accepted)."""
     try:
-        return _build(StudyConfig, _resolve_aliases(data), "")
+        config = _build(StudyConfig, _resolve_aliases(data), "")
     except ConfigError as err:
         raise ConfigError(f"{source}: {err}") from None
+    name = config.name
+    if not (0 < len(name) <= 100 and name[0] not in ".-" and all(c.isalnum() or c in "._-" for c in name)):
+        raise ConfigError(f"{source}: name = {short_repr(name)}: it names the result files, so 1 to 100 letters, "
+                          "digits, '.', '-' and '_', not starting with '.' or '-'")
+    return config
 
 
 def _read_yaml(path: Path, what: str = "study"):
