@@ -323,3 +323,13 @@ def test_generated_grids_are_counted_before_expansion(sizes):
             sweep_from_dict(data, source="g.yaml", max_points=100)
     else:
         assert len(sweep_from_dict(data, source="g.yaml", max_points=100).points) == expected
+
+
+@pytest.mark.parametrize("name", ["../escape", "a/b", "x" * 101, ".hidden", "", "sp ace"])
+def test_study_names_that_are_no_file_names(tmp_path, cli, one_line, name):
+    study = tmp_path / "n.yaml"
+    study.write_text(yaml.safe_dump({"name": name, "model": {"preset": "coarse"}}))
+    status, _, err = cli("run", study, "--out", tmp_path / "out")
+    assert status == 2
+    one_line(err, "n.yaml: name = ", "it names the result files")
+    assert not (tmp_path / "out").exists() and not (tmp_path.parent / "escape.h5").exists()
