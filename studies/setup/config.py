@@ -132,6 +132,8 @@ class OutputConfig:
     """What is stored."""
 
     decimate: int = spec(4, "samples", lo=1, hi=10000)
+    wavelength_m: float = spec(1064e-9, "m", lo=1e-8, hi=1e-3,
+                               doc="wavelength of the Strehl ratio of the mirror-surface metrics (1064 nm: Nd:YAG)")
 
 
 @dataclass(frozen=True)

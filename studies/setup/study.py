@@ -33,6 +33,7 @@ from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.engine.recorder import Recorder, read_results
 from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
+from activemirror.studies.engine.surface import has_mirror_surface, study_surface
 from activemirror.studies.setup.config import PLANTS, StudyConfig, check_study, model_folder
 from activemirror.studies.setup.plants import study_plant
 from activemirror.studies.setup.stiffness_file import load_identified
@@ -330,6 +331,8 @@ def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None =
         metrics = run_metrics(run.results, geometry, run.los,
                               run.history.attitude_rad[-1] if config.controller.attitude else None)
         save_figures(run.results, run.name, out_dir / "figures", run.los, geometry)
+        if has_mirror_surface(run.fe):
+            study_surface(run.fe, results_file, out_dir / "figures", run.name, wavelength_m=config.output.wavelength_m)
         write_json(out_dir / f"{run.name}.json", run.row)
         marker.unlink(missing_ok=True)
     return run.row, metrics
