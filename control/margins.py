@@ -105,28 +105,60 @@ def _refine_extremum(f, omega: np.ndarray, values: np.ndarray, sign: float) -> t
     return float(omega[i]), float(values[i])
 
 
-def _branch_crossings(omega, lam, value_at) -> tuple[list[tuple[float, complex]], list[tuple[float, complex]]]:
-    """Phase crossings (``Im λ = 0``, ``Re λ <= 0``) and gain crossings (``|λ| = 1``) of one branch, refined.
-
-    ``value_at(w, guess)`` returns the branch's value at ``w`` (the locus nearest ``guess`` for a set of loops).
-    """
-    phase, gain = [], []
+def _candidates(omega, lam) -> tuple[list[tuple[int, complex]], list[tuple[int, complex]]]:
+    """Grid intervals ``(i, estimate)`` of the phase crossings (``Im λ = 0``, ``Re λ <= 0``) and the gain
+    crossings (``|λ| = 1``) of one branch, the estimate interpolated linearly (``i = -1 - k``: exactly at
+    grid point ``k``)."""
     im, mag = lam.imag, np.abs(lam) - 1.0
-    exact = np.flatnonzero((im == 0.0) & (lam.real <= 0.0))
-    phase += [(float(omega[i]), complex(lam[i])) for i in exact]
+    phase = [(-1 - int(k), complex(lam[k])) for k in np.flatnonzero((im == 0.0) & (lam.real <= 0.0))]
     for i in np.flatnonzero(np.sign(im[:-1]) * np.sign(im[1:]) < 0):
-        guess = 0.5 * (lam[i] + lam[i + 1])
-        if guess.real > 0.0 and lam[i].real > 0.0 and lam[i + 1].real > 0.0:
-            continue
-        w = _brent(lambda x, g=guess: value_at(x, g).imag, omega[i], omega[i + 1])
-        v = value_at(w, guess)
+        t = im[i] / (im[i] - im[i + 1])
+        v = lam[i] + t * (lam[i + 1] - lam[i])
         if v.real <= 0.0:
-            phase.append((w, complex(v)))
+            phase.append((int(i), complex(v)))
+    gain = []
     for i in np.flatnonzero(np.sign(mag[:-1]) * np.sign(mag[1:]) < 0):
-        guess = 0.5 * (lam[i] + lam[i + 1])
-        w = _brent(lambda x, g=guess: abs(value_at(x, g)) - 1.0, omega[i], omega[i + 1])
-        gain.append((w, complex(value_at(w, guess))))
+        t = mag[i] / (mag[i] - mag[i + 1])
+        gain.append((int(i), complex(lam[i] + t * (lam[i + 1] - lam[i]))))
     return phase, gain
+
+
+def _refine(omega, lam, i: int, estimate: complex, kind: str, value_at) -> tuple[float, complex]:
+    """Solve one crossing of a branch in its grid interval by Brent's method.
+
+    ``value_at(w, guess)`` is the branch's value at ``w`` (for a set of loops, the locus nearest ``guess``, here
+    the branch interpolated linearly in the interval); where the refined branch does not change sign in the
+    interval (two loci too close to tell apart), the linear estimate stays.
+    """
+    if i < 0:
+        return float(omega[-1 - i]), estimate
+    a, b = omega[i], omega[i + 1]
+
+    def at(x):
+        return value_at(x, lam[i] + (x - a) / (b - a) * (lam[i + 1] - lam[i]))
+
+    f = (lambda x: at(x).imag) if kind == "phase" else (lambda x: abs(at(x)) - 1.0)
+    try:
+        w = _brent(f, a, b)
+    except ValueError:
+        logger.debug("crossing near %.6g rad/s kept at its grid estimate", a)
+        t = (lam[i].imag / (lam[i].imag - lam[i + 1].imag) if kind == "phase" else
+             (abs(lam[i]) - 1.0) / (abs(lam[i]) - abs(lam[i + 1])))
+        return float(a + t * (b - a)), estimate
+    return w, at(w)
+
+
+def _branch_crossings(omega, lam, value_at, *, best: int | None = None):
+    """Refined ``(phase, gain)`` crossings ``[(ω, λ)]`` of one branch (of its ``best`` candidates of each kind
+    nearest to the gain and phase margins, when given)."""
+    phase, gain = _candidates(omega, lam)
+    if best is not None:
+        with np.errstate(divide="ignore"):
+            phase = sorted(phase, key=lambda c: abs(math.log(abs(c[1]))) if abs(c[1]) > 0 else math.inf)[:best]
+        gain = sorted(gain, key=lambda c: abs(np.remainder(np.degrees(np.angle(c[1])), 360.0) - 180.0))[:best]
+    phase = [_refine(omega, lam, i, v, "phase", value_at) for i, v in phase]
+    gain = [_refine(omega, lam, i, v, "gain", value_at) for i, v in gain]
+    return [(w, v) for w, v in phase if v.real <= 0.0], gain
 
 
 def _pick(phase, gain) -> tuple[float, float, float, float]:
@@ -196,13 +228,15 @@ def _track(loci: np.ndarray) -> np.ndarray:
 
 
 def loci_margins(loci: np.ndarray, omega_rad_s: np.ndarray,
-                 loop_at: Callable[[float], np.ndarray]) -> Margins:
+                 loop_at: Callable[[float], np.ndarray], *, tracked: bool = False, best: int = 4) -> Margins:
     """Common gain and phase margins of a set of loops from its characteristic loci ``eig L(ω)`` (n_w, n).
 
-    ``loop_at(ω)`` returns the loop matrix at one frequency (for the refinement of the crossings).
+    ``loop_at(ω)`` returns the loop matrix at one frequency; the ``best`` grid candidates of each kind (nearest
+    to a gain of 1 in ``|log|``, to 180° in phase) are refined with it.  ``tracked`` says that the columns of
+    ``loci`` are already continuous branches.
     """
     w = np.asarray(omega_rad_s, float)
-    branches = _track(np.asarray(loci, complex))
+    branches = np.asarray(loci, complex) if tracked else _track(np.asarray(loci, complex))
 
     def nearest(x, guess):
         ev = np.linalg.eigvals(loop_at(x))
@@ -210,9 +244,15 @@ def loci_margins(loci: np.ndarray, omega_rad_s: np.ndarray,
 
     phase, gain = [], []
     for b in range(branches.shape[1]):
-        p, g = _branch_crossings(w, branches[:, b], nearest)
-        phase += p
-        gain += g
+        p, g = _candidates(w, branches[:, b])
+        phase += [(b, i, v) for i, v in p]
+        gain += [(b, i, v) for i, v in g]
+    with np.errstate(divide="ignore"):
+        phase = sorted(phase, key=lambda c: abs(math.log(abs(c[2]))) if abs(c[2]) > 0 else math.inf)[:best]
+    gain = sorted(gain, key=lambda c: abs(np.remainder(np.degrees(np.angle(c[2])), 360.0) - 180.0))[:best]
+    phase = [_refine(w, branches[:, b], i, v, "phase", nearest) for b, i, v in phase]
+    phase = [(x, v) for x, v in phase if v.real <= 0.0]
+    gain = [_refine(w, branches[:, b], i, v, "gain", nearest) for b, i, v in gain]
     gm, w_pc, pm, w_gc = _pick(phase, gain)
     return Margins(gm, pm, math.nan, w_pc, w_gc, math.nan)
 
@@ -336,6 +376,10 @@ class LoopMargins:
         Per actuator group.
     winding : float
         Turns of ``det(I + L)`` (:func:`nyquist_winding`); ``open_loop_outside`` poles outside the unit circle.
+    loci : ndarray (n_w, n_a)
+        Characteristic loci ``eig L`` (tracked branches).
+    s_diagonal : ndarray (n_w, n_a)
+        ``[S]_jj``: each channel's loop with the others closed is ``1 / [S]_jj - 1``.
     """
 
     at: str
@@ -352,6 +396,8 @@ class LoopMargins:
     winding: float
     open_loop_outside: int
     open_loop_on_circle: int
+    loci: np.ndarray
+    s_diagonal: np.ndarray
 
     @property
     def nyquist_stable(self) -> bool | None:
@@ -399,8 +445,10 @@ def loop_margins(split: LoopSplit, groups: Sequence[tuple[str, Sequence[int]]] =
             gdisk[k][sl] = np.linalg.norm(sg - 0.5 * np.eye(g.size), 2, axis=(1, 2))
     lat = np.abs(sjj - 0.5).max(axis=0)  # per channel, the peak of |S_jj - 1/2|
 
+    loci = _track(loci)
+
     def group(name, g, lw_loci, disk_peak, loop_of):
-        common = loci_margins(lw_loci, w, loop_of)
+        common = loci_margins(lw_loci, w, loop_of, tracked=lw_loci is loci)
         j = int(g[np.argmax(lat[g])])
         return GroupMargins(name, tuple(int(c) for c in g), common, 1.0 / float(disk_peak.max()),
                             1.0 / float(lat[j]), j)
@@ -413,4 +461,4 @@ def loop_margins(split: LoopSplit, groups: Sequence[tuple[str, Sequence[int]]] =
                               if w[0] > 0 else w) if not on else math.nan
     i_s, i_t = int(np.argmax(ss)), int(np.argmax(st))
     return LoopMargins(at, w, sig, ss, st, float(ss[i_s]), float(w[i_s]), float(st[i_t]), float(w[i_t]), whole, per,
-                       winding, outside, on)
+                       winding, outside, on, loci, sjj)

@@ -15,7 +15,8 @@ the full aperture (pointing) are removed.
 Parts: :class:`MirrorSurface` / :func:`mirror_surface`, :class:`SurfaceModel` / :func:`surface_model`,
 :func:`surface_error`, :func:`static_surface`, :func:`zernike`, :func:`zernike_fit`, :func:`orthonormal_basis`,
 :class:`SurfaceMetrics` / :func:`surface_metrics`, :func:`write_surface_metrics` / :func:`read_surface_metrics`,
-:func:`surface_map` (top view with the segment outlines), :func:`write_vtu_series` (ParaView).
+:func:`surface_map` (top view with the segment outlines), :func:`write_vtu_series` (ParaView),
+:func:`step_surfaces` and :func:`study_surface` (the settled surface of every command step of a run).
 """
 
 from __future__ import annotations
@@ -36,11 +37,12 @@ from matplotlib.tri import Triangulation
 
 from activemirror.atomic import atomic_write, atomic_write_text
 from activemirror.errors import ConfigError, ModelFileError
+from activemirror.studies.engine.recorder import read_results
 
 __all__ = ["MirrorSurface", "mirror_surface", "SurfaceModel", "surface_model", "surface_error", "static_surface",
            "zernike", "zernike_fit", "orthonormal_basis", "SurfaceMetrics", "surface_metrics",
            "write_surface_metrics", "read_surface_metrics", "surface_map", "write_vtu_series",
-           "DEFAULT_WAVELENGTH_M"]
+           "step_surfaces", "study_surface", "has_mirror_surface", "DEFAULT_WAVELENGTH_M"]
 
 logger = logging.getLogger(__name__)
 
@@ -413,3 +415,47 @@ def write_vtu_series(surface: MirrorSurface, w: np.ndarray, times_s: np.ndarray,
     atomic_write_text(pvd, '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
                       + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
     return pvd
+
+
+def has_mirror_surface(fe) -> bool:
+    """Whether ``fe`` has modes, actuators, grid influence functions and shell components named like its
+    actuator groups (what :func:`study_surface` needs)."""
+    if fe.modes is None or fe.actuators is None or fe.influence is None or fe.influence.grid_displacements is None:
+        return False
+    comps = [fe.component_names.index(n) for n in fe.actuators.group_names if n in fe.component_names]
+    return any(b.element_type in _SHELLS and np.isin(b.component, comps).any() for b in fe.elements)
+
+
+def step_surfaces(model: SurfaceModel, results: dict, stiffness_n_per_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(t_end (n_k,) [s], w (n_k, n_s) [m])``: the settled surface error at the end of every command step of a
+    run (:func:`~.recorder.read_results`), ``n·G K̄ (S - p_req)``: the static surface through the actuator
+    errors, with the condensed stiffness ``K̄`` (``stiffness_n_per_m``).
+
+    The actively held mirror is not in static equilibrium with its forces at any instant (the loop supplies
+    the stiffness), so the surface is carried by the true actuator displacements ``S`` and the structure's
+    own static shapes between them.
+    """
+    t = np.asarray(results["history"]["time_s"], float)
+    starts = np.asarray(results["steps"]["step_start_s"], float)
+    ends = np.append(starts[1:], t[-1] + 1.0)
+    idx = np.clip(np.searchsorted(t, ends - 1e-9 * max(abs(t[-1]), 1.0), side="right") - 1, 0, t.size - 1)
+    error = (np.asarray(results["history"]["displacement_m"], float)[idx]
+             - np.asarray(results["history"]["requested_m"], float)[idx])
+    return t[idx], static_surface(model, error @ np.asarray(stiffness_n_per_m, float).T)
+
+
+def study_surface(fe, results_file: str | Path, figures_dir: str | Path, name: str, *,
+                  wavelength_m: float = DEFAULT_WAVELENGTH_M, n_zernike: int = 15) -> SurfaceMetrics:
+    """The settled surface error of every command step of the run in ``results_file`` (:func:`step_surfaces`):
+    metrics stored in its ``surface`` group, the map of the step with the largest RMS after piston, tip and tilt written as
+    ``figures_dir/<name>_surface.png``."""
+    model = surface_model(fe)
+    flex = fe.actuator_flexibility()
+    _, w = step_surfaces(model, read_results(results_file), np.linalg.inv(0.5 * (flex + flex.T)))
+    metrics = surface_metrics(model.surface, w, wavelength_m=wavelength_m, n_zernike=n_zernike)
+    write_surface_metrics(results_file, metrics)
+    k = int(np.argmax(metrics.rms_ptt_removed_m))
+    surface_map(model.surface, w[k], Path(figures_dir) / f"{name}_surface.png",
+                title=f"{name}: step {k + 1}, {metrics.rms_ptt_removed_m[k] * 1e9:.3g} nm RMS (piston, tip, tilt "
+                f"removed), Strehl {metrics.strehl[k]:.3g} at {wavelength_m * 1e9:.0f} nm")
+    return metrics

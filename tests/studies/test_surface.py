@@ -153,3 +153,26 @@ def test_metrics_round_trip_and_exports(coarse, tmp_path):
     mesh = meshio.read(tmp_path / "vtu" / "surface_0001.vtu")
     assert np.allclose(mesh.point_data["surface_error_m"], w[1])
     assert surface_map(s, w[0], tmp_path / "map.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+@pytest.mark.mystran
+def test_step_surfaces_are_the_static_shapes_through_the_actuator_errors(coarse):
+    fe, s = coarse
+    from activemirror.studies.engine.surface import step_surfaces
+
+    n = fe.actuators.count
+    rng = np.random.default_rng(11)
+    t = np.arange(8) * 0.25
+    requested = np.repeat(rng.normal(size=(2, n)) * 1e-6, 4, axis=0)
+    error = rng.normal(size=(8, n)) * 1e-7
+    results = {"history": {"time_s": t, "displacement_m": requested + error, "requested_m": requested},
+               "steps": {"step_start_s": np.array([0.0, 1.0])}}
+    flex = fe.actuator_flexibility()
+    stiffness = np.linalg.inv(0.5 * (flex + flex.T))
+    t_end, w = step_surfaces(surface_model(fe, s), results, stiffness)
+    assert np.array_equal(t_end, [0.75, 1.75])
+    order = np.searchsorted(fe.influence.load_spoint_ids, fe.actuators.spoint_ids)
+    g = np.einsum("fa,agk->fgk", error[[3, 7]] @ stiffness.T, fe.influence.grid_displacements[order])
+    assert np.allclose(w, np.einsum("fgk,gk->fg", g[:, s.grid_index, :3], s.normal), rtol=1e-9,
+                       atol=1e-9 * np.abs(w).max())
