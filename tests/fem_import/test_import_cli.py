@@ -69,3 +69,20 @@ def test_import_option_errors_are_one_line(tmp_path, capsys):
     assert "--n 0" in capsys.readouterr().err
     assert main(["import", str(deck), "--static-op2", "x.op2", "--out", str(tmp_path / "o")]) == 2
     assert "--static-op2 needs --op2" in capsys.readouterr().err
+
+
+def test_import_from_the_users_nastran_op2(tmp_path, validation_dir, capsys):
+    """plate_py: NX Nastran's own modes (the OP2's eigenvalues) become the folder's, the OP2 is copied."""
+    from activemirror.fem_import.op2 import read_op2_modes
+
+    deck, op2 = validation_dir / "plate_py" / "plate_py.dat", validation_dir / "plate_py" / "plate_py.op2"
+    out = tmp_path / "plate"
+    assert main(["import", str(deck), "--op2", str(op2), "--out", str(out)]) == 0
+    assert "6 rigid-body" in capsys.readouterr().out
+    model = load_femodel(out / "femodel.h5")
+    np.testing.assert_array_equal(model.modes.eigenvalues, read_op2_modes(op2).eigenvalues)
+    np.testing.assert_allclose(model.modes.frequencies_hz[6:10], [6333.01, 7495.46, 16238.46, 17161.51],
+                               rtol=1e-6)  # NX Nastran's frequencies (validation README)
+    assert (out / "nastran" / "plate_py.op2").is_file()
+    assert main(["model", "info", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["n_rigid_modes"] == 6
