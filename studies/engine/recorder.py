@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 from pathlib import Path
 from typing import NamedTuple
 
@@ -247,8 +248,27 @@ class Recorder:
 
     def plan(self, n_steps: int) -> None:
         """Announce the number of command steps of the run (the runner calls it before the first step): the
-        results file is laid out for them when the first step begins."""
+        results file is laid out for them when the first step begins.
+
+        Raises
+        ------
+        ConfigError
+            If the decimated histories of the run would not fit in memory or, with a ``path``, on its disk.
+        """
         self.n_steps = int(n_steps)
+        rows = -(-self.n_steps * self.per_step // self.decimate)
+        per_row = 8 * (1 + 8 * self.n_actuators + 6 + 6 * self.n_los) + self.n_actuators
+        need = rows * per_row
+        room = {"of memory": os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")}
+        if self.path is not None:
+            existing = next(p for p in (self.path.parent, *self.path.parent.parents) if p.exists())
+            room["free on its disk"] = shutil.disk_usage(existing).free
+        where, available = min(room.items(), key=lambda kv: kv[1])
+        if need > available:
+            raise ConfigError(f"{self.path or 'the run'}: {self.n_steps} command steps of {self.per_step} samples, kept "
+                              f"every {self.decimate}, make {need / 1e9:.3g} GB of histories, more than the "
+                              f"{available / 1e9:.3g} GB {where}; keep fewer samples (study key "
+                              "output.decimate) or run fewer steps")
 
     def close(self, complete: bool = True) -> None:
         """Finish the file: a complete run replaces ``path``, an incomplete one is kept beside it as
