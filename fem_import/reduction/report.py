@@ -392,6 +392,11 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     :data:`MODAL`) sets the damping model of the FRF comparison; by default that of the full-model reference
     (structural above :data:`DENSE_FULL_LIMIT` DOFs, else modal).
     """
+    if fe.modes is None or fe.actuators is None:
+        what = "modes (SOL 103)" if fe.modes is None else "actuators (SPOINTs defined by MPC)"
+        raise NastranImportError(f"model {fe.name!r} ({fe.source}) has no {what}; the reduction report compares "
+                                 "reduced models with the FE modes: import the deck with modes and influence "
+                                 "functions (`activemirror import`)")
     fe = mass_normalised(fe, matrices)
     fe, flex_source = _with_influence(fe, matrices)
     flex = fe.actuator_flexibility()

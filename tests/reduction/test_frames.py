@@ -15,6 +15,7 @@ import pytest
 import scipy.linalg as sla
 import scipy.sparse as sp
 
+from activemirror.errors import NastranImportError
 from activemirror.fem_import.reduction.craig_bampton import (
     assemble_components,
     component_models,
@@ -28,7 +29,7 @@ from activemirror.fem_import.reduction.matrices import (
     rigid_body_modes,
     set_rows_from_basic,
 )
-from activemirror.fem_import.reduction.report import direct_frf, mass_normalised
+from activemirror.fem_import.reduction.report import direct_frf, mass_normalised, reduction_report
 
 RTOL = 1e-9
 
@@ -149,3 +150,10 @@ def test_craig_bampton_in_cd_frames(toys):
         assert cb.total_mass == pytest.approx(cf.total_mass, rel=RTOL)
         assert np.abs(cb.inertia_local - cf.inertia_local).max() < RTOL * np.abs(cb.inertia_local).max()
         assert np.abs(cb.chi_u - cf.chi_u).max() < RTOL * max(np.abs(cb.chi_u).max(), 1e-3)
+
+
+def test_report_names_what_a_model_lacks(toys):
+    """A model folder written from SOL 101 alone has no modes: the report says so instead of a traceback."""
+    basic, _ = toys
+    with pytest.raises(NastranImportError, match=r"has no modes \(SOL 103\).*activemirror import"):
+        reduction_report(basic.fe.with_(modes=None), basic.matrices)
