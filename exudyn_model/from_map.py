@@ -39,7 +39,7 @@ from activemirror.fem_import.reduction.craig_bampton import (
 )
 from activemirror.fem_import.reduction.matrices import cd_blocks, rigid_body_modes
 
-__all__ = ["structure_from_model", "prepared_split", "held_components", "connector_joints", "joint_groups",
+__all__ = ["structure_from_model", "grid_dofs", "prepared_split", "held_components", "connector_joints", "joint_groups",
            "MODEL_CUTOFF_HZ"]
 
 logger = logging.getLogger(__name__)
@@ -53,9 +53,66 @@ HELD_HZ = 0.1
 CONNECTOR_TOL = 1e-2
 
 
+def _clean(a) -> sp.csr_matrix:
+    """``a`` without the round-off of a change of variables: entries below 1e-13 of √(|a_ii a_jj|) (of max|a|
+    where a diagonal is zero)."""
+    a = sp.csr_matrix(a).tocoo()
+    d = np.abs(a.diagonal())
+    scale = np.sqrt(d[a.row] * d[a.col])
+    scale[scale == 0.0] = np.abs(a.data).max(initial=0.0)
+    keep = (np.abs(a.data) > 1e-13 * scale) | (a.row == a.col)
+    return sp.csr_matrix((a.data[keep], (a.row[keep], a.col[keep])), shape=a.shape)
+
+
+def grid_dofs(fe, matrices):
+    r"""``matrices`` on grid DOFs only: an actuator SPOINT S that is a DOF of the set (the independent DOF of its
+    MPC, :math:`S = \sum c_k u_k`, which eliminated one grid DOF u_d) is replaced by u_d,
+    :math:`K_G = P^TK_AP` with :math:`x_A = Px_G` (row S of P: the MPC's coefficients, each grid's CD frame).
+
+    Raises
+    ------
+    ConfigError
+        If an actuator SPOINT of the set does not have exactly one of its MPC's grid DOFs eliminated.
+    """
+    mats = matrices.without_null_dofs()
+    spoint_rows = np.flatnonzero(mats.dofs[:, 1] == 0)
+    if not spoint_rows.size:
+        return mats
+    acts = fe.actuators
+    index = {int(sid): a for a, sid in enumerate(acts.spoint_ids)} if acts is not None else {}
+    lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(mats.dofs)}
+    p = sp.lil_matrix((mats.size, mats.size))
+    p.setdiag(1.0)
+    dofs = mats.dofs.copy()
+    for r in spoint_rows:
+        a = index.get(int(mats.dofs[r, 0]))
+        if a is None:
+            raise ConfigError(f"SPOINT {int(mats.dofs[r, 0])} is a DOF of the matrix set but no actuator; the FFRF "
+                              "bodies need grid DOFs only")
+        terms = []
+        for grid, sign in ((int(acts.mirror_grid_ids[a]), 1.0), (int(acts.body_grid_ids[a]), -1.0)):
+            t = fe.grid_cd_rotation[fe.grid_index([grid])[0]]
+            coef = t.T @ (sign * np.asarray(acts.axes[a], float))
+            terms += [(grid, k + 1, coef[k]) for k in range(3) if abs(coef[k]) > 1e-12]
+        gone = [(g, k, c) for g, k, c in terms if (g, k) not in lookup]
+        if len(gone) != 1:
+            raise ConfigError(f"actuator SPOINT {int(mats.dofs[r, 0])} is a DOF of the matrix set, and {len(gone)} of "
+                              "its MPC's grid DOFs are missing from it (one expected: the DOF the MPC eliminated)")
+        p[r, r] = gone[0][2]
+        for g, k, c in terms:
+            if (g, k) in lookup:
+                p[r, lookup[(g, k)]] = c
+        dofs[r] = gone[0][:2]
+    p = p.tocsr()
+    order = np.lexsort((dofs[:, 1], dofs[:, 0]))
+    k_g, m_g = _clean(p.T @ mats.stiffness @ p), _clean(p.T @ mats.mass @ p)
+    logger.info("%d actuator SPOINTs of the set replaced by the grid DOFs their MPCs eliminated", spoint_rows.size)
+    return mats.with_(stiffness=k_g[order][:, order].tocsr(), mass=m_g[order][:, order].tocsr(), dofs=dofs[order])
+
+
 def prepared_split(fe, matrices):
     """(prepared FE model, its split) of ``fe`` on the A-set ``matrices`` (module docstring)."""
-    mats = matrices.without_null_dofs()
+    mats = grid_dofs(fe, matrices)
     present = np.unique(mats.dofs[mats.dofs[:, 1] > 0, 0])
     comp = fe.grid_component[fe.grid_index(present)]
     loose = present[comp < 0]
