@@ -333,3 +333,17 @@ def test_study_names_that_are_no_file_names(tmp_path, cli, one_line, name):
     assert status == 2
     one_line(err, "n.yaml: name = ", "it names the result files")
     assert not (tmp_path / "out").exists() and not (tmp_path.parent / "escape.h5").exists()
+
+
+def test_a_run_too_large_to_record_is_refused_before_its_first_step(tmp_path):
+    """100 000 hour-long steps at 4 kHz on 186 actuators: about 2·10⁷ GB of histories (8 fields of 8 bytes per
+    actuator and sample), refused by the recorder's plan; nothing is written."""
+    from activemirror.errors import ConfigError
+    from activemirror.studies.engine.recorder import Recorder
+
+    rec = Recorder(186, 2.5e-4, 3600.0, decimate=1, path=tmp_path / "results" / "huge.h5")
+    with pytest.raises(ConfigError, match=r"huge.h5: 100000 command steps of 14400000 samples, kept every 1, make "
+                       r"1.7\de\+07 GB of histories, more than the .* GB (of memory|free on its disk); keep fewer"):
+        rec.plan(100_000)
+    assert not (tmp_path / "results").exists()
+    Recorder(186, 2.5e-4, 0.5, decimate=4, path=tmp_path / "results" / "ok.h5").plan(400)  # a long study: fine
