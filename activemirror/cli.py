@@ -79,8 +79,10 @@ def main(argv: list[str] | None = None) -> int:
         with interrupt.handled():
             guards.check_values({k: v for k, v in vars(args).items() if k != "func"})
             status = int(args.func(args) or 0)
-        signum = interrupt.pending()  # a signal that reached no poll still ends the run as interrupted
-        return status if signum is None else interrupt.exit_status(interrupt.Interrupted(signum))
+        signum = interrupt.received()  # a signal whose error Python swallowed still ends the run as interrupted
+        if signum is None:
+            return status
+        raise interrupt.Interrupted(signum)
     except ActiveMirrorError as err:
         logger.debug("traceback", exc_info=True)
         sys.stderr.write(f"activemirror {args.command}: error: {err}\n")
