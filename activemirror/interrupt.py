@@ -13,7 +13,7 @@ import contextlib
 import signal
 import threading
 
-__all__ = ["Interrupted", "deferred", "handled", "poll", "pending", "exit_status", "SIGNALS"]
+__all__ = ["Interrupted", "deferred", "handled", "poll", "pending", "received", "exit_status", "SIGNALS"]
 
 #: The signals handled.
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
@@ -31,16 +31,24 @@ class _State:
     """What the handlers share: the signal waiting to be raised and how many :func:`deferred` blocks are open."""
 
     pending: int | None = None
+    received: int | None = None
     depth = 0
     previous: dict = {}
 
 
 def _handler(signum, frame) -> None:  # noqa: ARG001 - the signal module's signature
+    _State.received = signum
     if _State.depth > 0 and _State.pending is None:
         _State.pending = signum
         return
     _State.pending = None
     raise Interrupted(signum)
+
+
+def received() -> int | None:
+    """The last signal handled since :func:`handled` began, raised or not (a raise that landed in a finaliser is
+    swallowed by Python: the command line still ends as interrupted)."""
+    return _State.received
 
 
 def pending() -> int | None:
@@ -85,6 +93,7 @@ def handled():
         yield
         return
     previous = {s: signal.signal(s, _handler) for s in SIGNALS}
+    _State.received = None
     try:
         yield
     finally:

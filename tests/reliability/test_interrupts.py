@@ -215,3 +215,22 @@ def test_sigkill_mid_run_leaves_a_readable_partial_and_the_old_result(complete_r
                            "--no-progress"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0 and not (out / "long.writing").exists()
     assert _same_steps(read_results(out / "results" / "long.h5"), reference) == STEPS
+
+
+def test_a_signal_whose_error_was_swallowed_still_ends_the_command_as_interrupted(monkeypatch, cli):
+    """As when the KeyboardInterrupt lands in a finaliser ("Exception ignored …") and the run goes on: the
+    command must not end with status 0."""
+    import activemirror.fem_import.cli as fem_cli
+
+    def swallowing(args):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)
+        except KeyboardInterrupt:
+            pass
+        return 0
+
+    monkeypatch.setattr(fem_cli, "_modes_command", swallowing)
+    status, _, err = cli("modes", "x.op2")
+    assert status == 143 and "interrupted (stopped by SIGTERM)" in err
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
