@@ -4,7 +4,8 @@ Inside :func:`deferred` a SIGINT or SIGTERM is only recorded; the loop calls :fu
 block of samples), which raises :class:`Interrupted` there, so what is finished can be written before the
 error travels up. Outside, the signal raises :class:`Interrupted` at once (SIGTERM included, which would else
 kill the process without cleanup). A second signal while one is pending raises at once, wherever the program
-is. The command line maps :class:`Interrupted` to the exit status 128 + signal number (130, 143).
+is. The command line maps :class:`Interrupted` to the exit status 128 + signal number (130, 143), and ends a
+command that :func:`received` a signal as interrupted even when Python swallowed the error.
 """
 
 from __future__ import annotations
