@@ -128,3 +128,25 @@ def test_mass_coupling_components_is_named():
     toy, mats = _toy_with(m_extra=sp.csr_matrix(([0.01, 0.01], ([ra, rb], [rb, ra])), shape=(n, n)))
     with pytest.raises(NastranImportError, match=rf"mass matrix couples components at grid pairs \[\({min(a, b)}, "):
         split_components(toy.fe, mats)
+
+
+def test_a_clamped_corner_beside_a_connector_is_no_connector_error():
+    """A mirror grid next to an actuator grid clamped (its DOFs out of the set): the mirror body is held, its
+    residual on the rigid-body fields is the support's, not a bad connector's; the assembly has no rigid-body
+    mode and its statics equal U K⁻¹ Uᵀ by scipy on the clamped K."""
+    toy = toy_satellite(3)
+    fe = toy.fe
+    first = int(fe.actuators.mirror_grid_ids[0])
+    mirror = fe.grid_ids[fe.grid_component == fe.component_names.index("mirror")]
+    corner = int(mirror[np.argsort(np.linalg.norm(fe.grid_xyz[np.searchsorted(fe.grid_ids, mirror)]
+                                                  - fe.grid_xyz[np.searchsorted(fe.grid_ids, first)], axis=1))[1]])
+    _, mats = _toy_with()
+    keep = np.flatnonzero(mats.dofs[:, 0] != corner)
+    mats = mats.with_(stiffness=mats.stiffness[keep][:, keep].tocsr(), mass=mats.mass[keep][:, keep].tocsr(),
+                      dofs=mats.dofs[keep])
+    split = split_components(fe, mats)
+    asm = assemble_components(fe, split, component_models(fe, mats, cutoff_hz=500.0, split=split))
+    assert asm.rigid_modes.shape[1] == 0
+    u = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz).toarray()
+    flex = u @ np.linalg.solve(mats.stiffness.toarray(), u.T)
+    assert np.abs(asm.static_response() - flex).max() < 1e-9 * np.abs(flex).max()
