@@ -45,12 +45,16 @@ def read_bulk(path: str | Path):
     path = Path(path)
     if not path.is_file():
         raise NastranImportError(f"{path}: deck not found")
-    with open(path, "rb") as fh:
-        head = fh.read(8192)
-    if b"\x00" in head:
+    raw = path.read_bytes()
+    if b"\x00" in raw[:8192]:
         raise NastranImportError(f"{path}: a binary file (an OP2 result file?), not a Nastran deck; give the text "
                                  "deck (.bdf/.dat) that describes the model")
-    text = path.read_text(errors="replace")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:  # e.g. accented comments in Latin-1, which pyNastran cannot read
+        line = raw.count(b"\n", 0, err.start) + 1
+        raise NastranImportError(f"{path}: not UTF-8 text: byte 0x{raw[err.start]:02x} at byte offset {err.start} "
+                                 f"(line {line}); save the deck as UTF-8 or ASCII") from None
     punch = "BEGIN BULK" not in text.upper()
     try:
         with contextlib.redirect_stdout(io.StringIO()):  # pyNastran also prints a failing card
