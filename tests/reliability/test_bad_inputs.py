@@ -347,3 +347,11 @@ def test_a_run_too_large_to_record_is_refused_before_its_first_step(tmp_path):
         rec.plan(100_000)
     assert not (tmp_path / "results").exists()
     Recorder(186, 2.5e-4, 0.5, decimate=4, path=tmp_path / "results" / "ok.h5").plan(400)  # a long study: fine
+
+
+def test_a_deck_that_is_not_utf8(tmp_path, cli, one_line):
+    deck = tmp_path / "latin.bdf"
+    deck.write_bytes("SOL 103\nCEND\nBEGIN BULK\n$ caf\u00e9\nGRID,1,,0.,0.,0.\nENDDATA\n".encode("latin-1"))
+    status, _, err = cli("solve", deck, "--sol", "103", "--out", tmp_path / "o")
+    assert status == 2
+    one_line(err, "latin.bdf: not UTF-8 text: byte 0xe9 at byte offset 29 (line 4)", "save the deck as UTF-8")
