@@ -54,7 +54,12 @@ def load_identified(path: str | Path) -> Identified:
     path = Path(path)
     if not path.is_file():
         raise ModelFileError(f"identified stiffness file {path} does not exist")
-    with h5py.File(path, "r") as h5:
+    try:
+        h5 = h5py.File(path, "r")
+    except OSError as err:
+        raise ModelFileError(f"{path}: not an identified stiffness file (HDF5 written by `activemirror identify`): "
+                             f"{err}") from None
+    with h5:
         if h5.attrs.get("schema") != SCHEMA or int(h5.attrs.get("schema_version", -1)) != SCHEMA_VERSION:
             raise ModelFileError(f"{path} is not an {SCHEMA} v{SCHEMA_VERSION} file "
                                  f"(schema {h5.attrs.get('schema')!r}, version {h5.attrs.get('schema_version')!r})")
