@@ -339,6 +339,10 @@ def dask_map(items, fn, workers: int = 1, *, client=None, scheduler: str | None 
         else:
             if workers < 1:
                 raise ConfigError(f"--workers {workers}: at least one worker process is needed")
+            cpus = os.cpu_count() or 1
+            if workers > 4 * cpus:
+                raise ConfigError(f"--workers {workers}: more worker processes than 4 per CPU ({cpus} CPUs here); "
+                                  "give at most the number of CPUs, or a scheduler of a larger cluster")
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
             client = Client(cluster)
     try:
