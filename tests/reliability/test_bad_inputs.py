@@ -357,11 +357,12 @@ def test_a_deck_that_is_not_utf8(tmp_path, cli, one_line):
     one_line(err, "latin.bdf: not UTF-8 text: byte 0xe9 at byte offset 29 (line 4)", "save the deck as UTF-8")
 
 
-def test_far_more_workers_than_cpus(tmp_path, cli, one_line):
+def test_far_more_workers_than_cpus():
     import os
 
+    from activemirror.errors import ConfigError
     from activemirror.studies.sweep import dask_map
 
     many = 4 * (os.cpu_count() or 1) + 1
-    with pytest.raises(Exception, match=f"--workers {many}: more worker processes than 4 per CPU"):
+    with pytest.raises(ConfigError, match=f"--workers {many}: more worker processes than 4 per CPU"):
         dask_map([1], abs, workers=many)
