@@ -119,8 +119,9 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
     per_step = _samples_per(history.step_s, dt, "command step")
     ratio = _samples_per(attitude.dt, dt, "attitude sample period") if attitude is not None else 0
     if attitude is not None and not getattr(plant, "has_attitude", True):
-        raise ConfigError("an attitude controller on a plant without rigid rotations (a supported model): run "
-                          "with attitude=None (controller.attitude: false)")
+        raise ConfigError("an attitude controller on a plant without attitude outputs (has_attitude False: a "
+                          "supported model, or no bus grid on the Guyan path): run with attitude=None "
+                          "(controller.attitude: false)")
     if history.positions_m.shape[1] != plant.n_actuators:
         raise ConfigError(f"history has {history.positions_m.shape[1]} actuators, the plant {plant.n_actuators}")
     reason = fused_unsupported_reason(plant, mirror)

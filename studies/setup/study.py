@@ -79,9 +79,10 @@ def has_rigid_rotations(fe) -> bool:
     return fe.modes is not None and find_rigid_modes(fe, RIGID_TOL).size == 6
 
 
-def check_model_fit(config: StudyConfig, fe, *, source: str = "") -> None:
+def check_model_fit(config: StudyConfig, fe, *, source: str = "", plant: str | None = None) -> None:
     """Raise if ``config`` asks for what model ``fe`` does not have: an attitude loop or commanded attitude
-    (``controller.attitude``, ``history.attitude_rad``) on a model without rigid rotations (a supported one).
+    (``controller.attitude``, ``history.attitude_rad``) on a model without rigid rotations (a supported one),
+    or an attitude loop on the Guyan path of a model without a bus grid (``plant``, default ``config.plant``).
 
     Raises
     ------
@@ -90,6 +91,10 @@ def check_model_fit(config: StudyConfig, fe, *, source: str = "") -> None:
     """
     where = f"{source}: " if source else ""
     if has_rigid_rotations(fe):
+        if (plant or config.plant) == "guyan" and config.controller.attitude and model_grids(fe, None, None)[0] is None:
+            raise ConfigError(f"{where}controller.attitude = true: the Guyan path measures the attitude at the "
+                              f"model's bus grid, and model {fe.name!r} names none; set controller.attitude: false, "
+                              "or run the plant 'modal' (the mean-axis rigid rotation)")
         return
     what = f"model {fe.name!r}{f' ({config.model.path})' if config.model.path else ''} has no rigid rotations " \
            "(a supported model)"
@@ -382,13 +387,18 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
     if structure_change is not None and plant != "exudyn":
         raise ConfigError(f"structure_change: a connector what-if needs the 'exudyn' (FFRF) plant, not {plant!r}")
     fe = fe if fe is not None else load_model(config.model, model_dir or out_dir)
-    check_model_fit(config, fe, source=source)
+    check_model_fit(config, fe, source=source, plant=plant)
     history = make_history(config.history, fe)
     start = time.perf_counter()
     engine = (make_plant(plant, fe, config.reduction, out_dir) if plant == "modal" else
               study_plant(plant, fe, config, model_dir or out_dir,  # Exudyn FFRF / Guyan: studies.plants
                           structure_change=structure_change))
     build_s = time.perf_counter() - start
+    if config.controller.attitude and not getattr(engine, "has_attitude", True):
+        raise ConfigError(f"{f'{source}: ' if source else ''}controller.attitude = true: the {plant!r} plant of model "
+                          f"{fe.name!r} has no attitude outputs (it measures the attitude at the model's bus grid, "
+                          "and the model names none); set controller.attitude: false, or run the plant 'modal' "
+                          "(the mean-axis rigid rotation)")
     mirror, attitude = make_controllers(config.controller, fe, history.step_s)
     if shaping_hz is not None:
         mirror = with_shaping(mirror, shaping_hz, config.controller.seed)

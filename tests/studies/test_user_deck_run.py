@@ -6,6 +6,7 @@ along its axis off its unloaded back-plate, so every actuator force is its axial
 k_axial = 2e4 N/m (the CBUSH of :mod:`activemirror.fem_import.sample_decks`), independent of MYSTRAN.
 """
 
+import numpy as np
 import pytest
 
 from activemirror.cli import main
@@ -74,3 +75,36 @@ def test_attitude_control_of_the_clamped_sample_deck_is_one_error(project, tmp_p
     assert main(["run", str(study), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "controller.attitude = true" in err and "no rigid rotations" in err
+
+
+@pytest.fixture(scope="module")
+def hinged(tmp_path_factory, mystran_exe):
+    """The free-free hinged sample deck (local frames) imported by `activemirror import` into ``model/``."""
+    root = tmp_path_factory.mktemp("hinged")
+    deck, comps = write_sample(sample_deck("hinged-bodies", "local"), root / "deck")
+    assert main(["import", str(deck), "--components", str(comps), "--n", "40", "--out", str(root / "model")]) == 0
+    (root / "studies").mkdir()
+    return root
+
+
+def test_the_free_free_sample_deck_runs_its_attitude_loop_on_the_modal_engine(hinged, tmp_path):
+    study = hinged / "studies" / "free.yaml"
+    study.write_text("name: free\nmodel: {path: ../model}\ncontroller: {attitude: true, noise: false}\n"
+                     "history: {kind: step, amplitude_m: 1.0e-7, steps: 1, step_s: 0.25}\n")
+    assert main(["run", str(study), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    h = read_results(tmp_path / "out" / "results" / "free.h5")["history"]
+    assert h["attitude_rad"].shape[1] == 3 and np.all(np.isfinite(h["attitude_rad"]))
+    assert np.all(np.isfinite(h["torque_nm"]))
+
+
+def test_the_guyan_path_of_a_free_model_without_bus_grid_refuses_the_attitude_loop_in_one_line(hinged, tmp_path,
+                                                                                                 capsys):
+    study = hinged / "studies" / "guyan.yaml"
+    study.write_text("name: g\nmodel: {path: ../model}\nhistory: {kind: step, amplitude_m: 1.0e-7, steps: 1, "
+                     "step_s: 0.25}\n")
+    assert main(["run", str(study), "--plant", "guyan", "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(study) in err and "controller.attitude: false" in err
+    study.write_text("name: g\nmodel: {path: ../model}\ncontroller: {attitude: false}\n"
+                     "history: {kind: step, amplitude_m: 1.0e-7, steps: 1, step_s: 0.25}\n")
+    assert main(["run", str(study), "--plant", "guyan", "--out", str(tmp_path / "out"), "--no-progress"]) == 0
