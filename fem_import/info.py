@@ -2,7 +2,9 @@
 
 The dominant component of a mode is the one holding the largest share of its kinetic energy
 T_c = Σ_{g ∈ c} m_g |φ_g|², with m_g the translational mass of grid g on the A-set mass matrix (the mean of its
-translational diagonal terms: lumped masses exactly, in any CD frame) when the folder has ``matrices.npz``. A mode is rigid when a rigid motion fits its translations (:func:`.importer.rigid_mode_count`).
+translational diagonal terms: lumped masses exactly, in any CD frame) when the folder has ``matrices.npz``; the
+component masses listed are these A-set masses (mass on SPC'd grids or dependent DOFs is not in them). A mode
+is rigid when a rigid motion fits its translations (:func:`.importer.rigid_mode_count`).
 The actuator flexibility K̄⁻¹ (study eq. (22)/(39)) should be symmetric (Maxwell–Betti) and positive definite.
 """
 
@@ -96,7 +98,7 @@ def folder_info(model_dir: Path) -> dict:
                  "inertia_about_com_kgm2": model.mass.inertia.tolist(), "principal_inertia_kgm2": values.tolist(),
                  "principal_axes": axes.T.tolist(), "mass_source": model.mass.source}
     if grid_mass is not None:
-        info["component_mass_kg"] = {name: float(grid_mass[model.grid_component == c].sum())
+        info["component_a_set_mass_kg"] = {name: float(grid_mass[model.grid_component == c].sum())
                                      for c, name in enumerate(model.component_names)}
     info |= _modes(model, grid_mass)
     info["spoint_flexibility"] = _flexibility(model)
@@ -109,9 +111,9 @@ def format_folder_info(info: dict) -> str:
     lines = [f"model {info['name']} from {info['source']} ({info['solver']}; deck {info['deck_hash'][:12]}…)",
              f"{info['n_grids']} grids, {info['n_spoints']} SPOINTs, {info['n_actuators']} actuators"
              + (f", {info['a_set_dofs']} A-set DOFs" if info["a_set_dofs"] else "")]
-    masses = info.get("component_mass_kg", {})
+    masses = info.get("component_a_set_mass_kg", {})
     for name, n in info["components"].items():
-        lines.append(f"  {name:<22}{n:6d} grids" + (f"  {masses[name]:11.5g} kg" if name in masses else ""))
+        lines.append(f"  {name:<22}{n:6d} grids" + (f"  {masses[name]:11.5g} kg on the A-set" if name in masses else ""))
     if "total_mass_kg" in info:
         lines.append(f"mass {info['total_mass_kg']:.6g} kg ({info['mass_source']}), centre of mass "
                      f"{np.round(info['center_of_mass_m'], 6).tolist()} m, principal inertias "

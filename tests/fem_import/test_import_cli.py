@@ -54,7 +54,7 @@ def test_model_info_works_on_an_imported_folder(folder, capsys):
     assert main(["model", "info", str(folder), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["total_mass_kg"] == pytest.approx(2 * MA + 2 * MB, rel=1e-6)
-    assert info["component_mass_kg"]["mirror"] == pytest.approx(2 * MA, rel=1e-12)
+    assert info["component_a_set_mass_kg"]["mirror"] == pytest.approx(2 * MA, rel=1e-12)
     assert info["n_modes"] == 4 and info["n_rigid_modes"] == 0
     assert info["spoint_flexibility"]["positive_definite"]
     assert info["spoint_flexibility"]["symmetry_error"] < 1e-6
