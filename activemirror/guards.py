@@ -4,7 +4,7 @@
 written (a probe file is created and removed, so read-only file systems are caught as well as permissions).
 :func:`check_values` checks the parsed options of a command by name: counts (:data:`COUNTS`, e.g. ``--n``)
 are whole numbers >= 1, other whole numbers >= 0, every real number finite and those of
-:data:`NON_NEGATIVE` >= 0. Each failure is a :class:`~activemirror.errors.ConfigError` of one line naming the
+:data:`NON_NEGATIVE` >= 0 (except :data:`OWN_CHECKS`, which their command checks). Each failure is a :class:`~activemirror.errors.ConfigError` of one line naming the
 option, its value and what would be right.
 """
 
@@ -17,15 +17,16 @@ from pathlib import Path
 
 from activemirror.errors import ConfigError
 
-__all__ = ["check_output_dir", "check_values", "COUNTS", "NON_NEGATIVE", "OUTPUT_DIRS"]
+__all__ = ["check_output_dir", "check_values", "COUNTS", "NON_NEGATIVE", "OUTPUT_DIRS", "OWN_CHECKS"]
 
 #: Options that count something (modes, steps, samples, processes): whole numbers >= 1.
 COUNTS = frozenset({"n", "steps", "samples", "workers", "commands", "modes", "frf_points", "max_points",
                     "stability_grid", "reference_steps", "precision_steps"})
 #: Real-valued options that may be zero but not negative.
-NON_NEGATIVE = frozenset({"max_gb", "older_than_days", "timeout", "min_duration", "step_s", "amplitude_um",
-                          "sigma", "resolution", "f_max", "f_min", "ffrf_step_s", "modes_up_to_hz", "command_hz",
-                          "stability_cutoff"})
+NON_NEGATIVE = frozenset({"max_gb", "older_than_days", "timeout", "step_s", "amplitude_um", "sigma",
+                          "resolution", "f_max", "f_min", "modes_up_to_hz", "command_hz", "stability_cutoff"})
+#: Options their command checks itself, with a message naming the setting they feed.
+OWN_CHECKS = frozenset({"ffrf_step_s", "min_duration"})
 #: Options naming an output folder, checked by :func:`check_output_dir`.
 OUTPUT_DIRS = ("out", "report")
 
@@ -84,6 +85,8 @@ def check_values(values: dict, *, outputs: bool = True) -> None:
         At the first value that breaks a rule (one line: option, value, what is allowed).
     """
     for dest, value in values.items():
+        if dest in OWN_CHECKS:
+            continue
         for item in value if isinstance(value, list | tuple) else [value]:
             _check_number(dest, item)
     if outputs:
