@@ -85,13 +85,26 @@ def check_mass(bulk, path) -> None:
     eigenvalues)."""
     if bulk.masses or getattr(bulk, "properties_mass", None) or getattr(bulk, "nsms", None):
         return
-    if any(float(getattr(m, "rho", 0.0) or 0.0) > 0.0 for m in bulk.materials.values()):
+    if getattr(bulk, "dmig", None):  # a direct matrix input may be the mass (M2GG)
         return
-    if any(float(getattr(p, "nsm", 0.0) or 0.0) != 0.0 for p in bulk.properties.values()):
+    if any(_nonzero(getattr(m, "rho", None)) for m in bulk.materials.values()):
+        return
+    if any(_nonzero(getattr(p, "nsm", None)) for p in bulk.properties.values()):
         return
     raise NastranImportError(f"{path}: the model has no mass (no CONM2/CMASS cards, no material density RHO, no "
                              "non-structural mass), so it has no normal modes; give the materials their density "
                              "or add the masses")
+
+
+def _nonzero(value) -> bool:
+    """Whether a card field (a number, None, or per-station numbers as on PBEAM) holds a non-zero value."""
+    if value is None:
+        return False
+    try:
+        values = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return bool(np.any(np.isfinite(values) & (values != 0.0)))
 
 
 def _card_name(card) -> str:
