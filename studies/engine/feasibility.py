@@ -10,7 +10,8 @@ whatever part of the controller supplies it (the static feedforward, or the PD²
 shape; if :math:`\max|p|` exceeds the position sensor's range (±0.5 mm) the loop is blind there.
 :func:`feasibility` evaluates both for a :class:`~.runner.CommandHistory`; :func:`log_feasibility` logs one
 warning per limit exceeded (naming the worst actuator, its command step and the values) and an INFO line
-otherwise.
+otherwise. :func:`loop_spectral_radius` is the linear mirror loop's largest closed-loop pole |z| on the
+modal model (:mod:`activemirror.control.analysis`), for models small enough to solve it at once.
 """
 
 from __future__ import annotations
@@ -20,9 +21,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Feasibility", "feasibility", "log_feasibility"]
+from activemirror.control.analysis import ModalPlant, spectral_radius
+
+__all__ = ["Feasibility", "feasibility", "log_feasibility", "loop_spectral_radius", "MAX_LOOP_STATES"]
 
 logger = logging.getLogger(__name__)
+
+#: Largest closed-loop state count :func:`loop_spectral_radius` solves before a run (a dense eigenvalue
+#: problem; the reference models are larger: ``activemirror margins`` analyses them on request).
+MAX_LOOP_STATES = 1200
 
 
 @dataclass(frozen=True)
@@ -119,3 +126,18 @@ def log_feasibility(check: Feasibility, name: str, spoint_ids=None) -> None:
         logger.info("%s: peak static force K̄·p %.4g N at %s (limit %s N), peak command %.4g m (sensor range %s m)",
                     name, check.peak_force_n, actuator(check.force_actuator), check.force_limit_n,
                     check.peak_command_m, check.sensor_range_m)
+
+
+def loop_spectral_radius(model, mirror, *, max_states: int = MAX_LOOP_STATES) -> tuple[float, float] | None:
+    """``(max |z|, f [Hz])`` of the closed mirror loop of ``mirror`` (MirrorController) on the modal ``model``
+    (its actuator rows and residual flexibility; modes no actuator moves are left out, their poles are the
+    attitude loop's), or None when its states would exceed ``max_states``. A radius >= 1: unstable.
+    """
+    rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
+    x = np.asarray(model.C_q[rows])
+    seen = np.abs(x).max(axis=0) > 1e-12 * max(np.abs(x).max(), np.finfo(float).tiny)
+    n_a = x.shape[0]
+    if 2 * int(seen.sum()) + 8 * n_a > max_states:
+        return None
+    plant = ModalPlant(model.omega[seen], model.zeta[seen], x[:, seen], np.array(model.D[rows, cols], float))
+    return spectral_radius(plant, mirror.config, mirror.dt, stiffness_n_per_m=mirror.stiffness)

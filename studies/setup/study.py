@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import math
 import time
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
@@ -27,7 +28,12 @@ from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.reduction.modal import find_rigid_modes, modal_model, model_grids
 from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.engine import figures, histories
-from activemirror.studies.engine.feasibility import feasibility, log_feasibility
+from activemirror.studies.engine.feasibility import (
+    MAX_LOOP_STATES,
+    feasibility,
+    log_feasibility,
+    loop_spectral_radius,
+)
 from activemirror.studies.engine.los import LineOfSight
 from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics
 from activemirror.studies.engine.modal_engine import ModalEngine
@@ -38,7 +44,7 @@ from activemirror.studies.setup.config import PLANTS, StudyConfig, check_study, 
 from activemirror.studies.setup.plants import study_plant
 from activemirror.studies.setup.stiffness_file import load_identified
 
-__all__ = ["PLANTS", "check_model_fit", "static_feasibility", "has_rigid_rotations", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
+__all__ = ["PLANTS", "check_model_fit", "static_feasibility", "loop_stability", "has_rigid_rotations", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
            "make_controllers", "with_shaping", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",
            "write_json", "TOLERANCE_M", "SATURATION_N"]
 
@@ -205,6 +211,32 @@ def static_feasibility(mirror, history: CommandHistory):
     return feasibility(history.positions_m, mirror.stiffness,
                        force_limit_n=act.saturation_n if act.saturation_n is not None else act.range_n,
                        sensor_range_m=mirror.config.sensor.range_m)
+
+
+def loop_stability(fe, reduction, mirror, name: str, model=None) -> float:
+    """The largest closed-loop pole |z| of the linear mirror loop on the modal model (``model``, else that of
+    ``fe`` with ``reduction``), logged: a WARNING when >= 1 (unstable); NaN, at INFO, when the model is too
+    large for the check (:data:`~.feasibility.MAX_LOOP_STATES`) or has no modes."""
+    if model is None:
+        if fe.modes is None or fe.influence is None or 8 * fe.actuators.count > MAX_LOOP_STATES:
+            logger.info("%s: mirror-loop stability not checked before the run (activemirror margins does)", name)
+            return math.nan
+        model = modal_model(fe, cutoff_hz=reduction.cutoff_hz, damping=reduction.damping,
+                            residualize=reduction.residualize)
+    result = loop_spectral_radius(model, mirror)
+    if result is None:
+        logger.info("%s: mirror-loop stability not checked before the run (more than %d closed-loop states; "
+                    "activemirror margins does)", name, MAX_LOOP_STATES)
+        return math.nan
+    radius, freq = result
+    if radius >= 1.0:
+        logger.warning("%s: the linear mirror loop is unstable on this model: closed-loop pole |z| = %.6f at %.1f "
+                       "Hz (controller at %.0f Hz): the run will diverge or ring at the saturation; see `activemirror "
+                       "margins`, retune (`activemirror tune-gains`) or change controller.control_hz", name, radius,
+                       freq, 1.0 / mirror.dt)
+    else:
+        logger.info("%s: mirror loop stable, largest closed-loop pole |z| = %.6f at %.1f Hz", name, radius, freq)
+    return radius
 
 
 def with_shaping(mirror, frequency_hz: float, seed: int = 0):
@@ -406,7 +438,9 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
     check = static_feasibility(mirror, history)
     if check is not None:
         log_feasibility(check, name, fe.actuators.spoint_ids)
-    attrs = {**({} if check is None else check.as_attrs()), "study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,
+    radius = loop_stability(fe, config.reduction, mirror, name, engine.model if plant == "modal" else None)
+    attrs = {**({} if check is None else check.as_attrs()), "feasibility_loop_radius": radius,
+             "study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,
              "deck_hash": fe.deck_hash, "seed_history": config.history.seed, "seed_noise": config.controller.seed,
              "control_hz": float(config.controller.control_hz), "plant_build_s": build_s,
              **({} if shaping_hz is None else {"shaping_hz": float(shaping_hz)}), **_versions(), **(attrs or {})}

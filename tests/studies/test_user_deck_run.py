@@ -108,3 +108,21 @@ def test_the_guyan_path_of_a_free_model_without_bus_grid_refuses_the_attitude_lo
     study.write_text("name: g\nmodel: {path: ../model}\ncontroller: {attitude: false}\n"
                      "history: {kind: step, amplitude_m: 1.0e-7, steps: 1, step_s: 0.25}\n")
     assert main(["run", str(study), "--plant", "guyan", "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+
+
+def test_an_unstable_mirror_loop_is_warned_before_the_run_and_grows_at_its_pole(hinged, tmp_path, caplog):
+    study = hinged / "studies" / "unstable.yaml"
+    study.write_text("name: unstable\nmodel: {path: ../model}\n"
+                     "controller: {attitude: false, noise: false, quantization: false, saturation: false}\n"
+                     "history: {kind: step, amplitude_m: 1.0e-6, steps: 4}\n")
+    with caplog.at_level("WARNING", logger="activemirror.studies.setup.study"):
+        assert main(["run", str(study), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    warnings = [r.getMessage() for r in caplog.records if "unstable" in r.getMessage()]
+    assert len(warnings) == 1 and "activemirror margins" in warnings[0]
+    results = read_results(tmp_path / "out" / "results" / "unstable.h5")
+    radius = results["attrs"]["feasibility_loop_radius"]
+    assert radius > 1.0
+    # independent of the eigenvalues: the simulated loop's settled error grows by |z| per control sample
+    err = results["steps"]["max_error_settled_m"]
+    growth_per_s = np.log(err[3] / err[2]) / 0.5
+    assert growth_per_s == pytest.approx(np.log(radius) * 4000.0, rel=0.05)  # 4000 Hz: Table 2 default

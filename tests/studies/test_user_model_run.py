@@ -246,3 +246,13 @@ def test_a_modal_engine_key_on_another_plant_is_an_error(tmp_path):
     cfg = apply_overrides(study_from_dict({"plant": "guyan"}), {"reduction.residualize": False})
     with pytest.raises(ConfigError, match="reduction.residualize = False applies to the modal engine only"):
         check_study(cfg)
+
+
+def test_a_stable_loop_is_checked_before_the_run_and_its_radius_stored(clamped, tmp_path):
+    folder, _, _ = clamped
+    cfg = study_from_dict({"model": {"path": str(folder)}, "controller": {"attitude": False, "noise": False},
+                           "history": {"steps": 1}})
+    run = simulate_study(cfg, tmp_path, progress=False)
+    radius = run.results["attrs"]["feasibility_loop_radius"]
+    assert 0.9 < radius < 1.0  # stable, and the error settles: ±200 nm at the end of the step
+    assert run.row["meets ±200 nm"]
