@@ -51,6 +51,7 @@ from activemirror.studies.setup.config import (
     check_study,
     load_study_file,
     replace_path,
+    resolve_paths,
     study_file_from_dict,
 )
 from activemirror.studies.setup.study import load_model, run_study_metrics
@@ -104,9 +105,9 @@ class SweepSummary:
 
 
 # ------------------------------------------------------------------------------------------------ the design
-def _base_study(data, variant, source: str, base_dir: Path) -> StudyConfig:
+def _base_study(data, variant, source: str, base_dir: Path, plant: str | None = None) -> StudyConfig:
     if isinstance(data, dict):
-        study = study_file_from_dict(data, source=f"{source}: study")
+        study = study_file_from_dict(data, source=f"{source}: study", base_dir=base_dir, plant=plant)
     elif isinstance(data, str):
         if data.startswith("reference:"):
             files = {p.stem: p for p in reference_study_files()}
@@ -116,7 +117,7 @@ def _base_study(data, variant, source: str, base_dir: Path) -> StudyConfig:
             path = files[stem]
         else:
             path = (base_dir / data) if not Path(data).is_absolute() else Path(data)
-        study = load_study_file(path)
+        study = load_study_file(path, plant=plant)
     else:
         raise ConfigError(f"{source}: study: expected a study file path, reference:<name> or a mapping")
     if variant is not None:
@@ -207,9 +208,9 @@ def sweep_from_dict(data, *, source: str = "<dict>", base_dir: Path = Path(),
         raise ConfigError(f"{source}: name = {name!r}: required, letters, digits, - and _ only")
     if "study" not in data:
         raise ConfigError(f"{source}: study: required (a study file, reference:<name>, or a mapping)")
-    base = _base_study(data["study"], data.get("variant"), source, base_dir)
-    base = apply_overrides(base, data.get("overrides") or {}, source=f"{source}: overrides")
     plant = data.get("plant")
+    base = _base_study(data["study"], data.get("variant"), source, base_dir, plant if isinstance(plant, str) else None)
+    base = resolve_paths(apply_overrides(base, data.get("overrides") or {}, source=f"{source}: overrides"), base_dir)
     if plant is not None:
         base = replace_path(base, "plant", plant)
     design = data.get("design")
@@ -242,7 +243,7 @@ def sweep_from_dict(data, *, source: str = "<dict>", base_dir: Path = Path(),
             raise ConfigError(f"{source}: metrics: {m!r} is not a metric; allowed: {sorted(METRICS)}")
     points, seen = [], set()
     for i, params in enumerate(values):
-        cfg = check_study(apply_overrides(base, params, source=f"{source}: design point {i}"),
+        cfg = check_study(resolve_paths(apply_overrides(base, params, source=f"{source}: design point {i}"), base_dir),
                           source=f"{source}: design point {i}")
         pid = _point_id(params, base, base.plant)
         if pid in seen:

@@ -24,6 +24,7 @@ from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.setup.config import apply_overrides, check_study, load_study_file, study_from_dict
 from activemirror.studies.setup.plants import reduced_guyan
 from activemirror.studies.setup.study import simulate_study
+from activemirror.studies.sweep import load_sweep
 
 
 def clamped_toy(n: int = 3):
@@ -256,3 +257,16 @@ def test_a_stable_loop_is_checked_before_the_run_and_its_radius_stored(clamped, 
     radius = run.results["attrs"]["feasibility_loop_radius"]
     assert 0.9 < radius < 1.0  # stable, and the error settles: ±200 nm at the end of the step
     assert run.row["meets ±200 nm"]
+
+
+def test_sweep_paths_resolve_against_the_sweep_file_and_its_plant_checks_the_study(tmp_path, monkeypatch):
+    (tmp_path / "sweeps").mkdir()
+    (tmp_path / "elsewhere").mkdir()
+    sweep = tmp_path / "sweeps" / "sweep.yaml"
+    sweep.write_text("name: w\nstudy: study.yaml\nplant: exudyn\noverrides: {model.path: ../model}\n"
+                     "design: {kind: grid, parameters: {structure.hinge_damping_ratio: [0.0, 0.1]}}\n")
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    _study(tmp_path / "sweeps", "name: s\nmodel: {path: m}\nstructure: {hinge_hz: 8.0}\n")
+    points = load_sweep(sweep).points
+    assert [p.config.model.path for p in points] == [str(tmp_path / "sweeps" / "../model")] * 2
+    assert {p.config.plant for p in points} == {"exudyn"}
