@@ -254,6 +254,19 @@ def check_study(config: StudyConfig, plant: str | None = None, *, source: str = 
     return config
 
 
+def _as_text_hint(value) -> str:
+    """A hint for text that reads as a number: YAML takes ``1e-6`` (no decimal point) as a string."""
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            return ""
+        mantissa, e, exponent = value.strip().lower().partition("e")
+        if e and "." not in mantissa:
+            return f" (YAML reads {value} as text: write {mantissa}.0e{exponent})"
+    return ""
+
+
 def _type_name(tp) -> str:
     return getattr(tp, "__name__", str(tp))
 
@@ -300,7 +313,7 @@ def _coerce(value, tp, path: str, meta: dict):
             raise ConfigError(f"{path} = {short_repr(value)}: expected an integer{unit}")
     elif tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{path} = {short_repr(value)}: expected a number{unit}")
+            raise ConfigError(f"{path} = {short_repr(value)}: expected a number{unit}{_as_text_hint(value)}")
         value = float(value)
         if not math.isfinite(value):
             raise ConfigError(f"{path} = {value!r}: expected a finite number{unit}")

@@ -270,3 +270,10 @@ def test_sweep_paths_resolve_against_the_sweep_file_and_its_plant_checks_the_stu
     points = load_sweep(sweep).points
     assert [p.config.model.path for p in points] == [str(tmp_path / "sweeps" / "../model")] * 2
     assert {p.config.plant for p in points} == {"exudyn"}
+
+
+def test_a_number_yaml_reads_as_text_is_an_error_saying_how_to_write_it(tmp_path):
+    study = _study(tmp_path, "name: s\nmodel: {preset: coarse}\nhistory: {amplitude_m: 1e-6}\n")  # YAML 1.1: text
+    with pytest.raises(ConfigError, match=r"history.amplitude_m = '1e-6': expected a number \[m\] \(YAML reads "
+                                          r"1e-6 as text: write 1.0e-6\)"):
+        load_study_file(study)
