@@ -23,7 +23,7 @@ from activemirror.control.attitude import AttitudeController
 from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import command_shaping_hz, mirror_preset, table1
 from activemirror.control.requirements import PRECISION_M
-from activemirror.errors import ConfigError
+from activemirror.errors import ConfigError, NastranImportError
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.reduction.modal import find_rigid_modes, modal_model, model_grids
 from activemirror.fem_import.reference import build_reference_model
@@ -221,8 +221,12 @@ def loop_stability(fe, reduction, mirror, name: str, model=None) -> float:
         if fe.modes is None or fe.influence is None or 8 * fe.actuators.count > MAX_LOOP_STATES:
             logger.info("%s: mirror-loop stability not checked before the run (activemirror margins does)", name)
             return math.nan
-        model = modal_model(fe, cutoff_hz=reduction.cutoff_hz, damping=reduction.damping,
-                            residualize=reduction.residualize)
+        try:
+            model = modal_model(fe, cutoff_hz=reduction.cutoff_hz, damping=reduction.damping,
+                                residualize=reduction.residualize)
+        except (ConfigError, NastranImportError) as err:
+            logger.info("%s: mirror-loop stability not checked before the run (no modal model: %s)", name, err)
+            return math.nan
     result = loop_spectral_radius(model, mirror)
     if result is None:
         logger.info("%s: mirror-loop stability not checked before the run (more than %d closed-loop states; "
