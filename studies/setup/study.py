@@ -81,8 +81,17 @@ def load_model(cfg, out_dir: Path, *, figures: bool = True, reuse: bool = False)
 
 
 def has_rigid_rotations(fe) -> bool:
-    """Whether ``fe`` floats freely: six of its FE modes are rigid-body fields (a supported model has none)."""
-    return fe.modes is not None and find_rigid_modes(fe, RIGID_TOL).size == 6
+    """Whether ``fe`` floats freely: six of its FE modes are rigid-body fields (a supported model has none).
+
+    Only the twelve modes of smallest |ω²| are tested: rigid-body modes are the lowest.
+    """
+    if fe.modes is None:
+        return False
+    m = fe.modes
+    low = np.sort(np.argsort(np.abs(m.eigenvalues), kind="stable")[:12])
+    lowest = dataclasses.replace(m, eigenvalues=m.eigenvalues[low], grid_shapes=m.grid_shapes[low],
+                                 spoint_shapes=m.spoint_shapes[low])
+    return find_rigid_modes(fe.with_(modes=lowest), RIGID_TOL).size == 6
 
 
 def check_model_fit(config: StudyConfig, fe, *, source: str = "", plant: str | None = None) -> None:
