@@ -203,7 +203,7 @@ def run_study_file(path: Path, out_dir: Path, *, models: dict, model_dir: Path, 
                    preset: str | None = None, quick: bool = False, plant: str | None = None,
                    progress: bool = True, settings: dict | None = None) -> StudyOutcome:
     """Run every variant of one study file and evaluate its checks; write ``OUT/<study>/outcome.json``."""
-    study = load_study_file(path)
+    study = load_study_file(path, plant=plant)
     _validate_checks(study, str(path))
     study_dir = Path(out_dir) / study.base.name
     outcomes = []
