@@ -152,8 +152,9 @@ def _register_control_limit(subparsers) -> None:
 
 
 def _study_case(path: Path, variant: str | None, preset: str | None):
-    """One case of a study file (``variant``, or the first) with ``preset`` applied."""
-    study = load_study_file(path)
+    """One case of a study file (``variant``, or the first) with ``preset`` applied, checked for the modal engine
+    (control-limit and tune-gains run on it whatever the file's plant key)."""
+    study = load_study_file(path, plant="modal")
     cfg = study.variants[0][1] if variant is None else study.variant(variant)
     return cfg if preset is None else apply_overrides(cfg, {"model.preset": preset})
 

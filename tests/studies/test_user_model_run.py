@@ -277,3 +277,10 @@ def test_a_number_yaml_reads_as_text_is_an_error_saying_how_to_write_it(tmp_path
     with pytest.raises(ConfigError, match=r"history.amplitude_m = '1e-6': expected a number \[m\] \(YAML reads "
                                           r"1e-6 as text: write 1.0e-6\)"):
         load_study_file(study)
+
+
+def test_control_limit_refuses_a_study_whose_keys_do_not_apply_to_the_modal_engine(tmp_path, capsys):
+    study = _study(tmp_path, "name: s\nplant: exudyn\nmodel: {preset: coarse}\nstructure: {hinge_hz: 8.0}\n")
+    assert main(["control-limit", str(study), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "structure.hinge_hz = 8.0" in err and "not 'modal'" in err
