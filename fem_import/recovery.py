@@ -1,14 +1,15 @@
 """G-set vectors from A-set vectors: the MPC and rigid-element recovery of a Nastran solution, and frames.
 
-MYSTRAN's A-set is what is left of the G-set after the multipoint constraints (``MPC``, ``RBE2``: their
-dependent DOFs form the M-set) and the single-point constraints (``SPC``, ``AUTOSPC``: the S-set, zero) are
+MYSTRAN's A-set is what is left of the G-set after the multipoint constraints (``MPC``, ``RBE2``, ``RBE3``:
+their dependent DOFs form the M-set) and the single-point constraints (``SPC``, ``AUTOSPC``: the S-set, zero) are
 eliminated. Each M-set DOF is a linear combination of other DOFs,
 
     u_m = C_mm u_m + C_ma u_a  →  u_m = (I − C_mm)⁻¹ C_ma u_a,
 
 with the MPC's first term dependent (``u_d = −Σ_{i>0} A_i u_i / A_0``) and an RBE2's dependent grids moving
 rigidly with its independent grid, ``u_dep = u_ind + θ_ind × (x_dep − x_ind)``, ``θ_dep = θ_ind`` (in basic,
-each grid's DOFs in its CD frame). Grid rows are then rotated to basic, ``u_basic = T u_cd``.
+each grid's DOFs in its CD frame), an RBE3's reference grid following the weighted least-squares rigid fit to its
+independent grids. Grid rows are then rotated to basic, ``u_basic = T u_cd``.
 :func:`g_set_recovery` builds the map once, :func:`recover` applies it to many vectors.
 """
 
@@ -63,7 +64,7 @@ def _skew(r: np.ndarray) -> np.ndarray:
 
 
 def _equations(bulk, grid_ids, spoint_ids, xyz, rot, mpc_ids) -> tuple[list, list]:
-    """(dependent row, {row: coefficient}) of every MPC term set in ``mpc_ids`` and every RBE2 (CD frames)."""
+    """(dependent row, {row: coefficient}) of every MPC term set in ``mpc_ids``, RBE2 and RBE3 (CD frames)."""
     grid_pos = {int(g): k for k, g in enumerate(grid_ids)}
     spoint_pos = {int(s): k for k, s in enumerate(spoint_ids)}
     n_g = grid_ids.size
@@ -79,9 +80,14 @@ def _equations(bulk, grid_ids, spoint_ids, xyz, rot, mpc_ids) -> tuple[list, lis
             deps.append(dep)
             rows.append({r: -a / a0 for r, a in rest})
     for eid, elem in sorted(bulk.rigid_elements.items()):
+        if elem.type == "RBE3":
+            for dep, eq in _rbe3(elem, grid_pos, xyz, rot):
+                deps.append(dep)
+                rows.append(eq)
+            continue
         if elem.type != "RBE2":
-            raise NastranImportError(f"{elem.type} {eid}: the scipy eigen route recovers MPC and RBE2 only; write "
-                                     "it as RBE2 or MPC")
+            raise NastranImportError(f"{elem.type} {eid}: the scipy eigen route recovers MPC, RBE2 and RBE3 only; "
+                                     "write it as one of them")
         ind = grid_pos[int(elem.Gn())]
         t_ind = np.kron(np.eye(2), rot[ind])
         for dep_id in elem.Gmi_node_ids:
@@ -93,6 +99,37 @@ def _equations(bulk, grid_ids, spoint_ids, xyz, rot, mpc_ids) -> tuple[list, lis
                 deps.append(6 * dep + c - 1)
                 rows.append({6 * ind + j: float(coeff[c - 1, j]) for j in range(6) if coeff[c - 1, j] != 0.0})
     return deps, rows
+
+
+def _rbe3(elem, grid_pos: dict, xyz: np.ndarray, rot: np.ndarray) -> list[tuple[int, dict]]:
+    """Equations of an RBE3: the reference grid's motion is the weighted least-squares fit of a rigid motion to
+    the listed components of the independent grids, ``u_ref = (Gᵀ W G)⁻¹ Gᵀ W u_ind``, rotational components
+    weighted by w·L², L the mean distance of the independent grids from the reference grid (MSC's rule)."""
+    if elem.Gmi_node_ids:
+        raise NastranImportError(f"RBE3 {elem.eid}: UM grids are not supported (MYSTRAN has no UM field)")
+    ref = grid_pos[int(elem.refgrid)]
+    groups = [(float(w), str(c), [int(g) for g in gs]) for w, c, gs in
+              zip(elem.weights, elem.comps, elem.Gijs_node_ids, strict=True)]
+    dist = [np.linalg.norm(xyz[grid_pos[g]] - xyz[ref]) for _, _, gs in groups for g in gs]
+    length = float(np.mean(dist)) if dist else 1.0
+    g_rows, weights, cols = [], [], []
+    for w, comps, grids in groups:
+        for g in grids:
+            k = grid_pos[g]
+            rigid = np.eye(6)
+            rigid[:3, 3:] = -_skew(xyz[k] - xyz[ref])
+            local = np.kron(np.eye(2), rot[k]).T @ rigid  # independent grid's CD components ← reference (basic)
+            for c in sorted({int(ch) for ch in comps}):
+                g_rows.append(local[c - 1])
+                weights.append(w * (length**2 if c > 3 else 1.0))
+                cols.append(6 * k + c - 1)
+    gmat, wvec = np.array(g_rows), np.array(weights)
+    fit = np.linalg.pinv(gmat.T @ (wvec[:, None] * gmat)) @ (gmat.T * wvec)  # (6, n_ind): basic ← independents
+    to_ref = np.kron(np.eye(2), rot[ref]).T @ fit  # reference grid's CD components
+    out = []
+    for c in sorted({int(ch) for ch in str(elem.refc)}):
+        out.append((6 * ref + c - 1, {col: float(v) for col, v in zip(cols, to_ref[c - 1], strict=True) if v != 0.0}))
+    return out
 
 
 def g_set_recovery(bulk, a_dofs: np.ndarray, *, grid_ids: np.ndarray, grid_xyz: np.ndarray,

@@ -10,7 +10,9 @@
   SPOINT rows equal S = n·(u_mirror − u_body) of the actuator map.
 * ``plate_py`` (free-free NX plate): six rigid-body modes, the elastic frequencies of the NX Nastran OP2 within
   the MIN4-versus-NX element difference, GPWG mass = ρ t A.
-* An unsupported free-free SOL 101 is an error naming the deck and MYSTRAN's EPSILON.
+* An ill-conditioned SOL 101 is an error naming the deck and MYSTRAN's EPSILON.
+* An RBE3's reference grid (mass with rotary inertia, rotated CD frames on the independent grids) is recovered
+  as MYSTRAN's own SOL 103 recovers it.
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ import pytest
 import scipy.linalg
 
 from activemirror.errors import NastranImportError, SolverRunError
+from activemirror.fem_import._pynastran import new_bdf
 from activemirror.fem_import.actuators import spoint_shapes_from_grids
+from activemirror.fem_import.deck import deck_text
 from activemirror.fem_import.importer import (
     a_set_modes,
     determinate_support,
@@ -197,3 +201,36 @@ def test_determinate_support_picks_one_dof_per_rigid_mode():
     rigid = np.array([[1.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     support = determinate_support(rigid, dofs, excluded=set())
     assert len(support) == 2 and (3, 1) in support
+
+
+def _rbe3_plate():
+    """A clamped 5 × 5-grid aluminium plate (half its grids in a rotated CD frame) carrying a 0.5 kg mass with
+    rotary inertia on a reference grid above it, held by an RBE3 to five plate grids (two weights)."""
+    bulk = new_bdf()
+    bulk.add_cord2r(7, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [np.cos(0.5), np.sin(0.5), 0.0])
+    for j in range(5):
+        for i in range(5):
+            bulk.add_grid(100 + 10 * j + i, [0.1 * i, 0.1 * j, 0.0], cd=7 if (i + j) % 2 else 0)
+    bulk.add_mat1(1, 7e10, None, 0.33, rho=2700.0)
+    bulk.add_pshell(1, mid1=1, t=0.002, mid2=1, mid3=1)
+    for j in range(4):
+        for i in range(4):
+            a = 100 + 10 * j + i
+            bulk.add_cquad4(1 + 4 * j + i, 1, [a, a + 1, a + 11, a + 10])
+    bulk.add_grid(900, [0.23, 0.17, 0.1])
+    bulk.add_conm2(901, 900, 0.5, I=[1e-3, 0.0, 1e-3, 0.0, 0.0, 2e-3])
+    bulk.add_rbe3(902, 900, "123456", [1.0, 2.0], ["123", "123"], [[111, 113, 131, 133], [122]])
+    bulk.add_spc1(1, "123456", [100, 104, 140, 142])
+    return bulk
+
+
+def test_rbe3_reference_grid_is_recovered_as_mystran_does(tmp_path):
+    deck = tmp_path / "rbe3_plate.bdf"
+    deck.write_text(deck_text(_rbe3_plate(), sol=103, case_control=["SPC = 1"]))
+    model = load_femodel(import_deck(deck, out_dir=tmp_path / "model", n_modes=8).model_file)
+    mystran = solve_deck(deck, sol=103, n_modes=8)
+    np.testing.assert_allclose(model.modes.frequencies_hz, mystran.modes.frequencies_hz, rtol=1e-6)
+    k = int(np.searchsorted(model.grid_ids, 900))
+    for ours, theirs in zip(model.modes.grid_shapes[:, k], mystran.modes.grid_shapes[:, k], strict=True):
+        sign = np.sign(ours @ theirs)  # the sign of a mode is free
+        np.testing.assert_allclose(ours, sign * theirs, atol=1e-4 * np.abs(theirs).max())
