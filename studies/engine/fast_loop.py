@@ -28,6 +28,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from activemirror import interrupt
 from activemirror.control.mirror import MirrorController
 from activemirror.control.shaping import profile
 from activemirror.studies.engine.modal_engine import ModalEngine
@@ -459,6 +460,7 @@ class FusedLoop:
             self.generic(k0 + a)
             if b - a > 1:
                 self._run_chunk(k0 + a + 1, b - a - 1, recorder)
+            interrupt.poll()  # a SIGINT/SIGTERM held by the runner stops the step between chunks
 
     def _buffers(self, m: int, reuse: bool) -> dict:
         """Work arrays for a chunk of ``m`` samples; reused between chunks when the recorder copies what it keeps."""
