@@ -142,7 +142,7 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
     completed = False
     # one BLAS thread: the per-sample products are small, threads only add overhead (and sweeps run in parallel)
     limits = threadpool_limits(limits=1, user_api="blas")
-    # SIGINT/SIGTERM stop at the next sample (the fused loop: the next command step); finished steps are kept
+    # SIGINT/SIGTERM stop at the next sample (the fused loop: its next chunk); finished steps are kept
     with interrupt.deferred():
         try:
             for j in range(history.n_steps):
