@@ -391,6 +391,9 @@ def import_deck(deck: str | Path, *, out_dir: str | Path, components: str | Path
     name = _safe(deck.stem)
     mats, bulk, a_run = _a_set(deck, name, timeout_s)
     modes, end = _modes(mats, bulk, geometry, cutoff_hz=cutoff_hz, n_modes=n_modes, workers=workers)
+    if modes.count == 0:
+        raise NastranImportError(f"{deck}: no mode up to {cutoff_hz:g} Hz; raise --modes-up-to-hz or ask for the "
+                                 "lowest N modes with --n N")
     influence, s_run, support, epsilon, reaction = None, None, (), math.nan, 0.0
     n_rigid = rigid_mode_count(modes, geometry["grid_xyz"])
     if geometry["spoint_ids"].size:

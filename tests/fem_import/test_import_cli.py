@@ -86,3 +86,32 @@ def test_import_from_the_users_nastran_op2(tmp_path, validation_dir, capsys):
     assert (out / "nastran" / "plate_py.op2").is_file()
     assert main(["model", "info", str(out), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["n_rigid_modes"] == 6
+
+
+@pytest.mark.parametrize("name", ["segmented-mirror", "hinged-bodies"])
+def test_the_walk_through_on_the_shipped_decks(tmp_path, capsys, name):
+    """docs/own-model.md: import with the shipped component map, then model info."""
+    from pathlib import Path
+
+    import yaml
+
+    root = Path(__file__).resolve().parents[2] / "examples" / name
+    out = tmp_path / name
+    assert main(["import", str(root / "deck.bdf"), "--components", str(root / "components.yaml"),
+                 "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["model", "info", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    names = list(yaml.safe_load((root / "components.yaml").read_text())["components"])
+    assert list(info["components"]) == names
+    assert info["n_rigid_modes"] == (6 if name == "hinged-bodies" else 0)
+    fl = info["spoint_flexibility"]
+    assert fl["positive_definite"] and fl["symmetry_error"] < 1e-5  # Maxwell–Betti, single-precision OP2
+    assert info["n_actuators"] == info["n_spoints"] and info["total_mass_kg"] > 0
+
+
+def test_a_cut_off_below_every_mode_is_one_clear_error(tmp_path, capsys):
+    deck = tmp_path / "springs.bdf"
+    deck.write_text(SPRING_DECK)
+    assert main(["import", str(deck), "--modes-up-to-hz", "0.01", "--out", str(tmp_path / "o")]) == 2
+    assert "no mode up to 0.01 Hz" in capsys.readouterr().err
