@@ -30,7 +30,8 @@ from activemirror.errors import ConfigError, NastranImportError
 from activemirror.fem_import.reduction.craig_bampton import split_components
 from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, cd_blocks, skew
 
-__all__ = ["CondensedGrids", "PreparedComponents", "regroup_components", "condense_grids", "prepare_components"]
+__all__ = ["CondensedGrids", "PreparedComponents", "regroup_components", "condense_grids", "prepare_components",
+           "prepare_user_components"]
 
 logger = logging.getLogger(__name__)
 
@@ -385,3 +386,38 @@ def _condense_dangling_dofs(fe, matrices: FEMatrices, comp: np.ndarray, actuator
                          dofs=matrices.dofs[keep])
     logger.info("condensed %d massless DOFs reached only by connectors", d.size)
     return new, actuator_map, matrices.dofs[d]
+
+
+def prepare_user_components(fe, matrices: FEMatrices) -> PreparedComponents:
+    """:func:`prepare_components` for a user's component map: the grids no component claims (those only
+    connector elements use, e.g. the inner grids of an actuator path) are condensed statically into the
+    connectors that reach them, and components left without grids (connectors) drop out.
+
+    Raises
+    ------
+    ConfigError
+        Naming the grids of no component that carry mass or are actuator grids (list them under ``grids`` of
+        the body they belong to).
+    """
+    mats = matrices.without_null_dofs()
+    present = np.unique(mats.dofs[mats.dofs[:, 1] > 0, 0])
+    loose = present[fe.grid_component[fe.grid_index(present)] < 0]
+    notes = []
+    if loose.size:
+        mass = abs(mats.mass).sum(axis=1).A1
+        heavy = [int(g) for g in loose if mass[mats.dofs[:, 0] == g].sum() > 0.0]
+        if heavy:
+            raise ConfigError(f"grids {heavy[:8]} belong to no component of the map but carry mass; list them under "
+                              "'grids' of the body they belong to")
+        if fe.actuators is not None:
+            ends = sorted(set(loose.tolist()) & set(np.r_[fe.actuators.mirror_grid_ids, fe.actuators.body_grid_ids]
+                                                    .tolist()))
+            if ends:
+                raise ConfigError(f"actuator grids {ends[:8]} belong to no component of the map; list them under "
+                                  "'grids' of their body")
+        mats = condense_grids(mats, loose, loose, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
+                              grid_rotation=fe.grid_cd_rotation).matrices
+        notes.append(f"{loose.size} massless grids of no component condensed into the connectors that reach them")
+    counts = np.bincount(fe.grid_component[fe.grid_component >= 0], minlength=len(fe.component_names))
+    groups = {name: None for name, n in zip(fe.component_names, counts, strict=True) if n == 0}
+    return prepare_components(fe, mats, groups=groups, notes=notes)

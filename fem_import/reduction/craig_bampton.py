@@ -252,11 +252,17 @@ def _component_rows(fe, matrices: FEMatrices) -> tuple[np.ndarray, tuple[str, ..
         raise NastranImportError("Craig-Bampton split: the matrix set holds actuator SPOINTs with stiffness; "
                                  "export the G-set (the SPOINT MPCs not applied) or the set with the SPOINTs "
                                  "dependent, so that every DOF belongs to a grid")
-    gi = fe.grid_index(matrices.dofs[:, 0])
+    try:
+        gi = fe.grid_index(matrices.dofs[:, 0])
+    except KeyError as err:
+        raise NastranImportError(f"Craig-Bampton split: the matrix set names points that are not grids of model "
+                                 f"{fe.name!r}: {err.args[0]}") from err
     comp = fe.grid_component[gi]
     if np.any(comp < 0):
         bad = np.unique(matrices.dofs[comp < 0, 0])[:8].tolist()
-        raise NastranImportError(f"Craig-Bampton split: grids {bad} belong to no component; assign every grid")
+        raise NastranImportError(f"Craig-Bampton split: grids {bad} belong to no component; list them under 'grids' "
+                                 "of their body, or condense those only connectors use "
+                                 "(component_prep.prepare_user_components)")
     return comp, fe.component_names
 
 
@@ -328,7 +334,7 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
     connector.eliminate_zeros()
     k_comp = (k_csr - connector).tocsr()
     rigid = rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0), grid_rotation=rot)
-    conn_dofs = _whole_blocks(mats.dofs, np.unique(connector.tocoo().row))
+    conn_dofs = _whole_blocks(mats.dofs, np.unique(connector.tocoo().row), fe)
     rows, ks, ms, bnd = [], [], [], []
     for c, name in enumerate(names):
         r = np.flatnonzero(comp == c)
@@ -395,13 +401,24 @@ def _connector_message(fe, bad) -> str:
             "coincident grids with the same CD frame")
 
 
-def _whole_blocks(dofs: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """``rows`` completed to whole translation and rotation triples per grid: a connector that acts on one
-    rotation of a grid makes all its rotations boundary DOFs (likewise translations), so the boundary does not
-    depend on the frames the grid's DOFs are written in."""
+def _whole_blocks(dofs: np.ndarray, rows: np.ndarray, fe) -> np.ndarray:
+    """``rows`` completed to whole translation and rotation triples at grids whose CD frame is not basic.
+
+    A connector that turns two rotations of a grid in basic (a bush offset from it, without rotational
+    stiffness) turns all three of its CD components in a rotated frame; taking the whole triple there keeps the
+    boundary from depending on how the frame cuts the plane of those two. Grids in basic keep the DOFs the
+    connector acts on.
+    """
+    framed = np.abs(fe.grid_cd_rotation - np.eye(3)).max(axis=(1, 2)) > 1e-12
     block = np.where(dofs[:, 1] <= 3, 0, 1)
-    touched = set(zip(dofs[rows, 0].tolist(), block[rows].tolist(), strict=True))
-    return np.flatnonzero([(int(g), int(k)) in touched for g, k in zip(dofs[:, 0], block, strict=True)])
+    grid_framed = np.zeros(dofs.shape[0], dtype=bool)
+    grid_rows = dofs[:, 1] > 0
+    grid_framed[grid_rows] = framed[fe.grid_index(dofs[grid_rows, 0])]
+    touched = {(int(g), int(k)) for g, k, f in zip(dofs[rows, 0], block[rows], grid_framed[rows], strict=True) if f}
+    whole = np.array([(int(g), int(k)) in touched for g, k in zip(dofs[:, 0], block, strict=True)], dtype=bool)
+    out = np.zeros(dofs.shape[0], dtype=bool)
+    out[rows] = True
+    return np.flatnonzero(out | whole)
 
 
 def fixed_interface_modes(kii, mii, cutoff_hz: float | None, n_modes: int | None):

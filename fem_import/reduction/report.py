@@ -35,6 +35,7 @@ from threadpoolctl import threadpool_limits
 from activemirror.atomic import atomic_write
 from activemirror.errors import ConfigError, NastranImportError
 from activemirror.fem_import.model import Influence
+from activemirror.fem_import.reduction.component_prep import prepare_user_components
 from activemirror.fem_import.reduction.craig_bampton import (
     assemble_components,
     component_models,
@@ -359,7 +360,11 @@ def mass_normalised(fe, matrices):
     if fe.modes is None or fe.modes.normalization == "mass" or matrices is None:
         return fe
     mats = matrices.without_null_dofs()
-    fe.grid_index(mats.dofs[mats.dofs[:, 1] > 0, 0])  # every matrix grid is a model grid (KeyError naming them)
+    try:
+        fe.grid_index(mats.dofs[mats.dofs[:, 1] > 0, 0])
+    except KeyError as err:
+        raise NastranImportError(f"model {fe.name!r}: the {mats.set_name}-set matrices name points that are not "
+                                 f"its grids: {err.args[0]}; use the matrices of this very deck") from err
     phi = set_rows_from_basic(fe.modes.grid_shapes, mats.dofs, fe.grid_ids, fe.grid_cd_rotation)
     mu = np.einsum("im,im->m", phi, mats.mass @ phi)
     if np.any(mu <= 0.0):
@@ -481,9 +486,12 @@ def _guyan(fe, matrices, masters, bus_grid, los_grids, reference_hz, *, flex, fu
 def _craig_bampton(fe, matrices, cb_cutoff_hz, cb_prepare, masters, bus_grid, los_grids, *, flex, full_hz, freqs,
                    acts, h_full, damping, dmodel):
     prep = cb_prepare(fe, matrices) if cb_prepare is not None else None
+    own_map = prep is None
+    if own_map and np.any(fe.grid_component < 0):
+        prep = prepare_user_components(fe, matrices)  # grids only connectors use
     fe_cb, mats = (prep.fe, prep.matrices) if prep is not None else (fe, matrices)
     split = split_components(fe_cb, mats)
-    if prep is None and len(split.names) == 1:
+    if own_map and len(split.names) == 1:
         return _one_body(fe, matrices, cb_cutoff_hz, masters, bus_grid, los_grids, flex=flex, full_hz=full_hz,
                          freqs=freqs, acts=acts, h_full=h_full, damping=damping, dmodel=dmodel)
     comps = component_models(fe_cb, mats, cutoff_hz=cb_cutoff_hz, split=split)

@@ -15,8 +15,9 @@ import pytest
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from activemirror.errors import NastranImportError
+from activemirror.errors import ConfigError, NastranImportError
 from activemirror.fem_import.actuators import read_component_map
+from activemirror.fem_import.reduction.component_prep import prepare_user_components
 from activemirror.fem_import.reduction.craig_bampton import (
     assemble_components,
     component_models,
@@ -74,9 +75,12 @@ def test_user_map_bodies_reproduce_the_full_model(assemblies, name):
         assert np.all(w2 >= ref * (1 - 1e-9))  # Rayleigh-Ritz upper bounds
         assert np.abs(w2[:4] / ref[:4] - 1.0).max() < 1e-5
         assert np.abs(w2 / ref - 1.0).max() < 1e-2
+    # the same bodies in both writings; where a bush turns two rotations of a grid in a rotated CD frame, that
+    # grid's whole rotation triple is boundary, so the higher Ritz values differ a little
     w_b = assemblies[name, "basic"][0].eigenvalues(20)[n_rigid:n_rigid + 8]
     w_l = assemblies[name, "local"][0].eigenvalues(20)[n_rigid:n_rigid + 8]
-    assert np.abs(w_l / w_b - 1.0).max() < 1e-8
+    assert np.abs(w_l[:4] / w_b[:4] - 1.0).max() < 1e-8
+    assert np.abs(w_l / w_b - 1.0).max() < 1e-5
 
 
 def _toy_with(k_extra=None, m_extra=None, drop=None):
@@ -150,3 +154,36 @@ def test_a_clamped_corner_beside_a_connector_is_no_connector_error():
     u = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz).toarray()
     flex = u @ np.linalg.solve(mats.stiffness.toarray(), u.T)
     assert np.abs(asm.static_response() - flex).max() < 1e-9 * np.abs(flex).max()
+
+
+def test_grids_only_connectors_use_are_condensed():
+    """A massless grid of no component (the sensor grid, reached by a beam and a spring only) is condensed into
+    the connectors: the assembly keeps the statics of the full K (scipy, bus clamped); one that carries mass or
+    is an actuator grid is an error naming it."""
+    toy = toy_satellite(3)
+    fe, mats = toy.fe, toy.matrices
+    sensor = 2
+    rows = np.flatnonzero(mats.dofs[:, 0] == sensor)
+    m = mats.mass.tolil()
+    m[rows, :] = 0.0
+    m[:, rows] = 0.0
+    mats = mats.with_(mass=m.tocsr())
+    comp = fe.grid_component.copy()
+    comp[fe.grid_index([sensor])] = -1
+    fe_loose = fe.with_(grid_component=comp)
+    prep = prepare_user_components(fe_loose, mats)
+    split = split_components(prep.fe, prep.matrices)
+    asm = assemble_components(prep.fe, split, component_models(prep.fe, prep.matrices, cutoff_hz=500.0, split=split))
+    assert toy.flexibility.shape == asm.static_response().shape
+    assert np.abs(asm.static_response() - toy.flexibility).max() < 1e-9 * np.abs(toy.flexibility).max()
+    with pytest.raises(NastranImportError, match=rf"grids \[{sensor}\] belong to no component; list them"):
+        split_components(fe_loose, mats)
+    with pytest.raises(ConfigError, match=rf"grids \[{sensor}\] belong to no component of the map but carry mass"):
+        prepare_user_components(fe_loose, toy.matrices)
+    body = int(fe.actuators.body_grid_ids[0])
+    comp[fe.grid_index([body])] = -1
+    rows = np.flatnonzero(mats.dofs[:, 0] == body)
+    m[rows, :] = 0.0
+    m[:, rows] = 0.0
+    with pytest.raises(ConfigError, match=rf"actuator grids \[{body}\] belong to no component"):
+        prepare_user_components(fe.with_(grid_component=comp), mats.with_(mass=m.tocsr()))

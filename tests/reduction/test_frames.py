@@ -142,9 +142,13 @@ def test_craig_bampton_in_cd_frames(toys):
     for asm, _ in out.values():
         assert np.abs(asm.static_response() - flex).max() < RTOL * np.abs(flex).max()  # boundary DOFs: exact
     w_b, w_f = out["basic"][0].eigenvalues(40), out["framed"][0].eigenvalues(40)
-    assert np.abs(w_f[6:40] / w_b[6:40] - 1.0).max() < RTOL
     full = sla.eigh(basic.matrices.stiffness.toarray(), basic.matrices.mass.toarray(), eigvals_only=True)
-    assert np.all(w_b[6:12] >= full[6:12] * (1 - 1e-9))  # Rayleigh-Ritz upper bounds of scipy's full modes
+    for w in (w_b, w_f):
+        assert np.all(w[6:40] >= full[6:40] * (1 - 1e-9))  # Rayleigh-Ritz upper bounds of scipy's full modes
+    # a grid in a rotated frame takes its whole rotation triple as boundary where a bush turns two rotations
+    # in basic, so the higher Ritz values differ a little; the lowest modes agree to round-off
+    assert np.abs(w_f[6:10] / w_b[6:10] - 1.0).max() < RTOL
+    assert np.abs(w_f[6:40] / w_b[6:40] - 1.0).max() < 1e-4
     # the bodies' bases, masses and inertias are in basic whichever frames the DOFs used
     for cb, cf in zip(out["basic"][1], out["framed"][1], strict=True):
         assert cb.total_mass == pytest.approx(cf.total_mass, rel=RTOL)
