@@ -11,7 +11,8 @@ shape; if :math:`\max|p|` exceeds the position sensor's range (±0.5 mm) the loo
 :func:`feasibility` evaluates both for a :class:`~.runner.CommandHistory`; :func:`log_feasibility` logs one
 warning per limit exceeded (naming the worst actuator, its command step and the values) and an INFO line
 otherwise. :func:`loop_spectral_radius` is the linear mirror loop's largest closed-loop pole |z| on the
-modal model (:mod:`activemirror.control.analysis`), for models small enough to solve it at once.
+modal model (:mod:`activemirror.control.analysis`), for models small enough to solve it at once;
+:func:`attitude_spectral_radius` that of the attitude PD (eq. (48)) on the rigid rotations θ̈ = J⁻¹T.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ import numpy as np
 
 from activemirror.control.analysis import ModalPlant, spectral_radius
 
-__all__ = ["Feasibility", "feasibility", "log_feasibility", "loop_spectral_radius", "MAX_LOOP_STATES"]
+__all__ = ["Feasibility", "feasibility", "log_feasibility", "loop_spectral_radius", "attitude_spectral_radius",
+           "MAX_LOOP_STATES"]
 
 logger = logging.getLogger(__name__)
 
@@ -141,3 +143,26 @@ def loop_spectral_radius(model, mirror, *, max_states: int = MAX_LOOP_STATES) ->
         return None
     plant = ModalPlant(model.omega[seen], model.zeta[seen], x[:, seen], np.array(model.D[rows, cols], float))
     return spectral_radius(plant, mirror.config, mirror.dt, stiffness_n_per_m=mirror.stiffness)
+
+
+def attitude_spectral_radius(model, attitude) -> float | None:
+    r"""Largest closed-loop pole |z| of the attitude PD of eq. (48) (``attitude``: AttitudeController; rate by
+    backward difference, torque held over its period h) on the rigid rotations of the modal ``model``,
+    :math:`\ddot\theta = G T` with :math:`G = C_\theta B_\tau` over the rigid modes (J⁻¹ about the c.g.);
+    None without rigid rotations. Per sample, with :math:`T_k = -(K_P + K_D/h)\theta_k + (K_D/h)\theta_{k-1}`:
+    :math:`\theta_{k+1} = \theta_k + h\dot\theta_k + \tfrac{h^2}{2} G T_k`,
+    :math:`\dot\theta_{k+1} = \dot\theta_k + h G T_k`.
+    """
+    rigid = np.asarray(model.rigid, bool)
+    rows, cols = model.outputs.slice("attitude"), model.inputs.slice("attitude_torque")
+    if not rigid.any() or rows.stop == rows.start:
+        return None
+    g = np.asarray(model.C_q[rows][:, rigid]) @ np.asarray(model.B[rigid][:, cols])
+    h, c = attitude.dt, attitude.config
+    d = c.kd_nm_s_per_rad / h
+    p = c.kp_nm_per_rad + d
+    eye, zero = np.eye(3), np.zeros((3, 3))
+    a = np.block([[eye - 0.5 * h * h * p * g, h * eye, 0.5 * h * h * d * g],
+                  [-h * p * g, eye, h * d * g],
+                  [eye, zero, zero]])
+    return float(np.abs(np.linalg.eigvals(a)).max())

@@ -30,6 +30,7 @@ from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.engine import figures, histories
 from activemirror.studies.engine.feasibility import (
     MAX_LOOP_STATES,
+    attitude_spectral_radius,
     feasibility,
     log_feasibility,
     loop_spectral_radius,
@@ -44,7 +45,7 @@ from activemirror.studies.setup.config import PLANTS, StudyConfig, check_study, 
 from activemirror.studies.setup.plants import study_plant
 from activemirror.studies.setup.stiffness_file import load_identified
 
-__all__ = ["PLANTS", "check_model_fit", "static_feasibility", "loop_stability", "has_rigid_rotations", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
+__all__ = ["PLANTS", "check_model_fit", "static_feasibility", "loop_stability", "attitude_stability", "has_rigid_rotations", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
            "make_controllers", "with_shaping", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",
            "write_json", "TOLERANCE_M", "SATURATION_N"]
 
@@ -252,6 +253,20 @@ def loop_stability(fe, reduction, mirror, name: str, model=None) -> float:
     return radius
 
 
+def attitude_stability(model, attitude, name: str) -> float:
+    """The attitude loop's largest closed-loop pole |z| on the rigid rotations of the modal ``model``
+    (:func:`~.feasibility.attitude_spectral_radius`), logged: a WARNING when >= 1; NaN without a model or an
+    attitude loop."""
+    radius = None if model is None or attitude is None else attitude_spectral_radius(model, attitude)
+    if radius is None:
+        return math.nan
+    if radius >= 1.0:
+        logger.warning("%s: the attitude loop (Table 1 PD at %.4g Hz) is unstable on this model's rigid rotations: "
+                       "closed-loop pole |z| = %.4g; its gains suit the reference satellite's inertia, not this "
+                       "model's (controller.attitude: false runs without it)", name, 1.0 / attitude.dt, radius)
+    return radius
+
+
 def with_shaping(mirror, frequency_hz: float, seed: int = 0):
     """A copy of ``mirror`` (MirrorController) with command and force shaping at ``frequency_hz`` [Hz].
 
@@ -452,7 +467,9 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
     if check is not None:
         log_feasibility(check, name, fe.actuators.spoint_ids)
     radius = loop_stability(fe, config.reduction, mirror, name, engine.model if plant == "modal" else None)
+    att_radius = attitude_stability(engine.model if plant == "modal" else None, attitude, name)
     attrs = {**({} if check is None else check.as_attrs()), "feasibility_loop_radius": radius,
+             "feasibility_attitude_radius": att_radius,
              "study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,
              "deck_hash": fe.deck_hash, "seed_history": config.history.seed, "seed_noise": config.controller.seed,
              "control_hz": float(config.controller.control_hz), "plant_build_s": build_s,

@@ -87,11 +87,14 @@ def hinged(tmp_path_factory, mystran_exe):
     return root
 
 
-def test_the_free_free_sample_deck_runs_its_attitude_loop_on_the_modal_engine(hinged, tmp_path):
+def test_the_free_free_sample_deck_runs_its_attitude_loop_on_the_modal_engine(hinged, tmp_path, caplog):
     study = hinged / "studies" / "free.yaml"
     study.write_text("name: free\nmodel: {path: ../model}\ncontroller: {attitude: true, noise: false}\n"
                      "history: {kind: step, amplitude_m: 1.0e-7, steps: 1, step_s: 0.25}\n")
-    assert main(["run", str(study), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    with caplog.at_level("WARNING", logger="activemirror.studies.setup.study"):
+        assert main(["run", str(study), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    # a 5 kg structure: the Table 1 gains (reference satellite inertia) cannot hold it, and the check says so
+    assert any("attitude loop" in r.getMessage() and "unstable" in r.getMessage() for r in caplog.records)
     h = read_results(tmp_path / "out" / "results" / "free.h5")["history"]
     assert h["attitude_rad"].shape[1] == 3 and np.all(np.isfinite(h["attitude_rad"]))
     assert np.all(np.isfinite(h["torque_nm"]))

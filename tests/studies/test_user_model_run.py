@@ -14,12 +14,14 @@ import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
 from activemirror.cli import main
+from activemirror.control.attitude import AttitudeController
+from activemirror.control.presets import table1
 from activemirror.errors import ConfigError
 from activemirror.fem_import.model import Modes, save_femodel
 from activemirror.fem_import.reduction.examples import toy_satellite
 from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_output_map, save_matrices
 from activemirror.fem_import.reduction.modal import modal_model
-from activemirror.studies.engine.feasibility import feasibility, log_feasibility
+from activemirror.studies.engine.feasibility import attitude_spectral_radius, feasibility, log_feasibility
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.setup.config import apply_overrides, check_study, load_study_file, study_from_dict
 from activemirror.studies.setup.plants import reduced_guyan
@@ -284,3 +286,18 @@ def test_control_limit_refuses_a_study_whose_keys_do_not_apply_to_the_modal_engi
     assert main(["control-limit", str(study), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "structure.hinge_hz = 8.0" in err and "not 'modal'" in err
+
+
+def test_attitude_loop_radius_equals_the_hand_cubic_on_the_principal_moments():
+    toy = toy_satellite(3)  # free-floating, inertia from its K and M (examples.toy_satellite)
+    t1 = table1()
+    att = AttitudeController(t1.config, t1.dt_s, np.random.default_rng(0))
+    radius = attitude_spectral_radius(modal_model(toy.fe), att)
+    # by hand, per principal axis (scalar gains decouple the axes): with c = h²/(2J), p = K_P + K_D/h, d = K_D/h,
+    # det(zI − A) = z³ + (c p − 2) z² + (1 + c p − c d) z − c d
+    h, kp, kd = t1.dt_s, t1.config.kp_nm_per_rad, t1.config.kd_nm_s_per_rad
+    d, p = kd / h, kp + kd / h
+    roots = [np.roots([1.0, c * p - 2.0, 1.0 + c * p - c * d, -c * d])
+             for c in h * h / (2.0 * np.linalg.eigvalsh(toy.fe.mass.inertia))]
+    assert radius == pytest.approx(max(np.abs(r).max() for r in roots), rel=1e-9)
+    assert radius > 1.0  # Table 1's gains, set for the reference satellite's inertia, do not hold this toy
