@@ -314,7 +314,7 @@ SIM04 = {"name": "h", "plant": "exudyn", "history": {"kind": "rigid", "amplitude
     ({"structure": {"hinge_hz": 0.1}}, r"structure.hinge_hz = 0.1: must be >= 0.5 \[Hz\]"),
     ({"structure": {"hinge_damping_ratio": 3}}, r"structure.hinge_damping_ratio = 3.0: must be <= 2.0"),
     ({"structure": {"hinge_stiffness": 1e4}}, r"unknown key structure.hinge_stiffness; allowed keys of structure: "
-                                              r"\['hinge_damping_ratio', 'hinge_hz'\]"),
+                                              r"\['hinge_damping_ratio', 'hinge_hz', 'joints'\]"),
     ({"structure": {"hinge_hz": 20.0}, "model": {"petal_hinge_hz": 12.0}},
      r"structure.hinge_hz = 20.0 and model.petal_hinge_hz = 12.0 both set the petal hinge stiffness"),
     ({"structure": {"hinge_hz": 20.0}, "model": {"hinge": "stiffened"}},
@@ -342,7 +342,7 @@ def test_sweeps_reject_unknown_or_unfit_structure_paths_and_runs_check_the_plant
 
     assert [p.config.structure.hinge_hz for p in sweep({"structure.hinge_hz": [12, 20]}).points] == [12.0, 20.0]
     with pytest.raises(ConfigError, match=r"unknown parameter path 'structure.hinge_freq_hz': 'hinge_freq_hz' is not "
-                                          r"one of \['hinge_damping_ratio', 'hinge_hz'\]"):
+                                          r"one of \['hinge_damping_ratio', 'hinge_hz', 'joints'\]"):
         sweep({"structure.hinge_freq_hz": [12]})
     with pytest.raises(ConfigError, match=r"t.yaml: design point 0: structure.hinge_hz = 12.0: .* not 'modal'"):
         sweep({"structure.hinge_hz": [12]}, plant="modal")
