@@ -30,7 +30,7 @@ import scipy.optimize
 from activemirror.control.loopsplit import LoopSplit, loop_response
 from activemirror.errors import ConfigError
 
-__all__ = ["Margins", "siso_margins", "loci_margins", "group_loop", "frequency_grid", "nyquist_winding",
+__all__ = ["Margins", "siso_margins", "loci_margins", "group_loop", "frequency_grid", "nyquist_winding", "winding_grid",
            "open_loop_unstable_poles", "least_damped_poles", "Pole", "GroupMargins", "LoopMargins",
            "loop_margins", "disk_limits"]
 
@@ -266,9 +266,9 @@ def group_loop(loop: np.ndarray, group: np.ndarray) -> np.ndarray:
     return np.linalg.inv(s[..., g[:, None], g[None, :]]) - np.eye(g.size)
 
 
-def frequency_grid(split: LoopSplit, n_base: int = 600, *, per_mode: int = 9,
+def frequency_grid(split: LoopSplit, n_base: int = 600, *, per_mode: int = 9, span: float = 6.0,
                    lowest_rad_s: float | None = None) -> np.ndarray:
-    """Frequencies [rad/s] up to ``π/Δt``: a log grid and ``per_mode`` points within ``±6 ξ ω`` of each mode."""
+    """Frequencies [rad/s] up to ``π/Δt``: a log grid and ``per_mode`` points within ``±span ξ ω`` of each mode."""
     top = split.nyquist_rad_s
     om = split.plant.omega_rad_s
     elastic = om[(om > 0) & (om < top)]
@@ -276,7 +276,7 @@ def frequency_grid(split: LoopSplit, n_base: int = 600, *, per_mode: int = 9,
     parts = [np.geomspace(lo, top, n_base)]
     if per_mode > 0 and elastic.size:
         xi = np.maximum(split.plant.damping_ratio[(om > 0) & (om < top)], 1e-6)
-        t = np.linspace(-6.0, 6.0, per_mode)
+        t = np.linspace(-span, span, per_mode)
         parts.append((elastic[:, None] * (1.0 + xi[:, None] * t[None, :])).ravel())
     w = np.unique(np.concatenate(parts))
     return w[(w >= lo) & (w <= top)]
@@ -295,15 +295,15 @@ def nyquist_winding(det_at: Callable[[np.ndarray], np.ndarray], omega_rad_s: np.
     """Counter-clockwise turns of ``det(I + L)`` around 0 as ``z`` goes once round the unit circle.
 
     ``det_at(ω)`` returns ``det(I + L(e^{jωΔt}))`` on an array; the grid must run from 0 to ``π/Δt`` (the lower
-    half circle mirrors the upper one for a real system).  Intervals whose phase step exceeds π/8 are halved,
-    up to ``max_levels`` times.  With ``N`` turns and ``P`` open-loop poles outside the circle, the closed loop
+    half circle mirrors the upper one for a real system).  Intervals whose phase step exceeds π/8 or whose
+    magnitude changes by more than a factor e^0.5 are halved, up to ``max_levels`` times.  With ``N`` turns and ``P`` open-loop poles outside the circle, the closed loop
     has ``P - N`` poles outside it.
     """
     w = np.asarray(omega_rad_s, float)
     d = np.asarray(det_at(w), complex)
     for _ in range(max_levels):
-        step = np.abs(np.angle(d[1:] / d[:-1]))
-        big = np.flatnonzero(step > math.pi / 8)
+        ratio = d[1:] / d[:-1]
+        big = np.flatnonzero((np.abs(np.angle(ratio)) > math.pi / 8) | (np.abs(np.log(np.abs(ratio))) > 0.5))
         if big.size == 0:
             break
         mid = 0.5 * (w[big] + w[big + 1])
@@ -413,11 +413,27 @@ def _loop_at(split: LoopSplit, at: str):
     return f
 
 
+def winding_grid(split: LoopSplit, omega_rad_s: np.ndarray, step: float = 0.004) -> np.ndarray:
+    """``omega_rad_s`` with 0 and a log grid of relative ``step`` up to ``π/Δt`` added [rad/s]: the grid of
+    :func:`nyquist_winding` in :func:`loop_margins`."""
+    w = np.asarray(omega_rad_s, float)
+    positive = w[w > 0]
+    n = int(math.ceil(math.log(split.nyquist_rad_s / positive[0]) / step))
+    return np.unique(np.concatenate([[0.0], w, np.geomspace(positive[0], split.nyquist_rad_s, n)]))
+
+
+def _det_chunks(eye, full, x):
+    return np.concatenate([np.linalg.det(eye + full(x[i:i + _CHUNK])) for i in range(0, x.size, _CHUNK)])
+
+
 def loop_margins(split: LoopSplit, groups: Sequence[tuple[str, Sequence[int]]] = (), *, at: str = "input",
-                 omega_rad_s: np.ndarray | None = None) -> LoopMargins:
+                 omega_rad_s: np.ndarray | None = None, winding_step: float = 0.004) -> LoopMargins:
     """Singular values, sensitivity peaks, margins per group and of the whole loop, and the Nyquist verdict.
 
     ``groups`` are ``(name, channel indices)``; ``omega_rad_s`` the grid (default :func:`frequency_grid`).
+    The winding of ``det(I + L)`` uses that grid plus a log grid of relative step ``winding_step``: a
+    closed-loop resonance narrower than the step away from the open-loop modes can hide a turn, and a
+    verdict that disagrees with the eigenvalues says so.
     """
     w = frequency_grid(split) if omega_rad_s is None else np.asarray(omega_rad_s, float)
     n = split.n_actuators
@@ -457,8 +473,9 @@ def loop_margins(split: LoopSplit, groups: Sequence[tuple[str, Sequence[int]]] =
     per = tuple(group(name, g, gloci[k], gdisk[k], lambda x, g=g: group_loop(full(x)[0], g))
                 for k, (name, g) in enumerate(gidx))
     outside, on = open_loop_unstable_poles(split)
-    winding = nyquist_winding(lambda x: np.linalg.det(eye + full(x)), np.concatenate([[0.0], w])
-                              if w[0] > 0 else w) if not on else math.nan
+    winding = math.nan
+    if not on:
+        winding = nyquist_winding(lambda x: _det_chunks(eye, full, x), winding_grid(split, w, winding_step))
     i_s, i_t = int(np.argmax(ss)), int(np.argmax(st))
     return LoopMargins(at, w, sig, ss, st, float(ss[i_s]), float(w[i_s]), float(st[i_t]), float(w[i_t]), whole, per,
                        winding, outside, on, loci, sjj)
