@@ -1,7 +1,8 @@
 """Nastran data in, a plain :class:`FEModel` out; the reduced models and the reference satellite built on it.
 
 Readers of Nastran/MYSTRAN results (OP2, OP4, F06, DMIG) and :func:`import_results` turn a deck and its results
-into an :class:`FEModel`; :func:`solve_deck` runs MYSTRAN first. :mod:`.reduction` builds the modal, Guyan and
+into an :class:`FEModel`; :func:`solve_deck` runs MYSTRAN first; :func:`import_deck` writes a complete model
+folder from a deck (:func:`import_op2` from the user's own OP2s). :mod:`.reduction` builds the modal, Guyan and
 Craig–Bampton models, :mod:`.reference` the reference LIDAR telescope satellite. pyNastran and MYSTRAN are used
 only inside this package.
 """
@@ -17,6 +18,8 @@ from activemirror.fem_import.actuators import ComponentMap, read_component_map
 from activemirror.fem_import.dmig import read_dmig
 from activemirror.fem_import.f06 import EigenvalueTable, read_f06_eigenvalues
 from activemirror.fem_import.frequencies import frequencies_of
+from activemirror.fem_import.importer import ImportFacts, import_deck, import_op2
+from activemirror.fem_import.info import folder_info
 from activemirror.fem_import.model import (
     FEMODEL_FILE,
     ActuatorMap,
@@ -63,6 +66,10 @@ __all__ = [
     "read_bulk",
     "solve_deck",
     "import_results",
+    "import_deck",
+    "import_op2",
+    "ImportFacts",
+    "folder_info",
     "MystranRun",
     "find_mystran",
     "run_mystran",
