@@ -166,3 +166,15 @@ def test_least_damped_poles_read_back_a_known_pole():
     assert poles[0].frequency_hz == pytest.approx(50.0, rel=1e-12)
     assert poles[0].damping_ratio == pytest.approx(0.01, rel=1e-10)
     assert poles[1].damping_ratio == pytest.approx(1.0)  # the real pole 0.5
+
+
+def test_common_gain_margin_is_where_the_scaled_loop_loses_stability():
+    """Scaling every PD² gain scales K(z) (the extrapolation is linear in the force history), so the common gain
+    margin of the whole loop is the factor at which a closed-loop eigenvalue reaches the unit circle."""
+    plant, cfg, dt = _mimo_plant(1, n_a=3, xi=0.005), table2(4000).config, 1 / 4000
+    split = loop_split(plant, cfg, dt)
+    lm = loop_margins(split, omega_rad_s=np.concatenate([[0.0], frequency_grid(split, 800)]))
+    g = lm.whole.common.gain_margin
+    assert g > 1.0 and lm.nyquist_stable
+    below, above = (np.abs(closed_loop_eigenvalues(plant, scale_pd2(cfg, g * f), dt)).max() for f in (1 - 1e-6, 1 + 1e-6))
+    assert below < 1.0 < above
