@@ -14,7 +14,8 @@ closed-loop eigenvalues, whose least damped ones :func:`least_damped_poles` list
 
 Parts: :class:`Margins`, :func:`siso_margins`, :func:`loci_margins`, :func:`group_loop`,
 :func:`frequency_grid`, :func:`nyquist_winding`, :func:`least_damped_poles`, :class:`GroupMargins`,
-:class:`LoopMargins`, :func:`loop_margins`.  Background: ``docs/design/loop-margins.md``.
+:class:`LoopMargins`, :func:`loop_margins`, :func:`noise_rms` (quantization as white noise ``q²/12``).
+Background: ``docs/design/loop-margins.md``.
 """
 
 from __future__ import annotations
@@ -25,12 +26,13 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.integrate
 import scipy.optimize
 
-from activemirror.control.loopsplit import LoopSplit, loop_response
+from activemirror.control.loopsplit import LoopSplit, controller_response, loop_response, plant_response
 from activemirror.errors import ConfigError
 
-__all__ = ["Margins", "siso_margins", "loci_margins", "group_loop", "frequency_grid", "nyquist_winding", "winding_grid",
+__all__ = ["noise_rms", "quantization_std", "Margins", "siso_margins", "loci_margins", "group_loop", "frequency_grid", "nyquist_winding", "winding_grid",
            "open_loop_unstable_poles", "least_damped_poles", "Pole", "GroupMargins", "LoopMargins",
            "loop_margins", "disk_limits"]
 
@@ -479,3 +481,34 @@ def loop_margins(split: LoopSplit, groups: Sequence[tuple[str, Sequence[int]]] =
     i_s, i_t = int(np.argmax(ss)), int(np.argmax(st))
     return LoopMargins(at, w, sig, ss, st, float(ss[i_s]), float(w[i_s]), float(st[i_t]), float(w[i_t]), whole, per,
                        winding, outside, on, loci, sjj)
+
+
+def quantization_std(bits: int | None, half_range: float) -> float:
+    """Standard deviation ``q / √12`` of a uniform quantization error, ``q = 2 half_range / 2^bits`` (0 without
+    quantization)."""
+    return 0.0 if bits is None else 2.0 * half_range / 2.0**bits / math.sqrt(12.0)
+
+
+def noise_rms(split: LoopSplit, omega_rad_s: np.ndarray, sensor_std_m: float, actuator_std_n: float) -> np.ndarray:
+    """RMS [m] of each actuator's true displacement under white sensor noise ``n`` (std ``sensor_std_m`` per
+    sample, on the measurement) and white force noise ``d`` (on the command), independent per channel.
+
+    ``S = -(I - P K)⁻¹ P K n + (I - P K)⁻¹ P d``; the variance is ``(1/π) ∫₀^π Σ_j |H_ij(e^{jθ})|² dθ σ²`` with
+    ``θ = ω Δt``, integrated by the trapezoidal rule on the grid ``omega_rad_s`` (from 0 to ``π/Δt``: it must
+    resolve the resonances of the closed loop).
+    """
+    w = np.asarray(omega_rad_s, float)
+    n = split.n_actuators
+    eye = np.eye(n)
+    power = np.empty((w.size, n))
+    for start in range(0, w.size, _CHUNK):
+        sl = slice(start, start + _CHUNK)
+        p = plant_response(split, w[sl])
+        k = controller_response(split, w[sl])
+        inv = np.linalg.inv(eye - p * k[:, None, :])
+        to_sensor = inv @ (p * k[:, None, :])
+        to_force = inv @ p
+        power[sl] = (sensor_std_m**2 * np.sum(np.abs(to_sensor) ** 2, axis=2)
+                     + actuator_std_n**2 * np.sum(np.abs(to_force) ** 2, axis=2))
+    theta = w * split.dt
+    return np.sqrt(scipy.integrate.trapezoid(power, theta, axis=0) / math.pi)

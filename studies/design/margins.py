@@ -5,7 +5,8 @@ The study's modal model (its reduction settings) seen at the actuators
 (:func:`~activemirror.studies.setup.study.make_controllers`: the Table 2 column or its trend, delay and
 extrapolation, filters) give the cut loop of :mod:`activemirror.control.loopsplit`; :mod:`activemirror.control.margins`
 gives the singular values, ``‖S‖∞`` and ``‖T‖∞``, the margins of the whole decentralised loop and of each
-actuator group (the central mirror, each petal) with the other loops closed, and the Nyquist verdict; the
+actuator group (the central mirror, each petal) with the other loops closed, the Nyquist verdict and the
+displacement RMS that quantization (white, ``q²/12``) and the sensor and force noise leave; the
 closed-loop eigenvalues of :func:`~activemirror.control.analysis.closed_loop_eigenvalues` give the spectral
 radius and the least damped poles.  The study's ±200 nm actuator-point requirement stays the pass/fail line
 of a design; the margins sit beside it.
@@ -39,6 +40,8 @@ from activemirror.control.margins import (
     frequency_grid,
     least_damped_poles,
     loop_margins,
+    noise_rms,
+    quantization_std,
 )
 from activemirror.errors import ConfigError
 from activemirror.fem_import.reduction.modal import modal_model
@@ -127,6 +130,8 @@ class MarginReport:
     control_hz: float
     n_modes: int
     wall_s: float
+    quantization_rms_m: float = math.nan
+    noise_rms_m: float = math.nan
 
     @property
     def nyquist_stable(self) -> bool | None:
@@ -153,6 +158,8 @@ class MarginReport:
                                 "stable": self.eigen_stable},
                 "least_damped_poles": [{"frequency_hz": p.frequency_hz, "damping_ratio": p.damping_ratio,
                                         "abs_z": abs(p.z)} for p in self.poles],
+                "quantization_rms_m": None if math.isnan(self.quantization_rms_m) else self.quantization_rms_m,
+                "noise_rms_m": None if math.isnan(self.noise_rms_m) else self.noise_rms_m,
                 "wall_s": self.wall_s}
 
 
@@ -167,11 +174,18 @@ def analyse(loop: StudyLoop, groups, settings: MarginSettings = MarginSettings()
         radius = float(np.abs(z).max())
         stable = radius < 1.0
         poles = least_damped_poles(z, loop.dt, settings.poles)
+    sensor, actuator = loop.config.sensor, loop.config.actuator
+    grid = np.concatenate([[0.0], w])
+    q_sensor, q_actuator = quantization_std(sensor.bits, sensor.range_m), quantization_std(actuator.bits,
+                                                                                        actuator.range_n)
+    quant = float(noise_rms(loop.split, grid, q_sensor, q_actuator).max()) if stable is not False else math.nan
+    noise = (float(noise_rms(loop.split, grid, math.hypot(q_sensor, sensor.noise_std_m),
+                             math.hypot(q_actuator, actuator.noise_std_n)).max()) if stable is not False else math.nan)
     wall = time.perf_counter() - start
     if stable is not None and lm.nyquist_stable is not None and stable != lm.nyquist_stable:
         logger.warning("margins: the Nyquist verdict (%s) and the eigenvalues (%s, max |z| = %.9f) disagree; the "
                        "frequency grid may miss a feature", lm.nyquist_stable, stable, radius)
-    return MarginReport(lm, radius, stable, poles, 1.0 / loop.dt, loop.plant.n_modes, wall)
+    return MarginReport(lm, radius, stable, poles, 1.0 / loop.dt, loop.plant.n_modes, wall, quant, noise)
 
 
 def _fmt(x: float, spec: str = ".3g") -> str:
@@ -190,6 +204,9 @@ def _table(report: MarginReport, name: str) -> str:
              f"eigenvalues: {verdict[report.eigen_stable]} (max |z| = {_fmt(report.spectral_radius, '.9f')}).", "",
              f"‖S‖∞ = {lm.peak_s:.4g} at {lm.peak_s_rad_s * hz:.4g} Hz, ‖T‖∞ = {lm.peak_t:.4g} at "
              f"{lm.peak_t_rad_s * hz:.4g} Hz.", "",
+             "Noise through the closed loop (white, per sample; largest RMS of a true actuator displacement): "
+             f"quantization alone (q²/12 of the A/D and D/A steps) {_fmt(report.quantization_rms_m * 1e9, '.3g')} nm, "
+             f"with the sensor and force noise {_fmt(report.noise_rms_m * 1e9, '.3g')} nm.", "",
              "Common margins: one gain or phase change in every channel of the group, the other loops closed. "
              "Disk margin: full-block bound of the group (gain range and phase it guarantees together); "
              "loop at a time: the worst single channel.", "",

@@ -32,6 +32,7 @@ from activemirror.control.margins import (
     group_loop,
     least_damped_poles,
     loop_margins,
+    noise_rms,
     nyquist_winding,
     open_loop_unstable_poles,
     siso_margins,
@@ -178,3 +179,26 @@ def test_common_gain_margin_is_where_the_scaled_loop_loses_stability():
     assert g > 1.0 and lm.nyquist_stable
     below, above = (np.abs(closed_loop_eigenvalues(plant, scale_pd2(cfg, g * f), dt)).max() for f in (1 - 1e-6, 1 + 1e-6))
     assert below < 1.0 < above
+
+
+def test_noise_rms_equals_the_discrete_lyapunov_solution():
+    """Quantization as white noise: the RMS from the frequency-domain integral equals the covariance of the
+    closed-loop state space (``scipy.linalg.solve_discrete_lyapunov``) driven by the same noises."""
+    import scipy.linalg
+
+    plant, cfg, dt = _mimo_plant(1, n_a=3, xi=0.02), table2(4000).config, 1 / 4000
+    split = loop_split(plant, cfg, dt)
+    sn, sa = 4.4e-9, 1.8e-6
+    w = np.unique(np.concatenate([[0.0], frequency_grid(split, 4000, per_mode=41), [np.pi / dt]]))
+    ours = noise_rms(split, w, sn, sa)
+    p, k = split.plant_ss(), split.controller_ss()
+    np_ = p.a.shape[0]
+    a = split_closed_loop(split)
+    # noise inputs: n enters the controller with S (u = K (S + n)); d adds to the plant input
+    b_n = np.vstack([p.b @ k.d, k.b])
+    b_d = np.vstack([p.b, np.zeros((k.a.shape[0], p.b.shape[1]))])
+    q = sn**2 * b_n @ b_n.T + sa**2 * b_d @ b_d.T
+    cov = scipy.linalg.solve_discrete_lyapunov(a, q)
+    c = np.hstack([p.c, np.zeros((p.c.shape[0], k.a.shape[0]))])
+    exact = np.sqrt(np.diag(c @ cov @ c.T))
+    assert np_ > 0 and np.allclose(ours, exact, rtol=1e-5)
