@@ -42,7 +42,8 @@ NOISE_METRICS = {
 }
 
 _FIGURES = (("shape", "commanded mirror shape"), ("response", "response"), ("step_error", "maximum error per step"),
-            ("forces", "feedforward vs PD²"), ("control_force", "control force"), ("los", "line of sight"))
+            ("forces", "feedforward vs PD²"), ("control_force", "control force"), ("los", "line of sight"),
+            ("surface", "settled mirror-surface error of the worst step, top view"))
 
 
 def format_value(value) -> str:
