@@ -445,13 +445,16 @@ def step_surfaces(model: SurfaceModel, results: dict, stiffness_n_per_m: np.ndar
 
 
 def study_surface(fe, results_file: str | Path, figures_dir: str | Path, name: str, *,
-                  wavelength_m: float = DEFAULT_WAVELENGTH_M, n_zernike: int = 15) -> SurfaceMetrics:
+                  wavelength_m: float = DEFAULT_WAVELENGTH_M, n_zernike: int = 15,
+                  vtu_dir: str | Path | None = None) -> SurfaceMetrics:
     """The settled surface error of every command step of the run in ``results_file`` (:func:`step_surfaces`):
     metrics stored in its ``surface`` group, the map of the step with the largest RMS after piston, tip and tilt written as
-    ``figures_dir/<name>_surface.png``."""
+    ``figures_dir/<name>_surface.png``; with ``vtu_dir`` also :func:`write_vtu_series` there."""
     model = surface_model(fe)
     flex = fe.actuator_flexibility()
-    _, w = step_surfaces(model, read_results(results_file), np.linalg.inv(0.5 * (flex + flex.T)))
+    t_end, w = step_surfaces(model, read_results(results_file), np.linalg.inv(0.5 * (flex + flex.T)))
+    if vtu_dir is not None:
+        write_vtu_series(model.surface, w, t_end, vtu_dir, name)
     metrics = surface_metrics(model.surface, w, wavelength_m=wavelength_m, n_zernike=n_zernike)
     write_surface_metrics(results_file, metrics)
     k = int(np.argmax(metrics.rms_ptt_removed_m))

@@ -134,6 +134,7 @@ class OutputConfig:
     decimate: int = spec(4, "samples", lo=1, hi=10000)
     wavelength_m: float = spec(1064e-9, "m", lo=1e-8, hi=1e-3,
                                doc="wavelength of the Strehl ratio of the mirror-surface metrics (1064 nm: Nd:YAG)")
+    surface_vtu: bool = spec(False, doc="also write the settled mirror surface of every step as VTU files for ParaView")
 
 
 @dataclass(frozen=True)

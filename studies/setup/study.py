@@ -397,7 +397,8 @@ def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None =
                               run.history.attitude_rad[-1] if config.controller.attitude else None)
         save_figures(run.results, run.name, out_dir / "figures", run.los, geometry)
         if has_mirror_surface(run.fe):
-            study_surface(run.fe, results_file, out_dir / "figures", run.name, wavelength_m=config.output.wavelength_m)
+            study_surface(run.fe, results_file, out_dir / "figures", run.name, wavelength_m=config.output.wavelength_m,
+                          vtu_dir=out_dir / "vtu" / run.name if config.output.surface_vtu else None)
         write_json(out_dir / f"{run.name}.json", run.row)
         marker.unlink(missing_ok=True)
     return run.row, metrics
