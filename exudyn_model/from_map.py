@@ -21,6 +21,7 @@ actuator without such a connector is a bare force pair on its two grids.
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -320,6 +321,23 @@ def _cb_basis(kc, mc, boundary, loads, cutoff_hz, n_modes, name):
     return np.hstack(cols), w2
 
 
+def _damping(k_red, m_red, zeta: float) -> np.ndarray:
+    r"""Modal damping :math:`M X\,\mathrm{diag}(2\zeta\omega)\,X^TM` of a reduced body whose mass is only
+    semi-definite (constraint modes of rotations that no mass follows): X the M-orthonormal modes with the
+    massless combinations following statically (they carry no damping)."""
+    if not zeta or not m_red.size:
+        return np.zeros_like(m_red)
+    s, v = np.linalg.eigh(0.5 * (m_red + m_red.T))
+    massive = s > 1e-10 * s.max()
+    vm, vz = v[:, massive], v[:, ~massive]
+    k = 0.5 * (k_red + k_red.T)
+    follow = -np.linalg.lstsq(vz.T @ k @ vz, vz.T @ k @ vm, rcond=1e-12)[0] if vz.size else np.zeros((0, vm.shape[1]))
+    t = vm + vz @ follow
+    w2, phi = sla.eigh(t.T @ k @ t, t.T @ m_red @ t)
+    mx = m_red @ (t @ phi)
+    return (mx * (2.0 * zeta * np.sqrt(np.maximum(w2, 0.0)))) @ mx.T
+
+
 def _flexible_body(fe, split, c, kc, loads, held, cutoff_hz, n_modes, zeta):
     """The body of component ``c`` with stiffness ``kc`` (module docstring)."""
     name, rows = split.names[c], split.rows[c]
@@ -357,7 +375,8 @@ def _flexible_body(fe, split, c, kc, loads, held, cutoff_hz, n_modes, zeta):
             grid_ids = np.r_[nodes, links[:, 0]]
             positions = np.vstack([positions, fe.grid_xyz[fe.grid_index(links[:, 0])] - origin])
             m6 = sp.block_diag([m6, sp.csr_matrix((6 * links.shape[0], 6 * links.shape[0]))]).tocsr()
-    body = _body(name, m6, psi6, k_red, m_red, positions, origin, None, grid_ids, zeta)
+    body = replace(_body(name, m6, psi6, k_red, m_red, positions, origin, None, grid_ids, 0.0),
+                   damping_reduced=_damping(k_red, m_red, zeta))
     logger.info("body %r: %d boundary DOFs, %d fixed-interface modes, %d modal coordinates%s", name, bnd.size,
                 w2.size, body.n_modes, " (held by supports)" if held else "")
     return body

@@ -9,8 +9,10 @@ from the single-DOF estimate of a rigid petal of inertia J about its hinge line:
 
 Parts: the single-DOF relations (``single_dof_*``); :class:`HingeLines` and :func:`hinge_lines` /
 :func:`hinge_lines_of` (the hinge joints of a structure); :func:`with_hinges`; :class:`HingePoint` (F, ζ) and
-:class:`HingeChange`, the picklable ``Structure -> Structure`` that a study's ``structure`` section applies
-(:func:`~.plants.structure_change_of`). The linearized hinge modes are :mod:`~activemirror.studies.whatif.hinge_whatif`.
+:class:`HingeChange`; :class:`JointChange`, the same what-if on any named joint
+(:mod:`activemirror.exudyn_model.joints`), and :class:`StructureChanges`, several in a row: the picklable
+``Structure -> Structure`` that a study's ``structure`` section applies (:func:`~.plants.structure_change_of`).
+The linearized hinge modes are :mod:`~activemirror.studies.whatif.hinge_whatif`.
 """
 
 from __future__ import annotations
@@ -22,9 +24,11 @@ from pathlib import Path
 import numpy as np
 
 from activemirror.errors import ConfigError
+from activemirror.exudyn_model.joints import joint_line, with_joint_line
 from activemirror.fem_import.reference.components import COMPONENTS_FILE, load_components
 
-__all__ = ["HingeLines", "HingePoint", "HingeChange", "hinge_lines", "hinge_lines_of", "with_hinges",
+__all__ = ["HingeLines", "HingePoint", "HingeChange", "JointChange", "StructureChanges", "PETAL_HINGES",
+           "hinge_lines", "hinge_lines_of", "with_hinges",
            "single_dof_stiffness", "single_dof_frequency", "single_dof_damping", "single_dof_damping_ratio"]
 
 logger = logging.getLogger(__name__)
@@ -171,12 +175,18 @@ def with_hinges(structure, hinges: HingeLines, stiffness_nm_per_rad: float | Non
 
 
 
+#: The name of the reference model's petal hinges in ``structure.joints``.
+PETAL_HINGES = "petal_hinges"
+
+
 @dataclass(frozen=True)
 class HingePoint:
-    """One what-if: the single-DOF target frequency F [Hz] (None: the model's hinges) and damping ratio ζ [-]."""
+    """One what-if: the single-DOF target frequency F [Hz] (None: the model's hinges) and damping ratio ζ [-];
+    or ``stiffness_scale``, a factor on the model's hinge stiffness instead of F."""
 
     stiffness_hz: float | None = None
     damping_ratio: float = 0.0
+    stiffness_scale: float | None = None
 
     def __post_init__(self):
         if self.stiffness_hz is not None and not 0.5 <= self.stiffness_hz <= 200.0:
@@ -186,7 +196,7 @@ class HingePoint:
 
     def connector(self, hinges: HingeLines) -> tuple[float, float]:
         """(k [N·m/rad], c [N·m·s/rad]) per petal hinge line."""
-        k = (hinges.stiffness_nm_per_rad if self.stiffness_hz is None
+        k = (hinges.stiffness_nm_per_rad * (self.stiffness_scale or 1.0) if self.stiffness_hz is None
              else single_dof_stiffness(self.stiffness_hz, hinges.inertia_kgm2))
         return k, single_dof_damping(self.damping_ratio, k, hinges.inertia_kgm2)
 
@@ -204,3 +214,43 @@ class HingeChange:
         hinges = hinge_lines_of(self.model_dir, structure)
         k, c = self.point.connector(hinges)
         return with_hinges(structure, hinges, k, c)
+
+
+@dataclass(frozen=True)
+class JointChange:
+    """``Structure -> Structure``: the named joint ``name`` (:func:`~activemirror.exudyn_model.joints.joint_line`)
+    at the single-DOF frequency ``stiffness_hz`` [Hz] or times ``stiffness_scale``, with the single-DOF damping
+    ratio ``damping_ratio`` of a rotational damper about its axis (picklable, for Dask workers)."""
+
+    name: str
+    stiffness_hz: float | None = None
+    stiffness_scale: float | None = None
+    damping_ratio: float = 0.0
+
+    def __call__(self, structure):
+        line = joint_line(structure, self.name)
+        if (self.stiffness_hz is not None or self.damping_ratio) and line.inertia_kgm2 is None:
+            raise ConfigError(f"structure.joints.{self.name}: the single-DOF estimate does not apply to this joint "
+                              "(it does not separate the bodies into two sides, or both sides are held); set "
+                              "stiffness_scale instead of stiffness_hz and damping_ratio")
+        if self.stiffness_hz is not None:
+            k = single_dof_stiffness(self.stiffness_hz, line.inertia_kgm2)
+        else:
+            k = line.stiffness_nm_per_rad * (self.stiffness_scale or 1.0)
+        c = single_dof_damping(self.damping_ratio, k, line.inertia_kgm2) if self.damping_ratio else 0.0
+        logger.info("joint %r: k = %.4g N·m/rad, c = %.4g N·m·s/rad about %s", self.name, k, c,
+                    np.round(line.axis, 6).tolist())
+        return with_joint_line(structure, line, k if self.stiffness_hz is not None else None, c,
+                               stiffness_scale=self.stiffness_scale)
+
+
+@dataclass(frozen=True)
+class StructureChanges:
+    """``Structure -> Structure``: the ``changes`` applied one after the other (picklable)."""
+
+    changes: tuple
+
+    def __call__(self, structure):
+        for change in self.changes:
+            structure = change(structure)
+        return structure

@@ -1,23 +1,19 @@
-"""The Exudyn plants of a built reference model for ``activemirror run --plant exudyn|guyan`` and the main job.
+"""The Exudyn plants of a model folder for ``activemirror run --plant exudyn|guyan`` and the main job.
 
-* ``exudyn``: the Exudyn FFRF system of the model in a folder written by ``activemirror model build``
-  (``femodel.h5``, ``components.h5``, ``deck/reference_modes.bdf``): one ``ObjectFFRFreducedOrder`` body per
-  Craig–Bampton component (fixed-interface modes up to ``ffrf_cutoff_hz``), the hinges and interfaces as
-  joints, the 186 stinger/bearing paths as body-fixed actuator paths
-  (:func:`~activemirror.exudyn_model.from_fe.structure_from_reference`);
+* ``exudyn``: the Exudyn FFRF system, one ``ObjectFFRFreducedOrder`` body per Craig–Bampton component: of a
+  reference model folder (``activemirror model build``: hinges and interfaces as joints, the 186 stinger paths,
+  :func:`~activemirror.exudyn_model.from_fe.structure_from_reference`), or of any model folder with a component
+  map and its A-set ``matrices.npz`` (joints from the map's connector components, actuator paths from the
+  SPOINT MPCs, supported bodies held: :func:`~activemirror.exudyn_model.from_map.structure_from_model`);
 * ``guyan``: the Guyan path (study §5, eq. (41)–(47)) of any model folder with an actuator map and its A-set
   ``matrices.npz`` — condensed on the actuator DOFs, the bus rotations and the line-of-sight grids
   (:func:`~activemirror.fem_import.reduction.guyan_model`), integrated by Exudyn (``GuyanPlant``).
 
 Both are :class:`~activemirror.plant.Plant` objects that :func:`~.runner.run_closed_loop` drives like the
-modal engine.  Their reductions need the A-set K, M of the modal deck (MYSTRAN, cached by deck hash) and are
-costly on large models, so the reduced data (the FFRF :class:`~activemirror.exudyn_model.Structure`, the
-:class:`~activemirror.fem_import.reduction.GuyanModel`) are cached under ``$ACTIVEMIRROR_CACHE/plants/`` per
-model (deck hash), reduction settings and source of the building code; the model folder is only read.
-
-The integrator step h of the Exudyn plants is the largest h that makes the control period and the
-computational delay (a fraction of the sample, §7) whole numbers of steps: h = dt/2 for Table 2's half-sample
-delay (1/8000 s at 4 kHz).
+modal engine. The reduced data are cached under ``$ACTIVEMIRROR_CACHE/plants/`` per model (deck hash, component
+map), settings and source of the building code; the model folder is only read. ``structure.*`` what-ifs
+become a ``Structure -> Structure`` (:func:`structure_change_of`). The integrator step h is the largest that
+makes the control period and the computational delay (§7) whole numbers of steps.
 """
 
 from __future__ import annotations
@@ -29,19 +25,29 @@ import tempfile
 from fractions import Fraction
 from pathlib import Path
 
+import numpy as np
+
 from activemirror.atomic import atomic_write
 from activemirror.errors import ConfigError
 from activemirror.exudyn_model import GUYAN_SETTINGS, ExudynPlant, GuyanPlant, SolverSettings
 from activemirror.exudyn_model.from_fe import structure_from_reference
+from activemirror.exudyn_model.from_map import MODEL_CUTOFF_HZ, structure_from_model
 from activemirror.fem_import.mystran import cache_root
 from activemirror.fem_import.reduction.guyan import guyan_model
 from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices
 from activemirror.fem_import.reduction.modal import model_grids
 from activemirror.fem_import.reduction.nastran import deck_matrices
 from activemirror.studies.setup.config import model_folder
-from activemirror.studies.setup.hinges import HingeChange, HingePoint
+from activemirror.studies.setup.hinges import (
+    PETAL_HINGES,
+    HingeChange,
+    HingePoint,
+    JointChange,
+    StructureChanges,
+)
 
 __all__ = ["FFRF_CUTOFF_HZ", "exudyn_plant", "integrator_step", "reduced_structure", "reduced_guyan",
+           "is_reference_folder", "MODEL_NEWTON_TOLERANCE",
            "model_dir_of", "cache_folder", "plant_data_key", "study_model_dir", "study_plant", "structure_change_of"]
 
 logger = logging.getLogger(__name__)
@@ -54,9 +60,15 @@ DEFAULT_ZETA = 0.005
 #: Largest number of integrator steps per control sample chosen automatically.
 _MAX_SUBSTEPS = 20
 #: Modules whose source enters the cache key (a change there rebuilds the cached reductions).
-_KEY_MODULES = ("exudyn_model/from_fe.py", "exudyn_model/bodies.py", "exudyn_model/bases.py",
-                "exudyn_model/structure.py", "exudyn_model/interface.py", "fem_import/reduction/craig_bampton.py",
-                "fem_import/reduction/guyan.py", "fem_import/reference/components.py")
+_KEY_MODULES = ("exudyn_model/from_fe.py", "exudyn_model/from_map.py", "exudyn_model/bodies.py",
+                "exudyn_model/bases.py", "exudyn_model/structure.py", "exudyn_model/interface.py",
+                "fem_import/reduction/craig_bampton.py", "fem_import/reduction/component_prep.py",
+                "fem_import/reduction/matrices.py", "fem_import/reduction/guyan.py",
+                "fem_import/reference/components.py")
+#: Newton setting of the FFRF plant of a user's model: one modified-Newton iteration per step on the Jacobian
+#: at rest (small motions; the absolute tolerance tuned on the reference model would not be met by its stiffer
+#: and lighter bodies and would recompute the Jacobian every step).
+MODEL_NEWTON_TOLERANCE = None
 
 
 def cache_folder() -> Path:
@@ -84,9 +96,41 @@ def _source_hash() -> str:
     return h.hexdigest()[:12]
 
 
+def _model_key(fe) -> str:
+    """Hash of what besides the deck defines the reduced plant data: the component map and the actuators."""
+    h = hashlib.sha256()
+    for a in (fe.grid_component, np.array(fe.component_names, dtype="S")):
+        h.update(np.ascontiguousarray(a).tobytes())
+    if fe.actuators is not None:
+        for a in (fe.actuators.spoint_ids, fe.actuators.mirror_grid_ids, fe.actuators.body_grid_ids,
+                  fe.actuators.axes):
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:8]
+
+
 def _cache_path(kind: str, fe, **settings) -> Path:
     tag = "-".join(f"{k}{v:g}" if isinstance(v, float) else f"{k}{v}" for k, v in sorted(settings.items()))
-    return cache_folder() / f"{kind}-{fe.deck_hash[:16]}-{tag}-{_source_hash()}.pkl"
+    return cache_folder() / f"{kind}-{fe.deck_hash[:16]}-{_model_key(fe)}-{tag}-{_source_hash()}.pkl"
+
+
+def is_reference_folder(model_dir) -> bool:
+    """Whether ``model_dir`` was written by ``activemirror model build`` (components.h5 and the modal deck)."""
+    model_dir = Path(model_dir)
+    return (model_dir / "components.h5").is_file() and (model_dir / "deck" / "reference_modes.bdf").is_file()
+
+
+def _require_map(fe, model_dir: Path) -> None:
+    """The FFRF plant of a user's model needs its component map, actuators and A-set ``matrices.npz``."""
+    if fe.actuators is None:
+        raise ConfigError(f"{model_dir / 'femodel.h5'}: model {fe.name!r} has no actuator map (SPOINTs defined by "
+                          "MPCs); the Exudyn plants drive the actuators")
+    named = np.unique(fe.grid_component[fe.grid_component >= 0])
+    if named.size < 1 or np.all(fe.grid_component < 0):
+        raise ConfigError(f"{model_dir / 'femodel.h5'}: model {fe.name!r} has no component map; the FFRF plant "
+                          "needs one (`activemirror import DECK --components MAP.yaml`), or use --plant modal or guyan")
+    if not (model_dir / MATRICES_FILE).is_file():
+        raise ConfigError(f"{model_dir}: no {MATRICES_FILE} (the A-set K and M) for the FFRF plant; "
+                          "`activemirror import` writes it into the model folder")
 
 
 def _cached(path: Path, build):
@@ -130,10 +174,16 @@ def _matrices(model_dir: Path, work: Path):
     return deck_matrices(model_dir / "deck" / "reference_modes.bdf", work)
 
 
-def reduced_structure(fe, model_dir, *, cutoff_hz: float = FFRF_CUTOFF_HZ, zeta: float = DEFAULT_ZETA):
-    """The FFRF :class:`~activemirror.exudyn_model.Structure` of the reference model in ``model_dir``, body-fixed
-    actuator axes, cached (module docstring)."""
+def reduced_structure(fe, model_dir, *, cutoff_hz: float | None = None, zeta: float = DEFAULT_ZETA):
+    """The FFRF :class:`~activemirror.exudyn_model.Structure` of the model in ``model_dir``, body-fixed actuator
+    axes, cached (module docstring). ``cutoff_hz``: fixed-interface modes per body [Hz] (default
+    :data:`FFRF_CUTOFF_HZ` on a reference model, whose bodies are then interface-reduced, and
+    :data:`~activemirror.exudyn_model.from_map.MODEL_CUTOFF_HZ` on a user's model)."""
     model_dir = Path(model_dir)
+    if not is_reference_folder(model_dir):
+        return _model_structure(fe, model_dir, cutoff_hz=MODEL_CUTOFF_HZ if cutoff_hz is None else cutoff_hz,
+                                zeta=zeta)
+    cutoff_hz = FFRF_CUTOFF_HZ if cutoff_hz is None else cutoff_hz
     _require_reference(model_dir)
     path = _cache_path("ffrf", fe, cutoff=float(cutoff_hz), zeta=float(zeta))
 
@@ -144,6 +194,19 @@ def reduced_structure(fe, model_dir, *, cutoff_hz: float = FFRF_CUTOFF_HZ, zeta:
 
     st = _cached(path, build)
     return st.with_(actuators=st.actuators.with_(formulation="body"))
+
+
+def _model_structure(fe, model_dir: Path, *, cutoff_hz: float, zeta: float):
+    """The FFRF structure of a user's model folder (component map, actuators, ``matrices.npz``), cached."""
+    _require_map(fe, model_dir)
+    path = _cache_path("ffrf-map", fe, cutoff=float(cutoff_hz), zeta=float(zeta))
+
+    def build():
+        _, los = model_grids(fe, None, None)
+        return structure_from_model(fe, load_matrices(model_dir / MATRICES_FILE), cutoff_hz=cutoff_hz, zeta=zeta,
+                                    los_grids=los)
+
+    return _cached(path, build)
 
 
 def reduced_guyan(fe, model_dir, *, damping: float = DEFAULT_ZETA):
@@ -179,7 +242,7 @@ def integrator_step(control_dt_s: float, delay_fraction: float) -> float:
 
 
 def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fraction: float,
-                 ffrf_cutoff_hz: float = FFRF_CUTOFF_HZ, zeta: float = DEFAULT_ZETA, structure_change=None):
+                 ffrf_cutoff_hz: float | None = None, zeta: float = DEFAULT_ZETA, structure_change=None):
     """The ``"exudyn"`` (FFRF) or ``"guyan"`` plant of the reference model in ``model_dir`` (module docstring).
 
     Parameters
@@ -193,8 +256,8 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
         Mirror control period [s].
     delay_fraction : float
         Computational delay as a fraction of the sample (§7).
-    ffrf_cutoff_hz : float
-        Fixed-interface modes per FFRF body [Hz].
+    ffrf_cutoff_hz : float, optional
+        Fixed-interface modes per FFRF body [Hz] (default: :func:`reduced_structure`'s).
     zeta : float
         Damping ratio (FFRF body modes; Guyan path at 500 Hz, stiffness-proportional).
     structure_change : callable, optional
@@ -213,7 +276,9 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
         st = reduced_structure(fe, model_dir, cutoff_hz=ffrf_cutoff_hz, zeta=zeta)
         if structure_change is not None:
             st = structure_change(st)
-        plant = ExudynPlant(st, SolverSettings(step_s=h))
+        settings = SolverSettings(step_s=h) if is_reference_folder(model_dir) else \
+            SolverSettings(step_s=h, newton_tolerance=MODEL_NEWTON_TOLERANCE)
+        plant = ExudynPlant(st, settings)
         logger.info("Exudyn FFRF plant: %d bodies, %d modal coordinates, %d ODE2 coordinates, h = %.3g s",
                     len(st.bodies), sum(getattr(b, "n_modes", 0) for b in st.bodies),
                     plant.mbs.systemData.ODE2Size(), h)
@@ -239,12 +304,42 @@ def study_model_dir(model_cfg, base_dir) -> Path:
 
 
 def structure_change_of(structure_cfg, model_dir):
-    """The ``structure_change`` of a :class:`~.config.StructureConfig` for the reference model in ``model_dir``:
-    a :class:`~.hinges.HingeChange` (petal hinges at the single-DOF frequency and damping ratio), or None
-    when it sets nothing."""
+    """The ``structure_change`` of a :class:`~.config.StructureConfig` for the model in ``model_dir``, or None when
+    it sets nothing: the reference model's petal hinges (``hinge_hz``, ``hinge_damping_ratio`` or
+    ``joints.petal_hinges``: a :class:`~.hinges.HingeChange`) and any named joint (``joints.NAME``: a
+    :class:`~.hinges.JointChange`), applied in that order.
+
+    Raises
+    ------
+    ConfigError
+        For petal-hinge keys on a model that is not a reference model, or the petal hinges set twice.
+    """
     if not structure_cfg.changed:
         return None
-    return HingeChange(HingePoint(structure_cfg.hinge_hz, structure_cfg.hinge_damping_ratio), str(model_dir))
+    reference = is_reference_folder(model_dir)
+    hinge = structure_cfg.hinge_hz is not None or structure_cfg.hinge_damping_ratio != 0.0
+    petal = structure_cfg.joint(PETAL_HINGES)
+    if (hinge or petal is not None) and not reference:
+        key = "structure.hinge_hz" if structure_cfg.hinge_hz is not None else (
+            "structure.hinge_damping_ratio" if hinge else f"structure.joints.{PETAL_HINGES}")
+        raise ConfigError(f"{key}: the petal hinges are the reference model's; {model_dir} is a user's model "
+                          "folder, whose joints are its connector components (structure.joints.NAME)")
+    if hinge and petal is not None:
+        raise ConfigError(f"structure.hinge_hz / hinge_damping_ratio and structure.joints.{PETAL_HINGES} both set "
+                          "the petal hinges; give one")
+    changes = []
+    if hinge:
+        changes.append(HingeChange(HingePoint(structure_cfg.hinge_hz, structure_cfg.hinge_damping_ratio),
+                                   str(model_dir)))
+    for name, joint in structure_cfg.joints:
+        if not joint.changed:
+            continue
+        if name == PETAL_HINGES and reference:
+            changes.append(HingeChange(HingePoint(joint.stiffness_hz, joint.damping_ratio, joint.stiffness_scale),
+                                       str(model_dir)))
+        else:
+            changes.append(JointChange(name, joint.stiffness_hz, joint.stiffness_scale, joint.damping_ratio))
+    return changes[0] if len(changes) == 1 else StructureChanges(tuple(changes))
 
 
 def study_plant(kind: str, fe, config, base_dir, *, structure_change=None):
