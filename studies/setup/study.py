@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import math
 import time
 from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
@@ -23,18 +22,12 @@ from activemirror.control.attitude import AttitudeController
 from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import command_shaping_hz, mirror_preset, table1
 from activemirror.control.requirements import PRECISION_M
-from activemirror.errors import ConfigError, NastranImportError
+from activemirror.errors import ConfigError
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
-from activemirror.fem_import.reduction.modal import find_rigid_modes, modal_model, model_grids
+from activemirror.fem_import.reduction.modal import modal_model, model_grids
 from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.engine import figures, histories
-from activemirror.studies.engine.feasibility import (
-    MAX_LOOP_STATES,
-    attitude_spectral_radius,
-    feasibility,
-    log_feasibility,
-    loop_spectral_radius,
-)
+from activemirror.studies.engine.feasibility import log_feasibility
 from activemirror.studies.engine.los import LineOfSight
 from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics
 from activemirror.studies.engine.modal_engine import ModalEngine
@@ -43,9 +36,15 @@ from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 from activemirror.studies.engine.surface import has_mirror_surface, study_surface
 from activemirror.studies.setup.config import PLANTS, StudyConfig, check_study, model_folder
 from activemirror.studies.setup.plants import study_plant
+from activemirror.studies.setup.preflight import (
+    attitude_stability,
+    check_model_fit,
+    loop_stability,
+    static_feasibility,
+)
 from activemirror.studies.setup.stiffness_file import load_identified
 
-__all__ = ["PLANTS", "check_model_fit", "static_feasibility", "loop_stability", "attitude_stability", "has_rigid_rotations", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
+__all__ = ["PLANTS", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
            "make_controllers", "with_shaping", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",
            "write_json", "TOLERANCE_M", "SATURATION_N"]
 
@@ -53,10 +52,6 @@ logger = logging.getLogger(__name__)
 
 TOLERANCE_M = PRECISION_M  # study §11: ±200 nm at the end of each command step
 SATURATION_N = 0.2  # Table 3
-#: Relative residual below which an FE mode counts as a rigid-body field (the modal model's default).
-RIGID_TOL = 1e-4
-
-
 def load_model(cfg, out_dir: Path, *, figures: bool = True, reuse: bool = False):
     """The FE model of a study: a saved ``femodel.h5`` (``model.path``: the file or its folder) or the reference
     preset built (or reused) under :func:`model_folder` (``figures``: also the model's PNG/VTU figures on a fresh build).
@@ -79,47 +74,6 @@ def load_model(cfg, out_dir: Path, *, figures: bool = True, reuse: bool = False)
     path = build_reference_model(cfg.preset, hinge=cfg.hinge, petal_hinge_hz=cfg.petal_hinge_hz,
                                  out_dir=folder, figures=figures)
     return load_femodel(path)
-
-
-def has_rigid_rotations(fe) -> bool:
-    """Whether ``fe`` floats freely: six of its FE modes are rigid-body fields (a supported model has none).
-
-    Only the twelve modes of smallest |ω²| are tested: rigid-body modes are the lowest.
-    """
-    if fe.modes is None:
-        return False
-    m = fe.modes
-    low = np.sort(np.argsort(np.abs(m.eigenvalues), kind="stable")[:12])
-    lowest = dataclasses.replace(m, eigenvalues=m.eigenvalues[low], grid_shapes=m.grid_shapes[low],
-                                 spoint_shapes=m.spoint_shapes[low])
-    return find_rigid_modes(fe.with_(modes=lowest), RIGID_TOL).size == 6
-
-
-def check_model_fit(config: StudyConfig, fe, *, source: str = "", plant: str | None = None) -> None:
-    """Raise if ``config`` asks for what model ``fe`` does not have: an attitude loop or commanded attitude
-    (``controller.attitude``, ``history.attitude_rad``) on a model without rigid rotations (a supported one),
-    or an attitude loop on the Guyan path of a model without a bus grid (``plant``, default ``config.plant``).
-
-    Raises
-    ------
-    ConfigError
-        Naming ``source`` (the study file), the key and the setting that would fit.
-    """
-    where = f"{source}: " if source else ""
-    if has_rigid_rotations(fe):
-        if (plant or config.plant) == "guyan" and config.controller.attitude and model_grids(fe, None, None)[0] is None:
-            raise ConfigError(f"{where}controller.attitude = true: the Guyan path measures the attitude at the "
-                              f"model's bus grid, and model {fe.name!r} names none; set controller.attitude: false, "
-                              "or run the plant 'modal' (the mean-axis rigid rotation)")
-        return
-    what = f"model {fe.name!r}{f' ({config.model.path})' if config.model.path else ''} has no rigid rotations " \
-           "(a supported model)"
-    if config.controller.attitude:
-        raise ConfigError(f"{where}controller.attitude = true: {what}, so there is no attitude to control; set "
-                          "controller.attitude: false")
-    if any(config.history.attitude_rad):
-        raise ConfigError(f"{where}history.attitude_rad = {list(config.history.attitude_rad)}: {what}; leave it at "
-                          "[0, 0, 0]")
 
 
 def make_history(cfg, fe, model=None) -> CommandHistory:
@@ -211,62 +165,6 @@ def make_controllers(cfg, fe, step_s: float, *, shaping_hz: float | None = None)
     return mirror, attitude
 
 
-def static_feasibility(mirror, history: CommandHistory):
-    """The :func:`~.feasibility.feasibility` of ``history``'s commands for ``mirror`` (MirrorController): its K̄
-    against its actuator's saturation (the D/A range when saturation is off) and its sensor's range; None
-    without a stiffness."""
-    if mirror.stiffness is None:
-        return None
-    act = mirror.config.actuator
-    return feasibility(history.positions_m, mirror.stiffness,
-                       force_limit_n=act.saturation_n if act.saturation_n is not None else act.range_n,
-                       sensor_range_m=mirror.config.sensor.range_m)
-
-
-def loop_stability(fe, reduction, mirror, name: str, model=None) -> float:
-    """The largest closed-loop pole |z| of the linear mirror loop on the modal model (``model``, else that of
-    ``fe`` with ``reduction``), logged: a WARNING when >= 1 (unstable); NaN, at INFO, when the model is too
-    large for the check (:data:`~.feasibility.MAX_LOOP_STATES`) or has no modes."""
-    if model is None:
-        if fe.modes is None or fe.influence is None or 8 * fe.actuators.count > MAX_LOOP_STATES:
-            logger.info("%s: mirror-loop stability not checked before the run (activemirror margins does)", name)
-            return math.nan
-        try:
-            model = modal_model(fe, cutoff_hz=reduction.cutoff_hz, damping=reduction.damping,
-                                residualize=reduction.residualize)
-        except (ConfigError, NastranImportError) as err:
-            logger.info("%s: mirror-loop stability not checked before the run (no modal model: %s)", name, err)
-            return math.nan
-    result = loop_spectral_radius(model, mirror)
-    if result is None:
-        logger.info("%s: mirror-loop stability not checked before the run (more than %d closed-loop states; "
-                    "activemirror margins does)", name, MAX_LOOP_STATES)
-        return math.nan
-    radius, freq = result
-    if radius >= 1.0:
-        logger.warning("%s: the linear mirror loop is unstable on this model: closed-loop pole |z| = %.6f at %.1f "
-                       "Hz (controller at %.0f Hz): the run will diverge or ring at the saturation; see `activemirror "
-                       "margins`, retune (`activemirror tune-gains`) or change controller.control_hz", name, radius,
-                       freq, 1.0 / mirror.dt)
-    else:
-        logger.info("%s: mirror loop stable, largest closed-loop pole |z| = %.6f at %.1f Hz", name, radius, freq)
-    return radius
-
-
-def attitude_stability(model, attitude, name: str) -> float:
-    """The attitude loop's largest closed-loop pole |z| on the rigid rotations of the modal ``model``
-    (:func:`~.feasibility.attitude_spectral_radius`), logged: a WARNING when >= 1; NaN without a model or an
-    attitude loop."""
-    radius = None if model is None or attitude is None else attitude_spectral_radius(model, attitude)
-    if radius is None:
-        return math.nan
-    if radius >= 1.0:
-        logger.warning("%s: the attitude loop (Table 1 PD at %.4g Hz) is unstable on this model's rigid rotations: "
-                       "closed-loop pole |z| = %.4g; its gains suit the reference satellite's inertia, not this "
-                       "model's (controller.attitude: false runs without it)", name, 1.0 / attitude.dt, radius)
-    return radius
-
-
 def with_shaping(mirror, frequency_hz: float, seed: int = 0):
     """A copy of ``mirror`` (MirrorController) with command and force shaping at ``frequency_hz`` [Hz].
 
@@ -356,7 +254,7 @@ def run_study(config: StudyConfig, out_dir: Path, *, plant: str | None = None, f
 
     ``plant`` overrides ``config.plant``; the reference model is built (or reused) under ``model_dir``
     (default ``out_dir``) unless ``fe`` is given; ``source`` (the study file) prefixes the errors of
-    :func:`check_model_fit`.
+    :func:`~.preflight.check_model_fit`.
     """
     return run_study_metrics(config, out_dir, plant=plant, fe=fe, progress=progress, model_dir=model_dir,
                              source=source)[0]
@@ -375,7 +273,7 @@ def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None =
     ------
     ConfigError
         If the study does not fit ``plant`` (:func:`~.config.check_study`) or the model
-        (:func:`check_model_fit`), or ``structure_change`` is given for another plant than ``exudyn``.
+        (:func:`~.preflight.check_model_fit`), or ``structure_change`` is given for another plant than ``exudyn``.
     """
     out_dir = Path(out_dir)
     name = results_name(config, plant)
