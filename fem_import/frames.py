@@ -9,13 +9,16 @@ functions and matrix DOFs of a grid are in its CD frame; :func:`frame_rotation` 
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
 
 from activemirror.errors import NastranImportError
 
-__all__ = ["frame_rotation", "frame_coordinates", "coord_rotation"]
+__all__ = ["frame_rotation", "frame_coordinates", "coord_rotation", "below_spherical_equator"]
+
+logger = logging.getLogger(__name__)
 
 
 def frame_rotation(kind: str, axes: np.ndarray, origin: np.ndarray, xyz_basic) -> np.ndarray:
@@ -78,3 +81,23 @@ def coord_rotation(coord, xyz_basic) -> np.ndarray:
     """T of a pyNastran coordinate card (CORD1x/CORD2x, cross-referenced) at ``xyz_basic``."""
     beta = np.asarray(coord.beta(), dtype=float)  # rows: the frame's rectangular axes in basic
     return frame_rotation(coord.Type, beta.T, np.asarray(coord.origin, dtype=float), xyz_basic)
+
+
+def below_spherical_equator(bulk) -> list[int]:
+    """Grids of ``bulk`` whose CD frame is spherical and which lie below its xy plane (θ > 90°).
+
+    MYSTRAN 18 writes the results of such grids in another basis than Nastran's spherical convention
+    (``docs/design/fem_import.md``, "Frames"); a warning names them.
+    """
+    out = []
+    for nid, node in sorted(bulk.nodes.items()):
+        coord = bulk.coords.get(node.cd) if node.cd else None
+        if coord is not None and coord.Type == "S":
+            p = np.asarray(coord.beta(), float) @ (np.asarray(node.get_position(), float) - np.asarray(coord.origin))
+            if p[2] < 0.0:
+                out.append(int(nid))
+    if out:
+        logger.warning("grids %s have a spherical CD frame and lie below its xy plane (theta > 90 deg): MYSTRAN 18 "
+                       "writes their results in another basis than Nastran's; give them a frame with them above it",
+                       out[:10])
+    return out

@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from activemirror.fem_import._pynastran import new_bdf
-from activemirror.fem_import.frames import coord_rotation, frame_coordinates, frame_rotation
+from activemirror.fem_import.frames import (
+    below_spherical_equator,
+    coord_rotation,
+    frame_coordinates,
+    frame_rotation,
+)
 
 
 @pytest.fixture(scope="module")
@@ -46,3 +51,15 @@ def test_points_on_an_axis_are_refused():
         frame_rotation("C", np.eye(3), np.zeros(3), [0.0, 0.0, 2.0])
     with pytest.raises(ValueError, match="on the polar axis of a spherical frame"):
         frame_rotation("S", np.eye(3), np.zeros(3), [0.0, 0.0, -1.0])
+
+
+def test_spherical_cd_grids_below_the_frame_plane_are_named(caplog):
+    bulk = new_bdf()
+    bulk.add_cord2s(3, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+    bulk.add_grid(1, [1.0, 0.5, 0.4], cd=3)
+    bulk.add_grid(2, [1.0, 0.5, -0.4], cd=3)
+    bulk.add_grid(3, [1.0, 0.5, -0.4])
+    bulk.cross_reference()
+    with caplog.at_level("WARNING", logger="activemirror.fem_import.frames"):
+        assert below_spherical_equator(bulk) == [2]
+    assert "grids [2] have a spherical CD frame and lie below its xy plane" in caplog.text
