@@ -42,6 +42,9 @@ PLANTS = ("modal", "exudyn", "guyan")
 PATH_KEYS = ("model.path", "controller.stiffness")
 #: Keys of the modal engine's reduction, which the Exudyn plants do not use (``reduction.damping`` they do).
 MODAL_ONLY_KEYS = ("reduction.cutoff_hz", "reduction.residualize")
+#: History keys of one kind of history only (key → the kinds that use it).
+HISTORY_KIND_KEYS = {"history.group": ("chess_square",), "history.cell_m": ("chess_square",),
+                     "history.tip_tilt": ("rigid",), "history.deformation_fraction": ("rigid_plus_deformation",)}
 #: Keys of the reference model that do not apply to a user's model (``model.path``).
 REFERENCE_MODEL_KEYS = ("preset", "hinge", "petal_hinge_hz")
 
@@ -594,8 +597,9 @@ def _given_keys(data, variant: str) -> list[str]:
 
 def _keys_that_do_not_apply(data, variants, source: str, plant: str | None) -> None:
     """Raise for a key given in the file that its case ignores: a reference-model key
-    (:data:`REFERENCE_MODEL_KEYS`) beside ``model.path``, a modal-engine key (:data:`MODAL_ONLY_KEYS`) on
-    another plant (``plant``, else the case's plant key)."""
+    (:data:`REFERENCE_MODEL_KEYS`) beside ``model.path``, a history key of another kind
+    (:data:`HISTORY_KIND_KEYS`), a modal-engine key (:data:`MODAL_ONLY_KEYS`) on another plant (``plant``, else
+    the case's plant key)."""
     for vname, cfg in variants:
         given = _given_keys(data, vname)
         where = f"{source}: variants.{vname}" if vname else source
@@ -604,6 +608,10 @@ def _keys_that_do_not_apply(data, variants, source: str, plant: str | None) -> N
             raise ConfigError(f"{where}: {wrong[0]} does not apply beside model.path = {cfg.model.path!r} (a user's "
                               f"model is used as it is; {', '.join(REFERENCE_MODEL_KEYS)} choose the reference "
                               "model): remove it")
+        wrong = [k for k in given if k in HISTORY_KIND_KEYS and cfg.history.kind not in HISTORY_KIND_KEYS[k]]
+        if wrong:
+            raise ConfigError(f"{where}: {wrong[0]} applies to history.kind {' or '.join(HISTORY_KIND_KEYS[wrong[0]])} "
+                              f"only, not {cfg.history.kind!r}: remove it")
         used = plant or cfg.plant
         wrong = [k for k in given if k in MODAL_ONLY_KEYS]
         if used != "modal" and wrong:

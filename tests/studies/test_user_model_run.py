@@ -23,6 +23,7 @@ from activemirror.fem_import.reduction.matrices import FEMatrices, actuator_outp
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.studies.engine.feasibility import attitude_spectral_radius, feasibility, log_feasibility
 from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.setup.catalogue import reference_study_files
 from activemirror.studies.setup.config import apply_overrides, check_study, load_study_file, study_from_dict
 from activemirror.studies.setup.plants import reduced_guyan
 from activemirror.studies.setup.study import simulate_study
@@ -301,3 +302,15 @@ def test_attitude_loop_radius_equals_the_hand_cubic_on_the_principal_moments():
              for c in h * h / (2.0 * np.linalg.eigvalsh(toy.fe.mass.inertia))]
     assert radius == pytest.approx(max(np.abs(r).max() for r in roots), rel=1e-9)
     assert radius > 1.0  # Table 1's gains, set for the reference satellite's inertia, do not hold this toy
+
+
+def test_a_history_key_of_another_kind_is_an_error(tmp_path):
+    study = _study(tmp_path, "name: s\nmodel: {preset: coarse}\nhistory: {kind: step, group: 2}\n")
+    with pytest.raises(ConfigError, match="history.group applies to history.kind chess_square only, not 'step'"):
+        load_study_file(study)
+    variant = _study(tmp_path, "name: s\nmodel: {preset: coarse}\nhistory: {kind: rigid, tip_tilt: true}\n"
+                     "variants:\n  deform: {history.kind: rigid_plus_deformation}\n")
+    with pytest.raises(ConfigError, match=r"variants.deform: history.tip_tilt applies to history.kind rigid only"):
+        load_study_file(variant)
+    for path in reference_study_files():  # the shipped study files give only the keys their kind uses
+        load_study_file(path)
