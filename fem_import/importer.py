@@ -390,7 +390,10 @@ def import_deck(deck: str | Path, *, out_dir: str | Path, components: str | Path
     geometry = model_geometry(read_bulk(deck), components=cmap)
     name = _safe(deck.stem)
     mats, bulk, a_run = _a_set(deck, name, timeout_s)
-    modes, end = _modes(mats, bulk, geometry, cutoff_hz=cutoff_hz, n_modes=n_modes, workers=workers)
+    try:
+        modes, end = _modes(mats, bulk, geometry, cutoff_hz=cutoff_hz, n_modes=n_modes, workers=workers)
+    except NastranImportError as err:  # the recovery names the card, the deck is added here
+        raise NastranImportError(f"{deck}: {err}") from err
     if modes.count == 0:
         raise NastranImportError(f"{deck}: no mode up to {cutoff_hz:g} Hz; raise --modes-up-to-hz or ask for the "
                                  "lowest N modes with --n N")

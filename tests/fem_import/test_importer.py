@@ -234,3 +234,23 @@ def test_rbe3_reference_grid_is_recovered_as_mystran_does(tmp_path):
     for ours, theirs in zip(model.modes.grid_shapes[:, k], mystran.modes.grid_shapes[:, k], strict=True):
         sign = np.sign(ours @ theirs)  # the sign of a mode is free
         np.testing.assert_allclose(ours, sign * theirs, atol=1e-4 * np.abs(theirs).max())
+
+
+def test_an_rbe2_dependent_grid_moves_rigidly_with_its_independent_grid(tmp_path):
+    """u_dep = u_ind + θ_ind × (x_dep − x_ind), θ_dep = θ_ind (rigid-body kinematics, in basic)."""
+    bulk = _rbe3_plate()
+    bulk.add_grid(905, [0.3, 0.35, 0.12], cd=7)
+    bulk.add_conm2(906, 905, 0.2)
+    bulk.add_rbe2(907, 133, "123456", [905])
+    deck = tmp_path / "plate.bdf"
+    deck.write_text(deck_text(bulk, sol=103, case_control=["SPC = 1"]))
+    model = load_femodel(import_deck(deck, out_dir=tmp_path / "model", n_modes=4).model_file)
+    dep, ind = (int(np.searchsorted(model.grid_ids, g)) for g in (905, 133))
+    shapes = model.modes.grid_shapes
+    r = model.grid_xyz[dep] - model.grid_xyz[ind]
+    expected = shapes[:, ind, :3] + np.cross(shapes[:, ind, 3:], r)
+    np.testing.assert_allclose(shapes[:, dep, :3], expected, atol=1e-12 * np.abs(shapes).max())
+    np.testing.assert_allclose(shapes[:, dep, 3:], shapes[:, ind, 3:], atol=1e-12 * np.abs(shapes).max())
+    mystran = solve_deck(deck, sol=103, n_modes=4)  # MYSTRAN's own G-set recovery of the same grid
+    for ours, theirs in zip(shapes[:, dep], mystran.modes.grid_shapes[:, dep], strict=True):
+        np.testing.assert_allclose(ours, np.sign(ours @ theirs) * theirs, atol=1e-4 * np.abs(theirs).max())
