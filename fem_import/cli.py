@@ -43,7 +43,7 @@ def register(subparsers) -> None:
         "solve", help="solve a Nastran deck with MYSTRAN and write the FEModel (HDF5)",
         description="Read a Nastran deck, run MYSTRAN (SOL 103: modes and mass properties; SOL 101: a unit load on "
         "every SPOINT, i.e. the actuator influence functions K̄⁻¹ [m/N]) and write DIR/femodel.h5. Results are "
-        "cached by deck hash.")
+        "cached by deck hash. For modes, influence functions and matrices in one model folder use `import`.")
     s.add_argument("deck", type=Path, help="Nastran deck (.bdf/.dat); its Case Control SPC/MPC requests are kept")
     s.add_argument("--sol", type=int, choices=(101, 103), required=True, help="103 = normal modes, 101 = influence functions")
     s.add_argument("--n", type=int, default=20, metavar="N", help="number of modes for SOL 103 (default 20)")
