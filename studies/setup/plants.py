@@ -316,7 +316,9 @@ def structure_change_of(structure_cfg, model_dir):
     """
     if not structure_cfg.changed:
         return None
-    reference = is_reference_folder(model_dir)
+    # a folder with a femodel.h5 that `model build` did not write is a user's model (a folder not yet built
+    # is the reference model of the study's preset)
+    reference = is_reference_folder(model_dir) or not (Path(model_dir) / "femodel.h5").is_file()
     hinge = structure_cfg.hinge_hz is not None or structure_cfg.hinge_damping_ratio != 0.0
     petal = structure_cfg.joint(PETAL_HINGES)
     if (hinge or petal is not None) and not reference:
