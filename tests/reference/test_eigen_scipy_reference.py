@@ -58,11 +58,32 @@ def test_same_model_layout_and_counts(pair):
     assert int(np.sum(a.modes.frequencies_hz < 0.05)) == 6 and a.modes.frequencies_hz[6] > 0.05
 
 
-def test_eigenvalues_match_mystran_to_1e6(pair):
-    """Elastic eigenvalues within 1e-6 relative of MYSTRAN's (its float32 rounding)."""
+def test_eigenvalues_match_mystran_to_2e6(pair):
+    """Elastic eigenvalues within 2e-6 relative of MYSTRAN's. That bound is MYSTRAN's accuracy, not ours: its
+    float32 eigenvalues are rounded to 6e-8, but its Lanczos roots in the clusters near 28 Hz are off by up to
+    1.2e-6, where an independent shift-invert ``eigsh`` on the same A-set K and M (next test) agrees with the
+    scipy route to 1e-9."""
     a, b, _ = pair
     lam_a, lam_b = a.modes.eigenvalues[6:], b.modes.eigenvalues[6:]
-    assert np.max(np.abs(lam_a - lam_b) / lam_b) < 1e-6
+    assert np.max(np.abs(lam_a - lam_b) / lam_b) < 2e-6
+
+
+def test_eigenvalues_where_mystran_differs_most_equal_a_direct_shift_invert(pair):
+    """The elastic roots above 1 Hz where MYSTRAN's differ by more than 1e-6 (or, if none, the farthest one) equal
+    those of scipy's ARPACK shift-invert at each root (an independent solver on the same A-set matrices) to 1e-9
+    relative. Below 1 Hz every solver's roots are limited to about 1e-8 by the conditioning of K."""
+    import scipy.sparse.linalg as sla
+
+    a, b, folder = pair
+    mats = load_matrices(folder / MATRICES_FILE)
+    k, m = mats.stiffness.tocsc(), mats.mass.tocsc()
+    lam_a, lam_b = a.modes.eigenvalues, b.modes.eigenvalues
+    rel = np.abs(lam_a - lam_b) / np.abs(lam_b)
+    rel[lam_a < (2 * math.pi) ** 2] = 0.0           # rigid-body modes and roots below 1 Hz
+    worst = np.flatnonzero(rel > 1e-6) if np.any(rel > 1e-6) else np.array([np.argmax(rel)])
+    for i in worst:
+        near = sla.eigsh(k, k=6, M=m, sigma=lam_a[i], which="LM", tol=1e-14, return_eigenvectors=False)
+        assert np.min(np.abs(near - lam_a[i])) / lam_a[i] < 1e-9
 
 
 def test_mode_shapes_mac_at_actuator_los_and_bus_grids(pair):
