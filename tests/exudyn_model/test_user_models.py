@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from activemirror.errors import ConfigError
 from activemirror.exudyn_model.from_map import structure_from_model
 from activemirror.exudyn_model.interface import actuator_pair_loads
 from activemirror.exudyn_model.joints import joint_line
@@ -160,3 +161,14 @@ def test_modal_engine_and_ffrf_agree_on_a_closed_loop_step(folders, tmp_path):
     # plant (Craig–Bampton bodies to 1000 Hz, ξ on each body's own modes): the same step history
     assert np.abs(a - b).max() < 3e-3 * 1e-7
     assert np.abs(a[-1] - b[-1]).max() < 2e-3 * 1e-7
+
+
+def test_joint_keys_that_do_not_apply_are_errors(folders):
+    folder = folders[("hinged-bodies", "local")]
+    st = structure_from_model(*_model(folder), cutoff_hz=CUTOFF_HZ)
+    with pytest.raises(ConfigError, match=r"structure.joints.bush: no joint of that name .* joints are \['hinge'\]"):
+        JointChange("bush", stiffness_hz=2.0)(st)
+    for structure in ({"hinge_hz": 8.0}, {"joints": {"petal_hinges": {"stiffness_hz": 8.0}}}):
+        cfg = study_from_dict({"plant": "exudyn", "structure": structure})
+        with pytest.raises(ConfigError, match=r"petal hinges are the reference model's; .*\(structure.joints.NAME\)"):
+            structure_change_of(cfg.structure, folder)
