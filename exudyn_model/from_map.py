@@ -33,9 +33,9 @@ from activemirror.exudyn_model.bodies import _body, skew
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure
 from activemirror.fem_import.reduction.component_prep import condense_grids, prepare_components
 from activemirror.fem_import.reduction.craig_bampton import (
-    _frame_columns,
     basic_expansion,
     fixed_interface_modes,
+    frame_columns,
     split_components,
 )
 from activemirror.fem_import.reduction.matrices import cd_blocks, rigid_body_modes
@@ -352,7 +352,7 @@ def _flexible_body(fe, split, c, kc, loads, held, cutoff_hz, n_modes, zeta):
     origin = xyz.mean(axis=0)
     keep = np.arange(basis.shape[1])
     if not held:
-        frame = _frame_columns(name, dofs[bnd], None, fe.grid_ids, fe.grid_xyz, origin, fe.grid_cd_rotation)
+        frame = frame_columns(name, dofs[bnd], None, fe.grid_ids, fe.grid_xyz, origin, fe.grid_cd_rotation)
         keep = np.setdiff1d(keep, frame)
     basis = basis[:, keep]
     k_red, m_red = basis.T @ (kc @ basis), basis.T @ (mc @ basis)

@@ -46,7 +46,7 @@ from activemirror.fem_import.reduction.matrices import (
 )
 
 __all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "split_components", "craig_bampton_reduce",
-           "basic_expansion",
+           "basic_expansion", "frame_columns",
            "component_models", "assemble_components", "save_components", "load_components", "with_rigid_dependents",
            "centre_of_mass", "fixed_interface_modes"]
 
@@ -546,7 +546,7 @@ def _dense_modes(K: np.ndarray, M: np.ndarray, shift: float = 1.0) -> tuple[np.n
     return 1.0 / mu - shift, vec / np.sqrt(mu)
 
 
-def _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin, grid_rotation=None) -> np.ndarray:
+def frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin, grid_rotation=None) -> np.ndarray:
     """Six boundary columns that carry the FFRF frame.
 
     The six DOFs of ``frame_grid`` (default: the first boundary grid with the most boundary DOFs). If that
@@ -593,7 +593,7 @@ def _component(name, K, M, dofs, boundary, basis, k_red, m_red, hz, grid_ids, gr
     psi6 = expand @ basis
     x = grid_xyz[np.searchsorted(grid_ids, nodes)] - origin
     bdofs = dofs[boundary]
-    frame_cols = _frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin, grid_rotation)
+    frame_cols = frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin, grid_rotation)
     frame_grid = int(np.bincount(np.searchsorted(nodes, bdofs[frame_cols, 0])).argmax())
     frame_grid = int(nodes[frame_grid])
     ffrf = np.setdiff1d(np.arange(basis.shape[1]), frame_cols)
