@@ -29,8 +29,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
-from activemirror.exudyn_model.bodies import FlexibleBody
-from activemirror.exudyn_model.structure import Structure, _node_rows, _skew, linearized_matrices
+from activemirror.exudyn_model.bodies import FlexibleBody, skew
+from activemirror.exudyn_model.structure import Structure, _node_rows, linearized_matrices
 
 __all__ = ["InterfaceReduction", "DEFAULT_INTERFACE", "reduce_interfaces", "reduce_body", "actuator_pair_loads"]
 
@@ -87,7 +87,7 @@ def actuator_pair_loads(structure: Structure, blocks) -> np.ndarray:
         t_b, r_b = _node_rows(structure.bodies[bb], bn)
         arm = p - structure.global_position(bb, bn)
         out[blocks[mb], i] += t_m.T @ e
-        out[blocks[bb], i] -= (t_b - _skew(arm) @ r_b).T @ e
+        out[blocks[bb], i] -= (t_b - skew(arm) @ r_b).T @ e
     return out
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from activemirror.errors import ConfigError
-from activemirror.exudyn_model.bodies import FlexibleBody, RigidBodyData
+from activemirror.exudyn_model.bodies import FlexibleBody, RigidBodyData, skew
 
 __all__ = ["Joint", "Actuators", "Structure", "K_TRANSVERSE_N_PER_M", "K_AXIAL_N_PER_M", "ACTUATOR_FORMULATIONS",
            "actuator_frame", "linearized_matrices", "held_coordinates"]
@@ -271,7 +271,7 @@ def _node_rows(body, node: int) -> tuple[np.ndarray, np.ndarray]:
     m = body.n_modes
     out = np.zeros((6, 6 + m))
     out[:3, :3] = np.eye(3)
-    out[:3, 3:6] = -_skew(x)
+    out[:3, 3:6] = -skew(x)
     out[3:, 3:6] = np.eye(3)
     if m:
         out[:3, 6:] = a0 @ body.basis[6 * node:6 * node + 3]
@@ -279,16 +279,11 @@ def _node_rows(body, node: int) -> tuple[np.ndarray, np.ndarray]:
     return out[:3], out[3:]
 
 
-def _skew(v) -> np.ndarray:
-    v = np.asarray(v, float)
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def _body_mass(body) -> np.ndarray:
     """Linearised FFRF mass on q = [R (global), θ (global), ζ] at rest (``docs/design/exudyn.md`` §1, body frame A₀)."""
     a0 = np.asarray(body.rotation, float)
     m, chi = float(body.total_mass), np.asarray(body.chi_u, float)
-    s = _skew(chi)
+    s = skew(chi)
     nm = body.n_modes
     local = np.zeros((6 + nm, 6 + nm))
     local[:3, :3] = m * np.eye(3)
@@ -345,7 +340,7 @@ def linearized_matrices(structure: Structure) -> tuple[np.ndarray, np.ndarray, l
         t, r = _node_rows(body, node)
         arm = np.asarray(point, float) - structure.global_position(body_i, node)
         rows = np.zeros((6, n))
-        rows[:3, blocks[body_i]] = t - _skew(arm) @ r
+        rows[:3, blocks[body_i]] = t - skew(arm) @ r
         rows[3:, blocks[body_i]] = r
         return rows
 

@@ -23,6 +23,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 from activemirror.errors import NastranImportError
+from activemirror.fem_import.reduction.matrices import skew
 
 __all__ = ["GSetRecovery", "g_set_recovery", "recover"]
 
@@ -59,10 +60,6 @@ def _row(grid_pos: dict, spoint_pos: dict, n_g: int, point: int, component: int,
     return 6 * grid_pos[point] + component - 1
 
 
-def _skew(r: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-
-
 def _equations(bulk, grid_ids, spoint_ids, xyz, rot, mpc_ids) -> tuple[list, list]:
     """(dependent row, {row: coefficient}) of every MPC term set in ``mpc_ids``, RBE2 and RBE3 (CD frames)."""
     grid_pos = {int(g): k for k, g in enumerate(grid_ids)}
@@ -93,7 +90,7 @@ def _equations(bulk, grid_ids, spoint_ids, xyz, rot, mpc_ids) -> tuple[list, lis
         for dep_id in elem.Gmi_node_ids:
             dep = grid_pos[int(dep_id)]
             rigid = np.eye(6)
-            rigid[:3, 3:] = -_skew(xyz[dep] - xyz[ind])
+            rigid[:3, 3:] = -skew(xyz[dep] - xyz[ind])
             coeff = np.kron(np.eye(2), rot[dep]).T @ rigid @ t_ind  # dep CD ← ind CD
             for c in sorted({int(ch) for ch in str(elem.cm)}):
                 deps.append(6 * dep + c - 1)
@@ -117,7 +114,7 @@ def _rbe3(elem, grid_pos: dict, xyz: np.ndarray, rot: np.ndarray) -> list[tuple[
         for g in grids:
             k = grid_pos[g]
             rigid = np.eye(6)
-            rigid[:3, 3:] = -_skew(xyz[k] - xyz[ref])
+            rigid[:3, 3:] = -skew(xyz[k] - xyz[ref])
             local = np.kron(np.eye(2), rot[k]).T @ rigid  # independent grid's CD components ← reference (basic)
             for c in sorted({int(ch) for ch in comps}):
                 g_rows.append(local[c - 1])
