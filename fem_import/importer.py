@@ -37,6 +37,7 @@ from activemirror.fem_import.model import FEMODEL_FILE, FEModel, Modes, save_fem
 from activemirror.fem_import.mystran import check_conditioning, mystran_identity, run_mystran
 from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_modes, read_op2_spc_forces, read_op2_static
 from activemirror.fem_import.recovery import g_set_recovery, recover
+from activemirror.fem_import.reduction.craig_bampton import dense_modes
 from activemirror.fem_import.reduction.matrices import MATRICES_FILE, save_matrices
 from activemirror.fem_import.reduction.nastran import a_set_matrices, case_requests, rbe2_links, read_deck
 from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh, sturm_count
@@ -106,14 +107,7 @@ def _hz(lam) -> np.ndarray:
 def _dense_modes(k, m, cutoff_hz: float | None, n_modes: int | None):
     """All finite eigenpairs of a small pencil from the shifted pencil (K + M) φ = (λ + 1) M φ; Sturm-checked.
     (``m`` is scaled by the caller so that the unit shift is well conditioned.)"""
-    kd, md = k.toarray(), m.toarray()
-    mu, v = sla.eigh(md, kd + md)  # mu = 1 / (λ + 1); massless directions give mu = 0
-    keep = mu > 1e-12 * mu.max()
-    lam = 1.0 / mu[keep] - 1.0
-    v = v[:, keep]
-    order = np.argsort(lam)
-    lam, v = lam[order], v[:, order]
-    v = v / np.sqrt(np.einsum("ij,ij->j", v, md @ v))
+    lam, v = dense_modes(k.toarray(), m.toarray(), rtol=1e-12)  # massless directions left out
     below = lam.size if cutoff_hz is None else int(np.count_nonzero(lam <= (2 * math.pi * cutoff_hz) ** 2))
     n = below if n_modes is None else min(n_modes, below)
     top = 0.5 * (lam[n - 1] + lam[n]) if 0 < n < lam.size else (lam[-1] + 1.0) * 1.5 if n else lam[0] - 1.0

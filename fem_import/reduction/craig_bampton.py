@@ -46,7 +46,7 @@ from activemirror.fem_import.reduction.matrices import (
 )
 
 __all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "split_components", "craig_bampton_reduce",
-           "basic_expansion", "frame_columns",
+           "basic_expansion", "frame_columns", "dense_modes",
            "component_models", "assemble_components", "save_components", "load_components", "with_rigid_dependents",
            "centre_of_mass", "fixed_interface_modes"]
 
@@ -203,7 +203,7 @@ class AssembledModel:
         lowest ones by shift-invert Lanczos until ``max_hz`` is passed or ``n_modes`` are found."""
         if self.size <= _DENSE_ASSEMBLY or (max_hz is not None and n_modes is None
                                             and self.size <= 2 * _DENSE_ASSEMBLY):
-            return _dense_modes(self.K.toarray(), self.M.toarray())
+            return dense_modes(self.K.toarray(), self.M.toarray())
         limit = np.inf if max_hz is None else (2 * np.pi * max_hz) ** 2
         k = min(n_modes or 60, self.size - 2)
         while True:
@@ -531,15 +531,16 @@ def centre_of_mass(m_phi: np.ndarray, big_x: np.ndarray, total: float) -> np.nda
     return np.array([s[2, 1], s[0, 2], s[1, 0]]) / total
 
 
-def _dense_modes(K: np.ndarray, M: np.ndarray, shift: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Finite ω² (ascending) and mass-normalised modes of a dense pencil, as M φ = μ (K + sM) φ, ω² = 1/μ − s.
+def dense_modes(K: np.ndarray, M: np.ndarray, shift: float = 1.0, rtol: float = 1e-14) -> tuple[np.ndarray, np.ndarray]:
+    """Finite ω² (ascending) and mass-normalised modes of a dense pencil, as M φ = μ (K + sM) φ, ω² = 1/μ − s;
+    the directions with μ below ``rtol`` of the largest (massless) are left out.
 
     The dense counterpart of the shift-invert Lanczos at σ = −s: K + sM is positive definite for a free
     structure, while M of a Craig–Bampton assembly is so ill-conditioned (rotational boundary DOFs with
     constraint-mode masses many orders below the largest) that a Cholesky of M gives wrong eigenvalues.
     """
     mu, vec = sla.eigh(0.5 * (M + M.T), 0.5 * (K + K.T) + shift * M)
-    keep = mu > 1e-14 * mu.max()
+    keep = mu > rtol * mu.max()
     mu, vec = mu[keep], vec[:, keep]
     order = np.argsort(-mu)
     mu, vec = mu[order], vec[:, order]
