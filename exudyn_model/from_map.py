@@ -38,7 +38,7 @@ from activemirror.fem_import.reduction.craig_bampton import (
     frame_columns,
     split_components,
 )
-from activemirror.fem_import.reduction.matrices import cd_blocks, rigid_body_modes
+from activemirror.fem_import.reduction.matrices import cd_blocks, rigid_body_modes, spoint_exchange
 
 __all__ = ["structure_from_model", "grid_dofs", "prepared_split", "held_components", "connector_joints", "joint_groups",
            "MODEL_CUTOFF_HZ"]
@@ -72,42 +72,18 @@ def grid_dofs(fe, matrices):
 
     Raises
     ------
-    ConfigError
-        If an actuator SPOINT of the set does not have exactly one of its MPC's grid DOFs eliminated.
+    NastranImportError
+        If an actuator SPOINT of the set does not have exactly one of its MPC's grid DOFs eliminated
+        (:func:`~activemirror.fem_import.reduction.matrices.spoint_exchange`).
     """
     mats = matrices.without_null_dofs()
-    spoint_rows = np.flatnonzero(mats.dofs[:, 1] == 0)
-    if not spoint_rows.size:
+    p, dofs = spoint_exchange(mats.dofs, fe.actuators, fe.grid_ids, fe.grid_cd_rotation)
+    if p is None:
         return mats
-    acts = fe.actuators
-    index = {int(sid): a for a, sid in enumerate(acts.spoint_ids)} if acts is not None else {}
-    lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(mats.dofs)}
-    p = sp.lil_matrix((mats.size, mats.size))
-    p.setdiag(1.0)
-    dofs = mats.dofs.copy()
-    for r in spoint_rows:
-        a = index.get(int(mats.dofs[r, 0]))
-        if a is None:
-            raise ConfigError(f"SPOINT {int(mats.dofs[r, 0])} is a DOF of the matrix set but no actuator; the FFRF "
-                              "bodies need grid DOFs only")
-        terms = []
-        for grid, sign in ((int(acts.mirror_grid_ids[a]), 1.0), (int(acts.body_grid_ids[a]), -1.0)):
-            t = fe.grid_cd_rotation[fe.grid_index([grid])[0]]
-            coef = t.T @ (sign * np.asarray(acts.axes[a], float))
-            terms += [(grid, k + 1, coef[k]) for k in range(3) if abs(coef[k]) > 1e-12]
-        gone = [(g, k, c) for g, k, c in terms if (g, k) not in lookup]
-        if len(gone) != 1:
-            raise ConfigError(f"actuator SPOINT {int(mats.dofs[r, 0])} is a DOF of the matrix set, and {len(gone)} of "
-                              "its MPC's grid DOFs are missing from it (one expected: the DOF the MPC eliminated)")
-        p[r, r] = gone[0][2]
-        for g, k, c in terms:
-            if (g, k) in lookup:
-                p[r, lookup[(g, k)]] = c
-        dofs[r] = gone[0][:2]
-    p = p.tocsr()
     order = np.lexsort((dofs[:, 1], dofs[:, 0]))
     k_g, m_g = _clean(p.T @ mats.stiffness @ p), _clean(p.T @ mats.mass @ p)
-    logger.info("%d actuator SPOINTs of the set replaced by the grid DOFs their MPCs eliminated", spoint_rows.size)
+    logger.info("%d actuator SPOINTs of the set replaced by the grid DOFs their MPCs eliminated",
+                int(np.count_nonzero(mats.dofs[:, 1] == 0)))
     return mats.with_(stiffness=k_g[order][:, order].tocsr(), mass=m_g[order][:, order].tocsr(), dofs=dofs[order])
 
 

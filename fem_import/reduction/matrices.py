@@ -33,7 +33,7 @@ __all__ = [
     "skew",
     "cd_blocks",
     "set_rows_from_basic",
-    "spoints_to_grid_dofs",
+    "spoints_to_grid_dofs", "spoint_exchange",
     "rigid_body_modes",
     "actuator_output_map",
     "dof_index",
@@ -320,23 +320,19 @@ def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=
     return out.tocsr()
 
 
-def spoints_to_grid_dofs(matrices: FEMatrices, actuators, grid_ids: np.ndarray, grid_rotation=None) -> FEMatrices:
-    """``matrices`` with every actuator SPOINT of the set replaced by the grid DOF its MPC made dependent.
-
-    Where the SPOINT S is the independent term of S = nᵀ(T_m u_m − T_b u_b), the set holds S and lacks one
-    translation u_d of the two grids (in its CD frame). With S = v_d u_d + Σ v_k u_k (v = ±Tᵀn, the u_k in the
-    set or constrained to zero), q = L q' for q' = (u_d, the rest), and K' = LᵀKL, M' = LᵀML: the same model on
-    grid DOFs only, which the Craig–Bampton split needs. Rows end sorted by (id, component).
+def spoint_exchange(dofs: np.ndarray, actuators, grid_ids: np.ndarray, grid_rotation=None):
+    """``(L, labels)`` of the change of variables q = L q' that exchanges every actuator SPOINT of the set ``dofs``
+    for the grid DOF its MPC made dependent (:func:`spoints_to_grid_dofs`); ``(None, dofs)`` when the set holds
+    no SPOINT. ``labels`` are the (id, component) of q', in the order of ``dofs``.
 
     Raises
     ------
     NastranImportError
         If a set SPOINT is no actuator, or its grids lack no or several translations with a term in its MPC.
     """
-    dofs = matrices.dofs
     spoint_rows = np.flatnonzero(dofs[:, 1] == 0)
     if not spoint_rows.size:
-        return matrices
+        return None, dofs
     if actuators is None:
         raise NastranImportError(f"the matrix set holds SPOINTs {dofs[spoint_rows[:8], 0].tolist()} but the model has "
                                  "no actuators defining them")
@@ -368,12 +364,30 @@ def spoints_to_grid_dofs(matrices: FEMatrices, actuators, grid_ids: np.ndarray, 
             if (g, c) in lookup:
                 L[r, lookup[g, c]] = v
         labels[r] = (grid, comp)
-    L = L.tocsr()
+    return L.tocsr(), labels
+
+
+def spoints_to_grid_dofs(matrices: FEMatrices, actuators, grid_ids: np.ndarray, grid_rotation=None) -> FEMatrices:
+    """``matrices`` with every actuator SPOINT of the set replaced by the grid DOF its MPC made dependent.
+
+    Where the SPOINT S is the independent term of S = nᵀ(T_m u_m − T_b u_b), the set holds S and lacks one
+    translation u_d of the two grids (in its CD frame). With S = v_d u_d + Σ v_k u_k (v = ±Tᵀn, the u_k in the
+    set or constrained to zero), q = L q' for q' = (u_d, the rest), and K' = LᵀKL, M' = LᵀML: the same model on
+    grid DOFs only, which the Craig–Bampton split needs. Rows end sorted by (id, component).
+
+    Raises
+    ------
+    NastranImportError
+        If a set SPOINT is no actuator, or its grids lack no or several translations with a term in its MPC.
+    """
+    L, labels = spoint_exchange(matrices.dofs, actuators, grid_ids, grid_rotation)
+    if L is None:
+        return matrices
     order = np.lexsort((labels[:, 1], labels[:, 0]))
     k = _without_round_off((L.T @ matrices.stiffness @ L).tocsr()[order][:, order])
     m = _without_round_off((L.T @ matrices.mass @ L).tocsr()[order][:, order])
     logger.info("%d actuator SPOINTs of the set replaced by the grid DOFs their MPCs made dependent",
-                spoint_rows.size)
+                int(np.count_nonzero(matrices.dofs[:, 1] == 0)))
     return matrices.with_(stiffness=(0.5 * (k + k.T)).tocsr(), mass=(0.5 * (m + m.T)).tocsr(), dofs=labels[order])
 
 
