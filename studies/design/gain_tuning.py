@@ -50,6 +50,7 @@ from activemirror.studies.engine.runner import run_closed_loop
 from activemirror.studies.setup.config import apply_overrides
 from activemirror.studies.setup.study import (
     TOLERANCE_M,  # §11: ±200 nm at the end of each command step
+    attitude_on,
     make_controllers,
     make_history,
 )
@@ -364,7 +365,7 @@ def problem_from_study(study, fe, *, steps: int | None = None) -> TuningProblem:
     history = make_history(study.history, fe)
     mirror, _ = make_controllers(study.controller, fe, history.step_s)
     return TuningProblem(model, mirror.config, mirror.dt, np.asarray(fe.actuators.group), mirror.stiffness, history,
-                         study.controller.seed, study.controller.attitude)
+                         study.controller.seed, attitude_on(study.controller, fe))
 
 
 def _table(result: TuneResult, name: str, settings: TuneSettings) -> str:

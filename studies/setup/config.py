@@ -93,7 +93,9 @@ class ControllerConfig:
     control_hz: int = spec(4000, "Hz", lo=100, hi=50000,
                            doc="mirror control frequency: a Table 2 column (4000, 2800, 1600) or any other "
                            "(gains and filters by the columns' trend, control.presets.mirror_preset)")
-    attitude: bool = spec(True, doc="attitude loop on")
+    attitude: bool | None = spec(None, doc="attitude loop on; default: on when the model floats freely (its FE "
+                                 "modes hold the three rigid rotations) and the plant measures an attitude, off for "
+                                 "a supported model")
     noise: bool = spec(True, doc="sensor and actuator Gaussian noise")
     quantization: bool = spec(True, doc="16-bit A/D and D/A")
     saturation: bool = spec(True, doc="clip actuator forces at 0.2 N (Table 3); false: a D/A of the same "

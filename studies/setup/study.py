@@ -39,13 +39,14 @@ from activemirror.studies.setup.plants import study_plant
 from activemirror.studies.setup.preflight import (
     attitude_stability,
     check_model_fit,
+    has_rigid_rotations,
     loop_stability,
     static_feasibility,
 )
 from activemirror.studies.setup.stiffness_file import load_identified
 
 __all__ = ["PLANTS", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
-           "make_controllers", "with_shaping", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",
+           "make_controllers", "attitude_on", "with_shaping", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",
            "write_json", "TOLERANCE_M", "SATURATION_N"]
 
 logger = logging.getLogger(__name__)
@@ -118,10 +119,21 @@ def _stiffness(cfg, fe) -> np.ndarray:
     return np.asarray(identified.stiffness_n_per_m, dtype=float)
 
 
+def attitude_on(cfg, fe, plant: str = "modal") -> bool:
+    """Whether the attitude loop runs: ``cfg.attitude`` (:class:`~.config.ControllerConfig`) when given, else
+    (None, the default) whether ``fe`` floats freely (:func:`~.preflight.has_rigid_rotations`) and, on the
+    ``guyan`` plant, names a bus grid to measure the attitude at."""
+    if cfg.attitude is not None:
+        return bool(cfg.attitude)
+    if not has_rigid_rotations(fe):
+        return False
+    return plant != "guyan" or model_grids(fe, None, None)[0] is not None
+
+
 def make_controllers(cfg, fe, step_s: float, *, shaping_hz: float | None = None):
     """Mirror controller (a Table 2 column, or the columns' trend at another ``cfg.control_hz``:
     :func:`~activemirror.control.presets.mirror_preset`, adjusted by ``cfg``) and attitude controller (Table 1,
-    or None).
+    or None; ``cfg.attitude`` None: :func:`attitude_on` the modal engine of ``fe``).
 
     Parameters
     ----------
@@ -159,7 +171,7 @@ def make_controllers(cfg, fe, step_s: float, *, shaping_hz: float | None = None)
     rng = np.random.default_rng(cfg.seed)
     mirror = MirrorController(c, preset.dt_s, rng, fe.actuators.group, stiffness_n_per_m=_stiffness(cfg, fe))
     attitude = None
-    if cfg.attitude:
+    if attitude_on(cfg, fe):
         att = table1()
         attitude = AttitudeController(att.config, att.dt_s, rng)
     return mirror, attitude
@@ -292,7 +304,7 @@ def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None =
     with interrupt.deferred():  # a signal waits until figures and JSON match the results file
         geometry = ActuatorGeometry.of(run.fe)
         metrics = run_metrics(run.results, geometry, run.los,
-                              run.history.attitude_rad[-1] if config.controller.attitude else None)
+                              run.history.attitude_rad[-1] if run.attitude else None)
         save_figures(run.results, run.name, out_dir / "figures", run.los, geometry)
         if has_mirror_surface(run.fe):
             study_surface(run.fe, results_file, out_dir / "figures", run.name, wavelength_m=config.output.wavelength_m,
@@ -326,6 +338,7 @@ class StudyRun:
     plant_build_s: float
     cpu_s: float
     wall_s: float
+    attitude: bool = False
 
 
 def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = None, fe=None, progress: bool = True,
@@ -346,6 +359,8 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
     if structure_change is not None and plant != "exudyn":
         raise ConfigError(f"structure_change: a connector what-if needs the 'exudyn' (FFRF) plant, not {plant!r}")
     fe = fe if fe is not None else load_model(config.model, model_dir or out_dir)
+    given = config.controller.attitude is not None
+    config = _with_attitude(config, attitude_on(config.controller, fe, plant))
     check_model_fit(config, fe, source=source, plant=plant)
     history = make_history(config.history, fe)
     start = time.perf_counter()
@@ -353,6 +368,12 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
               study_plant(plant, fe, config, model_dir or out_dir,  # Exudyn FFRF / Guyan: studies.plants
                           structure_change=structure_change))
     build_s = time.perf_counter() - start
+    if not given and config.controller.attitude and not getattr(engine, "has_attitude", True):
+        config = _with_attitude(config, False)
+    if not given:
+        logger.info("controller.attitude not given: the attitude loop is %s (model %r %s)",
+                    "on" if config.controller.attitude else "off", fe.name,
+                    "floats freely" if has_rigid_rotations(fe) else "is supported: no rigid rotations")
     if config.controller.attitude and not getattr(engine, "has_attitude", True):
         raise ConfigError(f"{f'{source}: ' if source else ''}controller.attitude = true: the {plant!r} plant of model "
                           f"{fe.name!r} has no attitude outputs (it measures the attitude at the model's bus grid, "
@@ -384,7 +405,12 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
     results = read_results(path)
     results["attrs"]["wall_per_simulated_s"] = wall / history.duration_s
     los = los_geometry(fe)
-    return StudyRun(name, fe, history, results, los, summary_row(name, results, los), build_s, cpu, wall)
+    return StudyRun(name, fe, history, results, los, summary_row(name, results, los), build_s, cpu, wall,
+                    config.controller.attitude)
+
+
+def _with_attitude(config: StudyConfig, on: bool) -> StudyConfig:
+    return dataclasses.replace(config, controller=dataclasses.replace(config.controller, attitude=on))
 
 
 def write_json(path: Path, data) -> None:

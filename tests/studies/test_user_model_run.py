@@ -7,6 +7,7 @@ model's influence functions), the static feedforward force K̄ p by hand from th
 """
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -26,7 +27,7 @@ from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.setup.catalogue import reference_study_files
 from activemirror.studies.setup.config import apply_overrides, check_study, load_study_file, study_from_dict
 from activemirror.studies.setup.plants import reduced_guyan
-from activemirror.studies.setup.study import simulate_study
+from activemirror.studies.setup.study import attitude_on, simulate_study
 from activemirror.studies.sweep import load_sweep
 
 
@@ -96,11 +97,29 @@ def test_run_on_a_clamped_model_without_attitude_meets_the_step(clamped, tmp_pat
 def test_attitude_control_on_a_clamped_model_is_one_error_naming_the_file_and_key(clamped, tmp_path, capsys):
     folder, _, _ = clamped
     study = _study(tmp_path, f"name: clamped\nmodel: {{path: {folder / 'femodel.h5'}}}\n"
-                   "history: {kind: step, steps: 1}\n")
+                   "controller: {attitude: true}\nhistory: {kind: step, steps: 1}\n")
     assert main(["run", str(study), "--out", str(tmp_path / "out"), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert str(study) in err and "controller.attitude = true" in err and "controller.attitude: false" in err
+
+
+def test_attitude_default_follows_the_model(clamped, tmp_path):
+    """controller.attitude left out: off on the clamped toy (no rigid rotations), on for the free toy satellite
+    (its six rigid-body modes); the run records which, and the loop ran with it."""
+    folder, _, _ = clamped
+    base = {"controller": {"noise": False, "quantization": False}, "history": {"steps": 1, "step_s": 0.05}}
+    cfg = study_from_dict({**base, "model": {"path": str(folder)}})
+    assert cfg.controller.attitude is None
+    run = simulate_study(cfg, tmp_path / "clamped", progress=False)
+    assert run.attitude is False
+    assert json.loads(run.results["attrs"]["study"])["controller"]["attitude"] is False
+    free = toy_satellite(3).fe
+    assert attitude_on(cfg.controller, free) and not attitude_on(cfg.controller, clamped_toy()[0])
+    run = simulate_study(study_from_dict(base), tmp_path / "free", progress=False, fe=free)
+    assert run.attitude is True
+    assert json.loads(run.results["attrs"]["study"])["controller"]["attitude"] is True
+    assert np.isfinite(run.results["attrs"]["feasibility_attitude_radius"])  # the attitude loop was built
 
 
 def test_commanded_attitude_on_a_clamped_model_is_an_error(clamped, tmp_path):
