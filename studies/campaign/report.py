@@ -107,7 +107,8 @@ def _check_rows(outcomes) -> list[str]:
     return lines
 
 
-_CASE_COLUMNS = ("max_error_end_nm", "max_error_unsaturated_nm", "settle_fraction_max", "max_force_n", "saturated", "force_central_n",
+_CASE_COLUMNS = ("max_error_end_nm", "surface_rms_nm", "surface_pv_nm", "wavefront_rms_nm", "strehl_min",
+                 "max_error_unsaturated_nm", "settle_fraction_max", "max_force_n", "saturated", "force_central_n",
                  "force_outer_petal_n", "tracking_rms_nm", "los_all_nm", "los_settled_nm", "attitude_max_rad",
                  "torque_max_nm", "command_steps", "wall_per_simulated_s")
 

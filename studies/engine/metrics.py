@@ -3,7 +3,8 @@
 These are the quantities the study's §11 statements are about; the campaign compares them with the study
 and sweeps tabulate and plot them. Per-command-step quantities come from the recorder's full-rate metrics;
 quantities over time (tracking, per-actuator forces, line of sight, attitude) come from the decimated
-histories, so they are maxima over the stored samples (``output.decimate``).
+histories, so they are maxima over the stored samples (``output.decimate``). The surface metrics
+(:func:`surface_summary`) come from the run's mirror-surface step (:func:`.surface.study_surface`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from activemirror.studies.engine.los import LineOfSight, enclosing_radius
 
-__all__ = ["METRICS", "ActuatorGeometry", "run_metrics"]
+__all__ = ["METRICS", "ActuatorGeometry", "run_metrics", "surface_summary", "SURFACE_SUMMARY"]
 
 #: name → (unit, meaning)
 METRICS = {
@@ -22,6 +23,13 @@ METRICS = {
     "max_error_end_nm": ("nm", "largest |actuator error| over the final settled window (last 20 %) of any step"),
     "median_error_end_nm": ("nm", "median over steps of the settled-window error"),
     "max_error_unsaturated_nm": ("nm", "max_error_end_nm over the steps in which no actuator force saturated"),
+    "surface_rms_nm": ("nm", "largest RMS of the settled mirror-surface error over the full aperture (every mirror "
+                       "grid; the worst command step; NaN without a mirror surface), beside the ±200 nm at the "
+                       "actuator points"),
+    "surface_pv_nm": ("nm", "largest peak-to-valley of the settled mirror-surface error (the worst command step)"),
+    "wavefront_rms_nm": ("nm", "largest wavefront RMS: twice the surface RMS after the full-aperture piston, tip and "
+                         "tilt (the worst command step)"),
+    "strehl_min": ("-", "smallest Strehl ratio exp(-(2π σ_wf / λ)²) of a settled step, at output.wavelength_m"),
     "settle_fraction_max": ("-", "largest fraction of a step after which all actuators stay within ±200 nm"),
     "max_force_n": ("N", "largest |actuator force|"),
     "saturated": ("-", "any actuator force saturated (0.2 N)"),
@@ -111,7 +119,22 @@ def run_metrics(results: dict, geometry: ActuatorGeometry | None = None, los: Li
         out["tracking_rms_nm"] = nan
     out.update(_los_metrics(results, los))
     out.update(_attitude_metrics(h, attitude_command_rad))
+    out.update(surface_summary(None))  # filled in from the run's surface step (surface.study_surface)
     return out
+
+
+#: The surface metrics of :func:`surface_summary`.
+SURFACE_SUMMARY = ("surface_rms_nm", "surface_pv_nm", "wavefront_rms_nm", "strehl_min")
+
+
+def surface_summary(surface=None) -> dict[str, float]:
+    """The :data:`SURFACE_SUMMARY` metrics of a run's :class:`~.surface.SurfaceMetrics` ``surface`` (per command
+    step): the worst step of each, in nm; NaN for a run without a mirror surface (None)."""
+    if surface is None or np.size(surface.rms_m) == 0:
+        return dict.fromkeys(SURFACE_SUMMARY, float("nan"))
+    return {"surface_rms_nm": float(np.max(surface.rms_m) * 1e9), "surface_pv_nm": float(np.max(surface.pv_m) * 1e9),
+            "wavefront_rms_nm": float(np.max(surface.wavefront_rms_m) * 1e9),
+            "strehl_min": float(np.min(surface.strehl))}
 
 
 def _los_metrics(results: dict, los: LineOfSight | None) -> dict:
