@@ -85,6 +85,9 @@ def _register_robustness(subparsers) -> None:
     r.add_argument("--cutoff", type=float, default=None, metavar="HZ",
                    help="modes above HZ enter as static flexibility only (smaller eigenvalue problems)")
     r.add_argument("--no-figures", action="store_true", help="write the JSON and Markdown only")
+    r.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="points in parallel on a Dask LocalCluster of N processes (default 1: one after the other; "
+                   "the same numbers)")
     r.set_defaults(func=_robustness_command)
 
 
@@ -95,6 +98,8 @@ def _case(args):
 
 
 def _robustness_command(args: argparse.Namespace) -> int:
+    if args.workers < 1:
+        raise ConfigError(f"robustness: --workers {args.workers}: at least one process")
     cfg = _case(args)
     fe = setup_study.load_model(cfg.model, args.model_dir or args.out, figures=False, reuse=True)
     try:
@@ -105,7 +110,8 @@ def _robustness_command(args: argparse.Namespace) -> int:
     settings = RobustnessSettings(damping=tuple(args.damping), bands=bands, band_damping=tuple(args.band_damping),
                                   band_scale=tuple(args.band_scale), delay_fraction=tuple(args.delay),
                                   identification_error=tuple(args.identification_error))
-    paths = study_robustness(cfg, fe, args.out, settings, cutoff_hz=args.cutoff, figures=not args.no_figures)
+    paths = study_robustness(cfg, fe, args.out, settings, cutoff_hz=args.cutoff, figures=not args.no_figures,
+                             workers=args.workers)
     sys.stdout.write(paths["md"].read_text())
     return 0
 

@@ -10,7 +10,8 @@ hinge: ``ω → s ω`` for its modes), the delay fraction (its eq. (63) compensa
 and a relative error ``ε`` of the identified stiffness ``K̄_I = K̄ (1 + ε)`` (uniform) or ``K̄ ∘ (1 + ε N)``
 (seeded symmetric ``N``): it changes the gains only where they are scaled with ``γ != 0``, and the sub-step
 iteration eq. (68), whose spectral radius is listed.  The *needed damping* is the smallest ``ξ`` (bisected
-in ``log ξ``) above which the loop stays stable, for every mode and per band.
+in ``log ξ``) above which the loop stays stable, for every mode and per band.  The points are independent:
+with ``workers`` > 1 they run on Dask (:func:`~activemirror.studies.sweep.dask_map`), the same numbers.
 
 Parts: :class:`RobustnessSettings`, :class:`Point`, :func:`evaluate`, :func:`needed_damping`,
 :func:`run_robustness`, :func:`write_robustness` (``robustness.json``, ``robustness.md``, ``robustness.png``),
@@ -37,6 +38,7 @@ from activemirror.control.margins import least_damped_poles
 from activemirror.errors import ConfigError
 from activemirror.studies.design.margins import study_loop
 from activemirror.studies.setup.config import StudyConfig
+from activemirror.studies.sweep import dask_map
 
 __all__ = ["RobustnessSettings", "Point", "evaluate", "needed_damping", "run_robustness", "write_robustness",
            "default_bands", "study_robustness"]
@@ -141,33 +143,58 @@ def _random_pattern(n: int, seed: int) -> np.ndarray:
     return (g + g.T) / 2.0
 
 
-def evaluate(plant: ModalPlant, config, dt: float, stiffness_n_per_m: np.ndarray | None,
-             settings: RobustnessSettings) -> list[Point]:
-    """Every point of the families of the module docstring (one closed-loop eigenvalue problem each)."""
-    out = [Point("nominal", math.nan, *_poles(plant, config, dt, stiffness_n_per_m))]
-    for xi in settings.damping:
-        out.append(Point("damping, every mode", xi, *_poles(_with_damping(plant, xi), config, dt, stiffness_n_per_m)))
+@dataclass(frozen=True)
+class _Job:
+    """One point to evaluate: the changed loop, or only the sub-step radius (``solve`` False)."""
+
+    family: str
+    value: float
+    plant: ModalPlant
+    config: object
+    dt: float
+    stiffness: np.ndarray | None
+    substep_radius: float = math.nan
+    solve: bool = True
+
+
+def _point(job: _Job) -> Point:
+    radius = _poles(job.plant, job.config, job.dt, job.stiffness) if job.solve else (math.nan,) * 3
+    return Point(job.family, job.value, *radius, substep_radius=job.substep_radius)
+
+
+def _jobs(plant: ModalPlant, config, dt: float, stiffness_n_per_m, settings: RobustnessSettings) -> list[_Job]:
+    k = stiffness_n_per_m
+    jobs = [_Job("nominal", math.nan, plant, config, dt, k)]
+    jobs += [_Job("damping, every mode", xi, _with_damping(plant, xi), config, dt, k) for xi in settings.damping]
     for name, lo, hi in settings.bands:
         mask = _in_band(plant, lo, hi)
         if not mask.any():
             logger.warning("robustness: no mode in band %r [%g, %g] Hz", name, lo, hi)
             continue
-        for xi in settings.band_damping:
-            out.append(Point(f"damping, {name} band", xi,
-                             *_poles(_with_damping(plant, xi, mask), config, dt, stiffness_n_per_m)))
+        jobs += [_Job(f"damping, {name} band", xi, _with_damping(plant, xi, mask), config, dt, k)
+                 for xi in settings.band_damping]
         for s in settings.band_scale:
             w = plant.omega_rad_s.copy()
             w[mask] *= s
-            out.append(Point(f"frequency scale, {name} band", s,
-                             *_poles(dataclasses.replace(plant, omega_rad_s=w), config, dt, stiffness_n_per_m)))
+            jobs.append(_Job(f"frequency scale, {name} band", s, dataclasses.replace(plant, omega_rad_s=w), config,
+                             dt, k))
     for f in settings.delay_fraction:
         cfg = dataclasses.replace(config, delay=dataclasses.replace(config.delay, fraction=f))
-        out.append(Point("delay fraction", f, *_poles(plant, cfg, dt, stiffness_n_per_m)))
-    out += _identification_points(plant, config, dt, stiffness_n_per_m, settings)
-    return out
+        jobs.append(_Job("delay fraction", f, plant, cfg, dt, k))
+    return jobs + _identification_jobs(plant, config, dt, k, settings)
 
 
-def _identification_points(plant, config, dt, stiffness, settings) -> list[Point]:
+def evaluate(plant: ModalPlant, config, dt: float, stiffness_n_per_m: np.ndarray | None,
+             settings: RobustnessSettings, *, workers: int = 1) -> list[Point]:
+    """Every point of the families of the module docstring (one closed-loop eigenvalue problem each), one after
+    the other or, with ``workers`` > 1, on a Dask ``LocalCluster`` of that many processes (the same points)."""
+    jobs = _jobs(plant, config, dt, stiffness_n_per_m, settings)
+    if workers > 1 and len(jobs) > 1:
+        return dask_map(jobs, _point, workers)
+    return [_point(j) for j in jobs]
+
+
+def _identification_jobs(plant, config, dt, stiffness, settings) -> list[_Job]:
     if stiffness is None:
         logger.info("robustness: no stiffness in the study (controller.stiffness): the identification error is "
                     "not evaluated")
@@ -175,14 +202,13 @@ def _identification_points(plant, config, dt, stiffness, settings) -> list[Point
     k = np.asarray(stiffness, float)
     pattern = _random_pattern(k.shape[0], settings.seed)
     kp = config.pd2.kp_n_per_m
+    gains_move = config.pd2.gamma != 0.0
     out = []
     for kind, make in (("uniform", lambda e: k * (1.0 + e)), ("random", lambda e: k * (1.0 + e * pattern))):
         for e in settings.identification_error:
             k_i = make(e)
-            gains_move = config.pd2.gamma != 0.0
-            radius = _poles(plant, config, dt, k_i) if gains_move else (math.nan, math.nan, math.nan)
-            out.append(Point(f"identification error, {kind}", e, *radius,
-                             substep_radius=substep_spectral_radius(k, k_i, kp)))
+            out.append(_Job(f"identification error, {kind}", e, plant, config, dt, k_i,
+                            substep_radius=substep_spectral_radius(k, k_i, kp), solve=gains_move))
     return out
 
 
@@ -200,9 +226,10 @@ def needed_damping(stable_at: Callable[[float], bool], lo: float, hi: float, rel
 
 
 def run_robustness(plant: ModalPlant, config, dt: float, stiffness_n_per_m: np.ndarray | None,
-                   settings: RobustnessSettings) -> dict:
-    """:func:`evaluate` and the needed damping, every mode and per band: plain data for :func:`write_robustness`."""
-    points = evaluate(plant, config, dt, stiffness_n_per_m, settings)
+                   settings: RobustnessSettings, *, workers: int = 1) -> dict:
+    """:func:`evaluate` (on ``workers`` processes) and the needed damping, every mode and per band (bisections,
+    here): plain data for :func:`write_robustness`."""
+    points = evaluate(plant, config, dt, stiffness_n_per_m, settings, workers=workers)
     lo, hi = settings.needed_range
 
     def stable(p):
@@ -289,10 +316,10 @@ def write_robustness(result: dict, name: str, out_dir: Path, *, figures: bool = 
 
 
 def study_robustness(study: StudyConfig, fe, out_dir: Path, settings: RobustnessSettings | None = None, *,
-                     cutoff_hz: float | None = None, figures: bool = True) -> dict[str, Path]:
-    """:func:`run_robustness` on the study's mirror loop (bands default to :func:`default_bands`) and
-    :func:`write_robustness` under ``out_dir``."""
+                     cutoff_hz: float | None = None, figures: bool = True, workers: int = 1) -> dict[str, Path]:
+    """:func:`run_robustness` on the study's mirror loop (bands default to :func:`default_bands`; ``workers``
+    Dask processes) and :func:`write_robustness` under ``out_dir``."""
     settings = settings or RobustnessSettings(bands=default_bands(fe))
     loop = study_loop(study, fe, cutoff_hz=cutoff_hz)
-    result = run_robustness(loop.plant, loop.config, loop.dt, loop.stiffness_n_per_m, settings)
+    result = run_robustness(loop.plant, loop.config, loop.dt, loop.stiffness_n_per_m, settings, workers=workers)
     return write_robustness(result, study.name, out_dir, figures=figures)

@@ -5,6 +5,7 @@
 * A band that holds every mode gives the same loop as the damping of every mode; the nominal point is the
   loop's own spectral radius.
 * A uniform identification error ``ε`` gives the sub-step radius ``|ε| max λ/(λ + K_P)`` of eq. (68).
+* The points evaluated on a Dask ``LocalCluster`` of two processes are the serial ones, in the same order.
 """
 
 
@@ -63,3 +64,18 @@ def test_families_are_consistent_and_the_substep_radius_is_the_closed_form(tmp_p
     assert set(result["needed"]) == {"every mode", "all band", "hinge band"}
     paths = write_robustness(result, "toy", tmp_path)
     assert "How much damping" in paths["md"].read_text() and paths["png"].stat().st_size > 1000
+
+
+def test_points_on_dask_are_the_serial_points():
+    plant, cfg, dt = _plant(), table2(4000).config, 1 / 4000
+    k = np.array([[3.0, -1.0, 0.0], [-1.0, 3.0, -1.0], [0.0, -1.0, 3.0]]) * 100.0
+    s = RobustnessSettings(damping=(1e-4, 1e-2), bands=(("hinge", 5.0, 7.0),), band_damping=(1e-3, 2e-2),
+                           band_scale=(0.5, 2.0), delay_fraction=(0.0, 0.75), identification_error=(-0.3, 0.1))
+    serial = evaluate(plant, cfg, dt, k, s)
+    parallel = evaluate(plant, cfg, dt, k, s, workers=2)
+    assert [(p.family, repr(p.value)) for p in parallel] == [(p.family, repr(p.value)) for p in serial]
+    assert len(serial) == 1 + 2 + 2 + 2 + 2 + 4  # nominal, damping, band damping and scale, delay, two errors
+    for a, b in zip(serial, parallel, strict=True):
+        for name in ("spectral_radius", "least_damping", "least_damped_hz", "substep_radius"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert (np.isnan(x) and np.isnan(y)) or x == pytest.approx(y, rel=1e-12, abs=1e-15), (a, name)
