@@ -33,7 +33,7 @@ from activemirror.exudyn_model.bodies import (
 )
 from activemirror.exudyn_model.interface import DEFAULT_INTERFACE, InterfaceReduction, reduce_interfaces
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure, actuator_frame
-from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.model import attitude_axes, load_femodel
 from activemirror.fem_import.reduction.craig_bampton import component_models, split_components
 from activemirror.fem_import.reduction.matrices import MATRICES_FILE, cd_blocks, load_matrices
 from activemirror.fem_import.reduction.nastran import deck_matrices
@@ -201,10 +201,7 @@ def _assemble(fe, split, bodies, where, *, rigid, bus, los_grids, actuator_dampi
             (b for b, body in enumerate(bodies) if body.name in rigid), 0)
     else:
         bus_index = names.index(bus)
-    axes = np.eye(3)
-    if fe.mass is not None:
-        w, v = np.linalg.eigh(fe.mass.inertia)
-        axes = v * np.sign(np.diag(v))  # principal axes, as close to basic as their order allows
+    axes = attitude_axes(fe.mass.inertia)[1] if fe.mass is not None else np.eye(3)
     los = tuple(where[int(g)] for g in los_grids)
     logger.info("structure: %d bodies (%d rigid), %d joints, %d actuators (k_t = %.3g, k_a = %.3g N/m)",
                 len(bodies), len(rigid), len(joints), acts.count, k_act[0, 0], k_act[0, 1])

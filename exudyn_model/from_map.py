@@ -31,6 +31,7 @@ import scipy.sparse.linalg as spla
 from activemirror.errors import ConfigError, NastranImportError
 from activemirror.exudyn_model.bodies import _body, skew
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure
+from activemirror.fem_import.model import attitude_axes
 from activemirror.fem_import.reduction.component_prep import condense_grids, prepare_components
 from activemirror.fem_import.reduction.craig_bampton import (
     basic_expansion,
@@ -485,10 +486,7 @@ def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF
     else:
         free = [b for b in range(len(bodies)) if b not in held] or list(range(len(bodies)))
         bus_index = max(free, key=lambda b: bodies[b].total_mass)
-    principal = np.eye(3)
-    if pfe.mass is not None:
-        _, v = np.linalg.eigh(0.5 * (pfe.mass.inertia + pfe.mass.inertia.T))
-        principal = v * np.where(np.diag(v) < 0, -1.0, 1.0)
+    principal = attitude_axes(pfe.mass.inertia)[1] if pfe.mass is not None else np.eye(3)
     los = tuple(where[int(g)] for g in los_grids if int(g) in where)
     logger.info("structure of %r: %d bodies (%d held), %d joints, %d actuators (k_t = %.3g, k_a = %.3g N/m)",
                 fe.name, len(bodies), len(held), len(joints), acts.count, k_t, k_a)

@@ -93,7 +93,7 @@ def folder_info(model_dir: Path) -> dict:
                            for c, name in enumerate(model.component_names)},
             "a_set_dofs": None if matrices is None else matrices.size}
     if model.mass is not None:
-        values, axes = model.mass.principal_inertia
+        values, axes = model.mass.attitude_axes  # principal_axes[i] = attitude axis i (column i of the axes)
         info |= {"total_mass_kg": model.mass.mass, "center_of_mass_m": model.mass.center_of_mass.tolist(),
                  "inertia_about_com_kgm2": model.mass.inertia.tolist(), "principal_inertia_kgm2": values.tolist(),
                  "principal_axes": axes.T.tolist(), "mass_source": model.mass.source}

@@ -29,6 +29,8 @@ __all__ = [
     "Modes",
     "Influence",
     "MassProperties",
+    "attitude_axes",
+    "EQUAL_MOMENTS_RTOL",
     "FEModel",
     "save_femodel",
     "load_femodel",
@@ -180,6 +182,66 @@ class MassProperties:
         """Principal moments [kg·m²] (ascending) and axes (columns, basic)."""
         values, axes = np.linalg.eigh(0.5 * (self.inertia + self.inertia.T))
         return values, axes
+
+    @property
+    def attitude_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The satellite's attitude axes: :func:`attitude_axes` of :attr:`inertia`."""
+        return attitude_axes(self.inertia)
+
+
+#: Gap between principal moments, relative to the largest, below which they count as equal: their axes are then
+#: the orthonormal ones of the eigen-space closest to the basic axes. Axes of nearly equal moments are
+#: ill-conditioned (a change δI of the tensor turns them by about δI/gap), and barely matter for the dynamics.
+EQUAL_MOMENTS_RTOL = 1e-3
+
+
+def attitude_axes(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The attitude axes of every plant: principal axes of ``inertia``, in the order and sense of basic x, y, z.
+
+    The one convention of the attitude angles, rates and torques (study §6: rotations about the principal
+    axes). Axis k is the principal axis assigned to basic axis k by the permutation that maximises the sum of
+    the absolute direction cosines; axes 0 and 1 point to positive basic x and y, axis 2 completes a
+    right-handed triad (``det = +1``). Moments equal to :data:`EQUAL_MOMENTS_RTOL` of the largest leave the axes
+    free within their eigen-space; there they are the orthonormal ones closest to the basic axes (orthogonal
+    Procrustes), so a satellite with the inertia of a sphere has the basic axes.
+
+    Parameters
+    ----------
+    inertia : (3, 3) array_like
+        Inertia tensor about the centre of mass, basic axes [kg·m²].
+
+    Returns
+    -------
+    moments : (3,) ndarray
+        Moment of inertia about each attitude axis [kg·m²] (``aᵢᵀ I aᵢ``).
+    axes : (3, 3) ndarray
+        The axes as columns in basic: an angle vector θ about the attitude axes is the rotation ``axes @ θ``
+        about the basic axes.
+
+    Examples
+    --------
+    >>> moments, axes = attitude_axes(np.diag([3.0, 1.0, 2.0]))
+    >>> moments.tolist(), axes.tolist()
+    ([3.0, 1.0, 2.0], [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    """
+    inertia = np.asarray(inertia, dtype=float)
+    values, vectors = np.linalg.eigh(0.5 * (inertia + inertia.T))
+    scale = max(float(np.abs(values).max()), np.finfo(float).tiny)
+    perms = ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0))
+    best = max(perms, key=lambda p: sum(abs(vectors[k, p[k]]) for k in range(3)))
+    values, axes = values[list(best)], vectors[:, list(best)]
+    for k in range(3):  # equal moments: the members of a cluster closest to their basic axes
+        cluster = np.flatnonzero(np.abs(values - values[k]) <= EQUAL_MOMENTS_RTOL * scale)
+        if cluster.size > 1 and cluster[0] == k:
+            u, _, vt = np.linalg.svd(axes[:, cluster].T @ np.eye(3)[:, cluster])
+            axes[:, cluster] = axes[:, cluster] @ (u @ vt)
+    for k in range(2):
+        if axes[k, k] < 0.0:
+            axes[:, k] = -axes[:, k]
+    if np.linalg.det(axes) < 0.0:
+        axes[:, 2] = -axes[:, 2]
+    moments = np.einsum("ik,ij,jk->k", axes, 0.5 * (inertia + inertia.T), axes)
+    return moments, axes
 
 
 @dataclass(frozen=True)

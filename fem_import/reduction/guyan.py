@@ -14,8 +14,9 @@ axis becomes component 7 of a rotated grid frame. The actuator force pairs act o
 are exact (K̄⁻¹). A (near-)mechanism of the slaves, a small pivot of the Jacobi-scaled K_ss, gets a master of
 its own (:func:`slave_mechanisms`); ``slave_cutoff_hz`` adds masters until the lowest fixed-interface frequency
 exceeds it (:func:`fixed_interface_masters`). Damping (§5): stiffness-proportional C̃ = βK̃, β = 2ξ/ω_ref, or
-Rayleigh C̃ = αM̃ + βK̃. The mechanism test, the added masters and why K̃, M̃ are formed here rather than by
-MYSTRAN SOL 31: ``docs/design/fem_import.md``, "Guyan condensation".
+Rayleigh C̃ = αM̃ + βK̃. The attitude is read, and its torque spread, on the bus patch (:mod:`.attitude`)
+through T. The mechanism test, the added masters and why K̃, M̃ are formed here rather than by MYSTRAN
+SOL 31: ``docs/design/fem_import.md``, "Guyan condensation".
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
+from activemirror.fem_import.model import attitude_axes
+from activemirror.fem_import.reduction.attitude import attitude_patch, inertia_about_cg
 from activemirror.fem_import.reduction.linalg import (
     constrained_static,
     dense_frf,
@@ -557,13 +560,17 @@ class MasterSet:
     labels : (n, 2) int64
         ``(id, component)`` of each row; component 7 = translation along the actuator axis.
     actuator_map, bus_map, los_map : scipy.sparse.csr_matrix
-        Actuator displacements, bus rotations and line-of-sight grid motions per DOF (local frames).
+        Actuator displacements, bus-grid rotations (they choose the bus masters) and line-of-sight grid
+        motions per DOF (local frames).
     rows : (n_d,) int64
         Master rows, in the order of the reduced matrices.
     sources : tuple of str
         Why each master is one (:attr:`GuyanModel.master_sources`).
     rigid : (n, k) float64
         Rigid-body fields that K annihilates, local frames (k = 6 free-floating, 0 supported).
+    attitude_map : scipy.sparse.csr_matrix
+        (3, n) the attitude angles about the attitude axes per DOF: the bus patch of
+        :func:`~.attitude.attitude_patch` ((0, n) without a bus grid); its transpose spreads the attitude torque.
     """
 
     K: sp.csc_matrix
@@ -575,6 +582,7 @@ class MasterSet:
     rows: np.ndarray
     sources: tuple[str, ...]
     rigid: np.ndarray
+    attitude_map: sp.csr_matrix
 
 
 def master_set(fe, matrices: FEMatrices, masters: MasterSelection | None = None, *, bus_grid: int | None = None,
@@ -601,10 +609,17 @@ def master_set(fe, matrices: FEMatrices, masters: MasterSelection | None = None,
         sp.csr_matrix((0, mats.size))
     m_rows, sources = _master_rows(labels, u_local, masters, bus_map, los_map)
     m_rows, sources = _added_masters(K, M, m_rows, sources, masters, labels)
-    rigid = free_rigid_modes(K, A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=rot,
-                                                       actuators=fe.actuators))
+    fields = A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=rot, actuators=fe.actuators)
+    rigid = free_rigid_modes(K, fields)
+    attitude_map = sp.csr_matrix((0, mats.size))
+    if bus_grid is not None:
+        inertia = fe.mass.inertia if fe.mass is not None else inertia_about_cg(fields.T @ (M @ fields))
+        patch = attitude_patch(fe, bus_grid, inertia)
+        attitude_map = sp.csr_matrix(patch.gain @ (motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, patch.grid_ids,
+                                                              mats.rigid_links, grid_rotation=rot) @ A))
     return MasterSet(K=K, M=M, labels=labels, actuator_map=u_local, bus_map=sp.csr_matrix(bus_map),
-                     los_map=sp.csr_matrix(los_map), rows=m_rows, sources=tuple(sources), rigid=rigid)
+                     los_map=sp.csr_matrix(los_map), rows=m_rows, sources=tuple(sources), rigid=rigid,
+                     attitude_map=attitude_map)
 
 
 def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = None,
@@ -634,7 +649,7 @@ def guyan_model(fe, matrices: FEMatrices, *, masters: MasterSelection | None = N
     ms = master_set(fe, matrices, masters, bus_grid=bus_grid, los_grids=los_grids)
     k_red, m_red, T = guyan_reduce(ms.K, ms.M, ms.rows, mechanism_tol=masters.mechanism_tol, labels=ms.labels)
     c_act = np.asarray(ms.actuator_map @ T)
-    bus, los = np.asarray(ms.bus_map @ T), np.asarray(ms.los_map @ T)
+    bus, los = np.asarray(ms.attitude_map @ T), np.asarray(ms.los_map @ T)
     _check_rigid(T, ms.rigid, ms.rows, ms.labels)
     logger.info("Guyan model of %r: %d masters of %d DOFs (%s), %d rigid-body modes", fe.name, ms.rows.size,
                 ms.K.shape[0], ", ".join(f"{ms.sources.count(k)} {k}" for k in dict.fromkeys(ms.sources)),
@@ -663,13 +678,16 @@ def guyan_model_from_reduced(fe, stiffness: np.ndarray, mass: np.ndarray, master
     geo = {"grid_ids": fe.grid_ids, "grid_xyz": fe.grid_xyz, "grid_rotation": rot}
     c_act = actuator_output_map(master_dofs, fe.actuators, rigid_links=rigid_links, **geo).toarray()
     n = master_dofs.shape[0]
-    bus = motion_map(master_dofs, fe.grid_ids, fe.grid_xyz, [bus_grid], rigid_links,
-                     grid_rotation=rot)[3:6].toarray() if bus_grid is not None else np.zeros((0, n))
     los = motion_map(master_dofs, fe.grid_ids, fe.grid_xyz, los_grids, rigid_links,
                      grid_rotation=rot).toarray() if los_grids else np.zeros((0, n))
     k_red, m_red = 0.5 * (stiffness + stiffness.T), 0.5 * (mass + mass.T)
-    rigid = free_rigid_modes(k_red, rigid_body_modes(master_dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=rot,
-                                                     actuators=fe.actuators))
+    fields = rigid_body_modes(master_dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=rot, actuators=fe.actuators)
+    rigid = free_rigid_modes(k_red, fields)
+    bus = np.zeros((0, n))
+    if bus_grid is not None:   # the bus grid's own rotations (the patch's grids are not masters here)
+        inertia = fe.mass.inertia if fe.mass is not None else inertia_about_cg(fields.T @ m_red @ fields)
+        bus = attitude_axes(inertia)[1].T @ motion_map(master_dofs, fe.grid_ids, fe.grid_xyz, [bus_grid],
+                                                       rigid_links, grid_rotation=rot)[3:6].toarray()
     return _model(k_red, m_red, c_act, bus, los, master_dofs, rigid,
                   damping_coefficients(damping, reference_hz, rayleigh_hz))
 

@@ -26,10 +26,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from activemirror.errors import ConfigError, NastranImportError
+from activemirror.fem_import.model import attitude_axes
+from activemirror.fem_import.reduction.attitude import attitude_patch
 from activemirror.fem_import.reduction.signals import Signals
 
 __all__ = ["ModeSelection", "ModalModel", "select_modes", "modal_model", "rigid_mass_properties", "find_rigid_modes",
-           "model_grids"]
+           "model_grids", "model_inertia"]
 
 logger = logging.getLogger(__name__)
 
@@ -357,9 +359,10 @@ def modal_model(fe, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, damping: float = DE
     residualize : bool
         Add the static contribution of the truncated modes to the actuator outputs, eq. (26)/(40).
     bus_grid : int, optional
-        Grid whose rotations are the ``attitude`` outputs and where ``attitude_torque`` acts; default
-        ``fe.metadata['bus_grid']``. Without one, a free-floating model's attitude is the mean-axis rigid
-        rotation θ = J_c^{-1/2} q_rot and the torque drives the rigid rotations only (a rigid-body attitude
+        A grid of the bus, default ``fe.metadata['bus_grid']``: the ``attitude`` outputs are the rotations of
+        its component's grids as a rigid patch about the attitude axes, and ``attitude_torque`` acts on the
+        same patch (:mod:`.attitude`). Without one, a free-floating model's attitude is the mean-axis rigid
+        rotation θ = Aᵀ J_c^{-1/2} q_rot and the torque drives the rigid rotations only (a rigid-body attitude
         model); a supported model then has no attitude groups.
     los_grids : sequence of int, optional
         Grids of the ``los_points`` outputs (6 each); default ``fe.metadata['los_grids']``.
@@ -380,11 +383,12 @@ def modal_model(fe, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, damping: float = DE
     bus_grid, los_grids = model_grids(fe, bus_grid, los_grids)
     x = sel.actuator_shapes.T  # (n_a, n_m)
     if bus_grid is not None:
-        bus = sel.grid_shapes[:, fe.grid_index(bus_grid)[0], 3:].T
+        patch = attitude_patch(fe, bus_grid, model_inertia(fe, sel))
+        bus = patch.gain @ sel.grid_shapes[:, fe.grid_index(patch.grid_ids), :].reshape(x.shape[1], -1).T
     elif sel.rigid.any():
         logger.info("model %r: no bus grid; attitude = mean-axis rigid rotation", fe.name)
         bus = np.zeros((3, x.shape[1]))
-        bus[:, sel.rigid] = sel.rotation_map
+        bus[:, sel.rigid] = attitude_axes(model_inertia(fe, sel))[1].T @ sel.rotation_map
     else:
         bus = np.zeros((0, x.shape[1]))
     los = sel.grid_shapes[:, fe.grid_index(los_grids), :].reshape(x.shape[1], -1).T if los_grids else \
@@ -399,6 +403,18 @@ def modal_model(fe, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, damping: float = DE
         B=np.hstack([x.T, bus.T]), C_q=np.vstack([x, bus, los]), D=D, inputs=inputs, outputs=outputs,
         mode_numbers=sel.mode_numbers, rigid=sel.rigid, cutoff_hz=float(cutoff_hz), residualized=residualize,
     )
+
+
+def model_inertia(fe, selection: ModeSelection) -> np.ndarray:
+    """Inertia about the c.g. [kg·m²] that sets the attitude axes: ``fe.mass``, else the one of the kept rigid
+    rotations (``J_c = rotation_map⁻²``), else the identity (a supported model without mass properties: the
+    basic axes)."""
+    if fe.mass is not None:
+        return np.asarray(fe.mass.inertia, float)
+    if selection.rigid.any():
+        j_inv_half = np.linalg.inv(selection.rotation_map)
+        return j_inv_half @ j_inv_half
+    return np.eye(3)
 
 
 def residual_flexibility(fe, selection: ModeSelection) -> np.ndarray:

@@ -122,7 +122,7 @@ def model_info(model_dir: Path, *, model: FEModel | None = None, deck=None) -> d
     petal_hz, _ = first_mode_of("petal_backplanes", freqs, shares)
     spike_hz, _ = first_mode_of("spike", freqs, shares)
     mass = model.mass
-    values, axes = mass.principal_inertia
+    values, axes = mass.attitude_axes  # principal_axes[i] = attitude axis i (column i of the axes)
     booked = rigid_properties(model.grid_xyz, grid_mass, None)
     meta = model.metadata
     n_rigid = int(np.sum(freqs < RIGID_HZ))

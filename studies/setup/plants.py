@@ -32,12 +32,14 @@ from activemirror.errors import ConfigError
 from activemirror.exudyn_model import GUYAN_SETTINGS, ExudynPlant, GuyanPlant, SolverSettings
 from activemirror.exudyn_model.from_fe import structure_from_reference
 from activemirror.exudyn_model.from_map import MODEL_CUTOFF_HZ, structure_from_model
+from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.mystran import cache_root
 from activemirror.fem_import.reduction.guyan import guyan_model
 from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices
-from activemirror.fem_import.reduction.modal import model_grids
+from activemirror.fem_import.reduction.modal import DEFAULT_CUTOFF_HZ, modal_model, model_grids
 from activemirror.fem_import.reduction.nastran import deck_matrices
-from activemirror.studies.setup.config import model_folder
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.setup.config import ControllerConfig, model_folder
 from activemirror.studies.setup.hinges import (
     PETAL_HINGES,
     HingeChange,
@@ -46,7 +48,7 @@ from activemirror.studies.setup.hinges import (
     StructureChanges,
 )
 
-__all__ = ["FFRF_CUTOFF_HZ", "exudyn_plant", "integrator_step", "reduced_structure", "reduced_guyan",
+__all__ = ["FFRF_CUTOFF_HZ", "PLANT_KINDS", "plant_from_model", "exudyn_plant", "integrator_step", "reduced_structure", "reduced_guyan",
            "is_reference_folder", "MODEL_NEWTON_TOLERANCE",
            "model_dir_of", "cache_folder", "plant_data_key", "study_model_dir", "study_plant", "structure_change_of"]
 
@@ -64,7 +66,7 @@ _KEY_MODULES = ("exudyn_model/from_fe.py", "exudyn_model/from_map.py", "exudyn_m
                 "exudyn_model/bases.py", "exudyn_model/structure.py", "exudyn_model/interface.py",
                 "fem_import/reduction/craig_bampton.py", "fem_import/reduction/component_prep.py",
                 "fem_import/reduction/matrices.py", "fem_import/reduction/guyan.py",
-                "fem_import/reference/components.py")
+                "fem_import/reference/components.py", "fem_import/reduction/attitude.py", "fem_import/model.py")
 #: Newton setting of the FFRF plant of a user's model: one modified-Newton iteration per step on the Jacobian
 #: at rest (small motions; the absolute tolerance tuned on the reference model would not be met by its stiffer
 #: and lighter bodies and would recompute the Jacobian every step).
@@ -292,6 +294,68 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
     else:
         raise ConfigError(f"plant {kind!r}: the Exudyn plants are 'exudyn' (FFRF) and 'guyan'")
     return plant
+
+
+#: The plants :func:`plant_from_model` builds.
+PLANT_KINDS = ("modal", "guyan", "ffrf")
+
+
+def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta: float = DEFAULT_ZETA,
+                     cutoff_hz: float = DEFAULT_CUTOFF_HZ, structure_change=None):
+    """An open-loop :class:`~activemirror.plant.Plant` of the model folder ``model_dir``, at rest.
+
+    Parameters
+    ----------
+    model_dir : path
+        A folder with a ``femodel.h5``: a reference model (``activemirror model build``) or a user's model
+        (``activemirror import``; the Guyan path needs its ``matrices.npz``, the FFRF plant also its component
+        map). Only read; the reductions are cached (module docstring).
+    kind : {"modal", "guyan", "ffrf"}
+        The linear modal engine (exact over any interval), the Exudyn Guyan path or the Exudyn FFRF system.
+    step_s : float, optional
+        Integrator step h [s] of the Exudyn plants (default: :func:`integrator_step` of the default
+        controller's period and delay, :class:`~.config.ControllerConfig`); every interval they advance must be
+        a whole multiple of it. The modal engine has no integrator step and takes none.
+    zeta : float
+        Modal damping ratio (the modal engine's modes, the FFRF body modes, the Guyan path at 500 Hz).
+    cutoff_hz : float
+        Highest elastic FE mode of the modal engine [Hz].
+    structure_change : callable, optional
+        ``Structure -> Structure`` what-if of the FFRF plant (:func:`structure_change_of`).
+
+    Raises
+    ------
+    ConfigError
+        For another ``kind``, a step on the modal engine or a non-positive one, a folder without a
+        ``femodel.h5``, or one the chosen plant cannot be built from.
+    """
+    model_dir = Path(model_dir)
+    if kind not in PLANT_KINDS:
+        raise ConfigError(f"kind = {kind!r}; allowed: {list(PLANT_KINDS)}")
+    if not (model_dir / FEMODEL_FILE).is_file():
+        raise ConfigError(f"{model_dir}: no {FEMODEL_FILE} (build one with `activemirror model build` or "
+                          "`activemirror import`)")
+    if step_s is not None and not step_s > 0.0:
+        raise ConfigError(f"step_s = {step_s!r} s; give a positive integrator step")
+    fe = load_femodel(model_dir / FEMODEL_FILE)
+    if kind == "modal":
+        if step_s is not None or structure_change is not None:
+            raise ConfigError("the modal engine is exact over any interval and has no connectors: give no step_s "
+                              "and no structure_change for kind 'modal'")
+        return ModalEngine(modal_model(fe, cutoff_hz=cutoff_hz, damping=zeta))
+    default = ControllerConfig()
+    h = integrator_step(1.0 / default.control_hz, default.delay_fraction) if step_s is None else float(step_s)
+    if kind == "guyan":
+        if structure_change is not None:
+            raise ConfigError("a structure_change (connector what-if) needs the 'ffrf' plant; the Guyan path has "
+                              "no connectors")
+        return GuyanPlant.from_model(reduced_guyan(fe, model_dir, damping=zeta), GUYAN_SETTINGS.with_(step_s=h))
+    st = reduced_structure(fe, model_dir, zeta=zeta)
+    if structure_change is not None:
+        st = structure_change(st)
+    settings = SolverSettings(step_s=h) if is_reference_folder(model_dir) else \
+        SolverSettings(step_s=h, newton_tolerance=MODEL_NEWTON_TOLERANCE)
+    return ExudynPlant(st, settings)
 
 
 def study_model_dir(model_cfg, base_dir) -> Path:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from activemirror.errors import ConfigError
+from activemirror.fem_import.model import attitude_axes
 from activemirror.fem_import.reduction.linalg import generalized_eigh
 from activemirror.fem_import.reduction.matrices import actuator_output_map, rigid_body_modes
 from activemirror.fem_import.reduction.modal import (
@@ -64,12 +65,13 @@ def test_kept_modes_are_mass_orthonormal_and_hold_no_translation(toy, round_off)
 
 
 def test_rigid_rotation_obeys_euler(toy):
-    # θ̈ = J_c⁻¹ T for the rigid part (J_c from the toy's M about its c.g.)
+    # θ̈ = Aᵀ J_c⁻¹ A T for the rigid part about the attitude axes A (J_c from the toy's M about its c.g.)
     model = modal_model(toy.fe)
     rig = model.rigid
     att, torque = model.outputs.slice("attitude"), model.inputs.slice("attitude_torque")
     gain = model.C_q[att][:, rig] @ model.B[rig][:, torque]
-    assert rel(gain, np.linalg.inv(toy.fe.mass.inertia)) < 1e-12
+    axes = attitude_axes(toy.fe.mass.inertia)[1]
+    assert rel(gain, axes.T @ np.linalg.inv(toy.fe.mass.inertia) @ axes) < 1e-12
 
 
 def test_mass_properties_from_the_fe_rigid_modes(toy, round_off):
@@ -135,5 +137,6 @@ def test_mean_axis_attitude_without_a_bus_grid(toy):
     att, torque = model.outputs.slice("attitude"), model.inputs.slice("attitude_torque")
     assert model.outputs.sizes[1] == 3 and model.outputs.sizes[2] == 0
     gain = model.C_q[att] @ model.B[:, torque]
-    assert rel(gain, np.linalg.inv(toy.fe.mass.inertia)) < 1e-12
+    axes = attitude_axes(toy.fe.mass.inertia)[1]
+    assert rel(gain, axes.T @ np.linalg.inv(toy.fe.mass.inertia) @ axes) < 1e-12
     assert np.all(model.B[~model.rigid][:, torque] == 0.0)
