@@ -13,7 +13,7 @@ path (``activemirror.exudyn_model``). The closed-loop runner cannot tell them ap
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -30,18 +30,25 @@ class Measurement:
     actuator_displacement : (n_a,) float64
         Relative axial displacement of every actuator (the SPOINTs) [m].
     attitude : (3,) float64
-        Satellite rotations about the principal axes [rad].
+        Satellite rotations [rad] about the attitude axes: the principal axes of the FE mass properties in the
+        order and sense of basic x, y, z (``activemirror.fem_import.model.attitude_axes``; columns of
+        ``Structure.principal_axes``, rows of ``principal_axes`` in ``model info --json``). The attitude
+        torques of :meth:`Plant.step` are about the same axes.
     attitude_rate : (3,) float64
         Their rates [rad/s].
     los_points : (n_los, 6) float64
         Motion of the line-of-sight grids (three secondary-mirror grids, then the image-sensor grid):
         T1 T2 T3 [m], R1 R2 R3 [rad].
+    joint_motion : (n_j, 6) float64
+        Relative motion of each joint's side b to its side a in the joint frame, u1 u2 u3 [m], θ1 θ2 θ3 [rad],
+        in the order of the plant's ``joint_names``; (0, 6) when the plant measures no joints.
     """
 
     actuator_displacement: np.ndarray
     attitude: np.ndarray
     attitude_rate: np.ndarray
     los_points: np.ndarray
+    joint_motion: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
 
 
 @runtime_checkable

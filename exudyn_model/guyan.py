@@ -52,19 +52,27 @@ class GuyanPlant:
     B_force : (n, n_a)
         Generalized force per actuator force [-].
     B_torque : (n, 3)
-        Generalized force per attitude torque about the principal axes; (n, 0) with ``C_att`` (0, n) for a
-        supported model (no rigid rotations: attribute ``has_attitude`` False, the attitude measured is zero).
+        Generalized force per attitude torque about the attitude axes (``fem_import.model.attitude_axes``;
+        the Guyan model spreads it on the bus patch); (n, 0) with ``C_att`` (0, n) for a supported model (no
+        rigid rotations: attribute ``has_attitude`` False, the attitude measured is zero).
     C_act : (n_a, n)
         Actuator displacement per coordinate.
     C_att : (3, n)
-        Attitude angles per coordinate.
+        Attitude angles about the attitude axes per coordinate.
     C_los : (6 n_los, n), optional
         Line-of-sight outputs (T1 T2 T3 R1 R2 R3 per point).
     settings : SolverSettings, optional
         Default :data:`GUYAN_SETTINGS`.
     modal : bool
         Integrate in the modal coordinates of (K̃, M̃) (default) or in the physical ones (module docstring).
+
+    Attributes
+    ----------
+    joint_names : tuple of str
+        Empty: the Guyan path has no joints (its :attr:`~activemirror.plant.Measurement.joint_motion` is (0, 6)).
     """
+
+    joint_names: tuple[str, ...] = ()
 
     def __init__(self, M, C, K, B_force, B_torque, C_act, C_att, C_los=None, settings: SolverSettings | None = None,
                  modal: bool = True):

@@ -31,6 +31,7 @@ import scipy.sparse.linalg as spla
 from activemirror.errors import ConfigError
 from activemirror.exudyn_model.actuation import ActuatorLoads
 from activemirror.exudyn_model.connectors import actuator_offset
+from activemirror.exudyn_model.joint_motion import joint_motion
 from activemirror.exudyn_model.settings import SolverSettings, split_pieces, steps_per
 from activemirror.exudyn_model.stepper import Stepper
 from activemirror.exudyn_model.structure import Structure
@@ -69,10 +70,18 @@ class ExudynPlant:
         Initial rigid rotation rate of the whole satellite (e.g. for the invariance check).
     about : (3,) [m], optional
         Centre of that initial rotation.
+    measure_joints : bool
+        Measure the relative motion of every joint (:attr:`~activemirror.plant.Measurement.joint_motion`,
+        :func:`~.joint_motion.joint_motion`), in the order of :attr:`joint_names`.
+
+    Attributes
+    ----------
+    joint_names : tuple of str
+        The measured joints (``structure.joints`` names; empty without ``measure_joints``).
     """
 
     def __init__(self, structure: Structure, settings: SolverSettings | None = None, *,
-                 angular_velocity=(0.0, 0.0, 0.0), about=None):
+                 angular_velocity=(0.0, 0.0, 0.0), about=None, measure_joints: bool = False):
         self.settings = settings or SolverSettings()
         self.structure = structure
         self.system = build_system(structure, fast_module=self.settings.fast_module,
@@ -88,6 +97,7 @@ class ExudynPlant:
         self.stepper = Stepper(self.exu, self.mbs, self.settings)
         self.n_actuators = structure.actuators.n
         self.n_los = len(structure.los)
+        self.joint_names = tuple(j.name for j in structure.joints) if measure_joints else ()
         self._axis = np.asarray(structure.actuators.axis, float)
         self._k_axial = float(structure.actuators.k_axial)
         if self.system.paths is None and self.system.load_object is None and not self._k_axial > 0:
@@ -192,7 +202,8 @@ class ExudynPlant:
         sy = self.system
         q = sy.q_total()
         return Measurement(actuator_displacement=sy.actuator_displacement(q), attitude=sy.attitude(q),
-                           attitude_rate=sy.attitude_rate(), los_points=sy.los_points(q))
+                           attitude_rate=sy.attitude_rate(), los_points=sy.los_points(q),
+                           joint_motion=joint_motion(sy, q) if self.joint_names else np.zeros((0, 6)))
 
     def advance(self, actuator_force: np.ndarray, attitude_torque: np.ndarray, dt: float) -> Measurement:
         """:meth:`step` then :meth:`measure`."""

@@ -9,6 +9,7 @@ from activemirror.studies.engine.recorder import Recorder, read_results
 from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 from activemirror.studies.identify.workflow import IdentifyOptions, run_identify
 from activemirror.studies.setup.config import StudyConfig, load_study, load_study_file
+from activemirror.studies.setup.plants import plant_from_model
 from activemirror.studies.setup.study import load_model, run_study, run_study_metrics
 from activemirror.studies.sweep import load_sweep, run_sweep
 from activemirror.studies.whatif.compare_plants import ComparisonSettings, compare_plants
@@ -16,7 +17,7 @@ from activemirror.studies.whatif.hinge_sweep import run_whatif
 
 __all__ = [
     # the closed-loop engine
-    "run_closed_loop", "ModalEngine", "CommandHistory", "Recorder", "read_results",
+    "run_closed_loop", "ModalEngine", "plant_from_model", "CommandHistory", "Recorder", "read_results",
     # one study
     "StudyConfig", "load_study", "load_study_file", "load_model", "run_study", "run_study_metrics",
     # the applications

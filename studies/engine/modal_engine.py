@@ -62,8 +62,14 @@ class ModalEngine:
     model : ModalModel
         With input groups ``actuator_force`` and ``attitude_torque`` and output groups
         ``actuator_displacement``, ``attitude`` and ``los_points``; the attitude groups hold three rows each
-        (a free-floating model) or none (a supported model, e.g. clamped: its attitude is zero and it takes
-        no torque).
+        (a free-floating model: angles and torques about the attitude axes) or none (a supported model, e.g.
+        clamped: its attitude is zero and it takes no torque).
+    joint_rows : (6·n_j, n_m) array_like, optional
+        Rows of the joints' relative motions in the modal coordinates
+        (:func:`~activemirror.fem_import.reduction.joint_rows.joint_rows`), measured as
+        :attr:`~activemirror.plant.Measurement.joint_motion`; default none.
+    joint_names : sequence of str
+        One name per joint of ``joint_rows``.
 
     Attributes
     ----------
@@ -73,6 +79,8 @@ class ModalEngine:
         Actuator displacement outputs (equal to ``n_actuators`` for the study's models).
     n_los : int
         Line-of-sight grids (rows of :attr:`~activemirror.plant.Measurement.los_points`).
+    joint_names : tuple of str
+        The joints of :attr:`~activemirror.plant.Measurement.joint_motion` (empty: none measured).
     has_attitude : bool
         Whether the model has rigid rotations an attitude torque drives (False: the measured attitude is zero
         and a non-zero torque is a ConfigError).
@@ -81,7 +89,7 @@ class ModalEngine:
         calls :meth:`set_held_input`.
     """
 
-    def __init__(self, model):
+    def __init__(self, model, joint_rows=None, joint_names=()):
         self.model = model
         force = model.inputs.slice("actuator_force")
         torque = model.inputs.slice("attitude_torque")
@@ -112,6 +120,11 @@ class ModalEngine:
         self._u2 = np.zeros((na + 3, 2))
         self.q = np.zeros(n_m)
         self.v = np.zeros(n_m)
+        self.joint_names = tuple(str(n) for n in joint_names)
+        self._C_joint = np.zeros((0, n_m)) if joint_rows is None else np.ascontiguousarray(joint_rows, dtype=float)
+        if self._C_joint.shape != (6 * len(self.joint_names), n_m):
+            raise ConfigError(f"joint_rows of shape {self._C_joint.shape} for {len(self.joint_names)} joint names "
+                              f"and {n_m} modes; give (6 n_j, n_m)")
 
     def reset(self) -> None:
         """Undeformed and at rest."""
@@ -219,7 +232,8 @@ class ModalEngine:
         na = self.n_actuator_outputs
         displacement = y[:na] + self._D_act @ self._u[self._force]
         return Measurement(actuator_displacement=displacement, attitude=y[na:na + 3],
-                           attitude_rate=self._C_att @ self.v, los_points=y[na + 3:].reshape(self.n_los, 6))
+                           attitude_rate=self._C_att @ self.v, los_points=y[na + 3:].reshape(self.n_los, 6),
+                           joint_motion=(self._C_joint @ self.q).reshape(-1, 6))
 
 
 def dense_from_modal(engine: ModalEngine, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -35,6 +35,7 @@ from activemirror.exudyn_model.from_map import MODEL_CUTOFF_HZ, structure_from_m
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.mystran import cache_root
 from activemirror.fem_import.reduction.guyan import guyan_model
+from activemirror.fem_import.reduction.joint_rows import joint_rows
 from activemirror.fem_import.reduction.matrices import MATRICES_FILE, load_matrices
 from activemirror.fem_import.reduction.modal import DEFAULT_CUTOFF_HZ, modal_model, model_grids
 from activemirror.fem_import.reduction.nastran import deck_matrices
@@ -48,7 +49,7 @@ from activemirror.studies.setup.hinges import (
     StructureChanges,
 )
 
-__all__ = ["FFRF_CUTOFF_HZ", "PLANT_KINDS", "plant_from_model", "exudyn_plant", "integrator_step", "reduced_structure", "reduced_guyan",
+__all__ = ["FFRF_CUTOFF_HZ", "PLANT_KINDS", "plant_from_model", "modal_joint_rows", "exudyn_plant", "integrator_step", "reduced_structure", "reduced_guyan",
            "is_reference_folder", "MODEL_NEWTON_TOLERANCE",
            "model_dir_of", "cache_folder", "plant_data_key", "study_model_dir", "study_plant", "structure_change_of"]
 
@@ -301,7 +302,7 @@ PLANT_KINDS = ("modal", "guyan", "ffrf")
 
 
 def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta: float = DEFAULT_ZETA,
-                     cutoff_hz: float = DEFAULT_CUTOFF_HZ, structure_change=None):
+                     cutoff_hz: float = DEFAULT_CUTOFF_HZ, structure_change=None, joints: bool = False):
     """An open-loop :class:`~activemirror.plant.Plant` of the model folder ``model_dir``, at rest.
 
     Parameters
@@ -322,12 +323,17 @@ def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta:
         Highest elastic FE mode of the modal engine [Hz].
     structure_change : callable, optional
         ``Structure -> Structure`` what-if of the FFRF plant (:func:`structure_change_of`).
+    joints : bool
+        Measure the relative motion of the FFRF structure's joints
+        (:attr:`~activemirror.plant.Measurement.joint_motion`, names in the plant's ``joint_names``): on the
+        FFRF plant from its connectors, on the modal engine from the mode-shape rows of each joint's two grids
+        (:func:`~activemirror.fem_import.reduction.joint_rows.joint_rows`). The Guyan path has no joints.
 
     Raises
     ------
     ConfigError
         For another ``kind``, a step on the modal engine or a non-positive one, a folder without a
-        ``femodel.h5``, or one the chosen plant cannot be built from.
+        ``femodel.h5``, one the chosen plant cannot be built from, or ``joints`` on the Guyan path.
     """
     model_dir = Path(model_dir)
     if kind not in PLANT_KINDS:
@@ -342,10 +348,17 @@ def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta:
         if step_s is not None or structure_change is not None:
             raise ConfigError("the modal engine is exact over any interval and has no connectors: give no step_s "
                               "and no structure_change for kind 'modal'")
-        return ModalEngine(modal_model(fe, cutoff_hz=cutoff_hz, damping=zeta))
+        model = modal_model(fe, cutoff_hz=cutoff_hz, damping=zeta)
+        if not joints:
+            return ModalEngine(model)
+        names, rows = modal_joint_rows(fe, reduced_structure(fe, model_dir, zeta=zeta), cutoff_hz=cutoff_hz)
+        return ModalEngine(model, joint_rows=rows, joint_names=names)
     default = ControllerConfig()
     h = integrator_step(1.0 / default.control_hz, default.delay_fraction) if step_s is None else float(step_s)
     if kind == "guyan":
+        if joints:
+            raise ConfigError("joints: the Guyan path has no joints (its masters are the actuator, bus and "
+                              "line-of-sight DOFs); measure them on the 'modal' or 'ffrf' plant")
         if structure_change is not None:
             raise ConfigError("a structure_change (connector what-if) needs the 'ffrf' plant; the Guyan path has "
                               "no connectors")
@@ -355,7 +368,20 @@ def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta:
         st = structure_change(st)
     settings = SolverSettings(step_s=h) if is_reference_folder(model_dir) else \
         SolverSettings(step_s=h, newton_tolerance=MODEL_NEWTON_TOLERANCE)
-    return ExudynPlant(st, settings)
+    return ExudynPlant(st, settings, measure_joints=joints)
+
+
+def modal_joint_rows(fe, structure, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> tuple[tuple[str, ...], np.ndarray]:
+    """Names and (6·n_j, n_m) modal rows of the joints of an FFRF ``structure`` built from ``fe``: each joint's
+    FE grids are the grids of its two nodes (:func:`~activemirror.fem_import.reduction.joint_rows.joint_rows`);
+    joints whose nodes have no FE grid are left out."""
+    keep = [j for j in structure.joints if structure.bodies[j.body_a].grid_ids[j.node_a] >= 0
+            and structure.bodies[j.body_b].grid_ids[j.node_b] >= 0]
+    ga = [int(structure.bodies[j.body_a].grid_ids[j.node_a]) for j in keep]
+    gb = [int(structure.bodies[j.body_b].grid_ids[j.node_b]) for j in keep]
+    rows = joint_rows(fe, ga, gb, np.array([j.point for j in keep]).reshape(-1, 3),
+                      np.array([j.frame for j in keep]).reshape(-1, 3, 3), cutoff_hz=cutoff_hz)
+    return tuple(j.name for j in keep), rows
 
 
 def study_model_dir(model_cfg, base_dir) -> Path:

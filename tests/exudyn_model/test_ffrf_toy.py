@@ -194,9 +194,10 @@ def test_hybrid_interface_reduction_meets_the_frequency_check(toy):
 
 
 def test_attitude_torque_pulse_gives_the_rigid_rate_about_a_principal_axis(toy, toy_parts):
-    # damped flexible modes die out, leaving the rigid rotation: ω = τ Δt / I_k with I_k the principal
-    # inertia of the full FE model (toy.fe.mass); torque applied about principal axis 3 for 0.1 s
-    i_k = np.linalg.eigvalsh(toy.fe.mass.inertia)[2]
+    # damped flexible modes die out, leaving the rigid rotation: ω = τ Δt / I_k with I_k the moment of the
+    # full FE model (toy.fe.mass) about attitude axis 3 (≈ z, a principal axis); torque about it for 0.1 s
+    i_k = toy.fe.mass.attitude_axes[0][2]
+    assert i_k == pytest.approx(np.linalg.eigvalsh(toy.fe.mass.inertia)[0], rel=1e-12)
     plant = _plant(toy, toy_parts, zeta=0.3, actuator_damping=(0.0, 60.0))
     tau = np.array([0.0, 0.0, 0.5])
     plant.step(np.zeros(plant.n_actuators), tau, 0.1)
@@ -221,7 +222,7 @@ def test_rigid_bus_carries_the_fe_mass_properties(toy):
     # toy bus: 400 kg grid + the bus–sensor tube (examples.toy_satellite), exact 6-DOF mass
     assert bus.total_mass == pytest.approx(400.0 + 7.8e3 * 6.0e-4 * np.linalg.norm([0.05, 0.0, 0.1]), rel=1e-12)
     # the rigid bus changes no mass property: a torque pulse gives ω = τΔt/I of the full FE model
-    i_k = np.linalg.eigvalsh(toy.fe.mass.inertia)[2]
+    i_k = toy.fe.mass.attitude_axes[0][2]
     plant = ExudynPlant(st, SolverSettings(step_s=1e-3))
     plant.step(np.zeros(plant.n_actuators), np.array([0.0, 0.0, 0.5]), 0.1)
     plant.step(np.zeros(plant.n_actuators), np.zeros(3), 0.6)
