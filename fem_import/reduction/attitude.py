@@ -11,7 +11,8 @@ and the torque :math:`\tau` about the attitude axes acts as the transposed map, 
 :math:`f_i = w_i\, (J_w^{-1} A\tau) \times r_i` on the same grids: no net force, moment :math:`A\tau`, and
 collocated with the angles (B = Cᵀ). A rigid rotation of the patch reads exactly, and no single grid's local
 compliance enters. The patch is the bus grid's component (``FEModel.grid_component``); a model without one,
-or whose component's grids are collinear, reads the bus grid's own rotations about the attitude axes.
+or whose component's grids are collinear, reads the bus grid's own rotations about the attitude axes; a free
+model without a bus grid reads the mean-axis rigid rotation (:func:`mean_axis_map`).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import numpy as np
 
 from activemirror.fem_import.model import attitude_axes
 
-__all__ = ["AttitudePatch", "attitude_patch", "inertia_about_cg"]
+__all__ = ["AttitudePatch", "attitude_patch", "inertia_about_cg", "mean_axis_map"]
 
 logger = logging.getLogger(__name__)
 
@@ -88,12 +89,22 @@ def attitude_patch(fe, bus_grid: int, inertia: np.ndarray) -> AttitudePatch:
     return AttitudePatch(np.asarray(grids, dtype=np.int64), gain.reshape(3, -1), axes, moments)
 
 
-def inertia_about_cg(rigid_mass: np.ndarray) -> np.ndarray:
-    """Inertia about the centre of mass [kg·m²] from the 6×6 rigid-body mass RᵀMR of the geometric fields about
-    the origin (translations, then rotations about basic x, y, z): ``J_c = J_0 + m S(c)²``, c from the
-    translation–rotation block."""
+def inertia_about_cg(rigid_mass: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centre of mass [m] and inertia about it [kg·m²] from the 6×6 rigid-body mass RᵀMR of the geometric
+    fields about the origin (translations, then rotations about basic x, y, z): c from the
+    translation–rotation block, ``J_c = J_0 + m S(c)²``."""
     mrr = 0.5 * (rigid_mass + rigid_mass.T)
     mass = float(np.trace(mrr[:3, :3]) / 3.0)
     cg = np.array([mrr[1, 5], mrr[2, 3], mrr[0, 4]]) / mass
     sc = np.array([[0, -cg[2], cg[1]], [cg[2], 0, -cg[0]], [-cg[1], cg[0], 0]])
-    return mrr[3:, 3:] + mass * sc @ sc
+    return cg, mrr[3:, 3:] + mass * sc @ sc
+
+
+def mean_axis_map(rotations: np.ndarray, mass, inertia: np.ndarray) -> np.ndarray:
+    """(3, n) attitude angles about the attitude axes as the mean-axis rigid rotation of a free model,
+    θ = Aᵀ J_c⁻¹ R_cᵀ M x, with ``rotations`` R_c (n, 3) the rigid rotation fields about the centre of mass and
+    M the mass matrix (n, n). Exact for rigid motions (R_cᵀMR_c = J_c, translations mass-orthogonal); its
+    transpose is the torque as the inertial load M R_c J_c⁻¹ A τ, which does no work on any elastic mode."""
+    axes = attitude_axes(inertia)[1]
+    jc = rotations.T @ (mass @ rotations)
+    return axes.T @ np.linalg.solve(0.5 * (jc + jc.T), np.asarray(mass @ rotations).T)

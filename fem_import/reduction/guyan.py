@@ -32,7 +32,7 @@ import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
 from activemirror.fem_import.model import attitude_axes
-from activemirror.fem_import.reduction.attitude import attitude_patch, inertia_about_cg
+from activemirror.fem_import.reduction.attitude import attitude_patch, inertia_about_cg, mean_axis_map
 from activemirror.fem_import.reduction.linalg import (
     constrained_static,
     dense_frf,
@@ -46,7 +46,7 @@ from activemirror.fem_import.reduction.matrices import (
     motion_map,
     rigid_body_modes,
 )
-from activemirror.fem_import.reduction.modal import DEFAULT_DAMPING, model_grids
+from activemirror.fem_import.reduction.modal import DEFAULT_DAMPING, find_rigid_modes, model_grids
 from activemirror.fem_import.reduction.signals import Signals
 
 __all__ = ["MasterSelection", "MasterSet", "master_set", "GuyanModel", "guyan_reduce", "guyan_model", "guyan_model_from_reduced", "AXIAL_COMPONENT",
@@ -570,7 +570,8 @@ class MasterSet:
         Rigid-body fields that K annihilates, local frames (k = 6 free-floating, 0 supported).
     attitude_map : scipy.sparse.csr_matrix
         (3, n) the attitude angles about the attitude axes per DOF: the bus patch of
-        :func:`~.attitude.attitude_patch` ((0, n) without a bus grid); its transpose spreads the attitude torque.
+        :func:`~.attitude.attitude_patch`, or without a bus grid the mean-axis rotation of a free model
+        (:func:`~.attitude.mean_axis_map`; (0, n) for a supported one); its transpose spreads the torque.
     """
 
     K: sp.csc_matrix
@@ -612,11 +613,20 @@ def master_set(fe, matrices: FEMatrices, masters: MasterSelection | None = None,
     fields = A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=rot, actuators=fe.actuators)
     rigid = free_rigid_modes(K, fields)
     attitude_map = sp.csr_matrix((0, mats.size))
+    free = rigid.shape[1] == 6 or (fe.modes is not None and find_rigid_modes(fe, 1e-4).size == 6)  # select_modes' default
+    if bus_grid is not None or free:
+        cg, inertia = inertia_about_cg(fields.T @ (M @ fields))
+        if fe.mass is not None:
+            cg, inertia = np.asarray(fe.mass.center_of_mass, float), np.asarray(fe.mass.inertia, float)
     if bus_grid is not None:
-        inertia = fe.mass.inertia if fe.mass is not None else inertia_about_cg(fields.T @ (M @ fields))
         patch = attitude_patch(fe, bus_grid, inertia)
         attitude_map = sp.csr_matrix(patch.gain @ (motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, patch.grid_ids,
                                                               mats.rigid_links, grid_rotation=rot) @ A))
+    elif free:
+        logger.info("model %r: no bus grid; attitude = mean-axis rigid rotation", fe.name)
+        about = A.T @ rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, about=cg, grid_rotation=rot,
+                                       actuators=fe.actuators)[:, 3:]
+        attitude_map = sp.csr_matrix(mean_axis_map(about, M, inertia))
     return MasterSet(K=K, M=M, labels=labels, actuator_map=u_local, bus_map=sp.csr_matrix(bus_map),
                      los_map=sp.csr_matrix(los_map), rows=m_rows, sources=tuple(sources), rigid=rigid,
                      attitude_map=attitude_map)
@@ -685,7 +695,7 @@ def guyan_model_from_reduced(fe, stiffness: np.ndarray, mass: np.ndarray, master
     rigid = free_rigid_modes(k_red, fields)
     bus = np.zeros((0, n))
     if bus_grid is not None:   # the bus grid's own rotations (the patch's grids are not masters here)
-        inertia = fe.mass.inertia if fe.mass is not None else inertia_about_cg(fields.T @ m_red @ fields)
+        inertia = fe.mass.inertia if fe.mass is not None else inertia_about_cg(fields.T @ m_red @ fields)[1]
         bus = attitude_axes(inertia)[1].T @ motion_map(master_dofs, fe.grid_ids, fe.grid_xyz, [bus_grid],
                                                        rigid_links, grid_rotation=rot)[3:6].toarray()
     return _model(k_red, m_red, c_act, bus, los, master_dofs, rigid,
