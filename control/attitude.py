@@ -1,12 +1,14 @@
-"""Satellite attitude controller: PD on the three rotations about the principal axes, eq. (48), Table 1.
+"""Satellite attitude controller: PD on the three rotations about the attitude axes, eq. (48), Table 1.
 
 ``T = sat(K_P^A (θ_req - θ_mes) - K_D^A θ̇_mes + w_T)``,  ``θ_mes = θ + w_θ``,
 ``θ̇_mes = (θ_mes,k - θ_mes,k-1)/dt``,
 
 with Gaussian noises ``w_θ`` on the measured angles and ``w_T`` on the torques, and the saturation of §6
-(0.1 N·m).  As in the study, the sensors and actuators have no dynamics and the axes are collocated; the rate
-is the backward difference of the measured angles (the study does not say how it obtains ``ṗ``; this is the
-exact derivative of the piecewise-linear interpolation of the samples).  The damping sign follows
+(0.1 N·m).  The axes are the plants' attitude axes (principal axes of the FE mass properties, ordered after
+basic x, y, z: ``fem_import.model.attitude_axes``).  As in the study, the sensors and actuators have no
+dynamics and the axes are collocated; the rate is the backward difference of the measured angles (the study
+does not say how it obtains ``ṗ``; this is the exact derivative of the piecewise-linear interpolation of the
+samples).  The damping sign follows
 :mod:`activemirror.control.config`.  The controller runs at its own rate (Table 1: 4 Hz); see
 :mod:`activemirror.control.multirate` to run it beside the 4 kHz mirror loop.
 """
@@ -31,7 +33,7 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True, slots=True)
 class AttitudeCommand:
-    """Torques about the principal axes to hold until the next attitude sample, and diagnostics."""
+    """Torques about the attitude axes to hold until the next attitude sample, and diagnostics."""
 
     torque_nm: np.ndarray  # (n_axes,) [N·m]
     saturated: np.ndarray  # (n_axes,) bool
