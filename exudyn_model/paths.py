@@ -206,7 +206,7 @@ def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, fram
             d = e[0, c] * dp[0] + e[1, c] * dp[1] + e[2, c] * dp[2]
             dd = e[0, c] * dv[0] + e[1, c] * dv[1] + e[2, c] * dv[2]
             kd[c] = kdiag[c] * d
-            floc[c] = -kd[c] - cdiag[c] * dd
+            floc[c] = -kd[c] - cdiag[i, c] * dd
         floc[2] += force_all[idx[i]]
         # f: on the mirror point, global
         for r in range(3):
@@ -377,7 +377,8 @@ class _Group:
                             self.psi[side, k, :, :rows.shape[1]] = rows[3 * r:3 * r + 3]
         self.body_fixed = bool(body_fixed)
         self.kdiag = np.array([acts.k_transverse, acts.k_transverse, acts.k_axial], float)
-        self.cdiag = np.array([acts.c_transverse, acts.c_transverse, acts.c_axial], float)
+        c_t, c_a = acts.damping_of()
+        self.cdiag = np.ascontiguousarray(np.column_stack([c_t, c_t, c_a])[idx])   # per path of the group
         self.force = force            # the shared force array of all actuators (indexed by idx in the kernel)
         self.kernel, self.measure_kernel = _kernels()
         holder["paths"] = self

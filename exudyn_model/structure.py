@@ -18,7 +18,8 @@ from activemirror.errors import ConfigError
 from activemirror.exudyn_model.bodies import FlexibleBody, RigidBodyData, skew
 
 __all__ = ["Joint", "Actuators", "Structure", "K_TRANSVERSE_N_PER_M", "K_AXIAL_N_PER_M", "ACTUATOR_FORMULATIONS",
-           "actuator_frame", "linearized_matrices", "held_coordinates"]
+           "actuator_frame", "linearized_matrices", "held_coordinates",
+           "joint_motion", "actuator_motion"]
 
 
 def actuator_frame(axis) -> np.ndarray:
@@ -132,8 +133,8 @@ class Actuators:
     k_transverse, k_axial : float
         [N/m] (study: 6000 kN/m, 1 N/m); 0 for a bare force pair (compiled paths; the spring-offset input
         needs ``k_axial > 0``).
-    c_transverse, c_axial : float
-        Path damping [N·s/m].
+    c_transverse, c_axial : float or (n_a,) float64
+        Path damping [N·s/m], one value for all actuators or one per actuator (:meth:`damping_of`).
     group : (n_a,) int64
         Mirror index of each actuator (0 central, 1.. petals).
     formulation : str
@@ -150,8 +151,8 @@ class Actuators:
     axis: np.ndarray
     k_transverse: float = K_TRANSVERSE_N_PER_M
     k_axial: float = K_AXIAL_N_PER_M
-    c_transverse: float = 0.0
-    c_axial: float = 0.0
+    c_transverse: float | np.ndarray = 0.0
+    c_axial: float | np.ndarray = 0.0
     group: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     formulation: str = "body"
 
@@ -167,8 +168,18 @@ class Actuators:
         if not (self.k_axial >= 0 and self.k_transverse >= 0):
             raise ConfigError(f"actuators: k_axial = {self.k_axial} and k_transverse = {self.k_transverse} N/m "
                               "must be >= 0 (0: a force pair without a path spring, compiled paths only)")
+        for name in ("c_transverse", "c_axial"):
+            c = np.asarray(getattr(self, name), float)
+            if c.shape not in ((), (n,)) or np.any(c < 0):
+                raise ConfigError(f"actuators: {name} must be one value >= 0 or {n} values >= 0 [N·s/m], got shape "
+                                  f"{c.shape}, min {c.min(initial=0.0):g}")
         if self.group.size == 0:
             object.__setattr__(self, "group", np.zeros(n, dtype=np.int64))
+
+    def damping_of(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n_a,) transverse and (n_a,) axial path damping of every actuator [N·s/m]."""
+        return (np.broadcast_to(np.asarray(self.c_transverse, float), (self.n,)).copy(),
+                np.broadcast_to(np.asarray(self.c_axial, float), (self.n,)).copy())
 
     @property
     def n(self) -> int:
@@ -182,7 +193,7 @@ class Actuators:
 
 @dataclass(frozen=True)
 class Structure:
-    """The whole free-floating satellite.
+    r"""The whole free-floating satellite.
 
     Attributes
     ----------
@@ -199,6 +210,10 @@ class Structure:
     name : str
     ground : tuple of int
         Bodies whose frame is held fixed (a clamped structure: bodies held by supports); empty: free floating.
+    modal_damping : tuple
+        Empty, or (U, c): a system-level damping :math:`U\,\mathrm{diag}(c)\,U^T` [N·s/m …] on the coordinates
+        of :func:`linearized_matrices` (U (n, r), c (r,)), added to the bodies', joints' and paths' dampers
+        (:mod:`.damping`; one ``ObjectGenericODE2`` in the Exudyn system).
     """
 
     bodies: tuple
@@ -209,6 +224,7 @@ class Structure:
     los: tuple = ()
     name: str = "structure"
     ground: tuple = ()
+    modal_damping: tuple = ()
 
     def __post_init__(self):
         nb = len(self.bodies)
@@ -228,6 +244,12 @@ class Structure:
             raise ConfigError(f"bus = {self.bus} is not a body index (0 … {nb - 1})")
         if any(not 0 <= int(b) < nb for b in self.ground):
             raise ConfigError(f"ground = {list(self.ground)}: not body indices (0 … {nb - 1})")
+        if self.modal_damping:
+            n = sum(6 + b.n_modes for b in self.bodies)
+            u, c = self.modal_damping
+            if np.shape(u) != (n, np.size(c)) or np.ndim(c) != 1:
+                raise ConfigError(f"modal_damping: U must be ({n}, r) and c (r,), got {np.shape(u)} and "
+                                  f"{np.shape(c)}")
 
     def with_joint(self, name: str, **changes) -> Structure:
         """Copy with the joint ``name`` changed (e.g. ``stiffness=...``)."""
@@ -256,7 +278,17 @@ class Structure:
         joints = tuple(j.with_(point=c + r @ (np.asarray(j.point, float) - c), frame=r @ np.asarray(j.frame, float))
                        for j in self.joints)
         acts = self.actuators.with_(axis=self.actuators.axis @ r.T)
-        return replace(self, bodies=bodies, joints=joints, actuators=acts, principal_axes=r @ self.principal_axes)
+        modal = self.modal_damping
+        if modal:   # frame translations and rotations are global coordinates: they turn with the satellite
+            u = np.array(modal[0], float)
+            start = 0
+            for b in self.bodies:
+                u[start:start + 3] = r @ u[start:start + 3]
+                u[start + 3:start + 6] = r @ u[start + 3:start + 6]
+                start += 6 + b.n_modes
+            modal = (u, modal[1])
+        return replace(self, bodies=bodies, joints=joints, actuators=acts, principal_axes=r @ self.principal_axes,
+                       modal_damping=modal)
 
     def global_position(self, body: int, node: int) -> np.ndarray:
         """Reference global position of a body node [m]."""
@@ -335,15 +367,6 @@ def linearized_matrices(structure: Structure) -> tuple[np.ndarray, np.ndarray, l
         if body.n_modes:
             K[starts[b] + 6:starts[b + 1], starts[b] + 6:starts[b + 1]] = body.stiffness_reduced
 
-    def point_rows(body_i: int, node: int, point) -> tuple[np.ndarray, np.ndarray]:
-        body = structure.bodies[body_i]
-        t, r = _node_rows(body, node)
-        arm = np.asarray(point, float) - structure.global_position(body_i, node)
-        rows = np.zeros((6, n))
-        rows[:3, blocks[body_i]] = t - skew(arm) @ r
-        rows[3:, blocks[body_i]] = r
-        return rows
-
     def add(body_a: int, body_b: int, d: np.ndarray, k: np.ndarray) -> None:
         """K += dᵀ k d on the coordinates of the two bodies only (d is zero elsewhere)."""
         cols = np.r_[np.arange(n)[blocks[body_a]], np.arange(n)[blocks[body_b]]] if body_a != body_b \
@@ -352,16 +375,41 @@ def linearized_matrices(structure: Structure) -> tuple[np.ndarray, np.ndarray, l
         K[np.ix_(cols, cols)] += dc.T @ k @ dc
 
     for j in structure.joints:
-        f = np.asarray(j.frame, float)
-        ff = np.zeros((6, 6))
-        ff[:3, :3] = ff[3:, 3:] = f
-        d = ff.T @ (point_rows(j.body_b, j.node_b, j.point) - point_rows(j.body_a, j.node_a, j.point))
-        add(j.body_a, j.body_b, d, np.asarray(j.stiffness, float))
+        add(j.body_a, j.body_b, joint_motion(structure, j, blocks), np.asarray(j.stiffness, float))
     a = structure.actuators
     for i in range(a.n):
-        p = structure.global_position(int(a.mirror_body[i]), int(a.mirror_node[i]))
-        rel = (point_rows(int(a.mirror_body[i]), int(a.mirror_node[i]), p)
-               - point_rows(int(a.base_body[i]), int(a.base_node[i]), p))[:3]
         f = actuator_frame(a.axis[i])
-        add(int(a.mirror_body[i]), int(a.base_body[i]), rel, f @ np.diag([a.k_transverse, a.k_transverse, a.k_axial]) @ f.T)
+        add(int(a.mirror_body[i]), int(a.base_body[i]), actuator_motion(structure, i, blocks),
+            f @ np.diag([a.k_transverse, a.k_transverse, a.k_axial]) @ f.T)
     return 0.5 * (M + M.T), 0.5 * (K + K.T), blocks
+
+
+def _point_rows(structure: Structure, blocks, body_i: int, node: int, point) -> np.ndarray:
+    """(6, n): global translation and rotation of ``point`` moving rigidly with node ``node`` of body ``body_i``."""
+    n = blocks[-1].stop
+    body = structure.bodies[body_i]
+    t, r = _node_rows(body, node)
+    arm = np.asarray(point, float) - structure.global_position(body_i, node)
+    rows = np.zeros((6, n))
+    rows[:3, blocks[body_i]] = t - skew(arm) @ r
+    rows[3:, blocks[body_i]] = r
+    return rows
+
+
+def joint_motion(structure: Structure, joint: Joint, blocks) -> np.ndarray:
+    """(6, n): the relative motion δ (displacement, rotation of b relative to a) of ``joint`` at its point in its
+    frame per coordinate of :func:`linearized_matrices` (``blocks`` its body blocks), at rest."""
+    f = np.asarray(joint.frame, float)
+    ff = np.zeros((6, 6))
+    ff[:3, :3] = ff[3:, 3:] = f
+    return ff.T @ (_point_rows(structure, blocks, joint.body_b, joint.node_b, joint.point)
+                   - _point_rows(structure, blocks, joint.body_a, joint.node_a, joint.point))
+
+
+def actuator_motion(structure: Structure, i: int, blocks) -> np.ndarray:
+    """(3, n): the global relative displacement (mirror − base point) of actuator ``i`` per coordinate of
+    :func:`linearized_matrices`, at rest."""
+    a = structure.actuators
+    p = structure.global_position(int(a.mirror_body[i]), int(a.mirror_node[i]))
+    return (_point_rows(structure, blocks, int(a.mirror_body[i]), int(a.mirror_node[i]), p)
+            - _point_rows(structure, blocks, int(a.base_body[i]), int(a.base_node[i]), p))[:3]

@@ -33,13 +33,15 @@ from activemirror.exudyn_model._exudyn import (
     MarkerSuperElementPosition,
     MarkerSuperElementRigid,
     ObjectFFRFreducedOrderInterface,
+    ObjectGenericODE2,
     ObjectGround,
     ObjectJointGeneric,
     RigidBodyInertia,
+    VObjectGenericODE2,
     VObjectJointGeneric,
 )
 from activemirror.exudyn_model._exudyn import load as load_exudyn
-from activemirror.exudyn_model.actuation import add_load_object
+from activemirror.exudyn_model.actuation import add_load_object, local_g_matrix
 from activemirror.exudyn_model.bodies import (
     TRIAD_EPSILON_M,
     FlexibleBody,
@@ -334,9 +336,10 @@ def _body_fixed_actuators(exu, mbs, structure, bodies) -> list[int]:
     """Actuator paths as rigid-body spring-dampers in the base's actuator frame (formulation "body")."""
     acts = structure.actuators
     k = np.diag([acts.k_transverse, acts.k_transverse, acts.k_axial, 0.0, 0.0, 0.0])
-    c = np.diag([acts.c_transverse, acts.c_transverse, acts.c_axial, 0.0, 0.0, 0.0])
+    c_t, c_a = acts.damping_of()
     out = []
     for i in range(acts.n):
+        c = np.diag([c_t[i], c_t[i], c_a[i], 0.0, 0.0, 0.0])
         mb, mn = int(acts.mirror_body[i]), int(acts.mirror_node[i])
         p = structure.global_position(mb, mn)
         frame = actuator_frame(acts.axis[i])
@@ -549,6 +552,7 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
             bodies.append(_add_rigid(exu, mbs, body, v, omega, rotation_parameters))
     acts = structure.actuators
     act_objects = []
+    c_t, c_a = acts.damping_of()
     for i in range(acts.n if acts.formulation == "cartesian" and not kernel else 0):
         bb, bn = int(acts.base_body[i]), int(acts.base_node[i])
         mb, mn = int(acts.mirror_body[i]), int(acts.mirror_node[i])
@@ -560,7 +564,7 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
             m_base = _position_marker(mbs, structure, bodies, bb, bn, local=data.rotation.T @ (p - data.origin))
         m_mirror = _position_marker(mbs, structure, bodies, mb, mn)
         act_objects.append(add_actuator(exu, mbs, m_base, m_mirror, acts.axis[i], acts.k_transverse, acts.k_axial,
-                                        acts.c_transverse, acts.c_axial))
+                                        float(c_t[i]), float(c_a[i])))
     if acts.formulation == "body" and not kernel:
         act_objects = _body_fixed_actuators(exu, mbs, structure, bodies)
     joint_objects = []
@@ -583,7 +587,11 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     load = add_load_object(exu, mbs, structure, bodies, n_rotation) if actuator_input == "vector" and not kernel else None
     path_objects = add_path_objects(exu, mbs, structure, bodies, n_rotation) if kernel else []
     joint_groups = add_joint_objects(exu, mbs, structure, bodies, sorted(compiled), n_rotation) if compiled else []
+    damper = _add_modal_damper(exu, mbs, structure, bodies, n_rotation)
     mbs.Assemble()
+    if damper is not None:
+        _set_modal_damper(exu, mbs, structure, bodies, damper)
+        mbs.Assemble()
     sd = mbs.systemData
     for b in bodies:
         b.rigid_coords = np.asarray(sd.GetNodeLTGODE2(b.node_rigid), dtype=np.int64)
@@ -598,6 +606,47 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     logger.info("Exudyn system %r: %d bodies, %d actuators, %d joints, %d ODE2 coordinates", structure.name,
                 len(bodies), acts.n, len(joint_objects), sd.ODE2Size())
     return system
+
+
+def _add_modal_damper(exu, mbs, structure: Structure, bodies, n_rotation: int):
+    """The ``ObjectGenericODE2`` of :attr:`Structure.modal_damping` on the rigid and modal nodes of every body
+    (no mass or stiffness; its damping matrix is set after ``Assemble`` by :func:`_set_modal_damper`), or None."""
+    if not structure.modal_damping:
+        return None
+    nodes, n = [], 0
+    for h, data in zip(bodies, structure.bodies, strict=True):
+        nodes.append(h.node_rigid)
+        n += 3 + n_rotation
+        if h.flexible:
+            nodes.append(h.node_modal)
+            n += data.n_modes
+    empty = exu.MatrixContainer()
+    empty.SetWithSparseMatrix(sp.csr_matrix((n, n)), useDenseMatrix=False)
+    return mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=empty, stiffnessMatrix=empty,
+                                           dampingMatrix=empty, visualization=VObjectGenericODE2(show=False)))
+
+
+def _set_modal_damper(exu, mbs, structure: Structure, bodies, obj: int) -> None:
+    r"""Write :math:`T^TU\,\mathrm{diag}(c)\,U^TT` into the damper object: T maps its coordinate rates to those of
+    :func:`~.structure.linearized_matrices` (frame translation, global rotation rate :math:`A_0\bar G\dot p` of
+    the rotation parameters p at the reference, modal rates)."""
+    q_ref = np.asarray(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Reference))
+    u, c = structure.modal_damping
+    blocks, rows, start = [], [], 0
+    for h, data in zip(bodies, structure.bodies, strict=True):
+        rc = np.asarray(mbs.systemData.GetNodeLTGODE2(h.node_rigid), dtype=np.int64)
+        m = data.n_modes if h.flexible else 0
+        t = np.zeros((6 + m, rc.size + m))
+        t[:3, :3] = np.eye(3)
+        t[3:6, 3:rc.size] = np.asarray(data.rotation, float) @ local_g_matrix(q_ref[rc[3:]])
+        t[6:, rc.size:] = np.eye(m)
+        blocks.append(t)
+        rows.append(np.asarray(u, float)[start:start + 6 + m])
+        start += 6 + m
+    ut = np.vstack([t.T @ r for r, t in zip(rows, blocks, strict=True)])    # (n_object, r) = Tᵀ U
+    mc = exu.MatrixContainer()
+    mc.SetWithDenseMatrix((ut * np.asarray(c, float)) @ ut.T, useDenseMatrix=False)
+    mbs.SetObjectParameter(obj, "dampingMatrix", mc)
 
 
 def _point_set(system: ExudynSystem, body: int, x: np.ndarray, psi: np.ndarray | None):

@@ -30,6 +30,7 @@ import numpy as np
 from activemirror.atomic import atomic_write
 from activemirror.errors import ConfigError
 from activemirror.exudyn_model import GUYAN_SETTINGS, ExudynPlant, GuyanPlant, SolverSettings
+from activemirror.exudyn_model.damping import SYSTEM_DAMPING_CUTOFF_HZ, system_damping
 from activemirror.exudyn_model.from_fe import structure_from_reference
 from activemirror.exudyn_model.from_map import MODEL_CUTOFF_HZ, structure_from_model
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
@@ -245,7 +246,8 @@ def integrator_step(control_dt_s: float, delay_fraction: float) -> float:
 
 
 def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fraction: float,
-                 ffrf_cutoff_hz: float | None = None, zeta: float = DEFAULT_ZETA, structure_change=None):
+                 ffrf_cutoff_hz: float | None = None, zeta: float = DEFAULT_ZETA, structure_change=None,
+                 damping_cutoff_hz: float | None = SYSTEM_DAMPING_CUTOFF_HZ):
     """The ``"exudyn"`` (FFRF) or ``"guyan"`` plant of the reference model in ``model_dir`` (module docstring).
 
     Parameters
@@ -262,11 +264,16 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
     ffrf_cutoff_hz : float, optional
         Fixed-interface modes per FFRF body [Hz] (default: :func:`reduced_structure`'s).
     zeta : float
-        Damping ratio (FFRF body modes; Guyan path at 500 Hz, stiffness-proportional).
+        Damping ratio (FFRF: every elastic system mode below ``damping_cutoff_hz``; Guyan path at 500 Hz,
+        stiffness-proportional).
     structure_change : callable, optional
         ``Structure -> Structure`` applied to the cached FFRF structure before the Exudyn system is built: a
         structural what-if as connector parameters (e.g. :func:`~.hinge_whatif.with_hinges`), no new FE run.
         Only for ``kind = "exudyn"``.
+    damping_cutoff_hz : float or None
+        FFRF: the system modal damping of :func:`~activemirror.exudyn_model.damping.system_damping` (ratio
+        ``zeta`` on every elastic system mode below this frequency [Hz], of the structure after
+        ``structure_change``, whose joint dampers are added on top); None: the bodies' own modal damping only.
 
     Raises
     ------
@@ -279,6 +286,8 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
         st = reduced_structure(fe, model_dir, cutoff_hz=ffrf_cutoff_hz, zeta=zeta)
         if structure_change is not None:
             st = structure_change(st)
+        if damping_cutoff_hz is not None:
+            st = system_damping(st, zeta, cutoff_hz=damping_cutoff_hz)
         settings = SolverSettings(step_s=h) if is_reference_folder(model_dir) else \
             SolverSettings(step_s=h, newton_tolerance=MODEL_NEWTON_TOLERANCE)
         plant = ExudynPlant(st, settings)
@@ -366,6 +375,7 @@ def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta:
     st = reduced_structure(fe, model_dir, zeta=zeta)
     if structure_change is not None:
         st = structure_change(st)
+    st = system_damping(st, zeta, cutoff_hz=SYSTEM_DAMPING_CUTOFF_HZ)   # ζ on every system mode (exudyn_plant)
     settings = SolverSettings(step_s=h) if is_reference_folder(model_dir) else \
         SolverSettings(step_s=h, newton_tolerance=MODEL_NEWTON_TOLERANCE)
     return ExudynPlant(st, settings, measure_joints=joints)
