@@ -16,7 +16,8 @@ loop of :mod:`.fast_loop` (the same objects and results, less CPU per sample); a
 A response beyond :data:`DIVERGENCE_M` raises :class:`UnstableLoopError` after the recorder has written what was
 completed; samples beyond the position sensor's range are counted and stored as recorder attributes
 (``sensor_range_m``, ``sensor_range_exceeded``, ``sensor_range_first_s``, ``max_abs_displacement_m``; why:
-``docs/design/closed-loop-engine.md``).
+``docs/design/closed-loop-engine.md``). A run whose end-of-step error grows steadily from step to step
+(:func:`error_growth`: a log-linear trend over at least :data:`GROWTH_MIN_STEPS` steps) is named in a warning.
 """
 
 from __future__ import annotations
@@ -35,12 +36,83 @@ from activemirror.plant import Measurement
 from activemirror.studies.engine.fast_loop import FusedLoop, fused_unsupported_reason
 from activemirror.studies.engine.recorder import Recorder
 
-__all__ = ["CommandHistory", "run_closed_loop", "DIVERGENCE_M"]
+__all__ = ["CommandHistory", "run_closed_loop", "DIVERGENCE_M", "ErrorGrowth", "error_growth", "GROWTH_MIN_STEPS"]
 
 logger = logging.getLogger(__name__)
 
 #: Actuator displacement [m] beyond which the loop counts as unstable (20× the ±0.5 mm sensor range).
 DIVERGENCE_M = 1.0e-2
+
+#: Fewest command steps on which :func:`error_growth` looks for a trend.
+GROWTH_MIN_STEPS = 20
+
+
+@dataclass(frozen=True)
+class ErrorGrowth:
+    """A steady growth of the end-of-step error (:func:`error_growth`).
+
+    ``first_m``, ``last_m``: medians of the first and the last quarter of the steps [m]; ``rate_per_s``: the
+    fitted growth rate of ln(error) per simulated second [1/s]; ``t_value``: that slope over its standard error.
+    """
+
+    first_m: float
+    last_m: float
+    rate_per_s: float
+    t_value: float
+    steps: int
+
+
+def error_growth(errors_m, step_s: float, *, factor: float = 2.0, t_min: float = 4.0) -> ErrorGrowth | None:
+    """The steady growth of the per-step errors ``errors_m`` [m] (one per command step of ``step_s`` [s]), or None.
+
+    Growth means: the median of the last quarter of the steps at least ``factor`` times that of the first
+    quarter, and the least-squares slope of ln(error) against the step index more than ``t_min`` standard errors
+    above 0 (a bounded error of random commands has no such trend). Fewer than :data:`GROWTH_MIN_STEPS` finite
+    positive errors: None.
+
+    Examples
+    --------
+    >>> round(error_growth(1e-7 * np.exp(0.05 * np.arange(40)), 0.1).rate_per_s, 6)   # ×e^0.05 per 0.1 s step
+    0.5
+    >>> error_growth(1e-7 * (1 + 0.3 * np.sin(np.arange(40))), 0.1) is None
+    True
+    """
+    e = np.asarray(errors_m, dtype=float)
+    e = e[np.isfinite(e) & (e > 0)]
+    n = e.size
+    if n < GROWTH_MIN_STEPS:
+        return None
+    q = n // 4
+    first, last = float(np.median(e[:q])), float(np.median(e[-q:]))
+    j = np.arange(n, dtype=float)
+    y = np.log(e)
+    slope, intercept = np.polyfit(j, y, 1)
+    resid = y - (slope * j + intercept)
+    se = math.sqrt(float(resid @ resid) / (n - 2) / float(((j - j.mean()) ** 2).sum()))
+    t = math.inf if se == 0.0 else float(slope / se)
+    if last < factor * first or not t > t_min:
+        return None
+    return ErrorGrowth(first, last, float(slope) / step_s, t, n)
+
+
+def _warn_growth(recorder, history: CommandHistory, mirror) -> None:
+    """A warning when the recorder's end-of-step errors grow steadily (:func:`error_growth`)."""
+    metric = getattr(recorder, "step_metric", None)
+    if metric is None:
+        return
+    growth = error_growth(metric("max_error_settled_m"), history.step_s)
+    if growth is None:
+        return
+    sff = getattr(getattr(mirror, "config", None), "static_feedforward", None)
+    why = ("" if sff is None or sff.mode != "incremental" else
+           f"; with the incremental static feedforward (eq. (57)) each step starts from the force and position "
+           f"averaged over the last {100 * sff.averaging_fraction:g} % of the previous one, and modes that have not "
+           f"settled by then feed back from step to step: try longer command steps (history.step_s) or "
+           f"controller.static_feedforward: absolute (eq. (56))")
+    logger.warning("%s: the end-of-step error grows steadily over the run: from %.4g m (median of the first "
+                   "quarter of the %d steps) to %.4g m (last quarter), ln(error) rising %.3g per s (%.1f standard "
+                   "errors); it is not settling but drifting%s", history.name, growth.first_m, growth.steps,
+                   growth.last_m, growth.rate_per_s, growth.t_value, why)
 
 
 @dataclass(frozen=True)
@@ -161,6 +233,7 @@ def run_closed_loop(plant, mirror, history: CommandHistory, *, attitude=None, re
                 recorder.end_step()
                 bar.update()
             completed = True
+            _warn_growth(recorder, history, mirror)
         finally:
             limits.restore_original_limits()
             bar.close()

@@ -104,6 +104,10 @@ class ControllerConfig:
     extrapolation: bool = spec(True, doc="parabolic delay compensation, eq. (63)")
     dynamic_feedforward: bool = spec(True)
     substeps: int = spec(1, "-", lo=1, hi=20)
+    static_feedforward: str = spec("incremental", choices=("incremental", "absolute", "off"),
+                                   doc="static feedforward: 'incremental' eq. (57), from the force and position "
+                                   "averaged at the settled end of the previous (sub-)step (the study's); "
+                                   "'absolute' eq. (56), K̄_I p_req alone; 'off'")
     shaping_hz: float | None = spec(None, "Hz", lo=0.01, hi=1000.0,
                                     doc="frequency of the command and feedforward-force shaping (the profile lasts "
                                     "1/f); default: half the command step, the study's rule (§7: 4 Hz for 0.5 s "

@@ -29,7 +29,7 @@ from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.engine import figures, histories
 from activemirror.studies.engine.feasibility import log_feasibility
 from activemirror.studies.engine.los import LineOfSight
-from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics
+from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics, surface_summary
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.engine.recorder import Recorder, read_results
 from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
@@ -167,7 +167,8 @@ def make_controllers(cfg, fe, step_s: float, *, shaping_hz: float | None = None)
     c = dataclasses.replace(
         c, sensor=sensor, actuator=actuator, dynamic_feedforward=dynamic,
         delay=dataclasses.replace(c.delay, fraction=cfg.delay_fraction, extrapolation=cfg.extrapolation),
-        static_feedforward=dataclasses.replace(c.static_feedforward, substeps=cfg.substeps, command_period_s=step_s))
+        static_feedforward=dataclasses.replace(c.static_feedforward, mode=cfg.static_feedforward,
+                                               substeps=cfg.substeps, command_period_s=step_s))
     rng = np.random.default_rng(cfg.seed)
     mirror = MirrorController(c, preset.dt_s, rng, fe.actuators.group, stiffness_n_per_m=_stiffness(cfg, fe))
     attitude = None
@@ -305,10 +306,12 @@ def run_study_metrics(config: StudyConfig, out_dir: Path, *, plant: str | None =
         geometry = ActuatorGeometry.of(run.fe)
         metrics = run_metrics(run.results, geometry, run.los,
                               run.history.attitude_rad[-1] if run.attitude else None)
-        save_figures(run.results, run.name, out_dir / "figures", run.los, geometry)
-        if has_mirror_surface(run.fe):
-            study_surface(run.fe, results_file, out_dir / "figures", run.name, wavelength_m=config.output.wavelength_m,
-                          vtu_dir=out_dir / "vtu" / run.name if config.output.surface_vtu else None)
+        surface = has_mirror_surface(run.fe)  # its top view is then the shape figure, else the 3-D actuator view
+        save_figures(run.results, run.name, out_dir / "figures", run.los, None if surface else geometry)
+        if surface:
+            metrics.update(surface_summary(study_surface(
+                run.fe, results_file, out_dir / "figures", run.name, wavelength_m=config.output.wavelength_m,
+                vtu_dir=out_dir / "vtu" / run.name if config.output.surface_vtu else None)))
         write_json(out_dir / f"{run.name}.json", run.row)
         marker.unlink(missing_ok=True)
     return run.row, metrics
@@ -421,7 +424,8 @@ def write_json(path: Path, data) -> None:
 def save_figures(results: dict, name: str, folder: Path, los, geometry: ActuatorGeometry | None = None) -> None:
     """The PNG figures of one run (:func:`~.recorder.read_results` ``results``) as ``folder/<name>_*.png``:
     response, force contributions, control forces vs the 0.2 N saturation, LOS (``los``), step errors and, with
-    ``geometry``, the commanded mirror shape."""
+    ``geometry``, the commanded mirror shape over the actuator points in 3-D (a run on a model with a mirror
+    surface leaves it out: :func:`~.surface.study_surface` draws the shape as a top view of the surface)."""
     n_a = results["history"]["displacement_m"].shape[1]
     picks = tuple(sorted({0, n_a // 4, n_a - 1}))
     figures.save(figures.response_figure(results, actuators=picks, title=name), folder / f"{name}_response.png")

@@ -1,0 +1,66 @@
+"""The slow drift of short command steps: the incremental static feedforward (eq. (57)) on the coarse reference
+model with 0.1 s steps, and the runner's warning on an end-of-step error that grows from step to step.
+
+Reference for the growth: the same plant, controller and commands with the absolute static feedforward
+(eq. (56), ``F2 = K̄ p_req``, nothing carried from step to step), whose error decays; and the study's 0.5 s steps,
+whose incremental feedforward does not drift."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.reduction.modal import modal_model
+from activemirror.studies.engine import histories
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.runner import GROWTH_MIN_STEPS, error_growth, run_closed_loop
+from activemirror.studies.setup.config import study_from_dict
+from activemirror.studies.setup.study import make_controllers
+
+
+def test_a_bounded_error_of_random_commands_is_no_growth():
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        assert error_growth(1e-7 * rng.uniform(0.5, 1.5, 100), 0.1) is None
+    assert error_growth(1e-7 * np.exp(0.1 * np.arange(GROWTH_MIN_STEPS - 1)), 0.1) is None  # too few steps
+
+
+@pytest.fixture(scope="module")
+def coarse(tmp_path_factory):
+    from activemirror.fem_import.reference import build_reference_model
+
+    return build_reference_model("coarse", out_dir=tmp_path_factory.mktemp("models") / "model-coarse", figures=False)
+
+
+def _held(coarse, mode, step_s, steps):
+    """One random ±1 µm shape commanded and held for ``steps`` steps of ``step_s``; no noise or quantization.
+    Returns the end-of-step errors [m]."""
+    fe = load_femodel(coarse)
+    cfg = study_from_dict({"controller": {"attitude": False, "noise": False, "quantization": False,
+                                          "static_feedforward": mode}})
+    mirror, _ = make_controllers(cfg.controller, fe, step_s)
+    assert mirror.config.static_feedforward.mode == mode
+    shape = histories.random_shapes(np.random.default_rng(2), fe.actuators.count, 1e-6, 1, step_s=step_s)
+    held = dataclasses.replace(shape, positions_m=np.repeat(shape.positions_m, steps, axis=0),
+                               attitude_rad=np.zeros((steps, 3)))
+    engine = ModalEngine(modal_model(fe, cutoff_hz=cfg.reduction.cutoff_hz))
+    return run_closed_loop(engine, mirror, held, progress=False).step_metric("max_error_settled_m")
+
+
+@pytest.mark.slow
+def test_incremental_feedforward_with_short_steps_drifts_and_is_warned(coarse, caplog):
+    with caplog.at_level("WARNING", logger="activemirror.studies.engine.runner"):
+        inc = _held(coarse, "incremental", 0.1, 100)
+    warnings = [r.getMessage() for r in caplog.records if "grows steadily" in r.getMessage()]
+    assert len(warnings) == 1 and "controller.static_feedforward: absolute" in warnings[0]
+    growth = error_growth(inc, 0.1)
+    # measured: ln(error) rises about 0.1 per s (e-folding about 10 s) with the command held
+    assert inc[-1] > 2 * inc[10] and growth.rate_per_s > 0.05
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="activemirror.studies.engine.runner"):
+        ab = _held(coarse, "absolute", 0.1, 100)
+        study_steps = _held(coarse, "incremental", 0.5, 20)
+    assert not [r for r in caplog.records if "grows steadily" in r.getMessage()]
+    assert ab[-1] < 0.1 * ab[10]  # eq. (56): nothing carried over from step to step, the error decays
+    assert study_steps[-1] < study_steps[2]  # the study's 0.5 s steps: the incremental form settles too
