@@ -352,11 +352,27 @@ def _flexible_body(fe, split, c, kc, loads, held, cutoff_hz, n_modes, zeta):
             grid_ids = np.r_[nodes, links[:, 0]]
             positions = np.vstack([positions, fe.grid_xyz[fe.grid_index(links[:, 0])] - origin])
             m6 = sp.block_diag([m6, sp.csr_matrix((6 * links.shape[0], 6 * links.shape[0]))]).tocsr()
+    fixed = _clamped_actuator_ends(fe, name, grid_ids)
+    if fixed.size:  # a reaction grid the supports hold in all six DOFs: a node that does not move
+        psi6 = np.vstack([psi6, np.zeros((6 * fixed.size, psi6.shape[1]))])
+        grid_ids = np.r_[grid_ids, fixed]
+        positions = np.vstack([positions, fe.grid_xyz[fe.grid_index(fixed)] - origin])
+        m6 = sp.block_diag([m6, sp.csr_matrix((6 * fixed.size, 6 * fixed.size))]).tocsr()
     body = replace(_body(name, m6, psi6, k_red, m_red, positions, origin, None, grid_ids, 0.0),
                    damping_reduced=_damping(k_red, m_red, zeta))
     logger.info("body %r: %d boundary DOFs, %d fixed-interface modes, %d modal coordinates%s", name, bnd.size,
                 w2.size, body.n_modes, " (held by supports)" if held else "")
     return body
+
+
+def _clamped_actuator_ends(fe, name, grid_ids) -> np.ndarray:
+    """Actuator grids of component ``name`` that are not among the body's ``grid_ids`` (no DOF in the set: held
+    in all six by SPCs, e.g. the reaction grid of an actuator against ground)."""
+    if fe.actuators is None or name not in fe.component_names:
+        return np.zeros(0, dtype=np.int64)
+    ends = np.unique(np.r_[fe.actuators.mirror_grid_ids, fe.actuators.body_grid_ids])
+    mine = fe.grid_component[fe.grid_index(ends)] == fe.component_names.index(name)
+    return ends[mine & ~np.isin(ends, grid_ids)].astype(np.int64)
 
 
 def _actuator_loads(fe, split):

@@ -16,7 +16,7 @@ Components come from a small YAML file mapping names to property ids and/or grid
 
 A grid belongs to the component whose elements use it, or that lists it under ``grids`` (which wins; a range
 may span ids that are not grids); a ``connector: true`` component (springs, stingers joining two bodies) owns
-its elements but claims no grids.
+its elements but claims no grids. The map may also add actuators and supports (:mod:`.map_actuators`).
 Anything missing, listed twice or claimed twice is an error naming the ids.
 """
 
@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from activemirror.errors import NastranImportError
+from activemirror.fem_import.map_actuators import ACTUATORS_KEY, SUPPORTS_KEY, MapAdditions, parse_additions
 from activemirror.fem_import.model import ActuatorMap
 from activemirror.yaml_input import load_yaml
 
@@ -65,6 +66,8 @@ class ComponentMap:
         may span ids that are not grids (it must hold at least one).
     mirror : tuple of bool
         Whether the component carries the mirror (stinger) side of its actuators.
+    additions : MapAdditions
+        The actuators and supports the map adds to the deck (:mod:`.map_actuators`).
     """
 
     names: tuple[str, ...]
@@ -74,6 +77,7 @@ class ComponentMap:
     source: str
     grid_ranges: tuple[tuple[tuple[int, int], ...], ...] = ()
     mirror: tuple[bool, ...] = ()
+    additions: MapAdditions = MapAdditions()
 
     def listed_grids(self, grid_ids) -> tuple[frozenset, ...]:
         """Per component, the grids of ``grid_ids`` it lists (one by one or inside one of its ranges)."""
@@ -116,10 +120,16 @@ def _id_set(value, where: str, *, ranges: list | None = None) -> frozenset:
 
 
 def component_map_from_dict(data, *, source: str = "<dict>") -> ComponentMap:
-    """Validate the parsed YAML ``{"components": {name: {"pids": …, "grids": …, "connector": bool}}}``."""
-    if not isinstance(data, dict) or set(data) != {"components"} or not isinstance(data["components"], dict):
-        raise NastranImportError(f"{source}: expected one top-level key 'components' mapping names to "
+    """Validate the parsed YAML ``{"components": {name: {"pids": …, "grids": …, "connector": bool}}}`` (and the
+    optional ``actuators_added`` and ``supports`` lists, :func:`.map_actuators.parse_additions`)."""
+    if not isinstance(data, dict) or "components" not in data or not isinstance(data["components"], dict):
+        raise NastranImportError(f"{source}: expected a top-level key 'components' mapping names to "
                                  "{pids: [...], grids: [...], connector: false}")
+    unknown = sorted(set(data) - {"components", ACTUATORS_KEY, SUPPORTS_KEY})
+    if unknown:
+        raise NastranImportError(f"{source}: unknown top-level key {unknown[0]!r}; the keys are components, "
+                                 f"{ACTUATORS_KEY} and {SUPPORTS_KEY}")
+    additions = parse_additions(data, source)
     names, pids, grids, connector, ranges, mirror = [], [], [], [], [], []
     for name, spec in data["components"].items():
         where = f"{source}: components.{name}"
@@ -149,7 +159,7 @@ def component_map_from_dict(data, *, source: str = "<dict>") -> ComponentMap:
     _check_disjoint(names, grids, "grid id", source)
     _check_ranges(names, grids, ranges, source)
     return ComponentMap(tuple(names), tuple(pids), tuple(grids), tuple(connector), source, tuple(ranges),
-                        tuple(mirror))
+                        tuple(mirror), additions)
 
 
 def _check_ranges(names, grids, ranges, source) -> None:
@@ -242,7 +252,8 @@ def assign_components(cmap: ComponentMap, grid_ids: np.ndarray, elements: list[t
 
 
 def actuators_from_mpcs(bulk, grid_rotation: dict[int, np.ndarray], group_of_grid=None,
-                        group_names: tuple[str, ...] = ("mirror",), mirror_groups=()) -> ActuatorMap | None:
+                        group_names: tuple[str, ...] = ("mirror",), mirror_groups=(),
+                        mirror_of: dict[int, int] | None = None) -> ActuatorMap | None:
     """Recognise the actuator SPOINTs of ``bulk`` from its MPCs.
 
     Parameters
@@ -256,6 +267,8 @@ def actuators_from_mpcs(bulk, grid_rotation: dict[int, np.ndarray], group_of_gri
     mirror_groups : collection of int
         Groups (components) that carry the mirror side: of an actuator's two grids, the one in such a group is
         its mirror grid (else the largest axis component is taken positive, see the module docstring).
+    mirror_of : dict of SPOINT id to grid id, optional
+        The mirror grid of actuators whose side is declared (those the component map adds); it wins.
 
     Returns
     -------
@@ -266,7 +279,8 @@ def actuators_from_mpcs(bulk, grid_rotation: dict[int, np.ndarray], group_of_gri
     rows = []
     for _, cards in sorted(bulk.mpcs.items()):
         for mpc in cards:
-            parsed = _relative_displacement(mpc, spoints, grid_rotation, _mirror_side(group_of_grid, mirror_groups))
+            parsed = _relative_displacement(mpc, spoints, grid_rotation, _mirror_side(group_of_grid, mirror_groups),
+                                            mirror_of or {})
             if parsed is not None:
                 rows.append(parsed)
     if not rows:
@@ -291,7 +305,7 @@ def _mirror_side(group_of_grid, mirror_groups):
     return lambda grid: int(group_of_grid(grid)) in marked
 
 
-def _relative_displacement(mpc, spoints: set[int], grid_rotation, on_mirror):
+def _relative_displacement(mpc, spoints: set[int], grid_rotation, on_mirror, mirror_of):
     """(spoint, grid A, grid B, axis) when ``mpc`` reads S = n·(u_A − u_B) with |n| = 1; else None."""
     terms = list(zip(mpc.nodes, mpc.components, mpc.coefficients, strict=True))
     s_terms = [t for t in terms if t[0] in spoints]
@@ -321,7 +335,9 @@ def _relative_displacement(mpc, spoints: set[int], grid_rotation, on_mirror):
     # S = na·(u_a − u_b) = nb·(u_b − u_a): the grid in a mirror component is the mirror grid; else orient the axis
     # with its dominant component positive and call the grid on its positive side the mirror grid (study §2)
     marks = on_mirror(ga), on_mirror(gb)
-    if marks[0] != marks[1]:
+    if int(spoint) in mirror_of and mirror_of[int(spoint)] in (ga, gb):
+        mirror, body, axis = (ga, gb, na) if mirror_of[int(spoint)] == ga else (gb, ga, nb)
+    elif marks[0] != marks[1]:
         mirror, body, axis = (ga, gb, na) if marks[0] else (gb, ga, nb)
     else:
         dominant = int(np.argmax(np.abs(na)))

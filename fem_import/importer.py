@@ -8,7 +8,9 @@
   (:func:`~activemirror.fem_import.reference.eigen_scipy.sliced_eigsh`, the reference build's route), recovered to
   every grid and SPOINT (:mod:`.recovery`); the influence functions of a unit load on every SPOINT (MYSTRAN
   SOL 101, study eq. (22)/(39)); the mass properties (GPWG);
-* ``components.yaml`` (the component map, when given) and ``mystran/`` (the decks, F06 and OP2 of the runs).
+* ``components.yaml`` (the component map, when given) and ``mystran/`` (the decks, F06 and OP2 of the runs);
+  actuators and supports the map adds (:mod:`.map_actuators`) are written into the deck first
+  (``mystran/NAME_with_map.bdf``) and listed in ``map_additions.yaml``.
 
 A free-free model (rigid-body modes among the solved ones) is held for SOL 101 by a statically determinate
 support: the translational DOFs, away from constraint equations, on which the rigid-body modes are best
@@ -29,10 +31,17 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+import yaml
 
+from activemirror.atomic import atomic_write_text
 from activemirror.errors import ConfigError, NastranImportError, SolverRunError
-from activemirror.fem_import.actuators import read_component_map, spoint_shapes_from_grids
+from activemirror.fem_import.actuators import (
+    actuators_from_mpcs,
+    read_component_map,
+    spoint_shapes_from_grids,
+)
 from activemirror.fem_import.deck import deck_text
+from activemirror.fem_import.map_actuators import ResolvedAdditions, add_to_bulk, resolve_additions
 from activemirror.fem_import.model import FEMODEL_FILE, FEModel, Modes, save_femodel
 from activemirror.fem_import.mystran import check_conditioning, mystran_identity, run_mystran
 from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_modes, read_op2_spc_forces, read_op2_static
@@ -43,6 +52,7 @@ from activemirror.fem_import.reduction.nastran import a_set_matrices, case_reque
 from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh, sturm_count
 from activemirror.fem_import.results import POINT_GRID
 from activemirror.fem_import.solve import (
+    grid_frames,
     influence_deck_text,
     influence_from_result,
     mass_properties_from_gpwg,
@@ -51,7 +61,7 @@ from activemirror.fem_import.solve import (
     read_bulk,
 )
 
-__all__ = ["COMPONENTS_YAML", "SOLVER_FOLDER", "DEFAULT_CUTOFF_HZ", "RIGID_TOL", "REACTION_TOL", "ImportFacts",
+__all__ = ["COMPONENTS_YAML", "ADDITIONS_YAML", "SOLVER_FOLDER", "deck_with_map_additions", "DEFAULT_CUTOFF_HZ", "RIGID_TOL", "REACTION_TOL", "ImportFacts",
            "import_deck", "import_op2", "rigid_mode_count", "determinate_support", "a_set_modes",
            "singular_free_basis", "SINGULAR_RATIO"]
 
@@ -59,6 +69,8 @@ logger = logging.getLogger(__name__)
 
 #: File name of the component map inside a model folder.
 COMPONENTS_YAML = "components.yaml"
+#: Record of the actuators and supports the component map added, inside a model folder.
+ADDITIONS_YAML = "map_additions.yaml"
 #: Folder of the solver's decks, F06 and OP2 inside a model folder.
 SOLVER_FOLDER = "mystran"
 #: Modes up to this frequency [Hz] unless told otherwise (the study's modal cut-off, §3).
@@ -301,7 +313,26 @@ def _a_set(deck: Path, name: str, timeout_s: float):
                      title="A-set stiffness and mass (printed)")
     run = run_mystran(text, name=f"{name}_kaa", timeout_s=timeout_s)
     links = rbe2_links(bulk)
-    return mats.with_(rigid_links=links if links.size else None), bulk, run
+    held = _held_grids(bulk)
+    return mats.with_(rigid_links=links if links.size else None, held_grids=held if held.size else None), bulk, run
+
+
+def _held_grids(bulk) -> np.ndarray:
+    """Grids the SPC set in force (``SPC = n``, through SPCADD) holds in all six components."""
+    request = next((line for line in case_requests(bulk) if line.startswith("SPC")), None)
+    if request is None:
+        return np.zeros(0, dtype=np.int64)
+    todo, held = [int(request.split("=")[1])], {}
+    while todo:
+        sid = todo.pop()
+        for card in bulk.spcadds.get(sid, []):
+            todo += [int(s) for s in card.sets]
+        for card in bulk.spcs.get(sid, []):
+            comps = [card.components] * len(card.nodes) if card.type == "SPC1" else card.components
+            for node, comp in zip(card.nodes, comps, strict=True):
+                held.setdefault(int(node), set()).update(str(comp or ""))
+    grids = set(bulk.nodes)
+    return np.array(sorted(g for g, c in held.items() if g in grids and set("123456") <= c), dtype=np.int64)
 
 
 def _regular_modes(mats, **kwargs):
@@ -360,6 +391,26 @@ def _influence(bulk, geometry, modes, mats, deck: Path, name: str, timeout_s: fl
     return influence, run, n_rigid, tuple(support), epsilon, reaction
 
 
+def deck_with_map_additions(deck: Path, cmap, dest: Path) -> tuple[Path, ResolvedAdditions]:
+    """Write ``deck`` with the actuators and supports of the component map ``cmap`` to ``dest`` (every digit
+    kept, :func:`.deck.deck_text`); return the written deck and what was added."""
+    bulk, extra = read_deck(deck)
+    ids, _, rot = grid_frames(bulk)
+    rotation = {int(g): rot[k] for k, g in enumerate(ids)}
+    own = actuators_from_mpcs(bulk, rotation)
+    try:
+        resolved = resolve_additions(cmap.additions, bulk, rotation, own)
+    except NastranImportError as err:
+        raise NastranImportError(f"{err} (deck {deck})") from err
+    resolved, requests = add_to_bulk(bulk, resolved, rotation, case_requests(bulk))
+    text = deck_text(bulk, sol=101, case_control=requests, extra_bulk=extra,
+                     title=f"{deck.name} with the actuators and supports of {Path(cmap.source).name}")
+    atomic_write_text(dest, text)
+    logger.info("%s: %d actuators and %d supported grids added from %s -> %s", deck, resolved.spoint_ids.size,
+                len(resolved.support), cmap.source, dest)
+    return dest, resolved
+
+
 def import_deck(deck: str | Path, *, out_dir: str | Path, components: str | Path | None = None,
                 cutoff_hz: float | None = None, n_modes: int | None = None, timeout_s: float = 1800.0,
                 workers: int = 1) -> ImportFacts:
@@ -381,8 +432,13 @@ def import_deck(deck: str | Path, *, out_dir: str | Path, components: str | Path
     if cutoff_hz is None and n_modes is None:
         cutoff_hz = DEFAULT_CUTOFF_HZ
     cmap = read_component_map(components) if components is not None else None
-    geometry = model_geometry(read_bulk(deck), components=cmap)
     name = _safe(deck.stem)
+    source, added = deck, None
+    if cmap is not None and cmap.additions:
+        deck, added = deck_with_map_additions(deck, cmap, out_dir / SOLVER_FOLDER / f"{name}_with_map.bdf")
+    mirror_of = None if added is None else dict(zip(added.spoint_ids.tolist(), added.mirror_grid_ids.tolist(),
+                                                    strict=True))
+    geometry = model_geometry(read_bulk(deck), components=cmap, mirror_of=mirror_of)
     mats, bulk, a_run = _a_set(deck, name, timeout_s)
     try:
         modes, end = _modes(mats, bulk, geometry, cutoff_hz=cutoff_hz, n_modes=n_modes, workers=workers)
@@ -404,6 +460,8 @@ def import_deck(deck: str | Path, *, out_dir: str | Path, components: str | Path
         _copy_run(run, out_dir / SOLVER_FOLDER)
     if components is not None:
         shutil.copyfile(components, out_dir / COMPONENTS_YAML)
+    if added is not None:
+        atomic_write_text(out_dir / ADDITIONS_YAML, yaml.safe_dump(added.as_dict(), sort_keys=False))
     complete_hz = float(_hz(end)) if cutoff_hz is None else min(float(_hz(end)), cutoff_hz)
     texts = [run.deck.read_text() for run in runs]
     meta = {"solver": "MYSTRAN", "solver_sha256": mystran_identity(), "eigen_solver": "scipy",
@@ -412,8 +470,11 @@ def import_deck(deck: str | Path, *, out_dir: str | Path, components: str | Path
             "complete_to_hz": str(complete_hz),
             "n_rigid_modes": str(n_rigid), "support": " ".join(f"{g}-{c}" for g, c in support),
             "epsilon": str(epsilon), "support_reaction_n": str(reaction),
-            "components_file": COMPONENTS_YAML if components is not None else ""}
-    model = FEModel(name=deck.stem, source=str(deck), deck_hash=hashlib.sha256("\n".join(texts).encode()).hexdigest(),
+            "components_file": COMPONENTS_YAML if components is not None else "",
+            "map_additions_file": ADDITIONS_YAML if added is not None else "",
+            "n_actuators_added": str(0 if added is None else added.spoint_ids.size)}
+    model = FEModel(name=source.stem, source=str(source),
+                    deck_hash=hashlib.sha256("\n".join(texts).encode()).hexdigest(),
                     metadata=meta, modes=modes, influence=influence, mass=mass, **geometry)
     path = save_femodel(model, out_dir / FEMODEL_FILE)
     return ImportFacts(model_file=path, n_modes=modes.count, complete_to_hz=complete_hz, n_rigid=n_rigid,

@@ -143,8 +143,11 @@ def _elements(bulk) -> list[tuple[str, int, int, tuple[int, ...]]]:
     return out
 
 
-def model_geometry(bulk, *, components: ComponentMap | None = None):
+def model_geometry(bulk, *, components: ComponentMap | None = None, mirror_of: dict[int, int] | None = None):
     """Geometry, components, elements and actuators of ``bulk`` (everything but results).
+
+    ``mirror_of``: SPOINT id to mirror grid of the actuators whose side is declared (the component map's
+    ``actuators_added``).
 
     Returns
     -------
@@ -168,6 +171,7 @@ def model_geometry(bulk, *, components: ComponentMap | None = None):
         bulk, {int(g): rot[k] for k, g in enumerate(ids)},
         group_of_grid=lambda g: int(grid_component[index[g]]), group_names=names,
         mirror_groups=[] if components is None else [c for c, m in enumerate(components.mirror) if m],
+        mirror_of=mirror_of,
     )
     return dict(grid_ids=ids, grid_xyz=xyz, grid_cd_rotation=rot, grid_component=grid_component,
                 component_names=tuple(names), spoint_ids=np.array(sorted(bulk.spoints), dtype=np.int64),

@@ -600,7 +600,8 @@ def master_set(fe, matrices: FEMatrices, masters: MasterSelection | None = None,
     A, labels = _axis_frames(mats.dofs, fe.actuators, fe.grid_ids, rot)
     K, M = (A.T @ mats.stiffness @ A).tocsc(), (A.T @ mats.mass @ A).tocsc()
     u_local = (actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                                   rigid_links=mats.rigid_links, grid_rotation=rot) @ A).tocsr()
+                                   rigid_links=mats.rigid_links, grid_rotation=rot,
+                                   held_grids=mats.held_grids) @ A).tocsr()
     u_local.data[np.abs(u_local.data) < 1e-12] = 0.0  # axisᵀR = [1, 0, 0] up to round-off
     u_local.eliminate_zeros()
     bus_map = motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, [bus_grid], mats.rigid_links, grid_rotation=rot)[3:6] @ A \

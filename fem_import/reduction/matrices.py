@@ -65,6 +65,8 @@ class FEMatrices:
     rigid_links : (k, 2) int64 or None
         ``(dependent grid, independent grid)`` of RBE2 elements with all six components, for grids the set
         has eliminated (A-set): their motion is recovered rigidly from the independent grid.
+    held_grids : (h,) int64 or None
+        Grids the set has eliminated because SPCs hold all six of their components: they do not move.
     """
 
     stiffness: sp.csr_matrix
@@ -72,6 +74,7 @@ class FEMatrices:
     dofs: np.ndarray
     set_name: str = "G"
     rigid_links: np.ndarray | None = None
+    held_grids: np.ndarray | None = None
 
     def __post_init__(self):
         n = self.dofs.shape[0]
@@ -229,7 +232,7 @@ def _basic_fields(r: np.ndarray) -> np.ndarray:
 
 
 def motion_map(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, grids, rigid_links=None, *,
-               grid_rotation=None) -> sp.csr_matrix:
+               grid_rotation=None, held_grids=None) -> sp.csr_matrix:
     """Rows giving the six basic motions (T1 T2 T3 R1 R2 R3) of each of ``grids`` from the DOF set.
 
     A grid with DOFs in the set reads them, rotated from its CD frame (u_basic = T u_cd; DOFs it lacks, e.g.
@@ -240,6 +243,8 @@ def motion_map(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, gri
     ----------
     grid_rotation : (n_g, 3, 3) float64, optional
         T of each grid's CD frame (:attr:`FEModel.grid_cd_rotation`); basic when omitted.
+    held_grids : sequence of int, optional
+        Grids held in all six components (:attr:`FEMatrices.held_grids`): zero rows.
 
     Returns
     -------
@@ -255,9 +260,12 @@ def motion_map(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, gri
     links = {} if rigid_links is None else {int(d): int(i) for d, i in np.asarray(rigid_links)}
     lookup = {(int(g), int(c)): r for r, (g, c) in enumerate(dofs)}
     xyz = dict(zip(grid_ids.tolist(), grid_xyz, strict=True))
+    held = set() if held_grids is None else {int(g) for g in held_grids}
     rows, cols, vals = [], [], []
     for k, grid in enumerate(grids.tolist()):
         source, transfer = grid, np.eye(6)
+        if grid not in present and grid in held and grid not in links:
+            continue
         if grid not in present:
             if grid not in links or links[grid] not in present:
                 raise NastranImportError(f"grid {grid} has no DOFs in the {dofs.shape[0]}-DOF matrix set and no RBE2 "
@@ -277,7 +285,7 @@ def motion_map(dofs: np.ndarray, grid_ids: np.ndarray, grid_xyz: np.ndarray, gri
 
 
 def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=None, rigid_links=None,
-                        grid_rotation=None) -> sp.csr_matrix:
+                        grid_rotation=None, held_grids=None) -> sp.csr_matrix:
     """The extraction matrix U (study eq. (34)–(39)): actuator displacements ``S = U u`` [m].
 
     Parameters
@@ -288,6 +296,8 @@ def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=
         Needed only when an attachment grid is RBE2-dependent (see :func:`motion_map`).
     grid_rotation : (n_g, 3, 3) float64, optional
         T of each grid's CD frame (:attr:`FEModel.grid_cd_rotation`), the frame of its DOFs; basic when omitted.
+    held_grids : sequence of int, optional
+        Grids held in all six components (e.g. the reaction grid of an actuator against ground): they do not move.
 
     Returns
     -------
@@ -309,7 +319,8 @@ def actuator_output_map(dofs: np.ndarray, actuators, *, grid_ids=None, grid_xyz=
     grid_acts = np.flatnonzero(~via_spoint)
     if grid_acts.size:
         both = np.r_[actuators.mirror_grid_ids[grid_acts], actuators.body_grid_ids[grid_acts]]
-        motion = motion_map(dofs, grid_ids, grid_xyz, both, rigid_links, grid_rotation=grid_rotation)
+        motion = motion_map(dofs, grid_ids, grid_xyz, both, rigid_links, grid_rotation=grid_rotation,
+                            held_grids=held_grids)
         m = grid_acts.size
         cols_m = (np.arange(m)[:, None] * 6 + np.arange(3)).ravel()
         axis = np.asarray(actuators.axes, dtype=float)[grid_acts]
@@ -408,6 +419,8 @@ def save_matrices(matrices: FEMatrices, path: str | os.PathLike) -> Path:
     data = {"format": np.array(_FORMAT), "set_name": np.array(matrices.set_name), "dofs": matrices.dofs}
     if matrices.rigid_links is not None:
         data["rigid_links"] = np.asarray(matrices.rigid_links, dtype=np.int64)
+    if matrices.held_grids is not None:
+        data["held_grids"] = np.asarray(matrices.held_grids, dtype=np.int64)
     for name in ("stiffness", "mass"):
         mat = getattr(matrices, name).tocsr()
         data |= {f"{name}_data": mat.data, f"{name}_indices": mat.indices, f"{name}_indptr": mat.indptr}
@@ -439,4 +452,6 @@ def load_matrices(path: str | os.PathLike) -> FEMatrices:
             for name in ("stiffness", "mass")
         }
         links = data["rigid_links"] if "rigid_links" in data else None
-        return FEMatrices(dofs=data["dofs"].astype(np.int64), set_name=str(data["set_name"]), rigid_links=links, **mats)
+        held = data["held_grids"].astype(np.int64) if "held_grids" in data else None
+        return FEMatrices(dofs=data["dofs"].astype(np.int64), set_name=str(data["set_name"]), rigid_links=links,
+                          held_grids=held, **mats)

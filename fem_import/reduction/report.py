@@ -219,7 +219,8 @@ def _full_frf(fe, matrices, actuators: np.ndarray, freqs: np.ndarray, damping: f
              "the modes)"), damping_model
     mats = matrices.without_null_dofs()
     ut = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                             rigid_links=mats.rigid_links, grid_rotation=fe.grid_cd_rotation)[actuators].T.toarray()
+                             rigid_links=mats.rigid_links, grid_rotation=fe.grid_cd_rotation,
+                             held_grids=mats.held_grids)[actuators].T.toarray()
     if mats.size <= DENSE_FULL_LIMIT:
         damping_model = damping_model or MODAL
         w2, phi = generalized_eigh(mats.stiffness.toarray(), mats.mass.toarray())
@@ -331,7 +332,8 @@ def _with_influence(fe, matrices):
                                  "K̄⁻¹ from; run `activemirror solve DECK --sol 101` or give matrices")
     mats = matrices.without_null_dofs()
     U = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                            rigid_links=mats.rigid_links, grid_rotation=fe.grid_cd_rotation)
+                            rigid_links=mats.rigid_links, grid_rotation=fe.grid_cd_rotation,
+                            held_grids=mats.held_grids)
     R = free_rigid_modes(mats.stiffness, rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz,
                                                           grid_rotation=fe.grid_cd_rotation, actuators=fe.actuators))
     mr = sp.csr_matrix(mats.mass @ R)
