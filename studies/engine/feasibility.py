@@ -137,7 +137,8 @@ def loop_spectral_radius(model, mirror, *, max_states: int = MAX_LOOP_STATES) ->
     """
     rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
     x = np.asarray(model.C_q[rows])
-    seen = np.abs(x).max(axis=0) > 1e-12 * max(np.abs(x).max(), np.finfo(float).tiny)
+    # initial=0: a model whose modes all lie above the cut-off has only its residual flexibility (no columns)
+    seen = np.abs(x).max(axis=0, initial=0.0) > 1e-12 * max(np.abs(x).max(initial=0.0), np.finfo(float).tiny)
     n_a = x.shape[0]
     if 2 * int(seen.sum()) + 8 * n_a > max_states:
         return None
