@@ -430,7 +430,7 @@ def reduction_report(fe, matrices=None, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
         methods.append(MethodAccuracy(name, mm.n_modes, f"modes ({int(mm.rigid.sum())} rigid rotations)",
                                       flexibility_error(mm.static_response(), flex), *table, *_frf_errors(h, h_full),
                                       notes=f"elastic modes up to {cutoff_hz:g} Hz (exact FE frequencies; highest "
-                                            f"kept {mm.frequencies_hz.max():.4g} Hz)", **own))
+                                            f"kept {mm.frequencies_hz.max(initial=0.0):.4g} Hz)", **own))
     skipped = []
     if matrices is None:
         skipped += [{"method": m, "reason": "no K and M (matrices.npz or a deck for MYSTRAN)"} for m in
