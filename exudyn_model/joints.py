@@ -78,6 +78,10 @@ def joint_names(structure: Structure, name: str) -> tuple[str, ...]:
     names = tuple(j.name for j in structure.joints if j.kind == name or j.name == name)
     if not names:
         kinds = sorted({j.kind for j in structure.joints} - {"actuator"})
+        if not kinds:
+            raise ConfigError(f"structure.joints.{name}: model {structure.name!r} has no joints (its component map "
+                              "names no connector joining two bodies), so there is no joint to change; remove "
+                              "structure.joints")
         raise ConfigError(f"structure.joints.{name}: no joint of that name in model {structure.name!r}; its "
                           f"joints are {kinds}")
     return names
