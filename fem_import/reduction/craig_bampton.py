@@ -533,13 +533,24 @@ def centre_of_mass(m_phi: np.ndarray, big_x: np.ndarray, total: float) -> np.nda
 
 def dense_modes(K: np.ndarray, M: np.ndarray, shift: float = 1.0, rtol: float = 1e-14) -> tuple[np.ndarray, np.ndarray]:
     """Finite ω² (ascending) and mass-normalised modes of a dense pencil, as M φ = μ (K + sM) φ, ω² = 1/μ − s;
-    the directions with μ below ``rtol`` of the largest (massless) are left out.
+    the directions with μ below ``rtol`` of the largest (massless) are left out, and so are those that neither
+    K nor M touches (K + sM singular: they carry no energy).
 
     The dense counterpart of the shift-invert Lanczos at σ = −s: K + sM is positive definite for a free
     structure, while M of a Craig–Bampton assembly is so ill-conditioned (rotational boundary DOFs with
     constraint-mode masses many orders below the largest) that a Cholesky of M gives wrong eigenvalues.
     """
-    mu, vec = sla.eigh(0.5 * (M + M.T), 0.5 * (K + K.T) + shift * M)
+    a, b = 0.5 * (M + M.T), 0.5 * (K + K.T) + shift * M
+    try:
+        mu, vec = sla.eigh(a, b)
+    except np.linalg.LinAlgError:  # directions with neither stiffness nor mass (unconstrained drilling DOFs)
+        e, q = np.linalg.eigh(b)
+        keep = e > 1e-12 * np.abs(e).max()
+        if (e[~keep] < -1e-9 * np.abs(e).max()).any():
+            raise
+        scaled = q[:, keep] / np.sqrt(e[keep])
+        mu, y = np.linalg.eigh(scaled.T @ a @ scaled)
+        vec = scaled @ y
     keep = mu > rtol * mu.max()
     mu, vec = mu[keep], vec[:, keep]
     order = np.argsort(-mu)

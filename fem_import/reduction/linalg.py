@@ -19,8 +19,9 @@ def generalized_eigh(K: np.ndarray, M: np.ndarray, *, shift: float = 1.0) -> tup
     With M positive definite this is ``scipy.linalg.eigh(K, M)``. Otherwise the massless subspace of M
     (eigenvalues below 1e-13 of its largest) is condensed statically, which is exact for the eigenproblem:
     with M = V_m D V_mᵀ, K_c = K_mm − K_m0 K_00⁻¹ K_0m and K_c q = ω² D q, φ = V_m q − V_0 K_00⁻¹ K_0m q; the
-    massless DOFs get ω² = ∞. Eigenvectors are mass-normalised (ΦᵀMΦ = I) for finite ω². If K_00 is singular
-    (a massless mechanism) the inverted pencil M φ = μ (K + s M) φ is used instead, μ = 1/(ω² + s).
+    massless DOFs get ω² = ∞ (K_00⁻¹ on the range of K_00: massless directions that K does not touch at all
+    carry no energy). Eigenvectors are mass-normalised (ΦᵀMΦ = I) for finite ω². If K_00 is singular
+    otherwise (a massless mechanism) the inverted pencil M φ = μ (K + s M) φ is used instead, μ = 1/(ω² + s).
 
     Returns
     -------
@@ -54,7 +55,19 @@ def _condensed_eigh(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarra
     vm, v0 = V[:, ~massless], V[:, massless]
     k00 = v0.T @ K @ v0
     km0 = vm.T @ K @ v0
-    x = sla.solve(k00, km0.T, assume_a="pos") if massless.any() else np.zeros((0, vm.shape[1]))
+    if massless.any():
+        # massless directions with no stiffness either (e.g. shell drilling rotations that MYSTRAN's AUTOSPC
+        # skips at MPC grids) carry no energy: left out of the condensation, they are vectors of ω² = ∞ too
+        e, q = np.linalg.eigh(0.5 * (k00 + k00.T))
+        null = e <= 1e-12 * max(float(np.abs(e).max()), np.finfo(float).tiny)
+        if null.any() and np.abs(km0 @ q[:, null]).max(initial=0.0) > 1e-9 * max(np.abs(K).max(), 1e-300):
+            raise np.linalg.LinAlgError("a massless mechanism coupled to the massive DOFs")
+        if (e[~null] <= 0.0).any():
+            raise np.linalg.LinAlgError("the massless stiffness block is not positive semi-definite")
+        qk = q[:, ~null]
+        x = qk @ ((qk.T @ km0.T) / e[~null, None])
+    else:
+        x = np.zeros((0, vm.shape[1]))
     kc = vm.T @ K @ vm - km0 @ x
     w2, q = sla.eigh(0.5 * (kc + kc.T), np.diag(d[~massless]))
     phi = vm @ q - v0 @ (x @ q)
