@@ -16,13 +16,13 @@ Each level also gets the static floor its identification error leaves, eq. (68) 
 ``m = gain_margin``) at which the discrete closed loop of :func:`~.control_limit.actuator_modal_plant` (modes
 above ``stability_cutoff_hz`` residualized) is stable at ``s`` and ``s × m``
 (:func:`activemirror.control.analysis.stable_gain_scale`); a loop unstable at the gains it would run is not
-simulated (eigenvalues cached in ``OUT/stability_cache.json``; why: ``docs/design/noise-substeps.md``).
+simulated (eigenvalues cached in the model folder's ``stability_cache.json``, so a rerun is not charged again;
+why: ``docs/design/noise-substeps.md``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import logging
 import math
@@ -38,6 +38,7 @@ from activemirror.atomic import atomic_write_text
 from activemirror.control.presets import mirror_preset, table2
 from activemirror.errors import ConfigError
 from activemirror.studies.design.control_limit import actuator_modal_plant
+from activemirror.studies.engine.feasibility import STABILITY_CACHE, RadiusCache
 from activemirror.studies.engine.histories import random_shapes
 from activemirror.studies.identify.closed_loop import closed_loop_precision
 from activemirror.studies.identify.noise_study import run_noise_study, write_noise_study
@@ -194,38 +195,6 @@ class LoopStability:
                 "margin_met": self.margin_met, "describe": self.describe()}
 
 
-def _plant_hash(plant) -> str:
-    h = hashlib.sha256()
-    for a in (plant.omega_rad_s, plant.damping_ratio, plant.mode_shapes, plant.residual_flexibility_m_per_n):
-        if a is not None:
-            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-    return h.hexdigest()
-
-
-class _RadiusCache:
-    """``(max |z|, f)`` of the loop per (plant arrays, controller, ``dt``), kept in a JSON file (atomic writes)."""
-
-    def __init__(self, path: Path | None, plant, dt: float):
-        self.path, self.plant, self.dt = path, plant, dt
-        self.prefix = f"{_plant_hash(plant)}|{dt!r}|"
-        self.data = {}
-        if path is not None and path.is_file():
-            try:
-                self.data = json.loads(path.read_text())
-            except ValueError:
-                logger.warning("stability cache %s is not JSON: recomputing", path)
-
-    def __call__(self, config) -> tuple[float, float]:
-        # what the poles depend on (closed_loop): filters, gains, delay; not the feedforward, shaping or sub-steps
-        parts = (config.sensor, config.actuator, config.pd2, config.delay)
-        key = hashlib.sha256((self.prefix + repr(parts)).encode()).hexdigest()
-        if key not in self.data:
-            self.data[key] = list(analysis.spectral_radius(self.plant, config, self.dt))
-            if self.path is not None:
-                atomic_write_text(self.path, json.dumps(self.data, indent=0))
-        return tuple(self.data[key])
-
-
 def loop_stability(modal, loop: OperatingLoop, step_s: float, *, cache: Path | None = None):
     """The operating loop's gains and their stability (module docstring): ``(LoopStability, (dt [s], MirrorConfig))``.
 
@@ -233,7 +202,7 @@ def loop_stability(modal, loop: OperatingLoop, step_s: float, *, cache: Path | N
     """
     dt, config = _config(loop, step_s)
     plant = actuator_modal_plant(modal, loop.stability_cutoff_hz)
-    radius = _RadiusCache(None if cache is None else Path(cache), plant, dt)
+    radius = RadiusCache(None if cache is None else Path(cache), plant, dt)
     base = table2(4000).config.pd2
     start = time.process_time()
     # one BLAS thread: on a shared machine threads slow the dense eigenvalue problem down (control_limit does the same)
@@ -292,16 +261,18 @@ def noise_study_at(model: Path | str, out: Path | str, opts, loop: OperatingLoop
     Returns ``(fig40, fig39, stability)``: the noise-study results and the :class:`LoopStability` of the gains.
     ``fig40`` is written under ``out`` (``noise_study.h5/json`` with ``operating_loop`` in the JSON, figure), the
     Fig. 39 one under ``out/fig39``; ``fig40`` is None, and not simulated, when the loop is unstable at its gains
-    (``out/operating_loop.json`` says so).  ``cache``: the eigenvalue cache (default ``out/stability_cache.json``).
+    (``out/operating_loop.json`` says so).  ``cache``: the eigenvalue cache (default the model folder's
+    :data:`~activemirror.studies.engine.feasibility.STABILITY_CACHE`).
     """
     out = Path(out)
+    model_dir = Path(model) if Path(model).is_dir() else Path(model).parent
     setup = load_setup(model, opts.identify.residualized, opts.identify.cutoff_hz)
     seed = opts.identify.seed
     # the same history as the Fig. 39 sweep (noise_study.run_noise_study draws it from [seed, 4])
     history = random_shapes(np.random.default_rng([seed, 4]), setup.fe.actuators.count, opts.precision_amplitude_m,
                             opts.precision_steps)
     stability, operating = loop_stability(setup.modal, loop, history.step_s,
-                                          cache=out / "stability_cache.json" if cache is None else Path(cache))
+                                          cache=model_dir / STABILITY_CACHE if cache is None else Path(cache))
     fig39 = run_noise_study(setup, opts)
     write_noise_study(fig39, out / "fig39")
     _write_json(out / "operating_loop.json", {"control_hz": loop.control_hz, "substeps": loop.substeps,

@@ -10,28 +10,38 @@ whatever part of the controller supplies it (the static feedforward, or the PD²
 shape; if :math:`\max|p|` exceeds the position sensor's range (±0.5 mm) the loop is blind there.
 :func:`feasibility` evaluates both for a :class:`~.runner.CommandHistory`; :func:`log_feasibility` logs one
 warning per limit exceeded (naming the worst actuator, its command step and the values) and an INFO line
-otherwise. :func:`loop_spectral_radius` is the linear mirror loop's largest closed-loop pole |z| on the
-modal model (:mod:`activemirror.control.analysis`), for models small enough to solve it at once;
-:func:`attitude_spectral_radius` that of the attitude PD (eq. (48)) on the rigid rotations θ̈ = J⁻¹T.
+otherwise. :func:`loop_spectral_radius` gives the linear mirror loop's closed-loop poles on the modal model
+(:mod:`activemirror.control.analysis`): the largest |z| and the least-damped pole, with the highest modes
+residualized when the loop would exceed :data:`MAX_LOOP_STATES` (:class:`LoopPoles`; :class:`RadiusCache` keeps
+them in a model folder's :data:`STABILITY_CACHE`); :func:`attitude_spectral_radius` that of the attitude PD
+(eq. (48)) on the rigid rotations θ̈ = J⁻¹T.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
+import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from activemirror.control.analysis import ModalPlant, spectral_radius
+from activemirror.atomic import atomic_write_text
+from activemirror.control.analysis import ModalPlant, closed_loop_eigenvalues
 
 __all__ = ["Feasibility", "feasibility", "log_feasibility", "loop_spectral_radius", "attitude_spectral_radius",
-           "MAX_LOOP_STATES"]
+           "MAX_LOOP_STATES", "LoopPoles", "RadiusCache", "STABILITY_CACHE", "pole_summary"]
 
 logger = logging.getLogger(__name__)
 
 #: Largest closed-loop state count :func:`loop_spectral_radius` solves before a run (a dense eigenvalue
-#: problem; the reference models are larger: ``activemirror margins`` analyses them on request).
-MAX_LOOP_STATES = 1200
+#: problem); a larger loop is solved with its highest modes residualized until it fits.
+MAX_LOOP_STATES = 2000
+
+#: File name of the closed-loop eigenvalue cache in a model folder (:class:`RadiusCache`).
+STABILITY_CACHE = "stability_cache.json"
 
 
 @dataclass(frozen=True)
@@ -130,20 +140,38 @@ def log_feasibility(check: Feasibility, name: str, spoint_ids=None) -> None:
                     check.peak_command_m, check.sensor_range_m)
 
 
-def loop_spectral_radius(model, mirror, *, max_states: int = MAX_LOOP_STATES) -> tuple[float, float] | None:
-    """``(max |z|, f [Hz])`` of the closed mirror loop of ``mirror`` (MirrorController) on the modal ``model``
-    (its actuator rows and residual flexibility; modes no actuator moves are left out, their poles are the
-    attitude loop's), or None when its states would exceed ``max_states``. A radius >= 1: unstable.
+def loop_spectral_radius(model, mirror, *, max_states: int = MAX_LOOP_STATES,
+                         cache: Path | None = None) -> LoopPoles | None:
+    """The closed-loop poles (:class:`LoopPoles`) of the mirror loop of ``mirror`` (MirrorController) on the modal
+    ``model``: its actuator rows and residual flexibility; modes no actuator moves are left out (their poles
+    are the attitude loop's). When the loop's states would exceed ``max_states`` the highest modes are
+    residualized (eq. (26): ``D + Σ x xᵀ/ω²``, the same static flexibility without their dynamics) until it
+    fits; None when even no mode fits. ``cache``: a :data:`STABILITY_CACHE` file (:class:`RadiusCache`).
     """
     rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
     x = np.asarray(model.C_q[rows])
     # initial=0: a model whose modes all lie above the cut-off has only its residual flexibility (no columns)
     seen = np.abs(x).max(axis=0, initial=0.0) > 1e-12 * max(np.abs(x).max(initial=0.0), np.finfo(float).tiny)
     n_a = x.shape[0]
-    if 2 * int(seen.sum()) + 8 * n_a > max_states:
+    room = (max_states - 8 * n_a) // 2
+    if room < 0:
         return None
-    plant = ModalPlant(model.omega[seen], model.zeta[seen], x[:, seen], np.array(model.D[rows, cols], float))
-    return spectral_radius(plant, mirror.config, mirror.dt, stiffness_n_per_m=mirror.stiffness)
+    idx = np.flatnonzero(seen)
+    idx = idx[np.argsort(model.omega[idx], kind="stable")]
+    keep, high = idx[:room], idx[room:]
+    d = np.array(model.D[rows, cols], float)
+    cutoff = None
+    if high.size:
+        if np.any(model.omega[high] <= 0.0):
+            return None
+        d += (x[:, high] / model.omega[high] ** 2) @ x[:, high].T
+        cutoff = float(model.omega[keep].max() / (2.0 * math.pi)) if keep.size else 0.0
+    keep = np.sort(keep)
+    plant = ModalPlant(model.omega[keep], model.zeta[keep], x[:, keep], d)
+    p = RadiusCache(cache, plant, mirror.dt, mirror.stiffness).poles(mirror.config)
+    elastic = model.omega[keep] > 0
+    return LoopPoles(p["radius"], p["pole_hz"], p["min_damping"], p["min_damping_hz"], int(keep.size),
+                     int(high.size), cutoff, float(model.zeta[keep][elastic].min()) if elastic.any() else math.nan)
 
 
 def attitude_spectral_radius(model, attitude) -> float | None:
@@ -167,3 +195,109 @@ def attitude_spectral_radius(model, attitude) -> float | None:
                   [-h * p * g, eye, h * d * g],
                   [eye, zero, zero]])
     return float(np.abs(np.linalg.eigvals(a)).max())
+
+
+def pole_summary(z: np.ndarray, dt: float) -> dict:
+    """``radius`` (max |z|) and ``pole_hz`` (its ``|arg z| / (2π dt)``), ``min_damping`` and ``min_damping_hz``:
+    the least-damped oscillating pole's damping ratio ``-Re s / |s|`` with ``s = ln z / dt`` (poles at z = 0
+    and real poles are left out; NaN when none oscillates)."""
+    z = np.asarray(z, complex)
+    i = int(np.argmax(np.abs(z)))
+    out = {"radius": float(abs(z[i])), "pole_hz": float(abs(np.angle(z[i])) / (2.0 * math.pi * dt)),
+           "min_damping": math.nan, "min_damping_hz": math.nan}
+    osc = z[(np.abs(z) > 1e-12) & (np.abs(z.imag) > 1e-12 * np.abs(z))]
+    if osc.size:
+        sv = np.log(osc) / dt
+        zeta = -sv.real / np.abs(sv)
+        j = int(np.argmin(zeta))
+        out["min_damping"], out["min_damping_hz"] = float(zeta[j]), float(abs(sv[j].imag) / (2.0 * math.pi))
+    return out
+
+
+def _hash(*arrays) -> str:
+    h = hashlib.sha256()
+    for a in arrays:
+        if a is not None:
+            h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+class RadiusCache:
+    """The closed-loop poles (:func:`pole_summary`) of mirror loops on one plant, kept in a JSON file.
+
+    Keyed by what they depend on: the plant's arrays (``ModalPlant``: frequencies, damping, actuator rows,
+    residual flexibility; so the model file and the reduction), ``dt``, the stiffness diagonal (gains scaled
+    with γ) and the controller parts that set the poles (sensor, actuator, PD², delay; not the feedforward,
+    shaping or sub-steps). Written atomically, merged with what another process wrote meanwhile; a folder that
+    cannot be written is logged once and the poles kept in memory. ``path`` None: memory only. ``computed``
+    counts the eigenvalue problems solved.
+    """
+
+    def __init__(self, path: Path | None, plant: ModalPlant, dt: float, stiffness_n_per_m: np.ndarray | None = None):
+        self.path, self.plant, self.dt = (None if path is None else Path(path)), plant, float(dt)
+        self.stiffness = stiffness_n_per_m
+        kdiag = None if stiffness_n_per_m is None else np.diag(np.asarray(stiffness_n_per_m, float))
+        self.prefix = (f"{_hash(plant.omega_rad_s, plant.damping_ratio, plant.mode_shapes, plant.residual_flexibility_m_per_n)}"
+                       f"|{self.dt!r}|{'' if kdiag is None else _hash(kdiag)}|")
+        self.computed = 0
+        self.data = self._read()
+
+    def _read(self) -> dict:
+        if self.path is None or not self.path.is_file():
+            return {}
+        try:
+            data = json.loads(self.path.read_text())
+        except (OSError, ValueError):
+            logger.warning("stability cache %s is not readable JSON: recomputing", self.path)
+            return {}
+        return data if isinstance(data, dict) else {}
+
+    def key(self, config) -> str:
+        """The cache key of ``config`` (MirrorConfig) on this plant."""
+        parts = (config.sensor, config.actuator, config.pd2, config.delay)
+        return hashlib.sha256((self.prefix + repr(parts)).encode()).hexdigest()
+
+    def poles(self, config) -> dict:
+        """:func:`pole_summary` of the loop of ``config`` on the plant, from the cache or solved and stored."""
+        key = self.key(config)
+        entry = self.data.get(key)
+        if not isinstance(entry, dict):
+            z = closed_loop_eigenvalues(self.plant, config, self.dt, stiffness_n_per_m=self.stiffness)
+            self.computed += 1
+            entry = self.data[key] = pole_summary(z, self.dt)
+            self._write(key, entry)
+        return entry
+
+    def __call__(self, config) -> tuple[float, float]:
+        """``(max |z|, f [Hz])`` of the loop of ``config``."""
+        p = self.poles(config)
+        return p["radius"], p["pole_hz"]
+
+    def _write(self, key: str, entry: dict) -> None:
+        if self.path is None:
+            return
+        try:
+            data = {**self._read(), key: entry}
+            atomic_write_text(self.path, json.dumps(data, indent=0))
+            self.data.update(data)
+        except OSError as err:
+            logger.warning("stability cache %s not written (%s): the poles are kept for this run only", self.path, err)
+            self.path = None
+
+
+@dataclass(frozen=True)
+class LoopPoles:
+    """What :func:`loop_spectral_radius` found: ``radius`` (max |z|; >= 1 unstable) and ``pole_hz`` [Hz] its
+    frequency; ``min_damping`` and ``min_damping_hz`` the least-damped oscillating pole; ``n_modes`` the modes
+    kept with their dynamics and ``residualized`` those above ``cutoff_hz`` [Hz] kept as static flexibility to
+    fit :data:`MAX_LOOP_STATES` (0 and None: every mode); ``structural_damping`` the smallest damping ratio of
+    the modes kept."""
+
+    radius: float
+    pole_hz: float
+    min_damping: float
+    min_damping_hz: float
+    n_modes: int
+    residualized: int
+    cutoff_hz: float | None
+    structural_damping: float

@@ -5,7 +5,8 @@
 * :func:`static_feasibility`: the static force K̄·p of the commands vs the actuator saturation and the commands
   vs the sensor range (:mod:`~activemirror.studies.engine.feasibility`), warnings naming the actuator;
 * :func:`loop_stability`, :func:`attitude_stability`: the largest closed-loop pole |z| of the linear mirror loop
-  on the modal model (small models) and of the attitude PD on the rigid rotations, a warning when >= 1.
+  on the modal model (highest modes residualized on large models) and of the attitude PD on the rigid
+  rotations, a warning when >= 1 or, for the mirror loop, when it takes the structure's damping out.
 """
 
 from __future__ import annotations
@@ -13,8 +14,10 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from activemirror.errors import ConfigError, NastranImportError
 from activemirror.fem_import.reduction.modal import find_rigid_modes, modal_model, model_grids
@@ -27,13 +30,17 @@ from activemirror.studies.engine.feasibility import (
 from activemirror.studies.engine.runner import CommandHistory
 from activemirror.studies.setup.config import StudyConfig
 
-__all__ = ["RIGID_TOL", "has_rigid_rotations", "check_model_fit", "static_feasibility", "loop_stability",
-           "attitude_stability"]
+__all__ = ["RIGID_TOL", "NEAR_UNSTABLE_DAMPING", "has_rigid_rotations", "check_model_fit", "static_feasibility",
+           "loop_stability", "attitude_stability"]
 
 logger = logging.getLogger(__name__)
 
 #: Relative residual below which an FE mode counts as a rigid-body field (the modal model's default).
 RIGID_TOL = 1e-4
+
+#: A stable loop is "nearly unstable" when its least-damped pole keeps less than this fraction of the smallest
+#: modal damping ratio of the structure (the loop removes damping instead of adding it).
+NEAR_UNSTABLE_DAMPING = 0.5
 
 
 def has_rigid_rotations(fe) -> bool:
@@ -89,12 +96,15 @@ def static_feasibility(mirror, history: CommandHistory):
                        sensor_range_m=mirror.config.sensor.range_m)
 
 
-def loop_stability(fe, reduction, mirror, name: str, model=None) -> float:
+def loop_stability(fe, reduction, mirror, name: str, model=None, cache: Path | None = None) -> float:
     """The largest closed-loop pole |z| of the linear mirror loop on the modal model (``model``, else that of
-    ``fe`` with ``reduction``), logged: a WARNING when >= 1 (unstable); NaN, at INFO, when the model is too
-    large for the check (:data:`~.feasibility.MAX_LOOP_STATES`) or has no modes."""
+    ``fe`` with ``reduction``; :func:`~.feasibility.loop_spectral_radius`, its highest modes residualized
+    above :data:`~.feasibility.MAX_LOOP_STATES`, said at INFO), logged: a WARNING when >= 1 (unstable) or
+    when the least-damped pole keeps less than :data:`NEAR_UNSTABLE_DAMPING` of the structure's damping
+    (nearly unstable), naming max |z|, the pole's frequency and what to try; NaN, at INFO, when not checked.
+    ``cache``: the model folder's :data:`~.feasibility.STABILITY_CACHE`."""
     if model is None:
-        if fe.modes is None or fe.influence is None or 8 * fe.actuators.count > MAX_LOOP_STATES:
+        if fe.modes is None or fe.influence is None:
             logger.info("%s: mirror-loop stability not checked before the run (activemirror margins does)", name)
             return math.nan
         try:
@@ -103,20 +113,36 @@ def loop_stability(fe, reduction, mirror, name: str, model=None) -> float:
         except (ConfigError, NastranImportError) as err:
             logger.info("%s: mirror-loop stability not checked before the run (no modal model: %s)", name, err)
             return math.nan
-    result = loop_spectral_radius(model, mirror)
-    if result is None:
-        logger.info("%s: mirror-loop stability not checked before the run (more than %d closed-loop states; "
-                    "activemirror margins does)", name, MAX_LOOP_STATES)
+    with threadpool_limits(limits=1, user_api="blas"):  # a shared machine: threads slow the dense eigenproblem
+        poles = loop_spectral_radius(model, mirror, cache=cache)
+    if poles is None:
+        logger.info("%s: mirror-loop stability not checked before the run (more than %d closed-loop states even "
+                    "without modes; activemirror margins does)", name, MAX_LOOP_STATES)
         return math.nan
-    radius, freq = result
-    if radius >= 1.0:
+    if poles.residualized:
+        logger.info("%s: mirror-loop poles on the lowest %d modes (to %.1f Hz), the %d above residualized (static "
+                    "flexibility) to keep the check within %d states", name, poles.n_modes, poles.cutoff_hz,
+                    poles.residualized, MAX_LOOP_STATES)
+    rate = 1.0 / mirror.dt
+    try_this = (f"retune (`activemirror tune-gains`), or a higher control rate (controller.control_hz, now "
+                f"{rate:.0f} Hz; `activemirror control-limit` finds the lowest stable one); see `activemirror margins`")
+    near = poles.min_damping < NEAR_UNSTABLE_DAMPING * poles.structural_damping
+    if poles.radius >= 1.0:
         logger.warning("%s: the linear mirror loop is unstable on this model: closed-loop pole |z| = %.6f at %.1f "
-                       "Hz (controller at %.0f Hz): the run will diverge or ring at the saturation; see `activemirror "
-                       "margins`, retune (`activemirror tune-gains`) or change controller.control_hz", name, radius,
-                       freq, 1.0 / mirror.dt)
+                       "Hz (controller at %.0f Hz): the run will diverge or ring at the saturation; %s", name,
+                       poles.radius, poles.pole_hz, rate, try_this)
+    elif near:
+        logger.warning("%s: the linear mirror loop is nearly unstable on this model: its least-damped closed-loop "
+                       "pole at %.1f Hz has a damping ratio of %.3g, below %.0f %% of the structure's %.3g (max |z| = "
+                       "%.6f at %.1f Hz, controller at %.0f Hz): the loop takes damping out, so the error rings "
+                       "long after each step; %s", name, poles.min_damping_hz, poles.min_damping,
+                       100 * NEAR_UNSTABLE_DAMPING, poles.structural_damping, poles.radius, poles.pole_hz, rate,
+                       try_this)
     else:
-        logger.info("%s: mirror loop stable, largest closed-loop pole |z| = %.6f at %.1f Hz", name, radius, freq)
-    return radius
+        logger.info("%s: mirror loop stable, largest closed-loop pole |z| = %.6f at %.1f Hz; least-damped pole "
+                    "ζ = %.3g at %.1f Hz", name, poles.radius, poles.pole_hz, poles.min_damping,
+                    poles.min_damping_hz)
+    return poles.radius
 
 
 def attitude_stability(model, attitude, name: str) -> float:

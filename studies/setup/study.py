@@ -27,7 +27,7 @@ from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.reduction.modal import modal_model, model_grids
 from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.engine import figures, histories
-from activemirror.studies.engine.feasibility import log_feasibility
+from activemirror.studies.engine.feasibility import STABILITY_CACHE, log_feasibility
 from activemirror.studies.engine.los import LineOfSight
 from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics, surface_summary
 from activemirror.studies.engine.modal_engine import ModalEngine
@@ -45,7 +45,7 @@ from activemirror.studies.setup.preflight import (
 )
 from activemirror.studies.setup.stiffness_file import load_identified
 
-__all__ = ["PLANTS", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "make_history",
+__all__ = ["PLANTS", "run_study", "run_study_metrics", "simulate_study", "StudyRun", "results_name", "load_model", "model_folder", "model_home", "make_history",
            "make_controllers", "attitude_on", "with_shaping", "make_plant", "summary_row", "summary_table", "los_geometry", "save_figures",
            "write_json", "TOLERANCE_M", "SATURATION_N"]
 
@@ -75,6 +75,15 @@ def load_model(cfg, out_dir: Path, *, figures: bool = True, reuse: bool = False)
     path = build_reference_model(cfg.preset, hinge=cfg.hinge, petal_hinge_hz=cfg.petal_hinge_hz,
                                  out_dir=folder, figures=figures)
     return load_femodel(path)
+
+
+def model_home(cfg, out_dir: Path) -> Path:
+    """The folder of the model of ``cfg`` (ModelConfig): ``model.path``'s folder, else the reference model's
+    :func:`~.config.model_folder` under ``out_dir``; where the closed-loop eigenvalue cache is kept."""
+    if cfg.path:
+        path = Path(cfg.path)
+        return path if path.is_dir() else path.parent
+    return model_folder(cfg, out_dir)
 
 
 def make_history(cfg, fe, model=None) -> CommandHistory:
@@ -389,7 +398,8 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
     check = static_feasibility(mirror, history)
     if check is not None:
         log_feasibility(check, name, fe.actuators.spoint_ids)
-    radius = loop_stability(fe, config.reduction, mirror, name, engine.model if plant == "modal" else None)
+    radius = loop_stability(fe, config.reduction, mirror, name, engine.model if plant == "modal" else None,
+                            cache=model_home(config.model, model_dir or out_dir) / STABILITY_CACHE)
     att_radius = attitude_stability(engine.model if plant == "modal" else None, attitude, name)
     attrs = {**({} if check is None else check.as_attrs()), "feasibility_loop_radius": radius,
              "feasibility_attitude_radius": att_radius,

@@ -13,9 +13,11 @@ import pytest
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.studies.engine import histories
+from activemirror.studies.engine.feasibility import STABILITY_CACHE, loop_spectral_radius
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.engine.runner import GROWTH_MIN_STEPS, error_growth, run_closed_loop
 from activemirror.studies.setup.config import study_from_dict
+from activemirror.studies.setup.preflight import loop_stability
 from activemirror.studies.setup.study import make_controllers
 
 
@@ -64,3 +66,19 @@ def test_incremental_feedforward_with_short_steps_drifts_and_is_warned(coarse, c
     assert not [r for r in caplog.records if "grows steadily" in r.getMessage()]
     assert ab[-1] < 0.1 * ab[10]  # eq. (56): nothing carried over from step to step, the error decays
     assert study_steps[-1] < study_steps[2]  # the study's 0.5 s steps: the incremental form settles too
+
+
+@pytest.mark.slow
+def test_the_pole_check_is_quiet_on_the_coarse_model_with_table2_and_caches_its_poles(coarse, caplog):
+    """Table 2 at 4 kHz on the coarse model: stable, no warning (its slowest poles keep the structure's ζ = 0.005:
+    1.7 Hz modes the actuators barely move), and the poles land in the model folder's cache."""
+    fe = load_femodel(coarse)
+    cfg = study_from_dict({"controller": {"attitude": False}})
+    mirror, _ = make_controllers(cfg.controller, fe, 0.5)
+    model = modal_model(fe, cutoff_hz=cfg.reduction.cutoff_hz)
+    cache = coarse.parent / STABILITY_CACHE
+    with caplog.at_level("INFO"):
+        radius = loop_stability(fe, cfg.reduction, mirror, "coarse", model, cache=cache)
+    assert 0.99 < radius < 1.0 and not [r for r in caplog.records if r.levelname == "WARNING" and "loop" in r.getMessage()]
+    poles = loop_spectral_radius(model, mirror, cache=cache)
+    assert poles.residualized == 0 and poles.min_damping == pytest.approx(0.005, rel=0.05) and cache.is_file()

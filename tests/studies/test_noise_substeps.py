@@ -6,6 +6,7 @@ Reference values: the grid and the pass rule of control.analysis.stable_gain_sca
 form and Jury's test); here the spectral radii come from control.analysis.spectral_radius on the same one-mode
 plant, built directly as a ModalPlant (not through studies.control_limit.actuator_modal_plant)."""
 
+import importlib
 import json
 from dataclasses import replace
 from types import SimpleNamespace
@@ -13,7 +14,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from activemirror.control.analysis import ModalPlant, scale_pd2, spectral_radius
+from activemirror.control.analysis import ModalPlant, closed_loop_eigenvalues, scale_pd2, spectral_radius
 from activemirror.control.presets import mirror_preset, table2
 from activemirror.errors import ConfigError
 from activemirror.fem_import.reduction.modal import ModalModel
@@ -21,6 +22,7 @@ from activemirror.fem_import.reduction.signals import Signals
 from activemirror.studies.campaign import noise_substeps
 from activemirror.studies.campaign.noise_substeps import OperatingLoop, loop_stability
 
+FEASIBILITY = importlib.import_module("activemirror.studies.engine.feasibility")  # the package exports a function
 F_HZ, XI, X = 300.0, 0.005, 3.0  # one 300 Hz mode seen by one actuator: 10 kHz × 2.5 gains unstable, × 1.28 not
 
 
@@ -71,9 +73,44 @@ def test_the_eigenvalue_cache_is_read_back(tmp_path, monkeypatch):
     def fail(*args, **kwargs):
         raise AssertionError("recomputed despite the cache")
 
-    monkeypatch.setattr("activemirror.control.analysis.spectral_radius", fail)
+    monkeypatch.setattr(FEASIBILITY, "closed_loop_eigenvalues", fail)
     again, _ = loop_stability(one_mode_model(), OperatingLoop(substeps=1), 0.5, cache=cache)  # sub-steps: same poles
     assert again.scale == first.scale and again.spectral_radius == first.spectral_radius
+    monkeypatch.undo()
+    calls = []
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return closed_loop_eigenvalues(*args, **kwargs)
+
+    monkeypatch.setattr(FEASIBILITY, "closed_loop_eigenvalues", counted)
+    other = one_mode_model()
+    other = replace(other, omega=other.omega * 1.01)  # another model: its loops are solved afresh
+    loop_stability(other, OperatingLoop(), 0.5, cache=cache)
+    assert calls and len(json.loads(cache.read_text())) == 4 + len(calls)
+
+
+def test_the_campaign_keeps_the_stability_search_in_the_model_folder(tmp_path, monkeypatch):
+    """noise_study_at's default cache is the model folder's stability_cache.json: a second campaign into another
+    output folder reuses it."""
+    model = tmp_path / "model"
+    model.mkdir()
+    setup = SimpleNamespace(modal=one_mode_model(), fe=SimpleNamespace(actuators=SimpleNamespace(count=1)))
+    monkeypatch.setattr(noise_substeps, "load_setup", lambda *a: setup)
+    monkeypatch.setattr(noise_substeps, "run_noise_study", lambda *a: (_ for _ in ()).throw(RuntimeError("stop")))
+    opts = SimpleNamespace(identify=SimpleNamespace(residualized=True, cutoff_hz=None, seed=1),
+                           precision_amplitude_m=1e-6, precision_steps=2)
+    with pytest.raises(RuntimeError, match="stop"):
+        noise_substeps.noise_study_at(model / "femodel.h5", tmp_path / "out1", opts, OperatingLoop())
+    cached = json.loads((model / "stability_cache.json").read_text())
+    assert len(cached) == 4 and not (tmp_path / "out1" / "stability_cache.json").exists()
+
+    def fail(*args, **kwargs):
+        raise AssertionError("recomputed despite the model folder's cache")
+
+    monkeypatch.setattr(FEASIBILITY, "closed_loop_eigenvalues", fail)
+    with pytest.raises(RuntimeError, match="stop"):
+        noise_substeps.noise_study_at(model / "femodel.h5", tmp_path / "out2", opts, OperatingLoop())
 
 
 def test_preset_gains_unstable_are_reported_as_unstable(tmp_path):
