@@ -25,9 +25,16 @@ import scipy.linalg as sla
 
 from activemirror.errors import ConfigError
 from activemirror.exudyn_model.bodies import FlexibleBody
-from activemirror.exudyn_model.structure import Structure, held_coordinates, linearized_matrices
+from activemirror.exudyn_model.structure import (
+    Structure,
+    actuator_frame,
+    actuator_motion,
+    held_coordinates,
+    joint_motion,
+    linearized_matrices,
+)
 
-__all__ = ["system_damping", "undamped_modes", "SYSTEM_DAMPING_CUTOFF_HZ", "RIGID_HZ"]
+__all__ = ["system_damping", "undamped_modes", "damping_matrix", "SYSTEM_DAMPING_CUTOFF_HZ", "RIGID_HZ"]
 
 logger = logging.getLogger(__name__)
 
@@ -93,3 +100,30 @@ def system_damping(structure: Structure, zeta: float, *, cutoff_hz: float = SYST
     acts = acts.with_(c_transverse=c_t + beta * acts.k_transverse, c_axial=c_a + beta * acts.k_axial)
     modal = (u, 2 * zeta * w * (1.0 - w / wc)) if w.size and zeta > 0 else ()
     return structure.with_(bodies=bodies, joints=joints, actuators=acts, modal_damping=modal)
+
+
+def damping_matrix(structure: Structure) -> np.ndarray:
+    """Damping matrix at rest [N·s/m …] on the coordinates of :func:`~.structure.linearized_matrices`: the
+    bodies' ``damping_reduced``, each joint's damper on its relative motion, each actuator path's transverse and
+    axial dampers and :attr:`~.structure.Structure.modal_damping` (numpy, as the stiffness there)."""
+    sizes = [6 + b.n_modes for b in structure.bodies]
+    starts = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    blocks = [slice(int(a), int(b)) for a, b in zip(starts[:-1], starts[1:], strict=True)]
+    c = np.zeros((starts[-1], starts[-1]))
+    for b, body in enumerate(structure.bodies):
+        if isinstance(body, FlexibleBody) and body.n_modes:
+            c[starts[b] + 6:starts[b + 1], starts[b] + 6:starts[b + 1]] += body.damping_reduced
+    for j in structure.joints:
+        if np.any(j.damping):
+            g = joint_motion(structure, j, blocks)
+            c += g.T @ np.asarray(j.damping, float) @ g
+    acts = structure.actuators
+    c_t, c_a = acts.damping_of()
+    for i in np.flatnonzero((c_t > 0) | (c_a > 0)):
+        f = actuator_frame(acts.axis[i])
+        g = actuator_motion(structure, int(i), blocks)
+        c += g.T @ (f @ np.diag([c_t[i], c_t[i], c_a[i]]) @ f.T) @ g
+    if structure.modal_damping:
+        u, coef = structure.modal_damping
+        c += (np.asarray(u, float) * np.asarray(coef, float)) @ np.asarray(u, float).T
+    return 0.5 * (c + c.T)

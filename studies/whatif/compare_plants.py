@@ -32,8 +32,11 @@ import numpy as np
 import scipy.linalg as sla
 
 from activemirror.atomic import atomic_write_text
+from activemirror.control.analysis import ModalPlant
 from activemirror.errors import ConfigError
+from activemirror.exudyn_model.damping import damping_matrix
 from activemirror.exudyn_model.plant import linearized_modes, linearized_system
+from activemirror.exudyn_model.structure import actuator_motion, held_coordinates, linearized_matrices
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.engine.recorder import Recorder
@@ -49,7 +52,8 @@ from activemirror.studies.setup.study import (
 )
 
 __all__ = ["PLANT_KINDS", "RIGID_HZ", "PlantRow", "ComparisonSettings", "elastic", "modal_plant_data",
-           "guyan_plant_data", "ffrf_plant_data", "run_plant", "compare_plants", "comparison_markdown"]
+           "guyan_plant_data", "ffrf_plant_data", "ffrf_modal_plant", "run_plant", "compare_plants",
+           "comparison_markdown"]
 
 logger = logging.getLogger(__name__)
 
@@ -180,6 +184,33 @@ def ffrf_plant_data(fe, model_dir, *, control_dt_s: float, delay_fraction: float
     sy.paths.set_force(np.zeros(plant.n_actuators))
     plant.reset()
     return plant, np.sqrt(np.abs(w2)) / (2 * np.pi), np.column_stack(cols)
+
+
+def ffrf_modal_plant(structure, *, cutoff_hz: float = 1000.0) -> ModalPlant:
+    r"""The FFRF structure's linear plant as the mirror loop sees it (:class:`~activemirror.control.analysis.ModalPlant`).
+
+    The undamped modes of :func:`~activemirror.exudyn_model.structure.linearized_matrices` (held frames
+    eliminated; dense ``eigh``), the modes below ``cutoff_hz`` [Hz] with the diagonal of their damping
+    :math:`\zeta_i = \varphi_i^TC\varphi_i / 2\omega_i` (:func:`~activemirror.exudyn_model.damping.damping_matrix`;
+    exact for the system modal damping, whose modes below its cut-off do not couple), the actuator rows
+    :math:`X = a_i^T(\text{mirror} - \text{base})\Phi` (collocated force pairs) and the residual flexibility of
+    the elastic modes above ``cutoff_hz`` (eq. (26)), as the modal engine's loop is formed
+    (:func:`~activemirror.studies.design.control_limit.actuator_modal_plant`).
+    """
+    m, k, blocks = linearized_matrices(structure)
+    free = np.setdiff1d(np.arange(m.shape[0]), held_coordinates(structure, blocks))
+    m, k = m[np.ix_(free, free)], k[np.ix_(free, free)]
+    c = damping_matrix(structure)[np.ix_(free, free)]
+    w2, phi = sla.eigh(k, m)
+    acts = structure.actuators
+    x = np.vstack([acts.axis[i] @ actuator_motion(structure, i, blocks)[:, free] for i in range(acts.n)]) @ phi
+    w = np.sqrt(np.maximum(w2, 0.0))
+    elastic = w > 2 * np.pi * RIGID_HZ
+    low = elastic & (w <= 2 * np.pi * cutoff_hz)
+    high = elastic & ~low
+    seen = low & (np.abs(x).max(axis=0) > 1e-12 * np.abs(x).max())
+    zeta = np.einsum("ij,ij->j", phi[:, seen], c @ phi[:, seen]) / (2 * w[seen])
+    return ModalPlant(w[seen], zeta, x[:, seen], (x[:, high] / w2[high]) @ x[:, high].T)
 
 
 def _static_error(flex: np.ndarray, reference: np.ndarray) -> float:

@@ -1,0 +1,81 @@
+"""The FFRF plant's damping and Table 2's loop on its linear plant, coarse reference model (MYSTRAN cached).
+
+* Damping ratios: Exudyn's linearization of the FFRF plant that ``run --plant exudyn`` builds
+  (:func:`~activemirror.studies.setup.plants.exudyn_plant`: mass, stiffness and damping Jacobians, complex
+  eigenvalues): every elastic mode below 1 kHz within ±10 % of the FE modal model's ζ = 0.005 (study §3).
+* Table 2's loop at 4 kHz (:func:`~activemirror.control.analysis.closed_loop_eigenvalues`) on the FFRF linear plant
+  (:func:`~activemirror.studies.whatif.compare_plants.ffrf_modal_plant`) against the same loop on the modal
+  engine's plant (:func:`~activemirror.studies.design.control_limit.actuator_modal_plant`): stable, the same
+  largest |z| to 1e-4.
+"""
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.mystran, pytest.mark.slow]
+
+ZETA = 0.005
+
+
+@pytest.fixture(scope="module")
+def coarse(tmp_path_factory, mystran_exe):
+    from activemirror.fem_import.model import load_femodel
+    from activemirror.fem_import.reference import build_reference_model
+
+    folder = tmp_path_factory.mktemp("coarse_model")
+    return load_femodel(build_reference_model("coarse", out_dir=folder, figures=False)), folder
+
+
+def test_every_elastic_mode_below_1khz_has_the_fe_damping_ratio(coarse):
+    from activemirror.exudyn_model.plant import damped_modes, linearized_damping, linearized_system
+    from activemirror.studies.setup.plants import exudyn_plant
+
+    fe, folder = coarse
+    plant = exudyn_plant("exudyn", fe, folder, control_dt_s=1 / 4000, delay_fraction=0.5)
+    s = plant.stepper.simulation_settings
+    m, k, g = linearized_system(plant.exu, plant.mbs, s)
+    f, z = damped_modes(m, k, linearized_damping(plant.exu, plant.mbs, s), g)
+    below = f < 1000.0
+    assert below.sum() > 400                    # the FFRF system's elastic modes below 1 kHz (coarse: 425)
+    assert np.all(np.abs(z[below] / ZETA - 1) < 0.10)      # measured 0.0049996 … 0.0050003
+    assert np.all(z[~below] > 0.9 * ZETA)                  # the stiffness-proportional tail above
+
+
+@pytest.fixture(scope="module")
+def loops(coarse):
+    from activemirror.control.analysis import closed_loop_eigenvalues
+    from activemirror.exudyn_model.damping import system_damping
+    from activemirror.fem_import.reduction.modal import modal_model
+    from activemirror.studies.design.control_limit import actuator_modal_plant
+    from activemirror.studies.setup.config import ControllerConfig
+    from activemirror.studies.setup.plants import reduced_structure
+    from activemirror.studies.setup.study import make_controllers
+    from activemirror.studies.whatif.compare_plants import ffrf_modal_plant
+
+    fe, folder = coarse
+    mirror, _ = make_controllers(ControllerConfig(), fe, 0.5)          # Table 2 at 4 kHz
+    stiffness = None if mirror.stiffness is None else np.asarray(mirror.stiffness, float)
+    structure = reduced_structure(fe, folder)
+
+    def max_z(plant):
+        return float(np.abs(closed_loop_eigenvalues(plant, mirror.config, mirror.dt,
+                                                    stiffness_n_per_m=stiffness)).max())
+
+    modal = actuator_modal_plant(modal_model(fe, cutoff_hz=1000.0, damping=ZETA, residualize=True), 1000.0)
+    ffrf = ffrf_modal_plant(system_damping(structure, ZETA))
+    bodies = ffrf_modal_plant(structure)
+    return {"modal": max_z(modal), "ffrf": max_z(ffrf), "bodies": max_z(bodies), "ffrf_zeta": ffrf.damping_ratio,
+            "bodies_zeta": bodies.damping_ratio}
+
+
+def test_table2_loop_is_stable_on_the_ffrf_linear_plant_with_the_modal_engines_largest_pole(loops):
+    assert loops["ffrf"] < 1.0
+    assert abs(loops["ffrf"] - loops["modal"]) < 1e-4
+    np.testing.assert_allclose(loops["ffrf_zeta"], ZETA, rtol=1e-6)   # the diagonal is the system damping
+
+
+def test_the_bodies_damping_alone_moves_the_largest_pole(loops):
+    # the same loop with the bodies damped on their own modes only (diagonal of its damping): its slowest
+    # pole (the solar-panel mode near 1.7 Hz, damped far below ζ) is much closer to the unit circle
+    assert loops["bodies_zeta"].min() < 0.1 * ZETA
+    assert loops["bodies"] - loops["modal"] > 1e-5
