@@ -93,14 +93,20 @@ class FEMatrices:
         return dataclasses.replace(self, **changes)
 
     def without_null_dofs(self) -> FEMatrices:
-        """Drop DOFs whose rows of K and M are both zero: they are decoupled from everything.
+        """Drop DOFs whose rows of K and M are both zero (K: at most :data:`NULL_STIFFNESS_RATIO` of the largest
+        diagonal term of its kind, translation or rotation): they are decoupled from everything.
 
         G-set SPOINTs defined only by an MPC, grids without elements (e.g. an SPC'd dummy grid), drilling
         rotations of flat shells without K6ROT or rotary inertia; MYSTRAN's AUTOSPC removes the same DOFs.
         """
         k_abs = abs(self.stiffness).sum(axis=1).A1
         m_abs = abs(self.mass).sum(axis=1).A1
-        keep = ~((k_abs == 0.0) & (m_abs == 0.0))
+        # "zero" stiffness: a row at round-off (MYSTRAN prints 1e-15 … 1e-13 of the largest term for a drilling rotation
+        # at an MPC grid, which its AUTOSPC skips), relative to the largest diagonal term of that DOF kind
+        rotation = self.dofs[:, 1] >= 4
+        diag = np.abs(self.stiffness.diagonal())
+        ref = np.where(rotation, diag[rotation].max(initial=0.0), diag[~rotation].max(initial=0.0))
+        keep = ~((k_abs <= NULL_STIFFNESS_RATIO * ref) & (m_abs == 0.0))
         if keep.all():
             return self
         logger.info("dropping %d DOFs without stiffness or mass (%d of them SPOINTs)", int((~keep).sum()),
@@ -108,6 +114,10 @@ class FEMatrices:
         idx = np.flatnonzero(keep)
         return self.with_(stiffness=self.stiffness[idx][:, idx].tocsr(), mass=self.mass[idx][:, idx].tocsr(),
                           dofs=self.dofs[idx])
+
+
+#: A DOF row of K at most this fraction of the largest diagonal term of its kind is round-off (no stiffness).
+NULL_STIFFNESS_RATIO = 1.0e-12
 
 
 def dof_index(dofs: np.ndarray, ids, components) -> np.ndarray:
