@@ -2,9 +2,11 @@
 
 The closed loop of the main job (Table 2 at 4000 Hz, Table 1 attitude loop, noise and quantization on, a 1 µm
 step on all actuators) through :func:`activemirror.studies.engine.runner.run_closed_loop` on: the modal engine
-(fused compiled loop), the Exudyn Guyan path and the Exudyn FFRF system, each built by
+(fused compiled loop), the Exudyn Guyan path and the Exudyn FFRF system (``exudyn-bodies``: without its
+system modal damper, ``docs/design/system-damping.md``), each built by
 :mod:`activemirror.studies.setup.plants` (reductions cached). Printed per plant: wall and CPU time per simulated
-second (> 1 = slower than real time) and the ratio to the modal engine, all measured in this one run (the
+second (> 1 = slower than real time), the ratio to the modal engine, and the FFRF system's CPU ratio to the
+modal engine and to the Guyan path, all measured in this one run (the
 modal engine after an untimed ``--warmup`` run on the same plant: its exact-ZOH coefficients, one matrix
 exponential per mode, are computed at its first sample and would dominate a short timed run); the load
 average is printed because the machine may be shared.
@@ -61,6 +63,9 @@ def _plant(kind, fe, model_dir, guyan_ref):
             gm, GUYAN_SETTINGS.with_(step_s=plants.integrator_step(dt, delay)))
         plant.n_los = gm.outputs.sizes[gm.outputs.names.index("los_points")] // 6
         return plant
+    if kind == "exudyn-bodies":   # the FFRF system with its bodies' own modal damping only (no system damper)
+        return plants.exudyn_plant("exudyn", fe, model_dir, control_dt_s=dt, delay_fraction=delay,
+                                   damping_cutoff_hz=None)
     return plants.exudyn_plant(kind, fe, model_dir, control_dt_s=dt, delay_fraction=delay)
 
 
@@ -110,7 +115,7 @@ def _model(folder, kinds, args):
         for kind in kinds if r % 2 == 0 else kinds[::-1]:
             if runs[kind] is None:
                 continue
-            duration = args.ffrf_duration if kind == "exudyn" else args.duration
+            duration = args.ffrf_duration if kind.startswith("exudyn") else args.duration
             try:
                 builds[kind], wall, cpu, hist[kind] = _run(kind, fe, folder, duration, args.guyan_ref, args.warmup)
             except Exception as err:  # noqa: BLE001 (a benchmark reports what fails and goes on)
@@ -126,9 +131,15 @@ def _model(folder, kinds, args):
         wall, cpu = np.median(a, axis=0)
         ratio = "" if base is None else f"  ×{wall / base[0]:.3g} wall, ×{cpu / base[1]:.3g} CPU vs modal"
         listed = f" [CPU runs {', '.join(f'{x:.2f}' for x in a[:, 1])}]" if len(a) > 1 else ""
-        duration = args.ffrf_duration if kind == "exudyn" else args.duration
+        duration = args.ffrf_duration if kind.startswith("exudyn") else args.duration
         print(f"  {kind:9s}: {duration:g} s simulated, wall/sim {wall:8.2f}, CPU/sim {cpu:8.2f} "
               f"(plant built in {builds[kind]:.1f} s){ratio}{listed}")
+    guyan = np.median(np.array(runs["guyan"]), axis=0) if runs.get("guyan") else None
+    for kind in (k for k in kinds if k.startswith("exudyn") and runs[k]):
+        c = np.median(np.array(runs[kind]), axis=0)[1]
+        vs = [f"×{c / base[1]:.3g} the modal engine"] if base is not None else []
+        vs += [f"×{c / guyan[1]:.3g} the Guyan path"] if guyan is not None else []
+        print(f"  {kind} CPU per simulated second: " + ", ".join(vs))
     if runs.get("guyan") and runs.get("guyan-ref"):
         g, gr = np.median(np.array(runs["guyan"]), axis=0), np.median(np.array(runs["guyan-ref"]), axis=0)
         print(f"  guyan / guyan-ref: CPU ×{g[1] / gr[1]:.3f}, wall ×{g[0] / gr[0]:.3f}; histories differ by at most "
@@ -141,7 +152,9 @@ def main():
     parser.add_argument("--duration", type=float, default=0.5, help="simulated time, modal and Guyan [s]")
     parser.add_argument("--ffrf-duration", type=float, default=0.05,
                         help="simulated time, FFRF [s] (includes its first Jacobian)")
-    parser.add_argument("--plants", default="modal,guyan,exudyn")
+    parser.add_argument("--plants", default="modal,guyan,exudyn",
+                        help="comma-separated: modal, guyan, exudyn (FFRF), exudyn-bodies (FFRF without the system "
+                        "modal damper), guyan-ref")
     parser.add_argument("--guyan-ref", type=Path, help="guyan.py of another revision, run as plant guyan-ref")
     parser.add_argument("--repeats", type=int, default=1, help="runs per plant, alternating; medians printed")
     parser.add_argument("--warmup", type=float, default=0.02,
