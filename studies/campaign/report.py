@@ -1,8 +1,9 @@
 """The campaign report: one markdown file (PNG figures beside it) comparing each result with the study.
 
 The first table lists every statement of the study that a campaign file checks, what the study says, what this
-run gives and whether they agree ("yes", "no", or "n/a" when the run failed; "n/a (unstable loop)" when the
-loop was found unstable before its run and not simulated). Then one section per study: its runs (summary rows,
+run gives, whether they agree ("yes", "no", or "n/a" when the run failed; "n/a (unstable loop)" when the
+loop was found unstable before its run and not simulated) and, for a disagreement, the section of
+``docs/validation/campaign.md`` that explains it (:data:`VERDICTS`, :func:`verdict_for`). Then one section per study: its runs (summary rows,
 each case's notes: the gains run, the sensor range left, ...) and figures, and the simulations not covered yet.
 """
 
@@ -16,12 +17,14 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+import yaml
 
 from activemirror.atomic import atomic_write_text
 from activemirror.studies.engine import figures
 from activemirror.studies.engine.metrics import METRICS
 
-__all__ = ["NOISE_METRICS", "write_report", "expected_text", "format_value"]
+__all__ = ["NOISE_METRICS", "write_report", "expected_text", "format_value", "VERDICTS", "VALIDATION_PAGE",
+           "load_verdicts", "verdict_for", "explained_by"]
 
 logger = logging.getLogger(__name__)
 
@@ -40,6 +43,33 @@ NOISE_METRICS = {
     "gain_margin_met": ("-", "Fig. 40 loop: also stable at gain_margin × the gains run"),
     "stability_cutoff_hz": ("Hz", "Fig. 40 loop: modes above it residualized in the eigenvalue check"),
 }
+
+#: The verdicts on the campaign's disagreements (one entry per section of :data:`VALIDATION_PAGE`).
+VERDICTS = Path(__file__).with_name("verdicts.yaml")
+#: The validation page those sections are on (written by ``benchmarks/validate_campaign.py``).
+VALIDATION_PAGE = "docs/validation/campaign.md"
+
+
+def load_verdicts(path: Path = VERDICTS) -> list[dict]:
+    """The entries of the verdicts file: ``id`` (the page's anchor), ``title``, ``kind``, ``rows`` (``study`` and
+    a ``claim`` prefix each), ``experiment``, ``hypothesis``, ``result``, ``verdict``."""
+    return list(yaml.safe_load(Path(path).read_text())["verdicts"])
+
+
+def verdict_for(study: str, claim: str, verdicts: list[dict]) -> dict | None:
+    """The first verdict whose rows name ``study`` and a prefix of ``claim``, or None."""
+    for v in verdicts:
+        for row in v.get("rows") or ():
+            if row["study"] == study and claim.startswith(row["claim"]):
+                return v
+    return None
+
+
+def explained_by(study: str, claim: str, agree, verdicts: list[dict]) -> str:
+    """The "explained by" cell: a link to the verdict's section for a disagreement (or a missing value), else –."""
+    v = None if agree is True else verdict_for(study, claim, verdicts)
+    return "–" if v is None else f"[{v['title']}]({VALIDATION_PAGE}#{v['id']})"
+
 
 _FIGURES = (("shape", "commanded mirror shape"), ("response", "response"), ("step_error", "maximum error per step"),
             ("forces", "feedforward vs PD²"), ("control_force", "control force"), ("los", "line of sight"),
@@ -91,8 +121,10 @@ def _case_status(outcome, variant: str | None) -> str:
     return next((c.status for c in outcome.cases if variant and c.variant == variant), "ok")
 
 
-def _check_rows(outcomes) -> list[str]:
-    lines = ["| study | case | statement (source) | study | we get | agree |", "|---|---|---|---|---|---|"]
+def _check_rows(outcomes, verdicts: list[dict] | None = None) -> list[str]:
+    verdicts = load_verdicts() if verdicts is None else verdicts
+    lines = ["| study | case | statement (source) | study | we get | agree | explained by |",
+             "|---|---|---|---|---|---|---|"]
     for o in outcomes:
         for check, value, other, agree in o.checks:
             unit = _unit(check.metric)
@@ -103,7 +135,8 @@ def _check_rows(outcomes) -> list[str]:
             if check.relation:
                 got += f" vs {format_value(other)}"
             lines.append(f"| {o.name} | {check.variant or '–'} | {check.claim} ({check.source}) | "
-                         f"{expected_text(check)} | {got} | {_agree(agree, status)} |")
+                         f"{expected_text(check)} | {got} | {_agree(agree, status)} | "
+                         f"{explained_by(o.name, check.claim, agree, verdicts)} |")
     return lines
 
 

@@ -1,0 +1,86 @@
+# Verdicts on the campaign's disagreements, read by the campaign report ("explained by" column) and by
+# benchmarks/validate_campaign.py, which writes docs/validation/campaign.md: one section per entry (its id is the
+# section's anchor), the numbers in {braces} filled from the experiment the page script reruns.
+# kind: "defect fixed" (with its regression test), "model difference" (named and sized), "metric" (what the
+# check measures is not what the statement is about), "open" (not examined yet).
+verdicts:
+  - id: slow-drift
+    title: "Slow drift of short command steps"
+    kind: defect detected
+    rows: []
+    experiment: drift
+    hypothesis: >-
+      With command steps much shorter than the study's 0.5 s, the incremental static feedforward of eq. (57),
+      F2 = f̄ + K̄ (p_req − p̄), starts each step from the force and position averaged over the last 20 % of the
+      previous one. Modes that have not settled by then enter f̄ − K̄ p̄, which is carried to the next step: a
+      loop at the command rate that the sample-rate pole check cannot see (it takes the feedforward as an input).
+    result: >-
+      One random ±1 µm shape held for {steps} steps of {step_s} s on the coarse model (no noise, Table 2 at
+      4 kHz): with the incremental form the end-of-step error goes from {inc_first_nm} nm to {inc_last_nm} nm,
+      ln(error) rising {inc_rate} per s; with the absolute form (eq. (56), nothing carried over) it goes from
+      {abs_first_nm} nm to {abs_last_nm} nm. With the study's 0.5 s steps the incremental form goes from
+      {study_first_nm} nm to {study_last_nm} nm over {study_steps} steps.
+    verdict: >-
+      Not a code defect but a limit of eq. (57): it assumes each step has settled before its averaging window.
+      The runner now warns when the end-of-step error grows steadily (studies.engine.runner.error_growth), naming
+      longer command steps or controller.static_feedforward: absolute; tests/studies/test_campaign_drift.py
+      checks the growth, the warning and both remedies.
+  - id: sim08-settling
+    title: "Simulation 8: the dynamic feedforward and the settle fraction"
+    kind: metric
+    rows:
+      - {study: sim08_dynamic_feedforward, claim: "the dynamic feedforward improves the transient: earlier settling"}
+    experiment: sim08
+    hypothesis: >-
+      Equal settle fractions with and without the dynamic feedforward suggest it is not applied; or the settle
+      fraction, measured against the final command, is set by the command shaping profile, which both variants
+      follow alike.
+    result: >-
+      Both variants of the sim08 file on the coarse model, every sample kept: the largest |F3| is {f3_with} N with
+      the dynamic feedforward and {f3_without} N without, so it is applied; the RMS tracking error of the shaped
+      request is {track_with_nm} nm with it and {track_without_nm} nm without. The shaped request itself stays
+      within ±200 nm of the target only after {request_settle} of each step, and the settle fractions are
+      {settle_with} (with) and {settle_without} (without): within {settle_gap} of the request's own.
+    verdict: >-
+      Not a defect: the settle fraction of a ±5 µm step is set by the command shaping profile (half the step),
+      not by the feedforward; the statement of Fig. 38 is about the transient, which the tracking-error check of
+      the same study reads (and agrees with).
+  - id: attitude-null
+    title: "Attitude: the null reference"
+    kind: model difference
+    rows:
+      - {study: attitude, claim: "the attitude controller maintains the null reference"}
+    experiment: attitude
+    hypothesis: >-
+      The study gives no number for the null reference; ours excursion is the attitude PD's response to the
+      angle noise we assume on the attitude sensor (Table 1 gives none), not a drift.
+    result: >-
+      The null_angles variant on the coarse model: the largest |attitude| is {with_noise_urad} µrad with the
+      assumed angle noise of {noise_std_urad} µrad (standard deviation) and torque noise, and {without_noise_urad}
+      µrad with both off.
+    verdict: >-
+      Model difference: the excursion is about three standard deviations of the assumed sensor noise; without it
+      the loop holds the null reference within the check's 1 µrad. The check's 1 µrad bound is ours, not the
+      study's.
+  - id: open
+    title: "Not examined yet"
+    kind: open
+    rows:
+      - {study: sim02_random_2um, claim: ""}
+      - {study: sim03_random_25um, claim: ""}
+      - {study: sim04_rigid_motions, claim: ""}
+      - {study: sim05_rigid_deformation, claim: ""}
+      - {study: sim06_chess_square, claim: ""}
+      - {study: sim07_mode_shapes, claim: ""}
+      - {study: sim09_identification_noise, claim: ""}
+      - {study: sim09_identification_noise_10khz, claim: ""}
+      - {study: attitude, claim: ""}
+      - {study: sim08_dynamic_feedforward, claim: ""}
+      - {study: sim01_step, claim: ""}
+    hypothesis: >-
+      Candidates: forces that scale with the membrane stiffness of our paraboloid (sim02, sim03), the command
+      shaping and the slow petal modes (sim05 settle fraction), the modes shapes commanded at ±50 µm against the
+      0.2 N saturation (sim07), the Table 2 gains above 4 kHz (sim09), the control-limit search's trial length.
+    result: ""
+    verdict: >-
+      These disagreements have no verdict yet; the campaign report lists them with this section.
