@@ -5,7 +5,7 @@ run, the sensor range left) are printed under its table."""
 import json
 
 from activemirror.studies.campaign.cases import CaseOutcome, StudyOutcome, evaluate_check
-from activemirror.studies.campaign.report import write_report
+from activemirror.studies.campaign.report import load_verdicts, verdict_for, write_report
 from activemirror.studies.setup.config import Check
 
 LOOP_NOTE = "Fig. 40 loop at 10000 Hz, 3 sub-steps: gains x 2.5, max|z| = 1.00114 at 359 Hz (unstable)"
@@ -31,11 +31,28 @@ def test_unstable_loop_and_case_notes_reach_the_report(tmp_path):
     assert outcomes[1].checks[0][-1] is True  # 120 nm <= 200 nm
     text = write_report(tmp_path, outcomes, settings={"engine": "modal"}, not_yet={}, wall_s=1.0).read_text()
     row9 = next(line for line in text.splitlines() if line.startswith("| sim09 | level_3 |"))
-    assert "not simulated: the loop is unstable" in row9 and row9.endswith("| n/a (unstable loop) |")
+    assert "not simulated: the loop is unstable" in row9 and row9.endswith("| n/a (unstable loop) | – |")
     row1 = next(line for line in text.splitlines() if line.startswith("| sim01 | baseline |"))
-    assert row1.endswith("| **yes** |")
+    assert row1.endswith("| **yes** | – |")
     assert f"**sim09_level_3 unstable:** {LOOP_NOTE}; the Fig. 40 run was skipped" in text
     assert "*sim01_baseline:* gains: Table 2 at 4 kHz; sensor range never left" in text
     assert "agree 1, disagree 0, not available 1" in text
     data = json.loads((tmp_path / "campaign.json").read_text())
     assert data["studies"][0]["cases"][0]["notes"] == LOOP_NOTE
+
+
+def test_a_disagreement_links_the_section_of_the_validation_page_that_explains_it(tmp_path):
+    verdicts = load_verdicts()
+    ids = [v["id"] for v in verdicts]
+    assert len(ids) == len(set(ids))
+    claim = "the dynamic feedforward improves the transient: earlier settling within ±200 nm"
+    assert verdict_for("sim08_dynamic_feedforward", claim, verdicts)["id"] == "sim08-settling"
+    check = Check(claim=claim, metric="settle_fraction_max", source="§11, Fig. 38", variant="with_dynamic",
+                  relation="<", other_metric="settle_fraction_max", other_variant="without_dynamic")
+    metrics = {"with_dynamic": {"settle_fraction_max": 0.4385}, "without_dynamic": {"settle_fraction_max": 0.4385}}
+    outcome = StudyOutcome("sim08_dynamic_feedforward", "sim08", "§11", (), ((check, *evaluate_check(
+        check, metrics, "with_dynamic")),))
+    text = write_report(tmp_path, [outcome], settings={}, not_yet={}, wall_s=1.0).read_text()
+    row = next(line for line in text.splitlines() if line.startswith("| sim08_dynamic_feedforward |"))
+    assert row.endswith("| **no** | [Simulation 8: the dynamic feedforward and the settle fraction]"
+                        "(docs/validation/campaign.md#sim08-settling) |")
