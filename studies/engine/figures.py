@@ -1,6 +1,9 @@
 """Figures in the study's style (§11), drawn from a results dictionary (:func:`.recorder.read_results`).
 
-Figures never rerun a simulation: they read what the run stored. All axes carry SI units.
+Figures never rerun a simulation: they read what the run stored. All axes carry SI units. The mirror shape
+of a run is drawn as a top view of the surface on every mirror grid with the segment outlines
+(:func:`surface_map_figure`); the 3-D view over the actuator points (:func:`mirror_shape_figure`) is kept for
+models without a mirror surface.
 """
 
 from __future__ import annotations
@@ -13,12 +16,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.tri import Triangulation  # noqa: E402
 
 from activemirror.studies.engine.los import LineOfSight, enclosing_radius  # noqa: E402
 
 __all__ = ["response_figure", "force_contributions_figure", "actuator_force_figure", "los_figure", "mirror_shape_figure",
-           "step_error_figure", "metric_figure", "save"]
+           "surface_map_figure", "step_error_figure", "metric_figure", "save"]
 
 logger = logging.getLogger(__name__)
 
@@ -103,7 +107,8 @@ def los_figure(results: dict, los: LineOfSight) -> tuple[plt.Figure, dict]:
 
 def mirror_shape_figure(xyz, shape_m, group=None, title: str = "mirror shape") -> plt.Figure:
     """3D mirror shape at a command (Fig. 12, 18, 24, 33): the axial positions [µm] at the actuators, drawn over
-    their attachment points (x, y [m]) as one triangulated surface per mirror.
+    their attachment points (x, y [m]) as one triangulated surface per mirror (a run draws
+    :func:`surface_map_figure` instead when its model has a mirror surface).
 
     Parameters
     ----------
@@ -129,6 +134,33 @@ def mirror_shape_figure(xyz, shape_m, group=None, title: str = "mirror shape") -
     fig.colorbar(sc, ax=ax, shrink=0.6, label="position [µm]")
     ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="position [µm]", title=title)
     fig.tight_layout()
+    return fig
+
+
+def surface_map_figure(xy, triangles, values_m, outlines=(), *, title: str = "",
+                       label: str = "surface error along the normal [nm]") -> plt.Figure:
+    """Top view of a field on the mirror grids [nm], linear on their triangles, with the segment outlines.
+
+    Parameters
+    ----------
+    xy : (n_s, 2) array
+        Grid coordinates in the aperture plane [m].
+    triangles : (n_t, 3) int array
+        Mirror triangles in the numbering of ``xy``.
+    values_m : (n_s,) array
+        The field [m] (drawn in nm, on a colour scale symmetric about zero).
+    outlines : sequence of (n_e, 2, 2) arrays
+        Boundary edges of each segment [m].
+    """
+    xy, values_nm = np.asarray(xy, float), np.asarray(values_m, float) * 1e9
+    fig, ax = plt.subplots(figsize=(6.4, 5.6))
+    tr = Triangulation(xy[:, 0], xy[:, 1], np.asarray(triangles))
+    lim = float(np.max(np.abs(values_nm))) or 1.0
+    pc = ax.tripcolor(tr, values_nm, shading="gouraud", cmap="RdBu_r", vmin=-lim, vmax=lim)
+    for edges in outlines:
+        ax.add_collection(LineCollection(np.asarray(edges), colors="k", linewidths=0.6))
+    fig.colorbar(pc, ax=ax, label=label)
+    ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]", title=title)
     return fig
 
 

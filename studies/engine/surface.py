@@ -15,8 +15,8 @@ the full aperture (pointing) are removed.
 Parts: :class:`MirrorSurface` / :func:`mirror_surface`, :class:`SurfaceModel` / :func:`surface_model`,
 :func:`surface_error`, :func:`static_surface`, :func:`zernike`, :func:`zernike_fit`, :func:`orthonormal_basis`,
 :class:`SurfaceMetrics` / :func:`surface_metrics`, :func:`write_surface_metrics` / :func:`read_surface_metrics`,
-:func:`surface_map` (top view with the segment outlines), :func:`write_vtu_series` (ParaView),
-:func:`step_surfaces` and :func:`study_surface` (the settled surface of every command step of a run).
+:func:`write_surface_maps` / :func:`read_surface_maps`, :func:`surface_map` (top view with
+:func:`segment_outlines`), :func:`write_vtu_series` (ParaView), :func:`step_surfaces`, :func:`study_surface`.
 """
 
 from __future__ import annotations
@@ -27,22 +27,22 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
-import matplotlib
 import matplotlib.pyplot as plt
 import meshio
 import numpy as np
 import scipy.sparse as sp
 from aotools.functions.zernike import zernikeRadialFunc, zernIndex
-from matplotlib.tri import Triangulation
 
 from activemirror.atomic import atomic_write, atomic_write_text
 from activemirror.errors import ConfigError, ModelFileError
+from activemirror.studies.engine.figures import surface_map_figure
 from activemirror.studies.engine.recorder import read_results
 
 __all__ = ["MirrorSurface", "mirror_surface", "SurfaceModel", "surface_model", "surface_error", "static_surface",
            "zernike", "zernike_fit", "orthonormal_basis", "SurfaceMetrics", "surface_metrics",
            "write_surface_metrics", "read_surface_metrics", "surface_map", "write_vtu_series",
-           "step_surfaces", "study_surface", "has_mirror_surface", "DEFAULT_WAVELENGTH_M"]
+           "step_surfaces", "study_surface", "has_mirror_surface", "DEFAULT_WAVELENGTH_M", "segment_outlines",
+           "write_surface_maps", "read_surface_maps"]
 
 logger = logging.getLogger(__name__)
 
@@ -362,13 +362,45 @@ def read_surface_metrics(path: str | Path) -> SurfaceMetrics:
         if _GROUP not in h5:
             raise ModelFileError(f"{path}: no surface metrics (group {_GROUP!r})")
         grp = h5[_GROUP]
-        arrays = {k: np.asarray(grp[k]) for k in grp}
+        arrays = {k: np.asarray(grp[k]) for k in grp if k in SurfaceMetrics.__dataclass_fields__}
         return SurfaceMetrics(**arrays, wavelength_m=float(grp.attrs["wavelength_m"]),
                               names=tuple(str(n) for n in grp.attrs["names"]))
 
 
-def _outlines(surface: MirrorSurface) -> list[np.ndarray]:
-    """Boundary edges (e, 2, 2) of each mirror's triangulation in the top view."""
+_MAPS = "maps"
+
+
+def write_surface_maps(path: str | Path, grid_ids: np.ndarray, step_end_s: np.ndarray, settled_m: np.ndarray,
+                       commanded_m: np.ndarray | None, *, error_step: int, shape_step: int) -> None:
+    """Store the fields of a run's surface figures in the results file ``path`` (HDF5 group ``surface/maps``:
+    ``grid_ids`` (n_s,) the mirror grids, ``step_end_s``, ``settled_m`` (n_k, n_s) [m] the settled surface error of every step,
+    ``commanded_m`` (n_s,) [m] the surface of the commanded shape; attributes ``error_step`` and
+    ``shape_step``, the steps the maps draw; needs the group of :func:`write_surface_metrics`)."""
+    with h5py.File(path, "a") as h5:
+        grp = h5[_GROUP]
+        if _MAPS in grp:
+            del grp[_MAPS]
+        maps = grp.create_group(_MAPS)
+        maps.create_dataset("grid_ids", data=np.asarray(grid_ids))
+        maps.create_dataset("step_end_s", data=np.asarray(step_end_s, float))
+        maps.create_dataset("settled_m", data=np.atleast_2d(settled_m))
+        if commanded_m is not None:
+            maps.create_dataset("commanded_m", data=np.asarray(commanded_m, float))
+        maps.attrs["error_step"] = int(error_step)
+        maps.attrs["shape_step"] = int(shape_step)
+
+
+def read_surface_maps(path: str | Path) -> dict:
+    """The datasets and attributes stored by :func:`write_surface_maps` (a plain dict of arrays and ints)."""
+    with h5py.File(path, "r") as h5:
+        if _GROUP not in h5 or _MAPS not in h5[_GROUP]:
+            raise ModelFileError(f"{path}: no surface maps (group {_GROUP}/{_MAPS})")
+        maps = h5[_GROUP][_MAPS]
+        return {**{k: np.asarray(maps[k]) for k in maps}, **{k: int(v) for k, v in maps.attrs.items()}}
+
+
+def segment_outlines(surface: MirrorSurface) -> list[np.ndarray]:
+    """Boundary edges (n_e, 2, 2) [m] of each mirror's triangulation in the top view (its outline and holes)."""
     out = []
     for g in range(len(surface.names)):
         tri = surface.triangles[surface.triangle_mirror == g]
@@ -378,19 +410,13 @@ def _outlines(surface: MirrorSurface) -> list[np.ndarray]:
     return out
 
 
-def surface_map(surface: MirrorSurface, w: np.ndarray, path: str | Path, *, title: str = "") -> Path:
-    """Top view of one surface error ``w`` (n_s,) [m] in nm with the segment outlines, written as PNG."""
-    matplotlib.use("Agg")
-    fig, ax = plt.subplots(figsize=(6.4, 5.6))
-    tr = Triangulation(surface.xy[:, 0], surface.xy[:, 1], surface.triangles)
-    lim = float(np.max(np.abs(w))) * 1e9 or 1.0
-    pc = ax.tripcolor(tr, np.asarray(w) * 1e9, shading="gouraud", cmap="RdBu_r", vmin=-lim, vmax=lim)
-    for edges in _outlines(surface):
-        for e in edges:
-            ax.plot(e[:, 0], e[:, 1], color="k", lw=0.6)
-    fig.colorbar(pc, ax=ax, label="surface error along the normal [nm]")
-    ax.set(aspect="equal", xlabel="x [m]", ylabel="y [m]", title=title)
+def surface_map(surface: MirrorSurface, w: np.ndarray, path: str | Path, *, title: str = "",
+                label: str = "surface error along the normal [nm]") -> Path:
+    """Top view of one field ``w`` (n_s,) [m] on the mirror grids in nm with the segment outlines
+    (:func:`~.figures.surface_map_figure`), written as PNG."""
+    fig = surface_map_figure(surface.xy, surface.triangles, w, segment_outlines(surface), title=title, label=label)
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight"))
     plt.close(fig)
     return path
@@ -448,17 +474,31 @@ def study_surface(fe, results_file: str | Path, figures_dir: str | Path, name: s
                   wavelength_m: float = DEFAULT_WAVELENGTH_M, n_zernike: int = 15,
                   vtu_dir: str | Path | None = None) -> SurfaceMetrics:
     """The settled surface error of every command step of the run in ``results_file`` (:func:`step_surfaces`):
-    metrics stored in its ``surface`` group, the map of the step with the largest RMS after piston, tip and tilt written as
-    ``figures_dir/<name>_surface.png``; with ``vtu_dir`` also :func:`write_vtu_series` there."""
+    metrics and the fields drawn stored in its ``surface`` group (:func:`write_surface_metrics`,
+    :func:`write_surface_maps`); two top views (:func:`surface_map`): ``figures_dir/<name>_surface.png``, the
+    step with the largest RMS after piston, tip and tilt, and ``<name>_shape.png``, the mirror surface of the
+    largest commanded shape (``n·G K̄ p``, the static shape through the commanded actuator positions ``p``);
+    with ``vtu_dir`` also :func:`write_vtu_series` there."""
     model = surface_model(fe)
     flex = fe.actuator_flexibility()
-    t_end, w = step_surfaces(model, read_results(results_file), np.linalg.inv(0.5 * (flex + flex.T)))
+    stiffness = np.linalg.inv(0.5 * (flex + flex.T))
+    results = read_results(results_file)
+    t_end, w = step_surfaces(model, results, stiffness)
     if vtu_dir is not None:
         write_vtu_series(model.surface, w, t_end, vtu_dir, name)
     metrics = surface_metrics(model.surface, w, wavelength_m=wavelength_m, n_zernike=n_zernike)
     write_surface_metrics(results_file, metrics)
+    targets = np.asarray(results["steps"]["target_m"], float)
+    ks = int(np.argmax(np.abs(targets).max(axis=1))) if targets.size else -1
+    shape = static_surface(model, targets[ks] @ stiffness.T)[0] if ks >= 0 else None
     k = int(np.argmax(metrics.rms_ptt_removed_m))
-    surface_map(model.surface, w[k], Path(figures_dir) / f"{name}_surface.png",
+    write_surface_maps(results_file, fe.grid_ids[model.surface.grid_index], t_end, w, shape, error_step=k,
+                       shape_step=ks)
+    figures_dir = Path(figures_dir)
+    surface_map(model.surface, w[k], figures_dir / f"{name}_surface.png",
                 title=f"{name}: step {k + 1}, {metrics.rms_ptt_removed_m[k] * 1e9:.3g} nm RMS (piston, tip, tilt "
                 f"removed), Strehl {metrics.strehl[k]:.3g} at {wavelength_m * 1e9:.0f} nm")
+    if shape is not None:
+        surface_map(model.surface, shape, figures_dir / f"{name}_shape.png",
+                    title=f"{name}: commanded shape, step {ks + 1}", label="mirror surface along the normal [nm]")
     return metrics
