@@ -7,11 +7,12 @@ stability verdicts are printed side by side.  The variants compared in the same 
 its modal form (:func:`~activemirror.control.loopsplit.plant_response`) against the dense state-space
 evaluation (:meth:`~activemirror.control.loopsplit.StateSpace.response`) on a few frequencies (a ratio).
 
-Default the standard reference model (built under ``--model-dir`` or reused; MYSTRAN results are cached),
-with the modes above ``--cutoff`` Hz as static flexibility; ``--preset coarse`` for a quick run.
+Default the standard reference model (built under ``--model-dir`` or reused; MYSTRAN results are cached;
+``--model DIR`` reads the ``femodel.h5`` of a folder as it is), with the modes above ``--cutoff`` Hz as static
+flexibility; ``--preset coarse`` for a quick run.
 
 Run: ``.venv/bin/python benchmarks/bench_margins.py [--preset standard|coarse] [--cutoff 300]
-[--frequencies 300] [--per-mode 5] [--model-dir DIR]``.
+[--frequencies 300] [--per-mode 5] [--model-dir DIR | --model DIR]``.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from activemirror.control.loopsplit import plant_response
-from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.design.margins import MarginSettings, actuator_groups, analyse, study_loop
 from activemirror.studies.setup.catalogue import reference_study_files
@@ -39,11 +40,18 @@ def main(argv=None) -> int:
                     help="modes above HZ as static flexibility (default 300; 0: every mode)")
     ap.add_argument("--frequencies", type=int, default=300, metavar="N", help="log-spaced frequencies")
     ap.add_argument("--per-mode", type=int, default=5, metavar="N", help="frequencies around each mode")
-    ap.add_argument("--model-dir", type=Path, default=Path("results/bench"), metavar="DIR")
+    ap.add_argument("--model-dir", type=Path, default=Path("results/bench"), metavar="DIR",
+                    help="folder where the reference model is built or reused as model-<preset>-baseline/")
+    ap.add_argument("--model", type=Path, default=None, metavar="DIR",
+                    help="a folder holding a built femodel.h5 of the preset, read as it is (nothing is written there)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     start = time.perf_counter()
-    path = build_reference_model(args.preset, out_dir=args.model_dir / f"model-{args.preset}-baseline", figures=False)
+    if args.model is not None:
+        path = args.model / FEMODEL_FILE
+    else:
+        path = build_reference_model(args.preset, out_dir=args.model_dir / f"model-{args.preset}-baseline",
+                                     figures=False)
     fe = load_femodel(path)
     step = next(p for p in reference_study_files() if p.stem == "sim01_step")
     study = apply_overrides(load_study_file(step).variants[0][1], {"model.preset": args.preset})

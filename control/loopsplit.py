@@ -195,7 +195,10 @@ def plant_response(split: LoopSplit, omega_rad_s) -> np.ndarray:
     z = _z(split, omega_rad_s)
     m = modal_response(split, omega_rad_s)
     x = split.plant.mode_shapes
-    out = (x[None, :, :] * m[:, None, :]) @ x.T
+    n_a, n_m = x.shape
+    # X diag(m) Xᵀ as two real matrix products over all frequencies at once (half the arithmetic of a complex one)
+    out = ((x[None] * m.real[:, None, :]).reshape(-1, n_m) @ x.T).reshape(-1, n_a, n_a) + 1j * (
+        (x[None] * m.imag[:, None, :]).reshape(-1, n_m) @ x.T).reshape(-1, n_a, n_a)
     d = split.plant.residual_flexibility_m_per_n
     if d is not None:
         _, h_new = _lag_transfers(split.lag, z)

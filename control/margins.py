@@ -14,7 +14,8 @@ closed-loop eigenvalues, whose least damped ones :func:`least_damped_poles` list
 
 Parts: :class:`Margins`, :func:`siso_margins`, :func:`loci_margins`, :func:`group_loop`,
 :func:`frequency_grid`, :func:`nyquist_winding`, :func:`least_damped_poles`, :class:`GroupMargins`,
-:class:`LoopMargins`, :func:`loop_margins`, :func:`noise_rms` (quantization as white noise ``q²/12``).
+:class:`LoopMargins`, :func:`loop_margins`, :func:`noise_rms` / :func:`noise_gains` (quantization as white
+noise ``q²/12``).
 Background: ``docs/design/loop-margins.md``.
 """
 
@@ -32,7 +33,7 @@ import scipy.optimize
 from activemirror.control.loopsplit import LoopSplit, controller_response, loop_response, plant_response
 from activemirror.errors import ConfigError
 
-__all__ = ["noise_rms", "quantization_std", "Margins", "siso_margins", "loci_margins", "group_loop", "frequency_grid", "nyquist_winding", "winding_grid",
+__all__ = ["noise_rms", "noise_gains", "quantization_std", "Margins", "siso_margins", "loci_margins", "group_loop", "frequency_grid", "nyquist_winding", "winding_grid",
            "open_loop_unstable_poles", "least_damped_poles", "Pole", "GroupMargins", "LoopMargins",
            "loop_margins", "disk_limits"]
 
@@ -489,26 +490,33 @@ def quantization_std(bits: int | None, half_range: float) -> float:
     return 0.0 if bits is None else 2.0 * half_range / 2.0**bits / math.sqrt(12.0)
 
 
+def noise_gains(split: LoopSplit, omega_rad_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(g_n, g_d)`` (n_a,) each: the variance of each actuator's true displacement per unit variance of white
+    sensor noise ``n`` [m²/m²] and of white force noise ``d`` [m²/N²] (:func:`noise_rms`), both from one pass
+    over the frequency grid."""
+    w = np.asarray(omega_rad_s, float)
+    n = split.n_actuators
+    eye = np.eye(n)
+    to_n, to_d = np.empty((w.size, n)), np.empty((w.size, n))
+    for start in range(0, w.size, _CHUNK):
+        sl = slice(start, start + _CHUNK)
+        p = plant_response(split, w[sl])
+        pk = p * controller_response(split, w[sl])[:, None, :]
+        inv = np.linalg.inv(eye - pk)
+        to_n[sl] = np.sum(np.abs(inv @ pk) ** 2, axis=2)
+        to_d[sl] = np.sum(np.abs(inv @ p) ** 2, axis=2)
+    theta = w * split.dt
+    return (scipy.integrate.trapezoid(to_n, theta, axis=0) / math.pi,
+            scipy.integrate.trapezoid(to_d, theta, axis=0) / math.pi)
+
+
 def noise_rms(split: LoopSplit, omega_rad_s: np.ndarray, sensor_std_m: float, actuator_std_n: float) -> np.ndarray:
     """RMS [m] of each actuator's true displacement under white sensor noise ``n`` (std ``sensor_std_m`` per
     sample, on the measurement) and white force noise ``d`` (on the command), independent per channel.
 
     ``S = -(I - P K)⁻¹ P K n + (I - P K)⁻¹ P d``; the variance is ``(1/π) ∫₀^π Σ_j |H_ij(e^{jθ})|² dθ σ²`` with
     ``θ = ω Δt``, integrated by the trapezoidal rule on the grid ``omega_rad_s`` (from 0 to ``π/Δt``: it must
-    resolve the resonances of the closed loop).
+    resolve the resonances of the closed loop); :func:`noise_gains` gives the two integrals.
     """
-    w = np.asarray(omega_rad_s, float)
-    n = split.n_actuators
-    eye = np.eye(n)
-    power = np.empty((w.size, n))
-    for start in range(0, w.size, _CHUNK):
-        sl = slice(start, start + _CHUNK)
-        p = plant_response(split, w[sl])
-        k = controller_response(split, w[sl])
-        inv = np.linalg.inv(eye - p * k[:, None, :])
-        to_sensor = inv @ (p * k[:, None, :])
-        to_force = inv @ p
-        power[sl] = (sensor_std_m**2 * np.sum(np.abs(to_sensor) ** 2, axis=2)
-                     + actuator_std_n**2 * np.sum(np.abs(to_force) ** 2, axis=2))
-    theta = w * split.dt
-    return np.sqrt(scipy.integrate.trapezoid(power, theta, axis=0) / math.pi)
+    g_n, g_d = noise_gains(split, omega_rad_s)
+    return np.sqrt(sensor_std_m**2 * g_n + actuator_std_n**2 * g_d)

@@ -40,7 +40,7 @@ from activemirror.control.margins import (
     frequency_grid,
     least_damped_poles,
     loop_margins,
-    noise_rms,
+    noise_gains,
     quantization_std,
 )
 from activemirror.errors import ConfigError
@@ -178,9 +178,12 @@ def analyse(loop: StudyLoop, groups, settings: MarginSettings = MarginSettings()
     grid = np.concatenate([[0.0], w])
     q_sensor, q_actuator = quantization_std(sensor.bits, sensor.range_m), quantization_std(actuator.bits,
                                                                                         actuator.range_n)
-    quant = float(noise_rms(loop.split, grid, q_sensor, q_actuator).max()) if stable is not False else math.nan
-    noise = (float(noise_rms(loop.split, grid, math.hypot(q_sensor, sensor.noise_std_m),
-                             math.hypot(q_actuator, actuator.noise_std_n)).max()) if stable is not False else math.nan)
+    quant = noise = math.nan
+    if stable is not False:
+        g_n, g_d = noise_gains(loop.split, grid)
+        quant = float(np.sqrt(q_sensor**2 * g_n + q_actuator**2 * g_d).max())
+        noise = float(np.sqrt((q_sensor**2 + sensor.noise_std_m**2) * g_n
+                              + (q_actuator**2 + actuator.noise_std_n**2) * g_d).max())
     wall = time.perf_counter() - start
     if stable is not None and lm.nyquist_stable is not None and stable != lm.nyquist_stable:
         logger.warning("margins: the Nyquist verdict (%s) and the eigenvalues (%s, max |z| = %.9f) disagree; the "
