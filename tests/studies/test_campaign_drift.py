@@ -1,5 +1,6 @@
-"""The slow drift of short command steps: the incremental static feedforward (eq. (57)) on the coarse reference
-model with 0.1 s steps, and the runner's warning on an end-of-step error that grows from step to step.
+"""The campaign's verdicts on the coarse reference model: the slow drift of short command steps (the incremental
+static feedforward, eq. (57), with 0.1 s steps) and the runner's warning on an end-of-step error that grows from
+step to step; the pole check quiet on Table 2; simulation 8's dynamic feedforward applied.
 
 Reference for the growth: the same plant, controller and commands with the absolute static feedforward
 (eq. (56), ``F2 = K̄ p_req``, nothing carried from step to step), whose error decays; and the study's 0.5 s steps,
@@ -82,3 +83,21 @@ def test_the_pole_check_is_quiet_on_the_coarse_model_with_table2_and_caches_its_
     assert 0.99 < radius < 1.0 and not [r for r in caplog.records if r.levelname == "WARNING" and "loop" in r.getMessage()]
     poles = loop_spectral_radius(model, mirror, cache=cache)
     assert poles.residualized == 0 and poles.min_damping == pytest.approx(0.005, rel=0.05) and cache.is_file()
+
+
+@pytest.mark.slow
+def test_sim08_applies_the_dynamic_feedforward_and_its_settle_fraction_is_the_shaping_profiles(coarse, tmp_path):
+    """Simulation 8's "settles earlier" reads equal settle fractions: F3 is applied (and lowers the tracking error
+    of the shaped request), but both variants settle within 0.02 of a step after the shaped request itself comes
+    within ±200 nm of the target (computed here from the stored request, independent of the recorder's metric)."""
+    from activemirror.studies.campaign.experiments import dynamic_feedforward_settling
+    from activemirror.studies.setup.catalogue import reference_study_files
+
+    path = next(p for p in reference_study_files() if p.stem == "sim08_dynamic_feedforward")
+    r = dynamic_feedforward_settling(path, str(coarse), tmp_path)
+    with_, without = r["with_dynamic"], r["without_dynamic"]
+    assert with_["max_f3_n"] > 1e-4 and without["max_f3_n"] == 0.0
+    assert with_["tracking_rms_m"] < 0.9 * without["tracking_rms_m"]
+    for v in (with_, without):
+        gap = v["settle_fraction"] - v["request_settle_fraction"]
+        assert np.all(gap >= 0.0) and np.all(gap < 0.02)
