@@ -1,4 +1,4 @@
-"""Two small user-style Nastran decks, each writable in the basic frame or in CP/CD frames.
+"""Four small user-style Nastran decks, each writable in the basic frame or in CP/CD frames.
 
 * :func:`segmented_mirror` — three glass segments (CQUAD4), each on an aluminium back-plate clamped at its
   corners, 22 voice-coil actuators (CBUSH, soft along the axis) read as SPOINTs by MPC, S = n·(u_mirror −
@@ -6,6 +6,10 @@
   negative largest component); MPCs with the SPOINT dependent or independent and the grids in either order.
 * :func:`hinged_bodies` — a free-free curved mirror panel on a curved back-plate (actuators along the
   surface normal), hinged to a flat base plate by two CBUSHes soft about the hinge line.
+* :func:`truss_mirror` — two hexagonal segments (CTRIA3 + CQUAD4) on reaction plates, on a clamped CBAR/CROD
+  truss with CONM2 masses, CBUSH mounts; a calibration mass on three rods (ω = √(EA/(Lm)) per rod).
+* :func:`free_spacecraft` — free-free: a box bus, a mirror on three CROD bipods with RBE2 spiders, an RBE3
+  instrument mass, a wing hinged by CELAS2 springs; actuator axes with a negative largest component.
 
 ``frames="basic"`` writes every grid with CP = CD = 0; ``frames="local"`` writes the same structure with
 rectangular (rotated), cylindrical and spherical CP and CD frames (grid positions, MPC coefficients and
@@ -30,7 +34,9 @@ from activemirror.fem_import._pynastran import new_bdf
 from activemirror.fem_import.frames import frame_coordinates, frame_rotation
 from activemirror.fem_import.model import ActuatorMap
 
-__all__ = ["FRAMES", "SampleDeck", "segmented_mirror", "hinged_bodies", "SAMPLES", "sample_deck", "write_sample"]
+__all__ = ["FRAMES", "SampleDeck", "segmented_mirror", "hinged_bodies", "truss_mirror", "free_spacecraft", "SAMPLES",
+           "sample_deck", "write_sample", "CALIBRATION_AREAS_M2", "CALIBRATION_MASS_KG", "CALIBRATION_ROD_M",
+           "CALIBRATION_E_PA"]
 
 logger = logging.getLogger(__name__)
 
@@ -50,7 +56,7 @@ class SampleDeck:
     Attributes
     ----------
     name : str
-        Folder name under ``examples/`` (``"segmented-mirror"``, ``"hinged-bodies"``).
+        Folder name under ``examples/`` (a key of :data:`SAMPLES`).
     frames : {"basic", "local"}
     deck : str
         The complete Nastran deck (SOL 103 with SPC/MPC requests).
@@ -145,7 +151,8 @@ class _Writer:
                 lines.append(card.write_card(size=16).rstrip("\n"))
         for _, node in sorted(self.bulk.nodes.items()):
             lines.append(node.write_card(size=16).rstrip("\n"))
-        groups = [self.bulk.materials, self.bulk.properties, self.bulk.elements]
+        groups = [self.bulk.materials, self.bulk.properties, self.bulk.elements, self.bulk.masses,
+                  self.bulk.rigid_elements]
         for group in groups:
             for _, card in sorted(group.items()):
                 lines.append(card.write_card(size=8).rstrip("\n"))
@@ -322,8 +329,251 @@ def hinged_bodies(frames: str = "local") -> SampleDeck:
                       components=components, actuators=_actuator_map(rows, names), clamped=False)
 
 
+#: The rods of the calibration mass of :func:`truss_mirror`: areas [m²] along the three axes of frame 33.
+CALIBRATION_AREAS_M2 = (2.0e-6, 3.0e-6, 4.5e-6)
+#: Calibration mass [kg], rod length [m] and rod modulus [Pa] of :func:`truss_mirror` (massless rods).
+CALIBRATION_MASS_KG, CALIBRATION_ROD_M, CALIBRATION_E_PA = 2.0, 0.3, 7.0e10
+
+
+def _hex_points(centre, r_inner: float, r_outer: float) -> dict[int, np.ndarray]:
+    """Planar (x, y) of a hexagon's centre (0), inner ring (1…6) and outer vertices (11…16), vertex 11 along +x."""
+    c = np.asarray(centre, float)
+    out = {0: c.copy()}
+    for k in range(6):
+        a = math.radians(60.0 * k)
+        out[1 + k] = c + r_inner * np.array([math.cos(a), math.sin(a)])
+        out[11 + k] = c + r_outer * np.array([math.cos(a), math.sin(a)])
+    return out
+
+
+def _hex_shell(w: _Writer, base: int, pid: int, xyz: dict[int, np.ndarray], cp: int, cd: int) -> dict[int, int]:
+    """Grids ``base + k`` at ``xyz[k]`` (basic); six CTRIA3 around the centre and six CQUAD4 in the outer ring."""
+    ids = {k: base + k for k in xyz}
+    for k, nid in ids.items():
+        w.grid(nid, xyz[k], cp=cp, cd=cd)
+    for k in range(6):
+        a, b = 1 + k, 1 + (k + 1) % 6
+        w.bulk.add_ctria3(base + 100 + k, pid, [ids[0], ids[a], ids[b]])
+        w.bulk.add_cquad4(base + 110 + k, pid, [ids[a], ids[10 + a], ids[10 + b], ids[b]])
+    return ids
+
+
+def truss_mirror(frames: str = "local") -> SampleDeck:
+    """Two hexagonal segments, each on a reaction plate, on a triangular truss clamped at its base ring.
+
+    Segment k (1, 2; centres x = ∓0.21 m): mirror grids ``1000 k + …`` on a sphere of radius 4 m (centre of
+    curvature (0, 0, 4) m), CTRIA3 inside and CQUAD4 outside (glass, PSHELL with MID2/MID3); reaction-plate grids
+    ``1000 k + 500 + …`` 40 mm behind along the local normal (a ribbed plate: PSHELL ``12I/T³`` = 2); seven
+    actuators per segment (centre and inner ring, CBUSH + SPOINT/MPC along the sphere normal, SPOINTs
+    ``900000 + 100 k + a``); the plate's vertices 11, 13, 15 on CBUSH mounts (coincident grids) to truss nodes
+    ``300 + 10 k + …`` joined by CBAR chords, each on a bipod of CRODs to base nodes ``400 + 10 k + …`` (SPC
+    123456), CONM2 at the truss nodes. A calibration mass (grid 9001, CONM2) on three orthogonal massless CRODs
+    from clamped grids: its modes are ω_i = sqrt(E A_i / (L m)) (:data:`CALIBRATION_AREAS_M2`). Local frames:
+    mirror grids CP = CD spherical (31), plates and truss rotated rectangular (32), the calibration mass CD along
+    its rods (33), base nodes CP cylindrical (34).
+    """
+    w = _Writer(frames)
+    radius, gap = 4.0, 0.04
+    centre_of_curvature = np.array([0.0, 0.0, radius])
+    w.frame(31, "S", _rot("x", 180.0) @ _rot("z", 15.0), centre_of_curvature)
+    w.frame(32, "R", _rot("z", 35.0) @ _rot("x", 6.0), (0.02, -0.03, -0.10))
+    rod_axes = _rot("z", 40.0) @ _rot("y", 25.0) @ _rot("x", 10.0)
+    w.frame(33, "R", rod_axes, (0.0, 0.45, -0.25))
+    w.frame(34, "C", _rot("x", 4.0), (0.01, 0.02, -0.5))
+    for mid, mat in ((1, _GLASS), (2, _ALUMINIUM)):
+        w.bulk.add_mat1(mid, mat["E"], None, mat["nu"], rho=mat["rho"])
+    w.bulk.add_mat1(3, CALIBRATION_E_PA, None, 0.3, rho=0.0)
+    for k in (1, 2):
+        w.bulk.add_pshell(10 + k, mid1=1, t=0.008, mid2=1, mid3=1)
+        w.bulk.add_pshell(20 + k, mid1=2, t=0.006, mid2=2, twelveIt3=2.0, mid3=2, tst=0.8)
+    w.bulk.add_pbush(30, [_K_AXIAL, _K_LATERAL, _K_LATERAL, 0.0, 0.0, 0.0], [], [])
+    w.bulk.add_pbar(40, 2, A=2.0e-4, i1=2.0e-8, i2=2.0e-8, j=4.0e-8)
+    w.bulk.add_prod(41, 2, 1.2e-4)
+    w.bulk.add_pbush(50, [5.0e7, 5.0e7, 5.0e7, 2.0e3, 2.0e3, 2.0e3], [], [])
+    for i, area in enumerate(CALIBRATION_AREAS_M2):
+        w.bulk.add_prod(61 + i, 3, area)
+    rows, clamp = [], []
+    names = ("segment_1", "segment_2", "reaction_1", "reaction_2", "truss", "calibration", "actuators", "mounts")
+    for k, cx in ((1, -0.21), (2, 0.21)):
+        plane = _hex_points((cx, 0.0), 0.06, 0.12)
+        mirror_xyz, normal = {}, {}
+        for idx, (x, y) in plane.items():
+            p = np.array([x, y, radius - math.sqrt(radius**2 - x * x - y * y)])
+            mirror_xyz[idx], normal[idx] = p, (centre_of_curvature - p) / radius
+        mirror = _hex_shell(w, 1000 * k, 10 + k, mirror_xyz, 31, 31)
+        body = _hex_shell(w, 1000 * k + 500, 20 + k,
+                          {i: mirror_xyz[i] - gap * normal[i] for i in mirror_xyz}, 32, 32)
+        for a, idx in enumerate(range(7), start=1):
+            sp_id, m, b = 900000 + 100 * k + a, mirror[idx], body[idx]
+            w.bulk.add_spoint(sp_id)
+            side = np.cross(normal[idx], [0.0, 1.0, 0.0])
+            w.cbush(800 + 10 * k + a, 30, b, m, v_basic=side / np.linalg.norm(side))
+            w.relative_displacement(2, sp_id, m, b, normal[idx], spoint_first=(a + k) % 2 == 0,
+                                    mirror_first=a % 3 != 1)
+            rows.append((sp_id, m, b, tuple(normal[idx]), k - 1))
+        top = {}
+        for v, idx in enumerate((11, 13, 15)):
+            top[v] = 300 + 10 * k + v
+            w.grid(top[v], mirror_xyz[idx] - gap * normal[idx], cp=32, cd=32)
+            w.cbush(850 + 10 * k + v, 50, body[idx], top[v])  # basic axes, coincident grids
+            w.bulk.add_conm2(350 + 10 * k + v, top[v], 0.4)
+        base = {}
+        for v, angle in enumerate((60.0, 180.0, 300.0)):
+            a = math.radians(angle)
+            base[v] = 400 + 10 * k + v
+            w.grid(base[v], (cx + 0.2 * math.cos(a), 0.2 * math.sin(a), -0.30), cp=34, cd=32)
+            clamp.append(base[v])
+        for v in range(3):
+            ga, gb = top[v], top[(v + 1) % 3]
+            x = w.rotation(ga).T @ np.array([0.0, 0.0, 1.0])
+            w.bulk.add_cbar(700 + 10 * k + v, 40, [ga, gb], x=[float(c) for c in x], g0=None)
+            # top vertex v (at 0°, 120°, 240° about the segment centre) on the base nodes at ±60° from it
+            w.bulk.add_crod(750 + 10 * k + 2 * v, 41, [top[v], base[v]])
+            w.bulk.add_crod(751 + 10 * k + 2 * v, 41, [top[v], base[(v + 2) % 3]])
+    mass_xyz = np.array([0.0, 0.45, -0.25])
+    w.grid(9001, mass_xyz, cp=0, cd=33)
+    w.bulk.add_conm2(9101, 9001, CALIBRATION_MASS_KG)
+    for i in range(3):
+        w.grid(9010 + i, mass_xyz - CALIBRATION_ROD_M * rod_axes[:, i], cp=33, cd=0)
+        w.bulk.add_crod(9020 + i, 61 + i, [9010 + i, 9001])
+        clamp.append(9010 + i)
+    w.bulk.add_spc1(1, "123456", sorted(clamp))
+    w.bulk.add_param("K6ROT", [1.0])
+    w.bulk.add_param("AUTOSPC", ["Y", 1.0e-8, 3])
+    w.bulk.add_eigrl(10, nd=30)
+    components = "\n".join([
+        "# Truss mirror: two hexagonal glass segments (the mirror side of the actuators), their reaction plates,",
+        "# the truss they are mounted on, a calibration mass on three rods, and the actuator and mount bushes.",
+        "components:",
+        "  segment_1:   {pids: [11], mirror: true}",
+        "  segment_2:   {pids: [12], mirror: true}",
+        "  reaction_1:  {pids: [21]}",
+        "  reaction_2:  {pids: [22]}",
+        "  truss:       {pids: [40, 41]}",
+        "  calibration: {pids: [61, 62, 63]}",
+        "  actuators:   {pids: [30], connector: true}",
+        "  mounts:      {pids: [50], connector: true}",
+    ]) + "\n"
+    return SampleDeck(name="truss-mirror", frames=frames,
+                      deck=w.text("truss mirror, clamped base ring", ["SPC = 1", "MPC = 2", "METHOD = 10"]),
+                      components=components, actuators=_actuator_map(rows, names), clamped=True)
+
+
+def _celas_pair(w: _Writer, eid0: int, ga: int, gb: int, stiffness: tuple[float, ...]) -> None:
+    """Six CELAS2 between coincident grids ``ga``, ``gb`` (one CD frame): ``stiffness`` [N/m, N·m/rad] along the
+    basic axes x, y, z and about them, each on the grids' CD component nearest that axis."""
+    t = w.rotation(ga)
+    if np.abs(t - w.rotation(gb)).max() > 1e-12:
+        raise ConfigError(f"CELAS2 pair {ga}-{gb}: the grids must share their CD frame")
+    for i, k in enumerate(stiffness):
+        c = 1 + int(np.argmax(np.abs(t.T @ np.eye(3)[i % 3]))) + 3 * (i // 3)
+        w.bulk.add_celas2(eid0 + i, k, [ga, gb], c1=c, c2=c)
+
+
+def free_spacecraft(frames: str = "local") -> SampleDeck:
+    """A free-free spacecraft: a box bus, a mirror on three bipods, an instrument mass and a hinged wing.
+
+    Bus: a 0.6 × 0.6 × 0.4 m box of CQUAD4 sandwich panels, grids ``100 + 9 i + 3 j + k`` (i, j, k = 0…2);
+    an instrument (CONM2, 8 kg with inertia, grid 7001) on an RBE3 to the top face's corners; a wing (CQUAD4,
+    grids ``5000 + 10 i + j``) hinged to the +y face by two sets of six CELAS2 between coincident grids, soft
+    about the hinge line (basic x). The mirror assembly hangs below the bus, tilted 10° about x, looking down:
+    a glass plate (grids ``1000 + 10 i + j``) on a back-plate (``2000 + …``), nine actuators along the normal
+    from back-plate to mirror (largest component negative; SPOINTs ``900001…``, dependent or independent in
+    their MPCs), held by three bipods of CRODs from the bus bottom to apex grids ``6001…6003``, each an RBE2
+    spider to the back-plate. Local frames: bus CP cylindrical (41), wing CP rotated about z (42), mirror and
+    back-plate CP spherical (43) and CD along the mirror (44), instrument CP spherical (43). The bus, wing and
+    instrument grids keep CD = 0: with CD frames there MYSTRAN's solution differs from the basic writing's.
+    """
+    w = _Writer(frames)
+    w.frame(41, "C", np.eye(3), (0.02, -0.01, 0.0))
+    w.frame(42, "R", _rot("z", 30.0), (0.1, 0.0, 0.0))
+    tilt = _rot("x", 190.0)  # columns: mirror u, v and the normal from back-plate to mirror (0, 0.17, -0.98)
+    w.frame(43, "S", _rot("y", 70.0), (0.0, 0.05, -0.6))
+    w.frame(44, "R", tilt, (0.0, 0.0, -0.33))
+    _materials(w, {11: (1, 0.005), 12: (2, 0.008), 5: (2, 0.003)})
+    w.bulk.add_pshell(1, mid1=2, t=0.002, mid2=2, twelveIt3=40.0, mid3=2, tst=5.0, nsm=1.5)
+    w.bulk.add_pbush(30, [_K_AXIAL, _K_LATERAL, _K_LATERAL, 0.0, 0.0, 0.0], [], [])
+    w.bulk.add_prod(70, 2, 5.0e-5)
+    bus = {}
+    for i in range(3):
+        for j in range(3):
+            for k in range(3):
+                if (i, j, k) != (1, 1, 1):
+                    bus[i, j, k] = 100 + 9 * i + 3 * j + k
+                    w.grid(bus[i, j, k], (-0.3 + 0.3 * i, -0.3 + 0.3 * j, -0.2 + 0.2 * k), cp=41, cd=0)
+    eid = 1
+    for axis in range(3):
+        for side in (0, 2):
+            for a in range(2):
+                for b in range(2):
+                    def at(da, db, axis=axis, side=side, a=a, b=b):
+                        idx = [0, 0, 0]
+                        idx[axis], idx[(axis + 1) % 3], idx[(axis + 2) % 3] = side, a + da, b + db
+                        return bus[tuple(idx)]
+                    w.bulk.add_cquad4(eid, 1, [at(0, 0), at(1, 0), at(1, 1), at(0, 1)])
+                    eid += 1
+    # instrument on an RBE3 to the top face's corners
+    w.grid(7001, (0.05, 0.0, 0.45), cp=43, cd=0)
+    w.bulk.add_conm2(7101, 7001, 8.0, cid=0, I=[0.06, 0.0, 0.05, 0.0, 0.0, 0.04])
+    corners = [bus[i, j, 2] for i in (0, 2) for j in (0, 2)]
+    w.bulk.add_rbe3(7201, 7001, "123456", [1.0], ["123"], [corners])
+    # mirror assembly
+    n, side, gap = 5, 0.24, 0.03
+    axes = tilt
+    s = np.linspace(-side / 2, side / 2, n)
+    uv = np.array([0.0, 0.0, -0.33]) + s[:, None, None] * axes[:, 0] + s[None, :, None] * axes[:, 1]
+    mirror = _plate(w, 1000, 1000, 11, uv + gap * axes[:, 2], 43, 44)
+    body = _plate(w, 2000, 2000, 12, uv, 43, 44)
+    rows = []
+    names = ("bus", "wing", "mirror", "backplate", "bipods", "actuators")
+    for a, (i, j) in enumerate([(i, j) for i in (1, 2, 3) for j in (1, 2, 3)], start=1):
+        sp_id, m, b = 900000 + a, mirror[i, j], body[i, j]
+        w.bulk.add_spoint(sp_id)
+        w.cbush(800 + a, 30, b, m, v_basic=axes[:, 0])
+        w.relative_displacement(2, sp_id, m, b, axes[:, 2], spoint_first=a % 3 == 0, mirror_first=a % 2 == 1)
+        rows.append((sp_id, m, b, tuple(axes[:, 2]), 2))
+    spiders = (((0, 2), ((0, 1), (0, 2), (0, 3)), ((0, 0, 0), (0, 2, 0))),  # no actuator grid: its MPC may own it
+               ((4, 0), ((4, 0), (3, 0), (4, 1)), ((2, 0, 0), (1, 0, 0))),
+               ((4, 4), ((4, 4), (3, 4), (4, 3)), ((2, 2, 0), (1, 2, 0))))
+    for v, (apex_ij, deps, feet) in enumerate(spiders, start=1):
+        apex = 6000 + v
+        w.grid(apex, uv[apex_ij] - gap * axes[:, 2], cp=43, cd=44)
+        w.bulk.add_rbe2(6100 + v, apex, "123456", [body[ij] for ij in deps])
+        for f, foot in enumerate(feet):
+            w.bulk.add_crod(6200 + 10 * v + f, 70, [bus[foot], apex])
+    # the wing: hinged at its root corners to the +y face's vertical edges
+    wing = {}
+    for i in range(3):
+        for j in range(4):
+            wing[i, j] = 5000 + 10 * i + j
+            w.grid(wing[i, j], (-0.3 + 0.3 * i, 0.3 + 0.2 * j, 0.0), cp=42, cd=0)
+    for i in range(2):
+        for j in range(3):
+            w.bulk.add_cquad4(5100 + 10 * i + j, 5, [wing[i, j], wing[i + 1, j], wing[i + 1, j + 1], wing[i, j + 1]])
+    hinge_k_rot = 15.0  # N·m/rad per spring set about the hinge line
+    for h, i in enumerate((0, 2)):
+        _celas_pair(w, 5500 + 10 * h, bus[i, 2, 1], wing[i, 0], (2.0e8, 2.0e8, 2.0e8, hinge_k_rot, 2.0e5, 2.0e5))
+    w.bulk.add_param("AUTOSPC", ["Y", 1.0e-8, 3])
+    w.bulk.add_eigrl(10, nd=30)
+    components = "\n".join([
+        "# Free-free spacecraft: the bus (with the instrument grid on its RBE3), the hinged wing, the mirror (the",
+        "# mirror side of the actuators) and its back-plate with the bipod apex grids, the bipods and actuators.",
+        "components:",
+        "  bus:       {pids: [1], grids: [7001]}",
+        "  wing:      {pids: [5]}",
+        "  mirror:    {pids: [11], mirror: true}",
+        "  backplate: {pids: [12], grids: [[6001, 6003]]}",
+        "  bipods:    {pids: [70], connector: true}",
+        "  actuators: {pids: [30], connector: true}",
+    ]) + "\n"
+    return SampleDeck(name="free-spacecraft", frames=frames,
+                      deck=w.text("free-free spacecraft, hinged wing", ["MPC = 2", "METHOD = 10"]),
+                      components=components, actuators=_actuator_map(rows, names), clamped=False)
+
+
 #: The sample decks by folder name.
-SAMPLES = {"segmented-mirror": segmented_mirror, "hinged-bodies": hinged_bodies}
+SAMPLES = {"segmented-mirror": segmented_mirror, "hinged-bodies": hinged_bodies,
+           "truss-mirror": truss_mirror, "free-spacecraft": free_spacecraft}
 
 
 def sample_deck(name: str, frames: str = "local") -> SampleDeck:

@@ -1,4 +1,4 @@
-"""The two user-style sample decks (``activemirror.fem_import.sample_decks``) and their shipped copies.
+"""The user-style sample decks (``activemirror.fem_import.sample_decks``) and their shipped copies.
 
 Checked: the files under ``examples/`` are what the module writes; the deck written in CP/CD frames
 (rectangular, cylindrical, spherical) describes the same grids as the one written in basic (positions
@@ -54,8 +54,14 @@ def test_local_frames_describe_the_same_grids(written, name):
     assert np.mean(np.abs(rot_l - np.eye(3)).max(axis=(1, 2)) > 1e-3) > 0.5
 
 
+#: MYSTRAN's own SOL 103 (its Lanczos at the default shift) on the free-free spacecraft, whose flat shells have
+#: drilling rotations at MPC grids with neither stiffness nor mass, differs between the two writings by up to
+#: 1.5e-5; the import's Sturm-checked route agrees there to 1e-9 (tests/user_models/test_free_spacecraft.py).
+OWN_SOL103 = sorted(n for n in SAMPLES if n != "free-spacecraft")
+
+
 @pytest.mark.mystran
-@pytest.mark.parametrize("name", sorted(SAMPLES))
+@pytest.mark.parametrize("name", OWN_SOL103)
 def test_modes_agree_between_basic_and_local_frames(written, name, mystran_exe):
     fe = {f: solve_deck(written[name, f][0], sol=103, n_modes=20) for f in FRAMES}
     f_b, f_l = fe["basic"].modes.frequencies_hz, fe["local"].modes.frequencies_hz
