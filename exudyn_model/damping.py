@@ -10,7 +10,7 @@ with M, K of :func:`~.structure.linearized_matrices` and Φ, ω_i its mass-norma
 below the cut-off ω_c. Then :math:`\Phi^TC\Phi = \mathrm{diag}(2\zeta\omega_i)` exactly (K-orthogonality), and
 every mode above ω_c keeps the stiffness-proportional tail, ζω/ω_c ≥ ζ. The tail βK is element by element
 (bodies βK_ff, joints βK_j, actuator paths βk); the modal part is one system-level damper
-(:attr:`~.structure.Structure.modal_damping`, one ``ObjectGenericODE2`` in the Exudyn system). Rigid-body
+(:attr:`~.structure.Structure.modal_damping`, :mod:`.modal_damper` in the Exudyn system). Rigid-body
 motion is not damped (Φ is M-orthogonal to it, K annihilates it). The joint and path dampers the structure
 already has (a what-if's) are added on top. Method and limits: ``docs/design/system-damping.md``.
 """

@@ -33,15 +33,13 @@ from activemirror.exudyn_model._exudyn import (
     MarkerSuperElementPosition,
     MarkerSuperElementRigid,
     ObjectFFRFreducedOrderInterface,
-    ObjectGenericODE2,
     ObjectGround,
     ObjectJointGeneric,
     RigidBodyInertia,
-    VObjectGenericODE2,
     VObjectJointGeneric,
 )
 from activemirror.exudyn_model._exudyn import load as load_exudyn
-from activemirror.exudyn_model.actuation import add_load_object, local_g_matrix
+from activemirror.exudyn_model.actuation import add_load_object
 from activemirror.exudyn_model.bodies import (
     TRIAD_EPSILON_M,
     FlexibleBody,
@@ -57,6 +55,7 @@ from activemirror.exudyn_model.connectors import (
     add_torque,
     compiled_joint_indices,
 )
+from activemirror.exudyn_model.modal_damper import ModalDamper, add_modal_damper
 from activemirror.exudyn_model.paths import ActuatorPaths, add_path_objects
 from activemirror.exudyn_model.settings import ACTUATOR_INPUTS, ACTUATOR_PATHS
 from activemirror.exudyn_model.structure import Structure, actuator_frame
@@ -114,6 +113,8 @@ class ExudynSystem:
         With compiled paths, :meth:`actuator_displacement` through their compiled kernel (same formula).
     joints : CompiledJoints or None
         The compiled joints (``compiled_joints = True``, :mod:`.connectors`); their ``joint_objects`` are None.
+    modal_damper : ModalDamper or None
+        The system-level modal damper (:attr:`Structure.modal_damping`, :mod:`.modal_damper`).
     """
 
     exu: object
@@ -128,6 +129,7 @@ class ExudynSystem:
     paths: object = None
     compiled_measurement: bool = True
     joints: object = None
+    modal_damper: object = None
     _out: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ state access
@@ -587,11 +589,8 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     load = add_load_object(exu, mbs, structure, bodies, n_rotation) if actuator_input == "vector" and not kernel else None
     path_objects = add_path_objects(exu, mbs, structure, bodies, n_rotation) if kernel else []
     joint_groups = add_joint_objects(exu, mbs, structure, bodies, sorted(compiled), n_rotation) if compiled else []
-    damper = _add_modal_damper(exu, mbs, structure, bodies, n_rotation)
+    damper = add_modal_damper(exu, mbs, structure, bodies, n_rotation)
     mbs.Assemble()
-    if damper is not None:
-        _set_modal_damper(exu, mbs, structure, bodies, damper)
-        mbs.Assemble()
     sd = mbs.systemData
     for b in bodies:
         b.rigid_coords = np.asarray(sd.GetNodeLTGODE2(b.node_rigid), dtype=np.int64)
@@ -603,50 +602,11 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
         system.paths = ActuatorPaths(system, path_objects)
     if compiled:
         system.joints = CompiledJoints(system, joint_groups)
+    if damper is not None:
+        system.modal_damper = ModalDamper(exu, mbs, structure, bodies, *damper)
     logger.info("Exudyn system %r: %d bodies, %d actuators, %d joints, %d ODE2 coordinates", structure.name,
                 len(bodies), acts.n, len(joint_objects), sd.ODE2Size())
     return system
-
-
-def _add_modal_damper(exu, mbs, structure: Structure, bodies, n_rotation: int):
-    """The ``ObjectGenericODE2`` of :attr:`Structure.modal_damping` on the rigid and modal nodes of every body
-    (no mass or stiffness; its damping matrix is set after ``Assemble`` by :func:`_set_modal_damper`), or None."""
-    if not structure.modal_damping:
-        return None
-    nodes, n = [], 0
-    for h, data in zip(bodies, structure.bodies, strict=True):
-        nodes.append(h.node_rigid)
-        n += 3 + n_rotation
-        if h.flexible:
-            nodes.append(h.node_modal)
-            n += data.n_modes
-    empty = exu.MatrixContainer()
-    empty.SetWithSparseMatrix(sp.csr_matrix((n, n)), useDenseMatrix=False)
-    return mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=empty, stiffnessMatrix=empty,
-                                           dampingMatrix=empty, visualization=VObjectGenericODE2(show=False)))
-
-
-def _set_modal_damper(exu, mbs, structure: Structure, bodies, obj: int) -> None:
-    r"""Write :math:`T^TU\,\mathrm{diag}(c)\,U^TT` into the damper object: T maps its coordinate rates to those of
-    :func:`~.structure.linearized_matrices` (frame translation, global rotation rate :math:`A_0\bar G\dot p` of
-    the rotation parameters p at the reference, modal rates)."""
-    q_ref = np.asarray(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Reference))
-    u, c = structure.modal_damping
-    blocks, rows, start = [], [], 0
-    for h, data in zip(bodies, structure.bodies, strict=True):
-        rc = np.asarray(mbs.systemData.GetNodeLTGODE2(h.node_rigid), dtype=np.int64)
-        m = data.n_modes if h.flexible else 0
-        t = np.zeros((6 + m, rc.size + m))
-        t[:3, :3] = np.eye(3)
-        t[3:6, 3:rc.size] = np.asarray(data.rotation, float) @ local_g_matrix(q_ref[rc[3:]])
-        t[6:, rc.size:] = np.eye(m)
-        blocks.append(t)
-        rows.append(np.asarray(u, float)[start:start + 6 + m])
-        start += 6 + m
-    ut = np.vstack([t.T @ r for r, t in zip(rows, blocks, strict=True)])    # (n_object, r) = Tᵀ U
-    mc = exu.MatrixContainer()
-    mc.SetWithDenseMatrix((ut * np.asarray(c, float)) @ ut.T, useDenseMatrix=False)
-    mbs.SetObjectParameter(obj, "dampingMatrix", mc)
 
 
 def _point_set(system: ExudynSystem, body: int, x: np.ndarray, psi: np.ndarray | None):
