@@ -6,7 +6,9 @@
   feedforward (eq. (59)): the largest F3 applied, the settle fraction per step, when the shaped request itself
   comes within ±200 nm of the target, and the tracking error;
 * :func:`attitude_noise`: the null-reference attitude excursion of a study variant with the attitude sensor's
-  assumed noise and without it.
+  assumed noise, without it, and with the attitude channel on the rigid rotations only
+  (:func:`rigid_attitude_channel`), beside the noise response of the linear PD loop: stationary
+  (:func:`attitude_noise_std`) and from rest over the run (:func:`attitude_noise_maxima`).
 
 Their verdicts are in ``verdicts.yaml`` beside this module (:func:`.report.load_verdicts`).
 """
@@ -17,6 +19,7 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg
 
 from activemirror.control.attitude import AttitudeController
 from activemirror.fem_import.reduction.modal import modal_model
@@ -26,8 +29,9 @@ from activemirror.studies.engine.runner import error_growth, run_closed_loop
 from activemirror.studies.setup.config import apply_overrides, load_study_file, study_from_dict
 from activemirror.studies.setup.study import TOLERANCE_M, make_controllers, make_history, simulate_study
 
-__all__ = ["feedforward_drift", "dynamic_feedforward_settling",
-           "attitude_noise"]
+__all__ = ["feedforward_drift", "dynamic_feedforward_settling", "attitude_noise", "attitude_noise_std",
+           "attitude_noise_maxima", "rigid_attitude_channel"]
+
 
 def feedforward_drift(fe, *, modes=("incremental", "absolute"), step_s: float = 0.1, steps: int = 100,
                       amplitude_m: float = 1e-6, hold: bool = True, noise: bool = False, seed: int = 2) -> dict:
@@ -80,21 +84,98 @@ def dynamic_feedforward_settling(study_file: Path, model_path: str, out_dir: Pat
     return result
 
 
-def attitude_noise(study_file: Path, fe, variant: str = "null_angles") -> dict:
+def attitude_noise(study_file: Path, fe, variant: str = "null_angles", seeds: int = 8) -> dict:
     """The largest |attitude| [rad] of ``variant`` of ``study_file`` on the modal engine of ``fe`` with the
     attitude sensor's assumed angle and torque noise (Table 1 gives none;
     :class:`~activemirror.control.config.AttitudeConfig`) and with both off, the rest of the controllers as the
-    file's."""
+    file's; ``seed_maxima_rad``: the same run with the next ``seeds - 1`` noise seeds."""
     cfg = dict(load_study_file(Path(study_file)).variants)[variant]
     history = make_history(cfg.history, fe)
-    engine = ModalEngine(modal_model(fe, cutoff_hz=cfg.reduction.cutoff_hz, damping=cfg.reduction.damping))
+    model = modal_model(fe, cutoff_hz=cfg.reduction.cutoff_hz, damping=cfg.reduction.damping)
     out = {}
-    for label, quiet in (("with_noise_rad", False), ("without_noise_rad", True)):
+    for label, quiet, plant in (("with_noise_rad", False, model), ("without_noise_rad", True, model),
+                                ("rigid_channel_rad", False, rigid_attitude_channel(model))):
         mirror, attitude = make_controllers(cfg.controller, fe, history.step_s)
         if quiet:
             c = dataclasses.replace(attitude.config, angle_noise_std_rad=0.0, torque_noise_std_nm=0.0)
             attitude = AttitudeController(c, attitude.dt, np.random.default_rng(cfg.controller.seed))
-        rec = run_closed_loop(engine, mirror, history, attitude=attitude, progress=False)
+        rec = run_closed_loop(ModalEngine(plant), mirror, history, attitude=attitude, progress=False)
         out[label] = float(np.abs(rec.history("attitude_rad")).max())
-    out["angle_noise_std_rad"] = float(make_controllers(cfg.controller, fe, history.step_s)[1].config.angle_noise_std_rad)
+    out["seed_maxima_rad"] = []
+    for seed in range(1, seeds):  # the file's seed is the first run above
+        mirror, attitude = make_controllers(dataclasses.replace(cfg.controller, seed=cfg.controller.seed + seed), fe,
+                                            history.step_s)
+        rec = run_closed_loop(ModalEngine(model), mirror, history, attitude=attitude, progress=False)
+        out["seed_maxima_rad"].append(float(np.abs(rec.history("attitude_rad")).max()))
+    engine = ModalEngine(model)
+    att = make_controllers(cfg.controller, fe, history.step_s)[1]
+    out["angle_noise_std_rad"] = float(att.config.angle_noise_std_rad)
+    out["predicted_std_rad"] = attitude_noise_std(engine.model, att)
+    out["attitude_samples"] = int(round(history.duration_s / att.dt))
+    maxima = attitude_noise_maxima(engine.model, att, out["attitude_samples"])
+    out["monte_carlo_median_rad"], out["monte_carlo_p95_rad"], out["monte_carlo_p99_rad"] = (
+        float(np.percentile(maxima, q)) for q in (50, 95, 99))
     return out
+
+
+def attitude_noise_maxima(model, attitude, samples: int, *, trials: int = 4000, seed: int = 0) -> np.ndarray:
+    """Largest |θ| [rad] over ``samples`` attitude samples from rest (the torque held over each, |θ| checked at
+    ten points of it) of the PD of eq. (48) on the rigid rotations of ``model`` with its angle and torque noise,
+    the rate by backward difference (0 at the first sample), for ``trials`` seeded noise draws: the linear loop of
+    :func:`attitude_noise_std`, from rest instead of stationary."""
+    rigid = np.asarray(model.rigid, bool)
+    rows, cols = model.outputs.slice("attitude"), model.inputs.slice("attitude_torque")
+    g = np.asarray(model.C_q[rows][:, rigid]) @ np.asarray(model.B[rigid][:, cols])
+    h, c = attitude.dt, attitude.config
+    rng = np.random.default_rng(seed)
+    theta, rate, prev = np.zeros((trials, 3)), np.zeros((trials, 3)), None
+    best = np.zeros(trials)
+    s = np.linspace(0.0, h, 11)[1:, None, None]
+    for _ in range(samples):
+        m = theta + rng.normal(0.0, c.angle_noise_std_rad, theta.shape)
+        d = np.zeros_like(m) if prev is None else (m - prev) / h
+        prev = m
+        acc = (-c.kp_nm_per_rad * m - c.kd_nm_s_per_rad * d + rng.normal(0.0, c.torque_noise_std_nm, m.shape)) @ g.T
+        best = np.maximum(best, np.abs(theta + rate * s + 0.5 * acc * s * s).max(axis=(0, 2)))
+        theta, rate = theta + h * rate + 0.5 * h * h * acc, rate + h * acc
+    return best
+
+
+def rigid_attitude_channel(model):
+    """``model`` (ModalModel) whose attitude torque drives, and whose attitude output sees, the rigid rotations
+    only: the elastic modes' columns of the attitude rows of ``C_q`` and their rows of the torque columns of ``B``
+    set to zero (the mirror channels unchanged)."""
+    rows, cols = model.outputs.slice("attitude"), model.inputs.slice("attitude_torque")
+    elastic = ~np.asarray(model.rigid, bool)
+    c, b = np.array(model.C_q, float), np.array(model.B, float)
+    c[rows, :] = np.where(elastic[None, :], 0.0, c[rows, :])
+    b[:, cols] = np.where(elastic[:, None], 0.0, b[:, cols])
+    return dataclasses.replace(model, C_q=c, B=b)
+
+
+def attitude_noise_std(model, attitude) -> np.ndarray:
+    r"""Stationary standard deviation [rad] per axis of the attitude under the PD of eq. (48) (``attitude``:
+    AttitudeController) on the rigid rotations :math:`\ddot\theta = G T` of the modal ``model``, driven by its
+    angle noise :math:`w_\theta` and torque noise :math:`w_T` (white, per attitude sample ``h``): with
+    :math:`T_k = -(K_P + K_D/h)(\theta_k + w_k) + (K_D/h)(\theta_{k-1} + w_{k-1}) + w_{T,k}`, the state
+    :math:`(\theta_k, \dot\theta_k, \theta_{k-1}, w_{k-1})` and the discrete Lyapunov equation
+    :math:`P = A P A^T + B Q B^T` (the loop of :func:`~activemirror.studies.engine.feasibility.attitude_spectral_radius`
+    with its noise inputs)."""
+    rigid = np.asarray(model.rigid, bool)
+    rows, cols = model.outputs.slice("attitude"), model.inputs.slice("attitude_torque")
+    g = np.asarray(model.C_q[rows][:, rigid]) @ np.asarray(model.B[rigid][:, cols])
+    h, c = attitude.dt, attitude.config
+    d = c.kd_nm_s_per_rad / h
+    p = c.kp_nm_per_rad + d
+    eye, zero = np.eye(3), np.zeros((3, 3))
+    a = np.block([[eye - 0.5 * h * h * p * g, h * eye, 0.5 * h * h * d * g, 0.5 * h * h * d * g],
+                  [-h * p * g, eye, h * d * g, h * d * g],
+                  [eye, zero, zero, zero],
+                  [zero, zero, zero, zero]])
+    b = np.block([[-0.5 * h * h * p * g, 0.5 * h * h * g],
+                  [-h * p * g, h * g],
+                  [zero, zero],
+                  [eye, zero]])
+    q = np.diag(np.r_[np.full(3, c.angle_noise_std_rad ** 2), np.full(3, c.torque_noise_std_nm ** 2)])
+    cov = scipy.linalg.solve_discrete_lyapunov(a, b @ q @ b.T)
+    return np.sqrt(np.diag(cov)[:3])

@@ -52,16 +52,21 @@ verdicts:
       - {study: attitude, claim: "the attitude controller maintains the null reference"}
     experiment: attitude
     hypothesis: >-
-      The study gives no number for the null reference; ours excursion is the attitude PD's response to the
-      angle noise we assume on the attitude sensor (Table 1 gives none), not a drift.
+      The study gives no number for the null reference; our excursion is the attitude PD's response to the
+      angle and torque noise we assume (Table 1 gives none), not a drift.
     result: >-
       The null_angles variant on the coarse model: the largest |attitude| is {with_noise_urad} µrad with the
-      assumed angle noise of {noise_std_urad} µrad (standard deviation) and torque noise, and {without_noise_urad}
-      µrad with both off.
+      assumed angle noise ({noise_std_urad} µrad standard deviation) and torque noise, {without_noise_urad} µrad
+      with both off, and {rigid_urad} µrad with the attitude channel on the rigid rotations only (so the elastic
+      modes play no part). Over {seeds} noise seeds the largest |attitude| is {seed_range_urad} µrad (median
+      {seed_median_urad} µrad). The linear PD of eq. (48) on the rigid rotations with the same noise, from rest
+      over the run's {samples} attitude samples (seeded Monte Carlo): median {mc_median_urad} µrad, 95 %
+      {mc_p95_urad} µrad, 99 % {mc_p99_urad} µrad; its stationary standard deviation per axis (discrete
+      Lyapunov equation) is {std_urad} µrad, reached only after the loop's slow pole (about 11 s).
     verdict: >-
-      Model difference: the excursion is about three standard deviations of the assumed sensor noise; without it
-      the loop holds the null reference within the check's 1 µrad. The check's 1 µrad bound is ours, not the
-      study's.
+      Model difference: the excursion is the PD's response to our assumed sensor noise, the run's seed a tail
+      draw of it; without the noise the loop holds the null reference well within the check's 1 µrad, a bound
+      that is ours, not the study's. The standard model's value is of the same size (its seed is the same).
   - id: open
     title: "Not examined yet"
     kind: open

@@ -101,3 +101,25 @@ def test_sim08_applies_the_dynamic_feedforward_and_its_settle_fraction_is_the_sh
     for v in (with_, without):
         gap = v["settle_fraction"] - v["request_settle_fraction"]
         assert np.all(gap >= 0.0) and np.all(gap < 0.02)
+
+
+def test_the_attitude_pd_noise_response_from_rest_and_stationary_agree():
+    """attitude_noise_maxima (a seeded simulation of eq. (48) from rest) against attitude_noise_std (the discrete
+    Lyapunov equation of the same loop): a long run's largest |θ| is several stationary standard deviations, and
+    within the first samples, from rest, it stays below them. G = J⁻¹ of a 1700 kg·m² inertia."""
+    from types import SimpleNamespace
+
+    from activemirror.control.presets import table1
+    from activemirror.studies.campaign.experiments import attitude_noise_maxima, attitude_noise_std
+
+    g = np.eye(3) / 1700.0
+    model = SimpleNamespace(rigid=np.ones(3, bool), C_q=np.eye(3), B=g,
+                            outputs=SimpleNamespace(slice=lambda name: slice(0, 3)),
+                            inputs=SimpleNamespace(slice=lambda name: slice(0, 3)))
+    att = SimpleNamespace(dt=table1().dt_s, config=table1().config)
+    std = attitude_noise_std(model, att)
+    assert np.allclose(std, std[0])
+    long = attitude_noise_maxima(model, att, 2000, trials=200)
+    # the largest of 3 × 2000 correlated samples of a Gaussian of σ = std: between 2.5 σ and 6 σ
+    assert 2.5 * std[0] < np.median(long) < 6.0 * std[0]
+    assert np.median(attitude_noise_maxima(model, att, 2, trials=200)) < np.median(long)

@@ -1,0 +1,154 @@
+"""Writes docs/validation/campaign.md: the campaign's disagreements with the study, each with its verdict.
+
+Reads a campaign result (``OUT/campaign.json`` of ``activemirror campaign --out OUT``, the standard model for
+the study's statements) and the verdicts file ``studies/campaign/verdicts.yaml``; reruns the experiments behind
+the verdicts (:mod:`activemirror.studies.campaign.experiments`) on the coarse reference model and fills their
+numbers into the verdicts' text. The page lists every disagreeing statement with the section that explains it
+(the anchors the campaign report's "explained by" column links to), then one section per verdict.
+
+Usage: python benchmarks/validate_campaign.py --campaign OUT/campaign.json [--model-dir DIR] [--out PAGE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from activemirror.atomic import atomic_write_text
+from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.reference import build_reference_model
+from activemirror.studies.campaign import experiments
+from activemirror.studies.campaign.cases import StudyOutcome
+from activemirror.studies.campaign.report import expected_text, format_value, load_verdicts, verdict_for
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGE = ROOT / "docs" / "validation" / "campaign.md"
+STUDIES = ROOT / "studies" / "reference"
+
+
+def _nm(x_m) -> str:
+    return f"{float(x_m) * 1e9:.4g}"
+
+
+def drift_numbers(fe) -> dict:
+    """The slow-drift experiment: a held shape with 0.1 s steps (both forms), and with the study's 0.5 s steps."""
+    short = experiments.feedforward_drift(fe, step_s=0.1, steps=100)
+    study = experiments.feedforward_drift(fe, modes=("incremental",), step_s=0.5, steps=20)
+    inc, ab, st = short["incremental"]["errors_m"], short["absolute"]["errors_m"], study["incremental"]["errors_m"]
+    growth = short["incremental"]["growth"]
+    return {"steps": 100, "step_s": 0.1, "inc_first_nm": _nm(inc[0]), "inc_last_nm": _nm(inc[-1]),
+            "inc_rate": "n/a" if growth is None else f"{growth.rate_per_s:.3g}",
+            "abs_first_nm": _nm(ab[0]), "abs_last_nm": _nm(ab[-1]), "study_first_nm": _nm(st[0]),
+            "study_last_nm": _nm(st[-1]), "study_steps": 20}
+
+
+def sim08_numbers(model_path: str, out: Path) -> dict:
+    """The sim08 experiment: is F3 applied, and what sets the settle fraction."""
+    r = experiments.dynamic_feedforward_settling(STUDIES / "sim08_dynamic_feedforward.yaml", model_path, out)
+    w, wo = r["with_dynamic"], r["without_dynamic"]
+    req = w["request_settle_fraction"]
+    gap = max(float(np.max(np.abs(w["settle_fraction"] - req))), float(np.max(np.abs(wo["settle_fraction"] - req))))
+    return {"f3_with": f"{w['max_f3_n']:.3g}", "f3_without": f"{wo['max_f3_n']:.3g}",
+            "track_with_nm": _nm(w["tracking_rms_m"]), "track_without_nm": _nm(wo["tracking_rms_m"]),
+            "request_settle": f"{req.min():.3f}–{req.max():.3f}",
+            "settle_with": f"{w['settle_fraction'].min():.3f}–{w['settle_fraction'].max():.3f}",
+            "settle_without": f"{wo['settle_fraction'].min():.3f}–{wo['settle_fraction'].max():.3f}",
+            "settle_gap": f"{gap:.3f}"}
+
+
+def attitude_numbers(fe) -> dict:
+    """The attitude experiment: the null-reference excursion with and without the assumed attitude noise, other
+    noise seeds, the attitude channel on the rigid rotations only, and the linear PD loop's noise response."""
+    r = experiments.attitude_noise(STUDIES / "attitude.yaml", fe)
+    seeds = np.array([r["with_noise_rad"], *r["seed_maxima_rad"]])
+
+    def u(x):
+        return f"{x * 1e6:.3g}"
+
+    return {"with_noise_urad": u(r["with_noise_rad"]), "without_noise_urad": u(r["without_noise_rad"]),
+            "noise_std_urad": u(r["angle_noise_std_rad"]), "rigid_urad": u(r["rigid_channel_rad"]),
+            "seeds": len(seeds), "seed_median_urad": u(float(np.median(seeds))),
+            "seed_range_urad": f"{u(seeds.min())}–{u(seeds.max())}", "samples": r["attitude_samples"],
+            "mc_median_urad": u(r["monte_carlo_median_rad"]), "mc_p95_urad": u(r["monte_carlo_p95_rad"]),
+            "mc_p99_urad": u(r["monte_carlo_p99_rad"]),
+            "std_urad": ", ".join(u(x) for x in r["predicted_std_rad"])}
+
+
+def disagreements(campaign: dict, verdicts: list[dict]) -> list[str]:
+    """Rows of the disagreeing (or unavailable) statements, each with the section that explains it."""
+    lines = ["| study | case | statement (source) | study | we get | agree | explained by |",
+             "|---|---|---|---|---|---|---|"]
+    for s in campaign["studies"]:
+        study = StudyOutcome.from_json(s)
+        for check, value, other, agree in study.checks:
+            if agree is True:
+                continue
+            got = format_value(value) + ("" if not check.relation else f" vs {format_value(other)}")
+            v = verdict_for(study.name, check.claim, verdicts)
+            link = "–" if v is None else f"[{v['title']}](#{v['id']})"
+            lines.append(f"| {study.name} | {check.variant or '–'} | {check.claim} ({check.source}) | "
+                         f"{expected_text(check)} | {got} | {'n/a' if agree is None else 'no'} | {link} |")
+    return lines
+
+
+def page(campaign: dict, verdicts: list[dict], numbers: dict[str, dict]) -> str:
+    checks = [c["agree"] for s in campaign["studies"] for c in s["checks"]]
+    settings = campaign.get("settings", {})
+    lines = [
+        "# The campaign's disagreements and their verdicts", "",
+        "Written by `python benchmarks/validate_campaign.py --campaign OUT/campaign.json` (rerun it to regenerate "
+        "this page) from the result of `activemirror campaign --model-dir <model folder> --out OUT` and the "
+        "verdicts in `studies/campaign/verdicts.yaml`; the experiments behind the verdicts "
+        "(`activemirror.studies.campaign.experiments`) rerun on the coarse reference model. The campaign report's "
+        "\"explained by\" column links each disagreement to its section here.", "",
+        f"Campaign: preset {settings.get('preset', '?')}, plant {settings.get('plant', '?')}"
+        + (", quick mode (coarse model, few steps: the numbers test the tool)" if settings.get("quick") else "")
+        + f". Statements checked: {len(checks)}; agree {sum(a is True for a in checks)}, disagree "
+        f"{sum(a is False for a in checks)}, not available {sum(a is None for a in checks)}.", "",
+        "## Statements that disagree", "", *disagreements(campaign, verdicts), "",
+        "Kinds of verdict: *defect fixed* (with its regression test), *defect detected* (the tool now warns), "
+        "*model difference* (named and sized), *metric* (the check reads something else than the statement is "
+        "about), *open* (not examined yet).", "",
+    ]
+    for v in verdicts:
+        values = numbers.get(v.get("experiment") or "", {})
+        lines += [f'## <a id="{v["id"]}"></a>{v["title"]}', "", f"**Kind:** {v['kind']}.", "",
+                  f"**Hypothesis.** {v['hypothesis']}", ""]
+        if v.get("result"):
+            lines += [f"**Experiment.** {v['result'].format(**values)}", ""]
+        lines += [f"**Verdict.** {v['verdict']}", ""]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--campaign", type=Path, required=True, metavar="JSON", help="OUT/campaign.json of a campaign")
+    ap.add_argument("--model-dir", type=Path, default=Path("results/validation"), metavar="DIR",
+                    help="where the coarse reference model is built or reused (default results/validation)")
+    ap.add_argument("--out", type=Path, default=PAGE, metavar="PAGE", help="the page to write")
+    ap.add_argument("--numbers", type=Path, metavar="JSON",
+                    help="keep the experiments' numbers in this file: read when it exists, else measured and written")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    campaign = json.loads(args.campaign.read_text())
+    verdicts = load_verdicts()
+    if args.numbers is not None and args.numbers.is_file():
+        numbers = json.loads(args.numbers.read_text())
+    else:
+        path = build_reference_model("coarse", out_dir=args.model_dir / "model-coarse-baseline", figures=False)
+        fe = load_femodel(path)
+        numbers = {"drift": drift_numbers(fe), "sim08": sim08_numbers(str(path), args.model_dir / "campaign-sim08"),
+                   "attitude": attitude_numbers(fe)}
+        if args.numbers is not None:
+            atomic_write_text(args.numbers, json.dumps(numbers, indent=1))
+    atomic_write_text(args.out, page(campaign, verdicts, numbers))
+    print(args.out.read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
