@@ -69,13 +69,16 @@ def loops(coarse):
 
 
 def test_table2_loop_is_stable_on_the_ffrf_linear_plant_with_the_modal_engines_largest_pole(loops):
+    # measured 0.99998692 on both (the slowest pole: the solar-panel mode near 1.67 Hz, which the mirror loop
+    # hardly moves: exp(-ζω/4000))
     assert loops["ffrf"] < 1.0
     assert abs(loops["ffrf"] - loops["modal"]) < 1e-4
     np.testing.assert_allclose(loops["ffrf_zeta"], ZETA, rtol=1e-6)   # the diagonal is the system damping
 
 
-def test_the_bodies_damping_alone_moves_the_largest_pole(loops):
-    # the same loop with the bodies damped on their own modes only (diagonal of its damping): its slowest
-    # pole (the solar-panel mode near 1.7 Hz, damped far below ζ) is much closer to the unit circle
+def test_the_bodies_damping_alone_leaves_the_loop_unstable(loops):
+    # the same loop with the bodies damped on their own modes only (diagonal of its damping): modes far below ζ
+    # and a cluster near 323 Hz outside the unit circle (measured max |z| = 1.0000875; the standard model's
+    # 344 Hz cluster, 1.00097, is the same effect)
     assert loops["bodies_zeta"].min() < 0.1 * ZETA
-    assert loops["bodies"] - loops["modal"] > 1e-5
+    assert loops["bodies"] > 1.0
