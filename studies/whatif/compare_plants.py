@@ -15,8 +15,8 @@ attitude loop) drive the three plants of one built reference model through
 * the CPU time (``time.process_time``) and wall time per simulated second.
 
 Why the plants' responses to the §7 noise differ (the Exudyn integrator's input timing, the FFRF system's
-damping distribution, a marginally stable mode cluster near 340 Hz) is explained in
-``docs/design/plant-comparison.md``.
+modes and damping) is explained in ``docs/design/plant-comparison.md``; :func:`ffrf_modal_plant` is the FFRF
+system's linear plant as the mirror loop sees it.
 """
 
 from __future__ import annotations
