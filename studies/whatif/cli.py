@@ -42,6 +42,9 @@ def register(subparsers) -> None:
     p.add_argument("--steps", type=int, default=1, metavar="N", help="command steps per point (default 1)")
     p.add_argument("--step-s", type=float, default=0.5, metavar="S", help="command step [s] (default 0.5, §11)")
     p.add_argument("--linear-only", action="store_true", help="only the linearized hinge modes (seconds per point)")
+    p.add_argument("--noise-off", action="store_true",
+                   help="sensor/actuator noise and quantization off (the plants' difference alone, e.g. with "
+                   "--compare-modal)")
     p.add_argument("--compare-modal", type=Path, default=None, metavar="DIR",
                    help="also run the stiffness points on the modal engine of FE models rebuilt per target (built or "
                    "reused under DIR as model-<preset>-<F>hz)")
@@ -63,7 +66,7 @@ def _command(args) -> int:
         model_dir = model_folder(cfg, args.out)
     else:
         model_dir = args.model_dir
-    config = base_study(args.steps, args.step_s, preset=preset)
+    config = base_study(args.steps, args.step_s, preset=preset, noise=not args.noise_off)
     summary = run_whatif(points, config, model_dir, args.out, closed_loop=not args.linear_only, workers=args.workers,
                          modal_models_dir=args.compare_modal)
     sys.stdout.write(summary_markdown(summary) + "\n")

@@ -65,13 +65,18 @@ def whatif_points(stiffness_hz=(), damping_ratio=()) -> list[HingePoint]:
     return points
 
 
-def base_study(steps: int = 1, step_s: float = 0.5, preset: str = "coarse"):
+def base_study(steps: int = 1, step_s: float = 0.5, preset: str = "coarse", *, noise: bool = True):
     """§11 simulation 4 (``reference:sim04_rigid_motions``, variant ``baseline_2hz``) on ``preset`` with
-    ``steps`` command steps of ``step_s`` [s]."""
+    ``steps`` command steps of ``step_s`` [s]; ``noise = False``: sensor/actuator noise and quantization off (the
+    plants' difference alone)."""
     path = next(p for p in reference_study_files() if p.stem == "sim04_rigid_motions")
     cfg = load_study_file(path).variant("baseline_2hz")
-    return apply_overrides(cfg, {"model.preset": preset, "history.steps": int(steps), "history.step_s": float(step_s),
-                                 "name": "sim04_hinge_whatif"}, source="hinge-whatif")
+    changes = {"model.preset": preset, "history.steps": int(steps), "history.step_s": float(step_s),
+               "name": "sim04_hinge_whatif"}
+    if not noise:
+        changes.update({"controller.noise": False, "controller.quantization": False,
+                        "name": "sim04_hinge_whatif_noise_off"})
+    return apply_overrides(cfg, changes, source="hinge-whatif")
 
 
 def model_preset(model_dir) -> str:
@@ -278,10 +283,19 @@ def summarize(records, config, modal=None) -> dict:
         {"stiffness_hz": r["stiffness_hz"], "exudyn_nm": r["max_error_end_nm"],
          "exudyn_settle": r["settle_fraction_max"],
          "modal_rebuilt_nm": modal.get(float(r["stiffness_hz"]), {}).get("max_error_end_nm"),
+         "exudyn_vs_modal": _relative(r["max_error_end_nm"],
+                                      modal.get(float(r["stiffness_hz"]), {}).get("max_error_end_nm")),
          "modal_rebuilt_settle": modal.get(float(r["stiffness_hz"]), {}).get("settle_fraction_max"),
          "recorded_modal_nm": MODAL_ENGINE_SWEEP_NM.get(float(r["stiffness_hz"]))}
         for r in stiff if float(r["stiffness_hz"]) in MODAL_ENGINE_SWEEP_NM or float(r["stiffness_hz"]) in modal]
     return out
+
+
+def _relative(value, reference):
+    """value / reference − 1, or None when either is missing."""
+    if value is None or reference is None or not reference:
+        return None
+    return float(value) / float(reference) - 1.0
 
 
 def _cell(v) -> str:
@@ -328,8 +342,11 @@ def summary_markdown(summary: dict) -> str:
                   "hinge stiffness, new MYSTRAN run); recorded_modal: a recorded modal-engine sweep of the same "
                   "kind (coarse, sim04 baseline history, its own step count).", "",
                   *_table(summary["modal_engine_overlap"], ["stiffness_hz", "exudyn_nm", "modal_rebuilt_nm",
-                                                            "recorded_modal_nm", "exudyn_settle",
+                                                            "exudyn_vs_modal", "recorded_modal_nm", "exudyn_settle",
                                                             "modal_rebuilt_settle"]), ""]
+        rel = [abs(r["exudyn_vs_modal"]) for r in summary["modal_engine_overlap"] if r["exudyn_vs_modal"] is not None]
+        if rel:
+            lines += [f"Largest |exudyn / modal_rebuilt − 1| over the points: {max(rel):.3g}.", ""]
     return "\n".join(lines)
 
 
