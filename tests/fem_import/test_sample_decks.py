@@ -56,7 +56,7 @@ def test_local_frames_describe_the_same_grids(written, name):
 
 #: MYSTRAN's own SOL 103 (its Lanczos at the default shift) on the free-free spacecraft, whose flat shells have
 #: drilling rotations at MPC grids with neither stiffness nor mass, differs between the two writings by up to
-#: 1.5e-5; the import's Sturm-checked route agrees there to 1e-9 (tests/user_models/test_free_spacecraft.py).
+#: 1.5e-5; the import's Sturm-checked route agrees there to 2e-9 (tests/user_models/test_free_spacecraft.py).
 OWN_SOL103 = sorted(n for n in SAMPLES if n != "free-spacecraft")
 
 
