@@ -138,7 +138,7 @@ def mirror_shape_figure(xyz, shape_m, group=None, title: str = "mirror shape") -
 
 
 def surface_map_figure(xy, triangles, values_m, outlines=(), *, title: str = "",
-                       label: str = "surface error along the normal [nm]") -> plt.Figure:
+                       label: str = "surface error along the normal [nm]", symmetric: bool = True) -> plt.Figure:
     """Top view of a field on the mirror grids [nm], linear on their triangles, with the segment outlines.
 
     Parameters
@@ -151,12 +151,21 @@ def surface_map_figure(xy, triangles, values_m, outlines=(), *, title: str = "",
         The field [m] (drawn in nm, on a colour scale symmetric about zero).
     outlines : sequence of (n_e, 2, 2) arrays
         Boundary edges of each segment [m].
+    symmetric : bool
+        A diverging colour scale symmetric about zero (an error), else a sequential one over the field's range
+        (a shape, whose variation may be small beside its mean).
     """
     xy, values_nm = np.asarray(xy, float), np.asarray(values_m, float) * 1e9
     fig, ax = plt.subplots(figsize=(6.4, 5.6))
     tr = Triangulation(xy[:, 0], xy[:, 1], np.asarray(triangles))
-    lim = float(np.max(np.abs(values_nm))) or 1.0
-    pc = ax.tripcolor(tr, values_nm, shading="gouraud", cmap="RdBu_r", vmin=-lim, vmax=lim)
+    if symmetric:
+        lim = float(np.max(np.abs(values_nm))) or 1.0
+        cmap, lo, hi = "RdBu_r", -lim, lim
+    else:
+        lo, hi = float(values_nm.min()), float(values_nm.max())
+        cmap, pad = "viridis", 0.0 if hi > lo else max(abs(hi), 1.0) * 1e-3
+        lo, hi = lo - pad, hi + pad
+    pc = ax.tripcolor(tr, values_nm, shading="gouraud", cmap=cmap, vmin=lo, vmax=hi)
     for edges in outlines:
         ax.add_collection(LineCollection(np.asarray(edges), colors="k", linewidths=0.6))
     fig.colorbar(pc, ax=ax, label=label)

@@ -411,10 +411,11 @@ def segment_outlines(surface: MirrorSurface) -> list[np.ndarray]:
 
 
 def surface_map(surface: MirrorSurface, w: np.ndarray, path: str | Path, *, title: str = "",
-                label: str = "surface error along the normal [nm]") -> Path:
+                label: str = "surface error along the normal [nm]", symmetric: bool = True) -> Path:
     """Top view of one field ``w`` (n_s,) [m] on the mirror grids in nm with the segment outlines
     (:func:`~.figures.surface_map_figure`), written as PNG."""
-    fig = surface_map_figure(surface.xy, surface.triangles, w, segment_outlines(surface), title=title, label=label)
+    fig = surface_map_figure(surface.xy, surface.triangles, w, segment_outlines(surface), title=title, label=label,
+                             symmetric=symmetric)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight"))
@@ -500,5 +501,6 @@ def study_surface(fe, results_file: str | Path, figures_dir: str | Path, name: s
                 f"removed), Strehl {metrics.strehl[k]:.3g} at {wavelength_m * 1e9:.0f} nm")
     if shape is not None:
         surface_map(model.surface, shape, figures_dir / f"{name}_shape.png",
-                    title=f"{name}: commanded shape, step {ks + 1}", label="mirror surface along the normal [nm]")
+                    title=f"{name}: commanded shape, step {ks + 1}", label="mirror surface along the normal [nm]",
+                    symmetric=False)
     return metrics

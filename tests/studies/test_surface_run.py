@@ -10,7 +10,8 @@
   default wavelength, 1064 nm; the campaign report shows them beside the ±200 nm actuator-point error.
 * ``output.surface_vtu`` writes one VTU per command step and a PVD collection whose surface error is the stored
   settled surface of that step.
-* The map figure draws the field in nm on the mirror triangles and the segment outlines are the boundary edges.
+* The map figure draws the field in nm on the mirror triangles (an error on a scale symmetric about zero, a
+  shape on its own range) and the segment outlines are the boundary edges.
 """
 
 import math
@@ -52,6 +53,12 @@ def test_map_figure_draws_the_field_in_nm_and_the_outlines():
     assert drawn.get_clim() == pytest.approx((-3.0, 3.0), rel=1e-12)  # symmetric about zero
     lines = [c for c in ax.collections if isinstance(c, LineCollection)]
     assert [len(c.get_segments()) for c in lines] == [4, 4]
+    shape = surface_map_figure(xy, tri, w + 1e-6, outlines, symmetric=False)  # a shape: its own range
+    drawn = next(c for c in shape.axes[0].collections if not isinstance(c, LineCollection))
+    assert drawn.get_clim() == pytest.approx((998.0, 1003.0), rel=1e-12)
+    flat = surface_map_figure(xy, tri, np.full(8, 1e-6), outlines, symmetric=False)  # a piston: a range about it
+    lo, hi = next(c for c in flat.axes[0].collections if not isinstance(c, LineCollection)).get_clim()
+    assert lo < 1000.0 < hi
 
 
 @pytest.fixture(scope="module")
