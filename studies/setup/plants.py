@@ -311,7 +311,8 @@ PLANT_KINDS = ("modal", "guyan", "ffrf")
 
 
 def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta: float = DEFAULT_ZETA,
-                     cutoff_hz: float = DEFAULT_CUTOFF_HZ, structure_change=None, joints: bool = False):
+                     cutoff_hz: float = DEFAULT_CUTOFF_HZ, structure_change=None, joints: bool = False,
+                     solver: SolverSettings | None = None):
     """An open-loop :class:`~activemirror.plant.Plant` of the model folder ``model_dir``, at rest.
 
     Parameters
@@ -337,6 +338,12 @@ def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta:
         (:attr:`~activemirror.plant.Measurement.joint_motion`, names in the plant's ``joint_names``): on the
         FFRF plant from its connectors, on the modal engine from the mode-shape rows of each joint's two grids
         (:func:`~activemirror.fem_import.reduction.joint_rows.joint_rows`). The Guyan path has no joints.
+    solver : SolverSettings, optional
+        Exudyn settings of the Guyan or FFRF plant, its step replaced by ``step_s``; default those of
+        ``run --plant``: :data:`~activemirror.exudyn_model.GUYAN_SETTINGS`, and on the FFRF plant of a user's
+        model one modified-Newton iteration per step on the Jacobian at rest (:data:`MODEL_NEWTON_TOLERANCE`),
+        which suits small motions; a long open-loop rigid rotation needs the full Newton iteration
+        (``SolverSettings()``).
 
     Raises
     ------
@@ -371,13 +378,17 @@ def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta:
         if structure_change is not None:
             raise ConfigError("a structure_change (connector what-if) needs the 'ffrf' plant; the Guyan path has "
                               "no connectors")
-        return GuyanPlant.from_model(reduced_guyan(fe, model_dir, damping=zeta), GUYAN_SETTINGS.with_(step_s=h))
+        return GuyanPlant.from_model(reduced_guyan(fe, model_dir, damping=zeta),
+                                     (solver or GUYAN_SETTINGS).with_(step_s=h))
     st = reduced_structure(fe, model_dir, zeta=zeta)
     if structure_change is not None:
         st = structure_change(st)
     st = system_damping(st, zeta, cutoff_hz=SYSTEM_DAMPING_CUTOFF_HZ)   # ζ on every system mode (exudyn_plant)
-    settings = SolverSettings(step_s=h) if is_reference_folder(model_dir) else \
-        SolverSettings(step_s=h, newton_tolerance=MODEL_NEWTON_TOLERANCE)
+    if solver is not None:
+        settings = solver.with_(step_s=h)
+    else:
+        settings = SolverSettings(step_s=h) if is_reference_folder(model_dir) else \
+            SolverSettings(step_s=h, newton_tolerance=MODEL_NEWTON_TOLERANCE)
     return ExudynPlant(st, settings, measure_joints=joints)
 
 
