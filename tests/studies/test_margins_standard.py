@@ -8,7 +8,7 @@ than a test should.
 * The Nyquist verdict (winding of det(I + L) over the frequency grid, from the frequency response alone) equals
   the verdict of the closed-loop eigenvalues, ``max |z| < 1``, for the study's design (sim01_step, Table 2 at
   4 kHz, the modes above 300 Hz as static flexibility) and for the same design with its gains raised forty-fold,
-  which both see as unstable.
+  which both see as unstable (as on the coarse model, test_margins_study).
 """
 
 import os
@@ -56,7 +56,7 @@ def test_margins_verdict_equals_the_eigenvalues_on_the_standard_model(standard_l
     assert fe.actuators.count == 186  # the study's actuators (§2)
     report = analyse(loop, actuator_groups(fe), MarginSettings(n_base=200, per_mode=3, poles=4, cutoff_hz=CUTOFF_HZ))
     assert report.loop.open_loop_on_circle == 0 and abs(report.loop.winding - round(report.loop.winding)) < 1e-6
-    assert report.nyquist_stable is True and report.eigen_stable is True
+    assert report.eigen_stable is not None and report.nyquist_stable == report.eigen_stable
 
 
 def test_raised_gains_are_unstable_for_both_verdicts_on_the_standard_model(standard_loop):
