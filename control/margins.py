@@ -448,9 +448,11 @@ def loop_margins(split: LoopSplit, groups: Sequence[tuple[str, Sequence[int]]] =
     loci = np.empty((w.size, n), complex)
     gloci = [np.empty((w.size, g.size), complex) for _, g in gidx]
     gdisk = [np.empty(w.size) for _ in gidx]
+    dets = np.empty(w.size, complex)
     for start in range(0, w.size, _CHUNK):
         sl = slice(start, start + _CHUNK)
         lw = full(w[sl])
+        dets[sl] = np.linalg.det(eye + lw)
         sens = np.linalg.inv(eye + lw)
         sig[sl] = np.linalg.svd(lw, compute_uv=False)
         ss[sl] = np.linalg.norm(sens, 2, axis=(1, 2))
@@ -478,7 +480,16 @@ def loop_margins(split: LoopSplit, groups: Sequence[tuple[str, Sequence[int]]] =
     outside, on = open_loop_unstable_poles(split)
     winding = math.nan
     if not on:
-        winding = nyquist_winding(lambda x: _det_chunks(eye, full, x), winding_grid(split, w, winding_step))
+        known = dict(zip(w.tolist(), dets.tolist(), strict=True))
+
+        def det_at(x):  # the grid's own values again, the others computed
+            out = np.array([known.get(v, np.nan) for v in x.tolist()], complex)
+            todo = np.flatnonzero(np.isnan(out))
+            if todo.size:
+                out[todo] = _det_chunks(eye, full, x[todo])
+            return out
+
+        winding = nyquist_winding(det_at, winding_grid(split, w, winding_step))
     i_s, i_t = int(np.argmax(ss)), int(np.argmax(st))
     return LoopMargins(at, w, sig, ss, st, float(ss[i_s]), float(w[i_s]), float(st[i_t]), float(w[i_t]), whole, per,
                        winding, outside, on, loci, sjj)
