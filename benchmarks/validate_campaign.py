@@ -24,6 +24,7 @@ from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.campaign import experiments
 from activemirror.studies.campaign.cases import StudyOutcome
 from activemirror.studies.campaign.report import expected_text, format_value, load_verdicts, verdict_for
+from activemirror.studies.engine.recorder import read_results
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "validation" / "campaign.md"
@@ -60,6 +61,17 @@ def sim08_numbers(model_path: str, out: Path) -> dict:
             "settle_gap": f"{gap:.3f}"}
 
 
+def sim07_numbers(fe) -> dict:
+    """The sim07 experiment: the second ±50 µm mode shape held, its error decay and ringing."""
+    r = experiments.mode_shape_hold(fe, index=1, steps=20)
+    e = r["errors_m"] * 1e9
+    below = np.flatnonzero(e < 200.0)
+    return {"first_nm": f"{e[0]:.4g}", "peak_nm": f"{e.max():.4g}", "decay_s": f"{r['decay_s']:.2g}",
+            "ringing_hz": f"{r['ringing_hz']:.2g}", "steps": e.size,
+            "below_step": "never" if below.size == 0 else f"from step {int(below[0]) + 1}",
+            "last_nm": f"{e[-1]:.3g}", "static_rel": f"{experiments.static_consistency(fe):.1g}"}
+
+
 def attitude_numbers(fe) -> dict:
     """The attitude experiment: the null-reference excursion with and without the assumed attitude noise, other
     noise seeds, the attitude channel on the rigid rotations only, and the linear PD loop's noise response."""
@@ -76,6 +88,32 @@ def attitude_numbers(fe) -> dict:
             "mc_median_urad": u(r["monte_carlo_median_rad"]), "mc_p95_urad": u(r["monte_carlo_p95_rad"]),
             "mc_p99_urad": u(r["monte_carlo_p99_rad"]),
             "std_urad": ", ".join(u(x) for x in r["predicted_std_rad"])}
+
+
+#: (study, case) runs of the campaign whose static force the static-force verdict quotes
+STATIC_FORCE_RUNS = (("sim02_random_2um", "sim02_random_2um"), ("attitude", "attitude_loop_on"),
+                     ("attitude", "attitude_loop_off"))
+
+
+def static_force_numbers(out_dir: Path) -> dict:
+    """From the campaign's own result files: the peak static force K̄·p of the commands (the check before the
+    run), its command step, and that step's end-of-step error against the others' and the saturated steps."""
+    values = {}
+    for study, case in STATIC_FORCE_RUNS:
+        path = out_dir / study / "results" / f"{case}.h5"
+        if not path.is_file():
+            return {}
+        r = read_results(path)
+        attrs, steps = r["attrs"], r["steps"]
+        err = np.asarray(steps["max_error_settled_m"]) * 1e9
+        j = int(attrs["feasibility_force_step"])
+        other = np.delete(err, j)
+        values[case] = {"force_n": f"{attrs['feasibility_peak_static_force_n']:.4g}", "step": j + 1,
+                        "steps": err.size, "error_nm": f"{err[j]:.4g}", "worst_other_nm": f"{other.max():.4g}",
+                        "worst_other_step": int(np.flatnonzero(err == other.max())[0]) + 1,
+                        "saturated_steps": int(np.sum(steps["any_saturated"])),
+                        "scale": f"{0.2 / attrs['feasibility_peak_static_force_n']:.3g}"}
+    return {f"{k}_{case}": v for case, d in values.items() for k, v in d.items()}
 
 
 def disagreements(campaign: dict, verdicts: list[dict]) -> list[str]:
@@ -116,6 +154,10 @@ def page(campaign: dict, verdicts: list[dict], numbers: dict[str, dict]) -> str:
     ]
     for v in verdicts:
         values = numbers.get(v.get("experiment") or "", {})
+        if v.get("experiment") and not values:  # its runs are not in this campaign result
+            lines += [f'## <a id="{v["id"]}"></a>{v["title"]}', "", f"**Kind:** {v['kind']}.", "",
+                      f"**Hypothesis.** {v['hypothesis']}", "", "*This campaign result has not the runs it reads.*", ""]
+            continue
         lines += [f'## <a id="{v["id"]}"></a>{v["title"]}', "", f"**Kind:** {v['kind']}.", "",
                   f"**Hypothesis.** {v['hypothesis']}", ""]
         if v.get("result"):
@@ -142,9 +184,10 @@ def main(argv=None) -> int:
         path = build_reference_model("coarse", out_dir=args.model_dir / "model-coarse-baseline", figures=False)
         fe = load_femodel(path)
         numbers = {"drift": drift_numbers(fe), "sim08": sim08_numbers(str(path), args.model_dir / "campaign-sim08"),
-                   "attitude": attitude_numbers(fe)}
+                   "attitude": attitude_numbers(fe), "sim07": sim07_numbers(fe)}
         if args.numbers is not None:
             atomic_write_text(args.numbers, json.dumps(numbers, indent=1))
+    numbers["static_force"] = static_force_numbers(args.campaign.parent)
     atomic_write_text(args.out, page(campaign, verdicts, numbers))
     print(args.out.read_text())
     return 0

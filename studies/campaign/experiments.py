@@ -5,6 +5,8 @@
 * :func:`dynamic_feedforward_settling`: the two variants of a study file with and without the dynamic
   feedforward (eq. (59)): the largest F3 applied, the settle fraction per step, when the shaped request itself
   comes within ±200 nm of the target, and the tracking error;
+* :func:`mode_shape_hold`: one ±50 µm mode shape of simulation 7 held: how its end-of-step error decays;
+  :func:`static_consistency`: the modal model's static flexibility against the K̄ of the static feedforward;
 * :func:`attitude_noise`: the null-reference attitude excursion of a study variant with the attitude sensor's
   assumed noise, without it, and with the attitude channel on the rigid rotations only
   (:func:`rigid_attitude_channel`), beside the noise response of the linear PD loop: stationary
@@ -25,12 +27,13 @@ from activemirror.control.attitude import AttitudeController
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.studies.engine import histories
 from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder
 from activemirror.studies.engine.runner import error_growth, run_closed_loop
 from activemirror.studies.setup.config import apply_overrides, load_study_file, study_from_dict
 from activemirror.studies.setup.study import TOLERANCE_M, make_controllers, make_history, simulate_study
 
 __all__ = ["feedforward_drift", "dynamic_feedforward_settling", "attitude_noise", "attitude_noise_std",
-           "attitude_noise_maxima", "rigid_attitude_channel"]
+           "attitude_noise_maxima", "rigid_attitude_channel", "mode_shape_hold", "static_consistency"]
 
 
 def feedforward_drift(fe, *, modes=("incremental", "absolute"), step_s: float = 0.1, steps: int = 100,
@@ -52,6 +55,45 @@ def feedforward_drift(fe, *, modes=("incremental", "absolute"), step_s: float = 
         errors = run_closed_loop(ModalEngine(model), mirror, h, progress=False).step_metric("max_error_settled_m")
         out[mode] = {"errors_m": errors, "growth": error_growth(errors, step_s)}
     return out
+
+
+def mode_shape_hold(fe, *, index: int = 1, steps: int = 20, amplitude_m: float = 5e-5, step_s: float = 0.5) -> dict:
+    """The ``index``-th mode shape of simulation 7 (:func:`~.study.make_history` ``mode_shapes``, 0-based) at
+    ±``amplitude_m`` commanded and held for ``steps`` steps (Table 2 at 4 kHz; no noise, quantization, saturation
+    or attitude loop): ``errors_m`` per step, ``decay_s`` the time constant of ln(error) fitted from the peak
+    step on, ``ringing_hz`` the frequency carrying most of the error after the first half of the run."""
+    cfg = study_from_dict({"controller": {"attitude": False, "noise": False, "quantization": False,
+                                          "saturation": False},
+                           "history": {"kind": "mode_shapes", "amplitude_m": amplitude_m, "steps": index + 1,
+                                       "step_s": step_s}})
+    h = make_history(cfg.history, fe)
+    held = dataclasses.replace(h, positions_m=np.repeat(h.positions_m[index:index + 1], steps, axis=0),
+                               attitude_rad=np.zeros((steps, 3)))
+    mirror, _ = make_controllers(cfg.controller, fe, step_s)
+    rec = Recorder(fe.actuators.count, mirror.dt, step_s, decimate=20)
+    run_closed_loop(ModalEngine(modal_model(fe, cutoff_hz=cfg.reduction.cutoff_hz)), mirror, held, recorder=rec,
+                    progress=False)
+    e = rec.step_metric("max_error_settled_m")
+    peak = int(np.argmax(e))
+    slope = np.polyfit(np.arange(e.size - peak) * step_s, np.log(e[peak:]), 1)[0]
+    t = rec.history("time_s")
+    d = (rec.history("displacement_m") - rec.history("requested_m"))[t > 0.5 * steps * step_s]
+    freq = np.fft.rfftfreq(d.shape[0], t[1] - t[0])
+    spectrum = np.abs(np.fft.rfft(d - d.mean(axis=0), axis=0)).sum(axis=1)
+    return {"errors_m": e, "decay_s": float(-1.0 / slope), "ringing_hz": float(freq[1:][np.argmax(spectrum[1:])])}
+
+
+def static_consistency(fe, cutoff_hz: float = 1000.0) -> float:
+    """max |X ω⁻² Xᵀ + D − K̄⁻¹| / max |K̄⁻¹|: the modal model's static flexibility at the actuators (elastic modes
+    and residual flexibility, eq. (26)) against the FE model's symmetrized actuator flexibility, whose inverse
+    the static feedforward uses."""
+    m = modal_model(fe, cutoff_hz=cutoff_hz)
+    rows, cols = m.outputs.slice("actuator_displacement"), m.inputs.slice("actuator_force")
+    x, el = np.asarray(m.C_q[rows]), ~np.asarray(m.rigid, bool)
+    modal = (x[:, el] / m.omega[el] ** 2) @ x[:, el].T + np.asarray(m.D[rows, cols])
+    flex = fe.actuator_flexibility()
+    flex = 0.5 * (flex + flex.T)
+    return float(np.abs(modal - flex).max() / np.abs(flex).max())
 
 
 def _request_settle(run) -> np.ndarray:

@@ -67,6 +67,55 @@ verdicts:
       Model difference: the excursion is the PD's response to our assumed sensor noise, the run's seed a tail
       draw of it; without the noise the loop holds the null reference well within the check's 1 µrad, a bound
       that is ours, not the study's. The standard model's value is of the same size (its seed is the same).
+  - id: sim07-ringing
+    title: "Simulation 7: ±50 µm mode shapes and slow ringing"
+    kind: model difference
+    rows:
+      - {study: sim07_mode_shapes, claim: "even at ±50 µm the requested precision"}
+    experiment: sim07
+    hypothesis: >-
+      Candidates: K̄ inconsistent with the modal model's static flexibility (the static feedforward would then
+      leave an eq. (68) error in proportion to the ±50 µm commands), or modes excited by each ±50 µm step that
+      the loop damps only lightly, ringing beyond the 0.5 s step and carried into the next ones.
+    result: >-
+      On the coarse model K̄⁻¹ and the modal model's static flexibility X ω⁻² Xᵀ + D differ by {static_rel} of
+      the largest term (experiments.static_consistency), so the static feedforward leaves no eq. (68) error. The
+      second mode shape of the history held for {steps} steps of 0.5 s (no noise): the end-of-step error is
+      {first_nm} nm after the first step, peaks at {peak_nm} nm, decays with a time constant of {decay_s} s and is
+      within ±200 nm {below_step}; the error rings at about {ringing_hz} Hz. The campaign's sequence of a new
+      shape every 0.5 s never lets that ringing decay.
+    verdict: >-
+      Model difference: the ±50 µm mode shapes excite our petal modes of a few hertz, which the Table 2 loop
+      damps to a decay time of seconds; the study's statement holds once the response reaches steady state
+      (several seconds here), not at the end of each 0.5 s step.
+  - id: static-force
+    title: "Random ±2 µm shapes: a static force beyond the saturation"
+    kind: model difference
+    rows:
+      - {study: sim02_random_2um, claim: "precision ±200 nm at the end of each step"}
+      - {study: sim02_random_2um, claim: "bang-bang limit cycle"}
+      - {study: sim02_random_2um, claim: "maximum force below the 0.2 N saturation"}
+      - {study: attitude, claim: "with the satellite rotating, ±200 nm"}
+    experiment: static_force
+    hypothesis: >-
+      The study's ±2 µm history stays below 0.2 N; on our stand-in mirror some random ±2 µm shapes need a static
+      force K̄ p (eq. (56)) beyond the 0.2 N saturation at one actuator, so that step cannot settle, whatever the
+      controller does.
+    result: >-
+      From the campaign's own result files (the check before each run, and the per-step metrics): the sim02
+      history needs {force_n_sim02_random_2um} N in command step {step_sim02_random_2um} of
+      {steps_sim02_random_2um}, the step with the largest end-of-step error, {error_nm_sim02_random_2um} nm
+      (next worst: {worst_other_nm_sim02_random_2um} nm in step {worst_other_step_sim02_random_2um};
+      {saturated_steps_sim02_random_2um} steps saturate in their transients, and the steps in which no force
+      saturated meet ±200 nm, the check on max_error_unsaturated_nm). Commands {scale_sim02_random_2um} times as
+      large would fit. The attitude study's ±2 µm history needs {force_n_attitude_loop_on} N in step
+      {step_attitude_loop_on}, again its worst step: {error_nm_attitude_loop_on} nm with the attitude loop on and
+      {error_nm_attitude_loop_off} nm with it off (next worst with it on: {worst_other_nm_attitude_loop_on} nm).
+    verdict: >-
+      Model difference: our mirror's K̄ asks more force for the same random shapes than the study's did; the
+      step that fails is the one whose static force exceeds 0.2 N, with the attitude loop on or off alike (the
+      attitude loop is not the cause). The next-worst sim02 steps, saturated only in their transients, are not
+      examined yet.
   - id: open
     title: "Not examined yet"
     kind: open
