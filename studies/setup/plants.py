@@ -12,8 +12,9 @@
 Both are :class:`~activemirror.plant.Plant` objects that :func:`~.runner.run_closed_loop` drives like the
 modal engine. The reduced data are cached under ``$ACTIVEMIRROR_CACHE/plants/`` per model (deck hash, component
 map), settings and source of the building code; the model folder is only read. ``structure.*`` what-ifs
-become a ``Structure -> Structure`` (:func:`structure_change_of`). The integrator step h is the largest that
-makes the control period and the computational delay (§7) whole numbers of steps.
+become a ``Structure -> Structure`` (:func:`structure_change_of`). The Guyan path's integrator step h is the
+largest that makes the control period and the computational delay (§7) whole numbers of steps; the FFRF
+system's is chosen among those steps by a measured accuracy check (:mod:`~activemirror.exudyn_model.step_choice`).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from activemirror.exudyn_model import GUYAN_SETTINGS, ExudynPlant, GuyanPlant, S
 from activemirror.exudyn_model.damping import SYSTEM_DAMPING_CUTOFF_HZ, system_damping
 from activemirror.exudyn_model.from_fe import structure_from_reference
 from activemirror.exudyn_model.from_map import MODEL_CUTOFF_HZ, structure_from_model
+from activemirror.exudyn_model.step_choice import choose_step
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.mystran import cache_root
 from activemirror.fem_import.reduction.guyan import guyan_model
@@ -288,8 +290,8 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
             st = structure_change(st)
         if damping_cutoff_hz is not None:
             st = system_damping(st, zeta, cutoff_hz=damping_cutoff_hz)
-        settings = SolverSettings(step_s=h) if is_reference_folder(model_dir) else \
-            SolverSettings(step_s=h, newton_tolerance=MODEL_NEWTON_TOLERANCE)
+        settings = choose_step(st, control_dt_s, delay_fraction).settings   # step by the accuracy check
+        h = settings.step_s
         plant = ExudynPlant(st, settings)
         logger.info("Exudyn FFRF plant: %d bodies, %d modal coordinates, %d ODE2 coordinates, h = %.3g s",
                     len(st.bodies), sum(getattr(b, "n_modes", 0) for b in st.bodies),

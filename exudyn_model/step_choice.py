@@ -1,0 +1,121 @@
+"""The FFRF plant's integrator step and Newton mode, chosen by a measured accuracy check.
+
+The control period and the computational delay must be whole numbers of integrator steps, so the candidate
+steps are h_max (the largest such step, :func:`steps_for`) and its halvings. :func:`choose_step` drives the
+structure's plant open loop with a seeded random actuator force sequence (held per control sample with the
+delay split, study Fig. 4a) and a small attitude torque, at h and at h/2, both with one modified-Newton
+iteration per step on the Jacobian at rest (``newton_tolerance = None``: exact for the linear part, the
+second-order terms of the small motions left). Generalized-α is second order, so the error of h is about
+4/3 of the difference of the two runs (Richardson); the largest step whose estimated error, the largest
+actuator-displacement difference relative to the largest displacement, is below the tolerance is taken.
+``docs/design/system-damping.md`` (the integrator step) says why the Newton mode is not part of the choice.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from activemirror.errors import ConfigError
+from activemirror.exudyn_model.plant import ExudynPlant
+from activemirror.exudyn_model.settings import SolverSettings
+
+__all__ = ["StepChoice", "choose_step", "steps_for", "relative_error", "STEP_TOLERANCE"]
+
+logger = logging.getLogger(__name__)
+
+#: Default accuracy of the chosen step: estimated largest actuator-displacement error relative to the largest
+#: displacement under random forcing [-].
+STEP_TOLERANCE = 0.02
+_MAX_SUBSTEPS = 20
+
+
+@dataclass(frozen=True)
+class StepChoice:
+    """The chosen settings and the measurements behind them.
+
+    Attributes
+    ----------
+    settings : SolverSettings
+    errors : dict
+        Integrator step h [s] -> estimated relative error [-] of each tried step.
+    """
+
+    settings: SolverSettings
+    errors: dict
+
+
+def steps_for(control_dt_s: float, delay_fraction: float) -> float:
+    """Largest integrator step h [s] with the control period and the delay whole multiples of h.
+
+    Raises
+    ------
+    ConfigError
+        If ``delay_fraction`` is not k/n of a sample for some n ≤ 20.
+    """
+    frac = Fraction(float(delay_fraction)).limit_denominator(_MAX_SUBSTEPS)
+    if abs(float(frac) - delay_fraction) > 1e-9:
+        raise ConfigError(f"controller.delay_fraction = {delay_fraction!r}: the Exudyn plants need the delay as k/n "
+                          f"of a sample with n <= {_MAX_SUBSTEPS} (e.g. 0.5, 0.25, 0.2)")
+    return control_dt_s / max(frac.denominator, 1)
+
+
+def _run(structure, settings: SolverSettings, forces: np.ndarray, torque: np.ndarray, dt: float, tau: float):
+    plant = ExudynPlant(structure, settings)
+    out, held = [], np.zeros(forces.shape[1])
+    for f in forces:
+        plant.step_split(held, f, torque, tau, dt)
+        held = f
+        out.append(plant.measure().actuator_displacement)
+    return np.array(out)
+
+
+def choose_step(structure, control_dt_s: float, delay_fraction: float, *, base: SolverSettings | None = None,
+                tolerance: float = STEP_TOLERANCE, samples: int = 40, max_halvings: int = 2,
+                seed: int = 0) -> StepChoice:
+    """The settings of the largest candidate step meeting ``tolerance`` (module docstring).
+
+    Parameters
+    ----------
+    structure : Structure
+    control_dt_s, delay_fraction : float
+        Control period [s] and computational delay as a fraction of it (§7).
+    base : SolverSettings, optional
+        Other settings kept (default :class:`SolverSettings`); ``step_s`` and ``newton_tolerance`` are chosen.
+    tolerance : float
+        Estimated relative error allowed [-].
+    samples : int
+        Control samples of the check.
+    max_halvings : int
+        Candidate steps h_max / 2^k, k ≤ this; the smallest is taken when none meets the tolerance (logged).
+    seed : int
+        Seed of the random forces.
+    """
+    base = (base or SolverSettings()).with_(newton_tolerance=None)
+    h = steps_for(control_dt_s, delay_fraction)
+    tau = delay_fraction * control_dt_s
+    rng = np.random.default_rng(seed)
+    forces = rng.normal(0.0, 0.01, (samples, structure.actuators.n))   # [N], the §7 actuator noise scale
+    torque = np.array([1e-3, 0.0, 0.0])                                 # [N·m]
+    errors = {}
+    coarse = _run(structure, base.with_(step_s=h), forces, torque, control_dt_s, tau)
+    for k in range(max_halvings + 1):
+        fine = _run(structure, base.with_(step_s=h / 2), forces, torque, control_dt_s, tau)
+        errors[h] = relative_error(coarse, fine)
+        logger.info("integrator step h = %.4g s: estimated error %.3g (tolerance %g)", h, errors[h], tolerance)
+        if errors[h] <= tolerance or k == max_halvings:
+            break
+        h, coarse = h / 2, fine
+    if errors[h] > tolerance:
+        logger.warning("no integrator step down to %.4g s meets the accuracy tolerance %g (%.3g); taking it",
+                       h, tolerance, errors[h])
+    return StepChoice(base.with_(step_s=h), errors)
+
+
+def relative_error(coarse: np.ndarray, fine: np.ndarray) -> float:
+    """Richardson estimate of the coarse run's error (second order): 4/3 of the largest difference, relative to
+    the largest value of the fine run."""
+    return float(4.0 / 3.0 * np.abs(coarse - fine).max() / max(np.abs(fine).max(), 1e-300))
