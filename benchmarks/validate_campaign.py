@@ -92,7 +92,8 @@ def attitude_numbers(fe) -> dict:
 
 #: (study, case) runs of the campaign whose static force the static-force verdict quotes
 STATIC_FORCE_RUNS = (("sim02_random_2um", "sim02_random_2um"), ("attitude", "attitude_loop_on"),
-                     ("attitude", "attitude_loop_off"))
+                     ("attitude", "attitude_loop_off"), ("sim03_random_25um", "sim03_random_25um_saturated"),
+                     ("sim06_chess_square", "sim06_chess_square_saturated"))
 
 
 def static_force_numbers(out_dir: Path) -> dict:
@@ -150,7 +151,7 @@ def page(campaign: dict, verdicts: list[dict], numbers: dict[str, dict]) -> str:
         "## Statements that disagree", "", *disagreements(campaign, verdicts), "",
         "Kinds of verdict: *defect fixed* (with its regression test), *defect detected* (the tool now warns), "
         "*model difference* (named and sized), *metric* (the check reads something else than the statement is "
-        "about), *open* (not examined yet).", "",
+        "about), *what-if* (a row of ours the study does not claim), *open* (not examined yet).", "",
     ]
     for v in verdicts:
         values = numbers.get(v.get("experiment") or "", {})
@@ -187,7 +188,7 @@ def main(argv=None) -> int:
                    "attitude": attitude_numbers(fe), "sim07": sim07_numbers(fe)}
         if args.numbers is not None:
             atomic_write_text(args.numbers, json.dumps(numbers, indent=1))
-    numbers["static_force"] = static_force_numbers(args.campaign.parent)
+    numbers["static_force"] = numbers["clipped"] = static_force_numbers(args.campaign.parent)
     atomic_write_text(args.out, page(campaign, verdicts, numbers))
     print(args.out.read_text())
     return 0

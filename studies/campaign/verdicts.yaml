@@ -1,8 +1,9 @@
 # Verdicts on the campaign's disagreements, read by the campaign report ("explained by" column) and by
 # benchmarks/validate_campaign.py, which writes docs/validation/campaign.md: one section per entry (its id is the
 # section's anchor), the numbers in {braces} filled from the experiment the page script reruns.
-# kind: "defect fixed" (with its regression test), "model difference" (named and sized), "metric" (what the
-# check measures is not what the statement is about), "open" (not examined yet).
+# kind: "defect fixed" (with its regression test), "defect detected" (the tool now warns), "model difference"
+# (named and sized), "metric" (what the check measures is not what the statement is about), "what-if" (a row of
+# ours the study does not claim), "open" (not examined yet).
 verdicts:
   - id: slow-drift
     title: "Slow drift of short command steps"
@@ -88,6 +89,25 @@ verdicts:
       Model difference: the ±50 µm mode shapes excite our petal modes of a few hertz, which the Table 2 loop
       damps to a decay time of seconds; the study's statement holds once the response reaches steady state
       (several seconds here), not at the end of each 0.5 s step.
+  - id: clipped-what-if
+    title: "Clipped at 0.2 N: our what-if, beyond the saturation by design"
+    kind: what-if
+    rows:
+      - {study: sim03_random_25um, claim: "with forces clipped at 0.2 N"}
+      - {study: sim06_chess_square, claim: "with forces clipped at 0.2 N"}
+    experiment: clipped
+    hypothesis: >-
+      The study reports these histories' forces beyond 0.2 N and does not claim the clipped case; with the
+      forces clipped no step whose static force K̄ p exceeds 0.2 N can settle.
+    result: >-
+      From the campaign's result files: the ±25 µm history of simulation 3 needs a static force of
+      {force_n_sim03_random_25um_saturated} N (command step {step_sim03_random_25um_saturated}); commands
+      {scale_sim03_random_25um_saturated} times as large would fit. The chess-square pattern of simulation 6
+      needs {force_n_sim06_chess_square_saturated} N (step {step_sim06_chess_square_saturated}; commands
+      {scale_sim06_chess_square_saturated} times as large would fit).
+    verdict: >-
+      Expected: these rows are our what-if, not the study's statements; the unclipped variants carry the
+      study's statements.
   - id: static-force
     title: "Random ±2 µm shapes: a static force beyond the saturation"
     kind: model difference
