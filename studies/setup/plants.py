@@ -23,7 +23,6 @@ import hashlib
 import logging
 import pickle
 import tempfile
-from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +33,7 @@ from activemirror.exudyn_model import GUYAN_SETTINGS, ExudynPlant, GuyanPlant, S
 from activemirror.exudyn_model.damping import SYSTEM_DAMPING_CUTOFF_HZ, system_damping
 from activemirror.exudyn_model.from_fe import structure_from_reference
 from activemirror.exudyn_model.from_map import MODEL_CUTOFF_HZ, structure_from_model
-from activemirror.exudyn_model.step_choice import choose_step
+from activemirror.exudyn_model.step_choice import choose_step, steps_for
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.mystran import cache_root
 from activemirror.fem_import.reduction.guyan import guyan_model
@@ -63,8 +62,6 @@ logger = logging.getLogger(__name__)
 FFRF_CUTOFF_HZ = 150.0
 #: Modal damping ratio of the FFRF bodies and of the Guyan path at its reference frequency (study §3).
 DEFAULT_ZETA = 0.005
-#: Largest number of integrator steps per control sample chosen automatically.
-_MAX_SUBSTEPS = 20
 #: Modules whose source enters the cache key (a change there rebuilds the cached reductions).
 _KEY_MODULES = ("exudyn_model/from_fe.py", "exudyn_model/from_map.py", "exudyn_model/bodies.py",
                 "exudyn_model/bases.py", "exudyn_model/structure.py", "exudyn_model/interface.py",
@@ -240,11 +237,7 @@ def integrator_step(control_dt_s: float, delay_fraction: float) -> float:
     ConfigError
         If ``delay_fraction`` is not k/n of a sample for some n ≤ 20.
     """
-    frac = Fraction(float(delay_fraction)).limit_denominator(_MAX_SUBSTEPS)
-    if abs(float(frac) - delay_fraction) > 1e-9:
-        raise ConfigError(f"controller.delay_fraction = {delay_fraction!r}: the Exudyn plants need the delay as k/n "
-                          f"of a sample with n <= {_MAX_SUBSTEPS} (e.g. 0.5, 0.25, 0.2)")
-    return control_dt_s / max(frac.denominator, 1)
+    return steps_for(control_dt_s, delay_fraction)
 
 
 def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fraction: float,
