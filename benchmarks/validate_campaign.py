@@ -72,6 +72,18 @@ def sim07_numbers(fe) -> dict:
             "last_nm": f"{e[-1]:.3g}", "static_rel": f"{experiments.static_consistency(fe):.1g}"}
 
 
+def sim03_numbers(model_path: str, out: Path) -> dict:
+    """The sim03 experiment: the unclipped ±25 µm history with the study's 0.5 s steps, with 2 s steps, and with
+    the noise off."""
+    study = STUDIES / "sim03_random_25um.yaml"
+    runs = {k: experiments.variant_errors(study, "unclipped", model_path, out, o) * 1e9 for k, o in
+            (("study", {}), ("long", {"history.step_s": 2.0}),
+             ("quiet", {"controller.noise": False, "controller.quantization": False}))}
+    return {"first_nm": f"{runs['study'][0]:.3g}", "max_nm": f"{runs['study'].max():.3g}",
+            "worst_step": int(np.argmax(runs["study"])) + 1, "steps": runs["study"].size,
+            "long_max_nm": f"{runs['long'].max():.3g}", "quiet_max_nm": f"{runs['quiet'].max():.3g}"}
+
+
 def attitude_numbers(fe) -> dict:
     """The attitude experiment: the null-reference excursion with and without the assumed attitude noise, other
     noise seeds, the attitude channel on the rigid rotations only, and the linear PD loop's noise response."""
@@ -185,7 +197,8 @@ def main(argv=None) -> int:
         path = build_reference_model("coarse", out_dir=args.model_dir / "model-coarse-baseline", figures=False)
         fe = load_femodel(path)
         numbers = {"drift": drift_numbers(fe), "sim08": sim08_numbers(str(path), args.model_dir / "campaign-sim08"),
-                   "attitude": attitude_numbers(fe), "sim07": sim07_numbers(fe)}
+                   "attitude": attitude_numbers(fe), "sim07": sim07_numbers(fe),
+                   "sim03": sim03_numbers(str(path), args.model_dir / "campaign-sim03")}
         if args.numbers is not None:
             atomic_write_text(args.numbers, json.dumps(numbers, indent=1))
     numbers["static_force"] = numbers["clipped"] = static_force_numbers(args.campaign.parent)

@@ -7,6 +7,7 @@
   comes within ±200 nm of the target, and the tracking error;
 * :func:`mode_shape_hold`: one ±50 µm mode shape of simulation 7 held: how its end-of-step error decays;
   :func:`static_consistency`: the modal model's static flexibility against the K̄ of the static feedforward;
+  :func:`variant_errors`: a study variant's end-of-step errors with some keys changed (e.g. longer steps);
 * :func:`attitude_noise`: the null-reference attitude excursion of a study variant with the attitude sensor's
   assumed noise, without it, and with the attitude channel on the rigid rotations only
   (:func:`rigid_attitude_channel`), beside the noise response of the linear PD loop: stationary
@@ -33,7 +34,7 @@ from activemirror.studies.setup.config import apply_overrides, load_study_file, 
 from activemirror.studies.setup.study import TOLERANCE_M, make_controllers, make_history, simulate_study
 
 __all__ = ["feedforward_drift", "dynamic_feedforward_settling", "attitude_noise", "attitude_noise_std",
-           "attitude_noise_maxima", "rigid_attitude_channel", "mode_shape_hold", "static_consistency"]
+           "attitude_noise_maxima", "rigid_attitude_channel", "mode_shape_hold", "static_consistency", "variant_errors"]
 
 
 def feedforward_drift(fe, *, modes=("incremental", "absolute"), step_s: float = 0.1, steps: int = 100,
@@ -81,6 +82,14 @@ def mode_shape_hold(fe, *, index: int = 1, steps: int = 20, amplitude_m: float =
     freq = np.fft.rfftfreq(d.shape[0], t[1] - t[0])
     spectrum = np.abs(np.fft.rfft(d - d.mean(axis=0), axis=0)).sum(axis=1)
     return {"errors_m": e, "decay_s": float(-1.0 / slope), "ringing_hz": float(freq[1:][np.argmax(spectrum[1:])])}
+
+
+def variant_errors(study_file: Path, variant: str, model_path: str, out_dir: Path, overrides: dict) -> np.ndarray:
+    """End-of-step errors [m] of ``variant`` of ``study_file`` run on ``model_path`` with ``overrides`` (dotted
+    study keys, e.g. ``{"history.step_s": 2.0}``)."""
+    cfg = dict(load_study_file(Path(study_file)).variants)[variant]
+    cfg = apply_overrides(cfg, {"model.path": model_path, "output.decimate": 50, **overrides})
+    return np.asarray(simulate_study(cfg, out_dir, progress=False).results["steps"]["max_error_settled_m"], float)
 
 
 def static_consistency(fe, cutoff_hz: float = 1000.0) -> float:

@@ -108,6 +108,24 @@ verdicts:
     verdict: >-
       Expected: these rows are our what-if, not the study's statements; the unclipped variants carry the
       study's statements.
+  - id: sim03-ringing
+    title: "Simulation 3: ±25 µm random shapes, transients carried from step to step"
+    kind: model difference
+    rows:
+      - {study: sim03_random_25um, claim: "precision in the order of 30-80 nm"}
+      - {study: sim03_random_25um, claim: "precision ±200 nm at the end of each step"}
+    experiment: sim03
+    hypothesis: >-
+      As in simulation 7: the ±25 µm steps excite modes of a few hertz that have not decayed by the end of the
+      0.5 s step, so the error grows over the first steps; the noise floor is a smaller part.
+    result: >-
+      The unclipped variant on the coarse model: {first_nm} nm after the first step, growing to {max_nm} nm (step
+      {worst_step} of {steps}); with 2 s command steps the largest end-of-step error is {long_max_nm} nm, and
+      with the noise and quantization off (0.5 s steps) {quiet_max_nm} nm.
+    verdict: >-
+      Model difference: our stand-in's slow petal modes ring longer than the study's 0.5 s step; with steps long
+      enough for them to decay the precision is within ±200 nm (the study's 30–80 nm is of the order of our first
+      step and of the noise floor).
   - id: static-force
     title: "Random ±2 µm shapes: a static force beyond the saturation"
     kind: model difference
