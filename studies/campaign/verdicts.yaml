@@ -170,9 +170,11 @@ verdicts:
       - {study: sim08_dynamic_feedforward, claim: ""}
       - {study: sim01_step, claim: ""}
     hypothesis: >-
-      Candidates: forces that scale with the membrane stiffness of our paraboloid (sim02, sim03), the command
-      shaping and the slow petal modes (sim05 settle fraction), the modes shapes commanded at ±50 µm against the
-      0.2 N saturation (sim07), the Table 2 gains above 4 kHz (sim09), the control-limit search's trial length.
+      Not examined yet: the secondary-mirror LOS of simulations 2 and 3 just outside their bounds; the cases
+      that need the stiffened hinges (simulations 4 and 5: a campaign whose model folder holds only the
+      baseline model leaves them n/a; candidates for simulation 5's settle fraction are the command shaping,
+      which ends at half the step, and the petal ringing of simulations 3 and 7); the identification-noise
+      cases of simulation 9 (the Table 2 gains above 4 kHz); the transient-saturated steps of simulation 2.
     result: ""
     verdict: >-
       These disagreements have no verdict yet; the campaign report lists them with this section.
