@@ -7,7 +7,8 @@ delay split, study Fig. 4a) and a small attitude torque, at h and at h/2, both w
 iteration per step on the Jacobian at rest (``newton_tolerance = None``: exact for the linear part, the
 second-order terms of the small motions left). Generalized-α is second order, so the error of h is about
 4/3 of the difference of the two runs (Richardson); the largest step whose estimated error, the largest
-actuator-displacement difference relative to the largest displacement, is below the tolerance is taken.
+actuator-displacement difference relative to the largest displacement, is below the tolerance is taken, and
+halving stops where it no longer shrinks the difference as a second-order method does.
 ``docs/design/system-damping.md`` (the integrator step) says why the Newton mode is not part of the choice.
 """
 
@@ -106,10 +107,16 @@ def choose_step(structure, control_dt_s: float, delay_fraction: float, *, base: 
         fine = _run(structure, base.with_(step_s=h / 2), forces, torque, control_dt_s, tau)
         errors[h] = relative_error(coarse, fine)
         logger.info("integrator step h = %.4g s: estimated error %.3g (tolerance %g)", h, errors[h], tolerance)
+        if k and not errors[h] <= 0.5 * errors[2 * h]:
+            # halving did not shrink the difference as a second-order method does: it comes from modes the
+            # steps do not resolve (damped by the integrator's spectral radius), not from the step; keep 2h
+            logger.warning("integrator step: halving %.4g s changes the response as much (%.3g, then %.3g): no "
+                           "asymptotic error estimate; keeping %.4g s", 2 * h, errors[2 * h], errors[h], 2 * h)
+            return StepChoice(base.with_(step_s=2 * h), errors)
         if errors[h] <= tolerance or k == max_halvings:
             break
         h, coarse = h / 2, fine
-    if errors[h] > tolerance:
+    if not errors[h] <= tolerance:
         logger.warning("no integrator step down to %.4g s meets the accuracy tolerance %g (%.3g); taking it",
                        h, tolerance, errors[h])
     return StepChoice(base.with_(step_s=h), errors)

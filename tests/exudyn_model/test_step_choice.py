@@ -54,3 +54,19 @@ def test_a_tighter_tolerance_halves_the_step(structure):
     tight = choose_step(structure, DT, 0.5, tolerance=0.5 * loose.errors[DT / 2])
     assert tight.settings.step_s == pytest.approx(DT / 4)
     assert tight.errors[DT / 4] == pytest.approx(loose.errors[DT / 2] / 4, rel=0.3)   # second order
+
+
+def test_halving_stops_where_the_difference_does_not_shrink(structure, monkeypatch):
+    # a response whose step dependence is not second order (here: a fixed offset per step size, as modes the
+    # steps do not resolve give): the estimate at h/2 is not below half the one at h, so h is kept
+    import activemirror.exudyn_model.step_choice as sc
+
+    offsets = {DT / 2: 0.10, DT / 4: 0.02, DT / 8: 0.08}
+
+    def fake_run(structure_, settings, forces, torque, dt, tau):
+        return np.ones((forces.shape[0], 3)) * (1.0 + offsets.get(settings.step_s, 0.0))
+
+    monkeypatch.setattr(sc, "_run", fake_run)
+    choice = sc.choose_step(structure, DT, 0.5, tolerance=0.01)
+    assert choice.settings.step_s == pytest.approx(DT / 2)
+    assert set(choice.errors) == {DT / 2, DT / 4}
