@@ -3,8 +3,8 @@ r"""The system-level modal damper of a structure (:attr:`~.structure.Structure.m
 One massless ``ObjectGenericODE2`` on the rigid and modal nodes of every body carries the generalized force
 :math:`f = -W\,\mathrm{diag}(c)\,W^T\dot q` with :math:`W = T^TU`, T mapping the object's coordinate rates to those
 of :func:`~.structure.linearized_matrices` (frame translation, global rotation rate :math:`A_0\bar G\dot p` of
-the rotation parameters p at the reference, modal rates). The force is a low-rank product (a compiled
-``forceUserFunction``), so the damper adds no dense matrix product to the residual. Its Jacobian
+the rotation parameters p at the reference, modal rates), in a ``forceUserFunction``: two products with W, or
+one with the whole matrix where the modes below the cut-off are nearly as many as the coordinates. Its Jacobian
 (``jacobianUserFunction``) is the whole damping matrix :math:`W\,\mathrm{diag}(c)\,W^T` where only the velocity
 Jacobian is asked for (a stiffness factor of zero: :func:`~.plant.linearized_damping`, Exudyn's linearization),
 and only its blocks within each body in the implicit integrator's iteration matrix: the coupling between the
@@ -83,10 +83,14 @@ class ModalDamper:
         self.blocks = sp.csr_matrix(np.where(body[:, None] == body[None, :], full, 0.0))
         self._jacobian = None                                     # kept alive while Exudyn uses it
         self.n = int(ends[-1]) if sizes else 0
+        # one product with the whole matrix where that is cheaper than two with W (r close to the coordinates)
+        self._minus_full = -full if self.n * self.n < 2 * self.w.size else None
         holder["damper"] = self
 
     def force(self, q_t: np.ndarray) -> np.ndarray:
         """Generalized damping force −W diag(c) Wᵀ q̇ on the object's coordinates."""
+        if self._minus_full is not None:
+            return self._minus_full @ q_t
         return -(self.w @ (self.c * (self.wt @ q_t)))
 
     def jacobian(self, f_ode2: float, f_ode2_t: float):
