@@ -14,7 +14,7 @@ from activemirror.errors import ConfigError
 from activemirror.fem_import.actuators import read_component_map
 from activemirror.fem_import.cache import CACHE_KINDS, cache_entries, prune_cache
 from activemirror.fem_import.frequencies import frequencies_of
-from activemirror.fem_import.importer import DEFAULT_CUTOFF_HZ, import_deck, import_op2
+from activemirror.fem_import.importer import DEFAULT_CUTOFF_HZ, import_deck, import_op2, solve_modes
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel, save_femodel
 from activemirror.fem_import.mystran import cache_root
 from activemirror.fem_import.reference.cli import register as register_reference
@@ -41,14 +41,21 @@ def register(subparsers) -> None:
 
     s = subparsers.add_parser(
         "solve", help="solve a Nastran deck with MYSTRAN and write the FEModel (HDF5)",
-        description="Read a Nastran deck, run MYSTRAN (SOL 103: modes and mass properties; SOL 101: a unit load on "
-        "every SPOINT, i.e. the actuator influence functions K̄⁻¹ [m/N]) and write DIR/femodel.h5. Results are "
-        "cached by deck hash. For modes, influence functions and matrices in one model folder use `import`.")
+        description="Read a Nastran deck, run MYSTRAN and write DIR/femodel.h5. SOL 103: the lowest --n modes and the "
+        "mass properties; by default (--eigen-solver scipy) the modes are solved as `import` solves them, by "
+        "Sturm-checked shift-invert on MYSTRAN's A-set K and M; --eigen-solver mystran takes MYSTRAN's own Lanczos "
+        "roots (single precision, near-double roots off by up to about 1e-4). SOL 101: a unit load on every SPOINT, "
+        "i.e. the actuator influence functions K̄⁻¹ [m/N]. Results are cached by deck hash. For modes, influence "
+        "functions and matrices in one model folder use `import`.")
     s.add_argument("deck", type=Path, help="Nastran deck (.bdf/.dat); its Case Control SPC/MPC requests are kept")
     s.add_argument("--sol", type=int, choices=(101, 103), required=True, help="103 = normal modes, 101 = influence functions")
     s.add_argument("--n", type=int, default=20, metavar="N", help="number of modes for SOL 103 (default 20)")
+    s.add_argument("--eigen-solver", choices=("scipy", "mystran"), default="scipy",
+                   help="SOL 103: scipy = Sturm-checked shift-invert on the A-set (default, the route of `import`); "
+                   "mystran = MYSTRAN's own Lanczos (EIGRL)")
     s.add_argument("--components", type=Path, default=None, metavar="YAML",
-                   help="component map: {components: {name: {pids: [...], grids: [...], connector: bool}}}")
+                   help="component map: {components: {name: {pids: [...], grids: [...], connector: bool}}}, "
+                   "optionally actuators_added and supports (see `import --help`)")
     s.add_argument("--timeout", type=float, default=1800.0, metavar="S", help="MYSTRAN time limit [s] (default 1800)")
     s.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder for femodel.h5")
     s.set_defaults(func=_solve_command)
@@ -71,7 +78,10 @@ def _register_import(subparsers) -> None:
         "DIR/nastran/. MYSTRAN runs are cached by deck hash.")
     p.add_argument("deck", type=Path, help="Nastran deck (.bdf/.dat); its Case Control SPC/MPC requests are kept")
     p.add_argument("--components", type=Path, default=None, metavar="MAP.yaml",
-                   help="component map: {components: {name: {pids: [...], grids: [...], connector: bool}}}")
+                   help="component map: {components: {name: {pids: [...], grids: [...], connector: bool}}}; "
+                   "optionally actuators_added: [{grids: [...], direction: [x, y, z] | normal, reacts_on: GRID | "
+                   "ground}] and supports: [{grids: [...], dofs: 123456}], written into the deck MYSTRAN solves "
+                   "(DIR/mystran/NAME_with_map.bdf) and listed in DIR/map_additions.yaml")
     which = p.add_mutually_exclusive_group()
     which.add_argument("--modes-up-to-hz", type=float, default=None, metavar="F",
                        help=f"every mode up to F [Hz] (default {DEFAULT_CUTOFF_HZ:g} Hz without --n)")
@@ -131,8 +141,17 @@ def _modes_command(args: argparse.Namespace) -> int:
 
 
 def _solve_command(args: argparse.Namespace) -> int:
-    components = read_component_map(args.components) if args.components else None
-    model = solve_deck(args.deck, sol=args.sol, n_modes=args.n, components=components, timeout_s=args.timeout)
+    if args.n < 1:
+        raise ConfigError(f"--n {args.n}: ask for at least one mode")
+    if args.sol == 103 and args.eigen_solver == "scipy":
+        model = solve_modes(args.deck, n_modes=args.n, components=args.components, work_dir=args.out,
+                            timeout_s=args.timeout)
+    else:
+        components = read_component_map(args.components) if args.components else None
+        if components is not None and components.additions:
+            raise ConfigError(f"{args.components}: actuators_added and supports are written into the deck by "
+                              "`import` and by `solve --sol 103` with the scipy eigen-solver; use `import`")
+        model = solve_deck(args.deck, sol=args.sol, n_modes=args.n, components=components, timeout_s=args.timeout)
     path = save_femodel(model, args.out / FEMODEL_FILE)
     lines = [f"{model.name}: {model.grid_ids.size} grids, {model.spoint_ids.size} SPOINTs -> {path}"]
     if model.modes is not None:

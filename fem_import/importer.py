@@ -52,6 +52,7 @@ from activemirror.fem_import.reduction.nastran import a_set_matrices, case_reque
 from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh, sturm_count
 from activemirror.fem_import.results import POINT_GRID
 from activemirror.fem_import.solve import (
+    check_mass,
     grid_frames,
     influence_deck_text,
     influence_from_result,
@@ -61,7 +62,7 @@ from activemirror.fem_import.solve import (
     read_bulk,
 )
 
-__all__ = ["COMPONENTS_YAML", "ADDITIONS_YAML", "SOLVER_FOLDER", "deck_with_map_additions", "DEFAULT_CUTOFF_HZ", "RIGID_TOL", "REACTION_TOL", "ImportFacts",
+__all__ = ["COMPONENTS_YAML", "ADDITIONS_YAML", "SOLVER_FOLDER", "deck_with_map_additions", "solve_modes", "DEFAULT_CUTOFF_HZ", "RIGID_TOL", "REACTION_TOL", "ImportFacts",
            "import_deck", "import_op2", "rigid_mode_count", "determinate_support", "a_set_modes",
            "singular_free_basis", "SINGULAR_RATIO"]
 
@@ -479,6 +480,40 @@ def import_deck(deck: str | Path, *, out_dir: str | Path, components: str | Path
     path = save_femodel(model, out_dir / FEMODEL_FILE)
     return ImportFacts(model_file=path, n_modes=modes.count, complete_to_hz=complete_hz, n_rigid=n_rigid,
                        support=support, epsilon=epsilon, reaction_n=reaction)
+
+
+def solve_modes(deck: str | Path, *, n_modes: int | None = None, cutoff_hz: float | None = None,
+                components: str | Path | None = None, work_dir: str | Path | None = None,
+                timeout_s: float = 1800.0, workers: int = 1) -> FEModel:
+    """The modes and mass properties of a deck by the verified route of :func:`import_deck` (A-set K and M
+    from MYSTRAN, Sturm-checked shift-invert on it), without influence functions: ``solve --sol 103``.
+
+    ``components``: the component map (its added actuators and supports are written into a deck under
+    ``work_dir/mystran/``, required then); ``n_modes`` / ``cutoff_hz`` as in :func:`import_deck`.
+    """
+    deck = Path(deck)
+    cmap = read_component_map(components) if components is not None else None
+    name = _safe(deck.stem)
+    source, mirror_of = deck, None
+    if cmap is not None and cmap.additions:
+        if work_dir is None:
+            raise ConfigError(f"{cmap.source}: the map adds actuators or supports; give a folder for the deck "
+                              "with them (work_dir)")
+        deck, added = deck_with_map_additions(deck, cmap, Path(work_dir) / SOLVER_FOLDER / f"{name}_with_map.bdf")
+        mirror_of = dict(zip(added.spoint_ids.tolist(), added.mirror_grid_ids.tolist(), strict=True))
+    user = read_bulk(deck)
+    check_mass(user, source)
+    geometry = model_geometry(user, components=cmap, mirror_of=mirror_of)
+    mats, bulk, run = _a_set(deck, name, timeout_s)
+    try:
+        modes, end = _modes(mats, bulk, geometry, cutoff_hz=cutoff_hz, n_modes=n_modes, workers=workers)
+    except NastranImportError as err:
+        raise NastranImportError(f"{deck}: {err}") from err
+    text = run.deck.read_text()
+    meta = {"solver": "MYSTRAN", "solver_sha256": mystran_identity(), "sol": "103", "eigen_solver": "scipy",
+            "complete_to_hz": str(float(_hz(end))), "run_folder": str(run.folder)}
+    return FEModel(name=source.stem, source=str(source), deck_hash=hashlib.sha256(text.encode()).hexdigest(),
+                   metadata=meta, modes=modes, mass=mass_properties_from_gpwg(read_op2_gpwg(run.op2)), **geometry)
 
 
 def import_op2(deck: str | Path, *, out_dir: str | Path, modes_op2: str | Path,

@@ -269,3 +269,35 @@ def test_mpc_request_without_spc_is_kept_and_mystran_debug_cards_are_dropped(tmp
     case = text.split("BEGIN BULK")[0]
     assert "MPC = 2" in case and "SPC =" not in case
     assert "DEBUG" not in text.split("BEGIN BULK")[1]
+
+
+@pytest.mark.mystran
+@pytest.mark.slow
+def test_solve_sol103_takes_the_verified_eigen_route_by_default(tmp_path):
+    """The free-free hinged sample deck (near-double roots): `solve --sol 103` gives the roots of the model's own
+    A-set pencil, from MYSTRAN's printed K and M, solved densely by scipy (independent of the sliced route), to
+    1e-9; MYSTRAN's own Lanczos (`--eigen-solver mystran`, the former default) does not meet that bound."""
+    from activemirror.cli import main
+    from activemirror.fem_import.importer import singular_free_basis
+    from activemirror.fem_import.reduction.nastran import a_set_matrices, case_requests, read_deck
+    from activemirror.fem_import.sample_decks import sample_deck, write_sample
+
+    deck, _ = write_sample(sample_deck("hinged-bodies", "local"), tmp_path / "deck")
+    bulk, extra = read_deck(deck)
+    mats = a_set_matrices(bulk, case_control=case_requests(bulk), extra_bulk=extra, name="hinged_pencil")
+    mats = mats.without_null_dofs()
+    t = singular_free_basis(mats.stiffness, mats.mass, mats.dofs)
+    k, m = (t.T @ mats.stiffness @ t).toarray(), (t.T @ mats.mass @ t).toarray()
+    shift = 1e3  # rad²/s²: solve M φ = μ (K + c M) φ, λ = 1/μ − c (M is singular on massless rotations)
+    mu = scipy.linalg.eigh(m, k + shift * m, eigvals_only=True)
+    ref = np.sqrt(np.abs(np.sort(1.0 / mu[mu > 1e-12 * mu.max()] - shift))) / (2 * np.pi)
+    hz = {}
+    for solver in ("scipy", "mystran"):
+        out = tmp_path / solver
+        assert main(["solve", str(deck), "--sol", "103", "--n", "30", "--eigen-solver", solver, "--out", str(out)]) == 0
+        hz[solver] = load_femodel(out / "femodel.h5").modes.frequencies_hz
+    elastic = slice(6, 30)   # six rigid-body modes first
+    assert np.all(ref[:6] < 1e-2) and np.all(hz["scipy"][:6] < 1e-2)
+    assert np.abs(hz["scipy"][elastic] / ref[elastic] - 1).max() < 1e-9
+    # the former default: Lanczos roots written to the OP2 in single precision (measured 1.4e-7 on this deck)
+    assert np.abs(hz["mystran"][elastic] / ref[elastic] - 1).max() > 1e-8
