@@ -97,3 +97,17 @@ def test_bad_inputs_are_refused(toy_structure):
         system_damping(toy_structure, -0.1)
     with pytest.raises(ConfigError, match="cutoff_hz"):
         system_damping(toy_structure, ZETA, cutoff_hz=0.0)
+
+
+def test_a_rotated_structure_keeps_its_modal_damping(toy_structure):
+    # Structure.rotated turns the damper's frame rows with the satellite: the damped modes of the rotated plant
+    # (another attitude of the same satellite) are those of the unrotated one
+    from scipy.spatial.transform import Rotation
+
+    damped = system_damping(toy_structure, ZETA, cutoff_hz=TOY_CUTOFF_HZ)
+    r = Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix()
+    f0, z0 = damped_modes(*_linearized(damped))
+    f1, z1 = damped_modes(*_linearized(damped.rotated(r)))
+    b0, b1 = (f0 > 1.0) & (f0 < TOY_CUTOFF_HZ), (f1 > 1.0) & (f1 < TOY_CUTOFF_HZ)   # elastic, below the cut-off
+    np.testing.assert_allclose(f1[b1], f0[b0], rtol=1e-6)
+    np.testing.assert_allclose(z1[b1], z0[b0], rtol=1e-3)
