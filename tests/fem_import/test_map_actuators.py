@@ -27,7 +27,7 @@ from activemirror.fem_import.solve import grid_frames, read_bulk
 E, INERTIA, L = 7.0e10, 1.0e-8, 1.0
 
 
-def _beam(path, *, spoint_actuator: bool = False):
+def _beam(path, *, spoint_actuator: bool = False, own_spc: bool = False):
     bulk = new_bdf()
     c, s = np.cos(np.pi / 6), np.sin(np.pi / 6)   # CD frame 5: 30° about basic x (z' = (0, -s, c))
     bulk.add_cord2r(5, [0.0, 0.0, 0.0], [0.0, -s, c], [1.0, 0.0, 0.0])
@@ -40,7 +40,10 @@ def _beam(path, *, spoint_actuator: bool = False):
     if spoint_actuator:   # the deck's own actuator: S = u_11,z (basic) - u_1,z
         bulk.add_spoint([500])
         bulk.add_mpc(9, [500, 11, 11, 1], [0, 2, 3, 3], [-1.0, s, c, -1.0])   # basic z = s y' + c z'
-    text = deck_text(bulk, sol=101, case_control=["MPC = 9"] if spoint_actuator else [])
+    if own_spc:   # the deck holds the root's translations; the map adds its rotations
+        bulk.add_spc1(3, "123", [1])
+    case = (["MPC = 9"] if spoint_actuator else []) + (["SPC = 3"] if own_spc else [])
+    text = deck_text(bulk, sol=101, case_control=case)
     path.write_text(text)
     return path
 
@@ -72,6 +75,23 @@ def test_cantilever_tip_actuators_meet_the_beam_formulas(tmp_path):
         terms = {(n, int(k)): v for n, k, v in zip(mpcs[spoint].nodes, mpcs[spoint].components,
                                                     mpcs[spoint].coefficients, strict=True) if n == 11}
         assert terms[11, 2] == pytest.approx(y, abs=1e-15) and terms[11, 3] == pytest.approx(z, abs=1e-15)
+
+
+@pytest.mark.mystran
+def test_added_sets_combine_with_the_decks_own_mpc_and_spc_requests(tmp_path):
+    """The deck's own actuator S = u_11,z − u_1,z (MPC = 9) and SPC = 3 (root translations) with the map's pair
+    along y and the root rotations (MPCADD, SPCADD): the same two beam formulas."""
+    deck = _beam(tmp_path / "beam.bdf", spoint_actuator=True, own_spc=True)
+    comps = tmp_path / "components.yaml"
+    comps.write_text(yaml.safe_dump({"components": {"beam": {"pids": [1], "mirror": True}},
+                                     "actuators_added": [{"grids": [11], "direction": [0, 1, 0], "reacts_on": 6}],
+                                     "supports": [{"grids": [1], "dofs": 456}]}))
+    fe = load_femodel(import_deck(deck, out_dir=tmp_path / "model", components=comps, n_modes=4).model_file)
+    assert fe.actuators.spoint_ids.tolist() == [500, 1001]
+    hand = np.diag([L**3 / (3 * E * INERTIA), L**3 / (6 * E * INERTIA)])   # module docstring
+    np.testing.assert_allclose(fe.actuator_flexibility(), hand, rtol=1e-6, atol=1e-6 * hand.max())
+    back = read_bulk(tmp_path / "model" / "mystran" / "beam_with_map.bdf")
+    assert back.mpcadds and back.spcadds
 
 
 def _bulk(tmp_path, **kwargs):
