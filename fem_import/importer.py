@@ -48,7 +48,13 @@ from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_modes, read_op2_
 from activemirror.fem_import.recovery import g_set_recovery, recover
 from activemirror.fem_import.reduction.craig_bampton import dense_modes
 from activemirror.fem_import.reduction.matrices import MATRICES_FILE, save_matrices
-from activemirror.fem_import.reduction.nastran import a_set_matrices, case_requests, rbe2_links, read_deck
+from activemirror.fem_import.reduction.nastran import (
+    a_set_matrices,
+    case_requests,
+    rbe2_elements,
+    rbe2_links,
+    read_deck,
+)
 from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh, sturm_count
 from activemirror.fem_import.results import POINT_GRID
 from activemirror.fem_import.solve import (
@@ -303,7 +309,7 @@ def _copy_run(run, dest: Path) -> None:
 
 
 def _a_set(deck: Path, name: str, timeout_s: float):
-    """A-set K, M (with the RBE2 links), the cross-referenced deck and the MYSTRAN run (GPWG in its OP2)."""
+    """A-set K, M (with the RBE2 links and elements), the cross-referenced deck and the MYSTRAN run (GPWG in its OP2)."""
     bulk, extra = read_deck(deck)
     if "GRDPNT" not in bulk.params:
         bulk.add_param("GRDPNT", [0])
@@ -315,7 +321,9 @@ def _a_set(deck: Path, name: str, timeout_s: float):
     run = run_mystran(text, name=f"{name}_kaa", timeout_s=timeout_s)
     links = rbe2_links(bulk)
     held = _held_grids(bulk)
-    return mats.with_(rigid_links=links if links.size else None, held_grids=held if held.size else None), bulk, run
+    rigid = rbe2_elements(bulk)
+    return mats.with_(rigid_links=links if links.size else None, held_grids=held if held.size else None,
+                      rigid_elements=rigid if rigid.size else None), bulk, run
 
 
 def _held_grids(bulk) -> np.ndarray:

@@ -67,6 +67,9 @@ class FEMatrices:
         has eliminated (A-set): their motion is recovered rigidly from the independent grid.
     held_grids : (h,) int64 or None
         Grids the set has eliminated because SPCs hold all six of their components: they do not move.
+    rigid_elements : (r, 4) int64 or None
+        ``(element id, independent grid, components, dependent grid)`` per dependent grid of every RBE2
+        (components as written, e.g. 12345), for the elements the set has applied.
     """
 
     stiffness: sp.csr_matrix
@@ -75,6 +78,7 @@ class FEMatrices:
     set_name: str = "G"
     rigid_links: np.ndarray | None = None
     held_grids: np.ndarray | None = None
+    rigid_elements: np.ndarray | None = None
 
     def __post_init__(self):
         n = self.dofs.shape[0]
@@ -431,6 +435,8 @@ def save_matrices(matrices: FEMatrices, path: str | os.PathLike) -> Path:
         data["rigid_links"] = np.asarray(matrices.rigid_links, dtype=np.int64)
     if matrices.held_grids is not None:
         data["held_grids"] = np.asarray(matrices.held_grids, dtype=np.int64)
+    if matrices.rigid_elements is not None:
+        data["rigid_elements"] = np.asarray(matrices.rigid_elements, dtype=np.int64)
     for name in ("stiffness", "mass"):
         mat = getattr(matrices, name).tocsr()
         data |= {f"{name}_data": mat.data, f"{name}_indices": mat.indices, f"{name}_indptr": mat.indptr}
@@ -463,5 +469,6 @@ def load_matrices(path: str | os.PathLike) -> FEMatrices:
         }
         links = data["rigid_links"] if "rigid_links" in data else None
         held = data["held_grids"].astype(np.int64) if "held_grids" in data else None
+        rigid = data["rigid_elements"].astype(np.int64) if "rigid_elements" in data else None
         return FEMatrices(dofs=data["dofs"].astype(np.int64), set_name=str(data["set_name"]), rigid_links=links,
-                          held_grids=held, **mats)
+                          held_grids=held, rigid_elements=rigid, **mats)

@@ -37,7 +37,7 @@ from activemirror.fem_import.op4 import read_op4
 from activemirror.fem_import.reduction.matrices import MATRICES_FILE, FEMatrices, save_matrices
 
 __all__ = ["g_set_dofs", "g_set_matrices", "read_f06_sparse", "a_set_matrices", "Sol31Result", "sol31_guyan",
-           "case_requests", "rbe2_links", "read_deck", "find_deck", "deck_matrices"]
+           "case_requests", "rbe2_links", "rbe2_elements", "read_deck", "find_deck", "deck_matrices"]
 
 logger = logging.getLogger(__name__)
 
@@ -112,6 +112,19 @@ def rbe2_links(bulk) -> np.ndarray:
             root = links[root]
         links[dep] = root
     return np.array(sorted(links.items()), dtype=np.int64).reshape(-1, 2)
+
+
+def rbe2_elements(bulk) -> np.ndarray:
+    """``(element id, independent grid, components, dependent grid)`` per dependent grid of every RBE2
+    (components as the card writes them, e.g. 12345), sorted by element id.
+
+    Returns
+    -------
+    (r, 4) int64
+    """
+    rows = [(int(eid), int(elem.Gn()), int(str(elem.cm)), int(dep))
+            for eid, elem in sorted(bulk.rigid_elements.items()) if elem.type == "RBE2" for dep in elem.Gmi_node_ids]
+    return np.array(rows, dtype=np.int64).reshape(-1, 4)
 
 
 def _dense(matrix) -> np.ndarray:
