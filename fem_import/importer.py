@@ -534,6 +534,10 @@ def import_op2(deck: str | Path, *, out_dir: str | Path, modes_op2: str | Path,
     """
     deck, out_dir = Path(deck), Path(out_dir)
     cmap = read_component_map(components) if components is not None else None
+    if cmap is not None and cmap.additions:
+        raise ConfigError(f"{cmap.source}: actuators_added and supports change the model, but --op2 results are "
+                          "those of the deck without them; import the deck without --op2 (MYSTRAN solves it with "
+                          "them), or write the actuators into your deck and rerun your Nastran solution")
     geometry = model_geometry(read_bulk(deck), components=cmap)
     modes = modes_from_result(read_op2_modes(modes_op2), geometry)
     influence = None

@@ -15,11 +15,11 @@ import pytest
 import yaml
 
 from activemirror.cli import main
-from activemirror.errors import NastranImportError
+from activemirror.errors import ConfigError, NastranImportError
 from activemirror.fem_import._pynastran import new_bdf
 from activemirror.fem_import.actuators import component_map_from_dict
 from activemirror.fem_import.deck import deck_text
-from activemirror.fem_import.importer import deck_with_map_additions, import_deck
+from activemirror.fem_import.importer import deck_with_map_additions, import_deck, import_op2
 from activemirror.fem_import.map_actuators import resolve_additions, shell_normals
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.solve import grid_frames, read_bulk
@@ -191,3 +191,11 @@ def test_a_wrong_map_is_one_line_on_the_command_line(tmp_path, capsys):
     assert main(["import", str(deck), "--components", str(comps), "--n", "2", "--out", str(tmp_path / "m")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "actuators_added[0].grids: grid 42 is not in the deck" in err
+
+
+def test_added_actuators_with_the_users_own_op2_are_an_error(tmp_path):
+    comps = tmp_path / "components.yaml"
+    comps.write_text(yaml.safe_dump(MAP))
+    with pytest.raises(ConfigError, match=r"actuators_added and supports change the model, but --op2 results"):
+        import_op2(_beam(tmp_path / "beam.bdf"), out_dir=tmp_path / "m", modes_op2=tmp_path / "none.op2",
+                   components=comps)
