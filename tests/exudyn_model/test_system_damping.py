@@ -111,3 +111,14 @@ def test_a_rotated_structure_keeps_its_modal_damping(toy_structure):
     b0, b1 = (f0 > 1.0) & (f0 < TOY_CUTOFF_HZ), (f1 > 1.0) & (f1 < TOY_CUTOFF_HZ)   # elastic, below the cut-off
     np.testing.assert_allclose(f1[b1], f0[b0], rtol=1e-6)
     np.testing.assert_allclose(z1[b1], z0[b0], rtol=1e-3)
+
+
+def test_tait_bryan_frames_carry_the_same_damper(toy_structure):
+    # the damper's map of the frame rates (A₀Ḡṗ) for Rxyz angles instead of Euler parameters: the same ratios
+    damped = system_damping(toy_structure, ZETA, cutoff_hz=TOY_CUTOFF_HZ)
+    plant = ExudynPlant(damped, SolverSettings(step_s=1e-3, rotation_parameters="Rxyz"))
+    s = plant.stepper.simulation_settings
+    m, k, g = linearized_system(plant.exu, plant.mbs, s)
+    f, z = damped_modes(m, k, linearized_damping(plant.exu, plant.mbs, s), g)
+    below = (f > 1.0) & (f < TOY_CUTOFF_HZ)
+    np.testing.assert_allclose(z[below], ZETA, rtol=1e-3)
