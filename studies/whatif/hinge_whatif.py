@@ -10,7 +10,8 @@ with F the target frequency [Hz] and ζ the target damping ratio [-] (the connec
 :mod:`activemirror.studies.setup.hinges`). :func:`hinge_modes` gives the hinge modes of the Exudyn system
 linearized at rest (:class:`HingeModes`): their frequencies, which fall below F as the hinge stiffness
 approaches that of the back-plane and payload structure in series with it, and the damping ratio the hinge
-dampers give them, :math:`\zeta_i = \varphi_i^T C_h \varphi_i / (2\omega_i\,\varphi_i^T M\varphi_i)`.
+dampers give them, :math:`\zeta_i = \varphi_i^T C_h \varphi_i / (2\omega_i\,\varphi_i^T M\varphi_i)`, with
+their shapes and each hinge's relative motion in them.
 
 The sweeps over these parameters, with closed-loop runs, are :mod:`.hinge_sweep`.
 """
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from activemirror.exudyn_model.modes import strain_energy_shares
+from activemirror.exudyn_model.modes import joint_mode_shapes, strain_energy_shares
 from activemirror.exudyn_model.plant import ExudynPlant, linearized_modes, linearized_system
 from activemirror.studies.setup.hinges import HingeLines
 
@@ -46,11 +47,18 @@ class HingeModes:
         an estimate for ζ ≳ 0.3, where the hinge damper also couples the modes.
     hinge_share : (6,) float64
         Share of each mode's strain energy in the hinge joints [-].
+    shapes : (n, 6) float64
+        The mode shapes (ODE2 coordinates of the linearized system, columns).
+    joint_motion : (6, n_h, 6) float64
+        Relative motion of each hinge joint (``HingeLines.joints`` order; u [m], θ [rad] in the joint frame)
+        per unit mode shape (:func:`~activemirror.exudyn_model.modes.joint_mode_shapes`).
     """
 
     frequencies_hz: np.ndarray
     damping_ratios: np.ndarray
     hinge_share: np.ndarray
+    shapes: np.ndarray
+    joint_motion: np.ndarray
 
 
 def _linearized(structure):
@@ -90,4 +98,6 @@ def hinge_modes(structure, hinges: HingeLines, n_modes: int = 60) -> HingeModes:
         zeta = np.einsum("ij,ij->j", phi, c_h @ phi) / (2 * 2 * np.pi * f[pick] * np.einsum("ij,ij->j", phi, m @ phi))
     else:
         zeta = np.zeros(pick.size)
-    return HingeModes(f[pick], zeta, share[pick])
+    hinge_rows = [[j.name for j in structure.joints].index(name) for name in hinges.joints]
+    motion = joint_mode_shapes(plant, vec[:, pick])[:, hinge_rows]
+    return HingeModes(f[pick], zeta, share[pick], vec[:, pick], motion)
