@@ -55,7 +55,7 @@ from activemirror.fem_import.reduction.nastran import (
     rbe2_links,
     read_deck,
 )
-from activemirror.fem_import.reference.eigen_scipy import sliced_eigsh, sturm_count
+from activemirror.fem_import.reference.eigen_scipy import ScipyEigenError, sliced_eigsh, sturm_count
 from activemirror.fem_import.results import POINT_GRID
 from activemirror.fem_import.solve import (
     check_mass,
@@ -175,8 +175,16 @@ def a_set_modes(stiffness, mass, *, cutoff_hz: float | None = None, n_modes: int
     if n_dof <= _DENSE_MAX:
         lam, vec, end = _dense_modes(stiffness, scaled, cut, n_modes)
     else:
-        res = sliced_eigsh(stiffness, scaled, cutoff_hz=cut, max_roots=n_modes, workers=workers,
-                           n_per_slice=min(60, max(8, n_dof // 4)))
+        per_slice = min(60, max(8, n_dof // 4))
+        try:
+            res = sliced_eigsh(stiffness, scaled, cutoff_hz=cut, max_roots=n_modes, workers=workers,
+                               n_per_slice=per_slice)
+        except ScipyEigenError as err:
+            # a slice whose roots span many decades (rigid-body modes at the first shift) can stay inaccurate at
+            # its far end; narrower slices keep every Sturm check
+            logger.warning("%s; solving again with %d roots per slice", err, max(8, per_slice // 2))
+            res = sliced_eigsh(stiffness, scaled, cutoff_hz=cut, max_roots=n_modes, workers=workers,
+                               n_per_slice=max(8, per_slice // 2))
         keep = res.eigenvalues <= res.complete_to * (1 + 1e-12)
         lam, vec, end = res.eigenvalues[keep], res.vectors[keep], float(res.complete_to)
     return lam * scale, vec * math.sqrt(scale), end * scale

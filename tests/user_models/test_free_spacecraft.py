@@ -10,8 +10,8 @@ References, independent of the tool's solution path:
   (least squares: the actuator loads are self-equilibrated and U annihilates the rigid-body motions);
 * the same structure written in basic frames: eigenvalues, K̄⁻¹ and mode shapes rotated to basic.
 
-The import asks for the modes up to 300 Hz: at the default 1000 Hz the sliced eigen-solution does not converge
-on this model (docs/own-model.md lists it under the known limits).
+The import runs at its default (every mode up to 1000 Hz): there the first shift's 60 nearest roots span from
+the rigid-body modes to 1.5 kHz and disagree with the next slice, and the import solves again with narrower slices.
 """
 
 import json
@@ -38,8 +38,7 @@ def project(tmp_path_factory, mystran_exe):
     root = tmp_path_factory.mktemp("spacecraft")
     for frames in FRAMES:
         deck, comps = write_sample(sample_deck(NAME, frames), root / f"deck-{frames}")
-        assert main(["import", str(deck), "--components", str(comps), "--modes-up-to-hz", "300",
-                     "--out", str(root / f"model-{frames}")]) == 0
+        assert main(["import", str(deck), "--components", str(comps), "--out", str(root / f"model-{frames}")]) == 0
     return root
 
 
@@ -56,11 +55,11 @@ def _a_set(folder):
 def test_modes_match_scipy_on_the_free_a_set(project, frames):
     fe, k, m, _ = _a_set(project / f"model-{frames}")
     lam = fe.modes.eigenvalues
-    assert int(fe.metadata["n_rigid_modes"]) == 6 and lam.size == 27
+    assert int(fe.metadata["n_rigid_modes"]) == 6 and lam.size == 41
     w2 = generalized_eigh(k, m)[0]
     assert np.abs(w2[:6]).max() < 1e-6 * w2[6]  # six rigid-body modes at round-off, the hinge mode at 1.66 Hz
     np.testing.assert_allclose(lam[6:], w2[6:lam.size], rtol=2e-9)  # scipy, dense, on matrices.npz
-    assert w2[lam.size] > (2 * np.pi * 300.0) ** 2  # none missing below the cut-off
+    assert w2[lam.size] > (2 * np.pi * 1000.0) ** 2  # none missing below the cut-off
 
 
 @pytest.mark.parametrize("frames", FRAMES)
