@@ -36,15 +36,24 @@ def _nm(x_m) -> str:
 
 
 def drift_numbers(fe) -> dict:
-    """The slow-drift experiment: a held shape with 0.1 s steps (both forms), and with the study's 0.5 s steps."""
+    """The slow-drift experiment: random ±1 µm commands with 0.1 s steps and the noise on (the case as found), a
+    held shape without noise (both forms of the static feedforward), and the held shape with the study's 0.5 s
+    steps."""
+    rand = experiments.feedforward_drift(fe, step_s=0.1, steps=100, hold=False, noise=True)
     short = experiments.feedforward_drift(fe, step_s=0.1, steps=100)
     study = experiments.feedforward_drift(fe, modes=("incremental",), step_s=0.5, steps=20)
-    inc, ab, st = short["incremental"]["errors_m"], short["absolute"]["errors_m"], study["incremental"]["errors_m"]
-    growth = short["incremental"]["growth"]
-    return {"steps": 100, "step_s": 0.1, "inc_first_nm": _nm(inc[0]), "inc_last_nm": _nm(inc[-1]),
-            "inc_rate": "n/a" if growth is None else f"{growth.rate_per_s:.3g}",
-            "abs_first_nm": _nm(ab[0]), "abs_last_nm": _nm(ab[-1]), "study_first_nm": _nm(st[0]),
-            "study_last_nm": _nm(st[-1]), "study_steps": 20}
+
+    def nm(x, part):
+        return f"{np.median(np.asarray(x)[part]) * 1e9:.3g}"
+
+    first, last = slice(0, 10), slice(-10, None)
+    out = {"steps": 100, "step_s": 0.1, "study_steps": 20}
+    for key, run in (("rand_inc", rand["incremental"]), ("rand_abs", rand["absolute"]),
+                     ("inc", short["incremental"]), ("abs", short["absolute"]), ("study", study["incremental"])):
+        e = run["errors_m"]
+        out[f"{key}_first_nm"], out[f"{key}_last_nm"] = nm(e, first), nm(e, last)
+        out[f"{key}_rate"] = "none" if run["growth"] is None else f"{run['growth'].rate_per_s:.3g} per s"
+    return out
 
 
 def sim08_numbers(model_path: str, out: Path) -> dict:
@@ -186,21 +195,24 @@ def main(argv=None) -> int:
                     help="where the coarse reference model is built or reused (default results/validation)")
     ap.add_argument("--out", type=Path, default=PAGE, metavar="PAGE", help="the page to write")
     ap.add_argument("--numbers", type=Path, metavar="JSON",
-                    help="keep the experiments' numbers in this file: read when it exists, else measured and written")
+                    help="keep the experiments' numbers in this file: those it holds are read, the others measured "
+                    "and added")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     campaign = json.loads(args.campaign.read_text())
     verdicts = load_verdicts()
-    if args.numbers is not None and args.numbers.is_file():
-        numbers = json.loads(args.numbers.read_text())
-    else:
-        path = build_reference_model("coarse", out_dir=args.model_dir / "model-coarse-baseline", figures=False)
-        fe = load_femodel(path)
-        numbers = {"drift": drift_numbers(fe), "sim08": sim08_numbers(str(path), args.model_dir / "campaign-sim08"),
-                   "attitude": attitude_numbers(fe), "sim07": sim07_numbers(fe),
-                   "sim03": sim03_numbers(str(path), args.model_dir / "campaign-sim03")}
-        if args.numbers is not None:
-            atomic_write_text(args.numbers, json.dumps(numbers, indent=1))
+    numbers = json.loads(args.numbers.read_text()) if args.numbers is not None and args.numbers.is_file() else {}
+    path = build_reference_model("coarse", out_dir=args.model_dir / "model-coarse-baseline", figures=False)
+    fe = load_femodel(path)
+    measure = {"drift": lambda: drift_numbers(fe),
+               "sim08": lambda: sim08_numbers(str(path), args.model_dir / "campaign-sim08"),
+               "attitude": lambda: attitude_numbers(fe), "sim07": lambda: sim07_numbers(fe),
+               "sim03": lambda: sim03_numbers(str(path), args.model_dir / "campaign-sim03")}
+    for key, run in measure.items():  # what the numbers file already holds is kept
+        if key not in numbers:
+            numbers[key] = run()
+    if args.numbers is not None:
+        atomic_write_text(args.numbers, json.dumps(numbers, indent=1))
     numbers["static_force"] = numbers["clipped"] = static_force_numbers(args.campaign.parent)
     atomic_write_text(args.out, page(campaign, verdicts, numbers))
     print(args.out.read_text())

@@ -16,11 +16,16 @@ verdicts:
       previous one. Modes that have not settled by then enter f̄ − K̄ p̄, which is carried to the next step: a
       loop at the command rate that the sample-rate pole check cannot see (it takes the feedforward as an input).
     result: >-
-      One random ±1 µm shape held for {steps} steps of {step_s} s on the coarse model (no noise, Table 2 at
-      4 kHz): with the incremental form the end-of-step error goes from {inc_first_nm} nm to {inc_last_nm} nm,
-      ln(error) rising {inc_rate} per s; with the absolute form (eq. (56), nothing carried over) it goes from
-      {abs_first_nm} nm to {abs_last_nm} nm. With the study's 0.5 s steps the incremental form goes from
-      {study_first_nm} nm to {study_last_nm} nm over {study_steps} steps.
+      On the coarse model, Table 2 at 4 kHz, attitude loop off; medians of the end-of-step error over the first
+      and the last 10 of {steps} steps of {step_s} s. New random ±1 µm shapes every step (noise on): incremental
+      form {rand_inc_first_nm} nm, then {rand_inc_last_nm} nm (steady growth: {rand_inc_rate}); absolute form
+      (eq. (56), nothing carried over) {rand_abs_first_nm} nm, then {rand_abs_last_nm} nm (growth:
+      {rand_abs_rate}). One shape held, no noise: incremental {inc_first_nm} nm, then {inc_last_nm} nm (growth:
+      {inc_rate}); absolute {abs_first_nm} nm, then {abs_last_nm} nm. The held shape with the study's 0.5 s
+      steps, incremental: {study_first_nm} nm, then {study_last_nm} nm over {study_steps} steps (growth:
+      {study_rate}). The linear loop's poles are stable and keep the structure's damping (the pole check is
+      quiet), and the modal model's static flexibility equals K̄⁻¹ to rounding (see simulation 7 below), so
+      neither the sample-rate loop nor a residual-flexibility mismatch is the cause.
     verdict: >-
       Not a code defect but a limit of eq. (57): it assumes each step has settled before its averaging window.
       The runner now warns when the end-of-step error grows steadily (studies.engine.runner.error_growth), naming

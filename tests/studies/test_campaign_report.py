@@ -3,6 +3,7 @@ not simulated reads as such in the statements table and in its study's section, 
 run, the sensor range left) are printed under its table."""
 
 import json
+from pathlib import Path
 
 from activemirror.studies.campaign.cases import CaseOutcome, StudyOutcome, evaluate_check
 from activemirror.studies.campaign.report import load_verdicts, verdict_for, write_report
@@ -56,3 +57,6 @@ def test_a_disagreement_links_the_section_of_the_validation_page_that_explains_i
     row = next(line for line in text.splitlines() if line.startswith("| sim08_dynamic_feedforward |"))
     assert row.endswith("| **no** | [Simulation 8: the dynamic feedforward and the settle fraction]"
                         "(docs/validation/campaign.md#sim08-settling) |")
+    # the page has every section the report links to
+    page = (Path(__file__).resolve().parents[2] / "docs" / "validation" / "campaign.md").read_text()
+    assert all(f'<a id="{i}"></a>' in page for i in ids)
