@@ -23,7 +23,14 @@ from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.campaign import experiments
 from activemirror.studies.campaign.cases import StudyOutcome
-from activemirror.studies.campaign.report import expected_text, format_value, load_verdicts, verdict_for
+from activemirror.studies.campaign.report import (
+    NOISE_METRICS,
+    expected_text,
+    format_value,
+    load_verdicts,
+    verdict_for,
+)
+from activemirror.studies.engine.metrics import METRICS
 from activemirror.studies.engine.recorder import read_results
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -147,7 +154,9 @@ def disagreements(campaign: dict, verdicts: list[dict]) -> list[str]:
         for check, value, other, agree in study.checks:
             if agree is True:
                 continue
-            got = format_value(value) + ("" if not check.relation else f" vs {format_value(other)}")
+            unit = {**NOISE_METRICS, **METRICS}.get(check.metric, ("-",))[0]
+            got = format_value(value) + ("" if unit == "-" or not isinstance(value, float) else f" {unit}")
+            got += "" if not check.relation else f" vs {format_value(other)}"
             v = verdict_for(study.name, check.claim, verdicts)
             link = "–" if v is None else f"[{v['title']}](#{v['id']})"
             lines.append(f"| {study.name} | {check.variant or '–'} | {check.claim} ({check.source}) | "
