@@ -1,6 +1,6 @@
 """The free-free spacecraft sample deck (``examples/free-spacecraft``) through the commands of docs/own-model.md
-only: ``import`` (CP/CD frames and basic), ``model info``, ``modes``, ``reduce``, and a study file run on the modal
-and Guyan plants with the attitude loop left to its default.
+only: ``import`` (CP/CD frames and basic), ``model info``, ``modes``, ``reduce``, a study file run on the modal,
+Guyan and Exudyn plants with the attitude loop left to its default, and a what-if on the CELAS2 hinge joint.
 
 References, independent of the tool's solution path:
 
@@ -109,10 +109,11 @@ def test_model_info_modes_and_reduce(project, capsys):
     assert float(rows["Craig-Bampton"][3]) < 1e-7
 
 
-@pytest.mark.parametrize(("plant", "attitude"), [("modal", True), ("guyan", False)])
+@pytest.mark.parametrize(("plant", "attitude"), [("modal", True), ("guyan", False), ("exudyn", True)])
 def test_a_step_meets_the_requirement_with_the_default_attitude_loop(project, plant, attitude, capsys, caplog):
-    """Attitude left out: on for the modal engine (the model floats freely), off on the Guyan path (the model
-    names no bus grid to measure it at); Table 1's gains do not suit this light model, which the preflight says."""
+    """Attitude left out: on for the modal engine and the FFRF system (the model floats freely), off on the Guyan
+    path (the model names no bus grid to measure it at); Table 1's gains do not suit this light model, which the
+    preflight says on the modal model."""
     study = project / "step.yaml"
     study.write_text("name: step\nmodel: {path: model-local}\ncontroller: {noise: false}\n"
                      f"history: {{kind: step, amplitude_m: {AMPLITUDE_M:.6e}, steps: 1, step_s: 0.1}}\n")
@@ -124,4 +125,22 @@ def test_a_step_meets_the_requirement_with_the_default_attitude_loop(project, pl
     attrs = read_results(out / "results" / f"{row[1].strip()}.h5")["attrs"]
     assert json.loads(attrs["study"])["controller"]["attitude"] is attitude
     unstable = [r for r in caplog.records if "attitude loop" in r.getMessage() and "unstable" in r.getMessage()]
-    assert len(unstable) == (1 if attitude else 0)
+    assert len(unstable) == (1 if plant == "modal" else 0)
+
+
+def test_the_celas2_hinge_is_a_named_joint_of_the_ffrf_plant(project, capsys):
+    """The CELAS2 hinge (no property id, so no name in the map) is the joint 'connector'; ten times softer, the
+    same step runs another transient."""
+    study = project / "hinge.yaml"
+    study.write_text("name: hinge\nmodel: {path: model-local}\nplant: exudyn\ncontroller: {noise: false}\n"
+                     f"history: {{kind: step, amplitude_m: {AMPLITUDE_M:.6e}, steps: 1, step_s: 0.1}}\n"
+                     "structure: {joints: {nope: {stiffness_scale: 0.1}}}\n")
+    assert main(["run", str(study), "--out", str(project / "whatif"), "--no-progress"]) == 2
+    assert "its joints are ['bipods', 'connector']" in capsys.readouterr().err
+    study.write_text(study.read_text().replace("nope", "connector"))
+    assert main(["run", str(study), "--out", str(project / "whatif"), "--no-progress"]) == 0
+    row = [line for line in capsys.readouterr().out.splitlines() if line.startswith("|")][2].split("|")
+    assert row[4].strip() == "True"
+    soft = read_results(project / "whatif" / "results" / f"{row[1].strip()}.h5")["history"]["displacement_m"]
+    base = read_results(project / "run-exudyn" / "results" / "step_exudyn.h5")["history"]["displacement_m"]
+    assert soft.shape == base.shape and np.abs(soft - base).max() > 1e-10
