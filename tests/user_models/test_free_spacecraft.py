@@ -142,5 +142,10 @@ def test_the_celas2_hinge_is_a_named_joint_of_the_ffrf_plant(project, capsys):
     row = [line for line in capsys.readouterr().out.splitlines() if line.startswith("|")][2].split("|")
     assert row[4].strip() == "True"
     soft = read_results(project / "whatif" / "results" / f"{row[1].strip()}.h5")["history"]["displacement_m"]
-    base = read_results(project / "run-exudyn" / "results" / "step_exudyn.h5")["history"]["displacement_m"]
+    base_file = project / "run-exudyn" / "results" / "step_exudyn.h5"
+    if not base_file.is_file():  # the step test on the Exudyn plant did not run first (a selection of the tests)
+        (project / "step.yaml").write_text(study.read_text().replace("name: hinge", "name: step")
+                                           .split("structure:")[0])
+        assert main(["run", str(project / "step.yaml"), "--out", str(project / "run-exudyn"), "--no-progress"]) == 0
+    base = read_results(base_file)["history"]["displacement_m"]
     assert soft.shape == base.shape and np.abs(soft - base).max() > 1e-10

@@ -160,7 +160,11 @@ def test_a_named_joint_whatif_changes_the_exudyn_plant(project, capsys):
     assert main(["run", soft, "--plant", "exudyn", "--out", str(project / "whatif"), "--no-progress"]) == 0
     row = _row(capsys.readouterr().out)
     soft_h = read_results(project / "whatif" / "results" / f"{row[1].strip()}.h5")
-    base_h = read_results(project / "run-exudyn" / "results" / "step_exudyn.h5")
+    base = project / "run-exudyn" / "results" / "step_exudyn.h5"
+    if not base.is_file():  # the step test on the Exudyn plant did not run first (a selection of the tests)
+        assert main(["run", _study(project, "step"), "--plant", "exudyn", "--out", str(project / "run-exudyn"),
+                     "--no-progress"]) == 0
+    base_h = read_results(base)
     # the mounts a hundred times softer: the same command, another transient
     a, b = soft_h["history"]["displacement_m"], base_h["history"]["displacement_m"]
     assert a.shape == b.shape and np.abs(a - b).max() > 1e-9
