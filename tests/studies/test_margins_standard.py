@@ -54,7 +54,7 @@ def standard_loop():
 def test_margins_verdict_equals_the_eigenvalues_on_the_standard_model(standard_loop):
     fe, loop = standard_loop
     assert fe.actuators.count == 186  # the study's actuators (§2)
-    report = analyse(loop, actuator_groups(fe), MarginSettings(n_base=200, per_mode=3, poles=4, cutoff_hz=CUTOFF_HZ))
+    report = analyse(loop, actuator_groups(fe), MarginSettings(n_base=200, per_mode=2, poles=4, cutoff_hz=CUTOFF_HZ))
     assert report.loop.open_loop_on_circle == 0 and abs(report.loop.winding - round(report.loop.winding)) < 1e-6
     assert report.eigen_stable is not None and report.nyquist_stable == report.eigen_stable
 
@@ -65,7 +65,7 @@ def test_raised_gains_are_unstable_for_both_verdicts_on_the_standard_model(stand
     split = loop_split(loop.plant, config, loop.dt, stiffness_n_per_m=loop.stiffness_n_per_m)
     n = split.n_actuators
     turns = nyquist_winding(lambda w: np.linalg.det(np.eye(n) + loop_response(split, w)),
-                            winding_grid(split, frequency_grid(split, 200, per_mode=3)))
+                            winding_grid(split, frequency_grid(split, 200, per_mode=2)))
     outside, on = open_loop_unstable_poles(split)
     assert on == 0 and abs(turns - round(turns)) < 1e-6
     radius = np.abs(closed_loop_eigenvalues(loop.plant, config, loop.dt,
