@@ -38,7 +38,8 @@ from activemirror.exudyn_model.structure import Structure
 from activemirror.exudyn_model.system import build_system
 from activemirror.plant import Measurement
 
-__all__ = ["ExudynPlant", "linearized_damping", "linearized_modes", "linearized_system", "damped_modes"]
+__all__ = ["ExudynPlant", "linearized_damping", "linearized_modes", "linearized_system", "damped_modes",
+           "massive_basis", "MASSLESS_TOL"]
 
 logger = logging.getLogger(__name__)
 
@@ -342,11 +343,13 @@ class ExudynPlant:
     def eigenfrequencies_hz(self, n: int | None = None, method: str = "auto") -> tuple[np.ndarray, np.ndarray]:
         """Free-free eigenfrequencies [Hz] of the system linearized at the initial state, and the mode shapes.
 
-        ``method = "dense"``: ``mbs.ComputeODE2Eigenvalues`` (Euler-parameter constraints projected out, dense
-        ``eigh`` of all modes); ``"lanczos"``: the lowest ``n`` modes of the same matrices by shift-invert
-        Lanczos (:func:`linearized_modes`), which needs the projected mass only positive semi-definite (the
-        ill-conditioned Craig–Bampton bodies of the reference model defeat the dense ``eigh``); ``"auto"``: Lanczos for more than 1000 coordinates when ``n`` is given, else dense
-        with Lanczos as the fallback.
+        Both methods solve the pencil of :func:`linearized_modes` (constraints projected out, massless
+        directions following statically): ``method = "dense"`` all its modes by ``eigh``, ``"lanczos"`` the
+        lowest ``n`` by shift-invert Lanczos; ``"auto"``: Lanczos for more than 1000 coordinates when ``n`` is
+        given, else dense. Exudyn's own ``mbs.ComputeODE2Eigenvalues`` is not used: it needs the projected mass
+        definite, and a flat body whose set holds no drilling stiffness has a direction with neither mass nor
+        stiffness (the frame's rotation about the normal with its translations undone by the modes), which
+        makes its pencil singular (docs/design/exudyn.md §10).
         """
         if method not in ("auto", "dense", "lanczos"):
             raise ConfigError(f"method = {method!r}; allowed: 'auto', 'dense', 'lanczos'")
@@ -355,13 +358,7 @@ class ExudynPlant:
                 raise ConfigError("the Lanczos eigen solution needs the number of modes n")
             ev, vec = linearized_modes(self.exu, self.mbs, self.stepper.simulation_settings, n)
         else:
-            try:
-                ev, vec = self.mbs.ComputeODE2Eigenvalues(self.stepper.simulation_settings, useSparseSolver=False)
-            except sla.LinAlgError:
-                if n is None or method == "dense":
-                    raise
-                logger.info("dense eigh failed (mass matrix not numerically positive definite); shift-invert Lanczos")
-                ev, vec = linearized_modes(self.exu, self.mbs, self.stepper.simulation_settings, n)
+            ev, vec = linearized_modes(self.exu, self.mbs, self.stepper.simulation_settings, None)
         f = np.sqrt(np.abs(np.asarray(ev))) / (2 * np.pi)
         vec = np.asarray(vec)
         if n is not None:
@@ -432,18 +429,47 @@ def damped_modes(mass, stiffness, damping, constraint_jacobian, f_min_hz: float 
     return w[order] / (2 * np.pi), -lam.real[order] / w[order]
 
 
-def linearized_modes(exu, mbs, simulation_settings, n: int, shift: float = -1.0, matrices=None) -> tuple[np.ndarray, np.ndarray]:
-    """Lowest ``n`` eigenvalues ω² [rad²/s²] and ODE2 mode shapes of ``mbs`` linearized at its initial state.
+def linearized_modes(exu, mbs, simulation_settings, n: int | None, shift: float = -1.0,
+                     matrices=None) -> tuple[np.ndarray, np.ndarray]:
+    r"""Lowest ``n`` eigenvalues ω² [rad²/s²] and ODE2 mode shapes of ``mbs`` linearized at its initial state.
 
     The matrices of :func:`linearized_system` (or ``matrices`` = its result); the algebraic constraints
-    (Euler-parameter norms) are projected out through the null space of their Jacobian; then ``eigsh`` in
-    shift-invert mode about ``shift`` (negative: below the six rigid modes), which needs M only positive
-    semi-definite.
+    (Euler-parameter norms, the generic joints holding bodies to ground) are projected out through the null
+    space N of their Jacobian; the massless directions z of :math:`N^TMN` follow the massive ones m
+    statically, :math:`T = V_m - V_z (V_z^TKV_z)^+ V_z^TKV_m` (exact: no inertia acts on them; directions
+    with neither mass nor stiffness, which no force reaches, drop out). Then ``eigsh`` in shift-invert mode
+    about ``shift`` (negative: below the six rigid modes), or a dense ``eigh`` of all modes when ``n`` is None.
     """
     m, k, c_ae = linearized_system(exu, mbs, simulation_settings) if matrices is None else matrices
     basis = sla.null_space(c_ae) if c_ae.shape[0] else np.eye(m.shape[0])
     mn = basis.T @ (0.5 * (m + m.T)) @ basis
     kn = basis.T @ (0.5 * (k + k.T)) @ basis
-    w2, v = spla.eigsh(kn, k=n, M=mn, sigma=shift, which="LM")
+    t = massive_basis(mn, kn)
+    basis, mn, kn = basis @ t, t.T @ mn @ t, t.T @ kn @ t
+    mn, kn = 0.5 * (mn + mn.T), 0.5 * (kn + kn.T)
+    if n is None or n >= mn.shape[0] - 1:
+        w2, v = sla.eigh(kn, mn)
+        w2, v = (w2, v) if n is None else (w2[:n], v[:, :n])
+    else:
+        w2, v = spla.eigsh(kn, k=n, M=mn, sigma=shift, which="LM")
     order = np.argsort(w2)
     return w2[order], basis @ v[:, order]
+
+
+#: A direction of the projected mass below this fraction of its largest eigenvalue is massless.
+MASSLESS_TOL = 1e-12
+
+
+def massive_basis(mass, stiffness) -> np.ndarray:
+    r"""Columns :math:`T = V_m - V_z (V_z^TKV_z)^+ V_z^TKV_m` spanning the massive directions of ``mass`` with
+    the massless ones (eigenvalues below :data:`MASSLESS_TOL` of the largest) following statically; the
+    identity when every direction has mass. :math:`T^TMT` is positive definite and the pencil
+    :math:`(T^TKT, T^TMT)` has the finite eigenvalues of (K, M)."""
+    s, v = np.linalg.eigh(0.5 * (mass + mass.T))
+    massless = s <= MASSLESS_TOL * max(s.max(), 1e-300)
+    if not massless.any():
+        return np.eye(mass.shape[0])
+    vm, vz = v[:, ~massless], v[:, massless]
+    k = 0.5 * (stiffness + stiffness.T)
+    follow = -np.linalg.lstsq(vz.T @ k @ vz, vz.T @ k @ vm, rcond=1e-12)[0]
+    return vm + vz @ follow
