@@ -221,8 +221,10 @@ def _joint_kernel():
 
 
 def compiled_joint_indices(structure) -> list[int]:
-    """Joints the compiled kernel takes: those without node patches (patch joints stay Exudyn connectors)."""
-    return [k for k, j in enumerate(structure.joints) if not (getattr(j, "patch_a", ()) or getattr(j, "patch_b", ()))]
+    """Joints the compiled kernel takes: those without node patches (patch joints stay Exudyn connectors) that are
+    not rigid (a generic joint)."""
+    return [k for k, j in enumerate(structure.joints)
+            if not (getattr(j, "patch_a", ()) or getattr(j, "patch_b", ()) or any(getattr(j, "constrained", ())))]
 
 
 def add_joint_objects(exu, mbs, structure, handles, indices, n_rotation: int) -> list:

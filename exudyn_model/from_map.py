@@ -1,13 +1,13 @@
 r"""A :class:`~.structure.Structure` of any FE model with a component map, from its A-set K and M.
 
 Bodies: one per body component of the map. Connector components (springs, bushings: ``connector: true``, no
-grids of their own) drop out; RBE2s are made internal (:func:`~activemirror.fem_import.reduction.prepare_components`);
-grids of no component must be massless and are condensed statically. Each body is a Craig–Bampton body at
-its connector grids, :math:`\Psi = [[I, 0], [\Psi_{ib}, \Phi]]` (fixed-interface modes up to a cutoff), plus
-one attachment mode :math:`K_{ii}^{-1}f` per actuator load on an interior grid, so that the statics under the
-actuator forces is exact. A body whose own stiffness does not annihilate the rigid-body fields is held by
-supports (its rigid-body fields not at 0 Hz: SPC'd DOFs, springs to ground): its frame is held
-(``Structure.ground``) and every column is a mode.
+grids of their own) drop out; RBE2s inside a body are made internal, one between two bodies is a rigid joint
+``rbe2_EID`` (:func:`split_rbe2s`); grids of no component must be massless and are condensed statically. Each
+body is a Craig–Bampton body at its connector grids, :math:`\Psi = [[I, 0], [\Psi_{ib}, \Phi]]`
+(fixed-interface modes up to a cutoff), plus one attachment mode :math:`K_{ii}^{-1}f` per actuator load on an
+interior grid, so that the statics under the actuator forces is exact. A body whose own stiffness does not
+annihilate the rigid-body fields is held by supports (its rigid-body fields not at 0 Hz: SPC'd DOFs, springs
+to ground): its frame is held (``Structure.ground``) and every column is a mode.
 
 Joints: every connector grid pair (:func:`connector_joints`: the 6 × 6 element stiffness at grid j),
 named ``NAME:i-j`` and of kind ``NAME`` after the connector component whose elements join the pair.
@@ -21,7 +21,7 @@ actuator without such a connector is a bare force pair on its two grids.
 from __future__ import annotations
 
 import logging
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -41,7 +41,7 @@ from activemirror.fem_import.reduction.craig_bampton import (
 )
 from activemirror.fem_import.reduction.matrices import cd_blocks, rigid_body_modes, spoint_exchange
 
-__all__ = ["structure_from_model", "grid_dofs", "prepared_split", "held_components", "connector_joints", "joint_groups",
+__all__ = ["structure_from_model", "grid_dofs", "prepared_split", "split_rbe2s", "RigidLink", "held_components", "connector_joints", "joint_groups",
            "MODEL_CUTOFF_HZ"]
 
 logger = logging.getLogger(__name__)
@@ -88,9 +88,133 @@ def grid_dofs(fe, matrices):
     return mats.with_(stiffness=k_g[order][:, order].tocsr(), mass=m_g[order][:, order].tocsr(), dofs=dofs[order])
 
 
+@dataclass(frozen=True)
+class RigidLink:
+    """An RBE2 between two body components, split at its independent grid (:func:`split_rbe2s`).
+
+    Attributes
+    ----------
+    element_id : int
+    grid : int
+        The independent grid (it stays in the component that holds it).
+    image : int
+        The grid id given to its copy in the dependents' component (above every grid id of the model).
+    components : int
+        The RBE2's components as written (e.g. 12345).
+    """
+
+    element_id: int
+    grid: int
+    image: int
+    components: int
+
+
+def split_rbe2s(fe, mats):
+    r"""(FE model, matrices, links) with every RBE2 between two body components split at its independent grid n.
+
+    MYSTRAN's set holds the dependents' elements (component B) on n (component A). They move to a copy n' of n
+    in B: :math:`K_{n'B} = K_{nB}`, and :math:`K_{n'n'}` from the rigid-body invariance of B's elements,
+    :math:`K_{n'n'}R_{n} = -K_{n'B}R_B` (R the rigid fields about :math:`x_n`), is taken from
+    :math:`K_{nn}`; n and n' are then held together in all six motions (:class:`RigidLink`, a rigid joint).
+    An RBE2 with its grids all in one component stays inside that body.
+
+    Raises
+    ------
+    ConfigError
+        For an RBE2 whose dependents lie in two components or in the independent grid's own and another one,
+        one that chains to another RBE2 between components, or mass that couples n to B.
+    """
+    rows = mats.rigid_elements
+    if rows is None or not np.size(rows):
+        return fe, mats, ()
+    rows = np.asarray(rows, dtype=np.int64)
+    comp = fe.grid_component
+    names = fe.component_names
+    present = set(mats.dofs[mats.dofs[:, 1] > 0, 0].tolist())
+    cross = []
+    for eid in np.unique(rows[:, 0]):
+        r = rows[rows[:, 0] == eid]
+        n, cm, deps = int(r[0, 1]), int(r[0, 2]), r[:, 3]
+        c_n = int(comp[fe.grid_index([n])[0]])
+        c_d = np.unique(comp[fe.grid_index(deps)])
+        if c_n < 0 or (c_d < 0).any() or (c_d.size == 1 and c_d[0] == c_n):
+            continue                          # inside one body, or grids of no component (condensed)
+        if c_d.size > 1:
+            raise ConfigError(f"RBE2 {int(eid)}: its independent grid {n} is in component {names[c_n]!r} and its "
+                              f"dependent grids in {[names[c] for c in c_d]}; an RBE2 between two bodies needs all its "
+                              "dependent grids in one component, the independent grid in the other: split it into one "
+                              "RBE2 per body, or list its grids under one body in the map")
+        if n not in present:
+            raise ConfigError(f"RBE2 {int(eid)}: its independent grid {n} is itself eliminated (a chain of rigid "
+                              "elements between components); make one RBE2 of the chain, independent grid in one body")
+        cross.append((int(eid), n, cm, int(c_d[0]), deps))
+    if not cross:
+        return fe, mats, ()
+    m = sp.csr_matrix(mats.mass)
+    dofs, n_rows = mats.dofs, mats.size
+    dof_comp = comp[fe.grid_index(dofs[:, 0])]
+    new_ids, new_dofs, links, blocks = [], [], [], []
+    next_id = int(fe.grid_ids.max()) + 1
+    k_csr = sp.csr_matrix(mats.stiffness)
+    for eid, n, cm, c_b, _ in cross:
+        rn = np.flatnonzero(dofs[:, 0] == n)
+        rb = np.flatnonzero(dof_comp == c_b)
+        x_n = fe.grid_xyz[fe.grid_index([n])[0]]
+        r_b = rigid_body_modes(dofs[rb], fe.grid_ids, fe.grid_xyz, about=x_n, grid_rotation=fe.grid_cd_rotation)
+        r_n = rigid_body_modes(dofs[rn], fe.grid_ids, fe.grid_xyz, about=x_n, grid_rotation=fe.grid_cd_rotation)
+        k_nb = k_csr[rn][:, rb].toarray()
+        k_own = -np.linalg.lstsq(r_n.T, (k_nb @ r_b).T, rcond=1e-12)[0].T      # K_n'n' R_n = -K_n'B R_B
+        scale = max(np.abs(k_nb).max(), 1e-300)
+        if np.abs(k_own - k_own.T).max() > 1e-6 * scale:
+            raise ConfigError(f"RBE2 {eid}: the elements of component {names[c_b]!r} at its dependent grids are not "
+                              f"rigid-body invariant at grid {n} (asymmetry {np.abs(k_own - k_own.T).max() / scale:.1e}); "
+                              "an SPC or a spring to ground at a dependent grid cannot be split off")
+        if abs(m[rn][:, rb]).sum() > 0:
+            raise ConfigError(f"RBE2 {eid}: mass couples its independent grid {n} to component {names[c_b]!r} "
+                              "(coupled mass); use lumped mass (no PARAM,COUPMASS) for an RBE2 between bodies")
+        k_own = 0.5 * (k_own + k_own.T)
+        image = next_id
+        next_id += 1
+        blocks.append((rn, rb, k_nb, k_own, n_rows + len(new_dofs)))
+        new_dofs += [(image, int(c)) for c in dofs[rn, 1]]
+        new_ids.append((image, n, c_b))
+        links.append(RigidLink(eid, n, image, cm))
+    n_new = len(new_dofs)
+    k = sp.lil_matrix(sp.block_diag([k_csr, sp.csr_matrix((n_new, n_new))]))
+    for rn, rb, k_nb, k_own, start in blocks:
+        ri = np.arange(start, start + rn.size)
+        k[np.ix_(rn, rb)] = 0.0
+        k[np.ix_(rb, rn)] = 0.0
+        k[np.ix_(ri, rb)] = k_nb
+        k[np.ix_(rb, ri)] = k_nb.T
+        k_nn = k_csr[rn][:, rn].toarray()
+        k_a = k_nn - k_own
+        tiny = 1e-12 * np.abs(k_nn).max()          # the round-off of the difference: a DOF neither side stiffens
+        k_own[np.abs(k_own) < tiny], k_a[np.abs(k_a) < tiny] = 0.0, 0.0
+        k[np.ix_(ri, ri)] = k_own
+        k[np.ix_(rn, rn)] = k_a
+    mass = sp.block_diag([m, sp.csr_matrix((n_new, n_new))]).tocsr()
+    rigid_links = mats.rigid_links
+    if rigid_links is not None and np.size(rigid_links):        # dependents follow the copy in their body
+        image_of = {(n, c): im for im, n, c in new_ids}
+        rigid_links = np.array([(d, image_of.get((i, int(comp[fe.grid_index([d])[0]])), i))
+                                for d, i in np.asarray(rigid_links)], dtype=np.int64).reshape(-1, 2)
+    ids = np.array([im for im, _, _ in new_ids], dtype=np.int64)
+    src = fe.grid_index([n for _, n, _ in new_ids])
+    new_fe = fe.with_(grid_ids=np.r_[fe.grid_ids, ids], grid_xyz=np.vstack([fe.grid_xyz, fe.grid_xyz[src]]),
+                      grid_cd_rotation=np.concatenate([fe.grid_cd_rotation, fe.grid_cd_rotation[src]]),
+                      grid_component=np.r_[comp, [c for _, _, c in new_ids]], modes=None, influence=None)
+    new_mats = mats.with_(stiffness=_clean(k.tocsr()), mass=mass, dofs=np.vstack([dofs, np.array(new_dofs)]),
+                          rigid_links=rigid_links)
+    logger.info("%d RBE2s between bodies split at their independent grids: %s", len(links),
+                [(lk.element_id, lk.grid) for lk in links])
+    return new_fe, new_mats, tuple(links)
+
+
 def prepared_split(fe, matrices):
-    """(prepared FE model, its split) of ``fe`` on the A-set ``matrices`` (module docstring)."""
+    """(prepared FE model, its split, RBE2 links) of ``fe`` on the A-set ``matrices`` (module docstring)."""
     mats = grid_dofs(fe, matrices)
+    fe, mats, links = split_rbe2s(fe, mats)
     present = np.unique(mats.dofs[mats.dofs[:, 1] > 0, 0])
     comp = fe.grid_component[fe.grid_index(present)]
     loose = present[comp < 0]
@@ -110,7 +234,14 @@ def prepared_split(fe, matrices):
     groups = {name: None for name, n in zip(fe.component_names, counts, strict=True) if n == 0}
     prep = prepare_components(fe, mats, groups=groups)
     split = split_components(prep.fe, prep.matrices, check_tol=np.inf)
-    return prep, split
+    if links:           # both grids of every split RBE2 are boundary nodes of their bodies
+        grids = np.array([g for lk in links for g in (lk.grid, lk.image)], dtype=np.int64)
+        bnd = []
+        for rows, b in zip(split.rows, split.boundary, strict=True):
+            extra = np.flatnonzero(np.isin(split.matrices.dofs[rows, 0], grids))
+            bnd.append(np.union1d(np.asarray(b, dtype=np.int64), extra))
+        split = replace(split, boundary=tuple(bnd))
+    return prep, split, links
 
 
 def _support_hz(kc, mc, rigid) -> float:
@@ -440,7 +571,7 @@ def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF
     """
     if fe.actuators is None or fe.actuators.count == 0:
         raise ConfigError(f"model {fe.name!r} has no actuators (SPOINTs defined by MPCs); the FFRF plant needs them")
-    prep, split = prepared_split(fe, matrices)
+    prep, split, links = prepared_split(fe, matrices)
     pfe = prep.fe
     held = held_components(pfe, split)
     loads = _actuator_loads(pfe, split)
@@ -473,6 +604,14 @@ def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF
         (ba, na), (bb, nb) = where[gi], where[gj]
         joints.append(Joint(name=f"{kind}:{gi}-{gj}", body_a=ba, node_a=na, body_b=bb, node_b=nb, point=xyz[gj],
                             frame=np.eye(3), stiffness=kjj, damping=np.zeros((6, 6)), kind=kind))
+    sdofs = split.matrices.dofs
+    for lk in links:      # held in the DOFs both copies keep, in the grid's CD frame
+        (ba, na), (bb, nb) = where[lk.grid], where[lk.image]
+        kept = np.intersect1d(sdofs[sdofs[:, 0] == lk.grid, 1], sdofs[sdofs[:, 0] == lk.image, 1])
+        joints.append(Joint(name=f"rbe2_{lk.element_id}", body_a=ba, node_a=na, body_b=bb, node_b=nb,
+                            point=xyz[lk.grid], frame=pfe.grid_cd_rotation[pfe.grid_index([lk.grid])[0]],
+                            stiffness=np.zeros((6, 6)), damping=np.zeros((6, 6)), kind=f"rbe2_{lk.element_id}",
+                            constrained=tuple(int(c in kept) for c in range(1, 7))))
     axes = np.asarray(acts.axes, float)
     kt = np.array([0.0 if k is None else 0.5 * np.trace((np.eye(3) - np.outer(a, a)) @ k[:3, :3])
                    for k, a in zip(k_act, axes, strict=True)])

@@ -1,10 +1,10 @@
 r"""Named joints of a :class:`~.structure.Structure` and their single-DOF what-ifs.
 
 A named joint is every joint of that kind (the connector component of the map, :func:`~.from_map.joint_groups`)
-or of that name. Its stiffness, transported to the group's mean point p (:math:`\delta_i = T_i\delta_p`,
-:math:`K_p = \sum_i T_i^TF_iK_iF_i^TT_i`), has a softest rotation: the axis t of the smallest eigenvalue
-k of the rotational Schur complement :math:`K_{rr} - K_{rt}K_{tt}^{-1}K_{tr}`. The single-DOF estimate treats
-every body as rigid and every other joint and actuator path as rigid: cutting the named joints splits the
+or of that name; a rigid one (``rbe2_EID``, an RBE2 between bodies) has no what-if. Its stiffness, transported
+to the group's mean point p (:math:`\delta_i = T_i\delta_p`, :math:`K_p = \sum_i T_i^TF_iK_iF_i^TT_i`), has a
+softest rotation: the axis t of the smallest eigenvalue k of the rotational Schur complement
+:math:`K_{rr} - K_{rt}K_{tt}^{-1}K_{tr}`. The single-DOF estimate treats every body as rigid and every other joint and actuator path as rigid: cutting the named joints splits the
 bodies into sides A and B, and with the rigid-body masses :math:`M_A, M_B` (twists about the origin) and the
 twist :math:`s = [u + p\times t;\ t]` of a unit rotation about the axis (:math:`u = -K_{tt}^{-1}K_{tr}t`, the
 translation at p that goes with it),
@@ -134,6 +134,12 @@ def joint_line(structure: Structure, name: str) -> JointLine:
     """The named joint ``name`` of ``structure``: axis, stiffness and single-DOF inertia (module docstring)."""
     names = joint_names(structure, name)
     joints = [j for j in structure.joints if j.name in names]
+    rigid = [j.name for j in joints if j.rigid]
+    if rigid:
+        raise ConfigError(f"structure.joints.{name}: {rigid[:4]} are rigid (an RBE2 between bodies): a rigid element "
+                          "has no stiffness to scale or set to a frequency, and no damping; model the joint's "
+                          "compliance in the deck (e.g. a CBUSH in place of the RBE2, its property named by a "
+                          "connector component of the map)")
     p = np.mean([np.asarray(j.point, float) for j in joints], axis=0)
     k = np.zeros((6, 6))
     for j in joints:

@@ -45,6 +45,9 @@ def _element_energies(plant) -> np.ndarray:
     e.append(total)
     compiled = None if sy.joints is None else sy.joints.coordinates(sy.q_total())
     for k, (o, j) in enumerate(zip(sy.joint_objects, st.joints, strict=True)):
+        if j.rigid:             # a constraint stores no energy
+            e.append(0.0)
+            continue
         x = compiled[k] if o is None else np.r_[mbs.GetObjectOutput(o, out.DisplacementLocal),
                                                 mbs.GetObjectOutput(o, out.Rotation)]
         e.append(0.5 * x @ j.stiffness @ x)

@@ -18,7 +18,7 @@ from activemirror.errors import ConfigError
 from activemirror.exudyn_model.bodies import FlexibleBody, RigidBodyData, skew
 
 __all__ = ["Joint", "Actuators", "Structure", "K_TRANSVERSE_N_PER_M", "K_AXIAL_N_PER_M", "ACTUATOR_FORMULATIONS",
-           "actuator_frame", "linearized_matrices", "held_coordinates",
+           "actuator_frame", "linearized_matrices", "held_coordinates", "rigid_joint_rows",
            "joint_motion", "actuator_motion"]
 
 
@@ -67,6 +67,10 @@ class Joint:
         (RBE3-like; e.g. the grids of a hinge RBE2). Empty: single node.
     patch_weights_a, patch_weights_b : tuple of float
         Weights of the patch nodes (positive, normalised to sum 1); empty: equal weights.
+    constrained : tuple of int
+        Six flags (dx, dy, dz, rx, ry, rz in the joint frame): the relative motions the joint holds rigidly (an
+        RBE2 between two bodies), a generic joint in Exudyn and constraints in the linearization
+        (:func:`rigid_joint_rows`); ``stiffness`` and ``damping`` must then be zero. Empty: a spring-damper.
     """
 
     name: str
@@ -83,10 +87,15 @@ class Joint:
     patch_b: tuple = ()
     patch_weights_a: tuple = ()
     patch_weights_b: tuple = ()
+    constrained: tuple = ()
 
     def __post_init__(self):
         if np.shape(self.stiffness) != (6, 6) or np.shape(self.damping) != (6, 6):
             raise ConfigError(f"joint {self.name!r}: stiffness and damping must be 6 x 6 matrices")
+        if len(self.constrained) and (len(self.constrained) != 6 or not set(self.constrained) <= {0, 1}):
+            raise ConfigError(f"joint {self.name!r}: constrained must be six flags 0 or 1, got {self.constrained}")
+        if self.rigid and (np.any(self.stiffness) or np.any(self.damping)):
+            raise ConfigError(f"joint {self.name!r} is rigid: it has no stiffness or damping to set")
         f = np.asarray(self.frame, float)
         if f.shape != (3, 3) or not np.allclose(f.T @ f, np.eye(3), atol=1e-9):
             raise ConfigError(f"joint {self.name!r}: frame must be a 3 x 3 rotation matrix (orthonormal columns)")
@@ -95,6 +104,11 @@ class Joint:
             if len(w) and (len(w) != len(patch) or min(w) <= 0):
                 raise ConfigError(f"joint {self.name!r}: patch_weights_{side} must be {len(patch)} positive values "
                                   f"(one per patch node), got {list(w)}")
+
+    @property
+    def rigid(self) -> bool:
+        """Whether the joint holds relative motions rigidly (:attr:`constrained`)."""
+        return any(self.constrained)
 
     def with_(self, **changes) -> Joint:
         """Copy with fields replaced."""
@@ -340,6 +354,14 @@ def held_coordinates(structure: Structure, blocks) -> np.ndarray:
     return np.array([blocks[int(b)].start + k for b in structure.ground for k in range(6)], dtype=np.int64)
 
 
+def rigid_joint_rows(structure: Structure, blocks) -> np.ndarray:
+    """(c, n): the relative motions δ that the rigid joints hold (:attr:`Joint.constrained`) per coordinate of
+    :func:`linearized_matrices`; the linearized structure moves in their null space."""
+    n = blocks[-1].stop
+    rows = [joint_motion(structure, j, blocks)[np.flatnonzero(j.constrained)] for j in structure.joints if j.rigid]
+    return np.vstack(rows) if rows else np.zeros((0, n))
+
+
 def linearized_matrices(structure: Structure) -> tuple[np.ndarray, np.ndarray, list[slice]]:
     """Mass and stiffness of the free-floating structure linearised about its reference configuration.
 
@@ -349,7 +371,8 @@ def linearized_matrices(structure: Structure) -> tuple[np.ndarray, np.ndarray, l
     ½ δᵀKδ of the relative motion δ at its point in its frame; each actuator its transverse and axial springs
     between the mirror node and the base point coincident with it (rigidly attached to the base node). The
     frames of the bodies held fixed (:attr:`Structure.ground`) stay coordinates here; eliminate
-    :func:`held_coordinates` for the clamped structure.
+    :func:`held_coordinates` for the clamped structure. Rigid joints add no stiffness: they are the constraints
+    :func:`rigid_joint_rows`.
 
     Returns
     -------
@@ -375,7 +398,8 @@ def linearized_matrices(structure: Structure) -> tuple[np.ndarray, np.ndarray, l
         K[np.ix_(cols, cols)] += dc.T @ k @ dc
 
     for j in structure.joints:
-        add(j.body_a, j.body_b, joint_motion(structure, j, blocks), np.asarray(j.stiffness, float))
+        if not j.rigid:
+            add(j.body_a, j.body_b, joint_motion(structure, j, blocks), np.asarray(j.stiffness, float))
     a = structure.actuators
     for i in range(a.n):
         f = actuator_frame(a.axis[i])

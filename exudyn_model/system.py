@@ -580,6 +580,12 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
                            name=j.name, weights=joint_patch_weights(j, 0))
         mb_ = _rigid_marker(exu, mbs, structure, bodies, j.body_b, (k, 1), j.point, frame, patch=joint_patch(j, 1),
                             name=j.name, weights=joint_patch_weights(j, 1))
+        if j.rigid:     # an RBE2 between bodies: the relative motions it holds, in the joint frame
+            joint_objects.append(mbs.AddObject(ObjectJointGeneric(
+                markerNumbers=[ma, mb_], constrainedAxes=[int(c) for c in j.constrained],
+                rotationMarker0=np.eye(3).tolist(),
+                rotationMarker1=np.eye(3).tolist(), visualization=VObjectJointGeneric(show=False))))
+            continue
         joint_objects.append(add_joint(exu, mbs, ma, mb_, j.stiffness, j.damping))
     _hold_frames(mbs, structure, bodies)
     torque = add_torque(exu, mbs, bodies[structure.bus].node_rigid)

@@ -266,8 +266,14 @@ def segmented_mirror(frames: str = "local") -> SampleDeck:
                       components=components, actuators=_actuator_map(rows, names), clamped=True)
 
 
-def hinged_bodies(frames: str = "local") -> SampleDeck:
+def hinged_bodies(frames: str = "local", hinge: str = "bush") -> SampleDeck:
     """A free-free curved mirror panel on a curved back-plate, hinged to a flat base (see the module docstring).
+
+    ``hinge = "rbe2"``: the hinge is instead two RBE2s (ids 861, 862) from the back-plate's apex end grids to the
+    base grids below them, each leaving the rotation about the hinge line free (CM 12346 in basic; in the local
+    writing those two base grids take the cylindrical CD frame 21, whose z is the hinge line, and CM 12345), and
+    its stiffness is two CBUSHes that resist only that rotation (PBUSH 41, K5) between the next grids along the
+    line; the map's ``hinge`` component names them.
 
     Mirror grids ``1000 + 10 i + j`` on a cylinder of radius 0.6 m (axis along basic y through
     (0, 0, −0.6) m, ±15° by 0.24 m), back-plate grids ``2000 + …`` at radius 0.56 m, base grids ``3000 + …``
@@ -287,7 +293,8 @@ def hinged_bodies(frames: str = "local") -> SampleDeck:
     _materials(w, {1: (1, 0.006), 2: (2, 0.008), 3: (2, 0.012)})
     w.bulk.add_pbush(30, [_K_AXIAL, _K_LATERAL, _K_LATERAL, 0.0, 0.0, 0.0], [], [])
     hinge_k_rot = 40.0  # N·m/rad per bush about the hinge line
-    w.bulk.add_pbush(40, [2.0e7, 2.0e7, 2.0e7, 0.0, hinge_k_rot, 0.0], [], [])
+    if hinge == "bush":
+        w.bulk.add_pbush(40, [2.0e7, 2.0e7, 2.0e7, 0.0, hinge_k_rot, 0.0], [], [])
     theta = np.radians(np.linspace(-half_angle, half_angle, n))
     y = np.linspace(-length / 2, length / 2, n)
 
@@ -310,8 +317,20 @@ def hinged_bodies(frames: str = "local") -> SampleDeck:
         w.cbush(800 + a, 30, b, m, v_basic=(0.0, 1.0, 0.0))
         w.relative_displacement(2, sp_id, m, b, radial[i], spoint_first=a % 2 == 1, mirror_first=a % 3 != 0)
         rows.append((sp_id, m, b, tuple(radial[i]), 0))
-    for a, j in enumerate((0, n - 1), start=1):
-        w.cbush(850 + a, 40, body[2, j], base[2, j])
+    if hinge not in ("bush", "rbe2"):
+        raise ConfigError(f"hinge={hinge!r}: use 'bush' or 'rbe2'")
+    if hinge == "bush":
+        for a, j in enumerate((0, n - 1), start=1):
+            w.cbush(850 + a, 40, body[2, j], base[2, j])
+    else:
+        w.bulk.add_pbush(41, [0.0, 0.0, 0.0, 0.0, hinge_k_rot, 0.0], [], [])
+        for a, j in enumerate((1, n - 2), start=1):
+            w.cbush(850 + a, 41, body[2, j], base[2, j])
+        for a, j in enumerate((0, n - 1), start=1):
+            if w.local:          # the hinge line is the z axis of frame 21 at these grids
+                w.bulk.nodes[base[2, j]].cd = 21
+                w.cd[base[2, j]] = 21
+            w.bulk.add_rbe2(860 + a, body[2, j], "12345" if w.local else "12346", [base[2, j]])
     w.bulk.add_param("AUTOSPC", ["Y", 1.0e-8, 3])
     w.bulk.add_eigrl(10, nd=30)
     components = "\n".join([
@@ -322,7 +341,7 @@ def hinged_bodies(frames: str = "local") -> SampleDeck:
         "  backplate: {pids: [2]}",
         "  base:      {grids: [[3000, 3044]]}",
         "  actuators: {pids: [30], connector: true}",
-        "  hinge:     {pids: [40], connector: true}",
+        f"  hinge:     {{pids: [{40 if hinge == 'bush' else 41}], connector: true}}",
     ]) + "\n"
     return SampleDeck(name="hinged-bodies", frames=frames,
                       deck=w.text("hinged bodies, free-free", ["MPC = 2", "METHOD = 10"]),

@@ -5,10 +5,16 @@ each) in basic and in CP/CD frames, and the clamped segmented mirror in CP/CD fr
 :func:`activemirror.fem_import.importer.import_deck` (MYSTRAN A-set with SPOINTs as MPC-independent DOFs, SOL 101).
 References: K̄⁻¹ = U K⁺ Uᵀ from scipy on the folder's A-set K and M (mean axes for the free model, a plain
 solve for the clamped one) and MYSTRAN's SOL 101 influence functions; the deck's hinge stiffness and the
-single-DOF formula f = √(k/J)/2π; the modal engine on the same folder for a closed-loop step.
+single-DOF formula f = √(k/J)/2π; the modal engine on the same folder for a closed-loop step. The hinged bodies
+with an RBE2 hinge (``hinged_bodies(hinge="rbe2")``: two RBE2s leaving the rotation about the hinge line free, CM
+12346 in basic, 12345 in the cylindrical CD frame whose z is the line, and two CBUSHes resisting only that
+rotation): the same statics and modes with the RBE2s as rigid joints. The clamped segmented mirror's eigen-analysis
+against the structure's own matrices and the import step's modes.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -18,14 +24,20 @@ from activemirror.errors import ConfigError
 from activemirror.exudyn_model.from_map import structure_from_model
 from activemirror.exudyn_model.interface import actuator_pair_loads
 from activemirror.exudyn_model.joints import joint_line
-from activemirror.exudyn_model.plant import ExudynPlant, damped_modes, linearized_damping, linearized_system
+from activemirror.exudyn_model.plant import (
+    ExudynPlant,
+    damped_modes,
+    linearized_damping,
+    linearized_system,
+    massive_basis,
+)
 from activemirror.exudyn_model.settings import SolverSettings
-from activemirror.exudyn_model.structure import held_coordinates, linearized_matrices
+from activemirror.exudyn_model.structure import held_coordinates, linearized_matrices, rigid_joint_rows
 from activemirror.fem_import.importer import import_deck
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.linalg import constrained_static
 from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices, rigid_body_modes
-from activemirror.fem_import.sample_decks import sample_deck, write_sample
+from activemirror.fem_import.sample_decks import hinged_bodies, sample_deck, write_sample
 from activemirror.studies.setup.config import study_from_dict
 from activemirror.studies.setup.hinges import JointChange
 from activemirror.studies.setup.plants import structure_change_of
@@ -172,3 +184,92 @@ def test_joint_keys_that_do_not_apply_are_errors(folders):
         cfg = study_from_dict({"plant": "exudyn", "structure": structure})
         with pytest.raises(ConfigError, match=r"petal hinges are the reference model's; .*\(structure.joints.NAME\)"):
             structure_change_of(cfg.structure, folder)
+
+
+def test_clamped_eigen_analysis_meets_the_import_steps_modes(folders):
+    fe, mats = _model(folders[("segmented-mirror", "local")])
+    st = structure_from_model(fe, mats, cutoff_hz=CUTOFF_HZ)
+    plant = ExudynPlant(st, SolverSettings(step_s=1 / 8000, newton_tolerance=None))
+    # the structure's own linearization (numpy, held frames eliminated, massless directions condensed)
+    m, k, blocks = linearized_matrices(st)
+    free = np.setdiff1d(np.arange(k.shape[0]), held_coordinates(st, blocks))
+    mf, kf = m[np.ix_(free, free)], k[np.ix_(free, free)]
+    t = massive_basis(mf, kf)
+    f_st = np.sqrt(np.abs(sla.eigh(t.T @ kf @ t, t.T @ mf @ t, eigvals_only=True))) / (2 * np.pi)
+    f_fe = fe.modes.frequencies_hz           # scipy shift-invert on the A-set (the import step)
+    # Rayleigh-Ritz: the Craig-Bampton bodies bound the A-set's frequencies from above
+    assert np.all(f_st[:20] >= f_fe[:20] * (1 - 1e-9))
+    assert np.max(np.abs(f_st[:9] / f_fe[:9] - 1)) < 3e-4        # the nine actuator-band modes
+    assert np.max(np.abs(f_st[:20] / f_fe[:20] - 1)) < 1e-2       # first 20 within 1 %
+    for method in ("dense", "lanczos"):
+        f, vec = plant.eigenfrequencies_hz(30, method=method)
+        assert vec.shape[1] == 30
+        # no rigid-body or spurious roots: the segments' frames rotate about their normals with neither mass
+        # nor stiffness in the FFRF coordinates, which a plain projection leaves as a singular pencil
+        assert f[0] > 30.0
+        # Exudyn's numerical Jacobians against the structure's own matrices: the nine modes below the 500 Hz
+        # band (a triple root at 56 Hz among them) to 2e-6, the rest (up to 1.2 kHz) to 1e-3
+        err = np.abs(f / f_st[:30] - 1)
+        assert err[:9].max() < 2e-6 and err.max() < 1e-3
+
+
+# ------------------------------------------------------------------- RBE2s between bodies: rigid joints
+RBE2_FRAMES = ("basic", "local")
+
+
+@pytest.fixture(scope="module")
+def rbe2_models(tmp_path_factory):
+    """``{frames: (FEModel, FEMatrices, Structure)}`` of the hinged bodies with the RBE2 hinge."""
+    root = tmp_path_factory.mktemp("rbe2_joints")
+    out = {}
+    for frames in RBE2_FRAMES:
+        deck, comps = write_sample(hinged_bodies(frames, hinge="rbe2"), root / f"{frames}-src")
+        import_deck(deck, out_dir=root / frames, components=comps, cutoff_hz=3000.0)
+        fe, mats = _model(root / frames)
+        out[frames] = (fe, mats, structure_from_model(fe, mats, cutoff_hz=CUTOFF_HZ))
+    return out
+
+
+def _constrained_flexibility(st):
+    """Actuator flexibility of the structure's linearization in the null space of its rigid joints."""
+    m, k, blocks = linearized_matrices(st)
+    n = sla.null_space(rigid_joint_rows(st, blocks))
+    f = n.T @ actuator_pair_loads(st, blocks)
+    return f.T @ np.linalg.pinv(n.T @ k @ n, rcond=1e-13) @ f
+
+
+@pytest.mark.parametrize("frames", RBE2_FRAMES)
+def test_rbe2_joints_give_the_a_set_statics(rbe2_models, frames):
+    fe, mats, st = rbe2_models[frames]
+    rigid = [j for j in st.joints if j.rigid]
+    assert [j.name for j in rigid] == ["rbe2_861", "rbe2_862"]
+    # the independent grid's drilling rotation (no stiffness on either side: dropped from the set) is not held
+    assert all(sum(j.constrained) == 5 for j in rigid)
+    ref = _scipy_flexibility(fe, mats)
+    assert rel(fe.actuator_flexibility(), ref) < 1e-6              # MYSTRAN SOL 101 (float32 OP2) agrees
+    assert rel(_constrained_flexibility(st), ref) < 1e-9       # bodies + joints + constraints = the A-set's K
+    plant = ExudynPlant(st, SolverSettings(step_s=1 / 8000, newton_tolerance=None))
+    assert rel(_exudyn_flexibility(plant), ref) < 1e-6             # Exudyn's generic joints, numerical Jacobians
+
+
+def test_rbe2_frames_agree_and_modes_meet_the_import_step(rbe2_models):
+    flex = [_constrained_flexibility(rbe2_models[f][2]) for f in RBE2_FRAMES]
+    assert rel(flex[1], flex[0]) < 1e-9
+    fe, _, st = rbe2_models["local"]
+    f, _ = ExudynPlant(st, SolverSettings(step_s=1 / 8000, newton_tolerance=None)).eigenfrequencies_hz(30)
+    f_fe = fe.modes.frequencies_hz           # scipy shift-invert on the A-set (the import step)
+    assert np.all(f[:6] < 0.01) and f[6] > 1.0
+    assert f[6] == pytest.approx(f_fe[6], rel=1e-4)                # the hinge mode, held by the two K5 bushes
+    assert np.max(np.abs(f[6:26] / f_fe[6:26] - 1)) < 1e-2        # first 20 elastic modes within 1 %
+
+
+def test_rigid_joints_have_no_what_if_and_bad_rbe2s_are_named(rbe2_models):
+    fe, mats, st = rbe2_models["basic"]
+    with pytest.raises(ConfigError, match=r"structure.joints.rbe2_861: \['rbe2_861'\] are rigid .* CBUSH"):
+        JointChange("rbe2_861", stiffness_scale=2.0)(st)
+    assert JointChange("hinge", stiffness_scale=2.0)(st).joints     # the bushes keep their what-if
+    # an RBE2 from a back-plate grid to a base grid and a mirror grid: dependents in two bodies
+    bad = np.vstack([mats.rigid_elements, [[999, 2022, 123456, 3022], [999, 2022, 123456, 1022]]])
+    with pytest.raises(ConfigError, match=r"RBE2 999: its independent grid 2022 is in component 'backplate' and its "
+                                          r"dependent grids in \['mirror', 'base'\].*one RBE2 per body"):
+        structure_from_model(fe, dataclasses.replace(mats, rigid_elements=bad), cutoff_hz=CUTOFF_HZ)
