@@ -259,8 +259,8 @@ def test_rbe2_frames_agree_and_modes_meet_the_import_step(rbe2_models):
     f, _ = ExudynPlant(st, SolverSettings(step_s=1 / 8000, newton_tolerance=None)).eigenfrequencies_hz(30)
     f_fe = fe.modes.frequencies_hz           # scipy shift-invert on the A-set (the import step)
     assert np.all(f[:6] < 0.01) and f[6] > 1.0
-    assert f[6] == pytest.approx(f_fe[6], rel=1e-4)                # the hinge mode, held by the two K5 bushes
-    assert np.max(np.abs(f[6:26] / f_fe[6:26] - 1)) < 1e-2        # first 20 elastic modes within 1 %
+    assert f[6] == pytest.approx(f_fe[6], rel=1e-6)                # the hinge mode, held by the two K5 bushes
+    assert np.max(np.abs(f[6:26] / f_fe[6:26] - 1)) < 5e-3        # first 20 elastic modes within 0.5 %
 
 
 def test_rigid_joints_have_no_what_if_and_bad_rbe2s_are_named(rbe2_models):
