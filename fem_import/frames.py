@@ -16,7 +16,7 @@ import numpy as np
 
 from activemirror.errors import NastranImportError
 
-__all__ = ["frame_rotation", "frame_coordinates", "coord_rotation", "below_spherical_equator"]
+__all__ = ["frame_rotation", "frame_coordinates", "coord_rotation", "below_spherical_equator", "mystran_cd_defects"]
 
 logger = logging.getLogger(__name__)
 
@@ -100,4 +100,50 @@ def below_spherical_equator(bulk) -> list[int]:
         logger.warning("grids %s have a spherical CD frame and lie below its xy plane (theta > 90 deg): MYSTRAN 18 "
                        "writes their results in another basis than Nastran's; give them a frame with them above it",
                        out[:10])
+    return out
+
+
+def _flip(c: np.ndarray) -> np.ndarray:
+    """The CONM2 card's inertia matrix (I11, +I21, …) to the mass-matrix block (−I21 off the diagonal), and back."""
+    return 2.0 * np.diag(np.diag(c)) - c
+
+
+def mystran_cd_defects(bulk, ids: np.ndarray, rot: np.ndarray, tol: float = 1e-12) -> list[str]:
+    """Warn about the CD-frame combinations MYSTRAN 18 gets wrong (``docs/design/mystran.md``, "CD frames").
+
+    * A CONM2 (CID = 0) with inertia at a grid whose CD rotation T is not a signed permutation of the axes:
+      MYSTRAN rotates the card's matrix (I11, +I21, …) instead of the inertia tensor, so its mass block is
+      flip(Tᵀ C T) rather than Tᵀ flip(C) T.
+    * An RBE3 whose reference grid and weighted grids do not all have the same CD rotation: MYSTRAN spreads
+      the reference grid's mass as if the grids' components were parallel.
+
+    ``ids``, ``rot``: grid ids and CD rotations as :func:`activemirror.fem_import.solve.grid_frames` gives them.
+    Returns the warning lines (one per element), each also logged.
+    """
+    index = {int(g): k for k, g in enumerate(ids)}
+    out = []
+    for eid, mass in sorted(bulk.masses.items()):
+        if mass.type != "CONM2" or mass.nid not in index or (mass.cid or 0) != 0:
+            continue
+        t = rot[index[mass.nid]]
+        i11, i21, i22, i31, i32, i33 = (float(v) for v in mass.I)
+        card = np.array([[i11, i21, i31], [i21, i22, i32], [i31, i32, i33]])
+        scale = float(np.abs(card).max())
+        wrong = float(np.abs(_flip(t.T @ card @ t) - t.T @ _flip(card) @ t).max())
+        if scale > 0.0 and wrong > tol * scale:
+            out.append(f"CONM2 {eid} at grid {mass.nid} (CD {bulk.nodes[mass.nid].cd}): MYSTRAN 18 turns its inertia "
+                       f"into the grid's CD frame with the products of inertia wrongly signed (off by {wrong:.3g} "
+                       "kg*m^2); give the grid CD = 0 or a frame whose axes are the basic axes up to order and sign")
+    for eid, rbe in sorted(bulk.rigid_elements.items()):
+        if rbe.type != "RBE3" or rbe.refgrid not in index:
+            continue
+        grids = sorted({int(g) for group in rbe.Gijs for g in group})
+        t0 = rot[index[rbe.refgrid]]
+        odd = [g for g in grids if g in index and np.abs(rot[index[g]] - t0).max() > tol]
+        if odd:
+            out.append(f"RBE3 {eid}: its grids {odd[:10]} have another CD rotation than its reference grid "
+                       f"{rbe.refgrid}; MYSTRAN 18 then spreads the reference grid's mass wrongly: give the "
+                       "reference grid and its weighted grids one rectangular CD frame (or CD = 0)")
+    for line in out:
+        logger.warning("%s", line)
     return out

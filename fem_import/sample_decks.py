@@ -480,10 +480,14 @@ def truss_mirror(frames: str = "local") -> SampleDeck:
 
 def _celas_pair(w: _Writer, eid0: int, ga: int, gb: int, stiffness: tuple[float, ...]) -> None:
     """Six CELAS2 between coincident grids ``ga``, ``gb`` (one CD frame): ``stiffness`` [N/m, N·m/rad] along the
-    basic axes x, y, z and about them, each on the grids' CD component nearest that axis."""
+    basic axes x, y, z and about them, each on the grids' CD component along that axis. A CELAS2 component is
+    one of the grids' CD directions, so the CD axes must be the basic ones up to order and sign."""
     t = w.rotation(ga)
     if np.abs(t - w.rotation(gb)).max() > 1e-12:
         raise ConfigError(f"CELAS2 pair {ga}-{gb}: the grids must share their CD frame")
+    if np.abs(np.abs(t).max(axis=0) - 1.0).max() > 1e-12:
+        raise ConfigError(f"CELAS2 pair {ga}-{gb}: the grids' CD axes are not the basic axes up to order and "
+                          "sign, so no CELAS2 component lies along a basic axis; use a CBUSH with CID = 0")
     for i, k in enumerate(stiffness):
         c = 1 + int(np.argmax(np.abs(t.T @ np.eye(3)[i % 3]))) + 3 * (i // 3)
         w.bulk.add_celas2(eid0 + i, k, [ga, gb], c1=c, c2=c)
@@ -500,8 +504,10 @@ def free_spacecraft(frames: str = "local") -> SampleDeck:
     from back-plate to mirror (largest component negative; SPOINTs ``900001…``, dependent or independent in
     their MPCs), held by three bipods of CRODs from the bus bottom to apex grids ``6001…6003``, each an RBE2
     spider to the back-plate. Local frames: bus CP cylindrical (41), wing CP rotated about z (42), mirror and
-    back-plate CP spherical (43) and CD along the mirror (44), instrument CP spherical (43). The bus, wing and
-    instrument grids keep CD = 0: with CD frames there MYSTRAN's solution differs from the basic writing's.
+    back-plate CP spherical (43) and CD along the mirror (44), instrument CP spherical (43); bus, wing and
+    instrument CD rotated 90° about z (45). MYSTRAN 18 gets a CONM2's inertia wrong at a grid whose CD axes are
+    not the basic ones up to order and sign, and an RBE3 whose grids' CD frames differ from its reference
+    grid's (docs/design/mystran.md, "CD frames"), so the instrument shares the bus's CD frame.
     """
     w = _Writer(frames)
     w.frame(41, "C", np.eye(3), (0.02, -0.01, 0.0))
@@ -509,6 +515,7 @@ def free_spacecraft(frames: str = "local") -> SampleDeck:
     tilt = _rot("x", 190.0)  # columns: mirror u, v and the normal from back-plate to mirror (0, 0.17, -0.98)
     w.frame(43, "S", _rot("y", 70.0), (0.0, 0.05, -0.6))
     w.frame(44, "R", tilt, (0.0, 0.0, -0.33))
+    w.frame(45, "R", _rot("z", 90.0), (0.05, -0.02, 0.1))
     _materials(w, {11: (1, 0.005), 12: (2, 0.008), 5: (2, 0.003)})
     w.bulk.add_pshell(1, mid1=2, t=0.002, mid2=2, twelveIt3=40.0, mid3=2, tst=5.0, nsm=1.5)
     w.bulk.add_pbush(30, [_K_AXIAL, _K_LATERAL, _K_LATERAL, 0.0, 0.0, 0.0], [], [])
@@ -519,7 +526,7 @@ def free_spacecraft(frames: str = "local") -> SampleDeck:
             for k in range(3):
                 if (i, j, k) != (1, 1, 1):
                     bus[i, j, k] = 100 + 9 * i + 3 * j + k
-                    w.grid(bus[i, j, k], (-0.3 + 0.3 * i, -0.3 + 0.3 * j, -0.2 + 0.2 * k), cp=41, cd=0)
+                    w.grid(bus[i, j, k], (-0.3 + 0.3 * i, -0.3 + 0.3 * j, -0.2 + 0.2 * k), cp=41, cd=45)
     eid = 1
     for axis in range(3):
         for side in (0, 2):
@@ -532,7 +539,7 @@ def free_spacecraft(frames: str = "local") -> SampleDeck:
                     w.bulk.add_cquad4(eid, 1, [at(0, 0), at(1, 0), at(1, 1), at(0, 1)])
                     eid += 1
     # instrument on an RBE3 to the top face's corners
-    w.grid(7001, (0.05, 0.0, 0.45), cp=43, cd=0)
+    w.grid(7001, (0.05, 0.0, 0.45), cp=43, cd=45)
     w.bulk.add_conm2(7101, 7001, 8.0, cid=0, I=[0.06, 0.0, 0.05, 0.0, 0.0, 0.04])
     corners = [bus[i, j, 2] for i in (0, 2) for j in (0, 2)]
     w.bulk.add_rbe3(7201, 7001, "123456", [1.0], ["123"], [corners])
@@ -565,7 +572,7 @@ def free_spacecraft(frames: str = "local") -> SampleDeck:
     for i in range(3):
         for j in range(4):
             wing[i, j] = 5000 + 10 * i + j
-            w.grid(wing[i, j], (-0.3 + 0.3 * i, 0.3 + 0.2 * j, 0.0), cp=42, cd=0)
+            w.grid(wing[i, j], (-0.3 + 0.3 * i, 0.3 + 0.2 * j, 0.0), cp=42, cd=45)
     for i in range(2):
         for j in range(3):
             w.bulk.add_cquad4(5100 + 10 * i + j, 5, [wing[i, j], wing[i + 1, j], wing[i + 1, j + 1], wing[i, j + 1]])

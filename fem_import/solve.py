@@ -28,7 +28,7 @@ from activemirror.fem_import.actuators import (
     spoint_shapes_from_grids,
 )
 from activemirror.fem_import.deck import deck_text
-from activemirror.fem_import.frames import below_spherical_equator, coord_rotation
+from activemirror.fem_import.frames import below_spherical_equator, coord_rotation, mystran_cd_defects
 from activemirror.fem_import.model import ElementBlock, FEModel, Influence, MassProperties, Modes
 from activemirror.fem_import.mystran import check_conditioning, mystran_identity, run_mystran
 from activemirror.fem_import.op2 import read_op2_gpwg, read_op2_modes, read_op2_static
@@ -124,6 +124,7 @@ def grid_frames(bulk) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for k, nid in enumerate(ids):
         rot[k] = _cd_rotation(bulk, bulk.nodes[nid], xyz[k])
     below_spherical_equator(bulk)  # warns: MYSTRAN's results there are in another basis
+    mystran_cd_defects(bulk, ids, rot)  # warns: CONM2 inertia and RBE3 at CD frames MYSTRAN gets wrong
     return ids, xyz, rot
 
 

@@ -1,0 +1,153 @@
+"""CD-frame combinations MYSTRAN 18 gets wrong, on decks of two to nine grids, each written in basic and in
+CD frames (:func:`activemirror.fem_import.frames.mystran_cd_defects` names them).
+
+The reference is the same model written in basic frames: the A-set K and M of the CD-frame writing, rotated to
+basic with each grid's T (K_basic = T K_cd Tᵀ), must equal the basic writing's. Nastran's CONM2 (CID = 0) gives
+its inertia in basic, the mass-matrix block carrying −I21, −I31, −I32 off the diagonal; an RBE3 whose weighted
+components are all three translations is the same constraint in any CD frames.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from activemirror.fem_import.frames import mystran_cd_defects
+from activemirror.fem_import.reduction.linalg import generalized_eigh
+from activemirror.fem_import.reduction.nastran import a_set_matrices, read_deck
+from activemirror.fem_import.sample_decks import FRAMES as SAMPLE_FRAMES
+from activemirror.fem_import.sample_decks import _rot, _Writer, sample_deck, write_sample
+from activemirror.fem_import.solve import grid_frames, read_bulk
+
+#: A general rotation (no axis kept) and a 90° turn about z (a signed permutation of the axes).
+FRAMES = {"general": ("R", _rot("x", 25.0) @ _rot("y", -40.0) @ _rot("z", 70.0), (0.1, 0.2, 0.3)),
+          "z90": ("R", _rot("z", 90.0), (0.0, 0.0, 0.0))}
+#: The CONM2 card's I11, I21, I22, I31, I32, I33 [kg·m²].
+INERTIA = [0.06, 0.01, 0.05, -0.02, 0.003, 0.04]
+K_BUSH = [1.1e3, 2.3e3, 3.7e3, 41.0, 53.0, 67.0]
+
+
+def _conm2(frames: str, frame: str) -> _Writer:
+    """A CONM2 with inertia on grid 2 (CD 45 in the local writing), held by a CBUSH (basic axes) to grid 1."""
+    w = _Writer(frames)
+    w.frame(45, *FRAMES[frame])
+    w.bulk.add_pbush(9, K_BUSH, [], [])
+    w.grid(1, (0.0, 0.0, 0.0))
+    w.grid(2, (0.5, 0.2, 0.4), cd=45)
+    w.cbush(11, 9, 1, 2)
+    w.bulk.add_conm2(21, 2, 8.0, cid=0, I=INERTIA)
+    w.bulk.add_spc1(1, "123456", [1])
+    return w
+
+
+def _rbe3(frames: str, frame: str, ref_cd: int) -> _Writer:
+    """An 8 kg mass (isotropic inertia) on an RBE3 reference grid 5 over four grids, each on a CBUSH to ground."""
+    w = _Writer(frames)
+    w.frame(45, *FRAMES[frame])
+    w.bulk.add_pbush(9, K_BUSH, [], [])
+    for a, (x, y) in enumerate([(0.3, 0.3), (0.7, 0.35), (0.72, 0.8), (0.28, 0.75)], start=1):
+        w.grid(a, (x, y, 0.2), cd=45)
+        w.grid(10 + a, (x, y, 0.0))
+        w.cbush(20 + a, 9, 10 + a, a)
+    w.bulk.add_spc1(1, "123456", [11, 12, 13, 14])
+    w.grid(5, (0.5, 0.55, 0.45), cd=ref_cd)
+    w.bulk.add_conm2(21, 5, 8.0, cid=0, I=[0.06, 0.0, 0.06, 0.0, 0.0, 0.06])
+    w.bulk.add_rbe3(31, 5, "123456", [1.0, 2.0], ["123", "123"], [[1, 3], [2, 4]])
+    return w
+
+
+def _solve(w: _Writer, tmp_path, name: str):
+    """A-set K, M rotated to basic, and the warnings of :func:`mystran_cd_defects` for the written deck."""
+    deck = tmp_path / f"{name}.bdf"
+    deck.write_text(w.text(name, ["SPC = 1"]))
+    bulk, extra = read_deck(deck)
+    fe = a_set_matrices(bulk, case_control=["SPC = 1"], extra_bulk=extra, name=name)
+    t = np.zeros((fe.dofs.shape[0],) * 2)
+    for gid in np.unique(fe.dofs[:, 0]):
+        idx = np.flatnonzero(fe.dofs[:, 0] == gid)
+        assert idx.size == 6
+        t[np.ix_(idx[:3], idx[:3])] = t[np.ix_(idx[3:], idx[3:])] = w.rotation(int(gid))
+    k, m = fe.stiffness.toarray(), fe.mass.toarray()
+    ids, _, rot = grid_frames(read_bulk(deck))
+    return t @ k @ t.T, t @ m @ t.T, mystran_cd_defects(read_bulk(deck), ids, rot)
+
+
+def _flip(c):
+    return 2.0 * np.diag(np.diag(c)) - c
+
+
+@pytest.mark.mystran
+def test_conm2_inertia_at_a_rotated_cd_grid(tmp_path, mystran_exe):
+    k_b, m_b, warn_b = _solve(_conm2("basic", "general"), tmp_path, "conm2-basic")
+    i11, i21, i22, i31, i32, i33 = INERTIA
+    card = np.array([[i11, i21, i31], [i21, i22, i32], [i31, i32, i33]])
+    assert np.abs(m_b[3:, 3:] - _flip(card)).max() < 1e-12  # Nastran's sign convention, in basic
+    assert warn_b == []
+    w = _conm2("local", "general")
+    k_l, m_l, warn_l = _solve(w, tmp_path, "conm2-general")
+    assert np.abs(k_l - k_b).max() < 1e-9 * np.abs(k_b).max()  # the CBUSH is right in any CD frame
+    t = w.rotation(2)
+    # MYSTRAN's block in the CD frame is flip(Tᵀ C T), not Tᵀ flip(C) T: rotated back it misses the basic one
+    assert np.abs(t.T @ m_l[3:, 3:] @ t - _flip(t.T @ card @ t)).max() < 1e-9 * np.abs(card).max()
+    assert np.abs(m_l[3:, 3:] - m_b[3:, 3:]).max() > 1e-3
+    assert len(warn_l) == 1 and warn_l[0].startswith("CONM2 21 at grid 2 (CD 45)")
+    # a 90° turn about z permutes the axes: the signs come out right, and no warning
+    k_z, m_z, warn_z = _solve(_conm2("local", "z90"), tmp_path, "conm2-z90")
+    assert np.abs(m_z - m_b).max() < 1e-9 * np.abs(m_b).max() and np.abs(k_z - k_b).max() < 1e-9 * np.abs(k_b).max()
+    assert warn_z == []
+
+
+@pytest.mark.mystran
+def test_rbe3_reference_grid_in_another_cd_frame(tmp_path, mystran_exe):
+    k_b, m_b, warn_b = _solve(_rbe3("basic", "general", 0), tmp_path, "rbe3-basic")
+    assert warn_b == []
+    # reference grid in basic, weighted grids turned 90° about z: the mass is spread wrongly
+    k_x, m_x, warn_x = _solve(_rbe3("local", "z90", 0), tmp_path, "rbe3-mixed")
+    assert np.abs(k_x - k_b).max() < 1e-9 * np.abs(k_b).max()
+    assert np.abs(m_x - m_b).max() > 0.1 * np.abs(m_b).max()
+    assert len(warn_x) == 1 and warn_x[0].startswith("RBE3 31: its grids [1, 2, 3, 4]")
+    # all five grids in one rectangular frame (a general rotation): the same model as in basic, no warning
+    k_l, m_l, warn_l = _solve(_rbe3("local", "general", 45), tmp_path, "rbe3-one-frame")
+    assert np.abs(k_l - k_b).max() < 1e-9 * np.abs(k_b).max()
+    assert np.abs(m_l - m_b).max() < 1e-9 * np.abs(m_b).max()
+    assert warn_l == []
+
+
+def _free_a_set_frequencies(deck) -> np.ndarray:
+    """Free-free frequencies [Hz] of a deck's MYSTRAN A-set (dense, massless DOFs condensed statically)."""
+    bulk, extra = read_deck(deck)
+    fe = a_set_matrices(bulk, case_control=["MPC = 2"], extra_bulk=extra, name=deck.stem).without_null_dofs()
+    lam = generalized_eigh(fe.stiffness.toarray(), fe.mass.toarray())[0]
+    return np.sqrt(np.abs(lam)) / (2.0 * np.pi)
+
+
+@pytest.fixture(scope="module")
+def spacecraft(tmp_path_factory):
+    root = tmp_path_factory.mktemp("spacecraft")
+    return {f: write_sample(sample_deck("free-spacecraft", f), root / f)[0] for f in SAMPLE_FRAMES}
+
+
+def test_spacecraft_frames_are_clear_of_the_defects(spacecraft):
+    """The shipped writing has bus, wing and instrument in CD frames and none of the defective combinations;
+    the instrument grid in the cylindrical bus CP frame as its CD frame has both (its CONM2 and its RBE3)."""
+    for frames in SAMPLE_FRAMES:
+        bulk = read_bulk(spacecraft[frames])
+        assert mystran_cd_defects(bulk, *grid_frames(bulk)[::2]) == []
+    bulk = read_bulk(spacecraft["local"])
+    assert {bulk.nodes[g].cd for g in (100, 5000, 7001)} == {45}
+    bulk.nodes[7001].cd = 41
+    ids, _, rot = grid_frames(bulk)
+    lines = mystran_cd_defects(bulk, ids, rot)
+    assert [line.split(":")[0] for line in lines] == ["CONM2 7101 at grid 7001 (CD 41)", "RBE3 7201"]
+
+
+@pytest.mark.mystran
+def test_spacecraft_modes_agree_between_basic_and_cd_frames(spacecraft, mystran_exe):
+    """The free spacecraft in basic and with bus, wing and instrument in a CD frame turned 90° about z: the same
+    A-set frequencies to 1e-9 (the basic writing is the reference) in the import's default band, below 1 kHz."""
+    f_b, f_l = (_free_a_set_frequencies(spacecraft[f]) for f in SAMPLE_FRAMES)
+    # (AUTOSPC leaves the two writings different numbers of massless drilling rotations: infinite frequencies)
+    assert f_b[6] > 1.0 > max(f_b[5], f_l[5])  # six rigid-body modes at round-off
+    band = slice(6, int(np.searchsorted(f_b, 1000.0)))
+    assert band.stop - band.start == 35
+    assert np.abs(f_l[band] / f_b[band] - 1.0).max() < 1e-9
