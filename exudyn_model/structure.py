@@ -108,7 +108,7 @@ class Joint:
     @property
     def rigid(self) -> bool:
         """Whether the joint holds relative motions rigidly (:attr:`constrained`)."""
-        return any(self.constrained)
+        return any(getattr(self, "constrained", ()))
 
     def with_(self, **changes) -> Joint:
         """Copy with fields replaced."""
