@@ -8,7 +8,8 @@ the MYSTRAN spelling of what it accepts:
 * one SPOINT per entry (MYSTRAN fails on an SPOINT entry with a continuation);
 * PBUSH continuation keywords (``B``, ``GE``, ``RCV``) stand in field 3;
 * no grounded CELAS, no CONM2 offset in two or more axes
-  (its rotational coupling has the wrong sign), MITC4+ quads only on homogeneous PSHELLs (they ignore ``12I/T**3``).
+  (its rotational coupling has the wrong sign), MITC4+ quads only on homogeneous PSHELLs (they ignore ``12I/T**3``);
+* a CONM2's inertia at a CD-frame grid written for MYSTRAN's transform; an offset one there refused (mystran.md).
 
 Cards that only other Nastran solutions use are left out of the written deck with a warning, so a user's NX or
 MSC deck runs unedited: thermal materials (``MAT4``, ``MAT5``, :data:`IGNORED_CARDS`) and the output-only
@@ -26,8 +27,11 @@ import logging
 import re
 from collections.abc import Sequence
 
+import numpy as np
+
 from activemirror.errors import UnsupportedCardError
 from activemirror.fem_import._pynastran import print_card_16, print_float_8
+from activemirror.fem_import.frames import conm2_cd_rotation, mystran_conm2_inertia
 
 __all__ = ["SUPPORTED_CARDS", "UNSUPPORTED_ALTERNATIVES", "IGNORED_CARDS", "IGNORED_PARAMS", "deck_text",
            "check_supported"]
@@ -107,6 +111,12 @@ def check_supported(bulk) -> None:
             if mass.cid not in (0, None) and mass.cid < 0:
                 raise UnsupportedCardError(f"CONM2 {eid} has CID={mass.cid}; MYSTRAN needs CID >= 0")
             offsets = sum(abs(float(x)) > 0.0 for x in mass.X)
+            t = conm2_cd_rotation(bulk, mass) if offsets else None
+            if t is not None and np.abs(np.abs(t).max(axis=0) - 1.0).max() > 1e-12:
+                raise UnsupportedCardError(
+                    f"CONM2 {eid} has an offset {list(mass.X)} at grid {mass.nid}, whose CD frame "
+                    f"{bulk.nodes[mass.nid].cd} turns it into an offset in several axes; MYSTRAN 18 gets the mass "
+                    "matrix wrong: put the mass on a grid at its centre of mass and tie it with an RBE2")
             if offsets >= 2:
                 raise UnsupportedCardError(
                     f"CONM2 {eid} has an offset in {offsets} axes {list(mass.X)}; MYSTRAN 18 gets the rotational coupling "
@@ -192,6 +202,7 @@ def _bulk_text(bulk) -> str:
     :data:`IGNORED_PARAMS` left out."""
     spoints = set(bulk.spoints)
     restore = _set_spoint_components(bulk, spoints, _SPOINT_COMPONENT)
+    inertia = _conm2_inertia_for_mystran(bulk)
     saved = bulk.spoints, bulk.nodes, bulk.thermal_materials, bulk.params
     try:
         grids = [node.write_card(size=16, is_double=False) for _, node in sorted(bulk.nodes.items())]
@@ -211,6 +222,8 @@ def _bulk_text(bulk) -> str:
     finally:
         bulk.spoints, bulk.nodes, bulk.thermal_materials, bulk.params = saved
         restore()
+        for mass, card_inertia in inertia:
+            mass.I = card_inertia
     body = [line for line in text.splitlines() if not line.startswith("$pyNastran")]
     return "".join(grids) + "\n".join(body)
 
@@ -250,6 +263,26 @@ def _all_cards(bulk):
                 continue
             yield from (value if isinstance(value, list) else [value])
     yield from bulk.suport
+
+
+def _conm2_inertia_for_mystran(bulk) -> list[tuple[object, list[float]]]:
+    """Set each CONM2's inertia (CID = 0, at a grid with a CD frame) to what MYSTRAN's transform turns into the
+    right tensor (:func:`activemirror.fem_import.frames.mystran_conm2_inertia`); returns (card, inertia as read)
+    to restore."""
+    changed = []
+    for eid, mass in sorted(bulk.masses.items()):
+        if mass.type != "CONM2" or (mass.cid or 0) != 0:
+            continue
+        t = conm2_cd_rotation(bulk, mass)
+        if t is None:
+            continue
+        written = mystran_conm2_inertia([float(v) for v in mass.I], t)
+        if written is not None:
+            logger.info("CONM2 %d at grid %d: inertia written as %s for MYSTRAN's CD-frame transform", eid, mass.nid,
+                        [float(f"{v:.6g}") for v in written])
+            changed.append((mass, list(mass.I)))
+            mass.I = written
+    return changed
 
 
 def _set_spoint_components(bulk, spoints: set[int], value: str):

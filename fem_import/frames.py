@@ -16,7 +16,8 @@ import numpy as np
 
 from activemirror.errors import NastranImportError
 
-__all__ = ["frame_rotation", "frame_coordinates", "coord_rotation", "below_spherical_equator", "mystran_cd_defects"]
+__all__ = ["frame_rotation", "frame_coordinates", "coord_rotation", "below_spherical_equator", "mystran_cd_defects",
+           "conm2_cd_rotation", "mystran_conm2_inertia"]
 
 logger = logging.getLogger(__name__)
 
@@ -108,32 +109,49 @@ def _flip(c: np.ndarray) -> np.ndarray:
     return 2.0 * np.diag(np.diag(c)) - c
 
 
-def mystran_cd_defects(bulk, ids: np.ndarray, rot: np.ndarray, tol: float = 1e-12) -> list[str]:
-    """Warn about the CD-frame combinations MYSTRAN 18 gets wrong (``docs/design/mystran.md``, "CD frames").
+def conm2_cd_rotation(bulk, mass) -> np.ndarray | None:
+    """T of the CD frame of a CONM2's grid, or None where the grid is in basic axes (or unknown)."""
+    node = bulk.nodes.get(mass.nid)
+    if node is None or node.cd in (0, None) or node.cd not in bulk.coords:
+        return None
+    if getattr(node, "cp_ref", None) is not None:
+        xyz = node.get_position()
+    elif node.cp in (0, None):
+        xyz = np.asarray(node.xyz, float)
+    else:
+        raise NastranImportError(f"GRID {node.nid} of CONM2 {mass.eid}: its CP frame {node.cp} is not resolved "
+                                 "(read the deck with cross-referencing)")
+    return coord_rotation(bulk.coords[node.cd], xyz)
 
-    * A CONM2 (CID = 0) with inertia at a grid whose CD rotation T is not a signed permutation of the axes:
-      MYSTRAN rotates the card's matrix (I11, +I21, …) instead of the inertia tensor, so its mass block is
-      flip(Tᵀ C T) rather than Tᵀ flip(C) T.
-    * An RBE3 whose reference grid and weighted grids do not all have the same CD rotation: MYSTRAN spreads
-      the reference grid's mass as if the grids' components were parallel.
+
+def mystran_conm2_inertia(inertia, t: np.ndarray, tol: float = 1e-12) -> list[float] | None:
+    """The CONM2 inertia (I11, I21, I22, I31, I32, I33) [kg·m²] to write for MYSTRAN 18 so that a mass given in
+    basic (CID = 0) at a grid with CD rotation ``t`` gets its right block Tᵀ flip(C) T, or None where the card
+    needs no change.
+
+    MYSTRAN rotates the card's matrix C (products with their card sign) and flips the signs afterwards, giving
+    flip(Tᵀ C T); writing C' = T flip(Tᵀ flip(C) T) Tᵀ makes that the right block. flip(C) is the inertia
+    tensor (−I21, −I31, −I32 off the diagonal).
+    """
+    i11, i21, i22, i31, i32, i33 = (float(v) for v in inertia)
+    card = np.array([[i11, i21, i31], [i21, i22, i32], [i31, i32, i33]])
+    right = t.T @ _flip(card) @ t
+    if np.abs(_flip(t.T @ card @ t) - right).max() <= tol * np.abs(card).max():
+        return None
+    c = t @ _flip(right) @ t.T
+    return [float(c[0, 0]), float(c[1, 0]), float(c[1, 1]), float(c[2, 0]), float(c[2, 1]), float(c[2, 2])]
+
+
+def mystran_cd_defects(bulk, ids: np.ndarray, rot: np.ndarray, tol: float = 1e-12) -> list[str]:
+    """Warn about an RBE3 whose reference grid and weighted grids do not all have the same CD rotation: MYSTRAN
+    18 then spreads the reference grid's mass as if the grids' components were parallel
+    (``docs/design/mystran.md``, "CD frames"; a CONM2 at a CD-frame grid is rewritten by the deck writer).
 
     ``ids``, ``rot``: grid ids and CD rotations as :func:`activemirror.fem_import.solve.grid_frames` gives them.
     Returns the warning lines (one per element), each also logged.
     """
     index = {int(g): k for k, g in enumerate(ids)}
     out = []
-    for eid, mass in sorted(bulk.masses.items()):
-        if mass.type != "CONM2" or mass.nid not in index or (mass.cid or 0) != 0:
-            continue
-        t = rot[index[mass.nid]]
-        i11, i21, i22, i31, i32, i33 = (float(v) for v in mass.I)
-        card = np.array([[i11, i21, i31], [i21, i22, i32], [i31, i32, i33]])
-        scale = float(np.abs(card).max())
-        wrong = float(np.abs(_flip(t.T @ card @ t) - t.T @ _flip(card) @ t).max())
-        if scale > 0.0 and wrong > tol * scale:
-            out.append(f"CONM2 {eid} at grid {mass.nid} (CD {bulk.nodes[mass.nid].cd}): MYSTRAN 18 turns its inertia "
-                       f"into the grid's CD frame with the products of inertia wrongly signed (off by {wrong:.3g} "
-                       "kg*m^2); give the grid CD = 0 or a frame whose axes are the basic axes up to order and sign")
     for eid, rbe in sorted(bulk.rigid_elements.items()):
         if rbe.type != "RBE3" or rbe.refgrid not in index:
             continue

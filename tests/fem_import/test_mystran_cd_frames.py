@@ -1,5 +1,7 @@
 """CD-frame combinations MYSTRAN 18 gets wrong, on decks of two to nine grids, each written in basic and in
-CD frames (:func:`activemirror.fem_import.frames.mystran_cd_defects` names them).
+CD frames: a CONM2's inertia at a CD-frame grid (the deck writer rewrites it, an offset one is refused) and an
+RBE3 across CD frames (:func:`activemirror.fem_import.frames.mystran_cd_defects` names it); the free spacecraft
+sample deck, whose CD frames avoid both, in its two writings.
 
 The reference is the same model written in basic frames: the A-set K and M of the CD-frame writing, rotated to
 basic with each grid's T (K_basic = T K_cd Tᵀ), must equal the basic writing's. Nastran's CONM2 (CID = 0) gives
@@ -12,7 +14,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from activemirror.fem_import.frames import mystran_cd_defects
+from activemirror.errors import UnsupportedCardError
+from activemirror.fem_import.deck import deck_text
+from activemirror.fem_import.frames import mystran_cd_defects, mystran_conm2_inertia
 from activemirror.fem_import.reduction.linalg import generalized_eigh
 from activemirror.fem_import.reduction.nastran import a_set_matrices, read_deck
 from activemirror.fem_import.sample_decks import FRAMES as SAMPLE_FRAMES
@@ -76,25 +80,45 @@ def _flip(c):
     return 2.0 * np.diag(np.diag(c)) - c
 
 
+def test_the_conm2_rewrite_undoes_mystrans_transform():
+    """MYSTRAN's block for a card C at CD rotation T is flip(Tᵀ C T) (measured: the first run of the test below
+    without the rewrite); the rewritten card C' gives Tᵀ flip(C) T, the tensor in the CD frame."""
+    t = _Writer("local")
+    t.frame(45, *FRAMES["general"])
+    t.grid(2, (0.5, 0.2, 0.4), cd=45)
+    rot = t.rotation(2)
+    i11, i21, i22, i31, i32, i33 = INERTIA
+    card = np.array([[i11, i21, i31], [i21, i22, i32], [i31, i32, i33]])
+    c = mystran_conm2_inertia(INERTIA, rot)
+    written = np.array([[c[0], c[1], c[3]], [c[1], c[2], c[4]], [c[3], c[4], c[5]]])
+    assert np.abs(_flip(rot.T @ written @ rot) - rot.T @ _flip(card) @ rot).max() < 1e-15
+    assert mystran_conm2_inertia(INERTIA, _rot("z", 90.0)) is None  # a signed permutation: nothing to change
+
+
 @pytest.mark.mystran
-def test_conm2_inertia_at_a_rotated_cd_grid(tmp_path, mystran_exe):
-    k_b, m_b, warn_b = _solve(_conm2("basic", "general"), tmp_path, "conm2-basic")
+@pytest.mark.parametrize("frame", sorted(FRAMES))
+def test_conm2_inertia_at_a_rotated_cd_grid(tmp_path, mystran_exe, frame):
+    """The CD-frame writing, whose CONM2 the deck writer rewrites for MYSTRAN, gives the basic A-set K and M."""
+    k_b, m_b, _ = _solve(_conm2("basic", frame), tmp_path, f"conm2-basic-{frame}")
     i11, i21, i22, i31, i32, i33 = INERTIA
     card = np.array([[i11, i21, i31], [i21, i22, i32], [i31, i32, i33]])
     assert np.abs(m_b[3:, 3:] - _flip(card)).max() < 1e-12  # Nastran's sign convention, in basic
-    assert warn_b == []
+    k_l, m_l, warn_l = _solve(_conm2("local", frame), tmp_path, f"conm2-{frame}")
+    assert np.abs(k_l - k_b).max() < 1e-9 * np.abs(k_b).max()
+    assert np.abs(m_l - m_b).max() < 1e-9 * np.abs(m_b).max()
+    assert warn_l == []
+
+
+def test_an_offset_conm2_at_a_rotated_cd_grid_is_refused(tmp_path):
+    """An offset along basic x at a generally rotated CD grid is an offset in three CD axes, which MYSTRAN gets
+    wrong (the A-set mass missed the basic writing's by 1e-2 of its largest term)."""
     w = _conm2("local", "general")
-    k_l, m_l, warn_l = _solve(w, tmp_path, "conm2-general")
-    assert np.abs(k_l - k_b).max() < 1e-9 * np.abs(k_b).max()  # the CBUSH is right in any CD frame
-    t = w.rotation(2)
-    # MYSTRAN's block in the CD frame is flip(Tᵀ C T), not Tᵀ flip(C) T: rotated back it misses the basic one
-    assert np.abs(t.T @ m_l[3:, 3:] @ t - _flip(t.T @ card @ t)).max() < 1e-9 * np.abs(card).max()
-    assert np.abs(m_l[3:, 3:] - m_b[3:, 3:]).max() > 1e-3
-    assert len(warn_l) == 1 and warn_l[0].startswith("CONM2 21 at grid 2 (CD 45)")
-    # a 90° turn about z permutes the axes: the signs come out right, and no warning
-    k_z, m_z, warn_z = _solve(_conm2("local", "z90"), tmp_path, "conm2-z90")
-    assert np.abs(m_z - m_b).max() < 1e-9 * np.abs(m_b).max() and np.abs(k_z - k_b).max() < 1e-9 * np.abs(k_b).max()
-    assert warn_z == []
+    w.bulk.masses[21].X = [0.1, 0.0, 0.0]
+    deck = tmp_path / "offset.bdf"
+    deck.write_text(w.text("offset", ["SPC = 1"]))
+    bulk, _ = read_deck(deck)
+    with pytest.raises(UnsupportedCardError, match=r"CONM2 21 has an offset \[0.1, 0.0, 0.0\] at grid 2, whose CD frame 45"):
+        deck_text(bulk, sol=101, case_control=["SPC = 1"])
 
 
 @pytest.mark.mystran
@@ -128,8 +152,8 @@ def spacecraft(tmp_path_factory):
 
 
 def test_spacecraft_frames_are_clear_of_the_defects(spacecraft):
-    """The shipped writing has bus, wing and instrument in CD frames and none of the defective combinations;
-    the instrument grid in the cylindrical bus CP frame as its CD frame has both (its CONM2 and its RBE3)."""
+    """The shipped writing has bus, wing and instrument in CD frames and no RBE3 across CD frames; the
+    instrument grid with the cylindrical bus CP frame as its CD frame has one."""
     for frames in SAMPLE_FRAMES:
         bulk = read_bulk(spacecraft[frames])
         assert mystran_cd_defects(bulk, *grid_frames(bulk)[::2]) == []
@@ -138,7 +162,7 @@ def test_spacecraft_frames_are_clear_of_the_defects(spacecraft):
     bulk.nodes[7001].cd = 41
     ids, _, rot = grid_frames(bulk)
     lines = mystran_cd_defects(bulk, ids, rot)
-    assert [line.split(":")[0] for line in lines] == ["CONM2 7101 at grid 7001 (CD 41)", "RBE3 7201"]
+    assert [line.split(":")[0] for line in lines] == ["RBE3 7201"]
 
 
 @pytest.mark.mystran
