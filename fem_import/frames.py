@@ -143,9 +143,9 @@ def mystran_conm2_inertia(inertia, t: np.ndarray, tol: float = 1e-12) -> list[fl
 
 
 def mystran_cd_defects(bulk, ids: np.ndarray, rot: np.ndarray, tol: float = 1e-12) -> list[str]:
-    """Warn about an RBE3 whose reference grid and weighted grids do not all have the same CD rotation: MYSTRAN
-    18 then spreads the reference grid's mass as if the grids' components were parallel
-    (``docs/design/mystran.md``, "CD frames"; a CONM2 at a CD-frame grid is rewritten by the deck writer).
+    """Warn about an RBE3 whose reference grid and weighted grids do not all have the same CD rotation, which
+    MYSTRAN 18 gets wrong (``docs/design/mystran.md``, "CD frames"; a CONM2 at a CD-frame grid is rewritten
+    by the deck writer).
 
     ``ids``, ``rot``: grid ids and CD rotations as :func:`activemirror.fem_import.solve.grid_frames` gives them.
     Returns the warning lines (one per element), each also logged.
@@ -160,8 +160,8 @@ def mystran_cd_defects(bulk, ids: np.ndarray, rot: np.ndarray, tol: float = 1e-1
         odd = [g for g in grids if g in index and np.abs(rot[index[g]] - t0).max() > tol]
         if odd:
             out.append(f"RBE3 {eid}: its grids {odd[:10]} have another CD rotation than its reference grid "
-                       f"{rbe.refgrid}; MYSTRAN 18 then spreads the reference grid's mass wrongly: give the "
-                       "reference grid and its weighted grids one rectangular CD frame (or CD = 0)")
+                       f"{rbe.refgrid}; MYSTRAN 18 gets such an RBE3 wrong (the mass and stiffness it passes on): give "
+                       "the reference grid and its weighted grids one rectangular CD frame (or CD = 0)")
     for line in out:
         logger.warning("%s", line)
     return out

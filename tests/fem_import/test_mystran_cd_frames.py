@@ -44,8 +44,9 @@ def _conm2(frames: str, frame: str) -> _Writer:
     return w
 
 
-def _rbe3(frames: str, frame: str, ref_cd: int) -> _Writer:
-    """An 8 kg mass (isotropic inertia) on an RBE3 reference grid 5 over four grids, each on a CBUSH to ground."""
+def _rbe3(frames: str, frame: str, ref_cd: int, ref_spring: bool = False) -> _Writer:
+    """An 8 kg mass (isotropic inertia) on an RBE3 reference grid 5 over four grids, each on a CBUSH to ground
+    (and, with ``ref_spring``, grid 5 on one too)."""
     w = _Writer(frames)
     w.frame(45, *FRAMES[frame])
     w.bulk.add_pbush(9, K_BUSH, [], [])
@@ -57,6 +58,10 @@ def _rbe3(frames: str, frame: str, ref_cd: int) -> _Writer:
     w.grid(5, (0.5, 0.55, 0.45), cd=ref_cd)
     w.bulk.add_conm2(21, 5, 8.0, cid=0, I=[0.06, 0.0, 0.06, 0.0, 0.0, 0.06])
     w.bulk.add_rbe3(31, 5, "123456", [1.0, 2.0], ["123", "123"], [[1, 3], [2, 4]])
+    if ref_spring:
+        w.grid(15, (0.5, 0.55, 0.6))
+        w.cbush(25, 9, 15, 5)
+        w.bulk.add_spc1(1, "123456", [15])
     return w
 
 
@@ -130,6 +135,11 @@ def test_rbe3_reference_grid_in_another_cd_frame(tmp_path, mystran_exe):
     assert np.abs(k_x - k_b).max() < 1e-9 * np.abs(k_b).max()
     assert np.abs(m_x - m_b).max() > 0.1 * np.abs(m_b).max()
     assert len(warn_x) == 1 and warn_x[0].startswith("RBE3 31: its grids [1, 2, 3, 4]")
+    # with a spring from the reference grid to ground the stiffness it passes on is wrong too
+    k_s, m_s, _ = _solve(_rbe3("basic", "general", 0, ref_spring=True), tmp_path, "rbe3-spring-basic")
+    k_t, m_t, warn_t = _solve(_rbe3("local", "z90", 0, ref_spring=True), tmp_path, "rbe3-spring-mixed")
+    assert np.abs(k_t - k_s).max() > 0.1 * np.abs(k_s).max() and np.abs(m_t - m_s).max() > 0.1 * np.abs(m_s).max()
+    assert len(warn_t) == 1
     # all five grids in one rectangular frame (a general rotation): the same model as in basic, no warning
     k_l, m_l, warn_l = _solve(_rbe3("local", "general", 45), tmp_path, "rbe3-one-frame")
     assert np.abs(k_l - k_b).max() < 1e-9 * np.abs(k_b).max()
