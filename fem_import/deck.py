@@ -9,7 +9,7 @@ the MYSTRAN spelling of what it accepts:
 * PBUSH continuation keywords (``B``, ``GE``, ``RCV``) stand in field 3;
 * no grounded CELAS, no CONM2 offset in two or more axes
   (its rotational coupling has the wrong sign), MITC4+ quads only on homogeneous PSHELLs (they ignore ``12I/T**3``);
-* a CONM2's inertia at a CD-frame grid written for MYSTRAN's transform; an offset one there refused (mystran.md).
+* CONM2 inertia in a CID frame or at a CD-frame grid rewritten in basic for MYSTRAN; offsets there refused.
 
 Cards that only other Nastran solutions use are left out of the written deck with a warning, so a user's NX or
 MSC deck runs unedited: thermal materials (``MAT4``, ``MAT5``, :data:`IGNORED_CARDS`) and the output-only
@@ -31,7 +31,7 @@ import numpy as np
 
 from activemirror.errors import UnsupportedCardError
 from activemirror.fem_import._pynastran import print_card_16, print_float_8
-from activemirror.fem_import.frames import conm2_cd_rotation, mystran_conm2_inertia
+from activemirror.fem_import.frames import conm2_cd_rotation, conm2_cid_rotation, mystran_conm2_inertia
 
 __all__ = ["SUPPORTED_CARDS", "UNSUPPORTED_ALTERNATIVES", "IGNORED_CARDS", "IGNORED_PARAMS", "deck_text",
            "check_supported"]
@@ -111,6 +111,11 @@ def check_supported(bulk) -> None:
             if mass.cid not in (0, None) and mass.cid < 0:
                 raise UnsupportedCardError(f"CONM2 {eid} has CID={mass.cid}; MYSTRAN needs CID >= 0")
             offsets = sum(abs(float(x)) > 0.0 for x in mass.X)
+            if offsets and (mass.cid or 0) > 0:
+                raise UnsupportedCardError(
+                    f"CONM2 {eid} has an offset {list(mass.X)} in frame CID {mass.cid}; MYSTRAN 18 gets an offset mass "
+                    "wrong unless it lies along one basic axis at a grid in basic axes: give the offset in basic (CID = 0), "
+                    "or put the mass on a grid at its centre of mass and tie it with an RBE2")
             t = conm2_cd_rotation(bulk, mass) if offsets else None
             if t is not None and np.abs(np.abs(t).max(axis=0) - 1.0).max() > 1e-12:
                 raise UnsupportedCardError(
@@ -222,8 +227,8 @@ def _bulk_text(bulk) -> str:
     finally:
         bulk.spoints, bulk.nodes, bulk.thermal_materials, bulk.params = saved
         restore()
-        for mass, card_inertia in inertia:
-            mass.I = card_inertia
+        for mass, (cid, cid_ref), card_inertia in inertia:
+            mass.cid, mass.cid_ref, mass.I = cid, cid_ref, card_inertia
     body = [line for line in text.splitlines() if not line.startswith("$pyNastran")]
     return "".join(grids) + "\n".join(body)
 
@@ -265,23 +270,25 @@ def _all_cards(bulk):
     yield from bulk.suport
 
 
-def _conm2_inertia_for_mystran(bulk) -> list[tuple[object, list[float]]]:
-    """Set each CONM2's inertia (CID = 0, at a grid with a CD frame) to what MYSTRAN's transform turns into the
-    right tensor (:func:`activemirror.fem_import.frames.mystran_conm2_inertia`); returns (card, inertia as read)
-    to restore."""
+def _conm2_inertia_for_mystran(bulk) -> list[tuple[object, tuple, list[float]]]:
+    """Write each CONM2 with inertia in a frame (CID > 0) or at a grid with a CD frame as CID = 0 with the inertia
+    MYSTRAN's transform turns into the right tensor (:func:`activemirror.fem_import.frames.mystran_conm2_inertia`;
+    offset ones with CID > 0 are refused before); returns (card, (CID, its reference), inertia as read) to restore."""
     changed = []
     for eid, mass in sorted(bulk.masses.items()):
-        if mass.type != "CONM2" or (mass.cid or 0) != 0:
+        if mass.type != "CONM2":
             continue
-        t = conm2_cd_rotation(bulk, mass)
-        if t is None:
+        t, t_cid = conm2_cd_rotation(bulk, mass), conm2_cid_rotation(bulk, mass)
+        if t is None and t_cid is None:
             continue
-        written = mystran_conm2_inertia([float(v) for v in mass.I], t)
-        if written is not None:
-            logger.info("CONM2 %d at grid %d: inertia written as %s for MYSTRAN's CD-frame transform", eid, mass.nid,
-                        [float(f"{v:.6g}") for v in written])
-            changed.append((mass, list(mass.I)))
-            mass.I = written
+        # with CID > 0 always in basic: MYSTRAN's CID-to-basic step is checked only through the result
+        written = mystran_conm2_inertia([float(v) for v in mass.I], t, t_cid, always=t_cid is not None)
+        if written is None:
+            continue
+        logger.info("CONM2 %d at grid %d: inertia written in basic as %s for MYSTRAN's frame transforms", eid,
+                    mass.nid, [float(f"{v:.6g}") for v in written])
+        changed.append((mass, (mass.cid, getattr(mass, "cid_ref", None)), list(mass.I)))
+        mass.cid, mass.cid_ref, mass.I = 0, None, written
     return changed
 
 

@@ -17,7 +17,7 @@ import numpy as np
 from activemirror.errors import NastranImportError
 
 __all__ = ["frame_rotation", "frame_coordinates", "coord_rotation", "below_spherical_equator", "mystran_cd_defects",
-           "conm2_cd_rotation", "mystran_conm2_inertia"]
+           "conm2_cd_rotation", "conm2_cid_rotation", "mystran_conm2_inertia"]
 
 logger = logging.getLogger(__name__)
 
@@ -109,34 +109,49 @@ def _flip(c: np.ndarray) -> np.ndarray:
     return 2.0 * np.diag(np.diag(c)) - c
 
 
-def conm2_cd_rotation(bulk, mass) -> np.ndarray | None:
-    """T of the CD frame of a CONM2's grid, or None where the grid is in basic axes (or unknown)."""
-    node = bulk.nodes.get(mass.nid)
-    if node is None or node.cd in (0, None) or node.cd not in bulk.coords:
+def _grid_rotation(bulk, node, cid: int, what: str) -> np.ndarray | None:
+    """T of frame ``cid`` at ``node`` (None for basic or an unknown frame)."""
+    if cid in (0, None) or cid not in bulk.coords:
         return None
     if getattr(node, "cp_ref", None) is not None:
         xyz = node.get_position()
     elif node.cp in (0, None):
         xyz = np.asarray(node.xyz, float)
     else:
-        raise NastranImportError(f"GRID {node.nid} of CONM2 {mass.eid}: its CP frame {node.cp} is not resolved "
-                                 "(read the deck with cross-referencing)")
-    return coord_rotation(bulk.coords[node.cd], xyz)
+        raise NastranImportError(f"GRID {node.nid} of {what}: its CP frame {node.cp} is not resolved (read the "
+                                 "deck with cross-referencing)")
+    return coord_rotation(bulk.coords[cid], xyz)
 
 
-def mystran_conm2_inertia(inertia, t: np.ndarray, tol: float = 1e-12) -> list[float] | None:
-    """The CONM2 inertia (I11, I21, I22, I31, I32, I33) [kg·m²] to write for MYSTRAN 18 so that a mass given in
-    basic (CID = 0) at a grid with CD rotation ``t`` gets its right block Tᵀ flip(C) T, or None where the card
-    needs no change.
+def conm2_cd_rotation(bulk, mass) -> np.ndarray | None:
+    """T of the CD frame of a CONM2's grid, or None where the grid is in basic axes (or unknown)."""
+    node = bulk.nodes.get(mass.nid)
+    return None if node is None else _grid_rotation(bulk, node, node.cd, f"CONM2 {mass.eid}")
 
-    MYSTRAN rotates the card's matrix C (products with their card sign) and flips the signs afterwards, giving
-    flip(Tᵀ C T); writing C' = T flip(Tᵀ flip(C) T) Tᵀ makes that the right block. flip(C) is the inertia
-    tensor (−I21, −I31, −I32 off the diagonal).
+
+def conm2_cid_rotation(bulk, mass) -> np.ndarray | None:
+    """T of a CONM2's CID frame at its grid, or None for CID = 0 (or an unknown frame)."""
+    node = bulk.nodes.get(mass.nid)
+    return None if node is None else _grid_rotation(bulk, node, mass.cid or 0, f"CONM2 {mass.eid}")
+
+
+def mystran_conm2_inertia(inertia, t: np.ndarray | None, t_cid: np.ndarray | None = None, *,
+                          always: bool = False, tol: float = 1e-12) -> list[float] | None:
+    """The CONM2 inertia (I11, I21, I22, I31, I32, I33) [kg·m²] to write for MYSTRAN 18, with CID = 0, so that a
+    mass given in frame T_cid (None: basic) at a grid with CD rotation ``t`` (None: basic) gets its right block
+    Tᵀ T_cid flip(C) T_cidᵀ T, or None where the card with its CID needs no change (unless ``always``).
+
+    MYSTRAN rotates the card's matrix C (products with their card sign), from CID to basic and from basic to CD,
+    and flips the signs afterwards, giving flip(Tᵀ T_cid C T_cidᵀ T); writing C' = T flip(right) Tᵀ in basic
+    makes that the right block. flip(C) is the inertia tensor (−I21, −I31, −I32 off the diagonal).
     """
+    t = np.eye(3) if t is None else t
+    t_cid = np.eye(3) if t_cid is None else t_cid
     i11, i21, i22, i31, i32, i33 = (float(v) for v in inertia)
     card = np.array([[i11, i21, i31], [i21, i22, i32], [i31, i32, i33]])
-    right = t.T @ _flip(card) @ t
-    if np.abs(_flip(t.T @ card @ t) - right).max() <= tol * np.abs(card).max():
+    r = t.T @ t_cid
+    right = r @ _flip(card) @ r.T
+    if not always and np.abs(_flip(r @ card @ r.T) - right).max() <= tol * np.abs(card).max():
         return None
     c = t @ _flip(right) @ t.T
     return [float(c[0, 0]), float(c[1, 0]), float(c[1, 1]), float(c[2, 0]), float(c[2, 1]), float(c[2, 2])]

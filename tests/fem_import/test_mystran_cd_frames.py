@@ -114,6 +114,30 @@ def test_conm2_inertia_at_a_rotated_cd_grid(tmp_path, mystran_exe, frame):
     assert warn_l == []
 
 
+@pytest.mark.mystran
+@pytest.mark.parametrize("cd", [0, 45])
+def test_conm2_inertia_in_a_cid_frame(tmp_path, mystran_exe, cd):
+    """The inertia given in a rotated frame (CID = 45) at a grid in basic or in that frame: the deck writer writes
+    it in basic for MYSTRAN, and the A-set equals the basic writing's (without the rewrite MYSTRAN's block missed
+    it in the grid-in-basic case by 4e-3 of the largest mass term)."""
+    k_b, m_b, _ = _solve(_conm2("basic", "general"), tmp_path, "cid-basic")
+    w = _conm2("local", "general")
+    w.bulk.nodes[2].cd = w.cd[2] = cd
+    a = w.frames[45][1]
+    i11, i21, i22, i31, i32, i33 = INERTIA
+    c = _flip(a.T @ _flip(np.array([[i11, i21, i31], [i21, i22, i32], [i31, i32, i33]])) @ a)  # card in frame 45
+    w.bulk.masses[21].cid = 45
+    w.bulk.masses[21].I = [float(v) for v in (c[0, 0], c[1, 0], c[1, 1], c[2, 0], c[2, 1], c[2, 2])]
+    k_l, m_l, _ = _solve(w, tmp_path, f"cid-{cd}")
+    assert np.abs(k_l - k_b).max() < 1e-9 * np.abs(k_b).max()
+    assert np.abs(m_l[:3] - m_b[:3]).max() < 1e-9 * np.abs(m_b).max()
+    # the card as written (8-character fields) is the reference: its tensor turned from frame 45 into basic
+    i11, i21, i22, i31, i32, i33 = read_bulk(tmp_path / f"cid-{cd}.bdf").masses[21].I
+    read = np.array([[i11, i21, i31], [i21, i22, i32], [i31, i32, i33]])
+    assert np.abs(m_l[3:, 3:] - a @ _flip(read) @ a.T).max() < 1e-9 * np.abs(read).max()
+    assert np.abs(m_l[3:, 3:] - m_b[3:, 3:]).max() < 1e-4 * np.abs(read).max()  # 8-character rounding only
+
+
 def test_an_offset_conm2_at_a_rotated_cd_grid_is_refused(tmp_path):
     """An offset along basic x at a generally rotated CD grid is an offset in three CD axes, which MYSTRAN gets
     wrong (the A-set mass missed the basic writing's by 1e-2 of its largest term)."""
