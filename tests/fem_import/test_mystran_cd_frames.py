@@ -209,3 +209,28 @@ def test_spacecraft_modes_agree_between_basic_and_cd_frames(spacecraft, mystran_
     band = slice(6, int(np.searchsorted(f_b, 1000.0)))
     assert band.stop - band.start == 35
     assert np.abs(f_l[band] / f_b[band] - 1.0).max() < 1e-9
+
+
+def _spacecraft_on_rbe2(deck, instrument_cd: int):
+    """The spacecraft deck with its instrument on an RBE2 (all six DOFs from one top corner, 102) instead of the
+    RBE3, its grid given CD frame ``instrument_cd``; the A-set frequencies [Hz]."""
+    bulk, extra = read_deck(deck)
+    del bulk.rigid_elements[7201]
+    bulk.add_rbe2(7201, 102, "123456", [7001])
+    if instrument_cd:
+        bulk.nodes[7001].cd, bulk.nodes[7001].cd_ref = instrument_cd, bulk.coords[instrument_cd]
+    fe = a_set_matrices(bulk, case_control=["MPC = 2"], extra_bulk=extra, name=f"{deck.stem}-rbe2").without_null_dofs()
+    lam = generalized_eigh(fe.stiffness.toarray(), fe.mass.toarray())[0]
+    return np.sqrt(np.abs(lam)) / (2.0 * np.pi)
+
+
+@pytest.mark.mystran
+def test_spacecraft_instrument_mass_at_a_cylindrical_cd_grid(spacecraft, mystran_exe):
+    """The instrument's CONM2 (inertia in basic) at a grid in the cylindrical frame 41, on an RBE2: with the
+    rewritten CONM2 the same A-set frequencies as the basic writing to 1e-9 below 1 kHz (without the rewrite
+    they differed by up to 2e-2)."""
+    f_b = _spacecraft_on_rbe2(spacecraft["basic"], 0)
+    f_l = _spacecraft_on_rbe2(spacecraft["local"], 41)
+    band = slice(6, int(np.searchsorted(f_b, 1000.0)))
+    assert band.stop - band.start > 30 and f_b[6] > 1.0
+    assert np.abs(f_l[band] / f_b[band] - 1.0).max() < 1e-9
