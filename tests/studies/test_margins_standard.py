@@ -63,9 +63,13 @@ def test_raised_gains_are_unstable_for_both_verdicts_on_the_standard_model(stand
     _, loop = standard_loop
     config = scale_pd2(loop.config, 40.0)
     split = loop_split(loop.plant, config, loop.dt, stiffness_n_per_m=loop.stiffness_n_per_m)
-    n = split.n_actuators
-    turns = nyquist_winding(lambda w: np.linalg.det(np.eye(n) + loop_response(split, w)),
-                            winding_grid(split, frequency_grid(split, 200, per_mode=2)))
+    eye = np.eye(split.n_actuators)
+
+    def det_at(w, chunk=48):  # in batches: the responses of thousands of frequencies at once would not fit
+        return np.concatenate([np.linalg.det(eye + loop_response(split, w[i:i + chunk]))
+                               for i in range(0, w.size, chunk)])
+
+    turns = nyquist_winding(det_at, winding_grid(split, frequency_grid(split, 200, per_mode=2)))
     outside, on = open_loop_unstable_poles(split)
     assert on == 0 and abs(turns - round(turns)) < 1e-6
     radius = np.abs(closed_loop_eigenvalues(loop.plant, config, loop.dt,
