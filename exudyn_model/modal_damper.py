@@ -15,15 +15,108 @@ a small fraction of the mass term). ``docs/design/system-damping.md``.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
 from activemirror.exudyn_model._exudyn import ObjectGenericODE2, VObjectGenericODE2
 from activemirror.exudyn_model.actuation import local_g_matrix
-from activemirror.exudyn_model.bodies import frame_rotation, skew
+from activemirror.exudyn_model.bodies import frame_rotation
 from activemirror.exudyn_model.paths import STATE_VIEWS
 
 __all__ = ["add_modal_damper", "ModalDamper"]
+
+
+@numba.njit(cache=True)
+def _rotation(p, a):
+    """A (3, 3) of Euler parameters (normalised) or Tait–Bryan xyz angles (A = AxAyAz), as bodies.frame_rotation."""
+    if p.size == 4:
+        n = np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2] + p[3] * p[3])
+        e0, e1, e2, e3 = p[0] / n, p[1] / n, p[2] / n, p[3] / n
+        a[0, 0], a[0, 1], a[0, 2] = e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3, 2 * (e1 * e2 - e0 * e3), 2 * (e1 * e3 + e0 * e2)
+        a[1, 0], a[1, 1], a[1, 2] = 2 * (e1 * e2 + e0 * e3), e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3, 2 * (e2 * e3 - e0 * e1)
+        a[2, 0], a[2, 1], a[2, 2] = 2 * (e1 * e3 - e0 * e2), 2 * (e2 * e3 + e0 * e1), e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3
+        return
+    cx, cy, cz = np.cos(p[0]), np.cos(p[1]), np.cos(p[2])
+    sx, sy, sz = np.sin(p[0]), np.sin(p[1]), np.sin(p[2])
+    a[0, 0], a[0, 1], a[0, 2] = cy * cz, -cy * sz, sy
+    a[1, 0], a[1, 1], a[1, 2] = cx * sz + sx * sy * cz, cx * cz - sx * sy * sz, -sx * cy
+    a[2, 0], a[2, 1], a[2, 2] = sx * sz - cx * sy * cz, sx * cz + cx * sy * sz, cx * cy
+
+
+@numba.njit(cache=True)
+def _global_g(p, g):
+    """G (3, n_rot) with ω_global = G ṗ: 2[−e, e0 I + S(e)] (Euler parameters) or [e_x, A_x e_y, A_xA_y e_z]."""
+    if p.size == 4:
+        e0, e1, e2, e3 = 2 * p[0], 2 * p[1], 2 * p[2], 2 * p[3]
+        g[0, 0], g[0, 1], g[0, 2], g[0, 3] = -e1, e0, -e3, e2
+        g[1, 0], g[1, 1], g[1, 2], g[1, 3] = -e2, e3, e0, -e1
+        g[2, 0], g[2, 1], g[2, 2], g[2, 3] = -e3, -e2, e1, e0
+        return
+    cx, cy, sx, sy = np.cos(p[0]), np.cos(p[1]), np.sin(p[0]), np.sin(p[1])
+    g[0, 0], g[0, 1], g[0, 2] = 1.0, 0.0, sy
+    g[1, 0], g[1, 1], g[1, 2] = 0.0, cx, -sx * cy
+    g[2, 0], g[2, 1], g[2, 2] = 0.0, sx, cx * cy
+
+
+@numba.njit(cache=True)
+def _to_lin(q, q_t, p_ref, pre, trans, rot, modal_obj, trans_lin, rot_lin, modal_lin, bus, bus_ref_t, n_lin,
+            qm, g):
+    """v = T(q) q̇ (module docstring); fills Q (3, 3) and G (k, 3, n_rot) for :func:`_from_lin`."""
+    k, nr = p_ref.shape
+    p = np.empty(nr)
+    a = np.empty((3, 3))
+    if bus >= 0:
+        for j in range(nr):
+            p[j] = p_ref[bus, j] + q[rot[bus, j]]
+        _rotation(p, a)
+        for i in range(3):
+            for j in range(3):
+                qm[i, j] = bus_ref_t[i, 0] * a[j, 0] + bus_ref_t[i, 1] * a[j, 1] + bus_ref_t[i, 2] * a[j, 2]
+    else:
+        qm[:, :] = 0.0
+        for i in range(3):
+            qm[i, i] = 1.0
+    v = np.empty(n_lin)
+    w = np.empty(3)
+    for b in range(k):
+        for j in range(nr):
+            p[j] = p_ref[b, j] + q[rot[b, j]]
+        _global_g(p, g[b])
+        for i in range(3):
+            s = 0.0
+            for j in range(nr):
+                s += g[b, i, j] * q_t[rot[b, j]]
+            w[i] = s
+        for i in range(3):
+            v[trans_lin[b, i]] = qm[i, 0] * q_t[trans[b, 0]] + qm[i, 1] * q_t[trans[b, 1]] + qm[i, 2] * q_t[trans[b, 2]]
+            a[0, i] = qm[i, 0] * w[0] + qm[i, 1] * w[1] + qm[i, 2] * w[2]
+        for i in range(3):
+            v[rot_lin[b, i]] = pre[b, i, 0] * a[0, 0] + pre[b, i, 1] * a[0, 1] + pre[b, i, 2] * a[0, 2]
+    for i in range(modal_obj.size):
+        v[modal_lin[i]] = q_t[modal_obj[i]]
+    return v
+
+
+@numba.njit(cache=True)
+def _from_lin(y, qm, g, pre, trans, rot, modal_obj, trans_lin, rot_lin, modal_lin, n):
+    """f = −T(q)ᵀ y on the object's coordinates."""
+    k, _, nr = g.shape
+    f = np.empty(n)
+    z = np.empty(3)
+    r = np.empty(3)
+    for b in range(k):
+        for i in range(3):
+            f[trans[b, i]] = -(qm[0, i] * y[trans_lin[b, 0]] + qm[1, i] * y[trans_lin[b, 1]]
+                               + qm[2, i] * y[trans_lin[b, 2]])
+            r[i] = pre[b, 0, i] * y[rot_lin[b, 0]] + pre[b, 1, i] * y[rot_lin[b, 1]] + pre[b, 2, i] * y[rot_lin[b, 2]]
+        for i in range(3):
+            z[i] = qm[0, i] * r[0] + qm[1, i] * r[1] + qm[2, i] * r[2]
+        for j in range(nr):
+            f[rot[b, j]] = -(g[b, 0, j] * z[0] + g[b, 1, j] * z[1] + g[b, 2, j] * z[2])
+    for i in range(modal_obj.size):
+        f[modal_obj[i]] = -y[modal_lin[i]]
+    return f
 
 
 def add_modal_damper(exu, mbs, structure, handles, n_rotation: int):
@@ -99,52 +192,28 @@ class ModalDamper:
         self.u = np.ascontiguousarray(u)
         self.ut = np.ascontiguousarray(u.T)
         self._n_lin = start
-        self._trans, self._rot = np.array(trans), np.array(rot)
+        self._trans, self._rot = np.array(trans, np.int64), np.array(rot, np.int64)
         self._p_ref, self._pre = np.array(p_ref), np.array(pre)
-        self._pre_is_identity = bool(np.allclose(self._pre, np.eye(3), rtol=0.0, atol=1e-12))
-        self._modal_obj = np.concatenate(modal_obj).astype(np.int64) if modal_obj else np.zeros(0, np.int64)
-        self._modal_lin = np.concatenate(modal_lin).astype(np.int64) if modal_lin else np.zeros(0, np.int64)
+        self._modal_obj = np.concatenate(modal_obj).astype(np.int64)
+        self._modal_lin = np.concatenate(modal_lin).astype(np.int64)
         sizes_lin = [6 + (d.n_modes if h.flexible else 0) for h, d in zip(handles, structure.bodies, strict=True)]
         starts_lin = np.concatenate([[0], np.cumsum(sizes_lin)[:-1]]).astype(np.int64)
         self._trans_lin = starts_lin[:, None] + np.arange(3)
         self._rot_lin = starts_lin[:, None] + np.arange(3, 6)
         # a held body (or none free to turn) keeps Q = I; else the bus body's rotation turns the map back
-        self._bus = None if len(structure.ground) else int(structure.bus)
-        self._bus_ref_t = frame_rotation(self._p_ref[self._bus]) if self._bus is not None else None
+        self._bus = -1 if len(structure.ground) else int(structure.bus)
+        self._bus_ref_t = frame_rotation(self._p_ref[self._bus]) if self._bus >= 0 else np.eye(3)
+        self._qm, self._g = np.eye(3), np.zeros((len(sizes), 3, self._p_ref.shape[1]))
         # one product with the whole matrix where that is cheaper than two with U (r close to the coordinates)
         self._c_lin = (u * self.c) @ u.T if start * start < 2 * u.size else None
         holder["damper"] = self
 
-    def _rates(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Q (3, 3) and per body G(p) (k, 3, n_rot): global rotation rate per rotation-parameter rate."""
-        p = self._p_ref + q[self._rot]
-        if p.shape[1] == 4:
-            e0, e = p[:, 0], p[:, 1:]
-            g = np.empty((p.shape[0], 3, 4))
-            g[:, :, 0] = -2.0 * e
-            g[:, :, 1:] = 2.0 * (e0[:, None, None] * np.eye(3) + skew(e))
-        else:
-            g = np.array([frame_rotation(x) @ local_g_matrix(x) for x in p])
-        if self._bus is None:
-            return np.eye(3), g
-        return self._bus_ref_t @ frame_rotation(p[self._bus]).T, g
-
     def force(self, q: np.ndarray, q_t: np.ndarray) -> np.ndarray:
         """Generalized damping force −T(q)ᵀ U diag(c) Uᵀ T(q) q̇ on the object's coordinates (module docstring)."""
-        rot_q, g = self._rates(q)
-        qm = rot_q if self._pre_is_identity else None
-        v = np.empty(self._n_lin)
-        v[self._trans_lin] = q_t[self._trans] @ rot_q.T
-        omega = np.einsum("kij,kj->ki", g, q_t[self._rot]) @ rot_q.T
-        v[self._rot_lin] = omega if qm is not None else np.einsum("kij,kj->ki", self._pre, omega)
-        v[self._modal_lin] = q_t[self._modal_obj]
+        ix = (self._trans, self._rot, self._modal_obj, self._trans_lin, self._rot_lin, self._modal_lin)
+        v = _to_lin(q, q_t, self._p_ref, self._pre, *ix, self._bus, self._bus_ref_t, self._n_lin, self._qm, self._g)
         y = self._c_lin @ v if self._c_lin is not None else self.u @ (self.c * (self.ut @ v))
-        f = np.empty(self.n)
-        f[self._trans] = -(y[self._trans_lin] @ rot_q)
-        y_rot = y[self._rot_lin] if qm is not None else np.einsum("kji,kj->ki", self._pre, y[self._rot_lin])
-        f[self._rot] = -np.einsum("kji,kj->ki", g, y_rot @ rot_q)
-        f[self._modal_obj] = -y[self._modal_lin]
-        return f
+        return _from_lin(y, self._qm, self._g, self._pre, *ix, self.n)
 
     def jacobian(self, f_ode2: float, f_ode2_t: float):
         """∂(−f)/∂q̇ · f_ode2_t: the whole matrix for a velocity Jacobian alone (f_ode2 = 0), the body blocks in the
