@@ -33,7 +33,7 @@ from activemirror.exudyn_model import GUYAN_SETTINGS, ExudynPlant, GuyanPlant, S
 from activemirror.exudyn_model.damping import SYSTEM_DAMPING_CUTOFF_HZ, system_damping
 from activemirror.exudyn_model.from_fe import structure_from_reference
 from activemirror.exudyn_model.from_map import MODEL_CUTOFF_HZ, structure_from_model
-from activemirror.exudyn_model.step_choice import choose_step, steps_for
+from activemirror.exudyn_model.step_choice import CONVERGED_NEWTON_TOLERANCE, choose_step, steps_for
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.mystran import cache_root
 from activemirror.fem_import.reduction.guyan import guyan_model
@@ -68,10 +68,11 @@ _KEY_MODULES = ("exudyn_model/from_fe.py", "exudyn_model/from_map.py", "exudyn_m
                 "fem_import/reduction/craig_bampton.py", "fem_import/reduction/component_prep.py",
                 "fem_import/reduction/matrices.py", "fem_import/reduction/guyan.py",
                 "fem_import/reference/components.py", "fem_import/reduction/attitude.py", "fem_import/model.py")
-#: Newton setting of the FFRF plant of a user's model: one modified-Newton iteration per step on the Jacobian
-#: at rest (small motions; the absolute tolerance tuned on the reference model would not be met by its stiffer
-#: and lighter bodies and would recompute the Jacobian every step).
-MODEL_NEWTON_TOLERANCE = None
+#: Newton setting of the FFRF plant of a user's model: the converged modified-Newton iteration. One iteration
+#: per step on the Jacobian at rest is kept for the reference models, whose studies and tests check it; on a
+#: user's model it can diverge (a rigid rotation, or modes the Jacobian at rest does not hold), so it is opt-in
+#: there (``SolverSettings(newton_tolerance=None)``).
+MODEL_NEWTON_TOLERANCE = CONVERGED_NEWTON_TOLERANCE
 
 
 def cache_folder() -> Path:
@@ -283,7 +284,8 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
             st = structure_change(st)
         if damping_cutoff_hz is not None:
             st = system_damping(st, zeta, cutoff_hz=damping_cutoff_hz)
-        settings = choose_step(st, control_dt_s, delay_fraction).settings   # step by the accuracy check
+        # step by the accuracy check; one Newton iteration per step only on a reference model, where it passes
+        settings = choose_step(st, control_dt_s, delay_fraction, one_iteration=is_reference_folder(model_dir)).settings
         h = settings.step_s
         plant = ExudynPlant(st, settings)
         logger.info("Exudyn FFRF plant: %d bodies, %d modal coordinates, %d ODE2 coordinates, h = %.3g s",
@@ -335,10 +337,10 @@ def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta:
         (:func:`~activemirror.fem_import.reduction.joint_rows.joint_rows`). The Guyan path has no joints.
     solver : SolverSettings, optional
         Exudyn settings of the Guyan or FFRF plant, its step replaced by ``step_s``; default those of
-        ``run --plant``: :data:`~activemirror.exudyn_model.GUYAN_SETTINGS`, and on the FFRF plant of a user's
-        model one modified-Newton iteration per step on the Jacobian at rest (:data:`MODEL_NEWTON_TOLERANCE`),
-        which suits small motions; a long open-loop rigid rotation needs the full Newton iteration
-        (``SolverSettings()``).
+        ``run --plant``: :data:`~activemirror.exudyn_model.GUYAN_SETTINGS`, and on the FFRF plant the converged
+        modified-Newton iteration (:data:`MODEL_NEWTON_TOLERANCE` on a user's model); one iteration per step on
+        the Jacobian at rest (``SolverSettings(newton_tolerance=None)``) is faster but suits small motions of
+        models it is checked on only.
 
     Raises
     ------
