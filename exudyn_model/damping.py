@@ -25,6 +25,7 @@ import scipy.linalg as sla
 
 from activemirror.errors import ConfigError
 from activemirror.exudyn_model.bodies import FlexibleBody
+from activemirror.exudyn_model.plant import massive_basis
 from activemirror.exudyn_model.structure import (
     Structure,
     actuator_frame,
@@ -32,6 +33,7 @@ from activemirror.exudyn_model.structure import (
     held_coordinates,
     joint_motion,
     linearized_matrices,
+    rigid_joint_rows,
 )
 
 __all__ = ["system_damping", "undamped_modes", "damping_matrix", "SYSTEM_DAMPING_CUTOFF_HZ", "RIGID_HZ"]
@@ -82,12 +84,18 @@ def system_damping(structure: Structure, zeta: float, *, cutoff_hz: float = SYST
     if not zeta >= 0 or not cutoff_hz > 0:
         raise ConfigError(f"system damping: zeta = {zeta!r} must be >= 0 and cutoff_hz = {cutoff_hz!r} Hz > 0")
     m, k, blocks = linearized_matrices(structure)
-    free = np.setdiff1d(np.arange(m.shape[0]), held_coordinates(structure, blocks))
-    w, phi = undamped_modes(m[np.ix_(free, free)], k[np.ix_(free, free)], cutoff_hz)
+    held = held_coordinates(structure, blocks)
+    free = np.setdiff1d(np.arange(m.shape[0]), held)
+    basis = np.eye(m.shape[0])[:, free]
+    g = rigid_joint_rows(structure, blocks)[:, free]
+    if g.shape[0]:          # rigid joints (RBE2s between bodies): modes in the null space of their constraints
+        basis = basis @ sla.null_space(g)
+    basis = basis @ massive_basis(basis.T @ m @ basis, basis.T @ k @ basis)   # no direction without mass
+    w, phi = undamped_modes(basis.T @ m @ basis, basis.T @ k @ basis, cutoff_hz)
     wc = 2 * np.pi * cutoff_hz
     beta = 2 * zeta / wc
-    u = np.zeros((m.shape[0], w.size))
-    u[free] = m[np.ix_(free, free)] @ phi
+    u = m @ (basis @ phi)
+    u[held] = 0.0
     if w.size:
         logger.info("system damping: ζ = %g on %d elastic modes from %.3g to %.4g Hz, stiffness-proportional above "
                     "%.0f Hz", zeta, w.size, w[0] / 2 / np.pi, w[-1] / 2 / np.pi, cutoff_hz)
