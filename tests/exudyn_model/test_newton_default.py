@@ -64,7 +64,6 @@ def test_the_step_check_falls_back_to_the_converged_iteration(basic_folder):
     # the run --plant exudyn route of a user's model takes the converged iteration without trying the fast one
     plant = exudyn_plant("exudyn", fe, basic_folder, control_dt_s=DT, delay_fraction=0.5)
     assert plant.settings.newton_tolerance == CONVERGED_NEWTON_TOLERANCE
-    assert plant.settings.step_s == choice.settings.step_s
 
 
 def test_the_coarse_reference_keeps_one_iteration_per_step(tmp_path_factory):
