@@ -10,7 +10,8 @@ rigid rotation of the bus grids' translations (an RBE3-like patch of equal weigh
 and the torque :math:`\tau` about the attitude axes acts as the transposed map, forces
 :math:`f_i = w_i\, (J_w^{-1} A\tau) \times r_i` on the same grids: no net force, moment :math:`A\tau`, and
 collocated with the angles (B = Cᵀ). A rigid rotation of the patch reads exactly, and no single grid's local
-compliance enters. The patch is the bus grid's component (``FEModel.grid_component``); a model without one,
+compliance enters. The patch is the bus grid's component (``FEModel.grid_component``) less the grids that do not
+move with it (held by an SPC, or absent from the matrix set, as a dummy grid); a model without one,
 or whose component's grids are collinear, reads the bus grid's own rotations about the attitude axes; a free
 model without a bus grid reads the mean-axis rigid rotation (:func:`mean_axis_map`).
 """
@@ -55,7 +56,7 @@ class AttitudePatch:
     moments: np.ndarray
 
 
-def attitude_patch(fe, bus_grid: int, inertia: np.ndarray) -> AttitudePatch:
+def attitude_patch(fe, bus_grid: int, inertia: np.ndarray, *, exclude=None) -> AttitudePatch:
     """The attitude patch of ``fe`` around ``bus_grid`` (see the module docstring).
 
     Parameters
@@ -66,10 +67,15 @@ def attitude_patch(fe, bus_grid: int, inertia: np.ndarray) -> AttitudePatch:
         A grid of the bus.
     inertia : (3, 3) array_like
         Inertia tensor about the centre of mass, basic [kg·m²] (the attitude axes).
+    exclude : sequence of int, optional
+        Grids left out of the patch: those held in all six components or without DOFs in the matrix set (a
+        held grid reads zero, so a rigid rotation of the patch would not read exactly).
     """
     moments, axes = attitude_axes(inertia)
     comp = int(fe.grid_component[fe.grid_index(bus_grid)[0]])
     grids = fe.grid_ids[fe.grid_component == comp] if comp >= 0 else np.array([bus_grid])
+    if exclude is not None and comp >= 0:
+        grids = grids[~np.isin(grids, np.asarray(exclude, dtype=np.int64))]
     x = fe.grid_xyz[fe.grid_index(grids)]
     r = x - x.mean(axis=0)
     jw = (np.einsum("ij,ij->i", r, r)[:, None, None] * np.eye(3) - np.einsum("ij,ik->ijk", r, r)).sum(axis=0)

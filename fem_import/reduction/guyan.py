@@ -620,7 +620,11 @@ def master_set(fe, matrices: FEMatrices, masters: MasterSelection | None = None,
         if fe.mass is not None:
             cg, inertia = np.asarray(fe.mass.center_of_mass, float), np.asarray(fe.mass.inertia, float)
     if bus_grid is not None:
-        patch = attitude_patch(fe, bus_grid, inertia)
+        present = {int(g) for g in mats.dofs[mats.dofs[:, 1] > 0, 0]}
+        links = {} if mats.rigid_links is None else {int(d): int(i) for d, i in np.asarray(mats.rigid_links)}
+        held = set() if mats.held_grids is None else {int(g) for g in mats.held_grids}
+        still = [g for g in fe.grid_ids.tolist() if g in held or (g not in present and links.get(g) not in present)]
+        patch = attitude_patch(fe, bus_grid, inertia, exclude=still)
         attitude_map = sp.csr_matrix(patch.gain @ (motion_map(mats.dofs, fe.grid_ids, fe.grid_xyz, patch.grid_ids,
                                                               mats.rigid_links, grid_rotation=rot) @ A))
     elif free:

@@ -383,7 +383,8 @@ def modal_model(fe, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ, damping: float = DE
     bus_grid, los_grids = model_grids(fe, bus_grid, los_grids)
     x = sel.actuator_shapes.T  # (n_a, n_m)
     if bus_grid is not None:
-        patch = attitude_patch(fe, bus_grid, model_inertia(fe, sel))
+        still = fe.grid_ids[~np.any(fe.modes.grid_shapes != 0.0, axis=(0, 2))]  # held grids: zero in every mode
+        patch = attitude_patch(fe, bus_grid, model_inertia(fe, sel), exclude=still)
         bus = patch.gain @ sel.grid_shapes[:, fe.grid_index(patch.grid_ids), :].reshape(x.shape[1], -1).T
     elif sel.rigid.any():
         logger.info("model %r: no bus grid; attitude = mean-axis rigid rotation", fe.name)

@@ -13,7 +13,7 @@ import pytest
 
 from activemirror.fem_import.actuators import component_map_from_dict
 from activemirror.fem_import.deck import deck_text
-from activemirror.fem_import.model import save_femodel
+from activemirror.fem_import.model import attitude_axes, save_femodel
 from activemirror.fem_import.reduction import (
     assemble_components,
     cli,
@@ -25,7 +25,7 @@ from activemirror.fem_import.reduction import (
 )
 from activemirror.fem_import.reduction.craig_bampton import craig_bampton_reduce
 from activemirror.fem_import.reduction.examples import nastran_satellite
-from activemirror.fem_import.reduction.guyan import guyan_reduce
+from activemirror.fem_import.reduction.guyan import _axis_frames, guyan_reduce, master_set
 from activemirror.fem_import.reduction.linalg import constrained_static, elastic_frequencies_hz
 from activemirror.fem_import.reduction.matrices import (
     actuator_output_map,
@@ -189,3 +189,16 @@ def test_reduce_command_on_a_deck(rbe2_model, capsys):
     assert mats.set_name == "A" and 400 not in mats.dofs[:, 0] and mats.rigid_links.tolist() == [[400, 300]]
     # the Guyan masters hold the bus grid's six DOFs, through which grid 400 is seen
     assert methods["Guyan"]["coordinates"] == 6 + 6
+
+
+def test_attitude_patch_leaves_out_the_held_dummy_grid(solved):
+    # the bus component lists the SPC'd dummy grid 999, which the matrix set lacks: the Guyan model's patch
+    # leaves it out, so a rigid rotation about basic x, y, z reads exactly as θ = Aᵀ ω (A the attitude axes)
+    fe, mats = solved
+    ms = master_set(fe, mats)
+    m = mats.without_null_dofs()
+    A, _ = _axis_frames(m.dofs, fe.actuators, fe.grid_ids, fe.grid_cd_rotation)
+    rotations = (A.T @ rigid_body_modes(m.dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=fe.grid_cd_rotation,
+                                        actuators=fe.actuators))[:, 3:]
+    axes = attitude_axes(fe.mass.inertia)[1]
+    assert np.abs(ms.attitude_map @ rotations - axes.T).max() < 1e-12
