@@ -1,7 +1,7 @@
 """Checks before a closed-loop run: does the study fit its model, and can the loop hold its commands?
 
-* :func:`check_model_fit`: an attitude loop or commanded attitude needs rigid rotations (a free-floating model),
-  and on the Guyan path a bus grid; errors name the study file and the key;
+* :func:`check_model_fit`: an attitude loop or commanded attitude needs rigid rotations (a free-floating model);
+  errors name the study file and the key;
 * :func:`static_feasibility`: the static force K̄·p of the commands vs the actuator saturation and the commands
   vs the sensor range (:mod:`~activemirror.studies.engine.feasibility`), warnings naming the actuator;
 * :func:`loop_stability`, :func:`attitude_stability`: the largest closed-loop pole |z| of the linear mirror loop
@@ -20,7 +20,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from activemirror.errors import ConfigError, NastranImportError
-from activemirror.fem_import.reduction.modal import find_rigid_modes, modal_model, model_grids
+from activemirror.fem_import.reduction.modal import find_rigid_modes, modal_model
 from activemirror.studies.engine.feasibility import (
     MAX_LOOP_STATES,
     attitude_spectral_radius,
@@ -57,10 +57,11 @@ def has_rigid_rotations(fe) -> bool:
     return find_rigid_modes(fe.with_(modes=lowest), RIGID_TOL).size == 6
 
 
-def check_model_fit(config: StudyConfig, fe, *, source: str = "", plant: str | None = None) -> None:
+def check_model_fit(config: StudyConfig, fe, *, source: str = "") -> None:
     """Raise if ``config`` asks for what model ``fe`` does not have: an attitude loop or commanded attitude
-    (``controller.attitude``, ``history.attitude_rad``) on a model without rigid rotations (a supported one),
-    or an attitude loop on the Guyan path of a model without a bus grid (``plant``, default ``config.plant``).
+    (``controller.attitude``, ``history.attitude_rad``) on a model without rigid rotations (a supported one).
+    Every plant measures the attitude of a free model, at its bus grids or, without any, as the mean-axis
+    rigid rotation.
 
     Raises
     ------
@@ -69,10 +70,6 @@ def check_model_fit(config: StudyConfig, fe, *, source: str = "", plant: str | N
     """
     where = f"{source}: " if source else ""
     if has_rigid_rotations(fe):
-        if (plant or config.plant) == "guyan" and config.controller.attitude and model_grids(fe, None, None)[0] is None:
-            raise ConfigError(f"{where}controller.attitude = true: the Guyan path measures the attitude at the "
-                              f"model's bus grid, and model {fe.name!r} names none; set controller.attitude: false, "
-                              "or run the plant 'modal' (the mean-axis rigid rotation)")
         return
     what = f"model {fe.name!r}{f' ({config.model.path})' if config.model.path else ''} has no rigid rotations " \
            "(a supported model)"

@@ -128,15 +128,13 @@ def _stiffness(cfg, fe) -> np.ndarray:
     return np.asarray(identified.stiffness_n_per_m, dtype=float)
 
 
-def attitude_on(cfg, fe, plant: str = "modal") -> bool:
+def attitude_on(cfg, fe) -> bool:
     """Whether the attitude loop runs: ``cfg.attitude`` (:class:`~.config.ControllerConfig`) when given, else
-    (None, the default) whether ``fe`` floats freely (:func:`~.preflight.has_rigid_rotations`) and, on the
-    ``guyan`` plant, names a bus grid to measure the attitude at."""
+    (None, the default) whether ``fe`` floats freely (:func:`~.preflight.has_rigid_rotations`). Every plant
+    measures the attitude of a free model, with or without a bus grid (the mean-axis rotation without one)."""
     if cfg.attitude is not None:
         return bool(cfg.attitude)
-    if not has_rigid_rotations(fe):
-        return False
-    return plant != "guyan" or model_grids(fe, None, None)[0] is not None
+    return has_rigid_rotations(fe)
 
 
 def make_controllers(cfg, fe, step_s: float, *, shaping_hz: float | None = None):
@@ -372,8 +370,8 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
         raise ConfigError(f"structure_change: a connector what-if needs the 'exudyn' (FFRF) plant, not {plant!r}")
     fe = fe if fe is not None else load_model(config.model, model_dir or out_dir)
     given = config.controller.attitude is not None
-    config = _with_attitude(config, attitude_on(config.controller, fe, plant))
-    check_model_fit(config, fe, source=source, plant=plant)
+    config = _with_attitude(config, attitude_on(config.controller, fe))
+    check_model_fit(config, fe, source=source)
     history = make_history(config.history, fe)
     start = time.perf_counter()
     engine = (make_plant(plant, fe, config.reduction, out_dir) if plant == "modal" else

@@ -100,17 +100,16 @@ def test_the_free_free_sample_deck_runs_its_attitude_loop_on_the_modal_engine(hi
     assert np.all(np.isfinite(h["torque_nm"]))
 
 
-def test_the_guyan_path_of_a_free_model_without_bus_grid_refuses_the_attitude_loop_in_one_line(hinged, tmp_path,
-                                                                                                 capsys):
+def test_the_guyan_path_of_a_free_model_without_bus_grid_runs_the_attitude_loop(hinged, tmp_path):
+    """The hinged bodies name no bus grid: the Guyan path reads the mean-axis rigid rotation (as the modal
+    engine does), so the attitude loop is on by default and its history is recorded."""
     study = hinged / "studies" / "guyan.yaml"
     study.write_text("name: g\nmodel: {path: ../model}\nhistory: {kind: step, amplitude_m: 1.0e-7, steps: 1, "
                      "step_s: 0.25}\n")
-    assert main(["run", str(study), "--plant", "guyan", "--out", str(tmp_path / "out"), "--no-progress"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and str(study) in err and "controller.attitude: false" in err
-    study.write_text("name: g\nmodel: {path: ../model}\ncontroller: {attitude: false}\n"
-                     "history: {kind: step, amplitude_m: 1.0e-7, steps: 1, step_s: 0.25}\n")
     assert main(["run", str(study), "--plant", "guyan", "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    h = read_results(tmp_path / "out" / "results" / "g_guyan.h5")["history"]
+    assert h["attitude_rad"].shape[1] == 3 and np.all(np.isfinite(h["attitude_rad"]))
+    assert np.any(h["torque_nm"] != 0.0)  # the loop acts: its torques answer the attitude noise
 
 
 def test_an_unstable_mirror_loop_is_warned_before_the_run_and_grows_at_its_pole(hinged, tmp_path, caplog):
