@@ -400,7 +400,8 @@ def test_two_point_sweep_over_the_hinge_frequency_equals_the_hinge_whatif(coarse
     _, folder, _, _ = coarse
     config = base_study(steps=1, step_s=0.1)
     sweep = sweep_from_dict({"name": "hinge", "plant": "exudyn",
-                             "study": {"name": "s", "history": {"kind": "rigid", "amplitude_m": 5e-4, "seed": 4}},
+                             "study": {"name": "s", "controller": {"control_hz": 4000, "attitude": True},
+                                       "history": {"kind": "rigid", "amplitude_m": 5e-4, "seed": 4}},
                              "overrides": {"model.path": str(folder / "femodel.h5"), "history.steps": 1,
                                            "history.step_s": 0.1},
                              "design": {"parameters": {"structure.hinge_hz": [12.0, 20.0]}}}, source="hinge.yaml")
