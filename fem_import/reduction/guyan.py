@@ -299,6 +299,10 @@ def slave_mechanisms(K, slaves: np.ndarray, *, tol: float = DEFAULT_MECHANISM_TO
     return out / np.maximum(np.abs(out).max(axis=0, initial=0.0), np.finfo(float).tiny)
 
 
+#: Largest K_ss solved densely where ARPACK does not converge (an n² float64 array of 200 MB).
+_DENSE_FALLBACK = 5000
+
+
 def _smallest_eigenpairs(S, tol: float) -> tuple[np.ndarray, np.ndarray]:
     """Eigenpairs of the scaled K_ss nearest zero, enough to hold every eigenvalue below ``tol``."""
     n = S.shape[0]
@@ -307,8 +311,15 @@ def _smallest_eigenpairs(S, tol: float) -> tuple[np.ndarray, np.ndarray]:
     k = 12
     while True:
         k = min(k, n - 2)
-        # shift-invert about a small negative shift: S + 1e-6 I is positive definite even if S is singular
-        vals, vecs = spla.eigsh(S, k=k, sigma=-1e-6, which="LM")
+        # shift-invert about a small negative shift: S + 1e-6 I is positive definite even if S is singular;
+        # a fixed start vector (ARPACK's default is random) and, where it does not converge on a cluster of
+        # eigenvalues at zero, the dense solve while that fits
+        try:
+            vals, vecs = spla.eigsh(S, k=k, sigma=-1e-6, which="LM", v0=np.ones(n))
+        except spla.ArpackNoConvergence:
+            if n > _DENSE_FALLBACK:
+                raise
+            return sla.eigh(S.toarray())
         if (vals < tol).sum() < k or k == n - 2:
             return vals, vecs
         k *= 2
