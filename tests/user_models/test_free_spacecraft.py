@@ -22,8 +22,7 @@ import pytest
 from activemirror.cli import main
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.linalg import generalized_eigh
-from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices
-from activemirror.fem_import.sample_decks import FRAMES, sample_deck, write_sample
+from activemirror.fem_import.sample_decks import FRAMES, sample_deck
 from activemirror.studies.engine.recorder import read_results
 
 pytestmark = [pytest.mark.slow, pytest.mark.mystran]
@@ -33,27 +32,14 @@ AMPLITUDE_M = 1.0e-6
 
 
 @pytest.fixture(scope="module")
-def project(tmp_path_factory, mystran_exe):
+def project(imported_writings):
     """Both writings imported by ``activemirror import`` into ``model-basic/`` and ``model-local/``."""
-    root = tmp_path_factory.mktemp("spacecraft")
-    for frames in FRAMES:
-        deck, comps = write_sample(sample_deck(NAME, frames), root / f"deck-{frames}")
-        assert main(["import", str(deck), "--components", str(comps), "--out", str(root / f"model-{frames}")]) == 0
-    return root
-
-
-def _a_set(folder):
-    fe = load_femodel(folder / "femodel.h5")
-    mats = load_matrices(folder / "matrices.npz").without_null_dofs()
-    u = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                            rigid_links=mats.rigid_links, grid_rotation=fe.grid_cd_rotation,
-                            held_grids=mats.held_grids).toarray()
-    return fe, mats.stiffness.toarray(), mats.mass.toarray(), u
+    return imported_writings(NAME)
 
 
 @pytest.mark.parametrize("frames", FRAMES)
-def test_modes_match_scipy_on_the_free_a_set(project, frames):
-    fe, k, m, _ = _a_set(project / f"model-{frames}")
+def test_modes_match_scipy_on_the_free_a_set(project, frames, a_set):
+    fe, k, m, _ = a_set(project / f"model-{frames}")
     lam = fe.modes.eigenvalues
     assert int(fe.metadata["n_rigid_modes"]) == 6 and lam.size == 41
     w2 = generalized_eigh(k, m)[0]
@@ -63,8 +49,8 @@ def test_modes_match_scipy_on_the_free_a_set(project, frames):
 
 
 @pytest.mark.parametrize("frames", FRAMES)
-def test_flexibility_on_the_automatic_support_matches_the_free_a_set(project, frames):
-    fe, k, _, u = _a_set(project / f"model-{frames}")
+def test_flexibility_on_the_automatic_support_matches_the_free_a_set(project, frames, a_set):
+    fe, k, _, u = a_set(project / f"model-{frames}")
     assert len(fe.metadata["support"]) > 0
     ref = u @ np.linalg.lstsq(k, u.T, rcond=1e-12)[0]  # U K⁺ Uᵀ: self-equilibrated loads on the free structure
     flex = fe.actuator_flexibility()
@@ -109,11 +95,11 @@ def test_model_info_modes_and_reduce(project, capsys):
     assert float(rows["Craig-Bampton"][3]) < 1e-7
 
 
-@pytest.mark.parametrize(("plant", "attitude"), [("modal", True), ("guyan", False), ("exudyn", True)])
+@pytest.mark.parametrize(("plant", "attitude"), [("modal", True), ("guyan", True), ("exudyn", True)])
 def test_a_step_meets_the_requirement_with_the_default_attitude_loop(project, plant, attitude, capsys, caplog):
-    """Attitude left out: on for the modal engine and the FFRF system (the model floats freely), off on the Guyan
-    path (the model names no bus grid to measure it at); Table 1's gains do not suit this light model, which the
-    preflight says on the modal model."""
+    """Attitude left out: on for every plant (the model floats freely; the Guyan path reads the mean-axis rigid
+    rotation, as the model names no bus grid); Table 1's gains do not suit this light model, which the preflight
+    says on the modal model."""
     study = project / "step.yaml"
     study.write_text("name: step\nmodel: {path: model-local}\ncontroller: {noise: false}\n"
                      f"history: {{kind: step, amplitude_m: {AMPLITUDE_M:.6e}, steps: 1, step_s: 0.1}}\n")

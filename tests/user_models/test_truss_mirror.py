@@ -19,7 +19,6 @@ import pytest
 from activemirror.cli import main
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.linalg import generalized_eigh
-from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices
 from activemirror.fem_import.sample_decks import (
     CALIBRATION_AREAS_M2,
     CALIBRATION_E_PA,
@@ -27,7 +26,6 @@ from activemirror.fem_import.sample_decks import (
     CALIBRATION_ROD_M,
     FRAMES,
     sample_deck,
-    write_sample,
 )
 from activemirror.studies.engine.recorder import read_results
 
@@ -38,27 +36,14 @@ AMPLITUDE_M = 1.0e-6
 
 
 @pytest.fixture(scope="module")
-def project(tmp_path_factory, mystran_exe):
+def project(imported_writings):
     """Both writings imported by ``activemirror import`` into ``model-basic/`` and ``model-local/``."""
-    root = tmp_path_factory.mktemp("truss")
-    for frames in FRAMES:
-        deck, comps = write_sample(sample_deck(NAME, frames), root / f"deck-{frames}")
-        assert main(["import", str(deck), "--components", str(comps), "--out", str(root / f"model-{frames}")]) == 0
-    return root
-
-
-def _a_set(folder):
-    fe = load_femodel(folder / "femodel.h5")
-    mats = load_matrices(folder / "matrices.npz").without_null_dofs()
-    u = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                            rigid_links=mats.rigid_links, grid_rotation=fe.grid_cd_rotation,
-                            held_grids=mats.held_grids).toarray()
-    return fe, mats.stiffness.toarray(), mats.mass.toarray(), u
+    return imported_writings(NAME)
 
 
 @pytest.mark.parametrize("frames", FRAMES)
-def test_modes_match_scipy_on_the_a_set_and_the_rod_formula(project, frames):
-    fe, k, m, _ = _a_set(project / f"model-{frames}")
+def test_modes_match_scipy_on_the_a_set_and_the_rod_formula(project, frames, a_set):
+    fe, k, m, _ = a_set(project / f"model-{frames}")
     lam = fe.modes.eigenvalues
     assert lam.size == 27 and int(fe.metadata["n_rigid_modes"]) == 0  # every mode up to the default 1000 Hz
     w2 = generalized_eigh(k, m)[0]
@@ -70,8 +55,8 @@ def test_modes_match_scipy_on_the_a_set_and_the_rod_formula(project, frames):
 
 
 @pytest.mark.parametrize("frames", FRAMES)
-def test_flexibility_matches_the_a_set_solve(project, frames):
-    fe, k, _, u = _a_set(project / f"model-{frames}")
+def test_flexibility_matches_the_a_set_solve(project, frames, a_set):
+    fe, k, _, u = a_set(project / f"model-{frames}")
     flex = fe.actuator_flexibility()
     ref = u @ np.linalg.solve(k, u.T)  # U K⁻¹ Uᵀ on the clamped A-set
     assert flex.shape == (14, 14)
@@ -134,9 +119,9 @@ def _study(project, name: str, extra: str = "") -> str:
 
 
 @pytest.fixture(scope="module")
-def stiffness_by_hand(project):
+def stiffness_by_hand(project, a_set):
     """K̄ = (U K⁻¹ Uᵀ)⁻¹ from the A-set, the static force reference."""
-    _, k, _, u = _a_set(project / "model-local")
+    _, k, _, u = a_set(project / "model-local")
     return np.linalg.inv(u @ np.linalg.solve(k, u.T))
 
 
