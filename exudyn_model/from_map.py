@@ -42,7 +42,7 @@ from activemirror.fem_import.reduction.craig_bampton import (
 from activemirror.fem_import.reduction.matrices import cd_blocks, rigid_body_modes, spoint_exchange
 
 __all__ = ["structure_from_model", "grid_dofs", "prepared_split", "split_rbe2s", "RigidLink", "held_components", "connector_joints", "joint_groups",
-           "MODEL_CUTOFF_HZ"]
+           "MODEL_CUTOFF_HZ", "off_axis_actuators", "OFF_AXIS_TOL_M"]
 
 logger = logging.getLogger(__name__)
 
@@ -541,6 +541,53 @@ def _at_point(kjj, x_from, x_to):
     return gamma.T @ kjj @ gamma
 
 
+#: Distance [m] across its axis between an actuator's two grids above which the FFRF path differs from the MPC.
+OFF_AXIS_TOL_M = 1e-6
+
+
+def off_axis_actuators(mirror_xyz, base_xyz, axes, base_fixed) -> tuple[np.ndarray, np.ndarray]:
+    """Actuators whose two grids lie apart across their axis while the reaction grid is free to turn.
+
+    The FFRF path acts at the mirror grid's point of the reaction body, which turns with the reaction grid, while
+    the MPC ``S = n·(u_mirror − u_body)`` (study §2) takes the reaction grid's translation alone: the two differ by
+    ``n·(θ_body × r)`` for the offset ``r`` across the axis (nothing for an offset along it or a held grid).
+
+    Parameters
+    ----------
+    mirror_xyz, base_xyz : (n, 3) float
+        Positions of the mirror and reaction grids [m].
+    axes : (n, 3) float
+        Unit actuator axes.
+    base_fixed : (n,) bool
+        Whether each reaction grid is held (does not turn).
+
+    Returns
+    -------
+    index : (k,) int64
+        The actuators concerned.
+    across_m : (k,) float
+        Their grids' distance across the axis [m].
+    """
+    r = np.asarray(mirror_xyz, float) - np.asarray(base_xyz, float)
+    a = np.asarray(axes, float)
+    across = np.linalg.norm(r - np.sum(r * a, axis=1)[:, None] * a, axis=1)
+    index = np.flatnonzero((across > OFF_AXIS_TOL_M) & ~np.asarray(base_fixed, bool))
+    return index.astype(np.int64), across[index]
+
+
+def _warn_off_axis_paths(model: str, acts, xyz: dict, fixed: set) -> None:
+    """Log :func:`off_axis_actuators` of ``acts`` as one warning naming the SPOINTs."""
+    index, across = off_axis_actuators([xyz[int(g)] for g in acts.mirror_grid_ids],
+                                       [xyz[int(g)] for g in acts.body_grid_ids], acts.axes,
+                                       [int(g) in fixed for g in acts.body_grid_ids])
+    if index.size:
+        logger.warning("model %r: %d actuator(s) (SPOINTs %s) join grids up to %.3g m apart across their axis with a "
+                       "reaction grid free to turn; the FFRF plant reads and loads them at the mirror grid's point of "
+                       "the reaction body, so it differs from the MPC there: put both grids of an actuator at one "
+                       "point (or along its axis), or hold the reaction grid", model, index.size,
+                       [int(acts.spoint_ids[i]) for i in index[:8]], float(across.max()))
+
+
 def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF_HZ, n_modes: int | None = None,
                          zeta: float = 0.0, actuator_damping: tuple[float, float] = (0.0, 0.0), bus: str | None = None,
                          los_grids=(), name: str | None = None) -> Structure:
@@ -627,6 +674,9 @@ def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF
             joints.append(Joint(name=f"actuator:{int(acts.spoint_ids[i])}", body_a=ba, node_a=na, body_b=bb,
                                 node_b=nb, point=xyz[mirror], frame=np.eye(3), stiffness=0.5 * (rest + rest.T),
                                 damping=np.zeros((6, 6)), kind="actuator"))
+    fixed = {int(g) for g in (matrices.held_grids if matrices.held_grids is not None else ())}
+    fixed |= {int(g) for b in held for g in bodies[b].grid_ids}
+    _warn_off_axis_paths(fe.name, acts, xyz, fixed)
     mirror = np.array([where[int(g)] for g in acts.mirror_grid_ids])
     base = np.array([where[int(g)] for g in acts.body_grid_ids])
     actuators = Actuators(mirror_body=mirror[:, 0], mirror_node=mirror[:, 1], base_body=base[:, 0],
