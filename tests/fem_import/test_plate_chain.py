@@ -61,6 +61,19 @@ def rel(a, b):
     return float(np.abs(a - b).max() / np.abs(b).max())
 
 
+def test_the_default_cut_off_below_the_first_mode_is_one_line_naming_the_fix(folder, tmp_path, capsys):
+    """The clamped plate's first mode lies far above 1000 Hz (no root below: K − ω²M at 1000 Hz is positive
+    definite, its Cholesky factor exists, on the folder's A-set): the import at its default asks for --n in one
+    line and writes nothing."""
+    mats = load_matrices(folder / "model" / "matrices.npz").without_null_dofs()
+    np.linalg.cholesky(mats.stiffness.toarray() - (2 * np.pi * 1000.0) ** 2 * mats.mass.toarray())
+    assert main(["import", str(EXAMPLE / "plate_py.dat"), "--components", str(EXAMPLE / "components.yaml"),
+                 "--out", str(tmp_path / "model")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no mode below 1000 Hz" in err and "--n" in err
+    assert not (tmp_path / "model" / "femodel.h5").exists()
+
+
 def test_the_map_adds_its_actuators_and_supports(folder):
     fe = load_femodel(folder / "model" / "femodel.h5")
     act = fe.actuators
