@@ -170,8 +170,8 @@ def a_set_modes(stiffness, mass, *, cutoff_hz: float | None = None, n_modes: int
                 raise NastranImportError(f"fewer than {n_modes} modes below 1e9 Hz on the A-set of {n_dof} DOFs")
         cutoff = f if cutoff is None else min(cutoff, f)
     elif sturm_count(stiffness, mass, (2 * math.pi * cutoff) ** 2) == 0:
-        raise ConfigError(f"no mode below {cutoff:g} Hz on the A-set of {n_dof} DOFs (Sturm count 0): give "
-                          "--n N to keep the lowest N modes, or a higher --modes-up-to-hz")
+        raise NastranImportError(f"no mode up to {cutoff:g} Hz; raise --modes-up-to-hz or ask for the lowest N "
+                                 "modes with --n N")
     scale = _mass_scale(stiffness, mass, (2 * math.pi * cutoff) ** 2)
     scaled = (mass * scale).tocsr()
     cut = cutoff / math.sqrt(scale)

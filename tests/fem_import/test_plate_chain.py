@@ -70,7 +70,7 @@ def test_the_default_cut_off_below_the_first_mode_is_one_line_naming_the_fix(fol
     assert main(["import", str(EXAMPLE / "plate_py.dat"), "--components", str(EXAMPLE / "components.yaml"),
                  "--out", str(tmp_path / "model")]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "no mode below 1000 Hz" in err and "--n" in err
+    assert len(err.splitlines()) == 1 and "no mode up to 1000 Hz" in err and "plate_py" in err and "--n" in err
     assert not (tmp_path / "model" / "femodel.h5").exists()
 
 
