@@ -21,10 +21,10 @@ import logging
 from pathlib import Path
 
 import numpy as np
+from reference_models import reference_folder
 
 from activemirror.atomic import atomic_write_text
 from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.whatif.compare_plants import ComparisonSettings, compare_plants
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "validation" / "compare-plants.md"
@@ -74,11 +74,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=PAGE, metavar="PAGE", help="the page to write")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    if (args.model_dir / "femodel.h5").is_file():
-        folder = args.model_dir
-    else:
-        folder = build_reference_model(args.preset, out_dir=args.model_dir / f"model-{args.preset}-baseline",
-                                       figures=False).parent
+    folder = reference_folder(args.model_dir, args.preset)
     fe = load_femodel(folder / "femodel.h5")
     plants = ("modal", "guyan", "exudyn") if args.guyan else ("modal", "exudyn")
     result = runs(fe, folder, plants, args.seeds, sorted(args.steps), args.step_s)

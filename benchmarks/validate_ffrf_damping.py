@@ -22,6 +22,7 @@ import logging
 from pathlib import Path
 
 import numpy as np
+from reference_models import reference_folder
 from threadpoolctl import threadpool_limits
 
 from activemirror.atomic import atomic_write_text
@@ -30,7 +31,6 @@ from activemirror.exudyn_model.damping import SYSTEM_DAMPING_CUTOFF_HZ, system_d
 from activemirror.exudyn_model.plant import damped_modes, linearized_damping, linearized_system
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.modal import modal_model
-from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.design.control_limit import actuator_modal_plant
 from activemirror.studies.setup.config import ControllerConfig
 from activemirror.studies.setup.plants import DEFAULT_ZETA, exudyn_plant, reduced_structure
@@ -99,11 +99,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=PAGE, metavar="PAGE", help="the page to write")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    if (args.model_dir / "femodel.h5").is_file():
-        folder = args.model_dir
-    else:
-        folder = build_reference_model(args.preset, out_dir=args.model_dir / f"model-{args.preset}-baseline",
-                                       figures=False).parent
+    folder = reference_folder(args.model_dir, args.preset)
     fe = load_femodel(folder / "femodel.h5")
     damping = {"system modal damping": damping_row(fe, folder, SYSTEM_DAMPING_CUTOFF_HZ),
                "bodies' modal damping only": damping_row(fe, folder, None)}
