@@ -1,0 +1,112 @@
+"""Writes docs/validation/hinge-sweep.md: the Exudyn FFRF hinge what-if against the modal engine of rebuilt FE models.
+
+``activemirror hinge-whatif --compare-modal`` (:func:`~activemirror.studies.whatif.hinge_sweep.run_whatif`) with
+noise and quantization off: per single-DOF hinge target F (k = (2πF)²J), the §11 simulation 4 history on the
+baseline model's FFRF system with the hinge connectors changed, and on the modal engine of the FE model rebuilt
+with the same hinge stiffness (``model build --petal-hinge-hz F``). The page gives the end-of-step error of both,
+their ratio and the verdict (within 10 %), beside the lowest linearized FFRF hinge mode and the rebuilt FE
+model's lowest petal-hinge mode.
+
+The FE models rebuilt per target are built or reused under ``--rebuilt-dir`` as ``model-<preset>-<F>hz`` (any
+``femodel.h5`` there is taken as it is; the baseline target's folder may be the baseline model itself, the
+same deck). The what-if's points are kept under ``--work`` (re-running resumes).
+
+Usage: python benchmarks/validate_hinge_sweep.py [--preset coarse|standard] [--model-dir DIR]
+       [--rebuilt-dir DIR] [--stiffness-hz 6 12 20 30] [--steps 2] [--step-s 0.5] [--work DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+from reference_models import reference_folder
+
+from activemirror.atomic import atomic_write_text
+from activemirror.studies.setup.config import ModelConfig, model_folder
+from activemirror.studies.whatif.hinge_sweep import base_study, run_whatif, whatif_points
+
+PAGE = Path(__file__).resolve().parents[1] / "docs" / "validation" / "hinge-sweep.md"
+#: Agreement required between the FFRF what-if and the rebuilt modal engine, |FFRF / modal − 1|.
+AGREEMENT = 0.10
+
+
+def rows_of(summary: dict, fe_hinge_hz: dict) -> list[dict]:
+    """One row per stiffness point: the FFRF and modal end-of-step errors [nm], their ratio and verdict, the
+    lowest FFRF hinge mode and the rebuilt FE model's lowest petal-hinge mode (``fe_hinge_hz``: F -> Hz)."""
+    ffrf = {float(r["stiffness_hz"]): r for r in summary["stiffness"]}
+    out = []
+    for r in summary["modal_engine_overlap"]:
+        f = float(r["stiffness_hz"])
+        a, b = r["exudyn_nm"], r["modal_rebuilt_nm"]
+        ratio = None if a is None or not b else float(a) / float(b)
+        verdict = "—" if ratio is None else ("agree" if abs(ratio - 1.0) <= AGREEMENT else "differ")
+        out.append({"stiffness_hz": f, "ffrf_nm": a, "modal_nm": b, "ratio": ratio, "verdict": verdict,
+                    "ffrf_settle": r["exudyn_settle"], "modal_settle": r["modal_rebuilt_settle"],
+                    "ffrf_hinge_hz": ffrf[f]["hinge_hz_min"], "fe_hinge_hz": fe_hinge_hz.get(f)})
+    return out
+
+
+def _num(v, fmt: str = ".4g") -> str:
+    return "—" if v is None else format(v, fmt)
+
+
+def page(name: str, summary: dict, rows: list[dict], command: str) -> str:
+    """The validation page (markdown)."""
+    h = summary["history"]
+    lines = ["# Hinge sweep: the FFRF what-if against the modal engine of rebuilt FE models", "",
+             f"Written by `{command}` (rerun it to regenerate this page). Method: "
+             "[hinge what-ifs](../design/hinge-whatif.md); tests: `tests/studies/test_hinge_sweep_compare.py`, "
+             "`tests/studies/test_hinge_whatif.py`.", "",
+             f"Model `{name}`. History: §11 simulation 4 ({h['kind']} ±{h['amplitude_m'] * 1e3:g} mm, "
+             f"{h['steps']} command step(s) of {h['step_s']:g} s, Table 2 at 4 kHz, attitude loop on), sensor and "
+             "actuator noise and quantization off. FFRF: the baseline model's Exudyn system with the hinge "
+             "connectors set to k = (2πF)²J; modal: the modal engine of the FE model rebuilt with the same k. "
+             "Metric: the end-of-step error (largest |actuator error| over the last 20 % of any step). Verdict: "
+             f"agree when |FFRF / modal − 1| ≤ {AGREEMENT:g}.", "",
+             "| F [Hz] | FFRF [nm] | modal [nm] | FFRF / modal | verdict | settling FFRF / modal | lowest FFRF "
+             "hinge mode [Hz] | lowest FE petal-hinge mode [Hz] |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['stiffness_hz']:g} | {_num(r['ffrf_nm'])} | {_num(r['modal_nm'])} | "
+                     f"{_num(r['ratio'], '.3f')} | {r['verdict']} | {_num(r['ffrf_settle'], '.3f')} / "
+                     f"{_num(r['modal_settle'], '.3f')} | {_num(r['ffrf_hinge_hz'])} | {_num(r['fe_hinge_hz'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--preset", choices=("coarse", "standard"), default="coarse")
+    ap.add_argument("--model-dir", type=Path, default=Path("results/validation"), metavar="DIR",
+                    help="the baseline reference model folder (read only), or where the preset's is built or reused")
+    ap.add_argument("--rebuilt-dir", type=Path, default=Path("results/validation"), metavar="DIR",
+                    help="where the FE models rebuilt per hinge target are built or reused (model-<preset>-<F>hz)")
+    ap.add_argument("--stiffness-hz", type=float, nargs="+", default=[6.0, 12.0, 20.0, 30.0], metavar="F",
+                    help="single-DOF hinge targets [Hz]")
+    ap.add_argument("--steps", type=int, default=2, help="command steps per point")
+    ap.add_argument("--step-s", type=float, default=0.5, help="command step [s] (the study's 0.5 s)")
+    ap.add_argument("--work", type=Path, default=None, metavar="DIR",
+                    help="the what-if's output folder (default results/validation/hinge-sweep-<preset>)")
+    ap.add_argument("--out", type=Path, default=PAGE, metavar="PAGE", help="the page to write")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    folder = reference_folder(args.model_dir, args.preset)
+    work = args.work or Path("results/validation") / f"hinge-sweep-{args.preset}"
+    config = base_study(args.steps, args.step_s, preset=args.preset, noise=False)
+    summary = run_whatif(whatif_points(args.stiffness_hz), config, folder, work, modal_models_dir=args.rebuilt_dir)
+    fe_hinge = {}
+    for f in args.stiffness_hz:
+        info = model_folder(ModelConfig(preset=args.preset, petal_hinge_hz=float(f)), args.rebuilt_dir) / "info.json"
+        fe_hinge[float(f)] = json.loads(info.read_text()).get("petal_hinge_hz") if info.is_file() else None
+    command = ("python benchmarks/validate_hinge_sweep.py" + ("" if args.preset == "coarse" else
+               f" --preset {args.preset}") + f" --stiffness-hz {' '.join(f'{f:g}' for f in args.stiffness_hz)}"
+               f" --steps {args.steps}" + ("" if args.step_s == 0.5 else f" --step-s {args.step_s:g}"))
+    name = json.loads((folder / "info.json").read_text()).get("name", args.preset)
+    atomic_write_text(args.out, page(name, summary, rows_of(summary, fe_hinge), command))
+    print(args.out.read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
