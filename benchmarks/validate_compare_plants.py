@@ -28,6 +28,8 @@ from activemirror.fem_import.model import load_femodel
 from activemirror.studies.whatif.compare_plants import ComparisonSettings, compare_plants
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "validation" / "compare-plants.md"
+#: Agreement required between the FFRF and modal mean precisions, |FFRF / modal − 1|.
+AGREEMENT = 0.15
 
 
 def runs(fe, folder, plants, seeds, steps, step_s: float = 0.5) -> dict:
@@ -56,9 +58,19 @@ def page(name, plants, seeds, steps, result, command, step_s: float = 0.5) -> st
             v = result[(n, p)]
             lines.append(f"| {n} ({step_s * n:g} s) | {p} | {', '.join(f'{x:.4g}' for x in v)} | {np.mean(v):.4g} | "
                          f"{np.mean(v) / modal:.3f} |")
-    if len(steps) > 1 and all((n, "exudyn") in result for n in steps):
-        growth = np.mean(result[(steps[-1], "exudyn")]) / np.mean(result[(steps[0], "exudyn")])
-        lines += ["", f"FFRF mean precision, {step_s * steps[-1]:g} s over {step_s * steps[0]:g} s: {growth:.3f}."]
+    ratio = {n: np.mean(result[(n, "exudyn")]) / np.mean(result[(n, "modal")]) for n in steps
+             if (n, "exudyn") in result and (n, "modal") in result}
+    if ratio:
+        worst = max(ratio, key=lambda n: ratio[n])
+        lines += ["", f"FFRF mean over modal mean: at most {ratio[worst]:.3f} ({step_s * worst:g} s); within "
+                  f"{AGREEMENT:.0%} of the modal engine at every run length: {'yes' if all(abs(r - 1) <= AGREEMENT for r in ratio.values()) else 'no'}."]
+    if len(steps) > 1 and all((n, p) in result for n in steps for p in ("exudyn", "modal")):
+        a, b = steps[0], steps[-1]
+        growth = np.mean(result[(b, "exudyn")]) / np.mean(result[(a, "exudyn")])
+        modal_growth = np.mean(result[(b, "modal")]) / np.mean(result[(a, "modal")])
+        lines += ["", f"Mean precision, {step_s * b:g} s over {step_s * a:g} s: FFRF {growth:.3f}, modal "
+                  f"{modal_growth:.3f} (a longer run samples more steps of the same noise, so both may rise a little); "
+                  f"the FFRF/modal ratio, {step_s * b:g} s over {step_s * a:g} s: {ratio[b] / ratio[a]:.3f}."]
     return "\n".join(lines) + "\n"
 
 
