@@ -36,12 +36,13 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from activemirror.atomic import atomic_write, atomic_write_text
-from activemirror.control.analysis import ModalPlant, lowest_stable_control_frequency
+from activemirror.control.analysis import lowest_stable_control_frequency
 from activemirror.errors import ConfigError, UnstableLoopError
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.engine.recorder import Recorder
 from activemirror.studies.engine.runner import run_closed_loop
+from activemirror.studies.engine.tuning import actuator_modal_plant
 from activemirror.studies.setup.config import StudyConfig, apply_overrides
 from activemirror.studies.setup.study import (
     TOLERANCE_M,  # §11: ±200 nm at the end of each command step
@@ -156,30 +157,6 @@ class LimitResult:
                                                   "unstable_hz")},
                 "trials": [{**dataclasses.asdict(t), "error_m": t.error_m if math.isfinite(t.error_m) else None}
                            for t in self.trials]}
-
-
-def actuator_modal_plant(model, cutoff_hz: float | None = None):
-    """The modal model as seen by the mirror loop: :class:`activemirror.control.analysis.ModalPlant`.
-
-    Actuator rows of the mode shapes ``X = C_q[actuators]``, the residual flexibility block ``D`` (eq. (26)), and
-    only the modes with a non-zero actuator row (the attitude rotations move no actuator: their poles stay at
-    ``z = 1`` whatever the mirror gains, they belong to the attitude loop).  The model must be collocated
-    (``B[:, actuators] = Xᵀ``), as :func:`~activemirror.fem_import.reduction.modal.modal_model` builds it.
-    With ``cutoff_hz`` the elastic modes above it are residualized too, ``D + Σ x_i x_iᵀ / ω_i²`` (eq. (26): the
-    same static flexibility, without their dynamics).
-    """
-    rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
-    x, b = np.asarray(model.C_q[rows]), np.asarray(model.B[:, cols])
-    if not np.allclose(b, x.T, rtol=1e-9, atol=1e-12 * max(np.abs(x).max(), 1e-300)):
-        raise ConfigError("control-limit: the stability guide needs a collocated modal model (B = C_qᵀ on the "
-                          "actuators), as fem_import.reduction.modal.modal_model builds it")
-    seen = np.abs(x).max(axis=0) > 1e-12 * np.abs(x).max()
-    d = np.array(model.D[rows, cols], dtype=float)
-    if cutoff_hz is not None:
-        high = seen & (model.omega > 2.0 * math.pi * cutoff_hz)
-        d += (x[:, high] / model.omega[high] ** 2) @ x[:, high].T
-        seen &= ~high
-    return ModalPlant(model.omega[seen], model.zeta[seen], x[:, seen], d)
 
 
 def mirror_config_at(study: StudyConfig, fe, control_hz: float, step_s: float):
