@@ -2,11 +2,15 @@
 
 Reads a campaign result (``OUT/campaign.json`` of ``activemirror campaign --out OUT``, the standard model for
 the study's statements) and the verdicts file ``studies/campaign/verdicts.yaml``; reruns the experiments behind
-the verdicts (:mod:`activemirror.studies.campaign.experiments`) on the coarse reference model and fills their
-numbers into the verdicts' text. The page lists every disagreeing statement with the section that explains it
-(the anchors the campaign report's "explained by" column links to), then one section per verdict.
+the verdicts (:mod:`activemirror.studies.campaign.experiments`) on the coarse reference model, and those that
+need the study's own model on the campaign's standard models (``--models``: model-standard and
+model-standard-stiffened), and fills their numbers into the verdicts' text. ``--campaign`` may be given more than
+once: a later campaign's studies replace an earlier one's (e.g. a rerun of the stiffened-hinge studies). The page
+lists every disagreeing statement with the section that explains it (the anchors the campaign report's "explained
+by" column links to), then one section per verdict.
 
-Usage: python benchmarks/validate_campaign.py --campaign OUT/campaign.json [--model-dir DIR] [--out PAGE]
+Usage: python benchmarks/validate_campaign.py --campaign OUT/campaign.json [--campaign ...] [--models DIR]
+       [--model-dir DIR] [--numbers JSON] [--out PAGE]
 """
 
 from __future__ import annotations
@@ -17,12 +21,15 @@ import logging
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from activemirror.atomic import atomic_write_text
-from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
+from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.campaign import experiments
 from activemirror.studies.campaign.cases import StudyOutcome
+from activemirror.studies.campaign.noise_substeps import OperatingLoop
 from activemirror.studies.campaign.report import (
     NOISE_METRICS,
     expected_text,
@@ -32,6 +39,8 @@ from activemirror.studies.campaign.report import (
 )
 from activemirror.studies.engine.metrics import METRICS
 from activemirror.studies.engine.recorder import read_results
+from activemirror.studies.setup.config import load_study_file
+from activemirror.studies.setup.study import los_geometry, make_controllers
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "validation" / "campaign.md"
@@ -124,15 +133,15 @@ STATIC_FORCE_RUNS = (("sim02_random_2um", "sim02_random_2um"), ("attitude", "att
                      ("sim06_chess_square", "sim06_chess_square_saturated"))
 
 
-def static_force_numbers(out_dir: Path) -> dict:
-    """From the campaign's own result files: the peak static force K̄·p of the commands (the check before the
-    run), its command step, and that step's end-of-step error against the others' and the saturated steps."""
+def static_force_numbers(dirs: dict) -> dict:
+    """From the campaign's own result files (``dirs``: the folder each study ran in): the peak static force K̄·p
+    of the commands (the check before the run), its command step, and that step's end-of-step error against the
+    others' and the saturated steps."""
     values = {}
     for study, case in STATIC_FORCE_RUNS:
-        path = out_dir / study / "results" / f"{case}.h5"
-        if not path.is_file():
+        r = _result(dirs, study, case)
+        if r is None:
             return {}
-        r = read_results(path)
         attrs, steps = r["attrs"], r["steps"]
         err = np.asarray(steps["max_error_settled_m"]) * 1e9
         j = int(attrs["feasibility_force_step"])
@@ -143,6 +152,153 @@ def static_force_numbers(out_dir: Path) -> dict:
                         "saturated_steps": int(np.sum(steps["any_saturated"])),
                         "scale": f"{0.2 / attrs['feasibility_peak_static_force_n']:.3g}"}
     return {f"{k}_{case}": v for case, d in values.items() for k, v in d.items()}
+
+
+#: The noise switched off in a run (mirror sensor and actuator noise, 16-bit quantization)
+QUIET = {"controller.noise": False, "controller.quantization": False}
+
+
+def _result(dirs: dict, study: str, case: str) -> dict | None:
+    """The result file of ``case`` of ``study`` in the campaign folder that ran it, or None."""
+    path = dirs.get(study, Path("-")) / study / "results" / f"{case}.h5"
+    return read_results(path) if path.is_file() else None
+
+
+def _span(x_m) -> str:
+    return " × ".join(_nm(v) for v in x_m)
+
+
+def sim02_step_numbers(result: dict, fe) -> dict:
+    """The sim02 steps beside their static force K̄ p: which need more than the 0.2 N saturation, which saturate
+    in their transients only, and their end-of-step errors."""
+    cfg = load_study_file(STUDIES / "sim02_random_2um.yaml").variants[0][1]
+    mirror, _ = make_controllers(cfg.controller, fe, cfg.history.step_s)
+    r = experiments.step_static_forces(result, mirror.stiffness)
+    f, e, settled = r["force_n"], r["error_m"] * 1e9, r["saturated_settled"]
+    over, below = f > 0.2, f <= 0.2
+    transient = below & (r["last_saturated"] > 0)
+    return {"over_steps": "; ".join(f"step {k + 1}: {f[k]:.4g} N, {e[k]:.4g} nm" for k in np.flatnonzero(over)),
+            "over_settled": "every one of them" if settled[over].all() else
+            f"{int(settled[over].sum())} of them",
+            "below_settled": int(settled[below].sum()),
+            "transient_steps": ", ".join(str(k + 1) for k in np.flatnonzero(transient)),
+            "transient_last": f"{r['last_saturated'][transient].max():.2f}" if transient.any() else "–",
+            "below_force_n": f"{f[below].max():.4g}", "below_max_nm": f"{e[below].max():.4g}",
+            "over_min_nm": f"{e[over].min():.4g}", "over_least_n": f"{f[over].min():.4g}"}
+
+
+def los_result_numbers(dirs: dict, fe) -> dict:
+    """From the campaign's result files: the LOS projections' enclosing radius, span, extent and per-step radii
+    of simulations 1, 2, 3 (unclipped) and 4 (stiffened hinges, 2 Hz steps)."""
+    los = los_geometry(fe)
+    out = {}
+    for key, study, case in (("sim01", "sim01_step", "sim01_step"), ("sim02", "sim02_random_2um", "sim02_random_2um"),
+                             ("sim03", "sim03_random_25um", "sim03_random_25um_unclipped"),
+                             ("sim04", "sim04_rigid_motions", "sim04_rigid_motions_stiffened_2hz")):
+        r = _result(dirs, study, case)
+        if r is None:
+            continue
+        x = experiments.los_extent(r, los)
+        out.update({f"{key}_radius_nm": _nm(x["radius_m"]), f"{key}_span_nm": _span(x["span_m"]),
+                    f"{key}_diameter_nm": _nm(x["diameter_m"]), f"{key}_peak_hz": f"{x['peak_hz']:.3g}",
+                    f"{key}_steps_nm": f"{_nm(x['step_radius_m'].min())}–{_nm(x['step_radius_m'].max())}",
+                    f"{key}_worst_step": int(np.argmax(x["step_radius_m"])) + 1})
+    return out
+
+
+def los_run_numbers(model_path: str, fe, out: Path) -> dict:
+    """Simulation 2 on the standard model with the mirror noise and quantization off, the attitude loop off, and
+    both; simulation 3 (unclipped) with the noise off: the LOS radius of each."""
+    sim02, sim03 = STUDIES / "sim02_random_2um.yaml", STUDIES / "sim03_random_25um.yaml"
+    runs = {"sim02_quiet": (sim02, "", QUIET), "sim02_no_attitude": (sim02, "", {"controller.attitude": False}),
+            "sim02_neither": (sim02, "", {**QUIET, "controller.attitude": False}),
+            "sim03_quiet": (sim03, "unclipped", QUIET)}
+    return {f"{k}_nm": f"{experiments.variant_metrics(f, v, model_path, out / k, o, fe=fe)['los_all_nm']:.3g}"
+            for k, (f, v, o) in runs.items()}
+
+
+def stiffened_run_numbers(model_path: str, fe, out: Path) -> dict:
+    """Simulations 4 and 5 on the stiffened standard model: simulation 5 (unclipped) with the noise off, with the
+    deformation part at 1 % (nearly rigid motions only), with 1 s steps, and simulation 3's ±25 µm shapes alone;
+    simulation 4 (2 Hz steps) with the petal-hinge modes moved onto the spike's bending frequency and to 20 Hz."""
+    sim03, sim04, sim05 = (STUDIES / f"{n}.yaml" for n in ("sim03_random_25um", "sim04_rigid_motions",
+                                                             "sim05_rigid_deformation"))
+    values = {}
+    for key, (f, v, o) in {"sim05_quiet": (sim05, "unclipped", QUIET),
+                           "sim05_rigid": (sim05, "unclipped", {"history.deformation_fraction": 0.01}),
+                           "sim05_long": (sim05, "unclipped", {"history.step_s": 1.0}),
+                           "sim03_stiff": (sim03, "unclipped", {})}.items():
+        m = experiments.variant_metrics(f, v, model_path, out / key, o, fe=fe)
+        values[f"{key}_settle"] = f"{m['settle_fraction_max']:.3g}"
+        values[f"{key}_error_nm"] = f"{m['max_error_end_nm']:.3g}"
+    info = json.loads((Path(model_path).parent / "info.json").read_text())
+    hinge, spike = float(info["petal_hinge_hz"]), float(info["spike_bending_hz"])
+    cfg = dict(load_study_file(sim04).variants)["stiffened_2hz"]
+    model = modal_model(fe, cutoff_hz=cfg.reduction.cutoff_hz, damping=cfg.reduction.damping,
+                        residualize=cfg.reduction.residualize)
+    values.update({"hinge_hz": f"{hinge:.3g}", "spike_hz": f"{spike:.3g}"})
+    for key, to_hz in (("to_spike", spike), ("to_20", 20.0)):
+        moved, idx = experiments.moved_modes(model, (0.999 * hinge, 1.05 * hinge), to_hz)
+        r = experiments.modal_variant_los(sim04, "stiffened_2hz", fe, moved)
+        values.update({f"{key}_los_nm": _nm(r["los"]["radius_m"]), f"{key}_error_nm": _nm(r["errors_m"].max()),
+                       f"{key}_settle": f"{r['settle_fraction'].max():.3g}", f"{key}_peak_hz": f"{r['los']['peak_hz']:.3g}",
+                       "moved": len(idx), "moved_hz": ", ".join(f"{w / (2 * np.pi):.2f}" for w in model.omega[idx])})
+    return values
+
+
+def stiffened_result_numbers(dirs: dict) -> dict:
+    """From the campaign's result files: simulation 5's settle fraction per step and simulation 4's per step."""
+    out = {}
+    for key, study, case in (("sim05", "sim05_rigid_deformation", "sim05_rigid_deformation_unclipped"),
+                             ("sim04", "sim04_rigid_motions", "sim04_rigid_motions_stiffened_2hz")):
+        r = _result(dirs, study, case)
+        if r is None:
+            continue
+        settle = np.asarray(r["steps"]["settle_fraction"], float)
+        out.update({f"{key}_settle_steps": ", ".join(f"{x:.2f}" for x in settle),
+                    f"{key}_settle_max": f"{settle.max():.3g}", f"{key}_worst_settle_step": int(np.argmax(settle)) + 1})
+    return out
+
+
+def sim09_numbers(base_path: str, stiff_path: str) -> dict:
+    """The Fig. 40 operating loop (10 kHz, 3 sub-steps, the Table 2 4 kHz gains its stability search picks on the
+    standard model) with the model's own K̄ over simulation 9's ±100 µm history: the baseline and the stiffened
+    hinges, and the baseline without noise."""
+    opts = yaml.safe_load((STUDIES / "sim09_identification_noise_10khz.yaml").read_text())["options"]
+    loop = OperatingLoop(control_hz=float(opts["control_hz"]), substeps=int(opts["substeps"]),
+                         stability_cutoff_hz=float(opts["stability_cutoff_hz"]), gain_margin=float(opts["gain_margin"]))
+    kw = {"amplitude_m": float(opts["precision_amplitude_m"]), "steps": int(opts["precision_steps"]),
+          "seed": int(opts["seed"])}
+    runs = {"base": experiments.substep_precision(base_path, loop, **kw) * 1e9,
+            "stiff": experiments.substep_precision(stiff_path, loop, **kw) * 1e9,
+            "base_quiet": experiments.substep_precision(base_path, loop, quiet=True, **kw) * 1e9}
+    out = {"steps": int(opts["precision_steps"])}
+    for k, e in runs.items():
+        out.update({f"{k}_max_nm": f"{e.max():.4g}", f"{k}_first_nm": f"{e[0]:.4g}", f"{k}_last_nm": f"{e[-1]:.4g}"})
+    return out
+
+
+#: Control-limit trials: (label, command rate [Hz], control frequency [Hz], overrides)
+LIMIT_TRIALS = (("at_2hz", 2.0, 1440.0, {}), ("below_2hz", 2.0, 1400.0, {}), ("at_1hz", 1.0, 1520.0, {}),
+                ("below_1hz", 1.0, 1480.0, {}),
+                ("late_2hz", 2.0, 1440.0, {"controller.delay_fraction": 0.99, "controller.extrapolation": False}),
+                ("late_study_2hz", 2.0, 2800.0, {"controller.delay_fraction": 0.99, "controller.extrapolation": False}))
+
+
+def control_limit_numbers(fe) -> dict:
+    """Control-limit trials of simulation 1's step (8 s each, as the search runs them) on the standard model: our
+    limit's bracket at 2 Hz and 1 Hz command steps, and the 2 Hz limit and the study's 2800 Hz with the longest
+    delay the model takes (0.99 of a sample, no eq. (63) compensation)."""
+    study = STUDIES / "sim01_step.yaml"
+    r = load_study_file(study).variants[0][1].reduction
+    model = modal_model(fe, cutoff_hz=r.cutoff_hz, damping=r.damping, residualize=r.residualize)
+    out = {}
+    for label, command_hz, control_hz, over in LIMIT_TRIALS:
+        t = experiments.limit_trial(study, fe, model, control_hz, command_hz, over)
+        out.update({f"{label}_hz": f"{control_hz:g}", f"{label}_nm": "diverged" if t.source == "diverged" else
+                    f"{t.error_m * 1e9:.4g} nm", f"{label}_meets": "meets" if t.meets else "fails",
+                    f"{label}_steps": t.steps})
+    return out
 
 
 def disagreements(campaign: dict, verdicts: list[dict]) -> list[str]:
@@ -172,10 +328,15 @@ def page(campaign: dict, verdicts: list[dict], numbers: dict[str, dict]) -> str:
         "Written by `python benchmarks/validate_campaign.py --campaign OUT/campaign.json` (rerun it to regenerate "
         "this page) from the result of `activemirror campaign --model-dir <model folder> --out OUT` and the "
         "verdicts in `studies/campaign/verdicts.yaml`; the experiments behind the verdicts "
-        "(`activemirror.studies.campaign.experiments`) rerun on the coarse reference model. The campaign report's "
-        "\"explained by\" column links each disagreement to its section here.", "",
+        "(`activemirror.studies.campaign.experiments`) rerun on the coarse reference model, and those that need "
+        "the study's own model on the campaign's standard models (`--models`: `model-standard` and "
+        "`model-standard-stiffened`, built by `activemirror model build --preset standard [--hinge stiffened]`). "
+        "The campaign report's \"explained by\" column links each disagreement to its section here.", "",
         f"Campaign: preset {settings.get('preset', '?')}, plant {settings.get('plant', '?')}"
         + (", quick mode (coarse model, few steps: the numbers test the tool)" if settings.get("quick") else "")
+        + "".join(f"; {', '.join(m['studies'])} from a campaign run on the model folder's "
+                  f"{'baseline and stiffened models' if i else 'models'}"
+                  for i, m in enumerate(campaign.get("merged_from", [])) if i)
         + f". Statements checked: {len(checks)}; agree {sum(a is True for a in checks)}, disagree "
         f"{sum(a is False for a in checks)}, not available {sum(a is None for a in checks)}.", "",
         "## Statements that disagree", "", *disagreements(campaign, verdicts), "",
@@ -197,32 +358,90 @@ def page(campaign: dict, verdicts: list[dict], numbers: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def merge_campaigns(campaigns: list[tuple[Path, dict]]) -> tuple[dict, dict]:
+    """One campaign of several (``(folder, campaign.json data)``, later ones replacing an earlier one's studies)
+    and the folder each study ran in."""
+    studies, dirs, settings = {}, {}, []
+    for folder, data in campaigns:
+        for s in data["studies"]:
+            studies[s["name"]] = s
+            dirs[s["name"]] = folder
+        settings.append(data.get("settings", {}))
+    merged = dict(campaigns[0][1])
+    merged["studies"] = list(studies.values())
+    if len(campaigns) > 1:
+        merged["merged_from"] = [{"studies": sorted(n for n, d in dirs.items() if d == folder), **st}
+                                 for (folder, _), st in zip(campaigns, settings, strict=True)]
+    return merged, dirs
+
+
+def _standard_model(models: Path, tag: str) -> str | None:
+    """``models/model-<tag>/femodel.h5`` (or ``models/femodel.h5`` for the baseline) if it is there."""
+    for path in (models / f"model-{tag}" / FEMODEL_FILE, models / FEMODEL_FILE if tag == "standard" else None):
+        if path is not None and path.is_file():
+            return str(path)
+    return None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--campaign", type=Path, required=True, metavar="JSON", help="OUT/campaign.json of a campaign")
+    ap.add_argument("--campaign", type=Path, required=True, action="append", metavar="JSON",
+                    help="OUT/campaign.json of a campaign; repeat it to merge campaigns (later studies replace "
+                    "earlier ones)")
     ap.add_argument("--model-dir", type=Path, default=Path("results/validation"), metavar="DIR",
                     help="where the coarse reference model is built or reused (default results/validation)")
+    ap.add_argument("--models", type=Path, metavar="DIR",
+                    help="the campaign's standard models, model-standard and model-standard-stiffened (default: the "
+                    "first campaign's --model-dir); the experiments on them are left out where a model is missing")
     ap.add_argument("--out", type=Path, default=PAGE, metavar="PAGE", help="the page to write")
     ap.add_argument("--numbers", type=Path, metavar="JSON",
                     help="keep the experiments' numbers in this file: those it holds are read, the others measured "
                     "and added")
+    ap.add_argument("--only", nargs="+", metavar="KEY",
+                    help="measure only these experiments (those the numbers file lacks are then left out)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    campaign = json.loads(args.campaign.read_text())
+    campaign, dirs = merge_campaigns([(c.parent, json.loads(c.read_text())) for c in args.campaign])
     verdicts = load_verdicts()
     numbers = json.loads(args.numbers.read_text()) if args.numbers is not None and args.numbers.is_file() else {}
     path = build_reference_model("coarse", out_dir=args.model_dir / "model-coarse-baseline", figures=False)
     fe = load_femodel(path)
+    models = args.models or Path(campaign.get("settings", {}).get("model_dir", "-"))
+    base, stiff = _standard_model(models, "standard"), _standard_model(models, "standard-stiffened")
+    loaded = {}
+
+    def standard(p):
+        if p not in loaded:
+            loaded[p] = load_femodel(p)
+        return loaded[p]
+
     measure = {"drift": lambda: drift_numbers(fe),
                "sim08": lambda: sim08_numbers(str(path), args.model_dir / "campaign-sim08"),
                "attitude": lambda: attitude_numbers(fe), "sim07": lambda: sim07_numbers(fe),
                "sim03": lambda: sim03_numbers(str(path), args.model_dir / "campaign-sim03")}
+    if stiff is not None:
+        measure["stiffened"] = lambda: stiffened_run_numbers(stiff, standard(stiff), args.model_dir / "campaign-stiff")
+    if base is not None:
+        measure["los"] = lambda: los_run_numbers(base, standard(base), args.model_dir / "campaign-los")
+    if base is not None and stiff is not None:
+        measure["sim09_10khz"] = lambda: sim09_numbers(base, stiff)
+    if base is not None:
+        measure["control_limit"] = lambda: control_limit_numbers(standard(base))
     for key, run in measure.items():  # what the numbers file already holds is kept
-        if key not in numbers:
+        if key not in numbers and (args.only is None or key in args.only):
             numbers[key] = run()
-    if args.numbers is not None:
-        atomic_write_text(args.numbers, json.dumps(numbers, indent=1))
-    numbers["static_force"] = numbers["clipped"] = static_force_numbers(args.campaign.parent)
+            if args.numbers is not None:  # kept as each experiment finishes
+                atomic_write_text(args.numbers, json.dumps(numbers, indent=1))
+    numbers["static_force"] = numbers["clipped"] = static_force_numbers(dirs)
+    if base is not None:
+        sim02 = _result(dirs, "sim02_random_2um", "sim02_random_2um")
+        if sim02 is not None:
+            numbers["static_force"].update(sim02_step_numbers(sim02, standard(base)))
+        if "los" in numbers:
+            numbers["los"] = {**numbers["los"], **los_result_numbers(dirs, standard(base))}
+    if "stiffened" in numbers:
+        numbers["stiffened"] = {**numbers["stiffened"], **stiffened_result_numbers(dirs),
+                                **(los_result_numbers(dirs, standard(base)) if base is not None else {})}
     atomic_write_text(args.out, page(campaign, verdicts, numbers))
     print(args.out.read_text())
     return 0

@@ -1,17 +1,20 @@
 """Experiments behind the campaign's verdicts (``docs/validation/campaign.md``), each a small closed-loop run.
 
-* :func:`feedforward_drift`: one random shape (or a random history) with short command steps, the static
-  feedforward incremental (eq. (57)) or absolute (eq. (56)): the end-of-step error per step;
-* :func:`dynamic_feedforward_settling`: the two variants of a study file with and without the dynamic
-  feedforward (eq. (59)): the largest F3 applied, the settle fraction per step, when the shaped request itself
-  comes within ±200 nm of the target, and the tracking error;
-* :func:`mode_shape_hold`: one ±50 µm mode shape of simulation 7 held: how its end-of-step error decays;
-  :func:`static_consistency`: the modal model's static flexibility against the K̄ of the static feedforward;
-  :func:`variant_errors`: a study variant's end-of-step errors with some keys changed (e.g. longer steps);
-* :func:`attitude_noise`: the null-reference attitude excursion of a study variant with the attitude sensor's
-  assumed noise, without it, and with the attitude channel on the rigid rotations only
-  (:func:`rigid_attitude_channel`), beside the noise response of the linear PD loop: stationary
-  (:func:`attitude_noise_std`) and from rest over the run (:func:`attitude_noise_maxima`).
+* :func:`feedforward_drift`: short command steps, the static feedforward incremental (eq. (57)) or absolute (eq. (56));
+* :func:`dynamic_feedforward_settling`: a study file with and without the dynamic feedforward (eq. (59)): F3, the
+  settle fraction per step, when the shaped request itself comes within ±200 nm, the tracking error;
+* :func:`mode_shape_hold`: one ±50 µm mode shape of simulation 7 held; :func:`static_consistency`: the modal
+  model's static flexibility against K̄; :func:`variant_errors`, :func:`variant_metrics`: a study variant's
+  end-of-step errors or run metrics with some keys changed (another model, noise off, longer steps, ...);
+* :func:`attitude_noise`: the null-reference attitude excursion with and without the assumed attitude noise, and
+  on the rigid rotations only (:func:`rigid_attitude_channel`), beside the linear PD loop's noise response
+  (:func:`attitude_noise_std` stationary, :func:`attitude_noise_maxima` from rest);
+* :func:`step_static_forces`: per command step the static force K̄ p (eq. (56)), the error and how late a force
+  saturated; :func:`los_extent`: the LOS projections' radius, span, extent and main frequency;
+* :func:`moved_modes`: modes of a band moved to another frequency, static flexibility kept (eq. (26));
+  :func:`modal_variant_los`: a study variant on such a modal model;
+* :func:`substep_precision`: the Fig. 40 operating loop (10 kHz, 3 sub-steps) with the model's own K̄;
+  :func:`limit_trial`: a control-limit trial with some controller keys changed (e.g. the delay).
 
 Their verdicts are in ``verdicts.yaml`` beside this module (:func:`.report.load_verdicts`).
 """
@@ -23,18 +26,32 @@ from pathlib import Path
 
 import numpy as np
 import scipy.linalg
+import scipy.spatial
 
 from activemirror.control.attitude import AttitudeController
 from activemirror.fem_import.reduction.modal import modal_model
+from activemirror.studies.campaign.noise_substeps import operating_at_scale, precision_at
+from activemirror.studies.design.control_limit import LimitSettings, evaluate, trial_steps
 from activemirror.studies.engine import histories
+from activemirror.studies.engine.los import enclosing_radius
+from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.engine.recorder import Recorder
 from activemirror.studies.engine.runner import error_growth, run_closed_loop
+from activemirror.studies.identify.workflow import load_setup
 from activemirror.studies.setup.config import apply_overrides, load_study_file, study_from_dict
-from activemirror.studies.setup.study import TOLERANCE_M, make_controllers, make_history, simulate_study
+from activemirror.studies.setup.study import (
+    TOLERANCE_M,
+    los_geometry,
+    make_controllers,
+    make_history,
+    simulate_study,
+)
 
 __all__ = ["feedforward_drift", "dynamic_feedforward_settling", "attitude_noise", "attitude_noise_std",
-           "attitude_noise_maxima", "rigid_attitude_channel", "mode_shape_hold", "static_consistency", "variant_errors"]
+           "attitude_noise_maxima", "rigid_attitude_channel", "mode_shape_hold", "static_consistency", "variant_errors",
+           "variant_metrics", "step_static_forces", "los_extent", "moved_modes", "modal_variant_los",
+           "substep_precision", "limit_trial"]
 
 
 def feedforward_drift(fe, *, modes=("incremental", "absolute"), step_s: float = 0.1, steps: int = 100,
@@ -90,6 +107,120 @@ def variant_errors(study_file: Path, variant: str, model_path: str, out_dir: Pat
     cfg = dict(load_study_file(Path(study_file)).variants)[variant]
     cfg = apply_overrides(cfg, {"model.path": model_path, "output.decimate": 50, **overrides})
     return np.asarray(simulate_study(cfg, out_dir, progress=False).results["steps"]["max_error_settled_m"], float)
+
+
+def variant_metrics(study_file: Path, variant: str, model_path: str, out_dir: Path, overrides: dict | None = None,
+                    fe=None) -> dict:
+    """The :data:`~activemirror.studies.engine.metrics.METRICS` of ``variant`` of ``study_file`` run on
+    ``model_path`` (a ``femodel.h5``; ``fe`` its loaded model, to load it once) with ``overrides`` (dotted study
+    keys), the results in ``out_dir``."""
+    cfg = dict(load_study_file(Path(study_file)).variants)[variant]
+    cfg = apply_overrides(cfg, {"model.path": model_path, **(overrides or {})})
+    run = simulate_study(cfg, out_dir, fe=fe, progress=False)
+    return run_metrics(run.results, ActuatorGeometry.of(run.fe), run.los,
+                       run.history.attitude_rad[-1] if run.attitude else None)
+
+
+def step_static_forces(results: dict, stiffness_n_per_m: np.ndarray) -> dict:
+    """Per command step of a run's ``results`` (:func:`~.recorder.read_results`): ``force_n`` the largest static
+    force |K̄ p| of its target (eq. (56), K̄ = ``stiffness_n_per_m``, the feedforward's), ``error_m`` its
+    end-of-step error, ``saturated_settled`` whether a force saturated in its settled window (the final
+    ``settled_fraction`` of the step), ``last_saturated`` the fraction of the step at which a force last
+    saturated (0: none)."""
+    steps, h, attrs = results["steps"], results["history"], results["attrs"]
+    target = np.asarray(steps["target_m"], float)
+    force = np.abs(target @ np.asarray(stiffness_n_per_m, float).T).max(axis=1)
+    step_s, settled = float(attrs["command_step_s"]), float(attrs.get("settled_fraction", 0.2))
+    t = np.asarray(h["time_s"], float)
+    j = np.minimum(((t - 1e-9) // step_s).astype(int), target.shape[0] - 1)
+    frac = (t - j * step_s) / step_s
+    sat = np.asarray(h["saturated"], bool).any(axis=1)
+    last = np.array([frac[sat & (j == k)].max(initial=0.0) for k in range(target.shape[0])])
+    return {"force_n": force, "error_m": np.asarray(steps["max_error_settled_m"], float),
+            "saturated_settled": last > 1.0 - settled, "last_saturated": last}
+
+
+def los_extent(results: dict, los) -> dict:
+    """The LOS projections on the sensor plane of a run's ``results`` (``los``: its
+    :class:`~activemirror.studies.engine.los.LineOfSight`): ``radius_m`` the circle about the ideal point
+    enclosing them (Fig. 17, the metric ``los_all_nm``), ``span_m`` their peak-to-peak range along each sensor
+    axis, ``diameter_m`` the largest distance between two of them, ``step_radius_m`` the enclosing radius per
+    command step, ``peak_hz`` the frequency carrying most of the LOS error (samples as recorded)."""
+    e = los.error(results["history"]["los_points"])
+    t, step_s = np.asarray(results["history"]["time_s"], float), float(results["attrs"]["command_step_s"])
+    n = len(results["steps"]["max_error_settled_m"])
+    j = np.minimum(((t - 1e-9) // step_s).astype(int), n - 1)
+    hull = e[scipy.spatial.ConvexHull(e).vertices] if len(e) > 2 else e
+    diameter = float(np.sqrt(((hull[:, None, :] - hull[None, :, :]) ** 2).sum(axis=-1)).max())
+    freq = np.fft.rfftfreq(len(t), t[1] - t[0]) if len(t) > 1 else np.zeros(1)
+    spectrum = np.abs(np.fft.rfft(e - e.mean(axis=0), axis=0)).sum(axis=1)
+    return {"radius_m": enclosing_radius(e), "span_m": np.ptp(e, axis=0), "diameter_m": diameter,
+            "step_radius_m": np.array([enclosing_radius(e[j == k]) for k in range(n)]),
+            "peak_hz": float(freq[1:][np.argmax(spectrum[1:])]) if len(freq) > 1 else float("nan")}
+
+
+def moved_modes(model, band_hz: tuple[float, float], to_hz: float):
+    """``model`` (ModalModel) with its elastic modes of frequency in ``band_hz`` [Hz] moved to ``to_hz`` [Hz], their
+    shapes and damping ratios unchanged; the static flexibility at the actuators is kept: what the moved modes
+    lose or gain in ``X ω⁻² Xᵀ`` goes to the residual flexibility ``D`` (eq. (26)), so K̄ still matches the
+    model. Returns ``(model, indices of the moved modes)``."""
+    f = np.asarray(model.omega, float) / (2.0 * np.pi)
+    moved = np.flatnonzero((f >= band_hz[0]) & (f <= band_hz[1]) & ~np.asarray(model.rigid, bool))
+    omega = np.array(model.omega, float)
+    new = 2.0 * np.pi * to_hz
+    rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
+    x = np.asarray(model.C_q[rows])[:, moved]
+    d = np.array(model.D, float)
+    d[rows, cols] += (x / omega[moved] ** 2) @ x.T - (x / new ** 2) @ x.T
+    omega[moved] = new
+    return dataclasses.replace(model, omega=omega, D=d), moved
+
+
+def modal_variant_los(study_file: Path, variant: str, fe, model) -> dict:
+    """``variant`` of ``study_file`` on the modal engine of ``model`` (a ModalModel of ``fe``, e.g. from
+    :func:`moved_modes`), the file's controllers and history: ``errors_m`` the end-of-step errors, ``los`` the
+    :func:`los_extent` of its LOS projections, ``settle_fraction`` per step."""
+    cfg = dict(load_study_file(Path(study_file)).variants)[variant]
+    history = make_history(cfg.history, fe)
+    mirror, attitude = make_controllers(cfg.controller, fe, history.step_s)
+    engine = ModalEngine(model)
+    rec = Recorder(engine.n_actuators, mirror.dt, history.step_s, decimate=cfg.output.decimate,
+                   tolerance_m=TOLERANCE_M, n_los=engine.n_los)
+    run_closed_loop(engine, mirror, history, attitude=attitude, recorder=rec, progress=False)
+    results = {"history": {"los_points": rec.history("los_points"), "time_s": rec.history("time_s")},
+               "steps": {"max_error_settled_m": rec.step_metric("max_error_settled_m")},
+               "attrs": {"command_step_s": history.step_s}}
+    return {"errors_m": rec.step_metric("max_error_settled_m"), "settle_fraction": rec.step_metric("settle_fraction"),
+            "los": los_extent(results, los_geometry(fe))}
+
+
+def substep_precision(model_path: str, loop, *, scale: float = 1.0, amplitude_m: float = 1e-4, steps: int = 10,
+                      seed: int = 2007, quiet: bool = False, step_s: float = 0.5) -> np.ndarray:
+    """Largest settled error [m] per step of the Fig. 40 operating loop ``loop``
+    (:class:`~.noise_substeps.OperatingLoop`; Table 2 4 kHz gains × ``scale``, :func:`~.noise_substeps.operating_at_scale`)
+    with the model's own K̄ in the feedforward (noise level 0 without identification error) over the random
+    ±``amplitude_m`` history of simulation 9 (the noise study's seeding), the saturation lifted as in Fig. 39;
+    ``quiet``: no sensor or actuator noise and no quantization."""
+    setup = load_setup(model_path)
+    history = histories.random_shapes(np.random.default_rng([seed, 4]), setup.fe.actuators.count, amplitude_m, steps,
+                                      step_s=step_s)
+    dt, config = operating_at_scale(loop, history.step_s, scale)
+    if quiet:
+        config = dataclasses.replace(config, sensor=dataclasses.replace(config.sensor, noise_std_m=0.0, bits=None),
+                                     actuator=dataclasses.replace(config.actuator, noise_std_n=0.0, bits=None))
+    run = precision_at(setup.fe, setup.modal, setup.k_true_n_per_m, history, (dt, config),
+                       rng=np.random.default_rng([seed, 3]), reference_n_per_m=setup.k_true_n_per_m)
+    return np.asarray(run.max_error_m, float)
+
+
+def limit_trial(study_file: Path, fe, model, control_hz: float, command_hz: float, overrides: dict | None = None,
+                *, min_duration_s: float = 8.0):
+    """One control-limit trial (:func:`~activemirror.studies.design.control_limit.evaluate`) of the study in
+    ``study_file`` (its first variant) with ``overrides`` (dotted study keys, e.g. ``controller.delay_fraction``),
+    over at least ``min_duration_s`` as the search runs it: the :class:`~.control_limit.Trial`."""
+    cfg = apply_overrides(load_study_file(Path(study_file)).variants[0][1], overrides or {})
+    steps = trial_steps(cfg, command_hz, LimitSettings(min_duration_s=min_duration_s))
+    return evaluate(cfg, fe, model, control_hz, command_hz, steps=steps)
 
 
 def static_consistency(fe, cutoff_hz: float = 1000.0) -> float:

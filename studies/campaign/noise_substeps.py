@@ -44,8 +44,8 @@ from activemirror.studies.identify.closed_loop import closed_loop_precision
 from activemirror.studies.identify.noise_study import run_noise_study, write_noise_study
 from activemirror.studies.identify.workflow import load_setup
 
-__all__ = ["OperatingLoop", "LoopStability", "GAINS", "substep_floor", "loop_stability", "sensor_range_fraction",
-           "precision_at", "noise_study_at"]
+__all__ = ["OperatingLoop", "LoopStability", "GAINS", "substep_floor", "loop_stability", "operating_at_scale",
+           "sensor_range_fraction", "precision_at", "noise_study_at"]
 
 logger = logging.getLogger(__name__)
 
@@ -139,6 +139,16 @@ def _config(loop: OperatingLoop, step_s: float):
         c, command_shaping=dataclasses.replace(c.command_shaping, frequency_hz=shaping),
         force_shaping=dataclasses.replace(c.force_shaping, frequency_hz=shaping),
         static_feedforward=dataclasses.replace(c.static_feedforward, substeps=loop.substeps, command_period_s=step_s))
+
+
+def operating_at_scale(loop: OperatingLoop, step_s: float, scale: float = 1.0):
+    """``(dt [s], MirrorConfig)`` of the operating loop with the Table 2 4 kHz PD² gains × ``scale`` (what
+    ``gains: stability`` runs once its search has chosen ``scale``; unchecked here)."""
+    dt, config = _config(loop, step_s)
+    base = table2(4000).config.pd2
+    config = dataclasses.replace(config, pd2=dataclasses.replace(
+        config.pd2, kp_n_per_m=base.kp_n_per_m, kda_n_s_per_m=base.kda_n_s_per_m, kd2a_n_s2_per_m=base.kd2a_n_s2_per_m))
+    return dt, analysis.scale_pd2(config, scale)
 
 
 @dataclass(frozen=True)
