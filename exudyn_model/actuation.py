@@ -1,7 +1,7 @@
 r"""All actuator forces through one vectorized Exudyn call per update (connector actuator paths).
 
 The controlled force u_i of actuator i acts along the back-plane's body-fixed axis a_i, +u_i on the mirror
-point and −u_i on the coincident back-plane point (study §2). The generalized forces of all force pairs are
+point and −u_i on the reaction node, as the SPOINT MPC loads them (study §2). The generalized forces of all pairs are
 formed in numpy from the current configuration and written into the ``forceVector`` of one massless
 ``ObjectGenericODE2`` spanning the bodies concerned (``docs/design/exudyn.md`` §5, "one-call load APIs"),
 instead of one connector-offset update per actuator.
@@ -243,7 +243,7 @@ class ActuatorLoads:
         rows, cols, vals = [], [], []
         for (mb, bb), (idx, axis_local) in system._out["act_groups"].items():
             self._axis[idx] = axis_local
-            for side, key, body in ((0, f"act_m{mb}_{bb}", mb), (1, f"act_b{mb}_{bb}", bb)):
+            for side, key, body in ((0, f"act_m{mb}_{bb}", mb), (1, f"act_n{mb}_{bb}", bb)):
                 _, x, psi = system._out[key]
                 self._x[side, idx] = x
                 if psi is None:
@@ -278,7 +278,7 @@ class ActuatorLoads:
                        position[mc[0]] if mc.size else 0]
         psi = np.zeros((2, n_a, 3, m_max))
         for (mb, bb), (idx, _) in system._out["act_groups"].items():
-            for side, key in ((0, f"act_m{mb}_{bb}"), (1, f"act_b{mb}_{bb}")):
+            for side, key in ((0, f"act_m{mb}_{bb}"), (1, f"act_n{mb}_{bb}")):
                 rows = system._out[key][2]
                 if rows is not None:
                     psi[side, idx, :, :rows.shape[1]] = rows.reshape(idx.size, 3, -1)

@@ -2,21 +2,20 @@ r"""Actuator paths and forces of a mirror/back-plane group in one compiled Exudy
 
 All paths between the bodies of one connected mirror/back-plane group are a single ``ObjectGenericODE2``
 (no mass, stiffness or damping of its own) whose ``forceUserFunction`` evaluates in one numba kernel, for
-every actuator i with path frame E_i (columns: two transverse directions and the axis a_i; body-fixed:
-:math:`E_i = A_b F_i`, F_i fixed in the back-plane frame; "cartesian": fixed in the global frame)
+every actuator i with path frame E_i (body-fixed: :math:`E_i = A_b F_i`; "cartesian": fixed globally), the
+spring :math:`f_i = -K d_i - C\dot d_i` (K = diag(k_t, k_t, k_a), C = diag(c_t, c_t, c_a)) and the force u_i:
 
-.. math:: d_i = E_i^T (p_{m,i} - p_{b,i}), \qquad \dot d_i = E_i^T(\dot p_{m,i} - \dot p_{b,i}
-          - \omega_b \times (p_{m,i} - p_{b,i})), \qquad
-          f_i = -K d_i - C \dot d_i + u_i e_3
+.. math:: d_i = E_i^T (p_{m,i} - p_{b,i}), \qquad s_i = a_i^T\big(A_b^T(p_{m,i} - p_{n,i}) - r_{0,i}\big)
 
-with K = diag(k_t, k_t, k_a), C = diag(c_t, c_t, c_a) and the mirror point :math:`p = R + A(x + \Psi\zeta)`
-and its coincident back-plane point exact for any attitude. :math:`E_i f_i` acts on the mirror point, its
-opposite on the back-plane point; their generalized forces follow from virtual work (:mod:`.actuation`),
-plus, for body-fixed frames, the torque :math:`y \times F_iKd_i` (:math:`y = A_b^T(p_m - p_b)`) of the
-spring frame turning with the back-plane, so that the elastic part derives from
-:math:`\tfrac12\sum d_i^TKd_i`. The controlled forces u are a plain array the kernel reads (no Exudyn call
-to set them); Exudyn differentiates the user force numerically for its Jacobian. Why this formulation:
-``docs/design/exudyn.md`` §9.4.
+at the points :math:`p = R + A(x + \Psi\zeta)`: p_m the mirror node, p_b the spring's base point (coincident
+with p_m, rigid with the base node: the element's kinematics), p_n the base node and r_0 its rest offset to the
+mirror node in the base frame (the MPC takes the reaction's translation alone: s is the measured SPOINT).
+E_i f_i acts on p_m and its opposite on p_b; E_i e_3 u_i on p_m and its opposite on p_n, so that grids apart
+across the axis give the pair the MPC's moment. Generalized forces by virtual work (:mod:`.actuation`), plus
+for body-fixed frames the torque :math:`y \times F_iKd_i` (:math:`y = A_b^T(p_m - p_b)`), so the spring derives
+from :math:`\tfrac12\sum d_i^TKd_i`. Grids on the axis: :math:`p_n + A_b r_0 = p_b`, one point. The forces u
+are a plain array the kernel reads; Exudyn differentiates the user force numerically for its Jacobian. Why
+this formulation: ``docs/design/exudyn.md`` §9.4.
 """
 
 from __future__ import annotations
@@ -110,7 +109,8 @@ def _measure_kernel_source(q, body, slots, x0, axis, psi, out):  # pragma: no co
     r"""Axial displacements :math:`s_i = a_i^T A_b^T (p_{m,i} - p_{b,i})` of one group's actuators into ``out``.
 
     :math:`a_i` is the actuator axis in the back-plane frame, the points :math:`p = R + A(x + \Psi\zeta)` at
-    the total object coordinates q (the measured quantity of :meth:`.system.ExudynSystem.actuator_displacement`).
+    the total object coordinates q (the measured quantity of :meth:`.system.ExudynSystem.actuator_displacement`;
+    called with the sensed base point, the base node offset by r_0 in its frame).
     """
     n_u = body.shape[0]
     rot = np.zeros((n_u, 3, 3))
@@ -135,12 +135,14 @@ def _measure_kernel_source(q, body, slots, x0, axis, psi, out):  # pragma: no co
 
 
 def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, frame, body_fixed, kdiag, cdiag, psi,
-                        out):  # pragma: no cover - compiled by numba
+                        across, xn, psin, out):  # pragma: no cover - compiled by numba
     """Generalized forces (object coordinates) of all paths of one group at q = q_ref + q_local, velocities v.
 
     Each sum runs in the same order as a plain row-by-row loop; the rows of a point (and its velocity) are
     accumulated side by side so that the six sums are independent (instruction-level parallelism, bit for
-    bit the result of one sum after the other). ``out`` is overwritten.
+    bit the result of one sum after the other). For an actuator with ``across[i]`` the reaction of its
+    controlled force acts on the base node (body-frame point ``xn[i]``, rows ``psin[i]``) instead of the
+    spring's base point. ``out`` is overwritten.
     """
     n_u = body.shape[0]
     n_a = idx.shape[0]
@@ -207,13 +209,18 @@ def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, fram
             dd = e[0, c] * dv[0] + e[1, c] * dv[1] + e[2, c] * dv[2]
             kd[c] = kdiag[c] * d
             floc[c] = -kd[c] - cdiag[i, c] * dd
-        floc[2] += force_all[idx[i]]
+        u = force_all[idx[i]]
+        floc[2] += u
         # f: on the mirror point, global
         for r in range(3):
             f[r] = e[r, 0] * floc[0] + e[r, 1] * floc[1] + e[r, 2] * floc[2]
+        apart = across[i]
         for side in range(2):
             j = slots[side, i]
             sign = 1.0 if side == 0 else -1.0
+            if side == 1 and apart:   # the spring's share only; the controlled force's reaction follows below
+                for r in range(3):
+                    f[r] -= e[r, 2] * u
             for r in range(3):
                 fl[r] = sign * (rot[j, 0, r] * f[0] + rot[j, 1, r] * f[1] + rot[j, 2, r] * f[2])
             m, o0 = body[j, 3], body[j, 2]
@@ -225,6 +232,23 @@ def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, fram
             torque[j, 0] += xl[side, 1] * fl[2] - xl[side, 2] * fl[1]
             torque[j, 1] += xl[side, 2] * fl[0] - xl[side, 0] * fl[2]
             torque[j, 2] += xl[side, 0] * fl[1] - xl[side, 1] * fl[0]
+        if apart and u != 0.0:        # −E_i e_3 u on the base node (the MPC's reaction grid)
+            m, o0, q0 = body[jb, 3], body[jb, 2], body[jb, 2]
+            for r in range(3):
+                fl[r] = -u * (rot[jb, 0, r] * e[0, 2] + rot[jb, 1, r] * e[1, 2] + rot[jb, 2, r] * e[2, 2])
+                fsum[jb, r] -= u * e[r, 2]
+            a0, a1, a2 = xn[i, 0], xn[i, 1], xn[i, 2]
+            f0, f1, f2 = fl[0], fl[1], fl[2]
+            for k in range(m):
+                qk = q[q0 + k]
+                c0, c1, c2 = psin[i, 0, k], psin[i, 1, k], psin[i, 2, k]
+                a0 += c0 * qk
+                a1 += c1 * qk
+                a2 += c2 * qk
+                out[o0 + k] += c0 * f0 + c1 * f1 + c2 * f2
+            torque[jb, 0] += a1 * f2 - a2 * f1
+            torque[jb, 1] += a2 * f0 - a0 * f2
+            torque[jb, 2] += a0 * f1 - a1 * f0
         if body_fixed:                # the spring frame turns with the back-plane: torque y × F_i K d
             for r in range(3):
                 yb[r] = rot[jb, 0, r] * dp[0] + rot[jb, 1, r] * dp[1] + rot[jb, 2, r] * dp[2]
@@ -358,6 +382,10 @@ class _Group:
         self.psi = np.zeros((2, n, 3, m_max))
         self.frame = np.zeros((n, 3, 3))
         self.axis = np.zeros((n, 3))     # actuator axis in the back-plane frame (the measured direction)
+        self.across = np.zeros(n, dtype=np.bool_)   # grids apart across the axis: the reaction on the base node
+        self.xn = np.zeros((n, 3))       # base node, back-plane frame
+        self.r0 = np.zeros((n, 3))       # rest offset base node → mirror node, back-plane frame
+        self.psin = np.zeros((n, 3, m_max))
         body_fixed = acts.formulation == "body"
         where = {int(a): k for k, a in enumerate(idx)}
         for (mb, bb), (gidx, axis_local) in system._out["act_groups"].items():
@@ -367,11 +395,18 @@ class _Group:
                 k = where[a_i]
                 self.frame[k] = actuator_frame(ax if body_fixed else acts.axis[a_i])
                 self.axis[k] = ax
-            for side, key in ((0, f"act_m{mb}_{bb}"), (1, f"act_b{mb}_{bb}")):
+            for side, key in ((0, f"act_m{mb}_{bb}"), (1, f"act_b{mb}_{bb}"), (2, f"act_n{mb}_{bb}")):
                 _, x, rows = system._out[key]
+                r0 = system._out[f"act_r{mb}_{bb}"]
                 for r, a_i in enumerate(gidx.tolist()):
                     if a_i in where:
                         k = where[a_i]
+                        if side == 2:
+                            self.across[k] = bool(np.any(r0[r] != 0.0))
+                            self.xn[k], self.r0[k] = x[r], r0[r]
+                            if rows is not None:
+                                self.psin[k, :, :rows.shape[1]] = rows[3 * r:3 * r + 3]
+                            continue
                         self.x0[side, k] = x[r]
                         if rows is not None:
                             self.psi[side, k, :, :rows.shape[1]] = rows[3 * r:3 * r + 3]
@@ -380,6 +415,11 @@ class _Group:
         c_t, c_a = acts.damping_of()
         self.cdiag = np.ascontiguousarray(np.column_stack([c_t, c_t, c_a])[idx])   # per path of the group
         self.force = force            # the shared force array of all actuators (indexed by idx in the kernel)
+        self.x0_sensed, self.psi_sensed = self.x0, self.psi    # the measured base point: the node + r0
+        if self.across.any():
+            self.x0_sensed, self.psi_sensed = self.x0.copy(), self.psi.copy()
+            self.x0_sensed[1, self.across] = self.xn[self.across] + self.r0[self.across]
+            self.psi_sensed[1, self.across] = self.psin[self.across]
         self.kernel, self.measure_kernel = _kernels()
         holder["paths"] = self
 
@@ -388,7 +428,7 @@ class _Group:
         out = np.empty(self.q_ref.size)
         self.kernel(np.asarray(q, dtype=np.float64), self.q_ref, np.asarray(q_t, dtype=np.float64), self.force,
                     self.idx, self.body, self.slots, self.x0, self.frame, self.body_fixed, self.kdiag, self.cdiag,
-                    self.psi, out)
+                    self.psi, self.across, self.xn, self.psin, out)
         return out
 
 
@@ -414,7 +454,7 @@ class ActuatorPaths:
         out = np.empty(self.force.size)
         for g in self.groups:
             y = np.empty(g.idx.size)
-            g.measure_kernel(q[g.ltg], g.body, g.slots, g.x0, g.axis, g.psi, y)
+            g.measure_kernel(q[g.ltg], g.body, g.slots, g.x0_sensed, g.axis, g.psi_sensed, y)
             out[g.idx] = y
         return out
 

@@ -7,9 +7,9 @@ held bodies (``Structure.ground``) have their frames fixed by a generic joint to
 Outputs are computed in numpy from the generalized coordinates, exactly for any attitude (no linearization):
 with body frame (R, A) and modal coordinates ζ a body point moves to :math:`p = R + A(x + \Psi\zeta)`, so
 
-* actuator displacement (the SPOINT): :math:`s = a_b^T A_b^T (p_{mirror} - p_{base})` with :math:`a_b` the
-  actuator axis in the base (back-plane) frame and :math:`p_{base}` the base point coincident with the
-  mirror node — a rigid motion of the pair gives exactly zero;
+* actuator displacement (the SPOINT): :math:`s = a_b^T (A_b^T (p_{mirror} - p_{base}) - r_0)` with :math:`a_b`
+  the actuator axis in the base (back-plane) frame, :math:`p_{base}` the reaction node and :math:`r_0` its rest
+  offset to the mirror node in the base frame (the MPC's reaction translation) — a rigid motion gives zero;
 * attitude: the rotation vector of :math:`A_{bus}A_{bus,0}^T` about the principal axes, rates from the bus
   angular velocity (study §6: rotations about the principal axes);
 * line-of-sight points: translation :math:`p - p_0` and rotation (body rotation vector plus the elastic
@@ -158,8 +158,8 @@ class ExudynSystem:
         r, a = self.frames(q_total)
         out = np.empty(self.structure.actuators.n)
         for (mb, bb), (idx, axis_local) in self._out["act_groups"].items():
-            dp = self._points(f"act_m{mb}_{bb}", q_total, r, a) - self._points(f"act_b{mb}_{bb}", q_total, r, a)
-            out[idx] = np.einsum("ij,ij->i", dp @ a[bb], axis_local)
+            dp = self._points(f"act_m{mb}_{bb}", q_total, r, a) - self._points(f"act_n{mb}_{bb}", q_total, r, a)
+            out[idx] = np.einsum("ij,ij->i", dp @ a[bb] - self._out[f"act_r{mb}_{bb}"], axis_local)
         return out
 
     def attitude(self, q_total: np.ndarray) -> np.ndarray:
@@ -604,6 +604,11 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     system = ExudynSystem(exu, SC, mbs, structure, bodies, act_objects, joint_objects, torque, load,
                           compiled_measurement=compiled_measurement)
     _prepare_outputs(system)
+    if actuator_input == "offset" and not kernel and any(np.any(v != 0.0) for k, v in system._out.items()
+                                                         if k.startswith("act_r")):
+        raise ConfigError("actuator_input = 'offset' puts an actuator's reaction on the spring's base point, but "
+                          f"{structure.name!r} has actuators whose grids lie apart across their axis; use "
+                          "actuator_input = 'vector' or actuator_paths = 'kernel'")
     if kernel:
         system.paths = ActuatorPaths(system, path_objects)
     if compiled:
@@ -615,11 +620,20 @@ def build_system(structure: Structure, *, fast_module: bool = True, angular_velo
     return system
 
 
+#: Distance [m] across its axis between an actuator's two grids up to which (plus 1e-9 of the distance
+#: itself, round-off of the axis) the reaction node's point and the spring's point are one (:func:`_prepare_outputs`).
+ACROSS_TOL_M = 1e-12
+
+
 def _point_set(system: ExudynSystem, body: int, x: np.ndarray, psi: np.ndarray | None):
     return body, np.asarray(x, float).reshape(-1, 3), psi
 
 
 def _prepare_outputs(system: ExudynSystem) -> None:
+    """Point sets of the outputs. Per (mirror body, base body) of the actuators: ``act_m`` the mirror nodes,
+    ``act_b`` the spring's base point (coincident with the mirror node, moving rigidly with the base node),
+    ``act_n`` the point the reaction force acts on (the base node) and ``act_r`` its rest offset to the mirror
+    node in the base frame; where the two grids lie on the axis, ``act_n`` is ``act_b`` and ``act_r`` zero."""
     s = system.structure
     acts = s.actuators
     out = system._out
@@ -636,16 +650,25 @@ def _prepare_outputs(system: ExudynSystem) -> None:
             out[f"act_m{mb}_{bb}"] = _point_set(system, mb, mdata.positions[mnodes], mdata.translation_rows(mnodes))
         else:
             out[f"act_m{mb}_{bb}"] = _point_set(system, mb, mdata.positions[mnodes], None)
-        xb, pb = [], []
-        for i in idx:
+        xb, pb, xn, pn, r0 = [], [], [], [], []
+        axis_local = acts.axis[idx] @ bdata.rotation
+        for i, a in zip(idx.tolist(), axis_local, strict=True):
             p = s.global_position(mb, int(acts.mirror_node[i]))
+            node = int(acts.base_node[i])
+            d = bdata.rotation.T @ (p - s.global_position(bb, node))      # rest offset, base frame
             xb.append(bdata.rotation.T @ (p - bdata.origin))
-            if isinstance(bdata, FlexibleBody):
-                node = int(acts.base_node[i])
-                d = bdata.rotation.T @ (p - s.global_position(bb, node))
-                pb.append(virtual_rows(bdata, node, d))
+            rows = virtual_rows(bdata, node, d) if isinstance(bdata, FlexibleBody) else None
+            if rows is not None:
+                pb.append(rows)
+            across = np.linalg.norm(d - (d @ a) * a) > ACROSS_TOL_M + 1e-9 * np.linalg.norm(d)
+            xn.append(bdata.positions[node] if across else xb[-1])
+            r0.append(d if across else np.zeros(3))
+            if rows is not None:
+                pn.append(bdata.translation_rows([node]) if across else rows)
         out[f"act_b{mb}_{bb}"] = _point_set(system, bb, np.array(xb), np.vstack(pb) if pb else None)
-        out["act_groups"][(mb, bb)] = (idx, acts.axis[idx] @ bdata.rotation)
+        out[f"act_n{mb}_{bb}"] = _point_set(system, bb, np.array(xn), np.vstack(pn) if pn else None)
+        out[f"act_r{mb}_{bb}"] = np.array(r0)
+        out["act_groups"][(mb, bb)] = (idx, axis_local)
     out["bus_a0"] = s.bodies[s.bus].rotation
     out["los_ref"] = [(s.global_position(b, n), s.bodies[b].rotation) for b, n in s.los]
     # per LOS point: body, its rigid and modal coordinates, node position, Ψ₆ translation and rotation rows, and
