@@ -541,16 +541,18 @@ def _at_point(kjj, x_from, x_to):
     return gamma.T @ kjj @ gamma
 
 
-#: Distance [m] across its axis between an actuator's two grids above which the FFRF path differs from the MPC.
+#: Distance [m] across its axis between an actuator's two grids above which a free reaction body's frame turn
+#: enters the FFRF plant's measured displacement (and not the FE model's linear MPC).
 OFF_AXIS_TOL_M = 1e-6
 
 
 def off_axis_actuators(mirror_xyz, base_xyz, axes, base_fixed) -> tuple[np.ndarray, np.ndarray]:
-    """Actuators whose two grids lie apart across their axis while the reaction grid is free to turn.
+    """Actuators whose two grids lie apart across their axis on a reaction body that is not held.
 
-    The FFRF path acts at the mirror grid's point of the reaction body, which turns with the reaction grid, while
-    the MPC ``S = n·(u_mirror − u_body)`` (study §2) takes the reaction grid's translation alone: the two differ by
-    ``n·(θ_body × r)`` for the offset ``r`` across the axis (nothing for an offset along it or a held grid).
+    The FFRF plant takes the MPC ``S = n·(u_mirror − u_body)`` (study §2) with the rest offset ``r`` from the
+    reaction grid to the mirror grid carried in the reaction body's frame (:mod:`.paths`), so a rigid motion
+    reads zero; the FE model's linear MPC reads ``n·(θ × r)`` of a rotation θ of that frame. The two differ
+    only for an offset across the axis on a body whose frame turns (not one held by supports).
 
     Parameters
     ----------
@@ -559,7 +561,7 @@ def off_axis_actuators(mirror_xyz, base_xyz, axes, base_fixed) -> tuple[np.ndarr
     axes : (n, 3) float
         Unit actuator axes.
     base_fixed : (n,) bool
-        Whether each reaction grid is held (does not turn).
+        Whether each reaction grid is held or lies on a held body (its frame does not turn).
 
     Returns
     -------
@@ -581,10 +583,11 @@ def _warn_off_axis_paths(model: str, acts, xyz: dict, fixed: set) -> None:
                                        [xyz[int(g)] for g in acts.body_grid_ids], acts.axes,
                                        [int(g) in fixed for g in acts.body_grid_ids])
     if index.size:
-        logger.warning("model %r: %d actuator(s) (SPOINTs %s) join grids up to %.3g m apart across their axis with a "
-                       "reaction grid free to turn; the FFRF plant reads and loads them at the mirror grid's point of "
-                       "the reaction body, so it differs from the MPC there: put both grids of an actuator at one "
-                       "point (or along its axis), or hold the reaction grid", model, index.size,
+        logger.warning("model %r: %d actuator(s) (SPOINTs %s) join grids up to %.3g m apart across their axis on a "
+                       "reaction body that is not held; the FFRF plant carries that offset in the reaction body's "
+                       "frame (a rigid turn reads zero), the FE model's linear MPC (the modal and Guyan plants) "
+                       "does not: the plants differ by n·(θ × r) for a turn θ of that body's frame; put both grids "
+                       "of an actuator at one point (or along its axis), or hold the reaction body", model, index.size,
                        [int(acts.spoint_ids[i]) for i in index[:8]], float(across.max()))
 
 

@@ -1,8 +1,9 @@
 """Actuators whose grids lie apart across their axis (exudyn_model.from_map.off_axis_actuators).
 
 Reference: the geometry by hand. The MPC S = n·(u_mirror − u_body) (study §2) takes the reaction grid's translation
-alone, the FFRF path the mirror grid's point of the reaction body: they differ by n·(θ × r), which is zero for an
-offset r along n and for a held reaction grid, and otherwise grows with the offset across n.
+alone; the FFRF plant carries the rest offset r in the reaction body's frame: they differ by n·(θ × r) for a turn θ
+of that frame, which is zero for an offset r along n and for a held reaction body, and otherwise grows with the
+offset across n.
 """
 
 import numpy as np
@@ -16,7 +17,7 @@ def test_only_an_offset_across_the_axis_at_a_free_reaction_grid_is_named():
     mirror = np.array([[0.0, 0.0, 0.0],        # coincident grids
                        [0.0, 0.0, 0.05],       # 5 cm along the axis: n·(θ × r) = 0
                        [3e-3, 4e-3, 0.05],     # 5 mm across the axis (a 3-4-5 triangle)
-                       [0.0, 2e-3, 0.0]])      # 2 mm across, but the reaction grid is held
+                       [0.0, 2e-3, 0.0]])      # 2 mm across, but the reaction body is held
     index, across = off_axis_actuators(mirror, base, axes, [False, False, False, True])
     assert index.tolist() == [2]
     np.testing.assert_allclose(across, [5e-3], rtol=1e-12)
