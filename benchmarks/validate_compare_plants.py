@@ -69,8 +69,9 @@ def page(name, plants, seeds, steps, result, command, step_s: float = 0.5) -> st
         growth = np.mean(result[(b, "exudyn")]) / np.mean(result[(a, "exudyn")])
         modal_growth = np.mean(result[(b, "modal")]) / np.mean(result[(a, "modal")])
         lines += ["", f"Mean precision, {step_s * b:g} s over {step_s * a:g} s: FFRF {growth:.3f}, modal "
-                  f"{modal_growth:.3f} (a longer run samples more steps of the same noise, so both may rise a little); "
-                  f"the FFRF/modal ratio, {step_s * b:g} s over {step_s * a:g} s: {ratio[b] / ratio[a]:.3f}."]
+                  f"{modal_growth:.3f} (the precision is the largest settled error over all steps of the run); "
+                  f"the FFRF/modal ratio, {step_s * b:g} s over {step_s * a:g} s: {ratio[b] / ratio[a]:.3f} (a "
+                  "growth of the FFRF plant's own would raise this ratio)."]
     return "\n".join(lines) + "\n"
 
 
