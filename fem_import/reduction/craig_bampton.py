@@ -48,7 +48,7 @@ from activemirror.fem_import.reduction.matrices import (
 __all__ = ["ComponentSplit", "ComponentModel", "AssembledModel", "split_components", "craig_bampton_reduce",
            "basic_expansion", "frame_columns", "dense_modes",
            "component_models", "assemble_components", "save_components", "load_components", "with_rigid_dependents",
-           "centre_of_mass", "fixed_interface_modes"]
+           "centre_of_mass", "fixed_interface_modes", "support_hz", "HELD_HZ"]
 
 logger = logging.getLogger(__name__)
 
@@ -56,6 +56,8 @@ _DENSE_LIMIT = 400
 #: Largest assembly whose modes are computed densely (all of them).
 _DENSE_ASSEMBLY = 3000
 _FORMAT = "activemirror.ComponentModels"
+#: A component whose rigid-body translations reach this frequency on its own (K, M) is held by supports [Hz].
+HELD_HZ = 0.1
 
 
 @dataclass(frozen=True)
@@ -75,6 +77,9 @@ class ComponentSplit:
         Local indices (into ``rows``) of each component's boundary DOFs.
     connector : scipy.sparse.csr_matrix
         Global K of the connectors alone.
+    held : tuple of bool
+        Whether each component is held by supports (:func:`support_hz` above :data:`HELD_HZ`: SPC'd DOFs or
+        springs to ground next to its grids); empty: none is.
     """
 
     matrices: FEMatrices
@@ -84,6 +89,11 @@ class ComponentSplit:
     mass: tuple[sp.csr_matrix, ...]
     boundary: tuple[np.ndarray, ...]
     connector: sp.csr_matrix
+    held: tuple[bool, ...] = ()
+
+    def is_held(self, c: int) -> bool:
+        """Whether component ``c`` is held by supports."""
+        return bool(self.held[c]) if self.held else False
 
 
 @dataclass(frozen=True)
@@ -111,9 +121,10 @@ class ComponentModel:
     mass : (n_q, n_q) float64
         ΨᵀMΨ [kg …].
     frame_grid : int
-        Boundary grid the FFRF frame is attached to.
+        Boundary grid the FFRF frame is attached to; −1 for a component held by supports (its frame does not
+        move, every column is a mode).
     ffrf_columns : (n_q − 6,) int64
-        Columns of q forming the FFRF mode basis (all but the frame grid's six).
+        Columns of q forming the FFRF mode basis (all but the frame grid's six; all of them when held).
     total_mass : float
         [kg]
     chi_u : (3,) float64
@@ -247,6 +258,19 @@ class AssembledModel:
         return h + residual
 
 
+def support_hz(kc, mc, translations) -> float:
+    """Highest frequency [Hz] of the rigid translations ``translations`` (n, 3) of a component on its own
+    (K, M): about 0 for a free component (its K annihilates them exactly, whatever AUTOSPC did to its
+    rotations), of the order of its elastic modes for one held by SPCs or springs to ground."""
+    r = np.asarray(translations, float)
+    e = r.T @ np.asarray(sp.csr_matrix(kc) @ r)
+    mr = r.T @ np.asarray(sp.csr_matrix(mc) @ r)
+    if not np.all(np.diag(mr) > 0):
+        return 0.0
+    w2 = sla.eigh(0.5 * (e + e.T), 0.5 * (mr + mr.T), eigvals_only=True)
+    return float(np.sqrt(max(w2.max(), 0.0)) / (2 * np.pi))
+
+
 def _component_rows(fe, matrices: FEMatrices) -> tuple[np.ndarray, tuple[str, ...]]:
     if np.any(matrices.dofs[:, 1] == 0):
         raise NastranImportError("Craig-Bampton split: the matrix set holds actuator SPOINTs with stiffness; "
@@ -335,7 +359,7 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
     k_comp = (k_csr - connector).tocsr()
     rigid = rigid_body_modes(mats.dofs, fe.grid_ids, fe.grid_xyz, about=fe.grid_xyz.mean(axis=0), grid_rotation=rot)
     conn_dofs = _whole_blocks(mats.dofs, np.unique(connector.tocoo().row), fe)
-    rows, ks, ms, bnd = [], [], [], []
+    rows, ks, ms, bnd, held_flags = [], [], [], [], []
     for c, name in enumerate(names):
         r = np.flatnonzero(comp == c)
         if not r.size:
@@ -348,7 +372,12 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
         at_conn = np.isin(r, conn_dofs)
         field = np.abs(kc @ rigid[r]).max(axis=1) / scale
         resid = field[at_conn].max(initial=0.0)
-        held = field[~at_conn].max(initial=0.0) > check_tol
+        # held by supports: rigid translations stiff on their own (also where the supports lie next to connector
+        # grids only, e.g. a truss whose clamped base is out of the set); a residual away from the connectors is
+        # the supports' or the model's own, not a connector's
+        supported = field.max(initial=0.0) > check_tol and support_hz(
+            kc, mats.mass.tocsr()[r][:, r], np.asarray(rigid[r])[:, :3]) > HELD_HZ
+        held = supported or field[~at_conn].max(initial=0.0) > check_tol
         if field.max(initial=0.0) > check_tol:
             logger.info("component %r: its own K leaves a rigid-body residual of %.1e at DOF %s (supports, or "
                         "MYSTRAN's AUTOSPC of curved-shell drilling DOFs; kept)", name, field.max(),
@@ -365,10 +394,11 @@ def split_components(fe, matrices: FEMatrices, *, check_tol: float = 1e-8, zero_
         ks.append(kc)
         ms.append(mats.mass.tocsr()[r][:, r].tocsr())
         bnd.append(np.flatnonzero(np.isin(r, conn_dofs)))
+        held_flags.append(bool(supported))
     used = tuple(names[c] for c in range(len(names)) if np.any(comp == c))
     logger.info("split %r into %d components and %d connector grid pairs", fe.name, len(used), len(pairs))
     return ComponentSplit(matrices=mats, names=used, rows=tuple(rows), stiffness=tuple(ks), mass=tuple(ms),
-                          boundary=tuple(bnd), connector=connector)
+                          boundary=tuple(bnd), connector=connector, held=tuple(held_flags))
 
 
 #: The connector checks of :func:`split_components` allow this multiple of ``check_tol``: printed A-set matrices
@@ -467,13 +497,14 @@ def fixed_interface_modes(kii, mii, cutoff_hz: float | None, n_modes: int | None
 
 def craig_bampton_reduce(K, M, dofs: np.ndarray, boundary: np.ndarray, *, grid_ids, grid_xyz,
                   cutoff_hz: float | None = None, n_modes: int | None = None, name: str = "component",
-                  origin=(0.0, 0.0, 0.0), frame_grid: int | None = None, grid_rotation=None) -> ComponentModel:
+                  origin=(0.0, 0.0, 0.0), frame_grid: int | None = None, grid_rotation=None,
+                  held: bool = False) -> ComponentModel:
     """Craig–Bampton model of one component from its own 6-DOF K and M.
 
     Parameters
     ----------
     K, M : (n, n) sparse
-        Component matrices (free-floating: no connectors, no supports).
+        Component matrices (no connectors; free-floating, or held by supports with ``held``).
     dofs : (n, 2) int64
         ``(grid, component)`` labels.
     boundary : (n_b,) int
@@ -487,14 +518,18 @@ def craig_bampton_reduce(K, M, dofs: np.ndarray, boundary: np.ndarray, *, grid_i
         Body-frame origin in basic.
     frame_grid : int, optional
         Boundary grid carrying the FFRF frame; default the first boundary grid.
+    held : bool
+        The component is held by supports (SPC'd DOFs are simply absent from ``K``, ``M``: it is clamped there):
+        no FFRF frame, every column is a mode, and it may have no boundary at all (fixed-interface modes only).
     """
     if cutoff_hz is None and n_modes is None:
         raise ConfigError(f"component {name!r}: give cutoff_hz or n_modes for the fixed-interface modes")
     K, M = sp.csr_matrix(K), sp.csr_matrix(M)
     boundary = np.asarray(boundary, dtype=np.int64)
     interior = np.setdiff1d(np.arange(K.shape[0]), boundary)
-    if not boundary.size:
-        raise ConfigError(f"component {name!r} has no boundary DOFs; a Craig-Bampton body needs an interface")
+    if not boundary.size and not held:
+        raise ConfigError(f"component {name!r} has no boundary DOFs and no support; a Craig-Bampton body needs an "
+                          "interface")
     kii, kib = K[interior][:, interior].tocsc(), K[interior][:, boundary].toarray()
     psi_ib = -spla.splu(kii).solve(kib) if interior.size else np.zeros((0, boundary.size))
     w2, phi = fixed_interface_modes(kii, M[interior][:, interior], cutoff_hz, n_modes)
@@ -505,7 +540,7 @@ def craig_bampton_reduce(K, M, dofs: np.ndarray, boundary: np.ndarray, *, grid_i
     k_red, m_red = basis.T @ (K @ basis), basis.T @ (M @ basis)
     return _component(name, K, M, dofs, boundary, basis, 0.5 * (k_red + k_red.T), 0.5 * (m_red + m_red.T),
                       np.sqrt(w2) / (2 * np.pi), grid_ids, grid_xyz, np.asarray(origin, float), frame_grid,
-                      grid_rotation)
+                      grid_rotation, held)
 
 
 def basic_expansion(dofs: np.ndarray, grid_ids: np.ndarray, grid_rotation=None) -> tuple[np.ndarray, sp.csr_matrix]:
@@ -598,16 +633,18 @@ def frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin, grid_rota
 
 
 def _component(name, K, M, dofs, boundary, basis, k_red, m_red, hz, grid_ids, grid_xyz, origin, frame_grid,
-               grid_rotation=None):
+               grid_rotation=None, held=False):
     nodes, expand = basic_expansion(dofs, grid_ids, grid_rotation)
     n6 = 6 * nodes.size
     m6 = expand @ M @ expand.T
     psi6 = expand @ basis
     x = grid_xyz[np.searchsorted(grid_ids, nodes)] - origin
     bdofs = dofs[boundary]
-    frame_cols = frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin, grid_rotation)
-    frame_grid = int(np.bincount(np.searchsorted(nodes, bdofs[frame_cols, 0])).argmax())
-    frame_grid = int(nodes[frame_grid])
+    if held:        # clamped by its supports: the frame does not move
+        frame_cols, frame_grid = np.zeros(0, dtype=np.int64), -1
+    else:
+        frame_cols = frame_columns(name, bdofs, frame_grid, grid_ids, grid_xyz, origin, grid_rotation)
+        frame_grid = int(nodes[np.bincount(np.searchsorted(nodes, bdofs[frame_cols, 0])).argmax()])
     ffrf = np.setdiff1d(np.arange(basis.shape[1]), frame_cols)
     phi6 = np.zeros((n6, 3))
     t_rows = (np.arange(nodes.size)[:, None] * 6 + np.arange(3)).ravel()
@@ -653,14 +690,15 @@ def with_rigid_dependents(comp: ComponentModel, rigid_links, grid_ids, grid_xyz)
 
 def component_models(fe, matrices: FEMatrices, *, cutoff_hz: float | None = 2000.0, n_modes: int | None = None,
                      split: ComponentSplit | None = None) -> tuple[ComponentModel, ...]:
-    """Craig–Bampton models of every component of ``fe`` (boundary = every connector grid)."""
+    """Craig–Bampton models of every component of ``fe`` (boundary = every connector grid; a component held by
+    supports is clamped there: :attr:`ComponentSplit.held`)."""
     split = split or split_components(fe, matrices)
     out = []
-    for name, rows, kc, mc, bnd in zip(split.names, split.rows, split.stiffness, split.mass, split.boundary,
-                                       strict=True):
+    for c, (name, rows, kc, mc, bnd) in enumerate(zip(split.names, split.rows, split.stiffness, split.mass,
+                                                      split.boundary, strict=True)):
         comp = craig_bampton_reduce(kc, mc, split.matrices.dofs[rows], bnd, grid_ids=fe.grid_ids,
                                     grid_xyz=fe.grid_xyz, cutoff_hz=cutoff_hz, n_modes=n_modes, name=name,
-                                    grid_rotation=fe.grid_cd_rotation)
+                                    grid_rotation=fe.grid_cd_rotation, held=split.is_held(c))
         out.append(with_rigid_dependents(comp, split.matrices.rigid_links, fe.grid_ids, fe.grid_xyz))
         logger.info("component %r: %d boundary DOFs, %d fixed-interface modes", name, bnd.size,
                     out[-1].fixed_interface_hz.size)

@@ -73,23 +73,16 @@ def assemblies(tmp_path_factory, mystran_exe):
     return build
 
 
-#: Craig–Bampton takes no body held by SPCs at its boundary (docs/own-model.md, known limits): the truss's clamped
-#: base is not in the A-set, so its split stops on the rigid-body check.
-_SUPPORTED_COMPONENT = "truss-mirror"
-
-
 @pytest.mark.mystran
-@pytest.mark.parametrize("name", [
-    pytest.param(n, marks=pytest.mark.xfail(raises=NastranImportError, strict=True, reason=(
-        "Craig-Bampton does not take a component supported by an SPC (the truss's clamped base)")))
-    if n == _SUPPORTED_COMPONENT else n for n in sorted(SAMPLES)])
+@pytest.mark.parametrize("name", sorted(SAMPLES))
 def test_user_map_bodies_reproduce_the_full_model(assemblies, name):
     n_rigid = 0 if sample_deck(name).clamped else 6
     built = assemblies(name)
     for frames in FRAMES:
         asm, flex, full_w2, split = built[frames]
         assert set(split.names) <= {"segment_1", "segment_2", "segment_3", "backplate_1", "backplate_2",
-                                    "backplate_3", "mirror", "backplate", "base", "bus", "wing", "instrument"}
+                                    "backplate_3", "mirror", "backplate", "base", "bus", "wing", "instrument",
+                                    "reaction_1", "reaction_2", "truss", "calibration"}
         assert asm.rigid_modes.shape[1] == n_rigid  # clamped back-plates: no rigid-body mode
         static = asm.static_response()
         # boundary DOFs: exact statics, up to the round-off of the component solves (K's condition about 1e10,
