@@ -6,18 +6,18 @@ Then an optimization of these gains has been performed via a MonteCarlo method."
 1. **Ziegler–Nichols**: the ultimate gain ``K_u`` and period ``T_u`` of the proportional-only mirror loop
    (:func:`activemirror.control.analysis.ultimate_gain`, discrete closed-loop eigenvalues of the modal model
    with the whole sensor/filter/delay/actuator chain); ``K_P = 0.8 K_u``, ``K_Da = K_P T_u / 8``, ``K_D2a = 0``.
-2. **Objective** ``J = e_end / 200 nm + s_max`` of one closed-loop run of the history on the modal engine (the
-   same noise seed for every candidate): ``e_end`` the largest actuator error over the settled final 20 % of any
-   step (§11), ``s_max`` the largest fraction of a step after which every actuator stays within ±200 nm;
-   ``J = inf`` for a diverging run or a candidate whose discrete loop is unstable (eigenvalues, checked for
-   every would-be improvement).
+2. **Objective** ``J = e_end / 200 nm + s_max`` of one closed-loop run of the history on the modal engine (one
+   noise seed for all): ``e_end`` the largest actuator error over the settled final 20 % of any step (§11),
+   ``s_max`` the largest fraction of a step after which every actuator stays within ±200 nm; ``J = inf`` for
+   a diverging run or an unstable discrete loop (eigenvalues, checked for every would-be improvement).
 3. **Monte Carlo**, a seeded (1+1) evolution strategy: each candidate is the best so far times log-normal
    factors ``exp(σ N(0, 1))`` on ``K_P``, ``K_Da``, with ``K_D2a`` moved by ``σ N(0, 1) · K_Da / ω_V`` (``ω_V``
    the derivative filter of eq. (53)-(54)) and kept ``>= 0``; the best is replaced only by a lower ``J``, and
-   ``σ`` adapts by Rechenberg's one-fifth rule.  The controller's own gains are judged beside the result.
+   ``σ`` adapts by Rechenberg's one-fifth rule.  The controller's own gains are judged beside the result (and
+   with ``start = "better"`` they are the first best when their ``J`` is lower than the start's).
 
-The ``tune-gains`` command (:mod:`activemirror.studies.design.gain_tuning`) and ``controller.gains: auto`` of a
-study (:mod:`activemirror.studies.setup.gains`) run it.  Rationale and limits: ``docs/design/controller-design.md``.
+Run by ``tune-gains`` (:mod:`~activemirror.studies.design.gain_tuning`) and ``controller.gains: auto``
+(:mod:`~activemirror.studies.setup.gains`).  Rationale, limits: ``docs/design/controller-design.md``.
 """
 
 from __future__ import annotations
@@ -95,6 +95,9 @@ class TuneSettings:
         Modes above it enter the eigenvalue analyses (ultimate point, stability of improving candidates) as
         static flexibility only (:func:`actuator_modal_plant`): an approximation that keeps the
         standard model's eigenvalue problems small; the closed-loop runs keep every mode.  None: every mode.
+    start : str
+        Where the Monte Carlo starts: ``"ziegler-nichols"`` (§7), or ``"better"``: the controller's own gains
+        instead when their ``J`` is lower (finite, so their loop was checked stable).
     """
 
     samples: int = 30
@@ -104,6 +107,7 @@ class TuneSettings:
     kp_min_n_per_m: float = 1e-3
     rel_tol: float = 1e-2
     stability_cutoff_hz: float | None = None
+    start: str = "ziegler-nichols"
 
     def __post_init__(self):
         if not (isinstance(self.samples, int) and self.samples >= 0):
@@ -117,6 +121,8 @@ class TuneSettings:
             raise ConfigError(f"tune-gains: rel_tol = {self.rel_tol} must be in (0, 1)")
         if self.stability_cutoff_hz is not None and not self.stability_cutoff_hz > 0:
             raise ConfigError(f"tune-gains: stability_cutoff_hz = {self.stability_cutoff_hz} Hz must be > 0")
+        if self.start not in ("ziegler-nichols", "better"):
+            raise ConfigError(f"tune-gains: start = {self.start!r} must be 'ziegler-nichols' or 'better'")
 
 
 @dataclass(frozen=True)
@@ -291,6 +297,14 @@ def _start(problem: TuningProblem, settings: TuneSettings) -> tuple[float, float
     return u.kp_n_per_m, u.period_s, start, dataclasses.replace(own, accepted=False)
 
 
+def _first_best(start: Sample, own: Sample | None, settings: TuneSettings) -> Sample:
+    """The best before the first Monte Carlo candidate: the start, or (``settings.start == "better"``) the
+    controller's own gains when their ``J`` is lower."""
+    if settings.start == "better" and own is not None and own.objective < start.objective:
+        return own
+    return start
+
+
 def _candidate(best: Sample, sigma: float, z: np.ndarray, omega_v: float) -> tuple[float, float, float]:
     """Step 3 of the module docstring: log-normal on ``K_P``, ``K_Da``; additive on ``K_D2a`` with the scale
     ``K_Da / ω_V`` of the best so far (``ω_V`` [rad/s]: the derivative filter, eq. (53)-(54)), kept ``>= 0``."""
@@ -312,7 +326,7 @@ def _replay(previous: TuneResult, settings: TuneSettings, rng, omega_v: float) -
     ConfigError
         A recorded candidate differs from the one this seed gives.
     """
-    best, sigma = previous.start, settings.sigma
+    best, sigma = _first_best(previous.start, previous.study_gains, settings), settings.sigma
     for s in previous.samples[1:]:
         cand = _candidate(best, sigma, rng.standard_normal(3), omega_v)
         if cand != (s.kp, s.kda, s.kd2a):
@@ -350,7 +364,8 @@ def tune_gains(problem: TuningProblem, settings: TuneSettings, *, previous: Tune
         previous = dataclasses.replace(previous, samples=tuple(samples))
     rng = np.random.default_rng(settings.seed)
     omega_v = 2.0 * math.pi * problem.config.pd2.derivative_filter_hz
-    best, sigma = (start, settings.sigma) if previous is None else _replay(previous, settings, rng, omega_v)
+    best, sigma = ((_first_best(start, own, settings), settings.sigma) if previous is None
+                   else _replay(previous, settings, rng, omega_v))
     cutoff = settings.stability_cutoff_hz
     for i in range(len(samples), settings.samples + 1):
         cand = _candidate(best, sigma, rng.standard_normal(3), omega_v)

@@ -29,7 +29,7 @@ from pathlib import Path
 from activemirror.errors import ConfigError
 from activemirror.yaml_input import load_yaml, short_repr
 
-__all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "HistoryConfig", "OutputConfig", "StructureConfig",
+__all__ = ["ModelConfig", "ReductionConfig", "ControllerConfig", "TuningConfig", "HistoryConfig", "OutputConfig", "StructureConfig",
            "JointConfig",
            "StudyConfig", "Check", "StudyFile", "PLANTS", "load_study", "load_study_file", "study_file_from_dict",
            "study_from_dict", "replace_path", "apply_overrides", "parameter_paths", "check_study",
@@ -87,6 +87,37 @@ class ReductionConfig:
 
 
 @dataclass(frozen=True)
+class TuningConfig:
+    """The gain search of ``controller.gains: auto`` (:mod:`activemirror.studies.engine.tuning`, study §7): a
+    Ziegler–Nichols start from the ultimate gain of the proportional loop, searched in
+    [``kp_min_n_per_m``, ``kp_max_n_per_m``] (or the preset gains when better: ``start``), then ``samples``
+    seeded Monte Carlo candidates, each one run of the study's history (``steps`` command steps of it) on the
+    modal engine."""
+
+    samples: int = spec(20, "-", lo=0, hi=10000, doc="Monte Carlo candidates after the Ziegler–Nichols start")
+    sigma: float = spec(0.5, "-", lo=0.01, hi=3.0, doc="initial spread of the log-normal steps on K_P and K_Da")
+    seed: int = spec(2007, "-", lo=0, doc="seed of the candidate generator")
+    kp_min_n_per_m: float = spec(1e-3, "N/m", lo=1e-12, hi=1e12,
+                                 doc="lower end of the ultimate-gain search (the proportional loop must be "
+                                 "stable there)")
+    kp_max_n_per_m: float = spec(1e6, "N/m", lo=1e-12, hi=1e12, doc="upper end of the ultimate-gain search")
+    rel_tol: float = spec(1e-2, "-", lo=1e-8, hi=0.5, doc="relative tolerance of the ultimate gain")
+    stability_cutoff_hz: float | None = spec(None, "Hz", lo=1.0, hi=1e7,
+                                             doc="modes above it enter the eigenvalue checks of the search as "
+                                             "static flexibility only (a smaller problem); default: every mode")
+    steps: int | None = spec(None, "-", lo=1, hi=100000,
+                             doc="command steps of each candidate's run (default: the study history's)")
+    start: str = spec("better", choices=("better", "ziegler-nichols"),
+                      doc="where the Monte Carlo starts: 'better', the lower J of the Ziegler–Nichols start and the "
+                      "preset gains (when stable), or 'ziegler-nichols' (§7)")
+
+    def __post_init__(self):
+        if not self.kp_min_n_per_m < self.kp_max_n_per_m:
+            raise ConfigError(f"controller.tuning.kp_min_n_per_m = {self.kp_min_n_per_m!r} must be below "
+                              f"controller.tuning.kp_max_n_per_m = {self.kp_max_n_per_m!r} [N/m]")
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Mirror controller (a Table 2 column) and attitude loop (Table 1)."""
 
@@ -115,6 +146,10 @@ class ControllerConfig:
     stiffness: str = spec("true", doc="'true' (K̄ from the FE model) or the path of an identified stiffness.h5 "
                           "(alias feedforward.stiffness)")
     seed: int = spec(0, "-", lo=0)
+    gains: str = spec("preset", choices=("preset", "auto"),
+                      doc="PD² gains: 'preset' (the Table 2 column at control_hz, or the columns' trend) or 'auto' "
+                      "(chosen for the run's model before the run by controller.tuning, kept in the model folder)")
+    tuning: TuningConfig = field(default_factory=TuningConfig)
 
 
 @dataclass(frozen=True)
@@ -228,11 +263,19 @@ def check_study(config: StudyConfig, plant: str | None = None, *, source: str = 
         If a ``structure`` what-if is set for a plant other than ``exudyn`` (the modal engine and the Guyan path
         have no connectors), a changed ``reduction.cutoff_hz`` or ``residualize`` for a plant other than
         ``modal``, ``model.petal_hinge_hz`` or ``model.hinge: stiffened`` beside ``model.path``, or
-        ``structure.hinge_hz`` together with a hinge the FE model was built with.
+        ``structure.hinge_hz`` together with a hinge the FE model was built with, or a ``controller.tuning``
+        setting without ``controller.gains: auto``.
     """
     plant = plant or config.plant
     s, m = config.structure, config.model
     where = f"{source}: " if source else ""
+    c = config.controller
+    tuned = [f.name for f in dataclasses.fields(TuningConfig)
+             if getattr(c.tuning, f.name) != getattr(TuningConfig(), f.name)]
+    if c.gains != "auto" and tuned:
+        raise ConfigError(f"{where}controller.tuning.{tuned[0]} = {getattr(c.tuning, tuned[0])!r} applies to "
+                          f"controller.gains: auto only (controller.gains = {c.gains!r} runs the preset gains): "
+                          "set controller.gains: auto, or remove it")
     changed_joints = [name for name, j in s.joints if j.changed]
     key = (f"structure.hinge_hz = {s.hinge_hz!r}" if s.hinge_hz is not None
            else f"structure.hinge_damping_ratio = {s.hinge_damping_ratio!r}" if s.hinge_damping_ratio != 0.0

@@ -121,7 +121,8 @@ def loop_stability(fe, reduction, mirror, name: str, model=None, cache: Path | N
                     "flexibility) to keep the check within %d states", name, poles.n_modes, poles.cutoff_hz,
                     poles.residualized, MAX_LOOP_STATES)
     rate = 1.0 / mirror.dt
-    try_this = (f"retune (`activemirror tune-gains`), or a higher control rate (controller.control_hz, now "
+    try_this = ("retune (controller.gains: auto chooses gains for this model before the run; `activemirror "
+                f"tune-gains`), or a higher control rate (controller.control_hz, now "
                 f"{rate:.0f} Hz; `activemirror control-limit` finds the lowest stable one); see `activemirror margins`")
     near = poles.min_damping < NEAR_UNSTABLE_DAMPING * poles.structural_damping
     if poles.radius >= 1.0:

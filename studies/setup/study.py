@@ -34,7 +34,9 @@ from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.engine.recorder import Recorder, read_results
 from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
 from activemirror.studies.engine.surface import has_mirror_surface, study_surface
+from activemirror.studies.engine.tuning import TuningProblem, with_gains
 from activemirror.studies.setup.config import PLANTS, StudyConfig, check_study, model_folder
+from activemirror.studies.setup.gains import GAIN_CACHE, ChosenGains, choose_gains
 from activemirror.studies.setup.plants import study_plant
 from activemirror.studies.setup.preflight import (
     attitude_stability,
@@ -137,7 +139,8 @@ def attitude_on(cfg, fe) -> bool:
     return has_rigid_rotations(fe)
 
 
-def make_controllers(cfg, fe, step_s: float, *, shaping_hz: float | None = None):
+def make_controllers(cfg, fe, step_s: float, *, shaping_hz: float | None = None,
+                     gains: tuple[float, float, float] | None = None):
     """Mirror controller (a Table 2 column, or the columns' trend at another ``cfg.control_hz``:
     :func:`~activemirror.control.presets.mirror_preset`, adjusted by ``cfg``) and attitude controller (Table 1,
     or None; ``cfg.attitude`` None: :func:`attitude_on` the modal engine of ``fe``).
@@ -154,9 +157,12 @@ def make_controllers(cfg, fe, step_s: float, *, shaping_hz: float | None = None)
         ``cfg.shaping_hz``, else the study's rule: the profile lasts half the command step (§7: "geometric
         filters, both at 4 Hz frequencies, i.e. half of command step time"; 4 Hz for 0.5 s, 2 Hz for 1 s steps,
         :func:`~activemirror.control.presets.command_shaping_hz`).
+    gains : (float, float, float), optional
+        ``(K_P [N/m], K_Da [N·s/m], K_D2a [N·s²/m])`` instead of the preset's (e.g. those ``controller.gains:
+        auto`` chose, :func:`~.gains.choose_gains`).
     """
     preset = mirror_preset(cfg.control_hz)
-    c = preset.config
+    c = preset.config if gains is None else with_gains(preset.config, *gains)
     f = shaping_hz if shaping_hz is not None else cfg.shaping_hz
     f = float(f) if f is not None else command_shaping_hz(step_s)
     c = dataclasses.replace(c, command_shaping=dataclasses.replace(c.command_shaping, frequency_hz=f),
@@ -393,17 +399,25 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
     if shaping_hz is not None:
         mirror = with_shaping(mirror, shaping_hz, config.controller.seed)
     name = results_name(config, plant)
+    home = model_home(config.model, model_dir or out_dir)
+    loop_model, chosen = engine.model if plant == "modal" else None, None
+    if config.controller.gains == "auto":
+        loop_model, chosen = _auto_gains(config, fe, mirror, history, loop_model, name, home)
+        mirror, attitude = make_controllers(config.controller, fe, history.step_s,
+                                            gains=(chosen.kp_n_per_m, chosen.kda_n_s_per_m, chosen.kd2a_n_s2_per_m))
+        if shaping_hz is not None:
+            mirror = with_shaping(mirror, shaping_hz, config.controller.seed)
     check = static_feasibility(mirror, history)
     if check is not None:
         log_feasibility(check, name, fe.actuators.spoint_ids)
-    radius = loop_stability(fe, config.reduction, mirror, name, engine.model if plant == "modal" else None,
-                            cache=model_home(config.model, model_dir or out_dir) / STABILITY_CACHE)
+    radius = loop_stability(fe, config.reduction, mirror, name, loop_model, cache=home / STABILITY_CACHE)
     att_radius = attitude_stability(engine.model if plant == "modal" else None, attitude, name)
     attrs = {**({} if check is None else check.as_attrs()), "feasibility_loop_radius": radius,
              "feasibility_attitude_radius": att_radius,
              "study": json.dumps(dataclasses.asdict(config)), "plant": plant, "model": fe.name,
              "deck_hash": fe.deck_hash, "seed_history": config.history.seed, "seed_noise": config.controller.seed,
              "control_hz": float(config.controller.control_hz), "plant_build_s": build_s,
+             **({"gains": "preset"} if chosen is None else chosen.as_attrs()),
              **({} if shaping_hz is None else {"shaping_hz": float(shaping_hz)}), **_versions(), **(attrs or {})}
     path = out_dir / "results" / f"{name}.h5"
     recorder = Recorder(engine.n_actuators, mirror.dt, history.step_s, decimate=config.output.decimate, path=path,
@@ -418,6 +432,26 @@ def simulate_study(config: StudyConfig, out_dir: Path, *, plant: str | None = No
     los = los_geometry(fe)
     return StudyRun(name, fe, history, results, los, summary_row(name, results, los), build_s, cpu, wall,
                     config.controller.attitude)
+
+
+def _auto_gains(config: StudyConfig, fe, mirror, history: CommandHistory, model, name: str,
+                home: Path) -> tuple[object, ChosenGains]:
+    """The modal model and the gains ``controller.gains: auto`` chooses for the run (:func:`~.gains.choose_gains`):
+    tuned on the modal model (``model``, else that of ``fe`` with the study's reduction, whatever the plant) with
+    the run's controller ``mirror`` and ``history`` (``controller.tuning.steps`` of it when given)."""
+    c = config.controller
+    if model is None:
+        if fe.modes is None or fe.influence is None:
+            raise ConfigError(f"{name}: controller.gains: auto tunes on the modal model, and model {fe.name!r} has no "
+                              "modes or influence functions; import it with both, or set controller.gains: preset")
+        r = config.reduction
+        model = modal_model(fe, cutoff_hz=r.cutoff_hz, damping=r.damping, residualize=r.residualize)
+    if c.tuning.steps is not None:
+        history = make_history(dataclasses.replace(config.history, steps=c.tuning.steps), fe)
+    problem = TuningProblem(model, mirror.config, mirror.dt, np.asarray(fe.actuators.group), mirror.stiffness,
+                            history, c.seed, bool(c.attitude))
+    return model, choose_gains(problem, c.tuning, name=name, model_name=fe.name, cache=home / GAIN_CACHE,
+                               stability_cache=home / STABILITY_CACHE)
 
 
 def _with_attitude(config: StudyConfig, on: bool) -> StudyConfig:

@@ -144,9 +144,24 @@ def test_monte_carlo_is_never_worse_than_its_start_and_is_reproducible(tmp_path)
     assert "Monte Carlo best" in paths["md"].read_text()
 
 
+def test_start_better_goes_on_from_the_controllers_own_gains_when_they_are_better():
+    """On a 10 Hz mode of 1 kg the Table 2 gains beat the Ziegler–Nichols start: with ``start = "better"`` the
+    search begins from them (the first best is the study-gains row, a fresh evaluation of those gains), so its
+    best is at most their J; the default start is the Ziegler–Nichols one whatever the controller's gains."""
+    prob = problem(single_mode(10.0, 0.005, 1.0), table2(4000).config, steps=2)
+    zn = tune_gains(prob, TuneSettings(samples=0, kp_max_n_per_m=1e7))
+    assert zn.study_gains.objective < zn.start.objective and zn.best == zn.start
+    better = tune_gains(prob, TuneSettings(samples=3, kp_max_n_per_m=1e7, start="better"))
+    assert better.start == zn.start and better.study_gains == zn.study_gains
+    assert better.best.objective <= zn.study_gains.objective
+    g = prob.config.pd2
+    first = tune_gains(prob, TuneSettings(samples=0, kp_max_n_per_m=1e7, start="better")).best
+    assert (first.kp, first.kda, first.kd2a) == (g.kp_n_per_m, g.kda_n_s_per_m, g.kd2a_n_s2_per_m)
+
+
 def test_settings_are_checked():
     for bad in (dict(samples=-1), dict(sigma=0.0), dict(kp_min_n_per_m=10.0, kp_max_n_per_m=1.0),
-                dict(rel_tol=2.0), dict(stability_cutoff_hz=0.0)):
+                dict(rel_tol=2.0), dict(stability_cutoff_hz=0.0), dict(start="table2")):
         with pytest.raises(ConfigError, match="tune-gains"):
             TuneSettings(**bad)
 
