@@ -30,6 +30,7 @@ import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError, NastranImportError
 from activemirror.exudyn_model.bodies import _body, skew
+from activemirror.exudyn_model.interface import InterfaceReduction, reduce_interfaces
 from activemirror.exudyn_model.structure import Actuators, Joint, Structure
 from activemirror.fem_import.model import attitude_axes
 from activemirror.fem_import.reduction.component_prep import condense_grids, prepare_components
@@ -593,7 +594,7 @@ def _warn_off_axis_paths(model: str, acts, xyz: dict, fixed: set) -> None:
 
 def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF_HZ, n_modes: int | None = None,
                          zeta: float = 0.0, actuator_damping: tuple[float, float] = (0.0, 0.0), bus: str | None = None,
-                         los_grids=(), name: str | None = None) -> Structure:
+                         los_grids=(), name: str | None = None, interface: InterfaceReduction | None = None) -> Structure:
     """The FFRF structure of ``fe`` (component map, actuators) on its A-set ``matrices`` (module docstring).
 
     Parameters
@@ -612,6 +613,9 @@ def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF
         Body carrying the attitude sensors and torque (default: the heaviest free body, else the first).
     los_grids : sequence of int
         Line-of-sight grids.
+    interface : InterfaceReduction, optional
+        Interface-reduce the bodies (:func:`~.interface.reduce_interfaces`, a body only where that makes it
+        smaller; :data:`~.interface.MODEL_INTERFACE` is what a study uses); None keeps the Craig–Bampton bodies.
 
     Raises
     ------
@@ -698,5 +702,6 @@ def structure_from_model(fe, matrices, *, cutoff_hz: float | None = MODEL_CUTOFF
     los = tuple(where[int(g)] for g in los_grids if int(g) in where)
     logger.info("structure of %r: %d bodies (%d held), %d joints, %d actuators (k_t = %.3g, k_a = %.3g N/m)",
                 fe.name, len(bodies), len(held), len(joints), acts.count, k_t, k_a)
-    return Structure(bodies=tuple(bodies), joints=tuple(joints), actuators=actuators, bus=bus_index,
-                     principal_axes=principal, los=los, name=name or fe.name, ground=tuple(held))
+    structure = Structure(bodies=tuple(bodies), joints=tuple(joints), actuators=actuators, bus=bus_index,
+                          principal_axes=principal, los=los, name=name or fe.name, ground=tuple(held))
+    return structure if interface is None else reduce_interfaces(structure, interface, keep_larger=False)

@@ -2,20 +2,20 @@ r"""System-level interface reduction of the flexible bodies of a :class:`~.struc
 
 Craig–Bampton bodies keep constraint modes for every actuator and joint grid, most never excited
 independently, and the FFRF cost grows with the square of the modes per body (``docs/design/exudyn.md`` §1).
-Each body's basis Ψ_b (modal coordinates ζ_b) is replaced by a few combinations ζ_b = T_b η_b, chosen from
-the *assembled* structure linearized at rest (:func:`~.structure.linearized_matrices`):
+Each body's basis Ψ_b (modal coordinates ζ_b) is replaced by a few combinations ζ_b = T_b η_b, chosen from the
+*assembled* structure linearized at rest (:func:`~.structure.linearized_matrices`), in the coordinates it moves in
+(:func:`motion_basis`: held bodies' frames fixed, the null space of the rigid joints):
 
-1. **Static (attachment) shapes**: the assembly's responses to a unit force pair on each actuator (+e on the
-   mirror node, −e on the coincident base point). With them the reduced assembly keeps the influence matrix
-   :math:`\bar K^{-1} = C_y K^{-1} C_y^T` at the actuators (study eq. (26)) up to the truncation tolerance.
-2. **System modes**: the ζ_b parts of the assembly's free-floating elastic modes up to ``max_hz``, their
-   static-shape content removed; Rayleigh–Ritz keeps their frequencies up to the tolerance.
+1. **Static (attachment) shapes**: the responses to a unit force pair on each actuator, so that the reduced
+   assembly keeps :math:`\bar K^{-1} = C_y K^{-1} C_y^T` at the actuators (study eq. (26)) to the tolerance.
+2. **System modes** up to ``max_hz``, their static-shape content removed (Rayleigh–Ritz keeps the frequencies).
+3. **Joint reaction shapes** :math:`K_{ff}^{-1}G_b^T` of the rigid joints' rows G_b, so that they keep their rank.
 
 Per body each set is compressed by an SVD in the strain-energy norm :math:`\|K_{ff}^{1/2}\zeta\|` (relative to
-the largest actuator compliance for the static shapes, to the mode's strain energy for the mode shapes:
-dropping a share s² raises that frequency by about s²/2). The new basis is M-orthonormalized and
-K-diagonalized; every FFRF term is linear in the basis (:class:`~.bodies.FlexibleBody`), so the reduced body
-is exact on its subspace (the damping matrix becomes T_bᵀ D T_b). Rationale: ``docs/design/exudyn.md`` §9.7.
+the largest actuator compliance for the statics, to the mode's strain energy for the modes, and optionally its
+kinetic energy too: dropping a share s² raises that frequency by about s²/2). The basis is K- and M-diagonalized
+(massless combinations of unit stiffness); every FFRF term is linear in the basis (:class:`~.bodies.FlexibleBody`),
+so the reduced body is exact on its subspace (damping T_bᵀ D T_b). Rationale: ``docs/design/exudyn.md`` §9.7.
 """
 
 from __future__ import annotations
@@ -30,11 +30,22 @@ import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
 from activemirror.exudyn_model.bodies import FlexibleBody, skew
-from activemirror.exudyn_model.structure import Structure, _node_rows, linearized_matrices
+from activemirror.exudyn_model.structure import (
+    Structure,
+    _node_rows,
+    held_coordinates,
+    linearized_matrices,
+    rigid_joint_rows,
+)
+from activemirror.fem_import.reduction.craig_bampton import dense_modes
 
-__all__ = ["InterfaceReduction", "DEFAULT_INTERFACE", "reduce_interfaces", "reduce_body", "actuator_pair_loads"]
+__all__ = ["InterfaceReduction", "DEFAULT_INTERFACE", "MODEL_INTERFACE", "reduce_interfaces", "reduce_body",
+           "actuator_pair_loads", "motion_basis"]
 
 logger = logging.getLogger(__name__)
+
+#: Structures up to this many coordinates get their system modes from the dense pencil (all of them).
+DENSE_SIZE = 2000
 
 
 @dataclass(frozen=True)
@@ -53,11 +64,16 @@ class InterfaceReduction:
     mode_tol : float
         Strain-energy amplitude (share of a system mode's strain energy, square root) below which a mode
         shape direction of a body is dropped [-].
+    kinetic : bool
+        Also keep the mode shape directions whose kinetic energy ω²ζᵀM_ffζ reaches ``mode_tol``² of the mode's
+        (a body part that moves much and strains little: a wing turning on a soft hinge about a frame that
+        its boundary grids do not fix); the dropped share of a mode's whole energy is then at most 2 ``mode_tol``².
     """
 
     max_hz: float = 40.0
     static_tol: float = 1.0e-3
     mode_tol: float = 5.0e-2
+    kinetic: bool = False
 
     def __post_init__(self):
         if not self.max_hz > 0:
@@ -70,6 +86,9 @@ class InterfaceReduction:
 
 #: The default interface reduction of :func:`~.from_fe.structure_from_reference`.
 DEFAULT_INTERFACE = InterfaceReduction()
+#: The default interface reduction of a user's model in a study (system modes up to twice the 500 Hz controller
+#: band, study §3, as the bodies' fixed-interface cutoff :data:`~.from_map.MODEL_CUTOFF_HZ`).
+MODEL_INTERFACE = InterfaceReduction(max_hz=1000.0, mode_tol=2.0e-2, kinetic=True)
 
 
 def actuator_pair_loads(structure: Structure, blocks) -> np.ndarray:
@@ -91,9 +110,51 @@ def actuator_pair_loads(structure: Structure, blocks) -> np.ndarray:
     return out
 
 
+def motion_basis(structure: Structure, blocks, *, hold_bus: bool = False) -> np.ndarray:
+    """(n, r) orthonormal basis of the coordinates of :func:`~.structure.linearized_matrices` that the structure
+    moves in: the frames of the held bodies (:func:`~.structure.held_coordinates`) and, with ``hold_bus``, the
+    bus frame removed, and the null space of the rigid joints (:func:`~.structure.rigid_joint_rows`), computed
+    on the coordinates those joints touch only."""
+    n = blocks[-1].stop
+    held = held_coordinates(structure, blocks)
+    if hold_bus:
+        held = np.union1d(held, np.arange(blocks[structure.bus].start, blocks[structure.bus].start + 6))
+    free = np.setdiff1d(np.arange(n), held)
+    g = rigid_joint_rows(structure, blocks)[:, free]
+    touched = np.flatnonzero(np.abs(g).max(axis=0, initial=0.0) > 0)
+    if not touched.size:
+        return np.eye(n)[:, free]
+    rest = np.setdiff1d(np.arange(free.size), touched)
+    null = sla.null_space(g[:, touched], rcond=1e-10)
+    basis = np.zeros((n, rest.size + null.shape[1]))
+    basis[free[rest], np.arange(rest.size)] = 1.0
+    basis[free[touched], rest.size:] = null
+    return basis
+
+
+def _solve_semidefinite(k: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """K⁺ f for a symmetric positive semi-definite K (directions with neither stiffness nor load: a segment's
+    frame turning about its normal) by Cholesky, else on the range of K."""
+    try:
+        return sla.cho_solve(sla.cho_factor(k), f)
+    except np.linalg.LinAlgError:
+        e, q = np.linalg.eigh(0.5 * (k + k.T))
+        keep = e > 1e-12 * np.abs(e).max()
+        return q[:, keep] @ ((q[:, keep].T @ f) / e[keep, None])
+
+
+def _constrained(structure) -> bool:
+    """Whether the structure has held bodies or rigid joints (the general, dense path of this module)."""
+    return bool(structure.ground) or any(j.rigid for j in structure.joints)
+
+
 def _static_responses(structure, k, blocks) -> np.ndarray:
-    """(n, n_a) static responses to the actuator force pairs, the bus frame held (self-equilibrated loads)."""
+    """(n, n_a) static responses to the actuator force pairs: the held frames fixed (or, on a free structure,
+    the bus frame: the loads are self-equilibrated), in the null space of the rigid joints."""
     f = actuator_pair_loads(structure, blocks)
+    if _constrained(structure):
+        basis = motion_basis(structure, blocks, hold_bus=not structure.ground)
+        return basis @ _solve_semidefinite(basis.T @ k @ basis, basis.T @ f)
     bus = np.arange(blocks[structure.bus].start, blocks[structure.bus].start + 6)
     free = np.setdiff1d(np.arange(k.shape[0]), bus)
     x = np.zeros_like(f)
@@ -101,24 +162,36 @@ def _static_responses(structure, k, blocks) -> np.ndarray:
     return x
 
 
-def _system_modes(m, k, max_hz: float) -> np.ndarray:
-    """Elastic free-floating modes of (K, M) up to ``max_hz``, each scaled to unit strain energy (φᵀKφ = 1).
+def _system_modes(m, k, max_hz: float, basis: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """ω [rad/s] and elastic free-floating modes of (K, M) up to ``max_hz``, each scaled to unit strain energy
+    (φᵀKφ = 1).
 
     Shift-invert Lanczos about σ = −1 s⁻² (K − σM is definite; M may be only semi-definite: massless
-    grids), with more modes requested until one lies above ``max_hz``.
+    grids), with more modes requested until one lies above ``max_hz`` (the dense pencil where Lanczos does not
+    converge). With ``basis`` (:func:`motion_basis`:
+    held frames, rigid joints) the modes of (BᵀKB, BᵀMB), all of them by the dense pencil of
+    :func:`~activemirror.fem_import.reduction.craig_bampton.dense_modes` (massless directions follow statically,
+    directions with neither stiffness nor mass drop out), back on the coordinates.
     """
     w2_max = (2 * np.pi * max_hz) ** 2
-    ks, ms = sp.csc_matrix(k), sp.csc_matrix(m)
-    n_want = 120
-    while True:
-        n_want = min(n_want, k.shape[0] - 2)
-        w2, phi = spla.eigsh(ks, k=n_want, M=ms, sigma=-1.0, which="LM")
-        if w2.max() > w2_max or n_want >= k.shape[0] - 2:
-            break
-        n_want *= 2
+    if basis is not None:
+        w2, phi = dense_modes(basis.T @ k @ basis, basis.T @ m @ basis)
+        phi = basis @ phi
+    else:
+        ks, ms = sp.csc_matrix(k), sp.csc_matrix(m)
+        n_want = 120
+        while True:
+            n_want = min(n_want, k.shape[0] - 2)
+            try:
+                w2, phi = spla.eigsh(ks, k=n_want, M=ms, sigma=-1.0, which="LM")
+            except spla.ArpackError:       # no convergence (a direction with neither stiffness nor mass)
+                return _system_modes(m, k, max_hz, np.eye(k.shape[0]))
+            if w2.max() > w2_max or n_want >= k.shape[0] - 2:
+                break
+            n_want *= 2
     keep = (w2 > (2 * np.pi * 1e-2) ** 2) & (w2 <= w2_max)   # the six rigid-body modes have no deformation
     phi = phi[:, keep]
-    return phi / np.sqrt(np.einsum("ij,ij->j", phi, k @ phi))
+    return np.sqrt(w2[keep]), phi / np.sqrt(np.einsum("ij,ij->j", phi, k @ phi))
 
 
 def _compress(x: np.ndarray, weight: np.ndarray, tol: float, scale: float) -> np.ndarray:
@@ -130,29 +203,77 @@ def _compress(x: np.ndarray, weight: np.ndarray, tol: float, scale: float) -> np
     return sla.solve_triangular(weight.T, u[:, keep], lower=False)
 
 
+def _independent(x: np.ndarray, weight: np.ndarray, tol: float = 1e-8) -> np.ndarray:
+    """Columns spanning x in the norm of ``weight`` (Cholesky factor), down to ``tol`` of its largest direction."""
+    if x.shape[1] == 0:
+        return x
+    u, s, _ = np.linalg.svd(weight.T @ x, full_matrices=False)
+    return sla.solve_triangular(weight.T, u[:, s > tol * s.max()], lower=False)
+
+
+def _factor(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cholesky factor of ``a``; where ``a`` is only semi-definite (a mass without the rotations no mass follows),
+    of ``a`` plus 1e-9 of ``b`` scaled to it, a definite norm that equals ``a``'s to that share."""
+    try:
+        return sla.cholesky(a, lower=True)
+    except np.linalg.LinAlgError:
+        scale = np.abs(np.linalg.eigvalsh(a)).max() / max(np.abs(np.linalg.eigvalsh(b)).max(), 1e-300)
+        return sla.cholesky(a + 1e-9 * scale * b, lower=True)
+
+
+def _diagonalize(t: np.ndarray, mff: np.ndarray, kff: np.ndarray, k_norm: np.ndarray) -> np.ndarray:
+    """``t`` combined to columns that diagonalize K_ff and M_ff: M-orthonormal where M_ff is definite on them,
+    else (massless combinations, whose modal mass is zero) of unit ``k_norm`` energy."""
+    mt = t.T @ mff @ t
+    kt = t.T @ kff @ t
+    try:
+        _, q = sla.eigh(0.5 * (kt + kt.T), 0.5 * (mt + mt.T))
+        return t @ q
+    except np.linalg.LinAlgError:
+        pass
+    kn = t.T @ k_norm @ t
+    mu, q = sla.eigh(0.5 * (mt + mt.T), 0.5 * (kn + kn.T))      # M q = μ K q, qᵀKq = 1
+    scale = np.where(mu > 1e-12 * mu.max(), 1.0 / np.sqrt(np.maximum(mu, 1e-300)), 1.0)
+    order = np.argsort(-mu)
+    return (t @ q * scale)[:, order]
+
+
 def _body_basis(body: FlexibleBody, statics: np.ndarray, modes: np.ndarray, settings: InterfaceReduction,
-                static_scale: float) -> np.ndarray:
-    """T_b (m, r): M_ff-orthonormal, K_ff-diagonal combinations of the body's modal coordinates."""
+                static_scale: float, joint_rows: np.ndarray | None = None, omega=None) -> np.ndarray:
+    """T_b (m, r): M_ff-orthonormal, K_ff-diagonal combinations of the body's modal coordinates; with
+    ``joint_rows`` (c, m), the rows of the rigid joints on them, also the body's static shapes under those joints'
+    reaction loads, K_ff⁻¹Gᵀ, so that the joints keep their rank (Gᵀ in the range of T_b's constraint rows).
+    ``omega``: the modes' circular frequencies [rad/s] (for :attr:`InterfaceReduction.kinetic`)."""
     mff, kff = body.mass_reduced, body.stiffness_reduced
-    lm = sla.cholesky(mff, lower=True)
     w2 = np.linalg.eigvalsh(kff)
     # strain-energy norm; a body with a zero-stiffness direction (its frame grid does not fix it) gets a
     # small mass shift there so that the norm stays definite
     shift = max(1e-9 * abs(w2).max(), 0.0) if w2.min() <= 1e-9 * abs(w2).max() else 0.0
-    lk = sla.cholesky(kff + shift * mff, lower=True)
+    k_norm = kff + shift * mff
+    lk = _factor(k_norm, mff)
+    lm = _factor(mff, k_norm)
     a = _compress(statics, lk, settings.static_tol, static_scale)
     if a.shape[1]:   # M-orthonormal static part; the mode shapes without it
         qa, _ = np.linalg.qr(lm.T @ a)
         a = sla.solve_triangular(lm.T, qa, lower=False)
-        modes = modes - a @ (a.T @ (mff @ modes))
+        modes = modes - a @ (a.T @ (lm @ (lm.T @ modes)))
     z = _compress(modes, lk, settings.mode_tol, 1.0)
+    if settings.kinetic and modes.shape[1]:     # ω φ in the mass norm: φ has unit strain energy, ω²φᵀMφ = 1
+        z = np.hstack([z, _compress(modes * omega, lm, settings.mode_tol, 1.0)])
+        z = _independent(z, lk)
     t = np.hstack([a, z])
+    if joint_rows is not None and joint_rows.shape[0]:
+        r = sla.cho_solve((lk, True), joint_rows.T)                 # reaction shapes K⁻¹Gᵀ
+        if t.shape[1]:                                                # their part outside span(t), K-orthogonal
+            qt, _ = np.linalg.qr(lk.T @ t)
+            r = r - sla.solve_triangular(lk.T, qt @ (qt.T @ (lk.T @ r)), lower=False)
+        u, sv, _ = np.linalg.svd(lk.T @ r, full_matrices=False)
+        ref = np.linalg.norm(lk.T @ sla.cho_solve((lk, True), joint_rows.T), axis=0).max(initial=0.0)
+        keep = sv > 1e-8 * max(ref, 1e-300)
+        t = np.hstack([t, sla.solve_triangular(lk.T, u[:, keep], lower=False)])
     if t.shape[1] == 0:
         return t
-    mt = t.T @ mff @ t
-    kt = t.T @ kff @ t
-    _, q = sla.eigh(0.5 * (kt + kt.T), 0.5 * (mt + mt.T))
-    return t @ q
+    return _diagonalize(t, mff, kff, k_norm)
 
 
 def reduce_body(body: FlexibleBody, t: np.ndarray) -> FlexibleBody:
@@ -165,7 +286,8 @@ def reduce_body(body: FlexibleBody, t: np.ndarray) -> FlexibleBody:
                    m_xref_tilde_psi=body.m_xref_tilde_psi @ t)
 
 
-def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None = None) -> Structure:
+def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None = None, *,
+                      keep_larger: bool = True) -> Structure:
     """Copy of ``structure`` with every flexible body reduced to its system-level static and modal shapes.
 
     Parameters
@@ -173,6 +295,8 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
     structure : Structure
         Typically the Craig–Bampton bodies of :func:`~.from_fe.structure_from_components`.
     settings : InterfaceReduction, optional
+    keep_larger : bool
+        Reduce every flexible body even where its new basis is not smaller; False keeps such a body as it is.
 
     Returns
     -------
@@ -182,16 +306,25 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
     settings = settings or InterfaceReduction()
     m, k, blocks = linearized_matrices(structure)
     x = _static_responses(structure, k, blocks)
-    phi = _system_modes(m, k, settings.max_hz)
+    dense = _constrained(structure) or k.shape[0] <= DENSE_SIZE
+    omega, phi = _system_modes(m, k, settings.max_hz, motion_basis(structure, blocks) if dense else None)
     compliance = np.einsum("ij,ij->j", x, actuator_pair_loads(structure, blocks))
     static_scale = float(np.sqrt(np.max(compliance)))
+    g = rigid_joint_rows(structure, blocks)
     bodies = []
     for b, body in enumerate(structure.bodies):
         if not isinstance(body, FlexibleBody) or body.n_modes == 0:
             bodies.append(body)
             continue
         rows = slice(blocks[b].start + 6, blocks[b].stop)
-        t = _body_basis(body, x[rows], phi[rows], settings, static_scale)
+        gb = g[:, rows]
+        gb = gb[np.abs(gb).max(axis=1, initial=0.0) > 0]
+        t = _body_basis(body, x[rows], phi[rows], settings, static_scale, gb, omega)
+        if keep_larger is False and t.shape[1] >= body.n_modes:
+            bodies.append(body)
+            logger.info("body %r: %d modal coordinates kept (the reduction would have %d)", body.name,
+                        body.n_modes, t.shape[1])
+            continue
         bodies.append(reduce_body(body, t))
         logger.info("body %r: %d -> %d modal coordinates", body.name, body.n_modes, t.shape[1])
     return structure.with_(bodies=tuple(bodies))

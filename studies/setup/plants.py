@@ -33,6 +33,7 @@ from activemirror.exudyn_model import GUYAN_SETTINGS, ExudynPlant, GuyanPlant, S
 from activemirror.exudyn_model.damping import SYSTEM_DAMPING_CUTOFF_HZ, system_damping
 from activemirror.exudyn_model.from_fe import structure_from_reference
 from activemirror.exudyn_model.from_map import MODEL_CUTOFF_HZ, structure_from_model
+from activemirror.exudyn_model.interface import MODEL_INTERFACE
 from activemirror.exudyn_model.step_choice import CONVERGED_NEWTON_TOLERANCE, choose_step, steps_for
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.mystran import cache_root
@@ -181,8 +182,9 @@ def _matrices(model_dir: Path, work: Path):
 def reduced_structure(fe, model_dir, *, cutoff_hz: float | None = None, zeta: float = DEFAULT_ZETA):
     """The FFRF :class:`~activemirror.exudyn_model.Structure` of the model in ``model_dir``, body-fixed actuator
     axes, cached (module docstring). ``cutoff_hz``: fixed-interface modes per body [Hz] (default
-    :data:`FFRF_CUTOFF_HZ` on a reference model, whose bodies are then interface-reduced, and
-    :data:`~activemirror.exudyn_model.from_map.MODEL_CUTOFF_HZ` on a user's model)."""
+    :data:`FFRF_CUTOFF_HZ` on a reference model, and :data:`~activemirror.exudyn_model.from_map.MODEL_CUTOFF_HZ`
+    on a user's model); the bodies are then interface-reduced (a user's with
+    :data:`~activemirror.exudyn_model.interface.MODEL_INTERFACE`, each only where that makes it smaller)."""
     model_dir = Path(model_dir)
     if not is_reference_folder(model_dir):
         return _model_structure(fe, model_dir, cutoff_hz=MODEL_CUTOFF_HZ if cutoff_hz is None else cutoff_hz,
@@ -208,7 +210,7 @@ def _model_structure(fe, model_dir: Path, *, cutoff_hz: float, zeta: float):
     def build():
         _, los = model_grids(fe, None, None)
         return structure_from_model(fe, load_matrices(model_dir / MATRICES_FILE), cutoff_hz=cutoff_hz, zeta=zeta,
-                                    los_grids=los)
+                                    los_grids=los, interface=MODEL_INTERFACE)
 
     return _cached(path, build)
 
