@@ -135,14 +135,14 @@ def _measure_kernel_source(q, body, slots, x0, axis, psi, out):  # pragma: no co
 
 
 def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, frame, body_fixed, kdiag, cdiag, psi,
-                        across, xn, psin, out):  # pragma: no cover - compiled by numba
+                        out):  # pragma: no cover - compiled by numba
     """Generalized forces (object coordinates) of all paths of one group at q = q_ref + q_local, velocities v.
 
     Each sum runs in the same order as a plain row-by-row loop; the rows of a point (and its velocity) are
     accumulated side by side so that the six sums are independent (instruction-level parallelism, bit for
-    bit the result of one sum after the other). For an actuator with ``across[i]`` the reaction of its
-    controlled force acts on the base node (body-frame point ``xn[i]``, rows ``psin[i]``) instead of the
-    spring's base point. ``out`` is overwritten.
+    bit the result of one sum after the other). Side 0 of ``x0``/``psi``/``slots`` is the mirror node, side 1
+    the spring's base point; where ``slots[2, i]`` is set, the reaction of the controlled force acts on the base
+    node (side 2 of ``x0``, ``psi``) instead of the spring's base point. ``out`` is overwritten.
     """
     n_u = body.shape[0]
     n_a = idx.shape[0]
@@ -209,18 +209,13 @@ def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, fram
             dd = e[0, c] * dv[0] + e[1, c] * dv[1] + e[2, c] * dv[2]
             kd[c] = kdiag[c] * d
             floc[c] = -kd[c] - cdiag[i, c] * dd
-        u = force_all[idx[i]]
-        floc[2] += u
+        floc[2] += force_all[idx[i]]
         # f: on the mirror point, global
         for r in range(3):
             f[r] = e[r, 0] * floc[0] + e[r, 1] * floc[1] + e[r, 2] * floc[2]
-        apart = across[i]
         for side in range(2):
             j = slots[side, i]
             sign = 1.0 if side == 0 else -1.0
-            if side == 1 and apart:   # the spring's share only; the controlled force's reaction follows below
-                for r in range(3):
-                    f[r] -= e[r, 2] * u
             for r in range(3):
                 fl[r] = sign * (rot[j, 0, r] * f[0] + rot[j, 1, r] * f[1] + rot[j, 2, r] * f[2])
             m, o0 = body[j, 3], body[j, 2]
@@ -232,23 +227,6 @@ def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, fram
             torque[j, 0] += xl[side, 1] * fl[2] - xl[side, 2] * fl[1]
             torque[j, 1] += xl[side, 2] * fl[0] - xl[side, 0] * fl[2]
             torque[j, 2] += xl[side, 0] * fl[1] - xl[side, 1] * fl[0]
-        if apart and u != 0.0:        # −E_i e_3 u on the base node (the MPC's reaction grid)
-            m, o0, q0 = body[jb, 3], body[jb, 2], body[jb, 2]
-            for r in range(3):
-                fl[r] = -u * (rot[jb, 0, r] * e[0, 2] + rot[jb, 1, r] * e[1, 2] + rot[jb, 2, r] * e[2, 2])
-                fsum[jb, r] -= u * e[r, 2]
-            a0, a1, a2 = xn[i, 0], xn[i, 1], xn[i, 2]
-            f0, f1, f2 = fl[0], fl[1], fl[2]
-            for k in range(m):
-                qk = q[q0 + k]
-                c0, c1, c2 = psin[i, 0, k], psin[i, 1, k], psin[i, 2, k]
-                a0 += c0 * qk
-                a1 += c1 * qk
-                a2 += c2 * qk
-                out[o0 + k] += c0 * f0 + c1 * f1 + c2 * f2
-            torque[jb, 0] += a1 * f2 - a2 * f1
-            torque[jb, 1] += a2 * f0 - a0 * f2
-            torque[jb, 2] += a0 * f1 - a1 * f0
         if body_fixed:                # the spring frame turns with the back-plane: torque y × F_i K d
             for r in range(3):
                 yb[r] = rot[jb, 0, r] * dp[0] + rot[jb, 1, r] * dp[1] + rot[jb, 2, r] * dp[2]
@@ -256,6 +234,30 @@ def _path_kernel_source(q_local, q_ref, v, force_all, idx, body, slots, x0, fram
             torque[jb, 0] += yb[1] * gk[2] - yb[2] * gk[1]
             torque[jb, 1] += yb[2] * gk[0] - yb[0] * gk[2]
             torque[jb, 2] += yb[0] * gk[1] - yb[1] * gk[0]
+    for i in range(n_a):      # reactions apart: −E_i e_3 u moves from the spring's base point to the base node
+        u = force_all[idx[i]]
+        if slots[2, i] == 0 or u == 0.0:
+            continue
+        jb = slots[1, i]
+        m, o0 = body[jb, 3], body[jb, 2]
+        for r in range(3):    # the force on the base, its frame
+            if body_fixed:
+                fl[r] = -u * frame[i, r, 2]
+            else:
+                fl[r] = -u * (rot[jb, 0, r] * frame[i, 0, 2] + rot[jb, 1, r] * frame[i, 1, 2]
+                              + rot[jb, 2, r] * frame[i, 2, 2])
+        a0, a1, a2 = x0[2, i, 0] - x0[1, i, 0], x0[2, i, 1] - x0[1, i, 1], x0[2, i, 2] - x0[1, i, 2]
+        f0, f1, f2 = fl[0], fl[1], fl[2]
+        for k in range(m):
+            qk = q[o0 + k]
+            c0, c1, c2 = psi[2, i, 0, k] - psi[1, i, 0, k], psi[2, i, 1, k] - psi[1, i, 1, k], psi[2, i, 2, k] - psi[1, i, 2, k]
+            a0 += c0 * qk
+            a1 += c1 * qk
+            a2 += c2 * qk
+            out[o0 + k] += c0 * f0 + c1 * f1 + c2 * f2
+        torque[jb, 0] += a1 * f2 - a2 * f1
+        torque[jb, 1] += a2 * f0 - a0 * f2
+        torque[jb, 2] += a0 * f1 - a1 * f0
     for j in range(n_u):
         r0, n_rot = body[j, 0], body[j, 1]
         for r in range(3):
@@ -376,16 +378,14 @@ class _Group:
             self.body[j] = [position[int(rc[0])], rc.size - 3, position[int(mc[0])] if mc.size else 0, mc.size]
         n = idx.size
         self.idx = idx
-        self.slots = np.stack([[slot[int(b)] for b in acts.mirror_body[idx]],
-                               [slot[int(b)] for b in acts.base_body[idx]]]).astype(np.int64)
-        self.x0 = np.zeros((2, n, 3))
-        self.psi = np.zeros((2, n, 3, m_max))
+        self.slots = np.stack([[slot[int(b)] for b in acts.mirror_body[idx]],     # the third row: reaction apart
+                               [slot[int(b)] for b in acts.base_body[idx]], np.zeros(idx.size)]).astype(np.int64)
+        self.x0 = np.zeros((3, n, 3))    # mirror node, spring's base point, base node
+        self.psi = np.zeros((3, n, 3, m_max))
         self.frame = np.zeros((n, 3, 3))
         self.axis = np.zeros((n, 3))     # actuator axis in the back-plane frame (the measured direction)
         self.across = np.zeros(n, dtype=np.bool_)   # grids apart across the axis: the reaction on the base node
-        self.xn = np.zeros((n, 3))       # base node, back-plane frame
         self.r0 = np.zeros((n, 3))       # rest offset base node → mirror node, back-plane frame
-        self.psin = np.zeros((n, 3, m_max))
         body_fixed = acts.formulation == "body"
         where = {int(a): k for k, a in enumerate(idx)}
         for (mb, bb), (gidx, axis_local) in system._out["act_groups"].items():
@@ -403,10 +403,7 @@ class _Group:
                         k = where[a_i]
                         if side == 2:
                             self.across[k] = bool(np.any(r0[r] != 0.0))
-                            self.xn[k], self.r0[k] = x[r], r0[r]
-                            if rows is not None:
-                                self.psin[k, :, :rows.shape[1]] = rows[3 * r:3 * r + 3]
-                            continue
+                            self.r0[k] = r0[r]
                         self.x0[side, k] = x[r]
                         if rows is not None:
                             self.psi[side, k, :, :rows.shape[1]] = rows[3 * r:3 * r + 3]
@@ -416,10 +413,11 @@ class _Group:
         self.cdiag = np.ascontiguousarray(np.column_stack([c_t, c_t, c_a])[idx])   # per path of the group
         self.force = force            # the shared force array of all actuators (indexed by idx in the kernel)
         self.x0_sensed, self.psi_sensed = self.x0, self.psi    # the measured base point: the node + r0
+        self.slots[2] = self.across
         if self.across.any():
             self.x0_sensed, self.psi_sensed = self.x0.copy(), self.psi.copy()
-            self.x0_sensed[1, self.across] = self.xn[self.across] + self.r0[self.across]
-            self.psi_sensed[1, self.across] = self.psin[self.across]
+            self.x0_sensed[1, self.across] = self.x0[2, self.across] + self.r0[self.across]
+            self.psi_sensed[1, self.across] = self.psi[2, self.across]
         self.kernel, self.measure_kernel = _kernels()
         holder["paths"] = self
 
@@ -428,7 +426,7 @@ class _Group:
         out = np.empty(self.q_ref.size)
         self.kernel(np.asarray(q, dtype=np.float64), self.q_ref, np.asarray(q_t, dtype=np.float64), self.force,
                     self.idx, self.body, self.slots, self.x0, self.frame, self.body_fixed, self.kdiag, self.cdiag,
-                    self.psi, self.across, self.xn, self.psin, out)
+                    self.psi, out)
         return out
 
 
