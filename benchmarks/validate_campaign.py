@@ -180,7 +180,7 @@ def sim02_step_numbers(result: dict, fe) -> dict:
     return {"over_steps": "; ".join(f"step {k + 1}: {f[k]:.4g} N, {e[k]:.4g} nm" for k in np.flatnonzero(over)),
             "over_settled": "every one of them" if settled[over].all() else
             f"{int(settled[over].sum())} of them",
-            "below_settled": int(settled[below].sum()),
+            "below_settled": "none" if not settled[below].any() else f"{int(settled[below].sum())}",
             "transient_steps": ", ".join(str(k + 1) for k in np.flatnonzero(transient)),
             "transient_last": f"{r['last_saturated'][transient].max():.2f}" if transient.any() else "–",
             "below_force_n": f"{f[below].max():.4g}", "below_max_nm": f"{e[below].max():.4g}",
@@ -354,7 +354,7 @@ def page(campaign: dict, verdicts: list[dict], numbers: dict[str, dict]) -> str:
                   f"**Hypothesis.** {v['hypothesis']}", ""]
         if v.get("result"):
             lines += [f"**Experiment.** {v['result'].format(**values)}", ""]
-        lines += [f"**Verdict.** {v['verdict']}", ""]
+        lines += [f"**Verdict.** {v['verdict'].format(**values)}", ""]
     return "\n".join(lines)
 
 

@@ -112,10 +112,11 @@ def variant_errors(study_file: Path, variant: str, model_path: str, out_dir: Pat
 def variant_metrics(study_file: Path, variant: str, model_path: str, out_dir: Path, overrides: dict | None = None,
                     fe=None) -> dict:
     """The :data:`~activemirror.studies.engine.metrics.METRICS` of ``variant`` of ``study_file`` run on
-    ``model_path`` (a ``femodel.h5``; ``fe`` its loaded model, to load it once) with ``overrides`` (dotted study
-    keys), the results in ``out_dir``."""
+    ``model_path`` (a ``femodel.h5``, which replaces the file's reference model and its hinge keys; ``fe`` its
+    loaded model, to load it once) with ``overrides`` (dotted study keys), the results in ``out_dir``."""
     cfg = dict(load_study_file(Path(study_file)).variants)[variant]
-    cfg = apply_overrides(cfg, {"model.path": model_path, **(overrides or {})})
+    cfg = apply_overrides(cfg, {"model.path": model_path, "model.hinge": "baseline", "model.petal_hinge_hz": None,
+                                **(overrides or {})})
     run = simulate_study(cfg, out_dir, fe=fe, progress=False)
     return run_metrics(run.results, ActuatorGeometry.of(run.fe), run.los,
                        run.history.attitude_rad[-1] if run.attitude else None)
