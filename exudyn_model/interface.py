@@ -223,7 +223,8 @@ def _factor(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _diagonalize(t: np.ndarray, mff: np.ndarray, kff: np.ndarray, k_norm: np.ndarray) -> np.ndarray:
     """``t`` combined to columns that diagonalize K_ff and M_ff: M-orthonormal where M_ff is definite on them,
-    else (massless combinations, whose modal mass is zero) of unit ``k_norm`` energy."""
+    else (massless combinations, whose modal mass is zero) of the stiffest M-orthonormal column's ``k_norm``
+    energy."""
     mt = t.T @ mff @ t
     kt = t.T @ kff @ t
     try:
@@ -233,7 +234,10 @@ def _diagonalize(t: np.ndarray, mff: np.ndarray, kff: np.ndarray, k_norm: np.nda
         pass
     kn = t.T @ k_norm @ t
     mu, q = sla.eigh(0.5 * (mt + mt.T), 0.5 * (kn + kn.T))      # M q = μ K q, qᵀKq = 1
-    scale = np.where(mu > 1e-12 * mu.max(), 1.0 / np.sqrt(np.maximum(mu, 1e-300)), 1.0)
+    massive = mu > 1e-12 * mu.max()
+    # massive columns of unit modal mass (stiffness ω² = 1/μ); massless ones of the stiffest massive column's
+    # stiffness, so that the integrator's Jacobian keeps one scale
+    scale = np.where(massive, 1.0 / np.sqrt(np.maximum(mu, 1e-300)), 1.0 / np.sqrt(mu[massive].min()))
     order = np.argsort(-mu)
     return (t @ q * scale)[:, order]
 
@@ -286,6 +290,27 @@ def reduce_body(body: FlexibleBody, t: np.ndarray) -> FlexibleBody:
                    m_xref_tilde_psi=body.m_xref_tilde_psi @ t)
 
 
+#: A massless column of a reduced body gets this share of the mass that would put its root at the body's highest
+#: frequency: a root 1000 times higher, far above any integrator step, and a definite mass matrix for Exudyn.
+MASSLESS_MASS_SHARE = 1.0e-6
+
+
+def _with_massless_mass(body: FlexibleBody) -> FlexibleBody:
+    """``body`` (K- and M-diagonal basis) with each massless column given :data:`MASSLESS_MASS_SHARE` of the mass
+    that would put its root at the body's highest one. Its mass matrix is then definite: a mass at round-off
+    (the combinations of rotations without rotary inertia) makes Exudyn's initial accelerations and its
+    one-iteration Newton steps blow up, where the Craig–Bampton bodies' exactly zero rows do not."""
+    m, k = np.diag(body.mass_reduced), np.diag(body.stiffness_reduced)
+    massive = m > 1e-12 * max(m.max(initial=0.0), 1e-300)
+    if massive.all() or not massive.any():
+        return body
+    w2_max = float(np.max(k[massive] / m[massive]))
+    mass = body.mass_reduced.copy()
+    idx = np.flatnonzero(~massive)
+    mass[idx, idx] += MASSLESS_MASS_SHARE * np.maximum(k[idx], 0.0) / w2_max
+    return replace(body, mass_reduced=mass)
+
+
 def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None = None, *,
                       keep_larger: bool = True) -> Structure:
     """Copy of ``structure`` with every flexible body reduced to its system-level static and modal shapes.
@@ -325,6 +350,6 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
             logger.info("body %r: %d modal coordinates kept (the reduction would have %d)", body.name,
                         body.n_modes, t.shape[1])
             continue
-        bodies.append(reduce_body(body, t))
+        bodies.append(_with_massless_mass(reduce_body(body, t)))
         logger.info("body %r: %d -> %d modal coordinates", body.name, body.n_modes, t.shape[1])
     return structure.with_(bodies=tuple(bodies))

@@ -152,3 +152,24 @@ def test_rigid_joints_keep_their_rank_and_the_exudyn_plant_runs_them(models):
     f_red = _frequencies_hz(red)
     assert np.all(f[:6] < 0.01)
     assert np.abs(f[6:20] / f_red[6:20] - 1).max() < 1e-5
+
+
+@pytest.mark.parametrize("case", ["truss-mirror", "free-spacecraft"])
+def test_reduced_exudyn_plant_steps_as_the_unreduced_one(models, case):
+    """50 ms of a unit force on the first actuator, bodies damped at ζ = 0.005 (study §3), one modified-Newton
+    iteration per step on the Jacobian at rest (the massless combinations of the reduced truss bodies carry
+    MASSLESS_MASS_SHARE of a mass, without which those steps blow up): the actuator displacements of the reduced
+    plant against the unreduced plant's."""
+    fe, mats, _, _ = models[case]
+    out = []
+    for s in (structure_from_model(fe, mats, zeta=0.005),
+              structure_from_model(fe, mats, zeta=0.005, interface=MODEL_INTERFACE)):
+        plant = ExudynPlant(s, SolverSettings(step_s=1 / 8000, newton_tolerance=None))
+        force = np.zeros(fe.actuators.count)
+        force[0] = 1.0
+        for _ in range(400):
+            plant.step(force, np.zeros(3), 1 / 8000)
+        out.append(plant.measure().actuator_displacement)
+    # measured 1.4e-5 (truss) and 7.1e-5 (spacecraft) of the largest displacement
+    assert np.all(np.isfinite(out[1]))
+    assert np.abs(out[1] - out[0]).max() < 2e-4 * np.abs(out[0]).max()
