@@ -44,9 +44,6 @@ __all__ = ["InterfaceReduction", "DEFAULT_INTERFACE", "MODEL_INTERFACE", "reduce
 
 logger = logging.getLogger(__name__)
 
-#: Structures up to this many coordinates get their system modes from the dense pencil (all of them).
-DENSE_SIZE = 2000
-
 
 @dataclass(frozen=True)
 class InterfaceReduction:
@@ -184,7 +181,7 @@ def _system_modes(m, k, max_hz: float, basis: np.ndarray | None = None) -> tuple
             n_want = min(n_want, k.shape[0] - 2)
             try:
                 w2, phi = spla.eigsh(ks, k=n_want, M=ms, sigma=-1.0, which="LM")
-            except spla.ArpackError:       # no convergence (a direction with neither stiffness nor mass)
+            except (spla.ArpackError, RuntimeError):   # a direction with neither stiffness nor mass
                 return _system_modes(m, k, max_hz, np.eye(k.shape[0]))
             if w2.max() > w2_max or n_want >= k.shape[0] - 2:
                 break
@@ -331,7 +328,7 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
     settings = settings or InterfaceReduction()
     m, k, blocks = linearized_matrices(structure)
     x = _static_responses(structure, k, blocks)
-    dense = _constrained(structure) or k.shape[0] <= DENSE_SIZE
+    dense = _constrained(structure)
     omega, phi = _system_modes(m, k, settings.max_hz, motion_basis(structure, blocks) if dense else None)
     compliance = np.einsum("ij,ij->j", x, actuator_pair_loads(structure, blocks))
     static_scale = float(np.sqrt(np.max(compliance)))
