@@ -349,4 +349,6 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
             continue
         bodies.append(_with_massless_mass(reduce_body(body, t)))
         logger.info("body %r: %d -> %d modal coordinates", body.name, body.n_modes, t.shape[1])
+    logger.info("interface reduction of %r: %d -> %d coordinates (frames and modal coordinates)", structure.name,
+                k.shape[0], sum(6 + b.n_modes for b in bodies))
     return structure.with_(bodies=tuple(bodies))
