@@ -5,7 +5,8 @@ One massless ``ObjectGenericODE2`` on the rigid and modal nodes of every body ca
 :func:`~.structure.linearized_matrices` turned back with the satellite: frame translation and global rotation
 rate :math:`G(p)\dot p` of every body, both rotated by :math:`Q = A_{bus}(p_0)A_{bus}(p)^T` (modal rates
 unchanged), so that a rigid rotation of any size stays undamped; in a ``forceUserFunction``: two products with
-U, or one with the whole matrix where the modes below the cut-off are nearly as many as the coordinates. Its Jacobian
+U, or one with the whole symmetric matrix in packed storage (its upper triangle, half the memory a dense product
+reads per call) where the modes below the cut-off are nearly as many as the coordinates. Its Jacobian
 (``jacobianUserFunction``) is the whole damping matrix :math:`T^TU\,\mathrm{diag}(c)\,U^TT` where only the velocity
 Jacobian is asked for (a stiffness factor of zero: :func:`~.plant.linearized_damping`, Exudyn's linearization),
 both at rest, and only its blocks within each body in the implicit integrator's iteration matrix: the coupling
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+import scipy.linalg.blas as blas
 import scipy.sparse as sp
 
 from activemirror.exudyn_model._exudyn import ObjectGenericODE2, VObjectGenericODE2
@@ -204,15 +206,24 @@ class ModalDamper:
         self._bus = -1 if len(structure.ground) else int(structure.bus)
         self._bus_ref_t = frame_rotation(self._p_ref[self._bus]) if self._bus >= 0 else np.eye(3)
         self._qm, self._g = np.eye(3), np.zeros((len(sizes), 3, self._p_ref.shape[1]))
-        # one product with the whole matrix where that is cheaper than two with U (r close to the coordinates)
-        self._c_lin = (u * self.c) @ u.T if start * start < 2 * u.size else None
+        # one product with the whole matrix, its upper triangle packed column by column (BLAS dspmv), where that
+        # is cheaper than two with U (r close to the coordinates); the packed half is what each call reads
+        if start * (start + 1) < 4 * u.size:
+            c_lin = (u * self.c) @ u.T
+            # row by row of the lower triangle = column by column of the upper one (the matrix is symmetric)
+            self._c_packed = np.ascontiguousarray(c_lin[np.tril_indices(start)])
+        else:
+            self._c_packed = None
         holder["damper"] = self
 
     def force(self, q: np.ndarray, q_t: np.ndarray) -> np.ndarray:
         """Generalized damping force −T(q)ᵀ U diag(c) Uᵀ T(q) q̇ on the object's coordinates (module docstring)."""
         ix = (self._trans, self._rot, self._modal_obj, self._trans_lin, self._rot_lin, self._modal_lin)
         v = _to_lin(q, q_t, self._p_ref, self._pre, *ix, self._bus, self._bus_ref_t, self._n_lin, self._qm, self._g)
-        y = self._c_lin @ v if self._c_lin is not None else self.u @ (self.c * (self.ut @ v))
+        if self._c_packed is not None:
+            y = blas.dspmv(self._n_lin, 1.0, self._c_packed, v, lower=0)
+        else:
+            y = self.u @ (self.c * (self.ut @ v))
         return _from_lin(y, self._qm, self._g, self._pre, *ix, self.n)
 
     def jacobian(self, f_ode2: float, f_ode2_t: float):

@@ -122,3 +122,19 @@ def test_tait_bryan_frames_carry_the_same_damper(toy_structure):
     f, z = damped_modes(m, k, linearized_damping(plant.exu, plant.mbs, s), g)
     below = (f > 1.0) & (f < TOY_CUTOFF_HZ)
     np.testing.assert_allclose(z[below], ZETA, rtol=1e-3)
+
+
+@pytest.mark.parametrize("packed", [True, False])
+def test_the_damper_force_at_rest_is_its_matrix_times_the_velocities(toy_structure, packed):
+    # the force of each call, one product with the packed upper triangle of the whole matrix or two with U,
+    # against the dense W diag(c) Wᵀ the damper's Jacobian hands Exudyn, at rest (Q = I, G at p0)
+    damped = system_damping(toy_structure, ZETA, cutoff_hz=TOY_CUTOFF_HZ)
+    damper = ExudynPlant(damped, SolverSettings(step_s=1e-3)).system.modal_damper
+    assert damper._c_packed is not None      # the toy's modes below the cut-off are most of its coordinates
+    if not packed:
+        damper._c_packed = None
+    q = np.zeros(damper.n)
+    v = np.random.default_rng(3).normal(0.0, 1e-3, damper.n)
+    f = damper.force(q, v)
+    ref = -(damper.w * damper.c) @ (damper.w.T @ v)
+    np.testing.assert_allclose(f, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
