@@ -141,9 +141,13 @@ def structure_from_components(fe, split, components, *, rigid=(), zeta: float = 
     Raises
     ------
     ConfigError
-        If an actuator connector is not a diagonal translational spring along a basic axis, or the actuators
-        do not share one transverse and one axial stiffness.
+        If an actuator connector is not a diagonal translational spring along a basic axis, the actuators
+        do not share one transverse and one axial stiffness, or a component is held by supports.
     """
+    held = [c.name for c in components if c.frame_grid < 0]
+    if held:
+        raise ConfigError(f"components {held} are held by supports (no FFRF frame); the reference model's route "
+                          "takes free components only: build a user's model with from_map.structure_from_model")
     bodies = [(_rigid(c) if c.name in rigid else body_from_component(c, zeta=zeta)) for c in components]
     where = {}
     for b, c in enumerate(components):

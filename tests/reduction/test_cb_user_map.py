@@ -16,6 +16,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from activemirror.errors import ConfigError, NastranImportError
+from activemirror.exudyn_model.from_fe import structure_from_components
 from activemirror.fem_import.actuators import read_component_map
 from activemirror.fem_import.reduction.component_prep import prepare_user_components
 from activemirror.fem_import.reduction.craig_bampton import (
@@ -167,8 +168,15 @@ def test_a_clamped_corner_beside_a_connector_is_no_connector_error():
     mats = mats.with_(stiffness=mats.stiffness[keep][:, keep].tocsr(), mass=mats.mass[keep][:, keep].tocsr(),
                       dofs=mats.dofs[keep])
     split = split_components(fe, mats)
-    asm = assemble_components(fe, split, component_models(fe, mats, cutoff_hz=500.0, split=split))
+    comps = component_models(fe, mats, cutoff_hz=500.0, split=split)
+    asm = assemble_components(fe, split, comps)
     assert asm.rigid_modes.shape[1] == 0
+    # the mirror is held (its frame does not move, every column a mode); the FFRF route of the reference model
+    # takes free components only and says so
+    assert [split.is_held(c) for c in range(len(split.names))] == [n == "mirror" for n in split.names]
+    assert [c.frame_grid < 0 for c in comps] == [n == "mirror" for n in split.names]
+    with pytest.raises(ConfigError, match=r"components \['mirror'\] are held by supports"):
+        structure_from_components(fe, split, comps)
     u = actuator_output_map(mats.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz).toarray()
     flex = u @ np.linalg.solve(mats.stiffness.toarray(), u.T)
     assert np.abs(asm.static_response() - flex).max() < 1e-9 * np.abs(flex).max()
