@@ -29,7 +29,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from activemirror.errors import ConfigError
-from activemirror.exudyn_model.bodies import FlexibleBody, skew
+from activemirror.exudyn_model.bodies import FlexibleBody
 from activemirror.exudyn_model.structure import (
     Structure,
     _node_rows,
@@ -90,20 +90,19 @@ MODEL_INTERFACE = InterfaceReduction(max_hz=1000.0, mode_tol=2.0e-2, kinetic=Tru
 
 def actuator_pair_loads(structure: Structure, blocks) -> np.ndarray:
     """(n, n_a) generalized forces of a unit axial force pair per actuator (+ on the mirror node, − on the
-    base point coincident with it) on the linearized coordinates of :func:`~.structure.linearized_matrices`."""
+    reaction node, as the SPOINT MPC loads them and the plant's paths do) on the linearized coordinates of
+    :func:`~.structure.linearized_matrices`."""
     acts = structure.actuators
     n = blocks[-1].stop
     out = np.zeros((n, acts.n))
     for i in range(acts.n):
         mb, mn = int(acts.mirror_body[i]), int(acts.mirror_node[i])
         bb, bn = int(acts.base_body[i]), int(acts.base_node[i])
-        p = structure.global_position(mb, mn)
         e = np.asarray(acts.axis[i], float)
         t_m, _ = _node_rows(structure.bodies[mb], mn)
-        t_b, r_b = _node_rows(structure.bodies[bb], bn)
-        arm = p - structure.global_position(bb, bn)
+        t_b, _ = _node_rows(structure.bodies[bb], bn)
         out[blocks[mb], i] += t_m.T @ e
-        out[blocks[bb], i] -= (t_b - skew(arm) @ r_b).T @ e
+        out[blocks[bb], i] -= t_b.T @ e
     return out
 
 
