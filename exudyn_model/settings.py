@@ -84,6 +84,11 @@ class SolverSettings:
         Give the integrator the delay-split sample of the runner (Fig. 4a) as *centred* node forces
         (:func:`split_pieces`, default) instead of each piece's value on all its steps (False), which makes the
         generalized-α integrator see every zero-order-hold piece h/2 late: an extra loop delay of h/2.
+    reuse_user_forces : bool
+        In the linear Newton mode (``newton_tolerance = None``), compute the Python user forces (compiled
+        paths and joints, system modal damper) once per step and hand that result to the residual Exudyn
+        evaluates after its one update, which that mode does not use (:mod:`.residual_reuse`, default); False:
+        every evaluation computes them (the same results bit for bit).
     """
 
     step_s: float = 1.0 / 8000.0
@@ -99,6 +104,7 @@ class SolverSettings:
     compiled_measurement: bool = True
     compiled_joints: bool = True
     centred_split: bool = True
+    reuse_user_forces: bool = True
 
     def __post_init__(self):
         if self.actuator_paths not in ACTUATOR_PATHS:

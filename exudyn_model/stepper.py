@@ -5,6 +5,8 @@ sample by sample cannot call it per sample. :class:`Stepper` initializes the gen
 then runs Exudyn's own step sequence (``InitializeStep`` → ``DiscontinuousIteration`` → ``FinishStep``) for as
 many steps of the fixed size h as asked; the modified-Newton Jacobian is kept across calls. A PreStep user
 function registered on the system is called by ``InitializeStep`` as usual (``docs/design/exudyn.md`` §9.2).
+In the linear Newton mode the Python user forces are computed once per step (:mod:`.residual_reuse`) where
+``settings.reuse_user_forces`` asks for it.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import logging
 
 from activemirror.errors import UnstableLoopError
+from activemirror.exudyn_model.residual_reuse import ResidualReuse
 from activemirror.exudyn_model.settings import SolverSettings, apply_settings
 
 __all__ = ["Stepper"]
@@ -49,6 +52,10 @@ class Stepper:
         self.solver = exu.MainSolverImplicitSecondOrder()
         self.steps = 0
         self._initialized = False
+        # the second residual of a step is unused in the linear mode only (module docstring of .residual_reuse)
+        linear = settings.newton_tolerance is None
+        reuse = ResidualReuse(mbs) if linear and getattr(settings, "reuse_user_forces", True) else None
+        self.reuse = reuse if reuse is not None and reuse.objects else None
 
     def initialize(self) -> None:
         """(Re)start from the system's initial state at t = 0 (computes the first Jacobian on the next step)."""
@@ -80,20 +87,27 @@ class Stepper:
             self.initialize()
         solver, mbs, s = self.solver, self.mbs, self.simulation_settings
         it = solver.it
-        for _ in range(n_steps):
-            # no start-of-step copy from Python (sd.SetSystemState(sd.GetSystemState(current), StartOfStep)):
-            # Exudyn's own step sequence keeps the start-of-step state (docs/design/exudyn.md §9.2;
-            # tests/exudyn_model/test_controller_hook.py: equal to SolveSteps)
-            solver.InitializeStep(mbs, s)
-            if not solver.DiscontinuousIteration(mbs, s):
-                raise UnstableLoopError(f"Exudyn Newton iteration failed at t = {self.time + self.h:.6g} s "
-                                        f"(h = {self.h} s): {solver.GetErrorString() or 'no convergence'}; the response "
-                                        "diverged, h is too large, or the Newton tolerance "
-                                        f"{s.timeIntegration.newton.absoluteTolerance:g} is below the round-off "
-                                        "level of the residual (use 1e-5 … 1e-4)")
-            solver.FinishStep(mbs, s)
-            it.currentStepIndex += 1
-            self.steps += 1
+        reuse = self.reuse
+        try:
+            for _ in range(n_steps):
+                # no start-of-step copy from Python (sd.SetSystemState(sd.GetSystemState(current), StartOfStep)):
+                # Exudyn's own step sequence keeps the start-of-step state (docs/design/exudyn.md §9.2;
+                # tests/exudyn_model/test_controller_hook.py: equal to SolveSteps)
+                solver.InitializeStep(mbs, s)
+                if reuse is not None:       # never in a step that computes a Jacobian
+                    reuse.begin_step(not solver.conv.jacobianUpdateRequested)
+                if not solver.DiscontinuousIteration(mbs, s):
+                    raise UnstableLoopError(f"Exudyn Newton iteration failed at t = {self.time + self.h:.6g} s "
+                                            f"(h = {self.h} s): {solver.GetErrorString() or 'no convergence'}; the "
+                                            "response diverged, h is too large, or the Newton tolerance "
+                                            f"{s.timeIntegration.newton.absoluteTolerance:g} is below the round-off "
+                                            "level of the residual (use 1e-5 … 1e-4)")
+                solver.FinishStep(mbs, s)
+                it.currentStepIndex += 1
+                self.steps += 1
+        finally:
+            if reuse is not None:
+                reuse.end()
         it.startTime = self.steps * self.h         # keep t = startTime + index · h exact over long runs
         it.currentStepIndex = 1
 
@@ -105,6 +119,8 @@ class Stepper:
         """Integrate ``n_steps`` steps in one ``SolveSteps`` call (one new Jacobian; PreStep-driven runs)."""
         if not self._initialized:
             self.initialize()
+        if self.reuse is not None:
+            self.reuse.end()        # SolveSteps' steps are not marked: every evaluation computes
         s = self.simulation_settings
         it = self.solver.it
         t0 = self.steps * self.h
