@@ -4,18 +4,22 @@
 Reference: the converged modified-Newton iteration of the same plant (the one-iteration mode is its first
 iterate), the rigid closed form θ = τt²/2I of a constant torque (I of the FE mass properties) and, on the
 coarse reference model, the one-iteration mode its studies run, kept where the check finds it within the
-step tolerance of the converged iteration. The hinged-bodies sample deck in basic frames diverges from the
-first steps with one iteration per step on the Jacobian at rest.
+step tolerance of the converged iteration. The hinged-bodies sample deck in basic frames with its Craig–Bampton
+bodies (``interface=None``) diverges from the first steps with one iteration per step on the Jacobian at rest;
+the interface-reduced bodies a study builds (``MODEL_INTERFACE``) do not, and the default stays converged.
 """
 
 import numpy as np
 import pytest
 
 from activemirror.exudyn_model.damping import system_damping
+from activemirror.exudyn_model.from_map import structure_from_model
+from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
 from activemirror.exudyn_model.step_choice import CONVERGED_NEWTON_TOLERANCE, STEP_TOLERANCE, choose_step
 from activemirror.fem_import.importer import import_deck
 from activemirror.fem_import.model import attitude_axes, load_femodel
+from activemirror.fem_import.reduction.matrices import load_matrices
 from activemirror.fem_import.reference.build import build_reference_model
 from activemirror.fem_import.sample_decks import sample_deck, write_sample
 from activemirror.studies import plant_from_model
@@ -50,14 +54,21 @@ def test_the_default_ffrf_plant_of_a_user_model_follows_the_rigid_closed_form(ba
     assert plant.settings.newton_tolerance == CONVERGED_NEWTON_TOLERANCE
     m = _hold(plant, torque, run_s, n=10)
     assert m.attitude[2] == pytest.approx(0.01 * run_s**2 / (2 * moments[2]), rel=1e-2)
-    # the cause: one iteration per step on the Jacobian at rest, opt-in, diverges on this model
-    fast = plant_from_model(basic_folder, "ffrf", step_s=5e-4, solver=SolverSettings(newton_tolerance=None))
+    # the cause: one iteration per step on the Jacobian at rest, opt-in, diverges on this model's Craig-Bampton
+    # bodies
+    fast = ExudynPlant(_craig_bampton(fe, basic_folder), SolverSettings(step_s=5e-4, newton_tolerance=None))
     assert not np.all(np.isfinite(_hold(fast, torque, 0.05).actuator_displacement))
+
+
+def _craig_bampton(fe, folder):
+    """The model's structure with its Craig-Bampton bodies (no interface reduction), damped as a study's."""
+    st = structure_from_model(fe, load_matrices(folder / "matrices.npz"), zeta=ZETA, interface=None)
+    return system_damping(st, ZETA)
 
 
 def test_the_step_check_falls_back_to_the_converged_iteration(basic_folder):
     fe = load_femodel(basic_folder / "femodel.h5")
-    st = system_damping(reduced_structure(fe, basic_folder, zeta=ZETA), ZETA)
+    st = _craig_bampton(fe, basic_folder)
     choice = choose_step(st, DT, 0.5)
     assert choice.settings.newton_tolerance == CONVERGED_NEWTON_TOLERANCE
     assert choice.newton_difference == np.inf and all(np.isfinite(list(choice.errors.values())))
