@@ -21,8 +21,8 @@ def turned(toy, toy_parts):
 
 @pytest.mark.parametrize("rotation_parameters", ["EulerParameters", "Rxyz"])
 def test_generalized_forces_are_the_virtual_work_gradient(turned, rotation_parameters):
-    # reference: Q = ∂W/∂q by central differences of W(q) = Σ F_i·(p_mirror,i(q) − p_base,i(q)) with the
-    # global forces F_i held, p from the exact point positions p = R + A(x + Ψζ) (ExudynSystem._points),
+    # reference: Q = ∂W/∂q by central differences of W(q) = Σ F_i·(p_mirror,i(q) − p_node,i(q)) with the
+    # global forces F_i held (p_node the reaction node, act_n), p from the exact point positions p = R + A(x + Ψζ),
     # at a turned and deformed state (20 steps under random forces)
     plant = ExudynPlant(turned, SolverSettings(rotation_parameters=rotation_parameters, actuator_paths="connectors"))
     u = np.random.default_rng(1).normal(size=plant.n_actuators)
@@ -37,7 +37,7 @@ def test_generalized_forces_are_the_virtual_work_gradient(turned, rotation_param
 
     def work(qq):
         r, aa = sy.frames(qq)
-        return np.sum(f * (sy._points(f"act_m{mb}_{bb}", qq, r, aa) - sy._points(f"act_b{mb}_{bb}", qq, r, aa)))
+        return np.sum(f * (sy._points(f"act_m{mb}_{bb}", qq, r, aa) - sy._points(f"act_n{mb}_{bb}", qq, r, aa)))
 
     step = 1e-7
     ref = np.array([(work(q + step * e) - work(q - step * e)) / (2 * step) for e in np.eye(q.size)])
