@@ -207,20 +207,23 @@ def _independent(x: np.ndarray, weight: np.ndarray, tol: float = 1e-8) -> np.nda
     return sla.solve_triangular(weight.T, u[:, s > tol * s.max()], lower=False)
 
 
-def _factor(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cholesky factor of ``a``; where ``a`` is only semi-definite (a mass without the rotations no mass follows),
-    of ``a`` plus 1e-9 of ``b`` scaled to it, a definite norm that equals ``a``'s to that share."""
+def _factor(a: np.ndarray) -> np.ndarray:
+    """Cholesky factor of ``a``; where ``a`` is only semi-definite (a mass without the rotations no mass follows,
+    a stiffness with a round-off negative direction), of ``a`` with its eigenvalues raised to at least 1e-9 of
+    the largest, a definite norm that equals ``a``'s to that share."""
     try:
         return sla.cholesky(a, lower=True)
     except np.linalg.LinAlgError:
-        scale = np.abs(np.linalg.eigvalsh(a)).max() / max(np.abs(np.linalg.eigvalsh(b)).max(), 1e-300)
-        return sla.cholesky(a + 1e-9 * scale * b, lower=True)
+        e, v = np.linalg.eigh(0.5 * (a + a.T))
+        e = np.maximum(e, 1e-9 * np.abs(e).max())
+        return sla.cholesky((v * e) @ v.T, lower=True)
 
 
-def _diagonalize(t: np.ndarray, mff: np.ndarray, kff: np.ndarray, k_norm: np.ndarray) -> np.ndarray:
+def _diagonalize(t: np.ndarray, mff: np.ndarray, kff: np.ndarray, lk: np.ndarray) -> np.ndarray:
     """``t`` combined to columns that diagonalize K_ff and M_ff: M-orthonormal where M_ff is definite on them,
-    else (massless combinations, whose modal mass is zero) of the stiffest M-orthonormal column's ``k_norm``
-    energy."""
+    else (massless combinations, whose modal mass is zero) of the median M-orthonormal column's energy in the
+    norm ``lk`` (Cholesky factor); combinations with neither mass nor stiffness (a drilling rotation that no DOF
+    of the set carries) are left out."""
     mt = t.T @ mff @ t
     kt = t.T @ kff @ t
     try:
@@ -228,30 +231,51 @@ def _diagonalize(t: np.ndarray, mff: np.ndarray, kff: np.ndarray, k_norm: np.nda
         return t @ q
     except np.linalg.LinAlgError:
         pass
-    kn = t.T @ k_norm @ t
+    t = _independent(t, lk)          # in the definite norm first: the columns may be dependent to round-off
+    mt, kt = t.T @ mff @ t, t.T @ kff @ t
+    kn = (lk.T @ t).T @ (lk.T @ t)
     mu, q = sla.eigh(0.5 * (mt + mt.T), 0.5 * (kn + kn.T))      # M q = μ K q, qᵀKq = 1
     massive = mu > 1e-12 * mu.max()
-    # massive columns of unit modal mass (stiffness ω² = 1/μ); massless ones of the stiffest massive column's
-    # stiffness, so that the integrator's Jacobian keeps one scale
-    scale = np.where(massive, 1.0 / np.sqrt(np.maximum(mu, 1e-300)), 1.0 / np.sqrt(mu[massive].min()))
+    stiff = np.einsum("ij,ij->j", q, kt @ q) > 1e-9
+    keep = massive | stiff
+    # massive columns of unit modal mass (stiffness ω² = 1/μ); massless ones of the median massive column's
+    # stiffness, so that the matrices keep one scale
+    scale = np.where(massive, 1.0 / np.sqrt(np.maximum(mu, 1e-300)), 1.0 / np.sqrt(np.median(mu[massive])))
     order = np.argsort(-mu)
+    order = order[keep[order]]
     return (t @ q * scale)[:, order]
 
 
-def _body_basis(body: FlexibleBody, statics: np.ndarray, modes: np.ndarray, settings: InterfaceReduction,
-                static_scale: float, joint_rows: np.ndarray | None = None, omega=None) -> np.ndarray:
-    """T_b (m, r): M_ff-orthonormal, K_ff-diagonal combinations of the body's modal coordinates; with
+def _energy_range(kff: np.ndarray, mff: np.ndarray) -> np.ndarray | None:
+    """Orthonormal columns spanning the directions that K_ff or M_ff touches (each scaled to its largest), or
+    None where that is every direction."""
+    h = kff / max(np.abs(kff).max(), 1e-300) + mff / max(np.abs(mff).max(), 1e-300)
+    e, v = np.linalg.eigh(0.5 * (h + h.T))
+    keep = e > 1e-12 * e.max()
+    return None if keep.all() else v[:, keep]
+
+
+def _body_basis(mff: np.ndarray, kff: np.ndarray, statics: np.ndarray, modes: np.ndarray,
+                settings: InterfaceReduction, static_scale: float, joint_rows: np.ndarray | None = None,
+                omega=None) -> np.ndarray:
+    """T_b (m, r): M_ff-orthonormal, K_ff-diagonal combinations of a body's modal coordinates (its M_ff, K_ff); with
     ``joint_rows`` (c, m), the rows of the rigid joints on them, also the body's static shapes under those joints'
     reaction loads, K_ff⁻¹Gᵀ, so that the joints keep their rank (Gᵀ in the range of T_b's constraint rows).
-    ``omega``: the modes' circular frequencies [rad/s] (for :attr:`InterfaceReduction.kinetic`)."""
-    mff, kff = body.mass_reduced, body.stiffness_reduced
+    ``omega``: the modes' circular frequencies [rad/s] (for :attr:`InterfaceReduction.kinetic`). Directions
+    with neither stiffness nor mass (a drilling rotation that no DOF of the set carries) hold no energy and are
+    left out first."""
+    rng = _energy_range(kff, mff)
+    if rng is not None:
+        rows = None if joint_rows is None else joint_rows @ rng
+        return rng @ _body_basis(rng.T @ mff @ rng, rng.T @ kff @ rng, rng.T @ statics, rng.T @ modes, settings,
+                                 static_scale, rows, omega)
     w2 = np.linalg.eigvalsh(kff)
     # strain-energy norm; a body with a zero-stiffness direction (its frame grid does not fix it) gets a
     # small mass shift there so that the norm stays definite
     shift = max(1e-9 * abs(w2).max(), 0.0) if w2.min() <= 1e-9 * abs(w2).max() else 0.0
     k_norm = kff + shift * mff
-    lk = _factor(k_norm, mff)
-    lm = _factor(mff, k_norm)
+    lk = _factor(k_norm)
+    lm = _factor(mff)
     a = _compress(statics, lk, settings.static_tol, static_scale)
     if a.shape[1]:   # M-orthonormal static part; the mode shapes without it
         qa, _ = np.linalg.qr(lm.T @ a)
@@ -273,7 +297,7 @@ def _body_basis(body: FlexibleBody, statics: np.ndarray, modes: np.ndarray, sett
         t = np.hstack([t, sla.solve_triangular(lk.T, u[:, keep], lower=False)])
     if t.shape[1] == 0:
         return t
-    return _diagonalize(t, mff, kff, k_norm)
+    return _diagonalize(t, mff, kff, lk)
 
 
 def reduce_body(body: FlexibleBody, t: np.ndarray) -> FlexibleBody:
@@ -340,7 +364,8 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
         rows = slice(blocks[b].start + 6, blocks[b].stop)
         gb = g[:, rows]
         gb = gb[np.abs(gb).max(axis=1, initial=0.0) > 0]
-        t = _body_basis(body, x[rows], phi[rows], settings, static_scale, gb, omega)
+        t = _body_basis(body.mass_reduced, body.stiffness_reduced, x[rows], phi[rows], settings, static_scale, gb,
+                        omega)
         if keep_larger is False and t.shape[1] >= body.n_modes:
             bodies.append(body)
             logger.info("body %r: %d modal coordinates kept (the reduction would have %d)", body.name,

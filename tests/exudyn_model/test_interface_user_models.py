@@ -37,16 +37,20 @@ pytestmark = [pytest.mark.slow, pytest.mark.mystran]
 
 #: The controller band (study §3) [Hz]: the modes below it are compared.
 BAND_HZ = 500.0
-CASES = ("truss-mirror", "free-spacecraft", "hinged-bodies", "hinged-rbe2")
+CASES = ("truss-mirror", "free-spacecraft", "free-spacecraft-basic", "hinged-bodies", "hinged-rbe2")
 
 
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
-    """``{case: (FEModel, FEMatrices, unreduced Structure, reduced Structure)}``, each deck in CP/CD frames."""
+    """``{case: (FEModel, FEMatrices, unreduced Structure, reduced Structure)}``, each deck in CP/CD frames (the
+    spacecraft also in basic frames)."""
     root = tmp_path_factory.mktemp("interface_user_models")
     out = {}
     for case in CASES:
-        sample = hinged_bodies("local", hinge="rbe2") if case == "hinged-rbe2" else sample_deck(case, "local")
+        if case == "hinged-rbe2":
+            sample = hinged_bodies("local", hinge="rbe2")
+        else:
+            sample = sample_deck(case.removesuffix("-basic"), "basic" if case.endswith("-basic") else "local")
         deck, comps = write_sample(sample, root / f"{case}-src")
         import_deck(deck, out_dir=root / case, components=comps)
         fe, mats = load_femodel(root / case / "femodel.h5"), load_matrices(root / case / "matrices.npz")
@@ -101,8 +105,8 @@ def test_reduced_structure_keeps_the_band_modes_and_the_statics(models, case):
     fe, mats, st, red = models[case]
     assert bool(st.ground) == (case == "truss-mirror")                    # the truss's two held bodies
     assert any(j.rigid for j in st.joints) == (case == "hinged-rbe2")    # the two RBE2 hinges
-    # coordinates before -> after (measured: truss 255 -> 135, spacecraft 163 -> 107, hinged 144 -> 81,
-    # RBE2-hinged 148 -> 91)
+    # coordinates before -> after (measured: truss 255 -> 135, spacecraft 163 -> 107 (basic frames 179 -> 107),
+    # hinged 144 -> 81, RBE2-hinged 148 -> 91)
     assert _size(red) < 0.7 * _size(st)
     n_rigid = 0 if st.ground else 6
     f_cb, f_red = _frequencies_hz(st)[n_rigid:], _frequencies_hz(red)[n_rigid:]
@@ -118,20 +122,21 @@ def test_reduced_structure_keeps_the_band_modes_and_the_statics(models, case):
     assert np.all(np.abs(f_red[:band] / f_fe[:band] - 1) <= err_cb + 2e-4)
     # statics: the actuator force pairs' static shapes are in the bases, K̄⁻¹ of the unreduced structure kept to
     # 1e-7 (measured up to 1.2e-8, the truss), and so the FE model's as far as the unreduced structure has it
-    # (measured 2e-10 … 4e-10 on the hinged decks; 4.1e-5 on the truss and 4.4e-2 on the spacecraft, both the
-    # unreduced structure's own, docs/own-model.md "Actuator grids apart across the axis")
+    # (measured 2e-11 … 4e-9 on the hinged decks and the spacecraft in basic frames; 4.1e-5 on the truss and
+    # 4.4e-2 on the spacecraft in CP/CD frames, both the unreduced structure's own)
     ref = _scipy_flexibility(fe, mats)
     flex_cb, flex_red = _flexibility(st), _flexibility(red)
     assert rel(flex_red, flex_cb) < 1e-7
     assert rel(flex_red, ref) < rel(flex_cb, ref) + 1e-7
-    if case.startswith("hinged"):
+    if case.startswith("hinged") or case.endswith("-basic"):
         assert rel(flex_red, ref) < 1e-8
 
 
 def test_band_modes_of_the_user_models_meet_the_fe_model(models):
     """The FE model's frequencies (scipy on the A-set) in the band, from the reduced structure: within 0.6 % on the
-    truss and the hinged bodies (measured 1.8e-3, 5.4e-3 and 4.6e-3: the unreduced bodies' own error)."""
-    for case in ("truss-mirror", "hinged-bodies", "hinged-rbe2"):
+    truss, the spacecraft in basic frames and the hinged bodies (measured 1.8e-3, 5.1e-3, 5.4e-3 and 4.6e-3: the
+    unreduced bodies' own error)."""
+    for case in ("truss-mirror", "free-spacecraft-basic", "hinged-bodies", "hinged-rbe2"):
         fe, _, st, red = models[case]
         n_rigid = 0 if st.ground else 6
         f_fe = fe.modes.frequencies_hz[n_rigid:]
