@@ -16,12 +16,13 @@ if not hasattr(np, "in1d"):  # NumPy >= 2.4
 
 from cpylog import SimpleLogger  # noqa: E402  (after the shim)
 from pyNastran.bdf.bdf import BDF, read_bdf  # noqa: E402
+from pyNastran.bdf.cards.constraints import MPC, MPCADD  # noqa: E402
 from pyNastran.bdf.field_writer_8 import print_float_8  # noqa: E402
 from pyNastran.bdf.field_writer_16 import print_card_16  # noqa: E402
 from pyNastran.op2.op2 import OP2, read_op2  # noqa: E402
 from pyNastran.op4.op4 import read_op4  # noqa: E402
 
-__all__ = ["BDF", "OP2", "read_bdf", "read_op2", "read_op4", "print_float_8", "print_card_16", "pynastran_log", "new_bdf"]
+__all__ = ["BDF", "MPC", "MPCADD", "OP2", "read_bdf", "read_op2", "read_op4", "print_float_8", "print_card_16", "pynastran_log", "new_bdf"]
 
 logger = logging.getLogger(__name__)
 #: pyNastran's own messages go to this logger (the name pyNastran itself would use)

@@ -9,7 +9,9 @@ the MYSTRAN spelling of what it accepts:
 * PBUSH continuation keywords (``B``, ``GE``, ``RCV``) stand in field 3;
 * no grounded CELAS, no CONM2 offset in two or more axes
   (its rotational coupling has the wrong sign), MITC4+ quads only on homogeneous PSHELLs (they ignore ``12I/T**3``);
-* CONM2 inertia in a CID frame or at a CD-frame grid rewritten in basic for MYSTRAN; offsets there refused.
+* CONM2 inertia in a CID frame or at a CD-frame grid rewritten in basic for MYSTRAN; offsets there refused;
+* an RBE3 across CD frames written as the MPC equations of its least-squares fit, in a set added to the
+  Case Control's MPC request.
 
 Cards that only other Nastran solutions use are left out of the written deck with a warning, so a user's NX or
 MSC deck runs unedited: thermal materials (``MAT4``, ``MAT5``, :data:`IGNORED_CARDS`) and the output-only
@@ -30,8 +32,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from activemirror.errors import UnsupportedCardError
-from activemirror.fem_import._pynastran import print_card_16, print_float_8
-from activemirror.fem_import.frames import conm2_cd_rotation, conm2_cid_rotation, mystran_conm2_inertia
+from activemirror.fem_import._pynastran import MPC, MPCADD, print_card_16, print_float_8
+from activemirror.fem_import.frames import (
+    conm2_cd_rotation,
+    conm2_cid_rotation,
+    mystran_conm2_inertia,
+    mystran_rbe3_rewrites,
+)
 
 __all__ = ["SUPPORTED_CARDS", "UNSUPPORTED_ALTERNATIVES", "IGNORED_CARDS", "IGNORED_PARAMS", "deck_text",
            "check_supported"]
@@ -181,11 +188,15 @@ def deck_text(bulk, *, sol: int, case_control: Sequence[str], executive: Sequenc
     """
     check_supported(bulk)
     _warn_ignored(bulk)
+    case_control, restore = _rbe3_as_mpcs(bulk, list(case_control))
     lines = [f"$ {title}" if title else "$ written by activemirror", f"SOL {int(sol)}", *executive, "CEND"]
     if not any(line.strip().upper().startswith("ECHO") for line in case_control):
         lines.append("ECHO = NONE")
     lines += [*case_control, "BEGIN BULK"]
-    lines.append(_bulk_text(bulk))
+    try:
+        lines.append(_bulk_text(bulk))
+    finally:
+        restore()
     lines += [f"SPOINT  {sid:8d}" for sid in sorted(bulk.spoints)]
     lines += [*extra_bulk, "ENDDATA"]
     return "\n".join(lines) + "\n"
@@ -290,6 +301,56 @@ def _conm2_inertia_for_mystran(bulk) -> list[tuple[object, tuple, list[float]]]:
         changed.append((mass, (mass.cid, getattr(mass, "cid_ref", None)), list(mass.I)))
         mass.cid, mass.cid_ref, mass.I = 0, None, written
     return changed
+
+
+_MPC_REQUEST = re.compile(r"^\s*MPC\s*=\s*(\d+)\s*$", re.IGNORECASE)
+
+
+def _rbe3_as_mpcs(bulk, case_control: list[str]):
+    """Write each RBE3 across CD frames (:func:`activemirror.fem_import.frames.mystran_rbe3_rewrites`) as its MPC
+    equations in a set of their own, put in force with the Case Control's MPC requests (an MPCADD with each
+    requested set); return (the Case Control, a function undoing the change of ``bulk``)."""
+    rewrites = mystran_rbe3_rewrites(bulk)
+    if not rewrites:
+        return case_control, lambda: None
+    sid = max([*bulk.mpcs, *bulk.mpcadds], default=0) + 1
+    cards = [MPC(sid, [g for g, _, _ in eq], [c for _, c, _ in eq], [a for _, _, a in eq])
+             for eqs in rewrites.values() for eq in eqs]
+    added = {sid: cards}
+    requests, out, nxt = {}, [], sid + 1
+    for line in case_control:
+        match = _MPC_REQUEST.match(line)
+        if match is None:
+            out.append(line)
+            continue
+        own = int(match.group(1))
+        if own not in requests:
+            sets = ([s for card in bulk.mpcadds[own] for s in card.sets] if own in bulk.mpcadds else [own])
+            requests[own] = nxt
+            added[nxt] = [MPCADD(nxt, [*sets, sid])]
+            nxt += 1
+        out.append(f"MPC = {requests[own]}")
+    if not any(_MPC_REQUEST.match(line) for line in case_control[: _first_subcase(case_control)]):
+        out.insert(0, f"MPC = {sid}")
+    removed = {eid: bulk.rigid_elements.pop(eid) for eid in rewrites}
+    for key, value in added.items():
+        (bulk.mpcadds if value[0].type == "MPCADD" else bulk.mpcs)[key] = value
+    logger.info("RBE3 %s across CD frames written as MPC set %d for MYSTRAN", sorted(rewrites), sid)
+
+    def restore():
+        bulk.rigid_elements.update(removed)
+        for key, value in added.items():
+            (bulk.mpcadds if value[0].type == "MPCADD" else bulk.mpcs).pop(key, None)
+
+    return out, restore
+
+
+def _first_subcase(case_control: list[str]) -> int:
+    """Index of the first ``SUBCASE`` line of ``case_control`` (its length if there is none)."""
+    for k, line in enumerate(case_control):
+        if line.strip().upper().startswith("SUBCASE"):
+            return k
+    return len(case_control)
 
 
 def _set_spoint_components(bulk, spoints: set[int], value: str):

@@ -17,7 +17,8 @@ import numpy as np
 from activemirror.errors import NastranImportError
 
 __all__ = ["frame_rotation", "frame_coordinates", "coord_rotation", "below_spherical_equator", "mystran_cd_defects",
-           "conm2_cd_rotation", "conm2_cid_rotation", "mystran_conm2_inertia"]
+           "conm2_cd_rotation", "conm2_cid_rotation", "mystran_conm2_inertia", "rbe3_fit", "rbe3_mpc_terms",
+           "mystran_rbe3_rewrites"]
 
 logger = logging.getLogger(__name__)
 
@@ -157,10 +158,100 @@ def mystran_conm2_inertia(inertia, t: np.ndarray | None, t_cid: np.ndarray | Non
     return [float(c[0, 0]), float(c[1, 0]), float(c[1, 1]), float(c[2, 0]), float(c[2, 1]), float(c[2, 2])]
 
 
+def rbe3_fit(ref_xyz, ref_rot: np.ndarray, terms, length_m: float) -> np.ndarray:
+    """(6, n) map from an RBE3's weighted DOFs to its reference grid's six components (its CD frame).
+
+    ``terms``: one ``(xyz, rot, component, weight)`` per weighted DOF (grid position [m], CD rotation T,
+    component 1…6 in that frame, weight). The reference grid follows the weighted least-squares fit of a rigid
+    motion to them, ``u_ref = (Gᵀ W G)⁻¹ Gᵀ W u``, rotational components weighted by w·L², L = ``length_m`` the
+    mean distance of the weighted grids (as listed) from the reference grid (MSC's rule); G's rows are the rigid
+    motion of the reference grid (basic) seen in each DOF.
+    """
+    ref_xyz = np.asarray(ref_xyz, float)
+    length = float(length_m)
+    rows, weights = [], []
+    for xyz, rot, comp, w in terms:
+        d = np.asarray(xyz, float) - ref_xyz
+        rigid = np.eye(6)
+        rigid[:3, 3:] = -np.array([[0.0, -d[2], d[1]], [d[2], 0.0, -d[0]], [-d[1], d[0], 0.0]])
+        rows.append((np.kron(np.eye(2), np.asarray(rot, float)).T @ rigid)[int(comp) - 1])
+        weights.append(float(w) * (length**2 if int(comp) > 3 else 1.0))
+    g, wv = np.array(rows).reshape(-1, 6), np.array(weights)
+    fit = np.linalg.pinv(g.T @ (wv[:, None] * g)) @ (g.T * wv)  # basic ← weighted DOFs
+    return np.kron(np.eye(2), np.asarray(ref_rot, float)).T @ fit
+
+
+def _node_xyz(bulk, nid: int, what: str) -> np.ndarray:
+    node = bulk.nodes[nid]
+    if getattr(node, "cp_ref", None) is not None or node.cp in (0, None):
+        return np.asarray(node.get_position(), float)
+    raise NastranImportError(f"GRID {nid} of {what}: its CP frame {node.cp} is not resolved (read the deck with "
+                             "cross-referencing)")
+
+
+def _node_rotation(bulk, nid: int, what: str) -> np.ndarray:
+    t = _grid_rotation(bulk, bulk.nodes[nid], bulk.nodes[nid].cd or 0, what)
+    return np.eye(3) if t is None else t
+
+
+def _rbe3_odd_grids(bulk, rbe, tol: float) -> list[int]:
+    """Weighted grids of ``rbe`` whose CD rotation differs from its reference grid's (grids of the deck only)."""
+    what = f"RBE3 {rbe.eid}"
+    t0 = _node_rotation(bulk, rbe.refgrid, what)
+    grids = sorted({int(g) for group in rbe.Gijs_node_ids for g in group if int(g) in bulk.nodes})
+    return [g for g in grids if np.abs(_node_rotation(bulk, g, what) - t0).max() > tol]
+
+
+def _rbe3_rewritable(rbe) -> bool:
+    """Whether the MPC writing of ``rbe`` reproduces MYSTRAN's RBE3: all six reference components dependent,
+    translations weighted only, no UM grids (elsewhere MYSTRAN 18's RBE3 differs from the least-squares fit even
+    in basic axes)."""
+    comps = {ch for c in rbe.comps for ch in str(c)}
+    return set(str(rbe.refc)) == set("123456") and comps <= set("123") and not rbe.Gmi_node_ids
+
+
+def rbe3_mpc_terms(bulk, rbe) -> list[list[tuple[int, int, float]]]:
+    """The equations of ``rbe`` (:func:`rbe3_fit`) as MPC terms ``[(grid, component, coefficient), …]``, one list
+    per reference component, its first term the reference grid's (coefficient 1), round-off terms dropped."""
+    what = f"RBE3 {rbe.eid}"
+    ref = int(rbe.refgrid)
+    ref_xyz = _node_xyz(bulk, ref, what)
+    cols, terms, dist = [], [], []
+    for w, comps, grids in zip(rbe.weights, rbe.comps, rbe.Gijs_node_ids, strict=True):
+        for g in grids:
+            g = int(g)
+            xyz = _node_xyz(bulk, g, what)
+            dist.append(float(np.linalg.norm(xyz - ref_xyz)))
+            for c in sorted({int(ch) for ch in str(comps)}):
+                cols.append((g, c))
+                terms.append((xyz, _node_rotation(bulk, g, what), c, float(w)))
+    fit = rbe3_fit(ref_xyz, _node_rotation(bulk, ref, what), terms, float(np.mean(dist)) if dist else 1.0)
+    out = []
+    for c in sorted({int(ch) for ch in str(rbe.refc)}):
+        row = fit[c - 1]
+        keep = np.abs(row) > 1e-13 * np.abs(row).max()
+        out.append([(ref, c, 1.0)] + [(g, k, -float(v)) for (g, k), v, on in zip(cols, row, keep, strict=True) if on])
+    return out
+
+
+def mystran_rbe3_rewrites(bulk, tol: float = 1e-12) -> dict[int, list[list[tuple[int, int, float]]]]:
+    """RBE3s whose reference grid and weighted grids do not all have the same CD rotation, which MYSTRAN 18 gets
+    wrong, and that the deck writer writes as MPCs instead (:func:`rbe3_mpc_terms`): ``{eid: equations}``.
+
+    Those with fewer than six reference components or rotational weighted components are left as they are and
+    named by :func:`mystran_cd_defects`.
+    """
+    out = {}
+    for eid, rbe in sorted(bulk.rigid_elements.items()):
+        if rbe.type == "RBE3" and rbe.refgrid in bulk.nodes and _rbe3_rewritable(rbe) and _rbe3_odd_grids(bulk, rbe, tol):
+            out[int(eid)] = rbe3_mpc_terms(bulk, rbe)
+    return out
+
+
 def mystran_cd_defects(bulk, ids: np.ndarray, rot: np.ndarray, tol: float = 1e-12) -> list[str]:
-    """Warn about an RBE3 whose reference grid and weighted grids do not all have the same CD rotation, which
-    MYSTRAN 18 gets wrong (``docs/design/mystran.md``, "CD frames"; a CONM2 at a CD-frame grid is rewritten
-    by the deck writer).
+    """Warn about an RBE3 whose reference grid and weighted grids do not all have the same CD rotation and that
+    the deck writer cannot write as MPCs (:func:`mystran_rbe3_rewrites`: fewer than six reference components, or
+    rotational weighted components), which MYSTRAN 18 gets wrong (``docs/design/mystran.md``, "CD frames").
 
     ``ids``, ``rot``: grid ids and CD rotations as :func:`activemirror.fem_import.solve.grid_frames` gives them.
     Returns the warning lines (one per element), each also logged.
@@ -168,15 +259,17 @@ def mystran_cd_defects(bulk, ids: np.ndarray, rot: np.ndarray, tol: float = 1e-1
     index = {int(g): k for k, g in enumerate(ids)}
     out = []
     for eid, rbe in sorted(bulk.rigid_elements.items()):
-        if rbe.type != "RBE3" or rbe.refgrid not in index:
+        if rbe.type != "RBE3" or rbe.refgrid not in index or _rbe3_rewritable(rbe):
             continue
         grids = sorted({int(g) for group in rbe.Gijs for g in group})
         t0 = rot[index[rbe.refgrid]]
         odd = [g for g in grids if g in index and np.abs(rot[index[g]] - t0).max() > tol]
         if odd:
             out.append(f"RBE3 {eid}: its grids {odd[:10]} have another CD rotation than its reference grid "
-                       f"{rbe.refgrid}; MYSTRAN 18 gets such an RBE3 wrong (the mass and stiffness it passes on): give "
-                       "the reference grid and its weighted grids one rectangular CD frame (or CD = 0)")
+                       f"{rbe.refgrid}, and its reference components {rbe.refc} or weighted components "
+                       f"{list(rbe.comps)} are not all six resp. translations only; MYSTRAN 18 gets such an RBE3 "
+                       "wrong (the mass and stiffness it passes on): give the reference grid and its weighted grids "
+                       "one rectangular CD frame (or CD = 0)")
     for line in out:
         logger.warning("%s", line)
     return out

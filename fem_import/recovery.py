@@ -23,6 +23,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 from activemirror.errors import NastranImportError
+from activemirror.fem_import.frames import rbe3_fit
 from activemirror.fem_import.reduction.matrices import skew
 
 __all__ = ["GSetRecovery", "g_set_recovery", "recover"]
@@ -108,21 +109,14 @@ def _rbe3(elem, grid_pos: dict, xyz: np.ndarray, rot: np.ndarray) -> list[tuple[
     groups = [(float(w), str(c), [int(g) for g in gs]) for w, c, gs in
               zip(elem.weights, elem.comps, elem.Gijs_node_ids, strict=True)]
     dist = [np.linalg.norm(xyz[grid_pos[g]] - xyz[ref]) for _, _, gs in groups for g in gs]
-    length = float(np.mean(dist)) if dist else 1.0
-    g_rows, weights, cols = [], [], []
+    terms, cols = [], []
     for w, comps, grids in groups:
         for g in grids:
             k = grid_pos[g]
-            rigid = np.eye(6)
-            rigid[:3, 3:] = -skew(xyz[k] - xyz[ref])
-            local = np.kron(np.eye(2), rot[k]).T @ rigid  # independent grid's CD components ← reference (basic)
             for c in sorted({int(ch) for ch in comps}):
-                g_rows.append(local[c - 1])
-                weights.append(w * (length**2 if c > 3 else 1.0))
+                terms.append((xyz[k], rot[k], c, w))
                 cols.append(6 * k + c - 1)
-    gmat, wvec = np.array(g_rows), np.array(weights)
-    fit = np.linalg.pinv(gmat.T @ (wvec[:, None] * gmat)) @ (gmat.T * wvec)  # (6, n_ind): basic ← independents
-    to_ref = np.kron(np.eye(2), rot[ref]).T @ fit  # reference grid's CD components
+    to_ref = rbe3_fit(xyz[ref], rot[ref], terms, float(np.mean(dist)) if dist else 1.0)  # reference grid's CD
     out = []
     for c in sorted({int(ch) for ch in str(elem.refc)}):
         out.append((6 * ref + c - 1, {col: float(v) for col, v in zip(cols, to_ref[c - 1], strict=True) if v != 0.0}))

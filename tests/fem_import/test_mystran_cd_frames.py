@@ -1,7 +1,8 @@
 """CD-frame combinations MYSTRAN 18 gets wrong, on decks of two to nine grids, each written in basic and in
 CD frames: a CONM2's inertia at a CD-frame grid (the deck writer rewrites it, an offset one is refused) and an
-RBE3 across CD frames (:func:`activemirror.fem_import.frames.mystran_cd_defects` names it); the free spacecraft
-sample deck, whose CD frames avoid both, in its two writings.
+RBE3 across CD frames (the deck writer writes it as MPCs; the cases it cannot,
+:func:`activemirror.fem_import.frames.mystran_cd_defects` names); the free spacecraft sample deck in its two
+writings, and with its instrument RBE3 across CD frames.
 
 The reference is the same model written in basic frames: the A-set K and M of the CD-frame writing, rotated to
 basic with each grid's T (K_basic = T K_cd Tᵀ), must equal the basic writing's. Nastran's CONM2 (CID = 0) gives
@@ -16,9 +17,17 @@ import pytest
 
 from activemirror.errors import UnsupportedCardError
 from activemirror.fem_import.deck import deck_text
-from activemirror.fem_import.frames import mystran_cd_defects, mystran_conm2_inertia
+from activemirror.fem_import.frames import (
+    mystran_cd_defects,
+    mystran_conm2_inertia,
+    mystran_rbe3_rewrites,
+    rbe3_mpc_terms,
+)
+from activemirror.fem_import.mystran import run_mystran
+from activemirror.fem_import.op2 import read_op2_static
 from activemirror.fem_import.reduction.linalg import generalized_eigh
 from activemirror.fem_import.reduction.nastran import a_set_matrices, read_deck
+from activemirror.fem_import.results import POINT_GRID
 from activemirror.fem_import.sample_decks import FRAMES as SAMPLE_FRAMES
 from activemirror.fem_import.sample_decks import _rot, _Writer, sample_deck, write_sample
 from activemirror.fem_import.solve import grid_frames, read_bulk
@@ -150,25 +159,83 @@ def test_an_offset_conm2_at_a_rotated_cd_grid_is_refused(tmp_path):
         deck_text(bulk, sol=101, case_control=["SPC = 1"])
 
 
+def _rbe3_variant(w: _Writer, refc: str, comps: str) -> _Writer:
+    """``w`` with RBE3 31's reference components ``refc`` and the first group's weighted components ``comps``."""
+    del w.bulk.rigid_elements[31]
+    w.bulk.add_rbe3(31, 5, refc, [1.0, 2.0], [comps, "123"], [[1, 3], [2, 4]])
+    return w
+
+
 @pytest.mark.mystran
-def test_rbe3_reference_grid_in_another_cd_frame(tmp_path, mystran_exe):
-    k_b, m_b, warn_b = _solve(_rbe3("basic", "general", 0), tmp_path, "rbe3-basic")
-    assert warn_b == []
-    # reference grid in basic, weighted grids turned 90° about z: the mass is spread wrongly
-    k_x, m_x, warn_x = _solve(_rbe3("local", "z90", 0), tmp_path, "rbe3-mixed")
-    assert np.abs(k_x - k_b).max() < 1e-9 * np.abs(k_b).max()
-    assert np.abs(m_x - m_b).max() > 0.1 * np.abs(m_b).max()
-    assert len(warn_x) == 1 and warn_x[0].startswith("RBE3 31: its grids [1, 2, 3, 4]")
-    # with a spring from the reference grid to ground the stiffness it passes on is wrong too
-    k_s, m_s, _ = _solve(_rbe3("basic", "general", 0, ref_spring=True), tmp_path, "rbe3-spring-basic")
-    k_t, m_t, warn_t = _solve(_rbe3("local", "z90", 0, ref_spring=True), tmp_path, "rbe3-spring-mixed")
-    assert np.abs(k_t - k_s).max() > 0.1 * np.abs(k_s).max() and np.abs(m_t - m_s).max() > 0.1 * np.abs(m_s).max()
-    assert len(warn_t) == 1
-    # all five grids in one rectangular frame (a general rotation): the same model as in basic, no warning
-    k_l, m_l, warn_l = _solve(_rbe3("local", "general", 45), tmp_path, "rbe3-one-frame")
-    assert np.abs(k_l - k_b).max() < 1e-9 * np.abs(k_b).max()
-    assert np.abs(m_l - m_b).max() < 1e-9 * np.abs(m_b).max()
-    assert warn_l == []
+@pytest.mark.parametrize("spring", [False, True])
+def test_rbe3_reference_grid_in_another_cd_frame(tmp_path, mystran_exe, spring):
+    """An RBE3 across CD frames, which MYSTRAN 18 gets wrong (its own RBE3 missed the A-set mass of the basic
+    writing by 3.7 times its largest term for the 90° turn, 2.9 for the general rotation, and with a spring at the
+    reference grid the stiffness by 0.65 resp. 0.41 of its largest term), is written as the MPC
+    equations of its least-squares fit: the same A-set K and M as the basic writing (MYSTRAN's own RBE3 there),
+    for weighted grids turned 90° about z or in a general rotation, and the reference grid in basic or in that
+    frame, with no warning."""
+    k_b, m_b, warn_b = _solve(_rbe3("basic", "general", 0, ref_spring=spring), tmp_path, f"rbe3-basic-{spring}")
+    assert warn_b == [] and mystran_rbe3_rewrites(read_bulk(tmp_path / f"rbe3-basic-{spring}.bdf")) == {}
+    for frame, ref_cd in (("z90", 0), ("general", 0), ("general", 45)):
+        name = f"rbe3-{frame}-{ref_cd}-{spring}"
+        k_l, m_l, warn_l = _solve(_rbe3("local", frame, ref_cd, ref_spring=spring), tmp_path, name)
+        assert np.abs(k_l - k_b).max() < 1e-9 * np.abs(k_b).max()
+        assert np.abs(m_l - m_b).max() < 1e-9 * np.abs(m_b).max()
+        assert warn_l == []
+        assert list(mystran_rbe3_rewrites(read_bulk(tmp_path / f"{name}.bdf"))) == ([] if ref_cd == 45 else [31])
+
+
+@pytest.mark.mystran
+def test_rbe3_across_cd_frames_statics_through_the_written_deck(tmp_path, mystran_exe):
+    """SOL 101 through the deck writer (the RBE3 as MPCs, added to the Case Control by an MPCADD with the deck's
+    own MPC set, two subcases): the displacements of a force and a moment at the reference grid, turned to basic,
+    equal the basic writing's to the OP2's float32 precision."""
+    out = {}
+    for frames, frame in (("basic", "general"), ("local", "z90")):
+        w = _rbe3(frames, frame, 0, ref_spring=True)
+        w.grid(16, (0.5, 0.55, 0.8))  # on a bush to the clamped grid 15, held to it along x by the deck's MPC 7
+        w.cbush(26, 9, 15, 16)
+        w.bulk.add_mpc(7, [16, 15], ["1", "1"], [1.0, -1.0])
+        deck = tmp_path / f"statics-{frames}.bdf"
+        deck.write_text(w.text(f"statics-{frames}", ["SPC = 1", "MPC = 7"]))
+        bulk = read_bulk(deck)
+        case = ["SPC = 1", "MPC = 7", "DISP(PLOT) = ALL", "SUBCASE 1", "  LOAD = 81", "SUBCASE 2", "  LOAD = 82"]
+        text = deck_text(bulk, sol=101, case_control=case,
+                         extra_bulk=["FORCE,81,5,0,1.0,0.3,-0.5,0.8", "MOMENT,82,5,0,1.0,0.2,0.6,-0.4"])
+        assert ("MPC = 9" in text) == (frames == "local")  # MPCADD 9 = sets 7 and 8 (the RBE3)
+        result = read_op2_static(run_mystran(text, name=f"statics-{frames}").op2)
+        ids, _, rot = grid_frames(bulk)
+        u = result.displacements[:, result.point_types == POINT_GRID]
+        out[frames] = np.concatenate([np.einsum("gij,ngj->ngi", rot, u[..., :3]),
+                                      np.einsum("gij,ngj->ngi", rot, u[..., 3:])], axis=-1)
+    assert np.abs(out["local"] - out["basic"]).max() < 1e-6 * np.abs(out["basic"]).max()
+
+
+@pytest.mark.mystran
+def test_rbe3s_mystran_gets_wrong_even_in_basic_keep_the_warning(tmp_path, mystran_exe):
+    """Fewer than six reference components, or rotations among the weighted components: MYSTRAN 18's own RBE3
+    differs from the least-squares fit (:func:`rbe3_mpc_terms`) even in basic axes, so the MPC writing would
+    change the model; such an RBE3 across CD frames is left as it is and named in the warning."""
+    for refc, comps in (("123", "123"), ("123456", "123456")):
+        k_b, m_b, _ = _solve(_rbe3_variant(_rbe3("basic", "general", 0), refc, comps), tmp_path, f"v-{refc}-{comps}")
+        w = _rbe3_variant(_rbe3("basic", "general", 0), refc, comps)
+        deck = tmp_path / f"v-{refc}-{comps}.bdf"
+        bulk = read_bulk(deck)
+        for eq in rbe3_mpc_terms(bulk, bulk.rigid_elements[31]):
+            w.bulk.add_mpc(8, [g for g, _, _ in eq], [str(c) for _, c, _ in eq], [a for _, _, a in eq])
+        del w.bulk.rigid_elements[31]
+        deck_m = tmp_path / f"vm-{refc}-{comps}.bdf"
+        deck_m.write_text(w.text("as mpc", ["SPC = 1"]))
+        bulk_m, extra = read_deck(deck_m)
+        fe = a_set_matrices(bulk_m, case_control=["SPC = 1", "MPC = 8"], extra_bulk=extra, name=deck_m.stem)
+        assert np.abs(fe.mass.toarray() - m_b).max() > 0.1 * np.abs(m_b).max()
+        local = _rbe3_variant(_rbe3("local", "z90", 0), refc, comps)
+        (tmp_path / "vl.bdf").write_text(local.text("vl", ["SPC = 1"]))
+        bulk_l = read_bulk(tmp_path / "vl.bdf")
+        assert mystran_rbe3_rewrites(bulk_l) == {}
+        lines = mystran_cd_defects(bulk_l, *grid_frames(bulk_l)[::2])
+        assert len(lines) == 1 and lines[0].startswith("RBE3 31: its grids [1, 2, 3, 4]")
 
 
 def _free_a_set_frequencies(deck) -> np.ndarray:
@@ -187,16 +254,19 @@ def spacecraft(tmp_path_factory):
 
 def test_spacecraft_frames_are_clear_of_the_defects(spacecraft):
     """The shipped writing has bus, wing and instrument in CD frames and no RBE3 across CD frames; the
-    instrument grid with the cylindrical bus CP frame as its CD frame has one."""
+    instrument grid with the cylindrical bus CP frame as its CD frame has one, which the deck writer writes as
+    MPCs (no warning)."""
     for frames in SAMPLE_FRAMES:
         bulk = read_bulk(spacecraft[frames])
         assert mystran_cd_defects(bulk, *grid_frames(bulk)[::2]) == []
+        assert mystran_rbe3_rewrites(bulk) == {}
     bulk = read_bulk(spacecraft["local"])
     assert {bulk.nodes[g].cd for g in (100, 5000, 7001)} == {45}
-    bulk.nodes[7001].cd = 41
+    bulk.nodes[7001].cd, bulk.nodes[7001].cd_ref = 41, bulk.coords[41]
     ids, _, rot = grid_frames(bulk)
-    lines = mystran_cd_defects(bulk, ids, rot)
-    assert [line.split(":")[0] for line in lines] == ["RBE3 7201"]
+    assert mystran_cd_defects(bulk, ids, rot) == []
+    assert [len(eqs) for eqs in mystran_rbe3_rewrites(bulk).values()] == [6]
+    assert list(mystran_rbe3_rewrites(bulk)) == [7201]
 
 
 @pytest.mark.mystran
@@ -208,6 +278,31 @@ def test_spacecraft_modes_agree_between_basic_and_cd_frames(spacecraft, mystran_
     assert f_b[6] > 1.0 > max(f_b[5], f_l[5])  # six rigid-body modes at round-off
     band = slice(6, int(np.searchsorted(f_b, 1000.0)))
     assert band.stop - band.start == 35
+    assert np.abs(f_l[band] / f_b[band] - 1.0).max() < 1e-9
+
+
+def _spacecraft_instrument_cd(deck, instrument_cd: int):
+    """The spacecraft deck with its instrument grid (RBE3 reference grid, CONM2) given CD frame
+    ``instrument_cd``; the A-set frequencies [Hz]."""
+    bulk, extra = read_deck(deck)
+    if instrument_cd:
+        bulk.nodes[7001].cd, bulk.nodes[7001].cd_ref = instrument_cd, bulk.coords[instrument_cd]
+    fe = a_set_matrices(bulk, case_control=["MPC = 2"], extra_bulk=extra, name=f"{deck.stem}-cd{instrument_cd}")
+    fe = fe.without_null_dofs()
+    lam = generalized_eigh(fe.stiffness.toarray(), fe.mass.toarray())[0]
+    return np.sqrt(np.abs(lam)) / (2.0 * np.pi)
+
+
+@pytest.mark.mystran
+def test_spacecraft_instrument_rbe3_across_cd_frames(spacecraft, mystran_exe):
+    """The instrument on its RBE3 (weighted grids, the bus's top corners, in the rotated CD frame 45), its grid
+    in the cylindrical frame 41: the RBE3 written as MPCs and the CONM2 rewritten give the basic writing's A-set
+    frequencies to 1e-9 below 1 kHz (the basic writing, MYSTRAN's own RBE3, is the reference; without the MPC
+    writing they differed by up to 3e-2)."""
+    f_b = _spacecraft_instrument_cd(spacecraft["basic"], 0)
+    f_l = _spacecraft_instrument_cd(spacecraft["local"], 41)
+    band = slice(6, int(np.searchsorted(f_b, 1000.0)))
+    assert band.stop - band.start == 35 and f_b[6] > 1.0 > f_l[5]
     assert np.abs(f_l[band] / f_b[band] - 1.0).max() < 1e-9
 
 
