@@ -9,9 +9,8 @@ the MYSTRAN spelling of what it accepts:
 * PBUSH continuation keywords (``B``, ``GE``, ``RCV``) stand in field 3;
 * no grounded CELAS, no CONM2 offset in two or more axes
   (its rotational coupling has the wrong sign), MITC4+ quads only on homogeneous PSHELLs (they ignore ``12I/T**3``);
-* CONM2 inertia in a CID frame or at a CD-frame grid rewritten in basic for MYSTRAN; offsets there refused;
-* an RBE3 across CD frames written as the MPC equations of its least-squares fit, in a set added to the
-  Case Control's MPC request.
+* CONM2 inertia in a CID frame or at a CD-frame grid rewritten in basic, offsets there refused; an RBE3 across
+  CD frames written as the MPCs of its least-squares fit, their set added to the Case Control's MPC request.
 
 Cards that only other Nastran solutions use are left out of the written deck with a warning, so a user's NX or
 MSC deck runs unedited: thermal materials (``MAT4``, ``MAT5``, :data:`IGNORED_CARDS`) and the output-only
