@@ -7,8 +7,8 @@ the MYSTRAN spelling of what it accepts:
 * SPOINT components are written as ``1`` (Nastran's ``0``/blank are fatal in MYSTRAN);
 * one SPOINT per entry (MYSTRAN fails on an SPOINT entry with a continuation);
 * PBUSH continuation keywords (``B``, ``GE``, ``RCV``) stand in field 3;
-* no grounded CELAS, no CONM2 offset in two or more axes
-  (its rotational coupling has the wrong sign), MITC4+ quads only on homogeneous PSHELLs (they ignore ``12I/T**3``);
+* no grounded CELAS, no CONM2 offset in two or more axes (its rotational coupling has the wrong sign), MITC4+
+  quads only on homogeneous PSHELLs (they ignore ``12I/T**3``);
 * CONM2 inertia in a CID frame or at a CD-frame grid rewritten in basic, offsets there refused; an RBE3 across
   CD frames written as the MPCs of its least-squares fit, their set added to the Case Control's MPC request.
 
