@@ -4,8 +4,7 @@ MYSTRAN 18 silently skips cards it does not know and mis-handles a few it does (
 so :func:`deck_text` refuses anything outside :data:`SUPPORTED_CARDS` before the solver ever runs, and applies
 the MYSTRAN spelling of what it accepts:
 
-* SPOINT components are written as ``1`` (Nastran's ``0``/blank are fatal in MYSTRAN);
-* one SPOINT per entry (MYSTRAN fails on an SPOINT entry with a continuation);
+* SPOINT components written as ``1`` (``0``/blank are fatal), one SPOINT per entry (a continuation fails);
 * PBUSH continuation keywords (``B``, ``GE``, ``RCV``) stand in field 3;
 * no grounded CELAS, no CONM2 offset in two or more axes (its rotational coupling has the wrong sign), MITC4+
   quads only on homogeneous PSHELLs (they ignore ``12I/T**3``);
