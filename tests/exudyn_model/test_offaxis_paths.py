@@ -109,19 +109,22 @@ def _pair_work(sy, q, f_glob):
     return w
 
 
-@pytest.mark.parametrize("paths", ["kernel", "connectors"])
-def test_the_controlled_force_pair_acts_on_the_mirror_node_and_the_reaction_node(apart, paths):
+@pytest.mark.parametrize(("paths", "formulation"), [("kernel", "body"), ("kernel", "cartesian"),
+                                                     ("connectors", "body")])
+def test_the_controlled_force_pair_acts_on_the_mirror_node_and_the_reaction_node(apart, paths, formulation):
     # reference: Q = ∂W/∂q by central differences of the force pair's virtual work on the two nodes (the MPC's
-    # grids), forces F_i = A_b a_i u_i held; the kernel's share of u is its force at u minus its force at u = 0
-    plant = ExudynPlant(apart, SolverSettings(actuator_paths=paths))
+    # grids), forces F_i = A_b a_i u_i held (body-fixed axes; cartesian: the global axis a_i); the kernel's share
+    # of u is its force at u minus its force at u = 0
+    st = apart.with_(actuators=apart.actuators.with_(formulation=formulation))
+    plant = ExudynPlant(st, SolverSettings(actuator_paths=paths))
     u = np.random.default_rng(4).normal(size=plant.n_actuators)
     plant.step(u, np.zeros(3), 20 / 8000)
     sy = plant.system
     q = sy.q_total()
     _, a = sy.frames(q)
-    acts = apart.actuators
-    f_glob = np.array([a[int(acts.base_body[i])] @ apart.bodies[int(acts.base_body[i])].rotation.T @ acts.axis[i] * u[i]
-                       for i in range(acts.n)])
+    acts = st.actuators
+    f_glob = np.array([(a[int(acts.base_body[i])] @ st.bodies[int(acts.base_body[i])].rotation.T @ acts.axis[i]
+                        if formulation == "body" else acts.axis[i]) * u[i] for i in range(acts.n)])
     computed = np.zeros(q.size)
     if paths == "kernel":
         (group,) = sy.paths.groups
