@@ -32,16 +32,9 @@ def test_summary_gives_the_relative_difference_to_the_rebuilt_modal_engine():
 def test_validation_page_gives_ratio_and_verdict_per_point(monkeypatch):
     """``benchmarks/validate_hinge_sweep.py``: FFRF / modal per point and the 10 % verdict (plain arithmetic on
     given metrics: 1050/1000 agrees, 80/100 differs, a missing modal run has no ratio)."""
-    import importlib.util
-    from pathlib import Path
-
     from activemirror.studies.whatif.hinge_sweep import base_study, summarize
 
-    bench = Path(__file__).resolve().parents[2] / "benchmarks"
-    monkeypatch.syspath_prepend(str(bench))
-    spec = importlib.util.spec_from_file_location("validate_hinge_sweep", bench / "validate_hinge_sweep.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = _validation_script(monkeypatch)
 
     def rec(f, err):
         return {"status": "ok", "stiffness_hz": f, "damping_ratio": 0.0, "stiffness_nm_per_rad": 1.0,
@@ -58,3 +51,54 @@ def test_validation_page_gives_ratio_and_verdict_per_point(monkeypatch):
     assert rows[6.0]["ffrf_hinge_hz"] == pytest.approx(5.4) and rows[30.0]["fe_hinge_hz"] == 25.0
     text = script.page("m", summary, list(rows.values()), "python benchmarks/validate_hinge_sweep.py")
     assert "| 6 | 1050 | 1000 | 1.050 | agree |" in text and "| 30 | 80 | 100 | 0.800 | differ |" in text
+
+
+def _validation_script(monkeypatch):
+    import importlib.util
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[2] / "benchmarks"
+    monkeypatch.syspath_prepend(str(bench))
+    spec = importlib.util.spec_from_file_location("validate_hinge_sweep", bench / "validate_hinge_sweep.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    return script
+
+
+def test_sensitivity_moves_only_the_band_and_keeps_the_shapes(monkeypatch):
+    """``shifted_modes``: f → (1 + s) f inside the band (ω² scaled by (1 + s)²), every other mode and every shape
+    unchanged; ``nearest_fe_offset``: the largest relative distance to the nearest FE mode (hand-computed)."""
+    import dataclasses
+
+    import numpy as np
+
+    from activemirror.fem_import.model import Modes
+
+    script = _validation_script(monkeypatch)
+    f = np.array([1.0, 18.0, 19.0, 25.0])
+    modes = Modes((2 * np.pi * f) ** 2, np.ones((4, 2, 6)), np.ones((4, 3)), "mass")
+
+    @dataclasses.dataclass(frozen=True)
+    class Model:
+        modes: Modes
+
+    moved, n = script.shifted_modes(Model(modes), (17.5, 19.5), 1.01)
+    assert n == 2
+    np.testing.assert_allclose(moved.modes.frequencies_hz, [1.0, 18.18, 19.19, 25.0], rtol=1e-12)
+    assert moved.modes.grid_shapes is modes.grid_shapes and np.array_equal(modes.frequencies_hz, f)
+    assert script.nearest_fe_offset([18.09, 19.0], f) == pytest.approx(0.005, rel=1e-9)
+
+
+def test_sensitivity_table_gives_the_ffrf_error_over_the_shifted_modal_one(monkeypatch):
+    from activemirror.studies.whatif.hinge_sweep import base_study, summarize
+
+    script = _validation_script(monkeypatch)
+    rec = {"status": "ok", "stiffness_hz": 30.0, "damping_ratio": 0.0, "stiffness_nm_per_rad": 1.0,
+           "damping_nms_per_rad": 0.0, "hinge_modes_hz": [18.3, 19.5], "hinge_mode_damping": [0.0, 0.0],
+           "metrics": {"max_error_end_nm": 140.0, "settle_fraction_max": 0.8}}
+    summary = summarize([rec], base_study(noise=False), {30.0: {"max_error_end_nm": 160.0,
+                                                                "settle_fraction_max": 0.8}})
+    rows = script.rows_of(summary, {30.0: 18.8}, {30.0: 0.0066})
+    text = script.page("m", summary, rows, "c", {30.0: {0.005: (150.0, 9), 0.01: (140.0, 9)}})
+    assert "| 30 | 140 | 160 | 0.875 | differ |" in text and "| 0.66% |" in text
+    assert "| 30 | 9 | 150 | 0.933 | 140 | 1.000 |" in text
