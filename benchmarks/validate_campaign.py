@@ -130,7 +130,8 @@ def attitude_numbers(fe) -> dict:
 #: (study, case) runs of the campaign whose static force the static-force verdict quotes
 STATIC_FORCE_RUNS = (("sim02_random_2um", "sim02_random_2um"), ("attitude", "attitude_loop_on"),
                      ("attitude", "attitude_loop_off"), ("sim03_random_25um", "sim03_random_25um_saturated"),
-                     ("sim06_chess_square", "sim06_chess_square_saturated"))
+                     ("sim06_chess_square", "sim06_chess_square_saturated"),
+                     ("sim05_rigid_deformation", "sim05_rigid_deformation_saturated"))
 
 
 def static_force_numbers(dirs: dict) -> dict:
@@ -269,9 +270,9 @@ def sim09_numbers(base_path: str, stiff_path: str) -> dict:
                          stability_cutoff_hz=float(opts["stability_cutoff_hz"]), gain_margin=float(opts["gain_margin"]))
     kw = {"amplitude_m": float(opts["precision_amplitude_m"]), "steps": int(opts["precision_steps"]),
           "seed": int(opts["seed"])}
-    runs = {"base": experiments.substep_precision(base_path, loop, **kw) * 1e9,
-            "stiff": experiments.substep_precision(stiff_path, loop, **kw) * 1e9,
-            "base_quiet": experiments.substep_precision(base_path, loop, quiet=True, **kw) * 1e9}
+    runs = {"stiff": experiments.substep_precision(stiff_path, loop, **kw) * 1e9,
+            "base_quiet": experiments.substep_precision(base_path, loop, quiet=True, **kw) * 1e9,
+            "base": experiments.substep_precision(base_path, loop, **kw) * 1e9}
     out = {"steps": int(opts["precision_steps"])}
     for k, e in runs.items():
         out.update({f"{k}_max_nm": f"{e.max():.4g}", f"{k}_first_nm": f"{e[0]:.4g}", f"{k}_last_nm": f"{e[-1]:.4g}"})
@@ -279,21 +280,25 @@ def sim09_numbers(base_path: str, stiff_path: str) -> dict:
 
 
 #: Control-limit trials: (label, command rate [Hz], control frequency [Hz], overrides)
-LIMIT_TRIALS = (("at_2hz", 2.0, 1440.0, {}), ("below_2hz", 2.0, 1400.0, {}), ("at_1hz", 1.0, 1520.0, {}),
-                ("below_1hz", 1.0, 1480.0, {}),
-                ("late_2hz", 2.0, 1440.0, {"controller.delay_fraction": 0.99, "controller.extrapolation": False}),
-                ("late_study_2hz", 2.0, 2800.0, {"controller.delay_fraction": 0.99, "controller.extrapolation": False}))
+LATE = {"controller.delay_fraction": 0.99, "controller.extrapolation": False}
+LIMIT_TRIALS = (("study_2hz", 2.0, 2800.0, {}), ("study_1hz", 1.0, 1600.0, {}), ("guide_2hz", 2.0, 2080.0, {}),
+                ("guide_1hz", 1.0, 2080.0, {}), ("at_2hz", 2.0, 1440.0, {}), ("below_2hz", 2.0, 1400.0, {}),
+                ("at_1hz", 1.0, 1520.0, {}), ("below_1hz", 1.0, 1480.0, {}), ("late_2hz", 2.0, 1440.0, LATE),
+                ("late_study_2hz", 2.0, 2800.0, LATE))
 
 
-def control_limit_numbers(fe) -> dict:
-    """Control-limit trials of simulation 1's step (8 s each, as the search runs them) on the standard model: our
-    limit's bracket at 2 Hz and 1 Hz command steps, and the 2 Hz limit and the study's 2800 Hz with the longest
-    delay the model takes (0.99 of a sample, no eq. (63) compensation)."""
+def control_limit_numbers(fe, done: dict | None = None) -> dict:
+    """Control-limit trials of simulation 1's step (8 s each, as the search runs them) on the standard model: the
+    study's two limits (Table 2's 2800 Hz column with 2 Hz command steps, its 1600 Hz column with 1 Hz), 2080 Hz
+    (above the stability guide's limit) with both, lower frequencies, and 1440 Hz and 2800 Hz with the longest
+    delay the model takes (0.99 of a sample, no eq. (63) compensation); ``done``: trials already measured."""
     study = STUDIES / "sim01_step.yaml"
     r = load_study_file(study).variants[0][1].reduction
     model = modal_model(fe, cutoff_hz=r.cutoff_hz, damping=r.damping, residualize=r.residualize)
-    out = {}
+    out = dict(done or {})
     for label, command_hz, control_hz, over in LIMIT_TRIALS:
+        if f"{label}_nm" in out:
+            continue
         t = experiments.limit_trial(study, fe, model, control_hz, command_hz, over)
         out.update({f"{label}_hz": f"{control_hz:g}", f"{label}_nm": "diverged" if t.source == "diverged" else
                     f"{t.error_m * 1e9:.4g} nm", f"{label}_meets": "meets" if t.meets else "fails",
@@ -325,8 +330,9 @@ def page(campaign: dict, verdicts: list[dict], numbers: dict[str, dict]) -> str:
     settings = campaign.get("settings", {})
     lines = [
         "# The campaign's disagreements and their verdicts", "",
-        "Written by `python benchmarks/validate_campaign.py --campaign OUT/campaign.json` (rerun it to regenerate "
-        "this page) from the result of `activemirror campaign --model-dir <model folder> --out OUT` and the "
+        "Written by `python benchmarks/validate_campaign.py --campaign OUT/campaign.json [--campaign "
+        "OUT2/campaign.json] --models DIR` (rerun it to regenerate this page) from the result of `activemirror "
+        "campaign --model-dir <model folder> --out OUT` (a second campaign's studies replace the first's) and the "
         "verdicts in `studies/campaign/verdicts.yaml`; the experiments behind the verdicts "
         "(`activemirror.studies.campaign.experiments`) rerun on the coarse reference model, and those that need "
         "the study's own model on the campaign's standard models (`--models`: `model-standard` and "
@@ -351,7 +357,7 @@ def page(campaign: dict, verdicts: list[dict], numbers: dict[str, dict]) -> str:
                       f"**Hypothesis.** {v['hypothesis']}", "", "*This campaign result has not the runs it reads.*", ""]
             continue
         lines += [f'## <a id="{v["id"]}"></a>{v["title"]}', "", f"**Kind:** {v['kind']}.", "",
-                  f"**Hypothesis.** {v['hypothesis']}", ""]
+                  f"**Hypothesis.** {v['hypothesis'].format(**values)}", ""]
         if v.get("result"):
             lines += [f"**Experiment.** {v['result'].format(**values)}", ""]
         lines += [f"**Verdict.** {v['verdict'].format(**values)}", ""]
@@ -427,6 +433,9 @@ def main(argv=None) -> int:
         measure["sim09_10khz"] = lambda: sim09_numbers(base, stiff)
     if base is not None:
         measure["control_limit"] = lambda: control_limit_numbers(standard(base))
+    if "control_limit" in numbers and any(f"{t[0]}_nm" not in numbers["control_limit"] for t in LIMIT_TRIALS):
+        done = numbers.pop("control_limit")  # trials added since: the others are kept
+        measure["control_limit"] = lambda: control_limit_numbers(standard(base), done)
     for key, run in measure.items():  # what the numbers file already holds is kept
         if key not in numbers and (args.only is None or key in args.only):
             numbers[key] = run()
@@ -442,6 +451,9 @@ def main(argv=None) -> int:
     if "stiffened" in numbers:
         numbers["stiffened"] = {**numbers["stiffened"], **stiffened_result_numbers(dirs),
                                 **(los_result_numbers(dirs, standard(base)) if base is not None else {})}
+    if "sim09_10khz" in numbers:
+        n9 = numbers["sim09_10khz"]
+        n9["ratio"] = f"{float(n9['base_max_nm']) / float(n9['stiff_max_nm']):.2g}"
     atomic_write_text(args.out, page(campaign, verdicts, numbers))
     print(args.out.read_text())
     return 0

@@ -100,6 +100,7 @@ verdicts:
     rows:
       - {study: sim03_random_25um, claim: "with forces clipped at 0.2 N"}
       - {study: sim06_chess_square, claim: "with forces clipped at 0.2 N"}
+      - {study: sim05_rigid_deformation, claim: "with forces clipped at 0.2 N"}
     experiment: clipped
     hypothesis: >-
       The study reports these histories' forces beyond 0.2 N and does not claim the clipped case; with the
@@ -109,7 +110,10 @@ verdicts:
       {force_n_sim03_random_25um_saturated} N (command step {step_sim03_random_25um_saturated}); commands
       {scale_sim03_random_25um_saturated} times as large would fit. The chess-square pattern of simulation 6
       needs {force_n_sim06_chess_square_saturated} N (step {step_sim06_chess_square_saturated}; commands
-      {scale_sim06_chess_square_saturated} times as large would fit).
+      {scale_sim06_chess_square_saturated} times as large would fit). The rigid motions and deformation of
+      simulation 5 (stiffened hinges) need {force_n_sim05_rigid_deformation_saturated} N (step
+      {step_sim05_rigid_deformation_saturated}; commands {scale_sim05_rigid_deformation_saturated} times as large
+      would fit).
     verdict: >-
       Expected: these rows are our what-if, not the study's statements; the unclipped variants carry the
       study's statements.
@@ -154,11 +158,175 @@ verdicts:
       large would fit. The attitude study's ±2 µm history needs {force_n_attitude_loop_on} N in step
       {step_attitude_loop_on}, again its worst step: {error_nm_attitude_loop_on} nm with the attitude loop on and
       {error_nm_attitude_loop_off} nm with it off (next worst with it on: {worst_other_nm_attitude_loop_on} nm).
+      The pre-run check names the peak step only; per step (experiments.step_static_forces on the sim02 result,
+      K̄ p of each step's target with the feedforward's K̄), the steps whose static force exceeds 0.2 N are
+      {over_steps}; in {over_settled} a force still saturates in the settled final 20 % of the step. The other
+      steps need at most {below_force_n} N: {below_settled} of them saturates in the settled window, steps
+      {transient_steps} saturate early in their transients only (last at {transient_last} of the step), and they
+      all settle within {below_max_nm} nm.
     verdict: >-
-      Model difference: our mirror's K̄ asks more force for the same random shapes than the study's did; the
-      step that fails is the one whose static force exceeds 0.2 N, with the attitude loop on or off alike (the
-      attitude loop is not the cause). The next-worst sim02 steps, saturated only in their transients, are not
-      examined yet.
+      Model difference: our mirror's K̄ asks more force for the same random shapes than the study's did. Every
+      sim02 step beyond ±200 nm is one whose static force exceeds 0.2 N (the least of them, {over_least_n} N,
+      still settles to {over_min_nm} nm), with the attitude loop on or off alike (the attitude loop is not the
+      cause); a saturation in the transient alone costs no precision.
+  - id: sim05-settling
+    title: "Simulation 5 on the stiffened hinges: when the step settles"
+    kind: model difference
+    rows:
+      - {study: sim05_rigid_deformation, claim: "the requested tolerances are satisfied in the last 40 %"}
+    experiment: stiffened
+    hypothesis: >-
+      Candidates: our stiffened hinges softer or stiffer than the study's (§11: petal modes "of at least 20 Hz");
+      the ±25 µm deformation part of the commands (simulation 3 rings from step to step on the baseline hinges);
+      the rigid part exciting the petal-hinge modes (§11: "the mirror response is not easily damped by the control
+      system, especially on petals control points"); the noise.
+    result: >-
+      The stiffened standard model (activemirror model build --preset standard --hinge stiffened: petal-hinge modes
+      {moved_hz} Hz, the spike's bending at {spike_hz} Hz). The campaign's simulation 5 (unclipped) settles at
+      {sim05_settle_steps} of its steps (worst {sim05_settle_max}, step {sim05_worst_settle_step}); simulation
+      4's ±0.5 mm rigid motions, twice the amplitude, at {sim04_settle_steps} (worst {sim04_settle_max}).
+      Simulation 5 rerun on the same model (experiments.variant_metrics): with the deformation part at 1 % (nearly
+      rigid motions only) {sim05_rigid_settle} ({sim05_rigid_error_nm} nm at the end of the worst step); with the
+      noise and quantization off {sim05_quiet_settle} ({sim05_quiet_error_nm} nm); with 1 s command steps (the
+      shaping over half of them) {sim05_long_settle} ({sim05_long_error_nm} nm). Simulation 3's ±25 µm shapes
+      alone on this model: {sim03_stiff_settle} ({sim03_stiff_error_nm} nm). Simulation 4 with the six
+      petal-hinge modes moved (experiments.moved_modes, static flexibility kept) to 20 Hz: {to_20_settle}; onto
+      the spike's frequency: {to_spike_settle}.
+    verdict: >-
+      Model difference in the rigid-motion transient, not in the hinges: the rigid part alone settles as late as
+      the whole history ({sim05_rigid_settle}), the deformation part alone within the shaping's half step
+      ({sim03_stiff_settle}), and hinge modes at the study's 20 Hz settle no sooner ({to_20_settle} in simulation
+      4). After the shaped move our response comes within ±200 nm only at {sim05_settle_max} of the step, where
+      the study's Fig. 32 shows 0.6; without noise {sim05_quiet_settle} is still above 0.6, with slower commands (1 s
+      steps) {sim05_long_settle} meets it. What makes the study's transient shorter at half simulation 4's
+      amplitude is not found: our two amplitudes settle alike.
+  - id: sim04-los
+    title: "Simulation 4: the secondary-mirror LOS during rigid-motion transients"
+    kind: model difference
+    rows:
+      - {study: sim04_rigid_motions, claim: "LOS around 300 nm with peaks of about 600 nm"}
+    experiment: stiffened
+    hypothesis: >-
+      The study explains its LOS by the petal-hinge modes at 20 Hz exciting the spike's mode "of about 20 Hz
+      too". Ours lie apart (hinge modes from {hinge_hz} Hz, spike {spike_hz} Hz), so our spike would be excited
+      less.
+    result: >-
+      The LOS projections of the campaign's simulation 4 (stiffened hinges, 2 Hz steps; experiments.los_extent):
+      radius {sim04_radius_nm} nm, span {sim04_span_nm} nm, largest distance between two projections
+      {sim04_diameter_nm} nm, per step {sim04_steps_nm} nm (the largest in step {sim04_worst_step}); most of the
+      error at {sim04_peak_hz} Hz. With the six petal-hinge modes moved (experiments.moved_modes, static
+      flexibility kept) onto the spike's bending frequency: {to_spike_los_nm} nm (most at {to_spike_peak_hz} Hz);
+      to 20 Hz: {to_20_los_nm} nm (most at {to_20_peak_hz} Hz).
+    verdict: >-
+      Model difference, but not the one the study names: our LOS during the transients is mostly the structure's
+      quasi-static response to the shaped rigid motions (at {sim04_peak_hz} Hz, far below the spike's
+      {spike_hz} Hz), and hinge modes moved onto the spike or to the study's 20 Hz lower it instead of raising it
+      ({to_spike_los_nm} and {to_20_los_nm} nm). The study's 300–600 nm is of the order of our
+      {sim04_radius_nm} nm (extent {sim04_diameter_nm} nm); the factor between them is how strongly each
+      structure carries the mirrors' reaction to the spike, which these experiments size but do not trace to one
+      part. After the transient the LOS comes back below 200 nm, and with 0.25 Hz steps below 30 nm, as the
+      study says (those checks agree).
+  - id: los-floor
+    title: "Simulation 2: the secondary-mirror LOS and its noise floor"
+    kind: model difference
+    rows:
+      - {study: sim02_random_2um, claim: "secondary-mirror LOS displacements always below 10 nm"}
+    experiment: los
+    hypothesis: >-
+      The LOS of small commands is a floor that the commands hardly change: the structure's response to the
+      mirror's sensor and actuator noise and quantization (the study's values, §7) and to the attitude loop's
+      assumed noise (Table 1 gives none).
+    result: >-
+      The LOS projections of the campaign's runs on the sensor plane (experiments.los_extent): simulation 1's
+      single 1 µm step already reaches {sim01_radius_nm} nm (per step {sim01_steps_nm} nm, most of it at
+      {sim01_peak_hz} Hz in the recorded samples); simulation 2: {sim02_radius_nm} nm (per step {sim02_steps_nm}
+      nm, the largest in step {sim02_worst_step}, most at {sim02_peak_hz} Hz). Simulation 2 rerun on the standard
+      model (experiments.variant_metrics) with the mirror's noise and quantization off: {sim02_quiet_nm} nm; with
+      the attitude loop off: {sim02_no_attitude_nm} nm; with both off: {sim02_neither_nm} nm.
+    verdict: >-
+      Model difference: the commands themselves move our LOS by {sim02_quiet_nm} nm, within the study's 10 nm;
+      the rest is the response of our structure to the mirror's noise and quantization, which the study specifies
+      as we use them (the attitude loop's assumed noise adds little: {sim02_no_attitude_nm} nm without the loop).
+      Our secondary-mirror support carries that broadband excitation more than the study's did, at
+      {sim02_peak_hz} Hz in the recorded samples rather than at a command-related frequency.
+  - id: sim03-los
+    title: "Simulation 3: the secondary-mirror LOS range"
+    kind: metric
+    rows:
+      - {study: sim03_random_25um, claim: "secondary-mirror LOS in a range of about 35 nm"}
+    experiment: los
+    hypothesis: >-
+      The check reads the study's "range of about 35 nm" (Fig. 22-23) as the radius of the circle enclosing the
+      projections (Fig. 23's red circle, the metric los_all_nm), between half and twice 35 nm; a range may be the
+      extent of the projections instead, twice such a radius.
+    result: >-
+      The campaign's simulation 3 (unclipped; experiments.los_extent): radius {sim03_radius_nm} nm, span along
+      the sensor axes {sim03_span_nm} nm, largest distance between two projections {sim03_diameter_nm} nm, most of
+      the error at {sim03_peak_hz} Hz (the petal ringing of the sim03 section); per step {sim03_steps_nm} nm. With
+      the noise and quantization off: {sim03_quiet_nm} nm.
+    verdict: >-
+      Metric: read as the extent of the projections, our {sim03_diameter_nm} nm is the study's "about 35 nm";
+      read as the radius, as the check does, {sim03_radius_nm} nm lies just under the check's lower end (half of
+      35 nm). The check stays as it is; the noise floor of simulation 2 (above) is part of both numbers.
+  - id: sim09-10khz
+    title: "Simulation 9 at 10 kHz with 3 sub-steps: the dynamic error of ±100 µm steps"
+    kind: model difference
+    rows:
+      - {study: sim09_identification_noise_10khz, claim: "at the end of the commanded step the responses converge"}
+      - {study: sim09_identification_noise_10khz, claim: "sub-stepping reaches ±200 nm"}
+    experiment: sim09_10khz
+    hypothesis: >-
+      Level 0 (identified without noise) misses ±200 nm by nearly as much as level 3, so the cause is not the
+      identified stiffness, which the sub-steps do remove (docs/design/noise-substeps.md). Candidates: the ringing
+      of our slow petal-hinge modes under ±100 µm steps, as in simulations 3 and 7 at ±25 and ±50 µm (the study's
+      Fig. 40 would then have stiffer hinges), or the noise.
+    result: >-
+      The Fig. 40 operating loop (10 kHz, 3 sub-steps, the Table 2 4 kHz gains that its stability search picks on
+      the standard model) with the model's own K̄ in the feedforward (no identification error), over simulation
+      9's {steps} random ±100 µm steps (experiments.substep_precision): with the baseline hinges
+      {base_first_nm} nm after the first step, {base_max_nm} nm at worst, {base_last_nm} nm after the last;
+      without noise and quantization {base_quiet_max_nm} nm at worst; with the stiffened hinges
+      {stiff_first_nm} nm, {stiff_max_nm} nm at worst, {stiff_last_nm} nm after the last.
+    verdict: >-
+      Model difference, mostly: the error is the ringing of our baseline 6 Hz petal-hinge modes, not the
+      identified stiffness nor the noise ({base_quiet_max_nm} nm without noise against {base_max_nm} nm with it).
+      With the stiffened hinges the same loop and commands give {stiff_max_nm} nm at worst, {ratio} times less;
+      that is still above ±200 nm ({stiff_first_nm} nm after the first step, {stiff_last_nm} nm after the last), so the
+      study's Fig. 40 precision is not reached on our model even with the hinges §11 asks for. The identification
+      noise levels on the stiffened model were not run.
+  - id: control-limit
+    title: "The control-frequency limit (§7): the stability of our loop"
+    kind: model difference
+    rows: []
+    experiment: control_limit
+    hypothesis: >-
+      §7 finds 2800 Hz the lowest control frequency meeting ±200 nm with 2 Hz command steps and 1600 Hz with 1 Hz
+      steps, each a Table 2 column with its own gains and filters. Candidates for a difference with our search
+      (`activemirror control-limit`, the trend of those columns, control.presets.mirror_preset): our damping (not
+      likely: 0.005 on every mode, as the study's §4); our modes, whose stability sets the limit
+      (docs/design/controller-design.md); the delay, §11's half sample with eq. (63)'s compensation (our reading)
+      against the 2/ω_c that Table 2 lists for its columns.
+    result: >-
+      Trials of simulation 1's step on the standard model as the search runs them (experiments.limit_trial: at
+      least 8 s, the preset's gains and filters at each frequency; "fails" with an error of tens of micrometres
+      is a diverging loop): the study's columns, {study_2hz_hz} Hz with 2 Hz steps {study_2hz_nm}
+      ({study_2hz_meets}) and {study_1hz_hz} Hz with 1 Hz steps {study_1hz_nm} ({study_1hz_meets}); above our
+      loop's stability limit, {guide_2hz_hz} Hz with 2 Hz steps {guide_2hz_nm} ({guide_2hz_meets}) and with 1 Hz
+      steps {guide_1hz_nm} ({guide_1hz_meets}); below it, 2 Hz steps at {at_2hz_hz} Hz {at_2hz_nm}
+      ({at_2hz_meets}) and {below_2hz_hz} Hz {below_2hz_nm} ({below_2hz_meets}), 1 Hz steps at {at_1hz_hz} Hz
+      {at_1hz_nm} ({at_1hz_meets}) and {below_1hz_hz} Hz {below_1hz_nm} ({below_1hz_meets}). With the longest
+      delay the controller model takes (0.99 of a sample, without eq. (63); Table 2's 2/ω_c, two samples, is
+      beyond it), 2 Hz steps: {late_2hz_hz} Hz {late_2hz_nm} ({late_2hz_meets}), {late_study_2hz_hz} Hz
+      {late_study_2hz_nm} ({late_study_2hz_meets}).
+    verdict: >-
+      Model difference in the modes, and not lower on both rates: on our model the limit is the loop's stability
+      (below it the trials diverge) with both command rates: between {at_2hz_hz} and {guide_2hz_hz} Hz with 2 Hz
+      steps, between {study_1hz_hz} and {guide_1hz_hz} Hz with 1 Hz steps. So it is below the study's 2800 Hz with 2 Hz steps (Table 2's 2800 Hz column meets on our model) but
+      above its 1600 Hz with 1 Hz steps (the 1600 Hz column, lower gains and 300 Hz filters, diverges on our
+      model with 1 Hz steps). The study's limits depend on the command rate, as a settling requirement would;
+      ours does not, since our structure's modes (those near 140 Hz, docs/design/controller-design.md) make
+      the loop unstable below it whatever the rate. Neither the damping (the study's) nor the delay explains a
+      lower limit of ours: a longer delay raises it, even past 2800 Hz with 0.99 of a sample uncompensated.
   - id: open
     title: "Not examined yet"
     kind: open
@@ -175,11 +343,8 @@ verdicts:
       - {study: sim08_dynamic_feedforward, claim: ""}
       - {study: sim01_step, claim: ""}
     hypothesis: >-
-      Not examined yet: the secondary-mirror LOS of simulations 2 and 3 just outside their bounds; the cases
-      that need the stiffened hinges (simulations 4 and 5: a campaign whose model folder holds only the
-      baseline model leaves them n/a; candidates for simulation 5's settle fraction are the command shaping,
-      which ends at half the step, and the petal ringing of simulations 3 and 7); the identification-noise
-      cases of simulation 9 (the Table 2 gains above 4 kHz); the transient-saturated steps of simulation 2.
+      A disagreement that no section above names: a statement whose value changed since the verdicts were
+      written, or a new one.
     result: ""
     verdict: >-
       These disagreements have no verdict yet; the campaign report lists them with this section.
