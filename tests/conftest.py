@@ -1,5 +1,6 @@
 """Shared pytest fixtures."""
 
+import shutil
 from pathlib import Path
 
 import pytest
@@ -28,6 +29,25 @@ def mystran_exe():
         return find_mystran()
     except SolverNotFoundError as err:
         pytest.skip(f"MYSTRAN not available: {err}")
+
+
+@pytest.fixture(scope="session")
+def coarse_model(tmp_path_factory, mystran_exe):
+    """A function of a folder: a copy there of the coarse baseline reference model (``build_reference_model("coarse",
+    hinge="baseline", figures=False)``, built once per test run; MYSTRAN results cached by deck hash), returning
+    the path of its ``femodel.h5``. Each caller gets its own copy: runs write their caches into the model folder.
+    ``build_reference_model`` on the copy finds it up to date."""
+    from activemirror.fem_import.model import FEMODEL_FILE
+    from activemirror.fem_import.reference.build import build_reference_model
+
+    source = tmp_path_factory.mktemp("coarse_reference") / "model-coarse"
+    build_reference_model("coarse", hinge="baseline", out_dir=source, figures=False)
+
+    def copy(folder) -> Path:
+        shutil.copytree(source, folder, dirs_exist_ok=True)
+        return Path(folder) / FEMODEL_FILE
+
+    return copy
 
 
 #: Fixed-interface cut-off of the coarse reference components in the tests [Hz]: 7× the 30th elastic FE mode

@@ -55,9 +55,8 @@ def child():
 
 
 @pytest.fixture(scope="session")
-def coarse_femodel(tmp_path_factory, mystran_exe) -> Path:
+def coarse_femodel(tmp_path_factory, coarse_model) -> Path:
     """``femodel.h5`` of the coarse baseline reference model, built once for the suite."""
-    from activemirror.fem_import.reference.build import build_reference_model
 
     out = tmp_path_factory.mktemp("reliability_model") / "model-coarse"
-    return Path(build_reference_model("coarse", hinge="baseline", out_dir=out, figures=False))
+    return coarse_model(out)

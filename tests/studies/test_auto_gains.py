@@ -25,9 +25,9 @@ from activemirror.errors import ConfigError
 from activemirror.fem_import.model import load_femodel
 from activemirror.studies.engine.recorder import read_results
 from activemirror.studies.setup import gains as gains_module
-from activemirror.studies.setup.config import ModelConfig, check_study, study_from_dict
+from activemirror.studies.setup.config import check_study, study_from_dict
 from activemirror.studies.setup.gains import GAIN_CACHE
-from activemirror.studies.setup.study import load_model, run_study
+from activemirror.studies.setup.study import run_study
 
 DT = 1.0 / 4000.0  # Table 2's 4 kHz column
 STEP_S = 0.5
@@ -191,11 +191,11 @@ def test_no_stable_gains_in_the_search_range_is_one_line(truss, tuning, why, cap
 # ------------------------------------------------------------------------------------------- coarse reference
 @pytest.mark.slow
 @pytest.mark.mystran
-def test_on_the_coarse_model_the_chosen_gains_are_stable_as_table2_is(tmp_path, mystran_exe):
+def test_on_the_coarse_model_the_chosen_gains_are_stable_as_table2_is(tmp_path, coarse_model):
     """The pre-run pole check's verdict on Table 2 (stable on the reference satellite) and on the chosen gains;
     Table 2's J is that of the Monte Carlo's own evaluation of the preset gains."""
     models = tmp_path / "models"
-    fe = load_model(ModelConfig(preset="coarse"), models, figures=False)
+    fe = load_femodel(coarse_model(models / "model-coarse"))  # the folder run_study's model_dir names
     base = {"model": {"preset": "coarse"}, "history": {"kind": "step", "amplitude_m": 1.0e-6, "steps": 1}}
     verdict = {}
     for name, extra in (("preset", {}), ("auto", {"gains": "auto",

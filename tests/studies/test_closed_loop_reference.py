@@ -9,7 +9,6 @@ from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import table2
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.modal import modal_model
-from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.engine import histories
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.engine.recorder import Recorder
@@ -19,8 +18,8 @@ pytestmark = pytest.mark.mystran
 
 
 @pytest.fixture(scope="module")
-def coarse(tmp_path_factory):
-    path = build_reference_model("coarse", out_dir=tmp_path_factory.mktemp("coarse"), figures=False)
+def coarse(tmp_path_factory, coarse_model):
+    path = coarse_model(tmp_path_factory.mktemp("coarse"))
     return load_femodel(path)
 
 

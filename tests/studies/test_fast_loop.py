@@ -276,14 +276,13 @@ def test_boundaries_cover_steps_substeps_and_attitude_samples():
 
 
 @pytest.mark.mystran
-def test_fused_equals_generic_on_the_coarse_reference_model(tmp_path_factory):
+def test_fused_equals_generic_on_the_coarse_reference_model(tmp_path_factory, coarse_model):
     """Table 2 (4 kHz) with noise and quantization, attitude loop on, the coarse MYSTRAN-built satellite."""
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reduction.modal import modal_model
-    from activemirror.fem_import.reference import build_reference_model
     from activemirror.studies.engine import histories
 
-    fe = load_femodel(build_reference_model("coarse", out_dir=tmp_path_factory.mktemp("coarse"), figures=False))
+    fe = load_femodel(coarse_model(tmp_path_factory.mktemp("coarse")))
     model = modal_model(fe)
     flex = fe.actuator_flexibility()
     stiffness = np.linalg.inv(0.5 * (flex + flex.T))

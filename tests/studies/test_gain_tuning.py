@@ -168,12 +168,13 @@ def test_settings_are_checked():
 
 @pytest.mark.mystran
 @pytest.mark.slow
-def test_cli_on_the_coarse_model(tmp_path, capsys):
+def test_cli_on_the_coarse_model(tmp_path, capsys, coarse_model):
     """``activemirror tune-gains`` on the coarse reference model (1 step, 3 samples): files, best <= start."""
     import yaml
 
     from activemirror.cli import main
 
+    coarse_model(tmp_path / "models" / "model-coarse")  # the folder --model-dir names for the coarse preset
     study = tmp_path / "s.yaml"
     study.write_text(yaml.safe_dump({"name": "tune", "model": {"preset": "coarse"},
                                      "history": {"kind": "step", "amplitude_m": 1.0e-6, "steps": 1}}))

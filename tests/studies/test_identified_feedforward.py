@@ -5,15 +5,14 @@ import pytest
 from activemirror.cli import main
 from activemirror.errors import ModelFileError
 from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.setup.config import replace_path, study_from_dict
 from activemirror.studies.setup.study import run_study
 
 pytestmark = pytest.mark.mystran
 
 
-def test_identified_stiffness_feeds_the_study(tmp_path):
-    model_path = build_reference_model("coarse", out_dir=tmp_path / "model", figures=False)
+def test_identified_stiffness_feeds_the_study(tmp_path, coarse_model):
+    model_path = coarse_model(tmp_path / "model")
     assert main(["identify", str(model_path.parent), "--method", "static", "--commands", "400", "--noise", "0",
                  "--out", str(tmp_path / "ident"), "--no-progress"]) == 0
     stiffness = tmp_path / "ident" / "stiffness.h5"

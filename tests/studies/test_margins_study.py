@@ -22,7 +22,6 @@ from activemirror.control.margins import (
     winding_grid,
 )
 from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.design.margins import study_loop
 from activemirror.studies.setup.catalogue import reference_study_files
 from activemirror.studies.setup.config import apply_overrides, load_study_file
@@ -31,9 +30,9 @@ pytestmark = [pytest.mark.slow, pytest.mark.mystran]
 
 
 @pytest.fixture(scope="module")
-def coarse(tmp_path_factory):
+def coarse(tmp_path_factory, coarse_model):
     out = tmp_path_factory.mktemp("margins_models")
-    fe = load_femodel(build_reference_model("coarse", hinge="baseline", out_dir=out / "model-coarse", figures=False))
+    fe = load_femodel(coarse_model(out / "model-coarse"))
     step = next(p for p in reference_study_files() if p.stem == "sim01_step")
     study = apply_overrides(load_study_file(step).variants[0][1], {"model.preset": "coarse"})
     return fe, study, out, step

@@ -29,13 +29,12 @@ TOLERANCE = 0.02      # within 2 % of the step amplitude (plant agreement requir
 
 
 @pytest.fixture(scope="module")
-def coarse(tmp_path_factory, mystran_exe):
+def coarse(tmp_path_factory, coarse_model):
     """(FE model, model folder) of the coarse baseline reference model (MYSTRAN runs cached by deck hash)."""
     from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.reference import build_reference_model
 
     folder = tmp_path_factory.mktemp("coarse_model")
-    return load_femodel(build_reference_model("coarse", out_dir=folder, figures=False)), folder
+    return load_femodel(coarse_model(folder)), folder
 
 
 def _displacements(kind, fe, folder, step_s, shaping_hz):

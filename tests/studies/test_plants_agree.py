@@ -18,7 +18,6 @@ from activemirror.exudyn_model.settings import SolverSettings
 from activemirror.fem_import.importer import import_deck
 from activemirror.fem_import.info import folder_info
 from activemirror.fem_import.model import attitude_axes, load_femodel
-from activemirror.fem_import.reference.build import build_reference_model
 from activemirror.fem_import.reference.info import model_info
 from activemirror.fem_import.sample_decks import sample_deck, write_sample
 from activemirror.studies import plant_from_model
@@ -37,9 +36,9 @@ STEP_S = 2e-3
 
 
 @pytest.fixture(scope="module")
-def coarse(tmp_path_factory):
+def coarse(tmp_path_factory, coarse_model):
     out = tmp_path_factory.mktemp("plants_agree_coarse")
-    build_reference_model("coarse", hinge="baseline", out_dir=out, figures=False)
+    coarse_model(out)
     return out, load_femodel(out / "femodel.h5")
 
 

@@ -67,17 +67,16 @@ def test_table2_1600_hz_column_shapes_its_1_hz_steps_at_2_hz():
 
 
 @pytest.mark.mystran
-def test_two_hz_step_history_on_coarse_equals_the_table2_controller(tmp_path):
+def test_two_hz_step_history_on_coarse_equals_the_table2_controller(tmp_path, coarse_model):
     """A 0.5 s random ±1 µm command step on the coarse reference model (modal engine): the history with the
     study's controller equals, bit for bit, that with Table 2's 4000 Hz column built directly."""
     from activemirror.control.mirror import MirrorController
     from activemirror.fem_import.model import load_femodel
-    from activemirror.fem_import.reference import build_reference_model
     from activemirror.studies.engine.runner import run_closed_loop
     from activemirror.studies.setup.config import HistoryConfig, ReductionConfig
     from activemirror.studies.setup.study import make_history, make_plant
 
-    fe = load_femodel(build_reference_model("coarse", out_dir=tmp_path, figures=False))
+    fe = load_femodel(coarse_model(tmp_path))
     history = make_history(HistoryConfig(kind="random", amplitude_m=1e-6, steps=1, step_s=0.5, seed=1), fe)
     study_mirror, _ = make_controllers(ControllerConfig(attitude=False, seed=5), fe, history.step_s)
     p = table2(4000)

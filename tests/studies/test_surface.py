@@ -19,7 +19,6 @@ import pytest
 from aotools.functions.zernike import zernike_noll
 
 from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reference import build_reference_model
 from activemirror.studies.engine.surface import (
     mirror_surface,
     orthonormal_basis,
@@ -47,9 +46,8 @@ def test_zernike_terms_equal_aotools_pixel_maps():
 
 
 @pytest.fixture(scope="module")
-def coarse(tmp_path_factory):
-    path = build_reference_model("coarse", hinge="baseline", out_dir=tmp_path_factory.mktemp("coarse_surface"),
-                                 figures=False)
+def coarse(tmp_path_factory, coarse_model):
+    path = coarse_model(tmp_path_factory.mktemp("coarse_surface"))
     fe = load_femodel(path)
     return fe, mirror_surface(fe)
 
