@@ -44,6 +44,10 @@ __all__ = ["InterfaceReduction", "DEFAULT_INTERFACE", "MODEL_INTERFACE", "reduce
 
 logger = logging.getLogger(__name__)
 
+#: Structures up to this many coordinates get their system modes from the dense pencil (every mode, no Lanczos
+#: start vector: the same bases in every run).
+DENSE_SIZE = 1000
+
 
 @dataclass(frozen=True)
 class InterfaceReduction:
@@ -351,7 +355,7 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
     settings = settings or InterfaceReduction()
     m, k, blocks = linearized_matrices(structure)
     x = _static_responses(structure, k, blocks)
-    dense = _constrained(structure)
+    dense = _constrained(structure) or k.shape[0] <= DENSE_SIZE
     omega, phi = _system_modes(m, k, settings.max_hz, motion_basis(structure, blocks) if dense else None)
     compliance = np.einsum("ij,ij->j", x, actuator_pair_loads(structure, blocks))
     static_scale = float(np.sqrt(np.max(compliance)))
