@@ -30,9 +30,8 @@ from reference_models import reference_folder
 from activemirror.atomic import atomic_write_text
 from activemirror.fem_import.model import load_femodel
 from activemirror.studies.setup.config import ModelConfig, model_folder, replace_path
-from activemirror.studies.setup.hinges import HingePoint
 from activemirror.studies.setup.study import run_study_metrics
-from activemirror.studies.whatif.hinge_sweep import base_study, point_id, run_whatif, whatif_points
+from activemirror.studies.whatif.hinge_sweep import base_study, run_whatif, whatif_points
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "validation" / "hinge-sweep.md"
 #: Agreement required between the FFRF what-if and the rebuilt modal engine, |FFRF / modal − 1|.
@@ -54,6 +53,17 @@ def shifted_modes(fe, band_hz, factor: float):
     sel = (f >= band_hz[0]) & (f <= band_hz[1])
     ev[sel] *= factor**2
     return dataclasses.replace(fe, modes=dataclasses.replace(fe.modes, eigenvalues=ev)), int(sel.sum())
+
+
+def _latest_point(work: Path, f_hz: float) -> dict:
+    """The newest finished stiffness point of ``f_hz`` under ``work`` (the points' ids also hash the source of the
+    FFRF structure code, so the id is looked up by what it holds)."""
+    found = [(p.stat().st_mtime, p) for p in (work / "points").glob("*.json")]
+    for _, path in sorted(found, reverse=True):
+        rec = json.loads(path.read_text())
+        if rec.get("status") == "ok" and rec.get("stiffness_hz") == f_hz and not rec.get("damping_ratio"):
+            return rec
+    raise FileNotFoundError(f"no finished point of {f_hz:g} Hz under {work / 'points'}")
 
 
 def sensitivity(config, rebuilt_dir: Path, work: Path, f_hz: float, hinge_hz, shifts) -> dict:
@@ -162,7 +172,7 @@ def main(argv=None) -> int:
         fe_hinge[f] = json.loads(info.read_text()).get("petal_hinge_hz") if info.is_file() else None
         hinge_hz = (ffrf[f]["hinge_hz_min"], ffrf[f]["hinge_hz_max"])
         if (rebuilt / "femodel.h5").is_file() and None not in hinge_hz:
-            point = json.loads((work / "points" / f"{point_id(HingePoint(f), config)}.json").read_text())
+            point = _latest_point(work, f)
             offset[f] = nearest_fe_offset(point["hinge_modes_hz"], load_femodel(rebuilt / "femodel.h5").modes.frequencies_hz)
             if args.shift:
                 shifted[f] = sensitivity(config, args.rebuilt_dir, work, f, hinge_hz, args.shift)
