@@ -139,7 +139,24 @@ def page(name: str, summary: dict, rows: list[dict], command: str, shifted: dict
             cells = [f"{_num(v[s][0])} | {_num(None if not v[s][0] else ffrf.get(f) / v[s][0], '.3f')}"
                      for s in shifts]
             lines.append(f"| {f:g} | {v[shifts[0]][1]} | " + " | ".join(cells) + " |")
+        lines += [""] + [_explained(r, shifted.get(r["stiffness_hz"], {})) for r in rows if r["verdict"] == "differ"]
     return "\n".join(lines) + "\n"
+
+
+def _explained(row: dict, shifted: dict) -> str:
+    """Whether a differing point comes within the agreement once the modal engine's hinge band is moved by no more
+    than the FFRF hinge modes' measured offset to the FE modes."""
+    f, offset = row["stiffness_hz"], row.get("fe_offset")
+    within = [s for s, (err, _) in sorted(shifted.items()) if err and offset is not None and s <= offset + 1e-12
+              and abs(row["ffrf_nm"] / err - 1.0) <= AGREEMENT]
+    if within:
+        return (f"- {f:g} Hz: FFRF / modal = {row['ratio']:.3f}; with the FE hinge band raised by {within[0]:.1%} (the "
+                f"FFRF hinge modes lie up to {offset:.2%} from the nearest FE modes) the modal engine's error is within "
+                f"{AGREEMENT:.0%} of the FFRF one: the difference is the metric's sensitivity to the hinge-mode "
+                "frequencies, which the FFRF reduction reproduces to that offset.")
+    return (f"- {f:g} Hz: FFRF / modal = {row['ratio']:.3f}; moving the FE hinge band by up to the FFRF hinge modes' "
+            f"offset ({_num(offset, '.2%')}) does not bring the two within {AGREEMENT:.0%}: not explained by the "
+            "hinge-mode frequencies.")
 
 
 def main(argv=None) -> int:

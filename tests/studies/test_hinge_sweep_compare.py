@@ -102,3 +102,13 @@ def test_sensitivity_table_gives_the_ffrf_error_over_the_shifted_modal_one(monke
     text = script.page("m", summary, rows, "c", {30.0: {0.005: (150.0, 9), 0.01: (140.0, 9)}})
     assert "| 30 | 140 | 160 | 0.875 | differ |" in text and "| 0.66% |" in text
     assert "| 30 | 9 | 150 | 0.933 | 140 | 1.000 |" in text
+
+
+def test_a_difference_is_explained_only_by_a_shift_within_the_measured_offset(monkeypatch):
+    """A differing point is put down to the hinge-mode frequencies only when a shift no larger than the FFRF
+    hinge modes' measured offset brings the modal engine within 10 % (140 / 150 = 0.933 at +0.5 % ≤ 0.66 %)."""
+    script = _validation_script(monkeypatch)
+    row = {"stiffness_hz": 30.0, "ffrf_nm": 140.0, "ratio": 0.875, "fe_offset": 0.0066}
+    assert "sensitivity to the hinge-mode" in script._explained(row, {0.005: (150.0, 9), 0.01: (140.0, 9)})
+    assert "not explained" in script._explained(row, {0.005: (160.0, 9), 0.01: (140.0, 9)})  # +1 % > 0.66 %
+    assert "not explained" in script._explained({**row, "fe_offset": None}, {0.005: (150.0, 9)})
