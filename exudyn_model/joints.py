@@ -12,6 +12,12 @@ translation at p that goes with it),
 .. math:: J = s^TM_Bs - s^TM_B(M_A + M_B)^{-1}M_Bs \quad(\text{A held: } J = s^TM_Bs),
           \qquad f = \frac{1}{2\pi}\sqrt{k/J}.
 
+Where rigid joints (RBE2s leaving a rotation free) tie the sides together, the named joints split nothing; the
+estimate is then the one motion the linearized structure keeps at zero energy with the named joints' stiffness
+removed, beyond the motions that leave every named joint undeformed: φ, scaled to a unit relative rotation t at
+the joints, with :math:`k = \sum_i \delta_i^TK_i\delta_i` and J the kinetic energy φᵀMφ less its share in those
+other motions (bodies move rigidly in a zero-energy motion, so this is the same rigid-body estimate).
+
 A what-if (:func:`with_joint_line`) adds :math:`(k' - k)/n\;tt^T` to the rotational block of each of the n
 joints (t in its frame), which moves the Schur complement's eigenvalue about t from k to k' and leaves the
 rest, and the damper :math:`c/n\;tt^T`.
@@ -23,9 +29,17 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 
 from activemirror.errors import ConfigError
-from activemirror.exudyn_model.structure import Structure, _body_mass
+from activemirror.exudyn_model.structure import (
+    Structure,
+    _body_mass,
+    held_coordinates,
+    joint_motion,
+    linearized_matrices,
+    rigid_joint_rows,
+)
 
 __all__ = ["JointLine", "joint_line", "with_joint_line", "joint_names"]
 
@@ -49,7 +63,9 @@ class JointLine:
         Rotational stiffness k about the axis (Schur complement) [N·m/rad].
     inertia_kgm2 : float or None
         Single-DOF inertia J of the rigid sides about the axis [kg·m²]; None where the estimate does not apply
-        (the named joints do not split the bodies in two, or both sides are held).
+        (:attr:`no_estimate` says why).
+    no_estimate : str
+        Why there is no single-DOF estimate (empty where there is one).
     """
 
     name: str
@@ -58,6 +74,7 @@ class JointLine:
     axis: np.ndarray
     stiffness_nm_per_rad: float
     inertia_kgm2: float | None
+    no_estimate: str = ""
 
     @property
     def frequency_hz(self) -> float | None:
@@ -166,9 +183,59 @@ def joint_line(structure: Structure, name: str) -> JointLine:
             s = np.r_[u + np.cross(p, axis), axis]
             jb = float(s @ mb @ s)
             inertia = jb if a & held else float(jb - (mb @ s) @ np.linalg.solve(ma + mb, mb @ s))
+    k_axis, why = float(w[0]), ""
+    if inertia is None:
+        why = "both sides are held" if len(ends) == 2 else "the named joints do not split the bodies in two"
+        if len(ends) != 2 and any(j.rigid for j in structure.joints):
+            found = _mechanism(structure, joints)
+            if isinstance(found, str):
+                why = found
+            else:
+                axis, k_axis, inertia = found
+                why = ""
     logger.info("joint %r: %d joints, axis %s, k = %.4g N·m/rad, J = %s kg·m²", name, len(names),
-                np.round(axis, 6).tolist(), w[0], "n/a" if inertia is None else f"{inertia:.4g}")
-    return JointLine(name, names, p, axis, float(w[0]), inertia)
+                np.round(axis, 6).tolist(), k_axis, "n/a" if inertia is None else f"{inertia:.4g}")
+    return JointLine(name, names, p, axis, k_axis, inertia, why)
+
+
+#: Zero-energy motions: stiffness eigenvalues below this share of the largest one.
+_ZERO_TOL = 1e-12
+
+
+def _mechanism(structure: Structure, joints: list) -> tuple[np.ndarray, float, float] | str:
+    """(axis, k, J) of the one zero-energy motion that deforms the named ``joints`` once their stiffness is
+    removed (module docstring), or the reason there is none."""
+    cut = structure
+    for j in joints:
+        cut = cut.with_joint(j.name, stiffness=np.zeros((6, 6)))
+    m, k, blocks = linearized_matrices(cut)
+    n = blocks[-1].stop
+    keep = np.setdiff1d(np.arange(n), held_coordinates(cut, blocks))
+    rows = rigid_joint_rows(cut, blocks)[:, keep]
+    z = sla.null_space(rows) if rows.shape[0] else np.eye(keep.size)
+    kz = z.T @ k[np.ix_(keep, keep)] @ z
+    w, v = np.linalg.eigh(0.5 * (kz + kz.T))
+    free = np.zeros((n, int(np.sum(w < _ZERO_TOL * w[-1]))))
+    free[keep] = z @ v[:, w < _ZERO_TOL * w[-1]]
+    rel = [joint_motion(cut, j, blocks) for j in joints]
+    _, sv, vt = np.linalg.svd(np.vstack(rel) @ free) if free.shape[1] else (None, np.zeros(0), None)
+    count = int(np.sum(sv > 1e-6 * np.linalg.norm(np.vstack(rel), 2)))   # against the joints' own scale
+    if count != 1:
+        return ("the rigid joints hold every relative motion of the named joints" if count == 0 else
+                f"with the named joints' stiffness removed the structure has {count} free relative motions at "
+                "them, not one")
+    phi, rest = free @ vt[0], free @ vt[1:].T
+    turns = [np.asarray(j.frame, float) @ (r[3:] @ phi) for j, r in zip(joints, rel, strict=True)]
+    big = max(turns, key=np.linalg.norm)
+    if not np.linalg.norm(big) > 1e-6 * np.linalg.norm(np.vstack(rel) @ phi):
+        return "the one free relative motion at the named joints is a translation, not a rotation"
+    sign = 1.0 if big[np.argmax(np.abs(big))] > 0 else -1.0
+    phi = phi * sign / np.linalg.norm(big)
+    axis = sign * big / np.linalg.norm(big)
+    k_axis = float(sum((r @ phi) @ np.asarray(j.stiffness, float) @ (r @ phi) for j, r in zip(joints, rel, strict=True)))
+    mr = m @ rest
+    inertia = float(phi @ m @ phi - (mr.T @ phi) @ np.linalg.pinv(rest.T @ mr, rcond=1e-12) @ (mr.T @ phi))
+    return axis, k_axis, inertia
 
 
 def with_joint_line(structure: Structure, line: JointLine, stiffness_nm_per_rad: float | None = None,

@@ -231,8 +231,7 @@ class JointChange:
         line = joint_line(structure, self.name)
         if (self.stiffness_hz is not None or self.damping_ratio) and line.inertia_kgm2 is None:
             raise ConfigError(f"structure.joints.{self.name}: the single-DOF estimate does not apply to this joint "
-                              "(it does not separate the bodies into two sides, or both sides are held); set "
-                              "stiffness_scale instead of stiffness_hz and damping_ratio")
+                              f"({line.no_estimate}); set stiffness_scale instead of stiffness_hz and damping_ratio")
         if self.stiffness_hz is not None:
             k = single_dof_stiffness(self.stiffness_hz, line.inertia_kgm2)
         else:
