@@ -2,25 +2,19 @@ r"""Named joints of a :class:`~.structure.Structure` and their single-DOF what-i
 
 A named joint is every joint of that kind (the connector component of the map, :func:`~.from_map.joint_groups`)
 or of that name; a rigid one (``rbe2_EID``, an RBE2 between bodies) has no what-if. Its stiffness, transported
-to the group's mean point p (:math:`\delta_i = T_i\delta_p`, :math:`K_p = \sum_i T_i^TF_iK_iF_i^TT_i`), has a
-softest rotation: the axis t of the smallest eigenvalue k of the rotational Schur complement
-:math:`K_{rr} - K_{rt}K_{tt}^{-1}K_{tr}`. The single-DOF estimate treats every body as rigid and every other joint and actuator path as rigid: cutting the named joints splits the
-bodies into sides A and B, and with the rigid-body masses :math:`M_A, M_B` (twists about the origin) and the
-twist :math:`s = [u + p\times t;\ t]` of a unit rotation about the axis (:math:`u = -K_{tt}^{-1}K_{tr}t`, the
-translation at p that goes with it),
-
-.. math:: J = s^TM_Bs - s^TM_B(M_A + M_B)^{-1}M_Bs \quad(\text{A held: } J = s^TM_Bs),
-          \qquad f = \frac{1}{2\pi}\sqrt{k/J}.
-
-Where rigid joints (RBE2s leaving a rotation free) tie the sides together, the named joints split nothing; the
-estimate is then the one motion the linearized structure keeps at zero energy with the named joints' stiffness
-removed, beyond the motions that leave every named joint undeformed: φ, scaled to a unit relative rotation t at
-the joints, with :math:`k = \sum_i \delta_i^TK_i\delta_i` and J the kinetic energy φᵀMφ less its share in those
-other motions (bodies move rigidly in a zero-energy motion, so this is the same rigid-body estimate).
+to the group's mean point p (:math:`K_p = \sum_i T_i^TF_iK_iF_i^TT_i`), has a softest rotation: the axis t of the
+smallest eigenvalue k of the Schur complement :math:`K_{rr} - K_{rt}K_{tt}^{-1}K_{tr}`. The single-DOF estimate
+takes bodies, other joints and actuator paths as rigid: cutting the named joints splits the bodies into sides
+A, B; with their rigid-body masses :math:`M_A, M_B` and the twist :math:`s = [u + p\times t;\ t]`
+(:math:`u = -K_{tt}^{-1}K_{tr}t`),
+:math:`J = s^TM_Bs - s^TM_B(M_A + M_B)^{-1}M_Bs` (A held: :math:`s^TM_Bs`), :math:`f = \sqrt{k/J}/2\pi`.
+Where rigid joints (RBE2s leaving a rotation free) tie the sides, the estimate is the one zero-energy motion φ
+of the linearized structure without the named joints' stiffness that deforms them, at unit relative rotation t:
+:math:`k = \sum_i \delta_i^TK_i\delta_i`, J = φᵀMφ less its share in the motions that leave them undeformed.
 
 A what-if (:func:`with_joint_line`) adds :math:`(k' - k)/n\;tt^T` to the rotational block of each of the n
-joints (t in its frame), which moves the Schur complement's eigenvalue about t from k to k' and leaves the
-rest, and the damper :math:`c/n\;tt^T`.
+joints (t in its frame), which moves the stiffness about t from k to k' and leaves the rest, and the damper
+:math:`c/n\;tt^T`.
 """
 
 from __future__ import annotations
