@@ -145,15 +145,17 @@ def page(name: str, summary: dict, rows: list[dict], command: str, shifted: dict
 
 def _explained(row: dict, shifted: dict) -> str:
     """Whether a differing point comes within the agreement once the modal engine's hinge band is moved by no more
-    than the FFRF hinge modes' measured offset to the FE modes."""
+    than the FFRF hinge modes' measured offset to the FE modes, with the part of the difference that leaves."""
     f, offset = row["stiffness_hz"], row.get("fe_offset")
-    within = [s for s, (err, _) in sorted(shifted.items()) if err and offset is not None and s <= offset + 1e-12
-              and abs(row["ffrf_nm"] / err - 1.0) <= AGREEMENT]
+    within = [(s, err) for s, (err, _) in sorted(shifted.items()) if err and offset is not None
+              and s <= offset + 1e-12 and abs(row["ffrf_nm"] / err - 1.0) <= AGREEMENT]
     if within:
-        return (f"- {f:g} Hz: FFRF / modal = {row['ratio']:.3f}; with the FE hinge band raised by {within[0]:.1%} (the "
-                f"FFRF hinge modes lie up to {offset:.2%} from the nearest FE modes) the modal engine's error is within "
-                f"{AGREEMENT:.0%} of the FFRF one: the difference is the metric's sensitivity to the hinge-mode "
-                "frequencies, which the FFRF reduction reproduces to that offset.")
+        s, err = within[0]
+        return (f"- {f:g} Hz: FFRF / modal = {row['ratio']:.3f}. The FFRF hinge modes lie up to {offset:.2%} from the "
+                f"nearest FE modes; with the FE hinge band raised by {s:.1%} the modal engine's error falls from "
+                f"{row['modal_nm']:.4g} to {err:.4g} nm and FFRF / modal = {row['ffrf_nm'] / err:.3f}, within "
+                f"{AGREEMENT:.0%}: that much of the difference is the FFRF reduction's hinge-mode frequencies; the "
+                f"rest, {abs(row['ffrf_nm'] / err - 1.0):.1%}, is not explained here.")
     return (f"- {f:g} Hz: FFRF / modal = {row['ratio']:.3f}; moving the FE hinge band by up to the FFRF hinge modes' "
             f"offset ({_num(offset, '.2%')}) does not bring the two within {AGREEMENT:.0%}: not explained by the "
             "hinge-mode frequencies.")

@@ -108,7 +108,8 @@ def test_a_difference_is_explained_only_by_a_shift_within_the_measured_offset(mo
     """A differing point is put down to the hinge-mode frequencies only when a shift no larger than the FFRF
     hinge modes' measured offset brings the modal engine within 10 % (140 / 150 = 0.933 at +0.5 % ≤ 0.66 %)."""
     script = _validation_script(monkeypatch)
-    row = {"stiffness_hz": 30.0, "ffrf_nm": 140.0, "ratio": 0.875, "fe_offset": 0.0066}
-    assert "sensitivity to the hinge-mode" in script._explained(row, {0.005: (150.0, 9), 0.01: (140.0, 9)})
+    row = {"stiffness_hz": 30.0, "ffrf_nm": 140.0, "modal_nm": 160.0, "ratio": 0.875, "fe_offset": 0.0066}
+    text = script._explained(row, {0.005: (150.0, 9), 0.01: (140.0, 9)})
+    assert "falls from 160 to 150 nm and FFRF / modal = 0.933" in text and "the rest, 6.7%, is not explained" in text
     assert "not explained" in script._explained(row, {0.005: (160.0, 9), 0.01: (140.0, 9)})  # +1 % > 0.66 %
     assert "not explained" in script._explained({**row, "fe_offset": None}, {0.005: (150.0, 9)})
