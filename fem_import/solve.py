@@ -124,7 +124,7 @@ def grid_frames(bulk) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for k, nid in enumerate(ids):
         rot[k] = _cd_rotation(bulk, bulk.nodes[nid], xyz[k])
     below_spherical_equator(bulk)  # warns: MYSTRAN's results there are in another basis
-    mystran_cd_defects(bulk, ids, rot)  # warns: CONM2 inertia and RBE3 at CD frames MYSTRAN gets wrong
+    mystran_cd_defects(bulk, ids, rot)  # warns: RBE3s across CD frames that the deck writer cannot rewrite
     return ids, xyz, rot
 
 
