@@ -50,12 +50,13 @@ def _import(deck_text: str, comps_text: str, root, name: str):
 
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):
-    """``{hinge: (FEModel, Structure)}`` of the hinged bodies (basic frames) with the RBE2 and the CBUSH hinge."""
+    """``{hinge: (FEModel, Structure)}`` of the hinged bodies (basic frames) with the RBE2 and the CBUSH hinge, and
+    ``"rbe2-local"``: the RBE2 hinge in CP/CD frames (its base grids in the cylindrical frame about the line)."""
     root = tmp_path_factory.mktemp("rbe2_hinge")
     out = {}
-    for hinge in ("rbe2", "bush"):
-        deck, comps = write_sample(hinged_bodies("basic", hinge=hinge), root / f"{hinge}-sample")
-        out[hinge] = _import(deck.read_text(), comps.read_text(), root, hinge)
+    for key, frames, hinge in (("rbe2", "basic", "rbe2"), ("bush", "basic", "bush"), ("rbe2-local", "local", "rbe2")):
+        deck, comps = write_sample(hinged_bodies(frames, hinge=hinge), root / f"{key}-sample")
+        out[key] = _import(deck.read_text(), comps.read_text(), root, key)
     return out
 
 
@@ -72,7 +73,8 @@ def _modes_hz(structure) -> np.ndarray:
 
 def test_the_rbe2_hinge_has_a_single_dof_estimate(models):
     """The estimate's line and stiffness are the deck's; its frequency is the linearized hinge mode's within the
-    estimate's accuracy, as on the CBUSH deck (bodies rigid: 0.9 % high here, 1.5 % there)."""
+    estimate's accuracy, as on the CBUSH deck (bodies rigid: 0.9 % high here, 1.5 % there); the CP/CD-frame
+    writing of the RBE2 deck gives the basic one's estimate."""
     for hinge, limit in (("rbe2", 0.012), ("bush", 0.02)):
         _, st = models[hinge]
         line = joint_line(st, "hinge")
@@ -82,6 +84,10 @@ def test_the_rbe2_hinge_has_a_single_dof_estimate(models):
         f = _modes_hz(st)
         assert f[5] < 0.01 < 1.0 < f[6]       # six rigid-body modes, then the hinge
         assert 0.0 < line.frequency_hz / f[6] - 1.0 < limit
+    # the RBE2 hinge written in CP/CD frames (CM 12345 in the cylindrical frame about the line): the same estimate
+    basic, local = (joint_line(models[k][1], "hinge") for k in ("rbe2", "rbe2-local"))
+    assert local.inertia_kgm2 == pytest.approx(basic.inertia_kgm2, rel=1e-9)
+    assert local.stiffness_nm_per_rad == pytest.approx(basic.stiffness_nm_per_rad, rel=1e-9)
 
 
 def test_stiffness_hz_on_the_rbe2_hinge_meets_the_fe_rebuild(models, tmp_path):
