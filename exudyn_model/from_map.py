@@ -297,18 +297,17 @@ def held_components(fe, split) -> tuple[int, ...]:
     return tuple(held)
 
 
-def _sym_basis() -> np.ndarray:
-    """(21, 6, 6): a basis of the symmetric 6 × 6 matrices."""
+def _sym_basis(n: int = 6) -> np.ndarray:
+    """(n(n+1)/2, n, n): a basis of the symmetric n × n matrices."""
     out = []
-    for r in range(6):
-        for c in range(r, 6):
-            e = np.zeros((6, 6))
+    for r in range(n):
+        for c in range(r, n):
+            e = np.zeros((n, n))
             e[r, c] = e[c, r] = 1.0
             out.append(e)
     return np.array(out)
 
 
-_SYM = _sym_basis()
 
 
 def connector_joints(fe, split) -> list[tuple[int, int, np.ndarray]]:
@@ -341,10 +340,29 @@ def connector_joints(fe, split) -> list[tuple[int, int, np.ndarray]]:
         gamma = np.eye(6)
         gamma[:3, 3:] = -skew(xyz[gj] - xyz[gi])                         # δ_j = u_j − Γ u_i (basic)
         ei, ej = t_i[:, pi], t_j[:, pj]                                  # basic motion per present DOF
-        a = np.array([(-(gamma @ ei).T @ e @ ej).ravel() for e in _SYM]).T
-        coef = np.linalg.lstsq(a, kij.ravel(), rcond=1e-12)[0]
-        out.append((gi, gj, np.einsum("k,kij->ij", coef, _SYM)))
+        out.append((gi, gj, _joint_fit(kij, gamma @ ei, ej, np.hstack([gamma @ t_i[:, ~pi], t_j[:, ~pj]]))))
     return out
+
+
+def _joint_fit(kij, gi_basic, ej_basic, absent) -> np.ndarray:
+    r"""The symmetric K_J whose coupling :math:`-(\Gamma e_i)^T K_J e_j` is ``kij`` in the least-squares sense.
+
+    Directions a grid does not have in the set (``absent``: the basic motions at x_j of its missing DOFs) are
+    first kept out of K_J (:math:`K_J = QSQ^T`, Q spanning their complement): where the set's coupling is then
+    met to round-off, a direction AUTOSPC removed for want of stiffness carries none in the joint either,
+    whatever axes the fit is written in. Otherwise (an element with stiffness along a DOF the supports hold)
+    the fit over every symmetric K_J is taken.
+    """
+    q = sla.null_space(absent.T, rcond=1e-8) if absent.shape[1] else np.eye(6)  # a direction both grids lack: once
+    for basis in (q, np.eye(6)):
+        sym = np.einsum("ia,kab,jb->kij", basis, _sym_basis(basis.shape[1]), basis)
+        a = np.array([(-gi_basic.T @ e @ ej_basic).ravel() for e in sym]).T
+        coef = np.linalg.lstsq(a, kij.ravel(), rcond=1e-12)[0]
+        fit = np.einsum("k,kij->ij", coef, sym)
+        scale = max(np.abs(kij).max(initial=0.0), 1e-300)
+        if np.abs(a @ coef - kij.ravel()).max(initial=0.0) <= 1e-10 * scale:
+            return fit
+    return fit
 
 
 def _component_stiffness(fe, split, joints) -> list:

@@ -122,14 +122,14 @@ def test_reduced_structure_keeps_the_band_modes_and_the_statics(models, case):
     assert np.all(np.abs(f_red[:band] / f_fe[:band] - 1) <= err_cb + 2e-4)
     # statics: the actuator force pairs' static shapes are in the bases, K̄⁻¹ of the unreduced structure kept to
     # 1e-7 (measured up to 1.2e-8, the truss), and so the FE model's as far as the unreduced structure has it
-    # (measured 2e-11 … 4e-9 on the hinged decks and the spacecraft in basic frames; 4.1e-5 on the truss and
-    # 4.4e-2 on the spacecraft in CP/CD frames, both the unreduced structure's own)
+    # (measured 2e-11 … 4e-9 on the hinged decks and the spacecraft in either writing; 4.1e-5 on the truss in
+    # either writing, the unreduced structure's own)
     ref = _scipy_flexibility(fe, mats)
     flex_cb, flex_red = _flexibility(st), _flexibility(red)
     assert rel(flex_red, flex_cb) < 1e-7
     assert rel(flex_red, ref) < rel(flex_cb, ref) + 1e-7
-    if case.startswith("hinged") or case.endswith("-basic"):
-        assert rel(flex_red, ref) < 1e-8
+    if case != "truss-mirror":
+        assert rel(flex_cb, ref) < 1e-8 and rel(flex_red, ref) < 1e-8
 
 
 def test_band_modes_of_the_user_models_meet_the_fe_model(models):
