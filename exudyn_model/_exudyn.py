@@ -51,13 +51,15 @@ finally:
     sys.stdout = _stdout
 for _line in _banner.getvalue().splitlines():
     logger.debug("exudyn: %s", _line)
+#: The error Exudyn's solver raises (e.g. a singular system Jacobian), of whichever compiled module is loaded.
+SolverError = exudyn.SolverError
 
 __all__ = ["load", "fast_module_loaded", "exudyn", "FEMinterface", "ObjectFFRFreducedOrderInterface",
            "LoadTorqueVector", "MarkerBodyPosition", "MarkerBodyRigid", "MarkerNodeRigid", "MarkerSuperElementPosition",
            "MarkerSuperElementRigid", "NodeGenericODE2", "ObjectConnectorCartesianSpringDamper",
            "ObjectConnectorRigidBodySpringDamper", "ObjectGenericODE2", "ObjectGround", "ObjectJointGeneric",
            "VObjectConnectorCartesianSpringDamper", "VObjectConnectorRigidBodySpringDamper", "VObjectGenericODE2",
-           "VObjectJointGeneric", "RigidBodyInertia"]
+           "VObjectJointGeneric", "RigidBodyInertia", "SolverError"]
 
 
 def fast_module_loaded() -> bool:

@@ -21,7 +21,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from activemirror.errors import ConfigError
+from activemirror.errors import ConfigError, UnstableLoopError
 from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
 
@@ -74,12 +74,18 @@ def steps_for(control_dt_s: float, delay_fraction: float) -> float:
 
 
 def _run(structure, settings: SolverSettings, forces: np.ndarray, torque: np.ndarray, dt: float, tau: float):
+    """Actuator displacements per control sample; NaN where the one-iteration mode's solver stops (diverged)."""
     plant = ExudynPlant(structure, settings)
     out, held = [], np.zeros(forces.shape[1])
-    for f in forces:
-        plant.step_split(held, f, torque, tau, dt)
-        held = f
-        out.append(plant.measure().actuator_displacement)
+    try:
+        for f in forces:
+            plant.step_split(held, f, torque, tau, dt)
+            held = f
+            out.append(plant.measure().actuator_displacement)
+    except UnstableLoopError:
+        if settings.newton_tolerance is not None:
+            raise
+        return np.full((forces.shape[0], forces.shape[1]), np.nan)
     return np.array(out)
 
 

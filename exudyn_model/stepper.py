@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 
 from activemirror.errors import UnstableLoopError
+from activemirror.exudyn_model._exudyn import SolverError
 from activemirror.exudyn_model.residual_reuse import ResidualReuse
 from activemirror.exudyn_model.settings import SolverSettings, apply_settings
 
@@ -96,7 +97,12 @@ class Stepper:
                 solver.InitializeStep(mbs, s)
                 if reuse is not None:       # never in a step that computes a Jacobian
                     reuse.begin_step(not solver.conv.jacobianUpdateRequested)
-                if not solver.DiscontinuousIteration(mbs, s):
+                try:
+                    converged = solver.DiscontinuousIteration(mbs, s)
+                except SolverError as err:    # e.g. a singular Jacobian once the state has diverged
+                    raise UnstableLoopError(f"Exudyn's solver stopped at t = {self.time + self.h:.6g} s (h = "
+                                            f"{self.h} s): {err}; the response diverged or h is too large") from err
+                if not converged:
                     raise UnstableLoopError(f"Exudyn Newton iteration failed at t = {self.time + self.h:.6g} s "
                                             f"(h = {self.h} s): {solver.GetErrorString() or 'no convergence'}; the "
                                             "response diverged, h is too large, or the Newton tolerance "

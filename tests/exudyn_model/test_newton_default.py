@@ -68,10 +68,12 @@ def _craig_bampton(fe, folder):
 
 def test_the_step_check_falls_back_to_the_converged_iteration(basic_folder):
     fe = load_femodel(basic_folder / "femodel.h5")
-    st = _craig_bampton(fe, basic_folder)
-    choice = choose_step(st, DT, 0.5)
+    # the interface-reduced bodies a study builds: one iteration per step stays finite but, against a tolerance
+    # below its measured difference from the converged iteration (2.2e-4), is refused for the converged one
+    st = system_damping(reduced_structure(fe, basic_folder, zeta=ZETA), ZETA)
+    choice = choose_step(st, DT, 0.5, tolerance=1e-4)
     assert choice.settings.newton_tolerance == CONVERGED_NEWTON_TOLERANCE
-    assert choice.newton_difference == np.inf and all(np.isfinite(list(choice.errors.values())))
+    assert 1e-4 < choice.newton_difference < np.inf and all(np.isfinite(list(choice.errors.values())))
     # the run --plant exudyn route of a user's model takes the converged iteration without trying the fast one
     plant = exudyn_plant("exudyn", fe, basic_folder, control_dt_s=DT, delay_fraction=0.5)
     assert plant.settings.newton_tolerance == CONVERGED_NEWTON_TOLERANCE
