@@ -134,9 +134,9 @@ def test_reduced_structure_keeps_the_band_modes_and_the_statics(models, case):
 
 def test_band_modes_of_the_user_models_meet_the_fe_model(models):
     """The FE model's frequencies (scipy on the A-set) in the band, from the reduced structure: within 0.6 % on the
-    truss, the spacecraft in basic frames and the hinged bodies (measured 1.8e-3, 5.1e-3, 5.4e-3 and 4.6e-3: the
-    unreduced bodies' own error)."""
-    for case in ("truss-mirror", "free-spacecraft-basic", "hinged-bodies", "hinged-rbe2"):
+    truss, the spacecraft in either writing and the hinged bodies (measured 1.8e-3, 5.1e-3 in both writings,
+    5.4e-3 and 4.6e-3: the unreduced bodies' own error, their fixed-interface cut-off)."""
+    for case in ("truss-mirror", "free-spacecraft", "free-spacecraft-basic", "hinged-bodies", "hinged-rbe2"):
         fe, _, st, red = models[case]
         n_rigid = 0 if st.ground else 6
         f_fe = fe.modes.frequencies_hz[n_rigid:]
