@@ -123,7 +123,7 @@ def test_reduced_structure_keeps_the_band_modes_and_the_statics(models, case):
     # statics: the actuator force pairs' static shapes are in the bases, K̄⁻¹ of the unreduced structure kept to
     # 1e-7 (measured up to 1.2e-8, the truss), and so the FE model's as far as the unreduced structure has it
     # (measured 2e-11 … 4e-9 on the hinged decks and the spacecraft in either writing; 4.1e-5 on the truss in
-    # either writing, the unreduced structure's own)
+    # either writing, the unreduced structure's own: the FE model's curved shells, test_fe_invariance)
     ref = _scipy_flexibility(fe, mats)
     flex_cb, flex_red = _flexibility(st), _flexibility(red)
     assert rel(flex_red, flex_cb) < 1e-7
