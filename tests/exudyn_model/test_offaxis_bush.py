@@ -15,7 +15,12 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from activemirror.exudyn_model.from_map import structure_from_model
+from activemirror.exudyn_model.from_map import (
+    _component_stiffness,
+    connector_joints,
+    prepared_split,
+    structure_from_model,
+)
 from activemirror.exudyn_model.plant import ExudynPlant, linearized_system
 from activemirror.exudyn_model.settings import SolverSettings
 from activemirror.exudyn_model.structure import (
@@ -28,7 +33,7 @@ from activemirror.exudyn_model.structure import (
 )
 from activemirror.fem_import.importer import import_deck
 from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices
+from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices, rigid_body_modes
 from activemirror.fem_import.sample_decks import _K_AXIAL, _K_LATERAL, _materials, _plate, _Writer
 
 pytestmark = [pytest.mark.slow, pytest.mark.mystran]
@@ -110,7 +115,7 @@ def test_structure_statics_equal_the_a_set_and_a_spring_at_the_reaction_node_doe
     free = np.setdiff1d(np.arange(k.shape[0]), held_coordinates(st, blocks))
     f = _mpc_pair_loads(st, blocks)[free]
     # measured 1.6e-7 (the coincident-grid decks: 1e-9): the structure leaves the mirror's turn about the axis
-    # nearly free (3.8e-3 Hz, the A-set's first mode is 18.6 Hz, test_the_first_mode_meets_the_a_set below)
+    # nearly free (3.8e-3 Hz, the A-set's first mode is 18.6 Hz, test_the_first_mode_is_carried_by_the_fe_models_drilling_residual below)
     assert rel(f.T @ np.linalg.pinv(k[np.ix_(free, free)], rcond=1e-13) @ f, ref) < 1e-6
     # the spring taken from the reaction node's translation (rotation not carried): not the bush
     acts = st.actuators
@@ -156,15 +161,37 @@ def test_ffrf_statics_and_modes_equal_the_a_set(model):
     f, _ = plant.eigenfrequencies_hz(12, method="dense")
     f_fe = fe.modes.frequencies_hz[:12]
     # modes 2-12 (40 Hz - 1.2 kHz): measured within 1.1 %, some below the A-set's (the stiffness the first
-    # mode misses, test_the_first_mode_meets_the_a_set)
+    # mode misses, test_the_first_mode_is_carried_by_the_fe_models_drilling_residual)
     assert np.max(np.abs(f[1:] / f_fe[1:] - 1)) < 2e-2
 
 
-@pytest.mark.xfail(strict=True, reason="the FFRF structure leaves the mirror's turn about the actuator axis nearly "
-                   "free (3.8e-3 Hz, the A-set's first mode 18.6 Hz): with bushes apart across the axis that turn "
-                   "moves the shell grids' drilling rotations, which MYSTRAN's K6ROT holds to ground, while a "
-                   "body's stiffness acts in its own frame")
-def test_the_first_mode_meets_the_a_set(model):
-    fe, _, st = model
+def test_the_first_mode_is_carried_by_the_fe_models_drilling_residual(model):
+    """The A-set's first mode (18.6 Hz: the mirror turning about the axis, its grids' drilling rotations levering
+    the bushes' offsets) stands on MYSTRAN's K6ROT drilling stiffness, which is not rigid-body invariant: a
+    rigid turn of the mirror about z meets a residual force of 2.2e-9 of its largest stiffness term. With the
+    mirror's block made invariant (P K P, P = I - R R+) the FE model's first mode drops below 1 Hz (measured
+    0.64 Hz); the FFRF bodies are invariant by construction and put it below 1 Hz too (measured 3.8e-3 Hz)."""
+    fe, mats, st = model
+    prep, split, _ = prepared_split(fe, mats)
+    pfe = prep.fe
+    bodies_k = _component_stiffness(pfe, split, connector_joints(pfe, split))
+    c = split.names.index("mirror")
+    rows = split.rows[c]
+    r = rigid_body_modes(split.matrices.dofs[rows], pfe.grid_ids, pfe.grid_xyz, grid_rotation=pfe.grid_cd_rotation)
+    kc = bodies_k[c].toarray()
+    residual = np.abs(kc @ r).max(axis=0) / (np.abs(kc).max() * np.abs(r).max(axis=0))
+    assert residual[:5].max() < 1e-12 and 1e-10 < residual[5] < 1e-8           # only about z (the drilling axis)
+    k = split.matrices.stiffness.toarray()
+    m = split.matrices.mass.toarray()
+    m_definite = m + 1e-12 * np.abs(m).max() * np.eye(m.shape[0])               # massless drilling DOFs
+    k_invariant = k.copy()
+    p = np.eye(rows.size) - r @ np.linalg.pinv(r)
+    k_invariant[np.ix_(rows, rows)] += p @ kc @ p - kc
+
+    def first_hz(stiffness):
+        return float(np.sqrt(max(sla.eigh(stiffness, m_definite, eigvals_only=True)[0], 0.0)) / (2 * np.pi))
+
+    assert first_hz(k) == pytest.approx(fe.modes.frequencies_hz[0], rel=1e-3)   # the A-set's 18.6 Hz
+    assert first_hz(k_invariant) < 1.0
     f, _ = ExudynPlant(st, SolverSettings(step_s=1 / 8000, newton_tolerance=None)).eigenfrequencies_hz(2, method="dense")
-    assert abs(f[0] / fe.modes.frequencies_hz[0] - 1) < 1e-2
+    assert f[0] < 1.0
