@@ -57,15 +57,18 @@ def loops(coarse):
     stiffness = None if mirror.stiffness is None else np.asarray(mirror.stiffness, float)
     structure = reduced_structure(fe, folder)
 
+    def poles(plant):
+        return closed_loop_eigenvalues(plant, mirror.config, mirror.dt, stiffness_n_per_m=stiffness)
+
     def max_z(plant):
-        return float(np.abs(closed_loop_eigenvalues(plant, mirror.config, mirror.dt,
-                                                    stiffness_n_per_m=stiffness)).max())
+        return float(np.abs(poles(plant)).max())
 
     modal = actuator_modal_plant(modal_model(fe, cutoff_hz=1000.0, damping=ZETA, residualize=True), 1000.0)
     ffrf = ffrf_modal_plant(system_damping(structure, ZETA))
     bodies = ffrf_modal_plant(structure)
     return {"modal": max_z(modal), "ffrf": max_z(ffrf), "bodies": max_z(bodies), "ffrf_zeta": ffrf.damping_ratio,
-            "bodies_zeta": bodies.damping_ratio}
+            "bodies_zeta": bodies.damping_ratio, "ffrf_poles": poles(ffrf), "bodies_poles": poles(bodies),
+            "dt": mirror.dt}
 
 
 def test_table2_loop_is_stable_on_the_ffrf_linear_plant_with_the_modal_engines_largest_pole(loops):
@@ -76,9 +79,23 @@ def test_table2_loop_is_stable_on_the_ffrf_linear_plant_with_the_modal_engines_l
     np.testing.assert_allclose(loops["ffrf_zeta"], ZETA, rtol=1e-6)   # the diagonal is the system damping
 
 
-def test_the_bodies_damping_alone_leaves_the_loop_unstable(loops):
+def _band_damping(z, dt, lo_hz, hi_hz):
+    """Damping ratios of the discrete poles z whose frequency lies in [lo_hz, hi_hz] (s = ln z / dt)."""
+    s = np.log(z.astype(complex)) / dt
+    f = np.abs(s.imag) / (2 * np.pi)
+    band = (f >= lo_hz) & (f <= hi_hz)
+    return -s.real[band] / np.abs(s[band])
+
+
+def test_the_bodies_damping_alone_leaves_the_loop_undamped_near_323_hz(loops):
     # the same loop with the bodies damped on their own modes only (diagonal of its damping): modes far below ζ
-    # and a cluster near 323 Hz outside the unit circle (measured max |z| = 1.0000875; the standard model's
-    # 344 Hz cluster, 1.00097, is the same effect)
+    # and a cluster near 323 Hz on the unit circle (measured max |z| 0.99999895 with the bases from the dense
+    # pencil, 1.0000875 with Lanczos' ones; closed-loop damping in 300-350 Hz from 1.7e-4 (0.034 ζ), against
+    # 3.8e-3 (0.76 ζ) with the system damping; the standard model's 344 Hz cluster, 1.00097, is the same effect)
     assert loops["bodies_zeta"].min() < 0.1 * ZETA
-    assert loops["bodies"] > 1.0
+    bodies = _band_damping(loops["bodies_poles"], loops["dt"], 300.0, 350.0)
+    system = _band_damping(loops["ffrf_poles"], loops["dt"], 300.0, 350.0)
+    assert bodies.size and system.size
+    assert bodies.min() < 0.1 * ZETA                   # nearly undamped, or unstable
+    assert system.min() > 0.5 * ZETA                   # the system damping's closed loop there
+    assert loops["bodies"] > 1.0 - 1e-5
