@@ -2,7 +2,9 @@
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
+from activemirror.exudyn_model.plant import linearized_system
 from activemirror.fem_import.reduction import assemble_components, component_models, split_components
 from activemirror.fem_import.reduction.examples import toy_satellite
 
@@ -41,3 +43,33 @@ def mirror_mass(toy_parts) -> float:
 @pytest.fixture(scope="session")
 def rng():
     return np.random.default_rng(5)
+
+
+@pytest.fixture(scope="session")
+def kernel_statics():
+    """A function of an ExudynPlant with one path group giving (C, B, K) in the null space N of its constraints:
+    C = ∂s/∂q N by forward differences of the exact actuator measurement, B = Nᵀ × the compiled path kernel's
+    loads of a unit force per actuator, K = Nᵀ K_sym N from Exudyn's stiffness Jacobian at rest; the FFRF
+    statics are C K⁺ B."""
+
+    def statics(plant):
+        sy = plant.system
+        _, k, g = linearized_system(plant.exu, plant.mbs, plant.stepper.simulation_settings)
+        q0 = sy.q_total()
+        s0 = sy.actuator_displacement(q0)
+        c = np.zeros((s0.size, q0.size))
+        for j in range(q0.size):
+            dq = q0.copy()
+            dq[j] += 1e-7
+            c[:, j] = (sy.actuator_displacement(dq) - s0) / 1e-7
+        b = np.zeros((q0.size, s0.size))
+        (group,) = sy.paths.groups
+        local = q0[group.ltg] - group.q_ref
+        for i in range(s0.size):
+            sy.paths.set_force(np.eye(s0.size)[i])
+            b[group.ltg, i] = group.user_force(local, np.zeros(local.size))
+        sy.paths.set_force(np.zeros(s0.size))
+        n = sla.null_space(g) if g.shape[0] else np.eye(k.shape[0])
+        return c @ n, n.T @ b, n.T @ (0.5 * (k + k.T)) @ n
+
+    return statics

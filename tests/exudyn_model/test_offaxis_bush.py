@@ -21,7 +21,7 @@ from activemirror.exudyn_model.from_map import (
     prepared_split,
     structure_from_model,
 )
-from activemirror.exudyn_model.plant import ExudynPlant, linearized_system
+from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
 from activemirror.exudyn_model.structure import (
     _node_rows,
@@ -133,30 +133,15 @@ def test_structure_statics_equal_the_a_set_and_a_spring_at_the_reaction_node_doe
     assert rel(alt, ref) > 0.3                        # measured 0.58
 
 
-def test_ffrf_statics_and_modes_equal_the_a_set(model):
+def test_ffrf_statics_and_modes_equal_the_a_set(model, kernel_statics):
     # C K⁺ B from Exudyn's Jacobian at rest, the compiled kernel's loads B and differences of the measurement
     fe, mats, st = model
     ref = _scipy_flexibility(fe, mats)
     plant = ExudynPlant(st, SolverSettings(step_s=1 / 8000, newton_tolerance=None))
-    sy = plant.system
-    _, k, g = linearized_system(plant.exu, plant.mbs, plant.stepper.simulation_settings)
-    q0 = sy.q_total()
-    s0 = sy.actuator_displacement(q0)
-    c = np.zeros((s0.size, q0.size))
-    for j in range(q0.size):
-        dq = q0.copy()
-        dq[j] += 1e-7
-        c[:, j] = (sy.actuator_displacement(dq) - s0) / 1e-7
-    b = np.zeros((q0.size, s0.size))
-    (group,) = sy.paths.groups
+    (group,) = plant.system.paths.groups
     assert group.across.all()
-    local = q0[group.ltg] - group.q_ref
-    for i in range(s0.size):
-        sy.paths.set_force(np.eye(s0.size)[i])
-        b[group.ltg, i] = group.user_force(local, np.zeros(local.size))
-    sy.paths.set_force(np.zeros(s0.size))
-    n = sla.null_space(g) if g.shape[0] else np.eye(k.shape[0])
-    flex = c @ n @ np.linalg.pinv(n.T @ (0.5 * (k + k.T)) @ n, rcond=1e-12) @ n.T @ b
+    c, b, k_moving = kernel_statics(plant)
+    flex = c @ np.linalg.pinv(k_moving, rcond=1e-12) @ b
     assert rel(flex, ref) < 1e-6                      # measured 1.6e-7, as the structure's own (above)
     f, _ = plant.eigenfrequencies_hz(12, method="dense")
     f_fe = fe.modes.frequencies_hz[:12]

@@ -15,12 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import scipy.linalg as sla
 import yaml
 
 from activemirror.exudyn_model.bodies import skew
 from activemirror.exudyn_model.from_map import structure_from_model
-from activemirror.exudyn_model.plant import ExudynPlant, linearized_system
+from activemirror.exudyn_model.plant import ExudynPlant
 from activemirror.exudyn_model.settings import SolverSettings
 from activemirror.exudyn_model.structure import _node_rows, held_coordinates, linearized_matrices
 from activemirror.fem_import.importer import import_deck
@@ -120,31 +119,15 @@ def test_structure_statics_with_the_mpc_force_pairs_equal_the_a_set(structures, 
 
 
 @pytest.mark.parametrize("name", list(VARIANTS))
-def test_ffrf_statics_equal_the_a_set_flexibility(structures, name):
+def test_ffrf_statics_equal_the_a_set_flexibility(structures, name, kernel_statics):
     # Exudyn's stiffness Jacobian at rest (held frames projected out), the loads B of a unit force per
     # actuator from the compiled path kernel and C = ∂s/∂q by differences of the exact measurement: C K⁺ B
     fe, mats, st = structures[name]
     ref = _scipy_flexibility(fe, mats)
     plant = ExudynPlant(st, SolverSettings(step_s=1 / 8000, newton_tolerance=None))
-    sy = plant.system
-    _, k, g = linearized_system(plant.exu, plant.mbs, plant.stepper.simulation_settings)
-    q0 = sy.q_total()
-    s0 = sy.actuator_displacement(q0)
-    c = np.zeros((s0.size, q0.size))
-    for j in range(q0.size):
-        dq = q0.copy()
-        dq[j] += 1e-7
-        c[:, j] = (sy.actuator_displacement(dq) - s0) / 1e-7
-    b = np.zeros((q0.size, s0.size))
-    (group,) = sy.paths.groups
-    local = q0[group.ltg] - group.q_ref
-    for i in range(s0.size):
-        sy.paths.set_force(np.eye(s0.size)[i])
-        b[group.ltg, i] = group.user_force(local, np.zeros(local.size))
-    sy.paths.set_force(np.zeros(s0.size))
-    n = sla.null_space(g) if g.shape[0] else np.eye(k.shape[0])
-    flex = c @ n @ np.linalg.pinv(n.T @ (0.5 * (k + k.T)) @ n, rcond=1e-12) @ n.T @ b
-    assert rel(c @ n, b.T @ n) < 1e-9                 # collocated, as the MPC: C = Bᵀ on the held plate
+    c, b, k_moving = kernel_statics(plant)
+    flex = c @ np.linalg.pinv(k_moving, rcond=1e-12) @ b
+    assert rel(c, b.T) < 1e-9                         # collocated, as the MPC: C = Bᵀ on the held plate
     # s is linear in the modal coordinates of a held body, so forward differences are exact to round-off:
     # measured 2e-14 (pinned), 6e-15 (interior), the coincident-grid decks' 1e-9 bound of test_user_models
     assert rel(flex, ref) < 1e-9
