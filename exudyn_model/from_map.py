@@ -354,7 +354,7 @@ def _joint_fit(kij, gi_basic, ej_basic, absent) -> np.ndarray:
     the fit over every symmetric K_J is taken.
     """
     q = sla.null_space(absent.T, rcond=1e-8) if absent.shape[1] else np.eye(6)  # a direction both grids lack: once
-    for basis in (q, np.eye(6)):
+    for basis in (q, np.eye(6)) if absent.shape[1] else (q,):
         sym = np.einsum("ia,kab,jb->kij", basis, _sym_basis(basis.shape[1]), basis)
         a = np.array([(-gi_basic.T @ e @ ej_basic).ravel() for e in sym]).T
         coef = np.linalg.lstsq(a, kij.ravel(), rcond=1e-12)[0]
