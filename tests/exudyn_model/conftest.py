@@ -1,4 +1,5 @@
-"""Shared synthetic models of the Exudyn tests: the reductions' toy satellite split into Craig–Bampton bodies."""
+"""Shared steps of the Exudyn tests: the reductions' toy satellite split into Craig–Bampton bodies, and the FFRF
+statics tests' two sides: K̄⁻¹ from scipy on an imported model's A-set, the Exudyn plant's C, B and K at rest."""
 
 import numpy as np
 import pytest
@@ -7,6 +8,8 @@ import scipy.linalg as sla
 from activemirror.exudyn_model.plant import linearized_system
 from activemirror.fem_import.reduction import assemble_components, component_models, split_components
 from activemirror.fem_import.reduction.examples import toy_satellite
+from activemirror.fem_import.reduction.linalg import constrained_static
+from activemirror.fem_import.reduction.matrices import actuator_output_map, rigid_body_modes
 
 #: Fixed-interface modes kept per component (small bodies, fast tests).
 N_FIXED = 6
@@ -73,3 +76,46 @@ def kernel_statics():
         return c @ n, n.T @ b, n.T @ (0.5 * (k + k.T)) @ n
 
     return statics
+
+
+@pytest.fixture(scope="session")
+def scipy_flexibility():
+    """The reference K̄⁻¹ of the FFRF statics tests on an imported model: a function of its FEModel and A-set
+    matrices (``load_femodel``, ``load_matrices`` of the folder) giving the actuator flexibility from scipy.
+
+    It computes K̄⁻¹ = U K⁺ Uᵀ [m/N] on the A-set MYSTRAN wrote (null DOFs dropped), with U the actuators' output
+    map S = nᵀ(u_mirror − u_reaction) of the FE model (study eq. (34)–(39), RBE2 links and held grids of the
+    set): a plain dense solve when the import step found no rigid-body mode (a clamped model), else the static
+    response in mean axes (Rᵀ M x = 0, R the six rigid-body fields on the set's grids; relative displacements
+    do not depend on that choice, study end of §4). It reads only the FE model's K, M and grid geometry and
+    never the FFRF bodies, joints, paths, their linearization or Exudyn, so it checks the structure built from
+    the model and the plant built on it from outside.
+    """
+
+    def flexibility(fe, mats):
+        """K̄⁻¹ of ``fe`` on its A-set ``mats``.
+
+        Parameters
+        ----------
+        fe : activemirror.fem_import.model.FEModel
+            The imported model: actuators, grid geometry and CD frames, ``metadata["n_rigid_modes"]``.
+        mats : activemirror.fem_import.reduction.matrices.FEMatrices
+            Its A-set K [N/m] and M [kg] (``matrices.npz`` of the folder).
+
+        Returns
+        -------
+        (n_a, n_a) numpy.ndarray
+            The actuator flexibility [m/N].
+        """
+        m = mats.without_null_dofs()
+        u = actuator_output_map(m.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
+                                rigid_links=m.rigid_links, grid_rotation=fe.grid_cd_rotation,
+                                held_grids=m.held_grids).toarray()
+        k = m.stiffness.toarray()
+        if int(fe.metadata.get("n_rigid_modes", "0")) == 0:
+            return u @ np.linalg.solve(k, u.T)
+        r = rigid_body_modes(m.dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=fe.grid_cd_rotation,
+                             actuators=fe.actuators)
+        return u @ constrained_static(k, m.mass.toarray(), r, u.T)
+
+    return flexibility

@@ -29,8 +29,7 @@ from activemirror.exudyn_model.structure import linearized_matrices, rigid_joint
 from activemirror.fem_import.importer import import_deck
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.craig_bampton import dense_modes
-from activemirror.fem_import.reduction.linalg import constrained_static
-from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices, rigid_body_modes
+from activemirror.fem_import.reduction.matrices import load_matrices
 from activemirror.fem_import.sample_decks import hinged_bodies, sample_deck, write_sample
 
 pytestmark = [pytest.mark.slow, pytest.mark.mystran]
@@ -79,19 +78,6 @@ def _flexibility(st):
     return f.T @ np.linalg.pinv(b.T @ k @ b, rcond=1e-13) @ f
 
 
-def _scipy_flexibility(fe, mats):
-    """K̄⁻¹ = U K⁺ Uᵀ on the A-set: mean axes (RᵀMx = 0) when free, a plain solve when clamped."""
-    m = mats.without_null_dofs()
-    u = actuator_output_map(m.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                            rigid_links=m.rigid_links, grid_rotation=fe.grid_cd_rotation,
-                            held_grids=m.held_grids).toarray()
-    k = m.stiffness.toarray()
-    if int(fe.metadata.get("n_rigid_modes", "0")) == 0:
-        return u @ np.linalg.solve(k, u.T)
-    r = rigid_body_modes(m.dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=fe.grid_cd_rotation, actuators=fe.actuators)
-    return u @ constrained_static(k, m.mass.toarray(), r, u.T)
-
-
 def _size(st):
     return sum(6 + b.n_modes for b in st.bodies)
 
@@ -101,7 +87,7 @@ def rel(a, b):
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_reduced_structure_keeps_the_band_modes_and_the_statics(models, case):
+def test_reduced_structure_keeps_the_band_modes_and_the_statics(models, case, scipy_flexibility):
     fe, mats, st, red = models[case]
     assert bool(st.ground) == (case == "truss-mirror")                    # the truss's two held bodies
     assert any(j.rigid for j in st.joints) == (case == "hinged-rbe2")    # the two RBE2 hinges
@@ -124,7 +110,7 @@ def test_reduced_structure_keeps_the_band_modes_and_the_statics(models, case):
     # 1e-7 (measured up to 1.2e-8, the truss), and so the FE model's as far as the unreduced structure has it
     # (measured 2e-11 … 4e-9 on the hinged decks and the spacecraft in either writing; 4.1e-5 on the truss in
     # either writing, the unreduced structure's own: the FE model's curved shells, test_fe_invariance)
-    ref = _scipy_flexibility(fe, mats)
+    ref = scipy_flexibility(fe, mats)
     flex_cb, flex_red = _flexibility(st), _flexibility(red)
     assert rel(flex_red, flex_cb) < 1e-7
     assert rel(flex_red, ref) < rel(flex_cb, ref) + 1e-7

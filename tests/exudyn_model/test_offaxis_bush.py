@@ -33,7 +33,7 @@ from activemirror.exudyn_model.structure import (
 )
 from activemirror.fem_import.importer import import_deck
 from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices, rigid_body_modes
+from activemirror.fem_import.reduction.matrices import load_matrices, rigid_body_modes
 from activemirror.fem_import.sample_decks import _K_AXIAL, _K_LATERAL, _materials, _plate, _Writer
 
 pytestmark = [pytest.mark.slow, pytest.mark.mystran]
@@ -77,13 +77,6 @@ def model(tmp_path_factory):
     return fe, mats, structure_from_model(fe, mats, cutoff_hz=2000.0)
 
 
-def _scipy_flexibility(fe, mats):
-    m = mats.without_null_dofs()
-    u = actuator_output_map(m.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                            grid_rotation=fe.grid_cd_rotation).toarray()
-    return u @ np.linalg.solve(m.stiffness.toarray(), u.T)
-
-
 def rel(a, b):
     return float(np.abs(a - b).max() / np.abs(b).max())
 
@@ -108,9 +101,9 @@ def test_the_bushes_are_paths_apart_across_the_axis(model):
     np.testing.assert_allclose(r, np.tile([0.0, -0.05, 0.03], (len(PAIRS), 1)), atol=1e-12)
 
 
-def test_structure_statics_equal_the_a_set_and_a_spring_at_the_reaction_node_does_not(model):
+def test_structure_statics_equal_the_a_set_and_a_spring_at_the_reaction_node_does_not(model, scipy_flexibility):
     fe, mats, st = model
-    ref = _scipy_flexibility(fe, mats)
+    ref = scipy_flexibility(fe, mats)
     _, k, blocks = linearized_matrices(st)
     free = np.setdiff1d(np.arange(k.shape[0]), held_coordinates(st, blocks))
     f = _mpc_pair_loads(st, blocks)[free]
@@ -133,10 +126,10 @@ def test_structure_statics_equal_the_a_set_and_a_spring_at_the_reaction_node_doe
     assert rel(alt, ref) > 0.3                        # measured 0.58
 
 
-def test_ffrf_statics_and_modes_equal_the_a_set(model, kernel_statics):
+def test_ffrf_statics_and_modes_equal_the_a_set(model, kernel_statics, scipy_flexibility):
     # C K⁺ B from Exudyn's Jacobian at rest, the compiled kernel's loads B and differences of the measurement
     fe, mats, st = model
-    ref = _scipy_flexibility(fe, mats)
+    ref = scipy_flexibility(fe, mats)
     plant = ExudynPlant(st, SolverSettings(step_s=1 / 8000, newton_tolerance=None))
     (group,) = plant.system.paths.groups
     assert group.across.all()

@@ -24,7 +24,7 @@ from activemirror.exudyn_model.settings import SolverSettings
 from activemirror.exudyn_model.structure import _node_rows, held_coordinates, linearized_matrices
 from activemirror.fem_import.importer import import_deck
 from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices
+from activemirror.fem_import.reduction.matrices import load_matrices
 
 pytestmark = [pytest.mark.slow, pytest.mark.mystran]
 
@@ -53,14 +53,6 @@ def folders(tmp_path_factory):
 
 def _model(folder):
     return load_femodel(folder / "femodel.h5"), load_matrices(folder / "matrices.npz")
-
-
-def _scipy_flexibility(fe, mats):
-    """U K⁻¹ Uᵀ on the A-set (clamped: a plain solve), U the MPC rows of the SPOINTs."""
-    m = mats.without_null_dofs()
-    u = actuator_output_map(m.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                            grid_rotation=fe.grid_cd_rotation).toarray()
-    return u @ np.linalg.solve(m.stiffness.toarray(), u.T)
 
 
 def _pair_loads(st, blocks, *, on_node: bool) -> np.ndarray:
@@ -104,9 +96,9 @@ def test_reactions_apart_across_the_axis_on_a_held_plate(structures, name):
 
 
 @pytest.mark.parametrize("name", list(VARIANTS))
-def test_structure_statics_with_the_mpc_force_pairs_equal_the_a_set(structures, name):
+def test_structure_statics_with_the_mpc_force_pairs_equal_the_a_set(structures, name, scipy_flexibility):
     fe, mats, st = structures[name]
-    ref = _scipy_flexibility(fe, mats)
+    ref = scipy_flexibility(fe, mats)
     _, k, blocks = linearized_matrices(st)
     free = np.setdiff1d(np.arange(k.shape[0]), held_coordinates(st, blocks))
     kp = np.linalg.pinv(k[np.ix_(free, free)], rcond=1e-13)
@@ -119,11 +111,11 @@ def test_structure_statics_with_the_mpc_force_pairs_equal_the_a_set(structures, 
 
 
 @pytest.mark.parametrize("name", list(VARIANTS))
-def test_ffrf_statics_equal_the_a_set_flexibility(structures, name, kernel_statics):
+def test_ffrf_statics_equal_the_a_set_flexibility(structures, name, kernel_statics, scipy_flexibility):
     # Exudyn's stiffness Jacobian at rest (held frames projected out), the loads B of a unit force per
     # actuator from the compiled path kernel and C = ∂s/∂q by differences of the exact measurement: C K⁺ B
     fe, mats, st = structures[name]
-    ref = _scipy_flexibility(fe, mats)
+    ref = scipy_flexibility(fe, mats)
     plant = ExudynPlant(st, SolverSettings(step_s=1 / 8000, newton_tolerance=None))
     c, b, k_moving = kernel_statics(plant)
     flex = c @ np.linalg.pinv(k_moving, rcond=1e-12) @ b

@@ -35,8 +35,7 @@ from activemirror.exudyn_model.settings import SolverSettings
 from activemirror.exudyn_model.structure import held_coordinates, linearized_matrices, rigid_joint_rows
 from activemirror.fem_import.importer import import_deck
 from activemirror.fem_import.model import load_femodel
-from activemirror.fem_import.reduction.linalg import constrained_static
-from activemirror.fem_import.reduction.matrices import actuator_output_map, load_matrices, rigid_body_modes
+from activemirror.fem_import.reduction.matrices import load_matrices
 from activemirror.fem_import.sample_decks import hinged_bodies, sample_deck, write_sample
 from activemirror.studies.setup.config import study_from_dict
 from activemirror.studies.setup.hinges import JointChange
@@ -68,18 +67,6 @@ def _model(folder):
     return load_femodel(folder / "femodel.h5"), load_matrices(folder / "matrices.npz")
 
 
-def _scipy_flexibility(fe, mats):
-    """K̄⁻¹ = U K⁺ Uᵀ on the A-set: mean axes (RᵀMx = 0) when free, a plain solve when clamped."""
-    m = mats.without_null_dofs()
-    u = actuator_output_map(m.dofs, fe.actuators, grid_ids=fe.grid_ids, grid_xyz=fe.grid_xyz,
-                            grid_rotation=fe.grid_cd_rotation).toarray()
-    k = m.stiffness.toarray()
-    if int(fe.metadata.get("n_rigid_modes", "0")) == 0:
-        return u @ np.linalg.solve(k, u.T)
-    r = rigid_body_modes(m.dofs, fe.grid_ids, fe.grid_xyz, grid_rotation=fe.grid_cd_rotation, actuators=fe.actuators)
-    return u @ constrained_static(k, m.mass.toarray(), r, u.T)
-
-
 def _structure_flexibility(st):
     """Actuator flexibility of the structure's own linearization (held frames eliminated)."""
     m, k, blocks = linearized_matrices(st)
@@ -109,10 +96,10 @@ def rel(a, b):
 
 
 @pytest.mark.parametrize("case", CASES, ids=["-".join(c) for c in CASES])
-def test_ffrf_statics_equal_the_a_set_flexibility(folders, case):
+def test_ffrf_statics_equal_the_a_set_flexibility(folders, case, scipy_flexibility):
     fe, mats = _model(folders[case])
     st = structure_from_model(fe, mats, cutoff_hz=CUTOFF_HZ)
-    ref = _scipy_flexibility(fe, mats)
+    ref = scipy_flexibility(fe, mats)
     # the clamped deck's back-plates are held; the free deck floats
     assert st.ground == (() if case[0] == "hinged-bodies" else (3, 4, 5))
     assert rel(_structure_flexibility(st), ref) < 1e-9             # bodies + joints + paths = the A-set's K
@@ -239,13 +226,13 @@ def _constrained_flexibility(st):
 
 
 @pytest.mark.parametrize("frames", RBE2_FRAMES)
-def test_rbe2_joints_give_the_a_set_statics(rbe2_models, frames):
+def test_rbe2_joints_give_the_a_set_statics(rbe2_models, frames, scipy_flexibility):
     fe, mats, st = rbe2_models[frames]
     rigid = [j for j in st.joints if j.rigid]
     assert [j.name for j in rigid] == ["rbe2_861", "rbe2_862"]
     # the independent grid's drilling rotation (no stiffness on either side: dropped from the set) is not held
     assert all(sum(j.constrained) == 5 for j in rigid)
-    ref = _scipy_flexibility(fe, mats)
+    ref = scipy_flexibility(fe, mats)
     assert rel(fe.actuator_flexibility(), ref) < 1e-6              # MYSTRAN SOL 101 (float32 OP2) agrees
     assert rel(_constrained_flexibility(st), ref) < 1e-9       # bodies + joints + constraints = the A-set's K
     plant = ExudynPlant(st, SolverSettings(step_s=1 / 8000, newton_tolerance=None))
