@@ -6,20 +6,23 @@ baseline model's FFRF system with the hinge connectors changed, and on the modal
 with the same hinge stiffness (``model build --petal-hinge-hz F``). The page gives the end-of-step error of both,
 their ratio and the verdict (within 10 %), the linearized FFRF hinge modes against the nearest rebuilt FE modes,
 and the metric's sensitivity to those frequencies: the modal engine rerun with the FE modes of the hinge band
-(the FFRF hinge modes ±3 %) moved up by ``--shift`` (relative, shapes kept).
+(the FFRF hinge modes ±3 %) moved up by ``--shift`` (relative, shapes kept). For each differing point, the
+cause: the FFRF run at half its step and without the attitude loop, and the modal engine with the FFRF plant's
+linearized modes in place of the FE model's, band by band (``with_plant_modes``) and all together.
 
 The FE models rebuilt per target are built or reused under ``--rebuilt-dir`` as ``model-<preset>-<F>hz`` (any
-``femodel.h5`` there is taken as it is; the baseline target's folder may be the baseline model itself, the
-same deck). The what-if's points are kept under ``--work`` (re-running resumes).
+``femodel.h5`` there is taken as it is). The what-if's points and the cause runs are kept under ``--work``.
 
 Usage: python benchmarks/validate_hinge_sweep.py [--preset coarse|standard] [--model-dir DIR]
-       [--rebuilt-dir DIR] [--stiffness-hz 6 12 20 30] [--steps 2] [--step-s 0.5] [--work DIR]
+       [--rebuilt-dir DIR] [--stiffness-hz 6 12 20 30] [--steps 2] [--step-s 0.5] [--work DIR] [--pair-hz 25]
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
+import inspect
 import json
 import logging
 from pathlib import Path
@@ -28,9 +31,20 @@ import numpy as np
 from reference_models import reference_folder
 
 from activemirror.atomic import atomic_write_text
+from activemirror.exudyn_model.damping import SYSTEM_DAMPING_CUTOFF_HZ, system_damping
+from activemirror.exudyn_model.plant import ExudynPlant
+from activemirror.exudyn_model.step_choice import choose_step
 from activemirror.fem_import.model import load_femodel
+from activemirror.fem_import.reduction.modal import modal_model
+from activemirror.studies.engine.modal_engine import ModalEngine
+from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.runner import run_closed_loop
+from activemirror.studies.engine.tuning import actuator_modal_plant
 from activemirror.studies.setup.config import ModelConfig, model_folder, replace_path
-from activemirror.studies.setup.study import run_study_metrics
+from activemirror.studies.setup.hinges import HingeChange, HingePoint
+from activemirror.studies.setup.plants import is_reference_folder, plant_data_key, reduced_structure
+from activemirror.studies.setup.study import make_controllers, make_history, run_study_metrics
+from activemirror.studies.whatif.compare_plants import ffrf_modal_plant
 from activemirror.studies.whatif.hinge_sweep import base_study, run_whatif, whatif_points
 
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "validation" / "hinge-sweep.md"
@@ -38,6 +52,9 @@ PAGE = Path(__file__).resolve().parents[1] / "docs" / "validation" / "hinge-swee
 AGREEMENT = 0.10
 #: Hinge band: the FE modes within this relative margin of the FFRF hinge modes.
 BAND = 0.03
+#: The cause section's split [Hz]: below it the FFRF plant's and the FE model's modes pair one to one at the
+#: standard model's 30 Hz point (the same count, in order; the page gives the offsets).
+PAIR_HZ = 25.0
 
 
 def nearest_fe_offset(ffrf_hz, fe_hz) -> float:
@@ -83,6 +100,130 @@ def sensitivity(config, rebuilt_dir: Path, work: Path, f_hz: float, hinge_hz, sh
     return out
 
 
+def with_plant_modes(model, plant, band_hz, *, own_residual: bool = False):
+    """``model`` (a modal model, :func:`~activemirror.fem_import.reduction.modal.modal_model`) with its elastic
+    modes of lo ≤ f < hi, ``band_hz`` = (lo, hi) [Hz], replaced by those of ``plant`` (a collocated
+    :class:`~activemirror.control.analysis.ModalPlant`: actuator rows X, its damping ratios). The new modes drive
+    and move the actuators only (zero attitude and line-of-sight rows: run it with the attitude loop off); the
+    residual flexibility D of ``model`` is kept, or (``own_residual``) its actuator block is ``plant``'s.
+    Returns (model, modes dropped, modes added)."""
+    f, fp = model.omega / (2 * np.pi), plant.omega_rad_s / (2 * np.pi)
+    drop = ~model.rigid & (f >= band_hz[0]) & (f < band_hz[1])
+    add = (fp >= band_hz[0]) & (fp < band_hz[1])
+    rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
+    n = int(add.sum())
+    c_new = np.zeros((model.C_q.shape[0], n))
+    c_new[rows] = plant.mode_shapes[:, add]
+    b_new = np.zeros((n, model.B.shape[1]))
+    b_new[:, cols] = plant.mode_shapes[:, add].T
+    d = np.array(model.D, float)
+    if own_residual:
+        d[rows, cols] = plant.residual_flexibility_m_per_n
+    keep = ~drop
+    out = model.with_(omega=np.r_[model.omega[keep], plant.omega_rad_s[add]],
+                      zeta=np.r_[model.zeta[keep], plant.damping_ratio[add]],
+                      B=np.vstack([model.B[keep], b_new]), C_q=np.hstack([model.C_q[:, keep], c_new]), D=d,
+                      mode_numbers=np.r_[model.mode_numbers[keep], np.zeros(n, np.int64)],
+                      rigid=np.r_[model.rigid[keep], np.zeros(n, bool)])
+    return out, int(drop.sum()), n
+
+
+def band_statistics(plant, reference, band_hz) -> dict:
+    """Modes of ``plant`` and ``reference`` (ModalPlants) in lo ≤ f < hi [Hz]: their counts, damping ratios
+    (min, max), the largest |f / f_ref − 1| of the frequencies paired in order and its signed range (None when
+    the counts differ) and the ratio of the band's static actuator flexibility, trace(X ω⁻² Xᵀ)."""
+    out = {}
+    for key, p in (("plant", plant), ("reference", reference)):
+        f = p.omega_rad_s / (2 * np.pi)
+        sel = (f >= band_hz[0]) & (f < band_hz[1])
+        x, w = p.mode_shapes[:, sel], p.omega_rad_s[sel]
+        out[key] = {"n": int(sel.sum()), "f": np.sort(f[sel]), "zeta": (float(p.damping_ratio[sel].min()),
+                                                                        float(p.damping_ratio[sel].max())),
+                    "flex": float(np.sum(x**2 / w**2))}
+    a, b = out["plant"], out["reference"]
+    rel = a["f"] / b["f"] - 1.0 if a["n"] == b["n"] and a["n"] else None
+    return {"n": a["n"], "n_ref": b["n"], "zeta": a["zeta"], "zeta_ref": b["zeta"],
+            "offset": None if rel is None else float(np.abs(rel).max()),
+            "offset_range": None if rel is None else (float(rel.min()), float(rel.max())),
+            "flex_ratio": a["flex"] / b["flex"] if b["flex"] else None}
+
+
+def loop_error_nm(plant, config, fe) -> float:
+    """End-of-step error [nm] of ``config``'s history and controllers (formed from ``fe``, as the study forms
+    them) in closed loop on ``plant``: :func:`~activemirror.studies.setup.study.simulate_study`'s loop, without
+    its checks, files and figures."""
+    history = make_history(config.history, fe)
+    mirror, attitude = make_controllers(config.controller, fe, history.step_s)
+    recorder = Recorder(plant.n_actuators, mirror.dt, history.step_s, decimate=config.output.decimate,
+                        n_los=plant.n_los)
+    run_closed_loop(plant, mirror, history, attitude=attitude, recorder=recorder, progress=False)
+    return float(recorder.step_metric("max_error_settled_m").max() * 1e9)
+
+
+def ffrf_structure(fe, model_dir: Path, f_hz: float, zeta: float):
+    """The FFRF structure of the what-if point F = ``f_hz`` as its plant forms it
+    (:func:`~activemirror.studies.setup.plants.exudyn_plant`): the baseline model's reduced structure, the hinge
+    connectors at k = (2πF)²J, the system modal damping ζ."""
+    structure = HingeChange(HingePoint(float(f_hz)), str(model_dir))(reduced_structure(fe, model_dir, zeta=zeta))
+    return system_damping(structure, zeta, cutoff_hz=SYSTEM_DAMPING_CUTOFF_HZ)
+
+
+def _ffrf_plant(structure, config, model_dir: Path, step_factor: float):
+    """The Exudyn plant of ``structure`` at ``step_factor`` times the step its accuracy check chooses."""
+    c = config.controller
+    settings = choose_step(structure, 1.0 / c.control_hz, c.delay_fraction,
+                           one_iteration=is_reference_folder(model_dir)).settings
+    h = settings.step_s * step_factor
+    return ExudynPlant(structure, settings.with_(step_s=h)), h
+
+
+def cause(config, folder: Path, rebuilt_dir: Path, f_hz: float, hinge_band_hz, pair_hz: float) -> dict:
+    """The experiments of the page's cause section at the point F = ``f_hz``: the FFRF run at the chosen step, at
+    half of it and with the attitude loop off; the modal engine (attitude loop off) on the FE model rebuilt for F,
+    on it with the FFRF plant's linearized modes in a band in place of its own (below the hinge band, the hinge
+    band ``hinge_band_hz``, below and above ``pair_hz``) and on the FFRF plant's modes alone."""
+    zeta = config.reduction.damping
+    base_fe = load_femodel(folder / "femodel.h5")
+    structure = ffrf_structure(base_fe, folder, f_hz, zeta)
+    off = replace_path(config, "controller.attitude", False)
+    ffrf = []
+    for what, cfg, factor in (("the chosen step", config, 1.0), ("half the chosen step", config, 0.5),
+                              ("the chosen step", off, 1.0)):
+        plant, h = _ffrf_plant(structure, cfg, folder, factor)
+        ffrf.append({"run": what, "step_s": h, "attitude": cfg is config, "error_nm": loop_error_nm(plant, cfg, base_fe)})
+    cfg = replace_path(off, "model.petal_hinge_hz", float(f_hz))
+    fe = load_femodel(model_folder(cfg.model, rebuilt_dir) / "femodel.h5")
+    red = cfg.reduction
+    model = modal_model(fe, cutoff_hz=red.cutoff_hz, damping=red.damping, residualize=red.residualize)
+    linear, reference = ffrf_modal_plant(structure, cutoff_hz=red.cutoff_hz), actuator_modal_plant(model)
+    lo, hi = hinge_band_hz
+    modal = [{"run": "the FE model", "band": None, "error_nm": loop_error_nm(ModalEngine(model), cfg, fe)}]
+    for what, band in (("below the hinge band", (0.0, lo)), ("the hinge band", (lo, hi)),
+                       (f"below {pair_hz:g} Hz", (0.0, pair_hz)), (f"above {pair_hz:g} Hz", (pair_hz, np.inf)),
+                       ("all", (0.0, np.inf))):
+        moved, dropped, added = with_plant_modes(model, linear, band, own_residual=what == "all")
+        modal.append({"run": what, "band": band, "dropped": dropped, "added": added,
+                      "error_nm": loop_error_nm(ModalEngine(moved), cfg, fe),
+                      **band_statistics(linear, reference, band)})
+    return {"ffrf": ffrf, "modal": modal, "pair_hz": pair_hz}
+
+
+def _cached_cause(config, folder: Path, rebuilt_dir: Path, work: Path, f_hz: float, band, pair_hz: float) -> dict:
+    """:func:`cause`, kept under ``work/cause`` by a hash of its inputs, the FFRF structure code and its own code
+    (re-running the page reads it back)."""
+    code = "".join(inspect.getsource(fn) for fn in (cause, with_plant_modes, band_statistics, loop_error_nm,
+                                                    ffrf_structure, _ffrf_plant))
+    key = hashlib.sha256(json.dumps({"study": dataclasses.asdict(config), "f": f_hz, "band": list(band),
+                                     "pair": pair_hz, "model": str(folder), "structure": plant_data_key(),
+                                     "code": code}, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    path = work / "cause" / f"{f_hz:g}hz-{key}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    result = cause(config, folder, rebuilt_dir, f_hz, band, pair_hz)
+    atomic_write_text(path, json.dumps(result, indent=1, default=float))
+    return json.loads(path.read_text())
+
+
 def rows_of(summary: dict, fe_hinge_hz: dict, fe_offset: dict | None = None) -> list[dict]:
     """One row per stiffness point: the FFRF and modal end-of-step errors [nm], their ratio and verdict, the
     lowest FFRF hinge mode, the rebuilt FE model's lowest petal-hinge mode (``fe_hinge_hz``: F -> Hz, from
@@ -105,7 +246,8 @@ def _num(v, fmt: str = ".4g") -> str:
     return "—" if v is None else format(v, fmt)
 
 
-def page(name: str, summary: dict, rows: list[dict], command: str, shifted: dict | None = None) -> str:
+def page(name: str, summary: dict, rows: list[dict], command: str, shifted: dict | None = None,
+         causes: dict | None = None) -> str:
     """The validation page (markdown)."""
     h = summary["history"]
     lines = ["# Hinge sweep: the FFRF what-if against the modal engine of rebuilt FE models", "",
@@ -139,11 +281,15 @@ def page(name: str, summary: dict, rows: list[dict], command: str, shifted: dict
             cells = [f"{_num(v[s][0])} | {_num(None if not v[s][0] else ffrf.get(f) / v[s][0], '.3f')}"
                      for s in shifts]
             lines.append(f"| {f:g} | {v[shifts[0]][1]} | " + " | ".join(cells) + " |")
-        lines += [""] + [_explained(r, shifted.get(r["stiffness_hz"], {})) for r in rows if r["verdict"] == "differ"]
+        lines += [""] + [_explained(r, shifted.get(r["stiffness_hz"], {}), r["stiffness_hz"] in (causes or {}))
+                         for r in rows if r["verdict"] == "differ"]
+    for r in rows:
+        if r["stiffness_hz"] in (causes or {}):
+            lines += _cause_section(r, causes[r["stiffness_hz"]])
     return "\n".join(lines) + "\n"
 
 
-def _explained(row: dict, shifted: dict) -> str:
+def _explained(row: dict, shifted: dict, cause_follows: bool = False) -> str:
     """Whether a differing point comes within the agreement once the modal engine's hinge band is moved by no more
     than the FFRF hinge modes' measured offset to the FE modes, with the part of the difference that leaves."""
     f, offset = row["stiffness_hz"], row.get("fe_offset")
@@ -155,11 +301,83 @@ def _explained(row: dict, shifted: dict) -> str:
                 f"nearest FE modes; with the FE hinge band raised by {s:.1%} the modal engine's error falls from "
                 f"{row['modal_nm']:.4g} to {err:.4g} nm and FFRF / modal = {row['ffrf_nm'] / err:.3f}, within "
                 f"{AGREEMENT:.0%}: that much of the difference is the FFRF reduction's hinge-mode frequencies; the "
-                f"rest, {abs(row['ffrf_nm'] / err - 1.0):.1%}, is not explained here.")
+                f"rest, {abs(row['ffrf_nm'] / err - 1.0):.1%}, is not explained by a uniform shift"
+                + (" (the cause: next section)." if cause_follows else "."))
     return (f"- {f:g} Hz: FFRF / modal = {row['ratio']:.3f}; moving the FE hinge band by up to the FFRF hinge modes' "
             f"offset ({_num(offset, '.2%')}) does not bring the two within {AGREEMENT:.0%}: not explained by the "
             "hinge-mode frequencies.")
 
+
+def _band_cell(band) -> str:
+    lo, hi = band
+    return f"{lo:.4g}–{hi:.4g}" if np.isfinite(hi) else f"≥ {lo:.4g}"
+
+
+def _range_cell(lo_hi, fmt: str = ".3g") -> str:
+    lo, hi = lo_hi
+    return format(lo, fmt) if format(lo, fmt) == format(hi, fmt) else f"{lo:{fmt}}–{hi:{fmt}}"
+
+
+def _offsets(r: dict) -> str:
+    """The FFRF frequencies of a band against the FE ones paired in order, in words."""
+    lo, hi = r["offset_range"]
+    return f"FFRF {lo:+.2%} to {hi:+.2%} from the FE frequencies"
+
+
+def _cause_section(row: dict, c: dict) -> list[str]:
+    """The section on what makes the difference at a differing point (:func:`cause`)."""
+    f = row["stiffness_hz"]
+    ffrf = {(r["run"], r["attitude"]): r for r in c["ffrf"]}
+    chosen, half = ffrf[("the chosen step", True)], ffrf[("half the chosen step", True)]
+    ffrf_off = ffrf[("the chosen step", False)]["error_nm"]
+    modal = {r["run"]: r for r in c["modal"]}
+    fe_off, pair = modal["the FE model"]["error_nm"], c["pair_hz"]
+    lines = ["", f"## What makes the difference at {f:g} Hz", "",
+             "What it measures: which part of the plants makes FFRF / modal — the FFRF run's integrator step and "
+             "attitude loop, then the same closed loop on the modal engine of the rebuilt FE model with the FFRF "
+             "plant's linearized modes (its undamped modes below the modal engine's cut-off, their damping ratios "
+             "φᵀCφ / 2ω and actuator rows, `ffrf_modal_plant`) in place of its own, band by band and all together.",
+             "", "| FFRF run | integrator step h [s] | attitude loop | end-of-step error [nm] | over the what-if point |",
+             "|---|---|---|---|---|"]
+    for r in c["ffrf"]:
+        lines.append(f"| {r['run']} | {r['step_s']:.3g} | {'on' if r['attitude'] else 'off'} | {r['error_nm']:.4g} | "
+                     f"{r['error_nm'] / row['ffrf_nm']:.4f} |")
+    lines += ["", "Modal engine, attitude loop off (the FFRF modes carry actuator rows only); FFRF / it: the FFRF run "
+              f"with the attitude loop off ({ffrf_off:.4g} nm) over it. ζ: the damping ratios of the band's modes; "
+              "Δf/f: the FFRF modes against the FE modes paired in order (— where the counts differ); flexibility: "
+              "the band's static actuator flexibility trace(X ω⁻² Xᵀ), FFRF over FE.", "",
+              "| FE model with the FFRF modes of | band [Hz] | modes FE → FFRF | ζ FE | ζ FFRF | Δf/f | "
+              "flexibility FFRF / FE | end-of-step error [nm] | FFRF / it |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in c["modal"]:
+        if r["band"] is None:
+            lines.append(f"| none (the FE model) | — | — | — | — | — | — | {r['error_nm']:.4g} | "
+                         f"{ffrf_off / r['error_nm']:.3f} |")
+            continue
+        shift = "—" if r["offset_range"] is None else _range_cell(r["offset_range"], "+.2%")
+        lines.append(f"| {r['run']} | {_band_cell(r['band'])} | {r['dropped']} → {r['added']} | "
+                     f"{_range_cell(r['zeta_ref'])} | {_range_cell(r['zeta'])} | {shift} | "
+                     f"{_num(r['flex_ratio'], '.3f')} | {r['error_nm']:.4g} | {ffrf_off / r['error_nm']:.3f} |")
+    below, above, hinge = modal[f"below {pair:g} Hz"], modal[f"above {pair:g} Hz"], modal["the hinge band"]
+    every = modal["all"]
+    zetas = [z for r in c["modal"] if r["band"] is not None for z in (*r["zeta"], *r["zeta_ref"])]
+    part_below, part_above, part_hinge = (fe_off - r["error_nm"] for r in (below, above, hinge))
+    lines += ["", f"- Ruled out: the integrator step (at h = {half['step_s']:.3g} s the FFRF error is "
+              f"{half['error_nm']:.4g} nm against {chosen['error_nm']:.4g} nm at {chosen['step_s']:.3g} s, "
+              f"{half['error_nm'] / chosen['error_nm'] - 1:+.2%}), the attitude loop (without it FFRF / modal = "
+              f"{ffrf_off / fe_off:.3f}, {ffrf_off:.4g} / {fe_off:.4g} nm; with it {row['ratio']:.3f}) and the "
+              f"damping (ζ = {_range_cell((min(zetas), max(zetas)))} on every mode of the bands, in both plants).",
+              f"- The cause is the FFRF plant's linear modes: the modal engine on them alone gives "
+              f"{every['error_nm']:.4g} nm, the FFRF run {ffrf_off:.4g} nm ({ffrf_off / every['error_nm'] - 1:+.2%}), "
+              f"so the Exudyn time integration and its nonlinear terms add nothing measurable, against "
+              f"{fe_off:.4g} nm on the FE model's modes. Of the {fe_off - every['error_nm']:.3g} nm between them, the "
+              f"FFRF modes below {pair:g} Hz ({below['dropped']} → {below['added']}, {_offsets(below)}) take "
+              f"{part_below:.3g} nm, {part_hinge:.3g} nm of it in the hinge band ({hinge['added']} modes, "
+              f"{_offsets(hinge)}, their actuator flexibility {hinge['flex_ratio']:.3f} of the FE modes'); the FFRF "
+              f"modes above {pair:g} Hz ({above['added']} for the FE model's {above['dropped']}: the FFRF body "
+              "reduction, fixed-interface modes and interface reduction, spreads the actuator flexibility over "
+              f"frequency differently) take {part_above:.3g} nm; the two parts add to {part_below + part_above:.3g} nm.",
+              ]
+    return lines
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -176,6 +394,9 @@ def main(argv=None) -> int:
                     help="relative shifts of the FE hinge-band frequencies for the sensitivity runs (none: skip them)")
     ap.add_argument("--work", type=Path, default=None, metavar="DIR",
                     help="the what-if's output folder (default results/validation/hinge-sweep-<preset>)")
+    ap.add_argument("--pair-hz", type=float, default=PAIR_HZ, metavar="F",
+                    help="the cause section's split [Hz]: below it the FFRF and FE modes pair one to one")
+    ap.add_argument("--no-cause", action="store_true", help="skip the cause section of the differing points")
     ap.add_argument("--out", type=Path, default=PAGE, metavar="PAGE", help="the page to write")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -198,9 +419,17 @@ def main(argv=None) -> int:
     command = ("python benchmarks/validate_hinge_sweep.py" + ("" if args.preset == "coarse" else
                f" --preset {args.preset}") + f" --stiffness-hz {' '.join(f'{f:g}' for f in args.stiffness_hz)}"
                f" --steps {args.steps}" + ("" if args.step_s == 0.5 else f" --step-s {args.step_s:g}")
-               + ("" if args.shift == [0.005, 0.01] else f" --shift {' '.join(f'{x:g}' for x in args.shift)}"))
+               + ("" if args.shift == [0.005, 0.01] else f" --shift {' '.join(f'{x:g}' for x in args.shift)}")
+               + ("" if args.pair_hz == PAIR_HZ else f" --pair-hz {args.pair_hz:g}"))
     name = json.loads((folder / "info.json").read_text()).get("name", args.preset)
-    atomic_write_text(args.out, page(name, summary, rows_of(summary, fe_hinge, offset), command, shifted))
+    rows = rows_of(summary, fe_hinge, offset)
+    causes = {}
+    for r in rows if not args.no_cause else ():
+        f = r["stiffness_hz"]
+        if r["verdict"] == "differ" and f in shifted:
+            band = ((1 - BAND) * ffrf[f]["hinge_hz_min"], (1 + BAND) * ffrf[f]["hinge_hz_max"])
+            causes[f] = _cached_cause(config, folder, args.rebuilt_dir, work, f, band, args.pair_hz)
+    atomic_write_text(args.out, page(name, summary, rows, command, shifted, causes))
     print(args.out.read_text())
     return 0
 
