@@ -1,20 +1,20 @@
 """Experiments behind the campaign's verdicts (``docs/validation/campaign.md``), each a small closed-loop run.
 
-* :func:`feedforward_drift`: short command steps, the static feedforward incremental (eq. (57)) or absolute (eq. (56));
-* :func:`dynamic_feedforward_settling`: a study file with and without the dynamic feedforward (eq. (59)): F3, the
-  settle fraction per step, when the shaped request itself comes within ±200 nm, the tracking error;
-* :func:`mode_shape_hold`: one ±50 µm mode shape of simulation 7 held; :func:`static_consistency`: the modal
-  model's static flexibility against K̄; :func:`variant_errors`, :func:`variant_metrics`: a study variant's
-  end-of-step errors or run metrics with some keys changed (another model, noise off, longer steps, ...);
-* :func:`attitude_noise`: the null-reference attitude excursion with and without the assumed attitude noise, and
-  on the rigid rotations only (:func:`rigid_attitude_channel`), beside the linear PD loop's noise response
-  (:func:`attitude_noise_std` stationary, :func:`attitude_noise_maxima` from rest);
-* :func:`step_static_forces`: per command step the static force K̄ p (eq. (56)), the error and how late a force
-  saturated; :func:`los_extent`: the LOS projections' radius, span, extent and main frequency;
-* :func:`moved_modes`: modes of a band moved to another frequency, static flexibility kept (eq. (26));
-  :func:`modal_variant_los`: a study variant on such a modal model;
-* :func:`substep_precision`: the Fig. 40 operating loop (10 kHz, 3 sub-steps) with the model's own K̄;
-  :func:`limit_trial`: a control-limit trial with some controller keys changed (e.g. the delay).
+* :func:`feedforward_drift`: short steps, static feedforward incremental (eq. (57)) or absolute (eq. (56));
+  :func:`dynamic_feedforward_settling`: a study file with and without the dynamic feedforward (eq. (59));
+* :func:`mode_shape_hold`: a ±50 µm mode shape of simulation 7 held; :func:`static_consistency`: the modal
+  static flexibility against K̄; :func:`variant_errors`, :func:`variant_metrics`: a variant with keys changed;
+* :func:`attitude_noise`: the null-reference attitude excursion with and without the assumed attitude noise
+  (:func:`rigid_attitude_channel`, :func:`attitude_noise_std`, :func:`attitude_noise_maxima`);
+* :func:`step_static_forces`: per step the static force K̄ p (eq. (56)); :func:`los_extent`: the LOS extent;
+* :func:`moved_modes`, :func:`damped_modes`: modes of a band moved (static flexibility kept, eq. (26)) or given
+  another damping; :func:`modal_variant_los`: a study variant on such a modal model;
+* :func:`substep_precision`, :func:`substep_residual`: the Fig. 40 operating loop (10 kHz, 3 sub-steps) with the
+  model's own K̄; :func:`limit_trial`: a control-limit trial with some controller keys changed;
+* :func:`error_poles`: the damped oscillations of an error history (matrix pencil); :func:`loop_poles`,
+  :func:`lumped_mass_pole`: closed-loop poles of the mirror loop, and of one lumped mass on it;
+  :func:`settle_readings`: readings of "within ±200 nm"; :func:`shaped_move_tail`: the error after the shaped
+  move of a study variant, its poles and settle fraction.
 
 Their verdicts are in ``verdicts.yaml`` beside this module (:func:`.report.load_verdicts`).
 """
@@ -22,17 +22,21 @@ Their verdicts are in ``verdicts.yaml`` beside this module (:func:`.report.load_
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
 import scipy.linalg
 import scipy.spatial
 
+from activemirror.control.analysis import ModalPlant, closed_loop, closed_loop_eigenvalues
 from activemirror.control.attitude import AttitudeController
+from activemirror.control.mirror import MirrorController
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.studies.campaign.noise_substeps import operating_at_scale, precision_at
 from activemirror.studies.design.control_limit import LimitSettings, evaluate, trial_steps
 from activemirror.studies.engine import histories
+from activemirror.studies.engine.feasibility import MAX_LOOP_STATES
 from activemirror.studies.engine.los import enclosing_radius
 from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics
 from activemirror.studies.engine.modal_engine import ModalEngine
@@ -51,7 +55,8 @@ from activemirror.studies.setup.study import (
 __all__ = ["feedforward_drift", "dynamic_feedforward_settling", "attitude_noise", "attitude_noise_std",
            "attitude_noise_maxima", "rigid_attitude_channel", "mode_shape_hold", "static_consistency", "variant_errors",
            "variant_metrics", "step_static_forces", "los_extent", "moved_modes", "modal_variant_los",
-           "substep_precision", "limit_trial"]
+           "substep_precision", "substep_residual", "limit_trial", "ErrorPole", "error_poles", "loop_poles",
+           "lumped_mass_pole", "settle_readings", "shaped_move_tail", "damped_modes"]
 
 
 def feedforward_drift(fe, *, modes=("incremental", "absolute"), step_s: float = 0.1, steps: int = 100,
@@ -177,6 +182,16 @@ def moved_modes(model, band_hz: tuple[float, float], to_hz: float):
     return dataclasses.replace(model, omega=omega, D=d), moved
 
 
+def damped_modes(model, band_hz: tuple[float, float], damping_ratio: float):
+    """``model`` (ModalModel) with the damping ratio of its elastic modes of frequency in ``band_hz`` [Hz] set to
+    ``damping_ratio``, everything else unchanged (the static flexibility too). Returns ``(model, indices)``."""
+    f = np.asarray(model.omega, float) / (2.0 * np.pi)
+    idx = np.flatnonzero((f >= band_hz[0]) & (f <= band_hz[1]) & ~np.asarray(model.rigid, bool))
+    zeta = np.array(model.zeta, float)
+    zeta[idx] = damping_ratio
+    return dataclasses.replace(model, zeta=zeta), idx
+
+
 def modal_variant_los(study_file: Path, variant: str, fe, model) -> dict:
     """``variant`` of ``study_file`` on the modal engine of ``model`` (a ModalModel of ``fe``, e.g. from
     :func:`moved_modes`), the file's controllers and history: ``errors_m`` the end-of-step errors, ``los`` the
@@ -202,16 +217,30 @@ def substep_precision(model_path: str, loop, *, scale: float = 1.0, amplitude_m:
     with the model's own K̄ in the feedforward (noise level 0 without identification error) over the random
     ±``amplitude_m`` history of simulation 9 (the noise study's seeding), the saturation lifted as in Fig. 39;
     ``quiet``: no sensor or actuator noise and no quantization."""
+    run = substep_residual(model_path, loop, scale=scale, amplitude_m=amplitude_m, steps=steps, seed=seed,
+                           quiet=quiet, step_s=step_s)
+    return np.asarray(run.max_error_m, float)
+
+
+def substep_residual(model_path: str, loop, *, scale: float = 1.0, amplitude_m: float = 1e-4, steps: int = 10,
+                     seed: int = 2007, quiet: bool = False, step_s: float = 0.5, decimate: int = 50,
+                     modal_change=None):
+    """The run of :func:`substep_precision` (same arguments) as a
+    :class:`~activemirror.studies.identify.closed_loop.PrecisionRun`: its error history ``S − p_req`` against
+    each step's target kept every ``decimate``-th sample, beside the largest settled error per step;
+    ``modal_change``: a function of the setup's modal model returning the one to run (e.g. :func:`damped_modes`),
+    the feedforward's K̄ unchanged."""
     setup = load_setup(model_path)
+    modal = setup.modal if modal_change is None else modal_change(setup.modal)
     history = histories.random_shapes(np.random.default_rng([seed, 4]), setup.fe.actuators.count, amplitude_m, steps,
                                       step_s=step_s)
     dt, config = operating_at_scale(loop, history.step_s, scale)
     if quiet:
         config = dataclasses.replace(config, sensor=dataclasses.replace(config.sensor, noise_std_m=0.0, bits=None),
                                      actuator=dataclasses.replace(config.actuator, noise_std_n=0.0, bits=None))
-    run = precision_at(setup.fe, setup.modal, setup.k_true_n_per_m, history, (dt, config),
-                       rng=np.random.default_rng([seed, 3]), reference_n_per_m=setup.k_true_n_per_m)
-    return np.asarray(run.max_error_m, float)
+    return precision_at(setup.fe, modal, setup.k_true_n_per_m, history, (dt, config),
+                        rng=np.random.default_rng([seed, 3]), reference_n_per_m=setup.k_true_n_per_m,
+                        decimate=decimate)
 
 
 def limit_trial(study_file: Path, fe, model, control_hz: float, command_hz: float, overrides: dict | None = None,
@@ -362,3 +391,137 @@ def attitude_noise_std(model, attitude) -> np.ndarray:
     q = np.diag(np.r_[np.full(3, c.angle_noise_std_rad ** 2), np.full(3, c.torque_noise_std_nm ** 2)])
     cov = scipy.linalg.solve_discrete_lyapunov(a, b @ q @ b.T)
     return np.sqrt(np.diag(cov)[:3])
+
+
+@dataclasses.dataclass(frozen=True)
+class ErrorPole:
+    """One damped oscillation ``A e^{-σt} cos(2πft + φ)`` of an error history (:func:`error_poles`):
+    ``frequency_hz`` f (0: a real pole), ``decay_per_s`` σ (time constant 1/σ), ``amplitude_m`` A at the
+    actuator where it is largest, ``actuator`` that actuator's index."""
+
+    frequency_hz: float
+    decay_per_s: float
+    amplitude_m: float
+    actuator: int
+
+    @property
+    def damping_ratio(self) -> float:
+        return self.decay_per_s / math.hypot(self.decay_per_s, 2.0 * math.pi * self.frequency_hz)
+
+    def time_to(self, level_m: float) -> float:
+        """Time [s] after the start of the history at which its envelope falls to ``level_m``: ln(A/level)/σ."""
+        return max(0.0, math.log(self.amplitude_m / level_m)) / self.decay_per_s
+
+
+def error_poles(error_m: np.ndarray, dt_s: float, *, order: int = 10, components: int = 1) -> list[ErrorPole]:
+    """Damped oscillations of an error history ``error_m`` (n_t, n_a) [m] sampled every ``dt_s`` [s], largest
+    first: the matrix pencil method (``order`` poles) on the Hankel matrices of its ``components`` leading
+    spatial components (SVD), stacked, gives the poles z = e^{s dt}; every actuator's history is then fitted by
+    least squares on those poles together, ``Σ_i c_ai z_i^k``, and a pole's amplitude at an actuator is |c_ai|
+    (twice for a complex pair)."""
+    e = np.asarray(error_m, float)
+    e = e[:, None] if e.ndim == 1 else e
+    n = e.shape[0]
+    u, sv, _ = np.linalg.svd(e, full_matrices=False)
+    rows = n // 2
+    hankel = np.vstack([np.lib.stride_tricks.sliding_window_view(u[:, c] * sv[c], n - rows).T
+                        for c in range(min(components, sv.size))])  # shared shift structure along the columns
+    v = np.linalg.svd(hankel, full_matrices=False)[2][:order].T
+    z = np.linalg.eigvals(np.linalg.pinv(v[:-1]) @ v[1:])
+    z = z[np.abs(z) > 1e-12]
+    basis = z[None, :] ** np.arange(n)[:, None]
+    coef = np.abs(np.linalg.lstsq(basis, e.astype(complex), rcond=None)[0])  # (poles, n_a)
+    s = np.log(z) / dt_s
+    out = []
+    for i in np.flatnonzero(s.imag >= 0):  # a complex pair once (its upper pole), real poles once
+        pair = 2.0 if s[i].imag > 1e-9 else 1.0
+        a = int(np.argmax(coef[i]))
+        out.append(ErrorPole(float(s[i].imag / (2 * math.pi)), float(-s[i].real), float(pair * coef[i, a]), a))
+    return sorted(out, key=lambda p: -p.amplitude_m)
+
+
+def loop_poles(model, mirror, *, max_states: int = MAX_LOOP_STATES) -> tuple[np.ndarray, np.ndarray]:
+    """The closed-loop poles s [1/s] (upper half plane and real axis; z = e^{s dt}) of the mirror loop of
+    ``mirror`` (MirrorController) on the modal ``model`` (its actuator rows and residual flexibility, the
+    highest modes residualized to fit ``max_states`` as :func:`~.feasibility.loop_spectral_radius` does) and
+    each pole's actuator pattern |C_s v| (n_a, poles), normalized to a largest entry of 1."""
+    rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
+    x = np.asarray(model.C_q[rows])
+    seen = np.flatnonzero(np.abs(x).max(axis=0) > 1e-12 * np.abs(x).max())
+    seen = seen[np.argsort(model.omega[seen], kind="stable")]
+    room = max(0, (max_states - 8 * x.shape[0]) // 2)
+    keep, high = np.sort(seen[:room]), seen[room:]
+    d = np.array(model.D[rows, cols], float) + (x[:, high] / model.omega[high] ** 2) @ x[:, high].T
+    plant = ModalPlant(model.omega[keep], model.zeta[keep], x[:, keep], d)
+    cl = closed_loop(plant, mirror.config, mirror.dt, stiffness_n_per_m=mirror.stiffness)
+    z, v = scipy.linalg.eig(cl.a)
+    ok = (np.abs(z) > 1e-12) & (z.imag >= 0)
+    shapes = np.abs(cl.c_s @ v[:, ok])
+    return np.log(z[ok]) / mirror.dt, shapes / np.maximum(shapes.max(axis=0), np.finfo(float).tiny)
+
+
+def lumped_mass_pole(mass_kg: float, config, dt_s: float) -> complex:
+    """The least-damped oscillating closed-loop pole s [1/s] of one free mass ``mass_kg`` on one actuator under
+    the mirror loop ``config`` (MirrorConfig) sampled every ``dt_s``: a mirror's rigid piston with its lumped
+    mass per actuator (control.analysis.closed_loop_eigenvalues of a rigid mode of shape 1/√m)."""
+    plant = ModalPlant(np.zeros(1), np.zeros(1), np.array([[1.0 / math.sqrt(mass_kg)]]))
+    z = closed_loop_eigenvalues(plant, config, dt_s)
+    s = np.log(z[(np.abs(z) > 1e-12) & (z.imag > 1e-12)]) / dt_s
+    return complex(s[np.argmax(s.real)])
+
+
+def settle_readings(time_s: np.ndarray, error_m: np.ndarray, groups: np.ndarray, step_s: float, *,
+                    tolerance_m: float = TOLERANCE_M) -> dict:
+    """The largest fraction of a step after which the error ``error_m`` (n_t, n_a) [m] against the step's target
+    stays within ±``tolerance_m`` by several readings: ``actuator`` every actuator (the campaign's metric),
+    ``central`` and ``petals`` the actuators of group 0 or of the others, ``rms`` the RMS over the actuators,
+    ``piston_removed`` every actuator after each mirror's (group's) mean error is taken away."""
+    t, e, g = np.asarray(time_s, float), np.asarray(error_m, float), np.asarray(groups)
+    n = int(np.ceil(t[-1] / step_s - 1e-9))
+    j = np.minimum(((t - 1e-9) // step_s).astype(int), n - 1)
+    frac = (t - j * step_s) / step_s
+    piston = e.copy()
+    for k in np.unique(g):
+        piston[:, g == k] -= e[:, g == k].mean(axis=1, keepdims=True)
+    readings = {"actuator": np.abs(e).max(axis=1), "central": np.abs(e[:, g == 0]).max(axis=1, initial=0.0),
+                "petals": np.abs(e[:, g > 0]).max(axis=1, initial=0.0), "rms": np.sqrt(np.mean(e * e, axis=1)),
+                "piston_removed": np.abs(piston).max(axis=1)}
+    out = {}
+    for key, r in readings.items():
+        last = [frac[(j == k) & (r > tolerance_m)].max(initial=0.0) for k in range(n)]
+        out[key] = float(max(last))
+    return out
+
+
+def shaped_move_tail(study_file: Path, variant: str, fe, model, *, overrides: dict | None = None,
+                     dynamic: tuple | None = None, decimate: int = 4, order: int = 10) -> dict:
+    """``variant`` of ``study_file`` on the modal engine of ``model`` (a ModalModel of ``fe``) with ``overrides``
+    (dotted study keys) and, with ``dynamic = (K_Db per group [N·s/m], K_D2b per group [N·s²/m])``, that dynamic
+    feedforward (eq. (59)) instead of Table 2's. Returns ``settle_fraction`` per step, ``worst_step``, the
+    fraction ``shaping_end`` of the step at which the shaped move ends (1/(f T)), ``error_end_m`` the largest
+    error then, ``poles`` (:func:`error_poles`) of the worst step's error from then on, and ``readings``
+    (:func:`settle_readings`)."""
+    cfg = apply_overrides(dict(load_study_file(Path(study_file)).variants)[variant], overrides or {})
+    history = make_history(cfg.history, fe)
+    mirror, attitude = make_controllers(cfg.controller, fe, history.step_s)
+    if dynamic is not None:
+        c = mirror.config
+        dff = dataclasses.replace(c.dynamic_feedforward, kdb_n_s_per_m=tuple(dynamic[0]),
+                                  kd2b_n_s2_per_m=tuple(dynamic[1]))
+        mirror = MirrorController(dataclasses.replace(c, dynamic_feedforward=dff), mirror.dt,
+                                  np.random.default_rng(cfg.controller.seed), mirror.groups,
+                                  stiffness_n_per_m=mirror.stiffness)
+    engine = ModalEngine(model)
+    rec = Recorder(engine.n_actuators, mirror.dt, history.step_s, decimate=decimate, tolerance_m=TOLERANCE_M,
+                   n_los=engine.n_los)
+    run_closed_loop(engine, mirror, history, attitude=attitude, recorder=rec, progress=False)
+    t, step_s = rec.history("time_s"), history.step_s
+    j = np.minimum(((t - 1e-9) // step_s).astype(int), history.n_steps - 1)
+    e = rec.history("displacement_m") - history.positions_m[j]
+    settle = rec.step_metric("settle_fraction")
+    k = int(np.argmax(settle))
+    end = 1.0 / (mirror.config.command_shaping.frequency_hz * step_s)
+    tail = (j == k) & (t - k * step_s >= end * step_s - 1e-9)
+    return {"settle_fraction": settle, "worst_step": k, "shaping_end": end,
+            "error_end_m": float(np.abs(e[tail][0]).max()), "poles": error_poles(e[tail], t[1] - t[0], order=order),
+            "readings": settle_readings(t, e, fe.actuators.group, step_s)}
