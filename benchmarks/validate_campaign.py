@@ -16,6 +16,7 @@ Usage: python benchmarks/validate_campaign.py --campaign OUT/campaign.json [--ca
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -24,12 +25,16 @@ import numpy as np
 import yaml
 
 from activemirror.atomic import atomic_write_text
+from activemirror.control.mirror import MirrorController
 from activemirror.fem_import.model import FEMODEL_FILE, load_femodel
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.fem_import.reference import build_reference_model
+from activemirror.fem_import.reference.builder import COMPONENTS
+from activemirror.fem_import.reference.components import COMPONENTS_FILE, load_components
+from activemirror.fem_import.reference.info import category_of, energy_shares
 from activemirror.studies.campaign import experiments
 from activemirror.studies.campaign.cases import StudyOutcome
-from activemirror.studies.campaign.noise_substeps import OperatingLoop
+from activemirror.studies.campaign.noise_substeps import OperatingLoop, noise_study_at, operating_at_scale
 from activemirror.studies.campaign.report import (
     NOISE_METRICS,
     expected_text,
@@ -37,8 +42,11 @@ from activemirror.studies.campaign.report import (
     load_verdicts,
     verdict_for,
 )
+from activemirror.studies.engine.feasibility import STABILITY_CACHE
 from activemirror.studies.engine.metrics import METRICS
 from activemirror.studies.engine.recorder import read_results
+from activemirror.studies.identify.noise_study import NoiseStudyOptions
+from activemirror.studies.identify.workflow import IdentifyOptions, load_setup
 from activemirror.studies.setup.config import load_study_file
 from activemirror.studies.setup.study import los_geometry, make_controllers
 
@@ -247,6 +255,79 @@ def stiffened_run_numbers(model_path: str, fe, out: Path) -> dict:
     return values
 
 
+def _mirror_masses(fe, model_path: str) -> np.ndarray:
+    """Lumped mass per actuator [kg] of each mirror (group 0 the central mirror, 1..6 the petals): the mirror's
+    mass in the model's mass budget over its actuators."""
+    budget = json.loads((Path(model_path).parent / "info.json").read_text())["mass_budget"]
+    counts = np.bincount(fe.actuators.group)
+    names = ["central_mirror", *(f"petal_{k}" for k in range(1, counts.size))]
+    return np.array([float(budget[n]["mass_kg"]) / c for n, c in zip(names, counts, strict=True)])
+
+
+def _pole(s: complex) -> dict:
+    return {"hz": f"{abs(s.imag) / (2 * np.pi):.3g}", "decay": f"{-s.real:.3g}", "tau_ms": f"{-1e3 / s.real:.3g}",
+            "zeta": f"{-s.real / abs(s):.2g}"}
+
+
+#: Simulation 5 reruns of the tail experiment: key → (overrides, dynamic feedforward or None)
+SIM05_TAIL_RUNS = {"noatt": ({"controller.attitude": False}, None),
+                   "shape40": ({"controller.shaping_hz": 5.0}, None),
+                   "shape35": ({"controller.shaping_hz": 2.0 / 0.35}, None),
+                   "shape30": ({"controller.shaping_hz": 2.0 / 0.3}, None)}
+
+
+def sim05_tail_numbers(model_path: str, fe) -> dict:
+    """Simulation 5 (unclipped) on the stiffened standard model's modal engine: the error after the shaped move
+    of the worst step and its poles (experiments.shaped_move_tail), the closed-loop pole of the loop nearest the
+    dominant one (experiments.loop_poles), one lumped mass per actuator on the loop (our mirrors' and Table 2's
+    K_D2b), the settle fraction by other readings, with the attitude loop off, with shorter shaping, and with the
+    dynamic feedforward matched to our mirrors."""
+    study = STUDIES / "sim05_rigid_deformation.yaml"
+    cfg = dict(load_study_file(study).variants)["unclipped"]
+    model = modal_model(fe, cutoff_hz=cfg.reduction.cutoff_hz, damping=cfg.reduction.damping,
+                        residualize=cfg.reduction.residualize)
+    ref = experiments.shaped_move_tail(study, "unclipped", fe, model)
+    step_s = cfg.history.step_s
+    main, second = ref["poles"][0], ref["poles"][1]
+    out = {"tail_settle": f"{ref['settle_fraction'].max():.3g}", "tail_step": ref["worst_step"] + 1,
+           "tail_end": f"{ref['shaping_end']:.2g}", "tail_error_end_nm": _nm(ref["error_end_m"]),
+           "tail_hz": f"{main.frequency_hz:.3g}", "tail_decay": f"{main.decay_per_s:.3g}",
+           "tail_tau_ms": f"{1e3 / main.decay_per_s:.3g}", "tail_zeta": f"{main.damping_ratio:.2f}",
+           "tail_amp_nm": _nm(main.amplitude_m),
+           "tail_predicted": f"{ref['shaping_end'] + main.time_to(200e-9) / step_s:.3g}",
+           "tail_after_ms": f"{(ref['settle_fraction'].max() - ref['shaping_end']) * step_s * 1e3:.3g}",
+           "second_hz": f"{second.frequency_hz:.3g}", "second_decay": f"{second.decay_per_s:.3g}",
+           "second_amp_nm": _nm(second.amplitude_m),
+           **{f"reading_{k}": f"{v:.3g}" for k, v in ref["readings"].items()}}
+    mirror, _ = make_controllers(cfg.controller, fe, step_s)
+    s, shapes = experiments.loop_poles(model, mirror)
+    target = complex(-main.decay_per_s, 2 * np.pi * main.frequency_hz)
+    i = int(np.argmin(np.abs(s - target)))
+    groups = fe.actuators.group
+    share = [float(shapes[groups == k, i].mean()) for k in range(groups.max() + 1)]
+    petal = int(np.argmax(share))
+    spread = float(np.std(shapes[groups == petal, i]) / np.mean(shapes[groups == petal, i]))
+    out.update({f"loop_{k}": v for k, v in _pole(s[i]).items()})
+    out.update({"loop_spread": f"{spread:.2g}", "loop_central_share": f"{share[0]:.2g}"})
+    masses = _mirror_masses(fe, model_path)
+    table = mirror.config.dynamic_feedforward
+    out.update({"mass_central_kg": f"{masses[0]:.3g}", "mass_petal_kg": f"{masses[1:].mean():.3g}",
+                "kd2b_central": f"{table.kd2b_n_s2_per_m[0]:.3g}", "kd2b_petal": f"{table.kd2b_n_s2_per_m[-1]:.3g}",
+                "kdb_petal": f"{table.kdb_n_s_per_m[-1]:.3g}", "kda": f"{mirror.config.pd2.kda_n_s_per_m:.3g}"})
+    for key, m in (("lump_ours", masses[1:].mean()), ("lump_table", table.kd2b_n_s2_per_m[-1])):
+        out.update({f"{key}_{k}": v for k, v in _pole(experiments.lumped_mass_pole(m, mirror.config,
+                                                                                    mirror.dt)).items()})
+    runs = {**SIM05_TAIL_RUNS,
+            "mass_ff": ({}, (table.kdb_n_s_per_m, (masses[0], masses[1:].mean()))),
+            "matched_ff": ({}, ((mirror.config.pd2.kda_n_s_per_m,), (masses[0], masses[1:].mean())))}
+    for key, (over, dynamic) in runs.items():
+        r = experiments.shaped_move_tail(study, "unclipped", fe, model, overrides=over, dynamic=dynamic)
+        out[f"{key}_settle"] = f"{r['settle_fraction'].max():.3g}"
+        out[f"{key}_end"] = f"{r['shaping_end']:.2g}"
+        out[f"{key}_after_ms"] = f"{(r['settle_fraction'].max() - r['shaping_end']) * step_s * 1e3:.3g}"
+    return out
+
+
 def stiffened_result_numbers(dirs: dict) -> dict:
     """From the campaign's result files: simulation 5's settle fraction per step and simulation 4's per step."""
     out = {}
@@ -277,6 +358,91 @@ def sim09_numbers(base_path: str, stiff_path: str) -> dict:
     for k, e in runs.items():
         out.update({f"{k}_max_nm": f"{e.max():.4g}", f"{k}_first_nm": f"{e[0]:.4g}", f"{k}_last_nm": f"{e[-1]:.4g}"})
     return out
+
+
+#: Fig. 40 loop variants on the stiffened model: key → (shaping [Hz], None: the Fig. 40 loop's; sub-steps)
+SIM09_LOOPS = {"one_step_study": (4.0, 1), "one_step_fast": (None, 1), "three_study": (4.0, 3)}
+#: The petal-mirror modes damped in the Fig. 40 what-if: band [Hz] and damping ratio
+SIM09_DAMPED = ((30.5, 31.0), 0.05)
+
+
+def _fig40_loop(opts: dict, **changes) -> OperatingLoop:
+    loop = OperatingLoop(control_hz=float(opts["control_hz"]), substeps=int(opts["substeps"]),
+                         stability_cutoff_hz=float(opts["stability_cutoff_hz"]), gain_margin=float(opts["gain_margin"]))
+    return dataclasses.replace(loop, **changes)
+
+
+def _mirror_share(model_path: str, fe, modes: np.ndarray) -> float:
+    """The smallest share of the kinetic energy in the mirrors (central mirror and petals) among the FE
+    ``modes`` (0-based), from the model folder's lumped grid masses (``model info``'s energy shares)."""
+    comp = load_components(Path(model_path).parent / COMPONENTS_FILE)
+    mass = comp["grid_mass"][np.searchsorted(comp["grid_ids"], fe.grid_ids)]
+    shares = energy_shares(fe.modes.grid_shapes, mass, fe.grid_component)
+    mirrors = [i for i, n in enumerate(COMPONENTS) if category_of(n) == "mirrors"]
+    return float(shares[modes][:, mirrors].sum(axis=1).min())
+
+
+def sim09_stiff_numbers(model_path: str, fe, out: Path) -> dict:
+    """Simulation 9's Fig. 40 study on the stiffened standard model (noise levels 0-3, the study's options; the
+    eigenvalue cache in ``out``), the error at the end of the worst step of level 0's loop decomposed into damped
+    oscillations (experiments.substep_residual, experiments.error_poles) beside the loop's nearest closed-loop
+    pole, the same loop with the petal-mirror modes of SIM09_DAMPED damped, and with other shaping and
+    sub-steps (SIM09_LOOPS)."""
+    data = yaml.safe_load((STUDIES / "sim09_identification_noise_10khz.yaml").read_text())
+    opts = data["options"]
+    ident = IdentifyOptions(progress=False, commands=int(opts["commands"]), seed=int(opts["seed"]))
+    study_opts = NoiseStudyOptions(levels=tuple(int(x) for x in opts["levels"]), identify=ident,
+                                   reference_steps=int(opts["reference_steps"]),
+                                   precision_steps=int(opts["precision_steps"]),
+                                   precision_amplitude_m=float(opts["precision_amplitude_m"]), progress=False)
+    loop = _fig40_loop(opts)
+    fig40, fig39, stability = noise_study_at(model_path, out / "sim09-stiff", study_opts, loop,
+                                             cache=out / "sim09-stiff" / STABILITY_CACHE)
+    values = {"stiff_scale": f"{stability.scale:g}", "stiff_stable": "stable" if stability.stable else "unstable"}
+    for r4, r in zip(fig39.levels, fig40.levels if fig40 is not None else (), strict=False):
+        e = np.asarray(r.precision.max_error_m) * 1e9
+        values.update({f"level{r.level}_max_nm": f"{e.max():.4g}", f"level{r.level}_first_nm": f"{e[0]:.4g}",
+                       f"level{r.level}_last_nm": f"{e[-1]:.4g}", f"level{r.level}_fig39_nm": _nm(np.max(r4.max_error_m))})
+    kw = {"amplitude_m": float(opts["precision_amplitude_m"]), "steps": int(opts["precision_steps"]),
+          "seed": int(opts["seed"])}
+    run = experiments.substep_residual(model_path, loop, decimate=2, **kw)
+    step_s = 0.5
+    t, e = run.time_s, run.error_m
+    j = np.minimum(((t - 1e-12) // step_s).astype(int), run.max_error_m.size - 1)
+    k = int(np.argmax(run.max_error_m))
+    window = (j == k) & (t - k * step_s >= 0.8 * step_s)
+    poles = experiments.error_poles(e[window], t[1] - t[0], order=16, components=6)
+    osc = [p for p in poles if p.frequency_hz > 1.0]
+    main = osc[0]
+    values.update({"worst_step": k + 1, "worst_nm": _nm(run.max_error_m[k]), "worst_actuator": main.actuator,
+                   "worst_group": int(fe.actuators.group[int(np.argmax(np.abs(e[window]).max(axis=0)))]),
+                   "static_nm": _nm(np.abs(e[window].mean(axis=0)).max()),
+                   "ring_hz": f"{main.frequency_hz:.3g}", "ring_decay": f"{main.decay_per_s:.2g}",
+                   "ring_amp_nm": _nm(main.amplitude_m),
+                   "others": "; ".join(f"{p.frequency_hz:.3g} Hz, {_nm(p.amplitude_m)} nm" for p in osc[1:4])})
+    setup = load_setup(model_path)
+    dt, config = operating_at_scale(loop, step_s, stability.scale)
+    mirror = MirrorController(config, dt, np.random.default_rng(0), fe.actuators.group,
+                              stiffness_n_per_m=setup.k_true_n_per_m)
+    s, _ = experiments.loop_poles(setup.modal, mirror)
+    near = s[int(np.argmin(np.abs(s - complex(-main.decay_per_s, 2 * np.pi * main.frequency_hz))))]
+    values.update({f"ring_loop_{key}": v for key, v in _pole(near).items()})
+    band, zeta = SIM09_DAMPED
+    _, idx = experiments.damped_modes(setup.modal, band, zeta)
+    f = setup.modal.omega[idx] / (2 * np.pi)
+    fe_modes = setup.modal.mode_numbers[idx] - 1
+    damped = experiments.substep_residual(model_path, loop, modal_change=lambda m: experiments.damped_modes(
+        m, band, zeta)[0], **kw).max_error_m * 1e9
+    values.update({"damped_n": idx.size, "damped_band": f"{f.min():.4g}–{f.max():.4g}", "damped_zeta": f"{zeta:g}",
+                   "damped_share": f"{_mirror_share(model_path, fe, fe_modes):.2f}",
+                   "damped_max_nm": f"{damped.max():.4g}", "damped_first_nm": f"{damped[0]:.4g}"})
+    for key, (shaping, substeps) in SIM09_LOOPS.items():
+        other = _fig40_loop(opts, shaping_hz=loop.shaping_for(step_s) if shaping is None else shaping,
+                            substeps=substeps)
+        r = experiments.substep_precision(model_path, other, scale=stability.scale, **kw) * 1e9
+        values.update({f"{key}_max_nm": f"{r.max():.4g}", f"{key}_hz": f"{other.shaping_for(step_s):g}"})
+    values["fast_hz"] = f"{loop.shaping_for(step_s):g}"
+    return values
 
 
 #: Control-limit trials: (label, command rate [Hz], control frequency [Hz], overrides)
@@ -427,10 +593,13 @@ def main(argv=None) -> int:
                "sim03": lambda: sim03_numbers(str(path), args.model_dir / "campaign-sim03")}
     if stiff is not None:
         measure["stiffened"] = lambda: stiffened_run_numbers(stiff, standard(stiff), args.model_dir / "campaign-stiff")
+        measure["sim05_tail"] = lambda: sim05_tail_numbers(stiff, standard(stiff))
     if base is not None:
         measure["los"] = lambda: los_run_numbers(base, standard(base), args.model_dir / "campaign-los")
     if base is not None and stiff is not None:
         measure["sim09_10khz"] = lambda: sim09_numbers(base, stiff)
+    if stiff is not None:
+        measure["sim09_stiff"] = lambda: sim09_stiff_numbers(stiff, standard(stiff), args.model_dir / "campaign-sim09")
     if base is not None:
         measure["control_limit"] = lambda: control_limit_numbers(standard(base))
     if "control_limit" in numbers and any(f"{t[0]}_nm" not in numbers["control_limit"] for t in LIMIT_TRIALS):
@@ -451,9 +620,20 @@ def main(argv=None) -> int:
     if "stiffened" in numbers:
         numbers["stiffened"] = {**numbers["stiffened"], **stiffened_result_numbers(dirs),
                                 **(los_result_numbers(dirs, standard(base)) if base is not None else {})}
+    if "stiffened" not in numbers:  # the sim05 verdict reads both experiments
+        numbers.pop("sim05_tail", None)
+    if "sim05_tail" in numbers:
+        n5 = {**numbers["stiffened"], **numbers["sim05_tail"]}
+        n5["tail_after_frac"] = f"{float(n5['tail_settle']) - float(n5['tail_end']):.2g}"
+        numbers["sim05_tail"] = n5
+    if "sim09_stiff" not in numbers:  # the sim09 verdict reads both experiments
+        numbers.pop("sim09_10khz", None)
     if "sim09_10khz" in numbers:
         n9 = numbers["sim09_10khz"]
         n9["ratio"] = f"{float(n9['base_max_nm']) / float(n9['stiff_max_nm']):.2g}"
+        numbers["sim09_10khz"] = n9 = {**n9, **numbers.get("sim09_stiff", {})}
+        if "level3_max_nm" in n9:
+            n9["level_gap_nm"] = f"{float(n9['level3_max_nm']) - float(n9['level0_max_nm']):.3g}"
     atomic_write_text(args.out, page(campaign, verdicts, numbers))
     print(args.out.read_text())
     return 0

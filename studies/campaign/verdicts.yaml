@@ -174,12 +174,14 @@ verdicts:
     kind: model difference
     rows:
       - {study: sim05_rigid_deformation, claim: "the requested tolerances are satisfied in the last 40 %"}
-    experiment: stiffened
+    experiment: sim05_tail
     hypothesis: >-
       Candidates: our stiffened hinges softer or stiffer than the study's (§11: petal modes "of at least 20 Hz");
       the ±25 µm deformation part of the commands (simulation 3 rings from step to step on the baseline hinges);
       the rigid part exciting the petal-hinge modes (§11: "the mirror response is not easily damped by the control
-      system, especially on petals control points"); the noise.
+      system, especially on petals control points"); the noise; the attitude loop; the command shaping (§7: over
+      half the step, "geometric filters, both at 4 Hz"); the closed-loop pole that sets the error after the
+      shaped move; the reading of "tolerances satisfied".
     result: >-
       The stiffened standard model (activemirror model build --preset standard --hinge stiffened: petal-hinge modes
       {moved_hz} Hz, the spike's bending at {spike_hz} Hz). The campaign's simulation 5 (unclipped) settles at
@@ -192,14 +194,44 @@ verdicts:
       alone on this model: {sim03_stiff_settle} ({sim03_stiff_error_nm} nm). Simulation 4 with the six
       petal-hinge modes moved (experiments.moved_modes, static flexibility kept) to 20 Hz: {to_20_settle}; onto
       the spike's frequency: {to_spike_settle}.
+      The error after the shaped move (experiments.shaped_move_tail on the modal engine, worst step
+      {tail_step}, from the end of the shaped move at {tail_end} of the step): {tail_error_end_nm} nm at its
+      start, almost all of it one damped oscillation (experiments.error_poles) at {tail_hz} Hz decaying at
+      {tail_decay} per s (time constant {tail_tau_ms} ms, damping ratio {tail_zeta}), {tail_amp_nm} nm at the
+      worst actuator; next the petal-hinge pole at {second_hz} Hz ({second_decay} per s, {second_amp_nm} nm). Its
+      envelope alone falls within ±200 nm at {tail_predicted} of the step; with the rest the step settles at
+      {tail_settle}, {tail_after_ms} ms after the shaped move. The closed loop's nearest pole
+      (experiments.loop_poles, Table 2 at 4 kHz on the same modal model): {loop_hz} Hz, {loop_decay} per s
+      ({loop_tau_ms} ms, damping ratio {loop_zeta}), the rigid piston of a petal (its 25 actuators' amplitudes
+      with a relative spread of {loop_spread}, the central mirror's {loop_central_share} of the largest). One lumped
+      mass per actuator on the same loop (experiments.lumped_mass_pole): our petal mirror's {mass_petal_kg} kg
+      (its mass over its actuators) gives {lump_ours_hz} Hz, {lump_ours_decay} per s ({lump_ours_tau_ms} ms);
+      Table 2's petal K_D2b, {kd2b_petal} kg, the lumped mass the study says its gains match, gives
+      {lump_table_hz} Hz, {lump_table_decay} per s ({lump_table_tau_ms} ms). Other readings of "within ±200 nm"
+      (experiments.settle_readings): the central mirror's actuators alone {reading_central}, the petals'
+      {reading_petals}, the RMS over the actuators {reading_rms}, every actuator with its mirror's mean (piston)
+      removed {reading_piston_removed}. With the attitude loop off: {noatt_settle}. The shaped move over 0.4 of
+      the step: {shape40_settle}; over 0.35: {shape35_settle}; over 0.3: {shape30_settle} (after the move
+      {shape40_after_ms}, {shape35_after_ms} and {shape30_after_ms} ms). The dynamic feedforward of eq. (59)
+      with our mirrors' lumped masses as K_D2b ({mass_central_kg} and {mass_petal_kg} kg against Table 2's
+      {kd2b_central} and {kd2b_petal}): {mass_ff_settle}; with the petals' K_Db also equal to K_Da ({kda} N·s/m
+      against Table 2's {kdb_petal}, so the velocity feedback is cancelled during the move): {matched_ff_settle}
+      ({matched_ff_after_ms} ms after the move).
     verdict: >-
-      Model difference in the rigid-motion transient, not in the hinges: the rigid part alone settles as late as
-      the whole history ({sim05_rigid_settle}), the deformation part alone within the shaping's half step
-      ({sim03_stiff_settle}), and hinge modes at the study's 20 Hz settle no sooner ({to_20_settle} in simulation
-      4). After the shaped move our response comes within ±200 nm only at {sim05_settle_max} of the step, where
-      the study's Fig. 32 shows 0.6; without noise {sim05_quiet_settle} is still above 0.6, with slower commands (1 s
-      steps) {sim05_long_settle} meets it. What makes the study's transient shorter at half simulation 4's
-      amplitude is not found: our two amplitudes settle alike.
+      Model difference in the petal mirrors' rigid piston on the PD² loop, not in the hinges, the attitude loop,
+      the noise or the metric's reading. The shaped move lasts half the step, as §7 sets it; what is left at its
+      end is each petal's piston on its actuators, the closed-loop pole at {loop_hz} Hz with a time constant of
+      {loop_tau_ms} ms, started from {tail_amp_nm} nm: it takes {tail_after_ms} ms, {tail_after_frac} of the step,
+      to fall within ±200 nm. It starts that large because Table 2's lumped dynamic feedforward
+      does not cancel our petals' motion during the move (K_D2b {kd2b_petal} kg against our {mass_petal_kg} kg
+      per actuator, K_Db {kdb_petal} against K_Da {kda} N·s/m); matched to our mirrors the step settles at
+      {matched_ff_settle}, within the study's 0.6, as it does with the shaped move over 0.35 of the step
+      ({shape35_settle}). A petal mirror as light as Table 2's K_D2b implies would both be matched by that
+      feedforward and ring out faster (one such mass on the loop: {lump_table_tau_ms} ms against
+      {lump_ours_tau_ms} ms with ours); that is our reading of Table 2, the study's mirror masses are not given.
+      Only readings of the tolerance that leave the petals' pistons out come below 0.6 (the central mirror alone
+      {reading_central}, the pistons removed {reading_piston_removed}); the RMS over the actuators gives
+      {reading_rms}.
   - id: sim04-los
     title: "Simulation 4: the secondary-mirror LOS during rigid-motion transients"
     kind: model difference
@@ -279,7 +311,9 @@ verdicts:
       Level 0 (identified without noise) misses ±200 nm by nearly as much as level 3, so the cause is not the
       identified stiffness, which the sub-steps do remove (docs/design/noise-substeps.md). Candidates: the ringing
       of our slow petal-hinge modes under ±100 µm steps, as in simulations 3 and 7 at ±25 and ±50 µm (the study's
-      Fig. 40 would then have stiffer hinges), or the noise.
+      Fig. 40 would then have stiffer hinges); other lightly damped modes that the fast shaping of the sub-steps
+      excites (commands and forces shaped over half a sub-step, our reading: §11 gives no shaping for Fig. 40); the
+      noise.
     result: >-
       The Fig. 40 operating loop (10 kHz, 3 sub-steps, the Table 2 4 kHz gains that its stability search picks on
       the standard model) with the model's own K̄ in the feedforward (no identification error), over simulation
@@ -287,13 +321,35 @@ verdicts:
       {base_first_nm} nm after the first step, {base_max_nm} nm at worst, {base_last_nm} nm after the last;
       without noise and quantization {base_quiet_max_nm} nm at worst; with the stiffened hinges
       {stiff_first_nm} nm, {stiff_max_nm} nm at worst, {stiff_last_nm} nm after the last.
+      The Fig. 40 study itself on the stiffened model (the study's options; the search picks {stiff_scale} ×
+      the Table 2 4 kHz gains, {stiff_stable}): noise levels 0 to 3 reach {level0_max_nm}, {level1_max_nm},
+      {level2_max_nm} and {level3_max_nm} nm at worst ({level0_first_nm}, {level1_first_nm}, {level2_first_nm}
+      and {level3_first_nm} nm after the first step), against {level0_fig39_nm}, {level1_fig39_nm},
+      {level2_fig39_nm} and {level3_fig39_nm} nm with the same K̄_I at 4 kHz without sub-steps. The settled
+      window (last 20 %) of the worst step of the loop with the model's K̄ (step {worst_step}, {worst_nm} nm;
+      experiments.substep_residual, experiments.error_poles): most of the error at {ring_hz} Hz ({ring_amp_nm} nm
+      at the worst actuator, decaying at {ring_decay} per s), then {others}; the window's mean (its static
+      part) is at most {static_nm} nm. The operating loop's nearest closed-loop pole (experiments.loop_poles):
+      {ring_loop_hz} Hz, {ring_loop_decay} per s ({ring_loop_tau_ms} ms, damping ratio {ring_loop_zeta}). The
+      model's {damped_n} modes at {damped_band} Hz (at least {damped_share} of their kinetic energy in the
+      mirrors: the petals' own modes) given a damping ratio of {damped_zeta} (experiments.damped_modes):
+      {damped_max_nm} nm at worst ({damped_first_nm} nm after the first step). The loop shapes over half a
+      sub-step ({fast_hz} Hz); without sub-steps the same 10 kHz loop gives {one_step_fast_max_nm} nm with that
+      shaping and {one_step_study_max_nm} nm with the study's {one_step_study_hz} Hz (half the step, §7); three
+      sub-steps with {three_study_hz} Hz shaping {three_study_max_nm} nm.
     verdict: >-
-      Model difference, mostly: the error is the ringing of our baseline 6 Hz petal-hinge modes, not the
-      identified stiffness nor the noise ({base_quiet_max_nm} nm without noise against {base_max_nm} nm with it).
-      With the stiffened hinges the same loop and commands give {stiff_max_nm} nm at worst, {ratio} times less;
-      that is still above ±200 nm ({stiff_first_nm} nm after the first step, {stiff_last_nm} nm after the last), so the
-      study's Fig. 40 precision is not reached on our model even with the hinges §11 asks for. The identification
-      noise levels on the stiffened model were not run.
+      Model difference, in two parts. On the baseline hinges the error is the ringing of our 6 Hz petal-hinge
+      modes, not the identified stiffness nor the noise ({base_quiet_max_nm} nm without noise against
+      {base_max_nm} nm with it). With the stiffened hinges ({stiff_max_nm} nm, {ratio} times less) it is the
+      ringing of our petal mirrors' own modes near {ring_hz} Hz, which the colocated loop hardly damps (closed-loop
+      damping ratio {ring_loop_zeta}, time constant {ring_loop_tau_ms} ms, longer than the step, so each step
+      adds to the last), excited by ±100 µm moves shaped over 1/{fast_hz} s: with them damped to {damped_zeta}
+      {damped_max_nm} nm remain (the other modes and the static part); the same loop without sub-steps meets ±200 nm with the study's half-step shaping
+      ({one_step_study_max_nm} nm) but not with the sub-steps' {fast_hz} Hz ({one_step_fast_max_nm} nm), so the
+      short shaping the sub-steps need, not their feedforward updates, makes the error. On the stiffened model the
+      noise levels keep the study's trend (level 3 {level3_max_nm} nm against {level3_fig39_nm} nm at 4 kHz) but
+      not its numbers: level 3 is {level_gap_nm} nm above level 0, and no level meets ±200 nm. Whether the
+      study's petal mirrors have such modes, or a shaping that spares them, §11 does not say.
   - id: control-limit
     title: "The control-frequency limit (§7): the stability of our loop"
     kind: model difference

@@ -5,7 +5,9 @@ References: the moved modes keep the static flexibility X ω⁻² Xᵀ + D of th
 exactly the modes of the band; the per-step static force of a run equals the pre-run check's peak
 (``engine.feasibility.feasibility`` on the same commands and K̄) in the same step; the LOS extent of points on a
 circle of radius r is r (radius), 2r (largest distance) and 2r (span per axis); merged campaigns keep the later
-campaign's studies."""
+campaign's studies; the poles fitted to a history are those it is made of; one mass on the PD² loop has the
+continuous roots of (m + K_D2a) s² + K_Da s + K_P; with no feedback the loop's poles are the plant's; a simulated
+shaped step rings with the nearest pole of the loop's matrix; settle readings of a hand-made history."""
 
 from dataclasses import replace
 from pathlib import Path
