@@ -7,7 +7,8 @@ exactly the modes of the band; the per-step static force of a run equals the pre
 circle of radius r is r (radius), 2r (largest distance) and 2r (span per axis); merged campaigns keep the later
 campaign's studies; the poles fitted to a history are those it is made of; one mass on the PD² loop has the
 continuous roots of (m + K_D2a) s² + K_Da s + K_P; with no feedback the loop's poles are the plant's; a simulated
-shaped step rings with the nearest pole of the loop's matrix; settle readings of a hand-made history."""
+shaped step rings with the nearest pole of the loop's matrix; settle readings of a hand-made history; the tail
+experiment reads a run as the recorder's per-sample settle fraction does."""
 
 from dataclasses import replace
 from pathlib import Path
@@ -220,3 +221,23 @@ def test_damped_modes_change_the_band_damping_only(coarse):
     np.testing.assert_array_equal(damped.zeta[idx], 0.05)
     others = np.setdiff1d(np.arange(model.omega.size), idx)
     assert np.array_equal(damped.zeta[others], model.zeta[others]) and np.array_equal(damped.omega, model.omega)
+
+
+@pytest.mark.slow
+def test_shaped_move_tail_reads_the_run_as_the_recorder_does(coarse):
+    # reference: the recorder's per-sample settle fraction of the same run; the tail's per-actuator reading of the
+    # decimated history lies within one kept sample (4 of 2000 per step) below it, and passing Table 2's own
+    # dynamic feedforward gains changes nothing
+    _, fe = coarse
+    study = STUDIES / "sim05_rigid_deformation.yaml"
+    cfg = dict(load_study_file(study).variants)["unclipped"]
+    model = modal_model(fe, cutoff_hz=cfg.reduction.cutoff_hz)
+    over = {"history.steps": 2, "controller.noise": False, "controller.quantization": False}
+    r = experiments.shaped_move_tail(study, "unclipped", fe, model, overrides=over)
+    settle = r["settle_fraction"].max()
+    assert 0.5 < settle and settle - 4 / 2000 - 1e-12 <= r["readings"]["actuator"] <= settle
+    assert r["shaping_end"] == pytest.approx(0.5) and r["error_end_m"] > 0 and r["poles"]
+    table = table2(4000).config.dynamic_feedforward
+    same = experiments.shaped_move_tail(study, "unclipped", fe, model, overrides=over,
+                                        dynamic=(table.kdb_n_s_per_m, table.kd2b_n_s2_per_m))
+    np.testing.assert_array_equal(same["settle_fraction"], r["settle_fraction"])
