@@ -37,7 +37,7 @@ from activemirror.exudyn_model.step_choice import choose_step
 from activemirror.fem_import.model import load_femodel
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.studies.engine.modal_engine import ModalEngine
-from activemirror.studies.engine.recorder import Recorder
+from activemirror.studies.engine.recorder import Recorder, read_results
 from activemirror.studies.engine.runner import run_closed_loop
 from activemirror.studies.engine.tuning import actuator_modal_plant
 from activemirror.studies.setup.config import ModelConfig, model_folder, replace_path
@@ -377,7 +377,33 @@ def _cause_section(row: dict, c: dict) -> list[str]:
               "reduction, fixed-interface modes and interface reduction, spreads the actuator flexibility over "
               f"frequency differently) take {part_above:.3g} nm; the two parts add to {part_below + part_above:.3g} nm.",
               ]
+    if c.get("windows"):
+        a, b = c["windows"]["ffrf"], c["windows"]["modal"]
+        when = ("at its first recorded sample in both runs" if all(x[0] == 0.0 for x in a + b) else
+                f"{', '.join(f'{x[0]:.3g}' for x in a)} s (FFRF) and {', '.join(f'{x[0]:.3g}' for x in b)} s (modal) "
+                "after it opens")
+        lines.append("- Why modes this close move the metric this much: the largest error of each step's window is "
+                     f"{when}, where the step's transient is still decaying, so the metric weighs that transient at "
+                     "one instant; over the whole window the RMS actuator error is FFRF / modal = "
+                     f"{', '.join(f'{x[1] / y[1]:.3f}' for x, y in zip(a, b, strict=True))} (step by step), against "
+                     f"{row['ratio']:.3f} for the largest.")
     return lines
+
+def window_errors(path: Path, fraction: float = 0.2) -> list[tuple[float, float]]:
+    """Per command step of the results file ``path``: when the largest |actuator error| of the step's last
+    ``fraction`` falls, relative to the window's start [s], and the RMS error over that window and every actuator
+    [nm] (from the recorded history)."""
+    res = read_results(path)
+    t, h = res["history"]["time_s"], res["history"]
+    err = h["displacement_m"] - h["requested_m"]
+    step_s = float(json.loads(res["attrs"]["study"])["history"]["step_s"])
+    out = []
+    for t0 in res["steps"]["step_start_s"]:
+        w = (t >= t0 + (1 - fraction) * step_s - 1e-9) & (t < t0 + step_s - 1e-9)
+        i = np.unravel_index(np.argmax(np.abs(err[w])), err[w].shape)[0]
+        out.append((float(t[w][i] - t[w][0]), float(np.sqrt(np.mean(err[w] ** 2)) * 1e9)))
+    return out
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -429,6 +455,9 @@ def main(argv=None) -> int:
         if r["verdict"] == "differ" and f in shifted:
             band = ((1 - BAND) * ffrf[f]["hinge_hz_min"], (1 + BAND) * ffrf[f]["hinge_hz_max"])
             causes[f] = _cached_cause(config, folder, args.rebuilt_dir, work, f, band, args.pair_hz)
+            point = work / "points" / _latest_point(work, f)["id"] / "results"
+            causes[f]["windows"] = {"ffrf": window_errors(next(point.glob("*.h5"))),
+                                    "modal": window_errors(next((work / "modal" / "results").glob(f"*_modal_{f:g}hz.h5")))}
     atomic_write_text(args.out, page(name, summary, rows, command, shifted, causes))
     print(args.out.read_text())
     return 0

@@ -83,7 +83,8 @@ def test_a_stiffer_band_changes_only_that_band(script, toy):
 def test_the_cause_loop_is_the_study_loop(script, toy, tmp_path):
     """``loop_error_nm`` on the toy's modal engine, and on the engine of the model whose modes are all replaced by
     its own ModalPlant (attitude loop off), equal the end-of-step error of the study run
-    (``run_study_metrics``, plant ``modal``) of the same history on the same model."""
+    (``run_study_metrics``, plant ``modal``) of the same history on the same model; ``window_errors`` of that
+    run's file places its largest error inside the step's last 20 % with an RMS below it."""
     from activemirror.studies.setup.config import replace_path
     from activemirror.studies.setup.study import run_study_metrics
     from activemirror.studies.whatif.hinge_sweep import base_study
@@ -99,6 +100,8 @@ def test_the_cause_loop_is_the_study_loop(script, toy, tmp_path):
     assert metrics["max_error_end_nm"] > 0
     assert own == pytest.approx(metrics["max_error_end_nm"], rel=1e-9)
     assert replaced == pytest.approx(own, rel=1e-6)
+    (when, rms), = script.window_errors(next((tmp_path / "results").glob("*.h5")))
+    assert 0.0 <= when < 0.2 * 0.05 and 0.0 < rms <= metrics["max_error_end_nm"]   # the window, an RMS below its max
 
 
 def test_cause_section_states_the_budget(script):
@@ -122,7 +125,9 @@ def test_cause_section_states_the_budget(script):
                    band("above 25 Hz", 25.0, inf, 170.0, None, 1.0, (3771, 375)),
                    band("all", 0.0, inf, 150.0, None, 1.0, (3806, 410))]}
     row = {"stiffness_hz": 30.0, "ffrf_nm": 150.0, "modal_nm": 199.0, "ratio": 150.0 / 199.0}
+    c["windows"] = {"ffrf": [(0.0, 19.0), (0.0, 45.0)], "modal": [(0.0, 20.0), (0.0, 50.0)]}
     text = "\n".join(script._cause_section(row, c))
+    assert "is at its first recorded sample in both runs" in text and "= 0.950, 0.900 (step by step)" in text
     assert "| half the chosen step | 6.25e-05 | on | 149.8 | 0.9990 |" in text
     assert "| the hinge band | 17–20 | 9 → 9 | 0.005 | 0.005 | +0.04%–+1.00% | 0.980 | 185 | 0.816 |" in text
     assert "| all | ≥ 0 | 3806 → 410 | 0.005 | 0.005 | — | 1.000 | 150 | 1.007 |" in text
