@@ -373,9 +373,10 @@ def _cause_section(row: dict, c: dict) -> list[str]:
               f"FFRF modes below {pair:g} Hz ({below['dropped']} → {below['added']}, {_offsets(below)}) take "
               f"{part_below:.3g} nm, {part_hinge:.3g} nm of it in the hinge band ({hinge['added']} modes, "
               f"{_offsets(hinge)}, their actuator flexibility {hinge['flex_ratio']:.3f} of the FE modes'); the FFRF "
-              f"modes above {pair:g} Hz ({above['added']} for the FE model's {above['dropped']}: the FFRF body "
-              "reduction, fixed-interface modes and interface reduction, spreads the actuator flexibility over "
-              f"frequency differently) take {part_above:.3g} nm; the two parts add to {part_below + part_above:.3g} nm.",
+              f"modes above {pair:g} Hz ({above['added']} for the FE model's {above['dropped']}, the FFRF body "
+              "reduction's fixed-interface and interface modes, holding "
+              f"{above['flex_ratio']:.3f} of their actuator flexibility) take {part_above:.3g} nm; the two parts "
+              f"add to {part_below + part_above:.3g} nm.",
               ]
     if c.get("windows"):
         a, b = c["windows"]["ffrf"], c["windows"]["modal"]
