@@ -32,11 +32,12 @@ import scipy.spatial
 from activemirror.control.analysis import ModalPlant, closed_loop, closed_loop_eigenvalues
 from activemirror.control.attitude import AttitudeController
 from activemirror.control.mirror import MirrorController
+from activemirror.errors import ConfigError
 from activemirror.fem_import.reduction.modal import modal_model
 from activemirror.studies.campaign.noise_substeps import operating_at_scale, precision_at
 from activemirror.studies.design.control_limit import LimitSettings, evaluate, trial_steps
 from activemirror.studies.engine import histories
-from activemirror.studies.engine.feasibility import MAX_LOOP_STATES
+from activemirror.studies.engine.feasibility import MAX_LOOP_STATES, loop_plant
 from activemirror.studies.engine.los import enclosing_radius
 from activemirror.studies.engine.metrics import ActuatorGeometry, run_metrics
 from activemirror.studies.engine.modal_engine import ModalEngine
@@ -442,18 +443,20 @@ def error_poles(error_m: np.ndarray, dt_s: float, *, order: int = 10, components
 
 def loop_poles(model, mirror, *, max_states: int = MAX_LOOP_STATES) -> tuple[np.ndarray, np.ndarray]:
     """The closed-loop poles s [1/s] (upper half plane and real axis; z = e^{s dt}) of the mirror loop of
-    ``mirror`` (MirrorController) on the modal ``model`` (its actuator rows and residual flexibility, the
-    highest modes residualized to fit ``max_states`` as :func:`~.feasibility.loop_spectral_radius` does) and
-    each pole's actuator pattern |C_s v| (n_a, poles), normalized to a largest entry of 1."""
-    rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
-    x = np.asarray(model.C_q[rows])
-    seen = np.flatnonzero(np.abs(x).max(axis=0) > 1e-12 * np.abs(x).max())
-    seen = seen[np.argsort(model.omega[seen], kind="stable")]
-    room = max(0, (max_states - 8 * x.shape[0]) // 2)
-    keep, high = np.sort(seen[:room]), seen[room:]
-    d = np.array(model.D[rows, cols], float) + (x[:, high] / model.omega[high] ** 2) @ x[:, high].T
-    plant = ModalPlant(model.omega[keep], model.zeta[keep], x[:, keep], d)
-    cl = closed_loop(plant, mirror.config, mirror.dt, stiffness_n_per_m=mirror.stiffness)
+    ``mirror`` (MirrorController) on the modal ``model`` (the plant of :func:`~.feasibility.loop_plant`: its
+    actuator rows and residual flexibility, the highest modes residualized to fit ``max_states``) and each
+    pole's actuator pattern |C_s v| (n_a, poles), normalized to a largest entry of 1.
+
+    Raises
+    ------
+    ConfigError
+        If the loop does not fit ``max_states`` states with its rigid modes kept.
+    """
+    built = loop_plant(model, max_states=max_states)
+    if built is None:
+        raise ConfigError(f"loop poles: the mirror loop does not fit max_states = {max_states} states with its "
+                          "rigid modes kept (raise max_states)")
+    cl = closed_loop(built[0], mirror.config, mirror.dt, stiffness_n_per_m=mirror.stiffness)
     z, v = scipy.linalg.eig(cl.a)
     ok = (np.abs(z) > 1e-12) & (z.imag >= 0)
     shapes = np.abs(cl.c_s @ v[:, ok])

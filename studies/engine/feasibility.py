@@ -31,7 +31,7 @@ import numpy as np
 from activemirror.atomic import atomic_write_text
 from activemirror.control.analysis import ModalPlant, closed_loop_eigenvalues
 
-__all__ = ["Feasibility", "feasibility", "log_feasibility", "loop_spectral_radius", "attitude_spectral_radius",
+__all__ = ["Feasibility", "feasibility", "log_feasibility", "loop_spectral_radius", "loop_plant", "attitude_spectral_radius",
            "MAX_LOOP_STATES", "LoopPoles", "RadiusCache", "STABILITY_CACHE", "pole_summary"]
 
 logger = logging.getLogger(__name__)
@@ -140,34 +140,46 @@ def log_feasibility(check: Feasibility, name: str, spoint_ids=None) -> None:
                     check.peak_command_m, check.sensor_range_m)
 
 
-def loop_spectral_radius(model, mirror, *, max_states: int = MAX_LOOP_STATES,
-                         cache: Path | None = None) -> LoopPoles | None:
-    """The closed-loop poles (:class:`LoopPoles`) of the mirror loop of ``mirror`` (MirrorController) on the modal
-    ``model``: its actuator rows and residual flexibility; modes no actuator moves are left out (their poles
-    are the attitude loop's). When the loop's states would exceed ``max_states`` the highest modes are
-    residualized (eq. (26): ``D + Σ x xᵀ/ω²``, the same static flexibility without their dynamics) until it
-    fits; None when even no mode fits. ``cache``: a :data:`STABILITY_CACHE` file (:class:`RadiusCache`).
-    """
+def loop_plant(model, *, max_states: int = MAX_LOOP_STATES):
+    """The mirror loop's plant of :func:`loop_spectral_radius`: ``(plant, keep, high)``, the ModalPlant of the
+    modal ``model``'s actuator rows and residual flexibility with the modes ``keep`` (indices, sorted) and the
+    modes ``high`` residualized (eq. (26): ``D + Σ x xᵀ/ω²``) to fit ``max_states``; modes no actuator moves are
+    left out. None when even no mode fits or a mode to residualize is rigid."""
     rows, cols = model.outputs.slice("actuator_displacement"), model.inputs.slice("actuator_force")
     x = np.asarray(model.C_q[rows])
     # initial=0: a model whose modes all lie above the cut-off has only its residual flexibility (no columns)
     seen = np.abs(x).max(axis=0, initial=0.0) > 1e-12 * max(np.abs(x).max(initial=0.0), np.finfo(float).tiny)
-    n_a = x.shape[0]
-    room = (max_states - 8 * n_a) // 2
+    room = (max_states - 8 * x.shape[0]) // 2
     if room < 0:
         return None
     idx = np.flatnonzero(seen)
     idx = idx[np.argsort(model.omega[idx], kind="stable")]
     keep, high = idx[:room], idx[room:]
     d = np.array(model.D[rows, cols], float)
-    cutoff = None
     if high.size:
         if np.any(model.omega[high] <= 0.0):
             return None
         d += (x[:, high] / model.omega[high] ** 2) @ x[:, high].T
-        cutoff = float(model.omega[keep].max() / (2.0 * math.pi)) if keep.size else 0.0
     keep = np.sort(keep)
-    plant = ModalPlant(model.omega[keep], model.zeta[keep], x[:, keep], d)
+    return ModalPlant(model.omega[keep], model.zeta[keep], x[:, keep], d), keep, high
+
+
+def loop_spectral_radius(model, mirror, *, max_states: int = MAX_LOOP_STATES,
+                         cache: Path | None = None) -> LoopPoles | None:
+    """The closed-loop poles (:class:`LoopPoles`) of the mirror loop of ``mirror`` (MirrorController) on the modal
+    ``model``: its actuator rows and residual flexibility; modes no actuator moves are left out (their poles
+    are the attitude loop's). When the loop's states would exceed ``max_states`` the highest modes are
+    residualized (eq. (26): ``D + Σ x xᵀ/ω²``, the same static flexibility without their dynamics) until it
+    fits (:func:`loop_plant`); None when even no mode fits. ``cache``: a :data:`STABILITY_CACHE` file
+    (:class:`RadiusCache`).
+    """
+    built = loop_plant(model, max_states=max_states)
+    if built is None:
+        return None
+    plant, keep, high = built
+    cutoff = None
+    if high.size:
+        cutoff = float(model.omega[keep].max() / (2.0 * math.pi)) if keep.size else 0.0
     p = RadiusCache(cache, plant, mirror.dt, mirror.stiffness).poles(mirror.config)
     elastic = model.omega[keep] > 0
     return LoopPoles(p["radius"], p["pole_hz"], p["min_damping"], p["min_damping_hz"], int(keep.size),
