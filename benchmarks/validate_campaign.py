@@ -43,6 +43,7 @@ from activemirror.studies.campaign.report import (
     verdict_for,
 )
 from activemirror.studies.engine.feasibility import STABILITY_CACHE
+from activemirror.studies.engine.histories import step_of
 from activemirror.studies.engine.metrics import METRICS
 from activemirror.studies.engine.recorder import read_results
 from activemirror.studies.identify.noise_study import NoiseStudyOptions
@@ -403,12 +404,12 @@ def sim09_stiff_numbers(model_path: str, fe, out: Path) -> dict:
         e = np.asarray(r.precision.max_error_m) * 1e9
         values.update({f"level{r.level}_max_nm": f"{e.max():.4g}", f"level{r.level}_first_nm": f"{e[0]:.4g}",
                        f"level{r.level}_last_nm": f"{e[-1]:.4g}", f"level{r.level}_fig39_nm": _nm(np.max(r4.max_error_m))})
+    step_s = 0.5   # the command step of simulation 9's precision histories (experiments.substep_precision)
     kw = {"amplitude_m": float(opts["precision_amplitude_m"]), "steps": int(opts["precision_steps"]),
-          "seed": int(opts["seed"])}
+          "seed": int(opts["seed"]), "step_s": step_s}
     run = experiments.substep_residual(model_path, loop, decimate=2, **kw)
-    step_s = 0.5
     t, e = run.time_s, run.error_m
-    j = np.minimum(((t - 1e-12) // step_s).astype(int), run.max_error_m.size - 1)
+    j = step_of(t, step_s, run.max_error_m.size)
     k = int(np.argmax(run.max_error_m))
     window = (j == k) & (t - k * step_s >= 0.8 * step_s)
     poles = experiments.error_poles(e[window], t[1] - t[0], order=16, components=6)

@@ -139,7 +139,7 @@ def step_static_forces(results: dict, stiffness_n_per_m: np.ndarray) -> dict:
     force = np.abs(target @ np.asarray(stiffness_n_per_m, float).T).max(axis=1)
     step_s, settled = float(attrs["command_step_s"]), float(attrs.get("settled_fraction", 0.2))
     t = np.asarray(h["time_s"], float)
-    j = np.minimum(((t - 1e-9) // step_s).astype(int), target.shape[0] - 1)
+    j = histories.step_of(t, step_s, target.shape[0])
     frac = (t - j * step_s) / step_s
     sat = np.asarray(h["saturated"], bool).any(axis=1)
     last = np.array([frac[sat & (j == k)].max(initial=0.0) for k in range(target.shape[0])])
@@ -156,7 +156,7 @@ def los_extent(results: dict, los) -> dict:
     e = los.error(results["history"]["los_points"])
     t, step_s = np.asarray(results["history"]["time_s"], float), float(results["attrs"]["command_step_s"])
     n = len(results["steps"]["max_error_settled_m"])
-    j = np.minimum(((t - 1e-9) // step_s).astype(int), n - 1)
+    j = histories.step_of(t, step_s, n)
     hull = e[scipy.spatial.ConvexHull(e).vertices] if len(e) > 2 else e
     diameter = float(np.sqrt(((hull[:, None, :] - hull[None, :, :]) ** 2).sum(axis=-1)).max())
     freq = np.fft.rfftfreq(len(t), t[1] - t[0]) if len(t) > 1 else np.zeros(1)
@@ -271,7 +271,7 @@ def _request_settle(run) -> np.ndarray:
     """Per step: the fraction of the step after which the shaped request stays within ±200 nm of the target."""
     h = run.results["history"]
     t, step_s, n = h["time_s"], run.history.step_s, run.history.n_steps
-    j = np.minimum(((t - 1e-9) // step_s).astype(int), n - 1)
+    j = histories.step_of(t, step_s, n)
     out = np.abs(h["requested_m"] - run.history.positions_m[j]).max(axis=1) > TOLERANCE_M
     frac = np.zeros(n)
     for k in range(n):
@@ -481,7 +481,7 @@ def settle_readings(time_s: np.ndarray, error_m: np.ndarray, groups: np.ndarray,
     ``piston_removed`` every actuator after each mirror's (group's) mean error is taken away."""
     t, e, g = np.asarray(time_s, float), np.asarray(error_m, float), np.asarray(groups)
     n = int(np.ceil(t[-1] / step_s - 1e-9))
-    j = np.minimum(((t - 1e-9) // step_s).astype(int), n - 1)
+    j = histories.step_of(t, step_s, n)
     frac = (t - j * step_s) / step_s
     piston = e.copy()
     for k in np.unique(g):
@@ -519,7 +519,7 @@ def shaped_move_tail(study_file: Path, variant: str, fe, model, *, overrides: di
                    n_los=engine.n_los)
     run_closed_loop(engine, mirror, history, attitude=attitude, recorder=rec, progress=False)
     t, step_s = rec.history("time_s"), history.step_s
-    j = np.minimum(((t - 1e-9) // step_s).astype(int), history.n_steps - 1)
+    j = histories.step_of(t, step_s, history.n_steps)
     e = rec.history("displacement_m") - history.positions_m[j]
     settle = rec.step_metric("settle_fraction")
     k = int(np.argmax(settle))

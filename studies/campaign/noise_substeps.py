@@ -39,7 +39,7 @@ from activemirror.control.presets import mirror_preset, table2
 from activemirror.errors import ConfigError
 from activemirror.studies.design.control_limit import actuator_modal_plant
 from activemirror.studies.engine.feasibility import STABILITY_CACHE, RadiusCache
-from activemirror.studies.engine.histories import random_shapes
+from activemirror.studies.engine.histories import random_shapes, step_of
 from activemirror.studies.identify.closed_loop import closed_loop_precision
 from activemirror.studies.identify.noise_study import run_noise_study, write_noise_study
 from activemirror.studies.identify.workflow import load_setup
@@ -248,7 +248,7 @@ def sensor_range_fraction(run, positions_m: np.ndarray, step_s: float, range_m: 
     The run keeps every ``decimate``-th sample (its ``error_m`` against each step's target), so this is a
     sampled estimate of the full-rate fraction.
     """
-    step = np.minimum(((run.time_s - 1e-12) // step_s).astype(int), positions_m.shape[0] - 1)
+    step = step_of(run.time_s, step_s, positions_m.shape[0])
     displacement = run.error_m + positions_m[step]
     return float(np.mean(np.abs(displacement).max(axis=1) > range_m)) if displacement.size else float("nan")
 

@@ -1,7 +1,8 @@
 """Commanded histories of the study's simulations (§11).
 
 Each function returns a :class:`~.runner.CommandHistory`: one row of requested actuator positions [m] per
-command step of ``step_s`` seconds (study: 0.5 s, i.e. 2 Hz), and requested attitude angles [rad].
+command step of ``step_s`` seconds (study: 0.5 s, i.e. 2 Hz), and requested attitude angles [rad];
+:func:`step_of` gives the command step of recorded sample times.
 
 With all actuators parallel to the spin axis and hinged to the mirrors, the only rigid motion a mirror can make
 freely is the piston along the actuator axis (§11, simulation 4); tip/tilt would move the attachment points
@@ -23,7 +24,19 @@ __all__ = [
     "chess_square",
     "mode_shapes",
     "with_attitude",
+    "step_of",
 ]
+
+#: A sample this close below a step boundary, or on it, belongs to the step before [s] (far below any sample
+#: period, far above the round-off of k·dt).
+_BOUNDARY_S = 1e-9
+
+
+def step_of(time_s, step_s: float, n_steps: int) -> np.ndarray:
+    """Index of the command step of ``step_s`` [s] each sample time ``time_s`` [s] belongs to. A sample at a step
+    boundary is recorded at the end of the step before (the runner records after advancing), so it belongs to
+    that step; times beyond the last step give ``n_steps - 1``."""
+    return np.minimum(((np.asarray(time_s, float) - _BOUNDARY_S) // step_s).astype(int), n_steps - 1)
 
 
 def _history(positions: np.ndarray, step_s: float, name: str) -> CommandHistory:

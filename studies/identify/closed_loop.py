@@ -33,6 +33,7 @@ from activemirror.control.mirror import MirrorController
 from activemirror.control.presets import table1, table2
 from activemirror.identification.simulated import SettledAverages
 from activemirror.identification.static_response import NoiseModel, SteadyData, noise_level
+from activemirror.studies.engine.histories import step_of
 from activemirror.studies.engine.modal_engine import ModalEngine
 from activemirror.studies.engine.recorder import Recorder
 from activemirror.studies.engine.runner import CommandHistory, run_closed_loop
@@ -217,7 +218,7 @@ def closed_loop_precision(fe, modal, stiffness_n_per_m: np.ndarray, history, *, 
     rec = Recorder(fe.actuators.count, dt_s, history.step_s, decimate=decimate, n_los=engine.n_los)
     run_closed_loop(engine, mirror, history, attitude=attitude, recorder=rec, progress=progress)
     time_s = rec.history("time_s")
-    step = np.minimum(((time_s - 1e-12) // history.step_s).astype(int), history.n_steps - 1)
+    step = step_of(time_s, history.step_s, history.n_steps)
     error = rec.history("displacement_m") - history.positions_m[step]
     return PrecisionRun(rec.step_metric("max_error_settled_m"), rec.step_metric("max_force_n"), time_s, error,
                         float(config.actuator.range_n))

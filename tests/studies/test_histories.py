@@ -72,3 +72,13 @@ def test_rigid_plus_deformation_splits_the_amplitude(fraction):
         spread = block.max(axis=1) - block.min(axis=1)
         assert spread.max() <= 2 * fraction * a
         assert spread.max() > 0.5 * fraction * a  # the deformation is there (uniform over ±fraction·a)
+
+
+def test_step_of_puts_boundary_samples_in_the_step_before():
+    """Samples recorded every dt after each advance: the sample at t = k·step ends step k − 1 (counted by hand:
+    0.5 s steps at 4 kHz, 2000 samples per step), the times summed in floating point as a runner's are."""
+    dt, step_s = 2.5e-4, 0.5
+    t = np.cumsum(np.full(4000, dt))          # 2.5e-4 … 1.0 s, round-off of the sum included
+    k = histories.step_of(t, step_s, 2)
+    assert k[:2000].tolist() == [0] * 2000 and k[2000:].tolist() == [1] * 2000
+    assert histories.step_of([1.5, 0.25], step_s, 2).tolist() == [1, 0]   # beyond the last step: the last
