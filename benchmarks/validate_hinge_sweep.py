@@ -390,6 +390,7 @@ def _cause_section(row: dict, c: dict) -> list[str]:
                      f"{row['ratio']:.3f} for the largest.")
     return lines
 
+
 def window_errors(path: Path, fraction: float = 0.2) -> list[tuple[float, float]]:
     """Per command step of the results file ``path``: when the largest |actuator error| of the step's last
     ``fraction`` falls, relative to the window's start [s], and the RMS error over that window and every actuator
