@@ -85,8 +85,13 @@ class InterfaceReduction:
                 raise ConfigError(f"interface reduction: {name} = {v!r} must be in (0, 1)")
 
 
-#: The default interface reduction of :func:`~.from_fe.structure_from_reference`.
-DEFAULT_INTERFACE = InterfaceReduction()
+#: The default interface reduction of :func:`~.from_fe.structure_from_reference` and of :func:`reduce_interfaces`.
+#: Its static tolerance drops the static directions of strain-energy amplitude between 1e-3 and 3e-3 of the largest
+#: actuator compliance's (on the standard reference model 9 per petal back-plane, 19 on the central back-plane and
+#: 4 on the bus; the mirrors keep all of theirs, the smallest at 5.5e-3): about a quarter fewer FFRF mass-matrix
+#: terms per step, while the reduced structure keeps :math:`\bar K^{-1}` within 1e-5 of its largest entry
+#: (``tests/exudyn_model/test_reference_model.py``).
+DEFAULT_INTERFACE = InterfaceReduction(static_tol=3.0e-3)
 #: The default interface reduction of a user's model in a study (system modes up to twice the 500 Hz controller
 #: band, study §3, as the bodies' fixed-interface cutoff :data:`~.from_map.MODEL_CUTOFF_HZ`).
 MODEL_INTERFACE = InterfaceReduction(max_hz=1000.0, mode_tol=2.0e-2, kinetic=True)
@@ -344,6 +349,7 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
     structure : Structure
         Typically the Craig–Bampton bodies of :func:`~.from_fe.structure_from_components`.
     settings : InterfaceReduction, optional
+        Default :data:`DEFAULT_INTERFACE`.
     keep_larger : bool
         Reduce every flexible body even where its new basis is not smaller; False keeps such a body as it is.
 
@@ -352,7 +358,7 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
     Structure
         Same joints, actuators and body frames; fewer modal coordinates (module docstring).
     """
-    settings = settings or InterfaceReduction()
+    settings = settings or DEFAULT_INTERFACE
     m, k, blocks = linearized_matrices(structure)
     x = _static_responses(structure, k, blocks)
     dense = _constrained(structure) or k.shape[0] <= DENSE_SIZE

@@ -15,15 +15,44 @@ import pytest
 pytestmark = [pytest.mark.mystran, pytest.mark.slow]
 
 @pytest.fixture(scope="module")
-def reference(coarse_cb_components):
-    """(FE model, Structure) of the coarse baseline reference model."""
+def craig_bampton(coarse_cb_components):
+    """(FE model, Structure) of the coarse baseline reference model, Craig–Bampton bodies."""
     from activemirror.exudyn_model.from_fe import structure_from_components
-    from activemirror.exudyn_model.interface import reduce_interfaces
 
     fe, prep, split, comps = coarse_cb_components
     los = [int(g) for g in fe.metadata["los_grids"].split()]
-    structure = reduce_interfaces(structure_from_components(prep.fe, split, comps, los_grids=los, zeta=0.005))
+    return fe, structure_from_components(prep.fe, split, comps, los_grids=los, zeta=0.005)
+
+
+@pytest.fixture(scope="module")
+def reference(craig_bampton):
+    """(FE model, Structure) of the coarse baseline reference model, interface-reduced by default."""
+    from activemirror.exudyn_model.interface import reduce_interfaces
+
+    fe, cb = craig_bampton
+    structure = reduce_interfaces(cb)
     return fe, structure.with_(actuators=structure.actuators.with_(formulation="body"))
+
+
+def _actuator_flexibility(structure):
+    """K̄⁻¹ [m/N] at the actuators of a structure's linearized matrices: static responses to the actuator force
+    pairs with the bus frame held (the pairs are self-equilibrated)."""
+    from activemirror.exudyn_model.interface import actuator_pair_loads, motion_basis
+    from activemirror.exudyn_model.structure import linearized_matrices
+
+    _, k, blocks = linearized_matrices(structure)
+    f = actuator_pair_loads(structure, blocks)
+    b = motion_basis(structure, blocks, hold_bus=True)
+    return (b.T @ f).T @ np.linalg.solve(b.T @ k @ b, b.T @ f)
+
+
+def test_default_reduction_keeps_the_influence_matrix(craig_bampton, reference):
+    """The default interface reduction (its static tolerance) against the Craig–Bampton bodies it reduces: K̄⁻¹ at
+    all 186 actuators within 1e-5 of its largest entry, with far fewer modal coordinates."""
+    (_, cb), (_, red) = craig_bampton, reference
+    full = _actuator_flexibility(cb)
+    assert np.abs(_actuator_flexibility(red) - full).max() < 1e-5 * np.abs(full).max()
+    assert sum(b.n_modes for b in red.bodies) < 0.4 * sum(b.n_modes for b in cb.bodies)
 
 
 @pytest.fixture(scope="module")
