@@ -2,7 +2,7 @@
 
 Bodies, joints and actuator paths come from the Craig–Bampton components of the reductions
 (``structure_from_components`` on ``prepare_craig_bampton``, as in tests/reduction/test_cb_reference.py),
-interface-reduced as ``structure_from_reference`` does by default (``reduce_interfaces``: 2026 → about 630
+interface-reduced as ``structure_from_reference`` does by default (``reduce_interfaces``: 2026 → about 520
 coordinates); here they are assembled by Exudyn (FFRF bodies, body-fixed compiled actuator paths, hinge
 connectors) and linearized by Exudyn. Reference: the full model's free-free FE modes (scipy shift-invert slices
 on MYSTRAN's assembled A-set K, M, each slice Sturm-checked; the build default), a different program on the
@@ -48,7 +48,8 @@ def _actuator_flexibility(structure):
 
 def test_default_reduction_keeps_the_influence_matrix(craig_bampton, reference):
     """The default interface reduction (its static tolerance) against the Craig–Bampton bodies it reduces: K̄⁻¹ at
-    all 186 actuators within 1e-5 of its largest entry, with far fewer modal coordinates."""
+    all 186 actuators within 1e-5 of its largest entry (measured 4.4e-6; 7e-7 with the tighter 1e-3), with far fewer
+    modal coordinates (measured 2026 → 522 coordinates)."""
     (_, cb), (_, red) = craig_bampton, reference
     full = _actuator_flexibility(cb)
     assert np.abs(_actuator_flexibility(red) - full).max() < 1e-5 * np.abs(full).max()

@@ -42,8 +42,8 @@ def test_every_elastic_mode_below_1khz_has_the_fe_damping_ratio(standard):
     m, k, g = linearized_system(plant.exu, plant.mbs, s)
     f, z = damped_modes(m, k, linearized_damping(plant.exu, plant.mbs, s), g)
     below = f < 1000.0
-    assert below.sum() > 400                               # measured 410
-    assert np.all(np.abs(z[below] / ZETA - 1) < 0.10)      # measured 0.004991 … 0.005009
+    assert below.sum() > 400                               # measured 402
+    assert np.all(np.abs(z[below] / ZETA - 1) < 0.10)      # measured 0.004998 … 0.005002
 
 
 def test_table2_loop_is_stable_on_the_ffrf_linear_plant(standard):
@@ -69,4 +69,4 @@ def test_table2_loop_is_stable_on_the_ffrf_linear_plant(standard):
     assert radius < 1.0
     assert radius == pytest.approx(np.exp(-ZETA * 2 * np.pi * 1.65 / 4000), abs=2e-6)
     radius, pole_hz = largest(ffrf_modal_plant(structure))
-    assert radius > 1.0 and 300.0 < pole_hz < 400.0       # measured 1.00097 at 343.9 Hz
+    assert radius > 1.0 and 300.0 < pole_hz < 400.0       # measured 1.00050 at 344.4 Hz

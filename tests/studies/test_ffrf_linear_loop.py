@@ -36,8 +36,8 @@ def test_every_elastic_mode_below_1khz_has_the_fe_damping_ratio(coarse):
     m, k, g = linearized_system(plant.exu, plant.mbs, s)
     f, z = damped_modes(m, k, linearized_damping(plant.exu, plant.mbs, s), g)
     below = f < 1000.0
-    assert below.sum() > 400                    # the FFRF system's elastic modes below 1 kHz (coarse: 425)
-    assert np.all(np.abs(z[below] / ZETA - 1) < 0.10)      # measured 0.0049996 … 0.0050003
+    assert below.sum() > 400                    # the FFRF system's elastic modes below 1 kHz (coarse: 409)
+    assert np.all(np.abs(z[below] / ZETA - 1) < 0.10)      # measured 0.004986 … 0.005014
     assert np.all(z[~below] > 0.9 * ZETA)                  # the stiffness-proportional tail above
 
 
@@ -89,9 +89,9 @@ def _band_damping(z, dt, lo_hz, hi_hz):
 
 def test_the_bodies_damping_alone_leaves_the_loop_undamped_near_323_hz(loops):
     # the same loop with the bodies damped on their own modes only (diagonal of its damping): modes far below ζ
-    # and a cluster near 323 Hz on the unit circle (measured max |z| 0.99999895 with the bases from the dense
-    # pencil, 1.0000875 with Lanczos' ones; closed-loop damping in 300-350 Hz from 1.7e-4 (0.034 ζ), against
-    # 3.8e-3 (0.76 ζ) with the system damping; the standard model's 344 Hz cluster, 1.00097, is the same effect)
+    # and a cluster near 323 Hz barely damped (closed-loop damping in 300-350 Hz from 2.3e-4 (0.046 ζ), against
+    # 3.7e-3 (0.75 ζ) with the system damping; max |z| 0.99999894, set by an undamped joint mode near 15 Hz;
+    # the standard model's 344 Hz cluster, 1.00050, is the same effect)
     assert loops["bodies_zeta"].min() < 0.1 * ZETA
     bodies = _band_damping(loops["bodies_poles"], loops["dt"], 300.0, 350.0)
     system = _band_damping(loops["ffrf_poles"], loops["dt"], 300.0, 350.0)
