@@ -61,7 +61,9 @@ class InterfaceReduction:
         its first 30 elastic frequencies and its static actuator response close to the Craig–Bampton ones'
         (``tests/exudyn_model/test_interface_reduction.py`` checks both on the toy).
     static_tol : float
-        Relative strain-energy amplitude below which a static shape direction of a body is dropped [-].
+        Relative strain-energy amplitude below which a static shape direction of a body is dropped [-]; a
+        dropped direction of amplitude s removes about s² of the largest actuator compliance from
+        :math:`\bar K^{-1}` (:data:`DEFAULT_INTERFACE` uses 3e-3).
     mode_tol : float
         Strain-energy amplitude (share of a system mode's strain energy, square root) below which a mode
         shape direction of a body is dropped [-].
