@@ -164,7 +164,8 @@ def ffrf_structure(fe, model_dir: Path, f_hz: float, zeta: float):
     """The FFRF structure of the what-if point F = ``f_hz`` as its plant forms it
     (:func:`~activemirror.studies.setup.plants.exudyn_plant`): the baseline model's reduced structure, the hinge
     connectors at k = (2πF)²J, the system modal damping ζ."""
-    structure = HingeChange(HingePoint(float(f_hz)), str(model_dir))(reduced_structure(fe, model_dir, zeta=zeta))
+    structure = HingeChange(HingePoint(float(f_hz)), str(model_dir))(
+        reduced_structure(fe, model_dir, zeta=zeta, stiffened_hinges=True))
     return system_damping(structure, zeta, cutoff_hz=SYSTEM_DAMPING_CUTOFF_HZ)
 
 

@@ -20,6 +20,7 @@ fixed-frame modes. Also here: the rotation of a body frame from its coordinates 
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -39,7 +40,9 @@ _DENSE_LIMIT = 1500
 
 def rotation_from_euler_parameters(ep: np.ndarray) -> np.ndarray:
     """Rotation matrix of unit Euler parameters (e0, e1, e2, e3) (normalised here)."""
-    e0, e1, e2, e3 = np.asarray(ep, float) / np.linalg.norm(ep)
+    e0, e1, e2, e3 = np.asarray(ep, float).tolist()        # Python floats: called per control sample
+    n = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3)
+    e0, e1, e2, e3 = e0 / n, e1 / n, e2 / n, e3 / n
     return np.array([
         [e0 * e0 + e1 * e1 - e2 * e2 - e3 * e3, 2 * (e1 * e2 - e0 * e3), 2 * (e1 * e3 + e0 * e2)],
         [2 * (e1 * e2 + e0 * e3), e0 * e0 - e1 * e1 + e2 * e2 - e3 * e3, 2 * (e2 * e3 - e0 * e1)],

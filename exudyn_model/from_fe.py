@@ -37,7 +37,11 @@ from activemirror.fem_import.model import attitude_axes, load_femodel
 from activemirror.fem_import.reduction.craig_bampton import component_models, split_components
 from activemirror.fem_import.reduction.matrices import MATRICES_FILE, cd_blocks, load_matrices
 from activemirror.fem_import.reduction.nastran import deck_matrices
-from activemirror.fem_import.reference.components import prepare_craig_bampton
+from activemirror.fem_import.reference.components import (
+    COMPONENTS_FILE,
+    load_components,
+    prepare_craig_bampton,
+)
 
 __all__ = ["structure_from_components", "structure_from_split", "structure_from_reference", "connector_elements",
            "rbe2_dependents", "hinge_joint_names"]
@@ -297,7 +301,8 @@ def structure_from_split(fe, split, *, n_modes: int = 10, rigid=(), actuator_dof
 
 def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150.0, rigid=(), zeta: float = 0.0,
                              actuator_damping: tuple[float, float] = (0.0, 0.0), work_dir=None,
-                             interface: InterfaceReduction | None = DEFAULT_INTERFACE) -> Structure:
+                             interface: InterfaceReduction | None = DEFAULT_INTERFACE,
+                             stiffened_hinges: bool = False) -> Structure:
     """The :class:`Structure` of a built reference model (``activemirror model build``) from its Craig–Bampton
     components: 17 bodies (central mirror, six petals, central back-plane, six petal back-planes, bus with
     payload repository and baffle, solar panels, spike), the hinges and interfaces as joints, the 186
@@ -321,6 +326,9 @@ def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150
     interface : InterfaceReduction or None
         System-level interface reduction of the bodies (default settings); None keeps the full
         Craig–Bampton bodies.
+    stiffened_hinges : bool
+        With ``interface``: the bases also hold the modes of the structure with the petal hinges of
+        ``components.h5`` stiffened (``reduce_interfaces(stiffened_joints=...)``), for hinge what-ifs.
     """
     model_dir = Path(model_dir)
     fe = load_femodel(model_dir / "femodel.h5")
@@ -334,4 +342,8 @@ def structure_from_reference(model_dir, *, matrices=None, cutoff_hz: float = 150
     los = [int(g) for g in str(fe.metadata.get("los_grids", "")).replace(",", " ").split()]
     structure = structure_from_components(prep.fe, split, comps, rigid=rigid, zeta=zeta, los_grids=los,
                                           actuator_damping=actuator_damping, name=fe.name)
-    return structure if interface is None else reduce_interfaces(structure, interface)
+    if interface is None:
+        return structure
+    hinges = hinge_joint_names(structure, load_components(model_dir / COMPONENTS_FILE)["hinges"]) \
+        if stiffened_hinges else ()
+    return reduce_interfaces(structure, interface, stiffened_joints=hinges)

@@ -8,7 +8,8 @@ Each body's basis Ψ_b (modal coordinates ζ_b) is replaced by a few combination
 
 1. **Static (attachment) shapes**: the responses to a unit force pair on each actuator, so that the reduced
    assembly keeps :math:`\bar K^{-1} = C_y K^{-1} C_y^T` at the actuators (study eq. (26)) to the tolerance.
-2. **System modes** up to ``max_hz``, their static-shape content removed (Rayleigh–Ritz keeps the frequencies).
+2. **System modes** up to ``max_hz``, their static-shape content removed (Rayleigh–Ritz keeps the frequencies);
+   with joints a what-if may stiffen, also those of the structure with them stiffened (:func:`stiffened`).
 3. **Joint reaction shapes** :math:`K_{ff}^{-1}G_b^T` of the rigid joints' rows G_b, so that they keep their rank.
 
 Per body each set is compressed by an SVD in the strain-energy norm :math:`\|K_{ff}^{1/2}\zeta\|` (relative to
@@ -39,8 +40,8 @@ from activemirror.exudyn_model.structure import (
 )
 from activemirror.fem_import.reduction.craig_bampton import dense_modes
 
-__all__ = ["InterfaceReduction", "DEFAULT_INTERFACE", "MODEL_INTERFACE", "reduce_interfaces", "reduce_body",
-           "actuator_pair_loads", "motion_basis"]
+__all__ = ["InterfaceReduction", "DEFAULT_INTERFACE", "MODEL_INTERFACE", "STIFFENED_SCALES", "reduce_interfaces",
+           "reduce_body", "stiffened", "actuator_pair_loads", "motion_basis"]
 
 logger = logging.getLogger(__name__)
 
@@ -71,21 +72,34 @@ class InterfaceReduction:
         Also keep the mode shape directions whose kinetic energy ω²ζᵀM_ffζ reaches ``mode_tol``² of the mode's
         (a body part that moves much and strains little: a wing turning on a soft hinge about a frame that
         its boundary grids do not fix); the dropped share of a mode's whole energy is then at most 2 ``mode_tol``².
+    stiffened_hz : float
+        With joints that a what-if may stiffen (``reduce_interfaces(stiffened_joints=...)``), also the system
+        modes up to this frequency of the structure with those joints' rotation stiffness times each of
+        :data:`STIFFENED_SCALES` [Hz] (0: none), so that the bases hold the stiffened joints' modes too (the
+        petal-hinge band of a stiffer-hinge what-if, which the modes at the model's own hinges do not span).
     """
 
     max_hz: float = 40.0
     static_tol: float = 1.0e-3
     mode_tol: float = 5.0e-2
     kinetic: bool = False
+    stiffened_hz: float = 25.0
 
     def __post_init__(self):
         if not self.max_hz > 0:
             raise ConfigError(f"interface reduction: max_hz = {self.max_hz!r} Hz must be > 0")
+        if not self.stiffened_hz >= 0:
+            raise ConfigError(f"interface reduction: stiffened_hz = {self.stiffened_hz!r} Hz must be >= 0")
         for name in ("static_tol", "mode_tol"):
             v = getattr(self, name)
             if not 0 < v < 1:
                 raise ConfigError(f"interface reduction: {name} = {v!r} must be in (0, 1)")
 
+
+#: Factors on the rotation stiffness of the joints a what-if may stiffen, one stiffened structure each, whose system
+#: modes enter the bases (:attr:`InterfaceReduction.stiffened_hz`): 30 (on the reference models about a 30 Hz
+#: single-DOF petal hinge) and 1000 (the hinges nearly rigid, the stiff end of a hinge what-if).
+STIFFENED_SCALES = (30.0, 1.0e3)
 
 #: The default interface reduction of :func:`~.from_fe.structure_from_reference` and of :func:`reduce_interfaces`.
 #: Its static tolerance drops the static directions of strain-energy amplitude between 1e-3 and 3e-3 of the largest
@@ -342,8 +356,26 @@ def _with_massless_mass(body: FlexibleBody) -> FlexibleBody:
     return replace(body, mass_reduced=mass)
 
 
+def stiffened(structure: Structure, joints, scale: float) -> Structure:
+    """Copy of ``structure`` with the rotation stiffness [N·m/rad] of the joints named ``joints`` times ``scale``.
+
+    Raises
+    ------
+    ConfigError
+        If a name is not a joint of ``structure``.
+    """
+    by_name = {j.name: j for j in structure.joints}
+    for name in joints:
+        if name not in by_name:
+            raise ConfigError(f"interface reduction: no joint {name!r} in structure {structure.name!r} to stiffen")
+        k = np.array(by_name[name].stiffness, float)
+        k[3:, 3:] *= scale
+        structure = structure.with_joint(name, stiffness=k)
+    return structure
+
+
 def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None = None, *,
-                      keep_larger: bool = True) -> Structure:
+                      keep_larger: bool = True, stiffened_joints=()) -> Structure:
     """Copy of ``structure`` with every flexible body reduced to its system-level static and modal shapes.
 
     Parameters
@@ -354,6 +386,10 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
         Default :data:`DEFAULT_INTERFACE`.
     keep_larger : bool
         Reduce every flexible body even where its new basis is not smaller; False keeps such a body as it is.
+    stiffened_joints : sequence of str
+        Joints a what-if may stiffen (e.g. the petal hinges): the bases also hold the system modes of the
+        structure with them stiffened (:attr:`InterfaceReduction.stiffened_hz`, :data:`STIFFENED_SCALES`); more
+        modal coordinates, for the plants of such what-ifs.
 
     Returns
     -------
@@ -365,6 +401,12 @@ def reduce_interfaces(structure: Structure, settings: InterfaceReduction | None 
     x = _static_responses(structure, k, blocks)
     dense = _constrained(structure) or k.shape[0] <= DENSE_SIZE
     omega, phi = _system_modes(m, k, settings.max_hz, motion_basis(structure, blocks) if dense else None)
+    for scale in STIFFENED_SCALES if len(stiffened_joints) and settings.stiffened_hz > 0 else ():
+        stiff = stiffened(structure, stiffened_joints, scale)
+        m_s, k_s, _ = linearized_matrices(stiff)
+        omega_s, phi_s = _system_modes(m_s, k_s, settings.stiffened_hz,
+                                       motion_basis(stiff, blocks) if dense else None)
+        omega, phi = np.concatenate([omega, omega_s]), np.hstack([phi, phi_s])
     compliance = np.einsum("ij,ij->j", x, actuator_pair_loads(structure, blocks))
     static_scale = float(np.sqrt(np.max(compliance)))
     g = rigid_joint_rows(structure, blocks)

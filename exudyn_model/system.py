@@ -19,6 +19,7 @@ with body frame (R, A) and modal coordinates ζ a body point moves to :math:`p =
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,13 +68,16 @@ logger = logging.getLogger(__name__)
 
 
 def rotation_vector(a: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis × angle) [rad] of a rotation matrix (angle < π)."""
-    c = np.clip((np.trace(a) - 1.0) / 2.0, -1.0, 1.0)
-    w = np.array([a[2, 1] - a[1, 2], a[0, 2] - a[2, 0], a[1, 0] - a[0, 1]]) / 2.0
-    s = np.linalg.norm(w)
+    """Rotation vector (axis × angle) [rad] of a rotation matrix (angle < π); on Python floats (called a few
+    times per control sample by the measurement)."""
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = np.asarray(a, float).tolist()
+    c = min(1.0, max(-1.0, (a00 + a11 + a22 - 1.0) / 2.0))
+    wx, wy, wz = (a21 - a12) / 2.0, (a02 - a20) / 2.0, (a10 - a01) / 2.0
+    s = math.sqrt(wx * wx + wy * wy + wz * wz)
     if s < 1e-12:
-        return w
-    return w * (np.arctan2(s, c) / s)
+        return np.array([wx, wy, wz])
+    f = math.atan2(s, c) / s
+    return np.array([wx * f, wy * f, wz * f])
 
 
 @dataclass

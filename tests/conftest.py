@@ -56,17 +56,25 @@ COARSE_CB_CUTOFF_HZ = 150.0
 
 
 @pytest.fixture(scope="session")
-def coarse_cb_components(tmp_path_factory, mystran_exe):
+def coarse_cb_folder(tmp_path_factory, mystran_exe):
+    """The folder of the coarse baseline reference model of :func:`coarse_cb_components` (read only)."""
+    from activemirror.fem_import.reference.build import build_reference_model
+
+    out = tmp_path_factory.mktemp("cb_coarse")
+    build_reference_model("coarse", hinge="baseline", out_dir=out, figures=False)
+    return out
+
+
+@pytest.fixture(scope="session")
+def coarse_cb_components(coarse_cb_folder):
     """``(fe, prep, split, comps)``: the coarse baseline reference model's Craig–Bampton components, built once
     per test run for the reduction and the Exudyn reference tests (MYSTRAN results cached by deck hash)."""
     from activemirror.fem_import.model import load_femodel
     from activemirror.fem_import.reduction.craig_bampton import component_models, split_components
     from activemirror.fem_import.reduction.nastran import deck_matrices
-    from activemirror.fem_import.reference.build import build_reference_model
     from activemirror.fem_import.reference.components import prepare_craig_bampton
 
-    out = tmp_path_factory.mktemp("cb_coarse")
-    build_reference_model("coarse", hinge="baseline", out_dir=out, figures=False)
+    out = coarse_cb_folder
     fe = load_femodel(out / "femodel.h5")
     mats = deck_matrices(out / "deck" / "reference_modes.bdf", out)
     prep = prepare_craig_bampton(out, fe, mats)

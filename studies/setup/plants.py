@@ -179,24 +179,28 @@ def _matrices(model_dir: Path, work: Path):
     return deck_matrices(model_dir / "deck" / "reference_modes.bdf", work)
 
 
-def reduced_structure(fe, model_dir, *, cutoff_hz: float | None = None, zeta: float = DEFAULT_ZETA):
+def reduced_structure(fe, model_dir, *, cutoff_hz: float | None = None, zeta: float = DEFAULT_ZETA,
+                      stiffened_hinges: bool = False):
     """The FFRF :class:`~activemirror.exudyn_model.Structure` of the model in ``model_dir``, body-fixed actuator
     axes, cached (module docstring). ``cutoff_hz``: fixed-interface modes per body [Hz] (default
     :data:`FFRF_CUTOFF_HZ` on a reference model, and :data:`~activemirror.exudyn_model.from_map.MODEL_CUTOFF_HZ`
     on a user's model); the bodies are then interface-reduced (a user's with
-    :data:`~activemirror.exudyn_model.interface.MODEL_INTERFACE`, each only where that makes it smaller)."""
+    :data:`~activemirror.exudyn_model.interface.MODEL_INTERFACE`, each only where that makes it smaller).
+    ``stiffened_hinges``: on a reference model, bases that also hold the modes of the structure with its petal
+    hinges stiffened (the structure of a what-if that changes its connectors; more modal coordinates)."""
     model_dir = Path(model_dir)
     if not is_reference_folder(model_dir):
         return _model_structure(fe, model_dir, cutoff_hz=MODEL_CUTOFF_HZ if cutoff_hz is None else cutoff_hz,
                                 zeta=zeta)
     cutoff_hz = FFRF_CUTOFF_HZ if cutoff_hz is None else cutoff_hz
     _require_reference(model_dir)
-    path = _cache_path("ffrf", fe, cutoff=float(cutoff_hz), zeta=float(zeta))
+    path = _cache_path("ffrf", fe, cutoff=float(cutoff_hz), zeta=float(zeta), stiffened=bool(stiffened_hinges))
 
     def build():
         with tempfile.TemporaryDirectory(prefix="activemirror-ffrf-") as tmp:
             mats = _matrices(model_dir, Path(tmp))
-            return structure_from_reference(model_dir, matrices=mats, cutoff_hz=cutoff_hz, zeta=zeta, work_dir=tmp)
+            return structure_from_reference(model_dir, matrices=mats, cutoff_hz=cutoff_hz, zeta=zeta, work_dir=tmp,
+                                            stiffened_hinges=stiffened_hinges)
 
     st = _cached(path, build)
     return st.with_(actuators=st.actuators.with_(formulation="body"))
@@ -266,7 +270,8 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
         stiffness-proportional).
     structure_change : callable, optional
         ``Structure -> Structure`` applied to the cached FFRF structure before the Exudyn system is built: a
-        structural what-if as connector parameters (e.g. :func:`~.hinge_whatif.with_hinges`), no new FE run.
+        structural what-if as connector parameters (e.g. :func:`~.hinge_whatif.with_hinges`), no new FE run;
+        the structure's bases then also hold its stiffened petal hinges' modes (:func:`reduced_structure`).
         Only for ``kind = "exudyn"``.
     damping_cutoff_hz : float or None
         FFRF: the system modal damping of :func:`~activemirror.exudyn_model.damping.system_damping` (ratio
@@ -281,7 +286,8 @@ def exudyn_plant(kind: str, fe, model_dir, *, control_dt_s: float, delay_fractio
     """
     h = integrator_step(control_dt_s, delay_fraction)
     if kind == "exudyn":
-        st = reduced_structure(fe, model_dir, cutoff_hz=ffrf_cutoff_hz, zeta=zeta)
+        st = reduced_structure(fe, model_dir, cutoff_hz=ffrf_cutoff_hz, zeta=zeta,
+                               stiffened_hinges=structure_change is not None)
         if structure_change is not None:
             st = structure_change(st)
         if damping_cutoff_hz is not None:
@@ -331,7 +337,8 @@ def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta:
     cutoff_hz : float
         Highest elastic FE mode of the modal engine [Hz].
     structure_change : callable, optional
-        ``Structure -> Structure`` what-if of the FFRF plant (:func:`structure_change_of`).
+        ``Structure -> Structure`` what-if of the FFRF plant (:func:`structure_change_of`); its bases then also
+        hold the stiffened petal hinges' modes (:func:`reduced_structure`).
     joints : bool
         Measure the relative motion of the FFRF structure's joints
         (:attr:`~activemirror.plant.Measurement.joint_motion`, names in the plant's ``joint_names``): on the
@@ -379,7 +386,7 @@ def plant_from_model(model_dir, kind: str, *, step_s: float | None = None, zeta:
                               "no connectors")
         return GuyanPlant.from_model(reduced_guyan(fe, model_dir, damping=zeta),
                                      (solver or GUYAN_SETTINGS).with_(step_s=h))
-    st = reduced_structure(fe, model_dir, zeta=zeta)
+    st = reduced_structure(fe, model_dir, zeta=zeta, stiffened_hinges=structure_change is not None)
     if structure_change is not None:
         st = structure_change(st)
     st = system_damping(st, zeta, cutoff_hz=SYSTEM_DAMPING_CUTOFF_HZ)   # ζ on every system mode (exudyn_plant)

@@ -137,7 +137,7 @@ def run_point(point: HingePoint, config, model_dir, out_dir, *, closed_loop: boo
             return previous
     cpu0, wall0 = time.process_time(), time.perf_counter()
     fe = load_femodel(model_dir / FEMODEL_FILE)
-    structure = reduced_structure(fe, model_dir, zeta=config.reduction.damping)
+    structure = reduced_structure(fe, model_dir, zeta=config.reduction.damping, stiffened_hinges=True)
     hinges = hinge_lines_of(model_dir, structure)
     k, c = point.connector(hinges)
     modes = hinge_modes(with_hinges(structure, hinges, k, c), hinges)

@@ -121,6 +121,47 @@ def test_exudyn_static_flexibility_is_the_influence_matrix(reference, linearized
         assert np.linalg.norm(s - flex[:, j]) / np.linalg.norm(flex[:, j]) < 1e-2   # requirement: within 1 %
 
 
+def _elastic_frequencies(structure, below_hz=25.0):
+    """Elastic frequencies [Hz] below ``below_hz`` of a structure's linearized matrices (the dense pencil)."""
+    from activemirror.exudyn_model.interface import motion_basis
+    from activemirror.exudyn_model.structure import linearized_matrices
+    from activemirror.fem_import.reduction.craig_bampton import dense_modes
+
+    m, k, blocks = linearized_matrices(structure)
+    b = motion_basis(structure, blocks)
+    w2, _ = dense_modes(b.T @ k @ b, b.T @ m @ b)
+    f = np.sqrt(np.abs(np.sort(w2))) / (2 * np.pi)
+    return f[(f > 0.05) & (f < below_hz)]
+
+
+def test_stiffened_hinge_bases_keep_a_hinge_whatifs_modes(craig_bampton, coarse_cb_folder):
+    """A hinge what-if (single-DOF targets 12-60 Hz, k = (2πF)²J) on the interface-reduced bodies against the same
+    change on the Craig–Bampton bodies (the reduction's own error): with the stiffened petal hinges' modes in the
+    bases (the plant of a what-if), every elastic mode below 25 Hz within 0.5 % (measured at most 0.25 %, at
+    30 Hz); the bases of the model's own hinges alone are 1.7-2.0 % high at 30-60 Hz (measured)."""
+    from activemirror.exudyn_model.from_fe import hinge_joint_names
+    from activemirror.exudyn_model.interface import reduce_interfaces
+    from activemirror.fem_import.reference.components import COMPONENTS_FILE, load_components
+    from activemirror.studies.setup.hinges import hinge_lines_of, single_dof_stiffness, with_hinges
+
+    _, cb = craig_bampton
+    names = hinge_joint_names(cb, load_components(coarse_cb_folder / COMPONENTS_FILE)["hinges"])
+    red = reduce_interfaces(cb, stiffened_joints=names)
+    plain = reduce_interfaces(cb)
+    assert sum(b.n_modes for b in red.bodies) < 1.1 * sum(b.n_modes for b in plain.bodies)
+    hinges = hinge_lines_of(coarse_cb_folder, cb)
+    worst_plain = 0.0
+    for f_hz in (12.0, 20.0, 30.0, 60.0):
+        k = single_dof_stiffness(f_hz, hinges.inertia_kgm2)
+        ref = _elastic_frequencies(with_hinges(cb, hinges, k))
+        f = _elastic_frequencies(with_hinges(red, hinges, k), 30.0)[:ref.size]
+        assert np.all(f >= ref * (1 - 1e-9))                       # a Ritz subspace never lowers a frequency
+        assert np.max(f / ref - 1) < 5e-3, f"{f_hz} Hz"
+        g = _elastic_frequencies(with_hinges(plain, hinges, k), 30.0)[:ref.size]
+        worst_plain = max(worst_plain, float(np.max(g / ref - 1)))
+    assert worst_plain > 1e-2
+
+
 def test_rbe2_hinge_patches_keep_the_fe_modes(reference, linearized):
     """Hinge joints on the deck's own hinge RBE2 grids (system.hinge_patches with rbe2): the petal side on its
     hinge grid and the three back-plane grids the grid's RBE2 ties, the central side on the repository grid and
