@@ -1,11 +1,14 @@
-"""Shared steps of the Exudyn tests: the reductions' toy satellite split into Craig–Bampton bodies, and the FFRF
-statics tests' two sides: K̄⁻¹ from scipy on an imported model's A-set, the Exudyn plant's C, B and K at rest."""
+"""Shared steps of the Exudyn tests: the reductions' toy satellite split into Craig–Bampton bodies, the FFRF
+statics tests' two sides (K̄⁻¹ from scipy on an imported model's A-set, the Exudyn plant's C, B and K at rest), and
+K̄⁻¹ of a structure's linearized matrices (the interface reduction tests)."""
 
 import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from activemirror.exudyn_model.interface import actuator_pair_loads, motion_basis
 from activemirror.exudyn_model.plant import linearized_system
+from activemirror.exudyn_model.structure import linearized_matrices
 from activemirror.fem_import.reduction import assemble_components, component_models, split_components
 from activemirror.fem_import.reduction.examples import toy_satellite
 from activemirror.fem_import.reduction.linalg import constrained_static
@@ -76,6 +79,21 @@ def kernel_statics():
         return c @ n, n.T @ b, n.T @ (0.5 * (k + k.T)) @ n
 
     return statics
+
+
+@pytest.fixture(scope="session")
+def structure_flexibility():
+    """K̄⁻¹ [m/N] at the actuators of a :class:`~activemirror.exudyn_model.Structure`'s linearized matrices, a
+    function of the structure: the static responses to the actuator force pairs with the bus frame held (the pairs
+    are self-equilibrated), in the null space of its rigid joints."""
+
+    def flexibility(structure):
+        _, k, blocks = linearized_matrices(structure)
+        f = actuator_pair_loads(structure, blocks)
+        b = motion_basis(structure, blocks, hold_bus=True)
+        return (b.T @ f).T @ np.linalg.solve(b.T @ k @ b, b.T @ f)
+
+    return flexibility
 
 
 @pytest.fixture(scope="session")

@@ -8,21 +8,17 @@ from activemirror.errors import ConfigError
 from activemirror.exudyn_model.from_fe import structure_from_components
 from activemirror.exudyn_model.interface import (
     InterfaceReduction,
-    actuator_pair_loads,
     reduce_body,
     reduce_interfaces,
 )
 from activemirror.exudyn_model.structure import linearized_matrices
 
 
-def _flexibility_and_frequencies(st, n=36):
-    m, k, blocks = linearized_matrices(st)
-    f = actuator_pair_loads(st, blocks)
-    bus = np.arange(blocks[st.bus].start, blocks[st.bus].start + 6)
-    free = np.setdiff1d(np.arange(k.shape[0]), bus)
-    flex = f[free].T @ np.linalg.solve(k[np.ix_(free, free)], f[free])
+def _frequencies(st, n=36):
+    """The first ``n`` frequencies [Hz] of a free structure's linearized matrices (rigid-body modes first)."""
+    m, k, _ = linearized_matrices(st)
     mu = sla.eigh(m, k + m, eigvals_only=True)[::-1][:n]
-    return flex, np.sqrt(np.abs(1.0 / mu - 1.0)) / (2 * np.pi)
+    return np.sqrt(np.abs(1.0 / mu - 1.0)) / (2 * np.pi)
 
 
 @pytest.fixture(scope="module")
@@ -33,19 +29,20 @@ def full_and_reduced(toy, toy_parts_fine):
     return st, reduce_interfaces(st, InterfaceReduction(max_hz=190.0))
 
 
-def test_reduction_keeps_the_static_actuator_response_and_the_frequencies(toy, full_and_reduced):
+def test_reduction_keeps_the_static_actuator_response_and_the_frequencies(toy, full_and_reduced,
+                                                                          structure_flexibility):
     st, red = full_and_reduced
     n_full = sum(b.n_modes for b in st.bodies)
     n_red = sum(b.n_modes for b in red.bodies)
     assert n_red < 0.4 * n_full
-    flex, f = _flexibility_and_frequencies(red)
+    flex, f = structure_flexibility(red), _frequencies(red)
     # reference: K̄⁻¹ of the full 6-DOF FE model (examples.toy_satellite, bus clamped)
     assert np.max(np.abs(flex - toy.flexibility)) < 1e-6 * np.abs(toy.flexibility).max()
     f_fe = np.sqrt(np.abs(toy.fe.modes.eigenvalues[:36])) / (2 * np.pi)
     assert np.all(f[:6] < 0.05)
     assert np.max(np.abs(f[6:36] / f_fe[6:36] - 1)) < 1e-2  # requirement: first 30 elastic within 1 %
     # and nearly what the unreduced Craig–Bampton bodies give (Rayleigh–Ritz on a subspace holding the modes)
-    _, f_cb = _flexibility_and_frequencies(st)
+    f_cb = _frequencies(st)
     assert np.max(np.abs(f[6:36] / f_cb[6:36] - 1)) < 5e-3
     assert np.all(f[6:36] >= f_cb[6:36] * (1 - 1e-9))     # a Ritz subspace never lowers a frequency
 

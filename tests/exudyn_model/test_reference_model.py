@@ -34,25 +34,13 @@ def reference(craig_bampton):
     return fe, structure.with_(actuators=structure.actuators.with_(formulation="body"))
 
 
-def _actuator_flexibility(structure):
-    """K̄⁻¹ [m/N] at the actuators of a structure's linearized matrices: static responses to the actuator force
-    pairs with the bus frame held (the pairs are self-equilibrated)."""
-    from activemirror.exudyn_model.interface import actuator_pair_loads, motion_basis
-    from activemirror.exudyn_model.structure import linearized_matrices
-
-    _, k, blocks = linearized_matrices(structure)
-    f = actuator_pair_loads(structure, blocks)
-    b = motion_basis(structure, blocks, hold_bus=True)
-    return (b.T @ f).T @ np.linalg.solve(b.T @ k @ b, b.T @ f)
-
-
-def test_default_reduction_keeps_the_influence_matrix(craig_bampton, reference):
+def test_default_reduction_keeps_the_influence_matrix(craig_bampton, reference, structure_flexibility):
     """The default interface reduction (its static tolerance) against the Craig–Bampton bodies it reduces: K̄⁻¹ at
     all 186 actuators within 1e-5 of its largest entry (measured 4.4e-6; 7e-7 with the tighter 1e-3), with far fewer
     modal coordinates (measured 2026 → 522 coordinates)."""
     (_, cb), (_, red) = craig_bampton, reference
-    full = _actuator_flexibility(cb)
-    assert np.abs(_actuator_flexibility(red) - full).max() < 1e-5 * np.abs(full).max()
+    full = structure_flexibility(cb)
+    assert np.abs(structure_flexibility(red) - full).max() < 1e-5 * np.abs(full).max()
     assert sum(b.n_modes for b in red.bodies) < 0.4 * sum(b.n_modes for b in cb.bodies)
 
 
